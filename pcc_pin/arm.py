@@ -1,0 +1,240 @@
+"""A multi-segment PCC soft arm: its augmented rigid robot and its reduced dynamics.
+
+The reduced model (eqs. 12-16), with ``Jm = dm/dq`` and everything of the augmented robot
+from Pinocchio::
+
+    B(q)     = Jm^T B_xi(xi) Jm                       [kg m^2]
+    C(q, qd) = Jm^T (B_xi dJm/dt + C_xi(xi, Jm qd) Jm)
+    G(q)     = Jm^T G_xi(xi)                          [N m]
+    J(q)     = J_xi(xi) Jm                            tip linear velocity Jacobian [m]
+    B qdd + C qd + G + K q + D(q) qd = A(q) tau_a     (16)
+
+so the whole inverse dynamics is one RNEA on the augmented robot:
+``B qdd + C qd + G = Jm^T RNEA(xi, Jm qd, Jm qdd + dJm/dt qd)``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+import pinocchio as pin
+
+from .charts import COORDINATES, Chart, Point, get_chart
+from .errors import NonFiniteError, ParameterError
+from .kinematics import chain_frames
+from .validation import as_transform, as_vector, per_segment
+
+#: Added to ``B``'s phi_i diagonal, times ``mu_i L_i^2``, in :meth:`SoftArm.forward_dynamics`
+#: in ``phi_theta``: B loses rank in phi_i at theta_i = 0 (the phi inertia of a segment bent by
+#: about 6e-8 rad), where phi_i's equation reads 0 = 0. Small enough to leave energy conserved
+#: to ~1e-12 (a floor of 1e-12 showed up as a 3e-6 relative energy swing in the test).
+PHI_INERTIA_FLOOR = 1e-16
+
+
+class SoftArm:
+    """A chain of ``n`` constant-curvature segments.
+
+    Args:
+        n_segments: number of segments ``n`` (>= 1).
+        length: segment length(s) ``L_i`` [m], a number or ``n`` numbers, > 0.
+        mass: segment mass(es) ``mu_i`` [kg], > 0.
+        stiffness: ``k_i`` [N m / rad], >= 0 (elastic energy ``k theta^2 / 2``).
+        damping: ``beta_i`` [N m s / rad], >= 0.
+        base: 4x4 world placement of ``S_0`` (identity: z up).
+        gravity: world gravity [m / s^2].
+        coordinates: ``"phi_theta"`` (the paper's) or ``"theta_xy"`` (curvature vector).
+    """
+
+    def __init__(
+        self,
+        n_segments: int,
+        length: float | Sequence[float],
+        mass: float | Sequence[float],
+        stiffness: float | Sequence[float] = 0.0,
+        damping: float | Sequence[float] = 0.0,
+        *,
+        base: np.ndarray | None = None,
+        gravity: Sequence[float] = (0.0, 0.0, -9.81),
+        coordinates: str = "phi_theta",
+    ) -> None:
+        if isinstance(n_segments, bool) or not isinstance(n_segments, (int, np.integer)):
+            raise ParameterError(f"n_segments must be a positive integer, got {n_segments!r}")
+        if n_segments < 1:
+            raise ParameterError(f"n_segments must be >= 1, got {n_segments}")
+        if coordinates not in COORDINATES:
+            raise ParameterError(f"coordinates must be one of {COORDINATES}, got {coordinates!r}")
+        n = int(n_segments)
+        self.n_segments = n
+        self.nq = 2 * n
+        self.lengths = per_segment(length, n, "length", positive=True)
+        self.masses = per_segment(mass, n, "mass", positive=True)
+        self.stiffnesses = per_segment(stiffness, n, "stiffness", positive=False)
+        self.dampings = per_segment(damping, n, "damping", positive=False)
+        self.base = np.eye(4) if base is None else as_transform(base, "base")
+        self.gravity_vector = as_vector(gravity, 3, "gravity")
+        self.coordinates = coordinates
+        self._chart: Chart = get_chart(coordinates)
+        self.model: pin.Model = self._chart.build_model(self.lengths, self.masses, self.base)
+        self.model.gravity.linear = self.gravity_vector
+        self.data: pin.Data = self.model.createData()
+        self._lengths = self.lengths.tolist()
+        self._tip_frame = self.model.getFrameId(f"S{n}")
+        self._K = self._block_diag(self._chart.stiffness_blocks(self.stiffnesses.tolist()))
+
+    # -- construction helpers ---------------------------------------------------------------
+    def __repr__(self) -> str:
+        return (f"SoftArm(n_segments={self.n_segments}, length={self.lengths.tolist()}, "
+                f"mass={self.masses.tolist()}, stiffness={self.stiffnesses.tolist()}, "
+                f"damping={self.dampings.tolist()}, coordinates={self.coordinates!r})")
+
+    def replace(self, **changes: object) -> SoftArm:
+        """A copy with some constructor arguments changed (e.g. identified stiffness)."""
+        kwargs: dict[str, object] = dict(
+            n_segments=self.n_segments, length=self.lengths, mass=self.masses,
+            stiffness=self.stiffnesses, damping=self.dampings, base=self.base,
+            gravity=self.gravity_vector, coordinates=self.coordinates)
+        kwargs.update(changes)
+        return SoftArm(**kwargs)  # type: ignore[arg-type]
+
+    def urdf(self) -> str:
+        """URDF text of the augmented robot (always Table I's chain, with the base)."""
+        from .urdf import augmented_urdf
+
+        return augmented_urdf(self.lengths, self.masses, self.base)
+
+    # -- input checks -----------------------------------------------------------------------
+    def _list(self, v: object, name: str) -> list[float]:
+        """``v`` as a list of ``nq`` finite floats, or a clear error naming ``name``."""
+        if type(v) is np.ndarray and v.shape == (self.nq,) and v.dtype == np.float64:
+            out = v.tolist()
+        else:
+            out = as_vector(v, self.nq, name).tolist()
+        # One Python sum is far cheaper than np.isfinite; NaN and inf both survive a sum.
+        if not math.isfinite(sum(out)) and not np.all(np.isfinite(out)):
+            raise NonFiniteError(f"{name} must be finite, got {out}")
+        return out
+
+    @staticmethod
+    def _block_diag(blocks: np.ndarray) -> np.ndarray:
+        n = blocks.shape[0]
+        out = np.zeros((2 * n, 2 * n))
+        for i in range(n):
+            out[2 * i: 2 * i + 2, 2 * i: 2 * i + 2] = blocks[i]
+        return out
+
+    def point(self, q: object) -> Point:
+        """The evaluation of ``m`` at ``q`` (xi, Jm, ...), for repeated use at one ``q``."""
+        return self._chart.point(self._list(q, "q"), self._lengths)
+
+    # -- kinematics -------------------------------------------------------------------------
+    def augmented_configuration(self, q: object) -> np.ndarray:
+        """``xi = m(q)`` (eqs. 6-10), shape ``(model.nq,)``."""
+        return self.point(q).xi()
+
+    def augmented_jacobian(self, q: object) -> np.ndarray:
+        """``Jm = dm/dq``, shape ``(model.nv, 2n)`` (closed form)."""
+        return self.point(q).jacobian()
+
+    def augmented_jacobian_dot(self, q: object, dq: object) -> np.ndarray:
+        """``dJm/dt`` at ``(q, dq)``, shape ``(model.nv, 2n)`` (closed form)."""
+        return self.point(q).jacobian_dot(self._list(dq, "dq"))
+
+    def frames(self, q: object) -> list[np.ndarray]:
+        """World 4x4 transforms of ``S_0 .. S_n`` (closed-form arcs, eqs. 1-4)."""
+        return chain_frames(np.asarray(self._list(q, "q")), self._lengths, self.base,
+                            self.coordinates)
+
+    def tip(self, q: object) -> np.ndarray:
+        """World position of ``S_n``'s origin [m]."""
+        return self.frames(q)[-1][:3, 3]
+
+    def tip_jacobian(self, q: object) -> np.ndarray:
+        """``J = J_xi Jm``: (3, 2n) linear velocity of ``S_n``'s origin in the world."""
+        p = self.point(q)
+        Jx = pin.computeFrameJacobian(self.model, self.data, p.xi(), self._tip_frame,
+                                      pin.LOCAL_WORLD_ALIGNED)
+        return Jx[:3] @ p.jacobian()
+
+    # -- dynamics ---------------------------------------------------------------------------
+    def mass_matrix(self, q: object) -> np.ndarray:
+        """``B(q) = Jm^T B_xi Jm`` [kg m^2 for angles], shape ``(2n, 2n)``."""
+        p = self.point(q)
+        J = p.jacobian()
+        return J.T @ pin.crba(self.model, self.data, p.xi()) @ J
+
+    def coriolis_matrix(self, q: object, dq: object) -> np.ndarray:
+        """``C(q, qd) = Jm^T (B_xi dJm/dt + C_xi Jm)``; ``dB/dt - 2C`` is skew-symmetric."""
+        p = self.point(q)
+        dql = self._list(dq, "dq")
+        xi, J = p.xi(), p.jacobian()
+        Cx = pin.computeCoriolisMatrix(self.model, self.data, xi, p.velocity(dql)) @ J
+        Mx = pin.crba(self.model, self.data, xi)
+        return J.T @ (Mx @ p.jacobian_dot(dql) + Cx)
+
+    def gravity(self, q: object) -> np.ndarray:
+        """``G(q) = Jm^T G_xi`` [N m]."""
+        p = self.point(q)
+        return p.pullback(pin.computeGeneralizedGravity(self.model, self.data, p.xi()))
+
+    def inverse_dynamics(self, q: object, dq: object, ddq: object) -> np.ndarray:
+        """``B qdd + C qd + G`` in one RNEA on the augmented robot [N m]."""
+        p = self.point(q)
+        dql, ddql = self._list(dq, "dq"), self._list(ddq, "ddq")
+        return p.pullback(pin.rnea(self.model, self.data, *p.rnea_inputs(dql, ddql)))
+
+    def stiffness_matrix(self) -> np.ndarray:
+        """``K`` (constant), shape ``(2n, 2n)`` [N m / rad]."""
+        return self._K.copy()
+
+    def damping_matrix(self, q: object) -> np.ndarray:
+        """``D(q)`` (eq. 14), shape ``(2n, 2n)`` [N m s / rad]."""
+        return self._block_diag(self._chart.damping_blocks(self._list(q, "q"),
+                                                           self.dampings.tolist()))
+
+    def actuation_matrix(self, q: object) -> np.ndarray:
+        """``A(q)``: generalised forces of the segment moments ``tau_a`` (virtual work)."""
+        return self._block_diag(self._chart.actuation_blocks(self._list(q, "q")))
+
+    def forward_dynamics(self, q: object, dq: object, tau_a: object) -> np.ndarray:
+        """``qdd`` of (16): ``B qdd = A tau_a - C qd - G - K q - D qd``.
+
+        In ``phi_theta``, ``B`` loses rank at ``theta_i = 0``; ``PHI_INERTIA_FLOOR mu_i L_i^2``
+        is added to its phi_i diagonal so the result stays finite (phi_i's row is 0 = 0 there).
+        """
+        ql, dql = self._list(q, "q"), self._list(dq, "dq")
+        ta = self._list(tau_a, "tau_a")
+        p = self._chart.point(ql, self._lengths)
+        xi, v, a = p.rnea_inputs(dql, [0.0] * self.nq)
+        h = p.pullback(pin.rnea(self.model, self.data, xi, v, a))
+        J = p.jacobian()
+        B = J.T @ pin.crba(self.model, self.data, xi) @ J
+        if self.coordinates == "phi_theta":
+            idx = np.arange(0, self.nq, 2)
+            B[idx, idx] += PHI_INERTIA_FLOOR * self.masses * self.lengths ** 2
+        qv, dqv = np.asarray(ql), np.asarray(dql)
+        rhs = (self.actuation_matrix(ql) @ np.asarray(ta) - h - self._K @ qv
+               - self.damping_matrix(ql) @ dqv)
+        return np.linalg.solve(B, rhs)
+
+    # -- energy -----------------------------------------------------------------------------
+    def kinetic_energy(self, q: object, dq: object) -> float:
+        """``qd^T B qd / 2`` [J]."""
+        p = self.point(q)
+        return float(pin.computeKineticEnergy(self.model, self.data, p.xi(),
+                                              p.velocity(self._list(dq, "dq"))))
+
+    def potential_energy(self, q: object) -> float:
+        """Gravity plus elastic energy ``q^T K q / 2`` [J]."""
+        ql = self._list(q, "q")
+        p = self._chart.point(ql, self._lengths)
+        qv = np.asarray(ql)
+        return float(pin.computePotentialEnergy(self.model, self.data, p.xi())
+                     + 0.5 * qv @ self._K @ qv)
+
+    def check_shape(self, value: object, name: str) -> np.ndarray:
+        """``value`` as a finite ``(2n,)`` vector (for callers validating their inputs)."""
+        return np.asarray(self._list(value, name))
+
+

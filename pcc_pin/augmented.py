@@ -1,0 +1,204 @@
+"""The augmented rigid robot of Table I and the map ``xi = m(q)`` (eqs. 6-10).
+
+Each constant-curvature segment ``(phi, theta)`` is matched by ten DH joints (RRPRRRRPRR):
+
+    xi_i = [phi, theta/2 - eta, b, eta, -phi, phi, eta, b, theta/2 - eta, -phi]
+
+with the smooth, stable choices of MODEL.md (eqs. 7-8 as printed jump as theta crosses 0):
+
+    eta(theta) = arctan(2/theta - cot(theta/2))        odd,  theta/6 + theta^3/810 + ...
+    b(theta)   = L sin(theta/2) / (theta cos(eta))     even, L/2 - L theta^2/72 + ...
+
+Below ``|theta| < 0.5`` both are evaluated from their Taylor series (the closed forms cancel
+there); above, from the closed forms. Their first two derivatives are closed-form too, so the
+Jacobian ``Jm = dm/dq`` and ``dJm/dt qdot`` are exact: nothing here differentiates numerically.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+#: Below this |theta| [rad] the series are used (the closed forms lose digits to cancellation).
+SERIES_BELOW = 0.5
+
+# Taylor series (from sympy) of eta = t (1/6 + t^2/810 + t^4/68040 + ...) and
+# b/L = 1/2 - t^2/72 + t^4/6480 - ..., with their derivatives, unrolled in Horner form
+# (plain float arithmetic: a loop over coefficients costs twice as much here). Six terms
+# leave a truncation error below 3e-16 relative for |t| < 0.5.
+EXPANSIONS = {
+    "eta": (1 / 6, 1 / 810, 1 / 68040, 1 / 6123600, 307 / 218245104000, 167 / 39720608928000),
+    "b/L": (1 / 2, -1 / 72, 1 / 6480, -11 / 16329600, 1 / 293932800, 17 / 4073908608000),
+}
+
+
+@dataclass(frozen=True)
+class JointRow:
+    """One row of Table I: ``A_j = Rz(theta_j) Tz(d_j) Rx(alpha_j)``, one joint variable."""
+
+    kind: str  # "revolute" (variable is theta_j) or "prismatic" (variable is d_j)
+    variable: str  # what the joint carries, in words
+    alpha: float  # [rad], rotation about x after the joint
+    has_mass: bool  # the segment's mass sits at this joint's origin
+
+
+#: Table I of the paper: the ten DH rows of one segment (RRPRRRRPRR).
+TABLE_I: tuple[JointRow, ...] = (
+    JointRow("revolute", "phi", -math.pi / 2, False),
+    JointRow("revolute", "theta/2 - eta", math.pi / 2, False),
+    JointRow("prismatic", "b", -math.pi / 2, False),
+    JointRow("revolute", "eta", math.pi / 2, False),
+    JointRow("revolute", "-phi", 0.0, True),
+    JointRow("revolute", "phi", -math.pi / 2, False),
+    JointRow("revolute", "eta", math.pi / 2, False),
+    JointRow("prismatic", "b", -math.pi / 2, False),
+    JointRow("revolute", "theta/2 - eta", math.pi / 2, False),
+    JointRow("revolute", "-phi", 0.0, False),
+)
+JOINTS_PER_SEGMENT = len(TABLE_I)
+MASS_JOINT = next(j for j, row in enumerate(TABLE_I) if row.has_mass)  # 0-based: joint 5
+
+
+def shape_functions(t: float) -> tuple[float, float, float, float, float, float]:
+    """``(eta, eta', eta'', b/L, (b/L)', (b/L)'')`` at ``theta = t`` [rad]; exact at 0.
+
+    Closed forms for ``|t| >= 0.5``, with ``u = 2/t - cot(t/2)``, ``eta = atan(u)``,
+    ``b/L = s w``, ``s = sin(t/2)/t``, ``w = sqrt(1 + u^2) = 1/cos(eta)``.
+    """
+    if abs(t) < SERIES_BELOW:
+        t2 = t * t
+        return (
+            t * (0.16666666666666666 + t2 * (0.0012345679012345679 + t2 * (1.4697236919459142e-05 + t2 * (1.633026324384349e-07 + t2 * (1.4066753130920178e-09 + t2 * 4.204366562021101e-12))))),  # noqa: E501
+            0.16666666666666666 + t2 * (0.003703703703703704 + t2 * (7.348618459729571e-05 + t2 * (1.1431184270690443e-06 + t2 * (1.266007781782816e-08 + t2 * 4.624803218223211e-11)))),  # noqa: E501
+            t * (0.007407407407407408 + t2 * (0.00029394473838918284 + t2 * (6.858710562414266e-06 + t2 * (1.0128062254262528e-07 + t2 * 4.624803218223211e-10)))),  # noqa: E501
+            0.5 + t2 * (-0.013888888888888888 + t2 * (0.00015432098765432098 + t2 * (-6.73623358808544e-07 + t2 * (3.4021381758007272e-09 + t2 * 4.172896752425135e-12)))),  # noqa: E501
+            t * (-0.027777777777777776 + t2 * (0.0006172839506172839 + t2 * (-4.0417401528512645e-06 + t2 * (2.7217105406405818e-08 + t2 * 4.172896752425135e-11)))),  # noqa: E501
+            -0.027777777777777776 + t2 * (0.001851851851851852 + t2 * (-2.020870076425632e-05 + t2 * (1.9051973784484073e-07 + t2 * 3.7556070771826214e-10))),  # noqa: E501
+        )
+    sx, cx = math.sin(0.5 * t), math.cos(0.5 * t)
+    it = 1.0 / t
+    u = 2.0 * it - cx / sx
+    du = -2.0 * it * it + 0.5 / (sx * sx)
+    ddu = 4.0 * it * it * it - 0.5 * cx / (sx * sx * sx)
+    w2 = 1.0 + u * u
+    w = math.sqrt(w2)
+    s = sx * it
+    ds = 0.5 * cx * it - sx * it * it
+    dds = -0.25 * sx * it - cx * it * it + 2.0 * sx * it * it * it
+    dw = u * du / w
+    ddw = (du * du + u * ddu) / w - (u * du) ** 2 / (w * w2)
+    return (
+        math.atan(u),
+        du / w2,
+        ddu / w2 - 2.0 * u * du * du / (w2 * w2),
+        s * w,
+        ds * w + s * dw,
+        dds * w + 2.0 * ds * dw + s * ddw,
+    )
+
+
+def segment_xi(phi: float, theta: float, length: float) -> list[float]:
+    """The ten joint values of one segment (eq. 6 with eqs. 7-10 as fixed in MODEL.md)."""
+    eta, _, _, beta, _, _ = shape_functions(theta)
+    b = length * beta
+    a = 0.5 * theta - eta
+    return [phi, a, b, eta, -phi, phi, eta, b, a, -phi]
+
+
+class PhiThetaPoint:
+    """One evaluation of ``m`` at ``q`` in the paper's ``(phi, theta)`` coordinates.
+
+    Holds the shape functions of every segment, so ``xi``, ``Jm qd``, ``Jm qdd + dJm/dt qd``,
+    ``Jm^T f``, ``Jm`` and ``dJm/dt`` at the same ``q`` cost one pass of scalar arithmetic
+    (plain floats: numpy's per-call overhead dominates at these sizes). Per segment:
+
+        Jm_i = [[1, 0], [0, 1/2 - eta'], [0, b'], [0, eta'], [-1, 0],
+                [1, 0], [0, eta'], [0, b'], [0, 1/2 - eta'], [-1, 0]]
+
+    and ``dJm_i/dt`` is zero but for its theta column, ``theta_dot`` times the derivative
+    of that column.
+    """
+
+    __slots__ = ("q", "lengths", "shapes")
+
+    def __init__(self, q: list[float], lengths: list[float]) -> None:
+        self.q = q
+        self.lengths = lengths
+        self.shapes = [shape_functions(q[k]) for k in range(1, len(q), 2)]
+
+    def xi(self) -> np.ndarray:
+        """Augmented configuration ``xi = m(q)``, shape ``(10 n,)``."""
+        q, out = self.q, []
+        for i, (eta, _, _, beta, _, _) in enumerate(self.shapes):
+            phi, b = q[2 * i], self.lengths[i] * beta
+            a = 0.5 * q[2 * i + 1] - eta
+            out += (phi, a, b, eta, -phi, phi, eta, b, a, -phi)
+        return np.array(out)
+
+    def velocity(self, dq: list[float]) -> np.ndarray:
+        """``Jm qd``, shape ``(10 n,)``."""
+        out = []
+        for i, (_, de, _, _, dbeta, _) in enumerate(self.shapes):
+            dphi, dth = dq[2 * i], dq[2 * i + 1]
+            va, vb, ve = (0.5 - de) * dth, self.lengths[i] * dbeta * dth, de * dth
+            out += (dphi, va, vb, ve, -dphi, dphi, ve, vb, va, -dphi)
+        return np.array(out)
+
+    def acceleration(self, dq: list[float], ddq: list[float]) -> np.ndarray:
+        """``Jm qdd + dJm/dt qd``, shape ``(10 n,)``."""
+        return self.rnea_inputs(dq, ddq)[2]
+
+    def rnea_inputs(
+        self, dq: list[float], ddq: list[float]
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(xi, Jm qd, Jm qdd + dJm/dt qd)`` in one pass (one list-to-array conversion)."""
+        q, xs, vs, acc = self.q, [], [], []
+        for i, (eta, de, dde, beta, dbeta, ddbeta) in enumerate(self.shapes):
+            L = self.lengths[i]
+            phi, dphi, ddphi = q[2 * i], dq[2 * i], ddq[2 * i]
+            dth, ddth = dq[2 * i + 1], ddq[2 * i + 1]
+            b, a = L * beta, 0.5 * q[2 * i + 1] - eta
+            va, vb, ve = (0.5 - de) * dth, L * dbeta * dth, de * dth
+            w2 = dth * dth
+            aa = (0.5 - de) * ddth - dde * w2
+            ab = L * (dbeta * ddth + ddbeta * w2)
+            ae = de * ddth + dde * w2
+            xs += (phi, a, b, eta, -phi, phi, eta, b, a, -phi)
+            vs += (dphi, va, vb, ve, -dphi, dphi, ve, vb, va, -dphi)
+            acc += (ddphi, aa, ab, ae, -ddphi, ddphi, ae, ab, aa, -ddphi)
+        m = len(xs)
+        arr = np.array(xs + vs + acc)
+        return arr[:m], arr[m: 2 * m], arr[2 * m:]
+
+    def pullback(self, f: np.ndarray) -> np.ndarray:
+        """``Jm^T f`` for a generalised force ``f`` of the augmented robot, shape ``(2 n,)``."""
+        f, out = f.tolist(), []
+        for i, (_, de, _, _, dbeta, _) in enumerate(self.shapes):
+            g = f[10 * i: 10 * i + 10]
+            out.append(g[0] - g[4] + g[5] - g[9])
+            out.append((0.5 - de) * (g[1] + g[8]) + self.lengths[i] * dbeta * (g[2] + g[7])
+                       + de * (g[3] + g[6]))
+        return np.array(out)
+
+    def jacobian(self) -> np.ndarray:
+        """``Jm = dm/dq``, shape ``(10 n, 2 n)``, block-diagonal in segments."""
+        n = len(self.shapes)
+        J = np.zeros((10 * n, 2 * n))
+        for i, (_, de, _, _, dbeta, _) in enumerate(self.shapes):
+            r, c = 10 * i, 2 * i
+            J[[r, r + 4, r + 5, r + 9], c] = (1.0, -1.0, 1.0, -1.0)
+            db = self.lengths[i] * dbeta
+            J[r + 1: r + 9, c + 1] = (0.5 - de, db, de, 0.0, 0.0, de, db, 0.5 - de)
+        return J
+
+    def jacobian_dot(self, dq: list[float]) -> np.ndarray:
+        """``dJm/dt`` at velocity ``dq``, shape ``(10 n, 2 n)``."""
+        n = len(self.shapes)
+        J = np.zeros((10 * n, 2 * n))
+        for i, (_, _, dde, _, _, ddbeta) in enumerate(self.shapes):
+            dth = dq[2 * i + 1]
+            e, b = dde * dth, self.lengths[i] * ddbeta * dth
+            J[10 * i + 1: 10 * i + 9, 2 * i + 1] = (-e, b, e, 0.0, 0.0, e, b, -e)
+        return J

@@ -1,0 +1,39 @@
+"""The package's exceptions: catch :class:`PccPinError` to catch them all."""
+
+from __future__ import annotations
+
+
+class PccPinError(Exception):
+    """Base class of every error raised by pcc-pin."""
+
+
+class InputError(PccPinError, ValueError):
+    """An argument has the wrong shape, type or value; the message names it."""
+
+
+class ShapeError(InputError):
+    """An array argument has the wrong shape."""
+
+
+class NonFiniteError(InputError):
+    """An array argument holds NaN or inf."""
+
+
+class ParameterError(InputError):
+    """A physical parameter is out of its range (e.g. a non-positive length)."""
+
+
+class ConfigError(PccPinError):
+    """A configuration file has a missing, unknown or ill-typed key."""
+
+
+class DivergenceError(PccPinError):
+    """A simulation or closed loop produced NaN/inf or left its safe envelope."""
+
+
+class HardwareError(PccPinError):
+    """A hardware backend (valves, motion capture) failed or stopped answering."""
+
+
+class SafetyStop(PccPinError):
+    """The watchdog vented the valves and stopped the loop; the message says why."""

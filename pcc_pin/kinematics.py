@@ -1,0 +1,109 @@
+"""Constant-curvature kinematics in Table I's convention (eqs. 1-5, as fixed in MODEL.md).
+
+A segment of length ``L`` [m] bent by ``theta`` [rad] in the plane turned by ``phi`` [rad]
+about the base z axis has the relative transform
+
+    T = [[Rz(phi) Ry(theta) Rz(-phi),  (L / theta) [cos(phi)(1 - cos theta),
+                                                    sin(phi)(1 - cos theta),
+                                                    sin theta]],
+         [0, 1]]
+
+so ``theta > 0`` bends the tip toward +x of the turned plane. Everything here is written in the
+curvature vector ``(theta_x, theta_y) = theta (cos phi, sin phi)``, in which the map is smooth
+and exact at ``theta = 0``: ``R = exp([w])`` with ``w = (-theta_y, theta_x, 0)``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+
+def sinc(t: float) -> float:
+    """``sin(t) / t``, exact at 0."""
+    return math.sin(t) / t if abs(t) > 1e-8 else 1.0 - t * t / 6.0
+
+
+def versine_over_square(t: float) -> float:
+    """``(1 - cos t) / t^2 = sinc(t/2)^2 / 2``, computed without cancellation."""
+    s = sinc(0.5 * t)
+    return 0.5 * s * s
+
+
+def sine_gap_over_cube(t: float) -> float:
+    """``(t - sin t) / t^3``: a series below 0.5 (where the difference cancels), closed above."""
+    if abs(t) < 0.5:
+        t2 = t * t
+        return 1 / 6 - t2 * (1 / 120 - t2 * (1 / 5040 - t2 * (1 / 362880 - t2 * (1 / 39916800 - t2 / 6227020800))))
+    return (t - math.sin(t)) / (t * t * t)
+
+
+def segment_transform_xy(theta_x: float, theta_y: float, length: float) -> np.ndarray:
+    """Relative transform ``T^i_{i-1}`` (4x4) of a segment given its curvature vector."""
+    t = math.hypot(theta_x, theta_y)
+    a = sinc(t)
+    c = versine_over_square(t)
+    wx, wy = -theta_y, theta_x
+    # Rodrigues with w = (wx, wy, 0): R = I + a [w] + c [w]^2.
+    return np.array(
+        [
+            [1.0 - c * wy * wy, c * wx * wy, a * wy, length * theta_x * c],
+            [c * wx * wy, 1.0 - c * wx * wx, -a * wx, length * theta_y * c],
+            [-a * wy, a * wx, 1.0 - c * t * t, length * a],
+            [0.0, 0.0, 0.0, 1.0],
+        ]
+    )
+
+
+def segment_transform(phi: float, theta: float, length: float) -> np.ndarray:
+    """Relative transform ``T^i_{i-1}`` (4x4) of a segment in the paper's ``(phi, theta)``."""
+    return segment_transform_xy(theta * math.cos(phi), theta * math.sin(phi), length)
+
+
+def segment_com_xy(theta_x: float, theta_y: float, length: float) -> np.ndarray:
+    """Centre of mass of a uniform arc in its base frame (eq. 5) [m].
+
+    ``p_c = L [theta_x g, theta_y g, (1 - cos theta) / theta^2]`` with
+    ``g = (theta - sin theta) / theta^3``: the mean of the arc's points over arc length.
+    """
+    t = math.hypot(theta_x, theta_y)
+    g = sine_gap_over_cube(t)
+    return np.array([length * theta_x * g, length * theta_y * g, length * versine_over_square(t)])
+
+
+def segment_com(phi: float, theta: float, length: float) -> np.ndarray:
+    """Centre of mass of a uniform arc in its base frame (eq. 5) [m], ``(phi, theta)`` form."""
+    return segment_com_xy(theta * math.cos(phi), theta * math.sin(phi), length)
+
+
+def curvature_vectors(q: np.ndarray, coordinates: str) -> list[tuple[float, float]]:
+    """Per-segment curvature vectors ``(theta_x, theta_y)`` of ``q`` in either coordinate set."""
+    v = np.asarray(q, dtype=float).tolist()
+    if coordinates == "theta_xy":
+        return [(v[2 * i], v[2 * i + 1]) for i in range(len(v) // 2)]
+    return [
+        (v[2 * i + 1] * math.cos(v[2 * i]), v[2 * i + 1] * math.sin(v[2 * i]))
+        for i in range(len(v) // 2)
+    ]
+
+
+def chain_frames(
+    q: np.ndarray, lengths: Sequence[float], base: np.ndarray, coordinates: str = "phi_theta"
+) -> list[np.ndarray]:
+    """World transforms of ``S_0 .. S_n``: ``S_i = base T^1_0 ... T^i_{i-1}``."""
+    frames = [np.array(base, dtype=float)]
+    for (tx, ty), length in zip(curvature_vectors(q, coordinates), lengths):
+        frames.append(frames[-1] @ segment_transform_xy(tx, ty, float(length)))
+    return frames
+
+
+def arc_points_xy(theta_x: float, theta_y: float, length: float, s: np.ndarray) -> np.ndarray:
+    """Backbone points at arc-length fractions ``s`` in [0, 1], in the segment's base frame.
+
+    A sub-arc of fraction ``s`` is the segment with curvature vector ``s (theta_x, theta_y)``
+    and length ``s L``, so the point is that sub-segment's tip. Returns ``(len(s), 3)`` [m].
+    """
+    s = np.asarray(s, dtype=float)
+    return np.array([segment_transform_xy(f * theta_x, f * theta_y, f * length)[:3, 3] for f in s])

@@ -1,0 +1,26 @@
+"""A printable summary of an arm: its augmented robot and its dynamics at a sample q."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .arm import SoftArm
+from .presets import load_arm
+
+
+def summary(arm: SoftArm | None = None, q: np.ndarray | None = None) -> str:
+    """The augmented robot's size and ``B(q)``, ``G(q)`` at ``q`` (default: a gentle bend)."""
+    arm = load_arm("katzschmann2019") if arm is None else arm
+    if q is None:
+        q = np.tile([0.5, 0.4], arm.n_segments)
+    B, G = arm.mass_matrix(q), arm.gravity(q)
+    lines = [
+        repr(arm),
+        f"augmented robot: {arm.model.njoints - 1} joints (RRPRRRRPRR per segment), "
+        f"nq = {arm.model.nq}, total mass {arm.masses.sum():.4g} kg",
+        f"tip at q = {np.round(q, 3).tolist()}: {np.round(arm.tip(q), 5).tolist()} m",
+        "B(q) [kg m^2]:",
+        np.array2string(B, precision=3, max_line_width=110),
+        "G(q) [N m]: " + np.array2string(G, precision=4, max_line_width=110),
+    ]
+    return "\n".join(lines)

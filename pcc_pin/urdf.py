@@ -1,0 +1,99 @@
+"""URDF text of the augmented rigid robot: ten DH joints per segment (Table I).
+
+Link and joint layout, per segment ``i``::
+
+    S{i-1} --seg{i}_j1--> seg{i}_l1 --seg{i}_j2--> ... --seg{i}_j10--> seg{i}_l10 --fixed--> S{i}
+
+Joint ``j`` turns (or slides) about its own z axis; its placement in its parent is
+``Rx(alpha_{j-1})`` (identity for ``j = 1``, whose parent is ``S_{i-1}``). The segment's mass is a
+point mass at the origin of ``seg{i}_l5`` (joint 5's body). A fixed joint ``world -> S0`` carries
+the base placement, so the model's frames are world frames.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from xml.sax.saxutils import quoteattr
+
+import numpy as np
+
+from .augmented import TABLE_I
+
+#: Revolute limits [rad]: wide, since phi may wind; Pinocchio's dynamics never clip at them.
+REVOLUTE_LIMIT = 1000.0
+
+
+def _rpy(R: np.ndarray) -> tuple[float, float, float]:
+    """URDF roll-pitch-yaw (``R = Rz(y) Ry(p) Rx(r)``) of a rotation matrix."""
+    pitch = math.atan2(-R[2, 0], math.hypot(R[0, 0], R[1, 0]))
+    if math.cos(pitch) > 1e-12:
+        roll = math.atan2(R[2, 1], R[2, 2])
+        yaw = math.atan2(R[1, 0], R[0, 0])
+    else:  # gimbal lock: put everything in yaw
+        roll = 0.0
+        yaw = math.atan2(-R[0, 1], R[1, 1])
+    return roll, pitch, yaw
+
+
+def _fmt(values: Sequence[float]) -> str:
+    return " ".join(repr(round(float(v), 15) + 0.0) for v in values)
+
+
+def _link(name: str, mass: float | None = None) -> str:
+    if mass is None:
+        return f"  <link name={quoteattr(name)}/>"
+    return (
+        f"  <link name={quoteattr(name)}>\n"
+        f"    <inertial>\n"
+        f'      <origin xyz="0 0 0" rpy="0 0 0"/>\n'
+        f'      <mass value="{mass!r}"/>\n'
+        f'      <inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/>\n'
+        f"    </inertial>\n"
+        f"  </link>"
+    )
+
+
+def _joint(name: str, kind: str, parent: str, child: str, rpy: Sequence[float],
+           xyz: Sequence[float] = (0.0, 0.0, 0.0), limit: tuple[float, float] | None = None) -> str:
+    lines = [
+        f"  <joint name={quoteattr(name)} type={quoteattr(kind)}>",
+        f"    <parent link={quoteattr(parent)}/>",
+        f"    <child link={quoteattr(child)}/>",
+        f'    <origin xyz="{_fmt(xyz)}" rpy="{_fmt(rpy)}"/>',
+    ]
+    if kind != "fixed":
+        lo, hi = limit if limit is not None else (-REVOLUTE_LIMIT, REVOLUTE_LIMIT)
+        lines.append('    <axis xyz="0 0 1"/>')
+        lines.append(f'    <limit lower="{lo!r}" upper="{hi!r}" effort="1000" velocity="1000"/>')
+    lines.append("  </joint>")
+    return "\n".join(lines)
+
+
+def augmented_urdf(
+    lengths: Sequence[float],
+    masses: Sequence[float],
+    base: np.ndarray | None = None,
+    name: str = "pcc_augmented",
+) -> str:
+    """URDF of the augmented robot for segments of ``lengths`` [m] and ``masses`` [kg].
+
+    ``base`` is the 4x4 world placement of ``S_0`` (identity by default).
+    """
+    base = np.eye(4) if base is None else np.asarray(base, dtype=float)
+    parts = [f'<?xml version="1.0"?>\n<robot name={quoteattr(name)}>', _link("world"), _link("S0")]
+    parts.append(_joint("world_to_S0", "fixed", "world", "S0", _rpy(base[:3, :3]), base[:3, 3]))
+    for i, (length, mass) in enumerate(zip(lengths, masses), start=1):
+        parent, alpha_prev = f"S{i - 1}", 0.0
+        for j, row in enumerate(TABLE_I, start=1):
+            child = f"seg{i}_l{j}"
+            parts.append(_link(child, float(mass) if row.has_mass else None))
+            # b lies in (0, L/2]: the prismatic limits leave room and never clip.
+            limit = (0.0, float(length)) if row.kind == "prismatic" else None
+            parts.append(_joint(f"seg{i}_j{j}", row.kind, parent, child, (alpha_prev, 0.0, 0.0),
+                                limit=limit))
+            parent, alpha_prev = child, row.alpha
+        parts.append(_link(f"S{i}"))
+        parts.append(_joint(f"seg{i}_end", "fixed", parent, f"S{i}", (alpha_prev, 0.0, 0.0)))
+    parts.append("</robot>\n")
+    return "\n".join(parts)

@@ -1,0 +1,76 @@
+"""Checks at the package's boundary: arrays of the right shape, finite, parameters in range."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from .errors import NonFiniteError, ParameterError, ShapeError
+
+
+def as_vector(value: object, size: int, name: str) -> np.ndarray:
+    """Return ``value`` as a finite float vector of shape ``(size,)``.
+
+    Raises:
+        ShapeError: the value is not a vector of ``size`` numbers.
+        NonFiniteError: it holds NaN or inf.
+    """
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ShapeError(f"{name} must be a vector of {size} numbers, got {value!r}") from exc
+    if arr.shape != (size,):
+        raise ShapeError(f"{name} must have shape ({size},), got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise NonFiniteError(f"{name} must be finite, got {arr.tolist()}")
+    return arr
+
+
+def as_matrix(value: object, shape: tuple[int, ...], name: str) -> np.ndarray:
+    """Return ``value`` as a finite float array of the given ``shape``."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ShapeError(f"{name} must be an array of shape {shape}, got {value!r}") from exc
+    if arr.shape != shape:
+        raise ShapeError(f"{name} must have shape {shape}, got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise NonFiniteError(f"{name} must be finite")
+    return arr
+
+
+def as_transform(value: object, name: str) -> np.ndarray:
+    """Return ``value`` as a 4x4 homogeneous transform with an orthonormal rotation."""
+    T = as_matrix(value, (4, 4), name)
+    R = T[:3, :3]
+    if not np.allclose(R.T @ R, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0:
+        raise ParameterError(f"{name} must have a proper rotation in its upper-left 3x3 block")
+    if not np.allclose(T[3], [0.0, 0.0, 0.0, 1.0]):
+        raise ParameterError(f"{name} must have last row [0, 0, 0, 1], got {T[3].tolist()}")
+    return T
+
+
+def per_segment(
+    value: float | Sequence[float], n_segments: int, name: str, *, positive: bool
+) -> np.ndarray:
+    """Broadcast a scalar or check a sequence of ``n_segments`` values.
+
+    ``positive`` requires every value > 0; otherwise >= 0 is required.
+    """
+    arr = np.asarray(value, dtype=float) if not isinstance(value, str) else None
+    if arr is None or arr.ndim > 1:
+        raise ShapeError(f"{name} must be a number or a sequence of {n_segments} numbers")
+    if arr.ndim == 0:
+        arr = np.full(n_segments, float(arr))
+    if arr.shape != (n_segments,):
+        raise ShapeError(
+            f"{name} must be a number or a sequence of {n_segments} numbers, got {arr.size}"
+        )
+    if not np.all(np.isfinite(arr)):
+        raise NonFiniteError(f"{name} must be finite, got {arr.tolist()}")
+    if positive and np.any(arr <= 0):
+        raise ParameterError(f"{name} must be > 0, got {arr.tolist()}")
+    if not positive and np.any(arr < 0):
+        raise ParameterError(f"{name} must be >= 0, got {arr.tolist()}")
+    return arr
