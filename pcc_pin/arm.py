@@ -238,3 +238,29 @@ class SoftArm:
         return np.asarray(self._list(value, name))
 
 
+
+    # -- control helpers ----------------------------------------------------------------------
+    def feedforward(self, q: object, dq: object, dq_des: object, ddq_des: object) -> np.ndarray:
+        """``B(q) qdd_des + C(q, qd) qd_des + G(q)`` [N m], the model part of eq. (17).
+
+        With ``C = Jm^T (B_xi dJm/dt + C_xi Jm)``:
+        ``Jm^T [B_xi (Jm qdd_des + dJm/dt qd_des) + C_xi(xi, Jm qd) Jm qd_des + G_xi]``,
+        one CRBA, one Coriolis matrix and one gravity call on the augmented robot.
+        """
+        p = self.point(q)
+        dql, dqd = self._list(dq, "dq"), self._list(dq_des, "dq_des")
+        qdd = np.asarray(self._list(ddq_des, "ddq_des"))
+        xi, J = p.xi(), p.jacobian()
+        vd = J @ np.asarray(dqd)
+        f = pin.computeCoriolisMatrix(self.model, self.data, xi, p.velocity(dql)) @ vd
+        f += pin.crba(self.model, self.data, xi) @ (J @ qdd + p.jacobian_dot(dql) @ np.asarray(dqd))
+        f += pin.computeGeneralizedGravity(self.model, self.data, xi)
+        return p.pullback(f)
+
+    def tip_acceleration_bias(self, q: object, dq: object) -> np.ndarray:
+        """``dJ/dt qd``: the tip's (S_n origin) classical acceleration at ``qdd = 0`` [m/s^2]."""
+        p = self.point(q)
+        xi, v, a = p.rnea_inputs(self._list(dq, "dq"), [0.0] * self.nq)
+        pin.forwardKinematics(self.model, self.data, xi, v, a)
+        return pin.getFrameClassicalAcceleration(self.model, self.data, self._tip_frame,
+                                                 pin.LOCAL_WORLD_ALIGNED).linear.copy()

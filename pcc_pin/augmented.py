@@ -185,13 +185,15 @@ class PhiThetaPoint:
     def jacobian(self) -> np.ndarray:
         """``Jm = dm/dq``, shape ``(10 n, 2 n)``, block-diagonal in segments."""
         n = len(self.shapes)
-        J = np.zeros((10 * n, 2 * n))
+        J = np.zeros((n, 10, n, 2))
+        theta_cols = []
         for i, (_, de, _, _, dbeta, _) in enumerate(self.shapes):
-            r, c = 10 * i, 2 * i
-            J[[r, r + 4, r + 5, r + 9], c] = (1.0, -1.0, 1.0, -1.0)
             db = self.lengths[i] * dbeta
-            J[r + 1: r + 9, c + 1] = (0.5 - de, db, de, 0.0, 0.0, de, db, 0.5 - de)
-        return J
+            theta_cols.append((0.0, 0.5 - de, db, de, 0.0, 0.0, de, db, 0.5 - de, 0.0))
+        seg = np.arange(n)
+        J[seg, :, seg, 0] = (1.0, 0.0, 0.0, 0.0, -1.0, 1.0, 0.0, 0.0, 0.0, -1.0)
+        J[seg, :, seg, 1] = theta_cols
+        return J.reshape(10 * n, 2 * n)
 
     def jacobian_dot(self, dq: list[float]) -> np.ndarray:
         """``dJm/dt`` at velocity ``dq``, shape ``(10 n, 2 n)``."""

@@ -1,0 +1,57 @@
+"""Second-order closed-loop inverse kinematics of the tip (eq. 21), online.
+
+    qdd_d = J^+ (pdd_d + K_D (pd_d - J qd_d) + K_P (p_d - p) - dJ/dt qd_d)
+            - (I - J^+ J) k_null qd_d
+
+with ``J`` the tip Jacobian of the PCC model at ``q_d``, ``p`` the MEASURED tip (so the loop
+also corrects the model's mismatch with the real arm), and the damped pseudo-inverse
+``J^+ = J^T (J J^T + lambda^2 I)^-1``. The redundant motion is damped in the null space.
+``q_d, qd_d`` are integrated by semi-implicit Euler at the control period.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .arm import SoftArm
+
+
+class TipIK:
+    """Online CLIK producing ``(q_d, qd_d, qdd_d)`` from a tip target.
+
+    Args:
+        arm: the model.
+        kp: position gain [1/s^2] (the paper's lambda); kd: velocity gain [1/s].
+        damping: lambda of the damped pseudo-inverse [m].
+        null_damping: k_null [1/s].
+    """
+
+    def __init__(self, arm: SoftArm, kp: float = 40.0, kd: float = 2 * 40.0 ** 0.5 * 1.2,
+                 damping: float = 0.02, null_damping: float = 5.0) -> None:
+        self.arm = arm
+        self.kp, self.kd = float(kp), float(kd)
+        self.damping, self.null_damping = float(damping), float(null_damping)
+        self.q = np.zeros(arm.nq)
+        self.dq = np.zeros(arm.nq)
+
+    def reset(self, q: np.ndarray, dq: np.ndarray | None = None) -> None:
+        """Start from configuration ``q`` (e.g. the first estimate) at rest."""
+        self.q = np.array(q, dtype=float)
+        self.dq = np.zeros(self.arm.nq) if dq is None else np.array(dq, dtype=float)
+
+    def update(self, dt: float, tip: np.ndarray, p_d: np.ndarray, dp_d: np.ndarray,
+               ddp_d: np.ndarray, tip_velocity: np.ndarray | None = None
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """One control period ``dt`` [s] with the measured ``tip`` [m] (and, if given, its
+        measured velocity [m/s], used in place of the model's ``J qd_d``); returns the new
+        ``(q_d, qd_d, qdd_d)``."""
+        arm, q, dq = self.arm, self.q, self.dq
+        J = arm.tip_jacobian(q)
+        bias = arm.tip_acceleration_bias(q, dq)
+        v = J @ dq if tip_velocity is None else tip_velocity
+        a = ddp_d + self.kd * (dp_d - v) + self.kp * (p_d - tip) - bias
+        Jp = np.linalg.solve(J @ J.T + self.damping ** 2 * np.eye(3), J).T
+        ddq = Jp @ a - self.null_damping * (dq - Jp @ (J @ dq))
+        self.dq = dq + dt * ddq
+        self.q = q + dt * self.dq
+        return self.q.copy(), self.dq.copy(), ddq

@@ -1,0 +1,156 @@
+"""The simulated closed loop: plant + estimator + IK + controller at a fixed rate, logged."""
+
+from __future__ import annotations
+
+import math
+import time as _time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .arm import SoftArm
+from .errors import DivergenceError, InputError, PccPinError
+from .pipeline import ControlPipeline, Tick
+from .sim.plant import Plant
+from .trajectories import Reference
+
+_ARRAYS = ("t", "q", "dq", "q_des", "dq_des", "tip", "tip_des", "tau_a")
+
+
+@dataclass
+class Log:
+    """One row per control tick: time [s], configurations [rad], tips [m], moments [N m]."""
+
+    t: np.ndarray
+    q: np.ndarray
+    dq: np.ndarray
+    q_des: np.ndarray
+    dq_des: np.ndarray
+    tip: np.ndarray
+    tip_des: np.ndarray
+    tau_a: np.ndarray
+    n_segments: int
+    coordinates: str
+    lengths: np.ndarray
+    base: np.ndarray
+    wall_time: float = 0.0
+    meta: dict = field(default_factory=dict)
+
+    @property
+    def tip_error(self) -> np.ndarray:
+        """``|tip - tip_des|`` per tick [m]."""
+        return np.linalg.norm(self.tip - self.tip_des, axis=1)
+
+    @property
+    def real_time_factor(self) -> float:
+        """Simulated time over wall time."""
+        span = float(self.t[-1] - self.t[0]) if self.t.size > 1 else 0.0
+        return span / self.wall_time if self.wall_time > 0 else math.inf
+
+    def window(self, t0: float, t1: float = math.inf) -> np.ndarray:
+        """Boolean mask of the ticks with ``t0 <= t <= t1``."""
+        return (self.t >= t0) & (self.t <= t1)
+
+    def save(self, path: str | Path) -> Path:
+        """Write an ``.npz`` (loadable with :meth:`load`)."""
+        path = Path(path)
+        np.savez_compressed(path, **{k: getattr(self, k) for k in _ARRAYS},
+                            n_segments=self.n_segments, coordinates=self.coordinates,
+                            lengths=self.lengths, base=self.base, wall_time=self.wall_time)
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> Log:
+        """Read a log written by :meth:`save`; a missing or foreign file is a clear error."""
+        path = Path(path)
+        if not path.is_file():
+            raise InputError(f"log file {str(path)!r} does not exist")
+        try:
+            with np.load(path) as z:
+                kw = {k: z[k] for k in _ARRAYS}
+                return cls(**kw, n_segments=int(z["n_segments"]),
+                           coordinates=str(z["coordinates"]), lengths=z["lengths"],
+                           base=z["base"], wall_time=float(z["wall_time"]))
+        except (KeyError, ValueError, OSError) as exc:
+            raise InputError(f"{str(path)!r} is not a pcc-pin log: {exc}") from exc
+
+
+class _Recorder:
+    def __init__(self, n_ticks: int, nq: int) -> None:
+        self.k = 0
+        self.t = np.zeros(n_ticks)
+        self.rows = {name: np.zeros((n_ticks, 3 if "tip" in name else nq))
+                     for name in _ARRAYS[1:]}
+
+    def add(self, t: float, tick: Tick) -> None:
+        k = self.k
+        self.t[k] = t
+        for name, arr in self.rows.items():
+            arr[k] = getattr(tick, name)
+        self.k += 1
+
+    def log(self, arm: SoftArm, wall: float, **meta: object) -> Log:
+        k = self.k
+        return Log(t=self.t[:k], **{n: a[:k] for n, a in self.rows.items()},
+                   n_segments=arm.n_segments, coordinates=arm.coordinates,
+                   lengths=arm.lengths.copy(), base=arm.base.copy(), wall_time=wall, meta=meta)
+
+
+def run_closed_loop(plant: Plant, arm: SoftArm, reference: Reference, duration: float,
+                    rate_hz: float = 1000.0, *, pipeline: ControlPipeline | None = None,
+                    progress: bool = True, max_moment: float = 100.0,
+                    max_tip_distance: float | None = None) -> Log:
+    """Run ``plant`` under the paper's controller for ``duration`` [s] at ``rate_hz``.
+
+    Each tick: read ``plant.frames()``, estimate, reference/IK, control, ``plant.apply``,
+    ``plant.step(1 / rate_hz)``. Any ``Plant`` works: nothing else of it is touched.
+
+    Raises:
+        DivergenceError: a non-finite or out-of-envelope value (moments above ``max_moment``
+            N m, tip farther than ``max_tip_distance`` from the base, default twice the arm's
+            length); the partial log is attached as ``exc.log``.
+        InputError: bad arguments, or a plant whose S_0 differs from ``arm.base``.
+    """
+    if not duration > 0 or not rate_hz > 0:
+        raise InputError(f"duration and rate_hz must be > 0, got {duration}, {rate_hz}")
+    if getattr(plant, "n_segments", None) != arm.n_segments:
+        raise InputError(f"plant has {getattr(plant, 'n_segments', None)} segments, "
+                         f"arm has {arm.n_segments}")
+    pipe = pipeline or ControlPipeline(arm, reference)
+    dt = 1.0 / rate_hz
+    n_ticks = int(round(duration * rate_hz))
+    reach = 2.0 * float(arm.lengths.sum()) if max_tip_distance is None else max_tip_distance
+    rec = _Recorder(n_ticks, arm.nq)
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=n_ticks, unit="tick", desc="closed loop", mininterval=0.5,
+                   leave=False)
+    start = _time.perf_counter()
+    t0 = plant.time
+    try:
+        for k in range(n_ticks):
+            t = t0 + k * dt
+            frames = plant.frames()
+            tick = pipe.tick(t, frames)
+            bad = (not np.all(np.isfinite(tick.tau_a))) or np.abs(tick.tau_a).max() > max_moment
+            if bad or np.linalg.norm(tick.tip - arm.base[:3, 3]) > reach:
+                raise DivergenceError(
+                    f"closed loop diverged at t = {t:.3f} s: |tau_a| = "
+                    f"{np.abs(tick.tau_a).max():.3g} N m, tip {np.round(tick.tip, 3).tolist()}")
+            rec.add(t, tick)
+            plant.apply(tick.tau_a)
+            plant.step(dt)
+            if bar is not None and k % 100 == 0:
+                bar.update(min(100, n_ticks - bar.n))
+    except PccPinError as exc:
+        exc.log = rec.log(arm, _time.perf_counter() - start)  # type: ignore[attr-defined]
+        raise
+    finally:
+        if bar is not None:
+            bar.close()
+    return rec.log(arm, _time.perf_counter() - start, rate_hz=rate_hz)
+
+

@@ -1,0 +1,114 @@
+"""One control tick, shared by the simulated and the hardware loop: frames in, moments out.
+
+    frames -> estimator (q, qd) -> reference (tip: IK; configuration: as is) -> controller (17)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .arm import SoftArm
+from .control import PccController
+from .errors import InputError, ShapeError
+from .estimation import ConfigurationEstimator
+from .ik import TipIK
+from .trajectories import Reference, blend
+
+
+@dataclass
+class Tick:
+    """What one tick saw and decided (everything the log keeps)."""
+
+    q: np.ndarray
+    dq: np.ndarray
+    q_des: np.ndarray
+    dq_des: np.ndarray
+    ddq_des: np.ndarray
+    tip: np.ndarray
+    tip_des: np.ndarray
+    tau_a: np.ndarray
+
+
+def reference_kind(reference: Reference, arm: SoftArm) -> str:
+    """``"tip"`` for (3,) targets, ``"configuration"`` for (2n,), else a clear error."""
+    try:
+        out = reference(0.0)
+        shapes = [np.shape(x) for x in out]
+    except Exception as exc:  # a user's callable: say what failed
+        raise InputError(f"reference(0.0) failed: {exc}") from exc
+    if len(shapes) != 3 or len(set(shapes)) != 1:
+        raise ShapeError(f"reference(t) must return (x, dx, ddx) of equal shapes, got {shapes}")
+    if shapes[0] == (3,):
+        return "tip"
+    if shapes[0] == (arm.nq,):
+        return "configuration"
+    raise ShapeError(f"reference(t) must return arrays of shape (3,) (tip) or ({arm.nq},) "
+                     f"(configuration), got {shapes[0]}")
+
+
+class ControlPipeline:
+    """Estimator, reference (with IK for tip targets) and controller for ``arm``.
+
+    Args:
+        arm: the controller's model (its base must be the plant's S_0).
+        reference: callable ``t -> (x, dx, ddx)``, tip (3,) or configuration (2n,).
+        controller, ik, estimator: defaults are built from ``arm``.
+        blend_time: a tip reference is reached from the initial tip over this time [s]
+            (quintic blend; the lemniscate starts far from a straight arm).
+    """
+
+    def __init__(self, arm: SoftArm, reference: Reference, *,
+                 controller: PccController | None = None, ik: TipIK | None = None,
+                 estimator: ConfigurationEstimator | None = None, blend_time: float = 5.0,
+                 ) -> None:
+        self.arm = arm
+        self.reference = reference
+        self.kind = reference_kind(reference, arm)
+        self.controller = controller or PccController(arm)
+        self.ik = ik or TipIK(arm)
+        self.estimator = estimator or ConfigurationEstimator(arm.n_segments, arm.coordinates)
+        self.blend_time = float(blend_time)
+        self._target: Reference = reference
+        self.measured_tip_velocity = True
+        self._t0: float | None = None
+        self._t_prev = 0.0
+        self._tip_prev = np.zeros(3)
+        self._tip_vel = np.zeros(3)
+
+    def check_base(self, frames: list[np.ndarray], atol: float = 1e-6) -> None:
+        if np.abs(np.asarray(frames[0]) - self.arm.base).max() > atol:
+            raise InputError("the plant's S_0 (first frame) differs from arm.base: give the arm "
+                             f"base=\n{np.round(np.asarray(frames[0]), 6)}")
+
+    def tick(self, t: float, frames: list[np.ndarray]) -> Tick:
+        """Frames seen at time ``t`` [s] -> segment moments and everything in between."""
+        q, dq = self.estimator.update(t, frames)
+        tip = np.asarray(frames[-1])[:3, 3]
+        if self._t0 is None:
+            self.check_base(frames)
+            self._t0 = self._t_prev = t
+            self._tip_prev = tip.copy()
+            self.ik.reset(q)
+            if self.kind == "tip" and self.blend_time > 0:
+                self._target = blend(self.reference, tip, self.blend_time)
+        dt = t - self._t_prev
+        self._t_prev = t
+        if dt > 0:  # filtered differences, like the estimator's
+            raw = (tip - self._tip_prev) / dt
+            fc = self.estimator.cutoff_hz
+            a = 1.0 if fc is None else dt / (dt + 1.0 / (2 * np.pi * fc))
+            self._tip_vel = self._tip_vel + a * (raw - self._tip_vel)
+        self._tip_prev = tip.copy()
+        x, dx, ddx = self._target(t - self._t0)
+        if self.kind == "tip":
+            vel = self._tip_vel if self.measured_tip_velocity else None
+            q_des, dq_des, ddq_des = self.ik.update(dt, tip, x, dx, ddx, vel) if dt > 0 else (
+                self.ik.q.copy(), self.ik.dq.copy(), np.zeros(self.arm.nq))
+            tip_des = np.asarray(x, float)
+        else:
+            q_des, dq_des, ddq_des = (np.asarray(v, float) for v in (x, dx, ddx))
+            tip_des = self.arm.tip(q_des)
+        tau = self.controller.torque(q, dq, q_des, dq_des, ddq_des)
+        return Tick(q, dq, q_des, dq_des, ddq_des, tip, tip_des, tau)

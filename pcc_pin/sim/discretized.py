@@ -1,0 +1,454 @@
+"""The "real" soft arm of Sec. VI: each segment a chain of rigid links on x-y joint pairs.
+
+Katzschmann et al. (2019) test their PCC controller against a finer model of the arm: every
+segment is split into ``links_per_segment`` rigid links of equal length, consecutive links
+joined by two revolute joints with a spring and a damper each. Read literally (a twist joint
+then one bending joint) such an arm cannot bend about x when straight, so, as MODEL.md says,
+each link here starts with a joint about its local x axis, then one about its local y axis.
+
+Model (all SI units)
+--------------------
+Segment ``i`` (length ``L_i`` [m], mass ``mu_i`` [kg]) has ``N = links_per_segment`` links of
+length ``l_i = L_i / N`` and mass ``m_i = mu_i / N``, each a uniform solid cylinder of radius
+``r`` along its local z axis: centre of mass at ``l_i / 2`` on z, inertia about it
+``Ixx = Iyy = m (3 r^2 + l^2) / 12``, ``Izz = m r^2 / 2``. Link ``k``'s x joint sits at the end
+of link ``k - 1`` (``Tz(l)`` in that link's frame), or at ``S_0`` for the very first link; its
+y joint sits at the same place. ``S_i`` is the distal end of segment ``i``'s last link.
+
+Every joint of segment ``i`` has a linear spring ``k_i`` [N m/rad] with zero rest angle and a
+damper ``beta_i`` [N m s/rad]:
+
+    M(q) qdd + n(q, qd) = tau_m(q) - K q - D qd,     K = diag(k), D = diag(beta),
+
+with ``n`` the Coriolis, centrifugal and gravity terms. The segment moment ``m_i`` (x, y in
+``S_{i-1}``) acts as ``+m_i`` on the last link of segment ``i`` and ``-m_i`` on the link before
+its first (the fixed base for segment 1). A pure moment ``m`` on a body of a serial chain does
+the virtual work ``m . omega_body = sum_j (a_j . m) qd_j`` over the joints ``j`` upstream of the
+body (``a_j`` the joint axis in the world), so the pair of opposite moments contributes only on
+the joints of segment ``i`` themselves:
+
+    tau_m[j] = a_j(q) . R_{S_{i-1}}(q) [tx_i, ty_i, 0]      for every joint j of segment i,
+
+which equals ``Jw_last^T m_w - Jw_prev^T m_w`` with the angular frame Jacobians (tested).
+
+Integration
+-----------
+The springs and dampers are stiff against the tiny link inertias (``~2e-5 kg m^2``, damping
+3 N m s/rad: rates ``~1e5 /s``), so explicit schemes need microsecond steps. ``step`` uses
+linearly-implicit Euler with the spring and damper forces taken at the *new* state,
+``-K q+ - D v+`` with ``q+ = q + h v+``, everything else (moments, Coriolis, gravity) at the
+old one:
+
+    M(q) (v+ - v) / h = tau_m(q) - n(q, v) - K (q + h v+) - D v+
+    <=>  (M(q) + h D + h^2 K) a = tau_m(q) - n(q, v) - K q - (D + h K) v,
+    v+ = v + h a,   q+ = q + h v+.
+
+The matrix ``M + h D + h^2 K`` is ``M`` plus a diagonal, i.e. a mass matrix with "armature"
+``h D + h^2 K``; Pinocchio's articulated-body algorithm solves such a system in O(n) without
+forming it, so one ``aba`` call on a copy of the model carrying that armature performs the
+whole solve (equal to a Cholesky solve of the dense system to round-off; tested). The scheme
+is unconditionally stable for the linear spring-damper part, L-stable on stiff modes, and
+dissipates the energy of a mode of frequency ``w`` at the relative rate ``~h w^2`` per unit
+time: it does not conserve energy. ``scheme="symplectic"`` keeps the damper implicit but
+takes the spring at the old state (``(M + h D) a = tau_m - n - K q - D v``): with zero damping
+this is (velocity-form) symplectic Euler, whose energy error is O(h) (about 1 % of the energy
+above rest per second at h = 0.1 ms for the default arm, halving with h), but it is stable
+only for ``h < 2 / w_max`` (about 0.9 ms undamped for the default arm, ``w_max ~ 2160
+rad/s``): it is for energy checks, not for the closed loop.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Literal
+
+import numpy as np
+import pinocchio as pin
+
+from ..errors import DivergenceError, ParameterError
+from ..validation import as_transform, as_vector, per_segment
+
+__all__ = ["DiscretizedArm"]
+
+Scheme = Literal["implicit", "symplectic"]
+
+# |qdd| [rad/s^2] above which a step is reported as diverged: far beyond any physical motion
+# (the implicit springs bound |qdd| to ~1e5 per N m of moment), far below float overflow.
+_ACCEL_LIMIT = 1e100
+
+
+def _positive_int(value: object, name: str) -> int:
+    """Return ``value`` as an int >= 1, or raise :class:`ParameterError` naming it."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise ParameterError(f"{name} must be an integer >= 1, got {value!r}")
+    if value < 1:
+        raise ParameterError(f"{name} must be an integer >= 1, got {value}")
+    return int(value)
+
+
+def _positive_float(value: object, name: str, *, allow_zero: bool = False) -> float:
+    """Return ``value`` as a finite float > 0 (>= 0 with ``allow_zero``), else raise.
+
+    Raises:
+        ParameterError: naming ``name`` and the range.
+    """
+    bound = ">= 0" if allow_zero else "> 0"
+    try:
+        x = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError) as exc:
+        raise ParameterError(f"{name} must be a number {bound}, got {value!r}") from exc
+    if not math.isfinite(x) or x < 0.0 or (x == 0.0 and not allow_zero):
+        raise ParameterError(f"{name} must be a finite number {bound}, got {value!r}")
+    return x
+
+
+class DiscretizedArm:
+    """A multi-segment soft arm as a chain of rigid links on x-y joint pairs (Sec. VI).
+
+    Meets the :class:`pcc_pin.sim.plant.Plant` protocol.
+
+    Args:
+        n_segments: number of actuated segments ``n`` (>= 1).
+        length: segment length(s) ``L_i`` [m]: a number or ``n_segments`` numbers, > 0.
+        mass: segment mass(es) ``mu_i`` [kg]: a number or ``n_segments`` numbers, > 0.
+        links_per_segment: rigid links per segment (>= 1); the arm has
+            ``2 n links_per_segment`` joints.
+        stiffness: per-joint spring ``k_i`` [N m/rad] of each segment's joints, >= 0.
+        damping: per-joint damper ``beta_i`` [N m s/rad] of each segment's joints, >= 0.
+        radius: link (cylinder) radius ``r`` [m], >= 0.
+        base: 4x4 world placement of ``S_0``; default: hanging down (rotation of pi about x).
+        gravity: gravity acceleration in the world [m/s^2].
+        max_step: largest integration substep [s]; ``step(dt)`` takes
+            ``ceil(dt / max_step)`` equal substeps.
+        scheme: ``"implicit"`` (spring and damper implicit; default, for the closed loop) or
+            ``"symplectic"`` (damper implicit, spring explicit; for energy checks at small
+            steps). See the module docstring.
+
+    Attributes:
+        model: the Pinocchio model (no armature: its ``crba``/``aba`` are the arm's physics).
+            Treat it as read-only: the integrator runs on a private copy made at construction.
+        data: a ``Data`` of :attr:`model` for the caller's own Pinocchio calls (the arm keeps
+            its own, private ones).
+        base: 4x4 world placement of ``S_0``.
+        n_segments, links_per_segment: as given.
+        time: simulated time [s] since :meth:`reset`.
+        lengths, masses, stiffness, damping: per-segment arrays ``(n,)``.
+        link_lengths: ``(n,)`` link length ``l_i`` of each segment [m].
+        joint_stiffness, joint_damping: ``(nv,)`` diagonals of ``K`` and ``D``.
+        segment_joint_slices: ``n`` slices into ``q``/``v``; within a segment's slice the
+            joints alternate x, y, x, y, ... (link by link, base to tip).
+        x_joints, y_joints: ``(n, links_per_segment)`` indices into ``q`` of the x and y joints.
+        frame_ids: Pinocchio frame ids of ``S_0 .. S_n``.
+    """
+
+    def __init__(
+        self,
+        n_segments: int = 4,
+        length: float | Sequence[float] = 0.25,
+        mass: float | Sequence[float] = 0.25,
+        links_per_segment: int = 6,
+        stiffness: float | Sequence[float] = 12.0,
+        damping: float | Sequence[float] = 3.0,
+        radius: float = 0.02,
+        base: np.ndarray | None = None,
+        gravity: Sequence[float] | np.ndarray = (0.0, 0.0, -9.81),
+        *,
+        max_step: float = 1e-3,
+        scheme: Scheme = "implicit",
+    ) -> None:
+        n = _positive_int(n_segments, "n_segments")
+        links = _positive_int(links_per_segment, "links_per_segment")
+        self.n_segments: int = n
+        self.links_per_segment: int = links
+        self.lengths: np.ndarray = per_segment(length, n, "length", positive=True)
+        self.masses: np.ndarray = per_segment(mass, n, "mass", positive=True)
+        self.stiffness: np.ndarray = per_segment(stiffness, n, "stiffness", positive=False)
+        self.damping: np.ndarray = per_segment(damping, n, "damping", positive=False)
+        self.radius: float = _positive_float(radius, "radius", allow_zero=True)
+        if base is None:
+            # The paper's arm hangs down: S_0's z axis along world -z (rotation of pi about x).
+            base = np.diag([1.0, -1.0, -1.0, 1.0])
+        self.base: np.ndarray = as_transform(base, "base").copy()
+        self.gravity: np.ndarray = as_vector(gravity, 3, "gravity").copy()
+        self.max_step: float = _positive_float(max_step, "max_step")
+        if scheme not in ("implicit", "symplectic"):
+            raise ParameterError(f"scheme must be 'implicit' or 'symplectic', got {scheme!r}")
+        self.scheme: Scheme = scheme
+        self.link_lengths: np.ndarray = self.lengths / links
+
+        self.model: pin.Model = self._build_model()
+        # The caller's Data; the arm computes on private ones, so Pinocchio calls on this one
+        # can never desynchronise the arm's cached kinematics.
+        self.data: pin.Data = self.model.createData()
+        self._data: pin.Data = self.model.createData()  # kinematics at self._q (when fresh)
+        nv = self.model.nv
+        self.nv: int = nv
+
+        per_seg = 2 * links
+        self.segment_joint_slices: list[slice] = [
+            slice(i * per_seg, (i + 1) * per_seg) for i in range(n)
+        ]
+        idx = np.arange(nv).reshape(n, links, 2)
+        self.x_joints: np.ndarray = idx[:, :, 0].copy()
+        self.y_joints: np.ndarray = idx[:, :, 1].copy()
+        # Segment of each joint (for broadcasting per-segment quantities onto joints).
+        self._seg_of_joint: np.ndarray = np.repeat(np.arange(n), per_seg)
+        self.joint_stiffness: np.ndarray = self.stiffness[self._seg_of_joint].copy()
+        self.joint_damping: np.ndarray = self.damping[self._seg_of_joint].copy()
+        # The Pinocchio joint (index into data.oMi) whose body carries S_i, i = 1..n; all
+        # joints are 1-DoF, so joint id = velocity index + 1 (id 0 is the universe).
+        self._tip_joint: list[int] = [(i + 1) * per_seg for i in range(n)]
+
+        # A private copy whose armature carries h D + h^2 K: aba on it is the implicit solve.
+        self._int_model: pin.Model = self.model.copy()
+        self._int_data: pin.Data = self._int_model.createData()
+        self._armature_h: float = float("nan")
+
+        self.time: float = 0.0
+        self._q: np.ndarray = np.zeros(nv)
+        self._v: np.ndarray = np.zeros(nv)
+        self._tau_a: np.ndarray = np.zeros(2 * n)
+        self._active = False  # any nonzero held moment (skip the mapping when all are zero)
+        self._kin_fresh = False  # data.oMi matches self._q
+        # The world axes of S_{i-1} are joint axes (see _moment_torques): x = axis of segment
+        # i's first x joint, y = axis of segment i-1's last y joint (i >= 2).
+        first_x = self.x_joints[:, 0]
+        last_y = self.y_joints[:, -1]
+        self._axis_cols: np.ndarray = np.concatenate([first_x, last_y[:-1]])
+        seg = np.arange(n)
+        rows = np.concatenate([seg, n + seg[:-1]])  # rows of _axis_cols
+        cols = np.concatenate([seg, seg[1:]])  # the segment each axis serves
+        self._mix_flat: np.ndarray = np.ravel_multi_index((rows, cols), (2 * n - 1, n))
+        self._mix_src: np.ndarray = np.concatenate([2 * seg, 2 * seg[1:] + 1])  # tx_i, ty_i
+        self._base_y0: np.ndarray = np.zeros((3, n))
+        self._base_y0[:, 0] = self.base[:3, 1]
+        self._mix: np.ndarray = np.zeros((2 * n - 1, n))
+        self._mix0: np.ndarray = np.zeros((3, n))
+        self._neg_k: np.ndarray = -self.joint_stiffness
+        self._neg_c: np.ndarray = -self.joint_damping
+        self.reset()
+
+    # ------------------------------------------------------------------ construction
+    def _build_model(self) -> pin.Model:
+        """The kinematic tree: per link an RX then an RY joint, the cylinder on the RY joint."""
+        model = pin.Model()
+        model.name = "discretized_arm"
+        model.gravity = pin.Motion(np.concatenate([self.gravity, np.zeros(3)]))
+        self.frame_ids: list[int] = [
+            model.addFrame(pin.Frame("S_0", 0, 0, pin.SE3(self.base), pin.FrameType.OP_FRAME))
+        ]
+        parent = 0
+        placement = pin.SE3(self.base)  # of the very first x joint: S_0
+        r2 = self.radius**2
+        for i in range(self.n_segments):
+            l = float(self.link_lengths[i])
+            m = float(self.masses[i]) / self.links_per_segment
+            inertia = pin.Inertia(
+                m,
+                np.array([0.0, 0.0, 0.5 * l]),
+                np.diag([m * (3 * r2 + l * l) / 12] * 2 + [m * r2 / 2]),
+            )
+            tip = pin.SE3(np.eye(3), np.array([0.0, 0.0, l]))
+            for k in range(self.links_per_segment):
+                name = f"seg{i + 1}_link{k + 1}"
+                jx = model.addJoint(parent, pin.JointModelRX(), placement, f"{name}_rx")
+                jy = model.addJoint(jx, pin.JointModelRY(), pin.SE3.Identity(), f"{name}_ry")
+                model.appendBodyToJoint(jy, inertia, pin.SE3.Identity())
+                model.addFrame(pin.Frame(name, jy, 0, pin.SE3.Identity(), pin.FrameType.BODY))
+                parent, placement = jy, tip
+            self.frame_ids.append(
+                model.addFrame(pin.Frame(f"S_{i + 1}", parent, 0, tip, pin.FrameType.OP_FRAME))
+            )
+        return model
+
+    # ------------------------------------------------------------------ Plant protocol
+    def reset(self) -> None:
+        """Straight (``q = 0``), at rest (``v = 0``), ``time = 0``, no moment held."""
+        self._q = np.zeros(self.nv)
+        self._v = np.zeros(self.nv)
+        self.apply(np.zeros(2 * self.n_segments))
+        self._kin_fresh = False
+        self.time = 0.0
+
+    def frames(self) -> list[np.ndarray]:
+        """World 4x4 transforms of ``S_0 .. S_n`` (new arrays; ``S_0`` is :attr:`base`)."""
+        self._update_kinematics()
+        model, data = self.model, self._data
+        # updateFramePlacement does the one SE3 product per frame in C++ (cheaper than numpy).
+        return [self.base.copy()] + [
+            pin.updateFramePlacement(model, data, f).homogeneous for f in self.frame_ids[1:]
+        ]
+
+    def apply(self, tau_a: np.ndarray | Sequence[float]) -> None:
+        """Hold the segment moments ``[tx_1, ty_1, ..., tx_n, ty_n]`` [N m] until changed.
+
+        ``(tx_i, ty_i)`` are the x, y components in ``S_{i-1}`` (which moves with the arm) of
+        the moment acting on the tip of segment ``i`` against its base.
+
+        Raises:
+            ShapeError: ``tau_a`` is not of shape ``(2 n,)``.
+            NonFiniteError: it holds NaN or inf.
+        """
+        self._tau_a = as_vector(tau_a, 2 * self.n_segments, "tau_a").copy()
+        self._active = bool(self._tau_a.any())  # the method: np.any() costs ~3 us here
+        self._mix, self._mix0 = self._moment_mix(self._tau_a)
+
+    def step(self, dt: float, substeps: int | None = None) -> None:
+        """Advance by ``dt`` [s] in equal linearly-implicit substeps.
+
+        Args:
+            dt: time to advance [s], > 0.
+            substeps: number of equal substeps; default ``ceil(dt / max_step)`` (so with the
+                default ``max_step`` a 1 ms step is a single substep).
+
+        Raises:
+            ParameterError: ``dt`` is not a finite number > 0, or ``substeps`` < 1.
+            DivergenceError: the state became NaN/inf (the state is left at the last finite
+                value and ``time`` at the start of the failing substep).
+        """
+        dt = _positive_float(dt, "dt")
+        if substeps is None:
+            n_sub = max(1, math.ceil(dt / self.max_step - 1e-9))  # 1e-9: 1 ms / 1 ms is 1
+        else:
+            n_sub = _positive_int(substeps, "substeps")
+        h = dt / n_sub
+        if h != self._armature_h:  # the armature depends on h: rebuild only when h changes
+            self._set_armature(h)
+        for _ in range(n_sub):
+            self._substep(h)
+            self.time += h
+
+    # ------------------------------------------------------------------ extras
+    @property
+    def joint_positions(self) -> np.ndarray:
+        """Copy of the joint angles ``q`` [rad], shape ``(nv,)`` (see ``segment_joint_slices``)."""
+        return self._q.copy()
+
+    @property
+    def joint_velocities(self) -> np.ndarray:
+        """Copy of the joint rates ``v`` [rad/s], shape ``(nv,)``."""
+        return self._v.copy()
+
+    @property
+    def joint_names(self) -> list[str]:
+        """Names of the joints in ``q`` order, e.g. ``seg2_link3_rx``."""
+        return list(self.model.names)[1:]
+
+    def state(self) -> tuple[np.ndarray, np.ndarray]:
+        """Copies of ``(q, v)`` [rad], [rad/s], each of shape ``(nv,)``."""
+        return self._q.copy(), self._v.copy()
+
+    def set_state(self, q: np.ndarray | Sequence[float], v: np.ndarray | Sequence[float]) -> None:
+        """Set the joint angles ``q`` [rad] and rates ``v`` [rad/s] (shapes ``(nv,)``).
+
+        ``time`` and the held moment are kept.
+        """
+        self._q = as_vector(q, self.nv, "q").copy()
+        self._v = as_vector(v, self.nv, "v").copy()
+        self._kin_fresh = False
+
+    def energy(self) -> float:
+        """Total energy [J]: ``v^T M v / 2 - sum m_b g . c_b + q^T K q / 2``.
+
+        The gravity potential is zero with every centre of mass at the world origin's height
+        (Pinocchio's convention); the springs are at rest when straight.
+        """
+        kinetic = pin.computeKineticEnergy(self.model, self._data, self._q, self._v)
+        potential = pin.computePotentialEnergy(self.model, self._data, self._q)
+        self._kin_fresh = True  # both ran the forward kinematics at self._q
+        elastic = 0.5 * float(np.dot(self.joint_stiffness * self._q, self._q))
+        return float(kinetic + potential + elastic)
+
+    def moment_torques(self, tau_a: np.ndarray | Sequence[float] | None = None) -> np.ndarray:
+        """Generalised torques ``tau_m(q)`` [N m] of segment moments at the current state.
+
+        Args:
+            tau_a: ``(2 n,)`` moments as in :meth:`apply`; default the held ones.
+        """
+        if tau_a is None:
+            tau_a = self._tau_a
+        else:
+            tau_a = as_vector(tau_a, 2 * self.n_segments, "tau_a")
+        self._update_kinematics()
+        return self._moment_torques(tau_a)
+
+    def link_points(self) -> np.ndarray:
+        """World positions [m] of the base and every link's distal end, shape ``(N + 1, 3)``."""
+        self._update_kinematics()
+        oMi = self._data.oMi
+        pts = [self.base[:3, 3].copy()]
+        for i in range(self.n_segments):
+            l = self.link_lengths[i]
+            for jy in self.y_joints[i] + 1:
+                M = oMi[int(jy)]
+                pts.append(M.translation + l * M.rotation[:, 2])
+        return np.array(pts)
+
+    # ------------------------------------------------------------------ internals
+    def _update_kinematics(self) -> None:
+        """Forward kinematics of :attr:`data` at the current ``q``, unless already done."""
+        if not self._kin_fresh:
+            pin.forwardKinematics(self.model, self._data, self._q)
+            self._kin_fresh = True
+
+    def _moment_mix(self, tau_a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(mix, mix0)`` with ``m_w = axes[:, axis_cols] @ mix + mix0`` (see below)."""
+        mix = np.zeros((2 * self.n_segments - 1, self.n_segments))
+        # tx_i times the x axis of S_{i-1}, ty_i (i >= 2) times its y axis (one flat scatter).
+        mix.flat[self._mix_flat] = tau_a[self._mix_src]
+        # S_0's y axis is fixed: the base's.
+        return mix, self._base_y0 * tau_a[1]
+
+    def _moment_torques(self, tau_a: np.ndarray) -> np.ndarray:
+        """``tau_m[j] = a_j . m_w,i`` for the joints ``j`` of segment ``i``; needs fresh FK.
+
+        ``m_w,i = R_{S_{i-1}} [tx_i, ty_i, 0]`` needs only two world axes of ``S_{i-1}``, and
+        both are joint axes already in the Jacobian: segment ``i``'s first x joint sits at
+        ``S_{i-1}`` with no rotation in between (a rotation about x keeps x), and ``S_{i-1}``
+        has the orientation of segment ``i-1``'s last y joint (a rotation about y keeps y).
+        This avoids reading rotations out of ``data.oMi`` one by one (slow from Python).
+        """
+        n = self.n_segments
+        # Angular rows of the world joint Jacobian = world joint axes a_j (columns).
+        axes = pin.computeJointJacobians(self.model, self._data)[3:6]
+        if tau_a is self._tau_a:
+            mix, mix0 = self._mix, self._mix0
+        else:
+            mix, mix0 = self._moment_mix(tau_a)
+        moments = axes[:, self._axis_cols] @ mix + mix0  # (3, n): column i is m_w,i
+        per_seg = axes.reshape(3, n, 2 * self.links_per_segment)
+        return np.einsum("isj,is->sj", per_seg, moments).reshape(self.nv)
+
+    def _set_armature(self, h: float) -> None:
+        """Put the implicit diagonal into the private model's armature."""
+        K, D = self.joint_stiffness, self.joint_damping
+        if self.scheme == "implicit":
+            self._int_model.armature = h * D + h * h * K
+            self._neg_c = -(D + h * K)  # rhs = -K q - (D + h K) v
+        else:
+            self._int_model.armature = h * D
+            self._neg_c = -D  # rhs = -K q - D v
+        self._armature_h = h
+
+    def _substep(self, h: float) -> None:
+        """One linearly-implicit Euler step of length ``h`` [s] (see the module docstring)."""
+        q, v = self._q, self._v
+        rhs = self._neg_k * q + self._neg_c * v  # spring/damper part, incl. -h K v if implicit
+        if self._active:
+            self._update_kinematics()
+            rhs += self._moment_torques(self._tau_a)
+        # aba on the model with armature A solves (M(q) + A) a = rhs - n(q, v) in O(nv);
+        # the WORLD convention is the faster variant here (same result to round-off).
+        a = pin.aba(self._int_model, self._int_data, q, v, rhs, pin.Convention.WORLD)
+        # NaN compares false: this catches NaN, inf and absurd values (which would overflow in
+        # v + h a) in one reduction, before the state is touched.
+        if not np.abs(a).max() < _ACCEL_LIMIT:
+            raise DivergenceError(
+                f"DiscretizedArm diverged at t = {self.time:.6f} s (substep {h:g} s): the "
+                "joint accelerations became NaN/inf; lower max_step or check the inputs"
+            )
+        v_new = v + h * a
+        q_new = q + h * v_new
+        self._q, self._v = q_new, v_new
+        self._kin_fresh = False

@@ -1,0 +1,62 @@
+"""References of the paper: the tip lemniscate (22) and the posture trajectory (24).
+
+A reference is any callable ``t -> (x, dx, ddx)``: a tip target (each of shape (3,), world,
+[m], [m/s], [m/s^2]) or a configuration target (each of shape (2n,)).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+
+Reference = Callable[[float], tuple[np.ndarray, np.ndarray, np.ndarray]]
+
+
+def lemniscate(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Eq. (22): ``p_d = [-0.25, cos(pi t/5)/3, -0.5 + sin(2 pi t/5)/6]`` m (Gerono)."""
+    w1, w2 = math.pi / 5, 2 * math.pi / 5
+    p = np.array([-0.25, math.cos(w1 * t) / 3, -0.5 + math.sin(w2 * t) / 6])
+    dp = np.array([0.0, -w1 * math.sin(w1 * t) / 3, w2 * math.cos(w2 * t) / 6])
+    ddp = np.array([0.0, -w1 * w1 * math.cos(w1 * t) / 3, -w2 * w2 * math.sin(w2 * t) / 6])
+    return p, dp, ddp
+
+
+def posture_reference(t: float, n_segments: int = 3) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Eq. (24): ``phi_i = pi + cos(2 t + (i-1) pi/3)``, ``theta_i = 0.2 - 0.2 cos(pi t)``
+    for ``t <= 1`` s and 0.4 after; ``q = [phi_1, theta_1, ...]`` [rad]."""
+    q, dq, ddq = (np.zeros(2 * n_segments) for _ in range(3))
+    for i in range(n_segments):
+        a = 2 * t + i * math.pi / 3
+        q[2 * i], dq[2 * i], ddq[2 * i] = math.pi + math.cos(a), -2 * math.sin(a), -4 * math.cos(a)
+        if t <= 1.0:
+            c, s = math.cos(math.pi * t), math.sin(math.pi * t)
+            q[2 * i + 1] = 0.2 - 0.2 * c
+            dq[2 * i + 1] = 0.2 * math.pi * s
+            ddq[2 * i + 1] = 0.2 * math.pi ** 2 * c
+        else:
+            q[2 * i + 1] = 0.4
+    return q, dq, ddq
+
+
+def blend(reference: Reference, start: np.ndarray, duration: float) -> Reference:
+    """``reference`` reached from a fixed ``start`` point over ``duration`` [s].
+
+    ``x(t) = start + s(t) (r(t) - start)`` with the quintic ``s = 10 u^3 - 15 u^4 + 6 u^5``,
+    ``u = t / duration``: position, velocity and acceleration stay continuous.
+    """
+    start = np.asarray(start, dtype=float).copy()
+
+    def blended(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        r, dr, ddr = reference(t)
+        if t >= duration:
+            return r, dr, ddr
+        u = max(t, 0.0) / duration
+        s = u ** 3 * (10 - 15 * u + 6 * u * u)
+        ds = 30 * u * u * (1 - u) ** 2 / duration
+        dds = 60 * u * (1 - u) * (1 - 2 * u) / duration ** 2
+        e = r - start
+        return start + s * e, s * dr + ds * e, s * ddr + 2 * ds * dr + dds * e
+
+    return blended
