@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import argparse
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 
 from .errors import PccPinError
@@ -84,7 +84,42 @@ def _cmd_summary(args: argparse.Namespace) -> int:
     return 0
 
 
-COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {}
+def _cmd_demo(args: argparse.Namespace) -> int:
+    from .demo import run_demo
+
+    run_demo(args.out, duration=args.duration, coordinates=args.coordinates, html=not args.no_html)
+    return 0
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from .loop import run_closed_loop
+    from .metrics import format_table, segment_rms, tracking_table
+    from .plots import plot_log
+    from .sim import DiscretizedArm, PCCPlant
+    from .trajectories import lemniscate, posture_reference
+
+    arm = _arm_from_args(args, coordinates=args.coordinates)
+    if args.plant == "pcc":
+        plant = PCCPlant(arm)
+    else:
+        n = arm.n_segments
+        plant = DiscretizedArm(n_segments=n, length=arm.lengths, mass=arm.masses,
+                               stiffness=6 * arm.stiffnesses, damping=6 * arm.dampings,
+                               base=arm.base)
+    if args.reference == "lemniscate":
+        reference = lemniscate
+    else:
+        def reference(t: float):
+            return posture_reference(t, arm.n_segments)
+    log = run_closed_loop(plant, arm, reference, duration=args.duration, rate_hz=args.rate)
+    print(format_table({args.plant: tracking_table(log, settle=min(10.0, args.duration / 2))}))
+    if args.reference == "posture":
+        print("per-coordinate RMS after 2 s [rad]:", segment_rms(log).round(4).tolist())
+    if args.output:
+        print(f"wrote {log.save(args.output)}")
+    if args.plots:
+        print("wrote " + ", ".join(map(str, plot_log(log, args.plots))))
+    return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -95,6 +130,24 @@ def build_parser() -> argparse.ArgumentParser:
     _add_arm_options(p)
     p.add_argument("--output", "-o", help="output file (default: stdout)")
     p.set_defaults(func=_cmd_urdf)
+
+    p = sub.add_parser("demo", help="Sec. VI: identify the discretized arm, track the lemniscate")
+    p.add_argument("--out", default="demo-out", help="output folder (default: demo-out)")
+    p.add_argument("--duration", type=float, default=60.0, help="tracking time [s]")
+    p.add_argument("--coordinates", default="phi_theta", choices=("phi_theta", "theta_xy"))
+    p.add_argument("--no-html", action="store_true", help="skip the browser replay")
+    p.set_defaults(func=_cmd_demo)
+
+    p = sub.add_parser("simulate", help="run the closed loop on a simulated plant")
+    _add_arm_options(p)
+    p.add_argument("--plant", default="pcc", choices=("pcc", "discretized"))
+    p.add_argument("--reference", default="posture", choices=("posture", "lemniscate"))
+    p.add_argument("--duration", type=float, default=10.0, help="[s]")
+    p.add_argument("--rate", type=float, default=1000.0, help="control rate [Hz]")
+    p.add_argument("--coordinates", default="phi_theta", choices=("phi_theta", "theta_xy"))
+    p.add_argument("--output", "-o", help="save the log (.npz)")
+    p.add_argument("--plots", help="write PNG plots into this folder")
+    p.set_defaults(func=_cmd_simulate)
 
     p = sub.add_parser("summary", help="print an arm's model and B, G at a sample q")
     _add_arm_options(p)

@@ -7,7 +7,9 @@ In ``phi_theta`` three things keep it finite and stable near straight (MODEL.md,
 notes): the measured ``q`` is compared in the representative ``(phi, theta)`` or
 ``(phi + pi, -theta)`` nearest the desired one; the phi gains scale with ``theta^2`` (as phi's
 inertia and ``D`` do); and ``A_i^-1 = Rot(phi) diag(-1/sin(theta), 1)`` uses the damped
-``sin / (sin^2 + eps^2)`` for ``1/sin``. In ``theta_xy`` none of that is needed: ``A`` is
+``s / (s^2 + eps^2 exp(-s^2 / eps^2))`` for ``1/s``, ``s = sin(theta)``: exact to 1e-7 once
+``|s| > 4 eps``, zero at straight, never above ``0.74 / eps``. (The plain damped inverse
+``s / (s^2 + eps^2)`` biased the phi moment by 6 % at theta = 0.2, a steady phi offset.) In ``theta_xy`` none of that is needed: ``A`` is
 invertible when straight and the gains are plain.
 """
 
@@ -99,7 +101,8 @@ class PccController:
             a, b = u[2 * i], u[2 * i + 1]
             if self.arm.coordinates == "phi_theta":
                 phi, st = q[2 * i], math.sin(q[2 * i + 1])
-                x = -a * st / (st * st + self.eps * self.eps)
+                e2 = self.eps * self.eps
+                x = -a * st / (st * st + e2 * math.exp(-st * st / e2))
                 c, s = math.cos(phi), math.sin(phi)
                 out[2 * i], out[2 * i + 1] = c * x - s * b, s * x + c * b
             else:

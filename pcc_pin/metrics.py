@@ -1,0 +1,50 @@
+"""Figures of merit of a closed-loop log."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .loop import Log
+
+
+def tracking_table(log: Log, settle: float = 10.0, threshold: float = 0.01) -> dict[str, float]:
+    """Tip RMS error over ``[settle, end]`` [m], max error there, the first time after which
+    the error stays below ``threshold`` [s], and the real-time factor."""
+    err = log.tip_error
+    m = log.window(settle)
+    above = np.nonzero(err > threshold)[0]
+    if above.size == 0:
+        reach = float(log.t[0])
+    elif above[-1] + 1 < err.size:
+        reach = float(log.t[above[-1] + 1])
+    else:
+        reach = math.nan
+    return {
+        "tip RMS error [mm]": float(np.sqrt(np.mean(err[m] ** 2)) * 1e3) if m.any() else math.nan,
+        "max error [mm]": float(err[m].max() * 1e3) if m.any() else math.nan,
+        "time to 1 cm [s]": reach,
+        "peak moment [N m]": float(np.abs(log.tau_a).max()),
+        "real-time factor": log.real_time_factor,
+    }
+
+
+def segment_rms(log: Log, after: float = 2.0) -> np.ndarray:
+    """Per-coordinate RMS of ``q - q_des`` for ``t >= after`` [rad], shape (2n,)."""
+    m = log.window(after)
+    e = log.q[m] - log.q_des[m]
+    if log.coordinates == "phi_theta":  # compare phi modulo 2 pi
+        e[:, 0::2] = (e[:, 0::2] + math.pi) % (2 * math.pi) - math.pi
+    return np.sqrt(np.mean(e ** 2, axis=0))
+
+
+def format_table(rows: dict[str, dict[str, float]]) -> str:
+    """A plain-text table: one column per run, one row per figure."""
+    names = list(rows)
+    keys = list(next(iter(rows.values())))
+    w = max(len(k) for k in keys)
+    lines = [" " * w + "  " + "  ".join(f"{n:>16}" for n in names)]
+    for k in keys:
+        lines.append(f"{k:<{w}}  " + "  ".join(f"{rows[n][k]:>16.4g}" for n in names))
+    return "\n".join(lines)

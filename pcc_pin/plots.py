@@ -1,0 +1,62 @@
+"""PNG plots of a closed-loop log, like the paper's Figs. 4-6."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .loop import Log
+
+
+def _figure():
+    import matplotlib
+
+    matplotlib.use("Agg")  # files only: no display is needed or wanted
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def plot_log(log: Log, out_dir: str | Path, prefix: str = "") -> list[Path]:
+    """Write ``phi.png``, ``theta.png`` (estimated vs desired, per segment), ``tip.png``
+    (tip vs target in the y-z plane) and ``error.png`` (tip error [mm]); return the paths."""
+    plt = _figure()
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = []
+    names = ("phi", "theta") if log.coordinates == "phi_theta" else ("theta_x", "theta_y")
+    for k, name in enumerate(names):
+        fig, ax = plt.subplots(figsize=(7, 3.5))
+        for i in range(log.n_segments):
+            line, = ax.plot(log.t, log.q[:, 2 * i + k], label=f"segment {i + 1}")
+            ax.plot(log.t, log.q_des[:, 2 * i + k], "--", color=line.get_color(), lw=0.8)
+        ax.set_xlabel("t [s]")
+        ax.set_ylabel(f"{name} [rad]")
+        ax.set_title(f"{name}: estimated (solid) and desired (dashed)")
+        ax.legend(fontsize=7, ncol=log.n_segments)
+        fig.tight_layout()
+        paths.append(out / f"{prefix}{name.replace('_', '')}.png")
+        fig.savefig(paths[-1], dpi=110)
+        plt.close(fig)
+    fig, ax = plt.subplots(figsize=(5, 4))
+    ax.plot(log.tip_des[:, 1], log.tip_des[:, 2], "k--", lw=1, label="target")
+    ax.plot(log.tip[:, 1], log.tip[:, 2], lw=1, label="tip")
+    ax.set_xlabel("y [m]")
+    ax.set_ylabel("z [m]")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.legend()
+    fig.tight_layout()
+    paths.append(out / f"{prefix}tip.png")
+    fig.savefig(paths[-1], dpi=110)
+    plt.close(fig)
+    fig, ax = plt.subplots(figsize=(7, 3))
+    ax.semilogy(log.t, np.maximum(log.tip_error * 1e3, 1e-4))
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("tip error [mm]")
+    ax.grid(True, which="both", alpha=0.3)
+    fig.tight_layout()
+    paths.append(out / f"{prefix}error.png")
+    fig.savefig(paths[-1], dpi=110)
+    plt.close(fig)
+    return paths

@@ -1,0 +1,170 @@
+"""Estimator, controller (17), CLIK and the closed loop on simulated plants."""
+
+import math
+
+import numpy as np
+import pytest
+from conftest import chain
+
+from pcc_pin import PccPinError, SoftArm, load_arm
+from pcc_pin.errors import DivergenceError, InputError, NonFiniteError, ShapeError
+from pcc_pin.estimation import ConfigurationEstimator, estimate_configuration
+from pcc_pin.loop import Log, run_closed_loop
+from pcc_pin.control import PccController
+from pcc_pin.metrics import segment_rms
+from pcc_pin.pipeline import ControlPipeline
+from pcc_pin.presets import hanging_base
+from pcc_pin.sim import PCCPlant
+from pcc_pin.trajectories import lemniscate, posture_reference
+
+RNG = np.random.default_rng(3)
+
+
+def test_estimator_inverts_forward_kinematics():
+    lengths = [0.1, 0.2, 0.15]
+    for _ in range(50):
+        q = np.empty(6)
+        q[0::2] = RNG.uniform(-math.pi, math.pi, 3)
+        q[1::2] = RNG.uniform(1e-3, math.pi - 1e-3, 3)
+        frames = chain(q, lengths, np.eye(4))  # the test's own arcs
+        est = estimate_configuration(frames)
+        assert np.allclose(est[1::2], q[1::2], atol=1e-9)
+        dphi = (est[0::2] - q[0::2] + math.pi) % (2 * math.pi) - math.pi
+        assert np.abs(dphi).max() < 1e-7
+        xy = estimate_configuration(frames, "theta_xy")
+        assert np.allclose(xy[0::2], q[1::2] * np.cos(q[0::2]), atol=1e-9)
+        assert np.allclose(xy[1::2], q[1::2] * np.sin(q[0::2]), atol=1e-9)
+
+
+def test_estimator_is_continuous_through_straight():
+    """A segment swinging through straight in a fixed plane: theta changes sign, phi holds."""
+    est = ConfigurationEstimator(2, cutoff_hz=None)
+    t = np.linspace(0.1, 0.1 + 2 * math.pi, 2001)  # starts bent: phi is defined
+    qs = []
+    for tk in t:
+        q = np.array([0.7, 0.8 * math.sin(tk), -2.0, 0.5 * math.cos(tk)])
+        qs.append(est.update(tk, chain(q, [0.1, 0.1], np.eye(4)))[0])
+    qs = np.array(qs)
+    jumps = np.abs(np.diff(qs, axis=0)).max(axis=0)
+    assert jumps.max() < 0.01  # no pi or 2 pi jumps anywhere
+    # the estimate is the same shape under one continuous name: phi fixed, theta signed
+    assert np.allclose(qs[:, 1], 0.8 * np.sin(t) * np.sign(qs[10, 1] / 0.8 / np.sin(t[10])),
+                       atol=1e-7)
+    assert np.ptp(qs[:, 0]) < 1e-6 and np.ptp(qs[:, 2]) < 1e-6
+
+
+def constant(q):
+    q = np.asarray(q, float)
+    return lambda t: (q, np.zeros_like(q), np.zeros_like(q))
+
+
+@pytest.mark.parametrize("coordinates", ["phi_theta", "theta_xy"])
+def test_controller_drives_pcc_plant_to_a_constant_target(coordinates):
+    arm = load_arm("katzschmann2019", coordinates=coordinates)
+    q_star = np.array([0.5, 0.3, -0.5, 0.4, 1.0, 0.2])
+    if coordinates == "theta_xy":
+        q_star = np.ravel([[t * math.cos(p), t * math.sin(p)] for p, t in q_star.reshape(3, 2)])
+    # moderate gains on every coordinate: (23) leaves theta to the arm's light damping
+    ctrl = PccController(arm, kp=np.full(6, 0.5), kd=np.full(6, 0.02))
+    pipe = ControlPipeline(arm, constant(q_star), controller=ctrl)
+    log = run_closed_loop(PCCPlant(arm), arm, None, duration=3.0, pipeline=pipe, progress=False)
+    frames_star = arm.frames(q_star)
+    assert np.linalg.norm(log.tip[-1] - frames_star[-1][:3, 3]) < 1e-4
+    assert np.abs(log.q[-1] - q_star).max() < 1e-3
+
+
+def test_controller_tracks_the_posture_trajectory_on_pcc_plant():
+    arm = load_arm("katzschmann2019")
+    log = run_closed_loop(PCCPlant(arm), arm, posture_reference, duration=4.0, progress=False)
+    rms = segment_rms(log, after=2.0)
+    assert np.all(rms < 0.02), rms  # rad; the feed-forward is exact on this plant
+
+
+def test_tip_tracking_on_pcc_plant_converges():
+    arm = load_arm("katzschmann2019-sim")
+    log = run_closed_loop(PCCPlant(arm), arm, lemniscate, duration=8.0, progress=False)
+    late = log.window(6.0)
+    assert np.sqrt(np.mean(log.tip_error[late] ** 2)) < 2e-3
+    assert np.all(np.isfinite(log.q))
+
+
+class Overdamped:
+    """A third-party plant: c qd = A tau - K q - G(q), in curvature-vector coordinates."""
+
+    def __init__(self, arm, c=0.05):
+        self.arm = arm.replace(coordinates="theta_xy")
+        self.n_segments = arm.n_segments
+        self.c = c
+        self.reset()
+
+    def reset(self):
+        self.q = np.zeros(self.arm.nq)
+        self.tau = np.zeros(self.arm.nq)
+        self.time = 0.0
+
+    def frames(self):
+        return self.arm.frames(self.q)
+
+    def apply(self, tau_a):
+        self.tau = np.array(tau_a, float)
+
+    def step(self, dt):
+        a = self.arm
+        f = a.actuation_matrix(self.q) @ self.tau - a.stiffness_matrix() @ self.q - a.gravity(self.q)
+        self.q = self.q + dt * f / self.c
+        self.time += dt
+
+
+def test_loop_accepts_a_minimal_third_party_plant(tmp_path):
+    arm = load_arm("katzschmann2019")
+    plant = Overdamped(arm)
+    log = run_closed_loop(plant, arm, constant([0.3, 0.2, 0.3, 0.2, 0.3, 0.2]), duration=0.5,
+                          rate_hz=200, progress=False)
+    assert log.q.shape == (100, 6) and log.tip.shape == (100, 3) and log.tau_a.shape == (100, 6)
+    assert np.all(np.isfinite(log.tau_a))
+    back = Log.load(log.save(tmp_path / "log.npz"))
+    assert np.array_equal(back.tip, log.tip) and back.n_segments == 3
+
+
+class NaNFrames(Overdamped):
+    def frames(self):
+        f = super().frames()
+        if self.time > 0.05:
+            f[2] = f[2] * np.nan
+        return f
+
+
+def test_nan_frames_stop_the_loop_with_a_clear_error():
+    arm = load_arm("katzschmann2019")
+    with pytest.raises(NonFiniteError, match="frames") as info:
+        run_closed_loop(NaNFrames(arm), arm, constant(np.full(6, 0.2)), duration=0.5,
+                        rate_hz=100, progress=False)
+    assert info.value.log.t.size >= 5  # what ran before is kept
+
+
+def test_a_plant_with_another_base_is_refused():
+    arm = load_arm("katzschmann2019")
+    plant = PCCPlant(SoftArm(3, 0.11, 0.15, 0.626, 0.029, base=hanging_base()))
+    with pytest.raises(InputError, match="S_0"):
+        run_closed_loop(plant, arm, constant(np.zeros(6)), duration=0.01, progress=False)
+
+
+def test_bad_references_and_shapes():
+    arm = load_arm("katzschmann2019")
+    plant = PCCPlant(arm)
+    with pytest.raises(ShapeError, match="shape"):
+        run_closed_loop(plant, arm, lambda t: (np.zeros(4),) * 3, duration=0.01, progress=False)
+    with pytest.raises(InputError, match="segments"):
+        run_closed_loop(PCCPlant(SoftArm(2, 0.1, 0.1)), arm, constant(np.zeros(6)),
+                        duration=0.01, progress=False)
+    with pytest.raises(ShapeError):
+        estimate_configuration(np.zeros((3, 3, 3)))
+    with pytest.raises(PccPinError):
+        run_closed_loop(plant, arm, constant(np.zeros(6)), duration=-1.0, progress=False)
+
+
+def test_divergence_is_caught():
+    arm = load_arm("katzschmann2019")
+    with pytest.raises(DivergenceError, match="diverged at t"):
+        run_closed_loop(PCCPlant(arm), arm, constant(np.full(6, 0.3)), duration=1.0,
+                        progress=False, max_moment=0.01)
