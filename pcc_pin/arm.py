@@ -32,6 +32,9 @@ from .validation import as_transform, as_vector, per_segment
 #: to ~1e-12 (a floor of 1e-12 showed up as a 3e-6 relative energy swing in the test).
 PHI_INERTIA_FLOOR = 1e-16
 
+#: From this many segments on, ``Jm^T X Jm`` is formed block by block (dense is faster below).
+BLOCKS_FROM = 6
+
 
 class SoftArm:
     """A chain of ``n`` constant-curvature segments.
@@ -161,17 +164,20 @@ class SoftArm:
     def mass_matrix(self, q: object) -> np.ndarray:
         """``B(q) = Jm^T B_xi Jm`` [kg m^2 for angles], shape ``(2n, 2n)``."""
         p = self.point(q)
-        J = p.jacobian()
-        return J.T @ pin.crba(self.model, self.data, p.xi()) @ J
+        return _sandwich(p, pin.crba(self.model, self.data, p.xi()))
 
     def coriolis_matrix(self, q: object, dq: object) -> np.ndarray:
         """``C(q, qd) = Jm^T (B_xi dJm/dt + C_xi Jm)``; ``dB/dt - 2C`` is skew-symmetric."""
         p = self.point(q)
         dql = self._list(dq, "dq")
-        xi, J = p.xi(), p.jacobian()
-        Cx = pin.computeCoriolisMatrix(self.model, self.data, xi, p.velocity(dql)) @ J
+        xi = p.xi()
+        Cx = pin.computeCoriolisMatrix(self.model, self.data, xi, p.velocity(dql))
         Mx = pin.crba(self.model, self.data, xi)
-        return J.T @ (Mx @ p.jacobian_dot(dql) + Cx)
+        if self.n_segments >= BLOCKS_FROM and hasattr(p, "jacobian_blocks"):
+            Jb = p.jacobian_blocks()
+            return _left(Jb, _right(Mx, p.jacobian_dot_blocks(dql)) + _right(Cx, Jb))
+        J = p.jacobian()
+        return J.T @ (Mx @ p.jacobian_dot(dql) + Cx @ J)
 
     def gravity(self, q: object) -> np.ndarray:
         """``G(q) = Jm^T G_xi`` [N m]."""
@@ -208,8 +214,7 @@ class SoftArm:
         p = self._chart.point(ql, self._lengths)
         xi, v, a = p.rnea_inputs(dql, [0.0] * self.nq)
         h = p.pullback(pin.rnea(self.model, self.data, xi, v, a))
-        J = p.jacobian()
-        B = J.T @ pin.crba(self.model, self.data, xi) @ J
+        B = _sandwich(p, pin.crba(self.model, self.data, xi))
         if self.coordinates == "phi_theta":
             idx = np.arange(0, self.nq, 2)
             B[idx, idx] += PHI_INERTIA_FLOOR * self.masses * self.lengths ** 2
@@ -264,3 +269,25 @@ class SoftArm:
         pin.forwardKinematics(self.model, self.data, xi, v, a)
         return pin.getFrameClassicalAcceleration(self.model, self.data, self._tip_frame,
                                                  pin.LOCAL_WORLD_ALIGNED).linear.copy()
+
+
+def _right(A: np.ndarray, blocks: np.ndarray) -> np.ndarray:
+    """``A @ blockdiag(blocks)`` for blocks ``(n, r, c)``, without forming the zeros."""
+    n, r, c = blocks.shape
+    out = A.reshape(A.shape[0], n, r).transpose(1, 0, 2) @ blocks  # (n, rows, c)
+    return out.transpose(1, 0, 2).reshape(A.shape[0], n * c)
+
+
+def _left(blocks: np.ndarray, Z: np.ndarray) -> np.ndarray:
+    """``blockdiag(blocks)^T @ Z``."""
+    n, r, c = blocks.shape
+    return (blocks.transpose(0, 2, 1) @ Z.reshape(n, r, Z.shape[1])).reshape(n * c, Z.shape[1])
+
+
+def _sandwich(p: Point, M: np.ndarray) -> np.ndarray:
+    """``Jm^T M Jm``: block-sparse when the point gives ``Jm``'s blocks (long arms)."""
+    if M.shape[0] >= BLOCKS_FROM * 10 and hasattr(p, "jacobian_blocks"):
+        Jb = p.jacobian_blocks()
+        return _left(Jb, _right(M, Jb))
+    J = p.jacobian()
+    return J.T @ M @ J

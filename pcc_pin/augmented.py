@@ -61,42 +61,62 @@ JOINTS_PER_SEGMENT = len(TABLE_I)
 MASS_JOINT = next(j for j, row in enumerate(TABLE_I) if row.has_mass)  # 0-based: joint 5
 
 
-def shape_functions(t: float) -> tuple[float, float, float, float, float, float]:
-    """``(eta, eta', eta'', b/L, (b/L)', (b/L)'')`` at ``theta = t`` [rad]; exact at 0.
+Shapes = tuple[float, float, float, float, float, float]
 
-    Closed forms for ``|t| >= 0.5``, with ``u = 2/t - cot(t/2)``, ``eta = atan(u)``,
-    ``b/L = s w``, ``s = sin(t/2)/t``, ``w = sqrt(1 + u^2) = 1/cos(eta)``.
-    """
-    if abs(t) < SERIES_BELOW:
-        t2 = t * t
-        return (
-            t * (0.16666666666666666 + t2 * (0.0012345679012345679 + t2 * (1.4697236919459142e-05 + t2 * (1.633026324384349e-07 + t2 * (1.4066753130920178e-09 + t2 * 4.204366562021101e-12))))),  # noqa: E501
-            0.16666666666666666 + t2 * (0.003703703703703704 + t2 * (7.348618459729571e-05 + t2 * (1.1431184270690443e-06 + t2 * (1.266007781782816e-08 + t2 * 4.624803218223211e-11)))),  # noqa: E501
-            t * (0.007407407407407408 + t2 * (0.00029394473838918284 + t2 * (6.858710562414266e-06 + t2 * (1.0128062254262528e-07 + t2 * 4.624803218223211e-10)))),  # noqa: E501
-            0.5 + t2 * (-0.013888888888888888 + t2 * (0.00015432098765432098 + t2 * (-6.73623358808544e-07 + t2 * (3.4021381758007272e-09 + t2 * 4.172896752425135e-12)))),  # noqa: E501
-            t * (-0.027777777777777776 + t2 * (0.0006172839506172839 + t2 * (-4.0417401528512645e-06 + t2 * (2.7217105406405818e-08 + t2 * 4.172896752425135e-11)))),  # noqa: E501
-            -0.027777777777777776 + t2 * (0.001851851851851852 + t2 * (-2.020870076425632e-05 + t2 * (1.9051973784484073e-07 + t2 * 3.7556070771826214e-10))),  # noqa: E501
-        )
-    sx, cx = math.sin(0.5 * t), math.cos(0.5 * t)
+
+def _series(t):  # noqa: ANN001, ANN202 - floats or arrays alike
+    """The Taylor branch of :func:`shape_functions` (plain arithmetic: floats or arrays)."""
+    t2 = t * t
+    return (
+        t * (0.16666666666666666 + t2 * (0.0012345679012345679 + t2 * (1.4697236919459142e-05 + t2 * (1.633026324384349e-07 + t2 * (1.4066753130920178e-09 + t2 * 4.204366562021101e-12))))),  # noqa: E501
+        0.16666666666666666 + t2 * (0.003703703703703704 + t2 * (7.348618459729571e-05 + t2 * (1.1431184270690443e-06 + t2 * (1.266007781782816e-08 + t2 * 4.624803218223211e-11)))),  # noqa: E501
+        t * (0.007407407407407408 + t2 * (0.00029394473838918284 + t2 * (6.858710562414266e-06 + t2 * (1.0128062254262528e-07 + t2 * 4.624803218223211e-10)))),  # noqa: E501
+        0.5 + t2 * (-0.013888888888888888 + t2 * (0.00015432098765432098 + t2 * (-6.73623358808544e-07 + t2 * (3.4021381758007272e-09 + t2 * 4.172896752425135e-12)))),  # noqa: E501
+        t * (-0.027777777777777776 + t2 * (0.0006172839506172839 + t2 * (-4.0417401528512645e-06 + t2 * (2.7217105406405818e-08 + t2 * 4.172896752425135e-11)))),  # noqa: E501
+        -0.027777777777777776 + t2 * (0.001851851851851852 + t2 * (-2.020870076425632e-05 + t2 * (1.9051973784484073e-07 + t2 * 3.7556070771826214e-10))),  # noqa: E501
+    )
+
+
+def _closed(t, xp=math):  # noqa: ANN001, ANN202
+    """The closed-form branch of :func:`shape_functions`; ``xp`` is ``math`` or ``numpy``."""
+    sx, cx = xp.sin(0.5 * t), xp.cos(0.5 * t)
     it = 1.0 / t
     u = 2.0 * it - cx / sx
     du = -2.0 * it * it + 0.5 / (sx * sx)
     ddu = 4.0 * it * it * it - 0.5 * cx / (sx * sx * sx)
     w2 = 1.0 + u * u
-    w = math.sqrt(w2)
+    w = xp.sqrt(w2)
     s = sx * it
     ds = 0.5 * cx * it - sx * it * it
     dds = -0.25 * sx * it - cx * it * it + 2.0 * sx * it * it * it
     dw = u * du / w
     ddw = (du * du + u * ddu) / w - (u * du) ** 2 / (w * w2)
     return (
-        math.atan(u),
+        xp.atan(u),
         du / w2,
         ddu / w2 - 2.0 * u * du * du / (w2 * w2),
         s * w,
         ds * w + s * dw,
         dds * w + 2.0 * ds * dw + s * ddw,
     )
+
+
+
+def shape_functions(t: float) -> Shapes:
+    """``(eta, eta', eta'', b/L, (b/L)', (b/L)'')`` at ``theta = t`` [rad]; exact at 0.
+
+    Closed forms for ``|t| >= 0.5``, with ``u = 2/t - cot(t/2)``, ``eta = atan(u)``,
+    ``b/L = s w``, ``s = sin(t/2)/t``, ``w = sqrt(1 + u^2) = 1/cos(eta)``; Taylor series below.
+    """
+    return _series(t) if abs(t) < SERIES_BELOW else _closed(t)
+
+
+def shape_functions_array(t: np.ndarray) -> tuple[np.ndarray, ...]:
+    """:func:`shape_functions` of every entry of ``t`` at once (for long arms)."""
+    small = np.abs(t) < SERIES_BELOW
+    series = _series(np.where(small, t, 0.0))
+    closed = _closed(np.where(small, 1.0, t), np)
+    return tuple(np.where(small, a, b) for a, b in zip(series, closed))
 
 
 def segment_xi(phi: float, theta: float, length: float) -> list[float]:
@@ -182,25 +202,120 @@ class PhiThetaPoint:
                        + de * (g[3] + g[6]))
         return np.array(out)
 
-    def jacobian(self) -> np.ndarray:
-        """``Jm = dm/dq``, shape ``(10 n, 2 n)``, block-diagonal in segments."""
-        n = len(self.shapes)
-        J = np.zeros((n, 10, n, 2))
-        theta_cols = []
+    def jacobian_blocks(self) -> np.ndarray:
+        """``Jm``'s diagonal blocks, ``(n, 10, 2)``."""
+        rows = []
         for i, (_, de, _, _, dbeta, _) in enumerate(self.shapes):
             db = self.lengths[i] * dbeta
-            theta_cols.append((0.0, 0.5 - de, db, de, 0.0, 0.0, de, db, 0.5 - de, 0.0))
-        seg = np.arange(n)
-        J[seg, :, seg, 0] = (1.0, 0.0, 0.0, 0.0, -1.0, 1.0, 0.0, 0.0, 0.0, -1.0)
-        J[seg, :, seg, 1] = theta_cols
-        return J.reshape(10 * n, 2 * n)
+            rows += (1.0, 0.0, 0.0, 0.5 - de, 0.0, db, 0.0, de, -1.0, 0.0,
+                     1.0, 0.0, 0.0, de, 0.0, db, 0.0, 0.5 - de, -1.0, 0.0)
+        return np.array(rows).reshape(-1, 10, 2)
 
-    def jacobian_dot(self, dq: list[float]) -> np.ndarray:
-        """``dJm/dt`` at velocity ``dq``, shape ``(10 n, 2 n)``."""
-        n = len(self.shapes)
-        J = np.zeros((10 * n, 2 * n))
+    def jacobian_dot_blocks(self, dq: list[float]) -> np.ndarray:
+        """``dJm/dt``'s diagonal blocks at ``dq``, ``(n, 10, 2)``."""
+        rows = []
         for i, (_, _, dde, _, _, ddbeta) in enumerate(self.shapes):
             dth = dq[2 * i + 1]
             e, b = dde * dth, self.lengths[i] * ddbeta * dth
-            J[10 * i + 1: 10 * i + 9, 2 * i + 1] = (-e, b, e, 0.0, 0.0, e, b, -e)
+            rows += (0.0, 0.0, 0.0, -e, 0.0, b, 0.0, e, 0.0, 0.0,
+                     0.0, 0.0, 0.0, e, 0.0, b, 0.0, -e, 0.0, 0.0)
+        return np.array(rows).reshape(-1, 10, 2)
+
+    def jacobian(self) -> np.ndarray:
+        """``Jm = dm/dq``, shape ``(10 n, 2 n)``, block-diagonal in segments."""
+        return block_diagonal(self.jacobian_blocks())
+
+    def jacobian_dot(self, dq: list[float]) -> np.ndarray:
+        """``dJm/dt`` at velocity ``dq``, shape ``(10 n, 2 n)``."""
+        return block_diagonal(self.jacobian_dot_blocks(dq))
+
+
+#: ``xi_i = u_i @ PATTERN`` for ``u_i = (phi, theta/2 - eta, b, eta)``: Table I's joints are
+#: these four values with signs; the velocity and acceleration share the pattern.
+PATTERN = np.array([
+    [1.0, 0, 0, 0, -1, 1, 0, 0, 0, -1],
+    [0, 1, 0, 0, 0, 0, 0, 0, 1, 0],
+    [0, 0, 1, 0, 0, 0, 0, 1, 0, 0],
+    [0, 0, 0, 1, 0, 0, 1, 0, 0, 0],
+])
+
+
+class PhiThetaBatch:
+    """:class:`PhiThetaPoint` for long arms: the same maths, vectorised over segments.
+
+    Costs a fixed ~30 numpy calls instead of a Python pass per segment; it wins from about
+    eight segments on. Also gives ``Jm``'s blocks ``(n, 10, 2)`` for block-sparse products.
+    """
+
+    def __init__(self, q: list[float], lengths: list[float]) -> None:
+        q_arr = np.asarray(q, dtype=float)
+        self.n = q_arr.size // 2
+        self.phi, self.theta = q_arr[0::2], q_arr[1::2]
+        self.L = np.asarray(lengths, dtype=float)
+        self.eta, self.de, self.dde, beta, dbeta, ddbeta = shape_functions_array(self.theta)
+        self.b, self.db, self.ddb = self.L * beta, self.L * dbeta, self.L * ddbeta
+
+    def _expand(self, u: np.ndarray) -> np.ndarray:
+        """``(..., n, 4)`` pattern values -> ``(..., 10 n)`` joint values."""
+        out = u @ PATTERN
+        return out.reshape(*out.shape[:-2], -1)
+
+    def xi(self) -> np.ndarray:
+        return self._expand(np.stack([self.phi, 0.5 * self.theta - self.eta, self.b, self.eta], -1))
+
+    def _rates(self, dq: np.ndarray) -> np.ndarray:
+        dth = dq[1::2]
+        return np.stack([dq[0::2], (0.5 - self.de) * dth, self.db * dth, self.de * dth], -1)
+
+    def velocity(self, dq: list[float]) -> np.ndarray:
+        return self._expand(self._rates(np.asarray(dq, dtype=float)))
+
+    def rnea_inputs(self, dq: list[float], ddq: list[float]
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        dq_a, ddq_a = np.asarray(dq, dtype=float), np.asarray(ddq, dtype=float)
+        dth, ddth = dq_a[1::2], ddq_a[1::2]
+        w2 = dth * dth
+        acc = np.stack([ddq_a[0::2], (0.5 - self.de) * ddth - self.dde * w2,
+                        self.db * ddth + self.ddb * w2, self.de * ddth + self.dde * w2], -1)
+        pos = np.stack([self.phi, 0.5 * self.theta - self.eta, self.b, self.eta], -1)
+        out = self._expand(np.stack([pos, self._rates(dq_a), acc]))
+        return out[0], out[1], out[2]
+
+    def acceleration(self, dq: list[float], ddq: list[float]) -> np.ndarray:
+        return self.rnea_inputs(dq, ddq)[2]
+
+    def pullback(self, f: np.ndarray) -> np.ndarray:
+        F = f.reshape(self.n, 10) @ PATTERN.T
+        out = np.empty(2 * self.n)
+        out[0::2] = F[:, 0]
+        out[1::2] = (0.5 - self.de) * F[:, 1] + self.db * F[:, 2] + self.de * F[:, 3]
+        return out
+
+    def jacobian_blocks(self) -> np.ndarray:
+        """``Jm``'s diagonal blocks, ``(n, 10, 2)``."""
+        J = np.empty((self.n, 10, 2))
+        J[:, :, 0] = PATTERN[0]
+        J[:, :, 1] = np.stack([0.5 - self.de, self.db, self.de], -1) @ PATTERN[1:]
         return J
+
+    def jacobian_dot_blocks(self, dq: list[float]) -> np.ndarray:
+        """``dJm/dt``'s diagonal blocks at ``dq``, ``(n, 10, 2)``."""
+        dth = np.asarray(dq, dtype=float)[1::2]
+        J = np.zeros((self.n, 10, 2))
+        J[:, :, 1] = np.stack([-self.dde * dth, self.ddb * dth, self.dde * dth], -1) @ PATTERN[1:]
+        return J
+
+    def jacobian(self) -> np.ndarray:
+        return block_diagonal(self.jacobian_blocks())
+
+    def jacobian_dot(self, dq: list[float]) -> np.ndarray:
+        return block_diagonal(self.jacobian_dot_blocks(dq))
+
+
+def block_diagonal(blocks: np.ndarray) -> np.ndarray:
+    """``(n, r, c)`` blocks -> the ``(n r, n c)`` block-diagonal matrix."""
+    n, r, c = blocks.shape
+    out = np.zeros((n, r, n, c))
+    idx = np.arange(n)
+    out[idx, :, idx, :] = blocks
+    return out.reshape(n * r, n * c)

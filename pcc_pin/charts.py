@@ -19,10 +19,13 @@ from typing import Protocol
 import numpy as np
 import pinocchio as pin
 
-from .augmented import PhiThetaPoint
+from .augmented import PhiThetaBatch, PhiThetaPoint
 from .urdf import augmented_urdf
 
 COORDINATES = ("phi_theta", "theta_xy")
+
+#: From this many segments on, ``m`` and its derivatives are evaluated vectorised.
+BATCH_FROM = 24
 
 
 class Point(Protocol):
@@ -56,8 +59,9 @@ class PhiThetaChart:
                     base: np.ndarray) -> pin.Model:
         return pin.buildModelFromXML(augmented_urdf(lengths, masses, base))
 
-    def point(self, q: list[float], lengths: list[float]) -> PhiThetaPoint:
-        return PhiThetaPoint(q, lengths)
+    def point(self, q: list[float], lengths: list[float]) -> PhiThetaPoint | PhiThetaBatch:
+        # Plain floats win while numpy's per-call overhead dominates (measured: up to ~20).
+        return PhiThetaPoint(q, lengths) if len(q) < 2 * BATCH_FROM else PhiThetaBatch(q, lengths)
 
     def stiffness_blocks(self, k: list[float]) -> np.ndarray:
         """``K_i = diag(0, k_i)`` [N m / rad]: bending energy ``k theta^2 / 2``."""

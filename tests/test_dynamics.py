@@ -138,3 +138,20 @@ def test_straight_and_near_straight_stay_finite_and_continuous(coordinates):
         assert np.all(np.isfinite(arm.forward_dynamics(np.array([0.4, t, -1.2, t]), dq, ta)))
         for v, w in zip(vals, everything(np.copysign(1e-4, t) if t else 1e-4)):
             assert np.abs(v - w).max() < 1e-3 * (1 + np.abs(w).max())
+
+
+@pytest.mark.parametrize("n", [7, 26])  # block-sparse products; 26 also the vectorised map
+def test_long_arms_match_the_lagrangian_too(n):
+    arm = SoftArm(n, 0.05, 0.02, 1.0, 0.1, base=hanging_base())
+    lag = PointMassLagrangian(arm.lengths, arm.masses, arm.base)
+    q, dq, ddq = random_q(n, 1.0, 0.05), RNG.normal(size=2 * n), RNG.normal(size=2 * n)
+    B, Bref = arm.mass_matrix(q), lag.B(q)
+    assert np.abs(B - Bref).max() < 1e-8 * np.abs(Bref).max()
+    G = arm.gravity(q)
+    assert np.abs(G - lag.G(q)).max() < 1e-7 * np.abs(G).max()
+    C = arm.coriolis_matrix(q, dq)
+    tau = arm.inverse_dynamics(q, dq, ddq)
+    assert np.abs(tau - (B @ ddq + C @ dq + G)).max() < 1e-10 * np.abs(tau).max()
+    h = 1e-6
+    N = (arm.mass_matrix(q + h * dq) - arm.mass_matrix(q - h * dq)) / (2 * h) - 2 * C
+    assert np.abs(N + N.T).max() < 1e-7 * np.abs(N).max()
