@@ -77,6 +77,28 @@ def _cmd_urdf(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_view(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from .viewer import view_configuration, view_log
+
+    opts = dict(show_augmented=args.augmented)
+    if args.log:
+        from .arm import SoftArm
+        from .loop import Log
+
+        log = Log.load(args.log)
+        arm = (_arm_from_args(args, coordinates=log.coordinates) if (args.preset or args.segments)
+               else SoftArm(log.n_segments, log.lengths, 1.0, base=log.base,
+                            coordinates=log.coordinates))
+        view_log(log, arm, out_html=args.html, block=not args.html, **opts)
+    else:
+        arm = _arm_from_args(args, coordinates=args.coordinates)
+        q = np.zeros(arm.nq) if args.q is None else np.asarray(args.q, dtype=float)
+        view_configuration(arm, q, out_html=args.html, block=not args.html, **opts)
+    return 0
+
+
 def _cmd_summary(args: argparse.Namespace) -> int:
     from .summary import summary
 
@@ -148,6 +170,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--output", "-o", help="save the log (.npz)")
     p.add_argument("--plots", help="write PNG plots into this folder")
     p.set_defaults(func=_cmd_simulate)
+
+    p = sub.add_parser("view", help="show a configuration or replay a log in the browser")
+    p.add_argument("log", nargs="?", help="a closed-loop log (.npz) to replay")
+    _add_arm_options(p)
+    p.add_argument("--q", type=_floats, help="configuration, comma-separated (2n values)")
+    p.add_argument("--coordinates", default="phi_theta", choices=("phi_theta", "theta_xy"))
+    p.add_argument("--augmented", action="store_true", help="draw the augmented rigid robot")
+    p.add_argument("--html", help="write a self-contained page instead of serving")
+    p.set_defaults(func=_cmd_view)
 
     p = sub.add_parser("summary", help="print an arm's model and B, G at a sample q")
     _add_arm_options(p)

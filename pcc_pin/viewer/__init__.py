@@ -1,0 +1,28 @@
+"""Browser viewer (meshcat) of PCC soft arms: configurations, closed-loop replays, mounting.
+
+- :class:`ArmViewer`: smooth tubes, segment frames, augmented rigid robot, tip target and
+  trail; :meth:`ArmViewer.animate` replays a log; :meth:`ArmViewer.save_html` writes an
+  offline page.
+- :class:`HybridViewer` / :func:`mount_on_rigid`: the soft arm on a rigid robot's flange.
+- :func:`view_configuration`, :func:`view_log`: what the command line calls.
+"""
+
+from __future__ import annotations
+
+from .app import view_configuration, view_log
+from .arm_viewer import ArmViewer
+from .html import external_references, save_static_html
+from .hybrid import HybridViewer, mount_on_rigid
+from .logs import ReplayLog, as_replay_log
+
+__all__ = [
+    "ArmViewer",
+    "HybridViewer",
+    "ReplayLog",
+    "as_replay_log",
+    "external_references",
+    "mount_on_rigid",
+    "save_static_html",
+    "view_configuration",
+    "view_log",
+]

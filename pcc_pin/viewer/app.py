@@ -1,0 +1,88 @@
+"""Entry points for the command line: show a configuration or replay a log, live or as a page."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .arm_viewer import ArmViewer
+from .logs import ArmLike, as_replay_log
+
+
+def _serve(viewer: ArmViewer, block: bool) -> ArmViewer | None:
+    """Print the viewer URL; with ``block``, keep serving until Ctrl-C, then stop the server."""
+    if not block:
+        print(f"viewer at {viewer.url}", flush=True)
+        return viewer
+    print(f"viewer at {viewer.url}; press Ctrl-C to stop", flush=True)
+    try:
+        while True:
+            time.sleep(0.5)
+    except KeyboardInterrupt:
+        print("viewer stopped", flush=True)
+    finally:
+        viewer.close()
+    return None
+
+
+def view_configuration(
+    arm: ArmLike,
+    q: object,
+    *,
+    block: bool = True,
+    out_html: str | Path | None = None,
+    **viewer_options: object,
+) -> Path | ArmViewer | None:
+    """Show ``arm`` at ``q`` in the browser viewer.
+
+    With ``out_html`` the offline page is written there, the server is stopped and the page's
+    path returned. Otherwise the URL is printed; ``block=True`` then serves until Ctrl-C (and
+    says so) and returns None, ``block=False`` returns the live :class:`ArmViewer`.
+    ``viewer_options`` go to :class:`ArmViewer` (e.g. ``show_augmented=True``).
+    """
+    viewer = ArmViewer(arm, **viewer_options)  # type: ignore[arg-type]
+    try:
+        viewer.display(q)
+        viewer.frame_camera()
+        if out_html is not None:
+            path = viewer.save_html(out_html)
+            print(f"wrote {path}", flush=True)
+            viewer.close()
+            return path
+    except BaseException:
+        viewer.close()
+        raise
+    return _serve(viewer, block)
+
+
+def view_log(
+    log_or_path: object,
+    arm: ArmLike,
+    *,
+    out_html: str | Path | None = None,
+    block: bool = True,
+    fps: float = 30.0,
+    speed: float = 1.0,
+    **viewer_options: object,
+) -> Path | ArmViewer | None:
+    """Replay a closed-loop log (object or ``.npz`` path) of ``arm``: actual solid, desired
+    translucent, tip target and paths; same ``out_html`` / ``block`` contract as
+    :func:`view_configuration`. The log is checked before any server starts."""
+    log = as_replay_log(log_or_path, arm)
+    viewer = ArmViewer(arm, **viewer_options)  # type: ignore[arg-type]
+    try:
+        viewer.animate(log, fps=fps, speed=speed)
+        P = viewer.placement
+        path_points = np.concatenate([log.tip, log.tip_des, np.asarray(arm.base, dtype=float)[None, :3, 3]])
+        viewer.frame_camera(extra_points=path_points @ P[:3, :3].T + P[:3, 3])
+        if out_html is not None:
+            path = viewer.save_html(out_html)
+            print(f"wrote {path}", flush=True)
+            viewer.close()
+            return path
+    except BaseException:
+        viewer.close()
+        raise
+    return _serve(viewer, block)

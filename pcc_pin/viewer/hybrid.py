@@ -1,0 +1,187 @@
+"""A soft arm mounted on a rigid robot's flange, both drawn in one meshcat scene.
+
+Frame bookkeeping: the rigid robot's world is the scene's world. The soft arm's ``S_0`` is put
+at ``W_S0 = oMf[flange](q_rigid) @ mount`` (``mount`` is a fixed 4x4 offset, default identity:
+``S_0`` = the flange frame, the arm growing along the flange's z axis). The arm's own
+``arm.base`` is replaced by that placement, so the soft viewer's scene node gets the transform
+``placement = W_S0 @ inv(arm.base)`` (see :attr:`ArmViewer.placement`); targets and logs given
+to the soft viewer stay in the arm's own world frame.
+
+Rigid robots come from example-robot-data's URDFs and meshes (installed with the package, no
+network): through ``example_robot_data.load`` when that Python module exists, else built with
+pinocchio from the shared data directory.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import os
+import sys
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import meshcat
+import numpy as np
+import pinocchio as pin
+
+from ..errors import InputError
+from ..validation import as_transform, as_vector
+from . import scene
+from .arm_viewer import ArmViewer
+from .logs import ArmLike
+
+
+@dataclass(frozen=True)
+class RigidSpec:
+    """Where a rigid robot's URDF lives (relative to ``example-robot-data/robots``), its default
+    flange frame and a default pose (flange pointing down, so a soft arm hangs below it)."""
+
+    urdf: str
+    flange: str
+    q_default: tuple[float, ...]
+
+
+RIGID_ROBOTS: dict[str, RigidSpec] = {
+    "ur5": RigidSpec("ur_description/urdf/ur5_robot.urdf", "tool0", (0.0, -1.57, 1.57, -1.57, -1.57, 0.0)),
+    "panda": RigidSpec(
+        "panda_description/urdf/panda.urdf",
+        "panda_hand_tcp",
+        (0.0, -0.785398, 0.0, -2.356194, 0.0, 1.570796, 0.785398, 0.04, 0.04),
+    ),
+}
+
+
+def robot_data_share() -> Path:
+    """The ``share`` directory holding ``example-robot-data/robots`` (cmeel wheel or ROS)."""
+    candidates = [Path(p) / "cmeel.prefix" / "share" for p in sys.path if p]
+    candidates.append(Path(sys.prefix) / "share")
+    for env in ("AMENT_PREFIX_PATH", "ROS_PACKAGE_PATH", "CMAKE_PREFIX_PATH"):
+        candidates += [Path(p) / "share" for p in os.environ.get(env, "").split(os.pathsep) if p]
+    for c in candidates:
+        if (c / "example-robot-data" / "robots").is_dir():
+            return c
+    raise InputError("example-robot-data's robots directory was not found (pip install example-robot-data)")
+
+
+def load_rigid_robot(robot_name: str) -> pin.RobotWrapper:
+    """The rigid robot ``robot_name`` (``"ur5"`` or ``"panda"``) with its visual meshes."""
+    if robot_name not in RIGID_ROBOTS:
+        raise InputError(f"robot_name must be one of {sorted(RIGID_ROBOTS)}, got {robot_name!r}")
+    try:
+        import example_robot_data  # type: ignore[import-not-found]
+
+        return example_robot_data.load(robot_name)
+    except ImportError:
+        pass  # example-robot-data >= 6 ships the data only
+    share = robot_data_share()
+    urdf = share / "example-robot-data" / "robots" / RIGID_ROBOTS[robot_name].urdf
+    return pin.RobotWrapper.BuildFromURDF(str(urdf), package_dirs=[str(share)])
+
+
+class HybridViewer:
+    """A rigid robot (pinocchio's MeshcatVisualizer) carrying a soft arm (:class:`ArmViewer`).
+
+    Args:
+        arm: the soft arm.
+        robot_name: ``"ur5"`` or ``"panda"``.
+        q_rigid: the rigid robot's configuration (default: flange pointing down).
+        flange_frame: name of the rigid model's frame ``S_0`` is attached to (default per robot).
+        mount: fixed 4x4 offset from the flange frame to ``S_0``.
+        vis, open: as for :class:`ArmViewer`; other keyword arguments go to :class:`ArmViewer`.
+    """
+
+    def __init__(
+        self,
+        arm: ArmLike,
+        robot_name: str = "ur5",
+        q_rigid: Sequence[float] | None = None,
+        flange_frame: str | None = None,
+        mount: np.ndarray | None = None,
+        *,
+        vis: meshcat.Visualizer | None = None,
+        open: bool = False,
+        **arm_viewer_options: object,
+    ) -> None:
+        from pinocchio.visualize import MeshcatVisualizer
+
+        self.robot = load_rigid_robot(robot_name)
+        spec = RIGID_ROBOTS[robot_name]
+        self.flange_frame = spec.flange if flange_frame is None else flange_frame
+        if not self.robot.model.existFrame(self.flange_frame):
+            raise InputError(f"flange_frame {self.flange_frame!r} is not a frame of {robot_name}")
+        self._flange_id = self.robot.model.getFrameId(self.flange_frame)
+        self.mount = np.eye(4) if mount is None else as_transform(mount, "mount")
+        self._owns_vis = vis is None
+        self.vis = scene.start_visualizer() if vis is None else vis
+        self.rigid_viz = MeshcatVisualizer(self.robot.model, self.robot.collision_model, self.robot.visual_model)
+        with contextlib.redirect_stdout(io.StringIO()):  # pinocchio prints the URL too
+            self.rigid_viz.initViewer(viewer=self.vis)
+        self.rigid_viz.loadViewerModel(rootNodeName="rigid")
+        self.soft = ArmViewer(arm, vis=self.vis, **arm_viewer_options)  # type: ignore[arg-type]
+        scene.draw_grid(self.vis, 1.0)  # a rigid arm's reach, rather than the soft arm's
+        self.q_rigid = np.array(spec.q_default if q_rigid is None else q_rigid, dtype=float)
+        self.set_rigid(self.q_rigid)
+        if open:
+            self.vis.open()
+
+    @property
+    def url(self) -> str:
+        """URL of the live viewer page."""
+        return self.vis.url()
+
+    def flange_in_world(self) -> np.ndarray:
+        """World 4x4 of the flange frame at the current rigid configuration."""
+        return self.robot.data.oMf[self._flange_id].homogeneous.copy()
+
+    def soft_base_world(self) -> np.ndarray:
+        """World 4x4 of the soft arm's ``S_0``: ``oMf[flange] @ mount``."""
+        return self.flange_in_world() @ self.mount
+
+    def set_rigid(self, q_rigid: Sequence[float]) -> None:
+        """Move the rigid robot to ``q_rigid`` and carry the soft arm along with its flange."""
+        q = as_vector(q_rigid, self.robot.model.nq, "q_rigid")
+        self.q_rigid = q
+        pin.framesForwardKinematics(self.robot.model, self.robot.data, q)
+        self.rigid_viz.display(q)
+        base = np.asarray(self.soft.arm.base, dtype=float)
+        self.soft.placement = self.soft_base_world() @ np.linalg.inv(base)
+
+    def display(self, q: object, q_rigid: Sequence[float] | None = None) -> None:
+        """Draw the soft arm at ``q`` (and first the rigid robot at ``q_rigid``, if given)."""
+        if q_rigid is not None:
+            self.set_rigid(q_rigid)
+        self.soft.display(q)
+
+    def frame_camera(self, azimuth: float = -120.0, elevation: float = 20.0) -> None:
+        """Point the camera at the rigid robot and the displayed soft arm.
+
+        The robot is represented by cubes of 0.1 m half-width around its joints: its link
+        meshes reach that far beyond the joint origins."""
+        joints = np.array([M.translation for M in self.robot.data.oMi])
+        corners = 0.1 * np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)])
+        pts = (joints[:, None, :] + corners[None]).reshape(-1, 3)
+        self.soft.frame_camera(azimuth, elevation, extra_points=pts)
+
+    def save_html(self, path: str | Path) -> Path:
+        """Write the offline page (rigid meshes included, a few MB)."""
+        return self.soft.save_html(path)
+
+    def close(self) -> None:
+        """Stop the meshcat server if this viewer started it."""
+        if self._owns_vis:
+            scene.stop_visualizer(self.vis)
+            self._owns_vis = False
+
+
+def mount_on_rigid(
+    arm: ArmLike,
+    robot_name: str = "ur5",
+    q_rigid: Sequence[float] | None = None,
+    flange_frame: str | None = None,
+    mount: np.ndarray | None = None,
+    **options: object,
+) -> HybridViewer:
+    """Shorthand for :class:`HybridViewer`: the soft arm's ``S_0`` at the rigid robot's flange."""
+    return HybridViewer(arm, robot_name, q_rigid, flange_frame, mount, **options)  # type: ignore[arg-type]
