@@ -248,27 +248,40 @@ class SoftArm:
     def feedforward(self, q: object, dq: object, dq_des: object, ddq_des: object) -> np.ndarray:
         """``B(q) qdd_des + C(q, qd) qd_des + G(q)`` [N m], the model part of eq. (17).
 
-        With ``C = Jm^T (B_xi dJm/dt + C_xi Jm)``:
-        ``Jm^T [B_xi (Jm qdd_des + dJm/dt qd_des) + C_xi(xi, Jm qd) Jm qd_des + G_xi]``,
-        one CRBA, one Coriolis matrix and one gravity call on the augmented robot.
+        With ``C = Jm^T (B_xi dJm/dt + C_xi Jm)`` this is
+        ``Jm^T [RNEA(xi, 0, Jm qdd_des + dJm/dt(qd) qd_des) + C_xi(xi, Jm qd) Jm qd_des]``:
+        one RNEA (which adds ``G_xi``) and one Coriolis matrix on the augmented robot.
+        ``dJm/dt(u) w`` is symmetric in ``(u, w)`` (it is the Hessian of ``m``), so it comes
+        from the quadratic ``Q(u) = dJm/dt(u) u`` by polarisation:
+        ``(Q(u + w) - Q(u - w)) / 4``.
         """
         p = self.point(q)
         dql, dqd = self._list(dq, "dq"), self._list(dq_des, "dq_des")
-        qdd = np.asarray(self._list(ddq_des, "ddq_des"))
-        xi, J = p.xi(), p.jacobian()
-        vd = J @ np.asarray(dqd)
-        f = pin.computeCoriolisMatrix(self.model, self.data, xi, p.velocity(dql)) @ vd
-        f += pin.crba(self.model, self.data, xi) @ (J @ qdd + p.jacobian_dot(dql) @ np.asarray(dqd))
-        f += pin.computeGeneralizedGravity(self.model, self.data, xi)
+        ddqd = self._list(ddq_des, "ddq_des")
+        zero = [0.0] * self.nq
+        plus = [u + w for u, w in zip(dql, dqd)]
+        minus = [u - w for u, w in zip(dql, dqd)]
+        xi, v, _ = p.rnea_inputs(dql, zero)
+        a = p.velocity(ddqd) + 0.25 * (p.acceleration(plus, zero) - p.acceleration(minus, zero))
+        f = pin.computeCoriolisMatrix(self.model, self.data, xi, v) @ p.velocity(dqd)
+        f += pin.rnea(self.model, self.data, xi, np.zeros(self.model.nv), a)
         return p.pullback(f)
 
     def tip_acceleration_bias(self, q: object, dq: object) -> np.ndarray:
         """``dJ/dt qd``: the tip's (S_n origin) classical acceleration at ``qdd = 0`` [m/s^2]."""
+        return self.tip_kinematics(q, dq)[1]
+
+    def tip_kinematics(self, q: object, dq: object) -> tuple[np.ndarray, np.ndarray]:
+        """``(J, dJ/dt qd)`` of the tip in one evaluation (what CLIK needs each tick)."""
         p = self.point(q)
         xi, v, a = p.rnea_inputs(self._list(dq, "dq"), [0.0] * self.nq)
-        pin.forwardKinematics(self.model, self.data, xi, v, a)
-        return pin.getFrameClassicalAcceleration(self.model, self.data, self._tip_frame,
-                                                 pin.LOCAL_WORLD_ALIGNED).linear.copy()
+        model, data = self.model, self.data
+        pin.forwardKinematics(model, data, xi, v, a)
+        bias = pin.getFrameClassicalAcceleration(model, data, self._tip_frame,
+                                                 pin.LOCAL_WORLD_ALIGNED).linear
+        pin.computeJointJacobians(model, data)
+        Jx = pin.getFrameJacobian(model, data, self._tip_frame, pin.LOCAL_WORLD_ALIGNED)
+        return Jx[:3] @ p.jacobian(), bias.copy()
 
 
 def _right(A: np.ndarray, blocks: np.ndarray) -> np.ndarray:

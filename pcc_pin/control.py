@@ -111,9 +111,12 @@ class PccController:
         return out
 
     def torque(self, q: np.ndarray, dq: np.ndarray, q_des: np.ndarray, dq_des: np.ndarray,
-               ddq_des: np.ndarray) -> np.ndarray:
-        """Segment moments ``tau_a`` (2n,) [N m], x/y in ``S_{i-1}``."""
-        q, dq = self.align(np.asarray(q, float), np.asarray(dq, float), np.asarray(q_des, float))
+               ddq_des: np.ndarray, aligned: bool = False) -> np.ndarray:
+        """Segment moments ``tau_a`` (2n,) [N m], x/y in ``S_{i-1}``; ``aligned`` says
+        ``(q, dq)`` already went through :meth:`align`."""
+        if not aligned:
+            q, dq = self.align(np.asarray(q, float), np.asarray(dq, float),
+                               np.asarray(q_des, float))
         u = self.generalized_force(q, dq, np.asarray(q_des, float),
                                    np.asarray(dq_des, float), np.asarray(ddq_des, float))
         return self.solve_actuation(q, u)

@@ -52,9 +52,9 @@ def nearest_representative(phi: float, theta: float, ref_phi: float, ref_theta: 
     """Of the shape's equal names ``(phi + 2 pi k, theta)`` and ``(phi + pi + 2 pi k, -theta)``,
     the one nearest ``(ref_phi, ref_theta)``, weighting the phi distance by theta^2 (phi means
     less the straighter the segment)."""
-    p1 = phi + TWO_PI * round((ref_phi - phi) / TWO_PI)
+    p1 = phi + TWO_PI * math.floor((ref_phi - phi) / TWO_PI + 0.5)
     p2 = phi + math.pi
-    p2 += TWO_PI * round((ref_phi - p2) / TWO_PI)
+    p2 += TWO_PI * math.floor((ref_phi - p2) / TWO_PI + 0.5)
     w = max(abs(theta), abs(ref_theta)) ** 2
     d1 = (theta - ref_theta) ** 2 + w * (p1 - ref_phi) ** 2
     d2 = (theta + ref_theta) ** 2 + w * (p2 - ref_phi) ** 2
@@ -105,7 +105,7 @@ class ConfigurationEstimator:
     """
 
     def __init__(self, n_segments: int, coordinates: str = "phi_theta",
-                 cutoff_hz: float | None = 200.0) -> None:
+                 cutoff_hz: float | None = None) -> None:
         self.n_segments = n_segments
         self.coordinates = coordinates
         self.cutoff_hz = cutoff_hz

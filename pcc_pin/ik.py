@@ -26,7 +26,7 @@ class TipIK:
         null_damping: k_null [1/s].
     """
 
-    def __init__(self, arm: SoftArm, kp: float = 40.0, kd: float = 2 * 40.0 ** 0.5 * 1.2,
+    def __init__(self, arm: SoftArm, kp: float = 100.0, kd: float = 20.0,
                  damping: float = 0.02, null_damping: float = 5.0) -> None:
         self.arm = arm
         self.kp, self.kd = float(kp), float(kd)
@@ -46,12 +46,22 @@ class TipIK:
         measured velocity [m/s], used in place of the model's ``J qd_d``); returns the new
         ``(q_d, qd_d, qdd_d)``."""
         arm, q, dq = self.arm, self.q, self.dq
-        J = arm.tip_jacobian(q)
-        bias = arm.tip_acceleration_bias(q, dq)
+        J, bias = arm.tip_kinematics(q, dq)
         v = J @ dq if tip_velocity is None else tip_velocity
         a = ddp_d + self.kd * (dp_d - v) + self.kp * (p_d - tip) - bias
-        Jp = np.linalg.solve(J @ J.T + self.damping ** 2 * np.eye(3), J).T
+        Jp = J.T @ _inverse_spd3(J @ J.T, self.damping ** 2)
         ddq = Jp @ a - self.null_damping * (dq - Jp @ (J @ dq))
         self.dq = dq + dt * ddq
         self.q = q + dt * self.dq
         return self.q.copy(), self.dq.copy(), ddq
+
+
+def _inverse_spd3(A: np.ndarray, reg: float) -> np.ndarray:
+    """``(A + reg I)^-1`` of a symmetric 3x3 by its adjugate (numpy's solve costs ~20x more
+    at this size, and ``A + reg I`` is positive definite for ``reg > 0``)."""
+    (a, b, c), (_, d, e), (_, _, f) = A.tolist()
+    a, d, f = a + reg, d + reg, f + reg
+    c00, c01, c02 = d * f - e * e, c * e - b * f, b * e - c * d
+    c11, c12, c22 = a * f - c * c, b * c - a * e, a * d - b * b
+    det = a * c00 + b * c01 + c * c02
+    return np.array([[c00, c01, c02], [c01, c11, c12], [c02, c12, c22]]) / det

@@ -112,5 +112,5 @@ class ControlPipeline:
             tip_des = self.arm.tip(q_des)
         # compare (and log) the measurement under the name nearest the desired one
         q, dq = self.controller.align(q, dq, q_des)
-        tau = self.controller.torque(q, dq, q_des, dq_des, ddq_des)
+        tau = self.controller.torque(q, dq, q_des, dq_des, ddq_des, aligned=True)
         return Tick(q, dq, q_des, dq_des, ddq_des, tip, tip_des, tau)

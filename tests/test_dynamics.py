@@ -155,3 +155,10 @@ def test_long_arms_match_the_lagrangian_too(n):
     h = 1e-6
     N = (arm.mass_matrix(q + h * dq) - arm.mass_matrix(q - h * dq)) / (2 * h) - 2 * C
     assert np.abs(N + N.T).max() < 1e-7 * np.abs(N).max()
+
+
+def test_feedforward_is_b_qdd_plus_c_qd_des_plus_g():
+    arm = ARMS["uneven-hanging"]()
+    q, dq, dqd, ddqd = random_q(3), *RNG.normal(size=(3, 6))
+    want = arm.mass_matrix(q) @ ddqd + arm.coriolis_matrix(q, dq) @ dqd + arm.gravity(q)
+    assert np.abs(arm.feedforward(q, dq, dqd, ddqd) - want).max() < 1e-12 * np.abs(want).max()

@@ -76,3 +76,19 @@ def test_map_and_jacobian_against_finite_differences():
         assert np.abs(arm.augmented_jacobian(q) - Jfd).max() < 1e-8
         dJ = (arm.augmented_jacobian(q + h * dq) - arm.augmented_jacobian(q - h * dq)) / (2 * h)
         assert np.abs(arm.augmented_jacobian_dot(q, dq) - dJ).max() < 1e-7
+
+
+def test_tip_acceleration_bias_is_the_time_derivative_of_the_jacobian():
+    arm = load_arm("katzschmann2019-sim")
+    q, dq = random_q(4, 2.0), RNG.normal(size=8)
+    h = 1e-6
+    Jdot = np.zeros((3, 8))
+    for k in range(8):  # d/dt of the test's own arc Jacobian, by nested differences
+        e = np.zeros(8)
+        e[k] = 1e-5
+
+        def col(qq):
+            return (chain(qq + e, arm.lengths, arm.base)[-1][:3, 3]
+                    - chain(qq - e, arm.lengths, arm.base)[-1][:3, 3]) / 2e-5
+        Jdot[:, k] = (col(q + h * dq) - col(q - h * dq)) / (2 * h)
+    assert np.abs(arm.tip_acceleration_bias(q, dq) - Jdot @ dq).max() < 1e-4

@@ -1,0 +1,48 @@
+"""Sec. VII: the posture trajectory (24) with gains (23) on the paper's 3-segment arm.
+
+Runs the controller (17) against the PCC model itself and against a discretized arm with
+matching parameters (6 links per segment: joint stiffness 6 k, joint damping 6 beta, so the
+series chain has the PCC k and beta), and prints per-segment RMS errors of phi and theta
+after 2 s. Usage: ``python scripts/reproduce_sec7.py [--duration 10]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from pcc_pin import load_arm
+from pcc_pin.loop import run_closed_loop
+from pcc_pin.metrics import segment_rms
+from pcc_pin.sim import DiscretizedArm, PCCPlant
+from pcc_pin.trajectories import posture_reference
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--duration", type=float, default=10.0, help="[s]")
+    parser.add_argument("--coordinates", default="phi_theta", choices=("phi_theta", "theta_xy"))
+    args = parser.parse_args()
+    arm = load_arm("katzschmann2019")  # the reference (24) is in (phi, theta)
+    links = 6
+    plants = {
+        "PCC plant": PCCPlant(arm),
+        "discretized": DiscretizedArm(n_segments=3, length=0.11, mass=0.15,
+                                      links_per_segment=links, stiffness=links * 0.626,
+                                      damping=links * 0.029, base=arm.base),
+    }
+    print(f"posture trajectory (24), gains (23), {args.duration:g} s at 1 kHz; RMS after 2 s")
+    print(f"{'plant':>12}  " + "  ".join(f"{f'{c}_{i}':>9}" for i in (1, 2, 3)
+                                          for c in ("phi", "theta")) + "  real-time")
+    for name, plant in plants.items():
+        log = run_closed_loop(plant, arm, posture_reference, duration=args.duration,
+                              progress=False)
+        rms = segment_rms(log, after=2.0)
+        print(f"{name:>12}  " + "  ".join(f"{v:9.4f}" for v in rms)
+              + f"  {log.real_time_factor:8.1f}x")
+
+
+if __name__ == "__main__":
+    np.set_printoptions(precision=4)
+    main()
