@@ -99,6 +99,20 @@ def _cmd_view(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_run(args: argparse.Namespace) -> int:
+    from .hardware import main_run
+
+    return main_run(args.config, dry_run=args.dry_run, duration=args.duration,
+                    log_path=args.log)
+
+
+def _cmd_valves_check(args: argparse.Namespace) -> int:
+    from .hardware import main_valves_check
+
+    return main_valves_check(args.host, args.port, config_path=args.config,
+                             n_chambers=args.chambers, ramp_to_bar=args.ramp_to)
+
+
 def _cmd_summary(args: argparse.Namespace) -> int:
     from .summary import summary
 
@@ -179,6 +193,24 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--augmented", action="store_true", help="draw the augmented rigid robot")
     p.add_argument("--html", help="write a self-contained page instead of serving")
     p.set_defaults(func=_cmd_view)
+
+    p = sub.add_parser("run", help="run the control loop on hardware (or --dry-run) from TOML")
+    p.add_argument("config", help="configuration file (.toml), e.g. examples/dry_run.toml")
+    p.add_argument("--dry-run", action="store_true",
+                   help="CSV valves and simulated motion capture: nothing touches hardware")
+    p.add_argument("--duration", type=float, help="override loop.duration [s]")
+    p.add_argument("--log", help="save the log (.npz)")
+    p.set_defaults(func=_cmd_run)
+
+    p = sub.add_parser("valves", help="valve terminal tools")
+    vsub = p.add_subparsers(dest="valves_command", required=True, parser_class=_Parser)
+    v = vsub.add_parser("check", help="connect, read back, ramp one valve at a time, vent")
+    v.add_argument("--host", help="terminal address (default: from --config)")
+    v.add_argument("--port", type=int, help="Modbus/TCP port (default: from --config, or 502)")
+    v.add_argument("--config", help="take the terminal's settings from this TOML")
+    v.add_argument("--chambers", type=int, help="number of valves (default 12)")
+    v.add_argument("--ramp-to", type=float, default=0.3, help="ramp peak [bar] (default 0.3)")
+    v.set_defaults(func=_cmd_valves_check)
 
     p = sub.add_parser("summary", help="print an arm's model and B, G at a sample q")
     _add_arm_options(p)

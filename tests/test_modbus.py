@@ -2,63 +2,20 @@
 
 from __future__ import annotations
 
-import asyncio
 import socket
-import threading
 import time
 from collections.abc import Iterator
 
 import numpy as np
 import pytest
-from pymodbus.constants import ExcCodes
-from pymodbus.server import ModbusTcpServer
-from pymodbus.simulator import DataType, SimData, SimDevice
+
+from modbus_server import TerminalServer
 
 from pcc_pin.errors import HardwareError, NonFiniteError, ParameterError
 from pcc_pin.valves import ModbusValves, check_valves
 
 TIMEOUT = 0.3  # [s] client timeout used throughout
 MARGIN = 0.7  # [s] scheduling slack on top of it
-
-
-class TerminalServer:
-    """A valve terminal stand-in: 64 holding registers on unit 1; every write recorded."""
-
-    def __init__(self) -> None:
-        self.writes: list[tuple[int, int, list[int]]] = []  # (function code, address, values)
-        self.registers: list[int] = []
-        self.refuse_nonzero = False  # answer non-zero writes with "device failure"
-        self._ready = threading.Event()
-        self._thread = threading.Thread(target=lambda: asyncio.run(self._main()), daemon=True)
-        self._thread.start()
-        if not self._ready.wait(5.0):
-            raise RuntimeError("Modbus test server did not start")
-
-    async def _action(self, function_code: int, start_address: int, address: int, count: int,
-                      current_registers: list[int], set_values: list[int] | None
-                      ) -> ExcCodes | None:
-        self.registers = current_registers  # the live block (written after this returns)
-        if set_values is not None:
-            if self.refuse_nonzero and any(set_values):
-                return ExcCodes.DEVICE_FAILURE
-            self.writes.append((function_code, address, list(set_values)))
-        return None
-
-    async def _main(self) -> None:
-        device = SimDevice(id=1, simdata=[SimData(0, count=64, values=0,
-                                                  datatype=DataType.REGISTERS)],
-                           action=self._action)
-        self._server = ModbusTcpServer(device, address=("127.0.0.1", 0))
-        await self._server.serve_forever(background=True)
-        self._loop = asyncio.get_running_loop()
-        self.port = self._server.transport.sockets[0].getsockname()[1]
-        self._ready.set()
-        await self._server.serving
-
-    def stop(self) -> None:
-        if self._thread.is_alive():
-            asyncio.run_coroutine_threadsafe(self._server.shutdown(), self._loop).result(5.0)
-            self._thread.join(5.0)
 
 
 @pytest.fixture

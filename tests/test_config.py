@@ -1,0 +1,203 @@
+"""Run configuration: examples load; every bad key is one ConfigError line naming it."""
+
+from __future__ import annotations
+
+import copy
+import tomllib
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pcc_pin.config import Config, load_config, parse_config
+from pcc_pin.control import PAPER_KD, PAPER_KP
+from pcc_pin.errors import ConfigError
+from pcc_pin.mocap import record_frames
+from pcc_pin.presets import hanging_base
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+
+
+def _raw(name: str = "modbus.toml") -> dict:
+    return tomllib.loads((EXAMPLES / name).read_text())
+
+
+def test_examples_load() -> None:
+    dry = load_config(EXAMPLES / "dry_run.toml")
+    assert isinstance(dry, Config)
+    assert dry.arm.n_segments == 3 and dry.layout.n_chambers == 12
+    np.testing.assert_allclose(dry.arm.base, hanging_base())
+    np.testing.assert_allclose(dry.controller.kp, PAPER_KP)  # eq. (23)
+    np.testing.assert_allclose(dry.controller.kd, PAPER_KD)
+    assert dry.reference.kind == "posture" and dry.loop.rate_hz == 1000
+    assert dry.backend.kind == "csv" and dry.frames.kind == "simulated"
+    mb = load_config(EXAMPLES / "modbus.toml")
+    assert mb.backend.kind == "modbus" and mb.backend["port"] == 5020
+    assert mb.backend["register_map"] == list(range(12))
+    np.testing.assert_allclose(mb.controller.kp, PAPER_KP)  # defaults = (23)
+    dr = mb.for_dry_run()
+    assert dr.backend.kind == "csv" and dr.backend["path"] == "dry_run.csv"
+    assert dr.frames.kind == "simulated" and dr.frames["plant"] == "pcc"
+
+
+def _set(section: str, key: str, value: object) -> Callable[[dict], None]:
+    def edit(raw: dict) -> None:
+        raw.setdefault(section, {})[key] = value
+    return edit
+
+
+def _del(section: str, key: str | None = None) -> Callable[[dict], None]:
+    def edit(raw: dict) -> None:
+        if key is None:
+            del raw[section]
+        else:
+            del raw[section][key]
+    return edit
+
+
+BAD = [
+    # missing
+    (_del("loop", "rate_hz"), r"^loop\.rate_hz: missing \(expected a number in \[100, 1000\]\)$"),
+    (_del("chambers", "alpha"), r"^chambers\.alpha: missing"),
+    (_del("backend", "host"), r"^backend\.host: missing"),
+    (_del("backend", "kind"), r"^backend\.kind: missing \(expected one of 'modbus', 'csv'"),
+    (_del("chambers"), r"^chambers: missing section \[chambers\]$"),
+    (_del("arm", "preset"), r"^arm\.n_segments: missing .*or give arm\.preset"),
+    # unknown
+    (_set("backend", "hots", "x"), r"^unknown key backend\.hots \(did you mean host\?\)$"),
+    (_set("loop", "rate", 100), r"^unknown key loop\.rate \(did you mean rate_hz\?\)$"),
+    (_set("lop", "rate_hz", 100), r"^unknown section lop \(did you mean loop\?\)$"),
+    (_set("loop", "zzz", 1), r"^unknown key loop\.zzz \(known keys: rate_hz, duration"),
+    (_set("backend", "path", "x.csv"), r"^backend\.path: not a key of backend\.kind = 'modbus'"),
+    # wrong type
+    (_set("loop", "rate_hz", "fast"),
+     r"^loop\.rate_hz: expected a number in \[100, 1000\], got 'fast'$"),
+    (_set("loop", "duration", True), r"^loop\.duration: expected a number .*got true$"),
+    (_set("loop", "duration", float("nan")), r"^loop\.duration: expected a number"),
+    (_set("backend", "unit_id", 1.5), r"^backend\.unit_id: expected an integer in \[0, 255\]"),
+    (_set("backend", "host", 5), r"^backend\.host: expected a non-empty string, got 5$"),
+    (_set("loop", "realtime", "yes"), r"^loop\.realtime: expected true or false"),
+    (_set("controller", "kp", [1.0, 2.0]), r"^controller\.kp: expected a list of 6 numbers >= 0"),
+    (_set("reference", "kind", "circle"), r"^reference\.kind: expected one of 'posture'"),
+    (_set("arm", "preset", "octopus"), r"^arm\.preset: expected one of 'katzschmann2019'"),
+    (_set("arm", "base", "sideways"), r"^arm\.base: expected 'upright', 'hanging' or a 4x4"),
+    (_set("backend", "register_map", [0, 1, "2"]), r"^backend\.register_map: expected a list"),
+    # out of range
+    (_set("loop", "rate_hz", 5000),
+     r"^loop\.rate_hz: expected a number in \[100, 1000\], got 5000$"),
+    (_set("loop", "rate_hz", 50), r"^loop\.rate_hz: expected a number in \[100, 1000\], got 50$"),
+    (_set("loop", "stale_timeout", 0), r"^loop\.stale_timeout: expected a number in \(0, 10\]"),
+    (_set("loop", "stale_timeout", 0.001), r"^loop\.stale_timeout: expected >= one period"),
+    (_set("backend", "port", 70000), r"^backend\.port: expected an integer in \[1, 65535\]"),
+    (_set("backend", "timeout", -1), r"^backend\.timeout: expected a number in \(0, 10\]"),
+    (_set("chambers", "alpha", -0.4), r"^chambers\.alpha: expected a number > 0"),
+    (_set("chambers", "angles_deg", [0, 0, 90]), r"^chambers\.angles_deg of segment 0"),
+    (_set("chambers", "p_max", 3.0), r"^chambers\.p_max: expected <= loop\.max_pressure"),
+    (_set("chambers", "bias", 2.5), r"^chambers\.bias must be in"),
+    (_set("backend", "register_map", [0, 1, 2]),
+     r"^backend\.register_map: expected 12 register addresses"),
+    (_set("backend", "scale", 1e5), r"^backend\.scale: .*unsigned 16-bit register$"),
+    (_set("arm", "length", [0.1, 0.1]), r"^arm\.length: expected a number or 3 numbers"),
+    (_set("arm", "mass", 0), r"^arm\.mass: expected a number > 0"),
+    (_set("arm", "n_segments", 3), r"^arm\.n_segments: not allowed with arm\.preset"),
+    (_set("reference", "blend_time", 2.0), r"^reference\.blend_time: not used with"),
+    (_set("frames", "kind", "replay"), r"^frames\.plant: not a key of frames\.kind = 'replay'"),
+    (lambda raw: raw.update(frames={"kind": "replay"}), r"^frames\.path: missing"),
+]
+
+
+@pytest.mark.parametrize("edit, pattern", BAD)
+def test_bad_key_is_one_line_naming_it(edit: Callable[[dict], None], pattern: str) -> None:
+    raw = copy.deepcopy(_raw())
+    edit(raw)
+    with pytest.raises(ConfigError, match=pattern) as info:
+        parse_config(raw)
+    assert "\n" not in str(info.value)
+
+
+def test_cross_section_checks(tmp_path: Path) -> None:
+    raw = _raw("dry_run.toml")
+    sim = copy.deepcopy(raw)
+    sim["backend"] = {"kind": "simulated", "plant": "discretized"}
+    sim["frames"] = {"kind": "replay", "path": "x.npz"}
+    with pytest.raises(ConfigError, match=r"^frames\.kind: expected 'simulated' with "):
+        parse_config(sim)
+    sim["frames"] = {"kind": "simulated", "plant": "pcc"}
+    with pytest.raises(ConfigError, match=r"^frames\.plant: not used with backend\.kind"):
+        parse_config(sim)
+    sim["frames"] = {"kind": "simulated"}
+    cfg = parse_config(sim)
+    assert cfg.backend["plant"] == "discretized" and cfg.for_dry_run().frames["plant"] == \
+        "discretized"
+
+    rep = copy.deepcopy(raw)
+    rep["frames"] = {"kind": "replay", "path": "missing.npz"}
+    with pytest.raises(ConfigError, match=r"^frames\.path: file .*missing\.npz.* does not exist"):
+        parse_config(rep, base_dir=tmp_path)
+    record_frames(tmp_path / "two.npz", [0.0, 0.01], np.tile(np.eye(4), (2, 3, 1, 1)))
+    rep["frames"]["path"] = "two.npz"
+    with pytest.raises(ConfigError, match=r"^frames\.path: expected 4 frames per sample"):
+        parse_config(rep, base_dir=tmp_path)
+    record_frames(tmp_path / "up.npz", [0.0, 0.01], np.tile(np.eye(4), (2, 4, 1, 1)))
+    rep["frames"]["path"] = "up.npz"
+    with pytest.raises(ConfigError, match=r"^frames\.path: the recording's S_0 differs"):
+        parse_config(rep, base_dir=tmp_path)
+    rep["arm"]["base"] = "upright"
+    cfg = parse_config(rep, base_dir=tmp_path)  # relative to the config's folder
+    assert cfg.frames["path"] == str(tmp_path / "up.npz")
+
+    explicit = copy.deepcopy(raw)
+    explicit["arm"] = {"n_segments": 2, "length": [0.1, 0.12], "mass": 0.1, "stiffness": 0.5,
+                       "coordinates": "theta_xy"}
+    explicit["controller"] = {}
+    explicit["reference"] = {"kind": "hold", "q": [0.1, 0.0, 0.0, 0.2], "blend_time": 1.0}
+    explicit["chambers"] = {"angles_deg": [0, 120, 240], "alpha": [0.3, 0.2]}
+    cfg = parse_config(explicit)
+    assert cfg.layout.n_chambers == 6 and cfg.arm.coordinates == "theta_xy"
+    x, dx, _ = cfg.make_reference()(0.0)
+    np.testing.assert_allclose(x, 0.0)  # blended from straight
+    x, dx, _ = cfg.make_reference()(1.0)
+    np.testing.assert_allclose(x, [0.1, 0.0, 0.0, 0.2])
+    explicit["reference"] = {"kind": "posture"}
+    with pytest.raises(ConfigError, match=r"^reference\.kind: 'posture' .*phi_theta"):
+        parse_config(explicit)
+
+
+def test_file_errors(tmp_path: Path) -> None:
+    with pytest.raises(ConfigError, match=r"^config file .*nope\.toml.* does not exist$"):
+        load_config(tmp_path / "nope.toml")
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[loop]\nrate_hz = = 3\n")
+    with pytest.raises(ConfigError, match=r"^bad\.toml: invalid TOML: ") as info:
+        load_config(bad)
+    assert "\n" not in str(info.value)
+
+
+@pytest.fixture
+def server() -> Iterator[object]:
+    from modbus_server import TerminalServer
+
+    srv = TerminalServer()
+    yield srv
+    srv.stop()
+
+
+def test_nothing_is_sent_when_the_config_is_bad(server, tmp_path: Path) -> None:
+    from pcc_pin.hardware import main_run, run_hardware
+
+    text = (EXAMPLES / "modbus.toml").read_text().replace("port = 5020",
+                                                          f"port = {server.port}")
+    good = tmp_path / "good.toml"
+    good.write_text(text)
+    load_config(good)  # the edited example is valid
+    for bad_text in (text.replace("rate_hz = 100", "rate_hz = 5000"),
+                     text.replace('host = "127.0.0.1"', 'hots = "127.0.0.1"'),
+                     text.replace("max_pressure = 2.0", "max_pressure = 1.5")):
+        bad = tmp_path / "bad.toml"
+        bad.write_text(bad_text)
+        with pytest.raises(ConfigError):
+            run_hardware(bad, duration=0.05)
+        with pytest.raises(ConfigError):
+            main_run(bad, duration=0.05, out=lambda s: None)
+    assert server.writes == []
