@@ -25,7 +25,8 @@ and ``b' = L c (w . w')`` with ``c = (b/L)'/theta``. The drift (``Jm' qd``) need
 ``d_k = s_k'/theta`` and ``e = c'/theta``. All of these are even and analytic in theta.
 They are evaluated as follows (``alpha = f theta``, ``x^2 = alpha^2``):
 
-    A = sin(x)/x = 1 - x^2 C,  B = (1 - cos x)/x^2 = 1/2 - x^2 K,  C = (x - sin x)/x^3 = 1/6 + x^2 M,
+    A = sin(x)/x = 1 - x^2 C,  B = (1 - cos x)/x^2 = 1/2 - x^2 K,
+    C = (x - sin x)/x^3 = 1/6 + x^2 M,
     K = (cos x - 1 + x^2/2)/x^4,  M = (x - sin x - x^3/6)/x^5   (series below x^2 < 2.25),
     D = -A'/x = B - C,  E = B'/x = 2K - C,  H = C'/x = -3M - K,
     s1 = f A,  s2 = g1 + f^3 C,  s3 = f^2 B,        g1 = f'/theta,  g2 = g1'/theta,
@@ -33,15 +34,18 @@ They are evaluated as follows (``alpha = f theta``, ``x^2 = alpha^2``):
     alpha' = f + g1 theta^2,
 
 so no difference of nearly equal numbers is left but inside ``f1, g1, g2, b/L, c, e`` of
-theta: Taylor series in ``theta^2`` below ``|theta| < SERIES_BELOW`` (exact rational
-coefficients from ``scripts/derive_spherical_series.py``, tails below 2e-16 relative),
-closed forms through :func:`pcc_pin.augmented.shape_functions` above. Relative accuracy
-against 60-digit arithmetic: better than 1e-13 over theta in [0, 3] (checked by the tests).
-Nothing is differentiated numerically.
+theta (the middle joint's ``f2 = 1 - 2 f1`` has ``g1, g2`` scaled by -2): Taylor series in
+``theta^2`` below ``|theta| < SERIES_BELOW`` (exact rational coefficients from
+``scripts/derive_spherical_series.py``; tails below 2e-16 relative; they converge for
+|theta| < ~8.3), closed forms through :func:`pcc_pin.augmented.shape_functions` above (whose
+cancellation in ``g2`` is harmless only from about 2.5 on). Relative accuracy against 60-digit
+arithmetic: ~2e-15 below 2.5, better than 1e-13 over [0, 3] (checked by the tests). Nothing is
+differentiated numerically. As in the paper's chart, ``b`` degenerates at ``theta = 2 pi``.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 
@@ -54,8 +58,6 @@ from .kinematics import sine_gap_over_cube, sinc
 #: Below this |theta| [rad] the six series in theta^2 are used (closed forms above).
 SERIES_BELOW = 2.5
 _SERIES_BELOW2 = SERIES_BELOW * SERIES_BELOW
-#: Below this alpha^2 the series of K and M are used (9 terms: tail < 1e-17 relative).
-_KM_SERIES_BELOW2 = 2.25
 
 #: Order of :func:`segment_functions`'s output: ``_a`` for the outer joints ``s1``, ``s3``
 #: (``f1``), ``_m`` for the middle joint ``s2`` (``f2``); ``qv``, ``qs`` are the quaternion's
@@ -72,21 +74,23 @@ NQ_PER_SEGMENT = 14  # three unit quaternions (x, y, z, w) and two prismatic b
 NV_PER_SEGMENT = 11
 
 
-def _km(a2: float) -> tuple[float, float]:
-    """``K = (cos x - 1 + x^2/2)/x^4`` and ``M = (x - sin x - x^3/6)/x^5`` at ``x^2 = a2``."""
-    if a2 < _KM_SERIES_BELOW2:
-        return (
-            0.041666666666666664 + a2 * (-0.001388888888888889 + a2 * (2.48015873015873e-05 + a2 * (-2.755731922398589e-07 + a2 * (2.08767569878681e-09 + a2 * (-1.1470745597729725e-11 + a2 * (4.779477332387385e-14 + a2 * (-1.5619206968586225e-16 + a2 * 4.110317623312165e-19))))))),  # noqa: E501
-            -0.008333333333333333 + a2 * (0.0001984126984126984 + a2 * (-2.7557319223985893e-06 + a2 * (2.505210838544172e-08 + a2 * (-1.6059043836821613e-10 + a2 * (7.647163731819816e-13 + a2 * (-2.8114572543455206e-15 + a2 * (8.22063524662433e-18 + a2 * -1.9572941063391263e-20))))))),  # noqa: E501
-        )
-    x = math.sqrt(a2)
-    return ((math.cos(x) - 1.0 + 0.5 * a2) / (a2 * a2),
-            (x - math.sin(x) - x * a2 / 6.0) / (a2 * a2 * x))
-
-
 def _theta_functions(t2: float) -> tuple[float, float, float, float, float, float]:
     """``(f1, g1, g2, b/L, c, e)`` at ``theta^2 = t2``: ``g1 = f1'/theta``, ``g2 = g1'/theta``,
-    ``c = (b/L)'/theta``, ``e = c'/theta`` (all even in theta)."""
+    ``c = (b/L)'/theta``, ``e = c'/theta`` (all even in theta).
+
+    Taylor series in ``t2`` (a short one below ``|theta| < 1``, the common case, a long one
+    below ``SERIES_BELOW``); closed forms through ``shape_functions`` above.
+    """
+    if t2 < 1.0:
+        s = t2
+        return (
+            0.3333333333333333 + s * (-0.0012345679012345679 + s * (-1.4697236919459142e-05 + s * (-1.633026324384349e-07 + s * (-1.4066753130920178e-09 + s * (-4.204366562021101e-12 + s * (1.6769911869139387e-13 + s * (4.988437025905286e-15 + s * 8.971973659633897e-17))))))),  # noqa: E501
+            -0.0024691358024691358 + s * (-5.878894767783657e-05 + s * (-9.798157946306095e-07 + s * (-1.1253402504736143e-08 + s * (-4.204366562021101e-11 + s * (2.0123894242967266e-12 + s * (6.983811836267401e-14 + s * (1.4355157855414235e-15 + s * 2.147120996387989e-17))))))),  # noqa: E501
+            -0.00011757789535567314 + s * (-3.919263178522438e-06 + s * (-6.752041502841685e-08 + s * (-3.3634932496168807e-10 + s * (2.0123894242967263e-11 + s * (8.380574203520881e-13 + s * (2.009722099757993e-14 + s * (3.4353935942207826e-16 + s * 3.807532299392777e-18))))))),  # noqa: E501
+            0.5 + s * (-0.013888888888888888 + s * (0.00015432098765432098 + s * (-6.73623358808544e-07 + s * (3.4021381758007272e-09 + s * (4.172896752425135e-12 + s * (4.594592201011083e-14 + s * -7.386663641275429e-16)))))),  # noqa: E501
+            -0.027777777777777776 + s * (0.0006172839506172839 + s * (-4.041740152851264e-06 + s * (2.7217105406405818e-08 + s * (4.172896752425134e-11 + s * (5.5135106412133e-13 + s * (-1.03413290977856e-14 + s * (-4.0052425579561747e-16 + s * -8.482153301286904e-18))))))),  # noqa: E501
+            0.0012345679012345679 + s * (-1.6166960611405054e-05 + s * (1.633026324384349e-07 + s * (3.3383174019401074e-10 + s * (5.5135106412133e-12 + s * (-1.240959491734272e-13 + s * (-5.607339581138644e-15 + s * (-1.3571445282059046e-16 + s * -2.381273327257192e-18))))))),  # noqa: E501
+        )
     if t2 < _SERIES_BELOW2:
         s = t2
         return (
@@ -108,15 +112,28 @@ def _theta_functions(t2: float) -> tuple[float, float, float, float, float, floa
 
 def _joint(f: float, g1: float, g2: float, t2: float,
            trig: bool) -> tuple[float, float, float, float, float, float, float, float]:
-    """``(qv, qs, s1, s2, s3, d1, d2, d3)`` of the joint ``exp(f(theta) w)``."""
+    """``(qv, qs, s1, s2, s3, d1, d2, d3)`` of the joint ``exp(f(theta) w)``.
+
+    ``K = (cos x - 1 + x^2/2)/x^4`` and ``M = (x - sin x - x^3/6)/x^5`` at ``x^2 = alpha^2 =
+    a2`` from their series below ``a2 < 2.25`` (6 terms below 0.12), closed forms above.
+    """
     a2 = f * f * t2
-    K, M = _km(a2)
+    if a2 < 0.12:
+        K = 0.041666666666666664 + a2 * (-0.001388888888888889 + a2 * (2.48015873015873e-05 + a2 * (-2.755731922398589e-07 + a2 * (2.08767569878681e-09 + a2 * -1.1470745597729725e-11))))  # noqa: E501
+        M = -0.008333333333333333 + a2 * (0.0001984126984126984 + a2 * (-2.7557319223985893e-06 + a2 * (2.505210838544172e-08 + a2 * (-1.6059043836821613e-10 + a2 * 7.647163731819816e-13))))  # noqa: E501
+    elif a2 < 2.25:
+        K = 0.041666666666666664 + a2 * (-0.001388888888888889 + a2 * (2.48015873015873e-05 + a2 * (-2.755731922398589e-07 + a2 * (2.08767569878681e-09 + a2 * (-1.1470745597729725e-11 + a2 * (4.779477332387385e-14 + a2 * (-1.5619206968586225e-16 + a2 * 4.110317623312165e-19)))))))  # noqa: E501
+        M = -0.008333333333333333 + a2 * (0.0001984126984126984 + a2 * (-2.7557319223985893e-06 + a2 * (2.505210838544172e-08 + a2 * (-1.6059043836821613e-10 + a2 * (7.647163731819816e-13 + a2 * (-2.8114572543455206e-15 + a2 * (8.22063524662433e-18 + a2 * -1.9572941063391263e-20)))))))  # noqa: E501
+    else:
+        x = math.sqrt(a2)
+        K = (math.cos(x) - 1.0 + 0.5 * a2) / (a2 * a2)
+        M = (x - math.sin(x) - x * a2 / 6.0) / (a2 * a2 * x)
     C = 0.16666666666666666 + a2 * M
     B = 0.5 - a2 * K
     A = 1.0 - a2 * C
     if trig:  # large theta: alpha may exceed pi, keep the quaternion's sign
-        half = 0.5 * f * math.sqrt(t2)
-        qv, qs = math.sin(half) / math.sqrt(t2), math.cos(half)
+        t = math.sqrt(t2)
+        qv, qs = math.sin(0.5 * f * t) / t, math.cos(0.5 * f * t)
     else:  # sin(alpha/2)/alpha = sqrt(B/2), cos(alpha/2)^2 = 1 - alpha^2 B/2
         qv, qs = f * math.sqrt(0.5 * B), math.sqrt(1.0 - 0.5 * a2 * B)
     f2 = f * f
@@ -153,38 +170,45 @@ class ThetaXYPoint:
     (11 numbers). With ``w = (-ty, tx, 0)``, ``w . w' = tx tx' + ty ty'`` and
     ``(w x w')_z = tx ty' - ty tx'``, the rows of ``Jm_i`` for one spherical joint are
     ``[[-s2 tx ty, -s1 - s2 ty^2], [s1 + s2 tx^2, s2 tx ty], [s3 ty, -s3 tx]]`` and
-    ``L c [tx, ty]`` for a prismatic joint. Plain floats throughout, one array per result.
+    ``L c [tx, ty]`` for a prismatic joint; the drift of a spherical joint is
+    ``(d1 + s2)(w . w') w' + (d2 (w . w')^2 + s2 |w'|^2) w - d3 (w . w') (w x w')``, of a
+    prismatic one ``L (e (w . w')^2 + c |w'|^2)``. Plain floats throughout (numpy's per-call
+    overhead dominates at these sizes), one array per result.
     """
 
-    __slots__ = ("q", "lengths", "fns")
+    __slots__ = ("q", "lengths", "segs")
 
     def __init__(self, q: list[float], lengths: list[float]) -> None:
         self.q = q
         self.lengths = lengths
-        self.fns = [_segment(q[k] * q[k] + q[k + 1] * q[k + 1]) for k in range(0, len(q), 2)]
+        # per segment: (tx, ty, L) + the 19 FUNCTION_NAMES
+        self.segs = [(q[k], q[k + 1], lengths[k // 2])
+                     + _segment(q[k] * q[k] + q[k + 1] * q[k + 1]) for k in range(0, len(q), 2)]
+
+    def _xi(self) -> list[float]:
+        out: list[float] = []
+        for tx, ty, L, va, qa, _, _, _, _, _, _, vm, qm, _, _, _, _, _, _, beta, _, _ in \
+                self.segs:
+            b = L * beta
+            ax, ay = -va * ty, va * tx
+            out += (ax, ay, 0.0, qa, b, -vm * ty, vm * tx, 0.0, qm, b, ax, ay, 0.0, qa)
+        return out
 
     def xi(self) -> np.ndarray:
         """Pinocchio configuration, shape ``(14 n,)``."""
-        q, out = self.q, []
-        for i, fn in enumerate(self.fns):
-            wx, wy = -q[2 * i + 1], q[2 * i]
-            va, vm, b = fn[0], fn[8], self.lengths[i] * fn[16]
-            ax, ay, qa = va * wx, va * wy, fn[1]
-            out += (ax, ay, 0.0, qa, b, vm * wx, vm * wy, 0.0, fn[9], b, ax, ay, 0.0, qa)
-        return np.array(out)
+        return np.array(self._xi())
 
     def _vel(self, dq: list[float]) -> list[float]:
-        q, out = self.q, []
-        for i, fn in enumerate(self.fns):
-            tx, ty = q[2 * i], q[2 * i + 1]
+        out: list[float] = []
+        for i, (tx, ty, L, _, _, s1, s2, s3, _, _, _, _, _, r1, r2, r3, _, _, _, _, c, _) in \
+                enumerate(self.segs):
             vx, vy = dq[2 * i], dq[2 * i + 1]
             dd, cr = tx * vx + ty * vy, tx * vy - ty * vx
-            s1, s2, s3 = fn[2], fn[3] * dd, fn[4] * cr
-            a = (-s1 * vy - s2 * ty, s1 * vx + s2 * tx, -s3)
-            s1, s2, s3 = fn[10], fn[11] * dd, fn[12] * cr
-            vb = self.lengths[i] * fn[17] * dd
+            p, r = s2 * dd, r2 * dd
+            vb = L * c * dd
+            a = (-s1 * vy - p * ty, s1 * vx + p * tx, -s3 * cr)
             out += a
-            out += (vb, -s1 * vy - s2 * ty, s1 * vx + s2 * tx, -s3, vb)
+            out += (vb, -r1 * vy - r * ty, r1 * vx + r * tx, -r3 * cr, vb)
             out += a
         return out
 
@@ -193,24 +217,20 @@ class ThetaXYPoint:
         return np.array(self._vel(dq))
 
     def _acc(self, dq: list[float], ddq: list[float]) -> list[float]:
-        q, out = self.q, []
-        for i, fn in enumerate(self.fns):
-            tx, ty = q[2 * i], q[2 * i + 1]
-            vx, vy = dq[2 * i], dq[2 * i + 1]
-            ux, uy = ddq[2 * i], ddq[2 * i + 1]
+        out: list[float] = []
+        for i, (tx, ty, L, _, _, s1, s2, s3, d1, d2, d3, _, _, r1, r2, r3, e1, e2, e3, _, c, e) \
+                in enumerate(self.segs):
+            vx, vy, ux, uy = dq[2 * i], dq[2 * i + 1], ddq[2 * i], ddq[2 * i + 1]
             dd, cr, v2 = tx * vx + ty * vy, tx * vy - ty * vx, vx * vx + vy * vy
             du, cu = tx * ux + ty * uy, tx * uy - ty * ux
-            dd2 = dd * dd
-            # Jm qdd + drift, drift = (d1 + s2) dd w' + (d2 dd^2 + s2 |w'|^2) w - d3 dd (w x w')
-            s1, s2, s3, d1, d2, d3 = fn[2:8]
-            Q, P = (d1 + s2) * dd, d2 * dd2 + s2 * v2 + s2 * du
+            dd2, g = dd * dd, v2 + du  # g: |w'|^2 + w . w''
+            Q, P = (d1 + s2) * dd, d2 * dd2 + s2 * g
             a = (-s1 * uy - Q * vy - P * ty, s1 * ux + Q * vx + P * tx, -s3 * cu - d3 * dd * cr)
-            s1, s2, s3, d1, d2, d3 = fn[10:16]
-            Q, P = (d1 + s2) * dd, d2 * dd2 + s2 * v2 + s2 * du
-            ab = self.lengths[i] * (fn[17] * (du + v2) + fn[18] * dd2)
+            Q, P = (e1 + r2) * dd, e2 * dd2 + r2 * g
+            ab = L * (c * g + e * dd2)
             out += a
-            out += (ab, -s1 * uy - Q * vy - P * ty, s1 * ux + Q * vx + P * tx,
-                    -s3 * cu - d3 * dd * cr, ab)
+            out += (ab, -r1 * uy - Q * vy - P * ty, r1 * ux + Q * vx + P * tx,
+                    -r3 * cu - e3 * dd * cr, ab)
             out += a
         return out
 
@@ -221,65 +241,100 @@ class ThetaXYPoint:
     def rnea_inputs(
         self, dq: list[float], ddq: list[float]
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(xi, Jm qd, Jm qdd + dJm/dt qd)``."""
-        v, a = self._vel(dq), self._acc(dq, ddq)
-        m = len(v)
-        arr = np.array(v + a)
-        return self.xi(), arr[:m], arr[m:]
+        """``(xi, Jm qd, Jm qdd + dJm/dt qd)`` in one pass (the formulas of ``_xi``, ``_vel``,
+        ``_acc`` fused; one list-to-array conversion for all three)."""
+        xs: list[float] = []
+        vs: list[float] = []
+        acc: list[float] = []
+        for i, (tx, ty, L, va, qa, s1, s2, s3, d1, d2, d3, vm, qm, r1, r2, r3, e1, e2, e3, beta,
+                c, e) in enumerate(self.segs):
+            vx, vy, ux, uy = dq[2 * i], dq[2 * i + 1], ddq[2 * i], ddq[2 * i + 1]
+            b, ax, ay = L * beta, -va * ty, va * tx
+            xs += (ax, ay, 0.0, qa, b, -vm * ty, vm * tx, 0.0, qm, b, ax, ay, 0.0, qa)
+            dd, cr, v2 = tx * vx + ty * vy, tx * vy - ty * vx, vx * vx + vy * vy
+            p, r, lc = s2 * dd, r2 * dd, L * c
+            vb = lc * dd
+            a = (-s1 * vy - p * ty, s1 * vx + p * tx, -s3 * cr)
+            vs += a
+            vs += (vb, -r1 * vy - r * ty, r1 * vx + r * tx, -r3 * cr, vb)
+            vs += a
+            du, cu = tx * ux + ty * uy, tx * uy - ty * ux
+            dd2, g = dd * dd, v2 + du
+            Q, P = (d1 + s2) * dd, d2 * dd2 + s2 * g
+            a = (-s1 * uy - Q * vy - P * ty, s1 * ux + Q * vx + P * tx, -s3 * cu - d3 * dd * cr)
+            Q, P = (e1 + r2) * dd, e2 * dd2 + r2 * g
+            ab = lc * g + L * e * dd2
+            acc += a
+            acc += (ab, -r1 * uy - Q * vy - P * ty, r1 * ux + Q * vx + P * tx,
+                    -r3 * cu - e3 * dd * cr, ab)
+            acc += a
+        m, k = len(xs), len(xs) + len(vs)
+        arr = np.array(xs + vs + acc)
+        return arr[:m], arr[m:k], arr[k:]
 
     def pullback(self, f: np.ndarray) -> np.ndarray:
         """``Jm^T f`` for a generalised force ``f`` of the augmented robot, shape ``(2 n,)``."""
-        f, q, out = f.tolist(), self.q, []
-        for i, fn in enumerate(self.fns):
-            tx, ty = q[2 * i], q[2 * i + 1]
-            g = f[11 * i: 11 * i + 11]
-            X, Y, Z = g[0] + g[8], g[1] + g[9], g[2] + g[10]  # s1 and s3 share f1
-            p = tx * Y - ty * X
-            ox = fn[2] * Y + fn[3] * tx * p + fn[4] * ty * Z
-            oy = -fn[2] * X + fn[3] * ty * p - fn[4] * tx * Z
-            X, Y, Z = g[4], g[5], g[6]
-            p = tx * Y - ty * X
-            lc = self.lengths[i] * fn[17] * (g[3] + g[7])
-            out.append(ox + fn[10] * Y + fn[11] * tx * p + fn[12] * ty * Z + lc * tx)
-            out.append(oy - fn[10] * X + fn[11] * ty * p - fn[12] * tx * Z + lc * ty)
+        f, out = f.tolist(), []
+        for i, (tx, ty, L, _, _, s1, s2, s3, _, _, _, _, _, r1, r2, r3, _, _, _, _, c, _) in \
+                enumerate(self.segs):
+            fx, fy, fz, fb, mx, my, mz, fb2, gx, gy, gz = f[11 * i: 11 * i + 11]
+            fx, fy, fz, fb = fx + gx, fy + gy, fz + gz, L * c * (fb + fb2)  # s1, s3 share f1
+            p, r = s2 * (tx * fy - ty * fx), r2 * (tx * my - ty * mx)
+            out.append(s1 * fy + p * tx + s3 * ty * fz + r1 * my + r * tx + r3 * ty * mz + fb * tx)
+            out.append(-s1 * fx + p * ty - s3 * tx * fz - r1 * mx + r * ty - r3 * tx * mz
+                       + fb * ty)
         return np.array(out)
+
+    def _blocks(self, vals: list[float]) -> np.ndarray:
+        """The block-diagonal ``(11 n, 2 n)`` matrix of the per-segment 11x2 blocks ``vals``."""
+        n = len(self.segs)
+        J = np.zeros(22 * n * n)
+        J[_block_index(n)] = vals
+        return J.reshape(11 * n, 2 * n)
 
     def jacobian(self) -> np.ndarray:
         """``Jm = dm/dq``, shape ``(11 n, 2 n)``, block-diagonal in segments."""
-        n, q = len(self.fns), self.q
-        J = np.zeros((11 * n, 2 * n))
-        for i, fn in enumerate(self.fns):
-            tx, ty = q[2 * i], q[2 * i + 1]
-            r, c = 11 * i, 2 * i
-            for row, k in ((r, 2), (r + 4, 10), (r + 8, 2)):
-                s1, s2, s3 = fn[k: k + 3]
-                J[row: row + 3, c: c + 2] = ((-s2 * tx * ty, -s1 - s2 * ty * ty),
-                                             (s1 + s2 * tx * tx, s2 * tx * ty),
-                                             (s3 * ty, -s3 * tx))
-            lc = self.lengths[i] * fn[17]
-            J[r + 3, c: c + 2] = J[r + 7, c: c + 2] = (lc * tx, lc * ty)
-        return J
+        vals: list[float] = []
+        for tx, ty, L, _, _, s1, s2, s3, _, _, _, _, _, r1, r2, r3, _, _, _, _, c, _ in self.segs:
+            xy, lc = tx * ty, L * c
+            a = (-s2 * xy, -s1 - s2 * ty * ty, s1 + s2 * tx * tx, s2 * xy, s3 * ty, -s3 * tx)
+            p = (lc * tx, lc * ty)
+            vals += a
+            vals += p
+            vals += (-r2 * xy, -r1 - r2 * ty * ty, r1 + r2 * tx * tx, r2 * xy, r3 * ty, -r3 * tx)
+            vals += p
+            vals += a
+        return self._blocks(vals)
 
     def jacobian_dot(self, dq: list[float]) -> np.ndarray:
         """``dJm/dt`` at velocity ``dq``, shape ``(11 n, 2 n)``."""
-        n, q = len(self.fns), self.q
-        J = np.zeros((11 * n, 2 * n))
-        for i, fn in enumerate(self.fns):
-            tx, ty = q[2 * i], q[2 * i + 1]
+        vals: list[float] = []
+        for i, (tx, ty, L, _, _, s1, s2, s3, d1, d2, d3, _, _, r1, r2, r3, e1, e2, e3, _, c, e) \
+                in enumerate(self.segs):
             vx, vy = dq[2 * i], dq[2 * i + 1]
-            dd = tx * vx + ty * vy
-            r, c = 11 * i, 2 * i
-            for row, k in ((r, 2), (r + 4, 10), (r + 8, 2)):
-                s1, s2, s3, d1, d2, d3 = fn[k: k + 6]
-                m = d2 * dd * tx * ty + s2 * (vx * ty + tx * vy)
-                J[row: row + 3, c: c + 2] = (
-                    (-m, -d1 * dd - d2 * dd * ty * ty - 2.0 * s2 * ty * vy),
-                    (d1 * dd + d2 * dd * tx * tx + 2.0 * s2 * tx * vx, m),
-                    (d3 * dd * ty + s3 * vy, -d3 * dd * tx - s3 * vx))
-            L, cc, e = self.lengths[i], fn[17], fn[18]
-            J[r + 3, c: c + 2] = J[r + 7, c: c + 2] = (L * (e * dd * tx + cc * vx),
-                                                       L * (e * dd * ty + cc * vy))
-        return J
+            dd, m = tx * vx + ty * vy, vx * ty + tx * vy
+            ddx, ddy, ddxy = dd * tx, dd * ty, dd * tx * ty
+            u = d2 * ddxy + s2 * m
+            a = (-u, -d1 * dd - d2 * ddy * ty - 2.0 * s2 * ty * vy,
+                 d1 * dd + d2 * ddx * tx + 2.0 * s2 * tx * vx, u,
+                 d3 * ddy + s3 * vy, -d3 * ddx - s3 * vx)
+            p = (L * (e * ddx + c * vx), L * (e * ddy + c * vy))
+            u = e2 * ddxy + r2 * m
+            vals += a
+            vals += p
+            vals += (-u, -e1 * dd - e2 * ddy * ty - 2.0 * r2 * ty * vy,
+                     e1 * dd + e2 * ddx * tx + 2.0 * r2 * tx * vx, u,
+                     e3 * ddy + r3 * vy, -e3 * ddx - r3 * vx)
+            vals += p
+            vals += a
+        return self._blocks(vals)
+
+
+@functools.lru_cache(maxsize=None)
+def _block_index(n: int) -> np.ndarray:
+    """Flat indices of the ``n`` diagonal 11x2 blocks of an ``(11 n, 2 n)`` matrix, row-major."""
+    return np.array([(11 * i + r) * 2 * n + 2 * i + c
+                     for i in range(n) for r in range(11) for c in range(2)])
 
 
 class ThetaXYChart:
@@ -335,7 +390,8 @@ class ThetaXYChart:
         return np.array([[[b, 0.0], [0.0, b]] for b in beta])
 
     def actuation_blocks(self, q: list[float]) -> np.ndarray:
-        """``A_i`` by virtual work: rows (theta_x, theta_y), columns (x, y) of the moment in S_{i-1}.
+        """``A_i`` by virtual work: rows (theta_x, theta_y), columns (x, y) of the moment in
+        ``S_{i-1}``.
 
         The relative angular velocity in ``S_{i-1}`` is ``J_l(w) w'`` (left Jacobian of SO(3)),
         ``w' = P q_i'`` with ``P = [[0, -1], [1, 0], [0, 0]]``, so ``A_i = ((J_l P)^T)[:, :2]``:
