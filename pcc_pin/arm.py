@@ -201,7 +201,11 @@ class SoftArm:
 
     def actuation_matrix(self, q: object) -> np.ndarray:
         """``A(q)``: generalised forces of the segment moments ``tau_a`` (virtual work)."""
-        return self._block_diag(self._chart.actuation_blocks(self._list(q, "q")))
+        return self._block_diag(self.actuation_blocks(q))
+
+    def actuation_blocks(self, q: object) -> np.ndarray:
+        """The diagonal 2x2 blocks ``A_i`` of :meth:`actuation_matrix`, shape ``(n, 2, 2)``."""
+        return self._chart.actuation_blocks(self._list(q, "q"))
 
     def forward_dynamics(self, q: object, dq: object, tau_a: object) -> np.ndarray:
         """``qdd`` of (16): ``B qdd = A tau_a - C qd - G - K q - D qd``.

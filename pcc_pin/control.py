@@ -21,7 +21,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from .arm import SoftArm
-from .estimation import nearest_representative
+from .conversions import nearest_representative
 from .validation import as_vector
 
 #: Eq. (23): the paper's gains for its 3-segment arm, on phi only [N m/rad], [N m s/rad].
@@ -97,17 +97,19 @@ class PccController:
     def solve_actuation(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
         """``tau_a`` with ``A(q) tau_a = u``, damped near straight in ``phi_theta``."""
         out = np.empty_like(u)
-        for i in range(self.arm.n_segments):
-            a, b = u[2 * i], u[2 * i + 1]
-            if self.arm.coordinates == "phi_theta":
+        if self.arm.coordinates == "phi_theta":
+            e2 = self.eps * self.eps
+            for i in range(self.arm.n_segments):
+                a, b = u[2 * i], u[2 * i + 1]
                 phi, st = q[2 * i], math.sin(q[2 * i + 1])
-                e2 = self.eps * self.eps
                 x = -a * st / (st * st + e2 * math.exp(-st * st / e2))
                 c, s = math.cos(phi), math.sin(phi)
                 out[2 * i], out[2 * i + 1] = c * x - s * b, s * x + c * b
-            else:
-                Ai = self.arm.actuation_matrix(q)[2 * i: 2 * i + 2, 2 * i: 2 * i + 2]
-                out[2 * i: 2 * i + 2] = np.linalg.solve(Ai, [a, b])
+            return out
+        for i, ((a11, a12), (a21, a22)) in enumerate(self.arm.actuation_blocks(q).tolist()):
+            det = a11 * a22 - a12 * a21  # sin(theta)/theta: 1 when straight
+            x, y = u[2 * i], u[2 * i + 1]
+            out[2 * i], out[2 * i + 1] = (a22 * x - a12 * y) / det, (a11 * y - a21 * x) / det
         return out
 
     def torque(self, q: np.ndarray, dq: np.ndarray, q_des: np.ndarray, dq_des: np.ndarray,

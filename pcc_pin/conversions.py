@@ -19,6 +19,7 @@ import numpy as np
 from .errors import NonFiniteError, ShapeError
 
 _TWO_PI = 2.0 * math.pi
+TWO_PI = _TWO_PI
 
 
 def _check(value: object, name: str, shape: tuple[int, ...] | None = None) -> np.ndarray:
@@ -126,3 +127,74 @@ def theta_xy_to_phi_theta(
         dphi = (c * dty - s * dtx) / theta
     dout[..., 0::2] = np.where(np.isfinite(dphi), dphi, 0.0)
     return out, dout
+
+
+# -- scalar forms for the control loop (numpy's per-call cost dominates at these sizes) ------
+
+def nearest_representative(phi: float, theta: float, ref_phi: float, ref_theta: float
+                           ) -> tuple[float, float]:
+    """Of the shape's equal names ``(phi + 2 pi k, theta)`` and ``(phi + pi + 2 pi k, -theta)``,
+    the one nearest ``(ref_phi, ref_theta)``, weighting the phi distance by theta^2 (phi means
+    less the straighter the segment)."""
+    p1 = phi + TWO_PI * math.floor((ref_phi - phi) / TWO_PI + 0.5)
+    p2 = phi + math.pi
+    p2 += TWO_PI * math.floor((ref_phi - p2) / TWO_PI + 0.5)
+    w = max(abs(theta), abs(ref_theta)) ** 2
+    d1 = (theta - ref_theta) ** 2 + w * (p1 - ref_phi) ** 2
+    d2 = (theta + ref_theta) ** 2 + w * (p2 - ref_phi) ** 2
+    return (p1, theta) if d1 <= d2 else (p2, -theta)
+
+
+def xy_to_phi_theta(c: np.ndarray, previous: np.ndarray | None = None,
+                    straight_below: float = 1e-9) -> np.ndarray:
+    """``(phi, theta)`` of curvature vectors ``c``, continuous with ``previous`` if given.
+
+    A segment straighter than ``straight_below`` [rad] keeps its previous phi (0 without one).
+    """
+    q = np.empty_like(c)
+    for i in range(c.size // 2):
+        tx, ty = c[2 * i], c[2 * i + 1]
+        theta = math.hypot(tx, ty)
+        prev_phi = 0.0 if previous is None else float(previous[2 * i])
+        if theta < straight_below:
+            q[2 * i], q[2 * i + 1] = prev_phi, 0.0
+            continue
+        phi = math.atan2(ty, tx)
+        if previous is not None:
+            phi, theta = nearest_representative(phi, theta, prev_phi, float(previous[2 * i + 1]))
+        q[2 * i], q[2 * i + 1] = phi, theta
+    return q
+
+
+#: Regularisation [rad] of ``phi' = (...) / theta`` near straight in :func:`phi_theta_rates`.
+PHI_RATE_EPS = 1e-3
+
+
+def phi_theta_rates(q: np.ndarray, dc: np.ndarray) -> np.ndarray:
+    """``(phi', theta')`` from curvature-vector rates ``dc`` at the representative ``q``."""
+    out = np.empty_like(dc)
+    for i in range(q.size // 2):
+        phi, theta = q[2 * i], q[2 * i + 1]
+        cp, sp = math.cos(phi), math.sin(phi)
+        dx, dy = dc[2 * i], dc[2 * i + 1]
+        out[2 * i] = theta * (cp * dy - sp * dx) / (theta * theta + PHI_RATE_EPS ** 2)
+        out[2 * i + 1] = cp * dx + sp * dy
+    return out
+
+
+def phi_theta_accelerations(q: np.ndarray, dq: np.ndarray, ddc: np.ndarray) -> np.ndarray:
+    """``(phi'', theta'')`` from curvature-vector accelerations ``ddc`` at ``(q, dq)``.
+
+    With ``e_r = (cos phi, sin phi)``, ``e_t = (-sin phi, cos phi)``:
+    ``c'' = (theta'' - theta phi'^2) e_r + (theta phi'' + 2 theta' phi') e_t``.
+    """
+    out = np.empty_like(ddc)
+    for i in range(q.size // 2):
+        phi, theta = q[2 * i], q[2 * i + 1]
+        dphi, dtheta = dq[2 * i], dq[2 * i + 1]
+        cp, sp = math.cos(phi), math.sin(phi)
+        ax, ay = ddc[2 * i], ddc[2 * i + 1]
+        out[2 * i + 1] = cp * ax + sp * ay + theta * dphi * dphi
+        out[2 * i] = (theta * (cp * ay - sp * ax - 2 * dtheta * dphi)
+                      / (theta * theta + PHI_RATE_EPS ** 2))
+    return out

@@ -28,7 +28,9 @@ def run_demo(out_dir: str | Path = "demo-out", duration: float = 60.0, rate_hz: 
     nominal = load_arm("katzschmann2019-sim", coordinates=coordinates)
     t0 = time.perf_counter()
     print("identifying PCC stiffness and damping from step responses of the discretized arm ...")
-    arm = identify_from_steps(plant, nominal)
+    # The discretized arm takes segment moments exactly: its actuator gain is 1 by
+    # construction, and fitting it would let it absorb the links' gravity offset (see notes).
+    arm = identify_from_steps(plant, nominal, gain=1.0)
     report = getattr(arm, "identification", None)
     if report is not None:
         print(report)

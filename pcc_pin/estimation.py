@@ -16,10 +16,8 @@ from collections.abc import Sequence
 import numpy as np
 import pinocchio as pin
 
+from .conversions import phi_theta_rates, xy_to_phi_theta
 from .errors import NonFiniteError, ShapeError
-
-TWO_PI = 2 * math.pi
-
 
 def _check_frames(frames: Sequence[np.ndarray], n_segments: int | None) -> np.ndarray:
     try:
@@ -47,41 +45,6 @@ def curvature_from_frames(frames: Sequence[np.ndarray], n_segments: int | None =
     return out
 
 
-def nearest_representative(phi: float, theta: float, ref_phi: float, ref_theta: float
-                           ) -> tuple[float, float]:
-    """Of the shape's equal names ``(phi + 2 pi k, theta)`` and ``(phi + pi + 2 pi k, -theta)``,
-    the one nearest ``(ref_phi, ref_theta)``, weighting the phi distance by theta^2 (phi means
-    less the straighter the segment)."""
-    p1 = phi + TWO_PI * math.floor((ref_phi - phi) / TWO_PI + 0.5)
-    p2 = phi + math.pi
-    p2 += TWO_PI * math.floor((ref_phi - p2) / TWO_PI + 0.5)
-    w = max(abs(theta), abs(ref_theta)) ** 2
-    d1 = (theta - ref_theta) ** 2 + w * (p1 - ref_phi) ** 2
-    d2 = (theta + ref_theta) ** 2 + w * (p2 - ref_phi) ** 2
-    return (p1, theta) if d1 <= d2 else (p2, -theta)
-
-
-def xy_to_phi_theta(c: np.ndarray, previous: np.ndarray | None = None,
-                    straight_below: float = 1e-9) -> np.ndarray:
-    """``(phi, theta)`` of curvature vectors ``c``, continuous with ``previous`` if given.
-
-    A segment straighter than ``straight_below`` [rad] keeps its previous phi (0 without one).
-    """
-    q = np.empty_like(c)
-    for i in range(c.size // 2):
-        tx, ty = c[2 * i], c[2 * i + 1]
-        theta = math.hypot(tx, ty)
-        prev_phi = 0.0 if previous is None else float(previous[2 * i])
-        if theta < straight_below:
-            q[2 * i], q[2 * i + 1] = prev_phi, 0.0
-            continue
-        phi = math.atan2(ty, tx)
-        if previous is not None:
-            phi, theta = nearest_representative(phi, theta, prev_phi, float(previous[2 * i + 1]))
-        q[2 * i], q[2 * i + 1] = phi, theta
-    return q
-
-
 def estimate_configuration(frames: Sequence[np.ndarray], coordinates: str = "phi_theta",
                            previous: np.ndarray | None = None) -> np.ndarray:
     """``q`` (2n,) from the ``n+1`` world frames ``S_0..S_n``.
@@ -98,10 +61,15 @@ def estimate_configuration(frames: Sequence[np.ndarray], coordinates: str = "phi
 class ConfigurationEstimator:
     """``q`` and ``qd`` from successive motion-capture frames.
 
-    Velocity: finite differences of successive estimates through a first-order low-pass
-    filter (cutoff ``cutoff_hz``). Chosen over a Kalman filter because the differences of
-    motion capture at 100 Hz-1 kHz are already good and the filter has one obvious knob; set
-    ``cutoff_hz=None`` for raw differences (noise-free simulation).
+    Velocity: finite differences of the curvature vectors of successive frames (smooth through
+    straight, unlike phi), optionally through a first-order low-pass filter (``cutoff_hz``;
+    None: raw differences, right for noise-free simulation; set one for real motion capture).
+    A plain filter rather than a Kalman filter: the differences of motion capture at
+    100 Hz-1 kHz are already good, and it has one obvious knob. In ``phi_theta`` the rates
+    are mapped through the chosen representative, ``theta' = c . (cos phi, sin phi)``,
+    ``phi' = theta (cos phi c_y' - sin phi c_x') / (theta^2 + eps^2)`` (``eps`` =
+    ``conversions.PHI_RATE_EPS``): differencing phi itself would spike each time the estimate renames
+    the shape near straight.
     """
 
     def __init__(self, n_segments: int, coordinates: str = "phi_theta",
@@ -114,19 +82,25 @@ class ConfigurationEstimator:
     def reset(self) -> None:
         self.q: np.ndarray | None = None
         self.dq = np.zeros(2 * self.n_segments)
+        self._c: np.ndarray | None = None
+        self._dc = np.zeros(2 * self.n_segments)
         self.t: float | None = None
 
     def update(self, t: float, frames: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
         """Take the frames seen at time ``t`` [s]; return ``(q, qd)``."""
         c = curvature_from_frames(frames, self.n_segments)
-        q = c if self.coordinates == "theta_xy" else xy_to_phi_theta(c, self.q)
-        if self.q is not None and self.t is not None and t > self.t:
+        if self._c is not None and self.t is not None and t > self.t:
             dt = t - self.t
-            raw = (q - self.q) / dt
+            raw = (c - self._c) / dt
             if self.cutoff_hz is None:
-                self.dq = raw
+                self._dc = raw
             else:
                 a = dt / (dt + 1.0 / (2 * math.pi * self.cutoff_hz))
-                self.dq = self.dq + a * (raw - self.dq)
-        self.q, self.t = q, t
-        return q.copy(), self.dq.copy()
+                self._dc = self._dc + a * (raw - self._dc)
+        self._c, self.t = c, t
+        if self.coordinates == "theta_xy":
+            self.q, self.dq = c, self._dc.copy()
+        else:
+            self.q = xy_to_phi_theta(c, self.q)
+            self.dq = phi_theta_rates(self.q, self._dc)
+        return self.q.copy(), self.dq.copy()

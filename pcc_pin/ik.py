@@ -7,6 +7,13 @@ with ``J`` the tip Jacobian of the PCC model at ``q_d``, ``p`` the MEASURED tip 
 also corrects the model's mismatch with the real arm), and the damped pseudo-inverse
 ``J^+ = J^T (J J^T + lambda^2 I)^-1``. The redundant motion is damped in the null space.
 ``q_d, qd_d`` are integrated by semi-implicit Euler at the control period.
+
+The integration runs in the curvature vector (``theta_xy``) whatever the arm's coordinates:
+in ``(phi, theta)`` a target path that takes a segment past straight asks for an unbounded
+phi rate, which the damped inverse then refuses (the loop on the discretized arm lost the
+lemniscate after 44 s that way). For a ``phi_theta`` arm the result is handed out in
+``(phi, theta)``, in the representative nearest the previous output, with the rates and
+accelerations of that representative.
 """
 
 from __future__ import annotations
@@ -14,6 +21,12 @@ from __future__ import annotations
 import numpy as np
 
 from .arm import SoftArm
+from .conversions import (
+    phi_theta_accelerations,
+    phi_theta_rates,
+    phi_theta_to_theta_xy,
+    xy_to_phi_theta,
+)
 
 
 class TipIK:
@@ -29,15 +42,20 @@ class TipIK:
     def __init__(self, arm: SoftArm, kp: float = 100.0, kd: float = 20.0,
                  damping: float = 0.02, null_damping: float = 5.0) -> None:
         self.arm = arm
+        self.model = arm if arm.coordinates == "theta_xy" else arm.replace(coordinates="theta_xy")
         self.kp, self.kd = float(kp), float(kd)
         self.damping, self.null_damping = float(damping), float(null_damping)
-        self.q = np.zeros(arm.nq)
-        self.dq = np.zeros(arm.nq)
+        self.reset(np.zeros(arm.nq))
 
     def reset(self, q: np.ndarray, dq: np.ndarray | None = None) -> None:
-        """Start from configuration ``q`` (e.g. the first estimate) at rest."""
-        self.q = np.array(q, dtype=float)
-        self.dq = np.zeros(self.arm.nq) if dq is None else np.array(dq, dtype=float)
+        """Start from configuration ``q`` (arm's coordinates, e.g. the first estimate)."""
+        q = np.array(q, dtype=float)
+        dq = np.zeros(self.arm.nq) if dq is None else np.array(dq, dtype=float)
+        self.q, self.dq = q, dq
+        if self.arm.coordinates == "theta_xy":
+            self.c, self.dc = q.copy(), dq.copy()
+        else:
+            self.c, self.dc = phi_theta_to_theta_xy(q, dq)
 
     def update(self, dt: float, tip: np.ndarray, p_d: np.ndarray, dp_d: np.ndarray,
                ddp_d: np.ndarray, tip_velocity: np.ndarray | None = None
@@ -45,15 +63,20 @@ class TipIK:
         """One control period ``dt`` [s] with the measured ``tip`` [m] (and, if given, its
         measured velocity [m/s], used in place of the model's ``J qd_d``); returns the new
         ``(q_d, qd_d, qdd_d)``."""
-        arm, q, dq = self.arm, self.q, self.dq
-        J, bias = arm.tip_kinematics(q, dq)
-        v = J @ dq if tip_velocity is None else tip_velocity
+        c, dc = self.c, self.dc
+        J, bias = self.model.tip_kinematics(c, dc)
+        v = J @ dc if tip_velocity is None else tip_velocity
         a = ddp_d + self.kd * (dp_d - v) + self.kp * (p_d - tip) - bias
         Jp = J.T @ _inverse_spd3(J @ J.T, self.damping ** 2)
-        ddq = Jp @ a - self.null_damping * (dq - Jp @ (J @ dq))
-        self.dq = dq + dt * ddq
-        self.q = q + dt * self.dq
-        return self.q.copy(), self.dq.copy(), ddq
+        ddc = Jp @ a - self.null_damping * (dc - Jp @ (J @ dc))
+        self.dc = dc + dt * ddc
+        self.c = c + dt * self.dc
+        if self.arm.coordinates == "theta_xy":
+            self.q, self.dq = self.c.copy(), self.dc.copy()
+            return self.c.copy(), self.dc.copy(), ddc
+        self.q = xy_to_phi_theta(self.c, self.q)
+        self.dq = phi_theta_rates(self.q, self.dc)
+        return self.q.copy(), self.dq.copy(), phi_theta_accelerations(self.q, self.dq, ddc)
 
 
 def _inverse_spd3(A: np.ndarray, reg: float) -> np.ndarray:

@@ -168,3 +168,27 @@ def test_divergence_is_caught():
     with pytest.raises(DivergenceError, match="diverged at t"):
         run_closed_loop(PCCPlant(arm), arm, constant(np.full(6, 0.3)), duration=1.0,
                         progress=False, max_moment=0.01)
+
+
+def test_scalar_phi_theta_conversions_match_a_known_path():
+    """phi(t), theta(t) -> c(t) by the formula; rates and accelerations come back."""
+    from pcc_pin.conversions import phi_theta_accelerations, phi_theta_rates, xy_to_phi_theta
+
+    t, h = 0.7, 1e-4
+
+    def path(t):
+        return np.array([0.3 + 0.5 * t * t, 0.4 * np.sin(t) + 0.2])
+
+    def c(t):
+        p, th = path(t)
+        return th * np.array([np.cos(p), np.sin(p)])
+
+    q = path(t)
+    dq = (path(t + h) - path(t - h)) / (2 * h)
+    ddq = (path(t + h) - 2 * path(t) + path(t - h)) / h**2
+    dc = (c(t + h) - c(t - h)) / (2 * h)
+    ddc = (c(t + h) - 2 * c(t) + c(t - h)) / h**2
+    back = xy_to_phi_theta(c(t), previous=q + 0.01)
+    assert np.allclose(back, q, atol=1e-12)
+    assert np.allclose(phi_theta_rates(back, dc), dq, atol=1e-6)
+    assert np.allclose(phi_theta_accelerations(back, dq, ddc), ddq, atol=1e-4)
