@@ -170,7 +170,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("demo", help="Sec. VI: identify the discretized arm, track the lemniscate")
     p.add_argument("--out", default="demo-out", help="output folder (default: demo-out)")
     p.add_argument("--duration", type=float, default=60.0, help="tracking time [s]")
-    p.add_argument("--coordinates", default="phi_theta", choices=("phi_theta", "theta_xy"))
+    p.add_argument("--coordinates", default="theta_xy", choices=("phi_theta", "theta_xy"),
+                   help="coordinates of the loop (default theta_xy: no singularity when straight)")
     p.add_argument("--no-html", action="store_true", help="skip the browser replay")
     p.set_defaults(func=_cmd_demo)
 

@@ -20,7 +20,7 @@ from .trajectories import lemniscate
 
 
 def run_demo(out_dir: str | Path = "demo-out", duration: float = 60.0, rate_hz: float = 1000.0,
-             coordinates: str = "phi_theta", html: bool = True) -> tuple[Log, dict[str, float]]:
+             coordinates: str = "theta_xy", html: bool = True) -> tuple[Log, dict[str, float]]:
     """Run the Sec. VI reproduction; write its outputs into ``out_dir``."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

@@ -9,22 +9,25 @@ import numpy as np
 from .loop import Log
 
 
-def tracking_table(log: Log, settle: float = 10.0, threshold: float = 0.01) -> dict[str, float]:
-    """Tip RMS error over ``[settle, end]`` [m], max error there, the first time after which
-    the error stays below ``threshold`` [s], and the real-time factor."""
+def settling_time(log: Log, threshold: float) -> float:
+    """The first time [s] after which the tip error stays below ``threshold`` [m]."""
+    above = np.nonzero(log.tip_error > threshold)[0]
+    if above.size == 0:
+        return float(log.t[0])
+    return float(log.t[above[-1] + 1]) if above[-1] + 1 < log.t.size else math.nan
+
+
+def tracking_table(log: Log, settle: float = 10.0) -> dict[str, float]:
+    """Tip RMS and max error over ``[settle, end]`` [mm], the times after which the error
+    stays below 1 cm and 1 mm [s], the peak moment and the real-time factor. The error is
+    against the reference the loop was given (a tip target is blended in from the start)."""
     err = log.tip_error
     m = log.window(settle)
-    above = np.nonzero(err > threshold)[0]
-    if above.size == 0:
-        reach = float(log.t[0])
-    elif above[-1] + 1 < err.size:
-        reach = float(log.t[above[-1] + 1])
-    else:
-        reach = math.nan
     return {
         "tip RMS error [mm]": float(np.sqrt(np.mean(err[m] ** 2)) * 1e3) if m.any() else math.nan,
         "max error [mm]": float(err[m].max() * 1e3) if m.any() else math.nan,
-        "time to 1 cm [s]": reach,
+        "time to 1 cm [s]": settling_time(log, 0.01),
+        "time to 1 mm [s]": settling_time(log, 0.001),
         "peak moment [N m]": float(np.abs(log.tau_a).max()),
         "real-time factor": log.real_time_factor,
     }

@@ -6,7 +6,19 @@ from pathlib import Path
 
 import numpy as np
 
+from .conversions import xy_to_phi_theta
 from .loop import Log
+
+
+def phi_theta_history(q: np.ndarray, coordinates: str) -> np.ndarray:
+    """A (T, 2n) history in ``(phi, theta)``, continuous in time (nearest representative)."""
+    if coordinates == "phi_theta":
+        return q
+    out = np.empty_like(q)
+    prev = None
+    for k, row in enumerate(q):
+        prev = out[k] = xy_to_phi_theta(row, prev)
+    return out
 
 
 def _figure():
@@ -19,24 +31,25 @@ def _figure():
 
 
 def plot_log(log: Log, out_dir: str | Path, prefix: str = "") -> list[Path]:
-    """Write ``phi.png``, ``theta.png`` (estimated vs desired, per segment), ``tip.png``
+    """Write ``phi.png``, ``theta.png`` (estimated vs desired, per segment; Figs. 4-5), ``tip.png``
     (tip vs target in the y-z plane) and ``error.png`` (tip error [mm]); return the paths."""
     plt = _figure()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = []
-    names = ("phi", "theta") if log.coordinates == "phi_theta" else ("theta_x", "theta_y")
-    for k, name in enumerate(names):
+    q, q_des = phi_theta_history(log.q, log.coordinates), phi_theta_history(log.q_des,
+                                                                              log.coordinates)
+    for k, name in enumerate(("phi", "theta")):
         fig, ax = plt.subplots(figsize=(7, 3.5))
         for i in range(log.n_segments):
-            line, = ax.plot(log.t, log.q[:, 2 * i + k], label=f"segment {i + 1}")
-            ax.plot(log.t, log.q_des[:, 2 * i + k], "--", color=line.get_color(), lw=0.8)
+            line, = ax.plot(log.t, q[:, 2 * i + k], label=f"segment {i + 1}")
+            ax.plot(log.t, q_des[:, 2 * i + k], "--", color=line.get_color(), lw=0.8)
         ax.set_xlabel("t [s]")
         ax.set_ylabel(f"{name} [rad]")
         ax.set_title(f"{name}: estimated (solid) and desired (dashed)")
         ax.legend(fontsize=7, ncol=log.n_segments)
         fig.tight_layout()
-        paths.append(out / f"{prefix}{name.replace('_', '')}.png")
+        paths.append(out / f"{prefix}{name}.png")
         fig.savefig(paths[-1], dpi=110)
         plt.close(fig)
     fig, ax = plt.subplots(figsize=(5, 4))
