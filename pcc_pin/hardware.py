@@ -45,14 +45,14 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
 from .config import RATE_RANGE, Config, SectionConfig, load_config
 from .errors import ConfigError, HardwareError, InputError, SafetyStop
 from .estimation import ConfigurationEstimator
-from .loop import _ARRAYS, Log, _Recorder
+from .loop import Log, _Recorder
 from .mocap import FrameSource, PlantFrames, ReplayFrames
 from .pipeline import ControlPipeline
 from .sim.plant import Plant
@@ -124,6 +124,11 @@ class HardwareLog(Log):
     stop_reason: str = ""
     skipped: int = 0  # deadlines skipped after misses (real time): ticks + skipped = grid
 
+    ARRAY_FIELDS: ClassVar[tuple[str, ...]] = Log.ARRAY_FIELDS + _EXTRA
+    META_FIELDS: ClassVar[dict[str, Any]] = {**Log.META_FIELDS, "rate_hz": float,
+                                             "realtime": bool, "stop_reason": str,
+                                             "skipped": int}
+
     # -------------------------------------------------------------------- statistics
     def timing(self) -> dict[str, float]:
         """Loop timing [s]: median/p99/max period and compute time, jitter (std of the
@@ -183,32 +188,6 @@ class HardwareLog(Log):
         if self.stop_reason:
             lines.append(f"stopped: {self.stop_reason}")
         return "\n".join(lines)
-
-    # -------------------------------------------------------------------------- files
-    def save(self, path: str | Path) -> Path:
-        path = Path(path)
-        np.savez_compressed(path, **{k: getattr(self, k) for k in _ARRAYS + _EXTRA},
-                            n_segments=self.n_segments, coordinates=self.coordinates,
-                            lengths=self.lengths, base=self.base, wall_time=self.wall_time,
-                            rate_hz=self.rate_hz, realtime=self.realtime,
-                            stop_reason=self.stop_reason, skipped=self.skipped)
-        return path
-
-    @classmethod
-    def load(cls, path: str | Path) -> HardwareLog:
-        path = Path(path)
-        if not path.is_file():
-            raise InputError(f"log file {str(path)!r} does not exist")
-        try:
-            with np.load(path) as z:
-                return cls(**{k: z[k] for k in _ARRAYS + _EXTRA},
-                           n_segments=int(z["n_segments"]), coordinates=str(z["coordinates"]),
-                           lengths=z["lengths"], base=z["base"], wall_time=float(z["wall_time"]),
-                           rate_hz=float(z["rate_hz"]), realtime=bool(z["realtime"]),
-                           stop_reason=str(z["stop_reason"]), skipped=int(z["skipped"]))
-        except (KeyError, ValueError, OSError) as exc:
-            raise InputError(f"{str(path)!r} is not a pcc-pin hardware log: {exc}") from exc
-
 
 class _Trip(Exception):
     """A watchdog condition (internal)."""

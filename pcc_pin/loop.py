@@ -6,6 +6,7 @@ import math
 import time as _time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -52,12 +53,18 @@ class Log:
         """Boolean mask of the ticks with ``t0 <= t <= t1``."""
         return (self.t >= t0) & (self.t <= t1)
 
+    #: Per-tick arrays and scalar metadata (with their types) that :meth:`save` writes;
+    #: subclasses with more fields extend these.
+    ARRAY_FIELDS: ClassVar[tuple[str, ...]] = _ARRAYS
+    META_FIELDS: ClassVar[dict[str, Any]] = {"n_segments": int, "coordinates": str,
+                                             "wall_time": float}
+
     def save(self, path: str | Path) -> Path:
         """Write an ``.npz`` (loadable with :meth:`load`)."""
         path = Path(path)
-        np.savez_compressed(path, **{k: getattr(self, k) for k in _ARRAYS},
-                            n_segments=self.n_segments, coordinates=self.coordinates,
-                            lengths=self.lengths, base=self.base, wall_time=self.wall_time)
+        np.savez_compressed(path, **{k: getattr(self, k) for k in self.ARRAY_FIELDS},
+                            **{k: getattr(self, k) for k in self.META_FIELDS},
+                            lengths=self.lengths, base=self.base)
         return path
 
     @classmethod
@@ -68,12 +75,11 @@ class Log:
             raise InputError(f"log file {str(path)!r} does not exist")
         try:
             with np.load(path) as z:
-                kw = {k: z[k] for k in _ARRAYS}
-                return cls(**kw, n_segments=int(z["n_segments"]),
-                           coordinates=str(z["coordinates"]), lengths=z["lengths"],
-                           base=z["base"], wall_time=float(z["wall_time"]))
+                return cls(**{k: z[k] for k in cls.ARRAY_FIELDS},
+                           **{k: kind(z[k]) for k, kind in cls.META_FIELDS.items()},
+                           lengths=z["lengths"], base=z["base"])
         except (KeyError, ValueError, OSError) as exc:
-            raise InputError(f"{str(path)!r} is not a pcc-pin log: {exc}") from exc
+            raise InputError(f"{str(path)!r} is not a {cls.__name__} file: {exc}") from exc
 
 
 class _Recorder:

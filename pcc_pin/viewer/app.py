@@ -46,15 +46,10 @@ def view_configuration(
     try:
         viewer.display(q)
         viewer.frame_camera()
-        if out_html is not None:
-            path = viewer.save_html(out_html)
-            print(f"wrote {path}", flush=True)
-            viewer.close()
-            return path
     except BaseException:
         viewer.close()
         raise
-    return _serve(viewer, block)
+    return _finish(viewer, out_html, block)
 
 
 def view_log(
@@ -77,12 +72,20 @@ def view_log(
         P = viewer.placement
         path_points = np.concatenate([log.tip, log.tip_des, np.asarray(arm.base, dtype=float)[None, :3, 3]])
         viewer.frame_camera(extra_points=path_points @ P[:3, :3].T + P[:3, 3])
-        if out_html is not None:
-            path = viewer.save_html(out_html)
-            print(f"wrote {path}", flush=True)
-            viewer.close()
-            return path
     except BaseException:
         viewer.close()
         raise
-    return _serve(viewer, block)
+    return _finish(viewer, out_html, block)
+
+
+def _finish(viewer: ArmViewer, out_html: str | Path | None, block: bool
+            ) -> Path | ArmViewer | None:
+    """Write the offline page and stop the server, or serve (see :func:`view_configuration`)."""
+    if out_html is None:
+        return _serve(viewer, block)
+    try:
+        path = viewer.save_html(out_html)
+        print(f"wrote {path}", flush=True)
+        return path
+    finally:
+        viewer.close()
