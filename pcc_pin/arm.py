@@ -303,7 +303,7 @@ def _left(blocks: np.ndarray, Z: np.ndarray) -> np.ndarray:
 
 def _sandwich(p: Point, M: np.ndarray) -> np.ndarray:
     """``Jm^T M Jm``: block-sparse when the point gives ``Jm``'s blocks (long arms)."""
-    if M.shape[0] >= BLOCKS_FROM * 10 and hasattr(p, "jacobian_blocks"):
+    if M.shape[0] >= BLOCKS_FROM * 10 and hasattr(p, "jacobian_blocks"):  # 10-11 rows/segment
         Jb = p.jacobian_blocks()
         return _left(Jb, _right(M, Jb))
     J = p.jacobian()

@@ -294,6 +294,22 @@ class ThetaXYPoint:
 
     def jacobian(self) -> np.ndarray:
         """``Jm = dm/dq``, shape ``(11 n, 2 n)``, block-diagonal in segments."""
+        return self._blocks(self._jacobian_values())
+
+    def jacobian_blocks(self) -> np.ndarray:
+        """``Jm``'s diagonal blocks, ``(n, 11, 2)`` (for block-sparse products)."""
+        return np.array(self._jacobian_values()).reshape(-1, 11, 2)
+
+    def jacobian_dot(self, dq: list[float]) -> np.ndarray:
+        """``dJm/dt`` at velocity ``dq``, shape ``(11 n, 2 n)``."""
+        return self._blocks(self._jacobian_dot_values(dq))
+
+    def jacobian_dot_blocks(self, dq: list[float]) -> np.ndarray:
+        """``dJm/dt``'s diagonal blocks at ``dq``, ``(n, 11, 2)``."""
+        return np.array(self._jacobian_dot_values(dq)).reshape(-1, 11, 2)
+
+    def _jacobian_values(self) -> list[float]:
+        """The 11x2 blocks of ``Jm``, row-major, segment after segment."""
         vals: list[float] = []
         for tx, ty, L, _, _, s1, s2, s3, _, _, _, _, _, r1, r2, r3, _, _, _, _, c, _ in self.segs:
             xy, lc = tx * ty, L * c
@@ -304,10 +320,10 @@ class ThetaXYPoint:
             vals += (-r2 * xy, -r1 - r2 * ty * ty, r1 + r2 * tx * tx, r2 * xy, r3 * ty, -r3 * tx)
             vals += p
             vals += a
-        return self._blocks(vals)
+        return vals
 
-    def jacobian_dot(self, dq: list[float]) -> np.ndarray:
-        """``dJm/dt`` at velocity ``dq``, shape ``(11 n, 2 n)``."""
+    def _jacobian_dot_values(self, dq: list[float]) -> list[float]:
+        """The 11x2 blocks of ``dJm/dt`` at ``dq``, row-major, segment after segment."""
         vals: list[float] = []
         for i, (tx, ty, L, _, _, s1, s2, s3, d1, d2, d3, _, _, r1, r2, r3, e1, e2, e3, _, c, e) \
                 in enumerate(self.segs):
@@ -327,7 +343,7 @@ class ThetaXYPoint:
                      e3 * ddy + r3 * vy, -e3 * ddx - r3 * vx)
             vals += p
             vals += a
-        return self._blocks(vals)
+        return vals
 
 
 @functools.lru_cache(maxsize=None)

@@ -140,11 +140,23 @@ def test_straight_and_near_straight_stay_finite_and_continuous(coordinates):
             assert np.abs(v - w).max() < 1e-3 * (1 + np.abs(w).max())
 
 
-@pytest.mark.parametrize("n", [7, 26])  # block-sparse products; 26 also the vectorised map
-def test_long_arms_match_the_lagrangian_too(n):
-    arm = SoftArm(n, 0.05, 0.02, 1.0, 0.1, base=hanging_base())
+@pytest.mark.parametrize("n, coordinates", [(7, "phi_theta"), (26, "phi_theta"),
+                                            (7, "theta_xy")])
+def test_long_arms_match_the_lagrangian_too(n, coordinates):
+    """Block-sparse Jm^T X Jm from 6 segments on; the vectorised map from 24 (phi_theta)."""
+    arm = SoftArm(n, 0.05, 0.02, 1.0, 0.1, base=hanging_base(), coordinates=coordinates)
     lag = PointMassLagrangian(arm.lengths, arm.masses, arm.base)
     q, dq, ddq = random_q(n, 1.0, 0.05), RNG.normal(size=2 * n), RNG.normal(size=2 * n)
+    if coordinates == "theta_xy":  # the Lagrangian's q is (phi, theta): map B, G over
+        from pcc_pin.conversions import phi_theta_to_theta_xy
+
+        W = np.column_stack([(phi_theta_to_theta_xy(q + 1e-7 * e) - phi_theta_to_theta_xy(q - 1e-7 * e))
+                             / 2e-7 for e in np.eye(2 * n)])  # d xy / d (phi, theta)
+        Winv = np.linalg.inv(W)
+        B_pt, G_pt = lag.B(q), lag.G(q)
+        lag = type("XY", (), {"B": lambda self, _: Winv.T @ B_pt @ Winv,
+                              "G": lambda self, _: Winv.T @ G_pt})()
+        q = phi_theta_to_theta_xy(q)
     B, Bref = arm.mass_matrix(q), lag.B(q)
     assert np.abs(B - Bref).max() < 1e-8 * np.abs(Bref).max()
     G = arm.gravity(q)
