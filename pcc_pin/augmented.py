@@ -16,6 +16,7 @@ Jacobian ``Jm = dm/dq`` and ``dJm/dt qdot`` are exact: nothing here differentiat
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -150,7 +151,9 @@ class PhiThetaPoint:
     def __init__(self, q: list[float], lengths: list[float]) -> None:
         self.q = q
         self.lengths = lengths
-        self.shapes = [shape_functions(q[k]) for k in range(1, len(q), 2)]
+        # shape_functions inlined: the call is a tenth of the cost at three segments
+        self.shapes = [_series(t) if -SERIES_BELOW < t < SERIES_BELOW else _closed(t)
+                       for t in q[1::2]]
 
     def xi(self) -> np.ndarray:
         """Augmented configuration ``xi = m(q)``, shape ``(10 n,)``."""
@@ -227,7 +230,14 @@ class PhiThetaPoint:
 
     def jacobian(self) -> np.ndarray:
         """``Jm = dm/dq``, shape ``(10 n, 2 n)``, block-diagonal in segments."""
-        return block_diagonal(self.jacobian_blocks())
+        template, index = _jm_template(len(self.shapes))
+        J = template.copy()
+        vals = []
+        for L, (_, de, _, _, dbeta, _) in zip(self.lengths, self.shapes):
+            db = L * dbeta
+            vals += (0.5 - de, db, de, de, db, 0.5 - de)
+        J.flat[index] = vals
+        return J
 
     def jacobian_dot(self, dq: list[float]) -> np.ndarray:
         """``dJm/dt`` at velocity ``dq``, shape ``(10 n, 2 n)``."""
@@ -314,6 +324,19 @@ class PhiThetaBatch:
 
     def jacobian_dot(self, dq: list[float]) -> np.ndarray:
         return block_diagonal(self.jacobian_dot_blocks(dq))
+
+
+@functools.lru_cache(maxsize=None)
+def _jm_template(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """``Jm`` with its constant phi columns, and the flat indices of its theta columns'
+    six varying entries per segment (rows 1, 2, 3, 6, 7, 8 of each block)."""
+    J = np.zeros((10 * n, 2 * n))
+    index = []
+    for i in range(n):
+        J[10 * i: 10 * i + 10, 2 * i] = PATTERN[0]
+        index += [(10 * i + r) * 2 * n + 2 * i + 1 for r in (1, 2, 3, 6, 7, 8)]
+    J.setflags(write=False)
+    return J, np.array(index)
 
 
 def block_diagonal(blocks: np.ndarray) -> np.ndarray:
