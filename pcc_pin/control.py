@@ -30,12 +30,20 @@ PAPER_KD = (0.002, 0.0, 0.002, 0.0, 0.002, 0.0)
 
 
 def default_gains(arm: SoftArm) -> tuple[np.ndarray, np.ndarray]:
-    """(K_P, K_D) diagonals: eq. (23) for a 3-segment ``phi_theta`` arm, otherwise the
-    moderate gains that tracked the lemniscate well in MODEL.md's prototype, scaled by the
-    segment's stiffness relative to that arm's (k = 2 N m/rad)."""
+    """(K_P, K_D) diagonals.
+
+    For a 3-segment arm, eq. (23); in ``theta_xy`` its phi gains act on both components of
+    the curvature vector (``K_phi theta^2`` in ``(phi, theta)`` is a tangential stiffness
+    ``K_phi`` in ``theta_xy``). Otherwise the moderate gains that tracked the lemniscate well
+    in MODEL.md's prototype, scaled by the segment's stiffness relative to that arm's
+    (k = 2 N m/rad).
+    """
     n = arm.n_segments
-    if arm.coordinates == "phi_theta" and n == 3:
-        return np.array(PAPER_KP), np.array(PAPER_KD)
+    if n == 3:
+        kp, kd = np.array(PAPER_KP), np.array(PAPER_KD)
+        if arm.coordinates == "theta_xy":
+            kp, kd = np.repeat(kp[0::2], 2), np.repeat(kd[0::2], 2)
+        return kp, kd
     scale = np.maximum(arm.stiffnesses, 1e-3) / 2.0
     if arm.coordinates == "phi_theta":
         kp = np.column_stack([1.0 * scale, 5.0 * scale]).ravel()

@@ -51,9 +51,10 @@ def posture_rms(coordinates: str, plant_kind: str, duration: float) -> np.ndarra
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration", type=float, default=60.0, help="lemniscate time [s]")
+    parser.add_argument("--posture-only", action="store_true")
     args = parser.parse_args()
     rows = {}
-    for coordinates in ("phi_theta", "theta_xy"):
+    for coordinates in (() if args.posture_only else ("phi_theta", "theta_xy")):
         nominal = load_arm("katzschmann2019-sim", coordinates=coordinates)
         log = run_closed_loop(PCCPlant(nominal), nominal, lemniscate, args.duration,
                               progress=False)
@@ -63,9 +64,11 @@ def main() -> None:
         plant.reset()
         log = run_closed_loop(plant, arm, lemniscate, args.duration, progress=False)
         rows[f"discr. {coordinates}"] = tracking_table(log)
-    print(f"lemniscate (22), {args.duration:g} s at 1 kHz")
-    print(format_table(rows))
-    print("\nposture (24), default gains ((23) in phi_theta), 10 s; RMS after 2 s [rad]")
+    if rows:
+        print(f"lemniscate (22), {args.duration:g} s at 1 kHz")
+        print(format_table(rows))
+    print("\nposture (24), gains (23) (in theta_xy on both components), 10 s; "
+          "RMS after 2 s [rad]")
     print(f"{'':>22}" + "".join(f"{f'{c}_{i}':>10}" for i in (1, 2, 3) for c in ("phi", "theta")))
     for coordinates in ("phi_theta", "theta_xy"):
         for kind in ("pcc", "discretized"):
