@@ -252,23 +252,25 @@ class SoftArm:
     def feedforward(self, q: object, dq: object, dq_des: object, ddq_des: object) -> np.ndarray:
         """``B(q) qdd_des + C(q, qd) qd_des + G(q)`` [N m], the model part of eq. (17).
 
-        With ``C = Jm^T (B_xi dJm/dt + C_xi Jm)`` this is
-        ``Jm^T [RNEA(xi, 0, Jm qdd_des + dJm/dt(qd) qd_des) + C_xi(xi, Jm qd) Jm qd_des]``:
-        one RNEA (which adds ``G_xi``) and one Coriolis matrix on the augmented robot.
-        ``dJm/dt(u) w`` is symmetric in ``(u, w)`` (it is the Hessian of ``m``), so it comes
-        from the quadratic ``Q(u) = dJm/dt(u) u`` by polarisation:
-        ``(Q(u + w) - Q(u - w)) / 4``.
+        ``C`` here is the Christoffel form (Pinocchio's ``C_xi`` is, and ``dJm/dt(u) w`` is
+        the Hessian of ``m``), so ``C(q, u) w`` is symmetric in ``(u, w)`` and follows from the
+        quadratic ``C(q, u) u`` by polarisation. With ``ID(u, a) = B a + C(q, u) u + G``:
+
+            B qdd_d + C(q, qd) qd_d + G = ID((qd + qd_d)/2, qdd_d) - ID((qd - qd_d)/2, 0) + G
+
+        two RNEAs and a gravity call on the augmented robot, no Coriolis matrix.
         """
         p = self.point(q)
         dql, dqd = self._list(dq, "dq"), self._list(dq_des, "dq_des")
         ddqd = self._list(ddq_des, "ddq_des")
-        zero = [0.0] * self.nq
-        plus = [u + w for u, w in zip(dql, dqd)]
-        minus = [u - w for u, w in zip(dql, dqd)]
-        xi, v, _ = p.rnea_inputs(dql, zero)
-        a = p.velocity(ddqd) + 0.25 * (p.acceleration(plus, zero) - p.acceleration(minus, zero))
-        f = pin.computeCoriolisMatrix(self.model, self.data, xi, v) @ p.velocity(dqd)
-        f += pin.rnea(self.model, self.data, xi, np.zeros(self.model.nv), a)
+        plus = [0.5 * (u + w) for u, w in zip(dql, dqd)]
+        minus = [0.5 * (u - w) for u, w in zip(dql, dqd)]
+        model, data = self.model, self.data
+        xi, v, a = p.rnea_inputs(plus, ddqd)
+        f = pin.rnea(model, data, xi, v, a).copy()
+        _, v, a = p.rnea_inputs(minus, [0.0] * self.nq)
+        f -= pin.rnea(model, data, xi, v, a)
+        f += pin.computeGeneralizedGravity(model, data, xi)
         return p.pullback(f)
 
     def tip_acceleration_bias(self, q: object, dq: object) -> np.ndarray:

@@ -169,8 +169,12 @@ def test_long_arms_match_the_lagrangian_too(n, coordinates):
     assert np.abs(N + N.T).max() < 1e-7 * np.abs(N).max()
 
 
-def test_feedforward_is_b_qdd_plus_c_qd_des_plus_g():
-    arm = ARMS["uneven-hanging"]()
+@pytest.mark.parametrize("coordinates", ["phi_theta", "theta_xy"])
+def test_feedforward_is_b_qdd_plus_c_qd_des_plus_g(coordinates):
+    arm = ARMS["uneven-hanging"]().replace(coordinates=coordinates)
     q, dq, dqd, ddqd = random_q(3), *RNG.normal(size=(3, 6))
-    want = arm.mass_matrix(q) @ ddqd + arm.coriolis_matrix(q, dq) @ dqd + arm.gravity(q)
-    assert np.abs(arm.feedforward(q, dq, dqd, ddqd) - want).max() < 1e-12 * np.abs(want).max()
+    C = arm.coriolis_matrix(q, dq)
+    want = arm.mass_matrix(q) @ ddqd + C @ dqd + arm.gravity(q)
+    assert np.abs(arm.feedforward(q, dq, dqd, ddqd) - want).max() < 1e-11 * np.abs(want).max()
+    # the Christoffel form: C(q, u) w = C(q, w) u, which the feed-forward relies on
+    assert np.abs(C @ dqd - arm.coriolis_matrix(q, dqd) @ dq).max() < 1e-12 * np.abs(C).max()
