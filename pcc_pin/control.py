@@ -71,6 +71,8 @@ class PccController:
         self.kd = dkd if kd is None else as_vector(kd, arm.nq, "kd")
         self.eps = float(eps)
         self._K = arm.stiffness_matrix()
+        # constant in theta_xy (beta I per segment); configuration-dependent in phi_theta
+        self._D = arm.damping_matrix(np.zeros(arm.nq)) if arm.coordinates == "theta_xy" else None
 
     def align(self, q: np.ndarray, dq: np.ndarray, q_des: np.ndarray
               ) -> tuple[np.ndarray, np.ndarray]:
@@ -94,7 +96,7 @@ class PccController:
         """The bracket of (17): what ``A tau_a`` should be [N m]."""
         arm = self.arm
         u = arm.feedforward(q, dq, dq_des, ddq_des) + self._K @ q_des
-        u += arm.damping_matrix(q) @ dq_des
+        u += (arm.damping_matrix(q) if self._D is None else self._D) @ dq_des
         kp, kd = self.kp, self.kd
         if arm.coordinates == "phi_theta":
             scale = np.ones(arm.nq)
