@@ -116,10 +116,37 @@ def shape_functions(t: float) -> Shapes:
     return _series(t) if abs(t) < SERIES_BELOW else _closed(t)
 
 
+def _series_table() -> np.ndarray:
+    """The coefficients of :func:`_series` as a matrix: powers of t^2 by the six functions
+    (eta/t, eta', eta''/t, b/L, (b/L)'/t, (b/L)''), each divided by t where odd."""
+    e, b = np.array(EXPANSIONS["eta"]), np.array(EXPANSIONS["b/L"])
+    k = np.arange(e.size)
+    return np.column_stack([
+        e, (2 * k + 1) * e, np.r_[(2 * k[1:] + 1) * (2 * k[1:]) * e[1:], 0.0],
+        b, np.r_[2 * k[1:] * b[1:], 0.0], np.r_[2 * k[1:] * (2 * k[1:] - 1) * b[1:], 0.0],
+    ])
+
+
+_SERIES_TABLE = _series_table()
+_ODD = np.array([True, False, True, False, True, False])
+
+
+def _series_array(t: np.ndarray) -> np.ndarray:
+    """:func:`_series` for an array, as one Vandermonde product (Horner costs a numpy call
+    per coefficient); shape ``(len(t), 6)``."""
+    out = ((t * t)[:, None] ** np.arange(_SERIES_TABLE.shape[0])) @ _SERIES_TABLE
+    out[:, _ODD] *= t[:, None]
+    return out
+
+
 def shape_functions_array(t: np.ndarray) -> tuple[np.ndarray, ...]:
     """:func:`shape_functions` of every entry of ``t`` at once (for long arms)."""
     small = np.abs(t) < SERIES_BELOW
-    series = _series(np.where(small, t, 0.0))
+    if small.all():  # one branch only (often: near straight, or all bent)
+        return tuple(_series_array(t).T)
+    if not small.any():
+        return _closed(t, np)
+    series = _series_array(np.where(small, t, 0.0)).T
     closed = _closed(np.where(small, 1.0, t), np)
     return tuple(np.where(small, a, b) for a, b in zip(series, closed))
 

@@ -37,4 +37,11 @@ def test_limits_at_straight_and_array_form():
     t = np.array(THETAS + [0.0] + [-x for x in THETAS])
     arr = np.array(shape_functions_array(t))
     ref = np.array([shape_functions(float(x)) for x in t]).T
-    assert np.array_equal(arr, ref)
+    assert np.allclose(arr, ref, rtol=1e-14, atol=1e-17)
+
+
+@pytest.mark.parametrize("t", [np.array([0.0, 0.1, -0.3]), np.array([0.7, -2.0, 3.0])])
+def test_array_form_with_one_branch_only(t):
+    arr = np.array(shape_functions_array(t))
+    ref = np.array([shape_functions(float(x)) for x in t]).T
+    assert np.allclose(arr, ref, rtol=1e-14, atol=1e-17)
