@@ -7,6 +7,7 @@
 from __future__ import annotations
 
 import asyncio
+import concurrent.futures
 import threading
 
 from pymodbus.constants import ExcCodes
@@ -21,6 +22,7 @@ class TerminalServer:
         self.writes: list[tuple[int, int, list[int]]] = []  # (function code, address, values)
         self.registers: list[int] = []
         self.refuse_nonzero = False  # answer non-zero writes with "device failure"
+        self._stopped = False
         self._ready = threading.Event()
         self._thread = threading.Thread(target=lambda: asyncio.run(self._main()), daemon=True)
         self._thread.start()
@@ -49,6 +51,13 @@ class TerminalServer:
         await self._server.serving
 
     def stop(self) -> None:
+        """Shut the server down; idempotent (a test may stop it mid-run, the fixture again)."""
+        if self._stopped:
+            return
+        self._stopped = True
         if self._thread.is_alive():
-            asyncio.run_coroutine_threadsafe(self._server.shutdown(), self._loop).result(5.0)
+            try:
+                asyncio.run_coroutine_threadsafe(self._server.shutdown(), self._loop).result(5.0)
+            except (concurrent.futures.CancelledError, RuntimeError):
+                pass  # the loop was already winding down: nothing left to stop
             self._thread.join(5.0)

@@ -192,3 +192,24 @@ def test_scalar_phi_theta_conversions_match_a_known_path():
     assert np.allclose(back, q, atol=1e-12)
     assert np.allclose(phi_theta_rates(back, dc), dq, atol=1e-6)
     assert np.allclose(phi_theta_accelerations(back, dq, ddc), ddq, atol=1e-4)
+
+
+@pytest.mark.parametrize("damping", [0.0, 0.05])
+def test_pcc_plant_energy_behaves(damping):
+    """Unactuated, from a bent state: with damping the energy never rises; without, the
+    semi-implicit step (implicit springs) only loses a little of it."""
+    arm = SoftArm(2, 0.2, 0.2, 1.0, damping, base=hanging_base())
+    plant = PCCPlant(arm)
+    plant.set_state(np.array([0.4, 0.2, -0.3, 0.5]), np.array([0.5, 0.0, 0.0, -1.0]))
+    rest = PCCPlant(arm)
+    e_rest = rest.energy()  # hanging straight at rest: the minimum
+    energies = [plant.energy()]
+    for _ in range(1000):
+        plant.step(1e-3)
+        energies.append(plant.energy())
+    e = np.array(energies) - e_rest
+    assert e.min() > -1e-9
+    if damping:
+        assert np.all(np.diff(e) <= 1e-9 * e[0]) and e[-1] < 0.8 * e[0]
+    else:
+        assert e[-1] > 0.9 * e[0]  # 1 s of undamped swinging keeps > 90 % of it

@@ -14,11 +14,16 @@ from ..validation import as_vector
 class PCCPlant:
     """``B qdd + C qd + G + K q + D qd = A tau_a`` (16), stepped semi-implicitly.
 
-    Per substep ``h`` (stiffness and damping implicit, Coriolis and gravity explicit)::
+    Per substep ``h``: damping implicit, the springs by the trapezoidal rule (energy-keeping
+    and unconditionally stable: the point-mass ``B`` has eigenvalues down to ~1e-7, so the
+    springs are stiff), Coriolis and gravity explicit::
 
-        (B + h D + h^2 K) v+ = B v + h (A tau_a - C v - G - K q),   q+ = q + h v+
+        (B + h D + h^2 K / 4) v+ = B v + h (A tau_a - C v - G - K (q + h v / 4))
+        q+ = q + h (v + v+) / 2
 
-    ``C v + G`` is one RNEA. The state lives in the singularity-free ``theta_xy`` coordinates
+    ``C v + G`` is one RNEA. (Implicit Euler on the springs, ``h^2 K`` and ``q + h v+``,
+    is stable too but bleeds the fast modes' energy at a rate ~ h omega^2: half of it in a
+    second at h = 1e-5 on a light two-segment arm.) The state lives in the singularity-free ``theta_xy`` coordinates
     whatever the arm's own (the physics is the same, and ``B`` stays full rank when straight).
 
     Args:
@@ -67,10 +72,10 @@ class PCCPlant:
             B = arm.mass_matrix(self.q)
             rhs = B @ self.v + h * (arm.actuation_matrix(self.q) @ self.tau_a
                                     - arm.inverse_dynamics(self.q, self.v, np.zeros_like(self.v))
-                                    - K @ self.q)
-            v = np.linalg.solve(B + h * D + h * h * K, rhs)
+                                    - K @ (self.q + 0.25 * h * self.v))
+            v = np.linalg.solve(B + h * D + 0.25 * h * h * K, rhs)
             if not np.all(np.isfinite(v)):
                 raise DivergenceError(f"PCCPlant diverged at t = {self.time:.4f} s")
+            self.q = self.q + 0.5 * h * (self.v + v)
             self.v = v
-            self.q = self.q + h * v
             self.time += h
