@@ -98,9 +98,12 @@ class ControlPipeline:
         if dt > 0:  # filtered differences, like the estimator's
             raw = (tip - self._tip_prev) / dt
             fc = self.estimator.cutoff_hz
-            a = 1.0 if fc is None else dt / (dt + 1.0 / (2 * np.pi * fc))
-            self._tip_vel = self._tip_vel + a * (raw - self._tip_vel)
-        self._tip_prev = tip.copy()
+            if fc is None:
+                self._tip_vel = raw
+            else:
+                a = dt / (dt + 1.0 / (2 * np.pi * fc))
+                self._tip_vel = self._tip_vel + a * (raw - self._tip_vel)
+        self._tip_prev = tip.copy()  # a plant may reuse its frame arrays
         x, dx, ddx = self._target(t - self._t0)
         if self.kind == "tip":
             vel = self._tip_vel if self.measured_tip_velocity else None
