@@ -242,11 +242,6 @@ class SoftArm:
         return float(pin.computePotentialEnergy(self.model, self.data, p.xi())
                      + 0.5 * qv @ self._K @ qv)
 
-    def check_shape(self, value: object, name: str) -> np.ndarray:
-        """``value`` as a finite ``(2n,)`` vector (for callers validating their inputs)."""
-        return np.asarray(self._list(value, name))
-
-
 
     # -- control helpers ----------------------------------------------------------------------
     def feedforward(self, q: object, dq: object, dq_des: object, ddq_des: object) -> np.ndarray:

@@ -62,7 +62,8 @@ class ConfigurationEstimator:
     """``q`` and ``qd`` from successive motion-capture frames.
 
     Velocity: finite differences of the curvature vectors of successive frames (smooth through
-    straight, unlike phi), optionally through a first-order low-pass filter (``cutoff_hz``;
+    straight, unlike phi; the tip's too, as :attr:`tip_velocity`), optionally through a
+    first-order low-pass filter (``cutoff_hz``;
     None: raw differences, right for noise-free simulation; set one for real motion capture).
     A plain filter rather than a Kalman filter: the differences of motion capture at
     100 Hz-1 kHz are already good, and it has one obvious knob. In ``phi_theta`` the rates
@@ -82,25 +83,32 @@ class ConfigurationEstimator:
     def reset(self) -> None:
         self.q: np.ndarray | None = None
         self.dq = np.zeros(2 * self.n_segments)
-        self._c: np.ndarray | None = None
-        self._dc = np.zeros(2 * self.n_segments)
+        self.tip_velocity = np.zeros(3)  # of S_n's origin [m/s], same filter and clock
+        self._x: np.ndarray | None = None  # curvature vectors and tip, as last seen
+        self._dx = np.zeros(2 * self.n_segments + 3)
         self.t: float | None = None
 
     def update(self, t: float, frames: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-        """Take the frames seen at time ``t`` [s]; return ``(q, qd)``."""
+        """Take the frames seen at time ``t`` [s]; return ``(q, qd)``.
+
+        Frames that repeat a time (a motion capture slower than the loop) change nothing.
+        """
         c = curvature_from_frames(frames, self.n_segments)
-        if self._c is not None and self.t is not None and t > self.t:
+        x = np.concatenate([c, np.asarray(frames[-1], dtype=float)[:3, 3]])
+        if self.t is not None and t > self.t:
             dt = t - self.t
-            raw = (c - self._c) / dt
+            raw = (x - self._x) / dt
             if self.cutoff_hz is None:
-                self._dc = raw
+                self._dx = raw
             else:
                 a = dt / (dt + 1.0 / (2 * math.pi * self.cutoff_hz))
-                self._dc = self._dc + a * (raw - self._dc)
-        self._c, self.t = c, t
+                self._dx = self._dx + a * (raw - self._dx)
+        self._x, self.t = x, t
+        dc = self._dx[:-3]
+        self.tip_velocity = self._dx[-3:].copy()
         if self.coordinates == "theta_xy":
-            self.q, self.dq = c, self._dc.copy()
+            self.q, self.dq = c, dc.copy()
         else:
             self.q = xy_to_phi_theta(c, self.q)
-            self.dq = phi_theta_rates(self.q, self._dc)
+            self.dq = phi_theta_rates(self.q, dc)
         return self.q.copy(), self.dq.copy()

@@ -118,8 +118,11 @@ def run_closed_loop(plant: Plant, arm: SoftArm, reference: Reference, duration: 
             length); the partial log is attached as ``exc.log``.
         InputError: bad arguments, or a plant whose S_0 differs from ``arm.base``.
     """
-    if not duration > 0 or not rate_hz > 0:
-        raise InputError(f"duration and rate_hz must be > 0, got {duration}, {rate_hz}")
+    if not (0 < duration < math.inf and 0 < rate_hz < math.inf):
+        raise InputError(f"duration and rate_hz must be finite and > 0, got {duration}, "
+                         f"{rate_hz}")
+    if round(duration * rate_hz) < 1:
+        raise InputError(f"duration {duration} s at {rate_hz} Hz is less than one tick")
     if getattr(plant, "n_segments", None) != arm.n_segments:
         raise InputError(f"plant has {getattr(plant, 'n_segments', None)} segments, "
                          f"arm has {arm.n_segments}")

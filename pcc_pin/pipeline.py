@@ -57,12 +57,15 @@ class ControlPipeline:
         controller, ik, estimator: defaults are built from ``arm``.
         blend_time: a tip reference is reached from the initial tip over this time [s]
             (quintic blend; the lemniscate starts far from a straight arm).
+        measured_tip_velocity: the IK's velocity term uses the tip velocity the estimator
+            takes from the frames (default: it corrects the model's mismatch with the arm;
+            10x smaller errors on the discretized arm) rather than the model's ``J qd_d``.
     """
 
     def __init__(self, arm: SoftArm, reference: Reference, *,
                  controller: PccController | None = None, ik: TipIK | None = None,
                  estimator: ConfigurationEstimator | None = None, blend_time: float = 5.0,
-                 ) -> None:
+                 measured_tip_velocity: bool = True) -> None:
         self.arm = arm
         self.reference = reference
         self.kind = reference_kind(reference, arm)
@@ -71,11 +74,9 @@ class ControlPipeline:
         self.estimator = estimator or ConfigurationEstimator(arm.n_segments, arm.coordinates)
         self.blend_time = float(blend_time)
         self._target: Reference = reference
-        self.measured_tip_velocity = True
+        self.measured_tip_velocity = measured_tip_velocity
         self._t0: float | None = None
         self._t_prev = 0.0
-        self._tip_prev = np.zeros(3)
-        self._tip_vel = np.zeros(3)
 
     def check_base(self, frames: list[np.ndarray], atol: float = 1e-6) -> None:
         if np.abs(np.asarray(frames[0]) - self.arm.base).max() > atol:
@@ -89,24 +90,14 @@ class ControlPipeline:
         if self._t0 is None:
             self.check_base(frames)
             self._t0 = self._t_prev = t
-            self._tip_prev = tip.copy()
             self.ik.reset(q)
             if self.kind == "tip" and self.blend_time > 0:
                 self._target = blend(self.reference, tip, self.blend_time)
         dt = t - self._t_prev
         self._t_prev = t
-        if dt > 0:  # filtered differences, like the estimator's
-            raw = (tip - self._tip_prev) / dt
-            fc = self.estimator.cutoff_hz
-            if fc is None:
-                self._tip_vel = raw
-            else:
-                a = dt / (dt + 1.0 / (2 * np.pi * fc))
-                self._tip_vel = self._tip_vel + a * (raw - self._tip_vel)
-        self._tip_prev = tip.copy()  # a plant may reuse its frame arrays
         x, dx, ddx = self._target(t - self._t0)
         if self.kind == "tip":
-            vel = self._tip_vel if self.measured_tip_velocity else None
+            vel = self.estimator.tip_velocity if self.measured_tip_velocity else None
             q_des, dq_des, ddq_des = self.ik.update(dt, tip, x, dx, ddx, vel) if dt > 0 else (
                 self.ik.q.copy(), self.ik.dq.copy(), np.zeros(self.arm.nq))
             tip_des = np.asarray(x, float)

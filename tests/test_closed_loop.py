@@ -197,7 +197,7 @@ def test_scalar_phi_theta_conversions_match_a_known_path():
 @pytest.mark.parametrize("damping", [0.0, 0.05])
 def test_pcc_plant_energy_behaves(damping):
     """Unactuated, from a bent state: with damping the energy never rises; without, the
-    semi-implicit step (implicit springs) only loses a little of it."""
+    semi-implicit step (trapezoidal springs, explicit Coriolis) only loses a little of it."""
     arm = SoftArm(2, 0.2, 0.2, 1.0, damping, base=hanging_base())
     plant = PCCPlant(arm)
     plant.set_state(np.array([0.4, 0.2, -0.3, 0.5]), np.array([0.5, 0.0, 0.0, -1.0]))
@@ -213,3 +213,23 @@ def test_pcc_plant_energy_behaves(damping):
         assert np.all(np.diff(e) <= 1e-9 * e[0]) and e[-1] < 0.8 * e[0]
     else:
         assert e[-1] > 0.9 * e[0]  # 1 s of undamped swinging keeps > 90 % of it
+
+
+def test_tip_velocity_follows_the_frame_clock_not_the_loop_clock():
+    """Motion capture at 100 Hz, loop at 1 kHz: frames repeat for ten ticks. The tip velocity
+    must come from the frames' own times, not jump tenfold on each new frame."""
+    from pcc_pin.estimation import ConfigurationEstimator
+
+    est = ConfigurationEstimator(1)
+    v = 0.3  # theta rate [rad/s]
+    speeds = []
+    for k in range(200):
+        t_frame = 0.01 * (k // 10)  # a new frame every tenth tick
+        q = np.array([0.2, 0.5 + v * t_frame])
+        est.update(t_frame, chain(q, [0.2], np.eye(4)))
+        speeds.append(np.linalg.norm(est.tip_velocity))
+    h = 1e-6
+    want = np.linalg.norm((chain(np.array([0.2, 0.5 + v * (1.0 + h)]), [0.2], np.eye(4))[-1]
+                           - chain(np.array([0.2, 0.5 + v * (1.0 - h)]), [0.2], np.eye(4))[-1])
+                          [:3, 3]) / (2 * h)
+    assert max(speeds[20:]) < 1.1 * want and min(speeds[20:]) > 0.8 * want

@@ -98,10 +98,12 @@ def test_registers_receive_the_allocated_mbar(server: TerminalServer) -> None:
     assert [w[2] for w in writes[n:]] == [[0] * 12] * 2  # the loop's vent, then close()'s
     assert server.registers[:12] == [0] * 12
     assert log.pressures.max() > 0.05  # the arm was actually driven
-    # the log's pressures are the allocation of its moments
+    # the pressures on the wire produce the controller's moments (none saturated here)
     layout = ChamberLayout(3, alpha=0.4)
-    for tau, p in zip(log.tau_a, log.pressures):
-        np.testing.assert_array_equal(layout.allocate(tau).pressures, p)
+    assert not log.saturated.any()
+    wire = np.array([w[2] for w in writes[:n]]) / 1000.0  # mbar -> bar, as received
+    np.testing.assert_allclose(np.array([layout.moments(p) for p in wire]), log.tau_a,
+                               atol=0.4 * 1e-3 * 2)  # alpha x the mbar rounding, two chambers
 
 
 def test_nan_never_reaches_the_wire(server: TerminalServer, monkeypatch) -> None:

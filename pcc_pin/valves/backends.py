@@ -127,7 +127,7 @@ class ValveBackend(ABC):
                     f"slew limit {self.max_slew} bar/s exceeded: chamber {j} jumps "
                     f"{jump[j]:.4g} bar in {t - self._t_last:.4g} s; valves vented")
         self._write(p)
-        self._last, self._t_last = p, t
+        self._last, self._t_last = p.copy(), t  # not the caller's array: it may change
 
     def vent(self) -> None:
         """Set every chamber to 0 bar (no-op once closed: closing vented already)."""
