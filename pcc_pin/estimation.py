@@ -36,7 +36,11 @@ def _check_frames(frames: Sequence[np.ndarray], n_segments: int | None) -> np.nd
 
 def curvature_from_frames(frames: Sequence[np.ndarray], n_segments: int | None = None) -> np.ndarray:
     """``[theta_x1, theta_y1, ...]`` from the ``n+1`` world frames."""
-    F = _check_frames(frames, n_segments)
+    return _curvatures(_check_frames(frames, n_segments))
+
+
+def _curvatures(F: np.ndarray) -> np.ndarray:
+    """:func:`curvature_from_frames` of frames already checked, ``(n+1, 4, 4)``."""
     out = np.empty(2 * (F.shape[0] - 1))
     for i in range(F.shape[0] - 1):
         R = F[i, :3, :3].T @ F[i + 1, :3, :3]
@@ -83,6 +87,7 @@ class ConfigurationEstimator:
     def reset(self) -> None:
         self.q: np.ndarray | None = None
         self.dq = np.zeros(2 * self.n_segments)
+        self.tip = np.zeros(3)
         self.tip_velocity = np.zeros(3)  # of S_n's origin [m/s], same filter and clock
         self._x: np.ndarray | None = None  # curvature vectors and tip, as last seen
         self._dx = np.zeros(2 * self.n_segments + 3)
@@ -93,8 +98,9 @@ class ConfigurationEstimator:
 
         Frames that repeat a time (a motion capture slower than the loop) change nothing.
         """
-        c = curvature_from_frames(frames, self.n_segments)
-        x = np.concatenate([c, np.asarray(frames[-1], dtype=float)[:3, 3]])
+        F = _check_frames(frames, self.n_segments)
+        c = _curvatures(F)
+        x = np.concatenate([c, F[-1, :3, 3]])
         if self.t is not None and t > self.t:
             dt = t - self.t
             raw = (x - self._x) / dt
@@ -105,6 +111,7 @@ class ConfigurationEstimator:
                 self._dx = self._dx + a * (raw - self._dx)
         self._x, self.t = x, t
         dc = self._dx[:-3]
+        self.tip = x[-3:].copy()  # S_n's origin [m], as seen
         self.tip_velocity = self._dx[-3:].copy()
         if self.coordinates == "theta_xy":
             self.q, self.dq = c, dc.copy()

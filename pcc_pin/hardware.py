@@ -316,7 +316,7 @@ def run_loop(pipeline: ControlPipeline, layout: ChamberLayout, backend: ValveBac
             # ---- estimator, reference, controller
             if stamper is not None:
                 stamper.stamp = stamp
-            tick = pipeline.tick(t, list(F))
+            tick = pipeline.tick(t, F)  # checked above; the estimator takes the stack as is
             tau = np.asarray(tick.tau_a, dtype=float)
             if not _finite(tau, tick.q, tick.dq, tick.q_des):
                 raise _Trip(f"non-finite controller output: tau_a = {tau.tolist()}")

@@ -65,10 +65,11 @@ class TipIK:
         ``(q_d, qd_d, qdd_d)``."""
         c, dc = self.c, self.dc
         J, bias = self.model.tip_kinematics(c, dc)
-        v = J @ dc if tip_velocity is None else tip_velocity
+        Jdc = J @ dc
+        v = Jdc if tip_velocity is None else tip_velocity
         a = ddp_d + self.kd * (dp_d - v) + self.kp * (p_d - tip) - bias
         Jp = J.T @ _inverse_spd3(J @ J.T, self.damping ** 2)
-        ddc = Jp @ a - self.null_damping * (dc - Jp @ (J @ dc))
+        ddc = Jp @ a - self.null_damping * (dc - Jp @ Jdc)
         self.dc = dc + dt * ddc
         self.c = c + dt * self.dc
         if self.arm.coordinates == "theta_xy":

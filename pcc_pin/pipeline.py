@@ -5,6 +5,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -78,15 +79,15 @@ class ControlPipeline:
         self._t0: float | None = None
         self._t_prev = 0.0
 
-    def check_base(self, frames: list[np.ndarray], atol: float = 1e-6) -> None:
+    def check_base(self, frames: Sequence[np.ndarray], atol: float = 1e-6) -> None:
         if np.abs(np.asarray(frames[0]) - self.arm.base).max() > atol:
             raise InputError("the plant's S_0 (first frame) differs from arm.base: give the arm "
                              f"base=\n{np.round(np.asarray(frames[0]), 6)}")
 
-    def tick(self, t: float, frames: list[np.ndarray]) -> Tick:
+    def tick(self, t: float, frames: Sequence[np.ndarray]) -> Tick:
         """Frames seen at time ``t`` [s] -> segment moments and everything in between."""
         q, dq = self.estimator.update(t, frames)
-        tip = np.asarray(frames[-1])[:3, 3]
+        tip = self.estimator.tip
         if self._t0 is None:
             self.check_base(frames)
             self._t0 = self._t_prev = t
