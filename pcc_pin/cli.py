@@ -39,8 +39,8 @@ def _scalar_or_list(values: list[float] | None) -> float | list[float] | None:
 
 def _arm_from_args(args: argparse.Namespace, **extra: object):
     """A preset (``--preset``) or an arm from ``--segments --length --mass ...``."""
-    from .arm import SoftArm
-    from .presets import load_arm
+    from .model.arm import SoftArm
+    from .model.presets import load_arm
 
     if getattr(args, "preset", None):
         return load_arm(args.preset, **extra)
@@ -84,8 +84,8 @@ def _cmd_view(args: argparse.Namespace) -> int:
 
     opts = dict(show_augmented=args.augmented)
     if args.log:
-        from .arm import SoftArm
-        from .loop import Log
+        from .control.closed_loop import Log
+        from .model.arm import SoftArm
 
         log = Log.load(args.log)
         arm = (_arm_from_args(args, coordinates=log.coordinates) if (args.preset or args.segments)
@@ -100,21 +100,21 @@ def _cmd_view(args: argparse.Namespace) -> int:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from .hardware import main_run
+    from .hardware.loop import main_run
 
     return main_run(args.config, dry_run=args.dry_run, duration=args.duration,
                     log_path=args.log)
 
 
 def _cmd_valves_check(args: argparse.Namespace) -> int:
-    from .hardware import main_valves_check
+    from .hardware.loop import main_valves_check
 
     return main_valves_check(args.host, args.port, config_path=args.config,
                              n_chambers=args.chambers, ramp_to_bar=args.ramp_to)
 
 
 def _cmd_summary(args: argparse.Namespace) -> int:
-    from .summary import summary
+    from .model.summary import summary
 
     print(summary(_arm_from_args(args) if (args.preset or args.segments) else None))
     return 0
@@ -128,11 +128,11 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from .loop import run_closed_loop
-    from .metrics import format_table, segment_rms, tracking_table
+    from .control.closed_loop import run_closed_loop
+    from .control.metrics import format_table, segment_rms, tracking_table
+    from .control.trajectories import lemniscate, posture_reference
     from .plots import plot_log
     from .sim import DiscretizedArm, PCCPlant
-    from .trajectories import lemniscate, posture_reference
 
     arm = _arm_from_args(args, coordinates=args.coordinates)
     if args.plant == "pcc":

@@ -10,13 +10,13 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from .identification import identify_from_steps
-from .loop import Log, run_closed_loop
-from .metrics import format_table, tracking_table
+from .control.closed_loop import Log, run_closed_loop
+from .control.metrics import format_table, tracking_table
+from .control.trajectories import lemniscate
+from .identification.fit import identify_from_steps
+from .model.presets import load_arm
 from .plots import plot_log
-from .presets import load_arm
 from .sim import DiscretizedArm
-from .trajectories import lemniscate
 
 
 def run_demo(out_dir: str | Path = "demo-out", duration: float = 60.0, rate_hz: float = 1000.0,

@@ -6,8 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .conversions import xy_to_phi_theta
-from .loop import Log
+from .control.closed_loop import Log
+from .model.conversions import xy_to_phi_theta
 
 
 def phi_theta_history(q: np.ndarray, coordinates: str) -> np.ndarray:

@@ -19,10 +19,10 @@ from pathlib import Path
 import numpy as np
 
 try:
-    from pcc_pin.valves.chambers import ChamberLayout
+    from pcc_pin.hardware.valves.chambers import ChamberLayout
 except ModuleNotFoundError:  # run from a checkout without installing: use the repo root
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-    from pcc_pin.valves.chambers import ChamberLayout
+    from pcc_pin.hardware.valves.chambers import ChamberLayout
 
 
 def median_us(layout: ChamberLayout, taus: np.ndarray, repeat: int) -> float:

@@ -16,19 +16,19 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-import tomllib
 from pathlib import Path
 
 import numpy as np
+import tomllib
 
 ROOT = Path(__file__).resolve().parents[1]
 try:
-    from pcc_pin.config import parse_config
-    from pcc_pin.hardware import _wait_until, run_hardware
+    from pcc_pin.hardware.config import parse_config
+    from pcc_pin.hardware.loop import _wait_until, run_hardware
 except ModuleNotFoundError:  # run from a checkout without installing: use the repo root
     sys.path.insert(0, str(ROOT))
-    from pcc_pin.config import parse_config
-    from pcc_pin.hardware import _wait_until, run_hardware
+    from pcc_pin.hardware.config import parse_config
+    from pcc_pin.hardware.loop import _wait_until, run_hardware
 
 
 def empty_loop(rate: float, duration: float, spin: float = 3e-4) -> np.ndarray:

@@ -13,10 +13,10 @@ import timeit
 import numpy as np
 
 from pcc_pin import load_arm
-from pcc_pin.loop import run_closed_loop
-from pcc_pin.pipeline import ControlPipeline
+from pcc_pin.control.closed_loop import run_closed_loop
+from pcc_pin.control.pipeline import ControlPipeline
+from pcc_pin.control.trajectories import lemniscate
 from pcc_pin.sim import DiscretizedArm
-from pcc_pin.trajectories import lemniscate
 
 
 def us(fn, number: int = 500) -> float:

@@ -14,12 +14,12 @@ import argparse
 import numpy as np
 
 from pcc_pin import load_arm
-from pcc_pin.identification import identify_from_steps
-from pcc_pin.loop import run_closed_loop
-from pcc_pin.metrics import format_table, tracking_table
+from pcc_pin.control.closed_loop import run_closed_loop
+from pcc_pin.control.metrics import format_table, tracking_table
+from pcc_pin.control.trajectories import lemniscate, posture_reference
+from pcc_pin.identification.fit import identify_from_steps
 from pcc_pin.plots import phi_theta_history
 from pcc_pin.sim import DiscretizedArm, PCCPlant
-from pcc_pin.trajectories import lemniscate, posture_reference
 
 
 def posture_rms(coordinates: str, plant_kind: str, duration: float) -> np.ndarray:
@@ -30,7 +30,7 @@ def posture_rms(coordinates: str, plant_kind: str, duration: float) -> np.ndarra
     if coordinates == "phi_theta":
         reference = posture_reference
     else:
-        from pcc_pin.conversions import phi_theta_to_theta_xy
+        from pcc_pin.model.conversions import phi_theta_to_theta_xy
 
         def reference(t: float):
             q, dq, ddq = posture_reference(t)

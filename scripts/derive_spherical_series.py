@@ -12,7 +12,7 @@ final float conversion. The number of terms kept is the smallest that leaves a t
 ``TAIL`` relative at ``|theta| = SERIES_BELOW`` (the series converge for |theta| < ~8.3).
 
 Usage: ``python scripts/derive_spherical_series.py [--check]``; ``--check`` also compares
-``pcc_pin.spherical.segment_functions`` against mpmath at 60 digits over theta in [0, 3].
+``pcc_pin.model.charts.theta_xy.segment_functions`` against mpmath at 60 digits over theta in [0, 3].
 """
 
 from __future__ import annotations
@@ -95,7 +95,7 @@ def check() -> float:
     import mpmath as mp
 
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-    from pcc_pin.spherical import FUNCTION_NAMES, segment_functions
+    from pcc_pin.model.charts.theta_xy import FUNCTION_NAMES, segment_functions
 
     mp.mp.dps = 60
     u = 2 / t - sp.cot(t / 2)

@@ -16,7 +16,7 @@ import argparse
 import numpy as np
 
 from pcc_pin import load_arm
-from pcc_pin.identification import identify_from_steps
+from pcc_pin.identification.fit import identify_from_steps
 from pcc_pin.sim import DiscretizedArm
 
 

@@ -13,10 +13,10 @@ import argparse
 import numpy as np
 
 from pcc_pin import load_arm
-from pcc_pin.loop import run_closed_loop
-from pcc_pin.metrics import segment_rms
+from pcc_pin.control.closed_loop import run_closed_loop
+from pcc_pin.control.metrics import segment_rms
+from pcc_pin.control.trajectories import posture_reference
 from pcc_pin.sim import DiscretizedArm, PCCPlant
-from pcc_pin.trajectories import posture_reference
 
 
 def main() -> None:

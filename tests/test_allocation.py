@@ -7,7 +7,7 @@ import pytest
 from scipy.optimize import linprog, lsq_linear, minimize
 
 from pcc_pin.errors import InputError, NonFiniteError, ParameterError, ShapeError
-from pcc_pin.valves import ChamberLayout
+from pcc_pin.hardware.valves import ChamberLayout
 
 RNG_SEED = 1234
 

@@ -7,15 +7,15 @@ import pytest
 from conftest import chain
 
 from pcc_pin import PccPinError, SoftArm, load_arm
+from pcc_pin.control.closed_loop import Log, run_closed_loop
+from pcc_pin.control.controller import PccController
+from pcc_pin.control.estimation import ConfigurationEstimator, estimate_configuration
+from pcc_pin.control.metrics import segment_rms
+from pcc_pin.control.pipeline import ControlPipeline
+from pcc_pin.control.trajectories import lemniscate, posture_reference
 from pcc_pin.errors import DivergenceError, InputError, NonFiniteError, ShapeError
-from pcc_pin.estimation import ConfigurationEstimator, estimate_configuration
-from pcc_pin.loop import Log, run_closed_loop
-from pcc_pin.control import PccController
-from pcc_pin.metrics import segment_rms
-from pcc_pin.pipeline import ControlPipeline
-from pcc_pin.presets import hanging_base
+from pcc_pin.model.presets import hanging_base
 from pcc_pin.sim import PCCPlant
-from pcc_pin.trajectories import lemniscate, posture_reference
 
 RNG = np.random.default_rng(3)
 
@@ -172,7 +172,11 @@ def test_divergence_is_caught():
 
 def test_scalar_phi_theta_conversions_match_a_known_path():
     """phi(t), theta(t) -> c(t) by the formula; rates and accelerations come back."""
-    from pcc_pin.conversions import phi_theta_accelerations, phi_theta_rates, xy_to_phi_theta
+    from pcc_pin.model.conversions import (
+        phi_theta_accelerations,
+        phi_theta_rates,
+        xy_to_phi_theta,
+    )
 
     t, h = 0.7, 1e-4
 
@@ -218,7 +222,7 @@ def test_pcc_plant_energy_behaves(damping):
 def test_tip_velocity_follows_the_frame_clock_not_the_loop_clock():
     """Motion capture at 100 Hz, loop at 1 kHz: frames repeat for ten ticks. The tip velocity
     must come from the frames' own times, not jump tenfold on each new frame."""
-    from pcc_pin.estimation import ConfigurationEstimator
+    from pcc_pin.control.estimation import ConfigurationEstimator
 
     est = ConfigurationEstimator(1)
     v = 0.3  # theta rate [rad/s]

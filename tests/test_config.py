@@ -3,18 +3,18 @@
 from __future__ import annotations
 
 import copy
-import tomllib
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import numpy as np
 import pytest
+import tomllib
 
-from pcc_pin.config import Config, load_config, parse_config
-from pcc_pin.control import PAPER_KD, PAPER_KP
+from pcc_pin.control.controller import PAPER_KD, PAPER_KP
 from pcc_pin.errors import ConfigError
-from pcc_pin.mocap import record_frames
-from pcc_pin.presets import hanging_base
+from pcc_pin.hardware.config import Config, load_config, parse_config
+from pcc_pin.hardware.frames import record_frames
+from pcc_pin.model.presets import hanging_base
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
@@ -184,7 +184,7 @@ def server() -> Iterator[object]:
 
 
 def test_nothing_is_sent_when_the_config_is_bad(server, tmp_path: Path) -> None:
-    from pcc_pin.hardware import main_run, run_hardware
+    from pcc_pin.hardware.loop import main_run, run_hardware
 
     text = (EXAMPLES / "modbus.toml").read_text().replace("port = 5020",
                                                           f"port = {server.port}")

@@ -7,7 +7,6 @@ integration step with a dense Cholesky solve.
 
 from __future__ import annotations
 
-
 import numpy as np
 import pinocchio as pin
 import pytest

@@ -2,11 +2,11 @@
 
 import numpy as np
 import pytest
-from conftest import PointMassLagrangian, rz, ry
+from conftest import PointMassLagrangian, ry, rz
 from scipy.integrate import solve_ivp
 
 from pcc_pin import SoftArm, load_arm
-from pcc_pin.presets import hanging_base
+from pcc_pin.model.presets import hanging_base
 
 RNG = np.random.default_rng(1)
 
@@ -148,7 +148,7 @@ def test_long_arms_match_the_lagrangian_too(n, coordinates):
     lag = PointMassLagrangian(arm.lengths, arm.masses, arm.base)
     q, dq, ddq = random_q(n, 1.0, 0.05), RNG.normal(size=2 * n), RNG.normal(size=2 * n)
     if coordinates == "theta_xy":  # the Lagrangian's q is (phi, theta): map B, G over
-        from pcc_pin.conversions import phi_theta_to_theta_xy
+        from pcc_pin.model.conversions import phi_theta_to_theta_xy
 
         W = np.column_stack([(phi_theta_to_theta_xy(q + 1e-7 * e) - phi_theta_to_theta_xy(q - 1e-7 * e))
                              / 2e-7 for e in np.eye(2 * n)])  # d xy / d (phi, theta)

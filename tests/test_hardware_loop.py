@@ -6,25 +6,31 @@ from __future__ import annotations
 import copy
 import threading
 import time
-import tomllib
 from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 import pytest
+import tomllib
 from modbus_server import TerminalServer
 
-from pcc_pin.arm import SoftArm
-from pcc_pin.config import parse_config
+from pcc_pin.control.closed_loop import run_closed_loop
+from pcc_pin.control.pipeline import ControlPipeline, Tick
+from pcc_pin.control.trajectories import posture_reference
 from pcc_pin.errors import SafetyStop
-from pcc_pin.hardware import (HardwareLog, SimulatedArm, main_run, main_valves_check,
-                              run_hardware, run_loop)
-from pcc_pin.loop import run_closed_loop
-from pcc_pin.mocap import FrameSource
-from pcc_pin.pipeline import ControlPipeline, Tick
+from pcc_pin.hardware.config import parse_config
+from pcc_pin.hardware.frames import FrameSource
+from pcc_pin.hardware.loop import (
+    HardwareLog,
+    SimulatedArm,
+    main_run,
+    main_valves_check,
+    run_hardware,
+    run_loop,
+)
+from pcc_pin.hardware.valves import ChamberLayout, SimulatedValves, read_csv_pressures
+from pcc_pin.model.arm import SoftArm
 from pcc_pin.sim import DiscretizedArm, PCCPlant
-from pcc_pin.trajectories import posture_reference
-from pcc_pin.valves import ChamberLayout, SimulatedValves, read_csv_pressures
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 TIMEOUT = 0.3  # [s] Modbus client timeout

@@ -9,8 +9,8 @@ from scipy.integrate import Radau
 
 from pcc_pin import SoftArm, load_arm
 from pcc_pin.errors import DivergenceError, InputError, ParameterError, ShapeError
-from pcc_pin.identification import IdentificationReport, identify_from_steps
-from pcc_pin.presets import hanging_base
+from pcc_pin.identification.fit import IdentificationReport, identify_from_steps
+from pcc_pin.model.presets import hanging_base
 from pcc_pin.sim import DiscretizedArm, PCCPlant
 
 SEC7 = dict(k=0.626, beta=0.029)

@@ -6,7 +6,7 @@ import pytest
 from conftest import arc_com, arc_com_exact, chain
 
 from pcc_pin import SoftArm, load_arm
-from pcc_pin.presets import hanging_base
+from pcc_pin.model.presets import hanging_base
 
 RNG = np.random.default_rng(0)
 

@@ -7,7 +7,13 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from pcc_pin.errors import HardwareError, InputError, NonFiniteError, ShapeError
-from pcc_pin.mocap import FrameSource, PlantFrames, ReplayFrames, load_frames, record_frames
+from pcc_pin.hardware.frames import (
+    FrameSource,
+    PlantFrames,
+    ReplayFrames,
+    load_frames,
+    record_frames,
+)
 
 
 def _recording(T: int = 25, n: int = 3, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:

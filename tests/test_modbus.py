@@ -8,11 +8,10 @@ from collections.abc import Iterator
 
 import numpy as np
 import pytest
-
 from modbus_server import TerminalServer
 
 from pcc_pin.errors import HardwareError, NonFiniteError, ParameterError
-from pcc_pin.valves import ModbusValves, check_valves
+from pcc_pin.hardware.valves import ModbusValves, check_valves
 
 TIMEOUT = 0.3  # [s] client timeout used throughout
 MARGIN = 0.7  # [s] scheduling slack on top of it

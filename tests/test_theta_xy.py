@@ -16,10 +16,10 @@ from conftest import arc_transform, chain, com_positions
 from scipy.integrate import solve_ivp
 
 from pcc_pin import SoftArm
-from pcc_pin.charts import PhiThetaChart
-from pcc_pin.conversions import phi_theta_to_theta_xy, theta_xy_to_phi_theta
 from pcc_pin.errors import NonFiniteError, ShapeError
-from pcc_pin.presets import hanging_base
+from pcc_pin.model.charts import PhiThetaChart
+from pcc_pin.model.conversions import phi_theta_to_theta_xy, theta_xy_to_phi_theta
+from pcc_pin.model.presets import hanging_base
 
 RNG = np.random.default_rng(20240611)
 LENGTHS = [0.1, 0.12, 0.09]
@@ -448,7 +448,7 @@ def test_straight_and_nearly_straight_are_finite_and_continuous(direction):
 def test_segment_functions_against_high_precision():
     mp = pytest.importorskip("mpmath")
     sp = pytest.importorskip("sympy")
-    from pcc_pin.spherical import FUNCTION_NAMES, segment_functions
+    from pcc_pin.model.charts.theta_xy import FUNCTION_NAMES, segment_functions
 
     t = sp.symbols("t", positive=True)
     u = 2 / t - sp.cot(t / 2)

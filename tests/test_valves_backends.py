@@ -15,7 +15,7 @@ from pcc_pin.errors import (
     SafetyStop,
     ShapeError,
 )
-from pcc_pin.valves import (
+from pcc_pin.hardware.valves import (
     ChamberLayout,
     CsvValves,
     SimulatedValves,

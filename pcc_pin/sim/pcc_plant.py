@@ -6,8 +6,8 @@ import math
 
 import numpy as np
 
-from ..arm import SoftArm
 from ..errors import DivergenceError
+from ..model.arm import SoftArm
 from ..validation import as_vector
 
 

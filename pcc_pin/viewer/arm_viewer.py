@@ -28,7 +28,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import InputError
-from ..kinematics import curvature_vectors
+from ..model.kinematics import curvature_vectors
 from ..validation import as_transform, as_vector, per_segment
 from . import scene
 from .html import save_static_html

@@ -3,7 +3,7 @@
 The backbone of a segment with curvature vector ``(theta_x, theta_y)`` [rad] and length ``L``
 [m] is an arc. The sub-arc of fraction ``s`` in [0, 1] is itself a segment, with curvature
 ``s (theta_x, theta_y)`` and length ``s L``, so its closed-form transform
-(:func:`pcc_pin.kinematics.segment_transform_xy`) is an exact orientation frame at arc
+(:func:`pcc_pin.model.kinematics.segment_transform_xy`) is an exact orientation frame at arc
 fraction ``s``: its z axis is the backbone tangent and its x-y plane is the cross-section.
 The frame is transported along the arc without twist, so a fixed angle in that plane follows
 one material line of the tube (e.g. one pneumatic chamber).
@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..kinematics import segment_transform_xy
+from ..model.kinematics import segment_transform_xy
 
 #: Chamber angles [rad] about the local z axis, measured from the local x axis (4 chambers).
 CHAMBER_ANGLES: tuple[float, ...] = (0.0, 0.5 * math.pi, math.pi, 1.5 * math.pi)

@@ -7,7 +7,7 @@
   ``D_i = beta I``: the same energy and dissipation, with no singularity at ``theta = 0``.
 
 A chart maps arm parameters to a Pinocchio model and ``q`` to an evaluation point (see
-:class:`pcc_pin.augmented.PhiThetaPoint`), and gives the impedance and actuation blocks.
+:class:`pcc_pin.model.augmented.PhiThetaPoint`), and gives the impedance and actuation blocks.
 """
 
 from __future__ import annotations
@@ -19,8 +19,8 @@ from typing import Protocol
 import numpy as np
 import pinocchio as pin
 
-from .augmented import PhiThetaBatch, PhiThetaPoint
-from .urdf import augmented_urdf
+from ..augmented import PhiThetaBatch, PhiThetaPoint
+from ..urdf import augmented_urdf
 
 COORDINATES = ("phi_theta", "theta_xy")
 
@@ -91,7 +91,7 @@ def get_chart(coordinates: str) -> Chart:
     if coordinates == "phi_theta":
         return PhiThetaChart()
     if coordinates == "theta_xy":
-        from .spherical import ThetaXYChart  # the spherical model is built in code
+        from .theta_xy import ThetaXYChart  # the spherical model is built in code
 
         return ThetaXYChart()
     raise ValueError(f"coordinates must be one of {COORDINATES}, got {coordinates!r}")

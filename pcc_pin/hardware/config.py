@@ -35,11 +35,11 @@ from typing import Any
 
 import numpy as np
 
-from .arm import SoftArm
-from .control import PccController, default_gains
-from .errors import ConfigError, PccPinError
-from .presets import PRESETS, hanging_base, load_arm
-from .trajectories import Reference, blend, lemniscate, posture_reference
+from ..control.controller import PccController, default_gains
+from ..control.trajectories import Reference, blend, lemniscate, posture_reference
+from ..errors import ConfigError, PccPinError
+from ..model.arm import SoftArm
+from ..model.presets import PRESETS, hanging_base, load_arm
 from .valves.chambers import ChamberLayout
 
 try:  # Python >= 3.11
@@ -190,7 +190,7 @@ def _base(v: Any) -> np.ndarray:
     if not (isinstance(v, list) and len(v) == 4 and all(
             isinstance(r, list) and len(r) == 4 and all(_is_number(x) for x in r) for r in v)):
         raise ValueError
-    from .validation import as_transform
+    from ..validation import as_transform
 
     try:
         return as_transform(np.array(v, dtype=float), "base")
@@ -333,7 +333,7 @@ class Config:
     """A validated run configuration (build with :func:`load_config` / :func:`parse_config`).
 
     ``arm`` and ``layout`` are built (and so checked) already; the reference, controller,
-    backend and frames are built by :func:`pcc_pin.hardware.run_hardware`.
+    backend and frames are built by :func:`pcc_pin.hardware.loop.run_hardware`.
     """
 
     arm: SoftArm
@@ -536,7 +536,7 @@ def _backend_frames(raw: Mapping[str, Any], arm: SoftArm, layout: ChamberLayout,
             raise ConfigError(f"frames.{extra[0]}: not used with backend.kind = 'simulated' "
                               f"(set backend.{extra[0]})")
     if fkind == "replay":
-        from .mocap import load_frames
+        from .frames import load_frames
 
         path = _resolve(f["path"], base_dir)
         if not path.is_file():

@@ -10,7 +10,7 @@ Per segment ``q_i = (theta_x, theta_y) = theta (cos phi, sin phi)``. The segment
     seg{i}_p2  prismatic z b
     seg{i}_s3  spherical   exp(f1 w)
 
-(eta, b as in :mod:`pcc_pin.augmented`). The rotations add up to ``exp(w)``, the segment's end
+(eta, b as in :mod:`pcc_pin.model.augmented`). The rotations add up to ``exp(w)``, the segment's end
 lands on the arc's end and the origin of ``seg{i}_s2`` on its centre of mass (eq. 5), exactly
 and for every ``theta`` including 0, where nothing here is singular: ``B`` stays full rank.
 
@@ -37,7 +37,7 @@ so no difference of nearly equal numbers is left but inside ``f1, g1, g2, b/L, c
 theta (the middle joint's ``f2 = 1 - 2 f1`` has ``g1, g2`` scaled by -2): Taylor series in
 ``theta^2`` below ``|theta| < SERIES_BELOW`` (exact rational coefficients from
 ``scripts/derive_spherical_series.py``; tails below 2e-16 relative; they converge for
-|theta| < ~8.3), closed forms through :func:`pcc_pin.augmented.shape_functions` above (whose
+|theta| < ~8.3), closed forms through :func:`pcc_pin.model.augmented.shape_functions` above (whose
 cancellation in ``g2`` is harmless only from about 2.5 on). Relative accuracy against 60-digit
 arithmetic: ~2e-15 below 2.5, better than 1e-13 over [0, 3] (checked by the tests). Nothing is
 differentiated numerically. As in the paper's chart, ``b`` degenerates at ``theta = 2 pi``.
@@ -52,8 +52,8 @@ from collections.abc import Sequence
 import numpy as np
 import pinocchio as pin
 
-from .augmented import shape_functions
-from .kinematics import sine_gap_over_cube, sinc
+from ..augmented import shape_functions
+from ..kinematics import sinc, sine_gap_over_cube
 
 #: Below this |theta| [rad] the six series in theta^2 are used (closed forms above).
 SERIES_BELOW = 2.5

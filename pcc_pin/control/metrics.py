@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from .loop import Log
+from .closed_loop import Log
 
 
 def settling_time(log: Log, threshold: float) -> float:

@@ -20,8 +20,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .arm import SoftArm
-from .conversions import (
+from ..model.arm import SoftArm
+from ..model.conversions import (
     phi_theta_accelerations,
     phi_theta_rates,
     phi_theta_to_theta_xy,

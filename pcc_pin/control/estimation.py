@@ -16,8 +16,9 @@ from collections.abc import Sequence
 import numpy as np
 import pinocchio as pin
 
-from .conversions import phi_theta_rates, xy_to_phi_theta
-from .errors import NonFiniteError, ShapeError
+from ..errors import NonFiniteError, ShapeError
+from ..model.conversions import phi_theta_rates, xy_to_phi_theta
+
 
 def _check_frames(frames: Sequence[np.ndarray], n_segments: int | None) -> np.ndarray:
     try:

@@ -20,9 +20,9 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from .arm import SoftArm
-from .conversions import nearest_representative
-from .validation import as_vector
+from ..model.arm import SoftArm
+from ..model.conversions import nearest_representative
+from ..validation import as_vector
 
 #: Eq. (23): the paper's gains for its 3-segment arm, on phi only [N m/rad], [N m s/rad].
 PAPER_KP = (1.2, 0.0, 1.1, 0.0, 1.0, 0.0)

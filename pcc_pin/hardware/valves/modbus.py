@@ -22,7 +22,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from ..errors import HardwareError, ParameterError
+from ...errors import HardwareError, ParameterError
 from .backends import ValveBackend
 
 _U16_MAX = 0xFFFF
@@ -47,7 +47,7 @@ class ModbusValves(ValveBackend):
             the two bytes of a register swapped. Word order does not arise: one register
             per valve.
         timeout: bound [s] on connecting and on each request.
-        p_min, p_max, max_slew: see :class:`~pcc_pin.valves.backends.ValveBackend`;
+        p_min, p_max, max_slew: see :class:`~pcc_pin.hardware.valves.backends.ValveBackend`;
             ``p_min * scale >= 0`` and ``p_max * scale <= 65535``.
 
     Raises:
@@ -83,7 +83,9 @@ class ModbusValves(ValveBackend):
         self.contiguous = all(r == regs[0] + k for k, r in enumerate(regs))
         self.scale, self.byte_order, self.timeout = float(scale), byte_order, float(timeout)
 
-        from pymodbus.client import ModbusTcpClient  # lazy: only this backend needs pymodbus
+        from pymodbus.client import (
+            ModbusTcpClient,  # lazy: only this backend needs pymodbus
+        )
 
         self._client = ModbusTcpClient(host, port=self.port, timeout=self.timeout, retries=0)
         self._unit = {_unit_keyword(self._client): self.unit_id}

@@ -21,10 +21,10 @@ from collections.abc import Sequence
 import numpy as np
 import pinocchio as pin
 
+from ..errors import NonFiniteError, ParameterError
+from ..validation import as_transform, as_vector, per_segment
 from .charts import COORDINATES, Chart, Point, get_chart
-from .errors import NonFiniteError, ParameterError
 from .kinematics import chain_frames
-from .validation import as_transform, as_vector, per_segment
 
 #: Added to ``B``'s phi_i diagonal, times ``mu_i L_i^2``, in :meth:`SoftArm.forward_dynamics`
 #: in ``phi_theta``: B loses rank in phi_i at theta_i = 0 (the phi inertia of a segment bent by

@@ -44,8 +44,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import ParameterError, ShapeError
-from ..validation import as_vector
+from ...errors import ParameterError, ShapeError
+from ...validation import as_vector
 
 MAX_CHAMBERS_PER_SEGMENT = 8  # the enumeration solver holds 3**m candidates per segment
 _ANGLE_TOL_DEG = 1e-9  # two angles closer than this are "the same" / "exactly opposite"

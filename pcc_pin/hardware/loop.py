@@ -21,10 +21,10 @@ overran delays the simulated arm and its reference alike. The estimator built by
 :func:`make_pipeline` differentiates on the frame timestamps (:class:`StampedEstimator`), so
 a motion capture slower than the loop repeats its sample without spoiling the velocity.
 
-Simulated arms: :class:`SimulatedArm` (a :class:`~pcc_pin.mocap.PlantFrames` with an
+Simulated arms: :class:`SimulatedArm` (a :class:`~pcc_pin.hardware.frames.PlantFrames` with an
 ``advance(dt)`` hook). The loop calls ``frames.advance(period)`` once per tick, after the
 send: the pressures last sent act on the plant through ``layout.moments`` (with
-:class:`~pcc_pin.valves.SimulatedValves` the valves apply their own, with lag and dead time)
+:class:`~pcc_pin.hardware.valves.SimulatedValves` the valves apply their own, with lag and dead time)
 and the plant steps by exactly one period, whatever the wall clock did. Any frame source with
 an ``advance(dt)`` method is stepped the same way.
 
@@ -49,14 +49,20 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from ..control.closed_loop import Log, _Recorder
+from ..control.estimation import ConfigurationEstimator
+from ..control.pipeline import ControlPipeline
+from ..errors import ConfigError, HardwareError, InputError, SafetyStop
+from ..sim.plant import Plant
 from .config import RATE_RANGE, Config, SectionConfig, load_config
-from .errors import ConfigError, HardwareError, InputError, SafetyStop
-from .estimation import ConfigurationEstimator
-from .loop import Log, _Recorder
-from .mocap import FrameSource, PlantFrames, ReplayFrames
-from .pipeline import ControlPipeline
-from .sim.plant import Plant
-from .valves import ChamberLayout, CsvValves, ModbusValves, SimulatedValves, ValveBackend
+from .frames import FrameSource, PlantFrames, ReplayFrames
+from .valves import (
+    ChamberLayout,
+    CsvValves,
+    ModbusValves,
+    SimulatedValves,
+    ValveBackend,
+)
 from .valves.check import check_valves
 
 __all__ = ["HardwareLog", "SimulatedArm", "StampedEstimator", "main_run", "main_valves_check",
@@ -108,7 +114,7 @@ class SimulatedArm(PlantFrames):
 
 @dataclass
 class HardwareLog(Log):
-    """:class:`~pcc_pin.loop.Log` plus, per tick: ``wall`` start [s] since the loop's start,
+    """:class:`~pcc_pin.control.closed_loop.Log` plus, per tick: ``wall`` start [s] since the loop's start,
     ``period`` [s] since the previous tick's start (NaN for the first), ``compute`` [s] from
     the tick's start to the send returning, ``missed`` (the work ended after the next
     deadline), ``pressures`` (T, m) [bar] sent, ``saturated`` (T, n)."""
@@ -418,7 +424,7 @@ def make_plant(config: Config, options: SectionConfig | dict | None = None) -> P
     its joints are in series, so each has ``links_per_segment`` times the PCC stiffness and
     damping (then its PCC fit gives back the arm's).
     """
-    from .sim import DiscretizedArm, PCCPlant
+    from ..sim import DiscretizedArm, PCCPlant
 
     if options is None:
         options = config.backend if config.backend.kind == "simulated" else config.frames
@@ -453,7 +459,7 @@ def open_backend(config: Config, plant: Plant | None = None) -> ValveBackend:
 def open_frames(config: Config, plant: Plant | None = None,
                 backend: ValveBackend | None = None) -> FrameSource:
     """The configured frame source: a :class:`SimulatedArm` on ``plant`` driven by
-    ``backend``, or a :class:`~pcc_pin.mocap.ReplayFrames`."""
+    ``backend``, or a :class:`~pcc_pin.hardware.frames.ReplayFrames`."""
     if config.frames.kind == "replay":
         return ReplayFrames(config.frames["path"])
     if plant is None:
@@ -561,7 +567,7 @@ def main_valves_check(host: str | None = None, port: int | None = None, *,
                       timeout: float | None = None, scale: float | None = None,
                       out: Callable[[str], Any] = print) -> int:
     """``pcc-pin valves-check [HOST] [--port P] [--config FILE] ...``: ramp each valve in turn
-    (:func:`~pcc_pin.valves.check.check_valves`), vent. Settings not given come from the
+    (:func:`~pcc_pin.hardware.valves.check.check_valves`), vent. Settings not given come from the
     config's ``[backend]`` (kind ``modbus``) and ``[chambers]``, else the defaults (port 502,
     12 chambers, unit 1, registers 0..n-1, timeout 0.5 s, 1000 counts/bar).
 

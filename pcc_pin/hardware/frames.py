@@ -36,8 +36,8 @@ from typing import TypeVar
 
 import numpy as np
 
-from .errors import HardwareError, InputError, NonFiniteError, ShapeError
-from .sim.plant import Plant
+from ..errors import HardwareError, InputError, NonFiniteError, ShapeError
+from ..sim.plant import Plant
 
 _S = TypeVar("_S", bound="FrameSource")
 

@@ -28,8 +28,8 @@ from typing import TypeVar
 
 import numpy as np
 
-from ..errors import HardwareError, InputError, ParameterError, SafetyStop, ShapeError
-from ..validation import as_vector
+from ...errors import HardwareError, InputError, ParameterError, SafetyStop, ShapeError
+from ...validation import as_vector
 
 _S = TypeVar("_S", bound="ValveBackend")
 

@@ -10,10 +10,10 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from .arm import SoftArm
-from .errors import DivergenceError, InputError, PccPinError
+from ..errors import DivergenceError, InputError, PccPinError
+from ..model.arm import SoftArm
+from ..sim.plant import Plant
 from .pipeline import ControlPipeline, Tick
-from .sim.plant import Plant
 from .trajectories import Reference
 
 _ARRAYS = ("t", "q", "dq", "q_des", "dq_des", "tip", "tip_des", "tau_a")

@@ -10,9 +10,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .arm import SoftArm
-from .control import PccController
-from .errors import InputError, ShapeError
+from ..errors import InputError, ShapeError
+from ..model.arm import SoftArm
+from .controller import PccController
 from .estimation import ConfigurationEstimator
 from .ik import TipIK
 from .trajectories import Reference, blend

@@ -16,7 +16,7 @@ import math
 
 import numpy as np
 
-from .errors import NonFiniteError, ShapeError
+from ..errors import NonFiniteError, ShapeError
 
 _TWO_PI = 2.0 * math.pi
 TWO_PI = _TWO_PI

@@ -59,11 +59,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .arm import SoftArm
-from .errors import DivergenceError, InputError, ParameterError, ShapeError
-from .estimation import estimate_configuration
-from .sim.plant import Plant
-from .validation import per_segment
+from ..control.estimation import estimate_configuration
+from ..errors import DivergenceError, InputError, ParameterError, ShapeError
+from ..model.arm import SoftArm
+from ..sim.plant import Plant
+from ..validation import per_segment
 
 __all__ = ["AXES", "EquationSetFit", "IdentificationReport", "identify_from_steps"]
 

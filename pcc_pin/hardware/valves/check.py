@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import HardwareError, ParameterError
+from ...errors import HardwareError, ParameterError
 from .modbus import ModbusValves
 
 
@@ -38,7 +38,7 @@ def check_valves(host: str, port: int = 502, n_chambers: int = 12, ramp_to_bar: 
 
     Args:
         host, port, n_chambers, unit_id, register_map, timeout, scale: see
-            :class:`~pcc_pin.valves.modbus.ModbusValves`.
+            :class:`~pcc_pin.hardware.valves.modbus.ModbusValves`.
         ramp_to_bar: peak of each valve's ramp [bar], in (0, p_max].
         ramp_time: duration of one valve's ramp [s].
         rate_hz: command rate during the ramp [Hz].
