@@ -1,7 +1,7 @@
 """Render the viewer's example scene: an offline page and (with Chromium) the README picture.
 
-    .venv/bin/python scripts/view_example.py                 # docs/viewer.png (+ out/viewer_example.html)
-    .venv/bin/python scripts/view_example.py --live          # serve it; Ctrl-C to stop
+.venv/bin/python scripts/view_example.py                 # docs/viewer.png (+ out/viewer_example.html)
+.venv/bin/python scripts/view_example.py --live          # serve it; Ctrl-C to stop
 """
 
 from __future__ import annotations
@@ -21,7 +21,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--html", type=Path, default=Path("out/viewer_example.html"))
     parser.add_argument("--png", type=Path, default=Path("docs/viewer.png"))
     parser.add_argument("--size", default="800x600", help="screenshot WIDTHxHEIGHT in pixels")
-    parser.add_argument("--live", action="store_true", help="serve the scene instead of writing files")
+    parser.add_argument(
+        "--live", action="store_true", help="serve the scene instead of writing files"
+    )
     args = parser.parse_args(argv)
     arm = load_arm("katzschmann2019")
     if args.live:

@@ -42,17 +42,27 @@ def _arc_point(phi: float, theta: float, L: float, s: np.ndarray) -> np.ndarray:
         return np.stack([0 * s, 0 * s, L * s], axis=1)
     r = L / theta
     return r * np.stack(
-        [np.cos(phi) * (1 - np.cos(s * theta)), np.sin(phi) * (1 - np.cos(s * theta)), np.sin(s * theta)], axis=1
+        [
+            np.cos(phi) * (1 - np.cos(s * theta)),
+            np.sin(phi) * (1 - np.cos(s * theta)),
+            np.sin(s * theta),
+        ],
+        axis=1,
     )
 
 
 def _phi_theta(q: np.ndarray, coordinates: str) -> list[tuple[float, float]]:
     if coordinates == "phi_theta":
         return [(q[2 * i], q[2 * i + 1]) for i in range(len(q) // 2)]
-    return [(np.arctan2(q[2 * i + 1], q[2 * i]), np.hypot(q[2 * i], q[2 * i + 1])) for i in range(len(q) // 2)]
+    return [
+        (np.arctan2(q[2 * i + 1], q[2 * i]), np.hypot(q[2 * i], q[2 * i + 1]))
+        for i in range(len(q) // 2)
+    ]
 
 
-def backbones(q: np.ndarray, lengths, base: np.ndarray, coordinates: str, samples: int = 4001) -> list[np.ndarray]:
+def backbones(
+    q: np.ndarray, lengths, base: np.ndarray, coordinates: str, samples: int = 4001
+) -> list[np.ndarray]:
     """World backbone points (samples, 3) of every segment."""
     s = np.linspace(0.0, 1.0, samples)
     T = np.asarray(base, dtype=float)
@@ -96,7 +106,11 @@ def sent_vertices(cmd: dict) -> np.ndarray:
     """Vertex array (V, 3) of a set_object command's mesh, as the browser receives it."""
     geom = cmd["object"]["geometries"][0]
     pos = geom["data"]["attributes"]["position"]
-    return np.frombuffer(pos["array"].data, dtype=np.float32).reshape(-1, pos["itemSize"]).astype(float)
+    return (
+        np.frombuffer(pos["array"].data, dtype=np.float32)
+        .reshape(-1, pos["itemSize"])
+        .astype(float)
+    )
 
 
 @pytest.fixture(scope="module")
@@ -135,7 +149,12 @@ def synthetic_log(arm, duration: float = 2.0, rate: float = 100.0, n_segments: i
 ARMS = {
     "katzschmann2019": lambda: load_arm("katzschmann2019"),
     "katzschmann2019-sim": lambda: load_arm("katzschmann2019-sim"),
-    "uneven": lambda: SoftArm(2, [0.08, 0.14], 0.1, base=np.array([[0, -1, 0, 0.1], [1, 0, 0, 0.0], [0, 0, 1, 0.2], [0, 0, 0, 1.0]])),
+    "uneven": lambda: SoftArm(
+        2,
+        [0.08, 0.14],
+        0.1,
+        base=np.array([[0, -1, 0, 0.1], [1, 0, 0, 0.0], [0, 0, 1, 0.2], [0, 0, 0, 1.0]]),
+    ),
 }
 
 
@@ -291,8 +310,17 @@ def test_replay_speed_and_npz_log(vis, tmp_path):
     arm = load_arm("katzschmann2019")
     log = synthetic_log(arm, duration=1.0, rate=50.0)
     path = tmp_path / "run.npz"
-    np.savez(path, t=log.t, q=log.q, q_des=log.q_des, tip=log.tip, tip_des=log.tip_des,
-             tau_a=log.tau_a, n_segments=3, coordinates="phi_theta")
+    np.savez(
+        path,
+        t=log.t,
+        q=log.q,
+        q_des=log.q_des,
+        tip=log.tip,
+        tip_des=log.tip_des,
+        tau_a=log.tau_a,
+        n_segments=3,
+        coordinates="phi_theta",
+    )
     viewer = ArmViewer(arm, vis=vis, root="t_npz")
     viewer.animate(path, fps=30.0, speed=2.0)
     assert viewer.last_keyframes == 31

@@ -23,7 +23,10 @@ CHROMIUM = find_chromium()
 
 pytestmark = [
     pytest.mark.browser,
-    pytest.mark.skipif(CHROMIUM is None, reason="needs headless Chromium (/usr/bin/chromium: apt-get install chromium)"),
+    pytest.mark.skipif(
+        CHROMIUM is None,
+        reason="needs headless Chromium (/usr/bin/chromium: apt-get install chromium)",
+    ),
 ]
 
 GUI_BAR_ROWS = 25  # meshcat's black "Open Controls" bar at the top right
@@ -36,7 +39,9 @@ def read_rgb(png: Path) -> np.ndarray:
     return np.asarray(matplotlib.image.imread(png))[..., :3].astype(float)
 
 
-def colour_pixels(img: np.ndarray, rgb: tuple[float, float, float], min_saturation: float) -> np.ndarray:
+def colour_pixels(
+    img: np.ndarray, rgb: tuple[float, float, float], min_saturation: float
+) -> np.ndarray:
     """Mask of pixels with ``rgb``'s hue (within 15 deg), saturated and not dark: robust to the
     viewer's lighting (which scales brightness and, with translucency, saturation)."""
     hsv = matplotlib.colors.rgb_to_hsv(img)

@@ -353,7 +353,7 @@ class PhiThetaBatch:
         return block_diagonal(self.jacobian_dot_blocks(dq))
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _jm_template(n: int) -> tuple[np.ndarray, np.ndarray]:
     """``Jm`` with its constant phi columns, and the flat indices of its theta columns'
     six varying entries per segment (rows 1, 2, 3, 6, 7, 8 of each block)."""

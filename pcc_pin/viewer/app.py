@@ -70,7 +70,9 @@ def view_log(
     try:
         viewer.animate(log, fps=fps, speed=speed)
         P = viewer.placement
-        path_points = np.concatenate([log.tip, log.tip_des, np.asarray(arm.base, dtype=float)[None, :3, 3]])
+        path_points = np.concatenate(
+            [log.tip, log.tip_des, np.asarray(arm.base, dtype=float)[None, :3, 3]]
+        )
         viewer.frame_camera(extra_points=path_points @ P[:3, :3].T + P[:3, 3])
     except BaseException:
         viewer.close()
@@ -78,8 +80,7 @@ def view_log(
     return _finish(viewer, out_html, block)
 
 
-def _finish(viewer: ArmViewer, out_html: str | Path | None, block: bool
-            ) -> Path | ArmViewer | None:
+def _finish(viewer: ArmViewer, out_html: str | Path | None, block: bool) -> Path | ArmViewer | None:
     """Write the offline page and stop the server, or serve (see :func:`view_configuration`)."""
     if out_html is None:
         return _serve(viewer, block)

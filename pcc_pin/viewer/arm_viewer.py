@@ -117,7 +117,9 @@ class ArmViewer:
         self.radii = per_segment(radius, self.n_segments, "radius", positive=True)
         self.colors = scene.parse_colors(colors, self.n_segments)
         if int(n_stations) < 2 or int(n_sides) < 3:
-            raise InputError(f"n_stations must be >= 2 and n_sides >= 3, got {n_stations}, {n_sides}")
+            raise InputError(
+                f"n_stations must be >= 2 and n_sides >= 3, got {n_stations}, {n_sides}"
+            )
         self.n_stations, self.n_sides = int(n_stations), int(n_sides)
         opacity = (0.35 if show_augmented else 1.0) if tube_opacity is None else float(tube_opacity)
         if not 0.0 < opacity <= 1.0:
@@ -195,7 +197,9 @@ class ArmViewer:
         frames = self.arm.frames(q)
         curv = curvature_vectors(q, self.arm.coordinates)
         return [
-            np.einsum("ij,njk->nik", frames[i], arc_frames(tx, ty, float(self.arm.lengths[i]), fractions))
+            np.einsum(
+                "ij,njk->nik", frames[i], arc_frames(tx, ty, float(self.arm.lengths[i]), fractions)
+            )
             for i, (tx, ty) in enumerate(curv)
         ]
 
@@ -219,9 +223,13 @@ class ArmViewer:
                 kind, axis = _joint_shape(model.joints[jid])
                 node = arm_node[f"augmented/joints/{model.names[jid]}/shape"]
                 if kind == "R":
-                    node.set_object(mg.Cylinder(1.2 * r, 0.28 * r), scene.material((0.25, 0.25, 0.25)))
+                    node.set_object(
+                        mg.Cylinder(1.2 * r, 0.28 * r), scene.material((0.25, 0.25, 0.25))
+                    )
                 elif kind == "P":
-                    node.set_object(mg.Box([0.5 * r, 1.4 * r, 0.5 * r]), scene.material((0.45, 0.45, 0.45)))
+                    node.set_object(
+                        mg.Box([0.5 * r, 1.4 * r, 0.5 * r]), scene.material((0.45, 0.45, 0.45))
+                    )
                 else:
                     node.set_object(mg.Sphere(0.35 * r), scene.material((0.25, 0.25, 0.25)))
                 node.set_transform(_y_to(axis))
@@ -246,7 +254,12 @@ class ArmViewer:
         for i, fr in enumerate(stations):
             mesh = tube_mesh(fr, float(self.radii[i]), self.n_sides)
             self._meshes[i], self._vertices[i] = mesh, mesh.vertices
-            mat = scene.material(self.colors[i], self.tube_opacity, flat=self.flat, depth_write=self.tube_opacity == 1.0)
+            mat = scene.material(
+                self.colors[i],
+                self.tube_opacity,
+                flat=self.flat,
+                depth_write=self.tube_opacity == 1.0,
+            )
             self.root[f"arm/tube/seg{i + 1}"].set_object(scene.NormalMeshGeometry(mesh), mat)
             if self.chamber_stripes:
                 stripes = stripe_mesh(fr, float(self.radii[i]))
@@ -269,7 +282,9 @@ class ArmViewer:
         model, data = self.arm.model, self._pin_data
         if data is None:
             data = self._pin_data = model.createData()
-        pin.forwardKinematics(model, data, np.asarray(self.arm.augmented_configuration(q), dtype=float))
+        pin.forwardKinematics(
+            model, data, np.asarray(self.arm.augmented_configuration(q), dtype=float)
+        )
         return [data.oMi[j].homogeneous.copy() for j in range(1, model.njoints)]
 
     def mass_bodies(self) -> list[tuple[int, np.ndarray]]:
@@ -316,7 +331,9 @@ class ArmViewer:
         p = as_vector(p, 3, "p")
         r = 0.8 * float(np.min(self.radii)) if radius is None else float(radius)
         if self._target is None:
-            self.root["target"].set_object(mg.Sphere(r), scene.material(scene.TARGET_COLOR, flat=self.flat))
+            self.root["target"].set_object(
+                mg.Sphere(r), scene.material(scene.TARGET_COLOR, flat=self.flat)
+            )
         T = np.eye(4)
         T[:3, 3] = p
         self.root["target"].set_transform(T)
@@ -336,7 +353,9 @@ class ArmViewer:
     ) -> None:
         """Point the camera at the displayed tubes (and ``extra_points`` (M, 3), scene frame)
         from ``azimuth``/``elevation`` [deg]."""
-        pts = [self.tube_vertices(i) for i in range(self.n_segments) if self._vertices[i] is not None]
+        pts = [
+            self.tube_vertices(i) for i in range(self.n_segments) if self._vertices[i] is not None
+        ]
         if extra_points is not None:
             pts.append(np.asarray(extra_points, dtype=float).reshape(-1, 3))
         if self._target is not None:
@@ -407,4 +426,3 @@ class ArmViewer:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
-

@@ -27,7 +27,9 @@ def example_viewer(arm: ArmLike, q: np.ndarray = EXAMPLE_Q, **options: object) -
     return viewer
 
 
-def write_example(arm: ArmLike, html_path: str | Path, q: np.ndarray = EXAMPLE_Q, **options: object) -> Path:
+def write_example(
+    arm: ArmLike, html_path: str | Path, q: np.ndarray = EXAMPLE_Q, **options: object
+) -> Path:
     """Write the example scene's offline page to ``html_path`` (the server is stopped after)."""
     viewer = example_viewer(arm, q, **options)
     try:

@@ -19,7 +19,10 @@ from ..errors import InputError
 # same-origin connection, opened only by ``viewer.connect()``, which the static page never calls.
 _ALLOWED = ("http://www.w3.org/", "ws://${location.host}")
 _URL = re.compile(r"""(?:https?|wss?|ftp)://[^\s"'<>)]*""", re.I)
-_TAG_REF = re.compile(r"""<(?:script|link|img|iframe|source|embed)\b[^>]*\b(?:src|href)\s*=\s*["']?([^"'\s>]+)""", re.I)
+_TAG_REF = re.compile(
+    r"""<(?:script|link|img|iframe|source|embed)\b[^>]*\b(?:src|href)\s*=\s*["']?([^"'\s>]+)""",
+    re.I,
+)
 
 
 def external_references(html: str) -> list[str]:

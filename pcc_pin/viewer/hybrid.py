@@ -44,7 +44,9 @@ class RigidSpec:
 
 
 RIGID_ROBOTS: dict[str, RigidSpec] = {
-    "ur5": RigidSpec("ur_description/urdf/ur5_robot.urdf", "tool0", (0.0, -1.57, 1.57, -1.57, -1.57, 0.0)),
+    "ur5": RigidSpec(
+        "ur_description/urdf/ur5_robot.urdf", "tool0", (0.0, -1.57, 1.57, -1.57, -1.57, 0.0)
+    ),
     "panda": RigidSpec(
         "panda_description/urdf/panda.urdf",
         "panda_hand_tcp",
@@ -62,7 +64,9 @@ def robot_data_share() -> Path:
     for c in candidates:
         if (c / "example-robot-data" / "robots").is_dir():
             return c
-    raise InputError("example-robot-data's robots directory was not found (pip install example-robot-data)")
+    raise InputError(
+        "example-robot-data's robots directory was not found (pip install example-robot-data)"
+    )
 
 
 def load_rigid_robot(robot_name: str) -> pin.RobotWrapper:
@@ -115,7 +119,9 @@ class HybridViewer:
         self.mount = np.eye(4) if mount is None else as_transform(mount, "mount")
         self._owns_vis = vis is None
         self.vis = scene.start_visualizer() if vis is None else vis
-        self.rigid_viz = MeshcatVisualizer(self.robot.model, self.robot.collision_model, self.robot.visual_model)
+        self.rigid_viz = MeshcatVisualizer(
+            self.robot.model, self.robot.collision_model, self.robot.visual_model
+        )
         with contextlib.redirect_stdout(io.StringIO()):  # pinocchio prints the URL too
             self.rigid_viz.initViewer(viewer=self.vis)
         self.rigid_viz.loadViewerModel(rootNodeName="rigid")

@@ -81,7 +81,9 @@ def as_replay_log(log_or_path: object, arm: ArmLike) -> ReplayLog:
     if "coordinates" in fields:
         coords = str(np.asarray(fields["coordinates"]))
         if coords != arm.coordinates:
-            raise InputError(f"{name} uses coordinates {coords!r} but the arm uses {arm.coordinates!r}")
+            raise InputError(
+                f"{name} uses coordinates {coords!r} but the arm uses {arm.coordinates!r}"
+            )
     arrays = {}
     for key in _KEYS:
         try:
@@ -91,7 +93,12 @@ def as_replay_log(log_or_path: object, arm: ArmLike) -> ReplayLog:
     t = arrays["t"]
     if t.ndim != 1 or len(t) < 1:
         raise ShapeError(f"{name}: t must have shape (T,) with T >= 1, got {t.shape}")
-    expected = {"q": (len(t), nq), "q_des": (len(t), nq), "tip": (len(t), 3), "tip_des": (len(t), 3)}
+    expected = {
+        "q": (len(t), nq),
+        "q_des": (len(t), nq),
+        "tip": (len(t), 3),
+        "tip_des": (len(t), 3),
+    }
     for key, shape in expected.items():
         if arrays[key].shape != shape:
             raise ShapeError(

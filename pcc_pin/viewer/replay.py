@@ -63,16 +63,48 @@ def quaternions_xyzw(R: np.ndarray) -> np.ndarray:
         r = R[m]
         if case == 0:
             s = 2.0 * np.sqrt(1.0 + tr[m])
-            q[m] = np.stack([(r[:, 2, 1] - r[:, 1, 2]) / s, (r[:, 0, 2] - r[:, 2, 0]) / s, (r[:, 1, 0] - r[:, 0, 1]) / s, 0.25 * s], 1)
+            q[m] = np.stack(
+                [
+                    (r[:, 2, 1] - r[:, 1, 2]) / s,
+                    (r[:, 0, 2] - r[:, 2, 0]) / s,
+                    (r[:, 1, 0] - r[:, 0, 1]) / s,
+                    0.25 * s,
+                ],
+                1,
+            )
         elif case == 1:
             s = 2.0 * np.sqrt(1.0 + r[:, 0, 0] - r[:, 1, 1] - r[:, 2, 2])
-            q[m] = np.stack([0.25 * s, (r[:, 0, 1] + r[:, 1, 0]) / s, (r[:, 0, 2] + r[:, 2, 0]) / s, (r[:, 2, 1] - r[:, 1, 2]) / s], 1)
+            q[m] = np.stack(
+                [
+                    0.25 * s,
+                    (r[:, 0, 1] + r[:, 1, 0]) / s,
+                    (r[:, 0, 2] + r[:, 2, 0]) / s,
+                    (r[:, 2, 1] - r[:, 1, 2]) / s,
+                ],
+                1,
+            )
         elif case == 2:
             s = 2.0 * np.sqrt(1.0 - r[:, 0, 0] + r[:, 1, 1] - r[:, 2, 2])
-            q[m] = np.stack([(r[:, 0, 1] + r[:, 1, 0]) / s, 0.25 * s, (r[:, 1, 2] + r[:, 2, 1]) / s, (r[:, 0, 2] - r[:, 2, 0]) / s], 1)
+            q[m] = np.stack(
+                [
+                    (r[:, 0, 1] + r[:, 1, 0]) / s,
+                    0.25 * s,
+                    (r[:, 1, 2] + r[:, 2, 1]) / s,
+                    (r[:, 0, 2] - r[:, 2, 0]) / s,
+                ],
+                1,
+            )
         else:
             s = 2.0 * np.sqrt(1.0 - r[:, 0, 0] - r[:, 1, 1] + r[:, 2, 2])
-            q[m] = np.stack([(r[:, 0, 2] + r[:, 2, 0]) / s, (r[:, 1, 2] + r[:, 2, 1]) / s, 0.25 * s, (r[:, 1, 0] - r[:, 0, 1]) / s], 1)
+            q[m] = np.stack(
+                [
+                    (r[:, 0, 2] + r[:, 2, 0]) / s,
+                    (r[:, 1, 2] + r[:, 2, 1]) / s,
+                    0.25 * s,
+                    (r[:, 1, 0] - r[:, 0, 1]) / s,
+                ],
+                1,
+            )
     q /= np.linalg.norm(q, axis=1, keepdims=True)
     for i in range(1, len(q)):
         if np.dot(q[i], q[i - 1]) < 0:
@@ -124,8 +156,12 @@ def _send_pieces(viewer: ArmViewer, node: str, ghost: bool, pieces: int) -> None
             mat = scene.material(viewer.colors[i], 0.3, flat=viewer.flat, depth_write=False)
         else:
             mesh = capsule_mesh(length, r, 16, 4)
-            mat = scene.material(viewer.colors[i], viewer.tube_opacity, flat=viewer.flat,
-                                 depth_write=viewer.tube_opacity == 1.0)
+            mat = scene.material(
+                viewer.colors[i],
+                viewer.tube_opacity,
+                flat=viewer.flat,
+                depth_write=viewer.tube_opacity == 1.0,
+            )
         stripes = None
         if viewer.chamber_stripes and not ghost:
             ends = np.array([np.eye(4), np.eye(4)])
@@ -169,7 +205,9 @@ def build_replay(
         _send_pieces(viewer, "desired", ghost=True, pieces=K)
     step = max(1, len(rl.t) // 5000)
     viewer.root["replay/tip_path"].set_object(scene.polyline(rl.tip[::step], scene.DARK))
-    viewer.root["replay/tip_des_path"].set_object(scene.polyline(rl.tip_des[::step], scene.TARGET_COLOR))
+    viewer.root["replay/tip_des_path"].set_object(
+        scene.polyline(rl.tip_des[::step], scene.TARGET_COLOR)
+    )
 
     # Keyframe budget: the page is the static scene (measured: bundle, meshes, anything else
     # in this visualizer) plus a fixed number of bytes per animated object and keyframe.
@@ -177,7 +215,9 @@ def build_replay(
     moving = n * K * (2 if show_desired else 1) + (n + 1 if viewer.show_frames else 0)
     moving += (viewer.arm.model.njoints - 1) if viewer.show_augmented else 0
     still = 1 + (len(viewer.mass_bodies()) if viewer.show_augmented else 0)  # position only
-    per_key = _BASE64 * (moving * (_POSITION_KEY_BYTES + _QUATERNION_KEY_BYTES) + still * _POSITION_KEY_BYTES)
+    per_key = _BASE64 * (
+        moving * (_POSITION_KEY_BYTES + _QUATERNION_KEY_BYTES) + still * _POSITION_KEY_BYTES
+    )
     budget = max_html_mb * 1e6 - static_bytes
     if budget < 2 * per_key:
         raise InputError(
@@ -228,4 +268,3 @@ def build_replay(
     viewer.last_animation_bytes = int(per_key * len(idx))
     viewer.last_keyframes = len(idx)
     return rl
-

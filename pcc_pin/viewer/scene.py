@@ -116,7 +116,9 @@ def stop_visualizer(vis: meshcat.Visualizer) -> None:
         vis.window.zmq_socket.close(linger=0)
 
 
-def set_background(vis: meshcat.Visualizer, top: RGB = (1.0, 1.0, 1.0), bottom: RGB = (0.86, 0.88, 0.92)) -> None:
+def set_background(
+    vis: meshcat.Visualizer, top: RGB = (1.0, 1.0, 1.0), bottom: RGB = (0.86, 0.88, 0.92)
+) -> None:
     """Light gradient background; hide meshcat's 0.5 m world axes (we draw our own triads)."""
     vis["/Background"].set_property("top_color", list(top))
     vis["/Background"].set_property("bottom_color", list(bottom))
@@ -133,7 +135,9 @@ def nice_step(span: float, lines: int = 10) -> float:
     return min((m * 10.0**k for m in (1.0, 2.0, 5.0, 10.0)), key=lambda v: abs(v - raw))
 
 
-def draw_grid(vis: meshcat.Visualizer, half_extent: float, path: str = "/meshcat/floor_grid") -> None:
+def draw_grid(
+    vis: meshcat.Visualizer, half_extent: float, path: str = "/meshcat/floor_grid"
+) -> None:
     """Light floor grid in the world plane z = 0, ``2 half_extent`` [m] wide, 1-2-5 spacing."""
     step = nice_step(2.0 * half_extent, 16)
     n = int(math.ceil(half_extent / step))
@@ -161,7 +165,9 @@ def set_camera(vis: meshcat.Visualizer, eye: Sequence[float], target: Sequence[f
     vis["/meshcat"].set_transform(shift)
     vis["/Grid"].set_transform(shift)
     vis["/Cameras/default"].set_transform(np.eye(4))
-    vis["/Cameras/default/rotated/<object>"].set_property("position", [float(d[0]), float(d[2]), float(-d[1])])
+    vis["/Cameras/default/rotated/<object>"].set_property(
+        "position", [float(d[0]), float(d[2]), float(-d[1])]
+    )
 
 
 def auto_camera(

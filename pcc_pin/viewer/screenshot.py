@@ -17,7 +17,12 @@ from pathlib import Path
 
 from ..errors import InputError
 
-CHROMIUM_CANDIDATES: tuple[str, ...] = ("/usr/bin/chromium", "chromium", "chromium-browser", "google-chrome")
+CHROMIUM_CANDIDATES: tuple[str, ...] = (
+    "/usr/bin/chromium",
+    "chromium",
+    "chromium-browser",
+    "google-chrome",
+)
 
 #: Flags for a sandbox-free, network-free, GPU-free headless run (CI containers).
 HEADLESS_FLAGS: tuple[str, ...] = (
@@ -80,5 +85,7 @@ def screenshot(
         ]
         proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout_s, check=False)
     if not png.is_file():
-        raise InputError(f"chromium wrote no screenshot (exit {proc.returncode}): {proc.stderr[-500:]}")
+        raise InputError(
+            f"chromium wrote no screenshot (exit {proc.returncode}): {proc.stderr[-500:]}"
+        )
     return png

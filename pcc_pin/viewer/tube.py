@@ -68,18 +68,24 @@ def _ring_directions(sides: int, angles: np.ndarray | None = None) -> np.ndarray
     return np.stack([np.cos(a), np.sin(a)], axis=1)
 
 
-def _rings(frames: np.ndarray, radius: float, directions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _rings(
+    frames: np.ndarray, radius: float, directions: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """Ring vertices and outward normals (N * M, 3) around the stations ``frames`` (N, 4, 4)."""
     x, y, p = frames[:, :3, 0], frames[:, :3, 1], frames[:, :3, 3]
     # normal[j, k] = cos a_k x_j + sin a_k y_j
-    normals = directions[None, :, 0, None] * x[:, None, :] + directions[None, :, 1, None] * y[:, None, :]
+    normals = (
+        directions[None, :, 0, None] * x[:, None, :] + directions[None, :, 1, None] * y[:, None, :]
+    )
     vertices = p[:, None, :] + radius * normals
     return vertices.reshape(-1, 3), normals.reshape(-1, 3)
 
 
 def _side_faces(n_stations: int, sides: int, closed: bool = True) -> np.ndarray:
     """Two triangles per quad between consecutive rings, wound outward (counter-clockwise)."""
-    j, k = np.meshgrid(np.arange(n_stations - 1), np.arange(sides if closed else sides - 1), indexing="ij")
+    j, k = np.meshgrid(
+        np.arange(n_stations - 1), np.arange(sides if closed else sides - 1), indexing="ij"
+    )
     a = j * sides + k
     b = j * sides + (k + 1) % sides
     c = a + sides
@@ -108,7 +114,9 @@ def tube_mesh(frames: np.ndarray, radius: float, sides: int = 24, caps: bool = T
     side = Mesh(vertices, _side_faces(len(frames), sides), normals)
     if not caps:
         return side
-    return merge([side, _cap(frames[0], radius, directions, -1.0), _cap(frames[-1], radius, directions, 1.0)])
+    return merge(
+        [side, _cap(frames[0], radius, directions, -1.0), _cap(frames[-1], radius, directions, 1.0)]
+    )
 
 
 def stripe_mesh(
@@ -138,8 +146,12 @@ def capsule_mesh(length: float, radius: float, sides: int = 16, cap_rings: int =
     """
     # Meridian profile: (z, rho) from the bottom pole to the top pole.
     lat = np.linspace(-0.5 * np.pi, 0.0, cap_rings + 1)[1:]
-    bottom = [(-0.5 * length + radius * math.sin(t), radius * math.cos(t), math.sin(t)) for t in lat]
-    top = [(0.5 * length - radius * math.sin(t), radius * math.cos(t), -math.sin(t)) for t in lat[::-1]]
+    bottom = [
+        (-0.5 * length + radius * math.sin(t), radius * math.cos(t), math.sin(t)) for t in lat
+    ]
+    top = [
+        (0.5 * length - radius * math.sin(t), radius * math.cos(t), -math.sin(t)) for t in lat[::-1]
+    ]
     profile = bottom + top
     directions = _ring_directions(sides)
     rows_v, rows_n = [], []
@@ -147,7 +159,9 @@ def capsule_mesh(length: float, radius: float, sides: int = 16, cap_rings: int =
         nr = math.sqrt(max(0.0, 1.0 - nz * nz))
         rows_v.append(np.column_stack([rho * directions, np.full(sides, z)]))
         rows_n.append(np.column_stack([nr * directions, np.full(sides, nz)]))
-    vertices = np.concatenate(rows_v + [np.array([[0, 0, -0.5 * length - radius], [0, 0, 0.5 * length + radius]])])
+    vertices = np.concatenate(
+        rows_v + [np.array([[0, 0, -0.5 * length - radius], [0, 0, 0.5 * length + radius]])]
+    )
     normals = np.concatenate(rows_n + [np.array([[0.0, 0.0, -1.0], [0.0, 0.0, 1.0]])])
     faces = [_side_faces(len(profile), sides)]
     south, north = len(profile) * sides, len(profile) * sides + 1

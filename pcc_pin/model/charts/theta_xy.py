@@ -346,7 +346,7 @@ class ThetaXYPoint:
         return vals
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _block_index(n: int) -> np.ndarray:
     """Flat indices of the ``n`` diagonal 11x2 blocks of an ``(11 n, 2 n)`` matrix, row-major."""
     return np.array([(11 * i + r) * 2 * n + 2 * i + c
