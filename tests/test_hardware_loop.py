@@ -73,9 +73,10 @@ def _patch_tick(monkeypatch: pytest.MonkeyPatch, at: int, action: str) -> None:
     real = ControlPipeline.tick
     calls = {"n": 0}
 
-    def tick(self: ControlPipeline, t: float, frames: list[np.ndarray]) -> Tick:
+    def tick(self: ControlPipeline, t: float, frames: list[np.ndarray],
+             stamp: float | None = None) -> Tick:
         calls["n"] += 1
-        out = real(self, t, frames)
+        out = real(self, t, frames, stamp)
         if calls["n"] == at:
             if action == "interrupt":
                 raise KeyboardInterrupt

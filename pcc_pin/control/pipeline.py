@@ -84,9 +84,13 @@ class ControlPipeline:
             raise InputError("the plant's S_0 (first frame) differs from arm.base: give the arm "
                              f"base=\n{np.round(np.asarray(frames[0]), 6)}")
 
-    def tick(self, t: float, frames: Sequence[np.ndarray]) -> Tick:
-        """Frames seen at time ``t`` [s] -> segment moments and everything in between."""
-        q, dq = self.estimator.update(t, frames)
+    def tick(self, t: float, frames: Sequence[np.ndarray], stamp: float | None = None) -> Tick:
+        """Frames seen at time ``t`` [s] -> segment moments and everything in between.
+
+        ``stamp``: the frames' own timestamp [s] (a motion capture's clock), on which the
+        estimator differentiates; default ``t``. The reference runs on ``t``.
+        """
+        q, dq = self.estimator.update(t if stamp is None else stamp, frames)
         tip = self.estimator.tip
         if self._t0 is None:
             self.check_base(frames)

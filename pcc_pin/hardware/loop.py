@@ -18,7 +18,7 @@ start; nominal ``k * period`` when not real time). The pipeline's time ``t`` (re
 the log's ``t``) is the loop's clock too, except with a simulated source (one with
 ``advance``), where it is the simulated world's own time, the frame timestamp: a tick that
 overran delays the simulated arm and its reference alike. The estimator built by
-:func:`make_pipeline` differentiates on the frame timestamps (:class:`StampedEstimator`), so
+:func:`make_pipeline` differentiates on the frame timestamps (``pipeline.tick(t, F, stamp)``), so
 a motion capture slower than the loop repeats its sample without spoiling the velocity.
 
 Simulated arms: :class:`SimulatedArm` (a :class:`~pcc_pin.hardware.frames.PlantFrames` with an
@@ -65,7 +65,7 @@ from .valves import (
 )
 from .valves.check import check_valves
 
-__all__ = ["HardwareLog", "SimulatedArm", "StampedEstimator", "main_run", "main_valves_check",
+__all__ = ["HardwareLog", "SimulatedArm", "main_run", "main_valves_check",
            "make_pipeline", "make_plant", "open_backend", "open_frames", "run_hardware",
            "run_loop"]
 
@@ -73,16 +73,6 @@ _EXTRA = ("wall", "period", "compute", "missed", "pressures", "saturated")
 
 
 # ------------------------------------------------------------------------------- pieces
-class StampedEstimator(ConfigurationEstimator):
-    """A :class:`ConfigurationEstimator` that differentiates on :attr:`stamp` (the frame
-    source's timestamp, set by the loop before each tick) instead of the tick time."""
-
-    stamp: float | None = None
-
-    def update(self, t: float, frames: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-        return super().update(t if self.stamp is None else self.stamp, frames)
-
-
 class SimulatedArm(PlantFrames):
     """A simulated plant seen as motion capture and driven by the valves (see the module doc).
 
@@ -279,7 +269,6 @@ def run_loop(pipeline: ControlPipeline, layout: ChamberLayout, backend: ValveBac
     missed = np.zeros(n_grid, bool)
     pressures = np.zeros((n_grid, layout.n_chambers))
     saturated = np.zeros((n_grid, layout.n_segments), bool)
-    stamper = pipeline.estimator if hasattr(pipeline.estimator, "stamp") else None
 
     last_p = backend.last_sent
     t_cmd: float | None = None
@@ -320,9 +309,7 @@ def run_loop(pipeline: ControlPipeline, layout: ChamberLayout, backend: ValveBac
                             f"{now - t_fresh:.3f} s (stale_timeout {stale_timeout:g} s)")
             t = stamp if advance is not None else now  # a simulated world's own time
             # ---- estimator, reference, controller
-            if stamper is not None:
-                stamper.stamp = stamp
-            tick = pipeline.tick(t, F)  # checked above; the estimator takes the stack as is
+            tick = pipeline.tick(t, F, stamp)  # checked above; the estimator takes the stack as is
             tau = np.asarray(tick.tau_a, dtype=float)
             if not _finite(tau, tick.q, tick.dq, tick.q_des):
                 raise _Trip(f"non-finite controller output: tau_a = {tau.tolist()}")
@@ -409,8 +396,8 @@ def make_pipeline(config: Config) -> ControlPipeline:
     when a segment passes through straight, where phi jumps, and the spike reaches the
     valves)."""
     arm = config.arm
-    est = StampedEstimator(arm.n_segments, arm.coordinates,
-                           cutoff_hz=config.controller.velocity_cutoff_hz)
+    est = ConfigurationEstimator(arm.n_segments, arm.coordinates,
+                                 cutoff_hz=config.controller.velocity_cutoff_hz)
     return ControlPipeline(arm, config.make_reference(), controller=config.make_controller(),
                            estimator=est, blend_time=config.reference.blend_time)
 
