@@ -100,14 +100,14 @@ def _cmd_view(args: argparse.Namespace) -> int:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from .hardware.loop import main_run
+    from .hardware.commands import main_run
 
     return main_run(args.config, dry_run=args.dry_run, duration=args.duration,
                     log_path=args.log)
 
 
 def _cmd_valves_check(args: argparse.Namespace) -> int:
-    from .hardware.loop import main_valves_check
+    from .hardware.commands import main_valves_check
 
     return main_valves_check(args.host, args.port, config_path=args.config,
                              n_chambers=args.chambers, ramp_to_bar=args.ramp_to)

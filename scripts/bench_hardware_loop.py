@@ -24,11 +24,13 @@ import tomllib
 ROOT = Path(__file__).resolve().parents[1]
 try:
     from pcc_pin.hardware.config import parse_config
-    from pcc_pin.hardware.loop import _wait_until, run_hardware
+    from pcc_pin.hardware.loop import wait_until
+    from pcc_pin.hardware.rig import run_hardware
 except ModuleNotFoundError:  # run from a checkout without installing: use the repo root
     sys.path.insert(0, str(ROOT))
     from pcc_pin.hardware.config import parse_config
-    from pcc_pin.hardware.loop import _wait_until, run_hardware
+    from pcc_pin.hardware.loop import wait_until
+    from pcc_pin.hardware.rig import run_hardware
 
 
 def empty_loop(rate: float, duration: float, spin: float = 3e-4) -> np.ndarray:
@@ -37,7 +39,7 @@ def empty_loop(rate: float, duration: float, spin: float = 3e-4) -> np.ndarray:
     starts = np.zeros(n)
     deadline = time.perf_counter()
     for k in range(n):
-        _wait_until(deadline, spin)
+        wait_until(deadline, spin)
         starts[k] = time.perf_counter()
         deadline += period
         now = time.perf_counter()

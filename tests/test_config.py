@@ -184,7 +184,8 @@ def server() -> Iterator[object]:
 
 
 def test_nothing_is_sent_when_the_config_is_bad(server, tmp_path: Path) -> None:
-    from pcc_pin.hardware.loop import main_run, run_hardware
+    from pcc_pin.hardware.commands import main_run
+    from pcc_pin.hardware.rig import run_hardware
 
     text = (EXAMPLES / "modbus.toml").read_text().replace("port = 5020",
                                                           f"port = {server.port}")

@@ -18,16 +18,12 @@ from pcc_pin.control.closed_loop import run_closed_loop
 from pcc_pin.control.pipeline import ControlPipeline, Tick
 from pcc_pin.control.trajectories import posture_reference
 from pcc_pin.errors import SafetyStop
+from pcc_pin.hardware.commands import main_run, main_valves_check
 from pcc_pin.hardware.config import parse_config
 from pcc_pin.hardware.frames import FrameSource
-from pcc_pin.hardware.loop import (
-    HardwareLog,
-    SimulatedArm,
-    main_run,
-    main_valves_check,
-    run_hardware,
-    run_loop,
-)
+from pcc_pin.hardware.log import HardwareLog
+from pcc_pin.hardware.loop import run_loop
+from pcc_pin.hardware.rig import SimulatedRig, run_hardware
 from pcc_pin.hardware.valves import ChamberLayout, SimulatedValves, read_csv_pressures
 from pcc_pin.model.arm import SoftArm
 from pcc_pin.sim import DiscretizedArm, PCCPlant
@@ -62,7 +58,7 @@ def _paper_setup(alpha: float = 0.4, **valves: float):
     arm = SoftArm(3, 0.11, 0.15, 0.626, 0.029, base=plant.base)
     layout = ChamberLayout(3, alpha=alpha)
     backend = SimulatedValves(plant, layout, **valves)
-    frames = SimulatedArm(plant, layout, backend)
+    frames = SimulatedRig(plant, layout, backend)
     pipe = ControlPipeline(arm, lambda t: posture_reference(t, 3))
     return pipe, layout, backend, frames
 
@@ -147,7 +143,7 @@ def test_dead_terminal_vents_and_stops_within_the_timeout(server: TerminalServer
 class FreezingFrames(FrameSource):
     """A simulated arm whose timestamp stops advancing after ``n`` reads."""
 
-    def __init__(self, inner: SimulatedArm, n: int) -> None:
+    def __init__(self, inner: SimulatedRig, n: int) -> None:
         self.inner, self.n, self.k = inner, n, 0
         self.frozen_at: float | None = None
         self.last: tuple[float, list[np.ndarray]] | None = None
@@ -246,7 +242,7 @@ def test_valves_on_discretized_arm_track_like_the_torque_loop() -> None:
     p1 = plant()
     layout = ChamberLayout(3, alpha=0.4)
     valves = SimulatedValves(p1, layout, lag=0.01, dead_time=0.002)
-    log = run_loop(ControlPipeline(arm, ref), layout, valves, SimulatedArm(p1, layout, valves),
+    log = run_loop(ControlPipeline(arm, ref), layout, valves, SimulatedRig(p1, layout, valves),
                    rate_hz=1000, duration=4.0, realtime=False)
     rms_t = float(np.sqrt(np.mean(torque.tip_error ** 2)))
     rms_v = log.tracking_rms()["tip"]

@@ -49,7 +49,7 @@ class FrameSource(ABC):
     def read(self) -> tuple[float, list[np.ndarray]]:
         """The newest sample: ``(timestamp [s], n+1 arrays of shape (4, 4))``, never blocking."""
 
-    def close(self) -> None:
+    def close(self) -> None:  # noqa: B027 - optional hook, not abstract
         """Release the source (idempotent). The default has nothing to release."""
 
     def __enter__(self: _S) -> _S:

@@ -33,7 +33,8 @@ class SimulatedValves(ValveBackend):
         layout: chambers, gains and pressure range (``p_min``, ``p_max`` are the backend's).
         lag: first-order time constant of every valve [s] (>= 0).
         dead_time: transport delay from command to valve target [s] (>= 0).
-        max_slew: see :class:`~pcc_pin.hardware.valves.backends.ValveBackend` (checked in plant time).
+        max_slew: see :class:`~pcc_pin.hardware.valves.backends.ValveBackend` (checked in
+            plant time).
     """
 
     def __init__(self, plant: Plant, layout: ChamberLayout, lag: float = 0.0,

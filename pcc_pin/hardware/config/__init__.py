@@ -1,0 +1,167 @@
+"""Run configuration: a TOML file loaded and validated *completely* before anything is sent.
+
+Sections (units: m, kg, s, rad, N m, bar)::
+
+    [arm]         preset = "katzschmann2019"   (or n_segments, length, mass, stiffness, damping)
+                  base = "upright" | "hanging" | 4x4 rows;  coordinates;  gravity
+    [chambers]    angles_deg, alpha [N m/bar] (required), p_min, p_max, bias [bar]
+    [controller]  kp, kd (2n numbers each; default eq. 23 / default_gains), eps,
+                  velocity_cutoff_hz (the estimator's low-pass on qd [Hz]; 0: raw differences)
+    [reference]   kind = "posture" (24) | "lemniscate" (22) | "hold" (q, default straight);
+                  blend_time [s]
+    [loop]        rate_hz (100..1000), duration, stale_timeout, max_slew_bar_per_s,
+                  max_pressure, max_moment, realtime
+    [backend]     kind = "modbus" (host, port, unit_id, register_map, scale, byte_order,
+                  timeout) | "csv" (path) | "simulated" (plant = "pcc" | "discretized", lag,
+                  dead_time, links_per_segment, max_step)
+    [frames]      kind = "simulated" (plant, links_per_segment, max_step; ignored by a simulated
+                  backend, whose plant it observes) | "replay" (path)
+
+Every problem is one :class:`~pcc_pin.errors.ConfigError` line naming the key, e.g.
+``loop.rate_hz: expected a number in [100, 1000], got 5000`` or
+``unknown key backend.hots (did you mean host?)``. Relative ``frames.path`` is taken from the
+config file's folder; the CSV ``backend.path`` (an output) from the working directory.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ...control.controller import PccController
+from ...control.trajectories import Reference, blend, lemniscate, posture_reference
+from ...errors import ConfigError
+from ...model.arm import SoftArm
+from ..valves.chambers import ChamberLayout
+from .keys import show, unknown_key
+from .sections import (
+    PLANT_KEYS,
+    RATE_RANGE,
+    SECTIONS,
+    ControllerConfig,
+    LoopConfig,
+    ReferenceConfig,
+    SectionConfig,
+    parse_arm,
+    parse_backend_frames,
+    parse_controller,
+    parse_layout,
+    parse_loop,
+    parse_reference,
+)
+
+try:  # Python >= 3.11
+    import tomllib
+except ModuleNotFoundError:  # pragma: no cover - Python 3.10 (the tomli dependency)
+    import tomli as tomllib  # type: ignore[no-redef]
+
+__all__ = ["RATE_RANGE", "Config", "ControllerConfig", "LoopConfig", "ReferenceConfig",
+           "SectionConfig", "load_config", "parse_config"]
+
+
+@dataclass(frozen=True)
+class Config:
+    """A validated run configuration (build with :func:`load_config` / :func:`parse_config`).
+
+    ``arm`` and ``layout`` are built (and so checked) already; the reference, controller,
+    backend and frames are built by :func:`pcc_pin.hardware.rig.run_hardware`.
+    """
+
+    arm: SoftArm
+    layout: ChamberLayout
+    controller: ControllerConfig
+    reference: ReferenceConfig
+    loop: LoopConfig
+    backend: SectionConfig
+    frames: SectionConfig
+    source: str = "<dict>"
+    base_dir: Path = field(default_factory=Path.cwd)
+
+    def make_reference(self) -> Reference:
+        """The reference callable ``t -> (x, dx, ddx)``."""
+        ref, n = self.reference, self.arm.n_segments
+        if ref.kind == "posture":
+            return lambda t: posture_reference(t, n)
+        if ref.kind == "lemniscate":
+            return lemniscate
+        q = np.zeros(self.arm.nq) if ref.q is None else ref.q.copy()
+        zero = np.zeros(self.arm.nq)
+
+        def hold(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+            return q.copy(), zero.copy(), zero.copy()
+
+        if ref.blend_time <= 0:
+            return hold
+        start = np.zeros(self.arm.nq)  # from straight (the arm at rest, vented)
+        if self.arm.coordinates == "phi_theta":
+            start[0::2] = q[0::2]  # straight with the target's phi: only theta moves
+        return blend(hold, start, ref.blend_time)
+
+    def make_controller(self) -> PccController:
+        c = self.controller
+        return PccController(self.arm, c.kp, c.kd, c.eps)
+
+    def for_dry_run(self, csv_path: str | Path | None = None) -> Config:
+        """This configuration with the CSV backend (``csv_path``, else ``backend.path`` of a
+        CSV config, else ``dry_run.csv``) and simulated frames: the configured simulated plant
+        (of ``[backend]`` or ``[frames]``), else a PCC plant of the arm."""
+        if csv_path is None:
+            csv_path = self.backend["path"] if self.backend.kind == "csv" else "dry_run.csv"
+        if self.backend.kind == "simulated":  # keep its plant (pcc or discretized)
+            plant = {k: self.backend[k] for k in PLANT_KEYS}
+        elif self.frames.kind == "simulated":
+            plant = dict(self.frames.options)
+        else:
+            plant = {k: s.default for k, s in PLANT_KEYS.items()}
+        frames = SectionConfig("simulated", plant)
+        return dataclasses.replace(self, backend=SectionConfig("csv", {"path": str(csv_path)}),
+                                   frames=frames)
+
+
+def parse_config(raw: Mapping[str, Any], *, source: str = "<dict>",
+                 base_dir: str | Path | None = None) -> Config:
+    """Validate a configuration given as nested dicts (as TOML parses them).
+
+    Raises:
+        ConfigError: one line naming the first bad key (missing, unknown, wrong type, out of
+            range, or inconsistent with another key).
+    """
+    if not isinstance(raw, Mapping):
+        raise ConfigError(f"expected a table of sections, got {show(raw)}")
+    for name in raw:
+        if name not in SECTIONS:
+            raise unknown_key("", name, list(SECTIONS))
+    base = Path.cwd() if base_dir is None else Path(base_dir)
+    arm = parse_arm(raw)
+    layout = parse_layout(raw, arm)
+    controller = parse_controller(raw, arm)
+    reference = parse_reference(raw, arm)
+    loop = parse_loop(raw, layout)
+    backend, frames = parse_backend_frames(raw, arm, layout, loop, base)
+    return Config(arm=arm, layout=layout, controller=controller, reference=reference, loop=loop,
+                  backend=backend, frames=frames, source=source, base_dir=base)
+
+
+def load_config(path: str | Path) -> Config:
+    """Read and validate a TOML configuration file.
+
+    Raises:
+        ConfigError: unreadable file, invalid TOML, or any bad key (one line, naming it).
+    """
+    path = Path(path)
+    try:
+        text = path.read_bytes()
+    except FileNotFoundError:
+        raise ConfigError(f"config file {str(path)!r} does not exist") from None
+    except OSError as exc:
+        raise ConfigError(f"cannot read config file {str(path)!r}: {exc}") from None
+    try:
+        raw = tomllib.loads(text.decode("utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{path.name}: invalid TOML: {str(exc).splitlines()[0]}") from None
+    return parse_config(raw, source=str(path), base_dir=path.resolve().parent)

@@ -1,0 +1,288 @@
+"""The sections of the run configuration: their keys, their validated values, their checks.
+
+One ``parse_*`` function per section (``[arm]``, ``[chambers]``, ``[controller]``,
+``[reference]``, ``[loop]``, ``[backend]`` with ``[frames]``), each returning a built, checked
+object (:class:`~pcc_pin.model.arm.SoftArm`, :class:`~pcc_pin.hardware.valves.ChamberLayout`)
+or a frozen dataclass. The key tables (``MODBUS_KEYS``, ``PLANT_KEYS``, ...) are the
+documentation of what each kind accepts.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ...control.controller import default_gains
+from ...errors import ConfigError, PccPinError
+from ...model.arm import SoftArm
+from ...model.presets import PRESETS, hanging_base, load_arm
+from ..valves.chambers import ChamberLayout
+from .keys import (
+    Key,
+    boolean,
+    choice,
+    integer,
+    is_number,
+    kinded,
+    number,
+    numbers,
+    registers,
+    section_table,
+    string,
+    take,
+)
+
+RATE_RANGE = (100.0, 1000.0)  # [Hz] the loop's accepted rates
+SECTIONS = ("arm", "chambers", "controller", "reference", "loop", "backend", "frames")
+
+
+def parse_base(v: Any) -> np.ndarray:
+    if v == "upright":
+        return np.eye(4)
+    if v == "hanging":
+        return hanging_base()
+    if not (isinstance(v, list) and len(v) == 4 and all(
+            isinstance(r, list) and len(r) == 4 and all(is_number(x) for x in r) for r in v)):
+        raise ValueError
+    from ...validation import as_transform
+
+    try:
+        return as_transform(np.array(v, dtype=float), "base")
+    except PccPinError:
+        raise ValueError from None
+
+
+# ------------------------------------------------------------------------------ sections
+MODBUS_KEYS = {
+    "host": string(),
+    "port": integer(1, 65535, default=502),
+    "unit_id": integer(0, 255, default=1),
+    "register_map": Key("a list of integer register addresses in [0, 65535]", registers,
+                        default=None),
+    "scale": number(0, 1e6, lo_open=True, default=1000.0),
+    "byte_order": choice("big", "little", default="big"),
+    "timeout": number(0, 10, lo_open=True, default=0.5),
+}
+PLANT_KEYS = {
+    "plant": choice("pcc", "discretized", default="pcc"),
+    "links_per_segment": integer(1, 50, default=6),
+    "max_step": number(0, 0.01, lo_open=True, default=1e-3),
+}
+BACKEND_KEYS: dict[str, dict[str, Key]] = {
+    "modbus": MODBUS_KEYS,
+    "csv": {"path": string(default="dry_run.csv")},
+    "simulated": {**PLANT_KEYS, "lag": number(0, 10, default=0.0),
+                  "dead_time": number(0, 10, default=0.0)},
+}
+FRAME_KEYS: dict[str, dict[str, Key]] = {
+    "simulated": dict(PLANT_KEYS),
+    "replay": {"path": string()},
+}
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Eq. (17)'s gains (2n,) [N m/rad], [N m s/rad] and ``1/sin`` regularisation."""
+
+    kp: np.ndarray
+    kd: np.ndarray
+    eps: float
+    velocity_cutoff_hz: float | None = 200.0  # estimator's low-pass on qd; None: raw
+
+
+@dataclass(frozen=True)
+class ReferenceConfig:
+    kind: str  # "posture" | "lemniscate" | "hold"
+    blend_time: float  # [s]
+    q: np.ndarray | None = None  # "hold": the configuration held (2n,)
+
+
+@dataclass(frozen=True)
+class LoopConfig:
+    rate_hz: float
+    duration: float  # [s]
+    stale_timeout: float  # [s] frames without a newer timestamp for longer -> stop
+    max_slew_bar_per_s: float  # any chamber's command changing faster -> stop
+    max_pressure: float  # [bar] the backend's hard ceiling (>= chambers.p_max)
+    max_moment: float  # [N m] |tau_a| above this -> stop
+    realtime: bool  # False: as fast as possible (simulated frames only)
+
+
+@dataclass(frozen=True)
+class SectionConfig:
+    """A section with a ``kind`` and its validated options."""
+
+    kind: str
+    options: dict[str, Any] = field(default_factory=dict)
+
+    def __getitem__(self, key: str) -> Any:
+        return self.options[key]
+
+
+def parse_arm(raw: Mapping[str, Any]) -> SoftArm:
+    table = section_table(raw, "arm", required=True)
+    specs = {
+        "preset": choice(*sorted(PRESETS), default=None),
+        "n_segments": integer(1, 64, default=None),
+        "length": numbers(0, lo_open=True, scalar=True, default=None),
+        "mass": numbers(0, lo_open=True, scalar=True, default=None),
+        "stiffness": numbers(0, scalar=True, default=None),
+        "damping": numbers(0, scalar=True, default=None),
+        "base": Key("'upright', 'hanging' or a 4x4 homogeneous transform (4 rows of 4)",
+                    parse_base, default=None),
+        "gravity": numbers(size=3, default=None),
+        "coordinates": choice("phi_theta", "theta_xy", default=None),
+    }
+    v = take(table, "arm", specs)
+    kw = {k: v[k] for k in ("base", "gravity", "coordinates") if v[k] is not None}
+    if v["preset"] is not None:
+        if v["n_segments"] is not None:
+            raise ConfigError(f"arm.n_segments: not allowed with arm.preset = {v['preset']!r} "
+                              "(the preset fixes it)")
+        arm = load_arm(v["preset"], **kw)
+        n = arm.n_segments
+    else:
+        for key in ("n_segments", "length", "mass"):
+            if v[key] is None:
+                raise ConfigError(f"arm.{key}: missing (expected {specs[key].what}), or give "
+                                  f"arm.preset (one of {', '.join(sorted(PRESETS))})")
+        n = v["n_segments"]
+        arm = None
+    for key in ("length", "mass", "stiffness", "damping"):
+        x = v[key]
+        if isinstance(x, list) and len(x) != n:
+            raise ConfigError(f"arm.{key}: expected a number or {n} numbers (one per segment), "
+                              f"got {len(x)} numbers")
+    try:
+        if arm is None:
+            return SoftArm(n, v["length"], v["mass"], v["stiffness"] or 0.0,
+                           v["damping"] or 0.0, **kw)
+        changes = {k: v[k] for k in ("length", "mass", "stiffness", "damping")
+                   if v[k] is not None}
+        return arm.replace(**changes) if changes else arm
+    except PccPinError as exc:
+        raise ConfigError(f"arm: {str(exc).splitlines()[0]}") from None
+
+
+def parse_layout(raw: Mapping[str, Any], arm: SoftArm) -> ChamberLayout:
+    table = section_table(raw, "chambers", required=True)
+    v = take(table, "chambers", {
+        "angles_deg": numbers(nested=True, default=[0.0, 90.0, 180.0, 270.0]),
+        "alpha": numbers(0, lo_open=True, scalar=True, nested=True),
+        "p_min": number(-1.0, 10.0, default=0.0),
+        "p_max": number(0.0, 10.0, lo_open=True, default=2.0),
+        "bias": number(0.0, 10.0, default=0.0),
+    })
+    try:
+        return ChamberLayout(arm.n_segments, v["angles_deg"], v["alpha"], v["p_min"],
+                             v["p_max"], v["bias"])
+    except PccPinError as exc:
+        msg = str(exc).splitlines()[0]
+        key = msg.split(" ", 1)[0]
+        if key in v:
+            raise ConfigError(f"chambers.{msg}") from None
+        raise ConfigError(f"chambers: {msg}") from None
+
+
+def parse_controller(raw: Mapping[str, Any], arm: SoftArm) -> ControllerConfig:
+    n2 = arm.nq
+    kp0, kd0 = default_gains(arm)
+    v = take(section_table(raw, "controller"), "controller", {
+        "kp": numbers(0, size=n2, default=None),
+        "kd": numbers(0, size=n2, default=None),
+        "eps": number(0, 1, lo_open=True, default=0.05),
+        "velocity_cutoff_hz": number(0, 1e5, default=200.0),
+    })
+    return ControllerConfig(kp=np.array(v["kp"]) if v["kp"] is not None else kp0,
+                            kd=np.array(v["kd"]) if v["kd"] is not None else kd0, eps=v["eps"],
+                            velocity_cutoff_hz=v["velocity_cutoff_hz"] or None)
+
+
+def parse_reference(raw: Mapping[str, Any], arm: SoftArm) -> ReferenceConfig:
+    v = kinded(raw, "reference", {"blend_time": number(0, 600, default=5.0)}, {
+        "posture": {}, "lemniscate": {}, "hold": {"q": numbers(size=arm.nq, default=None)}})
+    if v["kind"] == "posture" and arm.coordinates != "phi_theta":
+        raise ConfigError("reference.kind: 'posture' (24) is written in phi_theta; set "
+                          "arm.coordinates = 'phi_theta'")
+    if v["kind"] == "posture" and "blend_time" in section_table(raw, "reference"):
+        raise ConfigError("reference.blend_time: not used with reference.kind = 'posture' "
+                          "(it starts straight)")
+    q = None if v.get("q") is None else np.array(v["q"])
+    return ReferenceConfig(v["kind"], v["blend_time"], q)
+
+
+def parse_loop(raw: Mapping[str, Any], layout: ChamberLayout) -> LoopConfig:
+    lo, hi = RATE_RANGE
+    v = take(section_table(raw, "loop", required=True), "loop", {
+        "rate_hz": number(lo, hi),
+        "duration": number(0, 86400, lo_open=True),
+        "stale_timeout": number(0, 10, lo_open=True, default=0.1),
+        "max_slew_bar_per_s": number(0, 1e5, lo_open=True, default=100.0),
+        "max_pressure": number(0, 10, lo_open=True, default=layout.p_max),
+        "max_moment": number(0, 1e4, lo_open=True, default=100.0),
+        "realtime": boolean(default=True),
+    })
+    if v["max_pressure"] < layout.p_max:
+        raise ConfigError(f"chambers.p_max: expected <= loop.max_pressure "
+                          f"({v['max_pressure']:g} bar), got {layout.p_max:g}")
+    if v["stale_timeout"] < 1.0 / v["rate_hz"]:
+        raise ConfigError(f"loop.stale_timeout: expected >= one period "
+                          f"({1.0 / v['rate_hz']:g} s), got {v['stale_timeout']:g}")
+    return LoopConfig(**v)
+
+
+def resolve_path(path: str, base_dir: Path) -> Path:
+    p = Path(path).expanduser()
+    return p if p.is_absolute() else base_dir / p
+
+
+def parse_backend_frames(raw: Mapping[str, Any], arm: SoftArm, layout: ChamberLayout,
+                         loop: LoopConfig, base_dir: Path) -> tuple[SectionConfig, SectionConfig]:
+    b = kinded(raw, "backend", {}, BACKEND_KEYS, required=True)
+    bkind = b.pop("kind")
+    if bkind == "modbus":
+        regs = b["register_map"]
+        if regs is not None and len(regs) != layout.n_chambers:
+            raise ConfigError(f"backend.register_map: expected {layout.n_chambers} register "
+                              f"addresses (one per chamber), got {len(regs)}")
+        if regs is not None and len(set(regs)) != len(regs):
+            raise ConfigError(f"backend.register_map: expected distinct addresses, got {regs}")
+        if round(loop.max_pressure * b["scale"]) > 0xFFFF or layout.p_min < 0:
+            raise ConfigError(f"backend.scale: [p_min, max_pressure] * scale = "
+                              f"[{layout.p_min * b['scale']:g}, {loop.max_pressure * b['scale']:g}]"
+                              " must fit an unsigned 16-bit register")
+    table = section_table(raw, "frames")
+    f = kinded(raw, "frames", {}, FRAME_KEYS, required=True)
+    fkind = f.pop("kind")
+    if bkind == "simulated":
+        if fkind != "simulated":
+            raise ConfigError(f"frames.kind: expected 'simulated' with backend.kind = "
+                              f"'simulated' (the frames are its plant's), got {fkind!r}")
+        extra = [k for k in table if k != "kind"]
+        if extra:
+            raise ConfigError(f"frames.{extra[0]}: not used with backend.kind = 'simulated' "
+                              f"(set backend.{extra[0]})")
+    if fkind == "replay":
+        from ..frames import load_frames
+
+        path = resolve_path(f["path"], base_dir)
+        if not path.is_file():
+            raise ConfigError(f"frames.path: file {str(path)!r} does not exist")
+        try:
+            _, frames = load_frames(path)
+        except (PccPinError, OSError, ValueError) as exc:
+            raise ConfigError(f"frames.path: {str(exc).splitlines()[0]}") from None
+        if frames.shape[0] == 0:
+            raise ConfigError(f"frames.path: {path.name} has no samples")
+        if frames.shape[1] != arm.n_segments + 1:
+            raise ConfigError(f"frames.path: expected {arm.n_segments + 1} frames per sample "
+                              f"(S_0..S_{arm.n_segments}), got {frames.shape[1]}")
+        if np.all(np.isfinite(frames[0, 0])) and np.abs(frames[0, 0] - arm.base).max() > 1e-6:
+            raise ConfigError("frames.path: the recording's S_0 differs from arm.base "
+                              "(set arm.base)")
+        f["path"] = str(path)
+    return SectionConfig(bkind, b), SectionConfig(fkind, f)
