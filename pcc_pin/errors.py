@@ -37,3 +37,14 @@ class HardwareError(PccPinError):
 
 class SafetyStop(PccPinError):
     """The watchdog vented the valves and stopped the loop; the message says why."""
+
+
+class SignalStop(SafetyStop):
+    """A signal (SIGINT, SIGTERM, SIGHUP) stopped a hardware command; the valves were vented.
+
+    ``signum`` is the signal's number: the CLI exits with ``128 + signum``, as a shell does.
+    """
+
+    def __init__(self, message: str, signum: int) -> None:
+        super().__init__(message)
+        self.signum = int(signum)

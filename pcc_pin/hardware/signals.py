@@ -1,0 +1,92 @@
+"""Signals during a hardware command: noted, never raised into the middle of a request.
+
+The default Python reaction to SIGINT (``KeyboardInterrupt`` raised wherever the main thread
+happens to be) and the default action of SIGTERM and SIGHUP (the process ends at once: no vent,
+no log) are both wrong for a loop holding valves open. Inside :func:`deferred_signals` the
+three signals only set :attr:`StopRequest.signum`; the loop (and ``valves check``) polls it once
+per tick, stops, vents, writes its log and raises
+:class:`~pcc_pin.errors.SignalStop`. Further signals during that cleanup (a second Ctrl-C,
+systemd's follow-up SIGTERM) are counted and ignored, so the cleanup is never cut short;
+every step of it is bounded (the Modbus timeout), and SIGKILL remains for the impatient.
+
+Handlers can only be installed from the main thread; elsewhere :func:`deferred_signals` yields
+a request that is never set (the caller keeps Python's defaults). Nesting is allowed: an inner
+``with`` reuses the outer request.
+"""
+
+from __future__ import annotations
+
+import signal
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
+from types import FrameType
+
+from ..errors import SignalStop
+
+__all__ = ["STOP_SIGNALS", "StopRequest", "deferred_signals"]
+
+#: The signals that stop a hardware command cleanly (Ctrl-C, ``kill``/systemd/docker stop,
+#: a closed terminal or ssh session).
+STOP_SIGNALS: tuple[signal.Signals, ...] = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+
+class StopRequest:
+    """The first stop signal received (``signum``, None until then) and how many followed."""
+
+    def __init__(self) -> None:
+        self.signum: int | None = None
+        self.repeats = 0
+
+    def _handle(self, signum: int, frame: FrameType | None) -> None:
+        if self.signum is None:
+            self.signum = signum
+        else:
+            self.repeats += 1
+
+    @property
+    def requested(self) -> bool:
+        """True once a stop signal arrived."""
+        return self.signum is not None
+
+    @property
+    def name(self) -> str:
+        """The signal's name, e.g. ``"SIGTERM"`` (empty before one arrived)."""
+        return "" if self.signum is None else signal.Signals(self.signum).name
+
+    def error(self, what: str) -> SignalStop:
+        """A :class:`SignalStop` saying ``what`` happened because of the signal."""
+        assert self.signum is not None
+        return SignalStop(f"{self.name} received: {what}", self.signum)
+
+    def raise_if_requested(self, what: str) -> None:
+        """Raise :meth:`error` if a signal arrived."""
+        if self.signum is not None:
+            raise self.error(what)
+
+
+_active: StopRequest | None = None
+
+
+@contextmanager
+def deferred_signals() -> Iterator[StopRequest]:
+    """Note SIGINT, SIGTERM and SIGHUP instead of acting on them, for the ``with`` body.
+
+    Yields the :class:`StopRequest` to poll; the previous handlers are restored on exit.
+    """
+    global _active
+    if _active is not None:
+        yield _active
+        return
+    request = StopRequest()
+    if threading.current_thread() is not threading.main_thread():
+        yield request
+        return
+    previous = {s: signal.signal(s, request._handle) for s in STOP_SIGNALS}
+    _active = request
+    try:
+        yield request
+    finally:
+        _active = None
+        for s, handler in previous.items():
+            signal.signal(s, handler)
