@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+import json
 import math
+import os
 import time as _time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
+from numpy.lib import format as npy
 
 from ..errors import DivergenceError, InputError, PccPinError
 from ..model.arm import SoftArm
@@ -69,17 +72,51 @@ class Log:
 
     @classmethod
     def load(cls, path: str | Path) -> Log:
-        """Read a log written by :meth:`save`; a missing or foreign file is a clear error."""
+        """Read a log written by :meth:`save` (``.npz``) or streamed by :class:`LogStream`
+        (the format is recognised from the file's first bytes); a missing or foreign file is a
+        clear error. A stream cut short (the process died) reads back to its last complete
+        chunk, with ``meta["incomplete"] = True``."""
         path = Path(path)
         if not path.is_file():
             raise InputError(f"log file {str(path)!r} does not exist")
         try:
+            with open(path, "rb") as f:
+                if f.read(len(npy.MAGIC_PREFIX)) == npy.MAGIC_PREFIX:
+                    f.seek(0)
+                    return cls._from_stream(f)
             with np.load(path) as z:
                 return cls(**{k: z[k] for k in cls.ARRAY_FIELDS},
                            **{k: kind(z[k]) for k, kind in cls.META_FIELDS.items()},
                            lengths=z["lengths"], base=z["base"])
-        except (KeyError, ValueError, OSError) as exc:
+        except (KeyError, ValueError, OSError, TypeError) as exc:
             raise InputError(f"{str(path)!r} is not a {cls.__name__} file: {exc}") from exc
+
+    @classmethod
+    def _from_stream(cls, f: Any) -> Log:
+        """The log in an open :class:`LogStream` file (see its format)."""
+        header = _read_json(f)
+        if header.get("format") != LogStream.FORMAT:
+            raise ValueError("no pcc-pin log stream header")
+        descr = [tuple(d[:2]) + ((tuple(d[2]),) if len(d) > 2 else ()) for d in header["dtype"]]
+        chunks, trailer = [np.zeros(0, npy.descr_to_dtype(descr))], None
+        while True:
+            try:
+                a = npy.read_array(f, allow_pickle=False)
+            except ValueError:  # end of file, or a chunk cut short: keep what is complete
+                break
+            if a.dtype == np.uint8:
+                trailer = json.loads(a.tobytes().decode("utf-8"))
+                break
+            chunks.append(a)
+        rows = np.concatenate(chunks)
+        values = {**header["fields"], **(trailer or {}).get("fields", {})}
+        meta = {**header.get("meta", {}), **(trailer or {}).get("meta", {})}
+        if trailer is None:
+            meta["incomplete"] = True
+        return cls(**{k: np.ascontiguousarray(rows[k]) for k in cls.ARRAY_FIELDS},
+                   **{k: kind(values[k]) for k, kind in cls.META_FIELDS.items() if k in values},
+                   lengths=np.array(header["lengths"], float),
+                   base=np.array(header["base"], float), meta=meta)
 
 
 class _Recorder:
@@ -101,6 +138,75 @@ class _Recorder:
         return Log(t=self.t[:k], **{n: a[:k] for n, a in self.rows.items()},
                    n_segments=arm.n_segments, coordinates=arm.coordinates,
                    lengths=arm.lengths.copy(), base=arm.base.copy(), wall_time=wall, meta=meta)
+
+
+def _read_json(f: Any) -> dict:
+    a = npy.read_array(f, allow_pickle=False)
+    if a.dtype != np.uint8 or a.ndim != 1:
+        raise ValueError("expected a JSON record (a uint8 array)")
+    return json.loads(a.tobytes().decode("utf-8"))
+
+
+def _json_array(record: dict) -> np.ndarray:
+    return np.frombuffer(json.dumps(record, default=str).encode("utf-8"), dtype=np.uint8)
+
+
+class LogStream:
+    """A log written while it grows: crash-safe, in constant memory; :meth:`Log.load` reads it.
+
+    Format: numpy's own ``.npy`` format (``numpy.lib.format``), several arrays one after
+    the other in one file:
+
+    1. a header, a ``uint8`` array holding UTF-8 JSON: ``{"format": "pcc-pin log stream",
+       "version": 1, "class": ..., "dtype": [...], "fields": {scalars known at the start},
+       "lengths": [...], "base": [[...]], "meta": {...}}``;
+    2. chunks: structured arrays of ``dtype`` (one field per per-tick array, one row per
+       tick), each appended and flushed to the operating system by :meth:`write`;
+    3. at a clean end, a trailer: ``uint8`` JSON ``{"fields": {...}, "meta": {...}}`` with what
+       is known only then (``wall_time``, a stop reason, ...).
+
+    A process that dies loses only what it had not written: the file reads back to its last
+    complete chunk. Everything but the trailer is flushed to the operating system at once;
+    :meth:`close` also syncs it to the disk.
+
+    Args:
+        path: the file (created, or truncated).
+        dtype: the rows' structured dtype.
+        log: a log of the class and with the scalar fields to record (its arrays are ignored).
+    """
+
+    FORMAT = "pcc-pin log stream"
+
+    def __init__(self, path: str | Path, dtype: np.dtype, log: Log) -> None:
+        self.path = Path(path)
+        self.dtype = np.dtype(dtype)
+        self._f = open(self.path, "wb")  # noqa: SIM115 - closed by close()
+        fields = {k: getattr(log, k) for k in type(log).META_FIELDS}
+        self._write(_json_array({
+            "format": self.FORMAT, "version": 1, "class": type(log).__name__,
+            "dtype": npy.dtype_to_descr(self.dtype), "fields": fields,
+            "lengths": np.asarray(log.lengths).tolist(), "base": np.asarray(log.base).tolist(),
+            "meta": log.meta}))
+
+    def _write(self, a: np.ndarray) -> None:
+        npy.write_array(self._f, a, allow_pickle=False)
+        self._f.flush()
+
+    def write(self, rows: np.ndarray) -> None:
+        """Append one chunk of rows (a structured array of :attr:`dtype`)."""
+        if rows.dtype != self.dtype:
+            raise InputError(f"rows must have the stream's dtype {self.dtype}, got {rows.dtype}")
+        self._write(rows)
+
+    def close(self, fields: dict | None = None, meta: dict | None = None) -> None:
+        """Write the trailer (scalar ``fields`` known at the end, ``meta``), sync, close."""
+        if self._f.closed:
+            return
+        try:
+            self._write(_json_array({"fields": fields or {}, "meta": meta or {}}))
+            os.fsync(self._f.fileno())
+        finally:
+            self._f.close()
 
 
 def run_closed_loop(plant: Plant, arm: SoftArm, reference: Reference, duration: float,
