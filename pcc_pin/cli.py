@@ -10,7 +10,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from .errors import PccPinError
+from .errors import PccPinError, SignalStop
 
 
 class _Parser(argparse.ArgumentParser):
@@ -18,9 +18,12 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(_fail(f"{self.prog.split()[-1]}: {message}"))
 
 
-def _fail(message: str) -> int:
-    print(f"pcc-pin: error: {message}", file=sys.stderr)
-    return 2
+def _fail(message: str, status: int = 2) -> int:
+    try:
+        print(f"pcc-pin: error: {message}", file=sys.stderr)
+    except OSError:  # no terminal left (SIGHUP, a closed pipe): the status says it
+        pass
+    return status
 
 
 def _floats(text: str) -> list[float]:
@@ -103,14 +106,15 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from .hardware.commands import main_run
 
     return main_run(args.config, dry_run=args.dry_run, duration=args.duration,
-                    log_path=args.log)
+                    log_path=args.log, verbose=args.verbose)
 
 
 def _cmd_valves_check(args: argparse.Namespace) -> int:
     from .hardware.commands import main_valves_check
 
     return main_valves_check(args.host, args.port, config_path=args.config,
-                             n_chambers=args.chambers, ramp_to_bar=args.ramp_to)
+                             n_chambers=args.chambers, ramp_to_bar=args.ramp_to,
+                             verbose=args.verbose)
 
 
 def _cmd_summary(args: argparse.Namespace) -> int:
@@ -200,7 +204,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--dry-run", action="store_true",
                    help="CSV valves and simulated motion capture: nothing touches hardware")
     p.add_argument("--duration", type=float, help="override loop.duration [s]")
-    p.add_argument("--log", help="save the log (.npz)")
+    p.add_argument("--log", help="stream the log to this file as the loop runs, e.g. run.log "
+                   "(crash-safe; pcc-pin view reads it)")
+    p.add_argument("--verbose", "-v", action="store_true",
+                   help="let third-party libraries (pymodbus) log to stderr")
     p.set_defaults(func=_cmd_run)
 
     p = sub.add_parser("valves", help="valve terminal tools")
@@ -211,6 +218,8 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--config", help="take the terminal's settings from this TOML")
     v.add_argument("--chambers", type=int, help="number of valves (default 12)")
     v.add_argument("--ramp-to", type=float, default=0.3, help="ramp peak [bar] (default 0.3)")
+    v.add_argument("--verbose", "-v", action="store_true",
+                   help="let third-party libraries (pymodbus) log to stderr")
     v.set_defaults(func=_cmd_valves_check)
 
     p = sub.add_parser("summary", help="print an arm's model and B, G at a sample q")
@@ -226,10 +235,22 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(args.func(args) or 0)
     except SystemExit as exc:
         return int(exc.code or 0) if isinstance(exc.code, int) else 2
+    except SignalStop as exc:  # exit like a shell reports a signal: 128 + its number
+        return _fail(_line(exc), 128 + exc.signum)
     except (PccPinError, ValueError, OSError) as exc:
-        return _fail(str(exc).splitlines()[0] if str(exc) else type(exc).__name__)
+        return _fail(_line(exc))
     except KeyboardInterrupt:
-        return _fail("interrupted")
+        return _fail("interrupted", 130)
+    except RecursionError:
+        return _fail("input nested too deeply")
+    except Exception as exc:  # noqa: BLE001 - a bug: still one line, never a traceback
+        return _fail(f"internal error: {type(exc).__name__}: {_line(exc)} (please report it)",
+                     70)
+
+
+def _line(exc: BaseException) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
 
 
 if __name__ == "__main__":

@@ -97,7 +97,22 @@ BAD = [
     (_set("chambers", "bias", 2.5), r"^chambers\.bias must be in"),
     (_set("backend", "register_map", [0, 1, 2]),
      r"^backend\.register_map: expected 12 register addresses"),
-    (_set("backend", "scale", 1e5), r"^backend\.scale: .*unsigned 16-bit register$"),
+    (_set("backend", "scale", 1e5), r"^backend\.scale: .*unsigned 16-bit register \(<= 65535\)$"),
+    (_set("chambers", "p_min", -0.5),
+     r"^chambers\.p_min: expected >= 0 with backend\.kind = 'modbus' \(the registers are unsigned\)"
+     r", got -0\.5$"),
+    (_set("loop", "max_period", 0.005), r"^loop\.max_period: expected > one period \(0\.01 s\)"),
+    (_set("loop", "max_call_time", 0.5), r"^loop\.max_call_time: expected <= loop\.max_period"),
+    (_set("loop", "max_misses", 0), r"^loop\.max_misses: expected an integer in \[1, 1000000\]"),
+    (_set("backend", "heartbeat_register", 3),
+     r"^backend\.heartbeat_register: expected a register that is not a valve's, got 3$"),
+    (_set("backend", "watchdog_writes", [[4096]]), r"^backend\.watchdog_writes: expected a list "
+     r"of \[address, value\] pairs"),
+    (_set("backend", "watchdog_writes", [[4096, 70000]]), r"^backend\.watchdog_writes: expected"),
+    (_set("backend", "read_back_every", -1), r"^backend\.read_back_every: expected an integer"),
+    (_set("frames", "chord_tolerance", 2),
+     r"^frames\.chord_tolerance: expected a number in \[0, 1\]"),
+    (_set("frames", "units", "mm"), r"^frames\.units: not a key of frames\.kind = 'simulated'"),
     (_set("arm", "length", [0.1, 0.1]), r"^arm\.length: expected a number or 3 numbers"),
     (_set("arm", "mass", 0), r"^arm\.mass: expected a number > 0"),
     (_set("arm", "n_segments", 3), r"^arm\.n_segments: not allowed with arm\.preset"),
@@ -139,9 +154,10 @@ def test_cross_section_checks(tmp_path: Path) -> None:
     rep["frames"]["path"] = "two.npz"
     with pytest.raises(ConfigError, match=r"^frames\.path: expected 4 frames per sample"):
         parse_config(rep, base_dir=tmp_path)
-    record_frames(tmp_path / "up.npz", [0.0, 0.01], np.tile(np.eye(4), (2, 4, 1, 1)))
+    record_frames(tmp_path / "up.npz", [0.0, 0.01], np.tile(_straight_up(), (2, 1, 1, 1)))
     rep["frames"]["path"] = "up.npz"
-    with pytest.raises(ConfigError, match=r"^frames\.path: the recording's S_0 differs"):
+    with pytest.raises(ConfigError, match=r"^frames\.path: the recording's first sample is "
+                       r"implausible: S_0 is 0 m and 180 deg from arm\.base"):
         parse_config(rep, base_dir=tmp_path)
     rep["arm"]["base"] = "upright"
     cfg = parse_config(rep, base_dir=tmp_path)  # relative to the config's folder
@@ -162,6 +178,58 @@ def test_cross_section_checks(tmp_path: Path) -> None:
     explicit["reference"] = {"kind": "posture"}
     with pytest.raises(ConfigError, match=r"^reference\.kind: 'posture' .*phi_theta"):
         parse_config(explicit)
+
+
+def _straight_up(scale: float = 1.0) -> np.ndarray:
+    """S_0..S_3 of the paper's arm standing straight up from the origin, lengths x scale."""
+    F = np.tile(np.eye(4), (4, 1, 1))
+    F[:, 2, 3] = scale * 0.11 * np.arange(4)
+    return F
+
+
+def test_recording_units_and_plausibility(tmp_path: Path) -> None:
+    """A recording in millimetres is refused with the hint, read with frames.units = "mm";
+    a base 0.5 m off and a non-rigid rotation are refused, before anything is opened."""
+    raw = copy.deepcopy(_raw("dry_run.toml"))
+    raw["arm"]["base"] = "upright"
+    raw["frames"] = {"kind": "replay", "path": "mm.npz"}
+    record_frames(tmp_path / "mm.npz", [0.0, 0.01], np.tile(_straight_up(1000.0), (2, 1, 1, 1)))
+    with pytest.raises(ConfigError, match=r"^frames\.path: .*segment 1's chord 110 m is 1000 "
+                       r"times its arc 0\.11 m: millimetres\? \(set frames\.units = 'mm'\)$"):
+        parse_config(raw, base_dir=tmp_path)
+    raw["frames"]["units"] = "mm"
+    cfg = parse_config(raw, base_dir=tmp_path)
+    from pcc_pin.hardware.rig import open_frames
+
+    _, F = open_frames(cfg).read()
+    np.testing.assert_allclose(np.array(F), _straight_up(), atol=1e-15)  # converted to metres
+    for name in ("off", "skew"):
+        F = np.tile(_straight_up(), (2, 1, 1, 1))
+        if name == "off":
+            F[:, :, 0, 3] += 0.5  # the whole arm, base included, 0.5 m along x
+        else:
+            F[:, 2, 0, 1] = 0.3  # S_2's rotation sheared
+        record_frames(tmp_path / f"{name}.npz", [0.0, 0.01], F)
+        raw["frames"] = {"kind": "replay", "path": f"{name}.npz"}
+        match = (r"S_0 is 0\.5 m and 0 deg from arm\.base" if name == "off"
+                 else r"S_2's rotation is not a rotation")
+        with pytest.raises(ConfigError, match=r"^frames\.path: the recording's first sample is "
+                           r"implausible: " + match):
+            parse_config(raw, base_dir=tmp_path)
+
+
+def test_deep_toml_is_one_line(tmp_path: Path) -> None:
+    deep = tmp_path / "deep.toml"
+    deep.write_text("[loop]\nx = " + "[" * 20000 + "]" * 20000 + "\n")
+    with pytest.raises(ConfigError, match=r"^deep\.toml: invalid TOML: nested too deeply$"):
+        load_config(deep)
+    raw = copy.deepcopy(_raw())
+    nested: list = []
+    for _ in range(5000):
+        nested = [nested]
+    raw["loop"]["rate_hz"] = nested
+    with pytest.raises(ConfigError, match=r"^configuration nested too deeply"):
+        parse_config(raw)
 
 
 def test_file_errors(tmp_path: Path) -> None:

@@ -1,5 +1,11 @@
 """The hardware loop: Modbus on the wire, watchdog stops (always vented), closed loop through
-simulated valves, dry run."""
+simulated valves, dry run.
+
+Timing: assertions use the loop's own nominal clock (``realtime=False``) or the terminal's
+write log; where the wall clock enters (real-time runs), bounds are generous (a loaded
+2-core machine), and what is checked is what cannot depend on load (e.g. no tick starts
+before its deadline).
+"""
 
 from __future__ import annotations
 
@@ -25,12 +31,14 @@ from pcc_pin.hardware.log import HardwareLog
 from pcc_pin.hardware.loop import run_loop
 from pcc_pin.hardware.rig import SimulatedRig, run_hardware
 from pcc_pin.hardware.valves import ChamberLayout, SimulatedValves, read_csv_pressures
+from pcc_pin.hardware.watchdog import Limits
 from pcc_pin.model.arm import SoftArm
 from pcc_pin.sim import DiscretizedArm, PCCPlant
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 TIMEOUT = 0.3  # [s] Modbus client timeout
 MARGIN = 1.0  # [s] scheduling slack (the test machine may be busy)
+VENT = [[0] * 12]  # the loop's one vent (close() does not vent again)
 
 
 @pytest.fixture
@@ -98,7 +106,7 @@ def test_registers_receive_the_allocated_mbar(server: TerminalServer) -> None:
     assert all(w[0] == 16 and w[1] == 0 for w in writes)  # one 12-register write per command
     n = log.t.size
     assert [w[2] for w in writes[:n]] == _mbar(log.pressures)  # in order, = the log's
-    assert [w[2] for w in writes[n:]] == [[0] * 12] * 2  # the loop's vent, then close()'s
+    assert [w[2] for w in writes[n:]] == VENT  # the loop's vent; close() does not repeat it
     assert server.registers[:12] == [0] * 12
     assert log.pressures.max() > 0.05  # the arm was actually driven
     # the pressures on the wire produce the controller's moments (none saturated here)
@@ -114,12 +122,14 @@ def test_nan_never_reaches_the_wire(server: TerminalServer, monkeypatch) -> None
     with pytest.raises(SafetyStop, match=r"^watchdog: non-finite controller output.*vented$"):
         run_hardware(_modbus_config(server.port), duration=1.0)
     values = [w[2] for w in server.writes]
-    assert len(values) == 5 + 2  # five good ticks, then only the vents
-    assert values[-2:] == [[0] * 12] * 2
+    assert len(values) == 5 + 1  # five good ticks, then only the vent
+    assert values[-1:] == VENT
     assert server.registers[:12] == [0] * 12
 
 
 def test_dead_terminal_vents_and_stops_within_the_timeout(server: TerminalServer) -> None:
+    """The terminal dies mid-run: the failed request, one vent attempt, stop. The bound is
+    the documented 2 x timeout + 50 ms, plus a generous scheduling margin."""
     stopped: dict[str, float] = {}
 
     def kill() -> None:
@@ -127,13 +137,11 @@ def test_dead_terminal_vents_and_stops_within_the_timeout(server: TerminalServer
         server.stop()
 
     threading.Timer(0.3, kill).start()
-    t0 = time.perf_counter()
     with pytest.raises(SafetyStop, match=r"^watchdog: hardware error: Modbus/TCP 127\.0\.0\.1") \
             as info:
         run_hardware(_modbus_config(server.port), duration=5.0)
     t_end = time.perf_counter()
-    assert "t" in stopped and t_end - stopped["t"] < 2 * TIMEOUT + MARGIN
-    assert t_end - t0 < 5.0
+    assert "t" in stopped and t_end - stopped["t"] < 2 * TIMEOUT + 0.05 + MARGIN
     assert "\n" not in str(info.value)
     assert "VENTING FAILED" in str(info.value)  # honest: the terminal cannot be reached
     assert info.value.log.t.size > 0
@@ -162,13 +170,15 @@ class FreezingFrames(FrameSource):
 
 
 def test_stale_frames_vent_and_stop_within_stale_timeout() -> None:
+    """On the loop's nominal clock: the last fresh sample is read at tick 19 (t = 0.095 s);
+    the first tick more than 0.05 s later, tick 30, stops."""
     pipe, layout, backend, inner = _paper_setup()
     frames = FreezingFrames(inner, 20)
-    stale = 0.05
-    with pytest.raises(SafetyStop, match=r"^watchdog: stale frames: .*stale_timeout 0\.05 s"):
-        run_loop(pipe, layout, backend, frames, rate_hz=200, duration=5.0, stale_timeout=stale)
-    assert frames.frozen_at is not None
-    assert time.perf_counter() - frames.frozen_at < stale + MARGIN
+    with pytest.raises(SafetyStop, match=r"^watchdog: stale frames: .*stale_timeout 0\.05 s"
+                       r".* at t = 0\.150 s; valves vented$") as info:
+        run_loop(pipe, layout, backend, frames, rate_hz=200, duration=5.0,
+                 limits=Limits(stale_timeout=0.05), realtime=False)
+    assert info.value.log.t.size == 30  # ticks 0..29 ran; tick 30 stopped before sending
     np.testing.assert_array_equal(backend.last_sent, 0.0)  # vented
 
 
@@ -180,8 +190,8 @@ def test_slew_above_the_limit_stops_before_sending(monkeypatch) -> None:
     _patch_tick(monkeypatch, 50, "jump")
     with pytest.raises(SafetyStop, match=r"^watchdog: slew limit 100 bar/s: chamber \d would "
                        r"jump .* in 0\.001 s at t = 0\.049 s; valves vented$") as info:
-        run_loop(pipe, layout, backend, frames, rate_hz=1000, duration=2.0, max_slew=100.0,
-                 realtime=False)
+        run_loop(pipe, layout, backend, frames, rate_hz=1000, duration=2.0,
+                 limits=Limits(max_slew=100.0), realtime=False)
     log = info.value.log
     assert len(sent) == log.t.size == 49  # the offending command was not sent
     steps = np.abs(np.diff(np.vstack([np.zeros(12), *sent]), axis=0)).max()
@@ -202,8 +212,8 @@ def test_keyboard_interrupt_vents_and_stops_cleanly(monkeypatch, tmp_path: Path)
     assert info.value.log.t.size == 9
     t, P = read_csv_pressures(csv)
     np.testing.assert_array_equal(P[:9], info.value.log.pressures)
-    np.testing.assert_array_equal(P[9:], 0.0)  # vented (loop, then close)
-    assert len(P) == 11
+    np.testing.assert_array_equal(P[9:], 0.0)  # vented, once
+    assert len(P) == 10
 
 
 def test_non_finite_frames_stop() -> None:
@@ -259,17 +269,20 @@ def test_dry_run_csv_replays_to_the_logged_pressures(tmp_path: Path, monkeypatch
     monkeypatch.chdir(tmp_path)  # the default CSV path is relative to the working directory
     lines: list[str] = []
     assert main_run(EXAMPLES / "dry_run.toml", dry_run=True, duration=0.5,
-                    log_path=tmp_path / "log.npz", realtime=False, out=lines.append) == 0
+                    log_path=tmp_path / "run.log", realtime=False, out=lines.append) == 0
     assert any("loop timing" in line for line in lines)
     assert any("tracking RMS" in line for line in lines)
-    log = HardwareLog.load(tmp_path / "log.npz")
+    log = HardwareLog.load(tmp_path / "run.log")  # streamed during the run
     assert log.t.size == 500 and log.rate_hz == 1000
     t, P = read_csv_pressures(tmp_path / "dry_run.csv")
     n = log.t.size
     np.testing.assert_array_equal(P[:n], log.pressures)  # bit for bit (17 digits)
     np.testing.assert_array_equal(t[:n], log.t)  # the simulated arm's clock
     np.testing.assert_array_equal(P[n:], 0.0)
-    assert len(P) == n + 2
+    assert len(P) == n + 1  # one vent
+    # the printed summary (statistics accumulated during the run) is the file's
+    printed, loaded = lines[1].splitlines(), log.summary().splitlines()
+    assert printed[:4] + printed[5:] == loaded[:4] + loaded[5:]  # (jitter: sums' rounding)
     # the loop closes: over the first half second (theta rising from straight, gains (23)
     # with no theta feedback, a lightly damped plant) the tip stays within a few cm
     assert log.pressures.max() > 0.05 and log.tracking_rms()["tip"] < 0.03
@@ -286,11 +299,21 @@ def test_dry_run_of_the_modbus_example_sends_nothing(server: TerminalServer, tmp
 
 
 def test_realtime_timing_is_recorded() -> None:
+    """What holds however loaded the machine: every deadline is accounted for (run or
+    skipped), no tick starts before its deadline (so no two ticks share a period slot), and
+    the summary's percentiles (from a histogram) agree with numpy's on the recorded periods."""
     pipe, layout, backend, frames = _paper_setup()
-    log = run_loop(pipe, layout, backend, frames, rate_hz=200, duration=0.3)
+    log = run_loop(pipe, layout, backend, frames, rate_hz=200, duration=0.3,
+                   limits=Limits(max_period=1.0, max_misses=60))
     s = log.timing()
     assert s["ticks"] + s["skipped"] == 60 and s["ticks"] >= 20  # busy machines skip
-    assert abs(s["period_median"] - 5e-3) < 1e-3
+    per = log.period[1:]
+    slots = np.floor(log.wall / 5e-3 + 1e-9)
+    assert np.all(np.diff(slots) >= 1) and slots[-1] <= 59 and log.wall[0] >= 0
+    assert np.isnan(log.period[0])
+    np.testing.assert_allclose(np.diff(log.wall), per, atol=1e-12)
+    assert s["period_median"] == pytest.approx(np.median(per), rel=5e-3)
+    assert s["period_max"] == per.max() and s["misses"] == log.missed.sum()
     assert np.all(log.compute > 0) and log.realtime
     assert "period" in log.timing_table() and "deadline misses" in log.summary()
 

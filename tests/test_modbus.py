@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import socket
 import time
 from collections.abc import Iterator
@@ -156,7 +157,7 @@ def test_check_valves_ramps_each_valve_and_vents(server: TerminalServer) -> None
         block = np.array(writes[5 * j:5 * j + 5])
         assert block[:, j].tolist() == ramp
         assert np.all(np.delete(block, j, axis=1) == 0), "one valve at a time"
-    assert writes[20:] == [[0] * 4, [0] * 4]  # the final vent, and close()'s vent
+    assert writes[20:] == [[0] * 4]  # the final vent (close() does not repeat it)
     assert server.registers[:4] == [0] * 4
     assert [v["peak_read_bar"] for v in report["valves"]] == [0.3] * 4
     assert [v["register"] for v in report["valves"]] == [0, 1, 2, 3]
@@ -193,6 +194,66 @@ def test_check_valves_never_hangs_when_the_terminal_dies(server: TerminalServer)
                      progress=progress, timeout=TIMEOUT, sleep=lambda s: None)
     assert time.monotonic() - t0 < 3 * TIMEOUT + MARGIN
     assert any(line.startswith("could not vent") for line in lines)
+
+
+def test_one_owner_per_terminal(server: TerminalServer) -> None:
+    """A second backend on the same terminal (same host:port:unit, however the host is
+    spelled) is refused before it connects; another unit is another lock; closing (or dying)
+    releases it."""
+    from pcc_pin.hardware.lock import TerminalLock
+
+    with ModbusValves("127.0.0.1", server.port, n_chambers=2, timeout=TIMEOUT) as first:
+        first.send([0.2, 0.3])
+        for host in ("127.0.0.1", "localhost"):
+            with pytest.raises(HardwareError, match=r"is in use by another pcc-pin process "
+                               rf"\(pid {os.getpid()}, lock .*\): one owner per terminal$"):
+                ModbusValves(host, server.port, n_chambers=2, timeout=TIMEOUT)
+        assert server.writes == [(16, 0, [200, 300])]  # nothing from the refused ones
+        TerminalLock("127.0.0.1", server.port, 2).release()  # unit 2: free
+    with ModbusValves("127.0.0.1", server.port, n_chambers=2, timeout=TIMEOUT):
+        pass  # released by close()
+
+
+def test_watchdog_writes_and_heartbeat_reach_the_terminal_first(server: TerminalServer
+                                                                  ) -> None:
+    """The terminal's own watchdog is armed before any set-point; the heartbeat register
+    counts every command (vents included)."""
+    with ModbusValves("127.0.0.1", server.port, n_chambers=2, timeout=TIMEOUT,
+                      watchdog_writes=[(40, 250), (41, 1)], heartbeat_register=42) as v:
+        assert server.writes == [(6, 40, [250]), (6, 41, [1])]
+        v.send([0.1, 0.2])
+        v.send([0.3, 0.4])
+    assert server.writes[2:] == [(16, 0, [100, 200]), (6, 42, [1]), (16, 0, [300, 400]),
+                                 (6, 42, [2]), (16, 0, [0, 0]), (6, 42, [3])]
+
+
+def _foreign_write(port: int, address: int, value: int) -> None:
+    from pymodbus.client import ModbusTcpClient
+
+    other = ModbusTcpClient("127.0.0.1", port=port, timeout=TIMEOUT)
+    assert other.connect()
+    other.write_register(address, value)
+    other.close()
+
+
+def test_read_back_detects_a_foreign_writer(server: TerminalServer) -> None:
+    """With read_back_every = 3 the registers are read back before commands 4, 7, 10: they
+    must hold this process's last command. A foreign value overwritten in time is no alarm; one
+    still there is (HardwareError naming the register, the command not sent)."""
+    with ModbusValves("127.0.0.1", server.port, n_chambers=2, timeout=TIMEOUT,
+                      read_back_every=3) as v:
+        for _ in range(4):
+            v.send([0.1, 0.2])  # 1..4
+        _foreign_write(server.port, 1, 1500)  # another client: 1.5 bar on chamber 1
+        for _ in range(5):
+            v.send([0.1, 0.2])  # 5 overwrites it; 7's read-back sees ours; 8, 9
+        _foreign_write(server.port, 1, 1500)
+        n = len(server.writes)
+        with pytest.raises(HardwareError, match=r"another client is writing to the terminal: "
+                           r"register 1 holds 1\.5 bar, this process wrote 0\.2 bar$"):
+            v.send([0.1, 0.2])  # 10: read back first
+        assert len(server.writes) == n  # 10 was not sent
+    assert server.writes[-1] == (16, 0, [0, 0])  # vented on close
 
 
 def test_check_valves_arguments() -> None:

@@ -1,55 +1,96 @@
-"""The hardware commands of the CLI: ``pcc-pin run`` and ``pcc-pin valves check``."""
+"""The hardware commands of the CLI: ``pcc-pin run`` and ``pcc-pin valves check``.
+
+Both run inside :func:`~pcc_pin.hardware.signals.deferred_signals` from the first line to the
+last: SIGINT, SIGTERM or SIGHUP at any point vent the valves (if open), keep the log (if any),
+and end in one :class:`~pcc_pin.errors.SignalStop` line. Output is best effort: after a SIGHUP
+(a closed ssh session) the terminal may be gone, and printing must not cost the log.
+Third-party loggers (pymodbus' "Connection to ... failed", "No response received ...") are
+silent unless ``verbose``.
+"""
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
 from ..errors import ConfigError, HardwareError, SafetyStop
 from .config import load_config
-from .rig import run_hardware
+from .rig import check_duration, run_hardware
+from .signals import deferred_signals
 from .valves.check import check_valves
 
-__all__ = ["main_run", "main_valves_check"]
+__all__ = ["configure_logging", "main_run", "main_valves_check"]
+
+
+def configure_logging(verbose: bool = False) -> None:
+    """Third-party log records to stderr (``verbose``: INFO and up) or nowhere.
+
+    Without a handler anywhere, Python prints WARNING records of any library to stderr (its
+    "last resort"); a :class:`logging.NullHandler` on the root logger ends that.
+    """
+    root = logging.getLogger()
+    if verbose:
+        logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    elif not root.handlers:
+        root.addHandler(logging.NullHandler())
+
+
+def _best_effort(out: Callable[[str], Any]) -> Callable[[str], None]:
+    def say(text: str) -> None:
+        try:
+            out(text)
+        except OSError:  # the terminal is gone (SIGHUP, a closed pipe): the log matters more
+            pass
+    return say
 
 
 def main_run(config_path: str | Path, dry_run: bool = False, duration: float | None = None,
              log_path: str | Path | None = None, *, realtime: bool | None = None,
-             csv_path: str | Path | None = None, out: Callable[[str], Any] = print) -> int:
-    """``pcc-pin run CONFIG [--dry-run] [--duration S] [--log FILE.npz]``.
+             csv_path: str | Path | None = None, verbose: bool = False,
+             out: Callable[[str], Any] = print) -> int:
+    """``pcc-pin run CONFIG [--dry-run] [--duration S] [--log FILE] [--verbose]``.
 
-    Prints what runs, then the loop timing table and the tracking RMS; saves the log if
-    ``log_path``. Returns 0. On a watchdog stop prints the partial summary, saves the
-    partial log, and re-raises the :class:`SafetyStop` (one line: the reason).
+    Prints what runs, then the loop timing table and the tracking RMS. With ``log_path`` the
+    log is streamed to that file during the run (constant memory, crash-safe: see
+    :class:`~pcc_pin.hardware.log.TickRecorder`); without, only its statistics are kept.
+    Returns 0. On a watchdog stop or a signal prints the partial summary (the log file has
+    every tick up to the stop) and re-raises the :class:`SafetyStop` (one line: the reason).
 
     Raises:
-        ConfigError, HardwareError, SafetyStop: one-line messages for the CLI.
+        ConfigError, InputError, HardwareError, SafetyStop (SignalStop): one-line messages for
+            the CLI.
     """
-    cfg = load_config(config_path)
-    shown = cfg.for_dry_run(csv_path) if dry_run else cfg
-    dur = cfg.loop.duration if duration is None else duration
-    target = {"modbus": lambda b: f"Modbus/TCP {b['host']}:{b['port']}",
-              "csv": lambda b: f"CSV {b['path']}",
-              "simulated": lambda b: f"simulated valves ({b['plant']} plant)"}[shown.backend.kind]
-    plant = f" ({shown.frames['plant']} plant)" if shown.frames.kind == "simulated" else ""
-    out(f"{'dry run' if dry_run else 'run'} {cfg.source}: {cfg.arm.n_segments} segments, "
-        f"{cfg.layout.n_chambers} chambers, reference {cfg.reference.kind}, "
-        f"{cfg.loop.rate_hz:g} Hz for {dur:g} s; valves -> {target(shown.backend)}; "
-        f"frames: {shown.frames.kind}{plant}")
-    try:
-        log = run_hardware(cfg, dry_run=dry_run, duration=duration, realtime=realtime,
-                           csv_path=csv_path)
-    except (SafetyStop, HardwareError) as exc:
-        partial = getattr(exc, "log", None)
-        if partial is not None:
-            out(partial.summary())
-            if log_path is not None:
-                out(f"partial log written to {partial.save(log_path)}")
-        raise
-    out(log.summary())
-    if log_path is not None:
-        out(f"log written to {log.save(log_path)}")
+    say = _best_effort(out)
+    with deferred_signals() as stop:
+        configure_logging(verbose)
+        cfg = load_config(config_path)
+        shown = cfg.for_dry_run(csv_path) if dry_run else cfg
+        dur = check_duration(cfg, duration)
+        target = {"modbus": lambda b: f"Modbus/TCP {b['host']}:{b['port']}",
+                  "csv": lambda b: f"CSV {b['path']}",
+                  "simulated": lambda b: f"simulated valves ({b['plant']} plant)"
+                  }[shown.backend.kind]
+        plant = f" ({shown.frames['plant']} plant)" if shown.frames.kind == "simulated" else ""
+        say(f"{'dry run' if dry_run else 'run'} {cfg.source}: {cfg.arm.n_segments} segments, "
+            f"{cfg.layout.n_chambers} chambers, reference {cfg.reference.kind}, "
+            f"{cfg.loop.rate_hz:g} Hz for {dur:g} s; valves -> {target(shown.backend)}; "
+            f"frames: {shown.frames.kind}{plant}")
+        try:
+            log = run_hardware(cfg, dry_run=dry_run, duration=dur, realtime=realtime,
+                               csv_path=csv_path, log_path=log_path, keep=False)
+        except (SafetyStop, HardwareError) as exc:
+            partial = getattr(exc, "log", None)
+            if partial is not None:
+                say(partial.summary())
+                if log_path is not None:
+                    say(f"partial log written to {log_path}")
+            raise
+        say(log.summary())
+        if log_path is not None:
+            say(f"log written to {log_path}")
+        stop.raise_if_requested("after the run (valves vented, log written)")
     return 0
 
 
@@ -58,33 +99,38 @@ def main_valves_check(host: str | None = None, port: int | None = None, *,
                       ramp_to_bar: float = 0.3, ramp_time: float = 1.0, rate_hz: float = 50.0,
                       unit_id: int | None = None, register_map: Sequence[int] | None = None,
                       timeout: float | None = None, scale: float | None = None,
-                      out: Callable[[str], Any] = print) -> int:
-    """``pcc-pin valves check [--host H] [--port P] [--config FILE] ...``: ramp each valve in turn
-    (:func:`~pcc_pin.hardware.valves.check.check_valves`), vent. Settings not given come from the
-    config's ``[backend]`` (kind ``modbus``) and ``[chambers]``, else the defaults (port 502,
-    12 chambers, unit 1, registers 0..n-1, timeout 0.5 s, 1000 counts/bar).
+                      verbose: bool = False, out: Callable[[str], Any] = print) -> int:
+    """``pcc-pin valves check [--host H] [--port P] [--config FILE] ...``: ramp each valve in
+    turn (:func:`~pcc_pin.hardware.valves.check.check_valves`), vent. Settings not given come
+    from the config's ``[backend]`` (kind ``modbus``) and ``[chambers]``, else the defaults
+    (port 502, 12 chambers, unit 1, registers 0..n-1, timeout 0.5 s, 1000 counts/bar).
 
     Returns 0 if every valve read back what was sent and the terminal ended vented, else 1.
 
     Raises:
         ConfigError: bad config, or no host. HardwareError: the terminal failed (vented).
+        SignalStop: a stop signal (vented).
     """
-    d: dict[str, Any] = {"port": 502, "n_chambers": 12, "unit_id": 1, "register_map": None,
-                         "timeout": 0.5, "scale": 1000.0, "p_max": 2.0, "host": None}
-    if config_path is not None:
-        cfg = load_config(config_path)
-        if cfg.backend.kind != "modbus":
-            raise ConfigError(f"backend.kind: expected 'modbus' for a valves check, got "
-                              f"{cfg.backend.kind!r}")
-        d.update({k: cfg.backend[k] for k in ("host", "port", "unit_id", "register_map",
-                                             "timeout", "scale")},
-                 n_chambers=cfg.layout.n_chambers, p_max=cfg.loop.max_pressure)
-    given = {"host": host, "port": port, "n_chambers": n_chambers, "unit_id": unit_id,
-             "register_map": register_map, "timeout": timeout, "scale": scale}
-    d.update({k: v for k, v in given.items() if v is not None})
-    if not d["host"]:
-        raise ConfigError("host: missing (give a host or a config with backend.host)")
-    report = check_valves(d["host"], d["port"], d["n_chambers"], ramp_to_bar, ramp_time,
-                          rate_hz, d["unit_id"], d["register_map"], out, timeout=d["timeout"],
-                          scale=d["scale"], p_max=d["p_max"])
+    with deferred_signals() as stop:
+        configure_logging(verbose)
+        d: dict[str, Any] = {"port": 502, "n_chambers": 12, "unit_id": 1, "register_map": None,
+                             "timeout": 0.5, "scale": 1000.0, "p_max": 2.0, "host": None}
+        if config_path is not None:
+            cfg = load_config(config_path)
+            if cfg.backend.kind != "modbus":
+                raise ConfigError(f"backend.kind: expected 'modbus' for a valves check, got "
+                                  f"{cfg.backend.kind!r}")
+            d.update({k: cfg.backend[k] for k in ("host", "port", "unit_id", "register_map",
+                                                 "timeout", "scale")},
+                     n_chambers=cfg.layout.n_chambers, p_max=cfg.loop.max_pressure)
+        given = {"host": host, "port": port, "n_chambers": n_chambers, "unit_id": unit_id,
+                 "register_map": register_map, "timeout": timeout, "scale": scale}
+        d.update({k: v for k, v in given.items() if v is not None})
+        if not d["host"]:
+            raise ConfigError("host: missing (give a host or a config with backend.host)")
+        stop.raise_if_requested("before the check: nothing sent")
+        report = check_valves(d["host"], d["port"], d["n_chambers"], ramp_to_bar, ramp_time,
+                              rate_hz, d["unit_id"], d["register_map"], _best_effort(out),
+                              timeout=d["timeout"], scale=d["scale"], p_max=d["p_max"],
+                              stop=stop)
     return 0 if report["ok"] else 1

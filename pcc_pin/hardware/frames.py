@@ -9,7 +9,8 @@ The loop decides what is stale (the timestamp did not advance) or invalid (NaN).
 Sources here:
 
 * :class:`PlantFrames`: a simulated plant (``timestamp = plant.time``).
-* :class:`ReplayFrames`: a recording, ``.npz`` or ``.csv`` (written by :func:`record_frames`).
+* :class:`ReplayFrames`: a recording, ``.npz`` or ``.csv`` (written by :func:`record_frames`),
+  in metres or millimetres (``units``; the loop works in metres).
 
 Slot for motion-capture adapters (Qualisys QTM, OptiTrack NatNet; not built here): subclass
 :class:`FrameSource`, keep the newest sample from the vendor SDK's callback/stream thread,
@@ -40,6 +41,9 @@ from ..errors import HardwareError, InputError, NonFiniteError, ShapeError
 from ..sim.plant import Plant
 
 _S = TypeVar("_S", bound="FrameSource")
+
+#: Length units of a recording or a capture system, as factors to metres.
+UNITS = {"m": 1.0, "mm": 1e-3}
 
 
 class FrameSource(ABC):
@@ -148,15 +152,19 @@ def load_frames(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
 
 
 class ReplayFrames(FrameSource):
-    """Replay a recording, one sample per :meth:`read`.
+    """Replay a recording, one sample per :meth:`read`; ``units``: its length unit, a key of
+    :data:`UNITS` (translations are converted to metres).
 
     After the last sample, ``read()`` keeps returning it (same timestamp: the loop sees a
     stale source) and :attr:`exhausted` is True. :meth:`rewind` starts over.
     """
 
-    def __init__(self, path: str | Path) -> None:
+    def __init__(self, path: str | Path, units: str = "m") -> None:
+        if units not in UNITS:
+            raise InputError(f"units must be one of {sorted(UNITS)}, got {units!r}")
         self.path = Path(path)
         self.t, self.frames = load_frames(self.path)
+        self.frames[:, :, :3, 3] *= UNITS[units]
         if self.t.size == 0:
             raise InputError(f"{self.path}: the recording has no samples")
         self.n_segments = self.frames.shape[1] - 1

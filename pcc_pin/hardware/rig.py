@@ -8,6 +8,8 @@ simulated plant seen as frames and driven by the valves' pressures.
 from __future__ import annotations
 
 import math
+import os
+import shutil
 import time
 from pathlib import Path
 
@@ -16,14 +18,18 @@ from ..control.pipeline import ControlPipeline
 from ..errors import ConfigError, HardwareError, InputError
 from ..sim.plant import Plant
 from .config import Config, SectionConfig, load_config
+from .config.sections import frame_check
 from .frames import FrameSource, PlantFrames, ReplayFrames
-from .log import HardwareLog
+from .log import HardwareLog, TickRecorder, row_bytes
 from .loop import run_loop
+from .signals import deferred_signals
 from .valves import ChamberLayout, CsvValves, ModbusValves, SimulatedValves, ValveBackend
-from .watchdog import first_line
+from .watchdog import Limits, first_line
 
-__all__ = ["SimulatedRig", "make_pipeline", "make_plant", "open_backend", "open_frames",
-           "run_hardware"]
+__all__ = ["MAX_DURATION", "SimulatedRig", "make_limits", "make_pipeline", "make_plant",
+           "open_backend", "open_frames", "open_recorder", "run_hardware"]
+
+MAX_DURATION = 86400.0  # [s] the longest run (loop.duration's range, and --duration's)
 
 
 class SimulatedRig(PlantFrames):
@@ -91,15 +97,18 @@ def make_plant(config: Config, options: SectionConfig | dict | None = None) -> P
 
 
 def open_backend(config: Config, plant: Plant | None = None) -> ValveBackend:
-    """Open the configured valves (a Modbus terminal connects here). ``plant``: the simulated
-    plant (needed by ``simulated``; gives ``csv`` its clock)."""
+    """Open the configured valves (a Modbus terminal is locked, connected and its watchdog
+    armed here). ``plant``: the simulated plant (needed by ``simulated``; gives ``csv`` its
+    clock)."""
     b, layout = config.backend, config.layout
     p_min, p_max = layout.p_min, config.loop.max_pressure
     if b.kind == "modbus":
         return ModbusValves(b["host"], b["port"], n_chambers=layout.n_chambers,
                             register_map=b["register_map"], unit_id=b["unit_id"],
                             scale=b["scale"], byte_order=b["byte_order"], timeout=b["timeout"],
-                            p_min=p_min, p_max=p_max)
+                            p_min=p_min, p_max=p_max, watchdog_writes=b["watchdog_writes"],
+                            heartbeat_register=b["heartbeat_register"],
+                            read_back_every=b["read_back_every"])
     if b.kind == "csv":
         clock = (lambda: float(plant.time)) if plant is not None else time.monotonic
         return CsvValves(b["path"], layout.n_chambers, p_min=p_min, p_max=p_max, clock=clock)
@@ -113,60 +122,146 @@ def open_frames(config: Config, plant: Plant | None = None,
     """The configured frame source: a :class:`SimulatedRig` on ``plant`` driven by
     ``backend``, or a :class:`~pcc_pin.hardware.frames.ReplayFrames`."""
     if config.frames.kind == "replay":
-        return ReplayFrames(config.frames["path"])
+        return ReplayFrames(config.frames["path"], config.frames["units"])
     if plant is None:
         raise InputError("simulated frames need a plant")
     return SimulatedRig(plant, config.layout, backend)
 
 
+def make_limits(config: Config) -> Limits:
+    """The watchdog limits of ``config.loop``."""
+    lc = config.loop
+    return Limits(stale_timeout=lc.stale_timeout, max_slew=lc.max_slew_bar_per_s,
+                  max_moment=lc.max_moment, max_period=lc.max_period,
+                  max_misses=lc.max_misses, max_call_time=lc.max_call_time)
+
+
+def _memory_limit() -> int:
+    """Bytes of log a run may keep in memory: a quarter of the RAM, at most 2 GiB."""
+    try:
+        ram = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):
+        ram = 8 << 30
+    return min(2 << 30, ram // 4)
+
+
+def open_recorder(config: Config, duration: float, *, log_path: str | Path | None = None,
+                  keep: bool = True, realtime: bool | None = None, meta: dict | None = None
+                  ) -> TickRecorder:
+    """The run's recorder, checked against what ``duration`` [s] needs: memory for the kept
+    rows (``keep``), disk space for the streamed ones (``log_path``, created now, so an
+    unwritable path fails before anything is opened).
+
+    Raises:
+        ConfigError: the rows would not fit (the message says how much, and what to do).
+        InputError: ``log_path`` cannot be created, or ends in ``.npz`` (the streamed log is
+            not a zip archive).
+    """
+    arm, lc = config.arm, config.loop
+    need = math.ceil(duration * lc.rate_hz) * row_bytes(arm.nq, config.layout.n_chambers,
+                                                        arm.n_segments)
+    if keep and need > _memory_limit():
+        raise ConfigError(f"duration: {duration:g} s at {lc.rate_hz:g} Hz keeps "
+                          f"{need / 2**30:.1f} GiB of log in memory (at most "
+                          f"{_memory_limit() / 2**30:.1f} GiB): stream it to a file instead "
+                          "(pcc-pin run --log FILE), or shorten the run")
+    path = None if log_path is None else Path(log_path)
+    if path is not None:
+        if path.suffix.lower() == ".npz":
+            raise InputError(f"log_path (--log): {str(path)!r}: the hardware log is streamed to "
+                             "disk as it grows, not an .npz archive: give another name, e.g. "
+                             "run.log (pcc-pin view and Log.load read it)")
+        folder = path.parent if str(path.parent) else Path(".")
+        free = shutil.disk_usage(folder).free if folder.is_dir() else math.inf
+        if need + (64 << 20) > free:
+            raise ConfigError(f"duration: {duration:g} s at {lc.rate_hz:g} Hz writes "
+                              f"{need / 2**30:.1f} GiB of log, {free / 2**30:.1f} GiB free in "
+                              f"{folder}")
+    try:
+        rt = lc.realtime if realtime is None else realtime
+        return TickRecorder(arm, config.layout.n_chambers, lc.rate_hz, realtime=rt, path=path,
+                            keep=keep, meta=meta)
+    except OSError as exc:
+        raise InputError(f"log_path (--log): cannot create {str(path)!r}: "
+                         f"{exc.strerror or exc}") from None
+
+
+def check_duration(config: Config, duration: float | None) -> float:
+    """``duration`` (default ``loop.duration``) [s], checked: a number in (0, 86400]."""
+    dur = config.loop.duration if duration is None else duration
+    if not (isinstance(dur, (int, float)) and not isinstance(dur, bool)
+            and math.isfinite(dur) and 0 < dur <= MAX_DURATION):
+        raise ConfigError(f"duration (--duration): expected a number in (0, {MAX_DURATION:g}] "
+                          f"[s], got {dur!r}")
+    return float(dur)
+
+
 def run_hardware(config: Config | str | Path, *, dry_run: bool = False,
                  duration: float | None = None, realtime: bool | None = None,
-                 csv_path: str | Path | None = None) -> HardwareLog:
-    """Validate ``config`` (a :class:`Config` or a TOML path), open the valves and frames,
-    run :func:`run_loop`, close everything (closing vents again).
+                 csv_path: str | Path | None = None, log_path: str | Path | None = None,
+                 keep: bool = True) -> HardwareLog:
+    """Validate ``config`` (a :class:`Config` or a TOML path), open the log, the valves and
+    the frames, run :func:`~pcc_pin.hardware.loop.run_loop`, close everything.
+
+    Everything that can be checked is checked before the valves are opened: the
+    configuration, ``duration``, the memory or disk space the log needs, ``log_path``.
 
     Args:
         dry_run: CSV valves (``csv_path``, else the config's CSV ``path``, else
             ``dry_run.csv``) and simulated frames of the configured arm, stepped with the
             commanded pressures through the chamber layout (the loop closes).
         duration, realtime: override ``loop.duration`` / ``loop.realtime``.
+        log_path: stream the log to this file (:class:`~pcc_pin.hardware.log.TickRecorder`).
+        keep: keep the rows in memory (the returned log has them; else only its statistics).
 
     Raises:
-        ConfigError: bad configuration (nothing opened, nothing sent).
+        ConfigError, InputError: bad configuration or arguments (nothing opened, nothing sent).
         HardwareError: the valves cannot be opened (nothing sent).
-        SafetyStop: the watchdog stopped the run (see :func:`run_loop`).
+        SafetyStop: the watchdog stopped the run (see :func:`~pcc_pin.hardware.loop.run_loop`);
+            SignalStop: a stop signal (also before the run: then nothing was sent).
     """
     cfg = config if isinstance(config, Config) else load_config(config)
     if dry_run:
         cfg = cfg.for_dry_run(csv_path)
-    dur = cfg.loop.duration if duration is None else duration
-    if not (isinstance(dur, (int, float)) and math.isfinite(dur) and dur > 0):
-        raise ConfigError(f"duration: expected a number > 0, got {dur!r}")
+    dur = check_duration(cfg, duration)
     rt = cfg.loop.realtime if realtime is None else bool(realtime)
     if not rt and cfg.frames.kind != "simulated":
         raise ConfigError("loop.realtime: false needs frames.kind = 'simulated'")
     if not rt and cfg.backend.kind == "modbus":
         raise ConfigError("loop.realtime: false is not allowed with backend.kind = 'modbus'")
-    pipeline = make_pipeline(cfg)
-    plant = make_plant(cfg) if cfg.frames.kind == "simulated" else None
-    backend = open_backend(cfg, plant)
-    ok = False
-    try:
-        frames = open_frames(cfg, plant, backend)
+    with deferred_signals() as stop:
+        pipeline = make_pipeline(cfg)
+        plant = make_plant(cfg) if cfg.frames.kind == "simulated" else None
+        meta = {"config": cfg.source, "dry_run": dry_run, "backend": cfg.backend.kind,
+                "frames": cfg.frames.kind}
+        recorder = open_recorder(cfg, dur, log_path=log_path, keep=keep, realtime=rt, meta=meta)
         try:
-            log = run_loop(pipeline, cfg.layout, backend, frames, rate_hz=cfg.loop.rate_hz,
-                           duration=dur, stale_timeout=cfg.loop.stale_timeout,
-                           max_slew=cfg.loop.max_slew_bar_per_s,
-                           max_moment=cfg.loop.max_moment, realtime=rt)
-            ok = True
+            frames = open_frames(cfg, plant)
+            try:
+                stop.raise_if_requested("before the run: nothing sent")
+                backend = open_backend(cfg, plant)
+            except BaseException:
+                frames.close()
+                raise
+        except BaseException:
+            recorder.discard()  # the run never started: no log
+            raise
+        if isinstance(frames, SimulatedRig):
+            frames.attach(backend)
+        ok = False
+        try:
+            try:
+                log = run_loop(pipeline, cfg.layout, backend, frames, rate_hz=cfg.loop.rate_hz,
+                               duration=dur, limits=make_limits(cfg), realtime=rt,
+                               plausible=frame_check(cfg.arm, cfg.frames), recorder=recorder)
+                ok = True
+            finally:
+                frames.close()
         finally:
-            frames.close()
-    finally:
-        try:
-            backend.close()
-        except Exception as exc:  # noqa: BLE001
-            if ok:
-                raise HardwareError(f"closing the valves failed: {first_line(exc)}") from exc
-    log.meta.update(config=cfg.source, dry_run=dry_run, backend=cfg.backend.kind,
-                    frames=cfg.frames.kind)
+            try:
+                backend.close()  # the loop vented already: no second attempt
+            except Exception as exc:  # noqa: BLE001 - after a stop, the stop is the news
+                if ok:
+                    raise HardwareError(f"closing the valves failed: {first_line(exc)}") \
+                        from exc
     return log

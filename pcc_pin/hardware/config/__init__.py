@@ -10,12 +10,16 @@ Sections (units: m, kg, s, rad, N m, bar)::
     [reference]   kind = "posture" (24) | "lemniscate" (22) | "hold" (q, default straight);
                   blend_time [s]
     [loop]        rate_hz (100..1000), duration, stale_timeout, max_slew_bar_per_s,
-                  max_pressure, max_moment, realtime
+                  max_pressure, max_moment, realtime; the deadline watchdog: max_period,
+                  max_misses, max_call_time (defaults from the rate: hardware.watchdog)
     [backend]     kind = "modbus" (host, port, unit_id, register_map, scale, byte_order,
-                  timeout) | "csv" (path) | "simulated" (plant = "pcc" | "discretized", lag,
-                  dead_time, links_per_segment, max_step)
+                  timeout, watchdog_writes, heartbeat_register, read_back_every: see
+                  hardware.valves.modbus) | "csv" (path) | "simulated" (plant = "pcc" |
+                  "discretized", lag, dead_time, links_per_segment, max_step)
     [frames]      kind = "simulated" (plant, links_per_segment, max_step; ignored by a simulated
-                  backend, whose plant it observes) | "replay" (path)
+                  backend, whose plant it observes) | "replay" (path, units = "m" | "mm");
+                  for any kind, the plausibility tolerances base_tolerance [m],
+                  base_tolerance_deg, chord_tolerance (relative)
 
 Every problem is one :class:`~pcc_pin.errors.ConfigError` line naming the key, e.g.
 ``loop.rate_hz: expected a number in [100, 1000], got 5000`` or
@@ -131,6 +135,14 @@ def parse_config(raw: Mapping[str, Any], *, source: str = "<dict>",
         ConfigError: one line naming the first bad key (missing, unknown, wrong type, out of
             range, or inconsistent with another key).
     """
+    try:
+        return _parse(raw, source, base_dir)
+    except RecursionError:
+        raise ConfigError("configuration nested too deeply (a value holds lists or tables "
+                          "inside one another hundreds deep)") from None
+
+
+def _parse(raw: Mapping[str, Any], source: str, base_dir: str | Path | None) -> Config:
     if not isinstance(raw, Mapping):
         raise ConfigError(f"expected a table of sections, got {show(raw)}")
     for name in raw:
@@ -164,4 +176,6 @@ def load_config(path: str | Path) -> Config:
         raw = tomllib.loads(text.decode("utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ConfigError(f"{path.name}: invalid TOML: {str(exc).splitlines()[0]}") from None
+    except RecursionError:
+        raise ConfigError(f"{path.name}: invalid TOML: nested too deeply") from None
     return parse_config(raw, source=str(path), base_dir=path.resolve().parent)

@@ -18,7 +18,8 @@ from typing import Any
 from ...errors import ConfigError
 
 __all__ = ["REQUIRED", "Key", "boolean", "choice", "integer", "is_number", "kinded", "number",
-           "numbers", "registers", "section_table", "show", "string", "take", "unknown_key"]
+           "numbers", "register_pairs", "registers", "section_table", "show", "string", "take",
+           "unknown_key"]
 
 REQUIRED = object()  # the default of a key that must be given
 
@@ -51,7 +52,7 @@ class Key:
 
 def _range_text(lo: float | None, hi: float | None, lo_open: bool, hi_open: bool) -> str:
     def f(x: float) -> str:
-        return f"{x:g}"
+        return str(int(x)) if float(x).is_integer() and abs(x) < 1e9 else f"{x:g}"
 
     if lo is not None and hi is not None:
         return f"in {'(' if lo_open else '['}{f(lo)}, {f(hi)}{')' if hi_open else ']'}"
@@ -207,6 +208,16 @@ def kinded(raw: Mapping[str, Any], name: str, common: dict[str, Key],
              if k not in kinds[kind] and k not in common}
     values = take(table, name, {"kind": kind_key, **common, **kinds[kind]}, other=other)
     return values
+
+
+def register_pairs(v: Any) -> list[tuple[int, int]]:
+    """``[[address, value], ...]`` with both in [0, 65535] (an empty list too)."""
+    if not isinstance(v, list):
+        raise ValueError
+    out = [registers(pair) for pair in v]
+    if any(len(pair) != 2 for pair in out):
+        raise ValueError
+    return [(a, b) for a, b in out]
 
 
 def registers(v: Any) -> list[int]:

@@ -21,6 +21,7 @@ from ...errors import ConfigError, PccPinError
 from ...model.arm import SoftArm
 from ...model.presets import PRESETS, hanging_base, load_arm
 from ..valves.chambers import ChamberLayout
+from ..watchdog import FrameCheck, Limits
 from .keys import (
     Key,
     boolean,
@@ -30,6 +31,7 @@ from .keys import (
     kinded,
     number,
     numbers,
+    register_pairs,
     registers,
     section_table,
     string,
@@ -66,6 +68,10 @@ MODBUS_KEYS = {
     "scale": number(0, 1e6, lo_open=True, default=1000.0),
     "byte_order": choice("big", "little", default="big"),
     "timeout": number(0, 10, lo_open=True, default=0.5),
+    "watchdog_writes": Key("a list of [address, value] pairs of integers in [0, 65535]",
+                           register_pairs, default=[]),
+    "heartbeat_register": integer(0, 0xFFFF, default=None),
+    "read_back_every": integer(0, 1_000_000, default=0),
 }
 PLANT_KEYS = {
     "plant": choice("pcc", "discretized", default="pcc"),
@@ -80,7 +86,12 @@ BACKEND_KEYS: dict[str, dict[str, Key]] = {
 }
 FRAME_KEYS: dict[str, dict[str, Key]] = {
     "simulated": dict(PLANT_KEYS),
-    "replay": {"path": string()},
+    "replay": {"path": string(), "units": choice("m", "mm", default="m")},
+}
+FRAME_CHECK_KEYS: dict[str, Key] = {  # plausibility (any kind): see hardware.watchdog
+    "base_tolerance": number(0, 1, lo_open=True, default=0.01),
+    "base_tolerance_deg": number(0, 180, lo_open=True, default=5.0),
+    "chord_tolerance": number(0, 1, default=0.05),
 }
 
 
@@ -110,6 +121,9 @@ class LoopConfig:
     max_pressure: float  # [bar] the backend's hard ceiling (>= chambers.p_max)
     max_moment: float  # [N m] |tau_a| above this -> stop
     realtime: bool  # False: as fast as possible (simulated frames only)
+    max_period: float = 0.1  # [s] tick start to tick start longer -> stop (real time)
+    max_misses: int = 10  # this many consecutive deadline misses -> stop (real time)
+    max_call_time: float = 0.05  # [s] one frame read or valve write longer -> stop
 
 
 @dataclass(frozen=True)
@@ -225,7 +239,20 @@ def parse_loop(raw: Mapping[str, Any], layout: ChamberLayout) -> LoopConfig:
         "max_pressure": number(0, 10, lo_open=True, default=layout.p_max),
         "max_moment": number(0, 1e4, lo_open=True, default=100.0),
         "realtime": boolean(default=True),
+        "max_period": number(0, 10, lo_open=True, default=None),
+        "max_misses": integer(1, 1_000_000, default=None),
+        "max_call_time": number(0, 10, lo_open=True, default=None),
     })
+    given = Limits(max_period=v["max_period"], max_misses=v["max_misses"],
+                   max_call_time=v["max_call_time"]).resolved(v["rate_hz"])
+    v.update(max_period=given.max_period, max_misses=given.max_misses,
+             max_call_time=given.max_call_time)
+    if v["max_period"] <= 1.0 / v["rate_hz"]:
+        raise ConfigError(f"loop.max_period: expected > one period ({1.0 / v['rate_hz']:g} s), "
+                          f"got {v['max_period']:g}")
+    if v["max_call_time"] > v["max_period"]:
+        raise ConfigError(f"loop.max_call_time: expected <= loop.max_period "
+                          f"({v['max_period']:g} s), got {v['max_call_time']:g}")
     if v["max_pressure"] < layout.p_max:
         raise ConfigError(f"chambers.p_max: expected <= loop.max_pressure "
                           f"({v['max_pressure']:g} bar), got {layout.p_max:g}")
@@ -251,38 +278,60 @@ def parse_backend_frames(raw: Mapping[str, Any], arm: SoftArm, layout: ChamberLa
                               f"addresses (one per chamber), got {len(regs)}")
         if regs is not None and len(set(regs)) != len(regs):
             raise ConfigError(f"backend.register_map: expected distinct addresses, got {regs}")
-        if round(loop.max_pressure * b["scale"]) > 0xFFFF or layout.p_min < 0:
-            raise ConfigError(f"backend.scale: [p_min, max_pressure] * scale = "
-                              f"[{layout.p_min * b['scale']:g}, {loop.max_pressure * b['scale']:g}]"
-                              " must fit an unsigned 16-bit register")
+        if layout.p_min < 0:
+            raise ConfigError(f"chambers.p_min: expected >= 0 with backend.kind = 'modbus' "
+                              f"(the registers are unsigned), got {layout.p_min:g}")
+        if round(loop.max_pressure * b["scale"]) > 0xFFFF:
+            raise ConfigError(f"backend.scale: max_pressure * scale = "
+                              f"{loop.max_pressure * b['scale']:g} must fit an unsigned 16-bit "
+                              "register (<= 65535)")
+        if b["heartbeat_register"] in (regs or range(layout.n_chambers)):
+            raise ConfigError(f"backend.heartbeat_register: expected a register that is not a "
+                              f"valve's, got {b['heartbeat_register']}")
     table = section_table(raw, "frames")
-    f = kinded(raw, "frames", {}, FRAME_KEYS, required=True)
+    f = kinded(raw, "frames", FRAME_CHECK_KEYS, FRAME_KEYS, required=True)
     fkind = f.pop("kind")
     if bkind == "simulated":
         if fkind != "simulated":
             raise ConfigError(f"frames.kind: expected 'simulated' with backend.kind = "
                               f"'simulated' (the frames are its plant's), got {fkind!r}")
-        extra = [k for k in table if k != "kind"]
+        extra = [k for k in table if k != "kind" and k not in FRAME_CHECK_KEYS]
         if extra:
             raise ConfigError(f"frames.{extra[0]}: not used with backend.kind = 'simulated' "
                               f"(set backend.{extra[0]})")
     if fkind == "replay":
-        from ..frames import load_frames
-
-        path = resolve_path(f["path"], base_dir)
-        if not path.is_file():
-            raise ConfigError(f"frames.path: file {str(path)!r} does not exist")
-        try:
-            _, frames = load_frames(path)
-        except (PccPinError, OSError, ValueError) as exc:
-            raise ConfigError(f"frames.path: {str(exc).splitlines()[0]}") from None
-        if frames.shape[0] == 0:
-            raise ConfigError(f"frames.path: {path.name} has no samples")
-        if frames.shape[1] != arm.n_segments + 1:
-            raise ConfigError(f"frames.path: expected {arm.n_segments + 1} frames per sample "
-                              f"(S_0..S_{arm.n_segments}), got {frames.shape[1]}")
-        if np.all(np.isfinite(frames[0, 0])) and np.abs(frames[0, 0] - arm.base).max() > 1e-6:
-            raise ConfigError("frames.path: the recording's S_0 differs from arm.base "
-                              "(set arm.base)")
-        f["path"] = str(path)
+        f["path"] = str(_check_recording(f, arm, base_dir))
     return SectionConfig(bkind, b), SectionConfig(fkind, f)
+
+
+def frame_check(arm: SoftArm, frames: SectionConfig | Mapping[str, Any]) -> FrameCheck:
+    """The plausibility check of the ``[frames]`` options for ``arm``."""
+    opts = frames.options if isinstance(frames, SectionConfig) else frames
+    return FrameCheck(arm.base, arm.lengths, **{k: opts.get(k, spec.default)
+                                                for k, spec in FRAME_CHECK_KEYS.items()})
+
+
+def _check_recording(f: Mapping[str, Any], arm: SoftArm, base_dir: Path) -> Path:
+    """A replayed recording exists, has the arm's frames, and its first sample is plausible
+    (in ``frames.units``)."""
+    from ..frames import UNITS, load_frames
+
+    path = resolve_path(f["path"], base_dir)
+    if not path.is_file():
+        raise ConfigError(f"frames.path: file {str(path)!r} does not exist")
+    try:
+        _, frames = load_frames(path)
+    except (PccPinError, OSError, ValueError) as exc:
+        raise ConfigError(f"frames.path: {str(exc).splitlines()[0]}") from None
+    if frames.shape[0] == 0:
+        raise ConfigError(f"frames.path: {path.name} has no samples")
+    if frames.shape[1] != arm.n_segments + 1:
+        raise ConfigError(f"frames.path: expected {arm.n_segments + 1} frames per sample "
+                          f"(S_0..S_{arm.n_segments}), got {frames.shape[1]}")
+    first = frames[0].copy()
+    first[:, :3, 3] *= UNITS[f["units"]]
+    if np.all(np.isfinite(first)):
+        why = frame_check(arm, f).problem(first)
+        if why is not None:
+            raise ConfigError(f"frames.path: the recording's first sample is implausible: {why}")
+    return path

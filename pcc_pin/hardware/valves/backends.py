@@ -12,8 +12,10 @@ Safety rules held by the base class, before anything reaches a device:
   (the pressure jump itself is the hazard, so the valves are not left at the old set-point).
   Venting is never slew-checked; the first command after opening is checked against 0 bar only
   if a :meth:`vent` gave the check a start time.
-* :meth:`close` vents first and is idempotent; the context manager closes (so vents) on any
-  exit, exceptions included. A closed backend raises HardwareError on :meth:`send`.
+* :meth:`close` vents first (unless a vent was already attempted since the last command: one
+  attempt, so a dead device costs one timeout, not two) and is idempotent; the context manager
+  closes (so vents) on any exit, exceptions included. A closed backend raises HardwareError on
+  :meth:`send`.
 """
 
 from __future__ import annotations
@@ -63,6 +65,7 @@ class ValveBackend(ABC):
         self._last = np.zeros(self.n_chambers)  # valves are assumed vented when opened
         self._t_last: float | None = None
         self._closed = False
+        self._needs_vent = True  # unknown state at opening: close() vents
 
     # ------------------------------------------------------------------ subclass hooks
     @abstractmethod
@@ -126,24 +129,29 @@ class ValveBackend(ABC):
                 raise SafetyStop(
                     f"slew limit {self.max_slew} bar/s exceeded: chamber {j} jumps "
                     f"{jump[j]:.4g} bar in {t - self._t_last:.4g} s; valves vented")
+        self._needs_vent = True  # before the write: part of it may reach the device
         self._write(p)
         self._last, self._t_last = p.copy(), t  # not the caller's array: it may change
 
     def vent(self) -> None:
-        """Set every chamber to 0 bar (no-op once closed: closing vented already)."""
+        """Set every chamber to 0 bar (no-op once closed: closing vented already). Counts as
+        the vent attempt :meth:`close` would make, whether it succeeds or raises."""
         if self._closed:
             return
         zeros = np.zeros(self.n_chambers)
+        self._needs_vent = False
         self._write(zeros)
         self._last, self._t_last = zeros, self.now()
 
     def close(self) -> None:
-        """Vent, then release the device. Idempotent; the device is released even if venting
-        fails (the vent's error is then raised)."""
+        """Vent (unless a vent was attempted since the last command), then release the
+        device. Idempotent; the device is released even if venting fails (the vent's error is
+        then raised)."""
         if self._closed:
             return
         try:
-            self.vent()
+            if self._needs_vent:
+                self.vent()
         finally:
             self._closed = True
             self._release()

@@ -2,7 +2,8 @@
 
 Run with the arm's chambers free to inflate (or disconnected): every valve, one at a time,
 ramps 0 -> ``ramp_to_bar`` -> 0 [bar] as a triangle over ``ramp_time`` [s]; all the others
-stay at 0. The valves are vented at the end and on any error.
+stay at 0. The valves are vented at the end, on any error, and on a stop signal (polled
+before every command when a :class:`~pcc_pin.hardware.signals.StopRequest` is given).
 """
 
 from __future__ import annotations
@@ -14,7 +15,8 @@ from typing import Any
 
 import numpy as np
 
-from ...errors import HardwareError, ParameterError
+from ...errors import HardwareError, ParameterError, SignalStop
+from ..signals import StopRequest
 from .modbus import ModbusValves
 
 
@@ -33,7 +35,8 @@ def check_valves(host: str, port: int = 502, n_chambers: int = 12, ramp_to_bar: 
                  register_map: Sequence[int] | None = None,
                  progress: Callable[[str], Any] | None = print, *, timeout: float = 0.5,
                  scale: float = 1000.0, p_max: float = 2.0,
-                 sleep: Callable[[float], Any] = time.sleep) -> dict[str, Any]:
+                 sleep: Callable[[float], Any] = time.sleep,
+                 stop: StopRequest | None = None) -> dict[str, Any]:
     """Connect, read back, ramp each valve in turn, vent; return what was read.
 
     Args:
@@ -44,6 +47,7 @@ def check_valves(host: str, port: int = 502, n_chambers: int = 12, ramp_to_bar: 
         rate_hz: command rate during the ramp [Hz].
         progress: called with one line per step (None: silent).
         sleep: waits between commands (tests pass a no-op).
+        stop: polled before every command; once set, the check vents and raises.
 
     Returns:
         ``{"host", "port", "unit_id", "registers", "initial_bar", "valves", "final_bar",
@@ -55,7 +59,7 @@ def check_valves(host: str, port: int = 502, n_chambers: int = 12, ramp_to_bar: 
     Raises:
         ParameterError: bad ramp arguments. HardwareError: the terminal failed; valves were
             vented if it still answered, and the partial report is on the exception's
-            ``report`` attribute.
+            ``report`` attribute. SignalStop: ``stop`` was set (valves vented).
     """
     if not 0 < ramp_to_bar <= p_max:
         raise ParameterError(f"ramp_to_bar must be in (0, {p_max}] bar, got {ramp_to_bar}")
@@ -71,6 +75,7 @@ def check_valves(host: str, port: int = 502, n_chambers: int = 12, ramp_to_bar: 
     say(f"connecting to {host}:{port} (unit {unit_id})")
     valves = ModbusValves(host, port, n_chambers=n_chambers, register_map=register_map,
                           unit_id=unit_id, scale=scale, timeout=timeout, p_max=p_max)
+    stopped: SignalStop | None = None
     try:
         report["registers"] = list(valves.register_map)
         report["initial_bar"] = valves.read_back().tolist()
@@ -82,6 +87,8 @@ def check_valves(host: str, port: int = 502, n_chambers: int = 12, ramp_to_bar: 
             command = np.zeros(n_chambers)
             peak_read = float("nan")
             for k, p in enumerate(ramp):
+                if stop is not None:
+                    stop.raise_if_requested(f"valves check stopped at valve {j + 1}")
                 command[j] = p
                 valves.send(command)
                 if k == peak_k:
@@ -102,11 +109,19 @@ def check_valves(host: str, port: int = 502, n_chambers: int = 12, ramp_to_bar: 
         exc.report = report  # type: ignore[attr-defined]
         say(f"error: {exc}; venting")
         raise
+    except SignalStop as exc:
+        stopped = exc
     finally:
         try:
-            valves.close()  # vents (again, or for the first time after an error)
+            valves.close()  # vents (unless the check's own vent was the last command)
+            vented = "valves vented"
         except HardwareError as exc:
             say(f"could not vent: {exc}")
+            vented = f"VENTING FAILED ({str(exc).splitlines()[0]}): check the valves"
+    if stopped is not None:
+        err = SignalStop(f"{stopped}; {vented}", stopped.signum)
+        err.report = report  # type: ignore[attr-defined]
+        raise err
     report["ok"] = bool(report["vented"] and all(v["ok"] for v in report["valves"]))
     say(f"vented; read back {report['final_bar']} bar; {'OK' if report['ok'] else 'FAILED'}")
     return report
