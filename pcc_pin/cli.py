@@ -104,17 +104,21 @@ def _cmd_view(args: argparse.Namespace) -> int:
 
 def _cmd_run(args: argparse.Namespace) -> int:
     from .hardware.commands import main_run
+    from .hardware.signals import deferred_signals
 
-    return main_run(args.config, dry_run=args.dry_run, duration=args.duration,
-                    log_path=args.log, verbose=args.verbose)
+    with deferred_signals(restore=not args.console):  # the console: until the process ends
+        return main_run(args.config, dry_run=args.dry_run, duration=args.duration,
+                        log_path=args.log, verbose=args.verbose)
 
 
 def _cmd_valves_check(args: argparse.Namespace) -> int:
     from .hardware.commands import main_valves_check
+    from .hardware.signals import deferred_signals
 
-    return main_valves_check(args.host, args.port, config_path=args.config,
-                             n_chambers=args.chambers, ramp_to_bar=args.ramp_to,
-                             verbose=args.verbose)
+    with deferred_signals(restore=not args.console):
+        return main_valves_check(args.host, args.port, config_path=args.config,
+                                 n_chambers=args.chambers, ramp_to_bar=args.ramp_to,
+                                 verbose=args.verbose)
 
 
 def _cmd_summary(args: argparse.Namespace) -> int:
@@ -232,6 +236,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
+        args.console = argv is None  # the console script: the process ends with the command
         return int(args.func(args) or 0)
     except SystemExit as exc:
         return int(exc.code or 0) if isinstance(exc.code, int) else 2

@@ -71,16 +71,18 @@ class RunStats:
         if n == 0:
             return
         per = log.period[np.isfinite(log.period)]
+        comp = log.compute[np.isfinite(log.compute)]  # NaN: the send never returned
         self.ticks += n
         self.misses += int(log.missed.sum())
         self.period_hist += np.histogram(per, _EDGES)[0]
-        self.compute_hist += np.histogram(log.compute, _EDGES)[0]
+        self.compute_hist += np.histogram(comp, _EDGES)[0]
         if per.size:
             self.period_max = max(self.period_max, float(per.max()))
             self.period_n += per.size
             self.period_sum += float(per.sum())
             self.period_sq += float(per @ per)
-        self.compute_max = max(self.compute_max, float(log.compute.max()))
+        if comp.size:
+            self.compute_max = max(self.compute_max, float(comp.max()))
         rms = log.tracking_rms()
         self.tip_sq += rms["tip"] ** 2 * n
         self.q_sq += rms["q"] ** 2 * n
@@ -130,8 +132,9 @@ class RunStats:
 class HardwareLog(Log):
     """:class:`~pcc_pin.control.closed_loop.Log` plus, per tick: ``wall`` start [s] since the
     loop's start, ``period`` [s] since the previous tick's start (NaN for the first),
-    ``compute`` [s] from the tick's start to the send returning, ``missed`` (the work ended
-    after the next deadline), ``pressures`` (T, m) [bar] sent, ``saturated`` (T, n).
+    ``compute`` [s] from the tick's start to the send returning (NaN: it never returned),
+    ``missed`` (the work ended after the next deadline), ``pressures`` (T, m) [bar] sent (or,
+    with a NaN compute time, being sent when the loop stopped), ``saturated`` (T, n).
 
     A log streamed to a file during the run comes back from the run with empty arrays (read
     them with :meth:`load`) and its :attr:`stats`; the summary uses those.
@@ -314,6 +317,10 @@ class TickRecorder:
         c["saturated"][k] = saturated
         self._k = k + 1
         self.rows += 1
+
+    def set_compute(self, seconds: float) -> None:
+        """The last tick's compute time [s] (tick start to the send returning)."""
+        self._col["compute"][self._k - 1] = seconds
 
     def set_missed(self, missed: bool) -> None:
         """Mark the last tick as a deadline miss; hand a full chunk over."""

@@ -4,7 +4,7 @@ One tick (:func:`run_loop`), at 100 Hz to 1 kHz::
 
     stop signal? -> frames.read() -> checks (shape, finite, stale, plausible) -> pipeline.tick
       (estimator, reference/IK, controller (17)) -> checks -> layout.allocate -> checks
-      (finite, slew) -> backend.send -> record -> frames.advance(period) (simulated only)
+      (finite, slew) -> record -> backend.send -> frames.advance(period) (simulated only)
 
 Scheduling (``realtime=True``): tick ``k`` starts at the deadline ``start + k * period``
 (``time.perf_counter``), reached by ``time.sleep`` to ``spin`` seconds before it and a busy
@@ -121,13 +121,16 @@ class _Run:
         alloc = self.layout.allocate(np.asarray(tick.tau_a, dtype=float))
         p = alloc.pressures
         wd.check_pressures(now, p)
+        # recorded before the send: a command that may have reached the valves is in the log
+        # (its compute time stays NaN if the send never returns)
+        self.recorder.add(t, tick, wall=begin - self.start, period=begin - self.prev_begin,
+                          compute=math.nan, pressures=p, saturated=alloc.saturated)
         timer.stage = "valves.send()"
         t2 = time.perf_counter()
         self.backend.send(p)
         sent = time.perf_counter()
         wd.sent(now, p)
-        self.recorder.add(t, tick, wall=begin - self.start, period=begin - self.prev_begin,
-                          compute=sent - begin, pressures=p, saturated=alloc.saturated)
+        self.recorder.set_compute(sent - begin)
         if rt:
             wd.check_call("valves.send()", sent - t2)
         if self.advance is not None:

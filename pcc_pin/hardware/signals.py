@@ -69,10 +69,13 @@ _active: StopRequest | None = None
 
 
 @contextmanager
-def deferred_signals() -> Iterator[StopRequest]:
+def deferred_signals(*, restore: bool = True) -> Iterator[StopRequest]:
     """Note SIGINT, SIGTERM and SIGHUP instead of acting on them, for the ``with`` body.
 
-    Yields the :class:`StopRequest` to poll; the previous handlers are restored on exit.
+    Yields the :class:`StopRequest` to poll; the previous handlers are restored on exit, unless
+    ``restore`` is False: then the signals stay ignored (the CLI, whose process ends with the
+    command: a late signal must not kill it between its cleanup and its exit, and Python's
+    own teardown puts back the default action of any Python handler, not of an ignored signal).
     """
     global _active
     if _active is not None:
@@ -89,4 +92,6 @@ def deferred_signals() -> Iterator[StopRequest]:
     finally:
         _active = None
         for s, handler in previous.items():
-            signal.signal(s, handler)
+            if not restore:
+                handler = signal.SIG_IGN
+            signal.signal(s, signal.SIG_DFL if handler is None else handler)
