@@ -100,12 +100,17 @@ def valve_values(writes: list[dict], n: int = 12) -> list[int]:
 
 def write_config(folder: Path, port: int, *, loop: dict | None = None,
                  backend: dict | None = None, frames: dict | None = None,
-                 extra: str = "") -> Path:
-    """examples/modbus.toml with the terminal's port, a short timeout and edits."""
+                 extra: str = "", strict: bool = False) -> Path:
+    """examples/modbus.toml with the terminal's port, a short timeout and edits. Unless
+    ``strict`` (the deadline faults: the example's defaults), ``loop.max_period = 0.5``: the
+    machine running the campaign may be shared, and a 100 ms hiccup must not decide a fault
+    about something else."""
     text = (ROOT / "examples" / "modbus.toml").read_text()
     text = text.replace("port = 5020", f"port = {port}").replace("timeout = 0.2",
                                                                   f"timeout = {TIMEOUT}")
     sections = _split(text)
+    if not strict:
+        sections["loop"]["max_period"] = 0.5
     for name, edits in (("loop", loop), ("backend", backend), ("frames", frames)):
         if edits is not None:
             if name == "frames":
@@ -309,6 +314,7 @@ def _judge(fault: Fault, out: Outcome) -> None:
 # ------------------------------------------------------------------------------- faults
 def _run(folder: Path, term: Terminal, *extra: str, duration: float = 5.0, **cfg: Any
          ) -> list[str]:
+    """``pcc-pin run`` of :func:`write_config` (``cfg``: its keywords)."""
     return ["run", str(write_config(folder, term.port, **cfg)), "--duration", str(duration),
             *extra]
 
@@ -441,13 +447,13 @@ def faults() -> list[Fault]:
               r"SIGINT received: valves check stopped at valve \d+; valves vented$",
               _when_running(_signal(signal.SIGINT), 1.2), log=False, quick=False),
         # the terminal
-        Fault("terminal answers in 150 ms", lambda f, t: _run(f, t),
+        Fault("terminal answers in 150 ms", lambda f, t: _run(f, t, strict=True),
               r"watchdog: deadline: valves\.send\(\) did not return within max_period 100 ms",
               terminal_args=("--delay", "0.15")),
-        Fault("terminal answers in 20 ms (100 Hz loop)", lambda f, t: _run(f, t),
+        Fault("terminal answers in 20 ms (100 Hz loop)", lambda f, t: _run(f, t, strict=True),
               r"watchdog: deadline: 10 consecutive deadline misses", quick=False,
               terminal_args=("--delay", "0.02")),
-        Fault("terminal stalls (SIGSTOP)", lambda f, t: _run(f, t),
+        Fault("terminal stalls (SIGSTOP)", lambda f, t: _run(f, t, strict=True),
               r"watchdog: .*(valves\.send\(\)|Modbus).*VENTING FAILED", _when_running(_stall),
               check=_stop_latency, vented=False),
         Fault("terminal dies (SIGKILL)", lambda f, t: _run(f, t),
@@ -461,7 +467,7 @@ def faults() -> list[Fault]:
               r"watchdog: hardware error: .*another client is writing to the terminal",
               _when_running(_intruder), vented=False, check=_loop_vented_last),
         # the process itself
-        Fault("pcc-pin frozen 1 s (SIGSTOP)", lambda f, t: _run(f, t),
+        Fault("pcc-pin frozen 1 s (SIGSTOP)", lambda f, t: _run(f, t, strict=True),
               r"watchdog: deadline: .*(since the last tick|did not return)",
               _when_running(_freeze)),
         Fault("pcc-pin killed (SIGKILL), terminal watchdog armed",

@@ -218,6 +218,26 @@ def test_recording_units_and_plausibility(tmp_path: Path) -> None:
             parse_config(raw, base_dir=tmp_path)
 
 
+def test_the_commented_examples_are_valid_and_true() -> None:
+    """examples/modbus.toml's commented keys (the deadline defaults, the terminal's watchdog,
+    the read-back, the plausibility tolerances) parse when uncommented, and the defaults they
+    quote are the defaults."""
+    import re
+
+    text = (EXAMPLES / "modbus.toml").read_text()
+    keys = ("max_period", "max_misses", "max_call_time", "read_back_every", "watchdog_writes",
+            "heartbeat_register", "base_tolerance", "base_tolerance_deg", "chord_tolerance")
+    pattern = r"^# (" + "|".join(keys) + r") = "
+    assert len(re.findall(pattern, text, flags=re.M)) == len(keys)
+    cfg = parse_config(tomllib.loads(re.sub(pattern, r"\1 = ", text, flags=re.M)))
+    default = load_config(EXAMPLES / "modbus.toml")
+    assert (cfg.loop.max_period, cfg.loop.max_misses, cfg.loop.max_call_time) == \
+        (default.loop.max_period, default.loop.max_misses, default.loop.max_call_time)
+    assert cfg.backend["watchdog_writes"] == [(4096, 100), (4097, 1)]
+    assert cfg.backend["heartbeat_register"] == 4098 and cfg.backend["read_back_every"] == 10
+    assert {k: cfg.frames[k] for k in keys[-3:]} == {k: default.frames[k] for k in keys[-3:]}
+
+
 def test_deep_toml_is_one_line(tmp_path: Path) -> None:
     deep = tmp_path / "deep.toml"
     deep.write_text("[loop]\nx = " + "[" * 20000 + "]" * 20000 + "\n")

@@ -89,11 +89,11 @@ def test_stats_match_numpy_on_the_arrays() -> None:
         chunked.add(part)
     for s in (whole, chunked):
         t = s.timing()
-        assert t["period_median"] == pytest.approx(np.median(log.period), rel=5e-3)
+        assert t["period_median"] == pytest.approx(np.median(log.period), rel=2e-3)
         assert t["period_p99"] == pytest.approx(np.percentile(log.period, 99), rel=1e-2)
         assert t["period_max"] == log.period.max()
         assert t["jitter"] == pytest.approx(log.period.std(), rel=1e-9)
-        assert t["compute_median"] == pytest.approx(np.median(log.compute), rel=5e-3)
+        assert t["compute_median"] == pytest.approx(np.median(log.compute), rel=2e-3)
         r, want = s.tracking_rms(), log.tracking_rms()
         assert r["tip"] == pytest.approx(want["tip"], rel=1e-9)
         assert r["q"] == pytest.approx(want["q"], rel=1e-9)

@@ -49,9 +49,10 @@ def server() -> Iterator[TerminalServer]:
 
 
 def _modbus_config(port: int, **loop: object):
+    """examples/modbus.toml on the test terminal; a lenient max_period (a shared machine)."""
     raw = tomllib.loads((EXAMPLES / "modbus.toml").read_text())
     raw["backend"].update(port=port, timeout=TIMEOUT)
-    raw["loop"].update(loop)
+    raw["loop"].update({"max_period": 0.5, **loop})
     return parse_config(raw)
 
 
@@ -312,7 +313,7 @@ def test_realtime_timing_is_recorded() -> None:
     assert np.all(np.diff(slots) >= 1) and slots[-1] <= 59 and log.wall[0] >= 0
     assert np.isnan(log.period[0])
     np.testing.assert_allclose(np.diff(log.wall), per, atol=1e-12)
-    assert s["period_median"] == pytest.approx(np.median(per), rel=5e-3)
+    assert s["period_median"] == pytest.approx(np.median(per), rel=2e-3)
     assert s["period_max"] == per.max() and s["misses"] == log.missed.sum()
     assert np.all(log.compute > 0) and log.realtime
     assert "period" in log.timing_table() and "deadline misses" in log.summary()

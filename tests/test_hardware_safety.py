@@ -51,8 +51,11 @@ def server() -> Iterator[TerminalServer]:
 
 
 def _modbus_raw(port: int, **backend: object) -> dict:
+    """examples/modbus.toml on the test terminal, with a lenient max_period (the machine is
+    shared: a 100 ms hiccup must not decide a test about something else)."""
     raw = copy.deepcopy(tomllib.loads((EXAMPLES / "modbus.toml").read_text()))
     raw["backend"].update(port=port, timeout=TIMEOUT, **backend)
+    raw["loop"]["max_period"] = 0.5
     return raw
 
 
@@ -224,13 +227,13 @@ class BlockingFrames(FrameSource):
     (30.0, r"^watchdog: deadline: frames\.read\(\) did not return within max_period 100 ms"),
 ])
 def test_a_blocking_frame_read_stops_the_loop(delay: float, match: str) -> None:
-    """At 100 Hz (max_period 100 ms, max_call_time 50 ms): a read of 70 ms is over its
+    """At 100 Hz (max_period 100 ms) with max_call_time 50 ms: a read of 70 ms is over its
     budget; a read that would block 30 s is interrupted by the deadline timer."""
     plant, arm, pipe, layout, valves, rig = _paper()
     t0 = time.perf_counter()
     with pytest.raises(SafetyStop, match=match) as info:
         run_loop(pipe, layout, valves, BlockingFrames(rig, 20, delay), rate_hz=100,
-                 duration=5.0)
+                 duration=5.0, limits=Limits(max_call_time=0.05))
     assert time.perf_counter() - t0 < 0.2 + 0.1 + MARGIN  # 19 ticks + the block, not 30 s
     assert info.value.log.t.size == 19
     np.testing.assert_array_equal(valves.last_sent, 0.0)
@@ -256,11 +259,11 @@ def test_a_frozen_process_stops_the_loop(monkeypatch: pytest.MonkeyPatch) -> Non
 
 
 def test_deadline_defaults_follow_the_rate() -> None:
-    assert Limits().resolved(100.0) == Limits(max_period=0.1, max_misses=10, max_call_time=0.05)
+    assert Limits().resolved(100.0) == Limits(max_period=0.1, max_misses=10, max_call_time=0.1)
     assert Limits().resolved(1000.0) == Limits(max_period=0.05, max_misses=100,
-                                               max_call_time=0.025)
-    cfg = parse_config(_modbus_raw(5020))
-    assert (cfg.loop.max_period, cfg.loop.max_misses, cfg.loop.max_call_time) == (0.1, 10, 0.05)
+                                               max_call_time=0.05)
+    cfg = parse_config(tomllib.loads((EXAMPLES / "modbus.toml").read_text()))
+    assert (cfg.loop.max_period, cfg.loop.max_misses, cfg.loop.max_call_time) == (0.1, 10, 0.1)
 
 
 # ---------------------------------------------------------------- the terminal: owners

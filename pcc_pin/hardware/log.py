@@ -3,7 +3,7 @@
 * :class:`HardwareLog`: the closed loop's :class:`~pcc_pin.control.closed_loop.Log` plus the
   loop's timing and the pressures sent, per tick; its summary (timing table, tracking RMS).
 * :class:`RunStats`: the summary's statistics, accumulated chunk by chunk in constant memory
-  (percentiles from a histogram with log-spaced bins, 0.5 % wide).
+  (percentiles from a histogram with log-spaced bins, 0.12 % wide).
 * :class:`TickRecorder`: what the loop writes into, one row per tick, in chunks of about one
   second: the statistics always; the rows kept in memory (``keep``), streamed to a file
   (``path``, a :class:`~pcc_pin.control.closed_loop.LogStream` written by a background thread
@@ -34,7 +34,16 @@ __all__ = ["HardwareLog", "LogWriteError", "RunStats", "TickRecorder", "row_byte
 
 _EXTRA = ("wall", "period", "compute", "missed", "pressures", "saturated")
 _TICK = ("q", "dq", "q_des", "dq_des", "tip", "tip_des", "tau_a")
-_EDGES = np.logspace(-7, 3, 10 * 500 + 1)  # [s] time histogram: 500 bins per decade
+_PER_DECADE, _LO_DECADE, _DECADES = 2000, -7, 10  # the time histograms' bins: 1e-7 .. 1e3 s
+_EDGES = np.logspace(_LO_DECADE, _LO_DECADE + _DECADES, _DECADES * _PER_DECADE + 1)  # [s]
+
+
+def _time_counts(seconds: np.ndarray) -> np.ndarray:
+    """Counts of ``seconds`` (finite, > 0) in the bins of :data:`_EDGES` (O(n): log-spaced;
+    np.histogram on 20000 edges would cost the loop ~0.4 ms per chunk)."""
+    k = np.floor((np.log10(np.maximum(seconds, 1e-300)) - _LO_DECADE) * _PER_DECADE)
+    k = np.clip(k, 0, _EDGES.size - 2).astype(np.intp)
+    return np.bincount(k, minlength=_EDGES.size - 1)
 
 
 def _row_dtype(nq: int, n_chambers: int, n_segments: int) -> np.dtype:
@@ -54,7 +63,8 @@ class RunStats:
     """Timing, tracking and pressure statistics of a run, accumulated chunk by chunk.
 
     Memory is constant: counts and sums, plus two histograms (period, compute time) whose
-    log-spaced bins give the percentiles to 0.5 %; maxima are exact.
+    log-spaced bins give the percentiles to 0.12 % (within the exact minimum and maximum);
+    maxima are exact.
     """
 
     def __init__(self) -> None:
@@ -62,6 +72,7 @@ class RunStats:
         self.period_hist = np.zeros(_EDGES.size - 1, np.int64)
         self.compute_hist = np.zeros(_EDGES.size - 1, np.int64)
         self.period_max = self.compute_max = self.peak_pressure = -math.inf
+        self.period_min = self.compute_min = math.inf
         self.period_n, self.period_sum, self.period_sq = 0, 0.0, 0.0
         self.tip_sq = self.q_sq = 0.0
 
@@ -74,15 +85,17 @@ class RunStats:
         comp = log.compute[np.isfinite(log.compute)]  # NaN: the send never returned
         self.ticks += n
         self.misses += int(log.missed.sum())
-        self.period_hist += np.histogram(per, _EDGES)[0]
-        self.compute_hist += np.histogram(comp, _EDGES)[0]
+        self.period_hist += _time_counts(per)
+        self.compute_hist += _time_counts(comp)
         if per.size:
             self.period_max = max(self.period_max, float(per.max()))
+            self.period_min = min(self.period_min, float(per.min()))
             self.period_n += per.size
             self.period_sum += float(per.sum())
             self.period_sq += float(per @ per)
         if comp.size:
             self.compute_max = max(self.compute_max, float(comp.max()))
+            self.compute_min = min(self.compute_min, float(comp.min()))
         rms = log.tracking_rms()
         self.tip_sq += rms["tip"] ** 2 * n
         self.q_sq += rms["q"] ** 2 * n
@@ -98,12 +111,13 @@ class RunStats:
         return s
 
     @staticmethod
-    def _quantile(hist: np.ndarray, p: float) -> float:
+    def _quantile(hist: np.ndarray, p: float, lo: float, hi: float) -> float:
         total = int(hist.sum())
         if total == 0:
             return math.nan
         k = int(np.searchsorted(np.cumsum(hist), p / 100 * total, side="left"))
-        return float(np.sqrt(_EDGES[k] * _EDGES[k + 1]))  # the bin's geometric centre
+        centre = float(np.sqrt(_EDGES[k] * _EDGES[k + 1]))  # the bin's geometric centre
+        return min(max(centre, lo), hi)
 
     def timing(self) -> dict[str, float]:
         """Median/p99/max of the period and the compute time [s], jitter (std of the
@@ -111,12 +125,14 @@ class RunStats:
         mean = self.period_sum / self.period_n if self.period_n else math.nan
         var = self.period_sq / self.period_n - mean ** 2 if self.period_n else math.nan
         nan_max = (lambda x: x if x > -math.inf else math.nan)  # noqa: E731
-        return {"period_median": self._quantile(self.period_hist, 50),
-                "period_p99": self._quantile(self.period_hist, 99),
+        per = (self.period_hist, self.period_min, self.period_max)
+        comp = (self.compute_hist, self.compute_min, self.compute_max)
+        return {"period_median": self._quantile(per[0], 50, *per[1:]),
+                "period_p99": self._quantile(per[0], 99, *per[1:]),
                 "period_max": nan_max(self.period_max),
                 "jitter": math.sqrt(max(var, 0.0)) if self.period_n else math.nan,
-                "compute_median": self._quantile(self.compute_hist, 50),
-                "compute_p99": self._quantile(self.compute_hist, 99),
+                "compute_median": self._quantile(comp[0], 50, *comp[1:]),
+                "compute_p99": self._quantile(comp[0], 99, *comp[1:]),
                 "compute_max": nan_max(self.compute_max),
                 "misses": self.misses, "ticks": self.ticks}
 

@@ -23,7 +23,9 @@ A condition raises :class:`Trip` with a one-line reason; the loop then vents and
 Defaults derived from the rate ``f`` [Hz] (:meth:`Limits.resolved`): ``max_period = max(10/f,
 0.05 s)``, a few valve time constants and a quarter of the paper arm's ~5 Hz natural period,
 the longest a set-point stays unsupervised; ``max_misses = max(10, 0.1 s * f)``, 0.1 s of a loop
-unable to hold its rate; ``max_call_time = max_period / 2``.
+unable to hold its rate; ``max_call_time = max_period`` (the timer's bound; set it lower to
+stop on a single slow call sooner: a loaded desktop answers a localhost request in 60 ms now
+and then, which is why the default is not tighter).
 """
 
 from __future__ import annotations
@@ -90,7 +92,7 @@ class Limits:
         """These limits with the defaults filled in for ``rate_hz``."""
         mp = self.default_max_period(rate_hz) if self.max_period is None else self.max_period
         mm = max(10, math.ceil(0.1 * rate_hz)) if self.max_misses is None else self.max_misses
-        mc = mp / 2 if self.max_call_time is None else self.max_call_time
+        mc = mp if self.max_call_time is None else self.max_call_time
         return replace(self, max_period=mp, max_misses=mm, max_call_time=mc)
 
 

@@ -123,7 +123,7 @@ class LoopConfig:
     realtime: bool  # False: as fast as possible (simulated frames only)
     max_period: float = 0.1  # [s] tick start to tick start longer -> stop (real time)
     max_misses: int = 10  # this many consecutive deadline misses -> stop (real time)
-    max_call_time: float = 0.05  # [s] one frame read or valve write longer -> stop
+    max_call_time: float = 0.1  # [s] one frame read or valve write longer -> stop
 
 
 @dataclass(frozen=True)
