@@ -545,6 +545,109 @@ def _lost(F: Any, k: int) -> None:
         F[2] = float("nan")
 
 
+# ---------------------------------------------------------------------------- measures
+def measure_stall(timeout: float, max_period: float | None, n: int = 5) -> list[float]:
+    """Seconds from SIGSTOP of the terminal to run_hardware's SafetyStop (in this process: the
+    failed request and the one vent attempt, no process exit), ``n`` times."""
+    import tomllib
+
+    from pcc_pin.errors import SafetyStop
+    from pcc_pin.hardware.config import parse_config
+    from pcc_pin.hardware.rig import run_hardware
+
+    out = []
+    for _ in range(n):
+        with tempfile.TemporaryDirectory() as tmp:
+            term = Terminal(Path(tmp))
+            raw = tomllib.loads((ROOT / "examples" / "modbus.toml").read_text())
+            raw["backend"].update(port=term.port, timeout=timeout)
+            if max_period is not None:
+                raw["loop"].update(max_period=max_period)
+            stalled: dict[str, float] = {}
+
+            def stall(term: Terminal = term, stalled: dict[str, float] = stalled) -> None:
+                stalled["t"] = time.monotonic()
+                term.proc.send_signal(signal.SIGSTOP)
+
+            threading.Timer(0.5, stall).start()
+            try:
+                run_hardware(parse_config(raw), duration=10.0)
+            except SafetyStop:
+                out.append(time.monotonic() - stalled["t"])
+            finally:
+                term.stop()
+    return out
+
+
+def measure_sigkill(n: int = 5) -> list[tuple[int, int]]:
+    """(commands the terminal received, ticks in the log) after SIGKILL at a random moment
+    1.2 .. 3.2 s into a 100 Hz run: the log's loss is what was not yet in a complete chunk."""
+    import random
+
+    rows = []
+    for _ in range(n):
+        with tempfile.TemporaryDirectory() as tmp:
+            delay = random.uniform(1.2, 3.2)
+            fault = Fault("SIGKILL", lambda f, t: _run(f, t), r".*",
+                          _when_running(lambda p, t: p.kill(), delay), one_line=False,
+                          vented=False)
+            out = run_fault(fault, Path(tmp))
+            rows.append((out.writes, out.ticks or 0))  # no vent: the process died
+    return rows
+
+
+def measure_memory(seconds: float) -> tuple[float, float, int]:
+    """Peak resident memory [MB] of ``pcc-pin run`` streaming ``seconds`` of a 1 kHz loop
+    (simulated valves and arm, as fast as possible), its wall time [s] and the log's size."""
+    with tempfile.TemporaryDirectory() as tmp:
+        sections = _split((ROOT / "examples" / "dry_run.toml").read_text())
+        sections["backend"] = {"kind": "simulated"}
+        sections["frames"] = {"kind": "simulated"}
+        sections["loop"]["realtime"] = False
+        cfg = Path(tmp) / "long.toml"
+        cfg.write_text(_join(sections))
+        t0 = time.monotonic()
+        proc = subprocess.Popen([sys.executable, "-m", "pcc_pin.cli", "run", str(cfg),
+                                 "--duration", str(seconds), "--log", f"{tmp}/long.log"],
+                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        peak = 0.0
+        while proc.poll() is None:
+            try:
+                status = Path(f"/proc/{proc.pid}/status").read_text()
+                kb = int(re.search(r"VmRSS:\s+(\d+)", status).group(1))  # type: ignore[union-attr]
+                peak = max(peak, kb / 1024)
+            except (OSError, AttributeError):
+                pass
+            time.sleep(0.2)
+        if proc.returncode:
+            raise RuntimeError(proc.stderr.read() if proc.stderr else "failed")
+        return peak, time.monotonic() - t0, Path(f"{tmp}/long.log").stat().st_size
+
+
+def measures(say: Callable[[str], Any] = print) -> None:
+    import statistics
+
+    from pcc_pin.hardware.commands import configure_logging
+
+    configure_logging(verbose=False)  # the in-process runs: pymodbus as quiet as in the CLI
+
+    for timeout, max_period in ((0.2, None), (0.2, 1.0), (0.5, 2.0), (1.0, 3.0)):
+        lat = measure_stall(timeout, max_period)
+        mp = "default 0.1 s" if max_period is None else f"{max_period:g} s"
+        say(f"stalled terminal, timeout {timeout:g} s, max_period {mp}: stop after "
+            f"{', '.join(f'{1e3 * x:.0f}' for x in lat)} ms (median "
+            f"{1e3 * statistics.median(lat):.0f} ms; bound 2 x timeout + 50 ms = "
+            f"{1e3 * (2 * timeout + 0.05):.0f} ms)")
+    rows = measure_sigkill()
+    say("SIGKILL mid-run at 100 Hz: commands received / ticks in the log: "
+        + ", ".join(f"{a} / {b}" for a, b in rows)
+        + f" (lost at most {max(a - b for a, b in rows)} ticks; one chunk = 100)")
+    for seconds in (30.0, 300.0):
+        peak, wall, size = measure_memory(seconds)
+        say(f"streamed run, {seconds:g} s at 1 kHz ({int(seconds * 1000)} ticks): peak RSS "
+            f"{peak:.0f} MB, log {size / 1e6:.0f} MB, {wall:.0f} s wall")
+
+
 # ------------------------------------------------------------------------------- main
 def campaign(selected: list[Fault], repeat: int = 1, say: Callable[[str], Any] = print
              ) -> list[Outcome]:
@@ -584,6 +687,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true", help="the test module's subset")
     ap.add_argument("--repeat", type=int, default=1, help="run every fault N times")
     ap.add_argument("--only", help="comma-separated substrings of fault names")
+    ap.add_argument("--measure", action="store_true", help="also the closing note's figures")
     args = ap.parse_args(argv)
     selected = [f for f in faults() if f.quick or not args.quick]
     if args.only:
@@ -592,6 +696,9 @@ def main(argv: list[str] | None = None) -> int:
     outcomes = campaign(selected, args.repeat)
     print()
     print(table(outcomes))
+    if args.measure:
+        print()
+        measures()
     return 0 if all(not o.problems for o in outcomes) else 1
 
 

@@ -27,3 +27,22 @@ def test_fault(fault: fault_campaign.Fault, tmp_path: Path) -> None:
     folder.mkdir()
     out = fault_campaign.run_fault(fault, folder)
     assert not out.problems, f"{fault.name}: {out.problems}; stderr: {out.stderr!r}"
+
+
+@pytest.mark.parametrize("verbose", [False, True])
+def test_third_party_loggers_are_silent_unless_verbose(verbose: bool) -> None:
+    """No terminal at the port: pymodbus logs "Connection to ... failed" as an error; stderr
+    shows it only with --verbose, else just the one line."""
+    import socket
+    import subprocess
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    argv = [sys.executable, "-m", "pcc_pin.cli", "valves", "check", "--host", "127.0.0.1",
+            "--port", str(port), *(["--verbose"] if verbose else [])]
+    r = subprocess.run(argv, capture_output=True, text=True, timeout=30)
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 2 and lines[-1].startswith("pcc-pin: error: cannot connect")
+    pymodbus = [line for line in lines if "pymodbus" in line and "Connection to" in line]
+    assert (len(pymodbus) >= 1 and len(lines) >= 2) if verbose else lines == lines[-1:]

@@ -22,7 +22,7 @@ from .config.sections import frame_check
 from .frames import FrameSource, PlantFrames, ReplayFrames
 from .log import HardwareLog, TickRecorder, row_bytes
 from .loop import run_loop
-from .signals import deferred_signals
+from .signals import StopRequest, deferred_signals
 from .valves import ChamberLayout, CsvValves, ModbusValves, SimulatedValves, ValveBackend
 from .watchdog import Limits, first_line
 
@@ -196,6 +196,27 @@ def check_duration(config: Config, duration: float | None) -> float:
     return float(dur)
 
 
+def _open_io(cfg: Config, plant: Plant | None, recorder: TickRecorder, stop: StopRequest
+             ) -> tuple[FrameSource, ValveBackend]:
+    """Open the frames, then the valves (last: nothing is sent before everything else is
+    ready); on any failure close what was opened and discard the log (the run never
+    started)."""
+    try:
+        frames = open_frames(cfg, plant)
+        try:
+            stop.raise_if_requested("before the run: nothing sent")
+            backend = open_backend(cfg, plant)
+        except BaseException:
+            frames.close()
+            raise
+    except BaseException:
+        recorder.discard()
+        raise
+    if isinstance(frames, SimulatedRig):
+        frames.attach(backend)
+    return frames, backend
+
+
 def run_hardware(config: Config | str | Path, *, dry_run: bool = False,
                  duration: float | None = None, realtime: bool | None = None,
                  csv_path: str | Path | None = None, log_path: str | Path | None = None,
@@ -235,19 +256,7 @@ def run_hardware(config: Config | str | Path, *, dry_run: bool = False,
         meta = {"config": cfg.source, "dry_run": dry_run, "backend": cfg.backend.kind,
                 "frames": cfg.frames.kind}
         recorder = open_recorder(cfg, dur, log_path=log_path, keep=keep, realtime=rt, meta=meta)
-        try:
-            frames = open_frames(cfg, plant)
-            try:
-                stop.raise_if_requested("before the run: nothing sent")
-                backend = open_backend(cfg, plant)
-            except BaseException:
-                frames.close()
-                raise
-        except BaseException:
-            recorder.discard()  # the run never started: no log
-            raise
-        if isinstance(frames, SimulatedRig):
-            frames.attach(backend)
+        frames, backend = _open_io(cfg, plant, recorder, stop)
         ok = False
         try:
             try:

@@ -30,6 +30,27 @@ def _ramp(ramp_to_bar: float, ramp_time: float, rate_hz: float) -> np.ndarray:
     return ramp_to_bar * (1.0 - np.abs(2.0 * s - 1.0))
 
 
+def _ramp_one(valves: ModbusValves, j: int, ramp: np.ndarray, step: float, tol: float,
+              sleep: Callable[[float], Any], stop: StopRequest | None) -> dict[str, Any]:
+    """Ramp valve ``j`` (the others at 0), one command every ``step`` [s]; its report entry."""
+    peak_k = int(np.argmax(ramp))
+    command = np.zeros(valves.n_chambers)
+    peak_read = float("nan")
+    for k, p in enumerate(ramp):
+        if stop is not None:
+            stop.raise_if_requested(f"valves check stopped at valve {j + 1}")
+        command[j] = p
+        valves.send(command)
+        if k == peak_k:
+            peak_read = float(valves.read_back()[j])
+        sleep(step)
+    end_read = float(valves.read_back()[j])
+    return {"chamber": j, "register": valves.register_map[j],
+            "peak_sent_bar": float(ramp[peak_k]), "peak_read_bar": peak_read,
+            "end_read_bar": end_read,
+            "ok": abs(peak_read - ramp[peak_k]) <= tol and abs(end_read) <= tol}
+
+
 def check_valves(host: str, port: int = 502, n_chambers: int = 12, ramp_to_bar: float = 0.3,
                  ramp_time: float = 1.0, rate_hz: float = 50, unit_id: int = 1,
                  register_map: Sequence[int] | None = None,
@@ -68,7 +89,6 @@ def check_valves(host: str, port: int = 502, n_chambers: int = 12, ramp_to_bar: 
                              f"{rate_hz}")
     say = progress if progress is not None else (lambda _msg: None)
     ramp = _ramp(ramp_to_bar, ramp_time, rate_hz)
-    peak_k = int(np.argmax(ramp))
     tol = 1.0 / scale  # one register count [bar]
     report: dict[str, Any] = {"host": host, "port": port, "unit_id": unit_id, "valves": [],
                               "vented": False, "ok": False}
@@ -81,27 +101,13 @@ def check_valves(host: str, port: int = 502, n_chambers: int = 12, ramp_to_bar: 
         report["initial_bar"] = valves.read_back().tolist()
         say(f"read back {n_chambers} registers: {report['initial_bar']} bar")
         for j in range(n_chambers):
-            addr = valves.register_map[j]
-            say(f"valve {j + 1}/{n_chambers} (register {addr}): ramp 0 -> {ramp_to_bar} -> 0 bar "
-                f"over {ramp_time} s")
-            command = np.zeros(n_chambers)
-            peak_read = float("nan")
-            for k, p in enumerate(ramp):
-                if stop is not None:
-                    stop.raise_if_requested(f"valves check stopped at valve {j + 1}")
-                command[j] = p
-                valves.send(command)
-                if k == peak_k:
-                    peak_read = float(valves.read_back()[j])
-                sleep(1.0 / rate_hz)
-            end_read = float(valves.read_back()[j])
-            ok = abs(peak_read - ramp[peak_k]) <= tol and abs(end_read) <= tol
-            report["valves"].append({"chamber": j, "register": addr,
-                                     "peak_sent_bar": float(ramp[peak_k]),
-                                     "peak_read_bar": peak_read, "end_read_bar": end_read,
-                                     "ok": ok})
-            say(f"  read {peak_read:.3f} bar at the peak, {end_read:.3f} bar at the end: "
-                f"{'ok' if ok else 'MISMATCH'}")
+            say(f"valve {j + 1}/{n_chambers} (register {valves.register_map[j]}): ramp 0 -> "
+                f"{ramp_to_bar} -> 0 bar over {ramp_time} s")
+            entry = _ramp_one(valves, j, ramp, 1.0 / rate_hz, tol, sleep, stop)
+            report["valves"].append(entry)
+            say(f"  read {entry['peak_read_bar']:.3f} bar at the peak, "
+                f"{entry['end_read_bar']:.3f} bar at the end: "
+                f"{'ok' if entry['ok'] else 'MISMATCH'}")
         valves.vent()
         report["final_bar"] = valves.read_back().tolist()
         report["vented"] = bool(all(abs(p) <= tol for p in report["final_bar"]))

@@ -51,6 +51,25 @@ def _unit_keyword(client: Any) -> str:
     return "device_id" if "device_id" in params else "slave"
 
 
+def _terminal_settings(valve_registers: list[int], watchdog_writes: Sequence[tuple[int, int]],
+                       heartbeat_register: int | None, read_back_every: int
+                       ) -> list[tuple[int, int]]:
+    """The checked watchdog writes (module docstring), or ParameterError naming the setting."""
+    arm_writes = [(int(a), int(v)) for a, v in watchdog_writes]
+    extra = [a for a, _ in arm_writes] + ([] if heartbeat_register is None
+                                          else [int(heartbeat_register)])
+    if not all(0 <= a <= _U16_MAX for a in extra) or not all(
+            0 <= v <= _U16_MAX for _, v in arm_writes):
+        raise ParameterError(f"watchdog_writes and heartbeat_register must be addresses and "
+                             f"values in [0, 65535], got {arm_writes}, {heartbeat_register}")
+    if heartbeat_register is not None and heartbeat_register in valve_registers:
+        raise ParameterError(f"heartbeat_register {heartbeat_register} is a valve's register")
+    if not (isinstance(read_back_every, (int, np.integer)) and read_back_every >= 0):
+        raise ParameterError(f"read_back_every must be an integer >= 0, got "
+                             f"{read_back_every!r}")
+    return arm_writes
+
+
 class ModbusValves(ValveBackend):
     """Proportional valves behind a Modbus/TCP valve terminal.
 
@@ -101,20 +120,8 @@ class ModbusValves(ValveBackend):
                                  f"in [0, 65535], got {register_map!r}")
         if len(set(regs)) != len(regs):
             raise ParameterError(f"register_map has repeated addresses: {regs}")
-        arm_writes = [(int(a), int(v)) for a, v in watchdog_writes]
-        extra = [a for a, _ in arm_writes] + ([] if heartbeat_register is None
-                                              else [int(heartbeat_register)])
-        if not all(0 <= a <= _U16_MAX for a in extra) or not all(
-                0 <= v <= _U16_MAX for _, v in arm_writes):
-            raise ParameterError(f"watchdog_writes and heartbeat_register must be addresses "
-                                 f"and values in [0, 65535], got {arm_writes}, "
-                                 f"{heartbeat_register}")
-        if heartbeat_register is not None and heartbeat_register in regs:
-            raise ParameterError(f"heartbeat_register {heartbeat_register} is a valve's "
-                                 f"register")
-        if not (isinstance(read_back_every, (int, np.integer)) and read_back_every >= 0):
-            raise ParameterError(f"read_back_every must be an integer >= 0, got "
-                                 f"{read_back_every!r}")
+        arm_writes = _terminal_settings(regs, watchdog_writes, heartbeat_register,
+                                        read_back_every)
         self.host, self.port, self.unit_id = host, int(port), int(unit_id)
         self.register_map = [int(r) for r in regs]
         self.contiguous = all(r == regs[0] + k for k, r in enumerate(regs))
