@@ -6,6 +6,8 @@ with its backend replaced by simulated valves, at 1 kHz and at 100 Hz for ``--du
 seconds each. Prints the median and 99th-percentile period, the compute time (tick start to
 the send returning), deadline misses and tracking RMS, and, as a baseline, the same scheduler
 (sleep, then spin to each deadline) running an empty loop: what the machine itself allows.
+The deadline watchdog is relaxed (``max_period`` 1 s, ``max_misses`` 10^6): this measures the
+timing a loaded machine gives, where the defaults would stop the loop.
 
 Usage: ``python scripts/bench_hardware_loop.py [--duration S] [--plant pcc|discretized]
 [--rates 1000,100]``
@@ -59,7 +61,8 @@ def main(argv: list[str] | None = None) -> int:
     raw["frames"] = {"kind": "simulated"}
     rows = []
     for rate in (float(r) for r in args.rates.split(",")):
-        raw["loop"].update(rate_hz=rate, duration=args.duration, realtime=True)
+        raw["loop"].update(rate_hz=rate, duration=args.duration, realtime=True, max_period=1.0,
+                           max_misses=1_000_000)
         log = run_hardware(parse_config(raw))
         s, r = log.timing(), log.tracking_rms()
         rows.append((rate, s, r))

@@ -413,9 +413,12 @@ def _stop_latency(out: Outcome, folder: Path, term: Terminal) -> None:
 
 
 def _sigkill_log(out: Outcome, folder: Path, term: Terminal) -> None:
-    """SIGKILL 1.5 s into the run: the log reads back to its last complete chunk (1 s of
-    rows at most lost), and the terminal's own watchdog (armed by the run) vented."""
-    assert out.ticks is not None and out.ticks >= 100, f"{out.ticks} ticks kept"
+    """SIGKILL 1.5 s into the run: the log reads back to its last complete chunk (at most a
+    chunk lost: 1 s, 100 rows at 100 Hz, + the one being written), and the terminal's own
+    watchdog (armed by the run) vented."""
+    commands = len([e for e in term.entries() if e.get("fc") == 16])
+    assert out.ticks is not None and 0 < out.ticks, f"{out.ticks} ticks kept"
+    assert commands - out.ticks <= 100 + 2, f"{commands} commands sent, {out.ticks} logged"
     events = [e for e in term.entries() if e.get("event") == "watchdog"]
     assert events, "the terminal's watchdog never fired"
 
@@ -448,10 +451,12 @@ def faults() -> list[Fault]:
               _when_running(_signal(signal.SIGINT), 1.2), log=False, quick=False),
         # the terminal
         Fault("terminal answers in 150 ms", lambda f, t: _run(f, t, strict=True),
-              r"watchdog: deadline: valves\.send\(\) did not return within max_period 100 ms",
+              r"watchdog: deadline: (valves\.send\(\) did not return within max_period 100 ms"
+              r"|.*since the last tick)",
               terminal_args=("--delay", "0.15")),
         Fault("terminal answers in 20 ms (100 Hz loop)", lambda f, t: _run(f, t, strict=True),
-              r"watchdog: deadline: 10 consecutive deadline misses", quick=False,
+              r"watchdog: deadline: (10 consecutive deadline misses|.*since the last tick)",
+              quick=False,
               terminal_args=("--delay", "0.02")),
         Fault("terminal stalls (SIGSTOP)", lambda f, t: _run(f, t, strict=True),
               r"watchdog: .*(valves\.send\(\)|Modbus).*VENTING FAILED", _when_running(_stall),

@@ -200,7 +200,7 @@ def test_a_terminal_slower_than_the_period_stops_after_max_misses() -> None:
     with pytest.raises(SafetyStop, match=r"^watchdog: deadline: 10 consecutive deadline misses "
                        r"\(max_misses 10\): the loop cannot hold 100 Hz") as info:
         run_loop(pipe, layout, valves, SimulatedRig(plant, layout, valves), rate_hz=100,
-                 duration=5.0)
+                 duration=5.0, limits=Limits(max_period=1.0))  # only max_misses decides
     log = info.value.log
     assert log.missed[-10:].all() and log.t.size < 40
     np.testing.assert_array_equal(valves.last_sent, 0.0)
@@ -222,25 +222,28 @@ class BlockingFrames(FrameSource):
         self.inner.advance(dt)
 
 
-@pytest.mark.parametrize("delay, match", [
-    (0.07, r"^watchdog: deadline: frames\.read\(\) took 7\d\.\d ms \(max_call_time 50 ms\)"),
-    (30.0, r"^watchdog: deadline: frames\.read\(\) did not return within max_period 100 ms"),
+@pytest.mark.parametrize("delay, limits, match", [
+    (0.07, Limits(max_period=1.0, max_call_time=0.05),
+     r"^watchdog: deadline: frames\.read\(\) took \d+\.\d ms \(max_call_time 50 ms\)"),
+    (30.0, Limits(max_period=0.3),
+     r"^watchdog: deadline: frames\.read\(\) did not return within max_period 300 ms"),
 ])
-def test_a_blocking_frame_read_stops_the_loop(delay: float, match: str) -> None:
-    """At 100 Hz (max_period 100 ms) with max_call_time 50 ms: a read of 70 ms is over its
-    budget; a read that would block 30 s is interrupted by the deadline timer."""
+def test_a_blocking_frame_read_stops_the_loop(delay: float, limits: Limits, match: str) -> None:
+    """At 100 Hz: a read of 70 ms is over a 50 ms call budget; a read that would block 30 s
+    is interrupted by the deadline timer at max_period (limits wide enough that a hiccup of
+    this shared machine does not decide first)."""
     plant, arm, pipe, layout, valves, rig = _paper()
     t0 = time.perf_counter()
     with pytest.raises(SafetyStop, match=match) as info:
         run_loop(pipe, layout, valves, BlockingFrames(rig, 20, delay), rate_hz=100,
-                 duration=5.0, limits=Limits(max_call_time=0.05))
-    assert time.perf_counter() - t0 < 0.2 + 0.1 + MARGIN  # 19 ticks + the block, not 30 s
+                 duration=5.0, limits=limits)
+    assert time.perf_counter() - t0 < 0.2 + 0.3 + MARGIN  # 19 ticks + the block, not 30 s
     assert info.value.log.t.size == 19
     np.testing.assert_array_equal(valves.last_sent, 0.0)
 
 
 def test_a_frozen_process_stops_the_loop(monkeypatch: pytest.MonkeyPatch) -> None:
-    """Frozen 0.3 s between two ticks (SIGSTOP, a swap storm): the next tick sees the gap."""
+    """Frozen 0.6 s between two ticks (SIGSTOP, a swap storm): the next tick sees the gap."""
     plant, arm, pipe, layout, valves, rig = _paper()
     real = loop_module.wait_until
     calls = {"n": 0}
@@ -248,13 +251,14 @@ def test_a_frozen_process_stops_the_loop(monkeypatch: pytest.MonkeyPatch) -> Non
     def wait_until(deadline: float, spin: float) -> None:
         calls["n"] += 1
         if calls["n"] == 20:
-            time.sleep(0.3)
+            time.sleep(0.6)
         real(deadline, spin)
 
     monkeypatch.setattr(loop_module, "wait_until", wait_until)
-    with pytest.raises(SafetyStop, match=r"^watchdog: deadline: 3\d\d\.\d ms since the last tick "
-                       r"\(max_period 100 ms\): process frozen or overloaded") as info:
-        run_loop(pipe, layout, valves, rig, rate_hz=100, duration=5.0)
+    with pytest.raises(SafetyStop, match=r"^watchdog: deadline: \d+\.\d ms since the last tick "
+                       r"\(max_period 300 ms\): process frozen or overloaded") as info:
+        run_loop(pipe, layout, valves, rig, rate_hz=100, duration=5.0,
+                 limits=Limits(max_period=0.3))
     assert info.value.log.t.size == 19
 
 

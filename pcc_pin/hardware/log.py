@@ -18,6 +18,7 @@ import math
 import queue
 import signal
 import threading
+import time
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any, ClassVar
@@ -286,7 +287,9 @@ class _Writer:
 
 
 class TickRecorder:
-    """One row per tick, in chunks of about ``chunk_s`` seconds (see the module docstring).
+    """One row per tick, in chunks of ``chunk_s`` seconds of the loop (``rate_hz * chunk_s``
+    rows), in real time also handed over after ``chunk_s`` of wall time at the latest (a loop
+    skipping deadlines fills a chunk more slowly): see the module docstring.
 
     Args:
         arm: the controller's arm (segments, coordinates, lengths, base for the log).
@@ -303,6 +306,8 @@ class TickRecorder:
         self.dtype = _row_dtype(arm.nq, n_chambers, arm.n_segments)
         self.chunk_rows = max(1, math.ceil(rate_hz * chunk_s))
         self.keep, self.path = keep, None if path is None else Path(path)
+        self.realtime, self.chunk_s = realtime, float(chunk_s)
+        self._t_flush = time.monotonic()
         self.stats = RunStats()
         self._kept: list[np.ndarray] = []
         self._head = HardwareLog(**{k: np.zeros((0,) + self.dtype[k].shape, self.dtype[k].base)
@@ -341,7 +346,8 @@ class TickRecorder:
     def set_missed(self, missed: bool) -> None:
         """Mark the last tick as a deadline miss; hand a full chunk over."""
         self._col["missed"][self._k - 1] = missed
-        if self._k == self.chunk_rows:
+        if self._k == self.chunk_rows or (
+                self.realtime and time.monotonic() - self._t_flush >= self.chunk_s):
             self._flush()
 
     def check(self) -> None:
@@ -354,6 +360,7 @@ class TickRecorder:
         return _with_rows(self._head, rows)
 
     def _flush(self) -> None:
+        self._t_flush = time.monotonic()
         rows = self._buf[:self._k]
         if rows.size:
             self.stats.add(self._chunk_log(rows))
