@@ -146,7 +146,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         reference = lemniscate
     else:
         def reference(t: float):
-            return posture_reference(t, arm.n_segments)
+            return posture_reference(t, arm.n_segments, arm.coordinates)
     log = run_closed_loop(plant, arm, reference, duration=args.duration, rate_hz=args.rate)
     print(format_table({args.plant: tracking_table(log, settle=min(10.0, args.duration / 2))}))
     if args.reference == "posture":

@@ -170,13 +170,10 @@ def test_divergence_is_caught():
                         progress=False, max_moment=0.01)
 
 
-def test_scalar_phi_theta_conversions_match_a_known_path():
-    """phi(t), theta(t) -> c(t) by the formula; rates and accelerations come back."""
-    from pcc_pin.model.conversions import (
-        phi_theta_accelerations,
-        phi_theta_rates,
-        xy_to_phi_theta,
-    )
+def test_online_phi_theta_conversions_match_a_known_path():
+    """phi(t), theta(t) -> c(t) by the formula; the chart's regularised rates and
+    accelerations come back (to (eps/theta)^2)."""
+    from pcc_pin.model.charts import PhiThetaChart
 
     t, h = 0.7, 1e-4
 
@@ -192,10 +189,10 @@ def test_scalar_phi_theta_conversions_match_a_known_path():
     ddq = (path(t + h) - 2 * path(t) + path(t - h)) / h**2
     dc = (c(t + h) - c(t - h)) / (2 * h)
     ddc = (c(t + h) - 2 * c(t) + c(t - h)) / h**2
-    back = xy_to_phi_theta(c(t), previous=q + 0.01)
+    back, dback, ddback = PhiThetaChart().from_curvature(c(t), dc, ddc, previous=q + 0.01)
     assert np.allclose(back, q, atol=1e-12)
-    assert np.allclose(phi_theta_rates(back, dc), dq, atol=1e-6)
-    assert np.allclose(phi_theta_accelerations(back, dq, ddc), ddq, atol=1e-4)
+    assert np.allclose(dback, dq, atol=1e-6)
+    assert np.allclose(ddback, ddq, atol=1e-4)
 
 
 @pytest.mark.parametrize("damping", [0.0, 0.05])

@@ -159,9 +159,12 @@ def test_cross_section_checks(tmp_path: Path) -> None:
     np.testing.assert_allclose(x, 0.0)  # blended from straight
     x, dx, _ = cfg.make_reference()(1.0)
     np.testing.assert_allclose(x, [0.1, 0.0, 0.0, 0.2])
-    explicit["reference"] = {"kind": "posture"}
-    with pytest.raises(ConfigError, match=r"^reference\.kind: 'posture' .*phi_theta"):
-        parse_config(explicit)
+    explicit["reference"] = {"kind": "posture"}  # (24) is in (phi, theta): converted
+    x, dx, _ = parse_config(explicit).make_reference()(0.5)
+    phi = np.pi + np.cos(1.0 + np.array([0.0, np.pi / 3]))  # eq. (24) at t = 0.5 s
+    theta = 0.2 - 0.2 * np.cos(np.pi * 0.5)
+    np.testing.assert_allclose(x[0::2], theta * np.cos(phi), atol=1e-15)
+    np.testing.assert_allclose(x[1::2], theta * np.sin(phi), atol=1e-15)
 
 
 def test_file_errors(tmp_path: Path) -> None:

@@ -74,3 +74,11 @@ def test_cli_bad_input_is_one_line_and_nonzero(args, tmp_path):
     lines = [line for line in r.stderr.splitlines() if line.strip()]
     assert len(lines) == 1 and lines[0].startswith("pcc-pin: error"), r.stderr
     assert "Traceback" not in r.stderr
+
+
+def test_unknown_preset_is_a_pccpin_error_listing_the_presets():
+    from pcc_pin.model.presets import PRESETS
+
+    with pytest.raises(PccPinError, match="unknown arm 'nope'") as info:
+        load_arm("nope")
+    assert all(name in str(info.value) for name in PRESETS)

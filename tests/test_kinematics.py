@@ -78,7 +78,7 @@ def test_map_and_jacobian_against_finite_differences():
         assert np.abs(arm.augmented_jacobian_dot(q, dq) - dJ).max() < 1e-7
 
 
-def test_tip_acceleration_bias_is_the_time_derivative_of_the_jacobian():
+def test_tip_kinematics_bias_is_the_time_derivative_of_the_jacobian():
     arm = load_arm("katzschmann2019-sim")
     q, dq = random_q(4, 2.0), RNG.normal(size=8)
     h = 1e-6
@@ -87,8 +87,8 @@ def test_tip_acceleration_bias_is_the_time_derivative_of_the_jacobian():
         e = np.zeros(8)
         e[k] = 1e-5
 
-        def col(qq):
+        def col(qq, e=e):
             return (chain(qq + e, arm.lengths, arm.base)[-1][:3, 3]
                     - chain(qq - e, arm.lengths, arm.base)[-1][:3, 3]) / 2e-5
         Jdot[:, k] = (col(q + h * dq) - col(q - h * dq)) / (2 * h)
-    assert np.abs(arm.tip_acceleration_bias(q, dq) - Jdot @ dq).max() < 1e-4
+    assert np.abs(arm.tip_kinematics(q, dq)[1] - Jdot @ dq).max() < 1e-4

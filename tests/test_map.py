@@ -4,7 +4,7 @@ import mpmath as mp
 import numpy as np
 import pytest
 
-from pcc_pin.model.augmented import shape_functions, shape_functions_array
+from pcc_pin.model.shapes import shape_functions, shape_functions_array
 
 mp.mp.dps = 40
 

@@ -16,7 +16,7 @@ from conftest import arc_transform, chain, com_positions
 from scipy.integrate import solve_ivp
 
 from pcc_pin import SoftArm
-from pcc_pin.errors import NonFiniteError, ShapeError
+from pcc_pin.errors import NonFiniteError, ParameterError, ShapeError
 from pcc_pin.model.charts import PhiThetaChart
 from pcc_pin.model.conversions import phi_theta_to_theta_xy, theta_xy_to_phi_theta
 from pcc_pin.model.presets import hanging_base
@@ -318,7 +318,8 @@ def test_conversion_continuous_through_straight():
     prev = np.array([phi0, 0.2])
     for s in np.linspace(0.2, -0.2, 41):
         xy = np.array([s * np.cos(phi0), s * np.sin(phi0)])
-        qpt, dqpt = theta_xy_to_phi_theta(xy, np.array([-np.cos(phi0), -np.sin(phi0)]), prev)
+        qpt, dqpt = theta_xy_to_phi_theta(xy, np.array([-np.cos(phi0), -np.sin(phi0)]),
+                                           previous=prev)
         assert abs(qpt[0] - phi0) < 1e-12 and abs(qpt[1] - s) < 1e-12
         assert abs(dqpt[0]) < 1e-9 and abs(dqpt[1] + 1) < 1e-12
         prev = qpt
@@ -342,7 +343,7 @@ def test_conversion_at_exactly_straight():
 
 
 def test_conversion_errors_name_the_argument():
-    with pytest.raises(ShapeError, match="q"):
+    with pytest.raises(ShapeError, match="^c "):
         theta_xy_to_phi_theta([0.1, 0.2, 0.3])
     with pytest.raises(ShapeError, match="dq"):
         phi_theta_to_theta_xy([0.1, 0.2], [0.1, 0.2, 0.3, 0.4])
@@ -350,7 +351,7 @@ def test_conversion_errors_name_the_argument():
         theta_xy_to_phi_theta([0.1, 0.2], previous=[0.0])
     with pytest.raises(NonFiniteError, match="q"):
         phi_theta_to_theta_xy([np.nan, 0.2])
-    with pytest.raises(NonFiniteError, match="dq"):
+    with pytest.raises(NonFiniteError, match="^dc "):
         theta_xy_to_phi_theta([0.1, 0.2], [np.inf, 0.0])
     with pytest.raises(ShapeError, match="q"):
         phi_theta_to_theta_xy("ab")
@@ -480,3 +481,25 @@ def test_segment_functions_against_high_precision():
             worst = max(worst, err)
             assert err < 1e-13, (th, k, err)
     print(f"worst relative error {worst:.1e}")
+
+
+def test_one_naming_rule_for_estimates_and_the_controller():
+    """The estimator's conversion and the controller's alignment pick the same name, by the
+    distance that weighs phi by theta^2 (not the plain one): near straight a 0.3 rad change
+    of theta matters more than a pi change of phi."""
+    from pcc_pin.model.charts import get_chart
+
+    chart = get_chart("phi_theta")
+    ref = np.array([0.0, 0.05])  # nearly straight
+    # the names (1.94, 0.05) and (-1.2, -0.05): the plain distance flips to save 0.74 rad of
+    # phi; the weighted one keeps theta (a 0.1 rad jump of theta outweighs it when straight)
+    q = np.array([np.pi - 1.2, 0.05])
+    plain = min(((q[0], q[1]), (q[0] - np.pi, -q[1])),
+                key=lambda r: (r[0] - ref[0]) ** 2 + (r[1] - ref[1]) ** 2)
+    named, _ = chart.align(q, np.zeros(2), ref)
+    back = chart.from_curvature(chart.to_curvature(q), previous=ref)
+    np.testing.assert_allclose(named, back, atol=1e-14)
+    assert named[1] == pytest.approx(0.05)
+    assert plain[1] == pytest.approx(-0.05)
+    with pytest.raises(ParameterError, match="coordinates must be one of"):
+        get_chart("polar")

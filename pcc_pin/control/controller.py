@@ -3,25 +3,20 @@
     tau_a = A(q)^-1 ( B qdd_d + C(q, qd) qd_d + G + K q_d + D(q) qd_d
                       + K_P (q_d - q) + K_D (qd_d - qd) )                    (17)
 
-In ``phi_theta`` three things keep it finite and stable near straight (MODEL.md, control
-notes): the measured ``q`` is compared in the representative ``(phi, theta)`` or
-``(phi + pi, -theta)`` nearest the desired one; the phi gains scale with ``theta^2`` (as phi's
-inertia and ``D`` do); and ``A_i^-1 = Rot(phi) diag(-1/sin(theta), 1)`` uses the damped
-``s / (s^2 + eps^2 exp(-s^2 / eps^2))`` for ``1/s``, ``s = sin(theta)``: exact to 1e-7 once
-``|s| > 4 eps``, zero at straight, never above ``0.74 / eps``. (The plain damped inverse
-``s / (s^2 + eps^2)`` biased the phi moment by 6 % at theta = 0.2, a steady phi offset.) In ``theta_xy`` none of that is needed: ``A`` is
-invertible when straight and the gains are plain.
+What depends on the coordinates comes from the arm's chart (``docs/model.md``): in
+``phi_theta`` the measured ``q`` is compared under the name ``(phi, theta)`` or
+``(phi + pi, -theta)`` nearest the desired one, the phi gains scale with ``theta^2`` (as phi's
+inertia and ``D`` do), and ``A^-1`` is damped near straight; in ``theta_xy`` none of that is
+needed.
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 
 import numpy as np
 
 from ..model.arm import SoftArm
-from ..model.conversions import nearest_representative
 from ..validation import as_vector
 
 #: Eq. (23): the paper's gains for its 3-segment arm, on phi only [N m/rad], [N m s/rad].
@@ -60,7 +55,7 @@ class PccController:
     Args:
         arm: the controller's model.
         kp, kd: diagonal gains (2n,) [N m/rad], [N m s/rad]; default :func:`default_gains`.
-        eps: regularisation of ``1/sin(theta)`` in ``phi_theta`` [-].
+        eps: regularisation of a singular ``A`` (``phi_theta``'s ``1/sin(theta)``) [-].
     """
 
     def __init__(self, arm: SoftArm, kp: Sequence[float] | None = None,
@@ -71,25 +66,12 @@ class PccController:
         self.kd = dkd if kd is None else as_vector(kd, arm.nq, "kd")
         self.eps = float(eps)
         self._K = arm.stiffness_matrix()
-        # constant in theta_xy (beta I per segment); configuration-dependent in phi_theta
-        self._D = arm.damping_matrix(np.zeros(arm.nq)) if arm.coordinates == "theta_xy" else None
+        self._D = arm.damping_matrix(np.zeros(arm.nq)) if arm.chart.constant_damping else None
 
     def align(self, q: np.ndarray, dq: np.ndarray, q_des: np.ndarray
               ) -> tuple[np.ndarray, np.ndarray]:
-        """``(q, qd)`` renamed to the representative nearest ``q_des`` (``phi_theta`` only).
-
-        ``(phi, theta)`` and ``(phi + pi, -theta)`` are one shape; under the second name the
-        theta rate changes sign too.
-        """
-        if self.arm.coordinates != "phi_theta":
-            return q, dq
-        q, dq = q.copy(), dq.copy()
-        for i in range(self.arm.n_segments):
-            p, t = nearest_representative(q[2 * i], q[2 * i + 1], q_des[2 * i], q_des[2 * i + 1])
-            if t != q[2 * i + 1]:
-                dq[2 * i + 1] = -dq[2 * i + 1]
-            q[2 * i], q[2 * i + 1] = p, t
-        return q, dq
+        """``(q, qd)`` under the name of their shape nearest ``q_des`` (the chart's rule)."""
+        return self.arm.chart.align(q, dq, q_des)
 
     def generalized_force(self, q: np.ndarray, dq: np.ndarray, q_des: np.ndarray,
                           dq_des: np.ndarray, ddq_des: np.ndarray) -> np.ndarray:
@@ -98,29 +80,14 @@ class PccController:
         u = arm.feedforward(q, dq, dq_des, ddq_des) + self._K @ q_des
         u += (arm.damping_matrix(q) if self._D is None else self._D) @ dq_des
         kp, kd = self.kp, self.kd
-        if arm.coordinates == "phi_theta":
-            scale = np.ones(arm.nq)
-            scale[0::2] = q[1::2] ** 2
+        scale = arm.chart.gain_scale(q)
+        if scale is not None:
             kp, kd = kp * scale, kd * scale
         return u + kp * (q_des - q) + kd * (dq_des - dq)
 
     def solve_actuation(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """``tau_a`` with ``A(q) tau_a = u``, damped near straight in ``phi_theta``."""
-        out = np.empty_like(u)
-        if self.arm.coordinates == "phi_theta":
-            e2 = self.eps * self.eps
-            for i in range(self.arm.n_segments):
-                a, b = u[2 * i], u[2 * i + 1]
-                phi, st = q[2 * i], math.sin(q[2 * i + 1])
-                x = -a * st / (st * st + e2 * math.exp(-st * st / e2))
-                c, s = math.cos(phi), math.sin(phi)
-                out[2 * i], out[2 * i + 1] = c * x - s * b, s * x + c * b
-            return out
-        for i, ((a11, a12), (a21, a22)) in enumerate(self.arm.actuation_blocks(q).tolist()):
-            det = a11 * a22 - a12 * a21  # sin(theta)/theta: 1 when straight
-            x, y = u[2 * i], u[2 * i + 1]
-            out[2 * i], out[2 * i + 1] = (a22 * x - a12 * y) / det, (a11 * y - a21 * x) / det
-        return out
+        """``tau_a`` with ``A(q) tau_a = u`` (regularised by ``eps`` where ``A`` is singular)."""
+        return self.arm.chart.solve_actuation(q, u, self.eps)
 
     def torque(self, q: np.ndarray, dq: np.ndarray, q_des: np.ndarray, dq_des: np.ndarray,
                ddq_des: np.ndarray, aligned: bool = False) -> np.ndarray:

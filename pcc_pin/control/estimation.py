@@ -1,4 +1,4 @@
-"""State estimation from motion capture (eqs. 19-20, robust form of MODEL.md).
+"""State estimation from motion capture (eqs. 19-20 in a robust form, ``docs/model.md``).
 
 From the world frames ``T_0 .. T_n`` of ``S_0 .. S_n``: ``T^i_{i-1} = T_{i-1}^-1 T_i`` (19),
 its rotation ``R = exp([w])`` with ``w = (-theta_y, theta_x, 0)`` gives the curvature vector
@@ -17,7 +17,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import NonFiniteError, ShapeError
-from ..model.conversions import phi_theta_rates, xy_to_phi_theta
+from ..model.charts import Coordinates, get_chart
 
 
 def _check_frames(frames: Sequence[np.ndarray], n_segments: int | None) -> np.ndarray:
@@ -35,7 +35,8 @@ def _check_frames(frames: Sequence[np.ndarray], n_segments: int | None) -> np.nd
     return F
 
 
-def curvature_from_frames(frames: Sequence[np.ndarray], n_segments: int | None = None) -> np.ndarray:
+def curvature_from_frames(frames: Sequence[np.ndarray], n_segments: int | None = None
+                          ) -> np.ndarray:
     """``[theta_x1, theta_y1, ...]`` from the ``n+1`` world frames."""
     return _curvatures(_check_frames(frames, n_segments))
 
@@ -50,17 +51,16 @@ def _curvatures(F: np.ndarray) -> np.ndarray:
     return out
 
 
-def estimate_configuration(frames: Sequence[np.ndarray], coordinates: str = "phi_theta",
+def estimate_configuration(frames: Sequence[np.ndarray], coordinates: Coordinates = "phi_theta",
                            previous: np.ndarray | None = None) -> np.ndarray:
     """``q`` (2n,) from the ``n+1`` world frames ``S_0..S_n``.
 
-    In ``phi_theta`` with ``previous``, the representative nearest it is returned (no jumps of
-    pi or 2 pi in phi as theta passes 0); without, theta is in [0, pi) and phi in (-pi, pi].
+    Where the chart has several names for a shape (``phi_theta``), the one nearest
+    ``previous`` is returned (no jumps of pi or 2 pi in phi as theta passes 0); without it,
+    theta is in [0, pi) and phi in (-pi, pi].
     """
-    c = curvature_from_frames(frames)
-    if coordinates == "theta_xy":
-        return c
-    return xy_to_phi_theta(c, previous)
+    return get_chart(coordinates).from_curvature(curvature_from_frames(frames),
+                                                 previous=previous)
 
 
 class ConfigurationEstimator:
@@ -68,20 +68,20 @@ class ConfigurationEstimator:
 
     Velocity: finite differences of the curvature vectors of successive frames (smooth through
     straight, unlike phi; the tip's too, as :attr:`tip_velocity`), optionally through a
-    first-order low-pass filter (``cutoff_hz``;
-    None: raw differences, right for noise-free simulation; set one for real motion capture).
-    A plain filter rather than a Kalman filter: the differences of motion capture at
-    100 Hz-1 kHz are already good, and it has one obvious knob. In ``phi_theta`` the rates
-    are mapped through the chosen representative, ``theta' = c . (cos phi, sin phi)``,
-    ``phi' = theta (cos phi c_y' - sin phi c_x') / (theta^2 + eps^2)`` (``eps`` =
-    ``conversions.PHI_RATE_EPS``): differencing phi itself would spike each time the estimate renames
-    the shape near straight.
+    first-order low-pass filter (``cutoff_hz``; None: raw differences, right for noise-free
+    simulation; set one for real motion capture). A plain filter rather than a Kalman filter:
+    the differences of motion capture at 100 Hz-1 kHz are already good, and it has one obvious
+    knob. The curvature vectors and their rates are handed to the chart
+    (``chart.from_curvature``): in ``phi_theta`` under the name nearest the last estimate, with
+    regularised phi rates (differencing phi itself would spike each time the estimate renames
+    the shape near straight).
     """
 
-    def __init__(self, n_segments: int, coordinates: str = "phi_theta",
+    def __init__(self, n_segments: int, coordinates: Coordinates = "phi_theta",
                  cutoff_hz: float | None = None) -> None:
         self.n_segments = n_segments
-        self.coordinates = coordinates
+        self.chart = get_chart(coordinates)
+        self.coordinates = self.chart.name
         self.cutoff_hz = cutoff_hz
         self.reset()
 
@@ -114,9 +114,5 @@ class ConfigurationEstimator:
         dc = self._dx[:-3]
         self.tip = x[-3:].copy()  # S_n's origin [m], as seen
         self.tip_velocity = self._dx[-3:].copy()
-        if self.coordinates == "theta_xy":
-            self.q, self.dq = c, dc.copy()
-        else:
-            self.q = xy_to_phi_theta(c, self.q)
-            self.dq = phi_theta_rates(self.q, dc)
+        self.q, self.dq = self.chart.from_curvature(c, dc, previous=self.q)
         return self.q.copy(), self.dq.copy()

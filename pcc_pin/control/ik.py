@@ -21,12 +21,6 @@ from __future__ import annotations
 import numpy as np
 
 from ..model.arm import SoftArm
-from ..model.conversions import (
-    phi_theta_accelerations,
-    phi_theta_rates,
-    phi_theta_to_theta_xy,
-    xy_to_phi_theta,
-)
 
 
 class TipIK:
@@ -35,16 +29,16 @@ class TipIK:
     Args:
         arm: the model.
         kp: position gain [1/s^2] (the paper's lambda); kd: velocity gain [1/s].
-        damping: lambda of the damped pseudo-inverse [m].
+        pinv_damping: lambda of the damped pseudo-inverse [m].
         null_damping: k_null [1/s].
     """
 
     def __init__(self, arm: SoftArm, kp: float = 100.0, kd: float = 20.0,
-                 damping: float = 0.02, null_damping: float = 5.0) -> None:
+                 pinv_damping: float = 0.02, null_damping: float = 5.0) -> None:
         self.arm = arm
-        self.model = arm if arm.coordinates == "theta_xy" else arm.replace(coordinates="theta_xy")
+        self._xy_arm = arm.with_coordinates("theta_xy")  # where the integration runs
         self.kp, self.kd = float(kp), float(kd)
-        self.damping, self.null_damping = float(damping), float(null_damping)
+        self.pinv_damping, self.null_damping = float(pinv_damping), float(null_damping)
         self.reset(np.zeros(arm.nq))
 
     def reset(self, q: np.ndarray, dq: np.ndarray | None = None) -> None:
@@ -52,10 +46,7 @@ class TipIK:
         q = np.array(q, dtype=float)
         dq = np.zeros(self.arm.nq) if dq is None else np.array(dq, dtype=float)
         self.q, self.dq = q, dq
-        if self.arm.coordinates == "theta_xy":
-            self.c, self.dc = q.copy(), dq.copy()
-        else:
-            self.c, self.dc = phi_theta_to_theta_xy(q, dq)
+        self.c, self.dc = self.arm.chart.to_curvature(q, dq)
 
     def update(self, dt: float, tip: np.ndarray, p_d: np.ndarray, dp_d: np.ndarray,
                ddp_d: np.ndarray, tip_velocity: np.ndarray | None = None
@@ -64,20 +55,17 @@ class TipIK:
         measured velocity [m/s], used in place of the model's ``J qd_d``); returns the new
         ``(q_d, qd_d, qdd_d)``."""
         c, dc = self.c, self.dc
-        J, bias = self.model.tip_kinematics(c, dc)
+        J, bias = self._xy_arm.tip_kinematics(c, dc)
         Jdc = J @ dc
         v = Jdc if tip_velocity is None else tip_velocity
         a = ddp_d + self.kd * (dp_d - v) + self.kp * (p_d - tip) - bias
-        Jp = J.T @ _inverse_spd3(J @ J.T, self.damping ** 2)
+        Jp = J.T @ _inverse_spd3(J @ J.T, self.pinv_damping ** 2)
         ddc = Jp @ a - self.null_damping * (dc - Jp @ Jdc)
         self.dc = dc + dt * ddc
         self.c = c + dt * self.dc
-        if self.arm.coordinates == "theta_xy":
-            self.q, self.dq = self.c.copy(), self.dc.copy()
-            return self.c.copy(), self.dc.copy(), ddc
-        self.q = xy_to_phi_theta(self.c, self.q)
-        self.dq = phi_theta_rates(self.q, self.dc)
-        return self.q.copy(), self.dq.copy(), phi_theta_accelerations(self.q, self.dq, ddc)
+        self.q, self.dq, ddq = self.arm.chart.from_curvature(self.c, self.dc, ddc,
+                                                              previous=self.q)
+        return self.q.copy(), self.dq.copy(), ddq
 
 
 def _inverse_spd3(A: np.ndarray, reg: float) -> np.ndarray:

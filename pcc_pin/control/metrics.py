@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 
+from ..model.charts import get_chart
 from .closed_loop import Log
 
 
@@ -36,9 +37,7 @@ def tracking_table(log: Log, settle: float = 10.0) -> dict[str, float]:
 def segment_rms(log: Log, after: float = 2.0) -> np.ndarray:
     """Per-coordinate RMS of ``q - q_des`` for ``t >= after`` [rad], shape (2n,)."""
     m = log.window(after)
-    e = log.q[m] - log.q_des[m]
-    if log.coordinates == "phi_theta":  # compare phi modulo 2 pi
-        e[:, 0::2] = (e[:, 0::2] + math.pi) % (2 * math.pi) - math.pi
+    e = get_chart(log.coordinates).difference(log.q[m], log.q_des[m])
     return np.sqrt(np.mean(e ** 2, axis=0))
 
 

@@ -79,11 +79,6 @@ class ControlPipeline:
         self._t0: float | None = None
         self._t_prev = 0.0
 
-    def check_base(self, frames: Sequence[np.ndarray], atol: float = 1e-6) -> None:
-        if np.abs(np.asarray(frames[0]) - self.arm.base).max() > atol:
-            raise InputError("the plant's S_0 (first frame) differs from arm.base: give the arm "
-                             f"base=\n{np.round(np.asarray(frames[0]), 6)}")
-
     def tick(self, t: float, frames: Sequence[np.ndarray], stamp: float | None = None) -> Tick:
         """Frames seen at time ``t`` [s] -> segment moments and everything in between.
 
@@ -93,7 +88,7 @@ class ControlPipeline:
         q, dq = self.estimator.update(t if stamp is None else stamp, frames)
         tip = self.estimator.tip
         if self._t0 is None:
-            self.check_base(frames)
+            self.arm.check_base(frames[0], "the plant")
             self._t0 = self._t_prev = t
             self.ik.reset(q)
             if self.kind == "tip" and self.blend_time > 0:

@@ -11,6 +11,8 @@ from collections.abc import Callable
 
 import numpy as np
 
+from ..model.charts import Coordinates, convert
+
 Reference = Callable[[float], tuple[np.ndarray, np.ndarray, np.ndarray]]
 
 
@@ -23,9 +25,11 @@ def lemniscate(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return p, dp, ddp
 
 
-def posture_reference(t: float, n_segments: int = 3) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def posture_reference(t: float, n_segments: int = 3, coordinates: Coordinates = "phi_theta"
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Eq. (24): ``phi_i = pi + cos(2 t + (i-1) pi/3)``, ``theta_i = 0.2 - 0.2 cos(pi t)``
-    for ``t <= 1`` s and 0.4 after; ``q = [phi_1, theta_1, ...]`` [rad]."""
+    for ``t <= 1`` s and 0.4 after, ``q = [phi_1, theta_1, ...]`` [rad]; converted to
+    ``coordinates`` (the same shapes, rates and accelerations)."""
     q, dq, ddq = (np.zeros(2 * n_segments) for _ in range(3))
     for i in range(n_segments):
         a = 2 * t + i * math.pi / 3
@@ -37,7 +41,7 @@ def posture_reference(t: float, n_segments: int = 3) -> tuple[np.ndarray, np.nda
             ddq[2 * i + 1] = 0.2 * math.pi ** 2 * c
         else:
             q[2 * i + 1] = 0.4
-    return q, dq, ddq
+    return convert(q, dq, ddq, "phi_theta", coordinates)
 
 
 def blend(reference: Reference, start: np.ndarray, duration: float) -> Reference:

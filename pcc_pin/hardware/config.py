@@ -355,7 +355,7 @@ class Config:
         """The reference callable ``t -> (x, dx, ddx)``."""
         ref, n = self.reference, self.arm.n_segments
         if ref.kind == "posture":
-            return lambda t: posture_reference(t, n)
+            return lambda t: posture_reference(t, n, self.arm.coordinates)
         if ref.kind == "lemniscate":
             return lemniscate
         q = np.zeros(self.arm.nq) if ref.q is None else ref.q.copy()
@@ -366,9 +366,8 @@ class Config:
 
         if ref.blend_time <= 0:
             return hold
-        start = np.zeros(self.arm.nq)  # from straight (the arm at rest, vented)
-        if self.arm.coordinates == "phi_theta":
-            start[0::2] = q[0::2]  # straight with the target's phi: only theta moves
+        # from straight (the arm at rest, vented), named nearest the target: only the bend moves
+        start = self.arm.chart.from_curvature(np.zeros(self.arm.nq), previous=q)
         return blend(hold, start, ref.blend_time)
 
     def make_controller(self) -> PccController:
@@ -474,9 +473,6 @@ def _controller(raw: Mapping[str, Any], arm: SoftArm) -> ControllerConfig:
 def _reference(raw: Mapping[str, Any], arm: SoftArm) -> ReferenceConfig:
     v = _kinded(raw, "reference", {"blend_time": number(0, 600, default=5.0)}, {
         "posture": {}, "lemniscate": {}, "hold": {"q": numbers(size=arm.nq, default=None)}})
-    if v["kind"] == "posture" and arm.coordinates != "phi_theta":
-        raise ConfigError("reference.kind: 'posture' (24) is written in phi_theta; set "
-                          "arm.coordinates = 'phi_theta'")
     if v["kind"] == "posture" and "blend_time" in _section(raw, "reference"):
         raise ConfigError("reference.blend_time: not used with reference.kind = 'posture' "
                           "(it starts straight)")
@@ -550,9 +546,11 @@ def _backend_frames(raw: Mapping[str, Any], arm: SoftArm, layout: ChamberLayout,
         if frames.shape[1] != arm.n_segments + 1:
             raise ConfigError(f"frames.path: expected {arm.n_segments + 1} frames per sample "
                               f"(S_0..S_{arm.n_segments}), got {frames.shape[1]}")
-        if np.all(np.isfinite(frames[0, 0])) and np.abs(frames[0, 0] - arm.base).max() > 1e-6:
-            raise ConfigError("frames.path: the recording's S_0 differs from arm.base "
-                              "(set arm.base)")
+        if np.all(np.isfinite(frames[0, 0])):
+            try:
+                arm.check_base(frames[0, 0], "the recording")
+            except PccPinError as exc:
+                raise ConfigError(f"frames.path: {exc} (set arm.base)") from None
         f["path"] = str(path)
     return SectionConfig(bkind, b), SectionConfig(fkind, f)
 

@@ -52,6 +52,7 @@ import numpy as np
 from ..control.closed_loop import Log, _Recorder
 from ..control.estimation import ConfigurationEstimator
 from ..control.pipeline import ControlPipeline
+from ..model.charts import get_chart
 from ..errors import ConfigError, HardwareError, InputError, SafetyStop
 from ..sim.plant import Plant
 from .config import RATE_RANGE, Config, SectionConfig, load_config
@@ -149,12 +150,8 @@ class HardwareLog(Log):
         meaningless when straight)."""
         if not self.t.size:
             return {"tip": math.nan, "q": math.nan}
-        q, qd = self.q, self.q_des
-        if self.coordinates == "phi_theta":
-            def xy(a: np.ndarray) -> np.ndarray:
-                return np.concatenate([a[:, 1::2] * np.cos(a[:, 0::2]),
-                                       a[:, 1::2] * np.sin(a[:, 0::2])], axis=1)
-            q, qd = xy(q), xy(qd)
+        chart = get_chart(self.coordinates)
+        q, qd = chart.to_curvature(self.q), chart.to_curvature(self.q_des)
         return {"tip": float(np.sqrt(np.mean(self.tip_error ** 2))),
                 "q": float(np.sqrt(np.mean((q - qd) ** 2)))}
 

@@ -80,9 +80,6 @@ AXES: dict[str, tuple[float, float]] = {
 #: Neighbouring windows whose correlation the covariance accounts for (they overlap by half).
 NEWEY_WEST_LAGS = 2
 
-#: Largest difference tolerated between the plant's ``S_0`` and ``arm.base`` [m, or 1].
-BASE_TOLERANCE = 1e-6
-
 #: A segment bent beyond this [rad] stops the run: the estimator (eqs. 19-20) is exact only
 #: below pi, where the rotation's logarithm wraps.
 MAX_BEND = 0.9 * math.pi
@@ -325,22 +322,13 @@ def _schedule(amps: np.ndarray, axes: Sequence[tuple[float, float]], segments: s
     return out
 
 
-def _check_base(frames: Sequence[np.ndarray], arm: SoftArm) -> None:
-    S0 = np.asarray(frames[0], dtype=float)
-    if S0.shape != (4, 4) or not np.allclose(S0, arm.base, atol=BASE_TOLERANCE, rtol=0):
-        raise ParameterError(
-            "arm.base differs from the plant's base frame S_0 (plant.frames()[0]): "
-            f"arm.base = {np.round(arm.base, 6).tolist()}, plant S_0 = "
-            f"{np.round(S0, 6).tolist()}; build the arm with the plant's base")
-
-
 def _run(plant: Plant, arm: SoftArm, levels: list[np.ndarray], steps: int, dt: float,
          bar: _Progress) -> tuple[np.ndarray, np.ndarray]:
     """Reset, hold each level for ``steps`` steps: ``q`` at every sample ``(N, 2n)`` (in
     ``theta_xy``) and the moment held over every interval ``(N - 1, 2n)``."""
     plant.reset()
     frames = plant.frames()
-    _check_base(frames, arm)
+    arm.check_base(frames[0], "the plant")
     n = arm.n_segments
     Q = np.empty((len(levels) * steps + 1, 2 * n))
     Q[0] = estimate_configuration(frames, "theta_xy")

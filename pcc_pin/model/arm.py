@@ -23,17 +23,15 @@ import pinocchio as pin
 
 from ..errors import NonFiniteError, ParameterError
 from ..validation import as_transform, as_vector, per_segment
-from .charts import COORDINATES, Chart, Point, get_chart
+from .charts import Chart, Coordinates, Point, get_chart
 from .kinematics import chain_frames
-
-#: Added to ``B``'s phi_i diagonal, times ``mu_i L_i^2``, in :meth:`SoftArm.forward_dynamics`
-#: in ``phi_theta``: B loses rank in phi_i at theta_i = 0 (the phi inertia of a segment bent by
-#: about 6e-8 rad), where phi_i's equation reads 0 = 0. Small enough to leave energy conserved
-#: to ~1e-12 (a floor of 1e-12 showed up as a 3e-6 relative energy swing in the test).
-PHI_INERTIA_FLOOR = 1e-16
 
 #: From this many segments on, ``Jm^T X Jm`` is formed block by block (dense is faster below).
 BLOCKS_FROM = 6
+
+#: Largest difference [m, or 1 for the rotation] accepted between a plant's or a recording's
+#: ``S_0`` and ``arm.base`` (:meth:`SoftArm.check_base`).
+BASE_TOLERANCE = 1e-6
 
 
 class SoftArm:
@@ -47,7 +45,13 @@ class SoftArm:
         damping: ``beta_i`` [N m s / rad], >= 0.
         base: 4x4 world placement of ``S_0`` (identity: z up).
         gravity: world gravity [m / s^2].
-        coordinates: ``"phi_theta"`` (the paper's) or ``"theta_xy"`` (curvature vector).
+        coordinates: ``"phi_theta"`` (the paper's) or ``"theta_xy"`` (curvature vector); see
+            :mod:`pcc_pin.model.charts` and ``docs/model.md``.
+
+    Attributes:
+        chart: the :class:`~pcc_pin.model.charts.Chart` of ``coordinates``: everything that
+            depends on the coordinates (conversions, regularisations, ``A^-1``).
+        model, data: the augmented robot's Pinocchio model and a data of it.
     """
 
     def __init__(
@@ -60,14 +64,13 @@ class SoftArm:
         *,
         base: np.ndarray | None = None,
         gravity: Sequence[float] = (0.0, 0.0, -9.81),
-        coordinates: str = "phi_theta",
+        coordinates: Coordinates = "phi_theta",
     ) -> None:
         if isinstance(n_segments, bool) or not isinstance(n_segments, (int, np.integer)):
             raise ParameterError(f"n_segments must be a positive integer, got {n_segments!r}")
         if n_segments < 1:
             raise ParameterError(f"n_segments must be >= 1, got {n_segments}")
-        if coordinates not in COORDINATES:
-            raise ParameterError(f"coordinates must be one of {COORDINATES}, got {coordinates!r}")
+        self.chart: Chart = get_chart(coordinates)
         n = int(n_segments)
         self.n_segments = n
         self.nq = 2 * n
@@ -77,14 +80,13 @@ class SoftArm:
         self.dampings = per_segment(damping, n, "damping", positive=False)
         self.base = np.eye(4) if base is None else as_transform(base, "base")
         self.gravity_vector = as_vector(gravity, 3, "gravity")
-        self.coordinates = coordinates
-        self._chart: Chart = get_chart(coordinates)
-        self.model: pin.Model = self._chart.build_model(self.lengths, self.masses, self.base)
+        self.coordinates: Coordinates = self.chart.name  # type: ignore[assignment]
+        self.model: pin.Model = self.chart.build_model(self.lengths, self.masses, self.base)
         self.model.gravity.linear = self.gravity_vector
         self.data: pin.Data = self.model.createData()
         self._lengths = self.lengths.tolist()
         self._tip_frame = self.model.getFrameId(f"S{n}")
-        self._K = self._block_diag(self._chart.stiffness_blocks(self.stiffnesses.tolist()))
+        self._K = self._block_diag(self.chart.stiffness_blocks(self.stiffnesses.tolist()))
 
     # -- construction helpers ---------------------------------------------------------------
     def __repr__(self) -> str:
@@ -100,6 +102,19 @@ class SoftArm:
             gravity=self.gravity_vector, coordinates=self.coordinates)
         kwargs.update(changes)
         return SoftArm(**kwargs)  # type: ignore[arg-type]
+
+    def with_coordinates(self, coordinates: Coordinates) -> SoftArm:
+        """This arm in ``coordinates`` (itself if it is in them already)."""
+        return self if get_chart(coordinates) is self.chart else self.replace(coordinates=coordinates)
+
+    def check_base(self, frame: object, source: str) -> None:
+        """Raise :class:`ParameterError` unless ``frame`` (a 4x4 ``S_0`` seen by ``source``, e.g.
+        "the plant") is :attr:`base` within :data:`BASE_TOLERANCE`."""
+        S0 = np.asarray(frame, dtype=float)
+        if S0.shape != (4, 4) or not np.all(np.abs(S0 - self.base) <= BASE_TOLERANCE):
+            raise ParameterError(f"{source}'s S_0 differs from arm.base: build the arm with "
+                             f"base={np.round(S0, 6).tolist()} (arm.base = "
+                             f"{np.round(self.base, 6).tolist()})")
 
     def urdf(self) -> str:
         """URDF text of the augmented robot (always Table I's chain, with the base)."""
@@ -129,7 +144,7 @@ class SoftArm:
 
     def point(self, q: object) -> Point:
         """The evaluation of ``m`` at ``q`` (xi, Jm, ...), for repeated use at one ``q``."""
-        return self._chart.point(self._list(q, "q"), self._lengths)
+        return self.chart.point(self._list(q, "q"), self._lengths)
 
     # -- kinematics -------------------------------------------------------------------------
     def augmented_configuration(self, q: object) -> np.ndarray:
@@ -146,8 +161,8 @@ class SoftArm:
 
     def frames(self, q: object) -> list[np.ndarray]:
         """World 4x4 transforms of ``S_0 .. S_n`` (closed-form arcs, eqs. 1-4)."""
-        return chain_frames(np.asarray(self._list(q, "q")), self._lengths, self.base,
-                            self.coordinates)
+        c = self.chart.to_curvature(np.asarray(self._list(q, "q")))
+        return chain_frames(c, self._lengths, self.base)
 
     def tip(self, q: object) -> np.ndarray:
         """World position of ``S_n``'s origin [m]."""
@@ -164,7 +179,7 @@ class SoftArm:
     def mass_matrix(self, q: object) -> np.ndarray:
         """``B(q) = Jm^T B_xi Jm`` [kg m^2 for angles], shape ``(2n, 2n)``."""
         p = self.point(q)
-        return _sandwich(p, pin.crba(self.model, self.data, p.xi()))
+        return _sandwich(p, pin.crba(self.model, self.data, p.xi()), self.n_segments)
 
     def coriolis_matrix(self, q: object, dq: object) -> np.ndarray:
         """``C(q, qd) = Jm^T (B_xi dJm/dt + C_xi Jm)``; ``dB/dt - 2C`` is skew-symmetric."""
@@ -173,7 +188,7 @@ class SoftArm:
         xi = p.xi()
         Cx = pin.computeCoriolisMatrix(self.model, self.data, xi, p.velocity(dql))
         Mx = pin.crba(self.model, self.data, xi)
-        if self.n_segments >= BLOCKS_FROM and hasattr(p, "jacobian_blocks"):
+        if self.n_segments >= BLOCKS_FROM:
             Jb = p.jacobian_blocks()
             return _left(Jb, _right(Mx, p.jacobian_dot_blocks(dql)) + _right(Cx, Jb))
         J = p.jacobian()
@@ -196,7 +211,7 @@ class SoftArm:
 
     def damping_matrix(self, q: object) -> np.ndarray:
         """``D(q)`` (eq. 14), shape ``(2n, 2n)`` [N m s / rad]."""
-        return self._block_diag(self._chart.damping_blocks(self._list(q, "q"),
+        return self._block_diag(self.chart.damping_blocks(self._list(q, "q"),
                                                            self.dampings.tolist()))
 
     def actuation_matrix(self, q: object) -> np.ndarray:
@@ -205,23 +220,22 @@ class SoftArm:
 
     def actuation_blocks(self, q: object) -> np.ndarray:
         """The diagonal 2x2 blocks ``A_i`` of :meth:`actuation_matrix`, shape ``(n, 2, 2)``."""
-        return self._chart.actuation_blocks(self._list(q, "q"))
+        return self.chart.actuation_blocks(self._list(q, "q"))
 
     def forward_dynamics(self, q: object, dq: object, tau_a: object) -> np.ndarray:
         """``qdd`` of (16): ``B qdd = A tau_a - C qd - G - K q - D qd``.
 
-        In ``phi_theta``, ``B`` loses rank at ``theta_i = 0``; ``PHI_INERTIA_FLOOR mu_i L_i^2``
-        is added to its phi_i diagonal so the result stays finite (phi_i's row is 0 = 0 there).
+        Where the chart is singular (``phi_theta`` at ``theta_i = 0``, where ``B`` loses rank
+        in phi_i and its row reads 0 = 0), ``chart.regularize_mass_matrix`` keeps ``B``
+        invertible (``docs/model.md``).
         """
         ql, dql = self._list(q, "q"), self._list(dq, "dq")
         ta = self._list(tau_a, "tau_a")
-        p = self._chart.point(ql, self._lengths)
+        p = self.chart.point(ql, self._lengths)
         xi, v, a = p.rnea_inputs(dql, [0.0] * self.nq)
         h = p.pullback(pin.rnea(self.model, self.data, xi, v, a))
-        B = _sandwich(p, pin.crba(self.model, self.data, xi))
-        if self.coordinates == "phi_theta":
-            idx = np.arange(0, self.nq, 2)
-            B[idx, idx] += PHI_INERTIA_FLOOR * self.masses * self.lengths ** 2
+        B = _sandwich(p, pin.crba(self.model, self.data, xi), self.n_segments)
+        self.chart.regularize_mass_matrix(B, self.masses, self.lengths)
         qv, dqv = np.asarray(ql), np.asarray(dql)
         rhs = (self.actuation_matrix(ql) @ np.asarray(ta) - h - self._K @ qv
                - self.damping_matrix(ql) @ dqv)
@@ -237,11 +251,10 @@ class SoftArm:
     def potential_energy(self, q: object) -> float:
         """Gravity plus elastic energy ``q^T K q / 2`` [J]."""
         ql = self._list(q, "q")
-        p = self._chart.point(ql, self._lengths)
+        p = self.chart.point(ql, self._lengths)
         qv = np.asarray(ql)
         return float(pin.computePotentialEnergy(self.model, self.data, p.xi())
                      + 0.5 * qv @ self._K @ qv)
-
 
     # -- control helpers ----------------------------------------------------------------------
     def feedforward(self, q: object, dq: object, dq_des: object, ddq_des: object) -> np.ndarray:
@@ -267,10 +280,6 @@ class SoftArm:
         f -= pin.rnea(model, data, xi, v, a)
         f += pin.computeGeneralizedGravity(model, data, xi)
         return p.pullback(f)
-
-    def tip_acceleration_bias(self, q: object, dq: object) -> np.ndarray:
-        """``dJ/dt qd``: the tip's (S_n origin) classical acceleration at ``qdd = 0`` [m/s^2]."""
-        return self.tip_kinematics(q, dq)[1]
 
     def tip_kinematics(self, q: object, dq: object) -> tuple[np.ndarray, np.ndarray]:
         """``(J, dJ/dt qd)`` of the tip in one evaluation (what CLIK needs each tick)."""
@@ -298,9 +307,9 @@ def _left(blocks: np.ndarray, Z: np.ndarray) -> np.ndarray:
     return (blocks.transpose(0, 2, 1) @ Z.reshape(n, r, Z.shape[1])).reshape(n * c, Z.shape[1])
 
 
-def _sandwich(p: Point, M: np.ndarray) -> np.ndarray:
-    """``Jm^T M Jm``: block-sparse when the point gives ``Jm``'s blocks (long arms)."""
-    if M.shape[0] >= BLOCKS_FROM * 10 and hasattr(p, "jacobian_blocks"):  # 10-11 rows/segment
+def _sandwich(p: Point, M: np.ndarray, n_segments: int) -> np.ndarray:
+    """``Jm^T M Jm``, block-sparse for long arms."""
+    if n_segments >= BLOCKS_FROM:
         Jb = p.jacobian_blocks()
         return _left(Jb, _right(M, Jb))
     J = p.jacobian()

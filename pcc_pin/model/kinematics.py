@@ -1,4 +1,4 @@
-"""Constant-curvature kinematics in Table I's convention (eqs. 1-5, as fixed in MODEL.md).
+"""Constant-curvature kinematics in Table I's convention (eqs. 1-5; ``docs/model.md``).
 
 A segment of length ``L`` [m] bent by ``theta`` [rad] in the plane turned by ``phi`` [rad]
 about the base z axis has the relative transform
@@ -36,7 +36,8 @@ def sine_gap_over_cube(t: float) -> float:
     """``(t - sin t) / t^3``: a series below 0.5 (where the difference cancels), closed above."""
     if abs(t) < 0.5:
         t2 = t * t
-        return 1 / 6 - t2 * (1 / 120 - t2 * (1 / 5040 - t2 * (1 / 362880 - t2 * (1 / 39916800 - t2 / 6227020800))))
+        return 1 / 6 - t2 * (1 / 120 - t2 * (1 / 5040 - t2 * (1 / 362880 - t2 * (
+            1 / 39916800 - t2 / 6227020800))))
     return (t - math.sin(t)) / (t * t * t)
 
 
@@ -57,11 +58,6 @@ def segment_transform_xy(theta_x: float, theta_y: float, length: float) -> np.nd
     )
 
 
-def segment_transform(phi: float, theta: float, length: float) -> np.ndarray:
-    """Relative transform ``T^i_{i-1}`` (4x4) of a segment in the paper's ``(phi, theta)``."""
-    return segment_transform_xy(theta * math.cos(phi), theta * math.sin(phi), length)
-
-
 def segment_com_xy(theta_x: float, theta_y: float, length: float) -> np.ndarray:
     """Centre of mass of a uniform arc in its base frame (eq. 5) [m].
 
@@ -73,37 +69,12 @@ def segment_com_xy(theta_x: float, theta_y: float, length: float) -> np.ndarray:
     return np.array([length * theta_x * g, length * theta_y * g, length * versine_over_square(t)])
 
 
-def segment_com(phi: float, theta: float, length: float) -> np.ndarray:
-    """Centre of mass of a uniform arc in its base frame (eq. 5) [m], ``(phi, theta)`` form."""
-    return segment_com_xy(theta * math.cos(phi), theta * math.sin(phi), length)
-
-
-def curvature_vectors(q: np.ndarray, coordinates: str) -> list[tuple[float, float]]:
-    """Per-segment curvature vectors ``(theta_x, theta_y)`` of ``q`` in either coordinate set."""
-    v = np.asarray(q, dtype=float).tolist()
-    if coordinates == "theta_xy":
-        return [(v[2 * i], v[2 * i + 1]) for i in range(len(v) // 2)]
-    return [
-        (v[2 * i + 1] * math.cos(v[2 * i]), v[2 * i + 1] * math.sin(v[2 * i]))
-        for i in range(len(v) // 2)
-    ]
-
-
-def chain_frames(
-    q: np.ndarray, lengths: Sequence[float], base: np.ndarray, coordinates: str = "phi_theta"
-) -> list[np.ndarray]:
-    """World transforms of ``S_0 .. S_n``: ``S_i = base T^1_0 ... T^i_{i-1}``."""
+def chain_frames(c: np.ndarray, lengths: Sequence[float], base: np.ndarray
+                 ) -> list[np.ndarray]:
+    """World transforms of ``S_0 .. S_n`` of curvature vectors ``c = [theta_x1, theta_y1,
+    ...]``: ``S_i = base T^1_0 ... T^i_{i-1}``."""
     frames = [np.array(base, dtype=float)]
-    for (tx, ty), length in zip(curvature_vectors(q, coordinates), lengths):
-        frames.append(frames[-1] @ segment_transform_xy(tx, ty, float(length)))
+    v = np.asarray(c, dtype=float).tolist()
+    for i, length in enumerate(lengths):
+        frames.append(frames[-1] @ segment_transform_xy(v[2 * i], v[2 * i + 1], float(length)))
     return frames
-
-
-def arc_points_xy(theta_x: float, theta_y: float, length: float, s: np.ndarray) -> np.ndarray:
-    """Backbone points at arc-length fractions ``s`` in [0, 1], in the segment's base frame.
-
-    A sub-arc of fraction ``s`` is the segment with curvature vector ``s (theta_x, theta_y)``
-    and length ``s L``, so the point is that sub-segment's tip. Returns ``(len(s), 3)`` [m].
-    """
-    s = np.asarray(s, dtype=float)
-    return np.array([segment_transform_xy(f * theta_x, f * theta_y, f * length)[:3, 3] for f in s])

@@ -7,6 +7,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from ..errors import InputError
 from .arm import SoftArm
 
 
@@ -41,10 +42,11 @@ def load_arm(name: str, **kwargs: object) -> SoftArm:
     """The preset arm ``name`` (keyword arguments go to :class:`SoftArm`, e.g. coordinates).
 
     Raises:
-        ValueError: unknown name; the message lists the known ones.
+        InputError: unknown name; the message lists the known ones.
     """
     try:
         factory = PRESETS[name]
     except (KeyError, TypeError):
-        raise ValueError(f"unknown arm {name!r}; known arms: {', '.join(sorted(PRESETS))}") from None
+        known = ", ".join(sorted(PRESETS))
+        raise InputError(f"unknown arm {name!r}; known arms: {known}") from None
     return factory(**kwargs)

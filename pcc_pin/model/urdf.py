@@ -13,12 +13,37 @@ the base placement, so the model's frames are world frames.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from collections.abc import Sequence
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from .augmented import TABLE_I
+
+@dataclass(frozen=True)
+class JointRow:
+    """One row of Table I: ``A_j = Rz(theta_j) Tz(d_j) Rx(alpha_j)``, one joint variable."""
+
+    kind: str  # "revolute" (variable is theta_j) or "prismatic" (variable is d_j)
+    variable: str  # what the joint carries, in words
+    alpha: float  # [rad], rotation about x after the joint
+    has_mass: bool  # the segment's mass sits at this joint's origin
+
+
+#: Table I of the paper: the ten DH rows of one segment (RRPRRRRPRR).
+TABLE_I: tuple[JointRow, ...] = (
+    JointRow("revolute", "phi", -math.pi / 2, False),
+    JointRow("revolute", "theta/2 - eta", math.pi / 2, False),
+    JointRow("prismatic", "b", -math.pi / 2, False),
+    JointRow("revolute", "eta", math.pi / 2, False),
+    JointRow("revolute", "-phi", 0.0, True),
+    JointRow("revolute", "phi", -math.pi / 2, False),
+    JointRow("revolute", "eta", math.pi / 2, False),
+    JointRow("prismatic", "b", -math.pi / 2, False),
+    JointRow("revolute", "theta/2 - eta", math.pi / 2, False),
+    JointRow("revolute", "-phi", 0.0, False),
+)
+
 
 #: Revolute limits [rad]: wide, since phi may wind; Pinocchio's dynamics never clip at them.
 REVOLUTE_LIMIT = 1000.0

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from ..errors import DivergenceError
+from ..errors import DivergenceError, ParameterError
 from ..model.arm import SoftArm
 from ..validation import as_vector
 
@@ -23,8 +23,9 @@ class PCCPlant:
 
     ``C v + G`` is one RNEA. (Implicit Euler on the springs, ``h^2 K`` and ``q + h v+``,
     is stable too but bleeds the fast modes' energy at a rate ~ h omega^2: half of it in a
-    second at h = 1e-5 on a light two-segment arm.) The state lives in the singularity-free ``theta_xy`` coordinates
-    whatever the arm's own (the physics is the same, and ``B`` stays full rank when straight).
+    second at h = 1e-5 on a light two-segment arm.) The state lives in the singularity-free
+    ``theta_xy`` coordinates whatever the arm's own (the physics is the same, and ``B`` stays
+    full rank when straight).
 
     Args:
         arm: the model; its lengths, masses, stiffness, damping, base and gravity are used.
@@ -32,7 +33,7 @@ class PCCPlant:
     """
 
     def __init__(self, arm: SoftArm, max_step: float = 2e-4) -> None:
-        self.arm = arm if arm.coordinates == "theta_xy" else arm.replace(coordinates="theta_xy")
+        self.arm = arm.with_coordinates("theta_xy")
         self.n_segments = arm.n_segments
         self.max_step = float(max_step)
         self.base = arm.base
@@ -62,8 +63,8 @@ class PCCPlant:
         return self.arm.kinetic_energy(self.q, self.v) + self.arm.potential_energy(self.q)
 
     def step(self, dt: float) -> None:
-        if not dt > 0:
-            raise ValueError(f"dt must be > 0, got {dt}")
+        if not 0 < dt < math.inf:
+            raise ParameterError(f"dt must be a finite number > 0 [s], got {dt}")
         n = max(1, math.ceil(dt / self.max_step - 1e-9))
         h = dt / n
         arm, K = self.arm, self.arm.stiffness_matrix()

@@ -28,7 +28,6 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import InputError
-from ..model.kinematics import curvature_vectors
 from ..validation import as_transform, as_vector, per_segment
 from . import scene
 from .html import save_static_html
@@ -75,7 +74,7 @@ class ArmViewer:
     """Draw a soft arm (``pcc_pin.SoftArm`` or anything with its attributes) in meshcat.
 
     Args:
-        arm: the arm (``n_segments, nq, lengths, base, coordinates, frames(q)``; ``model`` and
+        arm: the arm (``n_segments, nq, lengths, base, coordinates, chart, frames(q)``; ``model`` and
             ``augmented_configuration(q)`` when ``show_augmented``).
         radius: tube radius [m], one number or one per segment.
         colors: one RGB triple in [0, 1] (or ``0xRRGGBB``) per segment; default a palette of
@@ -195,12 +194,14 @@ class ArmViewer:
     def segment_stations(self, q: np.ndarray, fractions: np.ndarray) -> list[np.ndarray]:
         """Per segment, the frames (N, 4, 4) at arc ``fractions`` in the arm's world frame."""
         frames = self.arm.frames(q)
-        curv = curvature_vectors(q, self.arm.coordinates)
+        c = np.asarray(self.arm.chart.to_curvature(np.asarray(q, dtype=float))).tolist()
         return [
             np.einsum(
-                "ij,njk->nik", frames[i], arc_frames(tx, ty, float(self.arm.lengths[i]), fractions)
+                "ij,njk->nik",
+                frames[i],
+                arc_frames(c[2 * i], c[2 * i + 1], float(self.arm.lengths[i]), fractions),
             )
-            for i, (tx, ty) in enumerate(curv)
+            for i in range(len(c) // 2)
         ]
 
     def triad_scale(self) -> float:

@@ -10,6 +10,7 @@ from typing import Protocol
 import numpy as np
 
 from ..errors import InputError, NonFiniteError, ShapeError
+from ..model.charts import Chart
 
 
 class ArmLike(Protocol):
@@ -20,6 +21,7 @@ class ArmLike(Protocol):
     lengths: np.ndarray
     base: np.ndarray
     coordinates: str
+    chart: Chart
 
     def frames(self, q: np.ndarray) -> list[np.ndarray]: ...
 

@@ -37,7 +37,7 @@ so no difference of nearly equal numbers is left but inside ``f1, g1, g2, b/L, c
 theta (the middle joint's ``f2 = 1 - 2 f1`` has ``g1, g2`` scaled by -2): Taylor series in
 ``theta^2`` below ``|theta| < SERIES_BELOW`` (exact rational coefficients from
 ``scripts/derive_spherical_series.py``; tails below 2e-16 relative; they converge for
-|theta| < ~8.3), closed forms through :func:`pcc_pin.model.augmented.shape_functions` above (whose
+|theta| < ~8.3), closed forms through :func:`pcc_pin.model.shapes.shape_functions` above (whose
 cancellation in ``g2`` is harmless only from about 2.5 on). Relative accuracy against 60-digit
 arithmetic: ~2e-15 below 2.5, better than 1e-13 over [0, 3] (checked by the tests). Nothing is
 differentiated numerically. As in the paper's chart, ``b`` degenerates at ``theta = 2 pi``.
@@ -52,8 +52,9 @@ from collections.abc import Sequence
 import numpy as np
 import pinocchio as pin
 
-from ..augmented import shape_functions
 from ..kinematics import sinc, sine_gap_over_cube
+from ..shapes import shape_functions
+from .base import Chart
 
 #: Below this |theta| [rad] the six series in theta^2 are used (closed forms above).
 SERIES_BELOW = 2.5
@@ -70,8 +71,6 @@ FUNCTION_NAMES = (
 )
 
 JOINT_SUFFIXES = ("s1", "p1", "s2", "p2", "s3")
-NQ_PER_SEGMENT = 14  # three unit quaternions (x, y, z, w) and two prismatic b
-NV_PER_SEGMENT = 11
 
 
 def _theta_functions(t2: float) -> tuple[float, float, float, float, float, float]:
@@ -325,7 +324,7 @@ class ThetaXYPoint:
     def _jacobian_dot_values(self, dq: list[float]) -> list[float]:
         """The 11x2 blocks of ``dJm/dt`` at ``dq``, row-major, segment after segment."""
         vals: list[float] = []
-        for i, (tx, ty, L, _, _, s1, s2, s3, d1, d2, d3, _, _, r1, r2, r3, e1, e2, e3, _, c, e) \
+        for i, (tx, ty, L, _, _, _, s2, s3, d1, d2, d3, _, _, _, r2, r3, e1, e2, e3, _, c, e) \
                 in enumerate(self.segs):
             vx, vy = dq[2 * i], dq[2 * i + 1]
             dd, m = tx * vx + ty * vy, vx * ty + tx * vy
@@ -353,10 +352,12 @@ def _block_index(n: int) -> np.ndarray:
                      for i in range(n) for r in range(11) for c in range(2)])
 
 
-class ThetaXYChart:
-    """The curvature vector ``q_i = (theta_x, theta_y) = theta_i (cos phi_i, sin phi_i)``."""
+class ThetaXYChart(Chart):
+    """The curvature vector ``q_i = (theta_x, theta_y) = theta_i (cos phi_i, sin phi_i)``:
+    one name per shape, no singularity below ``theta = pi`` (nothing to regularise)."""
 
     name = "theta_xy"
+    constant_damping = True
 
     def build_model(self, lengths: Sequence[float], masses: Sequence[float],
                     base: np.ndarray) -> pin.Model:
@@ -426,3 +427,24 @@ class ThetaXYChart:
             m = g * tx * ty
             out.append([[-m, a + g * tx * tx], [-a - g * ty * ty, m]])
         return np.array(out)
+
+    def to_curvature(self, q: np.ndarray, dq: np.ndarray | None = None,
+                     ddq: np.ndarray | None = None) -> np.ndarray | tuple[np.ndarray, ...]:
+        """The identity (copies)."""
+        out = tuple(np.array(v, dtype=float) for v in (q, dq, ddq) if v is not None)
+        return out[0] if len(out) == 1 else out
+
+    def from_curvature(self, c: np.ndarray, dc: np.ndarray | None = None,
+                       ddc: np.ndarray | None = None, previous: np.ndarray | None = None
+                       ) -> np.ndarray | tuple[np.ndarray, ...]:
+        """The identity (copies); ``previous`` is not needed."""
+        return self.to_curvature(c, dc, ddc)
+
+    def solve_actuation(self, q: np.ndarray, u: np.ndarray, eps: float) -> np.ndarray:
+        """The exact 2x2 inverses: ``det A_i = sin(theta)/theta``, 1 when straight."""
+        out = np.empty_like(u)
+        for i, ((a11, a12), (a21, a22)) in enumerate(self.actuation_blocks(list(q)).tolist()):
+            det = a11 * a22 - a12 * a21
+            x, y = u[2 * i], u[2 * i + 1]
+            out[2 * i], out[2 * i + 1] = (a22 * x - a12 * y) / det, (a11 * y - a21 * x) / det
+        return out

@@ -1,162 +1,115 @@
-"""The augmented rigid robot of Table I and the map ``xi = m(q)`` (eqs. 6-10).
+"""The paper's coordinates ``q_i = (phi_i, theta_i)``: Table I's RRPRRRRPRR augmented robot.
 
-Each constant-curvature segment ``(phi, theta)`` is matched by ten DH joints (RRPRRRRPRR):
+Each segment ``(phi, theta)`` is matched by ten DH joints (Table I, :mod:`pcc_pin.model.urdf`):
 
     xi_i = [phi, theta/2 - eta, b, eta, -phi, phi, eta, b, theta/2 - eta, -phi]
 
-with the smooth, stable choices of MODEL.md (eqs. 7-8 as printed jump as theta crosses 0):
-
-    eta(theta) = arctan(2/theta - cot(theta/2))        odd,  theta/6 + theta^3/810 + ...
-    b(theta)   = L sin(theta/2) / (theta cos(eta))     even, L/2 - L theta^2/72 + ...
-
-Below ``|theta| < 0.5`` both are evaluated from their Taylor series (the closed forms cancel
-there); above, from the closed forms. Their first two derivatives are closed-form too, so the
-Jacobian ``Jm = dm/dq`` and ``dJm/dt qdot`` are exact: nothing here differentiates numerically.
+with ``eta(theta)``, ``b(theta)`` of :mod:`pcc_pin.model.shapes`. ``K_i = diag(0, k_i)``,
+``D_i = beta_i diag(theta_i^2, 1)`` (eq. 14). At ``theta_i = 0`` phi_i is undefined and ``B``
+and ``A_i`` lose rank: the regularisations this chart applies are listed in ``docs/model.md``.
 """
 
 from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass
+from collections.abc import Sequence
 
 import numpy as np
+import pinocchio as pin
 
-#: Below this |theta| [rad] the series are used (the closed forms lose digits to cancellation).
-SERIES_BELOW = 0.5
+from ..conversions import PHI_RATE_EPS, phi_theta_to_theta_xy, rename, theta_xy_to_phi_theta
+from ..shapes import SERIES_BELOW, _closed, _series, shape_functions_array
+from ..urdf import augmented_urdf
+from .base import BATCH_FROM, Chart
 
-# Taylor series (from sympy) of eta = t (1/6 + t^2/810 + t^4/68040 + ...) and
-# b/L = 1/2 - t^2/72 + t^4/6480 - ..., with their derivatives, unrolled in Horner form
-# (plain float arithmetic: a loop over coefficients costs twice as much here). Eight terms
-# (seven for the second derivatives) leave a truncation error below ~3e-15 relative for
-# |t| < 0.5; just above, the closed form of eta'' keeps ~3e-12 (tests/test_map.py checks
-# all six against 40-digit arithmetic).
-EXPANSIONS = {
-    "eta": (1 / 6, 1 / 810, 1 / 68040, 1 / 6123600, 307 / 218245104000, 167 / 39720608928000,
-            -109 / 649973600640000, -5729723 / 1148600848370976000000),
-    "b/L": (1 / 2, -1 / 72, 1 / 6480, -11 / 16329600, 1 / 293932800, 17 / 4073908608000,
-            73 / 1588824357120000, -13 / 17599285186560000),
-}
+#: Added to ``B``'s phi_i diagonal, times ``mu_i L_i^2``, in ``forward_dynamics``: ``B`` loses
+#: rank in phi_i at theta_i = 0 (the phi inertia of a segment bent by about 6e-8 rad), where
+#: phi_i's equation reads 0 = 0. Small enough to leave energy conserved to ~1e-12 (a floor of
+#: 1e-12 showed up as a 3e-6 relative energy swing in the tests).
+PHI_INERTIA_FLOOR = 1e-16
 
 
-@dataclass(frozen=True)
-class JointRow:
-    """One row of Table I: ``A_j = Rz(theta_j) Tz(d_j) Rx(alpha_j)``, one joint variable."""
+class PhiThetaChart(Chart):
+    """The paper's coordinates ``q_i = (phi_i, theta_i)`` (module docstring)."""
 
-    kind: str  # "revolute" (variable is theta_j) or "prismatic" (variable is d_j)
-    variable: str  # what the joint carries, in words
-    alpha: float  # [rad], rotation about x after the joint
-    has_mass: bool  # the segment's mass sits at this joint's origin
+    name = "phi_theta"
+    constant_damping = False
 
+    def build_model(self, lengths: Sequence[float], masses: Sequence[float],
+                    base: np.ndarray) -> pin.Model:
+        return pin.buildModelFromXML(augmented_urdf(lengths, masses, base))
 
-#: Table I of the paper: the ten DH rows of one segment (RRPRRRRPRR).
-TABLE_I: tuple[JointRow, ...] = (
-    JointRow("revolute", "phi", -math.pi / 2, False),
-    JointRow("revolute", "theta/2 - eta", math.pi / 2, False),
-    JointRow("prismatic", "b", -math.pi / 2, False),
-    JointRow("revolute", "eta", math.pi / 2, False),
-    JointRow("revolute", "-phi", 0.0, True),
-    JointRow("revolute", "phi", -math.pi / 2, False),
-    JointRow("revolute", "eta", math.pi / 2, False),
-    JointRow("prismatic", "b", -math.pi / 2, False),
-    JointRow("revolute", "theta/2 - eta", math.pi / 2, False),
-    JointRow("revolute", "-phi", 0.0, False),
-)
-JOINTS_PER_SEGMENT = len(TABLE_I)
-MASS_JOINT = next(j for j, row in enumerate(TABLE_I) if row.has_mass)  # 0-based: joint 5
+    def point(self, q: list[float], lengths: list[float]) -> PhiThetaPoint | PhiThetaBatch:
+        return PhiThetaPoint(q, lengths) if len(q) < 2 * BATCH_FROM else PhiThetaBatch(q, lengths)
 
+    def stiffness_blocks(self, k: list[float]) -> np.ndarray:
+        """``K_i = diag(0, k_i)`` [N m / rad]: bending energy ``k theta^2 / 2``."""
+        return np.array([[[0.0, 0.0], [0.0, ki]] for ki in k])
 
-Shapes = tuple[float, float, float, float, float, float]
+    def damping_blocks(self, q: list[float], beta: list[float]) -> np.ndarray:
+        """``D_i = beta_i diag(theta_i^2, 1)`` [N m s / rad] (eq. 14)."""
+        return np.array([[[b * q[2 * i + 1] ** 2, 0.0], [0.0, b]] for i, b in enumerate(beta)])
 
+    def actuation_blocks(self, q: list[float]) -> np.ndarray:
+        """``A_i`` by virtual work: rows (phi, theta), columns (x, y) of the moment in S_{i-1}.
 
-def _series(t):  # noqa: ANN001, ANN202 - floats or arrays alike
-    """The Taylor branch of :func:`shape_functions` (plain arithmetic: floats or arrays)."""
-    t2 = t * t
-    return (
-        t * (0.16666666666666666 + t2 * (0.0012345679012345679 + t2 * (1.4697236919459142e-05 + t2 * (1.633026324384349e-07 + t2 * (1.4066753130920178e-09 + t2 * (4.204366562021101e-12 + t2 * (-1.6769911869139387e-13 + t2 * (-4.988437025905286e-15)))))))),  # noqa: E501
-        0.16666666666666666 + t2 * (0.003703703703703704 + t2 * (7.348618459729571e-05 + t2 * (1.1431184270690443e-06 + t2 * (1.2660077817828161e-08 + t2 * (4.6248032182232106e-11 + t2 * (-2.1800885429881202e-12 + t2 * (-7.482655538857929e-14))))))),  # noqa: E501
-        t * (0.007407407407407408 + t2 * (0.00029394473838918284 + t2 * (6.858710562414266e-06 + t2 * (1.0128062254262529e-07 + t2 * (4.624803218223211e-10 + t2 * (-2.6161062515857443e-11 + t2 * (-1.0475717754401101e-12))))))),  # noqa: E501
-        0.5 + t2 * (-0.013888888888888888 + t2 * (0.00015432098765432098 + t2 * (-6.73623358808544e-07 + t2 * (3.4021381758007272e-09 + t2 * (4.172896752425135e-12 + t2 * (4.594592201011083e-14 + t2 * (-7.386663641275429e-16))))))),  # noqa: E501
-        t * (-0.027777777777777776 + t2 * (0.0006172839506172839 + t2 * (-4.041740152851264e-06 + t2 * (2.7217105406405818e-08 + t2 * (4.172896752425134e-11 + t2 * (5.5135106412133e-13 + t2 * (-1.03413290977856e-14))))))),  # noqa: E501
-        -0.027777777777777776 + t2 * (0.001851851851851852 + t2 * (-2.020870076425632e-05 + t2 * (1.9051973784484073e-07 + t2 * (3.755607077182621e-10 + t2 * (6.06486170533463e-12 + t2 * (-1.344372782712128e-13)))))),  # noqa: E501
-    )
+        ``A_i = [[-cos(phi) sin(theta), -sin(phi) sin(theta)], [-sin(phi), cos(phi)]]``;
+        eq. (15) as printed is its transpose. ``det A_i = -sin(theta_i)``.
+        """
+        out = []
+        for i in range(len(q) // 2):
+            c, s, st = math.cos(q[2 * i]), math.sin(q[2 * i]), math.sin(q[2 * i + 1])
+            out.append([[-c * st, -s * st], [-s, c]])
+        return np.array(out)
 
+    def regularize_mass_matrix(self, B: np.ndarray, masses: np.ndarray,
+                               lengths: np.ndarray) -> None:
+        """``B[phi_i, phi_i] += PHI_INERTIA_FLOOR mu_i L_i^2`` (finite at theta_i = 0)."""
+        idx = np.arange(0, B.shape[0], 2)
+        B[idx, idx] += PHI_INERTIA_FLOOR * masses * lengths ** 2
 
-def _closed(t, xp=math):  # noqa: ANN001, ANN202
-    """The closed-form branch of :func:`shape_functions`; ``xp`` is ``math`` or ``numpy``."""
-    sx, cx = xp.sin(0.5 * t), xp.cos(0.5 * t)
-    it = 1.0 / t
-    u = 2.0 * it - cx / sx
-    du = -2.0 * it * it + 0.5 / (sx * sx)
-    ddu = 4.0 * it * it * it - 0.5 * cx / (sx * sx * sx)
-    w2 = 1.0 + u * u
-    w = xp.sqrt(w2)
-    s = sx * it
-    ds = 0.5 * cx * it - sx * it * it
-    dds = -0.25 * sx * it - cx * it * it + 2.0 * sx * it * it * it
-    dw = u * du / w
-    ddw = (du * du + u * ddu) / w - (u * du) ** 2 / (w * w2)
-    return (
-        xp.atan(u),
-        du / w2,
-        ddu / w2 - 2.0 * u * du * du / (w2 * w2),
-        s * w,
-        ds * w + s * dw,
-        dds * w + 2.0 * ds * dw + s * ddw,
-    )
+    def to_curvature(self, q: np.ndarray, dq: np.ndarray | None = None,
+                     ddq: np.ndarray | None = None) -> np.ndarray | tuple[np.ndarray, ...]:
+        return phi_theta_to_theta_xy(q, dq, ddq)
 
+    def from_curvature(self, c: np.ndarray, dc: np.ndarray | None = None,
+                       ddc: np.ndarray | None = None, previous: np.ndarray | None = None
+                       ) -> np.ndarray | tuple[np.ndarray, ...]:
+        """The names nearest ``previous``; phi rates regularised by ``PHI_RATE_EPS``."""
+        return theta_xy_to_phi_theta(c, dc, ddc, previous, eps=PHI_RATE_EPS)
 
+    def align(self, q: np.ndarray, dq: np.ndarray, reference: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray]:
+        """``(phi, theta)`` or ``(phi + pi, -theta)``, whichever is nearer ``reference``."""
+        return rename(q, dq, reference)
 
-def shape_functions(t: float) -> Shapes:
-    """``(eta, eta', eta'', b/L, (b/L)', (b/L)'')`` at ``theta = t`` [rad]; exact at 0.
+    def gain_scale(self, q: np.ndarray) -> np.ndarray:
+        """``theta_i^2`` on the phi rows, 1 on theta: phi's inertia and damping scale so."""
+        scale = np.ones(len(q))
+        scale[0::2] = np.asarray(q)[1::2] ** 2
+        return scale
 
-    Closed forms for ``|t| >= 0.5``, with ``u = 2/t - cot(t/2)``, ``eta = atan(u)``,
-    ``b/L = s w``, ``s = sin(t/2)/t``, ``w = sqrt(1 + u^2) = 1/cos(eta)``; Taylor series below.
-    """
-    return _series(t) if abs(t) < SERIES_BELOW else _closed(t)
+    def solve_actuation(self, q: np.ndarray, u: np.ndarray, eps: float) -> np.ndarray:
+        """``A_i^-1 = Rot(phi) diag(-1/sin(theta), 1)`` with the damped ``1/s``,
+        ``s / (s^2 + eps^2 exp(-s^2 / eps^2))``: exact to 1e-7 once ``|s| > 4 eps``, zero at
+        straight, never above ``0.74 / eps`` (the plain ``s / (s^2 + eps^2)`` biased the phi
+        moment by 6 % at theta = 0.2)."""
+        out = np.empty_like(u)
+        e2 = eps * eps
+        for i in range(len(u) // 2):
+            a, b = u[2 * i], u[2 * i + 1]
+            phi, st = q[2 * i], math.sin(q[2 * i + 1])
+            x = -a * st / (st * st + e2 * math.exp(-st * st / e2)) if st or e2 else 0.0
+            c, s = math.cos(phi), math.sin(phi)
+            out[2 * i], out[2 * i + 1] = c * x - s * b, s * x + c * b
+        return out
 
-
-def _series_table() -> np.ndarray:
-    """The coefficients of :func:`_series` as a matrix: powers of t^2 by the six functions
-    (eta/t, eta', eta''/t, b/L, (b/L)'/t, (b/L)''), each divided by t where odd."""
-    e, b = np.array(EXPANSIONS["eta"]), np.array(EXPANSIONS["b/L"])
-    k = np.arange(e.size)
-    return np.column_stack([
-        e, (2 * k + 1) * e, np.r_[(2 * k[1:] + 1) * (2 * k[1:]) * e[1:], 0.0],
-        b, np.r_[2 * k[1:] * b[1:], 0.0], np.r_[2 * k[1:] * (2 * k[1:] - 1) * b[1:], 0.0],
-    ])
-
-
-_SERIES_TABLE = _series_table()
-_ODD = np.array([True, False, True, False, True, False])
-
-
-def _series_array(t: np.ndarray) -> np.ndarray:
-    """:func:`_series` for an array, as one Vandermonde product (Horner costs a numpy call
-    per coefficient); shape ``(len(t), 6)``."""
-    out = ((t * t)[:, None] ** np.arange(_SERIES_TABLE.shape[0])) @ _SERIES_TABLE
-    out[:, _ODD] *= t[:, None]
-    return out
-
-
-def shape_functions_array(t: np.ndarray) -> tuple[np.ndarray, ...]:
-    """:func:`shape_functions` of every entry of ``t`` at once (for long arms)."""
-    small = np.abs(t) < SERIES_BELOW
-    if small.all():  # one branch only (often: near straight, or all bent)
-        return tuple(_series_array(t).T)
-    if not small.any():
-        return _closed(t, np)
-    series = _series_array(np.where(small, t, 0.0)).T
-    closed = _closed(np.where(small, 1.0, t), np)
-    return tuple(np.where(small, a, b) for a, b in zip(series, closed))
-
-
-def segment_xi(phi: float, theta: float, length: float) -> list[float]:
-    """The ten joint values of one segment (eq. 6 with eqs. 7-10 as fixed in MODEL.md)."""
-    eta, _, _, beta, _, _ = shape_functions(theta)
-    b = length * beta
-    a = 0.5 * theta - eta
-    return [phi, a, b, eta, -phi, phi, eta, b, a, -phi]
+    def difference(self, q: np.ndarray, reference: np.ndarray) -> np.ndarray:
+        """``q - reference`` with phi wrapped into ``[-pi, pi)``."""
+        e = np.asarray(q, float) - np.asarray(reference, float)
+        e[..., 0::2] = (e[..., 0::2] + math.pi) % (2 * math.pi) - math.pi
+        return e
 
 
 class PhiThetaPoint:
@@ -282,11 +235,8 @@ PATTERN = np.array([
 
 
 class PhiThetaBatch:
-    """:class:`PhiThetaPoint` for long arms: the same maths, vectorised over segments.
-
-    Costs a fixed ~30 numpy calls instead of a Python pass per segment; it wins from about
-    eight segments on. Also gives ``Jm``'s blocks ``(n, 10, 2)`` for block-sparse products.
-    """
+    """:class:`PhiThetaPoint` for long arms (``BATCH_FROM`` segments on): the same maths,
+    vectorised over segments, a fixed ~30 numpy calls instead of a Python pass per segment."""
 
     def __init__(self, q: list[float], lengths: list[float]) -> None:
         q_arr = np.asarray(q, dtype=float)
