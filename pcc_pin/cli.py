@@ -1,4 +1,4 @@
-"""The ``pcc-pin`` command line: build URDF, simulate, identify, view, run.
+"""The ``pcc-pin`` command line: build URDF, simulate, view, run on hardware, check valves.
 
 Every failure is one line on stderr (``pcc-pin: error: ...``) and a non-zero exit status.
 """
@@ -27,7 +27,8 @@ def _floats(text: str) -> list[float]:
     try:
         values = [float(v) for v in text.split(",")]
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number or comma-separated numbers, got {text!r}") from None
+        raise argparse.ArgumentTypeError(
+            f"expected a number or comma-separated numbers, got {text!r}") from None
     return values
 
 
@@ -59,7 +60,8 @@ def _arm_from_args(args: argparse.Namespace, **extra: object):
 def _add_arm_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--preset", help="a named arm (katzschmann2019, katzschmann2019-sim)")
     p.add_argument("--segments", type=int, help="number of segments")
-    p.add_argument("--length", type=_floats, help="segment length(s) [m], e.g. 0.11 or 0.1,0.11,0.12")
+    p.add_argument("--length", type=_floats,
+                   help="segment length(s) [m], e.g. 0.11 or 0.1,0.11,0.12")
     p.add_argument("--mass", type=_floats, help="segment mass(es) [kg]")
     p.add_argument("--stiffness", type=_floats, help="stiffness k [N m/rad]")
     p.add_argument("--damping", type=_floats, help="damping beta [N m s/rad]")

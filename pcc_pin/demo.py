@@ -13,7 +13,7 @@ from pathlib import Path
 from .control.closed_loop import Log, run_closed_loop
 from .control.metrics import format_table, tracking_table
 from .control.trajectories import lemniscate
-from .identification.fit import identify_from_steps
+from .identification import identify_from_steps
 from .model.presets import load_arm
 from .plots import plot_log
 from .sim import DiscretizedArm
@@ -30,10 +30,9 @@ def run_demo(out_dir: str | Path = "demo-out", duration: float = 60.0, rate_hz: 
     print("identifying PCC stiffness and damping from step responses of the discretized arm ...")
     # The discretized arm takes segment moments exactly: its actuator gain is 1 by
     # construction, and fitting it would let it absorb the links' gravity offset (see notes).
-    arm = identify_from_steps(plant, nominal, gain=1.0)
-    report = getattr(arm, "identification", None)
-    if report is not None:
-        print(report)
+    result = identify_from_steps(plant, nominal, gain=1.0)
+    arm = result.arm
+    print(result.report)
     print(f"(identification took {time.perf_counter() - t0:.1f} s)")
     plant.reset()
     log = run_closed_loop(plant, arm, lemniscate, duration=duration, rate_hz=rate_hz)

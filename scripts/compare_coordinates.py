@@ -17,7 +17,7 @@ from pcc_pin import load_arm
 from pcc_pin.control.closed_loop import run_closed_loop
 from pcc_pin.control.metrics import format_table, tracking_table
 from pcc_pin.control.trajectories import lemniscate, posture_reference
-from pcc_pin.identification.fit import identify_from_steps
+from pcc_pin.identification import identify_from_steps
 from pcc_pin.plots import phi_theta_history
 from pcc_pin.sim import DiscretizedArm, PCCPlant
 
@@ -60,7 +60,7 @@ def main() -> None:
                               progress=False)
         rows[f"PCC {coordinates}"] = tracking_table(log)
         plant = DiscretizedArm()
-        arm = identify_from_steps(plant, nominal, gain=1.0)
+        arm = identify_from_steps(plant, nominal, gain=1.0).arm
         plant.reset()
         log = run_closed_loop(plant, arm, lemniscate, args.duration, progress=False)
         rows[f"discr. {coordinates}"] = tracking_table(log)

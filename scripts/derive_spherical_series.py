@@ -12,7 +12,8 @@ final float conversion. The number of terms kept is the smallest that leaves a t
 ``TAIL`` relative at ``|theta| = SERIES_BELOW`` (the series converge for |theta| < ~8.3).
 
 Usage: ``python scripts/derive_spherical_series.py [--check]``; ``--check`` also compares
-``pcc_pin.model.charts.theta_xy.segment_functions`` against mpmath at 60 digits over theta in [0, 3].
+``pcc_pin.model.charts.theta_xy.segment_functions`` against mpmath at 60 digits over theta in
+[0, 3].
 """
 
 from __future__ import annotations

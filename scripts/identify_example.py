@@ -16,7 +16,7 @@ import argparse
 import numpy as np
 
 from pcc_pin import load_arm
-from pcc_pin.identification.fit import identify_from_steps
+from pcc_pin.identification import identify_from_steps
 from pcc_pin.sim import DiscretizedArm
 
 
@@ -32,9 +32,9 @@ def main(argv: list[str] | None = None) -> None:
 
     plant = DiscretizedArm()
     guess = load_arm("katzschmann2019-sim").replace(stiffness=5.0, damping=0.05)
-    arm = identify_from_steps(plant, guess, gain=args.gain, segments=args.segments,
-                              duration=args.duration, progress=not args.no_progress)
-    report = arm.identification
+    result = identify_from_steps(plant, guess, gain=args.gain, segments=args.segments,
+                                 duration=args.duration, progress=not args.no_progress)
+    arm, report = result.arm, result.report
     print(report)
     print()
     print("expected (joints in series): k = 2 N m/rad, beta = 0.5 N m s/rad")

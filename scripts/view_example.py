@@ -1,7 +1,7 @@
 """Render the viewer's example scene: an offline page and (with Chromium) the README picture.
 
-.venv/bin/python scripts/view_example.py                 # docs/viewer.png (+ out/viewer_example.html)
-.venv/bin/python scripts/view_example.py --live          # serve it; Ctrl-C to stop
+.venv/bin/python scripts/view_example.py         # docs/viewer.png (+ out/viewer_example.html)
+.venv/bin/python scripts/view_example.py --live  # serve it; Ctrl-C to stop
 """
 
 from __future__ import annotations

@@ -19,7 +19,8 @@ def ry(a: float) -> np.ndarray:
 
 
 def arc_transform(phi: float, theta: float, L: float) -> np.ndarray:
-    """Table I's segment transform, straight from eqs. (1)-(4) as fixed in MODEL.md."""
+    """Table I's segment transform, straight from eqs. (1)-(4) in Table I's convention
+    (docs/model.md)."""
     T = np.eye(4, dtype=np.result_type(phi, theta, L, float))  # complex for complex steps
     T[:3, :3] = rz(phi) @ ry(theta) @ rz(-phi)
     if theta == 0.0:

@@ -110,7 +110,8 @@ class Overdamped:
 
     def step(self, dt):
         a = self.arm
-        f = a.actuation_matrix(self.q) @ self.tau - a.stiffness_matrix() @ self.q - a.gravity(self.q)
+        f = (a.actuation_matrix(self.q) @ self.tau - a.stiffness_matrix() @ self.q
+             - a.gravity(self.q))
         self.q = self.q + dt * f / self.c
         self.time += dt
 

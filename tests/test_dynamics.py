@@ -150,8 +150,9 @@ def test_long_arms_match_the_lagrangian_too(n, coordinates):
     if coordinates == "theta_xy":  # the Lagrangian's q is (phi, theta): map B, G over
         from pcc_pin.model.conversions import phi_theta_to_theta_xy
 
-        W = np.column_stack([(phi_theta_to_theta_xy(q + 1e-7 * e) - phi_theta_to_theta_xy(q - 1e-7 * e))
-                             / 2e-7 for e in np.eye(2 * n)])  # d xy / d (phi, theta)
+        xy = phi_theta_to_theta_xy
+        W = np.column_stack([(xy(q + 1e-7 * e) - xy(q - 1e-7 * e)) / 2e-7
+                             for e in np.eye(2 * n)])  # d xy / d (phi, theta)
         Winv = np.linalg.inv(W)
         B_pt, G_pt = lag.B(q), lag.G(q)
         lag = type("XY", (), {"B": lambda self, _: Winv.T @ B_pt @ Winv,

@@ -9,7 +9,7 @@ from scipy.integrate import Radau
 
 from pcc_pin import SoftArm, load_arm
 from pcc_pin.errors import DivergenceError, InputError, ParameterError, ShapeError
-from pcc_pin.identification.fit import IdentificationReport, identify_from_steps
+from pcc_pin.identification import IdentificationReport, identify_from_steps
 from pcc_pin.model.presets import hanging_base
 from pcc_pin.sim import DiscretizedArm, PCCPlant
 
@@ -119,34 +119,34 @@ def reference():
     ("sec7", SEC7["k"], SEC7["beta"]), ("hanging", HANGING["k"], HANGING["beta"])])
 def test_recovers_pcc_parameters(request, name, k, beta):
     out = request.getfixturevalue(name)
-    r = out.identification
+    r = out.report
     np.testing.assert_allclose(r.k, k, rtol=0.01)
     np.testing.assert_allclose(r.beta, beta, rtol=0.01)
     np.testing.assert_allclose(r.alpha, 1.0, rtol=0.01)
     # Measured: k, alpha within 0.15 %, beta within 0.5 % (the plant's explicit Coriolis
     # and gravity leave a first-order error in its own dynamics).
     np.testing.assert_allclose(r.k, k, rtol=3e-3)
-    np.testing.assert_allclose(out.stiffnesses, r.k)
-    np.testing.assert_allclose(out.dampings, r.beta)
+    np.testing.assert_allclose(out.arm.stiffnesses, r.k)
+    np.testing.assert_allclose(out.arm.dampings, r.beta)
 
 
 def test_returned_arm_keeps_everything_else(sec7, hanging):
-    assert sec7.coordinates == "phi_theta"
-    np.testing.assert_allclose(sec7.lengths, 0.11)
-    np.testing.assert_allclose(sec7.masses, 0.15)
-    np.testing.assert_allclose(hanging.base, hanging_base())
-    np.testing.assert_allclose(hanging.lengths, HANGING["length"])
+    assert sec7.arm.coordinates == "phi_theta"
+    np.testing.assert_allclose(sec7.arm.lengths, 0.11)
+    np.testing.assert_allclose(sec7.arm.masses, 0.15)
+    np.testing.assert_allclose(hanging.arm.base, hanging_base())
+    np.testing.assert_allclose(hanging.arm.lengths, HANGING["length"])
 
 
 def test_scaled_actuator_gives_its_gain(scaled):
-    r = scaled.identification
+    r = scaled.report
     np.testing.assert_allclose(r.alpha, 0.8, rtol=0.01)
     np.testing.assert_allclose(r.k, HANGING["k"], rtol=0.01)
     np.testing.assert_allclose(r.beta, HANGING["beta"], rtol=0.01)
 
 
 def test_report_on_pcc_plant(sec7):
-    r = sec7.identification
+    r = sec7.report
     assert isinstance(r, IdentificationReport)
     assert not r.gain_fixed and r.n_experiments == 3 and r.n_samples == 3 * 1201
     for f in r.fits:
@@ -164,12 +164,12 @@ def test_report_on_pcc_plant(sec7):
                  "level ends", "R^2"):
         assert word in text
     assert f"{r.k[0]:.4g}" in text
-    with pytest.raises(KeyError, match="static"):
+    with pytest.raises(InputError, match="static"):
         r.fit("static")
 
 
 def test_confidence_intervals_contain_the_truth(reference):
-    r = reference.identification
+    r = reference.report
     assert np.all((r.k_ci[:, 0] <= SEC7["k"]) & (SEC7["k"] <= r.k_ci[:, 1])), r.k_ci
     assert np.all((r.beta_ci[:, 0] <= SEC7["beta"]) & (SEC7["beta"] <= r.beta_ci[:, 1])), \
         r.beta_ci
@@ -197,7 +197,7 @@ def test_discretized_arm_with_known_gain(discretized_fixed_gain):
 
     Measured: k = 1.95, 2.02, 2.04, 2.02; beta = 0.536, 0.503, 0.500, 0.501.
     """
-    r = discretized_fixed_gain.identification
+    r = discretized_fixed_gain.report
     np.testing.assert_allclose(r.k, 2.0, rtol=0.05)
     np.testing.assert_allclose(r.beta, 0.5, rtol=0.10)
     assert np.all(r.alpha == 1.0) and r.gain_fixed and np.all(r.alpha_se == 0)
@@ -211,7 +211,7 @@ def test_discretized_arm_with_fitted_gain(discretized):
     Measured: alpha = 0.96, 0.94, 0.90, 0.78; k = 1.82, 1.88, 1.79, 1.56;
     k/alpha = 1.90, 1.99, 2.00, 2.01; beta/alpha = 0.535, 0.502, 0.500, 0.501.
     """
-    r = discretized.identification
+    r = discretized.report
     np.testing.assert_allclose(r.k / r.alpha, 2.0, rtol=0.06)
     np.testing.assert_allclose(r.beta / r.alpha, 0.5, rtol=0.10)
     assert np.all((0.7 < r.alpha) & (r.alpha < 1.02))
@@ -232,7 +232,7 @@ def test_progress_callable_and_bar(one_segment):
     assert calls and calls[-1][0] == calls[-1][1]
     assert all(b[0] >= a[0] for a, b in zip(calls, calls[1:]))
     # 50 ms experiments on a lightly damped segment: a rough fit, but the right one
-    np.testing.assert_allclose(out.identification.k, 0.5, rtol=0.1)
+    np.testing.assert_allclose(out.report.k, 0.5, rtol=0.1)
 
     class Bar:
         total, n = None, 0

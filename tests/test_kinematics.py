@@ -71,7 +71,8 @@ def test_map_and_jacobian_against_finite_differences():
         q, dq = random_q(3, 3.0), RNG.normal(size=6)
         h = 1e-6
         Jfd = np.column_stack([
-            (arm.augmented_configuration(q + h * e) - arm.augmented_configuration(q - h * e)) / (2 * h)
+            (arm.augmented_configuration(q + h * e)
+             - arm.augmented_configuration(q - h * e)) / (2 * h)
             for e in np.eye(6)])
         assert np.abs(arm.augmented_jacobian(q) - Jfd).max() < 1e-8
         dJ = (arm.augmented_jacobian(q + h * dq) - arm.augmented_jacobian(q - h * dq)) / (2 * h)

@@ -24,7 +24,8 @@ def test_urdf_loads_and_has_the_rrprrrrprr_pattern_and_the_mass():
     for i in range(1, 4):
         pattern = "".join(kinds[robot.joint_map[f"seg{i}_j{j}"].type] for j in range(1, 11))
         assert pattern == "RRPRRRRPRR"
-        assert all(np.allclose(robot.joint_map[f"seg{i}_j{j}"].axis, [0, 0, 1]) for j in range(1, 11))
+        assert all(np.allclose(robot.joint_map[f"seg{i}_j{j}"].axis, [0, 0, 1])
+                   for j in range(1, 11))
     total = sum(l.inertial.mass for l in robot.link_map.values() if l.inertial is not None)
     assert total == pytest.approx(0.45)
     assert sum(inertia.mass for inertia in model.inertias) == pytest.approx(0.45)

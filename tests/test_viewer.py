@@ -178,10 +178,7 @@ def test_tube_vertices_lie_at_radius_from_the_arc(vis, name, trial):
 
 
 def test_theta_xy_coordinates(vis):
-    try:
-        arm = load_arm("katzschmann2019", coordinates="theta_xy")
-    except (ImportError, NotImplementedError) as exc:  # the chart may not be built yet
-        pytest.skip(f"theta_xy arm not available: {exc}")
+    arm = load_arm("katzschmann2019", coordinates="theta_xy")
     viewer = ArmViewer(arm, vis=vis, root="t_xy")
     q = random_q(3, "theta_xy")
     viewer.display(q)

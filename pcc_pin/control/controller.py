@@ -30,7 +30,7 @@ def default_gains(arm: SoftArm) -> tuple[np.ndarray, np.ndarray]:
     For a 3-segment arm, eq. (23); in ``theta_xy`` its phi gains act on both components of
     the curvature vector (``K_phi theta^2`` in ``(phi, theta)`` is a tangential stiffness
     ``K_phi`` in ``theta_xy``). Otherwise the moderate gains that tracked the lemniscate well
-    in MODEL.md's prototype, scaled by the segment's stiffness relative to that arm's
+    on the Sec. VI arm, scaled by the segment's stiffness relative to that arm's
     (k = 2 N m/rad).
     """
     n = arm.n_segments

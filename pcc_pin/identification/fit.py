@@ -18,7 +18,7 @@ block-diagonal and each segment has one gain, so every segment is its own 3-para
 linear least-squares problem.
 
 Integrated, not pointwise. Accelerations differentiated from motion capture are noisy
-(MODEL.md: R^2 = 0.45 that way on the discretized arm). Multiply (16') by a weight
+(R^2 = 0.45 that way on the discretized arm). Multiply (16') by a weight
 ``psi(t) = sin^2(pi (t - t_a) / W)`` that vanishes, with its slope, at both ends of a window
 ``[t_a, t_a + W]``, and integrate; with ``B qdd + C qd = d/dt(B qd) - dB/dt qd + C qd`` and
 ``int psi d/dt(B qd) = -int psi' B qd``:
@@ -52,302 +52,24 @@ discretized arm of Sec. VI, an ideal moment source, gives alpha = 0.77-0.96). Pa
 
 from __future__ import annotations
 
-import math
+import dataclasses
 import time as _time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
-from ..control.estimation import estimate_configuration
-from ..errors import DivergenceError, InputError, ParameterError, ShapeError
+from ..errors import InputError, ParameterError, ShapeError
 from ..model.arm import SoftArm
 from ..sim.plant import Plant
 from ..validation import per_segment
+from .experiments import Progress, amplitudes_for, parse_axes, positive, run_staircase, schedule
+from .report import IdentificationReport, IdentificationResult, equation_set
 
-__all__ = ["AXES", "EquationSetFit", "IdentificationReport", "identify_from_steps"]
-
-#: Default step amplitudes, as multiples of each segment's gravity moment ``mu_i |g| L_i``
-#: [N m] (0.16 N m for the Sec. VII arm, 0.61 N m for Sec. VI's): for both arms (``k`` about
-#: 3-4 ``mu |g| L``) they bend the actuated segment by about 0.1-0.5 rad hanging, more upright.
-DEFAULT_AMPLITUDE_FACTORS = (0.5, 1.0, 1.5)
-
-#: Directions of the moment in ``S_{i-1}``'s x-y plane, by name (unit vectors).
-AXES: dict[str, tuple[float, float]] = {
-    "x": (1.0, 0.0), "y": (0.0, 1.0), "-x": (-1.0, 0.0), "-y": (0.0, -1.0),
-    "xy": (math.sqrt(0.5), math.sqrt(0.5)), "-xy": (-math.sqrt(0.5), -math.sqrt(0.5))}
+__all__ = ["identify_from_steps"]
 
 #: Neighbouring windows whose correlation the covariance accounts for (they overlap by half).
 NEWEY_WEST_LAGS = 2
-
-#: A segment bent beyond this [rad] stops the run: the estimator (eqs. 19-20) is exact only
-#: below pi, where the rotation's logarithm wraps.
-MAX_BEND = 0.9 * math.pi
-
-
-@dataclass(frozen=True)
-class EquationSetFit:
-    """How well one set of equations is met by the identified parameters, per segment.
-
-    Attributes:
-        name: ``"integrated"`` (the fit) or ``"level ends"`` (the pointwise check).
-        unit: unit of a row: ``"N m s"`` (weighted integral over a window) or ``"N m"``.
-        rms: ``(n,)`` root mean square of the residual rows.
-        r2: ``(n,)`` ``1 - sum(residual^2) / sum((alpha A tau_cmd)^2)`` over the rows: the
-            share of the applied (generalised) moment the model accounts for.
-        n_rows: rows per segment (two per window, or per level end).
-    """
-
-    name: str
-    unit: str
-    rms: np.ndarray
-    r2: np.ndarray
-    n_rows: int
-
-
-@dataclass(frozen=True)
-class IdentificationReport:
-    """What :func:`identify_from_steps` found (attached to its result as ``identification``).
-
-    Attributes:
-        k, beta, alpha: ``(n,)`` stiffness [N m/rad], damping [N m s/rad], gain [1].
-        k_se, beta_se, alpha_se: ``(n,)`` standard errors (Newey-West covariance of the
-            least squares; 0 for a fixed gain).
-        k_disc, beta_disc, alpha_disc: ``(n,)`` estimated time-discretization errors of the
-            fit (a third of the change when refitted at ``2 dt``).
-        confidence: level of the intervals.
-        k_ci, beta_ci, alpha_ci: ``(n, 2)`` intervals ``x -+ (t se + disc)``, ``t`` Student's
-            quantile on the residual degrees of freedom.
-        covariance: ``(n, 3, 3)`` covariance of ``(k_i, beta_i, alpha_i)``.
-        fits: the equation sets (``integrated``: the fit; ``level ends``: the check).
-        gain_fixed: the gain was given, not fitted.
-        n_samples: frames recorded over all experiments.
-        n_experiments: step experiments run (one ``reset`` each).
-        amplitudes: ``(n, m)`` step moments used per segment [N m].
-        axes: directions of the moments, unit ``(x, y)`` in ``S_{i-1}``.
-        segments: ``"each"`` or ``"all"`` (see :func:`identify_from_steps`).
-        duration, dt, window: level duration, sampling period, window length [s].
-        simulated_time, wall_time: plant time stepped and time taken [s].
-    """
-
-    k: np.ndarray
-    beta: np.ndarray
-    alpha: np.ndarray
-    k_se: np.ndarray
-    beta_se: np.ndarray
-    alpha_se: np.ndarray
-    k_disc: np.ndarray
-    beta_disc: np.ndarray
-    alpha_disc: np.ndarray
-    confidence: float
-    k_ci: np.ndarray
-    beta_ci: np.ndarray
-    alpha_ci: np.ndarray
-    covariance: np.ndarray = field(repr=False)
-    fits: tuple[EquationSetFit, ...] = ()
-    gain_fixed: bool = False
-    n_samples: int = 0
-    n_experiments: int = 0
-    amplitudes: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
-    axes: tuple[tuple[float, float], ...] = ()
-    segments: str = "each"
-    duration: float = 0.0
-    dt: float = 0.0
-    window: float = 0.0
-    simulated_time: float = 0.0
-    wall_time: float = 0.0
-
-    def fit(self, name: str) -> EquationSetFit:
-        """The equation set called ``name`` (``"integrated"`` or ``"level ends"``)."""
-        for f in self.fits:
-            if f.name == name:
-                return f
-        raise KeyError(f"no equation set {name!r}; have {[f.name for f in self.fits]}")
-
-    def __str__(self) -> str:
-        pm = f"+-{100 * self.confidence:g}%"
-        head = (f"{'seg':>3} | {'k [N m/rad]':>11} {pm:>9} | {'beta [N m s/rad]':>16} "
-                f"{pm:>9} | {'alpha':>7} {pm:>9}")
-        lines = ["PCC identification from step responses (Sec. VII.B.1)", head,
-                 "-" * len(head)]
-
-        def half(ci: np.ndarray) -> np.ndarray:
-            return 0.5 * (ci[:, 1] - ci[:, 0])
-
-        hk, hb, ha = half(self.k_ci), half(self.beta_ci), half(self.alpha_ci)
-        for i in range(self.k.size):
-            a = f"{'(fixed)':>9}" if self.gain_fixed else f"{ha[i]:>9.2g}"
-            lines.append(f"{i + 1:>3} | {self.k[i]:>11.4g} {hk[i]:>9.2g} | {self.beta[i]:>16.4g}"
-                         f" {hb[i]:>9.2g} | {self.alpha[i]:>7.4g} {a}")
-        lines.append("")
-        for f in self.fits:
-            rms = ", ".join(f"{x:.2g}" for x in f.rms)
-            r2 = ", ".join(f"{x:.4f}" for x in f.r2)
-            lines.append(f"{f.name + ' equations':>21}: {f.n_rows} rows/segment, "
-                         f"RMS residual [{f.unit}] {rms}; R^2 {r2}")
-        who = "one segment at a time" if self.segments == "each" else "all segments at once"
-        lines.append(f"{self.n_experiments} experiments ({who}, {self.amplitudes.shape[1]} "
-                     f"levels + release, {self.duration:g} s each), "
-                     f"{self.n_samples} samples at dt = {self.dt:g} s, windows of "
-                     f"{self.window:g} s; {self.simulated_time:.1f} s simulated in "
-                     f"{self.wall_time:.1f} s")
-        return "\n".join(lines)
-
-
-# ----------------------------------------------------------------------------- inputs
-def _positive(value: object, name: str) -> float:
-    """``value`` as a finite float > 0, or a :class:`ParameterError` naming ``name``."""
-    try:
-        x = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError) as exc:
-        raise ParameterError(f"{name} must be a number > 0, got {value!r}") from exc
-    if not (math.isfinite(x) and x > 0):
-        raise ParameterError(f"{name} must be a finite number > 0, got {value!r}")
-    return x
-
-
-def _axes(axes: object) -> tuple[tuple[float, float], ...]:
-    """Unit ``(x, y)`` directions from names of :data:`AXES` or pairs."""
-    if isinstance(axes, str):
-        axes = (axes,)
-    try:
-        items = list(axes)  # type: ignore[call-overload]
-    except TypeError as exc:
-        raise InputError(f"axes must be a sequence of {sorted(AXES)} or (x, y) pairs, "
-                         f"got {axes!r}") from exc
-    out = []
-    for a in items:
-        if isinstance(a, str):
-            if a not in AXES:
-                raise InputError(f"axes: unknown axis {a!r}; known: {sorted(AXES)}")
-            out.append(AXES[a])
-            continue
-        try:
-            v = np.asarray(a, dtype=float)
-        except (TypeError, ValueError):
-            v = np.zeros(0)
-        if v.shape != (2,) or not np.all(np.isfinite(v)) or not np.hypot(*v) > 0:
-            raise InputError(f"axes: each axis must be a name in {sorted(AXES)} or a nonzero "
-                             f"(x, y) pair, got {a!r}")
-        v = v / np.hypot(*v)
-        out.append((float(v[0]), float(v[1])))
-    if not out:
-        raise InputError("axes must name at least one direction")
-    return tuple(out)
-
-
-def _amplitudes(amplitudes: object, arm: SoftArm) -> np.ndarray:
-    """``(n, m)`` step moments [N m] per segment."""
-    n = arm.n_segments
-    if amplitudes is None:
-        g = float(np.linalg.norm(arm.gravity_vector))
-        if g > 0:
-            scale = arm.masses * g * arm.lengths
-        elif np.all(arm.stiffnesses > 0):
-            scale = arm.stiffnesses / 3.0  # k ~ 3 mu g L on both of the paper's arms
-        else:
-            raise ParameterError("amplitudes must be given: the arm has neither gravity nor "
-                                 "stiffness to scale the default steps by")
-        return np.outer(scale, DEFAULT_AMPLITUDE_FACTORS)
-    try:
-        a = np.asarray(amplitudes, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise ParameterError(f"amplitudes must be moments [N m], got {amplitudes!r}") from exc
-    if a.ndim == 0:
-        a = a.reshape(1)
-    if a.ndim != 1 or a.size == 0:
-        raise ShapeError(f"amplitudes must be a non-empty sequence of moments [N m], "
-                         f"got shape {a.shape}")
-    if not np.all(np.isfinite(a)) or not np.any(a != 0):
-        raise ParameterError(f"amplitudes must be finite and not all zero, got {a.tolist()}")
-    return np.tile(a, (n, 1))
-
-
-class _Progress:
-    """Report work done to a callable ``f(done, total)``, a tqdm-like bar, or nothing."""
-
-    def __init__(self, progress: object, total: int) -> None:
-        self.total, self.done = total, 0
-        self._bar: object | None = None
-        self._fn: Callable[[int, int], object] | None = None
-        self._own = False
-        if progress is True:
-            from tqdm import tqdm
-
-            self._bar = tqdm(total=total, desc="identification", unit="step",
-                             mininterval=0.5, leave=False)
-            self._own = True
-        elif progress is None or progress is False:
-            pass
-        elif hasattr(progress, "update"):
-            self._bar = progress
-            if getattr(progress, "total", 0) is None:
-                progress.total = total  # type: ignore[attr-defined]
-        elif callable(progress):
-            self._fn = progress
-        else:
-            raise InputError(f"progress must be None, True, a callable f(done, total) or a "
-                             f"tqdm bar, got {progress!r}")
-
-    def add(self, k: int) -> None:
-        if k <= 0:
-            return
-        self.done += k
-        if self._bar is not None:
-            self._bar.update(k)  # type: ignore[attr-defined]
-        elif self._fn is not None:
-            self._fn(self.done, self.total)
-
-    def close(self) -> None:
-        if self._own:
-            self._bar.close()  # type: ignore[union-attr]
-
-
-# ----------------------------------------------------------------------------- experiments
-def _schedule(amps: np.ndarray, axes: Sequence[tuple[float, float]], segments: str,
-              n: int) -> list[list[np.ndarray]]:
-    """Experiments, each a staircase of held moments ``a_1, .., a_m, 0`` (one reset each)."""
-    groups = [[i] for i in range(n)] if segments == "each" else [list(range(n))]
-    out = []
-    for group in groups:
-        for ax in axes:
-            levels = []
-            for j in range(amps.shape[1]):
-                tau = np.zeros(2 * n)
-                for i in group:
-                    tau[2 * i: 2 * i + 2] = amps[i, j] * np.asarray(ax)
-                levels.append(tau)
-            levels.append(np.zeros(2 * n))
-            out.append(levels)
-    return out
-
-
-def _run(plant: Plant, arm: SoftArm, levels: list[np.ndarray], steps: int, dt: float,
-         bar: _Progress) -> tuple[np.ndarray, np.ndarray]:
-    """Reset, hold each level for ``steps`` steps: ``q`` at every sample ``(N, 2n)`` (in
-    ``theta_xy``) and the moment held over every interval ``(N - 1, 2n)``."""
-    plant.reset()
-    frames = plant.frames()
-    arm.check_base(frames[0], "the plant")
-    n = arm.n_segments
-    Q = np.empty((len(levels) * steps + 1, 2 * n))
-    Q[0] = estimate_configuration(frames, "theta_xy")
-    k = 1
-    for tau in levels:
-        plant.apply(tau.copy())
-        for _ in range(steps):
-            plant.step(dt)
-            Q[k] = estimate_configuration(plant.frames(), "theta_xy")
-            k += 1
-        bend = np.hypot(Q[k - steps: k, 0::2], Q[k - steps: k, 1::2]).max()
-        if not bend < MAX_BEND:
-            raise DivergenceError(
-                f"a segment bent by {bend:.2f} rad (> {MAX_BEND:.2f}) under the moments "
-                f"{np.round(tau, 4).tolist()} N m: the estimate is no longer unique; "
-                "give smaller amplitudes")
-        bar.add(steps)
-    T = np.repeat(np.asarray(levels), steps, axis=0)
-    return Q, T
 
 
 # ----------------------------------------------------------------------------- model terms
@@ -374,7 +96,7 @@ class _Model:
     D1: np.ndarray  # (N, 2n, 2n)
 
 
-def _bias_forces(fit_arm: SoftArm, Q: np.ndarray, Qd: np.ndarray, bar: _Progress) -> np.ndarray:
+def _bias_forces(fit_arm: SoftArm, Q: np.ndarray, Qd: np.ndarray, bar: Progress) -> np.ndarray:
     """``C(q, qd) qd + G(q)`` at every sample (one RNEA each)."""
     H = np.empty_like(Q)
     zero = np.zeros(Q.shape[1])
@@ -387,7 +109,7 @@ def _bias_forces(fit_arm: SoftArm, Q: np.ndarray, Qd: np.ndarray, bar: _Progress
     return H
 
 
-def _model(fit_arm: SoftArm, unit: SoftArm, Q: np.ndarray, bar: _Progress) -> _Model:
+def _model(fit_arm: SoftArm, unit: SoftArm, Q: np.ndarray, bar: Progress) -> _Model:
     N, nq = Q.shape
     B, A, D1 = (np.empty((N, nq, nq)) for _ in range(3))
     for j in range(N):
@@ -518,18 +240,6 @@ def _fit(rows: Sequence[tuple[np.ndarray, ...]], fixed: np.ndarray | None
     return x, cov, res
 
 
-def _r2(residual: np.ndarray, actuation: np.ndarray) -> float:
-    den = float(actuation @ actuation)
-    return 1.0 - float(residual @ residual) / den if den > 0 else float("nan")
-
-
-def _equation_set(name: str, unit: str, res: Sequence[np.ndarray],
-                  act: Sequence[np.ndarray]) -> EquationSetFit:
-    return EquationSetFit(
-        name=name, unit=unit, rms=np.array([math.sqrt(float(np.mean(r * r))) for r in res]),
-        r2=np.array([_r2(r, a) for r, a in zip(res, act)]), n_rows=int(res[0].size))
-
-
 # ----------------------------------------------------------------------------- entry point
 def identify_from_steps(
     plant: Plant,
@@ -544,7 +254,7 @@ def identify_from_steps(
     window: float = 0.1,
     confidence: float = 0.95,
     progress: Callable[[int, int], object] | object | None = None,
-) -> SoftArm:
+) -> IdentificationResult:
     """Identify ``k_i``, ``beta_i`` and the gain ``alpha_i`` from moment steps on ``plant``.
 
     For every group of segments (each segment alone, or all at once) and every axis, the plant
@@ -579,9 +289,9 @@ def identify_from_steps(
             ``f(done, total)`` (units of work: plant steps and model evaluations).
 
     Returns:
+        An :class:`~pcc_pin.identification.report.IdentificationResult`: ``.arm`` is
         ``arm.replace(stiffness=k, damping=beta)`` (in the arm's own coordinates; negative
-        estimates clipped to 0), with the :class:`IdentificationReport` as its attribute
-        ``identification`` (``print`` it for a table).
+        estimates clipped to 0), ``.report`` the report (``print`` it for a table).
 
     Raises:
         InputError: ``plant`` does not meet the Plant protocol, ``arm`` is not a SoftArm,
@@ -593,26 +303,14 @@ def identify_from_steps(
         DivergenceError: a segment bent beyond :data:`MAX_BEND` (amplitudes too large), or
             the plant diverged.
     """
-    from scipy import stats
-
     start = _time.perf_counter()
-    if not isinstance(arm, SoftArm):
-        raise InputError(f"arm must be a SoftArm, got {type(arm).__name__}")
-    if not isinstance(plant, Plant):
-        raise InputError("plant must meet the Plant protocol (reset, frames, apply, step, "
-                         f"n_segments, time), got {type(plant).__name__}")
-    n = arm.n_segments
-    if plant.n_segments != n:
-        raise ShapeError(f"plant has {plant.n_segments} segments but arm has {n}: "
-                         "identify with an arm of the plant's segment count")
-    dt = _positive(dt, "dt")
-    duration = _positive(duration, "duration")
-    window = _positive(window, "window")
-    steps = int(round(duration / dt))
+    n = _check_plant(plant, arm)
+    dt = positive(dt, "dt")
+    steps = int(round(positive(duration, "duration") / dt))
     if steps < 4:
         raise ParameterError(f"duration must hold at least 4 steps of dt = {dt:g} s, "
                              f"got {duration:g} s")
-    w = 4 * int(round(window / (4 * dt)))  # windows hop by w/2; the 2 dt refit needs w/4
+    w = 4 * int(round(positive(window, "window") / (4 * dt)))  # hop w/2; the 2 dt refit: w/4
     if w < 4:
         raise ParameterError(f"window must span at least 4 samples of dt = {dt:g} s, "
                              f"got {window:g} s")
@@ -621,68 +319,106 @@ def identify_from_steps(
         raise ParameterError(f"confidence must be in (0, 1), got {confidence}")
     if segments not in ("each", "all"):
         raise InputError(f"segments must be 'each' or 'all', got {segments!r}")
-    ax = _axes(axes)
-    amps = _amplitudes(amplitudes, arm)
+    ax = parse_axes(axes)
+    amps = amplitudes_for(amplitudes, arm)
     fixed = None if gain is None else per_segment(gain, n, "gain", positive=True)
-
-    fit_arm = arm.replace(coordinates="theta_xy", stiffness=0.0, damping=0.0)
-    unit = fit_arm.replace(stiffness=1.0, damping=1.0)
-    K1 = unit.stiffness_matrix()
-    plan = _schedule(amps, ax, segments, n)
-    n_samples = len(plan[0]) * steps + 1
-    even = steps % 2 == 0  # the 2 dt refit needs the switches on even samples
-    per_run = (n_samples - 1) + n_samples // 2 + n_samples + (n_samples + 1) // 2 * even
-    bar = _Progress(progress, len(plan) * per_run)
-    full, half, ends = [], [], []
+    plan = schedule(amps, ax, segments, n)
+    rows = _Rows(arm, steps, w, dt)
+    bar = Progress(progress, len(plan) * rows.work_per_experiment(len(plan[0])))
     try:
         for levels in plan:
-            Q, T = _run(plant, arm, levels, steps, dt, bar)
-            m = _model(fit_arm, unit, Q, bar)
-            Qd = _derivative(Q, dt, steps)
-            t = _terms(Q, T, Qd, _bias_forces(fit_arm, Q, Qd, bar), m, K1)
-            full.append(_integrated_rows(t, w, dt))
-            ends.append(_level_end_rows(fit_arm, unit, t, steps, w, dt))
-            if even:
-                Q2, m2 = Q[::2], _Model(B=m.B[::2], A=m.A[::2], D1=m.D1[::2])
-                Qd2 = _derivative(Q2, 2 * dt, steps // 2)
-                t2 = _terms(Q2, T[::2], Qd2, _bias_forces(fit_arm, Q2, Qd2, bar), m2, K1)
-                half.append(_integrated_rows(t2, w // 2, 2 * dt))
+            Q, T = run_staircase(plant, arm, levels, steps, dt, bar)
+            rows.add(Q, T, bar)
     finally:
         bar.close()
+    report = _report(rows, fixed, confidence)
+    report = dataclasses.replace(
+        report, n_samples=len(plan) * (len(plan[0]) * steps + 1), n_experiments=len(plan),
+        amplitudes=amps, axes=ax, segments=segments, duration=steps * dt, dt=dt,
+        window=w * dt, simulated_time=len(plan) * len(plan[0]) * steps * dt,
+        wall_time=_time.perf_counter() - start)
+    out = arm.replace(stiffness=np.maximum(report.k, 0.0), damping=np.maximum(report.beta, 0.0))
+    return IdentificationResult(out, report)
 
+
+def _check_plant(plant: object, arm: object) -> int:
+    """The number of segments, after checking ``plant`` and ``arm`` fit together."""
+    if not isinstance(arm, SoftArm):
+        raise InputError(f"arm must be a SoftArm, got {type(arm).__name__}")
+    if not isinstance(plant, Plant):
+        raise InputError("plant must meet the Plant protocol (reset, frames, apply, step, "
+                         f"n_segments, time), got {type(plant).__name__}")
+    if plant.n_segments != arm.n_segments:
+        raise ShapeError(f"plant has {plant.n_segments} segments but arm has "
+                         f"{arm.n_segments}: identify with an arm of the plant's segment count")
+    return arm.n_segments
+
+
+class _Rows:
+    """The equations of every experiment: integrated at ``dt`` (the fit) and at ``2 dt``
+    (the discretization estimate), and pointwise at the level ends (the check)."""
+
+    def __init__(self, arm: SoftArm, steps: int, w: int, dt: float) -> None:
+        self.fit_arm = arm.replace(coordinates="theta_xy", stiffness=0.0, damping=0.0)
+        self.unit = self.fit_arm.replace(stiffness=1.0, damping=1.0)
+        self.K1 = self.unit.stiffness_matrix()
+        self.steps, self.w, self.dt = steps, w, dt
+        self.even = steps % 2 == 0  # the 2 dt refit needs the switches on even samples
+        self.full: list[tuple[np.ndarray, ...]] = []
+        self.half: list[tuple[np.ndarray, ...]] = []
+        self.ends: list[tuple[np.ndarray, ...]] = []
+
+    def work_per_experiment(self, n_levels: int) -> int:
+        """Units of progress (plant steps and model evaluations) of one experiment."""
+        n = n_levels * self.steps + 1
+        return (n - 1) + n // 2 + n + (n + 1) // 2 * self.even
+
+    def add(self, Q: np.ndarray, T: np.ndarray, bar: Progress) -> None:
+        """The rows of one recorded staircase: ``Q`` (N, 2n) in theta_xy, ``T`` (N-1, 2n)."""
+        fa, steps, dt = self.fit_arm, self.steps, self.dt
+        m = _model(fa, self.unit, Q, bar)
+        Qd = _derivative(Q, dt, steps)
+        t = _terms(Q, T, Qd, _bias_forces(fa, Q, Qd, bar), m, self.K1)
+        self.full.append(_integrated_rows(t, self.w, dt))
+        self.ends.append(_level_end_rows(fa, self.unit, t, steps, self.w, dt))
+        if self.even:
+            Q2, m2 = Q[::2], _Model(B=m.B[::2], A=m.A[::2], D1=m.D1[::2])
+            Qd2 = _derivative(Q2, 2 * dt, steps // 2)
+            t2 = _terms(Q2, T[::2], Qd2, _bias_forces(fa, Q2, Qd2, bar), m2, self.K1)
+            self.half.append(_integrated_rows(t2, self.w // 2, 2 * dt))
+
+
+def _report(rows: _Rows, fixed: np.ndarray | None, confidence: float) -> IdentificationReport:
+    """Least squares, intervals and residuals of the collected rows (experiment facts are
+    filled in by the caller)."""
+    from scipy import stats
+
+    full, ends = rows.full, rows.ends
     x, cov, res = _fit(full, fixed)
-    disc = np.abs(_fit(half, fixed)[0] - x) / 3.0 if even else np.zeros_like(x)
+    disc = np.abs(_fit(rows.half, fixed)[0] - x) / 3.0 if rows.even else np.zeros_like(x)
     if fixed is not None:
         disc[:, 2] = 0.0
     k, beta, alpha = x.T
     Pa = np.concatenate([r[3] for r in full])
     sy, sk, sb, sa = (np.concatenate([r[j] for r in ends]) for j in range(4))
     act_int, res_end, act_end = [], [], []
-    for i in range(n):
+    for i in range(k.size):
         s = slice(2 * i, 2 * i + 2)
         act_int.append(alpha[i] * Pa[:, s].ravel())
         act = alpha[i] * sa[:, s].ravel()
         res_end.append(k[i] * sk[:, s].ravel() + beta[i] * sb[:, s].ravel() + act
                        - sy[:, s].ravel())
         act_end.append(act)
-
     se = np.sqrt(np.maximum(np.diagonal(cov, axis1=1, axis2=2), 0.0))
     n_par = 3 if fixed is None else 2
     tq = float(stats.t.ppf(0.5 + confidence / 2, max(1, res[0].size - n_par)))
     ci = np.stack([x - (tq * se + disc), x + (tq * se + disc)], axis=2)  # (n, 3, 2)
-    report = IdentificationReport(
+    return IdentificationReport(
         k=k.copy(), beta=beta.copy(), alpha=alpha.copy(),
         k_se=se[:, 0], beta_se=se[:, 1], alpha_se=se[:, 2],
         k_disc=disc[:, 0], beta_disc=disc[:, 1], alpha_disc=disc[:, 2],
         confidence=confidence, k_ci=ci[:, 0], beta_ci=ci[:, 1], alpha_ci=ci[:, 2],
         covariance=cov,
-        fits=(_equation_set("integrated", "N m s", res, act_int),
-              _equation_set("level ends", "N m", res_end, act_end)),
-        gain_fixed=fixed is not None, n_samples=len(plan) * n_samples,
-        n_experiments=len(plan), amplitudes=amps, axes=ax, segments=segments,
-        duration=steps * dt, dt=dt, window=w * dt,
-        simulated_time=len(plan) * (n_samples - 1) * dt,
-        wall_time=_time.perf_counter() - start)
-    out = arm.replace(stiffness=np.maximum(k, 0.0), damping=np.maximum(beta, 0.0))
-    out.identification = report  # type: ignore[attr-defined]
-    return out
+        fits=(equation_set("integrated", "N m s", res, act_int),
+              equation_set("level ends", "N m", res_end, act_end)),
+        gain_fixed=fixed is not None)

@@ -105,7 +105,9 @@ class SoftArm:
 
     def with_coordinates(self, coordinates: Coordinates) -> SoftArm:
         """This arm in ``coordinates`` (itself if it is in them already)."""
-        return self if get_chart(coordinates) is self.chart else self.replace(coordinates=coordinates)
+        if get_chart(coordinates) is self.chart:
+            return self
+        return self.replace(coordinates=coordinates)
 
     def check_base(self, frame: object, source: str) -> None:
         """Raise :class:`ParameterError` unless ``frame`` (a 4x4 ``S_0`` seen by ``source``, e.g.

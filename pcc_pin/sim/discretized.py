@@ -3,7 +3,7 @@
 Katzschmann et al. (2019) test their PCC controller against a finer model of the arm: every
 segment is split into ``links_per_segment`` rigid links of equal length, consecutive links
 joined by two revolute joints with a spring and a damper each. Read literally (a twist joint
-then one bending joint) such an arm cannot bend about x when straight, so, as MODEL.md says,
+then one bending joint) such an arm cannot bend about x when straight, so (``docs/model.md``)
 each link here starts with a joint about its local x axis, then one about its local y axis.
 
 Model (all SI units)
@@ -324,11 +324,6 @@ class DiscretizedArm:
     def joint_positions(self) -> np.ndarray:
         """Copy of the joint angles ``q`` [rad], shape ``(nv,)`` (see ``segment_joint_slices``)."""
         return self._q.copy()
-
-    @property
-    def joint_velocities(self) -> np.ndarray:
-        """Copy of the joint rates ``v`` [rad/s], shape ``(nv,)``."""
-        return self._v.copy()
 
     @property
     def joint_names(self) -> list[str]:

@@ -3,7 +3,7 @@
 - :class:`ArmViewer`: smooth tubes, segment frames, augmented rigid robot, tip target and
   trail; :meth:`ArmViewer.animate` replays a log; :meth:`ArmViewer.save_html` writes an
   offline page.
-- :class:`HybridViewer` / :func:`mount_on_rigid`: the soft arm on a rigid robot's flange.
+- :class:`HybridViewer`: the soft arm on a rigid robot's flange.
 - :func:`view_configuration`, :func:`view_log`: what the command line calls.
 """
 
@@ -12,7 +12,7 @@ from __future__ import annotations
 from .app import view_configuration, view_log
 from .arm_viewer import ArmViewer
 from .html import external_references, save_static_html
-from .hybrid import HybridViewer, mount_on_rigid
+from .hybrid import HybridViewer
 from .logs import ReplayLog, as_replay_log
 
 __all__ = [
@@ -21,7 +21,6 @@ __all__ = [
     "ReplayLog",
     "as_replay_log",
     "external_references",
-    "mount_on_rigid",
     "save_static_html",
     "view_configuration",
     "view_log",

@@ -1,7 +1,8 @@
 """Browser viewer of a PCC soft arm on meshcat: smooth tubes, frames, augmented robot, target.
 
-Scene layout under ``/<root>`` (default ``/soft_arm``), whose transform is :attr:`ArmViewer.placement`
-(identity unless the arm is mounted on something, see :mod:`pcc_pin.viewer.hybrid`)::
+Scene layout under ``/<root>`` (default ``/soft_arm``), whose transform is
+:attr:`ArmViewer.placement` (identity unless the arm is mounted on something, see
+:mod:`pcc_pin.viewer.hybrid`)::
 
     arm/tube/seg{i}           one smooth tube mesh per segment (i = 1..n)
     arm/stripes/seg{i}        chamber stripes (optional)
@@ -74,8 +75,8 @@ class ArmViewer:
     """Draw a soft arm (``pcc_pin.SoftArm`` or anything with its attributes) in meshcat.
 
     Args:
-        arm: the arm (``n_segments, nq, lengths, base, coordinates, chart, frames(q)``; ``model`` and
-            ``augmented_configuration(q)`` when ``show_augmented``).
+        arm: the arm (``n_segments, nq, lengths, base, coordinates, chart, frames(q)``;
+            ``model`` and ``augmented_configuration(q)`` when ``show_augmented``).
         radius: tube radius [m], one number or one per segment.
         colors: one RGB triple in [0, 1] (or ``0xRRGGBB``) per segment; default a palette of
             saturated, well separated hues.
@@ -339,11 +340,6 @@ class ArmViewer:
         T[:3, 3] = p
         self.root["target"].set_transform(T)
         self._target = p
-
-    def clear_trail(self) -> None:
-        """Forget the tip trail drawn by successive :meth:`display` calls."""
-        self._trail.clear()
-        self.root["trail"].delete()
 
     def set_camera(self, eye: Sequence[float], target: Sequence[float]) -> None:
         """Look from ``eye`` at ``target`` (scene frame, [m])."""

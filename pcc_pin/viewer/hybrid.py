@@ -179,15 +179,3 @@ class HybridViewer:
         if self._owns_vis:
             scene.stop_visualizer(self.vis)
             self._owns_vis = False
-
-
-def mount_on_rigid(
-    arm: ArmLike,
-    robot_name: str = "ur5",
-    q_rigid: Sequence[float] | None = None,
-    flange_frame: str | None = None,
-    mount: np.ndarray | None = None,
-    **options: object,
-) -> HybridViewer:
-    """Shorthand for :class:`HybridViewer`: the soft arm's ``S_0`` at the rigid robot's flange."""
-    return HybridViewer(arm, robot_name, q_rigid, flange_frame, mount, **options)  # type: ignore[arg-type]

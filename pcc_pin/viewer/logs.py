@@ -104,7 +104,8 @@ def as_replay_log(log_or_path: object, arm: ArmLike) -> ReplayLog:
     for key, shape in expected.items():
         if arrays[key].shape != shape:
             raise ShapeError(
-                f"{name}: {key} must have shape {shape} for this {n}-segment arm, got {arrays[key].shape}"
+                f"{name}: {key} must have shape {shape} for this {n}-segment arm, "
+                f"got {arrays[key].shape}"
             )
     for key, arr in arrays.items():
         if not np.all(np.isfinite(arr)):

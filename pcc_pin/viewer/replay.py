@@ -16,8 +16,8 @@ whole mesh (tens of kB), so a 60 s log would need a few keyframes per second to 
 bytes per keyframe (position + quaternion; ~127 once base64-inlined) and three.js
 interpolates between keyframes (lerp / slerp), so the keyframe rate can be lowered to fit the
 size budget (``max_html_mb``, default 15: a 60 s log of the 3-segment arm gets ~1360
-keyframes, ~23 per second) and playback stays smooth. The desired shape is drawn the same way with open, translucent cylinders (no caps, so
-overlaps do not darken the ghost).
+keyframes, ~23 per second) and playback stays smooth. The desired shape is drawn the same
+way with open, translucent cylinders (no caps, so overlaps do not darken the ghost).
 
 The augmented robot's joints and point masses are animated too; its links (whose lengths
 change) are hidden during a replay.
@@ -221,8 +221,8 @@ def build_replay(
     budget = max_html_mb * 1e6 - static_bytes
     if budget < 2 * per_key:
         raise InputError(
-            f"max_html_mb = {max_html_mb} leaves no room for an animation: the static scene alone is "
-            f"{static_bytes / 1e6:.1f} MB"
+            f"max_html_mb = {max_html_mb} leaves no room for an animation: the static scene "
+            f"alone is {static_bytes / 1e6:.1f} MB"
         )
     idx = keyframe_indices(rl.t, float(fps), int(budget // per_key))
     duration = float(rl.t[idx[-1]] - rl.t[idx[0]])

@@ -37,7 +37,8 @@ def hex_color(rgb: Sequence[float]) -> int:
 
 
 def parse_colors(colors: Sequence[object] | None, n: int) -> list[RGB]:
-    """``n`` RGB triples from ``colors`` (triples in [0, 1] or ``0xRRGGBB`` ints), else the palette."""
+    """``n`` RGB triples from ``colors`` (triples in [0, 1] or ``0xRRGGBB`` ints), else the
+    palette."""
     if colors is None:
         return [PALETTE[i % len(PALETTE)] for i in range(n)]
     out: list[RGB] = []

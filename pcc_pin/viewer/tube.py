@@ -29,7 +29,8 @@ CHAMBER_ANGLES: tuple[float, ...] = (0.0, 0.5 * math.pi, math.pi, 1.5 * math.pi)
 
 @dataclass(frozen=True)
 class Mesh:
-    """A triangle mesh: ``vertices`` (V, 3) [m], ``faces`` (F, 3) indices, unit ``normals`` (V, 3)."""
+    """A triangle mesh: ``vertices`` (V, 3) [m], ``faces`` (F, 3) indices, unit ``normals``
+    (V, 3)."""
 
     vertices: np.ndarray
     faces: np.ndarray

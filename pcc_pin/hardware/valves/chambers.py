@@ -1,6 +1,6 @@
 """Chamber layout of the pneumatic segments, and allocation of segment moments to pressures.
 
-Geometry and sign (Table I's convention, MODEL.md)
+Geometry and sign (Table I's convention, ``docs/model.md``)
 --------------------------------------------------
 Chamber ``j`` of a segment lies at angle ``gamma_j`` around the cross-section, i.e. at the unit
 direction ``r_j = (cos gamma_j, sin gamma_j, 0)`` of the segment's base frame ``S_{i-1}``.
@@ -252,7 +252,7 @@ class ChamberLayout:
             0, 90, 180, 270) or one per segment. 2 to 8 chambers per segment, distinct angles.
         alpha: actuator gain ``alpha_j`` [N m / bar] (> 0): a number, one per segment, one per
             chamber (flat, ``(n_chambers,)``, segment by segment) or ``(n_segments, m)``.
-            The default 1.0 is a placeholder: identify the real value (MODEL.md, section VII).
+            The default 1.0 is a placeholder: identify the real value on your arm.
         p_min, p_max: valve range [bar] (the paper's valves: 0 to 2 bar).
         bias: common stiffening pressure [bar] >= 0: every chamber stays at or above
             ``p_min + bias``, which must be below ``p_max``.

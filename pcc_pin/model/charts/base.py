@@ -68,7 +68,7 @@ class Chart(ABC):
         """``A_i(q)``, shape ``(n, 2, 2)``: rows the coordinates, columns (x, y) of the
         segment moment in ``S_{i-1}``."""
 
-    def regularize_mass_matrix(self, B: np.ndarray, masses: np.ndarray,
+    def regularize_mass_matrix(self, B: np.ndarray, masses: np.ndarray,  # noqa: B027
                                lengths: np.ndarray) -> None:
         """Make ``B`` invertible in place where the chart is singular (default: nothing)."""
 

@@ -1,0 +1,191 @@
+"""The step experiments of an identification: staircases of held moments on any plant.
+
+Each experiment resets the plant and holds the moments ``a_1, ..., a_m`` and then 0 (the
+release), ``steps`` samples each, recording the configuration from the frames (eqs. 19-20, in
+``theta_xy``) and the moment held over every interval. Only the
+:class:`~pcc_pin.sim.plant.Plant` protocol is used (``reset``, ``apply``, ``step``,
+``frames``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from ..control.estimation import estimate_configuration
+from ..errors import DivergenceError, InputError, ParameterError, ShapeError
+from ..model.arm import SoftArm
+from ..sim.plant import Plant
+
+__all__ = ["AXES", "DEFAULT_AMPLITUDE_FACTORS", "MAX_BEND", "Progress", "amplitudes_for",
+           "parse_axes", "positive", "run_staircase", "schedule"]
+
+#: Default step amplitudes, as multiples of each segment's gravity moment ``mu_i |g| L_i``
+#: [N m] (0.16 N m for the Sec. VII arm, 0.61 N m for Sec. VI's): for both arms (``k`` about
+#: 3-4 ``mu |g| L``) they bend the actuated segment by about 0.1-0.5 rad hanging, more upright.
+DEFAULT_AMPLITUDE_FACTORS = (0.5, 1.0, 1.5)
+
+#: Directions of the moment in ``S_{i-1}``'s x-y plane, by name (unit vectors).
+AXES: dict[str, tuple[float, float]] = {
+    "x": (1.0, 0.0), "y": (0.0, 1.0), "-x": (-1.0, 0.0), "-y": (0.0, -1.0),
+    "xy": (math.sqrt(0.5), math.sqrt(0.5)), "-xy": (-math.sqrt(0.5), -math.sqrt(0.5))}
+
+#: A segment bent beyond this [rad] stops the run: the estimator (eqs. 19-20) is exact only
+#: below pi, where the rotation's logarithm wraps.
+MAX_BEND = 0.9 * math.pi
+
+
+def positive(value: object, name: str) -> float:
+    """``value`` as a finite float > 0, or a :class:`ParameterError` naming ``name``."""
+    try:
+        x = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError) as exc:
+        raise ParameterError(f"{name} must be a number > 0, got {value!r}") from exc
+    if not (math.isfinite(x) and x > 0):
+        raise ParameterError(f"{name} must be a finite number > 0, got {value!r}")
+    return x
+
+
+def parse_axes(axes: object) -> tuple[tuple[float, float], ...]:
+    """Unit ``(x, y)`` directions from names of :data:`AXES` or pairs."""
+    if isinstance(axes, str):
+        axes = (axes,)
+    try:
+        items = list(axes)  # type: ignore[call-overload]
+    except TypeError as exc:
+        raise InputError(f"axes must be a sequence of {sorted(AXES)} or (x, y) pairs, "
+                         f"got {axes!r}") from exc
+    out = []
+    for a in items:
+        if isinstance(a, str):
+            if a not in AXES:
+                raise InputError(f"axes: unknown axis {a!r}; known: {sorted(AXES)}")
+            out.append(AXES[a])
+            continue
+        try:
+            v = np.asarray(a, dtype=float)
+        except (TypeError, ValueError):
+            v = np.zeros(0)
+        if v.shape != (2,) or not np.all(np.isfinite(v)) or not np.hypot(*v) > 0:
+            raise InputError(f"axes: each axis must be a name in {sorted(AXES)} or a nonzero "
+                             f"(x, y) pair, got {a!r}")
+        v = v / np.hypot(*v)
+        out.append((float(v[0]), float(v[1])))
+    if not out:
+        raise InputError("axes must name at least one direction")
+    return tuple(out)
+
+
+def amplitudes_for(amplitudes: object, arm: SoftArm) -> np.ndarray:
+    """``(n, m)`` step moments [N m] per segment."""
+    n = arm.n_segments
+    if amplitudes is None:
+        g = float(np.linalg.norm(arm.gravity_vector))
+        if g > 0:
+            scale = arm.masses * g * arm.lengths
+        elif np.all(arm.stiffnesses > 0):
+            scale = arm.stiffnesses / 3.0  # k ~ 3 mu g L on both of the paper's arms
+        else:
+            raise ParameterError("amplitudes must be given: the arm has neither gravity nor "
+                                 "stiffness to scale the default steps by")
+        return np.outer(scale, DEFAULT_AMPLITUDE_FACTORS)
+    try:
+        a = np.asarray(amplitudes, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ParameterError(f"amplitudes must be moments [N m], got {amplitudes!r}") from exc
+    if a.ndim == 0:
+        a = a.reshape(1)
+    if a.ndim != 1 or a.size == 0:
+        raise ShapeError(f"amplitudes must be a non-empty sequence of moments [N m], "
+                         f"got shape {a.shape}")
+    if not np.all(np.isfinite(a)) or not np.any(a != 0):
+        raise ParameterError(f"amplitudes must be finite and not all zero, got {a.tolist()}")
+    return np.tile(a, (n, 1))
+
+
+class Progress:
+    """Report work done to a callable ``f(done, total)``, a tqdm-like bar, or nothing."""
+
+    def __init__(self, progress: object, total: int) -> None:
+        self.total, self.done = total, 0
+        self._bar: object | None = None
+        self._fn: Callable[[int, int], object] | None = None
+        self._own = False
+        if progress is True:
+            from tqdm import tqdm
+
+            self._bar = tqdm(total=total, desc="identification", unit="step",
+                             mininterval=0.5, leave=False)
+            self._own = True
+        elif progress is None or progress is False:
+            pass
+        elif hasattr(progress, "update"):
+            self._bar = progress
+            if getattr(progress, "total", 0) is None:
+                progress.total = total  # type: ignore[attr-defined]
+        elif callable(progress):
+            self._fn = progress
+        else:
+            raise InputError(f"progress must be None, True, a callable f(done, total) or a "
+                             f"tqdm bar, got {progress!r}")
+
+    def add(self, k: int) -> None:
+        if k <= 0:
+            return
+        self.done += k
+        if self._bar is not None:
+            self._bar.update(k)  # type: ignore[attr-defined]
+        elif self._fn is not None:
+            self._fn(self.done, self.total)
+
+    def close(self) -> None:
+        if self._own:
+            self._bar.close()  # type: ignore[union-attr]
+
+
+def schedule(amps: np.ndarray, axes: Sequence[tuple[float, float]], segments: str,
+              n: int) -> list[list[np.ndarray]]:
+    """Experiments, each a staircase of held moments ``a_1, .., a_m, 0`` (one reset each)."""
+    groups = [[i] for i in range(n)] if segments == "each" else [list(range(n))]
+    out = []
+    for group in groups:
+        for ax in axes:
+            levels = []
+            for j in range(amps.shape[1]):
+                tau = np.zeros(2 * n)
+                for i in group:
+                    tau[2 * i: 2 * i + 2] = amps[i, j] * np.asarray(ax)
+                levels.append(tau)
+            levels.append(np.zeros(2 * n))
+            out.append(levels)
+    return out
+
+
+def run_staircase(plant: Plant, arm: SoftArm, levels: list[np.ndarray], steps: int, dt: float,
+         bar: Progress) -> tuple[np.ndarray, np.ndarray]:
+    """Reset, hold each level for ``steps`` steps: ``q`` at every sample ``(N, 2n)`` (in
+    ``theta_xy``) and the moment held over every interval ``(N - 1, 2n)``."""
+    plant.reset()
+    frames = plant.frames()
+    arm.check_base(frames[0], "the plant")
+    n = arm.n_segments
+    Q = np.empty((len(levels) * steps + 1, 2 * n))
+    Q[0] = estimate_configuration(frames, "theta_xy")
+    k = 1
+    for tau in levels:
+        plant.apply(tau.copy())
+        for _ in range(steps):
+            plant.step(dt)
+            Q[k] = estimate_configuration(plant.frames(), "theta_xy")
+            k += 1
+        bend = np.hypot(Q[k - steps: k, 0::2], Q[k - steps: k, 1::2]).max()
+        if not bend < MAX_BEND:
+            raise DivergenceError(
+                f"a segment bent by {bend:.2f} rad (> {MAX_BEND:.2f}) under the moments "
+                f"{np.round(tau, 4).tolist()} N m: the estimate is no longer unique; "
+                "give smaller amplitudes")
+        bar.add(steps)
+    T = np.repeat(np.asarray(levels), steps, axis=0)
+    return Q, T

@@ -1,0 +1,80 @@
+"""The package's imports flow one way: maths at the bottom, hardware, viewer and CLI on top.
+
+An AST walk over every module (top-level and function-level imports alike): a module may
+import from its own layer or a lower one, never from a higher one.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+PACKAGE = Path(__file__).resolve().parents[1] / "pcc_pin"
+
+#: Lowest first. A module's layer is that of its first package component (or its own name).
+LAYERS = (
+    ("errors", "validation"),
+    ("model",),
+    ("sim",),
+    ("control",),
+    ("identification",),
+    ("hardware",),
+    ("studies", "plots", "viewer"),
+    ("demo", "cli", "__init__", "__main__"),
+)
+RANK = {name: rank for rank, names in enumerate(LAYERS) for name in names}
+
+
+def _module(path: Path) -> list[str]:
+    parts = list(path.relative_to(PACKAGE).with_suffix("").parts)
+    return parts[:-1] if parts[-1] == "__init__" and len(parts) > 1 else parts
+
+
+def _imports(source: str, here: list[str], is_package: bool) -> list[tuple[int, list[str]]]:
+    """``(line, target parts inside pcc_pin)`` of every import of the package in ``source``,
+    the text of module ``here`` (a package's ``__init__`` if ``is_package``)."""
+    package = here if is_package else here[:-1]
+    out = []
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.ImportFrom) and node.level:
+            base = package[: len(package) - (node.level - 1)]
+            target = base + (node.module.split(".") if node.module else [])
+            names = [target + [a.name] if not node.module else target for a in node.names]
+            out += [(node.lineno, t) for t in names]
+        elif isinstance(node, ast.ImportFrom) and (node.module or "").startswith("pcc_pin"):
+            out.append((node.lineno, node.module.split(".")[1:]))
+        elif isinstance(node, ast.Import):
+            out += [(node.lineno, a.name.split(".")[1:]) for a in node.names
+                    if a.name.startswith("pcc_pin.")]
+    return out
+
+
+def _rank(parts: list[str]) -> int:
+    return RANK[parts[0] if parts else "__init__"]
+
+
+MODULES = sorted(PACKAGE.rglob("*.py"))
+
+
+def test_every_module_has_a_layer() -> None:
+    unknown = {_module(p)[0] for p in MODULES} - set(RANK)
+    assert not unknown, f"modules without a layer: {sorted(unknown)}"
+
+
+@pytest.mark.parametrize("path", MODULES, ids=lambda p: str(p.relative_to(PACKAGE)))
+def test_imports_flow_down(path: Path) -> None:
+    mine = _rank(_module(path))
+    found = _imports(path.read_text(), _module(path), path.name == "__init__.py")
+    upward = [f"line {line}: {'.'.join(t)}" for line, t in found if _rank(t) > mine]
+    assert not upward, f"{path.relative_to(PACKAGE)} imports from higher layers: {upward}"
+
+
+def test_the_walk_sees_relative_and_lazy_imports() -> None:
+    """The check itself: a function-level relative import of the viewer from the model
+    would be caught (so a passing walk means something)."""
+    src = "def f():\n    from ..viewer import ArmViewer\n    from . import arm\n"
+    targets = [t for _, t in _imports(src, ["model", "probe"], False)]
+    assert targets == [["viewer"], ["model", "arm"]]
+    assert _rank(targets[0]) > _rank(["model"]) == _rank(targets[1])
