@@ -150,7 +150,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         def reference(t: float):
             return posture_reference(t, arm.n_segments, arm.coordinates)
     log = run_closed_loop(plant, arm, reference, duration=args.duration, rate_hz=args.rate)
-    print(format_table({args.plant: tracking_table(log, settle=min(10.0, args.duration / 2))}))
+    print(format_table({args.plant: tracking_table(log)}))
     if args.reference == "posture":
         print("per-coordinate RMS after 2 s [rad]:", segment_rms(log).round(4).tolist())
     if args.output:

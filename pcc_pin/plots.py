@@ -1,13 +1,44 @@
-"""PNG plots of a closed-loop log, like the paper's Figs. 4-6."""
+"""PNG figures of a closed-loop or hardware log (the paper's Figs. 4-6 and the rig's own).
+
+:func:`plot_log` writes, for any :class:`~pcc_pin.control.closed_loop.Log`:
+
+- ``phi.png``, ``theta.png``: the configuration in the paper's ``(phi, theta)`` (whatever the
+  log's coordinates), estimated (solid) against desired (dashed, on top), per segment; phi is
+  drawn continuous in time (the nearest names), with gaps where a segment is straight (phi is
+  undefined) or sweeps past straight (phi turns by up to pi within a sample) instead of
+  vertical lines;
+- ``tip.png``: tip against target in three views (x-y, x-z, y-z) [m];
+- ``error.png``: tip error [mm] on a log scale, with the RMS window shaded and its RMS;
+- ``moments.png``: the segment moments ``tau_a`` [N m];
+
+and, for a hardware log (one with ``pressures`` and ``period``), ``pressures.png`` (every
+chamber [bar]) and ``timing.png`` (histogram of the loop period, deadline misses).
+
+Figures are drawn on :class:`matplotlib.figure.Figure` directly: no pyplot, so the process's
+matplotlib backend is left alone.
+"""
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from .control.closed_loop import Log
+from .control.metrics import default_settle
 from .model.charts import PhiThetaChart, get_chart
+
+__all__ = ["phi_theta_history", "plot_log"]
+
+DPI = 110
+
+#: phi jumps above this [rad] between two samples are drawn as gaps: a segment passing near
+#: straight turns phi by up to pi within a sample (phi means nothing there).
+PHI_BREAK = 0.25 * math.pi
+#: Below this bend [rad] phi is not drawn (undefined when straight).
+STRAIGHT = 1e-3
 
 
 def phi_theta_history(q: np.ndarray, coordinates: str) -> np.ndarray:
@@ -20,50 +51,148 @@ def phi_theta_history(q: np.ndarray, coordinates: str) -> np.ndarray:
     return out
 
 
-def _figure(*size: float):  # noqa: ANN202 - (Figure, Axes)
-    """A figure drawn off-screen (no pyplot: the process's backend is left alone)."""
+def _figure(width: float, height: float, rows: int = 1, cols: int = 1) -> tuple[Any, Any]:
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=size)
-    return fig, fig.subplots()
+    fig = Figure(figsize=(width, height), layout="constrained")
+    return fig, fig.subplots(rows, cols, squeeze=rows * cols == 1)
 
 
-def plot_log(log: Log, out_dir: str | Path, prefix: str = "") -> list[Path]:
-    """Write ``phi.png``, ``theta.png`` (estimated vs desired, per segment; Figs. 4-5), ``tip.png``
-    (tip vs target in the y-z plane) and ``error.png`` (tip error [mm]); return the paths."""
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+def _save(fig: Any, path: Path) -> Path:
+    fig.savefig(path, dpi=DPI)
+    return path
+
+
+def _broken(y: np.ndarray, jump: float) -> np.ndarray:
+    """``y`` with NaN inserted where it jumps by more than ``jump`` (no vertical lines)."""
+    y = np.array(y, dtype=float)
+    y[1:][np.abs(np.diff(y)) > jump] = np.nan
+    return y
+
+
+def _configuration(log: Log, out: Path, prefix: str) -> list[Path]:
+    q = phi_theta_history(log.q, log.coordinates)
+    q_des = phi_theta_history(log.q_des, log.coordinates)
     paths = []
-    q, q_des = phi_theta_history(log.q, log.coordinates), phi_theta_history(log.q_des,
-                                                                              log.coordinates)
-    for k, name in enumerate(("phi", "theta")):
-        fig, ax = _figure(7, 3.5)
+    for k, (name, unit) in enumerate((("phi", "rad"), ("theta", "rad"))):
+        fig, ax = _figure(7.5, 3.6)
         for i in range(log.n_segments):
-            line, = ax.plot(log.t, q[:, 2 * i + k], label=f"segment {i + 1}")
-            ax.plot(log.t, q_des[:, 2 * i + k], "--", color=line.get_color(), lw=0.8)
+            a, d = q[:, 2 * i + k], q_des[:, 2 * i + k]
+            if k == 0:  # phi means nothing when straight, and sweeps fast near it
+                a = _broken(np.where(np.abs(q[:, 2 * i + 1]) < STRAIGHT, np.nan, a), PHI_BREAK)
+                d = _broken(np.where(np.abs(q_des[:, 2 * i + 1]) < STRAIGHT, np.nan, d),
+                            PHI_BREAK)
+            line, = ax.plot(log.t, a, lw=1.2, label=f"segment {i + 1}")
+            ax.plot(log.t, d, "--", color="k", lw=0.9, alpha=0.8, zorder=3,
+                    label="desired" if i == 0 else None)
         ax.set_xlabel("t [s]")
-        ax.set_ylabel(f"{name} [rad]")
-        ax.set_title(f"{name}: estimated (solid) and desired (dashed)")
-        ax.legend(fontsize=7, ncol=log.n_segments)
-        fig.tight_layout()
-        paths.append(out / f"{prefix}{name}.png")
-        fig.savefig(paths[-1], dpi=110)
-    fig, ax = _figure(5, 4)
-    ax.plot(log.tip_des[:, 1], log.tip_des[:, 2], "k--", lw=1, label="target")
-    ax.plot(log.tip[:, 1], log.tip[:, 2], lw=1, label="tip")
-    ax.set_xlabel("y [m]")
-    ax.set_ylabel("z [m]")
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.legend()
-    fig.tight_layout()
-    paths.append(out / f"{prefix}tip.png")
-    fig.savefig(paths[-1], dpi=110)
-    fig, ax = _figure(7, 3)
-    ax.semilogy(log.t, np.maximum(log.tip_error * 1e3, 1e-4))
+        ax.set_ylabel(f"{name} [{unit}]")
+        ax.set_title(f"{name} per segment: estimated (solid) and desired (dashed)")
+        ax.legend(fontsize=7, ncol=log.n_segments + 1, loc="best")
+        ax.grid(True, alpha=0.3)
+        paths.append(_save(fig, out / f"{prefix}{name}.png"))
+    return paths
+
+
+def _tip(log: Log, out: Path, prefix: str) -> Path:
+    fig, axes = _figure(11, 3.8, 1, 3)
+    for ax, (a, b) in zip(axes[0], ((0, 1), (0, 2), (1, 2))):
+        ax.plot(log.tip_des[:, a], log.tip_des[:, b], "k--", lw=1, zorder=3, label="target")
+        ax.plot(log.tip[:, a], log.tip[:, b], lw=1, label="tip")
+        ax.set_xlabel(f"{'xyz'[a]} [m]")
+        ax.set_ylabel(f"{'xyz'[b]} [m]")
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.grid(True, alpha=0.3)
+    axes[0][0].legend(fontsize=8)
+    fig.suptitle("tip (solid) and target (dashed), world frame")
+    return _save(fig, out / f"{prefix}tip.png")
+
+
+def _error(log: Log, out: Path, prefix: str, settle: float) -> Path:
+    fig, ax = _figure(7.5, 3.2)
+    err = log.tip_error * 1e3
+    t = log.t
+    shown = t > t[0]  # the first sample is the start: no error to speak of yet
+    ax.semilogy(t[shown], np.maximum(err[shown], 1e-12), lw=1)
+    m = log.window(settle)
+    if m.any():
+        rms = float(np.sqrt(np.mean(err[m] ** 2)))
+        ax.axvspan(settle, float(t[-1]), color="tab:green", alpha=0.12,
+                   label=f"RMS window [{settle:g}, {float(t[-1]):g}] s: {rms:.3g} mm")
+        ax.axhline(rms, color="tab:green", lw=1, ls=":")
+        positive = err[m][err[m] > 0]
+        if positive.size:  # the axis spans what the window shows, not round-off near 0
+            ax.set_ylim(bottom=0.5 * float(np.percentile(positive, 1)))
+        ax.legend(fontsize=8, loc="upper right")
     ax.set_xlabel("t [s]")
     ax.set_ylabel("tip error [mm]")
+    ax.set_title("tip error |tip - target|")
     ax.grid(True, which="both", alpha=0.3)
-    fig.tight_layout()
-    paths.append(out / f"{prefix}error.png")
-    fig.savefig(paths[-1], dpi=110)
+    return _save(fig, out / f"{prefix}error.png")
+
+
+def _moments(log: Log, out: Path, prefix: str) -> Path:
+    fig, ax = _figure(7.5, 3.2)
+    for i in range(log.n_segments):
+        line, = ax.plot(log.t, log.tau_a[:, 2 * i], lw=1, label=f"segment {i + 1}: x")
+        ax.plot(log.t, log.tau_a[:, 2 * i + 1], ":", color=line.get_color(), lw=1,
+                label=f"segment {i + 1}: y")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("moment [N m]")
+    ax.set_title("segment moments tau_a (x, y in S_{i-1})")
+    ax.legend(fontsize=7, ncol=min(4, 2 * log.n_segments))
+    ax.grid(True, alpha=0.3)
+    return _save(fig, out / f"{prefix}moments.png")
+
+
+def _pressures(log: Log, pressures: np.ndarray, out: Path, prefix: str) -> Path:
+    fig, ax = _figure(7.5, 3.2)
+    for j in range(pressures.shape[1]):
+        ax.plot(log.t, pressures[:, j], lw=1, label=f"chamber {j}")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("pressure [bar]")
+    ax.set_title("chamber pressures sent")
+    ax.legend(fontsize=6, ncol=min(6, pressures.shape[1]))
+    ax.grid(True, alpha=0.3)
+    return _save(fig, out / f"{prefix}pressures.png")
+
+
+def _timing(period: np.ndarray, missed: np.ndarray, rate_hz: float, out: Path,
+            prefix: str) -> Path:
+    fig, ax = _figure(7.5, 3.2)
+    ms = 1e3 * period[np.isfinite(period)]
+    if ms.size:
+        ax.hist(ms, bins=min(100, max(10, ms.size // 20)), log=True)
+    if rate_hz > 0:
+        ax.axvline(1e3 / rate_hz, color="k", ls="--", lw=1, label=f"nominal {1e3 / rate_hz:g} ms")
+        ax.legend(fontsize=8)
+    worst = f", worst {ms.max():.3g} ms" if ms.size else ""
+    ax.set_title(f"loop period: {int(np.sum(missed))} deadline misses of {missed.size} ticks"
+                 f"{worst}")
+    ax.set_xlabel("period [ms]")
+    ax.set_ylabel("ticks")
+    ax.grid(True, alpha=0.3)
+    return _save(fig, out / f"{prefix}timing.png")
+
+
+def plot_log(log: Log, out_dir: str | Path, prefix: str = "",
+             settle: float | None = None) -> list[Path]:
+    """Write the figures of the module docstring into ``out_dir``; return their paths.
+
+    Args:
+        settle: start of the RMS window [s] (default :func:`~pcc_pin.control.metrics.
+            default_settle` of the log).
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    settle = default_settle(log) if settle is None else float(settle)
+    paths = _configuration(log, out, prefix)
+    paths += [_tip(log, out, prefix), _error(log, out, prefix, settle), _moments(log, out, prefix)]
+    pressures = getattr(log, "pressures", None)
+    if pressures is not None and np.size(pressures):
+        paths.append(_pressures(log, np.asarray(pressures), out, prefix))
+    period = getattr(log, "period", None)
+    if period is not None and np.size(period):
+        paths.append(_timing(np.asarray(period), np.asarray(log.missed),
+                             float(getattr(log, "rate_hz", 0.0)), out, prefix))
     return paths
