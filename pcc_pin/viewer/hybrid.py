@@ -65,7 +65,8 @@ def robot_data_share() -> Path:
         if (c / "example-robot-data" / "robots").is_dir():
             return c
     raise InputError(
-        "example-robot-data's robots directory was not found (pip install example-robot-data)"
+        "the UR5 and Panda come from example-robot-data, which is not installed: "
+        "pip install 'pcc-pin[robots]' (or example-robot-data)"
     )
 
 
