@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
+from pathlib import Path
 
 import numpy as np
 
-from .errors import NonFiniteError, ParameterError, ShapeError
+from .errors import InputError, NonFiniteError, ParameterError, ShapeError
 
 
 def as_vector(value: object, size: int, name: str) -> np.ndarray:
@@ -74,3 +76,21 @@ def per_segment(
     if not positive and np.any(arr < 0):
         raise ParameterError(f"{name} must be >= 0, got {arr.tolist()}")
     return arr
+
+
+def output_file(path: str | os.PathLike[str], name: str) -> Path:
+    """``path`` as a file that can be written: its folder exists and is writable, and it is
+    not a folder itself (checked before any work, so no run is lost to a bad path).
+
+    Raises:
+        InputError: naming ``name`` and the path.
+    """
+    p = Path(path).expanduser()
+    folder = p.parent if str(p.parent) else Path(".")
+    if p.is_dir():
+        raise InputError(f"{name}: {str(p)!r} is a folder, expected a file path")
+    if not folder.is_dir():
+        raise InputError(f"{name}: folder {str(folder)!r} does not exist")
+    if not os.access(folder, os.W_OK) or (p.exists() and not os.access(p, os.W_OK)):
+        raise InputError(f"{name}: {str(p)!r} is not writable")
+    return p

@@ -427,3 +427,34 @@ def test_meshcat_is_local():
     """The viewer's server serves its page from the installed package (no CDN)."""
     dist = Path(meshcat.__file__).parent / "viewer" / "dist" / "main.min.js"
     assert dist.is_file()
+
+
+def test_first_display_frames_the_arm():
+    """From Python, display(q) alone puts the camera on the arm: the scene is shifted by the
+    arm's centre and the camera sits at a distance of the arm's size, not meshcat's default
+    (a viewer of its own: no other test's camera in its scene)."""
+    arm = load_arm("katzschmann2019")  # 0.33 m arm: meshcat's default view is ~5 m away
+    with ArmViewer(arm) as viewer:
+        viewer.display(random_q(3))
+        cmds = scene_commands(viewer.static_html())
+    position = [c for c in cmds if c["type"] == "set_property"
+                and c["path"].endswith("/Cameras/default/rotated/<object>")]
+    assert position, "no camera position was sent"
+    distance = np.linalg.norm(position[-1]["value"])
+    assert 0.05 < distance < 3.0, distance  # meshcat starts ~5 m out
+    shift = [c for c in cmds if c["type"] == "set_transform" and c["path"] == "/meshcat"]
+    centre = -np.asarray(shift[-1]["matrix"], dtype=float).reshape(4, 4).T[:3, 3]
+    tip = arm.base[:3, 3]
+    assert np.linalg.norm(centre - tip) < 0.5  # near the arm
+
+
+def test_html_into_a_missing_folder_is_refused_before_anything_starts(tmp_path):
+    import subprocess
+    import sys
+
+    missing = tmp_path / "nope" / "x.html"
+    r = subprocess.run([sys.executable, "-m", "pcc_pin.cli", "view", "--preset",
+                        "katzschmann2019", "--html", str(missing)], capture_output=True,
+                       text=True, timeout=120)
+    assert r.returncode != 0 and not (tmp_path / "nope").exists()
+    assert r.stderr.count("\n") == 1 and "does not exist" in r.stderr

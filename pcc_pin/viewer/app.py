@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..validation import output_file
 from .arm_viewer import ArmViewer
 from .logs import ArmLike, as_replay_log
 
@@ -42,6 +43,8 @@ def view_configuration(
     says so) and returns None, ``block=False`` returns the live :class:`ArmViewer`.
     ``viewer_options`` go to :class:`ArmViewer` (e.g. ``show_augmented=True``).
     """
+    if out_html is not None:
+        output_file(out_html, "out_html")  # before the server starts
     viewer = ArmViewer(arm, **viewer_options)  # type: ignore[arg-type]
     try:
         viewer.display(q)
@@ -66,6 +69,8 @@ def view_log(
     translucent, tip target and paths; same ``out_html`` / ``block`` contract as
     :func:`view_configuration`. The log is checked before any server starts."""
     log = as_replay_log(log_or_path, arm)
+    if out_html is not None:
+        output_file(out_html, "out_html")
     viewer = ArmViewer(arm, **viewer_options)  # type: ignore[arg-type]
     try:
         viewer.animate(log, fps=fps, speed=speed)

@@ -140,6 +140,7 @@ class ArmViewer:
         self._target: np.ndarray | None = None
         self._animated = False
         self._static_objects_sent = False
+        self._camera_set = False  # the first display frames the arm unless the camera was set
         self._pin_data = None
         self.last_animation_bytes = 0  # estimated size of the last replay in the page
         self.last_keyframes = 0
@@ -245,7 +246,8 @@ class ArmViewer:
         """Draw the arm at configuration ``q`` (shape ``(nq,)``, the arm's coordinates).
 
         Each segment becomes one tube mesh around its arc, built from the exact sub-arc frames
-        at ``n_stations`` arc fractions.
+        at ``n_stations`` arc fractions. The first display frames the camera on the arm
+        (unless :meth:`set_camera` or :meth:`frame_camera` was called before).
         """
         q = self.check_q(q)
         if self._animated:
@@ -268,6 +270,8 @@ class ArmViewer:
                 self.root[f"arm/stripes/seg{i + 1}"].set_object(
                     scene.NormalMeshGeometry(stripes), scene.material(scene.DARK, flat=True)
                 )
+        if not self._camera_set:
+            self.frame_camera()
         frames = self.arm.frames(q)
         if self.show_frames:
             for k, T in enumerate(frames):
@@ -344,6 +348,7 @@ class ArmViewer:
     def set_camera(self, eye: Sequence[float], target: Sequence[float]) -> None:
         """Look from ``eye`` at ``target`` (scene frame, [m])."""
         scene.set_camera(self.vis, as_vector(eye, 3, "eye"), as_vector(target, 3, "target"))
+        self._camera_set = True
 
     def frame_camera(
         self, azimuth: float = 35.0, elevation: float = 20.0, extra_points: np.ndarray | None = None
@@ -361,6 +366,7 @@ class ArmViewer:
             raise InputError("no configuration displayed yet: call display(q) first")
         eye, target = scene.auto_camera(np.concatenate(pts), azimuth, elevation)
         scene.set_camera(self.vis, eye, target)
+        self._camera_set = True
 
     # ------------------------------------------------------------------ replay
     def animate(

@@ -13,6 +13,7 @@ from pathlib import Path
 import meshcat
 
 from ..errors import InputError
+from ..validation import output_file
 
 # Not network references: XML namespace URIs are identifiers (the bundle holds the XHTML one),
 # and the bundle's websocket template ``ws://${location.host}`` is the live viewer's
@@ -38,19 +39,16 @@ def external_references(html: str) -> list[str]:
 
 
 def save_static_html(vis: meshcat.Visualizer, path: str | Path) -> Path:
-    """Write ``vis``'s scene as one offline page to ``path`` (parents created); return the path.
+    """Write ``vis``'s scene as one offline page to ``path``; return the path.
 
     Raises:
-        InputError: the page would reference the network (it never should), or ``path`` is a
-            directory.
+        InputError: the page would reference the network (it never should), or ``path`` is
+            not a writable file path (:func:`pcc_pin.validation.output_file`).
     """
-    path = Path(path)
-    if path.is_dir():
-        raise InputError(f"out_html {str(path)!r} is a directory, expected a file path")
+    path = output_file(path, "out_html")
     html = vis.static_html()
     refs = external_references(html)
     if refs:
         raise InputError(f"static page would load from the network: {refs[:3]}")
-    path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(html, encoding="utf-8")
     return path
