@@ -102,15 +102,15 @@ def write_config(folder: Path, port: int, *, loop: dict | None = None,
                  backend: dict | None = None, frames: dict | None = None,
                  extra: str = "", strict: bool = False) -> Path:
     """examples/modbus.toml with the terminal's port, a short timeout and edits. Unless
-    ``strict`` (the deadline faults: the example's defaults), ``loop.max_period = 0.5``: the
-    machine running the campaign may be shared, and a 100 ms hiccup must not decide a fault
-    about something else."""
+    ``strict`` (the deadline faults: the example's defaults), ``loop.max_period = 0.5`` and
+    ``loop.max_misses = 1000``: the machine running the campaign may be shared, and a 100 ms
+    hiccup must not decide a fault about something else."""
     text = (ROOT / "examples" / "modbus.toml").read_text()
     text = text.replace("port = 5020", f"port = {port}").replace("timeout = 0.2",
                                                                   f"timeout = {TIMEOUT}")
     sections = _split(text)
     if not strict:
-        sections["loop"]["max_period"] = 0.5
+        sections["loop"].update(max_period=0.5, max_misses=1000)
     for name, edits in (("loop", loop), ("backend", backend), ("frames", frames)):
         if edits is not None:
             if name == "frames":

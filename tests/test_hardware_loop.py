@@ -49,10 +49,10 @@ def server() -> Iterator[TerminalServer]:
 
 
 def _modbus_config(port: int, **loop: object):
-    """examples/modbus.toml on the test terminal; a lenient max_period (a shared machine)."""
+    """examples/modbus.toml on the test terminal; lenient deadlines (a shared machine)."""
     raw = tomllib.loads((EXAMPLES / "modbus.toml").read_text())
     raw["backend"].update(port=port, timeout=TIMEOUT)
-    raw["loop"].update({"max_period": 0.5, **loop})
+    raw["loop"].update({"max_period": 0.5, "max_misses": 1000, **loop})
     return parse_config(raw)
 
 

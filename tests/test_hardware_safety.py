@@ -51,11 +51,11 @@ def server() -> Iterator[TerminalServer]:
 
 
 def _modbus_raw(port: int, **backend: object) -> dict:
-    """examples/modbus.toml on the test terminal, with a lenient max_period (the machine is
+    """examples/modbus.toml on the test terminal, with lenient deadlines (the machine is
     shared: a 100 ms hiccup must not decide a test about something else)."""
     raw = copy.deepcopy(tomllib.loads((EXAMPLES / "modbus.toml").read_text()))
     raw["backend"].update(port=port, timeout=TIMEOUT, **backend)
-    raw["loop"]["max_period"] = 0.5
+    raw["loop"].update(max_period=0.5, max_misses=1000)
     return raw
 
 

@@ -29,6 +29,7 @@ from ..control.closed_loop import Log, LogStream
 from ..control.pipeline import Tick
 from ..errors import PccPinError
 from ..model.arm import SoftArm
+from ..model.charts import get_chart
 from .signals import STOP_SIGNALS
 
 __all__ = ["HardwareLog", "LogWriteError", "RunStats", "TickRecorder", "row_bytes"]
@@ -190,12 +191,8 @@ class HardwareLog(Log):
         meaningless when straight)."""
         if not self.t.size:
             return {"tip": math.nan, "q": math.nan}
-        q, qd = self.q, self.q_des
-        if self.coordinates == "phi_theta":
-            def xy(a: np.ndarray) -> np.ndarray:
-                return np.concatenate([a[:, 1::2] * np.cos(a[:, 0::2]),
-                                       a[:, 1::2] * np.sin(a[:, 0::2])], axis=1)
-            q, qd = xy(q), xy(qd)
+        chart = get_chart(self.coordinates)
+        q, qd = chart.to_curvature(self.q), chart.to_curvature(self.q_des)
         return {"tip": float(np.sqrt(np.mean(self.tip_error ** 2))),
                 "q": float(np.sqrt(np.mean((q - qd) ** 2)))}
 

@@ -1,7 +1,8 @@
 """Browser viewer of a PCC soft arm on meshcat: smooth tubes, frames, augmented robot, target.
 
-Scene layout under ``/<root>`` (default ``/soft_arm``), whose transform is :attr:`ArmViewer.placement`
-(identity unless the arm is mounted on something, see :mod:`pcc_pin.viewer.hybrid`)::
+Scene layout under ``/<root>`` (default ``/soft_arm``), whose transform is
+:attr:`ArmViewer.placement` (identity unless the arm is mounted on something, see
+:mod:`pcc_pin.viewer.hybrid`)::
 
     arm/tube/seg{i}           one smooth tube mesh per segment (i = 1..n)
     arm/stripes/seg{i}        chamber stripes (optional)
@@ -28,7 +29,6 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import InputError
-from ..model.kinematics import curvature_vectors
 from ..validation import as_transform, as_vector, per_segment
 from . import scene
 from .html import save_static_html
@@ -75,8 +75,8 @@ class ArmViewer:
     """Draw a soft arm (``pcc_pin.SoftArm`` or anything with its attributes) in meshcat.
 
     Args:
-        arm: the arm (``n_segments, nq, lengths, base, coordinates, frames(q)``; ``model`` and
-            ``augmented_configuration(q)`` when ``show_augmented``).
+        arm: the arm (``n_segments, nq, lengths, base, coordinates, chart, frames(q)``;
+            ``model`` and ``augmented_configuration(q)`` when ``show_augmented``).
         radius: tube radius [m], one number or one per segment.
         colors: one RGB triple in [0, 1] (or ``0xRRGGBB``) per segment; default a palette of
             saturated, well separated hues.
@@ -140,6 +140,7 @@ class ArmViewer:
         self._target: np.ndarray | None = None
         self._animated = False
         self._static_objects_sent = False
+        self._camera_set = False  # the first display frames the arm unless the camera was set
         self._pin_data = None
         self.last_animation_bytes = 0  # estimated size of the last replay in the page
         self.last_keyframes = 0
@@ -195,12 +196,14 @@ class ArmViewer:
     def segment_stations(self, q: np.ndarray, fractions: np.ndarray) -> list[np.ndarray]:
         """Per segment, the frames (N, 4, 4) at arc ``fractions`` in the arm's world frame."""
         frames = self.arm.frames(q)
-        curv = curvature_vectors(q, self.arm.coordinates)
+        c = np.asarray(self.arm.chart.to_curvature(np.asarray(q, dtype=float))).tolist()
         return [
             np.einsum(
-                "ij,njk->nik", frames[i], arc_frames(tx, ty, float(self.arm.lengths[i]), fractions)
+                "ij,njk->nik",
+                frames[i],
+                arc_frames(c[2 * i], c[2 * i + 1], float(self.arm.lengths[i]), fractions),
             )
-            for i, (tx, ty) in enumerate(curv)
+            for i in range(len(c) // 2)
         ]
 
     def triad_scale(self) -> float:
@@ -243,7 +246,8 @@ class ArmViewer:
         """Draw the arm at configuration ``q`` (shape ``(nq,)``, the arm's coordinates).
 
         Each segment becomes one tube mesh around its arc, built from the exact sub-arc frames
-        at ``n_stations`` arc fractions.
+        at ``n_stations`` arc fractions. The first display frames the camera on the arm
+        (unless :meth:`set_camera` or :meth:`frame_camera` was called before).
         """
         q = self.check_q(q)
         if self._animated:
@@ -266,6 +270,8 @@ class ArmViewer:
                 self.root[f"arm/stripes/seg{i + 1}"].set_object(
                     scene.NormalMeshGeometry(stripes), scene.material(scene.DARK, flat=True)
                 )
+        if not self._camera_set:
+            self.frame_camera()
         frames = self.arm.frames(q)
         if self.show_frames:
             for k, T in enumerate(frames):
@@ -339,14 +345,10 @@ class ArmViewer:
         self.root["target"].set_transform(T)
         self._target = p
 
-    def clear_trail(self) -> None:
-        """Forget the tip trail drawn by successive :meth:`display` calls."""
-        self._trail.clear()
-        self.root["trail"].delete()
-
     def set_camera(self, eye: Sequence[float], target: Sequence[float]) -> None:
         """Look from ``eye`` at ``target`` (scene frame, [m])."""
         scene.set_camera(self.vis, as_vector(eye, 3, "eye"), as_vector(target, 3, "target"))
+        self._camera_set = True
 
     def frame_camera(
         self, azimuth: float = 35.0, elevation: float = 20.0, extra_points: np.ndarray | None = None
@@ -364,6 +366,7 @@ class ArmViewer:
             raise InputError("no configuration displayed yet: call display(q) first")
         eye, target = scene.auto_camera(np.concatenate(pts), azimuth, elevation)
         scene.set_camera(self.vis, eye, target)
+        self._camera_set = True
 
     # ------------------------------------------------------------------ replay
     def animate(

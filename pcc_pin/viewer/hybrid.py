@@ -65,7 +65,8 @@ def robot_data_share() -> Path:
         if (c / "example-robot-data" / "robots").is_dir():
             return c
     raise InputError(
-        "example-robot-data's robots directory was not found (pip install example-robot-data)"
+        "the UR5 and Panda come from example-robot-data, which is not installed: "
+        "pip install 'pcc-pin[robots]' (or example-robot-data)"
     )
 
 
@@ -179,15 +180,3 @@ class HybridViewer:
         if self._owns_vis:
             scene.stop_visualizer(self.vis)
             self._owns_vis = False
-
-
-def mount_on_rigid(
-    arm: ArmLike,
-    robot_name: str = "ur5",
-    q_rigid: Sequence[float] | None = None,
-    flange_frame: str | None = None,
-    mount: np.ndarray | None = None,
-    **options: object,
-) -> HybridViewer:
-    """Shorthand for :class:`HybridViewer`: the soft arm's ``S_0`` at the rigid robot's flange."""
-    return HybridViewer(arm, robot_name, q_rigid, flange_frame, mount, **options)  # type: ignore[arg-type]

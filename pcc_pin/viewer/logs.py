@@ -10,6 +10,7 @@ from typing import Protocol
 import numpy as np
 
 from ..errors import InputError, NonFiniteError, ShapeError
+from ..model.charts import Chart
 
 
 class ArmLike(Protocol):
@@ -20,6 +21,7 @@ class ArmLike(Protocol):
     lengths: np.ndarray
     base: np.ndarray
     coordinates: str
+    chart: Chart
 
     def frames(self, q: np.ndarray) -> list[np.ndarray]: ...
 
@@ -102,7 +104,8 @@ def as_replay_log(log_or_path: object, arm: ArmLike) -> ReplayLog:
     for key, shape in expected.items():
         if arrays[key].shape != shape:
             raise ShapeError(
-                f"{name}: {key} must have shape {shape} for this {n}-segment arm, got {arrays[key].shape}"
+                f"{name}: {key} must have shape {shape} for this {n}-segment arm, "
+                f"got {arrays[key].shape}"
             )
     for key, arr in arrays.items():
         if not np.all(np.isfinite(arr)):

@@ -90,7 +90,7 @@ class Config:
         """The reference callable ``t -> (x, dx, ddx)``."""
         ref, n = self.reference, self.arm.n_segments
         if ref.kind == "posture":
-            return lambda t: posture_reference(t, n)
+            return lambda t: posture_reference(t, n, self.arm.coordinates)
         if ref.kind == "lemniscate":
             return lemniscate
         q = np.zeros(self.arm.nq) if ref.q is None else ref.q.copy()
@@ -101,9 +101,8 @@ class Config:
 
         if ref.blend_time <= 0:
             return hold
-        start = np.zeros(self.arm.nq)  # from straight (the arm at rest, vented)
-        if self.arm.coordinates == "phi_theta":
-            start[0::2] = q[0::2]  # straight with the target's phi: only theta moves
+        # from straight (the arm at rest, vented), named nearest the target: only the bend moves
+        start = self.arm.chart.from_curvature(np.zeros(self.arm.nq), previous=q)
         return blend(hold, start, ref.blend_time)
 
     def make_controller(self) -> PccController:

@@ -219,9 +219,6 @@ def parse_controller(raw: Mapping[str, Any], arm: SoftArm) -> ControllerConfig:
 def parse_reference(raw: Mapping[str, Any], arm: SoftArm) -> ReferenceConfig:
     v = kinded(raw, "reference", {"blend_time": number(0, 600, default=5.0)}, {
         "posture": {}, "lemniscate": {}, "hold": {"q": numbers(size=arm.nq, default=None)}})
-    if v["kind"] == "posture" and arm.coordinates != "phi_theta":
-        raise ConfigError("reference.kind: 'posture' (24) is written in phi_theta; set "
-                          "arm.coordinates = 'phi_theta'")
     if v["kind"] == "posture" and "blend_time" in section_table(raw, "reference"):
         raise ConfigError("reference.blend_time: not used with reference.kind = 'posture' "
                           "(it starts straight)")
