@@ -82,10 +82,6 @@ class TerminalLock:
         except OSError:
             pass  # read-only (another user's file): the lock holds all the same
 
-    @property
-    def held(self) -> bool:
-        return self._fd >= 0
-
     def release(self) -> None:
         """Drop the lock (idempotent)."""
         if self._fd >= 0:

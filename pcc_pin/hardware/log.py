@@ -314,7 +314,6 @@ class TickRecorder:
                                  rate_hz=float(rate_hz), realtime=realtime, meta=dict(meta or {}))
         self._writer = None if self.path is None else _Writer(
             LogStream(self.path, self.dtype, self._head))
-        self.rows = 0
         self._new_chunk()
 
     def _new_chunk(self) -> None:
@@ -334,7 +333,6 @@ class TickRecorder:
         c["pressures"][k] = pressures
         c["saturated"][k] = saturated
         self._k = k + 1
-        self.rows += 1
 
     def set_compute(self, seconds: float) -> None:
         """The last tick's compute time [s] (tick start to the send returning)."""

@@ -143,17 +143,17 @@ class _Run:
         self.start = deadline = time.perf_counter()
         grid = 0
         while grid < n_grid:
-            if self.stop.requested:
-                raise _Signalled(f"{self.stop.name} received")
-            self.recorder.check()
             if rt:
                 wait_until(deadline, self.spin)
-                begin = time.perf_counter()
+            if self.stop.requested:  # after the wait: a signal during it sends nothing more
+                raise _Signalled(f"{self.stop.name} received")
+            self.recorder.check()
+            begin = time.perf_counter()
+            if rt:
                 self.now = begin - self.start
                 if grid:
                     self.watchdog.check_period(begin - self.prev_begin)
             else:
-                begin = time.perf_counter()
                 self.now = grid * period
             if rt:
                 self.timer.arm()

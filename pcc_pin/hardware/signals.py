@@ -6,7 +6,7 @@ no log) are both wrong for a loop holding valves open. Inside :func:`deferred_si
 three signals only set :attr:`StopRequest.signum`; the loop (and ``valves check``) polls it once
 per tick, stops, vents, writes its log and raises
 :class:`~pcc_pin.errors.SignalStop`. Further signals during that cleanup (a second Ctrl-C,
-systemd's follow-up SIGTERM) are counted and ignored, so the cleanup is never cut short;
+systemd's follow-up SIGTERM) are ignored, so the cleanup is never cut short;
 every step of it is bounded (the Modbus timeout), and SIGKILL remains for the impatient.
 
 Handlers can only be installed from the main thread; elsewhere :func:`deferred_signals` yields
@@ -32,17 +32,14 @@ STOP_SIGNALS: tuple[signal.Signals, ...] = (signal.SIGINT, signal.SIGTERM, signa
 
 
 class StopRequest:
-    """The first stop signal received (``signum``, None until then) and how many followed."""
+    """The first stop signal received (``signum``, None until then; later ones are ignored)."""
 
     def __init__(self) -> None:
         self.signum: int | None = None
-        self.repeats = 0
 
     def _handle(self, signum: int, frame: FrameType | None) -> None:
         if self.signum is None:
             self.signum = signum
-        else:
-            self.repeats += 1
 
     @property
     def requested(self) -> bool:
