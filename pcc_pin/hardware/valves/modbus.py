@@ -22,7 +22,9 @@ Safety around the terminal (all optional but the lock):
 * ``watchdog_writes``: ``(address, value)`` pairs written once, right after connecting and
   before any set-point, to arm the terminal's own communication watchdog (the only thing that
   vents when this process is killed, the machine loses power or the cable is pulled: see your
-  terminal's manual for the registers, e.g. a timeout in ms);
+  terminal's manual for the registers, e.g. a timeout in ms). It stays armed after
+  :meth:`close` (it then fires on the silence: harmless once vented; some terminals then want
+  a fault reset);
 * ``heartbeat_register``: a counter (0..65535, wrapping) written after every command, for
   terminals whose watchdog watches a register rather than any traffic;
 * ``read_back_every = N``: before every N-th command, the valve registers are read back and
