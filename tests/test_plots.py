@@ -32,7 +32,7 @@ def test_closed_loop_figures(log, tmp_path: Path) -> None:
 
 
 def test_hardware_figures(tmp_path: Path) -> None:
-    from pcc_pin.hardware.loop import run_hardware
+    from pcc_pin.hardware.rig import run_hardware
 
     examples = Path(__file__).resolve().parents[1] / "examples"
     log = run_hardware(examples / "dry_run.toml", dry_run=True, duration=0.3, realtime=False,

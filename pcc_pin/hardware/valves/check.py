@@ -2,7 +2,8 @@
 
 Run with the arm's chambers free to inflate (or disconnected): every valve, one at a time,
 ramps 0 -> ``ramp_to_bar`` -> 0 [bar] as a triangle over ``ramp_time`` [s]; all the others
-stay at 0. The valves are vented at the end and on any error.
+stay at 0. The valves are vented at the end, on any error, and on a stop signal (polled
+before every command when a :class:`~pcc_pin.hardware.signals.StopRequest` is given).
 """
 
 from __future__ import annotations
@@ -14,7 +15,8 @@ from typing import Any
 
 import numpy as np
 
-from ...errors import HardwareError, ParameterError
+from ...errors import HardwareError, ParameterError, SignalStop
+from ..signals import StopRequest
 from .modbus import ModbusValves
 
 
@@ -28,12 +30,34 @@ def _ramp(ramp_to_bar: float, ramp_time: float, rate_hz: float) -> np.ndarray:
     return ramp_to_bar * (1.0 - np.abs(2.0 * s - 1.0))
 
 
+def _ramp_one(valves: ModbusValves, j: int, ramp: np.ndarray, step: float, tol: float,
+              sleep: Callable[[float], Any], stop: StopRequest | None) -> dict[str, Any]:
+    """Ramp valve ``j`` (the others at 0), one command every ``step`` [s]; its report entry."""
+    peak_k = int(np.argmax(ramp))
+    command = np.zeros(valves.n_chambers)
+    peak_read = float("nan")
+    for k, p in enumerate(ramp):
+        if stop is not None:
+            stop.raise_if_requested(f"valves check stopped at valve {j + 1}")
+        command[j] = p
+        valves.send(command)
+        if k == peak_k:
+            peak_read = float(valves.read_back()[j])
+        sleep(step)
+    end_read = float(valves.read_back()[j])
+    return {"chamber": j, "register": valves.register_map[j],
+            "peak_sent_bar": float(ramp[peak_k]), "peak_read_bar": peak_read,
+            "end_read_bar": end_read,
+            "ok": abs(peak_read - ramp[peak_k]) <= tol and abs(end_read) <= tol}
+
+
 def check_valves(host: str, port: int = 502, n_chambers: int = 12, ramp_to_bar: float = 0.3,
                  ramp_time: float = 1.0, rate_hz: float = 50, unit_id: int = 1,
                  register_map: Sequence[int] | None = None,
                  progress: Callable[[str], Any] | None = print, *, timeout: float = 0.5,
                  scale: float = 1000.0, p_max: float = 2.0,
-                 sleep: Callable[[float], Any] = time.sleep) -> dict[str, Any]:
+                 sleep: Callable[[float], Any] = time.sleep,
+                 stop: StopRequest | None = None) -> dict[str, Any]:
     """Connect, read back, ramp each valve in turn, vent; return what was read.
 
     Args:
@@ -44,6 +68,7 @@ def check_valves(host: str, port: int = 502, n_chambers: int = 12, ramp_to_bar: 
         rate_hz: command rate during the ramp [Hz].
         progress: called with one line per step (None: silent).
         sleep: waits between commands (tests pass a no-op).
+        stop: polled before every command; once set, the check vents and raises.
 
     Returns:
         ``{"host", "port", "unit_id", "registers", "initial_bar", "valves", "final_bar",
@@ -55,7 +80,7 @@ def check_valves(host: str, port: int = 502, n_chambers: int = 12, ramp_to_bar: 
     Raises:
         ParameterError: bad ramp arguments. HardwareError: the terminal failed; valves were
             vented if it still answered, and the partial report is on the exception's
-            ``report`` attribute.
+            ``report`` attribute. SignalStop: ``stop`` was set (valves vented).
     """
     if not 0 < ramp_to_bar <= p_max:
         raise ParameterError(f"ramp_to_bar must be in (0, {p_max}] bar, got {ramp_to_bar}")
@@ -64,37 +89,25 @@ def check_valves(host: str, port: int = 502, n_chambers: int = 12, ramp_to_bar: 
                              f"{rate_hz}")
     say = progress if progress is not None else (lambda _msg: None)
     ramp = _ramp(ramp_to_bar, ramp_time, rate_hz)
-    peak_k = int(np.argmax(ramp))
     tol = 1.0 / scale  # one register count [bar]
     report: dict[str, Any] = {"host": host, "port": port, "unit_id": unit_id, "valves": [],
                               "vented": False, "ok": False}
     say(f"connecting to {host}:{port} (unit {unit_id})")
     valves = ModbusValves(host, port, n_chambers=n_chambers, register_map=register_map,
                           unit_id=unit_id, scale=scale, timeout=timeout, p_max=p_max)
+    stopped: SignalStop | None = None
     try:
         report["registers"] = list(valves.register_map)
         report["initial_bar"] = valves.read_back().tolist()
         say(f"read back {n_chambers} registers: {report['initial_bar']} bar")
         for j in range(n_chambers):
-            addr = valves.register_map[j]
-            say(f"valve {j + 1}/{n_chambers} (register {addr}): ramp 0 -> {ramp_to_bar} -> 0 bar "
-                f"over {ramp_time} s")
-            command = np.zeros(n_chambers)
-            peak_read = float("nan")
-            for k, p in enumerate(ramp):
-                command[j] = p
-                valves.send(command)
-                if k == peak_k:
-                    peak_read = float(valves.read_back()[j])
-                sleep(1.0 / rate_hz)
-            end_read = float(valves.read_back()[j])
-            ok = abs(peak_read - ramp[peak_k]) <= tol and abs(end_read) <= tol
-            report["valves"].append({"chamber": j, "register": addr,
-                                     "peak_sent_bar": float(ramp[peak_k]),
-                                     "peak_read_bar": peak_read, "end_read_bar": end_read,
-                                     "ok": ok})
-            say(f"  read {peak_read:.3f} bar at the peak, {end_read:.3f} bar at the end: "
-                f"{'ok' if ok else 'MISMATCH'}")
+            say(f"valve {j + 1}/{n_chambers} (register {valves.register_map[j]}): ramp 0 -> "
+                f"{ramp_to_bar} -> 0 bar over {ramp_time} s")
+            entry = _ramp_one(valves, j, ramp, 1.0 / rate_hz, tol, sleep, stop)
+            report["valves"].append(entry)
+            say(f"  read {entry['peak_read_bar']:.3f} bar at the peak, "
+                f"{entry['end_read_bar']:.3f} bar at the end: "
+                f"{'ok' if entry['ok'] else 'MISMATCH'}")
         valves.vent()
         report["final_bar"] = valves.read_back().tolist()
         report["vented"] = bool(all(abs(p) <= tol for p in report["final_bar"]))
@@ -102,11 +115,19 @@ def check_valves(host: str, port: int = 502, n_chambers: int = 12, ramp_to_bar: 
         exc.report = report  # type: ignore[attr-defined]
         say(f"error: {exc}; venting")
         raise
+    except SignalStop as exc:
+        stopped = exc
     finally:
         try:
-            valves.close()  # vents (again, or for the first time after an error)
+            valves.close()  # vents (unless the check's own vent was the last command)
+            vented = "valves vented"
         except HardwareError as exc:
             say(f"could not vent: {exc}")
+            vented = f"VENTING FAILED ({str(exc).splitlines()[0]}): check the valves"
+    if stopped is not None:
+        err = SignalStop(f"{stopped}; {vented}", stopped.signum)
+        err.report = report  # type: ignore[attr-defined]
+        raise err
     report["ok"] = bool(report["vented"] and all(v["ok"] for v in report["valves"]))
     say(f"vented; read back {report['final_bar']} bar; {'OK' if report['ok'] else 'FAILED'}")
     return report

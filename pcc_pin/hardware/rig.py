@@ -1,0 +1,276 @@
+"""The rig a configuration describes: valves, frames, pipeline and plant built from a
+:class:`~pcc_pin.hardware.config.Config`, and :func:`run_hardware`, which runs the loop on them.
+
+:class:`SimulatedRig` is the simulated stand-in for an arm with its motion capture: a
+simulated plant seen as frames and driven by the valves' pressures.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import shutil
+import time
+from pathlib import Path
+
+from ..control.estimation import ConfigurationEstimator
+from ..control.pipeline import ControlPipeline
+from ..errors import ConfigError, HardwareError, InputError
+from ..sim.plant import Plant
+from .config import Config, SectionConfig, load_config
+from .config.sections import frame_check
+from .frames import FrameSource, PlantFrames, ReplayFrames
+from .log import HardwareLog, TickRecorder, row_bytes
+from .loop import run_loop
+from .signals import StopRequest, deferred_signals
+from .valves import ChamberLayout, CsvValves, ModbusValves, SimulatedValves, ValveBackend
+from .watchdog import Limits, first_line
+
+__all__ = ["MAX_DURATION", "SimulatedRig", "make_limits", "make_pipeline", "make_plant",
+           "open_backend", "open_frames", "open_recorder", "run_hardware"]
+
+MAX_DURATION = 86400.0  # [s] the longest run (loop.duration's range, and --duration's)
+
+
+class SimulatedRig(PlantFrames):
+    """A simulated plant seen as motion capture and driven by the valves (see the module doc).
+
+    Args:
+        plant: the simulated arm; ``read()`` returns ``(plant.time, plant.frames())``.
+        layout: chambers: pressures -> moments.
+        backend: where the pressures come from (``last_sent``); may be attached later with
+            :meth:`attach`. A :class:`SimulatedValves` on the same plant applies its own.
+    """
+
+    def __init__(self, plant: Plant, layout: ChamberLayout,
+                 backend: ValveBackend | None = None) -> None:
+        super().__init__(plant)
+        self.layout = layout
+        self.backend = backend
+
+    def attach(self, backend: ValveBackend) -> None:
+        self.backend = backend
+
+    def advance(self, dt: float) -> None:
+        """Apply the valves' moments and step the plant by ``dt`` [s]."""
+        b = self.backend
+        if isinstance(b, SimulatedValves) and b.plant is self.plant:
+            b.update()
+        elif b is not None:
+            self.plant.apply(self.layout.moments(b.last_sent))
+        self.plant.step(dt)
+
+
+def make_pipeline(config: Config) -> ControlPipeline:
+    """The pipeline of ``config``: its estimator differentiates on frame timestamps, through
+    a low-pass of ``controller.velocity_cutoff_hz`` (default 200 Hz: raw differences spike
+    when a segment passes through straight, where phi jumps, and the spike reaches the
+    valves)."""
+    arm = config.arm
+    est = ConfigurationEstimator(arm.n_segments, arm.coordinates,
+                                 cutoff_hz=config.controller.velocity_cutoff_hz)
+    return ControlPipeline(arm, config.make_reference(), controller=config.make_controller(),
+                           estimator=est, blend_time=config.reference.blend_time)
+
+
+def make_plant(config: Config, options: SectionConfig | dict | None = None) -> Plant:
+    """The simulated plant of ``options`` (``plant``, ``links_per_segment``, ``max_step``;
+    default: the config's simulated backend or frames) for the configured arm.
+
+    ``"discretized"``: :class:`~pcc_pin.sim.DiscretizedArm` with the arm's lengths, masses,
+    base and gravity and ``links_per_segment`` links per segment; in each bending direction
+    its joints are in series, so each has ``links_per_segment`` times the PCC stiffness and
+    damping (then its PCC fit gives back the arm's).
+    """
+    from ..sim import DiscretizedArm, PCCPlant
+
+    if options is None:
+        options = config.backend if config.backend.kind == "simulated" else config.frames
+    opts = options.options if isinstance(options, SectionConfig) else dict(options)
+    arm = config.arm
+    if opts["plant"] == "pcc":
+        return PCCPlant(arm, max_step=opts["max_step"])
+    n = opts["links_per_segment"]
+    return DiscretizedArm(arm.n_segments, arm.lengths, arm.masses, links_per_segment=n,
+                          stiffness=n * arm.stiffnesses, damping=n * arm.dampings,
+                          base=arm.base, gravity=arm.gravity_vector, max_step=opts["max_step"])
+
+
+def open_backend(config: Config, plant: Plant | None = None) -> ValveBackend:
+    """Open the configured valves (a Modbus terminal is locked, connected and its watchdog
+    armed here). ``plant``: the simulated plant (needed by ``simulated``; gives ``csv`` its
+    clock)."""
+    b, layout = config.backend, config.layout
+    p_min, p_max = layout.p_min, config.loop.max_pressure
+    if b.kind == "modbus":
+        return ModbusValves(b["host"], b["port"], n_chambers=layout.n_chambers,
+                            register_map=b["register_map"], unit_id=b["unit_id"],
+                            scale=b["scale"], byte_order=b["byte_order"], timeout=b["timeout"],
+                            p_min=p_min, p_max=p_max, watchdog_writes=b["watchdog_writes"],
+                            heartbeat_register=b["heartbeat_register"],
+                            read_back_every=b["read_back_every"])
+    if b.kind == "csv":
+        clock = (lambda: float(plant.time)) if plant is not None else time.monotonic
+        return CsvValves(b["path"], layout.n_chambers, p_min=p_min, p_max=p_max, clock=clock)
+    if plant is None:
+        raise InputError("the simulated backend needs its plant")
+    return SimulatedValves(plant, layout, lag=b["lag"], dead_time=b["dead_time"])
+
+
+def open_frames(config: Config, plant: Plant | None = None,
+                backend: ValveBackend | None = None) -> FrameSource:
+    """The configured frame source: a :class:`SimulatedRig` on ``plant`` driven by
+    ``backend``, or a :class:`~pcc_pin.hardware.frames.ReplayFrames`."""
+    if config.frames.kind == "replay":
+        return ReplayFrames(config.frames["path"], config.frames["units"])
+    if plant is None:
+        raise InputError("simulated frames need a plant")
+    return SimulatedRig(plant, config.layout, backend)
+
+
+def make_limits(config: Config) -> Limits:
+    """The watchdog limits of ``config.loop``."""
+    lc = config.loop
+    return Limits(stale_timeout=lc.stale_timeout, max_slew=lc.max_slew_bar_per_s,
+                  max_moment=lc.max_moment, max_period=lc.max_period,
+                  max_misses=lc.max_misses, max_call_time=lc.max_call_time)
+
+
+def _memory_limit() -> int:
+    """Bytes of log a run may keep in memory: a quarter of the RAM, at most 2 GiB."""
+    try:
+        ram = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):
+        ram = 8 << 30
+    return min(2 << 30, ram // 4)
+
+
+def open_recorder(config: Config, duration: float, *, log_path: str | Path | None = None,
+                  keep: bool = True, realtime: bool | None = None, meta: dict | None = None
+                  ) -> TickRecorder:
+    """The run's recorder, checked against what ``duration`` [s] needs: memory for the kept
+    rows (``keep``), disk space for the streamed ones (``log_path``, created now, so an
+    unwritable path fails before anything is opened).
+
+    Raises:
+        ConfigError: the rows would not fit (the message says how much, and what to do).
+        InputError: ``log_path`` cannot be created, or ends in ``.npz`` (the streamed log is
+            not a zip archive).
+    """
+    arm, lc = config.arm, config.loop
+    need = math.ceil(duration * lc.rate_hz) * row_bytes(arm.nq, config.layout.n_chambers,
+                                                        arm.n_segments)
+    if keep and need > _memory_limit():
+        raise ConfigError(f"duration: {duration:g} s at {lc.rate_hz:g} Hz keeps "
+                          f"{need / 2**30:.1f} GiB of log in memory (at most "
+                          f"{_memory_limit() / 2**30:.1f} GiB): stream it to a file instead "
+                          "(pcc-pin run --log FILE), or shorten the run")
+    path = None if log_path is None else Path(log_path)
+    if path is not None:
+        if path.suffix.lower() == ".npz":
+            raise InputError(f"log_path (--log): {str(path)!r}: the hardware log is streamed to "
+                             "disk as it grows, not an .npz archive: give another name, e.g. "
+                             "run.log (pcc-pin view and Log.load read it)")
+        folder = path.parent if str(path.parent) else Path(".")
+        free = shutil.disk_usage(folder).free if folder.is_dir() else math.inf
+        if need + (64 << 20) > free:
+            raise ConfigError(f"duration: {duration:g} s at {lc.rate_hz:g} Hz writes "
+                              f"{need / 2**30:.1f} GiB of log, {free / 2**30:.1f} GiB free in "
+                              f"{folder}")
+    try:
+        rt = lc.realtime if realtime is None else realtime
+        return TickRecorder(arm, config.layout.n_chambers, lc.rate_hz, realtime=rt, path=path,
+                            keep=keep, meta=meta)
+    except OSError as exc:
+        raise InputError(f"log_path (--log): cannot create {str(path)!r}: "
+                         f"{exc.strerror or exc}") from None
+
+
+def check_duration(config: Config, duration: float | None) -> float:
+    """``duration`` (default ``loop.duration``) [s], checked: a number in (0, 86400]."""
+    dur = config.loop.duration if duration is None else duration
+    if not (isinstance(dur, (int, float)) and not isinstance(dur, bool)
+            and math.isfinite(dur) and 0 < dur <= MAX_DURATION):
+        raise ConfigError(f"duration (--duration): expected a number in (0, {MAX_DURATION:g}] "
+                          f"[s], got {dur!r}")
+    return float(dur)
+
+
+def _open_io(cfg: Config, plant: Plant | None, recorder: TickRecorder, stop: StopRequest
+             ) -> tuple[FrameSource, ValveBackend]:
+    """Open the frames, then the valves (last: nothing is sent before everything else is
+    ready); on any failure close what was opened and discard the log (the run never
+    started)."""
+    try:
+        frames = open_frames(cfg, plant)
+        try:
+            stop.raise_if_requested("before the run: nothing sent")
+            backend = open_backend(cfg, plant)
+        except BaseException:
+            frames.close()
+            raise
+    except BaseException:
+        recorder.discard()
+        raise
+    if isinstance(frames, SimulatedRig):
+        frames.attach(backend)
+    return frames, backend
+
+
+def run_hardware(config: Config | str | Path, *, dry_run: bool = False,
+                 duration: float | None = None, realtime: bool | None = None,
+                 csv_path: str | Path | None = None, log_path: str | Path | None = None,
+                 keep: bool = True) -> HardwareLog:
+    """Validate ``config`` (a :class:`Config` or a TOML path), open the log, the valves and
+    the frames, run :func:`~pcc_pin.hardware.loop.run_loop`, close everything.
+
+    Everything that can be checked is checked before the valves are opened: the
+    configuration, ``duration``, the memory or disk space the log needs, ``log_path``.
+
+    Args:
+        dry_run: CSV valves (``csv_path``, else the config's CSV ``path``, else
+            ``dry_run.csv``) and simulated frames of the configured arm, stepped with the
+            commanded pressures through the chamber layout (the loop closes).
+        duration, realtime: override ``loop.duration`` / ``loop.realtime``.
+        log_path: stream the log to this file (:class:`~pcc_pin.hardware.log.TickRecorder`).
+        keep: keep the rows in memory (the returned log has them; else only its statistics).
+
+    Raises:
+        ConfigError, InputError: bad configuration or arguments (nothing opened, nothing sent).
+        HardwareError: the valves cannot be opened (nothing sent).
+        SafetyStop: the watchdog stopped the run (see :func:`~pcc_pin.hardware.loop.run_loop`);
+            SignalStop: a stop signal (also before the run: then nothing was sent).
+    """
+    cfg = config if isinstance(config, Config) else load_config(config)
+    if dry_run:
+        cfg = cfg.for_dry_run(csv_path)
+    dur = check_duration(cfg, duration)
+    rt = cfg.loop.realtime if realtime is None else bool(realtime)
+    if not rt and cfg.frames.kind != "simulated":
+        raise ConfigError("loop.realtime: false needs frames.kind = 'simulated'")
+    if not rt and cfg.backend.kind == "modbus":
+        raise ConfigError("loop.realtime: false is not allowed with backend.kind = 'modbus'")
+    with deferred_signals() as stop:
+        pipeline = make_pipeline(cfg)
+        plant = make_plant(cfg) if cfg.frames.kind == "simulated" else None
+        meta = {"config": cfg.source, "dry_run": dry_run, "backend": cfg.backend.kind,
+                "frames": cfg.frames.kind}
+        recorder = open_recorder(cfg, dur, log_path=log_path, keep=keep, realtime=rt, meta=meta)
+        frames, backend = _open_io(cfg, plant, recorder, stop)
+        ok = False
+        try:
+            try:
+                log = run_loop(pipeline, cfg.layout, backend, frames, rate_hz=cfg.loop.rate_hz,
+                               duration=dur, limits=make_limits(cfg), realtime=rt,
+                               plausible=frame_check(cfg.arm, cfg.frames), recorder=recorder)
+                ok = True
+            finally:
+                frames.close()
+        finally:
+            try:
+                backend.close()  # the loop vented already: no second attempt
+            except Exception as exc:  # noqa: BLE001 - after a stop, the stop is the news
+                if ok:
+                    raise HardwareError(f"closing the valves failed: {first_line(exc)}") \
+                        from exc
+    return log
