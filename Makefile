@@ -17,6 +17,7 @@ demo: install
 	$(VENV)/bin/pcc-pin demo
 
 test: install
+	$(VENV)/bin/ruff check pcc_pin tests scripts examples
 	$(PY) -m pytest -q
 
 bench: install

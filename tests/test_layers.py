@@ -78,3 +78,10 @@ def test_the_walk_sees_relative_and_lazy_imports() -> None:
     targets = [t for _, t in _imports(src, ["model", "probe"], False)]
     assert targets == [["viewer"], ["model", "arm"]]
     assert _rank(targets[0]) > _rank(["model"]) == _rank(targets[1])
+
+
+def test_modules_stay_small() -> None:
+    """Modules hold one thing each: none over 450 lines."""
+    long = {str(p.relative_to(PACKAGE)): n for p in MODULES
+            if (n := len(p.read_text().splitlines())) > 450}
+    assert not long, long
