@@ -19,6 +19,7 @@ from pcc_pin.viewer.scene import PALETTE
 from pcc_pin.viewer.screenshot import find_chromium, screenshot
 
 ARTIFACTS = Path(__file__).parent / "artifacts"
+ARTIFACTS.mkdir(exist_ok=True)  # gitignored: a fresh clone has none
 CHROMIUM = find_chromium()
 
 pytestmark = [
