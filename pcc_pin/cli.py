@@ -1,4 +1,4 @@
-"""The ``pcc-pin`` command line: build URDF, simulate, view, run on hardware, check valves.
+"""The ``pcc-pin`` command line: build URDF, simulate, view, plot, run on hardware.
 
 Every failure is one line on stderr (``pcc-pin: error: ...``) and a non-zero exit status.
 """
@@ -15,7 +15,8 @@ from .errors import PccPinError, SignalStop
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # one line, not usage + message
-        raise SystemExit(_fail(f"{self.prog.split()[-1]}: {message}"))
+        sub = " ".join(self.prog.split()[1:])  # "run", "valves check"; "" for pcc-pin itself
+        raise SystemExit(_fail(f"{sub}: {message}" if sub else message))
 
 
 def _fail(message: str, status: int = 2) -> int:
@@ -110,7 +111,23 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     with deferred_signals(restore=not args.console):  # the console: until the process ends
         return main_run(args.config, dry_run=args.dry_run, duration=args.duration,
-                        log_path=args.log, verbose=args.verbose)
+                        log_path=args.log, csv_path=args.csv, verbose=args.verbose)
+
+
+def _cmd_plot(args: argparse.Namespace) -> int:
+    from .hardware.log import HardwareLog, load_log
+    from .plots import plot_log
+
+    log = load_log(args.log)
+    settle = args.settle
+    if settle is None and isinstance(log, HardwareLog) and log.rms_window()[0] > 0:
+        settle = log.rms_window()[0]  # the window the run's summary reported
+    kind = "hardware" if isinstance(log, HardwareLog) else "closed-loop"
+    span = f"{log.t[0]:g}-{log.t[-1]:g} s" if log.t.size else "no ticks"
+    print(f"{args.log}: {kind} log, {log.n_segments} segments, {log.t.size} ticks ({span})")
+    paths = plot_log(log, args.output, prefix=args.prefix, settle=settle)
+    print("wrote " + ", ".join(str(p) for p in paths))
+    return 0
 
 
 def _cmd_valves_check(args: argparse.Namespace) -> int:
@@ -168,8 +185,19 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _version() -> str:
+    """The installed distribution's version (pyproject.toml's)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("pcc-pin")
+    except PackageNotFoundError:  # run from a source tree that was never installed
+        return "(not installed)"
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="pcc-pin", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"pcc-pin {_version()}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     p = sub.add_parser("urdf", help="write the augmented robot's URDF")
@@ -211,10 +239,21 @@ def build_parser() -> argparse.ArgumentParser:
                    help="CSV valves and simulated motion capture: nothing touches hardware")
     p.add_argument("--duration", type=float, help="override loop.duration [s]")
     p.add_argument("--log", help="stream the log to this file as the loop runs, e.g. run.log "
-                   "(crash-safe; pcc-pin view reads it)")
+                   "(crash-safe; pcc-pin view and plot read it)")
+    p.add_argument("--csv", help="with --dry-run: write the valves' pressures to this CSV "
+                   "(default: none; the log has them)")
     p.add_argument("--verbose", "-v", action="store_true",
                    help="let third-party libraries (pymodbus) log to stderr")
     p.set_defaults(func=_cmd_run)
+
+    p = sub.add_parser("plot", help="PNG figures of a log (closed-loop .npz or hardware)")
+    p.add_argument("log", help="a log: run.npz (simulate, demo) or run.log (run --log)")
+    p.add_argument("--output", "-o", required=True, help="folder for the figures (created)")
+    p.add_argument("--prefix", default="", help="prefix of the file names")
+    p.add_argument("--settle", type=float,
+                   help="start of the RMS window [s] (default: the run's, else "
+                   "metrics.default_settle)")
+    p.set_defaults(func=_cmd_plot)
 
     p = sub.add_parser("valves", help="valve terminal tools")
     vsub = p.add_subparsers(dest="valves_command", required=True, parser_class=_Parser)

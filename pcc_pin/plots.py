@@ -146,14 +146,23 @@ def _moments(log: Log, out: Path, prefix: str) -> Path:
 
 
 def _pressures(log: Log, pressures: np.ndarray, out: Path, prefix: str) -> Path:
-    fig, ax = _figure(7.5, 3.2)
-    for j in range(pressures.shape[1]):
-        ax.plot(log.t, pressures[:, j], lw=1, label=f"chamber {j}")
-    ax.set_xlabel("t [s]")
-    ax.set_ylabel("pressure [bar]")
-    ax.set_title("chamber pressures sent")
-    ax.legend(fontsize=6, ncol=min(6, pressures.shape[1]))
-    ax.grid(True, alpha=0.3)
+    """One panel per segment when the chambers divide evenly (numbered segment by segment)."""
+    m = pressures.shape[1]
+    n = log.n_segments if m % max(log.n_segments, 1) == 0 else 1
+    per = m // n
+    fig, axes = _figure(7.5, 1.2 + 1.6 * n, n, 1)
+    for i in range(n):
+        ax = axes[i][0]
+        for j in range(per):
+            ax.plot(log.t, pressures[:, i * per + j], lw=1, label=f"chamber {i * per + j}")
+        ax.set_ylabel("pressure [bar]")
+        if n > 1:
+            ax.set_title(f"segment {i + 1}", fontsize=9)
+        ax.legend(fontsize=7, ncol=1 if n > 1 else min(6, per),
+                  **({"loc": "center left", "bbox_to_anchor": (1.0, 0.5)} if n > 1 else {}))
+        ax.grid(True, alpha=0.3)
+    axes[-1][0].set_xlabel("t [s]")
+    fig.suptitle("chamber pressures sent")
     return _save(fig, out / f"{prefix}pressures.png")
 
 

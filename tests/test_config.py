@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import os
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
@@ -37,7 +38,8 @@ def test_examples_load() -> None:
     assert mb.backend["register_map"] == list(range(12))
     np.testing.assert_allclose(mb.controller.kp, PAPER_KP)  # defaults = (23)
     dr = mb.for_dry_run()
-    assert dr.backend.kind == "csv" and dr.backend["path"] == "dry_run.csv"
+    assert dr.backend.kind == "csv" and dr.backend["path"] == os.devnull  # no file left
+    assert mb.for_dry_run("valves.csv").backend["path"] == "valves.csv"
     assert dr.frames.kind == "simulated" and dr.frames["plant"] == "pcc"
 
 

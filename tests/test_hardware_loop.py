@@ -267,22 +267,32 @@ def test_valves_on_discretized_arm_track_like_the_torque_loop() -> None:
 
 
 def test_dry_run_csv_replays_to_the_logged_pressures(tmp_path: Path, monkeypatch) -> None:
-    monkeypatch.chdir(tmp_path)  # the default CSV path is relative to the working directory
+    monkeypatch.chdir(tmp_path)  # without --csv, a dry run leaves no file in the folder
     lines: list[str] = []
     assert main_run(EXAMPLES / "dry_run.toml", dry_run=True, duration=0.5,
                     log_path=tmp_path / "run.log", realtime=False, out=lines.append) == 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run.log"]
+    assert "valves -> CSV (not kept: --csv FILE writes it)" in lines[0]
+    assert main_run(EXAMPLES / "dry_run.toml", dry_run=True, duration=0.5,
+                    log_path=tmp_path / "run.log", realtime=False, csv_path="valves.csv",
+                    out=lines.append) == 0
     assert any("loop timing" in line for line in lines)
-    assert any("tracking RMS" in line for line in lines)
+    # the RMS over the second half of the run (the start-up transient left out), and all
+    assert "tracking RMS over [0.25, 0.499] s (the second half: metrics.default_settle)" \
+        in lines[-2]
     log = HardwareLog.load(tmp_path / "run.log")  # streamed during the run
     assert log.t.size == 500 and log.rate_hz == 1000
-    t, P = read_csv_pressures(tmp_path / "dry_run.csv")
+    rms = log.tracking_rms(0.25)["tip"]
+    assert f"tip {1e3 * rms:.2f} mm" in lines[-2]
+    assert f"whole run: tip {1e3 * log.tracking_rms()['tip']:.2f} mm" in lines[-2]
+    t, P = read_csv_pressures(tmp_path / "valves.csv")
     n = log.t.size
     np.testing.assert_array_equal(P[:n], log.pressures)  # bit for bit (17 digits)
     np.testing.assert_array_equal(t[:n], log.t)  # the simulated arm's clock
     np.testing.assert_array_equal(P[n:], 0.0)
     assert len(P) == n + 1  # one vent
     # the printed summary (statistics accumulated during the run) is the file's
-    printed, loaded = lines[1].splitlines(), log.summary().splitlines()
+    printed, loaded = lines[-2].splitlines(), log.summary().splitlines()
     assert printed[:4] + printed[5:] == loaded[:4] + loaded[5:]  # (jitter: sums' rounding)
     # the loop closes: over the first half second (theta rising from straight, gains (23)
     # with no theta feedback, a lightly damped plant) the tip stays within a few cm

@@ -11,17 +11,18 @@ silent unless ``verbose``.
 from __future__ import annotations
 
 import logging
+import os
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
 from ..errors import ConfigError, HardwareError, SafetyStop
-from .config import load_config
+from .config import Config, load_config
 from .rig import check_duration, run_hardware
 from .signals import deferred_signals
 from .valves.check import check_valves
 
-__all__ = ["configure_logging", "main_run", "main_valves_check"]
+__all__ = ["configure_logging", "describe_io", "main_run", "main_valves_check"]
 
 
 def configure_logging(verbose: bool = False) -> None:
@@ -50,13 +51,15 @@ def main_run(config_path: str | Path, dry_run: bool = False, duration: float | N
              log_path: str | Path | None = None, *, realtime: bool | None = None,
              csv_path: str | Path | None = None, verbose: bool = False,
              out: Callable[[str], Any] = print) -> int:
-    """``pcc-pin run CONFIG [--dry-run] [--duration S] [--log FILE] [--verbose]``.
+    """``pcc-pin run CONFIG [--dry-run] [--csv FILE] [--duration S] [--log FILE] [--verbose]``.
 
-    Prints what runs, then the loop timing table and the tracking RMS. With ``log_path`` the
+    Prints what runs, then the loop timing table and the tracking RMS (over the window of
+    :func:`~pcc_pin.hardware.rig.rms_window`, and the whole run). With ``log_path`` the
     log is streamed to that file during the run (constant memory, crash-safe: see
     :class:`~pcc_pin.hardware.log.TickRecorder`); without, only its statistics are kept.
     Returns 0. On a watchdog stop or a signal prints the partial summary (the log file has
-    every tick up to the stop) and re-raises the :class:`SafetyStop` (one line: the reason).
+    every tick up to the stop) and re-raises the :class:`SafetyStop`, whose one line (the
+    reason) the CLI prints: the summary leaves it out, so it is said once.
 
     Raises:
         ConfigError, InputError, HardwareError, SafetyStop (SignalStop): one-line messages for
@@ -68,22 +71,16 @@ def main_run(config_path: str | Path, dry_run: bool = False, duration: float | N
         cfg = load_config(config_path)
         shown = cfg.for_dry_run(csv_path) if dry_run else cfg
         dur = check_duration(cfg, duration)
-        target = {"modbus": lambda b: f"Modbus/TCP {b['host']}:{b['port']}",
-                  "csv": lambda b: f"CSV {b['path']}",
-                  "simulated": lambda b: f"simulated valves ({b['plant']} plant)"
-                  }[shown.backend.kind]
-        plant = f" ({shown.frames['plant']} plant)" if shown.frames.kind == "simulated" else ""
         say(f"{'dry run' if dry_run else 'run'} {cfg.source}: {cfg.arm.n_segments} segments, "
             f"{cfg.layout.n_chambers} chambers, reference {cfg.reference.kind}, "
-            f"{cfg.loop.rate_hz:g} Hz for {dur:g} s; valves -> {target(shown.backend)}; "
-            f"frames: {shown.frames.kind}{plant}")
+            f"{cfg.loop.rate_hz:g} Hz for {dur:g} s; {describe_io(shown)}")
         try:
             log = run_hardware(cfg, dry_run=dry_run, duration=dur, realtime=realtime,
                                csv_path=csv_path, log_path=log_path, keep=False)
         except (SafetyStop, HardwareError) as exc:
             partial = getattr(exc, "log", None)
             if partial is not None:
-                say(partial.summary())
+                say(partial.summary(stop_reason=False))  # the reason: the CLI's error line
                 if log_path is not None:
                     say(f"partial log written to {log_path}")
             raise
@@ -92,6 +89,24 @@ def main_run(config_path: str | Path, dry_run: bool = False, duration: float | N
             say(f"log written to {log_path}")
         stop.raise_if_requested("after the run (valves vented, log written)")
     return 0
+
+
+def describe_io(cfg: Config) -> str:
+    """``valves -> ...; frames: ...`` of a configuration, for the first line of a command."""
+    b, f = cfg.backend, cfg.frames
+    if b.kind == "modbus":
+        valves = f"Modbus/TCP {b['host']}:{b['port']}"
+    elif b.kind == "csv":
+        valves = ("CSV (not kept: --csv FILE writes it)" if b["path"] == os.devnull
+                  else f"CSV {b['path']}")
+    else:
+        valves = f"simulated valves ({b['plant']} plant)"
+    frames = f.kind
+    if f.kind == "simulated":
+        frames += f" ({f['plant']} plant)"
+    elif f.kind == "motioncapture":
+        frames += f" ({f['system']} at {f['host']}, bodies {', '.join(f['bodies'])})"
+    return f"valves -> {valves}; frames: {frames}"
 
 
 def main_valves_check(host: str | None = None, port: int | None = None, *,

@@ -2,8 +2,9 @@
 
 * :class:`HardwareLog`: the closed loop's :class:`~pcc_pin.control.closed_loop.Log` plus the
   loop's timing and the pressures sent, per tick; its summary (timing table, tracking RMS).
-* :class:`RunStats`: the summary's statistics, accumulated chunk by chunk in constant memory
-  (percentiles from a histogram with log-spaced bins, 0.12 % wide).
+* :class:`~pcc_pin.hardware.runstats.RunStats`: the summary's statistics, accumulated chunk
+  by chunk in constant memory.
+* :func:`load_log`: any log file, as its class.
 * :class:`TickRecorder`: what the loop writes into, one row per tick, in chunks of about one
   second: the statistics always; the rows kept in memory (``keep``), streamed to a file
   (``path``, a :class:`~pcc_pin.control.closed_loop.LogStream` written by a background thread
@@ -30,24 +31,13 @@ from ..control.pipeline import Tick
 from ..errors import PccPinError
 from ..model.arm import SoftArm
 from ..model.charts import get_chart
+from .runstats import RunStats
 from .signals import STOP_SIGNALS
 
-__all__ = ["HardwareLog", "LogWriteError", "RunStats", "TickRecorder", "row_bytes"]
+__all__ = ["HardwareLog", "LogWriteError", "RunStats", "TickRecorder", "load_log", "row_bytes"]
 
 _EXTRA = ("wall", "period", "compute", "missed", "pressures", "saturated")
 _TICK = ("q", "dq", "q_des", "dq_des", "tip", "tip_des", "tau_a")
-_PER_DECADE, _LO_DECADE, _DECADES = 2000, -7, 10  # the time histograms' bins: 1e-7 .. 1e3 s
-_EDGES = np.logspace(_LO_DECADE, _LO_DECADE + _DECADES, _DECADES * _PER_DECADE + 1)  # [s]
-
-
-def _time_counts(seconds: np.ndarray) -> np.ndarray:
-    """Counts of ``seconds`` (finite, > 0) in the bins of :data:`_EDGES` (O(n): log-spaced;
-    np.histogram on 20000 edges would cost the loop ~0.4 ms per chunk)."""
-    k = np.floor((np.log10(np.maximum(seconds, 1e-300)) - _LO_DECADE) * _PER_DECADE)
-    k = np.clip(k, 0, _EDGES.size - 2).astype(np.intp)
-    return np.bincount(k, minlength=_EDGES.size - 1)
-
-
 def _row_dtype(nq: int, n_chambers: int, n_segments: int) -> np.dtype:
     cols: list[tuple] = [("t", "<f8")]
     cols += [(name, "<f8", (3 if "tip" in name else nq,)) for name in _TICK]
@@ -59,91 +49,6 @@ def _row_dtype(nq: int, n_chambers: int, n_segments: int) -> np.dtype:
 def row_bytes(nq: int, n_chambers: int, n_segments: int) -> int:
     """Bytes of one tick's row (a 3-segment, 12-chamber arm: 420)."""
     return _row_dtype(nq, n_chambers, n_segments).itemsize
-
-
-class RunStats:
-    """Timing, tracking and pressure statistics of a run, accumulated chunk by chunk.
-
-    Memory is constant: counts and sums, plus two histograms (period, compute time) whose
-    log-spaced bins give the percentiles to 0.12 % (within the exact minimum and maximum);
-    maxima are exact.
-    """
-
-    def __init__(self) -> None:
-        self.ticks = self.misses = self.saturated_ticks = 0
-        self.period_hist = np.zeros(_EDGES.size - 1, np.int64)
-        self.compute_hist = np.zeros(_EDGES.size - 1, np.int64)
-        self.period_max = self.compute_max = self.peak_pressure = -math.inf
-        self.period_min = self.compute_min = math.inf
-        self.period_n, self.period_sum, self.period_sq = 0, 0.0, 0.0
-        self.tip_sq = self.q_sq = 0.0
-
-    def add(self, log: HardwareLog) -> None:
-        """Accumulate a chunk (a log of some ticks)."""
-        n = int(log.t.size)
-        if n == 0:
-            return
-        per = log.period[np.isfinite(log.period)]
-        comp = log.compute[np.isfinite(log.compute)]  # NaN: the send never returned
-        self.ticks += n
-        self.misses += int(log.missed.sum())
-        self.period_hist += _time_counts(per)
-        self.compute_hist += _time_counts(comp)
-        if per.size:
-            self.period_max = max(self.period_max, float(per.max()))
-            self.period_min = min(self.period_min, float(per.min()))
-            self.period_n += per.size
-            self.period_sum += float(per.sum())
-            self.period_sq += float(per @ per)
-        if comp.size:
-            self.compute_max = max(self.compute_max, float(comp.max()))
-            self.compute_min = min(self.compute_min, float(comp.min()))
-        rms = log.tracking_rms()
-        self.tip_sq += rms["tip"] ** 2 * n
-        self.q_sq += rms["q"] ** 2 * n
-        if log.pressures.size:
-            self.peak_pressure = max(self.peak_pressure, float(log.pressures.max()))
-        self.saturated_ticks += int(log.saturated.any(axis=1).sum()) if log.saturated.size else 0
-
-    @classmethod
-    def of(cls, log: HardwareLog) -> RunStats:
-        """The statistics of a whole log."""
-        s = cls()
-        s.add(log)
-        return s
-
-    @staticmethod
-    def _quantile(hist: np.ndarray, p: float, lo: float, hi: float) -> float:
-        total = int(hist.sum())
-        if total == 0:
-            return math.nan
-        k = int(np.searchsorted(np.cumsum(hist), p / 100 * total, side="left"))
-        centre = float(np.sqrt(_EDGES[k] * _EDGES[k + 1]))  # the bin's geometric centre
-        return min(max(centre, lo), hi)
-
-    def timing(self) -> dict[str, float]:
-        """Median/p99/max of the period and the compute time [s], jitter (std of the
-        period) [s], deadline misses and ticks (counts)."""
-        mean = self.period_sum / self.period_n if self.period_n else math.nan
-        var = self.period_sq / self.period_n - mean ** 2 if self.period_n else math.nan
-        nan_max = (lambda x: x if x > -math.inf else math.nan)  # noqa: E731
-        per = (self.period_hist, self.period_min, self.period_max)
-        comp = (self.compute_hist, self.compute_min, self.compute_max)
-        return {"period_median": self._quantile(per[0], 50, *per[1:]),
-                "period_p99": self._quantile(per[0], 99, *per[1:]),
-                "period_max": nan_max(self.period_max),
-                "jitter": math.sqrt(max(var, 0.0)) if self.period_n else math.nan,
-                "compute_median": self._quantile(comp[0], 50, *comp[1:]),
-                "compute_p99": self._quantile(comp[0], 99, *comp[1:]),
-                "compute_max": nan_max(self.compute_max),
-                "misses": self.misses, "ticks": self.ticks}
-
-    def tracking_rms(self) -> dict[str, float]:
-        """RMS tip error [m] and configuration error [rad] (see
-        :meth:`HardwareLog.tracking_rms`)."""
-        if not self.ticks:
-            return {"tip": math.nan, "q": math.nan}
-        return {"tip": math.sqrt(self.tip_sq / self.ticks), "q": math.sqrt(self.q_sq / self.ticks)}
 
 
 @dataclass
@@ -185,16 +90,32 @@ class HardwareLog(Log):
         period), misses and skipped deadlines (counts), ticks."""
         return {**self.run_stats().timing(), "skipped": int(self.skipped)}
 
-    def tracking_rms(self) -> dict[str, float]:
-        """RMS tip error [m] and RMS configuration error [rad] over the log (in
-        ``phi_theta`` on the curvature vectors ``theta (cos phi, sin phi)``, where phi is
-        meaningless when straight)."""
+    def squared_errors(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per tick: the squared tip error [m^2] and the mean squared configuration error
+        [rad^2] (on the curvature vectors ``theta (cos phi, sin phi)``: in ``phi_theta``
+        phi is meaningless when straight)."""
         if not self.t.size:
-            return {"tip": math.nan, "q": math.nan}
+            return np.zeros(0), np.zeros(0)
         chart = get_chart(self.coordinates)
         q, qd = chart.to_curvature(self.q), chart.to_curvature(self.q_des)
-        return {"tip": float(np.sqrt(np.mean(self.tip_error ** 2))),
-                "q": float(np.sqrt(np.mean((q - qd) ** 2)))}
+        return self.tip_error ** 2, np.mean((q - qd) ** 2, axis=1)
+
+    def tracking_rms(self, t0: float = -math.inf) -> dict[str, float]:
+        """RMS tip error [m] and RMS configuration error [rad] over the ticks with
+        ``t >= t0`` [s] (default: all; see :meth:`squared_errors`)."""
+        tip2, q2 = self.squared_errors()
+        m = self.t >= t0
+        if not m.any():
+            return {"tip": math.nan, "q": math.nan}
+        return {"tip": float(np.sqrt(np.mean(tip2[m]))), "q": float(np.sqrt(np.mean(q2[m])))}
+
+    def rms_window(self) -> tuple[float, str]:
+        """Start of the summary's RMS window [s] and why there (``meta["rms_window"]``, set
+        by the run; 0 and "the whole run" for a log without)."""
+        w = self.meta.get("rms_window")
+        if isinstance(w, (list, tuple)) and len(w) == 2:
+            return float(w[0]), str(w[1])
+        return 0.0, "the whole run"
 
     def timing_table(self) -> str:
         s = self.timing()
@@ -212,21 +133,66 @@ class HardwareLog(Log):
             f"({miss:.2f} %), worst period {1e3 * s['period_max']:.3f} ms, periods skipped "
             f"{s['skipped']}"])
 
-    def summary(self) -> str:
-        """Timing table, tracking RMS, pressures, and the stop reason if any."""
+    def summary(self, stop_reason: bool = True) -> str:
+        """Timing table, tracking RMS (over the run's window, then the whole run), pressures,
+        and the stop reason if any (``stop_reason=False``: not that line; the CLI prints the
+        reason as its error line)."""
         st = self.run_stats()
-        r = st.tracking_rms()
+        r, whole = st.tracking_rms(window=True), st.tracking_rms()
+        t0, why = self.rms_window()
         peak = st.peak_pressure if st.peak_pressure > -math.inf else math.nan
         sat = 100 * st.saturated_ticks / st.ticks if st.ticks else 0.0
+        end = f"{st.t_last:.4g}" if st.ticks else "end"
+        window = (f"tracking RMS over [{t0:g}, {end}] s ({why}): tip {1e3 * r['tip']:.2f} mm, "
+                  f"q {r['q']:.4f} rad; whole run: tip {1e3 * whole['tip']:.2f} mm"
+                  if t0 > 0 else f"tracking RMS: tip {1e3 * whole['tip']:.2f} mm, "
+                  f"q {whole['q']:.4f} rad")
+        if t0 > 0 and not st.window_ticks:
+            window = (f"tracking RMS: none from {t0:g} s ({why}): the run ended first; "
+                      f"whole run: tip {1e3 * whole['tip']:.2f} mm")
         lines = [self.timing_table(),
-                 f"tracking RMS: tip {1e3 * r['tip']:.2f} mm, q {r['q']:.4f} rad; "
-                 f"peak pressure {peak:.3f} bar; saturated {sat:.1f} % of ticks"]
-        if self.stop_reason:
+                 f"{window}; peak pressure {peak:.3f} bar; saturated {sat:.1f} % of ticks"]
+        if self.stop_reason and stop_reason:
             lines.append(f"stopped: {self.stop_reason}")
         if self.meta.get("incomplete"):
             lines.append("log incomplete: the process ended without closing it (rows up to "
                          "its last complete chunk)")
         return "\n".join(lines)
+
+
+def load_log(path: str | Path) -> Log:
+    """A log file of any kind, as its class: a :class:`HardwareLog` for a hardware log
+    (streamed by the loop, or an ``.npz`` with its pressures and timing), else the closed
+    loop's :class:`~pcc_pin.control.closed_loop.Log`.
+
+    Raises:
+        InputError: a missing or foreign file.
+    """
+    import json
+    import zipfile
+
+    from numpy.lib import format as npy
+
+    from ..errors import InputError
+
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"log file {str(path)!r} does not exist")
+    cls: type[Log] = Log
+    try:
+        with open(path, "rb") as f:
+            if f.read(len(npy.MAGIC_PREFIX)) == npy.MAGIC_PREFIX:  # a stream: its header
+                f.seek(0)
+                head = npy.read_array(f, allow_pickle=False)
+                if json.loads(head.tobytes().decode("utf-8")).get("class") == "HardwareLog":
+                    cls = HardwareLog
+            elif zipfile.is_zipfile(path):
+                with np.load(path) as z:
+                    if {"pressures", "period"} <= set(z.files):
+                        cls = HardwareLog
+    except (ValueError, OSError, UnicodeDecodeError, AttributeError):
+        pass  # Log.load says what is wrong with it
+    return cls.load(path)
 
 
 class LogWriteError(PccPinError):
@@ -294,7 +260,8 @@ class TickRecorder:
         rate_hz: the loop's rate; realtime: the loop's mode (both recorded).
         path: stream the rows to this file (created now: an unwritable path fails here).
         keep: keep the rows in memory too (the returned log has them).
-        meta: recorded in the log's ``meta``.
+        meta: recorded in the log's ``meta``; ``meta["rms_window"] = [t0, why]``: the
+            summary's RMS window starts at ``t0`` [s] (:class:`RunStats`), for ``why``.
     """
 
     def __init__(self, arm: SoftArm, n_chambers: int, rate_hz: float, *, realtime: bool = True,
@@ -305,7 +272,8 @@ class TickRecorder:
         self.keep, self.path = keep, None if path is None else Path(path)
         self.realtime, self.chunk_s = realtime, float(chunk_s)
         self._t_flush = time.monotonic()
-        self.stats = RunStats()
+        window = (meta or {}).get("rms_window")
+        self.stats = RunStats(rms_from=float(window[0]) if window else 0.0)
         self._kept: list[np.ndarray] = []
         self._head = HardwareLog(**{k: np.zeros((0,) + self.dtype[k].shape, self.dtype[k].base)
                                     for k in HardwareLog.ARRAY_FIELDS},

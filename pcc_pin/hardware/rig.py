@@ -27,7 +27,7 @@ from .valves import ChamberLayout, CsvValves, ModbusValves, SimulatedValves, Val
 from .watchdog import Limits, first_line
 
 __all__ = ["MAX_DURATION", "SimulatedRig", "make_limits", "make_pipeline", "make_plant",
-           "open_backend", "open_frames", "open_recorder", "run_hardware"]
+           "open_backend", "open_frames", "open_recorder", "rms_window", "run_hardware"]
 
 MAX_DURATION = 86400.0  # [s] the longest run (loop.duration's range, and --duration's)
 
@@ -217,6 +217,26 @@ def _open_io(cfg: Config, plant: Plant | None, recorder: TickRecorder, stop: Sto
     return frames, backend
 
 
+def rms_window(config: Config, duration: float) -> tuple[float, str]:
+    """Start [s] of the summary's RMS window for a run of ``duration`` [s], and why there:
+    :func:`~pcc_pin.control.metrics.default_settle`'s rule (10 s in, or half a run shorter
+    than 20 s), or later, after the reference's blend (``reference.blend_time``) if that ends
+    before the run does."""
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from ..control.metrics import default_settle
+
+    settle = default_settle(SimpleNamespace(t=np.array([0.0, duration])))  # type: ignore[arg-type]
+    why = "10 s in: metrics.default_settle" if duration >= 20 else \
+        "the second half: metrics.default_settle"
+    ref = config.reference
+    if ref.kind != "posture" and settle < ref.blend_time < duration:
+        return float(ref.blend_time), "after the blend: reference.blend_time"
+    return float(settle), why
+
+
 def run_hardware(config: Config | str | Path, *, dry_run: bool = False,
                  duration: float | None = None, realtime: bool | None = None,
                  csv_path: str | Path | None = None, log_path: str | Path | None = None,
@@ -228,12 +248,15 @@ def run_hardware(config: Config | str | Path, *, dry_run: bool = False,
     configuration, ``duration``, the memory or disk space the log needs, ``log_path``.
 
     Args:
-        dry_run: CSV valves (``csv_path``, else the config's CSV ``path``, else
-            ``dry_run.csv``) and simulated frames of the configured arm, stepped with the
-            commanded pressures through the chamber layout (the loop closes).
+        dry_run: CSV valves (``csv_path``, default ``os.devnull``: no file) and simulated
+            frames of the configured arm, stepped with the commanded pressures through the
+            chamber layout (the loop closes).
         duration, realtime: override ``loop.duration`` / ``loop.realtime``.
         log_path: stream the log to this file (:class:`~pcc_pin.hardware.log.TickRecorder`).
         keep: keep the rows in memory (the returned log has them; else only its statistics).
+
+    Returns:
+        The log; its summary's RMS window is :func:`rms_window` (``meta["rms_window"]``).
 
     Raises:
         ConfigError, InputError: bad configuration or arguments (nothing opened, nothing sent).
@@ -254,7 +277,7 @@ def run_hardware(config: Config | str | Path, *, dry_run: bool = False,
         pipeline = make_pipeline(cfg)
         plant = make_plant(cfg) if cfg.frames.kind == "simulated" else None
         meta = {"config": cfg.source, "dry_run": dry_run, "backend": cfg.backend.kind,
-                "frames": cfg.frames.kind}
+                "frames": cfg.frames.kind, "rms_window": list(rms_window(cfg, dur))}
         recorder = open_recorder(cfg, dur, log_path=log_path, keep=keep, realtime=rt, meta=meta)
         frames, backend = _open_io(cfg, plant, recorder, stop)
         ok = False

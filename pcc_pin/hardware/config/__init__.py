@@ -30,6 +30,7 @@ config file's folder; the CSV ``backend.path`` (an output) from the working dire
 from __future__ import annotations
 
 import dataclasses
+import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -110,11 +111,12 @@ class Config:
         return PccController(self.arm, c.kp, c.kd, c.eps)
 
     def for_dry_run(self, csv_path: str | Path | None = None) -> Config:
-        """This configuration with the CSV backend (``csv_path``, else ``backend.path`` of a
-        CSV config, else ``dry_run.csv``) and simulated frames: the configured simulated plant
-        (of ``[backend]`` or ``[frames]``), else a PCC plant of the arm."""
+        """This configuration with the CSV backend writing to ``csv_path`` (default
+        ``os.devnull``: a dry run leaves no file behind unless asked; its log has the
+        pressures) and simulated frames: the configured simulated plant (of ``[backend]`` or
+        ``[frames]``), else a PCC plant of the arm."""
         if csv_path is None:
-            csv_path = self.backend["path"] if self.backend.kind == "csv" else "dry_run.csv"
+            csv_path = os.devnull
         if self.backend.kind == "simulated":  # keep its plant (pcc or discretized)
             plant = {k: self.backend[k] for k in PLANT_KEYS}
         elif self.frames.kind == "simulated":
