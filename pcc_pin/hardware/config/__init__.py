@@ -7,7 +7,8 @@ Sections (units: m, kg, s, rad, N m, bar)::
     [chambers]    angles_deg, alpha [N m/bar] (required), p_min, p_max, bias [bar]
     [controller]  kp, kd (2n numbers each; default eq. 23 / default_gains), eps,
                   velocity_cutoff_hz (the estimator's low-pass on qd [Hz]; 0: raw differences)
-    [reference]   kind = "posture" (24) | "lemniscate" (22) | "hold" (q, default straight);
+    [reference]   kind = "posture" (24) | "lemniscate" (22) | "hold" (q, default straight) |
+                  "file" (path: tip or configuration waypoints, control.waypoints);
                   blend_time [s]
     [loop]        rate_hz (100..1000), duration, stale_timeout, max_slew_bar_per_s,
                   max_pressure, max_moment, realtime; the deadline watchdog: max_period,
@@ -24,7 +25,8 @@ Sections (units: m, kg, s, rad, N m, bar)::
 Every problem is one :class:`~pcc_pin.errors.ConfigError` line naming the key, e.g.
 ``loop.rate_hz: expected a number in [100, 1000], got 5000`` or
 ``unknown key backend.hots (did you mean host?)``. Relative ``frames.path`` is taken from the
-config file's folder; the CSV ``backend.path`` (an output) from the working directory.
+config file's folder (also ``reference.path``); the CSV ``backend.path`` (an output) from
+the working directory.
 """
 
 from __future__ import annotations
@@ -94,17 +96,25 @@ class Config:
             return lambda t: posture_reference(t, n, self.arm.coordinates)
         if ref.kind == "lemniscate":
             return lemniscate
-        q = np.zeros(self.arm.nq) if ref.q is None else ref.q.copy()
-        zero = np.zeros(self.arm.nq)
+        if ref.kind == "file":
+            from ...control.waypoints import waypoint_reference
 
-        def hold(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-            return q.copy(), zero.copy(), zero.copy()
+            target = waypoint_reference(ref.waypoints, self.arm.coordinates)
+            if ref.waypoints.kind == "tip":
+                return target  # the pipeline blends a tip target in over blend_time
+            q = np.asarray(target(0.0)[0], dtype=float)
+        else:
+            q = np.zeros(self.arm.nq) if ref.q is None else ref.q.copy()
+            zero = np.zeros(self.arm.nq)
+
+            def target(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                return q.copy(), zero.copy(), zero.copy()
 
         if ref.blend_time <= 0:
-            return hold
+            return target
         # from straight (the arm at rest, vented), named nearest the target: only the bend moves
         start = self.arm.chart.from_curvature(np.zeros(self.arm.nq), previous=q)
-        return blend(hold, start, ref.blend_time)
+        return blend(target, start, ref.blend_time)
 
     def make_controller(self) -> PccController:
         c = self.controller
@@ -153,7 +163,7 @@ def _parse(raw: Mapping[str, Any], source: str, base_dir: str | Path | None) -> 
     arm = parse_arm(raw)
     layout = parse_layout(raw, arm)
     controller = parse_controller(raw, arm)
-    reference = parse_reference(raw, arm)
+    reference = parse_reference(raw, arm, base)
     loop = parse_loop(raw, layout)
     backend, frames = parse_backend_frames(raw, arm, layout, loop, base)
     return Config(arm=arm, layout=layout, controller=controller, reference=reference, loop=loop,

@@ -107,9 +107,10 @@ class ControllerConfig:
 
 @dataclass(frozen=True)
 class ReferenceConfig:
-    kind: str  # "posture" | "lemniscate" | "hold"
+    kind: str  # "posture" | "lemniscate" | "hold" | "file"
     blend_time: float  # [s]
     q: np.ndarray | None = None  # "hold": the configuration held (2n,)
+    waypoints: Any = None  # "file": the control.waypoints.Waypoints read (checked) from path
 
 
 @dataclass(frozen=True)
@@ -216,14 +217,28 @@ def parse_controller(raw: Mapping[str, Any], arm: SoftArm) -> ControllerConfig:
                             velocity_cutoff_hz=v["velocity_cutoff_hz"] or None)
 
 
-def parse_reference(raw: Mapping[str, Any], arm: SoftArm) -> ReferenceConfig:
+def parse_reference(raw: Mapping[str, Any], arm: SoftArm, base_dir: Path | None = None
+                    ) -> ReferenceConfig:
     v = kinded(raw, "reference", {"blend_time": number(0, 600, default=5.0)}, {
-        "posture": {}, "lemniscate": {}, "hold": {"q": numbers(size=arm.nq, default=None)}})
+        "posture": {}, "lemniscate": {}, "hold": {"q": numbers(size=arm.nq, default=None)},
+        "file": {"path": string()}})
     if v["kind"] == "posture" and "blend_time" in section_table(raw, "reference"):
         raise ConfigError("reference.blend_time: not used with reference.kind = 'posture' "
                           "(it starts straight)")
     q = None if v.get("q") is None else np.array(v["q"])
-    return ReferenceConfig(v["kind"], v["blend_time"], q)
+    waypoints = None
+    if v["kind"] == "file":
+        from ...control.waypoints import load_waypoints
+
+        path = resolve_path(v["path"], Path.cwd() if base_dir is None else base_dir)
+        try:
+            waypoints = load_waypoints(path)
+        except PccPinError as exc:
+            raise ConfigError(f"reference.path: {str(exc).splitlines()[0]}") from None
+        if waypoints.kind == "configuration" and waypoints.dim != arm.nq:
+            raise ConfigError(f"reference.path: {path.name} has configurations of "
+                              f"{waypoints.n_segments} segments, the arm {arm.n_segments}")
+    return ReferenceConfig(v["kind"], v["blend_time"], q, waypoints)
 
 
 def parse_loop(raw: Mapping[str, Any], layout: ChamberLayout) -> LoopConfig:
