@@ -114,6 +114,14 @@ def _cmd_run(args: argparse.Namespace) -> int:
                         log_path=args.log, csv_path=args.csv, verbose=args.verbose)
 
 
+def _cmd_mocap_calibrate(args: argparse.Namespace) -> int:
+    from .hardware.calibration import main_mocap_calibrate
+    from .hardware.signals import deferred_signals
+
+    with deferred_signals(restore=not args.console):
+        return main_mocap_calibrate(args.config, args.output, duration=args.duration)
+
+
 def _cmd_plot(args: argparse.Namespace) -> int:
     from .hardware.log import HardwareLog, load_log
     from .plots import plot_log
@@ -254,6 +262,15 @@ def build_parser() -> argparse.ArgumentParser:
                    help="start of the RMS window [s] (default: the run's, else "
                    "metrics.default_settle)")
     p.set_defaults(func=_cmd_plot)
+
+    p = sub.add_parser("mocap", help="motion-capture tools")
+    msub = p.add_subparsers(dest="mocap_command", required=True, parser_class=_Parser)
+    m = msub.add_parser("calibrate", help="record each rigid body's offset to its S_i, the "
+                        "arm held straight")
+    m.add_argument("config", help="configuration file with [frames] kind = 'motioncapture'")
+    m.add_argument("--output", "-o", required=True, help="offsets file to write (.toml)")
+    m.add_argument("--duration", type=float, default=1.0, help="recording time [s]")
+    m.set_defaults(func=_cmd_mocap_calibrate)
 
     p = sub.add_parser("valves", help="valve terminal tools")
     vsub = p.add_subparsers(dest="valves_command", required=True, parser_class=_Parser)

@@ -12,13 +12,14 @@ Sources here:
 * :class:`ReplayFrames`: a recording, ``.npz`` or ``.csv`` (written by :func:`record_frames`),
   in metres or millimetres (``units``; the loop works in metres).
 
-Slot for motion-capture adapters (Qualisys QTM, OptiTrack NatNet; not built here): subclass
-:class:`FrameSource`, keep the newest sample from the vendor SDK's callback/stream thread,
-and make ``read()`` return it without blocking: the capture's own timestamp converted to
-seconds, one world transform per rigid body mapped in order to ``S_0 .. S_n`` (the mapping is
-the adapter's configuration), NaN-filled 4x4 arrays for bodies the system lost, and metres
-(the SDKs report millimetres). Import the SDK lazily inside the adapter and fail with an
-install hint when it is missing.
+* :class:`~pcc_pin.hardware.mocap.MotionCaptureFrames`: live motion capture (OptiTrack,
+  Vicon, Qualisys, VRPN through libmotioncapture), in its own module.
+
+Another system: subclass :class:`FrameSource`, keep the newest sample (out of the loop's way:
+a process or a thread of the vendor SDK), and make ``read()`` return it without blocking: a
+timestamp in seconds that advances only with a new sample, one world transform per rigid body
+mapped in order to ``S_0 .. S_n``, NaN-filled 4x4 arrays for bodies the system lost, metres.
+Import the SDK lazily and fail with an install hint when it is missing.
 
 Recording formats:
 

@@ -120,9 +120,19 @@ def open_backend(config: Config, plant: Plant | None = None) -> ValveBackend:
 def open_frames(config: Config, plant: Plant | None = None,
                 backend: ValveBackend | None = None) -> FrameSource:
     """The configured frame source: a :class:`SimulatedRig` on ``plant`` driven by
-    ``backend``, or a :class:`~pcc_pin.hardware.frames.ReplayFrames`."""
-    if config.frames.kind == "replay":
-        return ReplayFrames(config.frames["path"], config.frames["units"])
+    ``backend``, a :class:`~pcc_pin.hardware.frames.ReplayFrames` or a
+    :class:`~pcc_pin.hardware.mocap.MotionCaptureFrames` (connected here)."""
+    f = config.frames
+    if f.kind == "replay":
+        return ReplayFrames(f["path"], f["units"])
+    if f.kind == "motioncapture":
+        from .calibration import load_offsets
+        from .mocap import MotionCaptureFrames
+
+        offsets = load_offsets(f["offsets"], f["bodies"]) if f["offsets"] else None
+        return MotionCaptureFrames(f["system"], f["bodies"], f["host"], options=f["options"],
+                                   scale=f["scale"], offsets=offsets,
+                                   connect_timeout=f["connect_timeout"])
     if plant is None:
         raise InputError("simulated frames need a plant")
     return SimulatedRig(plant, config.layout, backend)

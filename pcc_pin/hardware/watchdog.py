@@ -105,7 +105,8 @@ class FrameCheck:
         base: the configured ``S_0`` (4, 4); lengths: the arcs ``L_i`` [m] (n,).
         base_tolerance [m], base_tolerance_deg [deg]: accepted offset of the measured S_0.
         chord_tolerance: accepted relative excess of a chord over its arc.
-        units_key: the configuration key to name when the units look wrong.
+        units_key, units_fix: the configuration key to name when the units look wrong, and
+            its value for millimetres.
     """
 
     base: np.ndarray
@@ -114,6 +115,7 @@ class FrameCheck:
     base_tolerance_deg: float = 5.0
     chord_tolerance: float = 0.05
     units_key: str = "frames.units"
+    units_fix: str = "'mm'"  # the value of units_key that reads millimetres
 
     def problem(self, F: np.ndarray) -> str | None:
         """Why the stack ``F`` (n+1, 4, 4) is implausible, or None (about 30 us when
@@ -145,7 +147,7 @@ class FrameCheck:
         if huge.size:
             i = int(huge[0])
             return (f"segment {i + 1}'s chord {chords[i]:.4g} m is {chords[i] / L[i]:.0f} times "
-                    f"its arc {L[i]:.4g} m: millimetres? (set {self.units_key} = 'mm')")
+                    f"its arc {L[i]:.4g} m: millimetres? (set {self.units_key} = {self.units_fix})")
         if off > self.base_tolerance or angle > self.base_tolerance_deg:
             return (f"S_0 is {off:.4g} m and {angle:.3g} deg from arm.base (tolerance "
                     f"{self.base_tolerance:g} m, {self.base_tolerance_deg:g} deg)")

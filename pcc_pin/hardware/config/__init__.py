@@ -18,15 +18,17 @@ Sections (units: m, kg, s, rad, N m, bar)::
                   hardware.valves.modbus) | "csv" (path) | "simulated" (plant = "pcc" |
                   "discretized", lag, dead_time, links_per_segment, max_step)
     [frames]      kind = "simulated" (plant, links_per_segment, max_step; ignored by a simulated
-                  backend, whose plant it observes) | "replay" (path, units = "m" | "mm");
+                  backend, whose plant it observes) | "replay" (path, units = "m" | "mm") |
+                  "motioncapture" (system, host, bodies, options, scale, connect_timeout,
+                  offsets: see hardware.mocap, hardware.calibration);
                   for any kind, the plausibility tolerances base_tolerance [m],
                   base_tolerance_deg, chord_tolerance (relative)
 
 Every problem is one :class:`~pcc_pin.errors.ConfigError` line naming the key, e.g.
 ``loop.rate_hz: expected a number in [100, 1000], got 5000`` or
 ``unknown key backend.hots (did you mean host?)``. Relative ``frames.path`` is taken from the
-config file's folder (also ``reference.path``); the CSV ``backend.path`` (an output) from
-the working directory.
+config file's folder (also ``reference.path``, ``frames.offsets``); the CSV ``backend.path``
+(an output) from the working directory.
 """
 
 from __future__ import annotations

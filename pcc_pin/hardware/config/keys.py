@@ -17,9 +17,9 @@ from typing import Any
 
 from ...errors import ConfigError
 
-__all__ = ["REQUIRED", "Key", "boolean", "choice", "integer", "is_number", "kinded", "number",
-           "numbers", "register_pairs", "registers", "section_table", "show", "string", "take",
-           "unknown_key"]
+__all__ = ["REQUIRED", "Key", "boolean", "choice", "integer", "is_number", "kinded", "names",
+           "number", "numbers", "register_pairs", "registers", "scalar_table", "section_table",
+           "show", "string", "take", "unknown_key"]
 
 REQUIRED = object()  # the default of a key that must be given
 
@@ -150,6 +150,27 @@ def numbers(lo: float | None = None, *, lo_open: bool = False, size: int | None 
     return Key(what, conv, default)
 
 
+def names(default: Any = REQUIRED) -> Key:
+    """A list of distinct non-empty strings."""
+    def conv(v: Any) -> list[str]:
+        if not (isinstance(v, list) and v and all(isinstance(x, str) and x for x in v)
+                and len(set(v)) == len(v)):
+            raise ValueError
+        return list(v)
+
+    return Key("a list of distinct non-empty strings", conv, default)
+
+
+def scalar_table(default: Any = REQUIRED) -> Key:
+    """A table of strings, numbers and booleans (an inline table: ``{ key = value, ... }``)."""
+    def conv(v: Any) -> dict[str, Any]:
+        if not (isinstance(v, dict) and all(isinstance(x, (str, int, float, bool))
+                                            for x in v.values())):
+            raise ValueError
+        return dict(v)
+
+    return Key("a table of strings, numbers or booleans, e.g. { key = \"value\" }", conv,
+               default)
 
 
 def unknown_key(name: str, key: str, known: list[str], other: Mapping[str, str] | None = None

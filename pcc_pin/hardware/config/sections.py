@@ -29,10 +29,12 @@ from .keys import (
     integer,
     is_number,
     kinded,
+    names,
     number,
     numbers,
     register_pairs,
     registers,
+    scalar_table,
     section_table,
     string,
     take,
@@ -87,6 +89,15 @@ BACKEND_KEYS: dict[str, dict[str, Key]] = {
 FRAME_KEYS: dict[str, dict[str, Key]] = {
     "simulated": dict(PLANT_KEYS),
     "replay": {"path": string(), "units": choice("m", "mm", default="m")},
+    "motioncapture": {  # see hardware.mocap
+        "system": choice("optitrack", "vicon", "qualisys", "vrpn", "mock"),
+        "host": string(default="127.0.0.1"),
+        "bodies": names(),
+        "options": scalar_table(default={}),
+        "scale": number(0, 1e6, lo_open=True, default=1.0),
+        "connect_timeout": number(0, 600, lo_open=True, default=5.0),
+        "offsets": string(default=None),
+    },
 }
 FRAME_CHECK_KEYS: dict[str, Key] = {  # plausibility (any kind): see hardware.watchdog
     "base_tolerance": number(0, 1, lo_open=True, default=0.01),
@@ -313,14 +324,51 @@ def parse_backend_frames(raw: Mapping[str, Any], arm: SoftArm, layout: ChamberLa
                               f"(set backend.{extra[0]})")
     if fkind == "replay":
         f["path"] = str(_check_recording(f, arm, base_dir))
+    if fkind == "motioncapture":
+        _check_motioncapture(f, arm, base_dir)
     return SectionConfig(bkind, b), SectionConfig(fkind, f)
+
+
+def _check_motioncapture(f: dict[str, Any], arm: SoftArm, base_dir: Path) -> None:
+    """One body per frame, options of the system, a numeric OptiTrack host, the offsets file
+    (resolved from the config's folder) matching the bodies."""
+    import ipaddress
+
+    from ..calibration import load_offsets
+    from ..mocap import check_options
+
+    n1 = arm.n_segments + 1
+    if len(f["bodies"]) != n1:
+        raise ConfigError(f"frames.bodies: expected {n1} rigid-body names (S_0..S_"
+                          f"{arm.n_segments}, the base first), got {len(f['bodies'])}")
+    try:
+        check_options(f["system"], f["options"])
+    except PccPinError as exc:
+        raise ConfigError(f"frames.{str(exc).splitlines()[0]}") from None
+    if f["system"] == "optitrack":
+        try:
+            ipaddress.IPv4Address(f["host"])
+        except ValueError:
+            raise ConfigError(f"frames.host: expected a numeric IPv4 address with system "
+                              f"'optitrack' (libmotioncapture does not resolve names), got "
+                              f"{f['host']!r}") from None
+    if f["offsets"] is not None:
+        path = resolve_path(f["offsets"], base_dir)
+        try:
+            load_offsets(path, f["bodies"])
+        except PccPinError as exc:
+            raise ConfigError(f"frames.offsets: {str(exc).splitlines()[0]}") from None
+        f["offsets"] = str(path)
 
 
 def frame_check(arm: SoftArm, frames: SectionConfig | Mapping[str, Any]) -> FrameCheck:
     """The plausibility check of the ``[frames]`` options for ``arm``."""
     opts = frames.options if isinstance(frames, SectionConfig) else frames
+    kind = frames.kind if isinstance(frames, SectionConfig) else None
     return FrameCheck(arm.base, arm.lengths, **{k: opts.get(k, spec.default)
-                                                for k, spec in FRAME_CHECK_KEYS.items()})
+                                                for k, spec in FRAME_CHECK_KEYS.items()},
+                      **({"units_key": "frames.scale", "units_fix": "0.001"}
+                         if kind == "motioncapture" else {}))
 
 
 def _check_recording(f: Mapping[str, Any], arm: SoftArm, base_dir: Path) -> Path:
