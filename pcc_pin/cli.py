@@ -1,4 +1,4 @@
-"""The ``pcc-pin`` command line: build URDF, simulate, view, plot, run on hardware.
+"""The ``pcc-pin`` command line: build URDF, simulate, view, plot, run on hardware, identify.
 
 Every failure is one line on stderr (``pcc-pin: error: ...``) and a non-zero exit status.
 """
@@ -112,6 +112,16 @@ def _cmd_run(args: argparse.Namespace) -> int:
     with deferred_signals(restore=not args.console):  # the console: until the process ends
         return main_run(args.config, dry_run=args.dry_run, duration=args.duration,
                         log_path=args.log, csv_path=args.csv, verbose=args.verbose)
+
+
+def _cmd_identify(args: argparse.Namespace) -> int:
+    from .hardware.commands import main_identify
+    from .hardware.signals import deferred_signals
+
+    with deferred_signals(restore=not args.console):
+        return main_identify(args.config, args.output, dry_run=args.dry_run, csv_path=args.csv,
+                             log_path=args.log, levels=args.levels, level_time=args.level_time,
+                             segments=args.segments, verbose=args.verbose)
 
 
 def _cmd_mocap_calibrate(args: argparse.Namespace) -> int:
@@ -253,6 +263,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--verbose", "-v", action="store_true",
                    help="let third-party libraries (pymodbus) log to stderr")
     p.set_defaults(func=_cmd_run)
+
+    p = sub.add_parser("identify", help="identify k, beta and alpha on the rig from pressure "
+                       "steps (Sec. VII.B.1)")
+    p.add_argument("config", help="configuration file (.toml), e.g. examples/dry_run.toml")
+    p.add_argument("--dry-run", action="store_true",
+                   help="CSV valves and a simulated arm: nothing touches hardware")
+    p.add_argument("--output", "-o", help="write the identified [arm] stiffness, damping and "
+                   "[chambers] alpha to this TOML")
+    p.add_argument("--segments", default="all", choices=("all", "each"),
+                   help="step every segment's side at once (the paper's, default) or one "
+                   "segment at a time")
+    p.add_argument("--levels", type=_floats, help="pressure steps [bar] above the floor "
+                   "(default 0.2,0.4,0.6)")
+    p.add_argument("--level-time", type=float, default=1.0,
+                   help="how long each step is held [s] (default 1)")
+    p.add_argument("--log", help="stream the experiments' log to this file")
+    p.add_argument("--csv", help="with --dry-run: write the valves' pressures to this CSV")
+    p.add_argument("--verbose", "-v", action="store_true",
+                   help="let third-party libraries (pymodbus) log to stderr")
+    p.set_defaults(func=_cmd_identify)
 
     p = sub.add_parser("plot", help="PNG figures of a log (closed-loop .npz or hardware)")
     p.add_argument("log", help="a log: run.npz (simulate, demo) or run.log (run --log)")

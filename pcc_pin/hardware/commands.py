@@ -1,6 +1,7 @@
-"""The hardware commands of the CLI: ``pcc-pin run`` and ``pcc-pin valves check``.
+"""The hardware commands of the CLI: ``pcc-pin run``, ``pcc-pin identify`` and ``pcc-pin
+valves check`` (``pcc-pin mocap calibrate``: :mod:`~pcc_pin.hardware.calibration`).
 
-Both run inside :func:`~pcc_pin.hardware.signals.deferred_signals` from the first line to the
+All run inside :func:`~pcc_pin.hardware.signals.deferred_signals` from the first line to the
 last: SIGINT, SIGTERM or SIGHUP at any point vent the valves (if open), keep the log (if any),
 and end in one :class:`~pcc_pin.errors.SignalStop` line. Output is best effort: after a SIGHUP
 (a closed ssh session) the terminal may be gone, and printing must not cost the log.
@@ -16,13 +17,16 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from ..errors import ConfigError, HardwareError, SafetyStop
+import numpy as np
+
+from ..errors import ConfigError, HardwareError, InputError, SafetyStop
 from .config import Config, load_config
 from .rig import check_duration, run_hardware
 from .signals import deferred_signals
 from .valves.check import check_valves
 
-__all__ = ["configure_logging", "describe_io", "main_run", "main_valves_check"]
+__all__ = ["configure_logging", "describe_io", "main_identify", "main_run",
+           "main_valves_check"]
 
 
 def configure_logging(verbose: bool = False) -> None:
@@ -149,3 +153,64 @@ def main_valves_check(host: str | None = None, port: int | None = None, *,
                               timeout=d["timeout"], scale=d["scale"], p_max=d["p_max"],
                               stop=stop)
     return 0 if report["ok"] else 1
+
+
+def main_identify(config_path: str | Path, output: str | Path | None = None, *,
+                  dry_run: bool = False, csv_path: str | Path | None = None,
+                  log_path: str | Path | None = None, levels: Sequence[float] | None = None,
+                  level_time: float = 1.0, segments: str = "all", verbose: bool = False,
+                  out: Callable[[str], Any] = print) -> int:
+    """``pcc-pin identify CONFIG [--dry-run] [--output FILE] ...``: the paper's step experiments
+    through the configured valves and frames (:func:`~pcc_pin.hardware.identify.identify_rig`),
+    the fit's report, and the identified ``[arm] stiffness, damping`` and ``[chambers] alpha``
+    written to ``output`` (TOML). Signals and stops as :func:`main_run`.
+
+    Raises:
+        ConfigError, InputError, HardwareError, SafetyStop (SignalStop): one-line messages.
+    """
+    from .identify import LEVELS, StepPlan, identify_rig
+
+    say = _best_effort(out)
+    with deferred_signals() as stop:
+        configure_logging(verbose)
+        if output is not None:
+            output = Path(output)
+            folder = output.parent if str(output.parent) else Path(".")
+            if output.is_dir() or not folder.is_dir():
+                raise InputError(f"output (--output): cannot write {str(output)!r} (a folder, "
+                                 "or its folder does not exist)")
+        plan = StepPlan(tuple(levels) if levels else LEVELS, level_time, segments)
+
+        def started(cfg: Config, duration: float) -> None:
+            say(f"identify {cfg.source}{' (dry run)' if dry_run else ''}: "
+                f"{cfg.arm.n_segments} segments, {cfg.layout.n_chambers} chambers, "
+                f"{cfg.loop.rate_hz:g} Hz for {duration:.3g} s; {describe_io(cfg)}")
+
+        try:
+            found = identify_rig(config_path, dry_run=dry_run, plan=plan, csv_path=csv_path,
+                                 log_path=log_path, on_start=started)
+        except (SafetyStop, HardwareError) as exc:
+            partial = getattr(exc, "log", None)
+            if partial is not None:
+                say(partial.timing_table())
+            raise
+        stop.raise_if_requested("after the experiments (valves vented): nothing fitted")
+        say(found.log.timing_table())
+        say(found.report())
+        cfg = load_config(config_path)
+        if cfg.frames.kind == "simulated" or dry_run:  # the simulated arm's own values
+            k, b, a = cfg.arm.stiffnesses, cfg.arm.dampings, [
+                float(np.mean(cfg.layout.alpha[cfg.layout.chambers_of(i)]))
+                for i in range(cfg.arm.n_segments)]
+            err = [100 * np.max(np.abs(np.asarray(x) / np.asarray(y) - 1))
+                   for x, y in ((found.k, k), (found.beta, b), (found.alpha, a))]
+            say(f"simulated arm: k {_list(k)}, beta {_list(b)}, alpha {_list(a)}; largest "
+                f"errors {err[0]:.2f} %, {err[1]:.2f} %, {err[2]:.2f} %")
+        if output is not None:
+            Path(output).write_text(found.toml(str(config_path)))
+            say(f"wrote {output}: [arm] stiffness, damping and [chambers] alpha")
+    return 0
+
+
+def _list(x: Sequence[float]) -> str:
+    return ", ".join(f"{float(v):.4g}" for v in x)

@@ -43,21 +43,36 @@ from __future__ import annotations
 import gc
 import math
 import time
-from collections.abc import Callable
-from typing import Any
+from collections.abc import Callable, Sequence
+from typing import Any, Protocol
 
 import numpy as np
 
-from ..control.pipeline import ControlPipeline
+from ..control.pipeline import Tick
 from ..errors import HardwareError, InputError, SafetyStop, SignalStop
+from ..model.arm import SoftArm
 from .config import RATE_RANGE
 from .frames import FrameSource
 from .log import HardwareLog, LogWriteError, TickRecorder
 from .signals import StopRequest, deferred_signals
 from .valves import ChamberLayout, ValveBackend
+from .valves.chambers import Allocation
 from .watchdog import DeadlineTimer, FrameCheck, Limits, Trip, Watchdog, first_line, vent_quietly
 
-__all__ = ["run_loop", "wait_until"]
+__all__ = ["Command", "Pipeline", "run_loop", "wait_until"]
+
+#: ``command(now [s], tick) -> Allocation``: a program's pressures for this tick.
+Command = Callable[[float, Tick], Allocation]
+
+
+class Pipeline(Protocol):
+    """What the loop runs each tick: a :class:`~pcc_pin.control.pipeline.ControlPipeline`,
+    or any object with its ``arm`` and ``tick(t, frames, stamp) -> Tick``."""
+
+    arm: SoftArm
+
+    def tick(self, t: float, frames: Sequence[np.ndarray], stamp: float | None = None
+             ) -> Tick: ...
 
 
 def wait_until(deadline: float, spin: float) -> None:
@@ -73,7 +88,7 @@ class _Signalled(Trip):
     """A stop signal arrived."""
 
 
-def _check_args(pipeline: ControlPipeline, layout: ChamberLayout, backend: ValveBackend,
+def _check_args(pipeline: Pipeline, layout: ChamberLayout, backend: ValveBackend,
                 frames: FrameSource, rate_hz: float, duration: float, realtime: bool) -> None:
     lo, hi = RATE_RANGE
     if not (isinstance(rate_hz, (int, float)) and lo <= rate_hz <= hi):
@@ -93,11 +108,12 @@ def _check_args(pipeline: ControlPipeline, layout: ChamberLayout, backend: Valve
 class _Run:
     """The state of one run of the loop (see the module docstring)."""
 
-    def __init__(self, pipeline: ControlPipeline, layout: ChamberLayout, backend: ValveBackend,
+    def __init__(self, pipeline: Pipeline, layout: ChamberLayout, backend: ValveBackend,
                  frames: FrameSource, watchdog: Watchdog, recorder: TickRecorder,
                  timer: DeadlineTimer, stop: StopRequest, rate_hz: float, realtime: bool,
-                 spin: float) -> None:
+                 spin: float, command: Command | None = None) -> None:
         self.pipeline, self.layout, self.backend, self.frames = pipeline, layout, backend, frames
+        self.command = command
         self.watchdog, self.recorder, self.timer, self.stop = watchdog, recorder, timer, stop
         self.advance: Callable[[float], Any] | None = getattr(frames, "advance", None)
         self.period, self.realtime, self.spin = 1.0 / rate_hz, realtime, spin
@@ -117,8 +133,12 @@ class _Run:
         t = float(stamp) if self.advance is not None else now  # a simulated world's own time
         timer.stage = "the controller"
         tick = self.pipeline.tick(t, F, float(stamp))
-        wd.check_command(tick)
-        alloc = self.layout.allocate(np.asarray(tick.tau_a, dtype=float))
+        if self.command is None:
+            wd.check_command(tick)
+            alloc = self.layout.allocate(np.asarray(tick.tau_a, dtype=float))
+        else:  # a program of pressures (it sets tick.tau_a to their moments)
+            alloc = self.command(now, tick)
+            wd.check_command(tick)
         p = alloc.pressures
         wd.check_pressures(now, p)
         # recorded before the send: a command that may have reached the valves is in the log
@@ -189,11 +209,11 @@ def _reason(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {first_line(exc)}"
 
 
-def run_loop(pipeline: ControlPipeline, layout: ChamberLayout, backend: ValveBackend,
+def run_loop(pipeline: Pipeline, layout: ChamberLayout, backend: ValveBackend,
              frames: FrameSource, *, rate_hz: float, duration: float,
              limits: Limits | None = None, plausible: FrameCheck | None = None,
-             realtime: bool = True, spin: float = 3e-4, recorder: TickRecorder | None = None
-             ) -> HardwareLog:
+             realtime: bool = True, spin: float = 3e-4, recorder: TickRecorder | None = None,
+             command: Command | None = None) -> HardwareLog:
     """Run the hardware loop on built objects (see the module docstring); always vents.
 
     Args:
@@ -206,6 +226,11 @@ def run_loop(pipeline: ControlPipeline, layout: ChamberLayout, backend: ValveBac
         realtime: False runs as fast as possible (frames with ``advance`` only).
         spin: busy-wait this long [s] before each deadline (sleep before that).
         recorder: where the rows go (default: kept in memory).
+        command: ``command(now, tick) -> Allocation``: the pressures of a program (e.g. the
+            identification's steps, :mod:`~pcc_pin.hardware.identify`) instead of the
+            allocation of ``tick.tau_a``; ``now`` is the watchdog's clock [s]. It sets
+            ``tick.tau_a`` to the moments of its pressures (checked against ``max_moment``
+            and logged). Every other check, the vent and the log are the same.
 
     Returns:
         The log; its ``stop_reason`` is empty.
@@ -227,7 +252,7 @@ def run_loop(pipeline: ControlPipeline, layout: ChamberLayout, backend: ValveBac
     cause: BaseException | None = None
     with deferred_signals() as stop, DeadlineTimer(watchdog.limits.max_period) as timer:
         run = _Run(pipeline, layout, backend, frames, watchdog, recorder, timer, stop, rate_hz,
-                   realtime, spin)
+                   realtime, spin, command)
         gc_was_enabled = gc.isenabled()
         if realtime:
             gc.disable()  # no collector pauses inside the loop

@@ -21,13 +21,14 @@ from .config import Config, SectionConfig, load_config
 from .config.sections import frame_check
 from .frames import FrameSource, PlantFrames, ReplayFrames
 from .log import HardwareLog, TickRecorder, row_bytes
-from .loop import run_loop
+from .loop import Command, Pipeline, run_loop
 from .signals import StopRequest, deferred_signals
 from .valves import ChamberLayout, CsvValves, ModbusValves, SimulatedValves, ValveBackend
 from .watchdog import Limits, first_line
 
 __all__ = ["MAX_DURATION", "SimulatedRig", "make_limits", "make_pipeline", "make_plant",
-           "open_backend", "open_frames", "open_recorder", "rms_window", "run_hardware"]
+           "open_backend", "open_frames", "open_recorder", "prepare", "rms_window",
+           "run_configured", "run_hardware"]
 
 MAX_DURATION = 86400.0  # [s] the longest run (loop.duration's range, and --duration's)
 
@@ -247,6 +248,63 @@ def rms_window(config: Config, duration: float) -> tuple[float, str]:
     return float(settle), why
 
 
+def run_configured(cfg: Config, pipeline: Pipeline, duration: float, *, realtime: bool,
+                   log_path: str | Path | None = None, keep: bool = True,
+                   meta: dict | None = None, command: Command | None = None) -> HardwareLog:
+    """Open the log, the frames and then the valves of ``cfg`` (checked already), run
+    :func:`~pcc_pin.hardware.loop.run_loop` on ``pipeline`` (and ``command``, a program of
+    pressures), close everything: ``run`` and ``identify`` both go through here.
+
+    Raises:
+        as :func:`run_hardware`.
+    """
+    with deferred_signals() as stop:
+        plant = make_plant(cfg) if cfg.frames.kind == "simulated" else None
+        recorder = open_recorder(cfg, duration, log_path=log_path, keep=keep, realtime=realtime,
+                                 meta=meta)
+        frames, backend = _open_io(cfg, plant, recorder, stop)
+        ok = False
+        try:
+            try:
+                log = run_loop(pipeline, cfg.layout, backend, frames, rate_hz=cfg.loop.rate_hz,
+                               duration=duration, limits=make_limits(cfg), realtime=realtime,
+                               plausible=frame_check(cfg.arm, cfg.frames), recorder=recorder,
+                               command=command)
+                ok = True
+            finally:
+                frames.close()
+        finally:
+            try:
+                backend.close()  # the loop vented already: no second attempt
+            except Exception as exc:  # noqa: BLE001 - after a stop, the stop is the news
+                if ok:
+                    raise HardwareError(f"closing the valves failed: {first_line(exc)}") \
+                        from exc
+    return log
+
+
+def prepare(config: Config | str | Path, *, dry_run: bool = False,
+            duration: float | None = None, realtime: bool | None = None,
+            csv_path: str | Path | None = None) -> tuple[Config, float, bool]:
+    """The configuration of a run (``dry_run``: CSV valves, simulated frames), its duration
+    and mode, checked: what :func:`run_hardware` (and ``identify``) do before opening
+    anything.
+
+    Raises:
+        ConfigError: bad configuration, duration or mode.
+    """
+    cfg = config if isinstance(config, Config) else load_config(config)
+    if dry_run:
+        cfg = cfg.for_dry_run(csv_path)
+    dur = check_duration(cfg, duration)
+    rt = cfg.loop.realtime if realtime is None else bool(realtime)
+    if not rt and cfg.frames.kind != "simulated":
+        raise ConfigError("loop.realtime: false needs frames.kind = 'simulated'")
+    if not rt and cfg.backend.kind == "modbus":
+        raise ConfigError("loop.realtime: false is not allowed with backend.kind = 'modbus'")
+    return cfg, dur, rt
+
+
 def run_hardware(config: Config | str | Path, *, dry_run: bool = False,
                  duration: float | None = None, realtime: bool | None = None,
                  csv_path: str | Path | None = None, log_path: str | Path | None = None,
@@ -274,36 +332,11 @@ def run_hardware(config: Config | str | Path, *, dry_run: bool = False,
         SafetyStop: the watchdog stopped the run (see :func:`~pcc_pin.hardware.loop.run_loop`);
             SignalStop: a stop signal (also before the run: then nothing was sent).
     """
-    cfg = config if isinstance(config, Config) else load_config(config)
-    if dry_run:
-        cfg = cfg.for_dry_run(csv_path)
-    dur = check_duration(cfg, duration)
-    rt = cfg.loop.realtime if realtime is None else bool(realtime)
-    if not rt and cfg.frames.kind != "simulated":
-        raise ConfigError("loop.realtime: false needs frames.kind = 'simulated'")
-    if not rt and cfg.backend.kind == "modbus":
-        raise ConfigError("loop.realtime: false is not allowed with backend.kind = 'modbus'")
-    with deferred_signals() as stop:
+    cfg, dur, rt = prepare(config, dry_run=dry_run, duration=duration, realtime=realtime,
+                           csv_path=csv_path)
+    with deferred_signals():
         pipeline = make_pipeline(cfg)
-        plant = make_plant(cfg) if cfg.frames.kind == "simulated" else None
         meta = {"config": cfg.source, "dry_run": dry_run, "backend": cfg.backend.kind,
                 "frames": cfg.frames.kind, "rms_window": list(rms_window(cfg, dur))}
-        recorder = open_recorder(cfg, dur, log_path=log_path, keep=keep, realtime=rt, meta=meta)
-        frames, backend = _open_io(cfg, plant, recorder, stop)
-        ok = False
-        try:
-            try:
-                log = run_loop(pipeline, cfg.layout, backend, frames, rate_hz=cfg.loop.rate_hz,
-                               duration=dur, limits=make_limits(cfg), realtime=rt,
-                               plausible=frame_check(cfg.arm, cfg.frames), recorder=recorder)
-                ok = True
-            finally:
-                frames.close()
-        finally:
-            try:
-                backend.close()  # the loop vented already: no second attempt
-            except Exception as exc:  # noqa: BLE001 - after a stop, the stop is the news
-                if ok:
-                    raise HardwareError(f"closing the valves failed: {first_line(exc)}") \
-                        from exc
-    return log
+        return run_configured(cfg, pipeline, dur, realtime=rt, log_path=log_path, keep=keep,
+                              meta=meta)
