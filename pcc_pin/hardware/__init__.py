@@ -7,9 +7,14 @@
 * :mod:`~pcc_pin.hardware.watchdog`: what stops it (limits, deadlines, frame plausibility).
 * :mod:`~pcc_pin.hardware.signals`: SIGINT/SIGTERM/SIGHUP vent and stop, never cut a request.
 * :mod:`~pcc_pin.hardware.lock`: one owner per valve terminal.
-* :mod:`~pcc_pin.hardware.log`: the log, streamed in chunks; statistics in bounded memory.
-* :mod:`~pcc_pin.hardware.frames`: frame sources (simulated, replayed; the mocap adapter slot).
+* :mod:`~pcc_pin.hardware.log`: the log, streamed in chunks; statistics in bounded memory
+  (:mod:`~pcc_pin.hardware.runstats`); :func:`~pcc_pin.hardware.log.load_log` for any log.
+* :mod:`~pcc_pin.hardware.frames`: frame sources (simulated, replayed);
+  :mod:`~pcc_pin.hardware.mocap`: live motion capture (libmotioncapture);
+  :mod:`~pcc_pin.hardware.calibration`: the rigid bodies' offsets to their frames.
+* :mod:`~pcc_pin.hardware.identify`: ``pcc-pin identify``, the step experiments on the rig.
 * :mod:`~pcc_pin.hardware.valves`: chamber allocation and the valve backends (Modbus, CSV,
   simulated), the valves check.
-* :mod:`~pcc_pin.hardware.commands`: ``pcc-pin run`` and ``pcc-pin valves check``.
+* :mod:`~pcc_pin.hardware.commands`: ``pcc-pin run``, ``identify`` and ``valves check``.
+* :mod:`~pcc_pin.hardware.tomltext`: the TOML files pcc-pin writes.
 """
