@@ -137,6 +137,8 @@ def _cmd_plot(args: argparse.Namespace) -> int:
     from .plots import plot_log
 
     log = load_log(args.log)
+    if log.t.size < 2:
+        raise PccPinError(f"{args.log}: {log.t.size} ticks logged: nothing to plot")
     settle = args.settle
     if settle is None and isinstance(log, HardwareLog) and log.rms_window()[0] > 0:
         settle = log.rms_window()[0]  # the window the run's summary reported

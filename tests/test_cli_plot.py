@@ -91,6 +91,9 @@ def test_errors_are_one_line_with_one_prefix(tmp_path: Path, capsys) -> None:
                                        "required: --output/-o\n")
     assert main(["plot", str(tmp_path / "none.npz"), "-o", str(tmp_path)]) == 2
     assert capsys.readouterr().err.count("\n") == 1
+    assert main(["run", str(EXAMPLES / "dry_run.toml"), "--csv", "v.csv"]) == 2
+    assert capsys.readouterr().err == ("pcc-pin: error: csv (--csv): only with --dry-run "
+                                       "(otherwise the configured valves are used)\n")
 
 
 def test_version(capsys) -> None:
@@ -118,3 +121,10 @@ def test_toml_writer_round_trips() -> None:
     back = tomllib.loads(dumps(tables, ["header"], {"a.x": "a comment"}))
     assert back == tables
     assert value(np.array([0.1, 0.2])) == "[0.1, 0.2]"
+
+
+def test_a_log_without_ticks_is_one_line(tmp_path: Path, capsys) -> None:
+    log = run_hardware(EXAMPLES / "dry_run.toml", dry_run=True, duration=0.001, realtime=False)
+    log.save(tmp_path / "one.npz")
+    assert main(["plot", str(tmp_path / "one.npz"), "-o", str(tmp_path / "f")]) == 2
+    assert capsys.readouterr().err.endswith("one.npz: 1 ticks logged: nothing to plot\n")

@@ -348,3 +348,17 @@ def test_the_example_config_loads_and_dry_runs(tmp_path: Path) -> None:
     assert cfg.reference.kind == "file" and cfg.reference.waypoints.kind == "tip"
     log = run_hardware(cfg, dry_run=True, duration=0.3, realtime=False)
     assert log.t.size == 60 and not log.stop_reason
+
+
+@needs_mc
+def test_a_dead_reader_is_an_error_not_a_frozen_arm() -> None:
+    src = MotionCaptureFrames("mock", ["a"], options={"rigid_bodies": "a(0,0,0,1,0,0,0)"})
+    try:
+        src._proc.kill()  # the library crashed the reader  # type: ignore[union-attr]
+        src._proc.wait()  # type: ignore[union-attr]
+        with pytest.raises(HardwareError, match=r"motion capture mock: the reader process "
+                                                r"ended \(status -9\)"):
+            for _ in range(100):  # the last sample may still be new once
+                src.read()
+    finally:
+        src.close()

@@ -36,6 +36,7 @@ import numpy as np
 from ..errors import HardwareError, InputError
 from ..model.arm import SoftArm
 from .frames import FrameSource
+from .signals import StopRequest
 from .tomltext import dumps
 
 try:  # Python >= 3.11
@@ -68,13 +69,15 @@ class Calibration:
         return "\n".join(lines)
 
 
-def _record(source: FrameSource, duration: float, n_frames: int
-            ) -> tuple[np.ndarray, int]:
+def _record(source: FrameSource, duration: float, n_frames: int,
+            stop: StopRequest | None = None) -> tuple[np.ndarray, int]:
     """Distinct samples of ``source`` over ``duration`` [s] (polled every millisecond)."""
     samples: list[np.ndarray] = []
     last = -math.inf
     end = time.monotonic() + duration
     while time.monotonic() < end:
+        if stop is not None:
+            stop.raise_if_requested("during the calibration: nothing written")
         stamp, F = source.read()
         if stamp > last:
             last = stamp
@@ -89,18 +92,20 @@ def _record(source: FrameSource, duration: float, n_frames: int
 
 def calibrate_offsets(source: FrameSource, arm: SoftArm, *, duration: float = 1.0,
                       min_samples: int = 10, max_spread: float = 0.002,
-                      max_spread_deg: float = 1.0) -> Calibration:
+                      max_spread_deg: float = 1.0, stop: StopRequest | None = None
+                      ) -> Calibration:
     """The offsets ``O_i = mean(B_i)^-1 arm.frames(0)[i]`` from ``duration`` [s] of ``source``
     (giving the bodies' raw poses: open it without offsets), the arm straight and still.
 
     Raises:
         HardwareError: fewer than ``min_samples`` distinct samples, a body lost (NaN), or
             the arm moving (spread above ``max_spread`` [m] / ``max_spread_deg``).
+        SignalStop: a stop signal noted by ``stop`` (checked every millisecond).
     """
     from scipy.spatial.transform import Rotation
 
     n1 = arm.n_segments + 1
-    B, count = _record(source, duration, n1)
+    B, count = _record(source, duration, n1, stop)
     if count < min_samples:
         raise HardwareError(f"calibration: {count} samples in {duration:g} s (at least "
                             f"{min_samples} needed): is the capture streaming?")
@@ -209,7 +214,7 @@ def main_mocap_calibrate(config_path: str | Path, output: str | Path, *,
         with MotionCaptureFrames(f["system"], bodies, f["host"], options=f["options"],
                                  scale=f["scale"], connect_timeout=f["connect_timeout"]) as src:
             stop.raise_if_requested("before the calibration: nothing recorded")
-            cal = calibrate_offsets(src, cfg.arm, duration=duration)
+            cal = calibrate_offsets(src, cfg.arm, duration=duration, stop=stop)
         stop.raise_if_requested("during the calibration: nothing written")
         write_offsets(output, bodies, cal.offsets,
                       [f"pcc-pin mocap calibrate {cfg.source}: rigid-body offsets O_i, "

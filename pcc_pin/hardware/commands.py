@@ -72,6 +72,7 @@ def main_run(config_path: str | Path, dry_run: bool = False, duration: float | N
     say = _best_effort(out)
     with deferred_signals() as stop:
         configure_logging(verbose)
+        _check_csv(csv_path, dry_run)
         cfg = load_config(config_path)
         shown = cfg.for_dry_run(csv_path) if dry_run else cfg
         dur = check_duration(cfg, duration)
@@ -93,6 +94,12 @@ def main_run(config_path: str | Path, dry_run: bool = False, duration: float | N
             say(f"log written to {log_path}")
         stop.raise_if_requested("after the run (valves vented, log written)")
     return 0
+
+
+def _check_csv(csv_path: str | Path | None, dry_run: bool) -> None:
+    if csv_path is not None and not dry_run:
+        raise InputError("csv (--csv): only with --dry-run (otherwise the configured valves "
+                         "are used)")
 
 
 def describe_io(cfg: Config) -> str:
@@ -173,6 +180,7 @@ def main_identify(config_path: str | Path, output: str | Path | None = None, *,
     say = _best_effort(out)
     with deferred_signals() as stop:
         configure_logging(verbose)
+        _check_csv(csv_path, dry_run)
         if output is not None:
             output = Path(output)
             folder = output.parent if str(output.parent) else Path(".")
