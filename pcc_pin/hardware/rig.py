@@ -21,13 +21,14 @@ from .config import Config, SectionConfig, load_config
 from .config.sections import frame_check
 from .frames import FrameSource, PlantFrames, ReplayFrames
 from .log import HardwareLog, TickRecorder, row_bytes
-from .loop import run_loop
+from .loop import Command, Pipeline, run_loop
 from .signals import StopRequest, deferred_signals
 from .valves import ChamberLayout, CsvValves, ModbusValves, SimulatedValves, ValveBackend
 from .watchdog import Limits, first_line
 
 __all__ = ["MAX_DURATION", "SimulatedRig", "make_limits", "make_pipeline", "make_plant",
-           "open_backend", "open_frames", "open_recorder", "run_hardware"]
+           "open_backend", "open_frames", "open_recorder", "prepare", "rms_window",
+           "run_configured", "run_hardware"]
 
 MAX_DURATION = 86400.0  # [s] the longest run (loop.duration's range, and --duration's)
 
@@ -120,9 +121,19 @@ def open_backend(config: Config, plant: Plant | None = None) -> ValveBackend:
 def open_frames(config: Config, plant: Plant | None = None,
                 backend: ValveBackend | None = None) -> FrameSource:
     """The configured frame source: a :class:`SimulatedRig` on ``plant`` driven by
-    ``backend``, or a :class:`~pcc_pin.hardware.frames.ReplayFrames`."""
-    if config.frames.kind == "replay":
-        return ReplayFrames(config.frames["path"], config.frames["units"])
+    ``backend``, a :class:`~pcc_pin.hardware.frames.ReplayFrames` or a
+    :class:`~pcc_pin.hardware.mocap.MotionCaptureFrames` (connected here)."""
+    f = config.frames
+    if f.kind == "replay":
+        return ReplayFrames(f["path"], f["units"])
+    if f.kind == "motioncapture":
+        from .calibration import load_offsets
+        from .mocap import MotionCaptureFrames
+
+        offsets = load_offsets(f["offsets"], f["bodies"]) if f["offsets"] else None
+        return MotionCaptureFrames(f["system"], f["bodies"], f["host"], options=f["options"],
+                                   scale=f["scale"], offsets=offsets,
+                                   connect_timeout=f["connect_timeout"])
     if plant is None:
         raise InputError("simulated frames need a plant")
     return SimulatedRig(plant, config.layout, backend)
@@ -217,52 +228,48 @@ def _open_io(cfg: Config, plant: Plant | None, recorder: TickRecorder, stop: Sto
     return frames, backend
 
 
-def run_hardware(config: Config | str | Path, *, dry_run: bool = False,
-                 duration: float | None = None, realtime: bool | None = None,
-                 csv_path: str | Path | None = None, log_path: str | Path | None = None,
-                 keep: bool = True) -> HardwareLog:
-    """Validate ``config`` (a :class:`Config` or a TOML path), open the log, the valves and
-    the frames, run :func:`~pcc_pin.hardware.loop.run_loop`, close everything.
+def rms_window(config: Config, duration: float) -> tuple[float, str]:
+    """Start [s] of the summary's RMS window for a run of ``duration`` [s], and why there:
+    :func:`~pcc_pin.control.metrics.default_settle`'s rule (10 s in, or half a run shorter
+    than 20 s), or later, after the reference's blend (``reference.blend_time``) if that ends
+    before the run does."""
+    from types import SimpleNamespace
 
-    Everything that can be checked is checked before the valves are opened: the
-    configuration, ``duration``, the memory or disk space the log needs, ``log_path``.
+    import numpy as np
 
-    Args:
-        dry_run: CSV valves (``csv_path``, else the config's CSV ``path``, else
-            ``dry_run.csv``) and simulated frames of the configured arm, stepped with the
-            commanded pressures through the chamber layout (the loop closes).
-        duration, realtime: override ``loop.duration`` / ``loop.realtime``.
-        log_path: stream the log to this file (:class:`~pcc_pin.hardware.log.TickRecorder`).
-        keep: keep the rows in memory (the returned log has them; else only its statistics).
+    from ..control.metrics import default_settle
+
+    settle = default_settle(SimpleNamespace(t=np.array([0.0, duration])))  # type: ignore[arg-type]
+    why = "10 s in: metrics.default_settle" if duration >= 20 else \
+        "the second half: metrics.default_settle"
+    ref = config.reference
+    if ref.kind != "posture" and settle < ref.blend_time < duration:
+        return float(ref.blend_time), "after the blend: reference.blend_time"
+    return float(settle), why
+
+
+def run_configured(cfg: Config, pipeline: Pipeline, duration: float, *, realtime: bool,
+                   log_path: str | Path | None = None, keep: bool = True,
+                   meta: dict | None = None, command: Command | None = None) -> HardwareLog:
+    """Open the log, the frames and then the valves of ``cfg`` (checked already), run
+    :func:`~pcc_pin.hardware.loop.run_loop` on ``pipeline`` (and ``command``, a program of
+    pressures), close everything: ``run`` and ``identify`` both go through here.
 
     Raises:
-        ConfigError, InputError: bad configuration or arguments (nothing opened, nothing sent).
-        HardwareError: the valves cannot be opened (nothing sent).
-        SafetyStop: the watchdog stopped the run (see :func:`~pcc_pin.hardware.loop.run_loop`);
-            SignalStop: a stop signal (also before the run: then nothing was sent).
+        as :func:`run_hardware`.
     """
-    cfg = config if isinstance(config, Config) else load_config(config)
-    if dry_run:
-        cfg = cfg.for_dry_run(csv_path)
-    dur = check_duration(cfg, duration)
-    rt = cfg.loop.realtime if realtime is None else bool(realtime)
-    if not rt and cfg.frames.kind != "simulated":
-        raise ConfigError("loop.realtime: false needs frames.kind = 'simulated'")
-    if not rt and cfg.backend.kind == "modbus":
-        raise ConfigError("loop.realtime: false is not allowed with backend.kind = 'modbus'")
     with deferred_signals() as stop:
-        pipeline = make_pipeline(cfg)
         plant = make_plant(cfg) if cfg.frames.kind == "simulated" else None
-        meta = {"config": cfg.source, "dry_run": dry_run, "backend": cfg.backend.kind,
-                "frames": cfg.frames.kind}
-        recorder = open_recorder(cfg, dur, log_path=log_path, keep=keep, realtime=rt, meta=meta)
+        recorder = open_recorder(cfg, duration, log_path=log_path, keep=keep, realtime=realtime,
+                                 meta=meta)
         frames, backend = _open_io(cfg, plant, recorder, stop)
         ok = False
         try:
             try:
                 log = run_loop(pipeline, cfg.layout, backend, frames, rate_hz=cfg.loop.rate_hz,
-                               duration=dur, limits=make_limits(cfg), realtime=rt,
-                               plausible=frame_check(cfg.arm, cfg.frames), recorder=recorder)
+                               duration=duration, limits=make_limits(cfg), realtime=realtime,
+                               plausible=frame_check(cfg.arm, cfg.frames), recorder=recorder,
+                               command=command)
                 ok = True
             finally:
                 frames.close()
@@ -274,3 +281,62 @@ def run_hardware(config: Config | str | Path, *, dry_run: bool = False,
                     raise HardwareError(f"closing the valves failed: {first_line(exc)}") \
                         from exc
     return log
+
+
+def prepare(config: Config | str | Path, *, dry_run: bool = False,
+            duration: float | None = None, realtime: bool | None = None,
+            csv_path: str | Path | None = None) -> tuple[Config, float, bool]:
+    """The configuration of a run (``dry_run``: CSV valves, simulated frames), its duration
+    and mode, checked: what :func:`run_hardware` (and ``identify``) do before opening
+    anything.
+
+    Raises:
+        ConfigError: bad configuration, duration or mode.
+    """
+    cfg = config if isinstance(config, Config) else load_config(config)
+    if dry_run:
+        cfg = cfg.for_dry_run(csv_path)
+    dur = check_duration(cfg, duration)
+    rt = cfg.loop.realtime if realtime is None else bool(realtime)
+    if not rt and cfg.frames.kind != "simulated":
+        raise ConfigError("loop.realtime: false needs frames.kind = 'simulated'")
+    if not rt and cfg.backend.kind == "modbus":
+        raise ConfigError("loop.realtime: false is not allowed with backend.kind = 'modbus'")
+    return cfg, dur, rt
+
+
+def run_hardware(config: Config | str | Path, *, dry_run: bool = False,
+                 duration: float | None = None, realtime: bool | None = None,
+                 csv_path: str | Path | None = None, log_path: str | Path | None = None,
+                 keep: bool = True) -> HardwareLog:
+    """Validate ``config`` (a :class:`Config` or a TOML path), open the log, the valves and
+    the frames, run :func:`~pcc_pin.hardware.loop.run_loop`, close everything.
+
+    Everything that can be checked is checked before the valves are opened: the
+    configuration, ``duration``, the memory or disk space the log needs, ``log_path``.
+
+    Args:
+        dry_run: CSV valves (``csv_path``, default ``os.devnull``: no file) and simulated
+            frames of the configured arm, stepped with the commanded pressures through the
+            chamber layout (the loop closes).
+        duration, realtime: override ``loop.duration`` / ``loop.realtime``.
+        log_path: stream the log to this file (:class:`~pcc_pin.hardware.log.TickRecorder`).
+        keep: keep the rows in memory (the returned log has them; else only its statistics).
+
+    Returns:
+        The log; its summary's RMS window is :func:`rms_window` (``meta["rms_window"]``).
+
+    Raises:
+        ConfigError, InputError: bad configuration or arguments (nothing opened, nothing sent).
+        HardwareError: the valves cannot be opened (nothing sent).
+        SafetyStop: the watchdog stopped the run (see :func:`~pcc_pin.hardware.loop.run_loop`);
+            SignalStop: a stop signal (also before the run: then nothing was sent).
+    """
+    cfg, dur, rt = prepare(config, dry_run=dry_run, duration=duration, realtime=realtime,
+                           csv_path=csv_path)
+    with deferred_signals():
+        pipeline = make_pipeline(cfg)
+        meta = {"config": cfg.source, "dry_run": dry_run, "backend": cfg.backend.kind,
+                "frames": cfg.frames.kind, "rms_window": list(rms_window(cfg, dur))}
+        return run_configured(cfg, pipeline, dur, realtime=rt, log_path=log_path, keep=keep,
+                              meta=meta)
