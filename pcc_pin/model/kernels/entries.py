@@ -1,0 +1,320 @@
+"""The entry points, with explicit signatures (package docstring): what the front end
+(:mod:`pcc_pin.model.engine`) calls."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .blocks import blocks
+from .common import NS, PHI_THETA, ROWS, _check, entry
+from .dynamics import _add_stiffness, _impedance_all, id_derivatives
+from .linalg import _dense, _left, _right, lu_apply, lu_factor, mass_from_jacobians, spd_solve
+from .maps import pt_pullback, pt_rnea_inputs, xy_pullback, xy_rnea_inputs
+from .scalars import pt_shapes, xy_actuation_scalars, xy_segment
+
+# ----------------------------------------------------------------------------- entry points
+_V = "float64[::1]"
+_I = "int64"
+_F = "float64"
+
+
+def _sig(*args: str) -> str:
+    return "(" + ", ".join(args) + ")"
+
+
+@entry(_sig(_I, _V, _V, _V, _V))
+def k_inputs(chart, q, dq, ddq, W):
+    """Scalars and ``(xi, v, a)`` at ``(q, qd, qdd)`` into ``W`` (sizes and finiteness
+    checked: ``ValueError`` of slots 0-2)."""
+    m = 2 * int(W[W.size - 1])
+    _check(q, m, 0)
+    _check(dq, m, 1)
+    _check(ddq, m, 2)
+    if chart == PHI_THETA:
+        pt_rnea_inputs(q, dq, ddq, W)
+    else:
+        xy_rnea_inputs(q, dq, ddq, W)
+
+
+@entry(_sig(_I, _V, _V, _V))
+def k_pullback(chart, q, f, W):
+    """``Jm^T f`` (2n,) from the scalars in ``W``."""
+    out = np.empty(q.size)
+    if chart == PHI_THETA:
+        pt_pullback(f, W, out)
+    else:
+        xy_pullback(q, f, W, out)
+    return out
+
+
+@entry(_sig(_I, _V, _V, _V))
+def e_mass(chart, q, J1, W):
+    """``(B, G)`` from the flat view ``J1 = data.J.T.ravel()`` of the joint Jacobians."""
+    m = q.size
+    nv = J1.size // 6
+    Jb = blocks(chart, q, q, q, W, q, 0)[0]
+    B, G = np.empty((m, m)), np.empty(m)
+    mass_from_jacobians(chart, J1.reshape((nv, 6)).T, W, Jb, B, G)
+    return B, G
+
+
+@entry(_sig(_I, _V, _V, _V))
+def e_jacobians(chart, q, dq, W):
+    """Dense ``(Jm, dJm/dt)`` (nv, 2n) at the scalars in ``W`` and velocity ``dq``."""
+    Jb, Jd, _, _, _ = blocks(chart, q, dq, dq, W, np.zeros(ROWS[chart] * (q.size // 2)), 1)
+    return _dense(Jb), _dense(Jd)
+
+
+@entry(_sig(_I, _V, _V, _V, _V, _V))
+def e_coriolis(chart, q, dq, W, MT1, C1):
+    """``C = Jm^T (M dJm/dt + C_xi Jm)`` from flat views of ``data.M.T`` and ``data.C``
+    (column-major, so ``C1`` reads ``C_xi^T`` by rows)."""
+    m = q.size
+    nv = ROWS[chart] * (m // 2)
+    Jb, Jd, _, _, _ = blocks(chart, q, dq, dq, W, np.zeros(nv), 1)
+    Cx = C1.reshape((nv, nv)).T
+    Z = np.empty((m, nv))
+    out = np.empty((m, m))
+    _left(Jb, MT1.reshape((nv, nv)), Z)
+    _right(Z, Jd, out, False)
+    _left(Jb, Cx.copy(), Z)
+    _right(Z, Jb, out, True)
+    return out
+
+
+@entry(_sig(_I, _V, _V, _V, _V, _V, _V, _V, _F))
+def e_forward(chart, q, dq, tau, f, J1, W, P, h):
+    """``(qdd, B, G, C qd + G)`` of (16) with an implicit step ``h`` [s]:
+
+        (B + F + h D + h^2 K) qdd = A tau - (C qd + G) - K (q + h qd) - D qd
+
+    (``F`` the chart's diagonal inertia floor ``P[2n:]``); ``h = 0`` is the forward dynamics,
+    ``h > 0`` makes ``qd+ = qd + h qdd``, ``q+ = q + h qd+`` the backward-Euler step in the
+    damping and springs (the MPC's model). ``f = RNEA(xi, Jm qd, dJm/dt qd)``, ``J1`` the
+    joint Jacobians at ``xi``. Cholesky; LU if a pivot fails.
+    """
+    m = q.size
+    _check(tau, m, 3)
+    B, G = e_mass(chart, q, J1, W)
+    hb = k_pullback(chart, q, f, W)
+    A, Dm, dAt, dDw, rhs = _impedance_all(chart, q, dq, tau, P)
+    M = B.copy()
+    for a in range(m):
+        for b in range(m):
+            M[a, b] += h * Dm[a, b]
+        M[a, a] += P[m + a]
+    _add_stiffness(chart, P, M, h * h)
+    qdd = np.empty((m, 1))
+    for a in range(m):
+        qdd[a, 0] = rhs[a] - hb[a]
+    if h != 0.0:  # - h K qd
+        for i in range(m // 2):
+            if chart != PHI_THETA:
+                qdd[2 * i, 0] -= h * P[2 * i] * dq[2 * i]
+            qdd[2 * i + 1, 0] -= h * P[2 * i] * dq[2 * i + 1]
+    spd_solve(M, qdd)
+    return qdd[:, 0].copy(), B, G, hb
+
+
+@entry(_sig(_I, _V, _V, _V, _V, _V, _V, _V, _V))
+def e_id_derivatives(chart, q, dq, ddq, W, f, Rq1, Rv1, MT1):
+    """``(dID/dq, dID/dqd, B)`` from flat views of ``dtau_dq``, ``dtau_dv``, ``M.T``."""
+    nv = f.size
+    return id_derivatives(chart, q, dq, ddq, W, f, Rq1.reshape((nv, nv)),
+                          Rv1.reshape((nv, nv)), MT1.reshape((nv, nv)))
+
+
+@entry(_sig(_I, _V, _V, _V, _V, _V, _V, _V, _V, _V, _V, _F))
+def e_forward_derivatives(chart, q, dq, qdd, tau, W, f, Rq1, Rv1, MT1, P, h):
+    """``[d qdd/dq | d qdd/dqd | d qdd/dtau]`` (2n, 6n) of :func:`e_forward` after
+    ``computeRNEADerivatives`` at ``(xi, v, a(qdd))``. With the residual
+    ``R = ID(q, qd, qdd) + F qdd + K (q + h qd + h^2 qdd) + D(q) (qd + h qdd) - A(q) tau``
+    and ``M = dR/dqdd = B + F + h D + h^2 K``:
+
+        d qdd/dq   = -M^-1 (dID/dq + K + d(D w)/dq - d(A tau)/dq),   w = qd + h qdd
+        d qdd/dqd  = -M^-1 (dID/dqd + D + h K)
+        d qdd/dtau =  M^-1 A
+
+    (``dID/dq`` at the forward-dynamics ``qdd`` holds the ``dB/dq qdd`` term, as in
+    Pinocchio's ABA derivatives).
+    """
+    m = q.size
+    nv = f.size
+    _check(tau, m, 3)
+    Dq, Dv, B = id_derivatives(chart, q, dq, qdd, W, f, Rq1.reshape((nv, nv)),
+                               Rv1.reshape((nv, nv)), MT1.reshape((nv, nv)))
+    w = np.empty(m)
+    for k in range(m):
+        w[k] = dq[k] + h * qdd[k]
+    A, Dm, dAt, dDw, _ = _impedance_all(chart, q, w, tau, P)
+    out = np.empty((m, 3 * m))
+    M = B
+    for a in range(m):
+        for b in range(m):
+            out[a, b] = dAt[a, b] - Dq[a, b] - dDw[a, b]
+            out[a, m + b] = -(Dv[a, b] + Dm[a, b])
+            out[a, 2 * m + b] = A[a, b]
+            M[a, b] += h * Dm[a, b]
+        M[a, a] += P[m + a]
+    _add_stiffness(chart, P, out[:, :m], -1.0)
+    _add_stiffness(chart, P, out[:, m: 2 * m], -h)
+    _add_stiffness(chart, P, M, h * h)
+    spd_solve(M, out)
+    return out
+
+
+#: ``gamma`` of the plant's two-stage Rosenbrock method (ROS2): a root of
+#: ``gamma^2 - 2 gamma + 1/2 = 0``, the smaller one (smaller error constant; both are
+#: L-stable).
+ROS2_GAMMA = 1.0 - 1.0 / math.sqrt(2.0)
+
+
+@entry(_sig(_I, _V, _V, _V, _F, _V, _V, _V, _V, _V, _V))
+def e_plant_jacobian(chart, q, v, tau, h, W, f, Rq1, Rv1, MT1, P):
+    """The plant's step matrix and first stage (``PCCPlant``), after
+    ``computeRNEADerivatives`` at ``(q, v, 0)`` (``f`` = its ``data.tau``, ``C v + G``).
+
+    The ODE ``y' = (v, a(q, v))`` has the Jacobian ``[[0, I], [-M^-1 Q, -M^-1 Pv]]`` with the
+    residual ``R = ID(q, v, a) + F a + K q + D(q) v - A(q) tau`` of (16), ``M = dR/da = B + F``,
+    ``Q = dR/dq = dID/dq + K + d(D v)/dq - d(A tau)/dq``, ``Pv = dR/dv = dID/dv + D``; here
+    ``dID/dq``, ``dID/dv`` are taken at ``qdd = 0`` (this leaves out ``d(B qdd)/dq``: the method
+    keeps its order for any Jacobian, being a W-method, and needs no forward dynamics first).
+    A Rosenbrock stage ``(I - g h J) k = r`` (``g = ROS2_GAMMA``) reads
+
+        S k_v = M r_v - g h Q r_q,    k_q = r_q + g h k_v,    S = M + g h Pv + g^2 h^2 Q
+
+    and for the first, ``r = f(y) = (v, a)``, ``M r_v = M a = A tau - C v - G - K q - D v``.
+    Returns ``(k1_v, LU of S, pivots, M, Q)``.
+    """
+    m = q.size
+    nv = f.size
+    _check(tau, m, 3)
+    Dq, Dv, B = id_derivatives(chart, q, v, np.zeros(m), W, f, Rq1.reshape((nv, nv)),
+                               Rv1.reshape((nv, nv)), MT1.reshape((nv, nv)))
+    hb = np.empty(m)
+    if chart == PHI_THETA:
+        pt_pullback(f, W, hb)
+    else:
+        xy_pullback(q, f, W, hb)
+    A, Dm, dAt, dDw, rhs = _impedance_all(chart, q, v, tau, P)
+    gh = ROS2_GAMMA * h
+    Q = Dq
+    for a in range(m):
+        B[a, a] += P[m + a]
+        for b in range(m):
+            Q[a, b] += dDw[a, b] - dAt[a, b]
+    _add_stiffness(chart, P, Q, 1.0)
+    S = np.empty((m, m))
+    k1 = np.empty((m, 1))
+    for a in range(m):
+        acc = rhs[a] - hb[a]
+        for b in range(m):
+            S[a, b] = B[a, b] + gh * (Dv[a, b] + Dm[a, b]) + gh * gh * Q[a, b]
+            acc -= gh * Q[a, b] * v[b]
+        k1[a, 0] = acc
+    piv = np.empty(m, np.int64)
+    lu_factor(S, piv)
+    lu_apply(S, piv, k1)
+    return k1[:, 0].copy(), S, piv, B, Q
+
+
+@entry("(float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64, "
+       "float64[:, ::1], int64[::1], float64[:, ::1], float64[:, ::1])")
+def e_plant_finish(q, v, k1v, v1, a1, h, LU, piv, M, Q):
+    """``(q+, v+)`` of the two-stage Rosenbrock step (ROS2, Verwer et al. 1999; second order,
+    L-stable) from :func:`e_plant_jacobian`'s stage ``k1`` and the forward dynamics ``a1`` at
+    ``y1 = y + h k1`` (``v1`` its velocity): ``k2 = (I - g h J)^-1 (f(y1) - 2 k1)``,
+    ``y+ = y + h (3/2 k1 + 1/2 k2)``; also ``max |q+ - q_E|`` [rad], ``q_E = q + h k1q`` the
+    embedded first-order solution: the step's local error estimate in ``q``."""
+    m = q.size
+    gh = ROS2_GAMMA * h
+    k1q = np.empty(m)
+    rq = np.empty(m)
+    rv = np.empty(m)
+    for a in range(m):
+        k1q[a] = v[a] + gh * k1v[a]
+        rq[a] = v1[a] - 2.0 * k1q[a]
+        rv[a] = a1[a] - 2.0 * k1v[a]
+    k2 = np.zeros((m, 1))
+    for a in range(m):
+        for b in range(m):
+            k2[a, 0] += M[a, b] * rv[b] - gh * Q[a, b] * rq[b]
+    lu_apply(LU, piv, k2)
+    qn, vn = np.empty(m), np.empty(m)
+    err = 0.0
+    for a in range(m):
+        k2q = rq[a] + gh * k2[a, 0]
+        qn[a] = q[a] + h * (1.5 * k1q[a] + 0.5 * k2q)
+        vn[a] = v[a] + h * (1.5 * k1v[a] + 0.5 * k2[a, 0])
+        err = max(err, abs(0.5 * h * (k1q[a] + k2q)))
+    return qn, vn, err
+
+
+@entry(_sig(_I, _V, _V, _V, _V))
+def e_impedance(chart, q, w, tau, P):
+    """``(A, D, d(A tau)/dq, d(D w)/dq)``, each (2n, 2n), and ``A tau - K q - D w``."""
+    m = q.size
+    _check(q, m, 0)
+    _check(w, m, 1)
+    _check(tau, m, 3)
+    return _impedance_all(chart, q, w, tau, P)
+
+
+@entry(_sig(_I, _V))
+def e_actuation_blocks(chart, q):
+    """The 2x2 blocks ``A_i`` (n, 2, 2) of ``A(q)`` (see :func:`impedance`)."""
+    n = q.size // 2
+    _check(q, 2 * n, 0)
+    out = np.empty((n, 2, 2))
+    for i in range(n):
+        x, y = q[2 * i], q[2 * i + 1]
+        if chart == PHI_THETA:
+            c, s, st = math.cos(x), math.sin(x), math.sin(y)
+            out[i, 0, 0], out[i, 0, 1], out[i, 1, 0], out[i, 1, 1] = -c * st, -s * st, -s, c
+        else:
+            a, g, _, _ = xy_actuation_scalars(x * x + y * y)
+            mm = g * x * y
+            out[i, 0, 0], out[i, 0, 1] = -mm, a + g * x * x
+            out[i, 1, 0], out[i, 1, 1] = -a - g * y * y, mm
+    return out
+
+
+@entry(_sig(_I, _V, _V, _F))
+def e_solve_actuation(chart, q, u, eps):
+    """``tau_a`` with ``A(q) tau_a = u``. theta_xy: the exact 2x2 inverses
+    (``det A_i = sin(theta)/theta``). phi_theta: ``A_i^-1 = Rot(phi) diag(-1/sin theta, 1)``
+    with the damped ``1/s``, ``s / (s^2 + eps^2 exp(-s^2/eps^2))`` (exact to 1e-7 once
+    ``|s| > 4 eps``, zero at straight, never above ``0.74/eps``)."""
+    m = q.size
+    _check(q, m, 0)
+    _check(u, m, 3)
+    A = e_actuation_blocks(chart, q)
+    out = np.empty(m)
+    e2 = eps * eps
+    for i in range(m // 2):
+        x, y = u[2 * i], u[2 * i + 1]
+        if chart == PHI_THETA:
+            phi, st = q[2 * i], math.sin(q[2 * i + 1])
+            d = st * st + e2 * math.exp(-st * st / e2) if e2 > 0.0 else st * st
+            z = -x * st / d if d > 0.0 else 0.0
+            c, s = math.cos(phi), math.sin(phi)
+            out[2 * i], out[2 * i + 1] = c * z - s * y, s * z + c * y
+        else:
+            a11, a12, a21, a22 = A[i, 0, 0], A[i, 0, 1], A[i, 1, 0], A[i, 1, 1]
+            det = a11 * a22 - a12 * a21
+            out[2 * i], out[2 * i + 1] = (a22 * x - a12 * y) / det, (a11 * y - a21 * x) / det
+    return out
+
+
+@entry(_sig(_I, _F))
+def e_shapes(chart, theta):
+    """The per-segment scalars ``S`` at bending angle ``theta`` [rad] (module doc), for the
+    tests and ``shapes.shape_functions``."""
+    out = np.empty(NS[chart])
+    if chart == PHI_THETA:
+        pt_shapes(theta, out)
+    else:
+        xy_segment(theta * theta, out, 0)
+    return out
