@@ -248,7 +248,9 @@ def test_progress_callable_and_bar(one_segment):
 
 
 def test_too_large_a_bend_is_refused(one_segment):
-    with pytest.raises(DivergenceError, match="amplitudes"):
+    # refused by the staircase's bend check, or before it by the plant, which stops at a
+    # bend of 2 pi (where the PCC model degenerates)
+    with pytest.raises(DivergenceError, match="amplitudes|moments held are too large"):
         identify_from_steps(PCCPlant(one_segment), one_segment, amplitudes=[20.0],
                             duration=0.5)
 

@@ -460,26 +460,29 @@ def test_segment_functions_against_high_precision():
         s1, s3 = sp.sin(a) / t, (1 - sp.cos(a)) / t**2
         s2 = (sp.diff(f, t) * t + f - sp.sin(a) / t) / t**2
         exprs.update({f"qv{tag}": sp.sin(a / 2) / t, f"qs{tag}": sp.cos(a / 2),
-                      f"s1{tag}": s1, f"s2{tag}": s2, f"s3{tag}": s3,
-                      f"d1{tag}": sp.diff(s1, t) / t, f"d2{tag}": sp.diff(s2, t) / t,
-                      f"d3{tag}": sp.diff(s3, t) / t})
+                      f"s1{tag}": s1, f"s2{tag}": s2, f"s3{tag}": s3})
+        for k, sk in (("1", s1), ("2", s2), ("3", s3)):
+            dk = sp.diff(sk, t) / t
+            exprs.update({f"d{k}{tag}": dk, f"dd{k}{tag}": sp.diff(dk, t) / t})
     beta = sp.sin(t / 2) / t * sp.sqrt(1 + u**2)
     c = sp.diff(beta, t) / t
-    exprs.update({"beta": beta, "c": c, "e": sp.diff(c, t) / t})
+    e = sp.diff(c, t) / t
+    exprs.update({"beta": beta, "c": c, "e": e, "h": sp.diff(e, t) / t})
     fns = [sp.lambdify(t, exprs[k], "mpmath") for k in FUNCTION_NAMES]
     worst = 0.0
-    grid = [0.0, 1e-8, 1e-3, 0.3, 0.999, 1.0, 1.5, 2.4999, 2.5, 2.7, 3.0]
-    grid += RNG.uniform(0.0, 3.0, 20).tolist()
+    grid = [0.0, 1e-8, 1e-3, 0.3, 0.999, 1.0, 1.5, 2.5, 2.9999999, 3.0, 3.0000001, 3.5]
+    grid += RNG.uniform(0.0, 3.5, 12).tolist()
     for th in grid:
         x = th if th > 0 else 1e-30  # the limit at 0
-        mp.mp.dps = 60 + int(7 * max(0.0, -math.log10(x)))  # beat the closed forms' cancellation
+        mp.mp.dps = 60 + int(9 * max(0.0, -math.log10(x)))  # beat the closed forms' cancel
         got = segment_functions(th)
         assert segment_functions(-th) == got  # even
         for k, g, fn in zip(FUNCTION_NAMES, got, fns):
             ref = fn(mp.mpf(x))
             err = float(abs((g - ref) / ref))
             worst = max(worst, err)
-            assert err < 1e-13, (th, k, err)
+            # the third-derivative scalars (dd_k, h) lose a little more in the closed forms
+            assert err < (3e-13 if k.startswith("dd") or k == "h" else 1e-13), (th, k, err)
     print(f"worst relative error {worst:.1e}")
 
 

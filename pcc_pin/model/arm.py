@@ -10,28 +10,42 @@ from Pinocchio::
     B qdd + C qd + G + K q + D(q) qd = A(q) tau_a     (16)
 
 so the whole inverse dynamics is one RNEA on the augmented robot:
-``B qdd + C qd + G = Jm^T RNEA(xi, Jm qd, Jm qdd + dJm/dt qd)``.
+``B qdd + C qd + G = Jm^T RNEA(xi, Jm qd, Jm qdd + dJm/dt qd)``; the augmented robots carry
+point masses only, so ``B`` and ``G`` come from one ``computeJointJacobians`` instead of a
+CRBA. The map and everything around the Pinocchio calls run in compiled kernels
+(:mod:`pcc_pin.model.kernels`, loaded when the first arm is built).
+
+Several quantities at one state: :meth:`SoftArm.evaluate` returns an
+:class:`~pcc_pin.model.state.ArmState` that computes each once. The one-shot methods below
+(``mass_matrix(q)``, ``inverse_dynamics(q, dq, ddq)``, ...) run the same kernels directly,
+without the state's bookkeeping (about a microsecond, a third of an RNEA at three segments).
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 
 import numpy as np
 import pinocchio as pin
 
-from ..errors import NonFiniteError, ParameterError
+from ..errors import ParameterError
 from ..validation import as_transform, as_vector, per_segment
-from .charts import Chart, Coordinates, Point, get_chart
+from .charts import Chart, Coordinates, get_chart
+from .engine import MEMORY_FRACTION, Engine, available_memory, data_bytes
 from .kinematics import chain_frames
-
-#: From this many segments on, ``Jm^T X Jm`` is formed block by block (dense is faster below).
-BLOCKS_FROM = 6
+from .state import ArmState, Point
 
 #: Largest difference [m, or 1 for the rotation] accepted between a plant's or a recording's
 #: ``S_0`` and ``arm.base`` (:meth:`SoftArm.check_base`).
 BASE_TOLERANCE = 1e-6
+
+
+def _block_diag(blocks: np.ndarray) -> np.ndarray:
+    n = blocks.shape[0]
+    out = np.zeros((2 * n, 2 * n))
+    for i in range(n):
+        out[2 * i: 2 * i + 2, 2 * i: 2 * i + 2] = blocks[i]
+    return out
 
 
 class SoftArm:
@@ -51,7 +65,13 @@ class SoftArm:
     Attributes:
         chart: the :class:`~pcc_pin.model.charts.Chart` of ``coordinates``: everything that
             depends on the coordinates (conversions, regularisations, ``A^-1``).
-        model, data: the augmented robot's Pinocchio model and a data of it.
+        model, data: the augmented robot's Pinocchio model and its data (scratch: every
+            method overwrites it).
+
+    Raises:
+        ParameterError: a parameter out of range, or an arm whose Pinocchio data would take
+            more than :data:`~pcc_pin.model.engine.MEMORY_FRACTION` of the memory available
+            (about 32 nv^3 bytes, nv = 10 n or 11 n; the message gives the estimate).
     """
 
     def __init__(
@@ -81,12 +101,29 @@ class SoftArm:
         self.base = np.eye(4) if base is None else as_transform(base, "base")
         self.gravity_vector = as_vector(gravity, 3, "gravity")
         self.coordinates: Coordinates = self.chart.name  # type: ignore[assignment]
+        self._check_memory()
         self.model: pin.Model = self.chart.build_model(self.lengths, self.masses, self.base)
         self.model.gravity.linear = self.gravity_vector
-        self.data: pin.Data = self.model.createData()
-        self._lengths = self.lengths.tolist()
         self._tip_frame = self.model.getFrameId(f"S{n}")
-        self._K = self._block_diag(self.chart.stiffness_blocks(self.stiffnesses.tolist()))
+        self._K = _block_diag(self.chart.stiffness_blocks(self.stiffnesses.tolist()))
+        self._K_frozen = self._K.copy()
+        self._K_frozen.flags.writeable = False
+        self._engine = Engine(self.chart.kernel_id, self.model, self.lengths, self.masses,
+                              self.gravity_vector, self.stiffnesses, self.dampings,
+                              self.chart.inertia_floor(self.masses, self.lengths),
+                              self._tip_frame)
+        self.data: pin.Data = self._engine.data
+
+    def _check_memory(self) -> None:
+        """Refuse an arm whose ``pin.Data`` would not fit (before allocating anything)."""
+        nv, njoints = self.chart.model_size(self.n_segments)
+        need, avail = data_bytes(nv, njoints), available_memory()
+        if need > MEMORY_FRACTION * avail:
+            raise ParameterError(
+                f"n_segments = {self.n_segments} is too many for this machine: the augmented "
+                f"robot (nv = {nv}) needs about {need / 2 ** 30:.1f} GiB of Pinocchio data "
+                f"(32 nv^3 bytes), more than {MEMORY_FRACTION:.0%} of the "
+                f"{avail / 2 ** 30:.1f} GiB available")
 
     # -- construction helpers ---------------------------------------------------------------
     def __repr__(self) -> str:
@@ -124,47 +161,43 @@ class SoftArm:
 
         return augmented_urdf(self.lengths, self.masses, self.base)
 
-    # -- input checks -----------------------------------------------------------------------
-    def _list(self, v: object, name: str) -> list[float]:
-        """``v`` as a list of ``nq`` finite floats, or a clear error naming ``name``."""
-        if type(v) is np.ndarray and v.shape == (self.nq,) and v.dtype == np.float64:
-            out = v.tolist()
-        else:
-            out = as_vector(v, self.nq, name).tolist()
-        # One Python sum is far cheaper than np.isfinite; NaN and inf both survive a sum.
-        if not math.isfinite(sum(out)) and not np.all(np.isfinite(out)):
-            raise NonFiniteError(f"{name} must be finite, got {out}")
-        return out
-
-    @staticmethod
-    def _block_diag(blocks: np.ndarray) -> np.ndarray:
-        n = blocks.shape[0]
-        out = np.zeros((2 * n, 2 * n))
-        for i in range(n):
-            out[2 * i: 2 * i + 2, 2 * i: 2 * i + 2] = blocks[i]
-        return out
+    # -- evaluation ---------------------------------------------------------------------------
+    def evaluate(self, q: object, dq: object | None = None) -> ArmState:
+        """Everything of the model at ``(q, qd)`` (default ``qd = 0``), each quantity computed
+        once on first use: see :class:`~pcc_pin.model.state.ArmState`."""
+        return ArmState(self, q, dq)
 
     def point(self, q: object) -> Point:
-        """The evaluation of ``m`` at ``q`` (xi, Jm, ...), for repeated use at one ``q``."""
-        return self.chart.point(self._list(q, "q"), self._lengths)
+        """The evaluation of ``m`` at ``q`` (xi, Jm, ...); superseded by :meth:`evaluate`."""
+        return Point(ArmState(self, q))
+
+    def _map(self, q: object, dq: object | None = None, ddq: object | None = None) -> tuple:
+        """Fill the scratch work array at ``(q, dq, ddq)`` (zeros by default)."""
+        e = self._engine
+        return e.inputs(e.W, q, e.zero if dq is None else dq, e.zero if ddq is None else ddq)
 
     # -- kinematics -------------------------------------------------------------------------
     def augmented_configuration(self, q: object) -> np.ndarray:
         """``xi = m(q)`` (eqs. 6-10), shape ``(model.nq,)``."""
-        return self.point(q).xi()
+        self._map(q)
+        return self._engine.xi.copy()
 
     def augmented_jacobian(self, q: object) -> np.ndarray:
         """``Jm = dm/dq``, shape ``(model.nv, 2n)`` (closed form)."""
-        return self.point(q).jacobian()
+        q, dq, _ = self._map(q)
+        e = self._engine
+        return e.K.e_jacobians(e.chart, q, dq, e.W)[0]
 
     def augmented_jacobian_dot(self, q: object, dq: object) -> np.ndarray:
         """``dJm/dt`` at ``(q, dq)``, shape ``(model.nv, 2n)`` (closed form)."""
-        return self.point(q).jacobian_dot(self._list(dq, "dq"))
+        q, dq, _ = self._map(q, dq)
+        e = self._engine
+        return e.K.e_jacobians(e.chart, q, dq, e.W)[1]
 
     def frames(self, q: object) -> list[np.ndarray]:
         """World 4x4 transforms of ``S_0 .. S_n`` (closed-form arcs, eqs. 1-4)."""
-        c = self.chart.to_curvature(np.asarray(self._list(q, "q")))
-        return chain_frames(c, self._lengths, self.base)
+        c = self.chart.to_curvature(self._engine.vector(q, "q", check=True))
+        return chain_frames(c, self.lengths.tolist(), self.base)
 
     def tip(self, q: object) -> np.ndarray:
         """World position of ``S_n``'s origin [m]."""
@@ -172,40 +205,33 @@ class SoftArm:
 
     def tip_jacobian(self, q: object) -> np.ndarray:
         """``J = J_xi Jm``: (3, 2n) linear velocity of ``S_n``'s origin in the world."""
-        p = self.point(q)
-        Jx = pin.computeFrameJacobian(self.model, self.data, p.xi(), self._tip_frame,
-                                      pin.LOCAL_WORLD_ALIGNED)
-        return Jx[:3] @ p.jacobian()
+        return self.evaluate(q).J.copy()
 
     # -- dynamics ---------------------------------------------------------------------------
     def mass_matrix(self, q: object) -> np.ndarray:
-        """``B(q) = Jm^T B_xi Jm`` [kg m^2 for angles], shape ``(2n, 2n)``."""
-        p = self.point(q)
-        return _sandwich(p, pin.crba(self.model, self.data, p.xi()), self.n_segments)
+        """``B(q) = Jm^T B_xi Jm`` [kg m^2 for angles], shape ``(2n, 2n)``, from the joint
+        Jacobians (the point masses' Jacobians; no CRBA)."""
+        q, _, _ = self._map(q)
+        e = self._engine
+        return e.mass(q, e.W, e.xi)[0]
 
     def coriolis_matrix(self, q: object, dq: object) -> np.ndarray:
         """``C(q, qd) = Jm^T (B_xi dJm/dt + C_xi Jm)``; ``dB/dt - 2C`` is skew-symmetric."""
-        p = self.point(q)
-        dql = self._list(dq, "dq")
-        xi = p.xi()
-        Cx = pin.computeCoriolisMatrix(self.model, self.data, xi, p.velocity(dql))
-        Mx = pin.crba(self.model, self.data, xi)
-        if self.n_segments >= BLOCKS_FROM:
-            Jb = p.jacobian_blocks()
-            return _left(Jb, _right(Mx, p.jacobian_dot_blocks(dql)) + _right(Cx, Jb))
-        J = p.jacobian()
-        return J.T @ (Mx @ p.jacobian_dot(dql) + Cx @ J)
+        return self.evaluate(q, dq).C.copy()
 
     def gravity(self, q: object) -> np.ndarray:
         """``G(q) = Jm^T G_xi`` [N m]."""
-        p = self.point(q)
-        return p.pullback(pin.computeGeneralizedGravity(self.model, self.data, p.xi()))
+        q, _, _ = self._map(q)
+        e = self._engine
+        e.touch()
+        f = pin.computeGeneralizedGravity(self.model, self.data, e.xi)
+        return e.K.k_pullback(e.chart, q, f, e.W)
 
     def inverse_dynamics(self, q: object, dq: object, ddq: object) -> np.ndarray:
         """``B qdd + C qd + G`` in one RNEA on the augmented robot [N m]."""
-        p = self.point(q)
-        dql, ddql = self._list(dq, "dq"), self._list(ddq, "ddq")
-        return p.pullback(pin.rnea(self.model, self.data, *p.rnea_inputs(dql, ddql)))
+        e = self._engine
+        q, dq, ddq = e.inputs(e.W, q, dq, ddq)
+        return e.K.k_pullback(e.chart, q, e.rnea(e.xi, e.v, e.a), e.W)
 
     def stiffness_matrix(self) -> np.ndarray:
         """``K`` (constant), shape ``(2n, 2n)`` [N m / rad]."""
@@ -213,50 +239,68 @@ class SoftArm:
 
     def damping_matrix(self, q: object) -> np.ndarray:
         """``D(q)`` (eq. 14), shape ``(2n, 2n)`` [N m s / rad]."""
-        return self._block_diag(self.chart.damping_blocks(self._list(q, "q"),
-                                                           self.dampings.tolist()))
+        e = self._engine
+        return e.impedance(q, e.zero, e.zero)[1]
 
     def actuation_matrix(self, q: object) -> np.ndarray:
         """``A(q)``: generalised forces of the segment moments ``tau_a`` (virtual work)."""
-        return self._block_diag(self.actuation_blocks(q))
+        e = self._engine
+        return e.impedance(q, e.zero, e.zero)[0]
 
     def actuation_blocks(self, q: object) -> np.ndarray:
         """The diagonal 2x2 blocks ``A_i`` of :meth:`actuation_matrix`, shape ``(n, 2, 2)``."""
-        return self.chart.actuation_blocks(self._list(q, "q"))
+        return self.chart.actuation_blocks(self._engine.vector(q, "q", check=True))
 
     def forward_dynamics(self, q: object, dq: object, tau_a: object) -> np.ndarray:
         """``qdd`` of (16): ``B qdd = A tau_a - C qd - G - K q - D qd``.
 
         Where the chart is singular (``phi_theta`` at ``theta_i = 0``, where ``B`` loses rank
-        in phi_i and its row reads 0 = 0), ``chart.regularize_mass_matrix`` keeps ``B``
-        invertible (``docs/model.md``).
+        in phi_i and its row reads 0 = 0), the chart's inertia floor keeps ``B`` invertible
+        (``docs/model.md``). Cholesky (LU if a pivot fails).
         """
-        ql, dql = self._list(q, "q"), self._list(dq, "dq")
-        ta = self._list(tau_a, "tau_a")
-        p = self.chart.point(ql, self._lengths)
-        xi, v, a = p.rnea_inputs(dql, [0.0] * self.nq)
-        h = p.pullback(pin.rnea(self.model, self.data, xi, v, a))
-        B = _sandwich(p, pin.crba(self.model, self.data, xi), self.n_segments)
-        self.chart.regularize_mass_matrix(B, self.masses, self.lengths)
-        qv, dqv = np.asarray(ql), np.asarray(dql)
-        rhs = (self.actuation_matrix(ql) @ np.asarray(ta) - h - self._K @ qv
-               - self.damping_matrix(ql) @ dqv)
-        return np.linalg.solve(B, rhs)
+        e = self._engine
+        q, dq, _ = e.inputs(e.W, q, dq, e.zero)
+        return e.forward(q, dq, tau_a, 0.0, e.W, (e.xi, e.v, e.a))[0]
+
+    # -- derivatives ----------------------------------------------------------------------------
+    def inverse_dynamics_derivatives(self, q: object, dq: object, ddq: object
+                                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(dtau_dq, dtau_dv, B)``: the derivatives of :meth:`inverse_dynamics`
+        ``tau = B qdd + C qd + G`` in ``q``, ``qd`` and ``qdd`` (each (2n, 2n)), from one
+        ``pin.computeRNEADerivatives`` on the augmented robot pulled back through ``Jm`` and
+        the closed-form second and third derivatives of ``m`` (``kernels.id_derivatives``)."""
+        return self._engine.id_derivatives(q, dq, ddq)
+
+    def forward_dynamics_derivatives(self, q: object, dq: object, tau_a: object
+                                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(ddq_dq, ddq_dv, ddq_dtau)``: the derivatives of :meth:`forward_dynamics`,
+        stiffness ``K``, damping ``D(q)`` and actuation ``A(q)`` included
+        (``kernels.e_forward_derivatives``; one forward dynamics, one
+        ``computeRNEADerivatives``, one Cholesky solve with ``6n`` right-hand sides)."""
+        e = self._engine
+        q, dq, _ = e.inputs(e.W, q, dq, e.zero)
+        tau = e.vector(tau_a, "tau_a")
+        qdd = e.forward(q, dq, tau, 0.0, e.W, (e.xi, e.v, e.a))[0]
+        return e.fd_derivatives(q, dq, qdd, tau, 0.0)
+
+    def actuation_derivative(self, q: object, tau_a: object) -> np.ndarray:
+        """``d(A(q) tau_a)/dq`` (2n, 2n) [N m/rad], closed form."""
+        e = self._engine
+        return e.impedance(q, e.zero, tau_a)[2]
+
+    def damping_derivative(self, q: object, dq: object) -> np.ndarray:
+        """``d(D(q) dq)/dq`` (2n, 2n) [N m s/rad^2] (zero in theta_xy)."""
+        e = self._engine
+        return e.impedance(q, dq, e.zero)[3]
 
     # -- energy -----------------------------------------------------------------------------
     def kinetic_energy(self, q: object, dq: object) -> float:
         """``qd^T B qd / 2`` [J]."""
-        p = self.point(q)
-        return float(pin.computeKineticEnergy(self.model, self.data, p.xi(),
-                                              p.velocity(self._list(dq, "dq"))))
+        return self.evaluate(q, dq).kinetic_energy
 
     def potential_energy(self, q: object) -> float:
         """Gravity plus elastic energy ``q^T K q / 2`` [J]."""
-        ql = self._list(q, "q")
-        p = self.chart.point(ql, self._lengths)
-        qv = np.asarray(ql)
-        return float(pin.computePotentialEnergy(self.model, self.data, p.xi())
-                     + 0.5 * qv @ self._K @ qv)
+        return self.evaluate(q).potential_energy
 
     # -- control helpers ----------------------------------------------------------------------
     def feedforward(self, q: object, dq: object, dq_des: object, ddq_des: object) -> np.ndarray:
@@ -268,51 +312,13 @@ class SoftArm:
 
             B qdd_d + C(q, qd) qd_d + G = ID((qd + qd_d)/2, qdd_d) - ID((qd - qd_d)/2, 0) + G
 
-        two RNEAs and a gravity call on the augmented robot, no Coriolis matrix.
+        two RNEAs on the augmented robot (the second without gravity), no Coriolis matrix.
         """
-        p = self.point(q)
-        dql, dqd = self._list(dq, "dq"), self._list(dq_des, "dq_des")
-        ddqd = self._list(ddq_des, "ddq_des")
-        plus = [0.5 * (u + w) for u, w in zip(dql, dqd)]
-        minus = [0.5 * (u - w) for u, w in zip(dql, dqd)]
-        model, data = self.model, self.data
-        xi, v, a = p.rnea_inputs(plus, ddqd)
-        f = pin.rnea(model, data, xi, v, a).copy()
-        _, v, a = p.rnea_inputs(minus, [0.0] * self.nq)
-        f -= pin.rnea(model, data, xi, v, a)
-        f += pin.computeGeneralizedGravity(model, data, xi)
-        return p.pullback(f)
+        q, dq, _ = self._map(q, dq)
+        return self._engine.feedforward(q, dq, dq_des, ddq_des)
 
     def tip_kinematics(self, q: object, dq: object) -> tuple[np.ndarray, np.ndarray]:
         """``(J, dJ/dt qd)`` of the tip in one evaluation (what CLIK needs each tick)."""
-        p = self.point(q)
-        xi, v, a = p.rnea_inputs(self._list(dq, "dq"), [0.0] * self.nq)
-        model, data = self.model, self.data
-        pin.forwardKinematics(model, data, xi, v, a)
-        bias = pin.getFrameClassicalAcceleration(model, data, self._tip_frame,
-                                                 pin.LOCAL_WORLD_ALIGNED).linear
-        pin.computeJointJacobians(model, data)
-        Jx = pin.getFrameJacobian(model, data, self._tip_frame, pin.LOCAL_WORLD_ALIGNED)
-        return Jx[:3] @ p.jacobian(), bias.copy()
+        s = self.evaluate(q, dq)
+        return s.J.copy(), s.tip_bias.copy()
 
-
-def _right(A: np.ndarray, blocks: np.ndarray) -> np.ndarray:
-    """``A @ blockdiag(blocks)`` for blocks ``(n, r, c)``, without forming the zeros."""
-    n, r, c = blocks.shape
-    out = A.reshape(A.shape[0], n, r).transpose(1, 0, 2) @ blocks  # (n, rows, c)
-    return out.transpose(1, 0, 2).reshape(A.shape[0], n * c)
-
-
-def _left(blocks: np.ndarray, Z: np.ndarray) -> np.ndarray:
-    """``blockdiag(blocks)^T @ Z``."""
-    n, r, c = blocks.shape
-    return (blocks.transpose(0, 2, 1) @ Z.reshape(n, r, Z.shape[1])).reshape(n * c, Z.shape[1])
-
-
-def _sandwich(p: Point, M: np.ndarray, n_segments: int) -> np.ndarray:
-    """``Jm^T M Jm``, block-sparse for long arms."""
-    if n_segments >= BLOCKS_FROM:
-        Jb = p.jacobian_blocks()
-        return _left(Jb, _right(M, Jb))
-    J = p.jacobian()
-    return J.T @ M @ J

@@ -12,12 +12,12 @@ from __future__ import annotations
 from typing import get_args
 
 from ...errors import ParameterError
-from .base import BATCH_FROM, Chart, Coordinates, Point
+from .base import Chart, Coordinates
 from .phi_theta import PhiThetaChart
 from .theta_xy import ThetaXYChart
 
-__all__ = ["BATCH_FROM", "COORDINATES", "Chart", "Coordinates", "PhiThetaChart", "Point",
-           "ThetaXYChart", "convert", "get_chart"]
+__all__ = ["COORDINATES", "Chart", "Coordinates", "PhiThetaChart", "ThetaXYChart", "convert",
+           "get_chart"]
 
 COORDINATES: tuple[str, ...] = get_args(Coordinates)
 _CHARTS: dict[str, Chart] = {"phi_theta": PhiThetaChart(), "theta_xy": ThetaXYChart()}

@@ -1,9 +1,10 @@
 """What a coordinate chart of a PCC segment provides: everything that depends on the coordinates.
 
-A chart maps arm parameters to a Pinocchio model and ``q`` to an evaluation point of the map
-``xi = m(q)``; it gives the impedance and actuation blocks, the conversions to and from the
-curvature vector (the estimator, the IK, the plots and the logs all go through these), and
-the coordinate-specific parts of the controller (names, gain scaling, ``A^-1``). Nothing
+A chart maps arm parameters to a Pinocchio model (whose map ``xi = m(q)`` the compiled
+kernels evaluate, :mod:`pcc_pin.model.kernels`); it gives the stiffness and actuation blocks,
+the conversions to and from the curvature vector (the estimator, the IK, the plots and the
+logs all go through these), and the coordinate-specific parts of the controller (names, gain
+scaling, ``A^-1``). Nothing
 outside :mod:`pcc_pin.model.charts` branches on the coordinates.
 """
 
@@ -11,31 +12,12 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
-from typing import ClassVar, Literal, Protocol
+from typing import ClassVar, Literal
 
 import numpy as np
 import pinocchio as pin
 
 Coordinates = Literal["phi_theta", "theta_xy"]
-
-#: From this many segments on, ``m`` and its derivatives are evaluated vectorised, and
-#: ``Jm^T X Jm`` is formed block by block (measured: dense products win below).
-BATCH_FROM = 24
-
-
-class Point(Protocol):
-    """``m`` and its derivatives evaluated once at ``q`` (plain lists in, arrays out)."""
-
-    def xi(self) -> np.ndarray: ...
-    def velocity(self, dq: list[float]) -> np.ndarray: ...
-    def acceleration(self, dq: list[float], ddq: list[float]) -> np.ndarray: ...
-    def rnea_inputs(self, dq: list[float], ddq: list[float]
-                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
-    def pullback(self, f: np.ndarray) -> np.ndarray: ...
-    def jacobian(self) -> np.ndarray: ...
-    def jacobian_dot(self, dq: list[float]) -> np.ndarray: ...
-    def jacobian_blocks(self) -> np.ndarray: ...
-    def jacobian_dot_blocks(self, dq: list[float]) -> np.ndarray: ...
 
 
 class Chart(ABC):
@@ -44,6 +26,11 @@ class Chart(ABC):
     name: ClassVar[str]
     #: ``D(q)`` does not depend on ``q`` (a controller may compute it once).
     constant_damping: ClassVar[bool]
+    #: The chart's number in :mod:`pcc_pin.model.kernels` (which evaluates its map).
+    kernel_id: ClassVar[int]
+    #: Velocity rows (Pinocchio ``nv``) and joints of the augmented robot per segment.
+    dofs_per_segment: ClassVar[int]
+    joints_per_segment: ClassVar[int]
 
     # -- the model ----------------------------------------------------------------------------
     @abstractmethod
@@ -51,26 +38,26 @@ class Chart(ABC):
                     base: np.ndarray) -> pin.Model:
         """The augmented rigid robot (gravity left at Pinocchio's default)."""
 
-    @abstractmethod
-    def point(self, q: list[float], lengths: list[float]) -> Point:
-        """``m`` and its derivatives at ``q``."""
+    def model_size(self, n_segments: int) -> tuple[int, int]:
+        """``(nv, njoints)`` of the augmented robot of ``n_segments`` (universe included),
+        known before it is built (``SoftArm`` checks its memory first)."""
+        return self.dofs_per_segment * n_segments, self.joints_per_segment * n_segments + 1
 
     @abstractmethod
     def stiffness_blocks(self, k: list[float]) -> np.ndarray:
         """``K_i``, shape ``(n, 2, 2)`` [N m / rad]."""
 
-    @abstractmethod
-    def damping_blocks(self, q: list[float], beta: list[float]) -> np.ndarray:
-        """``D_i(q)``, shape ``(n, 2, 2)`` [N m s / rad]."""
-
-    @abstractmethod
-    def actuation_blocks(self, q: list[float]) -> np.ndarray:
+    def actuation_blocks(self, q: np.ndarray) -> np.ndarray:
         """``A_i(q)``, shape ``(n, 2, 2)``: rows the coordinates, columns (x, y) of the
-        segment moment in ``S_{i-1}``."""
+        segment moment in ``S_{i-1}`` (virtual work; ``kernels.impedance`` has the maths)."""
+        from .. import kernels
 
-    def regularize_mass_matrix(self, B: np.ndarray, masses: np.ndarray,  # noqa: B027
-                               lengths: np.ndarray) -> None:
-        """Make ``B`` invertible in place where the chart is singular (default: nothing)."""
+        return kernels.e_actuation_blocks(self.kernel_id, _vec(q))
+
+    def inertia_floor(self, masses: np.ndarray, lengths: np.ndarray) -> np.ndarray:
+        """Per-coordinate inertia [kg m^2] added to ``B``'s diagonal where the chart is
+        singular, so that the forward dynamics stays defined (default: none)."""
+        return np.zeros(2 * len(masses))
 
     # -- conversions --------------------------------------------------------------------------
     @abstractmethod
@@ -96,10 +83,18 @@ class Chart(ABC):
         """Per-coordinate factors on the PD gains at ``q`` (None: none)."""
         return None
 
-    @abstractmethod
     def solve_actuation(self, q: np.ndarray, u: np.ndarray, eps: float) -> np.ndarray:
-        """``tau_a`` with ``A(q) tau_a = u``; ``eps`` regularises a singular ``A``."""
+        """``tau_a`` with ``A(q) tau_a = u``; ``eps`` regularises a singular ``A``
+        (``kernels.e_solve_actuation``)."""
+        from .. import kernels
+
+        return kernels.e_solve_actuation(self.kernel_id, _vec(q), _vec(u), float(eps))
 
     def difference(self, q: np.ndarray, reference: np.ndarray) -> np.ndarray:
         """``q - reference`` per coordinate (angles that wind are wrapped)."""
         return np.asarray(q, float) - np.asarray(reference, float)
+
+
+def _vec(x: object) -> np.ndarray:
+    """``x`` as a contiguous float64 vector (the kernels check its size and finiteness)."""
+    return np.ascontiguousarray(x, dtype=np.float64).reshape(-1)

@@ -1,0 +1,298 @@
+"""The kernels' front end: work arrays, views of Pinocchio's ``Data``, argument checks.
+
+One :class:`Engine` per :class:`~pcc_pin.model.arm.SoftArm`. It owns the Pinocchio
+``Data`` of the augmented robot (created with ``pin.Data(model)``, which does not copy; see
+:func:`data_bytes`), flat views of the ``Data`` members the kernels read (``J``, ``tau``,
+``M``, ``dtau_dq``, ``dtau_dv``, ``C``: Pinocchio writes them in place, so views made once stay
+valid), a template of the work array ``W`` (:mod:`pcc_pin.model.kernels`) and a scratch one
+for the arm's one-shot methods. Arguments go to the kernels as they are: a float64 vector of
+the right size passes straight through (the kernels check size and finiteness); anything else
+makes the kernel's dispatch raise ``TypeError`` and is converted here (``as_vector``) and
+retried. Kernel input errors become :class:`~pcc_pin.errors.PccPinError` subclasses naming
+the argument. Results are fresh arrays, never views of ``Data``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Sequence
+
+import numpy as np
+import pinocchio as pin
+
+from ..errors import NonFiniteError, ShapeError
+from ..validation import as_vector
+
+#: Fraction of the memory available when an arm is built that its Pinocchio ``Data`` may
+#: take: the constructor allocates and zeroes all of it at once, and the process needs room
+#: for the rest (a second arm, the plant's, the IK's); half leaves that room.
+MEMORY_FRACTION = 0.5
+
+
+def data_bytes(nv: int, njoints: int) -> int:
+    """Estimated resident size of ``pin.Data(model)`` (Pinocchio 4.1) [bytes].
+
+    Four ``nv^3`` tensors (``d2tau_dqdq``, ``d2tau_dvdv``, ``d2tau_dqdv``, ``d2tau_dadq`` of
+    the second-order RNEA derivatives, allocated and zeroed in the constructor whether used
+    or not) dominate: ``32 nv^3``. The ``O(nv^2)`` members (``M``, ``Minv``, ``C``, ``U``,
+    ``dtau_dq``, ``dtau_dv``, ``ddq_dq``, ``ddq_dv``, ``ddq_dtau``, ``kinematic_hessians``
+    (6 nv^2), ``Fcrb``, ``jointTorqueRegressor``, ...) add ``8 (17 nv^2 + 16 nv njoints)``;
+    2 MiB covers the rest. Measured (``scripts/bench_memory.py``): within 1 % from nv = 160.
+    ``model.createData()`` peaks at twice this (it builds a Data and copies it).
+    """
+    return 32 * nv ** 3 + 8 * (17 * nv * nv + 16 * nv * njoints) + 2 * 2 ** 20
+
+
+def available_memory() -> int:
+    """``MemAvailable`` of ``/proc/meminfo`` [bytes], else the physical memory."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    try:
+        return os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (OSError, ValueError, AttributeError):  # pragma: no cover - not POSIX
+        return 2 ** 62
+
+
+def _flat(a: np.ndarray) -> np.ndarray:
+    """A C-contiguous flat view of ``a`` or of ``a.T`` (Pinocchio's matrices are row- or
+    column-major); raises if neither is a view (it would silently go stale)."""
+    for b in (a, a.T):
+        if b.flags.c_contiguous:
+            flat = b.reshape(-1)
+            if np.shares_memory(flat, a):
+                return flat
+    raise RuntimeError("a Pinocchio Data member is not viewable as a flat array")
+
+
+class Engine:
+    """The compiled reduced dynamics of one arm (see the module docstring).
+
+    Args:
+        chart_id: the kernels' chart number (``Chart.kernel_id``).
+        model: the augmented robot (point masses only: checked).
+        lengths, masses, gravity, stiffnesses, dampings: the arm's parameters (SI units).
+        floor: per-coordinate inertia floor added to ``B`` in the forward dynamics (2n,).
+        tip_frame: id of the tip frame ``S_n``.
+    """
+
+    def __init__(self, chart_id: int, model: pin.Model, lengths: np.ndarray,
+                 masses: np.ndarray, gravity: np.ndarray, stiffnesses: np.ndarray,
+                 dampings: np.ndarray, floor: np.ndarray, tip_frame: int) -> None:
+        from . import kernels as K
+
+        self.K = K
+        self.chart = int(chart_id)
+        n = lengths.size
+        self.n, self.m = n, 2 * n
+        self.model = model
+        self._check_point_masses()
+        self.data = pin.Data(model)
+        self.model0 = model.copy()  # zero gravity: the feed-forward's second RNEA
+        self.model0.gravity.linear = np.zeros(3)
+        self.tip_frame = tip_frame
+        o_s, o_x, o_v, o_a, size = K.offsets(self.chart, n)
+        self.slices = (slice(o_x, o_v), slice(o_v, o_a), slice(o_a, size - 1))
+        W = np.zeros(size)
+        W[:n], W[n: 2 * n], W[2 * n: 2 * n + 3], W[-1] = lengths, masses, gravity, n
+        self.template = W
+        self.P = np.concatenate([np.column_stack([stiffnesses, dampings]).ravel(), floor])
+        self.zero = np.zeros(self.m)
+        d = self.data
+        self.J1, self.tau = _flat(d.J), d.tau
+        self.MT1, self.Rq1, self.Rv1, self.C1 = _flat(d.M), _flat(d.dtau_dq), _flat(d.dtau_dv), \
+            _flat(d.C)
+        #: Counts the Pinocchio passes on :attr:`data`: a state whose ``computeJointJacobians``
+        #: carries the current stamp may still read ``data.J`` and the joint placements.
+        self.stamp = 0
+        self.W = self.new_work()
+        self.xi, self.v, self.a = self.views(self.W)
+        self.W2 = self.new_work()
+        _, self.v2, self.a2 = self.views(self.W2)
+
+    def _check_point_masses(self) -> None:
+        """The point-mass mass matrix is exact only for point masses at the origin of joint
+        5 (phi_theta) or ``s2`` (theta_xy) of each segment, as the charts build them."""
+        R, first = self.K.ROWS[self.chart], 4
+        for j in range(1, self.model.njoints):
+            inertia = self.model.inertias[j]
+            if inertia.mass == 0.0:
+                continue
+            if (np.abs(inertia.lever).max() > 0 or np.abs(inertia.inertia).max() > 0
+                    or self.model.joints[j].idx_v % R != first):
+                raise RuntimeError("the augmented model must carry point masses at the "
+                                   "expected joints only")
+
+    def new_work(self) -> np.ndarray:
+        """A fresh work array with the arm's constants."""
+        return self.template.copy()
+
+    def views(self, W: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(xi, v, a)``: views of ``W`` that Pinocchio reads without a copy."""
+        sx, sv, sa = self.slices
+        return W[sx], W[sv], W[sa]
+
+    # -- argument handling --------------------------------------------------------------------
+    def error(self, exc: ValueError, names: Sequence[str]) -> Exception:
+        """The PccPinError of a kernel's ``ValueError("<slot><s|f>")`` (else ``exc``)."""
+        code = str(exc)
+        if len(code) != 2 or not code[0].isdigit() or code[1] not in "sf":
+            return exc
+        name = names[int(code[0])]
+        if code[1] == "s":
+            return ShapeError(f"{name} must have shape ({self.m},)")
+        return NonFiniteError(f"{name} must be finite")
+
+    def convert(self, names: Sequence[str], args: Sequence[object]) -> tuple:
+        """``args`` as contiguous float64 ``(2n,)`` arrays (the PccPinError of the first bad
+        one)."""
+        return tuple(np.array(as_vector(a, self.m, name), order="C")  # writable copies
+                     for a, name in zip(args, names))
+
+    def inputs(self, W: np.ndarray, q: object, dq: object, ddq: object,
+               names: Sequence[str] = ("q", "dq", "ddq")) -> tuple[np.ndarray, ...]:
+        """Fill ``W`` at ``(q, dq, ddq)``: scalars, ``xi = m(q)``, ``v = Jm dq``,
+        ``a = Jm ddq + dJm/dt dq``. Returns the three as arrays (converted if need be)."""
+        try:
+            self.K.k_inputs(self.chart, q, dq, ddq, W)
+            return q, dq, ddq  # type: ignore[return-value]
+        except TypeError:
+            q, dq, ddq = self.convert(names, (q, dq, ddq))
+        except ValueError as exc:
+            raise self.error(exc, names) from None
+        try:
+            self.K.k_inputs(self.chart, q, dq, ddq, W)
+        except ValueError as exc:
+            raise self.error(exc, names) from None
+        return q, dq, ddq  # type: ignore[return-value]
+
+    def vector(self, x: object, name: str, check: bool = False) -> np.ndarray:
+        """``x`` as a contiguous, writable float64 ``(2n,)`` array; a float64 vector of the
+        right size passes as it is, its finiteness left to the kernel it goes to unless
+        ``check``."""
+        if type(x) is np.ndarray and x.dtype == np.float64 and x.shape == (self.m,) \
+                and x.flags.c_contiguous and x.flags.writeable \
+                and (not check or math.isfinite(x.sum())):
+            return x
+        return np.array(as_vector(x, self.m, name), order="C")
+
+    # -- operations (the work array W must hold the map at q, dq, or what is said) ------------
+    def joint_jacobians(self, xi: np.ndarray) -> int:
+        """``computeJointJacobians`` at ``xi`` (with the joint placements); returns the new
+        :attr:`stamp`."""
+        pin.computeJointJacobians(self.model, self.data, xi)
+        self.stamp += 1
+        return self.stamp
+
+    def mass(self, q: np.ndarray, W: np.ndarray, xi: np.ndarray) -> tuple[np.ndarray, ...]:
+        """``(B, G, stamp)`` from the joint Jacobians at ``xi`` (W at ``q``)."""
+        stamp = self.joint_jacobians(xi)
+        B, G = self.K.e_mass(self.chart, q, self.J1, W)
+        return B, G, stamp
+
+    def forward(self, q: np.ndarray, dq: np.ndarray, tau: object, h: float, W: np.ndarray,
+                views: tuple[np.ndarray, ...]) -> tuple:
+        """``(qdd, B, G, C dq + G, stamp)`` of (16) with implicit step ``h`` (W at
+        ``(q, dq, 0)``; ``kernels.e_forward``)."""
+        xi, v, a = views
+        f = pin.rnea(self.model, self.data, xi, v, a)
+        stamp = self.joint_jacobians(xi)  # after the RNEA: data.J stays valid
+        try:
+            out = self.K.e_forward(self.chart, q, dq, tau, f, self.J1, W, self.P, h)
+        except TypeError:
+            out = self.K.e_forward(self.chart, q, dq, self.vector(tau, "tau_a"), f, self.J1,
+                                   W, self.P, float(h))
+        except ValueError as exc:
+            raise self.error(exc, ("q", "dq", "", "tau_a")) from None
+        return (*out, stamp)
+
+    def id_derivatives(self, q: object, dq: object, ddq: object
+                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(dID/dq, dID/dqd, B)`` at ``(q, dq, ddq)`` (scratch W)."""
+        q, dq, ddq = self.inputs(self.W, q, dq, ddq)
+        pin.computeRNEADerivatives(self.model, self.data, self.xi, self.v, self.a)
+        self.stamp += 1
+        return self.K.e_id_derivatives(self.chart, q, dq, ddq, self.W, self.tau, self.Rq1,
+                                       self.Rv1, self.MT1)
+
+    def fd_derivatives(self, q: np.ndarray, dq: np.ndarray, qdd: np.ndarray, tau: np.ndarray,
+                       h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(d qdd/dq, d qdd/dqd, d qdd/dtau)`` of :meth:`forward` at its result ``qdd``."""
+        self.inputs(self.W, q, dq, qdd)
+        pin.computeRNEADerivatives(self.model, self.data, self.xi, self.v, self.a)
+        self.stamp += 1
+        out = self.K.e_forward_derivatives(self.chart, q, dq, qdd, tau, self.W, self.tau,
+                                           self.Rq1, self.Rv1, self.MT1, self.P, float(h))
+        m = self.m
+        return out[:, :m], out[:, m: 2 * m], out[:, 2 * m:]
+
+    def plant_step(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray, h: float,
+                   W: np.ndarray, views: tuple[np.ndarray, ...]
+                   ) -> tuple[np.ndarray, np.ndarray, float]:
+        """``(q+, v+, error estimate)``: one ROS2 step of ``h`` from ``(q, dq)`` (``W`` at
+        ``(q, dq, 0)``; ``kernels.e_plant_jacobian``, ``kernels.e_plant_finish``)."""
+        K = self.K
+        h = float(h)
+        pin.computeRNEADerivatives(self.model, self.data, *views)
+        self.stamp += 1
+        try:
+            k1v, LU, piv, M, Q = K.e_plant_jacobian(self.chart, q, dq, tau, h, W, self.tau,
+                                                    self.Rq1, self.Rv1, self.MT1, self.P)
+        except ValueError as exc:
+            raise self.error(exc, ("q", "dq", "", "tau_a")) from None
+        g = h * K.ROS2_GAMMA
+        v1 = dq + h * k1v
+        q1 = q + h * (dq + g * k1v)
+        try:
+            self.inputs(self.W, q1, v1, self.zero)
+        except NonFiniteError:
+            return q1, v1, np.inf  # the caller sees the non-finite state
+        a1 = self.forward(q1, v1, tau, 0.0, self.W, (self.xi, self.v, self.a))[0]
+        return K.e_plant_finish(q, dq, k1v, v1, a1, h, LU, piv, M, Q)
+
+    def feedforward(self, q: np.ndarray, dq: np.ndarray, dq_des: object, ddq_des: object
+                    ) -> np.ndarray:
+        """``B qdd_d + C(q, dq) qd_d + G`` by polarisation (``SoftArm.feedforward``)."""
+        dq_des, ddq_des = self.vector(dq_des, "dq_des"), self.vector(ddq_des, "ddq_des")
+        try:
+            self.K.k_inputs(self.chart, q, 0.5 * (dq + dq_des), ddq_des, self.W)
+        except ValueError as exc:
+            raise self.error(exc, ("q", "dq_des", "ddq_des")) from None
+        self.K.k_inputs(self.chart, q, 0.5 * (dq - dq_des), self.zero, self.W2)
+        f = pin.rnea(self.model, self.data, self.xi, self.v, self.a)
+        f -= pin.rnea(self.model0, self.data, self.xi, self.v2, self.a2)
+        self.stamp += 1
+        return self.K.k_pullback(self.chart, q, f, self.W)
+
+    def impedance(self, q: object, w: object, tau: object,
+                  names: Sequence[str] = ("q", "dq", "tau_a")) -> tuple[np.ndarray, ...]:
+        """``(A, D, d(A tau)/dq, d(D w)/dq, A tau - K q - D w)`` (``kernels.impedance``)."""
+        try:
+            return self.K.e_impedance(self.chart, q, w, tau, self.P)
+        except TypeError:
+            pass
+        except ValueError as exc:
+            raise self.error(exc, (names[0], names[1], "", names[2])) from None
+        q, w, tau = self.convert(names, (q, w, tau))
+        return self.K.e_impedance(self.chart, q, w, tau, self.P)
+
+    def rnea(self, xi: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """``pin.rnea`` on :attr:`data` (a fresh array)."""
+        self.stamp += 1
+        return pin.rnea(self.model, self.data, xi, v, a)
+
+    def touch(self) -> None:
+        """Note a Pinocchio pass on :attr:`data` made elsewhere (it invalidates ``data.J``)."""
+        self.stamp += 1
+
+    def tip_jacobian(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(p, J_xi)``: tip position and its (3, nv) linear Jacobian from the last
+        :meth:`joint_jacobians` (the caller checks the stamp)."""
+        J = pin.getFrameJacobian(self.model, self.data, self.tip_frame, pin.LOCAL_WORLD_ALIGNED)
+        p = pin.updateFramePlacement(self.model, self.data, self.tip_frame).translation
+        return p.copy(), J[:3]
