@@ -1,67 +1,96 @@
 """Per-call cost of the reduced dynamics against the bare Pinocchio calls on the same model.
 
-Prints, for n = 1 .. 32 segments and both coordinate sets, the median time per call of
-``inverse_dynamics``, ``mass_matrix``, ``coriolis_matrix`` and ``forward_dynamics``, of the bare
-``pinocchio.rnea`` / ``crba`` / ``computeCoriolisMatrix`` on the augmented model (same run),
-and the ratios. Usage: ``python scripts/bench_dynamics.py [--quick]``.
+For each coordinate set and n in ``--segments``: ``SoftArm.inverse_dynamics``,
+``mass_matrix``, ``forward_dynamics``, ``inverse_dynamics_derivatives`` and
+``forward_dynamics_derivatives`` against ``pinocchio.rnea``, ``crba`` and
+``computeRNEADerivatives`` on the augmented model at the same state, in the same run. Each
+time is the minimum over rounds of the mean of a batch of calls, the calls of one table timed
+in turn within each round (the machine is shared: a burst of load hits all of them alike, and
+the minimum is the least disturbed estimate; medians drift with the load). Prints the issue's
+table with its targets. Usage: ``python scripts/bench_dynamics.py [--segments 3,32] [--quick]``.
 """
 
 from __future__ import annotations
 
 import argparse
 import timeit
+from collections.abc import Callable
 
 import numpy as np
 import pinocchio as pin
 
 from pcc_pin import SoftArm
 
+#: (row, numerator, denominator (summed), target ratio, sizes it applies to)
+ROWS = [
+    ("inverse_dynamics / rnea", "ID", ("rnea",), {3: 2.0, 32: 1.5}),
+    ("mass_matrix / crba", "B", ("crba",), {3: 1.5, 32: 1.3}),
+    ("forward_dynamics / (crba + rnea)", "FD", ("crba", "rnea"), {3: 1.5}),
+    ("inverse_dynamics_derivatives / computeRNEADerivatives", "dID", ("dRNEA",), {3: 3.0, 32: 3.0}),
+    ("forward_dynamics_derivatives / computeRNEADerivatives", "dFD", ("dRNEA",), {3: 3.0, 32: 3.0}),
+]
 
-def per_call(fn, number: int, repeat: int = 7) -> float:
-    """Median over ``repeat`` runs of ``number`` calls [us per call]."""
-    times = timeit.repeat(fn, number=number, repeat=repeat)
-    return float(np.median(times)) / number * 1e6
+
+def interleaved(fns: dict[str, Callable[[], object]], number: int, rounds: int
+                ) -> dict[str, float]:
+    """Minimum over ``rounds`` of the mean of ``number`` calls [us], each function in turn."""
+    best = {k: float("inf") for k in fns}
+    for _ in range(rounds):
+        for k, fn in fns.items():
+            best[k] = min(best[k], timeit.timeit(fn, number=number) / number * 1e6)
+    return best
 
 
-def bench(n: int, coordinates: str, number: int) -> dict[str, float]:
+def bench(n: int, coordinates: str, quick: bool) -> dict[str, float]:
     arm = SoftArm(n, 0.1, 0.1, 1.0, 0.1, coordinates=coordinates)
     rng = np.random.default_rng(n)
     q, dq, ddq = (rng.uniform(-1, 1, arm.nq) for _ in range(3))
     p = arm.point(q)
-    xi, v, a = p.rnea_inputs(dq.tolist(), ddq.tolist())
-    m, d = arm.model, arm.model.createData()
-    return {
-        "inverse_dynamics": per_call(lambda: arm.inverse_dynamics(q, dq, ddq), number),
-        "rnea": per_call(lambda: pin.rnea(m, d, xi, v, a), number),
-        "mass_matrix": per_call(lambda: arm.mass_matrix(q), number),
-        "crba": per_call(lambda: pin.crba(m, d, xi), number),
-        "coriolis_matrix": per_call(lambda: arm.coriolis_matrix(q, dq), number),
-        "coriolis_bare": per_call(lambda: pin.computeCoriolisMatrix(m, d, xi, v), number),
-        "forward_dynamics": per_call(lambda: arm.forward_dynamics(q, dq, ddq), number),
-    }
+    xi, v, a = p.rnea_inputs(dq, ddq)
+    m, d = arm.model, pin.Data(arm.model)
+    fast = {"rnea": lambda: pin.rnea(m, d, xi, v, a),
+            "ID": lambda: arm.inverse_dynamics(q, dq, ddq),
+            "B": lambda: arm.mass_matrix(q),
+            "FD": lambda: arm.forward_dynamics(q, dq, ddq)}
+    slow = {"crba": lambda: pin.crba(m, d, xi),
+            "dRNEA": lambda: pin.computeRNEADerivatives(m, d, xi, v, a),
+            "dID": lambda: arm.inverse_dynamics_derivatives(q, dq, ddq),
+            "dFD": lambda: arm.forward_dynamics_derivatives(q, dq, ddq)}
+    for fn in (*fast.values(), *slow.values()):
+        fn()  # load the kernels from the cache (or compile them) before timing
+    number = max(5, (300 if quick else 3000) // n)
+    rounds = 7 if quick else 25
+    out = interleaved(fast, number, rounds)
+    out.update(interleaved(slow, max(2, number // 8), rounds if n < 8 else max(5, rounds // 2)))
+    return out
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--segments", default="3,32")
     parser.add_argument("--quick", action="store_true", help="fewer calls per sample")
-    parser.add_argument("--segments", default="1,2,3,4,8,16,32")
     args = parser.parse_args()
     sizes = [int(s) for s in args.segments.split(",")]
-    head = (f"{'coords':>9} {'n':>3} {'ID us':>8} {'rnea us':>8} {'ID/rnea':>8} {'B us':>8} "
-            f"{'crba us':>8} {'B/crba':>7} {'C us':>8} {'C/(crba+cor)':>12} {'FD us':>8} "
-            f"{'FD/(rnea+crba)':>14}")
-    print(head)
-    for coordinates in ("phi_theta", "theta_xy"):
-        for n in sizes:
-            number = max(20, (200 if args.quick else 2000) // n)
-            r = bench(n, coordinates, number)
-            print(f"{coordinates:>9} {n:>3} {r['inverse_dynamics']:8.1f} {r['rnea']:8.1f} "
-                  f"{r['inverse_dynamics'] / r['rnea']:8.2f} {r['mass_matrix']:8.1f} "
-                  f"{r['crba']:8.1f} {r['mass_matrix'] / r['crba']:7.2f} "
-                  f"{r['coriolis_matrix']:8.1f} "
-                  f"{r['coriolis_matrix'] / (r['crba'] + r['coriolis_bare']):12.2f} "
-                  f"{r['forward_dynamics']:8.1f} "
-                  f"{r['forward_dynamics'] / (r['rnea'] + r['crba']):14.2f}")
+    res = {(c, n): bench(n, c, args.quick) for c in ("phi_theta", "theta_xy") for n in sizes}
+    print("min over rounds of batch means; ratios within this run\n")
+    print("| | phi_theta | theta_xy | target |\n|---|---|---|---|")
+    failed = 0
+    for n in sizes:
+        for label, num, den, targets in ROWS:
+            target = targets.get(n)
+            cells = []
+            for c in ("phi_theta", "theta_xy"):
+                r = res[(c, n)]
+                ratio = r[num] / sum(r[k] for k in den)
+                ok = target is None or ratio <= target
+                failed += not ok
+                cells.append(f"{ratio:.2f}x ({r[num]:.1f} us){'' if ok else ' MISSED'}")
+            tgt = f"<= {target}x" if target else "-"
+            print(f"| n = {n}: `{label}` | {cells[0]} | {cells[1]} | {tgt} |")
+    print("\nbare Pinocchio [us]: " + "; ".join(
+        f"{c} n={n}: rnea {r['rnea']:.1f}, crba {r['crba']:.1f}, "
+        f"computeRNEADerivatives {r['dRNEA']:.1f}" for (c, n), r in res.items()))
+    print("all targets met" if not failed else f"{failed} target(s) missed")
 
 
 if __name__ == "__main__":

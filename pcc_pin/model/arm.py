@@ -225,13 +225,19 @@ class SoftArm:
         e = self._engine
         e.touch()
         f = pin.computeGeneralizedGravity(self.model, self.data, e.xi)
-        return e.K.k_pullback(e.chart, q, f, e.W)
+        return e.pullback(q, f, e.W)
 
     def inverse_dynamics(self, q: object, dq: object, ddq: object) -> np.ndarray:
         """``B qdd + C qd + G`` in one RNEA on the augmented robot [N m]."""
         e = self._engine
-        q, dq, ddq = e.inputs(e.W, q, dq, ddq)
-        return e.K.k_pullback(e.chart, q, e.rnea(e.xi, e.v, e.a), e.W)
+        try:  # the hot path, inlined: a float64 vector of the right size goes straight in
+            e.k_inputs(e.chart, q, dq, ddq, e.W)
+        except (TypeError, ValueError):
+            q, dq, ddq = e.inputs(e.W, q, dq, ddq)  # converts, or raises a PccPinError
+        e.stamp += 1
+        out = np.empty(self.nq)
+        e.k_pullback(e.chart, q, e.pin_rnea(e.model, e.data, e.xi, e.v, e.a), e.W, out)
+        return out
 
     def stiffness_matrix(self) -> np.ndarray:
         """``K`` (constant), shape ``(2n, 2n)`` [N m / rad]."""
@@ -259,8 +265,18 @@ class SoftArm:
         (``docs/model.md``). Cholesky (LU if a pivot fails).
         """
         e = self._engine
-        q, dq, _ = e.inputs(e.W, q, dq, e.zero)
-        return e.forward(q, dq, tau_a, 0.0, e.W, (e.xi, e.v, e.a))[0]
+        try:  # the hot path, inlined (as inverse_dynamics)
+            e.k_inputs(e.chart, q, dq, e.zero, e.W)
+        except (TypeError, ValueError):
+            q, dq, _ = e.inputs(e.W, q, dq, e.zero)
+        f = e.pin_rnea(e.model, e.data, e.xi, e.v, e.a)
+        e.joint_jacobians(e.xi)
+        out = np.empty(self.nq * (self.nq + 3))
+        try:
+            e.e_forward(e.chart, q, dq, tau_a, f, e.J1, e.W, e.P, 0.0, out)
+        except (TypeError, ValueError):
+            return e.forward(q, dq, tau_a, 0.0, e.W, (e.xi, e.v, e.a))[0]  # converts/raises
+        return out[: self.nq]
 
     # -- derivatives ----------------------------------------------------------------------------
     def inverse_dynamics_derivatives(self, q: object, dq: object, ddq: object

@@ -107,6 +107,9 @@ class Engine:
         self.J1, self.tau = _flat(d.J), d.tau
         self.MT1, self.Rq1, self.Rv1, self.C1 = _flat(d.M), _flat(d.dtau_dq), _flat(d.dtau_dv), \
             _flat(d.C)
+        # the hot path's callables, bound once
+        self.k_inputs, self.k_pullback, self.e_forward = K.k_inputs, K.k_pullback, K.e_forward
+        self.pin_rnea = pin.rnea
         #: Counts the Pinocchio passes on :attr:`data`: a state whose ``computeJointJacobians``
         #: carries the current stamp may still read ``data.J`` and the joint placements.
         self.stamp = 0
@@ -198,18 +201,21 @@ class Engine:
     def forward(self, q: np.ndarray, dq: np.ndarray, tau: object, h: float, W: np.ndarray,
                 views: tuple[np.ndarray, ...]) -> tuple:
         """``(qdd, B, G, C dq + G, stamp)`` of (16) with implicit step ``h`` (W at
-        ``(q, dq, 0)``; ``kernels.e_forward``)."""
+        ``(q, dq, 0)``; ``kernels.e_forward``); the arrays are views of one fresh buffer."""
         xi, v, a = views
         f = pin.rnea(self.model, self.data, xi, v, a)
         stamp = self.joint_jacobians(xi)  # after the RNEA: data.J stays valid
+        m = self.m
+        out = np.empty(m * (m + 3))
         try:
-            out = self.K.e_forward(self.chart, q, dq, tau, f, self.J1, W, self.P, h)
+            self.e_forward(self.chart, q, dq, tau, f, self.J1, W, self.P, h, out)
         except TypeError:
-            out = self.K.e_forward(self.chart, q, dq, self.vector(tau, "tau_a"), f, self.J1,
-                                   W, self.P, float(h))
+            self.e_forward(self.chart, q, dq, self.vector(tau, "tau_a"), f, self.J1, W,
+                           self.P, float(h), out)
         except ValueError as exc:
             raise self.error(exc, ("q", "dq", "", "tau_a")) from None
-        return (*out, stamp)
+        return (out[:m], out[m: m + m * m].reshape(m, m), out[m + m * m: 2 * m + m * m],
+                out[2 * m + m * m:], stamp)
 
     def id_derivatives(self, q: object, dq: object, ddq: object
                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -267,7 +273,7 @@ class Engine:
         f = pin.rnea(self.model, self.data, self.xi, self.v, self.a)
         f -= pin.rnea(self.model0, self.data, self.xi, self.v2, self.a2)
         self.stamp += 1
-        return self.K.k_pullback(self.chart, q, f, self.W)
+        return self.pullback(q, f, self.W)
 
     def impedance(self, q: object, w: object, tau: object,
                   names: Sequence[str] = ("q", "dq", "tau_a")) -> tuple[np.ndarray, ...]:
@@ -285,6 +291,12 @@ class Engine:
         """``pin.rnea`` on :attr:`data` (a fresh array)."""
         self.stamp += 1
         return pin.rnea(self.model, self.data, xi, v, a)
+
+    def pullback(self, q: np.ndarray, f: np.ndarray, W: np.ndarray) -> np.ndarray:
+        """``Jm^T f`` (2n,) with the scalars of ``W`` (at ``q``)."""
+        out = np.empty(self.m)
+        self.k_pullback(self.chart, q, f, W, out)
+        return out
 
     def touch(self) -> None:
         """Note a Pinocchio pass on :attr:`data` made elsewhere (it invalidates ``data.J``)."""

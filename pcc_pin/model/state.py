@@ -125,8 +125,7 @@ class ArmState:
         h = self._c.get("rnea")
         if h is None:
             e = self._e
-            f = e.rnea(*self._views)
-            h = self._c["rnea"] = _frozen(e.K.k_pullback(e.chart, self._q, f, self._W))
+            h = self._c["rnea"] = _frozen(e.pullback(self._q, e.rnea(*self._views), self._W))
         return h  # type: ignore[return-value]
 
     def _mass(self) -> tuple[np.ndarray, np.ndarray]:
@@ -206,7 +205,7 @@ class ArmState:
         if not ddq.any():
             return self.h.copy()
         e.inputs(e.W, self._q, self._dq, ddq)
-        return e.K.k_pullback(e.chart, self._q, e.rnea(e.xi, e.v, e.a), e.W)
+        return e.pullback(self._q, e.rnea(e.xi, e.v, e.a), e.W)
 
     def forward_dynamics(self, tau_a: object, h: float = 0.0) -> np.ndarray:
         """``qdd`` of (16), with the chart's inertia floor; with ``h > 0`` [s] the implicit
@@ -339,8 +338,7 @@ class Point:
 
     def pullback(self, f: object) -> np.ndarray:
         s = self._s
-        f = np.ascontiguousarray(f, dtype=float)
-        return s._e.K.k_pullback(s._e.chart, s._q, f, s._W)
+        return s._e.pullback(s._q, np.ascontiguousarray(f, dtype=float), s._W)
 
     def jacobian(self) -> np.ndarray:
         return self._s.Jm.copy()

@@ -38,15 +38,14 @@ def k_inputs(chart, q, dq, ddq, W):
         xy_rnea_inputs(q, dq, ddq, W)
 
 
-@entry(_sig(_I, _V, _V, _V))
-def k_pullback(chart, q, f, W):
-    """``Jm^T f`` (2n,) from the scalars in ``W``."""
-    out = np.empty(q.size)
+@entry(_sig(_I, _V, _V, _V, _V))
+def k_pullback(chart, q, f, W, out):
+    """``out = Jm^T f`` (2n,) from the scalars in ``W`` (``out`` allocated by the caller: a
+    returned array costs more to hand back from compiled code)."""
     if chart == PHI_THETA:
         pt_pullback(f, W, out)
     else:
         xy_pullback(q, f, W, out)
-    return out
 
 
 @entry(_sig(_I, _V, _V, _V))
@@ -84,21 +83,28 @@ def e_coriolis(chart, q, dq, W, MT1, C1):
     return out
 
 
-@entry(_sig(_I, _V, _V, _V, _V, _V, _V, _V, _F))
-def e_forward(chart, q, dq, tau, f, J1, W, P, h):
-    """``(qdd, B, G, C qd + G)`` of (16) with an implicit step ``h`` [s]:
+@entry(_sig(_I, _V, _V, _V, _V, _V, _V, _V, _F, _V))
+def e_forward(chart, q, dq, tau, f, J1, W, P, h, out):
+    """``out = [qdd (2n) | B (4n^2, row-major) | G (2n) | C qd + G (2n)]`` of (16) with an
+    implicit step ``h`` [s]:
 
         (B + F + h D + h^2 K) qdd = A tau - (C qd + G) - K (q + h qd) - D qd
 
     (``F`` the chart's diagonal inertia floor ``P[2n:]``); ``h = 0`` is the forward dynamics,
     ``h > 0`` makes ``qd+ = qd + h qdd``, ``q+ = q + h qd+`` the backward-Euler step in the
     damping and springs (the MPC's model). ``f = RNEA(xi, Jm qd, dJm/dt qd)``, ``J1`` the
-    joint Jacobians at ``xi``. Cholesky; LU if a pivot fails.
+    joint Jacobians at ``xi``. Cholesky; LU if a pivot fails. (One output buffer: every
+    array argument or returned array costs ~0.1-0.2 us at the call.)
     """
     m = q.size
     _check(tau, m, 3)
-    B, G = e_mass(chart, q, J1, W)
-    hb = k_pullback(chart, q, f, W)
+    nv = J1.size // 6
+    B = out[m: m + m * m].reshape((m, m))
+    G = out[m + m * m: 2 * m + m * m]
+    hb = out[2 * m + m * m: 3 * m + m * m]
+    Jb = blocks(chart, q, q, q, W, q, 0)[0]
+    mass_from_jacobians(chart, J1.reshape((nv, 6)).T, W, Jb, B, G)
+    k_pullback(chart, q, f, W, hb)
     A, Dm, dAt, dDw, rhs = _impedance_all(chart, q, dq, tau, P)
     M = B.copy()
     for a in range(m):
@@ -106,7 +112,7 @@ def e_forward(chart, q, dq, tau, f, J1, W, P, h):
             M[a, b] += h * Dm[a, b]
         M[a, a] += P[m + a]
     _add_stiffness(chart, P, M, h * h)
-    qdd = np.empty((m, 1))
+    qdd = out[:m].reshape((m, 1))
     for a in range(m):
         qdd[a, 0] = rhs[a] - hb[a]
     if h != 0.0:  # - h K qd
@@ -115,7 +121,6 @@ def e_forward(chart, q, dq, tau, f, J1, W, P, h):
                 qdd[2 * i, 0] -= h * P[2 * i] * dq[2 * i]
             qdd[2 * i + 1, 0] -= h * P[2 * i] * dq[2 * i + 1]
     spd_solve(M, qdd)
-    return qdd[:, 0].copy(), B, G, hb
 
 
 @entry(_sig(_I, _V, _V, _V, _V, _V, _V, _V, _V))
