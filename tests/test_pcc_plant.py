@@ -33,7 +33,7 @@ def fixed_steps(arm: SoftArm, q, v, tau, h: float, T: float):
     """The bare scheme (no error control): ``ArmState.step`` at a fixed step."""
     out = []
     for _ in range(int(round(T / h))):
-        q, v, _ = arm.evaluate(q, v).step(tau, h)
+        q, v, *_ = arm.evaluate(q, v).step(tau, h)
         out.append((q, v))
     return out
 

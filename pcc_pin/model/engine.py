@@ -115,6 +115,9 @@ class Engine:
         self.stamp = 0
         self.W = self.new_work()
         self.xi, self.v, self.a = self.views(self.W)
+        m = self.m
+        self.plant_buffer = np.empty(3 * m * m + 3 * m)  # kernels.e_plant_jacobian's
+        self.plant_pivots = np.empty(m, dtype=np.int64)
         self.W2 = self.new_work()
         _, self.v2, self.a2 = self.views(self.W2)
 
@@ -239,27 +242,32 @@ class Engine:
 
     def plant_step(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray, h: float,
                    W: np.ndarray, views: tuple[np.ndarray, ...]
-                   ) -> tuple[np.ndarray, np.ndarray, float]:
-        """``(q+, v+, error estimate)``: one ROS2 step of ``h`` from ``(q, dq)`` (``W`` at
-        ``(q, dq, 0)``; ``kernels.e_plant_jacobian``, ``kernels.e_plant_finish``)."""
-        K = self.K
-        h = float(h)
+                   ) -> tuple[np.ndarray, np.ndarray, float, float]:
+        """``(q+, v+, error estimate, largest bend)``: one ROS2 step of ``h`` from
+        ``(q, dq)`` (``W`` at ``(q, dq, 0)``; ``kernels.e_plant_jacobian``,
+        ``kernels.e_plant_finish``; the error estimate is inf if the step is not finite)."""
+        K, m = self.K, self.m
         pin.computeRNEADerivatives(self.model, self.data, *views)
         self.stamp += 1
+        buf, piv = self.plant_buffer, self.plant_pivots
         try:
-            k1v, LU, piv, M, Q = K.e_plant_jacobian(self.chart, q, dq, tau, h, W, self.tau,
-                                                    self.Rq1, self.Rv1, self.MT1, self.P)
+            K.e_plant_jacobian(self.chart, q, dq, tau, h, W, self.tau, self.Rq1, self.Rv1,
+                               self.MT1, self.P, buf, piv)
         except ValueError as exc:
             raise self.error(exc, ("q", "dq", "", "tau_a")) from None
-        g = h * K.ROS2_GAMMA
-        v1 = dq + h * k1v
-        q1 = q + h * (dq + g * k1v)
+        o = 3 * m * m + m
+        q1, v1 = buf[o: o + m], buf[o + m: o + 2 * m]
         try:
-            self.inputs(self.W, q1, v1, self.zero)
-        except NonFiniteError:
-            return q1, v1, np.inf  # the caller sees the non-finite state
-        a1 = self.forward(q1, v1, tau, 0.0, self.W, (self.xi, self.v, self.a))[0]
-        return K.e_plant_finish(q, dq, k1v, v1, a1, h, LU, piv, M, Q)
+            self.k_inputs(self.chart, q1, v1, self.zero, self.W)
+        except ValueError:
+            return q1.copy(), v1.copy(), math.inf, math.nan  # not finite
+        f = self.pin_rnea(self.model, self.data, self.xi, self.v, self.a)
+        self.joint_jacobians(self.xi)
+        fd = np.empty(m * (m + 3))
+        self.e_forward(self.chart, q1, v1, tau, f, self.J1, self.W, self.P, 0.0, fd)
+        out = np.empty(2 * m + 2)
+        K.e_plant_finish(q, dq, fd[:m], h, buf, piv, out)
+        return out[:m], out[m: 2 * m], float(out[2 * m]), float(out[2 * m + 1])
 
     def feedforward(self, q: np.ndarray, dq: np.ndarray, dq_des: object, ddq_des: object
                     ) -> np.ndarray:

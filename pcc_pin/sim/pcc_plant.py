@@ -110,17 +110,14 @@ class PCCPlant:
         """``(q, v)`` after ``h``: one step, or two halves while its error estimate is above
         :data:`STEP_TOLERANCE` (at most :data:`MAX_HALVINGS` deep)."""
         try:
-            q1, v1, err = self.arm.evaluate(q, v).step(self.tau_a, h)
+            q1, v1, err, bend = self.arm.evaluate(q, v).step(self.tau_a, h)
         except NonFiniteError:
-            q1 = v1 = np.full(self.arm.nq, np.nan)
-            err = math.inf
-        finite = math.isfinite(q1.sum()) and math.isfinite(v1.sum())
-        bend = np.hypot(q1[0::2], q1[1::2]).max() if finite else 0.0
+            q1, v1, err, bend = q, v, math.inf, math.nan
         if bend >= 2 * math.pi:  # the map m jumps there (b changes sign): no model beyond
             raise DivergenceError(
                 f"PCCPlant: a segment bent by {bend:.2f} rad at t = {self.time:.4f} s, past "
                 "2 pi, where the PCC model degenerates: the moments held are too large")
-        if finite and (err <= STEP_TOLERANCE or depth >= MAX_HALVINGS):
+        if err <= STEP_TOLERANCE or (depth >= MAX_HALVINGS and err < math.inf):
             self.steps += 1
             return q1, v1
         if depth >= MAX_HALVINGS:

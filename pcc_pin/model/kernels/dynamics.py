@@ -9,7 +9,6 @@ import numpy as np
 
 from .blocks import blocks
 from .common import PHI_THETA, jit
-from .linalg import _left, _right
 from .scalars import xy_actuation_scalars
 
 
@@ -99,17 +98,36 @@ def id_derivatives(chart, q, dq, ddq, W, f, Rq, Rv, MT):
     m = q.size
     nv = f.size
     Jb, Jd, Vq, Aq, Ff = blocks(chart, q, dq, ddq, W, f, 1)
-    Zq, Zv, Zm = np.empty((m, nv)), np.empty((m, nv)), np.empty((m, nv))
-    _left(Jb, Rq, Zq)
-    _left(Jb, Rv, Zv)
-    _left(Jb, MT, Zm)
+    n, R = Jb.shape[0], Jb.shape[1]
+    Zq, Zv, Zm = np.zeros((m, nv)), np.zeros((m, nv)), np.zeros((m, nv))
+    for i in range(n):  # Z = Jm^T X, one contiguous row update per non-zero of Jm
+        for c in range(2):
+            a = 2 * i + c
+            for r in range(R):
+                w = Jb[i, r, c]
+                if w != 0.0:
+                    row = i * R + r
+                    for k in range(nv):
+                        Zq[a, k] += w * Rq[row, k]
+                        Zv[a, k] += w * Rv[row, k]
+                        Zm[a, k] += w * MT[row, k]
     Dq, Dv, B = np.empty((m, m)), np.empty((m, m)), np.empty((m, m))
-    _right(Zq, Jb, Dq, False)
-    _right(Zv, Vq, Dq, True)
-    _right(Zm, Aq, Dq, True)
-    _right(Zv, Jb, Dv, False)
-    _right(Zm, Jd + Vq, Dv, True)
-    _right(Zm, Jb, B, False)
+    for a in range(m):  # the right factors are block-diagonal too
+        for j in range(n):
+            for c in range(2):
+                xq = 0.0
+                xv = 0.0
+                xb = 0.0
+                for r in range(R):
+                    k = j * R + r
+                    zq, zv, zm = Zq[a, k], Zv[a, k], Zm[a, k]
+                    jb = Jb[j, r, c]
+                    xq += zq * jb + zv * Vq[j, r, c] + zm * Aq[j, r, c]
+                    xv += zv * jb + zm * (Jd[j, r, c] + Vq[j, r, c])
+                    xb += zm * jb
+                Dq[a, 2 * j + c] = xq
+                Dv[a, 2 * j + c] = xv
+                B[a, 2 * j + c] = xb
     for i in range(m // 2):
         for c in range(2):
             for d in range(2):

@@ -176,8 +176,8 @@ def e_forward_derivatives(chart, q, dq, qdd, tau, W, f, Rq1, Rv1, MT1, P, h):
 ROS2_GAMMA = 1.0 - 1.0 / math.sqrt(2.0)
 
 
-@entry(_sig(_I, _V, _V, _V, _F, _V, _V, _V, _V, _V, _V))
-def e_plant_jacobian(chart, q, v, tau, h, W, f, Rq1, Rv1, MT1, P):
+@entry(_sig(_I, _V, _V, _V, _F, _V, _V, _V, _V, _V, _V, _V, "int64[::1]"))
+def e_plant_jacobian(chart, q, v, tau, h, W, f, Rq1, Rv1, MT1, P, buf, piv):
     """The plant's step matrix and first stage (``PCCPlant``), after
     ``computeRNEADerivatives`` at ``(q, v, 0)`` (``f`` = its ``data.tau``, ``C v + G``).
 
@@ -191,10 +191,12 @@ def e_plant_jacobian(chart, q, v, tau, h, W, f, Rq1, Rv1, MT1, P):
         S k_v = M r_v - g h Q r_q,    k_q = r_q + g h k_v,    S = M + g h Pv + g^2 h^2 Q
 
     and for the first, ``r = f(y) = (v, a)``, ``M r_v = M a = A tau - C v - G - K q - D v``.
-    Returns ``(k1_v, LU of S, pivots, M, Q)``.
+    Writes ``buf = [LU of S | M | Q (each 4n^2, row-major) | k1_v | q1 | v1]`` (``y1 = y + h
+    k1``, where the second stage evaluates ``f``) and the pivots ``piv``.
     """
     m = q.size
     nv = f.size
+    mm = m * m
     _check(tau, m, 3)
     Dq, Dv, B = id_derivatives(chart, q, v, np.zeros(m), W, f, Rq1.reshape((nv, nv)),
                                Rv1.reshape((nv, nv)), MT1.reshape((nv, nv)))
@@ -205,36 +207,47 @@ def e_plant_jacobian(chart, q, v, tau, h, W, f, Rq1, Rv1, MT1, P):
         xy_pullback(q, f, W, hb)
     A, Dm, dAt, dDw, rhs = _impedance_all(chart, q, v, tau, P)
     gh = ROS2_GAMMA * h
-    Q = Dq
+    S = buf[:mm].reshape((m, m))
+    M = buf[mm: 2 * mm].reshape((m, m))
+    Q = buf[2 * mm: 3 * mm].reshape((m, m))
+    k1 = buf[3 * mm: 3 * mm + m].reshape((m, 1))
     for a in range(m):
-        B[a, a] += P[m + a]
         for b in range(m):
-            Q[a, b] += dDw[a, b] - dAt[a, b]
+            M[a, b] = B[a, b]
+            Q[a, b] = Dq[a, b] + dDw[a, b] - dAt[a, b]
+        M[a, a] += P[m + a]
     _add_stiffness(chart, P, Q, 1.0)
-    S = np.empty((m, m))
-    k1 = np.empty((m, 1))
     for a in range(m):
         acc = rhs[a] - hb[a]
         for b in range(m):
-            S[a, b] = B[a, b] + gh * (Dv[a, b] + Dm[a, b]) + gh * gh * Q[a, b]
+            S[a, b] = M[a, b] + gh * (Dv[a, b] + Dm[a, b]) + gh * gh * Q[a, b]
             acc -= gh * Q[a, b] * v[b]
         k1[a, 0] = acc
-    piv = np.empty(m, np.int64)
     lu_factor(S, piv)
     lu_apply(S, piv, k1)
-    return k1[:, 0].copy(), S, piv, B, Q
+    o = 3 * mm + m
+    for a in range(m):
+        buf[o + a] = q[a] + h * (v[a] + gh * k1[a, 0])
+        buf[o + m + a] = v[a] + h * k1[a, 0]
 
 
-@entry("(float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64, "
-       "float64[:, ::1], int64[::1], float64[:, ::1], float64[:, ::1])")
-def e_plant_finish(q, v, k1v, v1, a1, h, LU, piv, M, Q):
-    """``(q+, v+)`` of the two-stage Rosenbrock step (ROS2, Verwer et al. 1999; second order,
-    L-stable) from :func:`e_plant_jacobian`'s stage ``k1`` and the forward dynamics ``a1`` at
-    ``y1 = y + h k1`` (``v1`` its velocity): ``k2 = (I - g h J)^-1 (f(y1) - 2 k1)``,
-    ``y+ = y + h (3/2 k1 + 1/2 k2)``; also ``max |q+ - q_E|`` [rad], ``q_E = q + h k1q`` the
-    embedded first-order solution: the step's local error estimate in ``q``."""
+@entry("(float64[::1], float64[::1], float64[::1], float64, float64[::1], int64[::1], "
+       "float64[::1])")
+def e_plant_finish(q, v, a1, h, buf, piv, out):
+    """``out = [q+ | v+ | err | bend]`` of the two-stage Rosenbrock step (ROS2, Verwer et al.
+    1999; second order, L-stable) from :func:`e_plant_jacobian`'s ``buf`` and the forward
+    dynamics ``a1`` at ``y1``: ``k2 = (I - g h J)^-1 (f(y1) - 2 k1)``,
+    ``y+ = y + h (3/2 k1 + 1/2 k2)``. ``err = max |q+ - q_E|`` [rad], ``q_E = q + h k1q`` the
+    embedded first-order solution (the step's local error estimate; inf if ``y+`` is not
+    finite); ``bend``: the largest ``|(theta_x, theta_y)|`` of ``q+`` [rad] (theta_xy)."""
     m = q.size
+    mm = m * m
     gh = ROS2_GAMMA * h
+    LU = buf[:mm].reshape((m, m))
+    M = buf[mm: 2 * mm].reshape((m, m))
+    Q = buf[2 * mm: 3 * mm].reshape((m, m))
+    k1v = buf[3 * mm: 3 * mm + m]
+    v1 = buf[3 * mm + 2 * m: 3 * mm + 3 * m]
     k1q = np.empty(m)
     rq = np.empty(m)
     rv = np.empty(m)
@@ -247,14 +260,19 @@ def e_plant_finish(q, v, k1v, v1, a1, h, LU, piv, M, Q):
         for b in range(m):
             k2[a, 0] += M[a, b] * rv[b] - gh * Q[a, b] * rq[b]
     lu_apply(LU, piv, k2)
-    qn, vn = np.empty(m), np.empty(m)
     err = 0.0
+    total = 0.0
     for a in range(m):
         k2q = rq[a] + gh * k2[a, 0]
-        qn[a] = q[a] + h * (1.5 * k1q[a] + 0.5 * k2q)
-        vn[a] = v[a] + h * (1.5 * k1v[a] + 0.5 * k2[a, 0])
+        out[a] = q[a] + h * (1.5 * k1q[a] + 0.5 * k2q)
+        out[m + a] = v[a] + h * (1.5 * k1v[a] + 0.5 * k2[a, 0])
+        total += out[a] + out[m + a]
         err = max(err, abs(0.5 * h * (k1q[a] + k2q)))
-    return qn, vn, err
+    bend = 0.0
+    for i in range(m // 2):
+        bend = max(bend, math.sqrt(out[2 * i] ** 2 + out[2 * i + 1] ** 2))
+    out[2 * m] = err if math.isfinite(total) else math.inf
+    out[2 * m + 1] = bend
 
 
 @entry(_sig(_I, _V, _V, _V, _V))
