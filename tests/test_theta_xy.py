@@ -506,3 +506,17 @@ def test_one_naming_rule_for_estimates_and_the_controller():
     assert plain[1] == pytest.approx(-0.05)
     with pytest.raises(ParameterError, match="coordinates must be one of"):
         get_chart("polar")
+
+
+def test_the_scalar_naming_rule_matches_the_vectorised_one():
+    """``rename``'s per-tick scalar path and ``nearest_names`` pick the same names."""
+    from pcc_pin.model.conversions import nearest_names, rename
+
+    for _ in range(200):
+        q, dq, ref = (RNG.uniform(-7, 7, 6) for _ in range(3))
+        q[RNG.integers(0, 3) * 2 + 1] = RNG.choice([0.0, 1e-12, 0.05])
+        got_q, got_dq = rename(q, dq, ref)
+        phi, theta, flip = nearest_names(q[0::2], q[1::2], ref[0::2], ref[1::2])
+        assert np.array_equal(got_q[0::2], phi) and np.array_equal(got_q[1::2], theta)
+        assert np.array_equal(got_dq[1::2], np.where(flip, -dq[1::2], dq[1::2]))
+        assert np.array_equal(got_dq[0::2], dq[0::2])

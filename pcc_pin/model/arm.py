@@ -107,12 +107,16 @@ class SoftArm:
         self._tip_frame = self.model.getFrameId(f"S{n}")
         self._K = _block_diag(self.chart.stiffness_blocks(self.stiffnesses.tolist()))
         self._K_frozen = self._K.copy()
-        self._K_frozen.flags.writeable = False
+        self._K_frozen.setflags(write=False)
         self._engine = Engine(self.chart.kernel_id, self.model, self.lengths, self.masses,
                               self.gravity_vector, self.stiffnesses, self.dampings,
                               self.chart.inertia_floor(self.masses, self.lengths),
                               self._tip_frame)
         self.data: pin.Data = self._engine.data
+        self._D_frozen: np.ndarray | None = None
+        if self.chart.constant_damping:
+            self._D_frozen = self.damping_matrix(np.zeros(self.nq)).copy()
+            self._D_frozen.setflags(write=False)
 
     def _check_memory(self) -> None:
         """Refuse an arm whose ``pin.Data`` would not fit (before allocating anything)."""

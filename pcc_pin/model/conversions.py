@@ -79,8 +79,33 @@ def nearest_names(phi: np.ndarray, theta: np.ndarray, ref_phi: np.ndarray,
     return out_phi, np.where(flip, -theta, theta), flip & ~straight
 
 
+def _nearest_name(phi: float, theta: float, ref_phi: float, ref_theta: float
+                  ) -> tuple[float, float, bool]:
+    """:func:`nearest_names` of one segment, in plain floats (the controller's per-tick
+    call: numpy's per-call overhead made the vectorised rule ~30 us at three segments)."""
+    two_pi = 2.0 * math.pi
+    p1 = phi + two_pi * math.floor((ref_phi - phi) / two_pi + 0.5)
+    p2 = phi + math.pi
+    p2 = p2 + two_pi * math.floor((ref_phi - p2) / two_pi + 0.5)
+    w = max(abs(theta), abs(ref_theta)) ** 2
+    flip = (theta + ref_theta) ** 2 + w * (p2 - ref_phi) ** 2 < \
+        (theta - ref_theta) ** 2 + w * (p1 - ref_phi) ** 2
+    if abs(theta) < STRAIGHT_BELOW:
+        return ref_phi, -theta if flip else theta, False
+    return (p2, -theta, True) if flip else (p1, theta, False)
+
+
 def rename(q: object, dq: object, reference: object) -> tuple[np.ndarray, np.ndarray]:
     """``(q, dq)`` in ``(phi, theta)`` under the names nearest ``reference`` (same shape)."""
+    if type(q) is np.ndarray and q.ndim == 1 and type(dq) is np.ndarray and \
+            type(reference) is np.ndarray and q.shape == dq.shape == reference.shape and \
+            q.size % 2 == 0 and math.isfinite(float(q.sum() + dq.sum() + reference.sum())):
+        ql, dql, rl = q.tolist(), dq.tolist(), reference.tolist()  # one arm: plain floats
+        for i in range(0, len(ql), 2):
+            ql[i], ql[i + 1], flip = _nearest_name(ql[i], ql[i + 1], rl[i], rl[i + 1])
+            if flip:
+                dql[i + 1] = -dql[i + 1]
+        return np.array(ql), np.array(dql)
     qa = _check(q, "q")
     dqa = _check(dq, "dq", qa.shape)
     ref = _check(reference, "reference", qa.shape)

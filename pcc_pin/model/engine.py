@@ -272,12 +272,14 @@ class Engine:
     def feedforward(self, q: np.ndarray, dq: np.ndarray, dq_des: object, ddq_des: object
                     ) -> np.ndarray:
         """``B qdd_d + C(q, dq) qd_d + G`` by polarisation (``SoftArm.feedforward``)."""
-        dq_des, ddq_des = self.vector(dq_des, "dq_des"), self.vector(ddq_des, "ddq_des")
+        names = ("q", "dq_des", "ddq_des")
         try:
-            self.K.k_inputs(self.chart, q, 0.5 * (dq + dq_des), ddq_des, self.W)
+            self.K.k_feedforward_inputs(self.chart, q, dq, dq_des, ddq_des, self.W, self.W2)
+        except TypeError:
+            dq_des, ddq_des = self.convert(names[1:], (dq_des, ddq_des))
+            self.K.k_feedforward_inputs(self.chart, q, dq, dq_des, ddq_des, self.W, self.W2)
         except ValueError as exc:
-            raise self.error(exc, ("q", "dq_des", "ddq_des")) from None
-        self.K.k_inputs(self.chart, q, 0.5 * (dq - dq_des), self.zero, self.W2)
+            raise self.error(exc, names) from None
         f = pin.rnea(self.model, self.data, self.xi, self.v, self.a)
         f -= pin.rnea(self.model0, self.data, self.xi, self.v2, self.a2)
         self.stamp += 1
@@ -285,15 +287,19 @@ class Engine:
 
     def impedance(self, q: object, w: object, tau: object,
                   names: Sequence[str] = ("q", "dq", "tau_a")) -> tuple[np.ndarray, ...]:
-        """``(A, D, d(A tau)/dq, d(D w)/dq, A tau - K q - D w)`` (``kernels.impedance``)."""
+        """``(A, D, d(A tau)/dq, d(D w)/dq, A tau - K q - D w)`` (``kernels.impedance``):
+        views of one fresh buffer."""
+        m = self.m
+        out = np.empty(4 * m * m + m)
         try:
-            return self.K.e_impedance(self.chart, q, w, tau, self.P)
+            self.K.e_impedance(self.chart, q, w, tau, self.P, out)
         except TypeError:
-            pass
+            q, w, tau = self.convert(names, (q, w, tau))
+            self.K.e_impedance(self.chart, q, w, tau, self.P, out)
         except ValueError as exc:
             raise self.error(exc, (names[0], names[1], "", names[2])) from None
-        q, w, tau = self.convert(names, (q, w, tau))
-        return self.K.e_impedance(self.chart, q, w, tau, self.P)
+        M = out[: 4 * m * m].reshape(4, m, m)
+        return M[0], M[1], M[2], M[3], out[4 * m * m:]
 
     def rnea(self, xi: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
         """``pin.rnea`` on :attr:`data` (a fresh array)."""

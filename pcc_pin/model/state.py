@@ -26,7 +26,7 @@ if TYPE_CHECKING:
 
 
 def _frozen(a: np.ndarray) -> np.ndarray:
-    a.flags.writeable = False
+    a.setflags(write=False)  # (cheaper than a.flags.writeable = False)
     return a
 
 
@@ -180,8 +180,9 @@ class ArmState:
 
     @property
     def D(self) -> np.ndarray:
-        """``D(q)`` [N m s/rad] (eq. 14)."""
-        return self._impedance()[1]
+        """``D(q)`` [N m s/rad] (eq. 14; the arm's constant one where the chart's is)."""
+        D = self.arm._D_frozen
+        return self._impedance()[1] if D is None else D
 
     def damping_derivative(self) -> np.ndarray:
         """``d(D(q) qd)/dq`` [N m s/rad^2] (zero in theta_xy)."""
@@ -195,8 +196,12 @@ class ArmState:
         """``tau_a`` with ``A(q) tau_a = u`` [N m]; ``eps`` damps phi_theta's ``1/sin(theta)``
         (``kernels.e_solve_actuation``; theta_xy's inverse is exact below theta = pi)."""
         e = self._e
-        return e.K.e_solve_actuation(e.chart, self._q, e.vector(u, "u", check=True),
-                                     float(eps))
+        try:
+            return e.K.e_solve_actuation(e.chart, self._q, u, eps)
+        except TypeError:
+            return e.K.e_solve_actuation(e.chart, self._q, e.vector(u, "u"), float(eps))
+        except ValueError as exc:
+            raise e.error(exc, ("q", "", "", "u")) from None
 
     def inverse_dynamics(self, ddq: object) -> np.ndarray:
         """``B qdd + C qd + G`` [N m] (one RNEA; ``h`` if ``qdd`` is zero)."""

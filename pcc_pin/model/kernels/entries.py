@@ -9,7 +9,7 @@ import numpy as np
 
 from .blocks import blocks
 from .common import NS, PHI_THETA, ROWS, _check, entry
-from .dynamics import _add_stiffness, _impedance_all, id_derivatives
+from .dynamics import _add_stiffness, _impedance_all, id_derivatives, impedance
 from .linalg import _dense, _left, _right, lu_apply, lu_factor, mass_from_jacobians, spd_solve
 from .maps import pt_pullback, pt_rnea_inputs, xy_pullback, xy_rnea_inputs
 from .scalars import pt_shapes, xy_actuation_scalars, xy_segment
@@ -275,14 +275,38 @@ def e_plant_finish(q, v, a1, h, buf, piv, out):
     out[2 * m + 1] = bend
 
 
-@entry(_sig(_I, _V, _V, _V, _V))
-def e_impedance(chart, q, w, tau, P):
-    """``(A, D, d(A tau)/dq, d(D w)/dq)``, each (2n, 2n), and ``A tau - K q - D w``."""
+@entry(_sig(_I, _V, _V, _V, _V, _V))
+def e_impedance(chart, q, w, tau, P, out):
+    """``out = [A | D | d(A tau)/dq | d(D w)/dq (each (2n, 2n), row-major) | A tau - K q - D w]``
+    (:func:`~.dynamics.impedance`)."""
     m = q.size
+    mm = m * m
     _check(q, m, 0)
     _check(w, m, 1)
     _check(tau, m, 3)
-    return _impedance_all(chart, q, w, tau, P)
+    out[: 4 * mm] = 0.0
+    impedance(chart, q, w, tau, P, out[:mm].reshape((m, m)), out[mm: 2 * mm].reshape((m, m)),
+              out[2 * mm: 3 * mm].reshape((m, m)), out[3 * mm: 4 * mm].reshape((m, m)),
+              out[4 * mm:])
+
+
+@entry(_sig(_I, _V, _V, _V, _V, _V, _V))
+def k_feedforward_inputs(chart, q, dq, dq_des, ddq_des, W, W2):
+    """The inputs of the feed-forward's two RNEAs (``SoftArm.feedforward``): ``W`` at
+    ``(q, (qd + qd_d)/2, qdd_d)``, ``W2`` at ``(q, (qd - qd_d)/2, 0)``."""
+    m = q.size
+    _check(dq_des, m, 1)
+    _check(ddq_des, m, 2)
+    plus, minus = np.empty(m), np.empty(m)
+    for k in range(m):
+        plus[k] = 0.5 * (dq[k] + dq_des[k])
+        minus[k] = 0.5 * (dq[k] - dq_des[k])
+    if chart == PHI_THETA:
+        pt_rnea_inputs(q, plus, ddq_des, W)
+        pt_rnea_inputs(q, minus, np.zeros(m), W2)
+    else:
+        xy_rnea_inputs(q, plus, ddq_des, W)
+        xy_rnea_inputs(q, minus, np.zeros(m), W2)
 
 
 @entry(_sig(_I, _V))
