@@ -58,6 +58,25 @@ def test_state_equals_the_one_shot_methods(coordinates):
         assert name in s.computed
 
 
+@pytest.mark.parametrize("coordinates", ["phi_theta", "theta_xy"])
+def test_tip_and_its_jacobian_against_the_arcs(coordinates):
+    """``tip`` and ``J`` (read off the joint Jacobians) against the closed-form arcs of
+    ``arm.frames`` and their central differences; ``tip_bias`` against the second
+    difference of the tip along ``q + t qd``."""
+    arm = make_arm(coordinates)
+    q, dq = RNG.uniform(-1, 1, 6), RNG.uniform(-1, 1, 6)
+    if coordinates == "phi_theta":
+        q[1::2] = np.sign(q[1::2]) * np.maximum(np.abs(q[1::2]), 0.2)
+    s = arm.evaluate(q, dq)
+    assert np.abs(s.tip - arm.frames(q)[-1][:3, 3]).max() < 1e-14
+    h = 1e-6
+    J = np.column_stack([(arm.tip(q + h * e) - arm.tip(q - h * e)) / (2 * h) for e in np.eye(6)])
+    assert np.abs(s.J - J).max() < 1e-8
+    h = 1e-4
+    acc = (arm.tip(q + h * dq) - 2 * arm.tip(q) + arm.tip(q - h * dq)) / h ** 2
+    assert np.abs(s.tip_bias - acc).max() < 1e-6 * max(1.0, np.abs(acc).max())
+
+
 def test_lazy_and_once():
     """``J`` and ``tip`` after ``B`` reuse its joint Jacobians; nothing runs twice."""
     arm = make_arm("theta_xy")
@@ -71,8 +90,8 @@ def test_lazy_and_once():
     assert s.J is J and s.tip is tip
     h = s.h
     assert s.h is h
-    assert s.computed == ("map", "mass", "jacobians", "tip", "rnea")
-    assert "jacobians" in repr(s)
+    assert s.computed == ("map", "mass", "tip", "rnea")
+    assert "tip" in repr(s)
 
 
 def test_states_of_one_arm_interleave():

@@ -316,9 +316,10 @@ class Engine:
         """Note a Pinocchio pass on :attr:`data` made elsewhere (it invalidates ``data.J``)."""
         self.stamp += 1
 
-    def tip_jacobian(self) -> tuple[np.ndarray, np.ndarray]:
-        """``(p, J_xi)``: tip position and its (3, nv) linear Jacobian from the last
-        :meth:`joint_jacobians` (the caller checks the stamp)."""
-        J = pin.getFrameJacobian(self.model, self.data, self.tip_frame, pin.LOCAL_WORLD_ALIGNED)
-        p = pin.updateFramePlacement(self.model, self.data, self.tip_frame).translation
-        return p.copy(), J[:3]
+    def tip_jacobian(self, q: np.ndarray, W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(p, J)``: tip position [m] and its (3, 2n) linear Jacobian from the last
+        :meth:`joint_jacobians` (the caller checks the stamp; ``W`` at ``q``)."""
+        m = self.m
+        out = np.empty(3 + 3 * m)
+        self.K.e_tip(self.chart, q, self.J1, W, out)
+        return out[:3], out[3:].reshape(3, m)

@@ -285,8 +285,8 @@ class ArmState:
             e = self._e
             if self._stamp != e.stamp:
                 self._stamp = e.joint_jacobians(self._views[0])
-            p, Jx = e.tip_jacobian()
-            out = self._c["tip"] = (_frozen(p), _frozen(Jx @ self.Jm))
+            p, J = e.tip_jacobian(self._q, self._W)
+            out = self._c["tip"] = (_frozen(p), _frozen(J))
         return out  # type: ignore[return-value]
 
     @property

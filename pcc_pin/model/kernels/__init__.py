@@ -133,6 +133,7 @@ from .entries import (  # noqa: E402
     e_plant_jacobian,
     e_shapes,
     e_solve_actuation,
+    e_tip,
     k_feedforward_inputs,
     k_inputs,
     k_pullback,
@@ -142,5 +143,5 @@ from .tables import PT_BELOW, XY_BELOW  # noqa: E402
 __all__ = ["NQX", "NS", "PHI_THETA", "PT_BELOW", "ROS2_GAMMA", "ROWS", "THETA_XY", "XY_BELOW",
            "e_actuation_blocks", "e_coriolis", "e_forward", "e_forward_derivatives",
            "e_id_derivatives", "e_impedance", "e_jacobians", "e_mass", "e_plant_finish",
-           "e_plant_jacobian", "e_shapes", "e_solve_actuation", "k_feedforward_inputs",
+           "e_plant_jacobian", "e_shapes", "e_solve_actuation", "e_tip", "k_feedforward_inputs",
            "k_inputs", "k_pullback", "offsets", "package_stamp"]

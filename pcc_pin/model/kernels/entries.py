@@ -8,7 +8,7 @@ import math
 import numpy as np
 
 from .blocks import blocks
-from .common import NS, PHI_THETA, ROWS, _check, entry
+from .common import NS, PHI_THETA, ROWS, THETA_XY, _check, entry
 from .dynamics import _add_stiffness, _impedance_all, id_derivatives, impedance
 from .linalg import _dense, _left, _right, lu_apply, lu_factor, mass_from_jacobians, spd_solve
 from .maps import pt_pullback, pt_rnea_inputs, xy_pullback, xy_rnea_inputs
@@ -365,3 +365,58 @@ def e_shapes(chart, theta):
     else:
         xy_segment(theta * theta, out, 0)
     return out
+
+
+@entry(_sig(_I, _V, _V, _V, _V))
+def e_tip(chart, q, J1, W, out):
+    """``out = [p (3) | J (3, 2n), row-major]``: the tip ``S_n``'s world position and its
+    linear Jacobian ``J = sum_r (v_O,r + omega_r x p) Jm[r, :]`` from the flat view of the
+    joint Jacobians (``data.J``; every row moves the tip). ``p`` is read off ``J``: a joint
+    column through ``p`` has ``v_O = p x omega``; the last joint(s) pass through the tip
+    (theta_xy's ``s3``, orthonormal axes: ``p = (1/2) sum_c omega_c x v_O,c``; phi_theta's
+    joints 9 and 10, orthogonal unit axes ``y, z``: ``p = z x v_z + ((y x v_y) . z) z``)."""
+    n = q.size // 2
+    R = ROWS[chart]
+    nv = R * n
+    J = J1.reshape((nv, 6)).T
+    Jb = blocks(chart, q, q, q, W, q, 0)[0]
+    o = (n - 1) * R
+    px = 0.0
+    py = 0.0
+    pz = 0.0
+    if chart == THETA_XY:
+        for c in range(o + 8, o + 11):
+            vx, vy, vz, wx, wy, wz = J[0, c], J[1, c], J[2, c], J[3, c], J[4, c], J[5, c]
+            px += 0.5 * (wy * vz - wz * vy)
+            py += 0.5 * (wz * vx - wx * vz)
+            pz += 0.5 * (wx * vy - wy * vx)
+    else:
+        a, b = o + 9, o + 8
+        zx, zy, zz = J[3, a], J[4, a], J[5, a]
+        vx, vy, vz = J[0, a], J[1, a], J[2, a]
+        yx, yy, yz = J[3, b], J[4, b], J[5, b]
+        ux, uy, uz = J[0, b], J[1, b], J[2, b]
+        s = (yy * uz - yz * uy) * zx + (yz * ux - yx * uz) * zy + (yx * uy - yy * ux) * zz
+        px = zy * vz - zz * vy + s * zx
+        py = zz * vx - zx * vz + s * zy
+        pz = zx * vy - zy * vx + s * zz
+    out[0], out[1], out[2] = px, py, pz
+    m = 2 * n
+    T = out[3:].reshape((3, m))
+    T[:, :] = 0.0
+    for j in range(n):
+        for r in range(R):
+            j0, j1 = Jb[j, r, 0], Jb[j, r, 1]
+            if j0 == 0.0 and j1 == 0.0:
+                continue
+            k = j * R + r
+            wx, wy, wz = J[3, k], J[4, k], J[5, k]
+            lx = J[0, k] + wy * pz - wz * py
+            ly = J[1, k] + wz * px - wx * pz
+            lz = J[2, k] + wx * py - wy * px
+            T[0, 2 * j] += lx * j0
+            T[0, 2 * j + 1] += lx * j1
+            T[1, 2 * j] += ly * j0
+            T[1, 2 * j + 1] += ly * j1
+            T[2, 2 * j] += lz * j0
+            T[2, 2 * j + 1] += lz * j1
