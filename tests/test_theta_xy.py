@@ -460,26 +460,29 @@ def test_segment_functions_against_high_precision():
         s1, s3 = sp.sin(a) / t, (1 - sp.cos(a)) / t**2
         s2 = (sp.diff(f, t) * t + f - sp.sin(a) / t) / t**2
         exprs.update({f"qv{tag}": sp.sin(a / 2) / t, f"qs{tag}": sp.cos(a / 2),
-                      f"s1{tag}": s1, f"s2{tag}": s2, f"s3{tag}": s3,
-                      f"d1{tag}": sp.diff(s1, t) / t, f"d2{tag}": sp.diff(s2, t) / t,
-                      f"d3{tag}": sp.diff(s3, t) / t})
+                      f"s1{tag}": s1, f"s2{tag}": s2, f"s3{tag}": s3})
+        for k, sk in (("1", s1), ("2", s2), ("3", s3)):
+            dk = sp.diff(sk, t) / t
+            exprs.update({f"d{k}{tag}": dk, f"dd{k}{tag}": sp.diff(dk, t) / t})
     beta = sp.sin(t / 2) / t * sp.sqrt(1 + u**2)
     c = sp.diff(beta, t) / t
-    exprs.update({"beta": beta, "c": c, "e": sp.diff(c, t) / t})
+    e = sp.diff(c, t) / t
+    exprs.update({"beta": beta, "c": c, "e": e, "h": sp.diff(e, t) / t})
     fns = [sp.lambdify(t, exprs[k], "mpmath") for k in FUNCTION_NAMES]
     worst = 0.0
-    grid = [0.0, 1e-8, 1e-3, 0.3, 0.999, 1.0, 1.5, 2.4999, 2.5, 2.7, 3.0]
-    grid += RNG.uniform(0.0, 3.0, 20).tolist()
+    grid = [0.0, 1e-8, 1e-3, 0.3, 0.999, 1.0, 1.5, 2.5, 2.9999999, 3.0, 3.0000001, 3.5]
+    grid += RNG.uniform(0.0, 3.5, 12).tolist()
     for th in grid:
         x = th if th > 0 else 1e-30  # the limit at 0
-        mp.mp.dps = 60 + int(7 * max(0.0, -math.log10(x)))  # beat the closed forms' cancellation
+        mp.mp.dps = 60 + int(9 * max(0.0, -math.log10(x)))  # beat the closed forms' cancel
         got = segment_functions(th)
         assert segment_functions(-th) == got  # even
         for k, g, fn in zip(FUNCTION_NAMES, got, fns):
             ref = fn(mp.mpf(x))
             err = float(abs((g - ref) / ref))
             worst = max(worst, err)
-            assert err < 1e-13, (th, k, err)
+            # the third-derivative scalars (dd_k, h) lose a little more in the closed forms
+            assert err < (3e-13 if k.startswith("dd") or k == "h" else 1e-13), (th, k, err)
     print(f"worst relative error {worst:.1e}")
 
 
@@ -503,3 +506,17 @@ def test_one_naming_rule_for_estimates_and_the_controller():
     assert plain[1] == pytest.approx(-0.05)
     with pytest.raises(ParameterError, match="coordinates must be one of"):
         get_chart("polar")
+
+
+def test_the_scalar_naming_rule_matches_the_vectorised_one():
+    """``rename``'s per-tick scalar path and ``nearest_names`` pick the same names."""
+    from pcc_pin.model.conversions import nearest_names, rename
+
+    for _ in range(200):
+        q, dq, ref = (RNG.uniform(-7, 7, 6) for _ in range(3))
+        q[RNG.integers(0, 3) * 2 + 1] = RNG.choice([0.0, 1e-12, 0.05])
+        got_q, got_dq = rename(q, dq, ref)
+        phi, theta, flip = nearest_names(q[0::2], q[1::2], ref[0::2], ref[1::2])
+        assert np.array_equal(got_q[0::2], phi) and np.array_equal(got_q[1::2], theta)
+        assert np.array_equal(got_dq[1::2], np.where(flip, -dq[1::2], dq[1::2]))
+        assert np.array_equal(got_dq[0::2], dq[0::2])

@@ -1,0 +1,422 @@
+"""The entry points, with explicit signatures (package docstring): what the front end
+(:mod:`pcc_pin.model.engine`) calls."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .blocks import blocks
+from .common import NS, PHI_THETA, ROWS, THETA_XY, _check, entry
+from .dynamics import _add_stiffness, _impedance_all, id_derivatives, impedance
+from .linalg import _dense, _left, _right, lu_apply, lu_factor, mass_from_jacobians, spd_solve
+from .maps import pt_pullback, pt_rnea_inputs, xy_pullback, xy_rnea_inputs
+from .scalars import pt_shapes, xy_actuation_scalars, xy_segment
+
+# ----------------------------------------------------------------------------- entry points
+_V = "float64[::1]"
+_I = "int64"
+_F = "float64"
+
+
+def _sig(*args: str) -> str:
+    return "(" + ", ".join(args) + ")"
+
+
+@entry(_sig(_I, _V, _V, _V, _V))
+def k_inputs(chart, q, dq, ddq, W):
+    """Scalars and ``(xi, v, a)`` at ``(q, qd, qdd)`` into ``W`` (sizes and finiteness
+    checked: ``ValueError`` of slots 0-2)."""
+    m = 2 * int(W[W.size - 1])
+    _check(q, m, 0)
+    _check(dq, m, 1)
+    _check(ddq, m, 2)
+    if chart == PHI_THETA:
+        pt_rnea_inputs(q, dq, ddq, W)
+    else:
+        xy_rnea_inputs(q, dq, ddq, W)
+
+
+@entry(_sig(_I, _V, _V, _V, _V))
+def k_pullback(chart, q, f, W, out):
+    """``out = Jm^T f`` (2n,) from the scalars in ``W`` (``out`` allocated by the caller: a
+    returned array costs more to hand back from compiled code)."""
+    if chart == PHI_THETA:
+        pt_pullback(f, W, out)
+    else:
+        xy_pullback(q, f, W, out)
+
+
+@entry(_sig(_I, _V, _V, _V))
+def e_mass(chart, q, J1, W):
+    """``(B, G)`` from the flat view ``J1 = data.J.T.ravel()`` of the joint Jacobians."""
+    m = q.size
+    nv = J1.size // 6
+    Jb = blocks(chart, q, q, q, W, q, 0)[0]
+    B, G = np.empty((m, m)), np.empty(m)
+    mass_from_jacobians(chart, J1.reshape((nv, 6)).T, W, Jb, B, G)
+    return B, G
+
+
+@entry(_sig(_I, _V, _V, _V))
+def e_jacobians(chart, q, dq, W):
+    """Dense ``(Jm, dJm/dt)`` (nv, 2n) at the scalars in ``W`` and velocity ``dq``."""
+    Jb, Jd, _, _, _ = blocks(chart, q, dq, dq, W, np.zeros(ROWS[chart] * (q.size // 2)), 1)
+    return _dense(Jb), _dense(Jd)
+
+
+@entry(_sig(_I, _V, _V, _V, _V, _V))
+def e_coriolis(chart, q, dq, W, MT1, C1):
+    """``C = Jm^T (M dJm/dt + C_xi Jm)`` from flat views of ``data.M.T`` and ``data.C``
+    (column-major, so ``C1`` reads ``C_xi^T`` by rows)."""
+    m = q.size
+    nv = ROWS[chart] * (m // 2)
+    Jb, Jd, _, _, _ = blocks(chart, q, dq, dq, W, np.zeros(nv), 1)
+    Cx = C1.reshape((nv, nv)).T
+    Z = np.empty((m, nv))
+    out = np.empty((m, m))
+    _left(Jb, MT1.reshape((nv, nv)), Z)
+    _right(Z, Jd, out, False)
+    _left(Jb, Cx.copy(), Z)
+    _right(Z, Jb, out, True)
+    return out
+
+
+@entry(_sig(_I, _V, _V, _V, _V, _V, _V, _V, _F, _V))
+def e_forward(chart, q, dq, tau, f, J1, W, P, h, out):
+    """``out = [qdd (2n) | B (4n^2, row-major) | G (2n) | C qd + G (2n)]`` of (16) with an
+    implicit step ``h`` [s]:
+
+        (B + F + h D + h^2 K) qdd = A tau - (C qd + G) - K (q + h qd) - D qd
+
+    (``F`` the chart's diagonal inertia floor ``P[2n:]``); ``h = 0`` is the forward dynamics,
+    ``h > 0`` makes ``qd+ = qd + h qdd``, ``q+ = q + h qd+`` the backward-Euler step in the
+    damping and springs (the MPC's model). ``f = RNEA(xi, Jm qd, dJm/dt qd)``, ``J1`` the
+    joint Jacobians at ``xi``. Cholesky; LU if a pivot fails. (One output buffer: every
+    array argument or returned array costs ~0.1-0.2 us at the call.)
+    """
+    m = q.size
+    _check(tau, m, 3)
+    nv = J1.size // 6
+    B = out[m: m + m * m].reshape((m, m))
+    G = out[m + m * m: 2 * m + m * m]
+    hb = out[2 * m + m * m: 3 * m + m * m]
+    Jb = blocks(chart, q, q, q, W, q, 0)[0]
+    mass_from_jacobians(chart, J1.reshape((nv, 6)).T, W, Jb, B, G)
+    k_pullback(chart, q, f, W, hb)
+    A, Dm, dAt, dDw, rhs = _impedance_all(chart, q, dq, tau, P)
+    M = B.copy()
+    for a in range(m):
+        for b in range(m):
+            M[a, b] += h * Dm[a, b]
+        M[a, a] += P[m + a]
+    _add_stiffness(chart, P, M, h * h)
+    qdd = out[:m].reshape((m, 1))
+    for a in range(m):
+        qdd[a, 0] = rhs[a] - hb[a]
+    if h != 0.0:  # - h K qd
+        for i in range(m // 2):
+            if chart != PHI_THETA:
+                qdd[2 * i, 0] -= h * P[2 * i] * dq[2 * i]
+            qdd[2 * i + 1, 0] -= h * P[2 * i] * dq[2 * i + 1]
+    spd_solve(M, qdd)
+
+
+@entry(_sig(_I, _V, _V, _V, _V, _V, _V, _V, _V))
+def e_id_derivatives(chart, q, dq, ddq, W, f, Rq1, Rv1, MT1):
+    """``(dID/dq, dID/dqd, B)`` from flat views of ``dtau_dq``, ``dtau_dv``, ``M.T``."""
+    nv = f.size
+    return id_derivatives(chart, q, dq, ddq, W, f, Rq1.reshape((nv, nv)),
+                          Rv1.reshape((nv, nv)), MT1.reshape((nv, nv)))
+
+
+@entry(_sig(_I, _V, _V, _V, _V, _V, _V, _V, _V, _V, _V, _F))
+def e_forward_derivatives(chart, q, dq, qdd, tau, W, f, Rq1, Rv1, MT1, P, h):
+    """``[d qdd/dq | d qdd/dqd | d qdd/dtau]`` (2n, 6n) of :func:`e_forward` after
+    ``computeRNEADerivatives`` at ``(xi, v, a(qdd))``. With the residual
+    ``R = ID(q, qd, qdd) + F qdd + K (q + h qd + h^2 qdd) + D(q) (qd + h qdd) - A(q) tau``
+    and ``M = dR/dqdd = B + F + h D + h^2 K``:
+
+        d qdd/dq   = -M^-1 (dID/dq + K + d(D w)/dq - d(A tau)/dq),   w = qd + h qdd
+        d qdd/dqd  = -M^-1 (dID/dqd + D + h K)
+        d qdd/dtau =  M^-1 A
+
+    (``dID/dq`` at the forward-dynamics ``qdd`` holds the ``dB/dq qdd`` term, as in
+    Pinocchio's ABA derivatives).
+    """
+    m = q.size
+    nv = f.size
+    _check(tau, m, 3)
+    Dq, Dv, B = id_derivatives(chart, q, dq, qdd, W, f, Rq1.reshape((nv, nv)),
+                               Rv1.reshape((nv, nv)), MT1.reshape((nv, nv)))
+    w = np.empty(m)
+    for k in range(m):
+        w[k] = dq[k] + h * qdd[k]
+    A, Dm, dAt, dDw, _ = _impedance_all(chart, q, w, tau, P)
+    out = np.empty((m, 3 * m))
+    M = B
+    for a in range(m):
+        for b in range(m):
+            out[a, b] = dAt[a, b] - Dq[a, b] - dDw[a, b]
+            out[a, m + b] = -(Dv[a, b] + Dm[a, b])
+            out[a, 2 * m + b] = A[a, b]
+            M[a, b] += h * Dm[a, b]
+        M[a, a] += P[m + a]
+    _add_stiffness(chart, P, out[:, :m], -1.0)
+    _add_stiffness(chart, P, out[:, m: 2 * m], -h)
+    _add_stiffness(chart, P, M, h * h)
+    spd_solve(M, out)
+    return out
+
+
+#: ``gamma`` of the plant's two-stage Rosenbrock method (ROS2): a root of
+#: ``gamma^2 - 2 gamma + 1/2 = 0``, the smaller one (smaller error constant; both are
+#: L-stable).
+ROS2_GAMMA = 1.0 - 1.0 / math.sqrt(2.0)
+
+
+@entry(_sig(_I, _V, _V, _V, _F, _V, _V, _V, _V, _V, _V, _V, "int64[::1]"))
+def e_plant_jacobian(chart, q, v, tau, h, W, f, Rq1, Rv1, MT1, P, buf, piv):
+    """The plant's step matrix and first stage (``PCCPlant``), after
+    ``computeRNEADerivatives`` at ``(q, v, 0)`` (``f`` = its ``data.tau``, ``C v + G``).
+
+    The ODE ``y' = (v, a(q, v))`` has the Jacobian ``[[0, I], [-M^-1 Q, -M^-1 Pv]]`` with the
+    residual ``R = ID(q, v, a) + F a + K q + D(q) v - A(q) tau`` of (16), ``M = dR/da = B + F``,
+    ``Q = dR/dq = dID/dq + K + d(D v)/dq - d(A tau)/dq``, ``Pv = dR/dv = dID/dv + D``; here
+    ``dID/dq``, ``dID/dv`` are taken at ``qdd = 0`` (this leaves out ``d(B qdd)/dq``: the method
+    keeps its order for any Jacobian, being a W-method, and needs no forward dynamics first).
+    A Rosenbrock stage ``(I - g h J) k = r`` (``g = ROS2_GAMMA``) reads
+
+        S k_v = M r_v - g h Q r_q,    k_q = r_q + g h k_v,    S = M + g h Pv + g^2 h^2 Q
+
+    and for the first, ``r = f(y) = (v, a)``, ``M r_v = M a = A tau - C v - G - K q - D v``.
+    Writes ``buf = [LU of S | M | Q (each 4n^2, row-major) | k1_v | q1 | v1]`` (``y1 = y + h
+    k1``, where the second stage evaluates ``f``) and the pivots ``piv``.
+    """
+    m = q.size
+    nv = f.size
+    mm = m * m
+    _check(tau, m, 3)
+    Dq, Dv, B = id_derivatives(chart, q, v, np.zeros(m), W, f, Rq1.reshape((nv, nv)),
+                               Rv1.reshape((nv, nv)), MT1.reshape((nv, nv)))
+    hb = np.empty(m)
+    if chart == PHI_THETA:
+        pt_pullback(f, W, hb)
+    else:
+        xy_pullback(q, f, W, hb)
+    A, Dm, dAt, dDw, rhs = _impedance_all(chart, q, v, tau, P)
+    gh = ROS2_GAMMA * h
+    S = buf[:mm].reshape((m, m))
+    M = buf[mm: 2 * mm].reshape((m, m))
+    Q = buf[2 * mm: 3 * mm].reshape((m, m))
+    k1 = buf[3 * mm: 3 * mm + m].reshape((m, 1))
+    for a in range(m):
+        for b in range(m):
+            M[a, b] = B[a, b]
+            Q[a, b] = Dq[a, b] + dDw[a, b] - dAt[a, b]
+        M[a, a] += P[m + a]
+    _add_stiffness(chart, P, Q, 1.0)
+    for a in range(m):
+        acc = rhs[a] - hb[a]
+        for b in range(m):
+            S[a, b] = M[a, b] + gh * (Dv[a, b] + Dm[a, b]) + gh * gh * Q[a, b]
+            acc -= gh * Q[a, b] * v[b]
+        k1[a, 0] = acc
+    lu_factor(S, piv)
+    lu_apply(S, piv, k1)
+    o = 3 * mm + m
+    for a in range(m):
+        buf[o + a] = q[a] + h * (v[a] + gh * k1[a, 0])
+        buf[o + m + a] = v[a] + h * k1[a, 0]
+
+
+@entry("(float64[::1], float64[::1], float64[::1], float64, float64[::1], int64[::1], "
+       "float64[::1])")
+def e_plant_finish(q, v, a1, h, buf, piv, out):
+    """``out = [q+ | v+ | err | bend]`` of the two-stage Rosenbrock step (ROS2, Verwer et al.
+    1999; second order, L-stable) from :func:`e_plant_jacobian`'s ``buf`` and the forward
+    dynamics ``a1`` at ``y1``: ``k2 = (I - g h J)^-1 (f(y1) - 2 k1)``,
+    ``y+ = y + h (3/2 k1 + 1/2 k2)``. ``err = max |q+ - q_E|`` [rad], ``q_E = q + h k1q`` the
+    embedded first-order solution (the step's local error estimate; inf if ``y+`` is not
+    finite); ``bend``: the largest ``|(theta_x, theta_y)|`` of ``q+`` [rad] (theta_xy)."""
+    m = q.size
+    mm = m * m
+    gh = ROS2_GAMMA * h
+    LU = buf[:mm].reshape((m, m))
+    M = buf[mm: 2 * mm].reshape((m, m))
+    Q = buf[2 * mm: 3 * mm].reshape((m, m))
+    k1v = buf[3 * mm: 3 * mm + m]
+    v1 = buf[3 * mm + 2 * m: 3 * mm + 3 * m]
+    k1q = np.empty(m)
+    rq = np.empty(m)
+    rv = np.empty(m)
+    for a in range(m):
+        k1q[a] = v[a] + gh * k1v[a]
+        rq[a] = v1[a] - 2.0 * k1q[a]
+        rv[a] = a1[a] - 2.0 * k1v[a]
+    k2 = np.zeros((m, 1))
+    for a in range(m):
+        for b in range(m):
+            k2[a, 0] += M[a, b] * rv[b] - gh * Q[a, b] * rq[b]
+    lu_apply(LU, piv, k2)
+    err = 0.0
+    total = 0.0
+    for a in range(m):
+        k2q = rq[a] + gh * k2[a, 0]
+        out[a] = q[a] + h * (1.5 * k1q[a] + 0.5 * k2q)
+        out[m + a] = v[a] + h * (1.5 * k1v[a] + 0.5 * k2[a, 0])
+        total += out[a] + out[m + a]
+        err = max(err, abs(0.5 * h * (k1q[a] + k2q)))
+    bend = 0.0
+    for i in range(m // 2):
+        bend = max(bend, math.sqrt(out[2 * i] ** 2 + out[2 * i + 1] ** 2))
+    out[2 * m] = err if math.isfinite(total) else math.inf
+    out[2 * m + 1] = bend
+
+
+@entry(_sig(_I, _V, _V, _V, _V, _V))
+def e_impedance(chart, q, w, tau, P, out):
+    """``out = [A | D | d(A tau)/dq | d(D w)/dq (each (2n, 2n), row-major) | A tau - K q - D w]``
+    (:func:`~.dynamics.impedance`)."""
+    m = q.size
+    mm = m * m
+    _check(q, m, 0)
+    _check(w, m, 1)
+    _check(tau, m, 3)
+    out[: 4 * mm] = 0.0
+    impedance(chart, q, w, tau, P, out[:mm].reshape((m, m)), out[mm: 2 * mm].reshape((m, m)),
+              out[2 * mm: 3 * mm].reshape((m, m)), out[3 * mm: 4 * mm].reshape((m, m)),
+              out[4 * mm:])
+
+
+@entry(_sig(_I, _V, _V, _V, _V, _V, _V))
+def k_feedforward_inputs(chart, q, dq, dq_des, ddq_des, W, W2):
+    """The inputs of the feed-forward's two RNEAs (``SoftArm.feedforward``): ``W`` at
+    ``(q, (qd + qd_d)/2, qdd_d)``, ``W2`` at ``(q, (qd - qd_d)/2, 0)``."""
+    m = q.size
+    _check(dq_des, m, 1)
+    _check(ddq_des, m, 2)
+    plus, minus = np.empty(m), np.empty(m)
+    for k in range(m):
+        plus[k] = 0.5 * (dq[k] + dq_des[k])
+        minus[k] = 0.5 * (dq[k] - dq_des[k])
+    if chart == PHI_THETA:
+        pt_rnea_inputs(q, plus, ddq_des, W)
+        pt_rnea_inputs(q, minus, np.zeros(m), W2)
+    else:
+        xy_rnea_inputs(q, plus, ddq_des, W)
+        xy_rnea_inputs(q, minus, np.zeros(m), W2)
+
+
+@entry(_sig(_I, _V))
+def e_actuation_blocks(chart, q):
+    """The 2x2 blocks ``A_i`` (n, 2, 2) of ``A(q)`` (see :func:`impedance`)."""
+    n = q.size // 2
+    _check(q, 2 * n, 0)
+    out = np.empty((n, 2, 2))
+    for i in range(n):
+        x, y = q[2 * i], q[2 * i + 1]
+        if chart == PHI_THETA:
+            c, s, st = math.cos(x), math.sin(x), math.sin(y)
+            out[i, 0, 0], out[i, 0, 1], out[i, 1, 0], out[i, 1, 1] = -c * st, -s * st, -s, c
+        else:
+            a, g, _, _ = xy_actuation_scalars(x * x + y * y)
+            mm = g * x * y
+            out[i, 0, 0], out[i, 0, 1] = -mm, a + g * x * x
+            out[i, 1, 0], out[i, 1, 1] = -a - g * y * y, mm
+    return out
+
+
+@entry(_sig(_I, _V, _V, _F))
+def e_solve_actuation(chart, q, u, eps):
+    """``tau_a`` with ``A(q) tau_a = u``. theta_xy: the exact 2x2 inverses
+    (``det A_i = sin(theta)/theta``). phi_theta: ``A_i^-1 = Rot(phi) diag(-1/sin theta, 1)``
+    with the damped ``1/s``, ``s / (s^2 + eps^2 exp(-s^2/eps^2))`` (exact to 1e-7 once
+    ``|s| > 4 eps``, zero at straight, never above ``0.74/eps``)."""
+    m = q.size
+    _check(q, m, 0)
+    _check(u, m, 3)
+    A = e_actuation_blocks(chart, q)
+    out = np.empty(m)
+    e2 = eps * eps
+    for i in range(m // 2):
+        x, y = u[2 * i], u[2 * i + 1]
+        if chart == PHI_THETA:
+            phi, st = q[2 * i], math.sin(q[2 * i + 1])
+            d = st * st + e2 * math.exp(-st * st / e2) if e2 > 0.0 else st * st
+            z = -x * st / d if d > 0.0 else 0.0
+            c, s = math.cos(phi), math.sin(phi)
+            out[2 * i], out[2 * i + 1] = c * z - s * y, s * z + c * y
+        else:
+            a11, a12, a21, a22 = A[i, 0, 0], A[i, 0, 1], A[i, 1, 0], A[i, 1, 1]
+            det = a11 * a22 - a12 * a21
+            out[2 * i], out[2 * i + 1] = (a22 * x - a12 * y) / det, (a11 * y - a21 * x) / det
+    return out
+
+
+@entry(_sig(_I, _F))
+def e_shapes(chart, theta):
+    """The per-segment scalars ``S`` at bending angle ``theta`` [rad] (module doc), for the
+    tests and ``shapes.shape_functions``."""
+    out = np.empty(NS[chart])
+    if chart == PHI_THETA:
+        pt_shapes(theta, out)
+    else:
+        xy_segment(theta * theta, out, 0)
+    return out
+
+
+@entry(_sig(_I, _V, _V, _V, _V))
+def e_tip(chart, q, J1, W, out):
+    """``out = [p (3) | J (3, 2n), row-major]``: the tip ``S_n``'s world position and its
+    linear Jacobian ``J = sum_r (v_O,r + omega_r x p) Jm[r, :]`` from the flat view of the
+    joint Jacobians (``data.J``; every row moves the tip). ``p`` is read off ``J``: a joint
+    column through ``p`` has ``v_O = p x omega``; the last joint(s) pass through the tip
+    (theta_xy's ``s3``, orthonormal axes: ``p = (1/2) sum_c omega_c x v_O,c``; phi_theta's
+    joints 9 and 10, orthogonal unit axes ``y, z``: ``p = z x v_z + ((y x v_y) . z) z``)."""
+    n = q.size // 2
+    R = ROWS[chart]
+    nv = R * n
+    J = J1.reshape((nv, 6)).T
+    Jb = blocks(chart, q, q, q, W, q, 0)[0]
+    o = (n - 1) * R
+    px = 0.0
+    py = 0.0
+    pz = 0.0
+    if chart == THETA_XY:
+        for c in range(o + 8, o + 11):
+            vx, vy, vz, wx, wy, wz = J[0, c], J[1, c], J[2, c], J[3, c], J[4, c], J[5, c]
+            px += 0.5 * (wy * vz - wz * vy)
+            py += 0.5 * (wz * vx - wx * vz)
+            pz += 0.5 * (wx * vy - wy * vx)
+    else:
+        a, b = o + 9, o + 8
+        zx, zy, zz = J[3, a], J[4, a], J[5, a]
+        vx, vy, vz = J[0, a], J[1, a], J[2, a]
+        yx, yy, yz = J[3, b], J[4, b], J[5, b]
+        ux, uy, uz = J[0, b], J[1, b], J[2, b]
+        s = (yy * uz - yz * uy) * zx + (yz * ux - yx * uz) * zy + (yx * uy - yy * ux) * zz
+        px = zy * vz - zz * vy + s * zx
+        py = zz * vx - zx * vz + s * zy
+        pz = zx * vy - zy * vx + s * zz
+    out[0], out[1], out[2] = px, py, pz
+    m = 2 * n
+    T = out[3:].reshape((3, m))
+    T[:, :] = 0.0
+    for j in range(n):
+        for r in range(R):
+            j0, j1 = Jb[j, r, 0], Jb[j, r, 1]
+            if j0 == 0.0 and j1 == 0.0:
+                continue
+            k = j * R + r
+            wx, wy, wz = J[3, k], J[4, k], J[5, k]
+            lx = J[0, k] + wy * pz - wz * py
+            ly = J[1, k] + wz * px - wx * pz
+            lz = J[2, k] + wx * py - wy * px
+            T[0, 2 * j] += lx * j0
+            T[0, 2 * j + 1] += lx * j1
+            T[1, 2 * j] += ly * j0
+            T[1, 2 * j + 1] += ly * j1
+            T[2, 2 * j] += lz * j0
+            T[2, 2 * j + 1] += lz * j1
