@@ -174,9 +174,12 @@ def jacobian_form(arm: DiscretizedArm, q: np.ndarray, tau_a: np.ndarray) -> np.n
     return tau
 
 
-def test_moment_mapping_equals_jacobian_form() -> None:
+@pytest.mark.parametrize("twist", [None, 8.0])
+def test_moment_mapping_equals_jacobian_form(twist: float | None) -> None:
     rng = np.random.default_rng(11)
-    arm = DiscretizedArm(length=[0.2, 0.25, 0.3, 0.25], links_per_segment=5)
+    arm = DiscretizedArm(length=[0.2, 0.25, 0.3, 0.25], links_per_segment=5,
+                         twist_stiffness=twist)
+    assert arm.nv == (60 if twist else 40)
     for _ in range(5):
         q = rng.uniform(-0.6, 0.6, arm.nv)
         tau_a = rng.standard_normal(8)
@@ -190,6 +193,40 @@ def test_moment_mapping_equals_jacobian_form() -> None:
         only2[2:4] = tau_a[2:4]
         t2 = arm.moment_torques(only2)
         assert np.all(np.delete(t2, np.r_[arm.segment_joint_slices[1]]) == 0.0)
+
+
+def test_twist_joints_structure_and_statics() -> None:
+    """With twist_stiffness each link has an x, y, z joint; a torsion at the tip (through
+    two bent segments' moments) twists the z joints by torsion / k_twist, and S_n turns."""
+    arm = DiscretizedArm(n_segments=2, links_per_segment=3, gravity=(0.0, 0.0, 0.0),
+                         twist_stiffness=[4.0, 5.0])
+    names = arm.joint_names
+    assert arm.nv == 18 and names[:3] == ["seg1_link1_rx", "seg1_link1_ry", "seg1_link1_rz"]
+    assert [n for n in names if n.endswith("_rz")] == [names[j] for j in arm.z_joints.ravel()]
+    np.testing.assert_allclose(arm.joint_stiffness[arm.z_joints[1]], 5.0)
+    np.testing.assert_allclose(arm.twist_damping, 3.0 * np.array([4.0, 5.0]) / 12.0)
+    # straight, a moment about S_0's z cannot be applied (tau_a is x/y only): twist stays 0
+    arm.apply([0.2, 0.0, 0.0, 0.0])
+    for _ in range(5000):
+        arm.step(1e-3)
+    q, _ = arm.state()
+    assert np.abs(q[arm.z_joints.ravel()]).max() < 1e-9  # a planar bend does not twist
+    # a twisted straight arm springs back: torsion moves only the z joints
+    q0 = np.zeros(arm.nv)
+    q0[arm.z_joints.ravel()] = 0.1
+    arm.reset()
+    arm.set_state(q0, np.zeros(arm.nv))
+    F = arm.frames()
+    R = F[0][:3, :3].T @ F[1][:3, :3]  # S_1 in S_0: turned by 3 x 0.1 rad about z
+    np.testing.assert_allclose(R, [[np.cos(0.3), -np.sin(0.3), 0], [np.sin(0.3), np.cos(0.3), 0],
+                                   [0, 0, 1]], atol=1e-12)
+    for _ in range(3000):
+        arm.step(1e-3)
+    assert np.abs(arm.state()[0]).max() < 1e-6
+    with pytest.raises(ParameterError, match="twist_stiffness"):
+        DiscretizedArm(twist_stiffness=-1.0)
+    with pytest.raises(ParameterError, match="twist_damping"):
+        DiscretizedArm(twist_damping=1.0)
 
 
 def test_step_equals_dense_cholesky_step() -> None:

@@ -31,6 +31,14 @@ the joints of segment ``i`` themselves:
 
 which equals ``Jw_last^T m_w - Jw_prev^T m_w`` with the angular frame Jacobians (tested).
 
+Twist (``twist_stiffness``): a PCC segment cannot twist, a silicone one can (``G = E/3``: its
+torsional stiffness is about 2/3 of its bending stiffness). With ``twist_stiffness`` given,
+each link gets a third joint, about its own axis (local z), after its x and y joints, with a
+spring ``twist_stiffness`` and a damper (default: the bending damper scaled like the spring,
+the same material time constant). The segment moments then also load the twist joints
+(``a_j . m_w`` above, for the z axes too), and the frames ``S_i`` the plant reports turn with
+the twist: this is the package's own plant for what unmodelled twist does to the loop.
+
 Integration
 -----------
 The springs and dampers are stiff against the tiny link inertias (``~2e-5 kg m^2``, damping
@@ -124,6 +132,10 @@ class DiscretizedArm:
         scheme: ``"implicit"`` (spring and damper implicit; default, for the closed loop) or
             ``"symplectic"`` (damper implicit, spring explicit; for energy checks at small
             steps). See the module docstring.
+        twist_stiffness: per-joint torsional spring [N m/rad] of each segment's twist joints,
+            >= 0 (a number or ``n_segments`` numbers); None (default): links do not twist.
+        twist_damping: per-joint torsional damper [N m s/rad], >= 0; default
+            ``damping * twist_stiffness / stiffness`` (``damping`` where the stiffness is 0).
 
     Attributes:
         model: the Pinocchio model (no armature: its ``crba``/``aba`` are the arm's physics).
@@ -137,8 +149,11 @@ class DiscretizedArm:
         link_lengths: ``(n,)`` link length ``l_i`` of each segment [m].
         joint_stiffness, joint_damping: ``(nv,)`` diagonals of ``K`` and ``D``.
         segment_joint_slices: ``n`` slices into ``q``/``v``; within a segment's slice the
-            joints alternate x, y, x, y, ... (link by link, base to tip).
+            joints alternate x, y, x, y, ... (link by link, base to tip), or x, y, z, x, y,
+            z, ... with twist joints.
         x_joints, y_joints: ``(n, links_per_segment)`` indices into ``q`` of the x and y joints.
+        z_joints: the same for the twist joints (an empty ``(n, 0)`` array without twist).
+        twist_stiffness, twist_damping: per-segment arrays ``(n,)`` (None without twist).
         frame_ids: Pinocchio frame ids of ``S_0 .. S_n``.
     """
 
@@ -156,6 +171,8 @@ class DiscretizedArm:
         *,
         max_step: float = 1e-3,
         scheme: Scheme = "implicit",
+        twist_stiffness: float | Sequence[float] | None = None,
+        twist_damping: float | Sequence[float] | None = None,
     ) -> None:
         n = _positive_int(n_segments, "n_segments")
         links = _positive_int(links_per_segment, "links_per_segment")
@@ -176,6 +193,20 @@ class DiscretizedArm:
             raise ParameterError(f"scheme must be 'implicit' or 'symplectic', got {scheme!r}")
         self.scheme: Scheme = scheme
         self.link_lengths: np.ndarray = self.lengths / links
+        self.twist_stiffness: np.ndarray | None = None
+        self.twist_damping: np.ndarray | None = None
+        if twist_stiffness is not None:
+            kt = per_segment(twist_stiffness, n, "twist_stiffness", positive=False)
+            if twist_damping is None:
+                ratio = np.divide(kt, self.stiffness, out=np.ones(n), where=self.stiffness > 0)
+                ct = self.damping * ratio
+            else:
+                ct = per_segment(twist_damping, n, "twist_damping", positive=False)
+            self.twist_stiffness, self.twist_damping = kt, ct
+        elif twist_damping is not None:
+            raise ParameterError("twist_damping needs twist_stiffness (the links only twist "
+                                 "with a twist joint)")
+        self._twist = self.twist_stiffness is not None
 
         self.model: pin.Model = self._build_model()
         # The caller's Data; the arm computes on private ones, so Pinocchio calls on this one
@@ -185,20 +216,23 @@ class DiscretizedArm:
         nv = self.model.nv
         self.nv: int = nv
 
-        per_seg = 2 * links
+        per_link = 3 if self._twist else 2
+        per_seg = per_link * links
         self.segment_joint_slices: list[slice] = [
             slice(i * per_seg, (i + 1) * per_seg) for i in range(n)
         ]
-        idx = np.arange(nv).reshape(n, links, 2)
+        idx = np.arange(nv).reshape(n, links, per_link)
         self.x_joints: np.ndarray = idx[:, :, 0].copy()
         self.y_joints: np.ndarray = idx[:, :, 1].copy()
+        self.z_joints: np.ndarray = idx[:, :, 2:].reshape(n, -1).copy()
         # Segment of each joint (for broadcasting per-segment quantities onto joints).
         self._seg_of_joint: np.ndarray = np.repeat(np.arange(n), per_seg)
         self.joint_stiffness: np.ndarray = self.stiffness[self._seg_of_joint].copy()
         self.joint_damping: np.ndarray = self.damping[self._seg_of_joint].copy()
-        # The Pinocchio joint (index into data.oMi) whose body carries S_i, i = 1..n; all
-        # joints are 1-DoF, so joint id = velocity index + 1 (id 0 is the universe).
-        self._tip_joint: list[int] = [(i + 1) * per_seg for i in range(n)]
+        if self._twist:
+            z = self.z_joints.ravel()
+            self.joint_stiffness[z] = self.twist_stiffness[self._seg_of_joint[z]]
+            self.joint_damping[z] = self.twist_damping[self._seg_of_joint[z]]
 
         # A private copy whose armature carries h D + h^2 K: aba on it is the implicit solve.
         self._int_model: pin.Model = self.model.copy()
@@ -212,9 +246,11 @@ class DiscretizedArm:
         self._active = False  # any nonzero held moment (skip the mapping when all are zero)
         self._kin_fresh = False  # data.oMi matches self._q
         # The world axes of S_{i-1} are joint axes (see _moment_torques): x = axis of segment
-        # i's first x joint, y = axis of segment i-1's last y joint (i >= 2).
+        # i's first x joint, y = axis of segment i-1's last y joint (i >= 2); with twist joints
+        # y = z x x, z = the axis of segment i-1's last twist joint.
         first_x = self.x_joints[:, 0]
         last_y = self.y_joints[:, -1]
+        self._first_x, self._last_z = first_x, self.z_joints[:, -1] if self._twist else None
         self._axis_cols: np.ndarray = np.concatenate([first_x, last_y[:-1]])
         seg = np.arange(n)
         rows = np.concatenate([seg, n + seg[:-1]])  # rows of _axis_cols
@@ -231,7 +267,8 @@ class DiscretizedArm:
 
     # ------------------------------------------------------------------ construction
     def _build_model(self) -> pin.Model:
-        """The kinematic tree: per link an RX then an RY joint, the cylinder on the RY joint."""
+        """The kinematic tree: per link an RX then an RY joint (then an RZ joint with twist),
+        the cylinder on the last of them."""
         model = pin.Model()
         model.name = "discretized_arm"
         model.gravity = pin.Motion(np.concatenate([self.gravity, np.zeros(3)]))
@@ -254,6 +291,9 @@ class DiscretizedArm:
                 name = f"seg{i + 1}_link{k + 1}"
                 jx = model.addJoint(parent, pin.JointModelRX(), placement, f"{name}_rx")
                 jy = model.addJoint(jx, pin.JointModelRY(), pin.SE3.Identity(), f"{name}_ry")
+                if self._twist:
+                    jy = model.addJoint(jy, pin.JointModelRZ(), pin.SE3.Identity(),
+                                        f"{name}_rz")
                 model.appendBodyToJoint(jy, inertia, pin.SE3.Identity())
                 model.addFrame(pin.Frame(name, jy, 0, pin.SE3.Identity(), pin.FrameType.BODY))
                 parent, placement = jy, tip
@@ -407,12 +447,20 @@ class DiscretizedArm:
         n = self.n_segments
         # Angular rows of the world joint Jacobian = world joint axes a_j (columns).
         axes = pin.computeJointJacobians(self.model, self._data)[3:6]
+        if self._twist:  # y of S_{i-1} = z x x: z is segment i-1's last twist axis
+            X = axes[:, self._first_x]
+            Y = np.empty((3, n))
+            Y[:, 0] = self.base[:3, 1]
+            Y[:, 1:] = np.cross(axes[:, self._last_z[:-1]], X[:, 1:], axis=0)
+            moments = X * tau_a[0::2] + Y * tau_a[1::2]
+            per_seg = axes.reshape(3, n, -1)
+            return np.einsum("isj,is->sj", per_seg, moments).reshape(self.nv)
         if tau_a is self._tau_a:
             mix, mix0 = self._mix, self._mix0
         else:
             mix, mix0 = self._moment_mix(tau_a)
         moments = axes[:, self._axis_cols] @ mix + mix0  # (3, n): column i is m_w,i
-        per_seg = axes.reshape(3, n, 2 * self.links_per_segment)
+        per_seg = axes.reshape(3, n, -1)
         return np.einsum("isj,is->sj", per_seg, moments).reshape(self.nv)
 
     def _set_armature(self, h: float) -> None:
