@@ -37,3 +37,8 @@ class HardwareError(PccPinError):
 
 class SafetyStop(PccPinError):
     """The watchdog vented the valves and stopped the loop; the message says why."""
+
+
+class UnstableGainsError(InputError):
+    """Controller gains that make the sampled closed loop unstable at its control rate; the
+    message names the stable bound at that rate (:func:`pcc_pin.control.check_gains`)."""

@@ -10,6 +10,7 @@ from pcc_pin import PccPinError, SoftArm, load_arm
 from pcc_pin.control.closed_loop import Log, run_closed_loop
 from pcc_pin.control.controller import PccController
 from pcc_pin.control.estimation import ConfigurationEstimator, estimate_configuration
+from pcc_pin.control.ik import TipIK
 from pcc_pin.control.metrics import segment_rms
 from pcc_pin.control.pipeline import ControlPipeline
 from pcc_pin.control.trajectories import lemniscate, posture_reference
@@ -235,3 +236,91 @@ def test_tip_velocity_follows_the_frame_clock_not_the_loop_clock():
                            - chain(np.array([0.2, 0.5 + v * (1.0 - h)]), [0.2], np.eye(4))[-1])
                           [:3, 3]) / (2 * h)
     assert max(speeds[20:]) < 1.1 * want and min(speeds[20:]) > 0.8 * want
+
+
+def test_estimator_reads_the_bend_through_twist():
+    """Arcs whose ends are also turned about their own axis (z) by psi: the estimate is the
+    arc's curvature exactly and psi is reported; log3 of the relative rotation would mix the
+    twist into the bend."""
+    import pinocchio as pin
+    from conftest import arc_transform, rz
+
+    from pcc_pin.control.estimation import curvature_from_frames, twist_from_frames
+
+    rng = np.random.default_rng(8)
+    for _ in range(20):
+        q = np.empty(6)
+        q[0::2], q[1::2] = rng.uniform(-np.pi, np.pi, 3), rng.uniform(1e-3, 2.5, 3)
+        psi = rng.uniform(-1.0, 1.0, 3)
+        frames, T = [np.eye(4)], np.eye(4)
+        for i in range(3):
+            twist = np.eye(4)
+            twist[:3, :3] = rz(psi[i])
+            T = T @ arc_transform(q[2 * i], q[2 * i + 1], 0.1) @ twist
+            frames.append(T.copy())
+        c = curvature_from_frames(frames)
+        want = np.ravel([[t * np.cos(p), t * np.sin(p)] for p, t in q.reshape(3, 2)])
+        np.testing.assert_allclose(c, want, atol=1e-9)
+        np.testing.assert_allclose(twist_from_frames(frames), psi, atol=1e-9)
+        w = pin.log3(frames[0][:3, :3].T @ frames[1][:3, :3])
+        assert abs(w[1] - want[0]) + abs(-w[0] - want[1]) > 1e-3 * abs(psi[0])
+    est = ConfigurationEstimator(3, "theta_xy")
+    est.update(0.0, frames)
+    np.testing.assert_allclose(est.c, want, atol=1e-9)
+    np.testing.assert_allclose(est.twist, psi, atol=1e-9)
+
+
+def _ik_run(ik, duration: float, dt: float = 0.01) -> dict[int, np.ndarray]:
+    """The IK alone on the lemniscate, the 'measured' tip off the model's by a bend-dependent
+    2 mm (a mismatched plant): its c_d every 10 s."""
+    from pcc_pin.control.trajectories import blend
+
+    arm = ik.arm
+    ref = blend(lemniscate, arm.tip(np.zeros(arm.nq)), 5.0)
+    snaps = {}
+    for k in range(int(round(duration / dt)) + 1):
+        t = k * dt
+        tip = arm.tip(ik.c) + 0.002 * np.array([np.sin(ik.c[0]), 0.0, 0.0])
+        ik.update(dt, tip, *ref(t))
+        assert np.hypot(ik.c[0::2], ik.c[1::2]).max() <= ik.theta_max + 1e-12
+        if k % int(round(10 / dt)) == 0:
+            snaps[round(t)] = ik.c.copy()
+    return snaps
+
+
+def test_ik_does_not_drift_along_the_redundancy():
+    """Without the null-space pull toward rest, the configuration creeps every period (the
+    issue's 48-joint arm: segment 2 from 0.87 to 1.10 rad); with it, it settles."""
+    arm = load_arm("katzschmann2019-sim", coordinates="theta_xy")
+    free = _ik_run(TipIK(arm, rest_stiffness=0.0), 50.0)
+    theta2 = {t: float(np.hypot(*c[2:4])) for t, c in free.items()}
+    assert theta2[50] - theta2[10] > 0.4
+    held = _ik_run(TipIK(arm), 50.0)
+    assert np.abs(held[50] - held[40]).max() < 0.5 * np.abs(held[20] - held[10]).max()
+
+
+def test_ik_keeps_the_curvature_limit_and_the_reach_is_checked():
+    from pcc_pin.control.ik import check_reach
+
+    arm = load_arm("katzschmann2019-sim", coordinates="phi_theta")
+    near_base = arm.base[:3, 3] + np.array([0.05, 0.0, -0.1])  # needs the arm curled up
+    ik = TipIK(arm, theta_max=1.2)
+    for _ in range(3000):
+        ik.update(1e-3, arm.tip(ik.q), near_base, np.zeros(3), np.zeros(3))
+    c = arm.chart.to_curvature(ik.q)
+    assert np.hypot(c[0::2], c[1::2]).max() <= 1.2 + 1e-12
+    with pytest.raises(InputError, match=r"out of reach at t = 0.00 s: .* the arm reaches 1 m"):
+        check_reach(arm, lambda t: (arm.base[:3, 3] + [0, 0, -1.5], np.zeros(3), np.zeros(3)),
+                    1.0)
+    with pytest.raises(InputError, match=r"at t = 0.50 s: .*nearest tip the arm reaches with "
+                                         r"\|theta_i\| <= 1.2 rad"):
+        check_reach(arm, lambda t: (lemniscate(t)[0] if t < 0.49 else near_base,
+                                    np.zeros(3), np.zeros(3)), 1.0, theta_max=1.2)
+    check_reach(arm, lemniscate, 20.0)  # (22) is within reach of its own arm
+
+
+def test_configuration_references_beyond_the_limit_are_refused_before_the_run():
+    arm = load_arm("katzschmann2019")
+    bent = np.array([0.0, 0.3, 0.0, 2.5, 0.0, 0.3])
+    with pytest.raises(InputError, match="bends segment 2 to 2.5 rad at t = 0.00 s"):
+        run_closed_loop(PCCPlant(arm), arm, constant(bent), duration=0.5, progress=False)

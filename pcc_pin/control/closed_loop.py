@@ -12,6 +12,7 @@ import numpy as np
 
 from ..errors import DivergenceError, InputError, PccPinError
 from ..model.arm import SoftArm
+from ..sim.pcc_plant import PCCPlant
 from ..sim.plant import Plant
 from .pipeline import ControlPipeline, Tick
 from .trajectories import Reference
@@ -110,13 +111,20 @@ def run_closed_loop(plant: Plant, arm: SoftArm, reference: Reference, duration: 
     """Run ``plant`` under the paper's controller for ``duration`` [s] at ``rate_hz``.
 
     Each tick: read ``plant.frames()``, estimate, reference/IK, control, ``plant.apply``,
-    ``plant.step(1 / rate_hz)``. Any ``Plant`` works: nothing else of it is touched.
+    ``plant.step(1 / rate_hz)``. Any ``Plant`` works: nothing else of it is touched. The
+    default pipeline's gains are designed for ``rate_hz``
+    (:func:`~pcc_pin.control.gains.default_gains`); before the first tick the reference is
+    checked (:meth:`ControlPipeline.check_reference`: a tip target within reach, a
+    configuration within the curvature limit).
 
     Raises:
         DivergenceError: a non-finite or out-of-envelope value (moments above ``max_moment``
             N m, tip farther than ``max_tip_distance`` from the base, default twice the arm's
-            length); the partial log is attached as ``exc.log``.
-        InputError: bad arguments, or a plant whose S_0 differs from ``arm.base``.
+            length); the message names the likely cause and what to change, the partial log
+            is attached as ``exc.log``.
+        InputError: bad arguments, a reference out of reach, a controller designed for
+            another rate, or a plant whose S_0 differs from ``arm.base``.
+        UnstableGainsError: the default controller's check (see :class:`PccController`).
     """
     if not (0 < duration < math.inf and 0 < rate_hz < math.inf):
         raise InputError(f"duration and rate_hz must be finite and > 0, got {duration}, "
@@ -126,7 +134,12 @@ def run_closed_loop(plant: Plant, arm: SoftArm, reference: Reference, duration: 
     if getattr(plant, "n_segments", None) != arm.n_segments:
         raise InputError(f"plant has {getattr(plant, 'n_segments', None)} segments, "
                          f"arm has {arm.n_segments}")
-    pipe = pipeline or ControlPipeline(arm, reference)
+    pipe = pipeline or ControlPipeline(arm, reference, rate_hz=rate_hz)
+    if not math.isclose(pipe.controller.rate_hz, rate_hz, rel_tol=1e-9):
+        raise InputError(f"the controller was designed for {pipe.controller.rate_hz:g} Hz but "
+                         f"the loop runs at {rate_hz:g} Hz: build it with "
+                         f"PccController(..., rate_hz={rate_hz:g})")
+    pipe.check_reference(duration)
     dt = 1.0 / rate_hz
     n_ticks = int(round(duration * rate_hz))
     reach = 2.0 * float(arm.lengths.sum()) if max_tip_distance is None else max_tip_distance
@@ -148,10 +161,15 @@ def run_closed_loop(plant: Plant, arm: SoftArm, reference: Reference, duration: 
             if bad or np.linalg.norm(tick.tip - arm.base[:3, 3]) > reach:
                 raise DivergenceError(
                     f"closed loop diverged at t = {t:.3f} s: |tau_a| = "
-                    f"{np.abs(tick.tau_a).max():.3g} N m, tip {np.round(tick.tip, 3).tolist()}")
+                    f"{np.abs(tick.tau_a).max():.3g} N m, tip {np.round(tick.tip, 3).tolist()}; "
+                    + likely_cause(pipe, plant, rate_hz))
             rec.add(t, tick)
             plant.apply(tick.tau_a)
-            plant.step(dt)
+            try:
+                plant.step(dt)
+            except DivergenceError as exc:
+                raise DivergenceError(f"{str(exc).splitlines()[0]}; "
+                                      f"{likely_cause(pipe, plant, rate_hz)}") from exc
             if bar is not None and k % 100 == 0:
                 bar.update(min(100, n_ticks - bar.n))
     except PccPinError as exc:
@@ -163,3 +181,43 @@ def run_closed_loop(plant: Plant, arm: SoftArm, reference: Reference, duration: 
     return rec.log(arm, _time.perf_counter() - start, rate_hz=rate_hz)
 
 
+def _same_arm(a: SoftArm, b: SoftArm) -> bool:
+    """The same physical arm (any coordinates)."""
+    return (a.n_segments == b.n_segments and all(
+        np.allclose(getattr(a, k), getattr(b, k), rtol=1e-9, atol=0.0)
+        for k in ("lengths", "masses", "stiffnesses", "dampings", "base", "gravity_vector")))
+
+
+def likely_cause(pipe: ControlPipeline, plant: Plant, rate_hz: float) -> str:
+    """One clause on why a loop with ``pipe`` on ``plant`` at ``rate_hz`` diverged and what to
+    change: gains beyond the stable bound at this rate, a target at the arm's limit, or the
+    model far from the plant (checked in that order)."""
+    ctl = pipe.controller
+    arm = ctl.arm
+    lm = ctl.loop_model()
+    rho = lm.margin(ctl.kp, ctl.kd)
+    if not lm.stable(ctl.kp, ctl.kd):
+        s = lm.stable_scale(ctl.kp, ctl.kd)
+        bound = (f"stable below {s:.3g}x of them" if s > 0 else
+                 "no scale of them is stable")
+        return (f"likely cause: the gains are beyond the stable bound at {rate_hz:g} Hz "
+                f"(spectral radius {rho:.4g}, {bound}); use default_gains(arm, {rate_hz:g}) "
+                "or lower kp, kd, or raise the rate")
+    ik = pipe.ik
+    if pipe.kind == "tip":
+        theta = np.hypot(ik.c[0::2], ik.c[1::2])
+        on = np.nonzero(theta >= ik.theta_max * (1 - 1e-9))[0]
+        if on.size:
+            return (f"likely cause: a target out of reach (the IK holds segment(s) "
+                    f"{(on + 1).tolist()} on the curvature limit theta_max = "
+                    f"{ik.theta_max:.3g} rad): move or scale the reference")
+    g = lm.stable_scale(ctl.kp, ctl.kd)
+    if isinstance(plant, PCCPlant) and _same_arm(plant.arm, arm):
+        return (f"likely cause: a motion far from the linearised states or a reference too "
+                f"fast (the model is the plant's and the gains have a gain margin of {g:.3g} "
+                f"at {rate_hz:g} Hz): slow the reference or lower the gains "
+                f"(default_gains(arm, {rate_hz:g}, gain_margin=4))")
+    return (f"likely cause: the model far from the plant (on the model the gains have a gain "
+            f"margin of {g:.3g} at {rate_hz:g} Hz): identify the arm on this plant "
+            f"(identify_from_steps) or lower the gains (default_gains(arm, {rate_hz:g}, "
+            f"gain_margin=4))")

@@ -3,99 +3,136 @@
     tau_a = A(q)^-1 ( B qdd_d + C(q, qd) qd_d + G + K q_d + D(q) qd_d
                       + K_P (q_d - q) + K_D (qd_d - qd) )                    (17)
 
-What depends on the coordinates comes from the arm's chart (``docs/model.md``): in
-``phi_theta`` the measured ``q`` is compared under the name ``(phi, theta)`` or
-``(phi + pi, -theta)`` nearest the desired one, the phi gains scale with ``theta^2`` (as phi's
-inertia and ``D`` do), and ``A^-1`` is damped near straight; in ``theta_xy`` none of that is
-needed.
+evaluated in the curvature vector ``c`` (``theta_xy``) whatever the arm's coordinates::
+
+    tau_a = A(c)^-1 ( B(c) cdd_d + C(c, cd) cd_d + G(c) + K c_d + D cd_d
+                      + Kp(c) (c_d - c) + Kd(c) (cd_d - cd) )
+
+with ``Kp(c), Kd(c)`` the arm's gains read as curvature-vector gains
+(``chart.curvature_gains``: themselves in ``theta_xy``; in ``phi_theta`` a tangential and a
+radial gain per segment). The model part of (17) is the inverse dynamics of the desired motion,
+which is chart-covariant (``B_pt qdd + C_pt qd + G_pt = Jh^T (B_xy cdd + C_xy cd + G_xy)``),
+and the PD is (17)'s to first order in the error: on the desired trajectory the command is
+(17)'s, about any rest state it has (17)'s linearisation (hence its stability margin). What it
+avoids: in ``(phi, theta)`` the measured state meets the desired rates, and a path passing
+straight at a distance ``delta`` has ``phi_d'' ~ v^2 / delta^2``, so (17) evaluated literally
+commands ``O(theta v^2 / delta^2)`` off the trajectory (bursts of 10-1000 N m where 0.03 N m
+is needed). Here nothing is singular at straight: ``A(c)`` is regular below ``theta = pi``.
+
+Gains are designed for the control rate (:func:`~pcc_pin.control.gains.default_gains`) and
+checked at it (:func:`~pcc_pin.control.gains.check_gains`): unstable gains are refused.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
 
+from ..errors import InputError
 from ..model.arm import SoftArm
 from ..validation import as_vector
+from .gains import DEFAULT_RATE_HZ, PAPER_KD, PAPER_KP, check_gains, default_gains
+from .stability import LoopModel
 
-#: Eq. (23): the paper's gains for its 3-segment arm, on phi only [N m/rad], [N m s/rad].
-PAPER_KP = (1.2, 0.0, 1.1, 0.0, 1.0, 0.0)
-PAPER_KD = (0.002, 0.0, 0.002, 0.0, 0.002, 0.0)
-
-
-def default_gains(arm: SoftArm) -> tuple[np.ndarray, np.ndarray]:
-    """(K_P, K_D) diagonals.
-
-    For a 3-segment arm, eq. (23); in ``theta_xy`` its phi gains act on both components of
-    the curvature vector (``K_phi theta^2`` in ``(phi, theta)`` is a tangential stiffness
-    ``K_phi`` in ``theta_xy``). Otherwise the moderate gains that tracked the lemniscate well
-    on the Sec. VI arm, scaled by the segment's stiffness relative to that arm's
-    (k = 2 N m/rad).
-    """
-    n = arm.n_segments
-    if n == 3:
-        kp, kd = np.array(PAPER_KP), np.array(PAPER_KD)
-        if arm.coordinates == "theta_xy":
-            kp, kd = np.repeat(kp[0::2], 2), np.repeat(kd[0::2], 2)
-        return kp, kd
-    scale = np.maximum(arm.stiffnesses, 1e-3) / 2.0
-    if arm.coordinates == "phi_theta":
-        kp = np.column_stack([1.0 * scale, 5.0 * scale]).ravel()
-        kd = np.column_stack([0.1 * scale, 0.2 * scale]).ravel()
-    else:
-        kp = np.repeat(5.0 * scale, 2)
-        kd = np.repeat(0.2 * scale, 2)
-    return kp, kd
+__all__ = ["PAPER_KD", "PAPER_KP", "PccController", "default_gains"]
 
 
 class PccController:
-    """Eq. (17) for ``arm``.
+    """Eq. (17) for ``arm``, evaluated in the curvature vector (module docstring).
 
     Args:
         arm: the controller's model.
-        kp, kd: diagonal gains (2n,) [N m/rad], [N m s/rad]; default :func:`default_gains`.
-        eps: regularisation of a singular ``A`` (``phi_theta``'s ``1/sin(theta)``) [-].
+        kp, kd: diagonal gains (2n,) in the arm's coordinates [N m/rad], [N m s/rad];
+            default :func:`default_gains` at ``rate_hz``.
+        eps: regularisation of ``A^-1`` near ``theta = pi``, where ``det A_i =
+            sin(theta)/theta`` vanishes: ``1/det`` becomes ``d / (d^2 + eps^2
+            exp(-d^2/eps^2))``, exact to 1e-7 while ``d > 4 eps`` (theta below 2.6 rad at the
+            default 0.05; the IK keeps theta below ``theta_max`` = 3 pi/4 = 2.36 rad),
+            bounded by ``0.74/eps`` beyond.
+        rate_hz: the control rate the gains are designed and checked for [Hz] (default 1 kHz;
+            ``run_closed_loop`` passes its own).
+        check: refuse gains whose sampled loop is unstable at ``rate_hz`` (``False``: take
+            them as given). The check assumes raw velocity differences (a low-pass in the
+            estimator only raises the bound: :func:`~pcc_pin.control.gains.check_gains` takes
+            its ``cutoff_hz``).
+
+    Attributes:
+        margin: the spectral radius of the checked loop (None with ``check=False``).
+
+    Raises:
+        UnstableGainsError: with ``check``, gains unstable at ``rate_hz``; the message names
+            the stable bound.
+        InputError: gains not (2n,) or not finite, ``rate_hz`` or ``eps`` out of range.
     """
 
     def __init__(self, arm: SoftArm, kp: Sequence[float] | None = None,
-                 kd: Sequence[float] | None = None, eps: float = 0.05) -> None:
+                 kd: Sequence[float] | None = None, eps: float = 0.05, *,
+                 rate_hz: float = DEFAULT_RATE_HZ, check: bool = True) -> None:
+        if not 0.0 < rate_hz < math.inf:
+            raise InputError(f"rate_hz must be finite and > 0 [Hz], got {rate_hz}")
+        if not 0.0 <= eps < math.inf:
+            raise InputError(f"eps must be finite and >= 0, got {eps}")
         self.arm = arm
-        dkp, dkd = default_gains(arm)
+        self.rate_hz = float(rate_hz)
+        dkp, dkd = default_gains(arm, rate_hz) if kp is None or kd is None else (None, None)
         self.kp = dkp if kp is None else as_vector(kp, arm.nq, "kp")
         self.kd = dkd if kd is None else as_vector(kd, arm.nq, "kd")
         self.eps = float(eps)
-        self._K = arm.stiffness_matrix()
-        self._D = arm.damping_matrix(np.zeros(arm.nq)) if arm.chart.constant_damping else None
+        self._xy = arm.with_coordinates("theta_xy")
+        self._K = self._xy.stiffness_matrix()
+        self._D = self._xy.damping_matrix(np.zeros(arm.nq))
+        self._k = arm.stiffnesses
+        self.margin: float | None = None
+        self._loop: LoopModel | None = None
+        if check:
+            self._loop = LoopModel(arm, rate_hz)
+            self.margin = check_gains(arm, self.kp, self.kd, rate_hz, model=self._loop)
 
-    def align(self, q: np.ndarray, dq: np.ndarray, q_des: np.ndarray
-              ) -> tuple[np.ndarray, np.ndarray]:
-        """``(q, qd)`` under the name of their shape nearest ``q_des`` (the chart's rule)."""
-        return self.arm.chart.align(q, dq, q_des)
-
-    def generalized_force(self, q: np.ndarray, dq: np.ndarray, q_des: np.ndarray,
-                          dq_des: np.ndarray, ddq_des: np.ndarray) -> np.ndarray:
-        """The bracket of (17): what ``A tau_a`` should be [N m]."""
-        arm = self.arm
-        u = arm.feedforward(q, dq, dq_des, ddq_des) + self._K @ q_des
-        u += (arm.damping_matrix(q) if self._D is None else self._D) @ dq_des
-        kp, kd = self.kp, self.kd
-        scale = arm.chart.gain_scale(q)
-        if scale is not None:
-            kp, kd = kp * scale, kd * scale
-        return u + kp * (q_des - q) + kd * (dq_des - dq)
-
-    def solve_actuation(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """``tau_a`` with ``A(q) tau_a = u`` (regularised by ``eps`` where ``A`` is singular)."""
-        return self.arm.chart.solve_actuation(q, u, self.eps)
+    def loop_model(self) -> LoopModel:
+        """The linearised sampled loop of this arm at this rate (built once)."""
+        if self._loop is None:
+            self._loop = LoopModel(self.arm, self.rate_hz)
+        return self._loop
 
     def torque(self, q: np.ndarray, dq: np.ndarray, q_des: np.ndarray, dq_des: np.ndarray,
-               ddq_des: np.ndarray, aligned: bool = False) -> np.ndarray:
-        """Segment moments ``tau_a`` (2n,) [N m], x/y in ``S_{i-1}``; ``aligned`` says
-        ``(q, dq)`` already went through :meth:`align`."""
-        if not aligned:
-            q, dq = self.align(np.asarray(q, float), np.asarray(dq, float),
-                               np.asarray(q_des, float))
-        u = self.generalized_force(q, dq, np.asarray(q_des, float),
-                                   np.asarray(dq_des, float), np.asarray(ddq_des, float))
-        return self.solve_actuation(q, u)
+               ddq_des: np.ndarray) -> np.ndarray:
+        """Segment moments ``tau_a`` (2n,) [N m], x/y in ``S_{i-1}``, from the measured and the
+        desired state in the arm's coordinates (any name of a shape: the law sees curvatures).
+        """
+        chart = self.arm.chart
+        c, dc = chart.to_curvature(np.asarray(q, float), np.asarray(dq, float))
+        cd, dcd, ddcd = chart.to_curvature(np.asarray(q_des, float),
+                                           np.asarray(dq_des, float),
+                                           np.asarray(ddq_des, float))
+        return self.torque_curvature(c, dc, cd, dcd, ddcd)
+
+    def torque_curvature(self, c: np.ndarray, dc: np.ndarray, c_des: np.ndarray,
+                         dc_des: np.ndarray, ddc_des: np.ndarray) -> np.ndarray:
+        """``tau_a`` (2n,) [N m] from measured curvature vectors and rates ``c, dc`` and desired
+        ``c_des, dc_des, ddc_des`` [rad, rad/s, rad/s^2] (what the estimator and the IK hold)."""
+        u = self.generalized_force(c, dc, c_des, dc_des, ddc_des)
+        return self.solve_actuation(c, u)
+
+    def generalized_force(self, c: np.ndarray, dc: np.ndarray, c_des: np.ndarray,
+                          dc_des: np.ndarray, ddc_des: np.ndarray) -> np.ndarray:
+        """The bracket of (17) in the curvature vector: what ``A(c) tau_a`` should be [N m]."""
+        n = self.arm.n_segments
+        u = self._xy.feedforward(c, dc, dc_des, ddc_des) + self._K @ c_des + self._D @ dc_des
+        Kp, Kd = self.arm.chart.curvature_gains(self.kp, self.kd, self._k, c)
+        e = (np.asarray(c_des) - c).reshape(n, 2, 1)
+        de = (np.asarray(dc_des) - dc).reshape(n, 2, 1)
+        return u + (Kp @ e + Kd @ de).reshape(2 * n)
+
+    def solve_actuation(self, c: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """``tau_a`` with ``A(c) tau_a = u`` per segment, the 2x2 inverses with the
+        regularised ``1/det`` (``eps``; ``det A_i = sin(theta)/theta``, 1 when straight)."""
+        out = np.empty(len(u))
+        e2 = self.eps * self.eps
+        for i, ((a11, a12), (a21, a22)) in enumerate(self._xy.actuation_blocks(c).tolist()):
+            d = a11 * a22 - a12 * a21
+            inv = d / (d * d + e2 * math.exp(-d * d / e2)) if e2 else 1.0 / d
+            x, y = u[2 * i], u[2 * i + 1]
+            out[2 * i], out[2 * i + 1] = (a22 * x - a12 * y) * inv, (a11 * y - a21 * x) * inv
+        return out

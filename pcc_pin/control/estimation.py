@@ -1,11 +1,16 @@
 """State estimation from motion capture (eqs. 19-20 in a robust form, ``docs/model.md``).
 
-From the world frames ``T_0 .. T_n`` of ``S_0 .. S_n``: ``T^i_{i-1} = T_{i-1}^-1 T_i`` (19),
-its rotation ``R = exp([w])`` with ``w = (-theta_y, theta_x, 0)`` gives the curvature vector
-(``pinocchio.log3``, exact for theta in [0, pi)); then ``theta = |(theta_x, theta_y)|`` and
+From the world frames ``T_0 .. T_n`` of ``S_0 .. S_n``: ``T^i_{i-1} = T_{i-1}^-1 T_i`` (19).
+Its rotation ``R`` is split into a swing and a twist about the segment's axis,
+``R = R_swing(w) Rz(psi)`` with ``w = (-theta_y, theta_x, 0)`` (the swing takes ``z`` to the
+end tangent ``d = R z`` by the shortest rotation; ``psi`` turns about ``z`` first). The
+curvature vector is read from the swing alone, ``theta = atan2(|(d_x, d_y)|, d_z)`` and
+``(theta_x, theta_y) = theta (d_x, d_y) / |(d_x, d_y)|``, exact for theta in ``[0, pi)``; a PCC
+segment has no twist, so this equals ``log3(R)`` there, while on a body that twists (silicone,
+a rod) it stays unbiased where ``log3`` mixes the twist into the bend. The twist ``psi``
+(from the quaternion of ``R``, ``2 atan2(q_z, q_w)``) is reported. Then
 ``phi = atan2(theta_y, theta_x)`` (eq. 20 as printed uses arcsin and arctan, which lose range
-and quadrant). On a body that is not constant-curvature the estimate is the rotation's
-projection; the translation is not used.
+and quadrant). The translation is not used.
 """
 
 from __future__ import annotations
@@ -37,18 +42,32 @@ def _check_frames(frames: Sequence[np.ndarray], n_segments: int | None) -> np.nd
 
 def curvature_from_frames(frames: Sequence[np.ndarray], n_segments: int | None = None
                           ) -> np.ndarray:
-    """``[theta_x1, theta_y1, ...]`` from the ``n+1`` world frames."""
-    return _curvatures(_check_frames(frames, n_segments))
+    """``[theta_x1, theta_y1, ...]`` from the ``n+1`` world frames (the swing of each
+    segment's relative rotation; module docstring)."""
+    return _swing_twist(_check_frames(frames, n_segments))[0]
 
 
-def _curvatures(F: np.ndarray) -> np.ndarray:
-    """:func:`curvature_from_frames` of frames already checked, ``(n+1, 4, 4)``."""
-    out = np.empty(2 * (F.shape[0] - 1))
-    for i in range(F.shape[0] - 1):
+def twist_from_frames(frames: Sequence[np.ndarray], n_segments: int | None = None
+                      ) -> np.ndarray:
+    """Each segment's twist about its own axis ``psi_i`` [rad] in ``(-pi, pi]``, shape (n,)."""
+    return _swing_twist(_check_frames(frames, n_segments))[1]
+
+
+def _swing_twist(F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Curvature vectors (2n,) and twists (n,) of frames already checked, ``(n+1, 4, 4)``."""
+    n = F.shape[0] - 1
+    c, psi = np.empty(2 * n), np.empty(n)
+    for i in range(n):
         R = F[i, :3, :3].T @ F[i + 1, :3, :3]
-        w = pin.log3(R)
-        out[2 * i], out[2 * i + 1] = w[1], -w[0]
-    return out
+        dx, dy, dz = R[0, 2], R[1, 2], R[2, 2]
+        s = math.hypot(dx, dy)
+        theta = math.atan2(s, dz)
+        f = theta / s if s > 1e-12 else 1.0  # theta / sin(theta) -> 1 when straight
+        c[2 * i], c[2 * i + 1] = f * dx, f * dy
+        qx, qy, qz, qw = pin.Quaternion(R).coeffs()
+        psi[i] = 2.0 * math.atan2(qz, qw)
+    psi = (psi + math.pi) % (2 * math.pi) - math.pi
+    return c, psi
 
 
 def estimate_configuration(frames: Sequence[np.ndarray], coordinates: Coordinates = "phi_theta",
@@ -88,6 +107,9 @@ class ConfigurationEstimator:
     def reset(self) -> None:
         self.q: np.ndarray | None = None
         self.dq = np.zeros(2 * self.n_segments)
+        self.c = np.zeros(2 * self.n_segments)  # curvature vectors [rad], as last seen
+        self.dc = np.zeros(2 * self.n_segments)  # and their rates [rad/s]
+        self.twist = np.zeros(self.n_segments)  # twist of each segment about its axis [rad]
         self.tip = np.zeros(3)
         self.tip_velocity = np.zeros(3)  # of S_n's origin [m/s], same filter and clock
         self._x: np.ndarray | None = None  # curvature vectors and tip, as last seen
@@ -100,7 +122,7 @@ class ConfigurationEstimator:
         Frames that repeat a time (a motion capture slower than the loop) change nothing.
         """
         F = _check_frames(frames, self.n_segments)
-        c = _curvatures(F)
+        c, self.twist = _swing_twist(F)
         x = np.concatenate([c, F[-1, :3, 3]])
         if self.t is not None and t > self.t:
             dt = t - self.t
@@ -112,6 +134,7 @@ class ConfigurationEstimator:
                 self._dx = self._dx + a * (raw - self._dx)
         self._x, self.t = x, t
         dc = self._dx[:-3]
+        self.c, self.dc = c, dc.copy()
         self.tip = x[-3:].copy()  # S_n's origin [m], as seen
         self.tip_velocity = self._dx[-3:].copy()
         self.q, self.dq = self.chart.from_curvature(c, dc, previous=self.q)

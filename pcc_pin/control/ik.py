@@ -1,44 +1,103 @@
-"""Second-order closed-loop inverse kinematics of the tip (eq. 21), online.
+"""Second-order closed-loop inverse kinematics of the tip (eq. 21), online, and a reach check.
 
-    qdd_d = J^+ (pdd_d + K_D (pd_d - J qd_d) + K_P (p_d - p) - dJ/dt qd_d)
-            - (I - J^+ J) k_null qd_d
+    cdd_d = J^+ (pdd_d + K_D (pd_d - J cd_d) + K_P (p_d - p) - dJ/dt cd_d)
+            + (I - J^+ J) (-k_null cd_d - k_rest (c_d - c_rest))
 
-with ``J`` the tip Jacobian of the PCC model at ``q_d``, ``p`` the MEASURED tip (so the loop
-also corrects the model's mismatch with the real arm), and the damped pseudo-inverse
-``J^+ = J^T (J J^T + lambda^2 I)^-1``. The redundant motion is damped in the null space.
-``q_d, qd_d`` are integrated by semi-implicit Euler at the control period.
+with ``J`` the tip Jacobian of the PCC model at ``c_d``, ``p`` the MEASURED tip (so the loop
+also corrects the model's mismatch with the real arm) and the damped pseudo-inverse
+``J^+ = J^T (J J^T + lambda^2 I)^-1``. The redundant motion is damped and pulled toward a rest
+posture ``c_rest`` (default straight) in the null space, so the configuration does not drift
+along the redundancy over a long run; every segment's bend is kept within
+``|theta_i| <= theta_max`` (default 3 pi/4, well below the model's singularity at pi): a segment
+reaching the limit is held on it, its outward rate and acceleration removed. ``c_d, cd_d``
+are integrated by semi-implicit Euler at the control period.
 
-The integration runs in the curvature vector (``theta_xy``) whatever the arm's coordinates:
+Everything runs in the curvature vector ``c`` (``theta_xy``) whatever the arm's coordinates:
 in ``(phi, theta)`` a target path that takes a segment past straight asks for an unbounded
-phi rate, which the damped inverse then refuses (the loop on the discretized arm lost the
-lemniscate after 44 s that way). For a ``phi_theta`` arm the result is handed out in
-``(phi, theta)``, in the representative nearest the previous output, with the rates and
-accelerations of that representative.
+phi rate. For a ``phi_theta`` arm the result is also handed out in ``(phi, theta)``, under the
+name nearest the previous output (for logs; the controller takes ``c`` itself).
 """
 
 from __future__ import annotations
 
+import math
+from collections.abc import Callable
+
 import numpy as np
 
+from ..errors import InputError
 from ..model.arm import SoftArm
+
+#: Default curvature limit of the IK [rad], 3 pi / 4: a quarter turn below pi (where the PCC
+#: model's actuation and the estimate's direction become singular), above what the paper's
+#: references need (the lemniscate (22) bends Sec. VI's segment 3 by up to 1.9 rad).
+THETA_MAX = 0.75 * math.pi
+
+#: Default pseudo-inverse damping of the IK as a fraction of the arm's length (the tip
+#: Jacobian's singular values scale with it): 0.02 m on the paper's 1 m arm, as before.
+PINV_DAMPING_RATIO = 0.02
+
+
+def clamp_curvature(c: np.ndarray, theta_max: float, *rates: np.ndarray) -> np.ndarray:
+    """Bring each segment of ``c`` (2n,) within ``|theta_i| <= theta_max`` in place (radially);
+    for a segment on the limit, remove the outward radial part of each of ``rates``.
+    Returns the mask of segments on the limit (n,)."""
+    n = c.size // 2
+    on = np.zeros(n, dtype=bool)
+    for i in range(n):
+        tx, ty = c[2 * i], c[2 * i + 1]
+        th = math.hypot(tx, ty)
+        if th < theta_max:
+            continue
+        on[i] = True
+        ex, ey = tx / th, ty / th
+        c[2 * i], c[2 * i + 1] = theta_max * ex, theta_max * ey
+        for r in rates:
+            out = r[2 * i] * ex + r[2 * i + 1] * ey
+            if out > 0.0:
+                r[2 * i] -= out * ex
+                r[2 * i + 1] -= out * ey
+    return on
 
 
 class TipIK:
-    """Online CLIK producing ``(q_d, qd_d, qdd_d)`` from a tip target.
+    """Online CLIK producing ``(q_d, qd_d, qdd_d)`` from a tip target (module docstring).
 
     Args:
         arm: the model.
         kp: position gain [1/s^2] (the paper's lambda); kd: velocity gain [1/s].
-        pinv_damping: lambda of the damped pseudo-inverse [m].
+        pinv_damping: lambda of the damped pseudo-inverse [m]; default
+            :data:`PINV_DAMPING_RATIO` times the arm's length.
         null_damping: k_null [1/s].
+        rest: the rest posture the null space is pulled toward, in the arm's coordinates
+            (2n,); default straight.
+        rest_stiffness: k_rest [1/s^2] (default 1: a slow pull, about ``k_null / k_rest`` =
+            5 s, that steers the redundancy without competing with the task).
+        theta_max: the curvature limit [rad], in (0, pi).
+
+    Attributes:
+        c, dc, ddc: the desired curvature vectors and their rates of the last update.
+        q, dq: the same in the arm's coordinates.
     """
 
     def __init__(self, arm: SoftArm, kp: float = 100.0, kd: float = 20.0,
-                 pinv_damping: float = 0.02, null_damping: float = 5.0) -> None:
+                 pinv_damping: float | None = None, null_damping: float = 5.0,
+                 rest: np.ndarray | None = None, rest_stiffness: float = 1.0,
+                 theta_max: float = THETA_MAX) -> None:
+        if not 0.0 < theta_max < math.pi:
+            raise InputError(f"theta_max must be in (0, pi) [rad], got {theta_max}")
         self.arm = arm
         self._xy_arm = arm.with_coordinates("theta_xy")  # where the integration runs
         self.kp, self.kd = float(kp), float(kd)
-        self.pinv_damping, self.null_damping = float(pinv_damping), float(null_damping)
+        length = float(arm.lengths.sum())
+        self.pinv_damping = (PINV_DAMPING_RATIO * length if pinv_damping is None
+                             else float(pinv_damping))
+        self.null_damping = float(null_damping)
+        self.rest_stiffness = float(rest_stiffness)
+        self.theta_max = float(theta_max)
+        self.c_rest = (np.zeros(arm.nq) if rest is None
+                       else arm.chart.to_curvature(np.asarray(rest, float)))
+        self.ddc = np.zeros(arm.nq)
         self.reset(np.zeros(arm.nq))
 
     def reset(self, q: np.ndarray, dq: np.ndarray | None = None) -> None:
@@ -47,6 +106,9 @@ class TipIK:
         dq = np.zeros(self.arm.nq) if dq is None else np.array(dq, dtype=float)
         self.q, self.dq = q, dq
         self.c, self.dc = self.arm.chart.to_curvature(q, dq)
+        self.ddc = np.zeros(self.arm.nq)
+        if clamp_curvature(self.c, self.theta_max, self.dc).any():
+            self.q, self.dq = self.arm.chart.from_curvature(self.c, self.dc, previous=q)
 
     def update(self, dt: float, tip: np.ndarray, p_d: np.ndarray, dp_d: np.ndarray,
                ddp_d: np.ndarray, tip_velocity: np.ndarray | None = None
@@ -60,11 +122,13 @@ class TipIK:
         v = Jdc if tip_velocity is None else tip_velocity
         a = ddp_d + self.kd * (dp_d - v) + self.kp * (p_d - tip) - bias
         Jp = J.T @ _inverse_spd3(J @ J.T, self.pinv_damping ** 2)
-        ddc = Jp @ a - self.null_damping * (dc - Jp @ Jdc)
-        self.dc = dc + dt * ddc
-        self.c = c + dt * self.dc
-        self.q, self.dq, ddq = self.arm.chart.from_curvature(self.c, self.dc, ddc,
-                                                              previous=self.q)
+        z = -self.null_damping * dc - self.rest_stiffness * (c - self.c_rest)
+        ddc = Jp @ a + z - Jp @ (J @ z)
+        dc = dc + dt * ddc
+        c = c + dt * dc
+        clamp_curvature(c, self.theta_max, dc, ddc)
+        self.c, self.dc, self.ddc = c, dc, ddc
+        self.q, self.dq, ddq = self.arm.chart.from_curvature(c, dc, ddc, previous=self.q)
         return self.q.copy(), self.dq.copy(), ddq
 
 
@@ -77,3 +141,83 @@ def _inverse_spd3(A: np.ndarray, reg: float) -> np.ndarray:
     c11, c12, c22 = a * f - c * c, b * c - a * e, a * d - b * b
     det = a * c00 + b * c01 + c * c02
     return np.array([[c00, c01, c02], [c01, c11, c12], [c02, c12, c22]]) / det
+
+
+# ------------------------------------------------------------------------------ reach
+#: A tip target farther than this fraction of the arm's length from every tip the model
+#: reaches within the curvature limit is out of reach.
+REACH_TOLERANCE = 0.01
+
+
+def nearest_reachable(arm: SoftArm, p: np.ndarray, theta_max: float = THETA_MAX,
+                      start: np.ndarray | None = None, iterations: int = 60
+                      ) -> tuple[np.ndarray, float]:
+    """The curvature vectors (2n,) whose tip is nearest ``p`` [m] among
+    ``|theta_i| <= theta_max``, and that distance [m]: damped Gauss-Newton from ``start``
+    (default straight), projected on the limit after each step, then from bends toward
+    ``p`` in eight directions if that leaves more than :data:`REACH_TOLERANCE` of the length.
+    """
+    xy = arm.with_coordinates("theta_xy")
+    length = float(arm.lengths.sum())
+    tol = REACH_TOLERANCE * length
+    lam2 = (1e-3 * length) ** 2
+
+    def solve(c: np.ndarray) -> tuple[np.ndarray, float]:
+        c = c.copy()
+        clamp_curvature(c, theta_max)
+        best, best_err = c.copy(), math.inf
+        for _ in range(iterations):
+            e = p - xy.tip(c)
+            err = float(np.linalg.norm(e))
+            if err < best_err:
+                best, best_err = c.copy(), err
+            if err < 1e-3 * tol:
+                break
+            J = xy.tip_jacobian(c)
+            c = c + J.T @ _inverse_spd3(J @ J.T, lam2) @ e
+            clamp_curvature(c, theta_max)
+        return best, best_err
+
+    c, err = solve(np.zeros(arm.nq) if start is None else np.asarray(start, float))
+    if err <= tol:
+        return c, err
+    for phi in np.arange(8) * math.pi / 4:
+        seed = np.zeros(arm.nq)
+        seed[0::2], seed[1::2] = 0.5 * math.cos(phi), 0.5 * math.sin(phi)
+        c2, err2 = solve(seed)
+        if err2 < err:
+            c, err = c2, err2
+        if err <= tol:
+            break
+    return c, err
+
+
+def check_reach(arm: SoftArm, reference: Callable[[float], tuple], duration: float,
+                theta_max: float = THETA_MAX, step: float = 0.05) -> None:
+    """Raise unless the tip reference stays within reach over ``[0, duration]`` [s].
+
+    Samples every ``step`` s (at most 2000 samples) and follows the path with
+    :func:`nearest_reachable` (warm-started).
+
+    Raises:
+        InputError: one line naming the first time and point out of reach, its distance from
+            ``S_0``, the arm's reach (its length) and the curvature limit.
+    """
+    length = float(arm.lengths.sum())
+    base = arm.base[:3, 3]
+    xy = arm.with_coordinates("theta_xy")
+    n = int(min(2000, math.ceil(duration / step))) + 1
+    c = None
+    for t in np.linspace(0.0, duration, n):
+        p = np.asarray(reference(float(t))[0], float)
+        r = float(np.linalg.norm(p - base))
+        where = (f"tip reference out of reach at t = {t:.2f} s: {np.round(p, 4).tolist()} m "
+                 f"is {r:.3g} m from S_0")
+        if r > length:
+            raise InputError(f"{where}, the arm reaches {length:.3g} m (its length): scale the "
+                             "reference to the arm (e.g. lemniscate_for(arm))")
+        c, err = nearest_reachable(xy, p, theta_max, start=c)
+        if err > REACH_TOLERANCE * length:
+            raise InputError(f"{where} (the arm is {length:.3g} m long) but {err:.3g} m from "
+                             f"the nearest tip the arm reaches with |theta_i| <= "
+                             f"{theta_max:.3g} rad: move or scale the reference")

@@ -1,10 +1,14 @@
 """One control tick, shared by the simulated and the hardware loop: frames in, moments out.
 
-    frames -> estimator (q, qd) -> reference (tip: IK; configuration: as is) -> controller (17)
+    frames -> estimator (c, cd) -> reference (tip: IK; configuration: as is) -> controller (17)
+
+The estimator's curvature vectors and the IK's (or the configuration reference's) go to the
+controller directly; the arm's own coordinates ``q`` are what the log keeps.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -14,7 +18,8 @@ from ..errors import InputError, ShapeError
 from ..model.arm import SoftArm
 from .controller import PccController
 from .estimation import ConfigurationEstimator
-from .ik import TipIK
+from .gains import DEFAULT_RATE_HZ
+from .ik import TipIK, check_reach
 from .trajectories import Reference, blend
 
 
@@ -54,23 +59,26 @@ class ControlPipeline:
 
     Args:
         arm: the controller's model (its base must be the plant's S_0).
-        reference: callable ``t -> (x, dx, ddx)``, tip (3,) or configuration (2n,).
-        controller, ik, estimator: defaults are built from ``arm``.
+        reference: callable ``t -> (x, dx, ddx)``, tip (3,) or configuration (2n,) in the
+            arm's coordinates (convert others with :func:`pcc_pin.model.charts.convert`).
+        controller, ik, estimator: defaults are built from ``arm`` (the controller's gains by
+            :func:`~pcc_pin.control.gains.default_gains` at ``rate_hz``).
         blend_time: a tip reference is reached from the initial tip over this time [s]
             (quintic blend; the lemniscate starts far from a straight arm).
         measured_tip_velocity: the IK's velocity term uses the tip velocity the estimator
             takes from the frames (default: it corrects the model's mismatch with the arm;
             10x smaller errors on the discretized arm) rather than the model's ``J qd_d``.
+        rate_hz: the control rate [Hz] the default controller is designed for.
     """
 
     def __init__(self, arm: SoftArm, reference: Reference, *,
                  controller: PccController | None = None, ik: TipIK | None = None,
                  estimator: ConfigurationEstimator | None = None, blend_time: float = 5.0,
-                 measured_tip_velocity: bool = True) -> None:
+                 measured_tip_velocity: bool = True, rate_hz: float = DEFAULT_RATE_HZ) -> None:
         self.arm = arm
         self.reference = reference
         self.kind = reference_kind(reference, arm)
-        self.controller = controller or PccController(arm)
+        self.controller = controller or PccController(arm, rate_hz=rate_hz)
         self.ik = ik or TipIK(arm)
         self.estimator = estimator or ConfigurationEstimator(arm.n_segments, arm.coordinates)
         self.blend_time = float(blend_time)
@@ -79,14 +87,37 @@ class ControlPipeline:
         self._t0: float | None = None
         self._t_prev = 0.0
 
+    def check_reference(self, duration: float) -> None:
+        """Raise before a run of ``duration`` [s] if the reference cannot be followed: a tip
+        target out of the arm's reach (:func:`~pcc_pin.control.ik.check_reach`), or a
+        configuration that bends a segment beyond the IK's curvature limit ``theta_max``.
+
+        Raises:
+            InputError: one line naming the time and what is out of range.
+        """
+        theta_max = self.ik.theta_max
+        if self.kind == "tip":
+            check_reach(self.arm, self.reference, duration, theta_max)
+            return
+        chart = self.arm.chart
+        for t in np.linspace(0.0, duration, int(min(2000, math.ceil(duration / 0.01))) + 1):
+            c = chart.to_curvature(np.asarray(self.reference(float(t))[0], float))
+            theta = np.hypot(c[0::2], c[1::2])
+            if theta.max() > theta_max:
+                i = int(theta.argmax())
+                raise InputError(f"configuration reference bends segment {i + 1} to "
+                                 f"{theta[i]:.3g} rad at t = {t:.2f} s, beyond the curvature "
+                                 f"limit theta_max = {theta_max:.3g} rad (TipIK(theta_max=...))")
+
     def tick(self, t: float, frames: Sequence[np.ndarray], stamp: float | None = None) -> Tick:
         """Frames seen at time ``t`` [s] -> segment moments and everything in between.
 
         ``stamp``: the frames' own timestamp [s] (a motion capture's clock), on which the
         estimator differentiates; default ``t``. The reference runs on ``t``.
         """
-        q, dq = self.estimator.update(t if stamp is None else stamp, frames)
-        tip = self.estimator.tip
+        est = self.estimator
+        q, dq = est.update(t if stamp is None else stamp, frames)
+        tip = est.tip
         if self._t0 is None:
             self.arm.check_base(frames[0], "the plant")
             self._t0 = self._t_prev = t
@@ -97,14 +128,21 @@ class ControlPipeline:
         self._t_prev = t
         x, dx, ddx = self._target(t - self._t0)
         if self.kind == "tip":
-            vel = self.estimator.tip_velocity if self.measured_tip_velocity else None
-            q_des, dq_des, ddq_des = self.ik.update(dt, tip, x, dx, ddx, vel) if dt > 0 else (
-                self.ik.q.copy(), self.ik.dq.copy(), np.zeros(self.arm.nq))
+            ik = self.ik
+            if dt > 0:
+                vel = est.tip_velocity if self.measured_tip_velocity else None
+                q_des, dq_des, ddq_des = ik.update(dt, tip, x, dx, ddx, vel)
+                ddc = ik.ddc
+            else:
+                q_des, dq_des, ddq_des = ik.q.copy(), ik.dq.copy(), np.zeros(self.arm.nq)
+                ddc = np.zeros(self.arm.nq)
+            c_des, dc_des = ik.c, ik.dc
             tip_des = np.asarray(x, float)
         else:
             q_des, dq_des, ddq_des = (np.asarray(v, float) for v in (x, dx, ddx))
+            c_des, dc_des, ddc = self.arm.chart.to_curvature(q_des, dq_des, ddq_des)
             tip_des = self.arm.tip(q_des)
-        # compare (and log) the measurement under the name nearest the desired one
-        q, dq = self.controller.align(q, dq, q_des)
-        tau = self.controller.torque(q, dq, q_des, dq_des, ddq_des, aligned=True)
+        tau = self.controller.torque_curvature(est.c, est.dc, c_des, dc_des, ddc)
+        # log the measurement under the name nearest the desired one
+        q, dq = self.arm.chart.align(q, dq, q_des)
         return Tick(q, dq, q_des, dq_des, ddq_des, tip, tip_des, tau)

@@ -11,6 +11,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from ..model.arm import SoftArm
 from ..model.charts import Coordinates, convert
 
 Reference = Callable[[float], tuple[np.ndarray, np.ndarray, np.ndarray]]
@@ -23,6 +24,29 @@ def lemniscate(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     dp = np.array([0.0, -w1 * math.sin(w1 * t) / 3, w2 * math.cos(w2 * t) / 6])
     ddp = np.array([0.0, -w1 * w1 * math.cos(w1 * t) / 3, -w2 * w2 * math.sin(w2 * t) / 6])
     return p, dp, ddp
+
+
+#: The arm eq. (22) is sized for: Sec. VI's 1 m arm hanging from the world origin
+#: (``S_0`` turned by pi about x, :func:`~pcc_pin.model.presets.hanging_base`).
+LEMNISCATE_ARM_LENGTH = 1.0
+_LEMNISCATE_BASE = np.diag([1.0, -1.0, -1.0])
+
+
+def lemniscate_for(arm: SoftArm) -> Reference:
+    """Eq. (22) carried over to ``arm``: the same path relative to ``S_0`` (its position and
+    orientation), scaled by the arm's length over the 1 m it was written for; the same period.
+
+    ``p(t) = p_0 + (L / 1 m) R_0 R_paper^T p_22(t)`` with ``(p_0, R_0)`` the arm's base and
+    ``R_paper`` the paper's hanging base; for ``katzschmann2019-sim`` this is eq. (22) itself.
+    """
+    R = arm.base[:3, :3] @ _LEMNISCATE_BASE.T * (float(arm.lengths.sum()) / LEMNISCATE_ARM_LENGTH)
+    p0 = arm.base[:3, 3].copy()
+
+    def scaled(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        p, dp, ddp = lemniscate(t)
+        return p0 + R @ p, R @ dp, R @ ddp
+
+    return scaled
 
 
 def posture_reference(t: float, n_segments: int = 3, coordinates: Coordinates = "phi_theta"

@@ -3,7 +3,7 @@
 A chart maps arm parameters to a Pinocchio model and ``q`` to an evaluation point of the map
 ``xi = m(q)``; it gives the impedance and actuation blocks, the conversions to and from the
 curvature vector (the estimator, the IK, the plots and the logs all go through these), and
-the coordinate-specific parts of the controller (names, gain scaling, ``A^-1``). Nothing
+the coordinate-specific parts of the controller (names, what its gains mean). Nothing
 outside :mod:`pcc_pin.model.charts` branches on the coordinates.
 """
 
@@ -92,13 +92,14 @@ class Chart(ABC):
         """``(q, dq)`` under the name nearest ``reference`` (default: one name per shape)."""
         return q, dq
 
-    def gain_scale(self, q: np.ndarray) -> np.ndarray | None:
-        """Per-coordinate factors on the PD gains at ``q`` (None: none)."""
-        return None
-
     @abstractmethod
-    def solve_actuation(self, q: np.ndarray, u: np.ndarray, eps: float) -> np.ndarray:
-        """``tau_a`` with ``A(q) tau_a = u``; ``eps`` regularises a singular ``A``."""
+    def curvature_gains(self, kp: np.ndarray, kd: np.ndarray, stiffness: np.ndarray,
+                        c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """PD gains ``kp, kd`` (2n,) given in this chart, as curvature-vector gain blocks
+        ``(Kp_i, Kd_i)``, each ``(n, 2, 2)``, at the curvature vectors ``c`` (2n,): the
+        controller acting with ``K_i c_d + Kp_i (c_d - c) + Kd_i (c_d' - c')`` is, to first
+        order in the error, (17)'s ``K q_d + K_P (q_d - q) + K_D (q_d' - q')`` in this
+        chart (``stiffness``: the segments' ``k_i``, in ``K``)."""
 
     def difference(self, q: np.ndarray, reference: np.ndarray) -> np.ndarray:
         """``q - reference`` per coordinate (angles that wind are wrapped)."""

@@ -84,26 +84,35 @@ class PhiThetaChart(Chart):
         """``(phi, theta)`` or ``(phi + pi, -theta)``, whichever is nearer ``reference``."""
         return rename(q, dq, reference)
 
-    def gain_scale(self, q: np.ndarray) -> np.ndarray:
-        """``theta_i^2`` on the phi rows, 1 on theta: phi's inertia and damping scale so."""
-        scale = np.ones(len(q))
-        scale[0::2] = np.asarray(q)[1::2] ** 2
-        return scale
+    def curvature_gains(self, kp: np.ndarray, kd: np.ndarray, stiffness: np.ndarray,
+                        c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(17)'s ``(phi, theta)`` PD in the curvature vector, per segment (``e_r, e_t``: the
+        radial and tangential unit vectors of ``c_i``; any direction when straight)::
 
-    def solve_actuation(self, q: np.ndarray, u: np.ndarray, eps: float) -> np.ndarray:
-        """``A_i^-1 = Rot(phi) diag(-1/sin(theta), 1)`` with the damped ``1/s``,
-        ``s / (s^2 + eps^2 exp(-s^2 / eps^2))``: exact to 1e-7 once ``|s| > 4 eps``, zero at
-        straight, never above ``0.74 / eps`` (the plain ``s / (s^2 + eps^2)`` biased the phi
-        moment by 6 % at theta = 0.2)."""
-        out = np.empty_like(u)
-        e2 = eps * eps
-        for i in range(len(u) // 2):
-            a, b = u[2 * i], u[2 * i + 1]
-            phi, st = q[2 * i], math.sin(q[2 * i + 1])
-            x = -a * st / (st * st + e2 * math.exp(-st * st / e2)) if st or e2 else 0.0
-            c, s = math.cos(phi), math.sin(phi)
-            out[2 * i], out[2 * i + 1] = c * x - s * b, s * x + c * b
-        return out
+            Kp_i = (kp_phi - k_i) e_t e_t^T + kp_theta e_r e_r^T,
+            Kd_i =  kd_phi e_t e_t^T        + kd_theta e_r e_r^T.
+
+        With ``c = theta e_r`` and ``Jh = dc/d(phi, theta) = [theta e_t, e_r]`` this is
+        ``Jh^-T diag(kp_phi theta^2, k + kp_theta) Jh^-1 - k I``: the phi gain acts as a
+        tangential stiffness once weighed by ``theta^2`` (as phi's inertia and damping
+        ``beta theta^2`` are), and (17)'s ``K q_d = (0, k theta_d)`` gives no tangential
+        stiffness (turning a bent segment about its base axis costs no elastic energy), hence
+        the ``- k_i`` against the curvature-vector ``K c_d``. Bounded at straight, and
+        isotropic (direction-free) when ``kp_phi = k + kp_theta``, ``kd_phi = kd_theta``."""
+        c = np.asarray(c, float)
+        theta = np.hypot(c[0::2], c[1::2])
+        bent = theta > 0.0
+        safe = np.where(bent, theta, 1.0)
+        cp, sp = np.where(bent, c[0::2] / safe, 1.0), np.where(bent, c[1::2] / safe, 0.0)
+        out = []
+        for t, r in ((np.asarray(kp)[0::2] - stiffness, np.asarray(kp)[1::2]),
+                     (np.asarray(kd)[0::2], np.asarray(kd)[1::2])):
+            K = np.empty((theta.size, 2, 2))
+            K[:, 0, 0] = t * sp * sp + r * cp * cp
+            K[:, 1, 1] = t * cp * cp + r * sp * sp
+            K[:, 0, 1] = K[:, 1, 0] = (r - t) * cp * sp
+            out.append(K)
+        return out[0], out[1]
 
     def difference(self, q: np.ndarray, reference: np.ndarray) -> np.ndarray:
         """``q - reference`` with phi wrapped into ``[-pi, pi)``."""

@@ -440,11 +440,11 @@ class ThetaXYChart(Chart):
         """The identity (copies); ``previous`` is not needed."""
         return self.to_curvature(c, dc, ddc)
 
-    def solve_actuation(self, q: np.ndarray, u: np.ndarray, eps: float) -> np.ndarray:
-        """The exact 2x2 inverses: ``det A_i = sin(theta)/theta``, 1 when straight."""
-        out = np.empty_like(u)
-        for i, ((a11, a12), (a21, a22)) in enumerate(self.actuation_blocks(list(q)).tolist()):
-            det = a11 * a22 - a12 * a21
-            x, y = u[2 * i], u[2 * i + 1]
-            out[2 * i], out[2 * i + 1] = (a22 * x - a12 * y) / det, (a11 * y - a21 * x) / det
-        return out
+    def curvature_gains(self, kp: np.ndarray, kd: np.ndarray, stiffness: np.ndarray,
+                        c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The gains themselves: ``diag(kp_x, kp_y)``, ``diag(kd_x, kd_y)`` per segment."""
+        n = len(c) // 2
+        Kp, Kd = np.zeros((n, 2, 2)), np.zeros((n, 2, 2))
+        Kp[:, 0, 0], Kp[:, 1, 1] = kp[0::2], kp[1::2]
+        Kd[:, 0, 0], Kd[:, 1, 1] = kd[0::2], kd[1::2]
+        return Kp, Kd

@@ -1,0 +1,191 @@
+"""Default gains of controller (17) from the arm and the control rate, and their check.
+
+Why a rule is needed
+--------------------
+The point-mass inertia ``B`` has eigenvalues down to ~1e-7 kg m^2, so most modes of a PCC
+arm have time constants ``B / beta`` far below the control period ``T``: between two ticks
+they are quasi-static, ``beta xd + s x = w`` with ``w`` the held generalised force. With the
+estimator's backward difference and the PD of (17), such a mode obeys per tick
+(``a = exp(-s T / beta)``, ``g = (1 - a) / s ~ T / beta``)::
+
+    x_{k+1} = a x_k - g (k_P x_k + k_D (x_k - x_{k-1}) / T),
+
+whose roots stay in the unit disc (Jury) iff
+
+    k_D + k_P T / 2  <  beta x coth(x),        x = s T / (2 beta),   x coth x >= 1      (QS)
+
+whatever the inertia; the root leaves through z = -1 (a tick-to-tick alternation). The
+exact sampled loop (:mod:`pcc_pin.control.stability`) agrees, and (QS) is the binding limit
+for arms of 5-40 cm segments, 20-500 g, k 0.2-10 N m/rad, beta/k 0.02-0.3, n <= 6, upright or
+hanging, at 300 Hz-5 kHz. Across segments the quasi-static subspace sees the pencil
+``(K_D + K_P T/2, D)``, whose eigenvalues lie between the per-segment ratios
+``(k_D,i + k_P,i T/2) / beta_i``: making every ratio ``1/g`` gives a gain margin ``g``.
+
+The rule
+--------
+With ``T = 1 / rate_hz``, gain margin ``g`` (default 2: the gains may double, or the real
+damping be half the model's, before the loop goes unstable) and stiffness ratio ``c_P``
+(default 2.5: closed-loop stiffness ``(1 + c_P) k``), per segment::
+
+    k_P,i = min(c_P k_i, beta_i / (g T)),     k_D,i = beta_i / g - k_P,i T / 2
+
+(so ``k_D,i + k_P,i T/2 = beta_i / g``). ``theta_xy``: ``(k_P,i, k_P,i)`` and
+``(k_D,i, k_D,i)``. ``phi_theta``: ``(k_i + k_P,i, k_P,i)`` and ``(k_D,i, k_D,i)``: (17)'s
+``K q_d = (0, k theta_d)`` gives no tangential stiffness, so the phi gain carries ``k`` and
+the loop is the same isotropic one as in ``theta_xy`` (``chart.curvature_gains``). Eq. (23)
+(the paper's, 3 segments) is kept where it passes the same test (QS with margin ``g`` at that
+rate, in its curvature-vector form). A rate demands a margin ``rho <= 0.9`` cannot meet: the
+slow inertial modes keep the spectral radius at 0.998-0.9999 at 1 kHz whatever the gains.
+
+Limits: at low rates a heavy upright arm's slow gravity mode loses the damping
+``|dG/dq| T / 2`` to the feed-forward's hold; at 100 Hz a few arms of the ranges above are
+unstable whatever the diagonal gains (:func:`check_gains` says so); at 300 Hz or more none.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from ..errors import InputError, UnstableGainsError
+from ..model.arm import SoftArm
+from ..validation import as_vector
+from .stability import MARGINAL, LoopModel, PlantModel
+
+#: Eq. (23): the paper's gains for its 3-segment arm, on phi only [N m/rad], [N m s/rad].
+PAPER_KP = (1.2, 0.0, 1.1, 0.0, 1.0, 0.0)
+PAPER_KD = (0.002, 0.0, 0.002, 0.0, 0.002, 0.0)
+
+#: Default gain margin of the rule.
+GAIN_MARGIN = 2.0
+#: Default ``K_P / k`` of the rule.
+STIFFNESS_RATIO = 2.5
+#: Stiffness [N m/rad] the rule uses for a segment with k = 0 (its K_P would vanish).
+MIN_STIFFNESS = 1e-3
+#: Default control rate [Hz] wherever a rate is not given (the paper's loop runs at 1 kHz).
+DEFAULT_RATE_HZ = 1000.0
+
+
+def quasi_static_ratio(arm: SoftArm, kp: Sequence[float], kd: Sequence[float],
+                       rate_hz: float) -> np.ndarray:
+    """Per segment, ``(k_D + k_P T/2) / beta_i`` of the largest curvature-vector gains
+    (QS: stable only if below 1, up to the ``x coth x >= 1`` factor); inf where
+    ``beta_i = 0`` and the gains are not 0. Closed form (microseconds)."""
+    kp, kd = as_vector(kp, arm.nq, "kp"), as_vector(kd, arm.nq, "kd")
+    T = 1.0 / rate_hz
+    # the blocks' eigenvalues do not depend on the direction: take every segment along x
+    Kp, Kd = arm.chart.curvature_gains(kp, kd, arm.stiffnesses, np.zeros(arm.nq))
+    need = (np.maximum(np.linalg.eigvalsh(Kd).max(axis=1), 0.0)
+            + np.maximum(np.linalg.eigvalsh(Kp).max(axis=1), 0.0) * T / 2)
+    beta = arm.dampings
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(need == 0.0, 0.0, np.where(beta > 0, need / beta, math.inf))
+
+
+def default_gains(arm: SoftArm, rate_hz: float = DEFAULT_RATE_HZ,
+                  gain_margin: float = GAIN_MARGIN,
+                  stiffness_ratio: float = STIFFNESS_RATIO) -> tuple[np.ndarray, np.ndarray]:
+    """``(K_P, K_D)`` diagonals (2n,) [N m/rad], [N m s/rad] for ``arm`` at ``rate_hz``
+    (default 1 kHz), by the rule of the module docstring:
+
+        k_P,i = min(c_P k_i, beta_i / (g T)),    k_D,i = beta_i / g - k_P,i T / 2,
+
+    ``T = 1 / rate_hz``, ``g = gain_margin``, ``c_P = stiffness_ratio``; in ``phi_theta`` the
+    phi gain is ``k_i + k_P,i``. Eq. (23) for a 3-segment arm where it passes the same
+    quasi-static test.
+
+    Raises:
+        InputError: ``rate_hz`` not finite and > 0, ``gain_margin`` not > 1, or
+            ``stiffness_ratio`` not >= 0.
+    """
+    if not 0.0 < rate_hz < math.inf:
+        raise InputError(f"rate_hz must be finite and > 0 [Hz], got {rate_hz}")
+    if not 1.0 < gain_margin < math.inf:
+        raise InputError(f"gain_margin must be finite and > 1, got {gain_margin}")
+    if not 0.0 <= stiffness_ratio < math.inf:
+        raise InputError(f"stiffness_ratio must be finite and >= 0, got {stiffness_ratio}")
+    n = arm.n_segments
+    if n == 3:
+        kp, kd = np.array(PAPER_KP), np.array(PAPER_KD)
+        if arm.coordinates == "theta_xy":  # K_phi theta^2 is a tangential stiffness K_phi
+            kp, kd = np.repeat(kp[0::2], 2), np.repeat(kd[0::2], 2)
+        if np.all(quasi_static_ratio(arm, kp, kd, rate_hz) <= 1.0 / gain_margin):
+            return kp, kd
+    T = 1.0 / rate_hz
+    k, beta = np.maximum(arm.stiffnesses, MIN_STIFFNESS), arm.dampings
+    kp_s = np.minimum(stiffness_ratio * k, beta / (gain_margin * T))
+    kd_s = beta / gain_margin - kp_s * T / 2
+    kp = np.repeat(kp_s, 2)
+    kp[0::2] += _tangential_offset(arm)
+    return kp, np.repeat(kd_s, 2)
+
+
+def _tangential_offset(arm: SoftArm) -> np.ndarray:
+    """What the first gain of each segment needs on top of ``k_P`` for the chart's loop to be
+    the isotropic curvature-vector one: ``k_i`` in ``phi_theta``, 0 in ``theta_xy`` (read
+    from ``chart.curvature_gains`` at a bent state with unit gains)."""
+    ones, c = np.ones(arm.nq), np.zeros(arm.nq)
+    c[0::2] = 0.5
+    Kp, _ = arm.chart.curvature_gains(ones, ones, arm.stiffnesses, c)
+    # tangential unit gain minus the radial one, per segment: 1 - k_i (phi_theta) or 0
+    return 1.0 - Kp[:, 1, 1]
+
+
+def check_gains(arm: SoftArm, kp: Sequence[float], kd: Sequence[float], rate_hz: float,
+                *, configurations: Sequence[np.ndarray] | None = None,
+                plant: PlantModel = "exact", cutoff_hz: float | None = None,
+                model: LoopModel | None = None) -> float:
+    """The spectral radius of the sampled loop with ``(kp, kd)`` at ``rate_hz``
+    (:func:`~pcc_pin.control.stability.stability_margin`); raise if it is not below 1.
+
+    Raises:
+        UnstableGainsError: one line naming the stable bound at that rate, e.g. "kd = 0.2
+            N m s/rad (with kp = 5 N m/rad) is unstable at 1000 Hz (spectral radius 2.03):
+            along these gains the loop is stable below 0.494x (kd < 0.0987 N m s/rad with
+            kp < 2.47 N m/rad); keeping kp, kd must stay below about 0.0975 N m s/rad
+            (k_D + k_P T/2 < beta_i, ...); default_gains(arm, 1000) gives kp [...], kd [...]",
+            or that no scale of these gains is stable at this rate.
+        ShapeError: gains not (2n,).
+    """
+    kp, kd = as_vector(kp, arm.nq, "kp"), as_vector(kd, arm.nq, "kd")
+    lm = model or LoopModel(arm, rate_hz, configurations, plant, cutoff_hz)
+    rho = lm.margin(kp, kd)
+    if rho < 1.0 - MARGINAL:
+        return rho
+    raise UnstableGainsError(unstable_message(lm, kp, kd, rho))
+
+
+def unstable_message(lm: LoopModel, kp: np.ndarray, kd: np.ndarray, rho: float) -> str:
+    """The one-line diagnosis of unstable gains ``(kp, kd)`` on the loop ``lm``."""
+    arm, rate = lm.arm, lm.rate_hz
+    s = lm.stable_scale(kp, kd)
+    dkp, dkd = default_gains(arm, rate)
+    hint = (f"default_gains(arm, {rate:g}) gives kp {_fmt(dkp)}, kd {_fmt(dkd)}"
+            if lm.stable(dkp, dkd) else
+            "no default gains are stable either: raise the control rate")
+    undamped = np.nonzero(arm.dampings <= 0.0)[0]
+    if undamped.size:
+        return (f"the loop is unstable at {rate:g} Hz (spectral radius {rho:.4g}): segment(s) "
+                f"{(undamped + 1).tolist()} have no damping (beta = 0), and (17) sampled with a "
+                "velocity by differences cannot damp them (k_D + k_P T/2 must stay below about "
+                "beta): give the arm's damping (identify it, e.g. identify_from_steps)")
+    head = (f"kd = {kd.max():.3g} N m s/rad (with kp = {kp.max():.3g} N m/rad) is unstable at "
+            f"{rate:g} Hz (spectral radius {rho:.4g})")
+    if s == 0.0:
+        return (f"{head} and no scale of these gains is stable at this rate (a heavy upright "
+                f"arm's slow gravity mode loses the damping |dG/dq| T/2 to the hold); {hint}")
+    T = 1.0 / rate
+    Kp, _ = arm.chart.curvature_gains(kp, kd, arm.stiffnesses, np.zeros(arm.nq))
+    need_kp = np.maximum(np.linalg.eigvalsh(Kp).max(axis=1), 0.0)
+    keep = float(np.min(arm.dampings - need_kp * T / 2))
+    return (f"{head}: along these gains the loop is stable below {s:.3g}x (kd < "
+            f"{s * kd.max():.3g} N m s/rad with kp < {s * kp.max():.3g} N m/rad); keeping kp, "
+            f"kd must stay below about {keep:.3g} N m s/rad (the sampled quasi-static limit "
+            f"k_D + k_P T/2 < beta_i, T = {T:.3g} s, beta = "
+            f"{_fmt(arm.dampings)} N m s/rad); {hint}")
+
+
+def _fmt(v: np.ndarray) -> str:
+    return str([float(f"{x:.4g}") for x in np.asarray(v, float)])

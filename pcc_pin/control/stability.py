@@ -1,0 +1,378 @@
+"""Stability of the sampled closed loop (16) + (17), linearised about equilibria.
+
+The loop the package runs is, per tick ``k`` of period ``T = 1 / rate``
+(``run_closed_loop``: ``ConfigurationEstimator``, ``PccController``, any plant)::
+
+    estimate   c_k (the curvature vectors, exact on a PCC plant),
+               cd_k = (c_k - c_{k-1}) / T              (backward difference; optionally
+                                                        low-passed, ``cutoff_hz``)
+    control    tau_k = A(c_k)^-1 ( G(c_k) + K c_d + Kp (c_d - c_k) - Kd cd_k )
+               (a constant reference c_d = c0: the feed-forward B cdd_d, C cd_d, D cd_d vanish)
+    plant      B(c) cdd + C(c, cd) cd + G(c) + K c + D cd = A(c) tau_k,   t in [t_k, t_{k+1})
+               (zero-order hold: tau_k is held over the period)
+
+Every ``c0`` is an equilibrium, held by ``tau0 = A(c0)^-1 (G(c0) + K c0)``. With
+``x = c - c0``, ``G' = dG/dc (c0)`` (gravity stiffness) and ``A' = d(A(c) tau0)/dc (c0)`` (the
+actuation's dependence on ``c`` under the equilibrium moment), the velocity terms being
+quadratic::
+
+    plant       B0 xdd + D xd + S x = w_k,           S = K + G' - A'
+    controller  w_k = A0 (tau_k - tau0) = F_q x_k + F_d x_{k-1},
+                F_q = G' - A' - Kp - Kd / T,   F_d = Kd / T
+
+(the feed-forward cancels ``G' - A'`` at the sampling instants only; between them the plant
+feels its own ``S``). The plant is discretised exactly over one period (zero-order hold),
+``expm(T [[Ac, Bc], [0, 0]]) = [[Phi, Gam], [0, I]]``, and the loop is the linear map of
+``z_k = (x_k, xd_k, x_{k-1})``::
+
+    z_{k+1} = [[Phi + Gam [F_q, 0], Gam F_d], [[I, 0], 0]] z_k.
+
+Its spectral radius, worst over a set of straight and bent states, is the margin: below 1
+stable. ``B0`` has eigenvalues down to ~1e-7 (point masses), so ``Ac`` is formed in
+mass-normalised coordinates ``y = L^T x`` (``B0 = L L^T``, Cholesky; no ``B^-1``):
+``Ac = [[0, I], [-L^-1 S L^-T, -L^-1 D L^-T]]``, ``Bc = [[0], [L^-1]]`` (similar to the map in
+``x``: the same spectrum). The fast modes (time constants ``B / beta ~ 1e-6`` s) are then
+discretised exactly and decay within a period: what remains of them is their quasi-static
+response, which decides the bound (:mod:`pcc_pin.control.gains`).
+
+Everything is linearised in ``theta_xy`` (the plant's chart); gains of another chart enter as
+the curvature-vector gains the controller uses (``chart.curvature_gains``). Derivatives of
+the model are taken in ONE place, :func:`_equilibrium_stiffness`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from ..errors import InputError
+from ..model.arm import SoftArm
+from ..validation import as_vector
+
+#: ``"exact"``: the continuous plant under a zero-order hold (the physical question);
+#: ``"pccplant"``: :class:`~pcc_pin.sim.PCCPlant`'s substep scheme linearised (the simulator,
+#: whose 0.2 ms substep moves the bound up by about 25 % on lightly damped arms).
+PlantModel = Literal["exact", "pccplant"]
+
+#: A loop whose spectral radius is above ``1 - MARGINAL`` counts as unstable (an undamped
+#: mode is not "stable"; the slowest legitimate modes of a soft arm sit at 1 - 1e-6).
+MARGINAL = 1e-9
+
+
+@dataclass(frozen=True)
+class Linearisation:
+    """The arm's linear terms at ``c0`` (``theta_xy``), SI units.
+
+    Attributes:
+        c0: the configuration (2n,) [rad].
+        B: mass matrix ``B(c0)`` [kg m^2]; K, D: stiffness [N m/rad], damping [N m s/rad].
+        A: actuation matrix ``A(c0)``; tau0: equilibrium moment ``A^-1 (G + K c0)`` [N m].
+        dG: ``dG/dc (c0)`` [N m/rad]; dA: ``d(A(c) tau0)/dc (c0)`` [N m/rad].
+    """
+
+    c0: np.ndarray
+    B: np.ndarray
+    K: np.ndarray
+    D: np.ndarray
+    A: np.ndarray
+    tau0: np.ndarray
+    dG: np.ndarray
+    dA: np.ndarray
+
+
+def _equilibrium_stiffness(arm: SoftArm, c0: np.ndarray, tau0: np.ndarray
+                           ) -> tuple[np.ndarray, np.ndarray]:
+    """``(dG/dc, d(A(c) tau0)/dc)`` at ``c0`` for a ``theta_xy`` arm [N m/rad], (2n, 2n).
+
+    The only derivatives of the model the control layer takes.
+    """
+    # replaced at merge by the analytic model derivatives (inverse_dynamics_derivatives at
+    # zero rate and acceleration for dG/dc; the actuation derivative d(A tau)/dq for dA)
+    h = 1e-6
+    nq = c0.size
+    dG, dA = np.empty((nq, nq)), np.empty((nq, nq))
+    for j in range(nq):
+        e = np.zeros(nq)
+        e[j] = h
+        dG[:, j] = (arm.gravity(c0 + e) - arm.gravity(c0 - e)) / (2 * h)
+        dA[:, j] = (arm.actuation_matrix(c0 + e) @ tau0
+                    - arm.actuation_matrix(c0 - e) @ tau0) / (2 * h)
+    return dG, dA
+
+
+def linearisation(arm: SoftArm, c0: np.ndarray) -> Linearisation:
+    """Everything the linear loop needs at the curvature vectors ``c0`` (2n,) (``arm`` in any
+    chart; pass a ``theta_xy`` one to spare building it)."""
+    xy = arm.with_coordinates("theta_xy")
+    c0 = np.asarray(c0, dtype=float)
+    B, K = xy.mass_matrix(c0), xy.stiffness_matrix()
+    D, A = xy.damping_matrix(c0), xy.actuation_matrix(c0)
+    tau0 = np.linalg.solve(A, xy.gravity(c0) + K @ c0)
+    dG, dA = _equilibrium_stiffness(xy, c0, tau0)
+    return Linearisation(c0, B, K, D, A, tau0, dG, dA)
+
+
+#: Pade-13 coefficients and the norm below which it is accurate to double precision (Higham
+#: 2005, "The scaling and squaring method for the matrix exponential revisited").
+_PADE13 = (64764752532480000.0, 32382376266240000.0, 7771770303897600.0, 1187353796428800.0,
+           129060195264000.0, 10559470521600.0, 670442572800.0, 33522128640.0, 1323241920.0,
+           40840800.0, 960960.0, 16380.0, 182.0, 1.0)
+_THETA13 = 5.371920351148152
+
+
+def expm(A: np.ndarray) -> np.ndarray:
+    """The matrix exponential by scaling and squaring with the [13/13] Pade approximant
+    (Higham 2005; the algorithm of ``scipy.linalg.expm`` without its norm estimates): numpy
+    only, since scipy's threaded kernels cost ~100x more at these sizes on a loaded machine."""
+    norm = float(np.abs(A).sum(axis=0).max())
+    s = max(0, math.ceil(math.log2(norm / _THETA13))) if norm > _THETA13 else 0
+    A = A / 2.0 ** s
+    b = _PADE13
+    eye = np.eye(A.shape[0])
+    A2 = A @ A
+    A4 = A2 @ A2
+    A6 = A4 @ A2
+    U = A @ (A6 @ (b[13] * A6 + b[11] * A4 + b[9] * A2) + b[7] * A6 + b[5] * A4 + b[3] * A2
+             + b[1] * eye)
+    V = A6 @ (b[12] * A6 + b[10] * A4 + b[8] * A2) + b[6] * A6 + b[4] * A4 + b[2] * A2 + b[0] * eye
+    R = np.linalg.solve(V - U, V + U)
+    for _ in range(s):
+        R = R @ R
+    return R
+
+
+@dataclass(frozen=True)
+class SampledPlant:
+    """One period of the linear plant, ``[x; xd]+ = Phi [x; xd] + Gam w``, with ``x = Tx y``
+    (``y``: the internal coordinates), and the terms it came from."""
+
+    Phi: np.ndarray
+    Gam: np.ndarray
+    Tx: np.ndarray
+    lin: Linearisation
+    period: float
+
+
+def sample_plant(lin: Linearisation, rate_hz: float, plant: PlantModel = "exact",
+                 max_step: float = 2e-4) -> SampledPlant:
+    """Discretise ``B0 xdd + D xd + S x = w`` over ``T = 1 / rate_hz`` (module docstring).
+
+    ``plant="pccplant"``: ``ceil(T / max_step)`` substeps of PCCPlant's scheme (implicit
+    damping, trapezoidal springs, gravity and actuation explicit), linearised.
+    """
+    T = 1.0 / rate_hz
+    nq = lin.B.shape[0]
+    S = lin.K + lin.dG - lin.dA
+    if plant == "exact":
+        L = np.linalg.cholesky(lin.B)
+        Li = np.linalg.inv(L)  # lower triangular (scipy's solve_triangular costs ~1 ms here)
+        M = np.zeros((3 * nq, 3 * nq))
+        M[:nq, nq:2 * nq] = np.eye(nq)
+        M[nq:2 * nq, :nq] = -Li @ S @ Li.T
+        M[nq:2 * nq, nq:2 * nq] = -Li @ lin.D @ Li.T
+        M[nq:2 * nq, 2 * nq:] = Li
+        E = expm(M * T)
+        return SampledPlant(E[:2 * nq, :2 * nq], E[:2 * nq, 2 * nq:], Li.T, lin, T)
+    if plant == "pccplant":
+        n = max(1, math.ceil(T / max_step - 1e-9))
+        h = T / n
+        B, D, K = lin.B, lin.D, lin.K
+        Mi = np.linalg.inv(B + h * D + 0.25 * h * h * K)
+        Vq = -h * Mi @ S
+        Vv = Mi @ (B - 0.25 * h * h * K)
+        step = np.zeros((2 * nq, 2 * nq))
+        step[nq:, :nq], step[nq:, nq:] = Vq, Vv
+        step[:nq, :nq] = np.eye(nq) + 0.5 * h * Vq
+        step[:nq, nq:] = 0.5 * h * (np.eye(nq) + Vv)
+        stepw = np.vstack([0.5 * h * h * Mi, h * Mi])
+        Phi, Gam = np.eye(2 * nq), np.zeros((2 * nq, nq))
+        for _ in range(n):
+            Phi, Gam = step @ Phi, step @ Gam + stepw
+        return SampledPlant(Phi, Gam, np.eye(nq), lin, T)
+    raise InputError(f"plant must be 'exact' or 'pccplant', got {plant!r}")
+
+
+def loop_matrix(sp: SampledPlant, Kp: np.ndarray, Kd: np.ndarray,
+                cutoff_hz: float | None = None) -> np.ndarray:
+    """The closed-loop map for curvature-vector gain matrices ``Kp, Kd`` (2n, 2n).
+
+    State ``(y_k, yd_k, y_{k-1})``; with the estimator's first-order filter ``cutoff_hz``
+    (``f_k = f_{k-1} + a ((c_k - c_{k-1}) / T - f_{k-1})``, ``a = T / (T + 1/(2 pi fc))``),
+    also ``f_{k-1}``.
+    """
+    lin, T = sp.lin, sp.period
+    nq = lin.B.shape[0]
+    G0 = (lin.dG - lin.dA - Kp) @ sp.Tx
+    if cutoff_hz is None:
+        Z = np.zeros((3 * nq, 3 * nq))
+        Z[:2 * nq, :2 * nq] = sp.Phi
+        Z[:2 * nq, :nq] += sp.Gam @ (G0 - (Kd / T) @ sp.Tx)
+        Z[:2 * nq, 2 * nq:] = sp.Gam @ ((Kd / T) @ sp.Tx)
+        Z[2 * nq:, :nq] = np.eye(nq)
+        return Z
+    a = T / (T + 1.0 / (2 * math.pi * cutoff_hz))
+    fy, ff = (a / T) * sp.Tx, (1 - a) * np.eye(nq)
+    Z = np.zeros((4 * nq, 4 * nq))
+    Z[:2 * nq, :2 * nq] = sp.Phi
+    Z[:2 * nq, :nq] += sp.Gam @ (G0 - Kd @ fy)
+    Z[:2 * nq, 2 * nq:3 * nq] = sp.Gam @ Kd @ fy
+    Z[:2 * nq, 3 * nq:] = -sp.Gam @ Kd @ ff
+    Z[2 * nq:3 * nq, :nq] = np.eye(nq)
+    Z[3 * nq:, :nq] = fy
+    Z[3 * nq:, 2 * nq:3 * nq] = -fy
+    Z[3 * nq:, 3 * nq:] = ff
+    return Z
+
+
+def default_configurations(arm: SoftArm, bends: Sequence[float] = (0.5, 1.0)
+                           ) -> list[np.ndarray]:
+    """Curvature vectors at which the margin is checked (the arm's own base decides hanging
+    or upright): straight; every segment bent by each of ``bends`` [rad] in one plane (a C)
+    and with alternating signs (an S); the largest bend with consecutive segments turned by
+    90 deg. Straight is also taken as a bend of 1e-3 rad in three directions: where the
+    chart's gains depend on the direction (``phi_theta``), that is the frozen-direction limit.
+    """
+    n = arm.n_segments
+    out = [np.zeros(2 * n)]
+    for phi in (0.0, math.pi / 4, math.pi / 2):
+        q = np.zeros(2 * n)
+        q[0::2], q[1::2] = 1e-3 * math.cos(phi), 1e-3 * math.sin(phi)
+        out.append(q)
+    for b in bends:
+        c = np.zeros(2 * n)
+        c[0::2] = b
+        out.append(c)
+        s = np.zeros(2 * n)
+        s[0::2] = b * (-1.0) ** np.arange(n)
+        out.append(s)
+    if bends:
+        b = max(bends)
+        m = np.zeros(2 * n)
+        ang = np.arange(n) * math.pi / 2
+        m[0::2], m[1::2] = b * np.cos(ang), b * np.sin(ang)
+        out.append(m)
+    return out
+
+
+def _block_diag(blocks: np.ndarray) -> np.ndarray:
+    n = blocks.shape[0]
+    out = np.zeros((2 * n, 2 * n))
+    for i in range(n):
+        out[2 * i: 2 * i + 2, 2 * i: 2 * i + 2] = blocks[i]
+    return out
+
+
+class LoopModel:
+    """The sampled plants of ``arm`` at a set of states, for repeated margin queries (the
+    matrix exponentials do not depend on the gains).
+
+    Args:
+        arm: the controller's model (any chart: its gains are read in that chart).
+        rate_hz: control rate [Hz].
+        configurations: curvature vectors (2n,) to check; default
+            :func:`default_configurations`.
+        plant: ``"exact"`` (default) or ``"pccplant"`` (see :data:`PlantModel`).
+        cutoff_hz: the estimator's velocity low-pass [Hz] (None: raw differences).
+    """
+
+    def __init__(self, arm: SoftArm, rate_hz: float,
+                 configurations: Sequence[np.ndarray] | None = None,
+                 plant: PlantModel = "exact", cutoff_hz: float | None = None) -> None:
+        if not 0.0 < rate_hz < math.inf:
+            raise InputError(f"rate_hz must be finite and > 0 [Hz], got {rate_hz}")
+        if cutoff_hz is not None and not 0.0 < cutoff_hz < math.inf:
+            raise InputError(f"cutoff_hz must be None or finite and > 0 [Hz], got {cutoff_hz}")
+        self.arm = arm
+        self.rate_hz = float(rate_hz)
+        self.cutoff_hz = cutoff_hz
+        confs = default_configurations(arm) if configurations is None else configurations
+        xy = arm.with_coordinates("theta_xy")
+        self.plants = [sample_plant(linearisation(xy, as_vector(c, arm.nq, "configuration")),
+                                    rate_hz, plant) for c in confs]
+
+    def radii(self, kp: np.ndarray, kd: np.ndarray) -> list[float]:
+        """Spectral radius of the loop at each state, gains ``kp, kd`` (2n,) in the arm's
+        chart."""
+        arm, out = self.arm, []
+        for sp in self.plants:
+            Kp, Kd = arm.chart.curvature_gains(kp, kd, arm.stiffnesses, sp.lin.c0)
+            Z = loop_matrix(sp, _block_diag(Kp), _block_diag(Kd), self.cutoff_hz)
+            out.append(float(np.max(np.abs(np.linalg.eigvals(Z)))))
+        return out
+
+    def margin(self, kp: np.ndarray, kd: np.ndarray) -> float:
+        """The worst spectral radius (below 1: stable)."""
+        return max(self.radii(kp, kd))
+
+    def stable(self, kp: np.ndarray, kd: np.ndarray) -> bool:
+        """Margin below ``1 - MARGINAL``."""
+        return self.margin(kp, kd) < 1.0 - MARGINAL
+
+    def stable_scale(self, kp: np.ndarray, kd: np.ndarray, hi: float = 1e3,
+                     tol: float = 1e-3, lo: float = 1e-3) -> float:
+        """The stable bound of the gain scale along ``(kp, kd)``.
+
+        Gains stable: the largest ``s >= 1`` with ``(a kp, a kd)`` stable for every ``a`` in
+        ``[1, s]`` (their gain margin; a doubling scan, then bisection to ``tol``), ``inf``
+        if stable up to ``hi``. Gains unstable: the largest stable scale below 1, 0 if none
+        down to ``lo`` (no scale of these gains is stable at this rate).
+        """
+        kp, kd = np.asarray(kp, float), np.asarray(kd, float)
+
+        def ok(s: float) -> bool:
+            return self.stable(s * kp, s * kd)
+
+        def bisect(a: float, b: float) -> float:  # stable at a, unstable at b
+            while max(a, b) / min(a, b) > 1 + tol:
+                m = math.sqrt(a * b)
+                a, b = (m, b) if ok(m) else (a, m)
+            return a
+
+        if ok(1.0):
+            s = 1.0
+            while s < hi:
+                if not ok(2.0 * s):
+                    return bisect(s, 2.0 * s)
+                s *= 2.0
+            return math.inf
+        s = 0.5
+        while s >= lo:
+            if ok(s):
+                return bisect(s, 2.0 * s)
+            s *= 0.5
+        return 0.0
+
+
+def stability_margin(arm: SoftArm, kp: Sequence[float], kd: Sequence[float], rate_hz: float,
+                     configurations: Sequence[np.ndarray] | None = None,
+                     plant: PlantModel = "exact", cutoff_hz: float | None = None) -> float:
+    """Spectral radius of the linearised sampled loop (module docstring): model (16) about
+    straight and bent equilibria, controller (17) with its one-tick hold, the estimator's
+    backward-difference velocity (low-passed at ``cutoff_hz`` if given); worst over
+    ``configurations`` (default :func:`default_configurations`). Below 1: stable.
+
+    ``kp, kd`` (2n,) [N m/rad], [N m s/rad] are in the arm's coordinates, as
+    :class:`~pcc_pin.control.PccController` takes them. The slow inertial modes of a soft arm
+    put the radius near 1 at any rate (``exp(-T (beta + k_D) / (2 m))`` for a mode of inertia
+    ``m``): it tells stable from unstable; the robustness figure is the gain margin
+    (:func:`gain_margin`).
+
+    Raises:
+        InputError: a rate or cutoff not finite and > 0; ShapeError: gains not (2n,).
+    """
+    kp, kd = as_vector(kp, arm.nq, "kp"), as_vector(kd, arm.nq, "kd")
+    return LoopModel(arm, rate_hz, configurations, plant, cutoff_hz).margin(kp, kd)
+
+
+def gain_margin(arm: SoftArm, kp: Sequence[float], kd: Sequence[float], rate_hz: float,
+                configurations: Sequence[np.ndarray] | None = None,
+                plant: PlantModel = "exact", cutoff_hz: float | None = None) -> float:
+    """The factor by which ``(kp, kd)`` may grow before the loop goes unstable (equivalently,
+    by which the arm's real damping may fall below the model's); below 1 for unstable gains,
+    0 if no scale of them is stable (:meth:`LoopModel.stable_scale`)."""
+    kp, kd = as_vector(kp, arm.nq, "kp"), as_vector(kd, arm.nq, "kd")
+    return LoopModel(arm, rate_hz, configurations, plant, cutoff_hz).stable_scale(kp, kd)
