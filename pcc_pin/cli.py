@@ -38,33 +38,56 @@ def _scalar_or_list(values: list[float] | None) -> float | list[float] | None:
     return values[0] if len(values) == 1 else values
 
 
-def _arm_from_args(args: argparse.Namespace, **extra: object):
-    """A preset (``--preset``) or an arm from ``--segments --length --mass ...``."""
+#: Length [m] and mass [kg] of a segment when ``--length``, ``--mass`` are not given (the
+#: paper's Sec. VII arm).
+DEFAULT_LENGTH, DEFAULT_MASS = 0.11, 0.15
+
+
+def _arm_from_args(args: argparse.Namespace, *, impedance: bool = False, **extra: object):
+    """A preset (``--preset``, its values overridden by any of ``--length --mass --stiffness
+    --damping``) or an arm from ``--segments N --length --mass --stiffness --damping``.
+
+    ``impedance``: the arm is to be controlled, so a custom arm needs ``--stiffness`` and
+    ``--damping`` (no silent 0: the gains and the loop's stability come from them).
+    """
     from .model.arm import SoftArm
     from .model.presets import load_arm
 
+    given = {k: _scalar_or_list(getattr(args, k, None))
+             for k in ("length", "mass", "stiffness", "damping")
+             if getattr(args, k, None) is not None}
     if getattr(args, "preset", None):
-        return load_arm(args.preset, **extra)
+        if args.segments is not None:
+            raise PccPinError(f"--segments: not allowed with --preset {args.preset} (the "
+                              "preset fixes it)")
+        arm = load_arm(args.preset, **extra)
+        return arm.replace(**given) if given else arm
     if args.segments is None:
         raise PccPinError("give --preset NAME or --segments N (with --length, --mass)")
-    return SoftArm(
-        args.segments,
-        _scalar_or_list(args.length) if args.length else 0.11,
-        _scalar_or_list(args.mass) if args.mass else 0.15,
-        _scalar_or_list(args.stiffness) if args.stiffness else 0.0,
-        _scalar_or_list(args.damping) if args.damping else 0.0,
-        **extra,  # type: ignore[arg-type]
-    )
+    if impedance:
+        missing = [f"--{k}" for k in ("stiffness", "damping") if k not in given]
+        if missing:
+            raise PccPinError(f"a custom arm needs {' and '.join(missing)} (k [N m/rad] and "
+                              "beta [N m s/rad] per segment, e.g. --stiffness 0.626 --damping "
+                              "0.029 as the katzschmann2019 preset): the gains and the loop's "
+                              "stability are designed from them")
+    return SoftArm(args.segments, given.get("length", DEFAULT_LENGTH),
+                   given.get("mass", DEFAULT_MASS), given.get("stiffness", 0.0),
+                   given.get("damping", 0.0), **extra)  # type: ignore[arg-type]
 
 
 def _add_arm_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--preset", help="a named arm (katzschmann2019, katzschmann2019-sim)")
-    p.add_argument("--segments", type=int, help="number of segments")
-    p.add_argument("--length", type=_floats,
-                   help="segment length(s) [m], e.g. 0.11 or 0.1,0.11,0.12")
-    p.add_argument("--mass", type=_floats, help="segment mass(es) [kg]")
-    p.add_argument("--stiffness", type=_floats, help="stiffness k [N m/rad]")
-    p.add_argument("--damping", type=_floats, help="damping beta [N m s/rad]")
+    p.add_argument("--preset", help="a named arm (katzschmann2019, katzschmann2019-sim); "
+                   "--length --mass --stiffness --damping override its values")
+    p.add_argument("--segments", type=int, help="number of segments of a custom arm")
+    p.add_argument("--length", type=_floats, help=f"segment length(s) [m], e.g. 0.11 or "
+                   f"0.1,0.11,0.12 (custom arm default {DEFAULT_LENGTH})")
+    p.add_argument("--mass", type=_floats,
+                   help=f"segment mass(es) [kg] (custom arm default {DEFAULT_MASS})")
+    p.add_argument("--stiffness", type=_floats, help="stiffness k [N m/rad] per segment "
+                   "(needed by simulate for a custom arm; elsewhere default 0)")
+    p.add_argument("--damping", type=_floats, help="damping beta [N m s/rad] per segment "
+                   "(needed by simulate for a custom arm; elsewhere default 0)")
 
 
 def _cmd_urdf(args: argparse.Namespace) -> int:
@@ -129,30 +152,64 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _describe(arm) -> str:
+    """One line: the arm's segments, parameters and base."""
+    def vals(v) -> str:
+        v = [float(f"{x:.4g}") for x in v]
+        return f"{v[0]:g}" if len(set(v)) == 1 else str(v)
+
+    up = arm.base[:3, 2] @ [0.0, 0.0, 1.0]
+    base = "upright" if up > 0.5 else ("hanging" if up < -0.5 else "base tilted")
+    return (f"{arm.n_segments} segments, L {vals(arm.lengths)} m, mu {vals(arm.masses)} kg, "
+            f"k {vals(arm.stiffnesses)} N m/rad, beta {vals(arm.dampings)} N m s/rad, {base}, "
+            f"{arm.coordinates}")
+
+
 def _cmd_simulate(args: argparse.Namespace) -> int:
+    import numpy as np
+
     from .control.closed_loop import run_closed_loop
+    from .control.controller import PccController
     from .control.metrics import format_table, segment_rms, tracking_table
-    from .control.trajectories import lemniscate, posture_reference
+    from .control.pipeline import ControlPipeline
+    from .control.stability import gain_margin
+    from .control.trajectories import lemniscate_for, posture_reference
     from .plots import plot_log
     from .sim import DiscretizedArm, PCCPlant
 
-    arm = _arm_from_args(args, coordinates=args.coordinates)
+    if not (0.0 < args.duration < float("inf") and 0.0 < args.rate < float("inf")):
+        raise PccPinError(f"--duration and --rate must be finite and > 0, got {args.duration} "
+                          f"and {args.rate}")
+    arm = _arm_from_args(args, impedance=True, coordinates=args.coordinates)
     if args.plant == "pcc":
         plant = PCCPlant(arm)
-    else:
-        n = arm.n_segments
-        plant = DiscretizedArm(n_segments=n, length=arm.lengths, mass=arm.masses,
+    else:  # six links per segment in series: 6 k and 6 beta per joint give the PCC k, beta
+        plant = DiscretizedArm(n_segments=arm.n_segments, length=arm.lengths, mass=arm.masses,
                                stiffness=6 * arm.stiffnesses, damping=6 * arm.dampings,
-                               base=arm.base)
-    if args.reference == "lemniscate":
-        reference = lemniscate
+                               base=arm.base, gravity=arm.gravity_vector)
+    if args.reference == "lemniscate":  # eq. (22) carried over to this arm (itself on Sec. VI's)
+        reference = lemniscate_for(arm)
+        what = f"lemniscate (22) scaled to the arm (x{arm.lengths.sum():.3g})"
     else:
         def reference(t: float):
             return posture_reference(t, arm.n_segments, arm.coordinates)
-    log = run_closed_loop(plant, arm, reference, duration=args.duration, rate_hz=args.rate)
+        what = "posture (24)"
+    controller = PccController(arm, rate_hz=args.rate)  # refuses gains unstable at the rate
+    kp, kd = controller.kp, controller.kd
+    g = gain_margin(arm, kp, kd, args.rate)
+    print(f"arm: {_describe(arm)}")
+    print(f"plant: {args.plant}; reference: {what}; {args.duration:g} s at {args.rate:g} Hz")
+    print(f"gains (default_gains at {args.rate:g} Hz, gain margin {g:.3g}): kp "
+          f"{np.round(kp, 4).tolist()} N m/rad, kd {np.round(kd, 4).tolist()} N m s/rad")
+    pipe = ControlPipeline(arm, reference, controller=controller)
+    log = run_closed_loop(plant, arm, reference, duration=args.duration, rate_hz=args.rate,
+                          pipeline=pipe)
     print(format_table({args.plant: tracking_table(log)}))
     if args.reference == "posture":
-        print("per-coordinate RMS after 2 s [rad]:", segment_rms(log).round(4).tolist())
+        after = min(2.0, 0.5 * args.duration)
+        rms = segment_rms(log, after=after)
+        cells = ["-" if np.isnan(v) else f"{v:.4g}" for v in rms]
+        print(f"per-coordinate RMS after {after:g} s [rad]: [{', '.join(cells)}]")
     if args.output:
         print(f"wrote {log.save(args.output)}")
     if args.plots:
@@ -177,13 +234,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-html", action="store_true", help="skip the browser replay")
     p.set_defaults(func=_cmd_demo)
 
-    p = sub.add_parser("simulate", help="run the closed loop on a simulated plant")
+    p = sub.add_parser("simulate", help="run the closed loop on a simulated plant",
+                       description="Run controller (17) with gains designed for the rate "
+                       "(default_gains) on a simulated plant; the reference is checked before "
+                       "the run (a lemniscate within reach, in the arm's coordinates).")
     _add_arm_options(p)
-    p.add_argument("--plant", default="pcc", choices=("pcc", "discretized"))
-    p.add_argument("--reference", default="posture", choices=("posture", "lemniscate"))
-    p.add_argument("--duration", type=float, default=10.0, help="[s]")
-    p.add_argument("--rate", type=float, default=1000.0, help="control rate [Hz]")
-    p.add_argument("--coordinates", default="phi_theta", choices=("phi_theta", "theta_xy"))
+    p.add_argument("--plant", default="pcc", choices=("pcc", "discretized"),
+                   help="pcc: the PCC model itself; discretized: 6 rigid links per segment "
+                   "(default pcc)")
+    p.add_argument("--reference", default="posture", choices=("posture", "lemniscate"),
+                   help="posture (24), or the lemniscate (22) scaled to the arm (default "
+                   "posture)")
+    p.add_argument("--duration", type=float, default=10.0, help="[s] (default 10)")
+    p.add_argument("--rate", type=float, default=1000.0, help="control rate [Hz] (default 1000)")
+    p.add_argument("--coordinates", default="phi_theta", choices=("phi_theta", "theta_xy"),
+                   help="the arm's coordinates (default phi_theta)")
     p.add_argument("--output", "-o", help="save the log (.npz)")
     p.add_argument("--plots", help="write PNG plots into this folder")
     p.set_defaults(func=_cmd_simulate)
