@@ -200,8 +200,9 @@ def check_reach(arm: SoftArm, reference: Callable[[float], tuple], duration: flo
     :func:`nearest_reachable` (warm-started).
 
     Raises:
-        InputError: one line naming the first time and point out of reach, its distance from
-            ``S_0``, the arm's reach (its length) and the curvature limit.
+        InputError: one line naming the first time and point out of reach (farther than
+            :data:`REACH_TOLERANCE` of the length from what the arm reaches), its distance
+            from ``S_0``, the arm's reach (its length) and the curvature limit.
     """
     length = float(arm.lengths.sum())
     base = arm.base[:3, 3]
@@ -213,7 +214,7 @@ def check_reach(arm: SoftArm, reference: Callable[[float], tuple], duration: flo
         r = float(np.linalg.norm(p - base))
         where = (f"tip reference out of reach at t = {t:.2f} s: {np.round(p, 4).tolist()} m "
                  f"is {r:.3g} m from S_0")
-        if r > length:
+        if r > length * (1.0 + REACH_TOLERANCE):
             raise InputError(f"{where}, the arm reaches {length:.3g} m (its length): scale the "
                              "reference to the arm (e.g. lemniscate_for(arm))")
         c, err = nearest_reachable(xy, p, theta_max, start=c)
