@@ -94,6 +94,12 @@ class ConfigurationEstimator:
     (``chart.from_curvature``): in ``phi_theta`` under the name nearest the last estimate, with
     regularised phi rates (differencing phi itself would spike each time the estimate renames
     the shape near straight).
+
+    Attributes (after :meth:`update`):
+        q, dq: the estimate in the chart's coordinates.
+        c, dc: the curvature vectors [rad] and their rates [rad/s] (what the controller takes).
+        twist: each segment's twist about its own axis [rad], removed before reading ``c``.
+        tip, tip_velocity: ``S_n``'s origin [m] and its velocity [m/s].
     """
 
     def __init__(self, n_segments: int, coordinates: Coordinates = "phi_theta",
