@@ -27,18 +27,10 @@ def posture_rms(coordinates: str, plant_kind: str, duration: float) -> np.ndarra
     plant = PCCPlant(arm) if plant_kind == "pcc" else DiscretizedArm(
         n_segments=3, length=0.11, mass=0.15, stiffness=6 * 0.626, damping=6 * 0.029,
         base=arm.base)
-    if coordinates == "phi_theta":
-        reference = posture_reference
-    else:
-        from pcc_pin.model.conversions import phi_theta_to_theta_xy
 
-        def reference(t: float):
-            q, dq, ddq = posture_reference(t)
-            c, dc = phi_theta_to_theta_xy(q, dq)
-            h = 1e-5  # the reference's own acceleration in xy, by its definition
-            _, dc1 = phi_theta_to_theta_xy(*posture_reference(t + h)[:2])
-            _, dc0 = phi_theta_to_theta_xy(*posture_reference(t - h)[:2])
-            return c, dc, (dc1 - dc0) / (2 * h)
+    def reference(t: float):
+        return posture_reference(t, 3, coordinates)  # (24), converted to the arm's chart
+
     log = run_closed_loop(plant, arm, reference, duration=duration, progress=False)
     m = log.window(2.0)
     q = phi_theta_history(log.q[m], log.coordinates)

@@ -24,7 +24,11 @@ def main() -> None:
     parser.add_argument("--duration", type=float, default=10.0, help="[s]")
     parser.add_argument("--coordinates", default="phi_theta", choices=("phi_theta", "theta_xy"))
     args = parser.parse_args()
-    arm = load_arm("katzschmann2019")  # the reference (24) is in (phi, theta)
+    arm = load_arm("katzschmann2019", coordinates=args.coordinates)
+
+    def reference(t: float):
+        return posture_reference(t, 3, args.coordinates)  # (24), in the arm's coordinates
+
     links = 6
     plants = {
         "PCC plant": PCCPlant(arm),
@@ -32,12 +36,13 @@ def main() -> None:
                                       links_per_segment=links, stiffness=links * 0.626,
                                       damping=links * 0.029, base=arm.base),
     }
-    print(f"posture trajectory (24), gains (23), {args.duration:g} s at 1 kHz; RMS after 2 s")
+    print(f"posture trajectory (24), gains (23), {args.coordinates}, {args.duration:g} s at "
+          "1 kHz; RMS after 2 s")
+    names = ("phi", "theta") if args.coordinates == "phi_theta" else ("theta_x", "theta_y")
     print(f"{'plant':>12}  " + "  ".join(f"{f'{c}_{i}':>9}" for i in (1, 2, 3)
-                                          for c in ("phi", "theta")) + "  real-time")
+                                          for c in names) + "  real-time")
     for name, plant in plants.items():
-        log = run_closed_loop(plant, arm, posture_reference, duration=args.duration,
-                              progress=False)
+        log = run_closed_loop(plant, arm, reference, duration=args.duration, progress=False)
         rms = segment_rms(log, after=2.0)
         print(f"{name:>12}  " + "  ".join(f"{v:9.4f}" for v in rms)
               + f"  {log.real_time_factor:8.1f}x")
