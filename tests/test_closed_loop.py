@@ -324,3 +324,29 @@ def test_configuration_references_beyond_the_limit_are_refused_before_the_run():
     bent = np.array([0.0, 0.3, 0.0, 2.5, 0.0, 0.3])
     with pytest.raises(InputError, match="bends segment 2 to 2.5 rad at t = 0.00 s"):
         run_closed_loop(PCCPlant(arm), arm, constant(bent), duration=0.5, progress=False)
+
+
+class FixedMoments:
+    """A pipeline of its own (only ``tick``): zero moments, the measured tip."""
+
+    def __init__(self, arm):
+        from pcc_pin.control.pipeline import Tick
+
+        self.arm, self.Tick = arm, Tick
+
+    def tick(self, t, frames):
+        z = np.zeros(self.arm.nq)
+        tip = np.asarray(frames[-1])[:3, 3]
+        return self.Tick(z, z, z, z, z, tip, tip, z)
+
+
+def test_any_object_with_tick_runs_as_the_pipeline():
+    """run_closed_loop asks a pipeline only for tick(t, frames); the rate and reference checks
+    and the divergence diagnosis apply where it has the package's controller and IK."""
+    arm = load_arm("katzschmann2019")
+    log = run_closed_loop(PCCPlant(arm), arm, None, 0.05, pipeline=FixedMoments(arm),
+                          progress=False)
+    assert log.t.size == 50
+    with pytest.raises(DivergenceError, match="not a PccController pipeline"):
+        run_closed_loop(PCCPlant(arm), arm, None, 0.05, pipeline=FixedMoments(arm),
+                        progress=False, max_tip_distance=0.01)

@@ -14,6 +14,8 @@ from ..errors import DivergenceError, InputError, PccPinError
 from ..model.arm import SoftArm
 from ..sim.pcc_plant import PCCPlant
 from ..sim.plant import Plant
+from .controller import PccController
+from .ik import TipIK
 from .pipeline import ControlPipeline, Tick
 from .trajectories import Reference
 
@@ -135,11 +137,13 @@ def run_closed_loop(plant: Plant, arm: SoftArm, reference: Reference, duration: 
         raise InputError(f"plant has {getattr(plant, 'n_segments', None)} segments, "
                          f"arm has {arm.n_segments}")
     pipe = pipeline or ControlPipeline(arm, reference, rate_hz=rate_hz)
-    if not math.isclose(pipe.controller.rate_hz, rate_hz, rel_tol=1e-9):
-        raise InputError(f"the controller was designed for {pipe.controller.rate_hz:g} Hz but "
-                         f"the loop runs at {rate_hz:g} Hz: build it with "
-                         f"PccController(..., rate_hz={rate_hz:g})")
-    pipe.check_reference(duration)
+    designed = getattr(getattr(pipe, "controller", None), "rate_hz", rate_hz)
+    if not math.isclose(designed, rate_hz, rel_tol=1e-9):
+        raise InputError(f"the controller was designed for {designed:g} Hz but the loop runs "
+                         f"at {rate_hz:g} Hz: build it with PccController(..., "
+                         f"rate_hz={rate_hz:g})")
+    if hasattr(pipe, "check_reference"):  # any object with tick(t, frames) -> Tick runs
+        pipe.check_reference(duration)
     dt = 1.0 / rate_hz
     n_ticks = int(round(duration * rate_hz))
     reach = 2.0 * float(arm.lengths.sum()) if max_tip_distance is None else max_tip_distance
@@ -191,8 +195,12 @@ def _same_arm(a: SoftArm, b: SoftArm) -> bool:
 def likely_cause(pipe: ControlPipeline, plant: Plant, rate_hz: float) -> str:
     """One clause on why a loop with ``pipe`` on ``plant`` at ``rate_hz`` diverged and what to
     change: gains beyond the stable bound at this rate, a target at the arm's limit, or the
-    model far from the plant (checked in that order)."""
-    ctl = pipe.controller
+    model far from the plant (checked in that order); for a pipeline without a
+    :class:`PccController` and a :class:`TipIK`, only the last."""
+    ctl = getattr(pipe, "controller", None)
+    if not isinstance(ctl, PccController) or not isinstance(getattr(pipe, "ik", None), TipIK):
+        return ("likely cause: the model far from the plant or the pipeline's own gains "
+                "(not a PccController pipeline: no stability check here)")
     arm = ctl.arm
     lm = ctl.loop_model()
     rho = lm.margin(ctl.kp, ctl.kd)
