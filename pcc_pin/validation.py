@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Sequence
 from pathlib import Path
@@ -94,3 +95,25 @@ def output_file(path: str | os.PathLike[str], name: str) -> Path:
     if not os.access(folder, os.W_OK) or (p.exists() and not os.access(p, os.W_OK)):
         raise InputError(f"{name}: {str(p)!r} is not writable")
     return p
+
+
+def positive_int(value: object, name: str) -> int:
+    """``value`` as an int >= 1, or a :class:`ParameterError` naming ``name``."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise ParameterError(f"{name} must be an integer >= 1, got {value!r}")
+    if value < 1:
+        raise ParameterError(f"{name} must be an integer >= 1, got {value}")
+    return int(value)
+
+
+def positive_number(value: object, name: str, *, allow_zero: bool = False) -> float:
+    """``value`` as a finite float > 0 (>= 0 with ``allow_zero``), or a
+    :class:`ParameterError` naming ``name`` and the range."""
+    bound = ">= 0" if allow_zero else "> 0"
+    try:
+        x = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError) as exc:
+        raise ParameterError(f"{name} must be a number {bound}, got {value!r}") from exc
+    if not math.isfinite(x) or x < 0.0 or (x == 0.0 and not allow_zero):
+        raise ParameterError(f"{name} must be a finite number {bound}, got {value!r}")
+    return x

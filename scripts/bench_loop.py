@@ -34,28 +34,25 @@ def us(fn: Callable[[], object], number: int = 500, repeat: int = 7) -> float:
 
 
 def prototype_torque(ctl: PccController, q: np.ndarray, dq: np.ndarray, q_des: np.ndarray,
-                     dq_des: np.ndarray, ddq_des: np.ndarray, aligned: bool = False
-                     ) -> np.ndarray:
-    """Eq. (17) from ArmState calls alone (what the control code can call after the merge):
-    ``A^-1 (B qdd_d + C(q, qd) qd_d + G + K q_d + D qd_d + K_P (q_d - q) + K_D (qd_d - qd))``."""
-    arm = ctl.arm
-    if not aligned:
-        q, dq = arm.chart.align(q, dq, q_des)
-    s = arm.evaluate(q, dq)
-    u = s.feedforward(dq_des, ddq_des) + s.K @ q_des + s.D @ dq_des
-    kp, kd = ctl.kp, ctl.kd
-    scale = arm.chart.gain_scale(q)
-    if scale is not None:
-        kp, kd = kp * scale, kd * scale
-    u += kp * (q_des - q) + kd * (dq_des - dq)
+                     dq_des: np.ndarray, ddq_des: np.ndarray) -> np.ndarray:
+    """Eq. (17) in the curvature vector from ArmState calls alone: ``A(c)^-1 (B cdd_d +
+    C(c, cd) cd_d + G + K c_d + D cd_d + Kp (c_d - c) + Kd (cd_d - cd))``."""
+    chart = ctl.arm.chart
+    c, dc = chart.to_curvature(q, dq)
+    cd, dcd, ddcd = chart.to_curvature(q_des, dq_des, ddq_des)
+    s = ctl._xy.evaluate(c, dc)  # the controller's theta_xy model
+    u = s.feedforward(dcd, ddcd) + s.K @ cd + s.D @ dcd
+    Kp, Kd = chart.curvature_gains(ctl.kp, ctl.kd, ctl.arm.stiffnesses, c)
+    n = ctl.arm.n_segments
+    u += (Kp @ (cd - c).reshape(n, 2, 1) + Kd @ (dcd - dc).reshape(n, 2, 1)).reshape(2 * n)
     return s.solve_actuation(u, ctl.eps)
 
 
 class PrototypeController(PccController):
     """``PccController`` with :func:`prototype_torque` (the benchmark's stand-in)."""
 
-    def torque(self, q, dq, q_des, dq_des, ddq_des, aligned=False):  # noqa: ANN001, ANN201
-        return prototype_torque(self, q, dq, q_des, dq_des, ddq_des, aligned)
+    def torque(self, q, dq, q_des, dq_des, ddq_des):  # noqa: ANN001, ANN201
+        return prototype_torque(self, q, dq, q_des, dq_des, ddq_des)
 
 
 def controller_step(coordinates: str) -> tuple[float, float, float]:

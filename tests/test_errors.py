@@ -82,3 +82,15 @@ def test_unknown_preset_is_a_pccpin_error_listing_the_presets():
     with pytest.raises(PccPinError, match="unknown arm 'nope'") as info:
         load_arm("nope")
     assert all(name in str(info.value) for name in PRESETS)
+
+
+def test_per_segment_lists_give_the_number_of_segments(tmp_path):
+    out = tmp_path / "arm.urdf"
+    r = subprocess.run([sys.executable, "-m", "pcc_pin.cli", "urdf", "--length", "0.1,0.11,0.12",
+                        "--mass", "0.1", "--output", str(out)], capture_output=True, text=True,
+                       timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert out.read_text().count('type="prismatic"') == 2 * 3  # two per segment (Table I)
+    r = subprocess.run([sys.executable, "-m", "pcc_pin.cli", "urdf", "--length", "0.1,0.11",
+                        "--mass", "0.1,0.2,0.3"], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and "different lengths" in r.stderr

@@ -85,3 +85,25 @@ def test_modules_stay_small() -> None:
     long = {str(p.relative_to(PACKAGE)): n for p in MODULES
             if (n := len(p.read_text().splitlines())) > 450}
     assert not long, long
+
+
+def _coordinate_comparisons(source: str) -> list[int]:
+    """Lines comparing something with a coordinate set's name (``== "phi_theta"`` etc.)."""
+    names = {"phi_theta", "theta_xy"}
+    lines = []
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Compare):
+            operands = [node.left, *node.comparators]
+            if any(isinstance(o, ast.Constant) and o.value in names for o in operands):
+                lines.append(node.lineno)
+    return lines
+
+
+def test_only_the_charts_branch_on_the_coordinates() -> None:
+    """Everything coordinate-specific lives in ``model/charts``: no module elsewhere compares
+    with a coordinate set's name (the walk itself is checked on a probe)."""
+    assert _coordinate_comparisons('if arm.coordinates == "theta_xy":\n    pass\n') == [1]
+    found = {str(p.relative_to(PACKAGE)): lines for p in MODULES
+             if p.parent.name != "charts"
+             and (lines := _coordinate_comparisons(p.read_text()))}
+    assert not found, found

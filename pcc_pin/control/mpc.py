@@ -188,13 +188,12 @@ def action_model(arm: SoftArm, dt: float, weights: MpcWeights | None = None,
                  tau_max: float | None = None, terminal: bool = False):  # noqa: ANN201
     """A crocoddyl ``ActionModelAbstract`` of one node of length ``dt`` [s] (module doc).
 
-    ``arm`` must be in ``theta_xy`` (its chart is singular at the straight start). Attributes
-    ``p_ref`` (3,) [m] and ``q_rest`` (2n,) are set per solve; ``tau_max`` [N m] bounds every
-    moment component.
+    The state is ``(c, c')``, the curvature vectors and their rates, whatever ``arm``'s
+    coordinates (the model is ``arm.with_coordinates("theta_xy")``: no singularity at the
+    straight start). Attributes ``p_ref`` (3,) [m] and ``q_rest`` (2n, curvature vectors)
+    are set per solve; ``tau_max`` [N m] bounds every moment component.
     """
-    if arm.coordinates != "theta_xy":
-        raise ParameterError("the MPC model needs an arm in theta_xy coordinates "
-                             "(arm.with_coordinates('theta_xy'))")
+    arm = arm.with_coordinates("theta_xy")
     if not 0 < dt < math.inf:
         raise ParameterError(f"dt must be a finite number > 0 [s], got {dt}")
     w = MpcWeights.for_arm(arm) if weights is None else weights

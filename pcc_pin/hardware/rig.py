@@ -313,7 +313,8 @@ def run_hardware(config: Config | str | Path, *, dry_run: bool = False,
     the frames, run :func:`~pcc_pin.hardware.loop.run_loop`, close everything.
 
     Everything that can be checked is checked before the valves are opened: the
-    configuration, ``duration``, the memory or disk space the log needs, ``log_path``.
+    configuration, ``duration``, the reference (reach, curvature limit), the memory or disk
+    space the log needs, ``log_path``.
 
     Args:
         dry_run: CSV valves (``csv_path``, default ``os.devnull``: no file) and simulated
@@ -336,6 +337,7 @@ def run_hardware(config: Config | str | Path, *, dry_run: bool = False,
                            csv_path=csv_path)
     with deferred_signals():
         pipeline = make_pipeline(cfg)
+        pipeline.check_reference(dur)  # reach, curvature limit: before anything opens
         meta = {"config": cfg.source, "dry_run": dry_run, "backend": cfg.backend.kind,
                 "frames": cfg.frames.kind, "rms_window": list(rms_window(cfg, dur))}
         return run_configured(cfg, pipeline, dur, realtime=rt, log_path=log_path, keep=keep,

@@ -20,7 +20,7 @@ from ..model.arm import SoftArm
 from ..sim.plant import Plant
 
 __all__ = ["AXES", "DEFAULT_AMPLITUDE_FACTORS", "MAX_BEND", "Progress", "amplitudes_for",
-           "parse_axes", "positive", "run_staircase", "schedule"]
+           "parse_axes", "run_staircase", "schedule"]
 
 #: Default step amplitudes, as multiples of each segment's gravity moment ``mu_i |g| L_i``
 #: [N m] (0.16 N m for the Sec. VII arm, 0.61 N m for Sec. VI's): for both arms (``k`` about
@@ -35,17 +35,6 @@ AXES: dict[str, tuple[float, float]] = {
 #: A segment bent beyond this [rad] stops the run: the estimator (eqs. 19-20) is exact only
 #: below pi, where the rotation's logarithm wraps.
 MAX_BEND = 0.9 * math.pi
-
-
-def positive(value: object, name: str) -> float:
-    """``value`` as a finite float > 0, or a :class:`ParameterError` naming ``name``."""
-    try:
-        x = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError) as exc:
-        raise ParameterError(f"{name} must be a number > 0, got {value!r}") from exc
-    if not (math.isfinite(x) and x > 0):
-        raise ParameterError(f"{name} must be a finite number > 0, got {value!r}")
-    return x
 
 
 def parse_axes(axes: object) -> tuple[tuple[float, float], ...]:

@@ -62,8 +62,8 @@ import numpy as np
 from ..errors import InputError, ParameterError, ShapeError
 from ..model.arm import SoftArm
 from ..sim.plant import Plant
-from ..validation import per_segment
-from .experiments import Progress, amplitudes_for, parse_axes, positive, run_staircase, schedule
+from ..validation import per_segment, positive_number
+from .experiments import Progress, amplitudes_for, parse_axes, run_staircase, schedule
 from .report import IdentificationReport, IdentificationResult, equation_set
 
 __all__ = ["identify_from_steps"]
@@ -305,12 +305,12 @@ def identify_from_steps(
     """
     start = _time.perf_counter()
     n = _check_plant(plant, arm)
-    dt = positive(dt, "dt")
-    steps = int(round(positive(duration, "duration") / dt))
+    dt = positive_number(dt, "dt")
+    steps = int(round(positive_number(duration, "duration") / dt))
     if steps < 4:
         raise ParameterError(f"duration must hold at least 4 steps of dt = {dt:g} s, "
                              f"got {duration:g} s")
-    w = 4 * int(round(positive(window, "window") / (4 * dt)))  # hop w/2; the 2 dt refit: w/4
+    w = 4 * int(round(positive_number(window, "window") / (4 * dt)))  # hop w/2; the 2 dt refit: w/4
     if w < 4:
         raise ParameterError(f"window must span at least 4 samples of dt = {dt:g} s, "
                              f"got {window:g} s")

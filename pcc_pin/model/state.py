@@ -193,8 +193,9 @@ class ArmState:
         return self._e.impedance(self._q, self._dq, tau_a)[2]
 
     def solve_actuation(self, u: object, eps: float = 0.0) -> np.ndarray:
-        """``tau_a`` with ``A(q) tau_a = u`` [N m]; ``eps`` damps phi_theta's ``1/sin(theta)``
-        (``kernels.e_solve_actuation``; theta_xy's inverse is exact below theta = pi)."""
+        """``tau_a`` with ``A(q) tau_a = u`` [N m]; ``eps`` regularises ``A``'s singular
+        factor (theta = 0 in phi_theta, theta = pi in theta_xy; ``kernels.e_solve_actuation``;
+        0: exact)."""
         e = self._e
         try:
             return e.K.e_solve_actuation(e.chart, self._q, u, eps)

@@ -31,6 +31,14 @@ the joints of segment ``i`` themselves:
 
 which equals ``Jw_last^T m_w - Jw_prev^T m_w`` with the angular frame Jacobians (tested).
 
+Twist (``twist_stiffness``): a PCC segment cannot twist, a silicone one can (``G = E/3``: its
+torsional stiffness is about 2/3 of its bending stiffness). With ``twist_stiffness`` given,
+each link gets a third joint, about its own axis (local z), after its x and y joints, with a
+spring ``twist_stiffness`` and a damper (default: the bending damper scaled like the spring,
+the same material time constant). The segment moments then also load the twist joints
+(``a_j . m_w`` above, for the z axes too), and the frames ``S_i`` the plant reports turn with
+the twist: this is the package's own plant for what unmodelled twist does to the loop.
+
 Integration
 -----------
 The springs and dampers are stiff against the tiny link inertias (``~2e-5 kg m^2``, damping
@@ -67,7 +75,8 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import DivergenceError, ParameterError
-from ..validation import as_transform, as_vector, per_segment
+from ..validation import as_transform, as_vector, per_segment, positive_int, positive_number
+from .links import link_chain
 
 __all__ = ["DiscretizedArm"]
 
@@ -76,31 +85,6 @@ Scheme = Literal["implicit", "symplectic"]
 # |qdd| [rad/s^2] above which a step is reported as diverged: far beyond any physical motion
 # (the implicit springs bound |qdd| to ~1e5 per N m of moment), far below float overflow.
 _ACCEL_LIMIT = 1e100
-
-
-def _positive_int(value: object, name: str) -> int:
-    """Return ``value`` as an int >= 1, or raise :class:`ParameterError` naming it."""
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise ParameterError(f"{name} must be an integer >= 1, got {value!r}")
-    if value < 1:
-        raise ParameterError(f"{name} must be an integer >= 1, got {value}")
-    return int(value)
-
-
-def _positive_float(value: object, name: str, *, allow_zero: bool = False) -> float:
-    """Return ``value`` as a finite float > 0 (>= 0 with ``allow_zero``), else raise.
-
-    Raises:
-        ParameterError: naming ``name`` and the range.
-    """
-    bound = ">= 0" if allow_zero else "> 0"
-    try:
-        x = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError) as exc:
-        raise ParameterError(f"{name} must be a number {bound}, got {value!r}") from exc
-    if not math.isfinite(x) or x < 0.0 or (x == 0.0 and not allow_zero):
-        raise ParameterError(f"{name} must be a finite number {bound}, got {value!r}")
-    return x
 
 
 class DiscretizedArm:
@@ -124,6 +108,10 @@ class DiscretizedArm:
         scheme: ``"implicit"`` (spring and damper implicit; default, for the closed loop) or
             ``"symplectic"`` (damper implicit, spring explicit; for energy checks at small
             steps). See the module docstring.
+        twist_stiffness: per-joint torsional spring [N m/rad] of each segment's twist joints,
+            >= 0 (a number or ``n_segments`` numbers); None (default): links do not twist.
+        twist_damping: per-joint torsional damper [N m s/rad], >= 0; default
+            ``damping * twist_stiffness / stiffness`` (``damping`` where the stiffness is 0).
 
     Attributes:
         model: the Pinocchio model (no armature: its ``crba``/``aba`` are the arm's physics).
@@ -137,8 +125,11 @@ class DiscretizedArm:
         link_lengths: ``(n,)`` link length ``l_i`` of each segment [m].
         joint_stiffness, joint_damping: ``(nv,)`` diagonals of ``K`` and ``D``.
         segment_joint_slices: ``n`` slices into ``q``/``v``; within a segment's slice the
-            joints alternate x, y, x, y, ... (link by link, base to tip).
+            joints alternate x, y, x, y, ... (link by link, base to tip), or x, y, z, x, y,
+            z, ... with twist joints.
         x_joints, y_joints: ``(n, links_per_segment)`` indices into ``q`` of the x and y joints.
+        z_joints: the same for the twist joints (an empty ``(n, 0)`` array without twist).
+        twist_stiffness, twist_damping: per-segment arrays ``(n,)`` (None without twist).
         frame_ids: Pinocchio frame ids of ``S_0 .. S_n``.
     """
 
@@ -156,28 +147,46 @@ class DiscretizedArm:
         *,
         max_step: float = 1e-3,
         scheme: Scheme = "implicit",
+        twist_stiffness: float | Sequence[float] | None = None,
+        twist_damping: float | Sequence[float] | None = None,
     ) -> None:
-        n = _positive_int(n_segments, "n_segments")
-        links = _positive_int(links_per_segment, "links_per_segment")
+        n = positive_int(n_segments, "n_segments")
+        links = positive_int(links_per_segment, "links_per_segment")
         self.n_segments: int = n
         self.links_per_segment: int = links
         self.lengths: np.ndarray = per_segment(length, n, "length", positive=True)
         self.masses: np.ndarray = per_segment(mass, n, "mass", positive=True)
         self.stiffness: np.ndarray = per_segment(stiffness, n, "stiffness", positive=False)
         self.damping: np.ndarray = per_segment(damping, n, "damping", positive=False)
-        self.radius: float = _positive_float(radius, "radius", allow_zero=True)
+        self.radius: float = positive_number(radius, "radius", allow_zero=True)
         if base is None:
             # The paper's arm hangs down: S_0's z axis along world -z (rotation of pi about x).
             base = np.diag([1.0, -1.0, -1.0, 1.0])
         self.base: np.ndarray = as_transform(base, "base").copy()
         self.gravity: np.ndarray = as_vector(gravity, 3, "gravity").copy()
-        self.max_step: float = _positive_float(max_step, "max_step")
+        self.max_step: float = positive_number(max_step, "max_step")
         if scheme not in ("implicit", "symplectic"):
             raise ParameterError(f"scheme must be 'implicit' or 'symplectic', got {scheme!r}")
         self.scheme: Scheme = scheme
         self.link_lengths: np.ndarray = self.lengths / links
+        self.twist_stiffness: np.ndarray | None = None
+        self.twist_damping: np.ndarray | None = None
+        if twist_stiffness is not None:
+            kt = per_segment(twist_stiffness, n, "twist_stiffness", positive=False)
+            if twist_damping is None:
+                ratio = np.divide(kt, self.stiffness, out=np.ones(n), where=self.stiffness > 0)
+                ct = self.damping * ratio
+            else:
+                ct = per_segment(twist_damping, n, "twist_damping", positive=False)
+            self.twist_stiffness, self.twist_damping = kt, ct
+        elif twist_damping is not None:
+            raise ParameterError("twist_damping needs twist_stiffness (the links only twist "
+                                 "with a twist joint)")
+        self._twist = self.twist_stiffness is not None
 
-        self.model: pin.Model = self._build_model()
+        self.model, self.frame_ids = link_chain(
+            self.link_lengths, self.masses / links, self.radius, links, self.base, self.gravity,
+            twist=self._twist)
         # The caller's Data; the arm computes on private ones, so Pinocchio calls on this one
         # can never desynchronise the arm's cached kinematics.
         self.data: pin.Data = self.model.createData()
@@ -185,20 +194,23 @@ class DiscretizedArm:
         nv = self.model.nv
         self.nv: int = nv
 
-        per_seg = 2 * links
+        per_link = 3 if self._twist else 2
+        per_seg = per_link * links
         self.segment_joint_slices: list[slice] = [
             slice(i * per_seg, (i + 1) * per_seg) for i in range(n)
         ]
-        idx = np.arange(nv).reshape(n, links, 2)
+        idx = np.arange(nv).reshape(n, links, per_link)
         self.x_joints: np.ndarray = idx[:, :, 0].copy()
         self.y_joints: np.ndarray = idx[:, :, 1].copy()
+        self.z_joints: np.ndarray = idx[:, :, 2:].reshape(n, -1).copy()
         # Segment of each joint (for broadcasting per-segment quantities onto joints).
         self._seg_of_joint: np.ndarray = np.repeat(np.arange(n), per_seg)
         self.joint_stiffness: np.ndarray = self.stiffness[self._seg_of_joint].copy()
         self.joint_damping: np.ndarray = self.damping[self._seg_of_joint].copy()
-        # The Pinocchio joint (index into data.oMi) whose body carries S_i, i = 1..n; all
-        # joints are 1-DoF, so joint id = velocity index + 1 (id 0 is the universe).
-        self._tip_joint: list[int] = [(i + 1) * per_seg for i in range(n)]
+        if self._twist:
+            z = self.z_joints.ravel()
+            self.joint_stiffness[z] = self.twist_stiffness[self._seg_of_joint[z]]
+            self.joint_damping[z] = self.twist_damping[self._seg_of_joint[z]]
 
         # A private copy whose armature carries h D + h^2 K: aba on it is the implicit solve.
         self._int_model: pin.Model = self.model.copy()
@@ -212,9 +224,11 @@ class DiscretizedArm:
         self._active = False  # any nonzero held moment (skip the mapping when all are zero)
         self._kin_fresh = False  # data.oMi matches self._q
         # The world axes of S_{i-1} are joint axes (see _moment_torques): x = axis of segment
-        # i's first x joint, y = axis of segment i-1's last y joint (i >= 2).
+        # i's first x joint, y = axis of segment i-1's last y joint (i >= 2); with twist joints
+        # y = z x x, z = the axis of segment i-1's last twist joint.
         first_x = self.x_joints[:, 0]
         last_y = self.y_joints[:, -1]
+        self._first_x, self._last_z = first_x, self.z_joints[:, -1] if self._twist else None
         self._axis_cols: np.ndarray = np.concatenate([first_x, last_y[:-1]])
         seg = np.arange(n)
         rows = np.concatenate([seg, n + seg[:-1]])  # rows of _axis_cols
@@ -228,39 +242,6 @@ class DiscretizedArm:
         self._neg_k: np.ndarray = -self.joint_stiffness
         self._neg_c: np.ndarray = -self.joint_damping
         self.reset()
-
-    # ------------------------------------------------------------------ construction
-    def _build_model(self) -> pin.Model:
-        """The kinematic tree: per link an RX then an RY joint, the cylinder on the RY joint."""
-        model = pin.Model()
-        model.name = "discretized_arm"
-        model.gravity = pin.Motion(np.concatenate([self.gravity, np.zeros(3)]))
-        self.frame_ids: list[int] = [
-            model.addFrame(pin.Frame("S_0", 0, 0, pin.SE3(self.base), pin.FrameType.OP_FRAME))
-        ]
-        parent = 0
-        placement = pin.SE3(self.base)  # of the very first x joint: S_0
-        r2 = self.radius**2
-        for i in range(self.n_segments):
-            l = float(self.link_lengths[i])
-            m = float(self.masses[i]) / self.links_per_segment
-            inertia = pin.Inertia(
-                m,
-                np.array([0.0, 0.0, 0.5 * l]),
-                np.diag([m * (3 * r2 + l * l) / 12] * 2 + [m * r2 / 2]),
-            )
-            tip = pin.SE3(np.eye(3), np.array([0.0, 0.0, l]))
-            for k in range(self.links_per_segment):
-                name = f"seg{i + 1}_link{k + 1}"
-                jx = model.addJoint(parent, pin.JointModelRX(), placement, f"{name}_rx")
-                jy = model.addJoint(jx, pin.JointModelRY(), pin.SE3.Identity(), f"{name}_ry")
-                model.appendBodyToJoint(jy, inertia, pin.SE3.Identity())
-                model.addFrame(pin.Frame(name, jy, 0, pin.SE3.Identity(), pin.FrameType.BODY))
-                parent, placement = jy, tip
-            self.frame_ids.append(
-                model.addFrame(pin.Frame(f"S_{i + 1}", parent, 0, tip, pin.FrameType.OP_FRAME))
-            )
-        return model
 
     # ------------------------------------------------------------------ Plant protocol
     def reset(self) -> None:
@@ -307,11 +288,11 @@ class DiscretizedArm:
             DivergenceError: the state became NaN/inf (the state is left at the last finite
                 value and ``time`` at the start of the failing substep).
         """
-        dt = _positive_float(dt, "dt")
+        dt = positive_number(dt, "dt")
         if substeps is None:
             n_sub = max(1, math.ceil(dt / self.max_step - 1e-9))  # 1e-9: 1 ms / 1 ms is 1
         else:
-            n_sub = _positive_int(substeps, "substeps")
+            n_sub = positive_int(substeps, "substeps")
         h = dt / n_sub
         if h != self._armature_h:  # the armature depends on h: rebuild only when h changes
             self._set_armature(h)
@@ -407,12 +388,20 @@ class DiscretizedArm:
         n = self.n_segments
         # Angular rows of the world joint Jacobian = world joint axes a_j (columns).
         axes = pin.computeJointJacobians(self.model, self._data)[3:6]
+        if self._twist:  # y of S_{i-1} = z x x: z is segment i-1's last twist axis
+            X = axes[:, self._first_x]
+            Y = np.empty((3, n))
+            Y[:, 0] = self.base[:3, 1]
+            Y[:, 1:] = np.cross(axes[:, self._last_z[:-1]], X[:, 1:], axis=0)
+            moments = X * tau_a[0::2] + Y * tau_a[1::2]
+            per_seg = axes.reshape(3, n, -1)
+            return np.einsum("isj,is->sj", per_seg, moments).reshape(self.nv)
         if tau_a is self._tau_a:
             mix, mix0 = self._mix, self._mix0
         else:
             mix, mix0 = self._moment_mix(tau_a)
         moments = axes[:, self._axis_cols] @ mix + mix0  # (3, n): column i is m_w,i
-        per_seg = axes.reshape(3, n, 2 * self.links_per_segment)
+        per_seg = axes.reshape(3, n, -1)
         return np.einsum("isj,is->sj", per_seg, moments).reshape(self.nv)
 
     def _set_armature(self, h: float) -> None:

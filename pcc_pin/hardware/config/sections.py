@@ -16,8 +16,8 @@ from typing import Any
 
 import numpy as np
 
-from ...control.controller import default_gains
-from ...errors import ConfigError, PccPinError
+from ...control.gains import check_gains, default_gains
+from ...errors import ConfigError, PccPinError, UnstableGainsError
 from ...model.arm import SoftArm
 from ...model.presets import PRESETS, hanging_base, load_arm
 from ..valves.chambers import ChamberLayout
@@ -214,18 +214,27 @@ def parse_layout(raw: Mapping[str, Any], arm: SoftArm) -> ChamberLayout:
         raise ConfigError(f"chambers: {msg}") from None
 
 
-def parse_controller(raw: Mapping[str, Any], arm: SoftArm) -> ControllerConfig:
+def parse_controller(raw: Mapping[str, Any], arm: SoftArm, rate_hz: float) -> ControllerConfig:
+    """The gains (default :func:`~pcc_pin.control.default_gains` at the loop's rate), refused
+    when the sampled loop would be unstable at that rate (the message names the bound)."""
     n2 = arm.nq
-    kp0, kd0 = default_gains(arm)
-    v = take(section_table(raw, "controller"), "controller", {
+    table = section_table(raw, "controller")
+    v = take(table, "controller", {
         "kp": numbers(0, size=n2, default=None),
         "kd": numbers(0, size=n2, default=None),
         "eps": number(0, 1, lo_open=True, default=0.05),
         "velocity_cutoff_hz": number(0, 1e5, default=200.0),
     })
-    return ControllerConfig(kp=np.array(v["kp"]) if v["kp"] is not None else kp0,
-                            kd=np.array(v["kd"]) if v["kd"] is not None else kd0, eps=v["eps"],
-                            velocity_cutoff_hz=v["velocity_cutoff_hz"] or None)
+    kp0, kd0 = default_gains(arm, rate_hz)
+    kp = np.array(v["kp"]) if v["kp"] is not None else kp0
+    kd = np.array(v["kd"]) if v["kd"] is not None else kd0
+    cutoff = v["velocity_cutoff_hz"] or None
+    try:
+        check_gains(arm, kp, kd, rate_hz, cutoff_hz=cutoff)
+    except UnstableGainsError as exc:
+        key = "/".join(k for k in ("kp", "kd") if k in table) or "kp/kd"
+        raise ConfigError(f"controller.{key}: {str(exc).splitlines()[0]}") from None
+    return ControllerConfig(kp=kp, kd=kd, eps=v["eps"], velocity_cutoff_hz=cutoff)
 
 
 def parse_reference(raw: Mapping[str, Any], arm: SoftArm, base_dir: Path | None = None

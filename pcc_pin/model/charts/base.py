@@ -3,8 +3,8 @@
 A chart maps arm parameters to a Pinocchio model (whose map ``xi = m(q)`` the compiled
 kernels evaluate, :mod:`pcc_pin.model.kernels`); it gives the stiffness and actuation blocks,
 the conversions to and from the curvature vector (the estimator, the IK, the plots and the
-logs all go through these), and the coordinate-specific parts of the controller (names, gain
-scaling, ``A^-1``). Nothing
+logs all go through these), and the coordinate-specific parts of the controller (names, what
+its gains mean). Nothing
 outside :mod:`pcc_pin.model.charts` branches on the coordinates.
 """
 
@@ -31,6 +31,18 @@ class Chart(ABC):
     #: Velocity rows (Pinocchio ``nv``) and joints of the augmented robot per segment.
     dofs_per_segment: ClassVar[int]
     joints_per_segment: ClassVar[int]
+    #: The two coordinates of segment ``i`` by name, as ``format`` templates (``{i}``: 1..n).
+    coordinate_names: ClassVar[tuple[str, str]]
+
+    def names(self, n_segments: int) -> list[str]:
+        """The ``2 n`` coordinate names, e.g. ``["phi_1", "theta_1", ...]``."""
+        return [f.format(i=i) for i in range(1, n_segments + 1) for f in self.coordinate_names]
+
+    @abstractmethod
+    def from_phi_theta_gains(self, kp: np.ndarray, kd: np.ndarray
+                             ) -> tuple[np.ndarray, np.ndarray]:
+        """Gains (2n,) written for ``(phi, theta)`` (eq. 23's) as this chart's gains with the
+        same feedback to first order about a bent state."""
 
     # -- the model ----------------------------------------------------------------------------
     @abstractmethod
@@ -79,16 +91,14 @@ class Chart(ABC):
         """``(q, dq)`` under the name nearest ``reference`` (default: one name per shape)."""
         return q, dq
 
-    def gain_scale(self, q: np.ndarray) -> np.ndarray | None:
-        """Per-coordinate factors on the PD gains at ``q`` (None: none)."""
-        return None
-
-    def solve_actuation(self, q: np.ndarray, u: np.ndarray, eps: float) -> np.ndarray:
-        """``tau_a`` with ``A(q) tau_a = u``; ``eps`` regularises a singular ``A``
-        (``kernels.e_solve_actuation``)."""
-        from .. import kernels
-
-        return kernels.e_solve_actuation(self.kernel_id, _vec(q), _vec(u), float(eps))
+    @abstractmethod
+    def curvature_gains(self, kp: np.ndarray, kd: np.ndarray, stiffness: np.ndarray,
+                        c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """PD gains ``kp, kd`` (2n,) given in this chart, as curvature-vector gain blocks
+        ``(Kp_i, Kd_i)``, each ``(n, 2, 2)``, at the curvature vectors ``c`` (2n,): the
+        controller acting with ``K_i c_d + Kp_i (c_d - c) + Kd_i (c_d' - c')`` is, to first
+        order in the error, (17)'s ``K q_d + K_P (q_d - q) + K_D (q_d' - q')`` in this
+        chart (``stiffness``: the segments' ``k_i``, in ``K``)."""
 
     def difference(self, q: np.ndarray, reference: np.ndarray) -> np.ndarray:
         """``q - reference`` per coordinate (angles that wind are wrapped)."""

@@ -37,6 +37,12 @@ class PhiThetaChart(Chart):
     kernel_id = 0
     dofs_per_segment = 10
     joints_per_segment = 10
+    coordinate_names = ("phi_{i}", "theta_{i}")
+
+    def from_phi_theta_gains(self, kp: np.ndarray, kd: np.ndarray
+                             ) -> tuple[np.ndarray, np.ndarray]:
+        """The gains themselves."""
+        return np.array(kp, float), np.array(kd, float)
 
     def build_model(self, lengths: Sequence[float], masses: Sequence[float],
                     base: np.ndarray) -> pin.Model:
@@ -71,11 +77,35 @@ class PhiThetaChart(Chart):
         """``(phi, theta)`` or ``(phi + pi, -theta)``, whichever is nearer ``reference``."""
         return rename(q, dq, reference)
 
-    def gain_scale(self, q: np.ndarray) -> np.ndarray:
-        """``theta_i^2`` on the phi rows, 1 on theta: phi's inertia and damping scale so."""
-        scale = np.ones(len(q))
-        scale[0::2] = np.asarray(q)[1::2] ** 2
-        return scale
+    def curvature_gains(self, kp: np.ndarray, kd: np.ndarray, stiffness: np.ndarray,
+                        c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(17)'s ``(phi, theta)`` PD in the curvature vector, per segment (``e_r, e_t``: the
+        radial and tangential unit vectors of ``c_i``; any direction when straight)::
+
+            Kp_i = (kp_phi - k_i) e_t e_t^T + kp_theta e_r e_r^T,
+            Kd_i =  kd_phi e_t e_t^T        + kd_theta e_r e_r^T.
+
+        With ``c = theta e_r`` and ``Jh = dc/d(phi, theta) = [theta e_t, e_r]`` this is
+        ``Jh^-T diag(kp_phi theta^2, k + kp_theta) Jh^-1 - k I``: the phi gain acts as a
+        tangential stiffness once weighed by ``theta^2`` (as phi's inertia and damping
+        ``beta theta^2`` are), and (17)'s ``K q_d = (0, k theta_d)`` gives no tangential
+        stiffness (turning a bent segment about its base axis costs no elastic energy), hence
+        the ``- k_i`` against the curvature-vector ``K c_d``. Bounded at straight, and
+        isotropic (direction-free) when ``kp_phi = k + kp_theta``, ``kd_phi = kd_theta``."""
+        c = np.asarray(c, float)
+        theta = np.hypot(c[0::2], c[1::2])
+        bent = theta > 0.0
+        safe = np.where(bent, theta, 1.0)
+        cp, sp = np.where(bent, c[0::2] / safe, 1.0), np.where(bent, c[1::2] / safe, 0.0)
+        out = []
+        for t, r in ((np.asarray(kp)[0::2] - stiffness, np.asarray(kp)[1::2]),
+                     (np.asarray(kd)[0::2], np.asarray(kd)[1::2])):
+            K = np.empty((theta.size, 2, 2))
+            K[:, 0, 0] = t * sp * sp + r * cp * cp
+            K[:, 1, 1] = t * cp * cp + r * sp * sp
+            K[:, 0, 1] = K[:, 1, 0] = (r - t) * cp * sp
+            out.append(K)
+        return out[0], out[1]
 
     def difference(self, q: np.ndarray, reference: np.ndarray) -> np.ndarray:
         """``q - reference`` with phi wrapped into ``[-pi, pi)``."""

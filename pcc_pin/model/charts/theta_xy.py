@@ -74,6 +74,13 @@ class ThetaXYChart(Chart):
     kernel_id = 1
     dofs_per_segment = 11
     joints_per_segment = 5
+    coordinate_names = ("theta_x{i}", "theta_y{i}")
+
+    def from_phi_theta_gains(self, kp: np.ndarray, kd: np.ndarray
+                             ) -> tuple[np.ndarray, np.ndarray]:
+        """The phi gains on both components (``K_phi theta^2`` in ``(phi, theta)`` is a
+        tangential stiffness ``K_phi`` in the curvature vector; the theta gains are not used)."""
+        return np.repeat(np.asarray(kp, float)[0::2], 2), np.repeat(np.asarray(kd, float)[0::2], 2)
 
     def build_model(self, lengths: Sequence[float], masses: Sequence[float],
                     base: np.ndarray) -> pin.Model:
@@ -133,3 +140,12 @@ class ThetaXYChart(Chart):
                        ) -> np.ndarray | tuple[np.ndarray, ...]:
         """The identity (copies); ``previous`` is not needed."""
         return self.to_curvature(c, dc, ddc)
+
+    def curvature_gains(self, kp: np.ndarray, kd: np.ndarray, stiffness: np.ndarray,
+                        c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The gains themselves: ``diag(kp_x, kp_y)``, ``diag(kd_x, kd_y)`` per segment."""
+        n = len(c) // 2
+        Kp, Kd = np.zeros((n, 2, 2)), np.zeros((n, 2, 2))
+        Kp[:, 0, 0], Kp[:, 1, 1] = kp[0::2], kp[1::2]
+        Kd[:, 0, 0], Kd[:, 1, 1] = kd[0::2], kd[1::2]
+        return Kp, Kd
