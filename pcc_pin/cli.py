@@ -1,4 +1,5 @@
-"""The ``pcc-pin`` command line: build URDF, simulate, view, plot, run on hardware, identify.
+"""The ``pcc-pin`` command line: build URDF, simulate, view, plot, run on hardware, identify,
+run studies.
 
 Every failure is one line on stderr (``pcc-pin: error: ...``) and a non-zero exit status.
 """
@@ -278,6 +279,14 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_study(args: argparse.Namespace) -> int:
+    from .studies.commands import main_study
+
+    arm = (None if args.study == "robustness" else
+           _arm_from_args(args, impedance=True, coordinates=args.coordinates))
+    return main_study(args, arm)
+
+
 def _version() -> str:
     """The installed distribution's version (pyproject.toml's)."""
     from importlib.metadata import PackageNotFoundError, version
@@ -396,6 +405,10 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--verbose", "-v", action="store_true",
                    help="let third-party libraries (pymodbus) log to stderr")
     v.set_defaults(func=_cmd_valves_check)
+
+    from .studies.commands import add_study_parser
+
+    add_study_parser(sub, _Parser, _add_arm_options).set_defaults(func=_cmd_study)
 
     p = sub.add_parser("summary", help="print an arm's model and B, G at a sample q")
     _add_arm_options(p)
