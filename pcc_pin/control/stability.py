@@ -48,6 +48,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
+from scipy.linalg import block_diag
 
 from ..errors import InputError
 from ..model.arm import SoftArm
@@ -253,14 +254,6 @@ def default_configurations(arm: SoftArm, bends: Sequence[float] = (0.5, 1.0)
     return out
 
 
-def _block_diag(blocks: np.ndarray) -> np.ndarray:
-    n = blocks.shape[0]
-    out = np.zeros((2 * n, 2 * n))
-    for i in range(n):
-        out[2 * i: 2 * i + 2, 2 * i: 2 * i + 2] = blocks[i]
-    return out
-
-
 class LoopModel:
     """The sampled plants of ``arm`` at a set of states, for repeated margin queries (the
     matrix exponentials do not depend on the gains).
@@ -295,7 +288,7 @@ class LoopModel:
         arm, out = self.arm, []
         for sp in self.plants:
             Kp, Kd = arm.chart.curvature_gains(kp, kd, arm.stiffnesses, sp.lin.c0)
-            Z = loop_matrix(sp, _block_diag(Kp), _block_diag(Kd), self.cutoff_hz)
+            Z = loop_matrix(sp, block_diag(*Kp), block_diag(*Kd), self.cutoff_hz)
             out.append(float(np.max(np.abs(np.linalg.eigvals(Z)))))
         return out
 

@@ -27,6 +27,7 @@ from collections.abc import Sequence
 
 import numpy as np
 import pinocchio as pin
+from scipy.linalg import block_diag
 
 from ..errors import ParameterError
 from ..validation import as_transform, as_vector, per_segment
@@ -38,14 +39,6 @@ from .state import ArmState, Point
 #: Largest difference [m, or 1 for the rotation] accepted between a plant's or a recording's
 #: ``S_0`` and ``arm.base`` (:meth:`SoftArm.check_base`).
 BASE_TOLERANCE = 1e-6
-
-
-def _block_diag(blocks: np.ndarray) -> np.ndarray:
-    n = blocks.shape[0]
-    out = np.zeros((2 * n, 2 * n))
-    for i in range(n):
-        out[2 * i: 2 * i + 2, 2 * i: 2 * i + 2] = blocks[i]
-    return out
 
 
 class SoftArm:
@@ -105,7 +98,7 @@ class SoftArm:
         self.model: pin.Model = self.chart.build_model(self.lengths, self.masses, self.base)
         self.model.gravity.linear = self.gravity_vector
         self._tip_frame = self.model.getFrameId(f"S{n}")
-        self._K = _block_diag(self.chart.stiffness_blocks(self.stiffnesses.tolist()))
+        self._K = block_diag(*self.chart.stiffness_blocks(self.stiffnesses.tolist()))
         self._K_frozen = self._K.copy()
         self._K_frozen.setflags(write=False)
         self._engine = Engine(self.chart.kernel_id, self.model, self.lengths, self.masses,
