@@ -32,7 +32,7 @@ def _plain(ax: Any, *axes: str) -> None:
 
     for name in axes:
         axis = getattr(ax, f"{name}axis")
-        axis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+        axis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:.3g}"))
         axis.set_minor_formatter(NullFormatter())
 
 
@@ -60,8 +60,9 @@ def _fmt(v: np.ndarray) -> str:
 
 
 def plot_gain_map(study: ReadyStudy, path: Path) -> Path:
-    """Tip RMS per cell (log colour), the cells not kept stable crossed, the line where the
-    linearised sampled loop's spectral radius is 1, the default gains starred."""
+    """Tip RMS per cell (log colour if it spans a decade), the cells not kept stable crossed,
+    the line where the linearised sampled loop's spectral radius is 1, the default gains
+    starred."""
     from matplotlib.colors import LogNorm
     from matplotlib.lines import Line2D
 
@@ -71,12 +72,16 @@ def plot_gain_map(study: ReadyStudy, path: Path) -> Path:
     for r in rows:
         if r.stable:
             rms.flat[r.index] = r.tip_rms_mm
-    fig, ax = _figure(7.6, 6.0)
+    fig, ax = _figure(7.6, 6.4)
     good = rms[np.isfinite(rms) & (rms > 0)]
-    norm = LogNorm(good.min(), good.max()) if good.size and good.min() < good.max() else None
+    # log colours where the stable runs' RMS spans a decade or more, else linear
+    wide = good.size and good.max() >= 10 * good.min()
+    norm = LogNorm(good.min(), good.max()) if wide else None
     mesh = ax.pcolormesh(_edges(kd_s), _edges(kp_s), np.ma.masked_invalid(rms), norm=norm,
                          cmap="viridis", shading="flat")
-    fig.colorbar(mesh, ax=ax, label="tip RMS error of the stable runs [mm]")
+    bar = fig.colorbar(mesh, ax=ax, label="tip RMS error of the stable runs [mm]")
+    if wide:
+        _plain(bar.ax, "y")
     off = np.ones(rms.shape)
     off[np.isfinite(rms)] = np.nan
     ax.pcolormesh(_edges(kd_s), _edges(kp_s), np.ma.masked_invalid(off), cmap="Greys",
@@ -109,7 +114,7 @@ def plot_gain_map(study: ReadyStudy, path: Path) -> Path:
     ax.set_ylim(d["margin_kp"][0], d["margin_kp"][-1])
     ax.set_xlabel(f"K_D / K_D,default   (K_D,default = {_fmt(d['kd0'])} N m s/rad)")
     ax.set_ylabel(f"K_P / K_P,default   (K_P,default = {_fmt(d['kp0'])} N m/rad)")
-    ax.legend(handles=handles, loc="lower left", fontsize=8, framealpha=0.9)
+    fig.legend(handles=handles, loc="outside lower center", ncols=2, fontsize=8)
     _title(fig, study.title, 90)
     fig.savefig(path, dpi=DPI)
     return path
