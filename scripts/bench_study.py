@@ -17,6 +17,7 @@ import argparse
 import logging
 import os
 import time
+from collections.abc import Callable
 
 from pcc_pin import load_arm
 from pcc_pin.studies import ArmSpec, RunSpec, monte_carlo_specs, run_study
@@ -43,7 +44,7 @@ def main() -> None:
           f"1 kHz); {os.cpu_count()} cores, {len(os.sched_getaffinity(0))} usable; load "
           f"average {_load()}")
     times: dict[str, float] = {}
-    figs = {}
+    figs: dict[str, list[tuple]] = {}
 
     def timed(name: str, **kw: object) -> None:
         before = _load()
@@ -60,6 +61,23 @@ def main() -> None:
     if not args.skip_serial:
         timed("serial")
     timed(f"processes x{args.workers}", workers=args.workers)
+    try:
+        _dask(args, timed)
+    except ImportError:
+        print("  dask skipped: dask.distributed is not installed (pip install "
+              "'pcc-pin[cluster]')")
+    ref = next(iter(figs.values()))
+    print("figures identical across backends:", all(f == ref for f in figs.values()))
+    if "serial" in times:
+        for name, t in times.items():
+            if name != "serial":
+                print(f"  speed-up {name}: {times['serial'] / t:.2f}x")
+    print(f"load average after: {_load()}")
+
+
+def _dask(args: argparse.Namespace, timed: Callable[..., None]) -> None:
+    """The same study on a LocalCluster of ``args.workers`` processes (or ``--scheduler``),
+    twice: workers cold (first import of pcc_pin there), then warm."""
     from distributed import Client, LocalCluster
 
     t0 = time.perf_counter()
@@ -79,13 +97,6 @@ def main() -> None:
         client.close()
         if cluster is not None:
             cluster.close()
-    ref = next(iter(figs.values()))
-    print("figures identical across backends:", all(f == ref for f in figs.values()))
-    if "serial" in times:
-        for name, t in times.items():
-            if name != "serial":
-                print(f"  speed-up {name}: {times['serial'] / t:.2f}x")
-    print(f"load average after: {_load()}")
 
 
 if __name__ == "__main__":  # required: the process pool spawns (re-imports this module)

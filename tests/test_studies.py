@@ -211,10 +211,10 @@ def test_process_worker_killed_once_is_rerun(tmp_path, monkeypatch, serial):
 def test_process_poison_run_is_a_lost_row():
     specs = [BASE, BASE.replace(reference="study_faults:kill_worker"), BASE.replace(seed=1)]
     t0 = time.perf_counter()
-    res = run_study(specs, workers=2, progress=False, max_restarts=1)
+    res = run_study(specs, workers=2, progress=False, max_restarts=0)  # then one at a time
     print(f"\nprocess pool with a poison run: {time.perf_counter() - t0:.2f} s")
     assert [r.status for r in res] == ["ok", "lost", "ok"]
-    assert res[1].error.startswith("BrokenProcessPool: ") and res[1].lost_workers == 3
+    assert res[1].error.startswith("BrokenProcessPool: ") and res[1].lost_workers == 2
     assert res[0].figures() == res[2].figures() == run_one(BASE, 0).figures()
 
 

@@ -135,10 +135,11 @@ def _row(i: int, res: object) -> RunResult:
     return RunResult(index=i, status="lost", error=error_line(exc))  # type: ignore[arg-type]
 
 
-def _suspicious(client, keys: list[str]) -> dict[str, int]:
+def _suspicious(client: Any, keys: list[str]) -> dict[str, int]:
     """Worker deaths per task, from the scheduler (best effort: {} if it cannot say)."""
-    def probe(dask_scheduler, keys=keys):  # runs on the scheduler
+    def probe(dask_scheduler: Any, keys: list[str] = keys) -> dict[str, int]:  # on the scheduler
         return {k: dask_scheduler.tasks[k].suspicious for k in keys if k in dask_scheduler.tasks}
+
     try:
         return client.run_on_scheduler(probe)
     except Exception:

@@ -85,6 +85,7 @@ class RunResult:
 
     @property
     def ok(self) -> bool:
+        """The run ran its duration (``status == "ok"``; stable or not)."""
         return self.status == "ok"
 
     def figures(self) -> tuple:
@@ -93,6 +94,7 @@ class RunResult:
                      for v in (getattr(self, f) for f in FIGURES))
 
     def replace(self, **changes: object) -> RunResult:
+        """A copy with some fields changed."""
         return dataclasses.replace(self, **changes)  # type: ignore[arg-type]
 
 
@@ -107,24 +109,30 @@ class GainPlant:
     gain the controller's model got wrong); everything else is the wrapped plant's."""
 
     def __init__(self, plant: Any, gain: np.ndarray) -> None:
+        """``plant``: any :class:`~pcc_pin.sim.Plant`; ``gain``: (n,) per segment [-]."""
         self.plant = plant
         self.gain = np.repeat(np.asarray(gain, float), 2)
         self.n_segments = plant.n_segments
 
     @property
     def time(self) -> float:
+        """The wrapped plant's time [s]."""
         return self.plant.time
 
     def reset(self) -> None:
+        """Reset the wrapped plant."""
         self.plant.reset()
 
     def frames(self) -> list[np.ndarray]:
+        """The wrapped plant's frames S_0..S_n (world 4x4)."""
         return self.plant.frames()
 
     def apply(self, tau_a: np.ndarray) -> None:
+        """Deliver ``gain * tau_a`` (2n,) [N m] to the wrapped plant."""
         self.plant.apply(self.gain * np.asarray(tau_a, float))
 
     def step(self, dt: float) -> None:
+        """Advance the wrapped plant by ``dt`` [s]."""
         self.plant.step(dt)
 
 
