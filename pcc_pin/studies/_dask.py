@@ -122,7 +122,9 @@ def connect(address: str, timeout: float | None = None) -> Any:
                          f"such as 'tcp://host:8786', got {type(address).__name__}")
     try:
         return Client(address, timeout=timeout)
-    except (OSError, TimeoutError, ValueError) as exc:
+    except Exception as exc:  # refused, timed out, bad address, or not a Dask scheduler there
+        # (a peer that answers something else can make distributed raise anything, such
+        # as a MemoryError from a garbage frame length)
         raise InputError(f"cannot reach the Dask scheduler at {address!r} within "
                          f"{timeout:g} s: {error_line(exc)}") from exc
 
