@@ -68,36 +68,81 @@ def com_positions(q: np.ndarray, lengths, base: np.ndarray) -> np.ndarray:
     return np.array(out)
 
 
-class PointMassLagrangian:
-    """T = 1/2 sum mu |dp_c/dt|^2, V = -sum mu g . p_c, everything by central differences."""
+def segment_names(q, coordinates: str = "phi_theta", extensible: bool = False):
+    """``[(phi_i, theta_i, delta_L_i)]`` of ``q`` (``d = 2`` or ``3`` entries per segment, in
+    ``coordinates``), written here: ``theta_xy`` by ``atan2``/``hypot`` (real ``q`` only)."""
+    d = 3 if extensible else 2
+    out = []
+    for i in range(len(q) // d):
+        a, b = q[d * i], q[d * i + 1]
+        dl = q[d * i + 2] if extensible else 0.0
+        if coordinates == "theta_xy":
+            a, b = np.arctan2(b, a), np.hypot(a, b)
+        out.append((a, b, dl))
+    return out
 
-    def __init__(self, lengths, masses, base=None, gravity=(0, 0, -9.81), h=1e-6):
+
+class PointMassLagrangian:
+    """T = 1/2 sum mu |dp/dt|^2, V = -sum mu g . p over the arcs' centres of mass (and a tip
+    payload), everything by complex steps (phi_theta) or central differences.
+
+    ``extensible``: a third coordinate ``delta_L_i`` per segment, the arc of length
+    ``L_i + delta_L_i``; ``payload`` [kg]: a point mass at the end of the last arc;
+    ``coordinates``: ``"theta_xy"`` reads each pair as the curvature vector.
+    """
+
+    def __init__(self, lengths, masses, base=None, gravity=(0, 0, -9.81), h=1e-6, *,
+                 extensible=False, payload=0.0, coordinates="phi_theta"):
         self.lengths = list(lengths)
         self.masses = np.asarray(masses, float)
         self.base = np.eye(4) if base is None else base
         self.g = np.asarray(gravity, float)
         self.h = h
+        self.extensible, self.payload, self.coordinates = extensible, payload, coordinates
+
+    def points(self, q):
+        """World positions (n or n + 1, 3) of the point masses."""
+        segs = segment_names(q, self.coordinates, self.extensible)
+        frames = [self.base]
+        out = []
+        for (phi, theta, dl), L in zip(segs, self.lengths):
+            c = arc_com_exact(phi, theta, L + dl)
+            out.append(frames[-1][:3, :3] @ c + frames[-1][:3, 3])
+            frames.append(frames[-1] @ arc_transform(phi, theta, L + dl))
+        if self.payload:
+            out.append(frames[-1][:3, 3])
+        return np.array(out)
+
+    def point_masses(self):
+        return np.append(self.masses, self.payload) if self.payload else self.masses
 
     def coms(self, q):
-        return com_positions(np.asarray(q), self.lengths, self.base)
+        return self.points(np.asarray(q))[: len(self.lengths)]
 
     def com_jacobians(self, q):
-        """Complex-step derivatives of the arc CoMs: exact to rounding, no cancellation."""
+        """Jacobians (points, 3, nq) of :meth:`points`: complex steps (exact to rounding) in
+        phi_theta, fourth-order central differences in theta_xy (no complex atan2)."""
         q = np.asarray(q, float)
         n = q.size
-        J = np.zeros((len(self.lengths), 3, n))
+        J = np.zeros((len(self.point_masses()), 3, n))
         for k in range(n):
-            e = np.zeros(n, dtype=complex)
-            e[k] = 1e-30j
-            J[:, :, k] = self.coms(q + e).imag / 1e-30
+            if self.coordinates == "phi_theta":
+                e = np.zeros(n, dtype=complex)
+                e[k] = 1e-30j
+                J[:, :, k] = self.points(q + e).imag / 1e-30
+            else:
+                e = np.zeros(n)
+                e[k] = h = 1e-4
+                J[:, :, k] = (8 * (self.points(q + e) - self.points(q - e))
+                              - (self.points(q + 2 * e) - self.points(q - 2 * e))) / (12 * h)
         return J
 
     def B(self, q):
         J = self.com_jacobians(q)
-        return sum(m * Ji.T @ Ji for m, Ji in zip(self.masses, J))
+        return sum(m * Ji.T @ Ji for m, Ji in zip(self.point_masses(), J))
 
     def V(self, q):
-        return float(-(self.masses[:, None] * self.coms(q) @ self.g).sum())
+        return float(-(self.point_masses()[:, None] * self.points(np.asarray(q)) @ self.g).sum())
 
     def G(self, q):
         q = np.asarray(q, float)

@@ -33,19 +33,12 @@ from ..validation import as_transform, as_vector, per_segment
 from .charts import Chart, Coordinates, get_chart
 from .engine import MEMORY_FRACTION, Engine, available_memory, data_bytes
 from .kinematics import chain_frames
+from .layout import Layout
 from .state import ArmState, Point
 
 #: Largest difference [m, or 1 for the rotation] accepted between a plant's or a recording's
 #: ``S_0`` and ``arm.base`` (:meth:`SoftArm.check_base`).
 BASE_TOLERANCE = 1e-6
-
-
-def _block_diag(blocks: np.ndarray) -> np.ndarray:
-    n = blocks.shape[0]
-    out = np.zeros((2 * n, 2 * n))
-    for i in range(n):
-        out[2 * i: 2 * i + 2, 2 * i: 2 * i + 2] = blocks[i]
-    return out
 
 
 class SoftArm:
@@ -61,10 +54,21 @@ class SoftArm:
         gravity: world gravity [m / s^2].
         coordinates: ``"phi_theta"`` (the paper's) or ``"theta_xy"`` (curvature vector); see
             :mod:`pcc_pin.model.charts` and ``docs/model.md``.
+        extensible: segments that elongate: a third coordinate ``delta_L_i`` [m] per segment
+            (length ``L_i + delta_L_i``; the augmented robot's prismatic joints carry
+            ``b = (L_i + delta_L_i) beta(theta_i)``), a third entry of ``tau_a,i``, the axial
+            force [N] (see :mod:`pcc_pin.model.layout`).
+        axial_stiffness: ``ka_i`` [N/m], >= 0, elastic energy ``ka delta_L^2 / 2``
+            (extensible arms only).
+        axial_damping: ``ba_i`` [N s/m], >= 0 (extensible arms only).
+        payload: a point mass [kg] >= 0 at the tip ``S_n``'s origin (a carried load).
 
     Attributes:
         chart: the :class:`~pcc_pin.model.charts.Chart` of ``coordinates``: everything that
-            depends on the coordinates (conversions, regularisations, ``A^-1``).
+            depends on the coordinates (conversions, regularisations, ``A^-1``), on the
+            bending pairs.
+        layout: the :class:`~pcc_pin.model.layout.Layout`: where each segment's coordinates
+            sit in ``q`` (``nq = layout.nq``: ``2 n``, or ``3 n`` when extensible).
         model, data: the augmented robot's Pinocchio model and its data (scratch: every
             method overwrites it).
 
@@ -85,6 +89,10 @@ class SoftArm:
         base: np.ndarray | None = None,
         gravity: Sequence[float] = (0.0, 0.0, -9.81),
         coordinates: Coordinates = "phi_theta",
+        extensible: bool = False,
+        axial_stiffness: float | Sequence[float] = 0.0,
+        axial_damping: float | Sequence[float] = 0.0,
+        payload: float = 0.0,
     ) -> None:
         if isinstance(n_segments, bool) or not isinstance(n_segments, (int, np.integer)):
             raise ParameterError(f"n_segments must be a positive integer, got {n_segments!r}")
@@ -93,25 +101,41 @@ class SoftArm:
         self.chart: Chart = get_chart(coordinates)
         n = int(n_segments)
         self.n_segments = n
-        self.nq = 2 * n
+        if not isinstance(extensible, (bool, np.bool_)):
+            raise ParameterError(f"extensible must be True or False, got {extensible!r}")
+        self.layout = Layout(n, bool(extensible))
+        self.extensible = self.layout.extensible
+        self.nq = self.layout.nq
         self.lengths = per_segment(length, n, "length", positive=True)
         self.masses = per_segment(mass, n, "mass", positive=True)
         self.stiffnesses = per_segment(stiffness, n, "stiffness", positive=False)
         self.dampings = per_segment(damping, n, "damping", positive=False)
+        self.axial_stiffnesses = per_segment(axial_stiffness, n, "axial_stiffness [N/m]",
+                                             positive=False)
+        self.axial_dampings = per_segment(axial_damping, n, "axial_damping [N s/m]",
+                                          positive=False)
+        if not self.extensible and (self.axial_stiffnesses.any() or self.axial_dampings.any()):
+            raise ParameterError("axial_stiffness and axial_damping need extensible=True")
+        self.payload = float(per_segment(payload, 1, "payload [kg]", positive=False)[0])
         self.base = np.eye(4) if base is None else as_transform(base, "base")
         self.gravity_vector = as_vector(gravity, 3, "gravity")
         self.coordinates: Coordinates = self.chart.name  # type: ignore[assignment]
         self._check_memory()
-        self.model: pin.Model = self.chart.build_model(self.lengths, self.masses, self.base)
+        self.model: pin.Model = self.chart.build_model(self.lengths, self.masses, self.base,
+                                                       self.payload)
         self.model.gravity.linear = self.gravity_vector
         self._tip_frame = self.model.getFrameId(f"S{n}")
-        self._K = _block_diag(self.chart.stiffness_blocks(self.stiffnesses.tolist()))
+        self._K = self.layout.block_diagonal(
+            self.chart.stiffness_blocks(self.stiffnesses.tolist()), self.axial_stiffnesses)
         self._K_frozen = self._K.copy()
         self._K_frozen.setflags(write=False)
-        self._engine = Engine(self.chart.kernel_id, self.model, self.lengths, self.masses,
-                              self.gravity_vector, self.stiffnesses, self.dampings,
-                              self.chart.inertia_floor(self.masses, self.lengths),
-                              self._tip_frame)
+        impedance = np.column_stack([self.stiffnesses, self.dampings, self.axial_stiffnesses,
+                                     self.axial_dampings])
+        self._engine = Engine(self.chart.kernel_id, self.model, self.layout.per_segment,
+                              self.lengths, self.masses, self.gravity_vector, impedance,
+                              self.layout.join(self.chart.inertia_floor(self.masses,
+                                                                        self.lengths)),
+                              self.payload, self._tip_frame)
         self.data: pin.Data = self._engine.data
         self._D_frozen: np.ndarray | None = None
         if self.chart.constant_damping:
@@ -131,16 +155,26 @@ class SoftArm:
 
     # -- construction helpers ---------------------------------------------------------------
     def __repr__(self) -> str:
+        extra = ""
+        if self.extensible:
+            extra += (f", extensible=True, axial_stiffness={self.axial_stiffnesses.tolist()}, "
+                      f"axial_damping={self.axial_dampings.tolist()}")
+        if self.payload:
+            extra += f", payload={self.payload!r}"
         return (f"SoftArm(n_segments={self.n_segments}, length={self.lengths.tolist()}, "
                 f"mass={self.masses.tolist()}, stiffness={self.stiffnesses.tolist()}, "
-                f"damping={self.dampings.tolist()}, coordinates={self.coordinates!r})")
+                f"damping={self.dampings.tolist()}, coordinates={self.coordinates!r}{extra})")
 
     def replace(self, **changes: object) -> SoftArm:
         """A copy with some constructor arguments changed (e.g. identified stiffness)."""
         kwargs: dict[str, object] = dict(
             n_segments=self.n_segments, length=self.lengths, mass=self.masses,
             stiffness=self.stiffnesses, damping=self.dampings, base=self.base,
-            gravity=self.gravity_vector, coordinates=self.coordinates)
+            gravity=self.gravity_vector, coordinates=self.coordinates,
+            extensible=self.extensible, axial_stiffness=self.axial_stiffnesses,
+            axial_damping=self.axial_dampings, payload=self.payload)
+        if changes.get("extensible") is False:  # dropping the elongation drops its impedance
+            kwargs.update(axial_stiffness=0.0, axial_damping=0.0)
         kwargs.update(changes)
         return SoftArm(**kwargs)  # type: ignore[arg-type]
 
@@ -160,10 +194,12 @@ class SoftArm:
                              f"{np.round(self.base, 6).tolist()})")
 
     def urdf(self) -> str:
-        """URDF text of the augmented robot (always Table I's chain, with the base)."""
+        """URDF text of the augmented robot (always Table I's chain, with the base and the
+        payload; extensible arms widen the prismatic limits, see :mod:`pcc_pin.model.urdf`)."""
         from .urdf import augmented_urdf
 
-        return augmented_urdf(self.lengths, self.masses, self.base)
+        return augmented_urdf(self.lengths, self.masses, self.base, payload=self.payload,
+                              extensible=self.extensible)
 
     # -- evaluation ---------------------------------------------------------------------------
     def evaluate(self, q: object, dq: object | None = None) -> ArmState:
@@ -187,33 +223,48 @@ class SoftArm:
         return self._engine.xi.copy()
 
     def augmented_jacobian(self, q: object) -> np.ndarray:
-        """``Jm = dm/dq``, shape ``(model.nv, 2n)`` (closed form)."""
+        """``Jm = dm/dq``, shape ``(model.nv, nq)`` (closed form)."""
         q, dq, _ = self._map(q)
         e = self._engine
         return e.K.e_jacobians(e.chart, q, dq, e.W)[0]
 
     def augmented_jacobian_dot(self, q: object, dq: object) -> np.ndarray:
-        """``dJm/dt`` at ``(q, dq)``, shape ``(model.nv, 2n)`` (closed form)."""
+        """``dJm/dt`` at ``(q, dq)``, shape ``(model.nv, nq)`` (closed form)."""
         q, dq, _ = self._map(q, dq)
         e = self._engine
         return e.K.e_jacobians(e.chart, q, dq, e.W)[1]
 
     def frames(self, q: object) -> list[np.ndarray]:
-        """World 4x4 transforms of ``S_0 .. S_n`` (closed-form arcs, eqs. 1-4)."""
-        c = self.chart.to_curvature(self._engine.vector(q, "q", check=True))
-        return chain_frames(c, self.lengths.tolist(), self.base)
+        """World 4x4 transforms of ``S_0 .. S_n`` (closed-form arcs, eqs. 1-4, of lengths
+        ``L_i + delta_L_i``)."""
+        q = self._engine.vector(q, "q", check=True)
+        c = self.chart.to_curvature(self.layout.bending(q))
+        return chain_frames(c, self.segment_lengths(q).tolist(), self.base)
+
+    def segment_lengths(self, q: object) -> np.ndarray:
+        """``L_i + delta_L_i`` [m] at ``q`` (the rest lengths when inextensible).
+
+        Raises:
+            ParameterError: an elongation with ``L_i + delta_L_i <= 0``.
+        """
+        q = self._engine.vector(q, "q", check=True)
+        out = self.lengths + self.layout.elongation(q)
+        if not np.all(out > 0):
+            raise ParameterError(f"q's elongations delta_L_i [m] must keep every segment's "
+                                 f"length L_i + delta_L_i > 0, got lengths {out.tolist()}")
+        return out
 
     def tip(self, q: object) -> np.ndarray:
         """World position of ``S_n``'s origin [m]."""
         return self.frames(q)[-1][:3, 3]
 
     def tip_jacobian(self, q: object) -> np.ndarray:
-        """``J = J_xi Jm``: (3, 2n) linear velocity of ``S_n``'s origin in the world."""
+        """``J = J_xi Jm``: (3, nq) linear velocity of ``S_n``'s origin in the world."""
         return self.evaluate(q).J.copy()
 
     # -- dynamics ---------------------------------------------------------------------------
     def mass_matrix(self, q: object) -> np.ndarray:
-        """``B(q) = Jm^T B_xi Jm`` [kg m^2 for angles], shape ``(2n, 2n)``, from the joint
+        """``B(q) = Jm^T B_xi Jm`` [kg m^2 for angles], shape ``(nq, nq)``, from the joint
         Jacobians (the point masses' Jacobians; no CRBA)."""
         q, _, _ = self._map(q)
         e = self._engine
@@ -244,11 +295,11 @@ class SoftArm:
         return out
 
     def stiffness_matrix(self) -> np.ndarray:
-        """``K`` (constant), shape ``(2n, 2n)`` [N m / rad]."""
+        """``K`` (constant), shape ``(nq, nq)`` [N m / rad; N/m on ``delta_L``]."""
         return self._K.copy()
 
     def damping_matrix(self, q: object) -> np.ndarray:
-        """``D(q)`` (eq. 14), shape ``(2n, 2n)`` [N m s / rad]."""
+        """``D(q)`` (eq. 14), shape ``(nq, nq)`` [N m s / rad; N s/m on ``delta_L``]."""
         e = self._engine
         return e.impedance(q, e.zero, e.zero)[1]
 
@@ -258,8 +309,10 @@ class SoftArm:
         return e.impedance(q, e.zero, e.zero)[0]
 
     def actuation_blocks(self, q: object) -> np.ndarray:
-        """The diagonal 2x2 blocks ``A_i`` of :meth:`actuation_matrix`, shape ``(n, 2, 2)``."""
-        return self.chart.actuation_blocks(self._engine.vector(q, "q", check=True))
+        """The bending 2x2 blocks ``A_i`` of :meth:`actuation_matrix`, shape ``(n, 2, 2)``
+        (an extensible segment's axial row is 1 and the moments do no work on ``delta_L``)."""
+        q = self._engine.vector(q, "q", check=True)
+        return self.chart.actuation_blocks(self.layout.bending(q))
 
     def forward_dynamics(self, q: object, dq: object, tau_a: object) -> np.ndarray:
         """``qdd`` of (16): ``B qdd = A tau_a - C qd - G - K q - D qd``.
@@ -286,7 +339,7 @@ class SoftArm:
     def inverse_dynamics_derivatives(self, q: object, dq: object, ddq: object
                                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(dtau_dq, dtau_dv, B)``: the derivatives of :meth:`inverse_dynamics`
-        ``tau = B qdd + C qd + G`` in ``q``, ``qd`` and ``qdd`` (each (2n, 2n)), from one
+        ``tau = B qdd + C qd + G`` in ``q``, ``qd`` and ``qdd`` (each (nq, nq)), from one
         ``pin.computeRNEADerivatives`` on the augmented robot pulled back through ``Jm`` and
         the closed-form second and third derivatives of ``m`` (``kernels.id_derivatives``)."""
         return self._engine.id_derivatives(q, dq, ddq)
@@ -304,12 +357,12 @@ class SoftArm:
         return e.fd_derivatives(q, dq, qdd, tau, 0.0)
 
     def actuation_derivative(self, q: object, tau_a: object) -> np.ndarray:
-        """``d(A(q) tau_a)/dq`` (2n, 2n) [N m/rad], closed form."""
+        """``d(A(q) tau_a)/dq`` (nq, nq) [N m/rad], closed form."""
         e = self._engine
         return e.impedance(q, e.zero, tau_a)[2]
 
     def damping_derivative(self, q: object, dq: object) -> np.ndarray:
-        """``d(D(q) dq)/dq`` (2n, 2n) [N m s/rad^2] (zero in theta_xy)."""
+        """``d(D(q) dq)/dq`` (nq, nq) [N m s/rad^2] (zero in theta_xy)."""
         e = self._engine
         return e.impedance(q, dq, e.zero)[3]
 

@@ -21,7 +21,7 @@ from collections.abc import Sequence
 import numpy as np
 import pinocchio as pin
 
-from ..errors import NonFiniteError, ShapeError
+from ..errors import NonFiniteError, ParameterError, ShapeError
 from ..validation import as_vector
 
 #: Fraction of the memory available when an arm is built that its Pinocchio ``Data`` may
@@ -76,32 +76,38 @@ class Engine:
     Args:
         chart_id: the kernels' chart number (``Chart.kernel_id``).
         model: the augmented robot (point masses only: checked).
-        lengths, masses, gravity, stiffnesses, dampings: the arm's parameters (SI units).
-        floor: per-coordinate inertia floor added to ``B`` in the forward dynamics (2n,).
+        per_segment: coordinates per segment (2, or 3 with ``delta_L``).
+        lengths, masses, gravity: the arm's parameters (SI units).
+        impedance: ``(n, 4)``: ``k_i, beta_i, ka_i, ba_i`` (bending and axial stiffness and
+            damping; the axial pair unused when ``per_segment`` is 2).
+        floor: per-coordinate inertia floor added to ``B`` in the forward dynamics (m,).
+        payload: the tip payload [kg], a point mass at ``S_n``'s origin (in ``model`` too).
         tip_frame: id of the tip frame ``S_n``.
     """
 
-    def __init__(self, chart_id: int, model: pin.Model, lengths: np.ndarray,
-                 masses: np.ndarray, gravity: np.ndarray, stiffnesses: np.ndarray,
-                 dampings: np.ndarray, floor: np.ndarray, tip_frame: int) -> None:
+    def __init__(self, chart_id: int, model: pin.Model, per_segment: int, lengths: np.ndarray,
+                 masses: np.ndarray, gravity: np.ndarray, impedance: np.ndarray,
+                 floor: np.ndarray, payload: float, tip_frame: int) -> None:
         from . import kernels as K
 
         self.K = K
         self.chart = int(chart_id)
         n = lengths.size
-        self.n, self.m = n, 2 * n
+        self.n, self.d, self.m = n, int(per_segment), int(per_segment) * n
         self.model = model
+        self.payload = float(payload)
         self._check_point_masses()
         self.data = pin.Data(model)
         self.model0 = model.copy()  # zero gravity: the feed-forward's second RNEA
         self.model0.gravity.linear = np.zeros(3)
         self.tip_frame = tip_frame
-        o_s, o_x, o_v, o_a, size = K.offsets(self.chart, n)
-        self.slices = (slice(o_x, o_v), slice(o_v, o_a), slice(o_a, size - 1))
+        o_s, o_x, o_v, o_a, o_l, size = K.offsets(self.chart, n)
+        self.slices = (slice(o_x, o_v), slice(o_v, o_a), slice(o_a, o_l))
         W = np.zeros(size)
-        W[:n], W[n: 2 * n], W[2 * n: 2 * n + 3], W[-1] = lengths, masses, gravity, n
+        W[:n], W[n: 2 * n], W[2 * n: 2 * n + 3] = lengths, masses, gravity
+        W[o_l: o_l + n], W[-3], W[-2], W[-1] = lengths, self.payload, self.d, n
         self.template = W
-        self.P = np.concatenate([np.column_stack([stiffnesses, dampings]).ravel(), floor])
+        self.P = np.concatenate([np.asarray(impedance, float).reshape(n * 4), floor, [n]])
         self.zero = np.zeros(self.m)
         d = self.data
         self.J1, self.tau = _flat(d.J), d.tau
@@ -123,14 +129,16 @@ class Engine:
 
     def _check_point_masses(self) -> None:
         """The point-mass mass matrix is exact only for point masses at the origin of joint
-        5 (phi_theta) or ``s2`` (theta_xy) of each segment, as the charts build them."""
-        R, first = self.K.ROWS[self.chart], 4
+        5 (phi_theta) or ``s2`` (theta_xy) of each segment, as the charts build them, and the
+        payload at the origin of the last joint (where ``S_n`` is)."""
+        R, first, last = self.K.ROWS[self.chart], 4, self.model.njoints - 1
         for j in range(1, self.model.njoints):
             inertia = self.model.inertias[j]
-            if inertia.mass == 0.0:
+            if inertia.mass == 0.0 and (j != last or self.payload == 0.0):
                 continue
-            if (np.abs(inertia.lever).max() > 0 or np.abs(inertia.inertia).max() > 0
-                    or self.model.joints[j].idx_v % R != first):
+            where = (self.model.joints[j].idx_v % R == first if j != last
+                     else abs(inertia.mass - self.payload) <= 1e-12 * max(1.0, self.payload))
+            if np.abs(inertia.lever).max() > 0 or np.abs(inertia.inertia).max() > 0 or not where:
                 raise RuntimeError("the augmented model must carry point masses at the "
                                    "expected joints only")
 
@@ -145,17 +153,21 @@ class Engine:
 
     # -- argument handling --------------------------------------------------------------------
     def error(self, exc: ValueError, names: Sequence[str]) -> Exception:
-        """The PccPinError of a kernel's ``ValueError("<slot><s|f>")`` (else ``exc``)."""
+        """The PccPinError of a kernel's ``ValueError("<slot><s|f|l>")`` (else ``exc``)."""
         code = str(exc)
-        if len(code) != 2 or not code[0].isdigit() or code[1] not in "sf":
+        if len(code) != 2 or not code[0].isdigit() or code[1] not in "sfl":
             return exc
         name = names[int(code[0])]
         if code[1] == "s":
-            return ShapeError(f"{name} must have shape ({self.m},)")
+            return ShapeError(f"{name} must have shape ({self.m},)" + (
+                f" ({self.d} coordinates per segment)" if self.d != 2 else ""))
+        if code[1] == "l":
+            return ParameterError(f"{name}'s elongations delta_L_i [m] must keep every "
+                                  "segment's length L_i + delta_L_i > 0")
         return NonFiniteError(f"{name} must be finite")
 
     def convert(self, names: Sequence[str], args: Sequence[object]) -> tuple:
-        """``args`` as contiguous float64 ``(2n,)`` arrays (the PccPinError of the first bad
+        """``args`` as contiguous float64 ``(m,)`` arrays (the PccPinError of the first bad
         one)."""
         return tuple(np.array(as_vector(a, self.m, name), order="C")  # writable copies
                      for a, name in zip(args, names))
@@ -178,7 +190,7 @@ class Engine:
         return q, dq, ddq  # type: ignore[return-value]
 
     def vector(self, x: object, name: str, check: bool = False) -> np.ndarray:
-        """``x`` as a contiguous, writable float64 ``(2n,)`` array; a float64 vector of the
+        """``x`` as a contiguous, writable float64 ``(m,)`` array; a float64 vector of the
         right size passes as it is, its finiteness left to the kernel it goes to unless
         ``check``."""
         if type(x) is np.ndarray and x.dtype == np.float64 and x.shape == (self.m,) \
@@ -266,7 +278,7 @@ class Engine:
         fd = np.empty(m * (m + 3))
         self.e_forward(self.chart, q1, v1, tau, f, self.J1, self.W, self.P, 0.0, fd)
         out = np.empty(2 * m + 2)
-        K.e_plant_finish(q, dq, fd[:m], h, buf, piv, out)
+        K.e_plant_finish(q, dq, fd[:m], h, buf, piv, self.d, out)
         return out[:m], out[m: 2 * m], float(out[2 * m]), float(out[2 * m + 1])
 
     def feedforward(self, q: np.ndarray, dq: np.ndarray, dq_des: object, ddq_des: object
@@ -307,7 +319,7 @@ class Engine:
         return pin.rnea(self.model, self.data, xi, v, a)
 
     def pullback(self, q: np.ndarray, f: np.ndarray, W: np.ndarray) -> np.ndarray:
-        """``Jm^T f`` (2n,) with the scalars of ``W`` (at ``q``)."""
+        """``Jm^T f`` (m,) with the scalars of ``W`` (at ``q``)."""
         out = np.empty(self.m)
         self.k_pullback(self.chart, q, f, W, out)
         return out
@@ -317,7 +329,7 @@ class Engine:
         self.stamp += 1
 
     def tip_jacobian(self, q: np.ndarray, W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``(p, J)``: tip position [m] and its (3, 2n) linear Jacobian from the last
+        """``(p, J)``: tip position [m] and its (3, m) linear Jacobian from the last
         :meth:`joint_jacobians` (the caller checks the stamp; ``W`` at ``q``)."""
         m = self.m
         out = np.empty(3 + 3 * m)

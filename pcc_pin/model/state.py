@@ -36,11 +36,11 @@ class ArmState:
     Attributes (lazy; units for angles in rad):
         q, dq: the state (copies).
         xi, xi_velocity, xi_drift: ``m(q)``, ``Jm qd``, ``dJm/dt qd`` of the augmented robot.
-        Jm, dJm: ``dm/dq`` and ``dJm/dt``, (nv, 2n).
+        Jm, dJm: ``dm/dq`` and ``dJm/dt``, (nv, nq).
         B [kg m^2], G [N m], h = C qd + G [N m], C (Coriolis matrix, Christoffel form).
         A: actuation, ``A tau_a`` the generalised force of the segment moments; D: damping
         [N m s/rad]; K: stiffness [N m/rad] (the arm's, constant).
-        tip [m], J (3, 2n) [m/rad], tip_bias = ``dJ/dt qd`` [m/s^2]: the tip ``S_n``.
+        tip [m], J (3, nq) [m/rad], tip_bias = ``dJ/dt qd`` [m/s^2]: the tip ``S_n``.
 
     Methods take what the state lacks: :meth:`inverse_dynamics` (``qdd``),
     :meth:`forward_dynamics` (``tau_a``), their derivatives, :meth:`feedforward` (eq. 17's
@@ -110,12 +110,12 @@ class ArmState:
 
     @property
     def Jm(self) -> np.ndarray:
-        """``Jm = dm/dq`` (nv, 2n), closed form."""
+        """``Jm = dm/dq`` (nv, nq), closed form."""
         return self._jacobians()[0]
 
     @property
     def dJm(self) -> np.ndarray:
-        """``dJm/dt`` at ``qd`` (nv, 2n), closed form."""
+        """``dJm/dt`` at ``qd`` (nv, nq), closed form."""
         return self._jacobians()[1]
 
     # -- dynamics ------------------------------------------------------------------------------
@@ -174,7 +174,7 @@ class ArmState:
 
     @property
     def A(self) -> np.ndarray:
-        """``A(q)`` (2n, 2n), block-diagonal: ``A tau_a`` is the generalised force of the
+        """``A(q)`` (nq, nq), block-diagonal: ``A tau_a`` is the generalised force of the
         segment moments (x, y in ``S_{i-1}``)."""
         return self._impedance()[0]
 
@@ -189,7 +189,7 @@ class ArmState:
         return self._impedance()[2]
 
     def actuation_derivative(self, tau_a: object) -> np.ndarray:
-        """``d(A(q) tau_a)/dq`` (2n, 2n) [N m/rad], closed form."""
+        """``d(A(q) tau_a)/dq`` (nq, nq) [N m/rad], closed form."""
         return self._e.impedance(self._q, self._dq, tau_a)[2]
 
     def solve_actuation(self, u: object, eps: float = 0.0) -> np.ndarray:
@@ -197,9 +197,9 @@ class ArmState:
         (``kernels.e_solve_actuation``; theta_xy's inverse is exact below theta = pi)."""
         e = self._e
         try:
-            return e.K.e_solve_actuation(e.chart, self._q, u, eps)
+            return e.K.e_solve_actuation(e.chart, e.d, self._q, u, eps)
         except TypeError:
-            return e.K.e_solve_actuation(e.chart, self._q, e.vector(u, "u"), float(eps))
+            return e.K.e_solve_actuation(e.chart, e.d, self._q, e.vector(u, "u"), float(eps))
         except ValueError as exc:
             raise e.error(exc, ("q", "", "", "u")) from None
 
@@ -296,7 +296,7 @@ class ArmState:
 
     @property
     def J(self) -> np.ndarray:
-        """``J = J_xi Jm`` (3, 2n): linear velocity of the tip in the world per ``qd``."""
+        """``J = J_xi Jm`` (3, nq): linear velocity of the tip in the world per ``qd``."""
         return self._tip()[1]
 
     @property
@@ -357,7 +357,7 @@ class Point:
         n = self._s.arm.n_segments
         R = M.shape[0] // n
         idx = np.arange(n)
-        return M.reshape(n, R, n, 2)[idx, :, idx, :].copy()
+        return M.reshape(n, R, n, self._s._e.d)[idx, :, idx, :].copy()
 
     def jacobian_blocks(self) -> np.ndarray:
         return self._blocks(self._s.Jm)

@@ -7,7 +7,12 @@ Link and joint layout, per segment ``i``::
 Joint ``j`` turns (or slides) about its own z axis; its placement in its parent is
 ``Rx(alpha_{j-1})`` (identity for ``j = 1``, whose parent is ``S_{i-1}``). The segment's mass is a
 point mass at the origin of ``seg{i}_l5`` (joint 5's body). A fixed joint ``world -> S0`` carries
-the base placement, so the model's frames are world frames.
+the base placement, so the model's frames are world frames. A tip payload is a point mass on the
+link ``S{n}`` (at its origin, which Pinocchio merges into joint ``seg{n}_j10``'s body).
+
+Extensible segments (``SoftArm(..., extensible=True)``) have the same chain: their elongation
+``delta_L`` enters only through the prismatic joints, ``b = (L + delta_L) beta(theta)``, whose
+upper limit is then :data:`EXTENSIBLE_LIMIT` ``L`` (elongations up to ``3 L``) instead of ``L``.
 """
 
 from __future__ import annotations
@@ -47,6 +52,10 @@ TABLE_I: tuple[JointRow, ...] = (
 
 #: Revolute limits [rad]: wide, since phi may wind; Pinocchio's dynamics never clip at them.
 REVOLUTE_LIMIT = 1000.0
+
+#: Upper limit of the prismatic joints of extensible segments, in units of ``L``: ``b`` stays
+#: below ``(L + delta_L) / 2``, so this admits ``delta_L <= 3 L`` (the dynamics never clip).
+EXTENSIBLE_LIMIT = 2.0
 
 
 def _rpy(R: np.ndarray) -> tuple[float, float, float]:
@@ -100,13 +109,21 @@ def augmented_urdf(
     masses: Sequence[float],
     base: np.ndarray | None = None,
     name: str = "pcc_augmented",
+    *,
+    payload: float = 0.0,
+    extensible: bool = False,
 ) -> str:
     """URDF of the augmented robot for segments of ``lengths`` [m] and ``masses`` [kg].
 
-    ``base`` is the 4x4 world placement of ``S_0`` (identity by default).
+    ``base`` is the 4x4 world placement of ``S_0`` (identity by default); ``payload`` [kg] a
+    point mass at ``S_n``; ``extensible`` widens the prismatic limits (module docstring).
     """
     base = np.eye(4) if base is None else np.asarray(base, dtype=float)
-    parts = [f'<?xml version="1.0"?>\n<robot name={quoteattr(name)}>', _link("world"), _link("S0")]
+    parts = [f'<?xml version="1.0"?>\n<robot name={quoteattr(name)}>']
+    if extensible:
+        parts.append("  <!-- extensible segments: q_i = (bending pair, delta_L_i); the prismatic "
+                     "joints carry b = (L_i + delta_L_i) beta(theta_i) -->")
+    parts += [_link("world"), _link("S0")]
     parts.append(_joint("world_to_S0", "fixed", "world", "S0", _rpy(base[:3, :3]), base[:3, 3]))
     for i, (length, mass) in enumerate(zip(lengths, masses), start=1):
         parent, alpha_prev = f"S{i - 1}", 0.0
@@ -114,11 +131,13 @@ def augmented_urdf(
             child = f"seg{i}_l{j}"
             parts.append(_link(child, float(mass) if row.has_mass else None))
             # b lies in (0, L/2]: the prismatic limits leave room and never clip.
-            limit = (0.0, float(length)) if row.kind == "prismatic" else None
+            top = (EXTENSIBLE_LIMIT if extensible else 1.0) * float(length)
+            limit = (0.0, top) if row.kind == "prismatic" else None
             parts.append(_joint(f"seg{i}_j{j}", row.kind, parent, child, (alpha_prev, 0.0, 0.0),
                                 limit=limit))
             parent, alpha_prev = child, row.alpha
-        parts.append(_link(f"S{i}"))
+        tip = float(payload) if payload and i == len(lengths) else None
+        parts.append(_link(f"S{i}", tip))
         parts.append(_joint(f"seg{i}_end", "fixed", parent, f"S{i}", (alpha_prev, 0.0, 0.0)))
     parts.append("</robot>\n")
     return "\n".join(parts)

@@ -35,8 +35,9 @@ class Chart(ABC):
     # -- the model ----------------------------------------------------------------------------
     @abstractmethod
     def build_model(self, lengths: Sequence[float], masses: Sequence[float],
-                    base: np.ndarray) -> pin.Model:
-        """The augmented rigid robot (gravity left at Pinocchio's default)."""
+                    base: np.ndarray, payload: float = 0.0) -> pin.Model:
+        """The augmented rigid robot (gravity left at Pinocchio's default), with a point mass
+        ``payload`` [kg] at the origin of ``S_n`` if it is not zero."""
 
     def model_size(self, n_segments: int) -> tuple[int, int]:
         """``(nv, njoints)`` of the augmented robot of ``n_segments`` (universe included),
@@ -88,7 +89,7 @@ class Chart(ABC):
         (``kernels.e_solve_actuation``)."""
         from .. import kernels
 
-        return kernels.e_solve_actuation(self.kernel_id, _vec(q), _vec(u), float(eps))
+        return kernels.e_solve_actuation(self.kernel_id, 2, _vec(q), _vec(u), float(eps))
 
     def difference(self, q: np.ndarray, reference: np.ndarray) -> np.ndarray:
         """``q - reference`` per coordinate (angles that wind are wrapped)."""

@@ -39,8 +39,8 @@ class PhiThetaChart(Chart):
     joints_per_segment = 10
 
     def build_model(self, lengths: Sequence[float], masses: Sequence[float],
-                    base: np.ndarray) -> pin.Model:
-        return pin.buildModelFromXML(augmented_urdf(lengths, masses, base))
+                    base: np.ndarray, payload: float = 0.0) -> pin.Model:
+        return pin.buildModelFromXML(augmented_urdf(lengths, masses, base, payload=payload))
 
     def stiffness_blocks(self, k: list[float]) -> np.ndarray:
         """``K_i = diag(0, k_i)`` [N m / rad]: bending energy ``k theta^2 / 2``."""

@@ -76,13 +76,14 @@ class ThetaXYChart(Chart):
     joints_per_segment = 5
 
     def build_model(self, lengths: Sequence[float], masses: Sequence[float],
-                    base: np.ndarray) -> pin.Model:
+                    base: np.ndarray, payload: float = 0.0) -> pin.Model:
         """Spherical-prismatic-spherical-prismatic-spherical per segment (see module doc).
 
         Segment 1 hangs off the universe at ``base``; segment ``i`` off ``seg{i-1}_s3`` with
         identity placement. Frames: ``S0`` (base, on the universe), ``S{i}`` (identity on
         ``seg{i}_s3``) and one frame per joint. The mass is a point mass at the origin of
-        ``seg{i}_s2``'s body. Gravity is left at Pinocchio's default (SoftArm sets it).
+        ``seg{i}_s2``'s body, the payload one at the origin of the last ``s3`` (``S_n``).
+        Gravity is left at Pinocchio's default (SoftArm sets it).
         """
         model = pin.Model()
         model.name = "pcc_theta_xy"
@@ -108,6 +109,9 @@ class ThetaXYChart(Chart):
                         parent, pin.Inertia(float(mass), np.zeros(3), np.zeros((3, 3))), eye)
             model.addFrame(pin.Frame(f"S{i}", parent, model.getFrameId(f"seg{i}_s3"), eye,
                                      pin.FrameType.OP_FRAME))
+        if payload:
+            model.appendBodyToJoint(
+                parent, pin.Inertia(float(payload), np.zeros(3), np.zeros((3, 3))), eye)
         return model
 
     def stiffness_blocks(self, k: list[float]) -> np.ndarray:

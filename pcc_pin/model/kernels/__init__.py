@@ -28,10 +28,16 @@ Entry points (``k_*``, ``e_*``) carry explicit signatures: they are compiled (or
 the cache) at import, and an argument of another type (a list, an int array, a strided view)
 raises ``TypeError`` at the call instead of compiling a new specialisation; the front end
 (:mod:`pcc_pin.model.engine`) converts and retries. Input errors raise ``ValueError("<k><s|f>")``:
-argument slot ``k`` (0 q, 1 dq, 2 ddq/qdd, 3 tau/u) has the wrong size (s) or a NaN/inf (f).
+argument slot ``k`` (0 q, 1 dq, 2 ddq/qdd, 3 tau/u) has the wrong size (s) or a NaN/inf (f);
+``"0l"``: an elongation ``delta_L_i <= -L_i``.
 
 Work array (offsets from :func:`offsets`):
-``W = [L (n) | mu (n) | g (3) | S (n NS) | xi (nqx) | v (nv) | a (nv) | n]``.
+``W = [L (n) | mu (n) | g (3) | S (n NS) | xi (nqx) | v (nv) | a (nv) | L0 (n) | m_p | d | n]``
+with ``L`` the current lengths (``L0 + delta_L``, written by :func:`k_inputs`; ``L0`` without
+elongation), ``m_p`` the tip payload [kg], ``d`` the coordinates per segment: 2 (the chart's
+bending pair) or 3 (the pair, then ``delta_L`` [m]: extensible segments, whose prismatic
+joints carry ``b = (L0 + delta_L) beta(theta)``). ``q``, ``tau`` and every reduced matrix are
+laid out segment by segment, ``d`` entries each.
 
 Per-segment scalars ``S``:
 
@@ -118,7 +124,7 @@ def _install_package_stamp() -> None:
 
 _install_package_stamp()
 
-from .common import NQX, NS, PHI_THETA, ROWS, THETA_XY, offsets  # noqa: E402
+from .common import NQX, NS, PHI_THETA, ROWS, TAIL, THETA_XY, offsets  # noqa: E402
 from .entries import (  # noqa: E402
     ROS2_GAMMA,
     e_actuation_blocks,
@@ -128,6 +134,7 @@ from .entries import (  # noqa: E402
     e_id_derivatives,
     e_impedance,
     e_jacobians,
+    e_map_derivatives,
     e_mass,
     e_plant_finish,
     e_plant_jacobian,
@@ -140,8 +147,9 @@ from .entries import (  # noqa: E402
 )
 from .tables import PT_BELOW, XY_BELOW  # noqa: E402
 
-__all__ = ["NQX", "NS", "PHI_THETA", "PT_BELOW", "ROS2_GAMMA", "ROWS", "THETA_XY", "XY_BELOW",
-           "e_actuation_blocks", "e_coriolis", "e_forward", "e_forward_derivatives",
-           "e_id_derivatives", "e_impedance", "e_jacobians", "e_mass", "e_plant_finish",
+__all__ = ["NQX", "NS", "PHI_THETA", "PT_BELOW", "ROS2_GAMMA", "ROWS", "TAIL", "THETA_XY",
+           "XY_BELOW", "e_actuation_blocks", "e_coriolis", "e_forward", "e_forward_derivatives",
+           "e_id_derivatives", "e_impedance", "e_jacobians", "e_map_derivatives", "e_mass",
+           "e_plant_finish",
            "e_plant_jacobian", "e_shapes", "e_solve_actuation", "e_tip", "k_feedforward_inputs",
            "k_inputs", "k_pullback", "offsets", "package_stamp"]

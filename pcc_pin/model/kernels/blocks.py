@@ -5,21 +5,27 @@ from __future__ import annotations
 
 import numpy as np
 
-from .common import PHI_THETA, ROWS, jit
+from .common import PHI_THETA, ROWS, dofs, jit, segments
 
 
 # ----------------------------------------------------------------------------- blocks of Jm
 @jit
 def pt_blocks(q, dq, ddq, W, f, order, Jb, Jd, Vq, Aq, Ff):
-    """Per-segment blocks (n, 10, 2) of ``Jm``; for ``order >= 1`` also ``dJm/dt``,
-    ``Vq = d(Jm qd)/dq``, ``Aq = d(Jm qdd + dJm/dt qd)/dq`` and ``Ff = d(Jm^T f)/dq`` (n, 2, 2).
+    """Per-segment blocks (n, 10, d) of ``Jm``; for ``order >= 1`` also ``dJm/dt``,
+    ``Vq = d(Jm qd)/dq``, ``Aq = d(Jm qdd + dJm/dt qd)/dq`` and ``Ff = d(Jm^T f)/dq`` (n, d, d).
 
     Only the theta column varies: ``c1 = dm_i/dtheta = [0, 1/2-eta', L beta', eta', 0, 0,
     eta', L beta', 1/2-eta', 0]``, ``c2 = dc1/dtheta``, ``c3 = dc2/dtheta``; then
     ``dJm/dt = Vq = c2 th'`` (``m`` is a map between vector spaces: its Hessian is symmetric),
     ``Aq = c2 th'' + c3 th'^2`` and ``Ff = c2 . f`` in the (theta, theta) slot.
+
+    With ``delta_L`` (``d = 3``, ``L = L0 + delta_L``, ``b = L beta``) the third column is
+    ``beta`` in the two ``b`` rows; there ``dJm/dt = Vq`` gain ``beta' dl'`` (theta column)
+    and ``beta' th'`` (delta_L column), ``Aq`` gains ``beta' dl'' + 2 beta'' th' dl'`` and
+    ``beta' th'' + beta'' th'^2``, and ``Ff`` gains ``beta' (f_b1 + f_b2)`` in the
+    (theta, delta_L) and (delta_L, theta) slots.
     """
-    n = q.size // 2
+    n, d = segments(W), dofs(W)
     o_s = 2 * n + 3
     for i in range(n):
         S = W[o_s + 8 * i: o_s + 8 * i + 8]
@@ -31,9 +37,11 @@ def pt_blocks(q, dq, ddq, W, f, order, Jb, Jd, Vq, Aq, Ff):
         J[0, 0], J[4, 0], J[5, 0], J[9, 0] = 1.0, -1.0, 1.0, -1.0
         J[1, 1], J[2, 1], J[3, 1] = 0.5 - de, db, de
         J[6, 1], J[7, 1], J[8, 1] = de, db, 0.5 - de
+        if d == 3:
+            J[2, 2], J[7, 2] = S[4], S[4]
         if order < 1:
             continue
-        dth, ddth = dq[2 * i + 1], ddq[2 * i + 1]
+        dth, ddth = dq[d * i + 1], ddq[d * i + 1]
         w2 = dth * dth
         Jd[i, :, :] = 0.0
         Vq[i, :, :] = 0.0
@@ -48,14 +56,27 @@ def pt_blocks(q, dq, ddq, W, f, order, Jb, Jd, Vq, Aq, Ff):
             Vq[i, r, 1] = c2[j] * dth
             Aq[i, r, 1] = c2[j] * ddth + c3[j] * w2
             acc += c2[j] * f[10 * i + r]
-        Ff[i, 0, 0], Ff[i, 0, 1], Ff[i, 1, 0], Ff[i, 1, 1] = 0.0, 0.0, 0.0, acc
+        Ff[i, :, :] = 0.0
+        Ff[i, 1, 1] = acc
+        if d == 3:
+            vl, al, b1 = dq[d * i + 2], ddq[d * i + 2], S[5]
+            for r in (2, 7):
+                Jd[i, r, 1] += b1 * vl
+                Vq[i, r, 1] += b1 * vl
+                Jd[i, r, 2] = b1 * dth
+                Vq[i, r, 2] = b1 * dth
+                Aq[i, r, 1] += b1 * al + 2.0 * S[6] * dth * vl
+                Aq[i, r, 2] = b1 * ddth + S[6] * w2
+            fb = f[10 * i + 2] + f[10 * i + 7]
+            Ff[i, 1, 2] = b1 * fb
+            Ff[i, 2, 1] = b1 * fb
 
 
 @jit
 def _xy_jm(S, tx, ty, L, J):
-    """The 11x2 block of ``Jm`` of one theta_xy segment: for a spherical joint
-    ``[[-s2 tx ty, -s1 - s2 ty^2], [s1 + s2 tx^2, s2 tx ty], [s3 ty, -s3 tx]]``, for a
-    prismatic one ``L c [tx, ty]``."""
+    """The 11x2 (11x3 with ``delta_L``) block of ``Jm`` of one theta_xy segment: for a
+    spherical joint ``[[-s2 tx ty, -s1 - s2 ty^2], [s1 + s2 tx^2, s2 tx ty], [s3 ty, -s3 tx]]``,
+    for a prismatic one ``L c [tx, ty]`` (and ``beta`` in the delta_L column)."""
     xy2 = tx * ty
     for jj in range(3):  # s1 (rows 0-2), s2 (4-6), s3 (8-10)
         o = 2 if jj != 1 else 13
@@ -66,6 +87,9 @@ def _xy_jm(S, tx, ty, L, J):
         J[r0 + 2, 0], J[r0 + 2, 1] = s3 * ty, -s3 * tx
     lc = L * S[23]
     J[3, 0], J[3, 1], J[7, 0], J[7, 1] = lc * tx, lc * ty, lc * tx, lc * ty
+    if J.shape[1] == 3:
+        J[:, 2] = 0.0
+        J[3, 2], J[7, 2] = S[22], S[22]
 
 
 @jit
@@ -126,17 +150,22 @@ def xy_blocks(q, dq, ddq, W, f, order, Jb, Jd, Vq, Aq, Ff):
     from ``Vq`` here: ``omega`` is not a gradient. ``Ff`` is the derivative of the pullback's
     rows ``(s1 m_y + s2 pm tx + s3 ty m_z, -s1 m_x + s2 pm ty - s3 tx m_z)``,
     ``pm = tx m_y - ty m_x``, plus ``L c (tx, ty) (f_b1 + f_b2)``.
+
+    With ``delta_L`` (``L = L0 + delta_L``): the third column is ``beta`` in the ``b`` rows;
+    there ``dJm/dt = Vq`` gain ``c dl' (tx, ty)`` and ``c dd`` (delta_L column), ``Aq`` gains
+    ``c t dl'' + 2 dl' (e t dd + c v)`` (``t, v`` of the column) and ``c g + e dd^2``, ``Ff``
+    gains ``c (tx, ty) (f_b1 + f_b2)`` in the mixed slots.
     """
-    n = q.size // 2
+    n, d = segments(W), dofs(W)
     o_s = 2 * n + 3
     for i in range(n):
         S = W[o_s + 26 * i: o_s + 26 * i + 26]
-        tx, ty, L = q[2 * i], q[2 * i + 1], W[i]
+        tx, ty, L = q[d * i], q[d * i + 1], W[i]
         _xy_jm(S, tx, ty, L, Jb[i])
         if order < 1:
             continue
         c, e, h = S[23], S[24], S[25]
-        vx, vy, ux, uy = dq[2 * i], dq[2 * i + 1], ddq[2 * i], ddq[2 * i + 1]
+        vx, vy, ux, uy = dq[d * i], dq[d * i + 1], ddq[d * i], ddq[d * i + 1]
         dd = tx * vx + ty * vy
         g = vx * vx + vy * vy + tx * ux + ty * uy
         dd2 = dd * dd
@@ -175,15 +204,31 @@ def xy_blocks(q, dq, ddq, W, f, order, Jb, Jd, Vq, Aq, Ff):
         F10 += fb * e * tx * ty
         F11 += fb * (e * ty * ty + c)
         Ff[i, 0, 0], Ff[i, 0, 1], Ff[i, 1, 0], Ff[i, 1, 1] = F00, F01, F10, F11
+        if d == 3:
+            vl, al = dq[d * i + 2], ddq[d * i + 2]
+            for r in (3, 7):
+                for col in range(2):
+                    t_ = tx if col == 0 else ty
+                    v_ = vx if col == 0 else vy
+                    Jd[i, r, col] += c * t_ * vl
+                    Vq[i, r, col] += c * t_ * vl
+                    Aq[i, r, col] += c * t_ * al + 2.0 * vl * (e * t_ * dd + c * v_)
+                Jd[i, r, 2] = c * dd
+                Vq[i, r, 2] = c * dd
+                Aq[i, r, 2] = c * g + e * dd2
+            F = f[k0 + 3] + f[k0 + 7]
+            Ff[i, 0, 2] = Ff[i, 2, 0] = c * tx * F
+            Ff[i, 1, 2] = Ff[i, 2, 1] = c * ty * F
 
 
 @jit
 def blocks(chart, q, dq, ddq, W, f, order):
-    """``(Jb, Jd, Vq, Aq, Ff)`` from the scalars in ``W`` (``order`` 0: ``Jb`` only)."""
-    n = q.size // 2
+    """``(Jb, Jd, Vq, Aq, Ff)`` from the scalars in ``W`` (``order`` 0: ``Jb`` only), each
+    ``(n, R, d)`` (``Ff``: ``(n, d, d)``)."""
+    n, d = segments(W), dofs(W)
     R = ROWS[chart]
-    Jb, Jd = np.empty((n, R, 2)), np.zeros((n, R, 2))
-    Vq, Aq, Ff = np.zeros((n, R, 2)), np.zeros((n, R, 2)), np.zeros((n, 2, 2))
+    Jb, Jd = np.empty((n, R, d)), np.zeros((n, R, d))
+    Vq, Aq, Ff = np.zeros((n, R, d)), np.zeros((n, R, d)), np.zeros((n, d, d))
     if chart == PHI_THETA:
         pt_blocks(q, dq, ddq, W, f, order, Jb, Jd, Vq, Aq, Ff)
     else:

@@ -15,10 +15,14 @@ from .scalars import xy_actuation_scalars
 # ----------------------------------------------------------------------------- impedance
 @jit
 def impedance(chart, q, w, tau, P, A, Dm, dAt, dDw, rhs):
-    """The chart's ``A(q)``, ``D(q)``, ``d(A tau)/dq``, ``d(D w)/dq`` (block-diagonal 2x2,
+    """The chart's ``A(q)``, ``D(q)``, ``d(A tau)/dq``, ``d(D w)/dq`` (block-diagonal ``d x d``,
     into zeroed (m, m) arrays) and ``rhs = A tau - K q - D w`` [N m].
 
-    ``P = [k_1, beta_1, ..., k_n, beta_n, floor (2n)]``.
+    ``P = [k_1, beta_1, ka_1, ba_1, ..., k_n, beta_n, ka_n, ba_n | floor (m) | n]`` (see
+    :func:`params`). With ``delta_L`` (``d = 3``) the third row and column of each block are
+    axial: ``A = 1`` (the third entry of ``tau_i`` is the axial force [N], the generalised
+    force of ``delta_L``), ``D = ba_i``, ``K = ka_i``; the moments do no work on ``delta_L``
+    (the relative rotation does not depend on it).
 
     * phi_theta: ``A_i = [[-c st, -s st], [-s, c]]`` (``c, s`` of phi, ``st = sin theta``),
       ``D_i = beta diag(theta^2, 1)``, ``K_i = diag(0, k)``; with ``tau_i = (u, v)``:
@@ -29,10 +33,18 @@ def impedance(chart, q, w, tau, P, A, Dm, dAt, dDw, rhs):
       ``a = sin(t)/t``, ``g = (t - sin t)/t^3``, ``d a/d tx = tx Da`` etc.
       (:func:`xy_actuation_scalars`); ``D_i = beta I``, ``K_i = k I``.
     """
-    for i in range(q.size // 2):
-        k, beta = P[2 * i], P[2 * i + 1]
-        a0, a1 = 2 * i, 2 * i + 1
+    n = int(P[P.size - 1])
+    d = q.size // n
+    for i in range(n):
+        k, beta = P[4 * i], P[4 * i + 1]
+        a0, a1 = d * i, d * i + 1
         t0, t1 = tau[a0], tau[a1]
+        if d == 3:
+            a2 = a1 + 1
+            ka, ba = P[4 * i + 2], P[4 * i + 3]
+            A[a2, a2] = 1.0
+            Dm[a2, a2] = ba
+            rhs[a2] = tau[a2] - ka * q[a2] - ba * w[a2]
         if chart == PHI_THETA:
             phi, th = q[a0], q[a1]
             c, s, st, ct = math.cos(phi), math.sin(phi), math.sin(th), math.cos(th)
@@ -62,12 +74,34 @@ def impedance(chart, q, w, tau, P, A, Dm, dAt, dDw, rhs):
 
 
 @jit
-def _add_stiffness(chart, P, X, c):
-    """``X += c K`` (``K_i = diag(0, k)`` in phi_theta, ``k I`` in theta_xy)."""
-    for i in range(X.shape[0] // 2):
+def params(P):
+    """``(n, floor offset)`` of the parameter array ``P`` (:func:`impedance`)."""
+    n = int(P[P.size - 1])
+    return n, 4 * n
+
+
+@jit
+def stiffness_diagonal(chart, P, m):
+    """The diagonal of ``K`` (m,) (``K_i = diag(0, k)`` in phi_theta, ``k I`` in theta_xy,
+    ``ka`` on ``delta_L``): ``K`` is diagonal in both charts."""
+    n = int(P[P.size - 1])
+    d = m // n
+    out = np.zeros(m)
+    for i in range(n):
         if chart != PHI_THETA:
-            X[2 * i, 2 * i] += c * P[2 * i]
-        X[2 * i + 1, 2 * i + 1] += c * P[2 * i]
+            out[d * i] = P[4 * i]
+        out[d * i + 1] = P[4 * i]
+        if d == 3:
+            out[d * i + 2] = P[4 * i + 2]
+    return out
+
+
+@jit
+def _add_stiffness(chart, P, X, c):
+    """``X += c K``."""
+    k = stiffness_diagonal(chart, P, X.shape[0])
+    for a in range(X.shape[0]):
+        X[a, a] += c * k[a]
 
 
 @jit
@@ -98,11 +132,11 @@ def id_derivatives(chart, q, dq, ddq, W, f, Rq, Rv, MT):
     m = q.size
     nv = f.size
     Jb, Jd, Vq, Aq, Ff = blocks(chart, q, dq, ddq, W, f, 1)
-    n, R = Jb.shape[0], Jb.shape[1]
+    n, R, d = Jb.shape[0], Jb.shape[1], Jb.shape[2]
     Zq, Zv, Zm = np.zeros((m, nv)), np.zeros((m, nv)), np.zeros((m, nv))
     for i in range(n):  # Z = Jm^T X, one contiguous row update per non-zero of Jm
-        for c in range(2):
-            a = 2 * i + c
+        for c in range(d):
+            a = d * i + c
             for r in range(R):
                 w = Jb[i, r, c]
                 if w != 0.0:
@@ -114,7 +148,7 @@ def id_derivatives(chart, q, dq, ddq, W, f, Rq, Rv, MT):
     Dq, Dv, B = np.empty((m, m)), np.empty((m, m)), np.empty((m, m))
     for a in range(m):  # the right factors are block-diagonal too
         for j in range(n):
-            for c in range(2):
+            for c in range(d):
                 xq = 0.0
                 xv = 0.0
                 xb = 0.0
@@ -125,11 +159,11 @@ def id_derivatives(chart, q, dq, ddq, W, f, Rq, Rv, MT):
                     xq += zq * jb + zv * Vq[j, r, c] + zm * Aq[j, r, c]
                     xv += zv * jb + zm * (Jd[j, r, c] + Vq[j, r, c])
                     xb += zm * jb
-                Dq[a, 2 * j + c] = xq
-                Dv[a, 2 * j + c] = xv
-                B[a, 2 * j + c] = xb
-    for i in range(m // 2):
-        for c in range(2):
-            for d in range(2):
-                Dq[2 * i + c, 2 * i + d] += Ff[i, c, d]
+                Dq[a, d * j + c] = xq
+                Dv[a, d * j + c] = xv
+                B[a, d * j + c] = xb
+    for i in range(n):
+        for c in range(d):
+            for e in range(d):
+                Dq[d * i + c, d * i + e] += Ff[i, c, e]
     return Dq, Dv, B

@@ -8,9 +8,26 @@ import math
 import numpy as np
 
 from .blocks import blocks
-from .common import NS, PHI_THETA, ROWS, THETA_XY, _check, entry
-from .dynamics import _add_stiffness, _impedance_all, id_derivatives, impedance
-from .linalg import _dense, _left, _right, lu_apply, lu_factor, mass_from_jacobians, spd_solve
+from .common import NS, PHI_THETA, ROWS, _check, _fail, dofs, entry, offsets, segments
+from .dynamics import (
+    _add_stiffness,
+    _impedance_all,
+    id_derivatives,
+    impedance,
+    params,
+    stiffness_diagonal,
+)
+from .linalg import (
+    _dense,
+    _left,
+    _right,
+    lu_apply,
+    lu_factor,
+    mass_from_jacobians,
+    point_jacobian,
+    spd_solve,
+    tip_point,
+)
 from .maps import pt_pullback, pt_rnea_inputs, xy_pullback, xy_rnea_inputs
 from .scalars import pt_shapes, xy_actuation_scalars, xy_segment
 
@@ -27,11 +44,20 @@ def _sig(*args: str) -> str:
 @entry(_sig(_I, _V, _V, _V, _V))
 def k_inputs(chart, q, dq, ddq, W):
     """Scalars and ``(xi, v, a)`` at ``(q, qd, qdd)`` into ``W`` (sizes and finiteness
-    checked: ``ValueError`` of slots 0-2)."""
-    m = 2 * int(W[W.size - 1])
+    checked: ``ValueError`` of slots 0-2). With ``delta_L`` the current lengths
+    ``L0 + delta_L`` go to ``W[:n]`` first (``ValueError("0l")`` unless all are > 0)."""
+    n, d = segments(W), dofs(W)
+    m = d * n
     _check(q, m, 0)
     _check(dq, m, 1)
     _check(ddq, m, 2)
+    if d == 3:
+        o_l = offsets(chart, n)[4]
+        for i in range(n):
+            L = W[o_l + i] + q[3 * i + 2]
+            if not L > 0.0:
+                _fail(0, 3)
+            W[i] = L
     if chart == PHI_THETA:
         pt_rnea_inputs(q, dq, ddq, W)
     else:
@@ -62,8 +88,23 @@ def e_mass(chart, q, J1, W):
 @entry(_sig(_I, _V, _V, _V))
 def e_jacobians(chart, q, dq, W):
     """Dense ``(Jm, dJm/dt)`` (nv, 2n) at the scalars in ``W`` and velocity ``dq``."""
-    Jb, Jd, _, _, _ = blocks(chart, q, dq, dq, W, np.zeros(ROWS[chart] * (q.size // 2)), 1)
+    Jb, Jd, _, _, _ = blocks(chart, q, dq, dq, W, np.zeros(ROWS[chart] * segments(W)), 1)
     return _dense(Jb), _dense(Jd)
+
+
+@entry(_sig(_I, _V, _V, _V, _V, _V))
+def e_map_derivatives(chart, q, dq, ddq, W, f):
+    """Dense ``(Jm, dJm/dt, Vq, Aq, Ff)`` (``Ff`` (m, m); the rest (nv, m)) at the scalars
+    in ``W``, velocity ``dq``, acceleration ``ddq`` and joint forces ``f`` (nv,): what a
+    model carrying the augmented chain (``HybridArm``) needs to pull its derivatives back."""
+    Jb, Jd, Vq, Aq, Ff = blocks(chart, q, dq, ddq, W, f, 1)
+    n, d = Jb.shape[0], Jb.shape[2]
+    F = np.zeros((d * n, d * n))
+    for i in range(n):
+        for a in range(d):
+            for b in range(d):
+                F[d * i + a, d * i + b] = Ff[i, a, b]
+    return _dense(Jb), _dense(Jd), _dense(Vq), _dense(Aq), F
 
 
 @entry(_sig(_I, _V, _V, _V, _V, _V))
@@ -71,7 +112,7 @@ def e_coriolis(chart, q, dq, W, MT1, C1):
     """``C = Jm^T (M dJm/dt + C_xi Jm)`` from flat views of ``data.M.T`` and ``data.C``
     (column-major, so ``C1`` reads ``C_xi^T`` by rows)."""
     m = q.size
-    nv = ROWS[chart] * (m // 2)
+    nv = ROWS[chart] * segments(W)
     Jb, Jd, _, _, _ = blocks(chart, q, dq, dq, W, np.zeros(nv), 1)
     Cx = C1.reshape((nv, nv)).T
     Z = np.empty((m, nv))
@@ -90,7 +131,7 @@ def e_forward(chart, q, dq, tau, f, J1, W, P, h, out):
 
         (B + F + h D + h^2 K) qdd = A tau - (C qd + G) - K (q + h qd) - D qd
 
-    (``F`` the chart's diagonal inertia floor ``P[2n:]``); ``h = 0`` is the forward dynamics,
+    (``F`` the chart's diagonal inertia floor ``P[4n:]``); ``h = 0`` is the forward dynamics,
     ``h > 0`` makes ``qd+ = qd + h qdd``, ``q+ = q + h qd+`` the backward-Euler step in the
     damping and springs (the MPC's model). ``f = RNEA(xi, Jm qd, dJm/dt qd)``, ``J1`` the
     joint Jacobians at ``xi``. Cholesky; LU if a pivot fails. (One output buffer: every
@@ -107,19 +148,19 @@ def e_forward(chart, q, dq, tau, f, J1, W, P, h, out):
     k_pullback(chart, q, f, W, hb)
     A, Dm, dAt, dDw, rhs = _impedance_all(chart, q, dq, tau, P)
     M = B.copy()
+    o_f = params(P)[1]
     for a in range(m):
         for b in range(m):
             M[a, b] += h * Dm[a, b]
-        M[a, a] += P[m + a]
+        M[a, a] += P[o_f + a]
     _add_stiffness(chart, P, M, h * h)
     qdd = out[:m].reshape((m, 1))
     for a in range(m):
         qdd[a, 0] = rhs[a] - hb[a]
     if h != 0.0:  # - h K qd
-        for i in range(m // 2):
-            if chart != PHI_THETA:
-                qdd[2 * i, 0] -= h * P[2 * i] * dq[2 * i]
-            qdd[2 * i + 1, 0] -= h * P[2 * i] * dq[2 * i + 1]
+        k = stiffness_diagonal(chart, P, m)
+        for a in range(m):
+            qdd[a, 0] -= h * k[a] * dq[a]
     spd_solve(M, qdd)
 
 
@@ -156,13 +197,14 @@ def e_forward_derivatives(chart, q, dq, qdd, tau, W, f, Rq1, Rv1, MT1, P, h):
     A, Dm, dAt, dDw, _ = _impedance_all(chart, q, w, tau, P)
     out = np.empty((m, 3 * m))
     M = B
+    o_f = params(P)[1]
     for a in range(m):
         for b in range(m):
             out[a, b] = dAt[a, b] - Dq[a, b] - dDw[a, b]
             out[a, m + b] = -(Dv[a, b] + Dm[a, b])
             out[a, 2 * m + b] = A[a, b]
             M[a, b] += h * Dm[a, b]
-        M[a, a] += P[m + a]
+        M[a, a] += P[o_f + a]
     _add_stiffness(chart, P, out[:, :m], -1.0)
     _add_stiffness(chart, P, out[:, m: 2 * m], -h)
     _add_stiffness(chart, P, M, h * h)
@@ -206,6 +248,7 @@ def e_plant_jacobian(chart, q, v, tau, h, W, f, Rq1, Rv1, MT1, P, buf, piv):
     else:
         xy_pullback(q, f, W, hb)
     A, Dm, dAt, dDw, rhs = _impedance_all(chart, q, v, tau, P)
+    o_f = params(P)[1]
     gh = ROS2_GAMMA * h
     S = buf[:mm].reshape((m, m))
     M = buf[mm: 2 * mm].reshape((m, m))
@@ -215,7 +258,7 @@ def e_plant_jacobian(chart, q, v, tau, h, W, f, Rq1, Rv1, MT1, P, buf, piv):
         for b in range(m):
             M[a, b] = B[a, b]
             Q[a, b] = Dq[a, b] + dDw[a, b] - dAt[a, b]
-        M[a, a] += P[m + a]
+        M[a, a] += P[o_f + a]
     _add_stiffness(chart, P, Q, 1.0)
     for a in range(m):
         acc = rhs[a] - hb[a]
@@ -232,14 +275,15 @@ def e_plant_jacobian(chart, q, v, tau, h, W, f, Rq1, Rv1, MT1, P, buf, piv):
 
 
 @entry("(float64[::1], float64[::1], float64[::1], float64, float64[::1], int64[::1], "
-       "float64[::1])")
-def e_plant_finish(q, v, a1, h, buf, piv, out):
+       "int64, float64[::1])")
+def e_plant_finish(q, v, a1, h, buf, piv, d, out):
     """``out = [q+ | v+ | err | bend]`` of the two-stage Rosenbrock step (ROS2, Verwer et al.
     1999; second order, L-stable) from :func:`e_plant_jacobian`'s ``buf`` and the forward
     dynamics ``a1`` at ``y1``: ``k2 = (I - g h J)^-1 (f(y1) - 2 k1)``,
     ``y+ = y + h (3/2 k1 + 1/2 k2)``. ``err = max |q+ - q_E|`` [rad], ``q_E = q + h k1q`` the
     embedded first-order solution (the step's local error estimate; inf if ``y+`` is not
-    finite); ``bend``: the largest ``|(theta_x, theta_y)|`` of ``q+`` [rad] (theta_xy)."""
+    finite); ``bend``: the largest ``|(theta_x, theta_y)|`` of ``q+`` [rad] (theta_xy, ``d``
+    coordinates per segment)."""
     m = q.size
     mm = m * m
     gh = ROS2_GAMMA * h
@@ -269,8 +313,8 @@ def e_plant_finish(q, v, a1, h, buf, piv, out):
         total += out[a] + out[m + a]
         err = max(err, abs(0.5 * h * (k1q[a] + k2q)))
     bend = 0.0
-    for i in range(m // 2):
-        bend = max(bend, math.sqrt(out[2 * i] ** 2 + out[2 * i + 1] ** 2))
+    for i in range(m // d):
+        bend = max(bend, math.sqrt(out[d * i] ** 2 + out[d * i + 1] ** 2))
     out[2 * m] = err if math.isfinite(total) else math.inf
     out[2 * m + 1] = bend
 
@@ -328,30 +372,37 @@ def e_actuation_blocks(chart, q):
     return out
 
 
-@entry(_sig(_I, _V, _V, _F))
-def e_solve_actuation(chart, q, u, eps):
-    """``tau_a`` with ``A(q) tau_a = u``. theta_xy: the exact 2x2 inverses
-    (``det A_i = sin(theta)/theta``). phi_theta: ``A_i^-1 = Rot(phi) diag(-1/sin theta, 1)``
-    with the damped ``1/s``, ``s / (s^2 + eps^2 exp(-s^2/eps^2))`` (exact to 1e-7 once
-    ``|s| > 4 eps``, zero at straight, never above ``0.74/eps``)."""
+@entry(_sig(_I, _I, _V, _V, _F))
+def e_solve_actuation(chart, d, q, u, eps):
+    """``tau_a`` with ``A(q) tau_a = u`` (``d`` coordinates per segment; the axial row, if
+    any, is the identity). theta_xy: the exact 2x2 inverses (``det A_i = sin(theta)/theta``).
+    phi_theta: ``A_i^-1 = Rot(phi) diag(-1/sin theta, 1)`` with the damped ``1/s``,
+    ``s / (s^2 + eps^2 exp(-s^2/eps^2))`` (exact to 1e-7 once ``|s| > 4 eps``, zero at
+    straight, never above ``0.74/eps``)."""
     m = q.size
     _check(q, m, 0)
     _check(u, m, 3)
-    A = e_actuation_blocks(chart, q)
+    n = m // d
+    bq = np.empty(2 * n)
+    for i in range(n):
+        bq[2 * i], bq[2 * i + 1] = q[d * i], q[d * i + 1]
+    A = e_actuation_blocks(chart, bq)
     out = np.empty(m)
     e2 = eps * eps
-    for i in range(m // 2):
-        x, y = u[2 * i], u[2 * i + 1]
+    for i in range(n):
+        x, y = u[d * i], u[d * i + 1]
+        if d == 3:
+            out[d * i + 2] = u[d * i + 2]
         if chart == PHI_THETA:
-            phi, st = q[2 * i], math.sin(q[2 * i + 1])
-            d = st * st + e2 * math.exp(-st * st / e2) if e2 > 0.0 else st * st
-            z = -x * st / d if d > 0.0 else 0.0
+            phi, st = q[d * i], math.sin(q[d * i + 1])
+            den = st * st + e2 * math.exp(-st * st / e2) if e2 > 0.0 else st * st
+            z = -x * st / den if den > 0.0 else 0.0
             c, s = math.cos(phi), math.sin(phi)
-            out[2 * i], out[2 * i + 1] = c * z - s * y, s * z + c * y
+            out[d * i], out[d * i + 1] = c * z - s * y, s * z + c * y
         else:
             a11, a12, a21, a22 = A[i, 0, 0], A[i, 0, 1], A[i, 1, 0], A[i, 1, 1]
             det = a11 * a22 - a12 * a21
-            out[2 * i], out[2 * i + 1] = (a22 * x - a12 * y) / det, (a11 * y - a21 * x) / det
+            out[d * i], out[d * i + 1] = (a22 * x - a12 * y) / det, (a11 * y - a21 * x) / det
     return out
 
 
@@ -369,54 +420,25 @@ def e_shapes(chart, theta):
 
 @entry(_sig(_I, _V, _V, _V, _V))
 def e_tip(chart, q, J1, W, out):
-    """``out = [p (3) | J (3, 2n), row-major]``: the tip ``S_n``'s world position and its
+    """``out = [p (3) | J (3, m), row-major]``: the tip ``S_n``'s world position and its
     linear Jacobian ``J = sum_r (v_O,r + omega_r x p) Jm[r, :]`` from the flat view of the
-    joint Jacobians (``data.J``; every row moves the tip). ``p`` is read off ``J``: a joint
-    column through ``p`` has ``v_O = p x omega``; the last joint(s) pass through the tip
-    (theta_xy's ``s3``, orthonormal axes: ``p = (1/2) sum_c omega_c x v_O,c``; phi_theta's
-    joints 9 and 10, orthogonal unit axes ``y, z``: ``p = z x v_z + ((y x v_y) . z) z``)."""
-    n = q.size // 2
-    R = ROWS[chart]
-    nv = R * n
+    joint Jacobians (``data.J``; every row moves the tip; ``p`` read off ``J``:
+    :func:`~.linalg.tip_point`)."""
+    n = segments(W)
+    m = q.size
+    nv = ROWS[chart] * n
     J = J1.reshape((nv, 6)).T
     Jb = blocks(chart, q, q, q, W, q, 0)[0]
-    o = (n - 1) * R
-    px = 0.0
-    py = 0.0
-    pz = 0.0
-    if chart == THETA_XY:
-        for c in range(o + 8, o + 11):
-            vx, vy, vz, wx, wy, wz = J[0, c], J[1, c], J[2, c], J[3, c], J[4, c], J[5, c]
-            px += 0.5 * (wy * vz - wz * vy)
-            py += 0.5 * (wz * vx - wx * vz)
-            pz += 0.5 * (wx * vy - wy * vx)
-    else:
-        a, b = o + 9, o + 8
-        zx, zy, zz = J[3, a], J[4, a], J[5, a]
-        vx, vy, vz = J[0, a], J[1, a], J[2, a]
-        yx, yy, yz = J[3, b], J[4, b], J[5, b]
-        ux, uy, uz = J[0, b], J[1, b], J[2, b]
-        s = (yy * uz - yz * uy) * zx + (yz * ux - yx * uz) * zy + (yx * uy - yy * ux) * zz
-        px = zy * vz - zz * vy + s * zx
-        py = zz * vx - zx * vz + s * zy
-        pz = zx * vy - zy * vx + s * zz
-    out[0], out[1], out[2] = px, py, pz
-    m = 2 * n
-    T = out[3:].reshape((3, m))
-    T[:, :] = 0.0
+    d = Jb.shape[2]
+    p = tip_point(chart, J, n)
+    out[0], out[1], out[2] = p
+    S = np.zeros((n, 6, d))
     for j in range(n):
-        for r in range(R):
-            j0, j1 = Jb[j, r, 0], Jb[j, r, 1]
-            if j0 == 0.0 and j1 == 0.0:
-                continue
-            k = j * R + r
-            wx, wy, wz = J[3, k], J[4, k], J[5, k]
-            lx = J[0, k] + wy * pz - wz * py
-            ly = J[1, k] + wz * px - wx * pz
-            lz = J[2, k] + wx * py - wy * px
-            T[0, 2 * j] += lx * j0
-            T[0, 2 * j + 1] += lx * j1
-            T[1, 2 * j] += ly * j0
-            T[1, 2 * j + 1] += ly * j1
-            T[2, 2 * j] += lz * j0
-            T[2, 2 * j + 1] += lz * j1
+        for r in range(Jb.shape[1]):
+            for c in range(d):
+                jc = Jb[j, r, c]
+                if jc != 0.0:
+                    for a in range(6):
+                        S[j, a, c] += J[a, j * Jb.shape[1] + r] * jc
+    T = out[3:].reshape((3, m))
+    point_jacobian(S, p, n - 1, T)

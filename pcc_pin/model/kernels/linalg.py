@@ -7,20 +7,20 @@ import math
 
 import numpy as np
 
-from .common import MASS_ROWS, THETA_XY, jit
+from .common import MASS_ROWS, ROWS, THETA_XY, jit
 
 
 # ----------------------------------------------------------------------------- products
 @jit
 def _left(Jb, X, Z):
-    """``Z = Jm^T X`` (2n, nv) for block-diagonal ``Jm``: one contiguous row update per
+    """``Z = Jm^T X`` (m, nv) for block-diagonal ``Jm``: one contiguous row update per
     non-zero of ``Jm`` (``X`` read by rows)."""
-    n, R = Jb.shape[0], Jb.shape[1]
+    n, R, d = Jb.shape[0], Jb.shape[1], Jb.shape[2]
     nv = X.shape[1]
     Z[:, :] = 0.0
     for i in range(n):
-        for c in range(2):
-            a = 2 * i + c
+        for c in range(d):
+            a = d * i + c
             for r in range(R):
                 w = Jb[i, r, c]
                 if w != 0.0:
@@ -31,33 +31,29 @@ def _left(Jb, X, Z):
 
 @jit
 def _right(Z, Jb, out, accumulate):
-    """``out (+)= Z Jm`` (rows of Z, 2n) for block-diagonal ``Jm`` (blocks (n, R, 2))."""
-    n, R = Jb.shape[0], Jb.shape[1]
+    """``out (+)= Z Jm`` (rows of Z, m) for block-diagonal ``Jm`` (blocks (n, R, d))."""
+    n, R, d = Jb.shape[0], Jb.shape[1], Jb.shape[2]
     for a in range(Z.shape[0]):
         for j in range(n):
-            y0 = 0.0
-            y1 = 0.0
-            for r in range(R):
-                z = Z[a, j * R + r]
-                y0 += z * Jb[j, r, 0]
-                y1 += z * Jb[j, r, 1]
-            if accumulate:
-                out[a, 2 * j] += y0
-                out[a, 2 * j + 1] += y1
-            else:
-                out[a, 2 * j] = y0
-                out[a, 2 * j + 1] = y1
+            for c in range(d):
+                y = 0.0
+                for r in range(R):
+                    y += Z[a, j * R + r] * Jb[j, r, c]
+                if accumulate:
+                    out[a, d * j + c] += y
+                else:
+                    out[a, d * j + c] = y
 
 
 @jit
 def _dense(Jb):
-    """The block-diagonal ``(n R, 2 n)`` matrix of blocks ``(n, R, 2)``."""
-    n, R = Jb.shape[0], Jb.shape[1]
-    out = np.zeros((n * R, 2 * n))
+    """The block-diagonal ``(n R, d n)`` matrix of blocks ``(n, R, d)``."""
+    n, R, d = Jb.shape[0], Jb.shape[1], Jb.shape[2]
+    out = np.zeros((n * R, d * n))
     for i in range(n):
         for r in range(R):
-            out[i * R + r, 2 * i] = Jb[i, r, 0]
-            out[i * R + r, 2 * i + 1] = Jb[i, r, 1]
+            for c in range(d):
+                out[i * R + r, d * i + c] = Jb[i, r, c]
     return out
 
 
@@ -71,22 +67,21 @@ def _mass_points(chart, J, Jb):
     ``p = (1/2) sum_c omega_c x v_O,c``, and for phi_theta's joints 4 and 5 (orthogonal unit
     axes ``z4, z5`` through the mass) ``p = z4 x v4 + ((z5 x v5) . z4) z4``.
     """
-    n, R = Jb.shape[0], Jb.shape[1]
+    n, R, d = Jb.shape[0], Jb.shape[1], Jb.shape[2]
     Rm = MASS_ROWS[chart]
-    Sred, Shalf, P = np.zeros((n, 6, 2)), np.zeros((n, 6, 2)), np.zeros((n, 3))
+    Sred, Shalf, P = np.zeros((n, 6, d)), np.zeros((n, 6, d)), np.zeros((n, 3))
     for j in range(n):
         o = j * R
         for r in range(R):
-            j0, j1 = Jb[j, r, 0], Jb[j, r, 1]
-            if j0 == 0.0 and j1 == 0.0:
-                continue
-            for a in range(6):
-                x = J[a, o + r]
-                Sred[j, a, 0] += x * j0
-                Sred[j, a, 1] += x * j1
-                if r < Rm:
-                    Shalf[j, a, 0] += x * j0
-                    Shalf[j, a, 1] += x * j1
+            for c in range(d):
+                jc = Jb[j, r, c]
+                if jc == 0.0:
+                    continue
+                for a in range(6):
+                    x = J[a, o + r] * jc
+                    Sred[j, a, c] += x
+                    if r < Rm:
+                        Shalf[j, a, c] += x
         if chart == THETA_XY:
             for c in range(4, 7):
                 vx_, vy_, vz_ = J[0, o + c], J[1, o + c], J[2, o + c]
@@ -108,40 +103,83 @@ def _mass_points(chart, J, Jb):
 
 
 @jit
+def tip_point(chart, J, n):
+    """The tip ``S_n``'s world position from the joint Jacobians ``J`` (6, nv): a joint column
+    through ``p`` has ``v_O = p x omega``, and the last joint(s) pass through the tip
+    (theta_xy's ``s3``, orthonormal axes: ``p = (1/2) sum_c omega_c x v_O,c``; phi_theta's
+    joints 9 and 10, orthogonal unit axes ``y, z``: ``p = z x v_z + ((y x v_y) . z) z``)."""
+    o = (n - 1) * ROWS[chart]
+    px = 0.0
+    py = 0.0
+    pz = 0.0
+    if chart == THETA_XY:
+        for c in range(o + 8, o + 11):
+            vx, vy, vz, wx, wy, wz = J[0, c], J[1, c], J[2, c], J[3, c], J[4, c], J[5, c]
+            px += 0.5 * (wy * vz - wz * vy)
+            py += 0.5 * (wz * vx - wx * vz)
+            pz += 0.5 * (wx * vy - wy * vx)
+        return px, py, pz
+    a, b = o + 9, o + 8
+    zx, zy, zz = J[3, a], J[4, a], J[5, a]
+    vx, vy, vz = J[0, a], J[1, a], J[2, a]
+    yx, yy, yz = J[3, b], J[4, b], J[5, b]
+    ux, uy, uz = J[0, b], J[1, b], J[2, b]
+    s = (yy * uz - yz * uy) * zx + (yz * ux - yx * uz) * zy + (yx * uy - yy * ux) * zz
+    return zy * vz - zz * vy + s * zx, zz * vx - zx * vz + s * zy, zx * vy - zy * vx + s * zz
+
+
+@jit
+def point_jacobian(S, p, upto, Jc):
+    """``Jc`` (3, m) of a point ``p`` moved by the reduced columns ``S`` (n, 6, d) of segments
+    ``0 .. upto`` (``v + omega x p`` per column; the other columns are left as they are)."""
+    d = S.shape[2]
+    px, py, pz = p
+    for j in range(upto + 1):
+        for c in range(d):
+            lx, ly, lz = S[j, 0, c], S[j, 1, c], S[j, 2, c]
+            wx, wy, wz = S[j, 3, c], S[j, 4, c], S[j, 5, c]
+            Jc[0, d * j + c] = lx + wy * pz - wz * py
+            Jc[1, d * j + c] = ly + wz * px - wx * pz
+            Jc[2, d * j + c] = lz + wx * py - wy * px
+
+
+@jit
+def _add_point_mass(mu, Jc, m, gx, gy, gz, B, G):
+    """``B += mu Jc^T Jc`` (upper triangle), ``G -= mu Jc^T g`` over the first ``m`` columns."""
+    for a in range(m):
+        ja0, ja1, ja2 = Jc[0, a], Jc[1, a], Jc[2, a]
+        G[a] -= mu * (ja0 * gx + ja1 * gy + ja2 * gz)
+        for b in range(a, m):
+            B[a, b] += mu * (ja0 * Jc[0, b] + ja1 * Jc[1, b] + ja2 * Jc[2, b])
+
+
+@jit
 def mass_from_jacobians(chart, J, W, Jb, B, G):
     """``B = sum_i mu_i Jc_i^T Jc_i`` and ``G = -sum_i mu_i Jc_i^T g`` from Pinocchio's joint
     Jacobians ``J`` (6, nv; world frame, column = (v_O, omega) of each joint motion).
 
     Exact for the augmented robots here, whose only inertias are point masses ``mu_i`` at the
-    origin of one joint per segment (the front end checks it). ``Jc_i`` (3, 2n), the Jacobian
-    of mass point ``i`` in ``q``, is ``sum_r (v_O,r + omega_r x p_i) Jm[r, :]`` over the
-    velocity rows ``r`` that move it (all rows of earlier segments, the first ``MASS_ROWS``
-    of segment ``i``).
+    origin of one joint per segment, and the tip payload at ``S_n`` (the front end checks
+    it). ``Jc_i`` (3, m), the Jacobian of mass point ``i`` in ``q``, is
+    ``sum_r (v_O,r + omega_r x p_i) Jm[r, :]`` over the velocity rows ``r`` that move it (all
+    rows of earlier segments, the first ``MASS_ROWS`` of segment ``i``; every row for the
+    payload).
     """
-    n = Jb.shape[0]
+    n, d = Jb.shape[0], Jb.shape[2]
     Sred, Shalf, P = _mass_points(chart, J, Jb)
     B[:, :] = 0.0
     G[:] = 0.0
     gx, gy, gz = W[2 * n], W[2 * n + 1], W[2 * n + 2]
-    Jc = np.empty((3, 2 * n))
+    Jc = np.empty((3, d * n))
     for i in range(n):
-        mu = W[n + i]
-        px, py, pz = P[i, 0], P[i, 1], P[i, 2]
-        m = 2 * (i + 1)
-        for j in range(i + 1):
-            Sx = Sred if j < i else Shalf
-            for c in range(2):
-                lx, ly, lz = Sx[j, 0, c], Sx[j, 1, c], Sx[j, 2, c]
-                wx, wy, wz = Sx[j, 3, c], Sx[j, 4, c], Sx[j, 5, c]
-                Jc[0, 2 * j + c] = lx + wy * pz - wz * py
-                Jc[1, 2 * j + c] = ly + wz * px - wx * pz
-                Jc[2, 2 * j + c] = lz + wx * py - wy * px
-        for a in range(m):
-            ja0, ja1, ja2 = Jc[0, a], Jc[1, a], Jc[2, a]
-            G[a] -= mu * (ja0 * gx + ja1 * gy + ja2 * gz)
-            for b in range(a, m):
-                B[a, b] += mu * (ja0 * Jc[0, b] + ja1 * Jc[1, b] + ja2 * Jc[2, b])
-    for a in range(2 * n):
+        point_jacobian(Sred, (P[i, 0], P[i, 1], P[i, 2]), i - 1, Jc)
+        point_jacobian(Shalf[i: i + 1], (P[i, 0], P[i, 1], P[i, 2]), 0, Jc[:, d * i:])
+        _add_point_mass(W[n + i], Jc, d * (i + 1), gx, gy, gz, B, G)
+    mp = W[W.size - 3]
+    if mp != 0.0:
+        point_jacobian(Sred, tip_point(chart, J, n), n - 1, Jc)
+        _add_point_mass(mp, Jc, d * n, gx, gy, gz, B, G)
+    for a in range(d * n):
         for b in range(a):
             B[a, b] = B[b, a]
 

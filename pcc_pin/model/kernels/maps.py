@@ -3,7 +3,7 @@ array, and the pullback ``Jm^T f``."""
 
 from __future__ import annotations
 
-from .common import PHI_THETA, THETA_XY, jit, offsets
+from .common import PHI_THETA, THETA_XY, dofs, jit, offsets, segments
 from .scalars import pt_shapes, xy_segment
 
 
@@ -15,24 +15,30 @@ def pt_rnea_inputs(q, dq, ddq, W):
     Per segment, with ``a_ = theta/2 - eta``:
     ``xi = [phi, a_, b, eta, -phi, phi, eta, b, a_, -phi]`` (Table I); ``v`` has
     ``(1/2 - eta') th'``, ``L beta' th'``, ``eta' th'`` in those slots; ``a`` adds
-    ``(-eta'', L beta'', eta'') th'^2``.
+    ``(-eta'', L beta'', eta'') th'^2``. ``L = W[i]`` is the current length
+    ``L0 + delta_L`` (:func:`~.entries.k_inputs`); with ``delta_L`` (``b = L beta``),
+    ``b' = L beta' th' + beta dl'`` and ``b''`` gains ``beta dl'' + 2 beta' th' dl'``.
     """
-    n = q.size // 2
-    o_s, o_x, o_v, o_a, _ = offsets(PHI_THETA, n)
+    n, d = segments(W), dofs(W)
+    o_s, o_x, o_v, o_a, _, _ = offsets(PHI_THETA, n)
     for i in range(n):
         S = W[o_s + 8 * i: o_s + 8 * i + 8]
-        th = q[2 * i + 1]
+        th = q[d * i + 1]
         pt_shapes(th, S)
         L = W[i]
         eta, de, dde, beta, dbeta, ddbeta = S[0], S[1], S[2], S[4], S[5], S[6]
-        phi, dphi, ddphi = q[2 * i], dq[2 * i], ddq[2 * i]
-        dth, ddth = dq[2 * i + 1], ddq[2 * i + 1]
+        phi, dphi, ddphi = q[d * i], dq[d * i], ddq[d * i]
+        dth, ddth = dq[d * i + 1], ddq[d * i + 1]
         b, a_ = L * beta, 0.5 * th - eta
         va, vb, ve = (0.5 - de) * dth, L * dbeta * dth, de * dth
         w2 = dth * dth
         aa = (0.5 - de) * ddth - dde * w2
         ab = L * (dbeta * ddth + ddbeta * w2)
         ae = de * ddth + dde * w2
+        if d == 3:
+            vl = dq[d * i + 2]
+            vb += beta * vl
+            ab += beta * ddq[d * i + 2] + 2.0 * dbeta * dth * vl
         k = 10 * i
         X, V, A = W[o_x + k: o_x + k + 10], W[o_v + k: o_v + k + 10], W[o_a + k: o_a + k + 10]
         X[0], X[1], X[2], X[3], X[4] = phi, a_, b, eta, -phi
@@ -52,20 +58,21 @@ def xy_rnea_inputs(q, dq, ddq, W):
     a spherical joint's local angular velocity is ``omega = s1 w' + s2 dd w - s3 cr e_z`` and
     ``omega' = s1 w'' + (d1 + s2) dd w' + (d2 dd^2 + s2 (|w'|^2 + w . w'')) w
     - (s3 (w x w'')_z + d3 dd cr) e_z``; a prismatic joint's ``b' = L c dd``,
-    ``b'' = L (c (|w'|^2 + w . w'') + e dd^2)``.
+    ``b'' = L (c (|w'|^2 + w . w'') + e dd^2)``, plus with ``delta_L`` (``L = L0 + delta_L``)
+    ``beta dl'`` and ``beta dl'' + 2 c dd dl'``.
     """
-    n = q.size // 2
-    o_s, o_x, o_v, o_a, _ = offsets(THETA_XY, n)
+    n, d = segments(W), dofs(W)
+    o_s, o_x, o_v, o_a, _, _ = offsets(THETA_XY, n)
     for i in range(n):
         o = o_s + 26 * i
-        tx, ty = q[2 * i], q[2 * i + 1]
+        tx, ty = q[d * i], q[d * i + 1]
         xy_segment(tx * tx + ty * ty, W, o)
         S = W[o: o + 26]
         L = W[i]
         va, qa, s1, s2, s3, d1, d2, d3 = S[0], S[1], S[2], S[3], S[4], S[5], S[6], S[7]
         vm, qm, r1, r2, r3, e1, e2, e3 = S[11], S[12], S[13], S[14], S[15], S[16], S[17], S[18]
         beta, c, e = S[22], S[23], S[24]
-        vx, vy, ux, uy = dq[2 * i], dq[2 * i + 1], ddq[2 * i], ddq[2 * i + 1]
+        vx, vy, ux, uy = dq[d * i], dq[d * i + 1], ddq[d * i], ddq[d * i + 1]
         X = W[o_x + 14 * i: o_x + 14 * i + 14]
         b, ax, ay = L * beta, -va * ty, va * tx
         X[0], X[1], X[2], X[3], X[4] = ax, ay, 0.0, qa, b
@@ -74,6 +81,8 @@ def xy_rnea_inputs(q, dq, ddq, W):
         dd, cr, v2 = tx * vx + ty * vy, tx * vy - ty * vx, vx * vx + vy * vy
         p, r, lc = s2 * dd, r2 * dd, L * c
         vb = lc * dd
+        vl = dq[d * i + 2] if d == 3 else 0.0
+        vb += beta * vl
         V = W[o_v + 11 * i: o_v + 11 * i + 11]
         V[0], V[1], V[2] = -s1 * vy - p * ty, s1 * vx + p * tx, -s3 * cr
         V[3] = vb
@@ -87,6 +96,8 @@ def xy_rnea_inputs(q, dq, ddq, W):
         A[0], A[1] = -s1 * uy - Q * vy - P * ty, s1 * ux + Q * vx + P * tx
         A[2] = -s3 * cu - d3 * dd * cr
         ab = lc * g + L * e * dd2
+        if d == 3:
+            ab += beta * ddq[d * i + 2] + 2.0 * c * dd * vl
         A[3] = ab
         Q, P = (e1 + r2) * dd, e2 * dd2 + r2 * g
         A[4], A[5] = -r1 * uy - Q * vy - P * ty, r1 * ux + Q * vx + P * tx
@@ -97,32 +108,39 @@ def xy_rnea_inputs(q, dq, ddq, W):
 
 @jit
 def pt_pullback(f, W, out):
-    """``out = Jm^T f`` (phi_theta), from the scalars in ``W``."""
-    n = out.size // 2
+    """``out = Jm^T f`` (phi_theta), from the scalars in ``W`` (``delta_L``'s row:
+    ``beta (f_b1 + f_b2)``)."""
+    n, d = segments(W), dofs(W)
     o_s = 2 * n + 3
     for i in range(n):
         S = W[o_s + 8 * i: o_s + 8 * i + 8]
         de, db = S[1], W[i] * S[5]
         k = 10 * i
-        out[2 * i] = f[k] - f[k + 4] + f[k + 5] - f[k + 9]
-        out[2 * i + 1] = ((0.5 - de) * (f[k + 1] + f[k + 8]) + db * (f[k + 2] + f[k + 7])
+        fb = f[k + 2] + f[k + 7]
+        out[d * i] = f[k] - f[k + 4] + f[k + 5] - f[k + 9]
+        out[d * i + 1] = ((0.5 - de) * (f[k + 1] + f[k + 8]) + db * fb
                           + de * (f[k + 3] + f[k + 6]))
+        if d == 3:
+            out[d * i + 2] = S[4] * fb
 
 
 @jit
 def xy_pullback(q, f, W, out):
-    """``out = Jm^T f`` (theta_xy): ``omega . m`` read off the velocity formulas."""
-    n = out.size // 2
+    """``out = Jm^T f`` (theta_xy): ``omega . m`` read off the velocity formulas
+    (``delta_L``'s row: ``beta (f_b1 + f_b2)``)."""
+    n, d = segments(W), dofs(W)
     o_s = 2 * n + 3
     for i in range(n):
         S = W[o_s + 26 * i: o_s + 26 * i + 26]
-        tx, ty, L = q[2 * i], q[2 * i + 1], W[i]
+        tx, ty, L = q[d * i], q[d * i + 1], W[i]
         s1, s2, s3, r1, r2, r3, c = S[2], S[3], S[4], S[13], S[14], S[15], S[23]
         k = 11 * i
         fx, fy, fz = f[k] + f[k + 8], f[k + 1] + f[k + 9], f[k + 2] + f[k + 10]
         fb = L * c * (f[k + 3] + f[k + 7])
         mx, my, mz = f[k + 4], f[k + 5], f[k + 6]
         p, r = s2 * (tx * fy - ty * fx), r2 * (tx * my - ty * mx)
-        out[2 * i] = s1 * fy + p * tx + s3 * ty * fz + r1 * my + r * tx + r3 * ty * mz + fb * tx
-        out[2 * i + 1] = (-s1 * fx + p * ty - s3 * tx * fz - r1 * mx + r * ty - r3 * tx * mz
+        out[d * i] = s1 * fy + p * tx + s3 * ty * fz + r1 * my + r * tx + r3 * ty * mz + fb * tx
+        out[d * i + 1] = (-s1 * fx + p * ty - s3 * tx * fz - r1 * mx + r * ty - r3 * tx * mz
                           + fb * ty)
+        if d == 3:
+            out[d * i + 2] = S[22] * (f[k + 3] + f[k + 7])

@@ -1,0 +1,107 @@
+"""Where each segment's coordinates sit in ``q``, ``qd``, ``tau_a`` and the reduced matrices.
+
+Everything is laid out segment by segment, ``per_segment`` entries each:
+
+* inextensible arms (the paper's): the chart's bending pair, ``(phi_i, theta_i)`` or
+  ``(theta_x,i, theta_y,i)`` [rad]; ``tau_a,i`` = the moment ``(x, y)`` in ``S_{i-1}`` [N m];
+* extensible arms (``SoftArm(..., extensible=True)``): the pair, then the elongation
+  ``delta_L_i`` [m] (segment length ``L_i + delta_L_i``); ``tau_a,i`` gains the axial force
+  [N] (the generalised force of ``delta_L_i``: a common-mode chamber pressure).
+
+The charts (:mod:`pcc_pin.model.charts`) work on bending pairs only (``2 n`` numbers): code
+that needs a chart's view of ``q`` takes :meth:`Layout.bending`, and puts the result back with
+:meth:`Layout.join`. Nothing else needs to know whether there are two or three coordinates per
+segment: use :attr:`Layout.nq`, :meth:`Layout.segment` and the index arrays.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import ShapeError
+
+
+class Layout:
+    """The coordinates of ``n_segments`` segments, ``2`` or ``3`` (``extensible``) each.
+
+    Attributes:
+        n_segments, extensible: as given.
+        per_segment: coordinates per segment (2, or 3 with ``delta_L``).
+        nq: ``per_segment * n_segments``.
+        bend_index: indices of the bending pairs in ``q`` (2n,), segment by segment.
+        axial_index: indices of the elongations ``delta_L_i`` (n,; empty if inextensible).
+    """
+
+    __slots__ = ("n_segments", "extensible", "per_segment", "nq", "bend_index", "axial_index")
+
+    def __init__(self, n_segments: int, extensible: bool = False) -> None:
+        self.n_segments = int(n_segments)
+        self.extensible = bool(extensible)
+        self.per_segment = 3 if self.extensible else 2
+        self.nq = self.per_segment * self.n_segments
+        idx = np.arange(self.nq).reshape(self.n_segments, self.per_segment)
+        self.bend_index = idx[:, :2].ravel()
+        self.axial_index = idx[:, 2].copy() if self.extensible else np.zeros(0, dtype=int)
+        for a in (self.bend_index, self.axial_index):
+            a.setflags(write=False)
+
+    def __repr__(self) -> str:
+        return f"Layout(n_segments={self.n_segments}, extensible={self.extensible})"
+
+    def __eq__(self, other: object) -> bool:
+        return (isinstance(other, Layout) and other.n_segments == self.n_segments
+                and other.extensible == self.extensible)
+
+    def __hash__(self) -> int:
+        return hash((self.n_segments, self.extensible))
+
+    def segment(self, i: int) -> slice:
+        """The slice of segment ``i`` (0-based) in ``q``."""
+        if not 0 <= i < self.n_segments:
+            raise ShapeError(f"segment index must be in [0, {self.n_segments}), got {i}")
+        return slice(self.per_segment * i, self.per_segment * (i + 1))
+
+    def _check(self, x: np.ndarray, name: str) -> np.ndarray:
+        x = np.asarray(x, dtype=float)
+        if x.ndim == 0 or x.shape[-1] != self.nq:
+            raise ShapeError(f"{name} must have shape (..., {self.nq}) ({self.per_segment} "
+                             f"coordinates per segment), got shape {x.shape}")
+        return x
+
+    def bending(self, q: object, name: str = "q") -> np.ndarray:
+        """The bending pairs of ``q`` (..., 2n) (a copy; ``q`` itself when inextensible)."""
+        q = self._check(q, name)  # type: ignore[arg-type]
+        return q if not self.extensible else q[..., self.bend_index]
+
+    def elongation(self, q: object, name: str = "q") -> np.ndarray:
+        """The elongations ``delta_L_i`` [m] of ``q`` (..., n) (zeros when inextensible)."""
+        q = self._check(q, name)  # type: ignore[arg-type]
+        if not self.extensible:
+            return np.zeros(q.shape[:-1] + (self.n_segments,))
+        return q[..., self.axial_index]
+
+    def join(self, bending: object, elongation: object | None = None) -> np.ndarray:
+        """``q`` of bending pairs (..., 2n) and elongations (..., n; zero if None)."""
+        b = np.asarray(bending, dtype=float)
+        if b.ndim == 0 or b.shape[-1] != 2 * self.n_segments:
+            raise ShapeError(f"the bending pairs must have shape (..., {2 * self.n_segments}), "
+                             f"got shape {b.shape}")
+        if not self.extensible:
+            return b.copy()
+        out = np.zeros(b.shape[:-1] + (self.nq,))
+        out[..., self.bend_index] = b
+        if elongation is not None:
+            out[..., self.axial_index] = elongation
+        return out
+
+    def block_diagonal(self, bending_blocks: np.ndarray, axial: object = 0.0) -> np.ndarray:
+        """The ``(nq, nq)`` matrix with the 2x2 ``bending_blocks`` (n, 2, 2) and, when
+        extensible, ``axial`` (a number or n numbers) on the ``delta_L`` diagonal."""
+        n, d = self.n_segments, self.per_segment
+        out = np.zeros((self.nq, self.nq))
+        for i in range(n):
+            out[d * i: d * i + 2, d * i: d * i + 2] = bending_blocks[i]
+        if self.extensible:
+            out[self.axial_index, self.axial_index] = np.broadcast_to(
+                np.asarray(axial, dtype=float), (n,))
+        return out
