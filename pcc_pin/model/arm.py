@@ -34,6 +34,7 @@ from .charts import Chart, Coordinates, get_chart
 from .engine import MEMORY_FRACTION, Engine, available_memory, data_bytes
 from .kinematics import chain_frames
 from .layout import Layout
+from .loads import Wrenches, wrench_vector
 from .state import ArmState, Point
 
 #: Largest difference [m, or 1 for the rotation] accepted between a plant's or a recording's
@@ -282,8 +283,16 @@ class SoftArm:
         f = pin.computeGeneralizedGravity(self.model, self.data, e.xi)
         return e.pullback(q, f, e.W)
 
-    def inverse_dynamics(self, q: object, dq: object, ddq: object) -> np.ndarray:
-        """``B qdd + C qd + G`` in one RNEA on the augmented robot [N m]."""
+    def inverse_dynamics(self, q: object, dq: object, ddq: object, *,
+                         tip_force: object = None, wrenches: Wrenches | None = None
+                         ) -> np.ndarray:
+        """``B qdd + C qd + G`` in one RNEA on the augmented robot [N m], minus the
+        generalised force ``Q = J^T tip_force + sum_i J_i^T w_i`` of world loads
+        (:mod:`~pcc_pin.model.loads`; ``tip_force`` (3,) [N] at ``S_n``, ``wrenches``
+        ``{i: (f [N], m [N m])}`` at ``S_i``)."""
+        if tip_force is not None or wrenches is not None:
+            return self.evaluate(q, dq).inverse_dynamics(ddq, tip_force=tip_force,
+                                                         wrenches=wrenches)
         e = self._engine
         try:  # the hot path, inlined: a float64 vector of the right size goes straight in
             e.k_inputs(e.chart, q, dq, ddq, e.W)
@@ -314,13 +323,19 @@ class SoftArm:
         q = self._engine.vector(q, "q", check=True)
         return self.chart.actuation_blocks(self.layout.bending(q))
 
-    def forward_dynamics(self, q: object, dq: object, tau_a: object) -> np.ndarray:
-        """``qdd`` of (16): ``B qdd = A tau_a - C qd - G - K q - D qd``.
+    def forward_dynamics(self, q: object, dq: object, tau_a: object, *,
+                         tip_force: object = None, wrenches: Wrenches | None = None
+                         ) -> np.ndarray:
+        """``qdd`` of (16): ``B qdd = A tau_a + Q - C qd - G - K q - D qd`` (``Q`` of the
+        world loads ``tip_force``, ``wrenches``, as in :meth:`inverse_dynamics`).
 
         Where the chart is singular (``phi_theta`` at ``theta_i = 0``, where ``B`` loses rank
         in phi_i and its row reads 0 = 0), the chart's inertia floor keeps ``B`` invertible
         (``docs/model.md``). Cholesky (LU if a pivot fails).
         """
+        if tip_force is not None or wrenches is not None:
+            return self.evaluate(q, dq).forward_dynamics(
+                tau_a, tip_force=tip_force, wrenches=wrenches).copy()
         e = self._engine
         try:  # the hot path, inlined (as inverse_dynamics)
             e.k_inputs(e.chart, q, dq, e.zero, e.W)
@@ -330,31 +345,40 @@ class SoftArm:
         e.joint_jacobians(e.xi)
         out = np.empty(self.nq * (self.nq + 3))
         try:
-            e.e_forward(e.chart, q, dq, tau_a, f, e.J1, e.W, e.P, 0.0, out)
+            e.e_forward(e.chart, q, dq, tau_a, f, e.J1, e.W, e.P, 0.0, e.zero, out)
         except (TypeError, ValueError):
             return e.forward(q, dq, tau_a, 0.0, e.W, (e.xi, e.v, e.a))[0]  # converts/raises
         return out[: self.nq]
 
     # -- derivatives ----------------------------------------------------------------------------
-    def inverse_dynamics_derivatives(self, q: object, dq: object, ddq: object
+    def inverse_dynamics_derivatives(self, q: object, dq: object, ddq: object, *,
+                                     tip_force: object = None,
+                                     wrenches: Wrenches | None = None
                                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(dtau_dq, dtau_dv, B)``: the derivatives of :meth:`inverse_dynamics`
-        ``tau = B qdd + C qd + G`` in ``q``, ``qd`` and ``qdd`` (each (nq, nq)), from one
+        ``tau = B qdd + C qd + G - Q`` in ``q``, ``qd`` and ``qdd`` (each (nq, nq)), from one
         ``pin.computeRNEADerivatives`` on the augmented robot pulled back through ``Jm`` and
-        the closed-form second and third derivatives of ``m`` (``kernels.id_derivatives``)."""
-        return self._engine.id_derivatives(q, dq, ddq)
+        the closed-form second and third derivatives of ``m`` (``kernels.id_derivatives``;
+        the loads' ``dQ/dq`` from ``kernels.e_wrenches``)."""
+        w = wrench_vector(self.n_segments, tip_force, wrenches)
+        return self._engine.id_derivatives(q, dq, ddq, w)
 
-    def forward_dynamics_derivatives(self, q: object, dq: object, tau_a: object
+    def forward_dynamics_derivatives(self, q: object, dq: object, tau_a: object, *,
+                                     tip_force: object = None,
+                                     wrenches: Wrenches | None = None
                                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(ddq_dq, ddq_dv, ddq_dtau)``: the derivatives of :meth:`forward_dynamics`,
-        stiffness ``K``, damping ``D(q)`` and actuation ``A(q)`` included
+        stiffness ``K``, damping ``D(q)``, actuation ``A(q)`` and the loads included
         (``kernels.e_forward_derivatives``; one forward dynamics, one
-        ``computeRNEADerivatives``, one Cholesky solve with ``6n`` right-hand sides)."""
-        e = self._engine
-        q, dq, _ = e.inputs(e.W, q, dq, e.zero)
-        tau = e.vector(tau_a, "tau_a")
-        qdd = e.forward(q, dq, tau, 0.0, e.W, (e.xi, e.v, e.a))[0]
-        return e.fd_derivatives(q, dq, qdd, tau, 0.0)
+        ``computeRNEADerivatives``, one Cholesky solve with ``3 nq`` right-hand sides)."""
+        return self.evaluate(q, dq).forward_dynamics_derivatives(
+            tau_a, tip_force=tip_force, wrenches=wrenches)
+
+    def external_force(self, q: object, tip_force: object = None,
+                       wrenches: Wrenches | None = None) -> np.ndarray:
+        """``Q = J^T tip_force + sum_i J_i^T w_i`` (nq,) [N m; N on ``delta_L``]: the
+        generalised force of world loads (:mod:`~pcc_pin.model.loads`)."""
+        return self.evaluate(q).external_force(tip_force, wrenches)
 
     def actuation_derivative(self, q: object, tau_a: object) -> np.ndarray:
         """``d(A(q) tau_a)/dq`` (nq, nq) [N m/rad], closed form."""

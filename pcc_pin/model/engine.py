@@ -109,6 +109,7 @@ class Engine:
         self.template = W
         self.P = np.concatenate([np.asarray(impedance, float).reshape(n * 4), floor, [n]])
         self.zero = np.zeros(self.m)
+        self.none = np.zeros(0)  # "no wrench derivative" for the kernels
         d = self.data
         self.J1, self.tau = _flat(d.J), d.tau
         self.MT1, self.Rq1, self.Rv1, self.C1 = _flat(d.M), _flat(d.dtau_dq), _flat(d.dtau_dv), \
@@ -214,41 +215,61 @@ class Engine:
         return B, G, stamp
 
     def forward(self, q: np.ndarray, dq: np.ndarray, tau: object, h: float, W: np.ndarray,
-                views: tuple[np.ndarray, ...]) -> tuple:
-        """``(qdd, B, G, C dq + G, stamp)`` of (16) with implicit step ``h`` (W at
-        ``(q, dq, 0)``; ``kernels.e_forward``); the arrays are views of one fresh buffer."""
+                views: tuple[np.ndarray, ...], w: np.ndarray | None = None,
+                order: int = 0) -> tuple:
+        """``(qdd, B, G, C dq + G, stamp, dQ/dq)`` of (16) with implicit step ``h`` and the
+        world wrenches ``w`` (:mod:`~pcc_pin.model.loads`; ``dQ/dq`` flat if ``order``, else
+        empty) (W at ``(q, dq, 0)``; ``kernels.e_forward``); views of fresh buffers."""
         xi, v, a = views
         f = pin.rnea(self.model, self.data, xi, v, a)
         stamp = self.joint_jacobians(xi)  # after the RNEA: data.J stays valid
+        ext, dQ = (self.zero, self.none) if w is None else self.loads(q, W, w, order)
         m = self.m
         out = np.empty(m * (m + 3))
         try:
-            self.e_forward(self.chart, q, dq, tau, f, self.J1, W, self.P, h, out)
+            self.e_forward(self.chart, q, dq, tau, f, self.J1, W, self.P, h, ext, out)
         except TypeError:
             self.e_forward(self.chart, q, dq, self.vector(tau, "tau_a"), f, self.J1, W,
-                           self.P, float(h), out)
+                           self.P, float(h), ext, out)
         except ValueError as exc:
             raise self.error(exc, ("q", "dq", "", "tau_a")) from None
         return (out[:m], out[m: m + m * m].reshape(m, m), out[m + m * m: 2 * m + m * m],
-                out[2 * m + m * m:], stamp)
+                out[2 * m + m * m:], stamp, dQ)
 
-    def id_derivatives(self, q: object, dq: object, ddq: object
+    def loads(self, q: np.ndarray, W: np.ndarray, w: np.ndarray, order: int
+              ) -> tuple[np.ndarray, np.ndarray]:
+        """``(Q, dQ/dq flat or empty)`` of the world wrenches ``w`` from the joint Jacobians of
+        the last :meth:`joint_jacobians` (at ``W``'s ``xi``; ``kernels.e_wrenches``)."""
+        m = self.m
+        out = np.empty(m + (m * m if order else 0))
+        self.K.e_wrenches(self.chart, q, self.J1, W, w, int(order), out)
+        return out[:m], out[m:]
+
+    def id_derivatives(self, q: object, dq: object, ddq: object, w: np.ndarray | None = None
                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(dID/dq, dID/dqd, B)`` at ``(q, dq, ddq)`` (scratch W)."""
+        """``(dID/dq, dID/dqd, B)`` at ``(q, dq, ddq)`` (scratch W), of ``ID - Q`` with the
+        world wrenches ``w``."""
         q, dq, ddq = self.inputs(self.W, q, dq, ddq)
         pin.computeRNEADerivatives(self.model, self.data, self.xi, self.v, self.a)
         self.stamp += 1
-        return self.K.e_id_derivatives(self.chart, q, dq, ddq, self.W, self.tau, self.Rq1,
-                                       self.Rv1, self.MT1)
+        Dq, Dv, B = self.K.e_id_derivatives(self.chart, q, dq, ddq, self.W, self.tau,
+                                            self.Rq1, self.Rv1, self.MT1)
+        if w is not None:
+            self.joint_jacobians(self.xi)
+            Dq -= self.loads(q, self.W, w, 1)[1].reshape(self.m, self.m)
+        return Dq, Dv, B
 
     def fd_derivatives(self, q: np.ndarray, dq: np.ndarray, qdd: np.ndarray, tau: np.ndarray,
-                       h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(d qdd/dq, d qdd/dqd, d qdd/dtau)`` of :meth:`forward` at its result ``qdd``."""
+                       h: float, dQ: np.ndarray | None = None
+                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(d qdd/dq, d qdd/dqd, d qdd/dtau)`` of :meth:`forward` at its result ``qdd``
+        (``dQ``: the wrenches' ``dQ/dq``, flat, from :meth:`forward` with ``order = 1``)."""
         self.inputs(self.W, q, dq, qdd)
         pin.computeRNEADerivatives(self.model, self.data, self.xi, self.v, self.a)
         self.stamp += 1
         out = self.K.e_forward_derivatives(self.chart, q, dq, qdd, tau, self.W, self.tau,
-                                           self.Rq1, self.Rv1, self.MT1, self.P, float(h))
+                                           self.Rq1, self.Rv1, self.MT1, self.P, float(h),
+                                           self.none if dQ is None else dQ)
         m = self.m
         return out[:, :m], out[:, m: 2 * m], out[:, 2 * m:]
 
@@ -276,7 +297,7 @@ class Engine:
         f = self.pin_rnea(self.model, self.data, self.xi, self.v, self.a)
         self.joint_jacobians(self.xi)
         fd = np.empty(m * (m + 3))
-        self.e_forward(self.chart, q1, v1, tau, f, self.J1, self.W, self.P, 0.0, fd)
+        self.e_forward(self.chart, q1, v1, tau, f, self.J1, self.W, self.P, 0.0, self.zero, fd)
         out = np.empty(2 * m + 2)
         K.e_plant_finish(q, dq, fd[:m], h, buf, piv, self.d, out)
         return out[:m], out[m: 2 * m], float(out[2 * m]), float(out[2 * m + 1])

@@ -21,6 +21,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pinocchio as pin
 
+from .loads import Wrenches, wrench_vector
+
 if TYPE_CHECKING:
     from .arm import SoftArm
 
@@ -203,21 +205,46 @@ class ArmState:
         except ValueError as exc:
             raise e.error(exc, ("q", "", "", "u")) from None
 
-    def inverse_dynamics(self, ddq: object) -> np.ndarray:
-        """``B qdd + C qd + G`` [N m] (one RNEA; ``h`` if ``qdd`` is zero)."""
+    def external_force(self, tip_force: object = None, wrenches: Wrenches | None = None
+                       ) -> np.ndarray:
+        """``Q = J^T tip_force + sum_i J_i^T w_i`` [N m; N on ``delta_L``] of world loads
+        (:mod:`~pcc_pin.model.loads`; ``kernels.e_wrenches``)."""
+        w = wrench_vector(self.arm.n_segments, tip_force, wrenches)
+        return np.zeros(self.arm.nq) if w is None else self._loads(w, 0)[0]
+
+    def _loads(self, w: np.ndarray, order: int) -> tuple[np.ndarray, np.ndarray]:
+        e = self._e
+        if self._stamp != e.stamp:
+            self._stamp = e.joint_jacobians(self._views[0])
+        return e.loads(self._q, self._W, w, order)
+
+    def inverse_dynamics(self, ddq: object, *, tip_force: object = None,
+                         wrenches: Wrenches | None = None) -> np.ndarray:
+        """``B qdd + C qd + G - Q`` [N m] (one RNEA; ``h`` if ``qdd`` is zero; ``Q`` of the
+        world loads, :meth:`external_force`)."""
         e = self._e
         ddq = e.vector(ddq, "ddq")
+        w = wrench_vector(self.arm.n_segments, tip_force, wrenches)
         if not ddq.any():
-            return self.h.copy()
-        e.inputs(e.W, self._q, self._dq, ddq)
-        return e.pullback(self._q, e.rnea(e.xi, e.v, e.a), e.W)
+            tau = self.h.copy()
+        else:
+            e.inputs(e.W, self._q, self._dq, ddq)
+            tau = e.pullback(self._q, e.rnea(e.xi, e.v, e.a), e.W)
+        if w is not None:
+            tau -= self._loads(w, 0)[0]
+        return tau
 
-    def forward_dynamics(self, tau_a: object, h: float = 0.0) -> np.ndarray:
+    def forward_dynamics(self, tau_a: object, h: float = 0.0, *, tip_force: object = None,
+                         wrenches: Wrenches | None = None) -> np.ndarray:
         """``qdd`` of (16), with the chart's inertia floor; with ``h > 0`` [s] the implicit
-        step's ``(B + h D + h^2 K) qdd = A tau_a - C qd - G - K (q + h qd) - D qd``
-        (``kernels.e_forward``). Kept for the last ``(tau_a, h)``; fills ``B``, ``G``, ``h``."""
+        step's ``(B + h D + h^2 K) qdd = A tau_a + Q - C qd - G - K (q + h qd) - D qd``
+        (``kernels.e_forward``; ``Q`` of the world loads, :meth:`external_force`). Kept for
+        the last ``(tau_a, h)`` without loads; fills ``B``, ``G``, ``h``."""
         e = self._e
         tau = e.vector(tau_a, "tau_a")
+        w = wrench_vector(self.arm.n_segments, tip_force, wrenches)
+        if w is not None:
+            return _frozen(e.forward(self._q, self._dq, tau, h, self._W, self._views, w)[0])
         return _frozen(self._forward(tau, h).view())
 
     def _forward(self, tau: np.ndarray, h: float) -> np.ndarray:
@@ -225,24 +252,33 @@ class ArmState:
         last = self._c.get("forward_dynamics")
         if last is not None and last[1] == h and np.array_equal(last[0], tau):
             return last[2]
-        qdd, B, G, hb, self._stamp = self._e.forward(self._q, self._dq, tau, h, self._W,
-                                                     self._views)
+        qdd, B, G, hb, self._stamp, _ = self._e.forward(self._q, self._dq, tau, h, self._W,
+                                                        self._views)
         self._c.setdefault("mass", (_frozen(B), _frozen(G)))
         self._c.setdefault("rnea", _frozen(hb))
         self._c["forward_dynamics"] = (tau.copy(), h, qdd)
         return qdd
 
-    def inverse_dynamics_derivatives(self, ddq: object
+    def inverse_dynamics_derivatives(self, ddq: object, *, tip_force: object = None,
+                                     wrenches: Wrenches | None = None
                                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(dtau_dq, dtau_dv, B)`` of :meth:`inverse_dynamics` (``SoftArm``'s method)."""
         e = self._e
-        return e.id_derivatives(self._q, self._dq, e.vector(ddq, "ddq"))
+        w = wrench_vector(self.arm.n_segments, tip_force, wrenches)
+        return e.id_derivatives(self._q, self._dq, e.vector(ddq, "ddq"), w)
 
-    def forward_dynamics_derivatives(self, tau_a: object, h: float = 0.0
+    def forward_dynamics_derivatives(self, tau_a: object, h: float = 0.0, *,
+                                     tip_force: object = None,
+                                     wrenches: Wrenches | None = None
                                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(ddq_dq, ddq_dv, ddq_dtau)`` of :meth:`forward_dynamics` (same ``h``)."""
-        tau = self._e.vector(tau_a, "tau_a")
-        return self._e.fd_derivatives(self._q, self._dq, self._forward(tau, h), tau, h)
+        """``(ddq_dq, ddq_dv, ddq_dtau)`` of :meth:`forward_dynamics` (same ``h``, loads)."""
+        e = self._e
+        tau = e.vector(tau_a, "tau_a")
+        w = wrench_vector(self.arm.n_segments, tip_force, wrenches)
+        if w is None:
+            return e.fd_derivatives(self._q, self._dq, self._forward(tau, h), tau, h)
+        qdd, *_, dQ = e.forward(self._q, self._dq, tau, h, self._W, self._views, w, 1)
+        return e.fd_derivatives(self._q, self._dq, qdd.copy(), tau, h, dQ)
 
     def feedforward(self, dq_des: object, ddq_des: object) -> np.ndarray:
         """``B qdd_d + C(q, qd) qd_d + G`` [N m], the model part of eq. (17), by polarisation

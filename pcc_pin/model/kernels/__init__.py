@@ -5,6 +5,7 @@ blocks of ``Jm``, ``dJm/dt`` and of the third derivatives of ``m``; the pullback
 the point-mass mass matrix from Pinocchio's joint Jacobians; the impedance and actuation
 terms and their ``q``-derivatives; the assembly of the analytic inverse- and forward-dynamics
 derivatives from ``pinocchio.computeRNEADerivatives``; the plant's linearly implicit step;
+external wrenches' generalised force and its derivative (:mod:`.forces`);
 small dense solves (Cholesky, LU). The maths is in ``docs/model.md`` and in the docstrings.
 
 Why compiled: at three segments one ``pinocchio.rnea`` on the augmented robot costs 2-4 us;
@@ -145,6 +146,7 @@ from .entries import (  # noqa: E402
     k_inputs,
     k_pullback,
 )
+from .forces import e_wrenches  # noqa: E402
 from .tables import PT_BELOW, XY_BELOW  # noqa: E402
 
 __all__ = ["NQX", "NS", "PHI_THETA", "PT_BELOW", "ROS2_GAMMA", "ROWS", "TAIL", "THETA_XY",
@@ -152,4 +154,4 @@ __all__ = ["NQX", "NS", "PHI_THETA", "PT_BELOW", "ROS2_GAMMA", "ROWS", "TAIL", "
            "e_id_derivatives", "e_impedance", "e_jacobians", "e_map_derivatives", "e_mass",
            "e_plant_finish",
            "e_plant_jacobian", "e_shapes", "e_solve_actuation", "e_tip", "k_feedforward_inputs",
-           "k_inputs", "k_pullback", "offsets", "package_stamp"]
+           "e_wrenches", "k_inputs", "k_pullback", "offsets", "package_stamp"]

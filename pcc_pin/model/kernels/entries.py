@@ -124,12 +124,12 @@ def e_coriolis(chart, q, dq, W, MT1, C1):
     return out
 
 
-@entry(_sig(_I, _V, _V, _V, _V, _V, _V, _V, _F, _V))
-def e_forward(chart, q, dq, tau, f, J1, W, P, h, out):
-    """``out = [qdd (2n) | B (4n^2, row-major) | G (2n) | C qd + G (2n)]`` of (16) with an
-    implicit step ``h`` [s]:
+@entry(_sig(_I, _V, _V, _V, _V, _V, _V, _V, _F, _V, _V))
+def e_forward(chart, q, dq, tau, f, J1, W, P, h, ext, out):
+    """``out = [qdd (m) | B (m^2, row-major) | G (m) | C qd + G (m)]`` of (16) with an
+    implicit step ``h`` [s] and the generalised force ``ext`` (m) of external wrenches:
 
-        (B + F + h D + h^2 K) qdd = A tau - (C qd + G) - K (q + h qd) - D qd
+        (B + F + h D + h^2 K) qdd = A tau + ext - (C qd + G) - K (q + h qd) - D qd
 
     (``F`` the chart's diagonal inertia floor ``P[4n:]``); ``h = 0`` is the forward dynamics,
     ``h > 0`` makes ``qd+ = qd + h qdd``, ``q+ = q + h qd+`` the backward-Euler step in the
@@ -155,8 +155,9 @@ def e_forward(chart, q, dq, tau, f, J1, W, P, h, out):
         M[a, a] += P[o_f + a]
     _add_stiffness(chart, P, M, h * h)
     qdd = out[:m].reshape((m, 1))
+    _check(ext, m, 3)
     for a in range(m):
-        qdd[a, 0] = rhs[a] - hb[a]
+        qdd[a, 0] = rhs[a] - hb[a] + ext[a]
     if h != 0.0:  # - h K qd
         k = stiffness_diagonal(chart, P, m)
         for a in range(m):
@@ -172,14 +173,15 @@ def e_id_derivatives(chart, q, dq, ddq, W, f, Rq1, Rv1, MT1):
                           Rv1.reshape((nv, nv)), MT1.reshape((nv, nv)))
 
 
-@entry(_sig(_I, _V, _V, _V, _V, _V, _V, _V, _V, _V, _V, _F))
-def e_forward_derivatives(chart, q, dq, qdd, tau, W, f, Rq1, Rv1, MT1, P, h):
-    """``[d qdd/dq | d qdd/dqd | d qdd/dtau]`` (2n, 6n) of :func:`e_forward` after
+@entry(_sig(_I, _V, _V, _V, _V, _V, _V, _V, _V, _V, _V, _F, _V))
+def e_forward_derivatives(chart, q, dq, qdd, tau, W, f, Rq1, Rv1, MT1, P, h, dext):
+    """``[d qdd/dq | d qdd/dqd | d qdd/dtau]`` (m, 3m) of :func:`e_forward` after
     ``computeRNEADerivatives`` at ``(xi, v, a(qdd))``. With the residual
-    ``R = ID(q, qd, qdd) + F qdd + K (q + h qd + h^2 qdd) + D(q) (qd + h qdd) - A(q) tau``
-    and ``M = dR/dqdd = B + F + h D + h^2 K``:
+    ``R = ID(q, qd, qdd) + F qdd + K (q + h qd + h^2 qdd) + D(q) (qd + h qdd) - A(q) tau - Q``
+    (``Q`` the external wrenches' generalised force, ``dext`` = ``dQ/dq`` (m, m) row-major, or
+    empty without wrenches) and ``M = dR/dqdd = B + F + h D + h^2 K``:
 
-        d qdd/dq   = -M^-1 (dID/dq + K + d(D w)/dq - d(A tau)/dq),   w = qd + h qdd
+        d qdd/dq   = -M^-1 (dID/dq + K + d(D w)/dq - d(A tau)/dq - dQ/dq),   w = qd + h qdd
         d qdd/dqd  = -M^-1 (dID/dqd + D + h K)
         d qdd/dtau =  M^-1 A
 
@@ -205,6 +207,10 @@ def e_forward_derivatives(chart, q, dq, qdd, tau, W, f, Rq1, Rv1, MT1, P, h):
             out[a, 2 * m + b] = A[a, b]
             M[a, b] += h * Dm[a, b]
         M[a, a] += P[o_f + a]
+    if dext.size:
+        for a in range(m):
+            for b in range(m):
+                out[a, b] += dext[a * m + b]
     _add_stiffness(chart, P, out[:, :m], -1.0)
     _add_stiffness(chart, P, out[:, m: 2 * m], -h)
     _add_stiffness(chart, P, M, h * h)
