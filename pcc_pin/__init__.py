@@ -18,16 +18,17 @@ if TYPE_CHECKING:
     from .control.closed_loop import run_closed_loop
     from .control.controller import PccController
     from .identification import identify_from_steps
+    from .model.hybrid import HybridArm
     from .sim import DiscretizedArm, PCCPlant
     from .viewer import ArmViewer
 
-__all__ = ["PRESETS", "ArmViewer", "DiscretizedArm", "PCCPlant", "PccController", "PccPinError",
-           "SoftArm", "identify_from_steps", "load_arm", "run_closed_loop"]
+__all__ = ["PRESETS", "ArmViewer", "DiscretizedArm", "HybridArm", "PCCPlant", "PccController",
+           "PccPinError", "SoftArm", "identify_from_steps", "load_arm", "run_closed_loop"]
 __version__ = "0.1.0"
 
 _LAZY = {"PCCPlant": ".sim", "DiscretizedArm": ".sim", "PccController": ".control.controller",
          "run_closed_loop": ".control.closed_loop", "identify_from_steps": ".identification",
-         "ArmViewer": ".viewer"}
+         "ArmViewer": ".viewer", "HybridArm": ".model.hybrid"}
 
 
 def __getattr__(name: str) -> Any:

@@ -73,6 +73,12 @@ class Layout:
         q = self._check(q, name)  # type: ignore[arg-type]
         return q if not self.extensible else q[..., self.bend_index]
 
+    def pairs(self, q: object, name: str = "q") -> np.ndarray:
+        """The bending pairs of ``q`` as ``(..., n, 2)`` (e.g. ``norm(..., axis=-1)`` of a
+        curvature vector is each segment's bend [rad])."""
+        b = self.bending(q, name)
+        return b.reshape(b.shape[:-1] + (self.n_segments, 2))
+
     def elongation(self, q: object, name: str = "q") -> np.ndarray:
         """The elongations ``delta_L_i`` [m] of ``q`` (..., n) (zeros when inextensible)."""
         q = self._check(q, name)  # type: ignore[arg-type]

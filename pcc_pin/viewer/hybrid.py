@@ -7,19 +7,16 @@ at ``W_S0 = oMf[flange](q_rigid) @ mount`` (``mount`` is a fixed 4x4 offset, def
 ``placement = W_S0 @ inv(arm.base)`` (see :attr:`ArmViewer.placement`); targets and logs given
 to the soft viewer stay in the arm's own world frame.
 
-Rigid robots come from example-robot-data's URDFs and meshes (installed with the package, no
-network): through ``example_robot_data.load`` when that Python module exists, else built with
-pinocchio from the shared data directory.
+Rigid robots come from example-robot-data's URDFs and meshes
+(:func:`pcc_pin.model.robots.load_rigid_robot`). :meth:`HybridViewer.of` draws a
+:class:`~pcc_pin.model.hybrid.HybridArm` built from one of them.
 """
 
 from __future__ import annotations
 
 import contextlib
 import io
-import os
-import sys
 from collections.abc import Sequence
-from dataclasses import dataclass
 from pathlib import Path
 
 import meshcat
@@ -27,62 +24,13 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import InputError
+from ..model.robots import RIGID_ROBOTS, RigidSpec, load_rigid_robot, robot_data_share
 from ..validation import as_transform, as_vector
 from . import scene
 from .arm_viewer import ArmViewer
 from .logs import ArmLike
 
-
-@dataclass(frozen=True)
-class RigidSpec:
-    """Where a rigid robot's URDF lives (relative to ``example-robot-data/robots``), its default
-    flange frame and a default pose (flange pointing down, so a soft arm hangs below it)."""
-
-    urdf: str
-    flange: str
-    q_default: tuple[float, ...]
-
-
-RIGID_ROBOTS: dict[str, RigidSpec] = {
-    "ur5": RigidSpec(
-        "ur_description/urdf/ur5_robot.urdf", "tool0", (0.0, -1.57, 1.57, -1.57, -1.57, 0.0)
-    ),
-    "panda": RigidSpec(
-        "panda_description/urdf/panda.urdf",
-        "panda_hand_tcp",
-        (0.0, -0.785398, 0.0, -2.356194, 0.0, 1.570796, 0.785398, 0.04, 0.04),
-    ),
-}
-
-
-def robot_data_share() -> Path:
-    """The ``share`` directory holding ``example-robot-data/robots`` (cmeel wheel or ROS)."""
-    candidates = [Path(p) / "cmeel.prefix" / "share" for p in sys.path if p]
-    candidates.append(Path(sys.prefix) / "share")
-    for env in ("AMENT_PREFIX_PATH", "ROS_PACKAGE_PATH", "CMAKE_PREFIX_PATH"):
-        candidates += [Path(p) / "share" for p in os.environ.get(env, "").split(os.pathsep) if p]
-    for c in candidates:
-        if (c / "example-robot-data" / "robots").is_dir():
-            return c
-    raise InputError(
-        "the UR5 and Panda come from example-robot-data, which is not installed: "
-        "pip install 'pcc-pin[robots]' (or example-robot-data)"
-    )
-
-
-def load_rigid_robot(robot_name: str) -> pin.RobotWrapper:
-    """The rigid robot ``robot_name`` (``"ur5"`` or ``"panda"``) with its visual meshes."""
-    if robot_name not in RIGID_ROBOTS:
-        raise InputError(f"robot_name must be one of {sorted(RIGID_ROBOTS)}, got {robot_name!r}")
-    try:
-        import example_robot_data  # type: ignore[import-not-found]
-
-        return example_robot_data.load(robot_name)
-    except ImportError:
-        pass  # example-robot-data >= 6 ships the data only
-    share = robot_data_share()
-    urdf = share / "example-robot-data" / "robots" / RIGID_ROBOTS[robot_name].urdf
-    return pin.RobotWrapper.BuildFromURDF(str(urdf), package_dirs=[str(share)])
+__all__ = ["RIGID_ROBOTS", "HybridViewer", "RigidSpec", "load_rigid_robot", "robot_data_share"]
 
 
 class HybridViewer:

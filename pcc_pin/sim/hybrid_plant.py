@@ -1,0 +1,129 @@
+"""A rigid robot carrying a soft arm as a plant: :class:`HybridPlant`, the coupled dynamics of
+:class:`~pcc_pin.model.hybrid.HybridArm` stepped as :class:`~pcc_pin.sim.PCCPlant` steps the arm.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.linalg
+
+from ..errors import DivergenceError, NonFiniteError, ParameterError
+from ..model.hybrid import HybridArm
+from ..validation import as_vector
+from .pcc_plant import MAX_HALVINGS, MAX_STEP, STEP_TOLERANCE
+
+#: ``gamma`` of the two-stage Rosenbrock method (ROS2), as ``PCCPlant``'s.
+GAMMA = 1.0 - 1.0 / math.sqrt(2.0)
+
+
+class HybridPlant:
+    """``B qdd + C qd + G = [tau_r; A tau_a - K q_s - D qd_s]`` of a :class:`HybridArm`, one
+    two-stage Rosenbrock step (ROS2, as ``PCCPlant``) per ``max_step``.
+
+    With ``y = (q, v)``, ``y' = f(y) = (v, a(q, v))`` and the exact Jacobian
+    ``[[0, I], [a_q, a_v]]`` (``HybridArm.forward_dynamics_derivatives``), a stage
+    ``(I - g h J) k = r`` reduces to ``S k_v = r_v + g h a_q r_q``, ``k_q = r_q + g h k_v``
+    with ``S = I - g h a_v - g^2 h^2 a_q`` (one LU for both stages); ``y+ = y + h (3/2 k1 +
+    1/2 k2)``, ``k2`` from ``r = f(y + h k1) - 2 k1``. A step whose local error estimate (the
+    embedded first-order solution's distance) exceeds
+    :data:`~pcc_pin.sim.pcc_plant.STEP_TOLERANCE` is halved. The soft coordinates are
+    ``theta_xy`` (with ``delta_L`` if extensible) whatever the hybrid's.
+
+    Args:
+        hybrid: the model.
+        max_step: largest step [s].
+
+    Attributes:
+        q, v: the state ``[q_rigid, q_soft]``, ``[qd_rigid, qd_soft]``.
+        tau: the inputs held, ``[tau_rigid (joint torques [N m]), tau_a]``.
+    """
+
+    def __init__(self, hybrid: HybridArm, max_step: float = MAX_STEP) -> None:
+        if not 0 < max_step < math.inf:
+            raise ParameterError(f"max_step must be a finite number > 0 [s], got {max_step}")
+        self.hybrid = hybrid.with_coordinates("theta_xy")
+        self.n_segments = hybrid.arm.n_segments
+        self.max_step = float(max_step)
+        self.time, self.steps = 0.0, 0
+        self.reset()
+
+    def reset(self, q_rigid: object = None) -> None:
+        """Rigid joints at ``q_rigid`` (default: the hybrid's default pose or zeros), the arm
+        straight, all at rest, no input held, ``time = 0``."""
+        self.q = self.hybrid.configuration(q_rigid)
+        self.v = np.zeros(self.hybrid.nq)
+        self.tau = np.zeros(self.hybrid.nq)
+        self.time, self.steps = 0.0, 0
+
+    def set_state(self, q: object, v: object) -> None:
+        """The state, ``[q_rigid, q_soft (theta_xy)]`` and its rates."""
+        self.q = as_vector(q, self.hybrid.nq, "q").copy()
+        self.v = as_vector(v, self.hybrid.nq, "v").copy()
+
+    def frames(self) -> list[np.ndarray]:
+        """World 4x4 of ``S_0 .. S_n`` (``S_0`` on the flange)."""
+        return self.hybrid.frames(self.q)
+
+    def apply(self, tau: object) -> None:
+        """Hold ``[tau_rigid, tau_a]`` (nq,)."""
+        self.tau = as_vector(tau, self.hybrid.nq, "tau ([tau_rigid, tau_a])").copy()
+
+    def energy(self) -> float:
+        """Kinetic + gravity + elastic energy [J]."""
+        h = self.hybrid
+        return h.kinetic_energy(self.q, self.v) + h.potential_energy(self.q)
+
+    def step(self, dt: float) -> None:
+        """Advance by ``dt`` [s] in ``ceil(dt / max_step)`` equal steps (each halved while its
+        error estimate exceeds the tolerance).
+
+        Raises:
+            DivergenceError: the state became non-finite or a segment bent past 2 pi.
+        """
+        if not 0 < dt < math.inf:
+            raise ParameterError(f"dt must be a finite number > 0 [s], got {dt}")
+        n = max(1, math.ceil(dt / self.max_step - 1e-9))
+        h = dt / n
+        for _ in range(n):
+            self.q, self.v = self._advance(self.q, self.v, h, 0)
+            self.time += h
+
+    def _stage(self, lu: tuple, r_q: np.ndarray, r_v: np.ndarray, aq: np.ndarray, gh: float
+               ) -> tuple[np.ndarray, np.ndarray]:
+        k_v = scipy.linalg.lu_solve(lu, r_v + gh * (aq @ r_q))
+        return r_q + gh * k_v, k_v
+
+    def _try(self, q: np.ndarray, v: np.ndarray, h: float) -> tuple:
+        hy = self.hybrid
+        a0, aq, av, _ = hy.forward_dynamics_and_derivatives(q, v, self.tau)
+        gh = GAMMA * h
+        S = np.eye(hy.nq) - gh * av - gh * gh * aq
+        lu = scipy.linalg.lu_factor(S)
+        k1q, k1v = self._stage(lu, v, a0, aq, gh)
+        q1, v1 = q + h * k1q, v + h * k1v
+        a1 = hy.forward_dynamics(q1, v1, self.tau)
+        k2q, k2v = self._stage(lu, v1 - 2.0 * k1q, a1 - 2.0 * k1v, aq, gh)
+        qn, vn = q + h * (1.5 * k1q + 0.5 * k2q), v + h * (1.5 * k1v + 0.5 * k2v)
+        err = float(np.abs(0.5 * h * (k1q + k2q)).max())
+        return qn, vn, err if np.isfinite(qn).all() and np.isfinite(vn).all() else math.inf
+
+    def _advance(self, q: np.ndarray, v: np.ndarray, h: float, depth: int
+                 ) -> tuple[np.ndarray, np.ndarray]:
+        try:
+            q1, v1, err = self._try(q, v, h)
+        except (NonFiniteError, np.linalg.LinAlgError, ValueError):
+            q1, v1, err = q, v, math.inf
+        soft = q1[self.hybrid.soft_rows]
+        if np.isfinite(soft).all() and \
+                np.linalg.norm(self.hybrid.arm.layout.pairs(soft), axis=-1).max() >= 2 * math.pi:
+            raise DivergenceError(f"HybridPlant: a segment bent past 2 pi at t = "
+                                  f"{self.time:.4f} s: the moments held are too large")
+        if err <= STEP_TOLERANCE or (depth >= MAX_HALVINGS and err < math.inf):
+            self.steps += 1
+            return q1, v1
+        if depth >= MAX_HALVINGS:
+            raise DivergenceError(f"HybridPlant diverged at t = {self.time:.4f} s")
+        q1, v1 = self._advance(q, v, 0.5 * h, depth + 1)
+        return self._advance(q1, v1, 0.5 * h, depth + 1)
