@@ -406,6 +406,27 @@ def test_soft_arm_mounted_on_ur5_follows_the_flange(vis):
         HybridViewer(arm, "kuka", vis=vis)
 
 
+def test_a_hybrid_arm_on_the_panda_is_drawn_with_its_elongated_segments(vis):
+    """HybridViewer.of(HybridArm): the tube starts on the flange and each segment's last ring
+    surrounds S_i of the hybrid's frames, the segments elongated by delta_L."""
+    from pcc_pin import HybridArm, SoftArm
+
+    arm = SoftArm(3, 0.11, 0.15, 0.6, 0.03, coordinates="theta_xy", extensible=True,
+                  axial_stiffness=30.0)
+    hy = HybridArm.from_robot("panda", arm)
+    hv = HybridViewer.of(hy, vis=vis, root="t_panda")
+    q = hy.configuration(q_soft=[0.5, 0.2, 0.03, -0.4, 0.3, 0.05, 0.2, 0.6, -0.02])
+    q[:7] += 0.2
+    hv.show(q)
+    F = hy.frames(q)
+    np.testing.assert_allclose(hv.soft_base_world(), F[0], atol=1e-12)
+    for i in range(3):
+        end = hv.soft.tube_vertices(i)[-hv.soft.n_sides:]
+        np.testing.assert_allclose(end.mean(axis=0), F[i + 1][:3, 3], atol=1e-9)
+    with pytest.raises(InputError, match="from_robot"):
+        HybridViewer.of(HybridArm(hy.rigid_model, arm, hy.flange), vis=vis)
+
+
 def test_quaternions_match_meshcat():
     from meshcat.animation import js_quaternion
 

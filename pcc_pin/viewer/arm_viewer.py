@@ -196,14 +196,15 @@ class ArmViewer:
     def segment_stations(self, q: np.ndarray, fractions: np.ndarray) -> list[np.ndarray]:
         """Per segment, the frames (N, 4, 4) at arc ``fractions`` in the arm's world frame."""
         frames = self.arm.frames(q)
-        c = np.asarray(self.arm.chart.to_curvature(np.asarray(q, dtype=float))).tolist()
+        q = np.asarray(q, dtype=float)
+        layout = getattr(self.arm, "layout", None)  # extensible arms: bending pairs, lengths
+        bend = q if layout is None else layout.bending(q)
+        lengths = (self.arm.lengths if layout is None else self.arm.segment_lengths(q))
+        c = np.asarray(self.arm.chart.to_curvature(bend)).reshape(-1, 2).tolist()
         return [
-            np.einsum(
-                "ij,njk->nik",
-                frames[i],
-                arc_frames(c[2 * i], c[2 * i + 1], float(self.arm.lengths[i]), fractions),
-            )
-            for i in range(len(c) // 2)
+            np.einsum("ij,njk->nik", frames[i],
+                      arc_frames(cx, cy, float(lengths[i]), fractions))
+            for i, (cx, cy) in enumerate(c)
         ]
 
     def triad_scale(self) -> float:

@@ -38,8 +38,10 @@ class HybridViewer:
 
     Args:
         arm: the soft arm.
-        robot_name: ``"ur5"`` or ``"panda"``.
-        q_rigid: the rigid robot's configuration (default: flange pointing down).
+        robot_name: ``"ur5"`` or ``"panda"``, or a ``pin.RobotWrapper`` with visual models
+            (e.g. ``HybridArm.from_robot``'s ``robot``; then ``flange_frame`` is required).
+        q_rigid: the rigid robot's configuration (default: flange pointing down, or the
+            wrapper's ``q0``).
         flange_frame: name of the rigid model's frame ``S_0`` is attached to (default per robot).
         mount: fixed 4x4 offset from the flange frame to ``S_0``.
         vis, open: as for :class:`ArmViewer`; other keyword arguments go to :class:`ArmViewer`.
@@ -48,7 +50,7 @@ class HybridViewer:
     def __init__(
         self,
         arm: ArmLike,
-        robot_name: str = "ur5",
+        robot_name: str | pin.RobotWrapper = "ur5",
         q_rigid: Sequence[float] | None = None,
         flange_frame: str | None = None,
         mount: np.ndarray | None = None,
@@ -59,11 +61,18 @@ class HybridViewer:
     ) -> None:
         from pinocchio.visualize import MeshcatVisualizer
 
-        self.robot = load_rigid_robot(robot_name)
-        spec = RIGID_ROBOTS[robot_name]
-        self.flange_frame = spec.flange if flange_frame is None else flange_frame
-        if not self.robot.model.existFrame(self.flange_frame):
-            raise InputError(f"flange_frame {self.flange_frame!r} is not a frame of {robot_name}")
+        if isinstance(robot_name, str):
+            self.robot = load_rigid_robot(robot_name)
+            spec = RIGID_ROBOTS[robot_name]
+            default_flange, q_default = spec.flange, spec.q_default
+        else:
+            self.robot, default_flange = robot_name, flange_frame
+            q_default = getattr(robot_name, "q0", np.zeros(robot_name.model.nq))
+            robot_name = robot_name.model.name
+        self.flange_frame = default_flange if flange_frame is None else flange_frame
+        if self.flange_frame is None or not self.robot.model.existFrame(self.flange_frame):
+            raise InputError(f"flange_frame {self.flange_frame!r} is not a frame of "
+                             f"{robot_name}")
         self._flange_id = self.robot.model.getFrameId(self.flange_frame)
         self.mount = np.eye(4) if mount is None else as_transform(mount, "mount")
         self._owns_vis = vis is None
@@ -76,10 +85,31 @@ class HybridViewer:
         self.rigid_viz.loadViewerModel(rootNodeName="rigid")
         self.soft = ArmViewer(arm, vis=self.vis, **arm_viewer_options)  # type: ignore[arg-type]
         scene.draw_grid(self.vis, 1.0)  # a rigid arm's reach, rather than the soft arm's
-        self.q_rigid = np.array(spec.q_default if q_rigid is None else q_rigid, dtype=float)
+        self.q_rigid = np.array(q_default if q_rigid is None else q_rigid, dtype=float)
         self.set_rigid(self.q_rigid)
         if open:
             self.vis.open()
+
+    @classmethod
+    def of(cls, hybrid: object, *, vis: meshcat.Visualizer | None = None, open: bool = False,
+           **arm_viewer_options: object) -> HybridViewer:
+        """A viewer of a :class:`~pcc_pin.model.hybrid.HybridArm` built with
+        ``HybridArm.from_robot`` (whose robot wrapper has the meshes); :meth:`show` draws its
+        ``q = [q_rigid, q_soft]``."""
+        robot = getattr(hybrid, "robot", None)
+        if robot is None:
+            raise InputError("HybridViewer.of needs a HybridArm built with "
+                             "HybridArm.from_robot (its robot wrapper carries the meshes)")
+        out = cls(hybrid.arm, robot, None, hybrid.flange, hybrid.mount,  # type: ignore[attr-defined]
+                  vis=vis, open=open, **arm_viewer_options)
+        out.hybrid = hybrid
+        return out
+
+    def show(self, q: object) -> None:
+        """Draw a :class:`HybridArm` configuration ``[q_rigid, q_soft]`` (see :meth:`of`)."""
+        q_rigid, q_soft = self.hybrid.split(q)  # type: ignore[attr-defined]
+        self.set_rigid(q_rigid)
+        self.soft.display(q_soft)
 
     @property
     def url(self) -> str:
