@@ -48,3 +48,8 @@ class SignalStop(SafetyStop):
     def __init__(self, message: str, signum: int) -> None:
         super().__init__(message)
         self.signum = int(signum)
+
+
+class UnstableGainsError(InputError):
+    """Controller gains that make the sampled closed loop unstable at its control rate; the
+    message names the stable bound at that rate (:func:`pcc_pin.control.check_gains`)."""

@@ -153,6 +153,10 @@ def test_a_passive_hybrid_conserves_energy(panda):
         worst = max(worst, abs(plant.energy() - e0))
         kinetic = max(kinetic, plant.hybrid.kinetic_energy(plant.q, plant.v))
     assert kinetic > 1.0 and plant.time == pytest.approx(0.1)
+    from pcc_pin.model.kernels import ROS2_GAMMA
+    from pcc_pin.sim.pcc_plant import ROS2_GAMMA as plant_gamma
+
+    assert plant_gamma == ROS2_GAMMA
     assert worst < 1e-5 * kinetic, (worst, kinetic)
 
 

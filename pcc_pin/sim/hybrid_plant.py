@@ -12,10 +12,7 @@ import scipy.linalg
 from ..errors import DivergenceError, NonFiniteError, ParameterError
 from ..model.hybrid import HybridArm
 from ..validation import as_vector
-from .pcc_plant import MAX_HALVINGS, MAX_STEP, STEP_TOLERANCE
-
-#: ``gamma`` of the two-stage Rosenbrock method (ROS2), as ``PCCPlant``'s.
-GAMMA = 1.0 - 1.0 / math.sqrt(2.0)
+from .pcc_plant import MAX_HALVINGS, MAX_STEP, ROS2_GAMMA, STEP_TOLERANCE
 
 
 class HybridPlant:
@@ -98,7 +95,7 @@ class HybridPlant:
     def _try(self, q: np.ndarray, v: np.ndarray, h: float) -> tuple:
         hy = self.hybrid
         a0, aq, av, _ = hy.forward_dynamics_and_derivatives(q, v, self.tau)
-        gh = GAMMA * h
+        gh = ROS2_GAMMA * h
         S = np.eye(hy.nq) - gh * av - gh * gh * aq
         lu = scipy.linalg.lu_factor(S)
         k1q, k1v = self._stage(lu, v, a0, aq, gh)

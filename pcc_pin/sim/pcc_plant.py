@@ -24,6 +24,10 @@ STEP_TOLERANCE = 1e-5
 #: Most halvings of one step (1 ms / 2^12 = 0.24 us).
 MAX_HALVINGS = 12
 
+#: ``gamma`` of the two-stage Rosenbrock method, the smaller root of ``g^2 - 2 g + 1/2``
+#: (``kernels.ROS2_GAMMA``, here without loading the kernels).
+ROS2_GAMMA = 1.0 - 1.0 / math.sqrt(2.0)
+
 
 class PCCPlant:
     """``B qdd + C qd + G + K q + D qd = A tau_a`` (16), one linearly implicit step a period.

@@ -137,3 +137,12 @@ class ThetaXYChart(Chart):
                        ) -> np.ndarray | tuple[np.ndarray, ...]:
         """The identity (copies); ``previous`` is not needed."""
         return self.to_curvature(c, dc, ddc)
+
+    def curvature_gains(self, kp: np.ndarray, kd: np.ndarray, stiffness: np.ndarray,
+                        c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The gains themselves: ``diag(kp_x, kp_y)``, ``diag(kd_x, kd_y)`` per segment."""
+        n = len(c) // 2
+        Kp, Kd = np.zeros((n, 2, 2)), np.zeros((n, 2, 2))
+        Kp[:, 0, 0], Kp[:, 1, 1] = kp[0::2], kp[1::2]
+        Kd[:, 0, 0], Kd[:, 1, 1] = kd[0::2], kd[1::2]
+        return Kp, Kd
