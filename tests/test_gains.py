@@ -87,9 +87,9 @@ def test_matrix_exponential_against_scipy() -> None:
     M[nq:2 * nq, :nq] = -Li @ (lin.K + lin.dG - lin.dA) @ Li.T
     M[nq:2 * nq, nq:2 * nq] = -Li @ lin.D @ Li.T
     M[nq:2 * nq, 2 * nq:] = Li
-    for T in (1e-4, 1e-3, 1e-2):
+    for T in (1e-4, 1e-3, 1e-2):  # ||M T||_1 up to 8e4: 17 squarings, ~1e-10 apart at 1e-2
         want = scipy.linalg.expm(M * T)
-        assert np.abs(expm(M * T) - want).max() < 1e-10 * np.abs(want).max()
+        assert np.abs(expm(M * T) - want).max() < 3e-10 * np.abs(want).max()
 
 
 @pytest.mark.parametrize("base", ["hanging", "upright"])

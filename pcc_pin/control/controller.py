@@ -21,6 +21,10 @@ is needed). Here nothing is singular at straight: ``A(c)`` is regular below ``th
 
 Gains are designed for the control rate (:func:`~pcc_pin.control.gains.default_gains`) and
 checked at it (:func:`~pcc_pin.control.gains.check_gains`): unstable gains are refused.
+
+Extensible segments (``SoftArm(..., extensible=True)``): ``c`` holds ``delta_L`` after each
+curvature vector (the ``theta_xy`` coordinates), their gains are axial [N/m], [N s/m] and the
+third entry of each ``tau_a,i`` is the axial force [N] (its row of ``A`` is 1).
 """
 
 from __future__ import annotations
@@ -98,7 +102,7 @@ class PccController:
 
     def torque(self, q: np.ndarray, dq: np.ndarray, q_des: np.ndarray, dq_des: np.ndarray,
                ddq_des: np.ndarray) -> np.ndarray:
-        """Segment moments ``tau_a`` (2n,) [N m], x/y in ``S_{i-1}``, from the measured and the
+        """Segment moments ``tau_a`` (nq,) [N m], x/y in ``S_{i-1}``, from the measured and the
         desired state in the arm's coordinates (any name of a shape: the law sees curvatures).
         """
         chart = self.arm.chart
@@ -110,7 +114,7 @@ class PccController:
 
     def torque_curvature(self, c: np.ndarray, dc: np.ndarray, c_des: np.ndarray,
                          dc_des: np.ndarray, ddc_des: np.ndarray) -> np.ndarray:
-        """``tau_a`` (2n,) [N m] from measured curvature vectors and rates ``c, dc`` and desired
+        """``tau_a`` (nq,) [N m] from measured curvature vectors and rates ``c, dc`` and desired
         ``c_des, dc_des, ddc_des`` [rad, rad/s, rad/s^2] (what the estimator and the IK hold)."""
         u = self.generalized_force(c, dc, c_des, dc_des, ddc_des)
         return self.solve_actuation(c, u)
@@ -118,21 +122,24 @@ class PccController:
     def generalized_force(self, c: np.ndarray, dc: np.ndarray, c_des: np.ndarray,
                           dc_des: np.ndarray, ddc_des: np.ndarray) -> np.ndarray:
         """The bracket of (17) in the curvature vector: what ``A(c) tau_a`` should be [N m]."""
-        n = self.arm.n_segments
+        n, d = self.arm.n_segments, self.arm.layout.per_segment
         u = self._xy.feedforward(c, dc, dc_des, ddc_des) + self._K @ c_des + self._D @ dc_des
         Kp, Kd = self.arm.chart.curvature_gains(self.kp, self.kd, self._k, c)
-        e = (np.asarray(c_des) - c).reshape(n, 2, 1)
-        de = (np.asarray(dc_des) - dc).reshape(n, 2, 1)
-        return u + (Kp @ e + Kd @ de).reshape(2 * n)
+        e = (np.asarray(c_des) - c).reshape(n, d, 1)
+        de = (np.asarray(dc_des) - dc).reshape(n, d, 1)
+        return u + (Kp @ e + Kd @ de).reshape(d * n)
 
     def solve_actuation(self, c: np.ndarray, u: np.ndarray) -> np.ndarray:
         """``tau_a`` with ``A(c) tau_a = u`` per segment, the 2x2 inverses with the
-        regularised ``1/det`` (``eps``; ``det A_i = sin(theta)/theta``, 1 when straight)."""
-        out = np.empty(len(u))
+        regularised ``1/det`` (``eps``; ``det A_i = sin(theta)/theta``, 1 when straight); an
+        axial row is the identity."""
+        out = np.array(u, dtype=float)
         e2 = self.eps * self.eps
+        lay = self.arm.layout
         for i, ((a11, a12), (a21, a22)) in enumerate(self._xy.actuation_blocks(c).tolist()):
             d = a11 * a22 - a12 * a21
             inv = d / (d * d + e2 * math.exp(-d * d / e2)) if e2 else 1.0 / d
-            x, y = u[2 * i], u[2 * i + 1]
-            out[2 * i], out[2 * i + 1] = (a22 * x - a12 * y) * inv, (a11 * y - a21 * x) * inv
+            s = lay.segment(i)
+            x, y = out[s][0], out[s][1]
+            out[s.start], out[s.start + 1] = (a22 * x - a12 * y) * inv, (a11 * y - a21 * x) * inv
         return out

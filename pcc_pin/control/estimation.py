@@ -10,7 +10,9 @@ segment has no twist, so this equals ``log3(R)`` there, while on a body that twi
 a rod) it stays unbiased where ``log3`` mixes the twist into the bend. The twist ``psi``
 (from the quaternion of ``R``, ``2 atan2(q_z, q_w)``) is reported. Then
 ``phi = atan2(theta_y, theta_x)`` (eq. 20 as printed uses arcsin and arctan, which lose range
-and quadrant). The translation is not used.
+and quadrant). The translation is not used, except by extensible segments (``lengths``
+given): an arc of length ``L`` bent by ``theta`` has the chord ``|t| = L sinc(theta/2)``, so
+``delta_L = |t| / sinc(theta/2) - L_i`` (exact for PCC, ``theta < 2 pi``).
 """
 
 from __future__ import annotations
@@ -22,7 +24,9 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import NonFiniteError, ShapeError
-from ..model.charts import Coordinates, get_chart
+from ..model.charts import Coordinates, chart_for
+from ..model.kinematics import sinc
+from ..model.layout import Layout
 
 
 def _check_frames(frames: Sequence[np.ndarray], n_segments: int | None) -> np.ndarray:
@@ -53,10 +57,14 @@ def twist_from_frames(frames: Sequence[np.ndarray], n_segments: int | None = Non
     return _swing_twist(_check_frames(frames, n_segments))[1]
 
 
-def _swing_twist(F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Curvature vectors (2n,) and twists (n,) of frames already checked, ``(n+1, 4, 4)``."""
+def _swing_twist(F: np.ndarray, lengths: np.ndarray | None = None
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """Curvature vectors (2n,; with ``lengths``, ``theta_xy`` coordinates with ``delta_L``,
+    3n) and twists (n,) of frames already checked, ``(n+1, 4, 4)``."""
     n = F.shape[0] - 1
+    layout = Layout(n, lengths is not None)
     c, psi = np.empty(2 * n), np.empty(n)
+    elong = np.zeros(n)
     for i in range(n):
         R = F[i, :3, :3].T @ F[i + 1, :3, :3]
         dx, dy, dz = R[0, 2], R[1, 2], R[2, 2]
@@ -66,20 +74,27 @@ def _swing_twist(F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         c[2 * i], c[2 * i + 1] = f * dx, f * dy
         qx, qy, qz, qw = pin.Quaternion(R).coeffs()
         psi[i] = 2.0 * math.atan2(qz, qw)
+        if lengths is not None:  # the chord of the arc: L sinc(theta / 2)
+            chord = math.dist(F[i, :3, 3], F[i + 1, :3, 3])
+            elong[i] = chord / sinc(0.5 * theta) - lengths[i]
     psi = (psi + math.pi) % (2 * math.pi) - math.pi
-    return c, psi
+    return layout.join(c, elong), psi
 
 
 def estimate_configuration(frames: Sequence[np.ndarray], coordinates: Coordinates = "phi_theta",
-                           previous: np.ndarray | None = None) -> np.ndarray:
-    """``q`` (2n,) from the ``n+1`` world frames ``S_0..S_n``.
+                           previous: np.ndarray | None = None,
+                           lengths: Sequence[float] | None = None) -> np.ndarray:
+    """``q`` (2n,) from the ``n+1`` world frames ``S_0..S_n``; with the rest ``lengths`` [m]
+    of extensible segments, ``q`` (3n,) with each ``delta_L_i`` from the chord.
 
     Where the chart has several names for a shape (``phi_theta``), the one nearest
     ``previous`` is returned (no jumps of pi or 2 pi in phi as theta passes 0); without it,
     theta is in [0, pi) and phi in (-pi, pi].
     """
-    return get_chart(coordinates).from_curvature(curvature_from_frames(frames),
-                                                 previous=previous)
+    F = _check_frames(frames, None if lengths is None else len(lengths))
+    L = None if lengths is None else np.asarray(lengths, dtype=float)
+    chart = chart_for(coordinates, F.shape[0] - 1, L is not None)
+    return chart.from_curvature(_swing_twist(F, L)[0], previous=previous)
 
 
 class ConfigurationEstimator:
@@ -93,33 +108,49 @@ class ConfigurationEstimator:
     knob. The curvature vectors and their rates are handed to the chart
     (``chart.from_curvature``): in ``phi_theta`` under the name nearest the last estimate, with
     regularised phi rates (differencing phi itself would spike each time the estimate renames
-    the shape near straight).
+    the shape near straight). With ``lengths`` (the rest lengths [m] of extensible segments)
+    each segment's elongation ``delta_L_i`` is estimated too, from the chord (module
+    docstring), and differenced like the curvature.
 
     Attributes (after :meth:`update`):
         q, dq: the estimate in the chart's coordinates.
-        c, dc: the curvature vectors [rad] and their rates [rad/s] (what the controller takes).
+        c, dc: the ``theta_xy`` coordinates (curvature vectors [rad], and ``delta_L`` [m] per
+            segment when extensible) and their rates (what the controller takes).
         twist: each segment's twist about its own axis [rad], removed before reading ``c``.
         tip, tip_velocity: ``S_n``'s origin [m] and its velocity [m/s].
     """
 
     def __init__(self, n_segments: int, coordinates: Coordinates = "phi_theta",
-                 cutoff_hz: float | None = None) -> None:
+                 cutoff_hz: float | None = None, *,
+                 lengths: Sequence[float] | None = None) -> None:
         self.n_segments = n_segments
-        self.chart = get_chart(coordinates)
+        self.lengths = None if lengths is None else np.array(lengths, dtype=float)
+        if self.lengths is not None and self.lengths.shape != (n_segments,):
+            raise ShapeError(f"lengths must hold the {n_segments} rest lengths [m], got "
+                             f"{self.lengths.tolist()}")
+        self.layout = Layout(n_segments, self.lengths is not None)
+        self.chart = chart_for(coordinates, n_segments, self.layout.extensible)
         self.coordinates = self.chart.name
         self.cutoff_hz = cutoff_hz
         self.reset()
 
+    @classmethod
+    def for_arm(cls, arm: object, cutoff_hz: float | None = None) -> ConfigurationEstimator:
+        """The estimator of ``arm``'s coordinates (with its rest lengths if extensible)."""
+        return cls(arm.n_segments, arm.coordinates, cutoff_hz,  # type: ignore[attr-defined]
+                   lengths=arm.lengths if arm.extensible else None)  # type: ignore[attr-defined]
+
     def reset(self) -> None:
+        nq = self.layout.nq
         self.q: np.ndarray | None = None
-        self.dq = np.zeros(2 * self.n_segments)
-        self.c = np.zeros(2 * self.n_segments)  # curvature vectors [rad], as last seen
-        self.dc = np.zeros(2 * self.n_segments)  # and their rates [rad/s]
+        self.dq = np.zeros(nq)
+        self.c = np.zeros(nq)  # theta_xy coordinates (curvature vectors [rad]), as last seen
+        self.dc = np.zeros(nq)  # and their rates [rad/s]
         self.twist = np.zeros(self.n_segments)  # twist of each segment about its axis [rad]
         self.tip = np.zeros(3)
         self.tip_velocity = np.zeros(3)  # of S_n's origin [m/s], same filter and clock
         self._x: np.ndarray | None = None  # curvature vectors and tip, as last seen
-        self._dx = np.zeros(2 * self.n_segments + 3)
+        self._dx = np.zeros(nq + 3)
         self.t: float | None = None
 
     def update(self, t: float, frames: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
@@ -128,7 +159,7 @@ class ConfigurationEstimator:
         Frames that repeat a time (a motion capture slower than the loop) change nothing.
         """
         F = _check_frames(frames, self.n_segments)
-        c, self.twist = _swing_twist(F)
+        c, self.twist = _swing_twist(F, self.lengths)
         x = np.concatenate([c, F[-1, :3, 3]])
         if self.t is not None and t > self.t:
             dt = t - self.t

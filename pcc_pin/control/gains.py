@@ -68,33 +68,45 @@ MIN_STIFFNESS = 1e-3
 DEFAULT_RATE_HZ = 1000.0
 
 
+def _ratio(need: np.ndarray, beta: np.ndarray) -> np.ndarray:
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(need == 0.0, 0.0, np.where(beta > 0, need / beta, math.inf))
+
+
 def quasi_static_ratio(arm: SoftArm, kp: Sequence[float], kd: Sequence[float],
                        rate_hz: float) -> np.ndarray:
     """Per segment, ``(k_D + k_P T/2) / beta_i`` of the largest curvature-vector gains
     (QS: stable only if below 1, up to the ``x coth x >= 1`` factor); inf where
-    ``beta_i = 0`` and the gains are not 0. Closed form (microseconds)."""
+    ``beta_i = 0`` and the gains are not 0; for extensible segments the larger of that and
+    the axial ``(k_D + k_P T/2) / ba_i``. Closed form (microseconds)."""
     kp, kd = as_vector(kp, arm.nq, "kp"), as_vector(kd, arm.nq, "kd")
     T = 1.0 / rate_hz
     # the blocks' eigenvalues do not depend on the direction: take every segment along x
     Kp, Kd = arm.chart.curvature_gains(kp, kd, arm.stiffnesses, np.zeros(arm.nq))
+    Kp, Kd = Kp[:, :2, :2], Kd[:, :2, :2]  # the bending blocks
     need = (np.maximum(np.linalg.eigvalsh(Kd).max(axis=1), 0.0)
             + np.maximum(np.linalg.eigvalsh(Kp).max(axis=1), 0.0) * T / 2)
-    beta = arm.dampings
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return np.where(need == 0.0, 0.0, np.where(beta > 0, need / beta, math.inf))
+    out = _ratio(need, arm.dampings)
+    if arm.extensible:
+        ax = arm.layout.axial_index
+        axial = np.maximum(kd[ax], 0.0) + np.maximum(kp[ax], 0.0) * T / 2
+        out = np.maximum(out, _ratio(axial, arm.axial_dampings))
+    return out
 
 
 def default_gains(arm: SoftArm, rate_hz: float = DEFAULT_RATE_HZ,
                   gain_margin: float = GAIN_MARGIN,
                   stiffness_ratio: float = STIFFNESS_RATIO) -> tuple[np.ndarray, np.ndarray]:
-    """``(K_P, K_D)`` diagonals (2n,) [N m/rad], [N m s/rad] for ``arm`` at ``rate_hz``
+    """``(K_P, K_D)`` diagonals (nq,) [N m/rad], [N m s/rad] for ``arm`` at ``rate_hz``
     (default 1 kHz), by the rule of the module docstring:
 
         k_P,i = min(c_P k_i, beta_i / (g T)),    k_D,i = beta_i / g - k_P,i T / 2,
 
     ``T = 1 / rate_hz``, ``g = gain_margin``, ``c_P = stiffness_ratio``; in ``phi_theta`` the
     phi gain is ``k_i + k_P,i``. Eq. (23) for a 3-segment arm where it passes the same
-    quasi-static test.
+    quasi-static test. Extensible segments: the same rule on ``delta_L`` with the axial
+    stiffness and damping ``ka_i``, ``ba_i`` [N/m], [N s/m] (the axial mode is quasi-static
+    between ticks like the bending ones).
 
     Raises:
         InputError: ``rate_hz`` not finite and > 0, ``gain_margin`` not > 1, or
@@ -106,28 +118,33 @@ def default_gains(arm: SoftArm, rate_hz: float = DEFAULT_RATE_HZ,
         raise InputError(f"gain_margin must be finite and > 1, got {gain_margin}")
     if not 0.0 <= stiffness_ratio < math.inf:
         raise InputError(f"stiffness_ratio must be finite and >= 0, got {stiffness_ratio}")
-    n = arm.n_segments
+    n, T, lay = arm.n_segments, 1.0 / rate_hz, arm.layout
+
+    def rule(k: np.ndarray, beta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        kp_s = np.minimum(stiffness_ratio * np.maximum(k, MIN_STIFFNESS),
+                          beta / (gain_margin * T))
+        return kp_s, beta / gain_margin - kp_s * T / 2
+
+    axial = rule(arm.axial_stiffnesses, arm.axial_dampings) if arm.extensible else (None, None)
     if n == 3:
         kp, kd = np.array(PAPER_KP), np.array(PAPER_KD)
         if arm.coordinates == "theta_xy":  # K_phi theta^2 is a tangential stiffness K_phi
             kp, kd = np.repeat(kp[0::2], 2), np.repeat(kd[0::2], 2)
+        kp, kd = lay.join(kp, axial[0]), lay.join(kd, axial[1])
         if np.all(quasi_static_ratio(arm, kp, kd, rate_hz) <= 1.0 / gain_margin):
             return kp, kd
-    T = 1.0 / rate_hz
-    k, beta = np.maximum(arm.stiffnesses, MIN_STIFFNESS), arm.dampings
-    kp_s = np.minimum(stiffness_ratio * k, beta / (gain_margin * T))
-    kd_s = beta / gain_margin - kp_s * T / 2
+    kp_s, kd_s = rule(arm.stiffnesses, arm.dampings)
     kp = np.repeat(kp_s, 2)
     kp[0::2] += _tangential_offset(arm)
-    return kp, np.repeat(kd_s, 2)
+    return lay.join(kp, axial[0]), lay.join(np.repeat(kd_s, 2), axial[1])
 
 
 def _tangential_offset(arm: SoftArm) -> np.ndarray:
     """What the first gain of each segment needs on top of ``k_P`` for the chart's loop to be
     the isotropic curvature-vector one: ``k_i`` in ``phi_theta``, 0 in ``theta_xy`` (read
     from ``chart.curvature_gains`` at a bent state with unit gains)."""
-    ones, c = np.ones(arm.nq), np.zeros(arm.nq)
-    c[0::2] = 0.5
+    ones = np.ones(arm.nq)
+    c = arm.layout.join(np.tile([0.5, 0.0], arm.n_segments))
     Kp, _ = arm.chart.curvature_gains(ones, ones, arm.stiffnesses, c)
     # tangential unit gain minus the radial one, per segment: 1 - k_i (phi_theta) or 0
     return 1.0 - Kp[:, 1, 1]
@@ -165,10 +182,14 @@ def unstable_message(lm: LoopModel, kp: np.ndarray, kd: np.ndarray, rho: float) 
     hint = (f"default_gains(arm, {rate:g}) gives kp {_fmt(dkp)}, kd {_fmt(dkd)}"
             if lm.stable(dkp, dkd) else
             "no default gains are stable either: raise the control rate")
-    undamped = np.nonzero(arm.dampings <= 0.0)[0]
+    none = arm.dampings <= 0.0
+    if arm.extensible:
+        none |= arm.axial_dampings <= 0.0
+    undamped = np.nonzero(none)[0]
     if undamped.size:
+        what = "beta = 0 or axial_damping = 0" if arm.extensible else "beta = 0"
         return (f"the loop is unstable at {rate:g} Hz (spectral radius {rho:.4g}): segment(s) "
-                f"{(undamped + 1).tolist()} have no damping (beta = 0), and (17) sampled with a "
+                f"{(undamped + 1).tolist()} have no damping ({what}), and (17) sampled with a "
                 "velocity by differences cannot damp them (k_D + k_P T/2 must stay below about "
                 "beta): give the arm's damping (identify it, e.g. identify_from_steps)")
     head = (f"kd = {kd.max():.3g} N m s/rad (with kp = {kp.max():.3g} N m/rad) is unstable at "
@@ -178,7 +199,7 @@ def unstable_message(lm: LoopModel, kp: np.ndarray, kd: np.ndarray, rho: float) 
                 f"arm's slow gravity mode loses the damping |dG/dq| T/2 to the hold); {hint}")
     T = 1.0 / rate
     Kp, _ = arm.chart.curvature_gains(kp, kd, arm.stiffnesses, np.zeros(arm.nq))
-    need_kp = np.maximum(np.linalg.eigvalsh(Kp).max(axis=1), 0.0)
+    need_kp = np.maximum(np.linalg.eigvalsh(Kp[:, :2, :2]).max(axis=1), 0.0)
     keep = float(np.min(arm.dampings - need_kp * T / 2))
     return (f"{head}: along these gains the loop is stable below {s:.3g}x (kd < "
             f"{s * kd.max():.3g} N m s/rad with kp < {s * kp.max():.3g} N m/rad); keeping kp, "

@@ -16,6 +16,11 @@ Everything runs in the curvature vector ``c`` (``theta_xy``) whatever the arm's 
 in ``(phi, theta)`` a target path that takes a segment past straight asks for an unbounded
 phi rate. For a ``phi_theta`` arm the result is also handed out in ``(phi, theta)``, under the
 name nearest the previous output (for logs; the controller takes ``c`` itself).
+
+Extensible segments: ``c`` holds each ``delta_L_i`` too. The pseudo-inverse and the null space
+then weigh the strain ``delta_L_i / L_i`` like a radian of bend (``J`` is taken in the
+coordinates ``y = S^-1 c``, ``S = diag(1, 1, L_i)``: a metre of elongation would otherwise be
+cheap against a radian), and ``|delta_L_i| <= max_elongation L_i``.
 """
 
 from __future__ import annotations
@@ -37,26 +42,40 @@ THETA_MAX = 0.75 * math.pi
 #: Jacobian's singular values scale with it): 0.02 m on the paper's 1 m arm, as before.
 PINV_DAMPING_RATIO = 0.02
 
+#: Default elongation limit of extensible segments, a fraction of each rest length: the IK
+#: keeps ``|delta_L_i| <= MAX_ELONGATION L_i``.
+MAX_ELONGATION = 0.3
 
-def clamp_curvature(c: np.ndarray, theta_max: float, *rates: np.ndarray) -> np.ndarray:
-    """Bring each segment of ``c`` (2n,) within ``|theta_i| <= theta_max`` in place (radially);
-    for a segment on the limit, remove the outward radial part of each of ``rates``.
-    Returns the mask of segments on the limit (n,)."""
-    n = c.size // 2
+
+def clamp_curvature(c: np.ndarray, theta_max: float, *rates: np.ndarray,
+                    per_segment: int = 2, elongation: np.ndarray | None = None) -> np.ndarray:
+    """Bring each segment of ``c`` (``per_segment`` entries each: the curvature vector, then
+    ``delta_L`` if 3) within ``|theta_i| <= theta_max`` in place (radially) and, with
+    ``elongation`` (n,) [m], within ``|delta_L_i| <= elongation_i``; for a segment on a limit,
+    remove the outward part of each of ``rates``. Returns the mask of segments on the
+    curvature limit (n,)."""
+    d = per_segment
+    n = c.size // d
     on = np.zeros(n, dtype=bool)
     for i in range(n):
-        tx, ty = c[2 * i], c[2 * i + 1]
+        a = d * i
+        if elongation is not None and abs(c[a + 2]) > elongation[i]:
+            c[a + 2] = math.copysign(elongation[i], c[a + 2])
+            for r in rates:
+                if r[a + 2] * c[a + 2] > 0.0:
+                    r[a + 2] = 0.0
+        tx, ty = c[a], c[a + 1]
         th = math.hypot(tx, ty)
         if th < theta_max:
             continue
         on[i] = True
         ex, ey = tx / th, ty / th
-        c[2 * i], c[2 * i + 1] = theta_max * ex, theta_max * ey
+        c[a], c[a + 1] = theta_max * ex, theta_max * ey
         for r in rates:
-            out = r[2 * i] * ex + r[2 * i + 1] * ey
+            out = r[a] * ex + r[a + 1] * ey
             if out > 0.0:
-                r[2 * i] -= out * ex
-                r[2 * i + 1] -= out * ey
+                r[a] -= out * ex
+                r[a + 1] -= out * ey
     return on
 
 
@@ -74,6 +93,8 @@ class TipIK:
         rest_stiffness: k_rest [1/s^2] (default 1: a slow pull, about ``k_null / k_rest`` =
             5 s, that steers the redundancy without competing with the task).
         theta_max: the curvature limit [rad], in (0, pi).
+        max_elongation: extensible segments: ``|delta_L_i| <= max_elongation L_i``, in
+            (0, 1).
 
     Attributes:
         c, dc, ddc: the desired curvature vectors and their rates of the last update.
@@ -83,10 +104,17 @@ class TipIK:
     def __init__(self, arm: SoftArm, kp: float = 100.0, kd: float = 20.0,
                  pinv_damping: float | None = None, null_damping: float = 5.0,
                  rest: np.ndarray | None = None, rest_stiffness: float = 1.0,
-                 theta_max: float = THETA_MAX) -> None:
+                 theta_max: float = THETA_MAX, max_elongation: float = MAX_ELONGATION) -> None:
         if not 0.0 < theta_max < math.pi:
             raise InputError(f"theta_max must be in (0, pi) [rad], got {theta_max}")
+        if not 0.0 < max_elongation < 1.0:
+            raise InputError(f"max_elongation must be in (0, 1) (a fraction of L_i), got "
+                             f"{max_elongation}")
         self.arm = arm
+        self.max_elongation = float(max_elongation)
+        self._clamp = _limits(arm, max_elongation)
+        lay = arm.layout
+        self._scale = lay.join(np.ones(2 * arm.n_segments), arm.lengths)  # S (module doc)
         self._xy_arm = arm.with_coordinates("theta_xy")  # where the integration runs
         self.kp, self.kd = float(kp), float(kd)
         length = float(arm.lengths.sum())
@@ -107,7 +135,9 @@ class TipIK:
         self.q, self.dq = q, dq
         self.c, self.dc = self.arm.chart.to_curvature(q, dq)
         self.ddc = np.zeros(self.arm.nq)
-        if clamp_curvature(self.c, self.theta_max, self.dc).any():
+        c0 = self.c.copy()
+        clamp_curvature(self.c, self.theta_max, self.dc, **self._clamp)
+        if not np.array_equal(c0, self.c):
             self.q, self.dq = self.arm.chart.from_curvature(self.c, self.dc, previous=q)
 
     def update(self, dt: float, tip: np.ndarray, p_d: np.ndarray, dp_d: np.ndarray,
@@ -121,15 +151,24 @@ class TipIK:
         Jdc = J @ dc
         v = Jdc if tip_velocity is None else tip_velocity
         a = ddp_d + self.kd * (dp_d - v) + self.kp * (p_d - tip) - bias
-        Jp = J.T @ _inverse_spd3(J @ J.T, self.pinv_damping ** 2)
-        z = -self.null_damping * dc - self.rest_stiffness * (c - self.c_rest)
-        ddc = Jp @ a + z - Jp @ (J @ z)
+        S = self._scale  # in y = S^-1 c (module docstring; ones when inextensible)
+        Js = J * S
+        Jp = Js.T @ _inverse_spd3(Js @ Js.T, self.pinv_damping ** 2)
+        z = (-self.null_damping * dc - self.rest_stiffness * (c - self.c_rest)) / S
+        ddc = S * (Jp @ a + z - Jp @ (Js @ z))
         dc = dc + dt * ddc
         c = c + dt * dc
-        clamp_curvature(c, self.theta_max, dc, ddc)
+        clamp_curvature(c, self.theta_max, dc, ddc, **self._clamp)
         self.c, self.dc, self.ddc = c, dc, ddc
         self.q, self.dq, ddq = self.arm.chart.from_curvature(c, dc, ddc, previous=self.q)
         return self.q.copy(), self.dq.copy(), ddq
+
+
+def _limits(arm: SoftArm, max_elongation: float) -> dict:
+    """``clamp_curvature``'s layout arguments for ``arm``."""
+    if not arm.extensible:
+        return {}
+    return {"per_segment": arm.layout.per_segment, "elongation": max_elongation * arm.lengths}
 
 
 def _inverse_spd3(A: np.ndarray, reg: float) -> np.ndarray:
@@ -149,22 +188,30 @@ def _inverse_spd3(A: np.ndarray, reg: float) -> np.ndarray:
 REACH_TOLERANCE = 0.01
 
 
+def reach(arm: SoftArm, max_elongation: float = MAX_ELONGATION) -> float:
+    """How far the tip reaches from ``S_0`` [m]: the arm's length, elongated by
+    ``max_elongation`` when extensible."""
+    return float(arm.lengths.sum()) * (1.0 + (max_elongation if arm.extensible else 0.0))
+
+
 def nearest_reachable(arm: SoftArm, p: np.ndarray, theta_max: float = THETA_MAX,
-                      start: np.ndarray | None = None, iterations: int = 60
-                      ) -> tuple[np.ndarray, float]:
-    """The curvature vectors (2n,) whose tip is nearest ``p`` [m] among
-    ``|theta_i| <= theta_max``, and that distance [m]: damped Gauss-Newton from ``start``
-    (default straight), projected on the limit after each step, then from bends toward
-    ``p`` in eight directions if that leaves more than :data:`REACH_TOLERANCE` of the length.
+                      start: np.ndarray | None = None, iterations: int = 60,
+                      max_elongation: float = MAX_ELONGATION) -> tuple[np.ndarray, float]:
+    """The ``theta_xy`` coordinates (nq,) whose tip is nearest ``p`` [m] among
+    ``|theta_i| <= theta_max`` (and ``|delta_L_i| <= max_elongation L_i``), and that distance
+    [m]: damped Gauss-Newton from ``start`` (default straight), projected on the limits after
+    each step, then from bends toward ``p`` in eight directions if that leaves more than
+    :data:`REACH_TOLERANCE` of the length.
     """
     xy = arm.with_coordinates("theta_xy")
     length = float(arm.lengths.sum())
     tol = REACH_TOLERANCE * length
     lam2 = (1e-3 * length) ** 2
+    limits = _limits(arm, max_elongation)
 
     def solve(c: np.ndarray) -> tuple[np.ndarray, float]:
         c = c.copy()
-        clamp_curvature(c, theta_max)
+        clamp_curvature(c, theta_max, **limits)
         best, best_err = c.copy(), math.inf
         for _ in range(iterations):
             e = p - xy.tip(c)
@@ -175,15 +222,15 @@ def nearest_reachable(arm: SoftArm, p: np.ndarray, theta_max: float = THETA_MAX,
                 break
             J = xy.tip_jacobian(c)
             c = c + J.T @ _inverse_spd3(J @ J.T, lam2) @ e
-            clamp_curvature(c, theta_max)
+            clamp_curvature(c, theta_max, **limits)
         return best, best_err
 
     c, err = solve(np.zeros(arm.nq) if start is None else np.asarray(start, float))
     if err <= tol:
         return c, err
     for phi in np.arange(8) * math.pi / 4:
-        seed = np.zeros(arm.nq)
-        seed[0::2], seed[1::2] = 0.5 * math.cos(phi), 0.5 * math.sin(phi)
+        seed = arm.layout.join(np.tile([0.5 * math.cos(phi), 0.5 * math.sin(phi)],
+                                       arm.n_segments))
         c2, err2 = solve(seed)
         if err2 < err:
             c, err = c2, err2
@@ -193,7 +240,8 @@ def nearest_reachable(arm: SoftArm, p: np.ndarray, theta_max: float = THETA_MAX,
 
 
 def check_reach(arm: SoftArm, reference: Callable[[float], tuple], duration: float,
-                theta_max: float = THETA_MAX, step: float = 0.05) -> None:
+                theta_max: float = THETA_MAX, step: float = 0.05,
+                max_elongation: float = MAX_ELONGATION) -> None:
     """Raise unless the tip reference stays within reach over ``[0, duration]`` [s].
 
     Samples every ``step`` s (at most 2000 samples) and follows the path with
@@ -204,7 +252,7 @@ def check_reach(arm: SoftArm, reference: Callable[[float], tuple], duration: flo
             :data:`REACH_TOLERANCE` of the length from what the arm reaches), its distance
             from ``S_0``, the arm's reach (its length) and the curvature limit.
     """
-    length = float(arm.lengths.sum())
+    length = reach(arm, max_elongation)
     base = arm.base[:3, 3]
     xy = arm.with_coordinates("theta_xy")
     n = int(min(2000, math.ceil(duration / step))) + 1
@@ -217,7 +265,7 @@ def check_reach(arm: SoftArm, reference: Callable[[float], tuple], duration: flo
         if r > length * (1.0 + REACH_TOLERANCE):
             raise InputError(f"{where}, the arm reaches {length:.3g} m (its length): scale the "
                              "reference to the arm (e.g. lemniscate_for(arm))")
-        c, err = nearest_reachable(xy, p, theta_max, start=c)
+        c, err = nearest_reachable(xy, p, theta_max, start=c, max_elongation=max_elongation)
         if err > REACH_TOLERANCE * length:
             raise InputError(f"{where} (the arm is {length:.3g} m long) but {err:.3g} m from "
                              f"the nearest tip the arm reaches with |theta_i| <= "

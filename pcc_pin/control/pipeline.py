@@ -38,7 +38,7 @@ class Tick:
 
 
 def reference_kind(reference: Reference, arm: SoftArm) -> str:
-    """``"tip"`` for (3,) targets, ``"configuration"`` for (2n,), else a clear error."""
+    """``"tip"`` for (3,) targets, ``"configuration"`` for (nq,), else a clear error."""
     try:
         out = reference(0.0)
         shapes = [np.shape(x) for x in out]
@@ -59,7 +59,7 @@ class ControlPipeline:
 
     Args:
         arm: the controller's model (its base must be the plant's S_0).
-        reference: callable ``t -> (x, dx, ddx)``, tip (3,) or configuration (2n,) in the
+        reference: callable ``t -> (x, dx, ddx)``, tip (3,) or configuration (nq,) in the
             arm's coordinates (convert others with :func:`pcc_pin.model.charts.convert`).
         controller, ik, estimator: defaults are built from ``arm`` (the controller's gains by
             :func:`~pcc_pin.control.gains.default_gains` at ``rate_hz``).
@@ -80,7 +80,7 @@ class ControlPipeline:
         self.kind = reference_kind(reference, arm)
         self.controller = controller or PccController(arm, rate_hz=rate_hz)
         self.ik = ik or TipIK(arm)
-        self.estimator = estimator or ConfigurationEstimator(arm.n_segments, arm.coordinates)
+        self.estimator = estimator or ConfigurationEstimator.for_arm(arm)
         self.blend_time = float(blend_time)
         self._target: Reference = reference
         self.measured_tip_velocity = measured_tip_velocity
@@ -97,12 +97,13 @@ class ControlPipeline:
         """
         theta_max = self.ik.theta_max
         if self.kind == "tip":
-            check_reach(self.arm, self.reference, duration, theta_max)
+            check_reach(self.arm, self.reference, duration, theta_max,
+                        max_elongation=self.ik.max_elongation)
             return
-        chart = self.arm.chart
+        chart, lay = self.arm.chart, self.arm.layout
         for t in np.linspace(0.0, duration, int(min(2000, math.ceil(duration / 0.01))) + 1):
             c = chart.to_curvature(np.asarray(self.reference(float(t))[0], float))
-            theta = np.hypot(c[0::2], c[1::2])
+            theta = np.linalg.norm(lay.pairs(c), axis=-1)
             if theta.max() > theta_max:
                 i = int(theta.argmax())
                 raise InputError(f"configuration reference bends segment {i + 1} to "

@@ -86,22 +86,11 @@ class Linearisation:
 
 def _equilibrium_stiffness(arm: SoftArm, c0: np.ndarray, tau0: np.ndarray
                            ) -> tuple[np.ndarray, np.ndarray]:
-    """``(dG/dc, d(A(c) tau0)/dc)`` at ``c0`` for a ``theta_xy`` arm [N m/rad], (2n, 2n).
-
-    The only derivatives of the model the control layer takes.
-    """
-    # replaced at merge by the analytic model derivatives (inverse_dynamics_derivatives at
-    # zero rate and acceleration for dG/dc; the actuation derivative d(A tau)/dq for dA)
-    h = 1e-6
-    nq = c0.size
-    dG, dA = np.empty((nq, nq)), np.empty((nq, nq))
-    for j in range(nq):
-        e = np.zeros(nq)
-        e[j] = h
-        dG[:, j] = (arm.gravity(c0 + e) - arm.gravity(c0 - e)) / (2 * h)
-        dA[:, j] = (arm.actuation_matrix(c0 + e) @ tau0
-                    - arm.actuation_matrix(c0 - e) @ tau0) / (2 * h)
-    return dG, dA
+    """``(dG/dc, d(A(c) tau0)/dc)`` at ``c0`` for a ``theta_xy`` arm [N m/rad], (nq, nq):
+    the model's analytic derivatives (``dG/dc`` is that of the inverse dynamics at rest)."""
+    zero = np.zeros(c0.size)
+    dG = arm.inverse_dynamics_derivatives(c0, zero, zero)[0]
+    return dG, arm.actuation_derivative(c0, tau0)
 
 
 def linearisation(arm: SoftArm, c0: np.ndarray) -> Linearisation:
@@ -249,32 +238,23 @@ def default_configurations(arm: SoftArm, bends: Sequence[float] = (0.5, 1.0)
     chart's gains depend on the direction (``phi_theta``), that is the frozen-direction limit.
     """
     n = arm.n_segments
-    out = [np.zeros(2 * n)]
+    pairs = [np.zeros((n, 2))]  # each segment's curvature vector; delta_L = 0 (extensible)
     for phi in (0.0, math.pi / 4, math.pi / 2):
-        q = np.zeros(2 * n)
-        q[0::2], q[1::2] = 1e-3 * math.cos(phi), 1e-3 * math.sin(phi)
-        out.append(q)
+        pairs.append(np.tile([1e-3 * math.cos(phi), 1e-3 * math.sin(phi)], (n, 1)))
     for b in bends:
-        c = np.zeros(2 * n)
-        c[0::2] = b
-        out.append(c)
-        s = np.zeros(2 * n)
-        s[0::2] = b * (-1.0) ** np.arange(n)
-        out.append(s)
+        pairs.append(np.column_stack([np.full(n, b), np.zeros(n)]))
+        pairs.append(np.column_stack([b * (-1.0) ** np.arange(n), np.zeros(n)]))
     if bends:
-        b = max(bends)
-        m = np.zeros(2 * n)
         ang = np.arange(n) * math.pi / 2
-        m[0::2], m[1::2] = b * np.cos(ang), b * np.sin(ang)
-        out.append(m)
-    return out
+        pairs.append(max(bends) * np.column_stack([np.cos(ang), np.sin(ang)]))
+    return [arm.layout.join(c.ravel()) for c in pairs]
 
 
 def _block_diag(blocks: np.ndarray) -> np.ndarray:
-    n = blocks.shape[0]
-    out = np.zeros((2 * n, 2 * n))
+    n, d = blocks.shape[0], blocks.shape[1]
+    out = np.zeros((d * n, d * n))
     for i in range(n):
-        out[2 * i: 2 * i + 2, 2 * i: 2 * i + 2] = blocks[i]
+        out[d * i: d * i + d, d * i: d * i + d] = blocks[i]
     return out
 
 

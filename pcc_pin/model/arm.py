@@ -30,7 +30,7 @@ import pinocchio as pin
 
 from ..errors import ParameterError
 from ..validation import as_transform, as_vector, per_segment
-from .charts import Chart, Coordinates, get_chart
+from .charts import Chart, Coordinates, chart_for, get_chart
 from .engine import MEMORY_FRACTION, Engine, available_memory, data_bytes
 from .kinematics import chain_frames
 from .layout import Layout
@@ -66,8 +66,8 @@ class SoftArm:
 
     Attributes:
         chart: the :class:`~pcc_pin.model.charts.Chart` of ``coordinates``: everything that
-            depends on the coordinates (conversions, regularisations, ``A^-1``), on the
-            bending pairs.
+            depends on the coordinates (conversions, regularisations, ``A^-1``), on the arm's
+            full ``q`` (an :class:`~pcc_pin.model.charts.ExtensibleChart` when extensible).
         layout: the :class:`~pcc_pin.model.layout.Layout`: where each segment's coordinates
             sit in ``q`` (``nq = layout.nq``: ``2 n``, or ``3 n`` when extensible).
         model, data: the augmented robot's Pinocchio model and its data (scratch: every
@@ -99,12 +99,13 @@ class SoftArm:
             raise ParameterError(f"n_segments must be a positive integer, got {n_segments!r}")
         if n_segments < 1:
             raise ParameterError(f"n_segments must be >= 1, got {n_segments}")
-        self.chart: Chart = get_chart(coordinates)
+        self._bend: Chart = get_chart(coordinates)  # the pairs' chart (model building)
         n = int(n_segments)
         self.n_segments = n
         if not isinstance(extensible, (bool, np.bool_)):
             raise ParameterError(f"extensible must be True or False, got {extensible!r}")
         self.layout = Layout(n, bool(extensible))
+        self.chart: Chart = chart_for(coordinates, n, self.layout.extensible)
         self.extensible = self.layout.extensible
         self.nq = self.layout.nq
         self.lengths = per_segment(length, n, "length", positive=True)
@@ -120,32 +121,32 @@ class SoftArm:
         self.payload = float(per_segment(payload, 1, "payload [kg]", positive=False)[0])
         self.base = np.eye(4) if base is None else as_transform(base, "base")
         self.gravity_vector = as_vector(gravity, 3, "gravity")
-        self.coordinates: Coordinates = self.chart.name  # type: ignore[assignment]
+        self.coordinates: Coordinates = self._bend.name  # type: ignore[assignment]
         self._check_memory()
-        self.model: pin.Model = self.chart.build_model(self.lengths, self.masses, self.base,
+        self.model: pin.Model = self._bend.build_model(self.lengths, self.masses, self.base,
                                                        self.payload)
         self.model.gravity.linear = self.gravity_vector
         self._tip_frame = self.model.getFrameId(f"S{n}")
         self._K = self.layout.block_diagonal(
-            self.chart.stiffness_blocks(self.stiffnesses.tolist()), self.axial_stiffnesses)
+            self._bend.stiffness_blocks(self.stiffnesses.tolist()), self.axial_stiffnesses)
         self._K_frozen = self._K.copy()
         self._K_frozen.setflags(write=False)
         impedance = np.column_stack([self.stiffnesses, self.dampings, self.axial_stiffnesses,
                                      self.axial_dampings])
-        self._engine = Engine(self.chart.kernel_id, self.model, self.layout.per_segment,
+        self._engine = Engine(self._bend.kernel_id, self.model, self.layout.per_segment,
                               self.lengths, self.masses, self.gravity_vector, impedance,
-                              self.layout.join(self.chart.inertia_floor(self.masses,
+                              self.layout.join(self._bend.inertia_floor(self.masses,
                                                                         self.lengths)),
                               self.payload, self._tip_frame)
         self.data: pin.Data = self._engine.data
         self._D_frozen: np.ndarray | None = None
-        if self.chart.constant_damping:
+        if self._bend.constant_damping:
             self._D_frozen = self.damping_matrix(np.zeros(self.nq)).copy()
             self._D_frozen.setflags(write=False)
 
     def _check_memory(self) -> None:
         """Refuse an arm whose ``pin.Data`` would not fit (before allocating anything)."""
-        nv, njoints = self.chart.model_size(self.n_segments)
+        nv, njoints = self._bend.model_size(self.n_segments)
         need, avail = data_bytes(nv, njoints), available_memory()
         if need > MEMORY_FRACTION * avail:
             raise ParameterError(
@@ -181,7 +182,7 @@ class SoftArm:
 
     def with_coordinates(self, coordinates: Coordinates) -> SoftArm:
         """This arm in ``coordinates`` (itself if it is in them already)."""
-        if get_chart(coordinates) is self.chart:
+        if get_chart(coordinates) is self._bend:
             return self
         return self.replace(coordinates=coordinates)
 
@@ -239,7 +240,7 @@ class SoftArm:
         """World 4x4 transforms of ``S_0 .. S_n`` (closed-form arcs, eqs. 1-4, of lengths
         ``L_i + delta_L_i``)."""
         q = self._engine.vector(q, "q", check=True)
-        c = self.chart.to_curvature(self.layout.bending(q))
+        c = self._bend.to_curvature(self.layout.bending(q))
         return chain_frames(c, self.segment_lengths(q).tolist(), self.base)
 
     def segment_lengths(self, q: object) -> np.ndarray:
@@ -321,7 +322,7 @@ class SoftArm:
         """The bending 2x2 blocks ``A_i`` of :meth:`actuation_matrix`, shape ``(n, 2, 2)``
         (an extensible segment's axial row is 1 and the moments do no work on ``delta_L``)."""
         q = self._engine.vector(q, "q", check=True)
-        return self.chart.actuation_blocks(self.layout.bending(q))
+        return self._bend.actuation_blocks(self.layout.bending(q))
 
     def forward_dynamics(self, q: object, dq: object, tau_a: object, *,
                          tip_force: object = None, wrenches: Wrenches | None = None

@@ -198,9 +198,9 @@ class ArmViewer:
         frames = self.arm.frames(q)
         q = np.asarray(q, dtype=float)
         layout = getattr(self.arm, "layout", None)  # extensible arms: bending pairs, lengths
-        bend = q if layout is None else layout.bending(q)
+        x = np.asarray(self.arm.chart.to_curvature(q))
         lengths = (self.arm.lengths if layout is None else self.arm.segment_lengths(q))
-        c = np.asarray(self.arm.chart.to_curvature(bend)).reshape(-1, 2).tolist()
+        c = (x.reshape(-1, 2) if layout is None else layout.pairs(x)).tolist()
         return [
             np.einsum("ij,njk->nik", frames[i],
                       arc_frames(cx, cy, float(lengths[i]), fractions))

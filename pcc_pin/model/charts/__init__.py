@@ -5,6 +5,9 @@
 - ``"theta_xy"``: the curvature vector ``theta (cos phi, sin phi)``; augmented robot =
   spherical-prismatic-spherical-prismatic-spherical (:mod:`.theta_xy`). The same energy and
   dissipation, no singularity at ``theta = 0``.
+
+Extensible arms (a third coordinate ``delta_L`` per segment) use an :class:`ExtensibleChart`
+around either (:func:`chart_for`).
 """
 
 from __future__ import annotations
@@ -13,11 +16,12 @@ from typing import get_args
 
 from ...errors import ParameterError
 from .base import Chart, Coordinates
+from .extensible import ExtensibleChart
 from .phi_theta import PhiThetaChart
 from .theta_xy import ThetaXYChart
 
-__all__ = ["COORDINATES", "Chart", "Coordinates", "PhiThetaChart", "ThetaXYChart", "convert",
-           "get_chart"]
+__all__ = ["COORDINATES", "Chart", "Coordinates", "ExtensibleChart", "PhiThetaChart",
+           "ThetaXYChart", "chart_for", "convert", "get_chart"]
 
 COORDINATES: tuple[str, ...] = get_args(Coordinates)
 _CHARTS: dict[str, Chart] = {"phi_theta": PhiThetaChart(), "theta_xy": ThetaXYChart()}
@@ -34,6 +38,13 @@ def get_chart(coordinates: object) -> Chart:
     except (KeyError, TypeError):
         raise ParameterError(f"coordinates must be one of {COORDINATES}, "
                              f"got {coordinates!r}") from None
+
+
+def chart_for(coordinates: object, n_segments: int, extensible: bool = False) -> Chart:
+    """The chart of an arm's full ``q``: :func:`get_chart`'s, or an :class:`ExtensibleChart`
+    around it for extensible segments."""
+    base = get_chart(coordinates)
+    return ExtensibleChart(base, n_segments) if extensible else base
 
 
 def convert(q: object, dq: object, ddq: object, source: str, target: str,
