@@ -11,6 +11,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from .errors import PccPinError, SignalStop
+from .model.charts import COORDINATES
 
 
 class _Parser(argparse.ArgumentParser):
@@ -66,8 +67,16 @@ def _arm_from_args(args: argparse.Namespace, *, impedance: bool = False, **extra
                               "preset fixes it)")
         arm = load_arm(args.preset, **extra)
         return arm.replace(**given) if given else arm
-    if args.segments is None:
-        raise PccPinError("give --preset NAME or --segments N (with --length, --mass)")
+    segments = args.segments
+    if segments is None:  # a list of per-segment values says how many segments there are
+        counts = {len(v) for k, v in given.items() if isinstance(v, list)}
+        if len(counts) > 1:
+            raise PccPinError(f"--length, --mass, --stiffness, --damping: lists of different "
+                              f"lengths {sorted(counts)} (one value per segment)")
+        if not counts:
+            raise PccPinError("give --preset NAME, --segments N, or per-segment lists "
+                              "(e.g. --length 0.1,0.11,0.12)")
+        segments = counts.pop()
     if impedance:
         missing = [f"--{k}" for k in ("stiffness", "damping") if k not in given]
         if missing:
@@ -75,15 +84,22 @@ def _arm_from_args(args: argparse.Namespace, *, impedance: bool = False, **extra
                               "beta [N m s/rad] per segment, e.g. --stiffness 0.626 --damping "
                               "0.029 as the katzschmann2019 preset): the gains and the loop's "
                               "stability are designed from them")
-    return SoftArm(args.segments, given.get("length", DEFAULT_LENGTH),
+    return SoftArm(segments, given.get("length", DEFAULT_LENGTH),
                    given.get("mass", DEFAULT_MASS), given.get("stiffness", 0.0),
                    given.get("damping", 0.0), **extra)  # type: ignore[arg-type]
+
+
+def _arm_given(args: argparse.Namespace) -> bool:
+    """Whether the command line describes an arm (a preset, or a custom arm's options)."""
+    return any(getattr(args, k, None) is not None
+               for k in ("preset", "segments", "length", "mass", "stiffness", "damping"))
 
 
 def _add_arm_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--preset", help="a named arm (katzschmann2019, katzschmann2019-sim); "
                    "--length --mass --stiffness --damping override its values")
-    p.add_argument("--segments", type=int, help="number of segments of a custom arm")
+    p.add_argument("--segments", type=int, help="number of segments of a custom arm (default: "
+                   "the length of the per-segment lists)")
     p.add_argument("--length", type=_floats, help=f"segment length(s) [m], e.g. 0.11 or "
                    f"0.1,0.11,0.12 (custom arm default {DEFAULT_LENGTH})")
     p.add_argument("--mass", type=_floats,
@@ -117,7 +133,7 @@ def _cmd_view(args: argparse.Namespace) -> int:
         from .model.arm import SoftArm
 
         log = Log.load(args.log)
-        arm = (_arm_from_args(args, coordinates=log.coordinates) if (args.preset or args.segments)
+        arm = (_arm_from_args(args, coordinates=log.coordinates) if _arm_given(args)
                else SoftArm(log.n_segments, log.lengths, 1.0, base=log.base,
                             coordinates=log.coordinates))
         view_log(log, arm, out_html=args.html, block=not args.html, **opts)
@@ -186,7 +202,7 @@ def _cmd_valves_check(args: argparse.Namespace) -> int:
 def _cmd_summary(args: argparse.Namespace) -> int:
     from .model.summary import summary
 
-    print(summary(_arm_from_args(args) if (args.preset or args.segments) else None))
+    print(summary(_arm_from_args(args) if _arm_given(args) else None))
     return 0
 
 
@@ -285,7 +301,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("demo", help="Sec. VI: identify the discretized arm, track the lemniscate")
     p.add_argument("--out", default="demo-out", help="output folder (default: demo-out)")
     p.add_argument("--duration", type=float, default=60.0, help="tracking time [s]")
-    p.add_argument("--coordinates", default="theta_xy", choices=("phi_theta", "theta_xy"),
+    p.add_argument("--coordinates", default="theta_xy", choices=COORDINATES,
                    help="coordinates of the loop (default theta_xy: no singularity when straight)")
     p.add_argument("--no-html", action="store_true", help="skip the browser replay")
     p.set_defaults(func=_cmd_demo)
@@ -303,7 +319,7 @@ def build_parser() -> argparse.ArgumentParser:
                    "posture)")
     p.add_argument("--duration", type=float, default=10.0, help="[s] (default 10)")
     p.add_argument("--rate", type=float, default=1000.0, help="control rate [Hz] (default 1000)")
-    p.add_argument("--coordinates", default="phi_theta", choices=("phi_theta", "theta_xy"),
+    p.add_argument("--coordinates", default="phi_theta", choices=COORDINATES,
                    help="the arm's coordinates (default phi_theta)")
     p.add_argument("--output", "-o", help="save the log (.npz)")
     p.add_argument("--plots", help="write PNG plots into this folder")
@@ -313,7 +329,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("log", nargs="?", help="a closed-loop log (.npz) to replay")
     _add_arm_options(p)
     p.add_argument("--q", type=_floats, help="configuration, comma-separated (2n values)")
-    p.add_argument("--coordinates", default="phi_theta", choices=("phi_theta", "theta_xy"))
+    p.add_argument("--coordinates", default="phi_theta", choices=COORDINATES)
     p.add_argument("--augmented", action="store_true", help="draw the augmented rigid robot")
     p.add_argument("--html", help="write a self-contained page instead of serving")
     p.set_defaults(func=_cmd_view)

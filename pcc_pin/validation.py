@@ -98,7 +98,7 @@ def output_file(path: str | os.PathLike[str], name: str) -> Path:
 
 
 def positive_int(value: object, name: str) -> int:
-    """Return ``value`` as an int >= 1, or raise :class:`ParameterError` naming it."""
+    """``value`` as an int >= 1, or a :class:`ParameterError` naming ``name``."""
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
         raise ParameterError(f"{name} must be an integer >= 1, got {value!r}")
     if value < 1:
@@ -106,12 +106,9 @@ def positive_int(value: object, name: str) -> int:
     return int(value)
 
 
-def positive_float(value: object, name: str, *, allow_zero: bool = False) -> float:
-    """Return ``value`` as a finite float > 0 (>= 0 with ``allow_zero``), else raise.
-
-    Raises:
-        ParameterError: naming ``name`` and the range.
-    """
+def positive_number(value: object, name: str, *, allow_zero: bool = False) -> float:
+    """``value`` as a finite float > 0 (>= 0 with ``allow_zero``), or a
+    :class:`ParameterError` naming ``name`` and the range."""
     bound = ">= 0" if allow_zero else "> 0"
     try:
         x = float(value)  # type: ignore[arg-type]

@@ -218,7 +218,7 @@ def test_pcc_plant_energy_behaves(damping):
         assert e[-1] > 0.9 * e[0]  # 1 s of undamped swinging keeps > 90 % of it
 
 
-def test_tip_velocity_follows_the_frame_clock_not_the_loop_clock():
+def test_estimator_differentiates_on_the_frame_stamps():
     """Motion capture at 100 Hz, loop at 1 kHz: frames repeat for ten ticks. The tip velocity
     must come from the frames' own times, not jump tenfold on each new frame."""
     from pcc_pin.control.estimation import ConfigurationEstimator

@@ -169,6 +169,11 @@ def test_cross_section_checks(tmp_path: Path) -> None:
     explicit["arm"] = {"n_segments": 2, "length": [0.1, 0.12], "mass": 0.1, "stiffness": 0.5,
                        "coordinates": "theta_xy"}
     explicit["controller"] = {}
+    explicit["reference"] = {"kind": "hold"}
+    # no damping: no gains can stabilise the sampled loop, refused naming the cause
+    with pytest.raises(ConfigError, match=r"^controller\.kp/kd: .*no damping"):
+        parse_config(explicit)
+    explicit["arm"]["damping"] = 0.02
     explicit["reference"] = {"kind": "hold", "q": [0.1, 0.0, 0.0, 0.2], "blend_time": 1.0}
     explicit["chambers"] = {"angles_deg": [0, 120, 240], "alpha": [0.3, 0.2]}
     cfg = parse_config(explicit)

@@ -87,9 +87,12 @@ def test_matrix_exponential_against_scipy() -> None:
     M[nq:2 * nq, :nq] = -Li @ (lin.K + lin.dG - lin.dA) @ Li.T
     M[nq:2 * nq, nq:2 * nq] = -Li @ lin.D @ Li.T
     M[nq:2 * nq, 2 * nq:] = Li
-    for T in (1e-4, 1e-3, 1e-2):  # ||M T||_1 up to 8e4: 17 squarings, ~1e-10 apart at 1e-2
+    for T in (1e-4, 1e-3, 1e-2):
         want = scipy.linalg.expm(M * T)
-        assert np.abs(expm(M * T) - want).max() < 3e-10 * np.abs(want).max()
+        # scaling and squaring loses digits in proportion to |M T| (its squarings): the two
+        # agree to round-off times the 1-norm (8e2-8e4 here)
+        tol = 1e-14 * np.abs(M * T).sum(axis=0).max()
+        assert np.abs(expm(M * T) - want).max() < tol * np.abs(want).max()
 
 
 @pytest.mark.parametrize("base", ["hanging", "upright"])
@@ -113,7 +116,9 @@ def test_linearised_plant_matches_one_simulator_step(base: str) -> None:
             return np.r_[plant.q - c0, plant.v]
 
         want = (step(1.0) - step(-1.0)) / 2
-        got = sp.Phi @ dx + sp.Gam @ dw
+        # the model's state is (y, y') with x = Tx y (mass-normalised)
+        Tx, Ti = np.kron(np.eye(2), sp.Tx), np.kron(np.eye(2), np.linalg.inv(sp.Tx))
+        got = Tx @ (sp.Phi @ (Ti @ dx) + sp.Gam @ dw)
         assert np.abs(got - want).max() < 1e-4 * np.abs(want).max()
 
 

@@ -97,8 +97,10 @@ def test_moment_bounds_hold_when_they_bind(arm):
 
 
 def test_arguments_and_missing_dependency(arm, monkeypatch):
-    with pytest.raises(ParameterError, match="theta_xy"):
-        mpc.action_model(arm.with_coordinates("phi_theta"), 0.02)
+    # any arm: the model's state is the curvature vector (the same model from a phi_theta arm)
+    m_pt, m_xy = mpc.action_model(arm.with_coordinates("phi_theta"), 0.02), \
+        mpc.action_model(arm, 0.02)
+    assert (m_pt.state.nx, m_pt.nu) == (m_xy.state.nx, m_xy.nu) == (2 * arm.nq, arm.nq)
     with pytest.raises(ParameterError, match="dt"):
         mpc.TipMPC(arm, lemniscate, dt=0.0)
     with pytest.raises(mpc.InputError, match="tip"):

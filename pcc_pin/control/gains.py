@@ -127,9 +127,7 @@ def default_gains(arm: SoftArm, rate_hz: float = DEFAULT_RATE_HZ,
 
     axial = rule(arm.axial_stiffnesses, arm.axial_dampings) if arm.extensible else (None, None)
     if n == 3:
-        kp, kd = np.array(PAPER_KP), np.array(PAPER_KD)
-        if arm.coordinates == "theta_xy":  # K_phi theta^2 is a tangential stiffness K_phi
-            kp, kd = np.repeat(kp[0::2], 2), np.repeat(kd[0::2], 2)
+        kp, kd = arm.chart.from_phi_theta_gains(np.array(PAPER_KP), np.array(PAPER_KD))
         kp, kd = lay.join(kp, axial[0]), lay.join(kd, axial[1])
         if np.all(quasi_static_ratio(arm, kp, kd, rate_hz) <= 1.0 / gain_margin):
             return kp, kd

@@ -36,8 +36,8 @@ discretised exactly and decay within a period: what remains of them is their qua
 response, which decides the bound (:mod:`pcc_pin.control.gains`).
 
 Everything is linearised in ``theta_xy`` (the plant's chart); gains of another chart enter as
-the curvature-vector gains the controller uses (``chart.curvature_gains``). Derivatives of
-the model are taken in ONE place, :func:`_equilibrium_stiffness`.
+the curvature-vector gains the controller uses (``chart.curvature_gains``). The model's
+derivatives (analytic) enter in one place, :func:`_equilibrium_stiffness`.
 """
 
 from __future__ import annotations
@@ -48,14 +48,16 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
+from scipy.linalg import block_diag
 
 from ..errors import InputError
 from ..model.arm import SoftArm
+from ..sim.pcc_plant import MAX_STEP as PCC_MAX_STEP
 from ..validation import as_vector
 
 #: ``"exact"``: the continuous plant under a zero-order hold (the physical question);
-#: ``"pccplant"``: :class:`~pcc_pin.sim.PCCPlant`'s step linearised (the simulator's own
-#: two-stage Rosenbrock step, ROS2, one per ``max_step``).
+#: ``"pccplant"``: :class:`~pcc_pin.sim.PCCPlant`'s step linearised (the simulator; its
+#: L-stable step has the continuous arm's bound to ~1e-4 on the lightly damped arm).
 PlantModel = Literal["exact", "pccplant"]
 
 #: A loop whose spectral radius is above ``1 - MARGINAL`` counts as unstable (an undamped
@@ -87,10 +89,11 @@ class Linearisation:
 def _equilibrium_stiffness(arm: SoftArm, c0: np.ndarray, tau0: np.ndarray
                            ) -> tuple[np.ndarray, np.ndarray]:
     """``(dG/dc, d(A(c) tau0)/dc)`` at ``c0`` for a ``theta_xy`` arm [N m/rad], (nq, nq):
-    the model's analytic derivatives (``dG/dc`` is that of the inverse dynamics at rest)."""
+    the model's analytic derivatives (``dG/dc`` is the inverse dynamics' ``q``-derivative at
+    zero rate and acceleration)."""
     zero = np.zeros(c0.size)
-    dG = arm.inverse_dynamics_derivatives(c0, zero, zero)[0]
-    return dG, arm.actuation_derivative(c0, tau0)
+    dG = np.array(arm.inverse_dynamics_derivatives(c0, zero, zero)[0])
+    return dG, np.array(arm.actuation_derivative(c0, tau0))
 
 
 def linearisation(arm: SoftArm, c0: np.ndarray) -> Linearisation:
@@ -147,15 +150,11 @@ class SampledPlant:
 
 
 def sample_plant(lin: Linearisation, rate_hz: float, plant: PlantModel = "exact",
-                 max_step: float | None = None) -> SampledPlant:
+                 max_step: float = PCC_MAX_STEP) -> SampledPlant:
     """Discretise ``B0 xdd + D xd + S x = w`` over ``T = 1 / rate_hz`` (module docstring).
 
-    ``plant="pccplant"``: ``ceil(T / max_step)`` steps (default ``PCCPlant``'s
-    ``MAX_STEP``) of PCCPlant's ROS2 step with its exact Jacobian, linearised; in ``B``'s
-    units (no ``B^-1``), a stage ``(I - g h J) k = r`` is ``M k_v = B r_v - g h S r_q``,
-    ``k_q = r_q + g h k_v`` with ``M = B + g h D + g^2 h^2 S`` and
-    ``B r_v = -S q - D v + w (- 2 B k1_v in the second stage)``. Assumes the plant's error
-    control does not halve the step (it does not near an equilibrium).
+    ``plant="pccplant"``: ``ceil(T / max_step)`` steps of PCCPlant's two-stage Rosenbrock
+    scheme (ROS2, ``gamma = 1 - 1/sqrt(2)``, on the linear plant), linearised.
     """
     T = 1.0 / rate_hz
     nq = lin.B.shape[0]
@@ -170,30 +169,26 @@ def sample_plant(lin: Linearisation, rate_hz: float, plant: PlantModel = "exact"
         M[nq:2 * nq, 2 * nq:] = Li
         E = expm(M * T)
         return SampledPlant(E[:2 * nq, :2 * nq], E[:2 * nq, 2 * nq:], Li.T, lin, T)
-    if plant == "pccplant":
-        from ..sim.pcc_plant import MAX_STEP, ROS2_GAMMA
-
-        n = max(1, math.ceil(T / (MAX_STEP if max_step is None else max_step) - 1e-9))
-        h = T / n
-        gh = ROS2_GAMMA * h
-        B, D = lin.B, lin.D
-        Mi = np.linalg.inv(B + gh * D + gh * gh * S)
-        I3 = np.eye(3 * nq)  # linear maps of (q, v, w)
-        q, v, w = I3[:nq], I3[nq: 2 * nq], I3[2 * nq:]
-
-        def stage(rq: np.ndarray, Brv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-            kv = Mi @ (Brv - gh * S @ rq)
-            return rq + gh * kv, kv
-
-        kq1, kv1 = stage(v, -S @ q - D @ v + w)
-        q1, v1 = q + h * kq1, v + h * kv1
-        kq2, kv2 = stage(v1 - 2.0 * kq1, -S @ q1 - D @ v1 + w - 2.0 * B @ kv1)
-        one = np.vstack([q + h * (1.5 * kq1 + 0.5 * kq2), v + h * (1.5 * kv1 + 0.5 * kv2)])
-        step, stepw = one[:, :2 * nq], one[:, 2 * nq:]
+    if plant == "pccplant":  # ceil(T / max_step) ROS2 steps, linearised
+        n = max(1, math.ceil(T / max_step - 1e-9))
+        h, g = T / n, 1.0 - 1.0 / math.sqrt(2.0)
+        L = np.linalg.cholesky(lin.B)
+        Li = np.linalg.inv(L)
+        Ah = np.zeros((2 * nq, 2 * nq))
+        Ah[:nq, nq:] = np.eye(nq)
+        Ah[nq:, :nq] = -Li @ S @ Li.T
+        Ah[nq:, nq:] = -Li @ lin.D @ Li.T
+        bh = np.zeros((2 * nq, nq))
+        bh[nq:] = Li
+        M = np.linalg.inv(np.eye(2 * nq) - g * h * Ah)
+        K1y, K1w = M @ Ah, M @ bh  # k1 = M (A y + b w)
+        K2y = M @ (Ah @ (np.eye(2 * nq) + h * K1y) - 2 * K1y)  # k2 = M (A (y + h k1) + b w - 2 k1)
+        K2w = M @ (h * Ah @ K1w + bh - 2 * K1w)
+        Py, Pw = np.eye(2 * nq) + h * (1.5 * K1y + 0.5 * K2y), h * (1.5 * K1w + 0.5 * K2w)
         Phi, Gam = np.eye(2 * nq), np.zeros((2 * nq, nq))
         for _ in range(n):
-            Phi, Gam = step @ Phi, step @ Gam + stepw
-        return SampledPlant(Phi, Gam, np.eye(nq), lin, T)
+            Phi, Gam = Py @ Phi, Py @ Gam + Pw
+        return SampledPlant(Phi, Gam, Li.T, lin, T)
     raise InputError(f"plant must be 'exact' or 'pccplant', got {plant!r}")
 
 
@@ -250,14 +245,6 @@ def default_configurations(arm: SoftArm, bends: Sequence[float] = (0.5, 1.0)
     return [arm.layout.join(c.ravel()) for c in pairs]
 
 
-def _block_diag(blocks: np.ndarray) -> np.ndarray:
-    n, d = blocks.shape[0], blocks.shape[1]
-    out = np.zeros((d * n, d * n))
-    for i in range(n):
-        out[d * i: d * i + d, d * i: d * i + d] = blocks[i]
-    return out
-
-
 class LoopModel:
     """The sampled plants of ``arm`` at a set of states, for repeated margin queries (the
     matrix exponentials do not depend on the gains).
@@ -292,7 +279,7 @@ class LoopModel:
         arm, out = self.arm, []
         for sp in self.plants:
             Kp, Kd = arm.chart.curvature_gains(kp, kd, arm.stiffnesses, sp.lin.c0)
-            Z = loop_matrix(sp, _block_diag(Kp), _block_diag(Kd), self.cutoff_hz)
+            Z = loop_matrix(sp, block_diag(*Kp), block_diag(*Kd), self.cutoff_hz)
             out.append(float(np.max(np.abs(np.linalg.eigvals(Z)))))
         return out
 

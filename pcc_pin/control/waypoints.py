@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError, NonFiniteError, ShapeError
-from ..model.charts import COORDINATES, convert
+from ..model.charts import COORDINATES, convert, get_chart
 from .trajectories import Reference
 
 __all__ = ["Waypoints", "load_waypoints", "waypoint_reference"]
@@ -107,10 +107,7 @@ class Waypoints:
 
 
 def _names(n: int, coordinates: str) -> list[str]:
-    pair = ("phi", "theta") if coordinates == "phi_theta" else ("theta_x", "theta_y")
-    if coordinates == "phi_theta":
-        return [f"{a}_{i}" for i in range(1, n + 1) for a in pair]
-    return [f"{a}{i}" for i in range(1, n + 1) for a in pair]
+    return get_chart(coordinates).names(n)
 
 
 def _kind_of(header: list[str], source: str) -> tuple[str, str | None]:

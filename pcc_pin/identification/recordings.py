@@ -23,8 +23,8 @@ import numpy as np
 
 from ..errors import InputError, ParameterError, ShapeError
 from ..model.arm import SoftArm
-from ..validation import per_segment
-from .experiments import Progress, positive
+from ..validation import per_segment, positive_number
+from .experiments import Progress
 from .fit import _report, _Rows
 from .report import IdentificationResult
 
@@ -60,11 +60,11 @@ def fit_recordings(arm: SoftArm, recordings: Sequence[tuple[np.ndarray, np.ndarr
     start = _time.perf_counter()
     if not isinstance(arm, SoftArm):
         raise InputError(f"arm must be a SoftArm, got {type(arm).__name__}")
-    dt = positive(dt, "dt")
+    dt = positive_number(dt, "dt")
     if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 4:
         raise ParameterError(f"steps must be an integer >= 4 (intervals per level), got "
                              f"{steps!r}")
-    w = 4 * int(round(positive(window, "window") / (4 * dt)))
+    w = 4 * int(round(positive_number(window, "window") / (4 * dt)))
     if w < 4:
         raise ParameterError(f"window must span at least 4 samples of dt = {dt:g} s, "
                              f"got {window:g} s")

@@ -75,7 +75,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import DivergenceError, ParameterError
-from ..validation import as_transform, as_vector, per_segment, positive_float, positive_int
+from ..validation import as_transform, as_vector, per_segment, positive_int, positive_number
 from .links import link_chain
 
 __all__ = ["DiscretizedArm"]
@@ -158,13 +158,13 @@ class DiscretizedArm:
         self.masses: np.ndarray = per_segment(mass, n, "mass", positive=True)
         self.stiffness: np.ndarray = per_segment(stiffness, n, "stiffness", positive=False)
         self.damping: np.ndarray = per_segment(damping, n, "damping", positive=False)
-        self.radius: float = positive_float(radius, "radius", allow_zero=True)
+        self.radius: float = positive_number(radius, "radius", allow_zero=True)
         if base is None:
             # The paper's arm hangs down: S_0's z axis along world -z (rotation of pi about x).
             base = np.diag([1.0, -1.0, -1.0, 1.0])
         self.base: np.ndarray = as_transform(base, "base").copy()
         self.gravity: np.ndarray = as_vector(gravity, 3, "gravity").copy()
-        self.max_step: float = positive_float(max_step, "max_step")
+        self.max_step: float = positive_number(max_step, "max_step")
         if scheme not in ("implicit", "symplectic"):
             raise ParameterError(f"scheme must be 'implicit' or 'symplectic', got {scheme!r}")
         self.scheme: Scheme = scheme
@@ -184,7 +184,9 @@ class DiscretizedArm:
                                  "with a twist joint)")
         self._twist = self.twist_stiffness is not None
 
-        self.model: pin.Model = self._build_model()
+        self.model, self.frame_ids = link_chain(
+            self.link_lengths, self.masses / links, self.radius, links, self.base, self.gravity,
+            twist=self._twist)
         # The caller's Data; the arm computes on private ones, so Pinocchio calls on this one
         # can never desynchronise the arm's cached kinematics.
         self.data: pin.Data = self.model.createData()
@@ -241,14 +243,6 @@ class DiscretizedArm:
         self._neg_c: np.ndarray = -self.joint_damping
         self.reset()
 
-    # ------------------------------------------------------------------ construction
-    def _build_model(self) -> pin.Model:
-        """The kinematic tree (:func:`~pcc_pin.sim.links.link_chain`); sets ``frame_ids``."""
-        model, self.frame_ids = link_chain(self.n_segments, self.links_per_segment,
-                                           self.link_lengths, self.masses, self.radius,
-                                           self.base, self.gravity, self._twist)
-        return model
-
     # ------------------------------------------------------------------ Plant protocol
     def reset(self) -> None:
         """Straight (``q = 0``), at rest (``v = 0``), ``time = 0``, no moment held."""
@@ -294,7 +288,7 @@ class DiscretizedArm:
             DivergenceError: the state became NaN/inf (the state is left at the last finite
                 value and ``time`` at the start of the failing substep).
         """
-        dt = positive_float(dt, "dt")
+        dt = positive_number(dt, "dt")
         if substeps is None:
             n_sub = max(1, math.ceil(dt / self.max_step - 1e-9))  # 1e-9: 1 ms / 1 ms is 1
         else:

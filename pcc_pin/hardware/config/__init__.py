@@ -5,7 +5,8 @@ Sections (units: m, kg, s, rad, N m, bar)::
     [arm]         preset = "katzschmann2019"   (or n_segments, length, mass, stiffness, damping)
                   base = "upright" | "hanging" | 4x4 rows;  coordinates;  gravity
     [chambers]    angles_deg, alpha [N m/bar] (required), p_min, p_max, bias [bar]
-    [controller]  kp, kd (2n numbers each; default eq. 23 / default_gains), eps,
+    [controller]  kp, kd (2n numbers each; default default_gains at loop.rate_hz, checked
+                  for stability at that rate with the estimator's filter), eps,
                   velocity_cutoff_hz (the estimator's low-pass on qd [Hz]; 0: raw differences)
     [reference]   kind = "posture" (24) | "lemniscate" (22) | "hold" (q, default straight) |
                   "file" (path: tip or configuration waypoints, control.waypoints);
@@ -120,7 +121,9 @@ class Config:
 
     def make_controller(self) -> PccController:
         c = self.controller
-        return PccController(self.arm, c.kp, c.kd, c.eps)
+        # checked by the loader already, with the estimator's filter (which raises the bound)
+        return PccController(self.arm, c.kp, c.kd, c.eps, rate_hz=self.loop.rate_hz,
+                             check=False)
 
     def for_dry_run(self, csv_path: str | Path | None = None) -> Config:
         """This configuration with the CSV backend writing to ``csv_path`` (default
@@ -164,9 +167,9 @@ def _parse(raw: Mapping[str, Any], source: str, base_dir: str | Path | None) -> 
     base = Path.cwd() if base_dir is None else Path(base_dir)
     arm = parse_arm(raw)
     layout = parse_layout(raw, arm)
-    controller = parse_controller(raw, arm)
-    reference = parse_reference(raw, arm, base)
     loop = parse_loop(raw, layout)
+    controller = parse_controller(raw, arm, loop.rate_hz)
+    reference = parse_reference(raw, arm, base)
     backend, frames = parse_backend_frames(raw, arm, layout, loop, base)
     return Config(arm=arm, layout=layout, controller=controller, reference=reference, loop=loop,
                   backend=backend, frames=frames, source=source, base_dir=base)

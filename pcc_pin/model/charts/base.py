@@ -4,8 +4,8 @@ A chart maps arm parameters to a Pinocchio model (whose map ``xi = m(q)`` the co
 kernels evaluate, :mod:`pcc_pin.model.kernels`); it gives the stiffness and actuation blocks,
 the conversions to and from the curvature vector (the estimator, the IK, the plots and the
 logs all go through these), and the coordinate-specific parts of the controller (names, what
-its gains mean, ``A^-1``). Nothing outside :mod:`pcc_pin.model.charts` branches on the
-coordinates.
+its gains mean). Nothing
+outside :mod:`pcc_pin.model.charts` branches on the coordinates.
 """
 
 from __future__ import annotations
@@ -31,6 +31,19 @@ class Chart(ABC):
     #: Velocity rows (Pinocchio ``nv``) and joints of the augmented robot per segment.
     dofs_per_segment: ClassVar[int]
     joints_per_segment: ClassVar[int]
+    #: The two coordinates of segment ``i`` by name, as ``format`` templates (``{i}``: 1..n).
+    coordinate_names: ClassVar[tuple[str, ...]]
+
+    def names(self, n_segments: int) -> list[str]:
+        """The coordinate names, e.g. ``["phi_1", "theta_1", ...]`` (``delta_L1`` after each
+        pair of an extensible arm)."""
+        return [f.format(i=i) for i in range(1, n_segments + 1) for f in self.coordinate_names]
+
+    @abstractmethod
+    def from_phi_theta_gains(self, kp: np.ndarray, kd: np.ndarray
+                             ) -> tuple[np.ndarray, np.ndarray]:
+        """Gains (2n,) written for ``(phi, theta)`` (eq. 23's) as this chart's gains with the
+        same feedback to first order about a bent state."""
 
     # -- the model ----------------------------------------------------------------------------
     @abstractmethod
@@ -79,13 +92,6 @@ class Chart(ABC):
               ) -> tuple[np.ndarray, np.ndarray]:
         """``(q, dq)`` under the name nearest ``reference`` (default: one name per shape)."""
         return q, dq
-
-    def solve_actuation(self, q: np.ndarray, u: np.ndarray, eps: float) -> np.ndarray:
-        """``tau_a`` with ``A(q) tau_a = u``; ``eps`` regularises a singular ``A``
-        (``kernels.e_solve_actuation``)."""
-        from .. import kernels
-
-        return kernels.e_solve_actuation(self.kernel_id, 2, _vec(q), _vec(u), float(eps))
 
     @abstractmethod
     def curvature_gains(self, kp: np.ndarray, kd: np.ndarray, stiffness: np.ndarray,

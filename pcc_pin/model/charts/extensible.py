@@ -3,7 +3,7 @@
 ``q_i = (a_i, b_i, delta_L_i)`` with ``(a_i, b_i)`` the base chart's pair (``(phi, theta)`` or
 ``(theta_x, theta_y)``) and ``delta_L_i`` [m] the segment's elongation (length
 ``L_i + delta_L_i``). Everything the upper layers ask of a chart (conversions to and from the
-``theta_xy`` coordinates, naming, gains, ``A^-1``, differences) acts on full ``q`` vectors: the
+``theta_xy`` coordinates, naming, gains, differences) acts on full ``q`` vectors: the
 base chart on the pairs, the elongation passed through (it means the same in both charts;
 its rate is its own). The model-building methods (:meth:`build_model`, the stiffness and
 actuation blocks, the inertia floor) are the base chart's, on the pairs: ``SoftArm`` adds the
@@ -38,6 +38,7 @@ class ExtensibleChart(Chart):
         self.kernel_id = base.kernel_id  # type: ignore[misc]
         self.dofs_per_segment = base.dofs_per_segment  # type: ignore[misc]
         self.joints_per_segment = base.joints_per_segment  # type: ignore[misc]
+        self.coordinate_names = (*base.coordinate_names, "delta_L{i}")  # type: ignore[misc]
 
     def __repr__(self) -> str:
         return f"ExtensibleChart({self.base.name!r}, n_segments={self.layout.n_segments})"
@@ -48,6 +49,12 @@ class ExtensibleChart(Chart):
 
     def __hash__(self) -> int:
         return hash((self.base.name, self.layout))
+
+    def from_phi_theta_gains(self, kp: np.ndarray, kd: np.ndarray
+                             ) -> tuple[np.ndarray, np.ndarray]:
+        """The base chart's, on the pairs only (2n,): eq. 23 has no axial gains
+        (``default_gains`` adds them)."""
+        return self.base.from_phi_theta_gains(kp, kd)
 
     # -- the model (the base chart's, on the pairs) ----------------------------------------------
     def build_model(self, lengths: Sequence[float], masses: Sequence[float],
@@ -92,14 +99,6 @@ class ExtensibleChart(Chart):
         lay = self.layout
         b, db = self.base.align(lay.bending(q), lay.bending(dq), lay.bending(reference))
         return lay.join(b, lay.elongation(q)), lay.join(db, lay.elongation(dq))
-
-    def solve_actuation(self, q: np.ndarray, u: np.ndarray, eps: float) -> np.ndarray:
-        """``tau_a`` with ``A(q) tau_a = u``: the base chart's inverse on the pairs, the axial
-        force is its own row's (``A``'s axial entry is 1)."""
-        lay = self.layout
-        out = lay.join(self.base.solve_actuation(lay.bending(q), lay.bending(u), eps))
-        out[lay.axial_index] = np.asarray(u, float)[lay.axial_index]
-        return out
 
     def curvature_gains(self, kp: np.ndarray, kd: np.ndarray, stiffness: np.ndarray,
                         c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

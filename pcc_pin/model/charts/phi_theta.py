@@ -37,6 +37,12 @@ class PhiThetaChart(Chart):
     kernel_id = 0
     dofs_per_segment = 10
     joints_per_segment = 10
+    coordinate_names = ("phi_{i}", "theta_{i}")
+
+    def from_phi_theta_gains(self, kp: np.ndarray, kd: np.ndarray
+                             ) -> tuple[np.ndarray, np.ndarray]:
+        """The gains themselves."""
+        return np.array(kp, float), np.array(kd, float)
 
     def build_model(self, lengths: Sequence[float], masses: Sequence[float],
                     base: np.ndarray, payload: float = 0.0) -> pin.Model:

@@ -74,6 +74,13 @@ class ThetaXYChart(Chart):
     kernel_id = 1
     dofs_per_segment = 11
     joints_per_segment = 5
+    coordinate_names = ("theta_x{i}", "theta_y{i}")
+
+    def from_phi_theta_gains(self, kp: np.ndarray, kd: np.ndarray
+                             ) -> tuple[np.ndarray, np.ndarray]:
+        """The phi gains on both components (``K_phi theta^2`` in ``(phi, theta)`` is a
+        tangential stiffness ``K_phi`` in the curvature vector; the theta gains are not used)."""
+        return np.repeat(np.asarray(kp, float)[0::2], 2), np.repeat(np.asarray(kd, float)[0::2], 2)
 
     def build_model(self, lengths: Sequence[float], masses: Sequence[float],
                     base: np.ndarray, payload: float = 0.0) -> pin.Model:

@@ -380,19 +380,16 @@ def e_actuation_blocks(chart, q):
 
 @entry(_sig(_I, _I, _V, _V, _F))
 def e_solve_actuation(chart, d, q, u, eps):
-    """``tau_a`` with ``A(q) tau_a = u`` (``d`` coordinates per segment; the axial row, if
-    any, is the identity). theta_xy: the exact 2x2 inverses (``det A_i = sin(theta)/theta``).
-    phi_theta: ``A_i^-1 = Rot(phi) diag(-1/sin theta, 1)`` with the damped ``1/s``,
-    ``s / (s^2 + eps^2 exp(-s^2/eps^2))`` (exact to 1e-7 once ``|s| > 4 eps``, zero at
-    straight, never above ``0.74/eps``)."""
+    """``tau_a`` with ``A(q) tau_a = u`` (``d`` coordinates per segment, an axial row is the
+    identity), ``A_i``'s singular factor ``s`` inverted as ``s / (s^2 + eps^2 exp(-s^2/eps^2))``
+    (exact to 1e-7 once ``|s| > 4 eps``, never above ``0.74/eps``; ``eps = 0``: exact).
+    theta_xy: 2x2 inverses, ``s = det A_i = sin(theta)/theta`` (0 at theta = pi). phi_theta:
+    ``A_i^-1 = Rot(phi) diag(-1/sin theta, 1)``, ``s = sin(theta)`` (0 when straight)."""
     m = q.size
     _check(q, m, 0)
     _check(u, m, 3)
     n = m // d
-    bq = np.empty(2 * n)
-    for i in range(n):
-        bq[2 * i], bq[2 * i + 1] = q[d * i], q[d * i + 1]
-    A = e_actuation_blocks(chart, bq)
+    A = e_actuation_blocks(chart, q.reshape(n, d)[:, :2].copy().reshape(2 * n))
     out = np.empty(m)
     e2 = eps * eps
     for i in range(n):
@@ -408,7 +405,8 @@ def e_solve_actuation(chart, d, q, u, eps):
         else:
             a11, a12, a21, a22 = A[i, 0, 0], A[i, 0, 1], A[i, 1, 0], A[i, 1, 1]
             det = a11 * a22 - a12 * a21
-            out[d * i], out[d * i + 1] = (a22 * x - a12 * y) / det, (a11 * y - a21 * x) / det
+            inv = det / (det * det + e2 * math.exp(-det * det / e2)) if e2 > 0.0 else 1.0 / det
+            out[d * i], out[d * i + 1] = (a22 * x - a12 * y) * inv, (a11 * y - a21 * x) * inv
     return out
 
 
