@@ -122,12 +122,19 @@ class PccController:
     def generalized_force(self, c: np.ndarray, dc: np.ndarray, c_des: np.ndarray,
                           dc_des: np.ndarray, ddc_des: np.ndarray) -> np.ndarray:
         """The bracket of (17) in the curvature vector: what ``A(c) tau_a`` should be [N m]."""
+        return self._xy.feedforward(c, dc, dc_des, ddc_des) + self.feedback(c, dc, c_des,
+                                                                            dc_des)
+
+    def feedback(self, c: np.ndarray, dc: np.ndarray, c_des: np.ndarray, dc_des: np.ndarray
+                 ) -> np.ndarray:
+        """(17)'s impedance part ``K c_d + D cd_d + Kp(c) (c_d - c) + Kd(c) (cd_d - cd)``
+        [N m] (what is added to the model's inverse dynamics; ``HybridController`` adds it to
+        the coupled one)."""
         n, d = self.arm.n_segments, self.arm.layout.per_segment
-        u = self._xy.feedforward(c, dc, dc_des, ddc_des) + self._K @ c_des + self._D @ dc_des
         Kp, Kd = self.arm.chart.curvature_gains(self.kp, self.kd, self._k, c)
         e = (np.asarray(c_des) - c).reshape(n, d, 1)
         de = (np.asarray(dc_des) - dc).reshape(n, d, 1)
-        return u + (Kp @ e + Kd @ de).reshape(d * n)
+        return self._K @ c_des + self._D @ dc_des + (Kp @ e + Kd @ de).reshape(d * n)
 
     def solve_actuation(self, c: np.ndarray, u: np.ndarray) -> np.ndarray:
         """``tau_a`` with ``A(c) tau_a = u`` per segment, the 2x2 inverses with the

@@ -197,6 +197,21 @@ class HybridArm:
         pin.framesForwardKinematics(self.rigid_model, self.rigid_data, qr)
         return self.rigid_data.oMf[self._flange_id].homogeneous.copy()
 
+    def flange_motion(self, q_rigid: object, dq_rigid: object, ddq_rigid: object
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(F, v, omega, a, alpha)`` of the flange frame: its world 4x4, the velocity [m/s]
+        and classical acceleration [m/s^2] of its origin, its angular velocity [rad/s] and
+        acceleration [rad/s^2], world axes (``pin.forwardKinematics`` of the rigid model)."""
+        m, d = self.rigid_model, self.rigid_data
+        qr, vr, ar = (as_vector(x, self.n_rigid, k) for x, k in
+                      ((q_rigid, "q_rigid"), (dq_rigid, "dq_rigid"), (ddq_rigid, "ddq_rigid")))
+        pin.forwardKinematics(m, d, qr, vr, ar)
+        F = pin.updateFramePlacement(m, d, self._flange_id).homogeneous.copy()
+        rf = pin.LOCAL_WORLD_ALIGNED
+        V = pin.getFrameVelocity(m, d, self._flange_id, rf)
+        A = pin.getFrameClassicalAcceleration(m, d, self._flange_id, rf)
+        return F, V.linear.copy(), V.angular.copy(), A.linear.copy(), A.angular.copy()
+
     def frames(self, q: object) -> list[np.ndarray]:
         """World 4x4 transforms of ``S_0 .. S_n``: ``flange @ mount @ arcs`` (closed form)."""
         qr, qs = self.split(q)
