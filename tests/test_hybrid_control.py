@@ -3,12 +3,14 @@
 References: the computed-torque identity on the exact model (the plant's forward dynamics of
 the controller's torque), the same loop with the coupling left out (the rigid feed-forward
 without the arm, (17) of the fixed-base arm), a moving-frame transform of a target against
-its own central differences.
+its own central differences, and the Panda example run short.
 """
 
 from __future__ import annotations
 
 import math
+import sys
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -22,6 +24,7 @@ from pcc_pin.model.robots import load_rigid_robot
 from pcc_pin.sim.hybrid_plant import HybridPlant
 
 RNG = np.random.default_rng(13)
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 
 @pytest.fixture(scope="module")
@@ -136,3 +139,20 @@ def test_bad_rigid_gains_and_rates_are_named(panda):
         rigid_gains(7, rate_hz=0.0)
     with pytest.raises(Exception, match="kp_rigid"):
         HybridController(hy, kp_rigid=[1.0, 2.0])
+
+
+def test_the_panda_example_runs_and_tracks(tmp_path, capsys):
+    """``examples/panda_soft_arm.py`` (short): the flange moves by centimetres, the joints
+    and the tip track (figures as printed)."""
+    sys.path.insert(0, str(EXAMPLES))
+    try:
+        import panda_soft_arm
+    finally:
+        sys.path.remove(str(EXAMPLES))
+    assert panda_soft_arm.main(["--duration", "2.5", "--html", str(tmp_path / "p.html")]) == 0
+    out = capsys.readouterr().out
+    excursion = [float(x) for x in out.split("excursion (x, y, z): [")[1].split("]")[0].split()]
+    rms = float(out.split("RMS ")[1].split(" mm")[0])
+    assert max(excursion) > 3.0  # [cm]
+    assert rms < 0.5, out  # [mm]
+    assert (tmp_path / "p.html").is_file()

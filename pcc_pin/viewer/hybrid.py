@@ -111,6 +111,24 @@ class HybridViewer:
         self.set_rigid(q_rigid)
         self.soft.display(q_soft)
 
+    def show_target(self, p: object, radius: float = 0.01, name: str = "target") -> None:
+        """A sphere at the world point ``p`` [m] (the soft viewer's targets are in the arm's
+        own frame, which moves with the flange)."""
+        T = np.eye(4)
+        T[:3, 3] = as_vector(p, 3, "p")
+        self.vis[f"world/{name}"].set_object(meshcat.geometry.Sphere(float(radius)),
+                                             scene.material(scene.TARGET_COLOR))
+        self.vis[f"world/{name}"].set_transform(T)
+
+    def show_path(self, points: object, name: str, color: object = None) -> None:
+        """A polyline through the world points ``points`` (M, 3) [m] (e.g. the tip's or the
+        flange's path over a run)."""
+        pts = np.asarray(points, dtype=float)
+        if pts.ndim != 2 or pts.shape[1] != 3 or pts.shape[0] < 2:
+            raise InputError(f"points must have shape (M >= 2, 3) [m], got {pts.shape}")
+        self.vis[f"world/{name}"].set_object(
+            scene.polyline(pts, scene.DARK if color is None else color))
+
     @property
     def url(self) -> str:
         """URL of the live viewer page."""
