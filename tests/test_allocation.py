@@ -258,3 +258,73 @@ def test_alpha_forms() -> None:
     np.testing.assert_array_equal(grid.alpha, [1, 2, 3, 4, 5, 6])
     with pytest.raises(ParameterError, match="segment must be"):
         grid.chambers_of(2)
+
+
+# ----------------------------------------------------------------- extensible: the axial row
+AXIAL = {
+    "3x3": ChamberLayout(3, (0.0, 120.0, 240.0), alpha=[0.1, 0.12, 0.08], axial_gain=4.0,
+                         p_max=2.0),
+    "2x4": ChamberLayout(2, (0.0, 90.0, 180.0, 270.0), alpha=0.1,
+                         axial_gain=[[4.0, 5.0, 4.0, 3.0], [4.0, 4.0, 4.0, 4.0]], bias=0.1),
+}
+
+
+def test_common_mode_pressure_elongates_and_bends_nothing() -> None:
+    lay = ChamberLayout(2, (0.0, 120.0, 240.0), alpha=0.1, axial_gain=[4.0, 5.0])
+    assert lay.moment_matrix.shape == (6, 6)
+    t = lay.moments(np.full(6, 0.5))
+    np.testing.assert_allclose(t[[0, 1, 3, 4]], 0.0, atol=1e-15)
+    np.testing.assert_allclose(t[[2, 5]], [3 * 4.0 * 0.5, 3 * 5.0 * 0.5])  # [N]
+    a = lay.allocate(t)
+    np.testing.assert_allclose(a.pressures, 0.5, atol=1e-12)  # the only exact answer
+
+
+@pytest.mark.parametrize("name", list(AXIAL))
+def test_axial_requests_are_reproduced_with_the_least_pressure(name: str) -> None:
+    """Reachable ``(tx, ty, f)`` requests come back exactly, with no more ``||p - p_lo||``
+    than the QP reference (three chambers: the unique solution)."""
+    lay = AXIAL[name]
+    rng = np.random.default_rng(5)
+    M, checked = lay.moment_matrix, 0
+    for _ in range(20):
+        p = rng.uniform(lay.p_lo, lay.p_max, lay.n_chambers)
+        tau = lay.moments(p)
+        a = lay.allocate(tau)
+        assert not a.any_saturated
+        np.testing.assert_allclose(a.achieved, tau, atol=1e-9)
+        for i in range(lay.n_segments):
+            rows, sl = slice(3 * i, 3 * i + 3), lay.chambers_of(i)
+            ref = _qp_reference(M[rows, sl], tau[rows], lay.p_lo, lay.p_max)
+            if ref is not None:
+                checked += 1
+                assert (np.linalg.norm(a.pressures[sl] - lay.p_lo)
+                        <= np.linalg.norm(ref - lay.p_lo) + 1e-7)
+    assert checked > 0
+
+
+@pytest.mark.parametrize("name", list(AXIAL))
+def test_unreachable_axial_requests_saturate_to_the_closest_weighted(name: str) -> None:
+    """Out of reach: the weighted error (force row times mean(alpha / beta) [m]) is bvls's."""
+    lay = AXIAL[name]
+    rng = np.random.default_rng(8)
+    M = lay.moment_matrix
+    for _ in range(20):
+        tau = rng.standard_normal(3 * lay.n_segments) * 3 * lay.reach.max()
+        tau[2::3] *= 40.0  # forces [N] ~ moments / arm
+        a = lay.allocate(tau)
+        for i in range(lay.n_segments):
+            rows, sl = slice(3 * i, 3 * i + 3), lay.chambers_of(i)
+            B = M[rows, sl]
+            w = np.array([1.0, 1.0, np.mean(lay.alpha[sl] / B[2])])
+            ref = lsq_linear(w[:, None] * B, w * tau[rows], bounds=(lay.p_lo, lay.p_max),
+                             method="bvls", tol=1e-14)
+            ref_err = np.linalg.norm(w * (B @ ref.x - tau[rows]))
+            assert a.saturated[i] == (ref_err > 1e-6)
+            assert np.linalg.norm(w * a.error[rows]) <= ref_err + 1e-9
+
+
+def test_axial_requests_need_three_rows_per_segment() -> None:
+    with pytest.raises(ShapeError, match=r"\(tx, ty, f\) per segment"):
+        AXIAL["3x3"].allocate(np.zeros(6))
+    with pytest.raises(ParameterError, match=r"axial_gain must be finite and > 0 \[N / bar\]"):
+        ChamberLayout(1, (0.0, 120.0, 240.0), axial_gain=-1.0)

@@ -14,6 +14,15 @@ with the actuator gain ``alpha_j`` [N m / bar]. A segment's moment ``tau_a,i = (
 the sum over its chambers, and ``tau_a = blockdiag(M_1, .., M_n) p``
 (:attr:`ChamberLayout.moment_matrix`, :meth:`ChamberLayout.moments`).
 
+Extensible segments (``axial_gain``): chamber ``j`` also pushes the segment's end along its
+axis with ``f_j = beta_j p_j`` [N] (``beta_j`` [N/bar]: the chamber's area times 1e5 Pa/bar),
+so ``M_i`` gains a third row ``(beta_1, .., beta_m)`` and ``tau_a,i = (tx, ty, f)``: a
+common-mode pressure ``p`` (all chambers alike) elongates, bending only by
+``sum_j alpha_j p (sin gamma_j, -cos gamma_j)`` (nothing for a symmetric layout with equal
+gains). The allocation below then runs on the three rows, the force row weighted by
+``w_i = mean_j(alpha_j / beta_j)`` [m] (the chambers' moment arm): a missing force counts like
+the moment it would make at that arm.
+
 Allocation (:meth:`ChamberLayout.allocate`)
 -------------------------------------------
 Per segment, with the floor ``p_lo = p_min + bias`` and ``d = p - p_lo``:
@@ -31,7 +40,8 @@ enters the problem as a bound, unequal gains (where the bias does not cancel) ar
 
 Solvers: closed forms, vectorised over segments, for two orthogonal opposite pairs (any
 rotation of 0/90/180/270 deg, any gains) and for three chambers surrounding the axis (e.g.
-0/120/240 deg); every other layout, and a saturated three-chamber segment, goes through an exact
+0/120/240 deg); every other layout, a saturated three-chamber segment and every segment with an
+axial row go through an exact
 enumeration of the active sets (each chamber at the floor, at ``p_max`` or free, the free ones
 given by a pseudo-inverse), precomputed at construction for up to 8 chambers per segment.
 """
@@ -63,8 +73,9 @@ class Allocation:
             ``[p_min + bias, p_max]``.
         saturated: ``(n_segments,)`` bool, True where the requested moment is out of reach
             (``|error_i| > 1e-9 * reach_i``, reach_i = ``(p_max - p_lo) * sum_j alpha_j``).
-        achieved: the moment the pressures produce, ``moments(pressures)``, ``(2n,)`` [N m].
-        error: ``tau_a - achieved`` ``(2n,)`` [N m]: what is missing (zero unless saturated).
+        achieved: the moment the pressures produce, ``moments(pressures)``, ``(2n,)`` [N m]
+            (``(3n,)`` with the axial force [N] after each segment's moment, ``axial_gain``).
+        error: ``tau_a - achieved``, the same shape: what is missing (zero unless saturated).
     """
 
     pressures: np.ndarray
@@ -147,13 +158,17 @@ class ChamberLayout:
         p_min, p_max: valve range [bar] (the paper's valves: 0 to 2 bar).
         bias: common stiffening pressure [bar] >= 0: every chamber stays at or above
             ``p_min + bias``, which must be below ``p_max``.
+        axial_gain: for extensible segments, ``beta_j`` [N / bar] (> 0) of each chamber's
+            axial force, shaped as ``alpha``; then moments and requests are ``(3n,)``
+            ``(tx, ty, f)`` per segment (module docstring). Default None: moments only.
 
     Chambers are numbered segment by segment, in the order of ``angles_deg``.
     """
 
     def __init__(self, n_segments: int, angles_deg: Sequence[float] | Sequence[Sequence[float]]
                  = (0.0, 90.0, 180.0, 270.0), alpha: float | Sequence[float] | np.ndarray = 1.0,
-                 p_min: float = 0.0, p_max: float = 2.0, bias: float = 0.0) -> None:
+                 p_min: float = 0.0, p_max: float = 2.0, bias: float = 0.0,
+                 axial_gain: float | Sequence[float] | np.ndarray | None = None) -> None:
         if isinstance(n_segments, bool) or not isinstance(n_segments, (int, np.integer)) \
                 or n_segments < 1:
             raise ParameterError(f"n_segments must be an integer >= 1, got {n_segments!r}")
@@ -174,6 +189,9 @@ class ChamberLayout:
         self.n_chambers = int(sum(counts))
         self._offsets = np.concatenate([[0], np.cumsum(counts)]).astype(int)
         self._alpha = self._parse_alpha(alpha, counts)
+        self._beta = None if axial_gain is None else self._parse_alpha(
+            axial_gain, counts, "axial_gain", "N / bar")
+        self.rows = 2 if self._beta is None else 3  # rows of M per segment
 
         for name, v in (("p_min", p_min), ("p_max", p_max), ("bias", bias)):
             if not np.isfinite(v):
@@ -189,20 +207,29 @@ class ChamberLayout:
 
         self._blocks = [self._alpha[self._offsets[i]:self._offsets[i + 1]]
                         * _moment_directions(np.deg2rad(a)) for i, a in enumerate(angles)]
-        M = np.zeros((2 * self.n_segments, self.n_chambers))
+        self._weight = np.ones((self.n_segments, self.rows))  # the allocation's row weights
+        if self._beta is not None:
+            betas = [self._beta[self._offsets[i]:self._offsets[i + 1]]
+                     for i in range(self.n_segments)]
+            self._weight[:, 2] = [np.mean(self._alpha[self._offsets[i]:self._offsets[i + 1]]
+                                          / b) for i, b in enumerate(betas)]
+            self._blocks = [np.vstack([B, b]) for B, b in zip(self._blocks, betas)]
+        r = self.rows
+        M = np.zeros((r * self.n_segments, self.n_chambers))
         for i, B in enumerate(self._blocks):
-            M[2 * i:2 * i + 2, self._offsets[i]:self._offsets[i + 1]] = B
+            M[r * i:r * i + r, self._offsets[i]:self._offsets[i + 1]] = B
         M.flags.writeable = False
         self._M = M
         self._reach = np.array([span * self._alpha[self._offsets[i]:self._offsets[i + 1]].sum()
                                 for i in range(self.n_segments)])
         self._build_solvers(span)
 
-    def _parse_alpha(self, alpha: object, counts: list[int]) -> np.ndarray:
+    def _parse_alpha(self, alpha: object, counts: list[int], name: str = "alpha",
+                     unit: str = "N m / bar") -> np.ndarray:
         try:
             a = np.asarray(alpha, dtype=float)
         except (TypeError, ValueError) as exc:
-            raise ShapeError(f"alpha must be a number or an array, got {alpha!r}") from exc
+            raise ShapeError(f"{name} must be a number or an array, got {alpha!r}") from exc
         n, nc = self.n_segments, self.n_chambers
         if a.ndim == 0:
             flat = np.full(nc, float(a))
@@ -213,10 +240,10 @@ class ChamberLayout:
         elif a.ndim == 2 and a.shape[0] == n and all(c == a.shape[1] for c in counts):
             flat = a.reshape(-1).copy()
         else:
-            raise ShapeError(f"alpha must be a number, ({n},) per segment, ({nc},) per chamber "
+            raise ShapeError(f"{name} must be a number, ({n},) per segment, ({nc},) per chamber "
                              f"or ({n}, m), got shape {a.shape}")
         if not np.all(np.isfinite(flat)) or np.any(flat <= 0):
-            raise ParameterError(f"alpha must be finite and > 0 [N m / bar], got {flat.tolist()}")
+            raise ParameterError(f"{name} must be finite and > 0 [{unit}], got {flat.tolist()}")
         return flat
 
     def _build_solvers(self, span: float) -> None:
@@ -230,7 +257,9 @@ class ChamberLayout:
             if m == 3:
                 _, _, vt = np.linalg.svd(B)
                 null = vt[-1] * np.sign(vt[-1][0])
-            if pairs is not None:
+            if self._beta is not None:
+                self.kinds.append("general")
+            elif pairs is not None:
                 self.kinds.append("pair")
                 (a_p, a_m), (b_p, b_m) = pairs
                 u = _moment_directions(np.deg2rad(ang))
@@ -263,14 +292,17 @@ class ChamberLayout:
         enumerated = [i for i, k in enumerate(self.kinds) if k != "pair"]
         for m in sorted({self._blocks[i].shape[1] for i in enumerated}):
             segs = [i for i in enumerated if self._blocks[i].shape[1] == m]
-            self._banks[m] = EnumSolver([self._blocks[i] for i in segs], span)
+            self._banks[m] = EnumSolver([self._weight[i][:, None] * self._blocks[i]
+                                         for i in segs], span)
             self._bank_of.update({i: (m, row) for row, i in enumerate(segs)})
-        self._floor_moment = np.array([B.sum(axis=1) * self.p_lo for B in self._blocks])
+        self._floor_moment = np.array([w * B.sum(axis=1) * self.p_lo
+                                       for w, B in zip(self._weight, self._blocks)])
 
     # ----------------------------------------------------------------------------- queries
     @property
     def moment_matrix(self) -> np.ndarray:
-        """``(2n, n_chambers)`` block-diagonal map ``tau_a = M p`` [N m / bar] (read-only)."""
+        """``(2n, n_chambers)`` block-diagonal map ``tau_a = M p`` [N m / bar] (read-only;
+        ``(3n, n_chambers)`` with the axial rows [N / bar])."""
         return self._M
 
     @property
@@ -295,7 +327,8 @@ class ChamberLayout:
         return slice(int(self._offsets[segment]), int(self._offsets[segment + 1]))
 
     def moments(self, pressures_bar: object) -> np.ndarray:
-        """Segment moments ``tau_a = M p`` ``(2n,)`` [N m] of chamber pressures [bar].
+        """Segment moments ``tau_a = M p`` ``(2n,)`` [N m] of chamber pressures [bar] (``(3n,)``
+        with the axial forces [N], ``axial_gain``).
 
         The forward model (what simulated valves apply); pressures are not range-checked.
         """
@@ -304,16 +337,19 @@ class ChamberLayout:
 
     # -------------------------------------------------------------------------- allocation
     def allocate(self, tau_a: object) -> Allocation:
-        """Chamber pressures [bar] for the segment moments ``tau_a`` ``(2n,)`` [N m].
+        """Chamber pressures [bar] for the segment moments ``tau_a`` ``(2n,)`` [N m] (``(3n,)``
+        ``(tx, ty, f)`` per segment with ``axial_gain``, ``f`` [N]).
 
         See the module docstring for the rule (closest reachable moment, then least
         ``||p - p_lo||_2``). Raises ShapeError / NonFiniteError on a malformed ``tau_a``.
         """
-        tau = as_vector(tau_a, 2 * self.n_segments, "tau_a")
-        t2 = tau.reshape(self.n_segments, 2)
+        r = self.rows
+        tau = as_vector(tau_a, r * self.n_segments, "tau_a" + (" ((tx, ty, f) per segment "
+                                                               "[N m, N m, N])" if r == 3 else ""))
+        t2 = tau.reshape(self.n_segments, r) * self._weight
         # Shrink absurd requests (> 1e100 x reach) along their direction so that no solver
         # overflows to inf (inf - inf = NaN); below that the answer is the exact one.
-        norms = np.hypot(t2[:, 0], t2[:, 1])
+        norms = np.hypot.reduce(t2, axis=1)
         cap = _HUGE_REL * self._reach
         if (norms > cap).any():
             t2 = t2 * np.minimum(1.0, cap / np.maximum(norms, 1e-300))[:, None]
@@ -331,8 +367,8 @@ class ChamberLayout:
         np.minimum(np.maximum(p, self.p_lo, out=p), self.p_max, out=p)
         achieved = self._M @ p
         error = tau - achieved
-        e2 = error.reshape(self.n_segments, 2)
-        saturated = np.hypot(e2[:, 0], e2[:, 1]) > _SAT_REL * self._reach
+        e2 = error.reshape(self.n_segments, r) * self._weight
+        saturated = np.hypot.reduce(e2, axis=1) > _SAT_REL * self._reach
         return Allocation(pressures=p, saturated=saturated, achieved=achieved, error=error)
 
     def _solve_enumerated(self, segs: np.ndarray, t2: np.ndarray, p: np.ndarray) -> None:

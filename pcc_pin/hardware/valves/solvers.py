@@ -81,15 +81,16 @@ class EnumSolver:
     unconstrained lexicographic optimum of its subproblem), so the answer is: among the
     candidates inside the box, the least moment error, then the least ``||d||``. All
     ``3**m`` candidates are affine in ``r``, ``d = D0 + K r``, precomputed here for every
-    segment with ``m`` chambers and evaluated for several segments in one batch.
+    segment with ``m`` chambers and evaluated for several segments in one batch. The blocks
+    ``M`` are ``(k, m)``: ``k = 2`` moment rows, or 3 with a (weighted) axial-force row.
     """
 
     def __init__(self, blocks: list[np.ndarray], span: float) -> None:
-        m = blocks[0].shape[1]
+        rows, m = blocks[0].shape
         codes = np.array(list(itertools.product((0, 1, 2), repeat=m)))
         Ks, D0s = [], []
         for M in blocks:
-            K_all, D0_all = np.zeros((codes.shape[0], m, 2)), np.zeros((codes.shape[0], m))
+            K_all, D0_all = np.zeros((codes.shape[0], m, rows)), np.zeros((codes.shape[0], m))
             for c, code in enumerate(codes):
                 free = np.flatnonzero(code == 2)
                 d_bound = np.where(code == 1, span, 0.0)
@@ -98,29 +99,29 @@ class EnumSolver:
                 D0_all[c] = d_bound - K_all[c] @ (M @ d_bound)
             Ks.append(K_all)
             D0s.append(D0_all)
-        K, self.D0 = np.array(Ks), np.array(D0s)  # (S, P, m, 2), (S, P, m)
-        self.M = np.array(blocks)  # (S, 2, m)
+        K, self.D0 = np.array(Ks), np.array(D0s)  # (S, P, m, rows), (S, P, m)
+        self.M = np.array(blocks)  # (S, rows, m)
         S, P = K.shape[:2]
-        self.P, self.m = P, m
+        self.P, self.m, self.rows = P, m, rows
         # the residual M d - r of every candidate is affine in r too: E0 + G r
-        G = np.einsum("sij,spjk->spik", self.M, K) - np.eye(2)
-        self.E0 = np.einsum("sij,spj->spi", self.M, self.D0)  # (S, P, 2)
-        self.Kf, self.Gf = K.reshape(S, P * m, 2), G.reshape(S, P * 2, 2)  # for one matmul
+        G = np.einsum("sij,spjk->spik", self.M, K) - np.eye(rows)
+        self.E0 = np.einsum("sij,spj->spi", self.M, self.D0)  # (S, P, rows)
+        self.Kf, self.Gf = K.reshape(S, P * m, rows), G.reshape(S, P * rows, rows)
         self.span = span
         self.tol = 1e-12 * span  # [bar] rounding slack of a free chamber at its bound
         self.scale = span * np.abs(self.M).sum(axis=(1, 2))  # [N m] moment scale per segment
 
     def solve(self, rows: np.ndarray, r: np.ndarray) -> np.ndarray:
         """``d = p - p_lo`` ``(k, m)`` for bank rows ``rows`` and moments ``r`` ``(k, 2)``
-        measured from the floor's moment."""
+        (or ``(k, 3)`` with the axial row) measured from the floor's moment."""
         k, rc = len(rows), r[:, :, None]
         D = self.D0[rows] + np.matmul(self.Kf[rows], rc).reshape(k, self.P, self.m)
         ok = np.all((D >= -self.tol) & (D <= self.span + self.tol), axis=2)
-        res = self.E0[rows] + np.matmul(self.Gf[rows], rc).reshape(k, self.P, 2)
+        res = self.E0[rows] + np.matmul(self.Gf[rows], rc).reshape(k, self.P, self.rows)
         # (inside the box up to tol, so the unclipped residual is the clipped one's to rounding)
-        err = np.where(ok, np.hypot(res[..., 0], res[..., 1]), np.inf)
+        err = np.where(ok, np.sqrt(np.einsum("spi,spi->sp", res, res)), np.inf)
         # ties within rounding: several active sets can give the same (optimal) moment
-        slack = 1e-11 * (self.scale[rows] + np.hypot(r[:, 0], r[:, 1]))
+        slack = 1e-11 * (self.scale[rows] + np.sqrt(np.einsum("si,si->s", r, r)))
         best = err <= (err.min(axis=1) + slack)[:, None]
         cost = np.where(best, np.einsum("spi,spi->sp", D, D), np.inf)
         d = D[np.arange(k), np.argmin(cost, axis=1)]
