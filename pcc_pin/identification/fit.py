@@ -305,15 +305,7 @@ def identify_from_steps(
     """
     start = _time.perf_counter()
     n = _check_plant(plant, arm)
-    dt = positive_number(dt, "dt")
-    steps = int(round(positive_number(duration, "duration") / dt))
-    if steps < 4:
-        raise ParameterError(f"duration must hold at least 4 steps of dt = {dt:g} s, "
-                             f"got {duration:g} s")
-    w = 4 * int(round(positive_number(window, "window") / (4 * dt)))  # hop w/2; the 2 dt refit: w/4
-    if w < 4:
-        raise ParameterError(f"window must span at least 4 samples of dt = {dt:g} s, "
-                             f"got {window:g} s")
+    dt, steps, w = _timing(dt, duration, window)
     confidence = float(confidence)
     if not 0 < confidence < 1:
         raise ParameterError(f"confidence must be in (0, 1), got {confidence}")
@@ -339,6 +331,21 @@ def identify_from_steps(
         wall_time=_time.perf_counter() - start)
     out = arm.replace(stiffness=np.maximum(report.k, 0.0), damping=np.maximum(report.beta, 0.0))
     return IdentificationResult(out, report)
+
+
+def _timing(dt: object, duration: object, window: object) -> tuple[float, int, int]:
+    """``(dt [s], steps per level, window in samples)``, checked (``w`` a multiple of 4: the
+    windows hop by ``w/2``, the ``2 dt`` refit's by ``w/4``)."""
+    dt = positive_number(dt, "dt")
+    steps = int(round(positive_number(duration, "duration") / dt))
+    if steps < 4:
+        raise ParameterError(f"duration must hold at least 4 steps of dt = {dt:g} s, "
+                             f"got {duration:g} s")
+    w = 4 * int(round(positive_number(window, "window") / (4 * dt)))
+    if w < 4:
+        raise ParameterError(f"window must span at least 4 samples of dt = {dt:g} s, "
+                             f"got {window:g} s")
+    return dt, steps, w
 
 
 def _check_plant(plant: object, arm: object) -> int:
