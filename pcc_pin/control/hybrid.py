@@ -38,6 +38,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..model.hybrid import HybridArm
+from ..sim.hybrid_plant import HybridPlant
 from ..validation import as_vector
 from .controller import PccController
 from .estimation import ConfigurationEstimator
@@ -197,11 +198,12 @@ class HybridLog:
         return np.linalg.norm(self.tip - self.tip_des, axis=1)
 
 
-def run_hybrid(plant: object, pipeline: HybridPipeline, duration: float,
+def run_hybrid(plant: HybridPlant, pipeline: HybridPipeline, duration: float,
                rate_hz: float = DEFAULT_RATE_HZ,
                progress: Callable[[int, int], object] | None = None) -> HybridLog:
-    """Run a :class:`~pcc_pin.sim.hybrid_plant.HybridPlant` (or anything with ``q``, ``v``,
-    ``frames()``, ``apply``, ``step``, ``hybrid``) under ``pipeline`` for ``duration`` [s]."""
+    """Run a :class:`~pcc_pin.sim.hybrid_plant.HybridPlant` (or anything with its ``q``,
+    ``v``, ``frames()``, ``apply``, ``step``) under ``pipeline`` for ``duration`` [s] at
+    ``rate_hz`` [Hz]: read, tick, apply, step ``1 / rate_hz``, log."""
     if not (0 < duration < math.inf and 0 < rate_hz < math.inf):
         raise InputError(f"duration and rate_hz must be finite and > 0, got {duration}, "
                          f"{rate_hz}")
@@ -211,10 +213,10 @@ def run_hybrid(plant: object, pipeline: HybridPipeline, duration: float,
                                              "flange")}
     for k in range(n):
         t = k * T
-        frames = plant.frames()  # type: ignore[attr-defined]
-        tick = pipeline.tick(t, plant.q[:nr], plant.v[:nr], frames)  # type: ignore[attr-defined]
-        plant.apply(tick.tau)  # type: ignore[attr-defined]
-        plant.step(T)  # type: ignore[attr-defined]
+        frames = plant.frames()
+        tick = pipeline.tick(t, plant.q[:nr], plant.v[:nr], frames)
+        plant.apply(tick.tau)
+        plant.step(T)
         for key, val in (("t", t), ("q", tick.q), ("q_des", tick.q_des), ("tip", tick.tip),
                          ("tip_des", tick.tip_des), ("tau", tick.tau),
                          ("flange", frames[0][:3, 3])):
