@@ -18,7 +18,13 @@ import pytest
 
 from pcc_pin import HybridArm, SoftArm
 from pcc_pin.control import PccController
-from pcc_pin.control.hybrid import HybridController, _in_flange, rigid_gains
+from pcc_pin.control.hybrid import (
+    HybridController,
+    HybridPipeline,
+    _in_flange,
+    rigid_gains,
+    run_hybrid,
+)
 from pcc_pin.errors import InputError
 from pcc_pin.model.robots import load_rigid_robot
 from pcc_pin.sim.hybrid_plant import HybridPlant
@@ -139,6 +145,25 @@ def test_bad_rigid_gains_and_rates_are_named(panda):
         rigid_gains(7, rate_hz=0.0)
     with pytest.raises(Exception, match="kp_rigid"):
         HybridController(hy, kp_rigid=[1.0, 2.0])
+
+
+def test_the_pipeline_tracks_a_world_target_with_extensible_segments(panda):
+    """The example's references on an extensible arm: the tip follows the world circle while
+    the flange moves (the IK uses the elongation: the segments shorten to lift the tip)."""
+    sys.path.insert(0, str(EXAMPLES))
+    try:
+        import panda_soft_arm
+    finally:
+        sys.path.remove(str(EXAMPLES))
+    hy = hybrid_of(panda, extensible=True)
+    plant = HybridPlant(hy)
+    plant.reset(panda.q0)
+    rigid, tip = panda_soft_arm.references(panda.q0, hy.tip(plant.q))
+    log = run_hybrid(plant, HybridPipeline(hy, rigid, tip, blend_time=0.5), 1.5)
+    after = log.t >= 1.0
+    assert np.sqrt(np.mean(log.tip_error[after] ** 2)) < 1e-4  # [m]
+    assert np.ptp(log.flange, axis=0).max() > 0.02  # [m]
+    assert np.abs(log.q[-1, hy.n_rigid:][2::3]).min() > 1e-3  # delta_L [m]
 
 
 def test_the_panda_example_runs_and_tracks(tmp_path, capsys):
