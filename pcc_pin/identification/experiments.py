@@ -154,22 +154,23 @@ def schedule(amps: np.ndarray, axes: Sequence[tuple[float, float]], segments: st
 
 def run_staircase(plant: Plant, arm: SoftArm, levels: list[np.ndarray], steps: int, dt: float,
          bar: Progress) -> tuple[np.ndarray, np.ndarray]:
-    """Reset, hold each level for ``steps`` steps: ``q`` at every sample ``(N, 2n)`` (in
-    ``theta_xy``) and the moment held over every interval ``(N - 1, 2n)``."""
+    """Reset, hold each level for ``steps`` steps: ``q`` at every sample ``(N, nq)`` (in
+    ``theta_xy``, with ``delta_L`` from the chord when ``arm`` is extensible) and the input
+    held over every interval ``(N - 1, nq)``."""
     plant.reset()
     frames = plant.frames()
     arm.check_base(frames[0], "the plant")
-    n = arm.n_segments
-    Q = np.empty((len(levels) * steps + 1, 2 * n))
-    Q[0] = estimate_configuration(frames, "theta_xy")
+    lengths = arm.lengths if arm.extensible else None
+    Q = np.empty((len(levels) * steps + 1, arm.nq))
+    Q[0] = estimate_configuration(frames, "theta_xy", lengths=lengths)
     k = 1
     for tau in levels:
         plant.apply(tau.copy())
         for _ in range(steps):
             plant.step(dt)
-            Q[k] = estimate_configuration(plant.frames(), "theta_xy")
+            Q[k] = estimate_configuration(plant.frames(), "theta_xy", lengths=lengths)
             k += 1
-        bend = np.hypot(Q[k - steps: k, 0::2], Q[k - steps: k, 1::2]).max()
+        bend = np.linalg.norm(arm.layout.pairs(Q[k - steps: k]), axis=-1).max()
         if not bend < MAX_BEND:
             raise DivergenceError(
                 f"a segment bent by {bend:.2f} rad (> {MAX_BEND:.2f}) under the moments "
