@@ -88,7 +88,7 @@ class Linearisation:
 
 def _equilibrium_stiffness(arm: SoftArm, c0: np.ndarray, tau0: np.ndarray
                            ) -> tuple[np.ndarray, np.ndarray]:
-    """``(dG/dc, d(A(c) tau0)/dc)`` at ``c0`` for a ``theta_xy`` arm [N m/rad], (2n, 2n):
+    """``(dG/dc, d(A(c) tau0)/dc)`` at ``c0`` for a ``theta_xy`` arm [N m/rad], (nq, nq):
     the model's analytic derivatives (``dG/dc`` is the inverse dynamics' ``q``-derivative at
     zero rate and acceleration)."""
     zero = np.zeros(c0.size)
@@ -233,25 +233,16 @@ def default_configurations(arm: SoftArm, bends: Sequence[float] = (0.5, 1.0)
     chart's gains depend on the direction (``phi_theta``), that is the frozen-direction limit.
     """
     n = arm.n_segments
-    out = [np.zeros(2 * n)]
+    pairs = [np.zeros((n, 2))]  # each segment's curvature vector; delta_L = 0 (extensible)
     for phi in (0.0, math.pi / 4, math.pi / 2):
-        q = np.zeros(2 * n)
-        q[0::2], q[1::2] = 1e-3 * math.cos(phi), 1e-3 * math.sin(phi)
-        out.append(q)
+        pairs.append(np.tile([1e-3 * math.cos(phi), 1e-3 * math.sin(phi)], (n, 1)))
     for b in bends:
-        c = np.zeros(2 * n)
-        c[0::2] = b
-        out.append(c)
-        s = np.zeros(2 * n)
-        s[0::2] = b * (-1.0) ** np.arange(n)
-        out.append(s)
+        pairs.append(np.column_stack([np.full(n, b), np.zeros(n)]))
+        pairs.append(np.column_stack([b * (-1.0) ** np.arange(n), np.zeros(n)]))
     if bends:
-        b = max(bends)
-        m = np.zeros(2 * n)
         ang = np.arange(n) * math.pi / 2
-        m[0::2], m[1::2] = b * np.cos(ang), b * np.sin(ang)
-        out.append(m)
-    return out
+        pairs.append(max(bends) * np.column_stack([np.cos(ang), np.sin(ang)]))
+    return [arm.layout.join(c.ravel()) for c in pairs]
 
 
 class LoopModel:

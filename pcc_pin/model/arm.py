@@ -27,13 +27,14 @@ from collections.abc import Sequence
 
 import numpy as np
 import pinocchio as pin
-from scipy.linalg import block_diag
 
 from ..errors import ParameterError
 from ..validation import as_transform, as_vector, per_segment
-from .charts import Chart, Coordinates, get_chart
+from .charts import Chart, Coordinates, chart_for, get_chart
 from .engine import MEMORY_FRACTION, Engine, available_memory, data_bytes
 from .kinematics import chain_frames
+from .layout import Layout
+from .loads import Wrenches, wrench_vector
 from .state import ArmState, Point
 
 #: Largest difference [m, or 1 for the rotation] accepted between a plant's or a recording's
@@ -54,10 +55,21 @@ class SoftArm:
         gravity: world gravity [m / s^2].
         coordinates: ``"phi_theta"`` (the paper's) or ``"theta_xy"`` (curvature vector); see
             :mod:`pcc_pin.model.charts` and ``docs/model.md``.
+        extensible: segments that elongate: a third coordinate ``delta_L_i`` [m] per segment
+            (length ``L_i + delta_L_i``; the augmented robot's prismatic joints carry
+            ``b = (L_i + delta_L_i) beta(theta_i)``), a third entry of ``tau_a,i``, the axial
+            force [N] (see :mod:`pcc_pin.model.layout`).
+        axial_stiffness: ``ka_i`` [N/m], >= 0, elastic energy ``ka delta_L^2 / 2``
+            (extensible arms only).
+        axial_damping: ``ba_i`` [N s/m], >= 0 (extensible arms only).
+        payload: a point mass [kg] >= 0 at the tip ``S_n``'s origin (a carried load).
 
     Attributes:
         chart: the :class:`~pcc_pin.model.charts.Chart` of ``coordinates``: everything that
-            depends on the coordinates (conversions, regularisations, ``A^-1``).
+            depends on the coordinates (conversions, regularisations, ``A^-1``), on the arm's
+            full ``q`` (an :class:`~pcc_pin.model.charts.ExtensibleChart` when extensible).
+        layout: the :class:`~pcc_pin.model.layout.Layout`: where each segment's coordinates
+            sit in ``q`` (``nq = layout.nq``: ``2 n``, or ``3 n`` when extensible).
         model, data: the augmented robot's Pinocchio model and its data (scratch: every
             method overwrites it).
 
@@ -78,42 +90,63 @@ class SoftArm:
         base: np.ndarray | None = None,
         gravity: Sequence[float] = (0.0, 0.0, -9.81),
         coordinates: Coordinates = "phi_theta",
+        extensible: bool = False,
+        axial_stiffness: float | Sequence[float] = 0.0,
+        axial_damping: float | Sequence[float] = 0.0,
+        payload: float = 0.0,
     ) -> None:
         if isinstance(n_segments, bool) or not isinstance(n_segments, (int, np.integer)):
             raise ParameterError(f"n_segments must be a positive integer, got {n_segments!r}")
         if n_segments < 1:
             raise ParameterError(f"n_segments must be >= 1, got {n_segments}")
-        self.chart: Chart = get_chart(coordinates)
+        self._bend: Chart = get_chart(coordinates)  # the pairs' chart (model building)
         n = int(n_segments)
         self.n_segments = n
-        self.nq = 2 * n
+        if not isinstance(extensible, (bool, np.bool_)):
+            raise ParameterError(f"extensible must be True or False, got {extensible!r}")
+        self.layout = Layout(n, bool(extensible))
+        self.chart: Chart = chart_for(coordinates, n, self.layout.extensible)
+        self.extensible = self.layout.extensible
+        self.nq = self.layout.nq
         self.lengths = per_segment(length, n, "length", positive=True)
         self.masses = per_segment(mass, n, "mass", positive=True)
         self.stiffnesses = per_segment(stiffness, n, "stiffness", positive=False)
         self.dampings = per_segment(damping, n, "damping", positive=False)
+        self.axial_stiffnesses = per_segment(axial_stiffness, n, "axial_stiffness [N/m]",
+                                             positive=False)
+        self.axial_dampings = per_segment(axial_damping, n, "axial_damping [N s/m]",
+                                          positive=False)
+        if not self.extensible and (self.axial_stiffnesses.any() or self.axial_dampings.any()):
+            raise ParameterError("axial_stiffness and axial_damping need extensible=True")
+        self.payload = float(per_segment(payload, 1, "payload [kg]", positive=False)[0])
         self.base = np.eye(4) if base is None else as_transform(base, "base")
         self.gravity_vector = as_vector(gravity, 3, "gravity")
-        self.coordinates: Coordinates = self.chart.name  # type: ignore[assignment]
+        self.coordinates: Coordinates = self._bend.name  # type: ignore[assignment]
         self._check_memory()
-        self.model: pin.Model = self.chart.build_model(self.lengths, self.masses, self.base)
+        self.model: pin.Model = self._bend.build_model(self.lengths, self.masses, self.base,
+                                                       self.payload)
         self.model.gravity.linear = self.gravity_vector
         self._tip_frame = self.model.getFrameId(f"S{n}")
-        self._K = block_diag(*self.chart.stiffness_blocks(self.stiffnesses.tolist()))
+        self._K = self.layout.block_diagonal(
+            self._bend.stiffness_blocks(self.stiffnesses.tolist()), self.axial_stiffnesses)
         self._K_frozen = self._K.copy()
         self._K_frozen.setflags(write=False)
-        self._engine = Engine(self.chart.kernel_id, self.model, self.lengths, self.masses,
-                              self.gravity_vector, self.stiffnesses, self.dampings,
-                              self.chart.inertia_floor(self.masses, self.lengths),
-                              self._tip_frame)
+        impedance = np.column_stack([self.stiffnesses, self.dampings, self.axial_stiffnesses,
+                                     self.axial_dampings])
+        self._engine = Engine(self._bend.kernel_id, self.model, self.layout.per_segment,
+                              self.lengths, self.masses, self.gravity_vector, impedance,
+                              self.layout.join(self._bend.inertia_floor(self.masses,
+                                                                        self.lengths)),
+                              self.payload, self._tip_frame)
         self.data: pin.Data = self._engine.data
         self._D_frozen: np.ndarray | None = None
-        if self.chart.constant_damping:
+        if self._bend.constant_damping:
             self._D_frozen = self.damping_matrix(np.zeros(self.nq)).copy()
             self._D_frozen.setflags(write=False)
 
     def _check_memory(self) -> None:
         """Refuse an arm whose ``pin.Data`` would not fit (before allocating anything)."""
-        nv, njoints = self.chart.model_size(self.n_segments)
+        nv, njoints = self._bend.model_size(self.n_segments)
         need, avail = data_bytes(nv, njoints), available_memory()
         if need > MEMORY_FRACTION * avail:
             raise ParameterError(
@@ -124,22 +157,32 @@ class SoftArm:
 
     # -- construction helpers ---------------------------------------------------------------
     def __repr__(self) -> str:
+        extra = ""
+        if self.extensible:
+            extra += (f", extensible=True, axial_stiffness={self.axial_stiffnesses.tolist()}, "
+                      f"axial_damping={self.axial_dampings.tolist()}")
+        if self.payload:
+            extra += f", payload={self.payload!r}"
         return (f"SoftArm(n_segments={self.n_segments}, length={self.lengths.tolist()}, "
                 f"mass={self.masses.tolist()}, stiffness={self.stiffnesses.tolist()}, "
-                f"damping={self.dampings.tolist()}, coordinates={self.coordinates!r})")
+                f"damping={self.dampings.tolist()}, coordinates={self.coordinates!r}{extra})")
 
     def replace(self, **changes: object) -> SoftArm:
         """A copy with some constructor arguments changed (e.g. identified stiffness)."""
         kwargs: dict[str, object] = dict(
             n_segments=self.n_segments, length=self.lengths, mass=self.masses,
             stiffness=self.stiffnesses, damping=self.dampings, base=self.base,
-            gravity=self.gravity_vector, coordinates=self.coordinates)
+            gravity=self.gravity_vector, coordinates=self.coordinates,
+            extensible=self.extensible, axial_stiffness=self.axial_stiffnesses,
+            axial_damping=self.axial_dampings, payload=self.payload)
+        if changes.get("extensible") is False:  # dropping the elongation drops its impedance
+            kwargs.update(axial_stiffness=0.0, axial_damping=0.0)
         kwargs.update(changes)
         return SoftArm(**kwargs)  # type: ignore[arg-type]
 
     def with_coordinates(self, coordinates: Coordinates) -> SoftArm:
         """This arm in ``coordinates`` (itself if it is in them already)."""
-        if get_chart(coordinates) is self.chart:
+        if get_chart(coordinates) is self._bend:
             return self
         return self.replace(coordinates=coordinates)
 
@@ -153,10 +196,12 @@ class SoftArm:
                              f"{np.round(self.base, 6).tolist()})")
 
     def urdf(self) -> str:
-        """URDF text of the augmented robot (always Table I's chain, with the base)."""
+        """URDF text of the augmented robot (always Table I's chain, with the base and the
+        payload; extensible arms widen the prismatic limits, see :mod:`pcc_pin.model.urdf`)."""
         from .urdf import augmented_urdf
 
-        return augmented_urdf(self.lengths, self.masses, self.base)
+        return augmented_urdf(self.lengths, self.masses, self.base, payload=self.payload,
+                              extensible=self.extensible)
 
     # -- evaluation ---------------------------------------------------------------------------
     def evaluate(self, q: object, dq: object | None = None) -> ArmState:
@@ -180,33 +225,48 @@ class SoftArm:
         return self._engine.xi.copy()
 
     def augmented_jacobian(self, q: object) -> np.ndarray:
-        """``Jm = dm/dq``, shape ``(model.nv, 2n)`` (closed form)."""
+        """``Jm = dm/dq``, shape ``(model.nv, nq)`` (closed form)."""
         q, dq, _ = self._map(q)
         e = self._engine
         return e.K.e_jacobians(e.chart, q, dq, e.W)[0]
 
     def augmented_jacobian_dot(self, q: object, dq: object) -> np.ndarray:
-        """``dJm/dt`` at ``(q, dq)``, shape ``(model.nv, 2n)`` (closed form)."""
+        """``dJm/dt`` at ``(q, dq)``, shape ``(model.nv, nq)`` (closed form)."""
         q, dq, _ = self._map(q, dq)
         e = self._engine
         return e.K.e_jacobians(e.chart, q, dq, e.W)[1]
 
     def frames(self, q: object) -> list[np.ndarray]:
-        """World 4x4 transforms of ``S_0 .. S_n`` (closed-form arcs, eqs. 1-4)."""
-        c = self.chart.to_curvature(self._engine.vector(q, "q", check=True))
-        return chain_frames(c, self.lengths.tolist(), self.base)
+        """World 4x4 transforms of ``S_0 .. S_n`` (closed-form arcs, eqs. 1-4, of lengths
+        ``L_i + delta_L_i``)."""
+        q = self._engine.vector(q, "q", check=True)
+        c = self._bend.to_curvature(self.layout.bending(q))
+        return chain_frames(c, self.segment_lengths(q).tolist(), self.base)
+
+    def segment_lengths(self, q: object) -> np.ndarray:
+        """``L_i + delta_L_i`` [m] at ``q`` (the rest lengths when inextensible).
+
+        Raises:
+            ParameterError: an elongation with ``L_i + delta_L_i <= 0``.
+        """
+        q = self._engine.vector(q, "q", check=True)
+        out = self.lengths + self.layout.elongation(q)
+        if not np.all(out > 0):
+            raise ParameterError(f"q's elongations delta_L_i [m] must keep every segment's "
+                                 f"length L_i + delta_L_i > 0, got lengths {out.tolist()}")
+        return out
 
     def tip(self, q: object) -> np.ndarray:
         """World position of ``S_n``'s origin [m]."""
         return self.frames(q)[-1][:3, 3]
 
     def tip_jacobian(self, q: object) -> np.ndarray:
-        """``J = J_xi Jm``: (3, 2n) linear velocity of ``S_n``'s origin in the world."""
+        """``J = J_xi Jm``: (3, nq) linear velocity of ``S_n``'s origin in the world."""
         return self.evaluate(q).J.copy()
 
     # -- dynamics ---------------------------------------------------------------------------
     def mass_matrix(self, q: object) -> np.ndarray:
-        """``B(q) = Jm^T B_xi Jm`` [kg m^2 for angles], shape ``(2n, 2n)``, from the joint
+        """``B(q) = Jm^T B_xi Jm`` [kg m^2 for angles], shape ``(nq, nq)``, from the joint
         Jacobians (the point masses' Jacobians; no CRBA)."""
         q, _, _ = self._map(q)
         e = self._engine
@@ -224,8 +284,16 @@ class SoftArm:
         f = pin.computeGeneralizedGravity(self.model, self.data, e.xi)
         return e.pullback(q, f, e.W)
 
-    def inverse_dynamics(self, q: object, dq: object, ddq: object) -> np.ndarray:
-        """``B qdd + C qd + G`` in one RNEA on the augmented robot [N m]."""
+    def inverse_dynamics(self, q: object, dq: object, ddq: object, *,
+                         tip_force: object = None, wrenches: Wrenches | None = None
+                         ) -> np.ndarray:
+        """``B qdd + C qd + G`` in one RNEA on the augmented robot [N m], minus the
+        generalised force ``Q = J^T tip_force + sum_i J_i^T w_i`` of world loads
+        (:mod:`~pcc_pin.model.loads`; ``tip_force`` (3,) [N] at ``S_n``, ``wrenches``
+        ``{i: (f [N], m [N m])}`` at ``S_i``)."""
+        if tip_force is not None or wrenches is not None:
+            return self.evaluate(q, dq).inverse_dynamics(ddq, tip_force=tip_force,
+                                                         wrenches=wrenches)
         e = self._engine
         try:  # the hot path, inlined: a float64 vector of the right size goes straight in
             e.k_inputs(e.chart, q, dq, ddq, e.W)
@@ -237,11 +305,11 @@ class SoftArm:
         return out
 
     def stiffness_matrix(self) -> np.ndarray:
-        """``K`` (constant), shape ``(2n, 2n)`` [N m / rad]."""
+        """``K`` (constant), shape ``(nq, nq)`` [N m / rad; N/m on ``delta_L``]."""
         return self._K.copy()
 
     def damping_matrix(self, q: object) -> np.ndarray:
-        """``D(q)`` (eq. 14), shape ``(2n, 2n)`` [N m s / rad]."""
+        """``D(q)`` (eq. 14), shape ``(nq, nq)`` [N m s / rad; N s/m on ``delta_L``]."""
         e = self._engine
         return e.impedance(q, e.zero, e.zero)[1]
 
@@ -251,16 +319,24 @@ class SoftArm:
         return e.impedance(q, e.zero, e.zero)[0]
 
     def actuation_blocks(self, q: object) -> np.ndarray:
-        """The diagonal 2x2 blocks ``A_i`` of :meth:`actuation_matrix`, shape ``(n, 2, 2)``."""
-        return self.chart.actuation_blocks(self._engine.vector(q, "q", check=True))
+        """The bending 2x2 blocks ``A_i`` of :meth:`actuation_matrix`, shape ``(n, 2, 2)``
+        (an extensible segment's axial row is 1 and the moments do no work on ``delta_L``)."""
+        q = self._engine.vector(q, "q", check=True)
+        return self._bend.actuation_blocks(self.layout.bending(q))
 
-    def forward_dynamics(self, q: object, dq: object, tau_a: object) -> np.ndarray:
-        """``qdd`` of (16): ``B qdd = A tau_a - C qd - G - K q - D qd``.
+    def forward_dynamics(self, q: object, dq: object, tau_a: object, *,
+                         tip_force: object = None, wrenches: Wrenches | None = None
+                         ) -> np.ndarray:
+        """``qdd`` of (16): ``B qdd = A tau_a + Q - C qd - G - K q - D qd`` (``Q`` of the
+        world loads ``tip_force``, ``wrenches``, as in :meth:`inverse_dynamics`).
 
         Where the chart is singular (``phi_theta`` at ``theta_i = 0``, where ``B`` loses rank
         in phi_i and its row reads 0 = 0), the chart's inertia floor keeps ``B`` invertible
         (``docs/model.md``). Cholesky (LU if a pivot fails).
         """
+        if tip_force is not None or wrenches is not None:
+            return self.evaluate(q, dq).forward_dynamics(
+                tau_a, tip_force=tip_force, wrenches=wrenches).copy()
         e = self._engine
         try:  # the hot path, inlined (as inverse_dynamics)
             e.k_inputs(e.chart, q, dq, e.zero, e.W)
@@ -270,39 +346,48 @@ class SoftArm:
         e.joint_jacobians(e.xi)
         out = np.empty(self.nq * (self.nq + 3))
         try:
-            e.e_forward(e.chart, q, dq, tau_a, f, e.J1, e.W, e.P, 0.0, out)
+            e.e_forward(e.chart, q, dq, tau_a, f, e.J1, e.W, e.P, 0.0, e.zero, out)
         except (TypeError, ValueError):
             return e.forward(q, dq, tau_a, 0.0, e.W, (e.xi, e.v, e.a))[0]  # converts/raises
         return out[: self.nq]
 
     # -- derivatives ----------------------------------------------------------------------------
-    def inverse_dynamics_derivatives(self, q: object, dq: object, ddq: object
+    def inverse_dynamics_derivatives(self, q: object, dq: object, ddq: object, *,
+                                     tip_force: object = None,
+                                     wrenches: Wrenches | None = None
                                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(dtau_dq, dtau_dv, B)``: the derivatives of :meth:`inverse_dynamics`
-        ``tau = B qdd + C qd + G`` in ``q``, ``qd`` and ``qdd`` (each (2n, 2n)), from one
+        ``tau = B qdd + C qd + G - Q`` in ``q``, ``qd`` and ``qdd`` (each (nq, nq)), from one
         ``pin.computeRNEADerivatives`` on the augmented robot pulled back through ``Jm`` and
-        the closed-form second and third derivatives of ``m`` (``kernels.id_derivatives``)."""
-        return self._engine.id_derivatives(q, dq, ddq)
+        the closed-form second and third derivatives of ``m`` (``kernels.id_derivatives``;
+        the loads' ``dQ/dq`` from ``kernels.e_wrenches``)."""
+        w = wrench_vector(self.n_segments, tip_force, wrenches)
+        return self._engine.id_derivatives(q, dq, ddq, w)
 
-    def forward_dynamics_derivatives(self, q: object, dq: object, tau_a: object
+    def forward_dynamics_derivatives(self, q: object, dq: object, tau_a: object, *,
+                                     tip_force: object = None,
+                                     wrenches: Wrenches | None = None
                                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(ddq_dq, ddq_dv, ddq_dtau)``: the derivatives of :meth:`forward_dynamics`,
-        stiffness ``K``, damping ``D(q)`` and actuation ``A(q)`` included
+        stiffness ``K``, damping ``D(q)``, actuation ``A(q)`` and the loads included
         (``kernels.e_forward_derivatives``; one forward dynamics, one
-        ``computeRNEADerivatives``, one Cholesky solve with ``6n`` right-hand sides)."""
-        e = self._engine
-        q, dq, _ = e.inputs(e.W, q, dq, e.zero)
-        tau = e.vector(tau_a, "tau_a")
-        qdd = e.forward(q, dq, tau, 0.0, e.W, (e.xi, e.v, e.a))[0]
-        return e.fd_derivatives(q, dq, qdd, tau, 0.0)
+        ``computeRNEADerivatives``, one Cholesky solve with ``3 nq`` right-hand sides)."""
+        return self.evaluate(q, dq).forward_dynamics_derivatives(
+            tau_a, tip_force=tip_force, wrenches=wrenches)
+
+    def external_force(self, q: object, tip_force: object = None,
+                       wrenches: Wrenches | None = None) -> np.ndarray:
+        """``Q = J^T tip_force + sum_i J_i^T w_i`` (nq,) [N m; N on ``delta_L``]: the
+        generalised force of world loads (:mod:`~pcc_pin.model.loads`)."""
+        return self.evaluate(q).external_force(tip_force, wrenches)
 
     def actuation_derivative(self, q: object, tau_a: object) -> np.ndarray:
-        """``d(A(q) tau_a)/dq`` (2n, 2n) [N m/rad], closed form."""
+        """``d(A(q) tau_a)/dq`` (nq, nq) [N m/rad], closed form."""
         e = self._engine
         return e.impedance(q, e.zero, tau_a)[2]
 
     def damping_derivative(self, q: object, dq: object) -> np.ndarray:
-        """``d(D(q) dq)/dq`` (2n, 2n) [N m s/rad^2] (zero in theta_xy)."""
+        """``d(D(q) dq)/dq`` (nq, nq) [N m s/rad^2] (zero in theta_xy)."""
         e = self._engine
         return e.impedance(q, dq, e.zero)[3]
 

@@ -7,19 +7,16 @@ at ``W_S0 = oMf[flange](q_rigid) @ mount`` (``mount`` is a fixed 4x4 offset, def
 ``placement = W_S0 @ inv(arm.base)`` (see :attr:`ArmViewer.placement`); targets and logs given
 to the soft viewer stay in the arm's own world frame.
 
-Rigid robots come from example-robot-data's URDFs and meshes (installed with the package, no
-network): through ``example_robot_data.load`` when that Python module exists, else built with
-pinocchio from the shared data directory.
+Rigid robots come from example-robot-data's URDFs and meshes
+(:func:`pcc_pin.model.robots.load_rigid_robot`). :meth:`HybridViewer.of` draws a
+:class:`~pcc_pin.model.hybrid.HybridArm` built from one of them.
 """
 
 from __future__ import annotations
 
 import contextlib
 import io
-import os
-import sys
 from collections.abc import Sequence
-from dataclasses import dataclass
 from pathlib import Path
 
 import meshcat
@@ -27,62 +24,13 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import InputError
+from ..model.robots import RIGID_ROBOTS, RigidSpec, load_rigid_robot, robot_data_share
 from ..validation import as_transform, as_vector
 from . import scene
 from .arm_viewer import ArmViewer
 from .logs import ArmLike
 
-
-@dataclass(frozen=True)
-class RigidSpec:
-    """Where a rigid robot's URDF lives (relative to ``example-robot-data/robots``), its default
-    flange frame and a default pose (flange pointing down, so a soft arm hangs below it)."""
-
-    urdf: str
-    flange: str
-    q_default: tuple[float, ...]
-
-
-RIGID_ROBOTS: dict[str, RigidSpec] = {
-    "ur5": RigidSpec(
-        "ur_description/urdf/ur5_robot.urdf", "tool0", (0.0, -1.57, 1.57, -1.57, -1.57, 0.0)
-    ),
-    "panda": RigidSpec(
-        "panda_description/urdf/panda.urdf",
-        "panda_hand_tcp",
-        (0.0, -0.785398, 0.0, -2.356194, 0.0, 1.570796, 0.785398, 0.04, 0.04),
-    ),
-}
-
-
-def robot_data_share() -> Path:
-    """The ``share`` directory holding ``example-robot-data/robots`` (cmeel wheel or ROS)."""
-    candidates = [Path(p) / "cmeel.prefix" / "share" for p in sys.path if p]
-    candidates.append(Path(sys.prefix) / "share")
-    for env in ("AMENT_PREFIX_PATH", "ROS_PACKAGE_PATH", "CMAKE_PREFIX_PATH"):
-        candidates += [Path(p) / "share" for p in os.environ.get(env, "").split(os.pathsep) if p]
-    for c in candidates:
-        if (c / "example-robot-data" / "robots").is_dir():
-            return c
-    raise InputError(
-        "the UR5 and Panda come from example-robot-data, which is not installed: "
-        "pip install 'pcc-pin[robots]' (or example-robot-data)"
-    )
-
-
-def load_rigid_robot(robot_name: str) -> pin.RobotWrapper:
-    """The rigid robot ``robot_name`` (``"ur5"`` or ``"panda"``) with its visual meshes."""
-    if robot_name not in RIGID_ROBOTS:
-        raise InputError(f"robot_name must be one of {sorted(RIGID_ROBOTS)}, got {robot_name!r}")
-    try:
-        import example_robot_data  # type: ignore[import-not-found]
-
-        return example_robot_data.load(robot_name)
-    except ImportError:
-        pass  # example-robot-data >= 6 ships the data only
-    share = robot_data_share()
-    urdf = share / "example-robot-data" / "robots" / RIGID_ROBOTS[robot_name].urdf
-    return pin.RobotWrapper.BuildFromURDF(str(urdf), package_dirs=[str(share)])
+__all__ = ["RIGID_ROBOTS", "HybridViewer", "RigidSpec", "load_rigid_robot", "robot_data_share"]
 
 
 class HybridViewer:
@@ -90,8 +38,10 @@ class HybridViewer:
 
     Args:
         arm: the soft arm.
-        robot_name: ``"ur5"`` or ``"panda"``.
-        q_rigid: the rigid robot's configuration (default: flange pointing down).
+        robot_name: ``"ur5"`` or ``"panda"``, or a ``pin.RobotWrapper`` with visual models
+            (e.g. ``HybridArm.from_robot``'s ``robot``; then ``flange_frame`` is required).
+        q_rigid: the rigid robot's configuration (default: flange pointing down, or the
+            wrapper's ``q0``).
         flange_frame: name of the rigid model's frame ``S_0`` is attached to (default per robot).
         mount: fixed 4x4 offset from the flange frame to ``S_0``.
         vis, open: as for :class:`ArmViewer`; other keyword arguments go to :class:`ArmViewer`.
@@ -100,7 +50,7 @@ class HybridViewer:
     def __init__(
         self,
         arm: ArmLike,
-        robot_name: str = "ur5",
+        robot_name: str | pin.RobotWrapper = "ur5",
         q_rigid: Sequence[float] | None = None,
         flange_frame: str | None = None,
         mount: np.ndarray | None = None,
@@ -111,11 +61,18 @@ class HybridViewer:
     ) -> None:
         from pinocchio.visualize import MeshcatVisualizer
 
-        self.robot = load_rigid_robot(robot_name)
-        spec = RIGID_ROBOTS[robot_name]
-        self.flange_frame = spec.flange if flange_frame is None else flange_frame
-        if not self.robot.model.existFrame(self.flange_frame):
-            raise InputError(f"flange_frame {self.flange_frame!r} is not a frame of {robot_name}")
+        if isinstance(robot_name, str):
+            self.robot = load_rigid_robot(robot_name)
+            spec = RIGID_ROBOTS[robot_name]
+            default_flange, q_default = spec.flange, spec.q_default
+        else:
+            self.robot, default_flange = robot_name, flange_frame
+            q_default = getattr(robot_name, "q0", np.zeros(robot_name.model.nq))
+            robot_name = robot_name.model.name
+        self.flange_frame = default_flange if flange_frame is None else flange_frame
+        if self.flange_frame is None or not self.robot.model.existFrame(self.flange_frame):
+            raise InputError(f"flange_frame {self.flange_frame!r} is not a frame of "
+                             f"{robot_name}")
         self._flange_id = self.robot.model.getFrameId(self.flange_frame)
         self.mount = np.eye(4) if mount is None else as_transform(mount, "mount")
         self._owns_vis = vis is None
@@ -128,10 +85,49 @@ class HybridViewer:
         self.rigid_viz.loadViewerModel(rootNodeName="rigid")
         self.soft = ArmViewer(arm, vis=self.vis, **arm_viewer_options)  # type: ignore[arg-type]
         scene.draw_grid(self.vis, 1.0)  # a rigid arm's reach, rather than the soft arm's
-        self.q_rigid = np.array(spec.q_default if q_rigid is None else q_rigid, dtype=float)
+        self.q_rigid = np.array(q_default if q_rigid is None else q_rigid, dtype=float)
         self.set_rigid(self.q_rigid)
         if open:
             self.vis.open()
+
+    @classmethod
+    def of(cls, hybrid: object, *, vis: meshcat.Visualizer | None = None, open: bool = False,
+           **arm_viewer_options: object) -> HybridViewer:
+        """A viewer of a :class:`~pcc_pin.model.hybrid.HybridArm` built with
+        ``HybridArm.from_robot`` (whose robot wrapper has the meshes); :meth:`show` draws its
+        ``q = [q_rigid, q_soft]``."""
+        robot = getattr(hybrid, "robot", None)
+        if robot is None:
+            raise InputError("HybridViewer.of needs a HybridArm built with "
+                             "HybridArm.from_robot (its robot wrapper carries the meshes)")
+        out = cls(hybrid.arm, robot, None, hybrid.flange, hybrid.mount,  # type: ignore[attr-defined]
+                  vis=vis, open=open, **arm_viewer_options)
+        out.hybrid = hybrid
+        return out
+
+    def show(self, q: object) -> None:
+        """Draw a :class:`HybridArm` configuration ``[q_rigid, q_soft]`` (see :meth:`of`)."""
+        q_rigid, q_soft = self.hybrid.split(q)  # type: ignore[attr-defined]
+        self.set_rigid(q_rigid)
+        self.soft.display(q_soft)
+
+    def show_target(self, p: object, radius: float = 0.01, name: str = "target") -> None:
+        """A sphere at the world point ``p`` [m] (the soft viewer's targets are in the arm's
+        own frame, which moves with the flange)."""
+        T = np.eye(4)
+        T[:3, 3] = as_vector(p, 3, "p")
+        self.vis[f"world/{name}"].set_object(meshcat.geometry.Sphere(float(radius)),
+                                             scene.material(scene.TARGET_COLOR))
+        self.vis[f"world/{name}"].set_transform(T)
+
+    def show_path(self, points: object, name: str, color: object = None) -> None:
+        """A polyline through the world points ``points`` (M, 3) [m] (e.g. the tip's or the
+        flange's path over a run)."""
+        pts = np.asarray(points, dtype=float)
+        if pts.ndim != 2 or pts.shape[1] != 3 or pts.shape[0] < 2:
+            raise InputError(f"points must have shape (M >= 2, 3) [m], got {pts.shape}")
+        self.vis[f"world/{name}"].set_object(
+            scene.polyline(pts, scene.DARK if color is None else color))
 
     @property
     def url(self) -> str:

@@ -32,10 +32,11 @@ class Chart(ABC):
     dofs_per_segment: ClassVar[int]
     joints_per_segment: ClassVar[int]
     #: The two coordinates of segment ``i`` by name, as ``format`` templates (``{i}``: 1..n).
-    coordinate_names: ClassVar[tuple[str, str]]
+    coordinate_names: ClassVar[tuple[str, ...]]
 
     def names(self, n_segments: int) -> list[str]:
-        """The ``2 n`` coordinate names, e.g. ``["phi_1", "theta_1", ...]``."""
+        """The coordinate names, e.g. ``["phi_1", "theta_1", ...]`` (``delta_L1`` after each
+        pair of an extensible arm)."""
         return [f.format(i=i) for i in range(1, n_segments + 1) for f in self.coordinate_names]
 
     @abstractmethod
@@ -47,8 +48,9 @@ class Chart(ABC):
     # -- the model ----------------------------------------------------------------------------
     @abstractmethod
     def build_model(self, lengths: Sequence[float], masses: Sequence[float],
-                    base: np.ndarray) -> pin.Model:
-        """The augmented rigid robot (gravity left at Pinocchio's default)."""
+                    base: np.ndarray, payload: float = 0.0) -> pin.Model:
+        """The augmented rigid robot (gravity left at Pinocchio's default), with a point mass
+        ``payload`` [kg] at the origin of ``S_n`` if it is not zero."""
 
     def model_size(self, n_segments: int) -> tuple[int, int]:
         """``(nv, njoints)`` of the augmented robot of ``n_segments`` (universe included),
