@@ -253,6 +253,7 @@ def run_closed_loop(plant: Plant, arm: SoftArm, reference: Reference, duration: 
     dt = 1.0 / rate_hz
     n_ticks = int(round(duration * rate_hz))
     reach = 2.0 * float(arm.lengths.sum()) if max_tip_distance is None else max_tip_distance
+    base = arm.base[:3, 3].copy()
     rec = _Recorder(n_ticks, arm.nq)
     bar = None
     if progress:
@@ -267,8 +268,9 @@ def run_closed_loop(plant: Plant, arm: SoftArm, reference: Reference, duration: 
             t = t0 + k * dt
             frames = plant.frames()
             tick = pipe.tick(t, frames)
-            bad = (not np.all(np.isfinite(tick.tau_a))) or np.abs(tick.tau_a).max() > max_moment
-            if bad or np.linalg.norm(tick.tip - arm.base[:3, 3]) > reach:
+            # NaN fails the comparison: one reduction catches NaN, inf and large moments
+            bad = not np.abs(tick.tau_a).max() <= max_moment
+            if bad or math.hypot(*(tick.tip - base).tolist()) > reach:
                 raise DivergenceError(
                     f"closed loop diverged at t = {t:.3f} s: |tau_a| = "
                     f"{np.abs(tick.tau_a).max():.3g} N m, tip {np.round(tick.tip, 3).tolist()}; "

@@ -84,6 +84,10 @@ class PccController:
         self._K = self._xy.stiffness_matrix()
         self._D = self._xy.damping_matrix(np.zeros(arm.nq))
         self._k = arm.stiffnesses
+        # the compiled path's: the theta_xy robot's engine, K and D flat, the gains' chart
+        self._e = self._xy._engine
+        self._K1, self._D1 = self._K.ravel().copy(), self._D.ravel().copy()
+        self._gains = arm.chart.kernel_id
         self.margin: float | None = None
         self._loop: LoopModel | None = None
         if check:
@@ -101,23 +105,45 @@ class PccController:
         """Segment moments ``tau_a`` (2n,) [N m], x/y in ``S_{i-1}``, from the measured and the
         desired state in the arm's coordinates (any name of a shape: the law sees curvatures).
         """
-        chart = self.arm.chart
-        c, dc = chart.to_curvature(np.asarray(q, float), np.asarray(dq, float))
-        cd, dcd, ddcd = chart.to_curvature(np.asarray(q_des, float),
-                                           np.asarray(dq_des, float),
-                                           np.asarray(ddq_des, float))
-        return self.torque_curvature(c, dc, cd, dcd, ddcd)
+        return self._torque(self.arm.chart.kernel_id, q, dq, q_des, dq_des, ddq_des)
 
     def torque_curvature(self, c: np.ndarray, dc: np.ndarray, c_des: np.ndarray,
                          dc_des: np.ndarray, ddc_des: np.ndarray) -> np.ndarray:
         """``tau_a`` (2n,) [N m] from measured curvature vectors and rates ``c, dc`` and desired
         ``c_des, dc_des, ddc_des`` [rad, rad/s, rad/s^2] (what the estimator and the IK hold)."""
-        u = self.generalized_force(c, dc, c_des, dc_des, ddc_des)
-        return self.solve_actuation(c, u)
+        return self._torque(self._xy.chart.kernel_id, c, dc, c_des, dc_des, ddc_des)
+
+    def _torque(self, chart: int, q: object, dq: object, q_des: object, dq_des: object,
+                ddq_des: object) -> np.ndarray:
+        """(17) from a state in chart ``chart`` (a kernel id): the curvature vectors and the
+        feed-forward's RNEA inputs in one compiled call (``kernels.k_control_inputs``), the
+        feed-forward's two RNEAs on the theta_xy robot (:meth:`SoftArm.feedforward`'s
+        polarisation), then the pullback, the PD and ``A(c)^-1`` in another
+        (``kernels.e_control``). Equal to :meth:`solve_actuation` of
+        :meth:`generalized_force` to rounding (tested)."""
+        e = self._e
+        K = e.K
+        m = self.arm.nq
+        C = np.empty(5 * m)
+        args = (q, dq, q_des, dq_des, ddq_des)
+        try:
+            K.k_control_inputs(chart, q, dq, q_des, dq_des, ddq_des, e.W, e.W2, C)
+        except (TypeError, ValueError):
+            args = e.convert(("q", "dq", "q_des", "dq_des", "ddq_des"), args)
+            K.k_control_inputs(chart, *args, e.W, e.W2, C)
+        e.stamp += 1
+        f = e.pin_rnea(e.model, e.data, e.xi, e.v, e.a)
+        f2 = e.pin_rnea(e.model0, e.data, e.xi, e.v2, e.a2)
+        out = np.empty(m)
+        K.e_control(self._gains, C, f, f2, e.W, self.kp, self.kd, self._k, self._K1,
+                    self._D1, self.eps, out)
+        return out
 
     def generalized_force(self, c: np.ndarray, dc: np.ndarray, c_des: np.ndarray,
                           dc_des: np.ndarray, ddc_des: np.ndarray) -> np.ndarray:
-        """The bracket of (17) in the curvature vector: what ``A(c) tau_a`` should be [N m]."""
+        """The bracket of (17) in the curvature vector: what ``A(c) tau_a`` should be [N m]
+        (numpy, from the theta_xy arm's ``feedforward`` and the chart's ``curvature_gains``:
+        the formula as written, which the compiled :meth:`torque` is tested against)."""
         n = self.arm.n_segments
         u = self._xy.feedforward(c, dc, dc_des, ddc_des) + self._K @ c_des + self._D @ dc_des
         Kp, Kd = self.arm.chart.curvature_gains(self.kp, self.kd, self._k, c)

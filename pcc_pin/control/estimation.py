@@ -17,12 +17,14 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from types import ModuleType
 
 import numpy as np
 import pinocchio as pin
 
 from ..errors import NonFiniteError, ShapeError
 from ..model.charts import Coordinates, get_chart
+from ..model.conversions import PHI_RATE_EPS, STRAIGHT_BELOW
 
 
 def _check_frames(frames: Sequence[np.ndarray], n_segments: int | None) -> np.ndarray:
@@ -118,30 +120,57 @@ class ConfigurationEstimator:
         self.twist = np.zeros(self.n_segments)  # twist of each segment about its axis [rad]
         self.tip = np.zeros(3)
         self.tip_velocity = np.zeros(3)  # of S_n's origin [m/s], same filter and clock
-        self._x: np.ndarray | None = None  # curvature vectors and tip, as last seen
-        self._dx = np.zeros(2 * self.n_segments + 3)
+        # [x | dx]: x = [c | tip] as last seen, dx its (filtered) rate (kernels.e_estimate)
+        self._X = np.zeros(2 * (2 * self.n_segments + 3))
+        self._zero = np.zeros(2 * self.n_segments)
+        self._K: ModuleType | None = None  # pcc_pin.model.kernels, once needed
         self.t: float | None = None
 
     def update(self, t: float, frames: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
         """Take the frames seen at time ``t`` [s]; return ``(q, qd)``.
 
         Frames that repeat a time (a motion capture slower than the loop) change nothing.
+        One compiled call (``kernels.e_estimate``) does the reading, the differences, the
+        filter and the chart's names; every attribute is a fresh array (views of one buffer
+        of this update).
         """
-        F = _check_frames(frames, self.n_segments)
-        c, self.twist = _swing_twist(F)
-        x = np.concatenate([c, F[-1, :3, 3]])
-        if self.t is not None and t > self.t:
-            dt = t - self.t
-            raw = (x - self._x) / dt
-            if self.cutoff_hz is None:
-                self._dx = raw
-            else:
-                a = dt / (dt + 1.0 / (2 * math.pi * self.cutoff_hz))
-                self._dx = self._dx + a * (raw - self._dx)
-        self._x, self.t = x, t
-        dc = self._dx[:-3]
-        self.c, self.dc = c, dc.copy()
-        self.tip = x[-3:].copy()  # S_n's origin [m], as seen
-        self.tip_velocity = self._dx[-3:].copy()
-        self.q, self.dq = self.chart.from_curvature(c, dc, previous=self.q)
-        return self.q.copy(), self.dq.copy()
+        F = _frames_array(frames, self.n_segments)
+        dt = t - self.t if self.t is not None and t > self.t else 0.0
+        if self.cutoff_hz is None or dt <= 0.0:
+            a = -1.0
+        else:
+            a = dt / (dt + 1.0 / (2 * math.pi * self.cutoff_hz))
+        m, n = 2 * self.n_segments, self.n_segments
+        out = np.empty(6 * m + n + 6)
+        has_prev = 0 if self.q is None else 1
+        prev = self._zero if self.q is None else self.q
+        if self._K is None:
+            from ..model import kernels  # compiled: loaded with the first update
+
+            self._K = kernels
+        if self._K.e_estimate(self.chart.kernel_id, F, dt, a, prev, has_prev, PHI_RATE_EPS,
+                                 STRAIGHT_BELOW, self._X, out):
+            raise NonFiniteError("frames hold NaN or inf (lost markers?)")
+        self.t = t
+        self.c, self.dc, self.q, self.dq = out[:m], out[m: 2 * m], out[2 * m: 3 * m], \
+            out[3 * m: 4 * m]
+        o = 6 * m
+        self.twist, self.tip, self.tip_velocity = out[o: o + n], out[o + n: o + n + 3], \
+            out[o + n + 3:]
+        return out[4 * m: 5 * m], out[5 * m: 6 * m]
+
+
+def _frames_array(frames: Sequence[np.ndarray], n_segments: int) -> np.ndarray:
+    """The frames as a C-contiguous ``(n+1, 4, 4)`` float64 array (shape checked as
+    :func:`_check_frames`; finiteness is the kernel's)."""
+    if type(frames) is np.ndarray and frames.dtype == np.float64 \
+            and frames.flags.c_contiguous:
+        F = frames
+    else:
+        try:
+            F = np.ascontiguousarray(frames, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise ShapeError("frames must be a sequence of 4x4 transforms") from exc
+    if F.shape != (n_segments + 1, 4, 4):
+        _check_frames(F, n_segments)  # raises the ShapeError
+    return F

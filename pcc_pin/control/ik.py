@@ -24,9 +24,12 @@ import math
 from collections.abc import Callable
 
 import numpy as np
+import pinocchio as pin
 
-from ..errors import InputError
+from ..errors import InputError, NonFiniteError
 from ..model.arm import SoftArm
+from ..model.conversions import PHI_RATE_EPS, STRAIGHT_BELOW
+from ..validation import as_vector
 
 #: Default curvature limit of the IK [rad], 3 pi / 4: a quarter turn below pi (where the PCC
 #: model's actuation and the estimate's direction become singular), above what the paper's
@@ -97,6 +100,11 @@ class TipIK:
         self.theta_max = float(theta_max)
         self.c_rest = (np.zeros(arm.nq) if rest is None
                        else arm.chart.to_curvature(np.asarray(rest, float)))
+        # the compiled step's: the theta_xy robot's engine and a work array of its own
+        self._e = self._xy_arm._engine
+        self._W = self._e.new_work()
+        self._views = self._e.views(self._W)
+        self._no_velocity = np.zeros(3)
         self.ddc = np.zeros(arm.nq)
         self.reset(np.zeros(arm.nq))
 
@@ -115,7 +123,51 @@ class TipIK:
                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """One control period ``dt`` [s] with the measured ``tip`` [m] (and, if given, its
         measured velocity [m/s], used in place of the model's ``J qd_d``); returns the new
-        ``(q_d, qd_d, qdd_d)``."""
+        ``(q_d, qd_d, qdd_d)``.
+
+        Pinocchio gives the joint Jacobians and the tip's bias acceleration ``dJ/dt qd_d`` of
+        the theta_xy robot at ``(c_d, cd_d)``; one compiled call (``kernels.e_clik``) does
+        the rest (the tip Jacobian, the damped pseudo-inverse, the step, the clamp, the
+        chart's names). Every attribute is a fresh array.
+        """
+        e, W, (xi, v, a) = self._e, self._W, self._views
+        K, c, dc = e.K, self.c, self.dc
+        K.k_inputs(K.THETA_XY, c, dc, e.zero, W)
+        e.joint_jacobians(xi)
+        e.touch()
+        pin.forwardKinematics(e.model, e.data, xi, v, a)
+        bias = pin.getFrameClassicalAcceleration(e.model, e.data, e.tip_frame,
+                                                 pin.LOCAL_WORLD_ALIGNED).linear
+        P = np.array((self.kp, self.kd, self.pinv_damping ** 2, self.null_damping,
+                      self.rest_stiffness, self.theta_max, dt, PHI_RATE_EPS, STRAIGHT_BELOW))
+        m = c.size
+        out = np.empty(8 * m)
+        has_vel = 0 if tip_velocity is None else 1
+        # (a strided view, e.g. a frame's column, would fail the kernel's dispatch: slow)
+        asc = np.ascontiguousarray
+        vel = self._no_velocity if tip_velocity is None else asc(tip_velocity, dtype=float)
+        p_d, dp_d, ddp_d = asc(p_d, dtype=float), asc(dp_d, dtype=float), asc(ddp_d, dtype=float)
+        tip = asc(tip, dtype=float)
+        chart = self.arm.chart.kernel_id
+        try:
+            K.e_clik(chart, c, dc, p_d, dp_d, ddp_d, tip, vel, bias, self.q, has_vel, P,
+                     self.c_rest, e.J1, W, out)
+        except (TypeError, ValueError):
+            for x, name in zip((p_d, dp_d, ddp_d, tip, vel),
+                               ("p_d", "dp_d", "ddp_d", "tip", "tip_velocity")):
+                as_vector(x, 3, name)  # raises the PccPinError naming the argument
+            raise NonFiniteError("the IK's desired state (c_d, cd_d) is not finite: "
+                                 "reset it") from None
+        self.c, self.dc, self.ddc = out[:m], out[m: 2 * m], out[2 * m: 3 * m]
+        self.q, self.dq = out[3 * m: 4 * m], out[4 * m: 5 * m]
+        return out[6 * m: 7 * m], out[7 * m:], out[5 * m: 6 * m]
+
+    def update_reference(self, dt: float, tip: np.ndarray, p_d: np.ndarray,
+                         dp_d: np.ndarray, ddp_d: np.ndarray,
+                         tip_velocity: np.ndarray | None = None
+                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`update` in numpy from the arm's own ``tip_kinematics`` (the formula of the
+        module docstring as written; what the compiled step is tested against)."""
         c, dc = self.c, self.dc
         J, bias = self._xy_arm.tip_kinematics(c, dc)
         Jdc = J @ dc

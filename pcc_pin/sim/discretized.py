@@ -225,20 +225,18 @@ class DiscretizedArm:
         self._kin_fresh = False  # data.oMi matches self._q
         # The world axes of S_{i-1} are joint axes (see _moment_torques): x = axis of segment
         # i's first x joint, y = axis of segment i-1's last y joint (i >= 2); with twist joints
-        # y = z x x, z = the axis of segment i-1's last twist joint.
-        first_x = self.x_joints[:, 0]
-        last_y = self.y_joints[:, -1]
-        self._first_x, self._last_z = first_x, self.z_joints[:, -1] if self._twist else None
-        self._axis_cols: np.ndarray = np.concatenate([first_x, last_y[:-1]])
-        seg = np.arange(n)
-        rows = np.concatenate([seg, n + seg[:-1]])  # rows of _axis_cols
-        cols = np.concatenate([seg, seg[1:]])  # the segment each axis serves
-        self._mix_flat: np.ndarray = np.ravel_multi_index((rows, cols), (2 * n - 1, n))
-        self._mix_src: np.ndarray = np.concatenate([2 * seg, 2 * seg[1:] + 1])  # tx_i, ty_i
-        self._base_y0: np.ndarray = np.zeros((3, n))
-        self._base_y0[:, 0] = self.base[:3, 1]
-        self._mix: np.ndarray = np.zeros((2 * n - 1, n))
-        self._mix0: np.ndarray = np.zeros((3, n))
+        # y = z x x, z = the axis of segment i-1's last twist joint (kernels.e_link_rhs).
+        from ..model import kernels
+        from ..model.engine import _flat
+
+        self._K = kernels
+        self._first_x = np.ascontiguousarray(self.x_joints[:, 0], dtype=np.int64)
+        self._prev_y = np.ascontiguousarray(self.y_joints[:, -1], dtype=np.int64)
+        self._prev_z = (np.ascontiguousarray(self.z_joints[:, -1], dtype=np.int64)
+                        if self._twist else np.full(n, -1, dtype=np.int64))
+        self._base_y = self.base[:3, 1].copy()
+        self._J1 = _flat(self._data.J)  # the joint Jacobians, 6 entries per joint
+        self._zeros = np.zeros(nv)
         self._neg_k: np.ndarray = -self.joint_stiffness
         self._neg_c: np.ndarray = -self.joint_damping
         self.reset()
@@ -271,9 +269,12 @@ class DiscretizedArm:
             ShapeError: ``tau_a`` is not of shape ``(2 n,)``.
             NonFiniteError: it holds NaN or inf.
         """
-        self._tau_a = as_vector(tau_a, 2 * self.n_segments, "tau_a").copy()
+        if type(tau_a) is np.ndarray and tau_a.dtype == np.float64 and \
+                tau_a.shape == (2 * self.n_segments,) and math.isfinite(tau_a.sum()):
+            self._tau_a = tau_a.copy()  # the loop's case, checked in one reduction
+        else:
+            self._tau_a = np.array(as_vector(tau_a, 2 * self.n_segments, "tau_a"))
         self._active = bool(self._tau_a.any())  # the method: np.any() costs ~3 us here
-        self._mix, self._mix0 = self._moment_mix(self._tau_a)
 
     def step(self, dt: float, substeps: int | None = None) -> None:
         """Advance by ``dt`` [s] in equal linearly-implicit substeps.
@@ -368,41 +369,27 @@ class DiscretizedArm:
             pin.forwardKinematics(self.model, self._data, self._q)
             self._kin_fresh = True
 
-    def _moment_mix(self, tau_a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``(mix, mix0)`` with ``m_w = axes[:, axis_cols] @ mix + mix0`` (see below)."""
-        mix = np.zeros((2 * self.n_segments - 1, self.n_segments))
-        # tx_i times the x axis of S_{i-1}, ty_i (i >= 2) times its y axis (one flat scatter).
-        mix.flat[self._mix_flat] = tau_a[self._mix_src]
-        # S_0's y axis is fixed: the base's.
-        return mix, self._base_y0 * tau_a[1]
-
     def _moment_torques(self, tau_a: np.ndarray) -> np.ndarray:
         """``tau_m[j] = a_j . m_w,i`` for the joints ``j`` of segment ``i``; needs fresh FK.
 
         ``m_w,i = R_{S_{i-1}} [tx_i, ty_i, 0]`` needs only two world axes of ``S_{i-1}``, and
         both are joint axes already in the Jacobian: segment ``i``'s first x joint sits at
         ``S_{i-1}`` with no rotation in between (a rotation about x keeps x), and ``S_{i-1}``
-        has the orientation of segment ``i-1``'s last y joint (a rotation about y keeps y).
-        This avoids reading rotations out of ``data.oMi`` one by one (slow from Python).
+        has the orientation of segment ``i-1``'s last y joint (a rotation about y keeps y;
+        with twist joints, ``y = z x x`` with ``z`` segment ``i-1``'s last twist axis). This
+        avoids reading rotations out of ``data.oMi`` one by one (slow from Python); the sum
+        is ``kernels.e_link_rhs`` (with zero springs and dampers here).
         """
-        n = self.n_segments
-        # Angular rows of the world joint Jacobian = world joint axes a_j (columns).
-        axes = pin.computeJointJacobians(self.model, self._data)[3:6]
-        if self._twist:  # y of S_{i-1} = z x x: z is segment i-1's last twist axis
-            X = axes[:, self._first_x]
-            Y = np.empty((3, n))
-            Y[:, 0] = self.base[:3, 1]
-            Y[:, 1:] = np.cross(axes[:, self._last_z[:-1]], X[:, 1:], axis=0)
-            moments = X * tau_a[0::2] + Y * tau_a[1::2]
-            per_seg = axes.reshape(3, n, -1)
-            return np.einsum("isj,is->sj", per_seg, moments).reshape(self.nv)
-        if tau_a is self._tau_a:
-            mix, mix0 = self._mix, self._mix0
-        else:
-            mix, mix0 = self._moment_mix(tau_a)
-        moments = axes[:, self._axis_cols] @ mix + mix0  # (3, n): column i is m_w,i
-        per_seg = axes.reshape(3, n, -1)
-        return np.einsum("isj,is->sj", per_seg, moments).reshape(self.nv)
+        out = np.empty(self.nv)
+        self._rhs(np.ascontiguousarray(tau_a, dtype=float), self._zeros, self._zeros, out)
+        return out
+
+    def _rhs(self, tau_a: np.ndarray, neg_k: np.ndarray, neg_c: np.ndarray,
+             out: np.ndarray) -> None:
+        """``out = neg_k q + neg_c v + tau_m(q)`` (``kernels.e_link_rhs``; needs fresh FK)."""
+        pin.computeJointJacobians(self.model, self._data)
+        self._K.e_link_rhs(self._J1, self._q, self._v, neg_k, neg_c, tau_a, self._first_x,
+                           self._prev_y, self._prev_z, self._base_y, out)
 
     def _set_armature(self, h: float) -> None:
         """Put the implicit diagonal into the private model's armature."""
@@ -418,21 +405,22 @@ class DiscretizedArm:
     def _substep(self, h: float) -> None:
         """One linearly-implicit Euler step of length ``h`` [s] (see the module docstring)."""
         q, v = self._q, self._v
-        rhs = self._neg_k * q + self._neg_c * v  # spring/damper part, incl. -h K v if implicit
+        rhs = np.empty(self.nv)
         if self._active:
             self._update_kinematics()
-            rhs += self._moment_torques(self._tau_a)
+            self._rhs(self._tau_a, self._neg_k, self._neg_c, rhs)  # incl. -h K v if implicit
+        else:
+            np.add(self._neg_k * q, self._neg_c * v, out=rhs)
         # aba on the model with armature A solves (M(q) + A) a = rhs - n(q, v) in O(nv);
         # the WORLD convention is the faster variant here (same result to round-off).
         a = pin.aba(self._int_model, self._int_data, q, v, rhs, pin.Convention.WORLD)
+        q_new, v_new = np.empty(self.nv), np.empty(self.nv)
         # NaN compares false: this catches NaN, inf and absurd values (which would overflow in
-        # v + h a) in one reduction, before the state is touched.
-        if not np.abs(a).max() < _ACCEL_LIMIT:
+        # v + h a) in one pass, before the state is touched.
+        if not self._K.e_link_update(q, v, a, h, _ACCEL_LIMIT, q_new, v_new):
             raise DivergenceError(
                 f"DiscretizedArm diverged at t = {self.time:.6f} s (substep {h:g} s): the "
                 "joint accelerations became NaN/inf; lower max_step or check the inputs"
             )
-        v_new = v + h * a
-        q_new = q + h * v_new
         self._q, self._v = q_new, v_new
         self._kin_fresh = False

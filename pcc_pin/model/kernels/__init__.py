@@ -5,7 +5,10 @@ blocks of ``Jm``, ``dJm/dt`` and of the third derivatives of ``m``; the pullback
 the point-mass mass matrix from Pinocchio's joint Jacobians; the impedance and actuation
 terms and their ``q``-derivatives; the assembly of the analytic inverse- and forward-dynamics
 derivatives from ``pinocchio.computeRNEADerivatives``; the plant's linearly implicit step;
-small dense solves (Cholesky, LU). The maths is in ``docs/model.md`` and in the docstrings.
+small dense solves (Cholesky, LU); the control layer's per-tick maths (:mod:`.control`: the
+estimator's reading of the frames, the chart conversions, the CLIK step, eq. (17)'s PD and
+``A^-1``) and the link-chain plant's (:mod:`.links`). The maths is in ``docs/model.md`` and
+in the docstrings.
 
 Why compiled: at three segments one ``pinocchio.rnea`` on the augmented robot costs 2-4 us;
 the same map in plain Python cost ~9 us (19 scalar functions per segment in ``theta_xy``,
@@ -119,6 +122,12 @@ def _install_package_stamp() -> None:
 _install_package_stamp()
 
 from .common import NQX, NS, PHI_THETA, ROWS, THETA_XY, offsets  # noqa: E402
+from .control import (  # noqa: E402
+    e_clik,
+    e_control,
+    e_estimate,
+    k_control_inputs,
+)
 from .entries import (  # noqa: E402
     ROS2_GAMMA,
     e_actuation_blocks,
@@ -138,10 +147,12 @@ from .entries import (  # noqa: E402
     k_inputs,
     k_pullback,
 )
+from .links import e_link_rhs, e_link_update  # noqa: E402
 from .tables import PT_BELOW, XY_BELOW  # noqa: E402
 
 __all__ = ["NQX", "NS", "PHI_THETA", "PT_BELOW", "ROS2_GAMMA", "ROWS", "THETA_XY", "XY_BELOW",
-           "e_actuation_blocks", "e_coriolis", "e_forward", "e_forward_derivatives",
-           "e_id_derivatives", "e_impedance", "e_jacobians", "e_mass", "e_plant_finish",
-           "e_plant_jacobian", "e_shapes", "e_solve_actuation", "e_tip", "k_feedforward_inputs",
+           "e_actuation_blocks", "e_clik", "e_control", "e_coriolis", "e_estimate", "e_forward",
+           "e_forward_derivatives", "e_id_derivatives", "e_impedance", "e_jacobians",
+           "e_link_rhs", "e_link_update", "e_mass", "e_plant_finish", "e_plant_jacobian",
+           "e_shapes", "e_solve_actuation", "e_tip", "k_control_inputs", "k_feedforward_inputs",
            "k_inputs", "k_pullback", "offsets", "package_stamp"]
