@@ -1,24 +1,35 @@
-"""Where a closed-loop tick goes, and what ArmState allows the control code.
+"""The control layer's rows of issue 12: the controller step (17) and the closed loop.
 
-Two rows of issue 12's table depend on the control layer: the controller step (17) at
-n = 3 (target <= 30 us) and the 60 s lemniscate loop on the 48-joint discretized arm
-(target >= 10x real time). This script measures both with the control code as it is, and
-with a prototype of eq. (17) written from ``ArmState`` calls alone (``prototype_torque``:
-``arm.evaluate``, ``state.feedforward``, ``state.D``, ``state.solve_actuation``), checked
-against ``PccController.torque`` (same moments to rounding) and then run in the same loop
-through a ``PccController`` whose ``torque`` it replaces. Also times each stage of a tick
-(plant, frames, estimator, IK, controller). Times: minimum over repeats of batch means.
+1. Controller step (17) at n = 3 (the paper's arm; target <= 30 us), in both coordinates:
+   ``PccController.torque`` from a state in the arm's coordinates, against its floor, the two
+   bare ``pinocchio.rnea`` calls of the feed-forward on the theta_xy augmented robot.
+2. Each stage of one tick of the Sec. VI loop (48-joint discretized arm, 1 kHz, lemniscate),
+   at a bent state, each against the bare Pinocchio calls it makes in the same run (the plant:
+   ``aba`` + ``forwardKinematics`` + ``computeJointJacobians`` on the link chain; the IK:
+   ``forwardKinematics`` with rates + ``computeJointJacobians`` + the tip's classical
+   acceleration; the controller: two ``rnea``).
+3. The 60 s lemniscate loop (target >= 10x real time), ``--repeat`` times: each run's
+   real-time factor (wall clock, ``Log.real_time_factor``) and the same from the process's
+   CPU time (what the other sessions' load does not take: on this shared 2-core machine a
+   process waiting for a core loses wall time), the medians, the time per tick against the
+   sum of the bare Pinocchio calls of a tick, and the load average.
 
-Usage: ``python scripts/bench_loop.py [--duration 60] [--coordinates theta_xy]``.
+Times of single calls: minimum over 7 rounds of the mean of a batch.
+
+Usage: ``python scripts/bench_loop.py [--duration 60] [--repeat 3] [--coordinates theta_xy]``.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import statistics
+import time
 import timeit
 from collections.abc import Callable
 
 import numpy as np
+import pinocchio as pin
 
 from pcc_pin import load_arm
 from pcc_pin.control.closed_loop import run_closed_loop
@@ -30,45 +41,41 @@ from pcc_pin.sim import DiscretizedArm
 
 
 def us(fn: Callable[[], object], number: int = 500, repeat: int = 7) -> float:
+    """Per-call time [us]: minimum over ``repeat`` rounds of the mean of ``number`` calls."""
     return min(timeit.repeat(fn, number=number, repeat=repeat)) / number * 1e6
 
 
-def prototype_torque(ctl: PccController, q: np.ndarray, dq: np.ndarray, q_des: np.ndarray,
-                     dq_des: np.ndarray, ddq_des: np.ndarray) -> np.ndarray:
-    """Eq. (17) in the curvature vector from ArmState calls alone: ``A(c)^-1 (B cdd_d +
-    C(c, cd) cd_d + G + K c_d + D cd_d + Kp (c_d - c) + Kd (cd_d - cd))``."""
-    chart = ctl.arm.chart
-    c, dc = chart.to_curvature(q, dq)
-    cd, dcd, ddcd = chart.to_curvature(q_des, dq_des, ddq_des)
-    s = ctl._xy.evaluate(c, dc)  # the controller's theta_xy model
-    u = s.feedforward(dcd, ddcd) + s.K @ cd + s.D @ dcd
-    Kp, Kd = chart.curvature_gains(ctl.kp, ctl.kd, ctl.arm.stiffnesses, c)
-    n = ctl.arm.n_segments
-    u += (Kp @ (cd - c).reshape(n, 2, 1) + Kd @ (dcd - dc).reshape(n, 2, 1)).reshape(2 * n)
-    return s.solve_actuation(u, ctl.eps)
+def load() -> str:
+    """The 1-minute load average (other sessions share the 2 cores)."""
+    return f"{os.getloadavg()[0]:.2f}"
 
 
-class PrototypeController(PccController):
-    """``PccController`` with :func:`prototype_torque` (the benchmark's stand-in)."""
+def rnea_floor(ctl: PccController) -> Callable[[], object]:
+    """The feed-forward's two bare RNEAs on the controller's theta_xy augmented robot."""
+    e = ctl._xy._engine
+    s = ctl._xy.evaluate(np.full(ctl.arm.nq, 0.3), np.full(ctl.arm.nq, 0.2))
+    xi, v, a = (np.array(x) for x in (s.xi, s.xi_velocity, s.xi_drift))
 
-    def torque(self, q, dq, q_des, dq_des, ddq_des):  # noqa: ANN001, ANN201
-        return prototype_torque(self, q, dq, q_des, dq_des, ddq_des)
+    def two() -> None:
+        pin.rnea(e.model, e.data, xi, v, a)
+        pin.rnea(e.model0, e.data, xi, v, a)
+
+    return two
 
 
-def controller_step(coordinates: str) -> tuple[float, float, float]:
-    """(control code's torque [us], prototype [us], largest difference [N m]) at n = 3."""
+def controller_step(coordinates: str) -> tuple[float, float]:
+    """(``torque`` [us], two bare ``rnea`` [us]) at n = 3 in ``coordinates``."""
     arm = load_arm("katzschmann2019").with_coordinates(coordinates)
     ctl = PccController(arm)
     rng = np.random.default_rng(0)
     q, dq, qd, dqd, ddqd = (rng.uniform(-1, 1, arm.nq) for _ in range(5))
-    diff = np.abs(ctl.torque(q, dq, qd, dqd, ddqd)
-                  - prototype_torque(ctl, q, dq, qd, dqd, ddqd)).max()
-    return (us(lambda: ctl.torque(q, dq, qd, dqd, ddqd), 2000),
-            us(lambda: prototype_torque(ctl, q, dq, qd, dqd, ddqd), 2000), float(diff))
+    floor = rnea_floor(ctl)
+    return us(lambda: ctl.torque(q, dq, qd, dqd, ddqd), 2000), us(floor, 2000)
 
 
-def stages(arm: SoftArm) -> dict[str, float]:
-    """Per-call cost of each stage of a tick, at a bent state of the lemniscate loop."""
+def stages(arm: SoftArm) -> list[tuple[str, float, float | None]]:
+    """``(stage, us per call, us of its bare Pinocchio calls or None)`` at a bent state of
+    the lemniscate loop."""
     plant = DiscretizedArm()
     run_closed_loop(plant, arm, lemniscate, duration=2.0, progress=False)
     frames = plant.frames()
@@ -80,46 +87,84 @@ def stages(arm: SoftArm) -> dict[str, float]:
         clock[0] += 1e-3
         pipe.tick(clock[0], frames)
 
-    q, dq = pipe.estimator.update(clock[0], frames)
-    ik, ctl = pipe.ik, pipe.controller
-    args = (q, dq, ik.q, ik.dq, ik.dq)
-    return {
-        "plant.step(1 ms) (DiscretizedArm)": us(lambda: plant.step(1e-3), 200),
-        "plant.frames()": us(plant.frames),
-        "estimator.update": us(lambda: pipe.estimator.update(clock[0], frames)),
-        "ik.update": us(lambda: ik.update(1e-3, frames[-1][:3, 3], *lemniscate(1.0))),
-        "controller.torque": us(lambda: ctl.torque(*args)),
-        "prototype_torque (ArmState)": us(lambda: prototype_torque(ctl, *args)),
-        "pipeline.tick (all but the plant)": us(tick),
-    }
+    est, ik, ctl = pipe.estimator, pipe.ik, pipe.controller
+    est.update(clock[0], frames)
+    tip = est.tip
+    c, dc, cd, dcd, ddcd = est.c, est.dc, ik.c, ik.dc, ik.ddc
+    q, v = plant.state()
+    mi, di = plant._int_model, plant._int_data
+    m, d = plant.model, plant.data
+
+    def plant_floor() -> None:
+        pin.forwardKinematics(m, d, q)
+        pin.computeJointJacobians(m, d)
+        pin.aba(mi, di, q, v, v, pin.Convention.WORLD)
+
+    xy = ik._xy_arm
+    s = xy.evaluate(ik.c, ik.dc)
+    xi, xv, xa = (np.array(x) for x in (s.xi, s.xi_velocity, s.xi_drift))
+    e = xy._engine
+
+    def ik_floor() -> None:
+        pin.forwardKinematics(e.model, e.data, xi, xv, xa)
+        pin.computeJointJacobians(e.model, e.data)
+        pin.getFrameClassicalAcceleration(e.model, e.data, e.tip_frame, pin.LOCAL_WORLD_ALIGNED)
+
+    p = lemniscate(1.0)
+    return [
+        ("plant.step(1 ms) (DiscretizedArm)", us(lambda: plant.step(1e-3), 200),
+         us(plant_floor, 200)),
+        ("plant.frames()", us(plant.frames), None),
+        ("estimator.update", us(lambda: est.update(clock[0], frames)), None),
+        ("ik.update", us(lambda: ik.update(1e-3, tip, *p)), us(ik_floor)),
+        ("controller.torque_curvature", us(lambda: ctl.torque_curvature(c, dc, cd, dcd, ddcd)),
+         us(rnea_floor(ctl))),
+        ("pipeline.tick (all but the plant)", us(tick), None),
+    ]
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration", type=float, default=60.0, help="loop length [s]")
+    parser.add_argument("--repeat", type=int, default=3, help="closed-loop runs")
     parser.add_argument("--coordinates", default="theta_xy", choices=("phi_theta", "theta_xy"))
     args = parser.parse_args()
-    print("| controller step (17), n = 3 | control code | ArmState prototype | target |")
-    print("|---|---|---|---|")
+    print(f"load average at the start: {load()}\n")
+    print("| controller step (17), n = 3 | time | bare 2 x rnea (floor) | ratio | target |")
+    print("|---|---|---|---|---|")
     for c in ("phi_theta", "theta_xy"):
-        cur, proto, diff = controller_step(c)
-        print(f"| {c} | {cur:.1f} us | {proto:.1f} us (same moments to {diff:.0e} N m) "
-              f"| <= 30 us |", flush=True)
+        t, floor = controller_step(c)
+        print(f"| {c} | {t:.1f} us | {floor:.1f} us | {t / floor:.2f}x | <= 30 us |", flush=True)
     arm = load_arm("katzschmann2019-sim", coordinates=args.coordinates)
-    print(f"\nstages of one tick ({args.coordinates}, the Sec. VI setup):")
-    for name, v in stages(arm).items():
-        print(f"  {name:<40} {v:8.1f} us", flush=True)
+    print(f"\nstages of one tick ({args.coordinates}, the Sec. VI setup; load {load()}):")
+    floor_tick = 0.0
+    for name, t, floor in stages(arm):
+        ratio = "" if floor is None else f"   bare Pinocchio {floor:6.1f} us, {t / floor:.2f}x"
+        floor_tick += floor or 0.0
+        print(f"  {name:<36} {t:7.1f} us{ratio}", flush=True)
     print(f"\n| {args.duration:g} s lemniscate loop, 48-joint arm, 1 kHz | real-time factor "
-          f"| target |\n|---|---|---|")
-    for name, controller in (("control code", None),
-                             ("ArmState prototype controller", PrototypeController(arm))):
-        pipe = ControlPipeline(arm, lemniscate, controller=controller)
+          f"(wall / CPU time) | per tick (wall) / its bare Pinocchio calls | tip RMS "
+          f"[10 s, end] | load | target |\n|---|---|---|---|---|---|")
+    run_closed_loop(DiscretizedArm(), arm, lemniscate, duration=0.5, progress=False)  # warm
+    walls, cpus = [], []
+    for k in range(args.repeat):
+        pipe = ControlPipeline(arm, lemniscate)
+        pipe.check_reference(args.duration)  # what run_closed_loop does first, untimed
+        pipe.check_reference = lambda duration: None  # type: ignore[method-assign]
+        cpu = time.process_time()
         log = run_closed_loop(DiscretizedArm(), arm, lemniscate, duration=args.duration,
                               pipeline=pipe, progress=False)
-        print(f"| {name} | {log.real_time_factor:.1f}x ({log.wall_time:.1f} s wall; tip RMS "
-              f"[10 s, end] {1e3 * np.sqrt(np.mean(log.tip_error[log.window(10.0)] ** 2)):.2f}"
-              f" mm) | >= 10x |", flush=True)
-
+        cpu = time.process_time() - cpu
+        per_tick = log.wall_time / len(log.t) * 1e6
+        m = log.window(min(10.0, args.duration / 2))
+        rms = 1e3 * float(np.sqrt(np.mean(log.tip_error[m] ** 2)))
+        walls.append(log.real_time_factor)
+        cpus.append(args.duration / cpu)
+        print(f"| run {k + 1} | {walls[-1]:.1f}x / {cpus[-1]:.1f}x ({log.wall_time:.1f} s "
+              f"wall) | {per_tick:.0f} us / {floor_tick:.0f} us = {per_tick / floor_tick:.1f}x "
+              f"| {rms:.2f} mm | {load()} | >= 10x |", flush=True)
+    print(f"| median of {args.repeat} | {statistics.median(walls):.1f}x / "
+          f"{statistics.median(cpus):.1f}x | | | | >= 10x |")
 
 if __name__ == "__main__":
     main()

@@ -133,9 +133,9 @@ class TipIK:
         e, W, (xi, v, a) = self._e, self._W, self._views
         K, c, dc = e.K, self.c, self.dc
         K.k_inputs(K.THETA_XY, c, dc, e.zero, W)
-        e.joint_jacobians(xi)
         e.touch()
         pin.forwardKinematics(e.model, e.data, xi, v, a)
+        pin.computeJointJacobians(e.model, e.data)  # from the placements just computed
         bias = pin.getFrameClassicalAcceleration(e.model, e.data, e.tip_frame,
                                                  pin.LOCAL_WORLD_ALIGNED).linear
         P = np.array((self.kp, self.kd, self.pinv_damping ** 2, self.null_damping,
