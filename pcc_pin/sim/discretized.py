@@ -54,7 +54,9 @@ old one:
 The matrix ``M + h D + h^2 K`` is ``M`` plus a diagonal, i.e. a mass matrix with "armature"
 ``h D + h^2 K``; Pinocchio's articulated-body algorithm solves such a system in O(n) without
 forming it, so one ``aba`` call on a copy of the model carrying that armature performs the
-whole solve (equal to a Cholesky solve of the dense system to round-off; tested). The scheme
+whole solve (equal to a Cholesky solve of the dense system to round-off; tested); around it,
+the right-hand side with the moment torques and the update are compiled
+(``pcc_pin.model.kernels.links``: a step is ~1.2x its bare Pinocchio calls). The scheme
 is unconditionally stable for the linear spring-damper part, L-stable on stiff modes, and
 dissipates the energy of a mode of frequency ``w`` at the relative rate ``~h w^2`` per unit
 time: it does not conserve energy. ``scheme="symplectic"`` keeps the damper implicit but
