@@ -186,6 +186,12 @@ def test_ik_step_is_the_numpy_formula(coordinates: str, measured_velocity: bool)
     assert clamped > 0
     with pytest.raises(ShapeError):
         fast.update(1e-3, np.zeros(2), p, dp, ddp)
+    fast.c = np.full(arm.nq, np.nan)
+    with pytest.raises(NonFiniteError, match="reset"):
+        fast.update(1e-3, tip, p, dp, ddp)
+    fast.c = [0.0] * arm.nq
+    with pytest.raises(ShapeError, match="reset"):
+        fast.update(1e-3, tip, p, dp, ddp)
     strided = np.eye(4)[:3, 3]  # a frame's column: converted, same result
     a = TipIK(arm)
     b = TipIK(arm)

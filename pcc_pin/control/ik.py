@@ -26,7 +26,7 @@ from collections.abc import Callable
 import numpy as np
 import pinocchio as pin
 
-from ..errors import InputError, NonFiniteError
+from ..errors import InputError, NonFiniteError, PccPinError, ShapeError
 from ..model.arm import SoftArm
 from ..model.conversions import PHI_RATE_EPS, STRAIGHT_BELOW
 from ..validation import as_vector
@@ -132,7 +132,10 @@ class TipIK:
         """
         e, W, (xi, v, a) = self._e, self._W, self._views
         K, c, dc = e.K, self.c, self.dc
-        K.k_inputs(K.THETA_XY, c, dc, e.zero, W)
+        try:
+            K.k_inputs(K.THETA_XY, c, dc, e.zero, W)
+        except (TypeError, ValueError) as exc:
+            raise self._state_error(exc) from None
         e.touch()
         pin.forwardKinematics(e.model, e.data, xi, v, a)
         pin.computeJointJacobians(e.model, e.data)  # from the placements just computed
@@ -152,15 +155,21 @@ class TipIK:
         try:
             K.e_clik(chart, c, dc, p_d, dp_d, ddp_d, tip, vel, bias, self.q, has_vel, P,
                      self.c_rest, e.J1, W, out)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError) as exc:
             for x, name in zip((p_d, dp_d, ddp_d, tip, vel),
                                ("p_d", "dp_d", "ddp_d", "tip", "tip_velocity")):
                 as_vector(x, 3, name)  # raises the PccPinError naming the argument
-            raise NonFiniteError("the IK's desired state (c_d, cd_d) is not finite: "
-                                 "reset it") from None
+            raise self._state_error(exc) from None
         self.c, self.dc, self.ddc = out[:m], out[m: 2 * m], out[2 * m: 3 * m]
         self.q, self.dq = out[3 * m: 4 * m], out[4 * m: 5 * m]
         return out[6 * m: 7 * m], out[7 * m:], out[5 * m: 6 * m]
+
+    def _state_error(self, exc: Exception) -> PccPinError:
+        """The error of a kernel refusing the IK's own state (``c, dc, q`` as set by hand)."""
+        if isinstance(exc, ValueError) and str(exc)[1:] == "f":
+            return NonFiniteError("the IK's desired state (c_d, cd_d) is not finite: reset it")
+        return ShapeError(f"the IK's state c, dc, q must be float64 vectors of shape "
+                          f"({self.arm.nq},): set it with reset()")
 
     def update_reference(self, dt: float, tip: np.ndarray, p_d: np.ndarray,
                          dp_d: np.ndarray, ddp_d: np.ndarray,
