@@ -45,6 +45,7 @@ from pcc_pin.errors import DivergenceError, InputError
 from pcc_pin.identification import identify_from_steps
 from pcc_pin.model.presets import hanging_base
 from pcc_pin.sim import DiscretizedArm, PCCPlant
+from pcc_pin.studies.references import bend_reference
 
 SHAPE_TARGET = 1.0  # [% of the length], after 3 s
 CIRCLE_TARGET = 0.5  # [% of the length], RMS after 6 s
@@ -69,37 +70,6 @@ def random_targets(rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.nda
     ph2 = rng.uniform(-math.pi, math.pi, n)
     centre = np.column_stack([0.3 * np.cos(ph2), 0.3 * np.sin(ph2)]).ravel()
     return target, centre
-
-
-def _quintic(t: float, T: float) -> tuple[float, float, float]:
-    if t >= T:
-        return 1.0, 0.0, 0.0
-    u = max(t, 0.0) / T
-    return (u ** 3 * (10 - 15 * u + 6 * u * u), 30 * u * u * (1 - u) ** 2 / T,
-            60 * u * (1 - u) * (1 - 2 * u) / T ** 2)
-
-
-def configuration_reference(arm: SoftArm, target: np.ndarray, blend: float = 1.5,
-                            amp: float = 0.1, period: float = 2.0) -> Reference:
-    """From straight to the curvature vectors ``target`` (quintic over ``blend`` s), each
-    segment's bend oscillating by ``amp sin(2 pi t / period)`` [rad] along its direction;
-    handed out in the arm's coordinates (named as the target is)."""
-    n = arm.n_segments
-    theta = np.hypot(target[0::2], target[1::2])
-    er = np.column_stack([target[0::2] / theta, target[1::2] / theta]).ravel()
-    w = 2 * math.pi / period
-    name = arm.chart.from_curvature(target)
-
-    def ref(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        s, ds, dds = _quintic(t, blend)
-        f = theta + amp * math.sin(w * t)
-        df = np.full(n, amp * w * math.cos(w * t))
-        ddf = np.full(n, -amp * w * w * math.sin(w * t))
-        b, db, ddb = s * f, ds * f + s * df, dds * f + 2 * ds * df + s * ddf
-        return arm.chart.from_curvature(np.repeat(b, 2) * er, np.repeat(db, 2) * er,
-                                        np.repeat(ddb, 2) * er, previous=name)
-
-    return ref
 
 
 def circle_reference(arm: SoftArm, centre: np.ndarray, radius: float,
@@ -129,7 +99,7 @@ def shape_error(arm: SoftArm, q: np.ndarray, q_des: np.ndarray) -> float:
 def configuration_run(arm: SoftArm, target: np.ndarray, rate_hz: float = 1000.0,
                       duration: float = 4.0, after: float = 3.0) -> float:
     """Shape error over ``[after, duration]`` [% of the length]; raises DivergenceError."""
-    ref = configuration_reference(arm, target)
+    ref = bend_reference(arm, target)
     log = run_closed_loop(PCCPlant(arm), arm, ref, duration, rate_hz, progress=False)
     idx = np.nonzero(log.t >= after)[0][::10]
     e = max(shape_error(arm, log.q[i], log.q_des[i]) for i in idx)

@@ -8,6 +8,23 @@ from __future__ import annotations
 import numpy as np
 
 
+def cdiff(fn, x: np.ndarray, h: float = 1e-4) -> np.ndarray:
+    """Jacobian of ``fn`` at ``x`` by fourth-order central differences (the tests'
+    independent reference for the package's analytic derivatives)."""
+    cols = []
+    for k in range(x.size):
+        e = np.zeros_like(x)
+        e[k] = h
+        cols.append((8.0 * (fn(x + e) - fn(x - e)) - (fn(x + 2 * e) - fn(x - 2 * e)))
+                    / (12.0 * h))
+    return np.column_stack(cols)
+
+
+def rel(a: np.ndarray, b: np.ndarray) -> float:
+    """Largest difference relative to the reference's largest entry (floor 1e-12)."""
+    return float(np.abs(a - b).max() / max(np.abs(b).max(), 1e-12))
+
+
 def rz(a: float) -> np.ndarray:
     c, s = np.cos(a), np.sin(a)
     return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])

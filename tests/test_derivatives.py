@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import cdiff, rel
 
 from pcc_pin import SoftArm
 from pcc_pin.model import kernels
@@ -19,19 +20,6 @@ from pcc_pin.model.presets import hanging_base
 
 RNG = np.random.default_rng(12)
 
-
-def cdiff(fn, x: np.ndarray, h: float = 1e-4) -> np.ndarray:
-    cols = []
-    for k in range(x.size):
-        e = np.zeros_like(x)
-        e[k] = h
-        cols.append((8.0 * (fn(x + e) - fn(x - e)) - (fn(x + 2 * e) - fn(x - 2 * e)))
-                    / (12.0 * h))
-    return np.column_stack(cols)
-
-
-def rel(a: np.ndarray, b: np.ndarray) -> float:
-    return float(np.abs(a - b).max() / max(np.abs(b).max(), 1e-12))  # [N m] scale floor
 
 
 def make_arm(coordinates: str, n: int = 3) -> SoftArm:

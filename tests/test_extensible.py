@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
-from conftest import PointMassLagrangian, arc_com_exact, arc_transform, segment_names
+from conftest import PointMassLagrangian, arc_com_exact, arc_transform, cdiff, rel, segment_names
 
 from pcc_pin import SoftArm
 from pcc_pin.errors import ParameterError, ShapeError
@@ -166,18 +166,6 @@ def test_inextensible_rows_equal_the_inextensible_arm_at_zero_elongation():
 
 
 # -- derivatives -----------------------------------------------------------------------------
-def cdiff(fn, x, h):
-    cols = []
-    for k in range(x.size):
-        e = np.zeros_like(x)
-        e[k] = h
-        cols.append((8 * (fn(x + e) - fn(x - e)) - (fn(x + 2 * e) - fn(x - 2 * e))) / (12 * h))
-    return np.column_stack(cols)
-
-
-def rel(a, b):
-    return float(np.abs(a - b).max() / max(np.abs(b).max(), 1e-12))
-
 
 @pytest.mark.parametrize("coordinates", CHARTS)
 def test_derivatives_against_central_differences(coordinates):

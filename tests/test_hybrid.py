@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
+from conftest import cdiff, rel
 
 from pcc_pin import HybridArm, SoftArm
 from pcc_pin.errors import ParameterError, ShapeError
@@ -91,18 +92,6 @@ def test_rigid_rows_carry_the_arm_as_frozen_point_masses(panda):
                               np.r_[ddqr, np.zeros(arm.nq)])
     np.testing.assert_allclose(tau[hy.rigid], ref, rtol=1e-10, atol=1e-10)
 
-
-def cdiff(fn, x, h):
-    cols = []
-    for k in range(x.size):
-        e = np.zeros_like(x)
-        e[k] = h
-        cols.append((8 * (fn(x + e) - fn(x - e)) - (fn(x + 2 * e) - fn(x - 2 * e))) / (12 * h))
-    return np.column_stack(cols)
-
-
-def rel(a, b):
-    return float(np.abs(a - b).max() / max(np.abs(b).max(), 1e-12))
 
 
 @pytest.mark.parametrize("coordinates, extensible", ARMS)

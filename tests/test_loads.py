@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import arc_transform, segment_names
+from conftest import arc_transform, cdiff, rel, segment_names
 
 from pcc_pin import SoftArm
 from pcc_pin.errors import ParameterError, ShapeError
@@ -97,18 +97,6 @@ def test_a_payload_at_rest_weighs_like_its_tip_force():
         assert np.abs(loaded.inverse_dynamics(q, dq, zero)
                       - bare.inverse_dynamics(q, dq, zero, tip_force=weight)).max() > 1e-4
 
-
-def cdiff(fn, x, h):
-    cols = []
-    for k in range(x.size):
-        e = np.zeros_like(x)
-        e[k] = h
-        cols.append((8 * (fn(x + e) - fn(x - e)) - (fn(x + 2 * e) - fn(x - 2 * e))) / (12 * h))
-    return np.column_stack(cols)
-
-
-def rel(a, b):
-    return float(np.abs(a - b).max() / max(np.abs(b).max(), 1e-12))
 
 
 @pytest.mark.parametrize("coordinates, extensible", ARMS)

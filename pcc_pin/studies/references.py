@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from ..control.trajectories import Reference, lemniscate_for, posture_reference
+from ..control.trajectories import blend as trajectory_blend
 from ..errors import InputError
 
 #: The "bend" reference: bends drawn in [BEND_LOW, BEND_HIGH] rad, reached over BEND_BLEND s,
@@ -43,33 +44,27 @@ def build_reference(name: str, arm: Any, rng: np.random.Generator) -> Reference:
     return factory(arm)
 
 
-def _quintic(t: float, T: float) -> tuple[float, float, float]:
-    if t >= T:
-        return 1.0, 0.0, 0.0
-    u = max(t, 0.0) / T
-    return (u ** 3 * (10 - 15 * u + 6 * u * u), 30 * u * u * (1 - u) ** 2 / T,
-            60 * u * (1 - u) * (1 - 2 * u) / T ** 2)
-
-
 def bend_reference(arm: Any, target: np.ndarray, blend: float = BEND_BLEND,
                    amp: float = BEND_AMPLITUDE, period: float = BEND_PERIOD) -> Reference:
     """From straight to the curvature vectors ``target`` (2n,) [rad] (quintic over ``blend``
-    s), each segment's bend oscillating by ``amp sin(2 pi t / period)`` along its direction;
-    handed out in the arm's coordinates (continuous names)."""
-    n = arm.n_segments
+    s: :func:`~pcc_pin.control.trajectories.blend`), each segment's bend oscillating by
+    ``amp sin(2 pi t / period)`` along its direction; handed out in the arm's coordinates
+    (continuous names)."""
+    target = np.asarray(target, dtype=float)
     theta = np.hypot(target[0::2], target[1::2])
     er = np.column_stack([target[0::2] / theta, target[1::2] / theta]).ravel()
+    theta2 = np.repeat(theta, 2)
     w = 2 * math.pi / period
     chart = arm.chart
-    previous = chart.from_curvature(np.asarray(target, float))
+    previous = chart.from_curvature(target)
+
+    def oscillation(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return ((theta2 + amp * math.sin(w * t)) * er, amp * w * math.cos(w * t) * er,
+                -amp * w * w * math.sin(w * t) * er)
+
+    curvature = trajectory_blend(oscillation, np.zeros(target.size), blend)
 
     def ref(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        s, ds, dds = _quintic(t, blend)
-        f = theta + amp * math.sin(w * t)
-        df = np.full(n, amp * w * math.cos(w * t))
-        ddf = np.full(n, -amp * w * w * math.sin(w * t))
-        b, db, ddb = s * f, ds * f + s * df, dds * f + 2 * ds * df + s * ddf
-        return chart.from_curvature(np.repeat(b, 2) * er, np.repeat(db, 2) * er,
-                                    np.repeat(ddb, 2) * er, previous=previous)
+        return chart.from_curvature(*curvature(t), previous=previous)
 
     return ref
