@@ -9,13 +9,13 @@ import math
 import numpy as np
 import scipy.linalg
 
-from ..errors import DivergenceError, NonFiniteError, ParameterError
+from ..errors import NonFiniteError, ParameterError
 from ..model.hybrid import HybridArm
 from ..validation import as_vector
-from .pcc_plant import MAX_HALVINGS, MAX_STEP, ROS2_GAMMA, STEP_TOLERANCE
+from .pcc_plant import MAX_STEP, ROS2_GAMMA, HalvingSteps
 
 
-class HybridPlant:
+class HybridPlant(HalvingSteps):
     """``B qdd + C qd + G = [tau_r; A tau_a - K q_s - D qd_s]`` of a :class:`HybridArm`, one
     two-stage Rosenbrock step (ROS2, as ``PCCPlant``) per ``max_step``.
 
@@ -72,21 +72,6 @@ class HybridPlant:
         h = self.hybrid
         return h.kinetic_energy(self.q, self.v) + h.potential_energy(self.q)
 
-    def step(self, dt: float) -> None:
-        """Advance by ``dt`` [s] in ``ceil(dt / max_step)`` equal steps (each halved while its
-        error estimate exceeds the tolerance).
-
-        Raises:
-            DivergenceError: the state became non-finite or a segment bent past 2 pi.
-        """
-        if not 0 < dt < math.inf:
-            raise ParameterError(f"dt must be a finite number > 0 [s], got {dt}")
-        n = max(1, math.ceil(dt / self.max_step - 1e-9))
-        h = dt / n
-        for _ in range(n):
-            self.q, self.v = self._advance(self.q, self.v, h, 0)
-            self.time += h
-
     def _stage(self, lu: tuple, r_q: np.ndarray, r_v: np.ndarray, aq: np.ndarray, gh: float
                ) -> tuple[np.ndarray, np.ndarray]:
         k_v = scipy.linalg.lu_solve(lu, r_v + gh * (aq @ r_q))
@@ -106,21 +91,13 @@ class HybridPlant:
         err = float(np.abs(0.5 * h * (k1q + k2q)).max())
         return qn, vn, err if np.isfinite(qn).all() and np.isfinite(vn).all() else math.inf
 
-    def _advance(self, q: np.ndarray, v: np.ndarray, h: float, depth: int
-                 ) -> tuple[np.ndarray, np.ndarray]:
+    def _attempt(self, q: np.ndarray, v: np.ndarray, h: float
+                 ) -> tuple[np.ndarray, np.ndarray, float, float]:
         try:
             q1, v1, err = self._try(q, v, h)
         except (NonFiniteError, np.linalg.LinAlgError, ValueError):
-            q1, v1, err = q, v, math.inf
+            return q, v, math.inf, math.nan
         soft = q1[self.hybrid.soft_rows]
-        if np.isfinite(soft).all() and \
-                np.linalg.norm(self.hybrid.arm.layout.pairs(soft), axis=-1).max() >= 2 * math.pi:
-            raise DivergenceError(f"HybridPlant: a segment bent past 2 pi at t = "
-                                  f"{self.time:.4f} s: the moments held are too large")
-        if err <= STEP_TOLERANCE or (depth >= MAX_HALVINGS and err < math.inf):
-            self.steps += 1
-            return q1, v1
-        if depth >= MAX_HALVINGS:
-            raise DivergenceError(f"HybridPlant diverged at t = {self.time:.4f} s")
-        q1, v1 = self._advance(q, v, 0.5 * h, depth + 1)
-        return self._advance(q1, v1, 0.5 * h, depth + 1)
+        bend = (float(np.linalg.norm(self.hybrid.arm.layout.pairs(soft), axis=-1).max())
+                if np.isfinite(soft).all() else math.nan)
+        return q1, v1, err, bend

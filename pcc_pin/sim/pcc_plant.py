@@ -29,7 +29,60 @@ MAX_HALVINGS = 12
 ROS2_GAMMA = 1.0 - 1.0 / math.sqrt(2.0)
 
 
-class PCCPlant:
+class HalvingSteps:
+    """``step(dt)`` as ``ceil(dt / max_step)`` equal steps, each halved while its error
+    estimate exceeds :data:`STEP_TOLERANCE` (at most :data:`MAX_HALVINGS` deep), for a plant
+    whose :meth:`_attempt` takes one step; shared by :class:`PCCPlant` and
+    :class:`~pcc_pin.sim.hybrid_plant.HybridPlant`."""
+
+    q: np.ndarray
+    v: np.ndarray
+    max_step: float
+    time: float
+    steps: int
+
+    def _attempt(self, q: np.ndarray, v: np.ndarray, h: float
+                 ) -> tuple[np.ndarray, np.ndarray, float, float]:
+        """One step of ``h`` [s]: ``(q+, v+, error estimate [rad], largest bend [rad])``;
+        a non-finite result has error ``inf``."""
+        raise NotImplementedError
+
+    def step(self, dt: float) -> None:
+        """Advance by ``dt`` [s] in ``ceil(dt / max_step)`` equal steps (each halved while
+        its error estimate exceeds :data:`STEP_TOLERANCE`).
+
+        Raises:
+            DivergenceError: the state became non-finite, or a segment bent past 2 pi (an
+                input far outside the model's range).
+        """
+        if not 0 < dt < math.inf:
+            raise ParameterError(f"dt must be a finite number > 0 [s], got {dt}")
+        n = max(1, math.ceil(dt / self.max_step - 1e-9))
+        h = dt / n
+        for _ in range(n):
+            self.q, self.v = self._advance(self.q, self.v, h, 0)
+            self.time += h
+
+    def _advance(self, q: np.ndarray, v: np.ndarray, h: float, depth: int
+                 ) -> tuple[np.ndarray, np.ndarray]:
+        """``(q, v)`` after ``h``: one step, or two halves while its error estimate is above
+        :data:`STEP_TOLERANCE` (at most :data:`MAX_HALVINGS` deep)."""
+        name = type(self).__name__
+        q1, v1, err, bend = self._attempt(q, v, h)
+        if bend >= 2 * math.pi:  # the map m jumps there (b changes sign): no model beyond
+            raise DivergenceError(
+                f"{name}: a segment bent by {bend:.2f} rad at t = {self.time:.4f} s, past "
+                "2 pi, where the PCC model degenerates: the moments held are too large")
+        if err <= STEP_TOLERANCE or (depth >= MAX_HALVINGS and err < math.inf):
+            self.steps += 1
+            return q1, v1
+        if depth >= MAX_HALVINGS:
+            raise DivergenceError(f"{name} diverged at t = {self.time:.4f} s")
+        q1, v1 = self._advance(q, v, 0.5 * h, depth + 1)
+        return self._advance(q1, v1, 0.5 * h, depth + 1)
+
+
+class PCCPlant(HalvingSteps):
     """``B qdd + C qd + G + K q + D qd = A tau_a`` (16), one linearly implicit step a period.
 
     The step (``ArmState.step``) is the two-stage Rosenbrock method ROS2 (Verwer, Spee, Blom
@@ -93,38 +146,9 @@ class PCCPlant:
         s = self.arm.evaluate(self.q, self.v)
         return s.kinetic_energy + s.potential_energy
 
-    def step(self, dt: float) -> None:
-        """Advance by ``dt`` [s] in ``ceil(dt / max_step)`` equal steps (each halved while
-        its error estimate exceeds :data:`STEP_TOLERANCE`).
-
-        Raises:
-            DivergenceError: the state became non-finite (an input far outside the model's
-                range, e.g. bends past 2 pi).
-        """
-        if not 0 < dt < math.inf:
-            raise ParameterError(f"dt must be a finite number > 0 [s], got {dt}")
-        n = max(1, math.ceil(dt / self.max_step - 1e-9))
-        h = dt / n
-        for _ in range(n):
-            self.q, self.v = self._advance(self.q, self.v, h, 0)
-            self.time += h
-
-    def _advance(self, q: np.ndarray, v: np.ndarray, h: float, depth: int
-                 ) -> tuple[np.ndarray, np.ndarray]:
-        """``(q, v)`` after ``h``: one step, or two halves while its error estimate is above
-        :data:`STEP_TOLERANCE` (at most :data:`MAX_HALVINGS` deep)."""
+    def _attempt(self, q: np.ndarray, v: np.ndarray, h: float
+                 ) -> tuple[np.ndarray, np.ndarray, float, float]:
         try:
-            q1, v1, err, bend = self.arm.evaluate(q, v).step(self.tau_a, h)
+            return self.arm.evaluate(q, v).step(self.tau_a, h)
         except NonFiniteError:
-            q1, v1, err, bend = q, v, math.inf, math.nan
-        if bend >= 2 * math.pi:  # the map m jumps there (b changes sign): no model beyond
-            raise DivergenceError(
-                f"PCCPlant: a segment bent by {bend:.2f} rad at t = {self.time:.4f} s, past "
-                "2 pi, where the PCC model degenerates: the moments held are too large")
-        if err <= STEP_TOLERANCE or (depth >= MAX_HALVINGS and err < math.inf):
-            self.steps += 1
-            return q1, v1
-        if depth >= MAX_HALVINGS:
-            raise DivergenceError(f"PCCPlant diverged at t = {self.time:.4f} s")
-        q1, v1 = self._advance(q, v, 0.5 * h, depth + 1)
-        return self._advance(q1, v1, 0.5 * h, depth + 1)
+            return q, v, math.inf, math.nan
