@@ -6,7 +6,7 @@
   log's coordinates), estimated (solid) against desired (dashed, on top), per segment; phi is
   drawn continuous in time (the nearest names), with gaps where a segment is straight (phi is
   undefined) or sweeps past straight (phi turns by up to pi within a sample) instead of
-  vertical lines;
+  vertical lines; ``elongation.png`` (``delta_L`` [mm]) when the log's arm is extensible;
 - ``tip.png``: tip against target in three views (x-y, x-z, y-z) [m];
 - ``error.png``: tip error [mm] on a log scale, with the RMS window shaded and its RMS;
 - ``moments.png``: the segment moments ``tau_a`` [N m];
@@ -29,6 +29,7 @@ import numpy as np
 from .control.closed_loop import Log
 from .control.metrics import default_settle
 from .model.charts import PhiThetaChart, get_chart
+from .model.layout import Layout
 
 __all__ = ["phi_theta_history", "plot_log"]
 
@@ -71,8 +72,9 @@ def _broken(y: np.ndarray, jump: float) -> np.ndarray:
 
 
 def _configuration(log: Log, out: Path, prefix: str) -> list[Path]:
-    q = phi_theta_history(log.q, log.coordinates)
-    q_des = phi_theta_history(log.q_des, log.coordinates)
+    lay = Layout(log.n_segments, log.q.shape[1] == 3 * log.n_segments)
+    q = phi_theta_history(lay.bending(log.q), log.coordinates)
+    q_des = phi_theta_history(lay.bending(log.q_des), log.coordinates)
     paths = []
     for k, (name, unit) in enumerate((("phi", "rad"), ("theta", "rad"))):
         fig, ax = _figure(7.5, 3.6)
@@ -91,6 +93,19 @@ def _configuration(log: Log, out: Path, prefix: str) -> list[Path]:
         ax.legend(fontsize=7, ncol=log.n_segments + 1, loc="best")
         ax.grid(True, alpha=0.3)
         paths.append(_save(fig, out / f"{prefix}{name}.png"))
+    if lay.extensible:
+        fig, ax = _figure(7.5, 3.6)
+        e, e_des = lay.elongation(log.q), lay.elongation(log.q_des)
+        for i in range(log.n_segments):
+            ax.plot(log.t, 1e3 * e[:, i], lw=1.2, label=f"segment {i + 1}")
+            ax.plot(log.t, 1e3 * e_des[:, i], "--", color="k", lw=0.9, alpha=0.8, zorder=3,
+                    label="desired" if i == 0 else None)
+        ax.set_xlabel("t [s]")
+        ax.set_ylabel("delta_L [mm]")
+        ax.set_title("elongation per segment: estimated (solid) and desired (dashed)")
+        ax.legend(fontsize=7, ncol=log.n_segments + 1, loc="best")
+        ax.grid(True, alpha=0.3)
+        paths.append(_save(fig, out / f"{prefix}elongation.png"))
     return paths
 
 

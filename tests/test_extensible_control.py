@@ -15,9 +15,11 @@ from pcc_pin import SoftArm, run_closed_loop
 from pcc_pin.control import PccController, default_gains
 from pcc_pin.control.estimation import ConfigurationEstimator, estimate_configuration
 from pcc_pin.control.ik import TipIK
+from pcc_pin.control.metrics import segment_rms
 from pcc_pin.control.pipeline import ControlPipeline
 from pcc_pin.errors import InputError
 from pcc_pin.model.presets import hanging_base
+from pcc_pin.plots import plot_log
 from pcc_pin.sim import PCCPlant
 
 RNG = np.random.default_rng(1309)
@@ -67,7 +69,7 @@ def test_default_gains_of_an_extensible_arm_pass_their_check():
 
 
 @pytest.mark.parametrize("coordinates", ["phi_theta", "theta_xy"])
-def test_17_holds_a_configuration_with_elongations(coordinates):
+def test_17_holds_a_configuration_with_elongations(coordinates, tmp_path):
     arm = make_arm(coordinates, n=2)
     q_des = (np.array([0.6, 0.3, 0.02, -0.4, 0.5, -0.01]) if coordinates == "phi_theta"
              else np.array([0.3, 0.2, 0.02, -0.2, 0.4, -0.01]))
@@ -81,6 +83,14 @@ def test_17_holds_a_configuration_with_elongations(coordinates):
     err = log.q[-1] - q_des
     assert np.abs(err).max() < 1e-3, err
     assert abs(log.tau_a[-1][2] + 0.0) > 0.1  # an axial force holds the elongation
+    # the log's figures read the elongation as its own coordinate [m], the bends as bends
+    rms = segment_rms(log, after=1.0)
+    m = log.t >= 1.0
+    assert np.allclose(rms[2::3], np.sqrt(np.mean((log.q[m, 2::3] - q_des[2::3]) ** 2, axis=0)),
+                       rtol=1e-12, atol=0)
+    assert np.isfinite(rms).all() and rms.max() < 1e-3
+    written = plot_log(log, tmp_path)
+    assert {p.name for p in written} >= {"phi.png", "theta.png", "elongation.png"}
 
 
 def test_the_ik_uses_the_elongation_to_reach_beyond_the_rest_length():

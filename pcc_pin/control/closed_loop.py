@@ -15,6 +15,7 @@ from numpy.lib import format as npy
 
 from ..errors import DivergenceError, InputError, PccPinError
 from ..model.arm import SoftArm
+from ..model.charts import Chart, chart_for
 from ..sim.pcc_plant import PCCPlant
 from ..sim.plant import Plant
 from .controller import PccController
@@ -43,6 +44,13 @@ class Log:
     base: np.ndarray
     wall_time: float = 0.0
     meta: dict = field(default_factory=dict)
+
+    @property
+    def chart(self) -> Chart:
+        """The chart of the logged ``q`` (extensible when it holds 3 coordinates per
+        segment)."""
+        return chart_for(self.coordinates, self.n_segments,
+                         self.q.ndim == 2 and self.q.shape[1] == 3 * self.n_segments)
 
     @property
     def tip_error(self) -> np.ndarray:

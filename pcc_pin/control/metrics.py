@@ -6,7 +6,6 @@ import math
 
 import numpy as np
 
-from ..model.charts import get_chart
 from .closed_loop import Log
 
 
@@ -48,12 +47,12 @@ def tracking_table(log: Log, settle: float | None = None) -> dict[str, float]:
 
 
 def segment_rms(log: Log, after: float = 2.0) -> np.ndarray:
-    """Per-coordinate RMS of ``q - q_des`` for ``t >= after`` [rad], shape (2n,); NaN (no
-    warning) if the log ends before ``after``."""
+    """Per-coordinate RMS of ``q - q_des`` for ``t >= after`` [rad; m for an extensible
+    segment's ``delta_L``], shape (nq,); NaN (no warning) if the log ends before ``after``."""
     m = log.window(after)
     if not m.any():
         return np.full(log.q.shape[1], math.nan)
-    e = get_chart(log.coordinates).difference(log.q[m], log.q_des[m])
+    e = log.chart.difference(log.q[m], log.q_des[m])
     return np.sqrt(np.mean(e ** 2, axis=0))
 
 

@@ -30,7 +30,6 @@ from ..control.closed_loop import Log, LogStream
 from ..control.pipeline import Tick
 from ..errors import PccPinError
 from ..model.arm import SoftArm
-from ..model.charts import get_chart
 from .runstats import RunStats
 from .signals import STOP_SIGNALS
 
@@ -96,7 +95,7 @@ class HardwareLog(Log):
         phi is meaningless when straight)."""
         if not self.t.size:
             return np.zeros(0), np.zeros(0)
-        chart = get_chart(self.coordinates)
+        chart = self.chart
         q, qd = chart.to_curvature(self.q), chart.to_curvature(self.q_des)
         return self.tip_error ** 2, np.mean((q - qd) ** 2, axis=1)
 
