@@ -98,6 +98,10 @@ def _check_args(pipeline: Pipeline, layout: ChamberLayout, backend: ValveBackend
     arm = pipeline.arm
     if layout.n_segments != arm.n_segments:
         raise InputError(f"layout has {layout.n_segments} segments, the arm {arm.n_segments}")
+    if layout.rows != arm.layout.per_segment:
+        raise InputError(f"layout allocates {layout.rows} entries of tau_a per segment, the "
+                         f"arm has {arm.layout.per_segment} coordinates per segment (an "
+                         "extensible arm needs the layout's axial_gain)")
     if backend.n_chambers != layout.n_chambers:
         raise InputError(f"backend has {backend.n_chambers} chambers, the layout "
                          f"{layout.n_chambers}")
@@ -247,7 +251,7 @@ def run_loop(pipeline: Pipeline, layout: ChamberLayout, backend: ValveBackend,
     if recorder is None:
         recorder = TickRecorder(arm, layout.n_chambers, rate_hz, realtime=realtime)
     watchdog = Watchdog(limits or Limits(), rate_hz, arm.n_segments + 1, plausible,
-                        backend.last_sent)
+                        backend.last_sent, axial=arm.layout.axial_index)
     n_grid = max(1, int(round(duration * rate_hz)))
     cause: BaseException | None = None
     with deferred_signals() as stop, DeadlineTimer(watchdog.limits.max_period) as timer:

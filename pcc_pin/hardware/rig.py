@@ -68,8 +68,7 @@ def make_pipeline(config: Config) -> ControlPipeline:
     when a segment passes through straight, where phi jumps, and the spike reaches the
     valves)."""
     arm = config.arm
-    est = ConfigurationEstimator(arm.n_segments, arm.coordinates,
-                                 cutoff_hz=config.controller.velocity_cutoff_hz)
+    est = ConfigurationEstimator.for_arm(arm, cutoff_hz=config.controller.velocity_cutoff_hz)
     return ControlPipeline(arm, config.make_reference(), controller=config.make_controller(),
                            estimator=est, blend_time=config.reference.blend_time)
 
@@ -143,7 +142,7 @@ def make_limits(config: Config) -> Limits:
     """The watchdog limits of ``config.loop``."""
     lc = config.loop
     return Limits(stale_timeout=lc.stale_timeout, max_slew=lc.max_slew_bar_per_s,
-                  max_moment=lc.max_moment, max_period=lc.max_period,
+                  max_moment=lc.max_moment, max_force=lc.max_force, max_period=lc.max_period,
                   max_misses=lc.max_misses, max_call_time=lc.max_call_time)
 
 

@@ -13,7 +13,8 @@ A condition raises :class:`Trip` with a one-line reason; the loop then vents and
   then taken as the configured one: all frames are re-anchored, ``F_i <- base F_0^-1 F_i``,
   which leaves every segment's configuration (their relative transforms) as measured.
 * Command (:meth:`Watchdog.check_command`, :meth:`Watchdog.check_pressures`): finite,
-  ``|tau_a| <= max_moment`` [N m], no chamber faster than ``max_slew`` [bar/s] (on the loop's
+  ``|tau_a| <= max_moment`` [N m] (an extensible segment's axial force: ``<= max_force``
+  [N]), no chamber faster than ``max_slew`` [bar/s] (on the loop's
   clock, before sending).
 * Timing (real time only; :class:`Limits`): a period (tick start to tick start) above
   ``max_period`` [s], ``max_misses`` consecutive deadline misses, a frame read or a valve write
@@ -80,6 +81,7 @@ class Limits:
     stale_timeout: float = 0.1  # [s]
     max_slew: float = 100.0  # [bar/s]
     max_moment: float = 100.0  # [N m]
+    max_force: float = 100.0  # [N] axial entries of tau_a (extensible segments)
     max_period: float | None = None  # [s]
     max_misses: int | None = None  # consecutive deadline misses
     max_call_time: float | None = None  # [s] one frames.read() or valves.send()
@@ -183,8 +185,12 @@ class Watchdog:
     """
 
     def __init__(self, limits: Limits, rate_hz: float, n_frames: int,
-                 plausible: FrameCheck | None, last_sent: np.ndarray) -> None:
+                 plausible: FrameCheck | None, last_sent: np.ndarray,
+                 axial: np.ndarray | None = None) -> None:
         self.limits = limits.resolved(rate_hz)
+        # which entries of tau_a are axial forces [N] (extensible segments), checked against
+        # max_force; the others are moments [N m], against max_moment
+        self.axial = None if axial is None or not len(axial) else np.asarray(axial, int)
         self.period = 1.0 / rate_hz
         self.n_frames = n_frames
         self.plausible = plausible
@@ -220,6 +226,12 @@ class Watchdog:
         tau = np.asarray(tick.tau_a, dtype=float)
         if not finite(tau, tick.q, tick.dq, tick.q_des):
             raise Trip(f"non-finite controller output: tau_a = {tau.tolist()}")
+        if self.axial is not None:
+            force = np.abs(tau[self.axial]).max()
+            if force > self.limits.max_force:
+                raise Trip(f"|axial force| = {force:.4g} N above max_force "
+                           f"{self.limits.max_force:g} N")
+            tau = np.delete(tau, self.axial)
         if np.abs(tau).max() > self.limits.max_moment:
             raise Trip(f"|tau_a| = {np.abs(tau).max():.4g} N m above max_moment "
                        f"{self.limits.max_moment:g} N m")

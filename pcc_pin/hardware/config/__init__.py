@@ -1,18 +1,22 @@
 """Run configuration: a TOML file loaded and validated *completely* before anything is sent.
 
-Sections (units: m, kg, s, rad, N m, bar)::
+Sections (units: m, kg, s, rad, N m, N, bar)::
 
     [arm]         preset = "katzschmann2019"   (or n_segments, length, mass, stiffness, damping)
-                  base = "upright" | "hanging" | 4x4 rows;  coordinates;  gravity
-    [chambers]    angles_deg, alpha [N m/bar] (required), p_min, p_max, bias [bar]
-    [controller]  kp, kd (2n numbers each; default default_gains at loop.rate_hz, checked
+                  base = "upright" | "hanging" | 4x4 rows;  coordinates;  gravity;
+                  payload [kg]; extensible = true with axial_stiffness [N/m], axial_damping
+                  [N s/m] (then q, kp, kd hold 3 numbers per segment: ..., delta_L [m])
+    [chambers]    angles_deg, alpha [N m/bar] (required), p_min, p_max, bias [bar];
+                  axial_gain [N/bar] (required for an extensible arm: the axial row)
+    [controller]  kp, kd (nq numbers each; default default_gains at loop.rate_hz, checked
                   for stability at that rate with the estimator's filter), eps,
                   velocity_cutoff_hz (the estimator's low-pass on qd [Hz]; 0: raw differences)
     [reference]   kind = "posture" (24) | "lemniscate" (22) | "hold" (q, default straight) |
                   "file" (path: tip or configuration waypoints, control.waypoints);
                   blend_time [s]
     [loop]        rate_hz (100..1000), duration, stale_timeout, max_slew_bar_per_s,
-                  max_pressure, max_moment, realtime; the deadline watchdog: max_period,
+                  max_pressure, max_moment [N m], max_force [N] (axial forces of an
+                  extensible arm), realtime; the deadline watchdog: max_period,
                   max_misses, max_call_time (defaults from the rate: hardware.watchdog)
     [backend]     kind = "modbus" (host, port, unit_id, register_map, scale, byte_order,
                   timeout, watchdog_writes, heartbeat_register, read_back_every: see
@@ -95,8 +99,10 @@ class Config:
     def make_reference(self) -> Reference:
         """The reference callable ``t -> (x, dx, ddx)``."""
         ref, n = self.reference, self.arm.n_segments
-        if ref.kind == "posture":
-            return lambda t: posture_reference(t, n, self.arm.coordinates)
+        if ref.kind == "posture":  # (24) bends; an extensible arm holds its rest length
+            lay = self.arm.layout
+            return lambda t: tuple(lay.join(x) for x in posture_reference(
+                t, n, self.arm.coordinates))  # type: ignore[return-value]
         if ref.kind == "lemniscate":
             return lemniscate
         if ref.kind == "file":

@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from ...control.gains import check_gains, default_gains
+from ...control.ik import MAX_ELONGATION
 from ...errors import ConfigError, PccPinError, UnstableGainsError
 from ...model.arm import SoftArm
 from ...model.presets import PRESETS, hanging_base, load_arm
@@ -132,6 +133,7 @@ class LoopConfig:
     max_slew_bar_per_s: float  # any chamber's command changing faster -> stop
     max_pressure: float  # [bar] the backend's hard ceiling (>= chambers.p_max)
     max_moment: float  # [N m] |tau_a| above this -> stop
+    max_force: float  # [N] |axial force| of an extensible segment above this -> stop
     realtime: bool  # False: as fast as possible (simulated frames only)
     max_period: float = 0.1  # [s] tick start to tick start longer -> stop (real time)
     max_misses: int = 10  # this many consecutive deadline misses -> stop (real time)
@@ -162,6 +164,10 @@ def parse_arm(raw: Mapping[str, Any]) -> SoftArm:
                     parse_base, default=None),
         "gravity": numbers(size=3, default=None),
         "coordinates": choice("phi_theta", "theta_xy", default=None),
+        "extensible": boolean(default=None),
+        "axial_stiffness": numbers(0, scalar=True, default=None),
+        "axial_damping": numbers(0, scalar=True, default=None),
+        "payload": number(0, None, default=None),
     }
     v = take(table, "arm", specs)
     kw = {k: v[k] for k in ("base", "gravity", "coordinates") if v[k] is not None}
@@ -178,7 +184,7 @@ def parse_arm(raw: Mapping[str, Any]) -> SoftArm:
                                   f"arm.preset (one of {', '.join(sorted(PRESETS))})")
         n = v["n_segments"]
         arm = None
-    for key in ("length", "mass", "stiffness", "damping"):
+    for key in ("length", "mass", "stiffness", "damping", "axial_stiffness", "axial_damping"):
         x = v[key]
         if isinstance(x, list) and len(x) != n:
             raise ConfigError(f"arm.{key}: expected a number or {n} numbers (one per segment), "
@@ -186,8 +192,12 @@ def parse_arm(raw: Mapping[str, Any]) -> SoftArm:
     try:
         if arm is None:
             return SoftArm(n, v["length"], v["mass"], v["stiffness"] or 0.0,
-                           v["damping"] or 0.0, **kw)
-        changes = {k: v[k] for k in ("length", "mass", "stiffness", "damping")
+                           v["damping"] or 0.0, **kw, **{
+                               k: v[k] for k in ("extensible", "axial_stiffness",
+                                                 "axial_damping", "payload")
+                               if v[k] is not None})
+        changes = {k: v[k] for k in ("length", "mass", "stiffness", "damping", "extensible",
+                                     "axial_stiffness", "axial_damping", "payload")
                    if v[k] is not None}
         return arm.replace(**changes) if changes else arm
     except PccPinError as exc:
@@ -202,10 +212,18 @@ def parse_layout(raw: Mapping[str, Any], arm: SoftArm) -> ChamberLayout:
         "p_min": number(-1.0, 10.0, default=0.0),
         "p_max": number(0.0, 10.0, lo_open=True, default=2.0),
         "bias": number(0.0, 10.0, default=0.0),
+        "axial_gain": numbers(0, lo_open=True, scalar=True, nested=True, default=None),
     })
+    if arm.extensible and v["axial_gain"] is None:
+        raise ConfigError("chambers.axial_gain: missing (expected each chamber's axial force "
+                          "per bar [N/bar], one number or one per chamber): the arm is "
+                          "extensible")
+    if not arm.extensible and v["axial_gain"] is not None:
+        raise ConfigError("chambers.axial_gain: only for an extensible arm (arm.extensible = "
+                          "true)")
     try:
         return ChamberLayout(arm.n_segments, v["angles_deg"], v["alpha"], v["p_min"],
-                             v["p_max"], v["bias"])
+                             v["p_max"], v["bias"], axial_gain=v["axial_gain"])
     except PccPinError as exc:
         msg = str(exc).splitlines()[0]
         key = msg.split(" ", 1)[0]
@@ -270,6 +288,7 @@ def parse_loop(raw: Mapping[str, Any], layout: ChamberLayout) -> LoopConfig:
         "max_slew_bar_per_s": number(0, 1e5, lo_open=True, default=100.0),
         "max_pressure": number(0, 10, lo_open=True, default=layout.p_max),
         "max_moment": number(0, 1e4, lo_open=True, default=100.0),
+        "max_force": number(0, 1e5, lo_open=True, default=100.0),
         "realtime": boolean(default=True),
         "max_period": number(0, 10, lo_open=True, default=None),
         "max_misses": integer(1, 1_000_000, default=None),
@@ -371,10 +390,12 @@ def _check_motioncapture(f: dict[str, Any], arm: SoftArm, base_dir: Path) -> Non
 
 
 def frame_check(arm: SoftArm, frames: SectionConfig | Mapping[str, Any]) -> FrameCheck:
-    """The plausibility check of the ``[frames]`` options for ``arm``."""
+    """The plausibility check of the ``[frames]`` options for ``arm`` (an extensible arm's
+    arcs as long as the IK lets them grow, ``(1 + MAX_ELONGATION) L_i``)."""
     opts = frames.options if isinstance(frames, SectionConfig) else frames
     kind = frames.kind if isinstance(frames, SectionConfig) else None
-    return FrameCheck(arm.base, arm.lengths, **{k: opts.get(k, spec.default)
+    arcs = arm.lengths * (1.0 + MAX_ELONGATION) if arm.extensible else arm.lengths
+    return FrameCheck(arm.base, arcs, **{k: opts.get(k, spec.default)
                                                 for k, spec in FRAME_CHECK_KEYS.items()},
                       **({"units_key": "frames.scale", "units_fix": "0.001"}
                          if kind == "motioncapture" else {}))
