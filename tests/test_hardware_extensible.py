@@ -110,3 +110,11 @@ def test_a_dry_run_holds_the_elongations_through_the_chambers(tmp_path: Path) ->
                               extensible=True, coordinates=arm.coordinates)
     statics = 400.0 * q[2::3] + lag.G(q)[2::3]
     np.testing.assert_allclose(cfg.layout.moments(p[-1])[2::3], statics, atol=0.02)
+
+
+def test_identify_on_the_rig_refuses_an_extensible_arm_up_front(tmp_path: Path) -> None:
+    from pcc_pin.hardware.identify import identify_rig
+
+    with pytest.raises(InputError, match="identify_axial"):
+        identify_rig(EXAMPLE, dry_run=True, csv_path=tmp_path / "valves.csv")
+    assert not (tmp_path / "valves.csv").exists()

@@ -251,6 +251,10 @@ def identify_rig(config: Config | str | Path, *, dry_run: bool = False,
 
     plan = plan or StepPlan()
     cfg, _, rt = prepare(config, dry_run=dry_run, realtime=realtime, csv_path=csv_path)
+    if cfg.arm.extensible:
+        raise InputError("identify on the rig fits bending (k, beta, alpha) of arms that bend "
+                         "only; for an extensible arm fit the axial terms with "
+                         "pcc_pin.identification.identify_axial")
     cfg = dataclasses.replace(cfg, arm=cfg.arm.with_coordinates("theta_xy"))
     rate = cfg.loop.rate_hz
     steps = plan.check(cfg.layout, cfg.loop.max_pressure, rate)
