@@ -8,6 +8,7 @@ composed with the previous segments' transforms and the base, not from the viewe
 from __future__ import annotations
 
 import base64
+import contextlib
 import re
 from pathlib import Path
 
@@ -479,3 +480,48 @@ def test_html_into_a_missing_folder_is_refused_before_anything_starts(tmp_path):
                        text=True, timeout=120)
     assert r.returncode != 0 and not (tmp_path / "nope").exists()
     assert r.stderr.count("\n") == 1 and "does not exist" in r.stderr
+
+
+def _children(pid: int) -> set[int]:
+    """PIDs of ``pid``'s child processes (Linux /proc)."""
+    out: set[int] = set()
+    for task in Path(f"/proc/{pid}/task").glob("*"):
+        with contextlib.suppress(OSError):
+            out |= {int(c) for c in (task / "children").read_text().split()}
+    return out
+
+
+@pytest.mark.parametrize("signame", ["SIGTERM", "SIGHUP"])
+def test_a_kill_stops_the_served_viewer_and_its_server(signame):
+    """A signal to the command alone (``kill``, a closed terminal) must not leave the meshcat
+    server it started running (it holds the port): the command stops it and exits 128 + sig."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    proc = subprocess.Popen([sys.executable, "-m", "pcc_pin.cli", "view", "--preset",
+                             "katzschmann2019", "--q", "0.5,0.4,1,0.5,2,0.6"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        line = proc.stdout.readline()  # "viewer at ...": the server is up
+        assert "viewer at" in line, line + proc.stderr.read()
+        children = _children(proc.pid)
+        assert children  # the meshcat server
+        sig = getattr(signal, signame)
+        proc.send_signal(sig)
+        assert proc.wait(timeout=30) == 128 + sig
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline and any(Path(f"/proc/{c}").exists() and
+                                                  "zmqserver" in Path(f"/proc/{c}/cmdline")
+                                                  .read_bytes().decode(errors="replace")
+                                                  for c in children):
+            time.sleep(0.1)
+        left = [c for c in children if Path(f"/proc/{c}").exists()
+                and b"zmqserver" in Path(f"/proc/{c}/cmdline").read_bytes()]
+        assert not left
+        assert "Traceback" not in proc.stderr.read()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()

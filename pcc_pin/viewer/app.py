@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import signal
+import threading
 import time
 from pathlib import Path
 
@@ -18,6 +20,17 @@ def _serve(viewer: ArmViewer, block: bool) -> ArmViewer | None:
         print(f"viewer at {viewer.url}", flush=True)
         return viewer
     print(f"viewer at {viewer.url}; press Ctrl-C to stop", flush=True)
+    # SIGTERM / SIGHUP (a kill, a closed terminal) stop it as Ctrl-C does: the meshcat server
+    # is a child process, which a signal to this process alone would leave running
+    caught: list[int] = []
+
+    def stop(signum: int, _frame: object) -> None:
+        caught.append(signum)
+        raise KeyboardInterrupt
+
+    main = threading.current_thread() is threading.main_thread()
+    previous = {s: signal.signal(s, stop) for s in (signal.SIGTERM, signal.SIGHUP)} if main \
+        else {}
     try:
         while True:
             time.sleep(0.5)
@@ -25,6 +38,10 @@ def _serve(viewer: ArmViewer, block: bool) -> ArmViewer | None:
         print("viewer stopped", flush=True)
     finally:
         viewer.close()
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+    if caught:
+        raise SystemExit(128 + caught[0])  # as a shell reports the signal
     return None
 
 
