@@ -112,12 +112,15 @@ def _add_arm_options(p: argparse.ArgumentParser) -> None:
 
 
 def _cmd_urdf(args: argparse.Namespace) -> int:
+    from .validation import output_file
+
+    out = None if args.output in (None, "-") else output_file(args.output, "--output")
     arm = _arm_from_args(args)
     text = arm.urdf()
-    if args.output in (None, "-"):
+    if out is None:
         sys.stdout.write(text)
     else:
-        Path(args.output).write_text(text)
+        out.write_text(text)
         print(f"wrote {args.output}: {arm.n_segments} segments, {arm.model.nq} joints, "
               f"{arm.masses.sum():.4g} kg", file=sys.stderr)
     return 0
@@ -141,6 +144,10 @@ def _cmd_view(args: argparse.Namespace) -> int:
     else:
         arm = _arm_from_args(args, coordinates=args.coordinates)
         q = np.zeros(arm.nq) if args.q is None else np.asarray(args.q, dtype=float)
+        if q.shape != (arm.nq,):
+            raise PccPinError(f"--q: expected {arm.nq} comma-separated values "
+                              f"({arm.nq // arm.n_segments} per segment, {arm.n_segments} "
+                              f"segments), got {q.size}")
         view_configuration(arm, q, out_html=args.html, block=not args.html, **opts)
     return 0
 
@@ -210,6 +217,9 @@ def _cmd_summary(args: argparse.Namespace) -> int:
 def _cmd_demo(args: argparse.Namespace) -> int:
     from .demo import run_demo
 
+    if not 0.0 < args.duration < float("inf"):
+        raise PccPinError(f"--duration: expected a finite number > 0 [s], got {args.duration}")
+
     run_demo(args.out, duration=args.duration, coordinates=args.coordinates, html=not args.no_html)
     return 0
 
@@ -238,10 +248,15 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     from .control.trajectories import lemniscate_for, posture_reference
     from .plots import plot_log
     from .sim import DiscretizedArm, PCCPlant
+    from .validation import output_file
 
     if not (0.0 < args.duration < float("inf") and 0.0 < args.rate < float("inf")):
         raise PccPinError(f"--duration and --rate must be finite and > 0, got {args.duration} "
                           f"and {args.rate}")
+    if args.output:  # before the run: no run lost to a bad path
+        output_file(args.output, "--output")
+    if args.plots and Path(args.plots).exists() and not Path(args.plots).is_dir():
+        raise PccPinError(f"--plots: {args.plots!r} is a file, expected a folder")
     arm = _arm_from_args(args, impedance=True, coordinates=args.coordinates)
     if args.plant == "pcc":
         plant = PCCPlant(arm)
@@ -298,7 +313,8 @@ def _version() -> str:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="pcc-pin", description=__doc__.splitlines()[0])
+    parser = _Parser(prog="pcc-pin", description=" ".join(
+        __doc__.split("\n\n")[0].replace("``", "").split()))
     parser.add_argument("--version", action="version", version=f"pcc-pin {_version()}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
@@ -309,7 +325,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("demo", help="Sec. VI: identify the discretized arm, track the lemniscate")
     p.add_argument("--out", default="demo-out", help="output folder (default: demo-out)")
-    p.add_argument("--duration", type=float, default=60.0, help="tracking time [s]")
+    p.add_argument("--duration", type=float, default=60.0, help="tracking time [s] (default 60)")
     p.add_argument("--coordinates", default="theta_xy", choices=COORDINATES,
                    help="coordinates of the loop (default theta_xy: no singularity when straight)")
     p.add_argument("--no-html", action="store_true", help="skip the browser replay")
@@ -335,9 +351,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_simulate)
 
     p = sub.add_parser("view", help="show a configuration or replay a log in the browser")
-    p.add_argument("log", nargs="?", help="a closed-loop log (.npz) to replay")
+    p.add_argument("log", nargs="?", help="a log to replay: closed-loop (.npz) or hardware "
+                   "(pcc-pin run --log)")
     _add_arm_options(p)
-    p.add_argument("--q", type=_floats, help="configuration, comma-separated (2n values)")
+    p.add_argument("--q", type=_floats, help="configuration, comma-separated (2n values, 3n "
+                   "for an extensible arm)")
     p.add_argument("--coordinates", default="phi_theta", choices=COORDINATES)
     p.add_argument("--augmented", action="store_true", help="draw the augmented rigid robot")
     p.add_argument("--html", help="write a self-contained page instead of serving")

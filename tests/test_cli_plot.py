@@ -128,3 +128,26 @@ def test_a_log_without_ticks_is_one_line(tmp_path: Path, capsys) -> None:
     log.save(tmp_path / "one.npz")
     assert main(["plot", str(tmp_path / "one.npz"), "-o", str(tmp_path / "f")]) == 2
     assert capsys.readouterr().err.endswith("one.npz: 1 ticks logged: nothing to plot\n")
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["urdf", "--preset", "katzschmann2019", "--output", "{tmp}/nodir/arm.urdf"],
+     "--output: folder '{tmp}/nodir' does not exist"),
+    (["simulate", "--preset", "katzschmann2019", "--duration", "1", "--output",
+      "{tmp}/nodir/run.npz"], "--output: folder '{tmp}/nodir' does not exist"),
+    (["view", "--preset", "katzschmann2019", "--q", "1,2,3", "--html", "{tmp}/v.html"],
+     "--q: expected 6 comma-separated values (2 per segment, 3 segments), got 3"),
+    (["demo", "--duration", "-1", "--out", "{tmp}/d1"],
+     "--duration: expected a finite number > 0 [s], got -1.0"),
+    (["plot", __file__, "--output", "{tmp}/pp"], "is not a Log file (a closed-loop .npz or a "
+     "hardware log): not a NumPy .npz or log stream"),
+])
+def test_bad_arguments_are_named_before_any_work(argv, message, tmp_path: Path, capsys) -> None:
+    """Each refusal names its option, comes before any work (nothing printed on stdout, no
+    file or folder written) and is one line."""
+    before = set(tmp_path.iterdir())
+    assert main([a.replace("{tmp}", str(tmp_path)) for a in argv]) == 2
+    out = capsys.readouterr()
+    assert out.out == "" and out.err.count("\n") == 1
+    assert message.replace("{tmp}", str(tmp_path)) in out.err
+    assert set(tmp_path.iterdir()) == before

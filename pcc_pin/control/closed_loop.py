@@ -100,7 +100,11 @@ class Log:
                            **{k: kind(z[k]) for k, kind in cls.META_FIELDS.items()},
                            lengths=z["lengths"], base=z["base"])
         except (KeyError, ValueError, OSError, TypeError) as exc:
-            raise InputError(f"{str(path)!r} is not a {cls.__name__} file: {exc}") from exc
+            # numpy reads any other file as pickled data and says how to unpickle it: no
+            reason = ("not a NumPy .npz or log stream" if "pickle" in str(exc)
+                      else str(exc).splitlines()[0] if str(exc) else type(exc).__name__)
+            raise InputError(f"{str(path)!r} is not a {cls.__name__} file (a closed-loop "
+                             f".npz or a hardware log): {reason}") from exc
 
     @classmethod
     def _from_stream(cls, f: Any) -> Log:
