@@ -77,6 +77,7 @@ Per-segment scalars ``S``:
 from __future__ import annotations
 
 import hashlib
+import threading
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
@@ -128,6 +129,29 @@ def _install_package_stamp() -> None:
 
 _install_package_stamp()
 
+
+def _say_compiling() -> None:
+    import sys
+
+    # a cold cache (a first install, an update) takes ~30 s here, silently otherwise; only
+    # to a terminal (a captured or logged stderr keeps its lines as the caller wrote them)
+    if not sys.stderr.isatty():
+        return
+    print("pcc-pin: compiling the model's kernels (numba; once per install, ~30 s) ...",
+          file=sys.stderr, flush=True)
+
+
+def _announce_slow_load(after: float = 3.0) -> threading.Timer:
+    """Say so on stderr if loading the kernels takes longer than ``after`` [s] (loading them
+    from the cache takes ~0.3-1 s; compiling them ~30 s)."""
+    timer = threading.Timer(after, _say_compiling)
+    timer.daemon = True
+    timer.start()
+    return timer
+
+
+_timer = _announce_slow_load()
+
 from .common import NQX, NS, PHI_THETA, ROWS, TAIL, THETA_XY, offsets  # noqa: E402
 from .control import (  # noqa: E402
     e_clik,
@@ -158,6 +182,8 @@ from .entries import (  # noqa: E402
 from .forces import e_wrenches  # noqa: E402
 from .links import e_link_rhs, e_link_update  # noqa: E402
 from .tables import PT_BELOW, XY_BELOW  # noqa: E402
+
+_timer.cancel()
 
 __all__ = ["NQX", "NS", "PHI_THETA", "PT_BELOW", "ROS2_GAMMA", "ROWS", "TAIL", "THETA_XY",
            "XY_BELOW", "e_actuation_blocks", "e_clik", "e_control", "e_coriolis", "e_estimate",
