@@ -9,7 +9,6 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Sequence
-from pathlib import Path
 
 from .errors import PccPinError, SignalStop
 from .model.charts import COORDINATES
@@ -224,74 +223,11 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
-def _describe(arm) -> str:
-    """One line: the arm's segments, parameters and base."""
-    def vals(v) -> str:
-        v = [float(f"{x:.4g}") for x in v]
-        return f"{v[0]:g}" if len(set(v)) == 1 else str(v)
-
-    up = arm.base[:3, 2] @ [0.0, 0.0, 1.0]
-    base = "upright" if up > 0.5 else ("hanging" if up < -0.5 else "base tilted")
-    return (f"{arm.n_segments} segments, L {vals(arm.lengths)} m, mu {vals(arm.masses)} kg, "
-            f"k {vals(arm.stiffnesses)} N m/rad, beta {vals(arm.dampings)} N m s/rad, {base}, "
-            f"{arm.coordinates}")
-
-
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    import numpy as np
+    from .simulate import main_simulate
 
-    from .control.closed_loop import run_closed_loop
-    from .control.controller import PccController
-    from .control.metrics import format_table, segment_rms, tracking_table
-    from .control.pipeline import ControlPipeline
-    from .control.stability import gain_margin
-    from .control.trajectories import lemniscate_for, posture_reference
-    from .plots import plot_log
-    from .sim import DiscretizedArm, PCCPlant
-    from .validation import output_file
-
-    if not (0.0 < args.duration < float("inf") and 0.0 < args.rate < float("inf")):
-        raise PccPinError(f"--duration and --rate must be finite and > 0, got {args.duration} "
-                          f"and {args.rate}")
-    if args.output:  # before the run: no run lost to a bad path
-        output_file(args.output, "--output")
-    if args.plots and Path(args.plots).exists() and not Path(args.plots).is_dir():
-        raise PccPinError(f"--plots: {args.plots!r} is a file, expected a folder")
-    arm = _arm_from_args(args, impedance=True, coordinates=args.coordinates)
-    if args.plant == "pcc":
-        plant = PCCPlant(arm)
-    else:  # six links per segment in series: 6 k and 6 beta per joint give the PCC k, beta
-        plant = DiscretizedArm(n_segments=arm.n_segments, length=arm.lengths, mass=arm.masses,
-                               stiffness=6 * arm.stiffnesses, damping=6 * arm.dampings,
-                               base=arm.base, gravity=arm.gravity_vector)
-    if args.reference == "lemniscate":  # eq. (22) carried over to this arm (itself on Sec. VI's)
-        reference = lemniscate_for(arm)
-        what = f"lemniscate (22) scaled to the arm (x{arm.lengths.sum():.3g})"
-    else:
-        def reference(t: float):
-            return posture_reference(t, arm.n_segments, arm.coordinates)
-        what = "posture (24)"
-    controller = PccController(arm, rate_hz=args.rate)  # refuses gains unstable at the rate
-    kp, kd = controller.kp, controller.kd
-    g = gain_margin(arm, kp, kd, args.rate)
-    print(f"arm: {_describe(arm)}")
-    print(f"plant: {args.plant}; reference: {what}; {args.duration:g} s at {args.rate:g} Hz")
-    print(f"gains (default_gains at {args.rate:g} Hz, gain margin {g:.3g}): kp "
-          f"{np.round(kp, 4).tolist()} N m/rad, kd {np.round(kd, 4).tolist()} N m s/rad")
-    pipe = ControlPipeline(arm, reference, controller=controller)
-    log = run_closed_loop(plant, arm, reference, duration=args.duration, rate_hz=args.rate,
-                          pipeline=pipe)
-    print(format_table({args.plant: tracking_table(log)}))
-    if args.reference == "posture":
-        after = min(2.0, 0.5 * args.duration)
-        rms = segment_rms(log, after=after)
-        cells = ["-" if np.isnan(v) else f"{v:.4g}" for v in rms]
-        print(f"per-coordinate RMS after {after:g} s [rad]: [{', '.join(cells)}]")
-    if args.output:
-        print(f"wrote {log.save(args.output)}")
-    if args.plots:
-        print("wrote " + ", ".join(map(str, plot_log(log, args.plots))))
-    return 0
+    return main_simulate(args, lambda: _arm_from_args(args, impedance=True,
+                                                      coordinates=args.coordinates))
 
 
 def _cmd_study(args: argparse.Namespace) -> int:

@@ -19,7 +19,6 @@ def _serve(viewer: ArmViewer, block: bool) -> ArmViewer | None:
     if not block:
         print(f"viewer at {viewer.url}", flush=True)
         return viewer
-    print(f"viewer at {viewer.url}; press Ctrl-C to stop", flush=True)
     # SIGTERM / SIGHUP (a kill, a closed terminal) stop it as Ctrl-C does: the meshcat server
     # is a child process, which a signal to this process alone would leave running
     caught: list[int] = []
@@ -32,6 +31,7 @@ def _serve(viewer: ArmViewer, block: bool) -> ArmViewer | None:
     previous = {s: signal.signal(s, stop) for s in (signal.SIGTERM, signal.SIGHUP)} if main \
         else {}
     try:
+        print(f"viewer at {viewer.url}; press Ctrl-C to stop", flush=True)
         while True:
             time.sleep(0.5)
     except KeyboardInterrupt:
