@@ -19,6 +19,13 @@ Either way a run that never came back is a ``"lost"`` row: every spec is account
 lost on Dask, and runs left after ``max_restarts`` broken pools, are run once more *alone*
 (one in flight), so only a run that kills its worker by itself is reported lost, not its
 neighbours.
+
+Interrupts: the pool's workers ignore SIGINT (a Ctrl-C reaches the whole process group; only
+the parent acts on it: they start with SIGINT and SIGTERM blocked, inherited from the parent
+while it spawns them, and :func:`_worker_init` ignores SIGINT before unblocking). Any exception
+out of a pool round, ``KeyboardInterrupt`` included, terminates the workers (SIGTERM, SIGKILL
+after :data:`STOP_WAIT` s) and shuts the pool down with ``cancel_futures``: nothing is left
+running and nothing waits for a run to finish.
 """
 
 from __future__ import annotations
@@ -26,6 +33,8 @@ from __future__ import annotations
 import csv
 import math
 import os
+import signal
+import threading
 import time
 from collections.abc import Iterable, Iterator, Sequence
 from contextlib import contextmanager
@@ -42,6 +51,12 @@ from .spec import RunSpec, cell
 #: parallelism; tiny matrices gain nothing from threads). Dask's nanny sets the same.
 SINGLE_THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
                      "MKL_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1"}
+
+
+#: Seconds a terminated worker process is given to exit before it is killed.
+STOP_WAIT = 5.0
+#: Signals blocked in the parent while it spawns workers (the children inherit the mask).
+SPAWN_BLOCKED = {signal.SIGINT, signal.SIGTERM}
 
 
 @dataclass
@@ -76,11 +91,14 @@ class StudyResult:
         out["stable"] = sum(r.stable for r in self.rows)
         return out
 
-    def summary(self) -> str:
-        """One line: runs, statuses, stable, wall time, backend."""
+    def summary(self, what: str = "") -> str:
+        """One line: runs (``what`` they are, in parentheses, if given), statuses, stable,
+        wall time [s], backend; e.g. ``"13 runs (nominal + 12 draws): 13 ok; 13 stable;
+        4.2 s (serial)"``."""
         c = self.counts()
         parts = [f"{c[k]} {k}" for k in ("ok", "diverged", "timeout", "error", "lost") if c[k]]
-        return (f"{len(self)} runs: {', '.join(parts) or 'none'}; {c['stable']} stable; "
+        runs = f"{len(self)} run{'' if len(self) == 1 else 's'}" + (f" ({what})" if what else "")
+        return (f"{runs}: {', '.join(parts) or 'none'}; {c['stable']} stable; "
                 f"{self.wall_time:.1f} s ({self.backend})")
 
     def figures(self) -> list[tuple]:
@@ -212,6 +230,71 @@ def single_thread_env() -> Iterator[None]:
                 os.environ[k] = v
 
 
+def _worker_init() -> None:
+    """A pool worker's first act: ignore SIGINT (the parent handles Ctrl-C and ends the
+    workers), then unblock what the parent blocked while spawning (:data:`SPAWN_BLOCKED`;
+    a SIGINT that came meanwhile is discarded, a SIGTERM ends the worker now)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, SPAWN_BLOCKED)
+
+
+@contextmanager
+def spawning() -> Iterator[None]:
+    """While worker processes are spawned (``submit``): :data:`SINGLE_THREAD_ENV` in the
+    environment and :data:`SPAWN_BLOCKED` blocked in this thread, so a child starts with them
+    blocked (no ``KeyboardInterrupt`` traceback from a child still importing). In the main
+    thread their Python handlers are also held back (another thread may take the signal and
+    the handler would run here, between a child's start and its registration in the pool):
+    the first signal that came meanwhile is handed to the handler that was in place, on exit
+    (SIG_DFL: sent again, to act)."""
+    held: list[int] = []
+    saved: dict[int, Any] = {}
+    if threading.current_thread() is threading.main_thread():
+        saved = {s: signal.signal(s, lambda signum, frame: held.append(signum))
+                 for s in SPAWN_BLOCKED}
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, SPAWN_BLOCKED)
+    try:
+        with single_thread_env():
+            yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+        for s, handler in saved.items():
+            signal.signal(s, signal.SIG_DFL if handler is None else handler)
+        if held:
+            handler = saved[held[0]]
+            if callable(handler):
+                handler(held[0], None)
+            elif handler == signal.SIG_DFL:
+                os.kill(os.getpid(), held[0])
+
+
+def _new_pool(workers: int) -> Any:
+    """A ``ProcessPoolExecutor`` of ``workers`` spawned processes started by
+    :func:`_worker_init` (submit inside :func:`spawning`)."""
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    # spawn, not fork: the parent may hold threads (tqdm, a client)
+    return ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
+                               initializer=_worker_init)
+
+
+def stop_pool(pool: Any) -> None:
+    """End ``pool`` now: its workers terminated (SIGTERM, then SIGKILL past
+    :data:`STOP_WAIT` s) and reaped, pending runs cancelled, the pool shut down."""
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    for p in procs:
+        if p.is_alive():
+            p.terminate()
+    deadline = time.monotonic() + STOP_WAIT
+    for p in procs:
+        p.join(max(0.0, deadline - time.monotonic()))
+        if p.is_alive():
+            p.kill()
+            p.join(STOP_WAIT)
+    pool.shutdown(wait=True, cancel_futures=True)
+
+
 def _run_processes(specs: Sequence[RunSpec], workers: int, bar: _Progress, max_restarts: int
                    ) -> list[RunResult]:
     """Pools of ``workers`` processes; after ``max_restarts`` broken pools, the runs left are
@@ -236,18 +319,14 @@ def _isolated(pending: dict[int, RunSpec], results: dict[int, RunResult],
               deaths: dict[int, int], bar: _Progress) -> None:
     """One run in flight at a time in a one-process pool (a new pool after each break): a
     run whose worker dies now killed it by itself and is ``"lost"``."""
-    import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor
     from concurrent.futures.process import BrokenProcessPool
 
     pool = None
     try:
         for i in list(pending):
             if pool is None:
-                with single_thread_env():
-                    pool = ProcessPoolExecutor(max_workers=1, mp_context=mp.get_context("spawn"))
-                    fut = pool.submit(run_one, pending[i], i, worker=True)
-            else:
+                pool = _new_pool(1)
+            with spawning():  # the process spawns on the first submit
                 fut = pool.submit(run_one, pending[i], i, worker=True)
             try:
                 row = fut.result().replace(lost_workers=deaths[i])
@@ -264,24 +343,25 @@ def _isolated(pending: dict[int, RunSpec], results: dict[int, RunResult],
             results[i] = row
             del pending[i]
             bar.done(results[i])
-    finally:
         if pool is not None:
             pool.shutdown(wait=True)
+    except BaseException:  # an interrupt (or a bug): end the worker, do not wait for it
+        if pool is not None:
+            stop_pool(pool)
+        raise
 
 
 def _pool_round(pending: dict[int, RunSpec], workers: int, results: dict[int, RunResult],
                 deaths: dict[int, int], bar: _Progress) -> bool:
     """Submit ``pending`` to a fresh pool; move finished runs to ``results``. Returns
     whether the pool broke (a worker process died)."""
-    import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from concurrent.futures import as_completed
     from concurrent.futures.process import BrokenProcessPool
 
-    ctx = mp.get_context("spawn")  # not fork: the parent may hold threads (tqdm, a client)
     broken = False
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+    pool = _new_pool(workers)
     try:
-        with single_thread_env():  # the processes spawn on submit
+        with spawning():  # the processes spawn on submit
             futures = {pool.submit(run_one, s, i, worker=True): i for i, s in pending.items()}
         for fut in as_completed(futures):
             i = futures[fut]
@@ -295,6 +375,8 @@ def _pool_round(pending: dict[int, RunSpec], workers: int, results: dict[int, Ru
             results[i] = row.replace(lost_workers=deaths[i])
             del pending[i]
             bar.done(results[i])
-    finally:
         pool.shutdown(wait=True, cancel_futures=True)
+    except BaseException:  # an interrupt (or a bug): end the workers, do not wait for runs
+        stop_pool(pool)
+        raise
     return broken
