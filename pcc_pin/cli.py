@@ -106,9 +106,9 @@ def _add_arm_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--mass", type=_floats,
                    help=f"segment mass(es) [kg] (custom arm default {DEFAULT_MASS})")
     p.add_argument("--stiffness", type=_floats, help="stiffness k [N m/rad] per segment "
-                   "(needed by simulate for a custom arm; elsewhere default 0)")
+                   "(needed by simulate and study for a custom arm; elsewhere default 0)")
     p.add_argument("--damping", type=_floats, help="damping beta [N m s/rad] per segment "
-                   "(needed by simulate for a custom arm; elsewhere default 0)")
+                   "(needed by simulate and study for a custom arm; elsewhere default 0)")
 
 
 def _cmd_urdf(args: argparse.Namespace) -> int:
@@ -280,11 +280,13 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def _cmd_study(args: argparse.Namespace) -> int:
-    from .studies.commands import main_study
+    from .studies.commands import main_study, stop_on_signals
 
-    arm = (None if args.study == "robustness" else
-           _arm_from_args(args, impedance=True, coordinates=args.coordinates))
-    return main_study(args, arm)
+    # a stop signal: workers ended, client closed, one line, 128 + signum (not a traceback)
+    with stop_on_signals(restore=not args.console):  # the console: until the process ends
+        arm = (None if args.study == "robustness" else
+               _arm_from_args(args, impedance=True, coordinates=args.coordinates))
+        return main_study(args, arm)
 
 
 def _version() -> str:

@@ -6,7 +6,11 @@ from __future__ import annotations
 
 import csv
 import logging
+import os
+import signal
+import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -91,7 +95,8 @@ def test_cli_gain_map_with_workers(tmp_path, capsys):
     assert main(["study", "gain-map", *CUSTOM, "--kp", "1", "--kd", "1:4:2", "--workers",
                  "2", "-o", str(out)]) == 0
     text = capsys.readouterr()
-    assert "2 runs: 1 ok, 1 diverged; 1 stable" in text.out and "(processes)" in text.out
+    assert "2 runs (1 K_P x 2 K_D): 1 ok, 1 diverged; 1 stable" in text.out
+    assert "(processes)" in text.out
     assert "study: 100%" in text.err and "2/2" in text.err  # the progress bar over runs
     rows = _rows(out / "gain_map.csv")
     assert [r["status"] for r in rows] == ["ok", "diverged"]
@@ -107,37 +112,190 @@ def test_cli_monte_carlo_on_a_scheduler_address(tmp_path, capsys):
         assert main(["study", "monte-carlo", *CUSTOM, "--n", "2", "--scheduler",
                      lc.scheduler_address, "-o", str(tmp_path)]) == 0
     text = capsys.readouterr().out
-    assert "3 runs: 3 ok; 3 stable" in text and "(dask)" in text
-    assert len(_rows(tmp_path / "monte_carlo.csv")) == 3
+    assert "3 runs (nominal + 2 draws): 3 ok; 3 stable" in text and "(dask)" in text
+    rows = _rows(tmp_path / "monte_carlo.csv")  # --n 2: the nominal run and 2 draws
+    assert [r["label"] for r in rows] == ["nominal", "draw 0", "draw 1"]
 
 
-@pytest.mark.parametrize("extra, message", [
-    (["-o", "FILE"], "--output: "),
-    (["--workers", "0", "-o", "DIR"], "--workers must be >= 1"),
-    (["--duration", "-1", "-o", "DIR"], "--duration must be finite and > 0"),
-    (["--reference", "lemniscate", "-o", "DIR"], "--reference lemniscate on this arm: tip "
+@pytest.mark.parametrize("study, extra, message", [
+    ("gain-map", ["-o", "FILE"], "--output: "),
+    ("gain-map", ["--workers", "0"], "--workers must be >= 1"),
+    ("gain-map", ["--duration", "-1"], "--duration must be finite and > 0"),
+    ("gain-map", ["--reference", "lemniscate"], "--reference lemniscate on this arm: tip "
      "reference out of reach"),
+    ("gain-map", ["--kp", "4:0.25:7"], "study gain-map: argument --kp: expected multipliers "
+     "0 < LO <= HI"),
+    ("gain-map", ["--kp", "0:4:3"], "study gain-map: argument --kp: "),
+    ("gain-map", ["--kd", "1:4:0"], "study gain-map: argument --kd: "),
+    ("gain-map", ["--kp", "0.5:2:1"], "study gain-map: argument --kp: "),
+    ("gain-map", ["--kp", "nan"], "study gain-map: argument --kp: expected multipliers"),
+    ("robustness", ["--segments", "6:1"], "study robustness: argument --segments: expected "
+     "integers 1 <= LO <= HI, got '6:1'"),
+    ("robustness", ["--seed", "-1"], "--seed must be >= 0"),
+    ("monte-carlo", ["--spread", "1.5"], "study monte-carlo: argument --spread: expected a "
+     "relative error in [0, 1)"),
 ])
-def test_cli_checks_before_any_work(tmp_path, capsys, extra, message):
+def test_cli_checks_before_any_work(tmp_path, capsys, study, extra, message):
+    """Each bad value: one line naming its option, before anything is printed or made."""
     (tmp_path / "FILE").write_text("x")
-    args = [str(tmp_path / a) if a in ("FILE", "DIR") else a for a in extra]
-    assert main(["study", "gain-map", *CUSTOM, *args]) == 2
+    args = [str(tmp_path / a) if a == "FILE" else a for a in extra]
+    arm = [] if study == "robustness" else CUSTOM
+    out = [] if "-o" in extra else ["-o", str(tmp_path / "DIR" / "sub")]
+    assert main(["study", study, *arm, *args, *out]) == 2
     err = capsys.readouterr().err
-    assert err.startswith(f"pcc-pin: error: {message}") and err.count("\n") == 1
+    assert err.startswith(f"pcc-pin: error: {message}") and err.count("\n") == 1, err
     assert not (tmp_path / "DIR").exists()  # nothing made before the checks passed
 
 
-def test_cli_scheduler_unreachable_or_dask_missing(tmp_path, capsys, monkeypatch):
+@pytest.mark.parametrize("address", ["tcp://127.0.0.1:9", "notanaddress"])
+def test_cli_scheduler_unreachable(tmp_path, capsys, monkeypatch, address):
     pytest.importorskip("distributed")
     import pcc_pin.studies._dask as backend
 
     monkeypatch.setattr(backend, "CONNECT_TIMEOUT", 1.0)
-    assert main(["study", "robustness", "--scheduler", "tcp://127.0.0.1:9", "-o",
-                 str(tmp_path)]) == 2
+    assert main(["study", "robustness", "--scheduler", address, "-o",
+                 str(tmp_path / "new")]) == 2
     err = capsys.readouterr().err
-    assert err.startswith("pcc-pin: error: cannot reach the Dask scheduler at "
-                          "'tcp://127.0.0.1:9' within 1 s") and err.count("\n") == 1
+    assert err.startswith(f"pcc-pin: error: --scheduler: cannot reach the Dask scheduler at "
+                          f"{address!r} within 1 s") and err.count("\n") == 1, err
+    assert not (tmp_path / "new").exists()
+    assert main(["study", "robustness", "--segments", "6:1", "-o", str(tmp_path)]) == 2
+    assert tmp_path.is_dir()  # a folder it did not make stays
+
+
+def test_cli_dask_missing(tmp_path, capsys, monkeypatch):
     monkeypatch.setitem(sys.modules, "distributed", None)  # import distributed fails
     assert main(["study", "robustness", "--scheduler", "tcp://127.0.0.1:9", "-o",
-                 str(tmp_path)]) == 2
+                 str(tmp_path / "new")]) == 2
     assert "pip install 'pcc-pin[cluster]'" in capsys.readouterr().err
+    assert not (tmp_path / "new").exists()
+
+
+def test_cli_exit_status_when_no_run_completes(tmp_path, capsys):
+    """Every run out of time: the files are written, and the exit status is 1; every run
+    diverged: a result, exit 0 (the CSV's statuses say which)."""
+    assert main(["study", "gain-map", *CUSTOM, "--kp", "1", "--kd", "1:2:2", "--timeout",
+                 "0.001", "-o", str(tmp_path / "a")]) == 1
+    text = capsys.readouterr()
+    rows = _rows(tmp_path / "a" / "gain_map.csv")
+    assert len(rows) == 2 and {r["status"] for r in rows} <= {"timeout", "error"}, rows
+    assert text.err.splitlines()[-1].startswith("pcc-pin: error: no run of the study completed")
+    assert "2 runs (1 K_P x 2 K_D): " in text.out and "; 0 stable" in text.out
+    assert main(["study", "gain-map", *CUSTOM, "--kp", "1", "--kd", "4", "-o",
+                 str(tmp_path / "b")]) == 0
+    assert [r["status"] for r in _rows(tmp_path / "b" / "gain_map.csv")] == ["diverged"]
+    text = capsys.readouterr()
+    assert "1 run (1 K_P x 1 K_D): 1 diverged; 0 stable" in text.out
+    assert "pcc-pin: error" not in text.err
+    assert sorted(p.name for p in (tmp_path / "b").iterdir()) == ["gain_map.csv",
+                                                                "gain_map.png"]
+
+
+def test_cli_help_says_what_runs(capsys):
+    """Each study's --n and the random arms' ranges as the code has them (ArmRanges)."""
+    from pcc_pin.cli import build_parser
+
+    def helptext(*args: str) -> str:
+        with pytest.raises(SystemExit):
+            build_parser().parse_args(["study", *args, "--help"])
+        return " ".join(capsys.readouterr().out.split())
+
+    mc, arms = helptext("monte-carlo"), helptext("robustness")
+    assert "--n N random draws of the model's error, one run each, plus the nominal run" in mc
+    assert "N + 1 runs (default 50)" in mc and "16" not in mc.split("--n N")[1][:120]
+    assert "--n N random arms, one run each (default 16)" in arms
+    r = ArmRanges()
+    for part in (f"--segments (default {r.segments[0]}-{r.segments[1]})",
+                 f"L {r.length[0]:g}-{r.length[1]:g} m", f"mass {r.mass[0]:g}-{r.mass[1]:g} kg",
+                 f"k {r.stiffness[0]:g}-{r.stiffness[1]:g} N m/rad",
+                 f"beta/k {r.damping_ratio[0]:g}-{r.damping_ratio[1]:g} s"):
+        assert part in arms, part
+    assert r.hanging == 0.5 and "half of them hanging" in arms and "issue 10" not in arms
+    assert "needed by simulate and study for a custom arm" in helptext("gain-map")
+    assert "exit status: 0 once the CSV and PNG are written" in mc
+
+
+def _live() -> dict[int, tuple[int, int]]:
+    """``{pid: (parent pid, session id)}`` of every process not yet dead (zombies are dead),
+    from psutil if it is installed, else from /proc."""
+    out = {}
+    try:
+        import psutil
+    except ImportError:
+        psutil = None
+    if psutil is not None:
+        for p in psutil.process_iter(["ppid", "status"]):
+            if p.info["status"] != psutil.STATUS_ZOMBIE:
+                try:
+                    out[p.pid] = (p.info["ppid"], os.getsid(p.pid))
+                except OSError:
+                    pass
+        return out
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if fields[0] not in "ZX":
+            out[int(stat.parent.name)] = (int(fields[1]), int(fields[3]))
+    return out
+
+
+def _descendants(pid: int) -> set[int]:
+    live, found, todo = _live(), set(), [pid]
+    while todo:
+        parent = todo.pop()
+        kids = {p for p, (pp, _) in live.items() if pp == parent}
+        found |= kids
+        todo += kids
+    return found
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc (Linux)")
+@pytest.mark.parametrize("how", ["SIGINT twice to the group", "SIGTERM to the process"])
+def test_cli_signal_stops_a_parallel_study(tmp_path, how):
+    """Ctrl-C twice to the whole process group (as a terminal or ``timeout`` sends it), one
+    worker in a long run, the other idle (its run diverged); or SIGTERM to the process as
+    the workers start: one line, 128 + signum, no traceback, every process of the study gone
+    (pool workers, multiprocessing's resource tracker), no output folder left."""
+    out, err = tmp_path / "out", tmp_path / "err"
+    cmd = [sys.executable, "-m", "pcc_pin.cli", "study", "gain-map", *CUSTOM, "--duration",
+           "600", "--kp", "1", "--kd", "1:4:2", "--workers", "2", "-o", str(out)]
+    with err.open("w") as fh:
+        proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=fh,
+                                start_new_session=True)
+    try:
+        deadline = time.monotonic() + 90
+        ready = "1/2" if how.startswith("SIGINT") else "running on 2 local"  # 1/2: K_D x4
+        while not (ready in err.read_text() and  # diverged, its worker waits in the queue
+                   len(_descendants(proc.pid)) >= 3):  # 2 workers, the resource tracker
+            assert proc.poll() is None and time.monotonic() < deadline, err.read_text()
+            time.sleep(0.1)
+        children = _descendants(proc.pid)
+        t0 = time.monotonic()
+        if how.startswith("SIGINT"):
+            signum = signal.SIGINT
+            os.killpg(proc.pid, signal.SIGINT)
+            time.sleep(0.05)
+            os.killpg(proc.pid, signal.SIGINT)
+        else:
+            signum = signal.SIGTERM
+            os.kill(proc.pid, signal.SIGTERM)
+        status = proc.wait(timeout=60)
+        stopped = time.monotonic() - t0
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    deadline = time.monotonic() + 20  # orphans would outlive it; the tracker ends on EOF
+    while (left := {p for p, (_, sid) in _live().items() if p in children or sid == proc.pid}
+           ) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    text = err.read_text()
+    print(f"\n{how}: stopped in {stopped:.2f} s")
+    assert status == 128 + signum and stopped < 30, (status, text)
+    lines = [x for x in text.splitlines() if x.startswith("pcc-pin: error:")]
+    assert len(lines) == 1 and lines[0].startswith("pcc-pin: error: interrupted"), text
+    assert "Traceback" not in text and "leaked" not in text, text
+    assert not left, f"processes left behind: {left} of {children}"
+    assert not out.exists()  # created for the study, removed again: empty

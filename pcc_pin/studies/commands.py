@@ -1,46 +1,138 @@
 """``pcc-pin study gain-map|monte-carlo|robustness``: the ready studies from the command line.
 
-Everything is checked before any run: the output folder (created, writable), the backend
-(``--workers N`` or ``--scheduler ADDRESS``: dask importable, the scheduler reachable), the
-spec's values and the reference on the arm (within reach). Then the runs go with a progress
-bar over completed runs on stderr, and ``<name>.csv`` and ``<name>.png`` are written.
+Everything is checked before any run and before the output folder is made: the options'
+values (each error names its option), the reference on the arm (within reach), the output
+path, the backend (``--workers N`` or ``--scheduler ADDRESS``: dask importable, the scheduler
+connected). Then the folder is created, the runs go with a progress bar over completed runs on
+stderr, and ``<name>.csv`` and ``<name>.png`` are written (under a temporary name first: a
+file of the final name is always whole). A folder the command created is removed again if it
+stays empty (a study interrupted or failing before its files).
+
+Exit status: 0 once the files are written, even if runs diverged (a result); 1 if no run
+completed (every one an error, a timeout or lost; the CSV says why); 2 for bad input; 128 +
+the signal's number when SIGINT, SIGTERM or SIGHUP stopped it (:func:`stop_on_signals`).
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import os
+import signal
 import sys
-from collections.abc import Callable
+import threading
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
+from types import FrameType
 from typing import Any
 
-from ..errors import InputError, PccPinError
+from ..errors import InputError, PccPinError, SignalStop
 from ..validation import output_file
 
 NAMES = {"gain-map": "gain_map", "monte-carlo": "monte_carlo", "robustness": "robustness"}
+#: The signals that stop a study (Ctrl-C, ``kill``/systemd, a closed terminal).
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+#: ``study robustness``'s arms (the defaults of :class:`~pcc_pin.studies.grids.ArmRanges`;
+#: a test holds the two together).
+ROBUSTNESS_HELP = ("random arms, each with its default gains: n segments uniform in --segments "
+                   "(default 1-6), per segment L 0.05-0.4 m and mass 0.02-0.5 kg uniform, "
+                   "k 0.2-10 N m/rad and beta/k 0.02-0.3 s log-uniform; half of them hanging, "
+                   "half upright")
+
+#: The exit statuses, in each study's help.
+EXIT_HELP = ("exit status: 0 once the CSV and PNG are written (diverged runs are results), 1 "
+             "if no run completed (each an error, a timeout or lost: the CSV has why), 2 for "
+             "bad input, 128 + the signal's number when stopped by SIGINT (130), SIGTERM (143) "
+             "or SIGHUP")
+
+
+class StudyInterrupted(KeyboardInterrupt):
+    """A stop signal arrived during ``pcc-pin study`` (``signum``). A ``KeyboardInterrupt``,
+    so that no ``except Exception`` (a run's, a backend's) catches it on its way out."""
+
+    def __init__(self, signum: int) -> None:
+        self.signum = int(signum)
+        self.name = signal.Signals(signum).name
+        super().__init__(self.name)
+
+
+@contextmanager
+def stop_on_signals(*, restore: bool = True) -> Iterator[None]:
+    """The first of :data:`STOP_SIGNALS` raises :class:`StudyInterrupted` in the main thread,
+    wherever it is; later ones are ignored, so the cleanup on the way out (pool workers
+    terminated, pool shut down, Dask client closed, an empty output folder removed) is never
+    cut short. Leaving, the interrupt becomes a :class:`~pcc_pin.errors.SignalStop` (the CLI
+    prints one ``interrupted`` line and exits ``128 + signum``); the previous handlers are put
+    back, or with ``restore`` False (the console script) the signals stay ignored until the
+    process ends. Outside the main thread: no handlers (Python's defaults stay)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    fired: list[int] = []
+
+    def handle(signum: int, frame: FrameType | None) -> None:
+        if not fired:
+            fired.append(signum)
+            raise StudyInterrupted(signum)
+
+    previous = {s: signal.signal(s, handle) for s in STOP_SIGNALS}
+    try:
+        yield
+    except StudyInterrupted as exc:
+        raise SignalStop(f"interrupted ({exc.name}): the study was stopped", exc.signum) \
+            from None
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, signal.SIG_IGN if not restore else
+                          signal.SIG_DFL if handler is None else handler)
 
 
 def _range(text: str) -> tuple[float, float, int]:
-    """``LO:HI:N`` (N multipliers from LO to HI, log-spaced) or one number."""
+    """``LO:HI:N`` (N multipliers from LO to HI, log-spaced; 0 < LO <= HI finite, N >= 1,
+    N = 1 only when LO = HI) or one number > 0 (argparse names the option in the error)."""
     parts = text.split(":")
     try:
         if len(parts) == 1:
-            return float(parts[0]), float(parts[0]), 1
-        if len(parts) == 3:
-            return float(parts[0]), float(parts[1]), int(parts[2])
+            lo, hi, num = float(parts[0]), float(parts[0]), 1
+        elif len(parts) == 3:
+            lo, hi, num = float(parts[0]), float(parts[1]), int(parts[2])
+        else:
+            raise ValueError(text)
     except ValueError:
-        pass
-    raise argparse.ArgumentTypeError(f"expected LO:HI:N (e.g. 0.25:4:5) or a number, got "
-                                     f"{text!r}")
+        raise argparse.ArgumentTypeError(f"expected LO:HI:N (e.g. 0.25:4:5) or a number, got "
+                                         f"{text!r}") from None
+    if not (0.0 < lo <= hi < math.inf and num >= 1 and (num == 1) == (lo == hi)):
+        raise argparse.ArgumentTypeError(f"expected multipliers 0 < LO <= HI (finite) and N >= 1 "
+                                         f"(N = 1 only when LO = HI), got {text!r}")
+    return lo, hi, num
 
 
 def _int_range(text: str) -> tuple[int, int]:
+    """``LO:HI`` or one integer N (N:N), with 1 <= LO <= HI."""
+    parts = text.split(":")
     try:
-        lo, hi = (int(v) for v in text.split(":"))
-        return lo, hi
+        if len(parts) > 2:
+            raise ValueError(text)
+        lo, hi = int(parts[0]), int(parts[-1])
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected LO:HI (e.g. 1:6), got {text!r}") from None
+        raise argparse.ArgumentTypeError(f"expected LO:HI (e.g. 1:6) or N, got {text!r}") \
+            from None
+    if not 1 <= lo <= hi:
+        raise argparse.ArgumentTypeError(f"expected integers 1 <= LO <= HI, got {text!r}")
+    return lo, hi
+
+
+def _spread(text: str) -> float:
+    """A relative error in [0, 1)."""
+    try:
+        x = float(text)
+    except ValueError:
+        x = math.nan
+    if not 0.0 <= x < 1.0:
+        raise argparse.ArgumentTypeError(f"expected a relative error in [0, 1) (0.2: off by up "
+                                         f"to 20 %), got {text!r}")
+    return x
 
 
 def add_study_parser(sub: Any, parser_class: type, add_arm_options: Callable[[Any], None]
@@ -55,9 +147,8 @@ def add_study_parser(sub: Any, parser_class: type, add_arm_options: Callable[[An
                         "of default_gains(arm, rate), against stability_margin"),
                        ("monte-carlo", "the controller's model with k, beta, alpha off by up "
                         "to --spread: the distribution of the tip error"),
-                       ("robustness", "random arms of issue 10's ranges, each with its "
-                        "default gains")):
-        s = ssub.add_parser(name, help=text, description=text)
+                       ("robustness", ROBUSTNESS_HELP)):
+        s = ssub.add_parser(name, help=text, description=text, epilog=EXIT_HELP)
         if name != "robustness":
             add_arm_options(s)
             s.add_argument("--coordinates", default="theta_xy",
@@ -69,15 +160,19 @@ def add_study_parser(sub: Any, parser_class: type, add_arm_options: Callable[[An
             s.add_argument("--kd", type=_range, default=(0.25, 4.0, 5), help="K_D "
                            "multipliers LO:HI:N (default 0.25:4:5)")
         if name == "monte-carlo":
-            s.add_argument("--spread", type=float, default=0.2, help="largest relative "
-                           "error of the model's k, beta, alpha (default 0.2)")
+            s.add_argument("--spread", type=_spread, default=0.2, help="largest relative "
+                           "error of the model's k, beta, alpha, in [0, 1) (default 0.2)")
+            s.add_argument("--n", type=int, default=50, help="random draws of the model's "
+                           "error, one run each, plus the nominal run (the exact model): N + 1 "
+                           "runs (default 50)")
+        if name == "robustness":
+            s.add_argument("--n", type=int, default=16, help="random arms, one run each "
+                           "(default 16)")
         if name != "gain-map":
-            s.add_argument("--n", type=int, default=50 if name == "monte-carlo" else 16,
-                           help="runs (default 50 draws / 16 arms)")
             s.add_argument("--seed", type=int, default=0, help="the study's seed (default 0)")
         if name == "robustness":
             s.add_argument("--segments", type=_int_range, default=(1, 6),
-                           help="number of segments LO:HI (default 1:6)")
+                           help="number of segments LO:HI, or N (default 1:6)")
         s.add_argument("--plant", default="pcc", choices=("pcc", "discretized"),
                        help="the simulated arm (default pcc)")
         s.add_argument("--reference", choices=("lemniscate", "posture", "bend"),
@@ -96,22 +191,69 @@ def add_study_parser(sub: Any, parser_class: type, add_arm_options: Callable[[An
         backend.add_argument("--scheduler", help="a Dask scheduler's address, e.g. "
                              "tcp://10.0.0.5:8786 (needs pip install 'pcc-pin[cluster]')")
         s.add_argument("--output", "-o", required=True, help="folder for <study>.csv and "
-                       "<study>.png (created)")
+                       "<study>.png (created once every check passed)")
     return p
 
 
-def output_folder(path: str, name: str) -> tuple[Path, Path]:
-    """``(csv, png)`` paths in the folder ``path`` (created), checked writable."""
+def check_output(path: str) -> Path:
+    """``--output`` as a folder to be made, checked without making anything: not a file, and
+    its nearest existing ancestor a folder this process can write into."""
     folder = Path(path).expanduser()
     if folder.exists() and not folder.is_dir():
         raise InputError(f"--output: {str(folder)!r} is a file, expected a folder")
+    base = folder
+    while not base.exists() and base.parent != base:
+        base = base.parent
+    if not base.is_dir():
+        raise InputError(f"--output: cannot create the folder {str(folder)!r}: {str(base)!r} "
+                         "is a file")
+    if not os.access(base, os.W_OK | os.X_OK):
+        raise InputError(f"--output: cannot create the folder {str(folder)!r}: {str(base)!r} "
+                         "is not writable")
+    return folder
+
+
+@contextmanager
+def output_folder(folder: Path, name: str) -> Iterator[tuple[Path, Path]]:
+    """Make ``folder`` (and missing parents); yield its ``(csv, png)`` paths, checked
+    writable. On the way out, whatever happened, the folders made here that are still empty
+    are removed (an interrupted or failed study leaves nothing), and so are ``.part`` files
+    of :func:`write_files`."""
+    made = []
+    p = folder
+    while not p.exists() and p.parent != p:
+        made.append(p)  # deepest first
+        p = p.parent
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise InputError(f"--output: cannot create the folder {str(folder)!r}: "
                          f"{exc.strerror or exc}") from exc
-    return (output_file(folder / f"{name}.csv", "--output"),
-            output_file(folder / f"{name}.png", "--output"))
+    paths = (folder / f"{name}.csv", folder / f"{name}.png")
+    try:
+        yield (output_file(paths[0], "--output"), output_file(paths[1], "--output"))
+    finally:
+        for part in map(_part, paths):
+            part.unlink(missing_ok=True)
+        for d in made:
+            try:
+                d.rmdir()  # only an empty one
+            except OSError:
+                break
+
+
+def _part(path: Path) -> Path:
+    """Where ``path`` is written before it is renamed: ``gain_map.part.png``."""
+    return path.with_name(f"{path.stem}.part{path.suffix}")
+
+
+def write_files(study: Any, csv_path: Path, png_path: Path) -> None:
+    """The study's CSV and PNG, each written under :func:`_part`'s name and then renamed, so
+    that a file of the final name is whole."""
+    study.result.to_csv(_part(csv_path))
+    os.replace(_part(csv_path), csv_path)
+    study.plot(_part(png_path))
+    os.replace(_part(png_path), png_path)
 
 
 def backend(args: argparse.Namespace) -> tuple[Any, int | None]:
@@ -125,11 +267,15 @@ def backend(args: argparse.Namespace) -> tuple[Any, int | None]:
                           "'pcc-pin[cluster]'") from None
     from ._dask import connect
 
-    return connect(args.scheduler), None
+    try:
+        return connect(args.scheduler), None
+    except InputError as exc:
+        raise InputError(f"--scheduler: {exc}") from exc
 
 
 def _check(args: argparse.Namespace, arm: Any) -> None:
-    """The values every run shares, before any work: numbers, and the reference on the arm."""
+    """The values every run shares, before any work: numbers, and the reference on the arm.
+    (``--kp``, ``--kd``, ``--segments``, ``--spread`` were checked when parsed.)"""
     for name in ("duration", "rate"):
         v = getattr(args, name)
         if not 0.0 < v < math.inf:
@@ -140,6 +286,8 @@ def _check(args: argparse.Namespace, arm: Any) -> None:
         raise InputError(f"--workers must be >= 1, got {args.workers}")
     if getattr(args, "n", 1) < 1:
         raise InputError(f"--n must be >= 1, got {args.n}")
+    if getattr(args, "seed", 0) < 0:
+        raise InputError(f"--seed must be >= 0, got {args.seed}")
     if arm is not None:
         import numpy as np
 
@@ -154,42 +302,53 @@ def _check(args: argparse.Namespace, arm: Any) -> None:
 
 
 def main_study(args: argparse.Namespace, arm: Any) -> int:
-    """Run ``args.study`` on ``arm`` (None for robustness); print where the files went."""
+    """Run ``args.study`` on ``arm`` (None for robustness); print what happened and where the
+    files went. Returns the exit status (module docstring: 0, or 1 if no run completed)."""
     from . import ready
     from .grids import ArmRanges
 
     name = NAMES[args.study]
     _check(args, arm)
-    csv_path, png_path = output_folder(args.output, name)
     common = dict(rate_hz=args.rate, plant=args.plant, reference=args.reference,
                   duration=args.duration, timeout=args.timeout)
+    what = ""
     if name == "gain_map":
         kp, kd = (ready.scales(*r) for r in (args.kp, args.kd))
-    elif name == "robustness":
+        what = f"{len(kp)} K_P x {len(kd)} K_D"
+    elif name == "monte_carlo":
+        what = f"nominal + {args.n} draw{'' if args.n == 1 else 's'}"
+    else:
         ranges = ArmRanges(segments=tuple(args.segments))  # type: ignore[arg-type]
+    folder = check_output(args.output)
     client, workers = backend(args)
-    where = (f"Dask scheduler {args.scheduler}" if client is not None else
-             f"{workers} local processes" if workers and workers > 1 else "this process")
-    print(f"study {args.study}: running on {where}", file=sys.stderr)
     try:
-        run = dict(client=client, workers=workers, progress=True, **common)
-        if name == "gain_map":
-            study = ready.gain_map(arm, kp, kd, **run)  # type: ignore[arg-type]
-        elif name == "monte_carlo":
-            study = ready.monte_carlo(arm, args.spread, args.n, seed=args.seed,
-                                      **run)  # type: ignore[arg-type]
-        else:
-            study = ready.robustness(ranges, args.n, seed=args.seed,
-                                     **run)  # type: ignore[arg-type]
+        with output_folder(folder, name) as (csv_path, png_path):
+            where = (f"Dask scheduler {args.scheduler}" if client is not None else
+                     f"{workers} local processes" if workers and workers > 1 else
+                     "this process")
+            print(f"study {args.study}: running on {where}", file=sys.stderr)
+            run = dict(client=client, workers=workers, progress=True, **common)
+            if name == "gain_map":
+                study = ready.gain_map(arm, kp, kd, **run)  # type: ignore[arg-type]
+            elif name == "monte_carlo":
+                study = ready.monte_carlo(arm, args.spread, args.n, seed=args.seed,
+                                          **run)  # type: ignore[arg-type]
+            else:
+                study = ready.robustness(ranges, args.n, seed=args.seed,
+                                         **run)  # type: ignore[arg-type]
+            write_files(study, csv_path, png_path)
     finally:
         if client is not None:
             client.close()
-    study.result.to_csv(csv_path)
-    study.plot(png_path)
-    print(study.result.summary())
-    for row in study.result.failures[:5]:
+    result = study.result
+    print(result.summary(what))
+    for row in result.failures[:5]:
         print(f"  run {row.index}: {row.status}: {row.error}")
-    if len(study.result.failures) > 5:
-        print(f"  ... {len(study.result.failures) - 5} more (the CSV has every row)")
+    if len(result.failures) > 5:
+        print(f"  ... {len(result.failures) - 5} more (the CSV has every row)")
     print(f"wrote {csv_path}, {png_path}")
+    if len(result.failures) == len(result):
+        print(f"pcc-pin: error: no run of the study completed ({len(result)} of {len(result)} "
+              "failed: errors, timeouts or lost; the CSV has each one's error)", file=sys.stderr)
+        return 1
     return 0
