@@ -132,6 +132,7 @@ def test_cli_monte_carlo_on_a_scheduler_address(tmp_path, capsys):
     ("robustness", ["--segments", "6:1"], "study robustness: argument --segments: expected "
      "integers 1 <= LO <= HI, got '6:1'"),
     ("robustness", ["--seed", "-1"], "--seed must be >= 0"),
+    ("robustness", ["--duration", "2"], "--duration must be > 3 s for robustness"),
     ("monte-carlo", ["--spread", "1.5"], "study monte-carlo: argument --spread: expected a "
      "relative error in [0, 1)"),
 ])

@@ -180,7 +180,9 @@ def add_study_parser(sub: Any, parser_class: type, add_arm_options: Callable[[An
                        help="lemniscate (22) scaled to the arm, posture (24), or random "
                        "bends (default " + ("bend)" if name == "robustness" else "lemniscate)"))
         s.add_argument("--duration", type=float, default=4.0 if name == "robustness" else 10.0,
-                       help="simulated time per run [s] (default %(default)s)")
+                       help="simulated time per run [s] (default %(default)s" +
+                       ("; > 3: the tip RMS is taken from 3 s on)" if name == "robustness"
+                        else ")"))
         s.add_argument("--rate", type=float, default=1000.0, help="control rate [Hz] "
                        "(default 1000)")
         s.add_argument("--timeout", type=float, help="wall-clock budget per run [s] "
@@ -288,6 +290,13 @@ def _check(args: argparse.Namespace, arm: Any) -> None:
         raise InputError(f"--n must be >= 1, got {args.n}")
     if getattr(args, "seed", 0) < 0:
         raise InputError(f"--seed must be >= 0, got {args.seed}")
+    if args.study == "robustness":
+        from .ready import ROBUSTNESS_SETTLE
+
+        if args.duration <= ROBUSTNESS_SETTLE:
+            raise InputError(f"--duration must be > {ROBUSTNESS_SETTLE:g} s for robustness "
+                             f"(its tip RMS is taken over t >= {ROBUSTNESS_SETTLE:g} s), got "
+                             f"{args.duration:g}")
     if arm is not None:
         import numpy as np
 

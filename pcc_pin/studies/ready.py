@@ -34,6 +34,8 @@ from .study import StudyResult, run_study
 #: the loop runs 3-30x faster than real time on one core (4-segment PCC plant about 3x, the
 #: 48-joint discretized arm about 4x), so this is 20-600x what a healthy run needs.
 TIMEOUT_BASE, TIMEOUT_PER_SECOND = 60.0, 20.0
+#: Where :func:`robustness`'s tip RMS starts by default [s] (after the bends' transients).
+ROBUSTNESS_SETTLE = 3.0
 #: Points per axis of the grid on which the gain map's stability boundary is computed.
 CONTOUR_POINTS = 41
 
@@ -158,7 +160,7 @@ def monte_carlo(arm: Any, spread: float, n: int, *, seed: int = 0, rate_hz: floa
 
 def robustness(ranges: ArmRanges | None = None, n: int = 16, *, seed: int = 0,
                rate_hz: float = 1000.0, plant: str = "pcc", reference: str = "bend",
-               duration: float = 4.0, settle: float | None = 3.0,
+               duration: float = 4.0, settle: float | None = ROBUSTNESS_SETTLE,
                timeout: float | None = None, client: Any = None, workers: int | None = None,
                progress: Any = True) -> ReadyStudy:
     """``n`` random arms of ``ranges`` (default :class:`ArmRanges`: issue 10's), each on its
