@@ -306,11 +306,7 @@ def identify_from_steps(
     start = _time.perf_counter()
     n = _check_plant(plant, arm)
     dt, steps, w = _timing(dt, duration, window)
-    confidence = float(confidence)
-    if not 0 < confidence < 1:
-        raise ParameterError(f"confidence must be in (0, 1), got {confidence}")
-    if segments not in ("each", "all"):
-        raise InputError(f"segments must be 'each' or 'all', got {segments!r}")
+    confidence = _check_options(confidence, segments)
     ax = parse_axes(axes)
     amps = amplitudes_for(amplitudes, arm)
     fixed = None if gain is None else per_segment(gain, n, "gain", positive=True)
@@ -346,6 +342,17 @@ def _timing(dt: object, duration: object, window: object) -> tuple[float, int, i
         raise ParameterError(f"window must span at least 4 samples of dt = {dt:g} s, "
                              f"got {window:g} s")
     return dt, steps, w
+
+
+def _check_options(confidence: object, segments: object) -> float:
+    """The step fits' ``confidence`` (in (0, 1)) and ``segments`` ("each" or "all"),
+    checked."""
+    confidence = float(confidence)  # type: ignore[arg-type]
+    if not 0 < confidence < 1:
+        raise ParameterError(f"confidence must be in (0, 1), got {confidence}")
+    if segments not in ("each", "all"):
+        raise InputError(f"segments must be 'each' or 'all', got {segments!r}")
+    return confidence
 
 
 def _check_plant(plant: object, arm: object) -> int:

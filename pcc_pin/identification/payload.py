@@ -23,13 +23,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import InputError, ParameterError
+from ..errors import InputError
 from ..model.arm import SoftArm
 from ..sim.plant import Plant
 from ..validation import per_segment
 from .experiments import Progress, amplitudes_for, parse_axes, run_staircase, schedule
 from .fit import (
     _bias_forces,
+    _check_options,
     _check_plant,
     _derivative,
     _integrated_rows,
@@ -106,11 +107,7 @@ def identify_payload(
         raise InputError("identify_payload needs an inextensible arm (the staircases hold "
                          "bending moments only)")
     dt, steps, w = _timing(dt, duration, window)
-    confidence = float(confidence)
-    if not 0 < confidence < 1:
-        raise ParameterError(f"confidence must be in (0, 1), got {confidence}")
-    if segments not in ("each", "all"):
-        raise InputError(f"segments must be 'each' or 'all', got {segments!r}")
+    confidence = _check_options(confidence, segments)
     alpha = per_segment(gain, n, "gain", positive=True)
     plan = schedule(amplitudes_for(amplitudes, arm), parse_axes(axes), segments, n)
     a0 = arm.replace(coordinates="theta_xy", payload=0.0, stiffness=0.0, damping=0.0)
