@@ -71,41 +71,42 @@ def _broken(y: np.ndarray, jump: float) -> np.ndarray:
     return y
 
 
+def _per_segment(log: Log, curves: list[tuple[np.ndarray, np.ndarray]], ylabel: str,
+                 what: str, path: Path) -> Path:
+    """One figure of each segment's estimated (solid) and desired (dashed) ``curves``."""
+    fig, ax = _figure(7.5, 3.6)
+    for i, (a, d) in enumerate(curves):
+        ax.plot(log.t, a, lw=1.2, label=f"segment {i + 1}")
+        ax.plot(log.t, d, "--", color="k", lw=0.9, alpha=0.8, zorder=3,
+                label="desired" if i == 0 else None)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel(ylabel)
+    ax.set_title(f"{what} per segment: estimated (solid) and desired (dashed)")
+    ax.legend(fontsize=7, ncol=log.n_segments + 1, loc="best")
+    ax.grid(True, alpha=0.3)
+    return _save(fig, path)
+
+
 def _configuration(log: Log, out: Path, prefix: str) -> list[Path]:
     lay = Layout(log.n_segments, log.q.shape[1] == 3 * log.n_segments)
     q = phi_theta_history(lay.bending(log.q), log.coordinates)
     q_des = phi_theta_history(lay.bending(log.q_des), log.coordinates)
     paths = []
-    for k, (name, unit) in enumerate((("phi", "rad"), ("theta", "rad"))):
-        fig, ax = _figure(7.5, 3.6)
+    for k, name in enumerate(("phi", "theta")):
+        curves = []
         for i in range(log.n_segments):
             a, d = q[:, 2 * i + k], q_des[:, 2 * i + k]
             if k == 0:  # phi means nothing when straight, and sweeps fast near it
                 a = _broken(np.where(np.abs(q[:, 2 * i + 1]) < STRAIGHT, np.nan, a), PHI_BREAK)
                 d = _broken(np.where(np.abs(q_des[:, 2 * i + 1]) < STRAIGHT, np.nan, d),
                             PHI_BREAK)
-            line, = ax.plot(log.t, a, lw=1.2, label=f"segment {i + 1}")
-            ax.plot(log.t, d, "--", color="k", lw=0.9, alpha=0.8, zorder=3,
-                    label="desired" if i == 0 else None)
-        ax.set_xlabel("t [s]")
-        ax.set_ylabel(f"{name} [{unit}]")
-        ax.set_title(f"{name} per segment: estimated (solid) and desired (dashed)")
-        ax.legend(fontsize=7, ncol=log.n_segments + 1, loc="best")
-        ax.grid(True, alpha=0.3)
-        paths.append(_save(fig, out / f"{prefix}{name}.png"))
+            curves.append((a, d))
+        paths.append(_per_segment(log, curves, f"{name} [rad]", name,
+                                  out / f"{prefix}{name}.png"))
     if lay.extensible:
-        fig, ax = _figure(7.5, 3.6)
-        e, e_des = lay.elongation(log.q), lay.elongation(log.q_des)
-        for i in range(log.n_segments):
-            ax.plot(log.t, 1e3 * e[:, i], lw=1.2, label=f"segment {i + 1}")
-            ax.plot(log.t, 1e3 * e_des[:, i], "--", color="k", lw=0.9, alpha=0.8, zorder=3,
-                    label="desired" if i == 0 else None)
-        ax.set_xlabel("t [s]")
-        ax.set_ylabel("delta_L [mm]")
-        ax.set_title("elongation per segment: estimated (solid) and desired (dashed)")
-        ax.legend(fontsize=7, ncol=log.n_segments + 1, loc="best")
-        ax.grid(True, alpha=0.3)
-        paths.append(_save(fig, out / f"{prefix}elongation.png"))
+        e, e_des = 1e3 * lay.elongation(log.q), 1e3 * lay.elongation(log.q_des)
+        paths.append(_per_segment(log, list(zip(e.T, e_des.T)), "delta_L [mm]", "elongation",
+                                  out / f"{prefix}elongation.png"))
     return paths
 
 
