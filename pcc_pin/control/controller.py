@@ -33,12 +33,14 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
+from scipy.linalg import block_diag
 
 from ..errors import InputError
 from ..model.arm import SoftArm
 from ..validation import as_vector
+from .feedback import FEEDBACKS, ZETA, Feedback, ModalLaw, settling_bandwidth
 from .gains import DEFAULT_RATE_HZ, PAPER_KD, PAPER_KP, check_gains, default_gains
-from .stability import LoopModel
+from .stability import LoopFigures, LoopModel
 
 __all__ = ["PAPER_KD", "PAPER_KP", "PccController", "default_gains"]
 
@@ -73,7 +75,11 @@ class PccController:
 
     def __init__(self, arm: SoftArm, kp: Sequence[float] | None = None,
                  kd: Sequence[float] | None = None, eps: float = 0.05, *,
-                 rate_hz: float = DEFAULT_RATE_HZ, check: bool = True) -> None:
+                 rate_hz: float = DEFAULT_RATE_HZ, check: bool = True,
+                 feedback: Feedback = "modal", bandwidth: float | None = None,
+                 zeta: float = ZETA) -> None:
+        if feedback not in FEEDBACKS:
+            raise InputError(f"feedback must be one of {list(FEEDBACKS)}, got {feedback!r}")
         if not 0.0 < rate_hz < math.inf:
             raise InputError(f"rate_hz must be finite and > 0 [Hz], got {rate_hz}")
         if not 0.0 <= eps < math.inf:
@@ -95,23 +101,39 @@ class PccController:
         self._K1, self._D1 = self._K.ravel().copy(), self._D.ravel().copy()
         self._gains = arm.chart.kernel_id
         self.margin: float | None = None
+        self.feedback_law = feedback
         self._loop: LoopModel | None = None
+        self.law: ModalLaw | None = None
+        if feedback == "modal":
+            w = (settling_bandwidth(self.loop_model(), self.kp, self.kd, zeta)
+                 if bandwidth is None else bandwidth)
+            self.law = ModalLaw(w, zeta)
         if check:
-            self._loop = LoopModel(arm, rate_hz)
-            self.margin = check_gains(arm, self.kp, self.kd, rate_hz, model=self._loop)
+            self.margin = check_gains(arm, self.kp, self.kd, rate_hz, model=self.loop_model())
+
+    @property
+    def bandwidth(self) -> float | None:
+        """The modal law's ``w`` [rad/s] (None with ``feedback="paper"``)."""
+        return None if self.law is None else self.law.bandwidth
+
+    def figures(self) -> LoopFigures:
+        """Margin, slowest time constant and smallest damping ratio of this controller's
+        sampled loop (:meth:`LoopModel.figures`)."""
+        return self.loop_model().figures(self.kp, self.kd)
 
     def loop_model(self) -> LoopModel:
-        """The linearised sampled loop of this arm at this rate (built once)."""
+        """The linearised sampled loop of this arm at this rate with this controller's
+        feedback (the plants built once)."""
         if self._loop is None:
             self._loop = LoopModel(self.arm, self.rate_hz)
-        return self._loop
+        return self._loop.with_extra(self.law)
 
     def torque(self, q: np.ndarray, dq: np.ndarray, q_des: np.ndarray, dq_des: np.ndarray,
                ddq_des: np.ndarray) -> np.ndarray:
         """Segment moments ``tau_a`` (nq,) [N m], x/y in ``S_{i-1}``, from the measured and the
         desired state in the arm's coordinates (any name of a shape: the law sees curvatures).
         """
-        if self._compiled:
+        if self._compiled and self.law is None:
             return self._torque(self.arm.chart.kernel_id, q, dq, q_des, dq_des, ddq_des)
         chart = self.arm.chart
         c, dc = chart.to_curvature(np.asarray(q, float), np.asarray(dq, float))
@@ -124,7 +146,10 @@ class PccController:
         """``tau_a`` (nq,) [N m] from measured curvature vectors and rates ``c, dc`` and desired
         ``c_des, dc_des, ddc_des`` [rad, rad/s, rad/s^2] (what the estimator and the IK hold)."""
         if self._compiled:
-            return self._torque(self._xy.chart.kernel_id, c, dc, c_des, dc_des, ddc_des)
+            tau = self._torque(self._xy.chart.kernel_id, c, dc, c_des, dc_des, ddc_des)
+            if self.law is None:
+                return tau
+            return tau + self.solve_actuation(c, self.modal_feedback(c, dc, c_des, dc_des))
         return self.solve_actuation(c, self.generalized_force(c, dc, c_des, dc_des, ddc_des))
 
     def _torque(self, chart: int, q: object, dq: object, q_des: object, dq_des: object,
@@ -164,13 +189,27 @@ class PccController:
     def feedback(self, c: np.ndarray, dc: np.ndarray, c_des: np.ndarray, dc_des: np.ndarray
                  ) -> np.ndarray:
         """(17)'s impedance part ``K c_d + D cd_d + Kp(c) (c_d - c) + Kd(c) (cd_d - cd)``
-        [N m] (what is added to the model's inverse dynamics; ``HybridController`` adds it to
-        the coupled one)."""
+        [N m] plus :meth:`modal_feedback` (what is added to the model's inverse dynamics;
+        ``HybridController`` adds it to the coupled one)."""
         n, d = self.arm.n_segments, self.arm.layout.per_segment
         Kp, Kd = self.arm.chart.curvature_gains(self.kp, self.kd, self._k, c)
         e = (np.asarray(c_des) - c).reshape(n, d, 1)
         de = (np.asarray(dc_des) - dc).reshape(n, d, 1)
-        return self._K @ c_des + self._D @ dc_des + (Kp @ e + Kd @ de).reshape(d * n)
+        out = self._K @ c_des + self._D @ dc_des + (Kp @ e + Kd @ de).reshape(d * n)
+        if self.law is None:
+            return out
+        return out + self.modal_feedback(c, dc, c_des, dc_des)
+
+    def modal_feedback(self, c: np.ndarray, dc: np.ndarray, c_des: np.ndarray,
+                       dc_des: np.ndarray) -> np.ndarray:
+        """The modal law's ``Kw (c_d - c) + Dw (cd_d - cd)`` [N m] at ``c``
+        (:mod:`pcc_pin.control.feedback`; zeros with ``feedback="paper"``)."""
+        if self.law is None:
+            return np.zeros(self.arm.nq)
+        Kp, Kd = self.arm.chart.curvature_gains(self.kp, self.kd, self._k, c)
+        Kw, Dw = self.law(self._xy.mass_matrix(c), self._K, self._D, block_diag(*Kp),
+                          block_diag(*Kd))
+        return Kw @ (np.asarray(c_des) - c) + Dw @ (np.asarray(dc_des) - dc)
 
     def solve_actuation(self, c: np.ndarray, u: np.ndarray) -> np.ndarray:
         """``tau_a`` with ``A(c) tau_a = u`` per segment, the 2x2 inverses with the

@@ -42,8 +42,9 @@ derivatives (analytic) enter in one place, :func:`_equilibrium_stiffness`.
 
 from __future__ import annotations
 
+import copy
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Literal
 
@@ -245,6 +246,58 @@ def default_configurations(arm: SoftArm, bends: Sequence[float] = (0.5, 1.0)
     return [arm.layout.join(c.ravel()) for c in pairs]
 
 
+#: Feedback added to (17)'s gains at one state: ``(B, K, D, Kp, Kd) -> (Kw, Dw)``, all
+#: (nq, nq), the added stiffness and damping matrices (e.g.
+#: :class:`~pcc_pin.control.feedback.ModalLaw`).
+ExtraFeedback = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+                         tuple[np.ndarray, np.ndarray]]
+
+#: Modes lasting fewer ticks than this do not count for :attr:`LoopFigures.damping_ratio`
+#: (a fast mode gone within a few ticks decides no settling, whatever its angle).
+LASTING_TICKS = 10.0
+
+
+@dataclass(frozen=True)
+class LoopFigures:
+    """How the sampled loop settles, worst over the checked states.
+
+    Attributes:
+        margin: the spectral radius ``max |z|`` (below 1: stable).
+        time_constant: the slowest mode's ``-T / ln |z|`` [s] (inf if not stable).
+        damping_ratio: the smallest ``-Re(s) / |s|``, ``s = ln(z) / T``, over the modes that
+            last more than :data:`LASTING_TICKS` ticks (1 if none; negative if unstable).
+        rate_hz: the rate [Hz] they were computed at.
+    """
+
+    margin: float
+    time_constant: float
+    damping_ratio: float
+    rate_hz: float
+
+    @property
+    def settling_time(self) -> float:
+        """``ln(100)`` slowest time constants [s]: when the slowest mode is down to 1 %."""
+        return math.log(100.0) * self.time_constant
+
+    def __str__(self) -> str:
+        return (f"spectral radius {self.margin:.6g} at {self.rate_hz:g} Hz, slowest time "
+                f"constant {self.time_constant:.3g} s (1 % in {self.settling_time:.3g} s), "
+                f"smallest damping ratio {self.damping_ratio:.3g}")
+
+
+def figures_of(eigenvalues: Sequence[np.ndarray], rate_hz: float) -> LoopFigures:
+    """:class:`LoopFigures` from the loop's eigenvalues at each state."""
+    T = 1.0 / rate_hz
+    z = np.concatenate([np.asarray(e, complex) for e in eigenvalues])
+    r = float(np.abs(z).max())
+    tau = -T / math.log(r) if r < 1.0 else math.inf
+    last = z[np.abs(z) > math.exp(-1.0 / LASTING_TICKS)]
+    if last.size == 0:
+        return LoopFigures(r, tau, 1.0, rate_hz)
+    s = np.log(last) / T
+    return LoopFigures(r, tau, float(np.min(-s.real / np.abs(s))), rate_hz)
+
+
 class LoopModel:
     """The sampled plants of ``arm`` at a set of states, for repeated margin queries (the
     matrix exponentials do not depend on the gains).
@@ -256,11 +309,14 @@ class LoopModel:
             :func:`default_configurations`.
         plant: ``"exact"`` (default) or ``"pccplant"`` (see :data:`PlantModel`).
         cutoff_hz: the estimator's velocity low-pass [Hz] (None: raw differences).
+        extra: feedback the controller adds to (17)'s gains (:data:`ExtraFeedback`; None:
+            (17) alone).
     """
 
     def __init__(self, arm: SoftArm, rate_hz: float,
                  configurations: Sequence[np.ndarray] | None = None,
-                 plant: PlantModel = "exact", cutoff_hz: float | None = None) -> None:
+                 plant: PlantModel = "exact", cutoff_hz: float | None = None,
+                 extra: ExtraFeedback | None = None) -> None:
         if not 0.0 < rate_hz < math.inf:
             raise InputError(f"rate_hz must be finite and > 0 [Hz], got {rate_hz}")
         if cutoff_hz is not None and not 0.0 < cutoff_hz < math.inf:
@@ -268,20 +324,46 @@ class LoopModel:
         self.arm = arm
         self.rate_hz = float(rate_hz)
         self.cutoff_hz = cutoff_hz
+        self.extra = extra
         confs = default_configurations(arm) if configurations is None else configurations
         xy = arm.with_coordinates("theta_xy")
         self.plants = [sample_plant(linearisation(xy, as_vector(c, arm.nq, "configuration")),
                                     rate_hz, plant) for c in confs]
 
-    def radii(self, kp: np.ndarray, kd: np.ndarray) -> list[float]:
-        """Spectral radius of the loop at each state, gains ``kp, kd`` (2n,) in the arm's
-        chart."""
+    def with_extra(self, extra: ExtraFeedback | None) -> LoopModel:
+        """The same sampled plants with another :attr:`extra` (nothing recomputed)."""
+        out = copy.copy(self)
+        out.extra = extra
+        return out
+
+    def gain_matrices(self, kp: np.ndarray, kd: np.ndarray
+                      ) -> list[tuple[np.ndarray, np.ndarray]]:
+        """The loop's curvature-vector gain matrices ``(Kp, Kd)`` (nq, nq) at each state, for
+        gains ``kp, kd`` (2n,) in the arm's chart (with :attr:`extra`'s terms added)."""
         arm, out = self.arm, []
         for sp in self.plants:
             Kp, Kd = arm.chart.curvature_gains(kp, kd, arm.stiffnesses, sp.lin.c0)
-            Z = loop_matrix(sp, block_diag(*Kp), block_diag(*Kd), self.cutoff_hz)
-            out.append(float(np.max(np.abs(np.linalg.eigvals(Z)))))
+            Kp, Kd = block_diag(*Kp), block_diag(*Kd)
+            if self.extra is not None:
+                Kw, Dw = self.extra(sp.lin.B, sp.lin.K, sp.lin.D, Kp, Kd)
+                Kp, Kd = Kp + Kw, Kd + Dw
+            out.append((Kp, Kd))
         return out
+
+    def eigenvalues(self, kp: np.ndarray, kd: np.ndarray) -> list[np.ndarray]:
+        """The loop map's eigenvalues at each state, gains ``kp, kd`` (2n,) in the arm's
+        chart."""
+        return [np.linalg.eigvals(loop_matrix(sp, Kp, Kd, self.cutoff_hz))
+                for sp, (Kp, Kd) in zip(self.plants, self.gain_matrices(kp, kd))]
+
+    def radii(self, kp: np.ndarray, kd: np.ndarray) -> list[float]:
+        """Spectral radius of the loop at each state, gains ``kp, kd`` (2n,) in the arm's
+        chart."""
+        return [float(np.max(np.abs(z))) for z in self.eigenvalues(kp, kd)]
+
+    def figures(self, kp: np.ndarray, kd: np.ndarray) -> LoopFigures:
+        """Margin, slowest time constant and smallest damping ratio (:class:`LoopFigures`)."""
+        return figures_of(self.eigenvalues(kp, kd), self.rate_hz)
 
     def margin(self, kp: np.ndarray, kd: np.ndarray) -> float:
         """The worst spectral radius (below 1: stable)."""

@@ -1,0 +1,133 @@
+"""Modal feedback added to (17): every mode stiffened to a bandwidth ``w`` and damped to ``zeta``.
+
+Why
+---
+The sampled loop bounds (17)'s diagonal ``K_D`` by ``beta`` in the quasi-static directions
+(:mod:`pcc_pin.control.gains`, (QS)). Those are the directions of tiny inertia; the slow
+inertial modes of a long arm (``b`` up to ~1 kg m^2) keep their open-loop damping
+``(beta + k_D) / (2 b)`` and ring for tens of seconds. A gain that scales with the inertia
+reaches the slow modes and vanishes where ``B`` does, so it leaves (QS) untouched.
+
+The law
+-------
+At the measured curvature vectors ``c``, with ``B = B(c)``, the closed loop's static stiffness
+``S0 = K + Kp(c)`` and damping ``D0 = D + Kd(c)`` of (17) (curvature-vector gains; the
+feed-forward cancels gravity and ``A``'s dependence on ``c``), take the mass-normalised modes
+``Phi`` of ``(S0, B)``: ``Phi^T B Phi = I``, ``Phi^T S0 Phi = diag(lambda_i)``
+(``lambda_i = omega_i^2`` [1/s^2]). Per mode, raise the frequency to at least ``w`` and the
+damping to at least ``2 zeta Omega_i``::
+
+    Omega_i^2 = max(lambda_i, w^2),
+    s_i = Omega_i^2 - lambda_i,          d_i = max(2 zeta Omega_i - (Phi^T D0 Phi)_ii, 0),
+    Kw = B Phi diag(s) Phi^T B,          Dw = B Phi diag(d) Phi^T B,
+    A(c) tau_a = (17)'s bracket + Kw (c_d - c) + Dw (cd_d - cd).
+
+``Kw, Dw`` are symmetric positive semi-definite (congruent to non-negative diagonals). In
+continuous time the closed loop is ``B xdd + (D0 + Dw) xd + (S0 + Kw) x = 0`` with both
+matrices positive definite, so ``E = xd^T B xd / 2 + x^T (S0 + Kw) x / 2`` decreases
+(``dE/dt = -xd^T (D0 + Dw) xd``): asymptotically stable for any ``w, zeta >= 0``. In the
+modal basis ``Phi^T (S0 + Kw) Phi = diag(Omega^2)``, and the damping's diagonal is at least
+``2 zeta Omega_i``: every mode is at least ``zeta``-damped up to the coupling of the
+non-proportional ``D0`` (which only adds damping where it is large). In the quasi-static
+directions ``(Phi^T D0 Phi)_ii ~ beta / b >> 2 zeta sqrt(k / b)``, so ``d_i = 0`` and
+``s_i = 0``: (QS) keeps its budget. Sampled, the terms act on modes below ``w`` (``w T``
+~ 0.05 at 200 Hz); the exact verdict is the sampled loop's spectrum with ``Kp + Kw`` and
+``Kd + Dw`` (:mod:`pcc_pin.control.stability`, which takes this law as ``extra``), checked
+by the controller, the same check as for (17). The law is the linearisation's exact gain:
+``Kw, Dw`` depend on ``c`` but multiply the error, which vanishes at the equilibrium.
+
+The static stiffness the loop shows to a tip force is that of ``S0 + Kw`` (the measured
+state's ``G`` and ``A`` are in the feed-forward): :func:`tip_stiffness`.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Literal
+
+import numpy as np
+
+from ..errors import InputError
+from .stability import LoopModel
+
+#: ``"modal"``: (17) plus this module's law (the default); ``"paper"``: (17) alone.
+Feedback = Literal["modal", "paper"]
+FEEDBACKS: tuple[str, ...] = ("modal", "paper")
+
+#: Default damping ratio of the modal law.
+ZETA = 0.7
+#: The slowest closed-loop time constant [s] the default bandwidth aims at: 1 % of an error
+#: left after ``ln(100) * 0.3 = 1.4 s``.
+TIME_CONSTANT_TARGET = 0.3
+#: Largest bandwidth [rad/s] :func:`settling_bandwidth` tries.
+MAX_BANDWIDTH = 100.0
+
+
+def modal_gains(B: np.ndarray, S0: np.ndarray, D0: np.ndarray, bandwidth: float,
+                zeta: float = ZETA) -> tuple[np.ndarray, np.ndarray]:
+    """``(Kw, Dw)`` (nq, nq) [N m/rad], [N m s/rad] of the module docstring for the mass
+    matrix ``B``, the loop's static stiffness ``S0`` and damping ``D0`` (all (nq, nq),
+    symmetric, ``B`` positive definite), the bandwidth ``w`` [rad/s] and ``zeta``."""
+    L = np.linalg.cholesky(B)
+    Li = np.linalg.inv(L)  # lower triangular, as in stability.sample_plant
+    lam, V = np.linalg.eigh(Li @ S0 @ Li.T)
+    lam = np.maximum(lam, 0.0)
+    om2 = np.maximum(lam, bandwidth * bandwidth)
+    dii = np.einsum("ji,jk,ki->i", V, Li @ D0 @ Li.T, V)
+    d = np.maximum(2.0 * zeta * np.sqrt(om2) - dii, 0.0)
+    BP = L @ V  # B Phi, with Phi = L^-T V
+    return (BP * (om2 - lam)) @ BP.T, (BP * d) @ BP.T
+
+
+class ModalLaw:
+    """The law of the module docstring for the gain blocks a controller uses.
+
+    Args:
+        bandwidth: ``w`` [rad/s], >= 0 (0: damping only, the modes' own frequencies).
+        zeta: damping ratio, >= 0.
+    """
+
+    def __init__(self, bandwidth: float, zeta: float = ZETA) -> None:
+        if not 0.0 <= bandwidth < math.inf:
+            raise InputError(f"bandwidth must be finite and >= 0 [rad/s], got {bandwidth}")
+        if not 0.0 <= zeta < math.inf:
+            raise InputError(f"zeta must be finite and >= 0, got {zeta}")
+        self.bandwidth = float(bandwidth)
+        self.zeta = float(zeta)
+
+    def __call__(self, B: np.ndarray, K: np.ndarray, D: np.ndarray, Kp: np.ndarray,
+                 Kd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(Kw, Dw)`` for ``B``, the arm's ``K, D`` and (17)'s curvature-vector gain
+        matrices ``Kp, Kd`` (all (nq, nq)) at one state."""
+        return modal_gains(B, K + Kp, D + Kd, self.bandwidth, self.zeta)
+
+
+def tip_stiffness(S: np.ndarray, J: np.ndarray) -> float:
+    """The smallest static stiffness [N/m] a tip force meets through the joint stiffness
+    ``S`` (nq, nq) and the tip's translational Jacobian ``J`` (3, nq):
+    ``1 / lambda_max(J S^-1 J^T)`` (the softest direction's)."""
+    C = J @ np.linalg.solve(S, J.T)
+    return float(1.0 / np.linalg.eigvalsh(0.5 * (C + C.T)).max())
+
+
+def settling_bandwidth(lm: LoopModel, kp: np.ndarray, kd: np.ndarray, zeta: float = ZETA,
+                       target: float = TIME_CONSTANT_TARGET, tol: float = 0.05) -> float:
+    """The smallest bandwidth ``w`` [rad/s] (the softest loop) whose sampled loop on ``lm``
+    (its states and rate) with (17)'s gains ``kp, kd`` has its slowest time constant at most
+    ``target`` [s]: 0 if damping alone does it, else bisected to ``tol`` (relative) upwards
+    of ``1 / (zeta target)`` (the decay rate ``zeta w`` of a mode raised to ``w``);
+    :data:`MAX_BANDWIDTH` if no bandwidth up to it does (the figures then say how slow)."""
+    def tau(w: float) -> float:
+        return lm.with_extra(ModalLaw(w, zeta)).figures(kp, kd).time_constant
+
+    if tau(0.0) <= target:
+        return 0.0
+    lo, hi = 0.0, min(1.0 / (max(zeta, 1e-3) * target), MAX_BANDWIDTH)
+    while tau(hi) > target:
+        if hi >= MAX_BANDWIDTH:
+            return MAX_BANDWIDTH
+        lo, hi = hi, min(1.5 * hi, MAX_BANDWIDTH)
+    while hi - lo > tol * hi:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if tau(mid) <= target else (mid, hi)
+    return hi
