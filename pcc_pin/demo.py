@@ -11,7 +11,9 @@ import time
 from pathlib import Path
 
 from .control.closed_loop import Log, run_closed_loop
+from .control.controller import PccController
 from .control.metrics import format_table, tracking_table
+from .control.pipeline import ControlPipeline
 from .control.trajectories import lemniscate
 from .identification import identify_from_steps
 from .model.presets import load_arm
@@ -35,7 +37,11 @@ def run_demo(out_dir: str | Path = "demo-out", duration: float = 60.0, rate_hz: 
     print(result.report)
     print(f"(identification took {time.perf_counter() - t0:.1f} s)")
     plant.reset()
-    log = run_closed_loop(plant, arm, lemniscate, duration=duration, rate_hz=rate_hz)
+    # Sec. VI's loop: (17) with its own PD (feedback="paper"), not the default modal law
+    pipe = ControlPipeline(arm, lemniscate, rate_hz=rate_hz,
+                           controller=PccController(arm, rate_hz=rate_hz, feedback="paper"))
+    log = run_closed_loop(plant, arm, lemniscate, duration=duration, rate_hz=rate_hz,
+                          pipeline=pipe)
     table = tracking_table(log)
     print(f"\nlemniscate (22) on the discretized arm, {duration:g} s at {rate_hz:g} Hz:")
     print(format_table({"discretized": table}))

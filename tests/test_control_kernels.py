@@ -43,7 +43,8 @@ def test_controller_is_eq_17_from_the_matrices(coordinates: str) -> None:
     ``solve_actuation``) too; ``eps`` only changes what it should (near theta = pi)."""
     arm = load_arm("katzschmann2019-sim", coordinates=coordinates)
     chart = arm.chart
-    exact, default = PccController(arm, eps=0.0), PccController(arm)
+    exact = PccController(arm, eps=0.0, feedback="paper")
+    default = PccController(arm, feedback="paper")
     rng = np.random.default_rng(7)
     for _ in range(25):
         q, dq, qd, dqd, ddqd = (rng.uniform(-1.0, 1.0, arm.nq) for _ in range(5))

@@ -64,8 +64,8 @@ def test_default_gains_of_an_extensible_arm_pass_their_check():
     assert np.all(kp[ax] > 0) and np.all(kd[ax] > 0)
     ctl = PccController(arm, rate_hz=1000.0)  # checks the sampled loop: raises if unstable
     assert ctl.margin < 1.0
-    with pytest.raises(InputError, match="no damping"):
-        PccController(arm.replace(axial_damping=0.0), rate_hz=1000.0)
+    with pytest.raises(InputError, match="no damping"):  # (17) alone cannot damp it
+        PccController(arm.replace(axial_damping=0.0), rate_hz=1000.0, feedback="paper")
 
 
 @pytest.mark.parametrize("coordinates", ["phi_theta", "theta_xy"])

@@ -114,13 +114,15 @@ def settling_bandwidth(lm: LoopModel, kp: np.ndarray, kd: np.ndarray, zeta: floa
                        target: float = TIME_CONSTANT_TARGET, tol: float = 0.05) -> float:
     """The smallest bandwidth ``w`` [rad/s] (the softest loop) whose sampled loop on ``lm``
     (its states and rate) with (17)'s gains ``kp, kd`` has its slowest time constant at most
-    ``target`` [s]: 0 if damping alone does it, else bisected to ``tol`` (relative) upwards
+    ``target`` [s]: 0 if damping alone does it or if the loop is unstable without stiffening
+    (gains beyond (17)'s bound: no bandwidth is the fix), else bisected to ``tol`` (relative) upwards
     of ``1 / (zeta target)`` (the decay rate ``zeta w`` of a mode raised to ``w``);
     :data:`MAX_BANDWIDTH` if no bandwidth up to it does (the figures then say how slow)."""
     def tau(w: float) -> float:
         return lm.with_extra(ModalLaw(w, zeta)).figures(kp, kd).time_constant
 
-    if tau(0.0) <= target:
+    t0 = tau(0.0)
+    if t0 <= target or math.isinf(t0):
         return 0.0
     lo, hi = 0.0, min(1.0 / (max(zeta, 1e-3) * target), MAX_BANDWIDTH)
     while tau(hi) > target:

@@ -254,8 +254,10 @@ def _run(spec: RunSpec, index: int, start: float, pid: int) -> RunResult:
     reference = build_reference(spec.reference, model, rng)
     kp, kd = gains(model, spec.rate_hz, spec.kp, spec.kd, spec.kp_scale, spec.kd_scale)
     cf = control_figures(model, truth, spec.rate_hz, kp, kd)
-    # check=False: the study simulates unstable gains too (their margin says so)
-    controller = PccController(model, kp, kd, rate_hz=spec.rate_hz, check=False)
+    # check=False: the study simulates unstable gains too (their margin says so); (17) alone,
+    # the loop its margins (stability_margin, gain_margin) are computed for
+    controller = PccController(model, kp, kd, rate_hz=spec.rate_hz, check=False,
+                               feedback="paper")
     pipeline = ControlPipeline(model, reference, controller=controller,
                                blend_time=spec.blend_time, rate_hz=spec.rate_hz)
     status, error = "ok", ""
