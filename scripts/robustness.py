@@ -13,7 +13,16 @@ defaults (``default_gains(arm, rate)``, ``TipIK``), through ``run_closed_loop``:
   the plane of the tip Jacobian's two largest singular directions there, blended in over 2 s,
   8 s; tip RMS over [6, 8] s in % of the length (target <= 0.5 %).
 
-Two more sections (``--section light|discretized``; default all three):
+Issue 20's settling section (``--section settle``), one chart per arm, alternating: a posture
+step from straight to a random bend (0.2-0.5 rad, random directions) held without a blend,
+a push of up to 2 rad/s per coordinate at 4 s (a velocity kick on the plant's state); the
+settling time after each (shape within 1 % of the length for good; targets 2 s at 1 kHz, 3 s
+below); the unblended moving configuration reference (phi_i sweeping +-0.8 rad at 1.5 rad/s,
+theta_i 0.3-0.6 +-0.15 rad at 2 rad/s, from straight), shape error over [3, 5] s (<= 1 %);
+the controller's bandwidth, slowest time constant, smallest damping ratio and static tip
+stiffness (the arm's own beside it).
+
+Two more sections (``--section light|discretized``; default all four):
 
 - the lightly damped arm ``SoftArm(4, 0.25, 0.25, 2, 0.1)`` hanging, on its own PCCPlant,
   lemniscate (22) for 60 s, tip RMS over [10, 60] s (target <= 0.2 mm), both coordinates;
@@ -39,10 +48,12 @@ import numpy as np
 from pcc_pin import SoftArm, load_arm
 from pcc_pin.control import default_gains, gain_margin
 from pcc_pin.control.closed_loop import run_closed_loop
+from pcc_pin.control.controller import PccController
 from pcc_pin.control.pipeline import ControlPipeline
 from pcc_pin.control.trajectories import Reference, lemniscate
 from pcc_pin.errors import DivergenceError, InputError
 from pcc_pin.identification import identify_from_steps
+from pcc_pin.model.charts import convert
 from pcc_pin.model.presets import hanging_base
 from pcc_pin.sim import DiscretizedArm, PCCPlant
 from pcc_pin.studies.references import bend_reference
@@ -116,6 +127,113 @@ def circle_run(arm: SoftArm, centre: np.ndarray, rate_hz: float = 1000.0,
                           progress=False)
     m = log.window(after)
     return 100.0 * float(np.sqrt(np.mean(log.tip_error[m] ** 2))) / length
+
+
+def _shape_errors(arm: SoftArm, pipe: ControlPipeline, plant: PCCPlant, rate_hz: float,
+                  duration: float, kicks: dict[int, np.ndarray] | None = None
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """Run ``pipe`` on ``plant`` (``kicks``: tick -> velocity added to the plant's theta_xy
+    rates before that tick, a push); times [s] and shape errors [% of the length]."""
+    xy, length = arm.with_coordinates("theta_xy"), float(arm.lengths.sum())
+    n, dt = round(duration * rate_hz), 1.0 / rate_hz
+    t, err = np.arange(n) * dt, np.empty(n)
+    for k in range(n):
+        if kicks and k in kicks:
+            plant.v = plant.v + kicks[k]
+        tick = pipe.tick(t[k], plant.frames())
+        c_des = arm.chart.to_curvature(tick.q_des)
+        err[k] = 100.0 * shape_error(xy, plant.q, c_des) / length
+        plant.apply(tick.tau_a)
+        plant.step(dt)
+        if not np.all(np.isfinite(plant.q)) or np.abs(plant.q).max() > 2 * math.pi:
+            err[k:] = math.inf
+            break
+    return t, err
+
+
+def settled_after(t: np.ndarray, err: np.ndarray, start: float, end: float,
+                  tol: float = SHAPE_TARGET) -> float:
+    """Time [s] after ``start`` from which ``err`` stays within ``tol`` up to ``end``."""
+    m = (t >= start) & (t < end)
+    bad = np.nonzero(~(err[m] <= tol))[0]
+    return 0.0 if bad.size == 0 else float(t[m][bad[-1]] - start + (t[1] - t[0]))
+
+
+def step_push_run(arm: SoftArm, target: np.ndarray, kick: np.ndarray, rate_hz: float = 1000.0,
+                  push_at: float = 4.0, duration: float = 8.0,
+                  controller: PccController | None = None) -> tuple[float, float]:
+    """Posture step from straight to the curvature vectors ``target`` (held, no blend), then a
+    push (``kick`` [rad/s] added to the theta_xy rates at ``push_at`` [s]) on the arm's own
+    PCCPlant; the settling times [s] (shape within 1 % of the length for good) after each."""
+    q_t = arm.chart.from_curvature(target)
+    z = np.zeros(arm.nq)
+    pipe = ControlPipeline(arm, lambda t: (q_t, z, z), rate_hz=rate_hz, controller=controller)
+    t, err = _shape_errors(arm, pipe, PCCPlant(arm), rate_hz, duration,
+                           {round(push_at * rate_hz): np.asarray(kick, float)})
+    return settled_after(t, err, 0.0, push_at), settled_after(t, err, push_at, duration)
+
+
+def moving_reference(arm: SoftArm, theta0: np.ndarray, phi0: np.ndarray) -> Reference:
+    """Issue 20's unblended moving configuration reference: per segment ``phi_i = phi0_i +
+    0.8 sin(1.5 t)``, ``theta_i = theta0_i + 0.15 sin(2 t)`` [rad], in the arm's chart."""
+    n = arm.n_segments
+
+    def ref(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        s1, c1, s2, c2 = math.sin(1.5 * t), math.cos(1.5 * t), math.sin(2 * t), math.cos(2 * t)
+        q = np.column_stack([phi0 + 0.8 * s1, theta0 + 0.15 * s2]).ravel()
+        dq = np.tile([1.2 * c1, 0.3 * c2], n)
+        ddq = np.tile([-1.8 * s1, -0.6 * s2], n)
+        return convert(q, dq, ddq, "phi_theta", arm.coordinates)
+
+    return ref
+
+
+def moving_run(arm: SoftArm, theta0: np.ndarray, phi0: np.ndarray, rate_hz: float = 1000.0,
+               duration: float = 5.0, after: float = 3.0,
+               controller: PccController | None = None) -> float:
+    """Largest shape error over ``[after, duration]`` [% of the length] on the unblended
+    :func:`moving_reference` from straight, the arm's own PCCPlant."""
+    ref = moving_reference(arm, theta0, phi0)
+    pipe = ControlPipeline(arm, ref, rate_hz=rate_hz, controller=controller)
+    t, err = _shape_errors(arm, pipe, PCCPlant(arm), rate_hz, duration)
+    return float(err[t >= after].max())
+
+
+def section_settle(arms: int, seed: int, rate: float) -> None:
+    """Issue 20's posture step and push and unblended moving reference, per arm and chart."""
+    rng = np.random.default_rng([seed, 20])
+    limit = 2.0 if rate >= 1000.0 else 3.0
+    print(f"## Settling: random arms, own PCCPlant, default controller at {rate:g} Hz\n\n"
+          f"targets: within {SHAPE_TARGET:g} % L within {limit:g} s of the step and of the "
+          f"push (2 rad/s at most per coordinate, at 4 s); moving reference <= "
+          f"{SHAPE_TARGET:g} % L over [3, 5] s\n")
+    print("| # | n | base | L [m] | coords | w [rad/s] | tau [s] | zeta | tip k [N/m] (own) | "
+          "step [s] | push [s] | moving [% L] | result |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    good = total = 0
+    start = time.perf_counter()
+    for i in range(arms):
+        arm0 = random_arm(rng)
+        n = arm0.n_segments
+        target = random_targets(rng, n)[0]
+        kick = rng.uniform(-2.0, 2.0, arm0.nq)
+        theta0, phi0 = rng.uniform(0.3, 0.6, n), rng.uniform(-math.pi, math.pi, n)
+        coordinates = ("theta_xy", "phi_theta")[i % 2]
+        arm = arm0.with_coordinates(coordinates)
+        ctl = PccController(arm, rate_hz=rate)
+        f = ctl.figures()
+        k_cl, k_own = ctl.tip_stiffness()
+        step, push = step_push_run(arm, target, kick, rate, controller=ctl)
+        moving = moving_run(arm, theta0, phi0, rate, controller=PccController(arm, rate_hz=rate))
+        ok = step <= limit and push <= limit and moving <= SHAPE_TARGET
+        good += ok
+        total += 1
+        print(f"| {i} | {n} | {'hang' if arm.base[2, 2] < 0 else 'up'} | "
+              f"{arm.lengths.sum():.3g} | {coordinates} | {ctl.bandwidth:.3g} | "
+              f"{f.time_constant:.3g} | {f.damping_ratio:.3g} | {k_cl:.3g} ({k_own:.3g}) | "
+              f"{step:.2f} | {push:.2f} | {moving:.3g} | {'ok' if ok else 'MISSED'} |",
+              flush=True)
+    print(f"\n{good} of {total} arms within every target ({time.perf_counter() - start:.0f} s)\n")
 
 
 def section_random(arms: int, seed: int, rate: float) -> None:
@@ -215,7 +333,7 @@ def section_discretized() -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--section", choices=("random", "light", "discretized", "all"),
+    parser.add_argument("--section", choices=("random", "settle", "light", "discretized", "all"),
                         default="all")
     parser.add_argument("--arms", type=int, default=16, help="number of arms (default 16)")
     parser.add_argument("--seed", type=int, default=2024)
@@ -223,6 +341,8 @@ def main() -> None:
     args = parser.parse_args()
     if args.section in ("random", "all"):
         section_random(args.arms, args.seed, args.rate)
+    if args.section in ("settle", "all"):
+        section_settle(args.arms, args.seed, args.rate)
     if args.section in ("light", "all"):
         section_light()
     if args.section in ("discretized", "all"):

@@ -33,12 +33,11 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
-from scipy.linalg import block_diag
 
 from ..errors import InputError
 from ..model.arm import SoftArm
 from ..validation import as_vector
-from .feedback import FEEDBACKS, ZETA, Feedback, ModalLaw, settling_bandwidth
+from .feedback import FEEDBACKS, ZETA, Feedback, ModalLaw, settling_bandwidth, tip_stiffness
 from .gains import DEFAULT_RATE_HZ, PAPER_KD, PAPER_KP, check_gains, default_gains
 from .stability import LoopFigures, LoopModel
 
@@ -86,7 +85,9 @@ class PccController:
             raise InputError(f"eps must be finite and >= 0, got {eps}")
         self.arm = arm
         self.rate_hz = float(rate_hz)
-        dkp, dkd = default_gains(arm, rate_hz) if kp is None or kd is None else (None, None)
+        # the modal law's default gains are the rule's: (23) leaves quasi-static modes slow
+        dkp, dkd = (default_gains(arm, rate_hz, paper=feedback == "paper")
+                    if kp is None or kd is None else (None, None))
         self.kp = dkp if kp is None else as_vector(kp, arm.nq, "kp")
         self.kd = dkd if kd is None else as_vector(kd, arm.nq, "kd")
         self.eps = float(eps)
@@ -120,6 +121,20 @@ class PccController:
         """Margin, slowest time constant and smallest damping ratio of this controller's
         sampled loop (:meth:`LoopModel.figures`)."""
         return self.loop_model().figures(self.kp, self.kd)
+
+    def tip_stiffness(self, c: np.ndarray | None = None) -> tuple[float, float]:
+        """``(closed loop, arm's own)`` static tip stiffness [N/m] at the curvature vectors
+        ``c`` (default straight), in the softest direction
+        (:func:`~pcc_pin.control.feedback.tip_stiffness`): the closed loop's joint stiffness
+        is ``K + Kp(c) + Kw(c)`` (the feed-forward holds gravity), the arm's own ``K``."""
+        c = np.zeros(self.arm.nq) if c is None else as_vector(c, self.arm.nq, "c")
+        Kp, Kd = self.arm.chart.curvature_gains(self.kp, self.kd, self._k, c)
+        Kp, Kd = _blocks(Kp), _blocks(Kd)
+        S = self._K + Kp
+        if self.law is not None:
+            S = S + self.law(self._xy.mass_matrix(c), self._K, self._D, Kp, Kd)[0]
+        J = self._xy.tip_jacobian(c)
+        return tip_stiffness(S, J), tip_stiffness(self._K, J)
 
     def loop_model(self) -> LoopModel:
         """The linearised sampled loop of this arm at this rate with this controller's
@@ -207,8 +222,7 @@ class PccController:
         if self.law is None:
             return np.zeros(self.arm.nq)
         Kp, Kd = self.arm.chart.curvature_gains(self.kp, self.kd, self._k, c)
-        Kw, Dw = self.law(self._xy.mass_matrix(c), self._K, self._D, block_diag(*Kp),
-                          block_diag(*Kd))
+        Kw, Dw = self.law(self._xy.mass_matrix(c), self._K, self._D, _blocks(Kp), _blocks(Kd))
         return Kw @ (np.asarray(c_des) - c) + Dw @ (np.asarray(dc_des) - dc)
 
     def solve_actuation(self, c: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -225,3 +239,12 @@ class PccController:
             x, y = out[s][0], out[s][1]
             out[s.start], out[s.start + 1] = (a22 * x - a12 * y) * inv, (a11 * y - a21 * x) * inv
         return out
+
+
+def _blocks(K: np.ndarray) -> np.ndarray:
+    """The block-diagonal matrix of the (n, d, d) blocks ``K`` (scipy's ``block_diag`` costs
+    ~100 us per call in the loop)."""
+    n, d, _ = K.shape
+    out = np.zeros((n, d, n, d))
+    out[np.arange(n), :, np.arange(n), :] = K
+    return out.reshape(n * d, n * d)

@@ -73,7 +73,7 @@ def modal_gains(B: np.ndarray, S0: np.ndarray, D0: np.ndarray, bandwidth: float,
     lam, V = np.linalg.eigh(Li @ S0 @ Li.T)
     lam = np.maximum(lam, 0.0)
     om2 = np.maximum(lam, bandwidth * bandwidth)
-    dii = np.einsum("ji,jk,ki->i", V, Li @ D0 @ Li.T, V)
+    dii = np.sum(V * ((Li @ D0 @ Li.T) @ V), axis=0)  # diag(V^T D^ V)
     d = np.maximum(2.0 * zeta * np.sqrt(om2) - dii, 0.0)
     BP = L @ V  # B Phi, with Phi = L^-T V
     return (BP * (om2 - lam)) @ BP.T, (BP * d) @ BP.T
@@ -115,9 +115,11 @@ def settling_bandwidth(lm: LoopModel, kp: np.ndarray, kd: np.ndarray, zeta: floa
     """The smallest bandwidth ``w`` [rad/s] (the softest loop) whose sampled loop on ``lm``
     (its states and rate) with (17)'s gains ``kp, kd`` has its slowest time constant at most
     ``target`` [s]: 0 if damping alone does it or if the loop is unstable without stiffening
-    (gains beyond (17)'s bound: no bandwidth is the fix), else bisected to ``tol`` (relative) upwards
-    of ``1 / (zeta target)`` (the decay rate ``zeta w`` of a mode raised to ``w``);
-    :data:`MAX_BANDWIDTH` if no bandwidth up to it does (the figures then say how slow)."""
+    (gains beyond (17)'s bound: no bandwidth is the fix), else bisected to ``tol``
+    (relative) upwards of ``1 / (zeta target)`` (the decay rate ``zeta w`` of a mode raised
+    to ``w``). If no bandwidth up to :data:`MAX_BANDWIDTH` does (a quasi-static mode's
+    ``beta / s`` is slower: only ``K_P`` speeds it), the softest one within 5 % of the best
+    time constant (the figures then say how slow)."""
     def tau(w: float) -> float:
         return lm.with_extra(ModalLaw(w, zeta)).figures(kp, kd).time_constant
 
@@ -126,8 +128,11 @@ def settling_bandwidth(lm: LoopModel, kp: np.ndarray, kd: np.ndarray, zeta: floa
         return 0.0
     lo, hi = 0.0, min(1.0 / (max(zeta, 1e-3) * target), MAX_BANDWIDTH)
     while tau(hi) > target:
-        if hi >= MAX_BANDWIDTH:
-            return MAX_BANDWIDTH
+        if hi >= MAX_BANDWIDTH:  # out of reach (a quasi-static mode beta / s, say): the
+            # softest bandwidth within 5 % of the best time constant
+            best = 1.05 * tau(MAX_BANDWIDTH)
+            return MAX_BANDWIDTH if best <= target else settling_bandwidth(
+                lm, kp, kd, zeta, best, tol)
         lo, hi = hi, min(1.5 * hi, MAX_BANDWIDTH)
     while hi - lo > tol * hi:
         mid = 0.5 * (lo + hi)

@@ -96,7 +96,8 @@ def quasi_static_ratio(arm: SoftArm, kp: Sequence[float], kd: Sequence[float],
 
 def default_gains(arm: SoftArm, rate_hz: float = DEFAULT_RATE_HZ,
                   gain_margin: float = GAIN_MARGIN,
-                  stiffness_ratio: float = STIFFNESS_RATIO) -> tuple[np.ndarray, np.ndarray]:
+                  stiffness_ratio: float = STIFFNESS_RATIO, paper: bool = True
+                  ) -> tuple[np.ndarray, np.ndarray]:
     """``(K_P, K_D)`` diagonals (nq,) [N m/rad], [N m s/rad] for ``arm`` at ``rate_hz``
     (default 1 kHz), by the rule of the module docstring:
 
@@ -104,7 +105,9 @@ def default_gains(arm: SoftArm, rate_hz: float = DEFAULT_RATE_HZ,
 
     ``T = 1 / rate_hz``, ``g = gain_margin``, ``c_P = stiffness_ratio``; in ``phi_theta`` the
     phi gain is ``k_i + k_P,i``. Eq. (23) for a 3-segment arm where it passes the same
-    quasi-static test. Extensible segments: the same rule on ``delta_L`` with the axial
+    quasi-static test (``paper=False``: the rule always; under (23) a stiff, well damped
+    segment's tangential mode creeps with ``beta / kp_phi``: 0.42 s on one arm, whatever
+    the modal law does). Extensible segments: the same rule on ``delta_L`` with the axial
     stiffness and damping ``ka_i``, ``ba_i`` [N/m], [N s/m] (the axial mode is quasi-static
     between ticks like the bending ones).
 
@@ -126,7 +129,7 @@ def default_gains(arm: SoftArm, rate_hz: float = DEFAULT_RATE_HZ,
         return kp_s, beta / gain_margin - kp_s * T / 2
 
     axial = rule(arm.axial_stiffnesses, arm.axial_dampings) if arm.extensible else (None, None)
-    if n == 3:
+    if n == 3 and paper:
         kp, kd = arm.chart.from_phi_theta_gains(np.array(PAPER_KP), np.array(PAPER_KD))
         kp, kd = lay.join(kp, axial[0]), lay.join(kd, axial[1])
         if np.all(quasi_static_ratio(arm, kp, kd, rate_hz) <= 1.0 / gain_margin):

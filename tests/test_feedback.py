@@ -1,0 +1,127 @@
+"""The modal feedback law (control/feedback.py) and the sampled loop's settling figures
+(issue 20): the law's closed-form properties against scipy's generalised eigenproblem, the
+controller's torque against the law assembled from scipy's block_diag, the predicted slowest
+time constant against the decay measured after a small push, and step + push on random arms
+(drawn on fixed seeds, not picked) at 1 kHz and 200 Hz."""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import scipy.linalg as sla
+
+from pcc_pin.control.controller import PccController
+from pcc_pin.control.feedback import ModalLaw, modal_gains
+from pcc_pin.control.pipeline import ControlPipeline
+from pcc_pin.errors import InputError
+from pcc_pin.sim import PCCPlant
+
+_spec = importlib.util.spec_from_file_location(
+    "robustness", Path(__file__).resolve().parents[1] / "scripts" / "robustness.py")
+robustness = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(robustness)  # type: ignore[union-attr]
+
+
+def _spd(rng: np.random.Generator, n: int, lo: float, hi: float) -> np.ndarray:
+    Q = np.linalg.qr(rng.normal(size=(n, n)))[0]
+    return (Q * np.exp(rng.uniform(math.log(lo), math.log(hi), n))) @ Q.T
+
+
+def test_modal_gains_raise_every_mode_to_the_bandwidth_and_its_damping() -> None:
+    rng = np.random.default_rng(3)
+    w, zeta = 6.0, 0.7
+    for _ in range(5):
+        B, S0, D0 = _spd(rng, 8, 1e-7, 1.0), _spd(rng, 8, 0.1, 10.0), _spd(rng, 8, 1e-3, 0.5)
+        Kw, Dw = modal_gains(B, S0, D0, w, zeta)
+        for M in (Kw, Dw):
+            np.testing.assert_allclose(M, M.T, atol=1e-12 * np.abs(M).max())
+            assert np.linalg.eigvalsh(M).min() >= -1e-9 * np.abs(M).max()
+        lam0, Phi = sla.eigh(S0, B)  # the open loop's modes, Phi^T B Phi = I
+        om2 = np.maximum(lam0, w * w)
+        np.testing.assert_allclose(Phi.T @ (S0 + Kw) @ Phi, np.diag(om2),
+                                   atol=1e-7 * om2.max())
+        d = np.diag(Phi.T @ (D0 + Dw) @ Phi)
+        assert np.all(d >= 2 * zeta * np.sqrt(om2) * (1 - 1e-7))
+        assert np.all(sla.eigh(S0 + Kw, B, eigvals_only=True) >= w * w * (1 - 1e-7))
+    with pytest.raises(InputError, match="bandwidth"):
+        ModalLaw(-1.0)
+    with pytest.raises(InputError, match="feedback"):
+        PccController(robustness.random_arm(rng), feedback="stiff")  # type: ignore[arg-type]
+
+
+def test_controller_adds_the_law_to_17() -> None:
+    rng = np.random.default_rng(5)
+    arm = robustness.random_arm(rng, "phi_theta")
+    modal = PccController(arm, bandwidth=4.0)
+    paper = PccController(arm, modal.kp, modal.kd, feedback="paper")
+    xy = arm.with_coordinates("theta_xy")
+    for _ in range(3):
+        c, dc, cd, dcd, ddc = (rng.uniform(-0.6, 0.6, arm.nq) for _ in range(5))
+        Kp, Kd = arm.chart.curvature_gains(modal.kp, modal.kd, arm.stiffnesses, c)
+        Kp, Kd = sla.block_diag(*Kp), sla.block_diag(*Kd)
+        Kw, Dw = modal_gains(xy.mass_matrix(c), xy.stiffness_matrix() + Kp,
+                             xy.damping_matrix(c) + Kd, 4.0)
+        want = paper.torque_curvature(c, dc, cd, dcd, ddc) + paper.solve_actuation(
+            c, Kw @ (cd - c) + Dw @ (dcd - dc))
+        got = modal.torque_curvature(c, dc, cd, dcd, ddc)
+        np.testing.assert_allclose(got, want, atol=1e-10 * np.abs(want).max())
+
+
+def _decay_time_constant(arm, ctl, rate_hz: float, duration: float) -> float:
+    """Hold a bent posture, push by 0.02 rad/s, fit the envelope's decay of ``|c - c0|``."""
+    c0 = np.tile([0.3, 0.1], arm.n_segments)
+    q0 = arm.chart.from_curvature(c0)
+    z = np.zeros(arm.nq)
+    plant = PCCPlant(arm)
+    plant.set_state(c0, np.full(arm.nq, 0.02))
+    pipe = ControlPipeline(arm, lambda t: (q0, z, z), controller=ctl, rate_hz=rate_hz)
+    n, dt = round(duration * rate_hz), 1.0 / rate_hz
+    e = np.empty(n)
+    for k in range(n):
+        tick = pipe.tick(k * dt, plant.frames())
+        e[k] = np.linalg.norm(plant.q - c0)
+        plant.apply(tick.tau_a)
+        plant.step(dt)
+    # envelope: maxima over windows of a tenth of the run, fitted on the last 70 %
+    m = n // 10
+    env = e[: 10 * m].reshape(10, m).max(axis=1)
+    t = (np.arange(10) + 0.5) * m * dt
+    slope = np.polyfit(t[3:], np.log(env[3:]), 1)[0]
+    return -1.0 / slope
+
+
+@pytest.mark.parametrize("feedback", ["modal", "paper"])
+def test_predicted_time_constant_matches_the_decay_after_a_push(feedback: str) -> None:
+    arm = robustness.random_arm(np.random.default_rng(11))
+    ctl = PccController(arm, rate_hz=200.0, feedback=feedback)
+    tau = ctl.figures().time_constant
+    measured = _decay_time_constant(arm, ctl, 200.0, min(6 * tau, 12.0))
+    assert tau / 1.5 <= measured <= 1.5 * tau, (tau, measured)
+
+
+@pytest.mark.parametrize(("seed", "rate"), [(21, 1000.0), (22, 200.0), (23, 200.0)])
+def test_step_and_push_settle_on_random_arms(seed: int, rate: float) -> None:
+    rng = np.random.default_rng(seed)
+    arm = robustness.random_arm(rng, ("theta_xy", "phi_theta")[seed % 2])
+    target = robustness.random_targets(rng, arm.n_segments)[0]
+    kick = rng.uniform(-2.0, 2.0, arm.nq)
+    limit = 2.0 if rate >= 1000.0 else 3.0
+    step, push = robustness.step_push_run(arm, target, kick, rate, push_at=3.0,
+                                          duration=3.0 + limit + 0.5)
+    assert step <= limit and push <= limit, (step, push)
+
+
+def test_figures_of_a_single_mode_in_closed_form() -> None:
+    """One mode z = exp(s T), s = -zeta wn + i wn sqrt(1 - zeta^2): tau = 1/(zeta wn)."""
+    from pcc_pin.control.stability import figures_of
+    T, wn, zeta = 1e-3, 5.0, 0.3
+    s = complex(-zeta * wn, wn * math.sqrt(1 - zeta * zeta))
+    z = np.r_[np.exp(np.array([s, s.conjugate()]) * T), -0.5]
+    f = figures_of([z, np.array([0.2])], 1.0 / T)
+    assert f.time_constant == pytest.approx(1.0 / (zeta * wn), rel=1e-9)
+    assert f.damping_ratio == pytest.approx(zeta, rel=1e-9)  # -0.5 lasts < 10 ticks: ignored
+    assert f.settling_time == pytest.approx(math.log(100) / (zeta * wn), rel=1e-9)
