@@ -12,6 +12,7 @@ import pytest
 import tomllib
 
 from pcc_pin.control.controller import PAPER_KD, PAPER_KP
+from pcc_pin.control.gains import default_gains
 from pcc_pin.errors import ConfigError
 from pcc_pin.hardware.config import Config, load_config, parse_config
 from pcc_pin.hardware.frames import record_frames
@@ -29,14 +30,18 @@ def test_examples_load() -> None:
     assert isinstance(dry, Config)
     assert dry.arm.n_segments == 3 and dry.layout.n_chambers == 12
     np.testing.assert_allclose(dry.arm.base, hanging_base())
-    np.testing.assert_allclose(dry.controller.kp, PAPER_KP)  # eq. (23)
+    np.testing.assert_allclose(dry.controller.kp, PAPER_KP)  # eq. (23), given in the file
     np.testing.assert_allclose(dry.controller.kd, PAPER_KD)
+    assert dry.controller.feedback == "modal" and dry.controller.figures.margin < 1.0
+    assert dry.make_controller().bandwidth == dry.controller.bandwidth
     assert dry.reference.kind == "posture" and dry.loop.rate_hz == 1000
     assert dry.backend.kind == "csv" and dry.frames.kind == "simulated"
     mb = load_config(EXAMPLES / "modbus.toml")
     assert mb.backend.kind == "modbus" and mb.backend["port"] == 5020
     assert mb.backend["register_map"] == list(range(12))
-    np.testing.assert_allclose(mb.controller.kp, PAPER_KP)  # defaults = (23)
+    # not given: the modal law's defaults are the rule's (not (23))
+    kp = default_gains(mb.arm, mb.loop.rate_hz, paper=False)[0]
+    np.testing.assert_allclose(mb.controller.kp, kp)
     dr = mb.for_dry_run()
     assert dr.backend.kind == "csv" and dr.backend["path"] == os.devnull  # no file left
     assert mb.for_dry_run("valves.csv").backend["path"] == "valves.csv"
@@ -300,3 +305,24 @@ def test_nothing_is_sent_when_the_config_is_bad(server, tmp_path: Path) -> None:
         with pytest.raises(ConfigError):
             main_run(bad, duration=0.05, out=lambda s: None)
     assert server.writes == []
+
+
+def test_controller_feedback_keys() -> None:
+    """``feedback = "paper"``: (17) with (23) (the Sec. VII loop); ``bandwidth``: the modal
+    law's, refused with "paper"; the run's first lines name the law and the figures."""
+    from pcc_pin.hardware.commands import describe_controller
+    raw = _raw("dry_run.toml")
+    raw["controller"] = {"feedback": "paper"}
+    cfg = parse_config(raw)
+    np.testing.assert_allclose(cfg.controller.kp, PAPER_KP)
+    np.testing.assert_allclose(cfg.controller.kd, PAPER_KD)
+    assert cfg.make_controller().law is None
+    assert describe_controller(cfg.controller).startswith("controller: (17) alone; spectral")
+    raw["controller"]["bandwidth"] = 5.0
+    with pytest.raises(ConfigError, match=r"^controller\.bandwidth: only with"):
+        parse_config(raw)
+    raw["controller"] = {"bandwidth": 5.0}
+    cfg = parse_config(raw)
+    assert cfg.make_controller().bandwidth == 5.0
+    line = describe_controller(cfg.controller)
+    assert "bandwidth 5 rad/s" in line and "slowest time constant" in line

@@ -37,7 +37,15 @@ import numpy as np
 from ..errors import InputError
 from ..model.arm import SoftArm
 from ..validation import as_vector
-from .feedback import FEEDBACKS, ZETA, Feedback, ModalLaw, settling_bandwidth, tip_stiffness
+from .feedback import (
+    FEEDBACKS,
+    ZETA,
+    Feedback,
+    ModalLaw,
+    law_for,
+    settling_bandwidth,
+    tip_stiffness,
+)
 from .gains import DEFAULT_RATE_HZ, PAPER_KD, PAPER_KP, check_gains, default_gains
 from .stability import LoopFigures, LoopModel
 
@@ -108,7 +116,7 @@ class PccController:
         if feedback == "modal":
             w = (settling_bandwidth(self.loop_model(), self.kp, self.kd, zeta)
                  if bandwidth is None else bandwidth)
-            self.law = ModalLaw(w, zeta)
+            self.law = law_for(arm, w, zeta)
         if check:
             self.margin = check_gains(arm, self.kp, self.kd, rate_hz, model=self.loop_model())
 

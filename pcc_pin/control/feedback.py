@@ -48,6 +48,7 @@ from typing import Literal
 import numpy as np
 
 from ..errors import InputError
+from ..model.arm import SoftArm
 from .stability import LoopModel
 
 #: ``"modal"``: (17) plus this module's law (the default); ``"paper"``: (17) alone.
@@ -85,21 +86,33 @@ class ModalLaw:
     Args:
         bandwidth: ``w`` [rad/s], >= 0 (0: damping only, the modes' own frequencies).
         zeta: damping ratio, >= 0.
+        index: the coordinates it acts on (None: all); an extensible arm's controller gives
+            the bending ones: the axial modes (``k_a / m``, hundreds of rad/s) keep (17)'s PD,
+            where the law's damping ``2 zeta sqrt(k_a m)`` would meet a reference step with
+            the actuators' axial limit.
     """
 
-    def __init__(self, bandwidth: float, zeta: float = ZETA) -> None:
+    def __init__(self, bandwidth: float, zeta: float = ZETA,
+                 index: np.ndarray | None = None) -> None:
         if not 0.0 <= bandwidth < math.inf:
             raise InputError(f"bandwidth must be finite and >= 0 [rad/s], got {bandwidth}")
         if not 0.0 <= zeta < math.inf:
             raise InputError(f"zeta must be finite and >= 0, got {zeta}")
         self.bandwidth = float(bandwidth)
         self.zeta = float(zeta)
+        self.index = None if index is None else np.asarray(index, dtype=int)
 
     def __call__(self, B: np.ndarray, K: np.ndarray, D: np.ndarray, Kp: np.ndarray,
                  Kd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(Kw, Dw)`` for ``B``, the arm's ``K, D`` and (17)'s curvature-vector gain
-        matrices ``Kp, Kd`` (all (nq, nq)) at one state."""
-        return modal_gains(B, K + Kp, D + Kd, self.bandwidth, self.zeta)
+        matrices ``Kp, Kd`` (all (nq, nq)) at one state (zero outside :attr:`index`)."""
+        if self.index is None:
+            return modal_gains(B, K + Kp, D + Kd, self.bandwidth, self.zeta)
+        ix = np.ix_(self.index, self.index)
+        Kw, Dw = np.zeros_like(B), np.zeros_like(B)
+        Kw[ix], Dw[ix] = modal_gains(B[ix], (K + Kp)[ix], (D + Kd)[ix], self.bandwidth,
+                                     self.zeta)
+        return Kw, Dw
 
 
 def tip_stiffness(S: np.ndarray, J: np.ndarray) -> float:
@@ -108,6 +121,11 @@ def tip_stiffness(S: np.ndarray, J: np.ndarray) -> float:
     ``1 / lambda_max(J S^-1 J^T)`` (the softest direction's)."""
     C = J @ np.linalg.solve(S, J.T)
     return float(1.0 / np.linalg.eigvalsh(0.5 * (C + C.T)).max())
+
+
+def law_for(arm: SoftArm, bandwidth: float, zeta: float = ZETA) -> ModalLaw:
+    """The law on ``arm``'s bending coordinates (all of them unless extensible)."""
+    return ModalLaw(bandwidth, zeta, arm.layout.bend_index.ravel() if arm.extensible else None)
 
 
 def settling_bandwidth(lm: LoopModel, kp: np.ndarray, kd: np.ndarray, zeta: float = ZETA,
@@ -121,7 +139,7 @@ def settling_bandwidth(lm: LoopModel, kp: np.ndarray, kd: np.ndarray, zeta: floa
     ``beta / s`` is slower: only ``K_P`` speeds it), the softest one within 5 % of the best
     time constant (the figures then say how slow)."""
     def tau(w: float) -> float:
-        return lm.with_extra(ModalLaw(w, zeta)).figures(kp, kd).time_constant
+        return lm.with_extra(law_for(lm.arm, w, zeta)).figures(kp, kd).time_constant
 
     t0 = tau(0.0)
     if t0 <= target or math.isinf(t0):

@@ -21,6 +21,7 @@ import numpy as np
 
 from ..errors import ConfigError, HardwareError, InputError, SafetyStop
 from .config import Config, load_config
+from .config.sections import ControllerConfig
 from .rig import check_duration, run_hardware
 from .signals import deferred_signals
 from .valves.check import check_valves
@@ -79,6 +80,7 @@ def main_run(config_path: str | Path, dry_run: bool = False, duration: float | N
         say(f"{'dry run' if dry_run else 'run'} {cfg.source}: {cfg.arm.n_segments} segments, "
             f"{cfg.layout.n_chambers} chambers, reference {cfg.reference.kind}, "
             f"{cfg.loop.rate_hz:g} Hz for {dur:g} s; {describe_io(shown)}")
+        say(describe_controller(cfg.controller))
         try:
             log = run_hardware(cfg, dry_run=dry_run, duration=dur, realtime=realtime,
                                csv_path=csv_path, log_path=log_path, keep=False)
@@ -94,6 +96,13 @@ def main_run(config_path: str | Path, dry_run: bool = False, duration: float | N
             say(f"log written to {log_path}")
         stop.raise_if_requested("after the run (valves vented, log written)")
     return 0
+
+
+def describe_controller(c: ControllerConfig) -> str:
+    """One line: the feedback, its bandwidth and the checked loop's figures."""
+    law = ("(17) alone" if c.feedback == "paper" else
+           f"(17) + modal law, bandwidth {c.bandwidth:.3g} rad/s")
+    return f"controller: {law}; {c.figures}"
 
 
 def _check_csv(csv_path: str | Path | None, dry_run: bool) -> None:

@@ -10,7 +10,10 @@ Sections (units: m, kg, s, rad, N m, N, bar)::
                   axial_gain [N/bar] (required for an extensible arm: the axial row)
     [controller]  kp, kd (nq numbers each; default default_gains at loop.rate_hz, checked
                   for stability at that rate with the estimator's filter), eps,
-                  velocity_cutoff_hz (the estimator's low-pass on qd [Hz]; 0: raw differences)
+                  velocity_cutoff_hz (the estimator's low-pass on qd [Hz]; 0: raw differences),
+                  feedback = "modal" (default: (17) plus control.feedback's law) | "paper"
+                  ((17) alone), bandwidth (the modal law's w [rad/s]; default the softest
+                  meeting the settling target)
     [reference]   kind = "posture" (24) | "lemniscate" (22) | "hold" (q, default straight) |
                   "file" (path: tip or configuration waypoints, control.waypoints);
                   blend_time [s]
@@ -129,7 +132,8 @@ class Config:
         c = self.controller
         # checked by the loader already, with the estimator's filter (which raises the bound)
         return PccController(self.arm, c.kp, c.kd, c.eps, rate_hz=self.loop.rate_hz,
-                             check=False)
+                             check=False, feedback=c.feedback,  # type: ignore[arg-type]
+                             bandwidth=c.bandwidth)
 
     def for_dry_run(self, csv_path: str | Path | None = None) -> Config:
         """This configuration with the CSV backend writing to ``csv_path`` (default
