@@ -207,9 +207,16 @@ def _cmd_valves_check(args: argparse.Namespace) -> int:
 
 
 def _cmd_summary(args: argparse.Namespace) -> int:
+    from .control.controller import PccController
+    from .model.presets import load_arm
     from .model.summary import summary
 
-    print(summary(_arm_from_args(args) if _arm_given(args) else None))
+    if not 0.0 < args.rate < float("inf"):
+        raise PccPinError(f"--rate must be finite and > 0 [Hz], got {args.rate}")
+    arm = _arm_from_args(args) if _arm_given(args) else load_arm("katzschmann2019")
+    print(summary(arm))
+    print(f"default controller at {args.rate:g} Hz: "
+          + PccController(arm, rate_hz=args.rate).report())
     return 0
 
 
@@ -366,8 +373,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_study_parser(sub, _Parser, _add_arm_options).set_defaults(func=_cmd_study)
 
-    p = sub.add_parser("summary", help="print an arm's model and B, G at a sample q")
+    p = sub.add_parser("summary", help="print an arm's model, B, G at a sample q and the "
+                       "default controller's figures at --rate")
     _add_arm_options(p)
+    p.add_argument("--rate", type=float, default=1000.0, help="control rate [Hz] (default 1000)")
     p.set_defaults(func=_cmd_summary)
     return parser
 

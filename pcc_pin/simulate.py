@@ -66,6 +66,7 @@ def main_simulate(args: argparse.Namespace, make_arm: Callable[[], SoftArm]) -> 
     print(f"plant: {args.plant}; reference: {what}; {args.duration:g} s at {args.rate:g} Hz")
     print(f"gains (default_gains at {args.rate:g} Hz, gain margin {g:.3g}): kp "
           f"{np.round(kp, 4).tolist()} N m/rad, kd {np.round(kd, 4).tolist()} N m s/rad")
+    print(controller.report())
     pipe = ControlPipeline(arm, reference, controller=controller)
     log = run_closed_loop(plant, arm, reference, duration=args.duration, rate_hz=args.rate,
                           pipeline=pipe)

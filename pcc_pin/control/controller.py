@@ -130,6 +130,16 @@ class PccController:
         sampled loop (:meth:`LoopModel.figures`)."""
         return self.loop_model().figures(self.kp, self.kd)
 
+    def report(self) -> str:
+        """Two lines: the feedback with its bandwidth and the static tip stiffness beside the
+        arm's own; the sampled loop's figures (:meth:`figures`)."""
+        k_cl, k_own = self.tip_stiffness()
+        law = ("(17) alone (feedback='paper')" if self.law is None else
+               f"(17) + modal law, bandwidth {self.law.bandwidth:.3g} rad/s, zeta "
+               f"{self.law.zeta:g}")
+        return (f"controller: {law}; static tip stiffness {k_cl:.4g} N/m (arm alone "
+                f"{k_own:.4g} N/m, straight)\nsampled loop: {self.figures()}")
+
     def tip_stiffness(self, c: np.ndarray | None = None) -> tuple[float, float]:
         """``(closed loop, arm's own)`` static tip stiffness [N/m] at the curvature vectors
         ``c`` (default straight), in the softest direction
