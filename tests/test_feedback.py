@@ -56,7 +56,7 @@ def test_modal_gains_raise_every_mode_to_the_bandwidth_and_its_damping() -> None
 def test_controller_adds_the_law_to_17() -> None:
     rng = np.random.default_rng(5)
     arm = robustness.random_arm(rng, "phi_theta")
-    modal = PccController(arm, bandwidth=4.0)
+    modal = PccController(arm, bandwidth=4.0, integral=False)
     paper = PccController(arm, modal.kp, modal.kd, feedback="paper")
     xy = arm.with_coordinates("theta_xy")
     for _ in range(3):
@@ -117,7 +117,7 @@ def test_step_and_push_settle_on_random_arms(seed: int, rate: float) -> None:
 
 def test_figures_of_a_single_mode_in_closed_form() -> None:
     """One mode z = exp(s T), s = -zeta wn + i wn sqrt(1 - zeta^2): tau = 1/(zeta wn)."""
-    from pcc_pin.control.stability import figures_of
+    from pcc_pin.control.settling import figures_of
     T, wn, zeta = 1e-3, 5.0, 0.3
     s = complex(-zeta * wn, wn * math.sqrt(1 - zeta * zeta))
     z = np.r_[np.exp(np.array([s, s.conjugate()]) * T), -0.5]
@@ -125,3 +125,40 @@ def test_figures_of_a_single_mode_in_closed_form() -> None:
     assert f.time_constant == pytest.approx(1.0 / (zeta * wn), rel=1e-9)
     assert f.damping_ratio == pytest.approx(zeta, rel=1e-9)  # -0.5 lasts < 10 ticks: ignored
     assert f.settling_time == pytest.approx(math.log(100) / (zeta * wn), rel=1e-9)
+
+
+def test_integral_action_integrates_clips_and_resets_on_jumps() -> None:
+    from pcc_pin.control.feedback import JUMP, IntegralAction
+    ia = IntegralAction(0.5, 1e-3)
+    S, e = np.diag([2.0, 4.0]), np.array([0.1, -0.05])
+    limit = np.array([1.0, 1e-3])
+    c = np.zeros(2)
+    for _ in range(3):
+        d = ia.update(S, e, c, np.zeros(2), limit)
+    np.testing.assert_allclose(d, [3 * 1e-3 / 0.5 * 0.2, -1e-3])  # second one clipped
+    # a ramp moving at its own rate is no jump; a step beyond it is
+    d = ia.update(S, e, c + 0.5e-3, np.full(2, 0.5), limit)
+    assert d[0] > 3 * 4e-4
+    d = ia.update(S, e, c + 1e-3 + 1.01 * JUMP, np.full(2, 0.5), limit)
+    np.testing.assert_allclose(d, [4e-4, -4e-4])  # restarted from 0
+
+
+@pytest.mark.parametrize("seed", [31, 32])
+def test_a_model_off_by_20_percent_holds_a_posture(seed: int) -> None:
+    """The controller's model off by up to 20 % in k, beta and mass per segment: within
+    0.3 % of the length after 5 s (200 Hz); without the integral the error is larger."""
+    rng = np.random.default_rng(seed)
+    arm = robustness.random_arm(rng, ("theta_xy", "phi_theta")[seed % 2])
+    n = arm.n_segments
+    truth = arm.replace(stiffness=arm.stiffnesses * rng.uniform(0.8, 1.2, n),
+                        damping=arm.dampings * rng.uniform(0.8, 1.2, n),
+                        mass=arm.masses * rng.uniform(0.8, 1.2, n))
+    q_t = arm.chart.from_curvature(robustness.random_targets(rng, n)[0])
+    z = np.zeros(arm.nq)
+    errors = []
+    for integral in (True, False):
+        ctl = PccController(arm, rate_hz=200.0, integral=integral)
+        pipe = ControlPipeline(arm, lambda t: (q_t, z, z), controller=ctl, rate_hz=200.0)
+        t, err = robustness._shape_errors(truth, pipe, PCCPlant(truth), 200.0, 5.5)
+        errors.append(float(err[t >= 5.0].max()))
+    assert errors[0] <= 0.3 and errors[0] < errors[1], errors

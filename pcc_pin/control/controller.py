@@ -39,15 +39,19 @@ from ..model.arm import SoftArm
 from ..validation import as_vector
 from .feedback import (
     FEEDBACKS,
+    INTEGRAL_FACTOR,
+    INTEGRAL_SHARE,
     ZETA,
     Feedback,
+    IntegralAction,
     ModalLaw,
     law_for,
     settling_bandwidth,
     tip_stiffness,
 )
 from .gains import DEFAULT_RATE_HZ, PAPER_KD, PAPER_KP, check_gains, default_gains
-from .stability import LoopFigures, LoopModel
+from .settling import LoopFigures
+from .stability import LoopModel
 
 __all__ = ["PAPER_KD", "PAPER_KP", "PccController", "default_gains"]
 
@@ -84,7 +88,8 @@ class PccController:
                  kd: Sequence[float] | None = None, eps: float = 0.05, *,
                  rate_hz: float = DEFAULT_RATE_HZ, check: bool = True,
                  feedback: Feedback = "modal", bandwidth: float | None = None,
-                 zeta: float = ZETA) -> None:
+                 zeta: float = ZETA, integral: bool | None = None,
+                 integral_time: float | None = None) -> None:
         if feedback not in FEEDBACKS:
             raise InputError(f"feedback must be one of {list(FEEDBACKS)}, got {feedback!r}")
         if not 0.0 < rate_hz < math.inf:
@@ -117,8 +122,19 @@ class PccController:
             w = (settling_bandwidth(self.loop_model(), self.kp, self.kd, zeta)
                  if bandwidth is None else bandwidth)
             self.law = law_for(arm, w, zeta)
+        self.integral: IntegralAction | None = None
+        if feedback == "modal" if integral is None else integral:
+            ti = (INTEGRAL_FACTOR * self.loop_model().figures(self.kp, self.kd).time_constant
+                  if integral_time is None else integral_time)
+            if integral or self.loop_model().with_extra(self.law, ti).stable(self.kp, self.kd):
+                self.integral = IntegralAction(ti, 1.0 / rate_hz)  # default: where stable
         if check:
             self.margin = check_gains(arm, self.kp, self.kd, rate_hz, model=self.loop_model())
+
+    def reset(self) -> None:
+        """Forget the integral action's estimate (a new run: the pipeline's first tick)."""
+        if self.integral is not None:
+            self.integral.reset()
 
     @property
     def bandwidth(self) -> float | None:
@@ -159,7 +175,8 @@ class PccController:
         feedback (the plants built once)."""
         if self._loop is None:
             self._loop = LoopModel(self.arm, self.rate_hz)
-        return self._loop.with_extra(self.law)
+        integral = getattr(self, "integral", None)  # None while the constructor sizes it
+        return self._loop.with_extra(self.law, integral and integral.integral_time)
 
     def torque(self, q: np.ndarray, dq: np.ndarray, q_des: np.ndarray, dq_des: np.ndarray,
                ddq_des: np.ndarray) -> np.ndarray:
@@ -180,10 +197,14 @@ class PccController:
         ``c_des, dc_des, ddc_des`` [rad, rad/s, rad/s^2] (what the estimator and the IK hold)."""
         if self._compiled:
             tau = self._torque(self._xy.chart.kernel_id, c, dc, c_des, dc_des, ddc_des)
-            if self.law is None:
+            if self.law is None and self.integral is None:
                 return tau
-            return tau + self.solve_actuation(c, self.modal_feedback(c, dc, c_des, dc_des))
-        return self.solve_actuation(c, self.generalized_force(c, dc, c_des, dc_des, ddc_des))
+            return tau + self.solve_actuation(c, self._added(c, dc, c_des, dc_des, True))
+        u = self.generalized_force(c, dc, c_des, dc_des, ddc_des)
+        if self.integral is not None:  # feedback() holds the law: the integral alone here
+            u = u + self._added(c, dc, c_des, dc_des, True) - self.modal_feedback(
+                c, dc, c_des, dc_des)
+        return self.solve_actuation(c, u)
 
     def _torque(self, chart: int, q: object, dq: object, q_des: object, dq_des: object,
                 ddq_des: object) -> np.ndarray:
@@ -237,11 +258,27 @@ class PccController:
                        dc_des: np.ndarray) -> np.ndarray:
         """The modal law's ``Kw (c_d - c) + Dw (cd_d - cd)`` [N m] at ``c``
         (:mod:`pcc_pin.control.feedback`; zeros with ``feedback="paper"``)."""
-        if self.law is None:
-            return np.zeros(self.arm.nq)
+        return self._added(c, dc, c_des, dc_des, False)
+
+    def _added(self, c: np.ndarray, dc: np.ndarray, c_des: np.ndarray, dc_des: np.ndarray,
+               integrate: bool) -> np.ndarray:
+        """What the modal law (and, with ``integrate``, the integral action's tick) adds to
+        (17)'s bracket [N m] (:mod:`pcc_pin.control.feedback`)."""
+        e, de = np.asarray(c_des) - c, np.asarray(dc_des) - dc
+        out = np.zeros(self.arm.nq)
+        if self.law is None and not (integrate and self.integral is not None):
+            return out
         Kp, Kd = self.arm.chart.curvature_gains(self.kp, self.kd, self._k, c)
-        Kw, Dw = self.law(self._xy.mass_matrix(c), self._K, self._D, _blocks(Kp), _blocks(Kd))
-        return Kw @ (np.asarray(c_des) - c) + Dw @ (np.asarray(dc_des) - dc)
+        S, Kd = self._K + _blocks(Kp), _blocks(Kd)
+        if self.law is not None:
+            Kw, Dw = self.law(self._xy.mass_matrix(c), self._K, self._D, S - self._K, Kd)
+            out += Kw @ e + Dw @ de
+            S = S + Kw
+        if integrate and self.integral is not None:
+            hold = np.abs(self._K @ c_des) + np.abs(self._xy.gravity(c_des))
+            limit = INTEGRAL_SHARE * (hold + 0.1 * np.diag(self._K))
+            out += self.integral.update(S, e, c_des, dc_des, limit)
+        return out
 
     def solve_actuation(self, c: np.ndarray, u: np.ndarray) -> np.ndarray:
         """``tau_a`` with ``A(c) tau_a = u`` per segment, the 2x2 inverses with the

@@ -156,3 +156,58 @@ def settling_bandwidth(lm: LoopModel, kp: np.ndarray, kd: np.ndarray, zeta: floa
         mid = 0.5 * (lo + hi)
         lo, hi = (lo, mid) if tau(mid) <= target else (mid, hi)
     return hi
+
+
+#: Default integral time over the PD loop's slowest time constant: the integrator's zero
+#: sits a factor below the loop's slowest pole, so the loop keeps its shape.
+INTEGRAL_FACTOR = 4.0
+#: Share of the model's hold moment ``|K c_d| + |G(c_d)|`` (per coordinate) the integral may
+#: supply (anti-windup): the identification's error, with room.
+INTEGRAL_SHARE = 0.5
+#: A reference step [rad] beyond what its rate accounts for in one tick resets the integral.
+JUMP = 0.02
+
+
+class IntegralAction:
+    """A disturbance estimate: the integral of the stiffness-weighted error, per tick::
+
+        d_k = clip(d_{k-1} + (T / tau_I) S(c_k) (c_d - c_k),  -l_k, l_k),
+
+    ``S = K + Kp + Kw`` (the loop's static stiffness at ``c_k``), ``l_k`` :data:`INTEGRAL_SHARE`
+    of the model's hold moment at the reference (anti-windup: the integral never asks more
+    than the model's error could need), reset to 0 where the reference jumps (moves by more
+    than :data:`JUMP` beyond ``cd_d T`` in one tick). Its force ``d_k`` [N m] joins (17)'s
+    bracket; linearised, ``d_k = d_{k-1} - T Ki x_k`` with ``Ki = S / tau_I``, which is what
+    :class:`~pcc_pin.control.stability.LoopModel` (``integral_time``) checks. Removes a
+    steady error: at rest ``d`` stops changing only where ``c = c_d``.
+
+    Args:
+        integral_time: ``tau_I`` [s], > 0.
+        period: the control period ``T`` [s], > 0.
+    """
+
+    def __init__(self, integral_time: float, period: float) -> None:
+        if not 0.0 < integral_time < math.inf:
+            raise InputError(f"integral_time must be finite and > 0 [s], got {integral_time}")
+        self.integral_time = float(integral_time)
+        self.period = float(period)
+        self.d: np.ndarray | None = None
+        self._c_des: np.ndarray | None = None
+
+    def reset(self) -> None:
+        """Forget the estimate (a new run, a reference jump)."""
+        self.d = None
+        self._c_des = None
+
+    def update(self, S: np.ndarray, e: np.ndarray, c_des: np.ndarray, dc_des: np.ndarray,
+               limit: np.ndarray) -> np.ndarray:
+        """One tick: the stiffness ``S`` (nq, nq) at the measured state, the error
+        ``e = c_d - c`` and the reference ``c_d, cd_d`` (nq,), the per-coordinate bound
+        ``limit`` [N m]; returns ``d_k`` [N m]."""
+        T = self.period
+        prev, self._c_des = self._c_des, np.array(c_des, dtype=float)
+        if self.d is None or (prev is not None and np.abs(
+                self._c_des - prev - T * np.asarray(dc_des)).max() > JUMP):
+            self.d = np.zeros(e.size)
+        self.d = np.clip(self.d + (T / self.integral_time) * (S @ e), -limit, limit)
+        return self.d

@@ -123,6 +123,7 @@ class ControlPipeline:
             self.arm.check_base(frames[0], "the plant")
             self._t0 = self._t_prev = t
             self.ik.reset(q)
+            self.controller.reset()  # the integral action starts from 0
             if self.kind == "tip" and self.blend_time > 0:
                 self._target = blend(self.reference, tip, self.blend_time)
         dt = t - self._t_prev

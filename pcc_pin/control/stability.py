@@ -55,6 +55,7 @@ from ..errors import InputError
 from ..model.arm import SoftArm
 from ..sim.pcc_plant import MAX_STEP as PCC_MAX_STEP
 from ..validation import as_vector
+from .settling import LoopFigures, figures_of
 
 #: ``"exact"``: the continuous plant under a zero-order hold (the physical question);
 #: ``"pccplant"``: :class:`~pcc_pin.sim.PCCPlant`'s step linearised (the simulator; its
@@ -194,13 +195,32 @@ def sample_plant(lin: Linearisation, rate_hz: float, plant: PlantModel = "exact"
 
 
 def loop_matrix(sp: SampledPlant, Kp: np.ndarray, Kd: np.ndarray,
-                cutoff_hz: float | None = None) -> np.ndarray:
+                cutoff_hz: float | None = None, Ki: np.ndarray | None = None) -> np.ndarray:
     """The closed-loop map for curvature-vector gain matrices ``Kp, Kd`` (2n, 2n).
 
     State ``(y_k, yd_k, y_{k-1})``; with the estimator's first-order filter ``cutoff_hz``
     (``f_k = f_{k-1} + a ((c_k - c_{k-1}) / T - f_{k-1})``, ``a = T / (T + 1/(2 pi fc))``),
-    also ``f_{k-1}``.
+    also ``f_{k-1}``; with an integral gain ``Ki`` (2n, 2n) [N m/(rad s)], the integral
+    force ``d_{k-1}`` too (``d_k = d_{k-1} - T Ki x_k`` added to ``w_k``:
+    :class:`~pcc_pin.control.feedback.IntegralAction`).
     """
+    Z = _pd_loop_matrix(sp, Kp, Kd, cutoff_hz)
+    if Ki is None:
+        return Z
+    nq, m, T = Kp.shape[0], Z.shape[0], sp.period
+    Za = np.zeros((m + nq, m + nq))
+    Za[:m, :m] = Z
+    KiT = T * Ki @ sp.Tx
+    Za[:2 * nq, :nq] -= sp.Gam @ KiT
+    Za[:2 * nq, m:] = sp.Gam
+    Za[m:, :nq] = -KiT
+    Za[m:, m:] = np.eye(nq)
+    return Za
+
+
+def _pd_loop_matrix(sp: SampledPlant, Kp: np.ndarray, Kd: np.ndarray,
+                    cutoff_hz: float | None) -> np.ndarray:
+    """:func:`loop_matrix` without the integral."""
     lin, T = sp.lin, sp.period
     nq = lin.B.shape[0]
     G0 = (lin.dG - lin.dA - Kp) @ sp.Tx
@@ -252,52 +272,6 @@ def default_configurations(arm: SoftArm, bends: Sequence[float] = (0.5, 1.0)
 ExtraFeedback = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray],
                          tuple[np.ndarray, np.ndarray]]
 
-#: Modes lasting fewer ticks than this do not count for :attr:`LoopFigures.damping_ratio`
-#: (a fast mode gone within a few ticks decides no settling, whatever its angle).
-LASTING_TICKS = 10.0
-
-
-@dataclass(frozen=True)
-class LoopFigures:
-    """How the sampled loop settles, worst over the checked states.
-
-    Attributes:
-        margin: the spectral radius ``max |z|`` (below 1: stable).
-        time_constant: the slowest mode's ``-T / ln |z|`` [s] (inf if not stable).
-        damping_ratio: the smallest ``-Re(s) / |s|``, ``s = ln(z) / T``, over the modes that
-            last more than :data:`LASTING_TICKS` ticks (1 if none; negative if unstable).
-        rate_hz: the rate [Hz] they were computed at.
-    """
-
-    margin: float
-    time_constant: float
-    damping_ratio: float
-    rate_hz: float
-
-    @property
-    def settling_time(self) -> float:
-        """``ln(100)`` slowest time constants [s]: when the slowest mode is down to 1 %."""
-        return math.log(100.0) * self.time_constant
-
-    def __str__(self) -> str:
-        return (f"spectral radius {self.margin:.6g} at {self.rate_hz:g} Hz, slowest time "
-                f"constant {self.time_constant:.3g} s (1 % in {self.settling_time:.3g} s), "
-                f"smallest damping ratio {self.damping_ratio:.3g}")
-
-
-def figures_of(eigenvalues: Sequence[np.ndarray], rate_hz: float) -> LoopFigures:
-    """:class:`LoopFigures` from the loop's eigenvalues at each state."""
-    T = 1.0 / rate_hz
-    z = np.concatenate([np.asarray(e, complex) for e in eigenvalues])
-    r = float(np.abs(z).max())
-    tau = -T / math.log(r) if r < 1.0 else math.inf
-    last = z[np.abs(z) > math.exp(-1.0 / LASTING_TICKS)]
-    if last.size == 0:
-        return LoopFigures(r, tau, 1.0, rate_hz)
-    s = np.log(last) / T
-    return LoopFigures(r, tau, float(np.min(-s.real / np.abs(s))), rate_hz)
-
-
 class LoopModel:
     """The sampled plants of ``arm`` at a set of states, for repeated margin queries (the
     matrix exponentials do not depend on the gains).
@@ -311,12 +285,15 @@ class LoopModel:
         cutoff_hz: the estimator's velocity low-pass [Hz] (None: raw differences).
         extra: feedback the controller adds to (17)'s gains (:data:`ExtraFeedback`; None:
             (17) alone).
+        integral_time: ``tau_I`` [s] of the integral action ``Ki = (K + Kp + Kw) / tau_I``
+            (None: none).
     """
 
     def __init__(self, arm: SoftArm, rate_hz: float,
                  configurations: Sequence[np.ndarray] | None = None,
                  plant: PlantModel = "exact", cutoff_hz: float | None = None,
-                 extra: ExtraFeedback | None = None) -> None:
+                 extra: ExtraFeedback | None = None,
+                 integral_time: float | None = None) -> None:
         if not 0.0 < rate_hz < math.inf:
             raise InputError(f"rate_hz must be finite and > 0 [Hz], got {rate_hz}")
         if cutoff_hz is not None and not 0.0 < cutoff_hz < math.inf:
@@ -325,15 +302,18 @@ class LoopModel:
         self.rate_hz = float(rate_hz)
         self.cutoff_hz = cutoff_hz
         self.extra = extra
+        self.integral_time = integral_time
         confs = default_configurations(arm) if configurations is None else configurations
         xy = arm.with_coordinates("theta_xy")
         self.plants = [sample_plant(linearisation(xy, as_vector(c, arm.nq, "configuration")),
                                     rate_hz, plant) for c in confs]
 
-    def with_extra(self, extra: ExtraFeedback | None) -> LoopModel:
-        """The same sampled plants with another :attr:`extra` (nothing recomputed)."""
+    def with_extra(self, extra: ExtraFeedback | None,
+                   integral_time: float | None = None) -> LoopModel:
+        """The same sampled plants with another :attr:`extra` and :attr:`integral_time`
+        (nothing recomputed)."""
         out = copy.copy(self)
-        out.extra = extra
+        out.extra, out.integral_time = extra, integral_time
         return out
 
     def gain_matrices(self, kp: np.ndarray, kd: np.ndarray
@@ -353,7 +333,9 @@ class LoopModel:
     def eigenvalues(self, kp: np.ndarray, kd: np.ndarray) -> list[np.ndarray]:
         """The loop map's eigenvalues at each state, gains ``kp, kd`` (2n,) in the arm's
         chart."""
-        return [np.linalg.eigvals(loop_matrix(sp, Kp, Kd, self.cutoff_hz))
+        ti = self.integral_time
+        return [np.linalg.eigvals(loop_matrix(
+                    sp, Kp, Kd, self.cutoff_hz, None if ti is None else (sp.lin.K + Kp) / ti))
                 for sp, (Kp, Kd) in zip(self.plants, self.gain_matrices(kp, kd))]
 
     def radii(self, kp: np.ndarray, kd: np.ndarray) -> list[float]:

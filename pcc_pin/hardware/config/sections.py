@@ -19,7 +19,8 @@ import numpy as np
 from ...control.feedback import FEEDBACKS, MAX_BANDWIDTH, law_for, settling_bandwidth
 from ...control.gains import check_gains, default_gains
 from ...control.ik import MAX_ELONGATION
-from ...control.stability import LoopFigures, LoopModel
+from ...control.settling import LoopFigures
+from ...control.stability import LoopModel
 from ...errors import ConfigError, PccPinError, UnstableGainsError
 from ...model.arm import SoftArm
 from ...model.presets import PRESETS, hanging_base, load_arm
