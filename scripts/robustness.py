@@ -19,8 +19,9 @@ a push of up to 2 rad/s per coordinate at 4 s (a velocity kick on the plant's st
 settling time after each (shape within 1 % of the length for good; targets 2 s at 1 kHz, 3 s
 below); the unblended moving configuration reference (phi_i sweeping +-0.8 rad at 1.5 rad/s,
 theta_i 0.3-0.6 +-0.15 rad at 2 rad/s, from straight), shape error over [3, 5] s (<= 1 %);
-the controller's bandwidth, slowest time constant, smallest damping ratio and static tip
-stiffness (the arm's own beside it).
+the same posture step with the controller's model off by up to 20 % in k, beta and mass per
+segment, shape error after 5 s (<= 0.3 %); the controller's bandwidth, slowest time
+constant, smallest damping ratio and static tip stiffness (the arm's own beside it).
 
 Two more sections (``--section light|discretized``; default all four):
 
@@ -60,6 +61,7 @@ from pcc_pin.studies.references import bend_reference
 
 SHAPE_TARGET = 1.0  # [% of the length], after 3 s
 CIRCLE_TARGET = 0.5  # [% of the length], RMS after 6 s
+MISMATCH_TARGET = 0.3  # [% of the length], after 5 s, the model off by up to 20 %
 
 
 def random_arm(rng: np.random.Generator, coordinates: str = "theta_xy") -> SoftArm:
@@ -199,6 +201,24 @@ def moving_run(arm: SoftArm, theta0: np.ndarray, phi0: np.ndarray, rate_hz: floa
     return float(err[t >= after].max())
 
 
+def mismatch_run(arm: SoftArm, target: np.ndarray, rng: np.random.Generator,
+                 rate_hz: float = 1000.0, duration: float = 5.5, after: float = 5.0,
+                 integral: bool | None = None) -> float:
+    """The controller's model ``arm``, the plant a PCCPlant of ``arm`` with k, beta and mass
+    each off by a factor drawn in [0.8, 1.2] per segment; a posture step to ``target``
+    (curvature vectors, held): the largest shape error over ``[after, duration]`` [% L]."""
+    n = arm.n_segments
+    truth = arm.replace(stiffness=arm.stiffnesses * rng.uniform(0.8, 1.2, n),
+                        damping=arm.dampings * rng.uniform(0.8, 1.2, n),
+                        mass=arm.masses * rng.uniform(0.8, 1.2, n))
+    q_t = arm.chart.from_curvature(target)
+    z = np.zeros(arm.nq)
+    ctl = PccController(arm, rate_hz=rate_hz, integral=integral)
+    pipe = ControlPipeline(arm, lambda t: (q_t, z, z), controller=ctl, rate_hz=rate_hz)
+    t, err = _shape_errors(truth, pipe, PCCPlant(truth), rate_hz, duration)
+    return float(err[t >= after].max())
+
+
 def section_settle(arms: int, seed: int, rate: float) -> None:
     """Issue 20's posture step and push and unblended moving reference, per arm and chart."""
     rng = np.random.default_rng([seed, 20])
@@ -208,8 +228,8 @@ def section_settle(arms: int, seed: int, rate: float) -> None:
           f"push (2 rad/s at most per coordinate, at 4 s); moving reference <= "
           f"{SHAPE_TARGET:g} % L over [3, 5] s\n")
     print("| # | n | base | L [m] | coords | w [rad/s] | tau [s] | zeta | tip k [N/m] (own) | "
-          "step [s] | push [s] | moving [% L] | result |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+          "step [s] | push [s] | moving [% L] | 20 % model error [% L] | result |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     good = total = 0
     start = time.perf_counter()
     for i in range(arms):
@@ -225,13 +245,16 @@ def section_settle(arms: int, seed: int, rate: float) -> None:
         k_cl, k_own = ctl.tip_stiffness()
         step, push = step_push_run(arm, target, kick, rate, controller=ctl)
         moving = moving_run(arm, theta0, phi0, rate, controller=PccController(arm, rate_hz=rate))
-        ok = step <= limit and push <= limit and moving <= SHAPE_TARGET
+        mismatch = mismatch_run(arm, target, rng, rate)
+        ok = (step <= limit and push <= limit and moving <= SHAPE_TARGET
+              and mismatch <= MISMATCH_TARGET)
         good += ok
         total += 1
         print(f"| {i} | {n} | {'hang' if arm.base[2, 2] < 0 else 'up'} | "
               f"{arm.lengths.sum():.3g} | {coordinates} | {ctl.bandwidth:.3g} | "
               f"{f.time_constant:.3g} | {f.damping_ratio:.3g} | {k_cl:.3g} ({k_own:.3g}) | "
-              f"{step:.2f} | {push:.2f} | {moving:.3g} | {'ok' if ok else 'MISSED'} |",
+              f"{step:.2f} | {push:.2f} | {moving:.3g} | {mismatch:.3g} | "
+              f"{'ok' if ok else 'MISSED'} |",
               flush=True)
     print(f"\n{good} of {total} arms within every target ({time.perf_counter() - start:.0f} s)\n")
 

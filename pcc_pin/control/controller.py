@@ -277,7 +277,7 @@ class PccController:
         if integrate and self.integral is not None:
             hold = np.abs(self._K @ c_des) + np.abs(self._xy.gravity(c_des))
             limit = INTEGRAL_SHARE * (hold + 0.1 * np.diag(self._K))
-            out += self.integral.update(S, e, c_des, dc_des, limit)
+            out += self.integral.update(S, e, c_des, dc_des, limit, de)
         return out
 
     def solve_actuation(self, c: np.ndarray, u: np.ndarray) -> np.ndarray:

@@ -200,14 +200,19 @@ class IntegralAction:
         self._c_des = None
 
     def update(self, S: np.ndarray, e: np.ndarray, c_des: np.ndarray, dc_des: np.ndarray,
-               limit: np.ndarray) -> np.ndarray:
+               limit: np.ndarray, de: np.ndarray | None = None) -> np.ndarray:
         """One tick: the stiffness ``S`` (nq, nq) at the measured state, the error
         ``e = c_d - c`` and the reference ``c_d, cd_d`` (nq,), the per-coordinate bound
-        ``limit`` [N m]; returns ``d_k`` [N m]."""
+        ``limit`` [N m]; returns ``d_k`` [N m]. With the error's rate ``de`` (nq,), the
+        integral holds while ``|de| tau_I / INTEGRAL_FACTOR > |e|`` (conditional integration:
+        the loop is still removing the error itself, within its own time constant)."""
         T = self.period
         prev, self._c_des = self._c_des, np.array(c_des, dtype=float)
         if self.d is None or (prev is not None and np.abs(
                 self._c_des - prev - T * np.asarray(dc_des)).max() > JUMP):
             self.d = np.zeros(e.size)
+        if de is not None and (np.linalg.norm(de) * self.integral_time / INTEGRAL_FACTOR
+                               > np.linalg.norm(e)):
+            return self.d
         self.d = np.clip(self.d + (T / self.integral_time) * (S @ e), -limit, limit)
         return self.d
