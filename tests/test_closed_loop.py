@@ -120,8 +120,13 @@ class Overdamped:
 def test_loop_accepts_a_minimal_third_party_plant(tmp_path):
     arm = load_arm("katzschmann2019")
     plant = Overdamped(arm)
-    log = run_closed_loop(plant, arm, constant([0.3, 0.2, 0.3, 0.2, 0.3, 0.2]), duration=0.5,
-                          rate_hz=200, progress=False)
+    ref = constant([0.3, 0.2, 0.3, 0.2, 0.3, 0.2])
+    # (17) alone: the modal law damps the model's inertial modes, which this plant lacks (in
+    # it every direction is quasi-static, and the added damping breaks (QS) at 200 Hz)
+    pipe = ControlPipeline(arm, ref, rate_hz=200,
+                           controller=PccController(arm, rate_hz=200, feedback="paper"))
+    log = run_closed_loop(plant, arm, ref, duration=0.5, rate_hz=200, pipeline=pipe,
+                          progress=False)
     assert log.q.shape == (100, 6) and log.tip.shape == (100, 3) and log.tau_a.shape == (100, 6)
     assert np.all(np.isfinite(log.tau_a))
     back = Log.load(log.save(tmp_path / "log.npz"))

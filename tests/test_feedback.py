@@ -128,19 +128,20 @@ def test_figures_of_a_single_mode_in_closed_form() -> None:
 
 
 def test_integral_action_integrates_clips_and_resets_on_jumps() -> None:
-    from pcc_pin.control.feedback import JUMP, IntegralAction
+    from pcc_pin.control.feedback import ERROR_CLIP, JUMP, IntegralAction
     ia = IntegralAction(0.5, 1e-3)
-    S, e = np.diag([2.0, 4.0]), np.array([0.1, -0.05])
-    limit = np.array([1.0, 1e-3])
+    S, e = np.diag([2.0, 4.0]), np.array([0.1, -0.01])
+    limit = np.array([1.0, 1e-4])
     c = np.zeros(2)
     for _ in range(3):
         d = ia.update(S, e, c, np.zeros(2), limit)
-    np.testing.assert_allclose(d, [3 * 1e-3 / 0.5 * 0.2, -1e-3])  # second one clipped
+    # the error clipped to ERROR_CLIP in the integrand, the force to the limit
+    np.testing.assert_allclose(d, [3 * 1e-3 / 0.5 * 2.0 * ERROR_CLIP, -1e-4])
     # a ramp moving at its own rate is no jump; a step beyond it is
     d = ia.update(S, e, c + 0.5e-3, np.full(2, 0.5), limit)
-    assert d[0] > 3 * 4e-4
+    assert d[0] > 3 * 1e-3 / 0.5 * 2.0 * ERROR_CLIP  # kept
     d = ia.update(S, e, c + 1e-3 + 1.01 * JUMP, np.full(2, 0.5), limit)
-    np.testing.assert_allclose(d, [4e-4, -4e-4])  # restarted from 0
+    np.testing.assert_allclose(d, [1e-3 / 0.5 * 2.0 * ERROR_CLIP, -8e-5])  # from 0 again
 
 
 @pytest.mark.parametrize("seed", [31])

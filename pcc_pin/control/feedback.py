@@ -160,10 +160,14 @@ def settling_bandwidth(lm: LoopModel, kp: np.ndarray, kd: np.ndarray, zeta: floa
 
 #: Default integral time over the PD loop's slowest time constant: the integrator's zero
 #: sits a factor below the loop's slowest pole, so the loop keeps its shape.
-INTEGRAL_FACTOR = 4.0
+INTEGRAL_FACTOR = 2.0
 #: Share of the model's hold moment ``|K c_d| + |G(c_d)|`` (per coordinate) the integral may
 #: supply (anti-windup): the identification's error, with room.
 INTEGRAL_SHARE = 0.5
+#: The error [rad] the integral sees is clipped to this, per coordinate: a steady error of a
+#: model off by tens of percent is a few 0.01 rad; a push's tens of % of the length would
+#: wind it up in a few ticks.
+ERROR_CLIP = 0.02
 #: A reference step [rad] beyond what its rate accounts for in one tick resets the integral.
 JUMP = 0.02
 
@@ -171,9 +175,10 @@ JUMP = 0.02
 class IntegralAction:
     """A disturbance estimate: the integral of the stiffness-weighted error, per tick::
 
-        d_k = clip(d_{k-1} + (T / tau_I) S(c_k) (c_d - c_k),  -l_k, l_k),
+        d_k = clip(d_{k-1} + (T / tau_I) S(c_k) clip(c_d - c_k, -e_max, e_max),  -l_k, l_k),
 
-    ``S = K + Kp + Kw`` (the loop's static stiffness at ``c_k``), ``l_k`` :data:`INTEGRAL_SHARE`
+    ``S = K + Kp + Kw`` (the loop's static stiffness at ``c_k``), ``e_max`` :data:`ERROR_CLIP`,
+    ``l_k`` :data:`INTEGRAL_SHARE`
     of the model's hold moment at the reference (anti-windup: the integral never asks more
     than the model's error could need), reset to 0 where the reference jumps (moves by more
     than :data:`JUMP` beyond ``cd_d T`` in one tick). Its force ``d_k`` [N m] joins (17)'s
@@ -204,15 +209,15 @@ class IntegralAction:
         """One tick: the stiffness ``S`` (nq, nq) at the measured state, the error
         ``e = c_d - c`` and the reference ``c_d, cd_d`` (nq,), the per-coordinate bound
         ``limit`` [N m]; returns ``d_k`` [N m]. With the error's rate ``de`` (nq,), the
-        integral holds while ``|de| tau_I / INTEGRAL_FACTOR > |e|`` (conditional integration:
-        the loop is still removing the error itself, within its own time constant)."""
+        integral holds while ``|de| tau_I > |e|`` (conditional integration: only an error
+        lasting longer than ``tau_I`` is integrated; the loop removes a transient itself)."""
         T = self.period
         prev, self._c_des = self._c_des, np.array(c_des, dtype=float)
         if self.d is None or (prev is not None and np.abs(
                 self._c_des - prev - T * np.asarray(dc_des)).max() > JUMP):
             self.d = np.zeros(e.size)
-        if de is not None and (np.linalg.norm(de) * self.integral_time / INTEGRAL_FACTOR
-                               > np.linalg.norm(e)):
+        if de is not None and np.linalg.norm(de) * self.integral_time > np.linalg.norm(e):
             return self.d
+        e = np.clip(e, -ERROR_CLIP, ERROR_CLIP)  # a large transient error integrates slowly
         self.d = np.clip(self.d + (T / self.integral_time) * (S @ e), -limit, limit)
         return self.d
