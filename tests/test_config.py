@@ -326,3 +326,7 @@ def test_controller_feedback_keys() -> None:
     assert cfg.make_controller().bandwidth == 5.0
     line = describe_controller(cfg.controller)
     assert "bandwidth 5 rad/s" in line and "slowest time constant" in line
+    assert "integral action" in line and cfg.make_controller().integral is not None
+    raw["controller"]["integral"] = False
+    cfg = parse_config(raw)
+    assert cfg.controller.integral_time is None and cfg.make_controller().integral is None

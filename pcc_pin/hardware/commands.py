@@ -102,6 +102,8 @@ def describe_controller(c: ControllerConfig) -> str:
     """One line: the feedback, its bandwidth and the checked loop's figures."""
     law = ("(17) alone" if c.feedback == "paper" else
            f"(17) + modal law, bandwidth {c.bandwidth:.3g} rad/s")
+    if c.integral_time is not None:
+        law += f", integral action tau_I {c.integral_time:.3g} s"
     return f"controller: {law}; {c.figures}"
 
 

@@ -13,7 +13,8 @@ Sections (units: m, kg, s, rad, N m, N, bar)::
                   velocity_cutoff_hz (the estimator's low-pass on qd [Hz]; 0: raw differences),
                   feedback = "modal" (default: (17) plus control.feedback's law) | "paper"
                   ((17) alone), bandwidth (the modal law's w [rad/s]; default the softest
-                  meeting the settling target)
+                  meeting the settling target), integral (the integral action; default on
+                  with "modal" where the loop with it is stable)
     [reference]   kind = "posture" (24) | "lemniscate" (22) | "hold" (q, default straight) |
                   "file" (path: tip or configuration waypoints, control.waypoints);
                   blend_time [s]
@@ -133,7 +134,8 @@ class Config:
         # checked by the loader already, with the estimator's filter (which raises the bound)
         return PccController(self.arm, c.kp, c.kd, c.eps, rate_hz=self.loop.rate_hz,
                              check=False, feedback=c.feedback,  # type: ignore[arg-type]
-                             bandwidth=c.bandwidth)
+                             bandwidth=c.bandwidth, integral=c.integral_time is not None,
+                             integral_time=c.integral_time)
 
     def for_dry_run(self, csv_path: str | Path | None = None) -> Config:
         """This configuration with the CSV backend writing to ``csv_path`` (default

@@ -16,7 +16,13 @@ from typing import Any
 
 import numpy as np
 
-from ...control.feedback import FEEDBACKS, MAX_BANDWIDTH, law_for, settling_bandwidth
+from ...control.feedback import (
+    FEEDBACKS,
+    INTEGRAL_FACTOR,
+    MAX_BANDWIDTH,
+    law_for,
+    settling_bandwidth,
+)
 from ...control.gains import check_gains, default_gains
 from ...control.ik import MAX_ELONGATION
 from ...control.settling import LoopFigures
@@ -123,6 +129,7 @@ class ControllerConfig:
     feedback: str = "modal"
     bandwidth: float | None = None
     figures: LoopFigures | None = None
+    integral_time: float | None = None  # [s] the integral action's (None: off)
 
 
 @dataclass(frozen=True)
@@ -254,6 +261,7 @@ def parse_controller(raw: Mapping[str, Any], arm: SoftArm, rate_hz: float) -> Co
         "velocity_cutoff_hz": number(0, 1e5, default=200.0),
         "feedback": choice(*FEEDBACKS, default="modal"),
         "bandwidth": number(0, MAX_BANDWIDTH, default=None),
+        "integral": boolean(default=None),
     })
     modal = v["feedback"] == "modal"
     if not modal and v["bandwidth"] is not None:
@@ -267,13 +275,21 @@ def parse_controller(raw: Mapping[str, Any], arm: SoftArm, rate_hz: float) -> Co
     if modal:
         w = settling_bandwidth(lm, kp, kd) if v["bandwidth"] is None else v["bandwidth"]
         lm = lm.with_extra(law_for(arm, w))
+    ti = None
+    if modal if v["integral"] is None else v["integral"]:  # on where the loop keeps stable
+        ti = INTEGRAL_FACTOR * lm.figures(kp, kd).time_constant
+        if v["integral"] or lm.with_extra(lm.extra, ti).stable(kp, kd):
+            lm = lm.with_extra(lm.extra, ti)
+        else:
+            ti = None
     try:
         check_gains(arm, kp, kd, rate_hz, model=lm)
     except UnstableGainsError as exc:
         key = "/".join(k for k in ("kp", "kd", "bandwidth") if k in table) or "kp/kd"
         raise ConfigError(f"controller.{key}: {str(exc).splitlines()[0]}") from None
     return ControllerConfig(kp=kp, kd=kd, eps=v["eps"], velocity_cutoff_hz=cutoff,
-                            feedback=v["feedback"], bandwidth=w, figures=lm.figures(kp, kd))
+                            feedback=v["feedback"], bandwidth=w, figures=lm.figures(kp, kd),
+                            integral_time=ti)
 
 
 def parse_reference(raw: Mapping[str, Any], arm: SoftArm, base_dir: Path | None = None
