@@ -19,6 +19,12 @@ straight at a distance ``delta`` has ``phi_d'' ~ v^2 / delta^2``, so (17) evalua
 commands ``O(theta v^2 / delta^2)`` off the trajectory (bursts of 10-1000 N m where 0.03 N m
 is needed). Here nothing is singular at straight: ``A(c)`` is regular below ``theta = pi``.
 
+By default (``feedback="modal"``) the bracket also holds :mod:`~pcc_pin.control.feedback`'s
+modal law ``Kw(c) (c_d - c) + Dw(c) (cd_d - cd)`` (every mode raised to a bandwidth and
+damped: the slow inertial modes of long arms settle) and its integral action against
+steady errors; ``feedback="paper"`` is (17) alone, with (23) where it passes (the Sec. VI/VII
+reproductions).
+
 Gains are designed for the control rate (:func:`~pcc_pin.control.gains.default_gains`) and
 checked at it (:func:`~pcc_pin.control.gains.check_gains`): unstable gains are refused.
 
@@ -75,8 +81,19 @@ class PccController:
             estimator only raises the bound: :func:`~pcc_pin.control.gains.check_gains` takes
             its ``cutoff_hz``).
 
+        feedback: ``"modal"`` (default) or ``"paper"`` (module docstring).
+        bandwidth: the modal law's ``w`` [rad/s]; default
+            :func:`~pcc_pin.control.feedback.settling_bandwidth` (the softest meeting the
+            settling target at ``rate_hz``).
+        zeta: the modal law's damping ratio.
+        integral: the integral action (:class:`~pcc_pin.control.feedback.IntegralAction`);
+            default on with ``"modal"`` where the sampled loop with it is stable.
+        integral_time: its ``tau_I`` [s]; default ``INTEGRAL_FACTOR`` x the loop's slowest
+            time constant.
+
     Attributes:
         margin: the spectral radius of the checked loop (None with ``check=False``).
+        law: the modal law (None with ``"paper"``); integral: the integral action or None.
 
     Raises:
         UnstableGainsError: with ``check``, gains unstable at ``rate_hz``; the message names
