@@ -170,6 +170,8 @@ class PccController:
         law = ("(17) alone (feedback='paper')" if self.law is None else
                f"(17) + modal law, bandwidth {self.law.bandwidth:.3g} rad/s, zeta "
                f"{self.law.zeta:g}")
+        if self.integral is not None:
+            law += f", integral action tau_I {self.integral.integral_time:.3g} s"
         return (f"controller: {law}; static tip stiffness {k_cl:.4g} N/m (arm alone "
                 f"{k_own:.4g} N/m, straight)\nsampled loop: {self.figures()}")
 
