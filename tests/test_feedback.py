@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
+from pcc_pin import load_arm
 from pcc_pin.control.controller import PccController
 from pcc_pin.control.feedback import ModalLaw, modal_gains
 from pcc_pin.control.pipeline import ControlPipeline
@@ -154,3 +155,13 @@ def test_a_model_off_by_20_percent_holds_a_posture(seed: int) -> None:
     errors = [robustness.mismatch_run(arm, target, np.random.default_rng([seed, 1]), 200.0,
                                       integral=integral) for integral in (True, False)]
     assert errors[0] <= 0.3 and errors[0] < errors[1], errors
+
+
+def test_summary_prints_the_settling_figures(capsys: pytest.CaptureFixture[str]) -> None:
+    from pcc_pin.cli import main
+    assert main(["summary", "--preset", "katzschmann2019-sim", "--rate", "200"]) == 0
+    out = capsys.readouterr().out
+    want = PccController(load_arm("katzschmann2019-sim"), rate_hz=200.0).figures()
+    assert f"slowest time constant {want.time_constant:.3g} s" in out
+    assert "static tip stiffness" in out and "at 200 Hz" in out
+    assert main(["summary", "--rate", "-1"]) != 0
