@@ -57,6 +57,7 @@ from pcc_pin.identification import identify_from_steps
 from pcc_pin.model.charts import convert
 from pcc_pin.model.presets import hanging_base
 from pcc_pin.sim import DiscretizedArm, PCCPlant
+from pcc_pin.sim.pcc_plant import MAX_STEP
 from pcc_pin.studies.references import bend_reference
 
 SHAPE_TARGET = 1.0  # [% of the length], after 3 s
@@ -163,14 +164,15 @@ def settled_after(t: np.ndarray, err: np.ndarray, start: float, end: float,
 
 def step_push_run(arm: SoftArm, target: np.ndarray, kick: np.ndarray, rate_hz: float = 1000.0,
                   push_at: float = 4.0, duration: float = 8.0,
-                  controller: PccController | None = None) -> tuple[float, float]:
+                  controller: PccController | None = None, max_step: float = MAX_STEP
+                  ) -> tuple[float, float]:
     """Posture step from straight to the curvature vectors ``target`` (held, no blend), then a
     push (``kick`` [rad/s] added to the theta_xy rates at ``push_at`` [s]) on the arm's own
     PCCPlant; the settling times [s] (shape within 1 % of the length for good) after each."""
     q_t = arm.chart.from_curvature(target)
     z = np.zeros(arm.nq)
     pipe = ControlPipeline(arm, lambda t: (q_t, z, z), rate_hz=rate_hz, controller=controller)
-    t, err = _shape_errors(arm, pipe, PCCPlant(arm), rate_hz, duration,
+    t, err = _shape_errors(arm, pipe, PCCPlant(arm, max_step), rate_hz, duration,
                            {round(push_at * rate_hz): np.asarray(kick, float)})
     return settled_after(t, err, 0.0, push_at), settled_after(t, err, push_at, duration)
 
@@ -192,18 +194,18 @@ def moving_reference(arm: SoftArm, theta0: np.ndarray, phi0: np.ndarray) -> Refe
 
 def moving_run(arm: SoftArm, theta0: np.ndarray, phi0: np.ndarray, rate_hz: float = 1000.0,
                duration: float = 5.0, after: float = 3.0,
-               controller: PccController | None = None) -> float:
+               controller: PccController | None = None, max_step: float = MAX_STEP) -> float:
     """Largest shape error over ``[after, duration]`` [% of the length] on the unblended
     :func:`moving_reference` from straight, the arm's own PCCPlant."""
     ref = moving_reference(arm, theta0, phi0)
     pipe = ControlPipeline(arm, ref, rate_hz=rate_hz, controller=controller)
-    t, err = _shape_errors(arm, pipe, PCCPlant(arm), rate_hz, duration)
+    t, err = _shape_errors(arm, pipe, PCCPlant(arm, max_step), rate_hz, duration)
     return float(err[t >= after].max())
 
 
 def mismatch_run(arm: SoftArm, target: np.ndarray, rng: np.random.Generator,
                  rate_hz: float = 1000.0, duration: float = 5.5, after: float = 5.0,
-                 integral: bool | None = None) -> float:
+                 integral: bool | None = None, max_step: float = MAX_STEP) -> float:
     """The controller's model ``arm``, the plant a PCCPlant of ``arm`` with k, beta and mass
     each off by a factor drawn in [0.8, 1.2] per segment; a posture step to ``target``
     (curvature vectors, held): the largest shape error over ``[after, duration]`` [% L]."""
@@ -215,18 +217,19 @@ def mismatch_run(arm: SoftArm, target: np.ndarray, rng: np.random.Generator,
     z = np.zeros(arm.nq)
     ctl = PccController(arm, rate_hz=rate_hz, integral=integral)
     pipe = ControlPipeline(arm, lambda t: (q_t, z, z), controller=ctl, rate_hz=rate_hz)
-    t, err = _shape_errors(truth, pipe, PCCPlant(truth), rate_hz, duration)
+    t, err = _shape_errors(truth, pipe, PCCPlant(truth, max_step), rate_hz, duration)
     return float(err[t >= after].max())
 
 
-def section_settle(arms: int, seed: int, rate: float) -> None:
+def section_settle(arms: int, seed: int, rate: float, max_step: float = MAX_STEP) -> None:
     """Issue 20's posture step and push and unblended moving reference, per arm and chart."""
     rng = np.random.default_rng([seed, 20])
     limit = 2.0 if rate >= 1000.0 else 3.0
     print(f"## Settling: random arms, own PCCPlant, default controller at {rate:g} Hz\n\n"
           f"targets: within {SHAPE_TARGET:g} % L within {limit:g} s of the step and of the "
           f"push (2 rad/s at most per coordinate, at 4 s); moving reference <= "
-          f"{SHAPE_TARGET:g} % L over [3, 5] s\n")
+          f"{SHAPE_TARGET:g} % L over [3, 5] s; the model off by 20 %: <= {MISMATCH_TARGET:g} "
+          f"% L after 5 s; PCCPlant step {1e3 * max_step:g} ms\n")
     print("| # | n | base | L [m] | coords | w [rad/s] | tau [s] | zeta | tip k [N/m] (own) | "
           "step [s] | push [s] | moving [% L] | 20 % model error [% L] | result |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
@@ -243,9 +246,10 @@ def section_settle(arms: int, seed: int, rate: float) -> None:
         ctl = PccController(arm, rate_hz=rate)
         f = ctl.figures()
         k_cl, k_own = ctl.tip_stiffness()
-        step, push = step_push_run(arm, target, kick, rate, controller=ctl)
-        moving = moving_run(arm, theta0, phi0, rate, controller=PccController(arm, rate_hz=rate))
-        mismatch = mismatch_run(arm, target, rng, rate)
+        step, push = step_push_run(arm, target, kick, rate, controller=ctl, max_step=max_step)
+        moving = moving_run(arm, theta0, phi0, rate, controller=PccController(arm, rate_hz=rate),
+                            max_step=max_step)
+        mismatch = mismatch_run(arm, target, rng, rate, max_step=max_step)
         ok = (step <= limit and push <= limit and moving <= SHAPE_TARGET
               and mismatch <= MISMATCH_TARGET)
         good += ok
@@ -361,11 +365,15 @@ def main() -> None:
     parser.add_argument("--arms", type=int, default=16, help="number of arms (default 16)")
     parser.add_argument("--seed", type=int, default=2024)
     parser.add_argument("--rate", type=float, default=1000.0, help="control rate [Hz]")
+    parser.add_argument("--plant-step", type=float, default=MAX_STEP,
+                        help="PCCPlant's largest step [s] in --section settle (default "
+                        "the plant's 1 ms: on stiff, heavily damped segments a fast reference "
+                        "shows its error, 0.1 ms removes it)")
     args = parser.parse_args()
     if args.section in ("random", "all"):
         section_random(args.arms, args.seed, args.rate)
     if args.section in ("settle", "all"):
-        section_settle(args.arms, args.seed, args.rate)
+        section_settle(args.arms, args.seed, args.rate, args.plant_step)
     if args.section in ("light", "all"):
         section_light()
     if args.section in ("discretized", "all"):
