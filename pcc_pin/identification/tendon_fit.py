@@ -1,0 +1,254 @@
+"""Stiffness, damping, tendon gains and input delay of a tendon arm from any recording.
+
+Model (``theta_xy``, :mod:`pcc_pin.model.tendons`): motor ``j`` pulls an antagonistic pair
+anchored at the end of segment ``a_j``, its ``+`` tendon at angle ``gamma_j`` and radius
+``r``, so ``W_j q = -r d_j . sum_{i <= a_j} q_i`` with ``d_j = (cos gamma_j, sin gamma_j)``.
+With both tendons taut the pair's tension difference is ``g_j u_j(t - T) + c W_j q``
+(``g_j = 2 k_t rho_j`` [N/rad], ``c = 2 k_t`` [N/m]: the pretension cancels), and
+
+    B qdd + C qd + G = -k_i q_i - beta_i qd_i + sum_j r d_j (g_j u_j(t - T) - c r d_j . S_j q)
+
+on segment ``i``'s rows (``S_j q = sum_{i <= a_j} q_i``), linear in ``(k, beta, g, c)``.
+
+Method (equation error with the filtered state).
+
+1. ``q`` from the bodies' positions (:func:`~.recording_io.chord_configurations`);
+   ``q, qd, qdd`` from a Savitzky-Golay filter (cubic, window :data:`FILTER_SECONDS`,
+   at least 7 samples): the derivatives of the local polynomial, not differences of samples.
+   The inputs are held between samples (row ``k`` from ``t_k`` to ``t_k+1``), so around
+   ``t_k`` the mean of rows ``k-1`` and ``k`` acts; that mean gets the same filter (a light
+   arm's velocity follows its input within a sample: filtering one side only biases the fit).
+2. ``B qdd + C qd + G`` by one RNEA per sample (the template's lengths and masses: the
+   masses fix the scale of everything else, since scaling masses, stiffness, damping and gains
+   together leaves the motion unchanged).
+3. Pass 1, every whole-sample delay ``T = d dt``, ``d = 0 .. max_delay``: each motor's
+   ``r g_j d_j`` as a free 2-vector (its angle is not assumed: a disk's tendons may sit at any
+   angle relative to the base frame), without ``c`` (absorbed by ``k``); the delay is the one
+   with the least residual, and ``gamma_j`` the angle of each fitted 2-vector.
+4. Pass 2 at that delay and those angles: ``(k, beta, g, c)`` by linear least squares, with
+   the covariance ``s^2 (X^T X)^-1`` widened by ``sqrt(w)`` for the filter's ``w``-sample
+   correlation of neighbouring rows (a Bartlett-style effective sample size), and confidence
+   intervals from the normal quantile.
+
+The check is an output error: the identified arm (:class:`~pcc_pin.sim.tendon_plant.
+TendonPlant`) simulated from the recorded inputs alone, started at the first estimated state,
+compared with the measured bodies per body [mm] (:func:`predict`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.signal import savgol_filter
+from scipy.stats import norm
+
+from ..errors import InputError, ParameterError
+from ..model.arm import SoftArm
+from ..model.tendons import TendonLayout, Transmission
+from ..sim.tendon_plant import TendonPlant
+from .recording_io import Recording, RestCalibration, chord_configurations
+
+__all__ = ["TendonFit", "identify_from_recording", "predict", "rms_per_body"]
+
+#: Savitzky-Golay window [s]: short against the motion's periods (the trunk's smooth random
+#: motion changes over ~1 s), long enough to average motion-capture noise over ~15 samples.
+FILTER_SECONDS = 0.15
+
+#: Pretension [N] per unit of the largest fitted tension difference given to the simulated
+#: pairs, so that both tendons of a pair stay taut as the fit assumes.
+TAUT_MARGIN = 10.0
+
+#: When the fit finds no tendon stiffness, the simulated pairs get ``c`` this small relative
+#: to ``max g / r`` [N/m]: a tension source in effect (``rho = g/c`` large).
+NO_TENDON_STIFFNESS = 1e-6
+
+
+@dataclass(frozen=True)
+class TendonFit:
+    """An identified tendon arm.
+
+    Attributes:
+        arm: the template with the identified stiffness ``k_i`` [N m/rad] and damping
+            ``beta_i`` [N m s/rad], in ``theta_xy``, ``base`` from the calibration.
+        transmission: the motors (``k_t = c/2``, ``rho_j = g_j / c``, taut pretension).
+        gains: ``g_j = 2 k_t rho_j`` [N/rad]; tendon_stiffness: ``c = 2 k_t`` [N/m];
+        angles_deg: each motor's ``+`` tendon angle ``gamma_j`` in ``S_{i-1}`` [deg];
+        delay: the input delay in samples; dt: the sampling period [s];
+        confidence: ``{name: half-width}`` of the ``level`` confidence intervals;
+        offsets: the bodies' offsets in ``S_i`` [m] (the calibration's);
+        residual_by_delay: pass 1's relative residual at each delay tried.
+    """
+
+    arm: SoftArm
+    transmission: Transmission
+    gains: np.ndarray
+    tendon_stiffness: float
+    angles_deg: np.ndarray
+    delay: int
+    dt: float
+    confidence: dict[str, np.ndarray]
+    level: float
+    offsets: np.ndarray
+    residual_by_delay: np.ndarray
+
+    def table(self) -> str:
+        """The parameters with their confidence half-widths, one per line."""
+        a = self.arm
+        lines = [f"delay: {self.delay} samples ({self.delay * self.dt * 1e3:.0f} ms)"]
+        ci = self.confidence
+        for i in range(a.n_segments):
+            lines.append(f"segment {i + 1}: k = {a.stiffnesses[i]:.4g} +- {ci['k'][i]:.2g} "
+                         f"N m/rad, beta = {a.dampings[i]:.4g} +- {ci['beta'][i]:.2g} "
+                         f"N m s/rad")
+        for j, g in enumerate(self.gains):
+            lines.append(f"motor {j + 1}: g = {g:.4g} +- {ci['g'][j]:.2g} N/rad, "
+                         f"angle {self.angles_deg[j]:.1f} deg")
+        lines.append(f"tendon pair stiffness c = 2 k_t = {self.tendon_stiffness:.4g} +- "
+                     f"{float(ci['c'][0]):.2g} N/m")
+        return "\n".join(lines)
+
+
+def _pairs_of(layout: TendonLayout, pairs: list[tuple[int, int | None]]) -> tuple:
+    """Per motor: anchor, radius, ``+`` tendon angle [rad]."""
+    plus = [p[0] for p in pairs]
+    return (layout.anchors[plus], layout.radii[plus, 0],
+            np.deg2rad(layout.angles_deg[plus, 0]))
+
+
+def _filtered(Q: np.ndarray, dt: float, window: int) -> tuple[np.ndarray, ...]:
+    return tuple(savgol_filter(Q, window, 3, deriv=k, delta=dt, axis=0) for k in range(3))
+
+
+def identify_from_recording(template: SoftArm, layout: TendonLayout,
+                            pairs: list[tuple[int, int | None]], recording: Recording,
+                            calibration: RestCalibration, *, max_delay: int = 10,
+                            level: float = 0.95) -> TendonFit:
+    """Fit ``k, beta, g, c`` and the delay (module docstring) to ``recording``.
+
+    Args:
+        template: lengths, masses, gravity (its stiffness and damping are not used).
+        layout, pairs: the tendons and which motor pulls which (``(plus, minus)``); the
+            layout's radii are used, its angles are fitted.
+        recording: positions of the segment ends' bodies and the motor angles [rad].
+        calibration: base frame and body offsets (:func:`~.recording_io.calibrate_rest`).
+        max_delay: the longest input delay tried [samples].
+        level: confidence level of the intervals.
+
+    Raises:
+        InputError: a recording too short for the filter, or inputs that do not match the
+            motors; ParameterError: a bad ``max_delay`` or ``level``.
+    """
+    n, dt = template.n_segments, recording.dt
+    m = len(pairs)
+    if recording.inputs.shape[1] != m:
+        raise InputError(f"the recording has {recording.inputs.shape[1]} inputs, the pairs "
+                         f"name {m} motors")
+    if not 0 <= int(max_delay) < recording.inputs.shape[0] // 4:
+        raise ParameterError(f"max_delay must be in [0, N/4) samples, got {max_delay}")
+    if not 0 < level < 1:
+        raise ParameterError(f"level must be in (0, 1), got {level}")
+    w = max(7, int(round(FILTER_SECONDS / dt)) | 1)
+    N = recording.positions.shape[0]
+    if N < 4 * w + max_delay:
+        raise InputError(f"the recording has {N} samples; the fit needs at least "
+                         f"{4 * w + max_delay}")
+    arm0 = template.replace(stiffness=0.0, damping=0.0, coordinates="theta_xy",
+                            base=calibration.base)
+    q, qd, qdd = _filtered(chord_configurations(recording.positions, calibration), dt, w)
+    keep = np.arange(max(w, max_delay), N - w)  # the filter's edges are one-sided: dropped
+    y = np.concatenate([arm0.inverse_dynamics(q[k], qd[k], qdd[k]) for k in keep])
+    anchors, radii, gamma0 = _pairs_of(layout, pairs)
+    S = (np.arange(n)[None, :] <= anchors[:, None]).astype(float)  # (m, n) routed
+    Qs, Qds = q[keep].reshape(-1, n, 2), qd[keep].reshape(-1, n, 2)
+    K_cols = -np.einsum("kid,ij->kidj", Qs, np.eye(n)).reshape(-1, n)
+    B_cols = -np.einsum("kid,ij->kidj", Qds, np.eye(n)).reshape(-1, n)
+
+    # inputs are held over [t_k, t_k+1): around t_k they act on average as the mean of rows
+    # k-1 and k; they get the state's filter, so that its smoothing cancels from the equation
+    held = recording.inputs.copy()
+    held[1:] = 0.5 * (held[1:] + held[:-1])
+    held = savgol_filter(held, w, 3, axis=0)
+
+    def motor_cols(d: int) -> np.ndarray:  # (rows, m, 2): r u_j e_x/e_y on routed segments
+        u = held[keep - d]
+        out = np.einsum("kj,ji,de->kidje", u * radii, S, np.eye(2))
+        return out.reshape(len(keep) * 2 * n, 2 * m)
+
+    scale = np.abs(y).max()
+    res = []
+    for d in range(int(max_delay) + 1):
+        X = np.hstack([K_cols, B_cols, motor_cols(d)])
+        sol, *_ = np.linalg.lstsq(X, y, rcond=None)
+        res.append(np.linalg.norm(X @ sol - y) / max(np.linalg.norm(y), 1e-300))
+    delay = int(np.argmin(res))
+    X = np.hstack([K_cols, B_cols, motor_cols(delay)])
+    vec = np.linalg.lstsq(X, y, rcond=None)[0][2 * n:].reshape(m, 2)
+    gamma = np.arctan2(vec[:, 1], vec[:, 0])
+    dirs = np.column_stack([np.cos(gamma), np.sin(gamma)])  # (m, 2)
+    # pass 2: g_j along d_j, and c's column -r^2 sum_j d_j (d_j . S_j q) on routed rows
+    G_cols = np.einsum("kidje,je->kidj", motor_cols(delay).reshape(-1, n, 2, m, 2), dirs)
+    G_cols = G_cols.reshape(-1, m)
+    proj = np.einsum("je,kie,ji->kj", dirs, Qs, S)  # d_j . S_j q
+    c_col = -np.einsum("j,kj,ji,jd->kid", radii ** 2, proj, S, dirs).reshape(-1, 1)
+    def solve(cols: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+        X = np.hstack(cols) / scale
+        sol, *_ = np.linalg.lstsq(X, y / scale, rcond=None)
+        resid = X @ sol - y / scale
+        s2 = resid @ resid / max(1, X.shape[0] - X.shape[1])
+        cov = s2 * np.linalg.pinv(X.T @ X) * w
+        return sol, norm.ppf(0.5 + level / 2) * np.sqrt(np.diag(cov))
+
+    sol, half = solve([K_cols, B_cols, G_cols, c_col])
+    if not sol[-1] > 0:
+        # the recording does not tell the tendons' stiffness from the segments' (or it has
+        # none): fit without it; the pairs then act as tension sources g_j u_j
+        sol, half = solve([K_cols, B_cols, G_cols])
+        sol, half = np.append(sol, 0.0), np.append(half, np.nan)
+    k, beta, g = sol[:n], sol[n:2 * n], sol[2 * n:2 * n + m]
+    c = max(float(sol[-1]), NO_TENDON_STIFFNESS * float(np.abs(g).max()) / max(
+        float(radii.max()), 1e-300))
+    ci = {"k": half[:n], "beta": half[n:2 * n], "g": half[2 * n:2 * n + m],
+          "c": half[-1:]}
+    arm = arm0.replace(stiffness=np.maximum(k, 0.0), damping=np.maximum(beta, 0.0))
+    angles = np.rad2deg(gamma)
+    fitted = TendonLayout(n, np.repeat(anchors, 2), np.repeat(radii, 2),
+                          np.column_stack([angles, angles + 180.0]).ravel())
+    span = np.abs(g)[None, :] * np.abs(recording.inputs).max(axis=0)[None, :]
+    pre = TAUT_MARGIN * float(span.max() + c * np.abs(proj * radii).max())
+    # a negative gain winds the other way: the pair's tendons swap roles
+    tr = Transmission(fitted, [(2 * j, 2 * j + 1) if g[j] >= 0 else (2 * j + 1, 2 * j)
+                               for j in range(m)],
+                      pulley_radius=np.abs(g) / c, stiffness=c / 2, pretension=pre,
+                      limits=np.full(m, max(np.pi, 2 * float(np.abs(recording.inputs).max()))))
+    return TendonFit(arm, tr, g, c, angles, delay, dt, ci, level,
+                     calibration.offsets.copy(), np.array(res))
+
+
+def predict(fit: TendonFit, recording: Recording, q0: np.ndarray | None = None
+            ) -> np.ndarray:
+    """The bodies' positions (N, n, 3) [m] of the identified arm simulated from the recorded
+    inputs alone (delayed by ``fit.delay`` samples), started at rest at ``q0`` (default:
+    the recording's first estimated configuration)."""
+    arm = fit.arm
+    cal = RestCalibration(arm.base, fit.offsets, 0.0)
+    if q0 is None:
+        q0 = chord_configurations(recording.positions[:1], cal)[0]
+    plant = TendonPlant(arm, fit.transmission)
+    plant.set_state(q0, np.zeros(arm.nq))
+    U = recording.inputs
+    N = U.shape[0]
+    out = np.empty((N, arm.n_segments, 3))
+    for k in range(N):
+        F = plant.frames()
+        for i in range(arm.n_segments):
+            out[k, i] = F[i + 1][:3, 3] + F[i + 1][:3, :3] @ fit.offsets[i]
+        if k + 1 < N:
+            plant.apply_motors(U[max(0, k - fit.delay)])
+            plant.step(fit.dt)
+    return out
+
+
+def rms_per_body(predicted: np.ndarray, measured: np.ndarray) -> np.ndarray:
+    """RMS distance per body [mm] between two (N, n, 3) position arrays [m]."""
+    return np.sqrt(((np.asarray(predicted) - measured) ** 2).sum(-1).mean(0)) * 1e3

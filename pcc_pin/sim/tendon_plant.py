@@ -1,0 +1,87 @@
+"""A tendon-driven PCC arm as a plant: motor angles in, the tensions recomputed every step."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..errors import ParameterError
+from ..model.arm import SoftArm
+from ..model.tendons import Transmission
+from ..validation import as_vector
+from .pcc_plant import PCCPlant
+
+__all__ = ["TendonPlant"]
+
+#: Default step [s] between tension updates. The tendons' stiffness enters explicitly (the
+#: plant's linearly implicit step sees the arm's own), which is stable while
+#: ``h sum k_t r^2 / beta`` stays well below 2: ~3e-2 for the trunk-like arms of the tests.
+TENSION_STEP = 1e-3
+
+
+class TendonPlant:
+    """:class:`~pcc_pin.sim.pcc_plant.PCCPlant` driven by motors through a
+    :class:`~pcc_pin.model.tendons.Transmission`: every ``max_step`` the tensions
+    ``f(q, u)`` (slack included) are turned into the segment moments the PCC plant holds
+    (:meth:`~pcc_pin.model.tendons.TendonLayout.moments`).
+
+    Args:
+        arm: the model (any coordinates; the plant runs in ``theta_xy``).
+        transmission: the motors and tendons.
+        max_step: step between tension updates [s] (default :data:`TENSION_STEP`).
+    """
+
+    def __init__(self, arm: SoftArm, transmission: Transmission,
+                 max_step: float = TENSION_STEP) -> None:
+        if not 0 < max_step < math.inf:
+            raise ParameterError(f"max_step must be a finite number > 0 [s], got {max_step}")
+        if transmission.layout.n_segments != arm.n_segments:
+            raise ParameterError(f"the transmission's layout has "
+                                 f"{transmission.layout.n_segments} segments, the arm "
+                                 f"{arm.n_segments}")
+        self.pcc = PCCPlant(arm, max_step=max_step)
+        self.arm = self.pcc.arm
+        self.transmission = transmission
+        self.n_segments = arm.n_segments
+        self.max_step = float(max_step)
+        self.motors = np.zeros(transmission.n_motors)
+
+    @property
+    def time(self) -> float:
+        return self.pcc.time
+
+    @property
+    def q(self) -> np.ndarray:
+        """The state's ``q`` in ``theta_xy``."""
+        return self.pcc.q
+
+    def reset(self) -> None:
+        """Straight, at rest, motors at 0."""
+        self.pcc.reset()
+        self.motors = np.zeros(self.transmission.n_motors)
+
+    def set_state(self, q: np.ndarray, v: np.ndarray) -> None:
+        self.pcc.set_state(q, v)
+
+    def frames(self) -> list[np.ndarray]:
+        return self.pcc.frames()
+
+    def apply_motors(self, motors: object) -> None:
+        """Hold the motor angles [rad] (clipped to nothing: the caller keeps the limits)."""
+        self.motors = as_vector(motors, self.transmission.n_motors, "motors [rad]").copy()
+
+    def step(self, dt: float) -> None:
+        """Advance by ``dt`` [s] in steps of at most ``max_step``, tensions updated each."""
+        if not 0 < dt < math.inf:
+            raise ParameterError(f"dt must be a finite number > 0 [s], got {dt}")
+        n = max(1, math.ceil(dt / self.max_step - 1e-9))
+        h = dt / n
+        tr, arm = self.transmission, self.arm
+        for _ in range(n):
+            # the tensions at the step's midpoint, predicted: the force held over the step is
+            # then its mean to O(h^2) (at the step's start, the lag of h/2 q' in the tendon
+            # stretch shows as a velocity error ~ h c r^2 q' / beta on light, damped arms)
+            q = self.pcc.q + 0.5 * h * self.pcc.v
+            self.pcc.apply(tr.layout.moments(arm, q, tr.tensions(arm, q, self.motors)))
+            self.pcc.step(h)
