@@ -15,8 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pcc_pin.identification.baselines import (apply_linear_map, fit_arx, fit_linear_map,
-                                              simulate_arx)
+from pcc_pin.identification.baselines import apply_linear_map, fit_arx, fit_linear_map, simulate_arx
 from pcc_pin.identification.recording_io import calibrate_rest, load_recording
 from pcc_pin.identification.tendon_fit import identify_from_recording, predict, rms_per_body
 from pcc_pin.model.arm import SoftArm

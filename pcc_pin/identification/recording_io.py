@@ -27,7 +27,10 @@ first body to the last), ``S_0``'s origin sits on that line such that the bodies
 along it match the cumulative segment lengths on average, its x axis is the world's x made
 perpendicular to z (the tendons' angles are fitted relative to it). Each body's offset from
 its segment end, ``o_i = R_0^T (p_i - (p_0 + z_0 sum_{k <= i} L_k))`` [m], is then a
-constant in ``S_i`` (a rigid body on a disk).
+constant in ``S_i`` (a rigid body on a disk). From positions alone, a body's lateral offset
+and a tilt of the base are the same thing at rest: the calibration puts the base on the line
+of best fit, and the offsets take the rest (the calibrated straight chain reproduces the rest
+positions exactly; the base is exact when the offsets are along the axis).
 
 Configurations from positions (:func:`chord_configurations`). A PCC segment's end seen from
 its base frame lies in the bending plane, at ``(L/theta) (1 - cos theta, sin theta)``: the
@@ -38,9 +41,9 @@ segment from the base, with ``d`` the chord (the segment ends' difference) in ``
 
 and ``S_i``'s rotation is ``R_{i-1} Rz(phi) Ry(theta) Rz(-phi)``. Without orientations the
 segment ends are the bodies' positions less ``R_i o_i``, which needs ``R_i``: a fixed point,
-started at the rest rotations, three sweeps (offsets of a few mm against segments of ~0.1 m
-contract it by ~1e-2 a sweep). The chord's length is not used (inextensible arms): what the
-estimator does without orientations is to read each segment's bend from its chord's direction;
+started at the rest rotations, eight sweeps (offsets of a few mm against segments of ~0.1 m:
+exact to 1e-9 rad in the tests, one sweep is off by ~1e-4). The chord's length is not used
+(inextensible arms): what the estimator does without orientations is to read each segment's bend from its chord's direction;
 a segment that is not constant-curvature (or that twists) is projected onto the nearest PCC
 shape in that sense, and an error in one segment's rotation tilts the chords after it.
 """
@@ -231,7 +234,7 @@ def _bend(c: np.ndarray) -> np.ndarray:
 
 
 def chord_configurations(positions: np.ndarray, calibration: RestCalibration,
-                         sweeps: int = 3) -> np.ndarray:
+                         sweeps: int = 8) -> np.ndarray:
     """``q`` (N, 2n) in ``theta_xy`` of the bodies' positions (N, n, 3) [m] (module
     docstring: each segment's chord, the offsets by a fixed point of ``sweeps`` sweeps)."""
     P = np.asarray(positions, dtype=float)

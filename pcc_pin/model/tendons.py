@@ -140,10 +140,9 @@ class TendonLayout:
         lay, chart = arm.layout, arm.chart  # type: ignore[attr-defined]
         b = lay.bending(q)
         nb = 2 * self.n_segments
-        dc = np.eye(nb)  # theta_xy: c = q
-        if arm.coordinates != "theta_xy":  # type: ignore[attr-defined]
-            for k in range(nb):  # column k: dc/dt along the k-th bending coordinate
-                dc[:, k] = chart.to_curvature(b, dc[:, k].copy())[1]
+        dc = np.eye(nb)
+        for k in range(nb):  # column k: dc/dt along the k-th bending coordinate
+            dc[:, k] = chart.to_curvature(b, dc[:, k].copy())[1]
         J = np.zeros((self.n_tendons, lay.nq))
         J[:, lay.bend_index] = self.curvature_matrix @ dc
         if lay.extensible:
