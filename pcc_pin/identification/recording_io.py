@@ -43,9 +43,10 @@ and ``S_i``'s rotation is ``R_{i-1} Rz(phi) Ry(theta) Rz(-phi)``. Without orient
 segment ends are the bodies' positions less ``R_i o_i``, which needs ``R_i``: a fixed point,
 started at the rest rotations, eight sweeps (offsets of a few mm against segments of ~0.1 m:
 exact to 1e-9 rad in the tests, one sweep is off by ~1e-4). The chord's length is not used
-(inextensible arms): what the estimator does without orientations is to read each segment's bend from its chord's direction;
-a segment that is not constant-curvature (or that twists) is projected onto the nearest PCC
-shape in that sense, and an error in one segment's rotation tilts the chords after it.
+(inextensible arms): without orientations the estimator reads each segment's bend from its
+chord's direction; a segment that is not constant-curvature (or that twists) is projected
+onto the nearest PCC shape in that sense, and an error in one segment's rotation tilts the
+chords after it.
 """
 
 from __future__ import annotations
