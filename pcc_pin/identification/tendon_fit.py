@@ -13,7 +13,7 @@ on segment ``i``'s rows (``S_j q = sum_{i <= a_j} q_i``), linear in ``(k, beta, 
 Method (equation error with the filtered state).
 
 1. ``q`` from the bodies' positions (:func:`~.recording_io.chord_configurations`);
-   ``q, qd, qdd`` from a Savitzky-Golay filter (cubic, window :data:`FILTER_SECONDS`,
+   ``q, qd, qdd`` from a Savitzky-Golay filter (quintic, window :data:`FILTER_SECONDS`,
    at least 7 samples): the derivatives of the local polynomial, not differences of samples.
    The inputs are held between samples (row ``k`` from ``t_k`` to ``t_k+1``), so around
    ``t_k`` the mean of rows ``k-1`` and ``k`` acts; that mean gets the same filter (a light
@@ -21,11 +21,15 @@ Method (equation error with the filtered state).
 2. ``B qdd + C qd + G`` by one RNEA per sample (the template's lengths and masses: the
    masses fix the scale of everything else, since scaling masses, stiffness, damping and gains
    together leaves the motion unchanged).
-3. Pass 1, every whole-sample delay ``T = d dt``, ``d = 0 .. max_delay``: each motor's
-   ``r g_j d_j`` as a free 2-vector (its angle is not assumed: a disk's tendons may sit at any
-   angle relative to the base frame), without ``c`` (absorbed by ``k``); the delay is the one
-   with the least residual, and ``gamma_j`` the angle of each fitted 2-vector.
-4. Pass 2 at that delay and those angles: ``(k, beta, g, c)`` by linear least squares, with
+3. At every whole-sample delay ``T = d dt``, ``d = 0 .. max_delay``, the motors' angles
+   (not assumed: a disk's tendons may sit at any angle relative to the base frame) by
+   alternation: each motor's ``r g_j d_j`` as a free 2-vector, with the tendon-stiffness
+   term of the current angles and ``c`` taken out of the equation (none at first), gives the
+   angles ``gamma_j``; at those angles, ``(k, beta, g, c)`` by linear least squares gives
+   ``c``; :data:`RANK_ALTERNATIONS` times. The delay is the one with the least residual.
+4. At that delay, everything at once (``k, beta, g, c`` and the angles) by Levenberg-Marquardt
+   (``scipy.optimize.least_squares``) on the same equation error, with its closed-form
+   Jacobian (the angles enter through ``d_j``), started from step 3; with
    the covariance ``s^2 (X^T X)^-1`` widened by ``sqrt(w)`` for the filter's ``w``-sample
    correlation of neighbouring rows (a Bartlett-style effective sample size), and confidence
    intervals from the normal quantile.
@@ -40,6 +44,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.optimize import least_squares
 from scipy.signal import savgol_filter
 from scipy.stats import norm
 
@@ -51,9 +56,12 @@ from .recording_io import Recording, RestCalibration, chord_configurations
 
 __all__ = ["TendonFit", "identify_from_recording", "predict", "rms_per_body"]
 
-#: Savitzky-Golay window [s]: short against the motion's periods (the trunk's smooth random
-#: motion changes over ~1 s), long enough to average motion-capture noise over ~15 samples.
-FILTER_SECONDS = 0.15
+#: Savitzky-Golay window [s] (at least 7 samples) and degree. The filter's own error grows
+#: with the window against the motion, and falls with the degree: the relative equation
+#: residual on a simulated trunk-like arm (exact data, 10 ms samples) is 0.8 % / 3.8 % at 7 /
+#: 15 samples with cubics, 0.12 % at 9-15 samples with quintics (the floor: the plant's own
+#: steps), while noise calls for a longer window: pass ``window`` [samples] for noisy data.
+FILTER_SECONDS, FILTER_DEGREE = 0.11, 5
 
 #: Pretension [N] per unit of the largest fitted tension difference given to the simulated
 #: pairs, so that both tendons of a pair stay taut as the fit assumes.
@@ -62,6 +70,10 @@ TAUT_MARGIN = 10.0
 #: When the fit finds no tendon stiffness, the simulated pairs get ``c`` this small relative
 #: to ``max g / r`` [N/m]: a tension source in effect (``rho = g/c`` large).
 NO_TENDON_STIFFNESS = 1e-6
+
+#: Alternations between the motors' angles and the full linear fit that rank the delays (and
+#: start the joint fit at the chosen one).
+RANK_ALTERNATIONS = 4
 
 
 @dataclass(frozen=True)
@@ -117,13 +129,14 @@ def _pairs_of(layout: TendonLayout, pairs: list[tuple[int, int | None]]) -> tupl
 
 
 def _filtered(Q: np.ndarray, dt: float, window: int) -> tuple[np.ndarray, ...]:
-    return tuple(savgol_filter(Q, window, 3, deriv=k, delta=dt, axis=0) for k in range(3))
+    return tuple(savgol_filter(Q, window, FILTER_DEGREE, deriv=k, delta=dt, axis=0)
+                 for k in range(3))
 
 
 def identify_from_recording(template: SoftArm, layout: TendonLayout,
                             pairs: list[tuple[int, int | None]], recording: Recording,
                             calibration: RestCalibration, *, max_delay: int = 10,
-                            level: float = 0.95) -> TendonFit:
+                            window: int | None = None, level: float = 0.95) -> TendonFit:
     """Fit ``k, beta, g, c`` and the delay (module docstring) to ``recording``.
 
     Args:
@@ -133,6 +146,8 @@ def identify_from_recording(template: SoftArm, layout: TendonLayout,
         recording: positions of the segment ends' bodies and the motor angles [rad].
         calibration: base frame and body offsets (:func:`~.recording_io.calibrate_rest`).
         max_delay: the longest input delay tried [samples].
+        window: the Savitzky-Golay window [samples, odd, >= 7] (default
+            :data:`FILTER_SECONDS` at the recording's rate, at least 7).
         level: confidence level of the intervals.
 
     Raises:
@@ -148,7 +163,10 @@ def identify_from_recording(template: SoftArm, layout: TendonLayout,
         raise ParameterError(f"max_delay must be in [0, N/4) samples, got {max_delay}")
     if not 0 < level < 1:
         raise ParameterError(f"level must be in (0, 1), got {level}")
-    w = max(7, int(round(FILTER_SECONDS / dt)) | 1)
+    w = max(7, int(round(FILTER_SECONDS / dt)) | 1) if window is None else int(window)
+    if w < FILTER_DEGREE + 2 or w % 2 == 0:
+        raise ParameterError(f"window must be an odd number of samples >= "
+                             f"{FILTER_DEGREE + 2}, got {window}")
     N = recording.positions.shape[0]
     if N < 4 * w + max_delay:
         raise InputError(f"the recording has {N} samples; the fit needs at least "
@@ -168,7 +186,7 @@ def identify_from_recording(template: SoftArm, layout: TendonLayout,
     # k-1 and k; they get the state's filter, so that its smoothing cancels from the equation
     held = recording.inputs.copy()
     held[1:] = 0.5 * (held[1:] + held[:-1])
-    held = savgol_filter(held, w, 3, axis=0)
+    held = savgol_filter(held, w, FILTER_DEGREE, axis=0)
 
     def motor_cols(d: int) -> np.ndarray:  # (rows, m, 2): r u_j e_x/e_y on routed segments
         u = held[keep - d]
@@ -176,35 +194,77 @@ def identify_from_recording(template: SoftArm, layout: TendonLayout,
         return out.reshape(len(keep) * 2 * n, 2 * m)
 
     scale = np.abs(y).max()
-    res = []
-    for d in range(int(max_delay) + 1):
-        X = np.hstack([K_cols, B_cols, motor_cols(d)])
-        sol, *_ = np.linalg.lstsq(X, y, rcond=None)
-        res.append(np.linalg.norm(X @ sol - y) / max(np.linalg.norm(y), 1e-300))
-    delay = int(np.argmin(res))
-    X = np.hstack([K_cols, B_cols, motor_cols(delay)])
-    vec = np.linalg.lstsq(X, y, rcond=None)[0][2 * n:].reshape(m, 2)
-    gamma = np.arctan2(vec[:, 1], vec[:, 0])
-    dirs = np.column_stack([np.cos(gamma), np.sin(gamma)])  # (m, 2)
-    # pass 2: g_j along d_j, and c's column -r^2 sum_j d_j (d_j . S_j q) on routed rows
-    G_cols = np.einsum("kidje,je->kidj", motor_cols(delay).reshape(-1, n, 2, m, 2), dirs)
-    G_cols = G_cols.reshape(-1, m)
-    proj = np.einsum("je,kie,ji->kj", dirs, Qs, S)  # d_j . S_j q
-    c_col = -np.einsum("j,kj,ji,jd->kid", radii ** 2, proj, S, dirs).reshape(-1, 1)
-    def solve(cols: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+
+    def lsq(cols: list[np.ndarray], target: np.ndarray) -> tuple[np.ndarray, ...]:
         X = np.hstack(cols) / scale
-        sol, *_ = np.linalg.lstsq(X, y / scale, rcond=None)
-        resid = X @ sol - y / scale
+        sol = np.linalg.lstsq(X, target / scale, rcond=None)[0]
+        return sol, X @ sol - target / scale, X
+
+    def columns(mc: np.ndarray, gamma: np.ndarray) -> tuple[np.ndarray, ...]:
+        """At the angles ``gamma``: the gains' columns (rows, m), c's column (rows,) and
+        their derivatives in each gamma_j, (rows, m) each (closed form)."""
+        dirs = np.column_stack([np.cos(gamma), np.sin(gamma)])  # d_j
+        perp = np.column_stack([-np.sin(gamma), np.cos(gamma)])  # d d_j / d gamma_j
+        mc4 = mc.reshape(-1, n, 2, m, 2)
+        G = np.einsum("kidje,je->kidj", mc4, dirs).reshape(-1, m)
+        dG = np.einsum("kidje,je->kidj", mc4, perp).reshape(-1, m)
+        Sq = np.einsum("kie,ji->kje", Qs, S)  # S_j q (rows k, j, 2)
+        proj, dproj = np.einsum("je,kje->kj", dirs, Sq), np.einsum("je,kje->kj", perp, Sq)
+        w2 = -(radii ** 2)[None, :] * S.T  # (i, j): -r_j^2 on the segments j is routed in
+        T = np.einsum("kj,jd,ij->kidj", proj, dirs, w2)  # each motor's share (k,i,d,j)
+        dT = (np.einsum("kj,jd,ij->kidj", proj, perp, w2)
+              + np.einsum("kj,jd,ij->kidj", dproj, dirs, w2))
+        return G, T.sum(-1).reshape(-1), dG, dT.reshape(-1, m)
+
+    def fit_at(d: int, alternations: int) -> tuple[np.ndarray, ...]:
+        """Angles and the full fit at delay ``d``: free 2-vectors with the tendon-stiffness
+        term of the current angles removed, alternated with the full fit at their angles."""
+        mc = motor_cols(d)
+        free = lsq([K_cols, B_cols, mc], y)[0]
+        for _ in range(alternations):
+            vec = free[2 * n:].reshape(m, 2)
+            gamma = np.arctan2(vec[:, 1], vec[:, 0])
+            G, c_col = columns(mc, gamma)[:2]
+            full, resid, X = lsq([K_cols, B_cols, G, c_col[:, None]], y)
+            free = lsq([K_cols, B_cols, mc], y - full[-1] * c_col)[0]
+        return gamma, full, resid, mc
+
+    res = [float(np.linalg.norm(fit_at(d, RANK_ALTERNATIONS)[2]) * scale
+                 / max(np.linalg.norm(y), 1e-300)) for d in range(int(max_delay) + 1)]
+    delay = int(np.argmin(res))
+    gamma, lin, _, mc = fit_at(delay, RANK_ALTERNATIONS)
+    base_cols = np.hstack([K_cols, B_cols]) / scale
+
+    def residual(p: np.ndarray) -> np.ndarray:
+        G, c_col = columns(mc, p[-m:])[:2]
+        return base_cols @ p[:2 * n] + (G @ p[2 * n:2 * n + m] + p[2 * n + m] * c_col
+                                        - y) / scale
+
+    def jacobian(p: np.ndarray) -> np.ndarray:
+        G, c_col, dG, dT = columns(mc, p[-m:])
+        dgamma = (dG * p[2 * n:2 * n + m] + p[2 * n + m] * dT) / scale
+        return np.hstack([base_cols, G / scale, c_col[:, None] / scale, dgamma])
+
+    # all parameters at once, the angles included: Gauss-Newton (Levenberg-Marquardt) on the
+    # equation error, analytic Jacobian, from the alternation's answer
+    out = least_squares(residual, np.concatenate([lin, gamma]), jac=jacobian, method="lm",
+                        xtol=1e-14, ftol=1e-14, gtol=1e-14)
+    sol, gamma = out.x[:-m], np.angle(np.exp(1j * out.x[-m:]))
+    resid, X = out.fun, out.jac
+    cols = [K_cols, B_cols, columns(mc, gamma)[0]]
+    proj = np.einsum("je,kie,ji->kj", np.column_stack([np.cos(gamma), np.sin(gamma)]), Qs, S)
+
+    def intervals(X: np.ndarray, resid: np.ndarray) -> np.ndarray:
         s2 = resid @ resid / max(1, X.shape[0] - X.shape[1])
         cov = s2 * np.linalg.pinv(X.T @ X) * w
-        return sol, norm.ppf(0.5 + level / 2) * np.sqrt(np.diag(cov))
+        return norm.ppf(0.5 + level / 2) * np.sqrt(np.diag(cov))
 
-    sol, half = solve([K_cols, B_cols, G_cols, c_col])
+    half = intervals(X, resid)[:-m]
     if not sol[-1] > 0:
         # the recording does not tell the tendons' stiffness from the segments' (or it has
         # none): fit without it; the pairs then act as tension sources g_j u_j
-        sol, half = solve([K_cols, B_cols, G_cols])
-        sol, half = np.append(sol, 0.0), np.append(half, np.nan)
+        sol, resid, X = lsq(cols, y)
+        sol, half = np.append(sol, 0.0), np.append(intervals(X, resid), np.nan)
     k, beta, g = sol[:n], sol[n:2 * n], sol[2 * n:2 * n + m]
     c = max(float(sol[-1]), NO_TENDON_STIFFNESS * float(np.abs(g).max()) / max(
         float(radii.max()), 1e-300))
