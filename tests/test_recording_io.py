@@ -13,6 +13,7 @@ from pcc_pin.identification.recording_io import (
     RestCalibration,
     calibrate_rest,
     chord_configurations,
+    chord_lengths,
     load_recording,
 )
 
@@ -61,6 +62,7 @@ def test_rest_calibration_and_chords_recover_the_chain(seed: int) -> None:
     Q = chord_configurations(P, true_cal)
     expect = np.stack([theta * np.cos(phi), theta * np.sin(phi)], -1).reshape(20, 6)
     assert np.abs(Q - expect).max() < 1e-9
+    assert np.abs(chord_lengths(P, true_cal) - L).max() < 1e-9
     # one sweep leaves the offsets' rotation wrong: the fixed point is what makes it exact
     assert np.abs(chord_configurations(P, true_cal, sweeps=1) - expect).max() > 1e-5
     with pytest.raises(ShapeError, match="positions"):

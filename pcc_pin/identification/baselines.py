@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["fit_arx", "fit_linear_map", "simulate_arx"]
+__all__ = ["apply_linear_map", "fit_arx", "fit_linear_map", "simulate_arx"]
 
 
 def fit_linear_map(inputs: np.ndarray, positions: np.ndarray) -> np.ndarray:

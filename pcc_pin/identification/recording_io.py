@@ -65,7 +65,7 @@ except ModuleNotFoundError:  # pragma: no cover - Python 3.10 (the tomli depende
     import tomli as tomllib  # type: ignore[no-redef]
 
 __all__ = ["Recording", "RestCalibration", "calibrate_rest", "chord_configurations",
-           "load_recording"]
+           "chord_lengths", "load_recording"]
 
 #: World = M @ recorded for each axis convention (``y_up``: a right-handed turn, z up).
 AXES = {"z_up": np.eye(3), "y_up": np.array([[1.0, 0, 0], [0, 0, -1.0], [0, 1.0, 0]])}
@@ -234,11 +234,31 @@ def _bend(c: np.ndarray) -> np.ndarray:
                                 ).as_matrix()
 
 
+def chord_lengths(positions: np.ndarray, calibration: RestCalibration) -> np.ndarray:
+    """Segment lengths [m] (n,) from a recording of bent shapes: a PCC arc of length ``L``
+    bent by ``theta`` has the chord ``L sinc(theta/2)``, so each sample gives
+    ``L_i = |chord_i| / sinc(theta_i/2)``; the median over the samples (robust to the
+    samples where a real segment is not constant-curvature). The base stays the
+    calibration's (its height and the first length trade off in positions alone)."""
+    P = np.asarray(positions, dtype=float)
+    Q, ends = _chords(P, calibration, 8)
+    starts = np.concatenate([np.broadcast_to(calibration.base[:3, 3], (len(P), 1, 3)),
+                             ends[:, :-1]], axis=1)
+    theta = np.hypot(Q[:, 0::2], Q[:, 1::2])
+    return np.median(np.linalg.norm(ends - starts, axis=-1) / np.sinc(theta / (2 * np.pi)),
+                     axis=0)
+
+
 def chord_configurations(positions: np.ndarray, calibration: RestCalibration,
                          sweeps: int = 8) -> np.ndarray:
     """``q`` (N, 2n) in ``theta_xy`` of the bodies' positions (N, n, 3) [m] (module
     docstring: each segment's chord, the offsets by a fixed point of ``sweeps`` sweeps)."""
-    P = np.asarray(positions, dtype=float)
+    return _chords(np.asarray(positions, dtype=float), calibration, sweeps)[0]
+
+
+def _chords(P: np.ndarray, calibration: RestCalibration, sweeps: int
+            ) -> tuple[np.ndarray, np.ndarray]:
+    """``(q (N, 2n), segment ends (N, n, 3))`` of :func:`chord_configurations`."""
     n = calibration.offsets.shape[0]
     if P.ndim != 3 or P.shape[1:] != (n, 3):
         raise ShapeError(f"positions must have shape (N, {n}, 3), got {P.shape}")
@@ -246,6 +266,7 @@ def chord_configurations(positions: np.ndarray, calibration: RestCalibration,
     R0 = np.broadcast_to(calibration.base[:3, :3], (N, 3, 3))
     rot = [R0] * n
     Q = np.zeros((N, 2 * n))
+    ends = np.zeros((N, n, 3))
     for _ in range(sweeps):
         R, start = R0, np.broadcast_to(calibration.base[:3, 3], (N, 3))
         for i in range(n):
@@ -255,5 +276,5 @@ def chord_configurations(positions: np.ndarray, calibration: RestCalibration,
             theta = 2.0 * np.arctan2(np.hypot(d[:, 0], d[:, 1]), d[:, 2])
             Q[:, 2 * i], Q[:, 2 * i + 1] = theta * np.cos(phi), theta * np.sin(phi)
             R = R @ _bend(Q[:, 2 * i: 2 * i + 2])
-            rot[i], start = R, end
-    return Q
+            rot[i], start, ends[:, i] = R, end, end
+    return Q, ends
