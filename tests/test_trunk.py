@@ -1,0 +1,64 @@
+"""The ASL trunk's recordings (a committed excerpt, MIT licence, tests/data/trunk): the
+column map, the calibration and the quasi-static tendon arm against the data-driven
+baselines fitted on the same training part, predicting a held-out part open loop."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pcc_pin.errors import ParameterError
+from pcc_pin.identification.baselines import (
+    apply_linear_map,
+    fit_arx,
+    fit_linear_map,
+    simulate_arx,
+)
+from pcc_pin.identification.quasi_static import chain_positions, fit_curvature_map
+from pcc_pin.identification.recording_io import (
+    calibrate_rest,
+    chord_configurations,
+    chord_lengths,
+    load_recording,
+)
+from pcc_pin.identification.tendon_fit import rms_per_body
+
+DATA = Path(__file__).parent / "data" / "trunk"
+NOMINAL = np.array([0.105, 0.095, 0.11])  # segment ends ~0.105, 0.20, 0.31 m below the mount
+
+
+def _all(x: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(np.asarray(x) ** 2)))
+
+
+def test_trunk_excerpt_prediction() -> None:
+    rec = load_recording(DATA / "controlled_1.toml")
+    assert rec.positions.shape == (3000, 3, 3) and rec.inputs.shape == (3000, 6)
+    cal = calibrate_rest(rec.rest, NOMINAL)
+    # the arm hangs: S_0's z axis points down the world's (z up after the y-up turn)
+    assert cal.base[2, 2] < -0.99 and cal.spread < 1e-3
+    assert np.abs(cal.offsets).max() < 0.01  # bodies within a centimetre of the disks
+    tr, te = rec.part(0, 2000), rec.part(2000, 3000)
+    lengths = chord_lengths(tr.positions, cal)
+    assert np.all(np.abs(lengths - NOMINAL) < 0.005)  # within 5 mm of the nominal lengths
+    # the PCC chain reproduces the measured bodies to a few mm (an inextensible projection)
+    Q = chord_configurations(te.positions, cal)
+    recon = rms_per_body(chain_positions(Q, lengths, cal), te.positions)
+    assert np.all(recon < 4.0)
+    fit = fit_curvature_map(tr, cal, lengths, max_delay=10)
+    phys = rms_per_body(fit.predict(te), te.positions)
+    lin = rms_per_body(apply_linear_map(fit_linear_map(tr.inputs, tr.positions), te.inputs,
+                                        3), te.positions)
+    arx = rms_per_body(simulate_arx(fit_arx(tr.inputs, tr.positions), te.inputs,
+                                    te.positions), te.positions)
+    motion = rms_per_body(te.positions.mean(0)[None], te.positions)
+    # measured on this excerpt (20 s train, 10 s held out): 7.7 mm against 11.1 (linear)
+    # and 18.2 (ARX) of 37 mm of motion; on the full run (100 s / 50 s) 6.6 against 11.2
+    # and 20.8 (examples/trunk_identify.py)
+    assert _all(phys) < 0.75 * min(_all(lin), _all(arx))
+    assert _all(phys) < 0.25 * _all(motion)
+    assert phys[2] < 0.7 * min(lin[2], arx[2])  # the tip, where the geometry matters most
+    with pytest.raises(ParameterError, match="max_delay"):
+        fit_curvature_map(tr, cal, lengths, max_delay=-1)
