@@ -94,17 +94,18 @@ def test_fit_recovers_a_simulated_tendon_arm(seed: int) -> None:
     true_angles = layout.angles_deg[0::2, 0]
     assert np.abs(np.angle(np.exp(1j * np.deg2rad(fit.angles_deg - true_angles)))).max() \
         < np.deg2rad(0.5)
-    # open loop on the held-out inputs, against the data-driven baselines fitted on the
-    # same training part
-    phys = rms_per_body(predict(fit, held_out), held_out.positions)
+    # open loop from the inputs alone, simulated over the whole run (so that the held-out
+    # part starts in the state and with the delayed inputs the run gives it), compared on
+    # the held-out part; the data-driven baselines fitted on the same training part
+    whole = Recording(P, U, RATE)
+    ho = held_out.positions
+    phys = rms_per_body(predict(fit, whole)[600:], ho)
     lin = rms_per_body(apply_linear_map(fit_linear_map(train.inputs, train.positions),
-                                        held_out.inputs, 3), held_out.positions)
-    arx = rms_per_body(simulate_arx(fit_arx(train.inputs, train.positions), held_out.inputs,
-                                    held_out.positions), held_out.positions)
-    motion = rms_per_body(held_out.positions.mean(0)[None], held_out.positions)
+                                        held_out.inputs, 3), ho)
+    arx = rms_per_body(simulate_arx(fit_arx(train.inputs, train.positions), U, P)[600:], ho)
+    motion = rms_per_body(ho.mean(0)[None], ho)
     assert np.all(phys < 0.02 * motion)
     assert np.all(phys < lin / 3) and np.all(phys < arx / 3)
-
 
 def test_bad_arguments() -> None:
     arm, layout, pairs, tr, offsets, delay, rng = _trunk_like(1)

@@ -26,10 +26,11 @@ Method (equation error with the filtered state).
    alternation: each motor's ``r g_j d_j`` as a free 2-vector, with the tendon-stiffness
    term of the current angles and ``c`` taken out of the equation (none at first), gives the
    angles ``gamma_j``; at those angles, ``(k, beta, g, c)`` by linear least squares gives
-   ``c``; :data:`RANK_ALTERNATIONS` times. The delay is the one with the least residual.
-4. At that delay, everything at once (``k, beta, g, c`` and the angles) by Levenberg-Marquardt
-   (``scipy.optimize.least_squares``) on the same equation error, with its closed-form
-   Jacobian (the angles enter through ``d_j``), started from step 3; with
+   ``c``; :data:`RANK_ALTERNATIONS` times. This ranks the delays.
+4. At the best-ranked delay and its two neighbours, everything at once (``k, beta, g, c``
+   and the angles) by Levenberg-Marquardt (``scipy.optimize.least_squares``) on the same
+   equation error, with its closed-form Jacobian (the angles enter through ``d_j``), started
+   from step 3; the delay of the least cost is kept; with
    the covariance ``s^2 (X^T X)^-1`` widened by ``sqrt(w)`` for the filter's ``w``-sample
    correlation of neighbouring rows (a Bartlett-style effective sample size), and confidence
    intervals from the normal quantile.
@@ -231,24 +232,31 @@ def identify_from_recording(template: SoftArm, layout: TendonLayout,
 
     res = [float(np.linalg.norm(fit_at(d, RANK_ALTERNATIONS)[2]) * scale
                  / max(np.linalg.norm(y), 1e-300)) for d in range(int(max_delay) + 1)]
-    delay = int(np.argmin(res))
-    gamma, lin, _, mc = fit_at(delay, RANK_ALTERNATIONS)
     base_cols = np.hstack([K_cols, B_cols]) / scale
 
-    def residual(p: np.ndarray) -> np.ndarray:
-        G, c_col = columns(mc, p[-m:])[:2]
-        return base_cols @ p[:2 * n] + (G @ p[2 * n:2 * n + m] + p[2 * n + m] * c_col
-                                        - y) / scale
+    def joint(d: int) -> tuple:
+        """All parameters at once at delay ``d``, the angles included: Levenberg-Marquardt
+        on the equation error with its closed-form Jacobian, from the alternation's answer."""
+        gamma, lin, _, mc = fit_at(d, RANK_ALTERNATIONS)
 
-    def jacobian(p: np.ndarray) -> np.ndarray:
-        G, c_col, dG, dT = columns(mc, p[-m:])
-        dgamma = (dG * p[2 * n:2 * n + m] + p[2 * n + m] * dT) / scale
-        return np.hstack([base_cols, G / scale, c_col[:, None] / scale, dgamma])
+        def residual(p: np.ndarray) -> np.ndarray:
+            G, c_col = columns(mc, p[-m:])[:2]
+            return base_cols @ p[:2 * n] + (G @ p[2 * n:2 * n + m] + p[2 * n + m] * c_col
+                                            - y) / scale
 
-    # all parameters at once, the angles included: Gauss-Newton (Levenberg-Marquardt) on the
-    # equation error, analytic Jacobian, from the alternation's answer
-    out = least_squares(residual, np.concatenate([lin, gamma]), jac=jacobian, method="lm",
-                        xtol=1e-14, ftol=1e-14, gtol=1e-14)
+        def jacobian(p: np.ndarray) -> np.ndarray:
+            G, c_col, dG, dT = columns(mc, p[-m:])
+            dgamma = (dG * p[2 * n:2 * n + m] + p[2 * n + m] * dT) / scale
+            return np.hstack([base_cols, G / scale, c_col[:, None] / scale, dgamma])
+
+        out = least_squares(residual, np.concatenate([lin, gamma]), jac=jacobian,
+                            method="lm", xtol=1e-14, ftol=1e-14, gtol=1e-14)
+        return out.cost, d, out, mc
+
+    # the ranking's best delay and its neighbours, each fitted jointly: the least cost wins
+    best = int(np.argmin(res))
+    _, delay, out, mc = min(joint(d) for d in range(max(0, best - 1),
+                                                    min(int(max_delay), best + 1) + 1))
     sol, gamma = out.x[:-m], np.angle(np.exp(1j * out.x[-m:]))
     resid, X = out.fun, out.jac
     cols = [K_cols, B_cols, columns(mc, gamma)[0]]
