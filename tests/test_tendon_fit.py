@@ -99,7 +99,7 @@ def test_fit_recovers_a_simulated_tendon_arm(seed: int) -> None:
     # the held-out part; the data-driven baselines fitted on the same training part
     whole = Recording(P, U, RATE)
     ho = held_out.positions
-    phys = rms_per_body(predict(fit, whole)[600:], ho)
+    phys = rms_per_body(predict(fit, whole, max_step=2e-3)[600:], ho)
     lin = rms_per_body(apply_linear_map(fit_linear_map(train.inputs, train.positions),
                                         held_out.inputs, 3), ho)
     arx = rms_per_body(simulate_arx(fit_arx(train.inputs, train.positions), U, P)[600:], ho)

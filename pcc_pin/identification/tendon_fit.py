@@ -52,7 +52,7 @@ from scipy.stats import norm
 from ..errors import InputError, ParameterError
 from ..model.arm import SoftArm
 from ..model.tendons import TendonLayout, Transmission
-from ..sim.tendon_plant import TendonPlant
+from ..sim.tendon_plant import TENSION_STEP, TendonPlant
 from .recording_io import Recording, RestCalibration, chord_configurations
 
 __all__ = ["TendonFit", "identify_from_recording", "predict", "rms_per_body"]
@@ -129,6 +129,16 @@ def _pairs_of(layout: TendonLayout, pairs: list[tuple[int, int | None]]) -> tupl
             np.deg2rad(layout.angles_deg[plus, 0]))
 
 
+def _least_squares(X: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """``argmin |X p - y|`` by the normal equations of the column-equilibrated ``X`` (a
+    Cholesky solve of a small matrix: an SVD of the tall ``X`` costs ~100 times more, and
+    the equilibrated columns keep the squared condition number to a few 1e6 here)."""
+    norms = np.linalg.norm(X, axis=0)
+    norms[norms == 0] = 1.0
+    Xs = X / norms
+    return np.linalg.solve(Xs.T @ Xs, Xs.T @ y) / norms
+
+
 def _filtered(Q: np.ndarray, dt: float, window: int) -> tuple[np.ndarray, ...]:
     return tuple(savgol_filter(Q, window, FILTER_DEGREE, deriv=k, delta=dt, axis=0)
                  for k in range(3))
@@ -198,8 +208,7 @@ def identify_from_recording(template: SoftArm, layout: TendonLayout,
 
     def lsq(cols: list[np.ndarray], target: np.ndarray) -> tuple[np.ndarray, ...]:
         X = np.hstack(cols) / scale
-        sol = np.linalg.lstsq(X, target / scale, rcond=None)[0]
-        return sol, X @ sol - target / scale, X
+        return (sol := _least_squares(X, target / scale)), X @ sol - target / scale, X
 
     def columns(mc: np.ndarray, gamma: np.ndarray) -> tuple[np.ndarray, ...]:
         """At the angles ``gamma``: the gains' columns (rows, m), c's column (rows,) and
@@ -293,16 +302,17 @@ def identify_from_recording(template: SoftArm, layout: TendonLayout,
                      calibration.offsets.copy(), np.array(res))
 
 
-def predict(fit: TendonFit, recording: Recording, q0: np.ndarray | None = None
-            ) -> np.ndarray:
+def predict(fit: TendonFit, recording: Recording, q0: np.ndarray | None = None,
+            max_step: float = TENSION_STEP) -> np.ndarray:
     """The bodies' positions (N, n, 3) [m] of the identified arm simulated from the recorded
     inputs alone (delayed by ``fit.delay`` samples), started at rest at ``q0`` (default:
-    the recording's first estimated configuration)."""
+    the recording's first estimated configuration); ``max_step``: the plant's step [s]
+    (:class:`~pcc_pin.sim.tendon_plant.TendonPlant`)."""
     arm = fit.arm
     cal = RestCalibration(arm.base, fit.offsets, 0.0)
     if q0 is None:
         q0 = chord_configurations(recording.positions[:1], cal)[0]
-    plant = TendonPlant(arm, fit.transmission)
+    plant = TendonPlant(arm, fit.transmission, max_step=max_step)
     plant.set_state(q0, np.zeros(arm.nq))
     U = recording.inputs
     N = U.shape[0]
