@@ -5,13 +5,16 @@ lengths from the training part's chords, fits the quasi-static tendon arm (PCC k
 ``q = M u(t - T) + b``: :mod:`pcc_pin.identification.quasi_static`) on the first part of
 ``controlled_1`` (positions only, measured motor angles as inputs), predicts the held-out
 part from its inputs alone, and prints the RMS per body next to a static linear map and an
-ARX model fitted on the same training part. Run: ``python examples/trunk_identify.py [DATA_DIR]``; the data (MIT
-licence) default to ``tests/data/trunk`` (an excerpt) or ``../shared/data/trunk``.
+ARX model fitted on the same training part, and writes ``trunk_paths.png`` (measured and
+predicted paths). Run: ``python examples/trunk_identify.py [DATA_DIR]``: a folder with the
+trunk's CSVs (MIT licence), default the committed excerpt ``tests/data/trunk`` (20 s train,
+10 s held out); the full run (``../shared/data/trunk``) trains on 100 s and holds out 50 s.
 """
 
 from __future__ import annotations
 
 import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +23,9 @@ from pcc_pin.identification.baselines import apply_linear_map, fit_arx, fit_line
 from pcc_pin.identification.quasi_static import fit_curvature_map
 from pcc_pin.identification.recording_io import calibrate_rest, chord_lengths, load_recording
 from pcc_pin.identification.tendon_fit import rms_per_body
+from pcc_pin.recordings import plot_paths
+
+EXCERPT = Path(__file__).resolve().parents[1] / "tests" / "data" / "trunk"
 
 #: Nominal segment lengths [m] (ends ~0.105, 0.20, 0.31 m below the mount): they place the
 #: base; the lengths themselves are then calibrated from the training part's chords.
@@ -27,8 +33,15 @@ LENGTHS = [0.105, 0.095, 0.11]
 
 
 def main(data: Path, train: int = 10000, test: int = 5000) -> None:
-    config = data / "controlled_1.toml"
-    rec = load_recording(config)
+    with tempfile.TemporaryDirectory() as tmp:  # the excerpt's column map, on data's files
+        text = (EXCERPT / "controlled_1.toml").read_text()
+        for name in ("observations_controlled_1.csv", "observations_zeros_0g.csv"):
+            text = text.replace(f'"{name}"', repr(str((data / name).resolve())))
+        config = Path(tmp) / "controlled_1.toml"
+        config.write_text(text)
+        rec = load_recording(config)
+    train, test = min(train, rec.positions.shape[0] * 2 // 3), min(
+        test, rec.positions.shape[0] - min(train, rec.positions.shape[0] * 2 // 3))
     cal = calibrate_rest(rec.rest, np.array(LENGTHS))
     tr, te = rec.part(0, train), rec.part(train, train + test)
     lengths = chord_lengths(tr.positions, cal)
@@ -53,11 +66,9 @@ def main(data: Path, train: int = 10000, test: int = 5000) -> None:
         print(f"{i + 1:>6} {motion[i]:8.1f} {phys[i]:9.1f} {lin[i]:8.1f} {arx[i]:8.1f}")
     allrms = [float(np.sqrt(np.mean(x ** 2))) for x in (motion, phys, lin, arx)]
     print(f"{'all':>6} {allrms[0]:8.1f} {allrms[1]:9.1f} {allrms[2]:8.1f} {allrms[3]:8.1f}")
+    plot_paths(te.positions, fit.predict(te), Path("trunk_paths.png"))
+    print("wrote trunk_paths.png")
 
 
 if __name__ == "__main__":
-    here = Path(__file__).resolve().parents[1]
-    default = here / "tests" / "data" / "trunk"
-    if not (default / "controlled_1.toml").is_file():
-        default = here.parent / "shared" / "data" / "trunk"
-    main(Path(sys.argv[1]) if len(sys.argv) > 1 else default)
+    main(Path(sys.argv[1]) if len(sys.argv) > 1 else EXCERPT)

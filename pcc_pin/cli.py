@@ -10,7 +10,7 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from .errors import PccPinError, SignalStop
+from .errors import ConfigError, PccPinError, SignalStop
 from .model.charts import COORDINATES
 
 
@@ -161,6 +161,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_identify(args: argparse.Namespace) -> int:
+    if args.recording:
+        from .recordings import main_identify_recording
+
+        return main_identify_recording(args.recording, args.output, train=args.train)
+    if not args.config:
+        raise ConfigError("identify needs a rig configuration (.toml) or --recording MAP.toml")
     from .hardware.commands import main_identify
     from .hardware.signals import deferred_signals
 
@@ -168,6 +174,12 @@ def _cmd_identify(args: argparse.Namespace) -> int:
         return main_identify(args.config, args.output, dry_run=args.dry_run, csv_path=args.csv,
                              log_path=args.log, levels=args.levels, level_time=args.level_time,
                              segments=args.segments, verbose=args.verbose)
+
+
+def _cmd_predict(args: argparse.Namespace) -> int:
+    from .recordings import main_predict
+
+    return main_predict(args.arm, args.recording, args.output)
 
 
 def _cmd_mocap_calibrate(args: argparse.Namespace) -> int:
@@ -314,11 +326,15 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("identify", help="identify k, beta and alpha on the rig from pressure "
                        "steps (Sec. VII.B.1)")
-    p.add_argument("config", help="configuration file (.toml), e.g. examples/dry_run.toml")
+    p.add_argument("config", nargs="?", help="configuration file (.toml), e.g. "
+                   "examples/dry_run.toml")
+    p.add_argument("--recording", help="instead: fit a tendon arm to the recording this "
+                   "column map names (tests/data/trunk/controlled_1.toml)")
+    p.add_argument("--train", type=int, help="with --recording: fit rows [0, TRAIN)")
     p.add_argument("--dry-run", action="store_true",
                    help="CSV valves and a simulated arm: nothing touches hardware")
     p.add_argument("--output", "-o", help="write the identified [arm] stiffness, damping and "
-                   "[chambers] alpha to this TOML")
+                   "[chambers] alpha to this TOML (with --recording: the fitted arm)")
     p.add_argument("--segments", default="all", choices=("all", "each"),
                    help="step every segment's side at once (the paper's, default) or one "
                    "segment at a time")
@@ -331,6 +347,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--verbose", "-v", action="store_true",
                    help="let third-party libraries (pymodbus) log to stderr")
     p.set_defaults(func=_cmd_identify)
+
+    p = sub.add_parser("predict", help="a recording's inputs through an identified arm: RMS "
+                       "per body, paths.png")
+    p.add_argument("--arm", required=True, help="identify --recording's output (.toml)")
+    p.add_argument("--recording", required=True, help="the recording's column map (.toml)")
+    p.add_argument("--output", "-o", help="folder for paths.png (created)")
+    p.set_defaults(func=_cmd_predict)
 
     p = sub.add_parser("plot", help="PNG figures of a log (closed-loop .npz or hardware)")
     p.add_argument("log", help="a log: run.npz (simulate, demo) or run.log (run --log)")

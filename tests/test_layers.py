@@ -22,7 +22,7 @@ LAYERS = (
     ("identification",),
     ("hardware",),
     ("studies", "plots", "viewer"),
-    ("demo", "simulate", "cli", "__init__", "__main__"),
+    ("demo", "simulate", "recordings", "cli", "__init__", "__main__"),
 )
 RANK = {name: rank for rank, names in enumerate(LAYERS) for name in names}
 

@@ -62,3 +62,22 @@ def test_trunk_excerpt_prediction() -> None:
     assert phys[2] < 0.7 * min(lin[2], arx[2])  # the tip, where the geometry matters most
     with pytest.raises(ParameterError, match="max_delay"):
         fit_curvature_map(tr, cal, lengths, max_delay=-1)
+
+
+def test_cli_identify_and_predict(tmp_path, capsys) -> None:
+    from pcc_pin.cli import main
+
+    arm = tmp_path / "arm.toml"
+    cfg = str(DATA / "controlled_1.toml")
+    assert main(["identify", "--recording", cfg, "--train", "2000", "--output", str(arm)]) == 0
+    assert "delay" in capsys.readouterr().out and arm.is_file()
+    assert main(["predict", "--arm", str(arm), "--recording", cfg, "--output",
+                 str(tmp_path / "plots")]) == 0
+    lines = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("body")]
+    rms = [float(ln.split()[2]) for ln in lines]
+    assert len(rms) == 3 and max(rms) < 15.0  # the whole excerpt, 2/3 of it trained on
+    assert (tmp_path / "plots" / "paths.png").stat().st_size > 10_000
+    assert main(["identify"]) == 2  # neither a rig configuration nor a recording
+    assert main(["predict", "--arm", str(tmp_path / "none.toml"), "--recording", cfg]) == 2
+    err = capsys.readouterr().err
+    assert "--recording" in err and "none.toml" in err
