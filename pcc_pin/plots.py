@@ -3,12 +3,14 @@
 :func:`plot_log` writes, for any :class:`~pcc_pin.control.closed_loop.Log`:
 
 - ``phi.png``, ``theta.png``: the configuration in the paper's ``(phi, theta)`` (whatever the
-  log's coordinates), estimated (solid) against desired (dashed, on top), per segment; phi is
-  drawn continuous in time (the nearest names), with gaps where a segment is straight (phi is
+  log's coordinates), estimated (solid) against desired (dashed, on top), per segment; the
+  desired is drawn continuous in time and the estimate under the name nearest it
+  (:func:`phi_theta_history`: one shape, one name), with gaps where a segment is straight (phi is
   undefined) or sweeps past straight (phi turns by up to pi within a sample) instead of
   vertical lines; ``elongation.png`` (``delta_L`` [mm]) when the log's arm is extensible;
 - ``tip.png``: tip against target in three views (x-y, x-z, y-z) [m];
-- ``error.png``: tip error [mm] on a log scale, with the RMS window shaded and its RMS;
+- ``error.png``: tip error [mm] on a log scale, with the RMS window shaded and its RMS, and
+  each segment's shape error ``|c_i - c_d,i|`` [rad] (:func:`shape_error`);
 - ``moments.png``: the segment moments ``tau_a`` [N m];
 
 and, for a hardware log (one with ``pressures`` and ``period``), ``pressures.png`` (every
@@ -31,7 +33,7 @@ from .control.metrics import default_settle
 from .model.charts import PhiThetaChart, get_chart
 from .model.layout import Layout
 
-__all__ = ["phi_theta_history", "plot_log"]
+__all__ = ["phi_theta_history", "plot_log", "shape_error"]
 
 DPI = 110
 
@@ -42,14 +44,36 @@ PHI_BREAK = 0.25 * math.pi
 STRAIGHT = 1e-3
 
 
-def phi_theta_history(q: np.ndarray, coordinates: str) -> np.ndarray:
-    """A (T, 2n) history in ``(phi, theta)``, continuous in time (nearest names)."""
-    c = get_chart(coordinates).to_curvature(np.asarray(q, dtype=float))
+def phi_theta_history(q: np.ndarray, coordinates: str,
+                      reference: np.ndarray | None = None) -> np.ndarray:
+    """A (T, 2n) history ``q`` in ``(phi, theta)`` under the package's naming rule
+    (:func:`~pcc_pin.model.conversions.nearest_names`).
+
+    Without ``reference``: continuous in time, each row named nearest the previous one (the
+    first row keeps its own name when ``coordinates`` is ``phi_theta``, else ``theta >= 0``).
+    With ``reference`` (a (T, 2n) history already in ``(phi, theta)``, e.g. the desired one):
+    each row named nearest the reference's row, so a shape and its reference are drawn with
+    the same name, never as ``(phi, theta)`` against ``(phi + pi, -theta)``.
+    """
+    q = np.asarray(q, dtype=float)
+    c = get_chart(coordinates).to_curvature(q)
+    chart = PhiThetaChart()
+    if reference is not None:
+        return chart.from_curvature(c, previous=np.asarray(reference, dtype=float))
     out = np.empty_like(c)
-    chart, prev = PhiThetaChart(), None
+    prev = q[0] if coordinates == "phi_theta" and len(q) else None
     for k, row in enumerate(c):
         prev = out[k] = chart.from_curvature(row, previous=prev)
     return out
+
+
+def shape_error(q: np.ndarray, q_des: np.ndarray, coordinates: str) -> np.ndarray:
+    """Per segment the distance ``|c_i - c_d,i|`` [rad] of the curvature vectors
+    ``c = theta (cos phi, sin phi)`` of ``q`` and ``q_des`` ((T, 2n) bending coordinates):
+    the shape error, the same under any name of either shape. Shape (T, n)."""
+    chart = get_chart(coordinates)
+    e = chart.to_curvature(np.asarray(q, float)) - chart.to_curvature(np.asarray(q_des, float))
+    return np.hypot(e[:, 0::2], e[:, 1::2])
 
 
 def _figure(width: float, height: float, rows: int = 1, cols: int = 1) -> tuple[Any, Any]:
@@ -89,8 +113,8 @@ def _per_segment(log: Log, curves: list[tuple[np.ndarray, np.ndarray]], ylabel: 
 
 def _configuration(log: Log, out: Path, prefix: str) -> list[Path]:
     lay = Layout(log.n_segments, log.q.shape[1] == 3 * log.n_segments)
-    q = phi_theta_history(lay.bending(log.q), log.coordinates)
     q_des = phi_theta_history(lay.bending(log.q_des), log.coordinates)
+    q = phi_theta_history(lay.bending(log.q), log.coordinates, reference=q_des)
     paths = []
     for k, name in enumerate(("phi", "theta")):
         curves = []
@@ -125,7 +149,10 @@ def _tip(log: Log, out: Path, prefix: str) -> Path:
 
 
 def _error(log: Log, out: Path, prefix: str, settle: float) -> Path:
-    fig, ax = _figure(7.5, 3.2)
+    """Tip error [mm] (top) and each segment's shape error (:func:`shape_error`, bottom), on
+    log scales."""
+    fig, axes = _figure(7.5, 5.6, 2, 1)
+    ax = axes[0][0]
     err = log.tip_error * 1e3
     t = log.t
     shown = t > t[0]  # the first sample is the start: no error to speak of yet
@@ -140,9 +167,20 @@ def _error(log: Log, out: Path, prefix: str, settle: float) -> Path:
         if positive.size:  # the axis spans what the window shows, not round-off near 0
             ax.set_ylim(bottom=0.5 * float(np.percentile(positive, 1)))
         ax.legend(fontsize=8, loc="upper right")
-    ax.set_xlabel("t [s]")
     ax.set_ylabel("tip error [mm]")
     ax.set_title("tip error |tip - target|")
+    ax.grid(True, which="both", alpha=0.3)
+    lay = Layout(log.n_segments, log.q.shape[1] == 3 * log.n_segments)
+    shape = shape_error(lay.bending(log.q), lay.bending(log.q_des), log.coordinates)
+    ax = axes[1][0]
+    for i in range(log.n_segments):
+        ax.semilogy(t[shown], np.maximum(shape[shown, i], 1e-12), lw=1,
+                    label=f"segment {i + 1}")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("shape error [rad]")
+    ax.set_title("shape error |c_i - c_d,i|, c = theta (cos phi, sin phi): the same under "
+                 "any name", fontsize=9)
+    ax.legend(fontsize=7, ncol=log.n_segments)
     ax.grid(True, which="both", alpha=0.3)
     return _save(fig, out / f"{prefix}error.png")
 

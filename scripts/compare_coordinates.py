@@ -33,8 +33,8 @@ def posture_rms(coordinates: str, plant_kind: str, duration: float) -> np.ndarra
 
     log = run_closed_loop(plant, arm, reference, duration=duration, progress=False)
     m = log.window(2.0)
-    q = phi_theta_history(log.q[m], log.coordinates)
     qd = phi_theta_history(log.q_des[m], log.coordinates)
+    q = phi_theta_history(log.q[m], log.coordinates, reference=qd)  # the desired's names
     e = q - qd
     e[:, 0::2] = (e[:, 0::2] + np.pi) % (2 * np.pi) - np.pi
     return np.sqrt(np.mean(e ** 2, axis=0))
