@@ -65,8 +65,7 @@ def _arm_from_args(args: argparse.Namespace, *, impedance: bool = False, **extra
         if args.segments is not None:
             raise PccPinError(f"--segments: not allowed with --preset {args.preset} (the "
                               "preset fixes it)")
-        arm = load_arm(args.preset, **extra)
-        return arm.replace(**given) if given else arm
+        return load_arm(args.preset, **given, **extra)
     segments = args.segments
     if segments is None:  # a list of per-segment values says how many segments there are
         counts = {len(v) for k, v in given.items() if isinstance(v, list)}

@@ -9,6 +9,7 @@ import pytest
 import yourdfpy
 
 from pcc_pin import PRESETS, SoftArm, load_arm
+from pcc_pin.errors import InputError
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -51,3 +52,34 @@ def test_committed_urdfs_match_the_generator(name):
     """urdf/ holds the presets' URDFs: regenerate with `pcc-pin urdf --preset NAME`."""
     path = ROOT / "urdf" / f"{name}.urdf"
     assert path.read_text() == load_arm(name).urdf(), f"{path} drifted from the generator"
+
+
+@pytest.mark.parametrize("name", sorted(PRESETS))
+def test_preset_values_are_overridden_by_keywords(name):
+    """``load_arm(name, length=..., mass=..., ...)`` and the CLI's ``--preset NAME --length
+    ...`` build the preset with those values: the model's total mass and straight tip height
+    (read from Pinocchio) are the overrides' (drawn at random), the rest is the preset's."""
+    from pcc_pin.cli import _arm_from_args, build_parser
+
+    rng = np.random.default_rng(26)
+    base = load_arm(name)
+    n = base.n_segments
+    length, mass = rng.uniform(0.05, 0.4, n), float(rng.uniform(0.05, 1.0))
+    k, beta = float(rng.uniform(0.2, 5.0)), float(rng.uniform(0.01, 0.5))
+    arms = [load_arm(name, length=length, mass=mass, stiffness=k, damping=beta),
+            _arm_from_args(build_parser().parse_args(
+                ["summary", "--preset", name, "--length", ",".join(map(repr, length.tolist())),
+                 "--mass", repr(mass), "--stiffness", repr(k), "--damping", repr(beta)]))]
+    for arm in arms:
+        model = pin.buildModelFromXML(arm.urdf())
+        assert sum(i.mass for i in model.inertias) == pytest.approx(n * mass, rel=1e-12)
+        data = model.createData()
+        pin.framesForwardKinematics(model, data, arm.augmented_configuration(np.zeros(arm.nq)))
+        tip = data.oMf[model.getFrameId(f"S{n}")].translation
+        up = base.base[:3, 2]  # the preset's base (hanging or upright) is kept
+        assert tip @ up == pytest.approx(length.sum(), rel=1e-12)
+        assert np.array_equal(arm.stiffnesses, np.full(n, k))
+        assert np.array_equal(arm.dampings, np.full(n, beta))
+        assert np.array_equal(arm.base, base.base)
+    with pytest.raises(InputError, match="n_segments"):
+        load_arm(name, n_segments=n + 1)

@@ -17,9 +17,17 @@ def hanging_base() -> np.ndarray:
     return np.array([[1.0, 0, 0, 0], [0, c, -s, 0], [0, s, c, 0], [0, 0, 0, 1.0]])
 
 
+def _preset(n_segments: int, kw: dict[str, object], **defaults: object) -> SoftArm:
+    """A ``n_segments`` arm of ``defaults`` (length, mass, ...) overridden by ``kw``."""
+    if "n_segments" in kw:
+        raise InputError(f"n_segments: not allowed with a preset (it has {n_segments} "
+                         "segments); build a SoftArm for another count")
+    return SoftArm(n_segments, **{**defaults, **kw})  # type: ignore[arg-type]
+
+
 def _katzschmann2019(**kw: object) -> SoftArm:
     """Sec. VII's pneumatic arm: 3 x 0.11 m, 0.15 kg, k = 0.626 N m, beta = 0.029 N m s."""
-    return SoftArm(3, 0.11, 0.15, 0.626, 0.029, **kw)  # type: ignore[arg-type]
+    return _preset(3, kw, length=0.11, mass=0.15, stiffness=0.626, damping=0.029)
 
 
 def _katzschmann2019_sim(**kw: object) -> SoftArm:
@@ -28,8 +36,8 @@ def _katzschmann2019_sim(**kw: object) -> SoftArm:
     Its PCC stiffness and damping are identified from the discretized arm; the defaults are
     what six 12 N m/rad joints (and six 3 N m s/rad dampers) in series give: 2 and 0.5.
     """
-    kw.setdefault("base", hanging_base())
-    return SoftArm(4, 0.25, 0.25, 2.0, 0.5, **kw)  # type: ignore[arg-type]
+    return _preset(4, kw, length=0.25, mass=0.25, stiffness=2.0, damping=0.5,
+                   base=hanging_base())
 
 
 PRESETS: dict[str, Callable[..., SoftArm]] = {
@@ -39,10 +47,13 @@ PRESETS: dict[str, Callable[..., SoftArm]] = {
 
 
 def load_arm(name: str, **kwargs: object) -> SoftArm:
-    """The preset arm ``name`` (keyword arguments go to :class:`SoftArm`, e.g. coordinates).
+    """The preset arm ``name``; keyword arguments go to :class:`SoftArm` and override the
+    preset's values (``length``, ``mass``, ``stiffness``, ``damping``, ``base``, ...), e.g.
+    ``load_arm("katzschmann2019-sim", length=0.2, coordinates="theta_xy")``.
 
     Raises:
-        InputError: unknown name; the message lists the known ones.
+        InputError: unknown name (the message lists the known ones), or ``n_segments`` given
+            (the preset fixes it).
     """
     try:
         factory = PRESETS[name]
