@@ -14,7 +14,7 @@ from pcc_pin.control.ik import TipIK
 from pcc_pin.control.metrics import segment_rms
 from pcc_pin.control.pipeline import ControlPipeline
 from pcc_pin.control.trajectories import lemniscate, posture_reference
-from pcc_pin.errors import DivergenceError, InputError, NonFiniteError, ShapeError
+from pcc_pin.errors import DivergenceError, InputError, NonFiniteError, ParameterError, ShapeError
 from pcc_pin.model.presets import hanging_base
 from pcc_pin.sim import PCCPlant
 
@@ -52,6 +52,26 @@ def test_estimator_is_continuous_through_straight():
     assert np.allclose(qs[:, 1], 0.8 * np.sin(t) * np.sign(qs[10, 1] / 0.8 / np.sin(t[10])),
                        atol=1e-7)
     assert np.ptp(qs[:, 0]) < 1e-6 and np.ptp(qs[:, 2]) < 1e-6
+
+
+@pytest.mark.parametrize("coordinates", ["theta_xy", "phi_theta"])
+def test_estimator_cutoff_zero_is_raw_differences(coordinates):
+    """``cutoff_hz=0`` (the TOML's "raw differences") gives the curvature vectors' backward
+    differences, written here from the closed-form arcs; a negative cutoff is refused."""
+    rng = np.random.default_rng(2026)
+    n = 4
+    est = ConfigurationEstimator(n, coordinates, cutoff_hz=0.0)
+    lengths = rng.uniform(0.05, 0.3, n)
+    t = np.cumsum(rng.uniform(1e-3, 1e-2, 6))
+    qs = [np.ravel([(rng.uniform(-3, 3), rng.uniform(0.1, 1.5)) for _ in range(n)])
+          for _ in t]
+    for tk, q in zip(t, qs):
+        est.update(tk, chain(q, lengths, np.eye(4)))
+    c = [np.ravel([(q[2 * i + 1] * math.cos(q[2 * i]), q[2 * i + 1] * math.sin(q[2 * i]))
+                   for i in range(n)]) for q in qs[-2:]]
+    assert np.allclose(est.dc, (c[1] - c[0]) / (t[-1] - t[-2]), rtol=1e-9, atol=1e-9)
+    with pytest.raises(ParameterError, match="cutoff_hz"):
+        ConfigurationEstimator(n, coordinates, cutoff_hz=-1.0)
 
 
 def constant(q):

@@ -24,7 +24,7 @@ from types import ModuleType
 import numpy as np
 import pinocchio as pin
 
-from ..errors import NonFiniteError, ShapeError
+from ..errors import NonFiniteError, ParameterError, ShapeError
 from ..model.charts import Coordinates, chart_for
 from ..model.conversions import PHI_RATE_EPS, STRAIGHT_BELOW
 from ..model.kinematics import sinc
@@ -104,7 +104,7 @@ class ConfigurationEstimator:
 
     Velocity: finite differences of the curvature vectors of successive frames (smooth through
     straight, unlike phi; the tip's too, as :attr:`tip_velocity`), optionally through a
-    first-order low-pass filter (``cutoff_hz``; None: raw differences, right for noise-free
+    first-order low-pass filter (``cutoff_hz``; None or 0: raw differences, right for noise-free
     simulation; set one for real motion capture). A plain filter rather than a Kalman filter:
     the differences of motion capture at 100 Hz-1 kHz are already good, and it has one obvious
     knob. The curvature vectors and their rates are handed to the chart
@@ -133,7 +133,11 @@ class ConfigurationEstimator:
         self.layout = Layout(n_segments, self.lengths is not None)
         self.chart = chart_for(coordinates, n_segments, self.layout.extensible)
         self.coordinates = self.chart.name
-        self.cutoff_hz = cutoff_hz
+        if cutoff_hz is not None and not (isinstance(cutoff_hz, (int, float))
+                                          and cutoff_hz >= 0.0):
+            raise ParameterError(f"cutoff_hz must be a number >= 0 [Hz] (0 or None: raw "
+                                 f"differences), got {cutoff_hz!r}")
+        self.cutoff_hz = cutoff_hz or None  # 0: raw differences, as the TOML's 0
         self.reset()
 
     @classmethod
