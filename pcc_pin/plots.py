@@ -30,7 +30,7 @@ import numpy as np
 
 from .control.closed_loop import Log
 from .control.metrics import default_settle
-from .model.charts import PhiThetaChart, get_chart
+from .model.charts import PhiThetaChart, convert, get_chart
 from .model.layout import Layout
 
 __all__ = ["phi_theta_history", "plot_log", "shape_error"]
@@ -61,7 +61,8 @@ def phi_theta_history(q: np.ndarray, coordinates: str,
     if reference is not None:
         return chart.from_curvature(c, previous=np.asarray(reference, dtype=float))
     out = np.empty_like(c)
-    prev = q[0] if coordinates == "phi_theta" and len(q) else None
+    # the first row in its own name when the log is in (phi, theta), else theta >= 0
+    prev = convert(q[0], q[0], q[0], coordinates, "phi_theta")[0] if len(q) else None
     for k, row in enumerate(c):
         prev = out[k] = chart.from_curvature(row, previous=prev)
     return out
