@@ -48,19 +48,27 @@ def _scalar_or_list(values: list[float] | None) -> float | list[float] | None:
 DEFAULT_LENGTH, DEFAULT_MASS = 0.11, 0.15
 
 
+def _base(text: str) -> str | list[float]:
+    """``--base``: a named base or 16 numbers (checked by ``presets.base_frame``)."""
+    return text if text.isidentifier() else _floats(text)
+
+
 def _arm_from_args(args: argparse.Namespace, *, impedance: bool = False, **extra: object):
     """A preset (``--preset``, its values overridden by any of ``--length --mass --stiffness
-    --damping``) or an arm from ``--segments N --length --mass --stiffness --damping``.
+    --damping --base``) or an arm from ``--segments N --length --mass --stiffness --damping
+    [--base]``.
 
     ``impedance``: the arm is to be controlled, so a custom arm needs ``--stiffness`` and
     ``--damping`` (no silent 0: the gains and the loop's stability come from them).
     """
     from .model.arm import SoftArm
-    from .model.presets import load_arm
+    from .model.presets import base_frame, load_arm
 
     given = {k: _scalar_or_list(getattr(args, k, None))
              for k in ("length", "mass", "stiffness", "damping")
              if getattr(args, k, None) is not None}
+    if getattr(args, "base", None) is not None:
+        extra = {**extra, "base": base_frame(args.base, "--base")}
     if getattr(args, "preset", None):
         if args.segments is not None:
             raise PccPinError(f"--segments: not allowed with --preset {args.preset} (the "
@@ -91,7 +99,7 @@ def _arm_from_args(args: argparse.Namespace, *, impedance: bool = False, **extra
 def _arm_given(args: argparse.Namespace) -> bool:
     """Whether the command line describes an arm (a preset, or a custom arm's options)."""
     return any(getattr(args, k, None) is not None
-               for k in ("preset", "segments", "length", "mass", "stiffness", "damping"))
+               for k in ("preset", "segments", "length", "mass", "stiffness", "damping", "base"))
 
 
 def _add_arm_options(p: argparse.ArgumentParser) -> None:
@@ -107,6 +115,9 @@ def _add_arm_options(p: argparse.ArgumentParser) -> None:
                    "(needed by simulate and study for a custom arm; elsewhere default 0)")
     p.add_argument("--damping", type=_floats, help="damping beta [N m s/rad] per segment "
                    "(needed by simulate and study for a custom arm; elsewhere default 0)")
+    p.add_argument("--base", type=_base, help="S_0 in the world: upright (along +z, a custom "
+                   "arm's default), hanging (along -z), or a 4x4 transform as 16 numbers row "
+                   "by row; the same spelling as the TOML's arm.base")
 
 
 def _cmd_urdf(args: argparse.Namespace) -> int:
@@ -277,8 +288,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="pcc: the PCC model itself; discretized: 6 rigid links per segment "
                    "(default pcc)")
     p.add_argument("--reference", default="posture", choices=("posture", "lemniscate"),
-                   help="posture (24), or the lemniscate (22) scaled to the arm (default "
-                   "posture)")
+                   help="posture (24), or the lemniscate (22) scaled to the arm (3+ segments: "
+                   "one reaches only a surface, two not the figure's centre) (default posture)")
     p.add_argument("--duration", type=float, default=10.0, help="[s] (default 10)")
     p.add_argument("--rate", type=float, default=1000.0, help="control rate [Hz] (default 1000)")
     p.add_argument("--coordinates", default="phi_theta", choices=COORDINATES,

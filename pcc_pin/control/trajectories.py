@@ -11,6 +11,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from ..errors import InputError
 from ..model.arm import SoftArm
 from ..model.charts import Coordinates, convert
 
@@ -30,6 +31,8 @@ def lemniscate(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 #: (``S_0`` turned by pi about x, :func:`~pcc_pin.model.presets.hanging_base`).
 LEMNISCATE_ARM_LENGTH = 1.0
 _LEMNISCATE_BASE = np.diag([1.0, -1.0, -1.0])
+#: The centre of eq. (22)'s figure eight [m] (the mean of ``p_22`` over a period).
+LEMNISCATE_CENTRE = np.array([-0.25, 0.0, -0.5])
 
 
 def lemniscate_for(arm: SoftArm) -> Reference:
@@ -38,15 +41,44 @@ def lemniscate_for(arm: SoftArm) -> Reference:
 
     ``p(t) = p_0 + (L / 1 m) R_0 R_paper^T p_22(t)`` with ``(p_0, R_0)`` the arm's base and
     ``R_paper`` the paper's hanging base; for ``katzschmann2019-sim`` this is eq. (22) itself.
+
+    Raises:
+        InputError: an arm that cannot follow the path at any such scale, naming why: a
+            1-segment inextensible arm's tip reaches only a surface (two coordinates for
+            three of position); an arm whose tip cannot reach the path's centre
+            (:data:`LEMNISCATE_CENTRE`, scaled; a 2-segment arm reaches a point that near
+            ``S_0`` only bent far off its axis).
     """
+    if arm.n_segments == 1 and not arm.extensible:
+        raise InputError("lemniscate: a 1-segment inextensible arm's tip reaches only a "
+                         "surface (2 coordinates, phi and theta, for 3 of position): it cannot "
+                         "follow a 3-D tip path; use the posture reference, or 3+ segments")
     R = arm.base[:3, :3] @ _LEMNISCATE_BASE.T * (float(arm.lengths.sum()) / LEMNISCATE_ARM_LENGTH)
     p0 = arm.base[:3, 3].copy()
+    _check_centre(arm, p0 + R @ LEMNISCATE_CENTRE)
 
     def scaled(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         p, dp, ddp = lemniscate(t)
         return p0 + R @ p, R @ dp, R @ ddp
 
     return scaled
+
+
+def _check_centre(arm: SoftArm, centre: np.ndarray) -> None:
+    """Raise :class:`InputError` unless the tip reaches the scaled lemniscate's ``centre``."""
+    from .ik import REACH_TOLERANCE, THETA_MAX, nearest_reachable  # ik imports the charts
+
+    _, err = nearest_reachable(arm, centre)  # err: the nearest tip found (a local search)
+    length = float(arm.lengths.sum())
+    if err > REACH_TOLERANCE * length:
+        r = float(np.linalg.norm(centre - arm.base[:3, 3]))
+        raise InputError(
+            f"lemniscate: its centre scaled to this {arm.n_segments}-segment arm, "
+            f"{np.round(centre, 4).tolist()} m, {r:.3g} m from S_0 ({r / length:.2f} of the "
+            f"length), is out of reach: no tip with |theta_i| <= {THETA_MAX:.3g} rad comes "
+            f"within {REACH_TOLERANCE * length:.3g} m of it (eq. 22 is laid out for Sec. VI's "
+            "4-segment arm): use the posture reference, 3+ segments, or a tip reference of "
+            "your own")
 
 
 def posture_reference(t: float, n_segments: int = 3, coordinates: Coordinates = "phi_theta"

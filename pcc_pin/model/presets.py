@@ -17,6 +17,38 @@ def hanging_base() -> np.ndarray:
     return np.array([[1.0, 0, 0, 0], [0, c, -s, 0], [0, s, c, 0], [0, 0, 0, 1.0]])
 
 
+#: The named bases: ``S_0`` of an arm standing up (the world frame) or hanging down.
+BASES: dict[str, Callable[[], np.ndarray]] = {"upright": lambda: np.eye(4),
+                                              "hanging": hanging_base}
+#: What :func:`base_frame` takes, for messages and help texts.
+BASE_SPELLING = ("'upright', 'hanging' or a 4x4 homogeneous transform (4 rows of 4, or 16 "
+                 "numbers row by row)")
+
+
+def base_frame(value: object, name: str = "base") -> np.ndarray:
+    """``S_0`` [4x4, m] from one spelling shared by the CLI (``--base``) and TOML
+    (``arm.base``): ``"upright"`` (the world frame: the arm stands along +z), ``"hanging"``
+    (:func:`hanging_base`: along -z), or a homogeneous transform given as 4 rows of 4 or as
+    16 numbers row by row (its rotation proper, its last row ``[0, 0, 0, 1]``).
+
+    Raises:
+        InputError: naming ``name`` and :data:`BASE_SPELLING`.
+    """
+    from ..validation import as_transform
+
+    if isinstance(value, str):
+        if value in BASES:
+            return BASES[value]()
+        raise InputError(f"{name}: expected {BASE_SPELLING}, got {value!r}")
+    try:
+        flat = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f"{name}: expected {BASE_SPELLING}, got {value!r}") from None
+    if flat.shape not in ((16,), (4, 4)):
+        raise InputError(f"{name}: expected {BASE_SPELLING}, got shape {flat.shape}")
+    return as_transform(flat.reshape(4, 4), name)
+
+
 def _preset(n_segments: int, kw: dict[str, object], **defaults: object) -> SoftArm:
     """A ``n_segments`` arm of ``defaults`` (length, mass, ...) overridden by ``kw``."""
     if "n_segments" in kw:

@@ -20,7 +20,7 @@ from ...control.gains import check_gains, default_gains
 from ...control.ik import MAX_ELONGATION
 from ...errors import ConfigError, PccPinError, UnstableGainsError
 from ...model.arm import SoftArm
-from ...model.presets import PRESETS, hanging_base, load_arm
+from ...model.presets import BASE_SPELLING, PRESETS, base_frame, load_arm
 from ..valves.chambers import ChamberLayout
 from ..watchdog import FrameCheck, Limits
 from .keys import (
@@ -46,17 +46,13 @@ SECTIONS = ("arm", "chambers", "controller", "reference", "loop", "backend", "fr
 
 
 def parse_base(v: Any) -> np.ndarray:
-    if v == "upright":
-        return np.eye(4)
-    if v == "hanging":
-        return hanging_base()
-    if not (isinstance(v, list) and len(v) == 4 and all(
-            isinstance(r, list) and len(r) == 4 and all(is_number(x) for x in r) for r in v)):
+    """``arm.base``: :func:`~pcc_pin.model.presets.base_frame`'s spelling (the CLI's)."""
+    if not (isinstance(v, str) or (isinstance(v, list) and all(
+            is_number(x) or (isinstance(x, list) and all(is_number(y) for y in x))
+            for x in v))):
         raise ValueError
-    from ...validation import as_transform
-
     try:
-        return as_transform(np.array(v, dtype=float), "base")
+        return base_frame(v)
     except PccPinError:
         raise ValueError from None
 
@@ -160,8 +156,7 @@ def parse_arm(raw: Mapping[str, Any]) -> SoftArm:
         "mass": numbers(0, lo_open=True, scalar=True, default=None),
         "stiffness": numbers(0, scalar=True, default=None),
         "damping": numbers(0, scalar=True, default=None),
-        "base": Key("'upright', 'hanging' or a 4x4 homogeneous transform (4 rows of 4)",
-                    parse_base, default=None),
+        "base": Key(BASE_SPELLING, parse_base, default=None),
         "gravity": numbers(size=3, default=None),
         "coordinates": choice("phi_theta", "theta_xy", default=None),
         "extensible": boolean(default=None),
