@@ -208,3 +208,20 @@ def test_stability_margin_agrees_with_simulation(arm: SoftArm) -> None:
     assert last < first
     first, last = _regulate(arm, 1.1 * s * kp, 1.1 * s * kd, c0, 0.6)
     assert last == math.inf or last > 10 * first
+
+
+@pytest.mark.parametrize("coordinates", ["phi_theta", "theta_xy"])
+def test_a_kp_too_large_for_any_kd_is_named_so(coordinates):
+    """kp = 120 N m/rad on the paper's arm at 1 kHz (a TOML's ``kp = [120, ...]``): no kd is
+    stable (the sampled loop's spectral radius stays >= 1 over a kd sweep), and the message
+    says so, naming kp and its bound 2 beta / T, instead of a negative bound on kd."""
+    arm = load_arm("katzschmann2019", coordinates=coordinates)
+    kp = np.full(arm.nq, 120.0)
+    for kd in np.linspace(0.0, 0.2, 9):
+        assert stability_margin(arm, kp, np.full(arm.nq, kd), 1000.0) >= 1.0
+    with pytest.raises(UnstableGainsError) as info:
+        check_gains(arm, kp, np.full(arm.nq, 0.01), 1000.0)
+    text = str(info.value)
+    assert "no kd is stable with this kp" in text and "kp = 120 N m/rad" in text
+    assert f"below about {2 * 0.029 / 1e-3:.4g} N m/rad" in text
+    assert "below about -" not in text and len(text.splitlines()) == 1

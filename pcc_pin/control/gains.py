@@ -161,7 +161,8 @@ def check_gains(arm: SoftArm, kp: Sequence[float], kd: Sequence[float], rate_hz:
             along these gains the loop is stable below 0.494x (kd < 0.0987 N m s/rad with
             kp < 2.47 N m/rad); keeping kp, kd must stay below about 0.0975 N m s/rad
             (k_D + k_P T/2 < beta_i, ...); default_gains(arm, 1000) gives kp [...], kd [...]",
-            or that no scale of these gains is stable at this rate.
+            that no kd is stable with that kp (``k_P T/2`` alone past ``beta_i``; the bound
+            on kp), or that no scale of these gains is stable at this rate.
         ShapeError: gains not (2n,).
     """
     kp, kd = as_vector(kp, arm.nq, "kp"), as_vector(kd, arm.nq, "kd")
@@ -199,6 +200,13 @@ def unstable_message(lm: LoopModel, kp: np.ndarray, kd: np.ndarray, rho: float) 
     Kp, _ = arm.chart.curvature_gains(kp, kd, arm.stiffnesses, np.zeros(arm.nq))
     need_kp = np.maximum(np.linalg.eigvalsh(Kp[:, :2, :2]).max(axis=1), 0.0)
     keep = float(np.min(arm.dampings - need_kp * T / 2))
+    if keep <= 0.0:  # k_P T/2 alone is past beta: a negative bound on kd says nothing
+        i = int(np.argmin(arm.dampings - need_kp * T / 2))
+        return (f"{head}: no kd is stable with this kp: segment {i + 1}'s kp = "
+                f"{need_kp[i]:.4g} N m/rad (in the curvature vector) alone breaks the sampled "
+                f"quasi-static limit k_D + k_P T/2 < beta_i (T = {T:.3g} s, beta_i = "
+                f"{arm.dampings[i]:.4g} N m s/rad): kp must stay below about "
+                f"{2 * arm.dampings[i] / T:.4g} N m/rad there; {hint}")
     return (f"{head}: along these gains the loop is stable below {s:.3g}x (kd < "
             f"{s * kd.max():.3g} N m s/rad with kp < {s * kp.max():.3g} N m/rad); keeping kp, "
             f"kd must stay below about {keep:.3g} N m s/rad (the sampled quasi-static limit "
