@@ -191,7 +191,9 @@ def _cmd_mocap_calibrate(args: argparse.Namespace) -> int:
 def _cmd_plot(args: argparse.Namespace) -> int:
     from .hardware.log import HardwareLog, load_log
     from .plots import plot_log
+    from .validation import writable_folder
 
+    writable_folder(args.output, "--output")
     log = load_log(args.log)
     if log.t.size < 2:
         raise PccPinError(f"{args.log}: {log.t.size} ticks logged: nothing to plot")

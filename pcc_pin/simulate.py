@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Callable
-from pathlib import Path
 
 import numpy as np
 
@@ -36,15 +35,15 @@ def main_simulate(args: argparse.Namespace, make_arm: Callable[[], SoftArm]) -> 
     from .control.trajectories import lemniscate_for, posture_reference
     from .plots import plot_log
     from .sim import DiscretizedArm, PCCPlant
-    from .validation import output_file
+    from .validation import output_file, writable_folder
 
     if not (0.0 < args.duration < float("inf") and 0.0 < args.rate < float("inf")):
         raise PccPinError(f"--duration and --rate must be finite and > 0, got {args.duration} "
                           f"and {args.rate}")
     if args.output:  # before the run: no run lost to a bad path
         output_file(args.output, "--output")
-    if args.plots and Path(args.plots).exists() and not Path(args.plots).is_dir():
-        raise PccPinError(f"--plots: {args.plots!r} is a file, expected a folder")
+    if args.plots:
+        writable_folder(args.plots, "--plots")
     arm = make_arm()
     if args.plant == "pcc":
         plant = PCCPlant(arm)

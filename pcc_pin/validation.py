@@ -97,6 +97,30 @@ def output_file(path: str | os.PathLike[str], name: str) -> Path:
     return p
 
 
+def writable_folder(path: str | os.PathLike[str], name: str) -> Path:
+    """``path`` as a folder to write into (made later, by whoever writes), checked without
+    making anything: not a file, and its nearest existing ancestor a folder this process can
+    write into.
+
+    Raises:
+        InputError: naming ``name``, the path and what is expected.
+    """
+    folder = Path(path).expanduser()
+    if folder.exists() and not folder.is_dir():
+        raise InputError(f"{name}: {str(folder)!r} is a file, expected a folder (created if "
+                         "missing)")
+    base = folder
+    while not base.exists() and base.parent != base:
+        base = base.parent
+    if not base.is_dir():
+        raise InputError(f"{name}: cannot create the folder {str(folder)!r}: {str(base)!r} "
+                         "is a file")
+    if not os.access(base, os.W_OK | os.X_OK):
+        raise InputError(f"{name}: cannot create the folder {str(folder)!r}: {str(base)!r} "
+                         "is not writable")
+    return folder
+
+
 def positive_int(value: object, name: str) -> int:
     """``value`` as an int >= 1, or a :class:`ParameterError` naming ``name``."""
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)):

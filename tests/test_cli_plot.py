@@ -77,6 +77,13 @@ def test_plot_of_a_closed_loop_log(tmp_path: Path, capsys) -> None:
     assert "closed-loop log" in capsys.readouterr().out
     assert sorted(p.name for p in (tmp_path / "f").iterdir()) == sorted(
         f"sim-{n}" for n in HARDWARE_FIGURES[:5])
+    existing = tmp_path / "arm.urdf"
+    existing.write_text("<robot/>")
+    assert main(["plot", str(tmp_path / "run.npz"), "--output", str(existing)]) == 2
+    err = capsys.readouterr().err  # the option and what it expects, in one line
+    assert err == (f"pcc-pin: error: --output: {str(existing)!r} is a file, expected a folder "
+                   "(created if missing)\n")
+    assert existing.read_text() == "<robot/>"
 
 
 def test_errors_are_one_line_with_one_prefix(tmp_path: Path, capsys) -> None:
@@ -141,6 +148,8 @@ def test_a_log_without_ticks_is_one_line(tmp_path: Path, capsys) -> None:
      "--duration: expected a finite number > 0 [s], got -1.0"),
     (["plot", __file__, "--output", "{tmp}/pp"], "is not a Log file (a closed-loop .npz or a "
      "hardware log): not a NumPy .npz or log stream"),
+    (["simulate", "--preset", "katzschmann2019", "--plots", __file__],
+     f"--plots: {__file__!r} is a file, expected a folder (created if missing)"),
 ])
 def test_bad_arguments_are_named_before_any_work(argv, message, tmp_path: Path, capsys) -> None:
     """Each refusal names its option, comes before any work (nothing printed on stdout, no

@@ -28,7 +28,7 @@ from types import FrameType
 from typing import Any
 
 from ..errors import InputError, PccPinError, SignalStop
-from ..validation import output_file
+from ..validation import output_file, writable_folder
 
 NAMES = {"gain-map": "gain_map", "monte-carlo": "monte_carlo", "robustness": "robustness"}
 #: The signals that stop a study (Ctrl-C, ``kill``/systemd, a closed terminal).
@@ -197,22 +197,6 @@ def add_study_parser(sub: Any, parser_class: type, add_arm_options: Callable[[An
     return p
 
 
-def check_output(path: str) -> Path:
-    """``--output`` as a folder to be made, checked without making anything: not a file, and
-    its nearest existing ancestor a folder this process can write into."""
-    folder = Path(path).expanduser()
-    if folder.exists() and not folder.is_dir():
-        raise InputError(f"--output: {str(folder)!r} is a file, expected a folder")
-    base = folder
-    while not base.exists() and base.parent != base:
-        base = base.parent
-    if not base.is_dir():
-        raise InputError(f"--output: cannot create the folder {str(folder)!r}: {str(base)!r} "
-                         "is a file")
-    if not os.access(base, os.W_OK | os.X_OK):
-        raise InputError(f"--output: cannot create the folder {str(folder)!r}: {str(base)!r} "
-                         "is not writable")
-    return folder
 
 
 @contextmanager
@@ -328,7 +312,7 @@ def main_study(args: argparse.Namespace, arm: Any) -> int:
         what = f"nominal + {args.n} draw{'' if args.n == 1 else 's'}"
     else:
         ranges = ArmRanges(segments=tuple(args.segments))  # type: ignore[arg-type]
-    folder = check_output(args.output)
+    folder = writable_folder(args.output, "--output")
     client, workers = backend(args)
     try:
         with output_folder(folder, name) as (csv_path, png_path):
