@@ -11,7 +11,7 @@ import sys
 from collections.abc import Sequence
 
 from .errors import PccPinError, SignalStop
-from .model.charts import COORDINATES
+from .model.charts import COORDINATES, COORDINATES_HELP, DEFAULT_COORDINATES
 
 
 class _Parser(argparse.ArgumentParser):
@@ -276,8 +276,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("demo", help="Sec. VI: identify the discretized arm, track the lemniscate")
     p.add_argument("--out", default="demo-out", help="output folder (default: demo-out)")
     p.add_argument("--duration", type=float, default=60.0, help="tracking time [s] (default 60)")
-    p.add_argument("--coordinates", default="theta_xy", choices=COORDINATES,
-                   help="coordinates of the loop (default theta_xy: no singularity when straight)")
+    p.add_argument("--coordinates", default=DEFAULT_COORDINATES, choices=COORDINATES,
+                   help=f"the loop's coordinates: {COORDINATES_HELP}")
     p.add_argument("--no-html", action="store_true", help="skip the browser replay")
     p.set_defaults(func=_cmd_demo)
 
@@ -294,8 +294,8 @@ def build_parser() -> argparse.ArgumentParser:
                    "one reaches only a surface, two not the figure's centre) (default posture)")
     p.add_argument("--duration", type=float, default=10.0, help="[s] (default 10)")
     p.add_argument("--rate", type=float, default=1000.0, help="control rate [Hz] (default 1000)")
-    p.add_argument("--coordinates", default="phi_theta", choices=COORDINATES,
-                   help="the arm's coordinates (default phi_theta)")
+    p.add_argument("--coordinates", default=DEFAULT_COORDINATES, choices=COORDINATES,
+                   help=f"the arm's and the loop's coordinates: {COORDINATES_HELP}")
     p.add_argument("--output", "-o", help="save the log (.npz)")
     p.add_argument("--plots", help="write PNG plots into this folder")
     p.set_defaults(func=_cmd_simulate)
@@ -304,9 +304,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("log", nargs="?", help="a log to replay: closed-loop (.npz) or hardware "
                    "(pcc-pin run --log)")
     _add_arm_options(p)
-    p.add_argument("--q", type=_floats, help="configuration, comma-separated (2n values, 3n "
-                   "for an extensible arm)")
-    p.add_argument("--coordinates", default="phi_theta", choices=COORDINATES)
+    p.add_argument("--q", type=_floats, help="configuration in --coordinates, comma-separated "
+                   "(2n values, 3n for an extensible arm)")
+    p.add_argument("--coordinates", default=DEFAULT_COORDINATES, choices=COORDINATES,
+                   help=f"the coordinates of --q: {COORDINATES_HELP}")
     p.add_argument("--augmented", action="store_true", help="draw the augmented rigid robot")
     p.add_argument("--html", help="write a self-contained page instead of serving")
     p.set_defaults(func=_cmd_view)

@@ -14,13 +14,15 @@ from .control.closed_loop import Log, run_closed_loop
 from .control.metrics import format_table, tracking_table
 from .control.trajectories import lemniscate
 from .identification import identify_from_steps
+from .model.charts import DEFAULT_COORDINATES
 from .model.presets import load_arm
 from .plots import plot_log
 from .sim import DiscretizedArm
 
 
 def run_demo(out_dir: str | Path = "demo-out", duration: float = 60.0, rate_hz: float = 1000.0,
-             coordinates: str = "theta_xy", html: bool = True) -> tuple[Log, dict[str, float]]:
+             coordinates: str = DEFAULT_COORDINATES, html: bool = True
+             ) -> tuple[Log, dict[str, float]]:
     """Run the Sec. VI reproduction; write its outputs into ``out_dir``."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

@@ -171,7 +171,7 @@ def test_base_option_and_toml_share_one_spelling(tmp_path, capsys) -> None:
         b = parse_arm({"arm": {"n_segments": 2, "length": [0.1, 0.2], "mass": 0.1,
                                "base": toml[key]}})
         for arm in (a, b):
-            model = pin.buildModelFromXML(arm.urdf())
+            model = arm.model  # the arm's own augmented robot (either chart)
             data = model.createData()
             pin.framesForwardKinematics(model, data, arm.augmented_configuration(np.zeros(4)))
             tip = data.oMf[model.getFrameId("S2")].translation

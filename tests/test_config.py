@@ -36,7 +36,9 @@ def test_examples_load() -> None:
     mb = load_config(EXAMPLES / "modbus.toml")
     assert mb.backend.kind == "modbus" and mb.backend["port"] == 5020
     assert mb.backend["register_map"] == list(range(12))
-    np.testing.assert_allclose(mb.controller.kp, PAPER_KP)  # defaults = (23)
+    assert mb.arm.coordinates == "theta_xy"  # the default (no gains or q given)
+    np.testing.assert_allclose(  # defaults = (23), in the curvature vector
+        mb.controller.kp, mb.arm.chart.from_phi_theta_gains(PAPER_KP, PAPER_KD)[0])
     dr = mb.for_dry_run()
     assert dr.backend.kind == "csv" and dr.backend["path"] == os.devnull  # no file left
     assert mb.for_dry_run("valves.csv").backend["path"] == "valves.csv"
@@ -80,7 +82,13 @@ BAD = [
     (_set("backend", "unit_id", 1.5), r"^backend\.unit_id: expected an integer in \[0, 255\]"),
     (_set("backend", "host", 5), r"^backend\.host: expected a non-empty string, got 5$"),
     (_set("loop", "realtime", "yes"), r"^loop\.realtime: expected true or false"),
-    (_set("controller", "kp", [1.0, 2.0]), r"^controller\.kp: expected a list of 6 numbers >= 0"),
+    (lambda raw: (_set("arm", "coordinates", "theta_xy")(raw),
+                  _set("controller", "kp", [1.0, 2.0])(raw)),
+     r"^controller\.kp: expected a list of 6 numbers >= 0"),
+    # numbers in the arm's coordinates need them named (the default is theta_xy)
+    (_set("controller", "kp", [1.0] * 6), r"^arm\.coordinates: required with controller\.kp "),
+    (lambda raw: raw.update(reference={"kind": "hold", "q": [0.1] * 6}),
+     r"^arm\.coordinates: required with reference\.q "),
     (_set("reference", "kind", "circle"), r"^reference\.kind: expected one of 'posture'"),
     (_set("arm", "preset", "octopus"), r"^arm\.preset: expected one of 'katzschmann2019'"),
     (_set("arm", "base", "sideways"), r"^arm\.base: expected 'upright', 'hanging' or a 4x4"),

@@ -28,6 +28,7 @@ from types import FrameType
 from typing import Any
 
 from ..errors import InputError, PccPinError, SignalStop
+from ..model.charts import COORDINATES, COORDINATES_HELP, DEFAULT_COORDINATES
 from ..validation import output_file, writable_folder
 
 NAMES = {"gain-map": "gain_map", "monte-carlo": "monte_carlo", "robustness": "robustness"}
@@ -151,9 +152,8 @@ def add_study_parser(sub: Any, parser_class: type, add_arm_options: Callable[[An
         s = ssub.add_parser(name, help=text, description=text, epilog=EXIT_HELP)
         if name != "robustness":
             add_arm_options(s)
-            s.add_argument("--coordinates", default="theta_xy",
-                           choices=("phi_theta", "theta_xy"),
-                           help="the controller's coordinates (default theta_xy)")
+            s.add_argument("--coordinates", default=DEFAULT_COORDINATES, choices=COORDINATES,
+                           help=f"the controller's coordinates: {COORDINATES_HELP}")
         if name == "gain-map":
             s.add_argument("--kp", type=_range, default=(0.25, 4.0, 5), help="K_P "
                            "multipliers LO:HI:N, log-spaced (default 0.25:4:5)")

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError
+from ..model.charts import DEFAULT_COORDINATES
 from .spec import IDENTITY, ArmSpec, RunSpec
 
 #: ``S_0`` turned by pi about world x: the arm hangs down along -z (row by row).
@@ -65,7 +66,7 @@ class ArmRanges:
     stiffness: tuple[float, float] = (0.2, 10.0)
     damping_ratio: tuple[float, float] = (0.02, 0.3)
     hanging: float = 0.5
-    coordinates: str = "theta_xy"
+    coordinates: str = DEFAULT_COORDINATES
 
     def __post_init__(self) -> None:
         lo, hi = self.segments

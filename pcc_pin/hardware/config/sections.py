@@ -20,6 +20,7 @@ from ...control.gains import check_gains, default_gains
 from ...control.ik import MAX_ELONGATION
 from ...errors import ConfigError, PccPinError, UnstableGainsError
 from ...model.arm import SoftArm
+from ...model.charts import COORDINATES, DEFAULT_COORDINATES
 from ...model.presets import BASE_SPELLING, PRESETS, base_frame, load_arm
 from ..valves.chambers import ChamberLayout
 from ..watchdog import FrameCheck, Limits
@@ -158,13 +159,22 @@ def parse_arm(raw: Mapping[str, Any]) -> SoftArm:
         "damping": numbers(0, scalar=True, default=None),
         "base": Key(BASE_SPELLING, parse_base, default=None),
         "gravity": numbers(size=3, default=None),
-        "coordinates": choice("phi_theta", "theta_xy", default=None),
+        "coordinates": choice(*COORDINATES, default=None),
         "extensible": boolean(default=None),
         "axial_stiffness": numbers(0, scalar=True, default=None),
         "axial_damping": numbers(0, scalar=True, default=None),
         "payload": number(0, None, default=None),
     }
     v = take(table, "arm", specs)
+    if v["coordinates"] is None:  # the default, unless numbers elsewhere are in coordinates
+        given = [f"{s}.{k}" for s, k in (("controller", "kp"), ("controller", "kd"),
+                                          ("reference", "q"))
+                 if isinstance(raw.get(s), Mapping) and k in raw[s]]
+        if given:
+            raise ConfigError(f"arm.coordinates: required with {' and '.join(given)} (their "
+                              "numbers are in the arm's coordinates): add coordinates = "
+                              "\"phi_theta\" (the paper's) or \"theta_xy\"")
+        v["coordinates"] = DEFAULT_COORDINATES
     kw = {k: v[k] for k in ("base", "gravity", "coordinates") if v[k] is not None}
     if v["preset"] is not None:
         if v["n_segments"] is not None:

@@ -20,10 +20,17 @@ from .extensible import ExtensibleChart
 from .phi_theta import PhiThetaChart
 from .theta_xy import ThetaXYChart
 
-__all__ = ["COORDINATES", "Chart", "Coordinates", "ExtensibleChart", "PhiThetaChart",
+__all__ = ["COORDINATES", "COORDINATES_HELP", "DEFAULT_COORDINATES", "Chart", "Coordinates",
+           "ExtensibleChart", "PhiThetaChart",
            "ThetaXYChart", "chart_for", "convert", "get_chart"]
 
 COORDINATES: tuple[str, ...] = get_args(Coordinates)
+#: The coordinates of the command line, the TOML configurations and the studies when none are
+#: given: the singularity-free curvature vector (``SoftArm`` itself defaults to the paper's).
+DEFAULT_COORDINATES: Coordinates = "theta_xy"
+#: The ``--coordinates`` help of every command.
+COORDINATES_HELP = (f"{' or '.join(COORDINATES)} (default {DEFAULT_COORDINATES}: the curvature "
+                    "vector, no singularity when a segment is straight; phi_theta: the paper's)")
 _CHARTS: dict[str, Chart] = {"phi_theta": PhiThetaChart(), "theta_xy": ThetaXYChart()}
 
 
