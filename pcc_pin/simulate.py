@@ -73,7 +73,10 @@ def main_simulate(args: argparse.Namespace, make_arm: Callable[[], SoftArm]) -> 
         after = min(2.0, 0.5 * args.duration)
         rms = segment_rms(log, after=after)
         cells = ["-" if np.isnan(v) else f"{v:.4g}" for v in rms]
-        print(f"per-coordinate RMS after {after:g} s [rad]: [{', '.join(cells)}]")
+        tip = tracking_table(log, settle=after)
+        print(f"per-coordinate RMS after {after:g} s [rad]: [{', '.join(cells)}]; tip RMS "
+              f"{tip['tip RMS error [mm]']:.4g} mm, max {tip['max error [mm]']:.4g} mm after "
+              f"{after:g} s")
     if args.output:
         print(f"wrote {log.save(args.output)}")
     if args.plots:

@@ -3,7 +3,8 @@
 Runs the controller (17) against the PCC model itself and against a discretized arm with
 matching parameters (6 links per segment: joint stiffness 6 k, joint damping 6 beta, so the
 series chain has the PCC k and beta), and prints per-segment RMS errors of phi and theta
-after 2 s. Usage: ``python scripts/reproduce_sec7.py [--duration 10]``.
+and the tip's RMS and max error after 2 s. Usage:
+``python scripts/reproduce_sec7.py [--duration 10]``.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ import numpy as np
 
 from pcc_pin import load_arm
 from pcc_pin.control.closed_loop import run_closed_loop
-from pcc_pin.control.metrics import segment_rms
+from pcc_pin.control.metrics import segment_rms, tracking_table
 from pcc_pin.control.trajectories import posture_reference
 from pcc_pin.sim import DiscretizedArm, PCCPlant
 
@@ -40,11 +41,13 @@ def main() -> None:
           "1 kHz; RMS after 2 s")
     names = ("phi", "theta") if args.coordinates == "phi_theta" else ("theta_x", "theta_y")
     print(f"{'plant':>12}  " + "  ".join(f"{f'{c}_{i}':>9}" for i in (1, 2, 3)
-                                          for c in names) + "  real-time")
+                                          for c in names) + "  tip RMS / max [mm]  real-time")
     for name, plant in plants.items():
         log = run_closed_loop(plant, arm, reference, duration=args.duration, progress=False)
         rms = segment_rms(log, after=2.0)
+        tip = tracking_table(log, settle=2.0)
         print(f"{name:>12}  " + "  ".join(f"{v:9.4f}" for v in rms)
+              + f"  {tip['tip RMS error [mm]']:8.3g} / {tip['max error [mm]']:<8.3g}"
               + f"  {log.real_time_factor:8.1f}x")
 
 

@@ -183,3 +183,24 @@ def test_base_option_and_toml_share_one_spelling(tmp_path, capsys) -> None:
     for bad in ("sideways", "1,2,3"):
         code, _, err = run(["summary", "--segments", "1", "--base", bad], capsys)
         assert code == 2 and err.count("\n") == 1 and "--base" in err and "upright" in err
+
+
+def test_posture_run_prints_the_tip_error_over_the_coordinates_window(tmp_path, capsys) -> None:
+    """The discretized posture run prints the tip RMS and max error over the window of its
+    per-coordinate RMS: the numbers are the log's, recomputed here from its tip columns."""
+    import re
+
+    from pcc_pin.control.closed_loop import Log
+
+    path = tmp_path / "run.npz"
+    code, out, err = run(["simulate", "--preset", "katzschmann2019", "--plant", "discretized",
+                          "--duration", "2.5", "--output", str(path)], capsys)
+    assert code == 0, err
+    found = re.search(r"RMS after ([\d.]+) s \[rad\]: \[.*\]; tip RMS ([\d.e+-]+) mm, max "
+                      r"([\d.e+-]+) mm after \1 s", out)
+    assert found, out
+    after, rms, peak = (float(g) for g in found.groups())
+    log = Log.load(path)
+    e = np.linalg.norm(log.tip - log.tip_des, axis=1)[log.t >= after] * 1e3
+    assert rms == pytest.approx(np.sqrt(np.mean(e ** 2)), rel=1e-3)
+    assert peak == pytest.approx(e.max(), rel=1e-3)

@@ -135,3 +135,19 @@ def test_shape_error_is_name_free() -> None:
     renamed[:, 1::2] *= -1
     for a in (q, renamed):
         assert np.allclose(shape_error(a, q_d, "phi_theta"), expected, atol=1e-12)
+
+
+def test_segment_rms_compares_one_name_per_shape() -> None:
+    """``segment_rms`` of a phi_theta log whose estimate sits on the desired shapes (1e-4 rad
+    off) under the other name ``(phi + pi, -theta)``: about 1e-4 rad (the shape error), not
+    the difference of two names (2 theta)."""
+    from pcc_pin.control.metrics import segment_rms
+
+    log = _synthetic_log("phi_theta")
+    rng = np.random.default_rng(3)
+    q = log.q_des + rng.uniform(-1e-4, 1e-4, log.q_des.shape)
+    q[:, 0::2] += np.pi
+    q[:, 1::2] *= -1
+    log.q = q
+    rms = segment_rms(log, after=0.0)
+    assert np.all(rms < 1e-3), rms  # theta: <= 1e-4; phi: <= 1e-4 / 0.25

@@ -48,11 +48,13 @@ def tracking_table(log: Log, settle: float | None = None) -> dict[str, float]:
 
 def segment_rms(log: Log, after: float = 2.0) -> np.ndarray:
     """Per-coordinate RMS of ``q - q_des`` for ``t >= after`` [rad; m for an extensible
-    segment's ``delta_L``], shape (nq,); NaN (no warning) if the log ends before ``after``."""
+    segment's ``delta_L``], shape (nq,), ``q`` under the names of ``q_des`` (``chart.align``:
+    one shape, one name); NaN (no warning) if the log ends before ``after``."""
     m = log.window(after)
     if not m.any():
         return np.full(log.q.shape[1], math.nan)
-    e = log.chart.difference(log.q[m], log.q_des[m])
+    q = log.chart.align(log.q[m], log.dq[m], log.q_des[m])[0]
+    e = log.chart.difference(q, log.q_des[m])
     return np.sqrt(np.mean(e ** 2, axis=0))
 
 
