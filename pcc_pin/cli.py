@@ -67,6 +67,7 @@ def _arm_from_args(args: argparse.Namespace, *, impedance: bool = False, **extra
     given = {k: _scalar_or_list(getattr(args, k, None))
              for k in ("length", "mass", "stiffness", "damping")
              if getattr(args, k, None) is not None}
+    extra = {"coordinates": getattr(args, "coordinates", DEFAULT_COORDINATES), **extra}
     if getattr(args, "base", None) is not None:
         extra = {**extra, "base": base_frame(args.base, "--base")}
     if getattr(args, "preset", None):
@@ -381,6 +382,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("summary", help="print an arm's model and B, G at a sample q")
     _add_arm_options(p)
+    p.add_argument("--coordinates", default=DEFAULT_COORDINATES, choices=COORDINATES,
+                   help=f"the sample q's coordinates: {COORDINATES_HELP}")
     p.set_defaults(func=_cmd_summary)
     return parser
 

@@ -204,3 +204,24 @@ def test_posture_run_prints_the_tip_error_over_the_coordinates_window(tmp_path, 
     e = np.linalg.norm(log.tip - log.tip_des, axis=1)[log.t >= after] * 1e3
     assert rms == pytest.approx(np.sqrt(np.mean(e ** 2)), rel=1e-3)
     assert peak == pytest.approx(e.max(), rel=1e-3)
+
+
+def test_one_default_coordinate_set_stated_in_every_help(capsys) -> None:
+    """simulate, view, demo, summary and the studies default to theta_xy and say so in their
+    --help; the arm a command builds without --coordinates is in them."""
+    from pcc_pin.cli import _arm_from_args, build_parser
+
+    parser = build_parser()
+    commands = [["simulate"], ["view"], ["demo"], ["summary"], ["study", "gain-map"],
+                ["study", "monte-carlo"]]
+    for cmd in commands:
+        with pytest.raises(SystemExit):
+            parser.parse_args([*cmd, "--help"])
+        text = " ".join(capsys.readouterr().out.split())
+        assert "--coordinates" in text and "default theta_xy" in text, cmd
+    for cmd in (["simulate"], ["view"], ["summary"]):
+        args = parser.parse_args([*cmd, "--preset", "katzschmann2019"])
+        assert args.coordinates == "theta_xy"
+        assert _arm_from_args(args).coordinates == "theta_xy"
+    assert _arm_from_args(parser.parse_args(["urdf", "--segments", "2"])).coordinates == \
+        "theta_xy"

@@ -71,7 +71,7 @@ def test_preset_values_are_overridden_by_keywords(name):
                 ["summary", "--preset", name, "--length", ",".join(map(repr, length.tolist())),
                  "--mass", repr(mass), "--stiffness", repr(k), "--damping", repr(beta)]))]
     for arm in arms:
-        model = pin.buildModelFromXML(arm.urdf())
+        model = arm.model  # the arm's own augmented robot (the CLI's is in theta_xy)
         assert sum(i.mass for i in model.inertias) == pytest.approx(n * mass, rel=1e-12)
         data = model.createData()
         pin.framesForwardKinematics(model, data, arm.augmented_configuration(np.zeros(arm.nq)))
