@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV ?= .venv
 PY := $(VENV)/bin/python
 
-.PHONY: install demo test bench clean
+.PHONY: install demo test docs bench clean
 
 $(VENV)/.installed: pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -16,7 +16,11 @@ install: $(VENV)/.installed
 demo: install
 	$(VENV)/bin/pcc-pin demo
 
-test: install
+# the API reference (docs/, from the docstrings) into docs/_build/html; warnings are errors
+docs: install
+	$(PY) -m sphinx -b html -W --keep-going -q docs docs/_build/html
+
+test: install docs
 	$(VENV)/bin/ruff check pcc_pin tests scripts examples
 	$(PY) -m pytest -q
 
@@ -24,4 +28,4 @@ bench: install
 	$(PY) scripts/bench_dynamics.py
 
 clean:
-	rm -rf $(VENV) *.egg-info .pytest_cache demo-out
+	rm -rf $(VENV) *.egg-info .pytest_cache demo-out docs/_build

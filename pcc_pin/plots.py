@@ -69,9 +69,14 @@ def phi_theta_history(q: np.ndarray, coordinates: str,
 
 
 def shape_error(q: np.ndarray, q_des: np.ndarray, coordinates: str) -> np.ndarray:
-    """Per segment the distance ``|c_i - c_d,i|`` [rad] of the curvature vectors
-    ``c = theta (cos phi, sin phi)`` of ``q`` and ``q_des`` ((T, 2n) bending coordinates):
-    the shape error, the same under any name of either shape. Shape (T, n)."""
+    r"""Per segment the distance of the curvature vectors of ``q`` and ``q_des`` ((T, 2n)
+    bending coordinates) [rad], the shape error, the same under any name of either shape:
+
+    .. math:: e_i = |c_i - c_{d,i}| = \sqrt{\theta_i^2 + \theta_{d,i}^2
+              - 2 \theta_i \theta_{d,i} \cos(\phi_i - \phi_{d,i})},
+              \qquad c = \theta (\cos\phi, \sin\phi).
+
+    Shape (T, n)."""
     chart = get_chart(coordinates)
     e = chart.to_curvature(np.asarray(q, float)) - chart.to_curvature(np.asarray(q_des, float))
     return np.hypot(e[:, 0::2], e[:, 1::2])

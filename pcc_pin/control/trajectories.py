@@ -19,7 +19,9 @@ Reference = Callable[[float], tuple[np.ndarray, np.ndarray, np.ndarray]]
 
 
 def lemniscate(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Eq. (22): ``p_d = [-0.25, cos(pi t/5)/3, -0.5 + sin(2 pi t/5)/6]`` m (Gerono)."""
+    r"""Eq. (22), Gerono's lemniscate [m], and its rates:
+    :math:`p_d(t) = \big(-0.25,\ \tfrac13 \cos\tfrac{\pi t}{5},\
+    -0.5 + \tfrac16 \sin\tfrac{2 \pi t}{5}\big)`."""
     w1, w2 = math.pi / 5, 2 * math.pi / 5
     p = np.array([-0.25, math.cos(w1 * t) / 3, -0.5 + math.sin(w2 * t) / 6])
     dp = np.array([0.0, -w1 * math.sin(w1 * t) / 3, w2 * math.cos(w2 * t) / 6])
@@ -36,11 +38,13 @@ LEMNISCATE_CENTRE = np.array([-0.25, 0.0, -0.5])
 
 
 def lemniscate_for(arm: SoftArm) -> Reference:
-    """Eq. (22) carried over to ``arm``: the same path relative to ``S_0`` (its position and
-    orientation), scaled by the arm's length over the 1 m it was written for; the same period.
+    r"""Eq. (22) carried over to ``arm``: the same path relative to ``S_0`` (its position and
+    orientation), scaled by the arm's length over the 1 m it was written for; the same period:
 
-    ``p(t) = p_0 + (L / 1 m) R_0 R_paper^T p_22(t)`` with ``(p_0, R_0)`` the arm's base and
-    ``R_paper`` the paper's hanging base; for ``katzschmann2019-sim`` this is eq. (22) itself.
+    .. math:: p(t) = p_0 + \frac{L}{1\,\mathrm{m}} R_0 R_\mathrm{paper}^T p_{22}(t)
+
+    with :math:`(p_0, R_0)` the arm's base, :math:`L` its length and :math:`R_\mathrm{paper}`
+    the paper's hanging base; for ``katzschmann2019-sim`` this is eq. (22) itself.
 
     Raises:
         InputError: an arm that cannot follow the path at any such scale, naming why: a
@@ -83,9 +87,10 @@ def _check_centre(arm: SoftArm, centre: np.ndarray) -> None:
 
 def posture_reference(t: float, n_segments: int = 3, coordinates: Coordinates = "phi_theta"
                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Eq. (24): ``phi_i = pi + cos(2 t + (i-1) pi/3)``, ``theta_i = 0.2 - 0.2 cos(pi t)``
-    for ``t <= 1`` s and 0.4 after, ``q = [phi_1, theta_1, ...]`` [rad]; converted to
-    ``coordinates`` (the same shapes, rates and accelerations)."""
+    r"""Eq. (24): :math:`\phi_i = \pi + \cos(2 t + (i-1) \pi/3)`,
+    :math:`\theta_i = 0.2 - 0.2 \cos(\pi t)` for :math:`t \le 1` s and 0.4 after,
+    ``q = [phi_1, theta_1, ...]`` [rad]; converted to ``coordinates`` (the same shapes, rates
+    and accelerations)."""
     q, dq, ddq = (np.zeros(2 * n_segments) for _ in range(3))
     for i in range(n_segments):
         a = 2 * t + i * math.pi / 3

@@ -1,13 +1,15 @@
-"""A multi-segment PCC soft arm: its augmented rigid robot and its reduced dynamics.
+r"""A multi-segment PCC soft arm: its augmented rigid robot and its reduced dynamics.
 
 The reduced model (eqs. 12-16), with ``Jm = dm/dq`` and everything of the augmented robot
-from Pinocchio::
+(``xi = m(q)``) from Pinocchio:
 
-    B(q)     = Jm^T B_xi(xi) Jm                       [kg m^2]
-    C(q, qd) = Jm^T (B_xi dJm/dt + C_xi(xi, Jm qd) Jm)
-    G(q)     = Jm^T G_xi(xi)                          [N m]
-    J(q)     = J_xi(xi) Jm                            tip linear velocity Jacobian [m]
-    B qdd + C qd + G + K q + D(q) qd = A(q) tau_a     (16)
+.. math::
+
+    B(q) &= J_m^T B_\xi(\xi) J_m                                \quad [\mathrm{kg\,m^2}] \\
+    C(q, \dot q) &= J_m^T \big(B_\xi \dot J_m + C_\xi(\xi, J_m \dot q) J_m\big) \\
+    G(q) &= J_m^T G_\xi(\xi)                                     \quad [\mathrm{N\,m}] \\
+    J(q) &= J_\xi(\xi) J_m \quad \text{(tip linear velocity Jacobian [m])} \\
+    B \ddot q + C \dot q + G + K q + D(q) \dot q &= A(q) \tau_a   \qquad (16)
 
 so the whole inverse dynamics is one RNEA on the augmented robot:
 ``B qdd + C qd + G = Jm^T RNEA(xi, Jm qd, Jm qdd + dJm/dt qd)``; the augmented robots carry

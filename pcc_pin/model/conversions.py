@@ -1,10 +1,13 @@
-"""Conversions between the paper's ``(phi, theta)`` and the curvature vector ``(theta_x, theta_y)``.
+r"""The paper's ``(phi, theta)`` to and from the curvature vector ``(theta_x, theta_y)``.
 
 Per segment ``c = (theta_x, theta_y) = theta e_r`` with ``e_r = (cos phi, sin phi)`` and
 ``e_t = (-sin phi, cos phi)``; its rates are
 
-    c'  = theta' e_r + theta phi' e_t,
-    c'' = (theta'' - theta phi'^2) e_r + (theta phi'' + 2 theta' phi') e_t.
+.. math::
+
+    \dot c &= \dot\theta \, e_r + \theta \dot\phi \, e_t, \\
+    \ddot c &= (\ddot\theta - \theta \dot\phi^2) \, e_r
+              + (\theta \ddot\phi + 2 \dot\theta \dot\phi) \, e_t.
 
 The inverse is many-valued: ``(phi + 2 pi k, theta)`` and ``(phi + pi + 2 pi k, -theta)`` name
 the same shape, and at ``theta = 0`` phi is undefined. One rule picks the name everywhere in

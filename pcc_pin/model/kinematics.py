@@ -1,12 +1,14 @@
-"""Constant-curvature kinematics in Table I's convention (eqs. 1-5; ``docs/model.md``).
+r"""Constant-curvature kinematics in Table I's convention (eqs. 1-5; ``docs/model.md``).
 
 A segment of length ``L`` [m] bent by ``theta`` [rad] in the plane turned by ``phi`` [rad]
 about the base z axis has the relative transform
 
-    T = [[Rz(phi) Ry(theta) Rz(-phi),  (L / theta) [cos(phi)(1 - cos theta),
-                                                    sin(phi)(1 - cos theta),
-                                                    sin theta]],
-         [0, 1]]
+.. math::
+
+    T = \begin{bmatrix} R_z(\phi) R_y(\theta) R_z(-\phi) &
+        \frac{L}{\theta} \begin{bmatrix} \cos\phi \, (1 - \cos\theta) \\
+        \sin\phi \, (1 - \cos\theta) \\ \sin\theta \end{bmatrix} \\
+        0 & 1 \end{bmatrix}
 
 so ``theta > 0`` bends the tip toward +x of the turned plane. Everything here is written in the
 curvature vector ``(theta_x, theta_y) = theta (cos phi, sin phi)``, in which the map is smooth

@@ -1,6 +1,7 @@
 """Run a study serially, in local processes, or on a Dask cluster; collect one row per spec.
 
-Backends (one result, bit for bit, whichever runs it: the run is a pure function of its spec)
+Backends (one result, bit for bit, whichever runs it: the run is a pure function of its spec):
+
 - serial: ``run_study(specs)``;
 - local processes: ``run_study(specs, workers=N)``, the standard library's
   ``ProcessPoolExecutor`` (``spawn`` start method; no Dask needed);
