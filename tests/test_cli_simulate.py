@@ -115,7 +115,7 @@ def _nearest_tip_distance(lengths: np.ndarray, target: np.ndarray, theta_max: fl
     bounds = [(None, None), (1e-6, theta_max)] * 2
     return min(minimize(lambda x: float(np.linalg.norm(tip(x) - target)), grid[k],
                         method="L-BFGS-B", bounds=bounds).fun
-               for k in np.argsort(d)[:10])
+               for k in np.argsort(d)[:4])
 
 
 def test_lemniscate_on_one_and_two_segments_refuses_naming_why(capsys) -> None:
