@@ -125,7 +125,7 @@ def _cmd_urdf(args: argparse.Namespace) -> int:
     from .validation import output_file
 
     out = None if args.output in (None, "-") else output_file(args.output, "--output")
-    arm = _arm_from_args(args)
+    arm = _arm_from_args(args, coordinates="phi_theta")  # the URDF is Table I's chain: its nq
     text = arm.urdf()
     if out is None:
         sys.stdout.write(text)

@@ -223,5 +223,19 @@ def test_one_default_coordinate_set_stated_in_every_help(capsys) -> None:
         args = parser.parse_args([*cmd, "--preset", "katzschmann2019"])
         assert args.coordinates == "theta_xy"
         assert _arm_from_args(args).coordinates == "theta_xy"
-    assert _arm_from_args(parser.parse_args(["urdf", "--segments", "2"])).coordinates == \
-        "theta_xy"
+    for cmd in (["view"], ["summary"]):
+        assert _arm_from_args(parser.parse_args([*cmd, "--segments", "2"])).coordinates == \
+            "theta_xy"
+
+
+def test_urdf_reports_the_joints_it_writes(tmp_path, capsys) -> None:
+    """``pcc-pin urdf`` writes Table I's chain whatever the default coordinates: the joint
+    count it prints is the file's (counted here, fixed joints aside)."""
+    import re
+
+    out = tmp_path / "arm.urdf"
+    code, _, err = run(["urdf", "--length", "0.12,0.1", "--mass", "0.08", "--output",
+                        str(out)], capsys)
+    moving = len(re.findall(r'<joint [^>]*type="(?:revolute|prismatic|continuous)"',
+                            out.read_text()))
+    assert code == 0 and moving == 20 and f"2 segments, {moving} joints" in err, err
