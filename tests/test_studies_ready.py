@@ -121,8 +121,8 @@ def test_cli_monte_carlo_on_a_scheduler_address(tmp_path, capsys):
     ("gain-map", ["-o", "FILE"], "--output: "),
     ("gain-map", ["--workers", "0"], "--workers must be >= 1"),
     ("gain-map", ["--duration", "-1"], "--duration must be finite and > 0"),
-    ("gain-map", ["--reference", "lemniscate"], "--reference lemniscate on this arm: tip "
-     "reference out of reach"),
+    ("gain-map", ["--reference", "lemniscate"], "--reference lemniscate on this arm: "
+     "lemniscate: its centre scaled to this 2-segment arm"),
     ("gain-map", ["--kp", "4:0.25:7"], "study gain-map: argument --kp: expected multipliers "
      "0 < LO <= HI"),
     ("gain-map", ["--kp", "0:4:3"], "study gain-map: argument --kp: "),

@@ -287,8 +287,8 @@ def _check(args: argparse.Namespace, arm: Any) -> None:
         from ..control.pipeline import ControlPipeline
         from .references import build_reference
 
-        ref = build_reference(args.reference, arm, np.random.default_rng(0))
-        try:
+        try:  # lemniscate_for refuses an arm it cannot be carried to (1-2 segments)
+            ref = build_reference(args.reference, arm, np.random.default_rng(0))
             ControlPipeline(arm, ref, rate_hz=args.rate).check_reference(args.duration)
         except InputError as exc:
             raise InputError(f"--reference {args.reference} on this arm: {exc}") from exc
