@@ -157,7 +157,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     with deferred_signals(restore=not args.console):  # the console: until the process ends
         return main_run(args.config, dry_run=args.dry_run, duration=args.duration,
-                        log_path=args.log, csv_path=args.csv, verbose=args.verbose)
+                        log_path=args.log, csv_path=args.csv, realtime=args.realtime,
+                        verbose=args.verbose)
 
 
 def _cmd_identify(args: argparse.Namespace) -> int:
@@ -308,6 +309,14 @@ def build_parser() -> argparse.ArgumentParser:
                    "(crash-safe; pcc-pin view and plot read it)")
     p.add_argument("--csv", help="with --dry-run: write the valves' pressures to this CSV "
                    "(default: none; the log has them)")
+    rt = p.add_mutually_exclusive_group()
+    rt.add_argument("--realtime", action="store_const", const=True, default=None,
+                    help="override loop.realtime: on the wall clock, with SCHED_FIFO, a pinned "
+                    "core, locked memory and no gc where permitted (one line says what was "
+                    "granted)")
+    rt.add_argument("--realtime-required", dest="realtime", action="store_const",
+                    const="required", help="as --realtime, but refuse to run (nothing sent) "
+                    "where real-time scheduling is not permitted")
     p.add_argument("--verbose", "-v", action="store_true",
                    help="let third-party libraries (pymodbus) log to stderr")
     p.set_defaults(func=_cmd_run)

@@ -79,7 +79,7 @@ BAD = [
     (_set("loop", "duration", float("nan")), r"^loop\.duration: expected a number"),
     (_set("backend", "unit_id", 1.5), r"^backend\.unit_id: expected an integer in \[0, 255\]"),
     (_set("backend", "host", 5), r"^backend\.host: expected a non-empty string, got 5$"),
-    (_set("loop", "realtime", "yes"), r"^loop\.realtime: expected true or false"),
+    (_set("loop", "realtime", "yes"), r"^loop\.realtime: expected true, false or 'required'"),
     (_set("controller", "kp", [1.0, 2.0]), r"^controller\.kp: expected a list of 6 numbers >= 0"),
     (_set("reference", "kind", "circle"), r"^reference\.kind: expected one of 'posture'"),
     (_set("arm", "preset", "octopus"), r"^arm\.preset: expected one of 'katzschmann2019'"),

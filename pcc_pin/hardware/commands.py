@@ -52,12 +52,15 @@ def _best_effort(out: Callable[[str], Any]) -> Callable[[str], None]:
 
 
 def main_run(config_path: str | Path, dry_run: bool = False, duration: float | None = None,
-             log_path: str | Path | None = None, *, realtime: bool | None = None,
+             log_path: str | Path | None = None, *, realtime: bool | str | None = None,
              csv_path: str | Path | None = None, verbose: bool = False,
              out: Callable[[str], Any] = print) -> int:
-    """``pcc-pin run CONFIG [--dry-run] [--csv FILE] [--duration S] [--log FILE] [--verbose]``.
+    """``pcc-pin run CONFIG [--dry-run] [--csv FILE] [--duration S] [--log FILE]
+    [--realtime | --realtime-required] [--verbose]``.
 
-    Prints what runs, then the loop timing table and the tracking RMS (over the window of
+    Prints what runs, the real-time line (what was granted, or refused: ``realtime``
+    overrides ``loop.realtime``, :mod:`~pcc_pin.hardware.realtime`), then the loop timing
+    table and the tracking RMS (over the window of
     :func:`~pcc_pin.hardware.rig.rms_window`, and the whole run). With ``log_path`` the
     log is streamed to that file during the run (constant memory, crash-safe: see
     :class:`~pcc_pin.hardware.log.TickRecorder`); without, only its statistics are kept.
@@ -81,7 +84,7 @@ def main_run(config_path: str | Path, dry_run: bool = False, duration: float | N
             f"{cfg.loop.rate_hz:g} Hz for {dur:g} s; {describe_io(shown)}")
         try:
             log = run_hardware(cfg, dry_run=dry_run, duration=dur, realtime=realtime,
-                               csv_path=csv_path, log_path=log_path, keep=False)
+                               csv_path=csv_path, log_path=log_path, keep=False, say=say)
         except (SafetyStop, HardwareError) as exc:
             partial = getattr(exc, "log", None)
             if partial is not None:

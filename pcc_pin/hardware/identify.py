@@ -147,9 +147,9 @@ class StepProgram:
         step = self.slew * dt
         p = self._p + np.clip(self._target - self._p, -step, step)
         self._p, self._now = p, now
-        tick.tau_a = self.layout.moments(p)
+        achieved = self.layout.moments(p)
         n = self.layout.n_segments
-        return Allocation(p.copy(), np.zeros(n, bool), tick.tau_a.copy(), np.zeros(2 * n))
+        return Allocation(p.copy(), np.zeros(n, bool), achieved, np.zeros_like(achieved))
 
 
 def resample(log: HardwareLog, stamps: Sequence[float], period: float, n_intervals: int
@@ -229,7 +229,7 @@ class RigIdentification:
 
 
 def identify_rig(config: Config | str | Path, *, dry_run: bool = False,
-                 plan: StepPlan | None = None, realtime: bool | None = None,
+                 plan: StepPlan | None = None, realtime: bool | str | None = None,
                  csv_path: str | Path | None = None, log_path: str | Path | None = None,
                  window: float = 0.1, confidence: float = 0.95,
                  on_start: Callable[[Config, float], Any] | None = None) -> RigIdentification:

@@ -40,10 +40,12 @@ A normal end vents too. Nothing non-finite is ever sent: the backend would refus
 
 from __future__ import annotations
 
-import gc
 import math
 import time
+import warnings
 from collections.abc import Callable, Sequence
+from contextlib import ExitStack
+from dataclasses import replace
 from typing import Any, Protocol
 
 import numpy as np
@@ -54,6 +56,7 @@ from ..model.arm import SoftArm
 from .config import RATE_RANGE
 from .frames import FrameSource
 from .log import HardwareLog, LogWriteError, TickRecorder
+from .realtime import PRIORITY, RealtimeError, Scheduling, realtime_scheduling
 from .signals import StopRequest, deferred_signals
 from .valves import ChamberLayout, ValveBackend
 from .valves.chambers import Allocation
@@ -89,8 +92,11 @@ class _Signalled(Trip):
 
 
 def _check_args(pipeline: Pipeline, layout: ChamberLayout, backend: ValveBackend,
-                frames: FrameSource, rate_hz: float, duration: float, realtime: bool) -> None:
+                frames: FrameSource, rate_hz: float, duration: float,
+                realtime: bool | str) -> None:
     lo, hi = RATE_RANGE
+    if not (realtime is True or realtime is False or realtime == "required"):
+        raise InputError(f"realtime must be True, False or 'required', got {realtime!r}")
     if not (isinstance(rate_hz, (int, float)) and lo <= rate_hz <= hi):
         raise InputError(f"rate_hz must be in [{lo:g}, {hi:g}] Hz, got {rate_hz}")
     if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
@@ -105,7 +111,7 @@ def _check_args(pipeline: Pipeline, layout: ChamberLayout, backend: ValveBackend
     if backend.n_chambers != layout.n_chambers:
         raise InputError(f"backend has {backend.n_chambers} chambers, the layout "
                          f"{layout.n_chambers}")
-    if not realtime and getattr(frames, "advance", None) is None:
+    if realtime is False and getattr(frames, "advance", None) is None:
         raise InputError("realtime=False needs a simulated frame source (with advance(dt))")
 
 
@@ -140,8 +146,9 @@ class _Run:
         if self.command is None:
             wd.check_command(tick)
             alloc = self.layout.allocate(np.asarray(tick.tau_a, dtype=float))
-        else:  # a program of pressures (it sets tick.tau_a to their moments)
+        else:  # a program of pressures: their moments are this tick's tau_a
             alloc = self.command(now, tick)
+            tick = replace(tick, tau_a=alloc.achieved)
             wd.check_command(tick)
         p = alloc.pressures
         wd.check_pressures(now, p)
@@ -216,8 +223,10 @@ def _reason(exc: BaseException) -> str:
 def run_loop(pipeline: Pipeline, layout: ChamberLayout, backend: ValveBackend,
              frames: FrameSource, *, rate_hz: float, duration: float,
              limits: Limits | None = None, plausible: FrameCheck | None = None,
-             realtime: bool = True, spin: float = 3e-4, recorder: TickRecorder | None = None,
-             command: Command | None = None) -> HardwareLog:
+             realtime: bool | str = True, spin: float = 3e-4,
+             recorder: TickRecorder | None = None, command: Command | None = None,
+             priority: int = PRIORITY, cpu: int | None = None,
+             say: Callable[[str], object] | None = None) -> HardwareLog:
     """Run the hardware loop on built objects (see the module docstring); always vents.
 
     Args:
@@ -227,14 +236,19 @@ def run_loop(pipeline: Pipeline, layout: ChamberLayout, backend: ValveBackend,
         rate_hz: loop rate, 100 to 1000 [Hz]; duration [s].
         limits: the watchdog's limits (default :class:`Limits` ()).
         plausible: the frames' plausibility check (default: none).
-        realtime: False runs as fast as possible (frames with ``advance`` only).
+        realtime: False runs as fast as possible (frames with ``advance`` only); True on the
+            wall clock, in real time where permitted
+            (:func:`~pcc_pin.hardware.realtime.realtime_scheduling` at ``priority`` on core
+            ``cpu``), ``"required"``: refused (:class:`RealtimeError`, nothing sent) where not.
         spin: busy-wait this long [s] before each deadline (sleep before that).
         recorder: where the rows go (default: kept in memory).
         command: ``command(now, tick) -> Allocation``: the pressures of a program (e.g. the
             identification's steps, :mod:`~pcc_pin.hardware.identify`) instead of the
-            allocation of ``tick.tau_a``; ``now`` is the watchdog's clock [s]. It sets
-            ``tick.tau_a`` to the moments of its pressures (checked against ``max_moment``
-            and logged). Every other check, the vent and the log are the same.
+            allocation of ``tick.tau_a``; ``now`` is the watchdog's clock [s]. Their moments
+            (the allocation's ``achieved``) are the tick's ``tau_a`` (checked against
+            ``max_moment`` and logged); every other check, the vent and the log are the same.
+        say: where the real-time line goes (what was granted, or refused); default: a
+            refusal is a :class:`RuntimeWarning`. The log's ``meta["scheduling"]`` has it.
 
     Returns:
         The log; its ``stop_reason`` is empty.
@@ -244,38 +258,54 @@ def run_loop(pipeline: Pipeline, layout: ChamberLayout, backend: ValveBackend,
             vent failed); SignalStop (a SafetyStop) for a stop signal; the partial log is
             ``exc.log``.
         HardwareError: the run completed but the final vent failed.
+        RealtimeError: ``realtime="required"`` and not permitted (nothing sent, the log
+            discarded).
         InputError: bad arguments (nothing sent).
     """
     _check_args(pipeline, layout, backend, frames, rate_hz, duration, realtime)
     arm = pipeline.arm
+    paced = realtime is not False
     if recorder is None:
-        recorder = TickRecorder(arm, layout.n_chambers, rate_hz, realtime=realtime)
+        recorder = TickRecorder(arm, layout.n_chambers, rate_hz, realtime=paced)
     watchdog = Watchdog(limits or Limits(), rate_hz, arm.n_segments + 1, plausible,
                         backend.last_sent, axial=arm.layout.axial_index)
     n_grid = max(1, int(round(duration * rate_hz)))
     cause: BaseException | None = None
     with deferred_signals() as stop, DeadlineTimer(watchdog.limits.max_period) as timer:
-        run = _Run(pipeline, layout, backend, frames, watchdog, recorder, timer, stop, rate_hz,
-                   realtime, spin, command)
-        gc_was_enabled = gc.isenabled()
-        if realtime:
-            gc.disable()  # no collector pauses inside the loop
         try:
+            scheduling = ExitStack()
+            granted = scheduling.enter_context(
+                realtime_scheduling(realtime, priority=priority, cpu=cpu))
+        except RealtimeError:
+            recorder.discard()
+            raise
+        with scheduling:
+            if realtime is not False:
+                _tell(granted, say)
+            run = _Run(pipeline, layout, backend, frames, watchdog, recorder, timer, stop,
+                       rate_hz, paced, spin, command)
             try:
-                run.run(n_grid)
+                try:
+                    run.run(n_grid)
+                finally:
+                    timer.disarm()  # first: the one-shot alarm cannot cut the vent
+            except BaseException as exc:  # noqa: BLE001 - every way out vents and is reported
+                cause = exc
             finally:
-                timer.disarm()  # first: the one-shot alarm cannot cut the vent
-        except BaseException as exc:  # noqa: BLE001 - every way out vents and is reported
-            cause = exc
-        finally:
-            vent_error = vent_quietly(backend)
-            if gc_was_enabled:
-                gc.enable()
-        return _finish(run, recorder, cause, vent_error, stop)
+                vent_error = vent_quietly(backend)
+            return _finish(run, recorder, cause, vent_error, stop, granted.line())
+
+
+def _tell(scheduling: Scheduling, say: Callable[[str], object] | None) -> None:
+    """The real-time line: to ``say``, else a refusal as a warning."""
+    if say is not None:
+        say(scheduling.line())
+    elif scheduling.asked and scheduling.refused:
+        warnings.warn(scheduling.line(), RuntimeWarning, stacklevel=3)
 
 
 def _finish(run: _Run, recorder: TickRecorder, cause: BaseException | None,
-            vent_error: str | None, stop: StopRequest) -> HardwareLog:
+            vent_error: str | None, stop: StopRequest, scheduling: str) -> HardwareLog:
     """Close the log and turn the way the run ended into a return or an exception."""
     reason = "" if cause is None else _reason(cause)
     vent_text = ("valves vented" if vent_error is None
@@ -283,7 +313,8 @@ def _finish(run: _Run, recorder: TickRecorder, cause: BaseException | None,
     stop_reason = f"{reason} at t = {run.now:.3f} s; {vent_text}" if reason else ""
     wall = time.perf_counter() - run.start if math.isfinite(run.start) else 0.0
     try:
-        log = recorder.finish(wall_time=wall, stop_reason=stop_reason, skipped=run.skipped)
+        log = recorder.finish(wall_time=wall, stop_reason=stop_reason, skipped=run.skipped,
+                              meta={"scheduling": scheduling} if run.realtime else None)
     except LogWriteError as exc:
         log = exc.log  # type: ignore[attr-defined]
         if not reason:

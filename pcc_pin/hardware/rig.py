@@ -11,6 +11,7 @@ import math
 import os
 import shutil
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 from ..control.estimation import ConfigurationEstimator
@@ -156,8 +157,8 @@ def _memory_limit() -> int:
 
 
 def open_recorder(config: Config, duration: float, *, log_path: str | Path | None = None,
-                  keep: bool = True, realtime: bool | None = None, meta: dict | None = None
-                  ) -> TickRecorder:
+                  keep: bool = True, realtime: bool | str | None = None,
+                  meta: dict | None = None) -> TickRecorder:
     """The run's recorder, checked against what ``duration`` [s] needs: memory for the kept
     rows (``keep``), disk space for the streamed ones (``log_path``, created now, so an
     unwritable path fails before anything is opened).
@@ -189,7 +190,8 @@ def open_recorder(config: Config, duration: float, *, log_path: str | Path | Non
                               f"{folder}")
     try:
         rt = lc.realtime if realtime is None else realtime
-        return TickRecorder(arm, config.layout.n_chambers, lc.rate_hz, realtime=rt, path=path,
+        return TickRecorder(arm, config.layout.n_chambers, lc.rate_hz, realtime=rt is not False,
+                            path=path,
                             keep=keep, meta=meta)
     except OSError as exc:
         raise InputError(f"log_path (--log): cannot create {str(path)!r}: "
@@ -247,12 +249,14 @@ def rms_window(config: Config, duration: float) -> tuple[float, str]:
     return float(settle), why
 
 
-def run_configured(cfg: Config, pipeline: Pipeline, duration: float, *, realtime: bool,
+def run_configured(cfg: Config, pipeline: Pipeline, duration: float, *, realtime: bool | str,
                    log_path: str | Path | None = None, keep: bool = True,
-                   meta: dict | None = None, command: Command | None = None) -> HardwareLog:
+                   meta: dict | None = None, command: Command | None = None,
+                   say: Callable[[str], object] | None = None) -> HardwareLog:
     """Open the log, the frames and then the valves of ``cfg`` (checked already), run
     :func:`~pcc_pin.hardware.loop.run_loop` on ``pipeline`` (and ``command``, a program of
-    pressures), close everything: ``run`` and ``identify`` both go through here.
+    pressures), close everything: ``run`` and ``identify`` both go through here. ``say``:
+    where the real-time line goes (see :func:`~pcc_pin.hardware.loop.run_loop`).
 
     Raises:
         as :func:`run_hardware`.
@@ -268,7 +272,8 @@ def run_configured(cfg: Config, pipeline: Pipeline, duration: float, *, realtime
                 log = run_loop(pipeline, cfg.layout, backend, frames, rate_hz=cfg.loop.rate_hz,
                                duration=duration, limits=make_limits(cfg), realtime=realtime,
                                plausible=frame_check(cfg.arm, cfg.frames), recorder=recorder,
-                               command=command)
+                               command=command, priority=cfg.loop.realtime_priority,
+                               cpu=cfg.loop.realtime_cpu, say=say)
                 ok = True
             finally:
                 frames.close()
@@ -283,8 +288,8 @@ def run_configured(cfg: Config, pipeline: Pipeline, duration: float, *, realtime
 
 
 def prepare(config: Config | str | Path, *, dry_run: bool = False,
-            duration: float | None = None, realtime: bool | None = None,
-            csv_path: str | Path | None = None) -> tuple[Config, float, bool]:
+            duration: float | None = None, realtime: bool | str | None = None,
+            csv_path: str | Path | None = None) -> tuple[Config, float, bool | str]:
     """The configuration of a run (``dry_run``: CSV valves, simulated frames), its duration
     and mode, checked: what :func:`run_hardware` (and ``identify``) do before opening
     anything.
@@ -296,18 +301,23 @@ def prepare(config: Config | str | Path, *, dry_run: bool = False,
     if dry_run:
         cfg = cfg.for_dry_run(csv_path)
     dur = check_duration(cfg, duration)
-    rt = cfg.loop.realtime if realtime is None else bool(realtime)
-    if not rt and cfg.frames.kind != "simulated":
+    if realtime is not None and not (realtime is True or realtime is False
+                                     or realtime == "required"):
+        raise ConfigError(f"realtime (--realtime): expected true, false or 'required', got "
+                          f"{realtime!r}")
+    rt = cfg.loop.realtime if realtime is None else realtime
+    if rt is False and cfg.frames.kind != "simulated":
         raise ConfigError("loop.realtime: false needs frames.kind = 'simulated'")
-    if not rt and cfg.backend.kind == "modbus":
+    if rt is False and cfg.backend.kind == "modbus":
         raise ConfigError("loop.realtime: false is not allowed with backend.kind = 'modbus'")
     return cfg, dur, rt
 
 
 def run_hardware(config: Config | str | Path, *, dry_run: bool = False,
-                 duration: float | None = None, realtime: bool | None = None,
+                 duration: float | None = None, realtime: bool | str | None = None,
                  csv_path: str | Path | None = None, log_path: str | Path | None = None,
-                 keep: bool = True) -> HardwareLog:
+                 keep: bool = True, say: Callable[[str], object] | None = None
+                 ) -> HardwareLog:
     """Validate ``config`` (a :class:`Config` or a TOML path), open the log, the valves and
     the frames, run :func:`~pcc_pin.hardware.loop.run_loop`, close everything.
 
@@ -322,6 +332,7 @@ def run_hardware(config: Config | str | Path, *, dry_run: bool = False,
         duration, realtime: override ``loop.duration`` / ``loop.realtime``.
         log_path: stream the log to this file (:class:`~pcc_pin.hardware.log.TickRecorder`).
         keep: keep the rows in memory (the returned log has them; else only its statistics).
+        say: where the real-time line goes (:func:`~pcc_pin.hardware.loop.run_loop`).
 
     Returns:
         The log; its summary's RMS window is :func:`rms_window` (``meta["rms_window"]``).
@@ -340,4 +351,4 @@ def run_hardware(config: Config | str | Path, *, dry_run: bool = False,
         meta = {"config": cfg.source, "dry_run": dry_run, "backend": cfg.backend.kind,
                 "frames": cfg.frames.kind, "rms_window": list(rms_window(cfg, dur))}
         return run_configured(cfg, pipeline, dur, realtime=rt, log_path=log_path, keep=keep,
-                              meta=meta)
+                              meta=meta, say=say)

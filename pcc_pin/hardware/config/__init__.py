@@ -16,8 +16,11 @@ Sections (units: m, kg, s, rad, N m, N, bar)::
                   blend_time [s]
     [loop]        rate_hz (100..1000), duration, stale_timeout, max_slew_bar_per_s,
                   max_pressure, max_moment [N m], max_force [N] (axial forces of an
-                  extensible arm), realtime; the deadline watchdog: max_period,
-                  max_misses, max_call_time (defaults from the rate: hardware.watchdog)
+                  extensible arm); realtime = false (as fast as possible, simulated
+                  frames) | true (the wall clock; SCHED_FIFO, a core, locked memory, no
+                  gc where permitted) | "required", realtime_priority, realtime_cpu
+                  (hardware.realtime); the deadline watchdog: max_period, max_misses,
+                  max_call_time (defaults from the rate: hardware.watchdog)
     [backend]     kind = "modbus" (host, port, unit_id, register_map, scale, byte_order,
                   timeout, watchdog_writes, heartbeat_register, read_back_every: see
                   hardware.valves.modbus) | "csv" (path) | "simulated" (plant = "pcc" |

@@ -21,6 +21,7 @@ from ...control.ik import MAX_ELONGATION
 from ...errors import ConfigError, PccPinError, UnstableGainsError
 from ...model.arm import SoftArm
 from ...model.presets import PRESETS, hanging_base, load_arm
+from ..realtime import PRIORITY
 from ..valves.chambers import ChamberLayout
 from ..watchdog import FrameCheck, Limits
 from .keys import (
@@ -134,10 +135,14 @@ class LoopConfig:
     max_pressure: float  # [bar] the backend's hard ceiling (>= chambers.p_max)
     max_moment: float  # [N m] |tau_a| above this -> stop
     max_force: float  # [N] |axial force| of an extensible segment above this -> stop
-    realtime: bool  # False: as fast as possible (simulated frames only)
+    # False: as fast as possible (simulated frames only); True: on the wall clock, real-time
+    # scheduling asked for (hardware.realtime); "required": refused unless granted
+    realtime: bool | str
     max_period: float = 0.1  # [s] tick start to tick start longer -> stop (real time)
     max_misses: int = 10  # this many consecutive deadline misses -> stop (real time)
     max_call_time: float = 0.1  # [s] one frame read or valve write longer -> stop
+    realtime_priority: int = PRIORITY  # SCHED_FIFO priority of the loop; 0: none asked
+    realtime_cpu: int | None = None  # the loop's core (default: the last allowed one)
 
 
 @dataclass(frozen=True)
@@ -279,6 +284,12 @@ def parse_reference(raw: Mapping[str, Any], arm: SoftArm, base_dir: Path | None 
     return ReferenceConfig(v["kind"], v["blend_time"], q, waypoints)
 
 
+def _realtime_mode(v: Any) -> bool | str:
+    if v is True or v is False or v == "required":
+        return v
+    raise ValueError
+
+
 def parse_loop(raw: Mapping[str, Any], layout: ChamberLayout) -> LoopConfig:
     lo, hi = RATE_RANGE
     v = take(section_table(raw, "loop", required=True), "loop", {
@@ -289,7 +300,9 @@ def parse_loop(raw: Mapping[str, Any], layout: ChamberLayout) -> LoopConfig:
         "max_pressure": number(0, 10, lo_open=True, default=layout.p_max),
         "max_moment": number(0, 1e4, lo_open=True, default=100.0),
         "max_force": number(0, 1e5, lo_open=True, default=100.0),
-        "realtime": boolean(default=True),
+        "realtime": Key("true, false or 'required'", _realtime_mode, default=True),
+        "realtime_priority": integer(0, 99, default=PRIORITY),
+        "realtime_cpu": integer(0, 4095, default=None),
         "max_period": number(0, 10, lo_open=True, default=None),
         "max_misses": integer(1, 1_000_000, default=None),
         "max_call_time": number(0, 10, lo_open=True, default=None),
