@@ -20,6 +20,7 @@ from ..sim.pcc_plant import PCCPlant
 from ..sim.plant import Plant
 from .controller import PccController
 from .ik import TipIK
+from .loop import SimulatedClock, envelope_problem, run_ticks
 from .pipeline import ControlPipeline, Tick
 from .trajectories import Reference
 
@@ -135,18 +136,32 @@ class Log:
 
 
 class _Recorder:
-    def __init__(self, n_ticks: int, nq: int) -> None:
+    """The closed loop's rows, in memory (with a progress bar if ``progress``)."""
+
+    def __init__(self, n_ticks: int, nq: int, progress: bool = False) -> None:
         self.k = 0
         self.t = np.zeros(n_ticks)
         self.rows = {name: np.zeros((n_ticks, 3 if "tip" in name else nq))
                      for name in _ARRAYS[1:]}
+        self.bar = None
+        if progress:
+            from tqdm import tqdm
 
-    def add(self, t: float, tick: Tick) -> None:
+            self.bar = tqdm(total=n_ticks, unit="tick", desc="closed loop", mininterval=0.5,
+                            leave=False)
+
+    def add(self, t: float, tick: Tick, command: object = None) -> None:
         k = self.k
         self.t[k] = t
         for name, arr in self.rows.items():
             arr[k] = getattr(tick, name)
         self.k += 1
+        if self.bar is not None and k % 100 == 0:
+            self.bar.update(min(100, self.t.size - self.bar.n))
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
 
     def log(self, arm: SoftArm, wall: float, **meta: object) -> Log:
         k = self.k
@@ -224,24 +239,63 @@ class LogStream:
             self._f.close()
 
 
+class TorqueRig:
+    """The simulated closed loop's rig: ``plant`` seen as frames and driven by the moments
+    themselves (:class:`~pcc_pin.control.loop.Rig`).
+
+    Args:
+        plant: the simulated arm; arm: the controller's (its layout tells moments from forces).
+        max_moment [N m], max_force [N]: the envelope (:func:`envelope_problem`).
+        reach: the farthest the tip may be from the base [m].
+    """
+
+    def __init__(self, plant: Plant, arm: SoftArm, max_moment: float, max_force: float,
+                 reach: float) -> None:
+        self.plant = plant
+        self.t0 = plant.time
+        self.axial = arm.layout.axial_index
+        self.max_moment, self.max_force, self.reach = max_moment, max_force, reach
+        self.base = arm.base[:3, 3].copy()
+
+    def read(self, now: float) -> tuple[float, None, list[np.ndarray]]:
+        return self.t0 + now, None, self.plant.frames()
+
+    def command(self, now: float, tick: Tick) -> tuple[Tick, np.ndarray]:
+        why = envelope_problem(tick.tau_a, self.axial, self.max_moment, self.max_force)
+        if why is None and not math.hypot(*(tick.tip - self.base).tolist()) <= self.reach:
+            why = f"the tip farther than {self.reach:.3g} m from the base"
+        if why is not None:
+            raise DivergenceError(f"closed loop diverged at t = {self.t0 + now:.3f} s: {why}, "
+                                  f"tip {np.round(tick.tip, 3).tolist()}")
+        return tick, tick.tau_a
+
+    def send(self, now: float, tau_a: np.ndarray) -> None:
+        self.plant.apply(tau_a)
+
+    def step(self, dt: float) -> None:
+        self.plant.step(dt)
+
+
 def run_closed_loop(plant: Plant, arm: SoftArm, reference: Reference, duration: float,
                     rate_hz: float = 1000.0, *, pipeline: ControlPipeline | None = None,
                     progress: bool = True, max_moment: float = 100.0,
-                    max_tip_distance: float | None = None) -> Log:
+                    max_tip_distance: float | None = None, max_force: float = 100.0) -> Log:
     """Run ``plant`` under the paper's controller for ``duration`` [s] at ``rate_hz``.
 
-    Each tick: read ``plant.frames()``, estimate, reference/IK, control, ``plant.apply``,
-    ``plant.step(1 / rate_hz)``. Any ``Plant`` works: nothing else of it is touched. The
-    default pipeline's gains are designed for ``rate_hz``
-    (:func:`~pcc_pin.control.gains.default_gains`); before the first tick the reference is
-    checked (:meth:`ControlPipeline.check_reference`: a tip target within reach, a
-    configuration within the curvature limit).
+    Each tick (:func:`~pcc_pin.control.loop.run_ticks`, the hardware loop's, on a
+    :class:`TorqueRig` and a simulated clock): read ``plant.frames()``, estimate,
+    reference/IK, control, check, ``plant.apply``, ``plant.step(1 / rate_hz)``. Any
+    ``Plant`` works: nothing else of it is touched. The default pipeline's gains are designed
+    for ``rate_hz`` (:func:`~pcc_pin.control.gains.default_gains`); before the first tick the
+    reference is checked (:meth:`ControlPipeline.check_reference`: a tip target within reach,
+    a configuration within the curvature limit).
 
     Raises:
         DivergenceError: a non-finite or out-of-envelope value (moments above ``max_moment``
-            N m, tip farther than ``max_tip_distance`` from the base, default twice the arm's
-            length); the message names the likely cause and what to change, the partial log
-            is attached as ``exc.log``.
+            N m, axial forces of an extensible arm above ``max_force`` N, tip farther than
+            ``max_tip_distance`` from the base, default twice the arm's length); the message
+            names the likely cause and what to change, the partial log is attached as
+            ``exc.log``.
         InputError: bad arguments, a reference out of reach, a controller designed for
             another rate, or a plant whose S_0 differs from ``arm.base``.
         UnstableGainsError: the default controller's check (see :class:`PccController`).
@@ -262,46 +316,23 @@ def run_closed_loop(plant: Plant, arm: SoftArm, reference: Reference, duration: 
                          f"rate_hz={rate_hz:g})")
     if hasattr(pipe, "check_reference"):  # any object with tick(t, frames) -> Tick runs
         pipe.check_reference(duration)
-    dt = 1.0 / rate_hz
     n_ticks = int(round(duration * rate_hz))
     reach = 2.0 * float(arm.lengths.sum()) if max_tip_distance is None else max_tip_distance
-    base = arm.base[:3, 3].copy()
-    rec = _Recorder(n_ticks, arm.nq)
-    bar = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=n_ticks, unit="tick", desc="closed loop", mininterval=0.5,
-                   leave=False)
+    rig = TorqueRig(plant, arm, max_moment, max_force, reach)
+    rec = _Recorder(n_ticks, arm.nq, progress)
     start = _time.perf_counter()
-    t0 = plant.time
     try:
-        for k in range(n_ticks):
-            t = t0 + k * dt
-            frames = plant.frames()
-            tick = pipe.tick(t, frames)
-            # NaN fails the comparison: one reduction catches NaN, inf and large moments
-            bad = not np.abs(tick.tau_a).max() <= max_moment
-            if bad or math.hypot(*(tick.tip - base).tolist()) > reach:
-                raise DivergenceError(
-                    f"closed loop diverged at t = {t:.3f} s: |tau_a| = "
-                    f"{np.abs(tick.tau_a).max():.3g} N m, tip {np.round(tick.tip, 3).tolist()}; "
-                    + likely_cause(pipe, plant, rate_hz))
-            rec.add(t, tick)
-            plant.apply(tick.tau_a)
-            try:
-                plant.step(dt)
-            except DivergenceError as exc:
-                raise DivergenceError(f"{str(exc).splitlines()[0]}; "
-                                      f"{likely_cause(pipe, plant, rate_hz)}") from exc
-            if bar is not None and k % 100 == 0:
-                bar.update(min(100, n_ticks - bar.n))
+        run_ticks(pipe, rig, SimulatedClock(rate_hz, n_ticks), rec)
+    except DivergenceError as exc:
+        err = DivergenceError(f"{str(exc).splitlines()[0]}; "
+                              f"{likely_cause(pipe, plant, rate_hz)}")
+        err.log = rec.log(arm, _time.perf_counter() - start)  # type: ignore[attr-defined]
+        raise err from exc
     except PccPinError as exc:
         exc.log = rec.log(arm, _time.perf_counter() - start)  # type: ignore[attr-defined]
         raise
     finally:
-        if bar is not None:
-            bar.close()
+        rec.close()
     return rec.log(arm, _time.perf_counter() - start, rate_hz=rate_hz)
 
 
