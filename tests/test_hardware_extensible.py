@@ -17,6 +17,7 @@ from conftest import PointMassLagrangian
 from pcc_pin.control.pipeline import Tick
 from pcc_pin.errors import ConfigError, InputError
 from pcc_pin.hardware.config import load_config, parse_config
+from pcc_pin.hardware.frames import PlantFrames
 from pcc_pin.hardware.loop import run_loop
 from pcc_pin.hardware.rig import make_pipeline, make_plant, run_hardware
 from pcc_pin.hardware.valves import ChamberLayout, SimulatedValves
@@ -87,8 +88,8 @@ def test_a_layout_without_the_axial_row_is_refused_before_anything_is_sent() -> 
     plant = make_plant(cfg.for_dry_run())
     backend = SimulatedValves(plant, cfg.layout)
     with pytest.raises(InputError, match="axial_gain"):
-        run_loop(make_pipeline(cfg), flat, backend, backend, rate_hz=500, duration=0.1,
-                 realtime=False)
+        run_loop(make_pipeline(cfg), flat, backend, PlantFrames(plant), world=backend,
+                 rate_hz=500, duration=0.1, realtime=False)
     assert not np.any(backend.last_sent)
 
 

@@ -26,10 +26,10 @@ from pcc_pin.control.trajectories import posture_reference
 from pcc_pin.errors import SafetyStop
 from pcc_pin.hardware.commands import main_run, main_valves_check
 from pcc_pin.hardware.config import parse_config
-from pcc_pin.hardware.frames import FrameSource
+from pcc_pin.hardware.frames import FrameSource, PlantFrames
 from pcc_pin.hardware.log import HardwareLog
 from pcc_pin.hardware.loop import run_loop
-from pcc_pin.hardware.rig import SimulatedRig, run_hardware
+from pcc_pin.hardware.rig import run_hardware
 from pcc_pin.hardware.valves import ChamberLayout, SimulatedValves, read_csv_pressures
 from pcc_pin.hardware.watchdog import Limits
 from pcc_pin.model.arm import SoftArm
@@ -67,7 +67,7 @@ def _paper_setup(alpha: float = 0.4, **valves: float):
     arm = SoftArm(3, 0.11, 0.15, 0.626, 0.029, base=plant.base)
     layout = ChamberLayout(3, alpha=alpha)
     backend = SimulatedValves(plant, layout, **valves)
-    frames = SimulatedRig(plant, layout, backend)
+    frames = PlantFrames(plant)  # the valves step the plant (the loop's world)
     pipe = ControlPipeline(arm, lambda t: posture_reference(t, 3))
     return pipe, layout, backend, frames
 
@@ -152,7 +152,7 @@ def test_dead_terminal_vents_and_stops_within_the_timeout(server: TerminalServer
 class FreezingFrames(FrameSource):
     """A simulated arm whose timestamp stops advancing after ``n`` reads."""
 
-    def __init__(self, inner: SimulatedRig, n: int) -> None:
+    def __init__(self, inner: FrameSource, n: int) -> None:
         self.inner, self.n, self.k = inner, n, 0
         self.frozen_at: float | None = None
         self.last: tuple[float, list[np.ndarray]] | None = None
@@ -166,9 +166,6 @@ class FreezingFrames(FrameSource):
         self.last = self.inner.read()
         return self.last
 
-    def advance(self, dt: float) -> None:  # the arm moves on; its motion capture froze
-        self.inner.advance(dt)
-
 
 def test_stale_frames_vent_and_stop_within_stale_timeout() -> None:
     """On the loop's nominal clock: the last fresh sample is read at tick 19 (t = 0.095 s);
@@ -177,7 +174,7 @@ def test_stale_frames_vent_and_stop_within_stale_timeout() -> None:
     frames = FreezingFrames(inner, 20)
     with pytest.raises(SafetyStop, match=r"^watchdog: stale frames: .*stale_timeout 0\.05 s"
                        r".* at t = 0\.150 s; valves vented$") as info:
-        run_loop(pipe, layout, backend, frames, rate_hz=200, duration=5.0,
+        run_loop(pipe, layout, backend, frames, rate_hz=200, duration=5.0, world=backend,
                  limits=Limits(stale_timeout=0.05), realtime=False)
     assert info.value.log.t.size == 30  # ticks 0..29 ran; tick 30 stopped before sending
     np.testing.assert_array_equal(backend.last_sent, 0.0)  # vented
@@ -191,7 +188,7 @@ def test_slew_above_the_limit_stops_before_sending(monkeypatch) -> None:
     _patch_tick(monkeypatch, 50, "jump")
     with pytest.raises(SafetyStop, match=r"^watchdog: slew limit 100 bar/s: chamber \d would "
                        r"jump .* in 0\.001 s at t = 0\.049 s; valves vented$") as info:
-        run_loop(pipe, layout, backend, frames, rate_hz=1000, duration=2.0,
+        run_loop(pipe, layout, backend, frames, rate_hz=1000, duration=2.0, world=backend,
                  limits=Limits(max_slew=100.0), realtime=False)
     log = info.value.log
     assert len(sent) == log.t.size == 49  # the offending command was not sent
@@ -230,11 +227,9 @@ def test_non_finite_frames_stop() -> None:
                 fr[2] = np.full((4, 4), np.nan)
             return stamp, fr
 
-        def advance(self, dt: float) -> None:
-            inner.advance(dt)
-
     with pytest.raises(SafetyStop, match=r"non-finite frames"):
-        run_loop(pipe, layout, backend, Lost(), rate_hz=500, duration=1.0, realtime=False)
+        run_loop(pipe, layout, backend, Lost(), rate_hz=500, duration=1.0, world=backend,
+                 realtime=False)
     np.testing.assert_array_equal(backend.last_sent, 0.0)
 
 
@@ -253,7 +248,7 @@ def test_valves_on_discretized_arm_track_like_the_torque_loop() -> None:
     p1 = plant()
     layout = ChamberLayout(3, alpha=0.4)
     valves = SimulatedValves(p1, layout, lag=0.01, dead_time=0.002)
-    log = run_loop(ControlPipeline(arm, ref), layout, valves, SimulatedRig(p1, layout, valves),
+    log = run_loop(ControlPipeline(arm, ref), layout, valves, PlantFrames(p1), world=valves,
                    rate_hz=1000, duration=4.0, realtime=False)
     rms_t = float(np.sqrt(np.mean(torque.tip_error ** 2)))
     rms_v = log.tracking_rms()["tip"]
@@ -314,7 +309,7 @@ def test_realtime_timing_is_recorded() -> None:
     skipped), no tick starts before its deadline (so no two ticks share a period slot), and
     the summary's percentiles (from a histogram) agree with numpy's on the recorded periods."""
     pipe, layout, backend, frames = _paper_setup()
-    log = run_loop(pipe, layout, backend, frames, rate_hz=200, duration=0.3,
+    log = run_loop(pipe, layout, backend, frames, rate_hz=200, duration=0.3, world=backend,
                    limits=Limits(max_period=1.0, max_misses=60))
     s = log.timing()
     assert s["ticks"] + s["skipped"] == 60 and s["ticks"] >= 20  # busy machines skip

@@ -29,10 +29,10 @@ from pcc_pin.errors import ConfigError, HardwareError, InputError, SafetyStop, S
 from pcc_pin.hardware import loop as loop_module
 from pcc_pin.hardware.commands import main_run
 from pcc_pin.hardware.config import parse_config
-from pcc_pin.hardware.frames import FrameSource
+from pcc_pin.hardware.frames import FrameSource, PlantFrames
 from pcc_pin.hardware.log import HardwareLog
 from pcc_pin.hardware.loop import run_loop
-from pcc_pin.hardware.rig import SimulatedRig, run_hardware
+from pcc_pin.hardware.rig import run_hardware
 from pcc_pin.hardware.valves import ChamberLayout, ModbusValves, SimulatedValves
 from pcc_pin.hardware.watchdog import FrameCheck, Limits
 from pcc_pin.model.arm import SoftArm
@@ -67,7 +67,7 @@ def _paper(coordinates: str = "phi_theta", **valves: float):
     arm = SoftArm(3, 0.11, 0.15, 0.626, 0.029, base=base, coordinates=coordinates)
     layout = ChamberLayout(3, alpha=0.4)
     backend = SimulatedValves(plant, layout, **valves)
-    frames = SimulatedRig(plant, layout, backend)
+    frames = PlantFrames(plant)  # the valves step the plant (the loop's world)
     if coordinates == "phi_theta":
         ref = lambda t: posture_reference(t, 3)  # noqa: E731
     else:
@@ -199,7 +199,7 @@ def test_a_terminal_slower_than_the_period_stops_after_max_misses() -> None:
     valves.delay = 0.015
     with pytest.raises(SafetyStop, match=r"^watchdog: deadline: 10 consecutive deadline misses "
                        r"\(max_misses 10\): the loop cannot hold 100 Hz") as info:
-        run_loop(pipe, layout, valves, SimulatedRig(plant, layout, valves), rate_hz=100,
+        run_loop(pipe, layout, valves, PlantFrames(plant), world=valves, rate_hz=100,
                  duration=5.0, limits=Limits(max_period=1.0))  # only max_misses decides
     log = info.value.log
     assert log.missed[-10:].all() and log.t.size < 40
@@ -209,7 +209,7 @@ def test_a_terminal_slower_than_the_period_stops_after_max_misses() -> None:
 class BlockingFrames(FrameSource):
     """A simulated rig whose ``read()`` blocks ``delay`` [s] at read number ``at``."""
 
-    def __init__(self, inner: SimulatedRig, at: int, delay: float) -> None:
+    def __init__(self, inner: FrameSource, at: int, delay: float) -> None:
         self.inner, self.at, self.delay, self.k = inner, at, delay, 0
 
     def read(self) -> tuple[float, list[np.ndarray]]:
@@ -217,9 +217,6 @@ class BlockingFrames(FrameSource):
         if self.k == self.at:
             time.sleep(self.delay)
         return self.inner.read()
-
-    def advance(self, dt: float) -> None:
-        self.inner.advance(dt)
 
 
 @pytest.mark.parametrize("delay, limits, match", [
@@ -235,8 +232,8 @@ def test_a_blocking_frame_read_stops_the_loop(delay: float, limits: Limits, matc
     plant, arm, pipe, layout, valves, rig = _paper()
     t0 = time.perf_counter()
     with pytest.raises(SafetyStop, match=match) as info:
-        run_loop(pipe, layout, valves, BlockingFrames(rig, 20, delay), rate_hz=100,
-                 duration=5.0, limits=limits)
+        run_loop(pipe, layout, valves, BlockingFrames(rig, 20, delay), world=valves,
+                 rate_hz=100, duration=5.0, limits=limits)
     assert time.perf_counter() - t0 < 0.2 + 0.3 + MARGIN  # 19 ticks + the block, not 30 s
     assert info.value.log.t.size == 19
     np.testing.assert_array_equal(valves.last_sent, 0.0)
@@ -257,7 +254,7 @@ def test_a_frozen_process_stops_the_loop(monkeypatch: pytest.MonkeyPatch) -> Non
     monkeypatch.setattr(loop_module, "wait_until", wait_until)
     with pytest.raises(SafetyStop, match=r"^watchdog: deadline: \d+\.\d ms since the last tick "
                        r"\(max_period 300 ms\): process frozen or overloaded") as info:
-        run_loop(pipe, layout, valves, rig, rate_hz=100, duration=5.0,
+        run_loop(pipe, layout, valves, rig, world=valves, rate_hz=100, duration=5.0,
                  limits=Limits(max_period=0.3))
     assert info.value.log.t.size == 19
 
@@ -322,7 +319,7 @@ def test_the_terminal_watchdog_is_armed_before_the_first_command(server: Termina
 class EditedFrames(FrameSource):
     """A simulated rig whose frames are edited by ``edit(F)`` from read number ``at`` on."""
 
-    def __init__(self, inner: SimulatedRig, at: int, edit) -> None:
+    def __init__(self, inner: FrameSource, at: int, edit) -> None:
         self.inner, self.at, self.edit, self.k = inner, at, edit, 0
 
     def read(self) -> tuple[float, list[np.ndarray]]:
@@ -332,9 +329,6 @@ class EditedFrames(FrameSource):
         if self.k >= self.at:
             self.edit(F)
         return stamp, list(F)
-
-    def advance(self, dt: float) -> None:
-        self.inner.advance(dt)
 
 
 def _sheared(F: np.ndarray) -> None:
@@ -362,7 +356,7 @@ def test_implausible_frames_stop_before_they_drive_the_valves(at: int, edit, mat
     real = valves.send
     valves.send = lambda p: (sent.append(np.array(p)), real(p))  # type: ignore[method-assign]
     with pytest.raises(SafetyStop, match=r"^watchdog: " + match):
-        run_loop(pipe, layout, valves, EditedFrames(rig, at, edit), rate_hz=1000,
+        run_loop(pipe, layout, valves, EditedFrames(rig, at, edit), world=valves, rate_hz=1000,
                  duration=1.0, realtime=False, plausible=FrameCheck(arm.base, arm.lengths))
     assert len(sent) == at - 1  # nothing sent from the first bad sample on
     np.testing.assert_array_equal(valves.last_sent, 0.0)
@@ -378,10 +372,12 @@ def test_a_base_within_tolerance_is_re_anchored() -> None:
     def moved(F: np.ndarray) -> None:
         F[:] = shift @ F
 
-    log = run_loop(pipe, layout, valves, EditedFrames(rig, 1, moved), rate_hz=1000,
-                   duration=0.3, realtime=False, plausible=FrameCheck(arm.base, arm.lengths))
+    log = run_loop(pipe, layout, valves, EditedFrames(rig, 1, moved), world=valves,
+                   rate_hz=1000, duration=0.3, realtime=False,
+                   plausible=FrameCheck(arm.base, arm.lengths))
     _, _, pipe2, layout2, valves2, rig2 = _paper()  # the same run, seen exactly
-    ref = run_loop(pipe2, layout2, valves2, rig2, rate_hz=1000, duration=0.3, realtime=False)
+    ref = run_loop(pipe2, layout2, valves2, rig2, world=valves2, rate_hz=1000, duration=0.3,
+                   realtime=False)
     np.testing.assert_allclose(log.q, ref.q, atol=1e-9)
     np.testing.assert_allclose(log.tip, ref.tip, atol=1e-9)
 
@@ -408,12 +404,13 @@ def test_mocap_slower_than_the_loop_does_not_spike_the_velocity() -> None:
             assert self.sample is not None
             return self.sample
 
-        def advance(self, dt: float) -> None:
+    class Watched:  # the simulated world, its true rates noted at each step
+        def step(self, dt: float) -> None:
             true_v.append(plant.v.copy())
-            rig.advance(dt)
+            valves.step(dt)
 
-    log = run_loop(pipe, layout, valves, Mocap100Hz(), rate_hz=1000, duration=1.5,
-                   realtime=False, limits=Limits(max_slew=1e4))
+    log = run_loop(pipe, layout, valves, Mocap100Hz(), world=Watched(), rate_hz=1000,
+                   duration=1.5, realtime=False, limits=Limits(max_slew=1e4))
     v = np.array(true_v)
     peak_true = np.abs(v[200:]).max()
     assert peak_true > 0.05  # the arm moves

@@ -25,9 +25,9 @@ from pcc_pin.control.trajectories import posture_reference
 from pcc_pin.errors import ConfigError
 from pcc_pin.hardware import realtime as rt
 from pcc_pin.hardware.config import parse_config
+from pcc_pin.hardware.frames import PlantFrames
 from pcc_pin.hardware.loop import run_loop
 from pcc_pin.hardware.realtime import RealtimeError, realtime_scheduling
-from pcc_pin.hardware.rig import SimulatedRig
 from pcc_pin.hardware.valves import ChamberLayout, SimulatedValves
 from pcc_pin.hardware.watchdog import Limits
 from pcc_pin.model.arm import SoftArm
@@ -79,12 +79,13 @@ def _rig():
     real_send = valves.send
     valves.send = lambda p: (sent.append(np.array(p)), real_send(p))  # type: ignore[method-assign]
     pipe = Watched(ControlPipeline(arm, lambda t: posture_reference(t, 3), rate_hz=200))
-    return pipe, layout, valves, SimulatedRig(plant, layout, valves), sent
+    return pipe, layout, valves, PlantFrames(plant), sent
 
 
 def _run(realtime: bool | str, say=None, **kw):
     pipe, layout, valves, frames, sent = _rig()
-    log = run_loop(pipe, layout, valves, frames, rate_hz=200, duration=0.1, realtime=realtime,
+    log = run_loop(pipe, layout, valves, frames, world=valves, rate_hz=200, duration=0.1,
+                   realtime=realtime,
                    limits=Limits(max_period=1.0, max_misses=1000), say=say, **kw)
     return pipe, log, sent
 
@@ -133,7 +134,8 @@ def test_required_refuses_before_any_command(monkeypatch) -> None:
     pipe, layout, valves, frames, sent = _rig()
     with pytest.raises(RealtimeError, match=r"^realtime = 'required': SCHED_FIFO priority 49 "
                        r"refused \(Operation not permitted\): nothing sent"):
-        run_loop(pipe, layout, valves, frames, rate_hz=200, duration=0.1, realtime="required")
+        run_loop(pipe, layout, valves, frames, world=valves, rate_hz=200, duration=0.1,
+                 realtime="required")
     assert sent == [] and pipe.seen == [] and _state() == before
 
 

@@ -1,33 +1,34 @@
 """The hardware loop: frames in, eq. (17), allocation, valves out, at a fixed rate, watched.
 
-One tick (:func:`run_loop`), at 100 Hz to 1 kHz::
+One tick, at 100 Hz to 1 kHz, is the one of :func:`~pcc_pin.control.loop.run_ticks` (the
+simulated closed loop's too) with the valves' rig and the wall clock plugged in::
 
     stop signal? -> frames.read() -> checks (shape, finite, stale, plausible) -> pipeline.tick
       (estimator, reference/IK, controller (17)) -> checks -> layout.allocate -> checks
-      (finite, slew) -> record -> backend.send -> frames.advance(period) (simulated only)
+      (finite, slew) -> record -> backend.send -> world.step(period) (simulated only)
 
-Scheduling (``realtime=True``): tick ``k`` starts at the deadline ``start + k * period``
-(``time.perf_counter``), reached by ``time.sleep`` to ``spin`` seconds before it and a busy
-spin after. A tick whose work (including a simulated plant's step) ends after the next
-deadline is a *deadline miss*; the deadlines already passed are skipped, never caught up in a
-burst. ``realtime=False`` (simulated frames only) runs as fast as possible on the nominal
-clock ``t = k * period``, for tests and simulations: no timing checks then.
+Scheduling (``realtime`` True or ``"required"``): tick ``k`` starts at the deadline ``start +
+k * period`` (``time.perf_counter``), reached by ``time.sleep`` to ``spin`` seconds before it
+and a busy spin after, in real time where permitted (:mod:`~pcc_pin.hardware.realtime`). A
+tick whose work (including a simulated plant's step) ends after the next deadline is a
+*deadline miss*; the deadlines already passed are skipped, never caught up in a burst.
+``realtime=False`` (a simulated world only) runs as fast as possible on the nominal clock
+``t = k * period``, for tests and simulations: no timing checks then.
 
 Clocks: the watchdog (stale frames, slew) runs on the loop's clock (wall time since the
 start; nominal ``k * period`` when not real time). The pipeline's time ``t`` (reference, and
-the log's ``t``) is the loop's clock too, except with a simulated source (one with
-``advance``), where it is the simulated world's own time, the frame timestamp: a tick that
-overran delays the simulated arm and its reference alike. The estimator built by
+the log's ``t``) is the loop's clock too, except with a simulated ``world``, where it is the
+simulated world's own time, the frame timestamp: a tick that overran delays the simulated
+arm and its reference alike. The estimator built by
 :func:`~pcc_pin.hardware.rig.make_pipeline` differentiates on the frame timestamps
 (``pipeline.tick(t, F, stamp)``), so a motion capture slower than the loop repeats its sample
 without spoiling the velocity.
 
-Simulated arms: :class:`~pcc_pin.hardware.rig.SimulatedRig` (a
-:class:`~pcc_pin.hardware.frames.PlantFrames` with an ``advance(dt)`` hook). The loop calls
-``frames.advance(period)`` once per tick, after the send: the pressures last sent act on the
-plant through ``layout.moments`` (with :class:`~pcc_pin.hardware.valves.SimulatedValves` the
-valves apply their own, with lag and dead time) and the plant steps by exactly one period,
-whatever the wall clock did.
+Simulated arms: the ``world`` argument, stepped once per tick after the send by exactly one
+period, whatever the wall clock did: a :class:`~pcc_pin.hardware.rig.SimulatedArm` (the
+pressures last sent act on the plant through ``layout.moments``) or
+:class:`~pcc_pin.hardware.valves.SimulatedValves` (the valves apply their own, with lag and
+dead time); its plant seen through :class:`~pcc_pin.hardware.frames.PlantFrames`.
 
 Stopping: any :class:`~pcc_pin.hardware.watchdog.Watchdog` condition, any exception (backend,
 estimator, log writer, a bug), SIGINT/SIGTERM/SIGHUP (noted by
@@ -46,10 +47,11 @@ import warnings
 from collections.abc import Callable, Sequence
 from contextlib import ExitStack
 from dataclasses import replace
-from typing import Any, Protocol
+from typing import Protocol
 
 import numpy as np
 
+from ..control.loop import run_ticks
 from ..control.pipeline import Tick
 from ..errors import HardwareError, InputError, SafetyStop, SignalStop
 from ..model.arm import SoftArm
@@ -92,7 +94,7 @@ class _Signalled(Trip):
 
 
 def _check_args(pipeline: Pipeline, layout: ChamberLayout, backend: ValveBackend,
-                frames: FrameSource, rate_hz: float, duration: float,
+                world: World | None, rate_hz: float, duration: float,
                 realtime: bool | str) -> None:
     lo, hi = RATE_RANGE
     if not (realtime is True or realtime is False or realtime == "required"):
@@ -111,101 +113,137 @@ def _check_args(pipeline: Pipeline, layout: ChamberLayout, backend: ValveBackend
     if backend.n_chambers != layout.n_chambers:
         raise InputError(f"backend has {backend.n_chambers} chambers, the layout "
                          f"{layout.n_chambers}")
-    if realtime is False and getattr(frames, "advance", None) is None:
-        raise InputError("realtime=False needs a simulated frame source (with advance(dt))")
+    if realtime is False and world is None:
+        raise InputError("realtime=False needs a simulated world (world=...) to step")
 
 
-class _Run:
-    """The state of one run of the loop (see the module docstring)."""
+class World(Protocol):
+    """A simulated world: stepped by ``dt`` [s] once per tick, after the send."""
 
-    def __init__(self, pipeline: Pipeline, layout: ChamberLayout, backend: ValveBackend,
-                 frames: FrameSource, watchdog: Watchdog, recorder: TickRecorder,
-                 timer: DeadlineTimer, stop: StopRequest, rate_hz: float, realtime: bool,
-                 spin: float, command: Command | None = None) -> None:
-        self.pipeline, self.layout, self.backend, self.frames = pipeline, layout, backend, frames
-        self.command = command
-        self.watchdog, self.recorder, self.timer, self.stop = watchdog, recorder, timer, stop
-        self.advance: Callable[[float], Any] | None = getattr(frames, "advance", None)
-        self.period, self.realtime, self.spin = 1.0 / rate_hz, realtime, spin
-        self.start = self.prev_begin = math.nan
+    def step(self, dt: float) -> None: ...
+
+
+class _WallClock:
+    """The hardware loop's clock (:class:`~pcc_pin.control.loop.Clock`): the grid
+    ``start + k * period`` on ``time.perf_counter`` (``paced``), or the nominal ``k * period``
+    as fast as possible; the stop signals, the log writer, the deadline timer and the timing
+    checks at each tick's start and end (module docstring)."""
+
+    def __init__(self, rate_hz: float, n_grid: int, paced: bool, spin: float,
+                 watchdog: Watchdog, timer: DeadlineTimer, stop: StopRequest,
+                 recorder: TickRecorder) -> None:
+        self.period, self.n_grid, self.paced, self.spin = 1.0 / rate_hz, n_grid, paced, spin
+        self.watchdog, self.timer, self.stop, self.recorder = watchdog, timer, stop, recorder
+        self.start = self.begin = self.prev_begin = self.deadline = math.nan
         self.now = 0.0
-        self.skipped = 0
+        self.grid = self.skipped = 0
 
-    def tick(self, begin: float, now: float) -> None:
-        """One tick's work, from reading the frames to stepping a simulated world."""
-        wd, timer, rt = self.watchdog, self.timer, self.realtime
-        timer.stage = "frames.read()"
+    def next(self) -> float | None:
+        if self.grid >= self.n_grid:
+            return None
+        if math.isnan(self.start):
+            self.start = self.deadline = time.perf_counter()
+        if self.paced:
+            wait_until(self.deadline, self.spin)
+        if self.stop.requested:  # after the wait: a signal during it sends nothing more
+            raise _Signalled(f"{self.stop.name} received")
+        self.recorder.check()
+        self.begin = time.perf_counter()
+        if self.paced:
+            self.now = self.begin - self.start
+            if self.grid:
+                self.watchdog.check_period(self.begin - self.prev_begin)
+            self.timer.arm()
+        else:
+            self.now = self.grid * self.period
+        return self.now
+
+    def end(self) -> None:
+        self.timer.disarm()
+        end = time.perf_counter()
+        self.grid += 1
+        if self.paced:
+            self.deadline += self.period
+            missed = end > self.deadline
+            if missed:  # skip the deadlines already passed: never catch up in a burst
+                skip = math.ceil((end - self.deadline) / self.period)
+                self.deadline += skip * self.period
+                self.skipped += min(skip, self.n_grid - self.grid)
+                self.grid += skip
+        else:
+            missed = end - self.begin > self.period
+        self.recorder.set_missed(missed)
+        self.prev_begin = self.begin
+        if self.paced:
+            self.watchdog.check_miss(missed)
+
+
+class _ValveRig:
+    """The hardware rig (:class:`~pcc_pin.control.loop.Rig`): frames checked by the
+    watchdog, the tick's moments allocated to the chambers (or a program's pressures),
+    checked, recorded, sent; a simulated ``world`` stepped after the send."""
+
+    def __init__(self, layout: ChamberLayout, backend: ValveBackend, frames: FrameSource,
+                 world: World | None, watchdog: Watchdog, clock: _WallClock,
+                 recorder: TickRecorder, command: Command | None) -> None:
+        self.layout, self.backend, self.frames, self.world = layout, backend, frames, world
+        self.watchdog, self.clock, self.recorder, self.program = watchdog, clock, recorder, \
+            command
+        self.timer = clock.timer
+
+    def read(self, now: float) -> tuple[float, float, np.ndarray]:
+        wd, clock = self.watchdog, self.clock
+        self.timer.stage = "frames.read()"
         stamp, fr = self.frames.read()
-        t1 = time.perf_counter()
-        if rt:
-            wd.check_call("frames.read()", t1 - begin)
+        if clock.paced:
+            wd.check_call("frames.read()", time.perf_counter() - clock.begin)
         F = wd.check_frames(now, float(stamp), fr)
-        t = float(stamp) if self.advance is not None else now  # a simulated world's own time
-        timer.stage = "the controller"
-        tick = self.pipeline.tick(t, F, float(stamp))
-        if self.command is None:
+        self.timer.stage = "the controller"
+        # a simulated world's own time, the frame timestamp: an overrun delays the simulated
+        # arm and its reference alike
+        return (float(stamp) if self.world is not None else now), float(stamp), F
+
+    def command(self, now: float, tick: Tick) -> tuple[Tick, Allocation]:
+        wd = self.watchdog
+        if self.program is None:
             wd.check_command(tick)
             alloc = self.layout.allocate(np.asarray(tick.tau_a, dtype=float))
         else:  # a program of pressures: their moments are this tick's tau_a
-            alloc = self.command(now, tick)
+            alloc = self.program(now, tick)
             tick = replace(tick, tau_a=alloc.achieved)
             wd.check_command(tick)
-        p = alloc.pressures
-        wd.check_pressures(now, p)
-        # recorded before the send: a command that may have reached the valves is in the log
-        # (its compute time stays NaN if the send never returns)
-        self.recorder.add(t, tick, wall=begin - self.start, period=begin - self.prev_begin,
-                          compute=math.nan, pressures=p, saturated=alloc.saturated)
-        timer.stage = "valves.send()"
-        t2 = time.perf_counter()
-        self.backend.send(p)
-        sent = time.perf_counter()
-        wd.sent(now, p)
-        self.recorder.set_compute(sent - begin)
-        if rt:
-            wd.check_call("valves.send()", sent - t2)
-        if self.advance is not None:
-            timer.stage = "the simulated plant"
-            self.advance(self.period)
+        wd.check_pressures(now, alloc.pressures)
+        return tick, alloc
 
-    def run(self, n_grid: int) -> None:
-        """Ticks on the grid ``start + k * period`` until ``n_grid`` are done or skipped."""
-        period, rt = self.period, self.realtime
-        self.start = deadline = time.perf_counter()
-        grid = 0
-        while grid < n_grid:
-            if rt:
-                wait_until(deadline, self.spin)
-            if self.stop.requested:  # after the wait: a signal during it sends nothing more
-                raise _Signalled(f"{self.stop.name} received")
-            self.recorder.check()
-            begin = time.perf_counter()
-            if rt:
-                self.now = begin - self.start
-                if grid:
-                    self.watchdog.check_period(begin - self.prev_begin)
-            else:
-                self.now = grid * period
-            if rt:
-                self.timer.arm()
-            self.tick(begin, self.now)
-            self.timer.disarm()
-            end = time.perf_counter()
-            grid += 1
-            if rt:
-                deadline += period
-                missed = end > deadline
-                if missed:
-                    skip = math.ceil((end - deadline) / period)
-                    deadline += skip * period
-                    self.skipped += min(skip, n_grid - grid)
-                    grid += skip
-            else:
-                missed = end - begin > period
-            self.recorder.set_missed(missed)
-            self.prev_begin = begin
-            if rt:
-                self.watchdog.check_miss(missed)
+    def send(self, now: float, alloc: Allocation) -> None:
+        self.timer.stage = "valves.send()"
+        t0 = time.perf_counter()
+        self.backend.send(alloc.pressures)
+        sent = time.perf_counter()
+        self.watchdog.sent(now, alloc.pressures)
+        self.recorder.set_compute(sent - self.clock.begin)
+        if self.clock.paced:
+            self.watchdog.check_call("valves.send()", sent - t0)
+
+    def step(self, dt: float) -> None:
+        if self.world is not None:
+            self.timer.stage = "the simulated plant"
+            self.world.step(dt)
+
+
+class _Rows:
+    """The engine's recorder: a :class:`TickRecorder` row with the clock's timing (its
+    compute time, NaN until the send returns: a command that may have reached the valves is
+    in the log)."""
+
+    def __init__(self, recorder: TickRecorder, clock: _WallClock) -> None:
+        self.recorder, self.clock = recorder, clock
+
+    def add(self, t: float, tick: Tick, alloc: Allocation) -> None:
+        c = self.clock
+        self.recorder.add(t, tick, wall=c.begin - c.start, period=c.begin - c.prev_begin,
+                          compute=math.nan, pressures=alloc.pressures,
+                          saturated=alloc.saturated)
 
 
 def _reason(exc: BaseException) -> str:
@@ -222,8 +260,8 @@ def _reason(exc: BaseException) -> str:
 
 def run_loop(pipeline: Pipeline, layout: ChamberLayout, backend: ValveBackend,
              frames: FrameSource, *, rate_hz: float, duration: float,
-             limits: Limits | None = None, plausible: FrameCheck | None = None,
-             realtime: bool | str = True, spin: float = 3e-4,
+             world: World | None = None, limits: Limits | None = None,
+             plausible: FrameCheck | None = None, realtime: bool | str = True, spin: float = 3e-4,
              recorder: TickRecorder | None = None, command: Command | None = None,
              priority: int = PRIORITY, cpu: int | None = None,
              say: Callable[[str], object] | None = None) -> HardwareLog:
@@ -232,11 +270,14 @@ def run_loop(pipeline: Pipeline, layout: ChamberLayout, backend: ValveBackend,
     Args:
         pipeline: estimator, reference and controller (its arm's segments = the layout's).
         layout: chamber allocation; backend: the valves (``n_chambers`` = the layout's);
-        frames: the frame source (stepped with ``advance(period)`` if it has one).
+        frames: the frame source.
+        world: a simulated world the frames see (:class:`~pcc_pin.hardware.rig.SimulatedArm`,
+            or :class:`~pcc_pin.hardware.valves.SimulatedValves`, which model their own
+            chambers), stepped by one period after each send; None on hardware.
         rate_hz: loop rate, 100 to 1000 [Hz]; duration [s].
         limits: the watchdog's limits (default :class:`Limits` ()).
         plausible: the frames' plausibility check (default: none).
-        realtime: False runs as fast as possible (frames with ``advance`` only); True on the
+        realtime: False runs as fast as possible (with a simulated ``world`` only); True on the
             wall clock, in real time where permitted
             (:func:`~pcc_pin.hardware.realtime.realtime_scheduling` at ``priority`` on core
             ``cpu``), ``"required"``: refused (:class:`RealtimeError`, nothing sent) where not.
@@ -262,7 +303,7 @@ def run_loop(pipeline: Pipeline, layout: ChamberLayout, backend: ValveBackend,
             discarded).
         InputError: bad arguments (nothing sent).
     """
-    _check_args(pipeline, layout, backend, frames, rate_hz, duration, realtime)
+    _check_args(pipeline, layout, backend, world, rate_hz, duration, realtime)
     arm = pipeline.arm
     paced = realtime is not False
     if recorder is None:
@@ -282,18 +323,18 @@ def run_loop(pipeline: Pipeline, layout: ChamberLayout, backend: ValveBackend,
         with scheduling:
             if realtime is not False:
                 _tell(granted, say)
-            run = _Run(pipeline, layout, backend, frames, watchdog, recorder, timer, stop,
-                       rate_hz, paced, spin, command)
+            clock = _WallClock(rate_hz, n_grid, paced, spin, watchdog, timer, stop, recorder)
+            rig = _ValveRig(layout, backend, frames, world, watchdog, clock, recorder, command)
             try:
                 try:
-                    run.run(n_grid)
+                    run_ticks(pipeline, rig, clock, _Rows(recorder, clock))
                 finally:
                     timer.disarm()  # first: the one-shot alarm cannot cut the vent
             except BaseException as exc:  # noqa: BLE001 - every way out vents and is reported
                 cause = exc
             finally:
                 vent_error = vent_quietly(backend)
-            return _finish(run, recorder, cause, vent_error, stop, granted.line())
+            return _finish(clock, recorder, cause, vent_error, stop, granted.line())
 
 
 def _tell(scheduling: Scheduling, say: Callable[[str], object] | None) -> None:
@@ -304,7 +345,7 @@ def _tell(scheduling: Scheduling, say: Callable[[str], object] | None) -> None:
         warnings.warn(scheduling.line(), RuntimeWarning, stacklevel=3)
 
 
-def _finish(run: _Run, recorder: TickRecorder, cause: BaseException | None,
+def _finish(run: _WallClock, recorder: TickRecorder, cause: BaseException | None,
             vent_error: str | None, stop: StopRequest, scheduling: str) -> HardwareLog:
     """Close the log and turn the way the run ended into a return or an exception."""
     reason = "" if cause is None else _reason(cause)
@@ -314,7 +355,7 @@ def _finish(run: _Run, recorder: TickRecorder, cause: BaseException | None,
     wall = time.perf_counter() - run.start if math.isfinite(run.start) else 0.0
     try:
         log = recorder.finish(wall_time=wall, stop_reason=stop_reason, skipped=run.skipped,
-                              meta={"scheduling": scheduling} if run.realtime else None)
+                              meta={"scheduling": scheduling} if run.paced else None)
     except LogWriteError as exc:
         log = exc.log  # type: ignore[attr-defined]
         if not reason:

@@ -1,8 +1,8 @@
 """The rig a configuration describes: valves, frames, pipeline and plant built from a
 :class:`~pcc_pin.hardware.config.Config`, and :func:`run_hardware`, which runs the loop on them.
 
-:class:`SimulatedRig` is the simulated stand-in for an arm with its motion capture: a
-simulated plant seen as frames and driven by the valves' pressures.
+:class:`SimulatedArm` is the simulated stand-in for an arm driven by valves: a simulated
+plant the loop steps, seen as frames through :class:`~pcc_pin.hardware.frames.PlantFrames`.
 """
 
 from __future__ import annotations
@@ -22,44 +22,29 @@ from .config import Config, SectionConfig, load_config
 from .config.sections import frame_check
 from .frames import FrameSource, PlantFrames, ReplayFrames
 from .log import HardwareLog, TickRecorder, row_bytes
-from .loop import Command, Pipeline, run_loop
+from .loop import Command, Pipeline, World, run_loop
 from .signals import StopRequest, deferred_signals
 from .valves import ChamberLayout, CsvValves, ModbusValves, SimulatedValves, ValveBackend
 from .watchdog import Limits, first_line
 
-__all__ = ["MAX_DURATION", "SimulatedRig", "make_limits", "make_pipeline", "make_plant",
+__all__ = ["MAX_DURATION", "SimulatedArm", "make_limits", "make_pipeline", "make_plant",
            "open_backend", "open_frames", "open_recorder", "prepare", "rms_window",
            "run_configured", "run_hardware"]
 
 MAX_DURATION = 86400.0  # [s] the longest run (loop.duration's range, and --duration's)
 
 
-class SimulatedRig(PlantFrames):
-    """A simulated plant seen as motion capture and driven by the valves (see the module doc).
+class SimulatedArm:
+    """A simulated plant driven by valves that do not model it: the moments of the pressures
+    last sent, ``layout.moments(backend.last_sent)``, act on ``plant`` while the loop steps it
+    (its ``world``; :class:`SimulatedValves` are their own world, with lag and dead time)."""
 
-    Args:
-        plant: the simulated arm; ``read()`` returns ``(plant.time, plant.frames())``.
-        layout: chambers: pressures -> moments.
-        backend: where the pressures come from (``last_sent``); may be attached later with
-            :meth:`attach`. A :class:`SimulatedValves` on the same plant applies its own.
-    """
+    def __init__(self, plant: Plant, layout: ChamberLayout, backend: ValveBackend) -> None:
+        self.plant, self.layout, self.backend = plant, layout, backend
 
-    def __init__(self, plant: Plant, layout: ChamberLayout,
-                 backend: ValveBackend | None = None) -> None:
-        super().__init__(plant)
-        self.layout = layout
-        self.backend = backend
-
-    def attach(self, backend: ValveBackend) -> None:
-        self.backend = backend
-
-    def advance(self, dt: float) -> None:
-        """Apply the valves' moments and step the plant by ``dt`` [s]."""
-        b = self.backend
-        if isinstance(b, SimulatedValves) and b.plant is self.plant:
-            b.update()
-        elif b is not None:
-            self.plant.apply(self.layout.moments(b.last_sent))
+    def step(self, dt: float) -> None:
+        """Apply the last command's moments and step the plant by ``dt`` [s]."""
+        self.plant.apply(self.layout.moments(self.backend.last_sent))
         self.plant.step(dt)
 
 
@@ -118,10 +103,9 @@ def open_backend(config: Config, plant: Plant | None = None) -> ValveBackend:
     return SimulatedValves(plant, layout, lag=b["lag"], dead_time=b["dead_time"])
 
 
-def open_frames(config: Config, plant: Plant | None = None,
-                backend: ValveBackend | None = None) -> FrameSource:
-    """The configured frame source: a :class:`SimulatedRig` on ``plant`` driven by
-    ``backend``, a :class:`~pcc_pin.hardware.frames.ReplayFrames` or a
+def open_frames(config: Config, plant: Plant | None = None) -> FrameSource:
+    """The configured frame source: :class:`~pcc_pin.hardware.frames.PlantFrames` of the
+    simulated ``plant``, a :class:`~pcc_pin.hardware.frames.ReplayFrames` or a
     :class:`~pcc_pin.hardware.mocap.MotionCaptureFrames` (connected here)."""
     f = config.frames
     if f.kind == "replay":
@@ -136,7 +120,7 @@ def open_frames(config: Config, plant: Plant | None = None,
                                    connect_timeout=f["connect_timeout"])
     if plant is None:
         raise InputError("simulated frames need a plant")
-    return SimulatedRig(plant, config.layout, backend)
+    return PlantFrames(plant)
 
 
 def make_limits(config: Config) -> Limits:
@@ -209,10 +193,11 @@ def check_duration(config: Config, duration: float | None) -> float:
 
 
 def _open_io(cfg: Config, plant: Plant | None, recorder: TickRecorder, stop: StopRequest
-             ) -> tuple[FrameSource, ValveBackend]:
+             ) -> tuple[FrameSource, ValveBackend, World | None]:
     """Open the frames, then the valves (last: nothing is sent before everything else is
-    ready); on any failure close what was opened and discard the log (the run never
-    started)."""
+    ready), and the simulated world the loop steps (simulated frames: the simulated valves
+    themselves, else a :class:`SimulatedArm` driven by the valves); on any failure close what
+    was opened and discard the log (the run never started)."""
     try:
         frames = open_frames(cfg, plant)
         try:
@@ -224,9 +209,11 @@ def _open_io(cfg: Config, plant: Plant | None, recorder: TickRecorder, stop: Sto
     except BaseException:
         recorder.discard()
         raise
-    if isinstance(frames, SimulatedRig):
-        frames.attach(backend)
-    return frames, backend
+    world: World | None = None
+    if plant is not None:  # simulated valves model their chambers on the plant themselves
+        world = backend if cfg.backend.kind == "simulated" else \
+            SimulatedArm(plant, cfg.layout, backend)  # type: ignore[assignment]
+    return frames, backend, world
 
 
 def rms_window(config: Config, duration: float) -> tuple[float, str]:
@@ -265,12 +252,13 @@ def run_configured(cfg: Config, pipeline: Pipeline, duration: float, *, realtime
         plant = make_plant(cfg) if cfg.frames.kind == "simulated" else None
         recorder = open_recorder(cfg, duration, log_path=log_path, keep=keep, realtime=realtime,
                                  meta=meta)
-        frames, backend = _open_io(cfg, plant, recorder, stop)
+        frames, backend, world = _open_io(cfg, plant, recorder, stop)
         ok = False
         try:
             try:
                 log = run_loop(pipeline, cfg.layout, backend, frames, rate_hz=cfg.loop.rate_hz,
-                               duration=duration, limits=make_limits(cfg), realtime=realtime,
+                               duration=duration, world=world, limits=make_limits(cfg),
+                               realtime=realtime,
                                plausible=frame_check(cfg.arm, cfg.frames), recorder=recorder,
                                command=command, priority=cfg.loop.realtime_priority,
                                cpu=cfg.loop.realtime_cpu, say=say)

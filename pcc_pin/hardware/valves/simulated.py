@@ -91,6 +91,12 @@ class SimulatedValves(ValveBackend):
         self._relax(t)
         self.plant.apply(self.layout.moments(self._p))
 
+    def step(self, dt: float) -> None:
+        """Step the plant by ``dt`` [s] under the chambers' pressures (the hardware loop's
+        simulated world: :func:`~pcc_pin.hardware.loop.run_loop`)."""
+        self.update()
+        self.plant.step(dt)
+
     def _write(self, pressures_bar: np.ndarray) -> None:
         t = float(self.plant.time)
         if t < self._t_state:
