@@ -39,6 +39,7 @@ from types import FrameType, TracebackType
 
 import numpy as np
 
+from ..control.loop import envelope_problem
 from ..control.pipeline import Tick
 from .valves.backends import ValveBackend
 
@@ -190,7 +191,7 @@ class Watchdog:
         self.limits = limits.resolved(rate_hz)
         # which entries of tau_a are axial forces [N] (extensible segments), checked against
         # max_force; the others are moments [N m], against max_moment
-        self.axial = None if axial is None or not len(axial) else np.asarray(axial, int)
+        self.axial = np.zeros(0, int) if axial is None else np.asarray(axial, int)
         self.period = 1.0 / rate_hz
         self.n_frames = n_frames
         self.plausible = plausible
@@ -223,18 +224,14 @@ class Watchdog:
         return self.plausible.anchor(F)
 
     def check_command(self, tick: Tick) -> None:
+        """Finite, and within the envelope (:func:`~pcc_pin.control.loop.envelope_problem`,
+        the simulated closed loop's too)."""
         tau = np.asarray(tick.tau_a, dtype=float)
-        if not finite(tau, tick.q, tick.dq, tick.q_des):
-            raise Trip(f"non-finite controller output: tau_a = {tau.tolist()}")
-        if self.axial is not None:
-            force = np.abs(tau[self.axial]).max()
-            if force > self.limits.max_force:
-                raise Trip(f"|axial force| = {force:.4g} N above max_force "
-                           f"{self.limits.max_force:g} N")
-            tau = np.delete(tau, self.axial)
-        if np.abs(tau).max() > self.limits.max_moment:
-            raise Trip(f"|tau_a| = {np.abs(tau).max():.4g} N m above max_moment "
-                       f"{self.limits.max_moment:g} N m")
+        why = (f"non-finite controller output: tau_a = {tau.tolist()}"
+               if not finite(tick.q, tick.dq, tick.q_des) else
+               envelope_problem(tau, self.axial, self.limits.max_moment, self.limits.max_force))
+        if why is not None:
+            raise Trip(why)
 
     def check_pressures(self, now: float, p: np.ndarray) -> None:
         """Finite, and within the slew limit of the last command (sent at ``t_cmd``)."""
