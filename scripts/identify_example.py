@@ -41,6 +41,7 @@ def main(argv: list[str] | None = None) -> None:
     print("k / alpha    [N m/rad]:  ", np.round(report.k / report.alpha, 4).tolist())
     print("beta / alpha [N m s/rad]:", np.round(report.beta / report.alpha, 4).tolist())
     print(arm)
+    print(f"identification wall time: {report.wall_time:.2f} s (experiments and fit)")
 
 
 if __name__ == "__main__":

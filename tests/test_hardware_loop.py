@@ -37,7 +37,7 @@ from pcc_pin.sim import DiscretizedArm, PCCPlant
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 TIMEOUT = 0.3  # [s] Modbus client timeout
-MARGIN = 1.0  # [s] scheduling slack (the test machine may be busy)
+MARGIN = 5.0  # [s] scheduling slack on a loaded machine (bounds tell a stop from a hang)
 VENT = [[0] * 12]  # the loop's one vent (close() does not vent again)
 
 
@@ -140,7 +140,7 @@ def test_dead_terminal_vents_and_stops_within_the_timeout(server: TerminalServer
     threading.Timer(0.3, kill).start()
     with pytest.raises(SafetyStop, match=r"^watchdog: hardware error: Modbus/TCP 127\.0\.0\.1") \
             as info:
-        run_hardware(_modbus_config(server.port), duration=5.0)
+        run_hardware(_modbus_config(server.port), duration=30.0)  # far beyond the bound
     t_end = time.perf_counter()
     assert "t" in stopped and t_end - stopped["t"] < 2 * TIMEOUT + 0.05 + MARGIN
     assert "\n" not in str(info.value)

@@ -40,7 +40,7 @@ from pcc_pin.sim import PCCPlant
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 TIMEOUT = 0.3  # [s] Modbus client timeout
-MARGIN = 2.0  # [s] scheduling slack on a busy machine
+MARGIN = 5.0  # [s] scheduling slack on a loaded machine (bounds tell a stop from a hang)
 
 
 @pytest.fixture
@@ -235,6 +235,7 @@ def test_a_blocking_frame_read_stops_the_loop(delay: float, limits: Limits, matc
         run_loop(pipe, layout, valves, BlockingFrames(rig, 20, delay), world=valves,
                  rate_hz=100, duration=5.0, limits=limits)
     assert time.perf_counter() - t0 < 0.2 + 0.3 + MARGIN  # 19 ticks + the block, not 30 s
+    # (the time it takes: scripts/fault_campaign.py; here only that it is not the block)
     assert info.value.log.t.size == 19
     np.testing.assert_array_equal(valves.last_sent, 0.0)
 

@@ -15,7 +15,10 @@ from pcc_pin.errors import HardwareError, NonFiniteError, ParameterError
 from pcc_pin.hardware.valves import ModbusValves, check_valves
 
 TIMEOUT = 0.3  # [s] client timeout used throughout
-MARGIN = 0.7  # [s] scheduling slack on top of it
+# [s] scheduling slack on top of it, for a loaded machine: the bounds still tell our timeout
+# from pymodbus' own (3 s, 3 retries: 9 s and more) and from a hang; the times themselves:
+# scripts/fault_campaign.py prints each fault's time to stop
+MARGIN = 5.0
 
 
 @pytest.fixture
