@@ -155,28 +155,30 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from .hardware.commands import main_run
     from .hardware.signals import deferred_signals
 
-    with deferred_signals(restore=not args.console):  # the console: until the process ends
+    # the one scope of the command (the console's: until the process ends)
+    with deferred_signals(restore=not args.console) as stop:
         return main_run(args.config, dry_run=args.dry_run, duration=args.duration,
                         log_path=args.log, csv_path=args.csv, realtime=args.realtime,
-                        verbose=args.verbose)
+                        verbose=args.verbose, stop=stop)
 
 
 def _cmd_identify(args: argparse.Namespace) -> int:
     from .hardware.commands import main_identify
     from .hardware.signals import deferred_signals
 
-    with deferred_signals(restore=not args.console):
+    with deferred_signals(restore=not args.console) as stop:
         return main_identify(args.config, args.output, dry_run=args.dry_run, csv_path=args.csv,
                              log_path=args.log, levels=args.levels, level_time=args.level_time,
-                             segments=args.segments, verbose=args.verbose)
+                             segments=args.segments, verbose=args.verbose, stop=stop)
 
 
 def _cmd_mocap_calibrate(args: argparse.Namespace) -> int:
     from .hardware.calibration import main_mocap_calibrate
     from .hardware.signals import deferred_signals
 
-    with deferred_signals(restore=not args.console):
-        return main_mocap_calibrate(args.config, args.output, duration=args.duration)
+    with deferred_signals(restore=not args.console) as stop:
+        return main_mocap_calibrate(args.config, args.output, duration=args.duration,
+                                    stop=stop)
 
 
 def _cmd_plot(args: argparse.Namespace) -> int:
@@ -201,10 +203,10 @@ def _cmd_valves_check(args: argparse.Namespace) -> int:
     from .hardware.commands import main_valves_check
     from .hardware.signals import deferred_signals
 
-    with deferred_signals(restore=not args.console):
+    with deferred_signals(restore=not args.console) as stop:
         return main_valves_check(args.host, args.port, config_path=args.config,
                                  n_chambers=args.chambers, ramp_to_bar=args.ramp_to,
-                                 verbose=args.verbose)
+                                 verbose=args.verbose, stop=stop)
 
 
 def _cmd_summary(args: argparse.Namespace) -> int:

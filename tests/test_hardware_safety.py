@@ -33,6 +33,7 @@ from pcc_pin.hardware.frames import FrameSource, PlantFrames
 from pcc_pin.hardware.log import HardwareLog
 from pcc_pin.hardware.loop import run_loop
 from pcc_pin.hardware.rig import run_hardware
+from pcc_pin.hardware.signals import deferred_signals
 from pcc_pin.hardware.valves import ChamberLayout, ModbusValves, SimulatedValves
 from pcc_pin.hardware.watchdog import FrameCheck, Limits
 from pcc_pin.model.arm import SoftArm
@@ -162,6 +163,25 @@ def test_a_dead_terminal_after_sighup_costs_no_log(tmp_path: Path,
 
 def _dry() -> dict:
     return copy.deepcopy(tomllib.loads((EXAMPLES / "dry_run.toml").read_text()))
+
+
+def test_one_signal_scope_handed_down(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The caller's scope is the run's: a SIGTERM in tick 15 of run_hardware(stop=...) is on
+    the caller's request, the run stops on it, and the caller's handlers stay until its own
+    exit; a second scope inside the first is refused (it would shadow the caller's)."""
+    _on_tick(monkeypatch, 15, lambda: os.kill(os.getpid(), signal.SIGTERM))
+    before = signal.getsignal(signal.SIGTERM)
+    with deferred_signals() as stop:
+        mine = signal.getsignal(signal.SIGTERM)
+        with pytest.raises(SignalStop, match=r"^stopped: SIGTERM received") as info:
+            run_hardware(parse_config(_dry()), dry_run=True, duration=1.0, realtime=False,
+                         stop=stop)
+        assert stop.signum == signal.SIGTERM and info.value.log.t.size == 15
+        assert signal.getsignal(signal.SIGTERM) == mine  # still the caller's
+        with pytest.raises(RuntimeError, match=r"inside another: pass the outer StopRequest"), \
+                deferred_signals():
+            pass
+    assert signal.getsignal(signal.SIGTERM) == before
 
 
 def _write_config(tmp_path: Path, raw: dict) -> Path:

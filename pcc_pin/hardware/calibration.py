@@ -180,10 +180,12 @@ def load_offsets(path: str | Path, bodies: Sequence[str]) -> np.ndarray:
 
 
 def main_mocap_calibrate(config_path: str | Path, output: str | Path, *,
-                         duration: float = 1.0, out: Callable[[str], Any] = print) -> int:
+                         duration: float = 1.0, out: Callable[[str], Any] = print,
+                         stop: StopRequest | None = None) -> int:
     """``pcc-pin mocap calibrate CONFIG --output offsets.toml [--duration S]``: record the
     bodies of the config's motion capture (``frames.kind = "motioncapture"``) with the arm
-    straight, write their offsets. Nothing is sent to any valve.
+    straight, write their offsets. Nothing is sent to any valve. ``stop``: the caller's stop
+    signals (default: a scope of its own).
 
     Raises:
         ConfigError: bad config, or frames not from a motion capture. InputError: the output
@@ -191,9 +193,9 @@ def main_mocap_calibrate(config_path: str | Path, output: str | Path, *,
     """
     from ..errors import ConfigError
     from .config import load_config
-    from .signals import deferred_signals
+    from .signals import stop_scope
 
-    with deferred_signals() as stop:
+    with stop_scope(stop) as stop:
         cfg = load_config(config_path)
         if cfg.frames.kind != "motioncapture":
             raise ConfigError(f"frames.kind: expected 'motioncapture' to calibrate, got "

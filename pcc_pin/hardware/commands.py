@@ -1,9 +1,10 @@
 """The hardware commands of the CLI: ``pcc-pin run``, ``pcc-pin identify`` and ``pcc-pin
 valves check`` (``pcc-pin mocap calibrate``: :mod:`~pcc_pin.hardware.calibration`).
 
-All run inside :func:`~pcc_pin.hardware.signals.deferred_signals` from the first line to the
-last: SIGINT, SIGTERM or SIGHUP at any point vent the valves (if open), keep the log (if any),
-and end in one :class:`~pcc_pin.errors.SignalStop` line. Output is best effort: after a SIGHUP
+All run inside one :func:`~pcc_pin.hardware.signals.deferred_signals` scope from the first
+line to the last (the CLI's, handed down as ``stop``, or their own): SIGINT, SIGTERM or
+SIGHUP at any point vent the valves (if open), keep the log (if any), and end in one
+:class:`~pcc_pin.errors.SignalStop` line. Output is best effort: after a SIGHUP
 (a closed ssh session) the terminal may be gone, and printing must not cost the log.
 Third-party loggers (pymodbus' "Connection to ... failed", "No response received ...") are
 silent unless ``verbose``.
@@ -22,7 +23,7 @@ import numpy as np
 from ..errors import ConfigError, HardwareError, InputError, SafetyStop
 from .config import Config, load_config
 from .rig import check_duration, run_hardware
-from .signals import deferred_signals
+from .signals import StopRequest, stop_scope
 from .valves.check import check_valves
 
 __all__ = ["configure_logging", "describe_io", "main_identify", "main_run",
@@ -54,7 +55,7 @@ def _best_effort(out: Callable[[str], Any]) -> Callable[[str], None]:
 def main_run(config_path: str | Path, dry_run: bool = False, duration: float | None = None,
              log_path: str | Path | None = None, *, realtime: bool | str | None = None,
              csv_path: str | Path | None = None, verbose: bool = False,
-             out: Callable[[str], Any] = print) -> int:
+             out: Callable[[str], Any] = print, stop: StopRequest | None = None) -> int:
     """``pcc-pin run CONFIG [--dry-run] [--csv FILE] [--duration S] [--log FILE]
     [--realtime | --realtime-required] [--verbose]``.
 
@@ -73,7 +74,7 @@ def main_run(config_path: str | Path, dry_run: bool = False, duration: float | N
             the CLI.
     """
     say = _best_effort(out)
-    with deferred_signals() as stop:
+    with stop_scope(stop) as stop:
         configure_logging(verbose)
         _check_csv(csv_path, dry_run)
         cfg = load_config(config_path)
@@ -84,7 +85,8 @@ def main_run(config_path: str | Path, dry_run: bool = False, duration: float | N
             f"{cfg.loop.rate_hz:g} Hz for {dur:g} s; {describe_io(shown)}")
         try:
             log = run_hardware(cfg, dry_run=dry_run, duration=dur, realtime=realtime,
-                               csv_path=csv_path, log_path=log_path, keep=False, say=say)
+                               csv_path=csv_path, log_path=log_path, keep=False, say=say,
+                               stop=stop)
         except (SafetyStop, HardwareError) as exc:
             partial = getattr(exc, "log", None)
             if partial is not None:
@@ -128,7 +130,8 @@ def main_valves_check(host: str | None = None, port: int | None = None, *,
                       ramp_to_bar: float = 0.3, ramp_time: float = 1.0, rate_hz: float = 50.0,
                       unit_id: int | None = None, register_map: Sequence[int] | None = None,
                       timeout: float | None = None, scale: float | None = None,
-                      verbose: bool = False, out: Callable[[str], Any] = print) -> int:
+                      verbose: bool = False, out: Callable[[str], Any] = print,
+                      stop: StopRequest | None = None) -> int:
     """``pcc-pin valves check [--host H] [--port P] [--config FILE] ...``: ramp each valve in
     turn (:func:`~pcc_pin.hardware.valves.check.check_valves`), vent. Settings not given come
     from the config's ``[backend]`` (kind ``modbus``) and ``[chambers]``, else the defaults
@@ -140,7 +143,7 @@ def main_valves_check(host: str | None = None, port: int | None = None, *,
         ConfigError: bad config, or no host. HardwareError: the terminal failed (vented).
         SignalStop: a stop signal (vented).
     """
-    with deferred_signals() as stop:
+    with stop_scope(stop) as stop:
         configure_logging(verbose)
         d: dict[str, Any] = {"port": 502, "n_chambers": 12, "unit_id": 1, "register_map": None,
                              "timeout": 0.5, "scale": 1000.0, "p_max": 2.0, "host": None}
@@ -169,7 +172,7 @@ def main_identify(config_path: str | Path, output: str | Path | None = None, *,
                   dry_run: bool = False, csv_path: str | Path | None = None,
                   log_path: str | Path | None = None, levels: Sequence[float] | None = None,
                   level_time: float = 1.0, segments: str = "all", verbose: bool = False,
-                  out: Callable[[str], Any] = print) -> int:
+                  out: Callable[[str], Any] = print, stop: StopRequest | None = None) -> int:
     """``pcc-pin identify CONFIG [--dry-run] [--output FILE] ...``: the paper's step experiments
     through the configured valves and frames (:func:`~pcc_pin.hardware.identify.identify_rig`),
     the fit's report, and the identified ``[arm] stiffness, damping`` and ``[chambers] alpha``
@@ -181,7 +184,7 @@ def main_identify(config_path: str | Path, output: str | Path | None = None, *,
     from .identify import LEVELS, StepPlan, identify_rig
 
     say = _best_effort(out)
-    with deferred_signals() as stop:
+    with stop_scope(stop) as stop:
         configure_logging(verbose)
         _check_csv(csv_path, dry_run)
         if output is not None:
@@ -199,7 +202,7 @@ def main_identify(config_path: str | Path, output: str | Path | None = None, *,
 
         try:
             found = identify_rig(config_path, dry_run=dry_run, plan=plan, csv_path=csv_path,
-                                 log_path=log_path, on_start=started)
+                                 log_path=log_path, on_start=started, stop=stop)
         except (SafetyStop, HardwareError) as exc:
             partial = getattr(exc, "log", None)
             if partial is not None:

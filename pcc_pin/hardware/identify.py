@@ -43,6 +43,7 @@ from ..identification.report import IdentificationResult
 from ..model.arm import SoftArm
 from .config import Config
 from .log import HardwareLog
+from .signals import StopRequest
 from .valves.chambers import Allocation, ChamberLayout
 
 __all__ = ["LEVELS", "RigIdentification", "StepPlan", "StepProgram", "identify_rig"]
@@ -232,7 +233,8 @@ def identify_rig(config: Config | str | Path, *, dry_run: bool = False,
                  plan: StepPlan | None = None, realtime: bool | str | None = None,
                  csv_path: str | Path | None = None, log_path: str | Path | None = None,
                  window: float = 0.1, confidence: float = 0.95,
-                 on_start: Callable[[Config, float], Any] | None = None) -> RigIdentification:
+                 on_start: Callable[[Config, float], Any] | None = None,
+                 stop: StopRequest | None = None) -> RigIdentification:
     """Run the step experiments on the configured rig and fit them (module docstring).
 
     Args:
@@ -242,6 +244,7 @@ def identify_rig(config: Config | str | Path, *, dry_run: bool = False,
         realtime, csv_path, log_path: as for :func:`~pcc_pin.hardware.rig.run_hardware`.
         window, confidence: of the fit (:func:`~pcc_pin.identification.fit_recordings`).
         on_start: called with the configuration and the duration [s] before anything opens.
+        stop: the caller's stop signals (default: the run's own scope).
 
     Raises:
         ConfigError, InputError, HardwareError, SafetyStop: as ``run_hardware`` (nothing
@@ -272,7 +275,7 @@ def identify_rig(config: Config | str | Path, *, dry_run: bool = False,
     meta = {"config": cfg.source, "dry_run": dry_run, "backend": cfg.backend.kind,
             "frames": cfg.frames.kind, "identification": True}
     log = run_configured(cfg, program, duration, realtime=rt, log_path=log_path, keep=True,
-                         meta=meta, command=program.command)
+                         meta=meta, command=program.command, stop=stop)
     Q, P = resample(log, program.stamps, 1.0 / rate, n_intervals)
     unit = ChamberLayout(cfg.layout.n_segments, cfg.layout.angles_deg, 1.0, cfg.layout.p_min,
                          cfg.layout.p_max, cfg.layout.bias)

@@ -59,7 +59,7 @@ from .config import RATE_RANGE
 from .frames import FrameSource
 from .log import HardwareLog, LogWriteError, TickRecorder
 from .realtime import PRIORITY, RealtimeError, Scheduling, realtime_scheduling
-from .signals import StopRequest, deferred_signals
+from .signals import StopRequest, stop_scope
 from .valves import ChamberLayout, ValveBackend
 from .valves.chambers import Allocation
 from .watchdog import DeadlineTimer, FrameCheck, Limits, Trip, Watchdog, first_line, vent_quietly
@@ -264,7 +264,8 @@ def run_loop(pipeline: Pipeline, layout: ChamberLayout, backend: ValveBackend,
              plausible: FrameCheck | None = None, realtime: bool | str = True, spin: float = 3e-4,
              recorder: TickRecorder | None = None, command: Command | None = None,
              priority: int = PRIORITY, cpu: int | None = None,
-             say: Callable[[str], object] | None = None) -> HardwareLog:
+             say: Callable[[str], object] | None = None, stop: StopRequest | None = None
+             ) -> HardwareLog:
     """Run the hardware loop on built objects (see the module docstring); always vents.
 
     Args:
@@ -290,6 +291,8 @@ def run_loop(pipeline: Pipeline, layout: ChamberLayout, backend: ValveBackend,
             ``max_moment`` and logged); every other check, the vent and the log are the same.
         say: where the real-time line goes (what was granted, or refused); default: a
             refusal is a :class:`RuntimeWarning`. The log's ``meta["scheduling"]`` has it.
+        stop: the caller's stop signals (:func:`~pcc_pin.hardware.signals.deferred_signals`);
+            default: the loop's own scope.
 
     Returns:
         The log; its ``stop_reason`` is empty.
@@ -312,7 +315,7 @@ def run_loop(pipeline: Pipeline, layout: ChamberLayout, backend: ValveBackend,
                         backend.last_sent, axial=arm.layout.axial_index)
     n_grid = max(1, int(round(duration * rate_hz)))
     cause: BaseException | None = None
-    with deferred_signals() as stop, DeadlineTimer(watchdog.limits.max_period) as timer:
+    with stop_scope(stop) as stop, DeadlineTimer(watchdog.limits.max_period) as timer:
         try:
             scheduling = ExitStack()
             granted = scheduling.enter_context(

@@ -23,7 +23,7 @@ from .config.sections import frame_check
 from .frames import FrameSource, PlantFrames, ReplayFrames
 from .log import HardwareLog, TickRecorder, row_bytes
 from .loop import Command, Pipeline, World, run_loop
-from .signals import StopRequest, deferred_signals
+from .signals import StopRequest, stop_scope
 from .valves import ChamberLayout, CsvValves, ModbusValves, SimulatedValves, ValveBackend
 from .watchdog import Limits, first_line
 
@@ -239,16 +239,18 @@ def rms_window(config: Config, duration: float) -> tuple[float, str]:
 def run_configured(cfg: Config, pipeline: Pipeline, duration: float, *, realtime: bool | str,
                    log_path: str | Path | None = None, keep: bool = True,
                    meta: dict | None = None, command: Command | None = None,
-                   say: Callable[[str], object] | None = None) -> HardwareLog:
+                   say: Callable[[str], object] | None = None, stop: StopRequest | None = None
+                   ) -> HardwareLog:
     """Open the log, the frames and then the valves of ``cfg`` (checked already), run
     :func:`~pcc_pin.hardware.loop.run_loop` on ``pipeline`` (and ``command``, a program of
     pressures), close everything: ``run`` and ``identify`` both go through here. ``say``:
-    where the real-time line goes (see :func:`~pcc_pin.hardware.loop.run_loop`).
+    where the real-time line goes (see :func:`~pcc_pin.hardware.loop.run_loop`); ``stop``:
+    the caller's stop signals (default: a scope of its own).
 
     Raises:
         as :func:`run_hardware`.
     """
-    with deferred_signals() as stop:
+    with stop_scope(stop) as stop:
         plant = make_plant(cfg) if cfg.frames.kind == "simulated" else None
         recorder = open_recorder(cfg, duration, log_path=log_path, keep=keep, realtime=realtime,
                                  meta=meta)
@@ -261,7 +263,7 @@ def run_configured(cfg: Config, pipeline: Pipeline, duration: float, *, realtime
                                realtime=realtime,
                                plausible=frame_check(cfg.arm, cfg.frames), recorder=recorder,
                                command=command, priority=cfg.loop.realtime_priority,
-                               cpu=cfg.loop.realtime_cpu, say=say)
+                               cpu=cfg.loop.realtime_cpu, say=say, stop=stop)
                 ok = True
             finally:
                 frames.close()
@@ -304,8 +306,8 @@ def prepare(config: Config | str | Path, *, dry_run: bool = False,
 def run_hardware(config: Config | str | Path, *, dry_run: bool = False,
                  duration: float | None = None, realtime: bool | str | None = None,
                  csv_path: str | Path | None = None, log_path: str | Path | None = None,
-                 keep: bool = True, say: Callable[[str], object] | None = None
-                 ) -> HardwareLog:
+                 keep: bool = True, say: Callable[[str], object] | None = None,
+                 stop: StopRequest | None = None) -> HardwareLog:
     """Validate ``config`` (a :class:`Config` or a TOML path), open the log, the valves and
     the frames, run :func:`~pcc_pin.hardware.loop.run_loop`, close everything.
 
@@ -321,6 +323,7 @@ def run_hardware(config: Config | str | Path, *, dry_run: bool = False,
         log_path: stream the log to this file (:class:`~pcc_pin.hardware.log.TickRecorder`).
         keep: keep the rows in memory (the returned log has them; else only its statistics).
         say: where the real-time line goes (:func:`~pcc_pin.hardware.loop.run_loop`).
+        stop: the caller's stop signals (default: a scope of its own, from here on).
 
     Returns:
         The log; its summary's RMS window is :func:`rms_window` (``meta["rms_window"]``).
@@ -333,10 +336,10 @@ def run_hardware(config: Config | str | Path, *, dry_run: bool = False,
     """
     cfg, dur, rt = prepare(config, dry_run=dry_run, duration=duration, realtime=realtime,
                            csv_path=csv_path)
-    with deferred_signals():
+    with stop_scope(stop) as stop:
         pipeline = make_pipeline(cfg)
         pipeline.check_reference(dur)  # reach, curvature limit: before anything opens
         meta = {"config": cfg.source, "dry_run": dry_run, "backend": cfg.backend.kind,
                 "frames": cfg.frames.kind, "rms_window": list(rms_window(cfg, dur))}
         return run_configured(cfg, pipeline, dur, realtime=rt, log_path=log_path, keep=keep,
-                              meta=meta, say=say)
+                              meta=meta, say=say, stop=stop)

@@ -10,8 +10,13 @@ systemd's follow-up SIGTERM) are ignored, so the cleanup is never cut short;
 every step of it is bounded (the Modbus timeout), and SIGKILL remains for the impatient.
 
 Handlers can only be installed from the main thread; elsewhere :func:`deferred_signals` yields
-a request that is never set (the caller keeps Python's defaults). Nesting is allowed: an inner
-``with`` reuses the outer request.
+a request that is never set (the caller keeps Python's defaults).
+
+One scope per command: the outermost caller (the CLI, or whoever calls ``run_hardware`` or
+``run_loop`` directly) enters :func:`deferred_signals` once and hands its
+:class:`StopRequest` down (the ``stop=`` arguments); a function given none opens its own
+(:func:`stop_scope`). Entering a second scope inside the first is refused: its request would
+shadow the one the caller polls.
 """
 
 from __future__ import annotations
@@ -24,7 +29,7 @@ from types import FrameType
 
 from ..errors import SignalStop
 
-__all__ = ["STOP_SIGNALS", "StopRequest", "deferred_signals"]
+__all__ = ["STOP_SIGNALS", "StopRequest", "deferred_signals", "stop_scope"]
 
 #: The signals that stop a hardware command cleanly (Ctrl-C, ``kill``/systemd/docker stop,
 #: a closed terminal or ssh session).
@@ -62,9 +67,6 @@ class StopRequest:
             raise self.error(what)
 
 
-_active: StopRequest | None = None
-
-
 @contextmanager
 def deferred_signals(*, restore: bool = True) -> Iterator[StopRequest]:
     """Note SIGINT, SIGTERM and SIGHUP instead of acting on them, for the ``with`` body.
@@ -73,22 +75,33 @@ def deferred_signals(*, restore: bool = True) -> Iterator[StopRequest]:
     ``restore`` is False: then the signals stay ignored (the CLI, whose process ends with the
     command: a late signal must not kill it between its cleanup and its exit, and Python's
     own teardown puts back the default action of any Python handler, not of an ignored signal).
+
+    Raises:
+        RuntimeError: already inside a scope (pass its request down instead: ``stop=``).
     """
-    global _active
-    if _active is not None:
-        yield _active
-        return
     request = StopRequest()
     if threading.current_thread() is not threading.main_thread():
         yield request
         return
+    if isinstance(getattr(signal.getsignal(signal.SIGINT), "__self__", None), StopRequest):
+        raise RuntimeError("deferred_signals() entered inside another: pass the outer "
+                           "StopRequest down (stop=...)")
     previous = {s: signal.signal(s, request._handle) for s in STOP_SIGNALS}
-    _active = request
     try:
         yield request
     finally:
-        _active = None
         for s, handler in previous.items():
             if not restore:
                 handler = signal.SIG_IGN
             signal.signal(s, signal.SIG_DFL if handler is None else handler)
+
+
+@contextmanager
+def stop_scope(stop: StopRequest | None) -> Iterator[StopRequest]:
+    """The caller's ``stop`` (its scope, already entered), or a :func:`deferred_signals` scope
+    of one's own when there is none."""
+    if stop is not None:
+        yield stop
+        return
+    with deferred_signals() as own:
+        yield own
