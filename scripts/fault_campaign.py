@@ -404,12 +404,13 @@ def _loop_vented_last(out: Outcome, folder: Path, term: Terminal) -> None:
 def _stop_latency(out: Outcome, folder: Path, term: Terminal) -> None:
     """The stalled terminal: the process exits within 2 x timeout + 50 ms of the stall, plus
     its own exit (log closed, summary printed, interpreter torn down: ~0.1 s here) and a
-    generous margin (1 s), on this process's clock."""
+    margin for a loaded machine (5 s: 1.7 s seen with other sessions running; a loop that
+    did not stop runs to the fault's 30 s), on this process's clock; the latency is printed."""
     stalled = getattr(term, "stalled_at", None)
     assert stalled is not None, "never stalled"
     latency = out.extra["t0"] + out.seconds - stalled
     out.extra["stop_latency"] = latency
-    assert latency < 2 * TIMEOUT + 0.05 + 1.0, f"stopped {latency:.3f} s after the stall"
+    assert latency < 2 * TIMEOUT + 0.05 + 5.0, f"stopped {latency:.3f} s after the stall"
 
 
 def _sigkill_log(out: Outcome, folder: Path, term: Terminal) -> None:
