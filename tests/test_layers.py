@@ -107,3 +107,43 @@ def test_only_the_charts_branch_on_the_coordinates() -> None:
              if p.parent.name != "charts"
              and (lines := _coordinate_comparisons(p.read_text()))}
     assert not found, found
+
+
+#: The one control loop (issue 19): every loop over pipeline ticks is this function.
+THE_LOOP = ("control/loop.py", "run_ticks")
+LOOPS = (ast.For, ast.While, ast.ListComp, ast.SetComp, ast.DictComp, ast.GeneratorExp)
+
+
+def _tick_loops(source: str) -> list[tuple[int, str]]:
+    """``(line, enclosing function)`` of every loop (``for``, ``while``, a comprehension) in
+    ``source`` whose body calls a ``.tick(...)`` method (a control pipeline's tick)."""
+    found = []
+
+    def visit(node: ast.AST, func: str) -> None:
+        for child in ast.iter_child_nodes(node):
+            name = child.name if isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef)) \
+                else func
+            if isinstance(child, LOOPS) and any(
+                    isinstance(n, ast.Call) and isinstance(n.func, ast.Attribute)
+                    and n.func.attr == "tick" for n in ast.walk(child)):
+                found.append((child.lineno, name))
+            visit(child, name)
+
+    visit(ast.parse(source), "")
+    return found
+
+
+def test_one_control_loop() -> None:
+    """The simulated closed loop, the hybrid loop and the hardware loop all run on
+    control.loop.run_ticks: no other loop in the package calls a pipeline's tick."""
+    loops = {(str(p.relative_to(PACKAGE)), func) for p in MODULES
+             for _, func in _tick_loops(p.read_text())}
+    assert loops == {THE_LOOP}, f"tick loops besides {THE_LOOP}: {sorted(loops - {THE_LOOP})}"
+
+
+def test_the_loop_check_sees_a_second_loop() -> None:
+    src = ("def run(p, plant):\n    k = 0\n    while k < 3:\n        if k:\n"
+           "            tau = p.tick(k, plant.frames()).tau_a\n        k += 1\n")
+    assert _tick_loops(src) == [(3, "run")]
+    assert _tick_loops("def f(p):\n    return [p.tock(k) for k in range(3)]\n") == []
+    assert _tick_loops("def f(p):\n    return [p.tick(k) for k in range(3)]\n") == [(2, "f")]

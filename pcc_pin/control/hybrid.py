@@ -44,6 +44,7 @@ from .controller import PccController
 from .estimation import ConfigurationEstimator
 from .gains import DEFAULT_RATE_HZ
 from .ik import TipIK
+from .loop import SimulatedClock, run_ticks
 from .trajectories import Reference, blend
 
 #: Natural frequency of the rigid joints' error dynamics, as a fraction of the control rate.
@@ -198,29 +199,66 @@ class HybridLog:
         return np.linalg.norm(self.tip - self.tip_des, axis=1)
 
 
+class _HybridRig:
+    """The hybrid plant as the loop's rig: frames, encoders, joint torques and moments."""
+
+    def __init__(self, plant: HybridPlant) -> None:
+        self.plant = plant
+
+    def read(self, now: float) -> tuple[float, None, list[np.ndarray]]:
+        return now, None, self.plant.frames()
+
+    def command(self, now: float, tick: HybridTick) -> tuple[HybridTick, np.ndarray]:
+        return tick, tick.tau
+
+    def send(self, now: float, tau: np.ndarray) -> None:
+        self.plant.apply(tau)
+
+    def step(self, dt: float) -> None:
+        self.plant.step(dt)
+
+
+class _WithEncoders:
+    """The hybrid pipeline as the loop's: the rigid joints read off the plant (encoders)."""
+
+    def __init__(self, pipeline: HybridPipeline, plant: HybridPlant) -> None:
+        self.pipeline, self.plant, self.nr = pipeline, plant, pipeline.hybrid.n_rigid
+
+    def tick(self, t: float, frames: Sequence[np.ndarray], stamp: float | None = None
+             ) -> HybridTick:
+        self.flange = frames[0][:3, 3]
+        return self.pipeline.tick(t, self.plant.q[:self.nr], self.plant.v[:self.nr], frames)
+
+
+class _HybridRows:
+    def __init__(self, encoders: _WithEncoders, n: int,
+                 progress: Callable[[int, int], object] | None) -> None:
+        self.encoders, self.n, self.progress = encoders, n, progress
+        self.rows: dict[str, list] = {k: [] for k in ("t", "q", "q_des", "tip", "tip_des",
+                                                      "tau", "flange")}
+
+    def add(self, t: float, tick: HybridTick, command: object) -> None:
+        for key, val in (("t", t), ("q", tick.q), ("q_des", tick.q_des), ("tip", tick.tip),
+                         ("tip_des", tick.tip_des), ("tau", tick.tau),
+                         ("flange", self.encoders.flange)):
+            self.rows[key].append(val)
+        if self.progress is not None:
+            self.progress(len(self.rows["t"]), self.n)
+
+
 def run_hybrid(plant: HybridPlant, pipeline: HybridPipeline, duration: float,
                rate_hz: float = DEFAULT_RATE_HZ,
                progress: Callable[[int, int], object] | None = None) -> HybridLog:
     """Run a :class:`~pcc_pin.sim.hybrid_plant.HybridPlant` (or anything with its ``q``,
     ``v``, ``frames()``, ``apply``, ``step``) under ``pipeline`` for ``duration`` [s] at
-    ``rate_hz`` [Hz]: read, tick, apply, step ``1 / rate_hz``, log."""
+    ``rate_hz`` [Hz] on the one control loop (:func:`~pcc_pin.control.loop.run_ticks`):
+    read, tick, log, apply, step ``1 / rate_hz``."""
     if not (0 < duration < math.inf and 0 < rate_hz < math.inf):
         raise InputError(f"duration and rate_hz must be finite and > 0, got {duration}, "
                          f"{rate_hz}")
-    n, T = int(round(duration * rate_hz)), 1.0 / rate_hz
-    nr = pipeline.hybrid.n_rigid
-    rows: dict[str, list] = {k: [] for k in ("t", "q", "q_des", "tip", "tip_des", "tau",
-                                             "flange")}
-    for k in range(n):
-        t = k * T
-        frames = plant.frames()
-        tick = pipeline.tick(t, plant.q[:nr], plant.v[:nr], frames)
-        plant.apply(tick.tau)
-        plant.step(T)
-        for key, val in (("t", t), ("q", tick.q), ("q_des", tick.q_des), ("tip", tick.tip),
-                         ("tip_des", tick.tip_des), ("tau", tick.tau),
-                         ("flange", frames[0][:3, 3])):
-            rows[key].append(val)
-        if progress is not None:
-            progress(k + 1, n)
-    return HybridLog(**{k: np.array(v) for k, v in rows.items()})
+    n = int(round(duration * rate_hz))
+    encoders = _WithEncoders(pipeline, plant)
+    rows = _HybridRows(encoders, n, progress)
+    run_ticks(encoders, _HybridRig(plant), SimulatedClock(rate_hz, n),  # type: ignore[arg-type]
+              rows)
+    return HybridLog(**{k: np.array(v) for k, v in rows.rows.items()})
