@@ -132,7 +132,7 @@ def _cmd_view(args: argparse.Namespace) -> int:
 
     opts = dict(show_augmented=args.augmented)
     if args.log:
-        from .control.closed_loop import Log
+        from .control.log import Log
         from .model.arm import SoftArm
 
         log = Log.load(args.log)
@@ -182,7 +182,7 @@ def _cmd_mocap_calibrate(args: argparse.Namespace) -> int:
 
 
 def _cmd_plot(args: argparse.Namespace) -> int:
-    from .hardware.log import HardwareLog, load_log
+    from .control.log import HardwareLog, load_log
     from .plots import plot_log
 
     log = load_log(args.log)

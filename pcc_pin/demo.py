@@ -10,7 +10,8 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from .control.closed_loop import Log, run_closed_loop
+from .control.closed_loop import run_closed_loop
+from .control.log import Log
 from .control.metrics import format_table, tracking_table
 from .control.trajectories import lemniscate
 from .identification import identify_from_steps

@@ -1,6 +1,6 @@
 """PNG figures of a closed-loop or hardware log (the paper's Figs. 4-6 and the rig's own).
 
-:func:`plot_log` writes, for any :class:`~pcc_pin.control.closed_loop.Log`:
+:func:`plot_log` writes, for any :class:`~pcc_pin.control.log.Log`:
 
 - ``phi.png``, ``theta.png``: the configuration in the paper's ``(phi, theta)`` (whatever the
   log's coordinates), estimated (solid) against desired (dashed, on top), per segment; phi is
@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from .control.closed_loop import Log
+from .control.log import Log
 from .control.metrics import default_settle
 from .model.charts import PhiThetaChart, get_chart
 from .model.layout import Layout

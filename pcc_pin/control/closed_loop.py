@@ -1,138 +1,25 @@
-"""The simulated closed loop: plant + estimator + IK + controller at a fixed rate, logged."""
+"""The simulated closed loop: plant + estimator + IK + controller at a fixed rate, logged
+(the log classes: :mod:`pcc_pin.control.log`)."""
 
 from __future__ import annotations
 
-import json
 import math
-import os
 import time as _time
-from dataclasses import dataclass, field
-from pathlib import Path
-from typing import Any, ClassVar
 
 import numpy as np
-from numpy.lib import format as npy
 
 from ..errors import DivergenceError, InputError, PccPinError
 from ..model.arm import SoftArm
-from ..model.charts import Chart, chart_for
 from ..sim.pcc_plant import PCCPlant
 from ..sim.plant import Plant
 from .controller import PccController
 from .ik import TipIK
+from .log import _ARRAYS, Log, LogStream
 from .loop import SimulatedClock, envelope_problem, run_ticks
 from .pipeline import ControlPipeline, Tick
 from .trajectories import Reference
 
-_ARRAYS = ("t", "q", "dq", "q_des", "dq_des", "tip", "tip_des", "tau_a")
-
-
-@dataclass
-class Log:
-    """One row per control tick: time [s], configurations [rad], tips [m], moments [N m]."""
-
-    t: np.ndarray
-    q: np.ndarray
-    dq: np.ndarray
-    q_des: np.ndarray
-    dq_des: np.ndarray
-    tip: np.ndarray
-    tip_des: np.ndarray
-    tau_a: np.ndarray
-    n_segments: int
-    coordinates: str
-    lengths: np.ndarray
-    base: np.ndarray
-    wall_time: float = 0.0
-    meta: dict = field(default_factory=dict)
-
-    @property
-    def chart(self) -> Chart:
-        """The chart of the logged ``q`` (extensible when it holds 3 coordinates per
-        segment)."""
-        return chart_for(self.coordinates, self.n_segments,
-                         self.q.ndim == 2 and self.q.shape[1] == 3 * self.n_segments)
-
-    @property
-    def tip_error(self) -> np.ndarray:
-        """``|tip - tip_des|`` per tick [m]."""
-        return np.linalg.norm(self.tip - self.tip_des, axis=1)
-
-    @property
-    def real_time_factor(self) -> float:
-        """Simulated time over wall time."""
-        span = float(self.t[-1] - self.t[0]) if self.t.size > 1 else 0.0
-        return span / self.wall_time if self.wall_time > 0 else math.inf
-
-    def window(self, t0: float, t1: float = math.inf) -> np.ndarray:
-        """Boolean mask of the ticks with ``t0 <= t <= t1``."""
-        return (self.t >= t0) & (self.t <= t1)
-
-    #: Per-tick arrays and scalar metadata (with their types) that :meth:`save` writes;
-    #: subclasses with more fields extend these.
-    ARRAY_FIELDS: ClassVar[tuple[str, ...]] = _ARRAYS
-    META_FIELDS: ClassVar[dict[str, Any]] = {"n_segments": int, "coordinates": str,
-                                             "wall_time": float}
-
-    def save(self, path: str | Path) -> Path:
-        """Write an ``.npz`` (loadable with :meth:`load`)."""
-        path = Path(path)
-        np.savez_compressed(path, **{k: getattr(self, k) for k in self.ARRAY_FIELDS},
-                            **{k: getattr(self, k) for k in self.META_FIELDS},
-                            lengths=self.lengths, base=self.base)
-        return path
-
-    @classmethod
-    def load(cls, path: str | Path) -> Log:
-        """Read a log written by :meth:`save` (``.npz``) or streamed by :class:`LogStream`
-        (the format is recognised from the file's first bytes); a missing or foreign file is a
-        clear error. A stream cut short (the process died) reads back to its last complete
-        chunk, with ``meta["incomplete"] = True``."""
-        path = Path(path)
-        if not path.is_file():
-            raise InputError(f"log file {str(path)!r} does not exist")
-        try:
-            with open(path, "rb") as f:
-                if f.read(len(npy.MAGIC_PREFIX)) == npy.MAGIC_PREFIX:
-                    f.seek(0)
-                    return cls._from_stream(f)
-            with np.load(path) as z:
-                return cls(**{k: z[k] for k in cls.ARRAY_FIELDS},
-                           **{k: kind(z[k]) for k, kind in cls.META_FIELDS.items()},
-                           lengths=z["lengths"], base=z["base"])
-        except (KeyError, ValueError, OSError, TypeError) as exc:
-            # numpy reads any other file as pickled data and says how to unpickle it: no
-            reason = ("not a NumPy .npz or log stream" if "pickle" in str(exc)
-                      else str(exc).splitlines()[0] if str(exc) else type(exc).__name__)
-            raise InputError(f"{str(path)!r} is not a {cls.__name__} file (a closed-loop "
-                             f".npz or a hardware log): {reason}") from exc
-
-    @classmethod
-    def _from_stream(cls, f: Any) -> Log:
-        """The log in an open :class:`LogStream` file (see its format)."""
-        header = _read_json(f)
-        if header.get("format") != LogStream.FORMAT:
-            raise ValueError("no pcc-pin log stream header")
-        descr = [tuple(d[:2]) + ((tuple(d[2]),) if len(d) > 2 else ()) for d in header["dtype"]]
-        chunks, trailer = [np.zeros(0, npy.descr_to_dtype(descr))], None
-        while True:
-            try:
-                a = npy.read_array(f, allow_pickle=False)
-            except ValueError:  # end of file, or a chunk cut short: keep what is complete
-                break
-            if a.dtype == np.uint8:
-                trailer = json.loads(a.tobytes().decode("utf-8"))
-                break
-            chunks.append(a)
-        rows = np.concatenate(chunks)
-        values = {**header["fields"], **(trailer or {}).get("fields", {})}
-        meta = {**header.get("meta", {}), **(trailer or {}).get("meta", {})}
-        if trailer is None:
-            meta["incomplete"] = True
-        return cls(**{k: np.ascontiguousarray(rows[k]) for k in cls.ARRAY_FIELDS},
-                   **{k: kind(values[k]) for k, kind in cls.META_FIELDS.items() if k in values},
-                   lengths=np.array(header["lengths"], float),
-                   base=np.array(header["base"], float), meta=meta)
+__all__ = ["Log", "LogStream", "TorqueRig", "likely_cause", "run_closed_loop"]
 
 
 class _Recorder:
@@ -168,75 +55,6 @@ class _Recorder:
         return Log(t=self.t[:k], **{n: a[:k] for n, a in self.rows.items()},
                    n_segments=arm.n_segments, coordinates=arm.coordinates,
                    lengths=arm.lengths.copy(), base=arm.base.copy(), wall_time=wall, meta=meta)
-
-
-def _read_json(f: Any) -> dict:
-    a = npy.read_array(f, allow_pickle=False)
-    if a.dtype != np.uint8 or a.ndim != 1:
-        raise ValueError("expected a JSON record (a uint8 array)")
-    return json.loads(a.tobytes().decode("utf-8"))
-
-
-def _json_array(record: dict) -> np.ndarray:
-    return np.frombuffer(json.dumps(record, default=str).encode("utf-8"), dtype=np.uint8)
-
-
-class LogStream:
-    """A log written while it grows: crash-safe, in constant memory; :meth:`Log.load` reads it.
-
-    Format: numpy's own ``.npy`` format (``numpy.lib.format``), several arrays one after
-    the other in one file:
-
-    1. a header, a ``uint8`` array holding UTF-8 JSON: ``{"format": "pcc-pin log stream",
-       "version": 1, "class": ..., "dtype": [...], "fields": {scalars known at the start},
-       "lengths": [...], "base": [[...]], "meta": {...}}``;
-    2. chunks: structured arrays of ``dtype`` (one field per per-tick array, one row per
-       tick), each appended and flushed to the operating system by :meth:`write`;
-    3. at a clean end, a trailer: ``uint8`` JSON ``{"fields": {...}, "meta": {...}}`` with what
-       is known only then (``wall_time``, a stop reason, ...).
-
-    A process that dies loses only what it had not written: the file reads back to its last
-    complete chunk. Everything but the trailer is flushed to the operating system at once;
-    :meth:`close` also syncs it to the disk.
-
-    Args:
-        path: the file (created, or truncated).
-        dtype: the rows' structured dtype.
-        log: a log of the class and with the scalar fields to record (its arrays are ignored).
-    """
-
-    FORMAT = "pcc-pin log stream"
-
-    def __init__(self, path: str | Path, dtype: np.dtype, log: Log) -> None:
-        self.path = Path(path)
-        self.dtype = np.dtype(dtype)
-        self._f = open(self.path, "wb")  # noqa: SIM115 - closed by close()
-        fields = {k: getattr(log, k) for k in type(log).META_FIELDS}
-        self._write(_json_array({
-            "format": self.FORMAT, "version": 1, "class": type(log).__name__,
-            "dtype": npy.dtype_to_descr(self.dtype), "fields": fields,
-            "lengths": np.asarray(log.lengths).tolist(), "base": np.asarray(log.base).tolist(),
-            "meta": log.meta}))
-
-    def _write(self, a: np.ndarray) -> None:
-        npy.write_array(self._f, a, allow_pickle=False)
-        self._f.flush()
-
-    def write(self, rows: np.ndarray) -> None:
-        """Append one chunk of rows (a structured array of :attr:`dtype`)."""
-        if rows.dtype != self.dtype:
-            raise InputError(f"rows must have the stream's dtype {self.dtype}, got {rows.dtype}")
-        self._write(rows)
-
-    def close(self, fields: dict | None = None, meta: dict | None = None) -> None:
-        """Write the trailer (scalar ``fields`` known at the end, ``meta``), sync, close."""
-        if self._f.closed:
-            return
-        try:
-            self._write(_json_array({"fields": fields or {}, "meta": meta or {}}))
-            os.fsync(self._f.fileno())
-        finally:
-            self._f.close()
 
 
 class TorqueRig:

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from .closed_loop import Log
+from .log import Log
 
 
 def default_settle(log: Log) -> float:

@@ -3,12 +3,14 @@
 * :mod:`~pcc_pin.hardware.config`: the TOML run configuration, checked completely up front.
 * :mod:`~pcc_pin.hardware.rig`: the configured valves, frames, pipeline and plant;
   :func:`~pcc_pin.hardware.rig.run_hardware`.
-* :mod:`~pcc_pin.hardware.loop`: the fixed-rate tick loop, :func:`~pcc_pin.hardware.loop.run_loop`.
+* :mod:`~pcc_pin.hardware.loop`: the fixed-rate loop, :func:`~pcc_pin.hardware.loop.run_loop`
+  (the valves' rig and the wall clock on :func:`~pcc_pin.control.loop.run_ticks`);
+  :mod:`~pcc_pin.hardware.realtime`: its real-time scheduling.
 * :mod:`~pcc_pin.hardware.watchdog`: what stops it (limits, deadlines, frame plausibility).
 * :mod:`~pcc_pin.hardware.signals`: SIGINT/SIGTERM/SIGHUP vent and stop, never cut a request.
 * :mod:`~pcc_pin.hardware.lock`: one owner per valve terminal.
-* :mod:`~pcc_pin.hardware.log`: the log, streamed in chunks; statistics in bounded memory
-  (:mod:`~pcc_pin.hardware.runstats`); :func:`~pcc_pin.hardware.log.load_log` for any log.
+* :mod:`~pcc_pin.hardware.log`: the recorder, the log streamed in chunks; the log classes,
+  formats and :func:`~pcc_pin.control.log.load_log` are :mod:`pcc_pin.control.log`.
 * :mod:`~pcc_pin.hardware.frames`: frame sources (simulated, replayed);
   :mod:`~pcc_pin.hardware.mocap`: live motion capture (libmotioncapture);
   :mod:`~pcc_pin.hardware.calibration`: the rigid bodies' offsets to their frames.

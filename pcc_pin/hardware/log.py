@@ -1,13 +1,13 @@
-"""The hardware loop's log: rows recorded in chunks, statistics in bounded memory.
+"""The hardware loop's recorder: rows recorded in chunks, statistics in bounded memory.
 
-* :class:`HardwareLog`: the closed loop's :class:`~pcc_pin.control.closed_loop.Log` plus the
-  loop's timing and the pressures sent, per tick; its summary (timing table, tracking RMS).
-* :class:`~pcc_pin.hardware.runstats.RunStats`: the summary's statistics, accumulated chunk
-  by chunk in constant memory.
-* :func:`load_log`: any log file, as its class.
+The logs themselves, :class:`~pcc_pin.control.log.HardwareLog` (the closed loop's
+:class:`~pcc_pin.control.log.Log` plus the loop's timing and the pressures sent), their
+formats and :func:`~pcc_pin.control.log.load_log`, are in :mod:`pcc_pin.control.log` (also
+importable from here).
+
 * :class:`TickRecorder`: what the loop writes into, one row per tick, in chunks of about one
   second: the statistics always; the rows kept in memory (``keep``), streamed to a file
-  (``path``, a :class:`~pcc_pin.control.closed_loop.LogStream` written by a background thread
+  (``path``, a :class:`~pcc_pin.control.log.LogStream` written by a background thread
   so a slow disk does not stall the loop), both or neither. Streamed, a run of any length
   uses constant memory and a crash loses at most the chunk being filled (and the one being
   written, within the few milliseconds that takes).
@@ -20,23 +20,23 @@ import queue
 import signal
 import threading
 import time
-from dataclasses import dataclass, field, fields
+from dataclasses import fields
 from pathlib import Path
-from typing import Any, ClassVar
 
 import numpy as np
 
-from ..control.closed_loop import Log, LogStream
+from ..control.log import HardwareLog, LogStream, load_log
 from ..control.pipeline import Tick
+from ..control.runstats import RunStats
 from ..errors import PccPinError
 from ..model.arm import SoftArm
-from .runstats import RunStats
 from .signals import STOP_SIGNALS
 
 __all__ = ["HardwareLog", "LogWriteError", "RunStats", "TickRecorder", "load_log", "row_bytes"]
 
-_EXTRA = ("wall", "period", "compute", "missed", "pressures", "saturated")
 _TICK = ("q", "dq", "q_des", "dq_des", "tip", "tip_des", "tau_a")
+
+
 def _row_dtype(nq: int, n_chambers: int, n_segments: int) -> np.dtype:
     cols: list[tuple] = [("t", "<f8")]
     cols += [(name, "<f8", (3 if "tip" in name else nq,)) for name in _TICK]
@@ -48,150 +48,6 @@ def _row_dtype(nq: int, n_chambers: int, n_segments: int) -> np.dtype:
 def row_bytes(nq: int, n_chambers: int, n_segments: int) -> int:
     """Bytes of one tick's row (a 3-segment, 12-chamber arm: 420)."""
     return _row_dtype(nq, n_chambers, n_segments).itemsize
-
-
-@dataclass
-class HardwareLog(Log):
-    """:class:`~pcc_pin.control.closed_loop.Log` plus, per tick: ``wall`` start [s] since the
-    loop's start, ``period`` [s] since the previous tick's start (NaN for the first),
-    ``compute`` [s] from the tick's start to the send returning (NaN: it never returned),
-    ``missed`` (the work ended after the next deadline), ``pressures`` (T, m) [bar] sent (or,
-    with a NaN compute time, being sent when the loop stopped), ``saturated`` (T, n).
-
-    A log streamed to a file during the run comes back from the run with empty arrays (read
-    them with :meth:`load`) and its :attr:`stats`; the summary uses those.
-    """
-
-    wall: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    period: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    compute: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    missed: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
-    pressures: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
-    saturated: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), bool))
-    rate_hz: float = 0.0
-    realtime: bool = True
-    stop_reason: str = ""
-    skipped: int = 0  # deadlines skipped after misses (real time): ticks + skipped = grid
-    stats: RunStats | None = field(default=None, repr=False, compare=False)
-
-    ARRAY_FIELDS: ClassVar[tuple[str, ...]] = Log.ARRAY_FIELDS + _EXTRA
-    META_FIELDS: ClassVar[dict[str, Any]] = {**Log.META_FIELDS, "rate_hz": float,
-                                             "realtime": bool, "stop_reason": str,
-                                             "skipped": int}
-
-    def run_stats(self) -> RunStats:
-        """:attr:`stats` if the run left them, else computed from the arrays."""
-        return self.stats if self.stats is not None else RunStats.of(self)
-
-    # -------------------------------------------------------------------- statistics
-    def timing(self) -> dict[str, float]:
-        """Loop timing [s]: median/p99/max period and compute time, jitter (std of the
-        period), misses and skipped deadlines (counts), ticks."""
-        return {**self.run_stats().timing(), "skipped": int(self.skipped)}
-
-    def squared_errors(self) -> tuple[np.ndarray, np.ndarray]:
-        """Per tick: the squared tip error [m^2] and the mean squared configuration error
-        [rad^2] (on the curvature vectors ``theta (cos phi, sin phi)``: in ``phi_theta``
-        phi is meaningless when straight)."""
-        if not self.t.size:
-            return np.zeros(0), np.zeros(0)
-        chart = self.chart
-        q, qd = chart.to_curvature(self.q), chart.to_curvature(self.q_des)
-        return self.tip_error ** 2, np.mean((q - qd) ** 2, axis=1)
-
-    def tracking_rms(self, t0: float = -math.inf) -> dict[str, float]:
-        """RMS tip error [m] and RMS configuration error [rad] over the ticks with
-        ``t >= t0`` [s] (default: all; see :meth:`squared_errors`)."""
-        tip2, q2 = self.squared_errors()
-        m = self.t >= t0
-        if not m.any():
-            return {"tip": math.nan, "q": math.nan}
-        return {"tip": float(np.sqrt(np.mean(tip2[m]))), "q": float(np.sqrt(np.mean(q2[m])))}
-
-    def rms_window(self) -> tuple[float, str]:
-        """Start of the summary's RMS window [s] and why there (``meta["rms_window"]``, set
-        by the run; 0 and "the whole run" for a log without)."""
-        w = self.meta.get("rms_window")
-        if isinstance(w, (list, tuple)) and len(w) == 2:
-            return float(w[0]), str(w[1])
-        return 0.0, "the whole run"
-
-    def timing_table(self) -> str:
-        s = self.timing()
-        nominal = 1e3 / self.rate_hz if self.rate_hz else math.nan
-        mode = "real time" if self.realtime else "as fast as possible (not real time)"
-        miss = s["misses"] / s["ticks"] * 100 if s["ticks"] else 0.0
-        return "\n".join([
-            f"loop timing: {self.rate_hz:g} Hz ({nominal:.3f} ms), {s['ticks']} ticks, {mode}",
-            "  [ms]          median      p99    worst",
-            f"  period      {1e3 * s['period_median']:8.3f} {1e3 * s['period_p99']:8.3f} "
-            f"{1e3 * s['period_max']:8.3f}",
-            f"  compute     {1e3 * s['compute_median']:8.3f} {1e3 * s['compute_p99']:8.3f} "
-            f"{1e3 * s['compute_max']:8.3f}",
-            f"  jitter (std) {1e3 * s['jitter']:.3f} ms; deadline misses {s['misses']} "
-            f"({miss:.2f} %), worst period {1e3 * s['period_max']:.3f} ms, periods skipped "
-            f"{s['skipped']}"])
-
-    def summary(self, stop_reason: bool = True) -> str:
-        """Timing table, tracking RMS (over the run's window, then the whole run), pressures,
-        and the stop reason if any (``stop_reason=False``: not that line; the CLI prints the
-        reason as its error line)."""
-        st = self.run_stats()
-        r, whole = st.tracking_rms(window=True), st.tracking_rms()
-        t0, why = self.rms_window()
-        peak = st.peak_pressure if st.peak_pressure > -math.inf else math.nan
-        sat = 100 * st.saturated_ticks / st.ticks if st.ticks else 0.0
-        end = f"{st.t_last:.4g}" if st.ticks else "end"
-        window = (f"tracking RMS over [{t0:g}, {end}] s ({why}): tip {1e3 * r['tip']:.2f} mm, "
-                  f"q {r['q']:.4f} rad; whole run: tip {1e3 * whole['tip']:.2f} mm"
-                  if t0 > 0 else f"tracking RMS: tip {1e3 * whole['tip']:.2f} mm, "
-                  f"q {whole['q']:.4f} rad")
-        if t0 > 0 and not st.window_ticks:
-            window = (f"tracking RMS: none from {t0:g} s ({why}): the run ended first; "
-                      f"whole run: tip {1e3 * whole['tip']:.2f} mm")
-        lines = [self.timing_table(),
-                 f"{window}; peak pressure {peak:.3f} bar; saturated {sat:.1f} % of ticks"]
-        if self.stop_reason and stop_reason:
-            lines.append(f"stopped: {self.stop_reason}")
-        if self.meta.get("incomplete"):
-            lines.append("log incomplete: the process ended without closing it (rows up to "
-                         "its last complete chunk)")
-        return "\n".join(lines)
-
-
-def load_log(path: str | Path) -> Log:
-    """A log file of any kind, as its class: a :class:`HardwareLog` for a hardware log
-    (streamed by the loop, or an ``.npz`` with its pressures and timing), else the closed
-    loop's :class:`~pcc_pin.control.closed_loop.Log`.
-
-    Raises:
-        InputError: a missing or foreign file.
-    """
-    import json
-    import zipfile
-
-    from numpy.lib import format as npy
-
-    from ..errors import InputError
-
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(f"log file {str(path)!r} does not exist")
-    cls: type[Log] = Log
-    try:
-        with open(path, "rb") as f:
-            if f.read(len(npy.MAGIC_PREFIX)) == npy.MAGIC_PREFIX:  # a stream: its header
-                f.seek(0)
-                head = npy.read_array(f, allow_pickle=False)
-                if json.loads(head.tobytes().decode("utf-8")).get("class") == "HardwareLog":
-                    cls = HardwareLog
-            elif zipfile.is_zipfile(path):
-                with np.load(path) as z:
-                    if {"pressures", "period"} <= set(z.files):
-                        cls = HardwareLog
-    except (ValueError, OSError, UnicodeDecodeError, AttributeError):
-        pass  # Log.load says what is wrong with it
-    return cls.load(path)
 
 
 class LogWriteError(PccPinError):
