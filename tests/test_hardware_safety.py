@@ -323,7 +323,9 @@ def test_a_foreign_writer_mid_run_stops_and_vents(server: TerminalServer) -> Non
         done.set()
         timer.cancel()
     assert info.value.log.t.size < 0.3 * 100 + 5 * 4  # within a few read-backs of 0.3 s
-    assert (16, 0, [0] * 12) in server.writes[-3:]  # vented (the intruder may still write)
+    # vented: the loop's last command (fc 16) is the vent, whatever the intruder (fc 6) wrote
+    # after it before it was told to stop
+    assert [w for w in server.writes if w[0] == 16][-1] == (16, 0, [0] * 12)
 
 
 def test_the_terminal_watchdog_is_armed_before_the_first_command(server: TerminalServer

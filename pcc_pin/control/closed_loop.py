@@ -14,22 +14,20 @@ from ..sim.pcc_plant import PCCPlant
 from ..sim.plant import Plant
 from .controller import PccController
 from .ik import TipIK
-from .log import _ARRAYS, Log, LogStream
+from .log import Log, LogStream
 from .loop import SimulatedClock, envelope_problem, run_ticks
 from .pipeline import ControlPipeline, Tick
+from .recorder import TickRecorder
 from .trajectories import Reference
 
 __all__ = ["Log", "LogStream", "TorqueRig", "likely_cause", "run_closed_loop"]
 
 
-class _Recorder:
-    """The closed loop's rows, in memory (with a progress bar if ``progress``)."""
+class _Progress:
+    """The closed loop's rows (a :class:`TickRecorder` in memory), with a progress bar."""
 
-    def __init__(self, n_ticks: int, nq: int, progress: bool = False) -> None:
-        self.k = 0
-        self.t = np.zeros(n_ticks)
-        self.rows = {name: np.zeros((n_ticks, 3 if "tip" in name else nq))
-                     for name in _ARRAYS[1:]}
+    def __init__(self, recorder: TickRecorder, n_ticks: int, progress: bool) -> None:
+        self.recorder, self.n_ticks, self.k = recorder, n_ticks, 0
         self.bar = None
         if progress:
             from tqdm import tqdm
@@ -38,23 +36,14 @@ class _Recorder:
                             leave=False)
 
     def add(self, t: float, tick: Tick, command: object = None) -> None:
-        k = self.k
-        self.t[k] = t
-        for name, arr in self.rows.items():
-            arr[k] = getattr(tick, name)
+        self.recorder.add(t, tick)
+        if self.bar is not None and self.k % 100 == 0:
+            self.bar.update(min(100, self.n_ticks - self.bar.n))
         self.k += 1
-        if self.bar is not None and k % 100 == 0:
-            self.bar.update(min(100, self.t.size - self.bar.n))
 
     def close(self) -> None:
         if self.bar is not None:
             self.bar.close()
-
-    def log(self, arm: SoftArm, wall: float, **meta: object) -> Log:
-        k = self.k
-        return Log(t=self.t[:k], **{n: a[:k] for n, a in self.rows.items()},
-                   n_segments=arm.n_segments, coordinates=arm.coordinates,
-                   lengths=arm.lengths.copy(), base=arm.base.copy(), wall_time=wall, meta=meta)
 
 
 class TorqueRig:
@@ -137,21 +126,22 @@ def run_closed_loop(plant: Plant, arm: SoftArm, reference: Reference, duration: 
     n_ticks = int(round(duration * rate_hz))
     reach = 2.0 * float(arm.lengths.sum()) if max_tip_distance is None else max_tip_distance
     rig = TorqueRig(plant, arm, max_moment, max_force, reach)
-    rec = _Recorder(n_ticks, arm.nq, progress)
+    rec = TickRecorder(arm, None, rate_hz, realtime=False)
+    rows = _Progress(rec, n_ticks, progress)
     start = _time.perf_counter()
     try:
-        run_ticks(pipe, rig, SimulatedClock(rate_hz, n_ticks), rec)
+        run_ticks(pipe, rig, SimulatedClock(rate_hz, n_ticks), rows)
     except DivergenceError as exc:
         err = DivergenceError(f"{str(exc).splitlines()[0]}; "
                               f"{likely_cause(pipe, plant, rate_hz)}")
-        err.log = rec.log(arm, _time.perf_counter() - start)  # type: ignore[attr-defined]
+        err.log = rec.finish(wall_time=_time.perf_counter() - start)  # type: ignore[attr-defined]
         raise err from exc
     except PccPinError as exc:
-        exc.log = rec.log(arm, _time.perf_counter() - start)  # type: ignore[attr-defined]
+        exc.log = rec.finish(wall_time=_time.perf_counter() - start)  # type: ignore[attr-defined]
         raise
     finally:
-        rec.close()
-    return rec.log(arm, _time.perf_counter() - start, rate_hz=rate_hz)
+        rows.close()
+    return rec.finish(wall_time=_time.perf_counter() - start, meta={"rate_hz": rate_hz})
 
 
 def _same_arm(a: SoftArm, b: SoftArm) -> bool:

@@ -36,13 +36,13 @@ from typing import Any
 import numpy as np
 
 from ..control.estimation import ConfigurationEstimator
+from ..control.log import HardwareLog
 from ..control.pipeline import Tick
 from ..errors import ConfigError, InputError
 from ..identification.recordings import fit_recordings
 from ..identification.report import IdentificationResult
 from ..model.arm import SoftArm
 from .config import Config
-from .log import HardwareLog
 from .signals import StopRequest
 from .valves.chambers import Allocation, ChamberLayout
 

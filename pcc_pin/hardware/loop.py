@@ -51,13 +51,14 @@ from typing import Protocol
 
 import numpy as np
 
+from ..control.log import HardwareLog
 from ..control.loop import run_ticks
 from ..control.pipeline import Tick
+from ..control.recorder import LogWriteError, TickRecorder
 from ..errors import HardwareError, InputError, SafetyStop, SignalStop
 from ..model.arm import SoftArm
 from .config import RATE_RANGE
 from .frames import FrameSource
-from .log import HardwareLog, LogWriteError, TickRecorder
 from .realtime import PRIORITY, RealtimeError, Scheduling, realtime_scheduling
 from .signals import StopRequest, stop_scope
 from .valves import ChamberLayout, ValveBackend

@@ -15,13 +15,14 @@ from collections.abc import Callable
 from pathlib import Path
 
 from ..control.estimation import ConfigurationEstimator
+from ..control.log import HardwareLog
 from ..control.pipeline import ControlPipeline
+from ..control.recorder import TickRecorder, row_bytes
 from ..errors import ConfigError, HardwareError, InputError
 from ..sim.plant import Plant
 from .config import Config, SectionConfig, load_config
 from .config.sections import frame_check
 from .frames import FrameSource, PlantFrames, ReplayFrames
-from .log import HardwareLog, TickRecorder, row_bytes
 from .loop import Command, Pipeline, World, run_loop
 from .signals import StopRequest, stop_scope
 from .valves import ChamberLayout, CsvValves, ModbusValves, SimulatedValves, ValveBackend
