@@ -116,14 +116,14 @@ def envelope_problem(tau_a: np.ndarray, axial_index: np.ndarray, max_moment: flo
     ``axial_index``) above ``max_force`` [N]. Moments and forces are never compared with
     each other's limit."""
     tau = np.asarray(tau_a, dtype=float)
+    moments = np.delete(tau, axial_index) if len(axial_index) else tau
+    # the common case in one reduction each (NaN fails the comparisons); the message after
+    peak = float(np.abs(moments).max())
+    force = float(np.abs(tau[axial_index]).max()) if len(axial_index) else 0.0
+    if peak <= max_moment and force <= max_force:
+        return None
     if not np.isfinite(tau).all():
         return f"non-finite controller output: tau_a = {tau.tolist()}"
-    if len(axial_index):
-        force = float(np.abs(tau[axial_index]).max())
-        if force > max_force:
-            return f"|axial force| = {force:.4g} N above max_force {max_force:g} N"
-        tau = np.delete(tau, axial_index)
-    moment = float(np.abs(tau).max())
-    if moment > max_moment:
-        return f"|tau_a| = {moment:.4g} N m above max_moment {max_moment:g} N m"
-    return None
+    if force > max_force:
+        return f"|axial force| = {force:.4g} N above max_force {max_force:g} N"
+    return f"|tau_a| = {peak:.4g} N m above max_moment {max_moment:g} N m"
