@@ -44,7 +44,7 @@ from __future__ import annotations
 import math
 import time
 import warnings
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from contextlib import ExitStack
 from dataclasses import replace
 from typing import Protocol
@@ -52,7 +52,7 @@ from typing import Protocol
 import numpy as np
 
 from ..control.log import HardwareLog
-from ..control.loop import run_ticks
+from ..control.loop import TickPipeline, run_ticks
 from ..control.pipeline import Tick
 from ..control.recorder import LogWriteError, TickRecorder
 from ..errors import HardwareError, InputError, SafetyStop, SignalStop
@@ -71,14 +71,11 @@ __all__ = ["Command", "Pipeline", "run_loop", "wait_until"]
 Command = Callable[[float, Tick], Allocation]
 
 
-class Pipeline(Protocol):
+class Pipeline(TickPipeline, Protocol):
     """What the loop runs each tick: a :class:`~pcc_pin.control.pipeline.ControlPipeline`,
     or any object with its ``arm`` and ``tick(t, frames, stamp) -> Tick``."""
 
     arm: SoftArm
-
-    def tick(self, t: float, frames: Sequence[np.ndarray], stamp: float | None = None
-             ) -> Tick: ...
 
 
 def wait_until(deadline: float, spin: float) -> None:
