@@ -178,7 +178,18 @@ def test_config_keys_and_cli(monkeypatch, tmp_path: Path, capsys) -> None:
     with pytest.raises(ConfigError, match=r"^loop\.realtime: expected true, false or "
                        r"'required', got 'yes'$"):
         parse_config(raw)
-    # the CLI: a refusal with --realtime-required is one line and a non-zero exit, no log
+    # the CLI: --realtime overrides a config's realtime = false (then one line says what was
+    # granted); without it that config runs as fast as possible, and says nothing of it
+    text = (EXAMPLES / "dry_run.toml").read_text()
+    assert "realtime = true " in text
+    fast = tmp_path / "fast.toml"
+    fast.write_text(text.replace("realtime = true ", "realtime = false "))
+    for flag, said in (([], False), (["--realtime"], True)):
+        assert main(["run", str(fast), "--dry-run", "--duration", "0.05", *flag]) == 0
+        out = capsys.readouterr().out
+        assert any(line.startswith("real time") for line in out.splitlines()) == said
+        assert ("as fast as possible" in out) != said
+    # a refusal with --realtime-required is one line and a non-zero exit, no log
     monkeypatch.setattr(os, "sched_setscheduler",
                         lambda *a: (_ for _ in ()).throw(PermissionError(errno.EPERM, "no")))
     log = tmp_path / "run.log"
