@@ -132,7 +132,7 @@ def _cmd_view(args: argparse.Namespace) -> int:
 
     opts = dict(show_augmented=args.augmented)
     if args.log:
-        from .control.closed_loop import Log
+        from .control.log import Log
         from .model.arm import SoftArm
 
         log = Log.load(args.log)
@@ -155,31 +155,34 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from .hardware.commands import main_run
     from .hardware.signals import deferred_signals
 
-    with deferred_signals(restore=not args.console):  # the console: until the process ends
+    # the one scope of the command (the console's: until the process ends)
+    with deferred_signals(restore=not args.console) as stop:
         return main_run(args.config, dry_run=args.dry_run, duration=args.duration,
-                        log_path=args.log, csv_path=args.csv, verbose=args.verbose)
+                        log_path=args.log, csv_path=args.csv, realtime=args.realtime,
+                        verbose=args.verbose, stop=stop)
 
 
 def _cmd_identify(args: argparse.Namespace) -> int:
     from .hardware.commands import main_identify
     from .hardware.signals import deferred_signals
 
-    with deferred_signals(restore=not args.console):
+    with deferred_signals(restore=not args.console) as stop:
         return main_identify(args.config, args.output, dry_run=args.dry_run, csv_path=args.csv,
                              log_path=args.log, levels=args.levels, level_time=args.level_time,
-                             segments=args.segments, verbose=args.verbose)
+                             segments=args.segments, verbose=args.verbose, stop=stop)
 
 
 def _cmd_mocap_calibrate(args: argparse.Namespace) -> int:
     from .hardware.calibration import main_mocap_calibrate
     from .hardware.signals import deferred_signals
 
-    with deferred_signals(restore=not args.console):
-        return main_mocap_calibrate(args.config, args.output, duration=args.duration)
+    with deferred_signals(restore=not args.console) as stop:
+        return main_mocap_calibrate(args.config, args.output, duration=args.duration,
+                                    stop=stop)
 
 
 def _cmd_plot(args: argparse.Namespace) -> int:
-    from .hardware.log import HardwareLog, load_log
+    from .control.log import HardwareLog, load_log
     from .plots import plot_log
 
     log = load_log(args.log)
@@ -200,10 +203,10 @@ def _cmd_valves_check(args: argparse.Namespace) -> int:
     from .hardware.commands import main_valves_check
     from .hardware.signals import deferred_signals
 
-    with deferred_signals(restore=not args.console):
+    with deferred_signals(restore=not args.console) as stop:
         return main_valves_check(args.host, args.port, config_path=args.config,
                                  n_chambers=args.chambers, ramp_to_bar=args.ramp_to,
-                                 verbose=args.verbose)
+                                 verbose=args.verbose, stop=stop)
 
 
 def _cmd_summary(args: argparse.Namespace) -> int:
@@ -308,6 +311,14 @@ def build_parser() -> argparse.ArgumentParser:
                    "(crash-safe; pcc-pin view and plot read it)")
     p.add_argument("--csv", help="with --dry-run: write the valves' pressures to this CSV "
                    "(default: none; the log has them)")
+    rt = p.add_mutually_exclusive_group()
+    rt.add_argument("--realtime", action="store_const", const=True, default=None,
+                    help="override loop.realtime: on the wall clock, with SCHED_FIFO, a pinned "
+                    "core, locked memory and no gc where permitted (one line says what was "
+                    "granted)")
+    rt.add_argument("--realtime-required", dest="realtime", action="store_const",
+                    const="required", help="as --realtime, but refuse to run (nothing sent) "
+                    "where real-time scheduling is not permitted")
     p.add_argument("--verbose", "-v", action="store_true",
                    help="let third-party libraries (pymodbus) log to stderr")
     p.set_defaults(func=_cmd_run)
