@@ -81,7 +81,7 @@ BAD = [
     (_set("loop", "duration", float("nan")), r"^loop\.duration: expected a number"),
     (_set("backend", "unit_id", 1.5), r"^backend\.unit_id: expected an integer in \[0, 255\]"),
     (_set("backend", "host", 5), r"^backend\.host: expected a non-empty string, got 5$"),
-    (_set("loop", "realtime", "yes"), r"^loop\.realtime: expected true or false"),
+    (_set("loop", "realtime", "yes"), r"^loop\.realtime: expected true, false or 'required'"),
     (lambda raw: (_set("arm", "coordinates", "theta_xy")(raw),
                   _set("controller", "kp", [1.0, 2.0])(raw)),
      r"^controller\.kp: expected a list of 6 numbers >= 0"),

@@ -30,5 +30,4 @@ def test_the_api_page_lists_the_public_modules() -> None:
         importlib.import_module(name)  # each listed module exists
     defined = {getattr(package, n).__module__ for package in (pcc_pin, pcc_pin.control)
                for n in package.__all__ if hasattr(getattr(package, n), "__module__")}
-    assert defined - {"builtins"} <= set(LISTED) | {"pcc_pin.control.closed_loop"}
-    assert "pcc_pin.run_closed_loop" in (DOCS / "api.md").read_text()
+    assert defined - {"builtins"} <= set(LISTED)
