@@ -28,7 +28,8 @@ from types import FrameType
 from typing import Any
 
 from ..errors import InputError, PccPinError, SignalStop
-from ..validation import output_file
+from ..model.charts import COORDINATES, COORDINATES_HELP, DEFAULT_COORDINATES
+from ..validation import output_file, writable_folder
 
 NAMES = {"gain-map": "gain_map", "monte-carlo": "monte_carlo", "robustness": "robustness"}
 #: The signals that stop a study (Ctrl-C, ``kill``/systemd, a closed terminal).
@@ -151,9 +152,8 @@ def add_study_parser(sub: Any, parser_class: type, add_arm_options: Callable[[An
         s = ssub.add_parser(name, help=text, description=text, epilog=EXIT_HELP)
         if name != "robustness":
             add_arm_options(s)
-            s.add_argument("--coordinates", default="theta_xy",
-                           choices=("phi_theta", "theta_xy"),
-                           help="the controller's coordinates (default theta_xy)")
+            s.add_argument("--coordinates", default=DEFAULT_COORDINATES, choices=COORDINATES,
+                           help=f"the controller's coordinates: {COORDINATES_HELP}")
         if name == "gain-map":
             s.add_argument("--kp", type=_range, default=(0.25, 4.0, 5), help="K_P "
                            "multipliers LO:HI:N, log-spaced (default 0.25:4:5)")
@@ -197,22 +197,6 @@ def add_study_parser(sub: Any, parser_class: type, add_arm_options: Callable[[An
     return p
 
 
-def check_output(path: str) -> Path:
-    """``--output`` as a folder to be made, checked without making anything: not a file, and
-    its nearest existing ancestor a folder this process can write into."""
-    folder = Path(path).expanduser()
-    if folder.exists() and not folder.is_dir():
-        raise InputError(f"--output: {str(folder)!r} is a file, expected a folder")
-    base = folder
-    while not base.exists() and base.parent != base:
-        base = base.parent
-    if not base.is_dir():
-        raise InputError(f"--output: cannot create the folder {str(folder)!r}: {str(base)!r} "
-                         "is a file")
-    if not os.access(base, os.W_OK | os.X_OK):
-        raise InputError(f"--output: cannot create the folder {str(folder)!r}: {str(base)!r} "
-                         "is not writable")
-    return folder
 
 
 @contextmanager
@@ -303,8 +287,8 @@ def _check(args: argparse.Namespace, arm: Any) -> None:
         from ..control.pipeline import ControlPipeline
         from .references import build_reference
 
-        ref = build_reference(args.reference, arm, np.random.default_rng(0))
-        try:
+        try:  # lemniscate_for refuses an arm it cannot be carried to (1-2 segments)
+            ref = build_reference(args.reference, arm, np.random.default_rng(0))
             ControlPipeline(arm, ref, rate_hz=args.rate).check_reference(args.duration)
         except InputError as exc:
             raise InputError(f"--reference {args.reference} on this arm: {exc}") from exc
@@ -328,7 +312,7 @@ def main_study(args: argparse.Namespace, arm: Any) -> int:
         what = f"nominal + {args.n} draw{'' if args.n == 1 else 's'}"
     else:
         ranges = ArmRanges(segments=tuple(args.segments))  # type: ignore[arg-type]
-    folder = check_output(args.output)
+    folder = writable_folder(args.output, "--output")
     client, workers = backend(args)
     try:
         with output_folder(folder, name) as (csv_path, png_path):
