@@ -10,7 +10,7 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from .errors import ConfigError, PccPinError, SignalStop
+from .errors import PccPinError, SignalStop
 from .model.charts import COORDINATES, COORDINATES_HELP, DEFAULT_COORDINATES
 
 
@@ -174,12 +174,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_identify(args: argparse.Namespace) -> int:
-    if args.recording:
+    if args.recording or not args.config:  # a recording's fit (or its one-line error)
         from .recordings import main_identify_recording
 
         return main_identify_recording(args.recording, args.output, train=args.train)
-    if not args.config:
-        raise ConfigError("identify needs a rig configuration (.toml) or --recording MAP.toml")
     from .hardware.commands import main_identify
     from .hardware.signals import deferred_signals
 
@@ -187,12 +185,6 @@ def _cmd_identify(args: argparse.Namespace) -> int:
         return main_identify(args.config, args.output, dry_run=args.dry_run, csv_path=args.csv,
                              log_path=args.log, levels=args.levels, level_time=args.level_time,
                              segments=args.segments, verbose=args.verbose, stop=stop)
-
-
-def _cmd_predict(args: argparse.Namespace) -> int:
-    from .recordings import main_predict
-
-    return main_predict(args.arm, args.recording, args.output)
 
 
 def _cmd_mocap_calibrate(args: argparse.Namespace) -> int:
@@ -373,12 +365,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="let third-party libraries (pymodbus) log to stderr")
     p.set_defaults(func=_cmd_identify)
 
-    p = sub.add_parser("predict", help="a recording's inputs through an identified arm: RMS "
-                       "per body, paths.png")
-    p.add_argument("--arm", required=True, help="identify --recording's output (.toml)")
-    p.add_argument("--recording", required=True, help="the recording's column map (.toml)")
-    p.add_argument("--output", "-o", help="folder for paths.png (created)")
-    p.set_defaults(func=_cmd_predict)
+    from .recordings import add_predict_parser
+
+    add_predict_parser(sub)
 
     p = sub.add_parser("plot", help="PNG figures of a log (closed-loop .npz or hardware)")
     p.add_argument("log", help="a log: run.npz (simulate, demo) or run.log (run --log)")

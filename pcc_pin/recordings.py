@@ -15,7 +15,9 @@ recording's inputs alone, prints the RMS per body [mm], and with ``--output`` wr
 
 from __future__ import annotations
 
+import argparse
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -36,7 +38,7 @@ try:  # Python >= 3.11
 except ModuleNotFoundError:  # pragma: no cover - Python 3.10 (the tomli dependency)
     import tomli as tomllib  # type: ignore[no-redef]
 
-__all__ = ["main_identify_recording", "main_predict"]
+__all__ = ["add_predict_parser", "main_identify_recording", "main_predict"]
 
 
 def _nominal_lengths(config: Path, n: int) -> np.ndarray:
@@ -49,9 +51,22 @@ def _nominal_lengths(config: Path, n: int) -> np.ndarray:
     return np.array(lengths, dtype=float)
 
 
-def main_identify_recording(config: str, output: str | None, train: int | None = None,
+def add_predict_parser(sub: Any) -> argparse.ArgumentParser:
+    """The ``predict`` subcommand on the CLI's subparsers ``sub`` (their parser class)."""
+    p = sub.add_parser("predict", help="a recording's inputs through an identified arm: RMS "
+                       "per body, paths.png")
+    p.add_argument("--arm", required=True, help="identify --recording's output (.toml)")
+    p.add_argument("--recording", required=True, help="the recording's column map (.toml)")
+    p.add_argument("--output", "-o", help="folder for paths.png (created)")
+    p.set_defaults(func=lambda a: main_predict(a.arm, a.recording, a.output))
+    return p
+
+
+def main_identify_recording(config: str | None, output: str | None, train: int | None = None,
                             max_delay: int = 10) -> int:
     """Fit and print the quasi-static arm; write it to ``output`` (TOML) if given."""
+    if not config:
+        raise ConfigError("identify needs a rig configuration (.toml) or --recording MAP.toml")
     rec = load_recording(config)
     if rec.rest is None:
         raise ConfigError(f"{config}: [recording] rest must name a rest recording (the base "
