@@ -16,7 +16,12 @@ from pcc_pin.identification.baselines import (
     simulate_arx,
 )
 from pcc_pin.identification.recording_io import Recording, calibrate_rest
-from pcc_pin.identification.tendon_fit import identify_from_recording, predict, rms_per_body
+from pcc_pin.identification.tendon_fit import (
+    TendonFit,
+    identify_from_recording,
+    predict,
+    rms_per_body,
+)
 from pcc_pin.model.arm import SoftArm
 from pcc_pin.model.tendons import TendonLayout, Transmission
 from pcc_pin.sim.tendon_plant import TendonPlant
@@ -121,3 +126,8 @@ def test_bad_arguments() -> None:
         identify_from_recording(arm, layout, pairs, rec, cal, max_delay=-1)
     with pytest.raises(InputError, match="samples"):
         identify_from_recording(arm, layout, pairs, rec.part(0, 20), cal, max_delay=2)
+    # a fit without damping (negative estimates are clipped to 0) is refused by predict
+    undamped = TendonFit(arm.replace(damping=[0.01, 0.0, 0.01]), tr, np.ones(6), 1.0,
+                         np.zeros(6), 0, 0.01, {}, 0.95, offsets, np.zeros(1))
+    with pytest.raises(ParameterError, match="damping"):
+        predict(undamped, rec)

@@ -309,6 +309,11 @@ def predict(fit: TendonFit, recording: Recording, q0: np.ndarray | None = None,
     the recording's first estimated configuration); ``max_step``: the plant's step [s]
     (:class:`~pcc_pin.sim.tendon_plant.TendonPlant`)."""
     arm = fit.arm
+    if not np.all(arm.dampings > 0):
+        raise ParameterError(f"the fit's damping is {arm.dampings.tolist()} N m s/rad: an "
+                             "undamped point-mass arm has no meaningful open-loop simulation "
+                             "(its fast modes ring unresolved); the recording may not excite "
+                             "the dynamics (see identification.quasi_static)")
     cal = RestCalibration(arm.base, fit.offsets, 0.0)
     if q0 is None:
         q0 = chord_configurations(recording.positions[:1], cal)[0]
