@@ -180,3 +180,32 @@ def test_bad_input() -> None:
         Transmission(layout, [(0, 0)], 0.01, 100.0)
     with pytest.raises(ParameterError, match="stiffness"):
         Transmission(layout, [(0, 1)], 0.01, -1.0)
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_tension_allocation(seed: int) -> None:
+    """Torque-controlled tendons: the request when reachable, tensions within bounds, and no
+    tensions giving the same force with less effort (an independent trust-region solve)."""
+    from scipy.optimize import LinearConstraint, minimize
+
+    rng = np.random.default_rng(seed)
+    arm = SoftArm(3, rng.uniform(0.08, 0.12, 3), 0.05, 0.5, coordinates="theta_xy")
+    layout, _ = _antagonistic(3, radius=rng.uniform(0.01, 0.03))
+    q = rng.uniform(-0.4, 0.4, 6)
+    f_true = rng.uniform(0, 30, layout.n_tendons)
+    tau = layout.actuation_matrix(arm, q) @ f_true
+    got = layout.allocate(arm, q, tau, 0.0, 40.0)
+    assert not got.saturated and np.abs(got.achieved - tau).max() < 1e-9
+    assert np.all(got.commands >= 0) and np.all(got.commands <= 40.0)
+    A = layout.actuation_matrix(arm, q)
+    ref = minimize(lambda f: 0.5 * f @ f, f_true, jac=lambda f: f, method="trust-constr",
+                   constraints=[LinearConstraint(A, tau, tau)],
+                   bounds=[(0.0, 40.0)] * layout.n_tendons,
+                   options={"gtol": 1e-12, "xtol": 1e-12, "maxiter": 5000})
+    assert got.commands @ got.commands <= ref.x @ ref.x + 1e-6
+    far = layout.allocate(arm, q, 1e3 * tau, 0.0, 40.0)
+    assert far.saturated and np.all((far.commands >= 0) & (far.commands <= 40.0))
+    for f in rng.uniform(0, 40, (300, layout.n_tendons)):
+        assert np.linalg.norm(1e3 * tau - A @ f) >= np.linalg.norm(far.error) - 1e-9
+    with pytest.raises(ParameterError, match="f_min"):
+        layout.allocate(arm, q, tau, 5.0, 1.0)

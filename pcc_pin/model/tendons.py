@@ -167,6 +167,39 @@ class TendonLayout:
             out[s] = np.linalg.solve(A[s, s], tau[s])
         return out
 
+    def allocate(self, arm: object, q: object, tau: object, f_min: float = 0.0,
+                 f_max: float = 100.0) -> TendonAllocation:
+        """Tensions [N] in ``[f_min, f_max]`` (``0 <= f_min < f_max``) for the generalised
+        force ``tau`` (nq,) [N m] at ``q`` (torque-controlled motors): the reachable
+        ``A_T f`` closest to ``tau``, then the least ``||f - f_min||`` giving it."""
+        if not 0 <= f_min < f_max < np.inf:
+            raise ParameterError(f"need 0 <= f_min < f_max [N], got f_min = {f_min}, "
+                                 f"f_max = {f_max}")
+        t = as_vector(tau, arm.nq, "tau [N m]")  # type: ignore[attr-defined]
+        m = self.n_tendons
+        return _allocate(self.actuation_matrix(arm, q), t, np.full(m, float(f_min)),
+                         np.full(m, float(f_max)), np.full(m, float(f_min)),
+                         np.zeros(t.size))
+
+
+def _allocate(M: np.ndarray, t: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+              rest: np.ndarray, offset: np.ndarray) -> TendonAllocation:
+    """``x`` in ``[lo, hi]`` for ``M x = t``: the reachable ``M x`` closest to ``t``
+    (``lsq_linear``, bounded), then among the ``x`` giving it the nearest to ``rest``
+    (equality-constrained least squares, SLSQP from the first answer); ``offset`` is added
+    to the achieved force."""
+    first = lsq_linear(M, t, bounds=(lo, hi), method="bvls", tol=1e-14).x
+    target = M @ first
+    res = minimize(lambda x: 0.5 * (x - rest) @ (x - rest), first, jac=lambda x: x - rest,
+                   method="SLSQP", bounds=list(zip(lo, hi)),
+                   constraints=[{"type": "eq", "fun": lambda x: M @ x - target,
+                                 "jac": lambda x: M}], options={"ftol": 1e-15})
+    x = np.clip(res.x if res.success else first, lo, hi)
+    err = t - M @ x
+    reach = np.abs(M) @ np.maximum(np.abs(lo), np.abs(hi))  # the largest |tau| per row
+    return TendonAllocation(commands=x, achieved=M @ x + offset, error=err,
+                            saturated=bool(np.any(np.abs(err) > 1e-9 * reach.max())))
+
 
 @dataclass(frozen=True)
 class TendonAllocation:
@@ -256,16 +289,4 @@ class Transmission:
         stretch0 = self.layout.lengths(arm, q) - self.layout.rest_lengths(arm)
         M = A @ (self.stiffness[:, None] * self.winding())
         t0 = A @ (self.pretension + self.stiffness * stretch0)
-        lo, hi = -self.limits, self.limits
-        first = lsq_linear(M, t - t0, bounds=(lo, hi), method="bvls", tol=1e-14).x
-        target = M @ first
-        res = minimize(lambda u: 0.5 * u @ u, first, jac=lambda u: u, method="SLSQP",
-                       bounds=list(zip(lo, hi)),
-                       constraints=[{"type": "eq", "fun": lambda u: M @ u - target,
-                                     "jac": lambda u: M}], options={"ftol": 1e-15})
-        u = np.clip(res.x if res.success else first, lo, hi)
-        achieved = M @ u + t0
-        err = t - achieved
-        reach = np.abs(M) @ self.limits  # the largest |tau| each row can reach [N m]
-        return TendonAllocation(commands=u, achieved=achieved, error=err,
-                                saturated=bool(np.any(np.abs(err) > 1e-9 * reach.max())))
+        return _allocate(M, t - t0, -self.limits, self.limits, np.zeros(self.n_motors), t0)
