@@ -22,6 +22,7 @@ LAYERS = (
     ("identification",),
     ("hardware",),
     ("studies", "plots", "viewer"),
+    ("envs",),
     ("demo", "simulate", "cli", "__init__", "__main__"),
 )
 RANK = {name: rank for rank, names in enumerate(LAYERS) for name in names}

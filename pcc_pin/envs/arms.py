@@ -1,0 +1,109 @@
+"""The arm of an episode (a fixed preset or a draw from the studies' ranges), its plant, and
+the actuation limits derived from it.
+
+Actuation limits: a segment's moment bound is what holds it at the IK's curvature limit
+``theta_max`` against its own stiffness, plus the largest gravity moment of the arm beyond it
+(all of it straight out sideways):
+
+    tau_max,i = k_i theta_max + |g| (sum_{j >= i} mu_j) (sum_{j >= i} L_j)      [N m]
+
+and the default chamber layout (four chambers at 0/90/180/270 deg, 0-2 bar) gets the gain
+``alpha_i = tau_max,i / (p_max - p_min)`` [N m / bar], so one chamber at full pressure makes
+that moment: the two action modes have the same authority.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..control.ik import THETA_MAX
+from ..errors import InputError
+from ..hardware.valves import ChamberLayout
+from ..model.arm import SoftArm
+from ..model.presets import PRESETS, load_arm
+from ..sim.plant import Plant
+from ..studies.grids import ArmRanges, random_arm
+from ..studies.run import build_plant
+from ..studies.spec import RunSpec
+
+#: The plants an environment can run on (``"pcc"``: :class:`~pcc_pin.sim.PCCPlant`,
+#: ``"discretized"``: :class:`~pcc_pin.sim.DiscretizedArm`).
+PLANTS = ("pcc", "discretized")
+
+
+def moment_bound(arm: SoftArm) -> np.ndarray:
+    """``tau_max,i`` per segment [N m] (module docstring), shape ``(n,)``."""
+    g = float(np.linalg.norm(arm.gravity_vector))
+    mass_beyond = np.cumsum(arm.masses[::-1])[::-1]
+    length_beyond = np.cumsum(arm.lengths[::-1])[::-1]
+    return arm.stiffnesses * THETA_MAX + g * mass_beyond * length_beyond
+
+
+def default_layout(arm: SoftArm, p_min: float = 0.0, p_max: float = 2.0) -> ChamberLayout:
+    """Four chambers per segment at 0/90/180/270 deg with ``alpha_i = tau_max,i /
+    (p_max - p_min)`` [N m / bar] (module docstring)."""
+    return ChamberLayout(arm.n_segments, alpha=moment_bound(arm) / (p_max - p_min),
+                         p_min=p_min, p_max=p_max)
+
+
+@dataclass(frozen=True)
+class ArmSource:
+    """Where an environment's arms come from: a fixed arm, or a new draw from ``ranges``
+    each episode (the studies' :class:`~pcc_pin.studies.grids.ArmRanges`, with a fixed
+    segment count so that the spaces stay fixed).
+
+    Args:
+        arm: a preset name (:data:`~pcc_pin.model.presets.PRESETS`), a :class:`SoftArm`, or
+            an :class:`ArmRanges` with ``segments = (n, n)``.
+        plant: one of :data:`PLANTS`.
+        links_per_segment: links per segment of the discretized plant.
+    """
+
+    arm: str | SoftArm | ArmRanges = "katzschmann2019"
+    plant: str = "pcc"
+    links_per_segment: int = 6
+
+    def __post_init__(self) -> None:
+        if self.plant not in PLANTS:
+            raise InputError(f"plant must be one of {PLANTS}, got {self.plant!r}")
+        if isinstance(self.arm, str) and self.arm not in PRESETS:
+            raise InputError(f"arm preset {self.arm!r} is unknown; valid names: "
+                             f"{sorted(PRESETS)}")
+        if isinstance(self.arm, ArmRanges):
+            lo, hi = self.arm.segments
+            if lo != hi:
+                raise InputError(f"arm ranges must fix the segment count (the spaces depend "
+                                 f"on it): segments = ({lo}, {hi}); pass e.g. "
+                                 f"ArmRanges(segments=({hi}, {hi}))")
+        elif not isinstance(self.arm, (str, SoftArm)):
+            raise InputError(f"arm must be a preset name, a SoftArm or an ArmRanges, got "
+                             f"{type(self.arm).__name__}")
+        if not isinstance(self.links_per_segment, int) or self.links_per_segment < 1:
+            raise InputError(f"links_per_segment must be an integer >= 1, got "
+                             f"{self.links_per_segment!r}")
+
+    @property
+    def randomised(self) -> bool:
+        """True when each episode draws a new arm."""
+        return isinstance(self.arm, ArmRanges)
+
+    def nominal(self) -> SoftArm:
+        """The fixed arm, or the first draw of the ranges (seed 0): what sizes the spaces."""
+        return self.draw(np.random.default_rng(0))
+
+    def draw(self, rng: np.random.Generator) -> SoftArm:
+        """The episode's arm, in ``theta_xy`` coordinates (the controller's curvature
+        vectors; a fixed arm is returned as given otherwise)."""
+        if isinstance(self.arm, ArmRanges):
+            return random_arm(rng, self.arm).build().with_coordinates("theta_xy")
+        arm = load_arm(self.arm) if isinstance(self.arm, str) else self.arm
+        return arm.with_coordinates("theta_xy")
+
+    def plant_for(self, arm: SoftArm, max_step: float) -> Plant:
+        """The plant of ``arm`` (the discretized arm's joints ``links_per_segment`` times the
+        PCC stiffness and damping, as the studies build it)."""
+        spec = RunSpec(plant=self.plant, max_step=max_step,
+                       links_per_segment=self.links_per_segment)
+        return build_plant(spec, arm, np.ones(arm.n_segments), np.random.default_rng(0))

@@ -1,0 +1,316 @@
+"""One soft arm as a gymnasium environment: a plant stepped at the control rate, seen through
+motion-capture frames and the package's estimator, driven by moments or chamber pressures.
+
+A step of ``dt = 1 / rate_hz`` [s]: the action becomes the segment moments ``tau_a`` (below),
+the plant integrates ``dt`` in steps of at most ``plant_step`` [s], its frames ``S_0..S_n`` get
+the measurement noise, wait ``latency`` ticks, and go to the estimator (the residual mode's
+default controller, :class:`~pcc_pin.control.pipeline.ControlPipeline`, runs on the same frames
+and the same estimator, exactly as in :func:`~pcc_pin.control.closed_loop.run_closed_loop`).
+
+Actions (``action=``, chosen at construction):
+
+* ``"moments"``: ``tau_a`` [N m] (2n,), x/y in ``S_{i-1}``, within ``+-tau_max,i``
+  (:func:`~pcc_pin.envs.arms.moment_bound`): an ideal actuator. With random arms the action
+  space is the bound of the ranges' top (:func:`_ranges_bound`) and the plant holds the
+  action clipped to the episode's arm's own bound.
+* ``"pressures"``: chamber pressures ``p`` [bar] (n_chambers,) of the chamber layout, within
+  ``[p_min + bias, p_max]``; the plant holds ``tau_a = M p`` (``ChamberLayout.moments``).
+
+With ``residual=True`` the action is added to the default controller's command (eq. 17 with
+the tip IK, gains of :func:`~pcc_pin.control.gains.default_gains` at ``rate_hz``): moments
+``tau_a = tau_17 + a`` (not clipped: the ideal actuator of the default controller's own
+closed loop), pressures ``p = clip(allocate(tau_17) + a, p_lo, p_max)`` (the hardware loop's
+allocation, ``ChamberLayout.allocate``, and the valves' range); the action space is
+``+-tau_max`` [N m] or ``+-(p_max - p_lo)`` [bar]. A zero action is the default controller:
+in moments mode exactly ``run_closed_loop``'s run (``tests/test_envs.py``).
+
+Observation (float64, in ``S_0``'s frame so that a hanging and a standing arm read alike):
+``[c (2n) [rad], dc (2n) [rad/s], tip (3) [m], target (3) [m], target velocity (3) [m/s],
+gravity direction (3) [1]]``: the estimator's curvature vectors and their rates, the tip seen
+in the frames, relative to ``S_0``'s origin; the target unblended; ``g / |g|``.
+
+Reward per step [m]: ``-|tip - x_d(t)| - w_u mean(a_n^2)`` with the true tip (the plant's, not
+the noisy one), ``w_u = effort_weight`` [m] and ``a_n`` the action over its half-range. An
+episode ends after ``duration`` [s] (``truncated``) or on divergence (``terminated``): the
+plant's ``DivergenceError``, a non-finite state, the tip farther than twice the arm's length
+from ``S_0``, or (residual) a default command beyond ``max_moment``. Then ``info["diverged"]``
+holds the reason and the reward is ``-2 L`` [m] for every step left (as if the tip had stayed
+as far as the envelope for the rest of the episode: ending early never pays).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+
+import gymnasium as gym
+import numpy as np
+import pinocchio as pin
+
+from ..control.controller import PccController
+from ..control.estimation import ConfigurationEstimator
+from ..control.ik import TipIK
+from ..control.pipeline import ControlPipeline
+from ..errors import DivergenceError, InputError, NonFiniteError, ShapeError
+from ..hardware.valves import ChamberLayout
+from ..model.arm import SoftArm
+from ..studies.grids import ArmRanges
+from .arms import ArmSource, default_layout, moment_bound
+from .tasks import TASKS, Reach, Track
+
+ACTIONS = ("moments", "pressures")
+
+
+def _ranges_bound(ranges: ArmRanges, gravity: float = 9.81) -> np.ndarray:
+    """The largest ``tau_max,i`` over ``ranges`` [N m] (every parameter at its top)."""
+    n = ranges.segments[1]
+    arm = SoftArm(n_segments=n, length=ranges.length[1], mass=ranges.mass[1],
+                  stiffness=ranges.stiffness[1], damping=ranges.damping_ratio[1],
+                  gravity=(0.0, 0.0, -gravity))
+    return moment_bound(arm)
+
+
+class SoftArmEnv(gym.Env):
+    """A soft arm reaching or tracking tip targets (module docstring).
+
+    Args:
+        task: ``"reach"``, ``"track"`` or a :class:`~pcc_pin.envs.tasks.Reach` /
+            :class:`~pcc_pin.envs.tasks.Track`.
+        arm: a preset name, a :class:`SoftArm` (fixed) or an :class:`ArmRanges` with a fixed
+            segment count (a new arm each episode).
+        plant: ``"pcc"`` or ``"discretized"``; ``links_per_segment`` of the latter.
+        action: ``"moments"`` or ``"pressures"``; ``residual``: on top of eq. (17).
+        rate_hz: control rate [Hz]; ``plant_step``: the plant's largest step [s].
+        duration: episode length [s].
+        layout: the chamber layout (default :func:`~pcc_pin.envs.arms.default_layout` of each
+            episode's arm).
+        position_noise: standard deviation of the frames' position noise [m];
+            ``angle_noise``: of their rotation noise [rad] (a rotation ``exp(w)``,
+            ``w ~ N(0, angle_noise^2 I_3)``), on ``S_1..S_n``.
+        latency: the frames reach the estimator this many control ticks late.
+        effort_weight: ``w_u`` [m] of the reward.
+        blend_time: the residual controller's blend from the initial tip [s] (default a
+            third of the episode).
+        max_moment: residual mode: a default command beyond this [N m] ends the episode.
+    """
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, task: str | Reach | Track = "reach", *,
+                 arm: str | SoftArm | ArmRanges = "katzschmann2019", plant: str = "pcc",
+                 action: str = "moments", residual: bool = False, rate_hz: float = 100.0,
+                 plant_step: float = 1e-3, duration: float = 3.0,
+                 layout: ChamberLayout | None = None, position_noise: float = 0.0,
+                 angle_noise: float = 0.0, latency: int = 0, links_per_segment: int = 6,
+                 effort_weight: float = 0.0, blend_time: float | None = None,
+                 max_moment: float = 100.0) -> None:
+        if isinstance(task, str):
+            if task not in TASKS:
+                raise InputError(f"task must be one of {sorted(TASKS)}, got {task!r}")
+            task = TASKS[task]()
+        if action not in ACTIONS:
+            raise InputError(f"action must be one of {ACTIONS}, got {action!r}")
+        for name, v in (("rate_hz", rate_hz), ("plant_step", plant_step),
+                        ("duration", duration), ("max_moment", max_moment)):
+            if not 0.0 < v < math.inf:
+                raise InputError(f"{name} must be finite and > 0, got {v}")
+        for name, v in (("position_noise", position_noise), ("angle_noise", angle_noise),
+                        ("effort_weight", effort_weight)):
+            if not 0.0 <= v < math.inf:
+                raise InputError(f"{name} must be finite and >= 0, got {v}")
+        if isinstance(latency, bool) or not isinstance(latency, int) or latency < 0:
+            raise InputError(f"latency must be an integer >= 0 [ticks], got {latency!r}")
+        self.n_ticks = int(round(duration * rate_hz))
+        if self.n_ticks < 1:
+            raise InputError(f"duration {duration} s at {rate_hz} Hz is less than one tick")
+        self.task = task
+        self.source = ArmSource(arm, plant, links_per_segment)
+        self.action_mode, self.residual = action, bool(residual)
+        self.rate_hz, self.dt, self.plant_step = float(rate_hz), 1.0 / rate_hz, float(plant_step)
+        self.duration = float(duration)
+        self.position_noise, self.angle_noise = float(position_noise), float(angle_noise)
+        self.latency, self.effort_weight = latency, float(effort_weight)
+        self.blend_time = duration / 3.0 if blend_time is None else float(blend_time)
+        self.max_moment = float(max_moment)
+        self._fixed_layout = layout
+        nominal = self.source.nominal()
+        n = nominal.n_segments
+        if layout is not None and layout.n_segments != n:
+            raise InputError(f"layout has {layout.n_segments} segments, the arm {n}")
+        if layout is not None and layout.rows != 2:
+            raise InputError("layout must allocate bending moments only (no axial_gain)")
+        self.n_segments = n
+        self.tau_max = np.repeat(_ranges_bound(self.source.arm) if self.source.randomised
+                                 else moment_bound(nominal), 2)
+        lay = layout or default_layout(nominal)
+        self._p_lo, self._p_max, n_ch = lay.p_lo, lay.p_max, lay.n_chambers
+        if action == "moments":
+            hi = self.tau_max
+            lo = -hi
+        elif residual:
+            hi = np.full(n_ch, self._p_max - self._p_lo)
+            lo = -hi
+        else:
+            lo, hi = np.full(n_ch, self._p_lo), np.full(n_ch, self._p_max)
+        self.action_space = gym.spaces.Box(lo, hi, dtype=np.float64)
+        self._a_mid, self._a_half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (4 * n + 12,), np.float64)
+        self._arm: SoftArm | None = None
+        self._plant = None
+        self._controller: PccController | None = None
+
+    # ------------------------------------------------------------------------ episode setup
+    def _setup(self, arm: SoftArm) -> None:
+        """Plant, layout, estimator and (residual) controller of a new episode's arm; a fixed
+        arm keeps its plant and controller (reset), a drawn one gets new ones."""
+        if arm is not self._arm:
+            self._arm = arm
+            self._plant = self.source.plant_for(arm, self.plant_step)
+            self._layout = self._fixed_layout or default_layout(arm)
+            self._bound = np.repeat(moment_bound(arm), 2)
+            self._controller = PccController(arm, rate_hz=self.rate_hz) if self.residual \
+                else None
+            R0, p0 = arm.base[:3, :3], arm.base[:3, 3]
+            self._R0T, self._p0 = R0.T.copy(), p0.copy()
+            g = arm.gravity_vector
+            self._gdir = self._R0T @ (g / max(float(np.linalg.norm(g)), 1e-300))
+            self._reach = 2.0 * float(arm.lengths.sum())
+        else:
+            self._plant.reset()
+        self._estimator = ConfigurationEstimator(arm.n_segments, "theta_xy")
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None
+              ) -> tuple[np.ndarray, dict]:
+        """A new episode: the arm (drawn or fixed), the target, the plant straight at rest.
+        Every draw comes from ``self.np_random`` (arm, target, noise): a seed fixes the
+        episode bit for bit."""
+        super().reset(seed=seed)
+        rng = self.np_random
+        arm = self.source.draw(rng) if self.source.randomised or self._arm is None \
+            else self._arm
+        self._setup(arm)
+        self._reference = self.task.draw(rng, arm)
+        self._k, self._t = 0, 0.0
+        self._pipe = (ControlPipeline(arm, self._reference, controller=self._controller,
+                                      ik=TipIK(arm), estimator=self._estimator,
+                                      blend_time=self.blend_time, rate_hz=self.rate_hz)
+                      if self.residual else None)
+        frames = np.asarray(self._plant.frames())
+        self._queue: deque[np.ndarray] = deque([self._measure(frames)] * self.latency,
+                                               maxlen=self.latency + 1)
+        reason = self._perceive(frames)
+        if reason is not None:  # the default controller refused the very first state
+            raise DivergenceError(f"the episode cannot start: {reason}")
+        return self._obs.copy(), {"tip_error": self._tip_error}
+
+    # ------------------------------------------------------------------------- the loop
+    def _measure(self, frames: np.ndarray) -> np.ndarray:
+        """The frames as motion capture reports them: noise on ``S_1..S_n`` (the base is
+        bolted down and known)."""
+        if self.position_noise == 0.0 and self.angle_noise == 0.0:
+            return frames
+        rng = self.np_random
+        out = frames.copy()
+        n = frames.shape[0] - 1
+        if self.position_noise > 0.0:
+            out[1:, :3, 3] += rng.normal(0.0, self.position_noise, (n, 3))
+        if self.angle_noise > 0.0:
+            for i, w in enumerate(rng.normal(0.0, self.angle_noise, (n, 3)), start=1):
+                out[i, :3, :3] = frames[i, :3, :3] @ pin.exp3(w)
+        return out
+
+    def _perceive(self, frames: np.ndarray) -> str | None:
+        """Take the plant's frames at ``self._t``: the observation, the true tip error, and
+        (residual) the default command of the next step; the reason if the state left the
+        envelope, else None."""
+        tip = frames[-1, :3, 3]
+        if not np.all(np.isfinite(frames)):
+            return "the plant's frames are not finite"
+        dist = math.dist(tip.tolist(), self._p0.tolist())
+        if dist > self._reach:
+            return (f"the tip is {dist:.3g} m from S_0, beyond twice the arm's length "
+                    f"({self._reach:.3g} m)")
+        self._queue.append(self._measure(frames))
+        seen = self._queue[0]
+        x, dx, _ = self._reference(self._t)
+        try:
+            if self._pipe is not None:
+                tick = self._pipe.tick(self._t, seen)
+                if not np.abs(tick.tau_a).max() <= self.max_moment:
+                    return (f"the default controller commands |tau_a| = "
+                            f"{np.abs(tick.tau_a).max():.3g} N m (max_moment "
+                            f"{self.max_moment:g} N m)")
+                self._command = tick.tau_a
+            else:
+                self._estimator.update(self._t, seen)
+        except NonFiniteError as exc:
+            return f"the estimate is not finite: {exc}"
+        est = self._estimator
+        R, p0 = self._R0T, self._p0
+        self._obs = np.concatenate([est.c, est.dc, R @ (est.tip - p0), R @ (x - p0), R @ dx,
+                                    self._gdir])
+        self._tip_error = math.dist(tip.tolist(), np.asarray(x).tolist())
+        return None
+
+    def _moments(self, a: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+        """The moments the plant holds for action ``a`` (and the pressures, in that mode)."""
+        if self.action_mode == "moments":
+            return (self._command + a if self.residual
+                    else np.clip(a, -self._bound, self._bound)), None
+        lay = self._layout
+        p = lay.allocate(self._command).pressures + a if self.residual else a
+        p = np.clip(p, lay.p_lo, lay.p_max)
+        return lay.moments(p), p
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
+        """One control period (module docstring). ``info``: ``tip_error`` [m] (true tip),
+        ``tau_a`` [N m] held, ``pressures`` [bar] (pressure mode), ``diverged`` (why, when
+        terminated)."""
+        if self._arm is None:
+            raise InputError("call reset() before step()")
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != self.action_space.shape:
+            raise ShapeError(f"action must have shape {self.action_space.shape}, got {a.shape}")
+        if not np.all(np.isfinite(a)):
+            raise NonFiniteError("action holds NaN or inf")
+        a = np.clip(a, self.action_space.low, self.action_space.high)
+        tau, p = self._moments(a)
+        info: dict = {"tau_a": tau}
+        if p is not None:
+            info["pressures"] = p
+        self._plant.apply(tau)
+        reason = None
+        try:
+            self._plant.step(self.dt)
+        except DivergenceError as exc:
+            reason = str(exc).splitlines()[0]
+        self._k += 1
+        self._t = self._k * self.dt
+        if reason is None:
+            reason = self._perceive(np.asarray(self._plant.frames()))
+        effort = self.effort_weight * float(np.mean(((a - self._a_mid) / self._a_half) ** 2)) \
+            if self.effort_weight else 0.0
+        if reason is not None:
+            info["diverged"] = reason
+            info["tip_error"] = math.inf
+            left = self.n_ticks - self._k + 1
+            return self._obs.copy(), -self._reach * left - effort, True, False, info
+        info["tip_error"] = self._tip_error
+        truncated = self._k >= self.n_ticks
+        return self._obs.copy(), -self._tip_error - effort, False, truncated, info
+
+    # ------------------------------------------------------------------------- access
+    @property
+    def arm(self) -> SoftArm | None:
+        """The current episode's arm (``theta_xy`` coordinates)."""
+        return self._arm
+
+    @property
+    def plant(self):  # noqa: ANN201 - a Plant
+        """The current episode's plant."""
+        return self._plant
+
+    @property
+    def layout(self) -> ChamberLayout:
+        """The current episode's chamber layout."""
+        return self._layout

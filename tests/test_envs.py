@@ -1,0 +1,247 @@
+"""The gymnasium environments: the checker, seeding, the residual mode against the package's
+own closed loop, the observation against the plant's state, the actions' closed forms."""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+import pytest
+
+gym = pytest.importorskip("gymnasium")
+
+from gymnasium.utils.env_checker import check_env  # noqa: E402
+
+from pcc_pin import PCCPlant, SoftArm, run_closed_loop  # noqa: E402
+from pcc_pin.control.pipeline import ControlPipeline  # noqa: E402
+from pcc_pin.envs import ENV_IDS, SoftArmEnv, SoftArmVectorEnv, moment_bound  # noqa: E402
+from pcc_pin.errors import DivergenceError, InputError, ShapeError  # noqa: E402
+from pcc_pin.studies import ArmRanges  # noqa: E402
+
+RANGES3 = ArmRanges(segments=(3, 3))
+
+
+def _rollout(env: SoftArmEnv, seed: int, n: int, actions_seed: int = 7
+             ) -> tuple[np.ndarray, np.ndarray]:
+    """Observations and rewards of ``n`` steps of random actions (their own generator)."""
+    obs, _ = env.reset(seed=seed)
+    env.action_space.seed(actions_seed)
+    out, rewards = [obs], []
+    for _ in range(n):
+        obs, r, term, trunc, _ = env.step(env.action_space.sample() * 0.2)
+        out.append(obs)
+        rewards.append(r)
+        if term or trunc:
+            break
+    return np.array(out), np.array(rewards)
+
+
+@pytest.mark.parametrize("residual", [False, True])
+@pytest.mark.parametrize("action", ["moments", "pressures"])
+@pytest.mark.parametrize("env_id", sorted(ENV_IDS))
+def test_check_env_passes(env_id: str, action: str, residual: bool) -> None:
+    env = gym.make(env_id, action=action, residual=residual, duration=0.5)
+    with warnings.catch_warnings():
+        # the checker's advice on unbounded observations and physical action units
+        warnings.filterwarnings("ignore", message=".*(infinity|normalized).*")
+        check_env(env.unwrapped, skip_render_check=True)
+    assert env.unwrapped.action_space.shape == ((6,) if action == "moments" else (12,))
+
+
+def test_seeding_is_bit_for_bit_with_noise_latency_and_random_arms() -> None:
+    kw = dict(arm=RANGES3, position_noise=1e-3, angle_noise=5e-3, latency=2, duration=0.3)
+    a, ra = _rollout(SoftArmEnv("track", **kw), seed=11, n=30)
+    b, rb = _rollout(SoftArmEnv("track", **kw), seed=11, n=30)
+    assert a.shape == b.shape and a.tobytes() == b.tobytes() and ra.tobytes() == rb.tobytes()
+    env = SoftArmEnv("track", **kw)  # the same env reset again: the same episode
+    _rollout(env, seed=3, n=5)
+    c, rc = _rollout(env, seed=11, n=30)
+    assert c.tobytes() == a.tobytes() and rc.tobytes() == ra.tobytes()
+    d, _ = _rollout(SoftArmEnv("track", **kw), seed=12, n=30)
+    assert not np.array_equal(d[0], a[0])  # another seed, another arm and target
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_residual_zero_policy_is_run_closed_loop_bit_for_bit(seed: int) -> None:
+    """Moments mode on random arms: the zero residual holds exactly what ``run_closed_loop``
+    commands, tick by tick, on a fresh plant of the same arm and the same reference (up to
+    and including a divergence of the default controller, which both report at the same
+    tick)."""
+    env = SoftArmEnv("reach", arm=RANGES3, residual=True, duration=1.0)
+    env.reset(seed=seed)
+    taus, zero = [], np.zeros(env.action_space.shape)
+    for _ in range(env.n_ticks):
+        _, _, term, trunc, info = env.step(zero)
+        if term:
+            break
+        taus.append(info["tau_a"])
+    assert term or trunc
+    arm, ref = env.arm, env._reference
+    pipe = ControlPipeline(arm, ref, rate_hz=env.rate_hz, blend_time=env.blend_time)
+    plant = PCCPlant(arm)
+    try:
+        log = run_closed_loop(plant, arm, ref, env.duration, rate_hz=env.rate_hz,
+                              pipeline=pipe, progress=False)
+        diverged = False
+    except DivergenceError as exc:
+        log, diverged = exc.log, True
+    assert diverged == term
+    assert np.array(taus).tobytes() == log.tau_a.tobytes()
+    if not diverged:
+        assert plant.q.tobytes() == env.plant.q.tobytes()
+    assert np.abs(log.tau_a).max() > 1e-3  # the controller did work
+
+
+def test_residual_zero_pressures_are_the_hardware_allocation() -> None:
+    """Pressure mode: the zero residual is eq. (17) through ``ChamberLayout.allocate`` and the
+    chambers' moments (the hardware loop's chain, written out here)."""
+    env = SoftArmEnv("track", residual=True, action="pressures", duration=0.5)
+    env.reset(seed=4)
+    layout, arm, ref = env.layout, env.arm, env._reference
+    pipe = ControlPipeline(arm, ref, rate_hz=env.rate_hz, blend_time=env.blend_time)
+    plant = PCCPlant(arm)
+    for k in range(env.n_ticks):
+        tick = pipe.tick(k * env.dt, plant.frames())
+        p = layout.allocate(tick.tau_a).pressures
+        plant.apply(layout.moments(p))
+        plant.step(env.dt)
+        _, _, _, _, info = env.step(np.zeros(env.action_space.shape))
+        assert info["pressures"].tobytes() == p.tobytes()
+    assert plant.q.tobytes() == env.plant.q.tobytes()
+
+
+def test_pressure_action_is_the_chambers_closed_form() -> None:
+    """Chamber ``j`` at angle gamma_j exerts ``alpha p (sin gamma_j, -cos gamma_j)`` on its
+    segment (the valves' docstring); the default gain is ``tau_max / (p_max - p_min)``."""
+    env = SoftArmEnv("reach", action="pressures", duration=0.1)
+    env.reset(seed=0)
+    arm = env.arm
+    g = 9.81
+    k, mu, L = arm.stiffnesses, arm.masses, arm.lengths
+    tau_max = k * 0.75 * math.pi + g * np.cumsum(mu[::-1])[::-1] * np.cumsum(L[::-1])[::-1]
+    p = np.zeros(12)
+    p[5] = 1.3  # segment 2, chamber at 90 deg: moment toward +x
+    _, _, _, _, info = env.step(p)
+    alpha = tau_max[1] / 2.0
+    expected = np.zeros(6)
+    expected[2] = alpha * 1.3
+    np.testing.assert_allclose(info["tau_a"], expected, rtol=1e-14, atol=1e-15)
+    _, _, _, _, info = env.step(np.full(12, 5.0))  # beyond p_max: clipped to 2 bar
+    np.testing.assert_allclose(info["pressures"], 2.0)
+
+
+@pytest.mark.parametrize("seed", [5, 6])
+def test_observation_is_the_plants_state(seed: int) -> None:
+    """Noise-free: the estimated curvature vectors are the plant's state, the tip is its
+    frames' in ``S_0``'s frame, the reward is minus the tip's distance to the target."""
+    env = SoftArmEnv("reach", arm=RANGES3, duration=0.2)
+    obs, _ = env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    R0, p0 = env.arm.base[:3, :3], env.arm.base[:3, 3]
+    target = R0 @ obs[15:18] + p0
+    bound = np.repeat(moment_bound(env.arm), 2)
+    for _ in range(10):
+        obs, r, _, _, info = env.step(0.3 * bound * rng.uniform(-1, 1, 6))
+    np.testing.assert_allclose(obs[:6], env.plant.q, atol=1e-12)
+    tip = env.plant.frames()[-1][:3, 3]
+    np.testing.assert_allclose(R0 @ obs[12:15] + p0, tip, atol=1e-14)
+    assert r == pytest.approx(-np.linalg.norm(tip - target), abs=1e-14)
+    np.testing.assert_allclose(obs[21:24], R0.T @ np.array([0, 0, -1.0]), atol=1e-15)
+    assert np.abs(obs[6:12]).max() > 1e-3  # the rates are alive
+
+
+def test_latency_delays_the_frames_and_noise_has_its_spread() -> None:
+    late = SoftArmEnv("reach", latency=3, duration=0.4)
+    now = SoftArmEnv("reach", duration=0.4)
+    a, _ = _rollout(late, seed=2, n=40)
+    b, _ = _rollout(now, seed=2, n=40)
+    np.testing.assert_array_equal(a[3:, :6], b[:-3, :6])  # curvatures, 3 ticks late
+    np.testing.assert_array_equal(a[:, 15:18], b[:, 15:18])  # the target is not late
+    sigma = 2e-3
+    noisy = SoftArmEnv("reach", position_noise=sigma, duration=1.0)
+    c, _ = _rollout(noisy, seed=2, n=100)
+    d, _ = _rollout(SoftArmEnv("reach", duration=1.0), seed=2, n=100)
+    err = (c[:, 12:15] - d[:, 12:15]).ravel()
+    # the dynamics see the same moments (the policy is open loop): only the tip reads differ
+    assert 0.8 * sigma < err.std() < 1.2 * sigma and abs(err.mean()) < 0.3 * sigma
+
+
+def test_divergence_terminates_with_its_reason() -> None:
+    """A soft arm (k = 0.01 N m/rad) pushed at its moment bound; when the plant leaves the
+    model's range the episode ends with the reason and the penalty for the steps left."""
+    arm = SoftArm(n_segments=2, length=0.2, mass=0.05, stiffness=0.01, damping=1e-4,
+                  coordinates="theta_xy")
+    env = SoftArmEnv("reach", arm=arm, duration=5.0)
+    env.reset(seed=0)
+    for _ in range(env.n_ticks):
+        _, r, term, trunc, info = env.step(env.action_space.high)
+        if term:
+            break
+    assert term and not trunc and "diverged" in info
+    steps_left = env.n_ticks - round(env.plant.time / env.dt) + 1
+    assert 0 < steps_left < env.n_ticks and r == pytest.approx(-2 * 0.4 * steps_left)
+    assert "2 pi" in info["diverged"] or "twice the arm's length" in info["diverged"]
+
+
+def test_bad_arguments_are_refused_up_front() -> None:
+    with pytest.raises(InputError, match="task"):
+        SoftArmEnv("press")
+    with pytest.raises(InputError, match="action"):
+        SoftArmEnv(action="torques")
+    with pytest.raises(InputError, match=r"segments = \(1, 6\)"):
+        SoftArmEnv(arm=ArmRanges())
+    with pytest.raises(InputError, match="latency"):
+        SoftArmEnv(latency=-1)
+    with pytest.raises(InputError, match="valid names"):
+        SoftArmEnv(arm="no-such-arm")
+    env = SoftArmEnv(duration=0.1)
+    with pytest.raises(InputError, match="reset"):
+        env.step(np.zeros(6))
+    env.reset(seed=0)
+    with pytest.raises(ShapeError, match=r"\(6,\)"):
+        env.step(np.zeros(5))
+    with pytest.raises(InputError, match="duration"):
+        SoftArmEnv(duration=0.0)
+
+
+def test_vector_envs_agree_with_single_envs() -> None:
+    """The native vector env, gymnasium's Sync and Async vector envs and single envs seeded
+    ``seed + i`` give the same observations bit for bit, across an autoreset."""
+    kw = dict(task="reach", arm=RANGES3, duration=0.05)  # 5 ticks: a reset inside the run
+    n, steps = 3, 8
+    rng = np.random.default_rng(0)
+    native = SoftArmVectorEnv(n, **kw)
+    actions = 0.1 * rng.uniform(-1, 1, (steps,) + native.action_space.shape) \
+        * native.single_action_space.high
+    runs = {}
+    for name, venv in (("native", native),
+                       ("sync", gym.make_vec("pcc_pin/Reach-v0", n, "sync", arm=RANGES3,
+                                             duration=0.05)),
+                       ("async", gym.vector.AsyncVectorEnv(
+                           [lambda: SoftArmEnv(**kw)] * n))):
+        obs, _ = venv.reset(seed=20)
+        out = [obs]
+        for a in actions:
+            obs, r, term, trunc, _ = venv.step(a)
+            out.append(obs)
+        venv.close()
+        runs[name] = np.array(out)
+    singles = []
+    for i in range(n):
+        env = SoftArmEnv(**kw)
+        obs, _ = env.reset(seed=20 + i)
+        out = [obs]
+        done = False
+        for a in actions:
+            if done:
+                obs, _ = env.reset()
+                done = False
+            else:
+                obs, _, term, trunc, _ = env.step(a[i])
+                done = term or trunc
+            out.append(obs)
+        singles.append(out)
+    singles = np.array(singles).transpose(1, 0, 2)
+    for name, run in runs.items():
+        assert run.tobytes() == singles.tobytes(), name
