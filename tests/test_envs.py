@@ -179,7 +179,7 @@ def test_divergence_terminates_with_its_reason() -> None:
         if term:
             break
     assert term and not trunc and "diverged" in info
-    steps_left = env.n_ticks - round(env.plant.time / env.dt) + 1
+    steps_left = env.n_ticks - env._k + 1  # the step that diverged counts
     assert 0 < steps_left < env.n_ticks and r == pytest.approx(-2 * 0.4 * steps_left)
     assert "2 pi" in info["diverged"] or "twice the arm's length" in info["diverged"]
 

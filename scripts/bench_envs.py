@@ -1,0 +1,166 @@
+"""Environment steps per second per core: one arm, the native vector env of 16 and 64 arms,
+gymnasium's SyncVectorEnv, AsyncVectorEnv on 2 processes; beside the bare plant and the bare
+Pinocchio calls of its step, and where an env step's time goes.
+
+The 3-segment paper arm (``katzschmann2019``) at 100 Hz control with 1 ms plant steps (an env
+step = 10 PCCPlant steps + frames + estimator + observation). Rates are per core: env steps
+over the process's CPU time (the machine is shared; for the 2-process run, over the CPU time
+of both workers, and its wall-clock rate too). Usage: ``python scripts/bench_envs.py
+[--seconds 2] [--plant pcc]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import multiprocessing
+import os
+import time
+
+import gymnasium as gym
+import numpy as np
+import pinocchio as pin
+
+from pcc_pin.envs import SoftArmEnv, SoftArmVectorEnv
+
+TARGET = 3000.0  # env steps/s per core (issue 25)
+
+
+def per_core(step, n_per_call: int, seconds: float) -> float:  # noqa: ANN001
+    """Env steps per CPU second of ``step()`` (``n_per_call`` env steps each)."""
+    step()
+    calls, c0 = 0, time.process_time()
+    while time.process_time() - c0 < seconds:
+        step()
+        calls += 1
+    return calls * n_per_call / (time.process_time() - c0)
+
+
+def cpu_us(f, seconds: float) -> float:  # noqa: ANN001
+    """CPU microseconds per call of ``f()``."""
+    return 1e6 / per_core(f, 1, seconds)
+
+
+def _worker(n: int, seconds: float, plant: str) -> tuple[int, float, float]:
+    """(env steps, CPU s, wall s) of a native vector env of ``n`` arms run ``seconds``."""
+    venv = SoftArmVectorEnv(n, task="reach", plant=plant)
+    venv.reset(seed=0)
+    z = np.zeros(venv.action_space.shape)
+    venv.step(z)
+    calls, c0, w0 = 0, time.process_time(), time.perf_counter()
+    while time.process_time() - c0 < seconds:
+        venv.step(z)
+        calls += 1
+    return calls * n, time.process_time() - c0, time.perf_counter() - w0
+
+
+def children_cpu() -> float:
+    t = os.times()
+    return t.children_user + t.children_system
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=2.0, help="CPU seconds per figure")
+    parser.add_argument("--plant", default="pcc", choices=("pcc", "discretized"))
+    args = parser.parse_args()
+    s = args.seconds
+    kw = dict(task="reach", plant=args.plant)
+
+    # where an env step's time goes (the parts, each timed alone)
+    env = SoftArmEnv(**kw, residual=True)
+    env.reset(seed=0)
+    for _ in range(50):
+        env.step(np.zeros(6))
+    plant, est, pipe = env.plant, env._estimator, env._pipe
+    tau = env.step(np.zeros(6))[4]["tau_a"]
+    plant.apply(tau)
+    frames = np.asarray(plant.frames())
+    clock = [env._t]
+
+    def tick() -> None:
+        clock[0] += env.dt
+        pipe.tick(clock[0], frames)
+
+    def estimate() -> None:
+        clock[0] += env.dt
+        est.update(clock[0], frames)
+
+    parts = {"plant.step(10 ms) = 10 steps of 1 ms": cpu_us(lambda: plant.step(env.dt), s),
+             "plant.frames()": cpu_us(plant.frames, s),
+             "estimator update": cpu_us(estimate, s),
+             "default controller tick (estimator, IK, eq. 17)": cpu_us(tick, s),
+             "allocation (3 x 4 chambers)": cpu_us(lambda: env.layout.allocate(tau), s)}
+    print(f"plant {args.plant}, 3 segments, 100 Hz control, 1 ms plant steps; "
+          f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores\n")
+    print("| part of an env step | CPU us |\n|---|---|")
+    for name, us in parts.items():
+        print(f"| {name} | {us:.1f} |")
+    if args.plant == "pcc":
+        e = plant.arm._engine
+        z = (np.zeros(e.model.nq), np.zeros(e.model.nv), np.zeros(e.model.nv))
+        rd = cpu_us(lambda: pin.computeRNEADerivatives(e.model, e.data, *z), s)
+        rn = cpu_us(lambda: pin.rnea(e.model, e.data, *z), s)
+        jj = cpu_us(lambda: pin.computeJointJacobians(e.model, e.data, z[0]), s)
+        print(f"| bare Pinocchio in one 1 ms step: computeRNEADerivatives {rd:.1f} + rnea "
+              f"{rn:.1f} + computeJointJacobians {jj:.1f} | {rd + rn + jj:.1f} |")
+        floor = 10 * (rd + rn + jj)
+        print(f"\nbare Pinocchio floor of an env step (10 plant steps): {floor:.0f} us = "
+              f"{1e6 / floor:.0f} env steps/s per core at most")
+    bare = 1e6 / parts["plant.step(10 ms) = 10 steps of 1 ms"]
+    print(f"bare plant: {bare:.0f} env-step equivalents/s per core "
+          f"({bare / 100:.1f}x real time)\n")
+
+    print("| environment | env steps/s per core | vs bare plant |\n|---|---|---|")
+    rows = []
+    for residual in (False, True):
+        mode = "residual (eq. 17 + a)" if residual else "moments"
+        one = SoftArmEnv(**kw, residual=residual)
+        one.reset(seed=0)
+        zero = np.zeros(one.action_space.shape)
+
+        def single(e: SoftArmEnv = one, z: np.ndarray = zero) -> None:
+            if any(e.step(z)[2:4]):
+                e.reset()
+
+        rows.append((f"SoftArmEnv, 1 arm, {mode}", per_core(single, 1, s)))
+        for n in (16, 64):
+            venv = SoftArmVectorEnv(n, **kw, residual=residual)
+            venv.reset(seed=0)
+            za = np.zeros(venv.action_space.shape)
+            rows.append((f"SoftArmVectorEnv, {n} arms, {mode}",
+                         per_core(lambda v=venv, z=za: v.step(z), n, s)))
+        sync = gym.vector.SyncVectorEnv([lambda r=residual: SoftArmEnv(**kw, residual=r)] * 16)
+        sync.reset(seed=0)
+        za = np.zeros(sync.action_space.shape)
+        rows.append((f"gymnasium SyncVectorEnv, 16 arms, {mode}",
+                     per_core(lambda v=sync, z=za: v.step(z), 16, s)))
+    for name, rate in rows:
+        print(f"| {name} | {rate:.0f} | {rate / bare:.2f} |", flush=True)
+
+    # two worker processes, each stepping a native vector env of 32 arms
+    with multiprocessing.get_context("spawn").Pool(2) as pool:
+        out = pool.starmap(_worker, [(32, s, args.plant)] * 2)
+    steps, cpu, wall = (np.array(x) for x in zip(*out))
+    print(f"| 2 processes x SoftArmVectorEnv of 32 arms | {steps.sum() / cpu.sum():.0f} "
+          f"(together {steps.sum() / wall.max():.0f} env steps/s of wall time) | "
+          f"{steps.sum() / cpu.sum() / bare:.2f} |")
+    asy = gym.vector.AsyncVectorEnv([lambda: SoftArmEnv(**kw)] * 2)
+    asy.reset(seed=0)
+    za = np.zeros(asy.action_space.shape)
+    asy.step(za)
+    c0, w0, calls = children_cpu(), time.perf_counter(), 0
+    while time.perf_counter() - w0 < s:
+        asy.step(za)
+        calls += 1
+    wall_a = time.perf_counter() - w0
+    asy.close()  # the workers' CPU time is counted once they are joined
+    print(f"| gymnasium AsyncVectorEnv, 2 arms in 2 processes | "
+          f"{2 * calls / max(children_cpu() - c0, 1e-9):.0f} (together "
+          f"{2 * calls / wall_a:.0f} env steps/s of wall time) | |")
+    best = max(rate for _, rate in rows)
+    print(f"\nbest: {best:.0f} env steps/s per core (target >= {TARGET:g}): "
+          f"{'met' if best >= TARGET else 'MISSED'}")
+
+
+if __name__ == "__main__":
+    main()
