@@ -181,7 +181,7 @@ def test_divergence_terminates_with_its_reason() -> None:
     assert term and not trunc and "diverged" in info
     steps_left = env.n_ticks - env._k + 1  # the step that diverged counts
     assert 0 < steps_left < env.n_ticks and r == pytest.approx(-2 * 0.4 * steps_left)
-    assert "2 pi" in info["diverged"] or "twice the arm's length" in info["diverged"]
+    assert "beyond" in info["diverged"]
 
 
 def test_bad_arguments_are_refused_up_front() -> None:
@@ -205,10 +205,12 @@ def test_bad_arguments_are_refused_up_front() -> None:
         SoftArmEnv(duration=0.0)
 
 
-def test_vector_envs_agree_with_single_envs() -> None:
+@pytest.mark.parametrize("arm", [RANGES3, "katzschmann2019"])
+def test_vector_envs_agree_with_single_envs(arm: object) -> None:
     """The native vector env, gymnasium's Sync and Async vector envs and single envs seeded
-    ``seed + i`` give the same observations bit for bit, across an autoreset."""
-    kw = dict(task="reach", arm=RANGES3, duration=0.05)  # 5 ticks: a reset inside the run
+    ``seed + i`` give the same observations bit for bit, across an autoreset (random arms,
+    and a preset the native env shares between its arms)."""
+    kw = dict(task="reach", arm=arm, residual=True, duration=0.05)  # 5 ticks: a reset inside
     n, steps = 3, 8
     rng = np.random.default_rng(0)
     native = SoftArmVectorEnv(n, **kw)
@@ -216,10 +218,14 @@ def test_vector_envs_agree_with_single_envs() -> None:
         * native.single_action_space.high
     runs = {}
     for name, venv in (("native", native),
-                       ("sync", gym.make_vec("pcc_pin/Reach-v0", n, "sync", arm=RANGES3,
-                                             duration=0.05)),
+                       ("registered", gym.make_vec("pcc_pin/Reach-v0", n, "vector_entry_point",
+                                                   **{k: kw[k] for k in kw if k != "task"})),
+                       ("sync", gym.make_vec("pcc_pin/Reach-v0", n, "sync", arm=arm,
+                                             residual=True, duration=0.05)),
                        ("async", gym.vector.AsyncVectorEnv(
-                           [lambda: SoftArmEnv(**kw)] * n))):
+                           [lambda: SoftArmEnv(**kw)] * n) if isinstance(arm, str) else None)):
+        if venv is None:  # processes cost seconds: once is enough
+            continue
         obs, _ = venv.reset(seed=20)
         out = [obs]
         for a in actions:

@@ -33,7 +33,8 @@ Reward per step [m]: ``-|tip - x_d(t)| - w_u mean(a_n^2)`` with the true tip (th
 the noisy one), ``w_u = effort_weight`` [m] and ``a_n`` the action over its half-range. An
 episode ends after ``duration`` [s] (``truncated``) or on divergence (``terminated``): the
 plant's ``DivergenceError``, a non-finite state, the tip farther than twice the arm's length
-from ``S_0``, or (residual) a default command beyond ``max_moment``. Then ``info["diverged"]``
+from ``S_0``, a segment seen bent beyond :data:`BEND_LIMIT`, or (residual) a default command
+beyond ``max_moment``. Then ``info["diverged"]``
 holds the reason and the reward is ``-2 L`` [m] for every step left (as if the tip had stayed
 as far as the envelope for the rest of the episode: ending early never pays).
 """
@@ -59,6 +60,11 @@ from .arms import ArmSource, default_layout, moment_bound
 from .tasks import TASKS, Reach, Track
 
 ACTIONS = ("moments", "pressures")
+
+#: An episode ends when a segment is seen bent beyond this [rad]: the frames' reading is
+#: exact for bends below pi only (``control.estimation``), and beyond it the plant is far
+#: outside any controller's range (the IK's limit is 3 pi / 4).
+BEND_LIMIT = 0.9 * math.pi
 
 
 def _ranges_bound(ranges: ArmRanges, gravity: float = 9.81) -> np.ndarray:
@@ -246,6 +252,10 @@ class SoftArmEnv(gym.Env):
         except NonFiniteError as exc:
             return f"the estimate is not finite: {exc}"
         est = self._estimator
+        bend = float(np.hypot(est.c[0::2], est.c[1::2]).max())
+        if bend > BEND_LIMIT:
+            return (f"a segment is seen bent by {bend:.3g} rad, beyond {BEND_LIMIT:.3g} rad "
+                    "(the estimate is exact below pi)")
         R, p0 = self._R0T, self._p0
         self._obs = np.concatenate([est.c, est.dc, R @ (est.tip - p0), R @ (x - p0), R @ dx,
                                     self._gdir])

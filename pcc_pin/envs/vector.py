@@ -21,6 +21,7 @@ from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
 from ..errors import InputError, ShapeError
+from ..model.presets import load_arm
 from .soft_arm import SoftArmEnv
 
 
@@ -39,6 +40,9 @@ class SoftArmVectorEnv(gym.vector.VectorEnv):
     def __init__(self, num_envs: int = 1, **kwargs: Any) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
             raise InputError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+        arm = kwargs.get("arm", "katzschmann2019")
+        if isinstance(arm, str):  # one model for all arms: one engine, warm caches
+            kwargs = {**kwargs, "arm": load_arm(arm)}
         self.envs = [SoftArmEnv(**kwargs) for _ in range(num_envs)]
         self.num_envs = num_envs
         first = self.envs[0]
