@@ -12,7 +12,8 @@ default controller alone is unstable). The policy is linear in the observation's
 length; ``W``: 6 x 15 = 90 parameters, starting at 0: the default controller). The
 cross-entropy method samples ``W`` from a diagonal Gaussian, scores each sample by its mean
 return over the same few episodes (common random numbers: the episode seeds change each
-generation), and refits the Gaussian to the best fifth.
+generation), and refits the Gaussian to the best fifth. The curve is each generation's return
+less that of the default controller (``W = 0``) on the same episodes.
 
 Evaluation: 100 episodes on seeds ``EVAL_SEED + i`` (targets the training never saw); the
 figure is the mean tip error at the episode's end [m] (a diverged episode counts as its
@@ -79,9 +80,9 @@ def main() -> None:
     parser.add_argument("--minutes", type=float, default=10.0, help="wall-clock budget, "
                         "evaluations included")
     parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--population", type=int, default=20)
-    parser.add_argument("--episodes", type=int, default=3, help="per sample and generation")
-    parser.add_argument("--sigma", type=float, default=0.1, help="initial spread of W")
+    parser.add_argument("--population", type=int, default=16)
+    parser.add_argument("--episodes", type=int, default=2, help="per sample and generation")
+    parser.add_argument("--sigma", type=float, default=0.05, help="initial spread of W")
     parser.add_argument("--latency", type=int, default=0, help="frames late by N ticks")
     parser.add_argument("--output", default="reach_policy.npz")
     parser.add_argument("--plot", default="docs/train_reach.png")
@@ -92,7 +93,8 @@ def main() -> None:
     mean, std = np.zeros((6, 15)), np.full((6, 15), args.sigma)
     n_elite = max(2, args.population // 5)
     eval_seeds = [EVAL_SEED + i for i in range(100)]
-    curve: list[tuple[float, float, float]] = []  # (time [s], mean return, best return)
+    # (time [s], mean and best return minus the default controller's on the same episodes)
+    curve: list[tuple[float, float, float]] = []
     ctx = multiprocessing.get_context("spawn")
     with ctx.Pool(args.workers, initializer=_start, initargs=(args.latency,)) as pool:
         base = evaluate(pool, mean, eval_seeds)
@@ -102,19 +104,21 @@ def main() -> None:
               f"[{time.perf_counter() - start:.0f} s]", flush=True)
         eval_time = time.perf_counter() - start
         generation = 0
-        while time.perf_counter() - start + 1.2 * eval_time < budget:
+        while time.perf_counter() - start + 1.5 * eval_time < budget:
             seeds = [int(s) for s in rng.integers(0, 2**31, args.episodes)]
             samples = mean + std * rng.standard_normal((args.population, 6, 15))
-            jobs = [(W, s) for W in samples for s in seeds]
-            out = np.array(pool.map(episode, jobs)).reshape(args.population, args.episodes, 2)
+            jobs = [(W, s) for W in [np.zeros((6, 15)), *samples] for s in seeds]
+            out = np.array(pool.map(episode, jobs)).reshape(args.population + 1,
+                                                            args.episodes, 2)
+            zero, out = out[0, :, 0].mean(), out[1:]  # W = 0 on the same episodes
             score = out[:, :, 0].mean(axis=1)
             elite = samples[np.argsort(score)[-n_elite:]]
             mean, std = elite.mean(axis=0), elite.std(axis=0) + 1e-3 * args.sigma
             generation += 1
             t = time.perf_counter() - start
-            curve.append((t, float(score.mean()), float(score.max())))
-            print(f"generation {generation}: mean return {score.mean():.2f}, best "
-                  f"{score.max():.2f}, elite final error "
+            curve.append((t, float(score.mean() - zero), float(score.max() - zero)))
+            print(f"generation {generation}: mean return {score.mean():.3f}, best "
+                  f"{score.max():.3f}, default {zero:.3f}, elite final error "
                   f"{out[np.argsort(score)[-n_elite:], :, 1].mean() * 1e3:.2f} mm [{t:.0f} s]",
                   flush=True)
         final = evaluate(pool, mean, eval_seeds)
@@ -125,7 +129,8 @@ def main() -> None:
           f"{err.max() * 1e3:.2f} mm, {int((err >= 0.5).sum())} diverged), "
           f"{generation} generations, {wall / 60:.1f} min in all")
     np.savez(args.output, W=mean, env=str({**ENV_KW, "latency": args.latency}),
-             features="c, dc/10, (tip-target)/L")
+             features="c, dc/10, (tip-target)/L", curve=np.array(curve),
+             final_error=err, default_error=base[:, 1])
     if args.plot:
         import matplotlib
 
@@ -137,11 +142,11 @@ def main() -> None:
         ax.plot(c[:, 0] / 60, c[:, 1], label="population mean")
         ax.plot(c[:, 0] / 60, c[:, 2], label="best sample")
         ax.set_xlabel("wall time [min]")
-        ax.set_ylabel("return per episode [m]")
-        ax.set_yscale("symlog", linthresh=1.0)
-        ax.set_title(f"CEM, linear residual on eq. (17), latency {args.latency} ticks: final "
-                     f"error {err.mean() * 1e3:.2f} mm (default alone "
-                     f"{base[:, 1].mean() * 1e3:.2f} mm)", fontsize=9)
+        ax.axhline(0.0, color="k", lw=0.8, label="default controller (W = 0)")
+        ax.set_ylabel("return - default's, same episodes [m]")
+        ax.set_title(f"CEM, linear residual on eq. (17), latency {args.latency} ticks\n"
+                     f"mean final tip error on 100 targets: {err.mean() * 1e3:.2f} mm "
+                     f"(default alone {base[:, 1].mean() * 1e3:.2f} mm)", fontsize=9)
         ax.legend()
         fig.tight_layout()
         Path(args.plot).parent.mkdir(parents=True, exist_ok=True)

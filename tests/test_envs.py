@@ -181,7 +181,7 @@ def test_divergence_terminates_with_its_reason() -> None:
     assert term and not trunc and "diverged" in info
     steps_left = env.n_ticks - env._k + 1  # the step that diverged counts
     assert 0 < steps_left < env.n_ticks and r == pytest.approx(-2 * 0.4 * steps_left)
-    assert "beyond" in info["diverged"]
+    assert "past 2 pi" in info["diverged"] or "beyond" in info["diverged"]
 
 
 def test_bad_arguments_are_refused_up_front() -> None:

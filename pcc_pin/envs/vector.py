@@ -42,7 +42,7 @@ class SoftArmVectorEnv(gym.vector.VectorEnv):
             raise InputError(f"num_envs must be an integer >= 1, got {num_envs!r}")
         arm = kwargs.get("arm", "katzschmann2019")
         if isinstance(arm, str):  # one model for all arms: one engine, warm caches
-            kwargs = {**kwargs, "arm": load_arm(arm)}
+            kwargs = {**kwargs, "arm": load_arm(arm).with_coordinates("theta_xy")}
         self.envs = [SoftArmEnv(**kwargs) for _ in range(num_envs)]
         self.num_envs = num_envs
         first = self.envs[0]
