@@ -251,3 +251,17 @@ def test_vector_envs_agree_with_single_envs(arm: object) -> None:
     singles = np.array(singles).transpose(1, 0, 2)
     for name, run in runs.items():
         assert run.tobytes() == singles.tobytes(), name
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_track_reference_rates_are_the_paths_derivatives(seed: int) -> None:
+    """``dx = J dc`` and ``ddx = J ddc + dJ/dt dc`` of the moving target against central
+    differences of its position and velocity (written here), on a random arm."""
+    env = SoftArmEnv("track", arm=RANGES3, duration=0.1)
+    env.reset(seed=seed)
+    ref, h = env._reference, 1e-5
+    for t in (0.3, 1.7):
+        x, dx, ddx = ref(t)
+        np.testing.assert_allclose(dx, (ref(t + h)[0] - ref(t - h)[0]) / (2 * h), atol=1e-7)
+        np.testing.assert_allclose(ddx, (ref(t + h)[1] - ref(t - h)[1]) / (2 * h), atol=1e-6)
+        assert np.linalg.norm(dx) > 1e-3  # it moves
