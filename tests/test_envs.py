@@ -49,6 +49,33 @@ def test_check_env_passes(env_id: str, action: str, residual: bool) -> None:
     assert env.unwrapped.action_space.shape == ((6,) if action == "moments" else (12,))
 
 
+@pytest.mark.parametrize("action", ["moments", "pressures"])
+def test_check_env_passes_on_the_discretized_plant(action: str) -> None:
+    """The link-chain arm (Sec. VI's kind, 6 links per segment) behind the same frames and
+    estimator: the checker passes, and a 0.2 N m moment on the first segment bends the arm
+    as the PCC plant does (its joints carry the segment's stiffness in series)."""
+    env = SoftArmEnv("reach", plant="discretized", action=action, residual=True,
+                     duration=0.3)
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=".*(infinity|normalized).*")
+        check_env(env, skip_render_check=True)
+    if action == "moments":
+        a = np.zeros(6)
+        a[1] = 0.2
+        seen = []
+        for plant in ("discretized", "pcc"):
+            e = SoftArmEnv("reach", plant=plant, duration=2.0)
+            e.reset(seed=0)
+            for _ in range(e.n_ticks):
+                obs, *_ = e.step(a)
+            seen.append(obs[:6])
+        bend = float(np.hypot(*seen[1][:2]))
+        assert bend > 0.1  # bent
+        # not equal: the standing 6-link arm sags under gravity ~15 % more than the PCC one;
+        # a wrong sign, segment or unit would be off by far more
+        np.testing.assert_allclose(seen[0], seen[1], atol=0.2 * bend)
+
+
 def test_seeding_is_bit_for_bit_with_noise_latency_and_random_arms() -> None:
     kw = dict(arm=RANGES3, position_noise=1e-3, angle_noise=5e-3, latency=2, duration=0.3)
     a, ra = _rollout(SoftArmEnv("track", **kw), seed=11, n=30)
