@@ -18,7 +18,9 @@ less that of the default controller (``W = 0``) on the same episodes.
 Evaluation: 100 episodes on seeds ``EVAL_SEED + i`` (targets the training never saw); the
 figure is the mean tip error at the episode's end [m] (a diverged episode counts as its
 envelope, twice the arm's length). Prints the default controller's own figure first, then the
-learning curve; writes the parameters (``--output``, ``.npz``) and the curve (``--plot``).
+learning curve; writes the policy (``--output``, ``.npz`` of
+``pcc_pin.control.policy.LinearResidual``: ``examples/policy_dry_run.toml`` runs it on the rig's
+dry run) and the curve (``--plot``; its numbers beside the policy, ``.curve.npz``).
 
 Usage: ``python examples/train_reach.py [--minutes 10] [--workers 2]``.
 """
@@ -31,6 +33,8 @@ import time
 from pathlib import Path
 
 import numpy as np
+
+from pcc_pin.control.policy import LinearResidual, policy_features
 
 ENV_KW = dict(task="reach", arm="katzschmann2019", residual=True, duration=1.5)
 EVAL_SEED = 10_000  # the evaluation targets: seeds 10000 .. 10099
@@ -48,8 +52,9 @@ def _start(latency: int) -> None:
 
 
 def features(obs: np.ndarray, scale: float) -> np.ndarray:
-    """``phi = [c, dc / 10, (tip - target) / L]`` (15,) of an observation (module docstring)."""
-    return np.concatenate([obs[:6], obs[6:12] / 10.0, (obs[12:15] - obs[15:18]) / scale])
+    """``phi = [c, dc / 10, (tip - target) / L]`` (15,) of an observation (module docstring;
+    ``control.policy.policy_features``, which the rig's ``kind = "policy"`` computes too)."""
+    return policy_features(obs[:6], obs[6:12], obs[12:15], obs[15:18], scale)
 
 
 def episode(args: tuple[np.ndarray, int]) -> tuple[float, float]:
@@ -58,10 +63,10 @@ def episode(args: tuple[np.ndarray, int]) -> tuple[float, float]:
     env = _ENV
     obs, _ = env.reset(seed=int(seed))
     scale = float(env.arm.lengths.sum())
-    hi = env.action_space.high
+    policy = LinearResidual(W, env.action_space.high)
     total = 0.0
     while True:
-        a = np.clip(hi * (W @ features(obs, scale)), -hi, hi)
+        a = policy.action(features(obs, scale))
         obs, r, term, trunc, info = env.step(a)
         total += r
         if term:
@@ -128,8 +133,11 @@ def main() -> None:
           f"(seeds {EVAL_SEED}...{EVAL_SEED + 99}; median {np.median(err) * 1e3:.2f}, max "
           f"{err.max() * 1e3:.2f} mm, {int((err >= 0.5).sum())} diverged), "
           f"{generation} generations, {wall / 60:.1f} min in all")
-    np.savez(args.output, W=mean, env=str({**ENV_KW, "latency": args.latency}),
-             features="c, dc/10, (tip-target)/L", curve=np.array(curve),
+    from pcc_pin.envs import SoftArmEnv
+
+    tau_max = SoftArmEnv(**ENV_KW).action_space.high
+    LinearResidual(mean, tau_max).save(args.output)  # [controller] kind = "policy" reads it
+    np.savez(Path(args.output).with_suffix(".curve.npz"), curve=np.array(curve),
              final_error=err, default_error=base[:, 1])
     if args.plot:
         import matplotlib

@@ -17,6 +17,7 @@ from pathlib import Path
 from ..control.estimation import ConfigurationEstimator
 from ..control.log import HardwareLog
 from ..control.pipeline import ControlPipeline
+from ..control.policy import LinearResidual, ResidualPipeline
 from ..control.recorder import TickRecorder, row_bytes
 from ..errors import ConfigError, HardwareError, InputError
 from ..sim.plant import Plant
@@ -49,15 +50,22 @@ class SimulatedArm:
         self.plant.step(dt)
 
 
-def make_pipeline(config: Config) -> ControlPipeline:
+def make_pipeline(config: Config) -> ControlPipeline | ResidualPipeline:
     """The pipeline of ``config``: its estimator differentiates on frame timestamps, through
     a low-pass of ``controller.velocity_cutoff_hz`` (default 200 Hz: raw differences spike
     when a segment passes through straight, where phi jumps, and the spike reaches the
     valves)."""
     arm = config.arm
     est = ConfigurationEstimator.for_arm(arm, cutoff_hz=config.controller.velocity_cutoff_hz)
-    return ControlPipeline(arm, config.make_reference(), controller=config.make_controller(),
+    pipe = ControlPipeline(arm, config.make_reference(), controller=config.make_controller(),
                            estimator=est, blend_time=config.reference.blend_time)
+    path = config.controller.policy
+    if path is None:
+        return pipe
+    try:  # before anything opens (run_hardware builds the pipeline first)
+        return ResidualPipeline(pipe, LinearResidual.load(path, arm))
+    except InputError as exc:
+        raise ConfigError(f"controller.policy: {str(exc).splitlines()[0]}") from None
 
 
 def make_plant(config: Config, options: SectionConfig | dict | None = None) -> Plant:

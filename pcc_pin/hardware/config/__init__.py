@@ -10,7 +10,9 @@ Sections (units: m, kg, s, rad, N m, N, bar)::
                   axial_gain [N/bar] (required for an extensible arm: the axial row)
     [controller]  kp, kd (nq numbers each; default default_gains at loop.rate_hz, checked
                   for stability at that rate with the estimator's filter), eps,
-                  velocity_cutoff_hz (the estimator's low-pass on qd [Hz]; 0: raw differences)
+                  velocity_cutoff_hz (the estimator's low-pass on qd [Hz]; 0: raw differences);
+                  kind = "pcc" (17) | "policy" (policy: a control.policy.LinearResidual .npz
+                  added to (17))
     [reference]   kind = "posture" (24) | "lemniscate" (22) | "hold" (q, default straight) |
                   "file" (path: tip or configuration waypoints, control.waypoints);
                   blend_time [s]
@@ -177,7 +179,7 @@ def _parse(raw: Mapping[str, Any], source: str, base_dir: str | Path | None) -> 
     arm = parse_arm(raw)
     layout = parse_layout(raw, arm)
     loop = parse_loop(raw, layout)
-    controller = parse_controller(raw, arm, loop.rate_hz)
+    controller = parse_controller(raw, arm, loop.rate_hz, base)
     reference = parse_reference(raw, arm, base)
     backend, frames = parse_backend_frames(raw, arm, layout, loop, base)
     return Config(arm=arm, layout=layout, controller=controller, reference=reference, loop=loop,

@@ -116,6 +116,7 @@ class ControllerConfig:
     kd: np.ndarray
     eps: float
     velocity_cutoff_hz: float | None = 200.0  # estimator's low-pass on qd; None: raw
+    policy: Path | None = None  # kind = "policy": a control.policy.LinearResidual's .npz
 
 
 @dataclass(frozen=True)
@@ -237,17 +238,23 @@ def parse_layout(raw: Mapping[str, Any], arm: SoftArm) -> ChamberLayout:
         raise ConfigError(f"chambers: {msg}") from None
 
 
-def parse_controller(raw: Mapping[str, Any], arm: SoftArm, rate_hz: float) -> ControllerConfig:
+def parse_controller(raw: Mapping[str, Any], arm: SoftArm, rate_hz: float,
+                     base_dir: Path | None = None) -> ControllerConfig:
     """The gains (default :func:`~pcc_pin.control.default_gains` at the loop's rate), refused
-    when the sampled loop would be unstable at that rate (the message names the bound)."""
+    when the sampled loop would be unstable at that rate (the message names the bound);
+    ``kind = "policy"``: the path of a learned residual (read by ``rig.make_pipeline``)."""
     n2 = arm.nq
     table = section_table(raw, "controller")
     v = take(table, "controller", {
+        "kind": choice("pcc", "policy", default="pcc"),
+        "policy": string(default=None),
         "kp": numbers(0, size=n2, default=None),
         "kd": numbers(0, size=n2, default=None),
         "eps": number(0, 1, lo_open=True, default=0.05),
         "velocity_cutoff_hz": number(0, 1e5, default=200.0),
     })
+    if (v["kind"] == "policy") != (v["policy"] is not None):
+        raise ConfigError("controller.policy: kind = 'policy' and a policy file go together")
     kp0, kd0 = default_gains(arm, rate_hz)
     kp = np.array(v["kp"]) if v["kp"] is not None else kp0
     kd = np.array(v["kd"]) if v["kd"] is not None else kd0
@@ -257,7 +264,8 @@ def parse_controller(raw: Mapping[str, Any], arm: SoftArm, rate_hz: float) -> Co
     except UnstableGainsError as exc:
         key = "/".join(k for k in ("kp", "kd") if k in table) or "kp/kd"
         raise ConfigError(f"controller.{key}: {str(exc).splitlines()[0]}") from None
-    return ControllerConfig(kp=kp, kd=kd, eps=v["eps"], velocity_cutoff_hz=cutoff)
+    policy = None if v["policy"] is None else resolve_path(v["policy"], base_dir or Path.cwd())
+    return ControllerConfig(kp=kp, kd=kd, eps=v["eps"], velocity_cutoff_hz=cutoff, policy=policy)
 
 
 def parse_reference(raw: Mapping[str, Any], arm: SoftArm, base_dir: Path | None = None
