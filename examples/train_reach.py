@@ -139,7 +139,7 @@ def main() -> None:
     LinearResidual(mean, tau_max).save(args.output)  # [controller] kind = "policy" reads it
     np.savez(Path(args.output).with_suffix(".curve.npz"), curve=np.array(curve),
              final_error=err, default_error=base[:, 1])
-    if args.plot:
+    if args.plot and curve:  # (no generation fitted in a very short budget: no curve)
         import matplotlib
 
         matplotlib.use("Agg")
