@@ -1,6 +1,6 @@
 """A learned linear residual on top of a control pipeline (eq. 17 with the tip IK): what
 ``examples/train_reach.py`` trains in ``pcc_pin.envs`` and what ``[controller] kind =
-"policy"`` runs on the rig, through the same loop, allocation and watchdog.
+"policy"`` runs on the rig, through the same loop, allocation and watchdog::
 
     tau_a = tau_17 + clip(tau_max * W phi, -tau_max, tau_max)                      [N m]
     phi   = [c, dc / (10 rad/s), R_0^T (tip - tip_d) / L]                        (4n + 3,)

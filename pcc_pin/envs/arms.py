@@ -3,7 +3,7 @@ the actuation limits derived from it.
 
 Actuation limits: a segment's moment bound is what holds it at the IK's curvature limit
 ``theta_max`` against its own stiffness, plus the largest gravity moment of the arm beyond it
-(all of it straight out sideways):
+(all of it straight out sideways)::
 
     tau_max,i = k_i theta_max + |g| (sum_{j >= i} mu_j) (sum_{j >= i} L_j)      [N m]
 

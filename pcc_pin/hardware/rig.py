@@ -22,7 +22,7 @@ from ..control.recorder import TickRecorder, row_bytes
 from ..errors import ConfigError, HardwareError, InputError
 from ..sim.plant import Plant
 from .config import Config, SectionConfig, load_config
-from .config.sections import frame_check
+from .config.sections import frame_check, resolve_path
 from .frames import FrameSource, PlantFrames, ReplayFrames
 from .loop import Command, Pipeline, World, run_loop
 from .signals import StopRequest, stop_scope
@@ -59,9 +59,9 @@ def make_pipeline(config: Config) -> ControlPipeline | ResidualPipeline:
     est = ConfigurationEstimator.for_arm(arm, cutoff_hz=config.controller.velocity_cutoff_hz)
     pipe = ControlPipeline(arm, config.make_reference(), controller=config.make_controller(),
                            estimator=est, blend_time=config.reference.blend_time)
-    path = config.controller.policy
-    if path is None:
+    if config.controller.policy is None:
         return pipe
+    path = resolve_path(config.controller.policy, config.base_dir)
     try:  # before anything opens (run_hardware builds the pipeline first)
         return ResidualPipeline(pipe, LinearResidual.load(path, arm))
     except InputError as exc:

@@ -179,7 +179,7 @@ def _parse(raw: Mapping[str, Any], source: str, base_dir: str | Path | None) -> 
     arm = parse_arm(raw)
     layout = parse_layout(raw, arm)
     loop = parse_loop(raw, layout)
-    controller = parse_controller(raw, arm, loop.rate_hz, base)
+    controller = parse_controller(raw, arm, loop.rate_hz)
     reference = parse_reference(raw, arm, base)
     backend, frames = parse_backend_frames(raw, arm, layout, loop, base)
     return Config(arm=arm, layout=layout, controller=controller, reference=reference, loop=loop,

@@ -113,7 +113,7 @@ class ControllerConfig:
     kd: np.ndarray
     eps: float
     velocity_cutoff_hz: float | None = 200.0  # estimator's low-pass on qd; None: raw
-    policy: Path | None = None  # kind = "policy": a control.policy.LinearResidual's .npz
+    policy: str | None = None  # kind = "policy": a LinearResidual .npz (rig.make_pipeline)
 
 
 @dataclass(frozen=True)
@@ -243,11 +243,9 @@ def parse_layout(raw: Mapping[str, Any], arm: SoftArm) -> ChamberLayout:
         raise ConfigError(f"chambers: {msg}") from None
 
 
-def parse_controller(raw: Mapping[str, Any], arm: SoftArm, rate_hz: float,
-                     base_dir: Path | None = None) -> ControllerConfig:
+def parse_controller(raw: Mapping[str, Any], arm: SoftArm, rate_hz: float) -> ControllerConfig:
     """The gains (default :func:`~pcc_pin.control.default_gains` at the loop's rate), refused
-    when the sampled loop would be unstable at that rate (the message names the bound);
-    ``kind = "policy"``: the path of a learned residual (read by ``rig.make_pipeline``)."""
+    when the sampled loop would be unstable at that rate (the message names the bound)."""
     n2 = arm.nq
     table = section_table(raw, "controller")
     v = take(table, "controller", {
@@ -269,8 +267,7 @@ def parse_controller(raw: Mapping[str, Any], arm: SoftArm, rate_hz: float,
     except UnstableGainsError as exc:
         key = "/".join(k for k in ("kp", "kd") if k in table) or "kp/kd"
         raise ConfigError(f"controller.{key}: {str(exc).splitlines()[0]}") from None
-    policy = None if v["policy"] is None else resolve_path(v["policy"], base_dir or Path.cwd())
-    return ControllerConfig(kp=kp, kd=kd, eps=v["eps"], velocity_cutoff_hz=cutoff, policy=policy)
+    return ControllerConfig(kp, kd, v["eps"], cutoff, v["policy"])  # the fields' order
 
 
 def parse_reference(raw: Mapping[str, Any], arm: SoftArm, base_dir: Path | None = None
