@@ -67,6 +67,15 @@ class TendonPlant:
     def frames(self) -> list[np.ndarray]:
         return self.pcc.frames()
 
+    def apply(self, tau_a: np.ndarray) -> None:
+        """The :class:`~pcc_pin.sim.plant.Plant` protocol's segment moments ``tau_a`` [N m]:
+        their generalised force ``A(q) tau_a`` allocated to motor angles at the current
+        ``q`` (:meth:`~pcc_pin.model.tendons.Transmission.allocate`: the closest reachable
+        within the motors' limits, then the least effort), held until the next call (the
+        tendons' stiffness then acts on the motion within the period)."""
+        tau = self.arm.actuation_matrix(self.pcc.q) @ as_vector(tau_a, self.arm.nq, "tau_a")
+        self.apply_motors(self.transmission.allocate(self.arm, self.pcc.q, tau).commands)
+
     def apply_motors(self, motors: object) -> None:
         """Hold the motor angles [rad] (clipped to nothing: the caller keeps the limits)."""
         self.motors = as_vector(motors, self.transmission.n_motors, "motors [rad]").copy()
