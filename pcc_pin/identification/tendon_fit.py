@@ -33,7 +33,10 @@ Method (equation error with the filtered state).
    from step 3; the delay of the least cost is kept; with
    the covariance ``s^2 (X^T X)^-1`` widened by ``sqrt(w)`` for the filter's ``w``-sample
    correlation of neighbouring rows (a Bartlett-style effective sample size), and confidence
-   intervals from the normal quantile.
+   intervals from the normal quantile. A fitted ``c <= 0`` (a recording that does not tell
+   the tendons' stiffness from the segments') refits without it; negative ``k`` or ``beta``
+   are clipped to 0 in ``TendonFit.arm`` (the table shows it), and :func:`predict` refuses
+   an undamped fit.
 
 The check is an output error: the identified arm (:class:`~pcc_pin.sim.tendon_plant.
 TendonPlant`) simulated from the recorded inputs alone, started at the first estimated state,
