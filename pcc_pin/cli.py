@@ -174,6 +174,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_identify(args: argparse.Namespace) -> int:
+    if args.recording or not args.config:  # a recording's fit (or its one-line error)
+        from .recordings import main_identify_recording
+
+        return main_identify_recording(args.recording, args.output, train=args.train)
     from .hardware.commands import main_identify
     from .hardware.signals import deferred_signals
 
@@ -339,11 +343,15 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("identify", help="identify k, beta and alpha on the rig from pressure "
                        "steps (Sec. VII.B.1)")
-    p.add_argument("config", help="configuration file (.toml), e.g. examples/dry_run.toml")
+    p.add_argument("config", nargs="?", help="configuration file (.toml), e.g. "
+                   "examples/dry_run.toml")
+    p.add_argument("--recording", help="instead: fit a tendon arm to the recording this "
+                   "column map names (tests/data/trunk/controlled_1.toml)")
+    p.add_argument("--train", type=int, help="with --recording: fit rows [0, TRAIN)")
     p.add_argument("--dry-run", action="store_true",
                    help="CSV valves and a simulated arm: nothing touches hardware")
     p.add_argument("--output", "-o", help="write the identified [arm] stiffness, damping and "
-                   "[chambers] alpha to this TOML")
+                   "[chambers] alpha to this TOML (with --recording: the fitted arm)")
     p.add_argument("--segments", default="all", choices=("all", "each"),
                    help="step every segment's side at once (the paper's, default) or one "
                    "segment at a time")
@@ -356,6 +364,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--verbose", "-v", action="store_true",
                    help="let third-party libraries (pymodbus) log to stderr")
     p.set_defaults(func=_cmd_identify)
+
+    from .recordings import add_predict_parser
+
+    add_predict_parser(sub)
 
     p = sub.add_parser("plot", help="PNG figures of a log (closed-loop .npz or hardware)")
     p.add_argument("log", help="a log: run.npz (simulate, demo) or run.log (run --log)")
