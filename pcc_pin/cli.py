@@ -11,7 +11,7 @@ import sys
 from collections.abc import Sequence
 
 from .errors import PccPinError, SignalStop
-from .model.charts import COORDINATES
+from .model.charts import COORDINATES, COORDINATES_HELP, DEFAULT_COORDINATES
 
 
 class _Parser(argparse.ArgumentParser):
@@ -48,25 +48,33 @@ def _scalar_or_list(values: list[float] | None) -> float | list[float] | None:
 DEFAULT_LENGTH, DEFAULT_MASS = 0.11, 0.15
 
 
+def _base(text: str) -> str | list[float]:
+    """``--base``: a named base or 16 numbers (checked by ``presets.base_frame``)."""
+    return text if text.isidentifier() else _floats(text)
+
+
 def _arm_from_args(args: argparse.Namespace, *, impedance: bool = False, **extra: object):
     """A preset (``--preset``, its values overridden by any of ``--length --mass --stiffness
-    --damping``) or an arm from ``--segments N --length --mass --stiffness --damping``.
+    --damping --base``) or an arm from ``--segments N --length --mass --stiffness --damping
+    [--base]``.
 
     ``impedance``: the arm is to be controlled, so a custom arm needs ``--stiffness`` and
     ``--damping`` (no silent 0: the gains and the loop's stability come from them).
     """
     from .model.arm import SoftArm
-    from .model.presets import load_arm
+    from .model.presets import base_frame, load_arm
 
     given = {k: _scalar_or_list(getattr(args, k, None))
              for k in ("length", "mass", "stiffness", "damping")
              if getattr(args, k, None) is not None}
+    extra = {"coordinates": getattr(args, "coordinates", DEFAULT_COORDINATES), **extra}
+    if getattr(args, "base", None) is not None:
+        extra = {**extra, "base": base_frame(args.base, "--base")}
     if getattr(args, "preset", None):
         if args.segments is not None:
             raise PccPinError(f"--segments: not allowed with --preset {args.preset} (the "
                               "preset fixes it)")
-        arm = load_arm(args.preset, **extra)
-        return arm.replace(**given) if given else arm
+        return load_arm(args.preset, **given, **extra)
     segments = args.segments
     if segments is None:  # a list of per-segment values says how many segments there are
         counts = {len(v) for k, v in given.items() if isinstance(v, list)}
@@ -92,7 +100,7 @@ def _arm_from_args(args: argparse.Namespace, *, impedance: bool = False, **extra
 def _arm_given(args: argparse.Namespace) -> bool:
     """Whether the command line describes an arm (a preset, or a custom arm's options)."""
     return any(getattr(args, k, None) is not None
-               for k in ("preset", "segments", "length", "mass", "stiffness", "damping"))
+               for k in ("preset", "segments", "length", "mass", "stiffness", "damping", "base"))
 
 
 def _add_arm_options(p: argparse.ArgumentParser) -> None:
@@ -108,13 +116,16 @@ def _add_arm_options(p: argparse.ArgumentParser) -> None:
                    "(needed by simulate and study for a custom arm; elsewhere default 0)")
     p.add_argument("--damping", type=_floats, help="damping beta [N m s/rad] per segment "
                    "(needed by simulate and study for a custom arm; elsewhere default 0)")
+    p.add_argument("--base", type=_base, help="S_0 in the world: upright (along +z, a custom "
+                   "arm's default), hanging (along -z), or a 4x4 transform as 16 numbers row "
+                   "by row; the same spelling as the TOML's arm.base")
 
 
 def _cmd_urdf(args: argparse.Namespace) -> int:
     from .validation import output_file
 
     out = None if args.output in (None, "-") else output_file(args.output, "--output")
-    arm = _arm_from_args(args)
+    arm = _arm_from_args(args, coordinates="phi_theta")  # the URDF is Table I's chain: its nq
     text = arm.urdf()
     if out is None:
         sys.stdout.write(text)
@@ -132,7 +143,7 @@ def _cmd_view(args: argparse.Namespace) -> int:
 
     opts = dict(show_augmented=args.augmented)
     if args.log:
-        from .control.closed_loop import Log
+        from .control.log import Log
         from .model.arm import SoftArm
 
         log = Log.load(args.log)
@@ -155,33 +166,42 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from .hardware.commands import main_run
     from .hardware.signals import deferred_signals
 
-    with deferred_signals(restore=not args.console):  # the console: until the process ends
+    # the one scope of the command (the console's: until the process ends)
+    with deferred_signals(restore=not args.console) as stop:
         return main_run(args.config, dry_run=args.dry_run, duration=args.duration,
-                        log_path=args.log, csv_path=args.csv, verbose=args.verbose)
+                        log_path=args.log, csv_path=args.csv, realtime=args.realtime,
+                        verbose=args.verbose, stop=stop)
 
 
 def _cmd_identify(args: argparse.Namespace) -> int:
+    if args.recording or not args.config:  # a recording's fit (or its one-line error)
+        from .recordings import main_identify_recording
+
+        return main_identify_recording(args.recording, args.output, train=args.train)
     from .hardware.commands import main_identify
     from .hardware.signals import deferred_signals
 
-    with deferred_signals(restore=not args.console):
+    with deferred_signals(restore=not args.console) as stop:
         return main_identify(args.config, args.output, dry_run=args.dry_run, csv_path=args.csv,
                              log_path=args.log, levels=args.levels, level_time=args.level_time,
-                             segments=args.segments, verbose=args.verbose)
+                             segments=args.segments, verbose=args.verbose, stop=stop)
 
 
 def _cmd_mocap_calibrate(args: argparse.Namespace) -> int:
     from .hardware.calibration import main_mocap_calibrate
     from .hardware.signals import deferred_signals
 
-    with deferred_signals(restore=not args.console):
-        return main_mocap_calibrate(args.config, args.output, duration=args.duration)
+    with deferred_signals(restore=not args.console) as stop:
+        return main_mocap_calibrate(args.config, args.output, duration=args.duration,
+                                    stop=stop)
 
 
 def _cmd_plot(args: argparse.Namespace) -> int:
-    from .hardware.log import HardwareLog, load_log
+    from .control.log import HardwareLog, load_log
     from .plots import plot_log
+    from .validation import writable_folder
 
+    writable_folder(args.output, "--output")
     log = load_log(args.log)
     if log.t.size < 2:
         raise PccPinError(f"{args.log}: {log.t.size} ticks logged: nothing to plot")
@@ -200,10 +220,10 @@ def _cmd_valves_check(args: argparse.Namespace) -> int:
     from .hardware.commands import main_valves_check
     from .hardware.signals import deferred_signals
 
-    with deferred_signals(restore=not args.console):
+    with deferred_signals(restore=not args.console) as stop:
         return main_valves_check(args.host, args.port, config_path=args.config,
                                  n_chambers=args.chambers, ramp_to_bar=args.ramp_to,
-                                 verbose=args.verbose)
+                                 verbose=args.verbose, stop=stop)
 
 
 def _cmd_summary(args: argparse.Namespace) -> int:
@@ -271,8 +291,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("demo", help="Sec. VI: identify the discretized arm, track the lemniscate")
     p.add_argument("--out", default="demo-out", help="output folder (default: demo-out)")
     p.add_argument("--duration", type=float, default=60.0, help="tracking time [s] (default 60)")
-    p.add_argument("--coordinates", default="theta_xy", choices=COORDINATES,
-                   help="coordinates of the loop (default theta_xy: no singularity when straight)")
+    p.add_argument("--coordinates", default=DEFAULT_COORDINATES, choices=COORDINATES,
+                   help=f"the loop's coordinates: {COORDINATES_HELP}")
     p.add_argument("--no-html", action="store_true", help="skip the browser replay")
     p.set_defaults(func=_cmd_demo)
 
@@ -285,12 +305,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="pcc: the PCC model itself; discretized: 6 rigid links per segment "
                    "(default pcc)")
     p.add_argument("--reference", default="posture", choices=("posture", "lemniscate"),
-                   help="posture (24), or the lemniscate (22) scaled to the arm (default "
-                   "posture)")
+                   help="posture (24), or the lemniscate (22) scaled to the arm (3+ segments: "
+                   "one reaches only a surface, two not the figure's centre) (default posture)")
     p.add_argument("--duration", type=float, default=10.0, help="[s] (default 10)")
     p.add_argument("--rate", type=float, default=1000.0, help="control rate [Hz] (default 1000)")
-    p.add_argument("--coordinates", default="phi_theta", choices=COORDINATES,
-                   help="the arm's coordinates (default phi_theta)")
+    p.add_argument("--coordinates", default=DEFAULT_COORDINATES, choices=COORDINATES,
+                   help=f"the arm's and the loop's coordinates: {COORDINATES_HELP}")
     p.add_argument("--output", "-o", help="save the log (.npz)")
     p.add_argument("--plots", help="write PNG plots into this folder")
     p.set_defaults(func=_cmd_simulate)
@@ -299,9 +319,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("log", nargs="?", help="a log to replay: closed-loop (.npz) or hardware "
                    "(pcc-pin run --log)")
     _add_arm_options(p)
-    p.add_argument("--q", type=_floats, help="configuration, comma-separated (2n values, 3n "
-                   "for an extensible arm)")
-    p.add_argument("--coordinates", default="phi_theta", choices=COORDINATES)
+    p.add_argument("--q", type=_floats, help="configuration in --coordinates, comma-separated "
+                   "(2n values, 3n for an extensible arm)")
+    p.add_argument("--coordinates", default=DEFAULT_COORDINATES, choices=COORDINATES,
+                   help=f"the coordinates of --q: {COORDINATES_HELP}")
     p.add_argument("--augmented", action="store_true", help="draw the augmented rigid robot")
     p.add_argument("--html", help="write a self-contained page instead of serving")
     p.set_defaults(func=_cmd_view)
@@ -315,17 +336,29 @@ def build_parser() -> argparse.ArgumentParser:
                    "(crash-safe; pcc-pin view and plot read it)")
     p.add_argument("--csv", help="with --dry-run: write the valves' pressures to this CSV "
                    "(default: none; the log has them)")
+    rt = p.add_mutually_exclusive_group()
+    rt.add_argument("--realtime", action="store_const", const=True, default=None,
+                    help="override loop.realtime: on the wall clock, with SCHED_FIFO, a pinned "
+                    "core, locked memory and no gc where permitted (one line says what was "
+                    "granted)")
+    rt.add_argument("--realtime-required", dest="realtime", action="store_const",
+                    const="required", help="as --realtime, but refuse to run (nothing sent) "
+                    "where real-time scheduling is not permitted")
     p.add_argument("--verbose", "-v", action="store_true",
                    help="let third-party libraries (pymodbus) log to stderr")
     p.set_defaults(func=_cmd_run)
 
     p = sub.add_parser("identify", help="identify k, beta and alpha on the rig from pressure "
                        "steps (Sec. VII.B.1)")
-    p.add_argument("config", help="configuration file (.toml), e.g. examples/dry_run.toml")
+    p.add_argument("config", nargs="?", help="configuration file (.toml), e.g. "
+                   "examples/dry_run.toml")
+    p.add_argument("--recording", help="instead: fit a tendon arm to the recording this "
+                   "column map names (tests/data/trunk/controlled_1.toml)")
+    p.add_argument("--train", type=int, help="with --recording: fit rows [0, TRAIN)")
     p.add_argument("--dry-run", action="store_true",
                    help="CSV valves and a simulated arm: nothing touches hardware")
     p.add_argument("--output", "-o", help="write the identified [arm] stiffness, damping and "
-                   "[chambers] alpha to this TOML")
+                   "[chambers] alpha to this TOML (with --recording: the fitted arm)")
     p.add_argument("--segments", default="all", choices=("all", "each"),
                    help="step every segment's side at once (the paper's, default) or one "
                    "segment at a time")
@@ -338,6 +371,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--verbose", "-v", action="store_true",
                    help="let third-party libraries (pymodbus) log to stderr")
     p.set_defaults(func=_cmd_identify)
+
+    from .recordings import add_predict_parser
+
+    add_predict_parser(sub)
 
     p = sub.add_parser("plot", help="PNG figures of a log (closed-loop .npz or hardware)")
     p.add_argument("log", help="a log: run.npz (simulate, demo) or run.log (run --log)")
@@ -376,6 +413,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("summary", help="print an arm's model, B, G at a sample q and the "
                        "default controller's figures at --rate")
     _add_arm_options(p)
+    p.add_argument("--coordinates", default=DEFAULT_COORDINATES, choices=COORDINATES,
+                   help=f"the sample q's coordinates: {COORDINATES_HELP}")
     p.add_argument("--rate", type=float, default=1000.0, help="control rate [Hz] (default 1000)")
     p.set_defaults(func=_cmd_summary)
     return parser

@@ -10,18 +10,22 @@ Sections (units: m, kg, s, rad, N m, N, bar)::
                   axial_gain [N/bar] (required for an extensible arm: the axial row)
     [controller]  kp, kd (nq numbers each; default default_gains at loop.rate_hz, checked
                   for stability at that rate with the estimator's filter), eps,
-                  velocity_cutoff_hz (the estimator's low-pass on qd [Hz]; 0: raw differences),
-                  feedback = "modal" (default: (17) plus control.feedback's law) | "paper"
-                  ((17) alone), bandwidth (the modal law's w [rad/s]; default the softest
-                  meeting the settling target), integral (the integral action; default on
-                  with "modal" where the loop with it is stable)
+                  velocity_cutoff_hz (the estimator's low-pass on qd [Hz]; 0: raw differences);
+                  kind = "pcc" (17) | "policy" (policy: a control.policy.LinearResidual .npz
+                  added to (17)); feedback = "modal" (default: (17) plus control.feedback's
+                  law) | "paper" ((17) alone), bandwidth (the modal law's w [rad/s]; default
+                  the softest meeting the settling target), integral (the integral action;
+                  default on with "modal" where the loop with it is stable)
     [reference]   kind = "posture" (24) | "lemniscate" (22) | "hold" (q, default straight) |
                   "file" (path: tip or configuration waypoints, control.waypoints);
                   blend_time [s]
     [loop]        rate_hz (100..1000), duration, stale_timeout, max_slew_bar_per_s,
                   max_pressure, max_moment [N m], max_force [N] (axial forces of an
-                  extensible arm), realtime; the deadline watchdog: max_period,
-                  max_misses, max_call_time (defaults from the rate: hardware.watchdog)
+                  extensible arm); realtime = false (as fast as possible, simulated
+                  frames) | true (the wall clock; SCHED_FIFO, a core, locked memory, no
+                  gc where permitted) | "required", realtime_priority, realtime_cpu
+                  (hardware.realtime); the deadline watchdog: max_period, max_misses,
+                  max_call_time (defaults from the rate: hardware.watchdog)
     [backend]     kind = "modbus" (host, port, unit_id, register_map, scale, byte_order,
                   timeout, watchdog_writes, heartbeat_register, read_back_every: see
                   hardware.valves.modbus) | "csv" (path) | "simulated" (plant = "pcc" |

@@ -29,7 +29,9 @@ from ...control.settling import LoopFigures
 from ...control.stability import LoopModel
 from ...errors import ConfigError, PccPinError, UnstableGainsError
 from ...model.arm import SoftArm
-from ...model.presets import PRESETS, hanging_base, load_arm
+from ...model.charts import COORDINATES, DEFAULT_COORDINATES
+from ...model.presets import BASE_SPELLING, PRESETS, base_frame, load_arm
+from ..realtime import PRIORITY
 from ..valves.chambers import ChamberLayout
 from ..watchdog import FrameCheck, Limits
 from .keys import (
@@ -55,17 +57,13 @@ SECTIONS = ("arm", "chambers", "controller", "reference", "loop", "backend", "fr
 
 
 def parse_base(v: Any) -> np.ndarray:
-    if v == "upright":
-        return np.eye(4)
-    if v == "hanging":
-        return hanging_base()
-    if not (isinstance(v, list) and len(v) == 4 and all(
-            isinstance(r, list) and len(r) == 4 and all(is_number(x) for x in r) for r in v)):
+    """``arm.base``: :func:`~pcc_pin.model.presets.base_frame`'s spelling (the CLI's)."""
+    if not (isinstance(v, str) or (isinstance(v, list) and all(
+            is_number(x) or (isinstance(x, list) and all(is_number(y) for y in x))
+            for x in v))):
         raise ValueError
-    from ...validation import as_transform
-
     try:
-        return as_transform(np.array(v, dtype=float), "base")
+        return base_frame(v)
     except PccPinError:
         raise ValueError from None
 
@@ -126,6 +124,7 @@ class ControllerConfig:
     kd: np.ndarray
     eps: float
     velocity_cutoff_hz: float | None = 200.0  # estimator's low-pass on qd; None: raw
+    policy: str | None = None  # kind = "policy": a LinearResidual .npz (rig.make_pipeline)
     feedback: str = "modal"
     bandwidth: float | None = None
     figures: LoopFigures | None = None
@@ -149,10 +148,14 @@ class LoopConfig:
     max_pressure: float  # [bar] the backend's hard ceiling (>= chambers.p_max)
     max_moment: float  # [N m] |tau_a| above this -> stop
     max_force: float  # [N] |axial force| of an extensible segment above this -> stop
-    realtime: bool  # False: as fast as possible (simulated frames only)
+    # False: as fast as possible (simulated frames only); True: on the wall clock, real-time
+    # scheduling asked for (hardware.realtime); "required": refused unless granted
+    realtime: bool | str
     max_period: float = 0.1  # [s] tick start to tick start longer -> stop (real time)
     max_misses: int = 10  # this many consecutive deadline misses -> stop (real time)
     max_call_time: float = 0.1  # [s] one frame read or valve write longer -> stop
+    realtime_priority: int = PRIORITY  # SCHED_FIFO priority of the loop; 0: none asked
+    realtime_cpu: int | None = None  # the loop's core (default: the last allowed one)
 
 
 @dataclass(frozen=True)
@@ -175,16 +178,24 @@ def parse_arm(raw: Mapping[str, Any]) -> SoftArm:
         "mass": numbers(0, lo_open=True, scalar=True, default=None),
         "stiffness": numbers(0, scalar=True, default=None),
         "damping": numbers(0, scalar=True, default=None),
-        "base": Key("'upright', 'hanging' or a 4x4 homogeneous transform (4 rows of 4)",
-                    parse_base, default=None),
+        "base": Key(BASE_SPELLING, parse_base, default=None),
         "gravity": numbers(size=3, default=None),
-        "coordinates": choice("phi_theta", "theta_xy", default=None),
+        "coordinates": choice(*COORDINATES, default=None),
         "extensible": boolean(default=None),
         "axial_stiffness": numbers(0, scalar=True, default=None),
         "axial_damping": numbers(0, scalar=True, default=None),
         "payload": number(0, None, default=None),
     }
     v = take(table, "arm", specs)
+    if v["coordinates"] is None:  # the default, unless numbers elsewhere are in coordinates
+        given = [f"{s}.{k}" for s, k in (("controller", "kp"), ("controller", "kd"),
+                                          ("reference", "q"))
+                 if isinstance(raw.get(s), Mapping) and k in raw[s]]
+        if given:
+            raise ConfigError(f"arm.coordinates: required with {' and '.join(given)} (their "
+                              "numbers are in the arm's coordinates): add coordinates = "
+                              "\"phi_theta\" (the paper's) or \"theta_xy\"")
+        v["coordinates"] = DEFAULT_COORDINATES
     kw = {k: v[k] for k in ("base", "gravity", "coordinates") if v[k] is not None}
     if v["preset"] is not None:
         if v["n_segments"] is not None:
@@ -255,14 +266,20 @@ def parse_controller(raw: Mapping[str, Any], arm: SoftArm, rate_hz: float) -> Co
     n2 = arm.nq
     table = section_table(raw, "controller")
     v = take(table, "controller", {
+        "kind": choice("pcc", "policy", default="pcc"),
+        "policy": string(default=None),
         "kp": numbers(0, size=n2, default=None),
         "kd": numbers(0, size=n2, default=None),
         "eps": number(0, 1, lo_open=True, default=0.05),
         "velocity_cutoff_hz": number(0, 1e5, default=200.0),
-        "feedback": choice(*FEEDBACKS, default="modal"),
+        "feedback": choice(*FEEDBACKS, default=None),
         "bandwidth": number(0, MAX_BANDWIDTH, default=None),
         "integral": boolean(default=None),
     })
+    if (v["kind"] == "policy") != (v["policy"] is not None):
+        raise ConfigError("controller.policy: kind = 'policy' and a policy file go together")
+    # a policy was trained on (17) alone: its default feedback is "paper"
+    v["feedback"] = v["feedback"] or ("paper" if v["kind"] == "policy" else "modal")
     modal = v["feedback"] == "modal"
     if not modal and v["bandwidth"] is not None:
         raise ConfigError("controller.bandwidth: only with controller.feedback = 'modal'")
@@ -288,8 +305,8 @@ def parse_controller(raw: Mapping[str, Any], arm: SoftArm, rate_hz: float) -> Co
         key = "/".join(k for k in ("kp", "kd", "bandwidth") if k in table) or "kp/kd"
         raise ConfigError(f"controller.{key}: {str(exc).splitlines()[0]}") from None
     return ControllerConfig(kp=kp, kd=kd, eps=v["eps"], velocity_cutoff_hz=cutoff,
-                            feedback=v["feedback"], bandwidth=w, figures=lm.figures(kp, kd),
-                            integral_time=ti)
+                            policy=v["policy"], feedback=v["feedback"], bandwidth=w,
+                            figures=lm.figures(kp, kd), integral_time=ti)
 
 
 def parse_reference(raw: Mapping[str, Any], arm: SoftArm, base_dir: Path | None = None
@@ -316,6 +333,12 @@ def parse_reference(raw: Mapping[str, Any], arm: SoftArm, base_dir: Path | None 
     return ReferenceConfig(v["kind"], v["blend_time"], q, waypoints)
 
 
+def _realtime_mode(v: Any) -> bool | str:
+    if v is True or v is False or v == "required":
+        return v
+    raise ValueError
+
+
 def parse_loop(raw: Mapping[str, Any], layout: ChamberLayout) -> LoopConfig:
     lo, hi = RATE_RANGE
     v = take(section_table(raw, "loop", required=True), "loop", {
@@ -326,7 +349,9 @@ def parse_loop(raw: Mapping[str, Any], layout: ChamberLayout) -> LoopConfig:
         "max_pressure": number(0, 10, lo_open=True, default=layout.p_max),
         "max_moment": number(0, 1e4, lo_open=True, default=100.0),
         "max_force": number(0, 1e5, lo_open=True, default=100.0),
-        "realtime": boolean(default=True),
+        "realtime": Key("true, false or 'required'", _realtime_mode, default=True),
+        "realtime_priority": integer(0, 99, default=PRIORITY),
+        "realtime_cpu": integer(0, 4095, default=None),
         "max_period": number(0, 10, lo_open=True, default=None),
         "max_misses": integer(1, 1_000_000, default=None),
         "max_call_time": number(0, 10, lo_open=True, default=None),
