@@ -22,7 +22,7 @@ import numpy as np
 
 from ..errors import ConfigError, HardwareError, InputError, SafetyStop
 from .config import Config, load_config
-from .config.sections import ControllerConfig
+from .config.controller import ControllerConfig
 from .rig import check_duration, run_hardware
 from .signals import StopRequest, stop_scope
 from .valves.check import check_valves

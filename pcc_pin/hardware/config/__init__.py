@@ -60,18 +60,17 @@ from ...control.trajectories import Reference, blend, lemniscate, posture_refere
 from ...errors import ConfigError
 from ...model.arm import SoftArm
 from ..valves.chambers import ChamberLayout
+from .controller import ControllerConfig, parse_controller
 from .keys import show, unknown_key
 from .sections import (
     PLANT_KEYS,
     RATE_RANGE,
     SECTIONS,
-    ControllerConfig,
     LoopConfig,
     ReferenceConfig,
     SectionConfig,
     parse_arm,
     parse_backend_frames,
-    parse_controller,
     parse_layout,
     parse_loop,
     parse_reference,
