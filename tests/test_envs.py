@@ -14,6 +14,7 @@ gym = pytest.importorskip("gymnasium")
 from gymnasium.utils.env_checker import check_env  # noqa: E402
 
 from pcc_pin import PCCPlant, SoftArm, run_closed_loop  # noqa: E402
+from pcc_pin.control.controller import PccController  # noqa: E402
 from pcc_pin.control.pipeline import ControlPipeline  # noqa: E402
 from pcc_pin.envs import ENV_IDS, SoftArmEnv, SoftArmVectorEnv, moment_bound  # noqa: E402
 from pcc_pin.errors import DivergenceError, InputError, ShapeError  # noqa: E402
@@ -105,7 +106,10 @@ def test_residual_zero_policy_is_run_closed_loop_bit_for_bit(seed: int) -> None:
         taus.append(info["tau_a"])
     assert term or trunc
     arm, ref = env.arm, env._reference
-    pipe = ControlPipeline(arm, ref, rate_hz=env.rate_hz, blend_time=env.blend_time)
+    # the residual acts on (17) alone (feedback="paper", the env's controller)
+    pipe = ControlPipeline(arm, ref, rate_hz=env.rate_hz, blend_time=env.blend_time,
+                           controller=PccController(arm, rate_hz=env.rate_hz,
+                                                    feedback="paper"))
     plant = PCCPlant(arm)
     try:
         log = run_closed_loop(plant, arm, ref, env.duration, rate_hz=env.rate_hz,
@@ -126,7 +130,10 @@ def test_residual_zero_pressures_are_the_hardware_allocation() -> None:
     env = SoftArmEnv("track", residual=True, action="pressures", duration=0.5)
     env.reset(seed=4)
     layout, arm, ref = env.layout, env.arm, env._reference
-    pipe = ControlPipeline(arm, ref, rate_hz=env.rate_hz, blend_time=env.blend_time)
+    # the residual acts on (17) alone (feedback="paper", the env's controller)
+    pipe = ControlPipeline(arm, ref, rate_hz=env.rate_hz, blend_time=env.blend_time,
+                           controller=PccController(arm, rate_hz=env.rate_hz,
+                                                    feedback="paper"))
     plant = PCCPlant(arm)
     for k in range(env.n_ticks):
         tick = pipe.tick(k * env.dt, plant.frames())

@@ -40,7 +40,9 @@ def test_a_zero_policy_is_the_default_controller_on_the_dry_run(tmp_path: Path) 
     changes them."""
     LinearResidual(np.zeros((6, 15)), np.ones(6)).save(tmp_path / "zero.npz")
     logs = {}
-    for name, ctl in (("pcc", {}), ("zero", {"kind": "policy", "policy": "zero.npz"}),
+    # a policy's default feedback is (17) alone: the same as kind = "pcc" with "paper"
+    for name, ctl in (("pcc", {"feedback": "paper"}),
+                      ("zero", {"kind": "policy", "policy": "zero.npz"}),
                       ("trained", {"kind": "policy",
                                    "policy": str(EXAMPLES / "reach_policy.npz")})):
         cfg = parse_config(_raw(**ctl), base_dir=tmp_path)
