@@ -30,6 +30,24 @@ def as_vector(value: object, size: int, name: str) -> np.ndarray:
     return arr
 
 
+_F64 = np.dtype(np.float64)
+
+
+def float_vector(value: object, size: int, name: str) -> np.ndarray:
+    """``value`` as the compiled kernels take it: a contiguous, writable float64 ``(size,)``
+    array. One that is so already passes as it is (its finiteness is then the kernel's
+    check, by status); anything else is converted by :func:`as_vector` (checked, copied).
+
+    Raises:
+        ShapeError, NonFiniteError: as :func:`as_vector`, for a value that needs converting.
+    """
+    if type(value) is np.ndarray and value.dtype is _F64 and value.shape == (size,):
+        flags = value.flags
+        if flags.c_contiguous and flags.writeable:  # numba types read-only arrays apart
+            return value
+    return np.array(as_vector(value, size, name), order="C")
+
+
 def as_matrix(value: object, shape: tuple[int, ...], name: str) -> np.ndarray:
     """Return ``value`` as a finite float array of the given ``shape``."""
     try:

@@ -45,8 +45,8 @@ def bench(n: int, coordinates: str, quick: bool) -> dict[str, float]:
     arm = SoftArm(n, 0.1, 0.1, 1.0, 0.1, coordinates=coordinates)
     rng = np.random.default_rng(n)
     q, dq, ddq = (rng.uniform(-1, 1, arm.nq) for _ in range(3))
-    p = arm.point(q)
-    xi, v, a = p.rnea_inputs(dq, ddq)
+    s = arm.evaluate(q, dq)  # the RNEA's inputs at (q, dq, ddq)
+    xi, v, a = np.array(s.xi), np.array(s.xi_velocity), s.Jm @ ddq + s.xi_drift
     m, d = arm.model, pin.Data(arm.model)
     fast = {"rnea": lambda: pin.rnea(m, d, xi, v, a),
             "ID": lambda: arm.inverse_dynamics(q, dq, ddq),

@@ -51,14 +51,18 @@ def load() -> str:
 
 
 def rnea_floor(ctl: PccController) -> Callable[[], object]:
-    """The feed-forward's two bare RNEAs on the controller's theta_xy augmented robot."""
-    e = ctl._xy._engine
-    s = ctl._xy.evaluate(np.full(ctl.arm.nq, 0.3), np.full(ctl.arm.nq, 0.2))
+    """The feed-forward's two bare RNEAs on the controller's theta_xy augmented robot (the
+    second without gravity), on a Pinocchio ``Data`` of this script's own."""
+    xy = ctl.arm.with_coordinates("theta_xy")
+    model, model0 = xy.model, xy.model.copy()
+    model0.gravity.linear = np.zeros(3)
+    data = pin.Data(model)
+    s = xy.evaluate(np.full(ctl.arm.nq, 0.3), np.full(ctl.arm.nq, 0.2))
     xi, v, a = (np.array(x) for x in (s.xi, s.xi_velocity, s.xi_drift))
 
     def two() -> None:
-        pin.rnea(e.model, e.data, xi, v, a)
-        pin.rnea(e.model0, e.data, xi, v, a)
+        pin.rnea(model, data, xi, v, a)
+        pin.rnea(model0, data, xi, v, a)
 
     return two
 
@@ -100,15 +104,16 @@ def stages(arm: SoftArm) -> list[tuple[str, float, float | None]]:
         pin.computeJointJacobians(m, d)
         pin.aba(mi, di, q, v, v, pin.Convention.WORLD)
 
-    xy = ik._xy_arm
+    xy = arm.with_coordinates("theta_xy")
     s = xy.evaluate(ik.c, ik.dc)
     xi, xv, xa = (np.array(x) for x in (s.xi, s.xi_velocity, s.xi_drift))
-    e = xy._engine
+    xm, xd = xy.model, pin.Data(xy.model)
+    tip_frame = xm.getFrameId(f"S{arm.n_segments}")
 
     def ik_floor() -> None:
-        pin.forwardKinematics(e.model, e.data, xi, xv, xa)
-        pin.computeJointJacobians(e.model, e.data)
-        pin.getFrameClassicalAcceleration(e.model, e.data, e.tip_frame, pin.LOCAL_WORLD_ALIGNED)
+        pin.forwardKinematics(xm, xd, xi, xv, xa)
+        pin.computeJointJacobians(xm, xd)
+        pin.getFrameClassicalAcceleration(xm, xd, tip_frame, pin.LOCAL_WORLD_ALIGNED)
 
     p = lemniscate(1.0)
     return [

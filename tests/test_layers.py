@@ -107,3 +107,82 @@ def test_only_the_charts_branch_on_the_coordinates() -> None:
              if p.parent.name != "charts"
              and (lines := _coordinate_comparisons(p.read_text()))}
     assert not found, found
+
+
+# -- the model owns its state; kernels report by status; no dispatch by exception -----------
+#: What only ``model/`` may touch: the arm's engine, its stamps (which say whether the
+#: Pinocchio ``Data`` still holds a pass) and the engine class itself.
+ENGINE_ATTRIBUTES = {"_engine", "stamp", "touch"}
+
+
+def _engine_access(source: str) -> list[int]:
+    """Lines reading an engine attribute (``x._engine``, ``e.stamp``, ``e.touch()``) or
+    importing the ``Engine`` class."""
+    lines = []
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Attribute) and node.attr in ENGINE_ATTRIBUTES:
+            lines.append(node.lineno)
+        elif isinstance(node, ast.ImportFrom) and any(a.name == "Engine" for a in node.names):
+            lines.append(node.lineno)
+    return lines
+
+
+def test_only_the_model_touches_its_engine() -> None:
+    """Outside ``model/`` nothing reads the arm's engine, its stamps or calls ``touch``: the
+    control layer asks the model (``ArmState``, ``ControlWorkspace``) for what it needs."""
+    probe = "J = arm._engine.J1\ne.stamp += 1\nws.e.touch()\nfrom .engine import Engine\n"
+    assert sorted(_engine_access(probe)) == [1, 2, 3, 4]
+    found = {str(p.relative_to(PACKAGE)): lines for p in MODULES
+             if _module(p)[0] != "model" and (lines := _engine_access(p.read_text()))}
+    assert not found, found
+
+
+def _kernel_call(node: ast.AST) -> bool:
+    """Whether ``node`` calls a compiled entry point (``k_*``, ``e_*`` by the package's
+    naming)."""
+    if not isinstance(node, ast.Call):
+        return False
+    f = node.func
+    name = f.attr if isinstance(f, ast.Attribute) else f.id if isinstance(f, ast.Name) else ""
+    return name.startswith(("k_", "e_"))
+
+
+def _catches(handler: ast.ExceptHandler, names: set[str]) -> bool:
+    t = handler.type
+    caught = t.elts if isinstance(t, ast.Tuple) else [t] if t is not None else []
+    return any(isinstance(c, ast.Name) and c.id in names for c in caught)
+
+
+def _retries(source: str) -> list[int]:
+    """Lines of ``try`` blocks that dispatch by exception: a handler of ``TypeError`` that
+    calls again what the ``try`` body called, or a ``TypeError``/``ValueError`` handler
+    around a compiled entry point (kernels report by status)."""
+    lines = []
+    for node in ast.walk(ast.parse(source)):
+        if not isinstance(node, ast.Try):
+            continue
+        body = [n for b in node.body for n in ast.walk(b)]
+        called = {ast.unparse(n.func) for n in body if isinstance(n, ast.Call)}
+        kernel = any(_kernel_call(n) for n in body)
+        for h in node.handlers:
+            again = {ast.unparse(n.func) for b in h.body for n in ast.walk(b)
+                     if isinstance(n, ast.Call)} & called
+            if (_catches(h, {"TypeError"}) and again) or (
+                    kernel and _catches(h, {"TypeError", "ValueError"})):
+                lines.append(node.lineno)
+    return lines
+
+
+def test_no_dispatch_by_exception() -> None:
+    """No ``except TypeError`` retry anywhere in the package, no exception caught around a
+    kernel, and no kernel raises (they return a status the front end names)."""
+    probe = ("try:\n    K.k_inputs(q)\nexcept TypeError:\n    K.k_inputs(conv(q))\n"
+             "try:\n    e_forward(q)\nexcept ValueError as exc:\n    decode(exc)\n"
+             "try:\n    x = np.asarray(v)\nexcept (TypeError, ValueError):\n    raise Bad\n")
+    assert sorted(_retries(probe)) == [1, 5]
+    found = {str(p.relative_to(PACKAGE)): lines for p in MODULES
+             if (lines := _retries(p.read_text()))}
+    assert not found, found
+    raising = {str(p.relative_to(PACKAGE)) for p in MODULES if p.parent.name == "kernels"
+               and any(isinstance(n, ast.Raise) for n in ast.walk(ast.parse(p.read_text())))}
+    assert not raising, raising

@@ -149,21 +149,6 @@ def test_solve_actuation_inverts_a(coordinates):
         assert np.abs(z.solve_actuation(z.A @ tau) - tau).max() < 1e-15
 
 
-def test_point_kept_for_compatibility():
-    arm = make_arm("theta_xy")
-    q, dq, ddq = (RNG.uniform(-1, 1, 6) for _ in range(3))
-    p = arm.point(q)
-    J = p.jacobian()
-    assert np.array_equal(J, arm.augmented_jacobian(q))
-    xi, v, a = p.rnea_inputs(dq, ddq)
-    assert np.abs(v - J @ dq).max() < 1e-14
-    assert np.abs(a - (J @ ddq + arm.augmented_jacobian_dot(q, dq) @ dq)).max() < 1e-13
-    f = RNG.normal(size=arm.model.nv)
-    assert np.abs(p.pullback(f) - J.T @ f).max() < 1e-14
-    assert p.jacobian_blocks().shape == (3, 11, 2)
-    assert np.array_equal(p.jacobian_blocks()[1], J[11:22, 2:4])
-
-
 def test_import_does_not_load_numba():
     code = "import sys, pcc_pin; assert 'numba' not in sys.modules, 'numba imported'"
     subprocess.run([sys.executable, "-c", code], check=True)

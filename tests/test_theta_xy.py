@@ -214,8 +214,8 @@ def test_jacobian_and_drift_against_pinocchio_difference(trial):
     if trial == 4:
         q[1] = 1e-9  # nearly straight
     dq, ddq = RNG.normal(size=6), RNG.normal(size=6)
-    p = arm.point(q)
-    J = p.jacobian()
+    s = arm.evaluate(q, dq)
+    J = s.Jm
     Jfd = np.column_stack([_fd_velocity(arm, lambda t, e=e: q + t * e, 0.0) for e in np.eye(6)])
     assert J.shape == (33, 6)
     assert np.abs(J - Jfd).max() < 1e-8
@@ -223,20 +223,15 @@ def test_jacobian_and_drift_against_pinocchio_difference(trial):
         return q + t * dq + 0.5 * t * t * ddq
     H = 1e-4
     a_fd = (_fd_velocity(arm, path, H) - _fd_velocity(arm, path, -H)) / (2 * H)
-    acc = p.acceleration(dq.tolist(), ddq.tolist())
+    acc = J @ ddq + s.xi_drift
     assert np.abs(acc - a_fd).max() < 1e-6 * max(1.0, np.abs(a_fd).max())
-    Jdot = p.jacobian_dot(dq.tolist())
+    Jdot = s.dJm
     h = 1e-5
     Jdot_fd = (arm.augmented_jacobian(q + h * dq) - arm.augmented_jacobian(q - h * dq)) / (2 * h)
     assert np.abs(Jdot - Jdot_fd).max() < 1e-8
-    # the Point's methods agree with each other
-    f = RNG.normal(size=33)
-    assert np.abs(p.velocity(dq.tolist()) - J @ dq).max() < 1e-15
-    assert np.abs(acc - (J @ ddq + Jdot @ dq)).max() < 1e-14
-    assert np.abs(p.pullback(f) - J.T @ f).max() < 1e-14
-    xi, v, a = p.rnea_inputs(dq.tolist(), ddq.tolist())
-    assert np.array_equal(xi, p.xi()) and np.allclose(v, J @ dq, rtol=0, atol=1e-15)
-    assert np.abs(a - acc).max() < 1e-15
+    # the state's quantities agree with each other
+    assert np.abs(s.xi_velocity - J @ dq).max() < 1e-15
+    assert np.abs(s.xi_drift - Jdot @ dq).max() < 1e-14
 
 
 # -- actuation, stiffness, damping -----------------------------------------------------------
@@ -415,10 +410,10 @@ def test_both_charts_simulate_the_same_motion():
 
 # -- exactly straight and nearly straight ----------------------------------------------------
 def _everything(arm, q, dq, ddq):
-    p = arm.point(q)
+    s = arm.evaluate(q, dq.tolist())
     return {
-        "xi": p.xi(), "Jm": p.jacobian(), "Jm_dot": p.jacobian_dot(dq.tolist()),
-        "acc": p.acceleration(dq.tolist(), ddq.tolist()), "B": arm.mass_matrix(q),
+        "xi": s.xi, "Jm": s.Jm, "Jm_dot": s.dJm,
+        "acc": s.Jm @ ddq + s.xi_drift, "B": arm.mass_matrix(q),
         "C": arm.coriolis_matrix(q, dq), "G": arm.gravity(q), "A": arm.actuation_matrix(q),
         "tau": arm.inverse_dynamics(q, dq, ddq), "qdd": arm.forward_dynamics(q, dq, ddq),
         "J": arm.tip_jacobian(q),

@@ -36,6 +36,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..model.arm import SoftArm
+from ..model.workspace import ControlWorkspace
 from ..validation import as_vector
 from .gains import DEFAULT_RATE_HZ, PAPER_KD, PAPER_KP, check_gains, default_gains
 from .stability import LoopModel
@@ -84,15 +85,16 @@ class PccController:
         self.kp = dkp if kp is None else as_vector(kp, arm.nq, "kp")
         self.kd = dkd if kd is None else as_vector(kd, arm.nq, "kd")
         self.eps = float(eps)
-        self._xy = arm.with_coordinates("theta_xy")
-        self._K = self._xy.stiffness_matrix()
-        self._D = self._xy.damping_matrix(np.zeros(arm.nq))
+        from ..model import kernels  # compiled (loaded with the arm)
+
+        self._kernels = kernels
+        self._ws = ControlWorkspace(arm)  # the model's terms, on the theta_xy robot
+        self._xy = self._ws.arm
+        self._d = arm.layout.per_segment
+        # theta_xy's K and D flat, the segments' stiffnesses, the gains' chart
+        self._K1 = self._xy.stiffness_matrix().ravel().copy()
+        self._D1 = self._xy.damping_matrix(np.zeros(arm.nq)).ravel().copy()
         self._k = arm.stiffnesses
-        # the compiled path's (bending-only arms; extensible ones take the numpy formula):
-        # the theta_xy robot's engine, K and D flat, the gains' chart
-        self._compiled = not arm.extensible
-        self._e = self._xy._engine
-        self._K1, self._D1 = self._K.ravel().copy(), self._D.ravel().copy()
         self._gains = arm.chart.kernel_id
         self.margin: float | None = None
         self._loop: LoopModel | None = None
@@ -111,78 +113,45 @@ class PccController:
         """Segment moments ``tau_a`` (nq,) [N m], x/y in ``S_{i-1}``, from the measured and the
         desired state in the arm's coordinates (any name of a shape: the law sees curvatures).
         """
-        if self._compiled:
-            return self._torque(self.arm.chart.kernel_id, q, dq, q_des, dq_des, ddq_des)
-        chart = self.arm.chart
-        c, dc = chart.to_curvature(np.asarray(q, float), np.asarray(dq, float))
-        cd, dcd, ddcd = chart.to_curvature(np.asarray(q_des, float), np.asarray(dq_des, float),
-                                           np.asarray(ddq_des, float))
-        return self.torque_curvature(c, dc, cd, dcd, ddcd)
+        return self._torque(self.arm.chart.kernel_id, (q, dq, q_des, dq_des, ddq_des),
+                            ("q", "dq", "q_des", "dq_des", "ddq_des"))
 
     def torque_curvature(self, c: np.ndarray, dc: np.ndarray, c_des: np.ndarray,
                          dc_des: np.ndarray, ddc_des: np.ndarray) -> np.ndarray:
         """``tau_a`` (nq,) [N m] from measured curvature vectors and rates ``c, dc`` and desired
-        ``c_des, dc_des, ddc_des`` [rad, rad/s, rad/s^2] (what the estimator and the IK hold)."""
-        if self._compiled:
-            return self._torque(self._xy.chart.kernel_id, c, dc, c_des, dc_des, ddc_des)
-        return self.solve_actuation(c, self.generalized_force(c, dc, c_des, dc_des, ddc_des))
+        ``c_des, dc_des, ddc_des`` [rad, rad/s, rad/s^2] (what the estimator and the IK hold;
+        ``delta_L`` [m] and its rates too when extensible)."""
+        return self._torque(self._xy.chart.kernel_id, (c, dc, c_des, dc_des, ddc_des),
+                            ("c", "dc", "c_des", "dc_des", "ddc_des"))
 
-    def _torque(self, chart: int, q: object, dq: object, q_des: object, dq_des: object,
-                ddq_des: object) -> np.ndarray:
-        """(17) from a state in chart ``chart`` (a kernel id): the curvature vectors and the
-        feed-forward's RNEA inputs in one compiled call (``kernels.k_control_inputs``), the
-        feed-forward's two RNEAs on the theta_xy robot (:meth:`SoftArm.feedforward`'s
-        polarisation), then the pullback, the PD and ``A(c)^-1`` in another
-        (``kernels.e_control``). Equal to :meth:`solve_actuation` of
-        :meth:`generalized_force` to rounding (tested)."""
-        e = self._e
-        K = e.K
-        m = self.arm.nq
-        C = np.empty(5 * m)
-        args = (q, dq, q_des, dq_des, ddq_des)
-        try:
-            K.k_control_inputs(chart, q, dq, q_des, dq_des, ddq_des, e.W, e.W2, C)
-        except (TypeError, ValueError):
-            args = e.convert(("q", "dq", "q_des", "dq_des", "ddq_des"), args)
-            K.k_control_inputs(chart, *args, e.W, e.W2, C)
-        e.stamp += 1
-        f = e.pin_rnea(e.model, e.data, e.xi, e.v, e.a)
-        f2 = e.pin_rnea(e.model0, e.data, e.xi, e.v2, e.a2)
-        out = np.empty(m)
-        K.e_control(self._gains, C, f, f2, e.W, self.kp, self.kd, self._k, self._K1,
-                    self._D1, self.eps, out)
+    def _torque(self, chart: int, args: tuple, names: tuple[str, ...]) -> np.ndarray:
+        """(17) from a state in chart ``chart`` (a kernel id): the model's feed-forward at the
+        curvature vectors (:meth:`ControlWorkspace.feedforward`: one compiled call, the two
+        polarised RNEAs, the pullback), then the PD and ``A(c)^-1`` in one compiled call
+        (``kernels.e_control``). Tested against (17) assembled from ``B, C, G, K, D, A``."""
+        ws = self._ws
+        q, dq, q_des, dq_des, ddq_des = (ws.vector(x, k) for x, k in zip(args, names))
+        C, ff = ws.feedforward(chart, q, dq, q_des, dq_des, ddq_des, names[:2] + names[4:])
+        out = np.empty(self.arm.nq)
+        self._kernels.e_control(self._gains, self._d, C, ff, self.kp, self.kd, self._k,
+                                self._K1, self._D1, self.eps, out)
         return out
-
-    def generalized_force(self, c: np.ndarray, dc: np.ndarray, c_des: np.ndarray,
-                          dc_des: np.ndarray, ddc_des: np.ndarray) -> np.ndarray:
-        """The bracket of (17) in the curvature vector: what ``A(c) tau_a`` should be [N m]
-        (numpy, from the theta_xy arm's ``feedforward`` and the chart's ``curvature_gains``:
-        the formula as written, which the compiled :meth:`torque` is tested against)."""
-        return self._xy.feedforward(c, dc, dc_des, ddc_des) + self.feedback(c, dc, c_des,
-                                                                            dc_des)
 
     def feedback(self, c: np.ndarray, dc: np.ndarray, c_des: np.ndarray, dc_des: np.ndarray
                  ) -> np.ndarray:
         """(17)'s impedance part ``K c_d + D cd_d + Kp(c) (c_d - c) + Kd(c) (cd_d - cd)``
-        [N m] (what is added to the model's inverse dynamics; ``HybridController`` adds it to
-        the coupled one)."""
-        n, d = self.arm.n_segments, self.arm.layout.per_segment
-        Kp, Kd = self.arm.chart.curvature_gains(self.kp, self.kd, self._k, c)
-        e = (np.asarray(c_des) - c).reshape(n, d, 1)
-        de = (np.asarray(dc_des) - dc).reshape(n, d, 1)
-        return self._K @ c_des + self._D @ dc_des + (Kp @ e + Kd @ de).reshape(d * n)
+        [N m] in the curvature vector (what is added to the model's inverse dynamics;
+        ``HybridController`` adds it to the coupled one; ``kernels.e_feedback``)."""
+        ws = self._ws
+        names = ("c", "dc", "c_des", "dc_des")
+        c, dc, c_des, dc_des = (ws.vector(x, k) for x, k in zip((c, dc, c_des, dc_des), names))
+        out = np.empty(self.arm.nq)
+        ws.check(self._kernels.e_feedback(self._gains, self._d, c, dc, c_des, dc_des, self.kp,
+                                          self.kd, self._k, self._K1, self._D1, out), names)
+        return out
 
     def solve_actuation(self, c: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """``tau_a`` with ``A(c) tau_a = u`` per segment, the 2x2 inverses with the
-        regularised ``1/det`` (``eps``; ``det A_i = sin(theta)/theta``, 1 when straight); an
-        axial row is the identity."""
-        out = np.array(u, dtype=float)
-        e2 = self.eps * self.eps
-        lay = self.arm.layout
-        for i, ((a11, a12), (a21, a22)) in enumerate(self._xy.actuation_blocks(c).tolist()):
-            d = a11 * a22 - a12 * a21
-            inv = d / (d * d + e2 * math.exp(-d * d / e2)) if e2 else 1.0 / d
-            s = lay.segment(i)
-            x, y = out[s][0], out[s][1]
-            out[s.start], out[s.start + 1] = (a22 * x - a12 * y) * inv, (a11 * y - a21 * x) * inv
-        return out
+        """``tau_a`` with ``A(c) tau_a = u`` per segment at the curvature vectors ``c``, the
+        2x2 inverses with the regularised ``1/det`` (``eps``; ``det A_i = sin(theta)/theta``,
+        1 when straight); an axial row is the identity (:meth:`ArmState.solve_actuation`)."""
+        return self._xy.evaluate(c).solve_actuation(u, self.eps)

@@ -20,15 +20,15 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from types import ModuleType
+from typing import NamedTuple
 
 import numpy as np
-import pinocchio as pin
 
 from ..errors import NonFiniteError, ShapeError
 from ..model.charts import Coordinates, chart_for
 from ..model.conversions import PHI_RATE_EPS, STRAIGHT_BELOW
-from ..model.kinematics import sinc
 from ..model.layout import Layout
+from ..validation import float_vector
 
 
 def _check_frames(frames: Sequence[np.ndarray], n_segments: int | None) -> np.ndarray:
@@ -61,26 +61,18 @@ def twist_from_frames(frames: Sequence[np.ndarray], n_segments: int | None = Non
 
 def _swing_twist(F: np.ndarray, lengths: np.ndarray | None = None
                  ) -> tuple[np.ndarray, np.ndarray]:
-    """Curvature vectors (2n,; with ``lengths``, ``theta_xy`` coordinates with ``delta_L``,
-    3n) and twists (n,) of frames already checked, ``(n+1, 4, 4)``."""
+    """Coordinates (theta_xy: the curvature vectors, 2n; with ``lengths``, ``delta_L`` after
+    each pair, 3n) and twists (n,) of frames already checked, ``(n+1, 4, 4)``
+    (``kernels.e_read_frames``)."""
+    from ..model import kernels  # compiled: loaded on first use
+
     n = F.shape[0] - 1
     layout = Layout(n, lengths is not None)
-    c, psi = np.empty(2 * n), np.empty(n)
-    elong = np.zeros(n)
-    for i in range(n):
-        R = F[i, :3, :3].T @ F[i + 1, :3, :3]
-        dx, dy, dz = R[0, 2], R[1, 2], R[2, 2]
-        s = math.hypot(dx, dy)
-        theta = math.atan2(s, dz)
-        f = theta / s if s > 1e-12 else 1.0  # theta / sin(theta) -> 1 when straight
-        c[2 * i], c[2 * i + 1] = f * dx, f * dy
-        qx, qy, qz, qw = pin.Quaternion(R).coeffs()
-        psi[i] = 2.0 * math.atan2(qz, qw)
-        if lengths is not None:  # the chord of the arc: L sinc(theta / 2)
-            chord = math.dist(F[i, :3, 3], F[i + 1, :3, 3])
-            elong[i] = chord / sinc(0.5 * theta) - lengths[i]
-    psi = (psi + math.pi) % (2 * math.pi) - math.pi
-    return layout.join(c, elong), psi
+    c, psi = np.empty(layout.nq), np.empty(n)
+    L0 = np.zeros(0) if lengths is None else float_vector(lengths, n, "lengths")
+    kernels.e_read_frames(np.require(F, requirements=("C", "W")), L0, layout.per_segment, c,
+                          psi)
+    return c, psi
 
 
 def estimate_configuration(frames: Sequence[np.ndarray], coordinates: Coordinates = "phi_theta",
@@ -99,6 +91,20 @@ def estimate_configuration(frames: Sequence[np.ndarray], coordinates: Coordinate
     return chart.from_curvature(_swing_twist(F, L)[0], previous=previous)
 
 
+class Estimate(NamedTuple):
+    """One estimator update (:meth:`ConfigurationEstimator.estimate`): the estimate in the
+    chart's coordinates ``q, dq``, in ``theta_xy`` ``c, dc`` (what the controller takes),
+    each segment's ``twist`` [rad], the ``tip`` [m] and its velocity [m/s]."""
+
+    q: np.ndarray
+    dq: np.ndarray
+    c: np.ndarray
+    dc: np.ndarray
+    twist: np.ndarray
+    tip: np.ndarray
+    tip_velocity: np.ndarray
+
+
 class ConfigurationEstimator:
     """``q`` and ``qd`` from successive motion-capture frames.
 
@@ -114,7 +120,7 @@ class ConfigurationEstimator:
     each segment's elongation ``delta_L_i`` is estimated too, from the chord (module
     docstring), and differenced like the curvature.
 
-    Attributes (after :meth:`update`):
+    Attributes (after :meth:`update`; the arrays of the last :class:`Estimate`):
         q, dq: the estimate in the chart's coordinates.
         c, dc: the ``theta_xy`` coordinates (curvature vectors [rad], and ``delta_L`` [m] per
             segment when extensible) and their rates (what the controller takes).
@@ -134,6 +140,7 @@ class ConfigurationEstimator:
         self.chart = chart_for(coordinates, n_segments, self.layout.extensible)
         self.coordinates = self.chart.name
         self.cutoff_hz = cutoff_hz
+        self._L0 = np.zeros(0) if self.lengths is None else self.lengths.copy()
         self.reset()
 
     @classmethod
@@ -151,83 +158,60 @@ class ConfigurationEstimator:
         self.twist = np.zeros(self.n_segments)  # twist of each segment about its axis [rad]
         self.tip = np.zeros(3)
         self.tip_velocity = np.zeros(3)  # of S_n's origin [m/s], same filter and clock
-        self._x: np.ndarray | None = None  # curvature vectors and tip, as last seen
-        self._dx = np.zeros(nq + 3)
         # [x | dx]: x = [c | tip] as last seen, dx its (filtered) rate (kernels.e_estimate)
-        self._X = np.zeros(2 * (2 * self.n_segments + 3))
-        self._zero = np.zeros(2 * self.n_segments)
-        self._K: ModuleType | None = None  # pcc_pin.model.kernels, once needed
+        self._X = np.zeros(2 * (nq + 3))
+        self._zero = np.zeros(nq)
+        self._kernels: ModuleType | None = None  # pcc_pin.model.kernels, once needed
         self.t: float | None = None
 
     def update(self, t: float, frames: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-        """Take the frames seen at time ``t`` [s]; return ``(q, qd)``.
+        """Take the frames seen at time ``t`` [s]; return ``(q, qd)`` (copies of
+        :meth:`estimate`'s)."""
+        est = self.estimate(t, frames)
+        return est.q.copy(), est.dq.copy()
 
-        Frames that repeat a time (a motion capture slower than the loop) change nothing.
+    def estimate(self, t: float, frames: Sequence[np.ndarray]) -> Estimate:
+        """Take the frames seen at time ``t`` [s]; return the :class:`Estimate` (the
+        attributes' arrays: views of one buffer of this update).
+
+        Frames that repeat a time (a motion capture slower than the loop) change no rate.
         One compiled call (``kernels.e_estimate``) does the reading, the differences, the
-        filter and the chart's names; every attribute is a fresh array (views of one buffer
-        of this update).
+        filter and the chart's names.
         """
-        if self.layout.extensible:
-            return self._update_extensible(t, frames)
         F = _frames_array(frames, self.n_segments)
         dt = t - self.t if self.t is not None and t > self.t else 0.0
         if self.cutoff_hz is None or dt <= 0.0:
             a = -1.0
         else:
             a = dt / (dt + 1.0 / (2 * math.pi * self.cutoff_hz))
-        m, n = 2 * self.n_segments, self.n_segments
-        out = np.empty(6 * m + n + 6)
+        m, n = self.layout.nq, self.n_segments
+        out = np.empty(4 * m + n + 6)
         has_prev = 0 if self.q is None else 1
         prev = self._zero if self.q is None else self.q
-        if self._K is None:
+        if self._kernels is None:
             from ..model import kernels  # compiled: loaded with the first update
 
-            self._K = kernels
-        if self._K.e_estimate(self.chart.kernel_id, F, dt, a, prev, has_prev, PHI_RATE_EPS,
-                                 STRAIGHT_BELOW, self._X, out):
+            self._kernels = kernels
+        if self._kernels.e_estimate(self.chart.kernel_id, F, dt, a, prev, has_prev,
+                                    PHI_RATE_EPS, STRAIGHT_BELOW, self._L0, self._X, out):
             raise NonFiniteError("frames hold NaN or inf (lost markers?)")
         self.t = t
-        self.c, self.dc, self.q, self.dq = out[:m], out[m: 2 * m], out[2 * m: 3 * m], \
-            out[3 * m: 4 * m]
-        o = 6 * m
-        self.twist, self.tip, self.tip_velocity = out[o: o + n], out[o + n: o + n + 3], \
-            out[o + n + 3:]
-        return out[4 * m: 5 * m], out[5 * m: 6 * m]
-
-    def _update_extensible(self, t: float, frames: Sequence[np.ndarray]
-                           ) -> tuple[np.ndarray, np.ndarray]:
-        """The update of an arm with elongation (numpy: the compiled reading covers
-        bending-only arms): swing-twist, the chord's ``delta_L``, the same differences and
-        filter."""
-        F = _check_frames(frames, self.n_segments)
-        c, self.twist = _swing_twist(F, self.lengths)
-        x = np.concatenate([c, F[-1, :3, 3]])
-        if self.t is not None and t > self.t:
-            dt = t - self.t
-            raw = (x - self._x) / dt
-            if self.cutoff_hz is None:
-                self._dx = raw
-            else:
-                a = dt / (dt + 1.0 / (2 * math.pi * self.cutoff_hz))
-                self._dx = self._dx + a * (raw - self._dx)
-        self._x, self.t = x, t
-        dc = self._dx[:-3]
-        self.c, self.dc = c, dc.copy()
-        self.tip = x[-3:].copy()  # S_n's origin [m], as seen
-        self.tip_velocity = self._dx[-3:].copy()
-        self.q, self.dq = self.chart.from_curvature(c, dc, previous=self.q)
-        return self.q.copy(), self.dq.copy()
+        o = 4 * m
+        est = Estimate(out[2 * m: 3 * m], out[3 * m: o], out[:m], out[m: 2 * m],
+                       out[o: o + n], out[o + n: o + n + 3], out[o + n + 3:])
+        self.q, self.dq, self.c, self.dc, self.twist, self.tip, self.tip_velocity = est
+        return est
 
 
 def _frames_array(frames: Sequence[np.ndarray], n_segments: int) -> np.ndarray:
     """The frames as a C-contiguous ``(n+1, 4, 4)`` float64 array (shape checked as
     :func:`_check_frames`; finiteness is the kernel's)."""
     if type(frames) is np.ndarray and frames.dtype == np.float64 \
-            and frames.flags.c_contiguous:
+            and frames.flags.c_contiguous and frames.flags.writeable:
         F = frames
     else:
         try:
-            F = np.ascontiguousarray(frames, dtype=float)
+            F = np.require(np.asarray(frames, dtype=float), requirements=("C", "W"))
         except (TypeError, ValueError) as exc:
             raise ShapeError("frames must be a sequence of 4x4 transforms") from exc
     if F.shape != (n_segments + 1, 4, 4):

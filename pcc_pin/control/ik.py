@@ -27,14 +27,15 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from typing import NamedTuple
 
 import numpy as np
-import pinocchio as pin
 
-from ..errors import InputError, NonFiniteError, PccPinError, ShapeError
+from ..errors import InputError, NonFiniteError
 from ..model.arm import SoftArm
 from ..model.conversions import PHI_RATE_EPS, STRAIGHT_BELOW
-from ..validation import as_vector
+from ..model.workspace import ControlWorkspace
+from ..validation import float_vector
 
 #: Default curvature limit of the IK [rad], 3 pi / 4: a quarter turn below pi (where the PCC
 #: model's actuation and the estimate's direction become singular), above what the paper's
@@ -55,31 +56,33 @@ def clamp_curvature(c: np.ndarray, theta_max: float, *rates: np.ndarray,
     """Bring each segment of ``c`` (``per_segment`` entries each: the curvature vector, then
     ``delta_L`` if 3) within ``|theta_i| <= theta_max`` in place (radially) and, with
     ``elongation`` (n,) [m], within ``|delta_L_i| <= elongation_i``; for a segment on a limit,
-    remove the outward part of each of ``rates``. Returns the mask of segments on the
-    curvature limit (n,)."""
-    d = per_segment
-    n = c.size // d
-    on = np.zeros(n, dtype=bool)
-    for i in range(n):
-        a = d * i
-        if elongation is not None and abs(c[a + 2]) > elongation[i]:
-            c[a + 2] = math.copysign(elongation[i], c[a + 2])
-            for r in rates:
-                if r[a + 2] * c[a + 2] > 0.0:
-                    r[a + 2] = 0.0
-        tx, ty = c[a], c[a + 1]
-        th = math.hypot(tx, ty)
-        if th < theta_max:
-            continue
-        on[i] = True
-        ex, ey = tx / th, ty / th
-        c[a], c[a + 1] = theta_max * ex, theta_max * ey
-        for r in rates:
-            out = r[a] * ex + r[a + 1] * ey
-            if out > 0.0:
-                r[a] -= out * ex
-                r[a + 1] -= out * ey
-    return on
+    remove the outward part of each of ``rates`` (at most two; ``kernels.k_clamp``, what the
+    CLIK step runs). ``c`` and ``rates`` must be contiguous float64 arrays (changed in place).
+    Returns the mask of segments on the curvature limit (n,)."""
+    from ..model import kernels
+
+    if len(rates) > 2:
+        raise InputError(f"clamp_curvature takes at most two rates, got {len(rates)}")
+    r1, r2 = (tuple(rates) + (c, c))[:2]
+    on = np.empty(c.size // per_segment)
+    limits = np.zeros(0) if elongation is None else float_vector(elongation, on.size,
+                                                                 "elongation")
+    code = kernels.k_clamp(c, per_segment, float(theta_max), limits, r1, r2, len(rates), on)
+    if code:
+        raise NonFiniteError("c must be finite")
+    return on > 0.0
+
+
+class IKStep(NamedTuple):
+    """One CLIK period's result (:meth:`TipIK.step`): the desired state in the arm's
+    coordinates ``q, dq, ddq`` and in ``theta_xy`` ``c, dc, ddc`` (what the controller takes)."""
+
+    q: np.ndarray
+    dq: np.ndarray
+    ddq: np.ndarray
+    c: np.ndarray
+    dc: np.ndarray
+    ddc: np.ndarray
 
 
 class TipIK:
@@ -92,7 +95,7 @@ class TipIK:
             :data:`PINV_DAMPING_RATIO` times the arm's length.
         null_damping: k_null [1/s].
         rest: the rest posture the null space is pulled toward, in the arm's coordinates
-            (2n,); default straight.
+            (nq,); default straight.
         rest_stiffness: k_rest [1/s^2] (default 1: a slow pull, about ``k_null / k_rest`` =
             5 s, that steers the redundancy without competing with the task).
         theta_max: the curvature limit [rad], in (0, pi).
@@ -100,7 +103,8 @@ class TipIK:
             (0, 1).
 
     Attributes:
-        c, dc, ddc: the desired curvature vectors and their rates of the last update.
+        c, dc, ddc: the desired curvature vectors and their rates of the last update
+            (assigned values are converted and checked once, on assignment).
         q, dq: the same in the arm's coordinates.
     """
 
@@ -113,12 +117,18 @@ class TipIK:
         if not 0.0 < max_elongation < 1.0:
             raise InputError(f"max_elongation must be in (0, 1) (a fraction of L_i), got "
                              f"{max_elongation}")
+        from ..model import kernels  # compiled (loaded with the arm)
+
+        self._kernels = kernels
         self.arm = arm
         self.max_elongation = float(max_elongation)
         self._clamp = _limits(arm, max_elongation)
         lay = arm.layout
+        self._d = lay.per_segment
         self._scale = lay.join(np.ones(2 * arm.n_segments), arm.lengths)  # S (module doc)
-        self._xy_arm = arm.with_coordinates("theta_xy")  # where the integration runs
+        self._elong = self._clamp.get("elongation", np.zeros(0))
+        self._ws = ControlWorkspace(arm)  # the model's tip terms, on the theta_xy robot
+        self._xy_arm = self._ws.arm  # where the integration runs
         self.kp, self.kd = float(kp), float(kd)
         length = float(arm.lengths.sum())
         self.pinv_damping = (PINV_DAMPING_RATIO * length if pinv_damping is None
@@ -127,105 +137,75 @@ class TipIK:
         self.rest_stiffness = float(rest_stiffness)
         self.theta_max = float(theta_max)
         self.c_rest = (np.zeros(arm.nq) if rest is None
-                       else arm.chart.to_curvature(np.asarray(rest, float)))
-        # the compiled step's: the theta_xy robot's engine and a work array of its own
-        self._e = self._xy_arm._engine
-        self._W = self._e.new_work()
-        self._views = self._e.views(self._W)
+                       else float_vector(arm.chart.to_curvature(np.asarray(rest, float)),
+                                         arm.nq, "rest"))
         self._no_velocity = np.zeros(3)
-        self.ddc = np.zeros(arm.nq)
         self.reset(np.zeros(arm.nq))
+
+    # the state the next step starts from: converted (and checked) once, where it is set
+    c = property(lambda self: self._c, lambda self, v: self._set("_c", v, "c"),
+                 doc="The desired theta_xy coordinates (nq,) of the last update.")
+    dc = property(lambda self: self._dc, lambda self, v: self._set("_dc", v, "dc"),
+                  doc="Their rates (nq,).")
+    q = property(lambda self: self._q, lambda self, v: self._set("_q", v, "q"),
+                 doc="The desired configuration in the arm's coordinates (nq,).")
+    dq = property(lambda self: self._dq, lambda self, v: self._set("_dq", v, "dq"),
+                  doc="Its rate (nq,).")
+
+    def _set(self, slot: str, value: object, name: str) -> None:
+        setattr(self, slot, float_vector(value, self.arm.nq, f"the IK's {name} (set it with "
+                                                             "reset())"))
 
     def reset(self, q: np.ndarray, dq: np.ndarray | None = None) -> None:
         """Start from configuration ``q`` (arm's coordinates, e.g. the first estimate)."""
         q = np.array(q, dtype=float)
         dq = np.zeros(self.arm.nq) if dq is None else np.array(dq, dtype=float)
-        self.q, self.dq = q, dq
-        self.c, self.dc = self.arm.chart.to_curvature(q, dq)
+        c, dc = self.arm.chart.to_curvature(q, dq)
+        c0 = c.copy()
+        clamp_curvature(c, self.theta_max, dc, **self._clamp)
+        if not np.array_equal(c0, c):
+            q, dq = self.arm.chart.from_curvature(c, dc, previous=q)
+        self.q, self.dq, self.c, self.dc = q, dq, c, dc
         self.ddc = np.zeros(self.arm.nq)
-        c0 = self.c.copy()
-        clamp_curvature(self.c, self.theta_max, self.dc, **self._clamp)
-        if not np.array_equal(c0, self.c):
-            self.q, self.dq = self.arm.chart.from_curvature(self.c, self.dc, previous=q)
 
     def update(self, dt: float, tip: np.ndarray, p_d: np.ndarray, dp_d: np.ndarray,
                ddp_d: np.ndarray, tip_velocity: np.ndarray | None = None
                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """One control period ``dt`` [s] with the measured ``tip`` [m] (and, if given, its
         measured velocity [m/s], used in place of the model's ``J qd_d``); returns the new
-        ``(q_d, qd_d, qdd_d)``.
+        ``(q_d, qd_d, qdd_d)`` (:meth:`step`'s first three)."""
+        s = self.step(dt, tip, p_d, dp_d, ddp_d, tip_velocity)
+        return s.q.copy(), s.dq.copy(), s.ddq
 
-        Pinocchio gives the joint Jacobians and the tip's bias acceleration ``dJ/dt qd_d`` of
-        the theta_xy robot at ``(c_d, cd_d)``; one compiled call (``kernels.e_clik``) does
-        the rest (the tip Jacobian, the damped pseudo-inverse, the step, the clamp, the
-        chart's names). Every attribute is a fresh array. Extensible arms take
-        :meth:`update_reference` (the compiled step covers bending-only arms).
+    def step(self, dt: float, tip: np.ndarray, p_d: np.ndarray, dp_d: np.ndarray,
+             ddp_d: np.ndarray, tip_velocity: np.ndarray | None = None) -> IKStep:
+        """:meth:`update` returning the whole :class:`IKStep` (the arm's coordinates and
+        ``theta_xy``, the attributes' arrays).
+
+        The model gives the tip Jacobian and bias acceleration ``dJ/dt qd_d`` of the theta_xy
+        robot at ``(c_d, cd_d)`` (:meth:`ControlWorkspace.tip_terms`); one compiled call
+        (``kernels.e_clik``) does the rest (the damped pseudo-inverse, the step, the clamp,
+        the chart's names).
         """
-        if self.arm.extensible:
-            return self.update_reference(dt, tip, p_d, dp_d, ddp_d, tip_velocity)
-        e, W, (xi, v, a) = self._e, self._W, self._views
-        K, c, dc = e.K, self.c, self.dc
-        try:
-            K.k_inputs(K.THETA_XY, c, dc, e.zero, W)
-        except (TypeError, ValueError) as exc:
-            raise self._state_error(exc) from None
-        e.touch()
-        pin.forwardKinematics(e.model, e.data, xi, v, a)
-        pin.computeJointJacobians(e.model, e.data)  # from the placements just computed
-        bias = pin.getFrameClassicalAcceleration(e.model, e.data, e.tip_frame,
-                                                 pin.LOCAL_WORLD_ALIGNED).linear
+        c, dc = self._c, self._dc
+        J, bias = self._ws.tip_terms(c, dc, ("the IK's c_d (set it with reset())",
+                                             "the IK's cd_d (set it with reset())"))
         P = np.array((self.kp, self.kd, self.pinv_damping ** 2, self.null_damping,
                       self.rest_stiffness, self.theta_max, dt, PHI_RATE_EPS, STRAIGHT_BELOW))
         m = c.size
-        out = np.empty(8 * m)
+        out = np.empty(6 * m)
         has_vel = 0 if tip_velocity is None else 1
-        # (a strided view, e.g. a frame's column, would fail the kernel's dispatch: slow)
-        asc = np.ascontiguousarray
-        vel = self._no_velocity if tip_velocity is None else asc(tip_velocity, dtype=float)
-        p_d, dp_d, ddp_d = asc(p_d, dtype=float), asc(dp_d, dtype=float), asc(ddp_d, dtype=float)
-        tip = asc(tip, dtype=float)
-        chart = self.arm.chart.kernel_id
-        try:
-            K.e_clik(chart, c, dc, p_d, dp_d, ddp_d, tip, vel, bias, self.q, has_vel, P,
-                     self.c_rest, e.J1, W, out)
-        except (TypeError, ValueError) as exc:
-            for x, name in zip((p_d, dp_d, ddp_d, tip, vel),
-                               ("p_d", "dp_d", "ddp_d", "tip", "tip_velocity")):
-                as_vector(x, 3, name)  # raises the PccPinError naming the argument
-            raise self._state_error(exc) from None
-        self.c, self.dc, self.ddc = out[:m], out[m: 2 * m], out[2 * m: 3 * m]
-        self.q, self.dq = out[3 * m: 4 * m], out[4 * m: 5 * m]
-        return out[6 * m: 7 * m], out[7 * m:], out[5 * m: 6 * m]
-
-    def _state_error(self, exc: Exception) -> PccPinError:
-        """The error of a kernel refusing the IK's own state (``c, dc, q`` as set by hand)."""
-        if isinstance(exc, ValueError) and str(exc)[1:] == "f":
-            return NonFiniteError("the IK's desired state (c_d, cd_d) is not finite: reset it")
-        return ShapeError(f"the IK's state c, dc, q must be float64 vectors of shape "
-                          f"({self.arm.nq},): set it with reset()")
-
-    def update_reference(self, dt: float, tip: np.ndarray, p_d: np.ndarray,
-                         dp_d: np.ndarray, ddp_d: np.ndarray,
-                         tip_velocity: np.ndarray | None = None
-                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """:meth:`update` in numpy from the arm's own ``tip_kinematics`` (the formula of the
-        module docstring as written; what the compiled step is tested against)."""
-        c, dc = self.c, self.dc
-        J, bias = self._xy_arm.tip_kinematics(c, dc)
-        Jdc = J @ dc
-        v = Jdc if tip_velocity is None else tip_velocity
-        a = ddp_d + self.kd * (dp_d - v) + self.kp * (p_d - tip) - bias
-        S = self._scale  # in y = S^-1 c (module docstring; ones when inextensible)
-        Js = J * S
-        Jp = Js.T @ _inverse_spd3(Js @ Js.T, self.pinv_damping ** 2)
-        z = (-self.null_damping * dc - self.rest_stiffness * (c - self.c_rest)) / S
-        ddc = S * (Jp @ a + z - Jp @ (Js @ z))
-        dc = dc + dt * ddc
-        c = c + dt * dc
-        clamp_curvature(c, self.theta_max, dc, ddc, **self._clamp)
-        self.c, self.dc, self.ddc = c, dc, ddc
-        self.q, self.dq, ddq = self.arm.chart.from_curvature(c, dc, ddc, previous=self.q)
-        return self.q.copy(), self.dq.copy(), ddq
+        vel = self._no_velocity if tip_velocity is None else float_vector(tip_velocity, 3,
+                                                                          "tip_velocity")
+        args = [float_vector(x, 3, k) for x, k in zip((p_d, dp_d, ddp_d, tip),
+                                                        ("p_d", "dp_d", "ddp_d", "tip"))]
+        self._ws.check(self._kernels.e_clik(
+            self.arm.chart.kernel_id, self._d, c, dc, *args, vel, has_vel, P, self.c_rest,
+            self._scale, self._elong, J, bias, self._q, out),
+            ("c", "dc", "", "3:p_d", "3:dp_d", "3:ddp_d", "3:tip", "3:tip_velocity"))
+        self._c, self._dc, self.ddc = out[:m], out[m: 2 * m], out[2 * m: 3 * m]
+        self._q, self._dq = out[3 * m: 4 * m], out[4 * m: 5 * m]
+        return IKStep(self._q, self._dq, out[5 * m:], self._c, self._dc, self.ddc)
 
 
 def _limits(arm: SoftArm, max_elongation: float) -> dict:
@@ -235,15 +215,9 @@ def _limits(arm: SoftArm, max_elongation: float) -> dict:
     return {"per_segment": arm.layout.per_segment, "elongation": max_elongation * arm.lengths}
 
 
-def _inverse_spd3(A: np.ndarray, reg: float) -> np.ndarray:
-    """``(A + reg I)^-1`` of a symmetric 3x3 by its adjugate (numpy's solve costs ~20x more
-    at this size, and ``A + reg I`` is positive definite for ``reg > 0``)."""
-    (a, b, c), (_, d, e), (_, _, f) = A.tolist()
-    a, d, f = a + reg, d + reg, f + reg
-    c00, c01, c02 = d * f - e * e, c * e - b * f, b * e - c * d
-    c11, c12, c22 = a * f - c * c, b * c - a * e, a * d - b * b
-    det = a * c00 + b * c01 + c * c02
-    return np.array([[c00, c01, c02], [c01, c11, c12], [c02, c12, c22]]) / det
+def _damped_step(J: np.ndarray, e: np.ndarray, reg: float) -> np.ndarray:
+    """``J^T (J J^T + reg I)^-1 e``: the damped least-squares step of Gauss-Newton."""
+    return J.T @ np.linalg.solve(J @ J.T + reg * np.eye(J.shape[0]), e)
 
 
 # ------------------------------------------------------------------------------ reach
@@ -285,7 +259,7 @@ def nearest_reachable(arm: SoftArm, p: np.ndarray, theta_max: float = THETA_MAX,
             if err < 1e-3 * tol:
                 break
             J = xy.tip_jacobian(c)
-            c = c + J.T @ _inverse_spd3(J @ J.T, lam2) @ e
+            c = c + _damped_step(J, e, lam2)
             clamp_curvature(c, theta_max, **limits)
         return best, best_err
 

@@ -19,7 +19,7 @@ from ..model.arm import SoftArm
 from .controller import PccController
 from .estimation import ConfigurationEstimator
 from .gains import DEFAULT_RATE_HZ
-from .ik import TipIK, check_reach
+from .ik import IKStep, TipIK, check_reach
 from .trajectories import Reference, blend
 
 
@@ -116,15 +116,13 @@ class ControlPipeline:
         ``stamp``: the frames' own timestamp [s] (a motion capture's clock), on which the
         estimator differentiates; default ``t``. The reference runs on ``t``.
         """
-        est = self.estimator
-        q, dq = est.update(t if stamp is None else stamp, frames)
-        tip = est.tip
+        est = self.estimator.estimate(t if stamp is None else stamp, frames)
         if self._t0 is None:
             self.arm.check_base(frames[0], "the plant")
             self._t0 = self._t_prev = t
-            self.ik.reset(q)
+            self.ik.reset(est.q)
             if self.kind == "tip" and self.blend_time > 0:
-                self._target = blend(self.reference, tip, self.blend_time)
+                self._target = blend(self.reference, est.tip, self.blend_time)
         dt = t - self._t_prev
         self._t_prev = t
         x, dx, ddx = self._target(t - self._t0)
@@ -132,12 +130,12 @@ class ControlPipeline:
             ik = self.ik
             if dt > 0:
                 vel = est.tip_velocity if self.measured_tip_velocity else None
-                q_des, dq_des, ddq_des = ik.update(dt, tip, x, dx, ddx, vel)
-                ddc = ik.ddc
-            else:
-                q_des, dq_des, ddq_des = ik.q.copy(), ik.dq.copy(), np.zeros(self.arm.nq)
-                ddc = np.zeros(self.arm.nq)
-            c_des, dc_des = ik.c, ik.dc
+                step = ik.step(dt, est.tip, x, dx, ddx, vel)
+            else:  # no time has passed: hold the desired state
+                zero = np.zeros(self.arm.nq)
+                step = IKStep(ik.q, ik.dq, zero, ik.c, ik.dc, zero)
+            q_des, dq_des, ddq_des = step.q.copy(), step.dq.copy(), step.ddq
+            c_des, dc_des, ddc = step.c, step.dc, step.ddc
             tip_des = np.asarray(x, float)
         else:
             q_des, dq_des, ddq_des = (np.asarray(v, float) for v in (x, dx, ddx))
@@ -145,5 +143,5 @@ class ControlPipeline:
             tip_des = self.arm.tip(q_des)
         tau = self.controller.torque_curvature(est.c, est.dc, c_des, dc_des, ddc)
         # log the measurement under the name nearest the desired one
-        q, dq = self.arm.chart.align(q, dq, q_des)
-        return Tick(q, dq, q_des, dq_des, ddq_des, tip, tip_des, tau)
+        q, dq = self.arm.chart.align(est.q.copy(), est.dq.copy(), q_des)
+        return Tick(q, dq, q_des, dq_des, ddq_des, est.tip.copy(), tip_des, tau)

@@ -35,7 +35,7 @@ from .engine import MEMORY_FRACTION, Engine, available_memory, data_bytes
 from .kinematics import chain_frames
 from .layout import Layout
 from .loads import Wrenches, wrench_vector
-from .state import ArmState, Point
+from .state import ArmState
 
 #: Largest difference [m, or 1 for the rotation] accepted between a plant's or a recording's
 #: ``S_0`` and ``arm.base`` (:meth:`SoftArm.check_base`).
@@ -209,10 +209,6 @@ class SoftArm:
         once on first use: see :class:`~pcc_pin.model.state.ArmState`."""
         return ArmState(self, q, dq)
 
-    def point(self, q: object) -> Point:
-        """The evaluation of ``m`` at ``q`` (xi, Jm, ...); superseded by :meth:`evaluate`."""
-        return Point(ArmState(self, q))
-
     def _map(self, q: object, dq: object | None = None, ddq: object | None = None) -> tuple:
         """Fill the scratch work array at ``(q, dq, ddq)`` (zeros by default)."""
         e = self._engine
@@ -228,18 +224,18 @@ class SoftArm:
         """``Jm = dm/dq``, shape ``(model.nv, nq)`` (closed form)."""
         q, dq, _ = self._map(q)
         e = self._engine
-        return e.K.e_jacobians(e.chart, q, dq, e.W)[0]
+        return e.kernels.e_jacobians(e.chart_id, q, dq, e.W)[0]
 
     def augmented_jacobian_dot(self, q: object, dq: object) -> np.ndarray:
         """``dJm/dt`` at ``(q, dq)``, shape ``(model.nv, nq)`` (closed form)."""
         q, dq, _ = self._map(q, dq)
         e = self._engine
-        return e.K.e_jacobians(e.chart, q, dq, e.W)[1]
+        return e.kernels.e_jacobians(e.chart_id, q, dq, e.W)[1]
 
     def frames(self, q: object) -> list[np.ndarray]:
         """World 4x4 transforms of ``S_0 .. S_n`` (closed-form arcs, eqs. 1-4, of lengths
         ``L_i + delta_L_i``)."""
-        q = self._engine.vector(q, "q", check=True)
+        q = as_vector(q, self.nq, "q")
         c = self._bend.to_curvature(self.layout.bending(q))
         return chain_frames(c, self.segment_lengths(q).tolist(), self.base)
 
@@ -249,7 +245,7 @@ class SoftArm:
         Raises:
             ParameterError: an elongation with ``L_i + delta_L_i <= 0``.
         """
-        q = self._engine.vector(q, "q", check=True)
+        q = as_vector(q, self.nq, "q")
         out = self.lengths + self.layout.elongation(q)
         if not np.all(out > 0):
             raise ParameterError(f"q's elongations delta_L_i [m] must keep every segment's "
@@ -295,13 +291,10 @@ class SoftArm:
             return self.evaluate(q, dq).inverse_dynamics(ddq, tip_force=tip_force,
                                                          wrenches=wrenches)
         e = self._engine
-        try:  # the hot path, inlined: a float64 vector of the right size goes straight in
-            e.k_inputs(e.chart, q, dq, ddq, e.W)
-        except (TypeError, ValueError):
-            q, dq, ddq = e.inputs(e.W, q, dq, ddq)  # converts, or raises a PccPinError
+        q, dq, ddq = e.inputs(e.W, q, dq, ddq)
         e.stamp += 1
         out = np.empty(self.nq)
-        e.k_pullback(e.chart, q, e.pin_rnea(e.model, e.data, e.xi, e.v, e.a), e.W, out)
+        e.k_pullback(e.chart_id, q, e.pin_rnea(e.model, e.data, e.xi, e.v, e.a), e.W, out)
         return out
 
     def stiffness_matrix(self) -> np.ndarray:
@@ -321,7 +314,7 @@ class SoftArm:
     def actuation_blocks(self, q: object) -> np.ndarray:
         """The bending 2x2 blocks ``A_i`` of :meth:`actuation_matrix`, shape ``(n, 2, 2)``
         (an extensible segment's axial row is 1 and the moments do no work on ``delta_L``)."""
-        q = self._engine.vector(q, "q", check=True)
+        q = as_vector(q, self.nq, "q")
         return self._bend.actuation_blocks(self.layout.bending(q))
 
     def forward_dynamics(self, q: object, dq: object, tau_a: object, *,
@@ -338,17 +331,13 @@ class SoftArm:
             return self.evaluate(q, dq).forward_dynamics(
                 tau_a, tip_force=tip_force, wrenches=wrenches).copy()
         e = self._engine
-        try:  # the hot path, inlined (as inverse_dynamics)
-            e.k_inputs(e.chart, q, dq, e.zero, e.W)
-        except (TypeError, ValueError):
-            q, dq, _ = e.inputs(e.W, q, dq, e.zero)
+        q, dq, _ = e.inputs(e.W, q, dq, e.zero)
+        tau = e.vector(tau_a, "tau_a")
         f = e.pin_rnea(e.model, e.data, e.xi, e.v, e.a)
         e.joint_jacobians(e.xi)
         out = np.empty(self.nq * (self.nq + 3))
-        try:
-            e.e_forward(e.chart, q, dq, tau_a, f, e.J1, e.W, e.P, 0.0, e.zero, out)
-        except (TypeError, ValueError):
-            return e.forward(q, dq, tau_a, 0.0, e.W, (e.xi, e.v, e.a))[0]  # converts/raises
+        e.check(e.e_forward(e.chart_id, q, dq, tau, f, e.J1, e.W, e.P, 0.0, e.zero, out),
+                ("q", "dq", "", "tau_a"))
         return out[: self.nq]
 
     # -- derivatives ----------------------------------------------------------------------------

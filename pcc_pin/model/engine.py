@@ -5,11 +5,11 @@ One :class:`Engine` per :class:`~pcc_pin.model.arm.SoftArm`. It owns the Pinocch
 :func:`data_bytes`), flat views of the ``Data`` members the kernels read (``J``, ``tau``,
 ``M``, ``dtau_dq``, ``dtau_dv``, ``C``: Pinocchio writes them in place, so views made once stay
 valid), a template of the work array ``W`` (:mod:`pcc_pin.model.kernels`) and a scratch one
-for the arm's one-shot methods. Arguments go to the kernels as they are: a float64 vector of
-the right size passes straight through (the kernels check size and finiteness); anything else
-makes the kernel's dispatch raise ``TypeError`` and is converted here (``as_vector``) and
-retried. Kernel input errors become :class:`~pcc_pin.errors.PccPinError` subclasses naming
-the argument. Results are fresh arrays, never views of ``Data``.
+for the arm's one-shot methods. Arguments are converted once, here (:meth:`Engine.vector`: a
+contiguous float64 vector of the right size passes as it is, anything else through
+:func:`~pcc_pin.validation.as_vector`); the kernels check sizes and finiteness and return a
+status, which :func:`status_error` turns into the :class:`~pcc_pin.errors.PccPinError`
+subclass naming the argument. Results are fresh arrays, never views of ``Data``.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import NonFiniteError, ParameterError, ShapeError
-from ..validation import as_vector
+from ..validation import float_vector
 
 #: Fraction of the memory available when an arm is built that its Pinocchio ``Data`` may
 #: take: the constructor allocates and zeroes all of it at once, and the process needs room
@@ -59,6 +59,26 @@ def available_memory() -> int:
         return 2 ** 62
 
 
+def status_error(code: int, names: Sequence[str], m: int, d: int = 2) -> Exception:
+    """The PccPinError of a kernel's status ``code`` (``4 slot + kind``, see
+    :mod:`pcc_pin.model.kernels`) with ``names[slot]`` the argument's name, ``m`` its
+    expected size (3 for the slots of 3-vectors, ``names`` of ``"3:..."``)."""
+    from .kernels import LENGTH, SIZE
+
+    slot, kind = divmod(int(code), 4)
+    name = names[slot]
+    size = m
+    if name.startswith("3:"):
+        name, size = name[2:], 3
+    if kind == SIZE:
+        return ShapeError(f"{name} must have shape ({size},)" + (
+            f" ({d} coordinates per segment)" if d != 2 and size == m else ""))
+    if kind == LENGTH:
+        return ParameterError(f"{name}'s elongations delta_L_i [m] must keep every "
+                              "segment's length L_i + delta_L_i > 0")
+    return NonFiniteError(f"{name} must be finite")
+
+
 def _flat(a: np.ndarray) -> np.ndarray:
     """A C-contiguous flat view of ``a`` or of ``a.T`` (Pinocchio's matrices are row- or
     column-major); raises if neither is a view (it would silently go stale)."""
@@ -90,8 +110,8 @@ class Engine:
                  floor: np.ndarray, payload: float, tip_frame: int) -> None:
         from . import kernels as K
 
-        self.K = K
-        self.chart = int(chart_id)
+        self.kernels = K
+        self.chart_id = int(chart_id)
         n = lengths.size
         self.n, self.d, self.m = n, int(per_segment), int(per_segment) * n
         self.model = model
@@ -101,7 +121,7 @@ class Engine:
         self.model0 = model.copy()  # zero gravity: the feed-forward's second RNEA
         self.model0.gravity.linear = np.zeros(3)
         self.tip_frame = tip_frame
-        o_s, o_x, o_v, o_a, o_l, size = K.offsets(self.chart, n)
+        o_s, o_x, o_v, o_a, o_l, size = K.offsets(self.chart_id, n)
         self.slices = (slice(o_x, o_v), slice(o_v, o_a), slice(o_a, o_l))
         W = np.zeros(size)
         W[:n], W[n: 2 * n], W[2 * n: 2 * n + 3] = lengths, masses, gravity
@@ -132,7 +152,7 @@ class Engine:
         """The point-mass mass matrix is exact only for point masses at the origin of joint
         5 (phi_theta) or ``s2`` (theta_xy) of each segment, as the charts build them, and the
         payload at the origin of the last joint (where ``S_n`` is)."""
-        R, first, last = self.K.ROWS[self.chart], 4, self.model.njoints - 1
+        R, first, last = self.kernels.ROWS[self.chart_id], 4, self.model.njoints - 1
         for j in range(1, self.model.njoints):
             inertia = self.model.inertias[j]
             if inertia.mass == 0.0 and (j != last or self.payload == 0.0):
@@ -153,52 +173,24 @@ class Engine:
         return W[sx], W[sv], W[sa]
 
     # -- argument handling --------------------------------------------------------------------
-    def error(self, exc: ValueError, names: Sequence[str]) -> Exception:
-        """The PccPinError of a kernel's ``ValueError("<slot><s|f|l>")`` (else ``exc``)."""
-        code = str(exc)
-        if len(code) != 2 or not code[0].isdigit() or code[1] not in "sfl":
-            return exc
-        name = names[int(code[0])]
-        if code[1] == "s":
-            return ShapeError(f"{name} must have shape ({self.m},)" + (
-                f" ({self.d} coordinates per segment)" if self.d != 2 else ""))
-        if code[1] == "l":
-            return ParameterError(f"{name}'s elongations delta_L_i [m] must keep every "
-                                  "segment's length L_i + delta_L_i > 0")
-        return NonFiniteError(f"{name} must be finite")
+    def check(self, code: int, names: Sequence[str]) -> None:
+        """Raise the PccPinError of a kernel's status ``code`` (nothing if 0)."""
+        if code:
+            raise status_error(code, names, self.m, self.d)
 
-    def convert(self, names: Sequence[str], args: Sequence[object]) -> tuple:
-        """``args`` as contiguous float64 ``(m,)`` arrays (the PccPinError of the first bad
-        one)."""
-        return tuple(np.array(as_vector(a, self.m, name), order="C")  # writable copies
-                     for a, name in zip(args, names))
+    def vector(self, x: object, name: str) -> np.ndarray:
+        """``x`` as a contiguous float64 ``(m,)`` array: a float64 vector of the right size
+        passes as it is (its finiteness is the kernel's check), anything else is converted
+        (and checked) by :func:`~pcc_pin.validation.as_vector`."""
+        return float_vector(x, self.m, name)
 
     def inputs(self, W: np.ndarray, q: object, dq: object, ddq: object,
                names: Sequence[str] = ("q", "dq", "ddq")) -> tuple[np.ndarray, ...]:
         """Fill ``W`` at ``(q, dq, ddq)``: scalars, ``xi = m(q)``, ``v = Jm dq``,
         ``a = Jm ddq + dJm/dt dq``. Returns the three as arrays (converted if need be)."""
-        try:
-            self.K.k_inputs(self.chart, q, dq, ddq, W)
-            return q, dq, ddq  # type: ignore[return-value]
-        except TypeError:
-            q, dq, ddq = self.convert(names, (q, dq, ddq))
-        except ValueError as exc:
-            raise self.error(exc, names) from None
-        try:
-            self.K.k_inputs(self.chart, q, dq, ddq, W)
-        except ValueError as exc:
-            raise self.error(exc, names) from None
-        return q, dq, ddq  # type: ignore[return-value]
-
-    def vector(self, x: object, name: str, check: bool = False) -> np.ndarray:
-        """``x`` as a contiguous, writable float64 ``(m,)`` array; a float64 vector of the
-        right size passes as it is, its finiteness left to the kernel it goes to unless
-        ``check``."""
-        if type(x) is np.ndarray and x.dtype == np.float64 and x.shape == (self.m,) \
-                and x.flags.c_contiguous and x.flags.writeable \
-                and (not check or math.isfinite(x.sum())):
-            return x
-        return np.array(as_vector(x, self.m, name), order="C")
+        q, dq, ddq = (self.vector(x, name) for x, name in zip((q, dq, ddq), names))
+        self.check(self.kernels.k_inputs(self.chart_id, q, dq, ddq, W), names)
+        return q, dq, ddq
 
     # -- operations (the work array W must hold the map at q, dq, or what is said) ------------
     def joint_jacobians(self, xi: np.ndarray) -> int:
@@ -211,7 +203,7 @@ class Engine:
     def mass(self, q: np.ndarray, W: np.ndarray, xi: np.ndarray) -> tuple[np.ndarray, ...]:
         """``(B, G, stamp)`` from the joint Jacobians at ``xi`` (W at ``q``)."""
         stamp = self.joint_jacobians(xi)
-        B, G = self.K.e_mass(self.chart, q, self.J1, W)
+        B, G = self.kernels.e_mass(self.chart_id, q, self.J1, W)
         return B, G, stamp
 
     def forward(self, q: np.ndarray, dq: np.ndarray, tau: object, h: float, W: np.ndarray,
@@ -226,13 +218,8 @@ class Engine:
         ext, dQ = (self.zero, self.none) if w is None else self.loads(q, W, w, order)
         m = self.m
         out = np.empty(m * (m + 3))
-        try:
-            self.e_forward(self.chart, q, dq, tau, f, self.J1, W, self.P, h, ext, out)
-        except TypeError:
-            self.e_forward(self.chart, q, dq, self.vector(tau, "tau_a"), f, self.J1, W,
-                           self.P, float(h), ext, out)
-        except ValueError as exc:
-            raise self.error(exc, ("q", "dq", "", "tau_a")) from None
+        self.check(self.e_forward(self.chart_id, q, dq, self.vector(tau, "tau_a"), f, self.J1,
+                                  W, self.P, float(h), ext, out), ("q", "dq", "", "tau_a"))
         return (out[:m], out[m: m + m * m].reshape(m, m), out[m + m * m: 2 * m + m * m],
                 out[2 * m + m * m:], stamp, dQ)
 
@@ -242,7 +229,7 @@ class Engine:
         the last :meth:`joint_jacobians` (at ``W``'s ``xi``; ``kernels.e_wrenches``)."""
         m = self.m
         out = np.empty(m + (m * m if order else 0))
-        self.K.e_wrenches(self.chart, q, self.J1, W, w, int(order), out)
+        self.kernels.e_wrenches(self.chart_id, q, self.J1, W, w, int(order), out)
         return out[:m], out[m:]
 
     def id_derivatives(self, q: object, dq: object, ddq: object, w: np.ndarray | None = None
@@ -252,7 +239,7 @@ class Engine:
         q, dq, ddq = self.inputs(self.W, q, dq, ddq)
         pin.computeRNEADerivatives(self.model, self.data, self.xi, self.v, self.a)
         self.stamp += 1
-        Dq, Dv, B = self.K.e_id_derivatives(self.chart, q, dq, ddq, self.W, self.tau,
+        Dq, Dv, B = self.kernels.e_id_derivatives(self.chart_id, q, dq, ddq, self.W, self.tau,
                                             self.Rq1, self.Rv1, self.MT1)
         if w is not None:
             self.joint_jacobians(self.xi)
@@ -267,7 +254,7 @@ class Engine:
         self.inputs(self.W, q, dq, qdd)
         pin.computeRNEADerivatives(self.model, self.data, self.xi, self.v, self.a)
         self.stamp += 1
-        out = self.K.e_forward_derivatives(self.chart, q, dq, qdd, tau, self.W, self.tau,
+        out = self.kernels.e_forward_derivatives(self.chart_id, q, dq, qdd, tau, self.W, self.tau,
                                            self.Rq1, self.Rv1, self.MT1, self.P, float(h),
                                            self.none if dQ is None else dQ)
         m = self.m
@@ -279,25 +266,21 @@ class Engine:
         """``(q+, v+, error estimate, largest bend)``: one ROS2 step of ``h`` from
         ``(q, dq)`` (``W`` at ``(q, dq, 0)``; ``kernels.e_plant_jacobian``,
         ``kernels.e_plant_finish``; the error estimate is inf if the step is not finite)."""
-        K, m = self.K, self.m
+        K, m = self.kernels, self.m
         pin.computeRNEADerivatives(self.model, self.data, *views)
         self.stamp += 1
         buf, piv = self.plant_buffer, self.plant_pivots
-        try:
-            K.e_plant_jacobian(self.chart, q, dq, tau, h, W, self.tau, self.Rq1, self.Rv1,
-                               self.MT1, self.P, buf, piv)
-        except ValueError as exc:
-            raise self.error(exc, ("q", "dq", "", "tau_a")) from None
+        self.check(K.e_plant_jacobian(self.chart_id, q, dq, tau, h, W, self.tau, self.Rq1,
+                                      self.Rv1, self.MT1, self.P, buf, piv),
+                   ("q", "dq", "", "tau_a"))
         o = 3 * m * m + m
         q1, v1 = buf[o: o + m], buf[o + m: o + 2 * m]
-        try:
-            self.k_inputs(self.chart, q1, v1, self.zero, self.W)
-        except ValueError:
+        if self.k_inputs(self.chart_id, q1, v1, self.zero, self.W):
             return q1.copy(), v1.copy(), math.inf, math.nan  # not finite
         f = self.pin_rnea(self.model, self.data, self.xi, self.v, self.a)
         self.joint_jacobians(self.xi)
         fd = np.empty(m * (m + 3))
-        self.e_forward(self.chart, q1, v1, tau, f, self.J1, self.W, self.P, 0.0, self.zero, fd)
+        self.e_forward(self.chart_id, q1, v1, tau, f, self.J1, self.W, self.P, 0.0, self.zero, fd)
         out = np.empty(2 * m + 2)
         K.e_plant_finish(q, dq, fd[:m], h, buf, piv, self.d, out)
         return out[:m], out[m: 2 * m], float(out[2 * m]), float(out[2 * m + 1])
@@ -306,13 +289,9 @@ class Engine:
                     ) -> np.ndarray:
         """``B qdd_d + C(q, dq) qd_d + G`` by polarisation (``SoftArm.feedforward``)."""
         names = ("q", "dq_des", "ddq_des")
-        try:
-            self.K.k_feedforward_inputs(self.chart, q, dq, dq_des, ddq_des, self.W, self.W2)
-        except TypeError:
-            dq_des, ddq_des = self.convert(names[1:], (dq_des, ddq_des))
-            self.K.k_feedforward_inputs(self.chart, q, dq, dq_des, ddq_des, self.W, self.W2)
-        except ValueError as exc:
-            raise self.error(exc, names) from None
+        dq_des, ddq_des = self.vector(dq_des, names[1]), self.vector(ddq_des, names[2])
+        self.check(self.kernels.k_feedforward_inputs(self.chart_id, q, dq, dq_des, ddq_des,
+                                                     self.W, self.W2), names)
         f = pin.rnea(self.model, self.data, self.xi, self.v, self.a)
         f -= pin.rnea(self.model0, self.data, self.xi, self.v2, self.a2)
         self.stamp += 1
@@ -324,13 +303,9 @@ class Engine:
         views of one fresh buffer."""
         m = self.m
         out = np.empty(4 * m * m + m)
-        try:
-            self.K.e_impedance(self.chart, q, w, tau, self.P, out)
-        except TypeError:
-            q, w, tau = self.convert(names, (q, w, tau))
-            self.K.e_impedance(self.chart, q, w, tau, self.P, out)
-        except ValueError as exc:
-            raise self.error(exc, (names[0], names[1], "", names[2])) from None
+        q, w, tau = (self.vector(x, name) for x, name in zip((q, w, tau), names))
+        self.check(self.kernels.e_impedance(self.chart_id, q, w, tau, self.P, out),
+                   (names[0], names[1], "", names[2]))
         M = out[: 4 * m * m].reshape(4, m, m)
         return M[0], M[1], M[2], M[3], out[4 * m * m:]
 
@@ -342,7 +317,7 @@ class Engine:
     def pullback(self, q: np.ndarray, f: np.ndarray, W: np.ndarray) -> np.ndarray:
         """``Jm^T f`` (m,) with the scalars of ``W`` (at ``q``)."""
         out = np.empty(self.m)
-        self.k_pullback(self.chart, q, f, W, out)
+        self.k_pullback(self.chart_id, q, f, W, out)
         return out
 
     def touch(self) -> None:
@@ -354,5 +329,5 @@ class Engine:
         :meth:`joint_jacobians` (the caller checks the stamp; ``W`` at ``q``)."""
         m = self.m
         out = np.empty(3 + 3 * m)
-        self.K.e_tip(self.chart, q, self.J1, W, out)
+        self.kernels.e_tip(self.chart_id, q, self.J1, W, out)
         return out[:3], out[3:].reshape(3, m)

@@ -228,7 +228,7 @@ class HybridArm:
         qs = self._inputs(q, np.zeros(self.nq), np.zeros(self.nq))[0]
         pin.computeJointJacobians(self.model, self.data, self._xi)
         J = pin.getFrameJacobian(self.model, self.data, self._frames[i], pin.LOCAL_WORLD_ALIGNED)
-        Jm = self._e.K.e_jacobians(self._e.chart, qs, np.zeros(self.arm.nq), self._W)[0]
+        Jm = self._e.kernels.e_jacobians(self._e.chart_id, qs, np.zeros(self.arm.nq), self._W)[0]
         return J @ self._T(Jm)
 
     def tip_jacobian(self, q: object) -> np.ndarray:
@@ -242,7 +242,8 @@ class HybridArm:
         qs = self._inputs(q, zero, zero)[0]
         M = pin.crba(self.model, self.data, self._xi)
         M = np.triu(M) + np.triu(M, 1).T
-        T = self._T(self._e.K.e_jacobians(self._e.chart, qs, zero[self.soft_rows], self._W)[0])
+        e = self._e
+        T = self._T(e.kernels.e_jacobians(e.chart_id, qs, zero[self.soft_rows], self._W)[0])
         B = T.T @ M @ T
         return 0.5 * (B + B.T)  # symmetric to the last bit
 
@@ -293,7 +294,7 @@ class HybridArm:
         if not order:
             return Q, None
         e, zs = self._e, np.zeros(self.arm.nq)
-        Jm, *_, Ff = e.K.e_map_derivatives(e.chart, qs, zs, zs, self._W,
+        Jm, *_, Ff = e.kernels.e_map_derivatives(e.chart_id, qs, zs, zs, self._W,
                                            np.ascontiguousarray(Qx[self.n_rigid:]))
         T = self._T(Jm)
         return Q, T.T @ X @ T + self._soft_block(Ff)
@@ -347,7 +348,7 @@ class HybridArm:
         Rq, Rv = self.data.dtau_dq.copy(), self.data.dtau_dv.copy()
         M = np.triu(self.data.M) + np.triu(self.data.M, 1).T
         e, nr = self._e, self.n_rigid
-        Jm, dJm, Vq, Aq, Ff = e.K.e_map_derivatives(e.chart, qs, dqs, ddqs, self._W,
+        Jm, dJm, Vq, Aq, Ff = e.kernels.e_map_derivatives(e.chart_id, qs, dqs, ddqs, self._W,
                                                     np.ascontiguousarray(self.data.tau[nr:]))
         T = self._T(Jm)
         Vh, Ah, dTh = (self._T(X) for X in (Vq, Aq, dJm))

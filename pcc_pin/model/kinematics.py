@@ -32,15 +32,6 @@ def versine_over_square(t: float) -> float:
     return 0.5 * s * s
 
 
-def sine_gap_over_cube(t: float) -> float:
-    """``(t - sin t) / t^3``: a series below 0.5 (where the difference cancels), closed above."""
-    if abs(t) < 0.5:
-        t2 = t * t
-        return 1 / 6 - t2 * (1 / 120 - t2 * (1 / 5040 - t2 * (1 / 362880 - t2 * (
-            1 / 39916800 - t2 / 6227020800))))
-    return (t - math.sin(t)) / (t * t * t)
-
-
 def segment_transform_xy(theta_x: float, theta_y: float, length: float) -> np.ndarray:
     """Relative transform ``T^i_{i-1}`` (4x4) of a segment given its curvature vector."""
     t = math.hypot(theta_x, theta_y)
@@ -56,17 +47,6 @@ def segment_transform_xy(theta_x: float, theta_y: float, length: float) -> np.nd
             [0.0, 0.0, 0.0, 1.0],
         ]
     )
-
-
-def segment_com_xy(theta_x: float, theta_y: float, length: float) -> np.ndarray:
-    """Centre of mass of a uniform arc in its base frame (eq. 5) [m].
-
-    ``p_c = L [theta_x g, theta_y g, (1 - cos theta) / theta^2]`` with
-    ``g = (theta - sin theta) / theta^3``: the mean of the arc's points over arc length.
-    """
-    t = math.hypot(theta_x, theta_y)
-    g = sine_gap_over_cube(t)
-    return np.array([length * theta_x * g, length * theta_y * g, length * versine_over_square(t)])
 
 
 def chain_frames(c: np.ndarray, lengths: Sequence[float], base: np.ndarray

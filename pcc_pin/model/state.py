@@ -106,7 +106,7 @@ class ArmState:
         out = self._c.get("jacobians")
         if out is None:
             e = self._e
-            Jm, dJm = e.K.e_jacobians(e.chart, self._q, self._dq, self._W)
+            Jm, dJm = e.kernels.e_jacobians(e.chart_id, self._q, self._dq, self._W)
             out = self._c["jacobians"] = (_frozen(Jm), _frozen(dJm))
         return out  # type: ignore[return-value]
 
@@ -159,7 +159,7 @@ class ArmState:
             pin.crba(e.model, e.data, xi)
             pin.computeCoriolisMatrix(e.model, e.data, xi, v)
             C = self._c["coriolis"] = _frozen(
-                e.K.e_coriolis(e.chart, self._q, self._dq, self._W, e.MT1, e.C1))
+                e.kernels.e_coriolis(e.chart_id, self._q, self._dq, self._W, e.MT1, e.C1))
         return C  # type: ignore[return-value]
 
     @property
@@ -199,12 +199,10 @@ class ArmState:
         factor (theta = 0 in phi_theta, theta = pi in theta_xy; ``kernels.e_solve_actuation``;
         0: exact)."""
         e = self._e
-        try:
-            return e.K.e_solve_actuation(e.chart, e.d, self._q, u, eps)
-        except TypeError:
-            return e.K.e_solve_actuation(e.chart, e.d, self._q, e.vector(u, "u"), float(eps))
-        except ValueError as exc:
-            raise e.error(exc, ("q", "", "", "u")) from None
+        out = np.empty(e.m)
+        e.check(e.kernels.e_solve_actuation(e.chart_id, e.d, self._q, e.vector(u, "u"),
+                                            float(eps), out), ("q", "", "", "u"))
+        return out
 
     def external_force(self, tip_force: object = None, wrenches: Wrenches | None = None
                        ) -> np.ndarray:
@@ -353,51 +351,3 @@ class ArmState:
         """``(J, dJ/dt qd)`` of the tip (what second-order CLIK needs)."""
         return self.J, self.tip_bias
 
-
-class Point:
-    """The evaluation of ``m`` at ``q`` of ``SoftArm.point`` (kept for compatibility; use
-    :class:`ArmState`): ``xi()``, ``velocity(dq)``, ``acceleration(dq, ddq)``,
-    ``rnea_inputs(dq, ddq)``, ``pullback(f)``, ``jacobian()``, ``jacobian_dot(dq)`` and the
-    per-segment ``jacobian_blocks()``, ``jacobian_dot_blocks(dq)``."""
-
-    __slots__ = ("_s",)
-
-    def __init__(self, state: ArmState) -> None:
-        self._s = state
-
-    def xi(self) -> np.ndarray:
-        return self._s.xi.copy()
-
-    def rnea_inputs(self, dq: object, ddq: object) -> tuple[np.ndarray, ...]:
-        s = self._s
-        W = s._e.new_work()
-        s._e.inputs(W, s._q, dq, ddq)
-        return tuple(x.copy() for x in s._e.views(W))
-
-    def velocity(self, dq: object) -> np.ndarray:
-        return self.rnea_inputs(dq, self._s._e.zero)[1]
-
-    def acceleration(self, dq: object, ddq: object) -> np.ndarray:
-        return self.rnea_inputs(dq, ddq)[2]
-
-    def pullback(self, f: object) -> np.ndarray:
-        s = self._s
-        return s._e.pullback(s._q, np.ascontiguousarray(f, dtype=float), s._W)
-
-    def jacobian(self) -> np.ndarray:
-        return self._s.Jm.copy()
-
-    def jacobian_dot(self, dq: object) -> np.ndarray:
-        return ArmState(self._s.arm, self._s._q, dq).dJm.copy()
-
-    def _blocks(self, M: np.ndarray) -> np.ndarray:
-        n = self._s.arm.n_segments
-        R = M.shape[0] // n
-        idx = np.arange(n)
-        return M.reshape(n, R, n, self._s._e.d)[idx, :, idx, :].copy()
-
-    def jacobian_blocks(self) -> np.ndarray:
-        return self._blocks(self._s.Jm)
-
-    def jacobian_dot_blocks(self, dq: object) -> np.ndarray:
-        return self._blocks(self.jacobian_dot(dq))

@@ -231,7 +231,7 @@ class DiscretizedArm:
         from ..model import kernels
         from ..model.engine import _flat
 
-        self._K = kernels
+        self._kernels = kernels
         self._first_x = np.ascontiguousarray(self.x_joints[:, 0], dtype=np.int64)
         self._prev_y = np.ascontiguousarray(self.y_joints[:, -1], dtype=np.int64)
         self._prev_z = (np.ascontiguousarray(self.z_joints[:, -1], dtype=np.int64)
@@ -390,7 +390,7 @@ class DiscretizedArm:
              out: np.ndarray) -> None:
         """``out = neg_k q + neg_c v + tau_m(q)`` (``kernels.e_link_rhs``; needs fresh FK)."""
         pin.computeJointJacobians(self.model, self._data)
-        self._K.e_link_rhs(self._J1, self._q, self._v, neg_k, neg_c, tau_a, self._first_x,
+        self._kernels.e_link_rhs(self._J1, self._q, self._v, neg_k, neg_c, tau_a, self._first_x,
                            self._prev_y, self._prev_z, self._base_y, out)
 
     def _set_armature(self, h: float) -> None:
@@ -419,7 +419,7 @@ class DiscretizedArm:
         q_new, v_new = np.empty(self.nv), np.empty(self.nv)
         # NaN compares false: this catches NaN, inf and absurd values (which would overflow in
         # v + h a) in one pass, before the state is touched.
-        if not self._K.e_link_update(q, v, a, h, _ACCEL_LIMIT, q_new, v_new):
+        if not self._kernels.e_link_update(q, v, a, h, _ACCEL_LIMIT, q_new, v_new):
             raise DivergenceError(
                 f"DiscretizedArm diverged at t = {self.time:.6f} s (substep {h:g} s): the "
                 "joint accelerations became NaN/inf; lower max_step or check the inputs"

@@ -218,3 +218,8 @@ def plot_robustness(study: ReadyStudy, path: Path) -> Path:
     _title(fig, study.title, 130)
     fig.savefig(path, dpi=DPI)
     return path
+
+
+#: Each ready study's figure, by its name (``ReadyStudy.plot``).
+PLOTS = {"gain_map": plot_gain_map, "monte_carlo": plot_monte_carlo,
+         "robustness": plot_robustness}

@@ -67,7 +67,7 @@ class ReadyStudy:
         """Write the study's PNG."""
         from . import figures
 
-        return getattr(figures, f"plot_{self.name}")(self, Path(path))
+        return figures.PLOTS[self.name](self, Path(path))
 
     def write(self, folder: str | Path) -> tuple[Path, Path]:
         """``<folder>/<name>.csv`` and ``<folder>/<name>.png`` (the folder is created)."""

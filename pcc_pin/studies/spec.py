@@ -122,11 +122,6 @@ class ArmSpec:
         v = np.asarray(getattr(self, name), dtype=float)
         return np.repeat(v, self.n_segments) if v.size == 1 else v
 
-    @property
-    def total_length(self) -> float:
-        """The arm's length [m]."""
-        return float(self.per_segment("length").sum())
-
     def build(self, **changes: object) -> Any:
         """The :class:`pcc_pin.SoftArm` (``changes`` override constructor arguments)."""
         from ..model.arm import SoftArm

@@ -17,6 +17,8 @@ from typing import ClassVar, Literal
 import numpy as np
 import pinocchio as pin
 
+from ...errors import ShapeError
+
 Coordinates = Literal["phi_theta", "theta_xy"]
 
 
@@ -65,8 +67,16 @@ class Chart(ABC):
         """``A_i(q)``, shape ``(n, 2, 2)``: rows the coordinates, columns (x, y) of the
         segment moment in ``S_{i-1}`` (virtual work; ``kernels.impedance`` has the maths)."""
         from .. import kernels
+        from ..engine import status_error
 
-        return kernels.e_actuation_blocks(self.kernel_id, _vec(q))
+        q = _vec(q)
+        if not q.size or q.size % 2:
+            raise ShapeError(f"q must hold the bending pairs (2n,), got {q.size} numbers")
+        out = np.empty((q.size // 2, 2, 2))
+        code = kernels.e_actuation_blocks(self.kernel_id, q, out)
+        if code:
+            raise status_error(code, ("q",), q.size)
+        return out
 
     def inertia_floor(self, masses: np.ndarray, lengths: np.ndarray) -> np.ndarray:
         """Per-coordinate inertia [kg m^2] added to ``B``'s diagonal where the chart is
@@ -109,4 +119,4 @@ class Chart(ABC):
 
 def _vec(x: object) -> np.ndarray:
     """``x`` as a contiguous float64 vector (the kernels check its size and finiteness)."""
-    return np.ascontiguousarray(x, dtype=np.float64).reshape(-1)
+    return np.array(x, dtype=np.float64).reshape(-1)  # a writable copy

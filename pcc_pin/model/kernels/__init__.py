@@ -6,9 +6,10 @@ the point-mass mass matrix from Pinocchio's joint Jacobians; the impedance and a
 terms and their ``q``-derivatives; the assembly of the analytic inverse- and forward-dynamics
 derivatives from ``pinocchio.computeRNEADerivatives``; the plant's linearly implicit step;
 external wrenches' generalised force and its derivative (:mod:`.forces`);
-small dense solves (Cholesky, LU); the control layer's per-tick maths (:mod:`.control`: the
-estimator's reading of the frames, the chart conversions, the CLIK step, eq. (17)'s PD and
-``A^-1``) and the link-chain plant's (:mod:`.links`). The maths is in ``docs/model.md`` and
+small dense solves (Cholesky, LU); the control layer's per-tick maths for every layout
+(:mod:`.estimate`: the estimator's reading of the frames; :mod:`.curvature`: the chart
+conversions; :mod:`.control`: the CLIK step, eq. (17)'s PD and ``A^-1``; :mod:`.actuation`)
+and the link-chain plant's (:mod:`.links`). The maths is in ``docs/model.md`` and
 in the docstrings.
 
 Why compiled: at three segments one ``pinocchio.rnea`` on the augmented robot costs 2-4 us;
@@ -29,11 +30,12 @@ The coefficient tables (:mod:`.tables`) are written by ``scripts/derive_spherica
 The package is imported when the first ``SoftArm`` is built, never by ``import pcc_pin``.
 
 Entry points (``k_*``, ``e_*``) carry explicit signatures: they are compiled (or loaded from
-the cache) at import, and an argument of another type (a list, an int array, a strided view)
-raises ``TypeError`` at the call instead of compiling a new specialisation; the front end
-(:mod:`pcc_pin.model.engine`) converts and retries. Input errors raise ``ValueError("<k><s|f>")``:
-argument slot ``k`` (0 q, 1 dq, 2 ddq/qdd, 3 tau/u) has the wrong size (s) or a NaN/inf (f);
-``"0l"``: an elongation ``delta_L_i <= -L_i``.
+the cache) at import, and take contiguous float64 vectors (the front end,
+:mod:`pcc_pin.model.engine`, and :mod:`pcc_pin.validation` convert at the boundary). Those
+that check their inputs return a status, 0 or ``4 k + kind`` (:func:`~.common.status`):
+argument slot ``k`` (0 q, 1 dq, 2 ddq/qdd, 3 tau/u, more where an entry says) has the wrong
+size (``SIZE``), a NaN/inf (``NONFINITE``, each entry tested with ``isfinite``) or, slot 0,
+an elongation ``delta_L_i <= -L_i`` (``LENGTH``); ``engine.status_error`` names it.
 
 Work array (offsets from :func:`offsets`):
 ``W = [L (n) | mu (n) | g (3) | S (n NS) | xi (nqx) | v (nv) | a (nv) | L0 (n) | m_p | d | n]``
@@ -152,16 +154,18 @@ def _announce_slow_load(after: float = 3.0) -> threading.Timer:
 
 _timer = _announce_slow_load()
 
-from .common import NQX, NS, PHI_THETA, ROWS, TAIL, THETA_XY, offsets  # noqa: E402
+from .actuation import e_actuation_blocks, e_solve_actuation  # noqa: E402
+from .common import LENGTH, NONFINITE, NQX, NS, PHI_THETA, ROWS, SIZE, TAIL, THETA_XY, offsets  # noqa: E402, E501
 from .control import (  # noqa: E402
     e_clik,
     e_control,
-    e_estimate,
+    e_feedback,
+    k_clamp,
     k_control_inputs,
+    k_pullback_difference,
 )
 from .entries import (  # noqa: E402
     ROS2_GAMMA,
-    e_actuation_blocks,
     e_coriolis,
     e_forward,
     e_forward_derivatives,
@@ -173,20 +177,22 @@ from .entries import (  # noqa: E402
     e_plant_finish,
     e_plant_jacobian,
     e_shapes,
-    e_solve_actuation,
     e_tip,
     k_feedforward_inputs,
     k_inputs,
     k_pullback,
 )
+from .estimate import e_estimate, e_read_frames  # noqa: E402
 from .forces import e_wrenches  # noqa: E402
 from .links import e_link_rhs, e_link_update  # noqa: E402
 from .tables import PT_BELOW, XY_BELOW  # noqa: E402
 
 _timer.cancel()
 
-__all__ = ["NQX", "NS", "PHI_THETA", "PT_BELOW", "ROS2_GAMMA", "ROWS", "TAIL", "THETA_XY",
-           "XY_BELOW", "e_actuation_blocks", "e_clik", "e_control", "e_coriolis", "e_estimate",
+__all__ = ["LENGTH", "NONFINITE", "NQX", "NS", "PHI_THETA", "PT_BELOW", "ROS2_GAMMA", "ROWS",
+           "SIZE", "TAIL", "THETA_XY", "XY_BELOW", "e_actuation_blocks", "e_clik", "e_control",
+           "e_coriolis", "e_estimate", "e_feedback", "e_read_frames", "k_clamp",
+           "k_pullback_difference",
            "e_forward", "e_forward_derivatives", "e_id_derivatives", "e_impedance", "e_jacobians",
            "e_link_rhs", "e_link_update", "e_map_derivatives", "e_mass", "e_plant_finish",
            "e_plant_jacobian", "e_shapes", "e_solve_actuation", "e_tip", "e_wrenches",

@@ -1,5 +1,5 @@
 """What every kernel module shares: the jit decorators, the charts' sizes, the work array's
-offsets and the input checks (``ValueError("<slot><s|f|l>")``, see the package docstring)."""
+offsets and the input checks (status codes, see the package docstring)."""
 
 from __future__ import annotations
 
@@ -59,41 +59,56 @@ def payload(W):
 
 
 # ----------------------------------------------------------------------------- input checks
+#: What an entry point returns about its inputs: 0, or ``4 slot + kind`` with ``slot`` the
+#: argument (0 q, 1 dq, 2 ddq/qdd, 3 tau/u/3-vectors) and ``kind`` one of these (decoded by
+#: :func:`pcc_pin.model.engine.status_error`).
+SIZE, NONFINITE, LENGTH = 1, 2, 3
+
+
+@jit
+def status(slot, kind):
+    """The status code of argument ``slot`` failing with ``kind`` (0 if ``kind`` is 0)."""
+    return 4 * slot + kind if kind else 0
+
+
 @jit
 def _status(x, m):
-    """0 if ``x`` has ``m`` finite entries, 2 if the size differs, 1 if NaN/inf."""
+    """0 if ``x`` has ``m`` finite entries, :data:`SIZE` if the size differs,
+    :data:`NONFINITE` if an entry is NaN or inf (each tested: a sum would overflow)."""
     if x.size != m:
-        return 2
-    acc = 0.0
+        return SIZE
     for k in range(x.size):
-        acc += x[k]
-    return 0 if math.isfinite(acc) else 1  # NaN and inf survive a sum
-
-
-@jit
-def _fail(slot, st):
-    """Raise the ``ValueError`` of argument ``slot`` with status ``st`` (module doc)."""
-    if slot == 0:
-        if st == 2:
-            raise ValueError("0s")
-        if st == 3:  # an elongation with L_i + delta_L_i <= 0
-            raise ValueError("0l")
-        raise ValueError("0f")
-    if slot == 1:
-        if st == 2:
-            raise ValueError("1s")
-        raise ValueError("1f")
-    if slot == 2:
-        if st == 2:
-            raise ValueError("2s")
-        raise ValueError("2f")
-    if st == 2:
-        raise ValueError("3s")
-    raise ValueError("3f")
+        if not math.isfinite(x[k]):
+            return NONFINITE
+    return 0
 
 
 @jit
 def _check(x, m, slot):
-    st = _status(x, m)
-    if st:
-        _fail(slot, st)
+    """The status code of argument ``slot`` (``x``, ``m`` finite entries expected)."""
+    return status(slot, _status(x, m))
+
+
+@jit
+def axial_slot(d):
+    """Where ``delta_L`` sits in a segment of ``d`` coordinates (-1: none): the one place the
+    kernels read the layout of :class:`pcc_pin.model.layout.Layout` beyond the bending pair
+    (entries after the pair are chart-independent and pass through the conversions)."""
+    return 2 if d == 3 else -1
+
+
+@jit
+def set_lengths(q, W, chart):
+    """The current lengths ``L0 + delta_L`` into ``W[:n]`` when ``q`` carries ``delta_L``;
+    the status (``LENGTH`` of slot 0 unless all are > 0)."""
+    n, d = segments(W), dofs(W)
+    k = axial_slot(d)
+    if k < 0:
+        return 0
+    o_l = offsets(chart, n)[4]
+    for i in range(n):
+        L = W[o_l + i] + q[d * i + k]
+        if not L > 0.0:
+            return status(0, LENGTH)
+        W[i] = L
+    return 0

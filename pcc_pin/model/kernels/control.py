@@ -1,11 +1,15 @@
-"""Compiled per-tick maths of the control layer: the estimator's reading of the frames, the
-conversions between ``(phi, theta)`` and the curvature vector, the second-order CLIK step
-(eq. 21) and eq. (17)'s PD and ``A^-1``. The maths is the Python reference's, written out:
-:mod:`pcc_pin.model.conversions` (names and rates), ``ConfigurationEstimator``, ``TipIK``,
-``PccController`` (whose docstrings have the formulas); the tests compare the two.
+"""Compiled per-tick maths of the control layer, for every coordinate layout: the
+second-order CLIK step (eq. 21) with its clamp, and eq. (17)'s inputs, PD and ``A^-1`` (the
+estimator's reading of the frames is in :mod:`.estimate`, the chart conversions in
+:mod:`.curvature`). The formulas are in the docstrings of :mod:`pcc_pin.control.ik` and
+:mod:`pcc_pin.control.controller`; the tests compare these kernels with numpy references
+written there (dense solves, the matrices of ``ArmState``, ``tip_kinematics``).
 
-Constants the Python modules define (``STRAIGHT_BELOW``, ``PHI_RATE_EPS``, the gains) come
-in as arguments: the kernels' cache is stamped with this package's sources only.
+Layout: ``d`` coordinates per segment (:class:`pcc_pin.model.layout.Layout`), the bending pair
+first; the entries after it are chart-independent and :func:`~.common.axial_slot` says where
+``delta_L`` is. Constants the Python modules define (``STRAIGHT_BELOW``, ``PHI_RATE_EPS``, the
+gains) come in as arguments: the kernels' cache is stamped with this package's sources only.
+Entry points return a status (:func:`~.common.status`; 0: done).
 """
 
 from __future__ import annotations
@@ -14,10 +18,10 @@ import math
 
 import numpy as np
 
-from .common import PHI_THETA, THETA_XY, _check, entry, jit
-from .entries import e_tip
+from .common import PHI_THETA, THETA_XY, _check, axial_slot, entry, jit, set_lengths
+from .curvature import _named, _rest, pt_to_xy
 from .maps import xy_pullback, xy_rnea_inputs
-from .scalars import xy_actuation_scalars
+from .scalars import xy_solve_pair
 
 _V = "float64[::1]"
 _I = "int64"
@@ -29,201 +33,75 @@ def _sig(*args: str) -> str:
     return "(" + ", ".join(args) + ")"
 
 
-# ----------------------------------------------------------------------------- conversions
-@jit
-def pt_to_xy(q, dq, ddq, order, c, dc, ddc):
-    """``(phi, theta)`` -> curvature vectors: ``c`` (and ``dc`` if ``order >= 1``, ``ddc`` if
-    ``order >= 2``) of ``conversions.phi_theta_to_theta_xy``."""
-    for i in range(q.size // 2):
-        phi, th = q[2 * i], q[2 * i + 1]
-        cp, sp = math.cos(phi), math.sin(phi)
-        c[2 * i], c[2 * i + 1] = th * cp, th * sp
-        if order >= 1:
-            dphi, dth = dq[2 * i], dq[2 * i + 1]
-            r, t = dth, th * dphi
-            dc[2 * i], dc[2 * i + 1] = r * cp - t * sp, r * sp + t * cp
-            if order >= 2:
-                r = ddq[2 * i + 1] - th * dphi * dphi
-                t = th * ddq[2 * i] + 2.0 * dth * dphi
-                ddc[2 * i], ddc[2 * i + 1] = r * cp - t * sp, r * sp + t * cp
-
-
-@jit
-def xy_to_pt(c, dc, ddc, order, prev, has_prev, eps, straight, q, dq, ddq):
-    """Curvature vectors -> ``(phi, theta)`` (and rates to ``order``) of
-    ``conversions.theta_xy_to_phi_theta``: with ``has_prev`` the names nearest ``prev``
-    (``nearest_names``), else ``phi = atan2`` (0 below ``straight``); ``phi`` rates
-    regularised by ``eps``."""
-    two_pi = 2.0 * math.pi
-    for i in range(c.size // 2):
-        tx, ty = c[2 * i], c[2 * i + 1]
-        th = math.hypot(tx, ty)
-        phi = math.atan2(ty, tx)
-        if has_prev:
-            rp, rt = prev[2 * i], prev[2 * i + 1]
-            p1 = phi + two_pi * math.floor((rp - phi) / two_pi + 0.5)
-            p2 = phi + math.pi
-            p2 = p2 + two_pi * math.floor((rp - p2) / two_pi + 0.5)
-            w = max(abs(th), abs(rt)) ** 2
-            flip = (th + rt) ** 2 + w * (p2 - rp) ** 2 < (th - rt) ** 2 + w * (p1 - rp) ** 2
-            if abs(th) < straight:
-                phi = rp
-            else:
-                phi = p2 if flip else p1
-            if flip:
-                th = -th
-        elif th < straight:
-            phi = 0.0
-        q[2 * i], q[2 * i + 1] = phi, th
-        if order >= 1:
-            cp, sp = math.cos(phi), math.sin(phi)
-            inv = th / (th * th + eps * eps) if abs(th) >= straight else 0.0
-            dx, dy = dc[2 * i], dc[2 * i + 1]
-            dth, dphi = cp * dx + sp * dy, inv * (cp * dy - sp * dx)
-            dq[2 * i], dq[2 * i + 1] = dphi, dth
-            if order >= 2:
-                ax, ay = ddc[2 * i], ddc[2 * i + 1]
-                ddq[2 * i + 1] = cp * ax + sp * ay + th * dphi * dphi
-                ddq[2 * i] = inv * (cp * ay - sp * ax - 2.0 * dth * dphi)
-
-
-@jit
-def _named(chart, c, dc, ddc, order, prev, has_prev, eps, straight, q, dq, ddq):
-    """``chart.from_curvature``: copies in theta_xy, :func:`xy_to_pt` in phi_theta."""
-    if chart == PHI_THETA:
-        xy_to_pt(c, dc, ddc, order, prev, has_prev, eps, straight, q, dq, ddq)
-        return
-    q[:] = c
-    if order >= 1:
-        dq[:] = dc
-    if order >= 2:
-        ddq[:] = ddc
-
-
-# ----------------------------------------------------------------------------- estimator
-@jit
-def _quaternion_zw(R):
-    """``(q_z, q_w)`` of the rotation ``R`` by Eigen's ``Quaternion(Matrix3)`` (Shepperd's
-    method: the branch of the largest of ``trace``, ``R_ii``)."""
-    t = R[0, 0] + R[1, 1] + R[2, 2]
-    if t > 0.0:
-        t = math.sqrt(t + 1.0)
-        w = 0.5 * t
-        return (R[1, 0] - R[0, 1]) * (0.5 / t), w
-    i = 0
-    if R[1, 1] > R[0, 0]:
-        i = 1
-    if R[2, 2] > R[i, i]:
-        i = 2
-    j = (i + 1) % 3
-    k = (j + 1) % 3
-    t = math.sqrt(R[i, i] - R[j, j] - R[k, k] + 1.0)
-    qv = np.zeros(3)
-    qv[i] = 0.5 * t
-    t = 0.5 / t
-    w = (R[k, j] - R[j, k]) * t
-    qv[j] = (R[j, i] + R[i, j]) * t
-    qv[k] = (R[k, i] + R[i, k]) * t
-    return qv[2], w
-
-
-@entry(_sig(_I, _T, _F, _F, _V, _I, _F, _F, _V, _V))
-def e_estimate(chart, F, dt, a, prev, has_prev, eps, straight, X, out):
-    """One estimator update from the world frames ``F`` (n+1, 4, 4) (``estimation``'s
-    module docstring: the swing's curvature vector, the twist ``2 atan2(q_z, q_w)``).
-
-    ``X = [x (2n+3) | dx (2n+3)]``, ``x = [c | tip]`` as last seen, is updated in place: with
-    ``dt > 0`` ``dx`` becomes ``(x_new - x)/dt`` (``a < 0``) or its low-pass
-    ``dx + a (raw - dx)``. ``out = [c | dc | q | dq | q | dq | psi (n) | tip (3) |
-    tip velocity (3)]`` (``q, dq`` twice: the attributes and the returned copies).
-    Returns 1 if ``F`` holds NaN or inf (nothing written), else 0.
-    """
-    n = F.shape[0] - 1
-    m = 2 * n
-    acc = 0.0
-    for s in range(n + 1):
-        for r in range(4):
-            for k in range(4):
-                acc += F[s, r, k]
-    if not math.isfinite(acc):
-        return 1
-    R = np.empty((3, 3))
-    o_psi, o_tip = 6 * m, 6 * m + n
-    for i in range(n):
-        for r in range(3):
-            for k in range(3):
-                R[r, k] = (F[i, 0, r] * F[i + 1, 0, k] + F[i, 1, r] * F[i + 1, 1, k]
-                           + F[i, 2, r] * F[i + 1, 2, k])
-        dx, dy, dz = R[0, 2], R[1, 2], R[2, 2]
-        s = math.hypot(dx, dy)
-        theta = math.atan2(s, dz)
-        f = theta / s if s > 1e-12 else 1.0  # theta / sin(theta) -> 1 when straight
-        out[2 * i], out[2 * i + 1] = f * dx, f * dy
-        qz, qw = _quaternion_zw(R)
-        psi = 2.0 * math.atan2(qz, qw)
-        out[o_psi + i] = (psi + math.pi) % (2 * math.pi) - math.pi
-    for k in range(3):
-        out[o_tip + k] = F[n, k, 3]
-    mx = m + 3
-    for k in range(mx):
-        x = out[k] if k < m else out[o_tip + k - m]
-        if dt > 0.0:
-            raw = (x - X[k]) / dt
-            X[mx + k] = raw if a < 0.0 else X[mx + k] + a * (raw - X[mx + k])
-        X[k] = x
-    for k in range(m):
-        out[m + k] = X[mx + k]
-    for k in range(3):
-        out[o_tip + 3 + k] = X[mx + m + k]
-    _named(chart, out[:m], out[m: 2 * m], out[:m], 1, prev, has_prev, eps, straight,
-           out[2 * m: 3 * m], out[3 * m: 4 * m], out[:m])
-    out[4 * m: 6 * m] = out[2 * m: 4 * m]
-    return 0
-
-
 # ----------------------------------------------------------------------------- CLIK (21)
 @jit
-def clamp(c, theta_max, r1, r2, nr):
+def clamp(c, d, theta_max, elong, r1, r2, nr, on):
     """``ik.clamp_curvature`` of ``c`` in place with the rates ``r1`` (``nr >= 1``) and
-    ``r2`` (``nr >= 2``)."""
-    for i in range(c.size // 2):
-        tx, ty = c[2 * i], c[2 * i + 1]
+    ``r2`` (``nr >= 2``): per segment, ``|delta_L_i| <= elong_i`` first (``elong`` empty:
+    none), then ``|theta_i| <= theta_max`` radially; on a limit the outward part of each rate
+    is removed. ``on[i] = 1`` for a segment on the curvature limit."""
+    k_ax = axial_slot(d)
+    for i in range(c.size // d):
+        o = d * i
+        on[i] = 0.0
+        if k_ax >= 0 and elong.size:
+            j = o + k_ax
+            if abs(c[j]) > elong[i]:
+                c[j] = math.copysign(elong[i], c[j])
+                for k in range(nr):
+                    r = r1 if k == 0 else r2
+                    if r[j] * c[j] > 0.0:
+                        r[j] = 0.0
+        tx, ty = c[o], c[o + 1]
         th = math.hypot(tx, ty)
         if th < theta_max:
             continue
+        on[i] = 1.0
         ex, ey = tx / th, ty / th
-        c[2 * i], c[2 * i + 1] = theta_max * ex, theta_max * ey
+        c[o], c[o + 1] = theta_max * ex, theta_max * ey
         for k in range(nr):
             r = r1 if k == 0 else r2
-            o = r[2 * i] * ex + r[2 * i + 1] * ey
-            if o > 0.0:
-                r[2 * i] -= o * ex
-                r[2 * i + 1] -= o * ey
+            v = r[o] * ex + r[o + 1] * ey
+            if v > 0.0:
+                r[o] -= v * ex
+                r[o + 1] -= v * ey
 
 
-@entry(_sig(_I, _V, _V, _V, _V, _V, _V, _V, _V, _V, _I, _V, _V, _V, _V, _V))
-def e_clik(chart, c, dc, p_d, dp_d, ddp_d, tip, vel, bias, prev, has_vel, P, c_rest, J1, W,
-           out):
-    """One CLIK period (``TipIK.update``) from the desired ``c, dc`` (theta_xy), the tip
-    targets ``p_d, dp_d, ddp_d``, the measured ``tip`` (and velocity ``vel`` if
-    ``has_vel``), the tip bias ``dJ/dt dc`` and the joint Jacobians ``J1`` at ``c`` (``W``
-    at ``c``); ``P = [kp, kd, lambda^2, k_null, k_rest, theta_max, dt, eps, straight]``.
+@entry(_sig(_V, _I, _F, _V, _V, _V, _I, _V))
+def k_clamp(c, d, theta_max, elong, r1, r2, nr, on):
+    """:func:`clamp` (finite ``c`` of ``d`` entries per segment; the status)."""
+    st = _check(c, c.size - c.size % d, 0)
+    if st:
+        return st
+    clamp(c, d, theta_max, elong, r1, r2, nr, on)
+    return 0
 
-    ``out = [c | dc | ddc | q | dq | ddq | q | dq]`` (new, the chart's names nearest ``prev``;
-    ``q, dq`` twice: the attributes and the returned copies). Slots: 0 ``c``, 1 ``dc``,
-    3 the 3-vectors (size 3, finite)."""
+
+@entry(_sig(_I, _I, _V, _V, _V, _V, _V, _V, _V, _I, _V, _V, _V, _V, _V, _V, _V, _V))
+def e_clik(chart, d, c, dc, p_d, dp_d, ddp_d, tip, vel, has_vel, P, c_rest, S, elong, J1,
+           bias, prev, out):
+    """One CLIK period (``TipIK.update``) from the desired ``c, dc`` (theta_xy coordinates,
+    ``d`` per segment), the tip targets ``p_d, dp_d, ddp_d``, the measured ``tip`` (and
+    velocity ``vel`` if ``has_vel``), the tip Jacobian ``J1`` (3 m, row-major) and bias
+    acceleration ``dJ/dt dc`` at ``(c, dc)``; ``P = [kp, kd, lambda^2, k_null, k_rest,
+    theta_max, dt, eps, straight]``; ``S`` the scale of ``y = S^-1 c`` (``ik``'s module
+    docstring), ``elong`` the elongation limits (n; empty: none).
+
+    ``out = [c | dc | ddc | q | dq | ddq]`` (new; the chart's names nearest ``prev``).
+    Status slots: 0 ``c``, 1 ``dc``, 3-7 ``p_d, dp_d, ddp_d, tip, vel`` (size 3, finite)."""
     m = c.size
-    _check(c, m, 0)
-    _check(dc, m, 1)
-    _check(p_d, 3, 3)
-    _check(dp_d, 3, 3)
-    _check(ddp_d, 3, 3)
-    _check(tip, 3, 3)
-    _check(vel, 3, 3)
+    st = _check(c, m, 0)
+    if not st:
+        st = _check(dc, m, 1)
+    slot = 3
+    for x in (p_d, dp_d, ddp_d, tip, vel):
+        if not st:
+            st = _check(x, 3, slot)
+        slot += 1
+    if st:
+        return st
     kp, kd, lam2, knull, krest, theta_max, dt = P[0], P[1], P[2], P[3], P[4], P[5], P[6]
-    pj = np.empty(3 + 3 * m)
-    e_tip(THETA_XY, c, J1, W, pj)
-    J = pj[3:].reshape((3, m))
+    J = J1.reshape((3, m))
     a = np.empty(3)
     for r in range(3):
         v = 0.0
@@ -232,14 +110,18 @@ def e_clik(chart, c, dc, p_d, dp_d, ddp_d, tip, vel, bias, prev, has_vel, P, c_r
         if has_vel:
             v = vel[r]
         a[r] = ddp_d[r] + kd * (dp_d[r] - v) + kp * (p_d[r] - tip[r]) - bias[r]
+    Js = np.empty((3, m))
+    for r in range(3):
+        for k in range(m):
+            Js[r, k] = J[r, k] * S[k]
     M = np.empty((3, 3))
     for r in range(3):
         for s in range(3):
             v = 0.0
             for k in range(m):
-                v += J[r, k] * J[s, k]
+                v += Js[r, k] * Js[s, k]
             M[r, s] = v
-    # (M + lam2 I)^-1 by its adjugate (ik._inverse_spd3)
+    # (M + lam2 I)^-1 by its adjugate (positive definite for lam2 > 0)
     A0, B0, C0 = M[0, 0] + lam2, M[0, 1], M[0, 2]
     D0, E0, F0 = M[1, 1] + lam2, M[1, 2], M[2, 2] + lam2
     c00, c01, c02 = D0 * F0 - E0 * E0, C0 * E0 - B0 * F0, B0 * E0 - C0 * D0
@@ -251,12 +133,12 @@ def e_clik(chart, c, dc, p_d, dp_d, ddp_d, tip, vel, bias, prev, has_vel, P, c_r
     Mi[2, 0], Mi[2, 1], Mi[2, 2] = c02 / det, c12 / det, c22 / det
     z = np.empty(m)
     for k in range(m):
-        z[k] = -knull * dc[k] - krest * (c[k] - c_rest[k])
-    b = np.empty(3)  # a - J z: ddc = Jp a + z - Jp J z = Jp (a - J z) + z
+        z[k] = (-knull * dc[k] - krest * (c[k] - c_rest[k])) / S[k]
+    b = np.empty(3)  # a - Js z: ddy = Jp a + z - Jp Js z = Jp (a - Js z) + z
     for r in range(3):
         v = 0.0
         for k in range(m):
-            v += J[r, k] * z[k]
+            v += Js[r, k] * z[k]
         b[r] = v
     y, y2 = np.empty(3), np.empty(3)
     for r in range(3):
@@ -264,86 +146,126 @@ def e_clik(chart, c, dc, p_d, dp_d, ddp_d, tip, vel, bias, prev, has_vel, P, c_r
         y2[r] = Mi[r, 0] * b[0] + Mi[r, 1] * b[1] + Mi[r, 2] * b[2]
     nc, ndc, nddc = out[:m], out[m: 2 * m], out[2 * m: 3 * m]
     for k in range(m):
-        jp = J[0, k] * y[0] + J[1, k] * y[1] + J[2, k] * y[2]
-        jz = J[0, k] * y2[0] + J[1, k] * y2[1] + J[2, k] * y2[2]
-        nddc[k] = jp + z[k] - jz
+        jp = Js[0, k] * y[0] + Js[1, k] * y[1] + Js[2, k] * y[2]
+        jz = Js[0, k] * y2[0] + Js[1, k] * y2[1] + Js[2, k] * y2[2]
+        nddc[k] = S[k] * (jp + z[k] - jz)
         ndc[k] = dc[k] + dt * nddc[k]
         nc[k] = c[k] + dt * ndc[k]
-    clamp(nc, theta_max, ndc, nddc, 2)
-    _named(chart, nc, ndc, nddc, 2, prev, 1, P[7], P[8], out[3 * m: 4 * m],
+    clamp(nc, d, theta_max, elong, ndc, nddc, 2, np.empty(m // d))
+    _named(chart, d, nc, ndc, nddc, 2, prev, 1, P[7], P[8], out[3 * m: 4 * m],
            out[4 * m: 5 * m], out[5 * m: 6 * m])
-    out[6 * m: 8 * m] = out[3 * m: 5 * m]
+    return 0
 
 
 # ----------------------------------------------------------------------------- (17)
 @entry(_sig(_I, _V, _V, _V, _V, _V, _V, _V, _V))
 def k_control_inputs(chart, q, dq, q_des, dq_des, ddq_des, W, W2, C):
-    """``C = [c | dc | c_d | dc_d | ddc_d]`` (curvature vectors of the arguments, given in
+    """``C = [c | dc | c_d | dc_d | ddc_d]`` (theta_xy coordinates of the arguments, given in
     ``chart``), then the feed-forward's RNEA inputs on the theta_xy robot
     (``k_feedforward_inputs``): ``W`` at ``(c, (dc + dc_d)/2, ddc_d)``, ``W2`` at
-    ``(c, (dc - dc_d)/2, 0)``. Slots: 0 ``q``/``q_des``, 1 the rates, 2 ``ddq_des``."""
+    ``(c, (dc - dc_d)/2, 0)``. Status slots: 0 ``q``/``q_des``, 1 the rates, 2 ``ddq_des``
+    (``LENGTH`` of 0: an elongation with ``L_i + delta_L_i <= 0``)."""
     m = q.size
-    _check(q, m, 0)
-    _check(dq, m, 1)
-    _check(q_des, m, 0)
-    _check(dq_des, m, 1)
-    _check(ddq_des, m, 2)
+    st = 0
+    for x, slot in ((q, 0), (dq, 1), (q_des, 0), (dq_des, 1), (ddq_des, 2)):
+        if not st:
+            st = _check(x, m, slot)
+    if st:
+        return st
+    d = int(W[W.size - 2])
     c, dc, cd, dcd, ddcd = (C[:m], C[m: 2 * m], C[2 * m: 3 * m], C[3 * m: 4 * m],
                             C[4 * m: 5 * m])
     if chart == PHI_THETA:
-        pt_to_xy(q, dq, dq, 1, c, dc, dc)
-        pt_to_xy(q_des, dq_des, ddq_des, 2, cd, dcd, ddcd)
+        pt_to_xy(q, dq, dq, 1, d, c, dc, dc)
+        pt_to_xy(q_des, dq_des, ddq_des, 2, d, cd, dcd, ddcd)
     else:
         c[:], dc[:], cd[:], dcd[:], ddcd[:] = q, dq, q_des, dq_des, ddq_des
+    st = set_lengths(c, W, THETA_XY)
+    if not st:
+        st = set_lengths(c, W2, THETA_XY)
+    if st:
+        return st
     plus, minus = np.empty(m), np.empty(m)
     for k in range(m):
         plus[k] = 0.5 * (dc[k] + dcd[k])
         minus[k] = 0.5 * (dc[k] - dcd[k])
     xy_rnea_inputs(c, plus, ddcd, W)
     xy_rnea_inputs(c, minus, np.zeros(m), W2)
+    return 0
 
 
-@entry(_sig(_I, _V, _V, _V, _V, _V, _V, _V, _V, _V, _F, _V))
-def e_control(gains, C, f, f2, W, kp, kd, k, K1, D1, eps, out):
-    """Eq. (17) in the curvature vector (``PccController``'s docstring) from
-    ``C = [c | dc | c_d | dc_d | ddc_d]`` and the two feed-forward RNEAs ``f, f2`` (``W`` at
-    ``c``): ``u = Jm^T (f - f2) + K c_d + D dc_d + Kp (c_d - c) + Kd (dc_d - dc)`` with the
-    gains ``kp, kd`` (2n) of chart ``gains`` read as curvature gains
-    (``chart.curvature_gains``; ``k`` the segments' stiffnesses), then ``out = A(c)^-1 u`` per
-    segment with the regularised ``1/det`` (``eps``). ``K1, D1``: flat ``K`` and ``D``."""
-    m = out.size
-    n = m // 2
-    c, dc, cd, dcd = C[:m], C[m: 2 * m], C[2 * m: 3 * m], C[3 * m: 4 * m]
-    d = np.empty(f.size)
+@entry(_sig(_V, _V, _V, _V, _V))
+def k_pullback_difference(q, f, f2, W, out):
+    """``out = Jm^T (f - f2)`` (theta_xy; the scalars of ``W`` at ``q``): the feed-forward of
+    the two polarised RNEAs."""
+    df = np.empty(f.size)
     for r in range(f.size):
-        d[r] = f[r] - f2[r]
-    u = np.empty(m)
-    xy_pullback(c, d, W, u)
+        df[r] = f[r] - f2[r]
+    xy_pullback(q, df, W, out)
+
+
+@jit
+def feedback(gains, d, c, dc, cd, dcd, kp, kd, k, K1, D1, u):
+    """``u += K c_d + D dc_d + Kp(c) (c_d - c) + Kd(c) (dc_d - dc)`` (``PccController``'s
+    docstring): the gains ``kp, kd`` (m) of chart ``gains`` read as curvature gains
+    (``chart.curvature_gains``; ``k`` the segments' stiffnesses; entries after the bending
+    pair on the diagonal), ``K1, D1`` the flat ``K`` and ``D`` (m, m) of theta_xy."""
+    m = c.size
     for r in range(m):
         v = 0.0
         for s in range(m):
             v += K1[r * m + s] * cd[s] + D1[r * m + s] * dcd[s]
         u[r] += v
-    e2 = eps * eps
-    for i in range(n):
-        x, y = c[2 * i], c[2 * i + 1]
-        ex, ey = cd[2 * i] - x, cd[2 * i + 1] - y
-        vx, vy = dcd[2 * i] - dc[2 * i], dcd[2 * i + 1] - dc[2 * i + 1]
+    for i in range(m // d):
+        o = d * i
+        x, y = c[o], c[o + 1]
+        ex, ey = cd[o] - x, cd[o + 1] - y
+        vx, vy = dcd[o] - dc[o], dcd[o + 1] - dc[o + 1]
         if gains == PHI_THETA:
             th = math.hypot(x, y)
             cp, sp = (x / th, y / th) if th > 0.0 else (1.0, 0.0)
-            t, r = kp[2 * i] - k[i], kp[2 * i + 1]
+            t, r = kp[o] - k[i], kp[o + 1]
             p00, p11, p01 = t * sp * sp + r * cp * cp, t * cp * cp + r * sp * sp, (r - t) * cp * sp
-            t, r = kd[2 * i], kd[2 * i + 1]
+            t, r = kd[o], kd[o + 1]
             d00, d11, d01 = t * sp * sp + r * cp * cp, t * cp * cp + r * sp * sp, (r - t) * cp * sp
         else:
-            p00, p11, p01 = kp[2 * i], kp[2 * i + 1], 0.0
-            d00, d11, d01 = kd[2 * i], kd[2 * i + 1], 0.0
-        ux = u[2 * i] + (p00 * ex + p01 * ey) + (d00 * vx + d01 * vy)
-        uy = u[2 * i + 1] + (p01 * ex + p11 * ey) + (d01 * vx + d11 * vy)
-        a, g, _, _ = xy_actuation_scalars(x * x + y * y)
-        mm = g * x * y
-        a11, a12, a21, a22 = -mm, a + g * x * x, -a - g * y * y, mm
-        det = a11 * a22 - a12 * a21
-        inv = det / (det * det + e2 * math.exp(-det * det / e2)) if e2 > 0.0 else 1.0 / det
-        out[2 * i], out[2 * i + 1] = (a22 * ux - a12 * uy) * inv, (a11 * uy - a21 * ux) * inv
+            p00, p11, p01 = kp[o], kp[o + 1], 0.0
+            d00, d11, d01 = kd[o], kd[o + 1], 0.0
+        u[o] += (p00 * ex + p01 * ey) + (d00 * vx + d01 * vy)
+        u[o + 1] += (p01 * ex + p11 * ey) + (d01 * vx + d11 * vy)
+        for j in range(o + 2, o + d):
+            u[j] += kp[j] * (cd[j] - c[j]) + kd[j] * (dcd[j] - dc[j])
+
+
+@entry(_sig(_I, _I, _V, _V, _V, _V, _V, _V, _V, _V, _V, _V))
+def e_feedback(gains, d, c, dc, cd, dcd, kp, kd, k, K1, D1, out):
+    """``out`` = :func:`feedback` alone (``HybridController``'s impedance part); the status
+    (slots 0 ``c``/``cd``, 1 ``dc``/``dcd``)."""
+    m = c.size
+    st = 0
+    for x, slot in ((c, 0), (dc, 1), (cd, 0), (dcd, 1)):
+        if not st:
+            st = _check(x, m, slot)
+    if st:
+        return st
+    out[:] = 0.0
+    feedback(gains, d, c, dc, cd, dcd, kp, kd, k, K1, D1, out)
+    return 0
+
+
+@entry(_sig(_I, _I, _V, _V, _V, _V, _V, _V, _V, _F, _V))
+def e_control(gains, d, C, ff, kp, kd, k, K1, D1, eps, out):
+    """Eq. (17) in the theta_xy coordinates (``PccController``'s docstring) from
+    ``C = [c | dc | c_d | dc_d | ddc_d]`` and the feed-forward ``ff = B cdd_d + C cd_d + G``
+    (:func:`k_pullback_difference`): ``u = ff +`` :func:`feedback`, then ``out = A(c)^-1 u``
+    per segment with the regularised ``1/det`` (``eps``; entries after the pair: the
+    identity)."""
+    m = out.size
+    c, dc, cd, dcd = C[:m], C[m: 2 * m], C[2 * m: 3 * m], C[3 * m: 4 * m]
+    u = ff.copy()
+    feedback(gains, d, c, dc, cd, dcd, kp, kd, k, K1, D1, u)
+    e2 = eps * eps
+    for i in range(m // d):
+        o = d * i
+        out[o], out[o + 1] = xy_solve_pair(c[o], c[o + 1], u[o], u[o + 1], e2)
+        _rest(d, u, out, o)

@@ -8,7 +8,7 @@ import math
 import numpy as np
 
 from .blocks import blocks
-from .common import NS, PHI_THETA, ROWS, _check, _fail, dofs, entry, offsets, segments
+from .common import NS, PHI_THETA, ROWS, _check, dofs, entry, segments, set_lengths
 from .dynamics import (
     _add_stiffness,
     _impedance_all,
@@ -29,12 +29,13 @@ from .linalg import (
     tip_point,
 )
 from .maps import pt_pullback, pt_rnea_inputs, xy_pullback, xy_rnea_inputs
-from .scalars import pt_shapes, xy_actuation_scalars, xy_segment
+from .scalars import pt_shapes, xy_segment
 
 # ----------------------------------------------------------------------------- entry points
 _V = "float64[::1]"
 _I = "int64"
 _F = "float64"
+_T = "float64[:, :, ::1]"
 
 
 def _sig(*args: str) -> str:
@@ -43,25 +44,23 @@ def _sig(*args: str) -> str:
 
 @entry(_sig(_I, _V, _V, _V, _V))
 def k_inputs(chart, q, dq, ddq, W):
-    """Scalars and ``(xi, v, a)`` at ``(q, qd, qdd)`` into ``W`` (sizes and finiteness
-    checked: ``ValueError`` of slots 0-2). With ``delta_L`` the current lengths
-    ``L0 + delta_L`` go to ``W[:n]`` first (``ValueError("0l")`` unless all are > 0)."""
+    """Scalars and ``(xi, v, a)`` at ``(q, qd, qdd)`` into ``W``; returns the status (sizes
+    and finiteness of slots 0-2; with ``delta_L`` the current lengths ``L0 + delta_L`` go to
+    ``W[:n]`` first, ``LENGTH`` of slot 0 unless all are > 0)."""
     n, d = segments(W), dofs(W)
     m = d * n
-    _check(q, m, 0)
-    _check(dq, m, 1)
-    _check(ddq, m, 2)
-    if d == 3:
-        o_l = offsets(chart, n)[4]
-        for i in range(n):
-            L = W[o_l + i] + q[3 * i + 2]
-            if not L > 0.0:
-                _fail(0, 3)
-            W[i] = L
+    for x, slot in ((q, 0), (dq, 1), (ddq, 2)):
+        st = _check(x, m, slot)
+        if st:
+            return st
+    st = set_lengths(q, W, chart)
+    if st:
+        return st
     if chart == PHI_THETA:
         pt_rnea_inputs(q, dq, ddq, W)
     else:
         xy_rnea_inputs(q, dq, ddq, W)
+    return 0
 
 
 @entry(_sig(_I, _V, _V, _V, _V))
@@ -138,7 +137,11 @@ def e_forward(chart, q, dq, tau, f, J1, W, P, h, ext, out):
     array argument or returned array costs ~0.1-0.2 us at the call.)
     """
     m = q.size
-    _check(tau, m, 3)
+    st = _check(tau, m, 3)
+    if not st:
+        st = _check(ext, m, 3)
+    if st:
+        return st
     nv = J1.size // 6
     B = out[m: m + m * m].reshape((m, m))
     G = out[m + m * m: 2 * m + m * m]
@@ -155,7 +158,6 @@ def e_forward(chart, q, dq, tau, f, J1, W, P, h, ext, out):
         M[a, a] += P[o_f + a]
     _add_stiffness(chart, P, M, h * h)
     qdd = out[:m].reshape((m, 1))
-    _check(ext, m, 3)
     for a in range(m):
         qdd[a, 0] = rhs[a] - hb[a] + ext[a]
     if h != 0.0:  # - h K qd
@@ -163,6 +165,7 @@ def e_forward(chart, q, dq, tau, f, J1, W, P, h, ext, out):
         for a in range(m):
             qdd[a, 0] -= h * k[a] * dq[a]
     spd_solve(M, qdd)
+    return 0
 
 
 @entry(_sig(_I, _V, _V, _V, _V, _V, _V, _V, _V))
@@ -190,7 +193,6 @@ def e_forward_derivatives(chart, q, dq, qdd, tau, W, f, Rq1, Rv1, MT1, P, h, dex
     """
     m = q.size
     nv = f.size
-    _check(tau, m, 3)
     Dq, Dv, B = id_derivatives(chart, q, dq, qdd, W, f, Rq1.reshape((nv, nv)),
                                Rv1.reshape((nv, nv)), MT1.reshape((nv, nv)))
     w = np.empty(m)
@@ -245,7 +247,9 @@ def e_plant_jacobian(chart, q, v, tau, h, W, f, Rq1, Rv1, MT1, P, buf, piv):
     m = q.size
     nv = f.size
     mm = m * m
-    _check(tau, m, 3)
+    st = _check(tau, m, 3)
+    if st:
+        return st
     Dq, Dv, B = id_derivatives(chart, q, v, np.zeros(m), W, f, Rq1.reshape((nv, nv)),
                                Rv1.reshape((nv, nv)), MT1.reshape((nv, nv)))
     hb = np.empty(m)
@@ -278,6 +282,7 @@ def e_plant_jacobian(chart, q, v, tau, h, W, f, Rq1, Rv1, MT1, P, buf, piv):
     for a in range(m):
         buf[o + a] = q[a] + h * (v[a] + gh * k1[a, 0])
         buf[o + m + a] = v[a] + h * k1[a, 0]
+    return 0
 
 
 @entry("(float64[::1], float64[::1], float64[::1], float64, float64[::1], int64[::1], "
@@ -331,13 +336,15 @@ def e_impedance(chart, q, w, tau, P, out):
     (:func:`~.dynamics.impedance`)."""
     m = q.size
     mm = m * m
-    _check(q, m, 0)
-    _check(w, m, 1)
-    _check(tau, m, 3)
+    for x, slot in ((q, 0), (w, 1), (tau, 3)):
+        st = _check(x, m, slot)
+        if st:
+            return st
     out[: 4 * mm] = 0.0
     impedance(chart, q, w, tau, P, out[:mm].reshape((m, m)), out[mm: 2 * mm].reshape((m, m)),
               out[2 * mm: 3 * mm].reshape((m, m)), out[3 * mm: 4 * mm].reshape((m, m)),
               out[4 * mm:])
+    return 0
 
 
 @entry(_sig(_I, _V, _V, _V, _V, _V, _V))
@@ -345,8 +352,11 @@ def k_feedforward_inputs(chart, q, dq, dq_des, ddq_des, W, W2):
     """The inputs of the feed-forward's two RNEAs (``SoftArm.feedforward``): ``W`` at
     ``(q, (qd + qd_d)/2, qdd_d)``, ``W2`` at ``(q, (qd - qd_d)/2, 0)``."""
     m = q.size
-    _check(dq_des, m, 1)
-    _check(ddq_des, m, 2)
+    st = _check(dq_des, m, 1)
+    if not st:
+        st = _check(ddq_des, m, 2)
+    if st:
+        return st
     plus, minus = np.empty(m), np.empty(m)
     for k in range(m):
         plus[k] = 0.5 * (dq[k] + dq_des[k])
@@ -357,57 +367,7 @@ def k_feedforward_inputs(chart, q, dq, dq_des, ddq_des, W, W2):
     else:
         xy_rnea_inputs(q, plus, ddq_des, W)
         xy_rnea_inputs(q, minus, np.zeros(m), W2)
-
-
-@entry(_sig(_I, _V))
-def e_actuation_blocks(chart, q):
-    """The 2x2 blocks ``A_i`` (n, 2, 2) of ``A(q)`` (see :func:`impedance`)."""
-    n = q.size // 2
-    _check(q, 2 * n, 0)
-    out = np.empty((n, 2, 2))
-    for i in range(n):
-        x, y = q[2 * i], q[2 * i + 1]
-        if chart == PHI_THETA:
-            c, s, st = math.cos(x), math.sin(x), math.sin(y)
-            out[i, 0, 0], out[i, 0, 1], out[i, 1, 0], out[i, 1, 1] = -c * st, -s * st, -s, c
-        else:
-            a, g, _, _ = xy_actuation_scalars(x * x + y * y)
-            mm = g * x * y
-            out[i, 0, 0], out[i, 0, 1] = -mm, a + g * x * x
-            out[i, 1, 0], out[i, 1, 1] = -a - g * y * y, mm
-    return out
-
-
-@entry(_sig(_I, _I, _V, _V, _F))
-def e_solve_actuation(chart, d, q, u, eps):
-    """``tau_a`` with ``A(q) tau_a = u`` (``d`` coordinates per segment, an axial row is the
-    identity), ``A_i``'s singular factor ``s`` inverted as ``s / (s^2 + eps^2 exp(-s^2/eps^2))``
-    (exact to 1e-7 once ``|s| > 4 eps``, never above ``0.74/eps``; ``eps = 0``: exact).
-    theta_xy: 2x2 inverses, ``s = det A_i = sin(theta)/theta`` (0 at theta = pi). phi_theta:
-    ``A_i^-1 = Rot(phi) diag(-1/sin theta, 1)``, ``s = sin(theta)`` (0 when straight)."""
-    m = q.size
-    _check(q, m, 0)
-    _check(u, m, 3)
-    n = m // d
-    A = e_actuation_blocks(chart, q.reshape(n, d)[:, :2].copy().reshape(2 * n))
-    out = np.empty(m)
-    e2 = eps * eps
-    for i in range(n):
-        x, y = u[d * i], u[d * i + 1]
-        if d == 3:
-            out[d * i + 2] = u[d * i + 2]
-        if chart == PHI_THETA:
-            phi, st = q[d * i], math.sin(q[d * i + 1])
-            den = st * st + e2 * math.exp(-st * st / e2) if e2 > 0.0 else st * st
-            z = -x * st / den if den > 0.0 else 0.0
-            c, s = math.cos(phi), math.sin(phi)
-            out[d * i], out[d * i + 1] = c * z - s * y, s * z + c * y
-        else:
-            a11, a12, a21, a22 = A[i, 0, 0], A[i, 0, 1], A[i, 1, 0], A[i, 1, 1]
-            det = a11 * a22 - a12 * a21
-            inv = det / (det * det + e2 * math.exp(-det * det / e2)) if e2 > 0.0 else 1.0 / det
-            out[d * i], out[d * i + 1] = (a22 * x - a12 * y) * inv, (a11 * y - a21 * x) * inv
-    return out
+    return 0
 
 
 @entry(_sig(_I, _F))

@@ -231,3 +231,17 @@ def xy_actuation_scalars(s):
     a = st / t
     g = (t - st) / (s * t)
     return a, g, (ct - a) / s, (1.0 - ct) / (s * s) - 3.0 * g / s
+
+
+@jit
+def xy_solve_pair(x, y, ux, uy, e2):
+    """``A_i^-1 (ux, uy)`` of a theta_xy segment at the curvature vector ``(x, y)``: ``A_i =
+    [[-g x y, a + g x^2], [-a - g y^2, g x y]]`` (:func:`xy_actuation_scalars`) inverted by its
+    adjugate, ``1/det`` regularised as ``det / (det^2 + e2 exp(-det^2/e2))`` (``e2 = eps^2``;
+    0: exact; ``det A_i = sin(theta)/theta``)."""
+    a, g, _, _ = xy_actuation_scalars(x * x + y * y)
+    mm = g * x * y
+    a11, a12, a21, a22 = -mm, a + g * x * x, -a - g * y * y, mm
+    det = a11 * a22 - a12 * a21
+    inv = det / (det * det + e2 * math.exp(-det * det / e2)) if e2 > 0.0 else 1.0 / det
+    return (a22 * ux - a12 * uy) * inv, (a11 * uy - a21 * ux) * inv

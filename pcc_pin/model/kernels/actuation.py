@@ -1,0 +1,71 @@
+"""The actuation's 2x2 blocks ``A_i(q)`` and the solve ``A(q) tau_a = u`` (both charts; the
+maths in :func:`~.dynamics.impedance`)."""
+
+from __future__ import annotations
+
+import math
+
+from .common import PHI_THETA, _check, entry
+from .scalars import xy_actuation_scalars, xy_solve_pair
+
+_V = "float64[::1]"
+_I = "int64"
+_F = "float64"
+_T = "float64[:, :, ::1]"
+
+
+def _sig(*args: str) -> str:
+    return "(" + ", ".join(args) + ")"
+
+
+@entry(_sig(_I, _V, _T))
+def e_actuation_blocks(chart, q, out):
+    """``out`` = the 2x2 blocks ``A_i`` (n, 2, 2) of ``A(q)`` at the bending pairs ``q``
+    (2n,) (see :func:`impedance`); the status."""
+    n = out.shape[0]
+    st = _check(q, 2 * n, 0)
+    if st:
+        return st
+    for i in range(n):
+        x, y = q[2 * i], q[2 * i + 1]
+        if chart == PHI_THETA:
+            c, s, st = math.cos(x), math.sin(x), math.sin(y)
+            out[i, 0, 0], out[i, 0, 1], out[i, 1, 0], out[i, 1, 1] = -c * st, -s * st, -s, c
+        else:
+            a, g, _, _ = xy_actuation_scalars(x * x + y * y)
+            mm = g * x * y
+            out[i, 0, 0], out[i, 0, 1] = -mm, a + g * x * x
+            out[i, 1, 0], out[i, 1, 1] = -a - g * y * y, mm
+    return 0
+
+
+@entry(_sig(_I, _I, _V, _V, _F, _V))
+def e_solve_actuation(chart, d, q, u, eps, out):
+    """``tau_a`` with ``A(q) tau_a = u`` (``d`` coordinates per segment, an axial row is the
+    identity), ``A_i``'s singular factor ``s`` inverted as ``s / (s^2 + eps^2 exp(-s^2/eps^2))``
+    (exact to 1e-7 once ``|s| > 4 eps``, never above ``0.74/eps``; ``eps = 0``: exact).
+    theta_xy: 2x2 inverses, ``s = det A_i = sin(theta)/theta`` (0 at theta = pi). phi_theta:
+    ``A_i^-1 = Rot(phi) diag(-1/sin theta, 1)``, ``s = sin(theta)`` (0 when straight).
+    ``out`` (m,) = ``tau_a``; returns the status."""
+    m = q.size
+    st = _check(q, m, 0)
+    if not st:
+        st = _check(u, m, 3)
+    if st:
+        return st
+    n = m // d
+    e2 = eps * eps
+    for i in range(n):
+        x, y = u[d * i], u[d * i + 1]
+        for k in range(2, d):  # an axial row (and any entry past the pair) is the identity
+            out[d * i + k] = u[d * i + k]
+        if chart == PHI_THETA:
+            phi, st = q[d * i], math.sin(q[d * i + 1])
+            den = st * st + e2 * math.exp(-st * st / e2) if e2 > 0.0 else st * st
+            z = -x * st / den if den > 0.0 else 0.0
+            c, s = math.cos(phi), math.sin(phi)
+            out[d * i], out[d * i + 1] = c * z - s * y, s * z + c * y
+        else:
+            tx, ty = q[d * i], q[d * i + 1]
+            out[d * i], out[d * i + 1] = xy_solve_pair(tx, ty, x, y, e2)
+    return 0
