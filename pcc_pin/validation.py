@@ -12,8 +12,9 @@ import numpy as np
 from .errors import InputError, NonFiniteError, ParameterError, ShapeError
 
 
-def as_vector(value: object, size: int, name: str) -> np.ndarray:
-    """Return ``value`` as a finite float vector of shape ``(size,)``.
+def as_vector(value: object, size: int, name: str, layout: str = "") -> np.ndarray:
+    """Return ``value`` as a finite float vector of shape ``(size,)`` (``layout``: what the
+    entries are, said after the shape in the error, e.g. "3 coordinates per segment").
 
     Raises:
         ShapeError: the value is not a vector of ``size`` numbers.
@@ -24,7 +25,8 @@ def as_vector(value: object, size: int, name: str) -> np.ndarray:
     except (TypeError, ValueError) as exc:
         raise ShapeError(f"{name} must be a vector of {size} numbers, got {value!r}") from exc
     if arr.shape != (size,):
-        raise ShapeError(f"{name} must have shape ({size},), got shape {arr.shape}")
+        raise ShapeError(f"{name} must have shape ({size},)" + (f" ({layout})" if layout else "")
+                         + f", got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
         raise NonFiniteError(f"{name} must be finite, got {arr.tolist()}")
     return arr
@@ -33,7 +35,7 @@ def as_vector(value: object, size: int, name: str) -> np.ndarray:
 _F64 = np.dtype(np.float64)
 
 
-def float_vector(value: object, size: int, name: str) -> np.ndarray:
+def float_vector(value: object, size: int, name: str, layout: str = "") -> np.ndarray:
     """``value`` as the compiled kernels take it: a contiguous, writable float64 ``(size,)``
     array. One that is so already passes as it is (its finiteness is then the kernel's
     check, by status); anything else is converted by :func:`as_vector` (checked, copied).
@@ -45,7 +47,7 @@ def float_vector(value: object, size: int, name: str) -> np.ndarray:
         flags = value.flags
         if flags.c_contiguous and flags.writeable:  # numba types read-only arrays apart
             return value
-    return np.array(as_vector(value, size, name), order="C")
+    return np.array(as_vector(value, size, name, layout), order="C")
 
 
 def as_matrix(value: object, shape: tuple[int, ...], name: str) -> np.ndarray:

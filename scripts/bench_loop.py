@@ -8,7 +8,9 @@
    ``aba`` + ``forwardKinematics`` + ``computeJointJacobians`` on the link chain; the IK:
    ``forwardKinematics`` with rates + ``computeJointJacobians`` + the tip's classical
    acceleration; the controller: two ``rnea``).
-3. The 60 s lemniscate loop (target >= 10x real time), ``--repeat`` times: each run's
+3. ``pipeline.tick`` of an extensible 3-segment arm (``examples/extensible_dry_run.toml``'s)
+   and of the same arm bending only.
+4. The 60 s lemniscate loop (target >= 10x real time), ``--repeat`` times: each run's
    real-time factor (wall clock, ``Log.real_time_factor``) and the same from the process's
    CPU time (what the other sessions' load does not take: on this shared 2-core machine a
    process waiting for a core loses wall time), the medians, the time per tick against the
@@ -37,6 +39,7 @@ from pcc_pin.control.controller import PccController
 from pcc_pin.control.pipeline import ControlPipeline
 from pcc_pin.control.trajectories import lemniscate
 from pcc_pin.model.arm import SoftArm
+from pcc_pin.model.presets import hanging_base
 from pcc_pin.sim import DiscretizedArm
 
 
@@ -128,6 +131,31 @@ def stages(arm: SoftArm) -> list[tuple[str, float, float | None]]:
     ]
 
 
+def extensible_tick() -> tuple[float, float]:
+    """``pipeline.tick`` [us] (estimator, reference, controller) of the extensible 3-segment
+    arm of ``examples/extensible_dry_run.toml`` holding its configuration, and of the same
+    arm bending only (one code path: the same kernels, ``d`` = 3 or 2 coordinates each)."""
+    out = []
+    for extensible in (True, False):
+        kw = {"axial_stiffness": 400.0, "axial_damping": 4.0} if extensible else {}
+        arm = SoftArm(3, 0.11, 0.15, 0.626, 0.029, base=hanging_base(), extensible=extensible,
+                      **kw)
+        q = arm.layout.join(np.tile([0.3, 0.2], 3), np.full(3, 0.015))
+        zero = np.zeros(arm.nq)
+        pipe = ControlPipeline(arm, lambda t, q=q, z=zero: (q, z, z), rate_hz=500.0)
+        frames = arm.frames(q)
+        clock = [0.0]
+
+        def tick(pipe: ControlPipeline = pipe, frames: list = frames, clock: list = clock
+                 ) -> None:
+            clock[0] += 2e-3
+            pipe.tick(clock[0], frames)
+
+        tick()
+        out.append(us(tick))
+    return out[0], out[1]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration", type=float, default=60.0, help="loop length [s]")
@@ -140,6 +168,9 @@ def main() -> None:
     for c in ("phi_theta", "theta_xy"):
         t, floor = controller_step(c)
         print(f"| {c} | {t:.1f} us | {floor:.1f} us | {t / floor:.2f}x | <= 30 us |", flush=True)
+    ext, bend = extensible_tick()
+    print(f"\npipeline.tick, paper's arm holding a configuration: extensible (3 coordinates per "
+          f"segment) {ext:.1f} us, bending only {bend:.1f} us")
     arm = load_arm("katzschmann2019-sim", coordinates=args.coordinates)
     print(f"\nstages of one tick ({args.coordinates}, the Sec. VI setup; load {load()}):")
     floor_tick = 0.0

@@ -503,15 +503,37 @@ def test_one_naming_rule_for_estimates_and_the_controller():
         get_chart("polar")
 
 
-def test_the_scalar_naming_rule_matches_the_vectorised_one():
-    """``rename``'s per-tick scalar path and ``nearest_names`` pick the same names."""
-    from pcc_pin.model.conversions import nearest_names, rename
+def _nearest_by_search(phi, theta, rp, rt):
+    """The naming rule by brute force: of ``(phi + 2 pi k, theta)`` and
+    ``(phi + pi + 2 pi k, -theta)``, |k| <= 4, the one nearest ``(rp, rt)`` in
+    ``(theta - rt)^2 + w (phi - rp)^2``, ``w = max(|theta|, |rt|)^2``; straight keeps ``rp``."""
+    w = max(abs(theta), abs(rt)) ** 2
+    best = min(((p + 2 * np.pi * k, t, f) for p, t, f in ((phi, theta, False),
+                                                          (phi + np.pi, -theta, True))
+                for k in range(-4, 5)),
+               key=lambda x: ((x[1] - rt) ** 2 + w * (x[0] - rp) ** 2, x[2]))
+    if abs(theta) < 1e-9:
+        return rp, best[1], False
+    return best
 
+
+def test_rename_picks_the_nearest_name():
+    """``rename`` (one arm, and a batch of rows) picks the name a brute-force search does."""
+    from pcc_pin.model.conversions import rename
+
+    rows = []
     for _ in range(200):
         q, dq, ref = (RNG.uniform(-7, 7, 6) for _ in range(3))
         q[RNG.integers(0, 3) * 2 + 1] = RNG.choice([0.0, 1e-12, 0.05])
         got_q, got_dq = rename(q, dq, ref)
-        phi, theta, flip = nearest_names(q[0::2], q[1::2], ref[0::2], ref[1::2])
-        assert np.array_equal(got_q[0::2], phi) and np.array_equal(got_q[1::2], theta)
-        assert np.array_equal(got_dq[1::2], np.where(flip, -dq[1::2], dq[1::2]))
+        for i in range(3):
+            phi, theta, flip = _nearest_by_search(q[2 * i], q[2 * i + 1], ref[2 * i],
+                                                  ref[2 * i + 1])
+            assert got_q[2 * i] == pytest.approx(phi, abs=1e-12)
+            assert got_q[2 * i + 1] == theta
+            assert got_dq[2 * i + 1] == (-dq[2 * i + 1] if flip else dq[2 * i + 1])
         assert np.array_equal(got_dq[0::2], dq[0::2])
+        rows.append((q, dq, ref, got_q, got_dq))
+    Q, DQ, REF, want_q, want_dq = (np.array(x) for x in zip(*rows))
+    batch_q, batch_dq = rename(Q, DQ, REF)
+    assert np.array_equal(batch_q, want_q) and np.array_equal(batch_dq, want_dq)

@@ -8,19 +8,21 @@ Per segment ``c = (theta_x, theta_y) = theta e_r`` with ``e_r = (cos phi, sin ph
 
 The inverse is many-valued: ``(phi + 2 pi k, theta)`` and ``(phi + pi + 2 pi k, -theta)`` name
 the same shape, and at ``theta = 0`` phi is undefined. One rule picks the name everywhere in
-the package (:func:`nearest_names`): the name nearest a reference ``(phi_r, theta_r)`` in the
-distance ``(theta - theta_r)^2 + w (phi - phi_r)^2`` with ``w = max(|theta|, |theta_r|)^2``,
-which weighs phi by how much it means (nothing when straight). Arrays have shape ``(2 n,)`` or
-``(..., 2 n)``: every segment of every row at once.
+the package (:func:`rename`; ``kernels.curvature.nearest_name``): the name nearest a
+reference ``(phi_r, theta_r)`` in the distance ``(theta - theta_r)^2 + w (phi - phi_r)^2``
+with ``w = max(|theta|, |theta_r|)^2``, which weighs phi by how much it means (nothing when
+straight). Arrays have shape ``(2 n,)`` or ``(..., 2 n)``: every segment of every row at
+once. The maths runs in the compiled kernels
+(:mod:`pcc_pin.model.kernels.curvature`, the one implementation the control ticks use too),
+loaded on first use.
 """
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from ..errors import NonFiniteError, ShapeError
+from ..validation import float_vector
 
 #: A segment straighter than this [rad] keeps the reference's phi (its own is noise).
 STRAIGHT_BELOW = 1e-9
@@ -47,76 +49,45 @@ def _check(value: object, name: str, shape: tuple[int, ...] | None = None) -> np
     return arr
 
 
-def _pairs(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    return q[..., 0::2], q[..., 1::2]
+def _kernels():  # noqa: ANN202 - the compiled kernels module, loaded on first use
+    from . import kernels
+
+    return kernels
 
 
-def _join(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    out = np.empty(a.shape[:-1] + (2 * a.shape[-1],))
-    out[..., 0::2], out[..., 1::2] = a, b
-    return out
-
-
-def nearest_names(phi: np.ndarray, theta: np.ndarray, ref_phi: np.ndarray,
-                  ref_theta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Of the names ``(phi + 2 pi k, theta)``, ``(phi + pi + 2 pi k, -theta)`` of each shape,
-    the one nearest ``(ref_phi, ref_theta)`` (module docstring); segments straighter than
-    :data:`STRAIGHT_BELOW` take ``ref_phi``.
-
-    Returns:
-        ``(phi, theta, flipped)``: the names, and where the second form was taken (there a
-        theta rate changes sign too).
-    """
-    two_pi = 2.0 * math.pi
-    p1 = phi + two_pi * np.floor((ref_phi - phi) / two_pi + 0.5)
-    p2 = phi + math.pi
-    p2 = p2 + two_pi * np.floor((ref_phi - p2) / two_pi + 0.5)
-    w = np.maximum(np.abs(theta), np.abs(ref_theta)) ** 2
-    flip = (theta + ref_theta) ** 2 + w * (p2 - ref_phi) ** 2 < \
-        (theta - ref_theta) ** 2 + w * (p1 - ref_phi) ** 2
-    straight = np.abs(theta) < STRAIGHT_BELOW
-    out_phi = np.where(straight, ref_phi, np.where(flip, p2, p1))
-    return out_phi, np.where(flip, -theta, theta), flip & ~straight
-
-
-def _nearest_name(phi: float, theta: float, ref_phi: float, ref_theta: float
-                  ) -> tuple[float, float, bool]:
-    """:func:`nearest_names` of one segment, in plain floats (the controller's per-tick
-    call: numpy's per-call overhead made the vectorised rule ~30 us at three segments)."""
-    two_pi = 2.0 * math.pi
-    p1 = phi + two_pi * math.floor((ref_phi - phi) / two_pi + 0.5)
-    p2 = phi + math.pi
-    p2 = p2 + two_pi * math.floor((ref_phi - p2) / two_pi + 0.5)
-    w = max(abs(theta), abs(ref_theta)) ** 2
-    flip = (theta + ref_theta) ** 2 + w * (p2 - ref_phi) ** 2 < \
-        (theta - ref_theta) ** 2 + w * (p1 - ref_phi) ** 2
-    if abs(theta) < STRAIGHT_BELOW:
-        return ref_phi, -theta if flip else theta, False
-    return (p2, -theta, True) if flip else (p1, theta, False)
+def _flat(arrays: list[np.ndarray]) -> list[np.ndarray]:
+    """Checked arrays as the kernels take them: flat, contiguous, writable (every row's pairs
+    one after another; the conversions act pair by pair)."""
+    return [np.ascontiguousarray(a).reshape(-1) for a in arrays]
 
 
 def rename(q: object, dq: object, reference: object) -> tuple[np.ndarray, np.ndarray]:
-    """``(q, dq)`` in ``(phi, theta)`` under the names nearest ``reference`` (same shape)."""
-    if type(q) is np.ndarray and q.ndim == 1 and type(dq) is np.ndarray and \
-            type(reference) is np.ndarray and q.shape == dq.shape == reference.shape and \
-            q.size % 2 == 0 and math.isfinite(float(q.sum() + dq.sum() + reference.sum())):
-        ql, dql, rl = q.tolist(), dq.tolist(), reference.tolist()  # one arm: plain floats
-        for i in range(0, len(ql), 2):
-            ql[i], ql[i + 1], flip = _nearest_name(ql[i], ql[i + 1], rl[i], rl[i + 1])
-            if flip:
-                dql[i + 1] = -dql[i + 1]
-        return np.array(ql), np.array(dql)
-    qa = _check(q, "q")
-    dqa = _check(dq, "dq", qa.shape)
-    ref = _check(reference, "reference", qa.shape)
-    phi, theta, flip = nearest_names(*_pairs(qa), *_pairs(ref))
-    dphi, dtheta = _pairs(dqa)
-    return _join(phi, theta), _join(dphi, np.where(flip, -dtheta, dtheta))
+    """``(q, dq)`` in ``(phi, theta)`` under the names nearest ``reference`` (same shape): of
+    ``(phi + 2 pi k, theta)`` and ``(phi + pi + 2 pi k, -theta)``, the nearest in the module
+    docstring's distance (a flipped name's theta rate changes sign); segments straighter than
+    :data:`STRAIGHT_BELOW` take the reference's phi (``kernels.k_rename``)."""
+    if type(q) is np.ndarray and q.ndim == 1 and q.size % 2 == 0:
+        m = q.size  # one arm (the per-tick call): finiteness is the kernel's check
+        qa, dqa, ref = (float_vector(x, m, k) for x, k in
+                        zip((q, dq, reference), ("q", "dq", "reference")))
+        shape = q.shape
+    else:
+        qa = _check(q, "q")
+        dqa = _check(dq, "dq", qa.shape)
+        ref = _check(reference, "reference", qa.shape)
+        shape = qa.shape
+        qa, dqa, ref = _flat([qa, dqa, ref])
+    out_q, out_dq = np.empty(qa.size), np.empty(qa.size)
+    code = _kernels().k_rename(qa, dqa, ref, STRAIGHT_BELOW, out_q, out_dq)
+    if code:
+        raise NonFiniteError(f"{('q', 'dq', '', 'reference')[code // 4]} must be finite")
+    return out_q.reshape(shape), out_dq.reshape(shape)
 
 
 def phi_theta_to_theta_xy(q: object, dq: object | None = None, ddq: object | None = None
                           ) -> np.ndarray | tuple[np.ndarray, ...]:
-    """``(phi_i, theta_i)`` -> ``(theta_x, theta_y)_i``; with ``dq`` (and ``ddq``) their rates.
+    """``(phi_i, theta_i)`` -> ``(theta_x, theta_y)_i``; with ``dq`` (and ``ddq``) their rates
+    (module docstring; ``kernels.k_pt_to_xy``).
 
     Args:
         q: ``[phi_1, theta_1, ..., phi_n, theta_n]`` [rad], shape ``(2 n,)`` or ``(..., 2 n)``.
@@ -129,29 +100,26 @@ def phi_theta_to_theta_xy(q: object, dq: object | None = None, ddq: object | Non
         ShapeError, NonFiniteError: naming the offending argument.
     """
     qa = _check(q, "q")
-    phi, theta = _pairs(qa)
-    cp, sp = np.cos(phi), np.sin(phi)
-    c = _join(theta * cp, theta * sp)
-    if dq is None:
-        return c
-    dphi, dtheta = _pairs(_check(dq, "dq", qa.shape))
-    r, t = dtheta, theta * dphi  # radial, tangential components of c'
-    dc = _join(r * cp - t * sp, r * sp + t * cp)
-    if ddq is None:
-        return c, dc
-    ddphi, ddtheta = _pairs(_check(ddq, "ddq", qa.shape))
-    r, t = ddtheta - theta * dphi * dphi, theta * ddphi + 2.0 * dtheta * dphi
-    return c, dc, _join(r * cp - t * sp, r * sp + t * cp)
+    rates = () if dq is None else ((dq, "dq"),) if ddq is None else ((dq, "dq"), (ddq, "ddq"))
+    given = [qa] + [_check(x, k, qa.shape) for x, k in rates]
+    order = len(given) - 1
+    flat = _flat(given)
+    flat += [flat[0]] * (3 - len(flat))
+    out = [np.empty(qa.size) for _ in range(3)]
+    _kernels().k_pt_to_xy(*flat, order, 2, *out)
+    res = tuple(o.reshape(qa.shape) for o in out[: order + 1])
+    return res[0] if order == 0 else res
 
 
 def theta_xy_to_phi_theta(c: object, dc: object | None = None, ddc: object | None = None,
                           previous: object | None = None, eps: float = 0.0
                           ) -> np.ndarray | tuple[np.ndarray, ...]:
-    """``(theta_x, theta_y)_i`` -> ``(phi_i, theta_i)``; with ``dc`` (and ``ddc``) the rates.
+    """``(theta_x, theta_y)_i`` -> ``(phi_i, theta_i)``; with ``dc`` (and ``ddc``) the rates
+    (``kernels.k_xy_to_pt``).
 
     Without ``previous``: ``phi = atan2(theta_y, theta_x)`` in ``(-pi, pi]``, ``theta >= 0``
     (``phi = 0`` when straight). With ``previous`` (``(phi, theta)`` of the same shape, e.g.
-    the last estimate), each segment gets the name nearest it (:func:`nearest_names`), so phi
+    the last estimate), each segment gets the name nearest it (:func:`rename`'s rule), so phi
     neither wraps nor jumps by pi as the segment passes through straight.
 
     Rates of the chosen name: ``theta' = e_r . c'``, ``phi' = theta e_t . c' / (theta^2 +
@@ -163,26 +131,15 @@ def theta_xy_to_phi_theta(c: object, dc: object | None = None, ddc: object | Non
         ShapeError, NonFiniteError: naming the offending argument.
     """
     ca = _check(c, "c")
-    tx, ty = _pairs(ca)
-    theta = np.hypot(tx, ty)
-    phi = np.arctan2(ty, tx)
-    if previous is None:
-        phi = np.where(theta < STRAIGHT_BELOW, 0.0, phi)
-    else:
-        phi, theta, _ = nearest_names(phi, theta, *_pairs(_check(previous, "previous", ca.shape)))
-    q = _join(phi, theta)
-    if dc is None:
-        return q
-    cp, sp = np.cos(phi), np.sin(phi)
-    den = theta * theta + eps * eps
-    # ~ 1/theta; 0 where straight (the kept phi does not move)
-    inv = np.divide(theta, den, out=np.zeros_like(theta), where=np.abs(theta) >= STRAIGHT_BELOW)
-    dx, dy = _pairs(_check(dc, "dc", ca.shape))
-    dtheta, dphi = cp * dx + sp * dy, inv * (cp * dy - sp * dx)
-    dq = _join(dphi, dtheta)
-    if ddc is None:
-        return q, dq
-    ax, ay = _pairs(_check(ddc, "ddc", ca.shape))
-    ddtheta = cp * ax + sp * ay + theta * dphi * dphi
-    ddphi = inv * (cp * ay - sp * ax - 2.0 * dtheta * dphi)
-    return q, dq, _join(ddphi, ddtheta)
+    rates = () if dc is None else ((dc, "dc"),) if ddc is None else ((dc, "dc"), (ddc, "ddc"))
+    given = [ca] + [_check(x, k, ca.shape) for x, k in rates]
+    order = len(given) - 1
+    prev = None if previous is None else _check(previous, "previous", ca.shape)
+    flat = _flat(given)
+    flat += [flat[0]] * (3 - len(flat))
+    prev_flat = flat[0] if prev is None else _flat([prev])[0]
+    out = [np.empty(ca.size) for _ in range(3)]
+    _kernels().k_xy_to_pt(*flat, order, 2, prev_flat, int(prev is not None), float(eps),
+                          STRAIGHT_BELOW, *out)
+    res = tuple(o.reshape(ca.shape) for o in out[: order + 1])
+    return res[0] if order == 0 else res

@@ -129,6 +129,8 @@ class Engine:
         self.template = W
         self.P = np.concatenate([np.asarray(impedance, float).reshape(n * 4), floor, [n]])
         self.zero = np.zeros(self.m)
+        #: what the entries are, for the errors of vectors of the wrong shape
+        self.layout = f"{self.d} coordinates per segment" if self.d != 2 else ""
         self.none = np.zeros(0)  # "no wrench derivative" for the kernels
         d = self.data
         self.J1, self.tau = _flat(d.J), d.tau
@@ -182,7 +184,7 @@ class Engine:
         """``x`` as a contiguous float64 ``(m,)`` array: a float64 vector of the right size
         passes as it is (its finiteness is the kernel's check), anything else is converted
         (and checked) by :func:`~pcc_pin.validation.as_vector`."""
-        return float_vector(x, self.m, name)
+        return float_vector(x, self.m, name, self.layout)
 
     def inputs(self, W: np.ndarray, q: object, dq: object, ddq: object,
                names: Sequence[str] = ("q", "dq", "ddq")) -> tuple[np.ndarray, ...]:

@@ -5,17 +5,8 @@ from __future__ import annotations
 
 import math
 
-from .common import PHI_THETA, _check, entry
+from .common import _F, _I, _T, _V, PHI_THETA, _check, _sig, entry
 from .scalars import xy_actuation_scalars, xy_solve_pair
-
-_V = "float64[::1]"
-_I = "int64"
-_F = "float64"
-_T = "float64[:, :, ::1]"
-
-
-def _sig(*args: str) -> str:
-    return "(" + ", ".join(args) + ")"
 
 
 @entry(_sig(_I, _V, _T))

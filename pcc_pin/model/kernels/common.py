@@ -11,6 +11,16 @@ _JIT = dict(cache=True, nogil=True, error_model="numpy")
 jit = nb.njit(**_JIT)
 
 
+#: numba's names of the entry points' argument types: a contiguous vector, an integer, a
+#: float, a contiguous 3-d array.
+_V, _I, _F, _T = "float64[::1]", "int64", "float64", "float64[:, :, ::1]"
+
+
+def _sig(*args: str) -> str:
+    """An entry point's signature from its argument types."""
+    return "(" + ", ".join(args) + ")"
+
+
 def entry(sig: str):  # noqa: ANN201 - a decorator
     """An entry point with an explicit signature (compiled or loaded at import)."""
     return nb.njit(sig, **_JIT)

@@ -18,19 +18,22 @@ import math
 
 import numpy as np
 
-from .common import PHI_THETA, THETA_XY, _check, axial_slot, entry, jit, set_lengths
+from .common import (
+    _F,
+    _I,
+    _V,
+    PHI_THETA,
+    THETA_XY,
+    _check,
+    _sig,
+    axial_slot,
+    entry,
+    jit,
+    set_lengths,
+)
 from .curvature import _named, _rest, pt_to_xy
-from .maps import xy_pullback, xy_rnea_inputs
+from .maps import polarised_inputs, xy_pullback
 from .scalars import xy_solve_pair
-
-_V = "float64[::1]"
-_I = "int64"
-_F = "float64"
-_T = "float64[:, :, ::1]"
-
-
-def _sig(*args: str) -> str:
-    return "(" + ", ".join(args) + ")"
 
 
 # ----------------------------------------------------------------------------- CLIK (21)
@@ -185,12 +188,7 @@ def k_control_inputs(chart, q, dq, q_des, dq_des, ddq_des, W, W2, C):
         st = set_lengths(c, W2, THETA_XY)
     if st:
         return st
-    plus, minus = np.empty(m), np.empty(m)
-    for k in range(m):
-        plus[k] = 0.5 * (dc[k] + dcd[k])
-        minus[k] = 0.5 * (dc[k] - dcd[k])
-    xy_rnea_inputs(c, plus, ddcd, W)
-    xy_rnea_inputs(c, minus, np.zeros(m), W2)
+    polarised_inputs(THETA_XY, c, dc, dcd, ddcd, W, W2)
     return 0
 
 

@@ -7,7 +7,27 @@ from __future__ import annotations
 
 import math
 
-from .common import PHI_THETA, jit
+from .common import _F, _I, _V, PHI_THETA, _check, _sig, entry, jit
+
+
+@jit
+def nearest_name(phi, th, rp, rt, straight):
+    """Of the names ``(phi + 2 pi k, th)``, ``(phi + pi + 2 pi k, -th)`` of a shape, the one
+    nearest ``(rp, rt)`` in ``(th - rt)^2 + w (phi - rp)^2``, ``w = max(|th|, |rt|)^2``
+    (``conversions``' module docstring); a segment straighter than ``straight`` keeps ``rp``.
+    Returns ``(phi, th, flipped)`` (flipped: the second form, where a theta rate changes
+    sign; never when straight)."""
+    two_pi = 2.0 * math.pi
+    p1 = phi + two_pi * math.floor((rp - phi) / two_pi + 0.5)
+    p2 = phi + math.pi
+    p2 = p2 + two_pi * math.floor((rp - p2) / two_pi + 0.5)
+    w = max(abs(th), abs(rt)) ** 2
+    flip = (th + rt) ** 2 + w * (p2 - rp) ** 2 < (th - rt) ** 2 + w * (p1 - rp) ** 2
+    if abs(th) < straight:
+        return rp, -th if flip else th, False
+    if flip:
+        return p2, -th, True
+    return p1, th, False
 
 
 @jit
@@ -45,25 +65,13 @@ def xy_to_pt(c, dc, ddc, order, d, prev, has_prev, eps, straight, q, dq, ddq):
     ``conversions.theta_xy_to_phi_theta``: with ``has_prev`` the names nearest ``prev``
     (``nearest_names``), else ``phi = atan2`` (0 below ``straight``); ``phi`` rates
     regularised by ``eps``; ``d`` entries per segment."""
-    two_pi = 2.0 * math.pi
     for i in range(c.size // d):
         o = d * i
         tx, ty = c[o], c[o + 1]
         th = math.hypot(tx, ty)
         phi = math.atan2(ty, tx)
         if has_prev:
-            rp, rt = prev[o], prev[o + 1]
-            p1 = phi + two_pi * math.floor((rp - phi) / two_pi + 0.5)
-            p2 = phi + math.pi
-            p2 = p2 + two_pi * math.floor((rp - p2) / two_pi + 0.5)
-            w = max(abs(th), abs(rt)) ** 2
-            flip = (th + rt) ** 2 + w * (p2 - rp) ** 2 < (th - rt) ** 2 + w * (p1 - rp) ** 2
-            if abs(th) < straight:
-                phi = rp
-            else:
-                phi = p2 if flip else p1
-            if flip:
-                th = -th
+            phi, th, _ = nearest_name(phi, th, prev[o], prev[o + 1], straight)
         elif th < straight:
             phi = 0.0
         q[o], q[o + 1] = phi, th
@@ -93,3 +101,52 @@ def _named(chart, d, c, dc, ddc, order, prev, has_prev, eps, straight, q, dq, dd
         dq[:] = dc
     if order >= 2:
         ddq[:] = ddc
+
+
+@entry(_sig(_V, _V, _V, _I, _I, _V, _V, _V))
+def k_pt_to_xy(q, dq, ddq, order, d, c, dc, ddc):
+    """:func:`pt_to_xy` (``q`` and the rates to ``order`` finite; the status)."""
+    m = q.size
+    st = 0
+    for x, slot in ((q, 0), (dq, 1), (ddq, 2)):
+        if not st and slot <= order:
+            st = _check(x, m, slot)
+    if st:
+        return st
+    pt_to_xy(q, dq, ddq, order, d, c, dc, ddc)
+    return 0
+
+
+@entry(_sig(_V, _V, _V, _I, _I, _V, _I, _F, _F, _V, _V, _V))
+def k_xy_to_pt(c, dc, ddc, order, d, prev, has_prev, eps, straight, q, dq, ddq):
+    """:func:`xy_to_pt` (``c``, the rates to ``order`` and ``prev`` if ``has_prev`` finite;
+    the status, slot 3 for ``prev``)."""
+    m = c.size
+    st = 0
+    for x, slot in ((c, 0), (dc, 1), (ddc, 2), (prev, 3)):
+        if not st and (slot <= order or (slot == 3 and has_prev)):
+            st = _check(x, m, slot)
+    if st:
+        return st
+    xy_to_pt(c, dc, ddc, order, d, prev, has_prev, eps, straight, q, dq, ddq)
+    return 0
+
+
+@entry(_sig(_V, _V, _V, _F, _V, _V))
+def k_rename(q, dq, ref, straight, out_q, out_dq):
+    """``(q, dq)`` in ``(phi, theta)`` pairs under the names nearest ``ref``
+    (:func:`nearest_name`; a flipped name's theta rate changes sign); the status."""
+    m = q.size
+    st = 0
+    for x, slot in ((q, 0), (dq, 1), (ref, 3)):
+        if not st:
+            st = _check(x, m, slot)
+    if st:
+        return st
+    for i in range(m // 2):
+        phi, th, flip = nearest_name(q[2 * i], q[2 * i + 1], ref[2 * i], ref[2 * i + 1],
+                                     straight)
+        out_q[2 * i], out_q[2 * i + 1] = phi, th
+        out_dq[2 * i] = dq[2 * i]
+        out_dq[2 * i + 1] = -dq[2 * i + 1] if flip else dq[2 * i + 1]
+    return 0

@@ -8,7 +8,20 @@ import math
 import numpy as np
 
 from .blocks import blocks
-from .common import NS, PHI_THETA, ROWS, _check, dofs, entry, segments, set_lengths
+from .common import (
+    _F,
+    _I,
+    _V,
+    NS,
+    PHI_THETA,
+    ROWS,
+    _check,
+    _sig,
+    dofs,
+    entry,
+    segments,
+    set_lengths,
+)
 from .dynamics import (
     _add_stiffness,
     _impedance_all,
@@ -28,18 +41,10 @@ from .linalg import (
     spd_solve,
     tip_point,
 )
-from .maps import pt_pullback, pt_rnea_inputs, xy_pullback, xy_rnea_inputs
+from .maps import polarised_inputs, pt_pullback, pt_rnea_inputs, xy_pullback, xy_rnea_inputs
 from .scalars import pt_shapes, xy_segment
 
 # ----------------------------------------------------------------------------- entry points
-_V = "float64[::1]"
-_I = "int64"
-_F = "float64"
-_T = "float64[:, :, ::1]"
-
-
-def _sig(*args: str) -> str:
-    return "(" + ", ".join(args) + ")"
 
 
 @entry(_sig(_I, _V, _V, _V, _V))
@@ -357,16 +362,7 @@ def k_feedforward_inputs(chart, q, dq, dq_des, ddq_des, W, W2):
         st = _check(ddq_des, m, 2)
     if st:
         return st
-    plus, minus = np.empty(m), np.empty(m)
-    for k in range(m):
-        plus[k] = 0.5 * (dq[k] + dq_des[k])
-        minus[k] = 0.5 * (dq[k] - dq_des[k])
-    if chart == PHI_THETA:
-        pt_rnea_inputs(q, plus, ddq_des, W)
-        pt_rnea_inputs(q, minus, np.zeros(m), W2)
-    else:
-        xy_rnea_inputs(q, plus, ddq_des, W)
-        xy_rnea_inputs(q, minus, np.zeros(m), W2)
+    polarised_inputs(chart, q, dq, dq_des, ddq_des, W, W2)
     return 0
 
 

@@ -8,17 +8,8 @@ import math
 
 import numpy as np
 
-from .common import NONFINITE, axial_slot, entry, jit, status
+from .common import _F, _I, _T, _V, NONFINITE, _sig, axial_slot, entry, jit, status
 from .curvature import _named
-
-_V = "float64[::1]"
-_I = "int64"
-_F = "float64"
-_T = "float64[:, :, ::1]"
-
-
-def _sig(*args: str) -> str:
-    return "(" + ", ".join(args) + ")"
 
 
 @jit

@@ -3,6 +3,8 @@ array, and the pullback ``Jm^T f``."""
 
 from __future__ import annotations
 
+import numpy as np
+
 from .common import PHI_THETA, THETA_XY, dofs, jit, offsets, segments
 from .scalars import pt_shapes, xy_segment
 
@@ -144,3 +146,20 @@ def xy_pullback(q, f, W, out):
                           + fb * ty)
         if d == 3:
             out[d * i + 2] = S[22] * (f[k + 3] + f[k + 7])
+
+
+@jit
+def polarised_inputs(chart, q, dq, dq_des, ddq_des, W, W2):
+    """The inputs of the feed-forward's two RNEAs (``SoftArm.feedforward``'s polarisation)
+    in ``chart``: ``W`` at ``(q, (qd + qd_d)/2, qdd_d)``, ``W2`` at ``(q, (qd - qd_d)/2, 0)``."""
+    m = q.size
+    plus, minus = np.empty(m), np.empty(m)
+    for k in range(m):
+        plus[k] = 0.5 * (dq[k] + dq_des[k])
+        minus[k] = 0.5 * (dq[k] - dq_des[k])
+    if chart == PHI_THETA:
+        pt_rnea_inputs(q, plus, ddq_des, W)
+        pt_rnea_inputs(q, minus, np.zeros(m), W2)
+    else:
+        xy_rnea_inputs(q, plus, ddq_des, W)
+        xy_rnea_inputs(q, minus, np.zeros(m), W2)
