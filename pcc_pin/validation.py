@@ -33,20 +33,32 @@ def as_vector(value: object, size: int, name: str, layout: str = "") -> np.ndarr
 
 
 _F64 = np.dtype(np.float64)
+_ND = np.ndarray
+_CW = 0x401  # numpy's C_CONTIGUOUS | WRITEABLE flag bits
+
+
+def kernel_ready(shape: tuple[int, ...], *values: object) -> bool:
+    """Whether every one of ``values`` is what the compiled kernels take as it is: a
+    contiguous, writable float64 array of ``shape`` (numba types read-only and strided
+    arrays apart). The per-tick check, kept to a few attribute reads per value."""
+    for x in values:
+        if type(x) is not _ND or x.dtype is not _F64 or x.shape != shape \
+                or x.flags.num & _CW != _CW:  # type: ignore[union-attr]
+            return False
+    return True
 
 
 def float_vector(value: object, size: int, name: str, layout: str = "") -> np.ndarray:
     """``value`` as the compiled kernels take it: a contiguous, writable float64 ``(size,)``
-    array. One that is so already passes as it is (its finiteness is then the kernel's
-    check, by status); anything else is converted by :func:`as_vector` (checked, copied).
+    array. One that is so already (:func:`kernel_ready`) passes as it is (its finiteness is
+    then the kernel's check, by status); anything else is converted by :func:`as_vector`
+    (checked, copied).
 
     Raises:
         ShapeError, NonFiniteError: as :func:`as_vector`, for a value that needs converting.
     """
-    if type(value) is np.ndarray and value.dtype is _F64 and value.shape == (size,):
-        flags = value.flags
-        if flags.c_contiguous and flags.writeable:  # numba types read-only arrays apart
-            return value
+    if kernel_ready((size,), value):
+        return value  # type: ignore[return-value]
     return np.array(as_vector(value, size, name, layout), order="C")
 
 

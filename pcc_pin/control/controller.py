@@ -37,7 +37,7 @@ import numpy as np
 from ..errors import InputError
 from ..model.arm import SoftArm
 from ..model.workspace import ControlWorkspace
-from ..validation import as_vector
+from ..validation import as_vector, kernel_ready
 from .gains import DEFAULT_RATE_HZ, PAPER_KD, PAPER_KP, check_gains, default_gains
 from .stability import LoopModel
 
@@ -82,8 +82,9 @@ class PccController:
         self.arm = arm
         self.rate_hz = float(rate_hz)
         dkp, dkd = default_gains(arm, rate_hz) if kp is None or kd is None else (None, None)
-        self.kp = dkp if kp is None else as_vector(kp, arm.nq, "kp")
-        self.kd = dkd if kd is None else as_vector(kd, arm.nq, "kd")
+        # (own copies: the kernels take contiguous, writable float64 vectors)
+        self.kp = dkp if kp is None else np.array(as_vector(kp, arm.nq, "kp"))
+        self.kd = dkd if kd is None else np.array(as_vector(kd, arm.nq, "kd"))
         self.eps = float(eps)
         from ..model import kernels  # compiled (loaded with the arm)
 
@@ -91,6 +92,7 @@ class PccController:
         self._ws = ControlWorkspace(arm)  # the model's terms, on the theta_xy robot
         self._xy = self._ws.arm
         self._d = arm.layout.per_segment
+        self._shape = (arm.nq,)
         # theta_xy's K and D flat, the segments' stiffnesses, the gains' chart
         self._K1 = self._xy.stiffness_matrix().ravel().copy()
         self._D1 = self._xy.damping_matrix(np.zeros(arm.nq)).ravel().copy()
@@ -130,8 +132,9 @@ class PccController:
         polarised RNEAs, the pullback), then the PD and ``A(c)^-1`` in one compiled call
         (``kernels.e_control``). Tested against (17) assembled from ``B, C, G, K, D, A``."""
         ws = self._ws
-        q, dq, q_des, dq_des, ddq_des = (ws.vector(x, k) for x, k in zip(args, names))
-        C, ff = ws.feedforward(chart, q, dq, q_des, dq_des, ddq_des, names[:2] + names[4:])
+        if not kernel_ready(self._shape, *args):
+            args = tuple(ws.vector(x, k) for x, k in zip(args, names))
+        C, ff = ws.feedforward(chart, *args, names)
         out = np.empty(self.arm.nq)
         self._kernels.e_control(self._gains, self._d, C, ff, self.kp, self.kd, self._k,
                                 self._K1, self._D1, self.eps, out)

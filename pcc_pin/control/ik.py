@@ -35,7 +35,7 @@ from ..errors import InputError, NonFiniteError
 from ..model.arm import SoftArm
 from ..model.conversions import PHI_RATE_EPS, STRAIGHT_BELOW
 from ..model.workspace import ControlWorkspace
-from ..validation import float_vector
+from ..validation import float_vector, kernel_ready
 
 #: Default curvature limit of the IK [rad], 3 pi / 4: a quarter turn below pi (where the PCC
 #: model's actuation and the estimate's direction become singular), above what the paper's
@@ -195,14 +195,17 @@ class TipIK:
         m = c.size
         out = np.empty(6 * m)
         has_vel = 0 if tip_velocity is None else 1
-        vel = self._no_velocity if tip_velocity is None else float_vector(tip_velocity, 3,
-                                                                          "tip_velocity")
-        args = [float_vector(x, 3, k) for x, k in zip((p_d, dp_d, ddp_d, tip),
-                                                        ("p_d", "dp_d", "ddp_d", "tip"))]
-        self._ws.check(self._kernels.e_clik(
-            self.arm.chart.kernel_id, self._d, c, dc, *args, vel, has_vel, P, self.c_rest,
-            self._scale, self._elong, J, bias, self._q, out),
-            ("c", "dc", "", "3:p_d", "3:dp_d", "3:ddp_d", "3:tip", "3:tip_velocity"))
+        vel = self._no_velocity if tip_velocity is None else tip_velocity
+        args = (p_d, dp_d, ddp_d, tip, vel)
+        if not kernel_ready((3,), *args):
+            args = tuple(float_vector(x, 3, k) for x, k in
+                         zip(args, ("p_d", "dp_d", "ddp_d", "tip", "tip_velocity")))
+        code = self._kernels.e_clik(self.arm.chart.kernel_id, self._d, c, dc, *args, has_vel,
+                                    P, self.c_rest, self._scale, self._elong, J, bias,
+                                    self._q, out)
+        if code:
+            self._ws.check(code, ("c", "dc", "", "3:p_d", "3:dp_d", "3:ddp_d", "3:tip",
+                                  "3:tip_velocity"))
         self._c, self._dc, self.ddc = out[:m], out[m: 2 * m], out[2 * m: 3 * m]
         self._q, self._dq = out[3 * m: 4 * m], out[4 * m: 5 * m]
         return IKStep(self._q, self._dq, out[5 * m:], self._c, self._dc, self.ddc)

@@ -22,7 +22,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import NonFiniteError, ParameterError, ShapeError
-from ..validation import float_vector
+from ..validation import float_vector, kernel_ready
 
 #: Fraction of the memory available when an arm is built that its Pinocchio ``Data`` may
 #: take: the constructor allocates and zeroes all of it at once, and the process needs room
@@ -129,6 +129,7 @@ class Engine:
         self.template = W
         self.P = np.concatenate([np.asarray(impedance, float).reshape(n * 4), floor, [n]])
         self.zero = np.zeros(self.m)
+        self.shape = (self.m,)
         #: what the entries are, for the errors of vectors of the wrong shape
         self.layout = f"{self.d} coordinates per segment" if self.d != 2 else ""
         self.none = np.zeros(0)  # "no wrench derivative" for the kernels
@@ -190,8 +191,11 @@ class Engine:
                names: Sequence[str] = ("q", "dq", "ddq")) -> tuple[np.ndarray, ...]:
         """Fill ``W`` at ``(q, dq, ddq)``: scalars, ``xi = m(q)``, ``v = Jm dq``,
         ``a = Jm ddq + dJm/dt dq``. Returns the three as arrays (converted if need be)."""
-        q, dq, ddq = (self.vector(x, name) for x, name in zip((q, dq, ddq), names))
-        self.check(self.kernels.k_inputs(self.chart_id, q, dq, ddq, W), names)
+        if not kernel_ready(self.shape, q, dq, ddq):
+            q, dq, ddq = (self.vector(x, name) for x, name in zip((q, dq, ddq), names))
+        code = self.k_inputs(self.chart_id, q, dq, ddq, W)
+        if code:
+            raise status_error(code, names, self.m, self.d)
         return q, dq, ddq
 
     # -- operations (the work array W must hold the map at q, dq, or what is said) ------------

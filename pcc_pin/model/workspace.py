@@ -15,6 +15,10 @@ import numpy as np
 import pinocchio as pin
 
 from .arm import SoftArm
+from .charts import get_chart
+
+#: The kernels' id of ``theta_xy`` (where the control layer's maths runs).
+THETA_XY = get_chart("theta_xy").kernel_id
 
 
 class ControlWorkspace:
@@ -34,6 +38,10 @@ class ControlWorkspace:
         self._W, self._W2 = e.new_work(), e.new_work()
         self._views, self._views2 = e.views(self._W), e.views(self._W2)
         m = e.m
+        # the hot path's objects, bound once (the engine's model, Data, kernels)
+        self._model, self._model0, self._data = e.model, e.model0, e.data
+        self._k_control_inputs = e.kernels.k_control_inputs
+        self._k_pullback_difference = e.kernels.k_pullback_difference
         self._C = np.empty(5 * m)
         self._ff = np.empty(m)
         self._zero = np.zeros(m)
@@ -50,7 +58,7 @@ class ControlWorkspace:
 
     def feedforward(self, chart: int, q: np.ndarray, dq: np.ndarray, q_des: np.ndarray,
                     dq_des: np.ndarray, ddq_des: np.ndarray,
-                    names: Sequence[str] = ("q", "dq", "ddq_des")
+                    names: Sequence[str] = ("q", "dq", "q_des", "dq_des", "ddq_des")
                     ) -> tuple[np.ndarray, np.ndarray]:
         """``(C, ff)`` from a measured and a desired state in the chart of kernel id
         ``chart`` (contiguous float64 vectors, :meth:`vector`): ``C = [c | dc | c_d | dc_d |
@@ -58,15 +66,17 @@ class ControlWorkspace:
         ``ff = B(c) cdd_d + C(c, cd) cd_d + G(c)`` [N m] by the two polarised RNEAs of
         :meth:`SoftArm.feedforward` (``kernels.k_pullback_difference``). Both are this
         workspace's buffers, rewritten by the next call."""
-        e, C = self._e, self._C
-        e.check(e.kernels.k_control_inputs(chart, q, dq, q_des, dq_des, ddq_des, self._W,
-                                           self._W2, C), names)
+        C, W = self._C, self._W
+        code = self._k_control_inputs(chart, q, dq, q_des, dq_des, ddq_des, W, self._W2, C)
+        if code:  # the kernel's slots: 0 q/q_des, 1 the rates, 2 ddq_des
+            self._e.check(code, (names[0], names[1], names[4]))
         xi, v, a = self._views
         _, v2, a2 = self._views2
-        f = e.pin_rnea(e.model, e.data, xi, v, a)
-        f2 = e.pin_rnea(e.model0, e.data, xi, v2, a2)
-        e.touch()
-        e.kernels.k_pullback_difference(C[: e.m], f, f2, self._W, self._ff)
+        f = pin.rnea(self._model, self._data, xi, v, a)
+        f2 = pin.rnea(self._model0, self._data, xi, v2, a2)
+        self._e.touch()
+        self._k_pullback_difference(q if chart == THETA_XY else C[: q.size], f, f2, W,
+                                    self._ff)
         return C, self._ff
 
     def tip_terms(self, c: np.ndarray, dc: np.ndarray, names: Sequence[str] = ("c", "dc")
@@ -76,7 +86,9 @@ class ControlWorkspace:
         acceleration [m/s^2], from ``forwardKinematics`` with rates and
         ``computeJointJacobians`` (``kernels.e_tip``). Fresh arrays."""
         e = self._e
-        e.check(e.kernels.k_inputs(e.chart_id, c, dc, self._zero, self._W), names)
+        code = e.k_inputs(e.chart_id, c, dc, self._zero, self._W)
+        if code:
+            e.check(code, names)
         xi, v, a = self._views
         e.touch()
         pin.forwardKinematics(e.model, e.data, xi, v, a)
