@@ -127,18 +127,15 @@ class PccController:
                             ("c", "dc", "c_des", "dc_des", "ddc_des"))
 
     def _torque(self, chart: int, args: tuple, names: tuple[str, ...]) -> np.ndarray:
-        """(17) from a state in chart ``chart`` (a kernel id): the model's feed-forward at the
-        curvature vectors (:meth:`ControlWorkspace.feedforward`: one compiled call, the two
-        polarised RNEAs, the pullback), then the PD and ``A(c)^-1`` in one compiled call
-        (``kernels.e_control``). Tested against (17) assembled from ``B, C, G, K, D, A``."""
+        """(17) from a state in chart ``chart`` (a kernel id), converted here if need be: the
+        model's workspace (:meth:`ControlWorkspace.torque`) runs the feed-forward's two
+        polarised RNEAs and one compiled call for the curvature vectors, the pullback, the PD
+        and ``A(c)^-1``. Tested against (17) assembled from ``B, C, G, K, D, A``."""
         ws = self._ws
         if not kernel_ready(self._shape, *args):
             args = tuple(ws.vector(x, k) for x, k in zip(args, names))
-        C, ff = ws.feedforward(chart, *args, names)
-        out = np.empty(self.arm.nq)
-        self._kernels.e_control(self._gains, self._d, C, ff, self.kp, self.kd, self._k,
-                                self._K1, self._D1, self.eps, out)
-        return out
+        return ws.torque(chart, args, (self._gains, self._d, self.kp, self.kd, self._k,
+                                       self._K1, self._D1, self.eps), names)
 
     def feedback(self, c: np.ndarray, dc: np.ndarray, c_des: np.ndarray, dc_des: np.ndarray
                  ) -> np.ndarray:

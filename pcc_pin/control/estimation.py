@@ -165,19 +165,24 @@ class ConfigurationEstimator:
         self.t: float | None = None
 
     def update(self, t: float, frames: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-        """Take the frames seen at time ``t`` [s]; return ``(q, qd)`` (copies of
-        :meth:`estimate`'s)."""
-        est = self.estimate(t, frames)
-        return est.q.copy(), est.dq.copy()
+        """Take the frames seen at time ``t`` [s]; return ``(q, qd)`` (fresh arrays, not the
+        attributes)."""
+        out = self._advance(t, frames)
+        m = self.layout.nq
+        return out[4 * m: 5 * m], out[5 * m: 6 * m]  # the kernel's copies of q, dq
 
     def estimate(self, t: float, frames: Sequence[np.ndarray]) -> Estimate:
         """Take the frames seen at time ``t`` [s]; return the :class:`Estimate` (the
-        attributes' arrays: views of one buffer of this update).
+        attributes' arrays)."""
+        self._advance(t, frames)
+        return Estimate(self.q, self.dq, self.c, self.dc,  # type: ignore[arg-type]
+                        self.twist, self.tip, self.tip_velocity)
 
-        Frames that repeat a time (a motion capture slower than the loop) change no rate.
-        One compiled call (``kernels.e_estimate``) does the reading, the differences, the
-        filter and the chart's names.
-        """
+    def _advance(self, t: float, frames: Sequence[np.ndarray]) -> np.ndarray:
+        """The update's buffer ``[c | dc | q | dq | q | dq | psi | tip | tip velocity]``, the
+        attributes set to views of it. Frames that repeat a time (a motion capture slower
+        than the loop) change no rate. One compiled call (``kernels.e_estimate``) does the
+        reading, the differences, the filter and the chart's names."""
         F = _frames_array(frames, self.n_segments)
         dt = t - self.t if self.t is not None and t > self.t else 0.0
         if self.cutoff_hz is None or dt <= 0.0:
@@ -185,7 +190,7 @@ class ConfigurationEstimator:
         else:
             a = dt / (dt + 1.0 / (2 * math.pi * self.cutoff_hz))
         m, n = self.layout.nq, self.n_segments
-        out = np.empty(4 * m + n + 6)
+        out = np.empty(6 * m + n + 6)
         has_prev = 0 if self.q is None else 1
         prev = self._zero if self.q is None else self.q
         if self._kernels is None:
@@ -196,11 +201,12 @@ class ConfigurationEstimator:
                                     PHI_RATE_EPS, STRAIGHT_BELOW, self._L0, self._X, out):
             raise NonFiniteError("frames hold NaN or inf (lost markers?)")
         self.t = t
-        o = 4 * m
-        est = Estimate(out[2 * m: 3 * m], out[3 * m: o], out[:m], out[m: 2 * m],
-                       out[o: o + n], out[o + n: o + n + 3], out[o + n + 3:])
-        self.q, self.dq, self.c, self.dc, self.twist, self.tip, self.tip_velocity = est
-        return est
+        o = 6 * m
+        self.c, self.dc, self.q, self.dq = out[:m], out[m: 2 * m], out[2 * m: 3 * m], \
+            out[3 * m: 4 * m]
+        self.twist, self.tip, self.tip_velocity = out[o: o + n], out[o + n: o + n + 3], \
+            out[o + n + 3:]
+        return out
 
 
 def _frames_array(frames: Sequence[np.ndarray], n_segments: int) -> np.ndarray:

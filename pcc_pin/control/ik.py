@@ -117,9 +117,6 @@ class TipIK:
         if not 0.0 < max_elongation < 1.0:
             raise InputError(f"max_elongation must be in (0, 1) (a fraction of L_i), got "
                              f"{max_elongation}")
-        from ..model import kernels  # compiled (loaded with the arm)
-
-        self._kernels = kernels
         self.arm = arm
         self.max_elongation = float(max_elongation)
         self._clamp = _limits(arm, max_elongation)
@@ -174,41 +171,45 @@ class TipIK:
         """One control period ``dt`` [s] with the measured ``tip`` [m] (and, if given, its
         measured velocity [m/s], used in place of the model's ``J qd_d``); returns the new
         ``(q_d, qd_d, qdd_d)`` (:meth:`step`'s first three)."""
-        s = self.step(dt, tip, p_d, dp_d, ddp_d, tip_velocity)
-        return s.q.copy(), s.dq.copy(), s.ddq
+        out = self._advance(dt, tip, p_d, dp_d, ddp_d, tip_velocity)
+        m = self.arm.nq
+        return out[6 * m: 7 * m], out[7 * m:], out[5 * m: 6 * m]  # copies of q, dq (kernel)
 
     def step(self, dt: float, tip: np.ndarray, p_d: np.ndarray, dp_d: np.ndarray,
              ddp_d: np.ndarray, tip_velocity: np.ndarray | None = None) -> IKStep:
         """:meth:`update` returning the whole :class:`IKStep` (the arm's coordinates and
-        ``theta_xy``, the attributes' arrays).
+        ``theta_xy``, the attributes' arrays)."""
+        out = self._advance(dt, tip, p_d, dp_d, ddp_d, tip_velocity)
+        m = self.arm.nq
+        return IKStep(self._q, self._dq, out[5 * m: 6 * m], self._c, self._dc, self.ddc)
 
-        The model gives the tip Jacobian and bias acceleration ``dJ/dt qd_d`` of the theta_xy
-        robot at ``(c_d, cd_d)`` (:meth:`ControlWorkspace.tip_terms`); one compiled call
-        (``kernels.e_clik``) does the rest (the damped pseudo-inverse, the step, the clamp,
-        the chart's names).
-        """
-        c, dc = self._c, self._dc
-        J, bias = self._ws.tip_terms(c, dc, ("the IK's c_d (set it with reset())",
-                                             "the IK's cd_d (set it with reset())"))
+    def _advance(self, dt: float, tip: np.ndarray, p_d: np.ndarray, dp_d: np.ndarray,
+                 ddp_d: np.ndarray, tip_velocity: np.ndarray | None) -> np.ndarray:
+        """The step's buffer ``[c | dc | ddc | q | dq | ddq | q | dq]``, the state moved on
+        to it. The model's workspace (:meth:`ControlWorkspace.clik`) runs the Pinocchio passes
+        for the tip Jacobian and bias acceleration ``dJ/dt qd_d`` of the theta_xy robot at
+        ``(c_d, cd_d)`` and one compiled call (``kernels.e_clik``) for the rest (the damped
+        pseudo-inverse, the step, the clamp, the chart's names)."""
         P = np.array((self.kp, self.kd, self.pinv_damping ** 2, self.null_damping,
                       self.rest_stiffness, self.theta_max, dt, PHI_RATE_EPS, STRAIGHT_BELOW))
-        m = c.size
-        out = np.empty(6 * m)
         has_vel = 0 if tip_velocity is None else 1
         vel = self._no_velocity if tip_velocity is None else tip_velocity
         args = (p_d, dp_d, ddp_d, tip, vel)
         if not kernel_ready((3,), *args):
             args = tuple(float_vector(x, 3, k) for x, k in
                          zip(args, ("p_d", "dp_d", "ddp_d", "tip", "tip_velocity")))
-        code = self._kernels.e_clik(self.arm.chart.kernel_id, self._d, c, dc, *args, has_vel,
-                                    P, self.c_rest, self._scale, self._elong, J, bias,
-                                    self._q, out)
-        if code:
-            self._ws.check(code, ("c", "dc", "", "3:p_d", "3:dp_d", "3:ddp_d", "3:tip",
-                                  "3:tip_velocity"))
+        out = self._ws.clik(self.arm.chart.kernel_id, self._d, self._c, self._dc, args,
+                            has_vel, P, self.c_rest, self._scale, self._elong, self._q,
+                            _CLIK_NAMES)
+        m = self.arm.nq
         self._c, self._dc, self.ddc = out[:m], out[m: 2 * m], out[2 * m: 3 * m]
         self._q, self._dq = out[3 * m: 4 * m], out[4 * m: 5 * m]
-        return IKStep(self._q, self._dq, out[5 * m:], self._c, self._dc, self.ddc)
+        return out
+
+
+#: The names of ``kernels.e_clik``'s status slots (the IK's own state, then the 3-vectors).
+_CLIK_NAMES = ("the IK's c_d (set it with reset())", "the IK's cd_d (set it with reset())",
+               "", "3:p_d", "3:dp_d", "3:ddp_d", "3:tip", "3:tip_velocity")
 
 
 def _limits(arm: SoftArm, max_elongation: float) -> dict:

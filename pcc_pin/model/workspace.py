@@ -1,10 +1,12 @@
-"""What the control layer's per-tick maths needs from the model, as values: the feed-forward
-of eq. (17) and the tip's Jacobian and bias acceleration for the CLIK step (21).
+"""The model's side of the control layer's per-tick maths: eq. (17) around the feed-forward's
+two RNEAs and the CLIK step (21) around the tip's Jacobian and bias acceleration.
 
 A :class:`ControlWorkspace` holds work arrays of its own on one arm in ``theta_xy`` (where the
-controller and the IK run, whatever the arm's coordinates) and runs the Pinocchio passes on
-the arm's ``Data`` itself, noting each pass (the arm's :class:`ArmState` objects stay valid):
-the control layer never touches the arm's engine, its ``Data`` or its stamps.
+controller and the IK run, whatever the arm's coordinates), runs the Pinocchio passes on the
+arm's ``Data`` itself, noting each pass (the arm's :class:`ArmState` objects stay valid), and
+hands them, with the control layer's gains and targets, to the compiled step
+(:mod:`pcc_pin.model.kernels.control`) in the same call: the control layer never touches the
+arm's engine, its ``Data`` or its stamps, and a tick costs one compiled call per stage.
 """
 
 from __future__ import annotations
@@ -40,10 +42,10 @@ class ControlWorkspace:
         m = e.m
         # the hot path's objects, bound once (the engine's model, Data, kernels)
         self._model, self._model0, self._data = e.model, e.model0, e.data
+        self._k_inputs = e.kernels.k_inputs
         self._k_control_inputs = e.kernels.k_control_inputs
-        self._k_pullback_difference = e.kernels.k_pullback_difference
+        self._e_control, self._e_clik = e.kernels.e_control, e.kernels.e_clik
         self._C = np.empty(5 * m)
-        self._ff = np.empty(m)
         self._zero = np.zeros(m)
 
     def vector(self, x: object, name: str) -> np.ndarray:
@@ -56,18 +58,17 @@ class ControlWorkspace:
         (nothing if 0; :func:`~pcc_pin.model.engine.status_error`)."""
         self._e.check(code, names)
 
-    def feedforward(self, chart: int, q: np.ndarray, dq: np.ndarray, q_des: np.ndarray,
-                    dq_des: np.ndarray, ddq_des: np.ndarray,
-                    names: Sequence[str] = ("q", "dq", "q_des", "dq_des", "ddq_des")
-                    ) -> tuple[np.ndarray, np.ndarray]:
-        """``(C, ff)`` from a measured and a desired state in the chart of kernel id
-        ``chart`` (contiguous float64 vectors, :meth:`vector`): ``C = [c | dc | c_d | dc_d |
-        ddc_d]`` in ``theta_xy`` (``kernels.k_control_inputs``) and the feed-forward
-        ``ff = B(c) cdd_d + C(c, cd) cd_d + G(c)`` [N m] by the two polarised RNEAs of
-        :meth:`SoftArm.feedforward` (``kernels.k_pullback_difference``). Both are this
-        workspace's buffers, rewritten by the next call."""
+    def torque(self, chart: int, state: Sequence[np.ndarray], law: tuple,
+               names: Sequence[str]) -> np.ndarray:
+        """Eq. (17)'s ``tau_a`` (nq,) from ``state = (q, dq, q_des, dq_des, ddq_des)`` in the
+        chart of kernel id ``chart`` (contiguous float64 vectors, :meth:`vector`; ``names``
+        theirs, for the errors) and ``law = (gains' chart, d, kp, kd, k, K, D, eps)``
+        (``PccController``'s; ``K, D`` flat): the curvature vectors and the RNEA inputs
+        (``kernels.k_control_inputs``), the two polarised RNEAs of
+        :meth:`SoftArm.feedforward`, then the pullback, the PD and ``A(c)^-1``
+        (``kernels.e_control``)."""
         C, W = self._C, self._W
-        code = self._k_control_inputs(chart, q, dq, q_des, dq_des, ddq_des, W, self._W2, C)
+        code = self._k_control_inputs(chart, *state, W, self._W2, C)
         if code:  # the kernel's slots: 0 q/q_des, 1 the rates, 2 ddq_des
             self._e.check(code, (names[0], names[1], names[4]))
         xi, v, a = self._views
@@ -75,26 +76,36 @@ class ControlWorkspace:
         f = pin.rnea(self._model, self._data, xi, v, a)
         f2 = pin.rnea(self._model0, self._data, xi, v2, a2)
         self._e.touch()
-        self._k_pullback_difference(q if chart == THETA_XY else C[: q.size], f, f2, W,
-                                    self._ff)
-        return C, self._ff
+        gains, d, kp, kd, k, K1, D1, eps = law
+        out = np.empty(self._e.m)
+        self._e_control(gains, d, C, f, f2, W, kp, kd, k, K1, D1, eps, out)
+        return out
 
-    def tip_terms(self, c: np.ndarray, dc: np.ndarray, names: Sequence[str] = ("c", "dc")
-                  ) -> tuple[np.ndarray, np.ndarray]:
-        """``(J, dJ/dt dc)`` of the tip at ``(c, dc)`` (theta_xy; contiguous float64
-        vectors): the linear Jacobian flat (3 nq, row-major) [m] and the classical bias
-        acceleration [m/s^2], from ``forwardKinematics`` with rates and
-        ``computeJointJacobians`` (``kernels.e_tip``). Fresh arrays."""
+    def clik(self, chart: int, d: int, c: np.ndarray, dc: np.ndarray,
+             targets: Sequence[np.ndarray], has_velocity: int, P: np.ndarray,
+             c_rest: np.ndarray, scale: np.ndarray, elongation: np.ndarray, prev: np.ndarray,
+             names: Sequence[str]) -> np.ndarray:
+        """One CLIK step (``TipIK``'s) from the desired ``(c, dc)`` (theta_xy), ``targets =
+        (p_d, dp_d, ddp_d, tip, tip_velocity)`` (3-vectors) and the IK's parameters
+        (``kernels.e_clik``'s ``P, c_rest, S, elong``, ``prev`` the names to stay near):
+        ``forwardKinematics`` with rates, ``computeJointJacobians`` and the tip's classical
+        bias acceleration at ``(c, dc)``, then the compiled step. Returns its buffer ``[c |
+        dc | ddc | q | dq | ddq | q | dq]`` (fresh); ``names`` for the errors (slots 0 ``c``,
+        1 ``dc``, 3-7 the targets)."""
         e = self._e
-        code = e.k_inputs(e.chart_id, c, dc, self._zero, self._W)
+        code = self._k_inputs(THETA_XY, c, dc, self._zero, self._W)
         if code:
             e.check(code, names)
         xi, v, a = self._views
+        model, data = self._model, self._data
+        pin.forwardKinematics(model, data, xi, v, a)
+        pin.computeJointJacobians(model, data)  # from the placements just computed
         e.touch()
-        pin.forwardKinematics(e.model, e.data, xi, v, a)
-        pin.computeJointJacobians(e.model, e.data)  # from the placements just computed
-        bias = pin.getFrameClassicalAcceleration(e.model, e.data, e.tip_frame,
+        bias = pin.getFrameClassicalAcceleration(model, data, e.tip_frame,
                                                  pin.LOCAL_WORLD_ALIGNED).linear
-        pj = np.empty(3 + 3 * e.m)
-        e.kernels.e_tip(e.chart_id, c, e.J1, self._W, pj)
-        return pj[3:], bias
+        out = np.empty(8 * c.size)
+        code = self._e_clik(chart, d, c, dc, *targets, has_velocity, P, c_rest, scale,
+                            elongation, e.J1, self._W, bias, prev, out)
+        if code:
+            e.check(code, names)
+        return out

@@ -162,7 +162,6 @@ from .control import (  # noqa: E402
     e_feedback,
     k_clamp,
     k_control_inputs,
-    k_pullback_difference,
 )
 from .curvature import k_pt_to_xy, k_rename, k_xy_to_pt  # noqa: E402
 from .entries import (  # noqa: E402
@@ -193,7 +192,7 @@ _timer.cancel()
 __all__ = ["LENGTH", "NONFINITE", "NQX", "NS", "PHI_THETA", "PT_BELOW", "ROS2_GAMMA", "ROWS",
            "SIZE", "TAIL", "THETA_XY", "XY_BELOW", "e_actuation_blocks", "e_clik", "e_control",
            "e_coriolis", "e_estimate", "e_feedback", "e_read_frames", "k_clamp",
-           "k_pt_to_xy", "k_pullback_difference", "k_rename", "k_xy_to_pt",
+           "k_pt_to_xy", "k_rename", "k_xy_to_pt",
            "e_forward", "e_forward_derivatives", "e_id_derivatives", "e_impedance", "e_jacobians",
            "e_link_rhs", "e_link_update", "e_map_derivatives", "e_mass", "e_plant_finish",
            "e_plant_jacobian", "e_shapes", "e_solve_actuation", "e_tip", "e_wrenches",

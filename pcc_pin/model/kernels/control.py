@@ -32,6 +32,7 @@ from .common import (
     set_lengths,
 )
 from .curvature import _named, _rest, pt_to_xy
+from .entries import e_tip
 from .maps import polarised_inputs, xy_pullback
 from .scalars import xy_solve_pair
 
@@ -80,17 +81,19 @@ def k_clamp(c, d, theta_max, elong, r1, r2, nr, on):
     return 0
 
 
-@entry(_sig(_I, _I, _V, _V, _V, _V, _V, _V, _V, _I, _V, _V, _V, _V, _V, _V, _V, _V))
-def e_clik(chart, d, c, dc, p_d, dp_d, ddp_d, tip, vel, has_vel, P, c_rest, S, elong, J1,
+@entry(_sig(_I, _I, _V, _V, _V, _V, _V, _V, _V, _I, _V, _V, _V, _V, _V, _V, _V, _V, _V))
+def e_clik(chart, d, c, dc, p_d, dp_d, ddp_d, tip, vel, has_vel, P, c_rest, S, elong, J1, W,
            bias, prev, out):
     """One CLIK period (``TipIK.update``) from the desired ``c, dc`` (theta_xy coordinates,
     ``d`` per segment), the tip targets ``p_d, dp_d, ddp_d``, the measured ``tip`` (and
-    velocity ``vel`` if ``has_vel``), the tip Jacobian ``J1`` (3 m, row-major) and bias
-    acceleration ``dJ/dt dc`` at ``(c, dc)``; ``P = [kp, kd, lambda^2, k_null, k_rest,
+    velocity ``vel`` if ``has_vel``), the joint Jacobians ``J1`` (the flat ``data.J``, ``W``
+    at ``c``: the tip Jacobian by ``e_tip``) and the tip's bias acceleration ``dJ/dt dc`` at
+    ``(c, dc)``; ``P = [kp, kd, lambda^2, k_null, k_rest,
     theta_max, dt, eps, straight]``; ``S`` the scale of ``y = S^-1 c`` (``ik``'s module
     docstring), ``elong`` the elongation limits (n; empty: none).
 
-    ``out = [c | dc | ddc | q | dq | ddq]`` (new; the chart's names nearest ``prev``).
+    ``out = [c | dc | ddc | q | dq | ddq | q | dq]`` (new; the chart's names nearest ``prev``;
+    ``q, dq`` twice: the state kept and the copies handed out).
     Status slots: 0 ``c``, 1 ``dc``, 3-7 ``p_d, dp_d, ddp_d, tip, vel`` (size 3, finite)."""
     m = c.size
     st = _check(c, m, 0)
@@ -104,7 +107,9 @@ def e_clik(chart, d, c, dc, p_d, dp_d, ddp_d, tip, vel, has_vel, P, c_rest, S, e
     if st:
         return st
     kp, kd, lam2, knull, krest, theta_max, dt = P[0], P[1], P[2], P[3], P[4], P[5], P[6]
-    J = J1.reshape((3, m))
+    pj = np.empty(3 + 3 * m)
+    e_tip(THETA_XY, c, J1, W, pj)
+    J = pj[3:].reshape((3, m))
     a = np.empty(3)
     for r in range(3):
         v = 0.0
@@ -157,6 +162,7 @@ def e_clik(chart, d, c, dc, p_d, dp_d, ddp_d, tip, vel, has_vel, P, c_rest, S, e
     clamp(nc, d, theta_max, elong, ndc, nddc, 2, np.empty(m // d))
     _named(chart, d, nc, ndc, nddc, 2, prev, 1, P[7], P[8], out[3 * m: 4 * m],
            out[4 * m: 5 * m], out[5 * m: 6 * m])
+    out[6 * m: 8 * m] = out[3 * m: 5 * m]
     return 0
 
 
@@ -190,16 +196,6 @@ def k_control_inputs(chart, q, dq, q_des, dq_des, ddq_des, W, W2, C):
         return st
     polarised_inputs(THETA_XY, c, dc, dcd, ddcd, W, W2)
     return 0
-
-
-@entry(_sig(_V, _V, _V, _V, _V))
-def k_pullback_difference(q, f, f2, W, out):
-    """``out = Jm^T (f - f2)`` (theta_xy; the scalars of ``W`` at ``q``): the feed-forward of
-    the two polarised RNEAs."""
-    df = np.empty(f.size)
-    for r in range(f.size):
-        df[r] = f[r] - f2[r]
-    xy_pullback(q, df, W, out)
 
 
 @jit
@@ -251,16 +247,20 @@ def e_feedback(gains, d, c, dc, cd, dcd, kp, kd, k, K1, D1, out):
     return 0
 
 
-@entry(_sig(_I, _I, _V, _V, _V, _V, _V, _V, _V, _F, _V))
-def e_control(gains, d, C, ff, kp, kd, k, K1, D1, eps, out):
+@entry(_sig(_I, _I, _V, _V, _V, _V, _V, _V, _V, _V, _V, _F, _V))
+def e_control(gains, d, C, f, f2, W, kp, kd, k, K1, D1, eps, out):
     """Eq. (17) in the theta_xy coordinates (``PccController``'s docstring) from
-    ``C = [c | dc | c_d | dc_d | ddc_d]`` and the feed-forward ``ff = B cdd_d + C cd_d + G``
-    (:func:`k_pullback_difference`): ``u = ff +`` :func:`feedback`, then ``out = A(c)^-1 u``
-    per segment with the regularised ``1/det`` (``eps``; entries after the pair: the
-    identity)."""
+    ``C = [c | dc | c_d | dc_d | ddc_d]`` and the feed-forward's two polarised RNEAs ``f, f2``
+    (``W`` at ``c``, :func:`k_control_inputs`): ``u = Jm^T (f - f2) +`` :func:`feedback`
+    (``Jm^T (f - f2) = B cdd_d + C cd_d + G``), then ``out = A(c)^-1 u`` per segment with the
+    regularised ``1/det`` (``eps``; entries after the pair: the identity)."""
     m = out.size
     c, dc, cd, dcd = C[:m], C[m: 2 * m], C[2 * m: 3 * m], C[3 * m: 4 * m]
-    u = ff.copy()
+    df = np.empty(f.size)
+    for r in range(f.size):
+        df[r] = f[r] - f2[r]
+    u = np.empty(m)
+    xy_pullback(c, df, W, u)
     feedback(gains, d, c, dc, cd, dcd, kp, kd, k, K1, D1, u)
     e2 = eps * eps
     for i in range(m // d):

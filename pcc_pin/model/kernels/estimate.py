@@ -102,7 +102,8 @@ def e_estimate(chart, F, dt, a, prev, has_prev, eps, straight, L0, X, out):
 
     ``X = [x (m+3) | dx (m+3)]``, ``x = [c | tip]`` as last seen (``m = d n``), is updated in
     place: with ``dt > 0`` ``dx`` becomes ``(x_new - x)/dt`` (``a < 0``) or its low-pass
-    ``dx + a (raw - dx)``. ``out = [c | dc | q | dq | psi (n) | tip (3) | tip velocity (3)]``.
+    ``dx + a (raw - dx)``. ``out = [c | dc | q | dq | q | dq | psi (n) | tip (3) | tip
+    velocity (3)]`` (``q, dq`` twice: the estimate kept and the copies handed out).
     Returns ``NONFINITE`` of slot 0 if ``F`` holds NaN or inf (nothing written), else 0.
     """
     n = F.shape[0] - 1
@@ -110,7 +111,7 @@ def e_estimate(chart, F, dt, a, prev, has_prev, eps, straight, L0, X, out):
     d = m // n
     if not _frames_finite(F):
         return status(0, NONFINITE)
-    o_psi, o_tip = 4 * m, 4 * m + n
+    o_psi, o_tip = 6 * m, 6 * m + n
     read_frames(F, L0, d, out[:m], out[o_psi: o_psi + n])
     for k in range(3):
         out[o_tip + k] = F[n, k, 3]
@@ -127,4 +128,5 @@ def e_estimate(chart, F, dt, a, prev, has_prev, eps, straight, L0, X, out):
         out[o_tip + 3 + k] = X[mx + m + k]
     _named(chart, d, out[:m], out[m: 2 * m], out[:m], 1, prev, has_prev, eps, straight,
            out[2 * m: 3 * m], out[3 * m: 4 * m], out[:m])
+    out[4 * m: 6 * m] = out[2 * m: 4 * m]
     return 0
