@@ -48,6 +48,15 @@ def kernel_ready(shape: tuple[int, ...], *values: object) -> bool:
     return True
 
 
+def kernel_ready3(shape: tuple[int, ...], a: object, b: object, c: object) -> bool:
+    """:func:`kernel_ready` of three values in one expression (the model's hot paths: the
+    state ``q, dq, ddq`` of every evaluation)."""
+    return (type(a) is type(b) is type(c) is _ND
+            and a.dtype is b.dtype is c.dtype is _F64  # type: ignore[union-attr]
+            and a.shape == b.shape == c.shape == shape  # type: ignore[union-attr]
+            and a.flags.num & b.flags.num & c.flags.num & _CW == _CW)  # type: ignore[union-attr]
+
+
 def float_vector(value: object, size: int, name: str, layout: str = "") -> np.ndarray:
     """``value`` as the compiled kernels take it: a contiguous, writable float64 ``(size,)``
     array. One that is so already (:func:`kernel_ready`) passes as it is (its finiteness is

@@ -201,7 +201,8 @@ def test_estimator_reads_frames_as_the_reference(coordinates: str, cutoff: float
         np.testing.assert_allclose(r.tip_velocity, dx[m:], atol=1e-9)
         np.testing.assert_allclose(r.q, q_ref, atol=1e-12)
         np.testing.assert_allclose(r.dq, dq_ref, atol=1e-9 * (1 + np.abs(dq_ref).max()))
-        assert r.q is est.q and r.c is est.c  # the attributes are the result's
+        assert r.c is est.c and np.array_equal(r.q, est.q)  # q: a copy the estimator keeps
+        assert not np.shares_memory(r.q, est.q)
         for A, B in zip(frames[:-1], frames[1:]):
             branches.add(bool(np.trace(A[:3, :3].T @ B[:3, :3]) > 0))
     q, dq = est.update(t + 1e-3, frames)  # update: copies of the estimate

@@ -172,11 +172,14 @@ class ConfigurationEstimator:
         return out[4 * m: 5 * m], out[5 * m: 6 * m]  # the kernel's copies of q, dq
 
     def estimate(self, t: float, frames: Sequence[np.ndarray]) -> Estimate:
-        """Take the frames seen at time ``t`` [s]; return the :class:`Estimate` (the
-        attributes' arrays)."""
-        self._advance(t, frames)
-        return Estimate(self.q, self.dq, self.c, self.dc,  # type: ignore[arg-type]
-                        self.twist, self.tip, self.tip_velocity)
+        """Take the frames seen at time ``t`` [s]; return the :class:`Estimate`: ``q, dq`` as
+        :meth:`update` hands them out (not the arrays the estimator keeps to name the next
+        estimate), the rest the attributes' arrays (a fresh buffer per update: nothing here
+        writes them again)."""
+        out = self._advance(t, frames)
+        m = self.layout.nq
+        return Estimate(out[4 * m: 5 * m], out[5 * m: 6 * m], self.c, self.dc, self.twist,
+                        self.tip, self.tip_velocity)
 
     def _advance(self, t: float, frames: Sequence[np.ndarray]) -> np.ndarray:
         """The update's buffer ``[c | dc | q | dq | q | dq | psi | tip | tip velocity]``, the
@@ -217,7 +220,7 @@ def _frames_array(frames: Sequence[np.ndarray], n_segments: int) -> np.ndarray:
         F = frames
     else:
         try:
-            F = np.require(np.asarray(frames, dtype=float), requirements=("C", "W"))
+            F = np.array(frames, dtype=float, order="C")  # a writable copy
         except (TypeError, ValueError) as exc:
             raise ShapeError("frames must be a sequence of 4x4 transforms") from exc
     if F.shape != (n_segments + 1, 4, 4):

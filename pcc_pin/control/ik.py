@@ -177,11 +177,13 @@ class TipIK:
 
     def step(self, dt: float, tip: np.ndarray, p_d: np.ndarray, dp_d: np.ndarray,
              ddp_d: np.ndarray, tip_velocity: np.ndarray | None = None) -> IKStep:
-        """:meth:`update` returning the whole :class:`IKStep` (the arm's coordinates and
-        ``theta_xy``, the attributes' arrays)."""
+        """:meth:`update` returning the whole :class:`IKStep`: ``q, dq, ddq`` as :meth:`update`
+        hands them out, ``c, dc, ddc`` the attributes' arrays (a fresh buffer per step:
+        nothing here writes them again)."""
         out = self._advance(dt, tip, p_d, dp_d, ddp_d, tip_velocity)
         m = self.arm.nq
-        return IKStep(self._q, self._dq, out[5 * m: 6 * m], self._c, self._dc, self.ddc)
+        return IKStep(out[6 * m: 7 * m], out[7 * m:], out[5 * m: 6 * m], self._c, self._dc,
+                      self.ddc)
 
     def _advance(self, dt: float, tip: np.ndarray, p_d: np.ndarray, dp_d: np.ndarray,
                  ddp_d: np.ndarray, tip_velocity: np.ndarray | None) -> np.ndarray:

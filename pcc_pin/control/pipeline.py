@@ -133,8 +133,8 @@ class ControlPipeline:
                 step = ik.step(dt, est.tip, x, dx, ddx, vel)
             else:  # no time has passed: hold the desired state
                 zero = np.zeros(self.arm.nq)
-                step = IKStep(ik.q, ik.dq, zero, ik.c, ik.dc, zero)
-            q_des, dq_des, ddq_des = step.q.copy(), step.dq.copy(), step.ddq
+                step = IKStep(ik.q.copy(), ik.dq.copy(), zero, ik.c, ik.dc, zero)
+            q_des, dq_des, ddq_des = step.q, step.dq, step.ddq
             c_des, dc_des, ddc = step.c, step.dc, step.ddc
             tip_des = np.asarray(x, float)
         else:
@@ -143,5 +143,5 @@ class ControlPipeline:
             tip_des = self.arm.tip(q_des)
         tau = self.controller.torque_curvature(est.c, est.dc, c_des, dc_des, ddc)
         # log the measurement under the name nearest the desired one
-        q, dq = self.arm.chart.align(est.q.copy(), est.dq.copy(), q_des)
-        return Tick(q, dq, q_des, dq_des, ddq_des, est.tip.copy(), tip_des, tau)
+        q, dq = self.arm.chart.align(est.q, est.dq, q_des)
+        return Tick(q, dq, q_des, dq_des, ddq_des, est.tip, tip_des, tau)

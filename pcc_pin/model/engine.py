@@ -22,7 +22,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import NonFiniteError, ParameterError, ShapeError
-from ..validation import float_vector, kernel_ready
+from ..validation import float_vector, kernel_ready3
 
 #: Fraction of the memory available when an arm is built that its Pinocchio ``Data`` may
 #: take: the constructor allocates and zeroes all of it at once, and the process needs room
@@ -191,7 +191,7 @@ class Engine:
                names: Sequence[str] = ("q", "dq", "ddq")) -> tuple[np.ndarray, ...]:
         """Fill ``W`` at ``(q, dq, ddq)``: scalars, ``xi = m(q)``, ``v = Jm dq``,
         ``a = Jm ddq + dJm/dt dq``. Returns the three as arrays (converted if need be)."""
-        if not kernel_ready(self.shape, q, dq, ddq):
+        if not kernel_ready3(self.shape, q, dq, ddq):
             q, dq, ddq = (self.vector(x, name) for x, name in zip((q, dq, ddq), names))
         code = self.k_inputs(self.chart_id, q, dq, ddq, W)
         if code:
