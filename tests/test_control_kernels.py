@@ -311,3 +311,21 @@ def test_ik_step_is_the_numpy_formula(coordinates: str, measured_velocity: bool,
     a, b = TipIK(arm), TipIK(arm)
     np.testing.assert_array_equal(a.update(1e-3, strided, p, dp, ddp)[2],
                                   b.update(1e-3, strided.copy(), p, dp, ddp)[2])
+
+
+def test_the_control_stages_leave_the_arms_states_valid() -> None:
+    """The workspace's Pinocchio passes on the arm's ``Data`` are noted: a state whose ``B``
+    was computed before an IK step and a controller call (joint Jacobians at other
+    configurations) still gives its own ``J`` and tip, not the last pass's."""
+    arm = load_arm("katzschmann2019", coordinates="theta_xy")
+    rng = np.random.default_rng(11)
+    q = rng.uniform(-1.0, 1.0, arm.nq)
+    s = arm.evaluate(q)
+    assert s.B.shape == (arm.nq, arm.nq)  # computeJointJacobians at q: J, tip read off it next
+    ik, ctl = TipIK(arm), PccController(arm)
+    ik.reset(rng.uniform(-1.0, 1.0, arm.nq))
+    ik.step(1e-3, np.zeros(3), *(np.full(3, 0.1) for _ in range(3)))
+    ctl.torque_curvature(*(rng.uniform(-1.0, 1.0, arm.nq) for _ in range(5)))
+    fresh = arm.evaluate(q)
+    np.testing.assert_array_equal(s.J, fresh.J)
+    np.testing.assert_array_equal(s.tip, fresh.tip)

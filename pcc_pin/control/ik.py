@@ -185,6 +185,12 @@ class TipIK:
         return IKStep(out[6 * m: 7 * m], out[7 * m:], out[5 * m: 6 * m], self._c, self._dc,
                       self.ddc)
 
+    def hold(self) -> IKStep:
+        """The desired state as it is, at rest (a period of no time: no step): ``q, dq``
+        copies, zero accelerations."""
+        zero = np.zeros(self.arm.nq)
+        return IKStep(self._q.copy(), self._dq.copy(), zero, self._c, self._dc, zero)
+
     def _advance(self, dt: float, tip: np.ndarray, p_d: np.ndarray, dp_d: np.ndarray,
                  ddp_d: np.ndarray, tip_velocity: np.ndarray | None) -> np.ndarray:
         """The step's buffer ``[c | dc | ddc | q | dq | ddq | q | dq]``, the state moved on

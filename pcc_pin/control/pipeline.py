@@ -19,7 +19,7 @@ from ..model.arm import SoftArm
 from .controller import PccController
 from .estimation import ConfigurationEstimator
 from .gains import DEFAULT_RATE_HZ
-from .ik import IKStep, TipIK, check_reach
+from .ik import TipIK, check_reach
 from .trajectories import Reference, blend
 
 
@@ -127,13 +127,11 @@ class ControlPipeline:
         self._t_prev = t
         x, dx, ddx = self._target(t - self._t0)
         if self.kind == "tip":
-            ik = self.ik
             if dt > 0:
                 vel = est.tip_velocity if self.measured_tip_velocity else None
-                step = ik.step(dt, est.tip, x, dx, ddx, vel)
+                step = self.ik.step(dt, est.tip, x, dx, ddx, vel)
             else:  # no time has passed: hold the desired state
-                zero = np.zeros(self.arm.nq)
-                step = IKStep(ik.q.copy(), ik.dq.copy(), zero, ik.c, ik.dc, zero)
+                step = self.ik.hold()
             q_des, dq_des, ddq_des = step.q, step.dq, step.ddq
             c_des, dc_des, ddc = step.c, step.dc, step.ddc
             tip_des = np.asarray(x, float)
