@@ -1,8 +1,8 @@
 """The rig a configuration describes: valves, frames, pipeline and plant built from a
 :class:`~pcc_pin.hardware.config.Config`, and :func:`run_hardware`, which runs the loop on them.
 
-:class:`SimulatedRig` is the simulated stand-in for an arm with its motion capture: a
-simulated plant seen as frames and driven by the valves' pressures.
+:class:`SimulatedArm` is the simulated stand-in for an arm driven by valves: a simulated
+plant the loop steps, seen as frames through :class:`~pcc_pin.hardware.frames.PlantFrames`.
 """
 
 from __future__ import annotations
@@ -11,54 +11,41 @@ import math
 import os
 import shutil
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 from ..control.estimation import ConfigurationEstimator
+from ..control.log import HardwareLog
 from ..control.pipeline import ControlPipeline
+from ..control.recorder import TickRecorder, row_bytes
 from ..errors import ConfigError, HardwareError, InputError
 from ..sim.plant import Plant
 from .config import Config, SectionConfig, load_config
 from .config.sections import frame_check
 from .frames import FrameSource, PlantFrames, ReplayFrames
-from .log import HardwareLog, TickRecorder, row_bytes
-from .loop import Command, Pipeline, run_loop
-from .signals import StopRequest, deferred_signals
+from .loop import Command, Pipeline, World, run_loop
+from .signals import StopRequest, stop_scope
 from .valves import ChamberLayout, CsvValves, ModbusValves, SimulatedValves, ValveBackend
 from .watchdog import Limits, first_line
 
-__all__ = ["MAX_DURATION", "SimulatedRig", "make_limits", "make_pipeline", "make_plant",
+__all__ = ["MAX_DURATION", "SimulatedArm", "make_limits", "make_pipeline", "make_plant",
            "open_backend", "open_frames", "open_recorder", "prepare", "rms_window",
            "run_configured", "run_hardware"]
 
 MAX_DURATION = 86400.0  # [s] the longest run (loop.duration's range, and --duration's)
 
 
-class SimulatedRig(PlantFrames):
-    """A simulated plant seen as motion capture and driven by the valves (see the module doc).
+class SimulatedArm:
+    """A simulated plant driven by valves that do not model it: the moments of the pressures
+    last sent, ``layout.moments(backend.last_sent)``, act on ``plant`` while the loop steps it
+    (its ``world``; :class:`SimulatedValves` are their own world, with lag and dead time)."""
 
-    Args:
-        plant: the simulated arm; ``read()`` returns ``(plant.time, plant.frames())``.
-        layout: chambers: pressures -> moments.
-        backend: where the pressures come from (``last_sent``); may be attached later with
-            :meth:`attach`. A :class:`SimulatedValves` on the same plant applies its own.
-    """
+    def __init__(self, plant: Plant, layout: ChamberLayout, backend: ValveBackend) -> None:
+        self.plant, self.layout, self.backend = plant, layout, backend
 
-    def __init__(self, plant: Plant, layout: ChamberLayout,
-                 backend: ValveBackend | None = None) -> None:
-        super().__init__(plant)
-        self.layout = layout
-        self.backend = backend
-
-    def attach(self, backend: ValveBackend) -> None:
-        self.backend = backend
-
-    def advance(self, dt: float) -> None:
-        """Apply the valves' moments and step the plant by ``dt`` [s]."""
-        b = self.backend
-        if isinstance(b, SimulatedValves) and b.plant is self.plant:
-            b.update()
-        elif b is not None:
-            self.plant.apply(self.layout.moments(b.last_sent))
+    def step(self, dt: float) -> None:
+        """Apply the last command's moments and step the plant by ``dt`` [s]."""
+        self.plant.apply(self.layout.moments(self.backend.last_sent))
         self.plant.step(dt)
 
 
@@ -117,10 +104,9 @@ def open_backend(config: Config, plant: Plant | None = None) -> ValveBackend:
     return SimulatedValves(plant, layout, lag=b["lag"], dead_time=b["dead_time"])
 
 
-def open_frames(config: Config, plant: Plant | None = None,
-                backend: ValveBackend | None = None) -> FrameSource:
-    """The configured frame source: a :class:`SimulatedRig` on ``plant`` driven by
-    ``backend``, a :class:`~pcc_pin.hardware.frames.ReplayFrames` or a
+def open_frames(config: Config, plant: Plant | None = None) -> FrameSource:
+    """The configured frame source: :class:`~pcc_pin.hardware.frames.PlantFrames` of the
+    simulated ``plant``, a :class:`~pcc_pin.hardware.frames.ReplayFrames` or a
     :class:`~pcc_pin.hardware.mocap.MotionCaptureFrames` (connected here)."""
     f = config.frames
     if f.kind == "replay":
@@ -135,7 +121,7 @@ def open_frames(config: Config, plant: Plant | None = None,
                                    connect_timeout=f["connect_timeout"])
     if plant is None:
         raise InputError("simulated frames need a plant")
-    return SimulatedRig(plant, config.layout, backend)
+    return PlantFrames(plant)
 
 
 def make_limits(config: Config) -> Limits:
@@ -156,8 +142,8 @@ def _memory_limit() -> int:
 
 
 def open_recorder(config: Config, duration: float, *, log_path: str | Path | None = None,
-                  keep: bool = True, realtime: bool | None = None, meta: dict | None = None
-                  ) -> TickRecorder:
+                  keep: bool = True, realtime: bool | str | None = None,
+                  meta: dict | None = None) -> TickRecorder:
     """The run's recorder, checked against what ``duration`` [s] needs: memory for the kept
     rows (``keep``), disk space for the streamed ones (``log_path``, created now, so an
     unwritable path fails before anything is opened).
@@ -189,7 +175,8 @@ def open_recorder(config: Config, duration: float, *, log_path: str | Path | Non
                               f"{folder}")
     try:
         rt = lc.realtime if realtime is None else realtime
-        return TickRecorder(arm, config.layout.n_chambers, lc.rate_hz, realtime=rt, path=path,
+        return TickRecorder(arm, config.layout.n_chambers, lc.rate_hz, realtime=rt is not False,
+                            path=path,
                             keep=keep, meta=meta)
     except OSError as exc:
         raise InputError(f"log_path (--log): cannot create {str(path)!r}: "
@@ -207,10 +194,11 @@ def check_duration(config: Config, duration: float | None) -> float:
 
 
 def _open_io(cfg: Config, plant: Plant | None, recorder: TickRecorder, stop: StopRequest
-             ) -> tuple[FrameSource, ValveBackend]:
+             ) -> tuple[FrameSource, ValveBackend, World | None]:
     """Open the frames, then the valves (last: nothing is sent before everything else is
-    ready); on any failure close what was opened and discard the log (the run never
-    started)."""
+    ready), and the simulated world the loop steps (simulated frames: the simulated valves
+    themselves, else a :class:`SimulatedArm` driven by the valves); on any failure close what
+    was opened and discard the log (the run never started)."""
     try:
         frames = open_frames(cfg, plant)
         try:
@@ -222,9 +210,11 @@ def _open_io(cfg: Config, plant: Plant | None, recorder: TickRecorder, stop: Sto
     except BaseException:
         recorder.discard()
         raise
-    if isinstance(frames, SimulatedRig):
-        frames.attach(backend)
-    return frames, backend
+    world: World | None = None
+    if plant is not None:  # simulated valves model their chambers on the plant themselves
+        world = backend if cfg.backend.kind == "simulated" else \
+            SimulatedArm(plant, cfg.layout, backend)  # type: ignore[assignment]
+    return frames, backend, world
 
 
 def rms_window(config: Config, duration: float) -> tuple[float, str]:
@@ -247,28 +237,34 @@ def rms_window(config: Config, duration: float) -> tuple[float, str]:
     return float(settle), why
 
 
-def run_configured(cfg: Config, pipeline: Pipeline, duration: float, *, realtime: bool,
+def run_configured(cfg: Config, pipeline: Pipeline, duration: float, *, realtime: bool | str,
                    log_path: str | Path | None = None, keep: bool = True,
-                   meta: dict | None = None, command: Command | None = None) -> HardwareLog:
+                   meta: dict | None = None, command: Command | None = None,
+                   say: Callable[[str], object] | None = None, stop: StopRequest | None = None
+                   ) -> HardwareLog:
     """Open the log, the frames and then the valves of ``cfg`` (checked already), run
     :func:`~pcc_pin.hardware.loop.run_loop` on ``pipeline`` (and ``command``, a program of
-    pressures), close everything: ``run`` and ``identify`` both go through here.
+    pressures), close everything: ``run`` and ``identify`` both go through here. ``say``:
+    where the real-time line goes (see :func:`~pcc_pin.hardware.loop.run_loop`); ``stop``:
+    the caller's stop signals (default: a scope of its own).
 
     Raises:
         as :func:`run_hardware`.
     """
-    with deferred_signals() as stop:
+    with stop_scope(stop) as stop:
         plant = make_plant(cfg) if cfg.frames.kind == "simulated" else None
         recorder = open_recorder(cfg, duration, log_path=log_path, keep=keep, realtime=realtime,
                                  meta=meta)
-        frames, backend = _open_io(cfg, plant, recorder, stop)
+        frames, backend, world = _open_io(cfg, plant, recorder, stop)
         ok = False
         try:
             try:
                 log = run_loop(pipeline, cfg.layout, backend, frames, rate_hz=cfg.loop.rate_hz,
-                               duration=duration, limits=make_limits(cfg), realtime=realtime,
+                               duration=duration, world=world, limits=make_limits(cfg),
+                               realtime=realtime,
                                plausible=frame_check(cfg.arm, cfg.frames), recorder=recorder,
-                               command=command)
+                               command=command, priority=cfg.loop.realtime_priority,
+                               cpu=cfg.loop.realtime_cpu, say=say, stop=stop)
                 ok = True
             finally:
                 frames.close()
@@ -283,8 +279,8 @@ def run_configured(cfg: Config, pipeline: Pipeline, duration: float, *, realtime
 
 
 def prepare(config: Config | str | Path, *, dry_run: bool = False,
-            duration: float | None = None, realtime: bool | None = None,
-            csv_path: str | Path | None = None) -> tuple[Config, float, bool]:
+            duration: float | None = None, realtime: bool | str | None = None,
+            csv_path: str | Path | None = None) -> tuple[Config, float, bool | str]:
     """The configuration of a run (``dry_run``: CSV valves, simulated frames), its duration
     and mode, checked: what :func:`run_hardware` (and ``identify``) do before opening
     anything.
@@ -296,18 +292,23 @@ def prepare(config: Config | str | Path, *, dry_run: bool = False,
     if dry_run:
         cfg = cfg.for_dry_run(csv_path)
     dur = check_duration(cfg, duration)
-    rt = cfg.loop.realtime if realtime is None else bool(realtime)
-    if not rt and cfg.frames.kind != "simulated":
+    if realtime is not None and not (realtime is True or realtime is False
+                                     or realtime == "required"):
+        raise ConfigError(f"realtime (--realtime): expected true, false or 'required', got "
+                          f"{realtime!r}")
+    rt = cfg.loop.realtime if realtime is None else realtime
+    if rt is False and cfg.frames.kind != "simulated":
         raise ConfigError("loop.realtime: false needs frames.kind = 'simulated'")
-    if not rt and cfg.backend.kind == "modbus":
+    if rt is False and cfg.backend.kind == "modbus":
         raise ConfigError("loop.realtime: false is not allowed with backend.kind = 'modbus'")
     return cfg, dur, rt
 
 
 def run_hardware(config: Config | str | Path, *, dry_run: bool = False,
-                 duration: float | None = None, realtime: bool | None = None,
+                 duration: float | None = None, realtime: bool | str | None = None,
                  csv_path: str | Path | None = None, log_path: str | Path | None = None,
-                 keep: bool = True) -> HardwareLog:
+                 keep: bool = True, say: Callable[[str], object] | None = None,
+                 stop: StopRequest | None = None) -> HardwareLog:
     """Validate ``config`` (a :class:`Config` or a TOML path), open the log, the valves and
     the frames, run :func:`~pcc_pin.hardware.loop.run_loop`, close everything.
 
@@ -322,6 +323,8 @@ def run_hardware(config: Config | str | Path, *, dry_run: bool = False,
         duration, realtime: override ``loop.duration`` / ``loop.realtime``.
         log_path: stream the log to this file (:class:`~pcc_pin.hardware.log.TickRecorder`).
         keep: keep the rows in memory (the returned log has them; else only its statistics).
+        say: where the real-time line goes (:func:`~pcc_pin.hardware.loop.run_loop`).
+        stop: the caller's stop signals (default: a scope of its own, from here on).
 
     Returns:
         The log; its summary's RMS window is :func:`rms_window` (``meta["rms_window"]``).
@@ -334,10 +337,10 @@ def run_hardware(config: Config | str | Path, *, dry_run: bool = False,
     """
     cfg, dur, rt = prepare(config, dry_run=dry_run, duration=duration, realtime=realtime,
                            csv_path=csv_path)
-    with deferred_signals():
+    with stop_scope(stop) as stop:
         pipeline = make_pipeline(cfg)
         pipeline.check_reference(dur)  # reach, curvature limit: before anything opens
         meta = {"config": cfg.source, "dry_run": dry_run, "backend": cfg.backend.kind,
                 "frames": cfg.frames.kind, "rms_window": list(rms_window(cfg, dur))}
         return run_configured(cfg, pipeline, dur, realtime=rt, log_path=log_path, keep=keep,
-                              meta=meta)
+                              meta=meta, say=say, stop=stop)
