@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 
-from .common import _F, _I, _T, _V, PHI_THETA, _check, _sig, entry
+from .common import _F, _I, _T, _V, PHI_THETA, _check, _check2, _sig, entry
 from .scalars import xy_actuation_scalars, xy_solve_pair
 
 
@@ -39,9 +39,7 @@ def e_solve_actuation(chart, d, q, u, eps, out):
     ``A_i^-1 = Rot(phi) diag(-1/sin theta, 1)``, ``s = sin(theta)`` (0 when straight).
     ``out`` (m,) = ``tau_a``; returns the status."""
     m = q.size
-    st = _check(q, m, 0)
-    if not st:
-        st = _check(u, m, 3)
+    st = _check2(q, 0, u, 3, m)
     if st:
         return st
     n = m // d

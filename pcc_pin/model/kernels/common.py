@@ -100,6 +100,14 @@ def _check(x, m, slot):
 
 
 @jit
+def _check2(x, sx, y, sy, m):
+    """The status of the first of ``x`` (slot ``sx``) and ``y`` (slot ``sy``) that fails
+    (``m`` finite entries expected), 0 if neither does."""
+    st = _check(x, m, sx)
+    return st if st else _check(y, m, sy)
+
+
+@jit
 def axial_slot(d):
     """Where ``delta_L`` sits in a segment of ``d`` coordinates (-1: none): the one place the
     kernels read the layout of :class:`pcc_pin.model.layout.Layout` beyond the bending pair

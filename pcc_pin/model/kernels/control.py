@@ -25,6 +25,7 @@ from .common import (
     PHI_THETA,
     THETA_XY,
     _check,
+    _check2,
     _sig,
     axial_slot,
     entry,
@@ -96,9 +97,7 @@ def e_clik(chart, d, c, dc, p_d, dp_d, ddp_d, tip, vel, has_vel, P, c_rest, S, e
     ``q, dq`` twice: the state kept and the copies handed out).
     Status slots: 0 ``c``, 1 ``dc``, 3-7 ``p_d, dp_d, ddp_d, tip, vel`` (size 3, finite)."""
     m = c.size
-    st = _check(c, m, 0)
-    if not st:
-        st = _check(dc, m, 1)
+    st = _check2(c, 0, dc, 1, m)
     slot = 3
     for x in (p_d, dp_d, ddp_d, tip, vel):
         if not st:

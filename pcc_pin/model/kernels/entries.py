@@ -16,6 +16,7 @@ from .common import (
     PHI_THETA,
     ROWS,
     _check,
+    _check2,
     _sig,
     dofs,
     entry,
@@ -142,9 +143,7 @@ def e_forward(chart, q, dq, tau, f, J1, W, P, h, ext, out):
     array argument or returned array costs ~0.1-0.2 us at the call.)
     """
     m = q.size
-    st = _check(tau, m, 3)
-    if not st:
-        st = _check(ext, m, 3)
+    st = _check2(tau, 3, ext, 3, m)
     if st:
         return st
     nv = J1.size // 6
@@ -357,9 +356,7 @@ def k_feedforward_inputs(chart, q, dq, dq_des, ddq_des, W, W2):
     """The inputs of the feed-forward's two RNEAs (``SoftArm.feedforward``): ``W`` at
     ``(q, (qd + qd_d)/2, qdd_d)``, ``W2`` at ``(q, (qd - qd_d)/2, 0)``."""
     m = q.size
-    st = _check(dq_des, m, 1)
-    if not st:
-        st = _check(ddq_des, m, 2)
+    st = _check2(dq_des, 1, ddq_des, 2, m)
     if st:
         return st
     polarised_inputs(chart, q, dq, dq_des, ddq_des, W, W2)
