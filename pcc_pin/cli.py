@@ -11,7 +11,7 @@ import sys
 from collections.abc import Sequence
 
 from .errors import PccPinError, SignalStop
-from .model.charts import COORDINATES
+from .model.charts import COORDINATES, COORDINATES_HELP, DEFAULT_COORDINATES
 
 
 class _Parser(argparse.ArgumentParser):
@@ -48,25 +48,33 @@ def _scalar_or_list(values: list[float] | None) -> float | list[float] | None:
 DEFAULT_LENGTH, DEFAULT_MASS = 0.11, 0.15
 
 
+def _base(text: str) -> str | list[float]:
+    """``--base``: a named base or 16 numbers (checked by ``presets.base_frame``)."""
+    return text if text.isidentifier() else _floats(text)
+
+
 def _arm_from_args(args: argparse.Namespace, *, impedance: bool = False, **extra: object):
     """A preset (``--preset``, its values overridden by any of ``--length --mass --stiffness
-    --damping``) or an arm from ``--segments N --length --mass --stiffness --damping``.
+    --damping --base``) or an arm from ``--segments N --length --mass --stiffness --damping
+    [--base]``.
 
     ``impedance``: the arm is to be controlled, so a custom arm needs ``--stiffness`` and
     ``--damping`` (no silent 0: the gains and the loop's stability come from them).
     """
     from .model.arm import SoftArm
-    from .model.presets import load_arm
+    from .model.presets import base_frame, load_arm
 
     given = {k: _scalar_or_list(getattr(args, k, None))
              for k in ("length", "mass", "stiffness", "damping")
              if getattr(args, k, None) is not None}
+    extra = {"coordinates": getattr(args, "coordinates", DEFAULT_COORDINATES), **extra}
+    if getattr(args, "base", None) is not None:
+        extra = {**extra, "base": base_frame(args.base, "--base")}
     if getattr(args, "preset", None):
         if args.segments is not None:
             raise PccPinError(f"--segments: not allowed with --preset {args.preset} (the "
                               "preset fixes it)")
-        arm = load_arm(args.preset, **extra)
-        return arm.replace(**given) if given else arm
+        return load_arm(args.preset, **given, **extra)
     segments = args.segments
     if segments is None:  # a list of per-segment values says how many segments there are
         counts = {len(v) for k, v in given.items() if isinstance(v, list)}
@@ -92,7 +100,7 @@ def _arm_from_args(args: argparse.Namespace, *, impedance: bool = False, **extra
 def _arm_given(args: argparse.Namespace) -> bool:
     """Whether the command line describes an arm (a preset, or a custom arm's options)."""
     return any(getattr(args, k, None) is not None
-               for k in ("preset", "segments", "length", "mass", "stiffness", "damping"))
+               for k in ("preset", "segments", "length", "mass", "stiffness", "damping", "base"))
 
 
 def _add_arm_options(p: argparse.ArgumentParser) -> None:
@@ -108,13 +116,16 @@ def _add_arm_options(p: argparse.ArgumentParser) -> None:
                    "(needed by simulate and study for a custom arm; elsewhere default 0)")
     p.add_argument("--damping", type=_floats, help="damping beta [N m s/rad] per segment "
                    "(needed by simulate and study for a custom arm; elsewhere default 0)")
+    p.add_argument("--base", type=_base, help="S_0 in the world: upright (along +z, a custom "
+                   "arm's default), hanging (along -z), or a 4x4 transform as 16 numbers row "
+                   "by row; the same spelling as the TOML's arm.base")
 
 
 def _cmd_urdf(args: argparse.Namespace) -> int:
     from .validation import output_file
 
     out = None if args.output in (None, "-") else output_file(args.output, "--output")
-    arm = _arm_from_args(args)
+    arm = _arm_from_args(args, coordinates="phi_theta")  # the URDF is Table I's chain: its nq
     text = arm.urdf()
     if out is None:
         sys.stdout.write(text)
@@ -184,7 +195,9 @@ def _cmd_mocap_calibrate(args: argparse.Namespace) -> int:
 def _cmd_plot(args: argparse.Namespace) -> int:
     from .control.log import HardwareLog, load_log
     from .plots import plot_log
+    from .validation import writable_folder
 
+    writable_folder(args.output, "--output")
     log = load_log(args.log)
     if log.t.size < 2:
         raise PccPinError(f"{args.log}: {log.t.size} ticks logged: nothing to plot")
@@ -267,8 +280,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("demo", help="Sec. VI: identify the discretized arm, track the lemniscate")
     p.add_argument("--out", default="demo-out", help="output folder (default: demo-out)")
     p.add_argument("--duration", type=float, default=60.0, help="tracking time [s] (default 60)")
-    p.add_argument("--coordinates", default="theta_xy", choices=COORDINATES,
-                   help="coordinates of the loop (default theta_xy: no singularity when straight)")
+    p.add_argument("--coordinates", default=DEFAULT_COORDINATES, choices=COORDINATES,
+                   help=f"the loop's coordinates: {COORDINATES_HELP}")
     p.add_argument("--no-html", action="store_true", help="skip the browser replay")
     p.set_defaults(func=_cmd_demo)
 
@@ -281,12 +294,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="pcc: the PCC model itself; discretized: 6 rigid links per segment "
                    "(default pcc)")
     p.add_argument("--reference", default="posture", choices=("posture", "lemniscate"),
-                   help="posture (24), or the lemniscate (22) scaled to the arm (default "
-                   "posture)")
+                   help="posture (24), or the lemniscate (22) scaled to the arm (3+ segments: "
+                   "one reaches only a surface, two not the figure's centre) (default posture)")
     p.add_argument("--duration", type=float, default=10.0, help="[s] (default 10)")
     p.add_argument("--rate", type=float, default=1000.0, help="control rate [Hz] (default 1000)")
-    p.add_argument("--coordinates", default="phi_theta", choices=COORDINATES,
-                   help="the arm's coordinates (default phi_theta)")
+    p.add_argument("--coordinates", default=DEFAULT_COORDINATES, choices=COORDINATES,
+                   help=f"the arm's and the loop's coordinates: {COORDINATES_HELP}")
     p.add_argument("--output", "-o", help="save the log (.npz)")
     p.add_argument("--plots", help="write PNG plots into this folder")
     p.set_defaults(func=_cmd_simulate)
@@ -295,9 +308,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("log", nargs="?", help="a log to replay: closed-loop (.npz) or hardware "
                    "(pcc-pin run --log)")
     _add_arm_options(p)
-    p.add_argument("--q", type=_floats, help="configuration, comma-separated (2n values, 3n "
-                   "for an extensible arm)")
-    p.add_argument("--coordinates", default="phi_theta", choices=COORDINATES)
+    p.add_argument("--q", type=_floats, help="configuration in --coordinates, comma-separated "
+                   "(2n values, 3n for an extensible arm)")
+    p.add_argument("--coordinates", default=DEFAULT_COORDINATES, choices=COORDINATES,
+                   help=f"the coordinates of --q: {COORDINATES_HELP}")
     p.add_argument("--augmented", action="store_true", help="draw the augmented rigid robot")
     p.add_argument("--html", help="write a self-contained page instead of serving")
     p.set_defaults(func=_cmd_view)
@@ -379,6 +393,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("summary", help="print an arm's model and B, G at a sample q")
     _add_arm_options(p)
+    p.add_argument("--coordinates", default=DEFAULT_COORDINATES, choices=COORDINATES,
+                   help=f"the sample q's coordinates: {COORDINATES_HELP}")
     p.set_defaults(func=_cmd_summary)
     return parser
 

@@ -24,7 +24,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..errors import NonFiniteError, ShapeError
+from ..errors import NonFiniteError, ParameterError, ShapeError
 from ..model.charts import Coordinates, chart_for
 from ..model.conversions import PHI_RATE_EPS, STRAIGHT_BELOW
 from ..model.layout import Layout
@@ -110,7 +110,7 @@ class ConfigurationEstimator:
 
     Velocity: finite differences of the curvature vectors of successive frames (smooth through
     straight, unlike phi; the tip's too, as :attr:`tip_velocity`), optionally through a
-    first-order low-pass filter (``cutoff_hz``; None: raw differences, right for noise-free
+    first-order low-pass filter (``cutoff_hz``; None or 0: raw differences, right for noise-free
     simulation; set one for real motion capture). A plain filter rather than a Kalman filter:
     the differences of motion capture at 100 Hz-1 kHz are already good, and it has one obvious
     knob. The curvature vectors and their rates are handed to the chart
@@ -118,9 +118,9 @@ class ConfigurationEstimator:
     regularised phi rates (differencing phi itself would spike each time the estimate renames
     the shape near straight). With ``lengths`` (the rest lengths [m] of extensible segments)
     each segment's elongation ``delta_L_i`` is estimated too, from the chord (module
-    docstring), and differenced like the curvature.
+    docstring), and differenced like the curvature. :meth:`update` sets the attributes.
 
-    Attributes (after :meth:`update`; the arrays of the last :class:`Estimate`):
+    Attributes (after :meth:`update` or :meth:`estimate`; views of the last update's buffer):
         q, dq: the estimate in the chart's coordinates.
         c, dc: the ``theta_xy`` coordinates (curvature vectors [rad], and ``delta_L`` [m] per
             segment when extensible) and their rates (what the controller takes).
@@ -139,7 +139,11 @@ class ConfigurationEstimator:
         self.layout = Layout(n_segments, self.lengths is not None)
         self.chart = chart_for(coordinates, n_segments, self.layout.extensible)
         self.coordinates = self.chart.name
-        self.cutoff_hz = cutoff_hz
+        if cutoff_hz is not None and not (isinstance(cutoff_hz, (int, float))
+                                          and cutoff_hz >= 0.0):
+            raise ParameterError(f"cutoff_hz must be a number >= 0 [Hz] (0 or None: raw "
+                                 f"differences), got {cutoff_hz!r}")
+        self.cutoff_hz = cutoff_hz or None  # 0: raw differences, as the TOML's 0
         self._L0 = np.zeros(0) if self.lengths is None else self.lengths.copy()
         self.reset()
 

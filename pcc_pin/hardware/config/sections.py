@@ -20,7 +20,8 @@ from ...control.gains import check_gains, default_gains
 from ...control.ik import MAX_ELONGATION
 from ...errors import ConfigError, PccPinError, UnstableGainsError
 from ...model.arm import SoftArm
-from ...model.presets import PRESETS, hanging_base, load_arm
+from ...model.charts import COORDINATES, DEFAULT_COORDINATES
+from ...model.presets import BASE_SPELLING, PRESETS, base_frame, load_arm
 from ..realtime import PRIORITY
 from ..valves.chambers import ChamberLayout
 from ..watchdog import FrameCheck, Limits
@@ -47,17 +48,13 @@ SECTIONS = ("arm", "chambers", "controller", "reference", "loop", "backend", "fr
 
 
 def parse_base(v: Any) -> np.ndarray:
-    if v == "upright":
-        return np.eye(4)
-    if v == "hanging":
-        return hanging_base()
-    if not (isinstance(v, list) and len(v) == 4 and all(
-            isinstance(r, list) and len(r) == 4 and all(is_number(x) for x in r) for r in v)):
+    """``arm.base``: :func:`~pcc_pin.model.presets.base_frame`'s spelling (the CLI's)."""
+    if not (isinstance(v, str) or (isinstance(v, list) and all(
+            is_number(x) or (isinstance(x, list) and all(is_number(y) for y in x))
+            for x in v))):
         raise ValueError
-    from ...validation import as_transform
-
     try:
-        return as_transform(np.array(v, dtype=float), "base")
+        return base_frame(v)
     except PccPinError:
         raise ValueError from None
 
@@ -116,6 +113,7 @@ class ControllerConfig:
     kd: np.ndarray
     eps: float
     velocity_cutoff_hz: float | None = 200.0  # estimator's low-pass on qd; None: raw
+    policy: str | None = None  # kind = "policy": a LinearResidual .npz (rig.make_pipeline)
 
 
 @dataclass(frozen=True)
@@ -165,16 +163,24 @@ def parse_arm(raw: Mapping[str, Any]) -> SoftArm:
         "mass": numbers(0, lo_open=True, scalar=True, default=None),
         "stiffness": numbers(0, scalar=True, default=None),
         "damping": numbers(0, scalar=True, default=None),
-        "base": Key("'upright', 'hanging' or a 4x4 homogeneous transform (4 rows of 4)",
-                    parse_base, default=None),
+        "base": Key(BASE_SPELLING, parse_base, default=None),
         "gravity": numbers(size=3, default=None),
-        "coordinates": choice("phi_theta", "theta_xy", default=None),
+        "coordinates": choice(*COORDINATES, default=None),
         "extensible": boolean(default=None),
         "axial_stiffness": numbers(0, scalar=True, default=None),
         "axial_damping": numbers(0, scalar=True, default=None),
         "payload": number(0, None, default=None),
     }
     v = take(table, "arm", specs)
+    if v["coordinates"] is None:  # the default, unless numbers elsewhere are in coordinates
+        given = [f"{s}.{k}" for s, k in (("controller", "kp"), ("controller", "kd"),
+                                          ("reference", "q"))
+                 if isinstance(raw.get(s), Mapping) and k in raw[s]]
+        if given:
+            raise ConfigError(f"arm.coordinates: required with {' and '.join(given)} (their "
+                              "numbers are in the arm's coordinates): add coordinates = "
+                              "\"phi_theta\" (the paper's) or \"theta_xy\"")
+        v["coordinates"] = DEFAULT_COORDINATES
     kw = {k: v[k] for k in ("base", "gravity", "coordinates") if v[k] is not None}
     if v["preset"] is not None:
         if v["n_segments"] is not None:
@@ -243,11 +249,15 @@ def parse_controller(raw: Mapping[str, Any], arm: SoftArm, rate_hz: float) -> Co
     n2 = arm.nq
     table = section_table(raw, "controller")
     v = take(table, "controller", {
+        "kind": choice("pcc", "policy", default="pcc"),
+        "policy": string(default=None),
         "kp": numbers(0, size=n2, default=None),
         "kd": numbers(0, size=n2, default=None),
         "eps": number(0, 1, lo_open=True, default=0.05),
         "velocity_cutoff_hz": number(0, 1e5, default=200.0),
     })
+    if (v["kind"] == "policy") != (v["policy"] is not None):
+        raise ConfigError("controller.policy: kind = 'policy' and a policy file go together")
     kp0, kd0 = default_gains(arm, rate_hz)
     kp = np.array(v["kp"]) if v["kp"] is not None else kp0
     kd = np.array(v["kd"]) if v["kd"] is not None else kd0
@@ -257,7 +267,7 @@ def parse_controller(raw: Mapping[str, Any], arm: SoftArm, rate_hz: float) -> Co
     except UnstableGainsError as exc:
         key = "/".join(k for k in ("kp", "kd") if k in table) or "kp/kd"
         raise ConfigError(f"controller.{key}: {str(exc).splitlines()[0]}") from None
-    return ControllerConfig(kp=kp, kd=kd, eps=v["eps"], velocity_cutoff_hz=cutoff)
+    return ControllerConfig(kp, kd, v["eps"], cutoff, v["policy"])  # the fields' order
 
 
 def parse_reference(raw: Mapping[str, Any], arm: SoftArm, base_dir: Path | None = None
