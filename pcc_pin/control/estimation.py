@@ -118,9 +118,10 @@ class ConfigurationEstimator:
     regularised phi rates (differencing phi itself would spike each time the estimate renames
     the shape near straight). With ``lengths`` (the rest lengths [m] of extensible segments)
     each segment's elongation ``delta_L_i`` is estimated too, from the chord (module
-    docstring), and differenced like the curvature. :meth:`update` sets the attributes.
+    docstring), and differenced like the curvature. :meth:`update` and :meth:`estimate` set
+    the attributes (views of the last update's buffer).
 
-    Attributes (after :meth:`update` or :meth:`estimate`; views of the last update's buffer):
+    Attributes:
         q, dq: the estimate in the chart's coordinates.
         c, dc: the ``theta_xy`` coordinates (curvature vectors [rad], and ``delta_L`` [m] per
             segment when extensible) and their rates (what the controller takes).
