@@ -47,7 +47,7 @@ STRAIGHT = 1e-3
 def phi_theta_history(q: np.ndarray, coordinates: str,
                       reference: np.ndarray | None = None) -> np.ndarray:
     """A (T, 2n) history ``q`` in ``(phi, theta)`` under the package's naming rule
-    (:func:`~pcc_pin.model.conversions.nearest_names`).
+    (:func:`~pcc_pin.model.conversions.rename`).
 
     Without ``reference``: continuous in time, each row named nearest the previous one (the
     first row keeps its own name when ``coordinates`` is ``phi_theta``, else ``theta >= 0``).
