@@ -12,8 +12,9 @@ import numpy as np
 from .errors import InputError, NonFiniteError, ParameterError, ShapeError
 
 
-def as_vector(value: object, size: int, name: str) -> np.ndarray:
-    """Return ``value`` as a finite float vector of shape ``(size,)``.
+def as_vector(value: object, size: int, name: str, layout: str = "") -> np.ndarray:
+    """Return ``value`` as a finite float vector of shape ``(size,)`` (``layout``: what the
+    entries are, said after the shape in the error, e.g. "3 coordinates per segment").
 
     Raises:
         ShapeError: the value is not a vector of ``size`` numbers.
@@ -24,10 +25,50 @@ def as_vector(value: object, size: int, name: str) -> np.ndarray:
     except (TypeError, ValueError) as exc:
         raise ShapeError(f"{name} must be a vector of {size} numbers, got {value!r}") from exc
     if arr.shape != (size,):
-        raise ShapeError(f"{name} must have shape ({size},), got shape {arr.shape}")
+        raise ShapeError(f"{name} must have shape ({size},)" + (f" ({layout})" if layout else "")
+                         + f", got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
         raise NonFiniteError(f"{name} must be finite, got {arr.tolist()}")
     return arr
+
+
+_F64 = np.dtype(np.float64)
+_ND = np.ndarray
+_CW = 0x401  # numpy's C_CONTIGUOUS | WRITEABLE flag bits
+
+
+def kernel_ready(shape: tuple[int, ...], *values: object) -> bool:
+    """Whether every one of ``values`` is what the compiled kernels take as it is: a
+    contiguous, writable float64 array of ``shape`` (numba types read-only and strided
+    arrays apart). The per-tick check, kept to a few attribute reads per value."""
+    for x in values:
+        if type(x) is not _ND or x.dtype is not _F64 or x.shape != shape \
+                or x.flags.num & _CW != _CW:  # type: ignore[union-attr]
+            return False
+    return True
+
+
+def kernel_ready3(shape: tuple[int, ...], a: object, b: object, c: object) -> bool:
+    """:func:`kernel_ready` of three values in one expression (the model's hot paths: the
+    state ``q, dq, ddq`` of every evaluation)."""
+    return (type(a) is type(b) is type(c) is _ND
+            and a.dtype is b.dtype is c.dtype is _F64  # type: ignore[union-attr]
+            and a.shape == b.shape == c.shape == shape  # type: ignore[union-attr]
+            and a.flags.num & b.flags.num & c.flags.num & _CW == _CW)  # type: ignore[union-attr]
+
+
+def float_vector(value: object, size: int, name: str, layout: str = "") -> np.ndarray:
+    """``value`` as the compiled kernels take it: a contiguous, writable float64 ``(size,)``
+    array. One that is so already (:func:`kernel_ready`) passes as it is (its finiteness is
+    then the kernel's check, by status); anything else is converted by :func:`as_vector`
+    (checked, copied).
+
+    Raises:
+        ShapeError, NonFiniteError: as :func:`as_vector`, for a value that needs converting.
+    """
+    if kernel_ready((size,), value):
+        return value  # type: ignore[return-value]
+    return np.array(as_vector(value, size, name, layout), order="C")
 
 
 def as_matrix(value: object, shape: tuple[int, ...], name: str) -> np.ndarray:
