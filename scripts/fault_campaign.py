@@ -354,13 +354,15 @@ def _freeze(proc: subprocess.Popen, term: Terminal) -> None:
 
 
 def _second_loop(folder: Path, term: Terminal) -> list[str]:
-    """Loop A runs 3 s; 0.5 s in, loop B (this fault's command) starts on the same terminal."""
+    """Loop A runs 8 s; 0.3 s after its first write, loop B (this fault's command) starts on the
+    same terminal. A's 8 s cover B's start-up (imports, kernels from the cache) on a loaded machine:
+    with 3 s, B could start after A had ended and rightly own the terminal."""
     first = folder / "a"
     first.mkdir()
     cfg = write_config(first, term.port)
     env = {**os.environ, "PCC_PIN_LOCK_DIR": str(folder.parent)}
     term.first = a = subprocess.Popen(  # type: ignore[attr-defined]
-        [sys.executable, "-m", "pcc_pin.cli", "run", str(cfg), "--duration", "3", "--log",
+        [sys.executable, "-m", "pcc_pin.cli", "run", str(cfg), "--duration", "8", "--log",
          str(first / "a.log")], cwd=first, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
         env=env)
     term.others = [a]  # type: ignore[attr-defined]
@@ -374,7 +376,7 @@ def _check_second_loop(out: Outcome, folder: Path, term: Terminal) -> None:
     from pcc_pin.hardware.log import HardwareLog
 
     a = term.first  # type: ignore[attr-defined]
-    a.wait(20)
+    a.wait(60)
     assert a.returncode == 0, f"the first loop ended with {a.returncode}: {a.stderr.read()}"
     log = HardwareLog.load(folder / "a" / "a.log")
     # every write the terminal received is the first loop's: its ticks and its one vent
