@@ -63,6 +63,9 @@ class SoftArm:
             (extensible arms only).
         axial_damping: ``ba_i`` [N s/m], >= 0 (extensible arms only).
         payload: a point mass [kg] >= 0 at the tip ``S_n``'s origin (a carried load).
+        radius: ``r_i`` [m] > 0, the segments' surfaces: tubes of that radius about the
+            backbone (contact, :mod:`pcc_pin.sim.contact`; default ``L_i / 10``, the
+            slenderness of the pneumatic segments of the paper).
 
     Attributes:
         chart: the :class:`~pcc_pin.model.charts.Chart` of ``coordinates``: everything that
@@ -94,6 +97,7 @@ class SoftArm:
         axial_stiffness: float | Sequence[float] = 0.0,
         axial_damping: float | Sequence[float] = 0.0,
         payload: float = 0.0,
+        radius: float | Sequence[float] | None = None,
     ) -> None:
         if isinstance(n_segments, bool) or not isinstance(n_segments, (int, np.integer)):
             raise ParameterError(f"n_segments must be a positive integer, got {n_segments!r}")
@@ -119,6 +123,9 @@ class SoftArm:
         if not self.extensible and (self.axial_stiffnesses.any() or self.axial_dampings.any()):
             raise ParameterError("axial_stiffness and axial_damping need extensible=True")
         self.payload = float(per_segment(payload, 1, "payload [kg]", positive=False)[0])
+        self._radius = None if radius is None else per_segment(radius, n, "radius [m]",
+                                                               positive=True)
+        self.radii = 0.1 * self.lengths if self._radius is None else self._radius
         self.base = np.eye(4) if base is None else as_transform(base, "base")
         self.gravity_vector = as_vector(gravity, 3, "gravity")
         self.coordinates: Coordinates = self._bend.name  # type: ignore[assignment]
@@ -174,7 +181,7 @@ class SoftArm:
             stiffness=self.stiffnesses, damping=self.dampings, base=self.base,
             gravity=self.gravity_vector, coordinates=self.coordinates,
             extensible=self.extensible, axial_stiffness=self.axial_stiffnesses,
-            axial_damping=self.axial_dampings, payload=self.payload)
+            axial_damping=self.axial_dampings, payload=self.payload, radius=self._radius)
         if changes.get("extensible") is False:  # dropping the elongation drops its impedance
             kwargs.update(axial_stiffness=0.0, axial_damping=0.0)
         kwargs.update(changes)
