@@ -37,9 +37,11 @@ form above: relative accuracy ~1e-15. Everything is exact at ``theta = 0``. A fo
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+import numba as nb
 import numpy as np
 
 from ..errors import ParameterError, ShapeError
@@ -52,57 +54,101 @@ SERIES_BELOW = 2.0
 SERIES = 24
 
 
-def arc_functions(t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """``(S_1, S_2, S_3, S_4)`` (module docstring) at angles ``t`` [rad], any shape."""
-    t = np.abs(np.asarray(t, dtype=float))
-    x = t * t
-    out = []
-    small = t < SERIES_BELOW
-    xs = np.where(small, x, 0.0)
-    tb = np.where(small, 1.0, t)  # closed forms only where they do not cancel
-    closed = (np.sin(tb) / tb, (1.0 - np.cos(tb)) / tb ** 2, (tb - np.sin(tb)) / tb ** 3,
-              (0.5 * tb * tb - 1.0 + np.cos(tb)) / tb ** 4)
-    for j, c in zip(range(1, 5), closed):
-        acc = np.zeros_like(xs)
-        for k in range(SERIES, -1, -1):  # Horner in x with coefficients (-1)^k / (2k + j)!
-            acc = acc * (-xs) + 1.0 / _factorial(2 * k + j)
-        out.append(np.where(small, acc, c))
-    return out[0], out[1], out[2], out[3]
-
-
-def _factorial(n: int) -> float:
-    return float(np.prod(np.arange(1, n + 1, dtype=float)))
-
-
-def _skew(w: np.ndarray) -> np.ndarray:
-    """``[w]`` (..., 3, 3) of vectors ``w`` (..., 3)."""
-    out = np.zeros(w.shape[:-1] + (3, 3))
-    out[..., 0, 1], out[..., 0, 2], out[..., 1, 2] = -w[..., 2], w[..., 1], -w[..., 0]
-    out[..., 1, 0], out[..., 2, 0], out[..., 2, 1] = w[..., 2], -w[..., 1], w[..., 0]
-    return out
-
-
-def _arc(c: np.ndarray, length: np.ndarray) -> tuple[np.ndarray, ...]:
-    """Per arc of curvature vectors ``c`` (k, 2) and lengths ``length`` (k,):
-    ``(p_seg (k, 3), dp_seg/dc (k, 3, 2), R (k, 3, 3), J_l (k, 3, 3))``."""
-    tx, ty = c[:, 0], c[:, 1]
-    s1, s2, s3, s4 = arc_functions(np.hypot(tx, ty))
-    d1, d2 = s3 - s2, 2.0 * s4 - s3
-    L = length
-    p = np.stack([L * tx * s2, L * ty * s2, L * s1], axis=-1)
-    dp = np.empty((len(L), 3, 2))
-    dp[:, 0, 0], dp[:, 1, 0], dp[:, 2, 0] = L * (s2 + tx * tx * d2), L * tx * ty * d2, L * tx * d1
-    dp[:, 0, 1], dp[:, 1, 1], dp[:, 2, 1] = L * tx * ty * d2, L * (s2 + ty * ty * d2), L * ty * d1
-    W = _skew(np.stack([-ty, tx, np.zeros_like(tx)], axis=-1))
-    W2 = W @ W
-    eye = np.eye(3)
-    R = eye + s1[:, None, None] * W + s2[:, None, None] * W2
-    Jl = eye + s2[:, None, None] * W + s3[:, None, None] * W2
-    return p, dp, R, Jl
-
-
 #: ``dw/dtheta_x``, ``dw/dtheta_y`` as columns (3, 2).
 _DW = np.array([[0.0, -1.0], [1.0, 0.0], [0.0, 0.0]])
+
+
+@nb.njit(cache=True)
+def arc_functions(t: float) -> tuple[float, float, float, float]:  # pragma: no cover - jit
+    """``(S_1, S_2, S_3, S_4)`` (module docstring) at the angle ``t`` [rad]."""
+    t = abs(t)
+    if t < SERIES_BELOW:
+        x = -t * t
+        s1, s2, s3, s4 = _C[SERIES, 0], _C[SERIES, 1], _C[SERIES, 2], _C[SERIES, 3]
+        for k in range(SERIES - 1, -1, -1):  # Horner in x
+            s1, s2, s3, s4 = s1 * x + _C[k, 0], s2 * x + _C[k, 1], s3 * x + _C[k, 2], \
+                s4 * x + _C[k, 3]
+        return s1, s2, s3, s4
+    s, c = math.sin(t), math.cos(t)
+    return s / t, (1.0 - c) / t ** 2, (t - s) / t ** 3, (0.5 * t * t - 1.0 + c) / t ** 4
+
+
+#: ``1 / (2k + j)!`` for ``k = 0 .. SERIES`` (rows), ``j = 1 .. 4`` (columns).
+_C = np.array([[1.0 / math.factorial(2 * k + j) for j in range(1, 5)]
+               for k in range(SERIES + 1)])
+
+
+@nb.njit(cache=True)
+def _arc(tx, ty, L, p, dp, R, Jl):  # noqa: ANN001, ANN202  # pragma: no cover - jit
+    """The arc of curvature ``(tx, ty)`` and length ``L``: ``p_seg`` (3,), ``dp_seg/dc``
+    (3, 2), ``R`` and ``J_l`` (3, 3), written in place (module docstring)."""
+    s1, s2, s3, s4 = arc_functions(math.hypot(tx, ty))
+    d1, d2 = s3 - s2, 2.0 * s4 - s3
+    p[0], p[1], p[2] = L * tx * s2, L * ty * s2, L * s1
+    dp[0, 0], dp[1, 0], dp[2, 0] = L * (s2 + tx * tx * d2), L * tx * ty * d2, L * tx * d1
+    dp[0, 1], dp[1, 1], dp[2, 1] = L * tx * ty * d2, L * (s2 + ty * ty * d2), L * ty * d1
+    # [w] with w = (-ty, tx, 0), and [w]^2 = w w^T - t^2 I
+    wx, wy = -ty, tx
+    W = np.array([[0.0, 0.0, wy], [0.0, 0.0, -wx], [-wy, wx, 0.0]])
+    w = np.array([wx, wy, 0.0])
+    t2 = tx * tx + ty * ty
+    for a in range(3):
+        for b in range(3):
+            W2 = w[a] * w[b] - (t2 if a == b else 0.0)
+            e = 1.0 if a == b else 0.0
+            R[a, b] = e + s1 * W[a, b] + s2 * W2
+            Jl[a, b] = e + s2 * W[a, b] + s3 * W2
+
+
+@nb.njit(cache=True)
+def _points(curv, L, R0, o0, d, seg, u, pos, rot, Jp, Jw):  # noqa: ANN001, ANN202
+    """Fill ``pos`` (k, 3), ``rot`` (k, 3, 3), ``Jp``, ``Jw`` (k, 3, d n) (zeroed) of the
+    points ``(seg - 1, u)`` on the arcs ``curv`` (n, 2) of lengths ``L`` from ``S_0 = (R0,
+    o0)`` (module docstring)."""  # pragma: no cover - jit
+    n = L.size
+    Rb = np.empty((n + 1, 3, 3))
+    ob = np.empty((n + 1, 3))
+    Rb[0], ob[0] = R0, o0
+    om = np.empty((n, 3, 2))
+    vo = np.empty((n, 3, 2))
+    vl = np.empty((n, 3))
+    p = np.empty(3)
+    dp = np.empty((3, 2))
+    R = np.empty((3, 3))
+    Jl = np.empty((3, 3))
+    for j in range(n):
+        _arc(curv[j, 0], curv[j, 1], L[j], p, dp, R, Jl)
+        Rb[j + 1] = Rb[j] @ R
+        ob[j + 1] = ob[j] + Rb[j] @ p
+        om[j] = Rb[j] @ (Jl @ _DW)
+        vo[j] = Rb[j] @ dp
+        vl[j] = Rb[j] @ p / L[j]
+    for k in range(seg.size):
+        i = seg[k] - 1
+        uk = u[k]
+        _arc(uk * curv[i, 0], uk * curv[i, 1], uk * L[i], p, dp, R, Jl)
+        Ri = Rb[i]
+        pk = ob[i] + Ri @ p
+        pos[k] = pk
+        rot[k] = Ri @ R
+        for j in range(i):
+            r = pk - ob[j + 1]
+            for a in range(2):
+                w0, w1, w2 = om[j, 0, a], om[j, 1, a], om[j, 2, a]
+                col = d * j + a
+                Jp[k, 0, col] = vo[j, 0, a] + w1 * r[2] - w2 * r[1]
+                Jp[k, 1, col] = vo[j, 1, a] + w2 * r[0] - w0 * r[2]
+                Jp[k, 2, col] = vo[j, 2, a] + w0 * r[1] - w1 * r[0]
+                Jw[k, 0, col], Jw[k, 1, col], Jw[k, 2, col] = w0, w1, w2
+            if d == 3:
+                Jp[k, :, d * j + 2] = vl[j]
+        own = Ri @ dp
+        ang = Ri @ (Jl @ _DW)
+        for a in range(2):
+            Jp[k, :, d * i + a] = uk * own[:, a]
+            Jw[k, :, d * i + a] = uk * ang[:, a]
+        if d == 3:
+            Jp[k, :, d * i + 2] = (Ri @ p) / L[i]
 
 
 @dataclass(frozen=True)
@@ -144,43 +190,16 @@ def backbone_points(arm: SoftArm, q: object, segment: object, fraction: object
         raise ParameterError(f"fraction must lie in [0, 1], got {u.tolist()}")
     lay = arm.layout
     qv = arm._engine.vector(q, "q", check=True)
-    curv = np.asarray(arm._bend.to_curvature(lay.bending(qv))).reshape(n, 2)
-    L = arm.segment_lengths(qv)
-    p_w, dp_w, R_w, Jl_w = _arc(curv, L)  # whole segments
-    Rs, os = [np.eye(3) @ arm.base[:3, :3]], [arm.base[:3, 3].copy()]
-    for i in range(n):
-        os.append(os[-1] + Rs[-1] @ p_w[i])
-        Rs.append(Rs[-1] @ R_w[i])
-    Rb, ob = np.array(Rs), np.array(os)  # S_0 .. S_n
-    d = lay.per_segment
-    k = seg.size
-    i0 = seg - 1
-    p_u, dp_u, R_u, Jl_u = _arc(u[:, None] * curv[i0], u * L[i0])
-    Rprev = Rb[i0]
-    pos = ob[i0] + np.einsum("kab,kb->ka", Rprev, p_u)
-    nc = d * n
-    Jp = np.zeros((k, 3, nc))
-    Jw = np.zeros((k, 3, nc))
-    for j in range(n):  # the segments before each point move it rigidly
-        mask = i0 > j
-        if not mask.any():
-            continue
-        omega = Rb[j] @ Jl_w[j] @ _DW  # (3, 2)
-        v_o = Rb[j] @ dp_w[j]  # (3, 2)
-        r = pos[mask] - ob[j + 1]
-        Jp[mask, :, d * j: d * j + 2] = v_o + np.cross(omega.T[None], r[:, None]).transpose(0, 2, 1)
-        Jw[mask, :, d * j: d * j + 2] = omega
-        if d == 3:
-            Jp[mask, :, d * j + 2] = Rb[j] @ p_w[j] / L[j]
-    rows = np.arange(k)
-    for a in range(2):  # the point's own segment
-        cols = d * i0 + a
-        Jp[rows, :, cols] = u[:, None] * np.einsum("kab,kb->ka", Rprev, dp_u[:, :, a])
-        Jw[rows, :, cols] = u[:, None] * np.einsum("kab,kbc,c->ka", Rprev, Jl_u, _DW[:, a])
-    if d == 3:
-        Jp[rows, :, d * i0 + 2] = np.einsum("kab,kb->ka", Rprev, p_u) / L[i0][:, None]
+    curv = np.ascontiguousarray(
+        np.asarray(arm._bend.to_curvature(lay.bending(qv)), dtype=float).reshape(n, 2))
+    L = np.ascontiguousarray(arm.segment_lengths(qv), dtype=float)
+    d, k = lay.per_segment, seg.size
+    pos, rot = np.empty((k, 3)), np.empty((k, 3, 3))
+    Jp, Jw = np.zeros((k, 3, d * n)), np.zeros((k, 3, d * n))
+    _points(curv, L, np.ascontiguousarray(arm.base[:3, :3]), arm.base[:3, 3].copy(), d,
+            seg.astype(np.int64), np.ascontiguousarray(u), pos, rot, Jp, Jw)
     Jp, Jw = _chain_rule(arm, qv, Jp), _chain_rule(arm, qv, Jw)
-    return BackbonePoints(pos, Rprev @ R_u, Jp, Jw)
+    return BackbonePoints(pos, rot, Jp, Jw)
 
 
 def _chain_rule(arm: SoftArm, q: np.ndarray, J: np.ndarray) -> np.ndarray:

@@ -5,10 +5,15 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import scipy.linalg
 
 from ..errors import DivergenceError, NonFiniteError, ParameterError
 from ..model.arm import SoftArm
+from ..model.loads import Wrenches
 from ..validation import as_vector
+from .contact import ContactForces, ContactModel, Contacts
+from .forces import Loads, PointLoad, Value, loads_of
+from .scene import Scene
 
 #: Default largest step [s]: one step per period of a 1 kHz loop.
 MAX_STEP = 1e-3
@@ -103,17 +108,34 @@ class PCCPlant(HalvingSteps):
     coordinates whatever the arm's own (the physics is the same, and ``B`` stays full rank
     when straight).
 
+    External forces (:mod:`.forces`): contact with a ``scene`` (:mod:`.contact`) and loads on
+    the backbone (``tip_force``, ``wrenches``, ``loads``) add their generalised force ``Q`` to
+    (16); the step is then the same ROS2 with ``Q``'s Jacobians in the step matrix
+    (:meth:`_forced_attempt`), and the compiled one whenever no load is held and no tube is
+    within one radius of an obstacle.
+
     Args:
-        arm: the model; its lengths, masses, stiffness, damping, base and gravity are used.
+        arm: the model; its lengths, masses, stiffness, damping, base, gravity and radii are
+            used.
         max_step: largest step [s]; ``step(dt)`` takes ``ceil(dt / max_step)`` equal steps
             (default :data:`MAX_STEP`).
+        scene: obstacles the arm's tube touches (:class:`~pcc_pin.sim.scene.Scene`).
+        contact: the contact's parameters (default ``ContactModel.for_arm(arm)``).
+        tip_force, wrenches, loads: external loads (:meth:`set_loads`).
     """
 
-    def __init__(self, arm: SoftArm, max_step: float = MAX_STEP) -> None:
+    def __init__(self, arm: SoftArm, max_step: float = MAX_STEP, *, scene: Scene | None = None,
+                 contact: ContactModel | None = None, tip_force: Value = None,
+                 wrenches: Wrenches | None = None, loads: list[PointLoad] = ()) -> None:
         if not 0 < max_step < math.inf:
             raise ParameterError(f"max_step must be a finite number > 0 [s], got {max_step}")
         self.arm = arm.with_coordinates("theta_xy")
+        self.scene = scene
+        self.contact = None if scene is None or not len(scene) else ContactForces(
+            self.arm, scene, contact)
+        self._margin = float(self.arm.radii.max())
         self.n_segments = arm.n_segments
+        self.set_loads(tip_force, wrenches, loads)
         self.max_step = float(max_step)
         self.base = arm.base
         self.time = 0.0
@@ -141,14 +163,85 @@ class PCCPlant(HalvingSteps):
     def apply(self, tau_a: np.ndarray) -> None:
         self.tau_a = as_vector(tau_a, self.arm.nq, "tau_a").copy()
 
+    def set_loads(self, tip_force: Value = None, wrenches: Wrenches | None = None,
+                  loads: list[PointLoad] = ()) -> None:
+        """Hold external loads from now on (replacing those held): ``tip_force`` (3,) [N] at
+        ``S_n``, ``wrenches`` ``{i: (f [N], m [N m])}`` at ``S_i`` (world axes, as
+        :mod:`pcc_pin.model.loads`; each value may be a function of time [s]), and ``loads``,
+        :class:`~pcc_pin.sim.forces.PointLoad` s anywhere on the backbone."""
+        self.loads = Loads(self.arm, loads_of(self.n_segments, tip_force, wrenches)
+                           + list(loads))
+
+    def contacts(self) -> Contacts | None:
+        """The contacts at the current state (None without a scene)."""
+        return None if self.contact is None else self.contact.evaluate(self.q, self.v)
+
     def energy(self) -> float:
-        """Kinetic + gravity + elastic energy [J]."""
+        """Kinetic + gravity + elastic energy [J], with the contacts' elastic energy
+        ``sum k delta^(e + 1) / (e + 1)`` (conservative when their dissipation is zero)."""
         s = self.arm.evaluate(self.q, self.v)
-        return s.kinetic_energy + s.potential_energy
+        out = s.kinetic_energy + s.potential_energy
+        c = self.contacts()
+        if c is not None and len(c):
+            m = self.contact.model
+            out += float(np.sum(m.stiffness * c.penetration ** (m.exponent + 1.0))
+                         / (m.exponent + 1.0))
+        return out
 
     def _attempt(self, q: np.ndarray, v: np.ndarray, h: float
                  ) -> tuple[np.ndarray, np.ndarray, float, float]:
         try:
+            if self.loads or (self.contact is not None
+                              and self.contact.near(q, self._margin).any()):
+                return self._forced_attempt(q, v, h)
             return self.arm.evaluate(q, v).step(self.tau_a, h)
-        except NonFiniteError:
+        except (NonFiniteError, np.linalg.LinAlgError, ValueError):
             return q, v, math.inf, math.nan
+
+    def _external(self, t: float, q: np.ndarray, v: np.ndarray, derivatives: bool
+                  ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
+        """``(Q, dQ/dq, dQ/dqd)`` of the contacts and loads at ``(t, q, v)``."""
+        Q = self.loads.generalised(t, q, v) if self.loads else np.zeros(self.arm.nq)
+        dq = dv = None
+        if self.contact is not None:
+            c = self.contact.evaluate(q, v, 0.0)
+            Q = Q + c.generalised
+            dq, dv = c.dq, c.dv
+        return Q, dq, dv
+
+    def _acceleration(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """``qdd`` of (16) with the external forces at ``(t, q, v)``."""
+        s = self.arm.evaluate(q, v)
+        Q = self._external(t, q, v, False)[0]
+        return np.linalg.solve(s.B, s.A @ self.tau_a - s.K @ q - s.D @ v - s.h + Q)
+
+    def _forced_attempt(self, q: np.ndarray, v: np.ndarray, h: float
+                        ) -> tuple[np.ndarray, np.ndarray, float, float]:
+        """The step of ``ArmState.step`` (ROS2, ``kernels.e_plant_jacobian``) with the external
+        forces: ``Q`` on the right-hand side, ``-dQ/dq`` and ``-dQ/dqd`` in the step matrix
+        ``S = B + g h (dID/dqd + D - dQ/dqd) + (g h)^2 (dID/dq + K + d(D qd)/dq - d(A tau)/dq
+        - dQ/dq)`` (``dID`` at ``qdd = 0``, as there)."""
+        s = self.arm.evaluate(q, v)
+        t = self.time
+        Q0, Kq, Kv = self._external(t, q, v, True)
+        dIDq, dIDv, B = s.inverse_dynamics_derivatives(np.zeros(self.arm.nq))
+        Rq = dIDq + s.K + s.damping_derivative() - s.actuation_derivative(self.tau_a)
+        Rv = dIDv + s.D
+        if Kq is not None:
+            Rq, Rv = Rq - Kq, Rv - Kv
+        gh = ROS2_GAMMA * h
+        lu = scipy.linalg.lu_factor(B + gh * Rv + gh * gh * Rq)
+        rhs = s.A @ self.tau_a - s.K @ q - s.D @ v - s.h + Q0
+        k1v = scipy.linalg.lu_solve(lu, rhs - gh * (Rq @ v))
+        k1q = v + gh * k1v
+        q1, v1 = q + h * k1q, v + h * k1v
+        a1 = self._acceleration(t + h, q1, v1)
+        rq, rv = v1 - 2.0 * k1q, a1 - 2.0 * k1v
+        k2v = scipy.linalg.lu_solve(lu, B @ rv - gh * (Rq @ rq))
+        k2q = rq + gh * k2v
+        qn, vn = q + h * (1.5 * k1q + 0.5 * k2q), v + h * (1.5 * k1v + 0.5 * k2v)
+        err = float(np.abs(0.5 * h * (k1q + k2q)).max())
+        if not (np.isfinite(qn).all() and np.isfinite(vn).all()):
+            return q, v, math.inf, math.nan
+        bend = float(np.linalg.norm(self.arm.layout.pairs(qn), axis=-1).max())
+        return qn, vn, err, bend

@@ -1,0 +1,250 @@
+"""Compliant contact with friction between the arm's tube and a :class:`~.scene.Scene`.
+
+The surface. Segment ``i`` is a tube of radius ``r_i`` (``SoftArm(..., radius=)``) about its
+backbone, sampled by :class:`Surface`: ``N_i = ceil(L_i / r_i)`` material points per segment
+at ``u = 1/N_i .. 1`` (spacing at most one radius; the base point never moves), each the
+centre of a ball of radius ``r_i``. A ball overlapping an obstacle by ``delta`` [m] (coal's
+signed distance, :meth:`~.scene.Scene.query`) with the unit normal ``n`` out of the obstacle
+carries, at its centre ``p(s, q)`` (:mod:`pcc_pin.model.backbone`), the force ``f``:
+
+Normal (Hunt and Crossley 1975): ``F_n = k delta^e (1 + c ddelta/dt)`` clipped at 0, with
+``ddelta/dt = -n . pdot``: zero at separation (no jump at first touch), never pulling (no
+tension), dissipative (``c`` [s/m]; the energy lost in an impact grows with the approach speed,
+restitution ``~ 1 - 2/3 c v`` for small ``c v``; ``c = 0`` is conservative, with the potential
+``k delta^(e + 1) / (e + 1)``).
+
+Friction (regularised Coulomb, the stiction model of Drake's point contact): with the
+tangential velocity ``v_t = (I - n n^T) pdot`` and ``s = |v_t| / v_s``,
+
+    f_t = -F_n mu(s) v_t / |v_t|,     mu(s) = mu s (2 - s)  (s < 1),  mu  (s >= 1),
+
+so ``|f_t| <= mu F_n`` always (the cone), a tangential load ``rho mu F_n`` (``rho < 1``) is held
+at the creep speed ``v_s (1 - sqrt(1 - rho))`` (stick: ``v_s`` is the largest creep), and above
+``mu F_n`` the contact slides with ``|f_t| = mu F_n``. ``mu = 0``: frictionless.
+
+The force's derivatives in the point's position and velocity (what the plants' implicit
+step needs; ``g_d = dF_n/ddelta``, ``g_v = dF_n/d(ddelta/dt)``, ``phi = mu(s) v_t / |v_t|``):
+
+    df/dp    = -g_d (n - phi) n^T,
+    df/dpdot = -g_v (n - phi) n^T - F_n dphi/dv_t (I - n n^T),
+    dphi/dv_t = mu/v_s ((2 - s) I - v_t v_t^T / (v_s |v_t|))  (s < 1),
+                mu/|v_t| (I - v_t v_t^T/|v_t|^2)              (s >= 1)
+
+(the obstacle's curvature ``F_n dn/dp`` is left out, as the loads' geometric stiffness:
+:mod:`.forces`). The force acts at the backbone point, so friction's moment ``r n x f_t``
+about the backbone (a twist, which PCC segments do not have) is not modelled.
+
+Defaults (:meth:`ContactModel.for_arm`): ``e = 3/2`` (Hertz), ``k`` such that the arm's whole
+weight on one ball sinks it by a tenth of the smallest radius, ``c = 0.5 s/m``,
+``mu = 0.5``, ``v_s = 1e-5 m/s`` (a load at 90 % of the cone creeps 0.07 mm in 10 s).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from ..errors import ParameterError
+from ..model.arm import SoftArm
+from ..model.backbone import BackbonePoints, backbone_points
+from .forces import generalised_force
+from .scene import Scene
+
+#: Reference penetration of the default stiffness, as a fraction of the smallest radius.
+PENETRATION_FRACTION = 0.1
+
+
+@dataclass(frozen=True)
+class ContactModel:
+    """Parameters of the compliant contact (module docstring), SI units.
+
+    Attributes:
+        stiffness: ``k`` [N / m^e], > 0.
+        exponent: ``e`` >= 1 (3/2: Hertz).
+        dissipation: Hunt-Crossley ``c`` [s/m], >= 0.
+        friction: Coulomb ``mu`` >= 0.
+        stiction_speed: ``v_s`` [m/s] > 0, the largest creep speed of a sticking contact.
+    """
+
+    stiffness: float
+    exponent: float = 1.5
+    dissipation: float = 0.5
+    friction: float = 0.5
+    stiction_speed: float = 1e-5
+
+    def __post_init__(self) -> None:
+        for name, lo, strict in (("stiffness", 0.0, True), ("exponent", 1.0, False),
+                                 ("dissipation", 0.0, False), ("friction", 0.0, False),
+                                 ("stiction_speed", 0.0, True)):
+            v = getattr(self, name)
+            ok = isinstance(v, (int, float)) and math.isfinite(v) and (v > lo if strict
+                                                                      else v >= lo)
+            if not ok:
+                raise ParameterError(f"ContactModel.{name} must be a finite number "
+                                     f"{'>' if strict else '>='} {lo}, got {v!r}")
+
+    @classmethod
+    def for_arm(cls, arm: SoftArm, **changes: float) -> ContactModel:
+        """The defaults for ``arm`` (module docstring): ``k = W / (r_min / 10)^e`` with
+        ``W`` the arm's weight [N] (``|g| = 9.81`` if the arm has no gravity); ``changes``
+        override any field."""
+        e = float(changes.get("exponent", cls.exponent))
+        g = float(np.linalg.norm(arm.gravity_vector)) or 9.81
+        weight = g * (float(arm.masses.sum()) + arm.payload)
+        depth = PENETRATION_FRACTION * float(arm.radii.min())
+        return replace(cls(stiffness=weight / depth ** e), **changes)
+
+
+@dataclass(frozen=True)
+class Surface:
+    """The sampled tube of an arm (module docstring): point ``k`` at ``fraction[k]`` of
+    segment ``segment[k]`` with radius ``radius[k]`` [m]."""
+
+    segment: np.ndarray
+    fraction: np.ndarray
+    radius: np.ndarray
+
+    @classmethod
+    def of(cls, arm: SoftArm) -> Surface:
+        seg, frac, rad = [], [], []
+        for i, (L, r) in enumerate(zip(arm.lengths, arm.radii), start=1):
+            N = max(1, math.ceil(L / r - 1e-9))
+            seg += [i] * N
+            frac += list(np.arange(1, N + 1) / N)
+            rad += [r] * N
+        return cls(np.array(seg), np.array(frac), np.array(rad))
+
+
+@dataclass(frozen=True)
+class Contacts:
+    """The contacts at one state (``k`` rows; world axes, SI units).
+
+    Attributes:
+        point: (k, 3) the contact point on the arm's surface, ``p - r n`` [m].
+        normal: (k, 3) unit normal out of the obstacle.
+        normal_force: (k,) ``F_n`` [N] >= 0.
+        friction_force: (k, 3) ``f_t`` [N], tangential.
+        penetration: (k,) ``delta`` [m] > 0.
+        obstacle: (k,) index in the scene; segment, fraction: where on the arm.
+        generalised: ``Q`` (nq,) [N m] of all of them; dq, dv: its Jacobians (module
+            docstring), (nq, nq).
+    """
+
+    point: np.ndarray
+    normal: np.ndarray
+    normal_force: np.ndarray
+    friction_force: np.ndarray
+    penetration: np.ndarray
+    obstacle: np.ndarray
+    segment: np.ndarray
+    fraction: np.ndarray
+    generalised: np.ndarray
+    dq: np.ndarray = field(repr=False)
+    dv: np.ndarray = field(repr=False)
+
+    def __len__(self) -> int:
+        return len(self.penetration)
+
+    @property
+    def force(self) -> np.ndarray:
+        """(k, 3) the total force on the arm at each contact [N]."""
+        return self.normal_force[:, None] * self.normal + self.friction_force
+
+
+def _friction(mu: float, vs: float, vt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(phi (k, 3), dphi/dv_t (k, 3, 3))`` of the regularised Coulomb law."""
+    speed = np.linalg.norm(vt, axis=1)
+    s = speed / vs
+    eye = np.eye(3)
+    slow = s < 1.0
+    phi = np.where(slow[:, None], mu * (2.0 - s)[:, None] * vt / vs,
+                   mu * vt / np.where(slow, 1.0, speed)[:, None])
+    outer = vt[:, :, None] * vt[:, None, :]
+    safe = np.where(speed > 0, speed, 1.0)[:, None, None]
+    d_slow = mu / vs * ((2.0 - s)[:, None, None] * eye - outer / (vs * safe))
+    d_fast = mu / safe * (eye - outer / safe ** 2)
+    return phi, np.where(slow[:, None, None], d_slow, d_fast)
+
+
+class ContactForces:
+    """The contact of an arm's :class:`Surface` with a :class:`Scene` under a
+    :class:`ContactModel`: :meth:`evaluate` at a state.
+
+    Args:
+        arm: the plant's arm (its own coordinates).
+        scene: the obstacles.
+        model: the parameters (default :meth:`ContactModel.for_arm`).
+    """
+
+    def __init__(self, arm: SoftArm, scene: Scene, model: ContactModel | None = None
+                 ) -> None:
+        if not isinstance(scene, Scene):
+            raise ParameterError(f"scene must be a Scene, got {scene!r}")
+        self.arm, self.scene = arm, scene
+        self.model = ContactModel.for_arm(arm) if model is None else model
+        if not isinstance(self.model, ContactModel):
+            raise ParameterError(f"contact must be a ContactModel, got {self.model!r}")
+        self.surface = Surface.of(arm)
+        n = arm.n_segments
+        self._mid = (np.arange(1, n + 1), np.full(n, 0.5))
+
+    def near(self, q: np.ndarray, margin: float) -> np.ndarray:
+        """Broad phase on whole segments: which segments' tubes can come within ``margin``
+        [m] of an obstacle (an arc of length ``L`` lies in the ball of radius ``L/2`` about
+        its midpoint)."""
+        mid = backbone_points(self.arm, q, *self._mid).position
+        reach = 0.5 * self.arm.segment_lengths(q) + self.arm.radii + margin
+        hit = np.zeros(self.arm.n_segments, dtype=bool)
+        for o in self.scene.obstacles:
+            hit |= o.near(mid, reach)
+        return hit
+
+    def evaluate(self, q: np.ndarray, v: np.ndarray, margin: float = 0.0) -> Contacts:
+        """The contacts at ``(q, qd)`` (pairs closer than ``margin`` [m] are found; only
+        overlapping ones carry a force)."""
+        arm, sf, cm = self.arm, self.surface, self.model
+        nq = arm.nq
+        near = self.near(q, margin)
+        rows = np.flatnonzero(near[sf.segment - 1])
+        empty = Contacts(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), np.zeros((0, 3)),
+                         np.zeros(0), np.zeros(0, int), np.zeros(0, int), np.zeros(0),
+                         np.zeros(nq), np.zeros((nq, nq)), np.zeros((nq, nq)))
+        if not rows.size:
+            return empty
+        pts = backbone_points(arm, q, sf.segment[rows], sf.fraction[rows])
+        prox = self.scene.query(pts.position, sf.radius[rows], margin)
+        hit = prox.distance < 0.0
+        if not hit.any():
+            return empty
+        k = prox.sphere[hit]
+        sel = rows[k]
+        P = BackbonePoints(pts.position[k], pts.rotation[k], pts.linear[k], pts.angular[k])
+        n = prox.normal[hit]
+        depth = -prox.distance[hit]
+        pdot = np.einsum("kam,m->ka", P.linear, v)
+        rate = -np.einsum("ka,ka->k", n, pdot)
+        e, kc, c = cm.exponent, cm.stiffness, cm.dissipation
+        spring = kc * depth ** e
+        Fn = spring * (1.0 + c * rate)
+        on = Fn > 0.0
+        Fn = np.where(on, Fn, 0.0)
+        g_d = np.where(on, kc * e * depth ** (e - 1.0) * (1.0 + c * rate), 0.0)
+        g_v = np.where(on, spring * c, 0.0)
+        vt = pdot + rate[:, None] * n  # pdot - (n . pdot) n
+        if cm.friction > 0.0:
+            phi, dphi = _friction(cm.friction, cm.stiction_speed, vt)
+        else:
+            phi, dphi = np.zeros_like(vt), np.zeros((len(vt), 3, 3))
+        ft = -Fn[:, None] * phi
+        f = Fn[:, None] * n + ft
+        nmp = n - phi
+        outer = nmp[:, :, None] * n[:, None, :]
+        tangent = np.eye(3) - n[:, :, None] * n[:, None, :]
+        Fp = -g_d[:, None, None] * outer
+        Fv = -g_v[:, None, None] * outer - Fn[:, None, None] * dphi @ tangent
+        Q, dq, dv = generalised_force(P, f, None, Fp, Fv)
+        r = sf.radius[sel]
+        return Contacts(P.position - r[:, None] * n, n, Fn, ft, depth, prox.obstacle[hit],
+                        sf.segment[sel], sf.fraction[sel], Q, dq, dv)
