@@ -44,12 +44,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, replace
 
+import numba as nb
 import numpy as np
 
 from ..errors import ParameterError
 from ..model.arm import SoftArm
 from ..model.backbone import BackbonePoints, backbone_points
-from .forces import generalised_force
 from .scene import Scene
 
 #: Reference penetration of the default stiffness, as a fraction of the smallest radius.
@@ -153,19 +153,72 @@ class Contacts:
         return self.normal_force[:, None] * self.normal + self.friction_force
 
 
-def _friction(mu: float, vs: float, vt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(phi (k, 3), dphi/dv_t (k, 3, 3))`` of the regularised Coulomb law."""
-    speed = np.linalg.norm(vt, axis=1)
-    s = speed / vs
-    eye = np.eye(3)
-    slow = s < 1.0
-    phi = np.where(slow[:, None], mu * (2.0 - s)[:, None] * vt / vs,
-                   mu * vt / np.where(slow, 1.0, speed)[:, None])
-    outer = vt[:, :, None] * vt[:, None, :]
-    safe = np.where(speed > 0, speed, 1.0)[:, None, None]
-    d_slow = mu / vs * ((2.0 - s)[:, None, None] * eye - outer / (vs * safe))
-    d_fast = mu / safe * (eye - outer / safe ** 2)
-    return phi, np.where(slow[:, None, None], d_slow, d_fast)
+@nb.njit(cache=True)
+def _law(n, depth, pdot, Jp, k, e, c, mu, vs):  # noqa: ANN001, ANN202  # pragma: no cover
+    """The force law (module docstring) at ``K`` contacts: ``(F_n (K,), f_t (K, 3), Q (m,),
+    dQ/dq (m, m), dQ/dqd (m, m))`` of the normals ``n``, depths, point velocities ``pdot``
+    (K, 3) and point Jacobians ``Jp`` (K, 3, m) (compiled: one pass, no temporaries)."""
+    K, m = depth.size, Jp.shape[2]
+    Fn = np.zeros(K)
+    ft = np.zeros((K, 3))
+    Q = np.zeros(m)
+    Dq = np.zeros((m, m))
+    Dv = np.zeros((m, m))
+    Fp = np.empty((3, 3))
+    Fv = np.empty((3, 3))
+    A = np.empty((3, m))
+    for j in range(K):
+        n0, n1, n2 = n[j, 0], n[j, 1], n[j, 2]
+        vn = n0 * pdot[j, 0] + n1 * pdot[j, 1] + n2 * pdot[j, 2]
+        rate = -vn
+        spring = k * depth[j] ** e
+        F = spring * (1.0 + c * rate)
+        if F <= 0.0:
+            continue
+        g_d = k * e * depth[j] ** (e - 1.0) * (1.0 + c * rate)
+        g_v = spring * c
+        vt = np.array([pdot[j, 0] - vn * n0, pdot[j, 1] - vn * n1, pdot[j, 2] - vn * n2])
+        speed = math.sqrt(vt[0] ** 2 + vt[1] ** 2 + vt[2] ** 2)
+        s = speed / vs
+        phi = np.zeros(3)
+        dphi = np.zeros((3, 3))
+        if mu > 0.0:
+            if s < 1.0:
+                for a in range(3):
+                    phi[a] = mu * (2.0 - s) * vt[a] / vs
+                    for b in range(3):
+                        dphi[a, b] = mu / vs * ((2.0 - s) * (a == b) - (
+                            vt[a] * vt[b] / (vs * speed) if speed > 0.0 else 0.0))
+            else:
+                for a in range(3):
+                    phi[a] = mu * vt[a] / speed
+                    for b in range(3):
+                        dphi[a, b] = mu / speed * ((a == b) - vt[a] * vt[b] / speed ** 2)
+        Fn[j] = F
+        nv = (n0, n1, n2)
+        f = np.empty(3)
+        for a in range(3):
+            ft[j, a] = -F * phi[a]
+            f[a] = F * nv[a] + ft[j, a]
+        for a in range(3):
+            for b in range(3):
+                outer = (nv[a] - phi[a]) * nv[b]
+                Fp[a, b] = -g_d * outer
+                acc = 0.0
+                for c3 in range(3):  # dphi (I - n n^T)
+                    acc += dphi[a, c3] * ((c3 == b) - nv[c3] * nv[b])
+                Fv[a, b] = -g_v * outer - F * acc
+        J = Jp[j]
+        for r in range(m):
+            Q[r] += J[0, r] * f[0] + J[1, r] * f[1] + J[2, r] * f[2]
+        for M, Dm in ((Fp, Dq), (Fv, Dv)):
+            for a in range(3):  # A = M J
+                for r in range(m):
+                    A[a, r] = M[a, 0] * J[0, r] + M[a, 1] * J[1, r] + M[a, 2] * J[2, r]
+            for r in range(m):
+                for t in range(m):
+                    Dm[r, t] += J[0, r] * A[0, t] + J[1, r] * A[1, t] + J[2, r] * A[2, t]
+    return Fn, ft, Q, Dq, Dv
 
 
 class ContactForces:
@@ -201,12 +254,14 @@ class ContactForces:
             hit |= o.near(mid, reach)
         return hit
 
-    def evaluate(self, q: np.ndarray, v: np.ndarray, margin: float = 0.0) -> Contacts:
-        """The contacts at ``(q, qd)`` (pairs closer than ``margin`` [m] are found; only
-        overlapping ones carry a force)."""
+    def evaluate(self, q: np.ndarray, v: np.ndarray, near: np.ndarray | None = None
+                 ) -> Contacts:
+        """The contacts at ``(q, qd)``, on the segments ``near`` (n,) bool (default:
+        :meth:`near` at ``q``, no margin)."""
         arm, sf, cm = self.arm, self.surface, self.model
         nq = arm.nq
-        near = self.near(q, margin)
+        margin = 0.0
+        near = self.near(q, margin) if near is None else near
         rows = np.flatnonzero(near[sf.segment - 1])
         empty = Contacts(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), np.zeros((0, 3)),
                          np.zeros(0), np.zeros(0, int), np.zeros(0, int), np.zeros(0),
@@ -221,30 +276,11 @@ class ContactForces:
         k = prox.sphere[hit]
         sel = rows[k]
         P = BackbonePoints(pts.position[k], pts.rotation[k], pts.linear[k], pts.angular[k])
-        n = prox.normal[hit]
+        n = np.ascontiguousarray(prox.normal[hit])
         depth = -prox.distance[hit]
         pdot = np.einsum("kam,m->ka", P.linear, v)
-        rate = -np.einsum("ka,ka->k", n, pdot)
-        e, kc, c = cm.exponent, cm.stiffness, cm.dissipation
-        spring = kc * depth ** e
-        Fn = spring * (1.0 + c * rate)
-        on = Fn > 0.0
-        Fn = np.where(on, Fn, 0.0)
-        g_d = np.where(on, kc * e * depth ** (e - 1.0) * (1.0 + c * rate), 0.0)
-        g_v = np.where(on, spring * c, 0.0)
-        vt = pdot + rate[:, None] * n  # pdot - (n . pdot) n
-        if cm.friction > 0.0:
-            phi, dphi = _friction(cm.friction, cm.stiction_speed, vt)
-        else:
-            phi, dphi = np.zeros_like(vt), np.zeros((len(vt), 3, 3))
-        ft = -Fn[:, None] * phi
-        f = Fn[:, None] * n + ft
-        nmp = n - phi
-        outer = nmp[:, :, None] * n[:, None, :]
-        tangent = np.eye(3) - n[:, :, None] * n[:, None, :]
-        Fp = -g_d[:, None, None] * outer
-        Fv = -g_v[:, None, None] * outer - Fn[:, None, None] * dphi @ tangent
-        Q, dq, dv = generalised_force(P, f, None, Fp, Fv)
+        Fn, ft, Q, dq, dv = _law(n, depth, pdot, np.ascontiguousarray(P.linear), cm.stiffness,
+                                 cm.exponent, cm.dissipation, cm.friction, cm.stiction_speed)
         r = sf.radius[sel]
         return Contacts(P.position - r[:, None] * n, n, Fn, ft, depth, prox.obstacle[hit],
                         sf.segment[sel], sf.fraction[sel], Q, dq, dv)

@@ -191,39 +191,42 @@ class PCCPlant(HalvingSteps):
     def _attempt(self, q: np.ndarray, v: np.ndarray, h: float
                  ) -> tuple[np.ndarray, np.ndarray, float, float]:
         try:
-            if self.loads or (self.contact is not None
-                              and self.contact.near(q, self._margin).any()):
-                return self._forced_attempt(q, v, h)
+            near = None if self.contact is None else self.contact.near(q, self._margin)
+            if self.loads or (near is not None and near.any()):
+                return self._forced_attempt(q, v, h, near)
             return self.arm.evaluate(q, v).step(self.tau_a, h)
         except (NonFiniteError, np.linalg.LinAlgError, ValueError):
             return q, v, math.inf, math.nan
 
-    def _external(self, t: float, q: np.ndarray, v: np.ndarray, derivatives: bool
+    def _external(self, t: float, q: np.ndarray, v: np.ndarray, near: np.ndarray | None
                   ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
-        """``(Q, dQ/dq, dQ/dqd)`` of the contacts and loads at ``(t, q, v)``."""
+        """``(Q, dQ/dq, dQ/dqd)`` of the contacts (on the segments ``near``) and the loads at
+        ``(t, q, v)``."""
         Q = self.loads.generalised(t, q, v) if self.loads else np.zeros(self.arm.nq)
         dq = dv = None
         if self.contact is not None:
-            c = self.contact.evaluate(q, v, 0.0)
+            c = self.contact.evaluate(q, v, near)
             Q = Q + c.generalised
             dq, dv = c.dq, c.dv
         return Q, dq, dv
 
-    def _acceleration(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    def _acceleration(self, t: float, q: np.ndarray, v: np.ndarray, near: np.ndarray | None
+                      ) -> np.ndarray:
         """``qdd`` of (16) with the external forces at ``(t, q, v)``."""
         s = self.arm.evaluate(q, v)
-        Q = self._external(t, q, v, False)[0]
+        Q = self._external(t, q, v, near)[0]
         return np.linalg.solve(s.B, s.A @ self.tau_a - s.K @ q - s.D @ v - s.h + Q)
 
-    def _forced_attempt(self, q: np.ndarray, v: np.ndarray, h: float
-                        ) -> tuple[np.ndarray, np.ndarray, float, float]:
+    def _forced_attempt(self, q: np.ndarray, v: np.ndarray, h: float,
+                        near: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, float, float]:
         """The step of ``ArmState.step`` (ROS2, ``kernels.e_plant_jacobian``) with the external
         forces: ``Q`` on the right-hand side, ``-dQ/dq`` and ``-dQ/dqd`` in the step matrix
         ``S = B + g h (dID/dqd + D - dQ/dqd) + (g h)^2 (dID/dq + K + d(D qd)/dq - d(A tau)/dq
-        - dQ/dq)`` (``dID`` at ``qdd = 0``, as there)."""
+        - dQ/dq)`` (``dID`` at ``qdd = 0``, as there); the contacts are sought on the segments
+        ``near`` (those within one radius of an obstacle at the step's start)."""
         s = self.arm.evaluate(q, v)
         t = self.time
-        Q0, Kq, Kv = self._external(t, q, v, True)
+        Q0, Kq, Kv = self._external(t, q, v, near)
         dIDq, dIDv, B = s.inverse_dynamics_derivatives(np.zeros(self.arm.nq))
         Rq = dIDq + s.K + s.damping_derivative() - s.actuation_derivative(self.tau_a)
         Rv = dIDv + s.D
@@ -235,7 +238,7 @@ class PCCPlant(HalvingSteps):
         k1v = scipy.linalg.lu_solve(lu, rhs - gh * (Rq @ v))
         k1q = v + gh * k1v
         q1, v1 = q + h * k1q, v + h * k1v
-        a1 = self._acceleration(t + h, q1, v1)
+        a1 = self._acceleration(t + h, q1, v1, near)
         rq, rv = v1 - 2.0 * k1q, a1 - 2.0 * k1v
         k2v = scipy.linalg.lu_solve(lu, B @ rv - gh * (Rq @ rq))
         k2q = rq + gh * k2v

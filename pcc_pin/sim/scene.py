@@ -241,10 +241,19 @@ class Scene:
         closer than ``margin`` [m] (>= 0): broad phase, then coal's distance."""
         c = np.asarray(centres, dtype=float).reshape(-1, 3)
         r = np.broadcast_to(np.asarray(radii, dtype=float), (len(c),))
-        rows: list[tuple[int, int, float, np.ndarray, np.ndarray]] = []
+        parts: list[tuple[np.ndarray, ...]] = []
         req, res, tf = self._request, self._result, self._tf
         for j, o in enumerate(self.obstacles):
-            for k in np.flatnonzero(o.near(c, r + margin)):
+            near = np.flatnonzero(o.near(c, r + margin))
+            if not near.size:
+                continue
+            if o.kind == "plane":  # a half-space's distance is one dot product
+                n, p0 = o.placement[:3, 2], o.placement[:3, 3]
+                h = (c[near] - p0) @ n
+                parts.append((near, np.full(near.size, j), h - r[near],
+                              np.broadcast_to(n, (near.size, 3)), c[near] - h[:, None] * n))
+                continue
+            for k in near:
                 s = self._spheres.get(float(r[k]))
                 if s is None:
                     s = self._spheres[float(r[k])] = coal.Sphere(float(r[k]))
@@ -253,17 +262,17 @@ class Scene:
                 d = coal.distance(s, tf, o.geometry, o._transform, req, res)
                 if d > margin:
                     continue
-                p2 = np.array(res.getNearestPoint2())
                 n = -np.array(res.normal)
                 if not abs(np.linalg.norm(n) - 1.0) < 1e-6:  # a centre on a medial axis
                     continue
-                rows.append((int(k), j, float(d), n, p2))
-        if not rows:
+                parts.append((np.array([k]), np.array([j]), np.array([d]), n[None],
+                              np.array(res.getNearestPoint2())[None]))
+        if not parts:
             z = np.zeros(0)
             return Proximity(z.astype(int), z.astype(int), z, np.zeros((0, 3)),
                              np.zeros((0, 3)))
-        k_, j_, d_, n_, p_ = zip(*rows)
-        return Proximity(np.array(k_), np.array(j_), np.array(d_), np.array(n_), np.array(p_))
+        cols = [np.concatenate(x) for x in zip(*parts)]
+        return Proximity(cols[0].astype(int), cols[1].astype(int), cols[2], cols[3], cols[4])
 
 
 _KEYS = {"plane": ("point", "normal"), "box": ("size", "position", "rotation", "rpy"),

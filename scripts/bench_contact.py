@@ -1,0 +1,108 @@
+"""Contact in PCCPlant: speed against free space, and passivity over many impacts.
+
+    python scripts/bench_contact.py [--seconds 2]         # speed
+    python scripts/bench_contact.py --passivity [--impacts 1000]
+
+Speed: a 4-segment arm (4 x 0.2 m, 0.1 kg, k = 1 N m/rad, beta = 0.05 N m s/rad) hanging over a
+table (a plane) with a box, a sphere and a cylinder around it, driven by sinusoidal segment
+moments so that it sweeps into them, at 1 ms steps; the same run without the scene gives the
+free-space figure. Prints simulated seconds per wall second (x real time) of both, the
+number of steps taken (halvings included) and how many of them had contacts.
+
+Passivity: 2-segment arms drawn at random, kicked, no actuation, contact dissipation and
+friction as given (default 0 and 0), bouncing among random spheres and boxes until the number
+of impacts (a ball of the tube starting to touch an obstacle) is reached; prints the largest
+rise of the energy (kinetic + gravity + elastic + the contacts' elastic energy) over one
+1 ms step relative to the run's initial energy, and the total change.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from pcc_pin.model.arm import SoftArm
+from pcc_pin.sim import scene as sc
+from pcc_pin.sim.contact import ContactModel
+from pcc_pin.sim.pcc_plant import PCCPlant
+
+
+def speed(seconds: float) -> None:
+    base = np.diag([1.0, -1.0, -1.0, 1.0])
+    base[2, 3] = 0.9
+    arm = SoftArm(4, 0.2, 0.1, 1.0, 0.05, base=base, radius=0.02)
+    scene = sc.Scene([sc.plane(point=(0, 0, 0.0)), sc.box((0.2, 0.2, 0.2), (0.35, 0, 0.1)),
+                      sc.sphere(0.08, (-0.3, 0.2, 0.15)),
+                      sc.cylinder(0.04, 0.5, (0, -0.3, 0.2), rpy=(1.5708, 0, 0))])
+    for label, sce in (("free space", None), ("plane + 3 obstacles", scene)):
+        plant = PCCPlant(arm, scene=sce)
+        touching = 0
+        t0 = time.perf_counter()
+        for k in range(round(seconds * 1000)):
+            t = k * 1e-3
+            plant.apply(np.array([0.6 * np.sin(3 * t + i) for i in range(8)]))
+            plant.step(1e-3)
+            if sce is not None and k % 10 == 0:
+                touching += len(plant.contacts()) > 0
+        wall = time.perf_counter() - t0
+        print(f"{label:22s}: {seconds / wall:6.2f}x real time ({wall / seconds * 1e3:.0f} ms per "
+              f"simulated s), {plant.steps} steps"
+              + (f", contacts in {touching / (seconds * 100):.0%} of the ticks sampled"
+                 if sce is not None else ""))
+
+
+def passivity(impacts: int, dissipation: float, friction: float, seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    total, worst, runs, steps = 0, 0.0, 0, 0
+    drift = []
+    while total < impacts:
+        n = 2
+        k = rng.uniform(0.2, 2.0, n)
+        arm = SoftArm(n, rng.uniform(0.1, 0.25, n), rng.uniform(0.05, 0.3, n), k,
+                      rng.uniform(0.02, 0.3) * k, coordinates="theta_xy", radius=0.02)
+        obstacles = [sc.sphere(rng.uniform(0.03, 0.08), rng.uniform(-0.25, 0.25, 3) + [0, 0, 0.3])
+                     for _ in range(3)]
+        obstacles.append(sc.box(rng.uniform(0.05, 0.2, 3), rng.uniform(-0.3, 0.3, 3)
+                                + [0, 0, 0.3], rpy=rng.uniform(-1, 1, 3)))
+        plant = PCCPlant(arm, scene=sc.Scene(obstacles), contact=ContactModel.for_arm(
+            arm, dissipation=dissipation, friction=friction))
+        plant.set_state(np.zeros(2 * n), rng.normal(0.0, 6.0, 2 * n))
+        E0 = E = plant.energy()
+        touching: set[tuple[int, int]] = set()
+        for _ in range(1000):
+            plant.step(1e-3)
+            steps += 1
+            E1 = plant.energy()
+            worst = max(worst, (E1 - E) / E0)
+            E = E1
+            c = plant.contacts()
+            now = {(int(o), int(s)) for o, s in zip(c.obstacle, c.segment)}
+            total += len(now - touching)
+            touching = now
+        drift.append((E - E0) / E0)
+        runs += 1
+    print(f"{total} impacts over {runs} arms ({steps} steps of 1 ms): largest energy rise over "
+          f"one step {worst:.2e} of the initial energy; energy change per run "
+          f"{min(drift):.2e} .. {max(drift):.2e} (dissipation {dissipation} s/m, "
+          f"friction {friction})")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seconds", type=float, default=2.0)
+    ap.add_argument("--passivity", action="store_true")
+    ap.add_argument("--impacts", type=int, default=1000)
+    ap.add_argument("--dissipation", type=float, default=0.0)
+    ap.add_argument("--friction", type=float, default=0.0)
+    ap.add_argument("--seed", type=int, default=22)
+    a = ap.parse_args()
+    if a.passivity:
+        passivity(a.impacts, a.dissipation, a.friction, a.seed)
+    else:
+        speed(a.seconds)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,351 @@
+"""Contact with a scene and external loads in PCCPlant: the backbone's closed-form points,
+statics on a plane, stick and slip, passivity over impacts, a tip hitting a wall.
+
+Independent references: the constant-curvature arcs written here in (phi, theta) (MODEL.md's
+formula, not the package's), central differences of them, the model's G and K, the model's
+own wrench kernel (``arm.external_force``), energy.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from pcc_pin.errors import ParameterError, ShapeError
+from pcc_pin.model.arm import SoftArm
+from pcc_pin.model.backbone import backbone_points
+from pcc_pin.sim import scene as sc
+from pcc_pin.sim.contact import ContactModel
+from pcc_pin.sim.forces import PointLoad
+from pcc_pin.sim.pcc_plant import PCCPlant
+
+
+# -- an independent backbone: MODEL.md's arcs in (phi, theta) ---------------------------------
+def _rz(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
+
+
+def _ry(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, 0, s], [0, 1.0, 0], [-s, 0, c]])
+
+
+def _arc(phi: float, theta: float, length: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(R, p)`` of an arc: ``Rz(phi) Ry(theta) Rz(-phi)``, ``(L/theta) [cos phi (1 - cos
+    theta), sin phi (1 - cos theta), sin theta]`` (theta != 0)."""
+    R = _rz(phi) @ _ry(theta) @ _rz(-phi)
+    p = length / theta * np.array([math.cos(phi) * (1 - math.cos(theta)),
+                                   math.sin(phi) * (1 - math.cos(theta)), math.sin(theta)])
+    return R, p
+
+
+def _point(arm: SoftArm, c: np.ndarray, seg: int, u: float) -> tuple[np.ndarray, np.ndarray]:
+    """World ``(p, R)`` of the point at ``u`` of segment ``seg`` (1-based), curvature-vector
+    coordinates ``c`` (with ``delta_L`` after each pair when extensible)."""
+    d = 3 if arm.extensible else 2
+    R, o = arm.base[:3, :3].copy(), arm.base[:3, 3].copy()
+    for i in range(seg):
+        tx, ty = c[d * i], c[d * i + 1]
+        L = arm.lengths[i] + (c[d * i + 2] if arm.extensible else 0.0)
+        f = u if i == seg - 1 else 1.0
+        Ri, pi_ = _arc(math.atan2(ty, tx), f * math.hypot(tx, ty), f * L)
+        o = o + R @ pi_
+        R = R @ Ri
+    return o, R
+
+
+def _to_xy(arm: SoftArm, q: np.ndarray) -> np.ndarray:
+    """Curvature-vector coordinates of ``q`` (phi_theta: written here, not the chart's)."""
+    if arm.coordinates == "theta_xy":
+        return np.asarray(q, float)
+    d = 3 if arm.extensible else 2
+    c = np.array(q, float)
+    for i in range(arm.n_segments):
+        phi, th = q[d * i], q[d * i + 1]
+        c[d * i], c[d * i + 1] = th * math.cos(phi), th * math.sin(phi)
+    return c
+
+
+def _jacobians(arm: SoftArm, q: np.ndarray, seg: int, u: float, eps: float = 1e-6
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """Central differences of :func:`_point` in ``q`` (arm's coordinates): ``(J_p, J_w)``."""
+    Jp, Jw = np.zeros((3, arm.nq)), np.zeros((3, arm.nq))
+    for a in range(arm.nq):
+        dq = np.zeros(arm.nq)
+        dq[a] = eps
+        pp, Rp = _point(arm, _to_xy(arm, q + dq), seg, u)
+        pm, Rm = _point(arm, _to_xy(arm, q - dq), seg, u)
+        Jp[:, a] = (pp - pm) / (2 * eps)
+        S = (Rp - Rm) / (2 * eps) @ _point(arm, _to_xy(arm, q), seg, u)[1].T
+        Jw[:, a] = [S[2, 1], S[0, 2], S[1, 0]]
+    return Jp, Jw
+
+
+def _random_base(rng: np.random.Generator) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, :3] = pin.rpy.rpyToMatrix(*rng.uniform(-math.pi, math.pi, 3))
+    T[:3, 3] = rng.uniform(-0.5, 0.5, 3)
+    return T
+
+
+@pytest.mark.parametrize("coordinates", ["phi_theta", "theta_xy"])
+@pytest.mark.parametrize("extensible", [False, True])
+def test_backbone_points_are_the_arcs_and_their_derivatives(coordinates: str,
+                                                            extensible: bool) -> None:
+    rng = np.random.default_rng(22)
+    arm = SoftArm(3, rng.uniform(0.05, 0.4, 3), 0.1, coordinates=coordinates,
+                  extensible=extensible, base=_random_base(rng))
+    q = rng.uniform(-2.0, 2.0, arm.nq)
+    if extensible:
+        q[2::3] = rng.uniform(-0.3, 0.3, 3) * arm.lengths
+    seg = np.array([1, 1, 2, 2, 3, 3, 3])
+    u = np.concatenate([rng.uniform(0, 1, 6), [1.0]])
+    b = backbone_points(arm, q, seg, u)
+    for k in range(len(seg)):
+        p, R = _point(arm, _to_xy(arm, q), int(seg[k]), float(u[k]))
+        assert np.abs(b.position[k] - p).max() < 1e-14
+        assert np.abs(b.rotation[k] - R).max() < 1e-14
+        Jp, Jw = _jacobians(arm, q, int(seg[k]), float(u[k]))
+        assert np.abs(b.linear[k] - Jp).max() < 1e-8
+        assert np.abs(b.angular[k] - Jw).max() < 1e-8
+    # the tip is S_n, and its Jacobian the model's (Pinocchio on the augmented robot)
+    assert np.abs(b.linear[-1] - arm.tip_jacobian(q)).max() < 1e-13
+    assert np.abs(b.position[-1] - arm.tip(q)).max() < 1e-14
+
+
+def test_backbone_points_straight_and_bad_input() -> None:
+    arm = SoftArm(2, 0.2, 0.1, coordinates="theta_xy")
+    b = backbone_points(arm, np.zeros(4), [1, 2], [0.5, 0.25])
+    assert np.allclose(b.position, [[0, 0, 0.1], [0, 0, 0.25]], atol=1e-16)
+    # straight: bending a segment by theta moves its own point at u sideways by
+    # u^2 L theta / 2 (the sub-arc's end), and a point at height h above the segment's end
+    # by (L / 2 + h) theta (the end's chord, then the rotation)
+    expect = np.zeros((3, 4))
+    expect[0, 0] = expect[1, 1] = 0.1 + 0.25 * 0.2
+    expect[0, 2] = expect[1, 3] = 0.25 ** 2 * 0.2 / 2
+    assert np.abs(b.linear[1] - expect).max() < 1e-16
+    assert np.abs(b.angular[1][:2] - [[0, -1, 0, -0.25], [1, 0, 0.25, 0]]).max() < 1e-16
+    with pytest.raises(ParameterError, match="segment"):
+        backbone_points(arm, np.zeros(4), [3], [0.5])
+    with pytest.raises(ParameterError, match="fraction"):
+        backbone_points(arm, np.zeros(4), [1], [1.5])
+    with pytest.raises(ShapeError):
+        backbone_points(arm, np.zeros(4), [1, 2], [0.5])
+
+
+def test_loads_are_the_models_wrenches() -> None:
+    """One mechanism: the plant's loads at backbone points give the generalised force of
+    the model's own wrench kernel (``arm.external_force``), and a point load mid-segment the
+    virtual work of ``J_p^T f`` by central differences of the independent arcs."""
+    rng = np.random.default_rng(20)
+    arm = SoftArm(3, 0.2, 0.1, 1.0, 0.1, coordinates="theta_xy", base=_random_base(rng))
+    f, w2 = rng.normal(size=3), rng.normal(size=6)
+    plant = PCCPlant(arm, tip_force=f, wrenches={2: w2})
+    q = rng.uniform(-1, 1, arm.nq)
+    Q = plant.loads.generalised(0.0, q, np.zeros(arm.nq))
+    assert np.abs(Q - arm.external_force(q, tip_force=f, wrenches={2: w2})).max() < 1e-13
+    plant.set_loads(loads=[PointLoad(force=lambda t: t * f, segment=2, fraction=0.3)])
+    Jp, _ = _jacobians(arm, q, 2, 0.3)
+    assert np.abs(plant.loads.generalised(2.0, q, np.zeros(arm.nq)) - Jp.T @ (2 * f)).max() < 1e-8
+
+
+# -- statics -----------------------------------------------------------------------------------
+def _settle(plant: PCCPlant, seconds: float, dt: float = 1e-3) -> None:
+    for _ in range(round(seconds / dt)):
+        plant.step(dt)
+
+
+@pytest.mark.parametrize("coordinates", ["phi_theta", "theta_xy"])
+def test_arm_resting_on_a_plane_balances_gravity_elasticity_and_contact(coordinates: str
+                                                                         ) -> None:
+    """A cantilever sags onto a table: at rest, ``G(q) + K q = sum_k J_k^T f_k`` with the
+    logged contact forces ``f_k`` at the logged points, ``J_k`` by central differences of
+    the arcs written here (both coordinate sets: the plant's state in theta_xy, the balance
+    in the arm's own coordinates through the test's conversion)."""
+    rng = np.random.default_rng(2201)
+    n = 2
+    L = rng.uniform(0.1, 0.25, n)
+    k = rng.uniform(0.2, 1.0, n)
+    arm0 = SoftArm(n, L, rng.uniform(0.05, 0.3, n), k, 0.3 * k, coordinates=coordinates,
+                   base=np.eye(4), radius=0.02)
+    base = np.eye(4)
+    base[:3, :3] = pin.rpy.rpyToMatrix(0, math.pi / 2, 0)  # horizontal, along +x
+    # free sag (linearised) of the cantilever, to put the table within reach
+    probe = arm0.replace(base=base, coordinates="theta_xy")
+    drop = -(probe.tip_jacobian(np.zeros(2 * n)) @ np.linalg.solve(
+        probe.stiffness_matrix(), -probe.gravity(np.zeros(2 * n))))[2]
+    base[2, 3] = 0.03 + 0.5 * min(drop, L.sum())
+    arm = arm0.replace(base=base)
+    plant = PCCPlant(arm, scene=sc.Scene([sc.plane()]),
+                     contact=ContactModel.for_arm(arm, friction=0.3))
+    _settle(plant, 3.0)
+    c = plant.contacts()
+    assert len(c) >= 1 and np.all(c.normal_force > 0)
+    assert np.abs(plant.v).max() < 1e-7
+    # the balance in the arm's own coordinates: its q from the plant's curvature vector
+    xy = plant.q
+    q = xy if coordinates == "theta_xy" else np.array(
+        [x for i in range(n) for x in (math.atan2(xy[2 * i + 1], xy[2 * i]),
+                                       math.hypot(xy[2 * i], xy[2 * i + 1]))])
+    Q = np.zeros(arm.nq)
+    for j in range(len(c)):
+        centre = c.point[j] + arm.radii[c.segment[j] - 1] * c.normal[j]
+        p, _ = _point(arm, _to_xy(arm, q), int(c.segment[j]), float(c.fraction[j]))
+        assert np.abs(p - centre).max() < 1e-12
+        Jp, _ = _jacobians(arm, q, int(c.segment[j]), float(c.fraction[j]))
+        Q += Jp.T @ c.force[j]
+    residual = arm.gravity(q) + arm.stiffness_matrix() @ q - Q
+    assert np.abs(residual).max() < 1e-6, residual
+    assert np.abs(Q).max() > 1e-2  # the contact carries a real part of it
+
+
+# -- friction ----------------------------------------------------------------------------------
+def _pressed_tip(ratio: float) -> tuple[PCCPlant, float]:
+    """A hanging segment whose tip ball presses on a table with ``N0 = 1 N`` (the table
+    placed at the penetration of that force), and a sideways tip load ``ratio mu N0``."""
+    base = np.eye(4)
+    base[:3, :3] = pin.rpy.rpyToMatrix(math.pi, 0, 0)
+    base[2, 3] = 0.3
+    arm = SoftArm(1, 0.2, 0.1, 0.5, 0.05, base=base, radius=0.02)
+    model = ContactModel.for_arm(arm, friction=0.4)
+    depth = (1.0 / model.stiffness) ** (1 / model.exponent)
+    table = sc.plane(point=(0, 0, 0.3 - 0.2 - 0.02 + depth))
+    return PCCPlant(arm, scene=sc.Scene([table]), contact=model,
+                    tip_force=(ratio * model.friction * 1.0, 0.0, 0.0)), model.friction
+
+
+def test_friction_sticks_below_the_cone_and_slides_above() -> None:
+    plant, mu = _pressed_tip(0.8)
+    _settle(plant, 0.3)
+    tip0 = plant.arm.tip(plant.q)
+    ratio, inside = [], []
+    for _ in range(50):
+        _settle(plant, 0.1)
+        c = plant.contacts()
+        assert len(c) == 1
+        ratio.append(np.linalg.norm(c.friction_force[0]) / (mu * c.normal_force[0]))
+    drift = np.linalg.norm(plant.arm.tip(plant.q) - tip0)
+    assert drift < 1e-4  # 0.1 mm over 5 s
+    assert max(ratio) <= 1.0 and min(ratio) > 0.5  # it holds the load from inside the cone
+    plant, mu = _pressed_tip(1.5)
+    tip0 = plant.arm.tip(plant.q)
+    for _ in range(5):
+        _settle(plant, 0.005)
+        c = plant.contacts()
+        assert len(c) == 1
+        inside.append(np.linalg.norm(c.friction_force[0]) / (mu * c.normal_force[0]))
+    assert np.linalg.norm(plant.arm.tip(plant.q) - tip0) > 1e-3  # slid > 1 mm in 25 ms
+    assert np.allclose(inside, 1.0, rtol=1e-12, atol=0)  # sliding: on the cone
+
+
+# -- passivity and impact ----------------------------------------------------------------------
+def _kicked(rng: np.random.Generator, scene: sc.Scene, friction: float) -> PCCPlant:
+    n = 2
+    L = rng.uniform(0.1, 0.25, n)
+    k = rng.uniform(0.2, 2.0, n)
+    arm = SoftArm(n, L, rng.uniform(0.05, 0.3, n), k, rng.uniform(0.02, 0.3) * k,
+                  coordinates="theta_xy", radius=0.02)
+    plant = PCCPlant(arm, scene=scene,
+                     contact=ContactModel.for_arm(arm, dissipation=0.0, friction=friction))
+    plant.set_state(np.zeros(2 * n), rng.normal(0.0, 6.0, 2 * n))
+    return plant
+
+
+@pytest.mark.parametrize("friction", [0.0, 0.5])
+def test_energy_never_rises_across_impacts(friction: float) -> None:
+    """No actuation, no contact damping: the energy (with the contacts' elastic energy)
+    never rises over a step by more than the step's own error bound."""
+    rng = np.random.default_rng(int(2200 + 10 * friction))
+    impacts = 0
+    for _ in range(2):
+        obstacles = [sc.sphere(rng.uniform(0.03, 0.08), rng.uniform(-0.25, 0.25, 3)
+                               + [0, 0, 0.3]) for _ in range(3)]
+        obstacles.append(sc.box(rng.uniform(0.05, 0.2, 3), rng.uniform(-0.3, 0.3, 3)
+                                + [0, 0, 0.3], rpy=rng.uniform(-1, 1, 3)))
+        plant = _kicked(rng, sc.Scene(obstacles), friction)
+        E = [plant.energy()]
+        touching: set[tuple[int, int]] = set()
+        for _ in range(600):
+            plant.step(1e-3)
+            E.append(plant.energy())
+            c = plant.contacts()
+            now = {(int(o), int(s)) for o, s in zip(c.obstacle, c.segment)}
+            impacts += len(now - touching)
+            touching = now
+        rise = np.diff(E)
+        assert rise.max() <= ENERGY_STEP_ERROR * E[0], (rise.max(), E[0])
+    assert impacts >= 5
+
+
+#: The largest energy rise of one step of the plant, relative to the energy (measured:
+#: ``scripts/bench_contact.py --passivity``).
+ENERGY_STEP_ERROR = 1e-6
+
+
+def test_tip_hitting_a_wall_at_1_m_per_s_does_not_pass_through() -> None:
+    """1 ms steps: the tip ball's penetration stays below the energy bound
+    ``((e + 1) T_0 / k)^(1/(e + 1))`` (all the kinetic energy ``T_0`` into one contact), it
+    bounces back, and the contact does not chatter (one touch)."""
+    arm = SoftArm(2, 0.15, 0.1, 1.0, 0.05, coordinates="theta_xy", radius=0.02)
+    q0 = np.zeros(4)
+    J = arm.tip_jacobian(q0)
+    v0 = np.linalg.pinv(J) @ np.array([1.0, 0.0, 0.0])
+    wall = sc.plane(point=(0.02 + 0.002, 0, 0), normal=(-1, 0, 0))
+    plant = PCCPlant(arm, scene=sc.Scene([wall]))
+    plant.set_state(q0, v0)
+    T0 = arm.kinetic_energy(q0, v0)
+    m = plant.contact.model
+    bound = ((m.exponent + 1) * T0 / m.stiffness) ** (1 / (m.exponent + 1))
+    deepest, touches, was = 0.0, 0, False
+    for _ in range(150):
+        plant.step(1e-3)
+        c = plant.contacts()
+        now = len(c) > 0
+        touches += now and not was
+        was = now
+        if now:
+            deepest = max(deepest, c.penetration.max())
+        assert plant.arm.tip(plant.q)[0] < 0.022
+    assert 0 < deepest < bound < 0.02
+    assert touches == 1
+    assert (plant.arm.tip(plant.q) - arm.tip(q0))[0] < 0  # bounced back
+
+
+# -- the scene ---------------------------------------------------------------------------------
+def test_scene_from_toml_and_its_errors(tmp_path) -> None:  # noqa: ANN001
+    (tmp_path / "t.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\n"
+                                    "f 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n")
+    (tmp_path / "s.toml").write_text(
+        '[[obstacles]]\nkind = "plane"\npoint = [0, 0, -0.3]\n'
+        '[[obstacles]]\nkind = "box"\nsize = [0.2, 0.2, 0.1]\nposition = [0.3, 0, 0]\n'
+        'rpy = [0, 0, 0.3]\n'
+        '[[obstacles]]\nkind = "sphere"\nradius = 0.05\nposition = [0, 0.3, 0]\n'
+        '[[obstacles]]\nkind = "cylinder"\nradius = 0.05\nlength = 0.4\nposition = [0, 0, 1]\n'
+        '[[obstacles]]\nkind = "capsule"\nradius = 0.05\nlength = 0.4\nposition = [0, 1, 0]\n'
+        '[[obstacles]]\nkind = "mesh"\nfile = "t.obj"\nscale = 0.1\nposition = [1, 0, 0]\n')
+    scene = sc.scene_from_toml(tmp_path / "s.toml")
+    assert [o.kind for o in scene.obstacles] == list(sc.KINDS)
+    # signed distances of a ball of 1 cm against the closed forms
+    centres = np.array([[0, 0, -0.28], [0.3, 0, 0.06], [0, 0.3, 0.055], [0.06, 0, 1.0],
+                        [0, 1, 0.25], [1.02, 0.02, -0.005]])
+    prox = scene.query(centres, 0.01, margin=0.05)
+    got = {(int(s), int(o)): d for s, o, d in zip(prox.sphere, prox.obstacle, prox.distance)}
+    expect = {(0, 0): 0.01, (1, 1): 0.0, (2, 2): -0.005, (3, 3): 0.0, (4, 4): -0.01,
+              (5, 5): -0.005}
+    for key, d in expect.items():
+        assert abs(got[key] - d) < 1e-9, (key, got.get(key))
+    for text, match in [('[[obstacles]]\nkind = "cone"\n', "kind must be one of"),
+                        ('[[obstacles]]\nkind = "sphere"\nradius = -1\n', r"obstacles\[0\]"),
+                        ('[[obstacles]]\nkind = "box"\nsize = [1, 1]\n', "size"),
+                        ('[[obstacles]]\nkind = "sphere"\nradius = 1\ncolour = 2\n',
+                         "unknown keys"),
+                        ('[[obstacles]]\nkind = "mesh"\nfile = "nope.stl"\n', "does not exist")]:
+        (tmp_path / "bad.toml").write_text(text)
+        with pytest.raises((ParameterError, ShapeError), match=match):
+            sc.scene_from_toml(tmp_path / "bad.toml")
+    with pytest.raises(ParameterError, match="stiffness"):
+        ContactModel(stiffness=-1.0)
