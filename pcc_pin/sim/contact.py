@@ -22,16 +22,20 @@ so ``|f_t| <= mu F_n`` always (the cone), a tangential load ``rho mu F_n`` (``rh
 at the creep speed ``v_s (1 - sqrt(1 - rho))`` (stick: ``v_s`` is the largest creep), and above
 ``mu F_n`` the contact slides with ``|f_t| = mu F_n``. ``mu = 0``: frictionless.
 
-The force's derivatives in the point's position and velocity (what the plants' implicit
-step needs; ``g_d = dF_n/ddelta``, ``g_v = dF_n/d(ddelta/dt)``, ``phi = mu(s) v_t / |v_t|``):
+The force's derivatives in the point's position and velocity, the Jacobian the plants'
+implicit step takes (``g_d = dF_n/ddelta``, ``g_v = dF_n/d(ddelta/dt)``,
+``phi = mu(s) v_t / |v_t|``):
 
     df/dp    = -g_d (n - phi) n^T,
-    df/dpdot = -g_v (n - phi) n^T - F_n dphi/dv_t (I - n n^T),
-    dphi/dv_t = mu/v_s ((2 - s) I - v_t v_t^T / (v_s |v_t|))  (s < 1),
-                mu/|v_t| (I - v_t v_t^T/|v_t|^2)              (s >= 1)
+    df/dpdot = -g_v (n - phi) n^T - F_n (mu(s) / |v_t|) (I - n n^T)
 
-(the obstacle's curvature ``F_n dn/dp`` is left out, as the loads' geometric stiffness:
-:mod:`.forces`). The force acts at the backbone point, so friction's moment ``r n x f_t``
+with friction's *secant* slope ``|phi| / |v_t|`` (isotropic) in place of its tangent
+``dphi/dv_t``: along a slide the tangent is zero, and a step linearised there overshoots
+through stick, where the slope is ``2 mu F_n / v_s`` (measured: a 1 ms step reversed the
+deceleration of a sliding tip); the secant treats friction as an implicit viscous damper
+``mu(s) F_n / |v_t|``, which cannot push the velocity through zero. ROS2 keeps its order
+for any Jacobian (a W-method). The obstacle's curvature ``F_n dn/dp`` is left out, as the
+loads' geometric stiffness (:mod:`.forces`). The force acts at the backbone point, so friction's moment ``r n x f_t``
 about the backbone (a twist, which PCC segments do not have) is not modelled.
 
 Defaults (:meth:`ContactModel.for_arm`): ``e = 3/2`` (Hertz), ``k`` such that the arm's whole
@@ -143,9 +147,21 @@ class Contacts:
     generalised: np.ndarray
     dq: np.ndarray = field(repr=False)
     dv: np.ndarray = field(repr=False)
+    jacobian: np.ndarray = field(repr=False)  # (k, 3, nq) J_p of the points
 
     def __len__(self) -> int:
         return len(self.penetration)
+
+    def slip_reverses(self, v: np.ndarray, v1: np.ndarray, speed: float) -> bool:
+        """Whether a contact sliding faster than ``speed`` [m/s] at the velocities ``v``
+        would slide the opposite way at ``v1`` (same points, normals and Jacobians)."""
+        if not len(self):
+            return False
+        P = np.eye(3) - self.normal[:, :, None] * self.normal[:, None, :]
+        a = np.einsum("kab,kbm,m->ka", P, self.jacobian, v)
+        b = np.einsum("kab,kbm,m->ka", P, self.jacobian, v1)
+        fast = np.linalg.norm(a, axis=1) > speed
+        return bool(np.any(fast & (np.einsum("ka,ka->k", a, b) < 0.0)))
 
     @property
     def force(self) -> np.ndarray:
@@ -182,18 +198,11 @@ def _law(n, depth, pdot, Jp, k, e, c, mu, vs):  # noqa: ANN001, ANN202  # pragma
         s = speed / vs
         phi = np.zeros(3)
         dphi = np.zeros((3, 3))
-        if mu > 0.0:
-            if s < 1.0:
-                for a in range(3):
-                    phi[a] = mu * (2.0 - s) * vt[a] / vs
-                    for b in range(3):
-                        dphi[a, b] = mu / vs * ((2.0 - s) * (a == b) - (
-                            vt[a] * vt[b] / (vs * speed) if speed > 0.0 else 0.0))
-            else:
-                for a in range(3):
-                    phi[a] = mu * vt[a] / speed
-                    for b in range(3):
-                        dphi[a, b] = mu / speed * ((a == b) - vt[a] * vt[b] / speed ** 2)
+        if mu > 0.0 and speed > 0.0:
+            slope = mu * (2.0 - s) / vs if s < 1.0 else mu / speed  # |phi| / |v_t|
+            for a in range(3):
+                phi[a] = slope * vt[a]
+                dphi[a, a] = slope
         Fn[j] = F
         nv = (n0, n1, n2)
         f = np.empty(3)
@@ -265,7 +274,8 @@ class ContactForces:
         rows = np.flatnonzero(near[sf.segment - 1])
         empty = Contacts(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), np.zeros((0, 3)),
                          np.zeros(0), np.zeros(0, int), np.zeros(0, int), np.zeros(0),
-                         np.zeros(nq), np.zeros((nq, nq)), np.zeros((nq, nq)))
+                         np.zeros(nq), np.zeros((nq, nq)), np.zeros((nq, nq)),
+                         np.zeros((0, 3, nq)))
         if not rows.size:
             return empty
         pts = backbone_points(arm, q, sf.segment[rows], sf.fraction[rows])
@@ -283,4 +293,4 @@ class ContactForces:
                                  cm.exponent, cm.dissipation, cm.friction, cm.stiction_speed)
         r = sf.radius[sel]
         return Contacts(P.position - r[:, None] * n, n, Fn, ft, depth, prox.obstacle[hit],
-                        sf.segment[sel], sf.fraction[sel], Q, dq, dv)
+                        sf.segment[sel], sf.fraction[sel], Q, dq, dv, P.linear)

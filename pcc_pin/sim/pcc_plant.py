@@ -199,16 +199,12 @@ class PCCPlant(HalvingSteps):
             return q, v, math.inf, math.nan
 
     def _external(self, t: float, q: np.ndarray, v: np.ndarray, near: np.ndarray | None
-                  ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
-        """``(Q, dQ/dq, dQ/dqd)`` of the contacts (on the segments ``near``) and the loads at
-        ``(t, q, v)``."""
+                  ) -> tuple[np.ndarray, Contacts | None]:
+        """``(Q, contacts)``: the generalised force of the contacts (on the segments
+        ``near``) and the loads at ``(t, q, v)``, and the contacts (None without a scene)."""
         Q = self.loads.generalised(t, q, v) if self.loads else np.zeros(self.arm.nq)
-        dq = dv = None
-        if self.contact is not None:
-            c = self.contact.evaluate(q, v, near)
-            Q = Q + c.generalised
-            dq, dv = c.dq, c.dv
-        return Q, dq, dv
+        c = None if self.contact is None else self.contact.evaluate(q, v, near)
+        return (Q if c is None else Q + c.generalised), c
 
     def _acceleration(self, t: float, q: np.ndarray, v: np.ndarray, near: np.ndarray | None
                       ) -> np.ndarray:
@@ -226,12 +222,12 @@ class PCCPlant(HalvingSteps):
         ``near`` (those within one radius of an obstacle at the step's start)."""
         s = self.arm.evaluate(q, v)
         t = self.time
-        Q0, Kq, Kv = self._external(t, q, v, near)
+        Q0, c0 = self._external(t, q, v, near)
         dIDq, dIDv, B = s.inverse_dynamics_derivatives(np.zeros(self.arm.nq))
         Rq = dIDq + s.K + s.damping_derivative() - s.actuation_derivative(self.tau_a)
         Rv = dIDv + s.D
-        if Kq is not None:
-            Rq, Rv = Rq - Kq, Rv - Kv
+        if c0 is not None:
+            Rq, Rv = Rq - c0.dq, Rv - c0.dv
         gh = ROS2_GAMMA * h
         lu = scipy.linalg.lu_factor(B + gh * Rv + gh * gh * Rq)
         rhs = s.A @ self.tau_a - s.K @ q - s.D @ v - s.h + Q0
@@ -244,6 +240,15 @@ class PCCPlant(HalvingSteps):
         k2q = rq + gh * k2v
         qn, vn = q + h * (1.5 * k1q + 0.5 * k2q), v + h * (1.5 * k1v + 0.5 * k2v)
         err = float(np.abs(0.5 * h * (k1q + k2q)).max())
+        m = None if c0 is None else self.contact.model
+        if m is not None and m.friction > 0 and c0.slip_reverses(v, vn, m.stiction_speed):
+            # through stick in one step: ROS2 overshoots there (friction's slope jumps from
+            # ~0 to 2 mu F_n / v_s), the linearly implicit Euler step does not (with the
+            # secant slope, a slide slows by the factor 1 - (mu F_n - f) / (mu F_n) at most)
+            k = scipy.linalg.lu_solve(scipy.linalg.lu_factor(B + h * Rv + h * h * Rq),
+                                      rhs - h * (Rq @ v))
+            vn = v + h * k
+            qn, err = q + h * vn, 0.0
         if not (np.isfinite(qn).all() and np.isfinite(vn).all()):
             return q, v, math.inf, math.nan
         bend = float(np.linalg.norm(self.arm.layout.pairs(qn), axis=-1).max())
