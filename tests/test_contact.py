@@ -241,16 +241,32 @@ def test_friction_sticks_below_the_cone_and_slides_above() -> None:
 
 
 # -- passivity and impact ----------------------------------------------------------------------
-def _kicked(rng: np.random.Generator, scene: sc.Scene, friction: float) -> PCCPlant:
+def _obstacles(rng: np.random.Generator, reach: float) -> sc.Scene:
+    """Three balls and a box around the upright arm, each within its reach ``reach`` [m]
+    (centres 0.04-0.1 m off the arm's axis), so that a kicked arm keeps hitting them."""
+    def where() -> np.ndarray:
+        a, rho = rng.uniform(0, 2 * math.pi), rng.uniform(0.04, 0.1)
+        return np.array([rho * math.cos(a), rho * math.sin(a), rng.uniform(0.3, 0.9) * reach])
+    obs = [sc.sphere(rng.uniform(0.02, 0.05), where()) for _ in range(3)]
+    return sc.Scene(obs + [sc.box(rng.uniform(0.03, 0.06, 3), where(),
+                                  rpy=rng.uniform(-1, 1, 3))])
+
+
+def _kicked(rng: np.random.Generator, friction: float) -> PCCPlant:
+    """A 2-segment arm released from a random bend (0.8 rad per segment) among obstacles
+    (drawn again while one touches the released arm)."""
     n = 2
     L = rng.uniform(0.1, 0.25, n)
     k = rng.uniform(0.2, 2.0, n)
-    arm = SoftArm(n, L, rng.uniform(0.05, 0.3, n), k, rng.uniform(0.02, 0.3) * k,
+    arm = SoftArm(n, L, rng.uniform(0.05, 0.3, n), k, rng.uniform(0.01, 0.05) * k,
                   coordinates="theta_xy", radius=0.02)
-    plant = PCCPlant(arm, scene=scene,
-                     contact=ContactModel.for_arm(arm, dissipation=0.0, friction=friction))
-    plant.set_state(np.zeros(2 * n), rng.normal(0.0, 6.0, 2 * n))
-    return plant
+    q0 = rng.normal(0.0, 0.8 / math.sqrt(2), 2 * n)
+    while True:
+        plant = PCCPlant(arm, scene=_obstacles(rng, float(L.sum())),
+                         contact=ContactModel.for_arm(arm, dissipation=0.0, friction=friction))
+        plant.set_state(q0, np.zeros(2 * n))
+        if not len(plant.contacts()) and not plant.contact.near(q0, 0.005).any():
+            return plant
 
 
 @pytest.mark.parametrize("friction", [0.0, 0.5])
@@ -260,14 +276,10 @@ def test_energy_never_rises_across_impacts(friction: float) -> None:
     rng = np.random.default_rng(int(2200 + 10 * friction))
     impacts = 0
     for _ in range(2):
-        obstacles = [sc.sphere(rng.uniform(0.03, 0.08), rng.uniform(-0.25, 0.25, 3)
-                               + [0, 0, 0.3]) for _ in range(3)]
-        obstacles.append(sc.box(rng.uniform(0.05, 0.2, 3), rng.uniform(-0.3, 0.3, 3)
-                                + [0, 0, 0.3], rpy=rng.uniform(-1, 1, 3)))
-        plant = _kicked(rng, sc.Scene(obstacles), friction)
+        plant = _kicked(rng, friction)
         E = [plant.energy()]
         touching: set[tuple[int, int]] = set()
-        for _ in range(600):
+        for _ in range(500):
             plant.step(1e-3)
             E.append(plant.energy())
             c = plant.contacts()
@@ -276,12 +288,12 @@ def test_energy_never_rises_across_impacts(friction: float) -> None:
             touching = now
         rise = np.diff(E)
         assert rise.max() <= ENERGY_STEP_ERROR * E[0], (rise.max(), E[0])
-    assert impacts >= 5
+    assert impacts >= 3
 
 
 #: The largest energy rise of one step of the plant, relative to the energy (measured:
 #: ``scripts/bench_contact.py --passivity``).
-ENERGY_STEP_ERROR = 1e-6
+ENERGY_STEP_ERROR = 1e-9
 
 
 def test_tip_hitting_a_wall_at_1_m_per_s_does_not_pass_through() -> None:
@@ -347,3 +359,52 @@ def test_scene_from_toml_and_its_errors(tmp_path) -> None:  # noqa: ANN001
             sc.scene_from_toml(tmp_path / "bad.toml")
     with pytest.raises(ParameterError, match="stiffness"):
         ContactModel(stiffness=-1.0)
+
+
+# -- loads on the other plants -----------------------------------------------------------------
+def test_every_plant_takes_a_tip_force() -> None:
+    """A constant tip force bends DiscretizedArm and HybridPlant to their statics: at rest,
+    the generalised force of the load (the model's ``J^T f``, the plant's own frame Jacobian)
+    balances gravity and the springs; a function of time is taken at its time."""
+    from pcc_pin.model.hybrid import HybridArm
+    from pcc_pin.sim.discretized import DiscretizedArm
+    from pcc_pin.sim.hybrid_plant import HybridPlant
+
+    f = np.array([0.3, -0.2, 0.1])
+    d = DiscretizedArm(2, 0.2, 0.1, links_per_segment=3, stiffness=2.0, damping=0.2)
+    d.set_loads(tip_force=f)
+    for _ in range(3000):
+        d.step(1e-3)
+    q, v = d.state()
+    data = d.model.createData()
+    pin.computeJointJacobians(d.model, data, q)
+    pin.updateFramePlacements(d.model, data)
+    J = pin.getFrameJacobian(d.model, data, d.frame_ids[-1], pin.LOCAL_WORLD_ALIGNED)[:3]
+    balance = pin.computeGeneralizedGravity(d.model, data, q) + d.joint_stiffness * q - J.T @ f
+    assert np.abs(v).max() < 1e-6 and np.abs(balance).max() < 1e-6
+    assert np.abs(q).max() > 0.02  # it bent
+
+    arm = SoftArm(1, 0.2, 0.1, 1.0, 0.05, coordinates="theta_xy")
+    plant = HybridPlant(HybridArm(_one_joint(), arm, "flange"),
+                        tip_force=lambda t: f * (t > 0.0005))
+    for _ in range(1500):  # a PD holds the rigid joint
+        plant.apply(np.r_[-5.0 * plant.q[:1] - 0.3 * plant.v[:1], 0.0, 0.0])
+        plant.step(1e-3)
+    hy = plant.hybrid
+    balance = hy.inverse_dynamics(plant.q, np.zeros(hy.nq), np.zeros(hy.nq), tip_force=f)
+    balance[hy.soft_rows] += arm.stiffness_matrix() @ plant.q[hy.soft_rows]
+    assert np.abs(plant.v).max() < 1e-6
+    assert np.abs(balance[hy.soft_rows]).max() < 1e-6
+    d.loads = [PointLoad(force=f, segment=1, fraction=0.5)]  # mid-segment: PCCPlant only
+    with pytest.raises(ParameterError, match="frames S_i only"):
+        d.step(1e-3)
+
+
+def _one_joint() -> pin.Model:
+    """A rigid robot of one revolute joint about x carrying a flange 0.1 m up."""
+    model = pin.Model()
+    j1 = model.addJoint(0, pin.JointModelRX(), pin.SE3.Identity(), "j1")
+    model.appendBodyToJoint(j1, pin.Inertia.FromCylinder(1.0, 0.03, 0.2), pin.SE3.Identity())
+    model.addFrame(pin.Frame("flange", j1, 0, pin.SE3(np.eye(3), np.array([0, 0, 0.1])),
+                             pin.FrameType.OP_FRAME))
+    return model

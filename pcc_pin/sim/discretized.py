@@ -77,7 +77,9 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import DivergenceError, ParameterError
+from ..model.loads import Wrenches
 from ..validation import as_transform, as_vector, per_segment, positive_int, positive_number
+from .forces import Value, frame_wrenches, loads_of
 from .links import link_chain
 
 __all__ = ["DiscretizedArm"]
@@ -241,7 +243,15 @@ class DiscretizedArm:
         self._zeros = np.zeros(nv)
         self._neg_k: np.ndarray = -self.joint_stiffness
         self._neg_c: np.ndarray = -self.joint_damping
+        self.loads: list = []
         self.reset()
+
+    def set_loads(self, tip_force: Value = None, wrenches: Wrenches | None = None) -> None:
+        """Hold ``tip_force`` (3,) [N] at ``S_n`` and ``wrenches`` ``{i: (f [N], m [N m])}`` at
+        ``S_i`` (world axes, as :mod:`pcc_pin.model.loads`; each a constant or a function of
+        time [s]) from now on: ``sum_i J_i^T w_i`` (``J_i`` the frame Jacobian of ``S_i``,
+        world axes at its origin) joins the explicit side of each substep, at its start."""
+        self.loads = loads_of(self.n_segments, tip_force, wrenches)
 
     # ------------------------------------------------------------------ Plant protocol
     def reset(self) -> None:
@@ -413,6 +423,13 @@ class DiscretizedArm:
             self._rhs(self._tau_a, self._neg_k, self._neg_c, rhs)  # incl. -h K v if implicit
         else:
             np.add(self._neg_k * q, self._neg_c * v, out=rhs)
+        if self.loads:
+            if not self._active:
+                self._update_kinematics()
+                pin.computeJointJacobians(self.model, self._data)
+            for i, w in frame_wrenches(self.loads, self.n_segments, self.time).items():
+                rhs += pin.getFrameJacobian(self.model, self._data, self.frame_ids[i],
+                                            pin.LOCAL_WORLD_ALIGNED).T @ w
         # aba on the model with armature A solves (M(q) + A) a = rhs - n(q, v) in O(nv);
         # the WORLD convention is the faster variant here (same result to round-off).
         a = pin.aba(self._int_model, self._int_data, q, v, rhs, pin.Convention.WORLD)

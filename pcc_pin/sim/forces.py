@@ -19,6 +19,7 @@ Jacobian, being a W-method; a stiff contact's ``F_p`` is what must be implicit).
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
@@ -69,18 +70,55 @@ class PointLoad:
     segment: int = 0
     fraction: float = 1.0
 
-    def value(self, which: Value, t: float, p: np.ndarray, pdot: np.ndarray, name: str
-              ) -> np.ndarray:
+    def value(self, which: Value, t: float, p: np.ndarray | None, pdot: np.ndarray | None,
+              name: str) -> np.ndarray:
+        """The force or moment ``which`` at time ``t`` [s] and the point's ``p``, ``pdot``
+        (None: a plant that does not know them; a state-dependent load is refused)."""
         if which is None:
             return np.zeros(3)
         if callable(which):
-            try:
+            if _arity(which) >= 3:
+                if p is None:
+                    raise ParameterError(f"PointLoad.{name}: this plant takes loads of time "
+                                         "only (f(t)), not of the point's state")
                 out = which(t, p, pdot)
-            except TypeError:
+            else:
                 out = which(t)
         else:
             out = which
-        return as_vector(out, 3, f"PointLoad.{name} (3 numbers [{'N' if name == 'force' else 'N m'}])")
+        unit = "N" if name == "force" else "N m"
+        return as_vector(out, 3, f"PointLoad.{name} (3 numbers [{unit}])")
+
+
+def _arity(fn: Callable[..., object]) -> int:
+    """Positional parameters of ``fn`` (3: ``f(t, p, pdot)``; else ``f(t)``)."""
+    try:
+        params = inspect.signature(fn).parameters.values()
+    except (TypeError, ValueError):  # a builtin without a signature: f(t)
+        return 1
+    return sum(p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD) for p in params)
+
+
+def frame_wrenches(loads: list[PointLoad], n_segments: int, t: float
+                   ) -> dict[int, np.ndarray] | None:
+    """The model's ``wrenches`` ``{i: (f, m)}`` at ``S_i`` of ``loads`` at time ``t`` [s], for
+    the plants whose loads act at the frames only (``DiscretizedArm``, ``HybridPlant``).
+
+    Raises:
+        ParameterError: a load not at a segment's end (``fraction`` 1).
+    """
+    if not loads:
+        return None
+    out: dict[int, np.ndarray] = {}
+    for ld in loads:
+        if ld.fraction != 1.0:
+            raise ParameterError("this plant takes loads at the frames S_i only (fraction = 1), "
+                                 f"got fraction {ld.fraction}")
+        i = ld.segment or n_segments
+        w = np.concatenate([ld.value(ld.force, t, None, None, "force"),
+                            ld.value(ld.moment, t, None, None, "moment")])
+        out[i] = out.get(i, 0.0) + w
+    return out
 
 
 def loads_of(n_segments: int, tip_force: Value = None,

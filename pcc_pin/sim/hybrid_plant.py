@@ -11,7 +11,9 @@ import scipy.linalg
 
 from ..errors import NonFiniteError, ParameterError
 from ..model.hybrid import HybridArm
+from ..model.loads import Wrenches
 from ..validation import as_vector
+from .forces import Value, frame_wrenches, loads_of
 from .pcc_plant import MAX_STEP, ROS2_GAMMA, HalvingSteps
 
 
@@ -28,23 +30,36 @@ class HybridPlant(HalvingSteps):
     :data:`~pcc_pin.sim.pcc_plant.STEP_TOLERANCE` is halved. The soft coordinates are
     ``theta_xy`` (with ``delta_L`` if extensible) whatever the hybrid's.
 
+    External loads (``tip_force``, ``wrenches``, :meth:`set_loads`; constants or functions of
+    time, at the frames ``S_i``) enter through the model's own wrench terms
+    (``HybridArm.forward_dynamics(..., wrenches=)`` and their exact derivatives), taken at
+    each stage's time.
+
     Args:
         hybrid: the model.
         max_step: largest step [s].
+        tip_force, wrenches: external loads (:meth:`set_loads`).
 
     Attributes:
         q, v: the state ``[q_rigid, q_soft]``, ``[qd_rigid, qd_soft]``.
         tau: the inputs held, ``[tau_rigid (joint torques [N m]), tau_a]``.
     """
 
-    def __init__(self, hybrid: HybridArm, max_step: float = MAX_STEP) -> None:
+    def __init__(self, hybrid: HybridArm, max_step: float = MAX_STEP, *,
+                 tip_force: Value = None, wrenches: Wrenches | None = None) -> None:
         if not 0 < max_step < math.inf:
             raise ParameterError(f"max_step must be a finite number > 0 [s], got {max_step}")
         self.hybrid = hybrid.with_coordinates("theta_xy")
         self.n_segments = hybrid.arm.n_segments
         self.max_step = float(max_step)
         self.time, self.steps = 0.0, 0
+        self.set_loads(tip_force, wrenches)
         self.reset()
+
+    def set_loads(self, tip_force: Value = None, wrenches: Wrenches | None = None) -> None:
+        """Hold ``tip_force`` (3,) [N] at ``S_n`` and ``wrenches`` ``{i: (f [N], m [N m])}`` at
+        ``S_i`` (world axes; each a constant or a function of time [s]) from now on."""
+        self.loads = loads_of(self.n_segments, tip_force, wrenches)
 
     def reset(self, q_rigid: object = None) -> None:
         """Rigid joints at ``q_rigid`` (default: the hybrid's default pose or zeros), the arm
@@ -79,13 +94,16 @@ class HybridPlant(HalvingSteps):
 
     def _try(self, q: np.ndarray, v: np.ndarray, h: float) -> tuple:
         hy = self.hybrid
-        a0, aq, av, _ = hy.forward_dynamics_and_derivatives(q, v, self.tau)
+        n = self.n_segments
+        w0 = frame_wrenches(self.loads, n, self.time)
+        a0, aq, av, _ = hy.forward_dynamics_and_derivatives(q, v, self.tau, wrenches=w0)
         gh = ROS2_GAMMA * h
         S = np.eye(hy.nq) - gh * av - gh * gh * aq
         lu = scipy.linalg.lu_factor(S)
         k1q, k1v = self._stage(lu, v, a0, aq, gh)
         q1, v1 = q + h * k1q, v + h * k1v
-        a1 = hy.forward_dynamics(q1, v1, self.tau)
+        a1 = hy.forward_dynamics(q1, v1, self.tau,
+                                 wrenches=frame_wrenches(self.loads, n, self.time + h))
         k2q, k2v = self._stage(lu, v1 - 2.0 * k1q, a1 - 2.0 * k1v, aq, gh)
         qn, vn = q + h * (1.5 * k1q + 0.5 * k2q), v + h * (1.5 * k1v + 0.5 * k2v)
         err = float(np.abs(0.5 * h * (k1q + k2q)).max())
