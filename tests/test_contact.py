@@ -265,7 +265,7 @@ def _kicked(rng: np.random.Generator, friction: float) -> PCCPlant:
         plant = PCCPlant(arm, scene=_obstacles(rng, float(L.sum())),
                          contact=ContactModel.for_arm(arm, dissipation=0.0, friction=friction))
         plant.set_state(q0, np.zeros(2 * n))
-        if not len(plant.contacts()) and not plant.contact.near(q0, 0.005).any():
+        if not plant.contact.within(q0, 0.005).any():
             return plant
 
 

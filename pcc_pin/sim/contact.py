@@ -35,8 +35,9 @@ through stick, where the slope is ``2 mu F_n / v_s`` (measured: a 1 ms step reve
 deceleration of a sliding tip); the secant treats friction as an implicit viscous damper
 ``mu(s) F_n / |v_t|``, which cannot push the velocity through zero. ROS2 keeps its order
 for any Jacobian (a W-method). The obstacle's curvature ``F_n dn/dp`` is left out, as the
-loads' geometric stiffness (:mod:`.forces`). The force acts at the backbone point, so friction's moment ``r n x f_t``
-about the backbone (a twist, which PCC segments do not have) is not modelled.
+loads' geometric stiffness (:mod:`.forces`). The force acts at the backbone point, so
+friction's moment ``r n x f_t`` about the backbone (a twist, which PCC segments do not have)
+is not modelled.
 
 Defaults (:meth:`ContactModel.for_arm`): ``e = 3/2`` (Hertz), ``k`` such that the arm's whole
 weight on one ball sinks it by a tenth of the smallest radius, ``c = 0.5 s/m``,
@@ -262,6 +263,23 @@ class ContactForces:
         for o in self.scene.obstacles:
             hit |= o.near(mid, reach)
         return hit
+
+    def within(self, q: np.ndarray, margin: float) -> np.ndarray:
+        """The segments (n,) bool with a ball of the :class:`Surface` that may come within
+        ``margin`` [m] of an obstacle: :meth:`near`, then each obstacle's broad phase on the
+        balls of those segments (exact for a plane, the bounding box otherwise)."""
+        near = self.near(q, margin)
+        if not near.any():
+            return near
+        sf = self.surface
+        rows = np.flatnonzero(near[sf.segment - 1])
+        pos = backbone_points(self.arm, q, sf.segment[rows], sf.fraction[rows]).position
+        hit = np.zeros(len(rows), dtype=bool)
+        for o in self.scene.obstacles:
+            hit |= o.near(pos, sf.radius[rows] + margin)
+        out = np.zeros_like(near)
+        out[sf.segment[rows[hit]] - 1] = True
+        return out
 
     def evaluate(self, q: np.ndarray, v: np.ndarray, near: np.ndarray | None = None
                  ) -> Contacts:

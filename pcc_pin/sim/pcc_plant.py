@@ -111,8 +111,8 @@ class PCCPlant(HalvingSteps):
     External forces (:mod:`.forces`): contact with a ``scene`` (:mod:`.contact`) and loads on
     the backbone (``tip_force``, ``wrenches``, ``loads``) add their generalised force ``Q`` to
     (16); the step is then the same ROS2 with ``Q``'s Jacobians in the step matrix
-    (:meth:`_forced_attempt`), and the compiled one whenever no load is held and no tube is
-    within one radius of an obstacle.
+    (:meth:`_forced_attempt`), and the compiled one whenever no load is held and no ball of
+    the tube is within one radius of an obstacle (or its bounding box).
 
     Args:
         arm: the model; its lengths, masses, stiffness, damping, base, gravity and radii are
@@ -191,7 +191,7 @@ class PCCPlant(HalvingSteps):
     def _attempt(self, q: np.ndarray, v: np.ndarray, h: float
                  ) -> tuple[np.ndarray, np.ndarray, float, float]:
         try:
-            near = None if self.contact is None else self.contact.near(q, self._margin)
+            near = None if self.contact is None else self.contact.within(q, self._margin)
             if self.loads or (near is not None and near.any()):
                 return self._forced_attempt(q, v, h, near)
             return self.arm.evaluate(q, v).step(self.tau_a, h)
