@@ -35,7 +35,7 @@ def main() -> None:
     arm = SoftArm(3, 0.2, 0.1, 0.4, 0.02, base=base, radius=0.02, coordinates="theta_xy")
     scene = sc.Scene([sc.plane(name="floor"), sc.box((0.5, 0.6, 0.1), (0.45, 0.0, 0.05),
                                                    name="table"),
-                      sc.sphere(0.05, (0.5, -0.12, 0.15), name="ball")])
+                      sc.sphere(0.05, (0.45, 0.14, 0.15), name="ball")])
     plant = PCCPlant(arm, scene=scene)
     for _ in range(1500):
         plant.step(1e-3)
@@ -56,9 +56,9 @@ def main() -> None:
     viewer = ArmViewer(arm, radius=arm.radii, show_frames=False)
     draw_scene(viewer.root, scene)
     viewer.display(plant.q)
-    draw_contacts(viewer.root, c)
-    viewer.frame_camera(azimuth=-50.0, elevation=20.0,
-                        extra_points=np.array([[0.2, 0.3, 0.0], [0.7, -0.3, 0.1]]))
+    draw_contacts(viewer.root, c, dot=0.006)
+    viewer.frame_camera(azimuth=-75.0, elevation=12.0,
+                        extra_points=np.array([[0.0, 0.0, 0.0], [0.7, 0.0, 0.1]]))
     args.html.parent.mkdir(parents=True, exist_ok=True)
     page = viewer.save_html(args.html)
     print(f"wrote {page}")

@@ -274,8 +274,9 @@ def test_energy_never_rises_across_impacts(friction: float) -> None:
     """No actuation, no contact damping: the energy (with the contacts' elastic energy)
     never rises over a step by more than the step's own error bound."""
     rng = np.random.default_rng(int(2200 + 10 * friction))
-    impacts = 0
-    for _ in range(2):
+    impacts = arms = 0
+    while impacts < 3 and arms < 5:  # arms drawn until three impacts were seen
+        arms += 1
         plant = _kicked(rng, friction)
         E = [plant.energy()]
         touching: set[tuple[int, int]] = set()

@@ -205,7 +205,7 @@ def backbone_points(arm: SoftArm, q: object, segment: object, fraction: object
 def _chain_rule(arm: SoftArm, q: np.ndarray, J: np.ndarray) -> np.ndarray:
     """``J`` (k, 3, nq) in the curvature coordinates as a Jacobian in ``arm``'s own: times
     ``dc/dq``, column by column from the chart's (linear) rate map."""
-    if arm.coordinates == "theta_xy":
+    if arm.with_coordinates("theta_xy") is arm:  # the curvature vector itself
         return J
     eye = np.eye(arm.nq)
     dc = np.column_stack([arm.chart.to_curvature(q, eye[a])[1] for a in range(arm.nq)])

@@ -20,18 +20,18 @@ from . import scene as sc
 from .tube import capsule_mesh
 
 OBSTACLE_COLOR: sc.RGB = (0.62, 0.64, 0.68)
+PLANE_COLOR: sc.RGB = (0.85, 0.86, 0.88)
 FORCE_COLOR: sc.RGB = (0.95, 0.45, 0.0)
 
 
 def draw_scene(node: meshcat.Visualizer, scene: Scene, *, plane_size: float = 1.5,
                flat: bool = False) -> None:
     """Draw the obstacles of ``scene`` under ``node["obstacles"]`` (module docstring)."""
-    mat = sc.material(OBSTACLE_COLOR, flat=flat)
     for k, o in enumerate(scene.obstacles):
+        mat = sc.material(PLANE_COLOR if o.kind == "plane" else OBSTACLE_COLOR, flat=flat)
         T = np.array(o.placement)
         if o.kind == "plane":
             geom = mg.Box([plane_size, plane_size, 0.01])
-            T = T @ np.diag([1.0, 1.0, 1.0, 1.0])
             T[:3, 3] -= 0.005 * T[:3, 2]  # the slab's top face on the plane
         elif o.kind == "box":
             geom = mg.Box(list(o.size))
@@ -61,15 +61,32 @@ def draw_contacts(node: meshcat.Visualizer, contacts: Contacts, *, scale: float 
     size = np.linalg.norm(f, axis=1)
     s = arrow / max(float(size.max()), 1e-12) if scale is None else float(scale)
     p = contacts.point
-    tips = p + s * f
-    node["contacts"]["arrows"].set_object(sc.line_segments(
-        np.stack([p, tips], axis=1).reshape(-1, 3), FORCE_COLOR))
+    mat = sc.material(FORCE_COLOR)
     for k, pk in enumerate(p):
         T = np.eye(4)
         T[:3, 3] = pk
-        node["contacts"][f"dot{k}"].set_object(mg.Sphere(dot), sc.material(FORCE_COLOR))
+        node["contacts"][f"dot{k}"].set_object(mg.Sphere(dot), mat)
         node["contacts"][f"dot{k}"].set_transform(T)
+        length = s * size[k]
+        if length <= 0:
+            continue
+        # a shaft (meshcat's cylinder runs along its y axis) and a head, along the force
         T = np.eye(4)
-        T[:3, 3] = tips[k]
-        node["contacts"][f"head{k}"].set_object(mg.Sphere(0.6 * dot), sc.material(FORCE_COLOR))
+        T[:3, :3] = _y_to(f[k] / size[k])
+        T[:3, 3] = pk + 0.5 * length * f[k] / size[k]
+        node["contacts"][f"shaft{k}"].set_object(mg.Cylinder(length, 0.4 * dot), mat)
+        node["contacts"][f"shaft{k}"].set_transform(T)
+        T[:3, 3] = pk + length * f[k] / size[k]
+        node["contacts"][f"head{k}"].set_object(mg.Sphere(0.9 * dot), mat)
         node["contacts"][f"head{k}"].set_transform(T)
+
+
+def _y_to(axis: np.ndarray) -> np.ndarray:
+    """A rotation taking y to the unit ``axis``."""
+    y = np.array([0.0, 1.0, 0.0])
+    c = float(y @ axis)
+    if c < -1.0 + 1e-12:
+        return np.diag([1.0, -1.0, -1.0])
+    w = np.cross(y, axis)
+    W = np.array([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]])
+    return np.eye(3) + W + W @ W / (1.0 + c)
