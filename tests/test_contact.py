@@ -297,12 +297,15 @@ def test_energy_never_rises_across_impacts(friction: float) -> None:
 ENERGY_STEP_ERROR = 1e-9
 
 
-def test_tip_hitting_a_wall_at_1_m_per_s_does_not_pass_through() -> None:
+@pytest.mark.parametrize("extensible", [False, True])
+def test_tip_hitting_a_wall_at_1_m_per_s_does_not_pass_through(extensible: bool) -> None:
     """1 ms steps: the tip ball's penetration stays below the energy bound
     ``((e + 1) T_0 / k)^(1/(e + 1))`` (all the kinetic energy ``T_0`` into one contact), it
-    bounces back, and the contact does not chatter (one touch)."""
-    arm = SoftArm(2, 0.15, 0.1, 1.0, 0.05, coordinates="theta_xy", radius=0.02)
-    q0 = np.zeros(4)
+    bounces back, and the contact does not chatter (one touch); extensible segments too."""
+    arm = SoftArm(2, 0.15, 0.1, 1.0, 0.05, coordinates="theta_xy", radius=0.02,
+                  extensible=extensible, axial_stiffness=50.0 if extensible else 0.0,
+                  axial_damping=0.5 if extensible else 0.0)
+    q0 = np.zeros(arm.nq)
     J = arm.tip_jacobian(q0)
     v0 = np.linalg.pinv(J) @ np.array([1.0, 0.0, 0.0])
     wall = sc.plane(point=(0.02 + 0.002, 0, 0), normal=(-1, 0, 0))
