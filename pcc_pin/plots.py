@@ -265,3 +265,29 @@ def plot_log(log: Log, out_dir: str | Path, prefix: str = "",
         paths.append(_timing(np.asarray(period), np.asarray(log.missed),
                              float(getattr(log, "rate_hz", 0.0)), out, prefix))
     return paths
+
+
+def contact_forces(record: dict[str, np.ndarray], path: str | Path) -> Path:
+    """A figure of a contact record (``ContactRecord.arrays()`` or ``.load``): the total
+    normal and friction force [N] per obstacle over time, and the largest penetration [mm]."""
+    fig, axes = _figure(8, 5, rows=2)
+    a, b = axes[:, 0]
+    t, ticks = record["time"], record["ticks"]
+    for j in np.unique(record["obstacle"]):
+        rows = record["obstacle"] == j
+        N = np.zeros(len(ticks))
+        F = np.zeros(len(ticks))
+        idx = np.searchsorted(ticks, t[rows])
+        np.add.at(N, idx, record["normal_force"][rows])
+        np.add.at(F, idx, np.linalg.norm(record["friction_force"][rows], axis=1))
+        a.plot(ticks, N, label=f"obstacle {j}: normal")
+        a.plot(ticks, F, "--", label=f"obstacle {j}: friction")
+    depth = np.zeros(len(ticks))
+    np.maximum.at(depth, np.searchsorted(ticks, t), record["penetration"] * 1e3)
+    b.plot(ticks, depth, color="k")
+    a.set_ylabel("contact force [N]")
+    b.set_ylabel("largest penetration [mm]")
+    b.set_xlabel("t [s]")
+    if len(t):
+        a.legend(fontsize=7)
+    return _save(fig, Path(path))

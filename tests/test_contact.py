@@ -412,3 +412,23 @@ def _one_joint() -> pin.Model:
     model.addFrame(pin.Frame("flange", j1, 0, pin.SE3(np.eye(3), np.array([0, 0, 0.1])),
                              pin.FrameType.OP_FRAME))
     return model
+
+
+def test_contact_record_saves_and_plots(tmp_path) -> None:  # noqa: ANN001
+    """The record keeps what ``contacts()`` said at each step; saved, loaded and drawn."""
+    from pcc_pin.plots import contact_forces
+    from pcc_pin.sim.contact_log import ContactRecord
+
+    plant, _ = _pressed_tip(0.5)
+    plant = PCCPlant(plant.arm, scene=plant.scene, contact=plant.contact.model,
+                     record_contacts=True)
+    for _ in range(20):
+        plant.step(1e-3)
+    c = plant.contacts()
+    rec = ContactRecord.load(plant.contact_record.save(tmp_path / "c.npz"))
+    assert len(rec["ticks"]) == 20 and np.allclose(rec["ticks"][-1], 0.02)
+    last = rec["time"] == rec["ticks"][-1]
+    assert np.array_equal(rec["normal_force"][last], c.normal_force)
+    assert np.array_equal(rec["friction_force"][last], c.friction_force)
+    assert np.array_equal(rec["penetration"][last], c.penetration)
+    assert contact_forces(rec, tmp_path / "c.png").stat().st_size > 1000

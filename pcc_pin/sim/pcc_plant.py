@@ -12,6 +12,7 @@ from ..model.arm import SoftArm
 from ..model.loads import Wrenches
 from ..validation import as_vector
 from .contact import ContactForces, ContactModel, Contacts
+from .contact_log import ContactRecord
 from .forces import Loads, PointLoad, Value, loads_of
 from .scene import Scene
 
@@ -122,11 +123,15 @@ class PCCPlant(HalvingSteps):
         scene: obstacles the arm's tube touches (:class:`~pcc_pin.sim.scene.Scene`).
         contact: the contact's parameters (default ``ContactModel.for_arm(arm)``).
         tip_force, wrenches, loads: external loads (:meth:`set_loads`).
+        record_contacts: keep the contacts after every ``step`` in :attr:`contact_record`
+            (a :class:`~pcc_pin.sim.contact_log.ContactRecord`; one more contact evaluation
+            per call).
     """
 
     def __init__(self, arm: SoftArm, max_step: float = MAX_STEP, *, scene: Scene | None = None,
                  contact: ContactModel | None = None, tip_force: Value = None,
-                 wrenches: Wrenches | None = None, loads: list[PointLoad] = ()) -> None:
+                 wrenches: Wrenches | None = None, loads: list[PointLoad] = (),
+                 record_contacts: bool = False) -> None:
         if not 0 < max_step < math.inf:
             raise ParameterError(f"max_step must be a finite number > 0 [s], got {max_step}")
         self.arm = arm.with_coordinates("theta_xy")
@@ -136,6 +141,7 @@ class PCCPlant(HalvingSteps):
         self._margin = float(self.arm.radii.max())
         self.n_segments = arm.n_segments
         self.set_loads(tip_force, wrenches, loads)
+        self.contact_record = ContactRecord() if record_contacts else None
         self.max_step = float(max_step)
         self.base = arm.base
         self.time = 0.0
@@ -171,6 +177,13 @@ class PCCPlant(HalvingSteps):
         :class:`~pcc_pin.sim.forces.PointLoad` s anywhere on the backbone."""
         self.loads = Loads(self.arm, loads_of(self.n_segments, tip_force, wrenches)
                            + list(loads))
+
+    def step(self, dt: float) -> None:
+        """:meth:`HalvingSteps.step`, then the contacts into :attr:`contact_record` (if
+        kept)."""
+        super().step(dt)
+        if self.contact_record is not None:
+            self.contact_record.add(self.time, self.contacts())
 
     def contacts(self) -> Contacts | None:
         """The contacts at the current state (None without a scene)."""
