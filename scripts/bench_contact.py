@@ -9,11 +9,13 @@ moments so that it sweeps into them, at 1 ms steps; the same run without the sce
 free-space figure. Prints simulated seconds per wall second (x real time) of both, the
 number of steps taken (halvings included) and how many of them had contacts.
 
-Passivity: 2-segment arms drawn at random, kicked, no actuation, contact dissipation and
-friction as given (default 0 and 0), bouncing among random spheres and boxes until the number
-of impacts (a ball of the tube starting to touch an obstacle) is reached; prints the largest
-rise of the energy (kinetic + gravity + elastic + the contacts' elastic energy) over one
-1 ms step relative to the run's initial energy, and the total change.
+Passivity: 2-segment arms drawn at random, released from a random bend, no actuation, contact
+dissipation and friction as given (default 0 and 0), arm damping drawn or given
+(``--damping 0``: undamped, which shows the step's own energy error), swinging among random
+balls and boxes within their reach until the number of impacts (a segment starting to touch
+an obstacle) is reached; prints the largest change of the energy (kinetic + gravity + elastic
++ the contacts' elastic energy) over one 1 ms step relative to the run's initial energy, and
+the total change per run.
 """
 
 from __future__ import annotations
@@ -53,22 +55,39 @@ def speed(seconds: float) -> None:
                  if sce is not None else ""))
 
 
-def passivity(impacts: int, dissipation: float, friction: float, seed: int) -> None:
+def _among_obstacles(rng: np.random.Generator, arm: SoftArm, q0: np.ndarray,
+                     contact: ContactModel) -> PCCPlant:
+    """The arm at ``q0`` among three balls and a box placed within its reach (centres
+    0.04-0.1 m off its axis), drawn again while one is within 5 mm of the arm."""
+    reach = float(arm.lengths.sum())
+
+    def where() -> np.ndarray:
+        a, rho = rng.uniform(0, 2 * np.pi), rng.uniform(0.04, 0.1)
+        return np.array([rho * np.cos(a), rho * np.sin(a), rng.uniform(0.3, 0.9) * reach])
+
+    while True:
+        obs = [sc.sphere(rng.uniform(0.02, 0.05), where()) for _ in range(3)]
+        obs.append(sc.box(rng.uniform(0.03, 0.06, 3), where(), rpy=rng.uniform(-1, 1, 3)))
+        plant = PCCPlant(arm, scene=sc.Scene(obs), contact=contact)
+        plant.set_state(q0, np.zeros(arm.nq))
+        if not plant.contact.within(q0, 0.005).any():
+            return plant
+
+
+def passivity(impacts: int, dissipation: float, friction: float, damping: float,
+              seed: int) -> None:
     rng = np.random.default_rng(seed)
-    total, worst, runs, steps = 0, 0.0, 0, 0
+    total, worst, runs, steps = 0, -np.inf, 0, 0
     drift = []
     while total < impacts:
         n = 2
         k = rng.uniform(0.2, 2.0, n)
-        arm = SoftArm(n, rng.uniform(0.1, 0.25, n), rng.uniform(0.05, 0.3, n), k,
-                      rng.uniform(0.02, 0.3) * k, coordinates="theta_xy", radius=0.02)
-        obstacles = [sc.sphere(rng.uniform(0.03, 0.08), rng.uniform(-0.25, 0.25, 3) + [0, 0, 0.3])
-                     for _ in range(3)]
-        obstacles.append(sc.box(rng.uniform(0.05, 0.2, 3), rng.uniform(-0.3, 0.3, 3)
-                                + [0, 0, 0.3], rpy=rng.uniform(-1, 1, 3)))
-        plant = PCCPlant(arm, scene=sc.Scene(obstacles), contact=ContactModel.for_arm(
-            arm, dissipation=dissipation, friction=friction))
-        plant.set_state(np.zeros(2 * n), rng.normal(0.0, 6.0, 2 * n))
+        ratio = rng.uniform(0.01, 0.05) if damping < 0 else damping
+        arm = SoftArm(n, rng.uniform(0.1, 0.25, n), rng.uniform(0.05, 0.3, n), k, ratio * k,
+                      coordinates="theta_xy", radius=0.02)
+        plant = _among_obstacles(rng, arm, rng.normal(0.0, 0.8 / np.sqrt(2), 2 * n),
+                                 ContactModel.for_arm(arm, dissipation=dissipation,
+                                                      friction=friction))
         E0 = E = plant.energy()
         touching: set[tuple[int, int]] = set()
         for _ in range(1000):
@@ -83,10 +102,11 @@ def passivity(impacts: int, dissipation: float, friction: float, seed: int) -> N
             touching = now
         drift.append((E - E0) / E0)
         runs += 1
-    print(f"{total} impacts over {runs} arms ({steps} steps of 1 ms): largest energy rise over "
-          f"one step {worst:.2e} of the initial energy; energy change per run "
-          f"{min(drift):.2e} .. {max(drift):.2e} (dissipation {dissipation} s/m, "
-          f"friction {friction})")
+    print(f"{total} impacts over {runs} arms ({steps} steps of 1 ms): largest energy change "
+          f"over one step {worst:+.2e} of the initial energy; energy change per run "
+          f"{min(drift):+.2e} .. {max(drift):+.2e} (contact dissipation {dissipation} s/m, "
+          f"friction {friction}, arm damping "
+          f"{'beta/k in 0.01-0.05' if damping < 0 else f'beta/k = {damping}'})")
 
 
 def main() -> None:
@@ -96,10 +116,12 @@ def main() -> None:
     ap.add_argument("--impacts", type=int, default=1000)
     ap.add_argument("--dissipation", type=float, default=0.0)
     ap.add_argument("--friction", type=float, default=0.0)
+    ap.add_argument("--damping", type=float, default=-1.0,
+                    help="the arms' beta/k (default: drawn in 0.01-0.05; 0: undamped)")
     ap.add_argument("--seed", type=int, default=22)
     a = ap.parse_args()
     if a.passivity:
-        passivity(a.impacts, a.dissipation, a.friction, a.seed)
+        passivity(a.impacts, a.dissipation, a.friction, a.damping, a.seed)
     else:
         speed(a.seconds)
 
