@@ -2,7 +2,7 @@
 
 A point at the fraction ``u`` in [0, 1] of segment ``i``'s arc (arc length ``s = u L_i``, a
 material point: it stays at ``u`` when the segment elongates) lies on the sub-arc of length
-``u L`` and curvature vector ``u c`` (``c = (theta_x, theta_y)``, :mod:`.kinematics`):
+``u L`` and curvature vector ``u c`` (``c = (theta_x, theta_y)``, :mod:`.kinematics`)::
 
     p = o_{i-1} + R_{i-1} p_seg(u c, u L),
     p_seg(c, L) = L [theta_x S_2(t^2), theta_y S_2(t^2), S_1(t^2)],     t = |c|,

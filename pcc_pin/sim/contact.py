@@ -14,7 +14,7 @@ restitution ``~ 1 - 2/3 c v`` for small ``c v``; ``c = 0`` is conservative, with
 ``k delta^(e + 1) / (e + 1)``).
 
 Friction (regularised Coulomb, the stiction model of Drake's point contact): with the
-tangential velocity ``v_t = (I - n n^T) pdot`` and ``s = |v_t| / v_s``,
+tangential velocity ``v_t = (I - n n^T) pdot`` and ``s = |v_t| / v_s``::
 
     f_t = -F_n mu(s) v_t / |v_t|,     mu(s) = mu s (2 - s)  (s < 1),  mu  (s >= 1),
 
@@ -24,7 +24,7 @@ at the creep speed ``v_s (1 - sqrt(1 - rho))`` (stick: ``v_s`` is the largest cr
 
 The force's derivatives in the point's position and velocity, the Jacobian the plants'
 implicit step takes (``g_d = dF_n/ddelta``, ``g_v = dF_n/d(ddelta/dt)``,
-``phi = mu(s) v_t / |v_t|``):
+``phi = mu(s) v_t / |v_t|``)::
 
     df/dp    = -g_d (n - phi) n^T,
     df/dpdot = -g_v (n - phi) n^T - F_n (mu(s) / |v_t|) (I - n n^T)
