@@ -10,7 +10,9 @@ Sections (units: m, kg, s, rad, N m, N, bar)::
                   axial_gain [N/bar] (required for an extensible arm: the axial row)
     [controller]  kp, kd (nq numbers each; default default_gains at loop.rate_hz, checked
                   for stability at that rate with the estimator's filter), eps,
-                  velocity_cutoff_hz (the estimator's low-pass on qd [Hz]; 0: raw differences)
+                  velocity_cutoff_hz (the estimator's low-pass on qd [Hz]; 0: raw differences);
+                  kind = "pcc" (17) | "policy" (policy: a control.policy.LinearResidual .npz
+                  added to (17))
     [reference]   kind = "posture" (24) | "lemniscate" (22) | "hold" (q, default straight) |
                   "file" (path: tip or configuration waypoints, control.waypoints);
                   blend_time [s]
