@@ -357,6 +357,9 @@ def test_scene_from_toml_and_its_errors(tmp_path) -> None:  # noqa: ANN001
                         ('[[obstacles]]\nkind = "box"\nsize = [1, 1]\n', "size"),
                         ('[[obstacles]]\nkind = "sphere"\nradius = 1\ncolour = 2\n',
                          "unknown keys"),
+                        ('[[obstacles]]\nkind = "cylinder"\nradius = 0.1\n',
+                         r"obstacles\[0\] \(cylinder\): missing keys \['length'\]"),
+                        ('[[obstacles]]\nkind = "mesh"\n', r"missing keys \['file'\]"),
                         ('[[obstacles]]\nkind = "mesh"\nfile = "nope.stl"\n', "does not exist")]:
         (tmp_path / "bad.toml").write_text(text)
         with pytest.raises((ParameterError, ShapeError), match=match):

@@ -280,6 +280,9 @@ _KEYS = {"plane": ("point", "normal"), "box": ("size", "position", "rotation", "
          "cylinder": ("radius", "length", "position", "rotation", "rpy"),
          "capsule": ("radius", "length", "position", "rotation", "rpy"),
          "mesh": ("file", "scale", "position", "rotation", "rpy")}
+#: the keys each kind needs (its constructor's arguments without a default)
+_REQUIRED = {"plane": (), "box": ("size",), "sphere": ("radius",),
+             "cylinder": ("radius", "length"), "capsule": ("radius", "length"), "mesh": ("file",)}
 
 
 def scene_from_dict(table: Mapping[str, object], folder: str | Path = ".") -> Scene:
@@ -305,16 +308,16 @@ def scene_from_dict(table: Mapping[str, object], folder: str | Path = ".") -> Sc
         if extra:
             raise ParameterError(f"{where} ({kind}): unknown keys {sorted(extra)}; expected "
                                  f"{', '.join(_KEYS[kind])}")
+        missing = [k for k in _REQUIRED[kind] if k not in e]
+        if missing:
+            raise ParameterError(f"{where} ({kind}): missing keys {missing}; expected "
+                                 f"{', '.join(_KEYS[kind])}")
         kw = {k: v for k, v in e.items() if k not in ("kind", "file")}
         try:
             if kind == "mesh":
-                if "file" not in e:
-                    raise ParameterError("the key 'file' is missing")
                 out.append(mesh(Path(folder) / str(e["file"]), **kw))
             else:
                 out.append(globals()[kind](**kw))
-        except TypeError as exc:
-            raise ParameterError(f"{where} ({kind}): {exc}") from None
         except (ParameterError, ShapeError) as exc:
             raise type(exc)(f"{where} ({kind}): {exc}") from None
     return Scene(out)
