@@ -214,8 +214,8 @@ def test_jacobian_and_drift_against_pinocchio_difference(trial):
     if trial == 4:
         q[1] = 1e-9  # nearly straight
     dq, ddq = RNG.normal(size=6), RNG.normal(size=6)
-    p = arm.point(q)
-    J = p.jacobian()
+    s = arm.evaluate(q, dq)
+    J = s.Jm
     Jfd = np.column_stack([_fd_velocity(arm, lambda t, e=e: q + t * e, 0.0) for e in np.eye(6)])
     assert J.shape == (33, 6)
     assert np.abs(J - Jfd).max() < 1e-8
@@ -223,20 +223,15 @@ def test_jacobian_and_drift_against_pinocchio_difference(trial):
         return q + t * dq + 0.5 * t * t * ddq
     H = 1e-4
     a_fd = (_fd_velocity(arm, path, H) - _fd_velocity(arm, path, -H)) / (2 * H)
-    acc = p.acceleration(dq.tolist(), ddq.tolist())
+    acc = J @ ddq + s.xi_drift
     assert np.abs(acc - a_fd).max() < 1e-6 * max(1.0, np.abs(a_fd).max())
-    Jdot = p.jacobian_dot(dq.tolist())
+    Jdot = s.dJm
     h = 1e-5
     Jdot_fd = (arm.augmented_jacobian(q + h * dq) - arm.augmented_jacobian(q - h * dq)) / (2 * h)
     assert np.abs(Jdot - Jdot_fd).max() < 1e-8
-    # the Point's methods agree with each other
-    f = RNG.normal(size=33)
-    assert np.abs(p.velocity(dq.tolist()) - J @ dq).max() < 1e-15
-    assert np.abs(acc - (J @ ddq + Jdot @ dq)).max() < 1e-14
-    assert np.abs(p.pullback(f) - J.T @ f).max() < 1e-14
-    xi, v, a = p.rnea_inputs(dq.tolist(), ddq.tolist())
-    assert np.array_equal(xi, p.xi()) and np.allclose(v, J @ dq, rtol=0, atol=1e-15)
-    assert np.abs(a - acc).max() < 1e-15
+    # the state's quantities agree with each other
+    assert np.abs(s.xi_velocity - J @ dq).max() < 1e-15
+    assert np.abs(s.xi_drift - Jdot @ dq).max() < 1e-14
 
 
 # -- actuation, stiffness, damping -----------------------------------------------------------
@@ -415,10 +410,10 @@ def test_both_charts_simulate_the_same_motion():
 
 # -- exactly straight and nearly straight ----------------------------------------------------
 def _everything(arm, q, dq, ddq):
-    p = arm.point(q)
+    s = arm.evaluate(q, dq.tolist())
     return {
-        "xi": p.xi(), "Jm": p.jacobian(), "Jm_dot": p.jacobian_dot(dq.tolist()),
-        "acc": p.acceleration(dq.tolist(), ddq.tolist()), "B": arm.mass_matrix(q),
+        "xi": s.xi, "Jm": s.Jm, "Jm_dot": s.dJm,
+        "acc": s.Jm @ ddq + s.xi_drift, "B": arm.mass_matrix(q),
         "C": arm.coriolis_matrix(q, dq), "G": arm.gravity(q), "A": arm.actuation_matrix(q),
         "tau": arm.inverse_dynamics(q, dq, ddq), "qdd": arm.forward_dynamics(q, dq, ddq),
         "J": arm.tip_jacobian(q),
@@ -508,15 +503,37 @@ def test_one_naming_rule_for_estimates_and_the_controller():
         get_chart("polar")
 
 
-def test_the_scalar_naming_rule_matches_the_vectorised_one():
-    """``rename``'s per-tick scalar path and ``nearest_names`` pick the same names."""
-    from pcc_pin.model.conversions import nearest_names, rename
+def _nearest_by_search(phi, theta, rp, rt):
+    """The naming rule by brute force: of ``(phi + 2 pi k, theta)`` and
+    ``(phi + pi + 2 pi k, -theta)``, |k| <= 4, the one nearest ``(rp, rt)`` in
+    ``(theta - rt)^2 + w (phi - rp)^2``, ``w = max(|theta|, |rt|)^2``; straight keeps ``rp``."""
+    w = max(abs(theta), abs(rt)) ** 2
+    best = min(((p + 2 * np.pi * k, t, f) for p, t, f in ((phi, theta, False),
+                                                          (phi + np.pi, -theta, True))
+                for k in range(-4, 5)),
+               key=lambda x: ((x[1] - rt) ** 2 + w * (x[0] - rp) ** 2, x[2]))
+    if abs(theta) < 1e-9:
+        return rp, best[1], False
+    return best
 
+
+def test_rename_picks_the_nearest_name():
+    """``rename`` (one arm, and a batch of rows) picks the name a brute-force search does."""
+    from pcc_pin.model.conversions import rename
+
+    rows = []
     for _ in range(200):
         q, dq, ref = (RNG.uniform(-7, 7, 6) for _ in range(3))
         q[RNG.integers(0, 3) * 2 + 1] = RNG.choice([0.0, 1e-12, 0.05])
         got_q, got_dq = rename(q, dq, ref)
-        phi, theta, flip = nearest_names(q[0::2], q[1::2], ref[0::2], ref[1::2])
-        assert np.array_equal(got_q[0::2], phi) and np.array_equal(got_q[1::2], theta)
-        assert np.array_equal(got_dq[1::2], np.where(flip, -dq[1::2], dq[1::2]))
+        for i in range(3):
+            phi, theta, flip = _nearest_by_search(q[2 * i], q[2 * i + 1], ref[2 * i],
+                                                  ref[2 * i + 1])
+            assert got_q[2 * i] == pytest.approx(phi, abs=1e-12)
+            assert got_q[2 * i + 1] == theta
+            assert got_dq[2 * i + 1] == (-dq[2 * i + 1] if flip else dq[2 * i + 1])
         assert np.array_equal(got_dq[0::2], dq[0::2])
+        rows.append((q, dq, ref, got_q, got_dq))
+    Q, DQ, REF, want_q, want_dq = (np.array(x) for x in zip(*rows))
+    batch_q, batch_dq = rename(Q, DQ, REF)
+    assert np.array_equal(batch_q, want_q) and np.array_equal(batch_dq, want_dq)

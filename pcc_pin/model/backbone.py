@@ -1,0 +1,212 @@
+"""Points of the backbone at any arc length: closed-form position and Jacobians.
+
+A point at the fraction ``u`` in [0, 1] of segment ``i``'s arc (arc length ``s = u L_i``, a
+material point: it stays at ``u`` when the segment elongates) lies on the sub-arc of length
+``u L`` and curvature vector ``u c`` (``c = (theta_x, theta_y)``, :mod:`.kinematics`)::
+
+    p = o_{i-1} + R_{i-1} p_seg(u c, u L),
+    p_seg(c, L) = L [theta_x S_2(t^2), theta_y S_2(t^2), S_1(t^2)],     t = |c|,
+
+with ``S_j(x) = sum_k (-1)^k x^k / (2k + j)!`` (``S_1 = sin t / t``, ``S_2 = (1 - cos t)/t^2``,
+``S_3 = (t - sin t)/t^3``, ``S_4 = (t^2/2 - 1 + cos t)/t^4``) and ``S_{i-1} = (R, o)`` the chain
+of whole segments before it. Its frame turns by ``R(s) = R_{i-1} exp(u [w])``,
+``w = (-theta_y, theta_x, 0)``.
+
+Jacobians, world axes, per coordinate of segment ``j`` (``e_x = (0, 1, 0)``,
+``e_y = (-1, 0, 0)``: ``dw/dtheta_x``, ``dw/dtheta_y``):
+
+* ``j < i``: segment ``j`` moves everything beyond it rigidly with the twist
+  ``omega = R_{j-1} J_l(w_j) e``, ``v_o = R_{j-1} dp_seg/dq_j`` at ``o_j``: the point moves by
+  ``v_o + omega x (p - o_j)``; on ``delta_L_j``: ``omega = 0``, ``v_o = R_{j-1} p_seg / L_j``.
+* ``j = i``: ``dp/dtheta = u R_{i-1} dp_seg/dc`` at ``(u c, u L)``, ``omega = u R_{i-1}
+  J_l(u w) e``; on ``delta_L_i``: ``dp = R_{i-1} p_seg(u c, u L) / L``, ``omega = 0``.
+
+with ``J_l(w) = I + S_2 [w] + S_3 [w]^2`` the left Jacobian of SO(3) (``dR R^T = [J_l dw]``)
+and, writing ``D = (1/t) d/dt = 2 d/dx`` (``dS_j/dx = (j S_{j+2} - S_{j+1})/2``),
+
+    dp_seg/dtheta_x = L [S_2 + theta_x^2 D S_2, theta_x theta_y D S_2, theta_x D S_1],
+    D S_1 = S_3 - S_2,  D S_2 = 2 S_4 - S_3     (and symmetrically in theta_y).
+
+The ``S_j`` are evaluated by their series below ``t < 2`` (no cancellation) and in closed
+form above: relative accuracy ~1e-15. Everything is exact at ``theta = 0``. A force ``f``
+[N] at the point and a moment ``m`` [N m] on its cross-section do the virtual work
+``(J_p^T f + J_w^T m) . qd``: the generalised force of a load on the backbone. Arms in
+``phi_theta`` get their Jacobians through the chart's chain rule (``dc/dq`` from
+``chart.to_curvature(q, dq)``, linear in ``dq``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numba as nb
+import numpy as np
+
+from ..errors import ParameterError, ShapeError
+
+if TYPE_CHECKING:
+    from .arm import SoftArm
+
+#: Below this bending angle [rad] the ``S_j`` are summed as series (terms to ``x^SERIES``).
+SERIES_BELOW = 2.0
+SERIES = 24
+
+
+#: ``dw/dtheta_x``, ``dw/dtheta_y`` as columns (3, 2).
+_DW = np.array([[0.0, -1.0], [1.0, 0.0], [0.0, 0.0]])
+
+
+@nb.njit(cache=True)
+def arc_functions(t: float) -> tuple[float, float, float, float]:  # pragma: no cover - jit
+    """``(S_1, S_2, S_3, S_4)`` (module docstring) at the angle ``t`` [rad]."""
+    t = abs(t)
+    if t < SERIES_BELOW:
+        x = -t * t
+        s1, s2, s3, s4 = _C[SERIES, 0], _C[SERIES, 1], _C[SERIES, 2], _C[SERIES, 3]
+        for k in range(SERIES - 1, -1, -1):  # Horner in x
+            s1, s2, s3, s4 = s1 * x + _C[k, 0], s2 * x + _C[k, 1], s3 * x + _C[k, 2], \
+                s4 * x + _C[k, 3]
+        return s1, s2, s3, s4
+    s, c = math.sin(t), math.cos(t)
+    return s / t, (1.0 - c) / t ** 2, (t - s) / t ** 3, (0.5 * t * t - 1.0 + c) / t ** 4
+
+
+#: ``1 / (2k + j)!`` for ``k = 0 .. SERIES`` (rows), ``j = 1 .. 4`` (columns).
+_C = np.array([[1.0 / math.factorial(2 * k + j) for j in range(1, 5)]
+               for k in range(SERIES + 1)])
+
+
+@nb.njit(cache=True)
+def _arc(tx, ty, L, p, dp, R, Jl):  # noqa: ANN001, ANN202  # pragma: no cover - jit
+    """The arc of curvature ``(tx, ty)`` and length ``L``: ``p_seg`` (3,), ``dp_seg/dc``
+    (3, 2), ``R`` and ``J_l`` (3, 3), written in place (module docstring)."""
+    s1, s2, s3, s4 = arc_functions(math.hypot(tx, ty))
+    d1, d2 = s3 - s2, 2.0 * s4 - s3
+    p[0], p[1], p[2] = L * tx * s2, L * ty * s2, L * s1
+    dp[0, 0], dp[1, 0], dp[2, 0] = L * (s2 + tx * tx * d2), L * tx * ty * d2, L * tx * d1
+    dp[0, 1], dp[1, 1], dp[2, 1] = L * tx * ty * d2, L * (s2 + ty * ty * d2), L * ty * d1
+    # [w] with w = (-ty, tx, 0), and [w]^2 = w w^T - t^2 I
+    wx, wy = -ty, tx
+    W = np.array([[0.0, 0.0, wy], [0.0, 0.0, -wx], [-wy, wx, 0.0]])
+    w = np.array([wx, wy, 0.0])
+    t2 = tx * tx + ty * ty
+    for a in range(3):
+        for b in range(3):
+            W2 = w[a] * w[b] - (t2 if a == b else 0.0)
+            e = 1.0 if a == b else 0.0
+            R[a, b] = e + s1 * W[a, b] + s2 * W2
+            Jl[a, b] = e + s2 * W[a, b] + s3 * W2
+
+
+@nb.njit(cache=True)
+def _points(curv, L, R0, o0, d, seg, u, pos, rot, Jp, Jw):  # noqa: ANN001, ANN202
+    """Fill ``pos`` (k, 3), ``rot`` (k, 3, 3), ``Jp``, ``Jw`` (k, 3, d n) (zeroed) of the
+    points ``(seg - 1, u)`` on the arcs ``curv`` (n, 2) of lengths ``L`` from ``S_0 = (R0,
+    o0)`` (module docstring)."""  # pragma: no cover - jit
+    n = L.size
+    Rb = np.empty((n + 1, 3, 3))
+    ob = np.empty((n + 1, 3))
+    Rb[0], ob[0] = R0, o0
+    om = np.empty((n, 3, 2))
+    vo = np.empty((n, 3, 2))
+    vl = np.empty((n, 3))
+    p = np.empty(3)
+    dp = np.empty((3, 2))
+    R = np.empty((3, 3))
+    Jl = np.empty((3, 3))
+    for j in range(n):
+        _arc(curv[j, 0], curv[j, 1], L[j], p, dp, R, Jl)
+        Rb[j + 1] = Rb[j] @ R
+        ob[j + 1] = ob[j] + Rb[j] @ p
+        om[j] = Rb[j] @ (Jl @ _DW)
+        vo[j] = Rb[j] @ dp
+        vl[j] = Rb[j] @ p / L[j]
+    for k in range(seg.size):
+        i = seg[k] - 1
+        uk = u[k]
+        _arc(uk * curv[i, 0], uk * curv[i, 1], uk * L[i], p, dp, R, Jl)
+        Ri = Rb[i]
+        pk = ob[i] + Ri @ p
+        pos[k] = pk
+        rot[k] = Ri @ R
+        for j in range(i):
+            r = pk - ob[j + 1]
+            for a in range(2):
+                w0, w1, w2 = om[j, 0, a], om[j, 1, a], om[j, 2, a]
+                col = d * j + a
+                Jp[k, 0, col] = vo[j, 0, a] + w1 * r[2] - w2 * r[1]
+                Jp[k, 1, col] = vo[j, 1, a] + w2 * r[0] - w0 * r[2]
+                Jp[k, 2, col] = vo[j, 2, a] + w0 * r[1] - w1 * r[0]
+                Jw[k, 0, col], Jw[k, 1, col], Jw[k, 2, col] = w0, w1, w2
+            if d == 3:
+                Jp[k, :, d * j + 2] = vl[j]
+        own = Ri @ dp
+        ang = Ri @ (Jl @ _DW)
+        for a in range(2):
+            Jp[k, :, d * i + a] = uk * own[:, a]
+            Jw[k, :, d * i + a] = uk * ang[:, a]
+        if d == 3:
+            Jp[k, :, d * i + 2] = (Ri @ p) / L[i]
+
+
+@dataclass(frozen=True)
+class BackbonePoints:
+    """Points of the backbone at one configuration (all world axes, SI units).
+
+    Attributes:
+        position: (k, 3) [m].
+        rotation: (k, 3, 3), the backbone's frame there (its z axis the tangent).
+        linear: (k, 3, nq) ``J_p = dp/dq`` [m per unit of q].
+        angular: (k, 3, nq) ``J_w``, the frame's angular velocity per ``qd``.
+    """
+
+    position: np.ndarray
+    rotation: np.ndarray
+    linear: np.ndarray
+    angular: np.ndarray
+
+
+def backbone_points(arm: SoftArm, q: object, segment: object, fraction: object
+                    ) -> BackbonePoints:
+    """Position, frame and Jacobians of the material points at ``fraction`` (k,) in [0, 1]
+    of segments ``segment`` (k,) in ``1 .. n`` of ``arm`` at ``q`` (its own coordinates;
+    module docstring for the formulas).
+
+    Raises:
+        ShapeError: ``segment`` and ``fraction`` of different shapes.
+        ParameterError: a segment outside ``1 .. n``, a fraction outside [0, 1].
+    """
+    seg = np.asarray(segment).reshape(-1)
+    u = np.asarray(fraction, dtype=float).reshape(-1)
+    n = arm.n_segments
+    if seg.shape != u.shape:
+        raise ShapeError(f"segment {seg.shape} and fraction {u.shape} must have one shape")
+    if seg.size and (not np.issubdtype(seg.dtype, np.integer) or seg.min() < 1
+                     or seg.max() > n):
+        raise ParameterError(f"segment must hold integers in 1 .. {n}, got {seg.tolist()}")
+    if not np.all((u >= 0.0) & (u <= 1.0)):
+        raise ParameterError(f"fraction must lie in [0, 1], got {u.tolist()}")
+    lay = arm.layout
+    qv = arm._engine.vector(q, "q", check=True)
+    curv = np.ascontiguousarray(
+        np.asarray(arm._bend.to_curvature(lay.bending(qv)), dtype=float).reshape(n, 2))
+    L = np.ascontiguousarray(arm.segment_lengths(qv), dtype=float)
+    d, k = lay.per_segment, seg.size
+    pos, rot = np.empty((k, 3)), np.empty((k, 3, 3))
+    Jp, Jw = np.zeros((k, 3, d * n)), np.zeros((k, 3, d * n))
+    _points(curv, L, np.ascontiguousarray(arm.base[:3, :3]), arm.base[:3, 3].copy(), d,
+            seg.astype(np.int64), np.ascontiguousarray(u), pos, rot, Jp, Jw)
+    Jp, Jw = _chain_rule(arm, qv, Jp), _chain_rule(arm, qv, Jw)
+    return BackbonePoints(pos, rot, Jp, Jw)
+
+
+def _chain_rule(arm: SoftArm, q: np.ndarray, J: np.ndarray) -> np.ndarray:
+    """``J`` (k, 3, nq) in the curvature coordinates as a Jacobian in ``arm``'s own: times
+    ``dc/dq``, column by column from the chart's (linear) rate map."""
+    if arm.with_coordinates("theta_xy") is arm:  # the curvature vector itself
+        return J
+    eye = np.eye(arm.nq)
+    dc = np.column_stack([arm.chart.to_curvature(q, eye[a])[1] for a in range(arm.nq)])
+    return J @ dc

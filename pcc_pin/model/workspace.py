@@ -1,0 +1,111 @@
+"""The model's side of the control layer's per-tick maths: eq. (17) around the feed-forward's
+two RNEAs and the CLIK step (21) around the tip's Jacobian and bias acceleration.
+
+A :class:`ControlWorkspace` holds work arrays of its own on one arm in ``theta_xy`` (where the
+controller and the IK run, whatever the arm's coordinates), runs the Pinocchio passes on the
+arm's ``Data`` itself, noting each pass (the arm's :class:`ArmState` objects stay valid), and
+hands them, with the control layer's gains and targets, to the compiled step
+(:mod:`pcc_pin.model.kernels.control`) in the same call: the control layer never touches the
+arm's engine, its ``Data`` or its stamps, and a tick costs one compiled call per stage.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import pinocchio as pin
+
+from .arm import SoftArm
+from .charts import get_chart
+
+#: The kernels' id of ``theta_xy`` (where the control layer's maths runs).
+THETA_XY = get_chart("theta_xy").kernel_id
+
+
+class ControlWorkspace:
+    """Per-tick model terms of ``arm`` in ``theta_xy`` (module docstring).
+
+    Args:
+        arm: the model, in any coordinates (its ``theta_xy`` twin is used).
+
+    Attributes:
+        arm: the ``theta_xy`` arm.
+    """
+
+    def __init__(self, arm: SoftArm) -> None:
+        self.arm = arm.with_coordinates("theta_xy")
+        e = self.arm._engine
+        self._e = e
+        self._W, self._W2 = e.new_work(), e.new_work()
+        self._views, self._views2 = e.views(self._W), e.views(self._W2)
+        m = e.m
+        # the hot path's objects, bound once (the engine's model, Data, kernels)
+        self._model, self._model0, self._data = e.model, e.model0, e.data
+        self._k_inputs = e.kernels.k_inputs
+        self._k_control_inputs = e.kernels.k_control_inputs
+        self._e_control, self._e_clik = e.kernels.e_control, e.kernels.e_clik
+        self._C = np.empty(5 * m)
+        self._zero = np.zeros(m)
+
+    def vector(self, x: object, name: str) -> np.ndarray:
+        """``x`` as the kernels take it: a contiguous float64 ``(nq,)`` array (converted and
+        checked if it is not one already; :meth:`Engine.vector`)."""
+        return self._e.vector(x, name)
+
+    def check(self, code: int, names: Sequence[str]) -> None:
+        """Raise the PccPinError of a kernel's status ``code`` naming ``names[slot]``
+        (nothing if 0; :func:`~pcc_pin.model.engine.status_error`)."""
+        self._e.check(code, names)
+
+    def torque(self, chart: int, state: Sequence[np.ndarray], law: tuple,
+               names: Sequence[str]) -> np.ndarray:
+        """Eq. (17)'s ``tau_a`` (nq,) from ``state = (q, dq, q_des, dq_des, ddq_des)`` in the
+        chart of kernel id ``chart`` (contiguous float64 vectors, :meth:`vector`; ``names``
+        theirs, for the errors) and ``law = (gains' chart, d, kp, kd, k, K, D, eps)``
+        (``PccController``'s; ``K, D`` flat): the curvature vectors and the RNEA inputs
+        (``kernels.k_control_inputs``), the two polarised RNEAs of
+        :meth:`SoftArm.feedforward`, then the pullback, the PD and ``A(c)^-1``
+        (``kernels.e_control``)."""
+        C, W = self._C, self._W
+        code = self._k_control_inputs(chart, *state, W, self._W2, C)
+        if code:  # the kernel's slots: 0 q/q_des, 1 the rates, 2 ddq_des
+            self._e.check(code, (names[0], names[1], names[4]))
+        xi, v, a = self._views
+        _, v2, a2 = self._views2
+        f = pin.rnea(self._model, self._data, xi, v, a)
+        f2 = pin.rnea(self._model0, self._data, xi, v2, a2)
+        self._e.touch()
+        gains, d, kp, kd, k, K1, D1, eps = law
+        out = np.empty(self._e.m)
+        self._e_control(gains, d, C, f, f2, W, kp, kd, k, K1, D1, eps, out)
+        return out
+
+    def clik(self, chart: int, d: int, c: np.ndarray, dc: np.ndarray,
+             targets: Sequence[np.ndarray], has_velocity: int, P: np.ndarray,
+             c_rest: np.ndarray, scale: np.ndarray, elongation: np.ndarray, prev: np.ndarray,
+             names: Sequence[str]) -> np.ndarray:
+        """One CLIK step (``TipIK``'s) from the desired ``(c, dc)`` (theta_xy), ``targets =
+        (p_d, dp_d, ddp_d, tip, tip_velocity)`` (3-vectors) and the IK's parameters
+        (``kernels.e_clik``'s ``P, c_rest, S, elong``, ``prev`` the names to stay near):
+        ``forwardKinematics`` with rates, ``computeJointJacobians`` and the tip's classical
+        bias acceleration at ``(c, dc)``, then the compiled step. Returns its buffer ``[c |
+        dc | ddc | q | dq | ddq | q | dq]`` (fresh); ``names`` for the errors (slots 0 ``c``,
+        1 ``dc``, 3-7 the targets)."""
+        e = self._e
+        code = self._k_inputs(THETA_XY, c, dc, self._zero, self._W)
+        if code:
+            e.check(code, names)
+        xi, v, a = self._views
+        model, data = self._model, self._data
+        pin.forwardKinematics(model, data, xi, v, a)
+        pin.computeJointJacobians(model, data)  # from the placements just computed
+        e.touch()
+        bias = pin.getFrameClassicalAcceleration(model, data, e.tip_frame,
+                                                 pin.LOCAL_WORLD_ALIGNED).linear
+        out = np.empty(8 * c.size)
+        code = self._e_clik(chart, d, c, dc, *targets, has_velocity, P, c_rest, scale,
+                            elongation, e.J1, self._W, bias, prev, out)
+        if code:
+            e.check(code, names)
+        return out
