@@ -208,15 +208,15 @@ class PccController:
         """Segment moments ``tau_a`` (nq,) [N m], x/y in ``S_{i-1}``, from the measured and the
         desired state in the arm's coordinates (any name of a shape: the law sees curvatures).
         """
-        if self.law is not None or self.integral is not None:
+        args, names = (q, dq, q_des, dq_des, ddq_des), ("q", "dq", "q_des", "dq_des", "ddq_des")
+        if self.law is not None or self.integral is not None:  # checked under their names
+            q, dq, q_des, dq_des, ddq_des = (as_vector(x, self.arm.nq, k)
+                                             for x, k in zip(args, names))
             chart = self.arm.chart
-            c, dc = chart.to_curvature(np.asarray(q, float), np.asarray(dq, float))
-            cd, dcd, ddcd = chart.to_curvature(np.asarray(q_des, float),
-                                               np.asarray(dq_des, float),
-                                               np.asarray(ddq_des, float))
+            c, dc = chart.to_curvature(q, dq)
+            cd, dcd, ddcd = chart.to_curvature(q_des, dq_des, ddq_des)
             return self.torque_curvature(c, dc, cd, dcd, ddcd)
-        return self._torque(self.arm.chart.kernel_id, (q, dq, q_des, dq_des, ddq_des),
-                            ("q", "dq", "q_des", "dq_des", "ddq_des"))
+        return self._torque(self.arm.chart.kernel_id, args, names)
 
     def torque_curvature(self, c: np.ndarray, dc: np.ndarray, c_des: np.ndarray,
                          dc_des: np.ndarray, ddc_des: np.ndarray) -> np.ndarray:
