@@ -76,7 +76,8 @@ def test_controller_is_eq_17_from_the_matrices(coordinates: str, extensible: boo
     for _ in range(4):
         arm = random_arm(rng, coordinates, extensible)
         chart = arm.chart
-        exact, default = PccController(arm, eps=0.0, check=False), PccController(arm)
+        exact = PccController(arm, eps=0.0, check=False, feedback="paper")
+        default = PccController(arm, feedback="paper")  # (17) alone: the kernel under test
         for _ in range(6):
             q, qd = random_state(rng, arm), random_state(rng, arm)
             dq, dqd, ddqd = (rng.uniform(-1.0, 1.0, arm.nq) for _ in range(3))

@@ -19,6 +19,12 @@ straight at a distance ``delta`` has ``phi_d'' ~ v^2 / delta^2``, so (17) evalua
 commands ``O(theta v^2 / delta^2)`` off the trajectory (bursts of 10-1000 N m where 0.03 N m
 is needed). Here nothing is singular at straight: ``A(c)`` is regular below ``theta = pi``.
 
+By default (``feedback="modal"``) the bracket also holds :mod:`~pcc_pin.control.feedback`'s
+modal law ``Kw(c) (c_d - c) + Dw(c) (cd_d - cd)`` (every mode raised to a bandwidth and
+damped: the slow inertial modes of long arms settle) and its integral action against
+steady errors; ``feedback="paper"`` is (17) alone, with (23) where it passes (the Sec. VI/VII
+reproductions).
+
 Gains are designed for the control rate (:func:`~pcc_pin.control.gains.default_gains`) and
 checked at it (:func:`~pcc_pin.control.gains.check_gains`): unstable gains are refused.
 
@@ -38,7 +44,20 @@ from ..errors import InputError
 from ..model.arm import SoftArm
 from ..model.workspace import ControlWorkspace
 from ..validation import as_vector, kernel_ready
+from .feedback import (
+    FEEDBACKS,
+    INTEGRAL_FACTOR,
+    INTEGRAL_SHARE,
+    ZETA,
+    Feedback,
+    IntegralAction,
+    ModalLaw,
+    law_for,
+    settling_bandwidth,
+    tip_stiffness,
+)
 from .gains import DEFAULT_RATE_HZ, PAPER_KD, PAPER_KP, check_gains, default_gains
+from .settling import LoopFigures
 from .stability import LoopModel
 
 __all__ = ["PAPER_KD", "PAPER_KP", "PccController", "default_gains"]
@@ -63,8 +82,19 @@ class PccController:
             estimator only raises the bound: :func:`~pcc_pin.control.gains.check_gains` takes
             its ``cutoff_hz``).
 
+        feedback: ``"modal"`` (default) or ``"paper"`` (module docstring).
+        bandwidth: the modal law's ``w`` [rad/s]; default
+            :func:`~pcc_pin.control.feedback.settling_bandwidth` (the softest meeting the
+            settling target at ``rate_hz``).
+        zeta: the modal law's damping ratio.
+        integral: the integral action (:class:`~pcc_pin.control.feedback.IntegralAction`);
+            default on with ``"modal"`` where the sampled loop with it is stable.
+        integral_time: its ``tau_I`` [s]; default ``INTEGRAL_FACTOR`` x the loop's slowest
+            time constant.
+
     Attributes:
         margin: the spectral radius of the checked loop (None with ``check=False``).
+        law: the modal law (None with ``"paper"``); integral: the integral action or None.
 
     Raises:
         UnstableGainsError: with ``check``, gains unstable at ``rate_hz``; the message names
@@ -74,14 +104,21 @@ class PccController:
 
     def __init__(self, arm: SoftArm, kp: Sequence[float] | None = None,
                  kd: Sequence[float] | None = None, eps: float = 0.05, *,
-                 rate_hz: float = DEFAULT_RATE_HZ, check: bool = True) -> None:
+                 rate_hz: float = DEFAULT_RATE_HZ, check: bool = True,
+                 feedback: Feedback = "modal", bandwidth: float | None = None,
+                 zeta: float = ZETA, integral: bool | None = None,
+                 integral_time: float | None = None) -> None:
+        if feedback not in FEEDBACKS:
+            raise InputError(f"feedback must be one of {list(FEEDBACKS)}, got {feedback!r}")
         if not 0.0 < rate_hz < math.inf:
             raise InputError(f"rate_hz must be finite and > 0 [Hz], got {rate_hz}")
         if not 0.0 <= eps < math.inf:
             raise InputError(f"eps must be finite and >= 0, got {eps}")
         self.arm = arm
         self.rate_hz = float(rate_hz)
-        dkp, dkd = default_gains(arm, rate_hz) if kp is None or kd is None else (None, None)
+        # the modal law's default gains are the rule's: (23) leaves quasi-static modes slow
+        dkp, dkd = (default_gains(arm, rate_hz, paper=feedback == "paper")
+                    if kp is None or kd is None else (None, None))
         # (own copies: the kernels take contiguous, writable float64 vectors)
         self.kp = dkp if kp is None else np.array(as_vector(kp, arm.nq, "kp"))
         self.kd = dkd if kd is None else np.array(as_vector(kd, arm.nq, "kd"))
@@ -98,33 +135,100 @@ class PccController:
         self._D1 = self._xy.damping_matrix(np.zeros(arm.nq)).ravel().copy()
         self._k = arm.stiffnesses
         self._gains = arm.chart.kernel_id
+        self._K = self._xy.stiffness_matrix()  # the modal law's and the integral's
+        self._D = self._xy.damping_matrix(np.zeros(arm.nq))
         self.margin: float | None = None
+        self.feedback_law = feedback
         self._loop: LoopModel | None = None
+        self.law: ModalLaw | None = None
+        if feedback == "modal":
+            w = (settling_bandwidth(self.loop_model(), self.kp, self.kd, zeta)
+                 if bandwidth is None else bandwidth)
+            self.law = law_for(arm, w, zeta)
+        self.integral: IntegralAction | None = None
+        if feedback == "modal" if integral is None else integral:
+            ti = (INTEGRAL_FACTOR * self.loop_model().figures(self.kp, self.kd).time_constant
+                  if integral_time is None else integral_time)
+            if integral or self.loop_model().with_extra(self.law, ti).stable(self.kp, self.kd):
+                self.integral = IntegralAction(ti, 1.0 / rate_hz)  # default: where stable
         if check:
-            self._loop = LoopModel(arm, rate_hz)
-            self.margin = check_gains(arm, self.kp, self.kd, rate_hz, model=self._loop)
+            self.margin = check_gains(arm, self.kp, self.kd, rate_hz, model=self.loop_model())
+
+    def reset(self) -> None:
+        """Forget the integral action's estimate (a new run: the pipeline's first tick)."""
+        if self.integral is not None:
+            self.integral.reset()
+
+    @property
+    def bandwidth(self) -> float | None:
+        """The modal law's ``w`` [rad/s] (None with ``feedback="paper"``)."""
+        return None if self.law is None else self.law.bandwidth
+
+    def figures(self) -> LoopFigures:
+        """Margin, slowest time constant and smallest damping ratio of this controller's
+        sampled loop (:meth:`LoopModel.figures`)."""
+        return self.loop_model().figures(self.kp, self.kd)
+
+    def report(self) -> str:
+        """Two lines: the feedback with its bandwidth and the static tip stiffness beside the
+        arm's own; the sampled loop's figures (:meth:`figures`)."""
+        k_cl, k_own = self.tip_stiffness()
+        law = ("(17) alone (feedback='paper')" if self.law is None else
+               f"(17) + modal law, bandwidth {self.law.bandwidth:.3g} rad/s, zeta "
+               f"{self.law.zeta:g}")
+        if self.integral is not None:
+            law += f", integral action tau_I {self.integral.integral_time:.3g} s"
+        return (f"controller: {law}; static tip stiffness {k_cl:.4g} N/m (arm alone "
+                f"{k_own:.4g} N/m, straight)\nsampled loop: {self.figures()}")
+
+    def tip_stiffness(self, c: np.ndarray | None = None) -> tuple[float, float]:
+        """``(closed loop, arm's own)`` static tip stiffness [N/m] at the curvature vectors
+        ``c`` (default straight), in the softest direction
+        (:func:`~pcc_pin.control.feedback.tip_stiffness`): the closed loop's joint stiffness
+        is ``K + Kp(c) + Kw(c)`` (the feed-forward holds gravity), the arm's own ``K``."""
+        c = np.zeros(self.arm.nq) if c is None else as_vector(c, self.arm.nq, "c")
+        Kp, Kd = self.arm.chart.curvature_gains(self.kp, self.kd, self._k, c)
+        Kp, Kd = _blocks(Kp), _blocks(Kd)
+        S = self._K + Kp
+        if self.law is not None:
+            S = S + self.law(self._xy.mass_matrix(c), self._K, self._D, Kp, Kd)[0]
+        J = self._xy.tip_jacobian(c)
+        return tip_stiffness(S, J), tip_stiffness(self._K, J)
 
     def loop_model(self) -> LoopModel:
-        """The linearised sampled loop of this arm at this rate (built once)."""
+        """The linearised sampled loop of this arm at this rate with this controller's
+        feedback (the plants built once)."""
         if self._loop is None:
             self._loop = LoopModel(self.arm, self.rate_hz)
-        return self._loop
+        integral = getattr(self, "integral", None)  # None while the constructor sizes it
+        return self._loop.with_extra(self.law, integral and integral.integral_time)
 
     def torque(self, q: np.ndarray, dq: np.ndarray, q_des: np.ndarray, dq_des: np.ndarray,
                ddq_des: np.ndarray) -> np.ndarray:
         """Segment moments ``tau_a`` (nq,) [N m], x/y in ``S_{i-1}``, from the measured and the
         desired state in the arm's coordinates (any name of a shape: the law sees curvatures).
         """
-        return self._torque(self.arm.chart.kernel_id, (q, dq, q_des, dq_des, ddq_des),
-                            ("q", "dq", "q_des", "dq_des", "ddq_des"))
+        args, names = (q, dq, q_des, dq_des, ddq_des), ("q", "dq", "q_des", "dq_des", "ddq_des")
+        if self.law is not None or self.integral is not None:  # checked under their names
+            q, dq, q_des, dq_des, ddq_des = (as_vector(x, self.arm.nq, k)
+                                             for x, k in zip(args, names))
+            chart = self.arm.chart
+            c, dc = chart.to_curvature(q, dq)
+            cd, dcd, ddcd = chart.to_curvature(q_des, dq_des, ddq_des)
+            return self.torque_curvature(c, dc, cd, dcd, ddcd)
+        return self._torque(self.arm.chart.kernel_id, args, names)
 
     def torque_curvature(self, c: np.ndarray, dc: np.ndarray, c_des: np.ndarray,
                          dc_des: np.ndarray, ddc_des: np.ndarray) -> np.ndarray:
         """``tau_a`` (nq,) [N m] from measured curvature vectors and rates ``c, dc`` and desired
         ``c_des, dc_des, ddc_des`` [rad, rad/s, rad/s^2] (what the estimator and the IK hold;
         ``delta_L`` [m] and its rates too when extensible)."""
-        return self._torque(self._xy.chart.kernel_id, (c, dc, c_des, dc_des, ddc_des),
-                            ("c", "dc", "c_des", "dc_des", "ddc_des"))
+        tau = self._torque(self._xy.chart.kernel_id, (c, dc, c_des, dc_des, ddc_des),
+                           ("c", "dc", "c_des", "dc_des", "ddc_des"))
+        if self.law is None and self.integral is None:
+            return tau
+        c, dc = np.asarray(c, float), np.asarray(dc, float)
+        return tau + self.solve_actuation(c, self._added(c, dc, c_des, dc_des, True))
 
     def _torque(self, chart: int, args: tuple, names: tuple[str, ...]) -> np.ndarray:
         """(17) from a state in chart ``chart`` (a kernel id), converted here if need be: the
@@ -140,14 +244,43 @@ class PccController:
     def feedback(self, c: np.ndarray, dc: np.ndarray, c_des: np.ndarray, dc_des: np.ndarray
                  ) -> np.ndarray:
         """(17)'s impedance part ``K c_d + D cd_d + Kp(c) (c_d - c) + Kd(c) (cd_d - cd)``
-        [N m] in the curvature vector (what is added to the model's inverse dynamics;
-        ``HybridController`` adds it to the coupled one; ``kernels.e_feedback``)."""
+        [N m] in the curvature vector, plus :meth:`modal_feedback` (what is added to the
+        model's inverse dynamics; ``HybridController`` adds it to the coupled one;
+        ``kernels.e_feedback``)."""
         ws = self._ws
         names = ("c", "dc", "c_des", "dc_des")
         c, dc, c_des, dc_des = (ws.vector(x, k) for x, k in zip((c, dc, c_des, dc_des), names))
         out = np.empty(self.arm.nq)
         ws.check(self._kernels.e_feedback(self._gains, self._d, c, dc, c_des, dc_des, self.kp,
                                           self.kd, self._k, self._K1, self._D1, out), names)
+        if self.law is None:
+            return out
+        return out + self.modal_feedback(c, dc, c_des, dc_des)
+
+    def modal_feedback(self, c: np.ndarray, dc: np.ndarray, c_des: np.ndarray,
+                       dc_des: np.ndarray) -> np.ndarray:
+        """The modal law's ``Kw (c_d - c) + Dw (cd_d - cd)`` [N m] at ``c``
+        (:mod:`pcc_pin.control.feedback`; zeros with ``feedback="paper"``)."""
+        return self._added(c, dc, c_des, dc_des, False)
+
+    def _added(self, c: np.ndarray, dc: np.ndarray, c_des: np.ndarray, dc_des: np.ndarray,
+               integrate: bool) -> np.ndarray:
+        """What the modal law (and, with ``integrate``, the integral action's tick) adds to
+        (17)'s bracket [N m] (:mod:`pcc_pin.control.feedback`)."""
+        e, de = np.asarray(c_des) - c, np.asarray(dc_des) - dc
+        out = np.zeros(self.arm.nq)
+        if self.law is None and not (integrate and self.integral is not None):
+            return out
+        Kp, Kd = self.arm.chart.curvature_gains(self.kp, self.kd, self._k, c)
+        S, Kd = self._K + _blocks(Kp), _blocks(Kd)
+        if self.law is not None:
+            Kw, Dw = self.law(self._xy.mass_matrix(c), self._K, self._D, S - self._K, Kd)
+            out += Kw @ e + Dw @ de
+            S = S + Kw
+        if integrate and self.integral is not None:
+            hold = np.abs(self._K @ c_des) + np.abs(self._xy.gravity(c_des))
+            limit = INTEGRAL_SHARE * (hold + 0.1 * np.diag(self._K))
+            out += self.integral.update(S, e, c_des, dc_des, limit, de)
         return out
 
     def solve_actuation(self, c: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -155,3 +288,12 @@ class PccController:
         2x2 inverses with the regularised ``1/det`` (``eps``; ``det A_i = sin(theta)/theta``,
         1 when straight); an axial row is the identity (:meth:`ArmState.solve_actuation`)."""
         return self._xy.evaluate(c).solve_actuation(u, self.eps)
+
+
+def _blocks(K: np.ndarray) -> np.ndarray:
+    """The block-diagonal matrix of the (n, d, d) blocks ``K`` (scipy's ``block_diag`` costs
+    ~100 us per call in the loop)."""
+    n, d, _ = K.shape
+    out = np.zeros((n, d, n, d))
+    out[np.arange(n), :, np.arange(n), :] = K
+    return out.reshape(n * d, n * d)

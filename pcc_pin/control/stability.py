@@ -42,8 +42,9 @@ derivatives (analytic) enter in one place, :func:`_equilibrium_stiffness`.
 
 from __future__ import annotations
 
+import copy
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Literal
 
@@ -54,6 +55,7 @@ from ..errors import InputError
 from ..model.arm import SoftArm
 from ..sim.pcc_plant import MAX_STEP as PCC_MAX_STEP
 from ..validation import as_vector
+from .settling import LoopFigures, figures_of
 
 #: ``"exact"``: the continuous plant under a zero-order hold (the physical question);
 #: ``"pccplant"``: :class:`~pcc_pin.sim.PCCPlant`'s step linearised (the simulator; its
@@ -193,13 +195,32 @@ def sample_plant(lin: Linearisation, rate_hz: float, plant: PlantModel = "exact"
 
 
 def loop_matrix(sp: SampledPlant, Kp: np.ndarray, Kd: np.ndarray,
-                cutoff_hz: float | None = None) -> np.ndarray:
+                cutoff_hz: float | None = None, Ki: np.ndarray | None = None) -> np.ndarray:
     """The closed-loop map for curvature-vector gain matrices ``Kp, Kd`` (2n, 2n).
 
     State ``(y_k, yd_k, y_{k-1})``; with the estimator's first-order filter ``cutoff_hz``
     (``f_k = f_{k-1} + a ((c_k - c_{k-1}) / T - f_{k-1})``, ``a = T / (T + 1/(2 pi fc))``),
-    also ``f_{k-1}``.
+    also ``f_{k-1}``; with an integral gain ``Ki`` (2n, 2n) [N m/(rad s)], the integral
+    force ``d_{k-1}`` too (``d_k = d_{k-1} - T Ki x_k`` added to ``w_k``:
+    :class:`~pcc_pin.control.feedback.IntegralAction`).
     """
+    Z = _pd_loop_matrix(sp, Kp, Kd, cutoff_hz)
+    if Ki is None:
+        return Z
+    nq, m, T = Kp.shape[0], Z.shape[0], sp.period
+    Za = np.zeros((m + nq, m + nq))
+    Za[:m, :m] = Z
+    KiT = T * Ki @ sp.Tx
+    Za[:2 * nq, :nq] -= sp.Gam @ KiT
+    Za[:2 * nq, m:] = sp.Gam
+    Za[m:, :nq] = -KiT
+    Za[m:, m:] = np.eye(nq)
+    return Za
+
+
+def _pd_loop_matrix(sp: SampledPlant, Kp: np.ndarray, Kd: np.ndarray,
+                    cutoff_hz: float | None) -> np.ndarray:
+    """:func:`loop_matrix` without the integral."""
     lin, T = sp.lin, sp.period
     nq = lin.B.shape[0]
     G0 = (lin.dG - lin.dA - Kp) @ sp.Tx
@@ -245,6 +266,12 @@ def default_configurations(arm: SoftArm, bends: Sequence[float] = (0.5, 1.0)
     return [arm.layout.join(c.ravel()) for c in pairs]
 
 
+#: Feedback added to (17)'s gains at one state: ``(B, K, D, Kp, Kd) -> (Kw, Dw)``, all
+#: (nq, nq), the added stiffness and damping matrices (e.g.
+#: :class:`~pcc_pin.control.feedback.ModalLaw`).
+ExtraFeedback = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+                         tuple[np.ndarray, np.ndarray]]
+
 class LoopModel:
     """The sampled plants of ``arm`` at a set of states, for repeated margin queries (the
     matrix exponentials do not depend on the gains).
@@ -256,11 +283,17 @@ class LoopModel:
             :func:`default_configurations`.
         plant: ``"exact"`` (default) or ``"pccplant"`` (see :data:`PlantModel`).
         cutoff_hz: the estimator's velocity low-pass [Hz] (None: raw differences).
+        extra: feedback the controller adds to (17)'s gains (:data:`ExtraFeedback`; None:
+            (17) alone).
+        integral_time: ``tau_I`` [s] of the integral action ``Ki = (K + Kp + Kw) / tau_I``
+            (None: none).
     """
 
     def __init__(self, arm: SoftArm, rate_hz: float,
                  configurations: Sequence[np.ndarray] | None = None,
-                 plant: PlantModel = "exact", cutoff_hz: float | None = None) -> None:
+                 plant: PlantModel = "exact", cutoff_hz: float | None = None,
+                 extra: ExtraFeedback | None = None,
+                 integral_time: float | None = None) -> None:
         if not 0.0 < rate_hz < math.inf:
             raise InputError(f"rate_hz must be finite and > 0 [Hz], got {rate_hz}")
         if cutoff_hz is not None and not 0.0 < cutoff_hz < math.inf:
@@ -268,20 +301,51 @@ class LoopModel:
         self.arm = arm
         self.rate_hz = float(rate_hz)
         self.cutoff_hz = cutoff_hz
+        self.extra = extra
+        self.integral_time = integral_time
         confs = default_configurations(arm) if configurations is None else configurations
         xy = arm.with_coordinates("theta_xy")
         self.plants = [sample_plant(linearisation(xy, as_vector(c, arm.nq, "configuration")),
                                     rate_hz, plant) for c in confs]
 
-    def radii(self, kp: np.ndarray, kd: np.ndarray) -> list[float]:
-        """Spectral radius of the loop at each state, gains ``kp, kd`` (2n,) in the arm's
-        chart."""
+    def with_extra(self, extra: ExtraFeedback | None,
+                   integral_time: float | None = None) -> LoopModel:
+        """The same sampled plants with another :attr:`extra` and :attr:`integral_time`
+        (nothing recomputed)."""
+        out = copy.copy(self)
+        out.extra, out.integral_time = extra, integral_time
+        return out
+
+    def gain_matrices(self, kp: np.ndarray, kd: np.ndarray
+                      ) -> list[tuple[np.ndarray, np.ndarray]]:
+        """The loop's curvature-vector gain matrices ``(Kp, Kd)`` (nq, nq) at each state, for
+        gains ``kp, kd`` (2n,) in the arm's chart (with :attr:`extra`'s terms added)."""
         arm, out = self.arm, []
         for sp in self.plants:
             Kp, Kd = arm.chart.curvature_gains(kp, kd, arm.stiffnesses, sp.lin.c0)
-            Z = loop_matrix(sp, block_diag(*Kp), block_diag(*Kd), self.cutoff_hz)
-            out.append(float(np.max(np.abs(np.linalg.eigvals(Z)))))
+            Kp, Kd = block_diag(*Kp), block_diag(*Kd)
+            if self.extra is not None:
+                Kw, Dw = self.extra(sp.lin.B, sp.lin.K, sp.lin.D, Kp, Kd)
+                Kp, Kd = Kp + Kw, Kd + Dw
+            out.append((Kp, Kd))
         return out
+
+    def eigenvalues(self, kp: np.ndarray, kd: np.ndarray) -> list[np.ndarray]:
+        """The loop map's eigenvalues at each state, gains ``kp, kd`` (2n,) in the arm's
+        chart."""
+        ti = self.integral_time
+        return [np.linalg.eigvals(loop_matrix(
+                    sp, Kp, Kd, self.cutoff_hz, None if ti is None else (sp.lin.K + Kp) / ti))
+                for sp, (Kp, Kd) in zip(self.plants, self.gain_matrices(kp, kd))]
+
+    def radii(self, kp: np.ndarray, kd: np.ndarray) -> list[float]:
+        """Spectral radius of the loop at each state, gains ``kp, kd`` (2n,) in the arm's
+        chart."""
+        return [float(np.max(np.abs(z))) for z in self.eigenvalues(kp, kd)]
+
+    def figures(self, kp: np.ndarray, kd: np.ndarray) -> LoopFigures:
+        """Margin, slowest time constant and smallest damping ratio (:class:`LoopFigures`)."""
+        return figures_of(self.eigenvalues(kp, kd), self.rate_hz)
 
     def margin(self, kp: np.ndarray, kd: np.ndarray) -> float:
         """The worst spectral radius (below 1: stable)."""

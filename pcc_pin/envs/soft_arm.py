@@ -174,8 +174,9 @@ class SoftArmEnv(gym.Env):
             self._plant = self.source.plant_for(arm, self.plant_step)
             self._layout = self._fixed_layout or default_layout(arm)
             self._bound = np.repeat(moment_bound(arm), 2)
-            self._controller = PccController(arm, rate_hz=self.rate_hz) if self.residual \
-                else None
+            # the residual is learnt on (17) alone (feedback="paper": stateless, no integral)
+            self._controller = (PccController(arm, rate_hz=self.rate_hz, feedback="paper")
+                                if self.residual else None)
             R0, p0 = arm.base[:3, :3], arm.base[:3, 3]
             self._R0T, self._p0 = R0.T.copy(), p0.copy()
             g = arm.gravity_vector

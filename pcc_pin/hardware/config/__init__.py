@@ -12,7 +12,10 @@ Sections (units: m, kg, s, rad, N m, N, bar)::
                   for stability at that rate with the estimator's filter), eps,
                   velocity_cutoff_hz (the estimator's low-pass on qd [Hz]; 0: raw differences);
                   kind = "pcc" (17) | "policy" (policy: a control.policy.LinearResidual .npz
-                  added to (17))
+                  added to (17)); feedback = "modal" (default: (17) plus control.feedback's
+                  law) | "paper" ((17) alone), bandwidth (the modal law's w [rad/s]; default
+                  the softest meeting the settling target), integral (the integral action;
+                  default on with "modal" where the loop with it is stable)
     [reference]   kind = "posture" (24) | "lemniscate" (22) | "hold" (q, default straight) |
                   "file" (path: tip or configuration waypoints, control.waypoints);
                   blend_time [s]
@@ -57,18 +60,17 @@ from ...control.trajectories import Reference, blend, lemniscate, posture_refere
 from ...errors import ConfigError
 from ...model.arm import SoftArm
 from ..valves.chambers import ChamberLayout
+from .controller import ControllerConfig, parse_controller
 from .keys import show, unknown_key
 from .sections import (
     PLANT_KEYS,
     RATE_RANGE,
     SECTIONS,
-    ControllerConfig,
     LoopConfig,
     ReferenceConfig,
     SectionConfig,
     parse_arm,
     parse_backend_frames,
-    parse_controller,
     parse_layout,
     parse_loop,
     parse_reference,
@@ -134,7 +136,9 @@ class Config:
         c = self.controller
         # checked by the loader already, with the estimator's filter (which raises the bound)
         return PccController(self.arm, c.kp, c.kd, c.eps, rate_hz=self.loop.rate_hz,
-                             check=False)
+                             check=False, feedback=c.feedback,  # type: ignore[arg-type]
+                             bandwidth=c.bandwidth, integral=c.integral_time is not None,
+                             integral_time=c.integral_time)
 
     def for_dry_run(self, csv_path: str | Path | None = None) -> Config:
         """This configuration with the CSV backend writing to ``csv_path`` (default
