@@ -70,10 +70,11 @@ def rnea_floor(ctl: PccController) -> Callable[[], object]:
     return two
 
 
-def controller_step(coordinates: str) -> tuple[float, float]:
-    """(``torque`` [us], two bare ``rnea`` [us]) at n = 3 in ``coordinates``."""
+def controller_step(coordinates: str, feedback: str = "paper") -> tuple[float, float]:
+    """(``torque`` [us], two bare ``rnea`` [us]) at n = 3 in ``coordinates``: (17) alone
+    (``feedback="paper"``), or with the default modal law (``"modal"``)."""
     arm = load_arm("katzschmann2019").with_coordinates(coordinates)
-    ctl = PccController(arm)
+    ctl = PccController(arm, feedback=feedback)
     rng = np.random.default_rng(0)
     q, dq, qd, dqd, ddqd = (rng.uniform(-1, 1, arm.nq) for _ in range(5))
     floor = rnea_floor(ctl)
@@ -86,7 +87,7 @@ def stages(arm: SoftArm) -> list[tuple[str, float, float | None]]:
     plant = DiscretizedArm()
     run_closed_loop(plant, arm, lemniscate, duration=2.0, progress=False)
     frames = plant.frames()
-    pipe = ControlPipeline(arm, lemniscate)
+    pipe = ControlPipeline(arm, lemniscate, controller=PccController(arm, feedback="paper"))
     pipe.tick(0.0, frames)
     clock = [1e-3]
 
@@ -168,6 +169,10 @@ def main() -> None:
     for c in ("phi_theta", "theta_xy"):
         t, floor = controller_step(c)
         print(f"| {c} | {t:.1f} us | {floor:.1f} us | {t / floor:.2f}x | <= 30 us |", flush=True)
+    for c in ("phi_theta", "theta_xy"):  # the default controller: (17) with the modal law
+        t, floor = controller_step(c, "modal")
+        print(f"| {c}, modal feedback (the default) | {t:.1f} us | {floor:.1f} us | "
+              f"{t / floor:.2f}x | |", flush=True)
     ext, bend = extensible_tick()
     print(f"\npipeline.tick, paper's arm holding a configuration: extensible (3 coordinates per "
           f"segment) {ext:.1f} us, bending only {bend:.1f} us")
@@ -184,7 +189,8 @@ def main() -> None:
     run_closed_loop(DiscretizedArm(), arm, lemniscate, duration=0.5, progress=False)  # warm
     walls, cpus = [], []
     for k in range(args.repeat):
-        pipe = ControlPipeline(arm, lemniscate)
+        pipe = ControlPipeline(arm, lemniscate,  # Sec. VI's loop, as the demo runs it
+                               controller=PccController(arm, feedback="paper"))
         pipe.check_reference(args.duration)  # what run_closed_loop does first, untimed
         pipe.check_reference = lambda duration: None  # type: ignore[method-assign]
         cpu = time.process_time()
