@@ -45,6 +45,7 @@ import numba as nb
 import numpy as np
 
 from ..errors import ParameterError, ShapeError
+from ..validation import as_vector
 
 if TYPE_CHECKING:
     from .arm import SoftArm
@@ -189,7 +190,8 @@ def backbone_points(arm: SoftArm, q: object, segment: object, fraction: object
     if not np.all((u >= 0.0) & (u <= 1.0)):
         raise ParameterError(f"fraction must lie in [0, 1], got {u.tolist()}")
     lay = arm.layout
-    qv = arm._engine.vector(q, "q", check=True)
+    e = arm._engine
+    qv = np.array(as_vector(q, e.m, "q", e.layout), order="C")  # checked: finite
     curv = np.ascontiguousarray(
         np.asarray(arm._bend.to_curvature(lay.bending(qv)), dtype=float).reshape(n, 2))
     L = np.ascontiguousarray(arm.segment_lengths(qv), dtype=float)
