@@ -13,6 +13,7 @@ import math
 import numpy as np
 import pinocchio as pin
 import pytest
+from conftest import arc_transform
 
 from pcc_pin.errors import ParameterError, ShapeError
 from pcc_pin.model.arm import SoftArm
@@ -23,26 +24,7 @@ from pcc_pin.sim.forces import PointLoad
 from pcc_pin.sim.pcc_plant import PCCPlant
 
 
-# -- an independent backbone: MODEL.md's arcs in (phi, theta) ---------------------------------
-def _rz(a: float) -> np.ndarray:
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
-
-
-def _ry(a: float) -> np.ndarray:
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[c, 0, s], [0, 1.0, 0], [-s, 0, c]])
-
-
-def _arc(phi: float, theta: float, length: float) -> tuple[np.ndarray, np.ndarray]:
-    """``(R, p)`` of an arc: ``Rz(phi) Ry(theta) Rz(-phi)``, ``(L/theta) [cos phi (1 - cos
-    theta), sin phi (1 - cos theta), sin theta]`` (theta != 0)."""
-    R = _rz(phi) @ _ry(theta) @ _rz(-phi)
-    p = length / theta * np.array([math.cos(phi) * (1 - math.cos(theta)),
-                                   math.sin(phi) * (1 - math.cos(theta)), math.sin(theta)])
-    return R, p
-
-
+# -- an independent backbone: MODEL.md's arcs (conftest.arc_transform) chained here -------------
 def _point(arm: SoftArm, c: np.ndarray, seg: int, u: float) -> tuple[np.ndarray, np.ndarray]:
     """World ``(p, R)`` of the point at ``u`` of segment ``seg`` (1-based), curvature-vector
     coordinates ``c`` (with ``delta_L`` after each pair when extensible)."""
@@ -52,9 +34,9 @@ def _point(arm: SoftArm, c: np.ndarray, seg: int, u: float) -> tuple[np.ndarray,
         tx, ty = c[d * i], c[d * i + 1]
         L = arm.lengths[i] + (c[d * i + 2] if arm.extensible else 0.0)
         f = u if i == seg - 1 else 1.0
-        Ri, pi_ = _arc(math.atan2(ty, tx), f * math.hypot(tx, ty), f * L)
-        o = o + R @ pi_
-        R = R @ Ri
+        T = arc_transform(math.atan2(ty, tx), f * math.hypot(tx, ty), f * L)
+        o = o + R @ T[:3, 3]
+        R = R @ T[:3, :3]
     return o, R
 
 
