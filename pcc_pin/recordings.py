@@ -31,12 +31,7 @@ from .identification.recording_io import (
     load_recording,
 )
 from .identification.tendon_fit import rms_per_body
-from .validation import output_file
-
-try:  # Python >= 3.11
-    import tomllib
-except ModuleNotFoundError:  # pragma: no cover - Python 3.10 (the tomli dependency)
-    import tomli as tomllib  # type: ignore[no-redef]
+from .validation import output_file, tomllib
 
 __all__ = ["add_predict_parser", "main_identify_recording", "main_predict"]
 

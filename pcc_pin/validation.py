@@ -11,6 +11,13 @@ import numpy as np
 
 from .errors import InputError, NonFiniteError, ParameterError, ShapeError
 
+# the package's one TOML reader (configs, scenes, recordings' column maps, calibrations),
+# imported from here by the modules that read TOML
+try:  # Python >= 3.11
+    import tomllib  # noqa: F401
+except ModuleNotFoundError:  # pragma: no cover - Python 3.10 (the tomli dependency)
+    import tomli as tomllib  # type: ignore[no-redef]  # noqa: F401
+
 
 def as_vector(value: object, size: int, name: str, layout: str = "") -> np.ndarray:
     """Return ``value`` as a finite float vector of shape ``(size,)`` (``layout``: what the

@@ -35,14 +35,10 @@ import numpy as np
 
 from ..errors import HardwareError, InputError
 from ..model.arm import SoftArm
+from ..validation import tomllib
 from .frames import FrameSource
 from .signals import StopRequest
 from .tomltext import dumps
-
-try:  # Python >= 3.11
-    import tomllib
-except ModuleNotFoundError:  # pragma: no cover - Python 3.10 (the tomli dependency)
-    import tomli as tomllib  # type: ignore[no-redef]
 
 __all__ = ["Calibration", "calibrate_offsets", "load_offsets", "main_mocap_calibrate",
            "write_offsets"]

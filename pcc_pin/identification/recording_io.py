@@ -58,11 +58,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from ..errors import ConfigError, InputError, ShapeError
-
-try:  # Python >= 3.11
-    import tomllib
-except ModuleNotFoundError:  # pragma: no cover - Python 3.10 (the tomli dependency)
-    import tomli as tomllib  # type: ignore[no-redef]
+from ..validation import tomllib
 
 __all__ = ["Recording", "RestCalibration", "calibrate_rest", "chord_configurations",
            "chord_lengths", "load_recording"]

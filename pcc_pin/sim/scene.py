@@ -40,7 +40,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import ParameterError, ShapeError
-from ..validation import as_vector
+from ..validation import as_vector, tomllib
 
 Kind = Literal["plane", "box", "sphere", "cylinder", "capsule", "mesh"]
 KINDS: tuple[str, ...] = ("plane", "box", "sphere", "cylinder", "capsule", "mesh")
@@ -325,10 +325,6 @@ def scene_from_dict(table: Mapping[str, object], folder: str | Path = ".") -> Sc
 
 def scene_from_toml(path: str | Path) -> Scene:
     """:func:`scene_from_dict` of the TOML file ``path`` (its ``[[obstacles]]``)."""
-    try:
-        import tomllib
-    except ImportError:  # Python < 3.11
-        import tomli as tomllib  # type: ignore[no-redef]
     p = Path(path)
     try:
         table = tomllib.loads(p.read_text())

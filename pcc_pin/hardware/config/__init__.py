@@ -59,6 +59,7 @@ from ...control.controller import PccController
 from ...control.trajectories import Reference, blend, lemniscate, posture_reference
 from ...errors import ConfigError
 from ...model.arm import SoftArm
+from ...validation import tomllib
 from ..valves.chambers import ChamberLayout
 from .controller import ControllerConfig, parse_controller
 from .keys import show, unknown_key
@@ -75,11 +76,6 @@ from .sections import (
     parse_loop,
     parse_reference,
 )
-
-try:  # Python >= 3.11
-    import tomllib
-except ModuleNotFoundError:  # pragma: no cover - Python 3.10 (the tomli dependency)
-    import tomli as tomllib  # type: ignore[no-redef]
 
 __all__ = ["RATE_RANGE", "Config", "ControllerConfig", "LoopConfig", "ReferenceConfig",
            "SectionConfig", "load_config", "parse_config"]
