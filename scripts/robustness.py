@@ -65,6 +65,16 @@ CIRCLE_TARGET = 0.5  # [% of the length], RMS after 6 s
 MISMATCH_TARGET = 0.3  # [% of the length], after 5 s, the model off by up to 20 %
 
 
+#: the lemniscate sections' columns after the arm and its coordinates
+TRACKING_COLUMNS = ("tip RMS [mm]", "max [mm]", "peak moment [N m]", "max twist [deg]",
+                    "wall [s]")
+
+
+def header(*columns: str) -> None:
+    """Print a Markdown table's header row and rule."""
+    print("| " + " | ".join(columns) + " |\n|" + "---|" * len(columns))
+
+
 def random_arm(rng: np.random.Generator, coordinates: str = "theta_xy") -> SoftArm:
     """An arm of issue 10's ranges (module docstring)."""
     n = int(rng.integers(1, 7))
@@ -230,9 +240,9 @@ def section_settle(arms: int, seed: int, rate: float, max_step: float = MAX_STEP
           f"push (2 rad/s at most per coordinate, at 4 s); moving reference <= "
           f"{SHAPE_TARGET:g} % L over [3, 5] s; the model off by 20 %: <= {MISMATCH_TARGET:g} "
           f"% L after 5 s; PCCPlant step {1e3 * max_step:g} ms\n")
-    print("| # | n | base | L [m] | coords | w [rad/s] | tau [s] | zeta | tip k [N/m] (own) | "
-          "step [s] | push [s] | moving [% L] | 20 % model error [% L] | result |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    header("#", "n", "base", "L [m]", "coords", "w [rad/s]", "tau [s]", "zeta",
+           "tip k [N/m] (own)", "step [s]", "push [s]", "moving [% L]",
+           "20 % model error [% L]", "result")
     good = total = 0
     start = time.perf_counter()
     for i in range(arms):
@@ -267,9 +277,8 @@ def section_random(arms: int, seed: int, rate: float) -> None:
     rng = np.random.default_rng(seed)
     print(f"## Random arms, own PCCPlant, default gains at {rate:g} Hz\n\ntargets: shape error "
           f"<= {SHAPE_TARGET:g} % L after 3 s, circle RMS <= {CIRCLE_TARGET:g} % L after 6 s\n")
-    print("| # | n | base | L [m] | coords | min beta/k | gain margin | shape err [% L] | "
-          "circle RMS [% L] | result |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    header("#", "n", "base", "L [m]", "coords", "min beta/k", "gain margin", "shape err [% L]",
+           "circle RMS [% L]", "result")
     good = total = 0
     start = time.perf_counter()
     for i in range(arms):
@@ -330,9 +339,7 @@ def _lemniscate_row(name: str, plant: object, arm: SoftArm, duration: float = 60
 def section_light() -> None:
     print("## Lightly damped arm SoftArm(4, 0.25, 0.25, k = 2, beta = 0.1), hanging, own "
           "PCCPlant, lemniscate (22), 60 s\n\ntarget: tip RMS over [10, 60] s <= 0.2 mm\n")
-    print("| arm | coords | tip RMS [mm] | max [mm] | peak moment [N m] | max twist [deg] | "
-          "wall [s] |")
-    print("|---|---|---|---|---|---|---|")
+    header("arm", "coords", *TRACKING_COLUMNS)
     for coordinates in ("theta_xy", "phi_theta"):
         arm = SoftArm(4, 0.25, 0.25, 2.0, 0.1, base=hanging_base(), coordinates=coordinates)
         _lemniscate_row("light", PCCPlant(arm), arm)
@@ -343,9 +350,7 @@ def section_discretized() -> None:
     print("## DiscretizedArm (links per segment, twist stiffness per joint), model identified "
           "from its steps, lemniscate (22), 60 s\n\ntargets: tip RMS over [10, 60] s <= 0.5 "
           "mm; with 8 links no moment above 10 N m; twisting: no divergence, <= 5 mm\n")
-    print("| plant | coords | tip RMS [mm] | max [mm] | peak moment [N m] | max twist [deg] | "
-          "wall [s] |")
-    print("|---|---|---|---|---|---|---|")
+    header("plant", "coords", *TRACKING_COLUMNS)
     for links, kt in ((6, None), (8, None), (6, 30.0), (6, 24.0)):
         for coordinates in ("theta_xy", "phi_theta"):
             plant = DiscretizedArm(links_per_segment=links, stiffness=2.0 * links,
