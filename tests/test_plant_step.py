@@ -1,0 +1,153 @@
+"""PCCPlant's compiled step against the ROS2 step written here in numpy, free and with
+contacts and loads: every attempt within 1e-12, random arms, states and scenes.
+
+The reference is the two-stage Rosenbrock step of ``PCCPlant``'s docstring assembled here
+from the model's public quantities (``B``, ``C qd + G``, ``A``, ``K``, ``D``, the analytic
+``dID/dq``, ``dID/dqd``, ``d(A tau)/dq``) and, with a scene, from the contacts of the public
+``ContactForces.evaluate`` (their ``Q``, ``dQ/dq``, ``dQ/dqd``) and the loads' ``Q``: numpy
+solves, none of the plant's kernels for the step itself.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from pcc_pin.model.arm import SoftArm
+from pcc_pin.model.backbone import backbone_points
+from pcc_pin.sim import scene as sc
+from pcc_pin.sim.contact import ContactModel, Surface
+from pcc_pin.sim.pcc_plant import ROS2_GAMMA, PCCPlant
+
+H = 1e-3
+
+
+def reference_step(plant: PCCPlant, q: np.ndarray, v: np.ndarray, h: float
+                   ) -> tuple[np.ndarray, np.ndarray, float]:
+    """``(q+, v+, err)`` of ROS2 (``PCCPlant``'s docstring), or of the linearly implicit
+    Euler step where a contact sliding faster than the stiction speed would reverse."""
+    arm, tau, t = plant.arm, plant.tau_a, plant.time
+
+    def external(q: np.ndarray, v: np.ndarray, t: float
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        Q = plant.loads.generalised(t, q, v) if plant.loads else np.zeros(arm.nq)
+        dq, dv = np.zeros((arm.nq, arm.nq)), np.zeros((arm.nq, arm.nq))
+        if plant.contact is not None:
+            c = plant.contact.evaluate(q, v)
+            Q, dq, dv = Q + c.generalised, c.dq, c.dv
+        return Q, dq, dv
+
+    def acceleration(q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
+        s = arm.evaluate(q, v)
+        return np.linalg.solve(s.B, s.A @ tau - s.K @ q - s.D @ v - s.h
+                               + external(q, v, t)[0])
+
+    s = arm.evaluate(q, v)
+    Q0, cq, cv = external(q, v, t)
+    dIDq, dIDv, B = s.inverse_dynamics_derivatives(np.zeros(arm.nq))
+    Rq = dIDq + s.K + s.damping_derivative() - s.actuation_derivative(tau) - cq
+    Rv = dIDv + s.D - cv
+    gh = ROS2_GAMMA * h
+    S = B + gh * Rv + gh * gh * Rq
+    k1v = np.linalg.solve(S, s.A @ tau - s.K @ q - s.D @ v - s.h + Q0 - gh * (Rq @ v))
+    k1q = v + gh * k1v
+    q1, v1 = q + h * k1q, v + h * k1v
+    rq, rv = v1 - 2.0 * k1q, acceleration(q1, v1, t + h) - 2.0 * k1v
+    k2v = np.linalg.solve(S, B @ rv - gh * (Rq @ rq))
+    k2q = rq + gh * k2v
+    err = float(np.abs(0.5 * h * (k1q + k2q)).max())
+    qn, vn = q + h * (1.5 * k1q + 0.5 * k2q), v + h * (1.5 * k1v + 0.5 * k2v)
+    m = None if plant.contact is None else plant.contact.model
+    if m is not None and m.friction > 0:  # a slide reversed in one step: implicit Euler
+        c = plant.contact.evaluate(q, v)
+        for n, J in zip(c.normal, c.jacobian):
+            P = np.eye(3) - np.outer(n, n)
+            a, b = P @ J @ v, P @ J @ vn
+            if np.linalg.norm(a) > m.stiction_speed and a @ b < 0:
+                k = np.linalg.solve(B + h * Rv + h * h * Rq,
+                                    s.A @ tau - s.K @ q - s.D @ v - s.h + Q0 - h * (Rq @ v))
+                vn = v + h * k
+                return q + h * vn, vn, 0.0
+    return qn, vn, err
+
+
+def _agree(plant: PCCPlant, q: np.ndarray, v: np.ndarray) -> None:
+    """The plant's attempt and the reference agree to rounding: relative to the result, within
+    ``1e-13`` or ``1e-15 cond(B)`` (the two solve the same ill-conditioned systems in another
+    order: ``B``'s smallest eigenvalues are ~1e-8 of its largest on extensible arms)."""
+    qn, vn, err, _ = plant._attempt(q, v, H)
+    rq, rv, rerr = reference_step(plant, q, v, H)
+    tol = max(1e-13, 1e-15 * np.linalg.cond(plant.arm.evaluate(q, v).B))
+    for a, b in ((qn, rq), (vn, rv), (err, rerr)):
+        assert np.abs(a - b).max() <= tol * np.abs(b).max(), (np.abs(a - b).max(), tol)
+
+
+def _random_arm(rng: np.random.Generator, extensible: bool) -> SoftArm:
+    n = int(rng.integers(1, 5))
+    k = rng.uniform(0.2, 5.0, n)
+    kw = dict(extensible=True, axial_stiffness=rng.uniform(20, 200, n),
+              axial_damping=rng.uniform(0.1, 1.0, n)) if extensible else {}
+    return SoftArm(n, rng.uniform(0.05, 0.3, n), rng.uniform(0.02, 0.5, n), k,
+                   rng.uniform(0.01, 0.3) * k, coordinates="theta_xy",
+                   radius=rng.uniform(0.01, 0.03), **kw)
+
+
+@pytest.mark.parametrize("extensible", [False, True])
+def test_free_step_is_the_numpy_rosenbrock_step(extensible: bool) -> None:
+    rng = np.random.default_rng(2501 + extensible)
+    for _ in range(6):
+        arm = _random_arm(rng, extensible)
+        plant = PCCPlant(arm)
+        for _ in range(3):
+            plant.apply(rng.normal(0.0, 0.3, arm.nq))
+            q = rng.normal(0.0, 0.8, arm.nq)
+            if extensible:
+                q[2::3] = rng.uniform(-0.2, 0.2, arm.n_segments) * arm.lengths
+            _agree(plant, q, rng.normal(0.0, 2.0, arm.nq))
+
+
+def _scene_about(rng: np.random.Generator, arm: SoftArm, q: np.ndarray) -> sc.Scene:
+    """A plane, a ball, a box and a cylinder, each cutting into the tube at ``q`` by up to
+    half a radius at a surface point drawn for it, from a direction drawn for it."""
+    sf = Surface.of(arm)
+    r = float(arm.radii.min())
+
+    def touching(size: float) -> np.ndarray:
+        """Where to put an obstacle of (half) size ``size`` [m]."""
+        k = int(rng.integers(len(sf.segment)))
+        p = backbone_points(arm, q, sf.segment[k:k + 1], sf.fraction[k:k + 1]).position[0]
+        n = rng.normal(size=3)
+        return p - (size + r - rng.uniform(0.0, 0.5) * r) * n / np.linalg.norm(n), n
+
+    c, n = touching(0.0)
+    ball, a, rod = rng.uniform(0.02, 0.05), rng.uniform(0.02, 0.05), rng.uniform(0.01, 0.03)
+    return sc.Scene([sc.plane(point=c, normal=n / np.linalg.norm(n)),
+                     sc.sphere(ball, touching(ball)[0]),
+                     sc.box((2 * a, 2 * a, 2 * a), touching(a)[0]),
+                     sc.cylinder(rod, 0.3, touching(rod)[0], rpy=rng.uniform(-1, 1, 3))])
+
+
+@pytest.mark.parametrize("friction", [0.0, 0.5])
+def test_contact_step_is_the_numpy_rosenbrock_step(friction: float) -> None:
+    """Arms among obstacles that cut into their tube, with a tip load that depends on the
+    time: the compiled step with contacts and loads is the reference step."""
+    rng = np.random.default_rng(int(2502 + 10 * friction))
+    seen = 0
+    for _ in range(8):
+        arm = _random_arm(rng, bool(rng.integers(2)))
+        q = rng.normal(0.0, 0.6, arm.nq)
+        if arm.extensible:
+            q[2::3] = 0.0
+        scene = _scene_about(rng, arm, q)
+        model = ContactModel.for_arm(arm, friction=friction, stiction_speed=1e-2)
+        plant = PCCPlant(arm, scene=scene, contact=model,
+                         tip_force=lambda t: np.array([0.1, -0.2, 0.05]) * math.cos(40 * t))
+        plant.apply(rng.normal(0.0, 0.2, arm.nq))
+        plant.time = rng.uniform(0, 1)
+        v = rng.normal(0.0, 0.5, arm.nq)
+        c = plant.contacts()
+        seen += len(c) > 0
+        _agree(plant, q, v)
+    assert seen >= 6  # most draws touch something
