@@ -21,9 +21,11 @@ the total change per run.
 from __future__ import annotations
 
 import argparse
+import os
 import time
 
 import numpy as np
+import pinocchio as pin
 
 from pcc_pin.model.arm import SoftArm
 from pcc_pin.sim import scene as sc
@@ -38,21 +40,46 @@ def speed(seconds: float) -> None:
     scene = sc.Scene([sc.plane(point=(0, 0, 0.0)), sc.box((0.2, 0.2, 0.2), (0.35, 0, 0.1)),
                       sc.sphere(0.08, (-0.3, 0.2, 0.15)),
                       sc.cylinder(0.04, 0.5, (0, -0.3, 0.2), rpy=(1.5708, 0, 0))])
-    for label, sce in (("free space", None), ("plane + 3 obstacles", scene)):
-        plant = PCCPlant(arm, scene=sce)
-        touching = 0
-        t0 = time.perf_counter()
-        for k in range(round(seconds * 1000)):
-            t = k * 1e-3
-            plant.apply(np.array([0.6 * np.sin(3 * t + i) for i in range(8)]))
-            plant.step(1e-3)
-            if sce is not None and k % 10 == 0:
+    ticks = round(seconds * 1000)
+    t = 1e-3 * np.arange(ticks)
+    moments = 0.6 * np.sin(3 * t[:, None] + np.arange(8))
+    plants = {"free space": PCCPlant(arm), "plane + 3 obstacles": PCCPlant(arm, scene=scene)}
+    cpu = dict.fromkeys(plants, 0.0)
+    touching = 0
+    e = plants["free space"].arm._engine
+    z = (np.zeros(e.model.nq), np.zeros(e.model.nv), np.zeros(e.model.nv))
+    bare = 0.0
+    for p in plants.values():  # load the compiled kernels before timing
+        p.step(1e-3)
+        p.reset()
+    for k0 in range(0, ticks, 100):  # interleaved blocks: both see the same machine load
+        for label, plant in plants.items():
+            c0 = time.process_time()
+            for k in range(k0, min(k0 + 100, ticks)):
+                plant.apply(moments[k])
+                plant.step(1e-3)
+            cpu[label] += time.process_time() - c0
+            if plant.contact is not None:
                 touching += len(plant.contacts()) > 0
-        wall = time.perf_counter() - t0
-        print(f"{label:22s}: {seconds / wall:6.2f}x real time ({wall / seconds * 1e3:.0f} ms per "
-              f"simulated s), {plant.steps} steps"
-              + (f", contacts in {touching / (seconds * 100):.0%} of the ticks sampled"
-                 if sce is not None else ""))
+        c0 = time.process_time()
+        for _ in range(20):
+            pin.computeRNEADerivatives(e.model, e.data, *z)
+            pin.rnea(e.model, e.data, *z)
+            pin.computeJointJacobians(e.model, e.data, z[0])
+        bare += (time.process_time() - c0) / 20
+    bare /= len(range(0, ticks, 100))
+    print(f"4 x 0.2 m arm, 1 ms steps, {seconds:g} simulated s, CPU time of this process "
+          f"(load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores)")
+    print(f"bare Pinocchio of one step (computeRNEADerivatives + rnea + computeJointJacobians):"
+          f" {bare * 1e6:.1f} us")
+    for label, plant in plants.items():
+        per = cpu[label] / plant.steps
+        ms = cpu[label] / seconds * 1e3
+        print(f"{label:22s}: {seconds / cpu[label]:6.2f}x real time ({ms:.0f} ms per "
+              f"simulated s), {plant.steps} steps, {per * 1e6:.1f} us per step = "
+              f"{per / bare:.2f}x its bare Pinocchio"
+              + (f"; contacts at {touching / len(range(0, ticks, 100)):.0%} of the block ends"
+                 if plant.contact is not None else ""))
 
 
 def _among_obstacles(rng: np.random.Generator, arm: SoftArm, q0: np.ndarray,

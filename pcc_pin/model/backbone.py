@@ -55,10 +55,6 @@ SERIES_BELOW = 2.0
 SERIES = 24
 
 
-#: ``dw/dtheta_x``, ``dw/dtheta_y`` as columns (3, 2).
-_DW = np.array([[0.0, -1.0], [1.0, 0.0], [0.0, 0.0]])
-
-
 @nb.njit(cache=True)
 def arc_functions(t: float) -> tuple[float, float, float, float]:  # pragma: no cover - jit
     """``(S_1, S_2, S_3, S_4)`` (module docstring) at the angle ``t`` [rad]."""
@@ -89,23 +85,41 @@ def _arc(tx, ty, L, p, dp, R, Jl):  # noqa: ANN001, ANN202  # pragma: no cover -
     dp[0, 0], dp[1, 0], dp[2, 0] = L * (s2 + tx * tx * d2), L * tx * ty * d2, L * tx * d1
     dp[0, 1], dp[1, 1], dp[2, 1] = L * tx * ty * d2, L * (s2 + ty * ty * d2), L * ty * d1
     # [w] with w = (-ty, tx, 0), and [w]^2 = w w^T - t^2 I
-    wx, wy = -ty, tx
-    W = np.array([[0.0, 0.0, wy], [0.0, 0.0, -wx], [-wy, wx, 0.0]])
-    w = np.array([wx, wy, 0.0])
+    w0, w1 = -ty, tx
     t2 = tx * tx + ty * ty
     for a in range(3):
         for b in range(3):
-            W2 = w[a] * w[b] - (t2 if a == b else 0.0)
+            wa = w0 if a == 0 else (w1 if a == 1 else 0.0)
+            wb = w0 if b == 0 else (w1 if b == 1 else 0.0)
+            W = 0.0  # [w]_ab: the only non-zero entries are (0, 2), (1, 2) and their opposites
+            if a == 0 and b == 2:
+                W = w1
+            elif a == 1 and b == 2:
+                W = -w0
+            elif a == 2 and b == 0:
+                W = -w1
+            elif a == 2 and b == 1:
+                W = w0
+            W2 = wa * wb - (t2 if a == b else 0.0)
             e = 1.0 if a == b else 0.0
-            R[a, b] = e + s1 * W[a, b] + s2 * W2
-            Jl[a, b] = e + s2 * W[a, b] + s3 * W2
+            R[a, b] = e + s1 * W + s2 * W2
+            Jl[a, b] = e + s2 * W + s3 * W2
+
+
+@nb.njit(cache=True)
+def _times(A, B, out):  # noqa: ANN001, ANN202  # pragma: no cover - jit
+    """``out = A B`` for a (3, 3) ``A`` and a (3, k) ``B`` (no temporaries)."""
+    for a in range(3):
+        for b in range(B.shape[1]):
+            out[a, b] = A[a, 0] * B[0, b] + A[a, 1] * B[1, b] + A[a, 2] * B[2, b]
 
 
 @nb.njit(cache=True)
 def _points(curv, L, R0, o0, d, seg, u, pos, rot, Jp, Jw):  # noqa: ANN001, ANN202
     """Fill ``pos`` (k, 3), ``rot`` (k, 3, 3), ``Jp``, ``Jw`` (k, 3, d n) (zeroed) of the
     points ``(seg - 1, u)`` on the arcs ``curv`` (n, 2) of lengths ``L`` from ``S_0 = (R0,
-    o0)`` (module docstring)."""  # pragma: no cover - jit
+    o0)`` (module docstring); positions and frames only if ``Jp`` has no rows."""
+    # pragma: no cover - jit
     n = L.size
     Rb = np.empty((n + 1, 3, 3))
     ob = np.empty((n + 1, 3))
@@ -113,43 +127,57 @@ def _points(curv, L, R0, o0, d, seg, u, pos, rot, Jp, Jw):  # noqa: ANN001, ANN2
     om = np.empty((n, 3, 2))
     vo = np.empty((n, 3, 2))
     vl = np.empty((n, 3))
-    p = np.empty(3)
+    p = np.empty((3, 1))
     dp = np.empty((3, 2))
     R = np.empty((3, 3))
     Jl = np.empty((3, 3))
+    JD = np.empty((3, 2))  # J_l [e_x, e_y]
+    Rp = np.empty((3, 1))
     for j in range(n):
-        _arc(curv[j, 0], curv[j, 1], L[j], p, dp, R, Jl)
-        Rb[j + 1] = Rb[j] @ R
-        ob[j + 1] = ob[j] + Rb[j] @ p
-        om[j] = Rb[j] @ (Jl @ _DW)
-        vo[j] = Rb[j] @ dp
-        vl[j] = Rb[j] @ p / L[j]
+        _arc(curv[j, 0], curv[j, 1], L[j], p[:, 0], dp, R, Jl)
+        _times(Rb[j], R, Rb[j + 1])
+        _times(Rb[j], p, Rp)
+        for a in range(3):
+            ob[j + 1, a] = ob[j, a] + Rp[a, 0]
+            vl[j, a] = Rp[a, 0] / L[j]
+            JD[a, 0], JD[a, 1] = Jl[a, 1], -Jl[a, 0]
+        _times(Rb[j], JD, om[j])
+        _times(Rb[j], dp, vo[j])
+    own = np.empty((3, 2))
+    ang = np.empty((3, 2))
     for k in range(seg.size):
         i = seg[k] - 1
         uk = u[k]
-        _arc(uk * curv[i, 0], uk * curv[i, 1], uk * L[i], p, dp, R, Jl)
+        _arc(uk * curv[i, 0], uk * curv[i, 1], uk * L[i], p[:, 0], dp, R, Jl)
         Ri = Rb[i]
-        pk = ob[i] + Ri @ p
-        pos[k] = pk
-        rot[k] = Ri @ R
+        _times(Ri, p, Rp)
+        for a in range(3):
+            pos[k, a] = ob[i, a] + Rp[a, 0]
+            JD[a, 0], JD[a, 1] = Jl[a, 1], -Jl[a, 0]
+        _times(Ri, R, rot[k])
+        if Jp.shape[0] == 0:
+            continue
         for j in range(i):
-            r = pk - ob[j + 1]
+            r0, r1, r2 = pos[k, 0] - ob[j + 1, 0], pos[k, 1] - ob[j + 1, 1], \
+                pos[k, 2] - ob[j + 1, 2]
             for a in range(2):
                 w0, w1, w2 = om[j, 0, a], om[j, 1, a], om[j, 2, a]
                 col = d * j + a
-                Jp[k, 0, col] = vo[j, 0, a] + w1 * r[2] - w2 * r[1]
-                Jp[k, 1, col] = vo[j, 1, a] + w2 * r[0] - w0 * r[2]
-                Jp[k, 2, col] = vo[j, 2, a] + w0 * r[1] - w1 * r[0]
+                Jp[k, 0, col] = vo[j, 0, a] + w1 * r2 - w2 * r1
+                Jp[k, 1, col] = vo[j, 1, a] + w2 * r0 - w0 * r2
+                Jp[k, 2, col] = vo[j, 2, a] + w0 * r1 - w1 * r0
                 Jw[k, 0, col], Jw[k, 1, col], Jw[k, 2, col] = w0, w1, w2
             if d == 3:
-                Jp[k, :, d * j + 2] = vl[j]
-        own = Ri @ dp
-        ang = Ri @ (Jl @ _DW)
-        for a in range(2):
-            Jp[k, :, d * i + a] = uk * own[:, a]
-            Jw[k, :, d * i + a] = uk * ang[:, a]
-        if d == 3:
-            Jp[k, :, d * i + 2] = (Ri @ p) / L[i]
+                for a in range(3):
+                    Jp[k, a, d * j + 2] = vl[j, a]
+        _times(Ri, dp, own)
+        _times(Ri, JD, ang)
+        for a in range(3):
+            for b in range(2):
+                Jp[k, a, d * i + b] = uk * own[a, b]
+                Jw[k, a, d * i + b] = uk * ang[a, b]
+            if d == 3:
+                Jp[k, a, d * i + 2] = Rp[a, 0] / L[i]
 
 
 @dataclass(frozen=True)

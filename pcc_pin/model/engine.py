@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 import pinocchio as pin
@@ -267,28 +267,33 @@ class Engine:
         return out[:, :m], out[:, m: 2 * m], out[:, 2 * m:]
 
     def plant_step(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray, h: float,
-                   W: np.ndarray, views: tuple[np.ndarray, ...]
+                   W: np.ndarray, views: tuple[np.ndarray, ...],
+                   forces: Callable[[np.ndarray, np.ndarray, int], np.ndarray] | None = None
                    ) -> tuple[np.ndarray, np.ndarray, float, float]:
         """``(q+, v+, error estimate, largest bend)``: one ROS2 step of ``h`` from
         ``(q, dq)`` (``W`` at ``(q, dq, 0)``; ``kernels.e_plant_jacobian``,
-        ``kernels.e_plant_finish``; the error estimate is inf if the step is not finite)."""
+        ``kernels.e_plant_finish``; the error estimate is inf if the step is not finite).
+        ``forces(q, v, stage)``: external generalised forces, ``[Q | dQ/dq | dQ/dqd]`` at
+        the step's start (stage 0) and ``Q`` at its second stage (1)."""
         K, m = self.kernels, self.m
         pin.computeRNEADerivatives(self.model, self.data, *views)
         self.stamp += 1
         buf, piv = self.plant_buffer, self.plant_pivots
-        self.check(K.e_plant_jacobian(self.chart_id, q, dq, tau, h, W, self.tau, self.Rq1,
-                                      self.Rv1, self.MT1, self.P, buf, piv),
-                   ("q", "dq", "", "tau_a"))
+        ext = self.none if forces is None else forces(q, dq, 0)
+        st = K.e_plant_jacobian(self.chart_id, q, dq, tau, h, W, self.tau, self.Rq1, self.Rv1,
+                                self.MT1, self.P, ext, buf, piv, self.W)
         o = 3 * m * m + m
         q1, v1 = buf[o: o + m], buf[o + m: o + 2 * m]
-        if self.k_inputs(self.chart_id, q1, v1, self.zero, self.W):
-            return q1.copy(), v1.copy(), math.inf, math.nan  # not finite
+        if st:
+            if st < 0:
+                return q1.copy(), v1.copy(), math.inf, math.nan  # not finite
+            self.check(st, ("q", "dq", "", "tau_a"))
         f = self.pin_rnea(self.model, self.data, self.xi, self.v, self.a)
         self.joint_jacobians(self.xi)
-        fd = np.empty(m * (m + 3))
-        self.e_forward(self.chart_id, q1, v1, tau, f, self.J1, self.W, self.P, 0.0, self.zero, fd)
+        ext = self.none if forces is None else forces(q1, v1, 1)
         out = np.empty(2 * m + 2)
-        K.e_plant_finish(q, dq, fd[:m], h, buf, piv, self.d, out)
+        K.e_plant_finish(self.chart_id, q, dq, tau, f, self.J1, self.W, self.P, ext, h, buf,
+                         piv, out)
         return out[:m], out[m: 2 * m], float(out[2 * m]), float(out[2 * m + 1])
 
     def feedforward(self, q: np.ndarray, dq: np.ndarray, dq_des: object, ddq_des: object

@@ -13,6 +13,7 @@ from ..model.loads import Wrenches
 from ..validation import as_vector
 from .contact import ContactForces, ContactModel, Contacts
 from .contact_log import ContactRecord
+from .contact_pairs import ContactPairs
 from .forces import Loads, PointLoad, Value, loads_of
 from .scene import Scene
 
@@ -138,6 +139,10 @@ class PCCPlant(HalvingSteps):
         self.scene = scene
         self.contact = None if scene is None or not len(scene) else ContactForces(
             self.arm, scene, contact)
+        self._pairs = None if self.contact is None else ContactPairs(self.contact)
+        self._engine = self.arm._engine
+        self._W = self._engine.new_work()
+        self._views = self._engine.views(self._W)
         self._margin = float(self.arm.radii.max())
         self.n_segments = arm.n_segments
         self.set_loads(tip_force, wrenches, loads)
@@ -203,66 +208,56 @@ class PCCPlant(HalvingSteps):
 
     def _attempt(self, q: np.ndarray, v: np.ndarray, h: float
                  ) -> tuple[np.ndarray, np.ndarray, float, float]:
+        e = self._engine
         try:
-            near = None if self.contact is None else self.contact.within(q, self._margin)
-            if self.loads or (near is not None and near.any()):
-                return self._forced_attempt(q, v, h, near)
-            return self.arm.evaluate(q, v).step(self.tau_a, h)
+            q, v, _ = e.inputs(self._W, q, v, e.zero)
+            touching = self._pairs is not None and self._pairs.start(q, v, self._margin) > 0
+            if self.loads or touching:
+                return self._forced_attempt(q, v, h, touching)
+            return e.plant_step(q, v, self.tau_a, h, self._W, self._views)
         except (NonFiniteError, np.linalg.LinAlgError, ValueError):
             return q, v, math.inf, math.nan
 
-    def _external(self, t: float, q: np.ndarray, v: np.ndarray, near: np.ndarray | None
-                  ) -> tuple[np.ndarray, Contacts | None]:
-        """``(Q, contacts)``: the generalised force of the contacts (on the segments
-        ``near``) and the loads at ``(t, q, v)``, and the contacts (None without a scene)."""
-        Q = self.loads.generalised(t, q, v) if self.loads else np.zeros(self.arm.nq)
-        c = None if self.contact is None else self.contact.evaluate(q, v, near)
-        return (Q if c is None else Q + c.generalised), c
-
-    def _acceleration(self, t: float, q: np.ndarray, v: np.ndarray, near: np.ndarray | None
-                      ) -> np.ndarray:
-        """``qdd`` of (16) with the external forces at ``(t, q, v)``."""
-        s = self.arm.evaluate(q, v)
-        Q = self._external(t, q, v, near)[0]
-        return np.linalg.solve(s.B, s.A @ self.tau_a - s.K @ q - s.D @ v - s.h + Q)
-
-    def _forced_attempt(self, q: np.ndarray, v: np.ndarray, h: float,
-                        near: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, float, float]:
+    def _forced_attempt(self, q: np.ndarray, v: np.ndarray, h: float, touching: bool
+                        ) -> tuple[np.ndarray, np.ndarray, float, float]:
         """The step of ``ArmState.step`` (ROS2, ``kernels.e_plant_jacobian``) with the external
         forces: ``Q`` on the right-hand side, ``-dQ/dq`` and ``-dQ/dqd`` in the step matrix
         ``S = B + g h (dID/dqd + D - dQ/dqd) + (g h)^2 (dID/dq + K + d(D qd)/dq - d(A tau)/dq
-        - dQ/dq)`` (``dID`` at ``qdd = 0``, as there); the contacts are sought on the segments
-        ``near`` (those within one radius of an obstacle at the step's start)."""
-        s = self.arm.evaluate(q, v)
-        t = self.time
-        Q0, c0 = self._external(t, q, v, near)
-        dIDq, dIDv, B = s.inverse_dynamics_derivatives(np.zeros(self.arm.nq))
-        Rq = dIDq + s.K + s.damping_derivative() - s.actuation_derivative(self.tau_a)
-        Rv = dIDv + s.D
-        if c0 is not None:
-            Rq, Rv = Rq - c0.dq, Rv - c0.dv
-        gh = ROS2_GAMMA * h
-        lu = scipy.linalg.lu_factor(B + gh * Rv + gh * gh * Rq)
-        rhs = s.A @ self.tau_a - s.K @ q - s.D @ v - s.h + Q0
-        k1v = scipy.linalg.lu_solve(lu, rhs - gh * (Rq @ v))
-        k1q = v + gh * k1v
-        q1, v1 = q + h * k1q, v + h * k1v
-        a1 = self._acceleration(t + h, q1, v1, near)
-        rq, rv = v1 - 2.0 * k1q, a1 - 2.0 * k1v
-        k2v = scipy.linalg.lu_solve(lu, B @ rv - gh * (Rq @ rq))
-        k2q = rq + gh * k2v
-        qn, vn = q + h * (1.5 * k1q + 0.5 * k2q), v + h * (1.5 * k1v + 0.5 * k2v)
-        err = float(np.abs(0.5 * h * (k1q + k2q)).max())
-        m = None if c0 is None else self.contact.model
-        if m is not None and m.friction > 0 and c0.slip_reverses(v, vn, m.stiction_speed):
+        - dQ/dq)`` (``dID`` at ``qdd = 0``, as there); the contacts of the candidate pairs
+        (``touching``: :meth:`~.contact_pairs.ContactPairs.start` found some at the
+        step's start, within one radius), the loads without derivatives."""
+        m, t, tau = self.arm.nq, self.time, self.tau_a
+        pairs = self._pairs if touching else None
+        start: list[np.ndarray] = []
+
+        def forces(x: np.ndarray, xd: np.ndarray, stage: int) -> np.ndarray:
+            out = pairs.forces(x, xd, stage) if pairs is not None else np.zeros(
+                m + 2 * m * m if stage == 0 else m)
+            if self.loads:
+                out[:m] += self.loads.generalised(t + stage * h, x, xd)
+            if stage == 0:
+                start.append(out)
+            return out
+
+        qn, vn, err, bend = self._engine.plant_step(q, v, tau, h, self._W, self._views, forces)
+        cm = None if pairs is None else self.contact.model
+        if cm is not None and cm.friction > 0 and err < math.inf and \
+                pairs.slip_reverses(v, vn):
             # through stick in one step: ROS2 overshoots there (friction's slope jumps from
             # ~0 to 2 mu F_n / v_s), the linearly implicit Euler step does not (with the
             # secant slope, a slide slows by the factor 1 - (mu F_n - f) / (mu F_n) at most)
+            ext = start[0]
+            s = self.arm.evaluate(q, v)
+            dIDq, dIDv, B = s.inverse_dynamics_derivatives(np.zeros(m))
+            Rq = dIDq + s.K + s.damping_derivative() - s.actuation_derivative(tau) \
+                - ext[m: m + m * m].reshape(m, m)
+            Rv = dIDv + s.D - ext[m + m * m:].reshape(m, m)
+            rhs = s.A @ tau - s.K @ q - s.D @ v - s.h + ext[:m]
             k = scipy.linalg.lu_solve(scipy.linalg.lu_factor(B + h * Rv + h * h * Rq),
                                       rhs - h * (Rq @ v))
             vn = v + h * k
             qn, err = q + h * vn, 0.0
-        if not (np.isfinite(qn).all() and np.isfinite(vn).all()):
-            return q, v, math.inf, math.nan
-        bend = float(np.linalg.norm(self.arm.layout.pairs(qn), axis=-1).max())
+            if not (np.isfinite(qn).all() and np.isfinite(vn).all()):
+                return q, v, math.inf, math.nan
+            bend = float(np.linalg.norm(self.arm.layout.pairs(qn), axis=-1).max())
         return qn, vn, err, bend

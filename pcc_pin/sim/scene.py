@@ -242,7 +242,6 @@ class Scene:
         c = np.asarray(centres, dtype=float).reshape(-1, 3)
         r = np.broadcast_to(np.asarray(radii, dtype=float), (len(c),))
         parts: list[tuple[np.ndarray, ...]] = []
-        req, res, tf = self._request, self._result, self._tf
         for j, o in enumerate(self.obstacles):
             near = np.flatnonzero(o.near(c, r + margin))
             if not near.size:
@@ -254,25 +253,35 @@ class Scene:
                               np.broadcast_to(n, (near.size, 3)), c[near] - h[:, None] * n))
                 continue
             for k in near:
-                s = self._spheres.get(float(r[k]))
-                if s is None:
-                    s = self._spheres[float(r[k])] = coal.Sphere(float(r[k]))
-                tf.setTranslation(c[k])
-                res.clear()
-                d = coal.distance(s, tf, o.geometry, o._transform, req, res)
-                if d > margin:
+                hit = self.distance(j, c[k], float(r[k]))
+                if hit is None or hit[0] > margin:
                     continue
-                n = -np.array(res.normal)
-                if not abs(np.linalg.norm(n) - 1.0) < 1e-6:  # a centre on a medial axis
-                    continue
-                parts.append((np.array([k]), np.array([j]), np.array([d]), n[None],
-                              np.array(res.getNearestPoint2())[None]))
+                parts.append((np.array([k]), np.array([j]), np.array([hit[0]]), hit[1][None],
+                              hit[2][None]))
         if not parts:
             z = np.zeros(0)
             return Proximity(z.astype(int), z.astype(int), z, np.zeros((0, 3)),
                              np.zeros((0, 3)))
         cols = [np.concatenate(x) for x in zip(*parts)]
         return Proximity(cols[0].astype(int), cols[1].astype(int), cols[2], cols[3], cols[4])
+
+
+    def distance(self, j: int, centre: np.ndarray, radius: float
+                 ) -> tuple[float, np.ndarray, np.ndarray] | None:
+        """coal's signed distance [m] of the sphere (``centre`` (3,) [m], ``radius`` [m]) to
+        obstacle ``j`` (not a plane), the unit normal out of the obstacle and the nearest
+        point on it [m]; None where the normal is undefined (a centre on a medial axis)."""
+        s = self._spheres.get(radius)
+        if s is None:
+            s = self._spheres[radius] = coal.Sphere(radius)
+        tf, res, o = self._tf, self._result, self.obstacles[j]
+        tf.setTranslation(centre)
+        res.clear()
+        d = coal.distance(s, tf, o.geometry, o._transform, self._request, res)
+        n = -np.array(res.normal)
+        if not abs(math.sqrt(n @ n) - 1.0) < 1e-6:
+            return None
+        return d, n, np.array(res.getNearestPoint2())
 
 
 _KEYS = {"plane": ("point", "normal"), "box": ("size", "position", "rotation", "rpy"),

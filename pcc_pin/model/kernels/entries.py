@@ -20,6 +20,7 @@ from .common import (
     _sig,
     dofs,
     entry,
+    jit,
     segments,
     set_lengths,
 )
@@ -129,23 +130,10 @@ def e_coriolis(chart, q, dq, W, MT1, C1):
     return out
 
 
-@entry(_sig(_I, _V, _V, _V, _V, _V, _V, _V, _F, _V, _V))
-def e_forward(chart, q, dq, tau, f, J1, W, P, h, ext, out):
-    """``out = [qdd (m) | B (m^2, row-major) | G (m) | C qd + G (m)]`` of (16) with an
-    implicit step ``h`` [s] and the generalised force ``ext`` (m) of external wrenches:
-
-        (B + F + h D + h^2 K) qdd = A tau + ext - (C qd + G) - K (q + h qd) - D qd
-
-    (``F`` the chart's diagonal inertia floor ``P[4n:]``); ``h = 0`` is the forward dynamics,
-    ``h > 0`` makes ``qd+ = qd + h qdd``, ``q+ = q + h qd+`` the backward-Euler step in the
-    damping and springs (the MPC's model). ``f = RNEA(xi, Jm qd, dJm/dt qd)``, ``J1`` the
-    joint Jacobians at ``xi``. Cholesky; LU if a pivot fails. (One output buffer: every
-    array argument or returned array costs ~0.1-0.2 us at the call.)
-    """
+@jit
+def _forward(chart, q, dq, tau, f, J1, W, P, h, ext, out):
+    """:func:`e_forward` of checked arguments."""
     m = q.size
-    st = _check2(tau, 3, ext, 3, m)
-    if st:
-        return st
     nv = J1.size // 6
     B = out[m: m + m * m].reshape((m, m))
     G = out[m + m * m: 2 * m + m * m]
@@ -169,6 +157,25 @@ def e_forward(chart, q, dq, tau, f, J1, W, P, h, ext, out):
         for a in range(m):
             qdd[a, 0] -= h * k[a] * dq[a]
     spd_solve(M, qdd)
+
+
+@entry(_sig(_I, _V, _V, _V, _V, _V, _V, _V, _F, _V, _V))
+def e_forward(chart, q, dq, tau, f, J1, W, P, h, ext, out):
+    """``out = [qdd (m) | B (m^2, row-major) | G (m) | C qd + G (m)]`` of (16) with an
+    implicit step ``h`` [s] and the generalised force ``ext`` (m) of external wrenches:
+
+        (B + F + h D + h^2 K) qdd = A tau + ext - (C qd + G) - K (q + h qd) - D qd
+
+    (``F`` the chart's diagonal inertia floor ``P[4n:]``); ``h = 0`` is the forward dynamics,
+    ``h > 0`` makes ``qd+ = qd + h qdd``, ``q+ = q + h qd+`` the backward-Euler step in the
+    damping and springs (the MPC's model). ``f = RNEA(xi, Jm qd, dJm/dt qd)``, ``J1`` the
+    joint Jacobians at ``xi``. Cholesky; LU if a pivot fails. (One output buffer: every
+    array argument or returned array costs ~0.1-0.2 us at the call.)
+    """
+    st = _check2(tau, 3, ext, 3, q.size)
+    if st:
+        return st
+    _forward(chart, q, dq, tau, f, J1, W, P, h, ext, out)
     return 0
 
 
@@ -230,8 +237,8 @@ def e_forward_derivatives(chart, q, dq, qdd, tau, W, f, Rq1, Rv1, MT1, P, h, dex
 ROS2_GAMMA = 1.0 - 1.0 / math.sqrt(2.0)
 
 
-@entry(_sig(_I, _V, _V, _V, _F, _V, _V, _V, _V, _V, _V, _V, "int64[::1]"))
-def e_plant_jacobian(chart, q, v, tau, h, W, f, Rq1, Rv1, MT1, P, buf, piv):
+@entry(_sig(_I, _V, _V, _V, _F, _V, _V, _V, _V, _V, _V, _V, _V, "int64[::1]", _V))
+def e_plant_jacobian(chart, q, v, tau, h, W, f, Rq1, Rv1, MT1, P, ext, buf, piv, W1):
     """The plant's step matrix and first stage (``PCCPlant``), after
     ``computeRNEADerivatives`` at ``(q, v, 0)`` (``f`` = its ``data.tau``, ``C v + G``).
 
@@ -246,7 +253,12 @@ def e_plant_jacobian(chart, q, v, tau, h, W, f, Rq1, Rv1, MT1, P, buf, piv):
 
     and for the first, ``r = f(y) = (v, a)``, ``M r_v = M a = A tau - C v - G - K q - D v``.
     Writes ``buf = [LU of S | M | Q (each 4n^2, row-major) | k1_v | q1 | v1]`` (``y1 = y + h
-    k1``, where the second stage evaluates ``f``) and the pivots ``piv``.
+    k1``, where the second stage evaluates ``f``), the pivots ``piv`` and ``W1`` at
+    ``(q1, v1, 0)`` (:func:`k_inputs`; status -1 if ``y1`` is not a state: not finite, or a
+    length <= 0).
+
+    External forces ``ext = [Q_e (m) | dQ_e/dq | dQ_e/dqd (m^2 each, row-major)]`` (or empty:
+    none) enter as ``R - Q_e``: ``Q -= dQ_e/dq``, ``Pv -= dQ_e/dqd`` and ``M a += Q_e``.
     """
     m = q.size
     nv = f.size
@@ -268,14 +280,20 @@ def e_plant_jacobian(chart, q, v, tau, h, W, f, Rq1, Rv1, MT1, P, buf, piv):
     M = buf[mm: 2 * mm].reshape((m, m))
     Q = buf[2 * mm: 3 * mm].reshape((m, m))
     k1 = buf[3 * mm: 3 * mm + m].reshape((m, 1))
+    forced = ext.size > 0
     for a in range(m):
         for b in range(m):
             M[a, b] = B[a, b]
             Q[a, b] = Dq[a, b] + dDw[a, b] - dAt[a, b]
+            if forced:
+                Q[a, b] -= ext[m + a * m + b]
+                Dv[a, b] -= ext[m + mm + a * m + b]
         M[a, a] += P[o_f + a]
     _add_stiffness(chart, P, Q, 1.0)
     for a in range(m):
         acc = rhs[a] - hb[a]
+        if forced:
+            acc += ext[a]
         for b in range(m):
             S[a, b] = M[a, b] + gh * (Dv[a, b] + Dm[a, b]) + gh * gh * Q[a, b]
             acc -= gh * Q[a, b] * v[b]
@@ -286,27 +304,33 @@ def e_plant_jacobian(chart, q, v, tau, h, W, f, Rq1, Rv1, MT1, P, buf, piv):
     for a in range(m):
         buf[o + a] = q[a] + h * (v[a] + gh * k1[a, 0])
         buf[o + m + a] = v[a] + h * k1[a, 0]
-    return 0
+    return -1 if k_inputs(chart, buf[o: o + m], buf[o + m: o + 2 * m], np.zeros(m), W1) else 0
 
 
-@entry("(float64[::1], float64[::1], float64[::1], float64, float64[::1], int64[::1], "
-       "int64, float64[::1])")
-def e_plant_finish(q, v, a1, h, buf, piv, d, out):
+@entry(_sig(_I, _V, _V, _V, _V, _V, _V, _V, _V, _F, _V, "int64[::1]", _V))
+def e_plant_finish(chart, q, v, tau, f, J1, W1, P, ext, h, buf, piv, out):
     """``out = [q+ | v+ | err | bend]`` of the two-stage Rosenbrock step (ROS2, Verwer et al.
     1999; second order, L-stable) from :func:`e_plant_jacobian`'s ``buf`` and the forward
-    dynamics ``a1`` at ``y1``: ``k2 = (I - g h J)^-1 (f(y1) - 2 k1)``,
+    dynamics ``a1`` at ``y1`` (:func:`e_forward` with the external force ``ext`` (m, or empty),
+    ``f`` the RNEA and ``J1`` the joint Jacobians at ``W1``'s ``xi``):
+    ``k2 = (I - g h J)^-1 (f(y1) - 2 k1)``,
     ``y+ = y + h (3/2 k1 + 1/2 k2)``. ``err = max |q+ - q_E|`` [rad], ``q_E = q + h k1q`` the
     embedded first-order solution (the step's local error estimate; inf if ``y+`` is not
     finite); ``bend``: the largest ``|(theta_x, theta_y)|`` of ``q+`` [rad] (theta_xy, ``d``
     coordinates per segment)."""
     m = q.size
     mm = m * m
+    d = dofs(W1)
     gh = ROS2_GAMMA * h
     LU = buf[:mm].reshape((m, m))
     M = buf[mm: 2 * mm].reshape((m, m))
     Q = buf[2 * mm: 3 * mm].reshape((m, m))
     k1v = buf[3 * mm: 3 * mm + m]
+    q1 = buf[3 * mm + m: 3 * mm + 2 * m]
     v1 = buf[3 * mm + 2 * m: 3 * mm + 3 * m]
+    fd = np.empty(m * (m + 3))
+    _forward(chart, q1, v1, tau, f, J1, W1, P, 0.0, ext if ext.size else np.zeros(m), fd)
+    a1 = fd[:m]
     k1q = np.empty(m)
     rq = np.empty(m)
     rv = np.empty(m)
