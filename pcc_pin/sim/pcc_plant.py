@@ -10,6 +10,7 @@ import scipy.linalg
 from ..errors import DivergenceError, NonFiniteError, ParameterError
 from ..model.arm import SoftArm
 from ..model.loads import Wrenches
+from ..model.stepper import PlantStepper
 from ..validation import as_vector
 from .contact import ContactForces, ContactModel, Contacts
 from .contact_log import ContactRecord
@@ -140,9 +141,7 @@ class PCCPlant(HalvingSteps):
         self.contact = None if scene is None or not len(scene) else ContactForces(
             self.arm, scene, contact)
         self._pairs = None if self.contact is None else ContactPairs(self.contact)
-        self._engine = self.arm._engine
-        self._W = self._engine.new_work()
-        self._views = self._engine.views(self._W)
+        self._stepper = PlantStepper(self.arm)
         self._margin = float(self.arm.radii.max())
         self.n_segments = arm.n_segments
         self.set_loads(tip_force, wrenches, loads)
@@ -208,13 +207,11 @@ class PCCPlant(HalvingSteps):
 
     def _attempt(self, q: np.ndarray, v: np.ndarray, h: float
                  ) -> tuple[np.ndarray, np.ndarray, float, float]:
-        e = self._engine
         try:
-            q, v, _ = e.inputs(self._W, q, v, e.zero)
             touching = self._pairs is not None and self._pairs.start(q, v, self._margin) > 0
             if self.loads or touching:
                 return self._forced_attempt(q, v, h, touching)
-            return e.plant_step(q, v, self.tau_a, h, self._W, self._views)
+            return self._stepper.step(q, v, self.tau_a, h)
         except (NonFiniteError, np.linalg.LinAlgError, ValueError):
             return q, v, math.inf, math.nan
 
@@ -239,7 +236,7 @@ class PCCPlant(HalvingSteps):
                 start.append(out)
             return out
 
-        qn, vn, err, bend = self._engine.plant_step(q, v, tau, h, self._W, self._views, forces)
+        qn, vn, err, bend = self._stepper.step(q, v, tau, h, forces)
         cm = None if pairs is None else self.contact.model
         if cm is not None and cm.friction > 0 and err < math.inf and \
                 pairs.slip_reverses(v, vn):

@@ -1,0 +1,44 @@
+"""The plant's implicit step from any state, without building an :class:`~.state.ArmState`."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from .arm import SoftArm
+
+
+class PlantStepper:
+    """:meth:`~.state.ArmState.step` (ROS2, ``kernels.e_plant_jacobian``) of one arm from
+    any ``(q, qd)``, on a work array kept between calls (a plant's steps need none of the
+    state's other quantities), with optional external forces.
+
+    Args:
+        arm: the model (its own coordinates; ``PCCPlant``'s is in ``theta_xy``).
+    """
+
+    def __init__(self, arm: SoftArm) -> None:
+        e = arm._engine
+        self._e, self._W = e, e.new_work()
+        self._views = e.views(self._W)
+
+    def step(self, q: object, dq: object, tau_a: object, h: float,
+             forces: Callable[[np.ndarray, np.ndarray, int], np.ndarray] | None = None
+             ) -> tuple[np.ndarray, np.ndarray, float, float]:
+        """``(q+, qd+, err, bend)`` after ``h`` [s] under ``tau_a`` from ``(q, qd)``
+        (:meth:`~.state.ArmState.step`). ``forces(q, qd, stage)``: the external generalised
+        force ``[Q | dQ/dq | dQ/dqd]`` at the step's start (stage 0; flat, ``nq + 2 nq^2``)
+        and ``Q`` at its second stage (1), whose Jacobians enter the step matrix as
+        ``-dQ/dq``, ``-dQ/dqd`` (``Engine.plant_step``).
+
+        Raises:
+            ShapeError, NonFiniteError, ParameterError: a state or moment of the wrong shape,
+                not finite, or a length ``L_i + delta_L_i <= 0``.
+        """
+        e = self._e
+        q, dq, _ = e.inputs(self._W, q, dq, e.zero)
+        return e.plant_step(q, dq, e.vector(tau_a, "tau_a"), float(h), self._W, self._views,
+                            forces)
