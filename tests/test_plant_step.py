@@ -151,3 +151,22 @@ def test_contact_step_is_the_numpy_rosenbrock_step(friction: float) -> None:
         seen += len(c) > 0
         _agree(plant, q, v)
     assert seen >= 6  # most draws touch something
+
+
+def test_frames_are_the_models_chain() -> None:
+    """The plant's compiled frames are ``SoftArm.frames`` (eqs. 1-4) at its state, random
+    arms (extensible ones too) on random bases."""
+    import pinocchio as pin
+
+    rng = np.random.default_rng(2503)
+    for extensible in (False, True) * 3:
+        arm = _random_arm(rng, extensible)
+        base = np.eye(4)
+        base[:3, :3] = pin.rpy.rpyToMatrix(*rng.uniform(-np.pi, np.pi, 3))
+        base[:3, 3] = rng.uniform(-1, 1, 3)
+        plant = PCCPlant(arm.replace(base=base))
+        q = rng.normal(0.0, 1.0, arm.nq)
+        if extensible:
+            q[2::3] = rng.uniform(-0.2, 0.2, arm.n_segments) * arm.lengths
+        plant.set_state(q, np.zeros(arm.nq))
+        assert np.abs(np.array(plant.frames()) - np.array(plant.arm.frames(q))).max() < 1e-14

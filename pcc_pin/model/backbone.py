@@ -115,11 +115,12 @@ def _times(A, B, out):  # noqa: ANN001, ANN202  # pragma: no cover - jit
 
 
 @nb.njit(cache=True)
-def _points(curv, L, R0, o0, d, seg, u, pos, rot, Jp, Jw):  # noqa: ANN001, ANN202
-    """Fill ``pos`` (k, 3), ``rot`` (k, 3, 3), ``Jp``, ``Jw`` (k, 3, d n) (zeroed) of the
-    points ``(seg - 1, u)`` on the arcs ``curv`` (n, 2) of lengths ``L`` from ``S_0 = (R0,
-    o0)`` (module docstring); positions and frames only if ``Jp`` has no rows."""
-    # pragma: no cover - jit
+def _chain(curv, L, R0, o0):  # noqa: ANN001, ANN202  # pragma: no cover - jit
+    """The whole segments' frames ``S_0 .. S_n`` (``R`` (n + 1, 3, 3), ``o`` (n + 1, 3)) of
+    the arcs ``curv`` (n, 2) of lengths ``L`` from ``S_0 = (R0, o0)``, and per segment
+    ``j`` the rigid motion of everything beyond it per coordinate (module docstring):
+    ``omega = R_{j-1} J_l e`` (n, 3, 2), ``v_o = R_{j-1} dp_seg/dc`` (n, 3, 2) and, per
+    ``delta_L``, ``R_{j-1} p_seg / L`` (n, 3)."""
     n = L.size
     Rb = np.empty((n + 1, 3, 3))
     ob = np.empty((n + 1, 3))
@@ -143,6 +144,51 @@ def _points(curv, L, R0, o0, d, seg, u, pos, rot, Jp, Jw):  # noqa: ANN001, ANN2
             JD[a, 0], JD[a, 1] = Jl[a, 1], -Jl[a, 0]
         _times(Rb[j], JD, om[j])
         _times(Rb[j], dp, vo[j])
+    return Rb, ob, om, vo, vl
+
+
+@nb.njit(cache=True)
+def _shape(q, L0, d):  # noqa: ANN001, ANN202  # pragma: no cover - jit
+    """The curvature vectors (n, 2) and lengths (n,) [m] of ``theta_xy`` coordinates ``q``
+    with ``d`` per segment (3: ``delta_L`` third)."""
+    n = L0.size
+    curv = np.empty((n, 2))
+    L = L0.copy()
+    for i in range(n):
+        curv[i, 0], curv[i, 1] = q[d * i], q[d * i + 1]
+        if d == 3:
+            L[i] += q[d * i + 2]
+    return curv, L
+
+
+@nb.njit(cache=True)
+def chain_frames_xy(q, L0, d, T0, out):  # noqa: ANN001, ANN202  # pragma: no cover - jit
+    """``out`` (n + 1, 4, 4): the world transforms of ``S_0 .. S_n`` at the ``theta_xy``
+    coordinates ``q`` (``d`` per segment, ``delta_L`` third if 3; rest lengths ``L0``) from
+    the base ``T0`` (4, 4): the compiled :func:`~.kinematics.chain_frames`."""
+    n = L0.size
+    curv, L = _shape(q, L0, d)
+    Rb, ob = _chain(curv, L, np.ascontiguousarray(T0[:3, :3]), T0[:3, 3].copy())[:2]
+    out[:] = 0.0
+    for i in range(n + 1):
+        out[i, :3, :3] = Rb[i]
+        out[i, :3, 3] = ob[i]
+        out[i, 3, 3] = 1.0
+
+
+@nb.njit(cache=True)
+def _points(curv, L, R0, o0, d, seg, u, pos, rot, Jp, Jw):  # noqa: ANN001, ANN202
+    """Fill ``pos`` (k, 3), ``rot`` (k, 3, 3), ``Jp``, ``Jw`` (k, 3, d n) (zeroed) of the
+    points ``(seg - 1, u)`` on the arcs ``curv`` (n, 2) of lengths ``L`` from ``S_0 = (R0,
+    o0)`` (module docstring); positions and frames only if ``Jp`` has no rows."""
+    # pragma: no cover - jit
+    Rb, ob, om, vo, vl = _chain(curv, L, R0, o0)
+    p = np.empty((3, 1))
+    dp = np.empty((3, 2))
+    R = np.empty((3, 3))
+    Jl = np.empty((3, 3))
+    JD = np.empty((3, 2))  # J_l [e_x, e_y]
+    Rp = np.empty((3, 1))
     own = np.empty((3, 2))
     ang = np.empty((3, 2))
     for k in range(seg.size):

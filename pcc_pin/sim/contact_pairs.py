@@ -33,7 +33,7 @@ import math
 import numba as nb
 import numpy as np
 
-from ..model.backbone import _points
+from ..model.backbone import _points, _shape
 from .contact import ContactForces, _law
 
 #: Obstacle kinds of the compiled bounds (:func:`_bound`): coal's distance for the others.
@@ -98,20 +98,6 @@ def _sizes(k: int, J: int, m: int) -> tuple[int, int]:
     """Sizes of the work arrays ``X``, ``Y`` of :func:`_work`."""
     P = k * J
     return 3 * k + 3 * k * m + 4 * P + 6 * P + 6 * P * m + m + 2 * m * m, 4 + 4 * P + k
-
-
-@nb.njit(cache=True)
-def _shape(q, L0, d):  # noqa: ANN001, ANN202  # pragma: no cover - jit
-    """The curvature vectors (n, 2) and lengths (n,) [m] of ``theta_xy`` coordinates ``q``
-    with ``d`` per segment (3: ``delta_L`` third)."""
-    n = L0.size
-    curv = np.empty((n, 2))
-    L = L0.copy()
-    for i in range(n):
-        curv[i, 0], curv[i, 1] = q[d * i], q[d * i + 1]
-        if d == 3:
-            L[i] += q[d * i + 2]
-    return curv, L
 
 
 @nb.njit(cache=True)

@@ -9,6 +9,7 @@ import scipy.linalg
 
 from ..errors import DivergenceError, NonFiniteError, ParameterError
 from ..model.arm import SoftArm
+from ..model.backbone import chain_frames_xy
 from ..model.loads import Wrenches
 from ..model.stepper import PlantStepper
 from ..validation import as_vector
@@ -142,12 +143,13 @@ class PCCPlant(HalvingSteps):
             self.arm, scene, contact)
         self._pairs = None if self.contact is None else ContactPairs(self.contact)
         self._stepper = PlantStepper(self.arm)
+        self._L0 = np.ascontiguousarray(self.arm.lengths, dtype=float)
         self._margin = float(self.arm.radii.max())
         self.n_segments = arm.n_segments
         self.set_loads(tip_force, wrenches, loads)
         self.contact_record = ContactRecord() if record_contacts else None
         self.max_step = float(max_step)
-        self.base = arm.base
+        self.base = np.ascontiguousarray(arm.base, dtype=float)
         self.time = 0.0
         #: Steps taken since :meth:`reset` (more than one per ``max_step`` where some were
         #: halved).
@@ -168,7 +170,11 @@ class PCCPlant(HalvingSteps):
         self.v = as_vector(v, self.arm.nq, "v").copy()
 
     def frames(self) -> list[np.ndarray]:
-        return self.arm.frames(self.q)
+        """World 4x4 transforms of ``S_0 .. S_n`` (``SoftArm.frames``, compiled:
+        ``backbone.chain_frames_xy``)."""
+        out = np.empty((self.n_segments + 1, 4, 4))
+        chain_frames_xy(self.q, self._L0, self.arm.layout.per_segment, self.base, out)
+        return list(out)
 
     def apply(self, tau_a: np.ndarray) -> None:
         self.tau_a = as_vector(tau_a, self.arm.nq, "tau_a").copy()
