@@ -275,26 +275,27 @@ class Engine:
         ``kernels.e_plant_finish``; the error estimate is inf if the step is not finite).
         ``forces(q, v, stage)``: external generalised forces, ``[Q | dQ/dq | dQ/dqd]`` at
         the step's start (stage 0) and ``Q`` at its second stage (1)."""
-        K, m = self.kernels, self.m
-        pin.computeRNEADerivatives(self.model, self.data, *views)
-        self.stamp += 1
-        buf, piv = self.plant_buffer, self.plant_pivots
+        K, m, model, data = self.kernels, self.m, self.model, self.data
+        pin.computeRNEADerivatives(model, data, *views)
+        buf, piv, P = self.plant_buffer, self.plant_pivots, self.P
         ext = self.none if forces is None else forces(q, dq, 0)
         st = K.e_plant_jacobian(self.chart_id, q, dq, tau, h, W, self.tau, self.Rq1, self.Rv1,
-                                self.MT1, self.P, ext, buf, piv, self.W)
-        o = 3 * m * m + m
-        q1, v1 = buf[o: o + m], buf[o + m: o + 2 * m]
+                                self.MT1, P, ext, buf, piv, self.W)
         if st:
-            if st < 0:
-                return q1.copy(), v1.copy(), math.inf, math.nan  # not finite
+            o = 3 * m * m + m
+            if st < 0:  # not finite
+                return buf[o: o + m].copy(), buf[o + m: o + 2 * m].copy(), math.inf, math.nan
             self.check(st, ("q", "dq", "", "tau_a"))
-        f = self.pin_rnea(self.model, self.data, self.xi, self.v, self.a)
-        self.joint_jacobians(self.xi)
-        ext = self.none if forces is None else forces(q1, v1, 1)
+        f = pin.rnea(model, data, self.xi, self.v, self.a)
+        pin.computeJointJacobians(model, data, self.xi)  # after the RNEA: data.J stays valid
+        self.stamp += 2
+        if forces is not None:
+            o = 3 * m * m + m
+            ext = forces(buf[o: o + m], buf[o + m: o + 2 * m], 1)
         out = np.empty(2 * m + 2)
-        K.e_plant_finish(self.chart_id, q, dq, tau, f, self.J1, self.W, self.P, ext, h, buf,
-                         piv, out)
-        return out[:m], out[m: 2 * m], float(out[2 * m]), float(out[2 * m + 1])
+        K.e_plant_finish(self.chart_id, q, dq, tau, f, self.J1, self.W, P, ext, h, buf, piv,
+                         out)
+        return out[:m], out[m: 2 * m], out.item(2 * m), out.item(2 * m + 1)
 
     def feedforward(self, q: np.ndarray, dq: np.ndarray, dq_des: object, ddq_des: object
                     ) -> np.ndarray:

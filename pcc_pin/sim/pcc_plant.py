@@ -76,8 +76,11 @@ class HalvingSteps:
                  ) -> tuple[np.ndarray, np.ndarray]:
         """``(q, v)`` after ``h``: one step, or two halves while its error estimate is above
         :data:`STEP_TOLERANCE` (at most :data:`MAX_HALVINGS` deep)."""
-        name = type(self).__name__
         q1, v1, err, bend = self._attempt(q, v, h)
+        if err <= STEP_TOLERANCE and bend < 2 * math.pi:
+            self.steps += 1
+            return q1, v1
+        name = type(self).__name__
         if bend >= 2 * math.pi:  # the map m jumps there (b changes sign): no model beyond
             raise DivergenceError(
                 f"{name}: a segment bent by {bend:.2f} rad at t = {self.time:.4f} s, past "
