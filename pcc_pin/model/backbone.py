@@ -115,6 +115,14 @@ def _times(A, B, out):  # noqa: ANN001, ANN202  # pragma: no cover - jit
 
 
 @nb.njit(cache=True)
+def _scratch():  # noqa: ANN202  # pragma: no cover - jit
+    """Work arrays of one arc: ``p_seg`` (3, 1), ``dp_seg/dc`` (3, 2), ``R``, ``J_l``,
+    ``J_l [e_x, e_y]`` (3, 2) and a rotated ``p_seg`` (3, 1)."""
+    return (np.empty((3, 1)), np.empty((3, 2)), np.empty((3, 3)), np.empty((3, 3)),
+            np.empty((3, 2)), np.empty((3, 1)))
+
+
+@nb.njit(cache=True)
 def _chain(curv, L, R0, o0):  # noqa: ANN001, ANN202  # pragma: no cover - jit
     """The whole segments' frames ``S_0 .. S_n`` (``R`` (n + 1, 3, 3), ``o`` (n + 1, 3)) of
     the arcs ``curv`` (n, 2) of lengths ``L`` from ``S_0 = (R0, o0)``, and per segment
@@ -128,12 +136,7 @@ def _chain(curv, L, R0, o0):  # noqa: ANN001, ANN202  # pragma: no cover - jit
     om = np.empty((n, 3, 2))
     vo = np.empty((n, 3, 2))
     vl = np.empty((n, 3))
-    p = np.empty((3, 1))
-    dp = np.empty((3, 2))
-    R = np.empty((3, 3))
-    Jl = np.empty((3, 3))
-    JD = np.empty((3, 2))  # J_l [e_x, e_y]
-    Rp = np.empty((3, 1))
+    p, dp, R, Jl, JD, Rp = _scratch()
     for j in range(n):
         _arc(curv[j, 0], curv[j, 1], L[j], p[:, 0], dp, R, Jl)
         _times(Rb[j], R, Rb[j + 1])
@@ -183,12 +186,7 @@ def _points(curv, L, R0, o0, d, seg, u, pos, rot, Jp, Jw):  # noqa: ANN001, ANN2
     o0)`` (module docstring); positions and frames only if ``Jp`` has no rows."""
     # pragma: no cover - jit
     Rb, ob, om, vo, vl = _chain(curv, L, R0, o0)
-    p = np.empty((3, 1))
-    dp = np.empty((3, 2))
-    R = np.empty((3, 3))
-    Jl = np.empty((3, 3))
-    JD = np.empty((3, 2))  # J_l [e_x, e_y]
-    Rp = np.empty((3, 1))
+    p, dp, R, Jl, JD, Rp = _scratch()
     own = np.empty((3, 2))
     ang = np.empty((3, 2))
     for k in range(seg.size):
