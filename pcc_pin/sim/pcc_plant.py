@@ -117,9 +117,10 @@ class PCCPlant(HalvingSteps):
 
     External forces (:mod:`.forces`): contact with a ``scene`` (:mod:`.contact`) and loads on
     the backbone (``tip_force``, ``wrenches``, ``loads``) add their generalised force ``Q`` to
-    (16); the step is then the same ROS2 with ``Q``'s Jacobians in the step matrix
-    (:meth:`_forced_attempt`), and the compiled one whenever no load is held and no ball of
-    the tube is within one radius of an obstacle (or its bounding box).
+    (16); the step is then the same compiled ROS2 with ``Q``'s Jacobians in the step matrix
+    (:meth:`_forced_attempt`; the contacts' ``Q`` and Jacobians compiled too,
+    :mod:`.contact_pairs`, on the pairs of tube balls and obstacles within one radius at the
+    step's start), and the free one whenever no load is held and no pair is that close.
 
     Args:
         arm: the model; its lengths, masses, stiffness, damping, base, gravity and radii are
