@@ -170,3 +170,26 @@ def test_frames_are_the_models_chain() -> None:
             q[2::3] = rng.uniform(-0.2, 0.2, arm.n_segments) * arm.lengths
         plant.set_state(q, np.zeros(arm.nq))
         assert np.abs(np.array(plant.frames()) - np.array(plant.arm.frames(q))).max() < 1e-14
+
+
+def test_free_steps_in_one_loop_are_the_halving_steps() -> None:
+    """``PCCPlant.step`` without a scene runs the steps that need no halving in one loop:
+    bit for bit the steps of ``HalvingSteps.step`` (one attempt each, halved where the error
+    estimate asks), on a light arm released from a bend (some steps halved)."""
+    from pcc_pin.sim.pcc_plant import HalvingSteps
+
+    rng = np.random.default_rng(2504)
+    arm = SoftArm(2, 0.1, 0.05, 1.0, 0.05, coordinates="theta_xy")
+    fast, ref = PCCPlant(arm), PCCPlant(arm)
+    q0 = rng.normal(0.0, 0.8, arm.nq)
+    for p in (fast, ref):
+        p.set_state(q0, np.zeros(arm.nq))
+    for k in range(60):
+        tau = 0.02 * np.sin(k + np.arange(arm.nq))
+        fast.apply(tau)
+        ref.apply(tau)
+        fast.step(0.01)
+        HalvingSteps.step(ref, 0.01)
+        assert np.array_equal(fast.q, ref.q) and np.array_equal(fast.v, ref.v)
+        assert fast.steps == ref.steps and fast.time == ref.time
+    assert fast.steps > 700  # 600 periods of 1 ms, some halved

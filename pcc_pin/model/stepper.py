@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from typing import TYPE_CHECKING
 
@@ -42,3 +43,31 @@ class PlantStepper:
         q, dq, _ = e.inputs(self._W, q, dq, e.zero)
         return e.plant_step(q, dq, e.vector(tau_a, "tau_a"), float(h), self._W, self._views,
                             forces)
+
+    def run(self, q: object, dq: object, tau_a: object, h: float, n: int, tolerance: float
+            ) -> tuple[np.ndarray, np.ndarray, int]:
+        """Up to ``n`` free steps of ``h`` [s] (:meth:`step` without forces) while each
+        one's error estimate is within ``tolerance`` [rad] and no segment bends past 2 pi:
+        ``(q, qd, steps taken)``, the state after the last one taken (a plant redoes the
+        next one its own way; none if ``(q, qd)`` is not a state). One argument check for
+        all of them.
+
+        Raises:
+            ShapeError, NonFiniteError: ``tau_a`` of the wrong shape or not finite.
+        """
+        e = self._e
+        W, views, zero, inputs = self._W, self._views, e.zero, e.k_inputs
+        try:
+            q, dq, _ = e.inputs(W, q, dq, zero)
+        except ValueError:  # a length <= 0 or a bad state: the plant's own way decides
+            return q, dq, 0  # type: ignore[return-value]
+        tau = e.vector(tau_a, "tau_a")
+        for k in range(n):
+            # the previous step's result: contiguous and finite, only a length may fail
+            if k and inputs(e.chart_id, q, dq, zero, W):
+                return q, dq, k
+            q1, v1, err, bend = e.plant_step(q, dq, tau, h, W, views)
+            if not (err <= tolerance and bend < 2 * math.pi):
+                return q, dq, k
+            q, dq = q1, v1
+        return q, dq, n

@@ -194,8 +194,21 @@ class PCCPlant(HalvingSteps):
 
     def step(self, dt: float) -> None:
         """:meth:`HalvingSteps.step`, then the contacts into :attr:`contact_record` (if
-        kept)."""
-        super().step(dt)
+        kept). Without a scene or loads the steps that need no halving run in one loop
+        (``PlantStepper.run``: the same steps, fewer Python calls)."""
+        if self.contact is not None or self.loads or not 0 < dt < math.inf:
+            super().step(dt)
+        else:
+            n = max(1, math.ceil(dt / self.max_step - 1e-9))
+            h = dt / n
+            self.q, self.v, k = self._stepper.run(self.q, self.v, self.tau_a, h, n,
+                                                  STEP_TOLERANCE)
+            self.steps += k
+            for _ in range(k):
+                self.time += h
+            for _ in range(n - k):  # from the first step that needs halving
+                self.q, self.v = self._advance(self.q, self.v, h, 0)
+                self.time += h
         if self.contact_record is not None:
             self.contact_record.add(self.time, self.contacts())
 
