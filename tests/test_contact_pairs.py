@@ -52,3 +52,49 @@ def test_bounds_are_coals_distances_where_exact_and_below_them_elsewhere(kind: s
             else:  # a bound on the centre's distance to the solid (0 inside), less r
                 assert bound <= max(d, -r) + 1e-12 and (d >= 0 or bound < 0)
     assert exact > 150  # most balls are outside the solid
+
+
+def test_twisted_points_move_with_their_jacobians() -> None:
+    """The compiled backbone points of a twisting arm (``psi`` last in each segment): at
+    ``psi = 0`` those of the arm without twist coordinates, bit for bit; a twist moves the
+    segments beyond; every Jacobian column (bending and twist) is the central difference of
+    the positions and of the frames (``dR R^T``)."""
+    import pinocchio as pin
+
+    from pcc_pin.model.backbone import _points
+
+    rng = np.random.default_rng(2505)
+    n, d = 3, 3
+    L = rng.uniform(0.1, 0.3, n)
+    R0, o0 = pin.rpy.rpyToMatrix(*rng.uniform(-1, 1, 3)), rng.uniform(-0.5, 0.5, 3)
+    seg, u = np.array([1, 2, 3, 3], np.int64), np.array([0.4, 1.0, 0.3, 0.9])
+
+    def points(x: np.ndarray) -> tuple[np.ndarray, ...]:
+        k = seg.size
+        pos, rot = np.empty((k, 3)), np.empty((k, 3, 3))
+        Jp, Jw = np.zeros((k, 3, d * n)), np.zeros((k, 3, d * n))
+        curv = np.ascontiguousarray(x.reshape(n, d)[:, :2])
+        _points(curv, L, R0, o0, d, -1, 2, np.ascontiguousarray(x[2::3]), seg, u, pos, rot,
+                Jp, Jw)
+        return pos, rot, Jp, Jw
+
+    x = rng.normal(0.0, 0.7, d * n)
+    pos, rot, Jp, Jw = points(x)
+    flat = x.copy()
+    flat[2::3] = 0.0
+    p0, r0, _, _ = points(flat)
+    k = seg.size  # the same arm without twist coordinates
+    pb, rb = np.empty((k, 3)), np.empty((k, 3, 3))
+    _points(np.ascontiguousarray(flat.reshape(n, d)[:, :2]), L, R0, o0, 2, -1, -1, np.zeros(n),
+            seg, u, pb, rb, np.zeros((k, 3, 2 * n)), np.zeros((k, 3, 2 * n)))
+    assert np.array_equal(pb, p0) and np.array_equal(rb, r0)
+    assert np.abs(pos[1:] - p0[1:]).max() > 1e-3  # twist turns the segments beyond
+    eps = 1e-6
+    for a in range(d * n):
+        dx = np.zeros(d * n)
+        dx[a] = eps
+        (pp, rp, _, _), (pm, rm, _, _) = points(x + dx), points(x - dx)
+        assert np.abs((pp - pm) / (2 * eps) - Jp[:, :, a]).max() < 1e-8
+        S = np.einsum("kab,kcb->kac", (rp - rm) / (2 * eps), rot)
+        assert np.abs(np.stack([S[:, 2, 1], S[:, 0, 2], S[:, 1, 0]], 1) - Jw[:, :, a]).max() \
+            < 1e-8

@@ -123,12 +123,23 @@ def _scratch():  # noqa: ANN202  # pragma: no cover - jit
 
 
 @nb.njit(cache=True)
-def _chain(curv, L, R0, o0):  # noqa: ANN001, ANN202  # pragma: no cover - jit
+def _turn(R, a):  # noqa: ANN001, ANN202  # pragma: no cover - jit
+    """``R <- R Rz(a)`` in place (nothing for ``a = 0``): a cross-section's twist."""
+    if a == 0.0:
+        return
+    c, s = math.cos(a), math.sin(a)
+    for r in range(3):
+        x, y = R[r, 0], R[r, 1]
+        R[r, 0], R[r, 1] = c * x + s * y, c * y - s * x
+
+
+@nb.njit(cache=True)
+def _chain(curv, L, psi, R0, o0):  # noqa: ANN001, ANN202  # pragma: no cover - jit
     """The whole segments' frames ``S_0 .. S_n`` (``R`` (n + 1, 3, 3), ``o`` (n + 1, 3)) of
-    the arcs ``curv`` (n, 2) of lengths ``L`` from ``S_0 = (R0, o0)``, and per segment
-    ``j`` the rigid motion of everything beyond it per coordinate (module docstring):
-    ``omega = R_{j-1} J_l e`` (n, 3, 2), ``v_o = R_{j-1} dp_seg/dc`` (n, 3, 2) and, per
-    ``delta_L``, ``R_{j-1} p_seg / L`` (n, 3)."""
+    the arcs ``curv`` (n, 2) of lengths ``L`` and twists ``psi`` (n,) from ``S_0 = (R0,
+    o0)``, and per segment ``j`` the rigid motion of everything beyond it per coordinate
+    (module docstring): ``omega = R_{j-1} J_l e`` (n, 3, 2), ``v_o = R_{j-1} dp_seg/dc``
+    (n, 3, 2) and, per ``delta_L``, ``R_{j-1} p_seg / L`` (n, 3)."""
     n = L.size
     Rb = np.empty((n + 1, 3, 3))
     ob = np.empty((n + 1, 3))
@@ -140,6 +151,7 @@ def _chain(curv, L, R0, o0):  # noqa: ANN001, ANN202  # pragma: no cover - jit
     for j in range(n):
         _arc(curv[j, 0], curv[j, 1], L[j], p[:, 0], dp, R, Jl)
         _times(Rb[j], R, Rb[j + 1])
+        _turn(Rb[j + 1], psi[j])
         _times(Rb[j], p, Rp)
         for a in range(3):
             ob[j + 1, a] = ob[j, a] + Rp[a, 0]
@@ -151,27 +163,31 @@ def _chain(curv, L, R0, o0):  # noqa: ANN001, ANN202  # pragma: no cover - jit
 
 
 @nb.njit(cache=True)
-def _shape(q, L0, d):  # noqa: ANN001, ANN202  # pragma: no cover - jit
-    """The curvature vectors (n, 2) and lengths (n,) [m] of ``theta_xy`` coordinates ``q``
-    with ``d`` per segment (3: ``delta_L`` third)."""
+def _shape(q, L0, d, ka, kt):  # noqa: ANN001, ANN202  # pragma: no cover - jit
+    """The curvature vectors (n, 2), lengths (n,) [m] and twists (n,) [rad] of ``theta_xy``
+    coordinates ``q`` with ``d`` per segment, ``delta_L`` at ``ka`` and ``psi`` at ``kt``
+    in each (-1: none)."""
     n = L0.size
     curv = np.empty((n, 2))
     L = L0.copy()
+    psi = np.zeros(n)
     for i in range(n):
         curv[i, 0], curv[i, 1] = q[d * i], q[d * i + 1]
-        if d == 3:
-            L[i] += q[d * i + 2]
-    return curv, L
+        if ka >= 0:
+            L[i] += q[d * i + ka]
+        if kt >= 0:
+            psi[i] = q[d * i + kt]
+    return curv, L, psi
 
 
 @nb.njit(cache=True)
-def chain_frames_xy(q, L0, d, T0, out):  # noqa: ANN001, ANN202  # pragma: no cover - jit
+def chain_frames_xy(q, L0, d, ka, kt, T0, out):  # noqa: ANN001, ANN202  # pragma: no cover
     """``out`` (n + 1, 4, 4): the world transforms of ``S_0 .. S_n`` at the ``theta_xy``
-    coordinates ``q`` (``d`` per segment, ``delta_L`` third if 3; rest lengths ``L0``) from
-    the base ``T0`` (4, 4): the compiled :func:`~.kinematics.chain_frames`."""
+    coordinates ``q`` (:func:`_shape`; rest lengths ``L0``) from the base ``T0`` (4, 4): the
+    compiled :func:`~.kinematics.chain_frames`."""
     n = L0.size
-    curv, L = _shape(q, L0, d)
-    Rb, ob = _chain(curv, L, np.ascontiguousarray(T0[:3, :3]), T0[:3, 3].copy())[:2]
+    curv, L, psi = _shape(q, L0, d, ka, kt)
+    Rb, ob = _chain(curv, L, psi, np.ascontiguousarray(T0[:3, :3]), T0[:3, 3].copy())[:2]
     out[:] = 0.0
     for i in range(n + 1):
         out[i, :3, :3] = Rb[i]
@@ -180,12 +196,13 @@ def chain_frames_xy(q, L0, d, T0, out):  # noqa: ANN001, ANN202  # pragma: no co
 
 
 @nb.njit(cache=True)
-def _points(curv, L, R0, o0, d, seg, u, pos, rot, Jp, Jw):  # noqa: ANN001, ANN202
+def _points(curv, L, R0, o0, d, ka, kt, psi, seg, u, pos, rot, Jp, Jw):  # noqa: ANN001, ANN202
     """Fill ``pos`` (k, 3), ``rot`` (k, 3, 3), ``Jp``, ``Jw`` (k, 3, d n) (zeroed) of the
-    points ``(seg - 1, u)`` on the arcs ``curv`` (n, 2) of lengths ``L`` from ``S_0 = (R0,
-    o0)`` (module docstring); positions and frames only if ``Jp`` has no rows."""
+    points ``(seg - 1, u)`` on the arcs ``curv`` (n, 2) of lengths ``L`` and twists ``psi``
+    from ``S_0 = (R0, o0)``; ``ka``, ``kt``: the slots of ``delta_L``, ``psi`` in a segment
+    (-1: none) (module docstring); positions and frames only if ``Jp`` has no rows."""
     # pragma: no cover - jit
-    Rb, ob, om, vo, vl = _chain(curv, L, R0, o0)
+    Rb, ob, om, vo, vl = _chain(curv, L, psi, R0, o0)
     p, dp, R, Jl, JD, Rp = _scratch()
     own = np.empty((3, 2))
     ang = np.empty((3, 2))
@@ -199,6 +216,7 @@ def _points(curv, L, R0, o0, d, seg, u, pos, rot, Jp, Jw):  # noqa: ANN001, ANN2
             pos[k, a] = ob[i, a] + Rp[a, 0]
             JD[a, 0], JD[a, 1] = Jl[a, 1], -Jl[a, 0]
         _times(Ri, R, rot[k])
+        _turn(rot[k], uk * psi[i])
         if Jp.shape[0] == 0:
             continue
         for j in range(i):
@@ -211,17 +229,34 @@ def _points(curv, L, R0, o0, d, seg, u, pos, rot, Jp, Jw):  # noqa: ANN001, ANN2
                 Jp[k, 1, col] = vo[j, 1, a] + w2 * r0 - w0 * r2
                 Jp[k, 2, col] = vo[j, 2, a] + w0 * r1 - w1 * r0
                 Jw[k, 0, col], Jw[k, 1, col], Jw[k, 2, col] = w0, w1, w2
-            if d == 3:
+            if ka >= 0:
                 for a in range(3):
-                    Jp[k, a, d * j + 2] = vl[j, a]
+                    Jp[k, a, d * j + ka] = vl[j, a]
+            if kt >= 0:  # psi_j turns everything beyond S_j about its z axis
+                z0, z1, z2 = Rb[j + 1, 0, 2], Rb[j + 1, 1, 2], Rb[j + 1, 2, 2]
+                col = d * j + kt
+                Jw[k, 0, col], Jw[k, 1, col], Jw[k, 2, col] = z0, z1, z2
+                Jp[k, 0, col] = z1 * r2 - z2 * r1
+                Jp[k, 1, col] = z2 * r0 - z0 * r2
+                Jp[k, 2, col] = z0 * r1 - z1 * r0
         _times(Ri, dp, own)
         _times(Ri, JD, ang)
         for a in range(3):
             for b in range(2):
                 Jp[k, a, d * i + b] = uk * own[a, b]
                 Jw[k, a, d * i + b] = uk * ang[a, b]
-            if d == 3:
-                Jp[k, a, d * i + 2] = Rp[a, 0] / L[i]
+            if ka >= 0:
+                Jp[k, a, d * i + ka] = Rp[a, 0] / L[i]
+            if kt >= 0:
+                Jw[k, a, d * i + kt] = uk * rot[k, a, 2]
+
+
+def slots(arm: SoftArm) -> tuple[int, int]:
+    """Where ``delta_L`` and ``psi`` sit in a segment's coordinates of ``arm`` (-1: none),
+    as the compiled points and frames take them."""
+    lay = arm.layout
+    return (2 if lay.extensible else -1,
+            lay.per_segment - 1 if getattr(lay, "twist", False) else -1)
 
 
 @dataclass(frozen=True)
@@ -270,8 +305,9 @@ def backbone_points(arm: SoftArm, q: object, segment: object, fraction: object
     d, k = lay.per_segment, seg.size
     pos, rot = np.empty((k, 3)), np.empty((k, 3, 3))
     Jp, Jw = np.zeros((k, 3, d * n)), np.zeros((k, 3, d * n))
-    _points(curv, L, np.ascontiguousarray(arm.base[:3, :3]), arm.base[:3, 3].copy(), d,
-            seg.astype(np.int64), np.ascontiguousarray(u), pos, rot, Jp, Jw)
+    ka = 2 if lay.extensible else -1
+    _points(curv, L, np.ascontiguousarray(arm.base[:3, :3]), arm.base[:3, 3].copy(), d, ka, -1,
+            np.zeros(n), seg.astype(np.int64), np.ascontiguousarray(u), pos, rot, Jp, Jw)
     Jp, Jw = _chain_rule(arm, qv, Jp), _chain_rule(arm, qv, Jw)
     return BackbonePoints(pos, rot, Jp, Jw)
 

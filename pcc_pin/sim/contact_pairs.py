@@ -33,7 +33,7 @@ import math
 import numba as nb
 import numpy as np
 
-from ..model.backbone import _points, _shape
+from ..model.backbone import _points, _shape, slots
 from .contact import ContactForces, _law
 
 #: Obstacle kinds of the compiled bounds (:func:`_bound`): coal's distance for the others.
@@ -43,14 +43,15 @@ PLANE, BOX, SPHERE, CYLINDER, CAPSULE, OTHER = 0, 1, 2, 3, 4, 5
 #: box lo (3), hi (3), bounding sphere centre (3), radius; the shape's radius and half-length
 #: (cylinder, capsule).
 OBSTACLE = 28
-#: Ints in the header of the integer constants: n, d, balls, obstacles, m.
-HEADER = 5
+#: Ints in the header of the integer constants: n, d, balls, obstacles, m, the slots of
+#: ``delta_L`` and ``psi`` in a segment (-1: none).
+HEADER = 7
 
 
 @nb.njit(cache=True)
 def _constants(C, I):  # noqa: ANN001, ANN202  # pragma: no cover - jit
     """Views of the packed constants (:class:`ContactPairs`)."""
-    n, d, k, J = I[0], I[1], I[2], I[3]
+    n, d, k, J, ka, kt = I[0], I[1], I[2], I[3], I[5], I[6]
     o = 0
     L0 = C[o: o + n]
     o += n
@@ -62,7 +63,7 @@ def _constants(C, I):  # noqa: ANN001, ANN202  # pragma: no cover - jit
     G = C[o: o + OBSTACLE * J].reshape((J, OBSTACLE))
     law = C[o + OBSTACLE * J: o + OBSTACLE * J + 5]
     seg, kind = I[HEADER: HEADER + k], I[HEADER + k: HEADER + k + J]
-    return n, d, k, J, L0, R0, o0, u, rad, G, law, seg, kind
+    return n, (d, ka, kt), k, J, L0, R0, o0, u, rad, G, law, seg, kind
 
 
 @nb.njit(cache=True)
@@ -162,10 +163,10 @@ def _balls_at(q, C, I, X, Y, stage):  # noqa: ANN001, ANN202  # pragma: no cover
     m = q.size
     pos, Jp, dist, normal, act_n, act_J, out, pairs, balls, index, coal = _work(X, Y, k, J, m)
     K, B = Y[0], Y[1]
-    curv, L = _shape(q, L0, d)
+    curv, L, psi = _shape(q, L0, *d)
     b = balls[:B]
     Jp[:B] = 0.0
-    _points(curv, L, R0, o0, d, seg[b], u[b], pos[:B], np.empty((B, 3, 3)), Jp[:B],
+    _points(curv, L, R0, o0, *d, psi, seg[b], u[b], pos[:B], np.empty((B, 3, 3)), Jp[:B],
             np.zeros((B, 3, m)))
     c = 0
     for p in range(K):
@@ -222,12 +223,12 @@ def _start(q, v, C, I, X, Y, margin):  # noqa: ANN001, ANN202  # pragma: no cove
     n, d, k, J, L0, R0, o0, u, rad, G, law, seg, kind = _constants(C, I)
     m = q.size
     pos, Jp, dist, normal, act_n, act_J, out, pairs, balls, index, coal = _work(X, Y, k, J, m)
-    curv, L = _shape(q, L0, d)
+    curv, L, psi = _shape(q, L0, *d)
     none = np.empty((0, 3, m))
     # segment i lies in the ball of radius L_i about its base S_{i-1}: the balls of the
     # segments farther than that from every obstacle are skipped
     ends = np.empty((n, 3))
-    _points(curv, L, R0, o0, d, np.arange(1, n + 1), np.ones(n), ends, np.empty((n, 3, 3)),
+    _points(curv, L, R0, o0, *d, psi, np.arange(1, n + 1), np.ones(n), ends, np.empty((n, 3, 3)),
             none, none)
     n3 = np.empty(3)
     near = np.zeros(n, np.bool_)
@@ -237,7 +238,7 @@ def _start(q, v, C, I, X, Y, margin):  # noqa: ANN001, ANN202  # pragma: no cove
             near[i] |= _bound(base, L[i] + rad.max(), G[j], kind[j], n3)[0] <= margin
     rows = np.flatnonzero(near[seg - 1])
     centres = np.empty((k, 3))
-    _points(curv, L, R0, o0, d, seg[rows], u[rows], centres, np.empty((k, 3, 3)), none, none)
+    _points(curv, L, R0, o0, *d, psi, seg[rows], u[rows], centres, np.empty((k, 3, 3)), none, none)
     K = B = 0
     for c in range(rows.size):
         b = rows[c]
@@ -324,7 +325,7 @@ class ContactPairs:
                                    cm.stiction_speed]]).astype(float)
         kind = [{"plane": PLANE, "box": BOX, "sphere": SPHERE, "cylinder": CYLINDER,
                  "capsule": CAPSULE}.get(o.kind, OTHER) for o in obs]
-        self._I = np.array([arm.n_segments, arm.layout.per_segment, k, J, m]
+        self._I = np.array([arm.n_segments, arm.layout.per_segment, k, J, m, *slots(arm)]
                            + list(sf.segment) + kind, dtype=np.int64)
         nx, ny = _sizes(k, J, m)
         self._X, self._Y = np.zeros(nx), np.zeros(ny, np.int64)

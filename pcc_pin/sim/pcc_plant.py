@@ -9,7 +9,7 @@ import scipy.linalg
 
 from ..errors import DivergenceError, NonFiniteError, ParameterError
 from ..model.arm import SoftArm
-from ..model.backbone import chain_frames_xy
+from ..model.backbone import chain_frames_xy, slots
 from ..model.loads import Wrenches
 from ..model.stepper import PlantStepper
 from ..validation import as_vector
@@ -148,6 +148,7 @@ class PCCPlant(HalvingSteps):
         self._pairs = None if self.contact is None else ContactPairs(self.contact)
         self._stepper = PlantStepper(self.arm)
         self._L0 = np.ascontiguousarray(self.arm.lengths, dtype=float)
+        self._slots = slots(self.arm)
         self._margin = float(self.arm.radii.max())
         self.n_segments = arm.n_segments
         self.set_loads(tip_force, wrenches, loads)
@@ -177,7 +178,8 @@ class PCCPlant(HalvingSteps):
         """World 4x4 transforms of ``S_0 .. S_n`` (``SoftArm.frames``, compiled:
         ``backbone.chain_frames_xy``)."""
         out = np.empty((self.n_segments + 1, 4, 4))
-        chain_frames_xy(self.q, self._L0, self.arm.layout.per_segment, self.base, out)
+        chain_frames_xy(self.q, self._L0, self.arm.layout.per_segment, *self._slots, self.base,
+                        out)
         return list(out)
 
     def apply(self, tau_a: np.ndarray) -> None:
