@@ -40,7 +40,8 @@ class PlantStepper:
                 not finite, or a length ``L_i + delta_L_i <= 0``.
         """
         e = self._e
-        q, dq, _ = e.inputs(self._W, q, dq, e.zero)
+        q, dq = e.vector(q, "q"), e.vector(dq, "dq")
+        e.inputs(self._W, q, dq, e.zero)
         return e.plant_step(q, dq, e.vector(tau_a, "tau_a"), float(h), self._W, self._views,
                             forces)
 
@@ -58,7 +59,8 @@ class PlantStepper:
         e = self._e
         W, views, zero, inputs = self._W, self._views, e.zero, e.k_inputs
         try:
-            q, dq, _ = e.inputs(W, q, dq, zero)
+            q, dq = e.vector(q, "q"), e.vector(dq, "dq")
+            e.inputs(W, q, dq, zero)
         except ValueError:  # a length <= 0 or a bad state: the plant's own way decides
             return q, dq, 0  # type: ignore[return-value]
         tau = e.vector(tau_a, "tau_a")
