@@ -6,10 +6,10 @@ their generalised force ``Q`` and its Jacobians ``dQ/dq``, ``dQ/dqd`` (:mod:`.co
 module docstring), twice a step. Here they take two compiled calls (one per stage) and, where
 the closed forms below do not apply, coal's narrow phase on the pairs that can touch:
 
-1. Broad phase, once per step (:meth:`ContactPairs.start`, compiled): the segments' bases
-   ``S_{i-1}`` (:mod:`pcc_pin.model.backbone`'s compiled points); a segment whose ball of
-   radius ``L_i`` + tube radius about its base is farther than ``margin`` [m] from every
-   obstacle is skipped; the centres of the other segments' balls of the
+1. Broad phase, once per step (:meth:`ContactPairs.start`, compiled): the segments' arc
+   midpoints (:mod:`pcc_pin.model.backbone`'s compiled points); a segment whose ball of
+   radius ``L_i / 2`` + tube radius about its midpoint (which holds the arc) is farther than
+   ``margin`` [m] from every obstacle is skipped; the centres of the other segments' balls of the
    :class:`~.contact.Surface`, and for each ball and obstacle their signed distance, or a
    lower bound on it (:func:`_bound`: exact for planes, balls, and boxes, cylinders and
    capsules with the centre outside the solid; else the distance to the obstacle's local
@@ -225,17 +225,17 @@ def _start(q, v, C, I, X, Y, margin):  # noqa: ANN001, ANN202  # pragma: no cove
     pos, Jp, dist, normal, act_n, act_J, out, pairs, balls, index, coal = _work(X, Y, k, J, m)
     curv, L, psi = _shape(q, L0, *d)
     none = np.empty((0, 3, m))
-    # segment i lies in the ball of radius L_i about its base S_{i-1}: the balls of the
-    # segments farther than that from every obstacle are skipped
-    ends = np.empty((n, 3))
-    _points(curv, L, R0, o0, *d, psi, np.arange(1, n + 1), np.ones(n), ends, np.empty((n, 3, 3)),
-            none, none)
+    # an arc of length L_i lies in the ball of radius L_i / 2 about its midpoint: the balls
+    # of the segments whose such ball (with the tube) is farther from every obstacle are
+    # skipped
+    mid = np.empty((n, 3))
+    _points(curv, L, R0, o0, *d, psi, np.arange(1, n + 1), np.full(n, 0.5), mid,
+            np.empty((n, 3, 3)), none, none)
     n3 = np.empty(3)
     near = np.zeros(n, np.bool_)
     for i in range(n):
-        base = o0 if i == 0 else ends[i - 1]
         for j in range(J):
-            near[i] |= _bound(base, L[i] + rad.max(), G[j], kind[j], n3)[0] <= margin
+            near[i] |= _bound(mid[i], 0.5 * L[i] + rad.max(), G[j], kind[j], n3)[0] <= margin
     rows = np.flatnonzero(near[seg - 1])
     centres = np.empty((k, 3))
     _points(curv, L, R0, o0, *d, psi, seg[rows], u[rows], centres, np.empty((k, 3, 3)), none, none)
