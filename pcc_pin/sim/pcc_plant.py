@@ -234,37 +234,59 @@ class PCCPlant(HalvingSteps):
                  ) -> tuple[np.ndarray, np.ndarray, float, float]:
         try:
             touching = self._pairs is not None and self._pairs.start(q, v, self._margin) > 0
-            if self.loads or touching:
-                return self._forced_attempt(q, v, h, touching)
+            itself = self._self_pairs(q)
+            if self.loads or touching or itself is not None:
+                return self._forced_attempt(q, v, h, touching, itself)
             return self._stepper.step(q, v, self.tau_a, h)
         except (NonFiniteError, np.linalg.LinAlgError, ValueError):
             return q, v, math.inf, math.nan
 
-    def _forced_attempt(self, q: np.ndarray, v: np.ndarray, h: float, touching: bool
+    def _self_pairs(self, q: np.ndarray) -> np.ndarray | None:
+        """The segment pairs whose tubes may touch each other within one radius at ``q``
+        (the contact's ``self_contact``, if it has one), or None."""
+        sc = None if self.contact is None else getattr(self.contact, "self_contact", None)
+        if sc is None:
+            return None
+        pairs = sc.candidates(q, self._margin)
+        return pairs if len(pairs) else None
+
+    def _forced_attempt(self, q: np.ndarray, v: np.ndarray, h: float, touching: bool,
+                        itself: np.ndarray | None = None
                         ) -> tuple[np.ndarray, np.ndarray, float, float]:
         """The step of ``ArmState.step`` (ROS2, ``kernels.e_plant_jacobian``) with the external
         forces: ``Q`` on the right-hand side, ``-dQ/dq`` and ``-dQ/dqd`` in the step matrix
         ``S = B + g h (dID/dqd + D - dQ/dqd) + (g h)^2 (dID/dq + K + d(D qd)/dq - d(A tau)/dq
         - dQ/dq)`` (``dID`` at ``qdd = 0``, as there); the contacts of the candidate pairs
         (``touching``: :meth:`~.contact_pairs.ContactPairs.start` found some at the
-        step's start, within one radius), the loads without derivatives."""
+        step's start, within one radius), the self-contacts of the segment pairs ``itself``,
+        the loads without derivatives."""
         m, t, tau = self.arm.nq, self.time, self.tau_a
+        mm = m * m
         pairs = self._pairs if touching else None
         start: list[np.ndarray] = []
+        own: list[Contacts] = []
 
         def forces(x: np.ndarray, xd: np.ndarray, stage: int) -> np.ndarray:
             out = pairs.forces(x, xd, stage) if pairs is not None else np.zeros(
-                m + 2 * m * m if stage == 0 else m)
+                m + 2 * mm if stage == 0 else m)
             if self.loads:
                 out[:m] += self.loads.generalised(t + stage * h, x, xd)
+            if itself is not None:
+                c = self.contact.self_contact.evaluate(x, xd, itself)
+                out[:m] += c.generalised
+                if stage == 0:
+                    out[m: m + mm] += c.dq.ravel()
+                    out[m + mm:] += c.dv.ravel()
+                    own.append(c)
             if stage == 0:
                 start.append(out)
             return out
 
         qn, vn, err, bend = self._stepper.step(q, v, tau, h, forces)
-        cm = None if pairs is None else self.contact.model
-        if cm is not None and cm.friction > 0 and err < math.inf and \
-                pairs.slip_reverses(v, vn):
+        cm = None if pairs is None and itself is None else self.contact.model
+        if cm is not None and cm.friction > 0 and err < math.inf and (
+                (pairs is not None and pairs.slip_reverses(v, vn))
+                or (own and own[0].slip_reverses(v, vn, cm.stiction_speed))):
             # through stick in one step: ROS2 overshoots there (friction's slope jumps from
             # ~0 to 2 mu F_n / v_s), the linearly implicit Euler step does not (with the
             # secant slope, a slide slows by the factor 1 - (mu F_n - f) / (mu F_n) at most)
@@ -272,8 +294,8 @@ class PCCPlant(HalvingSteps):
             s = self.arm.evaluate(q, v)
             dIDq, dIDv, B = s.inverse_dynamics_derivatives(np.zeros(m))
             Rq = dIDq + s.K + s.damping_derivative() - s.actuation_derivative(tau) \
-                - ext[m: m + m * m].reshape(m, m)
-            Rv = dIDv + s.D - ext[m + m * m:].reshape(m, m)
+                - ext[m: m + mm].reshape(m, m)
+            Rv = dIDv + s.D - ext[m + mm:].reshape(m, m)
             rhs = s.A @ tau - s.K @ q - s.D @ v - s.h + ext[:m]
             k = scipy.linalg.lu_solve(scipy.linalg.lu_factor(B + h * Rv + h * h * Rq),
                                       rhs - h * (Rq @ v))
