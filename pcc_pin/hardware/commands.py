@@ -23,6 +23,7 @@ import numpy as np
 from ..errors import ConfigError, HardwareError, InputError, SafetyStop
 from .config import Config, load_config
 from .config.controller import ControllerConfig
+from .motors import TendonDrive
 from .rig import check_duration, run_hardware
 from .signals import StopRequest, stop_scope
 from .valves.check import check_valves
@@ -82,7 +83,7 @@ def main_run(config_path: str | Path, dry_run: bool = False, duration: float | N
         shown = cfg.for_dry_run(csv_path) if dry_run else cfg
         dur = check_duration(cfg, duration)
         say(f"{'dry run' if dry_run else 'run'} {cfg.source}: {cfg.arm.n_segments} segments, "
-            f"{cfg.layout.n_chambers} chambers, reference {cfg.reference.kind}, "
+            f"{cfg.layout.n_chambers} {_channels(cfg)}, reference {cfg.reference.kind}, "
             f"{cfg.loop.rate_hz:g} Hz for {dur:g} s; {describe_io(shown)}")
         say(describe_controller(cfg.controller))
         try:
@@ -121,7 +122,10 @@ def _check_csv(csv_path: str | Path | None, dry_run: bool) -> None:
 def describe_io(cfg: Config) -> str:
     """``valves -> ...; frames: ...`` of a configuration, for the first line of a command."""
     b, f = cfg.backend, cfg.frames
-    if b.kind == "modbus":
+    what = "valves" if _channels(cfg) == "chambers" else "motors"
+    if b.kind == "dynamixel":
+        valves = f"Dynamixel {b['device']} ids {b['ids']}"
+    elif b.kind == "modbus":
         valves = f"Modbus/TCP {b['host']}:{b['port']}"
     elif b.kind == "csv":
         valves = ("CSV (not kept: --csv FILE writes it)" if b["path"] == os.devnull
@@ -130,10 +134,15 @@ def describe_io(cfg: Config) -> str:
         valves = f"simulated valves ({b['plant']} plant)"
     frames = f.kind
     if f.kind == "simulated":
-        frames += f" ({f['plant']} plant)"
+        frames += " (tendon plant)" if what == "motors" else f" ({f['plant']} plant)"
     elif f.kind == "motioncapture":
         frames += f" ({f['system']} at {f['host']}, bodies {', '.join(f['bodies'])})"
-    return f"valves -> {valves}; frames: {frames}"
+    return f"{what} -> {valves}; frames: {frames}"
+
+
+def _channels(cfg: Config) -> str:
+    """What the configuration's actuators are: "chambers", or a tendon arm's "motors"."""
+    return "motors" if isinstance(cfg.layout, TendonDrive) else "chambers"
 
 
 def main_valves_check(host: str | None = None, port: int | None = None, *,

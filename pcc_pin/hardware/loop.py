@@ -59,6 +59,7 @@ from ..errors import HardwareError, InputError, SafetyStop, SignalStop
 from ..model.arm import SoftArm
 from .config import RATE_RANGE
 from .frames import FrameSource
+from .motors.drive import TendonDrive
 from .realtime import PRIORITY, RealtimeError, Scheduling, realtime_scheduling
 from .signals import StopRequest, stop_scope
 from .valves import ChamberLayout, ValveBackend
@@ -91,7 +92,7 @@ class _Signalled(Trip):
     """A stop signal arrived."""
 
 
-def _check_args(pipeline: Pipeline, layout: ChamberLayout, backend: ValveBackend,
+def _check_args(pipeline: Pipeline, layout: ChamberLayout | TendonDrive, backend: ValveBackend,
                 world: World | None, rate_hz: float, duration: float,
                 realtime: bool | str) -> None:
     lo, hi = RATE_RANGE
@@ -181,8 +182,8 @@ class _ValveRig:
     watchdog, the tick's moments allocated to the chambers (or a program's pressures),
     checked, recorded, sent; a simulated ``world`` stepped after the send."""
 
-    def __init__(self, layout: ChamberLayout, backend: ValveBackend, frames: FrameSource,
-                 world: World | None, watchdog: Watchdog, clock: _WallClock,
+    def __init__(self, layout: ChamberLayout | TendonDrive, backend: ValveBackend,
+                 frames: FrameSource, world: World | None, watchdog: Watchdog, clock: _WallClock,
                  recorder: TickRecorder, command: Command | None) -> None:
         self.layout, self.backend, self.frames, self.world = layout, backend, frames, world
         self.watchdog, self.clock, self.recorder, self.program = watchdog, clock, recorder, \
@@ -205,7 +206,10 @@ class _ValveRig:
         wd = self.watchdog
         if self.program is None:
             wd.check_command(tick)
-            alloc = self.layout.allocate(np.asarray(tick.tau_a, dtype=float))
+            tau_a = np.asarray(tick.tau_a, dtype=float)
+            # a tendon's moment arm and stretch depend on the posture: allocated at tick.q
+            alloc = self.layout.allocate(tau_a, tick.q) if isinstance(
+                self.layout, TendonDrive) else self.layout.allocate(tau_a)
         else:  # a program of pressures: their moments are this tick's tau_a
             alloc = self.program(now, tick)
             tick = replace(tick, tau_a=alloc.achieved)
@@ -256,7 +260,7 @@ def _reason(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {first_line(exc)}"
 
 
-def run_loop(pipeline: Pipeline, layout: ChamberLayout, backend: ValveBackend,
+def run_loop(pipeline: Pipeline, layout: ChamberLayout | TendonDrive, backend: ValveBackend,
              frames: FrameSource, *, rate_hz: float, duration: float,
              world: World | None = None, limits: Limits | None = None,
              plausible: FrameCheck | None = None, realtime: bool | str = True, spin: float = 3e-4,
@@ -268,7 +272,9 @@ def run_loop(pipeline: Pipeline, layout: ChamberLayout, backend: ValveBackend,
 
     Args:
         pipeline: estimator, reference and controller (its arm's segments = the layout's).
-        layout: chamber allocation; backend: the valves (``n_chambers`` = the layout's);
+        layout: chamber allocation, or a tendon arm's
+            :class:`~pcc_pin.hardware.motors.TendonDrive` (allocated at the tick's ``q``);
+            backend: the valves or motors (``n_chambers`` = the layout's);
         frames: the frame source.
         world: a simulated world the frames see (:class:`~pcc_pin.hardware.rig.SimulatedArm`,
             or :class:`~pcc_pin.hardware.valves.SimulatedValves`, which model their own

@@ -14,6 +14,8 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+import numpy as np
+
 from ..control.estimation import ConfigurationEstimator
 from ..control.log import HardwareLog
 from ..control.pipeline import ControlPipeline
@@ -25,6 +27,7 @@ from .config import Config, SectionConfig, load_config
 from .config.sections import frame_check, resolve_path
 from .frames import FrameSource, PlantFrames, ReplayFrames
 from .loop import Command, Pipeline, World, run_loop
+from .motors import CsvMotors, SimulatedTendonArm, TendonDrive
 from .signals import StopRequest, stop_scope
 from .valves import ChamberLayout, CsvValves, ModbusValves, SimulatedValves, ValveBackend
 from .watchdog import Limits, first_line
@@ -83,6 +86,10 @@ def make_plant(config: Config, options: SectionConfig | dict | None = None) -> P
         options = config.backend if config.backend.kind == "simulated" else config.frames
     opts = options.options if isinstance(options, SectionConfig) else dict(options)
     arm = config.arm
+    if isinstance(config.layout, TendonDrive):  # the tendons' stiffness needs a PCC plant
+        from ..sim.tendon_plant import TendonPlant
+
+        return TendonPlant(arm, config.layout.transmission, max_step=opts["max_step"])
     if opts["plant"] == "pcc":
         return PCCPlant(arm, max_step=opts["max_step"])
     n = opts["links_per_segment"]
@@ -96,6 +103,8 @@ def open_backend(config: Config, plant: Plant | None = None) -> ValveBackend:
     armed here). ``plant``: the simulated plant (needed by ``simulated``; gives ``csv`` its
     clock)."""
     b, layout = config.backend, config.layout
+    if isinstance(layout, TendonDrive):
+        return _open_motors(config, plant)
     p_min, p_max = layout.p_min, config.loop.max_pressure
     if b.kind == "modbus":
         return ModbusValves(b["host"], b["port"], n_chambers=layout.n_chambers,
@@ -110,6 +119,21 @@ def open_backend(config: Config, plant: Plant | None = None) -> ValveBackend:
     if plant is None:
         raise InputError("the simulated backend needs its plant")
     return SimulatedValves(plant, layout, lag=b["lag"], dead_time=b["dead_time"])
+
+
+def _open_motors(config: Config, plant: Plant | None) -> ValveBackend:
+    """A tendon arm's motors: CSV (dry run) or Dynamixel servos, within the tendons'
+    limits (and ``loop.max_pressure`` [rad])."""
+    b, drive = config.backend, config.layout
+    limits = np.minimum(drive.limits, config.loop.max_pressure)  # type: ignore[union-attr]
+    if b.kind == "csv":
+        clock = (lambda: float(plant.time)) if plant is not None else time.monotonic
+        return CsvMotors(b["path"], limits, clock=clock)
+    from .motors.dynamixel import DynamixelMotors
+
+    return DynamixelMotors(b["device"], b["ids"], limits, baudrate=b["baudrate"],
+                           zero_ticks=np.rint(b["zero_ticks"]).astype(int),
+                           signs=np.sign(b["signs"]).astype(int))
 
 
 def open_frames(config: Config, plant: Plant | None = None) -> FrameSource:
@@ -220,8 +244,11 @@ def _open_io(cfg: Config, plant: Plant | None, recorder: TickRecorder, stop: Sto
         raise
     world: World | None = None
     if plant is not None:  # simulated valves model their chambers on the plant themselves
-        world = backend if cfg.backend.kind == "simulated" else \
-            SimulatedArm(plant, cfg.layout, backend)  # type: ignore[assignment]
+        if isinstance(cfg.layout, TendonDrive):
+            world = SimulatedTendonArm(plant, backend)  # type: ignore[arg-type]
+        else:
+            world = backend if cfg.backend.kind == "simulated" else \
+                SimulatedArm(plant, cfg.layout, backend)  # type: ignore[assignment]
     return frames, backend, world
 
 
@@ -231,8 +258,6 @@ def rms_window(config: Config, duration: float) -> tuple[float, str]:
     than 20 s), or later, after the reference's blend (``reference.blend_time``) if that ends
     before the run does."""
     from types import SimpleNamespace
-
-    import numpy as np
 
     from ..control.metrics import default_settle
 

@@ -8,6 +8,8 @@ Sections (units: m, kg, s, rad, N m, N, bar)::
                   [N s/m] (then q, kp, kd hold 3 numbers per segment: ..., delta_L [m])
     [chambers]    angles_deg, alpha [N m/bar] (required), p_min, p_max, bias [bar];
                   axial_gain [N/bar] (required for an extensible arm: the axial row)
+    [tendons]     instead of [chambers], a tendon arm: anchors, radius, angles_deg, pairs,
+                  pulley_radius, stiffness, pretension, limits_deg (hardware.config.tendons)
     [controller]  kp, kd (nq numbers each; default default_gains at loop.rate_hz, checked
                   for stability at that rate with the estimator's filter), eps,
                   velocity_cutoff_hz (the estimator's low-pass on qd [Hz]; 0: raw differences);
@@ -28,7 +30,9 @@ Sections (units: m, kg, s, rad, N m, N, bar)::
                   max_call_time (defaults from the rate: hardware.watchdog)
     [backend]     kind = "modbus" (host, port, unit_id, register_map, scale, byte_order,
                   timeout, watchdog_writes, heartbeat_register, read_back_every: see
-                  hardware.valves.modbus) | "csv" (path) | "simulated" (plant = "pcc" |
+                  hardware.valves.modbus) | "csv" (path; a tendon arm's: CsvMotors) |
+                  "dynamixel" (a tendon arm's servos: device, ids, baudrate, zero_ticks,
+                  signs: hardware.motors.dynamixel) | "simulated" (plant = "pcc" |
                   "discretized", lag, dead_time, links_per_segment, max_step)
     [frames]      kind = "simulated" (plant, links_per_segment, max_step; ignored by a simulated
                   backend, whose plant it observes) | "replay" (path, units = "m" | "mm") |
@@ -60,6 +64,7 @@ from ...control.trajectories import Reference, blend, lemniscate, posture_refere
 from ...errors import ConfigError
 from ...model.arm import SoftArm
 from ...validation import tomllib
+from ..motors.drive import TendonDrive
 from ..valves.chambers import ChamberLayout
 from .controller import ControllerConfig, parse_controller
 from .keys import show, unknown_key
@@ -76,6 +81,7 @@ from .sections import (
     parse_loop,
     parse_reference,
 )
+from .tendons import parse_tendons
 
 __all__ = ["RATE_RANGE", "Config", "ControllerConfig", "LoopConfig", "ReferenceConfig",
            "SectionConfig", "load_config", "parse_config"]
@@ -90,7 +96,7 @@ class Config:
     """
 
     arm: SoftArm
-    layout: ChamberLayout
+    layout: ChamberLayout | TendonDrive
     controller: ControllerConfig
     reference: ReferenceConfig
     loop: LoopConfig
@@ -177,7 +183,7 @@ def _parse(raw: Mapping[str, Any], source: str, base_dir: str | Path | None) -> 
             raise unknown_key("", name, list(SECTIONS))
     base = Path.cwd() if base_dir is None else Path(base_dir)
     arm = parse_arm(raw)
-    layout = parse_layout(raw, arm)
+    layout = parse_tendons(raw, arm) if "tendons" in raw else parse_layout(raw, arm)
     loop = parse_loop(raw, layout)
     controller = parse_controller(raw, arm, loop.rate_hz)
     reference = parse_reference(raw, arm, base)

@@ -21,6 +21,7 @@ from ...errors import ConfigError, PccPinError
 from ...model.arm import SoftArm
 from ...model.charts import COORDINATES, DEFAULT_COORDINATES
 from ...model.presets import BASE_SPELLING, PRESETS, base_frame, load_arm
+from ..motors.drive import TendonDrive
 from ..realtime import PRIORITY
 from ..valves.chambers import ChamberLayout
 from ..watchdog import FrameCheck, Limits
@@ -41,9 +42,10 @@ from .keys import (
     string,
     take,
 )
+from .tendons import DYNAMIXEL_KEYS
 
 RATE_RANGE = (100.0, 1000.0)  # [Hz] the loop's accepted rates
-SECTIONS = ("arm", "chambers", "controller", "reference", "loop", "backend", "frames")
+SECTIONS = ("arm", "chambers", "tendons", "controller", "reference", "loop", "backend", "frames")
 
 
 def parse_base(v: Any) -> np.ndarray:
@@ -81,6 +83,7 @@ PLANT_KEYS = {
 BACKEND_KEYS: dict[str, dict[str, Key]] = {
     "modbus": MODBUS_KEYS,
     "csv": {"path": string(default="dry_run.csv")},
+    "dynamixel": DYNAMIXEL_KEYS,
     "simulated": {**PLANT_KEYS, "lag": number(0, 10, default=0.0),
                   "dead_time": number(0, 10, default=0.0)},
 }
@@ -261,7 +264,7 @@ def _realtime_mode(v: Any) -> bool | str:
     raise ValueError
 
 
-def parse_loop(raw: Mapping[str, Any], layout: ChamberLayout) -> LoopConfig:
+def parse_loop(raw: Mapping[str, Any], layout: ChamberLayout | TendonDrive) -> LoopConfig:
     lo, hi = RATE_RANGE
     v = take(section_table(raw, "loop", required=True), "loop", {
         "rate_hz": number(lo, hi),
@@ -302,10 +305,12 @@ def resolve_path(path: str, base_dir: Path) -> Path:
     return p if p.is_absolute() else base_dir / p
 
 
-def parse_backend_frames(raw: Mapping[str, Any], arm: SoftArm, layout: ChamberLayout,
+def parse_backend_frames(raw: Mapping[str, Any], arm: SoftArm,
+                         layout: ChamberLayout | TendonDrive,
                          loop: LoopConfig, base_dir: Path) -> tuple[SectionConfig, SectionConfig]:
     b = kinded(raw, "backend", {}, BACKEND_KEYS, required=True)
     bkind = b.pop("kind")
+    _check_actuation(bkind, b, layout)
     if bkind == "modbus":
         regs = b["register_map"]
         if regs is not None and len(regs) != layout.n_chambers:
@@ -339,6 +344,21 @@ def parse_backend_frames(raw: Mapping[str, Any], arm: SoftArm, layout: ChamberLa
     if fkind == "motioncapture":
         _check_motioncapture(f, arm, base_dir)
     return SectionConfig(bkind, b), SectionConfig(fkind, f)
+
+
+def _check_actuation(bkind: str, b: dict[str, Any], layout: ChamberLayout | TendonDrive
+                     ) -> None:
+    """Motors for tendons, valves for chambers; one bus id per motor."""
+    tendons = isinstance(layout, TendonDrive)
+    if tendons and bkind in ("modbus", "simulated"):
+        raise ConfigError(f"backend.kind: expected 'csv' or 'dynamixel' for a tendon arm "
+                          f"([tendons]), got {bkind!r}")
+    if not tendons and bkind == "dynamixel":
+        raise ConfigError("backend.kind: 'dynamixel' drives a tendon arm's motors: give "
+                          "[tendons] instead of [chambers]")
+    if bkind == "dynamixel" and len(b["ids"]) != layout.n_chambers:
+        raise ConfigError(f"backend.ids: expected {layout.n_chambers} bus ids (one per "
+                          f"motor), got {len(b['ids'])}")
 
 
 def _check_motioncapture(f: dict[str, Any], arm: SoftArm, base_dir: Path) -> None:

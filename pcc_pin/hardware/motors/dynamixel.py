@@ -1,0 +1,194 @@
+"""Dynamixel-class servos (protocol 2.0, X-series control table) through ROBOTIS's
+``dynamixel-sdk`` (optional extra: ``pip install pcc-pin[dynamixel]``), in position mode.
+
+Control table used (X-series, e.g. XM430/XL430; bytes little-endian)::
+
+    11  Operating Mode        1   3 = position control (written with the torque off)
+    48  Max Position Limit    4   zero + n_lim  [ticks]  (EEPROM: the servo's own limit)
+    52  Min Position Limit    4   zero - n_lim
+    64  Torque Enable         1   1 on / 0 off (relaxed)
+    116 Goal Position         4   ticks
+    126 Present Current       2   signed, 2.69 mA per unit
+    132 Present Position      4   signed ticks
+
+Angles: ``ticks = zero_k + s_k round(u_k / TICK)``, ``TICK = 2 pi / 4096`` [rad], the offset
+clipped to ``n_lim = floor(limits_k / TICK)``; so a goal on the wire never leaves
+``[zero_k - n_lim, zero_k + n_lim]`` (the command was checked against ``limits`` before, and
+the servo refuses anything outside its EEPROM limits, a third line).
+
+Opening pings every servo, turns its torque off, sets position mode and the limits, and
+leaves it relaxed. The first command writes the goals (one sync write) *then* enables the
+torque, so a servo starts toward the new goal, never an old one. :meth:`vent` (every way the
+loop stops, ``close``) turns the torque off on every servo, each one tried even if an earlier
+one failed. A servo that does not answer within the SDK's packet timeout
+(``2 * LATENCY_TIMER + 2`` ms, ~34 ms) is a :class:`~pcc_pin.errors.HardwareError`.
+A process killed by SIGKILL cannot relax the servos: they hold their last goal (as valves
+hold their pressure without a terminal watchdog).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from ...errors import HardwareError, ParameterError
+from .backends import MotorBackend
+
+__all__ = ["ADDR", "TICK", "DynamixelMotors"]
+
+TICK = 2.0 * math.pi / 4096  # [rad] one position unit of the X series
+CURRENT_UNIT = 2.69e-3  # [A] one Present Current unit
+ADDR = {"operating_mode": 11, "max_position": 48, "min_position": 52, "torque": 64,
+        "goal_position": 116, "present_current": 126, "present_position": 132}
+POSITION_MODE = 3
+
+
+def _sdk() -> Any:
+    try:
+        import dynamixel_sdk
+    except ImportError:
+        raise HardwareError("the Dynamixel backend needs ROBOTIS's dynamixel-sdk: "
+                            "pip install 'pcc-pin[dynamixel]'") from None
+    return dynamixel_sdk
+
+
+def _le(value: int, size: int) -> list[int]:
+    return list(int(value).to_bytes(size, "little", signed=value < 0))
+
+
+class DynamixelMotors(MotorBackend):
+    """Position-mode servos on one protocol-2.0 bus (module docstring).
+
+    Args:
+        device: serial device, e.g. ``/dev/ttyUSB0`` (a pseudo-terminal in the tests).
+        ids: the servos' bus ids (1..252), one per motor, in motor order.
+        limits: ``|u_k| <= limits_k`` [rad] (> 0, below pi), one per motor.
+        baudrate: the bus rate [bit/s] (one the SDK knows).
+        zero_ticks: each servo's position at ``u = 0`` [ticks] (a number or one per motor).
+        signs: +1 / -1 per motor: the servo's direction relative to ``u``.
+        max_slew: see :class:`~pcc_pin.hardware.motors.MotorBackend` [rad/s].
+
+    Raises:
+        ParameterError: bad arguments (nothing opened).
+        HardwareError: the SDK is missing, the device cannot be opened, or a servo does not
+            answer or refuses a setting (the bus is closed again, servos relaxed if possible).
+    """
+
+    def __init__(self, device: str, ids: Sequence[int], limits: object, *,
+                 baudrate: int = 57600, zero_ticks: object = 2048, signs: object = 1,
+                 max_slew: float | None = None) -> None:
+        super().__init__(limits, max_slew=max_slew)
+        m = self.n_motors
+        if len(ids) != m or len(set(ids)) != m or not all(
+                isinstance(i, (int, np.integer)) and 1 <= i <= 252 for i in ids):
+            raise ParameterError(f"ids must be {m} distinct bus ids in [1, 252] (one per "
+                                 f"motor), got {list(ids)}")
+        if np.any(self.limits >= math.pi):
+            raise ParameterError(f"limits [rad] must be below pi (one turn of the servo), got "
+                                 f"{self.limits.tolist()}")
+        zero = np.broadcast_to(np.asarray(zero_ticks), (m,)).astype(int)
+        self.signs = np.broadcast_to(np.asarray(signs), (m,)).astype(int)
+        if not set(self.signs.tolist()) <= {1, -1}:
+            raise ParameterError(f"signs must be +1 or -1 per motor, got {self.signs.tolist()}")
+        self.n_lim = np.floor(self.limits / TICK).astype(int)
+        if np.any(zero - self.n_lim < 0) or np.any(zero + self.n_lim > 4095):
+            raise ParameterError(f"zero_ticks +- the limits must stay in [0, 4095], got "
+                                 f"zero_ticks {zero.tolist()}, limits {self.n_lim.tolist()} "
+                                 "ticks")
+        self.ids, self.zero = [int(i) for i in ids], zero
+        self.device = str(device)
+        sdk = _sdk()
+        self._sdk = sdk
+        self._port = sdk.PortHandler(self.device)
+        self._ph = sdk.PacketHandler(2.0)
+        try:
+            opened = self._port.openPort() and self._port.setBaudRate(int(baudrate))
+        except Exception as exc:  # noqa: BLE001 - pyserial's errors, as ours
+            raise HardwareError(f"cannot open {self.device}: {exc}") from None
+        if not opened:
+            raise HardwareError(f"cannot open {self.device} at {baudrate} bit/s")
+        try:
+            self._setup()
+        except BaseException:
+            self._closed = True
+            self._port.closePort()
+            raise
+        self._goals = sdk.GroupSyncWrite(self._port, self._ph, ADDR["goal_position"], 4)
+        self._positions = sdk.GroupSyncRead(self._port, self._ph, ADDR["present_position"], 4)
+        for i in self.ids:
+            self._positions.addParam(i)
+        self._needs_vent = False  # relaxed by _setup
+
+    # ----------------------------------------------------------------------------- wire
+    def _check(self, what: str, dxl_id: int, result: int, error: int) -> None:
+        if result != self._sdk.COMM_SUCCESS:
+            raise HardwareError(f"servo {dxl_id}: {what}: {self._ph.getTxRxResult(result)}")
+        if error:
+            raise HardwareError(f"servo {dxl_id}: {what}: {self._ph.getRxPacketError(error)}")
+
+    def _write_table(self, dxl_id: int, name: str, value: int, size: int) -> None:
+        fn = {1: self._ph.write1ByteTxRx, 4: self._ph.write4ByteTxRx}[size]
+        self._check(f"write {name} = {value}", dxl_id, *fn(self._port, dxl_id, ADDR[name],
+                                                          int(value) & ((1 << 8 * size) - 1)))
+
+    def _setup(self) -> None:
+        for k, i in enumerate(self.ids):
+            _, result, error = self._ph.ping(self._port, i)
+            self._check("ping", i, result, error)
+            self._write_table(i, "torque", 0, 1)
+            self._write_table(i, "operating_mode", POSITION_MODE, 1)
+            self._write_table(i, "max_position", int(self.zero[k] + self.n_lim[k]), 4)
+            self._write_table(i, "min_position", int(self.zero[k] - self.n_lim[k]), 4)
+
+    def ticks(self, motors_rad: np.ndarray) -> np.ndarray:
+        """Goal positions [ticks] of checked angles [rad] (module docstring)."""
+        off = np.clip(np.rint(np.asarray(motors_rad) / TICK).astype(int), -self.n_lim,
+                      self.n_lim)
+        return self.zero + self.signs * off
+
+    def _write(self, motors_rad: np.ndarray) -> None:
+        self._goals.clearParam()
+        for i, t in zip(self.ids, self.ticks(motors_rad)):
+            self._goals.addParam(i, _le(int(t), 4))
+        result = self._goals.txPacket()
+        if result != self._sdk.COMM_SUCCESS:
+            raise HardwareError(f"sync write of the goals: {self._ph.getTxRxResult(result)}")
+        if self.relaxed:
+            for i in self.ids:
+                self._write_table(i, "torque", 1, 1)
+
+    def _relax(self) -> None:
+        failed = []
+        for i in self.ids:  # every servo tried, whatever an earlier one did
+            try:
+                self._write_table(i, "torque", 0, 1)
+            except HardwareError as exc:
+                failed.append(str(exc))
+        if failed:
+            raise HardwareError("; ".join(failed))
+
+    def _release(self) -> None:
+        self._port.closePort()
+
+    # ------------------------------------------------------------------------- read back
+    def positions(self) -> np.ndarray:
+        """The servos' present angles (n_motors,) [rad] (one sync read)."""
+        result = self._positions.txRxPacket()
+        if result != self._sdk.COMM_SUCCESS:
+            raise HardwareError(f"sync read of the positions: {self._ph.getTxRxResult(result)}")
+        raw = [self._positions.getData(i, ADDR["present_position"], 4) for i in self.ids]
+        ticks = np.array([int(r) - (1 << 32) if int(r) >= 1 << 31 else int(r) for r in raw])
+        return self.signs * (ticks - self.zero) * TICK
+
+    def currents(self) -> np.ndarray:
+        """The servos' present currents (n_motors,) [A] (one read each)."""
+        out = np.empty(self.n_motors)
+        for k, i in enumerate(self.ids):
+            value, result, error = self._ph.read2ByteTxRx(self._port, i,
+                                                          ADDR["present_current"])
+            self._check("read present current", i, result, error)
+            out[k] = (value - 65536 if value >= 32768 else value) * CURRENT_UNIT
+        return out
