@@ -332,8 +332,9 @@ def prepare(config: Config | str | Path, *, dry_run: bool = False,
     rt = cfg.loop.realtime if realtime is None else realtime
     if rt is False and cfg.frames.kind != "simulated":
         raise ConfigError("loop.realtime: false needs frames.kind = 'simulated'")
-    if rt is False and cfg.backend.kind == "modbus":
-        raise ConfigError("loop.realtime: false is not allowed with backend.kind = 'modbus'")
+    if rt is False and cfg.backend.kind in ("modbus", "dynamixel"):
+        raise ConfigError(f"loop.realtime: false is not allowed with backend.kind = "
+                          f"{cfg.backend.kind!r}")
     return cfg, dur, rt
 
 
