@@ -14,7 +14,7 @@ logged with ``"refused"`` (its error code). ``--stall-after N``: after N instruc
 it reads and drops everything (a bus that stopped answering).
 
 Servo model: torque on -> the present position is the goal; a goal outside the EEPROM
-limits [52, 48] is refused (data range error, 0x04), an EEPROM write (address < 64) with the
+limits [52, 48] is refused (data limit error, 0x06), an EEPROM write (address < 64) with the
 torque on is refused (access error, 0x07). Present current: 100 units while the torque is on.
 """
 
@@ -99,7 +99,7 @@ class Servo:
         if addr < 64 and self.get(64):
             return 0x07
         if addr == 116 and not self.get(52) <= value <= self.get(48):
-            return 0x04
+            return 0x06
         self.set(addr, value)
         if self.get(64):
             self.set(132, self.get(116))

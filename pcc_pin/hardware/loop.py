@@ -341,7 +341,8 @@ def run_loop(pipeline: Pipeline, layout: ChamberLayout | TendonDrive, backend: V
                 cause = exc
             finally:
                 vent_error = vent_quietly(backend)
-            return _finish(clock, recorder, cause, vent_error, stop, granted.line())
+            return _finish(clock, recorder, cause, vent_error, stop, granted.line(),
+                           motors=isinstance(layout, TendonDrive))
 
 
 def _tell(scheduling: Scheduling, say: Callable[[str], object] | None) -> None:
@@ -353,11 +354,17 @@ def _tell(scheduling: Scheduling, say: Callable[[str], object] | None) -> None:
 
 
 def _finish(run: _WallClock, recorder: TickRecorder, cause: BaseException | None,
-            vent_error: str | None, stop: StopRequest, scheduling: str) -> HardwareLog:
-    """Close the log and turn the way the run ended into a return or an exception."""
+            vent_error: str | None, stop: StopRequest, scheduling: str, motors: bool = False
+            ) -> HardwareLog:
+    """Close the log and turn the way the run ended into a return or an exception (a tendon
+    arm's ``motors`` are relaxed where valves are vented)."""
     reason = "" if cause is None else _reason(cause)
-    vent_text = ("valves vented" if vent_error is None
-                 else f"VENTING FAILED ({vent_error}): check the valves")
+    if motors:
+        vent_text = ("motors relaxed" if vent_error is None
+                     else f"RELAXING FAILED ({vent_error}): check the motors")
+    else:
+        vent_text = ("valves vented" if vent_error is None
+                     else f"VENTING FAILED ({vent_error}): check the valves")
     stop_reason = f"{reason} at t = {run.now:.3f} s; {vent_text}" if reason else ""
     wall = time.perf_counter() - run.start if math.isfinite(run.start) else 0.0
     try:

@@ -52,6 +52,7 @@ DYNAMIXEL_KEYS: dict[str, Key] = {  # see hardware.motors.dynamixel
     "baudrate": integer(9600, 4_500_000, default=57600),
     "zero_ticks": numbers(0, scalar=True, default=2048.0),
     "signs": numbers(scalar=True, default=1.0),
+    "read_back_every": integer(0, 1_000_000, default=10),
 }
 
 

@@ -18,10 +18,12 @@ the servo refuses anything outside its EEPROM limits, a third line).
 
 Opening pings every servo, turns its torque off, sets position mode and the limits, and
 leaves it relaxed. The first command writes the goals (one sync write) *then* enables the
-torque, so a servo starts toward the new goal, never an old one. :meth:`vent` (every way the
-loop stops, ``close``) turns the torque off on every servo, each one tried even if an earlier
-one failed. A servo that does not answer within the SDK's packet timeout
-(``2 * LATENCY_TIMER + 2`` ms, ~34 ms) is a :class:`~pcc_pin.errors.HardwareError`.
+torque, so a servo starts toward the new goal, never an old one; every ``read_back_every``-th
+command reads the positions back (a sync write has no answer: a dead bus shows there).
+:meth:`vent` (every way the loop stops, ``close``) turns the torque off on every servo, each
+one tried even if an earlier one failed. A servo that does not answer within the SDK's
+packet timeout (``2 * LATENCY_TIMER + 2`` ms, ~34 ms) is a
+:class:`~pcc_pin.errors.HardwareError`.
 A process killed by SIGKILL cannot relax the servos: they hold their last goal (as valves
 hold their pressure without a terminal watchdog).
 """
@@ -65,10 +67,13 @@ class DynamixelMotors(MotorBackend):
     Args:
         device: serial device, e.g. ``/dev/ttyUSB0`` (a pseudo-terminal in the tests).
         ids: the servos' bus ids (1..252), one per motor, in motor order.
-        limits: ``|u_k| <= limits_k`` [rad] (> 0, below pi), one per motor.
+        limits: ``|u_k| <= limits_k`` [rad] (> 0, below pi), one number or one per motor.
         baudrate: the bus rate [bit/s] (one the SDK knows).
         zero_ticks: each servo's position at ``u = 0`` [ticks] (a number or one per motor).
         signs: +1 / -1 per motor: the servo's direction relative to ``u``.
+        read_back_every: read the present positions back after every this many commands
+            (0: never): the goals go out as sync writes, which no servo answers, so without
+            it a bus that stopped answering shows only when the torque is released.
         max_slew: see :class:`~pcc_pin.hardware.motors.MotorBackend` [rad/s].
 
     Raises:
@@ -79,8 +84,10 @@ class DynamixelMotors(MotorBackend):
 
     def __init__(self, device: str, ids: Sequence[int], limits: object, *,
                  baudrate: int = 57600, zero_ticks: object = 2048, signs: object = 1,
-                 max_slew: float | None = None) -> None:
-        super().__init__(limits, max_slew=max_slew)
+                 read_back_every: int = 10, max_slew: float | None = None) -> None:
+        lim = np.asarray(limits, dtype=float)
+        super().__init__(np.full(len(ids), float(lim)) if lim.ndim == 0 else lim,
+                         max_slew=max_slew)
         m = self.n_motors
         if len(ids) != m or len(set(ids)) != m or not all(
                 isinstance(i, (int, np.integer)) and 1 <= i <= 252 for i in ids):
@@ -98,6 +105,11 @@ class DynamixelMotors(MotorBackend):
             raise ParameterError(f"zero_ticks +- the limits must stay in [0, 4095], got "
                                  f"zero_ticks {zero.tolist()}, limits {self.n_lim.tolist()} "
                                  "ticks")
+        if isinstance(read_back_every, bool) or not isinstance(read_back_every, int) \
+                or read_back_every < 0:
+            raise ParameterError(f"read_back_every must be an integer >= 0, got "
+                                 f"{read_back_every!r}")
+        self.read_back_every, self._sent = read_back_every, 0
         self.ids, self.zero = [int(i) for i in ids], zero
         self.device = str(device)
         sdk = _sdk()
@@ -159,6 +171,9 @@ class DynamixelMotors(MotorBackend):
         if self.relaxed:
             for i in self.ids:
                 self._write_table(i, "torque", 1, 1)
+        self._sent += 1
+        if self.read_back_every and self._sent % self.read_back_every == 0:
+            self.positions()  # raises if the bus stopped answering
 
     def _relax(self) -> None:
         failed = []
