@@ -6,7 +6,7 @@
                 angles_deg (per tendon, around the backbone [deg]; or per tendon and
                 segment), pairs ([[plus, minus], ...] per motor, -1: a single tendon;
                 default consecutive pairs), pulley_radius [m], stiffness [N/m],
-                pretension [N], limits_deg (|u| per motor [deg])
+                pretension [N], limits_deg (the largest motor angle, per motor [deg])
 
 The loop's ``max_pressure`` and ``max_slew_bar_per_s`` then bound the motor angles [rad] and
 their rate [rad/s] (the valves' names; the log's ``pressures`` hold the angles).
