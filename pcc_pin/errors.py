@@ -53,3 +53,13 @@ class SignalStop(SafetyStop):
 class UnstableGainsError(InputError):
     """Controller gains that make the sampled closed loop unstable at its control rate; the
     message names the stable bound at that rate (:func:`pcc_pin.control.check_gains`)."""
+
+
+class IdentificationError(PccPinError):
+    """A fit whose parameters are not physical (a stiffness or damping not positive beyond
+    its confidence interval, no tendon stiffness, a model that leaves most of the data
+    unexplained); the message lists why, and ``fit`` holds the estimates for inspection."""
+
+    def __init__(self, message: str, fit: object = None) -> None:
+        super().__init__(message)
+        self.fit = fit

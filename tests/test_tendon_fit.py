@@ -90,7 +90,7 @@ def test_fit_recovers_a_simulated_tendon_arm(seed: int) -> None:
                            np.array([[a, a + 180.0] for a in
                                      [0, 90, 30, 120, 60, 150]]).ravel())
     fit = identify_from_recording(arm, nominal, pairs, train, cal, max_delay=8)
-    assert fit.delay == delay
+    assert fit.delay == delay and fit.problems == () and fit.residual < 0.01
     assert np.allclose(fit.arm.stiffnesses, arm.stiffnesses, rtol=0.02)
     assert np.allclose(fit.arm.dampings, arm.dampings, rtol=0.02)
     true_g = 2 * tr.stiffness[0] * tr.pulley_radius

@@ -64,6 +64,31 @@ def test_trunk_excerpt_prediction() -> None:
         fit_curvature_map(tr, cal, lengths, max_delay=-1)
 
 
+def test_the_full_tendon_model_says_why_it_does_not_fit_the_trunk() -> None:
+    """The trunk's routing (per-disk anchors, pairs in quadrature, 30 deg per disk) in the
+    equation-error fit: it refuses, naming what is not physical, instead of returning k = 0."""
+    from pcc_pin.errors import IdentificationError
+    from pcc_pin.identification.tendon_fit import identify_from_recording
+    from pcc_pin.model.arm import SoftArm
+    from pcc_pin.model.tendons import TendonLayout
+
+    rec = load_recording(DATA / "controlled_1.toml")
+    cal = calibrate_rest(rec.rest, NOMINAL)
+    tr = rec.part(0, 2000)
+    arm = SoftArm(3, chord_lengths(tr.positions, cal), 0.1, base=cal.base,
+                  coordinates="theta_xy")
+    disk = [1, 2, 0, 2, 0, 1]  # motors 1..6: middle, tip, base, tip, base, middle
+    angles = [30.0 * disk[j] + 90.0 * (disk[:j].count(disk[j])) for j in range(6)]
+    layout = TendonLayout(3, np.repeat(disk, 2), 0.03,
+                          np.column_stack([angles, np.add(angles, 180.0)]).ravel())
+    pairs = [(2 * j, 2 * j + 1) for j in range(6)]
+    with pytest.raises(IdentificationError) as info:
+        identify_from_recording(arm, layout, pairs, tr, cal, max_delay=4)
+    fit = info.value.fit
+    assert fit.residual > 0.3 and fit.problems  # measured 0.83 on this excerpt (k, beta, c: 0)
+    assert "unexplained" in str(info.value) and "not positive" in str(info.value)
+
+
 def test_cli_identify_and_predict(tmp_path, capsys) -> None:
     from pcc_pin.cli import main
 

@@ -35,8 +35,14 @@ Method (equation error with the filtered state).
    correlation of neighbouring rows (a Bartlett-style effective sample size), and confidence
    intervals from the normal quantile. A fitted ``c <= 0`` (a recording that does not tell
    the tendons' stiffness from the segments') refits without it; negative ``k`` or ``beta``
-   are clipped to 0 in ``TendonFit.arm`` (the table shows it), and :func:`predict` refuses
-   an undamped fit.
+   are clipped to 0 in ``TendonFit.arm`` (the table shows it).
+5. The fit is judged (:attr:`TendonFit.problems`): a stiffness or damping that is not
+   positive beyond its confidence half-width, no tendon stiffness, or an equation residual
+   above :data:`MAX_RESIDUAL` of ``|y|`` (the model does not describe the recording; the
+   message gives the inertial share of ``y``, ``B qdd + C qd``, whose ``qdd`` comes from
+   positions differentiated twice). With any, :func:`identify_from_recording` raises
+   :class:`~pcc_pin.errors.IdentificationError` listing them (``allow_nonphysical=True``
+   returns the fit instead), and :func:`predict` refuses an undamped fit.
 
 The check is an output error: the identified arm (:class:`~pcc_pin.sim.tendon_plant.
 TendonPlant`) simulated from the recorded inputs alone, started at the first estimated state,
@@ -52,7 +58,7 @@ from scipy.optimize import least_squares
 from scipy.signal import savgol_filter
 from scipy.stats import norm
 
-from ..errors import InputError, ParameterError
+from ..errors import IdentificationError, InputError, ParameterError
 from ..model.arm import SoftArm
 from ..model.tendons import TendonLayout, Transmission
 from ..sim.tendon_plant import TENSION_STEP, TendonPlant
@@ -75,6 +81,10 @@ TAUT_MARGIN = 10.0
 #: to ``max g / r`` [N/m]: a tension source in effect (``rho = g/c`` large).
 NO_TENDON_STIFFNESS = 1e-6
 
+#: The largest relative equation residual ``|X p - y| / |y|`` of a fit that describes its
+#: recording (simulated arms recorded at 100 Hz: ~1e-3; the ASL trunk: 0.3 to 0.8).
+MAX_RESIDUAL = 0.1
+
 #: Alternations between the motors' angles and the full linear fit that rank the delays (and
 #: start the joint fit at the chosen one).
 RANK_ALTERNATIONS = 4
@@ -93,7 +103,10 @@ class TendonFit:
         delay: the input delay in samples; dt: the sampling period [s];
         confidence: ``{name: half-width}`` of the ``level`` confidence intervals;
         offsets: the bodies' offsets in ``S_i`` [m] (the calibration's);
-        residual_by_delay: pass 1's relative residual at each delay tried.
+        residual_by_delay: pass 1's relative residual at each delay tried;
+        residual: the joint fit's relative equation residual ``|X p - y| / |y|``;
+        inertial_share: ``|B qdd + C qd| / |y|`` over the rows fitted;
+        problems: why the parameters are not physical (empty: none; step 5).
     """
 
     arm: SoftArm
@@ -107,6 +120,9 @@ class TendonFit:
     level: float
     offsets: np.ndarray
     residual_by_delay: np.ndarray
+    residual: float = 0.0
+    inertial_share: float = 0.0
+    problems: tuple[str, ...] = ()
 
     def table(self) -> str:
         """The parameters with their confidence half-widths, one per line."""
@@ -122,6 +138,9 @@ class TendonFit:
                          f"angle {self.angles_deg[j]:.1f} deg")
         lines.append(f"tendon pair stiffness c = 2 k_t = {self.tendon_stiffness:.4g} +- "
                      f"{float(ci['c'][0]):.2g} N/m")
+        lines.append(f"equation residual {100 * self.residual:.1f} % of |y| (inertial share "
+                     f"of y {100 * self.inertial_share:.0f} %)")
+        lines += [f"NOT PHYSICAL: {p}" for p in self.problems]
         return "\n".join(lines)
 
 
@@ -150,7 +169,8 @@ def _filtered(Q: np.ndarray, dt: float, window: int) -> tuple[np.ndarray, ...]:
 def identify_from_recording(template: SoftArm, layout: TendonLayout,
                             pairs: list[tuple[int, int | None]], recording: Recording,
                             calibration: RestCalibration, *, max_delay: int = 10,
-                            window: int | None = None, level: float = 0.95) -> TendonFit:
+                            window: int | None = None, level: float = 0.95,
+                            allow_nonphysical: bool = False) -> TendonFit:
     """Fit ``k, beta, g, c`` and the delay (module docstring) to ``recording``.
 
     Args:
@@ -163,8 +183,11 @@ def identify_from_recording(template: SoftArm, layout: TendonLayout,
         window: the Savitzky-Golay window [samples, odd, >= 7] (default
             :data:`FILTER_SECONDS` at the recording's rate, at least 7).
         level: confidence level of the intervals.
+        allow_nonphysical: return a fit with :attr:`TendonFit.problems` instead of raising.
 
     Raises:
+        IdentificationError: the parameters are not physical (module docstring, step 5):
+            the message says why, ``exc.fit`` holds the fit.
         InputError: a recording too short for the filter, or inputs that do not match the
             motors; ParameterError: a bad ``max_delay`` or ``level``.
     """
@@ -190,6 +213,9 @@ def identify_from_recording(template: SoftArm, layout: TendonLayout,
     q, qd, qdd = _filtered(chord_configurations(recording.positions, calibration), dt, w)
     keep = np.arange(max(w, max_delay), N - w)  # the filter's edges are one-sided: dropped
     y = np.concatenate([arm0.inverse_dynamics(q[k], qd[k], qdd[k]) for k in keep])
+    gravity = np.concatenate([arm0.inverse_dynamics(q[k], 0.0 * qd[k], 0.0 * qdd[k])
+                              for k in keep])
+    inertial = float(np.linalg.norm(y - gravity) / max(np.linalg.norm(y), 1e-300))
     anchors, radii, gamma0 = _pairs_of(layout, pairs)
     S = (np.arange(n)[None, :] <= anchors[:, None]).astype(float)  # (m, n) routed
     Qs, Qds = q[keep].reshape(-1, n, 2), qd[keep].reshape(-1, n, 2)
@@ -301,8 +327,38 @@ def identify_from_recording(template: SoftArm, layout: TendonLayout,
                                for j in range(m)],
                       pulley_radius=np.abs(g) / c, stiffness=c / 2, pretension=pre,
                       limits=np.full(m, max(np.pi, 2 * float(np.abs(recording.inputs).max()))))
-    return TendonFit(arm, tr, g, c, angles, delay, dt, ci, level,
-                     calibration.offsets.copy(), np.array(res))
+    rel = float(np.linalg.norm(resid) * scale / max(np.linalg.norm(y), 1e-300))
+    problems = _problems(k, beta, float(sol[-1]), ci, rel, inertial, w)
+    fit = TendonFit(arm, tr, g, c, angles, delay, dt, ci, level, calibration.offsets.copy(),
+                    np.array(res), rel, inertial, problems)
+    if problems and not allow_nonphysical:
+        raise IdentificationError("the tendon model does not fit this recording physically: "
+                                  + "; ".join(problems), fit)
+    return fit
+
+
+def _problems(k: np.ndarray, beta: np.ndarray, c: float, ci: dict[str, np.ndarray],
+              residual: float, inertial: float, window: int) -> tuple[str, ...]:
+    """Why a fit is not physical (module docstring, step 5), one sentence each."""
+    out = []
+    for name, values, unit in (("k", k, "N m/rad"), ("beta", beta, "N m s/rad")):
+        bad = [i for i in range(len(values)) if not values[i] > ci[name][i]]
+        if bad:
+            out.append(f"{name} of segment(s) {[i + 1 for i in bad]} = "
+                       f"{[float(f'{values[i]:.3g}') for i in bad]} +- "
+                       f"{[float(f'{ci[name][i]:.2g}') for i in bad]} {unit}, not positive "
+                       "beyond its interval")
+    if not c > 0:
+        out.append("no tendon stiffness (c <= 0): the recording does not tell the tendons' "
+                   "stiffness from the segments'")
+    if residual > MAX_RESIDUAL:
+        out.append(f"the equation leaves {100 * residual:.0f} % of |y| = |B qdd + C qd + G| "
+                   f"unexplained (at most {100 * MAX_RESIDUAL:.0f} % for a model that "
+                   f"describes its recording); {100 * inertial:.0f} % of |y| is inertial, "
+                   f"from positions differentiated twice over {window} samples: noise there "
+                   "calls for a longer window, a structural misfit (routing, friction, "
+                   "servo compliance) for another model (identification.quasi_static)")
+    return tuple(out)
 
 
 def predict(fit: TendonFit, recording: Recording, q0: np.ndarray | None = None,
