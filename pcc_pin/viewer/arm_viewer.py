@@ -6,6 +6,7 @@ Scene layout under ``/<root>`` (default ``/soft_arm``), whose transform is
 
     arm/tube/seg{i}           one smooth tube mesh per segment (i = 1..n)
     arm/stripes/seg{i}        chamber stripes (optional)
+    arm/tendons/t{j}          tendon lines (optional, ``tendons``)
     arm/frames/S{i}           triads of S_0..S_n
     arm/augmented/...         joints, links and point masses of the augmented rigid robot
     target, trail             tip target sphere, recent tip positions
@@ -29,10 +30,12 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import InputError
+from ..model.tendons import TendonLayout
 from ..validation import as_transform, as_vector, per_segment
 from . import scene
 from .html import save_static_html
 from .logs import ArmLike
+from .tendons import draw_tendons
 from .tube import Mesh, arc_frames, merge, stripe_mesh, tube_mesh
 
 
@@ -86,6 +89,8 @@ class ArmViewer:
         show_frames: draw the segment frames ``S_0..S_n`` as triads.
         show_augmented: draw the augmented rigid robot (the tubes then default to translucent).
         chamber_stripes: dark strips along each tube at the chamber angles 0/90/180/270 deg.
+        tendons: a :class:`~pcc_pin.model.tendons.TendonLayout` to draw as lines along its
+            routing (:mod:`pcc_pin.viewer.tendons`); draw the tubes translucent to see them.
         n_stations: rings per segment along the arc; n_sides: vertices per ring.
         tube_opacity: tube opacity in (0, 1]; default 1, or 0.35 with ``show_augmented``.
         flat: unlit materials (exact colours on screen) instead of Phong shading.
@@ -111,8 +116,10 @@ class ArmViewer:
         trail_length: int = 300,
         root: str = "soft_arm",
         style_scene: bool = True,
+        tendons: TendonLayout | None = None,
     ) -> None:
         self.arm = arm
+        self.tendons = tendons
         self.n_segments = int(arm.n_segments)
         self.radii = per_segment(radius, self.n_segments, "radius", positive=True)
         self.colors = scene.parse_colors(colors, self.n_segments)
@@ -271,6 +278,8 @@ class ArmViewer:
                 self.root[f"arm/stripes/seg{i + 1}"].set_object(
                     scene.NormalMeshGeometry(stripes), scene.material(scene.DARK, flat=True)
                 )
+        if self.tendons is not None:
+            draw_tendons(self.root, self, self.tendons, q, self.colors, self.n_stations)
         if not self._camera_set:
             self.frame_camera()
         frames = self.arm.frames(q)
