@@ -8,16 +8,40 @@ import numpy as np
 
 from ..errors import ParameterError
 from ..model.arm import SoftArm
-from ..model.tendons import Transmission
+from ..model.tendons import TendonLayout, Transmission
 from ..validation import as_vector
 from .pcc_plant import PCCPlant
 
-__all__ = ["TendonPlant"]
+__all__ = ["TendonPlant", "default_transmission"]
 
 #: Default step [s] between tension updates. The tendons' stiffness enters explicitly (the
 #: plant's linearly implicit step sees the arm's own), which is stable while
 #: ``h sum k_t r^2 / beta`` stays well below 2: ~3e-2 for the trunk-like arms of the tests.
 TENSION_STEP = 1e-3
+
+
+def default_transmission(arm: SoftArm, limits: float = 0.5 * math.pi) -> Transmission:
+    """A trunk-like transmission derived from ``arm`` (the studies' tendon plant): per
+    segment ``i`` two antagonistic pairs anchored at its tip disk, in quadrature at
+    ``30 i`` and ``30 i + 90`` deg (each disk's set turned 30 deg from the one below), at the
+    radius ``r = min(L) / 4`` (a tendon's own radius of curvature stays positive to a bend of
+    4 rad), on pulleys of radius ``rho = 2 r`` (a motor turns half the bend summed along its
+    tendons: within +-pi/2 to summed bends of pi); the tendon stiffness ``k_t`` makes a pair
+    add ``2 k_t r^2 = max(mean k, 0.1)`` [N m/rad] to a segment it crosses (the tendons as stiff
+    as the segments); the pretension ``k_t (rho limits + r n)`` keeps every tendon taut to the
+    motor ``limits`` [rad] and a bend of 1 rad per segment."""
+    n = arm.n_segments
+    anchors, angles, pairs = [], [], []
+    for i in range(n):
+        for a in (0.0, 90.0):
+            pairs.append((len(anchors), len(anchors) + 1))
+            anchors += [i, i]
+            angles += [30.0 * i + a, 30.0 * i + a + 180.0]
+    r = float(np.min(arm.lengths)) / 4.0
+    kt = max(float(np.mean(arm.stiffnesses)), 0.1) / (2.0 * r * r)
+    rho = 2.0 * r
+    return Transmission(TendonLayout(n, anchors, r, angles), pairs, rho, kt,
+                        pretension=kt * (rho * limits + r * n), limits=limits)
 
 
 class TendonPlant:

@@ -173,7 +173,7 @@ def add_study_parser(sub: Any, parser_class: type, add_arm_options: Callable[[An
         if name == "robustness":
             s.add_argument("--segments", type=_int_range, default=(1, 6),
                            help="number of segments LO:HI, or N (default 1:6)")
-        s.add_argument("--plant", default="pcc", choices=("pcc", "discretized"),
+        s.add_argument("--plant", default="pcc", choices=("pcc", "discretized", "tendon"),
                        help="the simulated arm (default pcc)")
         s.add_argument("--reference", choices=("lemniscate", "posture", "bend"),
                        default="bend" if name == "robustness" else "lemniscate",

@@ -174,8 +174,13 @@ def build_plant(spec: RunSpec, truth: Any, alpha: np.ndarray, rng: np.random.Gen
     n, p = truth.n_segments, spec.perturbation
     q0 = rng.normal(0.0, p.initial_std, truth.nq) if p.initial_std > 0 else None  # theta_xy
     kw = {} if spec.max_step is None else {"max_step": spec.max_step}
-    if spec.plant == "pcc":
-        plant = PCCPlant(truth, **kw)
+    if spec.plant in ("pcc", "tendon"):
+        if spec.plant == "pcc":
+            plant = PCCPlant(truth, **kw)
+        else:
+            from ..sim.tendon_plant import TendonPlant, default_transmission
+
+            plant = TendonPlant(truth, default_transmission(truth), **kw)
         if q0 is not None:
             plant.set_state(q0, np.zeros(truth.nq))
     else:

@@ -20,8 +20,11 @@ import numpy as np
 from ..errors import InputError
 
 #: Simulated plants: ``"pcc"`` (:class:`~pcc_pin.sim.PCCPlant`, the PCC model of the true
-#: arm) or ``"discretized"`` (:class:`~pcc_pin.sim.DiscretizedArm`, rigid links).
-PLANTS = ("pcc", "discretized")
+#: arm), ``"discretized"`` (:class:`~pcc_pin.sim.DiscretizedArm`, rigid links) or
+#: ``"tendon"`` (:class:`~pcc_pin.sim.tendon_plant.TendonPlant` of the true arm with
+#: :func:`~pcc_pin.sim.tendon_plant.default_transmission`: the moments allocated to motor
+#: angles each tick, the tendons' stiffness acting within it).
+PLANTS = ("pcc", "discretized", "tendon")
 #: References built into the run (see :func:`pcc_pin.studies.references.build_reference`).
 BUILTIN_REFERENCES = ("posture", "lemniscate", "bend")
 
@@ -183,10 +186,10 @@ class RunSpec:
     Attributes:
         arm: the true arm: the plant is built from it; the controller's model is it times
             ``perturbation``.
-        plant: ``"pcc"`` (:class:`PCCPlant` of the true arm) or ``"discretized"``
+        plant: ``"pcc"`` (:class:`PCCPlant` of the true arm), ``"discretized"``
             (:class:`DiscretizedArm`, ``links_per_segment`` links per segment whose joint
             springs and dampers are ``links_per_segment`` times the segment's, so that in
-            series they give it).
+            series they give it) or ``"tendon"`` (:data:`PLANTS`).
         reference: ``"posture"`` (eq. 24 in the arm's coordinates), ``"lemniscate"`` (eq. 22
             carried over to the arm: ``lemniscate_for``), ``"bend"`` (from straight to random
             bends of 0.2-0.5 rad per segment in random directions drawn from the run's
