@@ -1,0 +1,149 @@
+"""Why the ASL trunk's held-out prediction stops near 6.6 mm: model classes side by side.
+
+Every model maps the measured motor angles to the configuration ``q`` (``theta_xy``) and
+places the bodies with the calibrated PCC chain (``identification.quasi_static``), fitted by
+linear least squares on the training part; the held-out part is predicted from its inputs
+alone. Rows:
+
+* floor: the chain at the held-out part's own estimated ``q`` (what no input model beats);
+* linear ``q = M u + b`` (the package's quasi-static arm) and the static linear map of
+  positions (the baseline);
+* static nonlinearities of each motor (slack: ramps at 0 and at +-0.1, +-0.3 rad; a deadband
+  of the tendons), quadratic interactions of the motors;
+* linear dynamics of the inputs (first-order lags of 0.05-1.6 s; resonances at 4-14 rad/s,
+  the hanging arm's swing; raw lags of 2-64 samples);
+* hysteresis (play operators of widths 0.02-0.1 rad: friction in the holes);
+* random Fourier features (4000) of the inputs and their 0.1 s lag: a flexible nonlinear map
+  (ridge-regularised), whether the training part holds structure a richer model could use.
+
+Run: ``python scripts/trunk_models.py [DATA_DIR]`` (default ``../shared/data/trunk``, the
+full run: 100 s trained, 50 s held out; ``tests/data/trunk`` is the 30 s excerpt).
+"""
+
+from __future__ import annotations
+
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+from scipy.signal import cont2discrete, lfilter
+
+from pcc_pin.identification.baselines import apply_linear_map, fit_linear_map
+from pcc_pin.identification.quasi_static import chain_positions
+from pcc_pin.identification.recording_io import (
+    calibrate_rest,
+    chord_configurations,
+    chord_lengths,
+    load_recording,
+)
+from pcc_pin.identification.tendon_fit import rms_per_body
+
+ROOT = Path(__file__).resolve().parents[1]
+EXCERPT = ROOT / "tests" / "data" / "trunk"
+NOMINAL = np.array([0.105, 0.095, 0.11])
+
+
+def load(data: Path):
+    with tempfile.TemporaryDirectory() as tmp:  # the excerpt's column map on data's files
+        text = (EXCERPT / "controlled_1.toml").read_text()
+        for name in ("observations_controlled_1.csv", "observations_zeros_0g.csv"):
+            text = text.replace(f'"{name}"', repr(str((data / name).resolve())))
+        config = Path(tmp) / "controlled_1.toml"
+        config.write_text(text)
+        return load_recording(config)
+
+
+def lagged(U: np.ndarray, lag: int) -> np.ndarray:
+    return np.vstack([np.repeat(U[:1], lag, 0), U[:-lag]]) if lag else U
+
+
+def first_order(U: np.ndarray, tau: float, dt: float) -> np.ndarray:
+    a = np.exp(-dt / tau)
+    return lfilter([1 - a], [1, -a], U - U[0], axis=0) + U[0]
+
+
+def resonance(U: np.ndarray, w: float, dt: float, zeta: float = 0.1) -> np.ndarray:
+    b, a, _ = cont2discrete(([w * w], [1, 2 * zeta * w, w * w]), dt, method="zoh")
+    return lfilter(b.ravel(), a, U - U[0], axis=0) + U[0]
+
+
+def play(U: np.ndarray, width: float) -> np.ndarray:
+    """The play (backlash) operator of ``width`` [rad] on each input."""
+    out, y = np.empty_like(U), U[0].copy()
+    for k, u in enumerate(U):
+        y = np.minimum(np.maximum(y, u - width), u + width)
+        out[k] = y
+    return out
+
+
+def random_features(U: np.ndarray, n_train: int, seed: int = 0) -> np.ndarray:
+    X = np.hstack([lagged(U, lag) for lag in (0, 10)])
+    X = (X - X[:n_train].mean(0)) / X[:n_train].std(0)
+    rng = np.random.default_rng(seed)
+    W = rng.normal(size=(X.shape[1], 4000)) * 0.3 / np.sqrt(X.shape[1])
+    return np.hstack([np.cos(X @ W + rng.uniform(0, 2 * np.pi, 4000)), X])
+
+
+def main(data: Path) -> None:
+    rec = load(data)
+    N = rec.positions.shape[0]
+    n_tr = 10000 if N >= 15000 else 2 * N // 3
+    n_te = min(5000, N - n_tr)
+    cal = calibrate_rest(rec.rest, NOMINAL)
+    tr, te = rec.part(0, n_tr), rec.part(n_tr, n_tr + n_te)
+    L = chord_lengths(tr.positions, cal)
+    U = np.vstack([tr.inputs, te.inputs])
+    Q = chord_configurations(np.concatenate([tr.positions, te.positions]), cal)
+    P = {"train": tr.positions, "held out": te.positions}
+    dt = rec.dt
+
+    def rms(parts: dict) -> dict:
+        return {k: float(np.sqrt(np.mean(rms_per_body(chain_positions(v, L, cal), P[k]) ** 2)))
+                for k, v in parts.items()}
+
+    def fitted(F: np.ndarray, lam: float = 0.0) -> dict:
+        F = np.hstack([F, np.ones((len(F), 1))])
+        if lam == 0.0:  # a ramp the inputs never reach is a zero column: lstsq
+            sol = np.linalg.lstsq(F[:n_tr], Q[:n_tr], rcond=None)[0]
+        else:
+            A = F[:n_tr].T @ F[:n_tr] + lam * np.eye(F.shape[1])
+            sol = np.linalg.solve(A, F[:n_tr].T @ Q[:n_tr])
+        return rms({"train": F[:n_tr] @ sol, "held out": F[n_tr:] @ sol})
+
+    rows = [("floor: the chain at the measured q", rms({"train": Q[:n_tr],
+                                                          "held out": Q[n_tr:]}))]
+    lin = fit_linear_map(tr.inputs, tr.positions)
+    rows.append(("static linear map of positions (baseline)", {
+        k: float(np.sqrt(np.mean(rms_per_body(apply_linear_map(lin, r.inputs, 3),
+                                              r.positions) ** 2)))
+        for k, r in (("train", tr), ("held out", te))}))
+    rows.append(("linear q = M u + b (quasi_static)", fitted(U)))
+    ramps = [np.maximum(s * U - w, 0) for w in (0.0, 0.1, 0.3) for s in (1, -1)]
+    rows.append(("+ slack / deadband ramps per motor", fitted(np.hstack([U] + ramps))))
+    iu = np.triu_indices(U.shape[1])
+    rows.append(("+ quadratic interactions", fitted(np.hstack(
+        [U, (U[:, :, None] * U[:, None, :])[:, iu[0], iu[1]]]))))
+    rows.append(("+ first-order lags 0.05-1.6 s", fitted(np.hstack(
+        [U] + [first_order(U, t, dt) for t in (0.05, 0.1, 0.2, 0.4, 0.8, 1.6)]))))
+    rows.append(("+ resonances 4-14 rad/s (swing)", fitted(np.hstack(
+        [U] + [resonance(U, w, dt) for w in (4, 6, 8, 10, 14)]))))
+    rows.append(("+ raw lags 2-64 samples", fitted(np.hstack(
+        [U] + [lagged(U, lag) for lag in (2, 4, 8, 16, 32, 64)]))))
+    rows.append(("+ play operators 0.02-0.1 rad (friction)", fitted(np.hstack(
+        [U] + [play(U, w) for w in (0.02, 0.05, 0.1)]))))
+    RF = random_features(U, n_tr)
+    rows.append(("random features of u(t), u(t-0.1 s)", fitted(RF, lam=0.1)))
+    motion = float(np.sqrt(np.mean(rms_per_body(te.positions.mean(0)[None], te.positions)
+                                   ** 2)))
+    base = rows[1][1]["held out"]
+    print(f"ASL trunk, {n_tr / 100:g} s trained, {n_te / 100:g} s held out; held-out motion "
+          f"{motion:.1f} mm RMS; a third of the linear map: {base / 3:.1f} mm")
+    print(f"{'model (bodies placed by the calibrated PCC chain)':52} {'train':>7} "
+          f"{'held out':>9} [mm RMS, all bodies]")
+    for name, r in rows:
+        print(f"{name:52} {r['train']:7.2f} {r['held out']:9.2f}")
+
+
+if __name__ == "__main__":
+    main(Path(sys.argv[1]) if len(sys.argv) > 1 else ROOT.parent / "shared" / "data" / "trunk")
