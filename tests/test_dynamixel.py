@@ -176,7 +176,7 @@ def test_pcc_pin_run_stopped_by_a_signal_releases_every_servo(sig: signal.Signal
     emu = Emulator(tmp_path, IDS)
     try:
         proc = _run(tmp_path, emu)
-        _wait_goals(emu, proc, 50)
+        _wait_goals(emu, proc, 20)
         proc.send_signal(sig)
         _, err = proc.communicate(timeout=MARGIN)
         writes = emu.writes()
@@ -204,5 +204,22 @@ def test_pcc_pin_run_on_a_bus_that_stops_answering_says_the_relax_failed(tmp_pat
         assert proc.returncode != 0
         line = err.strip().splitlines()[-1]
         assert "RELAXING FAILED" in line and "sync read" in line, line
+    finally:
+        emu.stop()
+
+
+def test_pcc_pin_run_when_the_bus_vanishes_says_the_relax_failed(tmp_path: Path) -> None:
+    """The emulator killed mid-run (the USB adapter pulled): the run ends with one line
+    saying the motors could not be relaxed, a non-zero exit, the log kept."""
+    emu = Emulator(tmp_path, IDS)
+    try:
+        proc = _run(tmp_path, emu)
+        _wait_goals(emu, proc, 20)
+        emu.stop()
+        _, err = proc.communicate(timeout=MARGIN)
+        assert proc.returncode != 0
+        line = err.strip().splitlines()[-1]
+        assert line.startswith("pcc-pin: ") and "RELAXING FAILED" in line, line
+        assert (tmp_path / "run.log").stat().st_size > 0
     finally:
         emu.stop()

@@ -123,9 +123,8 @@ def open_backend(config: Config, plant: Plant | None = None) -> ValveBackend:
 
 def _open_motors(config: Config, plant: Plant | None) -> ValveBackend:
     """A tendon arm's motors: CSV (dry run) or Dynamixel servos, within the tendons'
-    limits (and ``loop.max_pressure`` [rad])."""
-    b, drive = config.backend, config.layout
-    limits = np.minimum(drive.limits, config.loop.max_pressure)  # type: ignore[union-attr]
+    limits (checked <= ``loop.max_pressure`` [rad] by the loader)."""
+    b, limits = config.backend, config.layout.limits  # type: ignore[union-attr]
     if b.kind == "csv":
         clock = (lambda: float(plant.time)) if plant is not None else time.monotonic
         return CsvMotors(b["path"], limits, clock=clock)

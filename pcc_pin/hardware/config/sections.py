@@ -292,6 +292,10 @@ def parse_loop(raw: Mapping[str, Any], layout: ChamberLayout | TendonDrive) -> L
         raise ConfigError(f"loop.max_call_time: expected <= loop.max_period "
                           f"({v['max_period']:g} s), got {v['max_call_time']:g}")
     if v["max_pressure"] < layout.p_max:
+        if isinstance(layout, TendonDrive):
+            raise ConfigError(f"tendons.limits_deg: expected <= loop.max_pressure "
+                              f"({v['max_pressure']:g} rad), got "
+                              f"{np.rad2deg(layout.p_max):g} deg")
         raise ConfigError(f"chambers.p_max: expected <= loop.max_pressure "
                           f"({v['max_pressure']:g} bar), got {layout.p_max:g}")
     if v["stale_timeout"] < 1.0 / v["rate_hz"]:

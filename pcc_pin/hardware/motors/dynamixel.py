@@ -141,14 +141,22 @@ class DynamixelMotors(MotorBackend):
         if error:
             raise HardwareError(f"servo {dxl_id}: {what}: {self._ph.getRxPacketError(error)}")
 
+    def _wire(self, what: str, fn: Any, *args: Any) -> Any:
+        """``fn(*args)`` of the SDK, its serial port's failures (a device gone) as ours."""
+        try:
+            return fn(*args)
+        except OSError as exc:  # pyserial's SerialException is one
+            raise HardwareError(f"{what}: the serial port failed: {exc}") from None
+
     def _write_table(self, dxl_id: int, name: str, value: int, size: int) -> None:
         fn = {1: self._ph.write1ByteTxRx, 4: self._ph.write4ByteTxRx}[size]
-        self._check(f"write {name} = {value}", dxl_id, *fn(self._port, dxl_id, ADDR[name],
-                                                          int(value) & ((1 << 8 * size) - 1)))
+        what = f"write {name} = {value}"
+        self._check(what, dxl_id, *self._wire(f"servo {dxl_id}: {what}", fn, self._port, dxl_id,
+                                              ADDR[name], int(value) & ((1 << 8 * size) - 1)))
 
     def _setup(self) -> None:
         for k, i in enumerate(self.ids):
-            _, result, error = self._ph.ping(self._port, i)
+            _, result, error = self._wire(f"servo {i}: ping", self._ph.ping, self._port, i)
             self._check("ping", i, result, error)
             self._write_table(i, "torque", 0, 1)
             self._write_table(i, "operating_mode", POSITION_MODE, 1)
@@ -165,7 +173,7 @@ class DynamixelMotors(MotorBackend):
         self._goals.clearParam()
         for i, t in zip(self.ids, self.ticks(motors_rad)):
             self._goals.addParam(i, _le(int(t), 4))
-        result = self._goals.txPacket()
+        result = self._wire("sync write of the goals", self._goals.txPacket)
         if result != self._sdk.COMM_SUCCESS:
             raise HardwareError(f"sync write of the goals: {self._ph.getTxRxResult(result)}")
         if self.relaxed:
@@ -186,12 +194,12 @@ class DynamixelMotors(MotorBackend):
             raise HardwareError("; ".join(failed))
 
     def _release(self) -> None:
-        self._port.closePort()
+        self._wire("closing the port", self._port.closePort)
 
     # ------------------------------------------------------------------------- read back
     def positions(self) -> np.ndarray:
         """The servos' present angles (n_motors,) [rad] (one sync read)."""
-        result = self._positions.txRxPacket()
+        result = self._wire("sync read of the positions", self._positions.txRxPacket)
         if result != self._sdk.COMM_SUCCESS:
             raise HardwareError(f"sync read of the positions: {self._ph.getTxRxResult(result)}")
         raw = [self._positions.getData(i, ADDR["present_position"], 4) for i in self.ids]
@@ -202,8 +210,9 @@ class DynamixelMotors(MotorBackend):
         """The servos' present currents (n_motors,) [A] (one read each)."""
         out = np.empty(self.n_motors)
         for k, i in enumerate(self.ids):
-            value, result, error = self._ph.read2ByteTxRx(self._port, i,
-                                                          ADDR["present_current"])
+            value, result, error = self._wire(f"servo {i}: read present current",
+                                              self._ph.read2ByteTxRx, self._port, i,
+                                              ADDR["present_current"])
             self._check("read present current", i, result, error)
             out[k] = (value - 65536 if value >= 32768 else value) * CURRENT_UNIT
         return out
