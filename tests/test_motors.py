@@ -129,3 +129,13 @@ def test_a_slew_beyond_the_limit_relaxes_and_stops(tmp_path: Path) -> None:
         run_hardware(parse_config(raw), dry_run=True, duration=2.0, csv_path=tmp_path / "m.csv")
     _, torque, _ = read_csv_motors(tmp_path / "m.csv")
     assert not torque[-1] and len(info.value.log.t) < 400
+
+
+def test_identify_on_the_rig_refuses_a_tendon_arm_with_the_way(tmp_path: Path, capsys
+                                                                ) -> None:
+    from pcc_pin.cli import main
+
+    assert main(["identify", str(EXAMPLE), "--dry-run", "--output",
+                 str(tmp_path / "a.toml")]) == 2
+    assert "identify --recording" in capsys.readouterr().err
+    assert not (tmp_path / "a.toml").exists()

@@ -43,6 +43,7 @@ from ..identification.recordings import fit_recordings
 from ..identification.report import IdentificationResult
 from ..model.arm import SoftArm
 from .config import Config
+from .motors.drive import TendonDrive
 from .signals import StopRequest
 from .valves.chambers import Allocation, ChamberLayout
 
@@ -254,6 +255,9 @@ def identify_rig(config: Config | str | Path, *, dry_run: bool = False,
 
     plan = plan or StepPlan()
     cfg, _, rt = prepare(config, dry_run=dry_run, realtime=realtime, csv_path=csv_path)
+    if isinstance(cfg.layout, TendonDrive):
+        raise InputError("identify on the rig steps chamber pressures; for a tendon arm record "
+                         "a run (pcc-pin run --log) and fit it: pcc-pin identify --recording")
     if cfg.arm.extensible:
         raise InputError("identify on the rig fits bending (k, beta, alpha) of arms that bend "
                          "only; for an extensible arm fit the axial terms with "
