@@ -81,6 +81,8 @@ def test_goals_as_ticks_read_back_and_torque_released(emulator: Emulator) -> Non
     zero = rng.integers(1700, 2400, len(IDS))
     signs = rng.choice([-1, 1], len(IDS))
     with DynamixelMotors(emulator.device, IDS, limits, zero_ticks=zero, signs=signs) as m:
+        # the emulated servos start at 2048 ticks: the first slew check starts there
+        np.testing.assert_allclose(m.last_sent, signs * (2048 - zero) * 2 * math.pi / 4096)
         setup = emulator.writes()
         n_lim = np.floor(limits / (2 * math.pi / 4096)).astype(int)
         for k, i in enumerate(IDS):  # position mode, the EEPROM limits, torque off
@@ -117,7 +119,7 @@ def test_bad_commands_never_reach_the_wire(emulator: Emulator) -> None:
 
 
 def test_a_bus_that_stops_answering_is_a_hardware_error_not_a_hang(tmp_path: Path) -> None:
-    emu = Emulator(tmp_path, IDS[:2], stall_after=2 * 5 + 3)  # setup, then one command
+    emu = Emulator(tmp_path, IDS[:2], stall_after=2 * 5 + 1 + 3)  # setup, one command
     try:
         m = DynamixelMotors(emu.device, IDS[:2], 1.0)
         m.send([0.1, 0.2])

@@ -16,10 +16,12 @@ clipped to ``n_lim = floor(limits_k / TICK)``; so a goal on the wire never leave
 ``[zero_k - n_lim, zero_k + n_lim]`` (the command was checked against ``limits`` before, and
 the servo refuses anything outside its EEPROM limits, a third line).
 
-Opening pings every servo, turns its torque off, sets position mode and the limits, and
-leaves it relaxed. The first command writes the goals (one sync write) *then* enables the
-torque, so a servo starts toward the new goal, never an old one; every ``read_back_every``-th
-command reads the positions back (a sync write has no answer: a dead bus shows there).
+Opening pings every servo, turns its torque off, sets position mode and the limits, reads
+the present positions (:attr:`last_sent` then: the loop's slew check of the first command
+starts from where the servos are, not from 0) and leaves them relaxed. The first command
+writes the goals (one sync write) *then* enables the torque, so a servo starts toward the
+new goal, never an old one; every ``read_back_every``-th command reads the positions back
+(a sync write has no answer: a dead bus shows there).
 :meth:`vent` (every way the loop stops, ``close``) turns the torque off on every servo, each
 one tried even if an earlier one failed. A servo that does not answer within the SDK's
 packet timeout (``2 * LATENCY_TIMER + 2`` ms, ~34 ms) is a
@@ -133,6 +135,11 @@ class DynamixelMotors(MotorBackend):
         for i in self.ids:
             self._positions.addParam(i)
         self._needs_vent = False  # relaxed by _setup
+        try:  # where the servos are: what the slew checks of the first command start from
+            self._last = self.positions()
+        except BaseException:
+            self.close()
+            raise
 
     # ----------------------------------------------------------------------------- wire
     def _check(self, what: str, dxl_id: int, result: int, error: int) -> None:
