@@ -187,7 +187,16 @@ def _allocate(M: np.ndarray, t: np.ndarray, lo: np.ndarray, hi: np.ndarray,
     """``x`` in ``[lo, hi]`` for ``M x = t``: the reachable ``M x`` closest to ``t``
     (``lsq_linear``, bounded), then among the ``x`` giving it the nearest to ``rest``
     (equality-constrained least squares, SLSQP from the first answer); ``offset`` is added
-    to the achieved force."""
+    to the achieved force. Fast path, exact for the same problem: when the nearest ``x`` to
+    ``rest`` solving ``M x = t`` (``rest + pinv(M) (t - M rest)``) lies within the bounds, it
+    is the answer of both stages (the request is reached, and no other solution is nearer)."""
+    reach = np.abs(M) @ np.maximum(np.abs(lo), np.abs(hi))  # the largest |tau| per row
+    x0 = rest + np.linalg.lstsq(M, t - M @ rest, rcond=None)[0]
+    err0 = t - M @ x0
+    if np.all(x0 >= lo) and np.all(x0 <= hi) and np.all(
+            np.abs(err0) <= 1e-12 * max(float(reach.max()), 1e-300)):
+        return TendonAllocation(commands=x0, achieved=M @ x0 + offset, error=err0,
+                                saturated=False)
     first = lsq_linear(M, t, bounds=(lo, hi), method="bvls", tol=1e-14).x
     target = M @ first
     res = minimize(lambda x: 0.5 * (x - rest) @ (x - rest), first, jac=lambda x: x - rest,
@@ -196,7 +205,6 @@ def _allocate(M: np.ndarray, t: np.ndarray, lo: np.ndarray, hi: np.ndarray,
                                  "jac": lambda x: M}], options={"ftol": 1e-15})
     x = np.clip(res.x if res.success else first, lo, hi)
     err = t - M @ x
-    reach = np.abs(M) @ np.maximum(np.abs(lo), np.abs(hi))  # the largest |tau| per row
     return TendonAllocation(commands=x, achieved=M @ x + offset, error=err,
                             saturated=bool(np.any(np.abs(err) > 1e-9 * reach.max())))
 
