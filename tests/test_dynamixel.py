@@ -30,6 +30,7 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 IDS = [3, 7, 11, 12, 20, 21]
 MARGIN = 30.0  # [s] a loaded machine: bounds tell a stop from a hang
+TIMEOUT = 0.2  # [s] the servos' answer timeout: the emulator is a process on a loaded machine
 
 
 class Emulator:
@@ -80,7 +81,8 @@ def test_goals_as_ticks_read_back_and_torque_released(emulator: Emulator) -> Non
     limits = rng.uniform(0.5, 2.5, len(IDS))
     zero = rng.integers(1700, 2400, len(IDS))
     signs = rng.choice([-1, 1], len(IDS))
-    with DynamixelMotors(emulator.device, IDS, limits, zero_ticks=zero, signs=signs) as m:
+    with DynamixelMotors(emulator.device, IDS, limits, zero_ticks=zero, signs=signs,
+                         timeout=TIMEOUT) as m:
         # the emulated servos start at 2048 ticks: the first slew check starts there
         np.testing.assert_allclose(m.last_sent, signs * (2048 - zero) * 2 * math.pi / 4096)
         setup = emulator.writes()
@@ -104,7 +106,7 @@ def test_goals_as_ticks_read_back_and_torque_released(emulator: Emulator) -> Non
 
 
 def test_bad_commands_never_reach_the_wire(emulator: Emulator) -> None:
-    with DynamixelMotors(emulator.device, IDS, 1.0) as m:
+    with DynamixelMotors(emulator.device, IDS, 1.0, timeout=TIMEOUT) as m:
         m.send(np.full(len(IDS), 0.5))
         before = len(emulator.writes())
         for bad, err in ((np.full(len(IDS), 1.0 + 1e-9), ParameterError),
@@ -121,7 +123,7 @@ def test_bad_commands_never_reach_the_wire(emulator: Emulator) -> None:
 def test_a_bus_that_stops_answering_is_a_hardware_error_not_a_hang(tmp_path: Path) -> None:
     emu = Emulator(tmp_path, IDS[:2], stall_after=2 * 5 + 1 + 3)  # setup, one command
     try:
-        m = DynamixelMotors(emu.device, IDS[:2], 1.0)
+        m = DynamixelMotors(emu.device, IDS[:2], 1.0, timeout=TIMEOUT)
         m.send([0.1, 0.2])
         t0 = time.monotonic()
         with pytest.raises(HardwareError, match="servo"):
@@ -142,7 +144,7 @@ def test_no_device_fails_fast(tmp_path: Path) -> None:
 
 def _config(tmp_path: Path, device: str) -> Path:
     raw = copy.deepcopy(tomllib.loads((ROOT / "examples" / "tendon_dry_run.toml").read_text()))
-    raw["backend"] = {"kind": "dynamixel", "device": device, "ids": IDS}
+    raw["backend"] = {"kind": "dynamixel", "device": device, "ids": IDS, "timeout": TIMEOUT}
     # no SCHED_FIFO: a servo answers from the emulator, a process on this machine
     raw["loop"].update(realtime=True, realtime_priority=0, duration=60.0, max_period=0.5,
                        max_misses=100000,

@@ -133,7 +133,7 @@ def _open_motors(config: Config, plant: Plant | None) -> ValveBackend:
     return DynamixelMotors(b["device"], b["ids"], limits, baudrate=b["baudrate"],
                            zero_ticks=np.rint(b["zero_ticks"]).astype(int),
                            signs=np.sign(b["signs"]).astype(int),
-                           read_back_every=b["read_back_every"])
+                           read_back_every=b["read_back_every"], timeout=b["timeout"])
 
 
 def open_frames(config: Config, plant: Plant | None = None) -> FrameSource:

@@ -32,8 +32,9 @@ Sections (units: m, kg, s, rad, N m, N, bar)::
                   timeout, watchdog_writes, heartbeat_register, read_back_every: see
                   hardware.valves.modbus) | "csv" (path; a tendon arm's: CsvMotors) |
                   "dynamixel" (a tendon arm's servos: device, ids, baudrate, zero_ticks,
-                  signs, read_back_every: hardware.motors.dynamixel) | "simulated" (plant = "pcc" |
-                  "discretized", lag, dead_time, links_per_segment, max_step)
+                  signs, read_back_every, timeout: hardware.motors.dynamixel) |
+                  "simulated" (plant = "pcc" | "discretized", lag, dead_time,
+                  links_per_segment, max_step)
     [frames]      kind = "simulated" (plant, links_per_segment, max_step; ignored by a simulated
                   backend, whose plant it observes) | "replay" (path, units = "m" | "mm") |
                   "motioncapture" (system, host, bodies, options, scale, connect_timeout,

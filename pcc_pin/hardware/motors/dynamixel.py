@@ -23,9 +23,9 @@ writes the goals (one sync write) *then* enables the torque, so a servo starts t
 new goal, never an old one; every ``read_back_every``-th command reads the positions back
 (a sync write has no answer: a dead bus shows there).
 :meth:`vent` (every way the loop stops, ``close``) turns the torque off on every servo, each
-one tried even if an earlier one failed. A servo that does not answer within the SDK's
-packet timeout (``2 * LATENCY_TIMER + 2`` ms, ~34 ms) is a
-:class:`~pcc_pin.errors.HardwareError`.
+one tried even if an earlier one failed. A servo that does not answer within ``timeout``
+(default the SDK's ``2 * LATENCY_TIMER + 2`` ms, 34 ms, plus the packet's time on the wire)
+is a :class:`~pcc_pin.errors.HardwareError`.
 A process killed by SIGKILL cannot relax the servos: they hold their last goal (as valves
 hold their pressure without a terminal watchdog).
 """
@@ -48,6 +48,7 @@ CURRENT_UNIT = 2.69e-3  # [A] one Present Current unit
 ADDR = {"operating_mode": 11, "max_position": 48, "min_position": 52, "torque": 64,
         "goal_position": 116, "present_current": 126, "present_position": 132}
 POSITION_MODE = 3
+SDK_TIMEOUT = 0.034  # [s] the SDK's own: 2 * LATENCY_TIMER (16 ms) + 2 ms
 
 
 def _sdk() -> Any:
@@ -57,6 +58,21 @@ def _sdk() -> Any:
         raise HardwareError("the Dynamixel backend needs ROBOTIS's dynamixel-sdk: "
                             "pip install 'pcc-pin[dynamixel]'") from None
     return dynamixel_sdk
+
+
+def _port_class(sdk: Any) -> Any:
+    """The SDK's port with the answer timeout ``timeout_ms`` instead of its fixed one."""
+
+    class Port(sdk.PortHandler):  # type: ignore[misc, name-defined]
+        def __init__(self, name: str, timeout_ms: float) -> None:
+            super().__init__(name)
+            self.timeout_ms = timeout_ms
+
+        def setPacketTimeout(self, packet_length: int) -> None:  # noqa: N802 - the SDK's
+            self.packet_start_time = self.getCurrentTime()
+            self.packet_timeout = self.tx_time_per_byte * packet_length + self.timeout_ms
+
+    return Port
 
 
 def _le(value: int, size: int) -> list[int]:
@@ -76,6 +92,8 @@ class DynamixelMotors(MotorBackend):
         read_back_every: read the present positions back after every this many commands
             (0: never): the goals go out as sync writes, which no servo answers, so without
             it a bus that stopped answering shows only when the torque is released.
+        timeout: how long a servo may take to answer [s] (> 0), besides the packet's time on
+            the wire.
         max_slew: see :class:`~pcc_pin.hardware.motors.MotorBackend` [rad/s].
 
     Raises:
@@ -86,7 +104,8 @@ class DynamixelMotors(MotorBackend):
 
     def __init__(self, device: str, ids: Sequence[int], limits: object, *,
                  baudrate: int = 57600, zero_ticks: object = 2048, signs: object = 1,
-                 read_back_every: int = 10, max_slew: float | None = None) -> None:
+                 read_back_every: int = 10, timeout: float = SDK_TIMEOUT,
+                 max_slew: float | None = None) -> None:
         lim = np.asarray(limits, dtype=float)
         super().__init__(np.full(len(ids), float(lim)) if lim.ndim == 0 else lim,
                          max_slew=max_slew)
@@ -111,12 +130,14 @@ class DynamixelMotors(MotorBackend):
                 or read_back_every < 0:
             raise ParameterError(f"read_back_every must be an integer >= 0, got "
                                  f"{read_back_every!r}")
+        if not (isinstance(timeout, (int, float)) and 0 < timeout <= 10):
+            raise ParameterError(f"timeout must be a number in (0, 10] [s], got {timeout!r}")
         self.read_back_every, self._sent = read_back_every, 0
         self.ids, self.zero = [int(i) for i in ids], zero
         self.device = str(device)
         sdk = _sdk()
         self._sdk = sdk
-        self._port = sdk.PortHandler(self.device)
+        self._port = _port_class(sdk)(self.device, 1e3 * float(timeout))
         self._ph = sdk.PacketHandler(2.0)
         try:
             opened = self._port.openPort() and self._port.setBaudRate(int(baudrate))
