@@ -139,3 +139,13 @@ def test_identify_on_the_rig_refuses_a_tendon_arm_with_the_way(tmp_path: Path, c
                  str(tmp_path / "a.toml")]) == 2
     assert "identify --recording" in capsys.readouterr().err
     assert not (tmp_path / "a.toml").exists()
+
+
+def test_the_dynamixel_example_loads_and_dry_runs(tmp_path: Path) -> None:
+    from pcc_pin.hardware.config import load_config
+
+    cfg = load_config(EXAMPLE.parent / "dynamixel.toml")
+    assert cfg.backend.kind == "dynamixel" and cfg.backend["ids"] == [1, 2, 3, 4, 5, 6]
+    log = run_hardware(cfg, dry_run=True, duration=1.0, realtime=False,
+                       csv_path=tmp_path / "m.csv")
+    assert log.stop_reason == "" and not read_csv_motors(tmp_path / "m.csv")[1][-1]
