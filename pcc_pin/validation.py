@@ -39,6 +39,18 @@ def as_vector(value: object, size: int, name: str, layout: str = "") -> np.ndarr
     return arr
 
 
+def kernel_vector(value: object) -> np.ndarray:
+    """``value`` as a fresh contiguous, writable float64 vector (what the compiled kernels
+    take), or an empty one if it is not a vector of numbers: the kernel it goes to then
+    reports its size by status, and the front end names it (the conversion at the kernels'
+    boundary, :mod:`pcc_pin.model.boundary`; a state's own copy, ``ArmState``)."""
+    try:
+        arr = np.array(value, dtype=np.float64)  # a copy, always
+    except (TypeError, ValueError):
+        return np.empty(0)
+    return arr if arr.ndim == 1 else np.empty(0)
+
+
 _F64 = np.dtype(np.float64)
 _ND = np.ndarray
 _CW = 0x401  # numpy's C_CONTIGUOUS | WRITEABLE flag bits
@@ -53,15 +65,6 @@ def kernel_ready(shape: tuple[int, ...], *values: object) -> bool:
                 or x.flags.num & _CW != _CW:  # type: ignore[union-attr]
             return False
     return True
-
-
-def kernel_ready3(shape: tuple[int, ...], a: object, b: object, c: object) -> bool:
-    """:func:`kernel_ready` of three values in one expression (the model's hot paths: the
-    state ``q, dq, ddq`` of every evaluation)."""
-    return (type(a) is type(b) is type(c) is _ND
-            and a.dtype is b.dtype is c.dtype is _F64  # type: ignore[union-attr]
-            and a.shape == b.shape == c.shape == shape  # type: ignore[union-attr]
-            and a.flags.num & b.flags.num & c.flags.num & _CW == _CW)  # type: ignore[union-attr]
 
 
 def float_vector(value: object, size: int, name: str, layout: str = "") -> np.ndarray:

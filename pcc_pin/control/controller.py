@@ -43,7 +43,7 @@ import numpy as np
 from ..errors import InputError
 from ..model.arm import SoftArm
 from ..model.workspace import ControlWorkspace
-from ..validation import as_vector, kernel_ready
+from ..validation import as_vector
 from .feedback import (
     FEEDBACKS,
     INTEGRAL_FACTOR,
@@ -129,7 +129,6 @@ class PccController:
         self._ws = ControlWorkspace(arm)  # the model's terms, on the theta_xy robot
         self._xy = self._ws.arm
         self._d = arm.layout.per_segment
-        self._shape = (arm.nq,)
         # theta_xy's K and D flat, the segments' stiffnesses, the gains' chart
         self._K1 = self._xy.stiffness_matrix().ravel().copy()
         self._D1 = self._xy.damping_matrix(np.zeros(arm.nq)).ravel().copy()
@@ -235,11 +234,8 @@ class PccController:
         model's workspace (:meth:`ControlWorkspace.torque`) runs the feed-forward's two
         polarised RNEAs and one compiled call for the curvature vectors, the pullback, the PD
         and ``A(c)^-1``. Tested against (17) assembled from ``B, C, G, K, D, A``."""
-        ws = self._ws
-        if not kernel_ready(self._shape, *args):
-            args = tuple(ws.vector(x, k) for x, k in zip(args, names))
-        return ws.torque(chart, args, (self._gains, self._d, self.kp, self.kd, self._k,
-                                       self._K1, self._D1, self.eps), names)
+        return self._ws.torque(chart, args, (self._gains, self._d, self.kp, self.kd, self._k,
+                                             self._K1, self._D1, self.eps), names)
 
     def feedback(self, c: np.ndarray, dc: np.ndarray, c_des: np.ndarray, dc_des: np.ndarray
                  ) -> np.ndarray:

@@ -35,7 +35,7 @@ from ..errors import InputError, NonFiniteError
 from ..model.arm import SoftArm
 from ..model.conversions import PHI_RATE_EPS, STRAIGHT_BELOW
 from ..model.workspace import ControlWorkspace
-from ..validation import float_vector, kernel_ready
+from ..validation import float_vector
 
 #: Default curvature limit of the IK [rad], 3 pi / 4: a quarter turn below pi (where the PCC
 #: model's actuation and the estimate's direction become singular), above what the paper's
@@ -202,11 +202,8 @@ class TipIK:
                       self.rest_stiffness, self.theta_max, dt, PHI_RATE_EPS, STRAIGHT_BELOW))
         has_vel = 0 if tip_velocity is None else 1
         vel = self._no_velocity if tip_velocity is None else tip_velocity
-        args = (p_d, dp_d, ddp_d, tip, vel)
-        if not kernel_ready((3,), *args):
-            args = tuple(float_vector(x, 3, k) for x, k in
-                         zip(args, ("p_d", "dp_d", "ddp_d", "tip", "tip_velocity")))
-        out = self._ws.clik(self.arm.chart.kernel_id, self._d, self._c, self._dc, args,
+        out = self._ws.clik(self.arm.chart.kernel_id, self._d, self._c, self._dc,
+                            (p_d, dp_d, ddp_d, tip, vel),
                             has_vel, P, self.c_rest, self._scale, self._elong, self._q,
                             _CLIK_NAMES)
         m = self.arm.nq

@@ -219,9 +219,12 @@ class SoftArm:
         return ArmState(self, q, dq)
 
     def _map(self, q: object, dq: object | None = None, ddq: object | None = None) -> tuple:
-        """Fill the scratch work array at ``(q, dq, ddq)`` (zeros by default)."""
+        """Fill the scratch work array at ``(q, dq, ddq)`` (zeros by default; checked by the
+        kernel); returns the three as filled (later kernels take them as they are)."""
         e = self._engine
-        return e.inputs(e.W, q, e.zero if dq is None else dq, e.zero if ddq is None else ddq)
+        dq, ddq = e.zero if dq is None else dq, e.zero if ddq is None else ddq
+        e.inputs(e.W, q, dq, ddq)
+        return q, dq, ddq
 
     # -- kinematics -------------------------------------------------------------------------
     def augmented_configuration(self, q: object) -> np.ndarray:
@@ -300,7 +303,7 @@ class SoftArm:
             return self.evaluate(q, dq).inverse_dynamics(ddq, tip_force=tip_force,
                                                          wrenches=wrenches)
         e = self._engine
-        q, dq, ddq = e.inputs(e.W, q, dq, ddq)
+        e.inputs(e.W, q, dq, ddq)
         e.stamp += 1
         out = np.empty(self.nq)
         e.k_pullback(e.chart_id, q, e.pin_rnea(e.model, e.data, e.xi, e.v, e.a), e.W, out)
@@ -340,13 +343,12 @@ class SoftArm:
             return self.evaluate(q, dq).forward_dynamics(
                 tau_a, tip_force=tip_force, wrenches=wrenches).copy()
         e = self._engine
-        q, dq, _ = e.inputs(e.W, q, dq, e.zero)
-        tau = e.vector(tau_a, "tau_a")
+        e.inputs(e.W, q, dq, e.zero)
         f = e.pin_rnea(e.model, e.data, e.xi, e.v, e.a)
         e.joint_jacobians(e.xi)
         out = np.empty(self.nq * (self.nq + 3))
-        e.check(e.e_forward(e.chart_id, q, dq, tau, f, e.J1, e.W, e.P, 0.0, e.zero, out),
-                ("q", "dq", "", "tau_a"))
+        e.check(e.e_forward(e.chart_id, q, dq, tau_a, f, e.J1, e.W, e.P, 0.0, e.zero, out),
+                ("q", "dq", "", "tau_a"), (q, dq, None, tau_a))
         return out[: self.nq]
 
     # -- derivatives ----------------------------------------------------------------------------

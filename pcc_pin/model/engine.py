@@ -5,11 +5,12 @@ One :class:`Engine` per :class:`~pcc_pin.model.arm.SoftArm`. It owns the Pinocch
 :func:`data_bytes`), flat views of the ``Data`` members the kernels read (``J``, ``tau``,
 ``M``, ``dtau_dq``, ``dtau_dv``, ``C``: Pinocchio writes them in place, so views made once stay
 valid), a template of the work array ``W`` (:mod:`pcc_pin.model.kernels`) and a scratch one
-for the arm's one-shot methods. Arguments are converted once, here (:meth:`Engine.vector`: a
-contiguous float64 vector of the right size passes as it is, anything else through
-:func:`~pcc_pin.validation.as_vector`); the kernels check sizes and finiteness and return a
-status, which :func:`status_error` turns into the :class:`~pcc_pin.errors.PccPinError`
-subclass naming the argument. Results are fresh arrays, never views of ``Data``.
+for the arm's one-shot methods. Arguments go to the kernels as they are given: numba's
+dispatcher matches their types in C, and converts those that do not match
+(:mod:`~pcc_pin.model.boundary`: no Python-level check on the hot path); the kernels check
+sizes and finiteness and return a status, which :func:`status_error` turns into the
+:class:`~pcc_pin.errors.PccPinError` subclass naming the argument, before any work. Results
+are fresh arrays, never views of ``Data``.
 """
 
 from __future__ import annotations
@@ -21,8 +22,8 @@ from collections.abc import Sequence
 import numpy as np
 import pinocchio as pin
 
-from ..errors import NonFiniteError, ParameterError, ShapeError
-from ..validation import float_vector, kernel_ready3
+from ..errors import NonFiniteError, ParameterError, PccPinError, ShapeError
+from ..validation import as_vector, float_vector
 
 #: Fraction of the memory available when an arm is built that its Pinocchio ``Data`` may
 #: take: the constructor allocates and zeroes all of it at once, and the process needs room
@@ -59,10 +60,13 @@ def available_memory() -> int:
         return 2 ** 62
 
 
-def status_error(code: int, names: Sequence[str], m: int, d: int = 2) -> Exception:
+def status_error(code: int, names: Sequence[str], m: int, d: int = 2,
+                 values: Sequence[object] = ()) -> Exception:
     """The PccPinError of a kernel's status ``code`` (``4 slot + kind``, see
     :mod:`pcc_pin.model.kernels`) with ``names[slot]`` the argument's name, ``m`` its
-    expected size (3 for the slots of 3-vectors, ``names`` of ``"3:..."``)."""
+    expected size (3 for the slots of 3-vectors, ``names`` of ``"3:..."``). With
+    ``values[slot]``, the value passed, a size or finiteness error is
+    :func:`~pcc_pin.validation.as_vector`'s (which says the shape or the entries given)."""
     from .kernels import LENGTH, SIZE
 
     slot, kind = divmod(int(code), 4)
@@ -70,9 +74,15 @@ def status_error(code: int, names: Sequence[str], m: int, d: int = 2) -> Excepti
     size = m
     if name.startswith("3:"):
         name, size = name[2:], 3
+    layout = f"{d} coordinates per segment" if d != 2 and size == m else ""
+    if kind != LENGTH and slot < len(values):
+        try:
+            as_vector(values[slot], size, name, layout)
+        except PccPinError as exc:
+            return exc
     if kind == SIZE:
-        return ShapeError(f"{name} must have shape ({size},)" + (
-            f" ({d} coordinates per segment)" if d != 2 and size == m else ""))
+        return ShapeError(f"{name} must have shape ({size},)" + (f" ({layout})" if layout
+                                                                  else ""))
     if kind == LENGTH:
         return ParameterError(f"{name}'s elongations delta_L_i [m] must keep every "
                               "segment's length L_i + delta_L_i > 0")
@@ -129,7 +139,6 @@ class Engine:
         self.template = W
         self.P = np.concatenate([np.asarray(impedance, float).reshape(n * 4), floor, [n]])
         self.zero = np.zeros(self.m)
-        self.shape = (self.m,)
         #: what the entries are, for the errors of vectors of the wrong shape
         self.layout = f"{self.d} coordinates per segment" if self.d != 2 else ""
         self.none = np.zeros(0)  # "no wrench derivative" for the kernels
@@ -176,27 +185,28 @@ class Engine:
         return W[sx], W[sv], W[sa]
 
     # -- argument handling --------------------------------------------------------------------
-    def check(self, code: int, names: Sequence[str]) -> None:
-        """Raise the PccPinError of a kernel's status ``code`` (nothing if 0)."""
+    def check(self, code: int, names: Sequence[str], values: Sequence[object] = ()) -> None:
+        """Raise the PccPinError of a kernel's status ``code`` (nothing if 0; ``values``
+        the arguments of the slots, :func:`status_error`)."""
         if code:
-            raise status_error(code, names, self.m, self.d)
+            raise status_error(code, names, self.m, self.d, values)
 
     def vector(self, x: object, name: str) -> np.ndarray:
-        """``x`` as a contiguous float64 ``(m,)`` array: a float64 vector of the right size
-        passes as it is (its finiteness is the kernel's check), anything else is converted
-        (and checked) by :func:`~pcc_pin.validation.as_vector`."""
+        """``x`` as a contiguous float64 ``(m,)`` array, for Python-side use: a float64 vector
+        of the right size passes as it is (its finiteness is the kernel's check), anything
+        else is converted (and checked) by :func:`~pcc_pin.validation.as_vector`."""
         return float_vector(x, self.m, name, self.layout)
 
     def inputs(self, W: np.ndarray, q: object, dq: object, ddq: object,
-               names: Sequence[str] = ("q", "dq", "ddq")) -> tuple[np.ndarray, ...]:
+               names: Sequence[str] = ("q", "dq", "ddq"), given: Sequence[object] = ()
+               ) -> None:
         """Fill ``W`` at ``(q, dq, ddq)``: scalars, ``xi = m(q)``, ``v = Jm dq``,
-        ``a = Jm ddq + dJm/dt dq``. Returns the three as arrays (converted if need be)."""
-        if not kernel_ready3(self.shape, q, dq, ddq):
-            q, dq, ddq = (self.vector(x, name) for x, name in zip((q, dq, ddq), names))
+        ``a = Jm ddq + dJm/dt dq`` (the three checked, and converted if need be, by
+        ``kernels.k_inputs``; later kernels of the same call take the same values).
+        ``given``: what the caller was passed, if the three are its copies (for the errors)."""
         code = self.k_inputs(self.chart_id, q, dq, ddq, W)
         if code:
-            raise status_error(code, names, self.m, self.d)
-        return q, dq, ddq
+            raise status_error(code, names, self.m, self.d, given or (q, dq, ddq))
 
     # -- operations (the work array W must hold the map at q, dq, or what is said) ------------
     def joint_jacobians(self, xi: np.ndarray) -> int:
@@ -224,8 +234,8 @@ class Engine:
         ext, dQ = (self.zero, self.none) if w is None else self.loads(q, W, w, order)
         m = self.m
         out = np.empty(m * (m + 3))
-        self.check(self.e_forward(self.chart_id, q, dq, self.vector(tau, "tau_a"), f, self.J1,
-                                  W, self.P, float(h), ext, out), ("q", "dq", "", "tau_a"))
+        self.check(self.e_forward(self.chart_id, q, dq, tau, f, self.J1, W, self.P, float(h),
+                                  ext, out), ("q", "dq", "", "tau_a"), (q, dq, None, tau))
         return (out[:m], out[m: m + m * m].reshape(m, m), out[m + m * m: 2 * m + m * m],
                 out[2 * m + m * m:], stamp, dQ)
 
@@ -242,7 +252,7 @@ class Engine:
                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(dID/dq, dID/dqd, B)`` at ``(q, dq, ddq)`` (scratch W), of ``ID - Q`` with the
         world wrenches ``w``."""
-        q, dq, ddq = self.inputs(self.W, q, dq, ddq)
+        self.inputs(self.W, q, dq, ddq)
         pin.computeRNEADerivatives(self.model, self.data, self.xi, self.v, self.a)
         self.stamp += 1
         Dq, Dv, B = self.kernels.e_id_derivatives(self.chart_id, q, dq, ddq, self.W, self.tau,
@@ -278,7 +288,7 @@ class Engine:
         buf, piv = self.plant_buffer, self.plant_pivots
         self.check(K.e_plant_jacobian(self.chart_id, q, dq, tau, h, W, self.tau, self.Rq1,
                                       self.Rv1, self.MT1, self.P, buf, piv),
-                   ("q", "dq", "", "tau_a"))
+                   ("q", "dq", "", "tau_a"), (q, dq, None, tau))
         o = 3 * m * m + m
         q1, v1 = buf[o: o + m], buf[o + m: o + 2 * m]
         if self.k_inputs(self.chart_id, q1, v1, self.zero, self.W):
@@ -295,9 +305,9 @@ class Engine:
                     ) -> np.ndarray:
         """``B qdd_d + C(q, dq) qd_d + G`` by polarisation (``SoftArm.feedforward``)."""
         names = ("q", "dq_des", "ddq_des")
-        dq_des, ddq_des = self.vector(dq_des, names[1]), self.vector(ddq_des, names[2])
         self.check(self.kernels.k_feedforward_inputs(self.chart_id, q, dq, dq_des, ddq_des,
-                                                     self.W, self.W2), names)
+                                                     self.W, self.W2), names,
+                   (q, dq_des, ddq_des))
         f = pin.rnea(self.model, self.data, self.xi, self.v, self.a)
         f -= pin.rnea(self.model0, self.data, self.xi, self.v2, self.a2)
         self.stamp += 1
@@ -309,9 +319,8 @@ class Engine:
         views of one fresh buffer."""
         m = self.m
         out = np.empty(4 * m * m + m)
-        q, w, tau = (self.vector(x, name) for x, name in zip((q, w, tau), names))
         self.check(self.kernels.e_impedance(self.chart_id, q, w, tau, self.P, out),
-                   (names[0], names[1], "", names[2]))
+                   (names[0], names[1], "", names[2]), (q, w, None, tau))
         M = out[: 4 * m * m].reshape(4, m, m)
         return M[0], M[1], M[2], M[3], out[4 * m * m:]
 

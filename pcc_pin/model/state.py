@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pinocchio as pin
 
+from ..validation import kernel_vector
 from .loads import Wrenches, wrench_vector
 
 if TYPE_CHECKING:
@@ -55,8 +56,10 @@ class ArmState:
         e = arm._engine
         self.arm, self._e = arm, e
         W = e.new_work()
-        q, dq, _ = e.inputs(W, q, e.zero if dq is None else dq, e.zero)
-        self._q, self._dq = q.copy(), dq.copy()
+        # the state's own copies, converted once here (checked by the kernel, by name)
+        self._q = kernel_vector(q)
+        self._dq = e.zero.copy() if dq is None else kernel_vector(dq)
+        e.inputs(W, self._q, self._dq, e.zero, given=(q, dq, None))
         self._W = W
         self._views = e.views(W)
         self._c: dict[str, object] = {"map": None}
@@ -200,8 +203,8 @@ class ArmState:
         0: exact)."""
         e = self._e
         out = np.empty(e.m)
-        e.check(e.kernels.e_solve_actuation(e.chart_id, e.d, self._q, e.vector(u, "u"),
-                                            float(eps), out), ("q", "", "", "u"))
+        e.check(e.kernels.e_solve_actuation(e.chart_id, e.d, self._q, u, float(eps), out),
+                ("q", "", "", "u"), (self._q, None, None, u))
         return out
 
     def external_force(self, tip_force: object = None, wrenches: Wrenches | None = None
@@ -239,24 +242,25 @@ class ArmState:
         step's ``(B + h D + h^2 K) qdd = A tau_a + Q - C qd - G - K (q + h qd) - D qd``
         (``kernels.e_forward``; ``Q`` of the world loads, :meth:`external_force`). Kept for
         the last ``(tau_a, h)`` without loads; fills ``B``, ``G``, ``h``."""
-        e = self._e
-        tau = e.vector(tau_a, "tau_a")
         w = wrench_vector(self.arm.n_segments, tip_force, wrenches)
         if w is not None:
-            return _frozen(e.forward(self._q, self._dq, tau, h, self._W, self._views, w)[0])
-        return _frozen(self._forward(tau, h).view())
+            return _frozen(self._e.forward(self._q, self._dq, tau_a, h, self._W, self._views,
+                                           w)[0])
+        return _frozen(self._forward(tau_a, h)[0].view())
 
-    def _forward(self, tau: np.ndarray, h: float) -> np.ndarray:
-        """:meth:`forward_dynamics` of a checked ``tau`` (the cached, writable array)."""
+    def _forward(self, tau_a: object, h: float) -> tuple[np.ndarray, np.ndarray]:
+        """``(qdd, tau_a)`` of :meth:`forward_dynamics` without loads (the cached, writable
+        array, and the state's copy of ``tau_a``, checked by the kernel)."""
         last = self._c.get("forward_dynamics")
-        if last is not None and last[1] == h and np.array_equal(last[0], tau):
-            return last[2]
+        if last is not None and last[1] == h and np.array_equal(last[0], tau_a):
+            return last[2], last[0]
+        tau = kernel_vector(tau_a)
         qdd, B, G, hb, self._stamp, _ = self._e.forward(self._q, self._dq, tau, h, self._W,
                                                         self._views)
         self._c.setdefault("mass", (_frozen(B), _frozen(G)))
         self._c.setdefault("rnea", _frozen(hb))
-        self._c["forward_dynamics"] = (tau.copy(), h, qdd)
-        return qdd
+        self._c["forward_dynamics"] = (tau, h, qdd)
+        return qdd, tau
 
     def inverse_dynamics_derivatives(self, ddq: object, *, tip_force: object = None,
                                      wrenches: Wrenches | None = None
@@ -264,7 +268,7 @@ class ArmState:
         """``(dtau_dq, dtau_dv, B)`` of :meth:`inverse_dynamics` (``SoftArm``'s method)."""
         e = self._e
         w = wrench_vector(self.arm.n_segments, tip_force, wrenches)
-        return e.id_derivatives(self._q, self._dq, e.vector(ddq, "ddq"), w)
+        return e.id_derivatives(self._q, self._dq, ddq, w)
 
     def forward_dynamics_derivatives(self, tau_a: object, h: float = 0.0, *,
                                      tip_force: object = None,
@@ -272,12 +276,12 @@ class ArmState:
                                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(ddq_dq, ddq_dv, ddq_dtau)`` of :meth:`forward_dynamics` (same ``h``, loads)."""
         e = self._e
-        tau = e.vector(tau_a, "tau_a")
         w = wrench_vector(self.arm.n_segments, tip_force, wrenches)
         if w is None:
-            return e.fd_derivatives(self._q, self._dq, self._forward(tau, h), tau, h)
-        qdd, *_, dQ = e.forward(self._q, self._dq, tau, h, self._W, self._views, w, 1)
-        return e.fd_derivatives(self._q, self._dq, qdd.copy(), tau, h, dQ)
+            qdd, tau = self._forward(tau_a, h)
+            return e.fd_derivatives(self._q, self._dq, qdd, tau, h)
+        qdd, *_, dQ = e.forward(self._q, self._dq, tau_a, h, self._W, self._views, w, 1)
+        return e.fd_derivatives(self._q, self._dq, qdd.copy(), tau_a, h, dQ)
 
     def feedforward(self, dq_des: object, ddq_des: object) -> np.ndarray:
         """``B qdd_d + C(q, qd) qd_d + G`` [N m], the model part of eq. (17), by polarisation
@@ -291,9 +295,7 @@ class ArmState:
         step's local error in ``q`` against the embedded first-order solution (inf if the
         step is not finite), ``bend`` [rad] is the largest ``|(theta_x, theta_y)|`` of ``q+``
         (theta_xy)."""
-        e = self._e
-        tau = e.vector(tau_a, "tau_a")
-        return e.plant_step(self._q, self._dq, tau, float(h), self._W, self._views)
+        return self._e.plant_step(self._q, self._dq, tau_a, float(h), self._W, self._views)
 
     # -- energy --------------------------------------------------------------------------------
     @property

@@ -16,6 +16,7 @@ from collections.abc import Sequence
 import numpy as np
 import pinocchio as pin
 
+from ..validation import as_vector
 from .arm import SoftArm
 from .charts import get_chart
 
@@ -53,10 +54,24 @@ class ControlWorkspace:
         checked if it is not one already; :meth:`Engine.vector`)."""
         return self._e.vector(x, name)
 
-    def check(self, code: int, names: Sequence[str]) -> None:
+    def check(self, code: int, names: Sequence[str], values: Sequence[object] = ()) -> None:
         """Raise the PccPinError of a kernel's status ``code`` naming ``names[slot]``
-        (nothing if 0; :func:`~pcc_pin.model.engine.status_error`)."""
-        self._e.check(code, names)
+        (nothing if 0; ``values`` the slots' arguments;
+        :func:`~pcc_pin.model.engine.status_error`)."""
+        self._e.check(code, names, values)
+
+    def _state_error(self, code: int, state: Sequence[object], names: Sequence[str],
+                     slots: Sequence[int]) -> None:
+        """Raise the PccPinError of status ``code`` of a kernel whose slots hold several
+        arguments (``slots[k]`` that of ``state[k]``, checked in this order): that of the
+        first of the slot's arguments that :func:`~pcc_pin.validation.as_vector` rejects,
+        else the status' own."""
+        e = self._e
+        slot, kind = divmod(code, 4)
+        for x, name, s in zip(state, names, slots):
+            if s == slot and kind != e.kernels.LENGTH:
+                as_vector(x, e.m, name, e.layout)
+        self.check(code, [names[slots.index(slot)]] * (slot + 1))
 
     def torque(self, chart: int, state: Sequence[np.ndarray], law: tuple,
                names: Sequence[str]) -> np.ndarray:
@@ -70,7 +85,7 @@ class ControlWorkspace:
         C, W = self._C, self._W
         code = self._k_control_inputs(chart, *state, W, self._W2, C)
         if code:  # the kernel's slots: 0 q/q_des, 1 the rates, 2 ddq_des
-            self._e.check(code, (names[0], names[1], names[4]))
+            self._state_error(code, state, names, (0, 1, 0, 1, 2))
         xi, v, a = self._views
         _, v2, a2 = self._views2
         f = pin.rnea(self._model, self._data, xi, v, a)
@@ -95,7 +110,7 @@ class ControlWorkspace:
         e = self._e
         code = self._k_inputs(THETA_XY, c, dc, self._zero, self._W)
         if code:
-            e.check(code, names)
+            e.check(code, names, (c, dc))
         xi, v, a = self._views
         model, data = self._model, self._data
         pin.forwardKinematics(model, data, xi, v, a)
@@ -107,5 +122,5 @@ class ControlWorkspace:
         code = self._e_clik(chart, d, c, dc, *targets, has_velocity, P, c_rest, scale,
                             elongation, e.J1, self._W, bias, prev, out)
         if code:
-            e.check(code, names)
+            e.check(code, names, (c, dc, None, *targets))
         return out

@@ -198,3 +198,17 @@ __all__ = ["LENGTH", "NONFINITE", "NQX", "NS", "PHI_THETA", "PT_BELOW", "ROS2_GA
            "e_plant_jacobian", "e_shapes", "e_solve_actuation", "e_tip", "e_wrenches",
            "k_control_inputs", "k_feedforward_inputs", "k_inputs", "k_pullback", "offsets",
            "package_stamp"]
+
+
+def _convert_on_mismatch() -> None:
+    """Every entry point converts the arguments of a call that matches no signature
+    (:mod:`pcc_pin.model.boundary`): installed once all of them are compiled, so no compiled
+    caller sees the change."""
+    from ..boundary import convert_on_mismatch
+
+    for name in __all__:
+        if name.startswith(("k_", "e_")):
+            convert_on_mismatch(name, globals()[name])
+
+
+_convert_on_mismatch()
