@@ -303,7 +303,9 @@ class SoftArm:
             return self.evaluate(q, dq).inverse_dynamics(ddq, tip_force=tip_force,
                                                          wrenches=wrenches)
         e = self._engine
-        e.inputs(e.W, q, dq, ddq)
+        code = e.k_inputs(e.chart_id, q, dq, ddq, e.W)  # Engine.inputs, inlined (hot path)
+        if code:
+            e.check(code, ("q", "dq", "ddq"), (q, dq, ddq))
         e.stamp += 1
         out = np.empty(self.nq)
         e.k_pullback(e.chart_id, q, e.pin_rnea(e.model, e.data, e.xi, e.v, e.a), e.W, out)

@@ -295,7 +295,9 @@ class ArmState:
         step's local error in ``q`` against the embedded first-order solution (inf if the
         step is not finite), ``bend`` [rad] is the largest ``|(theta_x, theta_y)|`` of ``q+``
         (theta_xy)."""
-        return self._e.plant_step(self._q, self._dq, tau_a, float(h), self._W, self._views)
+        e = self._e
+        tau = e.vector(tau_a, "tau_a")
+        return e.plant_step(self._q, self._dq, tau, float(h), self._W, self._views)
 
     # -- energy --------------------------------------------------------------------------------
     @property

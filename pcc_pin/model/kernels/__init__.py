@@ -30,8 +30,10 @@ The coefficient tables (:mod:`.tables`) are written by ``scripts/derive_spherica
 The package is imported when the first ``SoftArm`` is built, never by ``import pcc_pin``.
 
 Entry points (``k_*``, ``e_*``) carry explicit signatures: they are compiled (or loaded from
-the cache) at import, and take contiguous float64 vectors (the front end,
-:mod:`pcc_pin.model.engine`, and :mod:`pcc_pin.validation` convert at the boundary). Those
+the cache) at import, and take contiguous float64 vectors; numba's dispatcher matches a
+call's types in C, and a call that does not match is converted in the dispatch
+(:mod:`pcc_pin.model.boundary`, installed on every entry point at the end of this module), so
+the front end (:mod:`pcc_pin.model.engine`) checks nothing in Python on the hot path. Those
 that check their inputs return a status, 0 or ``4 k + kind`` (:func:`~.common.status`):
 argument slot ``k`` (0 q, 1 dq, 2 ddq/qdd, 3 tau/u, more where an entry says) has the wrong
 size (``SIZE``), a NaN/inf (``NONFINITE``, each entry tested with ``isfinite``) or, slot 0,
