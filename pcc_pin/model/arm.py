@@ -374,8 +374,13 @@ class SoftArm:
         stiffness ``K``, damping ``D(q)``, actuation ``A(q)`` and the loads included
         (``kernels.e_forward_derivatives``; one forward dynamics, one
         ``computeRNEADerivatives``, one Cholesky solve with ``3 nq`` right-hand sides)."""
-        return self.evaluate(q, dq).forward_dynamics_derivatives(
-            tau_a, tip_force=tip_force, wrenches=wrenches)
+        if tip_force is not None or wrenches is not None:
+            return self.evaluate(q, dq).forward_dynamics_derivatives(
+                tau_a, tip_force=tip_force, wrenches=wrenches)
+        e = self._engine  # one shot: on the scratch work array, no state kept
+        q, dq, _ = self._map(q, dq)
+        qdd = e.forward(q, dq, tau_a, 0.0, e.W, (e.xi, e.v, e.a))[0]
+        return e.fd_derivatives(q, dq, qdd, tau_a, 0.0)
 
     def external_force(self, q: object, tip_force: object = None,
                        wrenches: Wrenches | None = None) -> np.ndarray:

@@ -23,6 +23,12 @@ from .charts import get_chart
 #: The kernels' id of ``theta_xy`` (where the control layer's maths runs).
 THETA_XY = get_chart("theta_xy").kernel_id
 
+# the Pinocchio calls of a tick, bound once (each global and attribute lookup is ~20 ns of a
+# few-us stage)
+_rnea, _forward_kinematics, _joint_jacobians = (pin.rnea, pin.forwardKinematics,
+                                                pin.computeJointJacobians)
+_classical_acceleration, _LWA = pin.getFrameClassicalAcceleration, pin.LOCAL_WORLD_ALIGNED
+
 
 class ControlWorkspace:
     """Per-tick model terms of ``arm`` in ``theta_xy`` (module docstring).
@@ -48,6 +54,7 @@ class ControlWorkspace:
         self._e_control, self._e_clik = e.kernels.e_control, e.kernels.e_clik
         self._C = np.empty(5 * m)
         self._zero = np.zeros(m)
+        self._m, self._J1, self._tip_frame = m, e.J1, e.tip_frame
 
     def vector(self, x: object, name: str) -> np.ndarray:
         """``x`` as the kernels take it: a contiguous float64 ``(nq,)`` array (converted and
@@ -88,11 +95,11 @@ class ControlWorkspace:
             self._state_error(code, state, names, (0, 1, 0, 1, 2))
         xi, v, a = self._views
         _, v2, a2 = self._views2
-        f = pin.rnea(self._model, self._data, xi, v, a)
-        f2 = pin.rnea(self._model0, self._data, xi, v2, a2)
+        f = _rnea(self._model, self._data, xi, v, a)
+        f2 = _rnea(self._model0, self._data, xi, v2, a2)
         self._e.touch()
         gains, d, kp, kd, k, K1, D1, eps = law
-        out = np.empty(self._e.m)
+        out = np.empty(self._m)
         self._e_control(gains, d, C, f, f2, W, kp, kd, k, K1, D1, eps, out)
         return out
 
@@ -107,20 +114,19 @@ class ControlWorkspace:
         bias acceleration at ``(c, dc)``, then the compiled step. Returns its buffer ``[c |
         dc | ddc | q | dq | ddq | q | dq]`` (fresh); ``names`` for the errors (slots 0 ``c``,
         1 ``dc``, 3-7 the targets)."""
-        e = self._e
-        code = self._k_inputs(THETA_XY, c, dc, self._zero, self._W)
+        W = self._W
+        code = self._k_inputs(THETA_XY, c, dc, self._zero, W)
         if code:
-            e.check(code, names, (c, dc))
+            self.check(code, names, (c, dc))
         xi, v, a = self._views
         model, data = self._model, self._data
-        pin.forwardKinematics(model, data, xi, v, a)
-        pin.computeJointJacobians(model, data)  # from the placements just computed
-        e.touch()
-        bias = pin.getFrameClassicalAcceleration(model, data, e.tip_frame,
-                                                 pin.LOCAL_WORLD_ALIGNED).linear
-        out = np.empty(8 * c.size)
+        _forward_kinematics(model, data, xi, v, a)
+        _joint_jacobians(model, data)  # from the placements just computed
+        self._e.touch()
+        bias = _classical_acceleration(model, data, self._tip_frame, _LWA).linear
+        out = np.empty(8 * self._m)
         code = self._e_clik(chart, d, c, dc, *targets, has_velocity, P, c_rest, scale,
-                            elongation, e.J1, self._W, bias, prev, out)
+                            elongation, self._J1, W, bias, prev, out)
         if code:
-            e.check(code, names, (c, dc, None, *targets))
+            self.check(code, names, (c, dc, None, *targets))
         return out
