@@ -6,8 +6,10 @@ For each coordinate set and n in ``--segments``: ``SoftArm.inverse_dynamics``,
 ``computeRNEADerivatives`` on the augmented model at the same state, in the same run. Each
 time is the minimum over rounds of the mean of a batch of calls, the calls of one table timed
 in turn within each round (the machine is shared: a burst of load hits all of them alike, and
-the minimum is the least disturbed estimate; medians drift with the load). Prints the issue's
-table with its targets. Usage: ``python scripts/bench_dynamics.py [--segments 3,32] [--quick]``.
+the minimum is the least disturbed estimate; medians drift with the load; batches are kept
+short, ~0.1 ms at n = 3, so that some fall between other processes' time slices on a loaded
+machine). Prints the issue's table with its targets.
+Usage: ``python scripts/bench_dynamics.py [--segments 3,32] [--quick]``.
 """
 
 from __future__ import annotations
@@ -58,10 +60,12 @@ def bench(n: int, coordinates: str, quick: bool) -> dict[str, float]:
             "dFD": lambda: arm.forward_dynamics_derivatives(q, dq, ddq)}
     for fn in (*fast.values(), *slow.values()):
         fn()  # load the kernels from the cache (or compile them) before timing
-    number = max(5, (300 if quick else 3000) // n)
-    rounds = 7 if quick else 25
+    # short batches (~0.1 ms at n = 3), many rounds: on a loaded machine a batch that fits
+    # between the other processes' time slices is the least disturbed one
+    number = max(2, 60 // n)
+    rounds = 40 if quick else 250
     out = interleaved(fast, number, rounds)
-    out.update(interleaved(slow, max(2, number // 8), rounds if n < 8 else max(5, rounds // 2)))
+    out.update(interleaved(slow, max(1, number // 8), rounds if n < 8 else max(10, rounds // 4)))
     return out
 
 

@@ -16,7 +16,8 @@
    process waiting for a core loses wall time), the medians, the time per tick against the
    sum of the bare Pinocchio calls of a tick, and the load average.
 
-Times of single calls: minimum over 7 rounds of the mean of a batch.
+Times of single calls: minimum over 60 rounds of the mean of a short batch (~0.2-1 ms: on a
+loaded machine some fall between the other processes' time slices).
 
 Usage: ``python scripts/bench_loop.py [--duration 60] [--repeat 3] [--coordinates theta_xy]``.
 """
@@ -43,7 +44,7 @@ from pcc_pin.model.presets import hanging_base
 from pcc_pin.sim import DiscretizedArm
 
 
-def us(fn: Callable[[], object], number: int = 500, repeat: int = 7) -> float:
+def us(fn: Callable[[], object], number: int = 50, repeat: int = 60) -> float:
     """Per-call time [us]: minimum over ``repeat`` rounds of the mean of ``number`` calls."""
     return min(timeit.repeat(fn, number=number, repeat=repeat)) / number * 1e6
 
@@ -78,7 +79,7 @@ def controller_step(coordinates: str, feedback: str = "paper") -> tuple[float, f
     rng = np.random.default_rng(0)
     q, dq, qd, dqd, ddqd = (rng.uniform(-1, 1, arm.nq) for _ in range(5))
     floor = rnea_floor(ctl)
-    return us(lambda: ctl.torque(q, dq, qd, dqd, ddqd), 2000), us(floor, 2000)
+    return us(lambda: ctl.torque(q, dq, qd, dqd, ddqd), 100), us(floor, 100)
 
 
 def stages(arm: SoftArm) -> list[tuple[str, float, float | None]]:
@@ -121,8 +122,8 @@ def stages(arm: SoftArm) -> list[tuple[str, float, float | None]]:
 
     p = lemniscate(1.0)
     return [
-        ("plant.step(1 ms) (DiscretizedArm)", us(lambda: plant.step(1e-3), 200),
-         us(plant_floor, 200)),
+        ("plant.step(1 ms) (DiscretizedArm)", us(lambda: plant.step(1e-3), 20),
+         us(plant_floor, 20)),
         ("plant.frames()", us(plant.frames), None),
         ("estimator.update", us(lambda: est.update(clock[0], frames)), None),
         ("ik.update", us(lambda: ik.update(1e-3, tip, *p)), us(ik_floor)),

@@ -56,7 +56,7 @@ _F64 = np.dtype(np.float64)
 def _exact(x: object) -> bool:
     """Whether ``x`` is what a ``float64[::1]`` argument takes as it is."""
     return (type(x) is np.ndarray and x.dtype == _F64 and x.ndim == 1
-            and x.flags.c_contiguous and x.flags.writeable)
+            and x.flags.c_contiguous and x.flags.writeable and x.flags.aligned)
 
 
 def _checked_vector(x: object) -> object:
@@ -68,7 +68,7 @@ def _vector(x: object) -> object:
     if _exact(x):
         return x
     v = kernel_vector(x)
-    return v if v.size or np.size(x) == 0 else x
+    return v if v.size else x  # (an empty vector would be read past its end)
 
 
 def _scalar(kind: type) -> Callable[[object], object]:
