@@ -276,8 +276,10 @@ class SoftArm:
     def mass_matrix(self, q: object) -> np.ndarray:
         """``B(q) = Jm^T B_xi Jm`` [kg m^2 for angles], shape ``(nq, nq)``, from the joint
         Jacobians (the point masses' Jacobians; no CRBA)."""
-        q, _, _ = self._map(q)
         e = self._engine
+        code = e.k_inputs(e.chart_id, q, e.zero, e.zero, e.W)  # Engine.inputs, inlined
+        if code:
+            e.check(code, ("q",), (q,))
         return e.mass(q, e.W, e.xi)[0]
 
     def coriolis_matrix(self, q: object, dq: object) -> np.ndarray:
@@ -345,7 +347,9 @@ class SoftArm:
             return self.evaluate(q, dq).forward_dynamics(
                 tau_a, tip_force=tip_force, wrenches=wrenches).copy()
         e = self._engine
-        e.inputs(e.W, q, dq, e.zero)
+        code = e.k_inputs(e.chart_id, q, dq, e.zero, e.W)  # Engine.inputs, inlined
+        if code:
+            e.check(code, ("q", "dq"), (q, dq))
         f = e.pin_rnea(e.model, e.data, e.xi, e.v, e.a)
         e.joint_jacobians(e.xi)
         out = np.empty(self.nq * (self.nq + 3))
