@@ -219,12 +219,9 @@ class SoftArm:
         return ArmState(self, q, dq)
 
     def _map(self, q: object, dq: object | None = None, ddq: object | None = None) -> tuple:
-        """Fill the scratch work array at ``(q, dq, ddq)`` (zeros by default; checked by the
-        kernel); returns the three as filled (later kernels take them as they are)."""
+        """Fill the scratch work array at ``(q, dq, ddq)`` (zeros by default)."""
         e = self._engine
-        dq, ddq = e.zero if dq is None else dq, e.zero if ddq is None else ddq
-        e.inputs(e.W, q, dq, ddq)
-        return q, dq, ddq
+        return e.inputs(e.W, q, e.zero if dq is None else dq, e.zero if ddq is None else ddq)
 
     # -- kinematics -------------------------------------------------------------------------
     def augmented_configuration(self, q: object) -> np.ndarray:

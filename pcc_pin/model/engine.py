@@ -139,6 +139,7 @@ class Engine:
         self.template = W
         self.P = np.concatenate([np.asarray(impedance, float).reshape(n * 4), floor, [n]])
         self.zero = np.zeros(self.m)
+        self.shape = (self.m,)
         #: what the entries are, for the errors of vectors of the wrong shape
         self.layout = f"{self.d} coordinates per segment" if self.d != 2 else ""
         self.none = np.zeros(0)  # "no wrench derivative" for the kernels
@@ -199,14 +200,16 @@ class Engine:
 
     def inputs(self, W: np.ndarray, q: object, dq: object, ddq: object,
                names: Sequence[str] = ("q", "dq", "ddq"), given: Sequence[object] = ()
-               ) -> None:
+               ) -> tuple:
         """Fill ``W`` at ``(q, dq, ddq)``: scalars, ``xi = m(q)``, ``v = Jm dq``,
         ``a = Jm ddq + dJm/dt dq`` (the three checked, and converted if need be, by
-        ``kernels.k_inputs``; later kernels of the same call take the same values).
-        ``given``: what the caller was passed, if the three are its copies (for the errors)."""
+        ``kernels.k_inputs``); returns them as given (later kernels of the same call take
+        them as they are). ``given``: what the caller was passed, if the three are its copies
+        (for the errors)."""
         code = self.k_inputs(self.chart_id, q, dq, ddq, W)
         if code:
             raise status_error(code, names, self.m, self.d, given or (q, dq, ddq))
+        return q, dq, ddq
 
     # -- operations (the work array W must hold the map at q, dq, or what is said) ------------
     def joint_jacobians(self, xi: np.ndarray) -> int:
