@@ -1,0 +1,266 @@
+"""Hybrid force/motion control of the tip, composed with the settling controller.
+
+One tick (:meth:`HybridForceControl.tick`, a :class:`~pcc_pin.control.loop.TickPipeline`)::
+
+    frames -> estimator (c, cd, tip) -> momentum observer (force at the tip, contact flag)
+      -> tip IK (the whole path in free motion; only its tangential part in contact)
+      -> settling controller (17) + modal law: A(c) tau_0 = u
+      -> in contact: the normal tip direction taken from u and given to the force law
+
+In free motion it is the pipeline's loop (:class:`~pcc_pin.control.pipeline.ControlPipeline`).
+In contact (the observer's normal force above the detector's threshold while the task asks
+for a force) the normal direction ``n`` of the surface is force-controlled:
+
+* **The IK** keeps tracking the path's tangential part ``(I - n n^T) p_d`` while its normal
+  error is removed: its target's normal component is the measured tip's, its normal rate
+  error ``-(n . J(c_d) cd_d)`` (the desired posture stops moving along ``n``).
+* **The settling controller's generalised force** ``u`` is split about the model's static
+  hold ``u_0 = G(c) + K c``: with the tip Jacobian ``J(c)`` (3, nq) of the model, its
+  normal row ``J_n = n^T J``, the stiffness-weighted generalised inverse's normal row
+  ``r = K^-1 J^T (J K^-1 J^T)^-1 n`` (nq,) and the projector ``P = I - J_n^T r^T``,
+
+      u' = u_0 + P (u - u_0) + J_n^T phi.
+
+  At rest the balance ``K c + G = u' + J^T f_c`` (``f_c`` the contact force at the tip,
+  friction included), multiplied by ``r^T`` (``r^T J^T = n^T``, ``r^T J_n^T = 1``,
+  ``r^T P = 0``), gives ``n . f_c = -phi`` exactly, whatever posture error the configuration
+  loop holds and whatever friction the tangential motion meets; the tangential rows of the
+  generalised inverse see ``P`` as the identity, so the tangential motion and the null space
+  (the IK's posture pulled toward rest) keep the settling controller's stiffness and
+  damping, and the normal direction has the force law only. The weight is the arm's own
+  stiffness ``K`` instead of the dynamically consistent ``B^-1``: ``B`` of the point-mass
+  model spans ~7 decades and its task-space inertia ``(J B^-1 J^T)^-1`` is near-singular,
+  while ``K`` is constant and well conditioned (the documented low-gain alternative:
+  consistent at rest, not at every acceleration). Needs ``J`` of rank 3 (two segments or
+  more, not straight).
+* **The force law** along ``n``: ``phi = -(F_r + F_I) - D_n (n . v_tip)``, with ``F_r`` the
+  task's force ramped from the estimate at touch-down over ``ramp_time`` (minimum jerk: no
+  step at contact), the integral ``F_I += T k_I (F_r - F_hat)`` of the observer's estimate
+  (removes the model's error; ``|F_I| <= F_r / 2``), and the damping ``D_n`` [N s/m] of the
+  tip's normal motion, which the projection took from the settling controller.
+
+Contact ends where the task's force falls to 0 or the detector loses contact: the IK restarts
+from the measured posture, the settling controller's integral action from zero (it wound up
+along ``n``, where ``P`` kept it from acting), and the path is blended in from the measured tip over
+``blend_time`` (no step in the command). The force-loop gain defaults to a quarter of the
+observer's bandwidth (the integrator's crossover well below the estimate's lag), the damping
+to the normal tip damping the settling controller gives at touch-down (``1 / (J_n D_cl^-1
+J_n^T)`` with ``D_cl = D + Kd + Dw`` at the measured posture: what the projection removed), and the detector's thresholds to 10 % / 4 % of the
+largest force the task asks at its start.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import InputError
+from ..model.arm import SoftArm
+from .controller import PccController
+from .estimation import ConfigurationEstimator
+from .force_task import ForceTask, smooth_step
+from .gains import DEFAULT_RATE_HZ
+from .ik import TipIK, check_reach
+from .observer import ContactDetector, MomentumObserver
+from .pipeline import Tick
+from .trajectories import Reference, blend
+
+#: Default gains of the tip IK [1/s^2], [1/s] (a critically damped 5 rad/s loop, softer than
+#: the free-space IK's): the CLIK integrates the measured tip's tangential error, which
+#: winds up while friction holds the tip; measured on the Sec. VI arm sliding on a plane,
+#: the free-space gains (100, 20) let the normal force dip by 23 % at break-away, these by 3 %.
+IK_KP, IK_KD = 25.0, 10.0
+#: Default force-loop integral gain over the observer's bandwidth.
+FORCE_GAIN_RATIO = 0.25
+#: Default detector thresholds as fractions of the task's force at its start.
+DETECT_ON, DETECT_OFF = 0.1, 0.04
+#: Largest share of the ramped force the integral may add or remove.
+INTEGRAL_SHARE = 0.5
+
+
+@dataclass(frozen=True)
+class InteractionRecord:
+    """What the force loop saw, one row per tick (arrays, SI units): ``t`` [s], the
+    observer's tip ``force`` (T, 3) [N, world], ``contact`` (T,) its flag, ``force_mode`` (T,)
+    whether the normal was force-controlled, ``force_des`` (T,) the task's force [N],
+    ``force_cmd`` (T,) ``-phi`` [N], ``residual`` (T, nq) [N m]."""
+
+    t: np.ndarray
+    force: np.ndarray
+    contact: np.ndarray
+    force_mode: np.ndarray
+    force_des: np.ndarray
+    force_cmd: np.ndarray
+    residual: np.ndarray
+
+    def save(self, path: str) -> None:
+        """Write the arrays to ``path`` (``.npz``)."""
+        np.savez_compressed(path, **{k: getattr(self, k) for k in self.__dataclass_fields__})
+
+
+def _shifted_blend(reference: Reference, t_s: float, start: np.ndarray, duration: float
+                   ) -> Reference:
+    """``reference`` from time ``t_s`` on, reached from ``start`` over ``duration`` [s]."""
+    b = blend(lambda tau: reference(tau + t_s), start, duration)
+    return lambda t: b(t - t_s)
+
+
+class HybridForceControl:
+    """The loop of the module docstring for ``arm`` following ``task``.
+
+    Args:
+        arm: the controller's model (any coordinates).
+        task: the :class:`~pcc_pin.control.force_task.ForceTask`.
+        controller, ik, estimator, observer: defaults built from ``arm`` at ``rate_hz`` (the
+            IK with the gains :data:`IK_KP`, :data:`IK_KD`).
+        force_gain: ``k_I`` [1/s] (default :data:`FORCE_GAIN_RATIO` x the observer's
+            bandwidth); normal_damping: ``D_n`` [N s/m] (default: module docstring,
+            :meth:`settling_damping` at touch-down).
+        detect_on, detect_off: the detector's thresholds [N] (default :data:`DETECT_ON`,
+            :data:`DETECT_OFF` x ``task.force(0)``).
+        ramp_time: the force's ramp at touch-down [s]; blend_time: the path's blend at the
+            start and after contact [s].
+        rate_hz: the control rate [Hz].
+    """
+
+    def __init__(self, arm: SoftArm, task: ForceTask, *,
+                 controller: PccController | None = None, ik: TipIK | None = None,
+                 estimator: ConfigurationEstimator | None = None,
+                 observer: MomentumObserver | None = None, force_gain: float | None = None,
+                 force_proportional: float = 0.0,
+                 normal_damping: float | None = None, detect_on: float | None = None,
+                 detect_off: float | None = None, ramp_time: float = 0.3,
+                 blend_time: float = 0.5, rate_hz: float = DEFAULT_RATE_HZ) -> None:
+        if arm.n_segments < 2:
+            raise InputError("HybridForceControl needs two segments or more (a tip Jacobian "
+                             f"of rank 3), got {arm.n_segments}")
+        if not isinstance(task, ForceTask):
+            raise InputError(f"task must be a ForceTask, got {task!r}")
+        f0 = float(task.force(0.0))
+        if not 0.0 < f0 < math.inf:
+            raise InputError(f"task.force(0) must be finite and > 0 [N], got {f0}")
+        for name, v in (("ramp_time", ramp_time), ("blend_time", blend_time)):
+            if not 0.0 < v < math.inf:
+                raise InputError(f"{name} must be finite and > 0 [s], got {v}")
+        self.arm, self.task = arm, task
+        self.kind = "tip"
+        self.controller = controller or PccController(arm, rate_hz=rate_hz)
+        self.ik = ik or TipIK(arm, kp=IK_KP, kd=IK_KD)
+        self.estimator = estimator or ConfigurationEstimator.for_arm(arm)
+        self.observer = observer or MomentumObserver(arm, rate_hz=rate_hz)
+        self.force_gain = (FORCE_GAIN_RATIO * self.observer.bandwidth if force_gain is None
+                           else float(force_gain))
+        self.detector = ContactDetector(DETECT_ON * f0 if detect_on is None else detect_on,
+                                        DETECT_OFF * f0 if detect_off is None else detect_off)
+        self.ramp_time, self.blend_time = float(ramp_time), float(blend_time)
+        self.force_proportional = float(force_proportional)
+        self._xy = arm.with_coordinates("theta_xy")
+        self._Kinv = np.linalg.inv(self._xy.stiffness_matrix())
+        self.normal_damping = None if normal_damping is None else float(normal_damping)
+        self._damping = self.normal_damping
+        self._rows: list[tuple] = []
+        self._t0: float | None = None
+
+    def settling_damping(self, c: np.ndarray) -> float:
+        """``1 / (J_n D_cl^-1 J_n^T)`` [N s/m] at the curvature vectors ``c`` (module
+        docstring): the normal tip damping of the settling controller there."""
+        ctl = self.controller
+        Kp, Kd = self.arm.chart.curvature_gains(ctl.kp, ctl.kd, self.arm.stiffnesses, c)
+        from .controller import _blocks
+
+        Kp, Kd = _blocks(Kp), _blocks(Kd)
+        K, D = self._xy.stiffness_matrix(), self._xy.damping_matrix(c)
+        Dcl = D + Kd
+        if ctl.law is not None:
+            Dcl = Dcl + ctl.law(self._xy.mass_matrix(c), K, D, Kp, Kd)[1]
+        Jn = self.task.normal @ self._xy.tip_jacobian(c)
+        return float(1.0 / (Jn @ np.linalg.solve(Dcl, Jn)))
+
+    def check_reference(self, duration: float) -> None:
+        """Raise before a run if the task's path leaves the arm's reach
+        (:func:`~pcc_pin.control.ik.check_reach`)."""
+        check_reach(self.arm, self.task.path, duration, self.ik.theta_max,
+                    max_elongation=self.ik.max_elongation)
+
+    def record(self) -> InteractionRecord:
+        """The rows so far (:class:`InteractionRecord`)."""
+        nq = self.arm.nq
+        if not self._rows:
+            z = np.zeros(0)
+            return InteractionRecord(z, np.zeros((0, 3)), z.astype(bool), z.astype(bool), z,
+                                     z, np.zeros((0, nq)))
+        cols = list(zip(*self._rows))
+        return InteractionRecord(*(np.array(c) for c in cols))
+
+    def tick(self, t: float, frames: Sequence[np.ndarray], stamp: float | None = None) -> Tick:
+        """Frames seen at ``t`` [s] -> segment moments (module docstring)."""
+        est = self.estimator.estimate(t if stamp is None else stamp, frames)
+        task, n = self.task, self.task.normal
+        if self._t0 is None:
+            self.arm.check_base(frames[0], "the plant")
+            self._t0 = self._t_prev = t
+            for part in (self.controller, self.observer):
+                part.reset()
+            self.ik.reset(est.q)
+            self.detector.contact, self._force_mode = False, False
+            self._target = _shifted_blend(task.path, 0.0, est.tip, self.blend_time)
+        tt, dt = t - self._t0, t - self._t_prev
+        self._t_prev = t
+        residual = self.observer.update(t if stamp is None else stamp, est.c)
+        f_hat = self.observer.force()
+        fn = float(f_hat @ n)
+        contact = self.detector.update(fn)
+        F_d = float(task.force(tt))
+        if not self._force_mode and contact and F_d > 0.0:
+            self._force_mode, self._t_touch, self._F_touch, self._F_I = True, tt, fn, 0.0
+            if self.normal_damping is None:
+                self._damping = self.settling_damping(est.c)
+        elif self._force_mode and (F_d <= 0.0 or not contact):
+            self._force_mode = False
+            self.ik.reset(est.q, est.dq)
+            self.controller.reset()  # its integral wound up along n, where P held it
+            self._target = _shifted_blend(task.path, tt, est.tip, self.blend_time)
+        x, dx, ddx = self._target(tt)
+        tip, vel = est.tip, est.tip_velocity
+        if self._force_mode:  # the IK's normal error removed (module docstring)
+            Jd = self._xy.tip_jacobian(self.ik.c)
+            x = x - (n @ (x - tip)) * n
+            dx = dx + (n @ (vel - Jd @ self.ik.dc) - n @ dx) * n
+            ddx = ddx - (n @ ddx) * n
+        step = (self.ik.step(dt, tip, x, dx, ddx, vel) if dt > 0
+                else self.ik.hold())
+        tau = self.controller.torque_curvature(est.c, est.dc, step.c, step.dc, step.ddc)
+        F_cmd = 0.0
+        if self._force_mode:
+            F_cmd = self._force_law(tt, dt, F_d, fn)
+            tau = self._split(est.c, est.dc, tau, -F_cmd - self._damping
+                              * float(n @ est.tip_velocity))
+        self.observer.commanded(tau)
+        self._rows.append((t, f_hat, contact, self._force_mode, F_d, F_cmd, residual.copy()))
+        q, dq = self.arm.chart.align(est.q, est.dq, step.q)
+        return Tick(q, dq, step.q, step.dq, step.ddq, est.tip, np.asarray(x, float), tau)
+
+    def _force_law(self, tt: float, dt: float, F_d: float, fn: float) -> float:
+        """``F_r + F_I`` [N] (module docstring) at task time ``tt`` [s]."""
+        s = smooth_step((tt - self._t_touch) / self.ramp_time)[0]
+        F_r = self._F_touch + s * (F_d - self._F_touch)
+        cap = INTEGRAL_SHARE * F_r
+        self._F_I = min(max(self._F_I + dt * self.force_gain * (F_r - fn), -cap), cap)
+        return F_r + self._F_I + self.force_proportional * (F_r - fn)
+
+    def _split(self, c: np.ndarray, dc: np.ndarray, tau: np.ndarray, phi: float
+               ) -> np.ndarray:
+        """The moments of ``u' = u_0 + P (u - u_0) + J_n^T phi`` (module docstring) for the
+        settling controller's ``tau`` at the measured ``c, cd``."""
+        s = self._xy.evaluate(c, dc)
+        u0 = s.G + s.K @ c
+        n, J = self.task.normal, s.J
+        KJ = self._Kinv @ J.T
+        r = KJ @ np.linalg.solve(J @ KJ, n)
+        Jn = n @ J
+        e = s.A @ tau - u0
+        e = e - Jn * (r @ e)
+        return self.controller.solve_actuation(c, u0 + e + phi * Jn)

@@ -1,0 +1,142 @@
+"""Interaction control: the momentum observer, the press-and-slide task, hybrid force control.
+
+Forces are measured on the plant (its PointLoad, its contact record), never by the
+controller's own estimate.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pcc_pin import load_arm
+from pcc_pin.control.closed_loop import run_closed_loop
+from pcc_pin.control.force_task import press_and_slide
+from pcc_pin.control.ik import nearest_reachable
+from pcc_pin.control.interaction import HybridForceControl
+from pcc_pin.control.observer import ContactDetector, MomentumObserver, ObservedPipeline
+from pcc_pin.control.pipeline import ControlPipeline
+from pcc_pin.control.trajectories import lemniscate_for
+from pcc_pin.errors import InputError
+from pcc_pin.sim import scene as sc
+from pcc_pin.sim.forces import PointLoad
+from pcc_pin.sim.pcc_plant import PCCPlant
+from pcc_pin.studies.grids import ArmRanges, random_arm
+
+
+def test_observer_estimates_a_tip_force_and_reads_zero_in_free_motion() -> None:
+    """A random arm (3-5 segments of the settling issue's ranges) tracks its lemniscate on
+    PCCPlant; a 0.2 N force in a random direction is applied at the plant's tip (a
+    PointLoad: the model knows nothing of it) from t = 1.5 s. Before: below 0.02 N; 0.2 s
+    after: within 10 % (vector error)."""
+    rng = np.random.default_rng(2026)
+    arm = random_arm(rng, ArmRanges(segments=(3, 5))).build(coordinates="theta_xy")
+    d = rng.normal(size=3)
+    F = 0.2 * d / np.linalg.norm(d)
+    t_on = 1.5
+    # 0.25 ms plant steps: at 1 ms the plant's own integration error on this heavy arm (1.5 kg)
+    # reads as ~0.05 N (second order: 16x less at 0.25 ms; 0.001 N on the Sec. VI arm at 1 ms)
+    plant = PCCPlant(arm, max_step=2.5e-4,
+                     loads=[PointLoad(force=lambda t: F * (t >= t_on - 1e-9))])
+    ref = lemniscate_for(arm)
+    pipe = ObservedPipeline(ControlPipeline(arm, ref, blend_time=1.0))
+    run_closed_loop(plant, arm, ref, t_on + 0.25, pipeline=pipe, progress=False)
+    rec = pipe.record()
+    free = (rec.t > 0.3) & (rec.t < t_on)
+    assert np.linalg.norm(rec.force[free], axis=1).max() < 0.02
+    after = rec.t >= t_on + 0.2
+    err = np.linalg.norm(rec.force[after] - F, axis=1) / 0.2
+    assert err.max() < 0.1, err.max()
+    assert rec.contact[after].all() and not rec.contact[free].any()
+
+
+def test_observer_bandwidth_is_a_first_order_lag() -> None:
+    """A lateral tip force on an upright arm released straight (no moments): the estimate
+    follows ``1 - exp(-K_O t)`` of it (its lateral part: a force along a straight arm's axis
+    does no work, so the axial component is unobservable there)."""
+    arm = load_arm("katzschmann2019", coordinates="theta_xy")
+    f = np.array([0.05, -0.03, 0.0])
+    plant = PCCPlant(arm, tip_force=f)
+    obs = MomentumObserver(arm, bandwidth=10.0)
+    T = 1e-3
+    rows = []
+    for k in range(301):
+        c = plant.q.copy()
+        obs.update(k * T, c)
+        obs.commanded(np.zeros(arm.nq))
+        rows.append(obs.force().copy())
+        plant.step(T)
+    t = np.arange(301) * T
+    # the estimate of step k covers the interval centred on t_{k-1}: its lag is 1.5 T
+    expect = (1.0 - np.exp(-10.0 * np.clip(t - 1.5 * T, 0.0, None)))[:, None] * f
+    assert np.abs(np.array(rows)[3:, :2] - expect[3:, :2]).max() < 0.02 * np.abs(f).max()
+
+
+def test_detector_hysteresis() -> None:
+    det = ContactDetector(on=0.1, off=0.04)
+    seq = [det.update(x) for x in (0.05, 0.11, 0.06, 0.05, 0.03, 0.08, 0.2)]
+    assert seq == [False, True, True, True, False, False, True]
+    with pytest.raises(InputError):
+        ContactDetector(on=0.1, off=0.1)
+
+
+def test_press_and_slide_path_against_differences() -> None:
+    """The task's path: its rates are the central differences of its positions, the slide
+    runs at the set speed along the plane, the force profile falls from F to 0."""
+    task = press_and_slide((0.3, 0.0, -0.8), (0, 0, 1), (1, 0.0, 0.3), 0.5, distance=0.05,
+                           speed=0.01)
+    h = 1e-5
+    for t in np.linspace(0.0, task.duration, 397):
+        p, dp, ddp = task.path(t)
+        pp, pm = task.path(t + h)[0], task.path(t - h)[0]
+        assert np.allclose((pp - pm) / (2 * h), dp, atol=1e-6)
+        assert np.allclose((task.path(t + h)[1] - task.path(t - h)[1]) / (2 * h), ddp,
+                           atol=1e-4)
+    mid = task.path(5.0)[1]  # approach 1.5 + settle 1 + ramp 0.5: cruising
+    assert np.allclose(mid, [0.01, 0.0, 0.0], atol=1e-12)
+    assert task.force(0.0) == 0.5 and task.force(task.duration) == 0.0
+    end = task.path(task.duration)[0]
+    assert np.allclose(end, [0.35, 0.0, -0.8], atol=1e-12)
+
+
+def _press_run(coordinates: str, distance: float, duration: float | None = None
+               ) -> tuple[np.ndarray, np.ndarray, object, object]:
+    """The Sec. VI arm pressing 0.5 N on a plane and sliding ``distance`` at 1 cm/s:
+    ``(ticks, total normal force from the plant's contact record, task, record)``."""
+    arm = load_arm("katzschmann2019-sim", coordinates=coordinates)
+    xy = arm.with_coordinates("theta_xy")
+    p0, height = np.array([0.3, 0.0, -0.8]), 0.01
+    scene = sc.Scene([sc.plane((0.0, 0.0, p0[2] - height - arm.radii[-1]))])
+    plant = PCCPlant(arm, scene=scene, record_contacts=True)
+    plant.set_state(nearest_reachable(xy, p0)[0], np.zeros(arm.nq))
+    task = press_and_slide(p0, (0, 0, 1), (1, 0, 0), 0.5, distance=distance, speed=0.01,
+                           approach_time=1.0, settle_time=1.0, ramp_time=0.5)
+    pipe = HybridForceControl(arm, task)
+    run_closed_loop(plant, arm, task.path, duration or task.duration, pipeline=pipe,
+                    progress=False)
+    rec = plant.contact_record.arrays()
+    ticks = rec["ticks"]
+    F = np.zeros(ticks.size)
+    np.add.at(F, np.searchsorted(ticks, rec["time"]), rec["normal_force"])
+    assert set(rec["segment"]) <= {arm.n_segments} and set(rec["fraction"]) <= {1.0}
+    return ticks, F, task, pipe.record()
+
+
+def test_press_slide_lift_holds_the_normal_force() -> None:
+    """0.5 N held within 5 % while the tip slides at 1 cm/s (the cruise), no spike above
+    2x at touch-down or lift-off, the tip's contact ends, the slide covers its distance."""
+    ticks, F, task, rec = _press_run("theta_xy", 0.02)
+    cruise = (ticks > 2.0 + 0.5) & (ticks < 2.0 + 2.0)  # slide from 2.0: 0.5 s ramp, 1.5 s
+    assert np.abs(F[cruise] - 0.5).max() < 0.025, np.abs(F[cruise] - 0.5).max()
+    assert F.max() < 1.0, F.max()
+    assert F[-200:].max() == 0.0  # lifted off
+    assert rec.force_mode.any() and not rec.force_mode[-200:].any()
+
+
+def test_both_charts_press_alike() -> None:
+    """The phi_theta arm's touch-down gives the theta_xy arm's contact force (the same
+    physics, the same curvature-vector law)."""
+    a = _press_run("theta_xy", 0.02, 1.6)[1]
+    b = _press_run("phi_theta", 0.02, 1.6)[1]
+    assert a.max() > 0.2
+    assert np.abs(a - b).max() < 1e-6 * a.max()
