@@ -36,7 +36,9 @@ for a force) the normal direction ``n`` of the surface is force-controlled:
 * **The force law** along ``n``: ``phi = -(F_r + F_I) - D_n (n . v_tip)``, with ``F_r`` the
   task's force ramped from the estimate at touch-down over ``ramp_time`` (minimum jerk: no
   step at contact), the integral ``F_I += T k_I (F_r - F_hat)`` of the observer's estimate
-  (removes the model's error; ``|F_I| <= F_r / 2``), and the damping ``D_n`` [N s/m] of the
+  (removes the model's error; ``|F_I| <= F_r / 2``), the proportional ``k_F (F_r - F_hat)``
+  (default ``k_F = 1``: against the transients of break-away and stopping, which the static
+  consistency of ``P`` does not cover; measured, it halves the normal force's dip there), and the damping ``D_n`` [N s/m] of the
   tip's normal motion, which the projection took from the settling controller.
 
 Contact ends where the task's force falls to 0 or the detector loses contact: the IK restarts
@@ -117,7 +119,7 @@ class HybridForceControl:
         controller, ik, estimator, observer: defaults built from ``arm`` at ``rate_hz`` (the
             IK with the gains :data:`IK_KP`, :data:`IK_KD`).
         force_gain: ``k_I`` [1/s] (default :data:`FORCE_GAIN_RATIO` x the observer's
-            bandwidth); normal_damping: ``D_n`` [N s/m] (default: module docstring,
+            bandwidth); force_proportional: ``k_F`` (dimensionless); normal_damping: ``D_n`` [N s/m] (default: module docstring,
             :meth:`settling_damping` at touch-down).
         detect_on, detect_off: the detector's thresholds [N] (default :data:`DETECT_ON`,
             :data:`DETECT_OFF` x ``task.force(0)``).
@@ -130,7 +132,7 @@ class HybridForceControl:
                  controller: PccController | None = None, ik: TipIK | None = None,
                  estimator: ConfigurationEstimator | None = None,
                  observer: MomentumObserver | None = None, force_gain: float | None = None,
-                 force_proportional: float = 0.0,
+                 force_proportional: float = 1.0,
                  normal_damping: float | None = None, detect_on: float | None = None,
                  detect_off: float | None = None, ramp_time: float = 0.3,
                  blend_time: float = 0.5, rate_hz: float = DEFAULT_RATE_HZ) -> None:

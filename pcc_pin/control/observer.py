@@ -24,8 +24,8 @@ least-squares ``f = argmin |J_p^T f - r|`` (exact for a single contact there whe
 rank 3: two or more segments). :class:`ContactDetector` turns its size into a contact flag
 with hysteresis.
 
-Default bandwidth (:func:`default_bandwidth`): ``K_O = 0.025 / T`` capped at 25 1/s:
-25 1/s from 1 kHz down (a step settles to 10 % in ``ln 10 / K_O = 92 ms``), lower at slow
+Default bandwidth (:func:`default_bandwidth`): ``K_O = 0.05 / T`` capped at 50 1/s:
+50 1/s from 1 kHz up (a step settles to 10 % in ``ln 10 / K_O = 46 ms``), lower at slow
 rates, where a sampled velocity's noise grows as ``K_O / T``.
 """
 
@@ -43,9 +43,9 @@ from ..validation import as_vector
 from .gains import DEFAULT_RATE_HZ
 
 #: Largest default observer bandwidth [1/s].
-MAX_BANDWIDTH = 25.0
+MAX_BANDWIDTH = 50.0
 #: Default ``K_O T`` at slow rates.
-BANDWIDTH_PERIODS = 0.025
+BANDWIDTH_PERIODS = 0.05
 
 
 def default_bandwidth(rate_hz: float) -> float:

@@ -1,0 +1,177 @@
+"""Clearance from obstacles: distances of the arm's tube to a scene, with their Jacobians, and
+tip IK that keeps every arc point a margin away.
+
+The tube is the contact's :class:`~pcc_pin.sim.contact.Surface` (balls of radius ``r_i`` at most
+one radius apart on the backbone). Ball ``k`` (centre ``p_k(c)``,
+:func:`~pcc_pin.model.backbone.backbone_points`) and an obstacle are ``d_k`` apart (coal's
+signed distance, :meth:`~pcc_pin.sim.scene.Scene.query`; < 0: they overlap), with ``n_k`` the
+unit normal out of the obstacle at the nearest points; moving the centre by ``dp`` changes
+the distance by ``n_k . dp`` (the gradient of the distance between convex shapes), so
+
+    d d_k / dc = n_k^T J_p,k(c)          (1, nq), closed form.
+
+:func:`clear_reach` solves the tip IK as the constrained least squares
+
+    min_c |tip(c) - p*|^2 / 2 + w |c - c_rest|^2 / 2   s.t.  d_k(c) >= margin,  |theta_i| <= theta_max
+
+by SLSQP (:func:`scipy.optimize.minimize`) with those Jacobians and the model's tip
+Jacobian, from a warm start; ``w`` (default ``1e-4 L^2``, ``L`` the arm's length) only picks
+a posture among the redundant ones. :func:`clear_path` follows a tip path through a sequence of
+such solves (each warm-started from the last), so the whole motion keeps the margin, and says
+where a target is out of reach without contact (the nearest tip with clearance is farther
+than the tolerance).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.optimize
+
+from ..errors import InputError
+from ..model.arm import SoftArm
+from ..model.backbone import backbone_points
+from ..sim.contact import Surface
+from ..sim.scene import Scene
+from .ik import REACH_TOLERANCE, THETA_MAX
+
+#: Distances beyond this [m] are not queried (coal's narrow phase only runs where it matters).
+QUERY_RANGE = 0.2
+
+
+def clearances(arm: SoftArm, scene: Scene, c: np.ndarray, reach: float = QUERY_RANGE
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """``(d, dd/dc)``: each ball-obstacle pair's signed distance [m] (k,) within ``reach``
+    [m] and its Jacobian (k, nq) in ``theta_xy`` (module docstring) at the curvature vectors
+    ``c``."""
+    xy = arm.with_coordinates("theta_xy")
+    sf = Surface.of(xy)
+    pts = backbone_points(xy, c, sf.segment, sf.fraction)
+    prox = scene.query(pts.position, sf.radius, reach)
+    J = np.einsum("ka,kam->km", prox.normal, pts.linear[prox.sphere])
+    return prox.distance, J
+
+
+@dataclass(frozen=True)
+class ClearReach:
+    """A solve of :func:`clear_reach`: the curvature vectors ``c`` (nq,), the tip's distance
+    to the target ``error`` [m], the smallest ``clearance`` [m] of the tube (inf: nothing
+    within range), and ``reached`` (``error`` within the tolerance)."""
+
+    c: np.ndarray
+    error: float
+    clearance: float
+    reached: bool
+
+
+def clear_reach(arm: SoftArm, scene: Scene, target: object, margin: float,
+                start: np.ndarray | None = None, rest: np.ndarray | None = None,
+                theta_max: float = THETA_MAX, weight: float | None = None,
+                max_change: float | None = None) -> ClearReach:
+    """The constrained tip IK of the module docstring for ``target`` (3,) [m], keeping the
+    tube ``margin`` [m] >= 0 from every obstacle, from ``start`` (theta_xy, default
+    straight); ``reached`` within :data:`~pcc_pin.control.ik.REACH_TOLERANCE` of the length.
+    ``max_change`` [rad]: each coordinate stays within that of ``start`` (a trust region: a
+    path's postures then change continuously instead of jumping to another branch).
+
+    Raises:
+        InputError: a negative margin, a target not (3,).
+    """
+    if not 0.0 <= margin < math.inf:
+        raise InputError(f"margin must be finite and >= 0 [m], got {margin}")
+    p = np.asarray(target, dtype=float)
+    if p.shape != (3,):
+        raise InputError(f"target must be (3,) [m], got shape {p.shape}")
+    xy = arm.with_coordinates("theta_xy")
+    n, nq = arm.n_segments, arm.nq
+    length = float(arm.lengths.sum())
+    w = 1e-4 * length ** 2 if weight is None else float(weight)
+    c0 = np.zeros(nq) if start is None else np.asarray(start, float).copy()
+    cr = np.zeros(nq) if rest is None else np.asarray(rest, float)
+    reach = margin + QUERY_RANGE
+
+    def cost(c: np.ndarray) -> tuple[float, np.ndarray]:
+        e = xy.tip(c) - p
+        dc = c - cr
+        return (0.5 * e @ e + 0.5 * w * dc @ dc, xy.tip_jacobian(c).T @ e + w * dc)
+
+    # SLSQP takes constraints of a fixed size: the ``size`` smallest pair distances (every
+    # pair within reach at the solve's start), re-solved while that set grows
+    def bends(c: np.ndarray) -> np.ndarray:
+        return theta_max ** 2 - np.sum(c.reshape(n, 2) ** 2, axis=1)
+
+    def bends_jac(c: np.ndarray) -> np.ndarray:
+        out = np.zeros((n, nq))
+        for i in range(n):
+            out[i, 2 * i: 2 * i + 2] = -2.0 * c[2 * i: 2 * i + 2]
+        return out
+
+    c = c0
+    for _ in range(4):
+        d0, _ = clearances(xy, scene, c, reach)
+        size = d0.size
+
+        def pairs(x: np.ndarray, size: int = size) -> np.ndarray:
+            d = clearances(xy, scene, x, reach)[0] - margin
+            out = np.full(size, reach)
+            out[: min(size, d.size)] = np.sort(d)[:size]
+            return out
+
+        def pairs_jac(x: np.ndarray, size: int = size) -> np.ndarray:
+            d, J = clearances(xy, scene, x, reach)
+            out = np.zeros((size, nq))
+            order = np.argsort(d)[:size]
+            out[: order.size] = J[order]
+            return out
+
+        cons = [{"type": "ineq", "fun": bends, "jac": bends_jac}]
+        if size:
+            cons.append({"type": "ineq", "fun": pairs, "jac": pairs_jac})
+        bounds = None if max_change is None else list(zip(c0 - max_change, c0 + max_change))
+        res = scipy.optimize.minimize(cost, c, jac=True, method="SLSQP", constraints=cons,
+                                      bounds=bounds, options={"maxiter": 200, "ftol": 1e-12})
+        c = res.x
+        if clearances(xy, scene, c, reach)[0].size == size:
+            break
+    d = clearances(xy, scene, c, reach)[0]
+    err = float(np.linalg.norm(xy.tip(c) - p))
+    return ClearReach(c, err, float(d.min()) if d.size else math.inf,
+                      err <= REACH_TOLERANCE * length)
+
+
+@dataclass(frozen=True)
+class ClearPath:
+    """:func:`clear_path`'s result: ``c`` (T, nq) the postures, ``error`` (T,) [m] each tip's
+    distance to its target, ``clearance`` (T,) [m] the tube's smallest distance to the scene,
+    ``reached``: the last target reached with the margin kept everywhere."""
+
+    c: np.ndarray
+    error: np.ndarray
+    clearance: np.ndarray
+    reached: bool
+
+
+def clear_path(arm: SoftArm, scene: Scene, targets: object, margin: float,
+               start: np.ndarray | None = None, theta_max: float = THETA_MAX,
+               max_change: float = 0.05) -> ClearPath:
+    """Postures following the tip ``targets`` (T, 3) [m] with the tube ``margin`` [m] from
+    the scene (:func:`clear_reach` at each, warm-started from the last and within
+    ``max_change`` [rad] of it; the first from ``start``, theta_xy, default straight). Intermediate targets the constraint forbids are
+    approached as near as the margin allows; ``reached`` says whether the last one is
+    within the tolerance with the margin kept on the whole path (else the target is out of
+    reach without contact)."""
+    P = np.asarray(targets, dtype=float)
+    if P.ndim != 2 or P.shape[1] != 3 or len(P) < 1:
+        raise InputError(f"targets must be (T, 3) [m], got shape {P.shape}")
+    c = np.zeros(arm.nq) if start is None else np.asarray(start, float)
+    out = []
+    for p in P:
+        r = clear_reach(arm, scene, p, margin, start=c, theta_max=theta_max,
+                        max_change=max_change)
+        c = r.c
+        out.append(r)
+    cl = np.array([r.clearance for r in out])
+    return ClearPath(np.array([r.c for r in out]), np.array([r.error for r in out]), cl,
+                     bool(out[-1].reached and cl.min() >= margin * (1 - 1e-6)))
