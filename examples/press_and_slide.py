@@ -93,7 +93,7 @@ def figure(r: dict, path: Path) -> Path:
             label="set point (in contact)")
     ax.axhspan(0.95 * FORCE, 1.05 * FORCE, color="0.9")
     ax.set_ylabel("normal force [N]")
-    ax.legend(loc="upper right", fontsize=8)
+    ax.legend(loc="center right", fontsize=8)
     bx.plot(t, 100 * (r["tip"][:, 0] - r["tip"][0, 0]), label="tip x (slide) [cm]")
     bx.plot(t, 100 * (r["tip"][:, 2] - r["tip"][0, 2]), label="tip z [cm]")
     bx.set_xlabel("t [s]")

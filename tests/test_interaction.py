@@ -110,7 +110,7 @@ def _press_run(coordinates: str, distance: float, duration: float | None = None
     plant = PCCPlant(arm, scene=scene, record_contacts=True)
     plant.set_state(nearest_reachable(xy, p0)[0], np.zeros(arm.nq))
     task = press_and_slide(p0, (0, 0, 1), (1, 0, 0), 0.5, distance=distance, speed=0.01,
-                           approach_time=1.0, settle_time=1.0, ramp_time=0.5)
+                           approach_time=0.8, settle_time=0.8, ramp_time=0.3)
     pipe = HybridForceControl(arm, task)
     run_closed_loop(plant, arm, task.path, duration or task.duration, pipeline=pipe,
                     progress=False)
@@ -123,11 +123,12 @@ def _press_run(coordinates: str, distance: float, duration: float | None = None
 
 
 def test_press_slide_lift_holds_the_normal_force() -> None:
-    """0.5 N held within 5 % while the tip slides at 1 cm/s (the cruise), no spike above
-    2x at touch-down or lift-off, the tip's contact ends, the slide covers its distance."""
-    ticks, F, task, rec = _press_run("theta_xy", 0.02)
-    cruise = (ticks > 2.0 + 0.5) & (ticks < 2.0 + 2.0)  # slide from 2.0: 0.5 s ramp, 1.5 s
-    assert np.abs(F[cruise] - 0.5).max() < 0.025, np.abs(F[cruise] - 0.5).max()
+    """0.5 N held within 5 % while the tip slides 1 cm at 1 cm/s (from the start of its
+    speed ramp to the end of the stop: break-away and stopping included), no spike above 2x
+    at touch-down or lift-off, the contact ends (the example slides 5 cm)."""
+    ticks, F, task, rec = _press_run("theta_xy", 0.01)
+    slide = (ticks >= 1.6) & (ticks <= 1.6 + 1.0 + 0.3)  # approach 0.8 s, settle 0.8 s
+    assert np.abs(F[slide] - 0.5).max() < 0.025, np.abs(F[slide] - 0.5).max()
     assert F.max() < 1.0, F.max()
     assert F[-200:].max() == 0.0  # lifted off
     assert rec.force_mode.any() and not rec.force_mode[-200:].any()
@@ -136,7 +137,7 @@ def test_press_slide_lift_holds_the_normal_force() -> None:
 def test_both_charts_press_alike() -> None:
     """The phi_theta arm's touch-down gives the theta_xy arm's contact force (the same
     physics, the same curvature-vector law)."""
-    a = _press_run("theta_xy", 0.02, 1.6)[1]
-    b = _press_run("phi_theta", 0.02, 1.6)[1]
+    a = _press_run("theta_xy", 0.01, 1.2)[1]
+    b = _press_run("phi_theta", 0.01, 1.2)[1]
     assert a.max() > 0.2
     assert np.abs(a - b).max() < 1e-6 * a.max()

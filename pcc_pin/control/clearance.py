@@ -12,7 +12,8 @@ the distance by ``n_k . dp`` (the gradient of the distance between convex shapes
 
 :func:`clear_reach` solves the tip IK as the constrained least squares
 
-    min_c |tip(c) - p*|^2 / 2 + w |c - c_rest|^2 / 2   s.t.  d_k(c) >= margin,  |theta_i| <= theta_max
+    min_c |tip(c) - p*|^2 / 2 + w |c - c_rest|^2 / 2
+    s.t.  d_k(c) >= margin,  |theta_i| <= theta_max
 
 by SLSQP (:func:`scipy.optimize.minimize`) with those Jacobians and the model's tip
 Jacobian, from a warm start; ``w`` (default ``1e-4 L^2``, ``L`` the arm's length) only picks
@@ -77,10 +78,12 @@ def clear_reach(arm: SoftArm, scene: Scene, target: object, margin: float,
     path's postures then change continuously instead of jumping to another branch).
 
     Raises:
-        InputError: a negative margin, a target not (3,).
+        InputError: a negative margin, a target not (3,), an extensible arm.
     """
     if not 0.0 <= margin < math.inf:
         raise InputError(f"margin must be finite and >= 0 [m], got {margin}")
+    if arm.extensible:
+        raise InputError("clear_reach takes arms of bending segments (not extensible)")
     p = np.asarray(target, dtype=float)
     if p.shape != (3,):
         raise InputError(f"target must be (3,) [m], got shape {p.shape}")
@@ -158,10 +161,10 @@ def clear_path(arm: SoftArm, scene: Scene, targets: object, margin: float,
                max_change: float = 0.05) -> ClearPath:
     """Postures following the tip ``targets`` (T, 3) [m] with the tube ``margin`` [m] from
     the scene (:func:`clear_reach` at each, warm-started from the last and within
-    ``max_change`` [rad] of it; the first from ``start``, theta_xy, default straight). Intermediate targets the constraint forbids are
-    approached as near as the margin allows; ``reached`` says whether the last one is
-    within the tolerance with the margin kept on the whole path (else the target is out of
-    reach without contact)."""
+    ``max_change`` [rad] of it; the first from ``start``, theta_xy, default
+    straight). Intermediate targets the constraint forbids are approached as near as the
+    margin allows; ``reached`` says whether the last one is within the tolerance with the
+    margin kept on the whole path (else the target is out of reach without contact)."""
     P = np.asarray(targets, dtype=float)
     if P.ndim != 2 or P.shape[1] != 3 or len(P) < 1:
         raise InputError(f"targets must be (T, 3) [m], got shape {P.shape}")

@@ -93,7 +93,8 @@ def _cruise(t: float, t0: float, distance: float, speed: float, ramp: float
     return distance - speed * ramp * up(r / ramp), speed * s, -speed * ds / ramp
 
 
-def press_and_slide(start: object, normal: object, direction: object, force: float = 0.5, *, distance: float = 0.05, speed: float = 0.01,
+def press_and_slide(start: object, normal: object, direction: object, force: float = 0.5, *,
+                    distance: float = 0.05, speed: float = 0.01,
                     height: float = 0.01, depth: float = 0.005, approach_time: float = 1.5,
                     settle_time: float = 1.0, ramp_time: float = 0.5) -> ForceTask:
     """The press, slide and lift of the module docstring for a tip starting at ``start`` [m],

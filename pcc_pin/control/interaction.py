@@ -38,17 +38,19 @@ for a force) the normal direction ``n`` of the surface is force-controlled:
   step at contact), the integral ``F_I += T k_I (F_r - F_hat)`` of the observer's estimate
   (removes the model's error; ``|F_I| <= F_r / 2``), the proportional ``k_F (F_r - F_hat)``
   (default ``k_F = 1``: against the transients of break-away and stopping, which the static
-  consistency of ``P`` does not cover; measured, it halves the normal force's dip there), and the damping ``D_n`` [N s/m] of the
-  tip's normal motion, which the projection took from the settling controller.
+  consistency of ``P`` does not cover; measured, it halves the normal force's dip there),
+  and the damping ``D_n`` [N s/m] of the tip's normal motion, which the projection took
+  from the settling controller.
 
 Contact ends where the task's force falls to 0 or the detector loses contact: the IK restarts
 from the measured posture, the settling controller's integral action from zero (it wound up
-along ``n``, where ``P`` kept it from acting), and the path is blended in from the measured tip over
-``blend_time`` (no step in the command). The force-loop gain defaults to a quarter of the
-observer's bandwidth (the integrator's crossover well below the estimate's lag), the damping
-to the normal tip damping the settling controller gives at touch-down (``1 / (J_n D_cl^-1
-J_n^T)`` with ``D_cl = D + Kd + Dw`` at the measured posture: what the projection removed), and the detector's thresholds to 10 % / 4 % of the
-largest force the task asks at its start.
+along ``n``, where ``P`` kept it from acting), and the path is blended in from the measured
+tip over ``blend_time`` (no step in the command). The force-loop gain defaults to a quarter of
+the observer's bandwidth (the integrator's crossover well below the estimate's lag), the
+damping to the normal tip damping the settling controller gives at touch-down
+(``1 / (J_n D_cl^-1 J_n^T)`` with ``D_cl = D + Kd + Dw`` at the measured posture: what the
+projection removed), and the detector's thresholds to 10 % / 4 % of the force the task asks
+at its start.
 """
 
 from __future__ import annotations
@@ -119,8 +121,9 @@ class HybridForceControl:
         controller, ik, estimator, observer: defaults built from ``arm`` at ``rate_hz`` (the
             IK with the gains :data:`IK_KP`, :data:`IK_KD`).
         force_gain: ``k_I`` [1/s] (default :data:`FORCE_GAIN_RATIO` x the observer's
-            bandwidth); force_proportional: ``k_F`` (dimensionless); normal_damping: ``D_n`` [N s/m] (default: module docstring,
-            :meth:`settling_damping` at touch-down).
+            bandwidth); force_proportional: ``k_F`` (dimensionless); normal_damping:
+            ``D_n`` [N s/m] (default: module docstring, :meth:`settling_damping` at
+            touch-down).
         detect_on, detect_off: the detector's thresholds [N] (default :data:`DETECT_ON`,
             :data:`DETECT_OFF` x ``task.force(0)``).
         ramp_time: the force's ramp at touch-down [s]; blend_time: the path's blend at the
