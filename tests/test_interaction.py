@@ -27,19 +27,19 @@ from pcc_pin.studies.grids import ArmRanges, random_arm
 def test_observer_estimates_a_tip_force_and_reads_zero_in_free_motion() -> None:
     """A random arm (3-5 segments of the settling issue's ranges) tracks its lemniscate on
     PCCPlant; a 0.2 N force in a random direction is applied at the plant's tip (a
-    PointLoad: the model knows nothing of it) from t = 1.5 s. Before: below 0.02 N; 0.2 s
+    PointLoad: the model knows nothing of it) from t = 1 s. Before: below 0.02 N; 0.2 s
     after: within 10 % (vector error)."""
     rng = np.random.default_rng(2026)
     arm = random_arm(rng, ArmRanges(segments=(3, 5))).build(coordinates="theta_xy")
     d = rng.normal(size=3)
     F = 0.2 * d / np.linalg.norm(d)
-    t_on = 1.5
+    t_on = 1.0
     # 0.25 ms plant steps: at 1 ms the plant's own integration error on this heavy arm (1.5 kg)
     # reads as ~0.05 N (second order: 16x less at 0.25 ms; 0.001 N on the Sec. VI arm at 1 ms)
     plant = PCCPlant(arm, max_step=2.5e-4,
                      loads=[PointLoad(force=lambda t: F * (t >= t_on - 1e-9))])
     ref = lemniscate_for(arm)
-    pipe = ObservedPipeline(ControlPipeline(arm, ref, blend_time=1.0))
+    pipe = ObservedPipeline(ControlPipeline(arm, ref, blend_time=0.5))
     run_closed_loop(plant, arm, ref, t_on + 0.25, pipeline=pipe, progress=False)
     rec = pipe.record()
     free = (rec.t > 0.3) & (rec.t < t_on)
@@ -109,8 +109,7 @@ def _press_run(coordinates: str, distance: float, duration: float | None = None
     scene = sc.Scene([sc.plane((0.0, 0.0, p0[2] - height - arm.radii[-1]))])
     plant = PCCPlant(arm, scene=scene, record_contacts=True)
     plant.set_state(nearest_reachable(xy, p0)[0], np.zeros(arm.nq))
-    task = press_and_slide(p0, (0, 0, 1), (1, 0, 0), 0.5, distance=distance, speed=0.01,
-                           approach_time=0.8, settle_time=0.8, ramp_time=0.3)
+    task = press_and_slide(p0, (0, 0, 1), (1, 0, 0), 0.5, distance=distance, speed=0.01)
     pipe = HybridForceControl(arm, task)
     run_closed_loop(plant, arm, task.path, duration or task.duration, pipeline=pipe,
                     progress=False)
@@ -127,7 +126,7 @@ def test_press_slide_lift_holds_the_normal_force() -> None:
     speed ramp to the end of the stop: break-away and stopping included), no spike above 2x
     at touch-down or lift-off, the contact ends (the example slides 5 cm)."""
     ticks, F, task, rec = _press_run("theta_xy", 0.01)
-    slide = (ticks >= 1.6) & (ticks <= 1.6 + 1.0 + 0.3)  # approach 0.8 s, settle 0.8 s
+    slide = (ticks >= 2.5) & (ticks <= 2.5 + 1.0 + 0.5)  # approach 1.5 s, settle 1 s
     assert np.abs(F[slide] - 0.5).max() < 0.025, np.abs(F[slide] - 0.5).max()
     assert F.max() < 1.0, F.max()
     assert F[-200:].max() == 0.0  # lifted off
@@ -137,7 +136,7 @@ def test_press_slide_lift_holds_the_normal_force() -> None:
 def test_both_charts_press_alike() -> None:
     """The phi_theta arm's touch-down gives the theta_xy arm's contact force (the same
     physics, the same curvature-vector law)."""
-    a = _press_run("theta_xy", 0.01, 1.2)[1]
-    b = _press_run("phi_theta", 0.01, 1.2)[1]
+    a = _press_run("theta_xy", 0.01, 1.3)[1]
+    b = _press_run("phi_theta", 0.01, 1.3)[1]
     assert a.max() > 0.2
     assert np.abs(a - b).max() < 1e-6 * a.max()

@@ -1,0 +1,43 @@
+"""Clearance-constrained IK: distances and Jacobians against central differences, the margin
+kept where the unconstrained IK collides."""
+
+from __future__ import annotations
+
+import numpy as np
+from conftest import cdiff
+
+from pcc_pin import load_arm
+from pcc_pin.control.clearance import clear_path, clear_reach, clearances
+from pcc_pin.control.ik import nearest_reachable
+from pcc_pin.sim import scene as sc
+from pcc_pin.studies.grids import ArmRanges, random_arm
+
+
+def test_clearance_jacobian_against_differences() -> None:
+    """Random arms among a random box and ball: ``dd/dc`` is the central difference of the
+    distances (coal's, in the test evaluated at shifted postures)."""
+    rng = np.random.default_rng(77)
+    for _ in range(3):
+        arm = random_arm(rng, ArmRanges(segments=(2, 4))).build(coordinates="theta_xy")
+        c = rng.uniform(-0.8, 0.8, arm.nq)
+        mid = arm.tip(c) * 0.6 + rng.normal(scale=0.02, size=3)
+        scene = sc.Scene([sc.sphere(0.03, mid), sc.box((0.05, 0.08, 0.04), mid + 0.1,
+                                                        rpy=rng.uniform(-1, 1, 3))])
+        d, J = clearances(arm, scene, c, 1.0)
+        assert d.size > 0
+        Jd = cdiff(lambda x: clearances(arm, scene, x, 1.0)[0], c, 1e-6)
+        assert np.abs(J - Jd).max() < 1e-5 * max(1.0, np.abs(J).max())
+
+
+def test_clear_reach_keeps_the_margin_behind_a_cylinder() -> None:
+    arm = load_arm("katzschmann2019-sim", coordinates="theta_xy")
+    scene = sc.Scene([sc.cylinder(0.05, 1.0, (0.3, 0.0, -0.6))])
+    target = np.array([0.45, 0.0, -0.6])
+    c_free = nearest_reachable(arm, target)[0]
+    assert clearances(arm, scene, c_free, 1.0)[0].min() < 0.0  # the plain IK collides
+    r = clear_reach(arm, scene, target, 0.02, start=c_free)
+    assert r.reached and r.error < 1e-3
+    assert clearances(arm, scene, r.c, 1.0)[0].min() >= 0.02 - 1e-6
+    # a target inside the cylinder is out of reach without contact
+    inside = clear_path(arm, scene, [target, [0.3, 0.0, -0.6]], 0.02, start=r.c)
+    assert not inside.reached and inside.clearance.min() >= 0.02 - 1e-6
