@@ -19,7 +19,11 @@ Cost of a running node (times ``h``, crocoddyl's convention; the terminal node u
 
     l = 1/2 [w_p |p(q) - p_ref|^2 + w_q |q - q_rest|^2 + w_v |v|^2 + w_u |u|^2]
 
-with the Gauss-Newton Hessian ``w_p J^T J`` of the tip term; moment bounds through crocoddyl's
+with the Gauss-Newton Hessian ``w_p J^T J`` of the tip term; with a ``scene``, each pair of a
+tube ball and an obstacle closer than twice the ``margin`` adds ``w_o (2 margin - d_k)^2 / 2``
+(``d_k`` and its Jacobian ``n_k^T J_p,k`` from :func:`~pcc_pin.control.clearance.clearances`,
+Gauss-Newton Hessian ``w_o J_d^T J_d``): a penalty that starts a margin before the margin, so
+the plan keeps clear of it; moment bounds through crocoddyl's
 ``u_lb``/``u_ub`` (``SolverBoxFDDP``). :class:`TipMPC` runs it receding-horizon behind the
 interface of :class:`~pcc_pin.control.pipeline.ControlPipeline` (``tick(t, frames) -> Tick``),
 so ``run_closed_loop(plant, arm, reference, T, pipeline=TipMPC(arm, reference))`` works.
@@ -77,6 +81,8 @@ class MpcWeights:
             and keep the Hessian positive definite: 1e-3 (scales of ~30 rad, rad/s, far from
             competing with the tip term).
         terminal_position: tip weight of the terminal node [1/m^2] (default ``position``).
+        obstacle: the clearance penalty's ``w_o`` [1/m^2] (default 100 ``position``: a
+            millimetre into the penalty band costs as much as a centimetre of tip error).
     """
 
     position: float
@@ -84,6 +90,7 @@ class MpcWeights:
     configuration: float = 1e-3
     velocity: float = 1e-3
     terminal_position: float | None = None
+    obstacle: float | None = None
 
     @classmethod
     def for_arm(cls, arm: SoftArm, **changes: float) -> MpcWeights:
@@ -92,7 +99,8 @@ class MpcWeights:
         g = float(np.linalg.norm(arm.gravity_vector))
         lever = np.cumsum(arm.lengths) - 0.5 * arm.lengths
         tau_g = max(g * float(arm.masses @ lever), 1e-3)
-        base = dict(position=1.0 / (0.01 * L) ** 2, moment=1.0 / (2.0 * tau_g) ** 2)
+        base = dict(position=1.0 / (0.01 * L) ** 2, moment=1.0 / (2.0 * tau_g) ** 2,
+                    obstacle=100.0 / (0.01 * L) ** 2)
         base.update(changes)
         return cls(**base)  # type: ignore[arg-type]
 
@@ -112,12 +120,13 @@ def _model_class() -> type:
             self.arm, self.m, self.h, self.w, self.terminal = arm, m, float(dt), weights, terminal
             self.p_ref = np.zeros(3)
             self.q_rest = np.zeros(m)
+            self.scene, self.margin = None, 0.0
             if tau_max is not None:
                 self.u_lb, self.u_ub = np.full(m, -float(tau_max)), np.full(m, float(tau_max))
 
         def createData(self):  # noqa: ANN202, N802 - crocoddyl's name
             data = croc.ActionDataAbstract(self)
-            data.key = data.state = None
+            data.key = data.state = data.obstacle = None
             return data
 
         def _state(self, data, x: np.ndarray, u: np.ndarray | None):  # noqa: ANN001, ANN202
@@ -147,6 +156,14 @@ def _model_class() -> type:
             wp = w.position if not terminal or w.terminal_position is None \
                 else w.terminal_position
             cost = 0.5 * (wp * e @ e + w.configuration * dq @ dq + w.velocity * v @ v)
+            data.obstacle = None
+            if self.scene is not None:
+                from .clearance import clearances
+
+                d, Jd = clearances(self.arm, self.scene, q, 2.0 * self.margin)
+                on = d < 2.0 * self.margin
+                data.obstacle = (2.0 * self.margin - d[on], Jd[on])
+                cost += 0.5 * w.obstacle * float(data.obstacle[0] @ data.obstacle[0])
             data.cost = cost if terminal else h * (cost + 0.5 * w.moment * u @ u)
 
         def calcDiff(self, data, x, u=None):  # noqa: ANN001, ANN201, N802
@@ -168,6 +185,10 @@ def _model_class() -> type:
             Lxx[:m, :m] = wp * J.T @ J
             Lxx[np.arange(m), np.arange(m)] += w.configuration
             Lxx[np.arange(m, 2 * m), np.arange(m, 2 * m)] += w.velocity
+            if data.obstacle is not None and data.obstacle[0].size:
+                gap, Jd = data.obstacle
+                Lx[:m] -= w.obstacle * Jd.T @ gap
+                Lxx[:m, :m] += w.obstacle * Jd.T @ Jd
             data.Lx, data.Lxx = scale * Lx, scale * Lxx
             if terminal:
                 return
@@ -223,6 +244,8 @@ class TipMPC:
         tau_max: bound on every moment component [N m] (None: unbounded).
         feedback: apply the Riccati feedback between re-solves (else hold ``us[0]``).
         estimator: default a theta_xy :class:`ConfigurationEstimator` (noise-free frames).
+        scene, margin: obstacles (a :class:`~pcc_pin.sim.scene.Scene`) the plan keeps the
+            tube ``margin`` [m] from (the penalty of the module docstring).
 
     Attributes:
         solve_times: wall time of every re-solve [s] (the cold one excluded).
@@ -231,7 +254,8 @@ class TipMPC:
     def __init__(self, arm: SoftArm, reference: Reference, *, dt: float = NODE_TIME,
                  horizon: float = HORIZON, iters: int = 1, weights: MpcWeights | None = None,
                  tau_max: float | None = None, blend_time: float = 5.0, feedback: bool = True,
-                 estimator: ConfigurationEstimator | None = None) -> None:
+                 estimator: ConfigurationEstimator | None = None, scene: object = None,
+                 margin: float = 0.02) -> None:
         croc = _crocoddyl()
         if reference_kind(reference, arm) != "tip":
             raise InputError("TipMPC tracks tip references: reference(t) must return (3,) "
@@ -249,6 +273,11 @@ class TipMPC:
         self.running = [action_model(self.model_arm, dt, w, tau_max)
                         for _ in range(self.nodes)]
         self.terminal = action_model(self.model_arm, dt, w, None, terminal=True)
+        if scene is not None:
+            if not 0.0 < margin < math.inf:
+                raise ParameterError(f"margin must be finite and > 0 [m], got {margin}")
+            for node in (*self.running, self.terminal):
+                node.scene, node.margin = scene, float(margin)
         m = arm.nq
         self.problem = croc.ShootingProblem(np.zeros(2 * m), self.running, self.terminal)
         self.solver = croc.SolverBoxFDDP(self.problem)
