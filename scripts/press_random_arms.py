@@ -4,9 +4,13 @@
 
 Arms of the settling issue's ranges (:class:`~pcc_pin.studies.grids.ArmRanges`, two segments or
 more: the force law needs a tip Jacobian of rank 3), each bent at rest by a random posture
-(0.3-0.7 rad per segment, random directions) held by the controller; the plane is
-perpendicular to the tip's axis, 1 cm beyond the tip ball (the tip pushes along its own axis),
-the slide along the plane. Prints per arm: stable or the divergence, the peak normal force
+(0.3-0.7 rad per segment, random directions) held by the controller; the tip approaches the
+plane (1 cm beyond its ball) at 45 degrees between its own axis and the direction in which the
+arm is most compliant at the tip (the largest eigenvector of ``J K^-1 J^T``, made normal to
+the axis): a posture that can press, touching with the tip ball first. The slide is along the
+plane. Plant steps of 0.5 ms: at 1 ms the plant's own integration error on heavy random arms
+reads in the observer as up to ~0.07 N, above the contact detector's 0.05 N.
+Prints per arm: stable or the divergence, the peak normal force
 (measured on the plant), the worst deviation from 0.5 N while sliding, the wall time.
 """
 
@@ -42,13 +46,17 @@ def main() -> None:
         c0 = np.column_stack([th * np.cos(ph), th * np.sin(ph)]).ravel()
         T = arm.frames(c0)[-1]
         axis = T[:3, 2]
+        J = arm.tip_jacobian(c0)
+        u = np.linalg.eigh(J @ np.linalg.solve(arm.stiffness_matrix(), J.T))[1][:, -1]
+        u = u - (u @ axis) * axis
+        a = axis + u / np.linalg.norm(u)
+        a /= np.linalg.norm(a)
         r, h = float(arm.radii[-1]), 0.01
         p0 = T[:3, 3]
-        scene = sc.Scene([sc.plane(p0 + (h + r) * axis, -axis)])
-        plant = PCCPlant(arm, scene=scene, record_contacts=True)
+        scene = sc.Scene([sc.plane(p0 + (h + r) * a, -a)])
+        plant = PCCPlant(arm, 5e-4, scene=scene, record_contacts=True)
         plant.set_state(c0, np.zeros(arm.nq))
-        lateral = np.cross(axis, [1.0, 0.0, 0.0] if abs(axis[0]) < 0.9 else [0.0, 1.0, 0.0])
-        task = press_and_slide(p0, -axis, lateral, 0.5, distance=0.02)
+        task = press_and_slide(p0, -a, np.cross(a, u), 0.5, distance=0.02)
         start = time.perf_counter()
         try:
             run_closed_loop(plant, arm, task.path, task.duration,

@@ -4,6 +4,7 @@ kept where the unconstrained IK collides."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from conftest import cdiff
 
 from pcc_pin import load_arm
@@ -41,3 +42,30 @@ def test_clear_reach_keeps_the_margin_behind_a_cylinder() -> None:
     # a target inside the cylinder is out of reach without contact
     inside = clear_path(arm, scene, [target, [0.3, 0.0, -0.6]], 0.02, start=r.c)
     assert not inside.reached and inside.clearance.min() >= 0.02 - 1e-6
+
+
+def test_mpc_clearance_penalty_gradient() -> None:
+    """The MPC node's cost with the clearance penalty: its gradient in ``q`` is the central
+    difference of its value, at a posture whose tube enters the cylinder's margin."""
+    pytest.importorskip("crocoddyl")
+    from pcc_pin.control.mpc import action_model
+
+    arm = load_arm("katzschmann2019-sim", coordinates="theta_xy")
+    scene = sc.Scene([sc.cylinder(0.05, 1.0, (0.3, 0.0, -0.6))])
+    node = action_model(arm, 0.02, terminal=True)
+    node.scene, node.margin = scene, 0.02
+    node.p_ref = np.array([0.45, 0.0, -0.6])
+    c = clear_reach(arm, scene, node.p_ref, 0.0, start=nearest_reachable(arm, node.p_ref)[0]).c
+    assert 0.0 <= clearances(arm, scene, c, 1.0)[0].min() < 0.02  # inside the margin
+
+    def cost(q: np.ndarray) -> float:
+        data = node.createData()
+        node.calc(data, np.concatenate([q, np.zeros(arm.nq)]))
+        return np.array([data.cost])
+
+    data = node.createData()
+    x = np.concatenate([c, np.zeros(arm.nq)])
+    node.calc(data, x)
+    node.calcDiff(data, x)
+    g = cdiff(cost, c, 1e-6)[0]
+    assert np.abs(np.asarray(data.Lx)[: arm.nq] - g).max() < 1e-5 * np.abs(g).max()

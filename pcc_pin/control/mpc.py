@@ -20,10 +20,12 @@ Cost of a running node (times ``h``, crocoddyl's convention; the terminal node u
     l = 1/2 [w_p |p(q) - p_ref|^2 + w_q |q - q_rest|^2 + w_v |v|^2 + w_u |u|^2]
 
 with the Gauss-Newton Hessian ``w_p J^T J`` of the tip term; with a ``scene``, each pair of a
-tube ball and an obstacle closer than twice the ``margin`` adds ``w_o (2 margin - d_k)^2 / 2``
+tube ball and an obstacle closer than the ``margin`` adds ``w_o (margin - d_k)^2 / 2``
 (``d_k`` and its Jacobian ``n_k^T J_p,k`` from :func:`~pcc_pin.control.clearance.clearances`,
-Gauss-Newton Hessian ``w_o J_d^T J_d``): a penalty that starts a margin before the margin, so
-the plan keeps clear of it; moment bounds through crocoddyl's
+Gauss-Newton Hessian ``w_o J_d^T J_d``): an exterior penalty, stiff enough that the plan
+enters the margin by a fraction of a millimetre where the target asks for it (a band
+beyond the margin would keep targets at the margin out of reach); moment bounds through
+crocoddyl's
 ``u_lb``/``u_ub`` (``SolverBoxFDDP``). :class:`TipMPC` runs it receding-horizon behind the
 interface of :class:`~pcc_pin.control.pipeline.ControlPipeline` (``tick(t, frames) -> Tick``),
 so ``run_closed_loop(plant, arm, reference, T, pipeline=TipMPC(arm, reference))`` works.
@@ -81,8 +83,8 @@ class MpcWeights:
             and keep the Hessian positive definite: 1e-3 (scales of ~30 rad, rad/s, far from
             competing with the tip term).
         terminal_position: tip weight of the terminal node [1/m^2] (default ``position``).
-        obstacle: the clearance penalty's ``w_o`` [1/m^2] (default 100 ``position``: a
-            millimetre into the penalty band costs as much as a centimetre of tip error).
+        obstacle: the clearance penalty's ``w_o`` [1/m^2] (default 1e4 ``position``: a
+            millimetre into the margin costs as much as 10 cm of tip error).
     """
 
     position: float
@@ -100,7 +102,7 @@ class MpcWeights:
         lever = np.cumsum(arm.lengths) - 0.5 * arm.lengths
         tau_g = max(g * float(arm.masses @ lever), 1e-3)
         base = dict(position=1.0 / (0.01 * L) ** 2, moment=1.0 / (2.0 * tau_g) ** 2,
-                    obstacle=100.0 / (0.01 * L) ** 2)
+                    obstacle=1e4 / (0.01 * L) ** 2)
         base.update(changes)
         return cls(**base)  # type: ignore[arg-type]
 
@@ -160,9 +162,9 @@ def _model_class() -> type:
             if self.scene is not None:
                 from .clearance import clearances
 
-                d, Jd = clearances(self.arm, self.scene, q, 2.0 * self.margin)
-                on = d < 2.0 * self.margin
-                data.obstacle = (2.0 * self.margin - d[on], Jd[on])
+                d, Jd = clearances(self.arm, self.scene, q, self.margin)
+                on = d < self.margin
+                data.obstacle = (self.margin - d[on], Jd[on])
                 cost += 0.5 * w.obstacle * float(data.obstacle[0] @ data.obstacle[0])
             data.cost = cost if terminal else h * (cost + 0.5 * w.moment * u @ u)
 
