@@ -26,7 +26,7 @@ def test_clearance_jacobian_against_differences() -> None:
                                                         rpy=rng.uniform(-1, 1, 3))])
         d, J = clearances(arm, scene, c, 1.0)
         assert d.size > 0
-        Jd = cdiff(lambda x: clearances(arm, scene, x, 1.0)[0], c, 1e-6)
+        Jd = cdiff(lambda x, a=arm, s=scene: clearances(a, s, x, 1.0)[0], c, 1e-6)
         assert np.abs(J - Jd).max() < 1e-5 * max(1.0, np.abs(J).max())
 
 
