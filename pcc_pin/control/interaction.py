@@ -38,7 +38,8 @@ for a force) the normal direction ``n`` of the surface is force-controlled:
   step at contact), the integral ``F_I += T k_I (F_r - F_hat)`` of the observer's estimate
   (removes the model's error; ``|F_I| <= F_r / 2``), the proportional ``k_F (F_r - F_hat)``
   (default ``k_F = 1``: against the transients of break-away and stopping, which the static
-  consistency of ``P`` does not cover; measured, it halves the normal force's dip there),
+  consistency of ``P`` does not cover; measured on the Sec. VI arm's 5 cm slide, the worst
+  deviation went from 6.4 % without it to 3.8 %),
   and the damping ``D_n`` [N s/m] of the tip's normal motion, which the projection took
   from the settling controller.
 
