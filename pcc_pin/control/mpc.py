@@ -248,6 +248,10 @@ class TipMPC:
         estimator: default a theta_xy :class:`ConfigurationEstimator` (noise-free frames).
         scene, margin: obstacles (a :class:`~pcc_pin.sim.scene.Scene`) the plan keeps the
             tube ``margin`` [m] from (the penalty of the module docstring).
+        posture: a configuration reference ``t -> (c, dc, ddc)`` (theta_xy) each node's
+            ``q_rest`` follows (default straight), e.g. the postures of
+            :func:`~pcc_pin.control.clearance.clear_path`: the plan's prior around an
+            obstacle, weighted by ``weights.configuration``.
 
     Attributes:
         solve_times: wall time of every re-solve [s] (the cold one excluded).
@@ -257,7 +261,7 @@ class TipMPC:
                  horizon: float = HORIZON, iters: int = 1, weights: MpcWeights | None = None,
                  tau_max: float | None = None, blend_time: float = 5.0, feedback: bool = True,
                  estimator: ConfigurationEstimator | None = None, scene: object = None,
-                 margin: float = 0.02) -> None:
+                 margin: float = 0.02, posture: Reference | None = None) -> None:
         croc = _crocoddyl()
         if reference_kind(reference, arm) != "tip":
             raise InputError("TipMPC tracks tip references: reference(t) must return (3,) "
@@ -270,6 +274,7 @@ class TipMPC:
         self.reference = reference
         self.dt, self.iters, self.feedback = float(dt), int(iters), bool(feedback)
         self.blend_time, self.tau_max = float(blend_time), tau_max
+        self.posture = posture
         self.nodes = max(1, round(horizon / dt))
         w = MpcWeights.for_arm(self.model_arm) if weights is None else weights
         self.running = [action_model(self.model_arm, dt, w, tau_max)
@@ -291,9 +296,10 @@ class TipMPC:
         self._t_solve = -math.inf
 
     def _set_references(self, t: float) -> None:
-        for k, node in enumerate(self.running):
+        for k, node in enumerate((*self.running, self.terminal)):
             node.p_ref = np.asarray(self._target(t + k * self.dt)[0], float)
-        self.terminal.p_ref = np.asarray(self._target(t + self.nodes * self.dt)[0], float)
+            if self.posture is not None:
+                node.q_rest = np.asarray(self.posture(t + k * self.dt)[0], float)
 
     def _solve(self, x: np.ndarray, t: float, cold: bool) -> None:
         s = self.solver
