@@ -1,7 +1,7 @@
 """The tip to a target behind a cylinder without touching it: clearance-constrained IK, then the
 closed loop on PCCPlant with the cylinder in its scene.
 
-    python examples/reach_around_obstacle.py [--margin 0.02] [--png docs/reach_around_obstacle.png]
+    python examples/reach_around_obstacle.py [--margin 0.02] [--png FILE] [--mpc]
 
 Sec. VI's arm (4 x 0.25 m, hanging, tube radius 2.5 cm) starts straight; a vertical cylinder
 (radius 5 cm) stands between its tip and the target. :func:`~pcc_pin.control.clearance.clear_path`
@@ -10,7 +10,9 @@ side -> the target; each posture keeps every ball of the tube ``margin`` from it
 distances and the backbone Jacobians), the unconstrained IK's posture for the target is shown to
 collide, and the postures become a configuration reference (quintic spline, 8 s) that the
 default controller tracks on a plant that would feel any contact. It prints the plan's and the
-plant's smallest clearance and the contacts (none).
+plant's smallest clearance and the contacts (none). ``--mpc``: then the MPC (crocoddyl, extra
+``[ocp]``) on the same tip path with the clearance penalty and the plan's postures as its
+prior, with its solve time per node.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from pcc_pin.control.clearance import clear_path, clearances
 from pcc_pin.control.closed_loop import run_closed_loop
 from pcc_pin.control.ik import nearest_reachable
 from pcc_pin.control.waypoints import Waypoints, waypoint_reference
+from pcc_pin.model.arm import SoftArm
 from pcc_pin.sim import scene as sc
 from pcc_pin.sim.pcc_plant import PCCPlant
 
@@ -38,6 +41,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--margin", type=float, default=0.02, help="clearance [m]")
     ap.add_argument("--png", type=Path, default=None)
+    ap.add_argument("--mpc", action="store_true", help="also the MPC (needs crocoddyl)")
     args = ap.parse_args()
     arm = load_arm("katzschmann2019-sim", coordinates="theta_xy")
     scene = sc.Scene([sc.cylinder(0.05, 1.0, (0.3, 0.0, -0.6), name="post")])
@@ -65,6 +69,8 @@ def main() -> None:
     print(f"closed loop: smallest clearance on the plant {d.min():.4f} m (margin "
           f"{args.margin} m), {len(rec['time'])} contact rows, final tip "
           f"{1e3 * np.linalg.norm(tip - TARGET):.2f} mm from the target")
+    if args.mpc:
+        mpc_run(arm, scene, P, times, plan.c, args.margin)
     if args.png is not None:
         import matplotlib
 
@@ -91,6 +97,25 @@ def main() -> None:
         args.png.parent.mkdir(parents=True, exist_ok=True)
         fig.savefig(args.png, dpi=100)
         print(f"wrote {args.png}")
+
+
+def mpc_run(arm: SoftArm, scene: sc.Scene, P: np.ndarray, times: np.ndarray,
+            postures: np.ndarray, margin: float) -> None:
+    """TipMPC along the tip path with the clearance penalty and the plan as its prior."""
+    from pcc_pin.control.mpc import MpcWeights, TipMPC
+
+    tip_ref = waypoint_reference(Waypoints(times, P, "tip"))
+    prior = waypoint_reference(Waypoints(times, postures, "configuration", "theta_xy"))
+    mpc = TipMPC(arm, tip_ref, scene=scene, margin=margin, blend_time=0.0, posture=prior,
+                 weights=MpcWeights.for_arm(arm, configuration=100.0))
+    plant = PCCPlant(arm, scene=scene, record_contacts=True)
+    log = run_closed_loop(plant, arm, tip_ref, DURATION, pipeline=mpc, progress=False)
+    d = np.array([clearances(arm, scene, q, 1.0)[0].min() for q in log.q[::10]])
+    per = 1e3 * float(np.median(mpc.solve_times))
+    print(f"MPC: smallest clearance on the plant {d.min():.4f} m, "
+          f"{len(plant.contact_record.arrays()['time'])} contact rows, final tip "
+          f"{1e3 * np.linalg.norm(log.tip[-1] - TARGET):.2f} mm from the target; median "
+          f"re-solve {per:.1f} ms ({per / mpc.nodes:.2f} ms per node, {mpc.iters} iteration)")
 
 
 if __name__ == "__main__":
