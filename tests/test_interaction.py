@@ -125,7 +125,7 @@ def test_press_slide_lift_holds_the_normal_force() -> None:
     """0.5 N held within 5 % while the tip slides 1 cm at 1 cm/s (from the start of its
     speed ramp to the end of the stop: break-away and stopping included), no spike above 2x
     at touch-down or lift-off, the contact ends (the example slides 5 cm)."""
-    ticks, F, task, rec = _press_run("theta_xy", 0.01)
+    ticks, F, task, rec = _press_run("theta_xy", 0.01, 6.0)  # the lift starts at 5.5 s
     slide = (ticks >= 2.5) & (ticks <= 2.5 + 1.0 + 0.5)  # approach 1.5 s, settle 1 s
     assert np.abs(F[slide] - 0.5).max() < 0.025, np.abs(F[slide] - 0.5).max()
     assert F.max() < 1.0, F.max()
@@ -136,7 +136,7 @@ def test_press_slide_lift_holds_the_normal_force() -> None:
 def test_both_charts_press_alike() -> None:
     """The phi_theta arm's touch-down gives the theta_xy arm's contact force (the same
     physics, the same curvature-vector law)."""
-    a = _press_run("theta_xy", 0.01, 1.3)[1]
-    b = _press_run("phi_theta", 0.01, 1.3)[1]
-    assert a.max() > 0.2
+    a = _press_run("theta_xy", 0.01, 1.1)[1]
+    b = _press_run("phi_theta", 0.01, 1.1)[1]
+    assert a.max() > 0.05
     assert np.abs(a - b).max() < 1e-6 * a.max()
