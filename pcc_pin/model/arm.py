@@ -273,8 +273,10 @@ class SoftArm:
     def mass_matrix(self, q: object) -> np.ndarray:
         """``B(q) = Jm^T B_xi Jm`` [kg m^2 for angles], shape ``(nq, nq)``, from the joint
         Jacobians (the point masses' Jacobians; no CRBA)."""
-        q, _, _ = self._map(q)
         e = self._engine
+        code = e.k_inputs(e.chart_id, q, e.zero, e.zero, e.W)  # Engine.inputs, inlined
+        if code:
+            e.check(code, ("q",), (q,))
         return e.mass(q, e.W, e.xi)[0]
 
     def coriolis_matrix(self, q: object, dq: object) -> np.ndarray:
@@ -300,7 +302,9 @@ class SoftArm:
             return self.evaluate(q, dq).inverse_dynamics(ddq, tip_force=tip_force,
                                                          wrenches=wrenches)
         e = self._engine
-        q, dq, ddq = e.inputs(e.W, q, dq, ddq)
+        code = e.k_inputs(e.chart_id, q, dq, ddq, e.W)  # Engine.inputs, inlined (hot path)
+        if code:
+            e.check(code, ("q", "dq", "ddq"), (q, dq, ddq))
         e.stamp += 1
         out = np.empty(self.nq)
         e.k_pullback(e.chart_id, q, e.pin_rnea(e.model, e.data, e.xi, e.v, e.a), e.W, out)
@@ -340,13 +344,14 @@ class SoftArm:
             return self.evaluate(q, dq).forward_dynamics(
                 tau_a, tip_force=tip_force, wrenches=wrenches).copy()
         e = self._engine
-        q, dq, _ = e.inputs(e.W, q, dq, e.zero)
-        tau = e.vector(tau_a, "tau_a")
+        code = e.k_inputs(e.chart_id, q, dq, e.zero, e.W)  # Engine.inputs, inlined
+        if code:
+            e.check(code, ("q", "dq"), (q, dq))
         f = e.pin_rnea(e.model, e.data, e.xi, e.v, e.a)
         e.joint_jacobians(e.xi)
         out = np.empty(self.nq * (self.nq + 3))
-        e.check(e.e_forward(e.chart_id, q, dq, tau, f, e.J1, e.W, e.P, 0.0, e.zero, out),
-                ("q", "dq", "", "tau_a"))
+        e.check(e.e_forward(e.chart_id, q, dq, tau_a, f, e.J1, e.W, e.P, 0.0, e.zero, out),
+                ("q", "dq", "", "tau_a"), (q, dq, None, tau_a))
         return out[: self.nq]
 
     # -- derivatives ----------------------------------------------------------------------------
@@ -370,8 +375,13 @@ class SoftArm:
         stiffness ``K``, damping ``D(q)``, actuation ``A(q)`` and the loads included
         (``kernels.e_forward_derivatives``; one forward dynamics, one
         ``computeRNEADerivatives``, one Cholesky solve with ``3 nq`` right-hand sides)."""
-        return self.evaluate(q, dq).forward_dynamics_derivatives(
-            tau_a, tip_force=tip_force, wrenches=wrenches)
+        if tip_force is not None or wrenches is not None:
+            return self.evaluate(q, dq).forward_dynamics_derivatives(
+                tau_a, tip_force=tip_force, wrenches=wrenches)
+        e = self._engine  # one shot: on the scratch work array, no state kept
+        q, dq, _ = self._map(q, dq)
+        qdd = e.forward(q, dq, tau_a, 0.0, e.W, (e.xi, e.v, e.a))[0]
+        return e.fd_derivatives(q, dq, qdd, tau_a, 0.0)
 
     def external_force(self, q: object, tip_force: object = None,
                        wrenches: Wrenches | None = None) -> np.ndarray:
