@@ -6,11 +6,11 @@ one radius apart on the backbone). Ball ``k`` (centre ``p_k(c)``,
 :func:`~pcc_pin.model.backbone.backbone_points`) and an obstacle are ``d_k`` apart (coal's
 signed distance, :meth:`~pcc_pin.sim.scene.Scene.query`; < 0: they overlap), with ``n_k`` the
 unit normal out of the obstacle at the nearest points; moving the centre by ``dp`` changes
-the distance by ``n_k . dp`` (the gradient of the distance between convex shapes), so
+the distance by ``n_k . dp`` (the gradient of the distance between convex shapes), so::
 
     d d_k / dc = n_k^T J_p,k(c)          (1, nq), closed form.
 
-:func:`clear_reach` solves the tip IK as the constrained least squares
+:func:`clear_reach` solves the tip IK as the constrained least squares::
 
     min_c |tip(c) - p*|^2 / 2 + w |c - c_rest|^2 / 2
     s.t.  d_k(c) >= margin,  |theta_i| <= theta_max
