@@ -56,7 +56,8 @@ def test_mpc_clearance_penalty_gradient() -> None:
     node.scene, node.margin = scene, 0.02
     node.p_ref = np.array([0.45, 0.0, -0.6])
     c = clear_reach(arm, scene, node.p_ref, 0.0, start=nearest_reachable(arm, node.p_ref)[0]).c
-    assert 0.0 <= clearances(arm, scene, c, 1.0)[0].min() < 0.02  # inside the margin
+    # inside the margin (on the constraint d >= 0 to the solver's tolerance)
+    assert -1e-9 <= clearances(arm, scene, c, 1.0)[0].min() < 0.02
 
     def cost(q: np.ndarray) -> float:
         data = node.createData()
