@@ -120,6 +120,8 @@ def test_dry_run_holds_a_tendon_arm_on_its_reference_and_relaxes(tmp_path: Path)
     assert torque[:-1].all() and not torque[-1] and len(t) == len(log.t) + 1
     assert np.all(np.abs(u) <= cfg.layout.limits)
     np.testing.assert_array_equal(u[:-1], log.pressures)
+    peak = np.abs(u[:-1]).max()  # the summary names the command as the motors' angles
+    assert f"peak motor angle {peak:.3f} rad" in log.summary() and "bar" not in log.summary()
 
 
 def test_a_slew_beyond_the_limit_relaxes_and_stops(tmp_path: Path) -> None:

@@ -289,6 +289,12 @@ class HardwareLog(Log):
             f"({miss:.2f} %), worst period {1e3 * s['period_max']:.3f} ms, periods skipped "
             f"{s['skipped']}"])
 
+    def _command_text(self, peak: float) -> str:
+        """The peak command with its name and unit: pressure [bar], or what the loop's
+        ``meta["command"]`` names (a tendon arm's motor angles [rad])."""
+        name, _, unit = str(self.meta.get("command", "pressure [bar]")).partition(" [")
+        return f"{name} {peak:.3f} {unit.rstrip(']')}"
+
     def summary(self, stop_reason: bool = True) -> str:
         """Timing table, tracking RMS (over the run's window, then the whole run), pressures,
         and the stop reason if any (``stop_reason=False``: not that line; the CLI prints the
@@ -307,7 +313,7 @@ class HardwareLog(Log):
             window = (f"tracking RMS: none from {t0:g} s ({why}): the run ended first; "
                       f"whole run: tip {1e3 * whole['tip']:.2f} mm")
         lines = [self.timing_table(),
-                 f"{window}; peak pressure {peak:.3f} bar; saturated {sat:.1f} % of ticks"]
+                 f"{window}; peak {self._command_text(peak)}; saturated {sat:.1f} % of ticks"]
         if self.stop_reason and stop_reason:
             lines.append(f"stopped: {self.stop_reason}")
         if self.meta.get("incomplete"):

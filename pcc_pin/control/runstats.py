@@ -77,7 +77,7 @@ class RunStats:
         self.tip_sq_w += float(tip2[w].sum())
         self.q_sq_w += float(q2[w].sum())
         if log.pressures.size:
-            self.peak_pressure = max(self.peak_pressure, float(log.pressures.max()))
+            self.peak_pressure = max(self.peak_pressure, float(np.abs(log.pressures).max()))
         self.saturated_ticks += int(log.saturated.any(axis=1).sum()) if log.saturated.size else 0
 
     @classmethod

@@ -368,8 +368,11 @@ def _finish(run: _WallClock, recorder: TickRecorder, cause: BaseException | None
     stop_reason = f"{reason} at t = {run.now:.3f} s; {vent_text}" if reason else ""
     wall = time.perf_counter() - run.start if math.isfinite(run.start) else 0.0
     try:
+        meta = {"scheduling": scheduling} if run.paced else {}
+        if motors:
+            meta["command"] = "motor angle [rad]"
         log = recorder.finish(wall_time=wall, stop_reason=stop_reason, skipped=run.skipped,
-                              meta={"scheduling": scheduling} if run.paced else None)
+                              meta=meta or None)
     except LogWriteError as exc:
         log = exc.log  # type: ignore[attr-defined]
         if not reason:
