@@ -68,6 +68,15 @@ class SoftArm:
         radius: ``r_i`` [m] > 0, the segments' surfaces: tubes of that radius about the
             backbone (contact, :mod:`pcc_pin.sim.contact`; default ``L_i / 10``, the
             slenderness of the pneumatic segments of the paper).
+        twist: segments that twist: a last coordinate ``psi_i`` [rad] per segment, the turn
+            of the end cross-section about its axis relative to the base, spread uniformly
+            along the arc (``S_i = S_{i-1} T_arc Rz(psi_i)``; passive: ``A``'s psi column is
+            zero). ``docs/model.md`` has what this adds to the point-mass model.
+        torsional_stiffness: ``kt_i`` [N m/rad] >= 0, energy ``kt psi^2 / 2`` (twist only).
+        torsional_damping: ``bt_i`` [N m s/rad] >= 0 (twist only).
+        polar_inertia: ``J_i`` [kg m^2] > 0, the polar inertia of segment ``i``'s
+            cross-sections about the axis, lumped on ``S_i`` (it keeps ``B`` regular in psi);
+            default ``mu_i r_i^2 / 2``, a solid cylinder of the segment's mass and radius.
 
     Attributes:
         chart: the :class:`~pcc_pin.model.charts.Chart` of ``coordinates``: everything that
@@ -100,6 +109,10 @@ class SoftArm:
         axial_damping: float | Sequence[float] = 0.0,
         payload: float = 0.0,
         radius: float | Sequence[float] | None = None,
+        twist: bool = False,
+        torsional_stiffness: float | Sequence[float] = 0.0,
+        torsional_damping: float | Sequence[float] = 0.0,
+        polar_inertia: float | Sequence[float] | None = None,
     ) -> None:
         if isinstance(n_segments, bool) or not isinstance(n_segments, (int, np.integer)):
             raise ParameterError(f"n_segments must be a positive integer, got {n_segments!r}")
@@ -110,9 +123,11 @@ class SoftArm:
         self.n_segments = n
         if not isinstance(extensible, (bool, np.bool_)):
             raise ParameterError(f"extensible must be True or False, got {extensible!r}")
-        self.layout = Layout(n, bool(extensible))
-        self.chart: Chart = chart_for(coordinates, n, self.layout.extensible)
-        self.extensible = self.layout.extensible
+        if not isinstance(twist, (bool, np.bool_)):
+            raise ParameterError(f"twist must be True or False, got {twist!r}")
+        self.layout = Layout(n, bool(extensible), bool(twist))
+        self.chart: Chart = chart_for(coordinates, n, self.layout.extensible, self.layout.twist)
+        self.extensible, self.twist = self.layout.extensible, self.layout.twist
         self.nq = self.layout.nq
         self.lengths = per_segment(length, n, "length", positive=True)
         self.masses = per_segment(mass, n, "mass", positive=True)
@@ -128,25 +143,39 @@ class SoftArm:
         self._radius = None if radius is None else per_segment(radius, n, "radius [m]",
                                                                positive=True)
         self.radii = 0.1 * self.lengths if self._radius is None else self._radius
+        self.torsional_stiffnesses = per_segment(torsional_stiffness, n,
+                                                 "torsional_stiffness [N m/rad]", positive=False)
+        self.torsional_dampings = per_segment(torsional_damping, n,
+                                              "torsional_damping [N m s/rad]", positive=False)
+        self._polar = None if polar_inertia is None else per_segment(
+            polar_inertia, n, "polar_inertia [kg m^2]", positive=True)
+        if not self.twist and (self.torsional_stiffnesses.any() or self.torsional_dampings.any()
+                               or self._polar is not None):
+            raise ParameterError("torsional_stiffness, torsional_damping and polar_inertia "
+                                 "need twist=True")
+        self.polar_inertias = (None if not self.twist else 0.5 * self.masses * self.radii ** 2
+                               if self._polar is None else self._polar)
         self.base = np.eye(4) if base is None else as_transform(base, "base")
         self.gravity_vector = as_vector(gravity, 3, "gravity")
         self.coordinates: Coordinates = self._bend.name  # type: ignore[assignment]
         self._check_memory()
         self.model: pin.Model = self._bend.build_model(self.lengths, self.masses, self.base,
-                                                       self.payload)
+                                                       self.payload, self.polar_inertias)
         self.model.gravity.linear = self.gravity_vector
         self._tip_frame = self.model.getFrameId(f"S{n}")
         self._K = self.layout.block_diagonal(
-            self._bend.stiffness_blocks(self.stiffnesses.tolist()), self.axial_stiffnesses)
+            self._bend.stiffness_blocks(self.stiffnesses.tolist()), self.axial_stiffnesses,
+            self.torsional_stiffnesses)
         self._K_frozen = self._K.copy()
         self._K_frozen.setflags(write=False)
         impedance = np.column_stack([self.stiffnesses, self.dampings, self.axial_stiffnesses,
-                                     self.axial_dampings])
+                                     self.axial_dampings, self.torsional_stiffnesses,
+                                     self.torsional_dampings])
         self._engine = Engine(self._bend.kernel_id, self.model, self.layout.per_segment,
                               self.lengths, self.masses, self.gravity_vector, impedance,
                               self.layout.join(self._bend.inertia_floor(self.masses,
                                                                         self.lengths)),
-                              self.payload, self._tip_frame)
+                              self.payload, self._tip_frame, self.polar_inertias)
         self.data: pin.Data = self._engine.data
         self._D_frozen: np.ndarray | None = None
         if self._bend.constant_damping:
@@ -170,6 +199,9 @@ class SoftArm:
         if self.extensible:
             extra += (f", extensible=True, axial_stiffness={self.axial_stiffnesses.tolist()}, "
                       f"axial_damping={self.axial_dampings.tolist()}")
+        if self.twist:
+            extra += (f", twist=True, torsional_stiffness={self.torsional_stiffnesses.tolist()}"
+                      f", torsional_damping={self.torsional_dampings.tolist()}")
         if self.payload:
             extra += f", payload={self.payload!r}"
         return (f"SoftArm(n_segments={self.n_segments}, length={self.lengths.tolist()}, "
@@ -183,9 +215,13 @@ class SoftArm:
             stiffness=self.stiffnesses, damping=self.dampings, base=self.base,
             gravity=self.gravity_vector, coordinates=self.coordinates,
             extensible=self.extensible, axial_stiffness=self.axial_stiffnesses,
-            axial_damping=self.axial_dampings, payload=self.payload, radius=self._radius)
+            axial_damping=self.axial_dampings, payload=self.payload, radius=self._radius,
+            twist=self.twist, torsional_stiffness=self.torsional_stiffnesses,
+            torsional_damping=self.torsional_dampings, polar_inertia=self._polar)
         if changes.get("extensible") is False:  # dropping the elongation drops its impedance
             kwargs.update(axial_stiffness=0.0, axial_damping=0.0)
+        if changes.get("twist") is False:
+            kwargs.update(torsional_stiffness=0.0, torsional_damping=0.0, polar_inertia=None)
         kwargs.update(changes)
         return SoftArm(**kwargs)  # type: ignore[arg-type]
 
@@ -210,7 +246,7 @@ class SoftArm:
         from .urdf import augmented_urdf
 
         return augmented_urdf(self.lengths, self.masses, self.base, payload=self.payload,
-                              extensible=self.extensible)
+                              extensible=self.extensible, polar=self.polar_inertias)
 
     # -- evaluation ---------------------------------------------------------------------------
     def evaluate(self, q: object, dq: object | None = None) -> ArmState:
@@ -246,7 +282,8 @@ class SoftArm:
         ``L_i + delta_L_i``)."""
         q = as_vector(q, self.nq, "q")
         c = self._bend.to_curvature(self.layout.bending(q))
-        return chain_frames(c, self.segment_lengths(q).tolist(), self.base)
+        return chain_frames(c, self.segment_lengths(q).tolist(), self.base,
+                            self.layout.twists(q) if self.twist else None)
 
     def segment_lengths(self, q: object) -> np.ndarray:
         """``L_i + delta_L_i`` [m] at ``q`` (the rest lengths when inextensible).

@@ -99,15 +99,20 @@ class Engine:
         per_segment: coordinates per segment (2, or 3 with ``delta_L``).
         lengths, masses, gravity: the arm's parameters (SI units).
         impedance: ``(n, 4)``: ``k_i, beta_i, ka_i, ba_i`` (bending and axial stiffness and
-            damping; the axial pair unused when ``per_segment`` is 2).
+            damping; the axial pair unused without ``delta_L``), or ``(n, 6)`` with the
+            torsional ``kt_i, bt_i`` after them.
         floor: per-coordinate inertia floor added to ``B`` in the forward dynamics (m,).
         payload: the tip payload [kg], a point mass at ``S_n``'s origin (in ``model`` too).
         tip_frame: id of the tip frame ``S_n``.
+        polar: twisting segments' polar inertias ``J_i`` [kg m^2] (n,), on the last joint of
+            each segment in ``model`` (checked); None: no twist. ``psi`` is then the last of
+            ``per_segment`` coordinates.
     """
 
     def __init__(self, chart_id: int, model: pin.Model, per_segment: int, lengths: np.ndarray,
                  masses: np.ndarray, gravity: np.ndarray, impedance: np.ndarray,
-                 floor: np.ndarray, payload: float, tip_frame: int) -> None:
+                 floor: np.ndarray, payload: float, tip_frame: int,
+                 polar: np.ndarray | None = None) -> None:
         from . import kernels as K
 
         self.kernels = K
@@ -116,6 +121,7 @@ class Engine:
         self.n, self.d, self.m = n, int(per_segment), int(per_segment) * n
         self.model = model
         self.payload = float(payload)
+        self.polar = None if polar is None else np.asarray(polar, dtype=float)
         self._check_point_masses()
         self.data = pin.Data(model)
         self.model0 = model.copy()  # zero gravity: the feed-forward's second RNEA
@@ -126,8 +132,14 @@ class Engine:
         W = np.zeros(size)
         W[:n], W[n: 2 * n], W[2 * n: 2 * n + 3] = lengths, masses, gravity
         W[o_l: o_l + n], W[-3], W[-2], W[-1] = lengths, self.payload, self.d, n
+        twist = -1 if self.polar is None else self.d - 1
+        W[-4] = twist
+        if self.polar is not None:
+            W[o_l + n: o_l + 2 * n] = self.polar
         self.template = W
-        self.P = np.concatenate([np.asarray(impedance, float).reshape(n * 4), floor, [n]])
+        imp = np.zeros((n, 6))
+        imp[:, : np.shape(impedance)[1]] = impedance
+        self.P = np.concatenate([imp.reshape(n * 6), floor, [twist, n]])
         self.zero = np.zeros(self.m)
         self.shape = (self.m,)
         #: what the entries are, for the errors of vectors of the wrong shape
@@ -156,8 +168,19 @@ class Engine:
         5 (phi_theta) or ``s2`` (theta_xy) of each segment, as the charts build them, and the
         payload at the origin of the last joint (where ``S_n`` is)."""
         R, first, last = self.kernels.ROWS[self.chart_id], 4, self.model.njoints - 1
+        ends = {} if self.polar is None else {
+            j: self.polar[(self.model.joints[j].idx_v + self.model.joints[j].nv) // R - 1]
+            for j in range(1, self.model.njoints)
+            if (self.model.joints[j].idx_v + self.model.joints[j].nv) % R == 0}
         for j in range(1, self.model.njoints):
             inertia = self.model.inertias[j]
+            if j in ends:  # a twisting segment's end: its polar inertia about z
+                I0 = np.zeros((3, 3))
+                I0[2, 2] = ends[j]
+                if np.abs(inertia.inertia - I0).max() > 1e-12 * max(1.0, ends[j]):
+                    raise RuntimeError("the augmented model must carry the polar inertias "
+                                       "at the segments' last joints")
+                inertia = pin.Inertia(inertia.mass, inertia.lever, np.zeros((3, 3)))
             if inertia.mass == 0.0 and (j != last or self.payload == 0.0):
                 continue
             where = (self.model.joints[j].idx_v % R == first if j != last

@@ -112,7 +112,7 @@ class HybridArm:
         self._xs, self._vs, self._as = e.views(self._W)
         self._xi = np.empty(self.model.nq)
         self._v, self._a = np.empty(nv), np.empty(nv)
-        self._floor = e.P[4 * arm.n_segments: 4 * arm.n_segments + arm.nq].copy()
+        self._floor = e.P[6 * arm.n_segments: 6 * arm.n_segments + arm.nq].copy()
         self._frames = [self.model.getFrameId(f"S{i}") for i in range(arm.n_segments + 1)]
         jid = np.empty(nv, dtype=int)  # joint of each velocity row
         for j in range(1, self.model.njoints):

@@ -51,12 +51,17 @@ def segment_transform_xy(theta_x: float, theta_y: float, length: float) -> np.nd
     )
 
 
-def chain_frames(c: np.ndarray, lengths: Sequence[float], base: np.ndarray
-                 ) -> list[np.ndarray]:
+def chain_frames(c: np.ndarray, lengths: Sequence[float], base: np.ndarray,
+                 twists: Sequence[float] | None = None) -> list[np.ndarray]:
     """World transforms of ``S_0 .. S_n`` of curvature vectors ``c = [theta_x1, theta_y1,
-    ...]``: ``S_i = base T^1_0 ... T^i_{i-1}``."""
+    ...]``: ``S_i = base T^1_0 ... T^i_{i-1}``, each ``T^i_{i-1}`` followed by ``Rz(psi_i)``
+    when ``twists`` are given (the end cross-section's turn about its axis)."""
     frames = [np.array(base, dtype=float)]
     v = np.asarray(c, dtype=float).tolist()
     for i, length in enumerate(lengths):
-        frames.append(frames[-1] @ segment_transform_xy(v[2 * i], v[2 * i + 1], float(length)))
+        T = segment_transform_xy(v[2 * i], v[2 * i + 1], float(length))
+        if twists is not None:
+            cz, sz = math.cos(twists[i]), math.sin(twists[i])
+            T[:3, :2] = T[:3, :2] @ np.array([[cz, -sz], [sz, cz]])
+        frames.append(frames[-1] @ T)
     return frames

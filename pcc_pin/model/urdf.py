@@ -74,15 +74,16 @@ def _fmt(values: Sequence[float]) -> str:
     return " ".join(repr(round(float(v), 15) + 0.0) for v in values)
 
 
-def _link(name: str, mass: float | None = None) -> str:
-    if mass is None:
+def _link(name: str, mass: float | None = None, izz: float = 0.0) -> str:
+    if mass is None and not izz:
         return f"  <link name={quoteattr(name)}/>"
+    mass = mass or 0.0
     return (
         f"  <link name={quoteattr(name)}>\n"
         f"    <inertial>\n"
         f'      <origin xyz="0 0 0" rpy="0 0 0"/>\n'
         f'      <mass value="{mass!r}"/>\n'
-        f'      <inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/>\n'
+        f'      <inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="{izz!r}"/>\n'
         f"    </inertial>\n"
         f"  </link>"
     )
@@ -112,11 +113,14 @@ def augmented_urdf(
     *,
     payload: float = 0.0,
     extensible: bool = False,
+    polar: Sequence[float] | None = None,
 ) -> str:
     """URDF of the augmented robot for segments of ``lengths`` [m] and ``masses`` [kg].
 
     ``base`` is the 4x4 world placement of ``S_0`` (identity by default); ``payload`` [kg] a
-    point mass at ``S_n``; ``extensible`` widens the prismatic limits (module docstring).
+    point mass at ``S_n``; ``extensible`` widens the prismatic limits (module docstring);
+    ``polar`` [kg m^2], given for twisting segments, the polar inertias of their end
+    cross-sections (``izz`` of ``seg{i}_l10``, whose joint then turns by ``-phi + psi``).
     """
     base = np.eye(4) if base is None else np.asarray(base, dtype=float)
     parts = [f'<?xml version="1.0"?>\n<robot name={quoteattr(name)}>']
@@ -125,11 +129,15 @@ def augmented_urdf(
                      "joints carry b = (L_i + delta_L_i) beta(theta_i) -->")
     parts += [_link("world"), _link("S0")]
     parts.append(_joint("world_to_S0", "fixed", "world", "S0", _rpy(base[:3, :3]), base[:3, 3]))
+    if polar is not None:
+        parts.append("  <!-- twisting segments: q_i = (bending pair, psi_i); joint 10 turns by "
+                     "-phi + psi, its link carries the cross-section's polar inertia -->")
     for i, (length, mass) in enumerate(zip(lengths, masses), start=1):
         parent, alpha_prev = f"S{i - 1}", 0.0
         for j, row in enumerate(TABLE_I, start=1):
             child = f"seg{i}_l{j}"
-            parts.append(_link(child, float(mass) if row.has_mass else None))
+            izz = float(polar[i - 1]) if polar is not None and j == len(TABLE_I) else 0.0
+            parts.append(_link(child, float(mass) if row.has_mass else None, izz))
             # b lies in (0, L/2]: the prismatic limits leave room and never clip.
             top = (EXTENSIBLE_LIMIT if extensible else 1.0) * float(length)
             limit = (0.0, top) if row.kind == "prismatic" else None

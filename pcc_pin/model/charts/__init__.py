@@ -47,11 +47,14 @@ def get_chart(coordinates: object) -> Chart:
                              f"got {coordinates!r}") from None
 
 
-def chart_for(coordinates: object, n_segments: int, extensible: bool = False) -> Chart:
+def chart_for(coordinates: object, n_segments: int, extensible: bool = False,
+              twist: bool = False) -> Chart:
     """The chart of an arm's full ``q``: :func:`get_chart`'s, or an :class:`ExtensibleChart`
-    around it for extensible segments."""
+    around it for extensible or twisting segments."""
     base = get_chart(coordinates)
-    return ExtensibleChart(base, n_segments) if extensible else base
+    if extensible or twist:
+        return ExtensibleChart(base, n_segments, extensible, twist)
+    return base
 
 
 def convert(q: object, dq: object, ddq: object, source: str, target: str,

@@ -50,9 +50,12 @@ class Chart(ABC):
     # -- the model ----------------------------------------------------------------------------
     @abstractmethod
     def build_model(self, lengths: Sequence[float], masses: Sequence[float],
-                    base: np.ndarray, payload: float = 0.0) -> pin.Model:
+                    base: np.ndarray, payload: float = 0.0,
+                    polar: Sequence[float] | None = None) -> pin.Model:
         """The augmented rigid robot (gravity left at Pinocchio's default), with a point mass
-        ``payload`` [kg] at the origin of ``S_n`` if it is not zero."""
+        ``payload`` [kg] at the origin of ``S_n`` if it is not zero; ``polar`` [kg m^2] (n),
+        for twisting segments, puts the inertia ``diag(0, 0, J_i)`` on each segment's last
+        joint (the body of ``S_i``)."""
 
     def model_size(self, n_segments: int) -> tuple[int, int]:
         """``(nv, njoints)`` of the augmented robot of ``n_segments`` (universe included),

@@ -1,4 +1,7 @@
-"""A chart of extensible segments: a bending chart's pair, then the elongation ``delta_L``.
+"""A chart of extensible or twisting segments: a bending chart's pair, then the elongation
+``delta_L`` and/or the twist ``psi`` (:class:`~pcc_pin.model.layout.Layout`; both pass
+through the conversions: ``psi`` is the end cross-section's turn about its own axis, the same
+in both charts).
 
 ``q_i = (a_i, b_i, delta_L_i)`` with ``(a_i, b_i)`` the base chart's pair (``(phi, theta)`` or
 ``(theta_x, theta_y)``) and ``delta_L_i`` [m] the segment's elongation (length
@@ -27,21 +30,27 @@ class ExtensibleChart(Chart):
     Args:
         base: the bending chart.
         n_segments: number of segments (the layout of ``q``).
+        extensible, twist: which coordinates follow the pair.
     """
 
-    def __init__(self, base: Chart, n_segments: int) -> None:
+    def __init__(self, base: Chart, n_segments: int, extensible: bool = True,
+                 twist: bool = False) -> None:
         self.base = base
-        self.layout = Layout(n_segments, True)
+        self.layout = Layout(n_segments, extensible, twist)
         # instance attributes shadow the class variables of Chart
         self.name = base.name  # type: ignore[misc]
         self.constant_damping = base.constant_damping  # type: ignore[misc]
         self.kernel_id = base.kernel_id  # type: ignore[misc]
         self.dofs_per_segment = base.dofs_per_segment  # type: ignore[misc]
         self.joints_per_segment = base.joints_per_segment  # type: ignore[misc]
-        self.coordinate_names = (*base.coordinate_names, "delta_L{i}")  # type: ignore[misc]
+        self.coordinate_names = (*base.coordinate_names,  # type: ignore[misc]
+                                 *(("delta_L{i}",) if extensible else ()),
+                                 *(("psi{i}",) if twist else ()))
 
     def __repr__(self) -> str:
-        return f"ExtensibleChart({self.base.name!r}, n_segments={self.layout.n_segments})"
+        lay = self.layout
+        return (f"ExtensibleChart({self.base.name!r}, n_segments={lay.n_segments}, "
+                f"extensible={lay.extensible}, twist={lay.twist})")
 
     def __eq__(self, other: object) -> bool:
         return (isinstance(other, ExtensibleChart) and other.base is self.base
@@ -58,8 +67,9 @@ class ExtensibleChart(Chart):
 
     # -- the model (the base chart's, on the pairs) ----------------------------------------------
     def build_model(self, lengths: Sequence[float], masses: Sequence[float],
-                    base: np.ndarray, payload: float = 0.0) -> pin.Model:
-        return self.base.build_model(lengths, masses, base, payload)
+                    base: np.ndarray, payload: float = 0.0,
+                    polar: Sequence[float] | None = None) -> pin.Model:
+        return self.base.build_model(lengths, masses, base, payload, polar)
 
     def stiffness_blocks(self, k: list[float]) -> np.ndarray:
         return self.base.stiffness_blocks(k)
@@ -80,7 +90,7 @@ class ExtensibleChart(Chart):
         given = [np.asarray(v, float) for v in vectors if v is not None]
         out = fn(*(lay.bending(v) for v in given), **kw)
         out = out if isinstance(out, tuple) else (out,)
-        joined = tuple(lay.join(b, lay.elongation(v)) for b, v in zip(out, given))
+        joined = tuple(lay.join(b, *lay.extras(v)) for b, v in zip(out, given))
         return joined[0] if len(joined) == 1 else joined
 
     def to_curvature(self, q: np.ndarray, dq: np.ndarray | None = None,
@@ -98,21 +108,23 @@ class ExtensibleChart(Chart):
               ) -> tuple[np.ndarray, np.ndarray]:
         lay = self.layout
         b, db = self.base.align(lay.bending(q), lay.bending(dq), lay.bending(reference))
-        return lay.join(b, lay.elongation(q)), lay.join(db, lay.elongation(dq))
+        return lay.join(b, *lay.extras(q)), lay.join(db, *lay.extras(dq))
 
     def curvature_gains(self, kp: np.ndarray, kd: np.ndarray, stiffness: np.ndarray,
                         c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``(n, 3, 3)`` blocks: the base chart's 2x2 gains on the pairs, ``kp``, ``kd`` of
-        ``delta_L`` on the axial diagonal [N/m], [N s/m] (the same coordinate in both
-        charts)."""
+        """``(n, d, d)`` blocks: the base chart's 2x2 gains on the pairs, ``kp``, ``kd`` of
+        ``delta_L`` [N/m], [N s/m] and ``psi`` [N m/rad], [N m s/rad] on the diagonal after
+        them (the same coordinates in both charts)."""
         lay = self.layout
         kp, kd = np.asarray(kp, float), np.asarray(kd, float)
+        d = lay.per_segment
         out = []
         for K2, k in zip(self.base.curvature_gains(lay.bending(kp), lay.bending(kd),
                                                    stiffness, lay.bending(c)), (kp, kd)):
-            K = np.zeros((lay.n_segments, 3, 3))
+            K = np.zeros((lay.n_segments, d, d))
             K[:, :2, :2] = K2
-            K[:, 2, 2] = k[lay.axial_index]
+            for j in range(2, d):
+                K[:, j, j] = k[j::d]
             out.append(K)
         return out[0], out[1]
 
@@ -120,4 +132,4 @@ class ExtensibleChart(Chart):
         lay = self.layout
         e = np.asarray(q, float) - np.asarray(reference, float)
         return lay.join(self.base.difference(lay.bending(q), lay.bending(reference)),
-                        lay.elongation(e))
+                        *lay.extras(e))

@@ -45,8 +45,10 @@ class PhiThetaChart(Chart):
         return np.array(kp, float), np.array(kd, float)
 
     def build_model(self, lengths: Sequence[float], masses: Sequence[float],
-                    base: np.ndarray, payload: float = 0.0) -> pin.Model:
-        return pin.buildModelFromXML(augmented_urdf(lengths, masses, base, payload=payload))
+                    base: np.ndarray, payload: float = 0.0,
+                    polar: Sequence[float] | None = None) -> pin.Model:
+        return pin.buildModelFromXML(augmented_urdf(lengths, masses, base, payload=payload,
+                                                    polar=polar))
 
     def stiffness_blocks(self, k: list[float]) -> np.ndarray:
         """``K_i = diag(0, k_i)`` [N m / rad]: bending energy ``k theta^2 / 2``."""

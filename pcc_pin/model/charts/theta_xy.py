@@ -83,14 +83,16 @@ class ThetaXYChart(Chart):
         return np.repeat(np.asarray(kp, float)[0::2], 2), np.repeat(np.asarray(kd, float)[0::2], 2)
 
     def build_model(self, lengths: Sequence[float], masses: Sequence[float],
-                    base: np.ndarray, payload: float = 0.0) -> pin.Model:
+                    base: np.ndarray, payload: float = 0.0,
+                    polar: Sequence[float] | None = None) -> pin.Model:
         """Spherical-prismatic-spherical-prismatic-spherical per segment (see module doc).
 
         Segment 1 hangs off the universe at ``base``; segment ``i`` off ``seg{i-1}_s3`` with
         identity placement. Frames: ``S0`` (base, on the universe), ``S{i}`` (identity on
         ``seg{i}_s3``) and one frame per joint. The mass is a point mass at the origin of
-        ``seg{i}_s2``'s body, the payload one at the origin of the last ``s3`` (``S_n``).
-        Gravity is left at Pinocchio's default (SoftArm sets it).
+        ``seg{i}_s2``'s body, the payload one at the origin of the last ``s3`` (``S_n``);
+        with ``polar`` (twist), ``seg{i}_s3`` is ``exp(f1 w) Rz(psi)`` and its body carries
+        ``diag(0, 0, J_i)``. Gravity is left at Pinocchio's default (SoftArm sets it).
         """
         model = pin.Model()
         model.name = "pcc_theta_xy"
@@ -114,6 +116,9 @@ class ThetaXYChart(Chart):
                 if name == "s2":
                     model.appendBodyToJoint(
                         parent, pin.Inertia(float(mass), np.zeros(3), np.zeros((3, 3))), eye)
+                if name == "s3" and polar is not None:
+                    model.appendBodyToJoint(parent, pin.Inertia(
+                        0.0, np.zeros(3), np.diag([0.0, 0.0, float(polar[i - 1])])), eye)
             model.addFrame(pin.Frame(f"S{i}", parent, model.getFrameId(f"seg{i}_s3"), eye,
                                      pin.FrameType.OP_FRAME))
         if payload:

@@ -3,9 +3,12 @@ analytic derivatives of the dynamics need)."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from .common import PHI_THETA, ROWS, dofs, jit, segments
+from .common import PHI_THETA, ROWS, dofs, has_axial, jit, segments, twist_slot
+from .maps import turned
 
 
 # ----------------------------------------------------------------------------- blocks of Jm
@@ -23,9 +26,11 @@ def pt_blocks(q, dq, ddq, W, f, order, Jb, Jd, Vq, Aq, Ff):
     ``beta`` in the two ``b`` rows; there ``dJm/dt = Vq`` gain ``beta' dl'`` (theta column)
     and ``beta' th'`` (delta_L column), ``Aq`` gains ``beta' dl'' + 2 beta'' th' dl'`` and
     ``beta' th'' + beta'' th'^2``, and ``Ff`` gains ``beta' (f_b1 + f_b2)`` in the
-    (theta, delta_L) and (delta_L, theta) slots.
+    (theta, delta_L) and (delta_L, theta) slots. With twist, ``psi``'s column is a 1 in the
+    last row (``xi_10 = -phi + psi``, linear: nothing else).
     """
     n, d = segments(W), dofs(W)
+    ax, tw = has_axial(W), twist_slot(W)
     o_s = 2 * n + 3
     for i in range(n):
         S = W[o_s + 8 * i: o_s + 8 * i + 8]
@@ -37,8 +42,10 @@ def pt_blocks(q, dq, ddq, W, f, order, Jb, Jd, Vq, Aq, Ff):
         J[0, 0], J[4, 0], J[5, 0], J[9, 0] = 1.0, -1.0, 1.0, -1.0
         J[1, 1], J[2, 1], J[3, 1] = 0.5 - de, db, de
         J[6, 1], J[7, 1], J[8, 1] = de, db, 0.5 - de
-        if d == 3:
+        if ax:
             J[2, 2], J[7, 2] = S[4], S[4]
+        if tw >= 0:
+            J[9, tw] = 1.0
         if order < 1:
             continue
         dth, ddth = dq[d * i + 1], ddq[d * i + 1]
@@ -58,7 +65,7 @@ def pt_blocks(q, dq, ddq, W, f, order, Jb, Jd, Vq, Aq, Ff):
             acc += c2[j] * f[10 * i + r]
         Ff[i, :, :] = 0.0
         Ff[i, 1, 1] = acc
-        if d == 3:
+        if ax:
             vl, al, b1 = dq[d * i + 2], ddq[d * i + 2], S[5]
             for r in (2, 7):
                 Jd[i, r, 1] += b1 * vl
@@ -73,10 +80,11 @@ def pt_blocks(q, dq, ddq, W, f, order, Jb, Jd, Vq, Aq, Ff):
 
 
 @jit
-def _xy_jm(S, tx, ty, L, J):
-    """The 11x2 (11x3 with ``delta_L``) block of ``Jm`` of one theta_xy segment: for a
-    spherical joint ``[[-s2 tx ty, -s1 - s2 ty^2], [s1 + s2 tx^2, s2 tx ty], [s3 ty, -s3 tx]]``,
-    for a prismatic one ``L c [tx, ty]`` (and ``beta`` in the delta_L column)."""
+def _xy_jm(S, tx, ty, L, ax, J):
+    """The 11x2 (11xd with ``delta_L``, ``psi``) block of ``Jm`` of one theta_xy segment,
+    untwisted: for a spherical joint ``[[-s2 tx ty, -s1 - s2 ty^2], [s1 + s2 tx^2, s2 tx ty],
+    [s3 ty, -s3 tx]]``, for a prismatic one ``L c [tx, ty]`` (and ``beta`` in the delta_L
+    column; the other columns zero)."""
     xy2 = tx * ty
     for jj in range(3):  # s1 (rows 0-2), s2 (4-6), s3 (8-10)
         o = 2 if jj != 1 else 13
@@ -87,8 +95,8 @@ def _xy_jm(S, tx, ty, L, J):
         J[r0 + 2, 0], J[r0 + 2, 1] = s3 * ty, -s3 * tx
     lc = L * S[23]
     J[3, 0], J[3, 1], J[7, 0], J[7, 1] = lc * tx, lc * ty, lc * tx, lc * ty
-    if J.shape[1] == 3:
-        J[:, 2] = 0.0
+    J[:, 2:] = 0.0
+    if ax:
         J[3, 2], J[7, 2] = S[22], S[22]
 
 
@@ -155,14 +163,22 @@ def xy_blocks(q, dq, ddq, W, f, order, Jb, Jd, Vq, Aq, Ff):
     there ``dJm/dt = Vq`` gain ``c dl' (tx, ty)`` and ``c dd`` (delta_L column), ``Aq`` gains
     ``c t dl'' + 2 dl' (e t dd + c v)`` (``t, v`` of the column) and ``c g + e dd^2``, ``Ff``
     gains ``c (tx, ty) (f_b1 + f_b2)`` in the mixed slots.
+
+    With twist (the last joint ``exp(f1 w) Rz(psi)``, :func:`~.maps.twist_last`) the blocks
+    are the untwisted ones with the last joint's moment turned by ``Rz(psi)`` (``Ff``), then
+    :func:`_twist_rows` turns its rows and adds ``psi``'s column.
     """
     n, d = segments(W), dofs(W)
+    ax, tw = has_axial(W), twist_slot(W)
     o_s = 2 * n + 3
     for i in range(n):
         S = W[o_s + 26 * i: o_s + 26 * i + 26]
         tx, ty, L = q[d * i], q[d * i + 1], W[i]
-        _xy_jm(S, tx, ty, L, Jb[i])
+        _xy_jm(S, tx, ty, L, ax, Jb[i])
         if order < 1:
+            if tw >= 0:
+                _twist_rows(q[d * i + tw], 0.0, 0.0, tw, order, q[:2], q[:2], Jb[i], Jd[i],
+                            Vq[i], Aq[i])
             continue
         c, e, h = S[23], S[24], S[25]
         vx, vy, ux, uy = dq[d * i], dq[d * i + 1], ddq[d * i], ddq[d * i + 1]
@@ -170,6 +186,9 @@ def xy_blocks(q, dq, ddq, W, f, order, Jb, Jd, Vq, Aq, Ff):
         g = vx * vx + vy * vy + tx * ux + ty * uy
         dd2 = dd * dd
         k0 = 11 * i
+        gx, gy = f[k0 + 8], f[k0 + 9]
+        if tw >= 0:
+            gx, gy = turned(q[d * i + tw], gx, gy)
         F00 = 0.0
         F01 = 0.0
         F10 = 0.0
@@ -185,7 +204,7 @@ def xy_blocks(q, dq, ddq, W, f, order, Jb, Jd, Vq, Aq, Ff):
             if jj == 1:
                 mx, my, mz = f[k0 + 4], f[k0 + 5], f[k0 + 6]
             else:
-                mx, my, mz = f[k0] + f[k0 + 8], f[k0 + 1] + f[k0 + 9], f[k0 + 2] + f[k0 + 10]
+                mx, my, mz = f[k0] + gx, f[k0 + 1] + gy, f[k0 + 2] + f[k0 + 10]
             pm = tx * my - ty * mx
             F00 += d1 * tx * my + d2 * tx * tx * pm + s2 * (my * tx + pm) + d3 * tx * ty * mz
             F01 += d1 * ty * my + d2 * ty * tx * pm - s2 * tx * mx + d3 * ty * ty * mz + s3 * mz
@@ -204,7 +223,15 @@ def xy_blocks(q, dq, ddq, W, f, order, Jb, Jd, Vq, Aq, Ff):
         F10 += fb * e * tx * ty
         F11 += fb * (e * ty * ty + c)
         Ff[i, 0, 0], Ff[i, 0, 1], Ff[i, 1, 0], Ff[i, 1, 1] = F00, F01, F10, F11
-        if d == 3:
+        if tw >= 0:  # d/dpsi of the pairs' rows: the last joint's moment turned by Rz'(psi)
+            hx, hy = turned(q[d * i + tw], -f[k0 + 9], f[k0 + 8])
+            s1, s2, s3 = S[2], S[3], S[4]
+            p = s2 * (tx * hy - ty * hx)
+            Ff[i, 0, tw] = s1 * hy + p * tx
+            Ff[i, 1, tw] = -s1 * hx + p * ty
+            _twist_rows(q[d * i + tw], dq[d * i + tw], ddq[d * i + tw], tw, order,
+                        dq[d * i: d * i + 2], ddq[d * i: d * i + 2], Jb[i], Jd[i], Vq[i], Aq[i])
+        if ax:
             vl, al = dq[d * i + 2], ddq[d * i + 2]
             for r in (3, 7):
                 for col in range(2):
@@ -219,6 +246,49 @@ def xy_blocks(q, dq, ddq, W, f, order, Jb, Jd, Vq, Aq, Ff):
             F = f[k0 + 3] + f[k0 + 7]
             Ff[i, 0, 2] = Ff[i, 2, 0] = c * tx * F
             Ff[i, 1, 2] = Ff[i, 2, 1] = c * ty * F
+
+
+@jit
+def _twist_rows(psi, dpsi, ddpsi, tw, order, dq2, ddq2, J, Jd, Vq, Aq):
+    """Rows 8-10 (the last joint) of one segment's blocks, twisted: with ``R = Rz(psi)``,
+    ``P u = (u_y, -u_x, 0)`` (``d(R^T u)/dpsi = P R^T u``) and the untwisted rows ``J1``,
+    ``Jd1``, ``Vq1``, ``Aq1`` (``omega_1 = J1 qd``, ``a_1 = J1 qdd + Jd1 qd``):
+
+        Jm  = R^T J1 (+ e_z in psi's column)
+        dJm/dt = R^T Jd1 + psi' P R^T J1
+        Vq  = R^T Vq1,     psi's column P R^T omega_1
+        Aq  = R^T Aq1 + psi' P R^T Vq1,     psi's column P R^T a_1 - psi' R^T omega_1
+
+    (``P^2 = -I`` on x, y). ``omega_1``, ``a_1`` come from the untwisted blocks and the pair's
+    rates ``dq2``, ``ddq2`` (the other columns are zero in these rows).
+    """
+    c, s = math.cos(psi), math.sin(psi)
+    m = J.shape[1]
+    if order >= 1:
+        o1x = J[8, 0] * dq2[0] + J[8, 1] * dq2[1]
+        o1y = J[9, 0] * dq2[0] + J[9, 1] * dq2[1]
+        a1x = J[8, 0] * ddq2[0] + J[8, 1] * ddq2[1] + Jd[8, 0] * dq2[0] + Jd[8, 1] * dq2[1]
+        a1y = J[9, 0] * ddq2[0] + J[9, 1] * ddq2[1] + Jd[9, 0] * dq2[0] + Jd[9, 1] * dq2[1]
+    for col in range(m):
+        x, y = J[8, col], J[9, col]
+        jx, jy = c * x + s * y, -s * x + c * y
+        J[8, col], J[9, col] = jx, jy
+        if order >= 1:
+            x, y = Jd[8, col], Jd[9, col]
+            Jd[8, col] = c * x + s * y + dpsi * jy
+            Jd[9, col] = -s * x + c * y - dpsi * jx
+            x, y = Vq[8, col], Vq[9, col]
+            vx, vy = c * x + s * y, -s * x + c * y
+            Vq[8, col], Vq[9, col] = vx, vy
+            x, y = Aq[8, col], Aq[9, col]
+            Aq[8, col] = c * x + s * y + dpsi * vy
+            Aq[9, col] = -s * x + c * y - dpsi * vx
+    J[10, tw] = 1.0
+    if order >= 1:
+        wx, wy = c * o1x + s * o1y, -s * o1x + c * o1y
+        bx, by = c * a1x + s * a1y, -s * a1x + c * a1y
+        Vq[8, tw], Vq[9, tw] = wy, -wx
+        Aq[8, tw], Aq[9, tw] = by - dpsi * wx, -bx - dpsi * wy
 
 
 @jit

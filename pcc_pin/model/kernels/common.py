@@ -33,9 +33,10 @@ NQX = (10, 14)          # configuration entries (Pinocchio nq) per segment
 MASS_ROWS = (5, 7)      # velocity rows of a segment that move its mass point
 
 
-#: Entries after the RNEA inputs: ``L0`` (n), then :data:`TAIL` scalars: the tip payload
-#: [kg], the coordinates per segment ``d`` (2, or 3 with ``delta_L``) and ``n``.
-TAIL = 3
+#: Entries after the RNEA inputs: ``L0`` (n), the polar inertias ``J_i`` (n) of twisting
+#: segments' end cross-sections [kg m^2], then :data:`TAIL` scalars: where ``psi`` sits in a
+#: segment (-1: no twist), the tip payload [kg], the coordinates per segment ``d`` and ``n``.
+TAIL = 4
 
 
 @jit
@@ -47,7 +48,7 @@ def offsets(chart, n):
     o_v = o_x + NQX[chart] * n
     o_a = o_v + ROWS[chart] * n
     o_l = o_a + ROWS[chart] * n
-    return o_s, o_x, o_v, o_a, o_l, o_l + n + TAIL
+    return o_s, o_x, o_v, o_a, o_l, o_l + 2 * n + TAIL
 
 
 @jit
@@ -58,8 +59,21 @@ def segments(W):
 
 @jit
 def dofs(W):
-    """``d``, coordinates per segment (2: bending; 3: bending and ``delta_L``), from ``W``."""
+    """``d``, coordinates per segment (the bending pair, then ``delta_L`` and/or ``psi``),
+    from ``W``."""
     return int(W[W.size - 2])
+
+
+@jit
+def twist_slot(W):
+    """Where ``psi`` sits in a segment's coordinates (the last of them; -1: no twist)."""
+    return int(W[W.size - 4])
+
+
+@jit
+def has_axial(W):
+    """Whether the segments carry ``delta_L`` (always right after the bending pair)."""
+    return dofs(W) - (1 if twist_slot(W) >= 0 else 0) == 3
 
 
 @jit
@@ -109,9 +123,11 @@ def _check2(x, sx, y, sy, m):
 
 @jit
 def axial_slot(d):
-    """Where ``delta_L`` sits in a segment of ``d`` coordinates (-1: none): the one place the
-    kernels read the layout of :class:`pcc_pin.model.layout.Layout` beyond the bending pair
-    (entries after the pair are chart-independent and pass through the conversions)."""
+    """Where ``delta_L`` sits in a segment of ``d`` coordinates (-1: none) of an arm without
+    twist: the one place the control kernels read the layout of
+    :class:`pcc_pin.model.layout.Layout` beyond the bending pair (entries after the pair are
+    chart-independent and pass through the conversions; the model's kernels read
+    :func:`has_axial` and :func:`twist_slot` off ``W``)."""
     return 2 if d == 3 else -1
 
 
@@ -120,9 +136,9 @@ def set_lengths(q, W, chart):
     """The current lengths ``L0 + delta_L`` into ``W[:n]`` when ``q`` carries ``delta_L``;
     the status (``LENGTH`` of slot 0 unless all are > 0)."""
     n, d = segments(W), dofs(W)
-    k = axial_slot(d)
-    if k < 0:
+    if not has_axial(W):
         return 0
+    k = 2
     o_l = offsets(chart, n)[4]
     for i in range(n):
         L = W[o_l + i] + q[d * i + k]

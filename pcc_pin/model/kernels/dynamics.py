@@ -18,12 +18,15 @@ def impedance(chart, q, w, tau, P, A, Dm, dAt, dDw, rhs):
     """The chart's ``A(q)``, ``D(q)``, ``d(A tau)/dq``, ``d(D w)/dq`` (block-diagonal ``d x d``,
     into zeroed (m, m) arrays) and ``rhs = A tau - K q - D w`` [N m].
 
-    ``P = [k_1, beta_1, ka_1, ba_1, ..., k_n, beta_n, ka_n, ba_n | floor (m) | n]`` (see
-    :func:`params`). With ``delta_L`` (``d = 3``) the third row and column of each block are
-    axial: ``A = 1`` (the third entry of ``tau_i`` is the axial force [N], the generalised
-    force of ``delta_L``), ``D = ba_i``, ``K = ka_i``; the moments do no work on ``delta_L``
-    (the relative rotation does not depend on it).
-
+    ``P = [k_1, beta_1, ka_1, ba_1, kt_1, bt_1, ..., | floor (m) | t | n]`` (see
+    :func:`params`). With ``delta_L`` the third row and column of each block are axial:
+    ``A = 1`` (the third entry of ``tau_i`` is the axial force [N], the generalised force of
+    ``delta_L``), ``D = ba_i``, ``K = ka_i``; the moments do no work on ``delta_L`` (the
+    relative rotation does not depend on it). With twist (``psi`` at slot ``t`` of each
+    segment, the last): ``K = kt_i``, ``D = bt_i``, ``A``'s psi column is zero (chambers do
+    not twist) and its psi row is the work of the moment on ``psi'``: the relative angular
+    velocity gains ``psi' R_i e_z`` (``R_i`` the arc's rotation), so the row is
+    ``(R_i e_z)_{x,y}`` = ``(c st, s st)`` in phi_theta, ``a (tx, ty)`` in theta_xy.
     * phi_theta: ``A_i = [[-c st, -s st], [-s, c]]`` (``c, s`` of phi, ``st = sin theta``),
       ``D_i = beta diag(theta^2, 1)``, ``K_i = diag(0, k)``; with ``tau_i = (u, v)``:
       ``d(A tau)_i/dphi = [s st u - c st v, -c u - s v]``,
@@ -33,18 +36,21 @@ def impedance(chart, q, w, tau, P, A, Dm, dAt, dDw, rhs):
       ``a = sin(t)/t``, ``g = (t - sin t)/t^3``, ``d a/d tx = tx Da`` etc.
       (:func:`xy_actuation_scalars`); ``D_i = beta I``, ``K_i = k I``.
     """
-    n = int(P[P.size - 1])
+    n, tw = int(P[P.size - 1]), int(P[P.size - 2])
     d = q.size // n
     for i in range(n):
-        k, beta = P[4 * i], P[4 * i + 1]
+        k, beta = P[6 * i], P[6 * i + 1]
         a0, a1 = d * i, d * i + 1
         t0, t1 = tau[a0], tau[a1]
-        if d == 3:
+        if d - (1 if tw >= 0 else 0) == 3:
             a2 = a1 + 1
-            ka, ba = P[4 * i + 2], P[4 * i + 3]
+            ka, ba = P[6 * i + 2], P[6 * i + 3]
             A[a2, a2] = 1.0
             Dm[a2, a2] = ba
             rhs[a2] = tau[a2] - ka * q[a2] - ba * w[a2]
+        if tw >= 0:
+            _twist_row(chart, q[a0], q[a1], q[d * i + tw], w[d * i + tw], t0, t1, P[6 * i + 4],
+                       P[6 * i + 5], a0, d * i + tw, A, Dm, dAt, rhs)
         if chart == PHI_THETA:
             phi, th = q[a0], q[a1]
             c, s, st, ct = math.cos(phi), math.sin(phi), math.sin(th), math.cos(th)
@@ -74,25 +80,47 @@ def impedance(chart, q, w, tau, P, A, Dm, dAt, dDw, rhs):
 
 
 @jit
+def _twist_row(chart, x, y, psi, w, t0, t1, kt, bt, a0, r, A, Dm, dAt, rhs):
+    """Row ``r`` (psi's) of :func:`impedance`: ``A[r, a0:a0+2] = (R e_z)_{x,y}`` at the pair
+    ``(x, y)``, its derivative against ``tau = (t0, t1)``, ``D = bt``, and the right-hand
+    side ``A tau - kt psi - bt w``."""
+    if chart == PHI_THETA:
+        c, s, st, ct = math.cos(x), math.sin(x), math.sin(y), math.cos(y)
+        u, v = c * st, s * st
+        dAt[r, a0] = -s * st * t0 + c * st * t1
+        dAt[r, a0 + 1] = ct * (c * t0 + s * t1)
+    else:
+        a, _, Da, _ = xy_actuation_scalars(x * x + y * y)
+        u, v = a * x, a * y
+        p = Da * (x * t0 + y * t1)
+        dAt[r, a0], dAt[r, a0 + 1] = p * x + a * t0, p * y + a * t1
+    A[r, a0], A[r, a0 + 1] = u, v
+    Dm[r, r] = bt
+    rhs[r] = u * t0 + v * t1 - kt * psi - bt * w
+
+
+@jit
 def params(P):
     """``(n, floor offset)`` of the parameter array ``P`` (:func:`impedance`)."""
     n = int(P[P.size - 1])
-    return n, 4 * n
+    return n, 6 * n
 
 
 @jit
 def stiffness_diagonal(chart, P, m):
     """The diagonal of ``K`` (m,) (``K_i = diag(0, k)`` in phi_theta, ``k I`` in theta_xy,
-    ``ka`` on ``delta_L``): ``K`` is diagonal in both charts."""
-    n = int(P[P.size - 1])
+    ``ka`` on ``delta_L``, ``kt`` on ``psi``): ``K`` is diagonal in both charts."""
+    n, tw = int(P[P.size - 1]), int(P[P.size - 2])
     d = m // n
     out = np.zeros(m)
     for i in range(n):
         if chart != PHI_THETA:
-            out[d * i] = P[4 * i]
-        out[d * i + 1] = P[4 * i]
-        if d == 3:
-            out[d * i + 2] = P[4 * i + 2]
+            out[d * i] = P[6 * i]
+        out[d * i + 1] = P[6 * i]
+        if d - (1 if tw >= 0 else 0) == 3:
+            out[d * i + 2] = P[6 * i + 2]
+        if tw >= 0:
+            out[d * i + tw] = P[6 * i + 4]
     return out
 
 

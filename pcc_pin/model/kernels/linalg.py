@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from .common import MASS_ROWS, ROWS, THETA_XY, jit
+from .common import MASS_ROWS, ROWS, THETA_XY, jit, offsets, twist_slot
 
 
 # ----------------------------------------------------------------------------- products
@@ -163,7 +163,10 @@ def mass_from_jacobians(chart, J, W, Jb, B, G):
     it). ``Jc_i`` (3, m), the Jacobian of mass point ``i`` in ``q``, is
     ``sum_r (v_O,r + omega_r x p_i) Jm[r, :]`` over the velocity rows ``r`` that move it (all
     rows of earlier segments, the first ``MASS_ROWS`` of segment ``i``; every row for the
-    payload).
+    payload). A twisting arm's segments also carry the polar inertia ``J_i`` of their end
+    cross-section about its axis ``z_i`` (the last joint's axis, on the body of ``S_i``):
+    ``B += J_i a_i^T a_i`` with ``a_i = z_i^T sum_r omega_r Jm[r, :]`` over the rows up to
+    ``S_i``.
     """
     n, d = Jb.shape[0], Jb.shape[2]
     Sred, Shalf, P = _mass_points(chart, J, Jb)
@@ -179,9 +182,33 @@ def mass_from_jacobians(chart, J, W, Jb, B, G):
     if mp != 0.0:
         point_jacobian(Sred, tip_point(chart, J, n), n - 1, Jc)
         _add_point_mass(mp, Jc, d * n, gx, gy, gz, B, G)
+    if twist_slot(W) >= 0:
+        _add_polar_inertias(chart, J, W, Sred, B)
     for a in range(d * n):
         for b in range(a):
             B[a, b] = B[b, a]
+
+
+@jit
+def _add_polar_inertias(chart, J, W, Sred, B):
+    """``B += J_i a_i^T a_i`` (upper triangle) of :func:`mass_from_jacobians`."""
+    n, d = Sred.shape[0], Sred.shape[2]
+    R = ROWS[chart]
+    o_j = offsets(chart, n)[4] + n
+    a = np.empty(d * n)
+    for i in range(n):
+        Jp = W[o_j + i]
+        if Jp == 0.0:
+            continue
+        c_z = i * R + R - 1
+        zx, zy, zz = J[3, c_z], J[4, c_z], J[5, c_z]
+        m = d * (i + 1)
+        for j in range(i + 1):
+            for c in range(d):
+                a[d * j + c] = zx * Sred[j, 3, c] + zy * Sred[j, 4, c] + zz * Sred[j, 5, c]
+        for r in range(m):
+            for k in range(r, m):
+                B[r, k] += Jp * a[r] * a[k]
 
 
 # ----------------------------------------------------------------------------- solves

@@ -3,9 +3,11 @@ array, and the pullback ``Jm^T f``."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from .common import PHI_THETA, THETA_XY, dofs, jit, offsets, segments
+from .common import PHI_THETA, THETA_XY, dofs, has_axial, jit, offsets, segments, twist_slot
 from .scalars import pt_shapes, xy_segment
 
 
@@ -19,9 +21,11 @@ def pt_rnea_inputs(q, dq, ddq, W):
     ``(1/2 - eta') th'``, ``L beta' th'``, ``eta' th'`` in those slots; ``a`` adds
     ``(-eta'', L beta'', eta'') th'^2``. ``L = W[i]`` is the current length
     ``L0 + delta_L`` (:func:`~.entries.k_inputs`); with ``delta_L`` (``b = L beta``),
-    ``b' = L beta' th' + beta dl'`` and ``b''`` gains ``beta dl'' + 2 beta' th' dl'``.
+    ``b' = L beta' th' + beta dl'`` and ``b''`` gains ``beta dl'' + 2 beta' th' dl'``. With
+    twist the last joint turns by ``-phi + psi`` (the end cross-section's ``Rz(psi)``).
     """
     n, d = segments(W), dofs(W)
+    ax, tw = has_axial(W), twist_slot(W)
     o_s, o_x, o_v, o_a, _, _ = offsets(PHI_THETA, n)
     for i in range(n):
         S = W[o_s + 8 * i: o_s + 8 * i + 8]
@@ -37,7 +41,7 @@ def pt_rnea_inputs(q, dq, ddq, W):
         aa = (0.5 - de) * ddth - dde * w2
         ab = L * (dbeta * ddth + ddbeta * w2)
         ae = de * ddth + dde * w2
-        if d == 3:
+        if ax:
             vl = dq[d * i + 2]
             vb += beta * vl
             ab += beta * ddq[d * i + 2] + 2.0 * dbeta * dth * vl
@@ -49,6 +53,10 @@ def pt_rnea_inputs(q, dq, ddq, W):
         V[5], V[6], V[7], V[8], V[9] = dphi, ve, vb, va, -dphi
         A[0], A[1], A[2], A[3], A[4] = ddphi, aa, ab, ae, -ddphi
         A[5], A[6], A[7], A[8], A[9] = ddphi, ae, ab, aa, -ddphi
+        if tw >= 0:
+            X[9] += q[d * i + tw]
+            V[9] += dq[d * i + tw]
+            A[9] += ddq[d * i + tw]
 
 
 @jit
@@ -61,9 +69,11 @@ def xy_rnea_inputs(q, dq, ddq, W):
     ``omega' = s1 w'' + (d1 + s2) dd w' + (d2 dd^2 + s2 (|w'|^2 + w . w'')) w
     - (s3 (w x w'')_z + d3 dd cr) e_z``; a prismatic joint's ``b' = L c dd``,
     ``b'' = L (c (|w'|^2 + w . w'') + e dd^2)``, plus with ``delta_L`` (``L = L0 + delta_L``)
-    ``beta dl'`` and ``beta dl'' + 2 c dd dl'``.
+    ``beta dl'`` and ``beta dl'' + 2 c dd dl'``. With twist the last joint is
+    ``exp(f1 w) Rz(psi)`` (:func:`twist_last`).
     """
     n, d = segments(W), dofs(W)
+    axial, tw = has_axial(W), twist_slot(W)
     o_s, o_x, o_v, o_a, _, _ = offsets(THETA_XY, n)
     for i in range(n):
         o = o_s + 26 * i
@@ -83,7 +93,7 @@ def xy_rnea_inputs(q, dq, ddq, W):
         dd, cr, v2 = tx * vx + ty * vy, tx * vy - ty * vx, vx * vx + vy * vy
         p, r, lc = s2 * dd, r2 * dd, L * c
         vb = lc * dd
-        vl = dq[d * i + 2] if d == 3 else 0.0
+        vl = dq[d * i + 2] if axial else 0.0
         vb += beta * vl
         V = W[o_v + 11 * i: o_v + 11 * i + 11]
         V[0], V[1], V[2] = -s1 * vy - p * ty, s1 * vx + p * tx, -s3 * cr
@@ -98,7 +108,7 @@ def xy_rnea_inputs(q, dq, ddq, W):
         A[0], A[1] = -s1 * uy - Q * vy - P * ty, s1 * ux + Q * vx + P * tx
         A[2] = -s3 * cu - d3 * dd * cr
         ab = lc * g + L * e * dd2
-        if d == 3:
+        if axial:
             ab += beta * ddq[d * i + 2] + 2.0 * c * dd * vl
         A[3] = ab
         Q, P = (e1 + r2) * dd, e2 * dd2 + r2 * g
@@ -106,13 +116,35 @@ def xy_rnea_inputs(q, dq, ddq, W):
         A[6] = -r3 * cu - e3 * dd * cr
         A[7] = ab
         A[8], A[9], A[10] = A[0], A[1], A[2]
+        if tw >= 0:
+            twist_last(q[d * i + tw], dq[d * i + tw], ddq[d * i + tw], X[10:], V[8:], A[8:])
+
+
+@jit
+def twist_last(psi, dpsi, ddpsi, X, V, A):
+    """The last spherical joint of a twisting theta_xy segment, ``exp(f1 w) Rz(psi)``, from
+    the untwisted one's quaternion ``X`` (4), velocity ``V`` and acceleration ``A`` (3 each),
+    in place: with ``R = Rz(psi)``, the local angular velocity becomes ``R^T omega + psi' e_z``
+    and its rate ``R^T omega' + psi' P R^T omega + psi'' e_z`` (``P u = (u_y, -u_x, 0)``, the
+    derivative of ``R^T`` in psi); the quaternion ``(qv, qs) (0, 0, sin(psi/2), cos(psi/2))``.
+    """
+    c, s = math.cos(psi), math.sin(psi)
+    wx, wy = c * V[0] + s * V[1], -s * V[0] + c * V[1]
+    ax_, ay_ = c * A[0] + s * A[1], -s * A[0] + c * A[1]
+    A[0], A[1], A[2] = ax_ + dpsi * wy, ay_ - dpsi * wx, A[2] + ddpsi
+    V[0], V[1], V[2] = wx, wy, V[2] + dpsi
+    ch, sh = math.cos(0.5 * psi), math.sin(0.5 * psi)
+    x, y, z, w = X[0], X[1], X[2], X[3]
+    X[0], X[1] = ch * x + sh * y, ch * y - sh * x
+    X[2], X[3] = w * sh + ch * z, w * ch - z * sh
 
 
 @jit
 def pt_pullback(f, W, out):
     """``out = Jm^T f`` (phi_theta), from the scalars in ``W`` (``delta_L``'s row:
-    ``beta (f_b1 + f_b2)``)."""
+    ``beta (f_b1 + f_b2)``; ``psi``'s: the last joint's ``f``)."""
     n, d = segments(W), dofs(W)
+    ax, tw = has_axial(W), twist_slot(W)
     o_s = 2 * n + 3
     for i in range(n):
         S = W[o_s + 8 * i: o_s + 8 * i + 8]
@@ -122,30 +154,45 @@ def pt_pullback(f, W, out):
         out[d * i] = f[k] - f[k + 4] + f[k + 5] - f[k + 9]
         out[d * i + 1] = ((0.5 - de) * (f[k + 1] + f[k + 8]) + db * fb
                           + de * (f[k + 3] + f[k + 6]))
-        if d == 3:
+        if ax:
             out[d * i + 2] = S[4] * fb
+        if tw >= 0:
+            out[d * i + tw] = f[k + 9]
 
 
 @jit
 def xy_pullback(q, f, W, out):
     """``out = Jm^T f`` (theta_xy): ``omega . m`` read off the velocity formulas
-    (``delta_L``'s row: ``beta (f_b1 + f_b2)``)."""
+    (``delta_L``'s row: ``beta (f_b1 + f_b2)``; with twist, the last joint's moment turned
+    back by ``Rz(psi)`` first, and ``psi``'s row its z component)."""
     n, d = segments(W), dofs(W)
+    ax, tw = has_axial(W), twist_slot(W)
     o_s = 2 * n + 3
     for i in range(n):
         S = W[o_s + 26 * i: o_s + 26 * i + 26]
         tx, ty, L = q[d * i], q[d * i + 1], W[i]
         s1, s2, s3, r1, r2, r3, c = S[2], S[3], S[4], S[13], S[14], S[15], S[23]
         k = 11 * i
-        fx, fy, fz = f[k] + f[k + 8], f[k + 1] + f[k + 9], f[k + 2] + f[k + 10]
+        gx, gy = f[k + 8], f[k + 9]
+        if tw >= 0:
+            gx, gy = turned(q[d * i + tw], gx, gy)
+            out[d * i + tw] = f[k + 10]
+        fx, fy, fz = f[k] + gx, f[k + 1] + gy, f[k + 2] + f[k + 10]
         fb = L * c * (f[k + 3] + f[k + 7])
         mx, my, mz = f[k + 4], f[k + 5], f[k + 6]
         p, r = s2 * (tx * fy - ty * fx), r2 * (tx * my - ty * mx)
         out[d * i] = s1 * fy + p * tx + s3 * ty * fz + r1 * my + r * tx + r3 * ty * mz + fb * tx
         out[d * i + 1] = (-s1 * fx + p * ty - s3 * tx * fz - r1 * mx + r * ty - r3 * tx * mz
                           + fb * ty)
-        if d == 3:
+        if ax:
             out[d * i + 2] = S[22] * (f[k + 3] + f[k + 7])
+
+
+@jit
+def turned(psi, x, y):
+    """``Rz(psi) (x, y)``: a twisted last joint's moment in the untwisted joint's axes."""
+    c, s = math.cos(psi), math.sin(psi)
+    return c * x - s * y, s * x + c * y
 
 
 @jit
