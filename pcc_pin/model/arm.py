@@ -38,6 +38,7 @@ from .kinematics import chain_frames
 from .layout import Layout
 from .loads import Wrenches, wrench_vector
 from .state import ArmState
+from .torsion import torsion_parameters
 
 #: Largest difference [m, or 1 for the rotation] accepted between a plant's or a recording's
 #: ``S_0`` and ``arm.base`` (:meth:`SoftArm.check_base`).
@@ -68,15 +69,11 @@ class SoftArm:
         radius: ``r_i`` [m] > 0, the segments' surfaces: tubes of that radius about the
             backbone (contact, :mod:`pcc_pin.sim.contact`; default ``L_i / 10``, the
             slenderness of the pneumatic segments of the paper).
-        twist: segments that twist: a last coordinate ``psi_i`` [rad] per segment, the turn
-            of the end cross-section about its axis relative to the base, spread uniformly
-            along the arc (``S_i = S_{i-1} T_arc Rz(psi_i)``; passive: ``A``'s psi column is
-            zero). ``docs/model.md`` has what this adds to the point-mass model.
-        torsional_stiffness: ``kt_i`` [N m/rad] >= 0, energy ``kt psi^2 / 2`` (twist only).
-        torsional_damping: ``bt_i`` [N m s/rad] >= 0 (twist only).
-        polar_inertia: ``J_i`` [kg m^2] > 0, the polar inertia of segment ``i``'s
-            cross-sections about the axis, lumped on ``S_i`` (it keeps ``B`` regular in psi);
-            default ``mu_i r_i^2 / 2``, a solid cylinder of the segment's mass and radius.
+        twist: segments that twist: a last coordinate ``psi_i`` [rad] per segment, the end
+            cross-section's turn about its axis (``S_i = S_{i-1} T_arc Rz(psi_i)``; passive,
+            ``A``'s psi column is zero; ``docs/model.md``).
+        torsional_stiffness, torsional_damping, polar_inertia: ``kt_i`` [N m/rad],
+            ``bt_i`` [N m s/rad], ``J_i`` [kg m^2] (twist only; :mod:`~.torsion`).
 
     Attributes:
         chart: the :class:`~pcc_pin.model.charts.Chart` of ``coordinates``: everything that
@@ -143,18 +140,10 @@ class SoftArm:
         self._radius = None if radius is None else per_segment(radius, n, "radius [m]",
                                                                positive=True)
         self.radii = 0.1 * self.lengths if self._radius is None else self._radius
-        self.torsional_stiffnesses = per_segment(torsional_stiffness, n,
-                                                 "torsional_stiffness [N m/rad]", positive=False)
-        self.torsional_dampings = per_segment(torsional_damping, n,
-                                              "torsional_damping [N m s/rad]", positive=False)
-        self._polar = None if polar_inertia is None else per_segment(
-            polar_inertia, n, "polar_inertia [kg m^2]", positive=True)
-        if not self.twist and (self.torsional_stiffnesses.any() or self.torsional_dampings.any()
-                               or self._polar is not None):
-            raise ParameterError("torsional_stiffness, torsional_damping and polar_inertia "
-                                 "need twist=True")
-        self.polar_inertias = (None if not self.twist else 0.5 * self.masses * self.radii ** 2
-                               if self._polar is None else self._polar)
+        (self.torsional_stiffnesses, self.torsional_dampings, self._polar,
+         self.polar_inertias) = torsion_parameters(self.twist, n, torsional_stiffness,
+                                                   torsional_damping, polar_inertia,
+                                                   self.masses, self.radii)
         self.base = np.eye(4) if base is None else as_transform(base, "base")
         self.gravity_vector = as_vector(gravity, 3, "gravity")
         self.coordinates: Coordinates = self._bend.name  # type: ignore[assignment]

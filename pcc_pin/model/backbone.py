@@ -30,7 +30,12 @@ and, writing ``D = (1/t) d/dt = 2 d/dx`` (``dS_j/dx = (j S_{j+2} - S_{j+1})/2``)
 The ``S_j`` are evaluated by their series below ``t < 2`` (no cancellation) and in closed
 form above: relative accuracy ~1e-15. Everything is exact at ``theta = 0``. A force ``f``
 [N] at the point and a moment ``m`` [N m] on its cross-section do the virtual work
-``(J_p^T f + J_w^T m) . qd``: the generalised force of a load on the backbone. Arms in
+``(J_p^T f + J_w^T m) . qd``: the generalised force of a load on the backbone.
+
+Twisting arms: ``S_j = S_{j-1} T_arc Rz(psi_j)``, and the cross-section at ``u`` turns by
+``u psi_i`` (``rot = R_{i-1} exp(u [w]) Rz(u psi_i)``; the backbone itself does not move).
+On ``psi_j``, ``j < i``: ``omega = z_j`` (``S_j``'s z axis), ``v = z_j x (p - o_j)``; on
+``psi_i``: ``omega = u z(s)`` (the tangent there), ``v = 0``. Arms in
 ``phi_theta`` get their Jacobians through the chart's chain rule (``dc/dq`` from
 ``chart.to_curvature(q, dq)``, linear in ``dq``).
 """
@@ -102,10 +107,11 @@ def _arc(tx, ty, L, p, dp, R, Jl):  # noqa: ANN001, ANN202  # pragma: no cover -
 
 
 @nb.njit(cache=True)
-def _points(curv, L, R0, o0, d, seg, u, pos, rot, Jp, Jw):  # noqa: ANN001, ANN202
+def _points(curv, L, R0, o0, d, ka, kt, psi, seg, u, pos, rot, Jp, Jw):  # noqa: ANN001, ANN202
     """Fill ``pos`` (k, 3), ``rot`` (k, 3, 3), ``Jp``, ``Jw`` (k, 3, d n) (zeroed) of the
-    points ``(seg - 1, u)`` on the arcs ``curv`` (n, 2) of lengths ``L`` from ``S_0 = (R0,
-    o0)`` (module docstring)."""  # pragma: no cover - jit
+    points ``(seg - 1, u)`` on the arcs ``curv`` (n, 2) of lengths ``L`` and twists ``psi``
+    from ``S_0 = (R0, o0)``; ``ka``, ``kt``: the slots of ``delta_L``, ``psi`` in a segment
+    (-1: none) (module docstring)."""  # pragma: no cover - jit
     n = L.size
     Rb = np.empty((n + 1, 3, 3))
     ob = np.empty((n + 1, 3))
@@ -119,7 +125,7 @@ def _points(curv, L, R0, o0, d, seg, u, pos, rot, Jp, Jw):  # noqa: ANN001, ANN2
     Jl = np.empty((3, 3))
     for j in range(n):
         _arc(curv[j, 0], curv[j, 1], L[j], p, dp, R, Jl)
-        Rb[j + 1] = Rb[j] @ R
+        Rb[j + 1] = Rb[j] @ R @ _rz(psi[j])
         ob[j + 1] = ob[j] + Rb[j] @ p
         om[j] = Rb[j] @ (Jl @ _DW)
         vo[j] = Rb[j] @ dp
@@ -131,7 +137,7 @@ def _points(curv, L, R0, o0, d, seg, u, pos, rot, Jp, Jw):  # noqa: ANN001, ANN2
         Ri = Rb[i]
         pk = ob[i] + Ri @ p
         pos[k] = pk
-        rot[k] = Ri @ R
+        rot[k] = Ri @ R @ _rz(uk * psi[i])
         for j in range(i):
             r = pk - ob[j + 1]
             for a in range(2):
@@ -141,15 +147,30 @@ def _points(curv, L, R0, o0, d, seg, u, pos, rot, Jp, Jw):  # noqa: ANN001, ANN2
                 Jp[k, 1, col] = vo[j, 1, a] + w2 * r[0] - w0 * r[2]
                 Jp[k, 2, col] = vo[j, 2, a] + w0 * r[1] - w1 * r[0]
                 Jw[k, 0, col], Jw[k, 1, col], Jw[k, 2, col] = w0, w1, w2
-            if d == 3:
-                Jp[k, :, d * j + 2] = vl[j]
+            if ka >= 0:
+                Jp[k, :, d * j + ka] = vl[j]
+            if kt >= 0:
+                z, r = Rb[j + 1][:, 2], pk - ob[j + 1]
+                Jw[k, :, d * j + kt] = z
+                Jp[k, 0, d * j + kt] = z[1] * r[2] - z[2] * r[1]
+                Jp[k, 1, d * j + kt] = z[2] * r[0] - z[0] * r[2]
+                Jp[k, 2, d * j + kt] = z[0] * r[1] - z[1] * r[0]
         own = Ri @ dp
         ang = Ri @ (Jl @ _DW)
         for a in range(2):
             Jp[k, :, d * i + a] = uk * own[:, a]
             Jw[k, :, d * i + a] = uk * ang[:, a]
-        if d == 3:
-            Jp[k, :, d * i + 2] = (Ri @ p) / L[i]
+        if ka >= 0:
+            Jp[k, :, d * i + ka] = (Ri @ p) / L[i]
+        if kt >= 0:
+            Jw[k, :, d * i + kt] = uk * rot[k][:, 2]
+
+
+@nb.njit(cache=True)
+def _rz(a):  # noqa: ANN001, ANN202  # pragma: no cover - jit
+    """``Rz(a)`` (3, 3)."""
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
 @dataclass(frozen=True)
@@ -198,8 +219,11 @@ def backbone_points(arm: SoftArm, q: object, segment: object, fraction: object
     d, k = lay.per_segment, seg.size
     pos, rot = np.empty((k, 3)), np.empty((k, 3, 3))
     Jp, Jw = np.zeros((k, 3, d * n)), np.zeros((k, 3, d * n))
-    _points(curv, L, np.ascontiguousarray(arm.base[:3, :3]), arm.base[:3, 3].copy(), d,
-            seg.astype(np.int64), np.ascontiguousarray(u), pos, rot, Jp, Jw)
+    ka = 2 if lay.extensible else -1
+    kt = d - 1 if lay.twist else -1
+    _points(curv, L, np.ascontiguousarray(arm.base[:3, :3]), arm.base[:3, 3].copy(), d, ka, kt,
+            np.ascontiguousarray(lay.twists(qv)), seg.astype(np.int64), np.ascontiguousarray(u),
+            pos, rot, Jp, Jw)
     Jp, Jw = _chain_rule(arm, qv, Jp), _chain_rule(arm, qv, Jw)
     return BackbonePoints(pos, rot, Jp, Jw)
 

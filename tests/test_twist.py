@@ -1,0 +1,250 @@
+"""Twisting segments (``SoftArm(..., twist=True)``): a passive ``psi`` per segment.
+
+The reference is written here, without the augmented robot: each segment's arc from the
+closed forms (eqs. 1-5) in the curvature vector, then ``Rz(psi)`` at its end; the point
+masses at the arcs' centres of mass, the polar inertia ``J_i`` of the end cross-section about
+its own axis (kinetic energy ``J_i omega_z^2 / 2``, ``omega_z`` the body z component of
+``S_i``'s angular velocity, read off ``R^T dR``); everything by complex steps (exact to
+rounding), the Coriolis forces by central differences of that ``B``. Arms, states and twists
+are drawn at random; twists reach +-3 rad.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from conftest import cdiff, rel
+
+from pcc_pin import SoftArm
+from pcc_pin.errors import ParameterError
+from pcc_pin.model.backbone import backbone_points
+from pcc_pin.model.presets import hanging_base
+
+RNG = np.random.default_rng(2026_12_24)
+CHARTS = ("phi_theta", "theta_xy")
+STEP = 1e-30  # complex step
+
+
+def _s(t2):
+    """``(sin t / t, (1 - cos t)/t^2, (t - sin t)/t^3)`` of ``t^2`` (complex-step safe)."""
+    t = np.sqrt(t2)
+    return np.sin(t) / t, (1 - np.cos(t)) / t2, (t - np.sin(t)) / (t * t2)
+
+
+def segment(tx, ty, L, psi):
+    """``(T_arc Rz(psi), centre of mass)`` of one segment in its base frame (eqs. 1-5)."""
+    a, c, g = _s(tx * tx + ty * ty)
+    W = np.array([[0, 0, tx], [0, 0, ty], [-tx, -ty, 0]], dtype=complex)  # [w], w = (-ty, tx, 0)
+    T = np.eye(4, dtype=complex)
+    T[:3, :3] = np.eye(3) + a * W + c * W @ W
+    T[:3, 3] = L * np.array([tx * c, ty * c, a])
+    Z = np.eye(4, dtype=complex)
+    Z[:2, :2] = [[np.cos(psi), -np.sin(psi)], [np.sin(psi), np.cos(psi)]]
+    return T @ Z, L * np.array([tx * g, ty * g, c])
+
+
+class TwistLagrangian:
+    """Point masses on the arcs' centres of mass, a tip payload, and the end cross-sections'
+    polar inertias (module docstring); ``q`` per segment ``(pair, [delta_L,] psi)``."""
+
+    def __init__(self, arm: SoftArm):
+        self.L, self.mu, self.J = arm.lengths, arm.masses, arm.polar_inertias
+        self.base, self.g, self.mp = arm.base, arm.gravity_vector, arm.payload
+        self.xy, self.d, self.ext = arm.coordinates == "theta_xy", arm.layout.per_segment, \
+            arm.extensible
+
+    def frames_and_points(self, q):
+        frames, pts = [self.base.astype(complex)], []
+        for i, L in enumerate(self.L):
+            a, b = q[self.d * i], q[self.d * i + 1]
+            tx, ty = (a, b) if self.xy else (b * np.cos(a), b * np.sin(a))
+            T, com = segment(tx, ty, L + (q[self.d * i + 2] if self.ext else 0), q[self.d * i
+                                                                                  + self.d - 1])
+            pts.append(frames[-1][:3, :3] @ com + frames[-1][:3, 3])
+            frames.append(frames[-1] @ T)
+        if self.mp:
+            pts.append(frames[-1][:3, 3])
+        return frames, np.array(pts)
+
+    def _steps(self, q):
+        q = np.asarray(q, float)
+        for k in range(q.size):
+            e = np.zeros(q.size, complex)
+            e[k] = STEP * 1j
+            yield self.frames_and_points(q + e)
+
+    def B(self, q):
+        masses = np.append(self.mu, self.mp) if self.mp else self.mu
+        frames = [np.real(F) for F in self.frames_and_points(q)[0]]
+        cols = list(self._steps(q))
+        Jp = np.stack([c[1].imag / STEP for c in cols], axis=-1)  # (points, 3, nq)
+        out = sum(m * Jk.T @ Jk for m, Jk in zip(masses, Jp))
+        for i, Ji in enumerate(self.J):
+            R = frames[i + 1][:3, :3]
+            a = np.array([(R.T @ (c[0][i + 1][:3, :3].imag / STEP))[1, 0] for c in cols])
+            out = out + Ji * np.outer(a, a)
+        return out
+
+    def G(self, q):
+        masses = np.append(self.mu, self.mp) if self.mp else self.mu
+        return np.array([-(masses[:, None] * c[1].imag / STEP @ self.g).sum()
+                         for c in self._steps(q)])
+
+    def C_dq(self, q, dq, h=1e-5):
+        dB = (self.B(q + h * dq) - self.B(q - h * dq)) / (2 * h)
+        grad = np.array([dq @ (self.B(q + h * e) - self.B(q - h * e)) @ dq / (2 * h)
+                         for e in np.eye(q.size)])
+        return dB @ dq - 0.5 * grad
+
+
+def random_arm(coordinates, extensible=False, n=None):
+    n = int(RNG.integers(2, 5)) if n is None else n
+    L = RNG.uniform(0.08, 0.3, n)
+    mu = RNG.uniform(0.05, 0.3, n)
+    r = RNG.uniform(0.05, 0.15) * L
+    return SoftArm(n, L, mu, RNG.uniform(0.3, 3, n), RNG.uniform(0.01, 0.3, n),
+                   coordinates=coordinates, base=hanging_base() if RNG.random() < 0.5 else None,
+                   twist=True, torsional_stiffness=RNG.uniform(0.2, 2, n),
+                   torsional_damping=RNG.uniform(0.01, 0.2, n),
+                   polar_inertia=0.5 * mu * r ** 2 * RNG.uniform(0.5, 2, n),
+                   payload=float(RNG.choice([0.0, 0.05])), extensible=extensible,
+                   axial_stiffness=30.0 if extensible else 0.0)
+
+
+def random_q(arm):
+    q = np.empty(arm.nq)
+    d = arm.layout.per_segment
+    for i in range(arm.n_segments):
+        th, ph = RNG.uniform(0.2, 2.5), RNG.uniform(-np.pi, np.pi)
+        q[d * i: d * i + 2] = ((ph, th) if arm.coordinates == "phi_theta"
+                               else (th * np.cos(ph), th * np.sin(ph)))
+        if arm.extensible:
+            q[d * i + 2] = RNG.uniform(-0.2, 0.3) * arm.lengths[i]
+        q[d * i + d - 1] = RNG.uniform(-3, 3)
+    return q
+
+
+# -- the oracle ------------------------------------------------------------------------------
+@pytest.mark.parametrize("coordinates", CHARTS)
+@pytest.mark.parametrize("extensible", [False, True])
+def test_frames_and_dynamics_match_the_twisting_lagrangian(coordinates, extensible):
+    """Frames (``arm.frames``, the augmented robot's ``S_i``, the tip) to 1e-12; ``B``,
+    ``G``, ID to 1e-8 of their scales; ID = ``B qdd + C qd + G`` to 1e-12."""
+    arm = random_arm(coordinates, extensible)
+    lag = TwistLagrangian(arm)
+    q, dq, ddq = random_q(arm), RNG.normal(size=arm.nq), RNG.normal(size=arm.nq)
+    ref = [np.real(F) for F in lag.frames_and_points(q)[0]]
+    pin.framesForwardKinematics(arm.model, arm.data, arm.augmented_configuration(q))
+    for i, (T, R) in enumerate(zip(arm.frames(q), ref)):
+        assert np.abs(T - R).max() < 1e-12
+        assert np.abs(arm.data.oMf[arm.model.getFrameId(f"S{i}")].homogeneous - R).max() < 1e-12
+    s = arm.evaluate(q, dq)
+    assert np.abs(s.tip - ref[-1][:3, 3]).max() < 1e-12
+    Bl, Gl = lag.B(q), lag.G(q)
+    assert rel(s.B, Bl) < 1e-8 and rel(s.G, Gl) < 1e-8
+    assert np.all(np.linalg.eigvalsh(s.B) > 0)
+    tau = arm.inverse_dynamics(q, dq, ddq)
+    assert rel(tau, s.B @ ddq + s.C @ dq + s.G) < 1e-12
+    assert rel(tau, Bl @ ddq + lag.C_dq(q, dq) + Gl) < 1e-8
+
+
+def test_polar_inertia_is_what_keeps_the_twist_regular():
+    """``B``'s psi diagonal of the last segment is its polar inertia alone (nothing else
+    turns about that axis), and a straight arm's twist rows are the sums of the downstream
+    ``J`` (all axes aligned)."""
+    arm = random_arm("theta_xy", n=3)
+    q = random_q(arm)
+    B = arm.mass_matrix(q)
+    idx = arm.layout.twist_index
+    assert B[idx[-1], idx[-1]] == pytest.approx(arm.polar_inertias[-1], rel=1e-12)
+    B0 = arm.mass_matrix(np.zeros(arm.nq))
+    J = arm.polar_inertias
+    expect = np.array([[J[max(a, b):].sum() for b in range(3)] for a in range(3)])
+    np.testing.assert_allclose(B0[np.ix_(idx, idx)], expect, rtol=1e-12, atol=0)
+
+
+# -- impedance and actuation -----------------------------------------------------------------
+@pytest.mark.parametrize("coordinates", CHARTS)
+def test_torsional_rows_and_the_moments_work_on_psi(coordinates):
+    """``K``, ``D`` carry ``kt``, ``bt`` on psi; ``A``'s psi column is zero and its rows are
+    the virtual work of the moment ``(x, y)`` in ``S_{i-1}`` on the tip's rotation relative to
+    the base (``omega_rel`` by complex steps of the reference frames)."""
+    arm = random_arm(coordinates)
+    lag = TwistLagrangian(arm)
+    q = random_q(arm)
+    d, idx = arm.layout.per_segment, arm.layout.twist_index
+    np.testing.assert_array_equal(np.diag(arm.stiffness_matrix())[idx], arm.torsional_stiffnesses)
+    np.testing.assert_array_equal(np.diag(arm.damping_matrix(q))[idx], arm.torsional_dampings)
+    A = arm.actuation_matrix(q)
+    assert not A[:, idx].any()
+    for i in range(arm.n_segments):
+        sl = slice(d * i, d * i + d)
+        for k in range(d * i, d * i + d):
+            e = np.zeros(arm.nq, complex)
+            e[k] = STEP * 1j
+            F = lag.frames_and_points(q + e)[0]
+            rel_R = F[i][:3, :3].T @ F[i + 1][:3, :3]  # R_{i-1}^T R_i
+            dR = rel_R.imag / STEP
+            Rr = np.real(rel_R)
+            W = dR @ Rr.T  # [omega_rel] in S_{i-1}
+            assert np.allclose(A[k, sl][:2], [W[2, 1], W[0, 2]], atol=1e-12, rtol=0)
+
+
+# -- derivatives -----------------------------------------------------------------------------
+@pytest.mark.parametrize("coordinates", CHARTS)
+def test_derivatives_against_central_differences(coordinates):
+    arm = random_arm(coordinates, n=2)
+    q, dq, ddq = random_q(arm), RNG.normal(size=arm.nq), RNG.normal(size=arm.nq)
+    tau = RNG.normal(size=arm.nq)
+    Dq, Dv, B = arm.inverse_dynamics_derivatives(q, dq, ddq)
+    assert rel(Dq, cdiff(lambda x: arm.inverse_dynamics(x, dq, ddq), q)) < 1e-7
+    assert rel(Dv, cdiff(lambda x: arm.inverse_dynamics(q, x, ddq), dq)) < 1e-7
+    assert rel(B, arm.mass_matrix(q)) < 1e-14
+    Fq, Fv, Ft = arm.forward_dynamics_derivatives(q, dq, tau)
+    assert rel(Fq, cdiff(lambda x: arm.forward_dynamics(x, dq, tau), q, 1e-5)) < 1e-6
+    assert rel(Fv, cdiff(lambda x: arm.forward_dynamics(q, x, tau), dq, 1e-5)) < 1e-6
+    assert rel(Ft, cdiff(lambda x: arm.forward_dynamics(q, dq, x), tau, 1e-3)) < 1e-7
+    assert rel(arm.actuation_derivative(q, tau),
+               cdiff(lambda x: arm.actuation_matrix(x) @ tau, q)) < 1e-9
+    Jm = arm.augmented_jacobian(q)
+    ref = cdiff(lambda x: pin.difference(arm.model, arm.augmented_configuration(q),
+                                         arm.augmented_configuration(x)), q)
+    assert np.abs(Jm - ref).max() < 1e-9
+    ref = cdiff(lambda x: arm.augmented_jacobian(x).ravel(), q) @ dq
+    assert np.abs(arm.augmented_jacobian_dot(q, dq).ravel() - ref).max() < 1e-9
+
+
+# -- the backbone ----------------------------------------------------------------------------
+@pytest.mark.parametrize("coordinates", CHARTS)
+def test_backbone_frames_twist_along_the_arc(coordinates):
+    """Segment ends are the frames; a mid-segment section has turned by ``psi/2`` (its
+    position unchanged by its own twist); the Jacobians are those of central differences."""
+    arm = random_arm(coordinates, n=3)
+    q = random_q(arm)
+    seg, u = np.array([1, 2, 3, 2]), np.array([1.0, 1.0, 1.0, 0.5])
+    pts = backbone_points(arm, q, seg, u)
+    fr = arm.frames(q)
+    for k in range(3):
+        assert np.abs(pts.rotation[k] - fr[k + 1][:3, :3]).max() < 1e-12
+        assert np.abs(pts.position[k] - fr[k + 1][:3, 3]).max() < 1e-12
+    d = arm.layout.per_segment
+    q0 = q.copy()
+    q0[d + d - 1] = 0.0  # segment 2 untwisted: the same point, its section turned back
+    p0 = backbone_points(arm, q0, seg[3:], u[3:])
+    assert np.abs(p0.position - pts.position[3:]).max() < 1e-14
+    c, s = np.cos(q[2 * d - 1] / 2), np.sin(q[2 * d - 1] / 2)
+    Rz = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+    assert np.abs(p0.rotation[0] @ Rz - pts.rotation[3]).max() < 1e-12
+    ref = cdiff(lambda x: backbone_points(arm, x, seg, u).position.ravel(), q)
+    assert np.abs(pts.linear.reshape(-1, arm.nq) - ref).max() < 1e-9
+
+
+# -- bad input -------------------------------------------------------------------------------
+def test_torsion_needs_twist_and_names_its_unit():
+    with pytest.raises(ParameterError, match="need twist=True"):
+        SoftArm(2, 0.1, 0.1, torsional_stiffness=1.0)
+    with pytest.raises(ParameterError, match=r"polar_inertia \[kg m\^2\]"):
+        SoftArm(2, 0.1, 0.1, twist=True, polar_inertia=-1.0)
+    with pytest.raises(ParameterError, match="twist must be True or False"):
+        SoftArm(2, 0.1, 0.1, twist="yes")
