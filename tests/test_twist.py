@@ -248,3 +248,36 @@ def test_torsion_needs_twist_and_names_its_unit():
         SoftArm(2, 0.1, 0.1, twist=True, polar_inertia=-1.0)
     with pytest.raises(ParameterError, match="twist must be True or False"):
         SoftArm(2, 0.1, 0.1, twist="yes")
+
+
+# -- the estimator ---------------------------------------------------------------------------
+@pytest.mark.parametrize("coordinates", CHARTS)
+@pytest.mark.parametrize("extensible", [False, True])
+def test_the_estimator_keeps_the_twist(coordinates, extensible):
+    """From PCC-with-twist frames (the reference's), ``q`` to 1e-9 with twists in
+    [-3, 3] rad; then a run whose twist winds through +-10 rad (no wrap at pi) and whose rate
+    is the twist's."""
+    from pcc_pin.control.estimation import ConfigurationEstimator, estimate_configuration
+
+    arm = random_arm(coordinates, extensible)
+    lag = TwistLagrangian(arm)
+    for _ in range(5):
+        q = random_q(arm)
+        frames = [np.real(F) for F in lag.frames_and_points(q)[0]]
+        est = ConfigurationEstimator.for_arm(arm)
+        assert np.abs(est.update(0.0, frames)[0] - q).max() < 1e-9
+        assert np.abs(estimate_configuration(
+            frames, coordinates, lengths=arm.lengths if extensible else None, twist=True)
+            - q).max() < 1e-9
+    q0, idx = random_q(arm), arm.layout.twist_index
+    turns = RNG.choice([-1.0, 1.0], arm.n_segments) * RNG.uniform(6, 10, arm.n_segments)
+    est, dt = ConfigurationEstimator.for_arm(arm), 1e-3
+    for k in range(101):
+        q = q0.copy()
+        q[idx] = q0[idx] + turns * k / 100
+        frames = [np.real(F) for F in lag.frames_and_points(q)[0]]
+        qe, dqe = est.update(k * dt, frames)
+        assert np.abs(qe - q).max() < 1e-9
+        if k:
+            assert np.abs(dqe[idx] - turns / 100 / dt).max() < 1e-5
+    assert np.all(np.abs(est.twist) > 5)

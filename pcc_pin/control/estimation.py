@@ -12,7 +12,10 @@ a rod) it stays unbiased where ``log3`` mixes the twist into the bend. The twist
 ``phi = atan2(theta_y, theta_x)`` (eq. 20 as printed uses arcsin and arctan, which lose range
 and quadrant). The translation is not used, except by extensible segments (``lengths``
 given): an arc of length ``L`` bent by ``theta`` has the chord ``|t| = L sinc(theta/2)``, so
-``delta_L = |t| / sinc(theta/2) - L_i`` (exact for PCC, ``theta < 2 pi``).
+``delta_L = |t| / sinc(theta/2) - L_i`` (exact for PCC, ``theta < 2 pi``). Twisting arms
+(``twist=True``: ``SoftArm(..., twist=True)``'s layout) keep the twist as their last
+coordinate ``psi_i`` per segment, unwrapped against the previous estimate (continuous through
+any amount of twist; the first estimate in ``[-pi, pi)``), and difference it like the rest.
 """
 
 from __future__ import annotations
@@ -59,27 +62,34 @@ def twist_from_frames(frames: Sequence[np.ndarray], n_segments: int | None = Non
     return _swing_twist(_check_frames(frames, n_segments))[1]
 
 
-def _swing_twist(F: np.ndarray, lengths: np.ndarray | None = None
+def _swing_twist(F: np.ndarray, lengths: np.ndarray | None = None, twist: bool = False
                  ) -> tuple[np.ndarray, np.ndarray]:
     """Coordinates (theta_xy: the curvature vectors, 2n; with ``lengths``, ``delta_L`` after
-    each pair, 3n) and twists (n,) of frames already checked, ``(n+1, 4, 4)``
-    (``kernels.e_read_frames``)."""
+    each pair; with ``twist``, ``psi`` last) and twists (n,) of frames already checked,
+    ``(n+1, 4, 4)`` (``kernels.e_read_frames``)."""
     from ..model import kernels  # compiled: loaded on first use
 
     n = F.shape[0] - 1
-    layout = Layout(n, lengths is not None)
+    layout = Layout(n, lengths is not None, twist)
     c, psi = np.empty(layout.nq), np.empty(n)
     L0 = np.zeros(0) if lengths is None else float_vector(lengths, n, "lengths")
-    kernels.e_read_frames(np.require(F, requirements=("C", "W")), L0, layout.per_segment, c,
-                          psi)
+    kernels.e_read_frames(np.require(F, requirements=("C", "W")), L0, layout.per_segment,
+                          _twist_slot(layout), c, psi)
     return c, psi
+
+
+def _twist_slot(layout: Layout) -> int:
+    """Where ``psi`` sits in a segment (-1: no twist), as the kernels take it."""
+    return layout.per_segment - 1 if layout.twist else -1
 
 
 def estimate_configuration(frames: Sequence[np.ndarray], coordinates: Coordinates = "phi_theta",
                            previous: np.ndarray | None = None,
-                           lengths: Sequence[float] | None = None) -> np.ndarray:
+                           lengths: Sequence[float] | None = None,
+                           twist: bool = False) -> np.ndarray:
     """``q`` (2n,) from the ``n+1`` world frames ``S_0..S_n``; with the rest ``lengths`` [m]
-    of extensible segments, ``q`` (3n,) with each ``delta_L_i`` from the chord.
+    of extensible segments, ``q`` (3n,) with each ``delta_L_i`` from the chord; with
+    ``twist``, ``psi_i`` last in each segment (in ``[-pi, pi)``: one frame has no history).
 
     Where the chart has several names for a shape (``phi_theta``), the one nearest
     ``previous`` is returned (no jumps of pi or 2 pi in phi as theta passes 0); without it,
@@ -87,8 +97,8 @@ def estimate_configuration(frames: Sequence[np.ndarray], coordinates: Coordinate
     """
     F = _check_frames(frames, None if lengths is None else len(lengths))
     L = None if lengths is None else np.asarray(lengths, dtype=float)
-    chart = chart_for(coordinates, F.shape[0] - 1, L is not None)
-    return chart.from_curvature(_swing_twist(F, L)[0], previous=previous)
+    chart = chart_for(coordinates, F.shape[0] - 1, L is not None, twist)
+    return chart.from_curvature(_swing_twist(F, L, twist)[0], previous=previous)
 
 
 class Estimate(NamedTuple):
@@ -125,20 +135,22 @@ class ConfigurationEstimator:
         q, dq: the estimate in the chart's coordinates.
         c, dc: the ``theta_xy`` coordinates (curvature vectors [rad], and ``delta_L`` [m] per
             segment when extensible) and their rates (what the controller takes).
-        twist: each segment's twist about its own axis [rad], removed before reading ``c``.
+        twist: each segment's twist about its own axis [rad], removed before reading ``c``
+            (and, with ``twist``, kept in ``q`` and ``c`` as ``psi``, unwrapped).
         tip, tip_velocity: ``S_n``'s origin [m] and its velocity [m/s].
     """
 
     def __init__(self, n_segments: int, coordinates: Coordinates = "phi_theta",
                  cutoff_hz: float | None = None, *,
-                 lengths: Sequence[float] | None = None) -> None:
+                 lengths: Sequence[float] | None = None, twist: bool = False) -> None:
         self.n_segments = n_segments
         self.lengths = None if lengths is None else np.array(lengths, dtype=float)
         if self.lengths is not None and self.lengths.shape != (n_segments,):
             raise ShapeError(f"lengths must hold the {n_segments} rest lengths [m], got "
                              f"{self.lengths.tolist()}")
-        self.layout = Layout(n_segments, self.lengths is not None)
-        self.chart = chart_for(coordinates, n_segments, self.layout.extensible)
+        self.layout = Layout(n_segments, self.lengths is not None, bool(twist))
+        self.chart = chart_for(coordinates, n_segments, self.layout.extensible, self.layout.twist)
+        self._kt = _twist_slot(self.layout)
         self.coordinates = self.chart.name
         if cutoff_hz is not None and not (isinstance(cutoff_hz, (int, float))
                                           and cutoff_hz >= 0.0):
@@ -150,9 +162,11 @@ class ConfigurationEstimator:
 
     @classmethod
     def for_arm(cls, arm: object, cutoff_hz: float | None = None) -> ConfigurationEstimator:
-        """The estimator of ``arm``'s coordinates (with its rest lengths if extensible)."""
+        """The estimator of ``arm``'s coordinates (with its rest lengths if extensible, the
+        twist if it twists)."""
         return cls(arm.n_segments, arm.coordinates, cutoff_hz,  # type: ignore[attr-defined]
-                   lengths=arm.lengths if arm.extensible else None)  # type: ignore[attr-defined]
+                   lengths=arm.lengths if arm.extensible else None,  # type: ignore[attr-defined]
+                   twist=arm.twist)  # type: ignore[attr-defined]
 
     def reset(self) -> None:
         nq = self.layout.nq
@@ -206,7 +220,8 @@ class ConfigurationEstimator:
 
             self._kernels = kernels
         if self._kernels.e_estimate(self.chart.kernel_id, F, dt, a, prev, has_prev,
-                                    PHI_RATE_EPS, STRAIGHT_BELOW, self._L0, self._X, out):
+                                    PHI_RATE_EPS, STRAIGHT_BELOW, self._L0, self._kt, self._X,
+                                    out):
             raise NonFiniteError("frames hold NaN or inf (lost markers?)")
         self.t = t
         o = 6 * m

@@ -83,7 +83,7 @@ def _link(name: str, mass: float | None = None, izz: float = 0.0) -> str:
         f"    <inertial>\n"
         f'      <origin xyz="0 0 0" rpy="0 0 0"/>\n'
         f'      <mass value="{mass!r}"/>\n'
-        f'      <inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="{izz!r}"/>\n'
+        f'      <inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="{izz or 0}"/>\n'
         f"    </inertial>\n"
         f"  </link>"
     )

@@ -56,12 +56,15 @@ def _frames_finite(F):
 
 
 @jit
-def read_frames(F, L0, d, c, psi):
+def read_frames(F, L0, d, kt, prev, has_prev, c, psi):
     """Each segment's coordinates ``c`` (``d`` per segment: the swing's curvature vector, and
     with ``L0`` (its rest lengths) ``delta_L`` from the chord) and twist ``psi`` from the
-    world frames ``F`` (n+1, 4, 4) (``estimation``'s module docstring)."""
+    world frames ``F`` (n+1, 4, 4) (``estimation``'s module docstring). With ``kt >= 0`` the
+    twist is also coordinate ``kt`` of each segment, unwrapped against ``prev`` (the last
+    estimate, if ``has_prev``): ``psi_prev + wrap(psi - psi_prev)``, continuous through any
+    amount of twist."""
     n = F.shape[0] - 1
-    k_ax = axial_slot(d)
+    k_ax = axial_slot(d - 1 if kt >= 0 else d)
     R = np.empty((3, 3))
     for i in range(n):
         o = d * i
@@ -82,23 +85,34 @@ def read_frames(F, L0, d, c, psi):
                               + (F[i + 1, 2, 3] - F[i, 2, 3]) ** 2)
             c[o + k_ax] = chord / _sinc(0.5 * theta) - L0[i]
         qz, qw = _quaternion_zw(R)
-        psi[i] = (2.0 * math.atan2(qz, qw) + math.pi) % (2 * math.pi) - math.pi
+        psi[i] = _wrap(2.0 * math.atan2(qz, qw))
+        if kt >= 0:
+            if has_prev:
+                psi[i] = prev[o + kt] + _wrap(psi[i] - prev[o + kt])
+            c[o + kt] = psi[i]
 
 
-@entry(_sig(_T, _V, _I, _V, _V))
-def e_read_frames(F, L0, d, c, psi):
-    """:func:`read_frames` of checked frames; the status (``NONFINITE`` of slot 0)."""
+@jit
+def _wrap(a):
+    """``a`` in ``[-pi, pi)``."""
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+@entry(_sig(_T, _V, _I, _I, _V, _V))
+def e_read_frames(F, L0, d, kt, c, psi):
+    """:func:`read_frames` of checked frames (no previous estimate); the status
+    (``NONFINITE`` of slot 0)."""
     if not _frames_finite(F):
         return status(0, NONFINITE)
-    read_frames(F, L0, d, c, psi)
+    read_frames(F, L0, d, kt, c, 0, c, psi)
     return 0
 
 
-@entry(_sig(_I, _T, _F, _F, _V, _I, _F, _F, _V, _V, _V))
-def e_estimate(chart, F, dt, a, prev, has_prev, eps, straight, L0, X, out):
+@entry(_sig(_I, _T, _F, _F, _V, _I, _F, _F, _V, _I, _V, _V))
+def e_estimate(chart, F, dt, a, prev, has_prev, eps, straight, L0, kt, X, out):
     """One estimator update from the world frames ``F`` (n+1, 4, 4): :func:`read_frames`
-    (``L0``: the rest lengths of extensible segments, else empty), the differences, the
-    filter and the chart's names.
+    (``L0``: the rest lengths of extensible segments, else empty; ``kt``: the twist's slot,
+    -1 without), the differences, the filter and the chart's names.
 
     ``X = [x (m+3) | dx (m+3)]``, ``x = [c | tip]`` as last seen (``m = d n``), is updated in
     place: with ``dt > 0`` ``dx`` becomes ``(x_new - x)/dt`` (``a < 0``) or its low-pass
@@ -112,7 +126,7 @@ def e_estimate(chart, F, dt, a, prev, has_prev, eps, straight, L0, X, out):
     if not _frames_finite(F):
         return status(0, NONFINITE)
     o_psi, o_tip = 6 * m, 6 * m + n
-    read_frames(F, L0, d, out[:m], out[o_psi: o_psi + n])
+    read_frames(F, L0, d, kt, prev, has_prev, out[:m], out[o_psi: o_psi + n])
     for k in range(3):
         out[o_tip + k] = F[n, k, 3]
     mx = m + 3
