@@ -63,6 +63,10 @@ class TorqueRig:
         self.axial = arm.layout.axial_index
         self.max_moment, self.max_force, self.reach = max_moment, max_force, reach
         self.base = arm.base[:3, 3].copy()
+        # a twisting model's tau_a has a (zero) entry per psi, which a plant without the
+        # twist layout (the link chain) does not take
+        self.pairs = arm.twist and not (isinstance(plant, PCCPlant) and plant.arm.twist)
+        self.layout = arm.layout
 
     def read(self, now: float) -> tuple[float, None, list[np.ndarray]]:
         return self.t0 + now, None, self.plant.frames()
@@ -77,7 +81,7 @@ class TorqueRig:
         return tick, tick.tau_a
 
     def send(self, now: float, tau_a: np.ndarray) -> None:
-        self.plant.apply(tau_a)
+        self.plant.apply(self.layout.bending(tau_a) if self.pairs else tau_a)
 
     def step(self, dt: float) -> None:
         self.plant.step(dt)

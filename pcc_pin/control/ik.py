@@ -17,6 +17,10 @@ in ``(phi, theta)`` a target path that takes a segment past straight asks for an
 phi rate. For a ``phi_theta`` arm the result is also handed out in ``(phi, theta)``, under the
 name nearest the previous output (for logs; the controller takes ``c`` itself).
 
+Twisting segments: ``c`` holds each ``psi_i``, which the IK does not move (its scale is 0:
+no column of ``J``, no null-space pull); :meth:`TipIK.follow_twist` sets it, and its rate,
+from the estimate each period, so ``J`` is the twisted arm's.
+
 Extensible segments: ``c`` holds each ``delta_L_i`` too. The pseudo-inverse and the null space
 then weigh the strain ``delta_L_i / L_i`` like a radian of bend (``J`` is taken in the
 coordinates ``y = S^-1 c``, ``S = diag(1, 1, L_i)``: a metre of elongation would otherwise be
@@ -165,6 +169,15 @@ class TipIK:
         self.q, self.dq, self.c, self.dc = q, dq, c, dc
         self.ddc = np.zeros(self.arm.nq)
 
+    def follow_twist(self, c: np.ndarray, dc: np.ndarray) -> None:
+        """Take a twisting arm's ``psi`` and its rate from the estimate ``c, dc`` (theta_xy
+        coordinates, nq) into the desired state (new arrays: those handed out stay)."""
+        idx = self.arm.layout.twist_index
+        self._c, self._dc, self._q, self._dq = (x.copy() for x in (self._c, self._dc,
+                                                                    self._q, self._dq))
+        self._c[idx] = self._q[idx] = np.asarray(c, float)[idx]
+        self._dc[idx] = self._dq[idx] = np.asarray(dc, float)[idx]
+
     def update(self, dt: float, tip: np.ndarray, p_d: np.ndarray, dp_d: np.ndarray,
                ddp_d: np.ndarray, tip_velocity: np.ndarray | None = None
                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -221,9 +234,12 @@ _CLIK_NAMES = ("the IK's c_d (set it with reset())", "the IK's cd_d (set it with
 
 
 def _limits(arm: SoftArm, max_elongation: float) -> dict:
-    """``clamp_curvature``'s layout arguments for ``arm``."""
-    if not arm.extensible:
+    """``clamp_curvature``'s layout arguments for ``arm`` (a twisting arm's ``psi`` is not
+    clamped)."""
+    if arm.layout.per_segment == 2:
         return {}
+    if not arm.extensible or arm.twist:
+        return {"per_segment": arm.layout.per_segment}
     return {"per_segment": arm.layout.per_segment, "elongation": max_elongation * arm.lengths}
 
 

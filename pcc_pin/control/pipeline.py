@@ -21,6 +21,7 @@ from .estimation import ConfigurationEstimator
 from .gains import DEFAULT_RATE_HZ
 from .ik import TipIK, check_reach
 from .trajectories import Reference, blend
+from .twist import TwistController
 
 
 @dataclass
@@ -78,7 +79,8 @@ class ControlPipeline:
         self.arm = arm
         self.reference = reference
         self.kind = reference_kind(reference, arm)
-        self.controller = controller or PccController(arm, rate_hz=rate_hz)
+        self.controller = controller or (TwistController if arm.twist else PccController)(
+            arm, rate_hz=rate_hz)
         self.ik = ik or TipIK(arm)
         self.estimator = estimator or ConfigurationEstimator.for_arm(arm)
         self.blend_time = float(blend_time)
@@ -128,6 +130,8 @@ class ControlPipeline:
         self._t_prev = t
         x, dx, ddx = self._target(t - self._t0)
         if self.kind == "tip":
+            if self.arm.twist:  # psi is passive: the IK takes it from the estimate
+                self.ik.follow_twist(est.c, est.dc)
             if dt > 0:
                 vel = est.tip_velocity if self.measured_tip_velocity else None
                 step = self.ik.step(dt, est.tip, x, dx, ddx, vel)

@@ -140,7 +140,8 @@ def e_clik(chart, d, c, dc, p_d, dp_d, ddp_d, tip, vel, has_vel, P, c_rest, S, e
     Mi[2, 0], Mi[2, 1], Mi[2, 2] = c02 / det, c12 / det, c22 / det
     z = np.empty(m)
     for k in range(m):
-        z[k] = (-knull * dc[k] - krest * (c[k] - c_rest[k])) / S[k]
+        # S = 0: a coordinate the IK does not move (a twist: passive, set from the estimate)
+        z[k] = (-knull * dc[k] - krest * (c[k] - c_rest[k])) / S[k] if S[k] != 0.0 else 0.0
     b = np.empty(3)  # a - Js z: ddy = Jp a + z - Jp Js z = Jp (a - Js z) + z
     for r in range(3):
         v = 0.0

@@ -1,0 +1,104 @@
+"""Eq. (17) for a twisting arm (``SoftArm(..., twist=True)``): psi passive, the moments
+computed in the twisted frames.
+
+The chambers apply bending moments only (``A``'s psi column is zero), so the twist is left to
+its own passive dynamics (``kt``, ``bt``) and only the bending pairs are controlled. What the
+twist changes for them: the segment moments act in ``S_{i-1}``, which turns with the twists
+upstream, and gravity and inertia are those of the twisted arm. So the command is the bending
+arm's (17), with its gains, modal law, integral action and stability check
+(:class:`~pcc_pin.control.controller.PccController` on ``arm.replace(twist=False)``: the
+loop about ``psi = 0``), ``A_pp tau_bend = FF_bend + r`` (``r``: its ``K c_d + D cd_d``, PD,
+modal and integral terms), with the twisting arm's dynamics in place of the bending arm's
+feed-forward. The twist's acceleration is not commanded but follows from its own row
+(``p``: the pairs, ``s``: psi; everything of the twisting arm at the measured state, with
+``psi_d = psi``, ``psi_d' = psi'``)::
+
+    B_pp a + B_ps psi'' + h_p = A_pp tau + r,
+    B_sp a + B_ss psi'' + h_s + kt psi + bt psi' = A_sp tau     (A_ss = 0: no actuator)
+
+with ``a`` the pairs' desired acceleration, ``h = C(q, qd) qd_d + G``. Eliminating
+``psi''`` with ``M = B_ps B_ss^-1`` (the collocated inverse dynamics of an underactuated
+arm):
+
+    (A_pp - M A_sp) tau = FF_p + r - M (FF_s + kt psi + bt psi'),   FF = B (a, 0) + h
+
+so ``r = A_pp tau_bend - FF_bend`` carries over (``A_pp`` does not depend on psi). ``tau_a``'s psi entries are zero. The IK (:class:`~pcc_pin.control.ik.TipIK` on the
+twisting arm) does not move psi and takes it from the estimate each period
+(:meth:`~pcc_pin.control.ik.TipIK.follow_twist`), so its tip Jacobian is the twisted arm's.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from ..errors import InputError
+from ..model.arm import SoftArm
+from .controller import PccController
+
+
+class TwistController:
+    """(17) for the twisting ``arm`` (module docstring); keyword arguments go to the bending
+    arm's :class:`~pcc_pin.control.controller.PccController` (gains ``kp, kd`` for the pairs
+    only, 2n), whose attributes (``kp``, ``kd``, ``margin``, ``law``, ``figures()``, ...) this
+    controller shows.
+
+    Raises:
+        InputError: ``arm`` does not twist, or is extensible too (not handled here yet).
+    """
+
+    def __init__(self, arm: SoftArm, **kwargs: Any) -> None:
+        if not arm.twist or arm.extensible:
+            raise InputError("TwistController needs an arm with twist=True and without "
+                             "extensible=True (use PccController for the others)")
+        self.arm = arm
+        bend = arm.replace(twist=False)
+        self.inner = PccController(bend, **kwargs)
+        self._twisted = arm.with_coordinates("theta_xy")
+        self._kt, self._bt = arm.torsional_stiffnesses, arm.torsional_dampings
+        self.collocated = False
+        self._bend = bend.with_coordinates("theta_xy")
+
+    def __getattr__(self, name: str) -> Any:
+        if name == "inner":  # not built yet
+            raise AttributeError(name)
+        return getattr(self.inner, name)
+
+    def reset(self) -> None:
+        """A new run (the bending controller's integral action starts from 0)."""
+        self.inner.reset()
+
+    def torque(self, q: np.ndarray, dq: np.ndarray, q_des: np.ndarray, dq_des: np.ndarray,
+               ddq_des: np.ndarray) -> np.ndarray:
+        """``tau_a`` (nq,) from the measured and desired state in the arm's coordinates (the
+        desired psi entries are not used)."""
+        chart = self.arm.chart
+        return self.torque_curvature(*chart.to_curvature(q, dq),
+                                     *chart.to_curvature(q_des, dq_des, ddq_des))
+
+    def torque_curvature(self, c: np.ndarray, dc: np.ndarray, c_des: np.ndarray,
+                         dc_des: np.ndarray, ddc_des: np.ndarray) -> np.ndarray:
+        """``tau_a`` (nq,) [N m] from the measured theta_xy coordinates ``c, dc`` (with psi)
+        and the desired ones (their psi entries are not used); psi's entries are 0."""
+        lay = self.arm.layout
+        b = lay.bending
+        cb, dcb, cdb, dcdb, ddcb = b(c, "c"), b(dc, "dc"), b(c_des, "c_des"), \
+            b(dc_des, "dc_des"), b(ddc_des, "ddc_des")
+        tau = self.inner.torque_curvature(cb, dcb, cdb, dcdb, ddcb)
+        if self.collocated:
+            st = self._twisted.evaluate(c, dc)
+            psi, dpsi = lay.twists(c), lay.twists(dc)
+            ff = st.feedforward(lay.join(dcdb, twist=dpsi), lay.join(ddcb))
+            p, s = lay.bend_index, lay.twist_index
+            B, A = st.B, st.A
+            M = np.linalg.solve(B[np.ix_(s, s)], B[np.ix_(s, p)]).T  # B_ps B_ss^-1
+            App = A[np.ix_(p, p)]
+            rhs = (App @ tau + ff[p] - self._bend.feedforward(cb, dcb, dcdb, ddcb)
+                   - M @ (ff[s] + self._kt * psi + self._bt * dpsi))
+            return lay.join(np.linalg.solve(App - M @ A[np.ix_(s, p)], rhs))
+        ff = b(self._twisted.feedforward(c, dc, lay.join(dcdb, twist=lay.twists(dc)),
+                                         lay.join(ddcb)))
+        ff -= self._bend.feedforward(cb, dcb, dcdb, ddcb)
+        tau += self._bend.evaluate(cb).solve_actuation(ff, self.inner.eps)
+        return lay.join(tau)

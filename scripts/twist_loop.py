@@ -1,0 +1,103 @@
+"""The lemniscate (22) at 1 kHz on ``DiscretizedArm``s that twist, with and without the twist
+in the controller's model (issue 21's "done when" sweep); prints a Markdown table.
+
+The plant: Sec. VI's arm (4 x 0.25 m, 6 links per segment, 12 N m/rad and 3 N m s/rad per
+bending joint) with a twist joint per link of ``twist_stiffness`` [N m/rad] (damping scaled
+like the spring, ``DiscretizedArm``'s default). The model: bending stiffness and damping
+identified from the plant's steps (``identify_from_steps``); with ``--twist`` models, the
+torsion of the six twist joints in series (``kt = twist_stiffness / 6``, ``bt = twist_damping
+/ 6``) and the polar inertia of the links' cylinders (``mu r^2 / 2``), or, with
+``--identify``, ``kt`` and ``bt`` identified from the twist's response
+(:func:`pcc_pin.identification.twist.identify_torsion`). Tip RMS and max over [10, end] s.
+
+    PYTHONPATH=$PWD python scripts/twist_loop.py [--duration 60] [--stiffness 5 10 20 30]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from pcc_pin.control.closed_loop import run_closed_loop
+from pcc_pin.control.pipeline import ControlPipeline
+from pcc_pin.control.trajectories import lemniscate
+from pcc_pin.errors import DivergenceError
+from pcc_pin.identification import identify_from_steps
+from pcc_pin.model.arm import SoftArm
+from pcc_pin.model.presets import load_arm
+from pcc_pin.sim import DiscretizedArm
+
+
+def plant_and_models(twist_stiffness: float, coordinates: str, identify: bool = False
+                     ) -> tuple[DiscretizedArm, SoftArm, SoftArm]:
+    """The twisting plant, its identified bending model, and that model with the twist."""
+    plant = DiscretizedArm(twist_stiffness=twist_stiffness)
+    nominal = load_arm("katzschmann2019-sim", coordinates=coordinates)
+    arm = identify_from_steps(plant, nominal, gain=1.0).arm
+    links = plant.links_per_segment
+    if identify:
+        from pcc_pin.identification.twist import identify_torsion
+
+        fit = identify_torsion(plant, arm)
+        kt, bt = fit.stiffness, fit.damping
+    else:
+        kt, bt = plant.twist_stiffness / links, plant.twist_damping / links
+    twisting = arm.replace(twist=True, torsional_stiffness=kt, torsional_damping=bt,
+                           polar_inertia=0.5 * plant.masses * plant.radius ** 2)
+    plant.reset()
+    return plant, arm, twisting
+
+
+def run(plant: DiscretizedArm, arm: SoftArm, duration: float, settle: float = 10.0
+        ) -> tuple[str, float]:
+    """``(table cells, largest twist [deg])`` of one 1 kHz run."""
+    plant.reset()
+    pipe = ControlPipeline(arm, lemniscate)
+    worst = np.zeros(arm.n_segments)
+    tick = pipe.tick
+
+    def watched(t: float, frames: list[np.ndarray], stamp: float | None = None):
+        out = tick(t, frames, stamp)
+        np.maximum(worst, np.abs(pipe.estimator.twist), out=worst)
+        return out
+
+    pipe.tick = watched  # type: ignore[method-assign]
+    try:
+        log = run_closed_loop(plant, arm, lemniscate, duration, pipeline=pipe, progress=False)
+        e = log.tip_error[log.window(min(settle, 0.5 * duration))]
+        cells = (f"{1e3 * np.sqrt(np.mean(e ** 2)):.3f} | {1e3 * e.max():.3f} | "
+                 f"{np.abs(log.tau_a).max():.3g}")
+    except DivergenceError as exc:
+        cells = f"DIVERGED at {str(exc).split('t = ')[1].split(' s')[0]} s | - | -"
+    return cells, float(np.degrees(worst).max())
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--duration", type=float, default=60.0)
+    parser.add_argument("--stiffness", type=float, nargs="+", default=[5.0, 10.0, 20.0, 30.0])
+    parser.add_argument("--coordinates", nargs="+", default=["theta_xy", "phi_theta"])
+    parser.add_argument("--without", action="store_true",
+                        help="also run the model without twist (diverges below ~20)")
+    parser.add_argument("--identify", action="store_true",
+                        help="kt, bt identified from the twist response")
+    args = parser.parse_args()
+    print(f"lemniscate (22), 1 kHz, {args.duration:g} s; tip error over [10, end] s\n")
+    print("| twist stiffness [N m/rad] | coords | model | tip RMS [mm] | max [mm] | "
+          "peak moment [N m] | max twist [deg] | wall [s] |")
+    print("|---|---|---|---|---|---|---|---|")
+    for kt in args.stiffness:
+        for coordinates in args.coordinates:
+            plant, arm, twisting = plant_and_models(kt, coordinates, args.identify)
+            for name, model in (("twist", twisting), ("no twist", arm))[: 2 if args.without
+                                                                         else 1]:
+                start = time.perf_counter()
+                cells, worst = run(plant, model, args.duration)
+                print(f"| {kt:g} | {coordinates} | {name} | {cells} | {worst:.1f} | "
+                      f"{time.perf_counter() - start:.0f} |", flush=True)
+
+
+if __name__ == "__main__":
+    main()
