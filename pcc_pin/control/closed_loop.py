@@ -63,9 +63,11 @@ class TorqueRig:
         self.axial = arm.layout.axial_index
         self.max_moment, self.max_force, self.reach = max_moment, max_force, reach
         self.base = arm.base[:3, 3].copy()
-        # a twisting model's tau_a has a (zero) entry per psi, which a plant without the
-        # twist layout (the link chain) does not take
-        self.pairs = arm.twist and not (isinstance(plant, PCCPlant) and plant.arm.twist)
+        # tau_a in the plant's layout where only the twist differs (psi's entries are zero:
+        # no actuator): a link chain takes the pairs, a twisting PCC plant a zero per psi
+        own = plant.arm.layout if isinstance(plant, PCCPlant) else None
+        self.pairs = arm.twist and (own is None or not own.twist)
+        self.zeros = own if own is not None and own.twist and not arm.twist else None
         self.layout = arm.layout
 
     def read(self, now: float) -> tuple[float, None, list[np.ndarray]]:
@@ -81,7 +83,11 @@ class TorqueRig:
         return tick, tick.tau_a
 
     def send(self, now: float, tau_a: np.ndarray) -> None:
-        self.plant.apply(self.layout.bending(tau_a) if self.pairs else tau_a)
+        if self.pairs:
+            tau_a = self.layout.bending(tau_a)
+        elif self.zeros is not None:
+            tau_a = self.zeros.join(tau_a)
+        self.plant.apply(tau_a)
 
     def step(self, dt: float) -> None:
         self.plant.step(dt)

@@ -7,24 +7,20 @@ twist changes for them: the segment moments act in ``S_{i-1}``, which turns with
 upstream, and gravity and inertia are those of the twisted arm. So the command is the bending
 arm's (17), with its gains, modal law, integral action and stability check
 (:class:`~pcc_pin.control.controller.PccController` on ``arm.replace(twist=False)``: the
-loop about ``psi = 0``), ``A_pp tau_bend = FF_bend + r`` (``r``: its ``K c_d + D cd_d``, PD,
-modal and integral terms), with the twisting arm's dynamics in place of the bending arm's
-feed-forward. The twist's acceleration is not commanded but follows from its own row
-(``p``: the pairs, ``s``: psi; everything of the twisting arm at the measured state, with
-``psi_d = psi``, ``psi_d' = psi'``)::
+loop about ``psi = 0``), its feed-forward replaced by the twisting arm's at the measured
+twist:
 
-    B_pp a + B_ps psi'' + h_p = A_pp tau + r,
-    B_sp a + B_ss psi'' + h_s + kt psi + bt psi' = A_sp tau     (A_ss = 0: no actuator)
+    tau_a = tau_bend + A(c)^-1 (FF_twist - FF_bend),
+    FF = B qdd_d + C(q, qd) qd_d + G       (pair rows; psi_d = psi, psi_d' = psi', psi_d'' = 0)
 
-with ``a`` the pairs' desired acceleration, ``h = C(q, qd) qd_d + G``. Eliminating
-``psi''`` with ``M = B_ps B_ss^-1`` (the collocated inverse dynamics of an underactuated
-arm):
-
-    (A_pp - M A_sp) tau = FF_p + r - M (FF_s + kt psi + bt psi'),   FF = B (a, 0) + h
-
-so ``r = A_pp tau_bend - FF_bend`` carries over (``A_pp`` does not depend on psi). ``tau_a``'s psi entries are zero. The IK (:class:`~pcc_pin.control.ik.TipIK` on the
-twisting arm) does not move psi and takes it from the estimate each period
-(:meth:`~pcc_pin.control.ik.TipIK.follow_twist`), so its tip Jacobian is the twisted arm's.
+(``A``'s pair block does not depend on psi; the ``K c_d + D cd_d`` and PD terms are the same
+in both). Not commanding ``psi''`` is a choice: eliminating it with the twist's own row (the
+collocated inverse dynamics of an underactuated arm, ``M = B_ps B_ss^-1``) feeds the
+measured ``bt psi'`` back within a period, and the twist's overdamped fast mode (``bt / J``,
+~1e4 /s) made that loop diverge in 0.6 s even on the exact model. ``tau_a``'s psi entries
+are zero. The IK (:class:`~pcc_pin.control.ik.TipIK` on the twisting arm) does not move psi
+and takes it from the estimate each period (:meth:`~pcc_pin.control.ik.TipIK.follow_twist`),
+so its tip Jacobian is the twisted arm's.
 """
 
 from __future__ import annotations
@@ -56,8 +52,6 @@ class TwistController:
         bend = arm.replace(twist=False)
         self.inner = PccController(bend, **kwargs)
         self._twisted = arm.with_coordinates("theta_xy")
-        self._kt, self._bt = arm.torsional_stiffnesses, arm.torsional_dampings
-        self.collocated = False
         self._bend = bend.with_coordinates("theta_xy")
 
     def __getattr__(self, name: str) -> Any:
@@ -86,17 +80,6 @@ class TwistController:
         cb, dcb, cdb, dcdb, ddcb = b(c, "c"), b(dc, "dc"), b(c_des, "c_des"), \
             b(dc_des, "dc_des"), b(ddc_des, "ddc_des")
         tau = self.inner.torque_curvature(cb, dcb, cdb, dcdb, ddcb)
-        if self.collocated:
-            st = self._twisted.evaluate(c, dc)
-            psi, dpsi = lay.twists(c), lay.twists(dc)
-            ff = st.feedforward(lay.join(dcdb, twist=dpsi), lay.join(ddcb))
-            p, s = lay.bend_index, lay.twist_index
-            B, A = st.B, st.A
-            M = np.linalg.solve(B[np.ix_(s, s)], B[np.ix_(s, p)]).T  # B_ps B_ss^-1
-            App = A[np.ix_(p, p)]
-            rhs = (App @ tau + ff[p] - self._bend.feedforward(cb, dcb, dcdb, ddcb)
-                   - M @ (ff[s] + self._kt * psi + self._bt * dpsi))
-            return lay.join(np.linalg.solve(App - M @ A[np.ix_(s, p)], rhs))
         ff = b(self._twisted.feedforward(c, dc, lay.join(dcdb, twist=lay.twists(dc)),
                                          lay.join(ddcb)))
         ff -= self._bend.feedforward(cb, dcb, dcdb, ddcb)
