@@ -6,9 +6,9 @@ bending joint) with a twist joint per link of ``twist_stiffness`` [N m/rad] (dam
 like the spring, ``DiscretizedArm``'s default). The model: bending stiffness and damping
 identified from the plant's steps (``identify_from_steps``); with ``--twist`` models, the
 torsion of the six twist joints in series (``kt = twist_stiffness / 6``, ``bt = twist_damping
-/ 6``) and the polar inertia of the links' cylinders (``mu r^2 / 2``), or, with
-``--identify``, ``kt`` and ``bt`` identified from the twist's response
-(:func:`pcc_pin.identification.twist.identify_torsion`). Tip RMS and max over [10, end] s.
+/ 6``) and the polar inertia of the links' cylinders (``mu r^2 / 2``): the torsion is not
+identified (a bending moment does no work on a PCC segment's own twist, so bending steps hardly
+excite it). Tip RMS and max over [10, end] s.
 
     PYTHONPATH=$PWD python scripts/twist_loop.py [--duration 60] [--stiffness 5 10 20 30]
 """
@@ -30,20 +30,14 @@ from pcc_pin.model.presets import load_arm
 from pcc_pin.sim import DiscretizedArm
 
 
-def plant_and_models(twist_stiffness: float, coordinates: str, identify: bool = False
+def plant_and_models(twist_stiffness: float, coordinates: str
                      ) -> tuple[DiscretizedArm, SoftArm, SoftArm]:
     """The twisting plant, its identified bending model, and that model with the twist."""
     plant = DiscretizedArm(twist_stiffness=twist_stiffness)
     nominal = load_arm("katzschmann2019-sim", coordinates=coordinates)
     arm = identify_from_steps(plant, nominal, gain=1.0).arm
     links = plant.links_per_segment
-    if identify:
-        from pcc_pin.identification.twist import identify_torsion
-
-        fit = identify_torsion(plant, arm)
-        kt, bt = fit.stiffness, fit.damping
-    else:
-        kt, bt = plant.twist_stiffness / links, plant.twist_damping / links
+    kt, bt = plant.twist_stiffness / links, plant.twist_damping / links
     twisting = arm.replace(twist=True, torsional_stiffness=kt, torsional_damping=bt,
                            polar_inertia=0.5 * plant.masses * plant.radius ** 2)
     plant.reset()
@@ -81,8 +75,6 @@ def main() -> None:
     parser.add_argument("--coordinates", nargs="+", default=["theta_xy", "phi_theta"])
     parser.add_argument("--without", action="store_true",
                         help="also run the model without twist (diverges below ~20)")
-    parser.add_argument("--identify", action="store_true",
-                        help="kt, bt identified from the twist response")
     args = parser.parse_args()
     print(f"lemniscate (22), 1 kHz, {args.duration:g} s; tip error over [10, end] s\n")
     print("| twist stiffness [N m/rad] | coords | model | tip RMS [mm] | max [mm] | "
@@ -90,7 +82,7 @@ def main() -> None:
     print("|---|---|---|---|---|---|---|---|")
     for kt in args.stiffness:
         for coordinates in args.coordinates:
-            plant, arm, twisting = plant_and_models(kt, coordinates, args.identify)
+            plant, arm, twisting = plant_and_models(kt, coordinates)
             for name, model in (("twist", twisting), ("no twist", arm))[: 2 if args.without
                                                                          else 1]:
                 start = time.perf_counter()

@@ -281,3 +281,38 @@ def test_the_estimator_keeps_the_twist(coordinates, extensible):
         if k:
             assert np.abs(dqe[idx] - turns / 100 / dt).max() < 1e-5
     assert np.all(np.abs(est.twist) > 5)
+
+
+# -- the controller --------------------------------------------------------------------------
+def test_the_twist_controller_uses_the_twisted_arm_s_dynamics():
+    """``A_pp tau = FF_twist + (A_pp tau_bend - FF_bend)`` with both feed-forwards assembled
+    here from ``ArmState``'s ``B``, ``C``, ``G`` (psi_d = psi, psi_d' = psi', psi_d'' = 0);
+    psi's entries of ``tau_a`` are zero."""
+    from pcc_pin.control.twist import TwistController
+
+    arm = random_arm("theta_xy", n=3)
+    ctl = TwistController(arm, check=False, integral=False)  # stateless: called twice
+    lay = arm.layout
+    c, dc = random_q(arm), 0.3 * RNG.normal(size=arm.nq)
+    c[lay.twist_index] *= 0.3
+    cd, dcd, ddcd = (lay.bending(random_q(arm)), 0.3 * RNG.normal(size=6),
+                     RNG.normal(size=6))
+    tau = ctl.torque_curvature(c, dc, lay.join(cd), lay.join(dcd), lay.join(ddcd))
+    assert not tau[lay.twist_index].any()
+    def coriolis(model, q, u, w):  # C(q, u) w in the Christoffel (polarised) form
+        return sum(sg * model.evaluate(q, v).C @ v for sg, v in ((1, (u + w) / 2),
+                                                                   (-1, (u - w) / 2)))
+
+    s = arm.evaluate(c, dc)
+    ff_t = (s.B @ lay.join(ddcd) + coriolis(arm, c, dc, lay.join(dcd, twist=lay.twists(dc)))
+            + s.G)[lay.bend_index]
+    bend = arm.replace(twist=False)
+    sb = bend.evaluate(lay.bending(c), lay.bending(dc))
+    ff_b = sb.B @ ddcd + coriolis(bend, lay.bending(c), lay.bending(dc), dcd) + sb.G
+    tau_b = ctl.inner.torque_curvature(lay.bending(c), lay.bending(dc), cd, dcd, ddcd)
+    App = s.A[np.ix_(lay.bend_index, lay.bend_index)]
+    np.testing.assert_allclose(App, sb.A, rtol=0, atol=1e-15)
+    lhs = App @ tau[lay.bend_index]
+    assert rel(lhs, ff_t + App @ tau_b - ff_b) < 1e-10
+    with pytest.raises(Exception, match="twist=True"):
+        TwistController(bend)
