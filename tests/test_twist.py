@@ -316,3 +316,27 @@ def test_the_twist_controller_uses_the_twisted_arm_s_dynamics():
     assert rel(lhs, ff_t + App @ tau_b - ff_b) < 1e-10
     with pytest.raises(Exception, match="twist=True"):
         TwistController(bend)
+
+
+def test_the_loop_with_the_twist_model_on_a_twisting_plant():
+    """The lemniscate on a PCC plant that twists (Sec. VI's arm, ``kt`` = 10/6 N m/rad per
+    segment: ~35 deg of twist): the pipeline with the twisting model (the default
+    ``TwistController``, the IK following the measured twist) stays bounded and tracks
+    better than the same pipeline on the model without twist (1.9 mm against 2.7 mm RMS over
+    [6, 7] s when measured). A short run: the 60 s sweep is ``scripts/twist_loop.py``."""
+    from pcc_pin.control.closed_loop import run_closed_loop
+    from pcc_pin.control.trajectories import lemniscate
+    from pcc_pin.model.presets import load_arm
+    from pcc_pin.sim import PCCPlant
+
+    nominal = load_arm("katzschmann2019-sim", coordinates="theta_xy")
+    arm = nominal.replace(twist=True, torsional_stiffness=10 / 6, torsional_damping=2.5 / 6,
+                          polar_inertia=0.5 * nominal.masses * 0.02 ** 2)
+    rms = {}
+    for model in (arm, nominal):
+        log = run_closed_loop(PCCPlant(arm), model, lemniscate, 7.0, progress=False)
+        e = log.tip_error[log.window(6.0)]
+        rms[model.twist] = float(np.sqrt(np.mean(e ** 2)))
+        if model.twist:
+            assert np.degrees(np.abs(log.q[:, arm.layout.twist_index])).max() > 15
+    assert rms[True] < 3e-3 and rms[True] < 0.85 * rms[False]
