@@ -20,6 +20,7 @@ from pcc_pin import SoftArm
 from pcc_pin.errors import ParameterError
 from pcc_pin.model.backbone import backbone_points
 from pcc_pin.model.presets import hanging_base
+from pcc_pin.sim import PCCPlant
 
 RNG = np.random.default_rng(2026_12_24)
 CHARTS = ("phi_theta", "theta_xy")
@@ -240,6 +241,33 @@ def test_backbone_frames_twist_along_the_arc(coordinates):
     assert np.abs(pts.linear.reshape(-1, arm.nq) - ref).max() < 1e-9
 
 
+# -- the plant -------------------------------------------------------------------------------
+@pytest.mark.parametrize("coordinates", CHARTS)
+def test_passive_twisting_plant_conserves_energy_and_untwists(coordinates):
+    """Undamped, gravity and springs (``kt psi^2 / 2`` among them) exchange energy with the
+    kinetic energy (the polar inertias' too) to 1e-3 over 0.2 s of twisting swings; damped, the
+    hanging arm comes back straight and untwisted."""
+    arm = SoftArm(2, 0.15, 0.1, 0.5, 0.0, coordinates=coordinates, base=hanging_base(),
+                  twist=True, torsional_stiffness=0.3)
+    plant = PCCPlant(arm)
+    q0 = (np.array([0.3, 0.6, 1.5, -0.4, 0.9, -2.0]) if coordinates == "phi_theta"
+          else np.array([0.4, -0.2, 1.5, 0.3, 0.1, -2.0]))
+    plant.set_state(q0, np.zeros(6))
+    e0 = plant.energy()
+    swing = 0.0
+    for _ in range(200):
+        plant.step(1e-3)
+        swing = max(swing, abs(plant.q[5] - q0[5]))
+    assert swing > 0.1 and abs(plant.energy() - e0) < 1e-3 * abs(e0)
+    damped = PCCPlant(arm.replace(damping=0.05, torsional_damping=0.02))
+    damped.set_state(plant.q, plant.v)
+    for _ in range(4000):
+        damped.step(1e-3)
+    assert np.abs(arm.layout.twists(damped.q)).max() < 1e-4
+    assert np.abs(np.linalg.norm(arm.layout.pairs(arm.chart.to_curvature(damped.q)),
+                                 axis=-1)).max() < 1e-4
+
+
 # -- bad input -------------------------------------------------------------------------------
 def test_torsion_needs_twist_and_names_its_unit():
     with pytest.raises(ParameterError, match="need twist=True"):
@@ -327,7 +355,6 @@ def test_the_loop_with_the_twist_model_on_a_twisting_plant():
     from pcc_pin.control.closed_loop import run_closed_loop
     from pcc_pin.control.trajectories import lemniscate
     from pcc_pin.model.presets import load_arm
-    from pcc_pin.sim import PCCPlant
 
     nominal = load_arm("katzschmann2019-sim", coordinates="theta_xy")
     arm = nominal.replace(twist=True, torsional_stiffness=10 / 6, torsional_damping=2.5 / 6,
