@@ -73,8 +73,8 @@ def main() -> None:
     parser.add_argument("--duration", type=float, default=60.0)
     parser.add_argument("--stiffness", type=float, nargs="+", default=[5.0, 10.0, 20.0, 30.0])
     parser.add_argument("--coordinates", nargs="+", default=["theta_xy", "phi_theta"])
-    parser.add_argument("--without", action="store_true",
-                        help="also run the model without twist (diverges below ~20)")
+    parser.add_argument("--models", nargs="+", choices=("twist", "none"), default=["twist"],
+                        help="the controller's model: with the twist, and/or without it")
     args = parser.parse_args()
     print(f"lemniscate (22), 1 kHz, {args.duration:g} s; tip error over [10, end] s\n")
     print("| twist stiffness [N m/rad] | coords | model | tip RMS [mm] | max [mm] | "
@@ -83,8 +83,9 @@ def main() -> None:
     for kt in args.stiffness:
         for coordinates in args.coordinates:
             plant, arm, twisting = plant_and_models(kt, coordinates)
-            for name, model in (("twist", twisting), ("no twist", arm))[: 2 if args.without
-                                                                         else 1]:
+            for name, model in (("twist", twisting), ("none", arm)):
+                if name not in args.models:
+                    continue
                 start = time.perf_counter()
                 cells, worst = run(plant, model, args.duration)
                 print(f"| {kt:g} | {coordinates} | {name} | {cells} | {worst:.1f} | "
