@@ -179,6 +179,10 @@ def test_torsional_rows_and_the_moments_work_on_psi(coordinates):
     np.testing.assert_array_equal(np.diag(arm.damping_matrix(q))[idx], arm.torsional_dampings)
     A = arm.actuation_matrix(q)
     assert not A[:, idx].any()
+    u = RNG.normal(size=arm.nq)
+    tau = arm.evaluate(q).solve_actuation(u)  # the pairs' rows solved, psi not actuated
+    pairs = arm.layout.bend_index
+    assert not tau[idx].any() and rel((A @ tau)[pairs], u[pairs]) < 1e-12
     for i in range(arm.n_segments):
         sl = slice(d * i, d * i + d)
         for k in range(d * i, d * i + d):

@@ -197,11 +197,14 @@ class ArmState:
     def solve_actuation(self, u: object, eps: float = 0.0) -> np.ndarray:
         """``tau_a`` with ``A(q) tau_a = u`` [N m]; ``eps`` regularises ``A``'s singular
         factor (theta = 0 in phi_theta, theta = pi in theta_xy; ``kernels.e_solve_actuation``;
-        0: exact)."""
+        0: exact). A twisting arm's rows of psi are not actuated: the pairs' rows are solved,
+        ``u``'s psi entries ignored and ``tau_a``'s zero."""
         e = self._e
         out = np.empty(e.m)
         e.check(e.kernels.e_solve_actuation(e.chart_id, e.d, self._q, e.vector(u, "u"),
                                             float(eps), out), ("q", "", "", "u"))
+        if e.polar is not None:
+            out[e.d - 1:: e.d] = 0.0
         return out
 
     def external_force(self, tip_force: object = None, wrenches: Wrenches | None = None
