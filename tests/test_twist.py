@@ -312,7 +312,7 @@ def test_the_estimator_keeps_the_twist(coordinates, extensible):
         assert np.abs(qe - q).max() < 1e-9
         if k:
             assert np.abs(dqe[idx] - turns / 100 / dt).max() < 1e-5
-    assert np.all(np.abs(est.twist) > 5)
+    assert np.all(np.abs(est.twist - q0[idx]) > 6 - 1e-9)  # wound by more than 2 pi, kept
 
 
 # -- the controller --------------------------------------------------------------------------
