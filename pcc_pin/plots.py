@@ -31,7 +31,6 @@ import numpy as np
 from .control.log import Log
 from .control.metrics import default_settle
 from .model.charts import PhiThetaChart, convert, get_chart
-from .model.layout import Layout
 
 __all__ = ["phi_theta_history", "plot_log", "shape_error"]
 
@@ -118,7 +117,7 @@ def _per_segment(log: Log, curves: list[tuple[np.ndarray, np.ndarray]], ylabel: 
 
 
 def _configuration(log: Log, out: Path, prefix: str) -> list[Path]:
-    lay = Layout(log.n_segments, log.q.shape[1] == 3 * log.n_segments)
+    lay = log.layout
     q_des = phi_theta_history(lay.bending(log.q_des), log.coordinates)
     q = phi_theta_history(lay.bending(log.q), log.coordinates, reference=q_des)
     paths = []
@@ -176,7 +175,7 @@ def _error(log: Log, out: Path, prefix: str, settle: float) -> Path:
     ax.set_ylabel("tip error [mm]")
     ax.set_title("tip error |tip - target|")
     ax.grid(True, which="both", alpha=0.3)
-    lay = Layout(log.n_segments, log.q.shape[1] == 3 * log.n_segments)
+    lay = log.layout
     shape = shape_error(lay.bending(log.q), lay.bending(log.q_des), log.coordinates)
     ax = axes[1][0]
     for i in range(log.n_segments):

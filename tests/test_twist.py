@@ -350,13 +350,14 @@ def test_the_twist_controller_uses_the_twisted_arm_s_dynamics():
         TwistController(bend)
 
 
-def test_the_loop_with_the_twist_model_on_a_twisting_plant():
+def test_the_loop_with_the_twist_model_on_a_twisting_plant(tmp_path):
     """The lemniscate on a PCC plant that twists (Sec. VI's arm, ``kt`` = 10/6 N m/rad per
     segment: ~35 deg of twist): the pipeline with the twisting model (the default
     ``TwistController``, the IK following the measured twist) stays bounded and tracks
     better than the same pipeline on the model without twist (1.9 mm against 2.7 mm RMS over
     [6, 7] s when measured). A short run: the 60 s sweep is ``scripts/twist_loop.py``."""
     from pcc_pin.control.closed_loop import run_closed_loop
+    from pcc_pin.control.log import Log
     from pcc_pin.control.trajectories import lemniscate
     from pcc_pin.model.presets import load_arm
 
@@ -370,4 +371,6 @@ def test_the_loop_with_the_twist_model_on_a_twisting_plant():
         rms[model.twist] = float(np.sqrt(np.mean(e ** 2)))
         if model.twist:
             assert np.degrees(np.abs(log.q[:, arm.layout.twist_index])).max() > 15
+            back = Log.load(log.save(tmp_path / "run.npz"))  # psi is read back as psi
+            assert back.layout == arm.layout and log.layout == arm.layout
     assert rms[True] < 3e-3 and rms[True] < 0.85 * rms[False]

@@ -22,6 +22,7 @@ from numpy.lib import format as npy
 
 from ..errors import InputError
 from ..model.charts import Chart, chart_for
+from ..model.layout import Layout
 from .runstats import RunStats
 
 __all__ = ["HardwareLog", "Log", "LogStream", "load_log"]
@@ -50,11 +51,18 @@ class Log:
     meta: dict = field(default_factory=dict)
 
     @property
+    def layout(self) -> Layout:
+        """The layout of the logged ``q``: twisting if ``meta["twist"]`` (the recorder of a
+        twisting arm sets it), extensible when a coordinate per segment is left over."""
+        twist = bool(self.meta.get("twist", False))
+        per = self.q.shape[1] // self.n_segments if self.q.ndim == 2 else 2
+        return Layout(self.n_segments, per - twist == 3, twist)
+
+    @property
     def chart(self) -> Chart:
-        """The chart of the logged ``q`` (extensible when it holds 3 coordinates per
-        segment)."""
-        return chart_for(self.coordinates, self.n_segments,
-                         self.q.ndim == 2 and self.q.shape[1] == 3 * self.n_segments)
+        """The chart of the logged ``q`` (:attr:`layout`)."""
+        lay = self.layout
+        return chart_for(self.coordinates, self.n_segments, lay.extensible, lay.twist)
 
     @property
     def tip_error(self) -> np.ndarray:
@@ -82,7 +90,8 @@ class Log:
         path = Path(path)
         np.savez_compressed(path, **{k: getattr(self, k) for k in self.ARRAY_FIELDS},
                             **{k: getattr(self, k) for k in self.META_FIELDS},
-                            lengths=self.lengths, base=self.base)
+                            lengths=self.lengths, base=self.base,
+                            **({"twist": True} if self.meta.get("twist") else {}))
         return path
 
     @classmethod
@@ -102,7 +111,8 @@ class Log:
             with np.load(path) as z:
                 return cls(**{k: z[k] for k in cls.ARRAY_FIELDS},
                            **{k: kind(z[k]) for k, kind in cls.META_FIELDS.items()},
-                           lengths=z["lengths"], base=z["base"])
+                           lengths=z["lengths"], base=z["base"],
+                           meta={"twist": True} if "twist" in z.files else {})
         except (KeyError, ValueError, OSError, TypeError) as exc:
             # numpy reads any other file as pickled data and says how to unpickle it: no
             reason = ("not a NumPy .npz or log stream" if "pickle" in str(exc)

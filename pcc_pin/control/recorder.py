@@ -140,7 +140,8 @@ class TickRecorder:
                                  for k in self.cls.ARRAY_FIELDS},
                               n_segments=arm.n_segments, coordinates=arm.coordinates,
                               lengths=arm.lengths.copy(), base=arm.base.copy(),
-                              meta=dict(meta or {}), **extra)
+                              meta=dict(meta or {}) | ({"twist": True} if arm.twist else {}),
+                              **extra)
         self._writer = None if self.path is None else _Writer(
             LogStream(self.path, self.dtype, self._head))
         self._new_chunk()
