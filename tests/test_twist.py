@@ -272,6 +272,29 @@ def test_passive_twisting_plant_conserves_energy_and_untwists(coordinates):
                                  axis=-1)).max() < 1e-4
 
 
+# -- identification --------------------------------------------------------------------------
+def test_torsion_identified_from_the_twist_under_bending_steps():
+    """On a twisting PCC plant (hanging, different ``kt``, ``bt`` per segment) the twist rows
+    of the integrated least squares recover them within 1 % (0.3 % measured). The 95 %
+    intervals are of the error's size but do not cover it (up to 2.6x short over six draws:
+    a bias they do not model), so only their size is checked."""
+    from pcc_pin.identification import identify_torsion
+    from pcc_pin.model.presets import load_arm
+
+    nominal = load_arm("katzschmann2019-sim", coordinates="phi_theta")
+    kt, bt = RNG.uniform(0.5, 2.0, 4), RNG.uniform(0.1, 0.4, 4)
+    truth = nominal.replace(twist=True, torsional_stiffness=kt, torsional_damping=bt,
+                            polar_inertia=0.5 * nominal.masses * 0.02 ** 2)
+    fit = identify_torsion(PCCPlant(truth), truth.replace(torsional_stiffness=0.0,
+                                                          torsional_damping=0.0))
+    assert np.abs(fit.kt / kt - 1).max() < 1e-2 and np.abs(fit.bt / bt - 1).max() < 1e-2
+    for est, ref, ci in ((fit.kt, kt, fit.kt_ci), (fit.bt, bt, fit.bt_ci)):
+        assert np.all((ci > 0) & (ci < 1e-2 * ref)) and np.all(np.abs(est - ref) < 5 * ci)
+    np.testing.assert_allclose(fit.arm.torsional_stiffnesses, fit.kt)
+    with pytest.raises(Exception, match="twist=True"):
+        identify_torsion(PCCPlant(truth), nominal)
+
+
 # -- bad input -------------------------------------------------------------------------------
 def test_torsion_needs_twist_and_names_its_unit():
     with pytest.raises(ParameterError, match="need twist=True"):

@@ -162,13 +162,16 @@ def run_staircase(plant: Plant, arm: SoftArm, levels: list[np.ndarray], steps: i
     arm.check_base(frames[0], "the plant")
     lengths = arm.lengths if arm.extensible else None
     Q = np.empty((len(levels) * steps + 1, arm.nq))
-    Q[0] = estimate_configuration(frames, "theta_xy", lengths=lengths)
+    Q[0] = estimate_configuration(frames, "theta_xy", lengths=lengths, twist=arm.twist)
+    # a twisting model's levels have a (zero) entry per psi: a plant without it takes pairs
+    pairs = arm.twist and not getattr(getattr(plant, "arm", None), "twist", False)
     k = 1
     for tau in levels:
-        plant.apply(tau.copy())
+        plant.apply(arm.layout.bending(tau) if pairs else tau.copy())
         for _ in range(steps):
             plant.step(dt)
-            Q[k] = estimate_configuration(plant.frames(), "theta_xy", lengths=lengths)
+            Q[k] = estimate_configuration(plant.frames(), "theta_xy", lengths=lengths,
+                                          twist=arm.twist)
             k += 1
         bend = np.linalg.norm(arm.layout.pairs(Q[k - steps: k]), axis=-1).max()
         if not bend < MAX_BEND:
