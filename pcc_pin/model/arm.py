@@ -73,7 +73,7 @@ class SoftArm:
             cross-section's turn about its axis (``S_i = S_{i-1} T_arc Rz(psi_i)``; passive,
             ``A``'s psi column is zero; ``docs/model.md``).
         torsional_stiffness, torsional_damping, polar_inertia: ``kt_i`` [N m/rad],
-            ``bt_i`` [N m s/rad], ``J_i`` [kg m^2] (twist only; :mod:`~.torsion`).
+            ``bt_i`` [N m s/rad], ``J_i`` [kg m^2] (twist only; :mod:`~pcc_pin.model.torsion`).
 
     Attributes:
         chart: the :class:`~pcc_pin.model.charts.Chart` of ``coordinates``: everything that
