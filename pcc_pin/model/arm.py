@@ -38,7 +38,7 @@ from .kinematics import chain_frames
 from .layout import Layout
 from .loads import Wrenches, wrench_vector
 from .state import ArmState
-from .torsion import torsion_parameters
+from .torsion import torsion_arguments, torsion_parameters
 
 #: Largest difference [m, or 1 for the rotation] accepted between a plant's or a recording's
 #: ``S_0`` and ``arm.base`` (:meth:`SoftArm.check_base`).
@@ -69,11 +69,9 @@ class SoftArm:
         radius: ``r_i`` [m] > 0, the segments' surfaces: tubes of that radius about the
             backbone (contact, :mod:`pcc_pin.sim.contact`; default ``L_i / 10``, the
             slenderness of the pneumatic segments of the paper).
-        twist: segments that twist: a last coordinate ``psi_i`` [rad] per segment, the end
-            cross-section's turn about its axis (``S_i = S_{i-1} T_arc Rz(psi_i)``; passive,
-            ``A``'s psi column is zero; ``docs/model.md``).
-        torsional_stiffness, torsional_damping, polar_inertia: ``kt_i`` [N m/rad],
-            ``bt_i`` [N m s/rad], ``J_i`` [kg m^2] (twist only; :mod:`~pcc_pin.model.torsion`).
+        twist, torsional_stiffness, torsional_damping, polar_inertia: segments that twist by
+            ``psi_i`` [rad] (a last coordinate, passive), ``kt_i`` [N m/rad], ``bt_i``
+            [N m s/rad], ``J_i`` [kg m^2] (:mod:`~pcc_pin.model.torsion`, ``docs/model.md``).
 
     Attributes:
         chart: the :class:`~pcc_pin.model.charts.Chart` of ``coordinates``: everything that
@@ -140,10 +138,10 @@ class SoftArm:
         self._radius = None if radius is None else per_segment(radius, n, "radius [m]",
                                                                positive=True)
         self.radii = 0.1 * self.lengths if self._radius is None else self._radius
-        (self.torsional_stiffnesses, self.torsional_dampings, self._polar,
-         self.polar_inertias) = torsion_parameters(self.twist, n, torsional_stiffness,
-                                                   torsional_damping, polar_inertia,
-                                                   self.masses, self.radii)
+        kt, bt, self._polar, self.polar_inertias = torsion_parameters(
+            self.twist, n, torsional_stiffness, torsional_damping, polar_inertia, self.masses,
+            self.radii)
+        self.torsional_stiffnesses, self.torsional_dampings = kt, bt
         self.base = np.eye(4) if base is None else as_transform(base, "base")
         self.gravity_vector = as_vector(gravity, 3, "gravity")
         self.coordinates: Coordinates = self._bend.name  # type: ignore[assignment]
@@ -158,8 +156,7 @@ class SoftArm:
         self._K_frozen = self._K.copy()
         self._K_frozen.setflags(write=False)
         impedance = np.column_stack([self.stiffnesses, self.dampings, self.axial_stiffnesses,
-                                     self.axial_dampings, self.torsional_stiffnesses,
-                                     self.torsional_dampings])
+                                     self.axial_dampings, kt, bt])
         self._engine = Engine(self._bend.kernel_id, self.model, self.layout.per_segment,
                               self.lengths, self.masses, self.gravity_vector, impedance,
                               self.layout.join(self._bend.inertia_floor(self.masses,
@@ -205,12 +202,9 @@ class SoftArm:
             gravity=self.gravity_vector, coordinates=self.coordinates,
             extensible=self.extensible, axial_stiffness=self.axial_stiffnesses,
             axial_damping=self.axial_dampings, payload=self.payload, radius=self._radius,
-            twist=self.twist, torsional_stiffness=self.torsional_stiffnesses,
-            torsional_damping=self.torsional_dampings, polar_inertia=self._polar)
+            **torsion_arguments(self, self._polar, changes))
         if changes.get("extensible") is False:  # dropping the elongation drops its impedance
             kwargs.update(axial_stiffness=0.0, axial_damping=0.0)
-        if changes.get("twist") is False:
-            kwargs.update(torsional_stiffness=0.0, torsional_damping=0.0, polar_inertia=None)
         kwargs.update(changes)
         return SoftArm(**kwargs)  # type: ignore[arg-type]
 

@@ -9,12 +9,16 @@ its base, spread uniformly along the arc (``docs/model.md``, "Twist"): torsional
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..errors import ParameterError
 from ..validation import per_segment
+
+if TYPE_CHECKING:
+    from .arm import SoftArm
 
 Values = float | Sequence[float]
 
@@ -37,3 +41,14 @@ def torsion_parameters(twist: bool, n: int, stiffness: Values, damping: Values,
                                  "need twist=True")
         return kt, bt, None, None
     return kt, bt, given, 0.5 * masses * radii ** 2 if given is None else given
+
+
+def torsion_arguments(arm: SoftArm, polar: np.ndarray | None, changes: Mapping[str, object]
+                      ) -> dict[str, object]:
+    """``arm``'s twist arguments for ``SoftArm.replace(**changes)`` (``polar``: the polar
+    inertias as given); ``twist=False`` among the changes drops the torsion too."""
+    if changes.get("twist") is False:
+        return dict(twist=False, torsional_stiffness=0.0, torsional_damping=0.0,
+                    polar_inertia=None)
+    return dict(twist=arm.twist, torsional_stiffness=arm.torsional_stiffnesses,
+                torsional_damping=arm.torsional_dampings, polar_inertia=polar)
