@@ -30,7 +30,12 @@ and, writing ``D = (1/t) d/dt = 2 d/dx`` (``dS_j/dx = (j S_{j+2} - S_{j+1})/2``)
 The ``S_j`` are evaluated by their series below ``t < 2`` (no cancellation) and in closed
 form above: relative accuracy ~1e-15. Everything is exact at ``theta = 0``. A force ``f``
 [N] at the point and a moment ``m`` [N m] on its cross-section do the virtual work
-``(J_p^T f + J_w^T m) . qd``: the generalised force of a load on the backbone. Arms in
+``(J_p^T f + J_w^T m) . qd``: the generalised force of a load on the backbone.
+
+Twisting arms: ``S_j = S_{j-1} T_arc Rz(psi_j)``, and the cross-section at ``u`` turns by
+``u psi_i`` (``rot = R_{i-1} exp(u [w]) Rz(u psi_i)``; the backbone itself does not move).
+On ``psi_j``, ``j < i``: ``omega = z_j`` (``S_j``'s z axis), ``v = z_j x (p - o_j)``; on
+``psi_i``: ``omega = u z(s)`` (the tangent there), ``v = 0``. Arms in
 ``phi_theta`` get their Jacobians through the chart's chain rule (``dc/dq`` from
 ``chart.to_curvature(q, dq)``, linear in ``dq``).
 """
@@ -256,7 +261,7 @@ def slots(arm: SoftArm) -> tuple[int, int]:
     as the compiled points and frames take them."""
     lay = arm.layout
     return (2 if lay.extensible else -1,
-            lay.per_segment - 1 if getattr(lay, "twist", False) else -1)
+            lay.per_segment - 1 if lay.twist else -1)
 
 
 @dataclass(frozen=True)
@@ -305,9 +310,10 @@ def backbone_points(arm: SoftArm, q: object, segment: object, fraction: object
     d, k = lay.per_segment, seg.size
     pos, rot = np.empty((k, 3)), np.empty((k, 3, 3))
     Jp, Jw = np.zeros((k, 3, d * n)), np.zeros((k, 3, d * n))
-    ka = 2 if lay.extensible else -1
-    _points(curv, L, np.ascontiguousarray(arm.base[:3, :3]), arm.base[:3, 3].copy(), d, ka, -1,
-            np.zeros(n), seg.astype(np.int64), np.ascontiguousarray(u), pos, rot, Jp, Jw)
+    ka, kt = slots(arm)
+    _points(curv, L, np.ascontiguousarray(arm.base[:3, :3]), arm.base[:3, 3].copy(), d, ka, kt,
+            np.ascontiguousarray(lay.twists(qv)), seg.astype(np.int64), np.ascontiguousarray(u),
+            pos, rot, Jp, Jw)
     Jp, Jw = _chain_rule(arm, qv, Jp), _chain_rule(arm, qv, Jw)
     return BackbonePoints(pos, rot, Jp, Jw)
 
