@@ -30,13 +30,14 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import InputError
+from ..model.backbone import backbone_points
 from ..model.tendons import TendonLayout
 from ..validation import as_transform, as_vector, per_segment
 from . import scene
 from .html import save_static_html
 from .logs import ArmLike
 from .tendons import draw_tendons
-from .tube import Mesh, arc_frames, merge, stripe_mesh, tube_mesh
+from .tube import Mesh, merge, stripe_mesh, tube_mesh
 
 
 def _y_to(axis: np.ndarray) -> np.ndarray:
@@ -88,7 +89,8 @@ class ArmViewer:
             :meth:`close` stops only a server this viewer started).
         show_frames: draw the segment frames ``S_0..S_n`` as triads.
         show_augmented: draw the augmented rigid robot (the tubes then default to translucent).
-        chamber_stripes: dark strips along each tube at the chamber angles 0/90/180/270 deg.
+        chamber_stripes: dark strips along each tube at the chamber angles 0/90/180/270 deg
+            (material lines: on twisting arms they turn by ``u psi_i`` along segment ``i``).
         tendons: a :class:`~pcc_pin.model.tendons.TendonLayout` to draw as lines along its
             routing (:mod:`pcc_pin.viewer.tendons`); draw the tubes translucent to see them.
         n_stations: rings per segment along the arc; n_sides: vertices per ring.
@@ -201,18 +203,20 @@ class ArmViewer:
 
     # ------------------------------------------------------------------ geometry
     def segment_stations(self, q: np.ndarray, fractions: np.ndarray) -> list[np.ndarray]:
-        """Per segment, the frames (N, 4, 4) at arc ``fractions`` in the arm's world frame."""
-        frames = self.arm.frames(q)
-        q = np.asarray(q, dtype=float)
-        layout = getattr(self.arm, "layout", None)  # extensible arms: bending pairs, lengths
-        x = np.asarray(self.arm.chart.to_curvature(q))
-        lengths = (self.arm.lengths if layout is None else self.arm.segment_lengths(q))
-        c = (x.reshape(-1, 2) if layout is None else layout.pairs(x)).tolist()
-        return [
-            np.einsum("ij,njk->nik", frames[i],
-                      arc_frames(cx, cy, float(lengths[i]), fractions))
-            for i, (cx, cy) in enumerate(c)
-        ]
+        """Per segment, the frames (N, 4, 4) at arc ``fractions`` in the arm's world frame.
+
+        They are the backbone's material frames (:func:`~pcc_pin.model.backbone.
+        backbone_points`): the sub-arc's exact transform, turned by ``u psi_i`` about the
+        tangent on twisting arms, so a fixed angle of the cross-section (a chamber stripe,
+        a tendon hole) follows one material line of the tube as it twists.
+        """
+        fractions = np.asarray(fractions, dtype=float)
+        n, k = self.n_segments, fractions.size
+        pts = backbone_points(self.arm, q, np.repeat(np.arange(1, n + 1), k),  # type: ignore[arg-type]
+                              np.tile(fractions, n))
+        F = np.zeros((n * k, 4, 4))
+        F[:, :3, :3], F[:, :3, 3], F[:, 3, 3] = pts.rotation, pts.position, 1.0
+        return list(F.reshape(n, k, 4, 4))
 
     def triad_scale(self) -> float:
         """Length [m] of the drawn frame axes: a third of the shortest segment."""

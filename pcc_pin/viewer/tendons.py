@@ -2,7 +2,7 @@
 
 Tendon ``j`` (:class:`~pcc_pin.model.tendons.TendonLayout`) runs through segment ``i <= a_j``
 at ``r_ij (cos gamma_ij, sin gamma_ij, 0)`` of the cross-section frames along the arc (the
-no-twist frames ``Rz(phi) Ry(s theta) Rz(-phi)`` the tubes are built from), so its path is
+material frames the tubes are built from, ``ArmViewer.segment_stations``), so its path is
 the polyline through those points at the viewer's stations; its length tends to the closed
 form ``l_j(q)`` of :meth:`~pcc_pin.model.tendons.TendonLayout.lengths` as the stations
 refine (second order: chords of an arc).

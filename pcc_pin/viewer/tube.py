@@ -1,12 +1,10 @@
 """Triangle meshes of a constant-curvature tube, as plain numpy arrays (no meshcat here).
 
-The backbone of a segment with curvature vector ``(theta_x, theta_y)`` [rad] and length ``L``
-[m] is an arc. The sub-arc of fraction ``s`` in [0, 1] is itself a segment, with curvature
-``s (theta_x, theta_y)`` and length ``s L``, so its closed-form transform
-(:func:`pcc_pin.model.kinematics.segment_transform_xy`) is an exact orientation frame at arc
-fraction ``s``: its z axis is the backbone tangent and its x-y plane is the cross-section.
-The frame is transported along the arc without twist, so a fixed angle in that plane follows
-one material line of the tube (e.g. one pneumatic chamber).
+The stations of a tube are the backbone's material frames at arc fractions ``s`` in [0, 1]
+(:meth:`~pcc_pin.viewer.arm_viewer.ArmViewer.segment_stations`): the z axis is the backbone
+tangent and the x-y plane the cross-section, transported along the arc without twist and
+then turned by ``s psi_i`` on twisting arms, so a fixed angle in that plane follows one
+material line of the tube (e.g. one pneumatic chamber) as the segment bends and twists.
 
 A tube of radius ``r`` puts ring vertex ``k`` of station ``j`` at
 ``p_j + r (cos a_k x_j + sin a_k y_j)``, ``a_k = 2 pi k / sides``: every vertex lies exactly at
@@ -20,8 +18,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-
-from ..model.kinematics import segment_transform_xy
 
 #: Chamber angles [rad] about the local z axis, measured from the local x axis (4 chambers).
 CHAMBER_ANGLES: tuple[float, ...] = (0.0, 0.5 * math.pi, math.pi, 1.5 * math.pi)
@@ -49,17 +45,6 @@ def merge(meshes: list[Mesh]) -> Mesh:
         np.concatenate([m.vertices for m in meshes]),
         np.concatenate([m.faces + o for m, o in zip(meshes, offsets)]),
         np.concatenate([m.normals for m in meshes]),
-    )
-
-
-def arc_frames(theta_x: float, theta_y: float, length: float, fractions: np.ndarray) -> np.ndarray:
-    """Frames (N, 4, 4) at arc fractions ``s`` of one segment, in its base frame ``S_{i-1}``.
-
-    Frame ``s`` is the transform of the sub-arc with curvature ``s (theta_x, theta_y)`` and
-    length ``s L``: exact, smooth through ``theta = 0``.
-    """
-    return np.array(
-        [segment_transform_xy(f * theta_x, f * theta_y, f * length) for f in np.asarray(fractions)]
     )
 
 
