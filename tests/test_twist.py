@@ -274,25 +274,33 @@ def test_passive_twisting_plant_conserves_energy_and_untwists(coordinates):
 
 # -- identification --------------------------------------------------------------------------
 def test_torsion_identified_from_the_twist_under_bending_steps():
-    """On a twisting PCC plant (hanging, different ``kt``, ``bt`` per segment) the twist rows
-    of the integrated least squares recover them within 1 % (0.3 % measured). The 95 %
-    intervals are of the error's size but do not cover it (up to 2.6x short over six draws:
-    a bias they do not model), so only their size is checked."""
+    """On twisting PCC plants (random arms, hanging or upright, both coordinate sets) the
+    twist rows of the integrated least squares recover ``kt``, ``bt`` and their 95 %
+    intervals cover the truth. The intervals include the plant's own integration error (the
+    experiment again at a quarter of its step): without it they missed by up to 2.9x, a bias
+    that shrinks with the plant's step (not with the sampling: the regression rows are
+    exact)."""
     from pcc_pin.identification import identify_torsion
-    from pcc_pin.model.presets import load_arm
 
-    nominal = load_arm("katzschmann2019-sim", coordinates="phi_theta")
-    kt, bt = RNG.uniform(0.5, 2.0, 4), RNG.uniform(0.1, 0.4, 4)
-    truth = nominal.replace(twist=True, torsional_stiffness=kt, torsional_damping=bt,
-                            polar_inertia=0.5 * nominal.masses * 0.02 ** 2)
-    fit = identify_torsion(PCCPlant(truth), truth.replace(torsional_stiffness=0.0,
-                                                          torsional_damping=0.0))
-    assert np.abs(fit.kt / kt - 1).max() < 1e-2 and np.abs(fit.bt / bt - 1).max() < 1e-2
-    for est, ref, ci in ((fit.kt, kt, fit.kt_ci), (fit.bt, bt, fit.bt_ci)):
-        assert np.all((ci > 0) & (ci < 1e-2 * ref)) and np.all(np.abs(est - ref) < 5 * ci)
-    np.testing.assert_allclose(fit.arm.torsional_stiffnesses, fit.kt)
+    for draw in range(3):
+        n = int(RNG.integers(2, 5))
+        L, mu = RNG.uniform(0.08, 0.3, n), RNG.uniform(0.05, 0.3, n)
+        beyond = 9.81 * np.cumsum(mu[::-1])[::-1] * np.cumsum(L[::-1])[::-1]  # [N m]
+        kt, bt = RNG.uniform(0.2, 2.0, n), RNG.uniform(0.01, 0.2, n)
+        truth = SoftArm(n, L, mu, RNG.uniform(1.0, 3.0, n) * beyond, RNG.uniform(0.01, 0.3, n),
+                        coordinates=CHARTS[draw % 2], twist=True, torsional_stiffness=kt,
+                        torsional_damping=bt, polar_inertia=0.5 * mu * (0.1 * L) ** 2,
+                        base=hanging_base() if RNG.random() < 0.5 else None)
+        plant = PCCPlant(truth)
+        fit = identify_torsion(plant, truth.replace(torsional_stiffness=0.0,
+                                                    torsional_damping=0.0))
+        assert plant.max_step == 1e-3  # restored after the refined run
+        for est, ref, ci in ((fit.kt, kt, fit.kt_ci), (fit.bt, bt, fit.bt_ci)):
+            assert np.all((ci > 0) & (ci < 5e-2 * ref)), (draw, ci / ref)  # <= 2.1 % seen
+            assert np.all(np.abs(est - ref) < ci), (draw, np.abs(est - ref) / ci)
+        np.testing.assert_allclose(fit.arm.torsional_stiffnesses, fit.kt)
     with pytest.raises(Exception, match="twist=True"):
-        identify_torsion(PCCPlant(truth), nominal)
+        identify_torsion(PCCPlant(truth), truth.replace(twist=False))
 
 
 # -- bad input -------------------------------------------------------------------------------

@@ -13,10 +13,21 @@ from bends out of that plane, so the experiment bends neighbouring segments abou
 axes at once (segment ``j`` about x for even ``j``, y for odd), and gravity, hanging or
 upright, adds the rest. The window-weighted, integrated least squares of
 :mod:`~pcc_pin.identification.fit` applies to these rows (the bending impedance does not
-enter them): per segment, ``(kt_i, bt_i)`` with 95 % intervals (Newey-West, plus the time
-discretisation estimated by a refit on every other sample). On a twisting PCC plant (the
-exact model) ``kt``, ``bt`` come out within 0.35 %, by up to 2.6x more than these intervals
-(six draws): a bias they do not model (the plant's own integration error is suspected).
+enter them): per segment, ``(kt_i, bt_i)`` with 95 % intervals.
+
+Intervals. Three terms: 1.96 Newey-West standard errors; the sampling's discretisation, the
+change on a refit at every other sample (``2 dt``; at 1 ms the error's order in ``dt`` is
+1.5-2, not yet the asymptotic 2, so a third of the change, as in :mod:`.fit`, fell short);
+and, on a simulated plant (one with a ``max_step`` [s]), its own integration error, the
+change when the experiment is run again at ``max_step / 4`` (the finer run's estimate is
+returned). Measured on the exact twisting PCC plant before the last two were right: errors
+up to 2.9x the intervals; with the plant at ``max_step`` 1 ms -> 0.25 ms at fixed ``dt``
+the ``bt`` bias fell 7-10x (the plant's integration error), and, on another draw, with the
+sampling ``dt`` 1 -> 0.5 -> 0.25 ms at a converged plant the ``kt`` bias fell 2.9x, then
+4.2x (the sampling's; orders 1.5, 2.1). The rows themselves are exact (both biases go to
+zero). Now 27 random draws (2-4 segments, hanging or upright, both coordinate sets, the
+preset included): every estimate inside its interval (at most 0.78 of it, errors <= 0.8 %),
+intervals <= 2.1 %.
 On ``DiscretizedArm`` the lumped model's psi row is not the link chain's (the moment does
 work on every link's twist axis, not the tip's), and the fit is a model fit: ``twist_stiffness
 = 20`` per joint (3.3 N m/rad in series) gave ``kt`` 2.6-6.2 N m/rad. The psi estimate
@@ -56,7 +67,8 @@ class TorsionFit:
     Attributes:
         kt, bt: torsional stiffness [N m/rad] and damping [N m s/rad].
         kt_ci, bt_ci: half-widths of their 95 % intervals: 1.96 Newey-West standard errors
-            plus the time discretisation's estimate (a refit at ``2 dt``).
+            plus the sampling's discretisation (a refit at ``2 dt``) plus a simulated plant's
+            integration error (the run at ``max_step / 4``; module docstring).
         arm: the arm given with ``torsional_stiffness = kt``, ``torsional_damping = bt``
             (clipped at 0).
         twist: the largest twist seen per segment [rad]; wall_time [s].
@@ -92,6 +104,8 @@ def identify_torsion(
     One staircase: all segments at once, segment ``j`` held at ``amplitudes`` times its
     ``mu_j |g| L_j`` about x (``j`` even) or y (odd), then released, ``duration`` seconds
     each, sampled every ``dt``; moments act as the plant's actuator delivers them (gain 1).
+    A plant with a ``max_step`` attribute (a simulation) runs the staircase twice, the second
+    time at ``max_step / 4`` (restored afterwards), for its integration error.
 
     Args:
         plant: any :class:`~pcc_pin.sim.plant.Plant` (a twisting one).
@@ -125,19 +139,29 @@ def identify_torsion(
         levels.append(tau)
     fa = arm.replace(coordinates="theta_xy", torsional_stiffness=0.0, torsional_damping=0.0)
     unit = fa.replace(torsional_stiffness=1.0, torsional_damping=1.0)
-    bar = Progress(progress, len(levels) * steps * 5)
+    bar = Progress(progress, len(levels) * steps * 10)
+    h = getattr(plant, "max_step", None)  # a simulated plant's integration step [s]
+    refine = isinstance(h, float) and h > 0
     try:
         Q, T = run_staircase(plant, fa, levels, steps, dt, bar)
+        if refine:  # the plant's own integration error: the experiment again at h / 4
+            coarse, _ = _solve(fa, unit, Q, T, steps, w, dt, bar)
+            plant.max_step = h / 4  # type: ignore[attr-defined]
+            Q, T = run_staircase(plant, fa, levels, steps, dt, bar)
         x, se = _solve(fa, unit, Q, T, steps, w, dt, bar)
-        # the time discretisation, Richardson-style (fit's module docstring): every other
-        # sample; the error at dt is about a third of the change
+        # the sampling's discretisation, Richardson-style: every other sample. Its error at
+        # dt is the change / (2^p - 1) for an order p; p is 1.5-2 at 1 ms (not yet the
+        # asymptotic 2 of fit's "a third of the change"), so the whole change is taken
         x2, _ = _solve(fa, unit, Q[::2], T[::2], steps // 2, w // 2, 2 * dt, bar)
+        plant_error = np.abs(x - coarse) if refine else np.zeros_like(x)
     finally:
+        if refine:
+            plant.max_step = h  # type: ignore[attr-defined]
         bar.close()
     twist = np.abs(Q[:, lay.twist_index]).max(axis=0)
     if not twist.max() > 0:
         raise ParameterError("no twist seen under the steps: nothing to fit kt, bt from")
-    half = 1.96 * se + np.abs(x - x2) / 3.0
+    half = 1.96 * se + np.abs(x - x2) + plant_error
     kt, bt = x[:, 0], x[:, 1]
     out = arm.replace(torsional_stiffness=np.maximum(kt, 0.0),
                       torsional_damping=np.maximum(bt, 0.0))

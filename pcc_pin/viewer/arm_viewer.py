@@ -151,6 +151,7 @@ class ArmViewer:
         self._static_objects_sent = False
         self._camera_set = False  # the first display frames the arm unless the camera was set
         self._pin_data = None
+        self._xy_arm = None  # the arm in theta_xy, for segment_stations
         self.last_animation_bytes = 0  # estimated size of the last replay in the page
         self.last_keyframes = 0
         if show_augmented:
@@ -212,7 +213,10 @@ class ArmViewer:
         """
         fractions = np.asarray(fractions, dtype=float)
         n, k = self.n_segments, fractions.size
-        pts = backbone_points(self.arm, q, np.repeat(np.arange(1, n + 1), k),  # type: ignore[arg-type]
+        if self._xy_arm is None:  # in theta_xy: no chart chain rule on the unused Jacobians
+            self._xy_arm = self.arm.with_coordinates("theta_xy")  # type: ignore[attr-defined]
+        x = self.arm.chart.to_curvature(self.check_q(q))
+        pts = backbone_points(self._xy_arm, x, np.repeat(np.arange(1, n + 1), k),
                               np.tile(fractions, n))
         F = np.zeros((n * k, 4, 4))
         F[:, :3, :3], F[:, :3, 3], F[:, 3, 3] = pts.rotation, pts.position, 1.0
