@@ -58,7 +58,7 @@ def test_a_stream_cut_anywhere_reads_to_its_last_complete_chunk(tmp_path: Path) 
     path = tmp_path / "run.log"
     full = _run(tmp_path, 2.5, log_path=path)
     data = path.read_bytes()
-    per_row = 420  # bytes of one row of this arm (3 segments, 12 chambers)
+    per_row = 444  # bytes of one row of this arm (3 segments, 12 chambers; force (3,))
     trailer = data.rfind(b"\x93NUMPY")  # the last array: the trailer
     for lost_rows, complete in ((0.01, 2000), (400, 2000), (600, 1000), (1700, 0)):
         cut = tmp_path / "cut.log"
@@ -124,7 +124,7 @@ def _peak_bytes(tmp_path: Path, rows: int) -> int:
 
 def test_streamed_memory_does_not_grow_with_the_duration(tmp_path: Path) -> None:
     """Streamed and not kept, 10x the ticks cost no more memory (kept, 45000 more rows would
-    cost 45000 x 420 B = 19 MB): the peak stays within a few chunks of 420 kB."""
+    cost 45000 x 444 B = 20 MB): the peak stays within a few chunks of 444 kB."""
     short, long = _peak_bytes(tmp_path, 5000), _peak_bytes(tmp_path, 50000)
     print(f"peak traced memory: {short / 1e6:.2f} MB for 5000 ticks, {long / 1e6:.2f} MB for "
           "50000")
@@ -133,7 +133,7 @@ def test_streamed_memory_does_not_grow_with_the_duration(tmp_path: Path) -> None
 
 def test_log_size_is_checked_before_anything_opens(tmp_path: Path) -> None:
     cfg = parse_config(_raw())
-    with pytest.raises(ConfigError, match=r"^duration: 86400 s at 1000 Hz keeps 33\.8 GiB of "
+    with pytest.raises(ConfigError, match=r"^duration: 86400 s at 1000 Hz keeps 35\.7 GiB of "
                        r"log in memory .*--log FILE"):
         run_hardware(cfg, duration=86400)
     with pytest.raises(ConfigError, match=r"^duration \(--duration\): expected a number in "

@@ -58,6 +58,17 @@ class ForceTask:
             raise InputError("normal must be a non-zero vector")
         object.__setattr__(self, "normal", n / np.linalg.norm(n))
 
+    def delayed(self, delay: float) -> ForceTask:
+        """This task starting ``delay`` [s] >= 0 later: before that its path holds its start
+        (the minimum-jerk moves of :func:`press_and_slide` are clipped there) and its force
+        its first value."""
+        if not 0.0 <= delay < math.inf:
+            raise InputError(f"delay must be finite and >= 0 [s], got {delay}")
+        path, force = self.path, self.force
+        return ForceTask(lambda t: path(max(t - delay, 0.0)),
+                         lambda t: force(max(t - delay, 0.0)), self.normal,
+                         self.duration + delay)
+
 
 def smooth_step(u: float) -> tuple[float, float, float]:
     """``(s, ds/du, d^2s/du^2)`` of the minimum-jerk step at ``u`` (clipped to [0, 1])."""

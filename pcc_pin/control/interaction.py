@@ -247,7 +247,8 @@ class HybridForceControl:
         self.observer.commanded(tau)
         self._rows.append((t, f_hat, contact, self._force_mode, F_d, F_cmd, residual.copy()))
         q, dq = self.arm.chart.align(est.q, est.dq, step.q)
-        return Tick(q, dq, step.q, step.dq, step.ddq, est.tip, np.asarray(x, float), tau)
+        return Tick(q, dq, step.q, step.dq, step.ddq, est.tip, np.asarray(x, float), tau,
+                    f_hat)
 
     def _force_law(self, tt: float, dt: float, F_d: float, fn: float) -> float:
         """``F_r + F_I`` [N] (module docstring) at task time ``tt`` [s]."""

@@ -26,13 +26,15 @@ from .runstats import RunStats
 
 __all__ = ["HardwareLog", "Log", "LogStream", "load_log"]
 
-_ARRAYS = ("t", "q", "dq", "q_des", "dq_des", "tip", "tip_des", "tau_a")
+_ARRAYS = ("t", "q", "dq", "q_des", "dq_des", "tip", "tip_des", "tau_a", "force")
 _EXTRA = ("wall", "period", "compute", "missed", "pressures", "saturated")
 
 
 @dataclass
 class Log:
-    """One row per control tick: time [s], configurations [rad], tips [m], moments [N m]."""
+    """One row per control tick: time [s], configurations [rad], tips [m], moments [N m],
+    the momentum observer's tip ``force`` (T, 3) [N, world] (NaN where none ran; logs
+    written before it existed read back with NaN)."""
 
     t: np.ndarray
     q: np.ndarray
@@ -48,6 +50,7 @@ class Log:
     base: np.ndarray
     wall_time: float = 0.0
     meta: dict = field(default_factory=dict)
+    force: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
 
     @property
     def chart(self) -> Chart:
@@ -100,7 +103,7 @@ class Log:
                     f.seek(0)
                     return cls._from_stream(f)
             with np.load(path) as z:
-                return cls(**{k: z[k] for k in cls.ARRAY_FIELDS},
+                return cls(**{k: _column(z, k) for k in cls.ARRAY_FIELDS},
                            **{k: kind(z[k]) for k, kind in cls.META_FIELDS.items()},
                            lengths=z["lengths"], base=z["base"])
         except (KeyError, ValueError, OSError, TypeError) as exc:
@@ -132,10 +135,19 @@ class Log:
         meta = {**header.get("meta", {}), **(trailer or {}).get("meta", {})}
         if trailer is None:
             meta["incomplete"] = True
-        return cls(**{k: np.ascontiguousarray(rows[k]) for k in cls.ARRAY_FIELDS},
+        return cls(**{k: np.ascontiguousarray(_column(rows, k)) for k in cls.ARRAY_FIELDS},
                    **{k: kind(values[k]) for k, kind in cls.META_FIELDS.items() if k in values},
                    lengths=np.array(header["lengths"], float),
                    base=np.array(header["base"], float), meta=meta)
+
+
+def _column(source: Any, name: str) -> np.ndarray:
+    """``source[name]`` (an ``.npz`` or a structured array); a ``force`` column absent from
+    a log written before it existed: NaN rows (no observer ran)."""
+    names = getattr(source, "files", None) or source.dtype.names
+    if name == "force" and name not in names:
+        return np.full((len(source["t"]), 3), math.nan)
+    return source[name]
 
 
 def _read_json(f: Any) -> dict:

@@ -32,7 +32,7 @@ rates, where a sampled velocity's noise grows as ``K_O / T``.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -163,7 +163,8 @@ class ObservedPipeline:
     Tick`` with ``arm`` and ``controller``) with a :class:`MomentumObserver` beside it: each
     tick feeds it the measured curvature vectors and the moments sent, and records the force
     at ``(segment, fraction)`` (default the tip) and the ``detector``'s flag
-    (:meth:`record`). The commands are the pipeline's, unchanged.
+    (:meth:`record`); the tick returned carries that force (``Tick.force``: the loops log
+    it, the hardware watchdog checks it). The commands are the pipeline's, unchanged.
 
     Args:
         pipeline: the loop's pipeline.
@@ -199,7 +200,7 @@ class ObservedPipeline:
         self.observer.commanded(tk.tau_a)
         f = self.observer.force(self.segment, self.fraction)
         self._rows.append((t, f, self.detector.update(float(np.linalg.norm(f))), r))
-        return tk
+        return replace(tk, force=f)
 
     def record(self) -> ObserverRecord:
         """The rows so far (:class:`ObserverRecord`)."""

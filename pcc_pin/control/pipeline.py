@@ -35,6 +35,9 @@ class Tick:
     tip: np.ndarray
     tip_des: np.ndarray
     tau_a: np.ndarray
+    #: the momentum observer's external tip force (3,) [N, world], None where none runs
+    #: (:mod:`~pcc_pin.control.observer`; the log records NaN then)
+    force: np.ndarray | None = None
 
 
 def reference_kind(reference: Reference, arm: SoftArm) -> str:

@@ -39,6 +39,7 @@ def _row_dtype(nq: int, n_chambers: int | None, n_segments: int) -> np.dtype:
     pressures too."""
     cols: list[tuple] = [("t", "<f8")]
     cols += [(name, "<f8", (3 if "tip" in name else nq,)) for name in _TICK]
+    cols += [("force", "<f8", (3,))]
     if n_chambers is not None:
         cols += [("wall", "<f8"), ("period", "<f8"), ("compute", "<f8"), ("missed", "?"),
                  ("pressures", "<f8", (n_chambers,)), ("saturated", "?", (n_segments,))]
@@ -46,7 +47,7 @@ def _row_dtype(nq: int, n_chambers: int | None, n_segments: int) -> np.dtype:
 
 
 def row_bytes(nq: int, n_chambers: int, n_segments: int) -> int:
-    """Bytes of one tick's row (a 3-segment, 12-chamber arm: 420)."""
+    """Bytes of one tick's row (a 3-segment, 12-chamber arm: 444)."""
     return _row_dtype(nq, n_chambers, n_segments).itemsize
 
 
@@ -160,6 +161,7 @@ class TickRecorder:
         c["t"][k] = t
         for name in _TICK:
             c[name][k] = getattr(tick, name)
+        c["force"][k] = math.nan if tick.force is None else tick.force
         for name, value in columns.items():
             c[name][k] = value
         if "missed" in c:

@@ -15,7 +15,9 @@ from collections.abc import Callable
 from pathlib import Path
 
 from ..control.estimation import ConfigurationEstimator
+from ..control.interaction import HybridForceControl
 from ..control.log import HardwareLog
+from ..control.observer import ObservedPipeline
 from ..control.pipeline import ControlPipeline
 from ..control.policy import LinearResidual, ResidualPipeline
 from ..control.recorder import TickRecorder, row_bytes
@@ -50,22 +52,34 @@ class SimulatedArm:
         self.plant.step(dt)
 
 
-def make_pipeline(config: Config) -> ControlPipeline | ResidualPipeline:
+def make_pipeline(config: Config
+                  ) -> ControlPipeline | ResidualPipeline | HybridForceControl | ObservedPipeline:
     """The pipeline of ``config``: its estimator differentiates on frame timestamps, through
     a low-pass of ``controller.velocity_cutoff_hz`` (default 200 Hz: raw differences spike
     when a segment passes through straight, where phi jumps, and the spike reaches the
-    valves)."""
-    arm = config.arm
+    valves). ``reference.kind = "force"``: :class:`~pcc_pin.control.interaction.HybridForceControl`
+    with the configured controller; else with a finite ``loop.max_tip_force``, the pipeline
+    observed (:class:`~pcc_pin.control.observer.ObservedPipeline`): both put the
+    observer's tip force in the log and before the watchdog."""
+    arm, ref = config.arm, config.reference
     est = ConfigurationEstimator.for_arm(arm, cutoff_hz=config.controller.velocity_cutoff_hz)
+    if ref.kind == "force":  # its own observer: the force law's and the watchdog's estimate
+        if config.controller.policy is not None:
+            raise ConfigError("controller.policy: not used with reference.kind = 'force'")
+        rate = config.loop.rate_hz
+        return HybridForceControl(arm, ref.force.task, controller=config.make_controller(),
+                                  estimator=est, blend_time=max(ref.blend_time, 1.0 / rate),
+                                  rate_hz=rate)
     pipe = ControlPipeline(arm, config.make_reference(), controller=config.make_controller(),
-                           estimator=est, blend_time=config.reference.blend_time)
-    if config.controller.policy is None:
-        return pipe
-    path = resolve_path(config.controller.policy, config.base_dir)
-    try:  # before anything opens (run_hardware builds the pipeline first)
-        return ResidualPipeline(pipe, LinearResidual.load(path, arm))
-    except InputError as exc:
-        raise ConfigError(f"controller.policy: {str(exc).splitlines()[0]}") from None
+                           estimator=est, blend_time=ref.blend_time)
+    if config.controller.policy is not None:
+        path = resolve_path(config.controller.policy, config.base_dir)
+        try:  # before anything opens (run_hardware builds the pipeline first)
+            pipe = ResidualPipeline(pipe, LinearResidual.load(path, arm))
+        except InputError as exc:
+            raise ConfigError(f"controller.policy: {str(exc).splitlines()[0]}") from None
+    # a tip-force limit needs the estimate: the observer beside the pipeline
+    return pipe if math.isinf(config.loop.max_tip_force) else ObservedPipeline(pipe)
 
 
 def make_plant(config: Config, options: SectionConfig | dict | None = None) -> Plant:
@@ -75,7 +89,8 @@ def make_plant(config: Config, options: SectionConfig | dict | None = None) -> P
     ``"discretized"``: :class:`~pcc_pin.sim.DiscretizedArm` with the arm's lengths, masses,
     base and gravity and ``links_per_segment`` links per segment; in each bending direction
     its joints are in series, so each has ``links_per_segment`` times the PCC stiffness and
-    damping (then its PCC fit gives back the arm's).
+    damping (then its PCC fit gives back the arm's). With ``reference.kind = "force"`` the
+    PCC plant touches the reference's surface (a plane; its contacts recorded).
     """
     from ..sim import DiscretizedArm, PCCPlant
 
@@ -83,8 +98,17 @@ def make_plant(config: Config, options: SectionConfig | dict | None = None) -> P
         options = config.backend if config.backend.kind == "simulated" else config.frames
     opts = options.options if isinstance(options, SectionConfig) else dict(options)
     arm = config.arm
+    surface = config.reference.force
     if opts["plant"] == "pcc":
+        if surface is not None:  # a force reference's surface: the plant presses on it
+            from ..sim.scene import Scene, plane
+
+            return PCCPlant(arm, max_step=opts["max_step"], record_contacts=True,
+                            scene=Scene([plane(surface.surface, surface.normal, "surface")]))
         return PCCPlant(arm, max_step=opts["max_step"])
+    if surface is not None:
+        raise ConfigError("frames.plant: reference.kind = 'force' simulates its surface on the "
+                          "PCC plant only (plant = 'pcc')")
     n = opts["links_per_segment"]
     return DiscretizedArm(arm.n_segments, arm.lengths, arm.masses, links_per_segment=n,
                           stiffness=n * arm.stiffnesses, damping=n * arm.dampings,
@@ -136,7 +160,8 @@ def make_limits(config: Config) -> Limits:
     """The watchdog limits of ``config.loop``."""
     lc = config.loop
     return Limits(stale_timeout=lc.stale_timeout, max_slew=lc.max_slew_bar_per_s,
-                  max_moment=lc.max_moment, max_force=lc.max_force, max_period=lc.max_period,
+                  max_moment=lc.max_moment, max_force=lc.max_force,
+                  max_tip_force=lc.max_tip_force, max_period=lc.max_period,
                   max_misses=lc.max_misses, max_call_time=lc.max_call_time)
 
 

@@ -15,7 +15,10 @@ A condition raises :class:`Trip` with a one-line reason; the loop then vents and
 * Command (:meth:`Watchdog.check_command`, :meth:`Watchdog.check_pressures`): finite,
   ``|tau_a| <= max_moment`` [N m] (an extensible segment's axial force: ``<= max_force``
   [N]), no chamber faster than ``max_slew`` [bar/s] (on the loop's
-  clock, before sending).
+  clock, before sending); where the pipeline runs a momentum observer (``Tick.force``,
+  :mod:`~pcc_pin.control.observer`), its estimated tip force ``|f| <= max_tip_force`` [N]
+  (pressing harder than asked, or an unexpected collision: vent before the arm or the
+  surface suffers).
 * Timing (real time only; :class:`Limits`): a period (tick start to tick start) above
   ``max_period`` [s], ``max_misses`` consecutive deadline misses, a frame read or a valve write
   taking longer than ``max_call_time`` [s]; and :class:`DeadlineTimer`, a ``SIGALRM`` armed
@@ -83,6 +86,7 @@ class Limits:
     max_slew: float = 100.0  # [bar/s]
     max_moment: float = 100.0  # [N m]
     max_force: float = 100.0  # [N] axial entries of tau_a (extensible segments)
+    max_tip_force: float = math.inf  # [N] the observer's estimated tip force (Tick.force)
     max_period: float | None = None  # [s]
     max_misses: int | None = None  # consecutive deadline misses
     max_call_time: float | None = None  # [s] one frames.read() or valves.send()
@@ -232,6 +236,10 @@ class Watchdog:
                envelope_problem(tau, self.axial, self.limits.max_moment, self.limits.max_force))
         if why is not None:
             raise Trip(why)
+        f = None if tick.force is None else float(np.linalg.norm(tick.force))
+        if f is not None and not f <= self.limits.max_tip_force:  # NaN trips too
+            raise Trip(f"estimated tip force {f:.4g} N above loop.max_tip_force "
+                       f"({self.limits.max_tip_force:g} N)")
 
     def check_pressures(self, now: float, p: np.ndarray) -> None:
         """Finite, and within the slew limit of the last command (sent at ``t_cmd``)."""

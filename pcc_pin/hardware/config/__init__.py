@@ -17,13 +17,16 @@ Sections (units: m, kg, s, rad, N m, N, bar)::
                   the softest meeting the settling target), integral (the integral action;
                   default on with "modal" where the loop with it is stable)
     [reference]   kind = "posture" (24) | "lemniscate" (22) | "hold" (q, default straight) |
-                  "file" (path: tip or configuration waypoints, control.waypoints);
+                  "file" (path: tip or configuration waypoints, control.waypoints) |
+                  "force" (surface, normal, start, force [N], the slide: config.force);
                   blend_time [s]
     [loop]        rate_hz (100..1000), duration, stale_timeout, max_slew_bar_per_s,
                   max_pressure, max_moment [N m], max_force [N] (axial forces of an
-                  extensible arm); realtime = false (as fast as possible, simulated
-                  frames) | true (the wall clock; SCHED_FIFO, a core, locked memory, no
-                  gc where permitted) | "required", realtime_priority, realtime_cpu
+                  extensible arm), max_tip_force [N] (the momentum observer's estimated tip
+                  force: the run runs one when given, or with reference.kind = "force");
+                  realtime = false (as fast as possible, simulated frames) | true (the
+                  wall clock; SCHED_FIFO, a core, locked memory, no gc where permitted) |
+                  "required", realtime_priority, realtime_cpu
                   (hardware.realtime); the deadline watchdog: max_period, max_misses,
                   max_call_time (defaults from the rate: hardware.watchdog)
     [backend]     kind = "modbus" (host, port, unit_id, register_map, scale, byte_order,
@@ -62,6 +65,7 @@ from ...model.arm import SoftArm
 from ...validation import tomllib
 from ..valves.chambers import ChamberLayout
 from .controller import ControllerConfig, parse_controller
+from .force import TRIP_RATIO
 from .keys import show, unknown_key
 from .sections import (
     PLANT_KEYS,
@@ -108,6 +112,8 @@ class Config:
                 t, n, self.arm.coordinates))  # type: ignore[return-value]
         if ref.kind == "lemniscate":
             return lemniscate
+        if ref.kind == "force":
+            return ref.force.task.path
         if ref.kind == "file":
             from ...control.waypoints import waypoint_reference
 
@@ -181,6 +187,8 @@ def _parse(raw: Mapping[str, Any], source: str, base_dir: str | Path | None) -> 
     loop = parse_loop(raw, layout)
     controller = parse_controller(raw, arm, loop.rate_hz)
     reference = parse_reference(raw, arm, base)
+    if reference.kind == "force" and "max_tip_force" not in raw["loop"]:
+        loop = dataclasses.replace(loop, max_tip_force=TRIP_RATIO * reference.force.force)
     backend, frames = parse_backend_frames(raw, arm, layout, loop, base)
     return Config(arm=arm, layout=layout, controller=controller, reference=reference, loop=loop,
                   backend=backend, frames=frames, source=source, base_dir=base)

@@ -24,6 +24,7 @@ from ...model.presets import BASE_SPELLING, PRESETS, base_frame, load_arm
 from ..realtime import PRIORITY
 from ..valves.chambers import ChamberLayout
 from ..watchdog import FrameCheck, Limits
+from .force import FORCE_KEYS, parse_force
 from .keys import (
     Key,
     boolean,
@@ -106,10 +107,11 @@ FRAME_CHECK_KEYS: dict[str, Key] = {  # plausibility (any kind): see hardware.wa
 
 @dataclass(frozen=True)
 class ReferenceConfig:
-    kind: str  # "posture" | "lemniscate" | "hold" | "file"
+    kind: str  # "posture" | "lemniscate" | "hold" | "file" | "force"
     blend_time: float  # [s]
     q: np.ndarray | None = None  # "hold": the configuration held (2n,)
     waypoints: Any = None  # "file": the control.waypoints.Waypoints read (checked) from path
+    force: Any = None  # "force": the config.force.ForceReference (surface, task)
 
 
 @dataclass(frozen=True)
@@ -129,6 +131,9 @@ class LoopConfig:
     max_call_time: float = 0.1  # [s] one frame read or valve write longer -> stop
     realtime_priority: int = PRIORITY  # SCHED_FIFO priority of the loop; 0: none asked
     realtime_cpu: int | None = None  # the loop's core (default: the last allowed one)
+    # [N] the momentum observer's estimated tip force above this -> stop (inf: no observer
+    # unless the reference runs one; reference.kind = "force": config.force.TRIP_RATIO x force)
+    max_tip_force: float = float("inf")
 
 
 @dataclass(frozen=True)
@@ -235,7 +240,7 @@ def parse_reference(raw: Mapping[str, Any], arm: SoftArm, base_dir: Path | None 
                     ) -> ReferenceConfig:
     v = kinded(raw, "reference", {"blend_time": number(0, 600, default=5.0)}, {
         "posture": {}, "lemniscate": {}, "hold": {"q": numbers(size=arm.nq, default=None)},
-        "file": {"path": string()}})
+        "file": {"path": string()}, "force": FORCE_KEYS})
     if v["kind"] == "posture" and "blend_time" in section_table(raw, "reference"):
         raise ConfigError("reference.blend_time: not used with reference.kind = 'posture' "
                           "(it starts straight)")
@@ -252,7 +257,8 @@ def parse_reference(raw: Mapping[str, Any], arm: SoftArm, base_dir: Path | None 
         if waypoints.kind == "configuration" and waypoints.dim != arm.nq:
             raise ConfigError(f"reference.path: {path.name} has configurations of "
                               f"{waypoints.n_segments} segments, the arm {arm.n_segments}")
-    return ReferenceConfig(v["kind"], v["blend_time"], q, waypoints)
+    force = parse_force(v, arm, v["blend_time"]) if v["kind"] == "force" else None
+    return ReferenceConfig(v["kind"], v["blend_time"], q, waypoints, force)
 
 
 def _realtime_mode(v: Any) -> bool | str:
@@ -277,6 +283,7 @@ def parse_loop(raw: Mapping[str, Any], layout: ChamberLayout) -> LoopConfig:
         "max_period": number(0, 10, lo_open=True, default=None),
         "max_misses": integer(1, 1_000_000, default=None),
         "max_call_time": number(0, 10, lo_open=True, default=None),
+        "max_tip_force": number(0, 1e4, lo_open=True, default=float("inf")),
     })
     given = Limits(max_period=v["max_period"], max_misses=v["max_misses"],
                    max_call_time=v["max_call_time"]).resolved(v["rate_hz"])
