@@ -31,6 +31,11 @@ class DivergenceError(PccPinError):
     """A simulation or closed loop produced NaN/inf or left its safe envelope."""
 
 
+class ContactError(PccPinError):
+    """A contact the controller cannot act on (e.g. a force along a straight arm's axis,
+    which no bending moment produces); the message says why and what to change."""
+
+
 class HardwareError(PccPinError):
     """A hardware backend (valves, motion capture) failed or stopped answering."""
 

@@ -13,11 +13,11 @@ from pcc_pin import load_arm
 from pcc_pin.control.closed_loop import run_closed_loop
 from pcc_pin.control.force_task import press_and_slide
 from pcc_pin.control.ik import nearest_reachable
-from pcc_pin.control.interaction import HybridForceControl
+from pcc_pin.control.interaction import HybridForceControl, normal_inverse
 from pcc_pin.control.observer import ContactDetector, MomentumObserver, ObservedPipeline
 from pcc_pin.control.pipeline import ControlPipeline
 from pcc_pin.control.trajectories import lemniscate_for
-from pcc_pin.errors import InputError
+from pcc_pin.errors import ContactError, InputError
 from pcc_pin.sim import scene as sc
 from pcc_pin.sim.forces import PointLoad
 from pcc_pin.sim.pcc_plant import PCCPlant
@@ -140,3 +140,32 @@ def test_both_charts_press_alike() -> None:
     b = _press_run("phi_theta", 0.01, 1.1)[1]
     assert a.max() > 0.05
     assert np.abs(a - b).max() < 1e-6 * a.max()
+
+
+def test_normal_inverse_bent_straight_and_along_the_axis() -> None:
+    """``r^T J^T = n^T`` of the projection (the static force identity) at a random bent
+    posture of a random arm and at straight pressed sideways (rank-2 tip Jacobian, where a
+    plain inverse of ``J K^-1 J^T`` is singular); along a straight arm's axis: a
+    ContactError, not a numpy error. The Jacobian is checked against central differences
+    of the tip written here, so the identity is about the arm's motion."""
+    rng = np.random.default_rng(23)
+    arm = random_arm(rng, ArmRanges(segments=(3, 4))).build(coordinates="theta_xy")
+    Kinv = np.linalg.inv(arm.stiffness_matrix())
+    c = rng.uniform(-0.6, 0.6, arm.nq)
+    J, h = arm.tip_jacobian(c), 1e-6
+    Jfd = np.column_stack([(arm.tip(c + h * e) - arm.tip(c - h * e))
+                           / (2 * h) for e in np.eye(arm.nq)])
+    np.testing.assert_allclose(J, Jfd, atol=1e-7)
+    for n in rng.normal(size=(3, 3)):
+        n /= np.linalg.norm(n)
+        np.testing.assert_allclose(normal_inverse(J, Kinv, n) @ J.T, n, atol=1e-9)
+    z = np.zeros(arm.nq)
+    axis = arm.tip(z) - arm.base[:3, 3]
+    axis /= np.linalg.norm(axis)
+    side = np.cross(axis, [1.0, 0.0, 0.0] if abs(axis[0]) < 0.9 else [0.0, 1.0, 0.0])
+    side /= np.linalg.norm(side)
+    J0 = arm.tip_jacobian(z)
+    assert np.linalg.matrix_rank(J0, tol=1e-9) == 2
+    np.testing.assert_allclose(normal_inverse(J0, Kinv, side) @ J0.T, side, atol=1e-9)
+    with pytest.raises(ContactError, match="axis"):
+        normal_inverse(J0, Kinv, axis)

@@ -31,8 +31,12 @@ for a force) the normal direction ``n`` of the surface is force-controlled:
   stiffness ``K`` instead of the dynamically consistent ``B^-1``: ``B`` of the point-mass
   model spans ~7 decades and its task-space inertia ``(J B^-1 J^T)^-1`` is near-singular,
   while ``K`` is constant and well conditioned (the documented low-gain alternative:
-  consistent at rest, not at every acceleration). Needs ``J`` of rank 3 (two segments or
-  more, not straight).
+  consistent at rest, not at every acceleration). Where ``J`` loses rank (a straight arm:
+  the tip cannot move along its axis) ``(J K^-1 J^T)^-1`` is the pseudo-inverse on ``J``'s
+  range (:func:`normal_inverse`): the identities hold as long as ``n`` lies in that range
+  (a straight arm pressed sideways); a normal along a straight arm's axis has no bending
+  moment pressing along it, and touching down so is a :class:`~pcc_pin.errors.ContactError`
+  (bend the arm before contact).
 * **The force law** along ``n``: ``phi = -(F_r + F_I) - D_n (n . v_tip)``, with ``F_r`` the
   task's force ramped from the estimate at touch-down over ``ramp_time`` (minimum jerk: no
   step at contact), the integral ``F_I += T k_I (F_r - F_hat)`` of the observer's estimate
@@ -62,7 +66,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import ContactError, InputError
 from ..model.arm import SoftArm
 from .controller import PccController
 from .estimation import ConfigurationEstimator
@@ -104,6 +108,33 @@ class InteractionRecord:
     def save(self, path: str) -> None:
         """Write the arrays to ``path`` (``.npz``)."""
         np.savez_compressed(path, **{k: getattr(self, k) for k in self.__dataclass_fields__})
+
+
+#: Largest part of the unit normal outside the tip Jacobian's range (:func:`normal_inverse`).
+RANGE_TOL = 1e-6
+
+
+def normal_inverse(J: np.ndarray, Kinv: np.ndarray, n: np.ndarray) -> np.ndarray:
+    """``r = K^-1 J^T (J K^-1 J^T)^+ n`` (nq,) (module docstring): for the tip Jacobian ``J``
+    (3, nq), the inverse stiffness ``Kinv`` (nq, nq) and the unit normal ``n`` (3,), with
+    ``r^T J^T = n^T`` (then ``r^T J_n^T = 1``); the pseudo-inverse on ``J``'s range where
+    ``J`` loses rank (its eigenvalues below ``1e-12`` of the largest dropped).
+
+    Raises:
+        ContactError: ``n`` is not in that range (its part outside above
+            :data:`RANGE_TOL`): a normal along a straight arm's axis.
+    """
+    M = J @ Kinv @ J.T
+    w, V = np.linalg.eigh(M)
+    keep = w > 1e-12 * w.max()
+    a = V[:, keep].T @ n
+    if np.linalg.norm(n - V[:, keep] @ a) > RANGE_TOL:
+        raise ContactError(
+            "HybridForceControl: the surface's normal has a part no bending moment produces "
+            f"(the tip Jacobian has rank {int(keep.sum())}, the normal along the arm's axis: "
+            "a straight arm pressing along itself); bend the arm before the contact (a task "
+            "whose press point is not straight below or above the base)")
+    return Kinv @ J.T @ (V[:, keep] @ (a / w[keep]))
 
 
 def _shifted_blend(reference: Reference, t_s: float, start: np.ndarray, duration: float
@@ -221,6 +252,7 @@ class HybridForceControl:
         contact = self.detector.update(fn)
         F_d = float(task.force(tt))
         if not self._force_mode and contact and F_d > 0.0:
+            normal_inverse(self._xy.tip_jacobian(est.c), self._Kinv, n)  # before any work
             self._force_mode, self._t_touch, self._F_touch, self._F_I = True, tt, fn, 0.0
             if self.normal_damping is None:
                 self._damping = self.settling_damping(est.c)
@@ -265,8 +297,7 @@ class HybridForceControl:
         s = self._xy.evaluate(c, dc)
         u0 = s.G + s.K @ c
         n, J = self.task.normal, s.J
-        KJ = self._Kinv @ J.T
-        r = KJ @ np.linalg.solve(J @ KJ, n)
+        r = normal_inverse(J, self._Kinv, n)
         Jn = n @ J
         e = s.A @ tau - u0
         e = e - Jn * (r @ e)
