@@ -24,8 +24,9 @@ from pathlib import Path
 import numpy as np
 
 from pcc_pin import load_arm
-from pcc_pin.control.clearance import clear_path, clearances
+from pcc_pin.control.clearance import clearances, tracked_path
 from pcc_pin.control.closed_loop import run_closed_loop
+from pcc_pin.control.gains import DEFAULT_RATE_HZ
 from pcc_pin.control.ik import nearest_reachable
 from pcc_pin.control.waypoints import Waypoints, waypoint_reference
 from pcc_pin.model.arm import SoftArm
@@ -52,15 +53,15 @@ def main() -> None:
     s = np.linspace(0.0, 1.0, 41)[:, None]
     P = np.vstack([start + s * (VIA - start), VIA + s[1:] * (TARGET - VIA)])
     t0 = time.perf_counter()
-    plan = clear_path(arm, scene, P, args.margin)
-    print(f"plan: {len(P)} postures in {time.perf_counter() - t0:.1f} s; last tip "
+    times = np.linspace(0.5, DURATION - 1.0, len(P))
+    plan, ref, allowance = tracked_path(arm, scene, P, times, args.margin, DEFAULT_RATE_HZ)
+    print(f"plan: {len(P)} postures in {time.perf_counter() - t0:.1f} s (the margin "
+          f"plus the tracking allowance {1e3 * allowance:.2f} mm); last tip "
           f"{1e3 * plan.error[-1]:.2f} mm from the target, smallest clearance "
           f"{plan.clearance.min():.4f} m, reached: {plan.reached}")
     if not plan.reached:
         print("the target is out of reach without contact at this margin")
         return
-    times = np.linspace(0.5, DURATION - 1.0, len(P))
-    ref = waypoint_reference(Waypoints(times, plan.c, "configuration", "theta_xy"))
     plant = PCCPlant(arm, scene=scene, record_contacts=True)
     log = run_closed_loop(plant, arm, ref, DURATION, progress=False)
     d = np.array([clearances(arm, scene, q, 1.0)[0].min() for q in log.q[::10]])

@@ -8,9 +8,11 @@ import pytest
 from conftest import cdiff
 
 from pcc_pin import load_arm
-from pcc_pin.control.clearance import clear_path, clear_reach, clearances
+from pcc_pin.control.clearance import clear_path, clear_reach, clearances, tracked_path
+from pcc_pin.control.closed_loop import run_closed_loop
 from pcc_pin.control.ik import nearest_reachable
 from pcc_pin.sim import scene as sc
+from pcc_pin.sim.pcc_plant import PCCPlant
 from pcc_pin.studies.grids import ArmRanges, random_arm
 
 
@@ -69,3 +71,26 @@ def test_mpc_clearance_penalty_gradient() -> None:
     node.calcDiff(data, x)
     g = cdiff(cost, c, 1e-6)[0]
     assert np.abs(np.asarray(data.Lx)[: arm.nq] - g).max() < 1e-5 * np.abs(g).max()
+
+
+def test_executed_motion_keeps_the_margin_on_the_plant() -> None:
+    """Around the cylinder: the plan at ``margin +`` the tracking allowance, run by the default
+    loop on a plant with the cylinder: the *plant's* tube (its logged postures) keeps the
+    margin all along, with no contact (planned at the bare margin, a 3.5 s motion took it
+    1.5 mm inside). The plant is the model here: model error is not covered."""
+    arm = load_arm("katzschmann2019-sim", coordinates="theta_xy")
+    scene = sc.Scene([sc.cylinder(0.05, 1.0, (0.3, 0.0, -0.6))])
+    start, via, target = arm.tip(np.zeros(arm.nq)), np.array([0.3, 0.15, -0.75]), \
+        np.array([0.45, 0.0, -0.6])
+    s = np.linspace(0.0, 1.0, 21)[:, None]
+    P = np.vstack([start + s * (via - start), via + s[1:] * (target - via)])
+    times = np.linspace(0.5, 3.5, len(P))
+    margin = 0.02
+    plan, ref, allowance = tracked_path(arm, scene, P, times, margin, 1000.0)
+    assert plan.reached and 0.0 < allowance < 0.01
+    plant = PCCPlant(arm, scene=scene, record_contacts=True)
+    log = run_closed_loop(plant, arm, ref, 4.0, progress=False)
+    d = np.array([clearances(arm, scene, q, 1.0)[0].min() for q in log.q[::5]])
+    assert d.min() >= margin, f"the plant's tube came {1e3 * (margin - d.min()):.2f} mm inside"
+    assert len(plant.contact_record.arrays()["time"]) == 0
+    assert np.linalg.norm(log.tip[-1] - target) < 2e-3

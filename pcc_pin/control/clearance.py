@@ -21,6 +21,15 @@ a posture among the redundant ones. :func:`clear_path` follows a tip path throug
 such solves (each warm-started from the last), so the whole motion keeps the margin, and says
 where a target is out of reach without contact (the nearest tip with clearance is farther
 than the tolerance).
+
+The executed motion trails the plan: the loop's tracking error moves every ball of the tube
+off its planned place. :func:`tracking_allowance` is the largest such deviation when the
+default loop tracks the plan on the nominal plant (the controller's model, free space: the
+loop's own error, feed-forward, sampling and delay included; model error not); planning with
+``margin + allowance`` (:func:`tracked_path`) keeps the *executed* tube the margin away, the
+new plan's allowance checked not to exceed the one it was planned with. (A bound from the
+delay alone, ``|v_k| T``, came out ten times too small on Sec. VI's arm: the error is the
+loop's dynamics, not its delay.)
 """
 
 from __future__ import annotations
@@ -38,6 +47,9 @@ from ..sim.contact import Surface
 from ..sim.scene import Scene
 from .ik import REACH_TOLERANCE, THETA_MAX
 
+#: Sampling step [s] of the tube's deviation (:func:`tracking_allowance`): waypoint splines
+#: vary over their knots' spacing (~0.1 s), far slower.
+SPEED_STEP = 0.005
 #: Distances beyond this [m] are not queried (coal's narrow phase only runs where it matters).
 QUERY_RANGE = 0.2
 
@@ -178,3 +190,56 @@ def clear_path(arm: SoftArm, scene: Scene, targets: object, margin: float,
     cl = np.array([r.clearance for r in out])
     return ClearPath(np.array([r.c for r in out]), np.array([r.error for r in out]), cl,
                      bool(out[-1].reached and cl.min() >= margin * (1 - 1e-6)))
+
+
+def tracking_allowance(arm: SoftArm, reference: object, duration: float, rate_hz: float
+                       ) -> float:
+    """The largest distance [m] between a tube ball's executed and planned places (module
+    docstring) when the default loop at ``rate_hz`` [Hz] tracks the configuration
+    ``reference`` (``t -> (c, dc, ddc)``, ``theta_xy``) for ``duration`` [s] on the nominal
+    plant (:class:`~pcc_pin.sim.pcc_plant.PCCPlant` of ``arm``, free space), checked every
+    :data:`SPEED_STEP`."""
+    from ..sim.pcc_plant import PCCPlant
+    from .closed_loop import run_closed_loop
+
+    if not (0.0 < rate_hz < math.inf and 0.0 < duration < math.inf):
+        raise InputError(f"rate_hz [Hz] and duration [s] must be finite and > 0, got "
+                         f"{rate_hz}, {duration}")
+    xy = arm.with_coordinates("theta_xy")
+    log = run_closed_loop(PCCPlant(xy), xy, reference, duration, rate_hz, progress=False)
+    sf = Surface.of(xy)
+    worst = 0.0
+    for k in range(0, len(log.t), max(1, round(SPEED_STEP * rate_hz))):
+        done = backbone_points(xy, log.q[k], sf.segment, sf.fraction).position
+        plan = backbone_points(xy, np.asarray(reference(log.t[k])[0], float),  # type: ignore[operator]
+                               sf.segment, sf.fraction).position
+        worst = max(worst, float(np.linalg.norm(done - plan, axis=1).max()))
+    return worst
+
+
+def tracked_path(arm: SoftArm, scene: Scene, targets: object, times: object, margin: float,
+                 rate_hz: float, start: np.ndarray | None = None
+                 ) -> tuple[ClearPath, object, float]:
+    """The postures of :func:`clear_path` whose *executed* motion keeps ``margin`` [m] (module
+    docstring): planned at the margin, made a configuration reference through the ``times``
+    (T,) [s] (:func:`~pcc_pin.control.waypoints.waypoint_reference`, quintic), then planned
+    again at ``margin +`` :func:`tracking_allowance` of it (the loop at ``rate_hz``, run
+    until 0.5 s after the last time) until the new plan's allowance is within 5 % of the one
+    it was planned with (at most three passes). Returns ``(plan, reference, allowance
+    [m])``; ``plan.reached`` refers to ``margin + allowance``."""
+    from .waypoints import Waypoints, waypoint_reference
+
+    T = np.asarray(times, dtype=float)
+
+    def plan_at(m: float) -> tuple[ClearPath, object, float]:
+        p = clear_path(arm, scene, targets, m, start=start)
+        ref = waypoint_reference(Waypoints(T, p.c, "configuration", "theta_xy"))
+        return p, ref, tracking_allowance(arm, ref, float(T[-1]) + 0.5, rate_hz)
+
+    allowance = plan_at(margin)[2]
+    for _ in range(3):
+        plan, ref, new = plan_at(margin + allowance)
+        if new <= 1.05 * allowance:
+            break
+        allowance = new
+    return plan, ref, allowance
