@@ -59,9 +59,9 @@ class ForceTask:
         object.__setattr__(self, "normal", n / np.linalg.norm(n))
 
     def delayed(self, delay: float) -> ForceTask:
-        """This task starting ``delay`` [s] >= 0 later: before that its path holds its start
-        (the minimum-jerk moves of :func:`press_and_slide` are clipped there) and its force
-        its first value."""
+        """This task starting ``delay`` [s] >= 0 later: before that its path and force take
+        their values at 0 (:func:`press_and_slide`'s: the start point at rest, the set
+        force)."""
         if not 0.0 <= delay < math.inf:
             raise InputError(f"delay must be finite and >= 0 [s], got {delay}")
         path, force = self.path, self.force
