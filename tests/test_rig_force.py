@@ -13,7 +13,7 @@ import pytest
 from pcc_pin.control.log import Log
 from pcc_pin.errors import ConfigError, SafetyStop
 from pcc_pin.hardware import rig
-from pcc_pin.hardware.config import parse_config
+from pcc_pin.hardware.config import load_config, parse_config
 from pcc_pin.hardware.frames import PlantFrames
 from pcc_pin.hardware.loop import run_loop
 from pcc_pin.hardware.valves import CsvValves
@@ -64,6 +64,9 @@ def test_force_reference_parsed_and_checked() -> None:
     raw = _raw()
     raw["loop"]["max_tip_force"] = 0.25
     assert parse_config(raw).loop.max_tip_force == 0.25
+    example = load_config(os.path.join(EXAMPLES, "force_dry_run.toml"))
+    assert example.reference.kind == "force" and example.loop.max_tip_force == 1.0
+    assert example.loop.duration >= example.reference.force.task.duration
 
 
 def _dry_run(raw: dict) -> tuple[object, object, object]:
