@@ -9,10 +9,13 @@ import scipy.linalg
 
 from ..errors import DivergenceError, NonFiniteError, ParameterError
 from ..model.arm import SoftArm
+from ..model.backbone import chain_frames_xy, slots
 from ..model.loads import Wrenches
+from ..model.stepper import PlantStepper
 from ..validation import as_vector
 from .contact import ContactForces, ContactModel, Contacts
 from .contact_log import ContactRecord
+from .contact_pairs import ContactPairs
 from .forces import Loads, PointLoad, Value, loads_of
 from .scene import Scene
 
@@ -73,8 +76,11 @@ class HalvingSteps:
                  ) -> tuple[np.ndarray, np.ndarray]:
         """``(q, v)`` after ``h``: one step, or two halves while its error estimate is above
         :data:`STEP_TOLERANCE` (at most :data:`MAX_HALVINGS` deep)."""
-        name = type(self).__name__
         q1, v1, err, bend = self._attempt(q, v, h)
+        if err <= STEP_TOLERANCE and bend < 2 * math.pi:
+            self.steps += 1
+            return q1, v1
+        name = type(self).__name__
         if bend >= 2 * math.pi:  # the map m jumps there (b changes sign): no model beyond
             raise DivergenceError(
                 f"{name}: a segment bent by {bend:.2f} rad at t = {self.time:.4f} s, past "
@@ -111,9 +117,10 @@ class PCCPlant(HalvingSteps):
 
     External forces (:mod:`.forces`): contact with a ``scene`` (:mod:`.contact`) and loads on
     the backbone (``tip_force``, ``wrenches``, ``loads``) add their generalised force ``Q`` to
-    (16); the step is then the same ROS2 with ``Q``'s Jacobians in the step matrix
-    (:meth:`_forced_attempt`), and the compiled one whenever no load is held and no ball of
-    the tube is within one radius of an obstacle (or its bounding box).
+    (16); the step is then the same compiled ROS2 with ``Q``'s Jacobians in the step matrix
+    (:meth:`_forced_attempt`; the contacts' ``Q`` and Jacobians compiled too,
+    :mod:`.contact_pairs`, on the pairs of tube balls and obstacles within one radius at the
+    step's start), and the free one whenever no load is held and no pair is that close.
 
     Args:
         arm: the model; its lengths, masses, stiffness, damping, base, gravity and radii are
@@ -138,12 +145,16 @@ class PCCPlant(HalvingSteps):
         self.scene = scene
         self.contact = None if scene is None or not len(scene) else ContactForces(
             self.arm, scene, contact)
+        self._pairs = None if self.contact is None else ContactPairs(self.contact)
+        self._stepper = PlantStepper(self.arm)
+        self._L0 = np.ascontiguousarray(self.arm.lengths, dtype=float)
+        self._slots = slots(self.arm)
         self._margin = float(self.arm.radii.max())
         self.n_segments = arm.n_segments
         self.set_loads(tip_force, wrenches, loads)
         self.contact_record = ContactRecord() if record_contacts else None
         self.max_step = float(max_step)
-        self.base = arm.base
+        self.base = np.ascontiguousarray(arm.base, dtype=float)
         self.time = 0.0
         #: Steps taken since :meth:`reset` (more than one per ``max_step`` where some were
         #: halved).
@@ -164,7 +175,12 @@ class PCCPlant(HalvingSteps):
         self.v = as_vector(v, self.arm.nq, "v").copy()
 
     def frames(self) -> list[np.ndarray]:
-        return self.arm.frames(self.q)
+        """World 4x4 transforms of ``S_0 .. S_n`` (``SoftArm.frames``, compiled:
+        ``backbone.chain_frames_xy``)."""
+        out = np.empty((self.n_segments + 1, 4, 4))
+        chain_frames_xy(self.q, self._L0, self.arm.layout.per_segment, *self._slots, self.base,
+                        out)
+        return list(out)
 
     def apply(self, tau_a: np.ndarray) -> None:
         self.tau_a = as_vector(tau_a, self.arm.nq, "tau_a").copy()
@@ -180,8 +196,21 @@ class PCCPlant(HalvingSteps):
 
     def step(self, dt: float) -> None:
         """:meth:`HalvingSteps.step`, then the contacts into :attr:`contact_record` (if
-        kept)."""
-        super().step(dt)
+        kept). Without a scene or loads the steps that need no halving run in one loop
+        (``PlantStepper.run``: the same steps, fewer Python calls)."""
+        if self.contact is not None or self.loads or not 0 < dt < math.inf:
+            super().step(dt)
+        else:
+            n = max(1, math.ceil(dt / self.max_step - 1e-9))
+            h = dt / n
+            self.q, self.v, k = self._stepper.run(self.q, self.v, self.tau_a, h, n,
+                                                  STEP_TOLERANCE)
+            self.steps += k
+            for _ in range(k):
+                self.time += h
+            for _ in range(n - k):  # from the first step that needs halving
+                self.q, self.v = self._advance(self.q, self.v, h, 0)
+                self.time += h
         if self.contact_record is not None:
             self.contact_record.add(self.time, self.contacts())
 
@@ -204,65 +233,75 @@ class PCCPlant(HalvingSteps):
     def _attempt(self, q: np.ndarray, v: np.ndarray, h: float
                  ) -> tuple[np.ndarray, np.ndarray, float, float]:
         try:
-            near = None if self.contact is None else self.contact.within(q, self._margin)
-            if self.loads or (near is not None and near.any()):
-                return self._forced_attempt(q, v, h, near)
-            return self.arm.evaluate(q, v).step(self.tau_a, h)
+            touching = self._pairs is not None and self._pairs.start(q, v, self._margin) > 0
+            itself = self._self_pairs(q)
+            if self.loads or touching or itself is not None:
+                return self._forced_attempt(q, v, h, touching, itself)
+            return self._stepper.step(q, v, self.tau_a, h)
         except (NonFiniteError, np.linalg.LinAlgError, ValueError):
             return q, v, math.inf, math.nan
 
-    def _external(self, t: float, q: np.ndarray, v: np.ndarray, near: np.ndarray | None
-                  ) -> tuple[np.ndarray, Contacts | None]:
-        """``(Q, contacts)``: the generalised force of the contacts (on the segments
-        ``near``) and the loads at ``(t, q, v)``, and the contacts (None without a scene)."""
-        Q = self.loads.generalised(t, q, v) if self.loads else np.zeros(self.arm.nq)
-        c = None if self.contact is None else self.contact.evaluate(q, v, near)
-        return (Q if c is None else Q + c.generalised), c
+    def _self_pairs(self, q: np.ndarray) -> np.ndarray | None:
+        """The segment pairs whose tubes may touch each other within one radius at ``q``
+        (the contact's ``self_contact``, if it has one), or None."""
+        sc = None if self.contact is None else getattr(self.contact, "self_contact", None)
+        if sc is None:
+            return None
+        pairs = sc.candidates(q, self._margin)
+        return pairs if len(pairs) else None
 
-    def _acceleration(self, t: float, q: np.ndarray, v: np.ndarray, near: np.ndarray | None
-                      ) -> np.ndarray:
-        """``qdd`` of (16) with the external forces at ``(t, q, v)``."""
-        s = self.arm.evaluate(q, v)
-        Q = self._external(t, q, v, near)[0]
-        return np.linalg.solve(s.B, s.A @ self.tau_a - s.K @ q - s.D @ v - s.h + Q)
-
-    def _forced_attempt(self, q: np.ndarray, v: np.ndarray, h: float,
-                        near: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, float, float]:
+    def _forced_attempt(self, q: np.ndarray, v: np.ndarray, h: float, touching: bool,
+                        itself: np.ndarray | None = None
+                        ) -> tuple[np.ndarray, np.ndarray, float, float]:
         """The step of ``ArmState.step`` (ROS2, ``kernels.e_plant_jacobian``) with the external
         forces: ``Q`` on the right-hand side, ``-dQ/dq`` and ``-dQ/dqd`` in the step matrix
         ``S = B + g h (dID/dqd + D - dQ/dqd) + (g h)^2 (dID/dq + K + d(D qd)/dq - d(A tau)/dq
-        - dQ/dq)`` (``dID`` at ``qdd = 0``, as there); the contacts are sought on the segments
-        ``near`` (those within one radius of an obstacle at the step's start)."""
-        s = self.arm.evaluate(q, v)
-        t = self.time
-        Q0, c0 = self._external(t, q, v, near)
-        dIDq, dIDv, B = s.inverse_dynamics_derivatives(np.zeros(self.arm.nq))
-        Rq = dIDq + s.K + s.damping_derivative() - s.actuation_derivative(self.tau_a)
-        Rv = dIDv + s.D
-        if c0 is not None:
-            Rq, Rv = Rq - c0.dq, Rv - c0.dv
-        gh = ROS2_GAMMA * h
-        lu = scipy.linalg.lu_factor(B + gh * Rv + gh * gh * Rq)
-        rhs = s.A @ self.tau_a - s.K @ q - s.D @ v - s.h + Q0
-        k1v = scipy.linalg.lu_solve(lu, rhs - gh * (Rq @ v))
-        k1q = v + gh * k1v
-        q1, v1 = q + h * k1q, v + h * k1v
-        a1 = self._acceleration(t + h, q1, v1, near)
-        rq, rv = v1 - 2.0 * k1q, a1 - 2.0 * k1v
-        k2v = scipy.linalg.lu_solve(lu, B @ rv - gh * (Rq @ rq))
-        k2q = rq + gh * k2v
-        qn, vn = q + h * (1.5 * k1q + 0.5 * k2q), v + h * (1.5 * k1v + 0.5 * k2v)
-        err = float(np.abs(0.5 * h * (k1q + k2q)).max())
-        m = None if c0 is None else self.contact.model
-        if m is not None and m.friction > 0 and c0.slip_reverses(v, vn, m.stiction_speed):
+        - dQ/dq)`` (``dID`` at ``qdd = 0``, as there); the contacts of the candidate pairs
+        (``touching``: :meth:`~.contact_pairs.ContactPairs.start` found some at the
+        step's start, within one radius), the self-contacts of the segment pairs ``itself``,
+        the loads without derivatives."""
+        m, t, tau = self.arm.nq, self.time, self.tau_a
+        mm = m * m
+        pairs = self._pairs if touching else None
+        start: list[np.ndarray] = []
+        own: list[Contacts] = []
+
+        def forces(x: np.ndarray, xd: np.ndarray, stage: int) -> np.ndarray:
+            out = pairs.forces(x, xd, stage) if pairs is not None else np.zeros(
+                m + 2 * mm if stage == 0 else m)
+            if self.loads:
+                out[:m] += self.loads.generalised(t + stage * h, x, xd)
+            if itself is not None:
+                c = self.contact.self_contact.evaluate(x, xd, itself)
+                out[:m] += c.generalised
+                if stage == 0:
+                    out[m: m + mm] += c.dq.ravel()
+                    out[m + mm:] += c.dv.ravel()
+                    own.append(c)
+            if stage == 0:
+                start.append(out)
+            return out
+
+        qn, vn, err, bend = self._stepper.step(q, v, tau, h, forces)
+        cm = None if pairs is None and itself is None else self.contact.model
+        if cm is not None and cm.friction > 0 and err < math.inf and (
+                (pairs is not None and pairs.slip_reverses(v, vn))
+                or (own and own[0].slip_reverses(v, vn, cm.stiction_speed))):
             # through stick in one step: ROS2 overshoots there (friction's slope jumps from
             # ~0 to 2 mu F_n / v_s), the linearly implicit Euler step does not (with the
             # secant slope, a slide slows by the factor 1 - (mu F_n - f) / (mu F_n) at most)
+            ext = start[0]
+            s = self.arm.evaluate(q, v)
+            dIDq, dIDv, B = s.inverse_dynamics_derivatives(np.zeros(m))
+            Rq = dIDq + s.K + s.damping_derivative() - s.actuation_derivative(tau) \
+                - ext[m: m + mm].reshape(m, m)
+            Rv = dIDv + s.D - ext[m + mm:].reshape(m, m)
+            rhs = s.A @ tau - s.K @ q - s.D @ v - s.h + ext[:m]
             k = scipy.linalg.lu_solve(scipy.linalg.lu_factor(B + h * Rv + h * h * Rq),
                                       rhs - h * (Rq @ v))
             vn = v + h * k
             qn, err = q + h * vn, 0.0
-        if not (np.isfinite(qn).all() and np.isfinite(vn).all()):
-            return q, v, math.inf, math.nan
-        bend = float(np.linalg.norm(self.arm.layout.pairs(qn), axis=-1).max())
+            if not (np.isfinite(qn).all() and np.isfinite(vn).all()):
+                return q, v, math.inf, math.nan
+            bend = float(np.linalg.norm(self.arm.layout.pairs(qn), axis=-1).max())
         return qn, vn, err, bend
