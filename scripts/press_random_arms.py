@@ -1,6 +1,6 @@
 """Random arms pressing 0.5 N on a plane and sliding 2 cm at 1 cm/s under HybridForceControl.
 
-    python scripts/press_random_arms.py [--arms 3] [--seed 0]
+    python scripts/press_random_arms.py [--arms 3] [--seed 0] [--force-proportional 1]
 
 Arms of the settling issue's ranges (:class:`~pcc_pin.studies.grids.ArmRanges`, two segments or
 more: the force law needs a tip Jacobian of rank 3), each bent at rest by a random posture
@@ -35,6 +35,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--arms", type=int, default=3)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--force-proportional", type=float, default=1.0,
+                    help="HybridForceControl's k_F (default its own, 1)")
     args = ap.parse_args()
     print("| arm | segments | length [m] | mass [kg] | result | peak [N] | slide worst [%] | "
           "wall [s] |\n|---|---|---|---|---|---|---|---|")
@@ -60,7 +62,9 @@ def main() -> None:
         start = time.perf_counter()
         try:
             run_closed_loop(plant, arm, task.path, task.duration,
-                            pipeline=HybridForceControl(arm, task), progress=False)
+                            pipeline=HybridForceControl(
+                                arm, task, force_proportional=args.force_proportional),
+                            progress=False)
             result = "stable"
         except PccPinError as exc:
             result = f"failed: {str(exc).splitlines()[0][:80]}"
