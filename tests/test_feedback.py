@@ -54,22 +54,55 @@ def test_modal_gains_raise_every_mode_to_the_bandwidth_and_its_damping() -> None
         PccController(robustness.random_arm(rng), feedback="stiff")  # type: ignore[arg-type]
 
 
-def test_controller_adds_the_law_to_17() -> None:
+def _law_reference(B: np.ndarray, S0: np.ndarray, D0: np.ndarray, w: float,
+                   zeta: float = 0.7) -> tuple[np.ndarray, np.ndarray]:
+    """The law of control/feedback.py's docstring from scipy's generalised eigenproblem."""
+    lam, Phi = sla.eigh(S0, B)  # Phi^T B Phi = I, Phi^T S0 Phi = diag(lam)
+    lam = np.maximum(lam, 0.0)
+    om2 = np.maximum(lam, w * w)
+    d = np.maximum(2 * zeta * np.sqrt(om2) - np.diag(Phi.T @ D0 @ Phi), 0.0)
+    BP = B @ Phi
+    return (BP * (om2 - lam)) @ BP.T, (BP * d) @ BP.T
+
+
+@pytest.mark.parametrize("coordinates", ["phi_theta", "theta_xy"])
+def test_controller_adds_the_law_and_the_integral_to_17(coordinates: str) -> None:
+    """The compiled step (17) + modal law + integral tick against (17) alone plus the law
+    from scipy and the integral's rule written here, over ticks with a steady error."""
+    from pcc_pin.control.feedback import ERROR_CLIP, INTEGRAL_SHARE
     rng = np.random.default_rng(5)
-    arm = robustness.random_arm(rng, "phi_theta")
-    modal = PccController(arm, bandwidth=4.0, integral=False)
+    arm = robustness.random_arm(rng, coordinates)
+    modal = PccController(arm, bandwidth=4.0, integral=True, integral_time=0.05, check=False)
     paper = PccController(arm, modal.kp, modal.kd, feedback="paper")
     xy = arm.with_coordinates("theta_xy")
-    for _ in range(3):
-        c, dc, cd, dcd, ddc = (rng.uniform(-0.6, 0.6, arm.nq) for _ in range(5))
+    K = xy.stiffness_matrix()
+    T, ti = 1.0 / modal.rate_hz, 0.05
+    c, cd = (rng.uniform(-0.6, 0.6, arm.nq) for _ in range(2))
+    dc, dcd, ddc = np.zeros(arm.nq), rng.uniform(-0.5, 0.5, arm.nq), np.zeros(arm.nq)
+    d = np.zeros(arm.nq)
+    for tick in range(3):
+        cd = cd + T * dcd  # a moving reference, no jump
+        dc = dcd + 1e-4 * rng.normal(size=arm.nq)  # |de| tau_I < |e|: integrates
+        from_chart = tick == 1 and coordinates == "phi_theta"  # the step from (phi, theta)
+        if from_chart:
+            q, dq = arm.chart.from_curvature(c, dc)
+            qd, dqd, ddqd = arm.chart.from_curvature(cd, dcd, ddc)
+            (c, dc), (cd, dcd, ddc) = (arm.chart.to_curvature(q, dq),
+                                       arm.chart.to_curvature(qd, dqd, ddqd))
         Kp, Kd = arm.chart.curvature_gains(modal.kp, modal.kd, arm.stiffnesses, c)
         Kp, Kd = sla.block_diag(*Kp), sla.block_diag(*Kd)
-        Kw, Dw = modal_gains(xy.mass_matrix(c), xy.stiffness_matrix() + Kp,
-                             xy.damping_matrix(c) + Kd, 4.0)
+        Kw, Dw = _law_reference(xy.mass_matrix(c), K + Kp, xy.damping_matrix(c) + Kd, 4.0)
+        limit = INTEGRAL_SHARE * (np.abs(K @ cd) + np.abs(xy.gravity(c)) + 0.1 * np.diag(K))
+        d = np.clip(d + T / ti * (K + Kp + Kw) @ np.clip(cd - c, -ERROR_CLIP, ERROR_CLIP),
+                    -limit, limit)
         want = paper.torque_curvature(c, dc, cd, dcd, ddc) + paper.solve_actuation(
-            c, Kw @ (cd - c) + Dw @ (dcd - dc))
-        got = modal.torque_curvature(c, dc, cd, dcd, ddc)
-        np.testing.assert_allclose(got, want, atol=1e-10 * np.abs(want).max())
+            c, Kw @ (cd - c) + Dw @ (dcd - dc) + d)
+        got = (modal.torque(q, dq, qd, dqd, ddqd) if from_chart
+               else modal.torque_curvature(c, dc, cd, dcd, ddc))
+        np.testing.assert_allclose(got, want, atol=1e-8 * np.abs(want).max())
+    assert np.abs(d).max() > 0
+    np.testing.assert_allclose(modal.modal_feedback(c, dc, cd, dcd),
+                               Kw @ (cd - c) + Dw @ (dcd - dc), atol=1e-9 * np.abs(Kw).max())
 
 
 def _decay_time_constant(arm, ctl, rate_hz: float, duration: float) -> float:

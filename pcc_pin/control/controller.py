@@ -150,7 +150,18 @@ class PccController:
             ti = (INTEGRAL_FACTOR * self.loop_model().figures(self.kp, self.kd).time_constant
                   if integral_time is None else integral_time)
             if integral or self.loop_model().with_extra(self.law, ti).stable(self.kp, self.kd):
-                self.integral = IntegralAction(ti, 1.0 / rate_hz)  # default: where stable
+                # default: where stable
+                self.integral = IntegralAction(ti, 1.0 / rate_hz, arm.nq)
+        # the compiled step's law: coordinates, [w, zeta, integral, T, tau_I, e_max, jump,
+        # share], the integral's state (kernels.e_modal_control)
+        self._modal: tuple | None = None
+        if self.law is not None or self.integral is not None:
+            ia = self.integral or IntegralAction(1.0, 1.0 / rate_hz, arm.nq)
+            idx = (self.law.coordinates(arm.nq) if self.law is not None
+                   else np.zeros(0, dtype=np.int64))
+            w, z = (self.law.bandwidth, self.law.zeta) if self.law is not None else (0.0, 0.0)
+            self._modal = (idx, np.r_[w, z, float(self.integral is not None), ia.params,
+                                      INTEGRAL_SHARE], ia.state)
         if check:
             self.margin = check_gains(arm, self.kp, self.kd, rate_hz, model=self.loop_model())
 
@@ -187,11 +198,12 @@ class PccController:
         (:func:`~pcc_pin.control.feedback.tip_stiffness`): the closed loop's joint stiffness
         is ``K + Kp(c) + Kw(c)`` (the feed-forward holds gravity), the arm's own ``K``."""
         c = np.zeros(self.arm.nq) if c is None else as_vector(c, self.arm.nq, "c")
-        Kp, Kd = self.arm.chart.curvature_gains(self.kp, self.kd, self._k, c)
-        Kp, Kd = _blocks(Kp), _blocks(Kd)
-        S = self._K + Kp
         if self.law is not None:
-            S = S + self.law(self._xy.mass_matrix(c), self._K, self._D, Kp, Kd)[0]
+            S0, Kw, _ = self._law_gains(c)
+            S = S0 + Kw
+        else:
+            Kp = self.arm.chart.curvature_gains(self.kp, self.kd, self._k, c)[0]
+            S = self._K + _blocks(Kp)
         J = self._xy.tip_jacobian(c)
         return tip_stiffness(S, J), tip_stiffness(self._K, J)
 
@@ -208,38 +220,29 @@ class PccController:
         """Segment moments ``tau_a`` (nq,) [N m], x/y in ``S_{i-1}``, from the measured and the
         desired state in the arm's coordinates (any name of a shape: the law sees curvatures).
         """
-        args, names = (q, dq, q_des, dq_des, ddq_des), ("q", "dq", "q_des", "dq_des", "ddq_des")
-        if self.law is not None or self.integral is not None:  # checked under their names
-            q, dq, q_des, dq_des, ddq_des = (as_vector(x, self.arm.nq, k)
-                                             for x, k in zip(args, names))
-            chart = self.arm.chart
-            c, dc = chart.to_curvature(q, dq)
-            cd, dcd, ddcd = chart.to_curvature(q_des, dq_des, ddq_des)
-            return self.torque_curvature(c, dc, cd, dcd, ddcd)
-        return self._torque(self.arm.chart.kernel_id, args, names)
+        return self._torque(self.arm.chart.kernel_id, (q, dq, q_des, dq_des, ddq_des),
+                            ("q", "dq", "q_des", "dq_des", "ddq_des"))
 
     def torque_curvature(self, c: np.ndarray, dc: np.ndarray, c_des: np.ndarray,
                          dc_des: np.ndarray, ddc_des: np.ndarray) -> np.ndarray:
-        """``tau_a`` (nq,) [N m] from measured curvature vectors and rates ``c, dc`` and desired
+        """``tau_a`` (nq,) from measured curvature vectors and rates ``c, dc`` and desired
         ``c_des, dc_des, ddc_des`` [rad, rad/s, rad/s^2] (what the estimator and the IK hold;
         ``delta_L`` [m] and its rates too when extensible)."""
-        tau = self._torque(self._xy.chart.kernel_id, (c, dc, c_des, dc_des, ddc_des),
-                           ("c", "dc", "c_des", "dc_des", "ddc_des"))
-        if self.law is None and self.integral is None:
-            return tau
-        c, dc = np.asarray(c, float), np.asarray(dc, float)
-        return tau + self.solve_actuation(c, self._added(c, dc, c_des, dc_des, True))
+        return self._torque(self._xy.chart.kernel_id, (c, dc, c_des, dc_des, ddc_des),
+                            ("c", "dc", "c_des", "dc_des", "ddc_des"))
 
     def _torque(self, chart: int, args: tuple, names: tuple[str, ...]) -> np.ndarray:
         """(17) from a state in chart ``chart`` (a kernel id), converted here if need be: the
         model's workspace (:meth:`ControlWorkspace.torque`) runs the feed-forward's two
-        polarised RNEAs and one compiled call for the curvature vectors, the pullback, the PD
-        and ``A(c)^-1``. Tested against (17) assembled from ``B, C, G, K, D, A``."""
+        polarised RNEAs and one compiled call for the curvature vectors, the pullback, the PD,
+        the modal law and the integral's tick (if any; with the joint Jacobians for ``B``)
+        and ``A(c)^-1``. Tested against (17) assembled from ``B, C, G, K, D, A`` and the law
+        from scipy."""
         ws = self._ws
         if not kernel_ready(self._shape, *args):
             args = tuple(ws.vector(x, k) for x, k in zip(args, names))
         return ws.torque(chart, args, (self._gains, self._d, self.kp, self.kd, self._k,
-                                       self._K1, self._D1, self.eps), names)
+                                       self._K1, self._D1, self.eps), names, self._modal)
 
     def feedback(self, c: np.ndarray, dc: np.ndarray, c_des: np.ndarray, dc_des: np.ndarray
                  ) -> np.ndarray:
@@ -260,28 +263,19 @@ class PccController:
     def modal_feedback(self, c: np.ndarray, dc: np.ndarray, c_des: np.ndarray,
                        dc_des: np.ndarray) -> np.ndarray:
         """The modal law's ``Kw (c_d - c) + Dw (cd_d - cd)`` [N m] at ``c``
-        (:mod:`pcc_pin.control.feedback`; zeros with ``feedback="paper"``)."""
-        return self._added(c, dc, c_des, dc_des, False)
+        (:mod:`pcc_pin.control.feedback`; zeros with ``feedback="paper"``; what
+        ``HybridController`` adds to the coupled feed-forward)."""
+        if self.law is None:
+            return np.zeros(self.arm.nq)
+        Kw, Dw = self._law_gains(c)[1:]
+        return Kw @ (np.asarray(c_des) - c) + Dw @ (np.asarray(dc_des) - dc)
 
-    def _added(self, c: np.ndarray, dc: np.ndarray, c_des: np.ndarray, dc_des: np.ndarray,
-               integrate: bool) -> np.ndarray:
-        """What the modal law (and, with ``integrate``, the integral action's tick) adds to
-        (17)'s bracket [N m] (:mod:`pcc_pin.control.feedback`)."""
-        e, de = np.asarray(c_des) - c, np.asarray(dc_des) - dc
-        out = np.zeros(self.arm.nq)
-        if self.law is None and not (integrate and self.integral is not None):
-            return out
+    def _law_gains(self, c: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(K + Kp(c), Kw, Dw)`` (nq, nq) at the curvature vectors ``c`` (law present)."""
         Kp, Kd = self.arm.chart.curvature_gains(self.kp, self.kd, self._k, c)
-        S, Kd = self._K + _blocks(Kp), _blocks(Kd)
-        if self.law is not None:
-            Kw, Dw = self.law(self._xy.mass_matrix(c), self._K, self._D, S - self._K, Kd)
-            out += Kw @ e + Dw @ de
-            S = S + Kw
-        if integrate and self.integral is not None:
-            hold = np.abs(self._K @ c_des) + np.abs(self._xy.gravity(c_des))
-            limit = INTEGRAL_SHARE * (hold + 0.1 * np.diag(self._K))
-            out += self.integral.update(S, e, c_des, dc_des, limit, de)
-        return out
+        Kp, Kd = _blocks(Kp), _blocks(Kd)
+        Kw, Dw = self.law(self._xy.mass_matrix(c), self._K, self._D, Kp, Kd)
+        return self._K + Kp, Kw, Dw
 
     def solve_actuation(self, c: np.ndarray, u: np.ndarray) -> np.ndarray:
         """``tau_a`` with ``A(c) tau_a = u`` per segment at the curvature vectors ``c``, the

@@ -47,7 +47,7 @@ from typing import Literal
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import DivergenceError, InputError
 from ..model.arm import SoftArm
 from .stability import LoopModel
 
@@ -68,16 +68,18 @@ def modal_gains(B: np.ndarray, S0: np.ndarray, D0: np.ndarray, bandwidth: float,
                 zeta: float = ZETA) -> tuple[np.ndarray, np.ndarray]:
     """``(Kw, Dw)`` (nq, nq) [N m/rad], [N m s/rad] of the module docstring for the mass
     matrix ``B``, the loop's static stiffness ``S0`` and damping ``D0`` (all (nq, nq),
-    symmetric, ``B`` positive definite), the bandwidth ``w`` [rad/s] and ``zeta``."""
-    L = np.linalg.cholesky(B)
-    Li = np.linalg.inv(L)  # lower triangular, as in stability.sample_plant
-    lam, V = np.linalg.eigh(Li @ S0 @ Li.T)
-    lam = np.maximum(lam, 0.0)
-    om2 = np.maximum(lam, bandwidth * bandwidth)
-    dii = np.sum(V * ((Li @ D0 @ Li.T) @ V), axis=0)  # diag(V^T D^ V)
-    d = np.maximum(2.0 * zeta * np.sqrt(om2) - dii, 0.0)
-    BP = L @ V  # B Phi, with Phi = L^-T V
-    return (BP * (om2 - lam)) @ BP.T, (BP * d) @ BP.T
+    symmetric, ``B`` positive definite), the bandwidth ``w`` [rad/s] and ``zeta``
+    (``kernels.e_modal_gains``: what the controller's compiled step runs).
+
+    Raises:
+        DivergenceError: ``B`` is not numerically positive definite."""
+    from ..model import kernels  # compiled (loaded with the arm)
+
+    B, S0, D0 = (np.ascontiguousarray(x, dtype=float) for x in (B, S0, D0))
+    Kw, Dw = np.empty_like(B), np.empty_like(B)
+    if kernels.e_modal_gains(B, S0, D0, float(bandwidth), float(zeta), Kw, Dw):
+        raise DivergenceError("the mass matrix B is not numerically positive definite")
+    return Kw, Dw
 
 
 class ModalLaw:
@@ -101,6 +103,11 @@ class ModalLaw:
         self.bandwidth = float(bandwidth)
         self.zeta = float(zeta)
         self.index = None if index is None else np.asarray(index, dtype=int)
+
+    def coordinates(self, nq: int) -> np.ndarray:
+        """The indices (int64) of the coordinates it acts on, of ``nq``."""
+        return np.arange(nq, dtype=np.int64) if self.index is None else \
+            np.ascontiguousarray(self.index, dtype=np.int64)
 
     def __call__(self, B: np.ndarray, K: np.ndarray, D: np.ndarray, Kp: np.ndarray,
                  Kd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -178,31 +185,46 @@ class IntegralAction:
         d_k = clip(d_{k-1} + (T / tau_I) S(c_k) clip(c_d - c_k, -e_max, e_max),  -l_k, l_k),
 
     ``S = K + Kp + Kw`` (the loop's static stiffness at ``c_k``), ``e_max`` :data:`ERROR_CLIP`,
-    ``l_k`` :data:`INTEGRAL_SHARE`
-    of the model's hold moment at the reference (anti-windup: the integral never asks more
+    ``l_k`` :data:`INTEGRAL_SHARE` of the model's hold moment ``|K c_d| + |G(c_k)|`` (plus a
+    tenth of ``diag K``; the controller's bound; anti-windup: the integral never asks more
     than the model's error could need), reset to 0 where the reference jumps (moves by more
     than :data:`JUMP` beyond ``cd_d T`` in one tick). Its force ``d_k`` [N m] joins (17)'s
     bracket; linearised, ``d_k = d_{k-1} - T Ki x_k`` with ``Ki = S / tau_I``, which is what
     :class:`~pcc_pin.control.stability.LoopModel` (``integral_time``) checks. Removes a
-    steady error: at rest ``d`` stops changing only where ``c = c_d``.
+    steady error: at rest ``d`` stops changing only where ``c = c_d``. The tick is compiled
+    (``kernels.e_integral``; in the controller's step, ``kernels.e_modal_control``).
 
     Args:
         integral_time: ``tau_I`` [s], > 0.
         period: the control period ``T`` [s], > 0.
+        size: the number of coordinates (None: the first :meth:`update`'s).
+
+    Attributes:
+        state: ``[d | c_d of the last tick | started]`` (2 size + 1,), the kernels' state.
     """
 
-    def __init__(self, integral_time: float, period: float) -> None:
+    def __init__(self, integral_time: float, period: float, size: int | None = None) -> None:
         if not 0.0 < integral_time < math.inf:
             raise InputError(f"integral_time must be finite and > 0 [s], got {integral_time}")
+        if not 0.0 < period < math.inf:
+            raise InputError(f"period must be finite and > 0 [s], got {period}")
         self.integral_time = float(integral_time)
         self.period = float(period)
-        self.d: np.ndarray | None = None
-        self._c_des: np.ndarray | None = None
+        self.state = np.zeros(0 if size is None else 2 * size + 1)
+        #: ``[T, tau_I, e_max, jump]`` as the kernels take them
+        self.params = np.array([self.period, self.integral_time, ERROR_CLIP, JUMP])
+
+    @property
+    def d(self) -> np.ndarray | None:
+        """The estimate ``d_k`` [N m] (a copy; None before the first tick or after
+        :meth:`reset`)."""
+        m = self.state.size // 2
+        return self.state[:m].copy() if self.state.size and self.state[-1] else None
 
     def reset(self) -> None:
-        """Forget the estimate (a new run, a reference jump)."""
-        self.d = None
-        self._c_des = None
+        """Forget the estimate (a new run, a reference jump): in place (the controller's
+        compiled step holds :attr:`state`)."""
+        self.state[:] = 0.0
 
     def update(self, S: np.ndarray, e: np.ndarray, c_des: np.ndarray, dc_des: np.ndarray,
                limit: np.ndarray, de: np.ndarray | None = None) -> np.ndarray:
@@ -211,13 +233,13 @@ class IntegralAction:
         ``limit`` [N m]; returns ``d_k`` [N m]. With the error's rate ``de`` (nq,), the
         integral holds while ``|de| tau_I > |e|`` (conditional integration: only an error
         lasting longer than ``tau_I`` is integrated; the loop removes a transient itself)."""
-        T = self.period
-        prev, self._c_des = self._c_des, np.array(c_des, dtype=float)
-        if self.d is None or (prev is not None and np.abs(
-                self._c_des - prev - T * np.asarray(dc_des)).max() > JUMP):
-            self.d = np.zeros(e.size)
-        if de is not None and np.linalg.norm(de) * self.integral_time > np.linalg.norm(e):
-            return self.d
-        e = np.clip(e, -ERROR_CLIP, ERROR_CLIP)  # a large transient error integrates slowly
-        self.d = np.clip(self.d + (T / self.integral_time) * (S @ e), -limit, limit)
-        return self.d
+        from ..model import kernels  # compiled (loaded with the arm)
+
+        e, c_des, dc_des, limit = (np.ascontiguousarray(x, dtype=float)
+                                   for x in (e, c_des, dc_des, limit))
+        if self.state.size != 2 * e.size + 1:
+            self.state = np.zeros(2 * e.size + 1)
+        de = np.zeros(e.size) if de is None else np.ascontiguousarray(de, dtype=float)
+        kernels.e_integral(self.state, np.ascontiguousarray(S, dtype=float), e, de, c_des,
+                           dc_des, limit, self.params)
+        return self.state[: e.size].copy()

@@ -16,6 +16,7 @@ from collections.abc import Sequence
 import numpy as np
 import pinocchio as pin
 
+from ..errors import DivergenceError
 from .arm import SoftArm
 from .charts import get_chart
 
@@ -45,6 +46,7 @@ class ControlWorkspace:
         self._k_inputs = e.kernels.k_inputs
         self._k_control_inputs = e.kernels.k_control_inputs
         self._e_control, self._e_clik = e.kernels.e_control, e.kernels.e_clik
+        self._e_modal = e.kernels.e_modal_control
         self._C = np.empty(5 * m)
         self._zero = np.zeros(m)
 
@@ -59,14 +61,21 @@ class ControlWorkspace:
         self._e.check(code, names)
 
     def torque(self, chart: int, state: Sequence[np.ndarray], law: tuple,
-               names: Sequence[str]) -> np.ndarray:
+               names: Sequence[str], modal: tuple | None = None) -> np.ndarray:
         """Eq. (17)'s ``tau_a`` (nq,) from ``state = (q, dq, q_des, dq_des, ddq_des)`` in the
         chart of kernel id ``chart`` (contiguous float64 vectors, :meth:`vector`; ``names``
         theirs, for the errors) and ``law = (gains' chart, d, kp, kd, k, K, D, eps)``
         (``PccController``'s; ``K, D`` flat): the curvature vectors and the RNEA inputs
         (``kernels.k_control_inputs``), the two polarised RNEAs of
         :meth:`SoftArm.feedforward`, then the pullback, the PD and ``A(c)^-1``
-        (``kernels.e_control``)."""
+        (``kernels.e_control``). With ``modal = (idx, P, I)`` (the modal law's coordinates,
+        parameters and the integral's state, ``kernels.e_modal_control``), also the joint
+        Jacobians at the same ``xi`` (the mass matrix) and the law and the integral's tick
+        in the same compiled call.
+
+        Raises:
+            DivergenceError: the mass matrix at ``c`` is not numerically positive definite.
+        """
         C, W = self._C, self._W
         code = self._k_control_inputs(chart, *state, W, self._W2, C)
         if code:  # the kernel's slots: 0 q/q_des, 1 the rates, 2 ddq_des
@@ -75,10 +84,17 @@ class ControlWorkspace:
         _, v2, a2 = self._views2
         f = pin.rnea(self._model, self._data, xi, v, a)
         f2 = pin.rnea(self._model0, self._data, xi, v2, a2)
+        if modal is not None:
+            pin.computeJointJacobians(self._model, self._data, xi)
         self._e.touch()
         gains, d, kp, kd, k, K1, D1, eps = law
         out = np.empty(self._e.m)
-        self._e_control(gains, d, C, f, f2, W, kp, kd, k, K1, D1, eps, out)
+        if modal is None:
+            self._e_control(gains, d, C, f, f2, W, kp, kd, k, K1, D1, eps, out)
+        elif self._e_modal(gains, d, C, f, f2, W, self._e.J1, kp, kd, k, K1, D1, eps,
+                           *modal, out):
+            raise DivergenceError("the mass matrix B(c) is not numerically positive "
+                                  f"definite at c = {C[: self._e.m]}")
         return out
 
     def clik(self, chart: int, d: int, c: np.ndarray, dc: np.ndarray,

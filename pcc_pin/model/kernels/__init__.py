@@ -8,7 +8,8 @@ derivatives from ``pinocchio.computeRNEADerivatives``; the plant's linearly impl
 external wrenches' generalised force and its derivative (:mod:`.forces`);
 small dense solves (Cholesky, LU); the control layer's per-tick maths for every layout
 (:mod:`.estimate`: the estimator's reading of the frames; :mod:`.curvature`: the chart
-conversions; :mod:`.control`: the CLIK step, eq. (17)'s PD and ``A^-1``; :mod:`.actuation`)
+conversions; :mod:`.control`: the CLIK step, eq. (17)'s PD and ``A^-1``; :mod:`.modal`: the
+modal feedback law and its integral action; :mod:`.actuation`)
 and the link-chain plant's (:mod:`.links`). The maths is in ``docs/model.md`` and
 in the docstrings.
 
@@ -185,6 +186,7 @@ from .entries import (  # noqa: E402
 from .estimate import e_estimate, e_read_frames  # noqa: E402
 from .forces import e_wrenches  # noqa: E402
 from .links import e_link_rhs, e_link_update  # noqa: E402
+from .modal import NOT_SPD, e_integral, e_modal_control, e_modal_gains  # noqa: E402
 from .tables import PT_BELOW, XY_BELOW  # noqa: E402
 
 _timer.cancel()
@@ -197,4 +199,4 @@ __all__ = ["LENGTH", "NONFINITE", "NQX", "NS", "PHI_THETA", "PT_BELOW", "ROS2_GA
            "e_link_rhs", "e_link_update", "e_map_derivatives", "e_mass", "e_plant_finish",
            "e_plant_jacobian", "e_shapes", "e_solve_actuation", "e_tip", "e_wrenches",
            "k_control_inputs", "k_feedforward_inputs", "k_inputs", "k_pullback", "offsets",
-           "package_stamp"]
+           "package_stamp", "NOT_SPD", "e_integral", "e_modal_control", "e_modal_gains"]

@@ -198,6 +198,23 @@ def k_control_inputs(chart, q, dq, q_des, dq_des, ddq_des, W, W2, C):
 
 
 @jit
+def gain_pair(gains, x, y, kp, kd, k, i, o):
+    """``(p00, p11, p01, d00, d11, d01)``: segment ``i``'s curvature-vector gain blocks
+    ``Kp_i(c), Kd_i(c)`` (symmetric 2x2) at its curvature vector ``(x, y)`` from the gains
+    ``kp, kd`` of chart ``gains`` at offset ``o`` (``chart.curvature_gains``: in
+    ``phi_theta`` a tangential ``kp_phi - k_i`` and a radial ``kp_theta``)."""
+    if gains == PHI_THETA:
+        th = math.hypot(x, y)
+        cp, sp = (x / th, y / th) if th > 0.0 else (1.0, 0.0)
+        t, r = kp[o] - k[i], kp[o + 1]
+        p00, p11, p01 = t * sp * sp + r * cp * cp, t * cp * cp + r * sp * sp, (r - t) * cp * sp
+        t, r = kd[o], kd[o + 1]
+        d00, d11, d01 = t * sp * sp + r * cp * cp, t * cp * cp + r * sp * sp, (r - t) * cp * sp
+        return p00, p11, p01, d00, d11, d01
+    return kp[o], kp[o + 1], 0.0, kd[o], kd[o + 1], 0.0
+
+
+@jit
 def feedback(gains, d, c, dc, cd, dcd, kp, kd, k, K1, D1, u):
     """``u += K c_d + D dc_d + Kp(c) (c_d - c) + Kd(c) (dc_d - dc)`` (``PccController``'s
     docstring): the gains ``kp, kd`` (m) of chart ``gains`` read as curvature gains
@@ -211,19 +228,9 @@ def feedback(gains, d, c, dc, cd, dcd, kp, kd, k, K1, D1, u):
         u[r] += v
     for i in range(m // d):
         o = d * i
-        x, y = c[o], c[o + 1]
-        ex, ey = cd[o] - x, cd[o + 1] - y
+        ex, ey = cd[o] - c[o], cd[o + 1] - c[o + 1]
         vx, vy = dcd[o] - dc[o], dcd[o + 1] - dc[o + 1]
-        if gains == PHI_THETA:
-            th = math.hypot(x, y)
-            cp, sp = (x / th, y / th) if th > 0.0 else (1.0, 0.0)
-            t, r = kp[o] - k[i], kp[o + 1]
-            p00, p11, p01 = t * sp * sp + r * cp * cp, t * cp * cp + r * sp * sp, (r - t) * cp * sp
-            t, r = kd[o], kd[o + 1]
-            d00, d11, d01 = t * sp * sp + r * cp * cp, t * cp * cp + r * sp * sp, (r - t) * cp * sp
-        else:
-            p00, p11, p01 = kp[o], kp[o + 1], 0.0
-            d00, d11, d01 = kd[o], kd[o + 1], 0.0
+        p00, p11, p01, d00, d11, d01 = gain_pair(gains, c[o], c[o + 1], kp, kd, k, i, o)
         u[o] += (p00 * ex + p01 * ey) + (d00 * vx + d01 * vy)
         u[o + 1] += (p01 * ex + p11 * ey) + (d01 * vx + d11 * vy)
         for j in range(o + 2, o + d):
@@ -246,14 +253,9 @@ def e_feedback(gains, d, c, dc, cd, dcd, kp, kd, k, K1, D1, out):
     return 0
 
 
-@entry(_sig(_I, _I, _V, _V, _V, _V, _V, _V, _V, _V, _V, _F, _V))
-def e_control(gains, d, C, f, f2, W, kp, kd, k, K1, D1, eps, out):
-    """Eq. (17) in the theta_xy coordinates (``PccController``'s docstring) from
-    ``C = [c | dc | c_d | dc_d | ddc_d]`` and the feed-forward's two polarised RNEAs ``f, f2``
-    (``W`` at ``c``, :func:`k_control_inputs`): ``u = Jm^T (f - f2) +`` :func:`feedback`
-    (``Jm^T (f - f2) = B cdd_d + C cd_d + G``), then ``out = A(c)^-1 u`` per segment with the
-    regularised ``1/det`` (``eps``; entries after the pair: the identity)."""
-    m = out.size
+@jit
+def bracket(gains, d, C, f, f2, W, kp, kd, k, K1, D1, m):
+    """(17)'s bracket ``u = Jm^T (f - f2) +`` :func:`feedback` (:func:`e_control`'s)."""
     c, dc, cd, dcd = C[:m], C[m: 2 * m], C[2 * m: 3 * m], C[3 * m: 4 * m]
     df = np.empty(f.size)
     for r in range(f.size):
@@ -261,8 +263,26 @@ def e_control(gains, d, C, f, f2, W, kp, kd, k, K1, D1, eps, out):
     u = np.empty(m)
     xy_pullback(c, df, W, u)
     feedback(gains, d, c, dc, cd, dcd, kp, kd, k, K1, D1, u)
+    return u
+
+
+@jit
+def solve_pairs(d, c, u, eps, out):
+    """``out = A(c)^-1 u`` per segment with the regularised ``1/det`` (``eps``; entries
+    after the bending pair: the identity)."""
     e2 = eps * eps
-    for i in range(m // d):
+    for i in range(out.size // d):
         o = d * i
         out[o], out[o + 1] = xy_solve_pair(c[o], c[o + 1], u[o], u[o + 1], e2)
         _rest(d, u, out, o)
+
+
+@entry(_sig(_I, _I, _V, _V, _V, _V, _V, _V, _V, _V, _V, _F, _V))
+def e_control(gains, d, C, f, f2, W, kp, kd, k, K1, D1, eps, out):
+    """Eq. (17) in the theta_xy coordinates (``PccController``'s docstring) from
+    ``C = [c | dc | c_d | dc_d | ddc_d]`` and the feed-forward's two polarised RNEAs ``f, f2``
+    (``W`` at ``c``, :func:`k_control_inputs`): ``u = Jm^T (f - f2) +`` :func:`feedback`
+    (``Jm^T (f - f2) = B cdd_d + C cd_d + G``), then ``out = A(c)^-1 u`` per segment with the
+    regularised ``1/det`` (``eps``; entries after the pair: the identity)."""
+    u = bracket(gains, d, C, f, f2, W, kp, kd, k, K1, D1, out.size)
+    solve_pairs(d, C, u, eps, out)

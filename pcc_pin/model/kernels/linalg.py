@@ -186,14 +186,10 @@ def mass_from_jacobians(chart, J, W, Jb, B, G):
 
 # ----------------------------------------------------------------------------- solves
 @jit
-def cholesky_solve(B, rhs, out):
-    """``out = B^-1 rhs`` for ``rhs`` (m, k) by Cholesky, row-oriented (the inner loops run
-    over the k contiguous right-hand sides); ``out`` may be ``rhs``. Returns False, having
-    written nothing, if a pivot is not positive (``B`` is SPD but badly conditioned: its
-    eigenvalues span ~1e-7 with point masses, ~1e-16 in phi_theta at theta = 0)."""
+def cholesky_factor(B, Lc):
+    """``B = Lc Lc^T`` into the lower triangle of ``Lc`` (m, m; its upper triangle left as it
+    is); False at the first pivot that is not positive."""
     m = B.shape[0]
-    kc = rhs.shape[1]
-    Lc = np.zeros((m, m))
     for j in range(m):
         acc = B[j, j]
         for k in range(j):
@@ -207,6 +203,20 @@ def cholesky_solve(B, rhs, out):
             for k in range(j):
                 acc -= Lc[i, k] * Lc[j, k]
             Lc[i, j] = acc / d
+    return True
+
+
+@jit
+def cholesky_solve(B, rhs, out):
+    """``out = B^-1 rhs`` for ``rhs`` (m, k) by Cholesky, row-oriented (the inner loops run
+    over the k contiguous right-hand sides); ``out`` may be ``rhs``. Returns False, having
+    written nothing, if a pivot is not positive (``B`` is SPD but badly conditioned: its
+    eigenvalues span ~1e-7 with point masses, ~1e-16 in phi_theta at theta = 0)."""
+    m = B.shape[0]
+    kc = rhs.shape[1]
+    Lc = np.zeros((m, m))
+    if not cholesky_factor(B, Lc):
+        return False
     for i in range(m):  # L y = rhs
         for c in range(kc):
             out[i, c] = rhs[i, c]
