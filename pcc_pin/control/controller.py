@@ -152,8 +152,8 @@ class PccController:
             if integral or self.loop_model().with_extra(self.law, ti).stable(self.kp, self.kd):
                 # default: where stable
                 self.integral = IntegralAction(ti, 1.0 / rate_hz, arm.nq)
-        # the compiled step's law: coordinates, [w, zeta, integral, T, tau_I, e_max, jump,
-        # share], the integral's state (kernels.e_modal_control)
+        # the compiled step's law: coordinates, [w, zeta, integral, T, tau_I, jump, share],
+        # the integral's state (kernels.e_modal_control)
         self._modal: tuple | None = None
         if self.law is not None or self.integral is not None:
             ia = self.integral or IntegralAction(1.0, 1.0 / rate_hz, arm.nq)

@@ -21,11 +21,17 @@ MAX_STEP = 1e-3
 
 #: Largest accepted estimate of a step's local error in ``q`` [rad]; a step above it is
 #: redone as two half steps (recursively, at most :data:`MAX_HALVINGS` times). Derived from
-#: the two regimes it must separate: the lemniscate (22) under controller (17) on the Sec. VI
-#: arm stays below 2.2e-6 rad at 1 ms steps (so it runs at one step per period), while an
-#: undamped point-mass arm released from a bend excites modes of ~1e3 rad/s and
-#: ~300 rad/s amplitude, whose estimate is ~2e-2 rad at 1 ms and which would grow unresolved.
-STEP_TOLERANCE = 1e-5
+#: what a closed loop judged at 1 % of the length (~1e-2 rad of bend) may take: a loop
+#: excited every tick (an unblended moving reference) takes its steps near the tolerance, so
+#: the plant drifts by up to ``tol / h`` [rad/s], which the loop rejects with its slowest
+#: time constant (~0.5 s: twice ``feedback.TIME_CONSTANT_TARGET``): ``tol = 2e-6`` rad at
+#: 1 ms keeps that at ~2e-3 rad, a fifth of the target (at 1e-5 four of 64 random arms at
+#: 200 Hz missed it by the plant's error alone, 1.1-3.9 % against 0.23-0.43 % with 20 us
+#: steps; issue 20). An undamped point-mass arm released from a bend excites modes of
+#: ~1e3 rad/s and ~300 rad/s amplitude, whose estimate is ~2e-2 rad at 1 ms and which would
+#: grow unresolved; the lemniscate (22) on the Sec. VI arm stays below it but for 0.3 % of
+#: its steps.
+STEP_TOLERANCE = 2e-6
 
 #: Most halvings of one step (1 ms / 2^12 = 0.24 us).
 MAX_HALVINGS = 12
