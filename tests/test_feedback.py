@@ -69,7 +69,7 @@ def _law_reference(B: np.ndarray, S0: np.ndarray, D0: np.ndarray, w: float,
 def test_controller_adds_the_law_and_the_integral_to_17(coordinates: str) -> None:
     """The compiled step (17) + modal law + integral tick against (17) alone plus the law
     from scipy and the integral's rule written here, over ticks with a steady error."""
-    from pcc_pin.control.feedback import INTEGRAL_SHARE
+    from pcc_pin.control.feedback import ERROR_CLIP, INTEGRAL_SHARE
     rng = np.random.default_rng(5)
     arm = robustness.random_arm(rng, coordinates)
     modal = PccController(arm, bandwidth=4.0, integral=True, integral_time=0.05, check=False)
@@ -93,8 +93,8 @@ def test_controller_adds_the_law_and_the_integral_to_17(coordinates: str) -> Non
         Kp, Kd = sla.block_diag(*Kp), sla.block_diag(*Kd)
         Kw, Dw = _law_reference(xy.mass_matrix(c), K + Kp, xy.damping_matrix(c) + Kd, 4.0)
         limit = INTEGRAL_SHARE * (np.abs(K @ cd) + np.abs(xy.gravity(c)) + 0.1 * np.diag(K))
-        d = np.clip(d + T / ti * np.clip((K + Kp + Kw) @ (cd - c), -limit, limit), -limit,
-                    limit)
+        e = np.clip(cd - c, -ERROR_CLIP, ERROR_CLIP)
+        d = np.clip(d + T / ti * np.clip((K + Kp + Kw) @ e, -limit, limit), -limit, limit)
         want = paper.torque_curvature(c, dc, cd, dcd, ddc) + paper.solve_actuation(
             c, Kw @ (cd - c) + Dw @ (dcd - dc) + d)
         got = (modal.torque(q, dq, qd, dqd, ddqd) if from_chart
@@ -162,16 +162,17 @@ def test_figures_of_a_single_mode_in_closed_form() -> None:
 
 
 def test_integral_action_integrates_clips_and_resets_on_jumps() -> None:
-    from pcc_pin.control.feedback import JUMP, IntegralAction
+    from pcc_pin.control.feedback import ERROR_CLIP, JUMP, IntegralAction
     ia = IntegralAction(0.5, 1e-3)
-    S, e = np.diag([2.0, 4.0]), np.array([0.1, -0.01])
+    S, e = np.diag([2.0, 4.0]), np.array([3 * ERROR_CLIP, -0.01])
     limit = np.array([0.1, 1e-4])
     c, z = np.zeros(2), np.zeros(2)
     g = 1e-3 / 0.5
     for _ in range(3):
         d = ia.update(S, e, c, z, limit)
-    # the integrand S e = (0.2, -0.04) clipped to the bound
-    np.testing.assert_allclose(d, [3 * g * 0.1, -3 * g * 1e-4], rtol=1e-12)
+    # the error clipped to ERROR_CLIP, S e = (2 ERROR_CLIP, -0.04) to the bound
+    np.testing.assert_allclose(d, [3 * g * min(2 * ERROR_CLIP, 0.1), -3 * g * 1e-4],
+                               rtol=1e-12)
     for _ in range(600):
         d = ia.update(S, e, c, z, limit)
     np.testing.assert_allclose(d, [0.1, -1e-4], rtol=1e-12)  # at the bound

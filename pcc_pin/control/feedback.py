@@ -171,6 +171,13 @@ INTEGRAL_FACTOR = 2.0
 #: Share of the model's hold moment ``|K c_d| + |G(c_d)|`` (per coordinate) the integral may
 #: supply (anti-windup): the identification's error, with room.
 INTEGRAL_SHARE = 0.5
+#: The error [rad] the integrand sees is clipped to this, per coordinate: a trade measured on
+#: issue 20's random arms, not derived. A model off by 20 % leaves up to ~0.2 rad on a heavy
+#: upright arm, which a clip of 0.02 rad integrated in 6 s (0.70 % of the length after 5 s);
+#: without a clip a push's transient winds the integral up at the loop's turning points (1 %
+#: reached 2.05 s after a push on one 6-segment arm, against 1.56 s with 0.02 rad). 0.05 rad:
+#: 0.044 % and 1.76 s on those two arms.
+ERROR_CLIP = 0.05
 #: A reference step [rad] beyond what its rate accounts for in one tick resets the integral.
 JUMP = 0.02
 
@@ -178,16 +185,16 @@ JUMP = 0.02
 class IntegralAction:
     """A disturbance estimate: the integral of the stiffness-weighted error, per tick::
 
-        d_k = clip(d_{k-1} + (T / tau_I) clip(S(c_k) (c_d - c_k), -l_k, l_k),  -l_k, l_k),
+        d_k = clip(d_{k-1} + (T / tau_I) clip(S(c_k) clip(c_d - c_k, -e_max, e_max),
+                                              -l_k, l_k),  -l_k, l_k),
 
-    ``S = K + Kp + Kw`` (the loop's static stiffness at ``c_k``), ``l_k``
-    :data:`INTEGRAL_SHARE` of the model's hold moment ``|K c_d| + |G(c_k)|`` (plus a tenth of
-    ``diag K``; the controller's bound; anti-windup: the integral never asks more than the
-    model's error could need). The integrand is clipped to the same bound: the estimate
-    crosses its range in ``tau_I`` at the fastest, however large the error (a push's tens of
-    % of the length do not wind it up in a few ticks), while the error a model off by tens
-    of % leaves (up to ``S^-1 l``, 0.2 rad on a heavy upright arm) is integrated at its full
-    weight (an error clip of 0.02 rad took 6 s there; issue 20). Reset to 0 where the
+    ``S = K + Kp + Kw`` (the loop's static stiffness at ``c_k``), ``e_max``
+    :data:`ERROR_CLIP`, ``l_k`` :data:`INTEGRAL_SHARE` of the model's hold moment
+    ``|K c_d| + |G(c_k)|`` (plus a tenth of ``diag K``; the controller's bound; anti-windup:
+    the integral never asks more than the model's error could need). The integrand is
+    clipped to the same bound: the estimate crosses its range in ``tau_I`` at the fastest,
+    however large the error (a push's tens of % of the length do not wind it up in a few
+    ticks). Reset to 0 where the
     reference jumps (moves by more than :data:`JUMP` beyond ``cd_d T`` in one tick). Its
     force ``d_k`` [N m] joins (17)'s
     bracket; linearised, ``d_k = d_{k-1} - T Ki x_k`` with ``Ki = S / tau_I``, which is what
@@ -212,8 +219,8 @@ class IntegralAction:
         self.integral_time = float(integral_time)
         self.period = float(period)
         self.state = np.zeros(0 if size is None else 2 * size + 1)
-        #: ``[T, tau_I, jump]`` as the kernels take them
-        self.params = np.array([self.period, self.integral_time, JUMP])
+        #: ``[T, tau_I, jump, e_max]`` as the kernels take them
+        self.params = np.array([self.period, self.integral_time, JUMP, ERROR_CLIP])
 
     @property
     def d(self) -> np.ndarray | None:

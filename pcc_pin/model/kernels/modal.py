@@ -118,10 +118,11 @@ def integral_tick(I, S, e, de, cd, dcd, limit, P):
     ``I = [d (m) | c_d of the last tick (m) | started]``: reset ``d`` on the first tick or
     where the reference moved by more than ``jump`` beyond ``dc_d T``; hold while
     ``|de| tau_I > |e|`` (conditional integration); else
-    ``d <- clip(d + (T / tau_I) clip(S e, -limit, limit), -limit, limit)``.
-    ``P = [T, tau_I, jump]``; ``S`` (m, m) the loop's static stiffness [N m/rad]."""
+    ``d <- clip(d + (T / tau_I) clip(S clip(e, -e_max, e_max), -limit, limit), -limit,
+    limit)``. ``P = [T, tau_I, jump, e_max]``; ``S`` (m, m) the loop's static stiffness
+    [N m/rad]."""
     m = e.size
-    T, ti, jump = P[0], P[1], P[2]
+    T, ti, jump, emax = P[0], P[1], P[2], P[3]
     reset = I[2 * m] == 0.0
     for j in range(m):
         if abs(cd[j] - I[m + j] - T * dcd[j]) > jump:
@@ -140,7 +141,7 @@ def integral_tick(I, S, e, de, cd, dcd, limit, P):
     for r in range(m):
         acc = 0.0
         for j in range(m):
-            acc += S[r, j] * e[j]
+            acc += S[r, j] * min(max(e[j], -emax), emax)
         acc = min(max(acc, -limit[r]), limit[r])
         I[r] = min(max(I[r] + g * acc, -limit[r]), limit[r])
 
@@ -215,8 +216,8 @@ def e_modal_control(gains, d, C, f, f2, W, J1, kp, kd, k, K1, D1, eps, idx, P, I
             h = 0.0
             for j in range(m):
                 h += K1[r * m + j] * cd[j]
-            limit[r] = P[6] * (abs(h) + abs(G[r]) + 0.1 * K1[r * m + r])
-        integral_tick(I, S, e, de, cd, dcd, limit, P[3:6])
+            limit[r] = P[7] * (abs(h) + abs(G[r]) + 0.1 * K1[r * m + r])
+        integral_tick(I, S, e, de, cd, dcd, limit, P[3:7])
         for r in range(m):
             u[r] += I[r]
     solve_pairs(d, c, u, eps, out)
