@@ -207,3 +207,27 @@ def test_summary_prints_the_settling_figures(capsys: pytest.CaptureFixture[str])
     assert f"slowest time constant {want.time_constant:.3g} s" in out
     assert "static tip stiffness" in out and "at 200 Hz" in out
     assert main(["summary", "--rate", "-1"]) != 0
+
+
+def _settle_draw(seed: int, index: int):  # noqa: ANN202
+    """Arm ``index`` of ``scripts/robustness.py --section settle --seed seed`` (its draws, in
+    order) with its moving reference's ``theta0, phi0``."""
+    rng = np.random.default_rng([seed, 20])
+    for _ in range(index + 1):
+        arm = robustness.random_arm(rng)
+        n = arm.n_segments
+        robustness.random_targets(rng, n)
+        rng.uniform(-2.0, 2.0, arm.nq)
+        theta0, phi0 = rng.uniform(0.3, 0.6, n), rng.uniform(-math.pi, math.pi, n)
+        rng.uniform(0.8, 1.2, (3, n))  # the 20 % model error's factors
+    return arm.with_coordinates(("theta_xy", "phi_theta")[index % 2]), theta0, phi0
+
+
+@pytest.mark.parametrize(("seed", "index"), [(2024, 14), (47, 0), (48, 1)])
+def test_unblended_moving_reference_within_1_percent_at_200_hz(seed: int, index: int) -> None:
+    """Issue 20's unblended moving reference from straight, default controller and plant at
+    200 Hz: the shape within 1 % of the length over [3, 5] s. (2024, 14) is the study's worst
+    arm (5 segments, k 0.22-9.8 N m/rad) while the plant accepted 1e-5 rad per step: 3.9 %
+    (0.27 % with 20 us steps); the others are fresh draws."""
+    arm, theta0, phi0 = _settle_draw(seed, index)
+    assert robustness.moving_run(arm, theta0, phi0, 200.0) <= 1.0

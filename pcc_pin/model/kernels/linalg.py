@@ -207,6 +207,22 @@ def cholesky_factor(B, Lc):
 
 
 @jit
+def lower_solve(L, X):
+    """``X <- L^-1 X`` for lower-triangular ``L`` (m, m) and ``X`` (m, k): forward
+    substitution over the rows (the inner loop runs over the k contiguous columns)."""
+    m, kc = X.shape[0], X.shape[1]
+    for i in range(m):
+        for j in range(i):
+            w = L[i, j]
+            if w != 0.0:
+                for c in range(kc):
+                    X[i, c] -= w * X[j, c]
+        d = 1.0 / L[i, i]
+        for c in range(kc):
+            X[i, c] *= d
+
+
+@jit
 def cholesky_solve(B, rhs, out):
     """``out = B^-1 rhs`` for ``rhs`` (m, k) by Cholesky, row-oriented (the inner loops run
     over the k contiguous right-hand sides); ``out`` may be ``rhs``. Returns False, having
@@ -217,16 +233,10 @@ def cholesky_solve(B, rhs, out):
     Lc = np.zeros((m, m))
     if not cholesky_factor(B, Lc):
         return False
-    for i in range(m):  # L y = rhs
+    for i in range(m):
         for c in range(kc):
             out[i, c] = rhs[i, c]
-        for k in range(i):
-            w = Lc[i, k]
-            for c in range(kc):
-                out[i, c] -= w * out[k, c]
-        d = 1.0 / Lc[i, i]
-        for c in range(kc):
-            out[i, c] *= d
+    lower_solve(Lc, out)  # L y = rhs
     for i in range(m - 1, -1, -1):  # L^T x = y
         for k in range(i + 1, m):
             w = Lc[k, i]

@@ -22,7 +22,7 @@ import numpy as np
 from .blocks import blocks
 from .common import _F, _I, _V, THETA_XY, _sig, entry, jit
 from .control import bracket, gain_pair, solve_pairs
-from .linalg import cholesky_factor, mass_from_jacobians
+from .linalg import cholesky_factor, lower_solve, mass_from_jacobians
 
 #: numba's names of a C-contiguous matrix and of an integer vector.
 _M, _IV = "float64[:, ::1]", "int64[::1]"
@@ -30,22 +30,6 @@ _M, _IV = "float64[:, ::1]", "int64[::1]"
 #: Status of :func:`e_modal_control` / :func:`e_modal_gains` when ``B`` has a pivot that is
 #: not positive (not numerically positive definite): nothing is written.
 NOT_SPD = -1
-
-
-@jit
-def lower_solve(L, X):
-    """``X <- L^-1 X`` for lower-triangular ``L`` (m, m) and ``X`` (m, k): forward
-    substitution over the rows (the inner loop runs over the k contiguous columns)."""
-    m, kc = X.shape[0], X.shape[1]
-    for i in range(m):
-        for j in range(i):
-            w = L[i, j]
-            if w != 0.0:
-                for c in range(kc):
-                    X[i, c] -= w * X[j, c]
-        d = 1.0 / L[i, i]
-        for c in range(kc):
-            X[i, c] *= d
 
 
 @jit
