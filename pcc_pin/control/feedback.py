@@ -105,9 +105,10 @@ class ModalLaw:
         self.index = None if index is None else np.asarray(index, dtype=int)
 
     def coordinates(self, nq: int) -> np.ndarray:
-        """The indices (int64) of the coordinates it acts on, of ``nq``."""
+        """The indices of the coordinates it acts on, of ``nq`` (a fresh int64 vector: the
+        kernels take writable contiguous arrays; an extensible arm's index is read-only)."""
         return np.arange(nq, dtype=np.int64) if self.index is None else \
-            np.ascontiguousarray(self.index, dtype=np.int64)
+            np.array(self.index, dtype=np.int64)
 
     def __call__(self, B: np.ndarray, K: np.ndarray, D: np.ndarray, Kp: np.ndarray,
                  Kd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
