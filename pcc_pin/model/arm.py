@@ -38,6 +38,7 @@ from .kinematics import chain_frames
 from .layout import Layout
 from .loads import Wrenches, wrench_vector
 from .state import ArmState
+from .torsion import torsion_arguments, torsion_parameters
 
 #: Largest difference [m, or 1 for the rotation] accepted between a plant's or a recording's
 #: ``S_0`` and ``arm.base`` (:meth:`SoftArm.check_base`).
@@ -68,6 +69,9 @@ class SoftArm:
         radius: ``r_i`` [m] > 0, the segments' surfaces: tubes of that radius about the
             backbone (contact, :mod:`pcc_pin.sim.contact`; default ``L_i / 10``, the
             slenderness of the pneumatic segments of the paper).
+        twist, torsional_stiffness, torsional_damping, polar_inertia: segments that twist by
+            ``psi_i`` [rad] (a last coordinate, passive), ``kt_i`` [N m/rad], ``bt_i``
+            [N m s/rad], ``J_i`` [kg m^2] (:mod:`~pcc_pin.model.torsion`, ``docs/model.md``).
 
     Attributes:
         chart: the :class:`~pcc_pin.model.charts.Chart` of ``coordinates``: everything that
@@ -100,6 +104,10 @@ class SoftArm:
         axial_damping: float | Sequence[float] = 0.0,
         payload: float = 0.0,
         radius: float | Sequence[float] | None = None,
+        twist: bool = False,
+        torsional_stiffness: float | Sequence[float] = 0.0,
+        torsional_damping: float | Sequence[float] = 0.0,
+        polar_inertia: float | Sequence[float] | None = None,
     ) -> None:
         if isinstance(n_segments, bool) or not isinstance(n_segments, (int, np.integer)):
             raise ParameterError(f"n_segments must be a positive integer, got {n_segments!r}")
@@ -110,9 +118,11 @@ class SoftArm:
         self.n_segments = n
         if not isinstance(extensible, (bool, np.bool_)):
             raise ParameterError(f"extensible must be True or False, got {extensible!r}")
-        self.layout = Layout(n, bool(extensible))
-        self.chart: Chart = chart_for(coordinates, n, self.layout.extensible)
-        self.extensible = self.layout.extensible
+        if not isinstance(twist, (bool, np.bool_)):
+            raise ParameterError(f"twist must be True or False, got {twist!r}")
+        self.layout = Layout(n, bool(extensible), bool(twist))
+        self.chart: Chart = chart_for(coordinates, n, self.layout.extensible, self.layout.twist)
+        self.extensible, self.twist = self.layout.extensible, self.layout.twist
         self.nq = self.layout.nq
         self.lengths = per_segment(length, n, "length", positive=True)
         self.masses = per_segment(mass, n, "mass", positive=True)
@@ -128,25 +138,30 @@ class SoftArm:
         self._radius = None if radius is None else per_segment(radius, n, "radius [m]",
                                                                positive=True)
         self.radii = 0.1 * self.lengths if self._radius is None else self._radius
+        kt, bt, self._polar, self.polar_inertias = torsion_parameters(
+            self.twist, n, torsional_stiffness, torsional_damping, polar_inertia, self.masses,
+            self.radii)
+        self.torsional_stiffnesses, self.torsional_dampings = kt, bt
         self.base = np.eye(4) if base is None else as_transform(base, "base")
         self.gravity_vector = as_vector(gravity, 3, "gravity")
         self.coordinates: Coordinates = self._bend.name  # type: ignore[assignment]
         self._check_memory()
         self.model: pin.Model = self._bend.build_model(self.lengths, self.masses, self.base,
-                                                       self.payload)
+                                                       self.payload, self.polar_inertias)
         self.model.gravity.linear = self.gravity_vector
         self._tip_frame = self.model.getFrameId(f"S{n}")
         self._K = self.layout.block_diagonal(
-            self._bend.stiffness_blocks(self.stiffnesses.tolist()), self.axial_stiffnesses)
+            self._bend.stiffness_blocks(self.stiffnesses.tolist()), self.axial_stiffnesses,
+            self.torsional_stiffnesses)
         self._K_frozen = self._K.copy()
         self._K_frozen.setflags(write=False)
         impedance = np.column_stack([self.stiffnesses, self.dampings, self.axial_stiffnesses,
-                                     self.axial_dampings])
+                                     self.axial_dampings, kt, bt])
         self._engine = Engine(self._bend.kernel_id, self.model, self.layout.per_segment,
                               self.lengths, self.masses, self.gravity_vector, impedance,
                               self.layout.join(self._bend.inertia_floor(self.masses,
                                                                         self.lengths)),
-                              self.payload, self._tip_frame)
+                              self.payload, self._tip_frame, self.polar_inertias)
         self.data: pin.Data = self._engine.data
         self._D_frozen: np.ndarray | None = None
         if self._bend.constant_damping:
@@ -170,6 +185,9 @@ class SoftArm:
         if self.extensible:
             extra += (f", extensible=True, axial_stiffness={self.axial_stiffnesses.tolist()}, "
                       f"axial_damping={self.axial_dampings.tolist()}")
+        if self.twist:
+            extra += (f", twist=True, torsional_stiffness={self.torsional_stiffnesses.tolist()}"
+                      f", torsional_damping={self.torsional_dampings.tolist()}")
         if self.payload:
             extra += f", payload={self.payload!r}"
         return (f"SoftArm(n_segments={self.n_segments}, length={self.lengths.tolist()}, "
@@ -183,7 +201,8 @@ class SoftArm:
             stiffness=self.stiffnesses, damping=self.dampings, base=self.base,
             gravity=self.gravity_vector, coordinates=self.coordinates,
             extensible=self.extensible, axial_stiffness=self.axial_stiffnesses,
-            axial_damping=self.axial_dampings, payload=self.payload, radius=self._radius)
+            axial_damping=self.axial_dampings, payload=self.payload, radius=self._radius,
+            **torsion_arguments(self, self._polar, changes))
         if changes.get("extensible") is False:  # dropping the elongation drops its impedance
             kwargs.update(axial_stiffness=0.0, axial_damping=0.0)
         kwargs.update(changes)
@@ -210,7 +229,7 @@ class SoftArm:
         from .urdf import augmented_urdf
 
         return augmented_urdf(self.lengths, self.masses, self.base, payload=self.payload,
-                              extensible=self.extensible)
+                              extensible=self.extensible, polar=self.polar_inertias)
 
     # -- evaluation ---------------------------------------------------------------------------
     def evaluate(self, q: object, dq: object | None = None) -> ArmState:
@@ -246,7 +265,8 @@ class SoftArm:
         ``L_i + delta_L_i``)."""
         q = as_vector(q, self.nq, "q")
         c = self._bend.to_curvature(self.layout.bending(q))
-        return chain_frames(c, self.segment_lengths(q).tolist(), self.base)
+        return chain_frames(c, self.segment_lengths(q).tolist(), self.base,
+                            self.layout.twists(q) if self.twist else None)
 
     def segment_lengths(self, q: object) -> np.ndarray:
         """``L_i + delta_L_i`` [m] at ``q`` (the rest lengths when inextensible).

@@ -30,7 +30,12 @@ and, writing ``D = (1/t) d/dt = 2 d/dx`` (``dS_j/dx = (j S_{j+2} - S_{j+1})/2``)
 The ``S_j`` are evaluated by their series below ``t < 2`` (no cancellation) and in closed
 form above: relative accuracy ~1e-15. Everything is exact at ``theta = 0``. A force ``f``
 [N] at the point and a moment ``m`` [N m] on its cross-section do the virtual work
-``(J_p^T f + J_w^T m) . qd``: the generalised force of a load on the backbone. Arms in
+``(J_p^T f + J_w^T m) . qd``: the generalised force of a load on the backbone.
+
+Twisting arms: ``S_j = S_{j-1} T_arc Rz(psi_j)``, and the cross-section at ``u`` turns by
+``u psi_i`` (``rot = R_{i-1} exp(u [w]) Rz(u psi_i)``; the backbone itself does not move).
+On ``psi_j``, ``j < i``: ``omega = z_j`` (``S_j``'s z axis), ``v = z_j x (p - o_j)``; on
+``psi_i``: ``omega = u z(s)`` (the tangent there), ``v = 0``. Arms in
 ``phi_theta`` get their Jacobians through the chart's chain rule (``dc/dq`` from
 ``chart.to_curvature(q, dq)``, linear in ``dq``).
 """
@@ -53,10 +58,6 @@ if TYPE_CHECKING:
 #: Below this bending angle [rad] the ``S_j`` are summed as series (terms to ``x^SERIES``).
 SERIES_BELOW = 2.0
 SERIES = 24
-
-
-#: ``dw/dtheta_x``, ``dw/dtheta_y`` as columns (3, 2).
-_DW = np.array([[0.0, -1.0], [1.0, 0.0], [0.0, 0.0]])
 
 
 @nb.njit(cache=True)
@@ -89,23 +90,61 @@ def _arc(tx, ty, L, p, dp, R, Jl):  # noqa: ANN001, ANN202  # pragma: no cover -
     dp[0, 0], dp[1, 0], dp[2, 0] = L * (s2 + tx * tx * d2), L * tx * ty * d2, L * tx * d1
     dp[0, 1], dp[1, 1], dp[2, 1] = L * tx * ty * d2, L * (s2 + ty * ty * d2), L * ty * d1
     # [w] with w = (-ty, tx, 0), and [w]^2 = w w^T - t^2 I
-    wx, wy = -ty, tx
-    W = np.array([[0.0, 0.0, wy], [0.0, 0.0, -wx], [-wy, wx, 0.0]])
-    w = np.array([wx, wy, 0.0])
+    w0, w1 = -ty, tx
     t2 = tx * tx + ty * ty
     for a in range(3):
         for b in range(3):
-            W2 = w[a] * w[b] - (t2 if a == b else 0.0)
+            wa = w0 if a == 0 else (w1 if a == 1 else 0.0)
+            wb = w0 if b == 0 else (w1 if b == 1 else 0.0)
+            W = 0.0  # [w]_ab: the only non-zero entries are (0, 2), (1, 2) and their opposites
+            if a == 0 and b == 2:
+                W = w1
+            elif a == 1 and b == 2:
+                W = -w0
+            elif a == 2 and b == 0:
+                W = -w1
+            elif a == 2 and b == 1:
+                W = w0
+            W2 = wa * wb - (t2 if a == b else 0.0)
             e = 1.0 if a == b else 0.0
-            R[a, b] = e + s1 * W[a, b] + s2 * W2
-            Jl[a, b] = e + s2 * W[a, b] + s3 * W2
+            R[a, b] = e + s1 * W + s2 * W2
+            Jl[a, b] = e + s2 * W + s3 * W2
 
 
 @nb.njit(cache=True)
-def _points(curv, L, R0, o0, d, seg, u, pos, rot, Jp, Jw):  # noqa: ANN001, ANN202
-    """Fill ``pos`` (k, 3), ``rot`` (k, 3, 3), ``Jp``, ``Jw`` (k, 3, d n) (zeroed) of the
-    points ``(seg - 1, u)`` on the arcs ``curv`` (n, 2) of lengths ``L`` from ``S_0 = (R0,
-    o0)`` (module docstring)."""  # pragma: no cover - jit
+def _times(A, B, out):  # noqa: ANN001, ANN202  # pragma: no cover - jit
+    """``out = A B`` for a (3, 3) ``A`` and a (3, k) ``B`` (no temporaries)."""
+    for a in range(3):
+        for b in range(B.shape[1]):
+            out[a, b] = A[a, 0] * B[0, b] + A[a, 1] * B[1, b] + A[a, 2] * B[2, b]
+
+
+@nb.njit(cache=True)
+def _scratch():  # noqa: ANN202  # pragma: no cover - jit
+    """Work arrays of one arc: ``p_seg`` (3, 1), ``dp_seg/dc`` (3, 2), ``R``, ``J_l``,
+    ``J_l [e_x, e_y]`` (3, 2) and a rotated ``p_seg`` (3, 1)."""
+    return (np.empty((3, 1)), np.empty((3, 2)), np.empty((3, 3)), np.empty((3, 3)),
+            np.empty((3, 2)), np.empty((3, 1)))
+
+
+@nb.njit(cache=True)
+def _turn(R, a):  # noqa: ANN001, ANN202  # pragma: no cover - jit
+    """``R <- R Rz(a)`` in place (nothing for ``a = 0``): a cross-section's twist."""
+    if a == 0.0:
+        return
+    c, s = math.cos(a), math.sin(a)
+    for r in range(3):
+        x, y = R[r, 0], R[r, 1]
+        R[r, 0], R[r, 1] = c * x + s * y, c * y - s * x
+
+
+@nb.njit(cache=True)
+def _chain(curv, L, psi, R0, o0):  # noqa: ANN001, ANN202  # pragma: no cover - jit
+    """The whole segments' frames ``S_0 .. S_n`` (``R`` (n + 1, 3, 3), ``o`` (n + 1, 3)) of
+    the arcs ``curv`` (n, 2) of lengths ``L`` and twists ``psi`` (n,) from ``S_0 = (R0,
+    o0)``, and per segment ``j`` the rigid motion of everything beyond it per coordinate
+    (module docstring): ``omega = R_{j-1} J_l e`` (n, 3, 2), ``v_o = R_{j-1} dp_seg/dc``
+    (n, 3, 2) and, per ``delta_L``, ``R_{j-1} p_seg / L`` (n, 3)."""
     n = L.size
     Rb = np.empty((n + 1, 3, 3))
     ob = np.empty((n + 1, 3))
@@ -113,43 +152,116 @@ def _points(curv, L, R0, o0, d, seg, u, pos, rot, Jp, Jw):  # noqa: ANN001, ANN2
     om = np.empty((n, 3, 2))
     vo = np.empty((n, 3, 2))
     vl = np.empty((n, 3))
-    p = np.empty(3)
-    dp = np.empty((3, 2))
-    R = np.empty((3, 3))
-    Jl = np.empty((3, 3))
+    p, dp, R, Jl, JD, Rp = _scratch()
     for j in range(n):
-        _arc(curv[j, 0], curv[j, 1], L[j], p, dp, R, Jl)
-        Rb[j + 1] = Rb[j] @ R
-        ob[j + 1] = ob[j] + Rb[j] @ p
-        om[j] = Rb[j] @ (Jl @ _DW)
-        vo[j] = Rb[j] @ dp
-        vl[j] = Rb[j] @ p / L[j]
+        _arc(curv[j, 0], curv[j, 1], L[j], p[:, 0], dp, R, Jl)
+        _times(Rb[j], R, Rb[j + 1])
+        _turn(Rb[j + 1], psi[j])
+        _times(Rb[j], p, Rp)
+        for a in range(3):
+            ob[j + 1, a] = ob[j, a] + Rp[a, 0]
+            vl[j, a] = Rp[a, 0] / L[j]
+            JD[a, 0], JD[a, 1] = Jl[a, 1], -Jl[a, 0]
+        _times(Rb[j], JD, om[j])
+        _times(Rb[j], dp, vo[j])
+    return Rb, ob, om, vo, vl
+
+
+@nb.njit(cache=True)
+def _shape(q, L0, d, ka, kt):  # noqa: ANN001, ANN202  # pragma: no cover - jit
+    """The curvature vectors (n, 2), lengths (n,) [m] and twists (n,) [rad] of ``theta_xy``
+    coordinates ``q`` with ``d`` per segment, ``delta_L`` at ``ka`` and ``psi`` at ``kt``
+    in each (-1: none)."""
+    n = L0.size
+    curv = np.empty((n, 2))
+    L = L0.copy()
+    psi = np.zeros(n)
+    for i in range(n):
+        curv[i, 0], curv[i, 1] = q[d * i], q[d * i + 1]
+        if ka >= 0:
+            L[i] += q[d * i + ka]
+        if kt >= 0:
+            psi[i] = q[d * i + kt]
+    return curv, L, psi
+
+
+@nb.njit(cache=True)
+def chain_frames_xy(q, L0, d, ka, kt, T0, out):  # noqa: ANN001, ANN202  # pragma: no cover
+    """``out`` (n + 1, 4, 4): the world transforms of ``S_0 .. S_n`` at the ``theta_xy``
+    coordinates ``q`` (:func:`_shape`; rest lengths ``L0``) from the base ``T0`` (4, 4): the
+    compiled :func:`~.kinematics.chain_frames`."""
+    n = L0.size
+    curv, L, psi = _shape(q, L0, d, ka, kt)
+    Rb, ob = _chain(curv, L, psi, np.ascontiguousarray(T0[:3, :3]), T0[:3, 3].copy())[:2]
+    out[:] = 0.0
+    for i in range(n + 1):
+        out[i, :3, :3] = Rb[i]
+        out[i, :3, 3] = ob[i]
+        out[i, 3, 3] = 1.0
+
+
+@nb.njit(cache=True)
+def _points(curv, L, R0, o0, d, ka, kt, psi, seg, u, pos, rot, Jp, Jw):  # noqa: ANN001, ANN202
+    """Fill ``pos`` (k, 3), ``rot`` (k, 3, 3), ``Jp``, ``Jw`` (k, 3, d n) (zeroed) of the
+    points ``(seg - 1, u)`` on the arcs ``curv`` (n, 2) of lengths ``L`` and twists ``psi``
+    from ``S_0 = (R0, o0)``; ``ka``, ``kt``: the slots of ``delta_L``, ``psi`` in a segment
+    (-1: none) (module docstring); positions and frames only if ``Jp`` has no rows."""
+    # pragma: no cover - jit
+    Rb, ob, om, vo, vl = _chain(curv, L, psi, R0, o0)
+    p, dp, R, Jl, JD, Rp = _scratch()
+    own = np.empty((3, 2))
+    ang = np.empty((3, 2))
     for k in range(seg.size):
         i = seg[k] - 1
         uk = u[k]
-        _arc(uk * curv[i, 0], uk * curv[i, 1], uk * L[i], p, dp, R, Jl)
+        _arc(uk * curv[i, 0], uk * curv[i, 1], uk * L[i], p[:, 0], dp, R, Jl)
         Ri = Rb[i]
-        pk = ob[i] + Ri @ p
-        pos[k] = pk
-        rot[k] = Ri @ R
+        _times(Ri, p, Rp)
+        for a in range(3):
+            pos[k, a] = ob[i, a] + Rp[a, 0]
+            JD[a, 0], JD[a, 1] = Jl[a, 1], -Jl[a, 0]
+        _times(Ri, R, rot[k])
+        _turn(rot[k], uk * psi[i])
+        if Jp.shape[0] == 0:
+            continue
         for j in range(i):
-            r = pk - ob[j + 1]
+            r0, r1, r2 = pos[k, 0] - ob[j + 1, 0], pos[k, 1] - ob[j + 1, 1], \
+                pos[k, 2] - ob[j + 1, 2]
             for a in range(2):
                 w0, w1, w2 = om[j, 0, a], om[j, 1, a], om[j, 2, a]
                 col = d * j + a
-                Jp[k, 0, col] = vo[j, 0, a] + w1 * r[2] - w2 * r[1]
-                Jp[k, 1, col] = vo[j, 1, a] + w2 * r[0] - w0 * r[2]
-                Jp[k, 2, col] = vo[j, 2, a] + w0 * r[1] - w1 * r[0]
+                Jp[k, 0, col] = vo[j, 0, a] + w1 * r2 - w2 * r1
+                Jp[k, 1, col] = vo[j, 1, a] + w2 * r0 - w0 * r2
+                Jp[k, 2, col] = vo[j, 2, a] + w0 * r1 - w1 * r0
                 Jw[k, 0, col], Jw[k, 1, col], Jw[k, 2, col] = w0, w1, w2
-            if d == 3:
-                Jp[k, :, d * j + 2] = vl[j]
-        own = Ri @ dp
-        ang = Ri @ (Jl @ _DW)
-        for a in range(2):
-            Jp[k, :, d * i + a] = uk * own[:, a]
-            Jw[k, :, d * i + a] = uk * ang[:, a]
-        if d == 3:
-            Jp[k, :, d * i + 2] = (Ri @ p) / L[i]
+            if ka >= 0:
+                for a in range(3):
+                    Jp[k, a, d * j + ka] = vl[j, a]
+            if kt >= 0:  # psi_j turns everything beyond S_j about its z axis
+                z0, z1, z2 = Rb[j + 1, 0, 2], Rb[j + 1, 1, 2], Rb[j + 1, 2, 2]
+                col = d * j + kt
+                Jw[k, 0, col], Jw[k, 1, col], Jw[k, 2, col] = z0, z1, z2
+                Jp[k, 0, col] = z1 * r2 - z2 * r1
+                Jp[k, 1, col] = z2 * r0 - z0 * r2
+                Jp[k, 2, col] = z0 * r1 - z1 * r0
+        _times(Ri, dp, own)
+        _times(Ri, JD, ang)
+        for a in range(3):
+            for b in range(2):
+                Jp[k, a, d * i + b] = uk * own[a, b]
+                Jw[k, a, d * i + b] = uk * ang[a, b]
+            if ka >= 0:
+                Jp[k, a, d * i + ka] = Rp[a, 0] / L[i]
+            if kt >= 0:
+                Jw[k, a, d * i + kt] = uk * rot[k, a, 2]
+
+
+def slots(arm: SoftArm) -> tuple[int, int]:
+    """Where ``delta_L`` and ``psi`` sit in a segment's coordinates of ``arm`` (-1: none),
+    as the compiled points and frames take them."""
+    lay = arm.layout
+    return (2 if lay.extensible else -1,
+            lay.per_segment - 1 if lay.twist else -1)
 
 
 @dataclass(frozen=True)
@@ -198,8 +310,10 @@ def backbone_points(arm: SoftArm, q: object, segment: object, fraction: object
     d, k = lay.per_segment, seg.size
     pos, rot = np.empty((k, 3)), np.empty((k, 3, 3))
     Jp, Jw = np.zeros((k, 3, d * n)), np.zeros((k, 3, d * n))
-    _points(curv, L, np.ascontiguousarray(arm.base[:3, :3]), arm.base[:3, 3].copy(), d,
-            seg.astype(np.int64), np.ascontiguousarray(u), pos, rot, Jp, Jw)
+    ka, kt = slots(arm)
+    _points(curv, L, np.ascontiguousarray(arm.base[:3, :3]), arm.base[:3, 3].copy(), d, ka, kt,
+            np.ascontiguousarray(lay.twists(qv)), seg.astype(np.int64), np.ascontiguousarray(u),
+            pos, rot, Jp, Jw)
     Jp, Jw = _chain_rule(arm, qv, Jp), _chain_rule(arm, qv, Jw)
     return BackbonePoints(pos, rot, Jp, Jw)
 
