@@ -277,7 +277,7 @@ def test_torsion_identified_from_the_twist_under_bending_steps():
     """On twisting PCC plants (random arms, hanging or upright, both coordinate sets) the
     twist rows of the integrated least squares recover ``kt``, ``bt`` and their 95 %
     intervals cover the truth. The intervals include the plant's own integration error (the
-    experiment again at a quarter of its step): without it they missed by up to 2.9x, a bias
+    experiment again at a 16th of its step): without it they missed by up to 2.9x, a bias
     that shrinks with the plant's step (not with the sampling: the regression rows are
     exact)."""
     from pcc_pin.identification import identify_torsion
@@ -296,7 +296,7 @@ def test_torsion_identified_from_the_twist_under_bending_steps():
                                                     torsional_damping=0.0))
         assert plant.max_step == 1e-3  # restored after the refined run
         for est, ref, ci in ((fit.kt, kt, fit.kt_ci), (fit.bt, bt, fit.bt_ci)):
-            assert np.all((ci > 0) & (ci < 5e-2 * ref)), (draw, ci / ref)  # <= 2.1 % seen
+            assert np.all((ci > 0) & (ci < 5e-2 * ref)), (draw, ci / ref)  # <= 2.1 % in 27 draws
             assert np.all(np.abs(est - ref) < ci), (draw, np.abs(est - ref) / ci)
         np.testing.assert_allclose(fit.arm.torsional_stiffnesses, fit.kt)
     with pytest.raises(Exception, match="twist=True"):

@@ -19,15 +19,19 @@ Intervals. Three terms: 1.96 Newey-West standard errors; the sampling's discreti
 change on a refit at every other sample (``2 dt``; at 1 ms the error's order in ``dt`` is
 1.5-2, not yet the asymptotic 2, so a third of the change, as in :mod:`.fit`, fell short);
 and, on a simulated plant (one with a ``max_step`` [s]), its own integration error, the
-change when the experiment is run again at ``max_step / 4`` (the finer run's estimate is
-returned). Measured on the exact twisting PCC plant before the last two were right: errors
-up to 2.9x the intervals; with the plant at ``max_step`` 1 ms -> 0.25 ms at fixed ``dt``
-the ``bt`` bias fell 7-10x (the plant's integration error), and, on another draw, with the
-sampling ``dt`` 1 -> 0.5 -> 0.25 ms at a converged plant the ``kt`` bias fell 2.9x, then
-4.2x (the sampling's; orders 1.5, 2.1). The rows themselves are exact (both biases go to
-zero). Now 27 random draws (2-4 segments, hanging or upright, both coordinate sets, the
-preset included): every estimate inside its interval (at most 0.78 of it, errors <= 0.8 %),
-intervals <= 2.1 %.
+change when the experiment is run again at ``max_step / 16`` (:data:`REFINE`; the finer
+run's estimate is returned): the plant halves its steps in the transients (local error
+``<= 1e-5`` rad), so a smaller refinement may not reach below those steps (one draw: the
+same ``bt`` bias at 1 and 0.25 ms, a quarter of it at 62.5 us).
+
+Measured on the exact twisting PCC plant without the last two terms: errors up to 2.9x the
+intervals; with the plant at ``max_step`` 1 -> 0.25 ms at fixed ``dt`` the ``bt`` bias fell
+7-10x on the preset (the plant's integration error) and, on another draw, with the sampling
+``dt`` 1 -> 0.5 -> 0.25 ms at a converged plant the ``kt`` bias fell 2.9x, then 4.2x (the
+sampling's; orders 1.5, 2.1). The rows themselves are exact (both biases go to zero). With
+them, 27 random draws (2-4 segments, hanging or upright, both coordinate sets, the preset
+included): every estimate inside its interval (at most 0.95 of it, errors <= 0.75 %),
+intervals <= 2.1 %. The plant runs twice: 2-11 s per identification (loaded machine).
 On ``DiscretizedArm`` the lumped model's psi row is not the link chain's (the moment does
 work on every link's twist axis, not the tip's), and the fit is a model fit: ``twist_stiffness
 = 20`` per joint (3.3 N m/rad in series) gave ``kt`` 2.6-6.2 N m/rad. The psi estimate
@@ -59,6 +63,11 @@ from .fit import (
 
 __all__ = ["TorsionFit", "identify_torsion"]
 
+#: A simulated plant's step is divided by this for the run that measures its integration
+#: error: below the steps its error control halves to in the transients (a refinement that
+#: stays above them changes nothing there: 1 ms and 0.25 ms gave the same biased ``bt``).
+REFINE = 16
+
 
 @dataclass(frozen=True)
 class TorsionFit:
@@ -68,7 +77,7 @@ class TorsionFit:
         kt, bt: torsional stiffness [N m/rad] and damping [N m s/rad].
         kt_ci, bt_ci: half-widths of their 95 % intervals: 1.96 Newey-West standard errors
             plus the sampling's discretisation (a refit at ``2 dt``) plus a simulated plant's
-            integration error (the run at ``max_step / 4``; module docstring).
+            integration error (the run at ``max_step / 16``; module docstring).
         arm: the arm given with ``torsional_stiffness = kt``, ``torsional_damping = bt``
             (clipped at 0).
         twist: the largest twist seen per segment [rad]; wall_time [s].
@@ -105,7 +114,7 @@ def identify_torsion(
     ``mu_j |g| L_j`` about x (``j`` even) or y (odd), then released, ``duration`` seconds
     each, sampled every ``dt``; moments act as the plant's actuator delivers them (gain 1).
     A plant with a ``max_step`` attribute (a simulation) runs the staircase twice, the second
-    time at ``max_step / 4`` (restored afterwards), for its integration error.
+    time at ``max_step / 16`` (restored afterwards), for its integration error.
 
     Args:
         plant: any :class:`~pcc_pin.sim.plant.Plant` (a twisting one).
@@ -144,9 +153,9 @@ def identify_torsion(
     refine = isinstance(h, float) and h > 0
     try:
         Q, T = run_staircase(plant, fa, levels, steps, dt, bar)
-        if refine:  # the plant's own integration error: the experiment again at h / 4
+        if refine:  # the plant's own integration error: the experiment again at h / REFINE
             coarse, _ = _solve(fa, unit, Q, T, steps, w, dt, bar)
-            plant.max_step = h / 4  # type: ignore[attr-defined]
+            plant.max_step = h / REFINE  # type: ignore[attr-defined]
             Q, T = run_staircase(plant, fa, levels, steps, dt, bar)
         x, se = _solve(fa, unit, Q, T, steps, w, dt, bar)
         # the sampling's discretisation, Richardson-style: every other sample. Its error at
