@@ -8,9 +8,12 @@ identified from the plant's steps (``identify_from_steps``); with ``--twist`` mo
 torsion of the six twist joints in series (``kt = twist_stiffness / 6``, ``bt = twist_damping
 / 6``) and the polar inertia of the links' cylinders (``mu r^2 / 2``): the torsion is not
 identified (a bending moment does no work on a PCC segment's own twist, so bending steps hardly
-excite it). Tip RMS and max over [10, end] s.
+excite it). Tip RMS and max over [10, end] s. ``--ik-gains KP KD``: the tip IK's gains (default
+``TipIK``'s 100 /s^2, 20 /s; docs/model.md, "Twisting segments": the IK's tip feedback is the
+loop that the passive twist destabilises).
 
     PYTHONPATH=$PWD python scripts/twist_loop.py [--duration 60] [--stiffness 5 10 20 30]
+        [--ik-gains 25 10]
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ import time
 import numpy as np
 
 from pcc_pin.control.closed_loop import run_closed_loop
+from pcc_pin.control.ik import TipIK
 from pcc_pin.control.pipeline import ControlPipeline
 from pcc_pin.control.trajectories import lemniscate
 from pcc_pin.errors import DivergenceError
@@ -44,11 +48,13 @@ def plant_and_models(twist_stiffness: float, coordinates: str
     return plant, arm, twisting
 
 
-def run(plant: DiscretizedArm, arm: SoftArm, duration: float, settle: float = 10.0
-        ) -> tuple[str, float]:
-    """``(table cells, largest twist [deg])`` of one 1 kHz run."""
+def run(plant: DiscretizedArm, arm: SoftArm, duration: float, settle: float = 10.0,
+        ik_gains: tuple[float, float] | None = None) -> tuple[str, float]:
+    """``(table cells, largest twist [deg])`` of one 1 kHz run (``ik_gains``: the IK's
+    ``kp, kd``; None: its defaults)."""
     plant.reset()
-    pipe = ControlPipeline(arm, lemniscate)
+    ik = TipIK(arm) if ik_gains is None else TipIK(arm, kp=ik_gains[0], kd=ik_gains[1])
+    pipe = ControlPipeline(arm, lemniscate, ik=ik)
     worst = np.zeros(arm.n_segments)
     tick = pipe.tick
 
@@ -75,8 +81,13 @@ def main() -> None:
     parser.add_argument("--coordinates", nargs="+", default=["theta_xy", "phi_theta"])
     parser.add_argument("--models", nargs="+", choices=("twist", "none"), default=["twist"],
                         help="the controller's model: with the twist, and/or without it")
+    parser.add_argument("--ik-gains", type=float, nargs=2, default=None, metavar=("KP", "KD"),
+                        help="the tip IK's gains [1/s^2, 1/s] (default TipIK's)")
     args = parser.parse_args()
-    print(f"lemniscate (22), 1 kHz, {args.duration:g} s; tip error over [10, end] s\n")
+    gains = ("TipIK's default" if args.ik_gains is None
+             else "kp {:g}, kd {:g}".format(*args.ik_gains))
+    print(f"lemniscate (22), 1 kHz, {args.duration:g} s; tip error over [10, end] s; "
+          f"IK gains {gains}\n")
     print("| twist stiffness [N m/rad] | coords | model | tip RMS [mm] | max [mm] | "
           "peak moment [N m] | max twist [deg] | wall [s] |")
     print("|---|---|---|---|---|---|---|---|")
@@ -87,7 +98,8 @@ def main() -> None:
                 if name not in args.models:
                     continue
                 start = time.perf_counter()
-                cells, worst = run(plant, model, args.duration)
+                cells, worst = run(plant, model, args.duration,
+                                   ik_gains=args.ik_gains)
                 print(f"| {kt:g} | {coordinates} | {name} | {cells} | {worst:.1f} | "
                       f"{time.perf_counter() - start:.0f} |", flush=True)
 
