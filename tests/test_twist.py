@@ -346,7 +346,8 @@ def test_the_twist_controller_uses_the_twisted_arm_s_dynamics():
     from pcc_pin.control.twist import TwistController
 
     arm = random_arm("theta_xy", n=3)
-    ctl = TwistController(arm, check=False, integral=False)  # stateless: called twice
+    # the bend rate as measured (the model's own kinematics), stateless: called twice
+    ctl = TwistController(arm, material_twist=False, check=False, integral=False)
     lay = arm.layout
     c, dc = random_q(arm), 0.3 * RNG.normal(size=arm.nq)
     c[lay.twist_index] *= 0.3
@@ -371,6 +372,51 @@ def test_the_twist_controller_uses_the_twisted_arm_s_dynamics():
     assert rel(lhs, ff_t + App @ tau_b - ff_b) < 1e-10
     with pytest.raises(Exception, match="twist=True"):
         TwistController(bend)
+
+
+def test_the_material_bend_rate_removes_the_twist_s_share_on_discretized_arm():
+    """``DiscretizedArm`` twisted at fixed bending joints (its twist joints sit between the
+    bending ones, so the curvature turns with the material): the measured bend direction
+    turns by about half the twist, and ``material_bend_rate`` of the measured rates (central
+    differences of the estimates, written here) keeps at most a quarter of that turn's rate,
+    on random bends of 0.3-1.5 rad in random directions. Without the correction it is the
+    whole (ratio 1 by definition), and a correction of the wrong sign would leave ~2."""
+    from pcc_pin.control.estimation import ConfigurationEstimator
+    from pcc_pin.control.twist import material_bend_rate
+    from pcc_pin.model.presets import load_arm
+    from pcc_pin.sim import DiscretizedArm
+
+    plant = DiscretizedArm(twist_stiffness=10.0)
+    arm = load_arm("katzschmann2019-sim", coordinates="theta_xy").replace(
+        twist=True, torsional_stiffness=1.0, torsional_damping=0.1)
+    lay, n_links = arm.layout, plant.links_per_segment
+    rng = np.random.default_rng(7)
+
+    def estimate(joints):
+        plant.reset()
+        plant._q = joints  # a configuration, not a motion: frames only
+        pin.forwardKinematics(plant.model, plant._data, joints)
+        plant._kin_fresh = True
+        return ConfigurationEstimator.for_arm(arm).estimate(0.0, plant.frames()).c
+
+    for _ in range(3):
+        joints = np.zeros(plant.nv)
+        for i in range(arm.n_segments):
+            theta, direction = rng.uniform(0.3, 1.5), rng.uniform(-np.pi, np.pi)
+            joints[plant.x_joints[i]] = theta * np.cos(direction) / n_links
+            joints[plant.y_joints[i]] = theta * np.sin(direction) / n_links
+            joints[plant.z_joints[i]] = rng.uniform(-0.3, 0.3) / n_links
+        rate = rng.normal(size=arm.n_segments)  # psi' per segment [rad/s]
+        h = 1e-5
+        step = np.zeros(plant.nv)
+        for i in range(arm.n_segments):
+            step[plant.z_joints[i]] = rate[i] / n_links
+        c = estimate(joints)
+        dc = (estimate(joints + h * step) - estimate(joints - h * step)) / (2 * h)
+        assert rel(lay.twists(dc), rate) < 0.3  # the estimate sees the twist's rate
+        kept = lay.bending(material_bend_rate(lay, c, dc))
+        raw = lay.bending(dc)
+        assert np.linalg.norm(kept) < 0.25 * np.linalg.norm(raw)
 
 
 def test_the_loop_with_the_twist_model_on_a_twisting_plant(tmp_path):
