@@ -54,7 +54,7 @@ import numpy as np
 
 from ..errors import ParameterError
 from ..model.arm import SoftArm
-from ..model.backbone import BackbonePoints, backbone_points
+from ..model.backbone import backbone_points
 from .scene import Scene
 
 #: Reference penetration of the default stiffness, as a fraction of the smallest radius.
@@ -95,10 +95,16 @@ class ContactModel:
         """The defaults for ``arm`` (module docstring): ``k = W / (r_min / 10)^e`` with
         ``W`` the arm's weight [N] (``|g| = 9.81`` if the arm has no gravity); ``changes``
         override any field."""
-        e = float(changes.get("exponent", cls.exponent))
         g = float(np.linalg.norm(arm.gravity_vector)) or 9.81
-        weight = g * (float(arm.masses.sum()) + arm.payload)
-        depth = PENETRATION_FRACTION * float(arm.radii.min())
+        return cls.for_weight(g * (float(arm.masses.sum()) + arm.payload),
+                              float(arm.radii.min()), **changes)
+
+    @classmethod
+    def for_weight(cls, weight: float, radius: float, **changes: float) -> ContactModel:
+        """The defaults for a body of ``weight`` [N] whose thinnest part has ``radius`` [m]:
+        ``k = weight / (radius / 10)^e`` (:meth:`for_arm`)."""
+        e = float(changes.get("exponent", cls.exponent))
+        depth = PENETRATION_FRACTION * radius
         return replace(cls(stiffness=weight / depth ** e), **changes)
 
 
@@ -153,6 +159,14 @@ class Contacts:
     def __len__(self) -> int:
         return len(self.penetration)
 
+    @classmethod
+    def none(cls, m: int) -> Contacts:
+        """No contact, for a plant of ``m`` velocities."""
+        z3 = np.zeros((0, 3))
+        return cls(z3, z3, np.zeros(0), z3, np.zeros(0), np.zeros(0, int), np.zeros(0, int),
+                   np.zeros(0), np.zeros(m), np.zeros((m, m)), np.zeros((m, m)),
+                   np.zeros((0, 3, m)))
+
     def slip_reverses(self, v: np.ndarray, v1: np.ndarray, speed: float) -> bool:
         """Whether a contact sliding faster than ``speed`` [m/s] at the velocities ``v``
         would slide the opposite way at ``v1`` (same points, normals and Jacobians)."""
@@ -168,6 +182,12 @@ class Contacts:
     def force(self) -> np.ndarray:
         """(k, 3) the total force on the arm at each contact [N]."""
         return self.normal_force[:, None] * self.normal + self.friction_force
+
+    def potential(self, model: ContactModel) -> float:
+        """The contacts' elastic energy ``sum k delta^(e + 1) / (e + 1)`` [J] under
+        ``model`` (conservative when its dissipation is zero)."""
+        e = model.exponent
+        return float(np.sum(model.stiffness * self.penetration ** (e + 1.0)) / (e + 1.0))
 
 
 @nb.njit(cache=True)
@@ -285,30 +305,35 @@ class ContactForces:
                  ) -> Contacts:
         """The contacts at ``(q, qd)``, on the segments ``near`` (n,) bool (default:
         :meth:`near` at ``q``, no margin)."""
-        arm, sf, cm = self.arm, self.surface, self.model
-        nq = arm.nq
-        margin = 0.0
-        near = self.near(q, margin) if near is None else near
+        sf = self.surface
+        near = self.near(q, 0.0) if near is None else near
         rows = np.flatnonzero(near[sf.segment - 1])
-        empty = Contacts(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), np.zeros((0, 3)),
-                         np.zeros(0), np.zeros(0, int), np.zeros(0, int), np.zeros(0),
-                         np.zeros(nq), np.zeros((nq, nq)), np.zeros((nq, nq)),
-                         np.zeros((0, 3, nq)))
         if not rows.size:
-            return empty
-        pts = backbone_points(arm, q, sf.segment[rows], sf.fraction[rows])
-        prox = self.scene.query(pts.position, sf.radius[rows], margin)
-        hit = prox.distance < 0.0
-        if not hit.any():
-            return empty
-        k = prox.sphere[hit]
-        sel = rows[k]
-        P = BackbonePoints(pts.position[k], pts.rotation[k], pts.linear[k], pts.angular[k])
-        n = np.ascontiguousarray(prox.normal[hit])
-        depth = -prox.distance[hit]
-        pdot = np.einsum("kam,m->ka", P.linear, v)
-        Fn, ft, Q, dq, dv = _law(n, depth, pdot, np.ascontiguousarray(P.linear), cm.stiffness,
-                                 cm.exponent, cm.dissipation, cm.friction, cm.stiction_speed)
-        r = sf.radius[sel]
-        return Contacts(P.position - r[:, None] * n, n, Fn, ft, depth, prox.obstacle[hit],
-                        sf.segment[sel], sf.fraction[sel], Q, dq, dv, P.linear)
+            return Contacts.none(self.arm.nq)
+        pts = backbone_points(self.arm, q, sf.segment[rows], sf.fraction[rows])
+        return ball_contacts(self.scene, self.model, pts.position, pts.linear, sf.radius[rows],
+                             sf.segment[rows], sf.fraction[rows], v)
+
+
+def ball_contacts(scene: Scene, model: ContactModel, centre: np.ndarray, linear: np.ndarray,
+                  radius: np.ndarray, segment: np.ndarray, fraction: np.ndarray,
+                  v: np.ndarray) -> Contacts:
+    """The contacts of balls of ``radius`` (k,) [m] at ``centre`` (k, 3) [m], whose centres
+    move with ``pdot = linear v`` (``linear`` (k, 3, m) their Jacobians, ``v`` (m,) the
+    plant's velocity), with the ``scene`` under ``model`` (module docstring); ``segment``,
+    ``fraction`` (k,) say where each ball is on the arm. Every plant's body is such balls
+    (:class:`Surface`, :mod:`.contact_bodies`)."""
+    m = linear.shape[2]
+    prox = scene.query(centre, radius, 0.0)
+    hit = prox.distance < 0.0
+    if not hit.any():
+        return Contacts.none(m)
+    k = prox.sphere[hit]
+    Jp = np.ascontiguousarray(linear[k])
+    n = np.ascontiguousarray(prox.normal[hit])
+    depth = -prox.distance[hit]
+    pdot = np.einsum("kam,m->ka", Jp, v)
+    Fn, ft, Q, dq, dv = _law(n, depth, pdot, Jp, model.stiffness, model.exponent,
+                             model.dissipation, model.friction, model.stiction_speed)
+    return Contacts(centre[k] - radius[k][:, None] * n, n, Fn, ft, depth, prox.obstacle[hit],
+                    segment[k], fraction[k], Q, dq, dv, Jp)

@@ -65,6 +65,10 @@ this is (velocity-form) symplectic Euler, whose energy error is O(h) (about 1 % 
 above rest per second at h = 0.1 ms for the default arm, halving with h), but it is stable
 only for ``h < 2 / w_max`` (about 0.9 ms undamped for the default arm, ``w_max ~ 2160
 rad/s``): it is for energy checks, not for the closed loop.
+
+Contact (``scene=``): the force ``Q(q, v)`` on the links' capsules (:mod:`.contact_bodies`)
+is linearised at the new state, ``Q + dQ/dq h v+ + dQ/dqd h a``: the matrix gains ``-h dQ/dqd
+- h^2 dQ/dq`` (not diagonal: a dense solve with ``crba``), the right side ``Q + h dQ/dq v``.
 """
 
 from __future__ import annotations
@@ -79,8 +83,11 @@ import pinocchio as pin
 from ..errors import DivergenceError, ParameterError
 from ..model.loads import Wrenches
 from ..validation import as_transform, as_vector, per_segment, positive_int, positive_number
+from .contact import ContactModel, Contacts
+from .contact_bodies import LinkContact
 from .forces import Value, frame_wrenches, loads_of
-from .links import link_chain
+from .links import link_chain, twist_springs
+from .scene import Scene
 
 __all__ = ["DiscretizedArm"]
 
@@ -116,6 +123,10 @@ class DiscretizedArm:
             >= 0 (a number or ``n_segments`` numbers); None (default): links do not twist.
         twist_damping: per-joint torsional damper [N m s/rad], >= 0; default
             ``damping * twist_stiffness / stiffness`` (``damping`` where the stiffness is 0).
+        scene: obstacles the links' capsules (radius ``radius``) touch
+            (:class:`~.contact_bodies.LinkContact`); their force's Jacobians join the step's
+            matrix, which is then solved densely.
+        contact: its parameters (default ``ContactModel.for_weight`` of the arm's weight).
 
     Attributes:
         model: the Pinocchio model (no armature: its ``crba``/``aba`` are the arm's physics).
@@ -153,6 +164,8 @@ class DiscretizedArm:
         scheme: Scheme = "implicit",
         twist_stiffness: float | Sequence[float] | None = None,
         twist_damping: float | Sequence[float] | None = None,
+        scene: Scene | None = None,
+        contact: ContactModel | None = None,
     ) -> None:
         n = positive_int(n_segments, "n_segments")
         links = positive_int(links_per_segment, "links_per_segment")
@@ -173,19 +186,8 @@ class DiscretizedArm:
             raise ParameterError(f"scheme must be 'implicit' or 'symplectic', got {scheme!r}")
         self.scheme: Scheme = scheme
         self.link_lengths: np.ndarray = self.lengths / links
-        self.twist_stiffness: np.ndarray | None = None
-        self.twist_damping: np.ndarray | None = None
-        if twist_stiffness is not None:
-            kt = per_segment(twist_stiffness, n, "twist_stiffness", positive=False)
-            if twist_damping is None:
-                ratio = np.divide(kt, self.stiffness, out=np.ones(n), where=self.stiffness > 0)
-                ct = self.damping * ratio
-            else:
-                ct = per_segment(twist_damping, n, "twist_damping", positive=False)
-            self.twist_stiffness, self.twist_damping = kt, ct
-        elif twist_damping is not None:
-            raise ParameterError("twist_damping needs twist_stiffness (the links only twist "
-                                 "with a twist joint)")
+        self.twist_stiffness, self.twist_damping = twist_springs(
+            twist_stiffness, twist_damping, self.stiffness, self.damping)
         self._twist = self.twist_stiffness is not None
 
         self.model, self.frame_ids = link_chain(
@@ -200,9 +202,7 @@ class DiscretizedArm:
 
         per_link = 3 if self._twist else 2
         per_seg = per_link * links
-        self.segment_joint_slices: list[slice] = [
-            slice(i * per_seg, (i + 1) * per_seg) for i in range(n)
-        ]
+        self.segment_joint_slices = [slice(i * per_seg, (i + 1) * per_seg) for i in range(n)]
         idx = np.arange(nv).reshape(n, links, per_link)
         self.x_joints: np.ndarray = idx[:, :, 0].copy()
         self.y_joints: np.ndarray = idx[:, :, 1].copy()
@@ -227,12 +227,8 @@ class DiscretizedArm:
         self._tau_a: np.ndarray = np.zeros(2 * n)
         self._active = False  # any nonzero held moment (skip the mapping when all are zero)
         self._kin_fresh = False  # data.oMi matches self._q
-        # The world axes of S_{i-1} are joint axes (see _moment_torques): x = axis of segment
-        # i's first x joint, y = axis of segment i-1's last y joint (i >= 2); with twist joints
-        # y = z x x, z = the axis of segment i-1's last twist joint (kernels.e_link_rhs).
         from ..model import kernels
         from ..model.engine import _flat
-
         self._kernels = kernels
         self._first_x = np.ascontiguousarray(self.x_joints[:, 0], dtype=np.int64)
         self._prev_y = np.ascontiguousarray(self.y_joints[:, -1], dtype=np.int64)
@@ -244,6 +240,8 @@ class DiscretizedArm:
         self._neg_k: np.ndarray = -self.joint_stiffness
         self._neg_c: np.ndarray = -self.joint_damping
         self.loads: list = []
+        self.contact: LinkContact | None = None if scene is None or not len(scene) else \
+            LinkContact.of_links(self, scene, contact)
         self.reset()
 
     def set_loads(self, tip_force: Value = None, wrenches: Wrenches | None = None) -> None:
@@ -302,10 +300,8 @@ class DiscretizedArm:
                 value and ``time`` at the start of the failing substep).
         """
         dt = positive_number(dt, "dt")
-        if substeps is None:
-            n_sub = max(1, math.ceil(dt / self.max_step - 1e-9))  # 1e-9: 1 ms / 1 ms is 1
-        else:
-            n_sub = positive_int(substeps, "substeps")
+        n_sub = (max(1, math.ceil(dt / self.max_step - 1e-9)) if substeps is None  # 1 ms/1 ms: 1
+                 else positive_int(substeps, "substeps"))
         h = dt / n_sub
         if h != self._armature_h:  # the armature depends on h: rebuild only when h changes
             self._set_armature(h)
@@ -347,7 +343,17 @@ class DiscretizedArm:
         potential = pin.computePotentialEnergy(self.model, self._data, self._q)
         self._kin_fresh = True  # both ran the forward kinematics at self._q
         elastic = 0.5 * float(np.dot(self.joint_stiffness * self._q, self._q))
-        return float(kinetic + potential + elastic)
+        c = self.contacts()
+        contact = 0.0 if c is None else c.potential(self.contact.model)
+        return float(kinetic + potential + elastic + contact)
+
+    def contacts(self) -> Contacts | None:
+        """The contacts of the links' capsules now (None without a scene)."""
+        if self.contact is None:
+            return None
+        self._update_kinematics()
+        pin.computeJointJacobians(self.model, self._data)
+        return self.contact.evaluate(self.model, self._data, self._v)
 
     def moment_torques(self, tau_a: np.ndarray | Sequence[float] | None = None) -> np.ndarray:
         """Generalised torques ``tau_m(q)`` [N m] of segment moments at the current state.
@@ -383,14 +389,9 @@ class DiscretizedArm:
 
     def _moment_torques(self, tau_a: np.ndarray) -> np.ndarray:
         """``tau_m[j] = a_j . m_w,i`` for the joints ``j`` of segment ``i``; needs fresh FK.
-
-        ``m_w,i = R_{S_{i-1}} [tx_i, ty_i, 0]`` needs only two world axes of ``S_{i-1}``, and
-        both are joint axes already in the Jacobian: segment ``i``'s first x joint sits at
-        ``S_{i-1}`` with no rotation in between (a rotation about x keeps x), and ``S_{i-1}``
-        has the orientation of segment ``i-1``'s last y joint (a rotation about y keeps y;
-        with twist joints, ``y = z x x`` with ``z`` segment ``i-1``'s last twist axis). This
-        avoids reading rotations out of ``data.oMi`` one by one (slow from Python); the sum
-        is ``kernels.e_link_rhs`` (with zero springs and dampers here).
+        ``m_w,i = R_{S_{i-1}} [tx_i, ty_i, 0]`` needs two world axes of ``S_{i-1}``, both joint
+        axes in the Jacobian: segment ``i``'s first x joint's and segment ``i-1``'s last y
+        joint's (with twist: ``y = z x x``, ``z`` its last twist axis); ``kernels.e_link_rhs``.
         """
         out = np.empty(self.nv)
         self._rhs(np.ascontiguousarray(tau_a, dtype=float), self._zeros, self._zeros, out)
@@ -430,16 +431,20 @@ class DiscretizedArm:
             for i, w in frame_wrenches(self.loads, self.n_segments, self.time).items():
                 rhs += pin.getFrameJacobian(self.model, self._data, self.frame_ids[i],
                                             pin.LOCAL_WORLD_ALIGNED).T @ w
-        # aba on the model with armature A solves (M(q) + A) a = rhs - n(q, v) in O(nv);
-        # the WORLD convention is the faster variant here (same result to round-off).
-        a = pin.aba(self._int_model, self._int_data, q, v, rhs, pin.Convention.WORLD)
+        c = self.contacts()
+        if c is not None and len(c):  # M + A - h dQ/dqd - h^2 dQ/dq: dense (module docstring)
+            M = pin.crba(self.model, self._data, q)
+            M = np.triu(M) + np.triu(M, 1).T + np.diag(self._int_model.armature)
+            a = np.linalg.solve(M - h * c.dv - h * h * c.dq, rhs + c.generalised + h * (
+                c.dq @ v) - pin.nonLinearEffects(self.model, self._data, q, v))
+        else:  # aba on the model with armature A solves (M(q) + A) a = rhs - n(q, v) in
+            # O(nv); the WORLD convention is the faster variant (same result to round-off)
+            a = pin.aba(self._int_model, self._int_data, q, v, rhs, pin.Convention.WORLD)
         q_new, v_new = np.empty(self.nv), np.empty(self.nv)
-        # NaN compares false: this catches NaN, inf and absurd values (which would overflow in
-        # v + h a) in one pass, before the state is touched.
+        # NaN compares false: NaN, inf and absurd values (overflowing v + h a) in one pass
         if not self._kernels.e_link_update(q, v, a, h, _ACCEL_LIMIT, q_new, v_new):
             raise DivergenceError(
                 f"DiscretizedArm diverged at t = {self.time:.6f} s (substep {h:g} s): the "
-                "joint accelerations became NaN/inf; lower max_step or check the inputs"
-            )
+                "joint accelerations became NaN/inf; lower max_step or check the inputs")
         self._q, self._v = q_new, v_new
         self._kin_fresh = False

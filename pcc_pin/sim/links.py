@@ -8,6 +8,9 @@ from collections.abc import Sequence
 import numpy as np
 import pinocchio as pin
 
+from ..errors import ParameterError
+from ..validation import per_segment
+
 
 def link_chain(link_lengths: Sequence[float], link_masses: Sequence[float], radius: float,
                links_per_segment: int, base: np.ndarray, gravity: np.ndarray, *,
@@ -44,3 +47,20 @@ def link_chain(link_lengths: Sequence[float], link_masses: Sequence[float], radi
         frame_ids.append(
             model.addFrame(pin.Frame(f"S_{i + 1}", parent, 0, tip, pin.FrameType.OP_FRAME)))
     return model, frame_ids
+
+
+def twist_springs(twist_stiffness: object, twist_damping: object, stiffness: np.ndarray,
+                  damping: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """The twist joints' springs and dampers per segment ``(k_t, c_t)`` [N m/rad, N m s/rad]
+    (``(None, None)``: no twist joints); ``c_t`` by default ``damping k_t / stiffness`` (the
+    bending's time constant; ``damping`` where ``stiffness`` is 0)."""
+    n = len(stiffness)
+    if twist_stiffness is None:
+        if twist_damping is not None:
+            raise ParameterError("twist_damping needs twist_stiffness (the links only twist "
+                                 "with a twist joint)")
+        return None, None
+    kt = per_segment(twist_stiffness, n, "twist_stiffness", positive=False)
+    if twist_damping is None:
+        return kt, damping * np.divide(kt, stiffness, out=np.ones(n), where=stiffness > 0)
+    return kt, per_segment(twist_damping, n, "twist_damping", positive=False)

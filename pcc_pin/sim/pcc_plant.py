@@ -195,11 +195,7 @@ class PCCPlant(HalvingSteps):
         s = self.arm.evaluate(self.q, self.v)
         out = s.kinetic_energy + s.potential_energy
         c = self.contacts()
-        if c is not None and len(c):
-            m = self.contact.model
-            out += float(np.sum(m.stiffness * c.penetration ** (m.exponent + 1.0))
-                         / (m.exponent + 1.0))
-        return out
+        return out if c is None else out + c.potential(self.contact.model)
 
     def _attempt(self, q: np.ndarray, v: np.ndarray, h: float
                  ) -> tuple[np.ndarray, np.ndarray, float, float]:

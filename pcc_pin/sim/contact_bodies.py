@@ -1,0 +1,165 @@
+"""The bodies of the other plants as balls for :func:`~.contact.ball_contacts`.
+
+Every plant's surface is sampled as :class:`~.contact.Surface` samples the PCC tube: balls of
+the body's radius ``r`` at most one radius apart along its axis, each moving rigidly with a
+material point, so that the contact law, its Jacobians and the log are one
+(:mod:`.contact`); only the balls' centres ``p`` and their Jacobians ``J_p = dp/dq`` differ:
+
+* :class:`LinkContact`, :class:`~.discretized.DiscretizedArm`'s links: link ``l`` of segment
+  ``i`` is a capsule of radius ``r`` about its axis (length ``l_i``), sampled by
+  ``N = ceil(l_i / r)`` balls at ``z = l_i j / N`` (``j = 1 .. N``) on the axis of the link's
+  last joint frame ``(R, o)`` (the first link's base point is fixed): ``p = o + z R e_z`` and,
+  with Pinocchio's joint Jacobian ``[v_0; omega]`` of that joint (world axes, the velocity of
+  the body point at the world origin), ``J_p = v_0 + omega x p``, i.e.
+  ``J_p = J_v - [p]_x J_omega``.
+* :class:`HybridContact`, the soft arm on a rigid robot (:class:`~pcc_pin.model.hybrid.HybridArm`):
+  the arm's :class:`~.contact.Surface` in the frame ``F = (R_F, o_F)`` of ``S_0`` (flange times
+  mount), ``p = o_F + R_F p_s(q_s)`` with the closed-form backbone point ``p_s``
+  (:func:`~pcc_pin.model.backbone.backbone_points`); the soft columns ``R_F dp_s/dq_s``, the
+  rigid ones those of the point carried by ``S_0``: ``J_v - [p - o_F]_x J_omega`` of ``S_0``'s
+  frame Jacobian (``HybridArm.frame_jacobian(q, 0)``).
+
+A contact's ``segment`` and ``fraction`` are where its ball lies on the arm (for a link ball,
+its arc length from ``S_{i-1}`` over ``L_i``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import TYPE_CHECKING
+
+import numpy as np
+import pinocchio as pin
+
+from ..errors import ParameterError
+from ..model.backbone import backbone_points
+from ..model.hybrid import HybridArm
+from .contact import ContactModel, Contacts, Surface, ball_contacts
+from .scene import Scene
+
+if TYPE_CHECKING:
+    from .discretized import DiscretizedArm
+
+
+def _skew_times(p: np.ndarray, J: np.ndarray) -> np.ndarray:
+    """``[p_k]_x J_k`` (k, 3, m) of points ``p`` (k, 3) and ``J`` (k, 3, m)."""
+    return np.cross(p[:, :, None], J, axis=1)
+
+
+def checked_model(scene: Scene, model: ContactModel | None,
+                  default: Callable[[], ContactModel]) -> ContactModel:
+    """``model``, or ``default()`` (the plant's :meth:`ContactModel.for_arm` or
+    :meth:`ContactModel.for_weight`) where it is None, after checking both types."""
+    if not isinstance(scene, Scene):
+        raise ParameterError(f"scene must be a Scene, got {scene!r}")
+    model = default() if model is None else model
+    if not isinstance(model, ContactModel):
+        raise ParameterError(f"contact must be a ContactModel, got {model!r}")
+    return model
+
+
+class LinkContact:
+    """The links of a chain of rigid capsules (module docstring) against a :class:`Scene`.
+
+    Args:
+        joints: (N,) the Pinocchio joint carrying each link (its last joint).
+        lengths: (N,) the links' lengths [m].
+        segments: (N,) the segment (1-based) of each link; ``starts``: (N,) each link's arc
+            length from its segment's base [m]; ``segment_lengths``: (n,) [m].
+        radius: the capsules' radius ``r`` [m], > 0.
+        scene: the obstacles; model: the contact's parameters.
+    """
+
+    def __init__(self, joints: np.ndarray, lengths: np.ndarray, segments: np.ndarray,
+                 starts: np.ndarray, segment_lengths: np.ndarray, radius: float,
+                 scene: Scene, model: ContactModel) -> None:
+        if not radius > 0:
+            raise ParameterError(f"contact needs links of radius > 0 [m], got {radius}")
+        self.scene, self.model = scene, model
+        self.joints = np.asarray(joints, dtype=int)
+        self.lengths = np.asarray(lengths, dtype=float)
+        self.radius = float(radius)
+        link, z = [], []
+        for j, l in enumerate(self.lengths):
+            N = max(1, math.ceil(l / radius - 1e-9))
+            link += [j] * N
+            z += list(l * np.arange(1, N + 1) / N)
+        self.link, self.offset = np.array(link), np.array(z)
+        seg = np.asarray(segments, dtype=int)
+        self.segment = seg[self.link]
+        self.fraction = np.minimum(1.0, (np.asarray(starts)[self.link] + self.offset)
+                                   / np.asarray(segment_lengths)[self.segment - 1])
+
+    @classmethod
+    def of_links(cls, arm: DiscretizedArm, scene: Scene, model: ContactModel | None
+                 ) -> LinkContact:
+        """The links of ``arm`` (default model: ``ContactModel.for_weight`` of its weight
+        and its links' radius)."""
+        n, N = arm.n_segments, arm.links_per_segment
+        last = (arm.z_joints if arm.twist_stiffness is not None else arm.y_joints).ravel() + 1
+        weight = (float(np.linalg.norm(arm.gravity)) or 9.81) * float(arm.masses.sum())
+        model = checked_model(scene, model, lambda: ContactModel.for_weight(weight, arm.radius))
+        lengths = np.repeat(arm.link_lengths, N)
+        return cls(last, lengths, np.repeat(np.arange(1, n + 1), N),
+                   np.tile(np.arange(N), n) * lengths, arm.lengths, arm.radius, scene, model)
+
+    def evaluate(self, model: pin.Model, data: pin.Data, v: np.ndarray) -> Contacts:
+        """The contacts at the chain's state, ``data`` holding its forward kinematics and
+        joint Jacobians (``computeJointJacobians``) at ``q``, ``v`` (nv,) its velocity; the
+        broad phase first, on each link's bounding ball (centre at mid-link, radius
+        ``l / 2 + r``)."""
+        R = np.array([data.oMi[int(j)].rotation[:, 2] for j in self.joints])  # the axes
+        o = np.array([data.oMi[int(j)].translation for j in self.joints])
+        mid = o + 0.5 * self.lengths[:, None] * R
+        reach = 0.5 * self.lengths + self.radius
+        near = np.zeros(len(self.joints), dtype=bool)
+        for ob in self.scene.obstacles:
+            near |= ob.near(mid, reach)
+        if not near.any():
+            return Contacts.none(model.nv)
+        rows = np.flatnonzero(near[self.link])
+        lk = self.link[rows]
+        centre = o[lk] + self.offset[rows, None] * R[lk]
+        J6 = {int(j): pin.getJointJacobian(model, data, int(self.joints[j]), pin.WORLD)
+              for j in np.flatnonzero(near)}
+        Jv = np.array([J6[int(j)][:3] for j in lk])
+        Jw = np.array([J6[int(j)][3:] for j in lk])
+        return ball_contacts(self.scene, self.model, centre, Jv - _skew_times(centre, Jw),
+                             np.full(len(rows), self.radius), self.segment[rows],
+                             self.fraction[rows], v)
+
+
+class HybridContact:
+    """The soft arm of a :class:`HybridArm` (in ``theta_xy``) against a :class:`Scene`
+    (module docstring).
+
+    Args:
+        hybrid: the model; scene: the obstacles; model: the contact's parameters (default
+            ``ContactModel.for_arm(hybrid.arm)``).
+    """
+
+    def __init__(self, hybrid: HybridArm, scene: Scene, model: ContactModel | None = None
+                 ) -> None:
+        self.hybrid, self.scene = hybrid, scene
+        self.model = checked_model(scene, model, lambda: ContactModel.for_arm(hybrid.arm))
+        self.surface = Surface.of(hybrid.arm)
+
+    def evaluate(self, q: np.ndarray, v: np.ndarray) -> Contacts:
+        """The contacts at ``(q, qd)`` (``[q_rigid, q_soft]``)."""
+        hy, sf = self.hybrid, self.surface
+        qr, qs = hy.split(q)
+        flange = hy.flange_placement(qr)
+        Rf, of = flange[:3, :3], flange[:3, 3]
+        pts = backbone_points(hy.soft, qs, sf.segment, sf.fraction)  # in the flange frame
+        centre = pts.position @ Rf.T + of
+        if not any(ob.near(centre, sf.radius).any() for ob in self.scene.obstacles):
+            return Contacts.none(hy.nq)
+        J = np.zeros((len(centre), 3, hy.nq))
+        J[:, :, hy.soft_rows] = np.einsum("ab,kbm->kam", Rf, pts.linear)
+        J0 = hy.frame_jacobian(q, 0)[:, hy.rigid]  # S_0's [v; omega], rigid columns
+        o0 = (flange @ hy.mount)[:3, 3]
+        J[:, :, hy.rigid] = J0[:3] - _skew_times(centre - o0, np.broadcast_to(
+            J0[3:], (len(centre), 3, hy.n_rigid)))
+        return ball_contacts(self.scene, self.model, centre, J, sf.radius, sf.segment,
+                             sf.fraction, v)

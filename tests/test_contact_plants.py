@@ -1,0 +1,246 @@
+"""Contact in DiscretizedArm and HybridPlant, and the statics of a contact held by friction.
+
+Independent references: the links' forward kinematics and the rigid robot's placements from
+Pinocchio on a Data of the test's own, the arcs of ``test_contact`` (MODEL.md's formula in
+(phi, theta)), central differences of both written here, the models' G and K, energy.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from test_contact import _jacobians, _point, _to_xy
+
+from pcc_pin.model.arm import SoftArm
+from pcc_pin.model.hybrid import HybridArm
+from pcc_pin.sim import scene as sc
+from pcc_pin.sim.contact import ContactModel
+from pcc_pin.sim.discretized import DiscretizedArm
+from pcc_pin.sim.hybrid_plant import HybridPlant
+from pcc_pin.sim.pcc_plant import PCCPlant
+
+
+def _horizontal() -> np.ndarray:
+    T = np.eye(4)
+    T[:3, :3] = pin.rpy.rpyToMatrix(0, math.pi / 2, 0)  # S_0's z along world +x
+    return T
+
+
+def _cdiff(fn, x: np.ndarray, eps: float = 1e-6) -> np.ndarray:  # noqa: ANN001
+    """Central differences ``d fn / dx`` (3, len(x))."""
+    cols = []
+    for a in range(len(x)):
+        dx = np.zeros(len(x))
+        dx[a] = eps
+        cols.append((fn(x + dx) - fn(x - dx)) / (2 * eps))
+    return np.array(cols).T
+
+
+# -- friction statics in PCCPlant -------------------------------------------------------------
+def test_arm_leaning_on_a_slope_is_held_by_friction() -> None:
+    """A cantilever sags onto a table sloping sideways (random arm, slope 0.2-0.35 rad,
+    mu = 0.6): friction holds it from sliding down; at rest the friction force lies
+    strictly inside the cone and carries a real part of the load, and the generalised
+    forces balance, ``G(q) + K q + D qd =
+    sum_k J_k^T f_k`` (``qd`` the creep of a sticking contact), with ``J_k`` by central
+    differences of the test's own arcs, in both coordinate sets."""
+    rng = np.random.default_rng(2213)
+    n = 2
+    L, k = rng.uniform(0.1, 0.2, n), rng.uniform(0.3, 1.0, n)
+    arm = SoftArm(n, L, rng.uniform(0.05, 0.2, n), k, 0.05 * k, coordinates="theta_xy",
+                  base=_horizontal(), radius=0.02)
+    drop = -(arm.tip_jacobian(np.zeros(2 * n)) @ np.linalg.solve(
+        arm.stiffness_matrix(), -arm.gravity(np.zeros(2 * n))))[2]
+    a = rng.uniform(0.2, 0.35)  # the table slopes down towards -y
+    model = ContactModel.for_arm(arm, friction=0.6)
+    table = sc.plane(point=(0, 0, -0.02 - 0.5 * min(drop, L.sum())),
+                     normal=(0.0, math.sin(a), math.cos(a)))
+    plant = PCCPlant(arm, scene=sc.Scene([table]), contact=model)
+    for _ in range(1500):
+        plant.step(1e-3)
+    c = plant.contacts()
+    assert len(c) >= 1
+    ft, Fn = np.linalg.norm(c.friction_force, axis=1), c.normal_force
+    assert np.all(ft < model.friction * Fn) and ft.sum() > 0.1 * Fn.sum()
+    xy, v = plant.q, plant.v
+    for coords in ("theta_xy", "phi_theta"):
+        own = arm.replace(coordinates=coords)
+        if coords == "theta_xy":
+            q, qd = xy, v
+        else:
+            q = np.array([x for i in range(n) for x in (math.atan2(xy[2 * i + 1], xy[2 * i]),
+                                                        math.hypot(xy[2 * i], xy[2 * i + 1]))])
+            qd = np.linalg.solve(_cdiff(lambda y, a=own: _to_xy(a, y), q), v)
+        Q, Qt = np.zeros(own.nq), np.zeros(own.nq)
+        for j in range(len(c)):
+            Jp = _jacobians(own, q, int(c.segment[j]), float(c.fraction[j]))[0]
+            Q += Jp.T @ c.force[j]
+            Qt += Jp.T @ c.friction_force[j]
+        residual = own.gravity(q) + own.stiffness_matrix() @ q + \
+            own.damping_matrix(q) @ qd - Q
+        assert np.abs(residual).max() < 1e-6, residual
+        assert np.abs(Qt).max() > 1e-3  # without friction it would not balance
+
+
+# -- DiscretizedArm ----------------------------------------------------------------------------
+def _link_point(d: DiscretizedArm, q: np.ndarray, seg: int, frac: float) -> np.ndarray:
+    """World position of the axis point at arc length ``frac L_seg`` of segment ``seg``,
+    from Pinocchio's forward kinematics on a Data of the test's own: the link holding it
+    (``ceil(s / l) - 1``) and the distance along its axis."""
+    data = d.model.createData()
+    pin.forwardKinematics(d.model, data, q)
+    l = d.link_lengths[seg - 1]
+    s = frac * d.lengths[seg - 1]
+    k = max(0, math.ceil(s / l - 1e-9) - 1)
+    per_link = len(q) // (d.n_segments * d.links_per_segment)
+    joint = (seg - 1) * d.links_per_segment * per_link + (k + 1) * per_link  # its last joint
+    M = data.oMi[joint]
+    return M.translation + (s - k * l) * M.rotation[:, 2]
+
+
+@pytest.mark.parametrize("twist", [False, True])
+def test_discretized_arm_resting_on_a_table_balances(twist: bool) -> None:
+    """The links' capsules settle on a frictionless table: at rest ``G(q) + K q =
+    sum_k J_k^T f_k`` with the logged forces at the logged points, ``J_k`` by central
+    differences of the test's own forward kinematics; also with twist joints."""
+    rng = np.random.default_rng(2211 + twist)
+    n, N = 2, 3
+    k = rng.uniform(0.5, 2.0, n)
+    kw = dict(links_per_segment=N, stiffness=k, damping=0.1 * k, radius=0.02,
+              twist_stiffness=0.7 * k if twist else None)
+    L, mass = rng.uniform(0.12, 0.25, n), rng.uniform(0.05, 0.3, n)
+    free = DiscretizedArm(n, L, mass, base=_horizontal(), **kw)
+    q0 = np.zeros(free.nv)
+    data = free.model.createData()
+    sag = np.linalg.solve(np.diag(free.joint_stiffness),
+                          -pin.computeGeneralizedGravity(free.model, data, q0))
+    drop = -(_cdiff(lambda q: _link_point(free, q, n, 1.0), q0) @ sag)[2]
+    base = _horizontal()
+    base[2, 3] = 0.02 + 0.5 * min(drop, L.sum())
+    d = DiscretizedArm(n, L, mass, base=base, scene=sc.Scene([sc.plane()]), **kw,
+                       contact=ContactModel.for_weight(9.81 * mass.sum(), 0.02, friction=0.0))
+    for _ in range(1500):
+        d.step(1e-3)
+    q, v = d.state()
+    c = d.contacts()
+    assert len(c) >= 1 and np.all(c.normal_force > 0) and np.abs(v).max() < 1e-6
+    Q = np.zeros(d.nv)
+    for j in range(len(c)):
+        seg, frac = int(c.segment[j]), float(c.fraction[j])
+        centre = c.point[j] + 0.02 * c.normal[j]
+        assert np.abs(_link_point(d, q, seg, frac) - centre).max() < 1e-12
+        Q += _cdiff(lambda x, s=seg, u=frac: _link_point(d, x, s, u), q).T @ c.force[j]
+    G = pin.computeGeneralizedGravity(d.model, data, q)
+    residual = G + d.joint_stiffness * q - Q
+    assert np.abs(residual).max() < 1e-6, np.abs(residual).max()
+    assert np.abs(Q).max() > 1e-2
+
+
+# -- HybridPlant -------------------------------------------------------------------------------
+def _pitch_joint() -> pin.Model:
+    """A rigid robot of one revolute joint about y carrying a flange 0.1 m up."""
+    model = pin.Model()
+    j1 = model.addJoint(0, pin.JointModelRY(), pin.SE3.Identity(), "j1")
+    model.appendBodyToJoint(j1, pin.Inertia.FromCylinder(1.0, 0.03, 0.2), pin.SE3.Identity())
+    model.addFrame(pin.Frame("flange", j1, 0, pin.SE3(np.eye(3), np.array([0, 0, 0.1])),
+                             pin.FrameType.OP_FRAME))
+    return model
+
+
+def _hybrid_point(hy: HybridArm, q: np.ndarray, seg: int, frac: float) -> np.ndarray:
+    """World position of a backbone point: the flange by Pinocchio on the rigid model (a
+    Data of the test's own), times the test's own arcs of the arm mounted there."""
+    data = hy.rigid_model.createData()
+    pin.framesForwardKinematics(hy.rigid_model, data, q[hy.rigid])
+    F = data.oMf[hy.rigid_model.getFrameId(hy.flange)].homogeneous
+    p = _point(hy.soft, _to_xy(hy.soft, q[hy.soft_rows]), seg, frac)[0]
+    return F[:3, :3] @ p + F[:3, 3]
+
+
+def test_hybrid_plant_resting_on_a_table_balances() -> None:
+    """The arm on a pitching rigid joint (held by a PD) sags onto a frictionless table: at
+    rest ``G(q) + [0; K q_s] - sum_k J_k^T f_k = [tau_r; 0]`` with ``J_k`` (rigid columns
+    included) by central differences of the test's own flange placement and arcs."""
+    rng = np.random.default_rng(2212)
+    n = 2
+    k = rng.uniform(0.3, 1.0, n)
+    arm = SoftArm(n, rng.uniform(0.1, 0.2, n), rng.uniform(0.05, 0.2, n), k, 0.05 * k,
+                  coordinates="theta_xy", radius=0.02)
+    hy = HybridArm(_pitch_joint(), arm, "flange", mount=_horizontal())
+    table = sc.plane(point=(0, 0, 0.1 - 0.02 - 0.3 * arm.lengths.sum() * rng.uniform(0.1, 0.3)))
+    plant = HybridPlant(hy, scene=sc.Scene([table]),
+                        contact=ContactModel.for_arm(arm, friction=0.0))
+    for _ in range(2000):
+        tau_r = -5.0 * plant.q[:1] - 0.3 * plant.v[:1]
+        plant.apply(np.r_[tau_r, np.zeros(arm.nq)])
+        plant.step(1e-3)
+    c = plant.contacts()
+    q = plant.q
+    assert len(c) >= 1 and np.abs(plant.v).max() < 1e-6
+    Q = np.zeros(hy.nq)
+    for j in range(len(c)):
+        seg, frac = int(c.segment[j]), float(c.fraction[j])
+        assert np.abs(_hybrid_point(hy, q, seg, frac) - c.point[j] - 0.02 * c.normal[j]
+                      ).max() < 1e-12
+        Q += _cdiff(lambda x, s=seg, u=frac: _hybrid_point(hy, x, s, u), q).T @ c.force[j]
+    balance = hy.gravity(q) - Q
+    balance[hy.soft_rows] += arm.stiffness_matrix() @ q[hy.soft_rows]
+    assert np.abs(balance - np.r_[-5.0 * q[:1], np.zeros(arm.nq)]).max() < 1e-6
+    assert np.abs(Q).max() > 1e-2 and abs(q[0]) > 1e-3  # the table carries the rigid joint too
+
+
+# -- passivity in the other plants -------------------------------------------------------------
+def _episodes(plant, steps: int) -> tuple[list[float], list[float]]:  # noqa: ANN001
+    """``(energy after each step, energy change across each contact episode)``: from the
+    last state without contact before a touch to the first one after the separation."""
+    E, across, start = [plant.energy()], [], None
+    for _ in range(steps):
+        plant.step(1e-3)
+        E.append(plant.energy())
+        touching = len(plant.contacts()) > 0
+        if touching and start is None:
+            start = E[-2]
+        elif not touching and start is not None:
+            across.append(E[-1] - start)
+            start = None
+    return E, across
+
+
+@pytest.mark.parametrize("friction", [0.0, 0.5])
+def test_energy_never_rises_across_impacts_in_discretized_and_hybrid(friction: float) -> None:
+    """No actuation, no damping in the arm nor in the contact, no gravity: a kicked
+    DiscretizedArm and a HybridPlant (its rigid joint swinging the arm) hit a wall and
+    bounce off; across every impact (last state before the touch to the first after the
+    separation) the energy, with the contacts' elastic part, does not rise (in the hybrid:
+    by more than ROS2's error, ``IMPACT_ERROR``). Over single steps
+    it does, by the steps' own error (measured here: up to 3e-4 of the energy at the touch
+    in DiscretizedArm's Euler step, whose linearised Hertz force lags the convex law there;
+    4e-7 in the hybrid's ROS2), and DiscretizedArm's Euler step takes most of an impact's
+    energy (about 60 % here, with no contact damping): passive, not accurate."""
+    wall = sc.Scene([sc.plane(point=(0.03, 0, 0), normal=(-1, 0, 0))])
+    d = DiscretizedArm(2, 0.15, 0.1, links_per_segment=3, stiffness=1.0, damping=0.0,
+                       radius=0.02, gravity=(0, 0, 0), scene=wall,
+                       contact=ContactModel.for_weight(1.0, 0.02, dissipation=0.0,
+                                                       friction=friction))
+    v0 = np.zeros(d.nv)
+    v0[d.y_joints[0]] = 2.0  # bends towards +x (the base hangs down)
+    d.set_state(np.zeros(d.nv), v0)
+    E, across = _episodes(d, 200)
+    assert len(across) >= 1 and max(across) <= 0.0
+    arm = SoftArm(2, 0.15, 0.1, 1.0, 0.0, coordinates="theta_xy", radius=0.02,
+                  gravity=(0, 0, 0))
+    hy = HybridArm(_pitch_joint(), arm, "flange")
+    plant = HybridPlant(hy, scene=wall,
+                        contact=ContactModel.for_arm(arm, dissipation=0.0, friction=friction))
+    plant.set_state(np.zeros(hy.nq), np.r_[1.0, 0.0, 2.0, 0.0, 2.0])
+    E, across = _episodes(plant, 200)
+    assert len(across) >= 2 and max(across) <= IMPACT_ERROR * E[0], (across, E[0])
+
+
+#: The largest energy rise across one impact of the undamped hybrid, relative to its energy:
+#: ROS2's error on the stiff contact (measured 1e-7 on the third impact above, frictionless;
+#: the first two lose energy), not the contact's (which has no source of energy).
+IMPACT_ERROR = 1e-6
