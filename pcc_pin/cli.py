@@ -30,21 +30,17 @@ def _fail(message: str, status: int = 2) -> int:
 
 def _floats(text: str) -> list[float]:
     try:
-        values = [float(v) for v in text.split(",")]
+        return [float(v) for v in text.split(",")]
     except ValueError:
         raise argparse.ArgumentTypeError(
             f"expected a number or comma-separated numbers, got {text!r}") from None
-    return values
 
 
 def _scalar_or_list(values: list[float] | None) -> float | list[float] | None:
-    if values is None:
-        return None
-    return values[0] if len(values) == 1 else values
+    return values if values is None or len(values) > 1 else values[0]
 
 
-#: Length [m] and mass [kg] of a segment when ``--length``, ``--mass`` are not given (the
-#: paper's Sec. VII arm).
+#: Length [m] and mass [kg] of a segment without ``--length``, ``--mass`` (Sec. VII's arm).
 DEFAULT_LENGTH, DEFAULT_MASS = 0.11, 0.15
 
 
@@ -198,10 +194,13 @@ def _cmd_mocap_calibrate(args: argparse.Namespace) -> int:
 
 def _cmd_plot(args: argparse.Namespace) -> int:
     from .control.log import HardwareLog, load_log
-    from .plots import plot_log
+    from .plots import contact_figures, plot_log
     from .validation import writable_folder
 
     writable_folder(args.output, "--output")
+    if str(args.log).endswith(".contacts.npz"):  # a contact record: its figure alone
+        print("wrote", *contact_figures(args.log, args.output, args.prefix))
+        return 0
     log = load_log(args.log)
     if log.t.size < 2:
         raise PccPinError(f"{args.log}: {log.t.size} ticks logged: nothing to plot")
@@ -209,9 +208,10 @@ def _cmd_plot(args: argparse.Namespace) -> int:
     if settle is None and isinstance(log, HardwareLog) and log.rms_window()[0] > 0:
         settle = log.rms_window()[0]  # the window the run's summary reported
     kind = "hardware" if isinstance(log, HardwareLog) else "closed-loop"
-    span = f"{log.t[0]:g}-{log.t[-1]:g} s" if log.t.size else "no ticks"
-    print(f"{args.log}: {kind} log, {log.n_segments} segments, {log.t.size} ticks ({span})")
-    paths = plot_log(log, args.output, prefix=args.prefix, settle=settle)
+    print(f"{args.log}: {kind} log, {log.n_segments} segments, {log.t.size} ticks "
+          f"({log.t[0]:g}-{log.t[-1]:g} s)")  # at least 2 (checked above)
+    paths = plot_log(log, args.output, prefix=args.prefix, settle=settle) + contact_figures(
+        args.log, args.output, args.prefix)
     print("wrote " + ", ".join(str(p) for p in paths))
     return 0
 
@@ -270,7 +270,6 @@ def _cmd_study(args: argparse.Namespace) -> int:
 def _version() -> str:
     """The installed distribution's version (pyproject.toml's)."""
     from importlib.metadata import PackageNotFoundError, version
-
     try:
         return version("pcc-pin")
     except PackageNotFoundError:  # run from a source tree that was never installed
@@ -313,6 +312,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"the arm's and the loop's coordinates: {COORDINATES_HELP}")
     p.add_argument("--output", "-o", help="save the log (.npz)")
     p.add_argument("--plots", help="write PNG plots into this folder")
+    p.add_argument("--scene", help="[[obstacles]] TOML: contact (pcc: kept as run.contacts.npz)")
     p.set_defaults(func=_cmd_simulate)
 
     p = sub.add_parser("view", help="show a configuration or replay a log in the browser")
@@ -376,7 +376,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_predict_parser(sub)
 
-    p = sub.add_parser("plot", help="PNG figures of a log (closed-loop .npz or hardware)")
+    p = sub.add_parser("plot", help="PNG figures of a log (closed-loop .npz, hardware, contacts)")
     p.add_argument("log", help="a log: run.npz (simulate, demo) or run.log (run --log)")
     p.add_argument("--output", "-o", required=True, help="folder for the figures (created)")
     p.add_argument("--prefix", default="", help="prefix of the file names")

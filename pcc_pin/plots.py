@@ -267,6 +267,21 @@ def plot_log(log: Log, out_dir: str | Path, prefix: str = "",
     return paths
 
 
+def contact_figures(log: str | Path, out_dir: str | Path, prefix: str = "") -> list[Path]:
+    """``contacts.png`` (:func:`contact_forces`) in ``out_dir`` of the contact record
+    ``log`` itself, or of the one kept beside the log ``log``
+    (``ContactRecord.beside``); none if there is neither."""
+    from .sim.contact_log import ContactRecord
+
+    path = Path(log)
+    if not path.name.endswith(".contacts.npz"):
+        path = ContactRecord.beside(path)
+        if not path.is_file():
+            return []
+    Path(out_dir).mkdir(parents=True, exist_ok=True)
+    return [contact_forces(ContactRecord.load(path), Path(out_dir) / f"{prefix}contacts.png")]
+
+
 def contact_forces(record: dict[str, np.ndarray], path: str | Path) -> Path:
     """A figure of a contact record (``ContactRecord.arrays()`` or ``.load``): the total
     normal and friction force [N] per obstacle over time, and the largest penetration [mm]."""

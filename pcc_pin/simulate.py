@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 
@@ -33,8 +34,9 @@ def main_simulate(args: argparse.Namespace, make_arm: Callable[[], SoftArm]) -> 
     from .control.pipeline import ControlPipeline
     from .control.stability import gain_margin
     from .control.trajectories import lemniscate_for, posture_reference
-    from .plots import plot_log
+    from .plots import contact_forces, plot_log
     from .sim import DiscretizedArm, PCCPlant
+    from .sim.scene import scene_from_toml
     from .validation import output_file, writable_folder
 
     if not (0.0 < args.duration < float("inf") and 0.0 < args.rate < float("inf")):
@@ -44,13 +46,14 @@ def main_simulate(args: argparse.Namespace, make_arm: Callable[[], SoftArm]) -> 
         output_file(args.output, "--output")
     if args.plots:
         writable_folder(args.plots, "--plots")
+    scene = scene_from_toml(args.scene) if getattr(args, "scene", None) else None
     arm = make_arm()
     if args.plant == "pcc":
-        plant = PCCPlant(arm)
+        plant = PCCPlant(arm, scene=scene, record_contacts=scene is not None)
     else:  # six links per segment in series: 6 k and 6 beta per joint give the PCC k, beta
         plant = DiscretizedArm(n_segments=arm.n_segments, length=arm.lengths, mass=arm.masses,
                                stiffness=6 * arm.stiffnesses, damping=6 * arm.dampings,
-                               base=arm.base, gravity=arm.gravity_vector)
+                               base=arm.base, gravity=arm.gravity_vector, scene=scene)
     if args.reference == "lemniscate":  # eq. (22) carried over to this arm (itself on Sec. VI's)
         reference = lemniscate_for(arm)
         what = f"lemniscate (22) scaled to the arm (x{arm.lengths.sum():.3g})"
@@ -62,7 +65,8 @@ def main_simulate(args: argparse.Namespace, make_arm: Callable[[], SoftArm]) -> 
     kp, kd = controller.kp, controller.kd
     g = gain_margin(arm, kp, kd, args.rate)
     print(f"arm: {describe(arm)}")
-    print(f"plant: {args.plant}; reference: {what}; {args.duration:g} s at {args.rate:g} Hz")
+    print(f"plant: {args.plant}; reference: {what}; {args.duration:g} s at {args.rate:g} Hz"
+          + ("" if scene is None else f"; scene {args.scene}: {len(scene)} obstacles"))
     print(f"gains (default_gains at {args.rate:g} Hz, gain margin {g:.3g}): kp "
           f"{np.round(kp, 4).tolist()} N m/rad, kd {np.round(kd, 4).tolist()} N m s/rad")
     print(controller.report())
@@ -78,8 +82,20 @@ def main_simulate(args: argparse.Namespace, make_arm: Callable[[], SoftArm]) -> 
         print(f"per-coordinate RMS after {after:g} s [rad]: [{', '.join(cells)}]; tip RMS "
               f"{tip['tip RMS error [mm]']:.4g} mm, max {tip['max error [mm]']:.4g} mm after "
               f"{after:g} s")
+    record = getattr(plant, "contact_record", None)
+    if record is not None:
+        r = record.arrays()
+        print(f"contacts in {len(np.unique(r['time']))} of {len(r['ticks'])} ticks; largest "
+              f"normal force {r['normal_force'].max(initial=0.0):.4g} N, penetration "
+              f"{1e3 * r['penetration'].max(initial=0.0):.4g} mm")
     if args.output:
         print(f"wrote {log.save(args.output)}")
+        if record is not None:
+            print(f"wrote {record.save(record.beside(args.output))}")
     if args.plots:
-        print("wrote " + ", ".join(map(str, plot_log(log, args.plots))))
+        paths = plot_log(log, args.plots)
+        if record is not None:
+            paths.append(contact_forces(record.arrays(), Path(args.plots) / "contacts.png"))
+        print("wrote " + ", ".join(map(str, paths)))
     return 0
+

@@ -244,3 +244,32 @@ def test_energy_never_rises_across_impacts_in_discretized_and_hybrid(friction: f
 #: ROS2's error on the stiff contact (measured 1e-7 on the third impact above, frictionless;
 #: the first two lose energy), not the contact's (which has no source of energy).
 IMPACT_ERROR = 1e-6
+
+
+# -- the command line --------------------------------------------------------------------------
+def test_simulate_with_a_scene_keeps_and_plots_the_contacts(tmp_path, capsys) -> None:  # noqa: ANN001
+    """``pcc-pin simulate --scene`` runs the loop against a wall, keeps the contacts beside
+    the log, and ``pcc-pin plot`` draws them (from the record, and beside the log); a bad
+    scene is one line and a non-zero exit before the run."""
+    from pcc_pin.cli import main
+    from pcc_pin.sim.contact_log import ContactRecord
+
+    (tmp_path / "wall.toml").write_text('[[obstacles]]\nkind = "plane"\n'
+                                        'point = [-0.013, 0, 0]\nnormal = [1, 0, 0]\n')
+    run = tmp_path / "run.npz"
+    assert main(["simulate", "--preset", "katzschmann2019", "--duration", "0.3", "--scene",
+                 str(tmp_path / "wall.toml"), "-o", str(run)]) == 0
+    out = capsys.readouterr().out
+    rec = ContactRecord.load(tmp_path / "run.contacts.npz")
+    assert len(rec["ticks"]) == 300 and rec["normal_force"].max() > 0.1
+    assert f"largest normal force {rec['normal_force'].max():.4g} N" in out
+    assert main(["plot", str(tmp_path / "run.contacts.npz"), "-o", str(tmp_path / "a")]) == 0
+    assert (tmp_path / "a" / "contacts.png").stat().st_size > 1000
+    assert main(["plot", str(run), "-o", str(tmp_path / "b")]) == 0
+    assert (tmp_path / "b" / "contacts.png").is_file() and (tmp_path / "b" / "tip.png").is_file()
+    (tmp_path / "bad.toml").write_text('[[obstacles]]\nkind = "cone"\n')
+    capsys.readouterr()
+    assert main(["simulate", "--preset", "katzschmann2019", "--duration", "0.3", "--scene",
+                 str(tmp_path / "bad.toml")]) != 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "kind must be one of" in err[0]

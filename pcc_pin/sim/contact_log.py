@@ -52,6 +52,13 @@ class ContactRecord:
         return p if p.suffix == ".npz" else p.with_name(p.name + ".npz")
 
     @staticmethod
+    def beside(log: str | Path) -> Path:
+        """Where the contact record of the closed-loop log ``log`` is kept: ``run.npz`` ->
+        ``run.contacts.npz``."""
+        p = Path(log)
+        return p.with_name(p.name.removesuffix(".npz") + ".contacts.npz")
+
+    @staticmethod
     def load(path: str | Path) -> dict[str, np.ndarray]:
         """The arrays saved by :meth:`save`."""
         try:
