@@ -273,3 +273,32 @@ def test_simulate_with_a_scene_keeps_and_plots_the_contacts(tmp_path, capsys) ->
                  str(tmp_path / "bad.toml")]) != 0
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "kind must be one of" in err[0]
+
+
+def test_dry_run_config_takes_obstacles_and_logs_the_contacts(tmp_path, capsys) -> None:  # noqa: ANN001
+    """``[[obstacles]]`` in the rig's TOML: the dry run's simulated arm touches them, its
+    contacts are saved beside the streamed log, and ``pcc-pin plot`` of the log draws them;
+    a bad obstacle is a ConfigError naming it, before anything opens."""
+    from pathlib import Path
+
+    from pcc_pin.cli import main
+    from pcc_pin.errors import ConfigError
+    from pcc_pin.hardware.config import load_config
+    from pcc_pin.sim.contact_log import ContactRecord
+
+    text = (Path(__file__).parents[1] / "examples" / "dry_run.toml").read_text()
+    text = "\n".join("realtime = false" if line.startswith("realtime =") else line
+                     for line in text.splitlines())
+    cfg = tmp_path / "dry.toml"
+    cfg.write_text(text + '\n[[obstacles]]\nkind = "plane"\npoint = [-0.013, 0, 0]\n'
+                   'normal = [1, 0, 0]\n')
+    assert len(load_config(cfg).scene) == 1
+    log = tmp_path / "dry.log"
+    assert main(["run", str(cfg), "--dry-run", "--duration", "0.1", "--log", str(log)]) == 0
+    rec = ContactRecord.load(tmp_path / "dry.contacts.npz")
+    assert len(rec["ticks"]) >= 100 and rec["normal_force"].max() > 0.1
+    assert main(["plot", str(log), "-o", str(tmp_path / "p")]) == 0
+    assert (tmp_path / "p" / "contacts.png").stat().st_size > 1000
+    (tmp_path / "bad.toml").write_text(text + '\n[[obstacles]]\nkind = "sphere"\n')
+    with pytest.raises(ConfigError, match=r"obstacles\[0\] \(sphere\): missing keys"):
+        load_config(tmp_path / "bad.toml")

@@ -75,7 +75,8 @@ def make_plant(config: Config, options: SectionConfig | dict | None = None) -> P
     ``"discretized"``: :class:`~pcc_pin.sim.DiscretizedArm` with the arm's lengths, masses,
     base and gravity and ``links_per_segment`` links per segment; in each bending direction
     its joints are in series, so each has ``links_per_segment`` times the PCC stiffness and
-    damping (then its PCC fit gives back the arm's).
+    damping (then its PCC fit gives back the arm's). Both touch the config's ``scene``; the
+    PCC plant records its contacts (saved beside the log by :func:`run_configured`).
     """
     from ..sim import DiscretizedArm, PCCPlant
 
@@ -83,12 +84,15 @@ def make_plant(config: Config, options: SectionConfig | dict | None = None) -> P
         options = config.backend if config.backend.kind == "simulated" else config.frames
     opts = options.options if isinstance(options, SectionConfig) else dict(options)
     arm = config.arm
+    scene = config.scene
     if opts["plant"] == "pcc":
-        return PCCPlant(arm, max_step=opts["max_step"])
+        return PCCPlant(arm, max_step=opts["max_step"], scene=scene,
+                        record_contacts=scene is not None)
     n = opts["links_per_segment"]
     return DiscretizedArm(arm.n_segments, arm.lengths, arm.masses, links_per_segment=n,
                           stiffness=n * arm.stiffnesses, damping=n * arm.dampings,
-                          base=arm.base, gravity=arm.gravity_vector, max_step=opts["max_step"])
+                          base=arm.base, gravity=arm.gravity_vector, max_step=opts["max_step"],
+                          scene=scene)
 
 
 def open_backend(config: Config, plant: Plant | None = None) -> ValveBackend:
@@ -276,6 +280,9 @@ def run_configured(cfg: Config, pipeline: Pipeline, duration: float, *, realtime
                 ok = True
             finally:
                 frames.close()
+                record = getattr(plant, "contact_record", None)
+                if record is not None and log_path is not None:
+                    record.save(record.beside(log_path))
         finally:
             try:
                 backend.close()  # the loop vented already: no second attempt

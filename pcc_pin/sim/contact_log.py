@@ -53,10 +53,10 @@ class ContactRecord:
 
     @staticmethod
     def beside(log: str | Path) -> Path:
-        """Where the contact record of the closed-loop log ``log`` is kept: ``run.npz`` ->
-        ``run.contacts.npz``."""
+        """Where the contact record of the log ``log`` is kept: ``run.npz`` (closed loop) or
+        ``run.log`` (hardware, a dry run) -> ``run.contacts.npz``."""
         p = Path(log)
-        return p.with_name(p.name.removesuffix(".npz") + ".contacts.npz")
+        return p.with_name(p.with_suffix("").name + ".contacts.npz")
 
     @staticmethod
     def load(path: str | Path) -> dict[str, np.ndarray]:

@@ -36,6 +36,7 @@ Sections (units: m, kg, s, rad, N m, N, bar)::
                   offsets: see hardware.mocap, hardware.calibration);
                   for any kind, the plausibility tolerances base_tolerance [m],
                   base_tolerance_deg, chord_tolerance (relative)
+    [[obstacles]] the scene a simulated plant touches (``pcc_pin.sim.scene``: kind, ...)
 
 Every problem is one :class:`~pcc_pin.errors.ConfigError` line naming the key, e.g.
 ``loop.rate_hz: expected a number in [100, 1000], got 5000`` or
@@ -57,8 +58,9 @@ import numpy as np
 
 from ...control.controller import PccController
 from ...control.trajectories import Reference, blend, lemniscate, posture_reference
-from ...errors import ConfigError
+from ...errors import ConfigError, ParameterError, ShapeError
 from ...model.arm import SoftArm
+from ...sim.scene import Scene, scene_from_dict
 from ...validation import tomllib
 from ..valves.chambers import ChamberLayout
 from .controller import ControllerConfig, parse_controller
@@ -98,6 +100,7 @@ class Config:
     frames: SectionConfig
     source: str = "<dict>"
     base_dir: Path = field(default_factory=Path.cwd)
+    scene: Scene | None = None
 
     def make_reference(self) -> Reference:
         """The reference callable ``t -> (x, dx, ddx)``."""
@@ -182,8 +185,12 @@ def _parse(raw: Mapping[str, Any], source: str, base_dir: str | Path | None) -> 
     controller = parse_controller(raw, arm, loop.rate_hz)
     reference = parse_reference(raw, arm, base)
     backend, frames = parse_backend_frames(raw, arm, layout, loop, base)
+    try:
+        scene = scene_from_dict(raw, base) if "obstacles" in raw else None
+    except (ParameterError, ShapeError) as exc:
+        raise ConfigError(str(exc)) from None
     return Config(arm=arm, layout=layout, controller=controller, reference=reference, loop=loop,
-                  backend=backend, frames=frames, source=source, base_dir=base)
+                  backend=backend, frames=frames, source=source, base_dir=base, scene=scene)
 
 
 def load_config(path: str | Path) -> Config:

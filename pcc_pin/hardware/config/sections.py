@@ -43,7 +43,8 @@ from .keys import (
 )
 
 RATE_RANGE = (100.0, 1000.0)  # [Hz] the loop's accepted rates
-SECTIONS = ("arm", "chambers", "controller", "reference", "loop", "backend", "frames")
+SECTIONS = ("arm", "chambers", "controller", "reference", "loop", "backend", "frames",
+            "obstacles")
 
 
 def parse_base(v: Any) -> np.ndarray:
