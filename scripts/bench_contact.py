@@ -14,8 +14,9 @@ dissipation and friction as given (default 0 and 0), arm damping drawn or given
 (``--damping 0``: undamped, which shows the step's own energy error), swinging among random
 balls and boxes within their reach until the number of impacts (a segment starting to touch
 an obstacle) is reached; prints the largest change of the energy (kinetic + gravity + elastic
-+ the contacts' elastic energy) over one 1 ms step relative to the run's initial energy, and
-the total change per run.
++ the contacts' elastic energy) over one 1 ms step relative to the run's initial energy, its
+change across each contact episode (from the last state without contact to the first after
+the separation: what passivity promises), and the total change per run.
 """
 
 from __future__ import annotations
@@ -75,10 +76,11 @@ def _among_obstacles(rng: np.random.Generator, arm: SoftArm, q0: np.ndarray,
 
 
 def passivity(impacts: int, dissipation: float, friction: float, damping: float,
-              seed: int) -> None:
+              seed: int, steps: int) -> None:
     rng = np.random.default_rng(seed)
-    total, worst, runs, steps = 0, -np.inf, 0, 0
-    drift = []
+    total, worst, runs, n_steps = 0, -np.inf, 0, 0
+    drift, across = [], []
+    t0 = time.perf_counter()
     while total < impacts:
         n = 2
         k = rng.uniform(0.2, 2.0, n)
@@ -90,20 +92,29 @@ def passivity(impacts: int, dissipation: float, friction: float, damping: float,
                                                       friction=friction))
         E0 = E = plant.energy()
         touching: set[tuple[int, int]] = set()
-        for _ in range(1000):
+        start = None  # the energy before the current contact episode
+        for _ in range(steps):
             plant.step(1e-3)
-            steps += 1
+            n_steps += 1
             E1 = plant.energy()
             worst = max(worst, (E1 - E) / E0)
-            E = E1
             c = plant.contacts()
             now = {(int(o), int(s)) for o, s in zip(c.obstacle, c.segment)}
             total += len(now - touching)
-            touching = now
+            if now and start is None:
+                start = E
+            elif not now and start is not None:
+                across.append((E1 - start) / E0)
+                start = None
+            touching, E = now, E1
         drift.append((E - E0) / E0)
         runs += 1
-    print(f"{total} impacts over {runs} arms ({steps} steps of 1 ms): largest energy change "
-          f"over one step {worst:+.2e} of the initial energy; energy change per run "
+    wall = time.perf_counter() - t0
+    print(f"{total} impacts over {runs} arms ({n_steps} steps of 1 ms, {wall:.0f} s wall): "
+          f"largest energy change over one step {worst:+.2e} of the initial energy; across "
+          f"one contact episode (last state before the touch to the first after the "
+          f"separation; {len(across)} episodes) {max(across, default=np.nan):+.2e} at most, "
+          f"{np.median(across) if across else np.nan:+.2e} median; per run "
           f"{min(drift):+.2e} .. {max(drift):+.2e} (contact dissipation {dissipation} s/m, "
           f"friction {friction}, arm damping "
           f"{'beta/k in 0.01-0.05' if damping < 0 else f'beta/k = {damping}'})")
@@ -119,9 +130,10 @@ def main() -> None:
     ap.add_argument("--damping", type=float, default=-1.0,
                     help="the arms' beta/k (default: drawn in 0.01-0.05; 0: undamped)")
     ap.add_argument("--seed", type=int, default=22)
+    ap.add_argument("--steps", type=int, default=1000, help="1 ms steps per arm")
     a = ap.parse_args()
     if a.passivity:
-        passivity(a.impacts, a.dissipation, a.friction, a.damping, a.seed)
+        passivity(a.impacts, a.dissipation, a.friction, a.damping, a.seed, a.steps)
     else:
         speed(a.seconds)
 

@@ -302,3 +302,59 @@ def test_dry_run_config_takes_obstacles_and_logs_the_contacts(tmp_path, capsys) 
     (tmp_path / "bad.toml").write_text(text + '\n[[obstacles]]\nkind = "sphere"\n')
     with pytest.raises(ConfigError, match=r"obstacles\[0\] \(sphere\): missing keys"):
         load_config(tmp_path / "bad.toml")
+
+
+# -- self-contact ------------------------------------------------------------------------------
+def test_a_curled_arm_touches_itself_and_balances() -> None:
+    """Three segments curled by constant moments past a full turn: without self-contact
+    the third segment's tube passes through the first's; with it, the tubes stop at a
+    small overlap, and at rest (held by friction: a creep ``qd`` is left) ``K q + D qd -
+    A(q) tau = sum_k (J_a - J_b)^T f_k`` with ``J_a``, ``J_b`` by central differences of the
+    test's own arcs at the two balls, the friction force inside the cone."""
+    from pcc_pin.model.backbone import backbone_points
+    from pcc_pin.sim.contact import Surface
+
+    rng = np.random.default_rng(2214)
+    r = 0.015
+    arm = SoftArm(3, rng.uniform(0.13, 0.17, 3), 0.05, 0.5, 0.05, coordinates="theta_xy",
+                  radius=r, gravity=(0, 0, 0))
+    tau = np.zeros(6)
+    tau[1::2] = 0.5 * rng.uniform(2.3, 2.5, 3)  # each segment to ~2.4 rad: 7.2 rad in all
+    sf = Surface.of(arm)
+
+    def gap(q: np.ndarray) -> float:  # closest centres of segments 1 and 3, minus 2 r
+        p = backbone_points(arm, q, sf.segment, sf.fraction).position
+        a, b = p[sf.segment == 1], p[sf.segment == 3]
+        return float(np.min(np.linalg.norm(a[:, None] - b[None], axis=2))) - 2 * r
+
+    free = PCCPlant(arm)
+    free.apply(tau)
+    for _ in range(600):
+        free.step(1e-3)
+    assert gap(free.q) < -0.5 * r  # passes through itself
+    plant = PCCPlant(arm, self_contact=True)
+    plant.apply(tau)
+    for _ in range(1500):
+        plant.step(1e-3)
+    c = plant.contacts()
+    q = plant.q
+    assert len(c) >= 1 and set(c.obstacle.tolist()) <= {-3, -1}
+    assert -0.2 * r < gap(q) < 0 and np.abs(plant.v).max() < 1e-3
+    mu = plant.contact.model.friction
+    assert np.all(np.linalg.norm(c.friction_force, axis=1) <= mu * c.normal_force)
+    Q = np.zeros(arm.nq)
+    for j in range(len(c)):
+        other = -int(c.obstacle[j])
+        centre_a = c.point[j] + r * c.normal[j]
+        # the other ball: the one of segment `other` whose centre is nearest along -n
+        pos = backbone_points(arm, q, sf.segment, sf.fraction).position
+        rows = np.flatnonzero(sf.segment == other)
+        depth = 2 * r - np.linalg.norm(centre_a - pos[rows], axis=1)
+        b = rows[np.argmin(np.abs(depth - c.penetration[j]))]
+        Ja = _jacobians(arm, q, int(c.segment[j]), float(c.fraction[j]))[0]
+        Jb = _jacobians(arm, q, other, float(sf.fraction[b]))[0]
+        Q += (Ja - Jb).T @ c.force[j]
+    residual = arm.stiffness_matrix() @ q + arm.damping_matrix(q) @ plant.v - \
+        arm.actuation_matrix(q) @ tau - Q
+    assert np.abs(residual).max() < 1e-6, residual
+    assert np.abs(Q).max() > 1e-2

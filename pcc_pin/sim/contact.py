@@ -178,6 +178,18 @@ class Contacts:
         fast = np.linalg.norm(a, axis=1) > speed
         return bool(np.any(fast & (np.einsum("ka,ka->k", a, b) < 0.0)))
 
+    def join(self, other: Contacts) -> Contacts:
+        """These contacts and ``other`` (of the same plant) as one set."""
+        if not len(other):
+            return self
+        if not len(self):
+            return other
+        cat = {k: np.concatenate([getattr(self, k), getattr(other, k)]) for k in (
+            "point", "normal", "normal_force", "friction_force", "penetration", "obstacle",
+            "segment", "fraction", "jacobian")}
+        return Contacts(**cat, generalised=self.generalised + other.generalised,
+                        dq=self.dq + other.dq, dv=self.dv + other.dv)
+
     @property
     def force(self) -> np.ndarray:
         """(k, 3) the total force on the arm at each contact [N]."""
@@ -259,10 +271,12 @@ class ContactForces:
         arm: the plant's arm (its own coordinates).
         scene: the obstacles.
         model: the parameters (default :meth:`ContactModel.for_arm`).
+        self_contact: also the tube against itself, between non-adjacent segments
+            (:mod:`.self_contact`; its contacts' ``obstacle`` is minus the other segment).
     """
 
-    def __init__(self, arm: SoftArm, scene: Scene, model: ContactModel | None = None
-                 ) -> None:
+    def __init__(self, arm: SoftArm, scene: Scene, model: ContactModel | None = None,
+                 self_contact: bool = False) -> None:
         if not isinstance(scene, Scene):
             raise ParameterError(f"scene must be a Scene, got {scene!r}")
         self.arm, self.scene = arm, scene
@@ -272,6 +286,9 @@ class ContactForces:
         self.surface = Surface.of(arm)
         n = arm.n_segments
         self._mid = (np.arange(1, n + 1), np.full(n, 0.5))
+        from .self_contact import SelfContact  # it builds on this module
+
+        self.self_contact = SelfContact(arm, self.model) if self_contact else None
 
     def near(self, q: np.ndarray, margin: float) -> np.ndarray:
         """Broad phase on whole segments: which segments' tubes can come within ``margin``
@@ -287,17 +304,20 @@ class ContactForces:
     def within(self, q: np.ndarray, margin: float) -> np.ndarray:
         """The segments (n,) bool with a ball of the :class:`Surface` that may come within
         ``margin`` [m] of an obstacle: :meth:`near`, then each obstacle's broad phase on the
-        balls of those segments (exact for a plane, the bounding box otherwise)."""
+        balls of those segments (exact for a plane, the bounding box otherwise); with
+        self-contact, also the segments of the pairs that may touch."""
         near = self.near(q, margin)
+        out = np.zeros_like(near)
+        if self.self_contact is not None:
+            out[self.self_contact.candidates(q, margin).ravel() - 1] = True
         if not near.any():
-            return near
+            return out
         sf = self.surface
         rows = np.flatnonzero(near[sf.segment - 1])
         pos = backbone_points(self.arm, q, sf.segment[rows], sf.fraction[rows]).position
         hit = np.zeros(len(rows), dtype=bool)
         for o in self.scene.obstacles:
             hit |= o.near(pos, sf.radius[rows] + margin)
-        out = np.zeros_like(near)
         out[sf.segment[rows[hit]] - 1] = True
         return out
 
@@ -306,13 +326,19 @@ class ContactForces:
         """The contacts at ``(q, qd)``, on the segments ``near`` (n,) bool (default:
         :meth:`near` at ``q``, no margin)."""
         sf = self.surface
+        out = Contacts.none(self.arm.nq)
+        if self.self_contact is not None:
+            pairs = self.self_contact.candidates(q, 0.0)
+            if near is not None:
+                pairs = pairs[near[pairs - 1].all(axis=1)]
+            out = self.self_contact.evaluate(q, v, pairs)
         near = self.near(q, 0.0) if near is None else near
         rows = np.flatnonzero(near[sf.segment - 1])
         if not rows.size:
-            return Contacts.none(self.arm.nq)
+            return out
         pts = backbone_points(self.arm, q, sf.segment[rows], sf.fraction[rows])
         return ball_contacts(self.scene, self.model, pts.position, pts.linear, sf.radius[rows],
-                             sf.segment[rows], sf.fraction[rows], v)
+                             sf.segment[rows], sf.fraction[rows], v).join(out)
 
 
 def ball_contacts(scene: Scene, model: ContactModel, centre: np.ndarray, linear: np.ndarray,
@@ -323,17 +349,28 @@ def ball_contacts(scene: Scene, model: ContactModel, centre: np.ndarray, linear:
     plant's velocity), with the ``scene`` under ``model`` (module docstring); ``segment``,
     ``fraction`` (k,) say where each ball is on the arm. Every plant's body is such balls
     (:class:`Surface`, :mod:`.contact_bodies`)."""
-    m = linear.shape[2]
     prox = scene.query(centre, radius, 0.0)
     hit = prox.distance < 0.0
     if not hit.any():
-        return Contacts.none(m)
+        return Contacts.none(linear.shape[2])
     k = prox.sphere[hit]
-    Jp = np.ascontiguousarray(linear[k])
-    n = np.ascontiguousarray(prox.normal[hit])
-    depth = -prox.distance[hit]
+    return overlap_contacts(model, prox.normal[hit], -prox.distance[hit], centre[k], linear[k],
+                            radius[k], prox.obstacle[hit], segment[k], fraction[k], v)
+
+
+def overlap_contacts(model: ContactModel, normal: np.ndarray, depth: np.ndarray,
+                     centre: np.ndarray, linear: np.ndarray, radius: np.ndarray,
+                     obstacle: np.ndarray, segment: np.ndarray, fraction: np.ndarray,
+                     v: np.ndarray) -> Contacts:
+    """The contacts of balls overlapping something by ``depth`` (k,) [m] > 0 along the unit
+    ``normal`` (k, 3) out of it: the law (module docstring) with the balls' ``linear`` (k, 3,
+    m) as the Jacobians of the gap (for a ball pressed on another, the difference of theirs),
+    ``v`` (m,) the plant's velocity; the rest (as :class:`Contacts`) says where."""
+    Jp = np.ascontiguousarray(linear)
+    n = np.ascontiguousarray(normal)
     pdot = np.einsum("kam,m->ka", Jp, v)
-    Fn, ft, Q, dq, dv = _law(n, depth, pdot, Jp, model.stiffness, model.exponent,
-                             model.dissipation, model.friction, model.stiction_speed)
-    return Contacts(centre[k] - radius[k][:, None] * n, n, Fn, ft, depth, prox.obstacle[hit],
-                    segment[k], fraction[k], Q, dq, dv, Jp)
+    Fn, ft, Q, dq, dv = _law(n, np.asarray(depth, dtype=float), pdot, Jp, model.stiffness,
+                             model.exponent, model.dissipation, model.friction,
+                             model.stiction_speed)
+    return Contacts(centre - radius[:, None] * n, n, Fn, ft, depth, obstacle, segment,
+                    fraction, Q, dq, dv, Jp)

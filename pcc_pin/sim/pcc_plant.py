@@ -123,6 +123,8 @@ class PCCPlant(HalvingSteps):
         scene: obstacles the arm's tube touches (:class:`~pcc_pin.sim.scene.Scene`).
         contact: the contact's parameters (default ``ContactModel.for_arm(arm)``).
         tip_force, wrenches, loads: external loads (:meth:`set_loads`).
+        self_contact: the tube touches itself too, between non-adjacent segments
+            (:mod:`~pcc_pin.sim.self_contact`).
         record_contacts: keep the contacts after every ``step`` in :attr:`contact_record`
             (a :class:`~pcc_pin.sim.contact_log.ContactRecord`; one more contact evaluation
             per call).
@@ -131,13 +133,13 @@ class PCCPlant(HalvingSteps):
     def __init__(self, arm: SoftArm, max_step: float = MAX_STEP, *, scene: Scene | None = None,
                  contact: ContactModel | None = None, tip_force: Value = None,
                  wrenches: Wrenches | None = None, loads: list[PointLoad] = (),
-                 record_contacts: bool = False) -> None:
+                 record_contacts: bool = False, self_contact: bool = False) -> None:
         if not 0 < max_step < math.inf:
             raise ParameterError(f"max_step must be a finite number > 0 [s], got {max_step}")
         self.arm = arm.with_coordinates("theta_xy")
         self.scene = scene
-        self.contact = None if scene is None or not len(scene) else ContactForces(
-            self.arm, scene, contact)
+        self.contact = None if (scene is None or not len(scene)) and not self_contact else \
+            ContactForces(self.arm, Scene() if scene is None else scene, contact, self_contact)
         self._margin = float(self.arm.radii.max())
         self.n_segments = arm.n_segments
         self.set_loads(tip_force, wrenches, loads)
