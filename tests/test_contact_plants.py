@@ -358,3 +358,51 @@ def test_a_curled_arm_touches_itself_and_balances() -> None:
         arm.actuation_matrix(q) @ tau - Q
     assert np.abs(residual).max() < 1e-6, residual
     assert np.abs(Q).max() > 1e-2
+
+
+# -- hard contact ------------------------------------------------------------------------------
+def test_hard_contact_statics_and_a_plastic_impact() -> None:
+    """Rigid obstacles through Pinocchio's PGS on the Delassus matrix: a cantilever settled on
+    a table with friction balances ``G + K q = sum J_k^T f_k`` (``J_k`` by central
+    differences of the test's own arcs) with the friction force in the cone and no
+    penetration; a tip thrown at a wall at 1 m/s stops at it (no penetration, the normal
+    velocity gone: plastic) and does not pass."""
+    from pcc_pin.sim.hard_contact import HardContactPlant
+
+    rng = np.random.default_rng(2215)
+    n = 2
+    k = rng.uniform(0.3, 1.0, n)
+    base = _horizontal()
+    base[2, 3] = 0.03 + 0.02 * rng.uniform()
+    arm = SoftArm(n, rng.uniform(0.1, 0.2, n), rng.uniform(0.05, 0.2, n), k, 0.05 * k,
+                  coordinates="theta_xy", base=base, radius=0.02)
+    plant = HardContactPlant(arm, scene=sc.Scene([sc.plane()]), friction=0.5)
+    for _ in range(1500):
+        plant.step(1e-3)
+    c = plant.contacts()
+    q = plant.q
+    assert len(c) >= 1 and np.abs(plant.v).max() < 1e-6 and c.penetration.max() < 1e-9
+    assert np.all(np.linalg.norm(c.friction_force, axis=1) <= 0.5 * c.normal_force * (1 + 1e-9))
+    Q = sum(_jacobians(arm, q, int(c.segment[j]), float(c.fraction[j]))[0].T @ c.force[j]
+            for j in range(len(c)))
+    residual = arm.gravity(q) + arm.stiffness_matrix() @ q - Q
+    assert np.abs(residual).max() < 1e-6, residual
+    assert np.abs(Q).max() > 1e-2
+
+    arm = SoftArm(2, 0.15, 0.1, 1.0, 0.05, coordinates="theta_xy", radius=0.02)
+    wall = sc.plane(point=(0.022, 0, 0), normal=(-1, 0, 0))
+    plant = HardContactPlant(arm, scene=sc.Scene([wall]), friction=0.0)
+    q0 = np.zeros(arm.nq)
+    plant.set_state(q0, np.linalg.pinv(arm.tip_jacobian(q0)) @ np.array([1.0, 0.0, 0.0]))
+    touching, vx = [], []
+    for _ in range(20):
+        plant.step(1e-3)
+        c = plant.contacts()
+        assert 0.022 - arm.tip(plant.q)[0] - 0.02 > -1e-9  # the tip ball stays out
+        touching.append(bool(np.any((c.segment == 2) & (c.fraction == 1.0))))
+        vx.append(float((arm.tip_jacobian(plant.q) @ plant.v)[0]))
+    first = touching.index(True)
+    held = [v for i, v in enumerate(vx) if touching[i] and touching[i - 1]]
+    # pressed on: no normal velocity but the one closing the last gap, phi / h (phi ~ 1e-9)
+    assert len(held) >= 3 and max(map(abs, held)) < 1e-5
+    assert max(map(abs, vx[first + 1:])) < 0.05  # no bounce: plastic (1 m/s in)
