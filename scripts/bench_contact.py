@@ -109,7 +109,15 @@ def passivity(impacts: int, dissipation: float, friction: float, damping: float,
             touching, E = now, E1
         drift.append((E - E0) / E0)
         runs += 1
-    wall = time.perf_counter() - t0
+        _report(total, runs, n_steps, time.perf_counter() - t0, worst, across, drift,
+                dissipation, friction, damping)
+
+
+def _report(total: int, runs: int, n_steps: int, wall: float, worst: float,
+            across: list[float], drift: list[float], dissipation: float, friction: float,
+            damping: float) -> None:
+    """One line of the passivity figures so far (printed after every arm: a long run cut
+    short still says what it saw)."""
     print(f"{total} impacts over {runs} arms ({n_steps} steps of 1 ms, {wall:.0f} s wall): "
           f"largest energy change over one step {worst:+.2e} of the initial energy; across "
           f"one contact episode (last state before the touch to the first after the "
@@ -117,7 +125,7 @@ def passivity(impacts: int, dissipation: float, friction: float, damping: float,
           f"{np.median(across) if across else np.nan:+.2e} median; per run "
           f"{min(drift):+.2e} .. {max(drift):+.2e} (contact dissipation {dissipation} s/m, "
           f"friction {friction}, arm damping "
-          f"{'beta/k in 0.01-0.05' if damping < 0 else f'beta/k = {damping}'})")
+          f"{'beta/k in 0.01-0.05' if damping < 0 else f'beta/k = {damping}'})", flush=True)
 
 
 def main() -> None:

@@ -228,7 +228,7 @@ def test_energy_never_rises_across_impacts_in_discretized_and_hybrid(friction: f
     v0 = np.zeros(d.nv)
     v0[d.y_joints[0]] = 2.0  # bends towards +x (the base hangs down)
     d.set_state(np.zeros(d.nv), v0)
-    E, across = _episodes(d, 200)
+    E, across = _episodes(d, 60)  # one impact, over by 40 ms
     assert len(across) >= 1 and max(across) <= 0.0
     arm = SoftArm(2, 0.15, 0.1, 1.0, 0.0, coordinates="theta_xy", radius=0.02,
                   gravity=(0, 0, 0))
@@ -236,8 +236,8 @@ def test_energy_never_rises_across_impacts_in_discretized_and_hybrid(friction: f
     plant = HybridPlant(hy, scene=wall,
                         contact=ContactModel.for_arm(arm, dissipation=0.0, friction=friction))
     plant.set_state(np.zeros(hy.nq), np.r_[1.0, 0.0, 2.0, 0.0, 2.0])
-    E, across = _episodes(plant, 200)
-    assert len(across) >= 2 and max(across) <= IMPACT_ERROR * E[0], (across, E[0])
+    E, across = _episodes(plant, 150)  # three impacts
+    assert len(across) >= 3 and max(across) <= IMPACT_ERROR * E[0], (across, E[0])
 
 
 #: The largest energy rise across one impact of the undamped hybrid, relative to its energy:
