@@ -51,9 +51,10 @@ def main_simulate(args: argparse.Namespace, make_arm: Callable[[], SoftArm]) -> 
     if args.plant == "pcc":
         plant = PCCPlant(arm, scene=scene, record_contacts=scene is not None)
     else:  # six links per segment in series: 6 k and 6 beta per joint give the PCC k, beta
+        extra = {} if scene is None else {"radius": float(arm.radii.max())}  # the arm's tube
         plant = DiscretizedArm(n_segments=arm.n_segments, length=arm.lengths, mass=arm.masses,
                                stiffness=6 * arm.stiffnesses, damping=6 * arm.dampings,
-                               base=arm.base, gravity=arm.gravity_vector, scene=scene)
+                               base=arm.base, gravity=arm.gravity_vector, scene=scene, **extra)
     if args.reference == "lemniscate":  # eq. (22) carried over to this arm (itself on Sec. VI's)
         reference = lemniscate_for(arm)
         what = f"lemniscate (22) scaled to the arm (x{arm.lengths.sum():.3g})"

@@ -75,8 +75,9 @@ def make_plant(config: Config, options: SectionConfig | dict | None = None) -> P
     ``"discretized"``: :class:`~pcc_pin.sim.DiscretizedArm` with the arm's lengths, masses,
     base and gravity and ``links_per_segment`` links per segment; in each bending direction
     its joints are in series, so each has ``links_per_segment`` times the PCC stiffness and
-    damping (then its PCC fit gives back the arm's). Both touch the config's ``scene``; the
-    PCC plant records its contacts (saved beside the log by :func:`run_configured`).
+    damping (then its PCC fit gives back the arm's). Both touch the config's ``scene`` (the
+    links then with the arm's tube radius); the PCC plant records its contacts (saved beside
+    the log by :func:`run_configured`).
     """
     from ..sim import DiscretizedArm, PCCPlant
 
@@ -89,10 +90,11 @@ def make_plant(config: Config, options: SectionConfig | dict | None = None) -> P
         return PCCPlant(arm, max_step=opts["max_step"], scene=scene,
                         record_contacts=scene is not None)
     n = opts["links_per_segment"]
+    tube = {} if scene is None else {"radius": float(arm.radii.max())}
     return DiscretizedArm(arm.n_segments, arm.lengths, arm.masses, links_per_segment=n,
                           stiffness=n * arm.stiffnesses, damping=n * arm.dampings,
                           base=arm.base, gravity=arm.gravity_vector, max_step=opts["max_step"],
-                          scene=scene)
+                          scene=scene, **tube)
 
 
 def open_backend(config: Config, plant: Plant | None = None) -> ValveBackend:
