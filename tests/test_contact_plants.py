@@ -406,3 +406,9 @@ def test_hard_contact_statics_and_a_plastic_impact() -> None:
     # pressed on: no normal velocity but the one closing the last gap, phi / h (phi ~ 1e-9)
     assert len(held) >= 3 and max(map(abs, held)) < 1e-5
     assert max(map(abs, vx[first + 1:])) < 0.05  # no bounce: plastic (1 m/s in)
+    from pcc_pin.errors import ParameterError
+    for kw, match in (({"scene": sc.Scene()}, "needs a Scene with obstacles"),
+                      ({"scene": sc.Scene([wall]), "margin": -1.0}, "margin"),
+                      ({"scene": sc.Scene([wall]), "friction": -1.0}, "friction")):
+        with pytest.raises(ParameterError, match=match):
+            HardContactPlant(arm, **kw)

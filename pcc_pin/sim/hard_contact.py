@@ -58,13 +58,13 @@ class HardContactPlant(PCCPlant):
     def __init__(self, arm: SoftArm, max_step: float = MAX_STEP, *, scene: Scene,
                  friction: float = 0.5, margin: float | None = None,
                  max_iterations: int = 1000, **loads: object) -> None:
-        model = ContactModel.for_arm(arm, friction=friction, dissipation=0.0)  # checks mu
-        super().__init__(arm, max_step, scene=scene, contact=model, **loads)
-        if self.contact is None:
-            raise ParameterError("HardContactPlant needs a scene with obstacles")
-        self.margin = float(self.arm.radii.max() if margin is None else margin)
+        if not isinstance(scene, Scene) or not len(scene):
+            raise ParameterError(f"HardContactPlant needs a Scene with obstacles, got {scene!r}")
+        self.margin = float(arm.radii.max() if margin is None else margin)
         if not 0 <= self.margin < math.inf:
             raise ParameterError(f"margin must be a finite number >= 0 [m], got {margin}")
+        model = ContactModel.for_arm(arm, friction=friction, dissipation=0.0)  # checks mu
+        super().__init__(arm, max_step, scene=scene, contact=model, **loads)
         self._settings = pin.PGSSolverSettings()
         self._settings.max_iterations = int(max_iterations)
         self._settings.solve_ncp = True
