@@ -16,11 +16,18 @@ from collections.abc import Sequence
 import numpy as np
 import pinocchio as pin
 
+from ..validation import as_vector
 from .arm import SoftArm
 from .charts import get_chart
 
 #: The kernels' id of ``theta_xy`` (where the control layer's maths runs).
 THETA_XY = get_chart("theta_xy").kernel_id
+
+# the Pinocchio calls of a tick, bound once (each global and attribute lookup is ~20 ns of a
+# few-us stage)
+_rnea, _forward_kinematics, _joint_jacobians = (pin.rnea, pin.forwardKinematics,
+                                                pin.computeJointJacobians)
+_classical_acceleration, _LWA = pin.getFrameClassicalAcceleration, pin.LOCAL_WORLD_ALIGNED
 
 
 class ControlWorkspace:
@@ -47,16 +54,31 @@ class ControlWorkspace:
         self._e_control, self._e_clik = e.kernels.e_control, e.kernels.e_clik
         self._C = np.empty(5 * m)
         self._zero = np.zeros(m)
+        self._m, self._J1, self._tip_frame = m, e.J1, e.tip_frame
 
     def vector(self, x: object, name: str) -> np.ndarray:
         """``x`` as the kernels take it: a contiguous float64 ``(nq,)`` array (converted and
         checked if it is not one already; :meth:`Engine.vector`)."""
         return self._e.vector(x, name)
 
-    def check(self, code: int, names: Sequence[str]) -> None:
+    def check(self, code: int, names: Sequence[str], values: Sequence[object] = ()) -> None:
         """Raise the PccPinError of a kernel's status ``code`` naming ``names[slot]``
-        (nothing if 0; :func:`~pcc_pin.model.engine.status_error`)."""
-        self._e.check(code, names)
+        (nothing if 0; ``values`` the slots' arguments;
+        :func:`~pcc_pin.model.engine.status_error`)."""
+        self._e.check(code, names, values)
+
+    def _state_error(self, code: int, state: Sequence[object], names: Sequence[str],
+                     slots: Sequence[int]) -> None:
+        """Raise the PccPinError of status ``code`` of a kernel whose slots hold several
+        arguments (``slots[k]`` that of ``state[k]``, checked in this order): that of the
+        first of the slot's arguments that :func:`~pcc_pin.validation.as_vector` rejects,
+        else the status' own."""
+        e = self._e
+        slot, kind = divmod(code, 4)
+        for x, name, s in zip(state, names, slots):
+            if s == slot and kind != e.kernels.LENGTH:
+                as_vector(x, e.m, name, e.layout)
+        self.check(code, [names[slots.index(slot)]] * (slot + 1))
 
     def torque(self, chart: int, state: Sequence[np.ndarray], law: tuple,
                names: Sequence[str]) -> np.ndarray:
@@ -70,14 +92,14 @@ class ControlWorkspace:
         C, W = self._C, self._W
         code = self._k_control_inputs(chart, *state, W, self._W2, C)
         if code:  # the kernel's slots: 0 q/q_des, 1 the rates, 2 ddq_des
-            self._e.check(code, (names[0], names[1], names[4]))
+            self._state_error(code, state, names, (0, 1, 0, 1, 2))
         xi, v, a = self._views
         _, v2, a2 = self._views2
-        f = pin.rnea(self._model, self._data, xi, v, a)
-        f2 = pin.rnea(self._model0, self._data, xi, v2, a2)
+        f = _rnea(self._model, self._data, xi, v, a)
+        f2 = _rnea(self._model0, self._data, xi, v2, a2)
         self._e.touch()
         gains, d, kp, kd, k, K1, D1, eps = law
-        out = np.empty(self._e.m)
+        out = np.empty(self._m)
         self._e_control(gains, d, C, f, f2, W, kp, kd, k, K1, D1, eps, out)
         return out
 
@@ -92,20 +114,19 @@ class ControlWorkspace:
         bias acceleration at ``(c, dc)``, then the compiled step. Returns its buffer ``[c |
         dc | ddc | q | dq | ddq | q | dq]`` (fresh); ``names`` for the errors (slots 0 ``c``,
         1 ``dc``, 3-7 the targets)."""
-        e = self._e
-        code = self._k_inputs(THETA_XY, c, dc, self._zero, self._W)
+        W = self._W
+        code = self._k_inputs(THETA_XY, c, dc, self._zero, W)
         if code:
-            e.check(code, names)
+            self.check(code, names, (c, dc))
         xi, v, a = self._views
         model, data = self._model, self._data
-        pin.forwardKinematics(model, data, xi, v, a)
-        pin.computeJointJacobians(model, data)  # from the placements just computed
-        e.touch()
-        bias = pin.getFrameClassicalAcceleration(model, data, e.tip_frame,
-                                                 pin.LOCAL_WORLD_ALIGNED).linear
-        out = np.empty(8 * c.size)
+        _forward_kinematics(model, data, xi, v, a)
+        _joint_jacobians(model, data)  # from the placements just computed
+        self._e.touch()
+        bias = _classical_acceleration(model, data, self._tip_frame, _LWA).linear
+        out = np.empty(8 * self._m)
         code = self._e_clik(chart, d, c, dc, *targets, has_velocity, P, c_rest, scale,
-                            elongation, e.J1, self._W, bias, prev, out)
+                            elongation, self._J1, W, bias, prev, out)
         if code:
-            e.check(code, names)
+            self.check(code, names, (c, dc, None, *targets))
         return out
