@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 import pinocchio as pin
@@ -109,15 +109,20 @@ class Engine:
         per_segment: coordinates per segment (2, or 3 with ``delta_L``).
         lengths, masses, gravity: the arm's parameters (SI units).
         impedance: ``(n, 4)``: ``k_i, beta_i, ka_i, ba_i`` (bending and axial stiffness and
-            damping; the axial pair unused when ``per_segment`` is 2).
+            damping; the axial pair unused without ``delta_L``), or ``(n, 6)`` with the
+            torsional ``kt_i, bt_i`` after them.
         floor: per-coordinate inertia floor added to ``B`` in the forward dynamics (m,).
         payload: the tip payload [kg], a point mass at ``S_n``'s origin (in ``model`` too).
         tip_frame: id of the tip frame ``S_n``.
+        polar: twisting segments' polar inertias ``J_i`` [kg m^2] (n,), on the last joint of
+            each segment in ``model`` (checked); None: no twist. ``psi`` is then the last of
+            ``per_segment`` coordinates.
     """
 
     def __init__(self, chart_id: int, model: pin.Model, per_segment: int, lengths: np.ndarray,
                  masses: np.ndarray, gravity: np.ndarray, impedance: np.ndarray,
-                 floor: np.ndarray, payload: float, tip_frame: int) -> None:
+                 floor: np.ndarray, payload: float, tip_frame: int,
+                 polar: np.ndarray | None = None) -> None:
         from . import kernels as K
 
         self.kernels = K
@@ -126,6 +131,7 @@ class Engine:
         self.n, self.d, self.m = n, int(per_segment), int(per_segment) * n
         self.model = model
         self.payload = float(payload)
+        self.polar = None if polar is None else np.asarray(polar, dtype=float)
         self._check_point_masses()
         self.data = pin.Data(model)
         self.model0 = model.copy()  # zero gravity: the feed-forward's second RNEA
@@ -136,8 +142,14 @@ class Engine:
         W = np.zeros(size)
         W[:n], W[n: 2 * n], W[2 * n: 2 * n + 3] = lengths, masses, gravity
         W[o_l: o_l + n], W[-3], W[-2], W[-1] = lengths, self.payload, self.d, n
+        twist = -1 if self.polar is None else self.d - 1
+        W[-4] = twist
+        if self.polar is not None:
+            W[o_l + n: o_l + 2 * n] = self.polar
         self.template = W
-        self.P = np.concatenate([np.asarray(impedance, float).reshape(n * 4), floor, [n]])
+        imp = np.zeros((n, 6))
+        imp[:, : np.shape(impedance)[1]] = impedance
+        self.P = np.concatenate([imp.reshape(n * 6), floor, [twist, n]])
         self.zero = np.zeros(self.m)
         self.shape = (self.m,)
         #: what the entries are, for the errors of vectors of the wrong shape
@@ -166,8 +178,19 @@ class Engine:
         5 (phi_theta) or ``s2`` (theta_xy) of each segment, as the charts build them, and the
         payload at the origin of the last joint (where ``S_n`` is)."""
         R, first, last = self.kernels.ROWS[self.chart_id], 4, self.model.njoints - 1
+        ends = {} if self.polar is None else {
+            j: self.polar[(self.model.joints[j].idx_v + self.model.joints[j].nv) // R - 1]
+            for j in range(1, self.model.njoints)
+            if (self.model.joints[j].idx_v + self.model.joints[j].nv) % R == 0}
         for j in range(1, self.model.njoints):
             inertia = self.model.inertias[j]
+            if j in ends:  # a twisting segment's end: its polar inertia about z
+                I0 = np.zeros((3, 3))
+                I0[2, 2] = ends[j]
+                if np.abs(inertia.inertia - I0).max() > 1e-12 * max(1.0, ends[j]):
+                    raise RuntimeError("the augmented model must carry the polar inertias "
+                                       "at the segments' last joints")
+                inertia = pin.Inertia(inertia.mass, inertia.lever, np.zeros((3, 3)))
             if inertia.mass == 0.0 and (j != last or self.payload == 0.0):
                 continue
             where = (self.model.joints[j].idx_v % R == first if j != last
@@ -280,29 +303,35 @@ class Engine:
         return out[:, :m], out[:, m: 2 * m], out[:, 2 * m:]
 
     def plant_step(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray, h: float,
-                   W: np.ndarray, views: tuple[np.ndarray, ...]
+                   W: np.ndarray, views: tuple[np.ndarray, ...],
+                   forces: Callable[[np.ndarray, np.ndarray, int], np.ndarray] | None = None
                    ) -> tuple[np.ndarray, np.ndarray, float, float]:
         """``(q+, v+, error estimate, largest bend)``: one ROS2 step of ``h`` from
         ``(q, dq)`` (``W`` at ``(q, dq, 0)``; ``kernels.e_plant_jacobian``,
-        ``kernels.e_plant_finish``; the error estimate is inf if the step is not finite)."""
-        K, m = self.kernels, self.m
-        pin.computeRNEADerivatives(self.model, self.data, *views)
-        self.stamp += 1
-        buf, piv = self.plant_buffer, self.plant_pivots
-        self.check(K.e_plant_jacobian(self.chart_id, q, dq, tau, h, W, self.tau, self.Rq1,
-                                      self.Rv1, self.MT1, self.P, buf, piv),
-                   ("q", "dq", "", "tau_a"), (q, dq, None, tau))
-        o = 3 * m * m + m
-        q1, v1 = buf[o: o + m], buf[o + m: o + 2 * m]
-        if self.k_inputs(self.chart_id, q1, v1, self.zero, self.W):
-            return q1.copy(), v1.copy(), math.inf, math.nan  # not finite
-        f = self.pin_rnea(self.model, self.data, self.xi, self.v, self.a)
-        self.joint_jacobians(self.xi)
-        fd = np.empty(m * (m + 3))
-        self.e_forward(self.chart_id, q1, v1, tau, f, self.J1, self.W, self.P, 0.0, self.zero, fd)
+        ``kernels.e_plant_finish``; the error estimate is inf if the step is not finite).
+        ``forces(q, v, stage)``: external generalised forces, ``[Q | dQ/dq | dQ/dqd]`` at
+        the step's start (stage 0) and ``Q`` at its second stage (1)."""
+        K, m, model, data = self.kernels, self.m, self.model, self.data
+        pin.computeRNEADerivatives(model, data, *views)
+        buf, piv, P = self.plant_buffer, self.plant_pivots, self.P
+        ext = self.none if forces is None else forces(q, dq, 0)
+        st = K.e_plant_jacobian(self.chart_id, q, dq, tau, h, W, self.tau, self.Rq1, self.Rv1,
+                                self.MT1, P, ext, buf, piv, self.W)
+        if st:
+            o = 3 * m * m + m
+            if st < 0:  # not finite
+                return buf[o: o + m].copy(), buf[o + m: o + 2 * m].copy(), math.inf, math.nan
+            self.check(st, ("q", "dq", "", "tau_a"), (q, dq, None, tau))
+        f = pin.rnea(model, data, self.xi, self.v, self.a)
+        pin.computeJointJacobians(model, data, self.xi)  # after the RNEA: data.J stays valid
+        self.stamp += 2
+        if forces is not None:
+            o = 3 * m * m + m
+            ext = forces(buf[o: o + m], buf[o + m: o + 2 * m], 1)
         out = np.empty(2 * m + 2)
-        K.e_plant_finish(q, dq, fd[:m], h, buf, piv, self.d, out)
-        return out[:m], out[m: 2 * m], float(out[2 * m]), float(out[2 * m + 1])
+        K.e_plant_finish(self.chart_id, q, dq, tau, f, self.J1, self.W, P, ext, h, buf, piv,
+                         out)
+        return out[:m], out[m: 2 * m], out.item(2 * m), out.item(2 * m + 1)
 
     def feedforward(self, q: np.ndarray, dq: np.ndarray, dq_des: object, ddq_des: object
                     ) -> np.ndarray:

@@ -21,6 +21,7 @@ from ...errors import ConfigError, PccPinError
 from ...model.arm import SoftArm
 from ...model.charts import COORDINATES, DEFAULT_COORDINATES
 from ...model.presets import BASE_SPELLING, PRESETS, base_frame, load_arm
+from ..motors.drive import TendonDrive
 from ..realtime import PRIORITY
 from ..valves.chambers import ChamberLayout
 from ..watchdog import FrameCheck, Limits
@@ -41,9 +42,10 @@ from .keys import (
     string,
     take,
 )
+from .tendons import DYNAMIXEL_KEYS
 
 RATE_RANGE = (100.0, 1000.0)  # [Hz] the loop's accepted rates
-SECTIONS = ("arm", "chambers", "controller", "reference", "loop", "backend", "frames",
+SECTIONS = ("arm", "chambers", "tendons", "controller", "reference", "loop", "backend", "frames",
             "obstacles")
 
 
@@ -82,6 +84,7 @@ PLANT_KEYS = {
 BACKEND_KEYS: dict[str, dict[str, Key]] = {
     "modbus": MODBUS_KEYS,
     "csv": {"path": string(default="dry_run.csv")},
+    "dynamixel": DYNAMIXEL_KEYS,
     "simulated": {**PLANT_KEYS, "lag": number(0, 10, default=0.0),
                   "dead_time": number(0, 10, default=0.0)},
 }
@@ -262,7 +265,7 @@ def _realtime_mode(v: Any) -> bool | str:
     raise ValueError
 
 
-def parse_loop(raw: Mapping[str, Any], layout: ChamberLayout) -> LoopConfig:
+def parse_loop(raw: Mapping[str, Any], layout: ChamberLayout | TendonDrive) -> LoopConfig:
     lo, hi = RATE_RANGE
     v = take(section_table(raw, "loop", required=True), "loop", {
         "rate_hz": number(lo, hi),
@@ -290,6 +293,10 @@ def parse_loop(raw: Mapping[str, Any], layout: ChamberLayout) -> LoopConfig:
         raise ConfigError(f"loop.max_call_time: expected <= loop.max_period "
                           f"({v['max_period']:g} s), got {v['max_call_time']:g}")
     if v["max_pressure"] < layout.p_max:
+        if isinstance(layout, TendonDrive):
+            raise ConfigError(f"tendons.limits_deg: expected <= loop.max_pressure "
+                              f"({v['max_pressure']:g} rad), got "
+                              f"{np.rad2deg(layout.p_max):g} deg")
         raise ConfigError(f"chambers.p_max: expected <= loop.max_pressure "
                           f"({v['max_pressure']:g} bar), got {layout.p_max:g}")
     if v["stale_timeout"] < 1.0 / v["rate_hz"]:
@@ -303,10 +310,12 @@ def resolve_path(path: str, base_dir: Path) -> Path:
     return p if p.is_absolute() else base_dir / p
 
 
-def parse_backend_frames(raw: Mapping[str, Any], arm: SoftArm, layout: ChamberLayout,
+def parse_backend_frames(raw: Mapping[str, Any], arm: SoftArm,
+                         layout: ChamberLayout | TendonDrive,
                          loop: LoopConfig, base_dir: Path) -> tuple[SectionConfig, SectionConfig]:
     b = kinded(raw, "backend", {}, BACKEND_KEYS, required=True)
     bkind = b.pop("kind")
+    _check_actuation(bkind, b, layout)
     if bkind == "modbus":
         regs = b["register_map"]
         if regs is not None and len(regs) != layout.n_chambers:
@@ -340,6 +349,21 @@ def parse_backend_frames(raw: Mapping[str, Any], arm: SoftArm, layout: ChamberLa
     if fkind == "motioncapture":
         _check_motioncapture(f, arm, base_dir)
     return SectionConfig(bkind, b), SectionConfig(fkind, f)
+
+
+def _check_actuation(bkind: str, b: dict[str, Any], layout: ChamberLayout | TendonDrive
+                     ) -> None:
+    """Motors for tendons, valves for chambers; one bus id per motor."""
+    tendons = isinstance(layout, TendonDrive)
+    if tendons and bkind in ("modbus", "simulated"):
+        raise ConfigError(f"backend.kind: expected 'csv' or 'dynamixel' for a tendon arm "
+                          f"([tendons]), got {bkind!r}")
+    if not tendons and bkind == "dynamixel":
+        raise ConfigError("backend.kind: 'dynamixel' drives a tendon arm's motors: give "
+                          "[tendons] instead of [chambers]")
+    if bkind == "dynamixel" and len(b["ids"]) != layout.n_chambers:
+        raise ConfigError(f"backend.ids: expected {layout.n_chambers} bus ids (one per "
+                          f"motor), got {len(b['ids'])}")
 
 
 def _check_motioncapture(f: dict[str, Any], arm: SoftArm, base_dir: Path) -> None:
