@@ -54,7 +54,7 @@ import numpy as np
 
 from ..errors import ParameterError
 from ..model.arm import SoftArm
-from ..model.backbone import BackbonePoints, backbone_points
+from ..model.backbone import backbone_points
 from .scene import Scene
 
 #: Reference penetration of the default stiffness, as a fraction of the smallest radius.
@@ -95,10 +95,16 @@ class ContactModel:
         """The defaults for ``arm`` (module docstring): ``k = W / (r_min / 10)^e`` with
         ``W`` the arm's weight [N] (``|g| = 9.81`` if the arm has no gravity); ``changes``
         override any field."""
-        e = float(changes.get("exponent", cls.exponent))
         g = float(np.linalg.norm(arm.gravity_vector)) or 9.81
-        weight = g * (float(arm.masses.sum()) + arm.payload)
-        depth = PENETRATION_FRACTION * float(arm.radii.min())
+        return cls.for_weight(g * (float(arm.masses.sum()) + arm.payload),
+                              float(arm.radii.min()), **changes)
+
+    @classmethod
+    def for_weight(cls, weight: float, radius: float, **changes: float) -> ContactModel:
+        """The defaults for a body of ``weight`` [N] whose thinnest part has ``radius`` [m]:
+        ``k = weight / (radius / 10)^e`` (:meth:`for_arm`)."""
+        e = float(changes.get("exponent", cls.exponent))
+        depth = PENETRATION_FRACTION * radius
         return replace(cls(stiffness=weight / depth ** e), **changes)
 
 
@@ -153,6 +159,14 @@ class Contacts:
     def __len__(self) -> int:
         return len(self.penetration)
 
+    @classmethod
+    def none(cls, m: int) -> Contacts:
+        """No contact, for a plant of ``m`` velocities."""
+        z3 = np.zeros((0, 3))
+        return cls(z3, z3, np.zeros(0), z3, np.zeros(0), np.zeros(0, int), np.zeros(0, int),
+                   np.zeros(0), np.zeros(m), np.zeros((m, m)), np.zeros((m, m)),
+                   np.zeros((0, 3, m)))
+
     def slip_reverses(self, v: np.ndarray, v1: np.ndarray, speed: float) -> bool:
         """Whether a contact sliding faster than ``speed`` [m/s] at the velocities ``v``
         would slide the opposite way at ``v1`` (same points, normals and Jacobians)."""
@@ -164,10 +178,28 @@ class Contacts:
         fast = np.linalg.norm(a, axis=1) > speed
         return bool(np.any(fast & (np.einsum("ka,ka->k", a, b) < 0.0)))
 
+    def join(self, other: Contacts) -> Contacts:
+        """These contacts and ``other`` (of the same plant) as one set."""
+        if not len(other):
+            return self
+        if not len(self):
+            return other
+        cat = {k: np.concatenate([getattr(self, k), getattr(other, k)]) for k in (
+            "point", "normal", "normal_force", "friction_force", "penetration", "obstacle",
+            "segment", "fraction", "jacobian")}
+        return Contacts(**cat, generalised=self.generalised + other.generalised,
+                        dq=self.dq + other.dq, dv=self.dv + other.dv)
+
     @property
     def force(self) -> np.ndarray:
         """(k, 3) the total force on the arm at each contact [N]."""
         return self.normal_force[:, None] * self.normal + self.friction_force
+
+    def potential(self, model: ContactModel) -> float:
+        """The contacts' elastic energy ``sum k delta^(e + 1) / (e + 1)`` [J] under
+        ``model`` (conservative when its dissipation is zero)."""
+        e = model.exponent
+        return float(np.sum(model.stiffness * self.penetration ** (e + 1.0)) / (e + 1.0))
 
 
 @nb.njit(cache=True)
@@ -239,10 +271,12 @@ class ContactForces:
         arm: the plant's arm (its own coordinates).
         scene: the obstacles.
         model: the parameters (default :meth:`ContactModel.for_arm`).
+        self_contact: also the tube against itself, between non-adjacent segments
+            (:mod:`.self_contact`; its contacts' ``obstacle`` is minus the other segment).
     """
 
-    def __init__(self, arm: SoftArm, scene: Scene, model: ContactModel | None = None
-                 ) -> None:
+    def __init__(self, arm: SoftArm, scene: Scene, model: ContactModel | None = None,
+                 self_contact: bool = False) -> None:
         if not isinstance(scene, Scene):
             raise ParameterError(f"scene must be a Scene, got {scene!r}")
         self.arm, self.scene = arm, scene
@@ -252,6 +286,9 @@ class ContactForces:
         self.surface = Surface.of(arm)
         n = arm.n_segments
         self._mid = (np.arange(1, n + 1), np.full(n, 0.5))
+        from .self_contact import SelfContact  # it builds on this module
+
+        self.self_contact = SelfContact(arm, self.model) if self_contact else None
 
     def near(self, q: np.ndarray, margin: float) -> np.ndarray:
         """Broad phase on whole segments: which segments' tubes can come within ``margin``
@@ -267,17 +304,20 @@ class ContactForces:
     def within(self, q: np.ndarray, margin: float) -> np.ndarray:
         """The segments (n,) bool with a ball of the :class:`Surface` that may come within
         ``margin`` [m] of an obstacle: :meth:`near`, then each obstacle's broad phase on the
-        balls of those segments (exact for a plane, the bounding box otherwise)."""
+        balls of those segments (exact for a plane, the bounding box otherwise); with
+        self-contact, also the segments of the pairs that may touch."""
         near = self.near(q, margin)
+        out = np.zeros_like(near)
+        if self.self_contact is not None:
+            out[self.self_contact.candidates(q, margin).ravel() - 1] = True
         if not near.any():
-            return near
+            return out
         sf = self.surface
         rows = np.flatnonzero(near[sf.segment - 1])
         pos = backbone_points(self.arm, q, sf.segment[rows], sf.fraction[rows]).position
         hit = np.zeros(len(rows), dtype=bool)
         for o in self.scene.obstacles:
             hit |= o.near(pos, sf.radius[rows] + margin)
-        out = np.zeros_like(near)
         out[sf.segment[rows[hit]] - 1] = True
         return out
 
@@ -285,30 +325,52 @@ class ContactForces:
                  ) -> Contacts:
         """The contacts at ``(q, qd)``, on the segments ``near`` (n,) bool (default:
         :meth:`near` at ``q``, no margin)."""
-        arm, sf, cm = self.arm, self.surface, self.model
-        nq = arm.nq
-        margin = 0.0
-        near = self.near(q, margin) if near is None else near
+        sf = self.surface
+        out = Contacts.none(self.arm.nq)
+        if self.self_contact is not None:
+            pairs = self.self_contact.candidates(q, 0.0)
+            if near is not None:
+                pairs = pairs[near[pairs - 1].all(axis=1)]
+            out = self.self_contact.evaluate(q, v, pairs)
+        near = self.near(q, 0.0) if near is None else near
         rows = np.flatnonzero(near[sf.segment - 1])
-        empty = Contacts(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), np.zeros((0, 3)),
-                         np.zeros(0), np.zeros(0, int), np.zeros(0, int), np.zeros(0),
-                         np.zeros(nq), np.zeros((nq, nq)), np.zeros((nq, nq)),
-                         np.zeros((0, 3, nq)))
         if not rows.size:
-            return empty
-        pts = backbone_points(arm, q, sf.segment[rows], sf.fraction[rows])
-        prox = self.scene.query(pts.position, sf.radius[rows], margin)
-        hit = prox.distance < 0.0
-        if not hit.any():
-            return empty
-        k = prox.sphere[hit]
-        sel = rows[k]
-        P = BackbonePoints(pts.position[k], pts.rotation[k], pts.linear[k], pts.angular[k])
-        n = np.ascontiguousarray(prox.normal[hit])
-        depth = -prox.distance[hit]
-        pdot = np.einsum("kam,m->ka", P.linear, v)
-        Fn, ft, Q, dq, dv = _law(n, depth, pdot, np.ascontiguousarray(P.linear), cm.stiffness,
-                                 cm.exponent, cm.dissipation, cm.friction, cm.stiction_speed)
-        r = sf.radius[sel]
-        return Contacts(P.position - r[:, None] * n, n, Fn, ft, depth, prox.obstacle[hit],
-                        sf.segment[sel], sf.fraction[sel], Q, dq, dv, P.linear)
+            return out
+        pts = backbone_points(self.arm, q, sf.segment[rows], sf.fraction[rows])
+        return ball_contacts(self.scene, self.model, pts.position, pts.linear, sf.radius[rows],
+                             sf.segment[rows], sf.fraction[rows], v).join(out)
+
+
+def ball_contacts(scene: Scene, model: ContactModel, centre: np.ndarray, linear: np.ndarray,
+                  radius: np.ndarray, segment: np.ndarray, fraction: np.ndarray,
+                  v: np.ndarray) -> Contacts:
+    """The contacts of balls of ``radius`` (k,) [m] at ``centre`` (k, 3) [m], whose centres
+    move with ``pdot = linear v`` (``linear`` (k, 3, m) their Jacobians, ``v`` (m,) the
+    plant's velocity), with the ``scene`` under ``model`` (module docstring); ``segment``,
+    ``fraction`` (k,) say where each ball is on the arm. Every plant's body is such balls
+    (:class:`Surface`, :mod:`.contact_bodies`)."""
+    prox = scene.query(centre, radius, 0.0)
+    hit = prox.distance < 0.0
+    if not hit.any():
+        return Contacts.none(linear.shape[2])
+    k = prox.sphere[hit]
+    return overlap_contacts(model, prox.normal[hit], -prox.distance[hit], centre[k], linear[k],
+                            radius[k], prox.obstacle[hit], segment[k], fraction[k], v)
+
+
+def overlap_contacts(model: ContactModel, normal: np.ndarray, depth: np.ndarray,
+                     centre: np.ndarray, linear: np.ndarray, radius: np.ndarray,
+                     obstacle: np.ndarray, segment: np.ndarray, fraction: np.ndarray,
+                     v: np.ndarray) -> Contacts:
+    """The contacts of balls overlapping something by ``depth`` (k,) [m] > 0 along the unit
+    ``normal`` (k, 3) out of it: the law (module docstring) with the balls' ``linear`` (k, 3,
+    m) as the Jacobians of the gap (for a ball pressed on another, the difference of theirs),
+    ``v`` (m,) the plant's velocity; the rest (as :class:`Contacts`) says where."""
+    Jp = np.ascontiguousarray(linear)
+    n = np.ascontiguousarray(normal)
+    pdot = np.einsum("kam,m->ka", Jp, v)
+    Fn, ft, Q, dq, dv = _law(n, np.asarray(depth, dtype=float), pdot, Jp, model.stiffness,
+                             model.exponent, model.dissipation, model.friction,
+                             model.stiction_speed)
+    return Contacts(centre - radius[:, None] * n, n, Fn, ft, depth, obstacle, segment,
+                    fraction, Q, dq, dv, Jp)

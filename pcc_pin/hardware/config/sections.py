@@ -46,7 +46,8 @@ from .keys import (
 from .tendons import DYNAMIXEL_KEYS
 
 RATE_RANGE = (100.0, 1000.0)  # [Hz] the loop's accepted rates
-SECTIONS = ("arm", "chambers", "tendons", "controller", "reference", "loop", "backend", "frames")
+SECTIONS = ("arm", "chambers", "tendons", "controller", "reference", "loop", "backend", "frames",
+            "obstacles")
 
 
 def parse_base(v: Any) -> np.ndarray:
