@@ -54,22 +54,55 @@ def test_modal_gains_raise_every_mode_to_the_bandwidth_and_its_damping() -> None
         PccController(robustness.random_arm(rng), feedback="stiff")  # type: ignore[arg-type]
 
 
-def test_controller_adds_the_law_to_17() -> None:
+def _law_reference(B: np.ndarray, S0: np.ndarray, D0: np.ndarray, w: float,
+                   zeta: float = 0.7) -> tuple[np.ndarray, np.ndarray]:
+    """The law of control/feedback.py's docstring from scipy's generalised eigenproblem."""
+    lam, Phi = sla.eigh(S0, B)  # Phi^T B Phi = I, Phi^T S0 Phi = diag(lam)
+    lam = np.maximum(lam, 0.0)
+    om2 = np.maximum(lam, w * w)
+    d = np.maximum(2 * zeta * np.sqrt(om2) - np.diag(Phi.T @ D0 @ Phi), 0.0)
+    BP = B @ Phi
+    return (BP * (om2 - lam)) @ BP.T, (BP * d) @ BP.T
+
+
+@pytest.mark.parametrize("coordinates", ["phi_theta", "theta_xy"])
+def test_controller_adds_the_law_and_the_integral_to_17(coordinates: str) -> None:
+    """The compiled step (17) + modal law + integral tick against (17) alone plus the law
+    from scipy and the integral's rule written here, over ticks with a steady error."""
+    from pcc_pin.control.feedback import ERROR_CLIP, INTEGRAL_SHARE
     rng = np.random.default_rng(5)
-    arm = robustness.random_arm(rng, "phi_theta")
-    modal = PccController(arm, bandwidth=4.0, integral=False)
+    arm = robustness.random_arm(rng, coordinates)
+    modal = PccController(arm, bandwidth=4.0, integral=True, integral_time=0.05, check=False)
     paper = PccController(arm, modal.kp, modal.kd, feedback="paper")
     xy = arm.with_coordinates("theta_xy")
-    for _ in range(3):
-        c, dc, cd, dcd, ddc = (rng.uniform(-0.6, 0.6, arm.nq) for _ in range(5))
+    K = xy.stiffness_matrix()
+    T, ti = 1.0 / modal.rate_hz, 0.05
+    c, cd = (rng.uniform(-0.6, 0.6, arm.nq) for _ in range(2))
+    dc, dcd, ddc = np.zeros(arm.nq), rng.uniform(-0.5, 0.5, arm.nq), np.zeros(arm.nq)
+    d = np.zeros(arm.nq)
+    for tick in range(3):
+        cd = cd + T * dcd  # a moving reference, no jump
+        dc = dcd + 1e-4 * rng.normal(size=arm.nq)  # |de| tau_I < |e|: integrates
+        from_chart = tick == 1 and coordinates == "phi_theta"  # the step from (phi, theta)
+        if from_chart:
+            q, dq = arm.chart.from_curvature(c, dc)
+            qd, dqd, ddqd = arm.chart.from_curvature(cd, dcd, ddc)
+            (c, dc), (cd, dcd, ddc) = (arm.chart.to_curvature(q, dq),
+                                       arm.chart.to_curvature(qd, dqd, ddqd))
         Kp, Kd = arm.chart.curvature_gains(modal.kp, modal.kd, arm.stiffnesses, c)
         Kp, Kd = sla.block_diag(*Kp), sla.block_diag(*Kd)
-        Kw, Dw = modal_gains(xy.mass_matrix(c), xy.stiffness_matrix() + Kp,
-                             xy.damping_matrix(c) + Kd, 4.0)
+        Kw, Dw = _law_reference(xy.mass_matrix(c), K + Kp, xy.damping_matrix(c) + Kd, 4.0)
+        limit = INTEGRAL_SHARE * (np.abs(K @ cd) + np.abs(xy.gravity(c)) + 0.1 * np.diag(K))
+        e = np.clip(cd - c, -ERROR_CLIP, ERROR_CLIP)
+        d = np.clip(d + T / ti * np.clip((K + Kp + Kw) @ e, -limit, limit), -limit, limit)
         want = paper.torque_curvature(c, dc, cd, dcd, ddc) + paper.solve_actuation(
-            c, Kw @ (cd - c) + Dw @ (dcd - dc))
-        got = modal.torque_curvature(c, dc, cd, dcd, ddc)
-        np.testing.assert_allclose(got, want, atol=1e-10 * np.abs(want).max())
+            c, Kw @ (cd - c) + Dw @ (dcd - dc) + d)
+        got = (modal.torque(q, dq, qd, dqd, ddqd) if from_chart
+               else modal.torque_curvature(c, dc, cd, dcd, ddc))
+        np.testing.assert_allclose(got, want, atol=1e-8 * np.abs(want).max())
+    assert np.abs(d).max() > 0
+    np.testing.assert_allclose(modal.modal_feedback(c, dc, cd, dcd),
+                               Kw @ (cd - c) + Dw @ (dcd - dc), atol=1e-9 * np.abs(Kw).max())
 
 
 def _decay_time_constant(arm, ctl, rate_hz: float, duration: float) -> float:
@@ -131,18 +164,27 @@ def test_figures_of_a_single_mode_in_closed_form() -> None:
 def test_integral_action_integrates_clips_and_resets_on_jumps() -> None:
     from pcc_pin.control.feedback import ERROR_CLIP, JUMP, IntegralAction
     ia = IntegralAction(0.5, 1e-3)
-    S, e = np.diag([2.0, 4.0]), np.array([0.1, -0.01])
-    limit = np.array([1.0, 1e-4])
-    c = np.zeros(2)
+    S, e = np.diag([2.0, 4.0]), np.array([3 * ERROR_CLIP, -0.01])
+    limit = np.array([0.1, 1e-4])
+    c, z = np.zeros(2), np.zeros(2)
+    g = 1e-3 / 0.5
     for _ in range(3):
-        d = ia.update(S, e, c, np.zeros(2), limit)
-    # the error clipped to ERROR_CLIP in the integrand, the force to the limit
-    np.testing.assert_allclose(d, [3 * 1e-3 / 0.5 * 2.0 * ERROR_CLIP, -1e-4])
+        d = ia.update(S, e, c, z, limit)
+    # the error clipped to ERROR_CLIP, S e = (2 ERROR_CLIP, -0.04) to the bound
+    np.testing.assert_allclose(d, [3 * g * min(2 * ERROR_CLIP, 0.1), -3 * g * 1e-4],
+                               rtol=1e-12)
+    for _ in range(600):
+        d = ia.update(S, e, c, z, limit)
+    np.testing.assert_allclose(d, [0.1, -1e-4], rtol=1e-12)  # at the bound
+    # held while the error's rate says it is a transient (|de| tau_I > |e|)
+    np.testing.assert_array_equal(ia.update(S, e, c, z, limit, de=np.array([0.3, 0.0])), d)
     # a ramp moving at its own rate is no jump; a step beyond it is
     d = ia.update(S, e, c + 0.5e-3, np.full(2, 0.5), limit)
-    assert d[0] > 3 * 1e-3 / 0.5 * 2.0 * ERROR_CLIP  # kept
+    np.testing.assert_allclose(d, [0.1, -1e-4], rtol=1e-12)  # kept
     d = ia.update(S, e, c + 1e-3 + 1.01 * JUMP, np.full(2, 0.5), limit)
-    np.testing.assert_allclose(d, [1e-3 / 0.5 * 2.0 * ERROR_CLIP, -8e-5])  # from 0 again
+    np.testing.assert_allclose(d, [g * 0.1, -g * 1e-4], rtol=1e-12)  # from 0 again
+    ia.reset()
+    assert ia.d is None
 
 
 @pytest.mark.parametrize("seed", [31])
@@ -165,3 +207,27 @@ def test_summary_prints_the_settling_figures(capsys: pytest.CaptureFixture[str])
     assert f"slowest time constant {want.time_constant:.3g} s" in out
     assert "static tip stiffness" in out and "at 200 Hz" in out
     assert main(["summary", "--rate", "-1"]) != 0
+
+
+def _settle_draw(seed: int, index: int):  # noqa: ANN202
+    """Arm ``index`` of ``scripts/robustness.py --section settle --seed seed`` (its draws, in
+    order) with its moving reference's ``theta0, phi0``."""
+    rng = np.random.default_rng([seed, 20])
+    for _ in range(index + 1):
+        arm = robustness.random_arm(rng)
+        n = arm.n_segments
+        robustness.random_targets(rng, n)
+        rng.uniform(-2.0, 2.0, arm.nq)
+        theta0, phi0 = rng.uniform(0.3, 0.6, n), rng.uniform(-math.pi, math.pi, n)
+        rng.uniform(0.8, 1.2, (3, n))  # the 20 % model error's factors
+    return arm.with_coordinates(("theta_xy", "phi_theta")[index % 2]), theta0, phi0
+
+
+@pytest.mark.parametrize(("seed", "index"), [(2024, 14), (47, 0), (48, 1)])
+def test_unblended_moving_reference_within_1_percent_at_200_hz(seed: int, index: int) -> None:
+    """Issue 20's unblended moving reference from straight, default controller and plant at
+    200 Hz: the shape within 1 % of the length over [3, 5] s. (2024, 14) is the study's worst
+    arm (5 segments, k 0.22-9.8 N m/rad) while the plant accepted 1e-5 rad per step: 3.9 %
+    (0.27 % with 20 us steps); the others are fresh draws."""
+    arm, theta0, phi0 = _settle_draw(seed, index)
+    assert robustness.moving_run(arm, theta0, phi0, 200.0) <= 1.0

@@ -24,11 +24,17 @@ MAX_STEP = 1e-3
 
 #: Largest accepted estimate of a step's local error in ``q`` [rad]; a step above it is
 #: redone as two half steps (recursively, at most :data:`MAX_HALVINGS` times). Derived from
-#: the two regimes it must separate: the lemniscate (22) under controller (17) on the Sec. VI
-#: arm stays below 2.2e-6 rad at 1 ms steps (so it runs at one step per period), while an
-#: undamped point-mass arm released from a bend excites modes of ~1e3 rad/s and
-#: ~300 rad/s amplitude, whose estimate is ~2e-2 rad at 1 ms and which would grow unresolved.
-STEP_TOLERANCE = 1e-5
+#: what a closed loop judged at 1 % of the length (~1e-2 rad of bend) may take: a loop
+#: excited every tick (an unblended moving reference) takes its steps near the tolerance, so
+#: the plant drifts by up to ``tol / h`` [rad/s], which the loop rejects with its slowest
+#: time constant (~0.5 s: twice ``feedback.TIME_CONSTANT_TARGET``): ``tol = 2e-6`` rad at
+#: 1 ms keeps that at ~2e-3 rad, a fifth of the target (at 1e-5 four of 64 random arms at
+#: 200 Hz missed it by the plant's error alone, 1.1-3.9 % against 0.23-0.43 % with 20 us
+#: steps; issue 20). An undamped point-mass arm released from a bend excites modes of
+#: ~1e3 rad/s and ~300 rad/s amplitude, whose estimate is ~2e-2 rad at 1 ms and which would
+#: grow unresolved; the lemniscate (22) on the Sec. VI arm stays below it but for 0.3 % of
+#: its steps.
+STEP_TOLERANCE = 2e-6
 
 #: Most halvings of one step (1 ms / 2^12 = 0.24 us).
 MAX_HALVINGS = 12
@@ -130,6 +136,8 @@ class PCCPlant(HalvingSteps):
         scene: obstacles the arm's tube touches (:class:`~pcc_pin.sim.scene.Scene`).
         contact: the contact's parameters (default ``ContactModel.for_arm(arm)``).
         tip_force, wrenches, loads: external loads (:meth:`set_loads`).
+        self_contact: the tube touches itself too, between non-adjacent segments
+            (:mod:`~pcc_pin.sim.self_contact`).
         record_contacts: keep the contacts after every ``step`` in :attr:`contact_record`
             (a :class:`~pcc_pin.sim.contact_log.ContactRecord`; one more contact evaluation
             per call).
@@ -138,13 +146,13 @@ class PCCPlant(HalvingSteps):
     def __init__(self, arm: SoftArm, max_step: float = MAX_STEP, *, scene: Scene | None = None,
                  contact: ContactModel | None = None, tip_force: Value = None,
                  wrenches: Wrenches | None = None, loads: list[PointLoad] = (),
-                 record_contacts: bool = False) -> None:
+                 record_contacts: bool = False, self_contact: bool = False) -> None:
         if not 0 < max_step < math.inf:
             raise ParameterError(f"max_step must be a finite number > 0 [s], got {max_step}")
         self.arm = arm.with_coordinates("theta_xy")
         self.scene = scene
-        self.contact = None if scene is None or not len(scene) else ContactForces(
-            self.arm, scene, contact)
+        self.contact = None if (scene is None or not len(scene)) and not self_contact else \
+            ContactForces(self.arm, Scene() if scene is None else scene, contact, self_contact)
         self._pairs = None if self.contact is None else ContactPairs(self.contact)
         self._stepper = PlantStepper(self.arm)
         self._L0 = np.ascontiguousarray(self.arm.lengths, dtype=float)
@@ -224,11 +232,7 @@ class PCCPlant(HalvingSteps):
         s = self.arm.evaluate(self.q, self.v)
         out = s.kinetic_energy + s.potential_energy
         c = self.contacts()
-        if c is not None and len(c):
-            m = self.contact.model
-            out += float(np.sum(m.stiffness * c.penetration ** (m.exponent + 1.0))
-                         / (m.exponent + 1.0))
-        return out
+        return out if c is None else out + c.potential(self.contact.model)
 
     def _attempt(self, q: np.ndarray, v: np.ndarray, h: float
                  ) -> tuple[np.ndarray, np.ndarray, float, float]:

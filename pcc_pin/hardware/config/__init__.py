@@ -19,13 +19,16 @@ Sections (units: m, kg, s, rad, N m, N, bar)::
                   the softest meeting the settling target), integral (the integral action;
                   default on with "modal" where the loop with it is stable)
     [reference]   kind = "posture" (24) | "lemniscate" (22) | "hold" (q, default straight) |
-                  "file" (path: tip or configuration waypoints, control.waypoints);
+                  "file" (path: tip or configuration waypoints, control.waypoints) |
+                  "force" (surface, normal, start, force [N], the slide: config.force);
                   blend_time [s]
     [loop]        rate_hz (100..1000), duration, stale_timeout, max_slew_bar_per_s,
                   max_pressure, max_moment [N m], max_force [N] (axial forces of an
-                  extensible arm); realtime = false (as fast as possible, simulated
-                  frames) | true (the wall clock; SCHED_FIFO, a core, locked memory, no
-                  gc where permitted) | "required", realtime_priority, realtime_cpu
+                  extensible arm), max_tip_force [N] (the momentum observer's estimated tip
+                  force: the run runs one when given, or with reference.kind = "force");
+                  realtime = false (as fast as possible, simulated frames) | true (the
+                  wall clock; SCHED_FIFO, a core, locked memory, no gc where permitted) |
+                  "required", realtime_priority, realtime_cpu
                   (hardware.realtime); the deadline watchdog: max_period, max_misses,
                   max_call_time (defaults from the rate: hardware.watchdog)
     [backend]     kind = "modbus" (host, port, unit_id, register_map, scale, byte_order,
@@ -41,6 +44,7 @@ Sections (units: m, kg, s, rad, N m, N, bar)::
                   offsets: see hardware.mocap, hardware.calibration);
                   for any kind, the plausibility tolerances base_tolerance [m],
                   base_tolerance_deg, chord_tolerance (relative)
+    [[obstacles]] the scene a simulated plant touches (``pcc_pin.sim.scene``: kind, ...)
 
 Every problem is one :class:`~pcc_pin.errors.ConfigError` line naming the key, e.g.
 ``loop.rate_hz: expected a number in [100, 1000], got 5000`` or
@@ -62,12 +66,14 @@ import numpy as np
 
 from ...control.controller import PccController
 from ...control.trajectories import Reference, blend, lemniscate, posture_reference
-from ...errors import ConfigError
+from ...errors import ConfigError, ParameterError, ShapeError
 from ...model.arm import SoftArm
+from ...sim.scene import Scene, scene_from_dict
 from ...validation import tomllib
 from ..motors.drive import TendonDrive
 from ..valves.chambers import ChamberLayout
 from .controller import ControllerConfig, parse_controller
+from .force import TRIP_RATIO
 from .keys import show, unknown_key
 from .sections import (
     PLANT_KEYS,
@@ -105,6 +111,7 @@ class Config:
     frames: SectionConfig
     source: str = "<dict>"
     base_dir: Path = field(default_factory=Path.cwd)
+    scene: Scene | None = None
 
     def make_reference(self) -> Reference:
         """The reference callable ``t -> (x, dx, ddx)``."""
@@ -115,6 +122,8 @@ class Config:
                 t, n, self.arm.coordinates))  # type: ignore[return-value]
         if ref.kind == "lemniscate":
             return lemniscate
+        if ref.kind == "force":
+            return ref.force.task.path
         if ref.kind == "file":
             from ...control.waypoints import waypoint_reference
 
@@ -188,9 +197,15 @@ def _parse(raw: Mapping[str, Any], source: str, base_dir: str | Path | None) -> 
     loop = parse_loop(raw, layout)
     controller = parse_controller(raw, arm, loop.rate_hz)
     reference = parse_reference(raw, arm, base)
+    if reference.kind == "force" and "max_tip_force" not in raw["loop"]:
+        loop = dataclasses.replace(loop, max_tip_force=TRIP_RATIO * reference.force.force)
     backend, frames = parse_backend_frames(raw, arm, layout, loop, base)
+    try:
+        scene = scene_from_dict(raw, base) if "obstacles" in raw else None
+    except (ParameterError, ShapeError) as exc:
+        raise ConfigError(str(exc)) from None
     return Config(arm=arm, layout=layout, controller=controller, reference=reference, loop=loop,
-                  backend=backend, frames=frames, source=source, base_dir=base)
+                  backend=backend, frames=frames, source=source, base_dir=base, scene=scene)
 
 
 def load_config(path: str | Path) -> Config:
