@@ -92,8 +92,10 @@ def make_plant(config: Config, options: SectionConfig | dict | None = None) -> P
     ``"discretized"``: :class:`~pcc_pin.sim.DiscretizedArm` with the arm's lengths, masses,
     base and gravity and ``links_per_segment`` links per segment; in each bending direction
     its joints are in series, so each has ``links_per_segment`` times the PCC stiffness and
-    damping (then its PCC fit gives back the arm's). With ``reference.kind = "force"`` the
-    PCC plant touches the reference's surface (a plane; its contacts recorded).
+    damping (then its PCC fit gives back the arm's). Both touch the config's ``scene`` (the
+    links then with the arm's tube radius); the PCC plant records its contacts (saved beside
+    the log by :func:`run_configured`). With ``reference.kind = "force"`` the PCC plant also
+    touches the reference's surface (a plane).
     """
     from ..sim import DiscretizedArm, PCCPlant
 
@@ -109,20 +111,24 @@ def make_plant(config: Config, options: SectionConfig | dict | None = None) -> P
             raise ConfigError("reference.kind: 'force' is not simulated on a tendon arm's "
                               "plant (no surface there)")
         return TendonPlant(arm, config.layout.transmission, max_step=opts["max_step"])
+    scene = config.scene
     if opts["plant"] == "pcc":
         if surface is not None:  # a force reference's surface: the plant presses on it
             from ..sim.scene import Scene, plane
 
-            return PCCPlant(arm, max_step=opts["max_step"], record_contacts=True,
-                            scene=Scene([plane(surface.surface, surface.normal, "surface")]))
-        return PCCPlant(arm, max_step=opts["max_step"])
+            scene = Scene([plane(surface.surface, surface.normal, "surface"),
+                           *(() if scene is None else scene.obstacles)])
+        return PCCPlant(arm, max_step=opts["max_step"], scene=scene,
+                        record_contacts=scene is not None)
     if surface is not None:
         raise ConfigError("frames.plant: reference.kind = 'force' simulates its surface on the "
                           "PCC plant only (plant = 'pcc')")
     n = opts["links_per_segment"]
+    tube = {} if scene is None else {"radius": float(arm.radii.max())}
     return DiscretizedArm(arm.n_segments, arm.lengths, arm.masses, links_per_segment=n,
                           stiffness=n * arm.stiffnesses, damping=n * arm.dampings,
-                          base=arm.base, gravity=arm.gravity_vector, max_step=opts["max_step"])
+                          base=arm.base, gravity=arm.gravity_vector, max_step=opts["max_step"],
+                          scene=scene, **tube)
 
 
 def open_backend(config: Config, plant: Plant | None = None) -> ValveBackend:
@@ -329,6 +335,9 @@ def run_configured(cfg: Config, pipeline: Pipeline, duration: float, *, realtime
                 ok = True
             finally:
                 frames.close()
+                record = getattr(plant, "contact_record", None)
+                if record is not None and log_path is not None:
+                    record.save(record.beside(log_path))
         finally:
             try:
                 backend.close()  # the loop vented already: no second attempt
