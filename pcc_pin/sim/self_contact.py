@@ -2,7 +2,7 @@
 
 Two balls of the :class:`~.contact.Surface`, ``a`` on segment ``i`` and ``b`` on segment
 ``j`` with ``|i - j| >= 2`` (adjacent segments share an end, where their tubes always
-overlap), centres ``p_a``, ``p_b`` and radii ``r_a``, ``r_b``, overlap by
+overlap), centres ``p_a``, ``p_b`` and radii ``r_a``, ``r_b``, overlap by::
 
     delta = r_a + r_b - |p_a - p_b|,      n = (p_a - p_b) / |p_a - p_b|,
 
