@@ -19,9 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ...errors import HardwareError, InputError, ParameterError, ShapeError
+from ...errors import InputError, ParameterError, ShapeError
 from ...validation import as_vector
-from ..valves.backends import ValveBackend
+from ..valves.backends import CsvCommands, ValveBackend
 
 __all__ = ["CsvMotors", "MotorBackend", "read_csv_motors"]
 
@@ -99,21 +99,15 @@ class CsvMotors(MotorBackend):
     def __init__(self, path: str | Path, limits: object, *, max_slew: float | None = None,
                  clock: Callable[[], float] = time.monotonic) -> None:
         super().__init__(limits, max_slew=max_slew)
-        self.path = Path(path)
-        self._clock = clock
-        self._t0 = clock()
-        try:
-            self._file = open(self.path, "w", newline="", buffering=1)  # line-buffered
-        except OSError as exc:
-            raise HardwareError(f"cannot open {self.path} for writing: {exc}") from exc
-        self._writer = csv.writer(self._file)
-        self._writer.writerow(["t", "torque"] + [f"u_{k + 1}" for k in range(self.n_chambers)])
+        self._csv = CsvCommands(
+            path, ["t", "torque"] + [f"u_{k + 1}" for k in range(self.n_chambers)], clock)
+        self.path = self._csv.path
 
     def now(self) -> float:
-        return self._clock() - self._t0
+        return self._csv.now()
 
     def _row(self, torque: int, u: np.ndarray) -> None:
-        self._writer.writerow([f"{self.now():.17g}", torque] + [f"{v:.17g}" for v in u])
+        self._csv.row([torque], u)
 
     def _write(self, motors_rad: np.ndarray) -> None:
         self._row(1, motors_rad)
@@ -122,7 +116,7 @@ class CsvMotors(MotorBackend):
         self._row(0, np.zeros(self.n_chambers))
 
     def _release(self) -> None:
-        self._file.close()
+        self._csv.close()
 
 
 def read_csv_motors(path: str | Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

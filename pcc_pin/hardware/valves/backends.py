@@ -182,23 +182,50 @@ class CsvValves(ValveBackend):
                  p_max: float = 2.0, max_slew: float | None = None,
                  clock: Callable[[], float] = time.monotonic) -> None:
         super().__init__(n_chambers, p_min=p_min, p_max=p_max, max_slew=max_slew)
+        self._csv = CsvCommands(path, ["t"] + [f"p_{j + 1}" for j in range(self.n_chambers)],
+                                clock)
+        self.path = self._csv.path
+
+    def now(self) -> float:
+        return self._csv.now()
+
+    def _write(self, pressures_bar: np.ndarray) -> None:
+        self._csv.row([], pressures_bar)
+
+    def _release(self) -> None:
+        self._csv.close()
+
+
+class CsvCommands:
+    """A dry-run backend's file: a ``header`` row, then per command the time [s] from
+    ``clock`` since opening, given leading fields and the values, all with 17 significant
+    digits (read back exactly); line-buffered, so a crash loses no sent row.
+
+    Raises:
+        HardwareError: the file cannot be created.
+    """
+
+    def __init__(self, path: str | Path, header: list[str], clock: Callable[[], float]
+                 ) -> None:
         self.path = Path(path)
         self._clock = clock
         self._t0 = clock()
         try:
-            self._file = open(self.path, "w", newline="", buffering=1)  # line-buffered
+            self._file = open(self.path, "w", newline="", buffering=1)
         except OSError as exc:
             raise HardwareError(f"cannot open {self.path} for writing: {exc}") from exc
         self._writer = csv.writer(self._file)
-        self._writer.writerow(["t"] + [f"p_{j + 1}" for j in range(self.n_chambers)])
+        self._writer.writerow(header)
 
     def now(self) -> float:
+        """Seconds since opening, by the clock given."""
         return self._clock() - self._t0
 
-    def _write(self, pressures_bar: np.ndarray) -> None:
-        self._writer.writerow([f"{self.now():.17g}"] + [f"{v:.17g}" for v in pressures_bar])
+    def row(self, lead: list[object], values: np.ndarray) -> None:
+        """One row: the time, ``lead``, then ``values``."""
+        self._writer.writerow([f"{self.now():.17g}", *lead] + [f"{v:.17g}" for v in values])
 
-    def _release(self) -> None:
+    def close(self) -> None:
         self._file.close()
 
 
