@@ -172,11 +172,11 @@ def test_frames_are_the_models_chain() -> None:
         assert np.abs(np.array(plant.frames()) - np.array(plant.arm.frames(q))).max() < 1e-14
 
 
-def test_free_steps_in_one_loop_are_the_halving_steps() -> None:
-    """``PCCPlant.step`` without a scene runs the steps that need no halving in one loop:
-    bit for bit the steps of ``HalvingSteps.step`` (one attempt each, halved where the error
-    estimate asks), on a light arm released from a bend (some steps halved)."""
-    from pcc_pin.sim.pcc_plant import HalvingSteps
+def test_free_steps_in_one_loop_are_the_plants_attempts() -> None:
+    """``PCCPlant.step`` without a scene takes ``PlantStepper.free``'s attempts: bit for bit
+    the steps of ``AdaptiveSteps.step`` with the plant's own ``_attempt``, on a light arm
+    released from a bend (the controller shrinks its steps, rejects some, grows them back)."""
+    from pcc_pin.sim.pcc_plant import AdaptiveSteps
 
     rng = np.random.default_rng(2504)
     arm = SoftArm(2, 0.1, 0.05, 1.0, 0.05, coordinates="theta_xy")
@@ -189,7 +189,7 @@ def test_free_steps_in_one_loop_are_the_halving_steps() -> None:
         fast.apply(tau)
         ref.apply(tau)
         fast.step(0.01)
-        HalvingSteps.step(ref, 0.01)
+        AdaptiveSteps.step(ref, 0.01)
         assert np.array_equal(fast.q, ref.q) and np.array_equal(fast.v, ref.v)
-        assert fast.steps == ref.steps and fast.time == ref.time
-    assert fast.steps > 700  # 600 periods of 1 ms, some halved
+        assert (fast.steps, fast.rejected, fast.time) == (ref.steps, ref.rejected, ref.time)
+    assert fast.steps > 700 and fast.rejected > 0  # 600 periods of 1 ms, some smaller

@@ -8,6 +8,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..errors import NonFiniteError
+
 if TYPE_CHECKING:
     from .arm import SoftArm
 
@@ -45,31 +47,26 @@ class PlantStepper:
         return e.plant_step(q, dq, e.vector(tau_a, "tau_a"), float(h), self._W, self._views,
                             forces)
 
-    def run(self, q: object, dq: object, tau_a: object, h: float, n: int, tolerance: float
-            ) -> tuple[np.ndarray, np.ndarray, int]:
-        """Up to ``n`` free steps of ``h`` [s] (:meth:`step` without forces) while each
-        one's error estimate is within ``tolerance`` [rad] and no segment bends past 2 pi:
-        ``(q, qd, steps taken)``, the state after the last one taken (a plant redoes the
-        next one its own way; none if ``(q, qd)`` is not a state). One argument check for
-        all of them.
+    def free(self, tau_a: object) -> Callable[[np.ndarray, np.ndarray, float],
+                                               tuple[np.ndarray, np.ndarray, float, float]]:
+        """``attempt(q, qd, h)``: :meth:`step` without forces under ``tau_a``, for a plant's
+        states (contiguous float64 ``(nq,)``, as :meth:`step` returns them): one argument
+        check for all its calls, and a state the kernels refuse (not finite, a length
+        ``L_i + delta_L_i <= 0``) or a failed solve give ``(q, qd, inf, nan)``.
 
         Raises:
             ShapeError, NonFiniteError: ``tau_a`` of the wrong shape or not finite.
         """
         e = self._e
-        W, views, zero, inputs = self._W, self._views, e.zero, e.k_inputs
-        try:
-            q, dq = e.vector(q, "q"), e.vector(dq, "dq")
-            e.inputs(W, q, dq, zero)
-        except ValueError:  # a length <= 0 or a bad state: the plant's own way decides
-            return q, dq, 0  # type: ignore[return-value]
-        tau = e.vector(tau_a, "tau_a")
-        for k in range(n):
-            # the previous step's result: contiguous and finite, only a length may fail
-            if k and inputs(e.chart_id, q, dq, zero, W):
-                return q, dq, k
-            q1, v1, err, bend = e.plant_step(q, dq, tau, h, W, views)
-            if not (err <= tolerance and bend < 2 * math.pi):
-                return q, dq, k
-            q, dq = q1, v1
-        return q, dq, n
+        W, views, zero, inputs, chart = self._W, self._views, e.zero, e.k_inputs, e.chart_id
+        tau, plant_step = e.vector(tau_a, "tau_a"), e.plant_step
+
+        def attempt(q: np.ndarray, dq: np.ndarray, h: float
+                    ) -> tuple[np.ndarray, np.ndarray, float, float]:
+            try:
+                if inputs(chart, q, dq, zero, W):
+                    return q, dq, math.inf, math.nan
+                return plant_step(q, dq, tau, h, W, views)
+            except (NonFiniteError, np.linalg.LinAlgError, ValueError):
+                return q, dq, math.inf, math.nan
+        return attempt

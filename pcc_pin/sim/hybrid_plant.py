@@ -14,10 +14,10 @@ from ..model.hybrid import HybridArm
 from ..model.loads import Wrenches
 from ..validation import as_vector
 from .forces import Value, frame_wrenches, loads_of
-from .pcc_plant import MAX_STEP, ROS2_GAMMA, HalvingSteps
+from .pcc_plant import MAX_STEP, ROS2_GAMMA, AdaptiveSteps
 
 
-class HybridPlant(HalvingSteps):
+class HybridPlant(AdaptiveSteps):
     """``B qdd + C qd + G = [tau_r; A tau_a - K q_s - D qd_s]`` of a :class:`HybridArm`, one
     two-stage Rosenbrock step (ROS2, as ``PCCPlant``) per ``max_step``.
 
@@ -27,8 +27,8 @@ class HybridPlant(HalvingSteps):
     with ``S = I - g h a_v - g^2 h^2 a_q`` (one LU for both stages); ``y+ = y + h (3/2 k1 +
     1/2 k2)``, ``k2`` from ``r = f(y + h k1) - 2 k1``. A step whose local error estimate (the
     embedded first-order solution's distance) exceeds
-    :data:`~pcc_pin.sim.pcc_plant.STEP_TOLERANCE` is halved. The soft coordinates are
-    ``theta_xy`` (with ``delta_L`` if extensible) whatever the hybrid's.
+    :data:`~pcc_pin.sim.pcc_plant.STEP_TOLERANCE` is redone smaller (``AdaptiveSteps``). The
+    soft coordinates are ``theta_xy`` (with ``delta_L`` if extensible) whatever the hybrid's.
 
     External loads (``tip_force``, ``wrenches``, :meth:`set_loads`; constants or functions of
     time, at the frames ``S_i``) enter through the model's own wrench terms
@@ -52,7 +52,6 @@ class HybridPlant(HalvingSteps):
         self.hybrid = hybrid.with_coordinates("theta_xy")
         self.n_segments = hybrid.arm.n_segments
         self.max_step = float(max_step)
-        self.time, self.steps = 0.0, 0
         self.set_loads(tip_force, wrenches)
         self.reset()
 
@@ -67,7 +66,7 @@ class HybridPlant(HalvingSteps):
         self.q = self.hybrid.configuration(q_rigid)
         self.v = np.zeros(self.hybrid.nq)
         self.tau = np.zeros(self.hybrid.nq)
-        self.time, self.steps = 0.0, 0
+        self._restart()
 
     def set_state(self, q: object, v: object) -> None:
         """The state, ``[q_rigid, q_soft (theta_xy)]`` and its rates."""

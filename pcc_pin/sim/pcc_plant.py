@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 import scipy.linalg
@@ -23,7 +24,7 @@ from .scene import Scene
 MAX_STEP = 1e-3
 
 #: Largest accepted estimate of a step's local error in ``q`` [rad]; a step above it is
-#: redone as two half steps (recursively, at most :data:`MAX_HALVINGS` times). Derived from
+#: redone smaller (:class:`AdaptiveSteps`, down to ``max_step / 2**MAX_HALVINGS``). Derived from
 #: what a closed loop judged at 1 % of the length (~1e-2 rad of bend) may take: a loop
 #: excited every tick (an unblended moving reference) takes its steps near the tolerance, so
 #: the plant drifts by up to ``tol / h`` [rad/s], which the loop rejects with its slowest
@@ -36,25 +37,46 @@ MAX_STEP = 1e-3
 #: its steps.
 STEP_TOLERANCE = 2e-6
 
-#: Most halvings of one step (1 ms / 2^12 = 0.24 us).
+#: Most halvings of the step size below ``max_step``: the smallest step is
+#: ``max_step / 2**MAX_HALVINGS`` (1 ms / 2^12 = 0.24 us), taken whatever its estimate.
 MAX_HALVINGS = 12
+
+#: The step-size controller (Hairer, Norsett and Wanner, *Solving ODE I*, II.4): the error
+#: estimate ``err`` of ROS2 is the distance to its embedded first-order solution, ``~ c h^2``,
+#: so after a step of ``h`` the next is ``h min(GROW, max(SHRINK, SAFETY (tol / err)^(1/2)))``
+#: (not growing right after a rejection), at most ``max_step``: ``SAFETY`` aims at ``0.81
+#: tol``, ``GROW`` and ``SHRINK`` bound a change where ``c`` itself changes (a contact
+#: starts, an input jumps).
+SAFETY, GROW, SHRINK = 0.9, 4.0, 0.2
 
 #: ``gamma`` of the two-stage Rosenbrock method, the smaller root of ``g^2 - 2 g + 1/2``
 #: (``kernels.ROS2_GAMMA``, here without loading the kernels).
 ROS2_GAMMA = 1.0 - 1.0 / math.sqrt(2.0)
 
+Attempt = Callable[[np.ndarray, np.ndarray, float], tuple[np.ndarray, np.ndarray, float, float]]
 
-class HalvingSteps:
-    """``step(dt)`` as ``ceil(dt / max_step)`` equal steps, each halved while its error
-    estimate exceeds :data:`STEP_TOLERANCE` (at most :data:`MAX_HALVINGS` deep), for a plant
-    whose :meth:`_attempt` takes one step; shared by :class:`PCCPlant` and
-    :class:`~pcc_pin.sim.hybrid_plant.HybridPlant`."""
+
+class AdaptiveSteps:
+    """``step(dt)`` in steps whose error estimate is within :data:`STEP_TOLERANCE`, their size
+    chosen by the controller (:data:`SAFETY`) and carried from call to call, each at most
+    ``max_step`` and the last landing on ``dt``, for a plant whose :meth:`_attempt` takes one
+    step; shared by :class:`PCCPlant` and :class:`~pcc_pin.sim.hybrid_plant.HybridPlant`.
+
+    Attributes:
+        steps, rejected: the steps taken and those redone smaller since the last reset.
+    """
 
     q: np.ndarray
     v: np.ndarray
     max_step: float
     time: float
     steps: int
+    rejected: int = 0
+    _h: float = math.inf  # the controller's next step [s] (inf: max_step)
+
+    def _restart(self) -> None:
+        """``time = 0``, no steps counted, the next step ``max_step``."""
+        self.time, self.steps, self.rejected, self._h = 0.0, 0, 0, math.inf
 
     def _attempt(self, q: np.ndarray, v: np.ndarray, h: float
                  ) -> tuple[np.ndarray, np.ndarray, float, float]:
@@ -63,8 +85,7 @@ class HalvingSteps:
         raise NotImplementedError
 
     def step(self, dt: float) -> None:
-        """Advance by ``dt`` [s] in ``ceil(dt / max_step)`` equal steps (each halved while
-        its error estimate exceeds :data:`STEP_TOLERANCE`).
+        """Advance by ``dt`` [s] (:meth:`_steps` with :meth:`_attempt`).
 
         Raises:
             DivergenceError: the state became non-finite, or a segment bent past 2 pi (an
@@ -72,35 +93,43 @@ class HalvingSteps:
         """
         if not 0 < dt < math.inf:
             raise ParameterError(f"dt must be a finite number > 0 [s], got {dt}")
-        n = max(1, math.ceil(dt / self.max_step - 1e-9))
-        h = dt / n
-        for _ in range(n):
-            self.q, self.v = self._advance(self.q, self.v, h, 0)
-            self.time += h
+        self.q, self.v = self._steps(self._attempt, self.q, self.v, dt)
 
-    def _advance(self, q: np.ndarray, v: np.ndarray, h: float, depth: int
-                 ) -> tuple[np.ndarray, np.ndarray]:
-        """``(q, v)`` after ``h``: one step, or two halves while its error estimate is above
-        :data:`STEP_TOLERANCE` (at most :data:`MAX_HALVINGS` deep)."""
-        q1, v1, err, bend = self._attempt(q, v, h)
-        if err <= STEP_TOLERANCE and bend < 2 * math.pi:
-            self.steps += 1
-            return q1, v1
-        name = type(self).__name__
-        if bend >= 2 * math.pi:  # the map m jumps there (b changes sign): no model beyond
-            raise DivergenceError(
-                f"{name}: a segment bent by {bend:.2f} rad at t = {self.time:.4f} s, past "
-                "2 pi, where the PCC model degenerates: the moments held are too large")
-        if err <= STEP_TOLERANCE or (depth >= MAX_HALVINGS and err < math.inf):
-            self.steps += 1
-            return q1, v1
-        if depth >= MAX_HALVINGS:
-            raise DivergenceError(f"{name} diverged at t = {self.time:.4f} s")
-        q1, v1 = self._advance(q, v, 0.5 * h, depth + 1)
-        return self._advance(q1, v1, 0.5 * h, depth + 1)
+    def _steps(self, attempt: Attempt, q: np.ndarray, v: np.ndarray, dt: float
+               ) -> tuple[np.ndarray, np.ndarray]:
+        """``(q, v)`` after ``dt`` [s] from ``(q, v)`` at :attr:`time` in steps of
+        ``attempt``: each of ``rest / ceil(rest / h)`` (``h`` the controller's, ``rest`` what
+        is left of ``dt``), redone smaller while its estimate exceeds :data:`STEP_TOLERANCE`
+        (down to ``max_step / 2**MAX_HALVINGS``, taken if finite); :attr:`time` follows."""
+        tol, h_max = STEP_TOLERANCE, self.max_step
+        h_min = h_max * 0.5 ** MAX_HALVINGS
+        t0, done, h, grow = self.time, 0.0, min(self._h, h_max), GROW
+        while done < dt:
+            rest = dt - done
+            hs = rest / max(1, math.ceil(rest / h - 1e-9))
+            q1, v1, err, bend = attempt(q, v, hs)
+            if bend >= 2 * math.pi:  # the map m jumps there (b changes sign): no model beyond
+                raise DivergenceError(
+                    f"{type(self).__name__}: a segment bent by {bend:.2f} rad at t = "
+                    f"{self.time:.4f} s, past 2 pi, where the PCC model degenerates: the "
+                    "moments held are too large")
+            if err <= tol or (hs <= h_min * (1 + 1e-9) and err < math.inf):
+                q, v, done = q1, v1, done + hs if hs < rest else dt
+                self.steps += 1
+                self.time = t0 + done
+                f = grow if err <= 0.0 else min(grow, SAFETY * math.sqrt(tol / err))
+                h, grow = min(h_max, hs * max(SHRINK, f)), GROW
+                continue
+            if hs <= h_min * (1 + 1e-9):
+                raise DivergenceError(f"{type(self).__name__} diverged at t = {self.time:.4f} s")
+            self.rejected += 1
+            f = SAFETY * math.sqrt(tol / err) if err < math.inf else SHRINK
+            h, grow = max(h_min, hs * max(SHRINK, f)), 1.0
+        self._h = h
+        return q, v
 
 
-class PCCPlant(HalvingSteps):
+class PCCPlant(AdaptiveSteps):
     """``B qdd + C qd + G + K q + D qd = A tau_a`` (16), one linearly implicit step a period.
 
     The step (``ArmState.step``) is the two-stage Rosenbrock method ROS2 (Verwer, Spee, Blom
@@ -161,10 +190,6 @@ class PCCPlant(HalvingSteps):
         self.contact_record = ContactRecord() if record_contacts else None
         self.max_step = float(max_step)
         self.base = np.ascontiguousarray(arm.base, dtype=float)
-        self.time = 0.0
-        #: Steps taken since :meth:`reset` (more than one per ``max_step`` where some were
-        #: halved).
-        self.steps = 0
         self.reset()
 
     def reset(self) -> None:
@@ -172,13 +197,14 @@ class PCCPlant(HalvingSteps):
         self.q = np.zeros(self.arm.nq)
         self.v = np.zeros(self.arm.nq)
         self.tau_a = np.zeros(self.arm.nq)
-        self.time = 0.0
-        self.steps = 0
+        self._restart()
 
     def set_state(self, q: np.ndarray, v: np.ndarray) -> None:
-        """Set the state in ``theta_xy`` coordinates ``[theta_x1, theta_y1, ...]``."""
+        """Set the state in ``theta_xy`` coordinates ``[theta_x1, theta_y1, ...]`` (the next
+        step is attempted whole again)."""
         self.q = as_vector(q, self.arm.nq, "q").copy()
         self.v = as_vector(v, self.arm.nq, "v").copy()
+        self._h = math.inf
 
     def frames(self) -> list[np.ndarray]:
         """World 4x4 transforms of ``S_0 .. S_n`` (``SoftArm.frames``, compiled:
@@ -201,22 +227,13 @@ class PCCPlant(HalvingSteps):
                            + list(loads))
 
     def step(self, dt: float) -> None:
-        """:meth:`HalvingSteps.step`, then the contacts into :attr:`contact_record` (if
-        kept). Without a scene or loads the steps that need no halving run in one loop
-        (``PlantStepper.run``: the same steps, fewer Python calls)."""
+        """:meth:`AdaptiveSteps.step`, then the contacts into :attr:`contact_record` (if
+        kept). Without a scene or loads the attempts are ``PlantStepper.free``'s (the same
+        steps, fewer Python calls)."""
         if self.contact is not None or self.loads or not 0 < dt < math.inf:
             super().step(dt)
         else:
-            n = max(1, math.ceil(dt / self.max_step - 1e-9))
-            h = dt / n
-            self.q, self.v, k = self._stepper.run(self.q, self.v, self.tau_a, h, n,
-                                                  STEP_TOLERANCE)
-            self.steps += k
-            for _ in range(k):
-                self.time += h
-            for _ in range(n - k):  # from the first step that needs halving
-                self.q, self.v = self._advance(self.q, self.v, h, 0)
-                self.time += h
+            self.q, self.v = self._steps(self._stepper.free(self.tau_a), self.q, self.v, dt)
         if self.contact_record is not None:
             self.contact_record.add(self.time, self.contacts())
 
