@@ -193,3 +193,45 @@ def test_free_steps_in_one_loop_are_the_plants_attempts() -> None:
         assert np.array_equal(fast.q, ref.q) and np.array_equal(fast.v, ref.v)
         assert (fast.steps, fast.rejected, fast.time) == (ref.steps, ref.rejected, ref.time)
     assert fast.steps > 700 and fast.rejected > 0  # 600 periods of 1 ms, some smaller
+
+
+def test_controlled_steps_land_on_periods_and_follow_the_ode() -> None:
+    """A light arm released from a bend (the controller shrinks, rejects, grows): every
+    attempt at most ``max_step``, each ``step(dt)`` ending on ``dt``, no accepted estimate
+    above the tolerance, and the state within ``steps x tol`` of scipy's DOP853 (rtol 1e-11)
+    on ``qdd = B^-1 (A tau - K q - D qd - C qd - G)`` from the model's public quantities."""
+    from scipy.integrate import solve_ivp
+
+    from pcc_pin.sim.pcc_plant import MAX_HALVINGS, STEP_TOLERANCE
+
+    rng = np.random.default_rng(2505)
+    arm = SoftArm(2, 0.1, 0.05, 1.0, 0.05, coordinates="theta_xy")
+    plant = PCCPlant(arm)
+    q0 = rng.normal(0.0, 0.8, arm.nq)
+    plant.set_state(q0, np.zeros(arm.nq))
+    tried: list[tuple[float, float]] = []
+    attempt = plant._attempt
+
+    def spy(q: np.ndarray, v: np.ndarray, h: float) -> tuple:
+        out = attempt(q, v, h)
+        tried.append((h, out[2]))
+        return out
+    plant._attempt = spy
+    for k in range(1, 51):
+        n0 = len(tried)
+        super(PCCPlant, plant).step(2e-3)  # the plant's own attempts, to watch them
+        hs = np.array([t[0] for t in tried[n0:]])
+        assert hs.max() <= plant.max_step and plant.time == pytest.approx(2e-3 * k, abs=1e-15)
+    h, err = np.array(tried).T
+    small = h <= plant.max_step * 0.5 ** MAX_HALVINGS * (1 + 1e-9)
+    assert plant.rejected == np.count_nonzero((err > STEP_TOLERANCE) & ~small) > 0
+    assert plant.steps == len(tried) - plant.rejected
+
+    def f(_t: float, y: np.ndarray) -> np.ndarray:
+        q, v = y[:arm.nq], y[arm.nq:]
+        s = arm.evaluate(q, v)
+        return np.concatenate([v, np.linalg.solve(s.B, -s.K @ q - s.D @ v - s.h)])
+    ref = solve_ivp(f, (0.0, 0.1), np.concatenate([q0, np.zeros(arm.nq)]), method="DOP853",
+                    rtol=1e-11, atol=1e-12).y[:arm.nq, -1]
+    dev = np.abs(plant.q - ref).max()
+    assert dev <= plant.steps * STEP_TOLERANCE, (dev, plant.steps)

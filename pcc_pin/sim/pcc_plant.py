@@ -43,11 +43,16 @@ MAX_HALVINGS = 12
 
 #: The step-size controller (Hairer, Norsett and Wanner, *Solving ODE I*, II.4): the error
 #: estimate ``err`` of ROS2 is the distance to its embedded first-order solution, ``~ c h^2``,
-#: so after a step of ``h`` the next is ``h min(GROW, max(SHRINK, SAFETY (tol / err)^(1/2)))``
-#: (not growing right after a rejection), at most ``max_step``: ``SAFETY`` aims at ``0.81
-#: tol``, ``GROW`` and ``SHRINK`` bound a change where ``c`` itself changes (a contact
-#: starts, an input jumps).
-SAFETY, GROW, SHRINK = 0.9, 4.0, 0.2
+#: so after an accepted step of ``h`` the next is ``h min(GROW, max(1, SAFETY (tol /
+#: err)^(1/2)))`` (not growing right after a rejection; not shrinking either: a step within
+#: ``tol`` stays, as a period that passes whole stays one step), at most ``max_step``, and a
+#: rejected one is redone with ``h max(SHRINK, SAFETY (tol / err)^(1/2))``. ``SAFETY = 0.6``
+#: aims at ``0.36 tol``: a run's global error then stays at or below that of redoing each
+#: period in halves (its steps ``max_step / 2^k``, between ``0.5`` and ``1`` of the largest
+#: within ``tol``), where 0.9 made it 1.5x larger and 0.7 1.07x on a stiff, damped arm
+#: given input jumps (``scripts/bench_step_control.py``); ``GROW`` and ``SHRINK`` bound a
+#: change where ``c`` itself changes (a contact starts, an input jumps).
+SAFETY, GROW, SHRINK = 0.6, 2.0, 0.2
 
 #: ``gamma`` of the two-stage Rosenbrock method, the smaller root of ``g^2 - 2 g + 1/2``
 #: (``kernels.ROS2_GAMMA``, here without loading the kernels).
@@ -118,7 +123,7 @@ class AdaptiveSteps:
                 self.steps += 1
                 self.time = t0 + done
                 f = grow if err <= 0.0 else min(grow, SAFETY * math.sqrt(tol / err))
-                h, grow = min(h_max, hs * max(SHRINK, f)), GROW
+                h, grow = min(h_max, hs * max(1.0, f)), GROW
                 continue
             if hs <= h_min * (1 + 1e-9):
                 raise DivergenceError(f"{type(self).__name__} diverged at t = {self.time:.4f} s")
