@@ -7,7 +7,7 @@ Speed: a 4-segment arm (4 x 0.2 m, 0.1 kg, k = 1 N m/rad, beta = 0.05 N m s/rad)
 table (a plane) with a box, a sphere and a cylinder around it, driven by sinusoidal segment
 moments so that it sweeps into them, at 1 ms steps; the same run without the scene gives the
 free-space figure. Prints simulated seconds per wall second (x real time) of both, the
-number of steps taken (halvings included) and how many of them had contacts.
+number of steps taken (smaller ones included) and how many of them had contacts.
 
 Passivity: 2-segment arms drawn at random, released from a random bend, no actuation, contact
 dissipation and friction as given (default 0 and 0), arm damping drawn or given

@@ -5,7 +5,7 @@ sees in use: the posture trajectory (24) with gains (23) on the paper's 3-segmen
 lemniscate (22) on the Sec. VI 4-segment arm); the benchmark replays them on a fresh plant
 and times ``plant.step(1 ms)`` alone: the minimum over ``--repeat`` replays (the machine is
 shared). Prints the real-time factor and the steps taken per period (more than one where
-the error control halved a step). Usage: ``python scripts/bench_plant.py [--duration 5]``.
+the error control took smaller steps). Usage: ``python scripts/bench_plant.py [--duration 5]``.
 """
 
 from __future__ import annotations

@@ -74,7 +74,7 @@ def test_undamped_energy_error_shrinks_with_the_step_and_stays_bounded():
         plant.step(1e-3)
         errs.append(plant.energy() - E0)
     assert np.abs(errs).max() < 1e-3 * abs(E0)
-    assert plant.steps > 500  # the error control did halve steps here
+    assert plant.steps > 500  # the error control took smaller steps here
 
 
 def test_damping_only_dissipates():
