@@ -170,6 +170,8 @@ class PCCPlant(AdaptiveSteps):
         scene: obstacles the arm's tube touches (:class:`~pcc_pin.sim.scene.Scene`).
         contact: the contact's parameters (default ``ContactModel.for_arm(arm)``).
         tip_force, wrenches, loads: external loads (:meth:`set_loads`).
+        self_contact: the tube touches itself too, between non-adjacent segments
+            (:mod:`~pcc_pin.sim.self_contact`).
         record_contacts: keep the contacts after every ``step`` in :attr:`contact_record`
             (a :class:`~pcc_pin.sim.contact_log.ContactRecord`; one more contact evaluation
             per call).
@@ -178,13 +180,13 @@ class PCCPlant(AdaptiveSteps):
     def __init__(self, arm: SoftArm, max_step: float = MAX_STEP, *, scene: Scene | None = None,
                  contact: ContactModel | None = None, tip_force: Value = None,
                  wrenches: Wrenches | None = None, loads: list[PointLoad] = (),
-                 record_contacts: bool = False) -> None:
+                 record_contacts: bool = False, self_contact: bool = False) -> None:
         if not 0 < max_step < math.inf:
             raise ParameterError(f"max_step must be a finite number > 0 [s], got {max_step}")
         self.arm = arm.with_coordinates("theta_xy")
         self.scene = scene
-        self.contact = None if scene is None or not len(scene) else ContactForces(
-            self.arm, scene, contact)
+        self.contact = None if (scene is None or not len(scene)) and not self_contact else \
+            ContactForces(self.arm, Scene() if scene is None else scene, contact, self_contact)
         self._pairs = None if self.contact is None else ContactPairs(self.contact)
         self._stepper = PlantStepper(self.arm)
         self._L0 = np.ascontiguousarray(self.arm.lengths, dtype=float)
@@ -252,11 +254,7 @@ class PCCPlant(AdaptiveSteps):
         s = self.arm.evaluate(self.q, self.v)
         out = s.kinetic_energy + s.potential_energy
         c = self.contacts()
-        if c is not None and len(c):
-            m = self.contact.model
-            out += float(np.sum(m.stiffness * c.penetration ** (m.exponent + 1.0))
-                         / (m.exponent + 1.0))
-        return out
+        return out if c is None else out + c.potential(self.contact.model)
 
     def _attempt(self, q: np.ndarray, v: np.ndarray, h: float
                  ) -> tuple[np.ndarray, np.ndarray, float, float]:
