@@ -198,8 +198,10 @@ def test_free_steps_in_one_loop_are_the_plants_attempts() -> None:
 def test_controlled_steps_land_on_periods_and_follow_the_ode() -> None:
     """A light arm released from a bend (the controller shrinks, rejects, grows): every
     attempt at most ``max_step``, each ``step(dt)`` ending on ``dt``, no accepted estimate
-    above the tolerance, and the state within ``steps x tol`` of scipy's DOP853 (rtol 1e-11)
-    on ``qdd = B^-1 (A tau - K q - D qd - C qd - G)`` from the model's public quantities."""
+    above the tolerance, and the state after 0.1 s within one step's tolerance of scipy's
+    DOP853 (rtol 1e-11) on ``qdd = B^-1 (A tau - K q - D qd - C qd - G)`` from the model's
+    public quantities (the estimate is the first-order solution's distance, well above ROS2's
+    own local error: ~1e-7 rad here over ~750 steps)."""
     from scipy.integrate import solve_ivp
 
     from pcc_pin.sim.pcc_plant import MAX_HALVINGS, STEP_TOLERANCE
@@ -234,4 +236,4 @@ def test_controlled_steps_land_on_periods_and_follow_the_ode() -> None:
     ref = solve_ivp(f, (0.0, 0.1), np.concatenate([q0, np.zeros(arm.nq)]), method="DOP853",
                     rtol=1e-11, atol=1e-12).y[:arm.nq, -1]
     dev = np.abs(plant.q - ref).max()
-    assert dev <= plant.steps * STEP_TOLERANCE, (dev, plant.steps)
+    assert dev <= STEP_TOLERANCE, (dev, plant.steps)
