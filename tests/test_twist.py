@@ -451,3 +451,42 @@ def test_the_loop_with_the_twist_model_on_a_twisting_plant(tmp_path):
             back = Log.load(log.save(tmp_path / "run.npz"))  # psi is read back as psi
             assert back.layout == arm.layout and log.layout == arm.layout
     assert rms[True] < 3e-3 and rms[True] < 0.85 * rms[False]
+
+
+def test_with_its_twist_model_the_loop_stays_bounded_where_without_it_diverges():
+    """``DiscretizedArm(twist_stiffness=20)`` (the plant's own link chain, 3.3 N m/rad of
+    torsion per segment in series: softer than the bending), its bending model identified from
+    its steps, the lemniscate (22) at 1 kHz with (17) alone (``feedback="paper"``): the
+    pipeline on that model with the plant's torsion added (``TwistController``) stays bounded
+    for 30 s, the one on the model without twist diverges (at 11.7 s when measured; 4.2 mm
+    RMS over [10, 60] s with the twist model). The divergence is the plant's, seen by its
+    moments leaving ``max_moment``."""
+    from pcc_pin.control.closed_loop import run_closed_loop
+    from pcc_pin.control.controller import PccController
+    from pcc_pin.control.pipeline import ControlPipeline
+    from pcc_pin.control.trajectories import lemniscate
+    from pcc_pin.control.twist import TwistController
+    from pcc_pin.errors import DivergenceError
+    from pcc_pin.identification import identify_from_steps
+    from pcc_pin.model.presets import load_arm
+    from pcc_pin.sim import DiscretizedArm
+
+    plant = DiscretizedArm(twist_stiffness=20.0)
+    arm = identify_from_steps(plant, load_arm("katzschmann2019-sim", coordinates="theta_xy"),
+                              gain=1.0).arm
+    links = plant.links_per_segment
+    twisting = arm.replace(twist=True, torsional_stiffness=plant.twist_stiffness / links,
+                           torsional_damping=plant.twist_damping / links,
+                           polar_inertia=0.5 * plant.masses * plant.radius ** 2)
+
+    def run(model, controller):
+        plant.reset()
+        pipe = ControlPipeline(model, lemniscate, controller=controller)
+        return run_closed_loop(plant, model, lemniscate, 30.0, pipeline=pipe, progress=False)
+
+    log = run(twisting, TwistController(twisting, feedback="paper"))
+    e = log.tip_error[log.window(10.0)]
+    assert np.isfinite(e).all() and float(np.sqrt(np.mean(e ** 2))) < 0.02  # 2 % of L
+    assert np.abs(log.tau_a).max() < 20.0
+    with pytest.raises(DivergenceError, match="max_moment"):
+        run(arm, PccController(arm, feedback="paper"))
