@@ -34,16 +34,23 @@ from pcc_pin.sim.contact import ContactModel
 from pcc_pin.sim.pcc_plant import PCCPlant
 
 
-def speed(seconds: float) -> None:
+def sweep_setup(seconds: float) -> tuple[SoftArm, sc.Scene, np.ndarray]:
+    """The speed run's 4 x 0.2 m arm hanging 0.9 m above a table, its scene (the table, a
+    box, a ball, a cylinder) and the sweeping moments (ticks, 8) at 1 kHz for ``seconds``
+    (also ``bench_step_control.py``'s)."""
     base = np.diag([1.0, -1.0, -1.0, 1.0])
     base[2, 3] = 0.9
     arm = SoftArm(4, 0.2, 0.1, 1.0, 0.05, base=base, radius=0.02)
     scene = sc.Scene([sc.plane(point=(0, 0, 0.0)), sc.box((0.2, 0.2, 0.2), (0.35, 0, 0.1)),
                       sc.sphere(0.08, (-0.3, 0.2, 0.15)),
                       sc.cylinder(0.04, 0.5, (0, -0.3, 0.2), rpy=(1.5708, 0, 0))])
-    ticks = round(seconds * 1000)
-    t = 1e-3 * np.arange(ticks)
-    moments = 0.6 * np.sin(3 * t[:, None] + np.arange(8))
+    t = 1e-3 * np.arange(round(seconds * 1000))
+    return arm, scene, 0.6 * np.sin(3 * t[:, None] + np.arange(8))
+
+
+def speed(seconds: float) -> None:
+    arm, scene, moments = sweep_setup(seconds)
+    ticks = len(moments)
     plants = {"free space": PCCPlant(arm), "plane + 3 obstacles": PCCPlant(arm, scene=scene)}
     cpu = dict.fromkeys(plants, 0.0)
     touching = 0

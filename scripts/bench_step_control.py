@@ -21,24 +21,17 @@ import os
 import time
 
 import numpy as np
+from bench_contact import sweep_setup  # the same arm, scene and sweep (scripts/ on the path)
 
 from pcc_pin.model.arm import SoftArm
 from pcc_pin.sim import pcc_plant
-from pcc_pin.sim import scene as sc
 from pcc_pin.sim.pcc_plant import PCCPlant
 
 
 def scenarios(seconds: float) -> dict[str, tuple]:
     """``{name: (plant factory, moments (ticks, nq) at 1 kHz)}``."""
-    base = np.diag([1.0, -1.0, -1.0, 1.0])
-    base[2, 3] = 0.9
-    arm = SoftArm(4, 0.2, 0.1, 1.0, 0.05, base=base, radius=0.02)
-    scene = sc.Scene([sc.plane(point=(0, 0, 0.0)), sc.box((0.2, 0.2, 0.2), (0.35, 0, 0.1)),
-                      sc.sphere(0.08, (-0.3, 0.2, 0.15)),
-                      sc.cylinder(0.04, 0.5, (0, -0.3, 0.2), rpy=(1.5708, 0, 0))])
-    ticks = round(seconds * 1000)
-    t = 1e-3 * np.arange(ticks)
-    sweep = 0.6 * np.sin(3 * t[:, None] + np.arange(8))
+    arm, scene, sweep = sweep_setup(seconds)
+    ticks = len(sweep)
     stiff = SoftArm(3, 0.15, 0.05, 8.0, 2.0)
     rng = np.random.default_rng(7)
     jumps = np.repeat(rng.normal(0.0, 2.0, (ticks // 5 + 1, 6)), 5, axis=0)[:ticks]
