@@ -310,11 +310,10 @@ def section_random(arms: int, seed: int, rate: float) -> None:
           f"({time.perf_counter() - start:.0f} s)\n")
 
 
-def _lemniscate_row(name: str, plant: object, arm: SoftArm, duration: float = 60.0,
-                    settle: float = 10.0) -> None:
-    """One table row: tip RMS and max over [settle, end], peak moment, largest twist."""
-    pipe = ControlPipeline(arm, lemniscate)
-    twist = np.zeros(arm.n_segments)
+def watch_twist(pipe: ControlPipeline) -> np.ndarray:
+    """The largest twist per segment [rad] the estimator of ``pipe`` sees, kept up to date
+    by a wrapper around its tick (also ``twist_loop.py``'s)."""
+    twist = np.zeros(pipe.estimator.n_segments)
     tick = pipe.tick
 
     def watched(t: float, frames: list[np.ndarray], stamp: float | None = None):
@@ -323,6 +322,14 @@ def _lemniscate_row(name: str, plant: object, arm: SoftArm, duration: float = 60
         return out
 
     pipe.tick = watched  # type: ignore[method-assign]
+    return twist
+
+
+def _lemniscate_row(name: str, plant: object, arm: SoftArm, duration: float = 60.0,
+                    settle: float = 10.0) -> None:
+    """One table row: tip RMS and max over [settle, end], peak moment, largest twist."""
+    pipe = ControlPipeline(arm, lemniscate)
+    twist = watch_twist(pipe)
     start = time.perf_counter()
     try:
         log = run_closed_loop(plant, arm, lemniscate, duration, pipeline=pipe, progress=False)

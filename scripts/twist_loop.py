@@ -22,6 +22,7 @@ import argparse
 import time
 
 import numpy as np
+from robustness import watch_twist  # scripts/ on the path
 
 from pcc_pin.control.closed_loop import run_closed_loop
 from pcc_pin.control.ik import TipIK
@@ -55,15 +56,7 @@ def run(plant: DiscretizedArm, arm: SoftArm, duration: float, settle: float = 10
     plant.reset()
     ik = TipIK(arm) if ik_gains is None else TipIK(arm, kp=ik_gains[0], kd=ik_gains[1])
     pipe = ControlPipeline(arm, lemniscate, ik=ik)
-    worst = np.zeros(arm.n_segments)
-    tick = pipe.tick
-
-    def watched(t: float, frames: list[np.ndarray], stamp: float | None = None):
-        out = tick(t, frames, stamp)
-        np.maximum(worst, np.abs(pipe.estimator.twist), out=worst)
-        return out
-
-    pipe.tick = watched  # type: ignore[method-assign]
+    worst = watch_twist(pipe)
     try:
         log = run_closed_loop(plant, arm, lemniscate, duration, pipeline=pipe, progress=False)
         e = log.tip_error[log.window(min(settle, 0.5 * duration))]
