@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import inspect
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -69,6 +69,14 @@ class PointLoad:
     moment: Value = None
     segment: int = 0
     fraction: float = 1.0
+    #: ``{"force": ..., "moment": ...}``: whether each is a function of the point's state
+    #: (read once here: ``inspect.signature`` is too slow for every step's stages)
+    _of_state: dict = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_of_state", {
+            name: callable(v) and _arity(v) >= 3
+            for name, v in (("force", self.force), ("moment", self.moment))})
 
     def value(self, which: Value, t: float, p: np.ndarray | None, pdot: np.ndarray | None,
               name: str) -> np.ndarray:
@@ -77,7 +85,7 @@ class PointLoad:
         if which is None:
             return np.zeros(3)
         if callable(which):
-            if _arity(which) >= 3:
+            if self._of_state[name]:
                 if p is None:
                     raise ParameterError(f"PointLoad.{name}: this plant takes loads of time "
                                          "only (f(t)), not of the point's state")
