@@ -33,7 +33,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..validation import as_vector
-from .trajectories import Reference
+from .trajectories import Reference, smooth_step
 
 
 @dataclass(frozen=True)
@@ -68,13 +68,6 @@ class ForceTask:
         return ForceTask(lambda t: path(max(t - delay, 0.0)),
                          lambda t: force(max(t - delay, 0.0)), self.normal,
                          self.duration + delay)
-
-
-def smooth_step(u: float) -> tuple[float, float, float]:
-    """``(s, ds/du, d^2s/du^2)`` of the minimum-jerk step at ``u`` (clipped to [0, 1])."""
-    u = min(max(u, 0.0), 1.0)
-    return (u ** 3 * (10 - 15 * u + 6 * u * u), 30 * u * u * (1 - u) ** 2,
-            60 * u * (1 - u) * (1 - 2 * u))
 
 
 def _move(t: float, t0: float, duration: float, size: float) -> tuple[float, float, float]:

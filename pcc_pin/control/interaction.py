@@ -70,12 +70,12 @@ from ..errors import ContactError, InputError
 from ..model.arm import SoftArm
 from .controller import PccController
 from .estimation import ConfigurationEstimator
-from .force_task import ForceTask, smooth_step
+from .force_task import ForceTask
 from .gains import DEFAULT_RATE_HZ
 from .ik import TipIK, check_reach
 from .observer import ContactDetector, MomentumObserver
 from .pipeline import Tick
-from .trajectories import Reference, blend
+from .trajectories import Reference, blend, smooth_step
 
 #: Default gains of the tip IK [1/s^2], [1/s] (a critically damped 5 rad/s loop, softer than
 #: the free-space IK's): the CLIK integrates the measured tip's tangential error, which

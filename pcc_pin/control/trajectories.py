@@ -105,6 +105,14 @@ def posture_reference(t: float, n_segments: int = 3, coordinates: Coordinates = 
     return convert(q, dq, ddq, "phi_theta", coordinates)
 
 
+def smooth_step(u: float) -> tuple[float, float, float]:
+    """``(s, ds/du, d^2s/du^2)`` of the minimum-jerk step ``s = 10 u^3 - 15 u^4 + 6 u^5`` at
+    ``u`` (clipped to [0, 1])."""
+    u = min(max(u, 0.0), 1.0)
+    return (u ** 3 * (10 - 15 * u + 6 * u * u), 30 * u * u * (1 - u) ** 2,
+            60 * u * (1 - u) * (1 - 2 * u))
+
+
 def blend(reference: Reference, start: np.ndarray, duration: float) -> Reference:
     """``reference`` reached from a fixed ``start`` point over ``duration`` [s].
 
@@ -117,10 +125,8 @@ def blend(reference: Reference, start: np.ndarray, duration: float) -> Reference
         r, dr, ddr = reference(t)
         if t >= duration:
             return r, dr, ddr
-        u = max(t, 0.0) / duration
-        s = u ** 3 * (10 - 15 * u + 6 * u * u)
-        ds = 30 * u * u * (1 - u) ** 2 / duration
-        dds = 60 * u * (1 - u) * (1 - 2 * u) / duration ** 2
+        s, ds, dds = smooth_step(max(t, 0.0) / duration)
+        ds, dds = ds / duration, dds / duration ** 2
         e = r - start
         return start + s * e, s * dr + ds * e, s * ddr + 2 * ds * dr + dds * e
 
