@@ -148,9 +148,9 @@ def clear_reach(arm: SoftArm, scene: Scene, target: object, margin: float,
         res = scipy.optimize.minimize(cost, c, jac=True, method="SLSQP", constraints=cons,
                                       bounds=bounds, options={"maxiter": 200, "ftol": 1e-12})
         c = res.x
-        if clearances(xy, scene, c, reach)[0].size == size:
+        d = clearances(xy, scene, c, reach)[0]
+        if d.size == size:
             break
-    d = clearances(xy, scene, c, reach)[0]
     err = float(np.linalg.norm(xy.tip(c) - p))
     return ClearReach(c, err, float(d.min()) if d.size else math.inf,
                       err <= REACH_TOLERANCE * length)
