@@ -47,6 +47,7 @@ weight on one ball sinks it by a tenth of the smallest radius, ``c = 0.5 s/m``,
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import numba as nb
@@ -263,6 +264,18 @@ def _law(n, depth, pdot, Jp, k, e, c, mu, vs):  # noqa: ANN001, ANN202  # pragma
     return Fn, ft, Q, Dq, Dv
 
 
+def checked_model(scene: Scene, model: ContactModel | None,
+                  default: Callable[[], ContactModel]) -> ContactModel:
+    """``model``, or ``default()`` (a plant's :meth:`ContactModel.for_arm` or
+    :meth:`ContactModel.for_weight`) where it is None, after checking both types."""
+    if not isinstance(scene, Scene):
+        raise ParameterError(f"scene must be a Scene, got {scene!r}")
+    model = default() if model is None else model
+    if not isinstance(model, ContactModel):
+        raise ParameterError(f"contact must be a ContactModel, got {model!r}")
+    return model
+
+
 class ContactForces:
     """The contact of an arm's :class:`Surface` with a :class:`Scene` under a
     :class:`ContactModel`: :meth:`evaluate` at a state.
@@ -277,12 +290,8 @@ class ContactForces:
 
     def __init__(self, arm: SoftArm, scene: Scene, model: ContactModel | None = None,
                  self_contact: bool = False) -> None:
-        if not isinstance(scene, Scene):
-            raise ParameterError(f"scene must be a Scene, got {scene!r}")
+        self.model = checked_model(scene, model, lambda: ContactModel.for_arm(arm))
         self.arm, self.scene = arm, scene
-        self.model = ContactModel.for_arm(arm) if model is None else model
-        if not isinstance(self.model, ContactModel):
-            raise ParameterError(f"contact must be a ContactModel, got {self.model!r}")
         self.surface = Surface.of(arm)
         n = arm.n_segments
         self._mid = (np.arange(1, n + 1), np.full(n, 0.5))

@@ -26,7 +26,6 @@ its arc length from ``S_{i-1}`` over ``L_i``).
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -35,7 +34,7 @@ import pinocchio as pin
 from ..errors import ParameterError
 from ..model.backbone import backbone_points
 from ..model.hybrid import HybridArm
-from .contact import ContactModel, Contacts, Surface, ball_contacts
+from .contact import ContactModel, Contacts, Surface, ball_contacts, checked_model
 from .scene import Scene
 
 if TYPE_CHECKING:
@@ -45,18 +44,6 @@ if TYPE_CHECKING:
 def _skew_times(p: np.ndarray, J: np.ndarray) -> np.ndarray:
     """``[p_k]_x J_k`` (k, 3, m) of points ``p`` (k, 3) and ``J`` (k, 3, m)."""
     return np.cross(p[:, :, None], J, axis=1)
-
-
-def checked_model(scene: Scene, model: ContactModel | None,
-                  default: Callable[[], ContactModel]) -> ContactModel:
-    """``model``, or ``default()`` (the plant's :meth:`ContactModel.for_arm` or
-    :meth:`ContactModel.for_weight`) where it is None, after checking both types."""
-    if not isinstance(scene, Scene):
-        raise ParameterError(f"scene must be a Scene, got {scene!r}")
-    model = default() if model is None else model
-    if not isinstance(model, ContactModel):
-        raise ParameterError(f"contact must be a ContactModel, got {model!r}")
-    return model
 
 
 class LinkContact:
