@@ -360,8 +360,7 @@ def load_log(path: str | Path) -> Log:
         with open(path, "rb") as f:
             if f.read(len(npy.MAGIC_PREFIX)) == npy.MAGIC_PREFIX:  # a stream: its header
                 f.seek(0)
-                head = npy.read_array(f, allow_pickle=False)
-                if json.loads(head.tobytes().decode("utf-8")).get("class") == "HardwareLog":
+                if _read_json(f).get("class") == "HardwareLog":
                     cls = HardwareLog
             elif zipfile.is_zipfile(path):
                 with np.load(path) as z:
