@@ -61,6 +61,15 @@ from pcc_pin.sim.pcc_plant import MAX_STEP
 from pcc_pin.studies.references import bend_reference
 
 SHAPE_TARGET = 1.0  # [% of the length], after 3 s
+#: PCCPlant's largest step [s] in the settling section. The targets judge the controller on
+#: an exact plant, and at the plant's default 1 ms its own error is what the unblended moving
+#: reference shows on long arms (seed 50321, arm 35: 4.3 % of L; arm 24: 1.28 %). It is not
+#: the error the plant's tolerance bounds (its estimate is on ``q``): at 1 ms with the
+#: tolerance 10x smaller they are 0.30 % and 0.20 %, with 0.1 ms steps 0.27 % and 0.047 %;
+#: a 1 ms step's velocity error along arm 35's run is 1.2e-3 rad/s (median), where 0.1 ms
+#: steps leave the loop's own error. 0.1 ms costs about as much on those arms (the tolerance
+#: already takes small steps there).
+SETTLE_STEP = 1e-4
 CIRCLE_TARGET = 0.5  # [% of the length], RMS after 6 s
 MISMATCH_TARGET = 0.3  # [% of the length], after 5 s, the model off by up to 20 %
 
@@ -231,8 +240,10 @@ def mismatch_run(arm: SoftArm, target: np.ndarray, rng: np.random.Generator,
     return float(err[t >= after].max())
 
 
-def section_settle(arms: int, seed: int, rate: float, max_step: float = MAX_STEP) -> None:
-    """Issue 20's posture step and push and unblended moving reference, per arm and chart."""
+def section_settle(arms: int, seed: int, rate: float, max_step: float = SETTLE_STEP,
+                   only: set[int] | None = None) -> None:
+    """Issue 20's posture step and push and unblended moving reference, per arm and chart
+    (``only``: run just these arms of the draw; the others are drawn and skipped)."""
     rng = np.random.default_rng([seed, 20])
     limit = 2.0 if rate >= 1000.0 else 3.0
     print(f"## Settling: random arms, own PCCPlant, default controller at {rate:g} Hz\n\n"
@@ -252,6 +263,9 @@ def section_settle(arms: int, seed: int, rate: float, max_step: float = MAX_STEP
         kick = rng.uniform(-2.0, 2.0, arm0.nq)
         theta0, phi0 = rng.uniform(0.3, 0.6, n), rng.uniform(-math.pi, math.pi, n)
         coordinates = ("theta_xy", "phi_theta")[i % 2]
+        if only is not None and i not in only:
+            rng.uniform(0.8, 1.2, (3, n))  # mismatch_run's draw: the next arms stay the same
+            continue
         arm = arm0.with_coordinates(coordinates)
         ctl = PccController(arm, rate_hz=rate)
         f = ctl.figures()
@@ -377,15 +391,18 @@ def main() -> None:
     parser.add_argument("--arms", type=int, default=16, help="number of arms (default 16)")
     parser.add_argument("--seed", type=int, default=2024)
     parser.add_argument("--rate", type=float, default=1000.0, help="control rate [Hz]")
-    parser.add_argument("--plant-step", type=float, default=MAX_STEP,
-                        help="PCCPlant's largest step [s] in --section settle (default "
-                        "the plant's 1 ms: on stiff, heavily damped segments a fast reference "
-                        "shows its error, 0.1 ms removes it)")
+    parser.add_argument("--plant-step", type=float, default=SETTLE_STEP,
+                        help="PCCPlant's largest step [s] in --section settle (default 0.1 ms: "
+                        "at the plant's 1 ms a fast reference shows the plant's error on long "
+                        "arms; SETTLE_STEP)")
+    parser.add_argument("--only", type=int, nargs="+", default=None, metavar="I",
+                        help="--section settle: run only these arms of the draw (the table's #)")
     args = parser.parse_args()
     if args.section in ("random", "all"):
         section_random(args.arms, args.seed, args.rate)
     if args.section in ("settle", "all"):
-        section_settle(args.arms, args.seed, args.rate, args.plant_step)
+        section_settle(args.arms, args.seed, args.rate, args.plant_step,
+                       None if args.only is None else set(args.only))
     if args.section in ("light", "all"):
         section_light()
     if args.section in ("discretized", "all"):
