@@ -61,7 +61,9 @@ from pcc_pin.sim.pcc_plant import MAX_STEP
 from pcc_pin.studies.references import bend_reference
 
 SHAPE_TARGET = 1.0  # [% of the length], after 3 s
-#: PCCPlant's largest step [s] in the settling section. The targets judge the controller on
+#: PCCPlant's largest step [s] in the settling section's moving reference (the step, push and
+#: model-error runs keep the plant's 1 ms: they are within their targets there, and 0.1 ms
+#: costs up to 10x on a loaded machine). The targets judge the controller on
 #: an exact plant, and at the plant's default 1 ms its own error is what the unblended moving
 #: reference shows on long arms (seed 50321, arm 35: 4.3 % of L; arm 24: 1.28 %). It is not
 #: the error the plant's tolerance bounds (its estimate is on ``q``): at 1 ms with the
@@ -250,7 +252,8 @@ def section_settle(arms: int, seed: int, rate: float, max_step: float = SETTLE_S
           f"targets: within {SHAPE_TARGET:g} % L within {limit:g} s of the step and of the "
           f"push (2 rad/s at most per coordinate, at 4 s); moving reference <= "
           f"{SHAPE_TARGET:g} % L over [3, 5] s; the model off by 20 %: <= {MISMATCH_TARGET:g} "
-          f"% L after 5 s; PCCPlant step {1e3 * max_step:g} ms\n")
+          f"% L after 5 s; PCCPlant step 1 ms ({1e3 * max_step:g} ms on the moving "
+          f"reference)\n")
     header("#", "n", "base", "L [m]", "coords", "w [rad/s]", "tau [s]", "zeta",
            "tip k [N/m] (own)", "step [s]", "push [s]", "moving [% L]",
            "20 % model error [% L]", "result")
@@ -270,10 +273,10 @@ def section_settle(arms: int, seed: int, rate: float, max_step: float = SETTLE_S
         ctl = PccController(arm, rate_hz=rate)
         f = ctl.figures()
         k_cl, k_own = ctl.tip_stiffness()
-        step, push = step_push_run(arm, target, kick, rate, controller=ctl, max_step=max_step)
+        step, push = step_push_run(arm, target, kick, rate, controller=ctl)
         moving = moving_run(arm, theta0, phi0, rate, controller=PccController(arm, rate_hz=rate),
                             max_step=max_step)
-        mismatch = mismatch_run(arm, target, rng, rate, max_step=max_step)
+        mismatch = mismatch_run(arm, target, rng, rate)
         ok = (step <= limit and push <= limit and moving <= SHAPE_TARGET
               and mismatch <= MISMATCH_TARGET)
         good += ok
@@ -392,9 +395,9 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=2024)
     parser.add_argument("--rate", type=float, default=1000.0, help="control rate [Hz]")
     parser.add_argument("--plant-step", type=float, default=SETTLE_STEP,
-                        help="PCCPlant's largest step [s] in --section settle (default 0.1 ms: "
-                        "at the plant's 1 ms a fast reference shows the plant's error on long "
-                        "arms; SETTLE_STEP)")
+                        help="PCCPlant's largest step [s] on --section settle's moving "
+                        "reference (default 0.1 ms: at the plant's 1 ms it shows the plant's "
+                        "error on long arms; SETTLE_STEP)")
     parser.add_argument("--only", type=int, nargs="+", default=None, metavar="I",
                         help="--section settle: run only these arms of the draw (the table's #)")
     args = parser.parse_args()

@@ -16,6 +16,15 @@ given): an arc of length ``L`` bent by ``theta`` has the chord ``|t| = L sinc(th
 (``twist=True``: ``SoftArm(..., twist=True)``'s layout) keep the twist as their last
 coordinate ``psi_i`` per segment, unwrapped against the previous estimate (continuous through
 any amount of twist; the first estimate in ``[-pi, pi)``), and difference it like the rest.
+
+Positions (``positions=True``, the default for arms that do not twist): a body that is not
+PCC (a link chain, silicone under gravity) bends unevenly along a segment, so arcs given its
+end rotations put the segment ends off the body's (12.9 mm at the tip of the Sec. VII arm on
+its 48-joint plant). The bends are then read from the measured segment ends instead: each
+arc's chord parallel to the body's, seen from the arc chain's own frame
+(``kernels.e_chord_frames``, whose docstring has the maths; the frames' rotations are
+replaced by the chain's before the reading above, the twist is still the measured rotations').
+On a PCC body both readings agree (to rounding).
 """
 
 from __future__ import annotations
@@ -142,8 +151,15 @@ class ConfigurationEstimator:
 
     def __init__(self, n_segments: int, coordinates: Coordinates = "phi_theta",
                  cutoff_hz: float | None = None, *,
-                 lengths: Sequence[float] | None = None, twist: bool = False) -> None:
+                 lengths: Sequence[float] | None = None, twist: bool = False,
+                 positions: bool | None = None) -> None:
         self.n_segments = n_segments
+        if positions and twist:
+            raise ParameterError("positions=True reads bends from the segment ends, which "
+                                 "hold no twist: a twisting arm's estimator takes "
+                                 "positions=False")
+        #: bends read from the segment ends (module docstring); default: unless it twists
+        self.positions = not twist if positions is None else bool(positions)
         self.lengths = None if lengths is None else np.array(lengths, dtype=float)
         if self.lengths is not None and self.lengths.shape != (n_segments,):
             raise ShapeError(f"lengths must hold the {n_segments} rest lengths [m], got "
@@ -161,12 +177,13 @@ class ConfigurationEstimator:
         self.reset()
 
     @classmethod
-    def for_arm(cls, arm: object, cutoff_hz: float | None = None) -> ConfigurationEstimator:
+    def for_arm(cls, arm: object, cutoff_hz: float | None = None,
+                positions: bool | None = None) -> ConfigurationEstimator:
         """The estimator of ``arm``'s coordinates (with its rest lengths if extensible, the
-        twist if it twists)."""
+        twist if it twists; ``positions`` as the constructor's)."""
         return cls(arm.n_segments, arm.coordinates, cutoff_hz,  # type: ignore[attr-defined]
                    lengths=arm.lengths if arm.extensible else None,  # type: ignore[attr-defined]
-                   twist=arm.twist)  # type: ignore[attr-defined]
+                   twist=arm.twist, positions=positions)  # type: ignore[attr-defined]
 
     def reset(self) -> None:
         nq = self.layout.nq
@@ -180,6 +197,8 @@ class ConfigurationEstimator:
         # [x | dx]: x = [c | tip] as last seen, dx its (filtered) rate (kernels.e_estimate)
         self._X = np.zeros(2 * (nq + 3))
         self._zero = np.zeros(nq)
+        n = self.n_segments  # the arc chain's frames and the measured twists (positions)
+        self._chords, self._psi = np.empty((n + 1, 4, 4)), np.empty(n)
         self._kernels: ModuleType | None = None  # pcc_pin.model.kernels, once needed
         self.t: float | None = None
 
@@ -219,12 +238,19 @@ class ConfigurationEstimator:
             from ..model import kernels  # compiled: loaded with the first update
 
             self._kernels = kernels
+        if self.positions:
+            if not math.isfinite(F.sum()):
+                raise NonFiniteError("frames hold NaN or inf (lost markers?)")
+            self._kernels.e_chord_frames(F, self._chords, self._psi)
+            F = self._chords
         if self._kernels.e_estimate(self.chart.kernel_id, F, dt, a, prev, has_prev,
                                     PHI_RATE_EPS, STRAIGHT_BELOW, self._L0, self._kt, self._X,
                                     out):
             raise NonFiniteError("frames hold NaN or inf (lost markers?)")
         self.t = t
         o = 6 * m
+        if self.positions:
+            out[o: o + n] = self._psi
         self.c, self.dc, self.q, self.dq = out[:m], out[m: 2 * m], out[2 * m: 3 * m], \
             out[3 * m: 4 * m]
         self.twist, self.tip, self.tip_velocity = out[o: o + n], out[o + n: o + n + 3], \
