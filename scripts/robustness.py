@@ -41,6 +41,7 @@ runs, shorter, in the suite).
 from __future__ import annotations
 
 import argparse
+import functools
 import math
 import time
 
@@ -50,8 +51,9 @@ from pcc_pin import SoftArm, load_arm
 from pcc_pin.control import default_gains, gain_margin
 from pcc_pin.control.closed_loop import run_closed_loop
 from pcc_pin.control.controller import PccController
+from pcc_pin.control.estimation import ConfigurationEstimator
 from pcc_pin.control.pipeline import ControlPipeline
-from pcc_pin.control.trajectories import Reference, lemniscate
+from pcc_pin.control.trajectories import Reference, lemniscate, posture_reference
 from pcc_pin.errors import DivergenceError, InputError
 from pcc_pin.identification import identify_from_steps
 from pcc_pin.model.charts import convert
@@ -387,9 +389,41 @@ def section_discretized() -> None:
     print()
 
 
+def section_posture() -> None:
+    """Issue 20's model mismatch: ``DiscretizedArm`` holding the posture reference (24) with the
+    model identified from its steps, the bends read from the segment ends (the estimator's
+    default) and from the end rotations (``positions=False``)."""
+    print("## DiscretizedArm, posture reference (24), model identified from its steps, 7 s at "
+          "1 kHz\n\ntarget: tip error over [5, 7] s <= 1 mm\n")
+    header("plant", "coords", "tip RMS [mm]", "max [mm]", "end rotations: RMS [mm]", "max [mm]")
+    for preset, links, k, beta in (("katzschmann2019", 6, None, None),
+                                   ("katzschmann2019-sim", 6, 12.0, 3.0)):
+        for coordinates in ("theta_xy", "phi_theta"):
+            nominal = load_arm(preset, coordinates=coordinates)
+            plant = DiscretizedArm(
+                n_segments=nominal.n_segments, length=nominal.lengths, mass=nominal.masses,
+                links_per_segment=links, base=nominal.base, gravity=nominal.gravity_vector,
+                stiffness=links * nominal.stiffnesses if k is None else k,
+                damping=links * nominal.dampings if beta is None else beta)
+            arm = identify_from_steps(plant, nominal, gain=1.0).arm
+            cells = []
+            for positions in (True, False):
+                plant.reset()
+                ref = functools.partial(posture_reference, n_segments=arm.n_segments,
+                                        coordinates=coordinates)
+                pipe = ControlPipeline(arm, ref, estimator=ConfigurationEstimator.for_arm(
+                    arm, positions=positions))
+                log = run_closed_loop(plant, arm, ref, 7.0, pipeline=pipe, progress=False)
+                e = log.tip_error[log.window(5.0)]
+                cells += [f"{1e3 * np.sqrt(np.mean(e ** 2)):.3f}", f"{1e3 * e.max():.3f}"]
+            print(f"| {preset}, {links} links | {coordinates} | {' | '.join(cells)} |", flush=True)
+    print()
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--section", choices=("random", "settle", "light", "discretized", "all"),
+    parser.add_argument("--section", choices=("random", "settle", "light", "discretized",
+                                              "posture", "all"),
                         default="all")
     parser.add_argument("--arms", type=int, default=16, help="number of arms (default 16)")
     parser.add_argument("--seed", type=int, default=2024)
@@ -410,6 +444,8 @@ def main() -> None:
         section_light()
     if args.section in ("discretized", "all"):
         section_discretized()
+    if args.section in ("posture", "all"):
+        section_posture()
 
 
 if __name__ == "__main__":

@@ -158,6 +158,7 @@ def _announce_slow_load(after: float = 3.0) -> threading.Timer:
 _timer = _announce_slow_load()
 
 from .actuation import e_actuation_blocks, e_solve_actuation  # noqa: E402
+from .chords import e_chord_frames  # noqa: E402
 from .common import LENGTH, NONFINITE, NQX, NS, PHI_THETA, ROWS, SIZE, TAIL, THETA_XY, offsets  # noqa: E402, E501
 from .control import (  # noqa: E402
     e_clik,
@@ -185,7 +186,6 @@ from .entries import (  # noqa: E402
     k_inputs,
     k_pullback,
 )
-from .chords import e_chord_frames  # noqa: E402
 from .estimate import e_estimate, e_read_frames  # noqa: E402
 from .forces import e_wrenches  # noqa: E402
 from .links import e_link_rhs, e_link_update  # noqa: E402
