@@ -122,7 +122,10 @@ class StepProgram:
         self.arm, self.layout, self.targets, self.steps = arm, layout, targets, steps
         self.period = 1.0 / rate_hz
         self.slew = SLEW_SHARE * max_slew
-        self.estimator = ConfigurationEstimator(arm.n_segments, "theta_xy", cutoff_hz=cutoff_hz)
+        # the end rotations' reading, as identify_from_steps' (a fit to chord-read bends
+        # of a link chain scattered k by +-40 % per segment)
+        self.estimator = ConfigurationEstimator(arm.n_segments, "theta_xy", cutoff_hz=cutoff_hz,
+                                                positions=False)
         self.stamps: list[float] = []
         self._t0: float | None = None
         self._target = targets[0]
