@@ -146,7 +146,7 @@ def _cmd_view(args: argparse.Namespace) -> int:
         arm = (_arm_from_args(args, coordinates=log.coordinates) if _arm_given(args)
                else SoftArm(log.n_segments, log.lengths, 1.0, base=log.base,
                             coordinates=log.coordinates))
-        view_log(log, arm, out_html=args.html, block=not args.html, **opts)
+        view_log(log, arm, out_html=args.html, block=not args.html, contacts=args.log, **opts)
     else:
         arm = _arm_from_args(args, coordinates=args.coordinates)
         q = np.zeros(arm.nq) if args.q is None else np.asarray(args.q, dtype=float)

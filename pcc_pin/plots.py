@@ -272,11 +272,9 @@ def contact_figures(log: str | Path, out_dir: str | Path, prefix: str = "") -> l
     (``ContactRecord.beside``); none if there is neither."""
     from .sim.contact_log import ContactRecord
 
-    path = Path(log)
-    if not path.name.endswith(".contacts.npz"):
-        path = ContactRecord.beside(path)
-        if not path.is_file():
-            return []
+    path = ContactRecord.find(log)
+    if path is None:
+        return []
     Path(out_dir).mkdir(parents=True, exist_ok=True)
     return [contact_forces(ContactRecord.load(path), Path(out_dir) / f"{prefix}contacts.png")]
 

@@ -31,13 +31,8 @@ the joints of segment ``i`` themselves:
 
 which equals ``Jw_last^T m_w - Jw_prev^T m_w`` with the angular frame Jacobians (tested).
 
-Twist (``twist_stiffness``): a PCC segment cannot twist, a silicone one can (``G = E/3``: its
-torsional stiffness is about 2/3 of its bending stiffness). With ``twist_stiffness`` given,
-each link gets a third joint, about its own axis (local z), after its x and y joints, with a
-spring ``twist_stiffness`` and a damper (default: the bending damper scaled like the spring,
-the same material time constant). The segment moments then also load the twist joints
-(``a_j . m_w`` above, for the z axes too), and the frames ``S_i`` the plant reports turn with
-the twist: this is the package's own plant for what unmodelled twist does to the loop.
+Twist (``twist_stiffness``): each link gets a third joint about its own axis (local z), after
+its x and y joints (:mod:`.links`, which says why and what it loads).
 
 Integration
 -----------
@@ -69,6 +64,7 @@ rad/s``): it is for energy checks, not for the closed loop.
 Contact (``scene=``): the force ``Q(q, v)`` on the links' capsules (:mod:`.contact_bodies`)
 is linearised at the new state, ``Q + dQ/dq h v+ + dQ/dqd h a``: the matrix gains ``-h dQ/dqd
 - h^2 dQ/dq`` (not diagonal: a dense solve with ``crba``), the right side ``Q + h dQ/dq v``.
+The joint Jacobians the moments, loads and contacts need are computed once per substep.
 """
 
 from __future__ import annotations
@@ -85,6 +81,7 @@ from ..model.loads import Wrenches
 from ..validation import as_transform, as_vector, per_segment, positive_int, positive_number
 from .contact import ContactModel, Contacts
 from .contact_bodies import LinkContact
+from .contact_log import ContactRecord
 from .forces import Value, frame_wrenches, loads_of
 from .links import link_chain, twist_springs
 from .scene import Scene
@@ -127,6 +124,8 @@ class DiscretizedArm:
             (:class:`~.contact_bodies.LinkContact`); their force's Jacobians join the step's
             matrix, which is then solved densely.
         contact: its parameters (default ``ContactModel.for_weight`` of the arm's weight).
+        record_contacts: keep the contacts after every ``step`` in :attr:`contact_record` (a
+            :class:`~pcc_pin.sim.contact_log.ContactRecord`), as ``PCCPlant`` does.
 
     Attributes:
         model: the Pinocchio model (no armature: its ``crba``/``aba`` are the arm's physics).
@@ -166,6 +165,7 @@ class DiscretizedArm:
         twist_damping: float | Sequence[float] | None = None,
         scene: Scene | None = None,
         contact: ContactModel | None = None,
+        record_contacts: bool = False,
     ) -> None:
         n = positive_int(n_segments, "n_segments")
         links = positive_int(links_per_segment, "links_per_segment")
@@ -227,6 +227,7 @@ class DiscretizedArm:
         self._tau_a: np.ndarray = np.zeros(2 * n)
         self._active = False  # any nonzero held moment (skip the mapping when all are zero)
         self._kin_fresh = False  # data.oMi matches self._q
+        self._jac_fresh = False  # data.J too
         from ..model import kernels
         from ..model.engine import _flat
         self._kernels = kernels
@@ -242,6 +243,7 @@ class DiscretizedArm:
         self.loads: list = []
         self.contact: LinkContact | None = None if scene is None or not len(scene) else \
             LinkContact.of_links(self, scene, contact)
+        self.contact_record = ContactRecord() if record_contacts else None
         self.reset()
 
     def set_loads(self, tip_force: Value = None, wrenches: Wrenches | None = None) -> None:
@@ -257,7 +259,7 @@ class DiscretizedArm:
         self._q = np.zeros(self.nv)
         self._v = np.zeros(self.nv)
         self.apply(np.zeros(2 * self.n_segments))
-        self._kin_fresh = False
+        self._kin_fresh = self._jac_fresh = False
         self.time = 0.0
 
     def frames(self) -> list[np.ndarray]:
@@ -308,6 +310,8 @@ class DiscretizedArm:
         for _ in range(n_sub):
             self._substep(h)
             self.time += h
+        if self.contact_record is not None:
+            self.contact_record.add(self.time, self.contacts())
 
     # ------------------------------------------------------------------ extras
     @property
@@ -331,7 +335,7 @@ class DiscretizedArm:
         """
         self._q = as_vector(q, self.nv, "q").copy()
         self._v = as_vector(v, self.nv, "v").copy()
-        self._kin_fresh = False
+        self._kin_fresh = self._jac_fresh = False
 
     def energy(self) -> float:
         """Total energy [J]: ``v^T M v / 2 - sum m_b g . c_b + q^T K q / 2``.
@@ -351,8 +355,7 @@ class DiscretizedArm:
         """The contacts of the links' capsules now (None without a scene)."""
         if self.contact is None:
             return None
-        self._update_kinematics()
-        pin.computeJointJacobians(self.model, self._data)
+        self._update_jacobians()
         return self.contact.evaluate(self.model, self._data, self._v)
 
     def moment_torques(self, tau_a: np.ndarray | Sequence[float] | None = None) -> np.ndarray:
@@ -371,14 +374,10 @@ class DiscretizedArm:
     def link_points(self) -> np.ndarray:
         """World positions [m] of the base and every link's distal end, shape ``(N + 1, 3)``."""
         self._update_kinematics()
-        oMi = self._data.oMi
-        pts = [self.base[:3, 3].copy()]
-        for i in range(self.n_segments):
-            l = self.link_lengths[i]
-            for jy in self.y_joints[i] + 1:
-                M = oMi[int(jy)]
-                pts.append(M.translation + l * M.rotation[:, 2])
-        return np.array(pts)
+        oMi, ends = self._data.oMi, zip(self.y_joints.ravel() + 1, np.repeat(
+            self.link_lengths, self.links_per_segment))
+        return np.array([self.base[:3, 3]] + [oMi[int(j)].translation + l * oMi[int(j)].rotation[
+            :, 2] for j, l in ends])
 
     # ------------------------------------------------------------------ internals
     def _update_kinematics(self) -> None:
@@ -386,6 +385,12 @@ class DiscretizedArm:
         if not self._kin_fresh:
             pin.forwardKinematics(self.model, self._data, self._q)
             self._kin_fresh = True
+
+    def _update_jacobians(self) -> None:
+        """Forward kinematics and joint Jacobians of :attr:`data` at ``q``, unless done."""
+        if not self._jac_fresh:
+            pin.computeJointJacobians(self.model, self._data, self._q)
+            self._kin_fresh = self._jac_fresh = True
 
     def _moment_torques(self, tau_a: np.ndarray) -> np.ndarray:
         """``tau_m[j] = a_j . m_w,i`` for the joints ``j`` of segment ``i``; needs fresh FK.
@@ -399,8 +404,8 @@ class DiscretizedArm:
 
     def _rhs(self, tau_a: np.ndarray, neg_k: np.ndarray, neg_c: np.ndarray,
              out: np.ndarray) -> None:
-        """``out = neg_k q + neg_c v + tau_m(q)`` (``kernels.e_link_rhs``; needs fresh FK)."""
-        pin.computeJointJacobians(self.model, self._data)
+        """``out = neg_k q + neg_c v + tau_m(q)`` (``kernels.e_link_rhs``)."""
+        self._update_jacobians()
         self._kernels.e_link_rhs(self._J1, self._q, self._v, neg_k, neg_c, tau_a, self._first_x,
                            self._prev_y, self._prev_z, self._base_y, out)
 
@@ -420,23 +425,18 @@ class DiscretizedArm:
         q, v = self._q, self._v
         rhs = np.empty(self.nv)
         if self._active:
-            self._update_kinematics()
             self._rhs(self._tau_a, self._neg_k, self._neg_c, rhs)  # incl. -h K v if implicit
         else:
             np.add(self._neg_k * q, self._neg_c * v, out=rhs)
         if self.loads:
-            if not self._active:
-                self._update_kinematics()
-                pin.computeJointJacobians(self.model, self._data)
+            self._update_jacobians()
             for i, w in frame_wrenches(self.loads, self.n_segments, self.time).items():
                 rhs += pin.getFrameJacobian(self.model, self._data, self.frame_ids[i],
                                             pin.LOCAL_WORLD_ALIGNED).T @ w
         c = self.contacts()
         if c is not None and len(c):  # M + A - h dQ/dqd - h^2 dQ/dq: dense (module docstring)
-            M = pin.crba(self.model, self._data, q)
-            M = np.triu(M) + np.triu(M, 1).T + np.diag(self._int_model.armature)
-            a = np.linalg.solve(M - h * c.dv - h * h * c.dq, rhs + c.generalised + h * (
-                c.dq @ v) - pin.nonLinearEffects(self.model, self._data, q, v))
+            a = self.contact.acceleration(self.model, self._data, self._int_model.armature, q,
+                                          v, rhs, c, h)
         else:  # aba on the model with armature A solves (M(q) + A) a = rhs - n(q, v) in
             # O(nv); the WORLD convention is the faster variant (same result to round-off)
             a = pin.aba(self._int_model, self._int_data, q, v, rhs, pin.Convention.WORLD)
@@ -447,4 +447,4 @@ class DiscretizedArm:
                 f"DiscretizedArm diverged at t = {self.time:.6f} s (substep {h:g} s): the "
                 "joint accelerations became NaN/inf; lower max_step or check the inputs")
         self._q, self._v = q_new, v_new
-        self._kin_fresh = False
+        self._kin_fresh = self._jac_fresh = False

@@ -1,5 +1,15 @@
 """The kinematic tree of :class:`~pcc_pin.sim.discretized.DiscretizedArm`: rigid cylinder
-links on revolute joint pairs (x, y), optionally with a twist joint (z) each."""
+links on revolute joint pairs (x, y), optionally with a twist joint (z) each.
+
+Twist (``twist_stiffness``): a PCC segment cannot twist, a silicone one can (``G = E/3``: its
+torsional stiffness is about 2/3 of its bending stiffness). With ``twist_stiffness`` given,
+each link gets a third joint, about its own axis (local z), after its x and y joints, with a
+spring ``twist_stiffness`` and a damper (default: the bending damper scaled like the spring,
+the same material time constant, :func:`twist_springs`). The segment moments then also load
+the twist joints (``a_j . m_w``, for the z axes too), and the frames ``S_i`` the plant
+reports turn with the twist: this is the package's own plant for what unmodelled twist does
+to the loop.
+"""
 
 from __future__ import annotations
 

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..sim.contact_log import ContactRecord
 from ..validation import output_file
 from .arm_viewer import ArmViewer
 from .logs import ArmLike, as_replay_log
@@ -80,17 +81,25 @@ def view_log(
     block: bool = True,
     fps: float = 30.0,
     speed: float = 1.0,
+    contacts: object = None,
     **viewer_options: object,
 ) -> Path | ArmViewer | None:
     """Replay a closed-loop log (object or ``.npz`` path) of ``arm``: actual solid, desired
     translucent, tip target and paths; same ``out_html`` / ``block`` contract as
-    :func:`view_configuration`. The log is checked before any server starts."""
+    :func:`view_configuration`. The log is checked before any server starts.
+
+    ``contacts``: the run's contact record, drawn with its obstacles (the arrays of
+    ``ContactRecord.load``, a ``*.contacts.npz`` path, or a log's path: then the record kept
+    beside it, ``ContactRecord.find``, if there is one)."""
     log = as_replay_log(log_or_path, arm)
+    if isinstance(contacts, (str, Path)):
+        found = ContactRecord.find(contacts)
+        contacts = None if found is None else ContactRecord.load(found)
     if out_html is not None:
         output_file(out_html, "out_html")
     viewer = ArmViewer(arm, **viewer_options)  # type: ignore[arg-type]
     try:
-        viewer.animate(log, fps=fps, speed=speed)
+        viewer.animate(log, fps=fps, speed=speed, contacts=contacts)  # type: ignore[arg-type]
         P = viewer.placement
         path_points = np.concatenate(
             [log.tip, log.tip_des, np.asarray(arm.base, dtype=float)[None, :3, 3]]

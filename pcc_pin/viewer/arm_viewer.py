@@ -397,26 +397,21 @@ class ArmViewer:
         max_html_mb: float = 15.0,
         loop: bool = False,
         show_desired: bool = True,
+        contacts: dict[str, np.ndarray] | None = None,
     ) -> None:
         """Replay a closed-loop log (or an ``.npz`` path) with meshcat's animation controls.
 
         ``fps`` is the highest keyframe rate taken from the log [1/s] (lowered so the saved page
         stays under ``max_html_mb``); ``speed`` scales playback (2 = twice real time). The
         viewer interpolates between keyframes (lerp/slerp), so playback stays smooth. See
-        :mod:`pcc_pin.viewer.replay` for how the deforming tubes are drawn.
+        :mod:`pcc_pin.viewer.replay` for how the deforming tubes are drawn; ``contacts``, a
+        contact record of the run, adds its obstacles and force arrows.
         """
         from .replay import build_replay  # local: replay imports this module's types
 
-        build_replay(
-            self,
-            log,
-            fps=fps,
-            speed=speed,
-            pieces_per_segment=pieces_per_segment,
-            max_html_mb=max_html_mb,
-            loop=loop,
-            show_desired=show_desired,
-        )
+        build_replay(self, log, fps=fps, speed=speed, pieces_per_segment=pieces_per_segment,
+                     max_html_mb=max_html_mb, loop=loop, show_desired=show_desired,
+                     contacts=contacts)
         self._animated = True
 
     def _stop_replay(self) -> None:

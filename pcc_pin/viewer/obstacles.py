@@ -1,33 +1,51 @@
-"""Obstacles, contact points and contact-force arrows in a meshcat scene.
+"""Obstacles, contact points and contact-force arrows in a meshcat scene (the live viewer).
 
-:func:`draw_scene` draws a :class:`~pcc_pin.sim.scene.Scene` (a plane as a square slab of
-``plane_size``, its top face on the plane; meshes from their files), :func:`draw_contacts`
-the :class:`~pcc_pin.sim.contact.Contacts` of a state: a dot at each contact point and an
-arrow of the force on the arm, ``scale`` metres per newton (default: the largest force drawn
-as long as ``arrow`` [m]). Both draw under a meshcat path in the arm's world frame (e.g.
-``ArmViewer.root``), so they follow the viewer's placement.
+:func:`draw_scene` draws a :class:`~pcc_pin.sim.scene.Scene` or the obstacles a contact record
+kept (:func:`~pcc_pin.sim.contact_log.recorded_obstacles`): a plane as a square slab of
+``plane_size``, its top face on the plane; meshes from their files. :func:`draw_contacts`
+draws the :class:`~pcc_pin.sim.contact.Contacts` of a state: a dot at each contact point and
+an arrow of the force ``f`` on the arm, ``scale`` metres per newton (default: the largest
+force drawn as long as ``arrow`` [m]), coloured :data:`STICK_COLOR` where the contact sticks
+(:func:`~pcc_pin.sim.contact_log.sticking`, with the friction ``mu`` given) and
+:data:`SLIDE_COLOR` otherwise. Both draw under a meshcat node in the arm's world frame (e.g.
+``ArmViewer.root``), so they follow the viewer's placement; a loop that calls
+``viewer.display(q)`` and ``draw_contacts(viewer.root, plant.contacts(), mu=...)`` each tick
+shows them live. The replay animates the same objects (:mod:`.contact_replay`).
+
+An arrow (:func:`arrow_frames`) is a node at the contact point ``p`` turned by ``R`` (taking
+``y``, the axis of meshcat's cylinders, to ``f / |f|``) holding a child scaled by
+``diag(1, l, 1)``, ``l = scale |f|``, that holds a unit arrow along ``y`` (a shaft to 0.8, a
+cone to 1): its tip lies at ``p + scale f``.
 """
 
 from __future__ import annotations
+
+from collections.abc import Iterable
 
 import meshcat
 import meshcat.geometry as mg
 import numpy as np
 
 from ..sim.contact import Contacts
-from ..sim.scene import Scene
+from ..sim.contact_log import RecordedObstacle, sticking
+from ..sim.scene import Obstacle, Scene
 from . import scene as sc
 from .tube import capsule_mesh
 
 OBSTACLE_COLOR: sc.RGB = (0.62, 0.64, 0.68)
 PLANE_COLOR: sc.RGB = (0.85, 0.86, 0.88)
-FORCE_COLOR: sc.RGB = (0.95, 0.45, 0.0)
+SLIDE_COLOR: sc.RGB = (0.95, 0.45, 0.0)
+STICK_COLOR: sc.RGB = (0.05, 0.60, 0.25)
+#: scale of a hidden arrow or dot (three.js cannot invert a zero scale)
+HIDDEN = 1e-6
 
 
-def draw_scene(node: meshcat.Visualizer, scene: Scene, *, plane_size: float = 1.5,
-               flat: bool = False) -> None:
+def draw_scene(node: meshcat.Visualizer,
+               scene: Scene | Iterable[Obstacle | RecordedObstacle], *,
+               plane_size: float = 1.5, flat: bool = False) -> None:
     """Draw the obstacles of ``scene`` under ``node["obstacles"]`` (module docstring)."""
-    for k, o in enumerate(scene.obstacles):
+    obstacles = scene.obstacles if isinstance(scene, Scene) else list(scene)
+    for k, o in enumerate(obstacles):
         mat = sc.material(PLANE_COLOR if o.kind == "plane" else OBSTACLE_COLOR, flat=flat)
         T = np.array(o.placement)
         if o.kind == "plane":
@@ -50,35 +68,56 @@ def draw_scene(node: meshcat.Visualizer, scene: Scene, *, plane_size: float = 1.
         node["obstacles"][f"{k}_{o.name}"].set_transform(T)
 
 
-def draw_contacts(node: meshcat.Visualizer, contacts: Contacts, *, scale: float | None = None,
-                  arrow: float = 0.1, dot: float = 0.004) -> None:
+def draw_contacts(node: meshcat.Visualizer, contacts: Contacts, *, mu: float | None = None,
+                  scale: float | None = None, arrow: float = 0.1, dot: float = 0.004) -> None:
     """Draw ``contacts`` under ``node["contacts"]`` (replacing the last ones; module
-    docstring)."""
+    docstring); ``mu``: the contact model's friction, for the stick colour."""
     node["contacts"].delete()
     if not len(contacts):
         return
     f = contacts.force
-    size = np.linalg.norm(f, axis=1)
-    s = arrow / max(float(size.max()), 1e-12) if scale is None else float(scale)
-    p = contacts.point
-    mat = sc.material(FORCE_COLOR)
-    for k, pk in enumerate(p):
+    s = arrow / max(float(np.linalg.norm(f, axis=1).max()), 1e-12) if scale is None \
+        else float(scale)
+    stuck = np.zeros(len(contacts), bool) if mu is None else sticking(
+        contacts.friction_force, contacts.normal_force, mu)
+    for k, (group, stretch) in enumerate(arrow_frames(contacts.point, f, s)):
+        node_k = node["contacts"][f"c{k}"]
+        draw_arrow(node_k, dot)
+        node_k.set_transform(group)
+        node_k["stick" if stuck[k] else "slide"].set_transform(stretch)
+        node_k["slide" if stuck[k] else "stick"].set_transform(np.diag([HIDDEN] * 3 + [1.0]))
+
+
+def draw_arrow(node: meshcat.Visualizer, dot: float) -> None:
+    """The objects of one contact under ``node``: ``dot`` (a sphere of radius ``dot`` [m]) and
+    two unit arrows along ``y`` (shaft radius ``0.4 dot``), ``stick`` and ``slide``, in their
+    colours (module docstring)."""
+    node["dot"].set_object(mg.Sphere(dot), sc.material(SLIDE_COLOR))
+    for name, rgb in (("stick", STICK_COLOR), ("slide", SLIDE_COLOR)):
+        mat = sc.material(rgb)
+        shaft, head = np.eye(4), np.eye(4)
+        shaft[1, 3], head[1, 3] = 0.4, 0.9
+        node[name]["shaft"].set_object(mg.Cylinder(0.8, 0.4 * dot), mat)
+        node[name]["shaft"].set_transform(shaft)
+        node[name]["head"].set_object(mg.Cylinder(0.2, radiusTop=0.0, radiusBottom=dot), mat)
+        node[name]["head"].set_transform(head)
+
+
+def arrow_frames(point: np.ndarray, force: np.ndarray, scale: float
+                 ) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Per contact, the arrow's node transform ``[R, p]`` and its child's ``diag(1, l, 1)``
+    (``HIDDEN`` for a zero force; module docstring)."""
+    out = []
+    for p, f in zip(np.asarray(point, float), np.asarray(force, float)):
+        size = float(np.linalg.norm(f))
         T = np.eye(4)
-        T[:3, 3] = pk
-        node["contacts"][f"dot{k}"].set_object(mg.Sphere(dot), mat)
-        node["contacts"][f"dot{k}"].set_transform(T)
-        length = s * size[k]
-        if length <= 0:
-            continue
-        # a shaft (meshcat's cylinder runs along its y axis) and a head, along the force
-        T = np.eye(4)
-        T[:3, :3] = _y_to(f[k] / size[k])
-        T[:3, 3] = pk + 0.5 * length * f[k] / size[k]
-        node["contacts"][f"shaft{k}"].set_object(mg.Cylinder(length, 0.4 * dot), mat)
-        node["contacts"][f"shaft{k}"].set_transform(T)
-        T[:3, 3] = pk + length * f[k] / size[k]
-        node["contacts"][f"head{k}"].set_object(mg.Sphere(0.9 * dot), mat)
-        node["contacts"][f"head{k}"].set_transform(T)
+        T[:3, 3] = p
+        length = scale * size
+        if length > 0:
+            T[:3, :3] = _y_to(f / size)
+        out.append((T, np.diag([1.0, length, 1.0, 1.0]) if length > 0
+                    else np.diag([HIDDEN] * 3 + [1.0])))
+    return out
 
 
 def _y_to(axis: np.ndarray) -> np.ndarray:

@@ -20,7 +20,8 @@ keyframes, ~23 per second) and playback stays smooth. The desired shape is drawn
 way with open, translucent cylinders (no caps, so overlaps do not darken the ghost).
 
 The augmented robot's joints and point masses are animated too; its links (whose lengths
-change) are hidden during a replay.
+change) are hidden during a replay. With a contact record (``contacts``), its obstacles are
+drawn and its contacts animated (:mod:`.contact_replay`).
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ import numpy as np
 from meshcat.animation import Animation, AnimationClip, AnimationTrack
 
 from ..errors import InputError
+from ..sim.contact_log import recorded_obstacles
 from . import scene
 from .logs import ReplayLog, as_replay_log
 from .tube import capsule_mesh, cylinder_mesh, stripe_mesh
@@ -184,8 +186,17 @@ def build_replay(
     max_html_mb: float = 15.0,
     loop: bool = False,
     show_desired: bool = True,
+    contacts: dict[str, np.ndarray] | None = None,
+    arrow: float | None = None,
 ) -> ReplayLog:
-    """Draw ``log`` into ``viewer`` as an animation (see the module docstring); return the log."""
+    """Draw ``log`` into ``viewer`` as an animation (see the module docstring); return the log.
+
+    ``contacts``: a contact record (``ContactRecord.load``) of the same run, whose obstacles
+    and contacts are drawn; ``arrow`` [m]: the length of its largest force (default the
+    shortest segment's length)."""
+    from . import contact_replay as cr  # local: it imports this module
+    from .obstacles import draw_scene
+
     for name, value in (("fps", fps), ("speed", speed), ("max_html_mb", max_html_mb)):
         if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
             raise InputError(f"{name} must be a finite number > 0, got {value!r}")
@@ -208,6 +219,10 @@ def build_replay(
     viewer.root["replay/tip_des_path"].set_object(
         scene.polyline(rl.tip_des[::step], scene.TARGET_COLOR)
     )
+    slots = 0
+    if contacts is not None:
+        draw_scene(viewer.root, recorded_obstacles(contacts), flat=viewer.flat)
+        slots = cr.send_slots(viewer.root, contacts, 0.4 * float(np.min(viewer.radii)))
 
     # Keyframe budget: the page is the static scene (measured: bundle, meshes, anything else
     # in this visualizer) plus a fixed number of bytes per animated object and keyframe.
@@ -217,6 +232,7 @@ def build_replay(
     still = 1 + (len(viewer.mass_bodies()) if viewer.show_augmented else 0)  # position only
     per_key = _BASE64 * (
         moving * (_POSITION_KEY_BYTES + _QUATERNION_KEY_BYTES) + still * _POSITION_KEY_BYTES
+        + slots * cr.SLOT_KEY_BYTES
     )
     budget = max_html_mb * 1e6 - static_bytes
     if budget < 2 * per_key:
@@ -264,6 +280,10 @@ def build_replay(
         node.set_transform(stack[0])  # the page's pose before the clip starts
         rotate = path != "target" and "/masses/" not in path
         anim.clips[node.path] = _clip(frames, clip_fps, stack, rotate)
+    if contacts is not None:
+        length = float(np.min(viewer.arm.lengths)) if arrow is None else float(arrow)
+        anim.clips.update(cr.contact_clips(viewer.root, contacts, rl.t[idx], frames, clip_fps,
+                                           length))
     viewer.vis.set_animation(anim, play=True, repetitions=math.inf if loop else 1)
     viewer.last_animation_bytes = int(per_key * len(idx))
     viewer.last_keyframes = len(idx)
