@@ -312,13 +312,16 @@ class HybridArm:
         return self._e.impedance(qs, dqs, tau_a)
 
     def forward_dynamics(self, q: object, dq: object, tau: object, *, tip_force: object = None,
-                         wrenches: Wrenches | None = None) -> np.ndarray:
+                         wrenches: Wrenches | None = None, force: np.ndarray | None = None
+                         ) -> np.ndarray:
         """``qdd`` of ``B qdd = [tau_r; A tau_a - K q_s - D qd_s] + Q - C qd - G`` (``tau =
-        [tau_r, tau_a]``; the arm's chart floor on its rows, as ``SoftArm.forward_dynamics``)."""
+        [tau_r, tau_a]``; the arm's chart floor on its rows, as ``SoftArm.forward_dynamics``);
+        ``force``: a further generalised force (nq,) [N m] in ``Q`` (a contact's)."""
         return self._forward(q, dq, tau, wrench_vector(self.arm.n_segments, tip_force,
-                                                       wrenches))[0]
+                                                       wrenches), force)[0]
 
-    def _forward(self, q: object, dq: object, tau: object, w: np.ndarray | None) -> tuple:
+    def _forward(self, q: object, dq: object, tau: object, w: np.ndarray | None,
+                 force: np.ndarray | None = None) -> tuple:
         tr, ta = self.split(tau, "tau")
         qr, qs = self.split(q)
         zero = np.zeros(self.nq)
@@ -331,6 +334,8 @@ class HybridArm:
         if w is not None:
             self._inputs(q, dq, zero)
             rhs += self._loads(qs, w, 0)[0]
+        if force is not None:
+            rhs += force
         return _solve(M, rhs), M
 
     # -- derivatives ---------------------------------------------------------------------------
@@ -373,10 +378,17 @@ class HybridArm:
 
     def forward_dynamics_and_derivatives(self, q: object, dq: object, tau: object, *,
                                          tip_force: object = None,
-                                         wrenches: Wrenches | None = None) -> tuple:
-        """``(qdd, dqdd/dq, dqdd/dqd, dqdd/dtau)`` in one pass (what the plant's step needs)."""
+                                         wrenches: Wrenches | None = None,
+                                         force: tuple[np.ndarray, np.ndarray, np.ndarray] |
+                                         None = None) -> tuple:
+        """``(qdd, dqdd/dq, dqdd/dqd, dqdd/dtau)`` in one pass (what the plant's step needs).
+
+        ``force``: a further generalised force ``(Q, dQ/dq, dQ/dqd)`` (a contact's): ``Q``
+        joins :meth:`forward_dynamics`'s and its Jacobians ``dR/dq``, ``dR/dqd`` with the
+        opposite sign (exact: ``dID`` is taken at the ``qdd`` that ``Q`` drives), all solved
+        with the one factor of ``M``."""
         w = wrench_vector(self.arm.n_segments, tip_force, wrenches)
-        qdd, M = self._forward(q, dq, tau, w)
+        qdd, M = self._forward(q, dq, tau, w, None if force is None else force[0])
         _, ta = self.split(tau, "tau")
         Dq, Dv, _ = self.inverse_dynamics_derivatives(q, dq, qdd, tip_force=tip_force,
                                                       wrenches=wrenches)
@@ -386,6 +398,8 @@ class HybridArm:
         K = self.soft.stiffness_matrix()
         Rq = Dq + self._soft_block(K + dDw - dAt)
         Rv = Dv + self._soft_block(D)
+        if force is not None:
+            Rq, Rv = Rq - force[1], Rv - force[2]
         Bt = np.eye(self.nq)
         Bt[self.soft_rows, self.soft_rows] = A
         out = _solve(M, np.hstack([-Rq, -Rv, Bt]))

@@ -21,6 +21,9 @@ material point, so that the contact law, its Jacobians and the log are one
 
 A contact's ``segment`` and ``fraction`` are where its ball lies on the arm (for a link ball,
 its arc length from ``S_{i-1}`` over ``L_i``).
+
+:func:`stick_step` is the step ``PCCPlant`` and ``HybridPlant`` take where ROS2 would carry a
+slide through stick in one step.
 """
 
 from __future__ import annotations
@@ -30,6 +33,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
+import scipy.linalg
 
 from ..errors import ParameterError
 from ..model.backbone import backbone_points
@@ -44,6 +48,21 @@ if TYPE_CHECKING:
 def _skew_times(p: np.ndarray, J: np.ndarray) -> np.ndarray:
     """``[p_k]_x J_k`` (k, 3, m) of points ``p`` (k, 3) and ``J`` (k, 3, m)."""
     return np.cross(p[:, :, None], J, axis=1)
+
+
+def stick_step(q: np.ndarray, v: np.ndarray, h: float, M: np.ndarray, R_q: np.ndarray,
+               R_v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(q+, v+)`` of the linearly implicit Euler step of ``M qdd = f(q, qd)`` with
+    ``R_q = -df/dq``, ``R_v = -df/dqd`` (friction's secant slope in them)::
+
+        (M + h R_v + h^2 R_q) k = f - h R_q v,    v+ = v + h k,    q+ = q + h v+.
+
+    Where a slide would reverse through stick in one step ROS2 overshoots (friction's slope
+    jumps from ~0 to ``2 mu F_n / v_s``); this step does not: with the secant slope a slide
+    slows by the factor ``1 - (mu F_n - f) / (mu F_n)`` at most."""
+    k = scipy.linalg.lu_solve(scipy.linalg.lu_factor(M + h * R_v + h * h * R_q), f - h * (R_q @ v))
+    vn = v + h * k
+    return q + h * vn, vn
 
 
 class LinkContact:

@@ -14,7 +14,8 @@ from ..model.hybrid import HybridArm
 from ..model.loads import Wrenches
 from ..validation import as_vector
 from .contact import ContactModel, Contacts
-from .contact_bodies import HybridContact
+from .contact_bodies import HybridContact, stick_step
+from .contact_log import ContactRecord
 from .forces import Value, frame_wrenches, loads_of
 from .pcc_plant import MAX_STEP, ROS2_GAMMA, AdaptiveSteps
 from .scene import Scene
@@ -39,11 +40,11 @@ class HybridPlant(AdaptiveSteps):
     each stage's time.
 
     Contact with a ``scene`` (the soft arm's tube, :class:`~.contact_bodies.HybridContact`):
-    its generalised force ``Q(q, v)`` adds ``B^-1 Q`` to the acceleration and ``B^-1 dQ/dq``,
-    ``B^-1 dQ/dqd`` to ``a_q``, ``a_v`` (``dB^-1/dq Q`` left out: not stiff, and ROS2 is a
-    W-method); where a slide would reverse through stick in one step, the step is the
-    linearly implicit Euler one, ``(I - h a_v - h^2 a_q) k_v = a + h a_q v``,
-    ``v+ = v + h k_v``, ``q+ = q + h v+`` (as ``PCCPlant``: ROS2 overshoots there).
+    its generalised force ``Q(q, v)`` and Jacobians join the dynamics and their derivatives
+    (``HybridArm.forward_dynamics_and_derivatives(..., force=)``: one factor of ``M`` for
+    all); where a slide would reverse through stick in one step, the step is the linearly
+    implicit Euler one, :func:`~.contact_bodies.stick_step` with ``M = I``, ``R_v = -a_v``,
+    ``R_q = -a_q`` (as ``PCCPlant``: ROS2 overshoots there).
 
     Args:
         hybrid: the model.
@@ -51,6 +52,8 @@ class HybridPlant(AdaptiveSteps):
         tip_force, wrenches: external loads (:meth:`set_loads`).
         scene: obstacles the soft arm touches; contact: their parameters (default
             ``ContactModel.for_arm(hybrid.arm)``).
+        record_contacts: keep the contacts after every ``step`` in :attr:`contact_record`
+            (a :class:`~pcc_pin.sim.contact_log.ContactRecord`), as ``PCCPlant`` does.
 
     Attributes:
         q, v: the state ``[q_rigid, q_soft]``, ``[qd_rigid, qd_soft]``.
@@ -59,7 +62,8 @@ class HybridPlant(AdaptiveSteps):
 
     def __init__(self, hybrid: HybridArm, max_step: float = MAX_STEP, *,
                  tip_force: Value = None, wrenches: Wrenches | None = None,
-                 scene: Scene | None = None, contact: ContactModel | None = None) -> None:
+                 scene: Scene | None = None, contact: ContactModel | None = None,
+                 record_contacts: bool = False) -> None:
         if not 0 < max_step < math.inf:
             raise ParameterError(f"max_step must be a finite number > 0 [s], got {max_step}")
         self.hybrid = hybrid.with_coordinates("theta_xy")
@@ -68,6 +72,7 @@ class HybridPlant(AdaptiveSteps):
         self.set_loads(tip_force, wrenches)
         self.contact = None if scene is None or not len(scene) else HybridContact(
             self.hybrid, scene, contact)
+        self.contact_record = ContactRecord() if record_contacts else None
         self.reset()
 
     def set_loads(self, tip_force: Value = None, wrenches: Wrenches | None = None) -> None:
@@ -108,15 +113,17 @@ class HybridPlant(AdaptiveSteps):
         """The contacts at the current state (None without a scene)."""
         return None if self.contact is None else self.contact.evaluate(self.q, self.v)
 
-    def _contact(self, q: np.ndarray, v: np.ndarray) -> tuple[Contacts | None, tuple]:
-        """The contacts at ``(q, v)`` and ``B^-1 [Q, dQ/dq, dQ/dqd]`` (zeros without)."""
+    def step(self, dt: float) -> None:
+        """:meth:`AdaptiveSteps.step`, then the contacts into :attr:`contact_record` (if
+        kept)."""
+        super().step(dt)
+        if self.contact_record is not None:
+            self.contact_record.add(self.time, self.contacts())
+
+    def _contact(self, q: np.ndarray, v: np.ndarray) -> Contacts | None:
+        """The contacts at ``(q, v)``, None without any."""
         c = None if self.contact is None else self.contact.evaluate(q, v)
-        if c is None or not len(c):
-            return c, (0.0, 0.0, 0.0)
-        n = self.hybrid.nq
-        out = scipy.linalg.cho_solve(scipy.linalg.cho_factor(self.hybrid.mass_matrix(q)),
-                                     np.column_stack([c.generalised, c.dq, c.dv]))
-        return c, (out[:, 0], out[:, 1: n + 1], out[:, n + 1:])
+        return c if c is not None and len(c) else None
 
     def _stage(self, lu: tuple, r_q: np.ndarray, r_v: np.ndarray, aq: np.ndarray, gh: float
                ) -> tuple[np.ndarray, np.ndarray]:
@@ -127,25 +134,26 @@ class HybridPlant(AdaptiveSteps):
         hy = self.hybrid
         n = self.n_segments
         w0 = frame_wrenches(self.loads, n, self.time)
-        a0, aq, av, _ = hy.forward_dynamics_and_derivatives(q, v, self.tau, wrenches=w0)
-        c0, (ac, acq, acv) = self._contact(q, v)
-        a0, aq, av = a0 + ac, aq + acq, av + acv
+        c0 = self._contact(q, v)
+        a0, aq, av, _ = hy.forward_dynamics_and_derivatives(
+            q, v, self.tau, wrenches=w0, force=None if c0 is None else (c0.generalised, c0.dq,
+                                                                         c0.dv))
         gh = ROS2_GAMMA * h
         S = np.eye(hy.nq) - gh * av - gh * gh * aq
         lu = scipy.linalg.lu_factor(S)
         k1q, k1v = self._stage(lu, v, a0, aq, gh)
         q1, v1 = q + h * k1q, v + h * k1v
+        c1 = self._contact(q1, v1)
         a1 = hy.forward_dynamics(q1, v1, self.tau,
-                                 wrenches=frame_wrenches(self.loads, n, self.time + h))
-        k2q, k2v = self._stage(lu, v1 - 2.0 * k1q, a1 + self._contact(q1, v1)[1][0] - 2.0 * k1v,
-                               aq, gh)
+                                 wrenches=frame_wrenches(self.loads, n, self.time + h),
+                                 force=None if c1 is None else c1.generalised)
+        k2q, k2v = self._stage(lu, v1 - 2.0 * k1q, a1 - 2.0 * k1v, aq, gh)
         qn, vn = q + h * (1.5 * k1q + 0.5 * k2q), v + h * (1.5 * k1v + 0.5 * k2v)
         err = float(np.abs(0.5 * h * (k1q + k2q)).max())
         m = None if c0 is None else self.contact.model
         if m is not None and m.friction > 0 and c0.slip_reverses(v, vn, m.stiction_speed):
-            k = scipy.linalg.solve(np.eye(hy.nq) - h * av - h * h * aq, a0 + h * (aq @ v))
-            vn = v + h * k
-            qn, err = q + h * vn, 0.0
+            qn, vn = stick_step(q, v, h, np.eye(hy.nq), -aq, -av, a0)
+            err = 0.0
         return qn, vn, err if np.isfinite(qn).all() and np.isfinite(vn).all() else math.inf
 
     def _attempt(self, q: np.ndarray, v: np.ndarray, h: float

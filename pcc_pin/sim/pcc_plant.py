@@ -6,7 +6,6 @@ import math
 from collections.abc import Callable
 
 import numpy as np
-import scipy.linalg
 
 from ..errors import DivergenceError, NonFiniteError, ParameterError
 from ..model.arm import SoftArm
@@ -15,6 +14,7 @@ from ..model.loads import Wrenches
 from ..model.stepper import PlantStepper
 from ..validation import as_vector
 from .contact import ContactForces, ContactModel, Contacts
+from .contact_bodies import stick_step
 from .contact_log import ContactRecord
 from .contact_pairs import ContactPairs
 from .forces import Loads, PointLoad, Value, loads_of
@@ -323,10 +323,7 @@ class PCCPlant(AdaptiveSteps):
                 - ext[m: m + mm].reshape(m, m)
             Rv = dIDv + s.D - ext[m + mm:].reshape(m, m)
             rhs = s.A @ tau - s.K @ q - s.D @ v - s.h + ext[:m]
-            k = scipy.linalg.lu_solve(scipy.linalg.lu_factor(B + h * Rv + h * h * Rq),
-                                      rhs - h * (Rq @ v))
-            vn = v + h * k
-            qn, err = q + h * vn, 0.0
+            (qn, vn), err = stick_step(q, v, h, B, Rq, Rv, rhs), 0.0
             if not (np.isfinite(qn).all() and np.isfinite(vn).all()):
                 return q, v, math.inf, math.nan
             bend = float(np.linalg.norm(self.arm.layout.pairs(qn), axis=-1).max())
