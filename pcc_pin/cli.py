@@ -312,12 +312,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"the arm's and the loop's coordinates: {COORDINATES_HELP}")
     p.add_argument("--output", "-o", help="save the log (.npz)")
     p.add_argument("--plots", help="write PNG plots into this folder")
-    p.add_argument("--scene", help="[[obstacles]] TOML: contact (pcc: kept as run.contacts.npz)")
+    p.add_argument("--scene", help="[[obstacles]] TOML: contact (kept as run.contacts.npz)")
     p.set_defaults(func=_cmd_simulate)
 
     p = sub.add_parser("view", help="show a configuration or replay a log in the browser")
     p.add_argument("log", nargs="?", help="a log to replay: closed-loop (.npz) or hardware "
-                   "(pcc-pin run --log)")
+                   "(pcc-pin run --log); its run.contacts.npz too, with the obstacles")
     _add_arm_options(p)
     p.add_argument("--q", type=_floats, help="configuration in --coordinates, comma-separated "
                    "(2n values, 3n for an extensible arm)")

@@ -51,7 +51,8 @@ def main_simulate(args: argparse.Namespace, make_arm: Callable[[], SoftArm]) -> 
     if args.plant == "pcc":
         plant = PCCPlant(arm, scene=scene, record_contacts=scene is not None)
     else:  # six links per segment in series: 6 k and 6 beta per joint give the PCC k, beta
-        extra = {} if scene is None else {"radius": float(arm.radii.max())}  # the arm's tube
+        extra = {} if scene is None else {"radius": float(arm.radii.max()),  # the arm's tube
+                                          "record_contacts": True}
         plant = DiscretizedArm(n_segments=arm.n_segments, length=arm.lengths, mass=arm.masses,
                                stiffness=6 * arm.stiffnesses, damping=6 * arm.dampings,
                                base=arm.base, gravity=arm.gravity_vector, scene=scene, **extra)
@@ -92,7 +93,9 @@ def main_simulate(args: argparse.Namespace, make_arm: Callable[[], SoftArm]) -> 
     if args.output:
         print(f"wrote {log.save(args.output)}")
         if record is not None:
-            print(f"wrote {record.save(record.beside(args.output))}")
+            kept = record.save(record.beside(args.output), scene=scene,
+                               model=getattr(plant.contact, "model", None))
+            print(f"wrote {kept}")
     if args.plots:
         paths = plot_log(log, args.plots)
         if record is not None:
