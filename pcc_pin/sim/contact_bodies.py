@@ -17,7 +17,8 @@ material point, so that the contact law, its Jacobians and the log are one
   mount), ``p = o_F + R_F p_s(q_s)`` with the closed-form backbone point ``p_s``
   (:func:`~pcc_pin.model.backbone.backbone_points`); the soft columns ``R_F dp_s/dq_s``, the
   rigid ones those of the point carried by ``S_0``: ``J_v - [p - o_F]_x J_omega`` of ``S_0``'s
-  frame Jacobian (``HybridArm.frame_jacobian(q, 0)``).
+  frame Jacobian (``HybridArm.frame_jacobian(q, 0)``); the rigid robot's own collision
+  objects are obstacles too, moving with its joints (:mod:`.robot_contact`).
 
 A contact's ``segment`` and ``fraction`` are where its ball lies on the arm (for a link ball,
 its arc length from ``S_{i-1}`` over ``L_i``).
@@ -39,6 +40,7 @@ from ..errors import ParameterError
 from ..model.backbone import backbone_points
 from ..model.hybrid import HybridArm
 from .contact import ContactModel, Contacts, Surface, ball_contacts, checked_model
+from .robot_contact import RobotGeometry
 from .scene import Scene
 
 if TYPE_CHECKING:
@@ -149,16 +151,18 @@ class LinkContact:
 
 class HybridContact:
     """The soft arm of a :class:`HybridArm` (in ``theta_xy``) against a :class:`Scene`
-    (module docstring).
+    and the rigid robot's own geometry (module docstring).
 
     Args:
         hybrid: the model; scene: the obstacles; model: the contact's parameters (default
             ``ContactModel.for_arm(hybrid.arm)``).
+        robot: the rigid robot's collision objects the arm touches (:mod:`.robot_contact`),
+            or None.
     """
 
-    def __init__(self, hybrid: HybridArm, scene: Scene, model: ContactModel | None = None
-                 ) -> None:
-        self.hybrid, self.scene = hybrid, scene
+    def __init__(self, hybrid: HybridArm, scene: Scene, model: ContactModel | None = None,
+                 robot: RobotGeometry | None = None) -> None:
+        self.hybrid, self.scene, self.robot = hybrid, scene, robot
         self.model = checked_model(scene, model, lambda: ContactModel.for_arm(hybrid.arm))
         self.surface = Surface.of(hybrid.arm)
 
@@ -170,7 +174,14 @@ class HybridContact:
         Rf, of = flange[:3, :3], flange[:3, 3]
         pts = backbone_points(hy.soft, qs, sf.segment, sf.fraction)  # in the flange frame
         centre = pts.position @ Rf.T + of
-        if not any(ob.near(centre, sf.radius).any() for ob in self.scene.obstacles):
+        robot = None if self.robot is None else self.robot.scene()  # moved by flange_placement
+
+        def near(scene: Scene | None) -> bool:
+            return scene is not None and any(ob.near(centre, sf.radius).any()
+                                             for ob in scene.obstacles)
+
+        on_scene, on_robot = near(self.scene), near(robot)
+        if not (on_scene or on_robot):
             return Contacts.none(hy.nq)
         J = np.zeros((len(centre), 3, hy.nq))
         J[:, :, hy.soft_rows] = np.einsum("ab,kbm->kam", Rf, pts.linear)
@@ -178,5 +189,10 @@ class HybridContact:
         o0 = (flange @ hy.mount)[:3, 3]
         J[:, :, hy.rigid] = J0[:3] - _skew_times(centre - o0, np.broadcast_to(
             J0[3:], (len(centre), 3, hy.n_rigid)))
-        return ball_contacts(self.scene, self.model, centre, J, sf.radius, sf.segment,
-                             sf.fraction, v)
+        out = ball_contacts(self.scene, self.model, centre, J, sf.radius, sf.segment,
+                            sf.fraction, v) if on_scene else Contacts.none(hy.nq)
+        if on_robot:
+            out = out.join(self.robot.contacts(robot, qr, centre, J, sf.radius,  # type: ignore
+                                               sf.segment, sf.fraction, v, self.model,
+                                               len(self.scene)))
+        return out

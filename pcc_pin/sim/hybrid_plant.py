@@ -7,6 +7,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pinocchio as pin
 import scipy.linalg
 
 from ..errors import NonFiniteError, ParameterError
@@ -18,6 +19,7 @@ from .contact_bodies import HybridContact, stick_step
 from .contact_log import ContactRecord
 from .forces import Value, frame_wrenches, loads_of
 from .pcc_plant import MAX_STEP, ROS2_GAMMA, AdaptiveSteps
+from .robot_contact import RobotGeometry
 from .scene import Scene
 
 
@@ -54,6 +56,10 @@ class HybridPlant(AdaptiveSteps):
             ``ContactModel.for_arm(hybrid.arm)``).
         record_contacts: keep the contacts after every ``step`` in :attr:`contact_record`
             (a :class:`~pcc_pin.sim.contact_log.ContactRecord`), as ``PCCPlant`` does.
+        robot_geometry: the rigid robot's collision objects the arm touches besides the
+            scene (:class:`~.robot_contact.RobotGeometry`; those on the flange's body left
+            out); default: with a scene, the ``collision_model`` of the hybrid's ``robot``
+            (``HybridArm.from_robot``: example-robot-data's), if it has one; False: none.
 
     Attributes:
         q, v: the state ``[q_rigid, q_soft]``, ``[qd_rigid, qd_soft]``.
@@ -63,15 +69,21 @@ class HybridPlant(AdaptiveSteps):
     def __init__(self, hybrid: HybridArm, max_step: float = MAX_STEP, *,
                  tip_force: Value = None, wrenches: Wrenches | None = None,
                  scene: Scene | None = None, contact: ContactModel | None = None,
-                 record_contacts: bool = False) -> None:
+                 record_contacts: bool = False,
+                 robot_geometry: pin.GeometryModel | bool | None = None) -> None:
         if not 0 < max_step < math.inf:
             raise ParameterError(f"max_step must be a finite number > 0 [s], got {max_step}")
         self.hybrid = hybrid.with_coordinates("theta_xy")
         self.n_segments = hybrid.arm.n_segments
         self.max_step = float(max_step)
         self.set_loads(tip_force, wrenches)
-        self.contact = None if scene is None or not len(scene) else HybridContact(
-            self.hybrid, scene, contact)
+        if robot_geometry is None and scene is not None:
+            robot_geometry = getattr(getattr(hybrid, "robot", None), "collision_model", None)
+        robot = RobotGeometry(self.hybrid, robot_geometry) if isinstance(
+            robot_geometry, pin.GeometryModel) else None
+        touchable = (scene is not None and len(scene)) or (robot is not None and len(robot))
+        self.contact = HybridContact(self.hybrid, Scene() if scene is None else scene, contact,
+                                     robot) if touchable else None
         self.contact_record = ContactRecord() if record_contacts else None
         self.reset()
 
