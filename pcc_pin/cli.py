@@ -300,9 +300,9 @@ def build_parser() -> argparse.ArgumentParser:
                        "(default_gains) on a simulated plant; the reference is checked before "
                        "the run (a lemniscate within reach, in the arm's coordinates).")
     _add_arm_options(p)
-    p.add_argument("--plant", default="pcc", choices=("pcc", "discretized"),
-                   help="pcc: the PCC model itself; discretized: 6 rigid links per segment "
-                   "(default pcc)")
+    p.add_argument("--plant", default="pcc", choices=("pcc", "discretized", "hybrid"),
+                   help="pcc: the PCC model itself; discretized: 6 rigid links per segment; "
+                   "hybrid: on the Panda's hand (example-robot-data) (default pcc)")
     p.add_argument("--reference", default="posture", choices=("posture", "lemniscate"),
                    help="posture (24), or the lemniscate (22) scaled to the arm (3+ segments: "
                    "one reaches only a surface, two not the figure's centre) (default posture)")

@@ -48,6 +48,10 @@ def main_simulate(args: argparse.Namespace, make_arm: Callable[[], SoftArm]) -> 
         writable_folder(args.plots, "--plots")
     scene = scene_from_toml(args.scene) if getattr(args, "scene", None) else None
     arm = make_arm()
+    if args.plant == "hybrid":
+        from .simulate_hybrid import main_hybrid
+
+        return main_hybrid(args, arm, scene)
     if args.plant == "pcc":
         plant = PCCPlant(arm, scene=scene, record_contacts=scene is not None)
     else:  # six links per segment in series: 6 k and 6 beta per joint give the PCC k, beta

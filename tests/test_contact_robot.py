@@ -173,3 +173,32 @@ def test_the_panda_keeps_its_links_but_the_hands_as_obstacles() -> None:
     assert sorted(names) == [f"panda_link{i}_0" for i in range(7)]
     assert len(plant.contacts()) == 0
     assert HybridPlant(hy, scene=floor, robot_geometry=False).contact.robot is None
+
+
+def test_simulate_hybrid_on_a_floor_keeps_the_contacts(tmp_path, capsys) -> None:  # noqa: ANN001
+    """``pcc-pin simulate --plant hybrid --scene``: the arm on the Panda's hand, its tip ball
+    starting 4 mm into a floor; the contacts are kept beside the log with the scene, their
+    points ``delta`` below the floor (the tube's surface), and ``pcc-pin plot`` draws them."""
+    try:
+        from pcc_pin.model.robots import load_rigid_robot
+        load_rigid_robot("panda", lock=True)
+    except Exception as exc:  # noqa: BLE001
+        pytest.skip(f"example-robot-data: {exc}")
+    from pcc_pin.cli import main
+    from pcc_pin.sim.contact_log import ContactRecord
+
+    (tmp_path / "floor.toml").write_text('[[obstacles]]\nkind = "plane"\n'
+                                         'point = [0, 0, 0.15]\nnormal = [0, 0, 1]\n')
+    run = tmp_path / "run.npz"
+    assert main(["simulate", "--preset", "katzschmann2019", "--plant", "hybrid", "--duration",
+                 "0.2", "--scene", str(tmp_path / "floor.toml"), "-o", str(run)]) == 0
+    out = capsys.readouterr().out
+    assert "the Panda's 7 links" in out
+    rec = ContactRecord.load(tmp_path / "run.contacts.npz")
+    assert len(rec["ticks"]) == 200 and rec["normal_force"].max() > 0.1
+    assert str(rec["obstacle_kind"][0]) == "plane" and set(rec["obstacle"].tolist()) == {0}
+    np.testing.assert_allclose(rec["point"][:, 2], 0.15 - rec["penetration"], atol=1e-12)
+    with np.load(run) as z:
+        assert z["q"].shape == (200, 7 + 6) and z["tip"].shape == (200, 3)
+    assert main(["plot", str(tmp_path / "run.contacts.npz"), "-o", str(tmp_path / "p")]) == 0
+    assert (tmp_path / "p" / "contacts.png").stat().st_size > 1000
