@@ -56,7 +56,7 @@ def main() -> None:
     viewer = ArmViewer(arm, radius=arm.radii, show_frames=False)
     draw_scene(viewer.root, scene)
     viewer.display(plant.q)
-    draw_contacts(viewer.root, c, dot=0.006)
+    draw_contacts(viewer.root, c, mu=plant.contact.model.friction, dot=0.006)  # dark: sticks
     viewer.frame_camera(azimuth=-75.0, elevation=12.0,
                         extra_points=np.array([[0.0, 0.0, 0.0], [0.7, 0.0, 0.1]]))
     args.html.parent.mkdir(parents=True, exist_ok=True)

@@ -35,7 +35,7 @@ from .tube import capsule_mesh
 OBSTACLE_COLOR: sc.RGB = (0.62, 0.64, 0.68)
 PLANE_COLOR: sc.RGB = (0.85, 0.86, 0.88)
 SLIDE_COLOR: sc.RGB = (0.95, 0.45, 0.0)
-STICK_COLOR: sc.RGB = (0.05, 0.60, 0.25)
+STICK_COLOR: sc.RGB = (0.08, 0.08, 0.08)
 #: scale of a hidden arrow or dot (three.js cannot invert a zero scale)
 HIDDEN = 1e-6
 
