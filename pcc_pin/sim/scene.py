@@ -40,7 +40,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import ParameterError, ShapeError
-from ..validation import as_vector, tomllib
+from ..validation import as_vector, positive_number, tomllib
 
 Kind = Literal["plane", "box", "sphere", "cylinder", "capsule", "mesh"]
 KINDS: tuple[str, ...] = ("plane", "box", "sphere", "cylinder", "capsule", "mesh")
@@ -118,16 +118,6 @@ def _placement(position: object, rotation: object, rpy: object) -> np.ndarray:
     return T
 
 
-def _positive(x: object, name: str) -> float:
-    try:
-        v = float(x)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise ShapeError(f"{name} must be a number, got {x!r}") from None
-    if not 0 < v < math.inf:
-        raise ParameterError(f"{name} must be a finite number > 0, got {x!r}")
-    return v
-
-
 def plane(point: object = (0.0, 0.0, 0.0), normal: object = (0.0, 0.0, 1.0), name: str = ""
           ) -> Obstacle:
     """The half-space below the plane through ``point`` [m] with outward unit ``normal``."""
@@ -147,14 +137,14 @@ def box(size: object, position: object = (0.0, 0.0, 0.0), *, rotation: object = 
     """A box of full extents ``size`` (3,) [m] centred at ``position``."""
     s = as_vector(size, 3, "size (full extents [m])")
     for v in s:
-        _positive(v, "size (full extents [m])")
+        positive_number(v, "size (full extents [m])")
     return Obstacle("box", tuple(s.tolist()), _placement(position, rotation, rpy),
                     coal.Box(*s), name or "box")
 
 
 def sphere(radius: float, position: object = (0.0, 0.0, 0.0), *, name: str = "") -> Obstacle:
     """A ball of ``radius`` [m] centred at ``position``."""
-    r = _positive(radius, "radius [m]")
+    r = positive_number(radius, "radius [m]")
     return Obstacle("sphere", (r,), _placement(position, None, None), coal.Sphere(r),
                     name or "sphere")
 
@@ -162,7 +152,7 @@ def sphere(radius: float, position: object = (0.0, 0.0, 0.0), *, name: str = "")
 def cylinder(radius: float, length: float, position: object = (0.0, 0.0, 0.0), *,
              rotation: object = None, rpy: object = None, name: str = "") -> Obstacle:
     """A solid cylinder of ``radius`` and ``length`` [m] along its frame's z, centred."""
-    r, h = _positive(radius, "radius [m]"), _positive(length, "length [m]")
+    r, h = positive_number(radius, "radius [m]"), positive_number(length, "length [m]")
     return Obstacle("cylinder", (r, h), _placement(position, rotation, rpy),
                     coal.Cylinder(r, h), name or "cylinder")
 
@@ -170,7 +160,7 @@ def cylinder(radius: float, length: float, position: object = (0.0, 0.0, 0.0), *
 def capsule(radius: float, length: float, position: object = (0.0, 0.0, 0.0), *,
             rotation: object = None, rpy: object = None, name: str = "") -> Obstacle:
     """A capsule: the points within ``radius`` of a segment of ``length`` [m] along z."""
-    r, h = _positive(radius, "radius [m]"), _positive(length, "length [m]")
+    r, h = positive_number(radius, "radius [m]"), positive_number(length, "length [m]")
     return Obstacle("capsule", (r, h), _placement(position, rotation, rpy),
                     coal.Capsule(r, h), name or "capsule")
 
@@ -183,7 +173,7 @@ def mesh(path: str | Path, position: object = (0.0, 0.0, 0.0), *, scale: object 
         raise ParameterError(f"mesh file {str(p)!r} does not exist")
     s = np.broadcast_to(np.asarray(scale, dtype=float), (3,)).copy()
     for v in s:
-        _positive(v, "scale")
+        positive_number(v, "scale")
     try:
         bvh = coal.MeshLoader().load(str(p), s)
         bvh.buildConvexHull(True, "Qt")
