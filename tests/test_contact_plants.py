@@ -297,6 +297,7 @@ def test_dry_run_config_takes_obstacles_and_logs_the_contacts(tmp_path, capsys) 
     assert main(["run", str(cfg), "--dry-run", "--duration", "0.1", "--log", str(log)]) == 0
     rec = ContactRecord.load(tmp_path / "dry.contacts.npz")
     assert len(rec["ticks"]) >= 100 and rec["normal_force"].max() > 0.1
+    assert str(rec["obstacle_kind"][0]) == "plane" and "friction" in rec  # for the replay
     assert main(["plot", str(log), "-o", str(tmp_path / "p")]) == 0
     assert (tmp_path / "p" / "contacts.png").stat().st_size > 1000
     (tmp_path / "bad.toml").write_text(text + '\n[[obstacles]]\nkind = "sphere"\n')

@@ -124,7 +124,7 @@ def make_plant(config: Config, options: SectionConfig | dict | None = None) -> P
         raise ConfigError("frames.plant: reference.kind = 'force' simulates its surface on the "
                           "PCC plant only (plant = 'pcc')")
     n = opts["links_per_segment"]
-    tube = {} if scene is None else {"radius": float(arm.radii.max())}
+    tube = {} if scene is None else {"radius": float(arm.radii.max()), "record_contacts": True}
     return DiscretizedArm(arm.n_segments, arm.lengths, arm.masses, links_per_segment=n,
                           stiffness=n * arm.stiffnesses, damping=n * arm.dampings,
                           base=arm.base, gravity=arm.gravity_vector, max_step=opts["max_step"],
@@ -337,7 +337,9 @@ def run_configured(cfg: Config, pipeline: Pipeline, duration: float, *, realtime
                 frames.close()
                 record = getattr(plant, "contact_record", None)
                 if record is not None and log_path is not None:
-                    record.save(record.beside(log_path))
+                    touched = getattr(plant, "contact", None)  # its scene and model, if any
+                    record.save(record.beside(log_path), scene=getattr(touched, "scene", None),
+                                model=getattr(touched, "model", None))
         finally:
             try:
                 backend.close()  # the loop vented already: no second attempt
