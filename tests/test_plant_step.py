@@ -173,11 +173,10 @@ def test_frames_are_the_models_chain() -> None:
 
 
 def test_free_steps_in_one_loop_are_the_plants_attempts() -> None:
-    """``PCCPlant.step`` without a scene takes ``PlantStepper.free``'s attempts: bit for bit
-    the steps of ``AdaptiveSteps.step`` with the plant's own ``_attempt``, on a light arm
-    released from a bend (the controller shrinks its steps, rejects some, grows them back)."""
-    from pcc_pin.sim.pcc_plant import AdaptiveSteps
-
+    """``PCCPlant.step`` without a scene takes ``PlantStepper.attempts``' attempts (built once
+    per call): bit for bit the steps of ``AdaptiveSteps._steps`` with the plant's own
+    ``_attempt`` (built per attempt), on a light arm released from a bend (the controller
+    shrinks its steps, rejects some, grows them back)."""
     rng = np.random.default_rng(2504)
     arm = SoftArm(2, 0.1, 0.05, 1.0, 0.05, coordinates="theta_xy")
     fast, ref = PCCPlant(arm), PCCPlant(arm)
@@ -189,7 +188,7 @@ def test_free_steps_in_one_loop_are_the_plants_attempts() -> None:
         fast.apply(tau)
         ref.apply(tau)
         fast.step(0.01)
-        AdaptiveSteps.step(ref, 0.01)
+        ref.q, ref.v = ref._steps(ref._attempt, ref.q, ref.v, 0.01)
         assert np.array_equal(fast.q, ref.q) and np.array_equal(fast.v, ref.v)
         assert (fast.steps, fast.rejected, fast.time) == (ref.steps, ref.rejected, ref.time)
     assert fast.steps > 700 and fast.rejected > 0  # 600 periods of 1 ms, some smaller

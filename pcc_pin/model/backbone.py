@@ -81,34 +81,47 @@ _C = np.array([[1.0 / math.factorial(2 * k + j) for j in range(1, 5)]
 
 
 @nb.njit(cache=True)
+def _arc_point(tx, ty, L, p):  # noqa: ANN001, ANN202  # pragma: no cover - jit
+    """``p_seg`` (3,) of the arc of curvature ``(tx, ty)`` and length ``L`` into ``p``;
+    returns ``(S_1, S_2, S_3, S_4)`` at its angle (module docstring)."""
+    s1, s2, s3, s4 = arc_functions(math.hypot(tx, ty))
+    p[0], p[1], p[2] = L * tx * s2, L * ty * s2, L * s1
+    return s1, s2, s3, s4
+
+
+@nb.njit(cache=True)
+def _exp(tx, ty, a, b, out):  # noqa: ANN001, ANN202  # pragma: no cover - jit
+    """``out = I + a [w] + b [w]^2`` (3, 3), ``w = (-ty, tx, 0)``: the arc's rotation
+    (``a, b = S_1, S_2``) or its left Jacobian ``J_l`` (``S_2, S_3``)."""
+    w0, w1 = -ty, tx
+    t2 = tx * tx + ty * ty
+    for r in range(3):
+        for c in range(3):
+            wr = w0 if r == 0 else (w1 if r == 1 else 0.0)
+            wc = w0 if c == 0 else (w1 if c == 1 else 0.0)
+            W = 0.0  # [w]_rc: the only non-zero entries are (0, 2), (1, 2) and their opposites
+            if r == 0 and c == 2:
+                W = w1
+            elif r == 1 and c == 2:
+                W = -w0
+            elif r == 2 and c == 0:
+                W = -w1
+            elif r == 2 and c == 1:
+                W = w0
+            W2 = wr * wc - (t2 if r == c else 0.0)
+            out[r, c] = (1.0 if r == c else 0.0) + a * W + b * W2
+
+
+@nb.njit(cache=True)
 def _arc(tx, ty, L, p, dp, R, Jl):  # noqa: ANN001, ANN202  # pragma: no cover - jit
     """The arc of curvature ``(tx, ty)`` and length ``L``: ``p_seg`` (3,), ``dp_seg/dc``
     (3, 2), ``R`` and ``J_l`` (3, 3), written in place (module docstring)."""
-    s1, s2, s3, s4 = arc_functions(math.hypot(tx, ty))
+    s1, s2, s3, s4 = _arc_point(tx, ty, L, p)
     d1, d2 = s3 - s2, 2.0 * s4 - s3
-    p[0], p[1], p[2] = L * tx * s2, L * ty * s2, L * s1
     dp[0, 0], dp[1, 0], dp[2, 0] = L * (s2 + tx * tx * d2), L * tx * ty * d2, L * tx * d1
     dp[0, 1], dp[1, 1], dp[2, 1] = L * tx * ty * d2, L * (s2 + ty * ty * d2), L * ty * d1
-    # [w] with w = (-ty, tx, 0), and [w]^2 = w w^T - t^2 I
-    w0, w1 = -ty, tx
-    t2 = tx * tx + ty * ty
-    for a in range(3):
-        for b in range(3):
-            wa = w0 if a == 0 else (w1 if a == 1 else 0.0)
-            wb = w0 if b == 0 else (w1 if b == 1 else 0.0)
-            W = 0.0  # [w]_ab: the only non-zero entries are (0, 2), (1, 2) and their opposites
-            if a == 0 and b == 2:
-                W = w1
-            elif a == 1 and b == 2:
-                W = -w0
-            elif a == 2 and b == 0:
-                W = -w1
-            elif a == 2 and b == 1:
-                W = w0
-            W2 = wa * wb - (t2 if a == b else 0.0)
-            e = 1.0 if a == b else 0.0
-            R[a, b] = e + s1 * W + s2 * W2
-            Jl[a, b] = e + s2 * W + s3 * W2
+    _exp(tx, ty, s1, s2, R)
+    _exp(tx, ty, s2, s3, Jl)
 
 
 @nb.njit(cache=True)
@@ -139,6 +152,17 @@ def _turn(R, a):  # noqa: ANN001, ANN202  # pragma: no cover - jit
 
 
 @nb.njit(cache=True)
+def _link(Rb, ob, j, R, p, psi, Rp):  # noqa: ANN001, ANN202  # pragma: no cover - jit
+    """``S_{j+1}`` from ``S_j`` (``Rb`` (n + 1, 3, 3), ``ob`` (n + 1, 3)) through the arc of
+    rotation ``R`` and chord ``p`` (3, 1), turned by the twist ``psi``; ``Rp = R_j p``."""
+    _times(Rb[j], R, Rb[j + 1])
+    _turn(Rb[j + 1], psi)
+    _times(Rb[j], p, Rp)
+    for a in range(3):
+        ob[j + 1, a] = ob[j, a] + Rp[a, 0]
+
+
+@nb.njit(cache=True)
 def _chain(curv, L, psi, R0, o0):  # noqa: ANN001, ANN202  # pragma: no cover - jit
     """The whole segments' frames ``S_0 .. S_n`` (``R`` (n + 1, 3, 3), ``o`` (n + 1, 3)) of
     the arcs ``curv`` (n, 2) of lengths ``L`` and twists ``psi`` (n,) from ``S_0 = (R0,
@@ -155,16 +179,48 @@ def _chain(curv, L, psi, R0, o0):  # noqa: ANN001, ANN202  # pragma: no cover - 
     p, dp, R, Jl, JD, Rp = _scratch()
     for j in range(n):
         _arc(curv[j, 0], curv[j, 1], L[j], p[:, 0], dp, R, Jl)
-        _times(Rb[j], R, Rb[j + 1])
-        _turn(Rb[j + 1], psi[j])
-        _times(Rb[j], p, Rp)
+        _link(Rb, ob, j, R, p, psi[j], Rp)
         for a in range(3):
-            ob[j + 1, a] = ob[j, a] + Rp[a, 0]
             vl[j, a] = Rp[a, 0] / L[j]
             JD[a, 0], JD[a, 1] = Jl[a, 1], -Jl[a, 0]
         _times(Rb[j], JD, om[j])
         _times(Rb[j], dp, vo[j])
     return Rb, ob, om, vo, vl
+
+
+@nb.njit(cache=True)
+def _frames(curv, L, psi, R0, o0):  # noqa: ANN001, ANN202  # pragma: no cover - jit
+    """The frames ``(R, o)`` of :func:`_chain` alone (no Jacobians)."""
+    n = L.size
+    Rb = np.empty((n + 1, 3, 3))
+    ob = np.empty((n + 1, 3))
+    Rb[0], ob[0] = R0, o0
+    p, R, Rp = np.empty((3, 1)), np.empty((3, 3)), np.empty((3, 1))
+    for j in range(n):
+        s1, s2 = _arc_point(curv[j, 0], curv[j, 1], L[j], p[:, 0])[:2]
+        _exp(curv[j, 0], curv[j, 1], s1, s2, R)
+        _link(Rb, ob, j, R, p, psi[j], Rp)
+    return Rb, ob
+
+
+@nb.njit(cache=True)
+def _position(curv, L, Rb, ob, i, u, p, out):  # noqa: ANN001, ANN202  # pragma: no cover - jit
+    """``out`` (3,): the point at ``u`` of segment ``i + 1`` (0-based ``i``) on the arcs
+    ``curv``, ``L`` with the frames ``Rb``, ``ob`` of :func:`_frames` (``p`` (3,) scratch):
+    the position of :func:`_points`, to the bit."""
+    _arc_point(u * curv[i, 0], u * curv[i, 1], u * L[i], p)
+    Ri = Rb[i]
+    for a in range(3):
+        out[a] = ob[i, a] + (Ri[a, 0] * p[0] + Ri[a, 1] * p[1] + Ri[a, 2] * p[2])
+
+
+@nb.njit(cache=True)
+def _positions(curv, L, psi, R0, o0, seg, u, pos):  # noqa: ANN001, ANN202  # pragma: no cover
+    """``pos`` (k, 3): the positions of :func:`_points` (points ``(seg - 1, u)``) alone."""
+    Rb, ob = _frames(curv, L, psi, R0, o0)
+    p = np.empty(3)
+    for k in range(seg.size):
+        _position(curv, L, Rb, ob, seg[k] - 1, u[k], p, pos[k])
 
 
 @nb.njit(cache=True)
@@ -192,7 +248,7 @@ def chain_frames_xy(q, L0, d, ka, kt, T0, out):  # noqa: ANN001, ANN202  # pragm
     compiled :func:`~.kinematics.chain_frames`."""
     n = L0.size
     curv, L, psi = _shape(q, L0, d, ka, kt)
-    Rb, ob = _chain(curv, L, psi, np.ascontiguousarray(T0[:3, :3]), T0[:3, 3].copy())[:2]
+    Rb, ob = _frames(curv, L, psi, np.ascontiguousarray(T0[:3, :3]), T0[:3, 3].copy())
     out[:] = 0.0
     for i in range(n + 1):
         out[i, :3, :3] = Rb[i]
@@ -291,6 +347,32 @@ def backbone_points(arm: SoftArm, q: object, segment: object, fraction: object
         ShapeError: ``segment`` and ``fraction`` of different shapes.
         ParameterError: a segment outside ``1 .. n``, a fraction outside [0, 1].
     """
+    qv, seg, u, shape = _inputs(arm, q, segment, fraction)
+    d, k, n = arm.layout.per_segment, seg.size, arm.n_segments
+    pos, rot = np.empty((k, 3)), np.empty((k, 3, 3))
+    Jp, Jw = np.zeros((k, 3, d * n)), np.zeros((k, 3, d * n))
+    curv, L, psi, R0, o0 = shape
+    _points(curv, L, R0, o0, d, *slots(arm), psi, seg, u, pos, rot, Jp, Jw)
+    if arm.with_coordinates("theta_xy") is not arm:  # the chart's chain rule: times dc/dq
+        eye = np.eye(arm.nq)
+        dc = np.column_stack([arm.chart.to_curvature(qv, eye[a])[1] for a in range(arm.nq)])
+        Jp, Jw = Jp @ dc, Jw @ dc
+    return BackbonePoints(pos, rot, Jp, Jw)
+
+
+def backbone_positions(arm: SoftArm, q: object, segment: object, fraction: object
+                       ) -> np.ndarray:
+    """(k, 3) [m] the positions of :func:`backbone_points` alone (same arguments, same
+    floats; no frames, Jacobians or chain rule): for broad phases."""
+    qv, seg, u, shape = _inputs(arm, q, segment, fraction)
+    pos = np.empty((seg.size, 3))
+    _positions(*shape, seg, u, pos)
+    return pos
+
+
+def _inputs(arm: SoftArm, q: object, segment: object, fraction: object) -> tuple:
+    """The checked arguments of :func:`backbone_points`: ``q`` (contiguous), the segments
+    (int64), the fractions and the compiled functions' ``(curv, L, psi, R0, o0)``."""
     seg = np.asarray(segment).reshape(-1)
     u = np.asarray(fraction, dtype=float).reshape(-1)
     n = arm.n_segments
@@ -307,22 +389,6 @@ def backbone_points(arm: SoftArm, q: object, segment: object, fraction: object
     curv = np.ascontiguousarray(
         np.asarray(arm._bend.to_curvature(lay.bending(qv)), dtype=float).reshape(n, 2))
     L = np.ascontiguousarray(arm.segment_lengths(qv), dtype=float)
-    d, k = lay.per_segment, seg.size
-    pos, rot = np.empty((k, 3)), np.empty((k, 3, 3))
-    Jp, Jw = np.zeros((k, 3, d * n)), np.zeros((k, 3, d * n))
-    ka, kt = slots(arm)
-    _points(curv, L, np.ascontiguousarray(arm.base[:3, :3]), arm.base[:3, 3].copy(), d, ka, kt,
-            np.ascontiguousarray(lay.twists(qv)), seg.astype(np.int64), np.ascontiguousarray(u),
-            pos, rot, Jp, Jw)
-    Jp, Jw = _chain_rule(arm, qv, Jp), _chain_rule(arm, qv, Jw)
-    return BackbonePoints(pos, rot, Jp, Jw)
-
-
-def _chain_rule(arm: SoftArm, q: np.ndarray, J: np.ndarray) -> np.ndarray:
-    """``J`` (k, 3, nq) in the curvature coordinates as a Jacobian in ``arm``'s own: times
-    ``dc/dq``, column by column from the chart's (linear) rate map."""
-    if arm.with_coordinates("theta_xy") is arm:  # the curvature vector itself
-        return J
-    eye = np.eye(arm.nq)
-    dc = np.column_stack([arm.chart.to_curvature(q, eye[a])[1] for a in range(arm.nq)])
-    return J @ dc
+    shape = (curv, L, np.ascontiguousarray(lay.twists(qv), dtype=float),
+             np.ascontiguousarray(arm.base[:3, :3]), arm.base[:3, 3].copy())
+    return qv, seg.astype(np.int64), np.ascontiguousarray(u), shape

@@ -13,11 +13,19 @@ from ..errors import NonFiniteError
 if TYPE_CHECKING:
     from .arm import SoftArm
 
+#: External forces of a step: ``forces(q, qd, stage)`` (:class:`PlantStepper`).
+Forces = Callable[[np.ndarray, np.ndarray, int], np.ndarray]
+#: One attempted step: ``attempt(q, qd, h, forces=None) -> (q+, qd+, err, bend)``.
+Attempt = Callable[..., tuple[np.ndarray, np.ndarray, float, float]]
+
 
 class PlantStepper:
     """:meth:`~.state.ArmState.step` (ROS2, ``kernels.e_plant_jacobian``) of one arm from
     any ``(q, qd)``, on a work array kept between calls (a plant's steps need none of the
-    state's other quantities), with optional external forces.
+    state's other quantities), with optional external forces: ``forces(q, qd, stage)``, the
+    external generalised force ``[Q | dQ/dq | dQ/dqd]`` at the step's start (stage 0; flat,
+    ``nq + 2 nq^2``) and ``Q`` at its second stage (1), whose Jacobians enter the step
+    matrix as ``-dQ/dq``, ``-dQ/dqd`` (``Engine.plant_step``).
 
     Args:
         arm: the model (its own coordinates; ``PCCPlant``'s is in ``theta_xy``).
@@ -28,31 +36,13 @@ class PlantStepper:
         self._e, self._W = e, e.new_work()
         self._views = e.views(self._W)
 
-    def step(self, q: object, dq: object, tau_a: object, h: float,
-             forces: Callable[[np.ndarray, np.ndarray, int], np.ndarray] | None = None
-             ) -> tuple[np.ndarray, np.ndarray, float, float]:
-        """``(q+, qd+, err, bend)`` after ``h`` [s] under ``tau_a`` from ``(q, qd)``
-        (:meth:`~.state.ArmState.step`). ``forces(q, qd, stage)``: the external generalised
-        force ``[Q | dQ/dq | dQ/dqd]`` at the step's start (stage 0; flat, ``nq + 2 nq^2``)
-        and ``Q`` at its second stage (1), whose Jacobians enter the step matrix as
-        ``-dQ/dq``, ``-dQ/dqd`` (``Engine.plant_step``).
-
-        Raises:
-            ShapeError, NonFiniteError, ParameterError: a state or moment of the wrong shape,
-                not finite, or a length ``L_i + delta_L_i <= 0``.
-        """
-        e = self._e
-        q, dq = e.vector(q, "q"), e.vector(dq, "dq")
-        e.inputs(self._W, q, dq, e.zero)
-        return e.plant_step(q, dq, e.vector(tau_a, "tau_a"), float(h), self._W, self._views,
-                            forces)
-
-    def free(self, tau_a: object) -> Callable[[np.ndarray, np.ndarray, float],
-                                               tuple[np.ndarray, np.ndarray, float, float]]:
-        """``attempt(q, qd, h)``: :meth:`step` without forces under ``tau_a``, for a plant's
-        states (contiguous float64 ``(nq,)``, as :meth:`step` returns them): one argument
-        check for all its calls, and a state the kernels refuse (not finite, a length
-        ``L_i + delta_L_i <= 0``) or a failed solve give ``(q, qd, inf, nan)``.
+    def attempts(self, tau_a: object) -> Attempt:
+        """``attempt(q, qd, h, forces=None)``: ``(q+, qd+, err, bend)`` after ``h`` [s] under
+        ``tau_a`` from ``(q, qd)`` (:meth:`~.state.ArmState.step`; ``forces`` as above), for
+        a plant's states (contiguous float64 ``(nq,)``, as it returns them): one argument
+        check for all its calls (a plant's period); a state the kernels refuse (not finite,
+        a length ``L_i + delta_L_i <= 0``), a failed solve or forces that fail so give
+        ``(q, qd, inf, nan)``.
 
         Raises:
             ShapeError, NonFiniteError: ``tau_a`` of the wrong shape or not finite.
@@ -61,12 +51,12 @@ class PlantStepper:
         W, views, zero, inputs, chart = self._W, self._views, e.zero, e.k_inputs, e.chart_id
         tau, plant_step = e.vector(tau_a, "tau_a"), e.plant_step
 
-        def attempt(q: np.ndarray, dq: np.ndarray, h: float
+        def attempt(q: np.ndarray, dq: np.ndarray, h: float, forces: Forces | None = None
                     ) -> tuple[np.ndarray, np.ndarray, float, float]:
             try:
                 if inputs(chart, q, dq, zero, W):
                     return q, dq, math.inf, math.nan
-                return plant_step(q, dq, tau, h, W, views)
+                return plant_step(q, dq, tau, h, W, views, forces)
             except (NonFiniteError, np.linalg.LinAlgError, ValueError):
                 return q, dq, math.inf, math.nan
         return attempt

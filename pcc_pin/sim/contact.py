@@ -55,7 +55,7 @@ import numpy as np
 
 from ..errors import ParameterError
 from ..model.arm import SoftArm
-from ..model.backbone import backbone_points
+from ..model.backbone import backbone_points, backbone_positions
 from .scene import Scene
 
 #: Reference penetration of the default stiffness, as a fraction of the smallest radius.
@@ -303,7 +303,7 @@ class ContactForces:
         """Broad phase on whole segments: which segments' tubes can come within ``margin``
         [m] of an obstacle (an arc of length ``L`` lies in the ball of radius ``L/2`` about
         its midpoint)."""
-        mid = backbone_points(self.arm, q, *self._mid).position
+        mid = backbone_positions(self.arm, q, *self._mid)
         reach = 0.5 * self.arm.segment_lengths(q) + self.arm.radii + margin
         hit = np.zeros(self.arm.n_segments, dtype=bool)
         for o in self.scene.obstacles:
@@ -323,7 +323,7 @@ class ContactForces:
             return out
         sf = self.surface
         rows = np.flatnonzero(near[sf.segment - 1])
-        pos = backbone_points(self.arm, q, sf.segment[rows], sf.fraction[rows]).position
+        pos = backbone_positions(self.arm, q, sf.segment[rows], sf.fraction[rows])
         hit = np.zeros(len(rows), dtype=bool)
         for o in self.scene.obstacles:
             hit |= o.near(pos, sf.radius[rows] + margin)

@@ -33,7 +33,7 @@ import math
 import numba as nb
 import numpy as np
 
-from ..model.backbone import _points, _shape, slots
+from ..model.backbone import _frames, _points, _position, _shape, slots
 from .contact import ContactForces, _law
 
 #: Obstacle kinds of the compiled bounds (:func:`_bound`): coal's distance for the others.
@@ -155,7 +155,7 @@ def _outward(g, ex, ey, ez, t, normal):  # noqa: ANN001, ANN202  # pragma: no co
 
 
 @nb.njit(cache=True)
-def _balls_at(q, C, I, X, Y, stage):  # noqa: ANN001, ANN202  # pragma: no cover - jit
+def _balls_at(q, C, I, X, Y):  # noqa: ANN001, ANN202  # pragma: no cover - jit
     """Centres and Jacobians of the candidate balls at ``q``, the pairs' distance bounds,
     and the pairs that need coal (non-plane pairs whose bound overlaps); returns their
     number."""
@@ -219,32 +219,36 @@ def _stage(v, C, I, X, Y, stage):  # noqa: ANN001, ANN202  # pragma: no cover - 
 def _start(q, v, C, I, X, Y, margin):  # noqa: ANN001, ANN202  # pragma: no cover - jit
     """Step 1 (module docstring) at ``q``: the candidate pairs (ball by ball) and balls into
     the work arrays; then, unless some need coal, the stage-0 force at ``(q, v)``. Returns
-    the number of pairs, negative if coal is needed first."""
+    the number of pairs, negative if coal is needed first. Positions only (the frames of
+    the whole segments once, then each point's arc)."""
     n, d, k, J, L0, R0, o0, u, rad, G, law, seg, kind = _constants(C, I)
     m = q.size
     pos, Jp, dist, normal, act_n, act_J, out, pairs, balls, index, coal = _work(X, Y, k, J, m)
     curv, L, psi = _shape(q, L0, *d)
-    none = np.empty((0, 3, m))
-    # an arc of length L_i lies in the ball of radius L_i / 2 about its midpoint: the balls
-    # of the segments whose such ball (with the tube) is farther from every obstacle are
-    # skipped
-    mid = np.empty((n, 3))
-    _points(curv, L, R0, o0, *d, psi, np.arange(1, n + 1), np.full(n, 0.5), mid,
-            np.empty((n, 3, 3)), none, none)
-    n3 = np.empty(3)
-    near = np.zeros(n, np.bool_)
-    for i in range(n):
-        for j in range(J):
-            near[i] |= _bound(mid[i], 0.5 * L[i] + rad.max(), G[j], kind[j], n3)[0] <= margin
-    rows = np.flatnonzero(near[seg - 1])
-    centres = np.empty((k, 3))
-    _points(curv, L, R0, o0, *d, psi, seg[rows], u[rows], centres, np.empty((k, 3, 3)), none, none)
+    Rb, ob = _frames(curv, L, psi, R0, o0)
+    p, c, n3 = np.empty(3), np.empty(3), np.empty(3)
+    tube = rad.max()
     K = B = 0
-    for c in range(rows.size):
-        b = rows[c]
+    near, last = False, 0
+    for b in range(k):
+        i = seg[b] - 1
+        if b == 0 or i != last:
+            # an arc of length L_i lies in the ball of radius L_i / 2 about its midpoint:
+            # the balls of a segment whose such ball (with the tube) is farther than
+            # margin from every obstacle are skipped
+            last = i
+            _position(curv, L, Rb, ob, i, 0.5, p, c)
+            near = False
+            for j in range(J):
+                if _bound(c, 0.5 * L[i] + tube, G[j], kind[j], n3)[0] <= margin:
+                    near = True
+                    break
+        if not near:
+            continue
+        _position(curv, L, Rb, ob, i, u[b], p, c)
         new = True
         for j in range(J):
-            if _bound(centres[c], rad[b], G[j], kind[j], n3)[0] <= margin:
+            if _bound(c, rad[b], G[j], kind[j], n3)[0] <= margin:
                 pairs[K, 0], pairs[K, 1] = b, j
                 if new:
                     balls[B] = b
@@ -255,7 +259,7 @@ def _start(q, v, C, I, X, Y, margin):  # noqa: ANN001, ANN202  # pragma: no cove
     Y[0], Y[1], Y[2] = K, B, 0
     if K == 0:
         return 0
-    if _balls_at(q, C, I, X, Y, 0):
+    if _balls_at(q, C, I, X, Y):
         return -K
     _stage(v, C, I, X, Y, 0)
     return K
@@ -265,7 +269,7 @@ def _start(q, v, C, I, X, Y, margin):  # noqa: ANN001, ANN202  # pragma: no cove
 def _second(q, v, C, I, X, Y):  # noqa: ANN001, ANN202  # pragma: no cover - jit
     """The second stage's force ``Q`` at ``(q, v)`` into the work array, on the step's pairs;
     returns -1 (nothing done but the bounds) if some pairs need coal first, else 0."""
-    if _balls_at(q, C, I, X, Y, 1):
+    if _balls_at(q, C, I, X, Y):
         return -1
     _stage(v, C, I, X, Y, 1)
     return 0

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 
 import numpy as np
 import scipy.linalg
@@ -12,7 +11,7 @@ from ..errors import DivergenceError, NonFiniteError, ParameterError
 from ..model.arm import SoftArm
 from ..model.backbone import chain_frames_xy, slots
 from ..model.loads import Wrenches
-from ..model.stepper import PlantStepper
+from ..model.stepper import Attempt, PlantStepper
 from ..validation import as_vector
 from .contact import ContactForces, ContactModel, Contacts
 from .contact_log import ContactRecord
@@ -58,9 +57,6 @@ SAFETY, GROW, SHRINK = 0.6, 2.0, 0.2
 #: (``kernels.ROS2_GAMMA``, here without loading the kernels).
 ROS2_GAMMA = 1.0 - 1.0 / math.sqrt(2.0)
 
-Attempt = Callable[[np.ndarray, np.ndarray, float], tuple[np.ndarray, np.ndarray, float, float]]
-
-
 class AdaptiveSteps:
     """``step(dt)`` in steps whose error estimate is within :data:`STEP_TOLERANCE`, their size
     chosen by the controller (:data:`SAFETY`) and carried from call to call, each at most
@@ -90,7 +86,7 @@ class AdaptiveSteps:
         raise NotImplementedError
 
     def step(self, dt: float) -> None:
-        """Advance by ``dt`` [s] (:meth:`_steps` with :meth:`_attempt`).
+        """Advance by ``dt`` [s] (:meth:`_steps` with :meth:`_period`'s attempts).
 
         Raises:
             DivergenceError: the state became non-finite, or a segment bent past 2 pi (an
@@ -98,7 +94,11 @@ class AdaptiveSteps:
         """
         if not 0 < dt < math.inf:
             raise ParameterError(f"dt must be a finite number > 0 [s], got {dt}")
-        self.q, self.v = self._steps(self._attempt, self.q, self.v, dt)
+        self.q, self.v = self._steps(self._period(), self.q, self.v, dt)
+
+    def _period(self) -> Attempt:
+        """The attempts of one :meth:`step` call (here :meth:`_attempt`)."""
+        return self._attempt
 
     def _steps(self, attempt: Attempt, q: np.ndarray, v: np.ndarray, dt: float
                ) -> tuple[np.ndarray, np.ndarray]:
@@ -235,12 +235,8 @@ class PCCPlant(AdaptiveSteps):
 
     def step(self, dt: float) -> None:
         """:meth:`AdaptiveSteps.step`, then the contacts into :attr:`contact_record` (if
-        kept). Without a scene or loads the attempts are ``PlantStepper.free``'s (the same
-        steps, fewer Python calls)."""
-        if self.contact is not None or self.loads or not 0 < dt < math.inf:
-            super().step(dt)
-        else:
-            self.q, self.v = self._steps(self._stepper.free(self.tau_a), self.q, self.v, dt)
+        kept)."""
+        super().step(dt)
         if self.contact_record is not None:
             self.contact_record.add(self.time, self.contacts())
 
@@ -258,14 +254,35 @@ class PCCPlant(AdaptiveSteps):
 
     def _attempt(self, q: np.ndarray, v: np.ndarray, h: float
                  ) -> tuple[np.ndarray, np.ndarray, float, float]:
-        try:
-            touching = self._pairs is not None and self._pairs.start(q, v, self._margin) > 0
-            itself = self._self_pairs(q)
-            if self.loads or touching or itself is not None:
-                return self._forced_attempt(q, v, h, touching, itself)
-            return self._stepper.step(q, v, self.tau_a, h)
-        except (NonFiniteError, np.linalg.LinAlgError, ValueError):
-            return q, v, math.inf, math.nan
+        return self._attempts()(q, v, h)
+
+    def _period(self) -> Attempt:
+        # a subclass's own _attempt (HardContactPlant), or one set on the instance, is
+        # taken as it is; the plant's own is built once per call
+        own = getattr(self._attempt, "__func__", None) is PCCPlant._attempt
+        return self._attempts() if own else self._attempt
+
+    def _attempts(self) -> Attempt:
+        """``attempt(q, v, h)`` under the moments held (checked here, once): the free step of
+        ``PlantStepper.attempts`` where no load is held and, at the attempt's start, no
+        pair of the scene (:meth:`~.contact_pairs.ContactPairs.start`) nor of the tube
+        with itself is within one radius; else :meth:`_forced_attempt`."""
+        free = self._stepper.attempts(self.tau_a)
+        if self.contact is None and not self.loads:
+            return free
+        pairs, margin, loads = self._pairs, self._margin, bool(self.loads)
+
+        def attempt(q: np.ndarray, v: np.ndarray, h: float
+                    ) -> tuple[np.ndarray, np.ndarray, float, float]:
+            try:
+                touching = pairs is not None and pairs.start(q, v, margin) > 0
+                itself = self._self_pairs(q)
+                if not (loads or touching or itself is not None):
+                    return free(q, v, h)
+                return self._forced_attempt(q, v, h, free, touching, itself)
+            except (NonFiniteError, np.linalg.LinAlgError, ValueError):
+                return q, v, math.inf, math.nan
+        return attempt
 
     def _self_pairs(self, q: np.ndarray) -> np.ndarray | None:
         """The segment pairs whose tubes may touch each other within one radius at ``q``
@@ -276,8 +293,8 @@ class PCCPlant(AdaptiveSteps):
         pairs = sc.candidates(q, self._margin)
         return pairs if len(pairs) else None
 
-    def _forced_attempt(self, q: np.ndarray, v: np.ndarray, h: float, touching: bool,
-                        itself: np.ndarray | None = None
+    def _forced_attempt(self, q: np.ndarray, v: np.ndarray, h: float, attempt: Attempt,
+                        touching: bool, itself: np.ndarray | None = None
                         ) -> tuple[np.ndarray, np.ndarray, float, float]:
         """The step of ``ArmState.step`` (ROS2, ``kernels.e_plant_jacobian``) with the external
         forces: ``Q`` on the right-hand side, ``-dQ/dq`` and ``-dQ/dqd`` in the step matrix
@@ -285,7 +302,7 @@ class PCCPlant(AdaptiveSteps):
         - dQ/dq)`` (``dID`` at ``qdd = 0``, as there); the contacts of the candidate pairs
         (``touching``: :meth:`~.contact_pairs.ContactPairs.start` found some at the
         step's start, within one radius), the self-contacts of the segment pairs ``itself``,
-        the loads without derivatives."""
+        the loads without derivatives; ``attempt`` is ``PlantStepper.attempts``'."""
         m, t, tau = self.arm.nq, self.time, self.tau_a
         mm = m * m
         pairs = self._pairs if touching else None
@@ -308,7 +325,7 @@ class PCCPlant(AdaptiveSteps):
                 start.append(out)
             return out
 
-        qn, vn, err, bend = self._stepper.step(q, v, tau, h, forces)
+        qn, vn, err, bend = attempt(q, v, h, forces)
         cm = None if pairs is None and itself is None else self.contact.model
         if cm is not None and cm.friction > 0 and err < math.inf and (
                 (pairs is not None and pairs.slip_reverses(v, vn))

@@ -23,7 +23,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..model.arm import SoftArm
-from ..model.backbone import backbone_points
+from ..model.backbone import backbone_points, backbone_positions
 from .contact import ContactModel, Contacts, Surface, overlap_contacts
 
 
@@ -42,7 +42,7 @@ class SelfContact:
         """(p, 2) the segment pairs (1-based) whose tubes may come within ``margin`` [m]."""
         if not len(self._pairs):
             return self._pairs
-        mid = backbone_points(self.arm, q, *self._mid).position
+        mid = backbone_positions(self.arm, q, *self._mid)
         reach = 0.5 * self.arm.segment_lengths(q) + self.arm.radii
         i, j = self._pairs[:, 0] - 1, self._pairs[:, 1] - 1
         close = np.linalg.norm(mid[i] - mid[j], axis=1) <= reach[i] + reach[j] + margin
