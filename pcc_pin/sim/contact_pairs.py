@@ -6,20 +6,23 @@ their generalised force ``Q`` and its Jacobians ``dQ/dq``, ``dQ/dqd`` (:mod:`.co
 module docstring), twice a step. Here they take two compiled calls (one per stage) and, where
 the closed forms below do not apply, coal's narrow phase on the pairs that can touch:
 
-1. Broad phase, once per step (:meth:`ContactPairs.start`, compiled): the segments' arc
-   midpoints (:mod:`pcc_pin.model.backbone`'s compiled points); a segment whose ball of
-   radius ``L_i / 2`` + tube radius about its midpoint (which holds the arc) is farther than
-   ``margin`` [m] from every obstacle is skipped; the centres of the other segments' balls of the
-   :class:`~.contact.Surface`, and for each ball and obstacle their signed distance, or a
+1. Broad phase, once per step (:meth:`ContactPairs.start`, compiled, on positions only:
+   the whole segments' frames, then each point's arc): the segments' arc midpoints
+   (:mod:`pcc_pin.model.backbone`'s compiled points); an obstacle farther than ``margin``
+   [m] from a segment's ball of radius ``L_i / 2`` + tube radius about its midpoint (which
+   holds the arc) is skipped for that segment's balls; the centres of the balls of the
+   :class:`~.contact.Surface` of the segments not skipped altogether, and for each ball and
+   obstacle not skipped their signed distance, or a
    lower bound on it (:func:`_bound`: exact for planes, balls, and boxes, cylinders and
    capsules with the centre outside the solid; else the distance to the obstacle's local
    bounding box and bounding sphere). The pairs within ``margin`` are the step's
    candidates: a far obstacle costs one bound per segment and nothing else.
 2. Per stage (the start's in the same call, the second's in one more): the candidate balls'
-   centres and Jacobians, their signed distances and normals (coal's,
-   :meth:`~.scene.Scene.distance`, only for the pairs whose bound overlaps and is not
-   exact: a ball's centre inside a solid, meshes), then the force law
-   (:func:`~.contact._law`) on the overlapping pairs: ``[Q | dQ/dq | dQ/dqd]``, or ``Q``.
+   centres (the start's those of the broad phase), their signed distances and normals
+   (coal's, :meth:`~.scene.Scene.distance`, only for the pairs whose bound overlaps and is
+   not exact: a ball's centre inside a solid, meshes), then the Jacobians of the balls that
+   overlap something and the force law (:func:`~.contact._law`) on the overlapping pairs:
+   ``[Q | dQ/dq | dQ/dqd]``, or ``Q`` (zero without overlap, no Jacobian computed).
 
 The candidates are fixed for the step (a ball farther than ``margin`` at the start would
 need to move ``margin`` within one step to touch: 20 m/s at the plant's 1 ms steps and
@@ -155,21 +158,15 @@ def _outward(g, ex, ey, ez, t, normal):  # noqa: ANN001, ANN202  # pragma: no co
 
 
 @nb.njit(cache=True)
-def _balls_at(q, C, I, X, Y):  # noqa: ANN001, ANN202  # pragma: no cover - jit
-    """Centres and Jacobians of the candidate balls at ``q``, the pairs' distance bounds,
-    and the pairs that need coal (non-plane pairs whose bound overlaps); returns their
-    number."""
+def _bounds(C, I, X, Y):  # noqa: ANN001, ANN202  # pragma: no cover - jit
+    """The candidate pairs' distance bounds and normals from the balls' centres in the work
+    array, and the pairs that need coal (those whose bound overlaps and is not exact);
+    returns their number."""
     n, d, k, J, L0, R0, o0, u, rad, G, law, seg, kind = _constants(C, I)
-    m = q.size
-    pos, Jp, dist, normal, act_n, act_J, out, pairs, balls, index, coal = _work(X, Y, k, J, m)
-    K, B = Y[0], Y[1]
-    curv, L, psi = _shape(q, L0, *d)
-    b = balls[:B]
-    Jp[:B] = 0.0
-    _points(curv, L, R0, o0, *d, psi, seg[b], u[b], pos[:B], np.empty((B, 3, 3)), Jp[:B],
-            np.zeros((B, 3, m)))
+    pos, Jp, dist, normal, act_n, act_J, out, pairs, balls, index, coal = _work(
+        X, Y, k, J, I[4])
     c = 0
-    for p in range(K):
+    for p in range(Y[0]):
         j = pairs[p, 1]
         dist[p], exact = _bound(pos[index[p]], rad[pairs[p, 0]], G[j], kind[j], normal[p])
         if not exact and dist[p] < 0.0:
@@ -180,14 +177,32 @@ def _balls_at(q, C, I, X, Y):  # noqa: ANN001, ANN202  # pragma: no cover - jit
 
 
 @nb.njit(cache=True)
-def _stage(v, C, I, X, Y, stage):  # noqa: ANN001, ANN202  # pragma: no cover - jit
-    """The force law (:func:`~.contact._law`) on the overlapping pairs (distances and, for
-    non-plane ones, normals in the work array): ``[Q | dQ/dq | dQ/dqd]`` (stage 0) or ``Q``
-    into the work array's force; their normals and Jacobians kept; returns their number."""
+def _stage(q, v, C, I, X, Y, stage):  # noqa: ANN001, ANN202  # pragma: no cover - jit
+    """The force law (:func:`~.contact._law`) on the overlapping pairs (distances and
+    normals in the work array) at ``(q, v)``: ``[Q | dQ/dq | dQ/dqd]`` (stage 0) or ``Q``
+    into the work array's force; their normals and Jacobians kept (the Jacobians computed
+    here, of the overlapping balls only); returns their number."""
     n, d, k, J, L0, R0, o0, u, rad, G, law, seg, kind = _constants(C, I)
     m = v.size
     pos, Jp, dist, normal, act_n, act_J, out, pairs, balls, index, coal = _work(X, Y, k, J, m)
-    K = Y[0]
+    K, B = Y[0], Y[1]
+    touch = np.zeros(B, np.bool_)
+    for p in range(K):
+        touch[index[p]] |= dist[p] < 0.0
+    rows = np.flatnonzero(touch)
+    if stage == 0:
+        Y[2] = 0
+    if rows.size == 0:  # what the law gives without contacts
+        out[:m if stage else m + 2 * m * m] = 0.0
+        return 0
+    b = balls[rows]
+    R = rows.size
+    curv, L, psi = _shape(q, L0, *d)
+    Jr = np.zeros((R, 3, m))
+    _points(curv, L, R0, o0, *d, psi, seg[b], u[b], np.empty((R, 3)), np.empty((R, 3, 3)),
+            Jr, np.zeros((R, 3, m)))
+    for r in range(R):
+        Jp[rows[r]] = Jr[r]
     depth = np.empty(K)
     pdot = np.empty((K, 3))
     an, aJ = act_n[stage], act_J[stage]
@@ -227,31 +242,33 @@ def _start(q, v, C, I, X, Y, margin):  # noqa: ANN001, ANN202  # pragma: no cove
     curv, L, psi = _shape(q, L0, *d)
     Rb, ob = _frames(curv, L, psi, R0, o0)
     p, c, n3 = np.empty(3), np.empty(3), np.empty(3)
+    near = np.zeros(J, np.bool_)  # the obstacles near the current segment
     tube = rad.max()
     K = B = 0
-    near, last = False, 0
+    last, any_near = -1, False
     for b in range(k):
         i = seg[b] - 1
-        if b == 0 or i != last:
-            # an arc of length L_i lies in the ball of radius L_i / 2 about its midpoint:
-            # the balls of a segment whose such ball (with the tube) is farther than
-            # margin from every obstacle are skipped
+        if i != last:
+            # an arc of length L_i lies in the ball of radius L_i / 2 about its midpoint: a
+            # ball of it is tested only against the obstacles that ball (with the tube)
+            # comes within margin of (a bound is 1-Lipschitz in the centre, so no pair is
+            # lost; inside a solid both are below zero)
             last = i
             _position(curv, L, Rb, ob, i, 0.5, p, c)
-            near = False
+            any_near = False
             for j in range(J):
-                if _bound(c, 0.5 * L[i] + tube, G[j], kind[j], n3)[0] <= margin:
-                    near = True
-                    break
-        if not near:
+                near[j] = _bound(c, 0.5 * L[i] + tube, G[j], kind[j], n3)[0] <= margin
+                any_near |= near[j]
+        if not any_near:
             continue
         _position(curv, L, Rb, ob, i, u[b], p, c)
         new = True
         for j in range(J):
-            if _bound(c, rad[b], G[j], kind[j], n3)[0] <= margin:
+            if near[j] and _bound(c, rad[b], G[j], kind[j], n3)[0] <= margin:
                 pairs[K, 0], pairs[K, 1] = b, j
                 if new:
                     balls[B] = b
+                    pos[B] = c  # the centre of _points, to the bit
                     B += 1
                     new = False
                 index[K] = B - 1
@@ -259,19 +276,28 @@ def _start(q, v, C, I, X, Y, margin):  # noqa: ANN001, ANN202  # pragma: no cove
     Y[0], Y[1], Y[2] = K, B, 0
     if K == 0:
         return 0
-    if _balls_at(q, C, I, X, Y):
+    if _bounds(C, I, X, Y):
         return -K
-    _stage(v, C, I, X, Y, 0)
+    _stage(q, v, C, I, X, Y, 0)
     return K
 
 
 @nb.njit(cache=True)
 def _second(q, v, C, I, X, Y):  # noqa: ANN001, ANN202  # pragma: no cover - jit
     """The second stage's force ``Q`` at ``(q, v)`` into the work array, on the step's pairs;
-    returns -1 (nothing done but the bounds) if some pairs need coal first, else 0."""
-    if _balls_at(q, C, I, X, Y):
+    returns -1 (nothing done but the centres and bounds) if some pairs need coal first,
+    else 0."""
+    n, d, k, J, L0, R0, o0, u, rad, G, law, seg, kind = _constants(C, I)
+    pos, Jp, dist, normal, act_n, act_J, out, pairs, balls, index, coal = _work(
+        X, Y, k, J, q.size)
+    curv, L, psi = _shape(q, L0, *d)
+    Rb, ob = _frames(curv, L, psi, R0, o0)
+    p = np.empty(3)
+    for r in range(Y[1]):
+        _position(curv, L, Rb, ob, seg[balls[r]] - 1, u[balls[r]], p, pos[r])
+    if _bounds(C, I, X, Y):
         return -1
-    _stage(v, C, I, X, Y, 1)
+    _stage(q, v, C, I, X, Y, 1)
     return 0
 
 
@@ -350,7 +376,7 @@ class ContactPairs:
         K = _start(q, v, self._C, self._I, self._X, self._Y, float(margin))
         if K < 0:
             self._narrow()
-            _stage(v, self._C, self._I, self._X, self._Y, 0)
+            _stage(q, v, self._C, self._I, self._X, self._Y, 0)
         return abs(K)
 
     def _narrow(self) -> None:
@@ -369,7 +395,7 @@ class ContactPairs:
             return self._out.copy()
         if _second(q, v, self._C, self._I, self._X, self._Y):
             self._narrow()
-            _stage(v, self._C, self._I, self._X, self._Y, 1)
+            _stage(q, v, self._C, self._I, self._X, self._Y, 1)
         return self._out[:m].copy()
 
     def slip_reverses(self, v: np.ndarray, v1: np.ndarray) -> bool:

@@ -306,14 +306,15 @@ class PCCPlant(AdaptiveSteps):
         m, t, tau = self.arm.nq, self.time, self.tau_a
         mm = m * m
         pairs = self._pairs if touching else None
+        loads = self.loads if self.loads else None
         start: list[np.ndarray] = []
         own: list[Contacts] = []
 
         def forces(x: np.ndarray, xd: np.ndarray, stage: int) -> np.ndarray:
             out = pairs.forces(x, xd, stage) if pairs is not None else np.zeros(
                 m + 2 * mm if stage == 0 else m)
-            if self.loads:
-                out[:m] += self.loads.generalised(t + stage * h, x, xd)
+            if loads is not None:
+                out[:m] += loads.generalised(t + stage * h, x, xd)
             if itself is not None:
                 c = self.contact.self_contact.evaluate(x, xd, itself)
                 out[:m] += c.generalised
