@@ -57,8 +57,14 @@ def speed(seconds: float) -> None:
     e = plants["free space"].arm._engine
     z = (np.zeros(e.model.nq), np.zeros(e.model.nv), np.zeros(e.model.nv))
     bare = 0.0
-    for p in plants.values():  # load the compiled kernels before timing
-        p.step(1e-3)
+    # load the compiled kernels before timing, those of the contact stages too (from numba's
+    # cache: ~0.1 s at their first call, 15 % of the run if timed): 20 ms pressed on a table
+    # raised into the hanging arm's tip
+    warm = PCCPlant(arm, scene=sc.Scene([sc.plane(point=(0, 0, 0.11))]))
+    for p in (*plants.values(), warm):
+        for k in range(20):
+            p.apply(moments[k])
+            p.step(1e-3)
         p.reset()
     for k0 in range(0, ticks, 100):  # interleaved blocks: both see the same machine load
         for label, plant in plants.items():

@@ -17,7 +17,7 @@ from conftest import arc_transform
 
 from pcc_pin.errors import ParameterError, ShapeError
 from pcc_pin.model.arm import SoftArm
-from pcc_pin.model.backbone import backbone_points
+from pcc_pin.model.backbone import backbone_points, backbone_positions
 from pcc_pin.sim import scene as sc
 from pcc_pin.sim.contact import ContactModel
 from pcc_pin.sim.forces import PointLoad
@@ -87,6 +87,8 @@ def test_backbone_points_are_the_arcs_and_their_derivatives(coordinates: str,
     seg = np.array([1, 1, 2, 2, 3, 3, 3])
     u = np.concatenate([rng.uniform(0, 1, 6), [1.0]])
     b = backbone_points(arm, q, seg, u)
+    # the positions-only path (broad phases) gives the same floats
+    assert np.array_equal(backbone_positions(arm, q, seg, u), b.position)
     for k in range(len(seg)):
         p, R = _point(arm, _to_xy(arm, q), int(seg[k]), float(u[k]))
         assert np.abs(b.position[k] - p).max() < 1e-14
@@ -117,6 +119,8 @@ def test_backbone_points_straight_and_bad_input() -> None:
         backbone_points(arm, np.zeros(4), [1], [1.5])
     with pytest.raises(ShapeError):
         backbone_points(arm, np.zeros(4), [1, 2], [0.5])
+    with pytest.raises(ParameterError, match="fraction"):
+        backbone_positions(arm, np.zeros(4), [1], [-0.1])
 
 
 def test_loads_are_the_models_wrenches() -> None:

@@ -61,7 +61,7 @@ def test_twisted_points_move_with_their_jacobians() -> None:
     the positions and of the frames (``dR R^T``)."""
     import pinocchio as pin
 
-    from pcc_pin.model.backbone import _points
+    from pcc_pin.model.backbone import _points, _positions
 
     rng = np.random.default_rng(2505)
     n, d = 3, 3
@@ -80,6 +80,10 @@ def test_twisted_points_move_with_their_jacobians() -> None:
 
     x = rng.normal(0.0, 0.7, d * n)
     pos, rot, Jp, Jw = points(x)
+    only = np.empty_like(pos)  # the positions-only path: the same floats
+    _positions(np.ascontiguousarray(x.reshape(n, d)[:, :2]), L, np.ascontiguousarray(x[2::3]),
+               R0, o0, seg, u, only)
+    assert np.array_equal(only, pos)
     flat = x.copy()
     flat[2::3] = 0.0
     p0, r0, _, _ = points(flat)
@@ -98,3 +102,51 @@ def test_twisted_points_move_with_their_jacobians() -> None:
         S = np.einsum("kab,kcb->kac", (rp - rm) / (2 * eps), rot)
         assert np.abs(np.stack([S[:, 2, 1], S[:, 0, 2], S[:, 1, 0]], 1) - Jw[:, :, a]).max() \
             < 1e-8
+
+
+def test_broad_phase_keeps_every_pair_within_the_margin() -> None:
+    """``ContactPairs.start``'s candidates hold every pair of a tube ball and an obstacle
+    whose signed distance (coal's, ``Scene.distance``; a plane's written here) is within the
+    margin, on random arms (extensible and twisting ones too) and states among random
+    obstacles of every kind near the arm, and leave out most of the others."""
+    from pcc_pin.model.backbone import backbone_points
+    from pcc_pin.sim.contact import Surface
+
+    rng = np.random.default_rng(2506)
+    kept = far = 0
+    for trial in range(12):
+        n = int(rng.integers(2, 5))
+        extensible, twist = bool(trial % 3 == 1), bool(trial % 3 == 2)
+        kw = dict(extensible=True, axial_stiffness=100.0) if extensible else {}
+        arm = SoftArm(n, rng.uniform(0.05, 0.25, n), 0.1, 1.0, 0.05, coordinates="theta_xy",
+                      radius=rng.uniform(0.01, 0.03), twist=twist, **kw)
+        q = rng.normal(0.0, 0.8, arm.nq)
+        if extensible:
+            q[2::3] = rng.uniform(-0.2, 0.2, n) * arm.lengths
+        sf = Surface.of(arm)
+        centres = backbone_points(arm, q, sf.segment, sf.fraction).position
+        def near_arm() -> np.ndarray:
+            return centres[rng.integers(len(centres))] + rng.normal(0.0, 0.05, 3)
+
+        rpy, size = rng.uniform(-np.pi, np.pi, 3), rng.uniform(0.02, 0.1, 3)
+        obstacles = [sc.plane(near_arm(), rng.normal(size=3)),
+                     sc.box(size, near_arm(), rpy=rpy), sc.sphere(size[0], near_arm()),
+                     sc.cylinder(size[1], size[2], near_arm(), rpy=rpy[::-1]),
+                     sc.capsule(size[2], size[0], near_arm(), rpy=-rpy)]
+        scene = sc.Scene(obstacles)
+        pairs = cp.ContactPairs(ContactForces(arm, scene))
+        margin = float(arm.radii.max())
+        pairs.start(q, np.zeros(arm.nq), margin)
+        found = {(int(b), int(j)) for b, j in pairs.pairs}
+        for j, o in enumerate(scene.obstacles):
+            for b, (c, r) in enumerate(zip(centres, sf.radius)):
+                if o.kind == "plane":
+                    d = (c - o.placement[:3, 3]) @ o.placement[:3, 2] - r
+                else:
+                    d = scene.distance(j, c, float(r))[0]
+                if d <= margin:
+                    assert (b, j) in found, (trial, b, j, d)
+                    kept += 1
+                else:
+                    far += (b, j) not in found
+    assert kept > 100 and far > 1000
