@@ -271,12 +271,13 @@ class PCCPlant(AdaptiveSteps):
         if self.contact is None and not self.loads:
             return free
         pairs, margin, loads = self._pairs, self._margin, bool(self.loads)
+        own = None if self.contact is None else self.contact.self_contact
 
         def attempt(q: np.ndarray, v: np.ndarray, h: float
                     ) -> tuple[np.ndarray, np.ndarray, float, float]:
             try:
                 touching = pairs is not None and pairs.start(q, v, margin) > 0
-                itself = self._self_pairs(q)
+                itself = None if own is None else self._self_pairs(q)
                 if not (loads or touching or itself is not None):
                     return free(q, v, h)
                 return self._forced_attempt(q, v, h, free, touching, itself)
