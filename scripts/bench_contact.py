@@ -58,8 +58,8 @@ def speed(seconds: float) -> None:
     z = (np.zeros(e.model.nq), np.zeros(e.model.nv), np.zeros(e.model.nv))
     bare = 0.0
     # load the compiled kernels before timing, those of the contact stages too (from numba's
-    # cache: ~0.1 s at their first call, 15 % of the run if timed): 20 ms pressed on a table
-    # raised into the hanging arm's tip
+    # cache at their first call: ~0.05 s measured, a tenth of the timed run, which the sweep
+    # reaches at 1.4 s): 20 ms pressed on a table raised into the hanging arm's tip
     warm = PCCPlant(arm, scene=sc.Scene([sc.plane(point=(0, 0, 0.11))]))
     for p in (*plants.values(), warm):
         for k in range(20):
