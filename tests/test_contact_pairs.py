@@ -125,7 +125,8 @@ def test_broad_phase_keeps_every_pair_within_the_margin() -> None:
             q[2::3] = rng.uniform(-0.2, 0.2, n) * arm.lengths
         sf = Surface.of(arm)
         centres = backbone_points(arm, q, sf.segment, sf.fraction).position
-        def near_arm() -> np.ndarray:
+
+        def near_arm(centres: np.ndarray = centres) -> np.ndarray:
             return centres[rng.integers(len(centres))] + rng.normal(0.0, 0.05, 3)
 
         rpy, size = rng.uniform(-np.pi, np.pi, 3), rng.uniform(0.02, 0.1, 3)
