@@ -14,39 +14,32 @@ trunk's CSVs (MIT licence), default the committed excerpt ``tests/data/trunk`` (
 from __future__ import annotations
 
 import sys
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from pcc_pin.identification.baselines import apply_linear_map, fit_arx, fit_linear_map, simulate_arx
 from pcc_pin.identification.quasi_static import fit_curvature_map
-from pcc_pin.identification.recording_io import calibrate_rest, chord_lengths, load_recording
+from pcc_pin.identification.recording_io import calibrate_rest, load_recording
 from pcc_pin.identification.tendon_fit import rms_per_body
-from pcc_pin.recordings import plot_paths
+from pcc_pin.recordings import nominal_lengths, plot_paths
 
 EXCERPT = Path(__file__).resolve().parents[1] / "tests" / "data" / "trunk"
-
-#: Nominal segment lengths [m] (ends ~0.105, 0.20, 0.31 m below the mount): they place the
-#: base; the lengths themselves are then calibrated from the training part's chords.
-LENGTHS = [0.105, 0.095, 0.11]
+#: The trunk's column map (and its ``[arm]`` nominal lengths, which place the base; the
+#: lengths themselves are then calibrated from the training part's chords).
+COLUMN_MAP = EXCERPT / "controlled_1.toml"
 
 
 def main(data: Path, train: int = 10000, test: int = 5000) -> None:
-    with tempfile.TemporaryDirectory() as tmp:  # the excerpt's column map, on data's files
-        text = (EXCERPT / "controlled_1.toml").read_text()
-        for name in ("observations_controlled_1.csv", "observations_zeros_0g.csv"):
-            text = text.replace(f'"{name}"', repr(str((data / name).resolve())))
-        config = Path(tmp) / "controlled_1.toml"
-        config.write_text(text)
-        rec = load_recording(config)
-    train, test = min(train, rec.positions.shape[0] * 2 // 3), min(
-        test, rec.positions.shape[0] - min(train, rec.positions.shape[0] * 2 // 3))
-    cal = calibrate_rest(rec.rest, np.array(LENGTHS))
+    rec = load_recording(COLUMN_MAP, data)
+    train = min(train, rec.positions.shape[0] * 2 // 3)
+    test = min(test, rec.positions.shape[0] - train)
+    nominal = nominal_lengths(COLUMN_MAP, rec.positions.shape[1])
+    cal = calibrate_rest(rec.rest, nominal)
     tr, te = rec.part(0, train), rec.part(train, train + test)
-    lengths = chord_lengths(tr.positions, cal)
-    fit = fit_curvature_map(tr, cal, lengths, max_delay=10)
-    print(f"lengths {np.round(lengths, 4).tolist()} m (nominal {LENGTHS}), delay "
+    fit = fit_curvature_map(tr, cal, max_delay=10)
+    lengths = fit.lengths
+    print(f"lengths {np.round(lengths, 4).tolist()} m (nominal {nominal.tolist()}), delay "
           f"{fit.delay} samples, q fit RMS {fit.residual:.3f} rad")
     print("actuation map M [rad of curvature per rad of motor], rows theta_x1, theta_y1, ...")
     print(np.array2string(fit.M, precision=3, suppress_small=True))

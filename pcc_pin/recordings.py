@@ -27,16 +27,17 @@ from .identification.quasi_static import CurvatureMap, fit_curvature_map
 from .identification.recording_io import (
     RestCalibration,
     calibrate_rest,
-    chord_lengths,
     load_recording,
 )
 from .identification.tendon_fit import rms_per_body
 from .validation import output_file, tomllib
 
-__all__ = ["add_predict_parser", "main_identify_recording", "main_predict"]
+__all__ = ["add_predict_parser", "main_identify_recording", "main_predict", "nominal_lengths"]
 
 
-def _nominal_lengths(config: Path, n: int) -> np.ndarray:
+def nominal_lengths(config: str | Path, n: int) -> np.ndarray:
+    """The ``[arm] lengths`` [m] (n,) of a column map: the nominal segment lengths that
+    place the base at rest."""
     with open(config, "rb") as fh:
         lengths = tomllib.load(fh).get("arm", {}).get("lengths")
     if (not isinstance(lengths, list) or len(lengths) != n
@@ -68,11 +69,11 @@ def main_identify_recording(config: str | None, output: str | None, train: int |
                           "and the bodies' offsets are calibrated from it)")
     out = output_file(output, "--output") if output else None
     n = rec.positions.shape[1]
-    nominal = _nominal_lengths(Path(config), n)
+    nominal = nominal_lengths(config, n)
     cal = calibrate_rest(rec.rest, nominal)
     part = rec.part(0, train if train else rec.positions.shape[0])
-    lengths = chord_lengths(part.positions, cal)
-    fit = fit_curvature_map(part, cal, lengths, max_delay=max_delay)
+    fit = fit_curvature_map(part, cal, max_delay=max_delay)
+    lengths = fit.lengths
     rms = rms_per_body(fit.predict(part), part.positions)
     print(f"lengths {np.round(lengths, 4).tolist()} m, delay {fit.delay} samples, "
           f"training RMS per body {np.round(rms, 2).tolist()} mm")

@@ -13,6 +13,8 @@ alone. Rows:
 * linear dynamics of the inputs (first-order lags of 0.05-1.6 s; resonances at 4-14 rad/s,
   the hanging arm's swing; raw lags of 2-64 samples);
 * hysteresis (play operators of widths 0.02-0.1 rad: friction in the holes);
+* the measured angles interpolated between their read-backs (the servos report every ~5
+  samples and hold in between);
 * random Fourier features (4000) of the inputs and their 0.1 s lag: a flexible nonlinear map
   (ridge-regularised), whether the training part holds structure a richer model could use.
 
@@ -23,7 +25,6 @@ full run: 100 s trained, 50 s held out; ``tests/data/trunk`` is the 30 s excerpt
 from __future__ import annotations
 
 import sys
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -34,24 +35,26 @@ from pcc_pin.identification.quasi_static import chain_positions
 from pcc_pin.identification.recording_io import (
     calibrate_rest,
     chord_configurations,
-    chord_lengths,
+    chord_shapes,
     load_recording,
 )
 from pcc_pin.identification.tendon_fit import rms_per_body
+from pcc_pin.recordings import nominal_lengths
 
 ROOT = Path(__file__).resolve().parents[1]
-EXCERPT = ROOT / "tests" / "data" / "trunk"
-NOMINAL = np.array([0.105, 0.095, 0.11])
+#: The trunk's column map (positions, inputs, units, the nominal lengths), on any copy of it.
+COLUMN_MAP = ROOT / "tests" / "data" / "trunk" / "controlled_1.toml"
 
 
-def load(data: Path):
-    with tempfile.TemporaryDirectory() as tmp:  # the excerpt's column map on data's files
-        text = (EXCERPT / "controlled_1.toml").read_text()
-        for name in ("observations_controlled_1.csv", "observations_zeros_0g.csv"):
-            text = text.replace(f'"{name}"', repr(str((data / name).resolve())))
-        config = Path(tmp) / "controlled_1.toml"
-        config.write_text(text)
-        return load_recording(config)
+def held_between_updates(U: np.ndarray) -> np.ndarray:
+    """The measured angles interpolated linearly between the samples where they change (the
+    servos' read-back updates every ~5 samples and holds in between; the motors move
+    smoothly). Non-causal by one update (<= ~50 ms): the next read-back is used."""
+    out, t = np.empty_like(U), np.arange(len(U))
+    for j in range(U.shape[1]):
+        ch = np.concatenate([[0], np.flatnonzero(np.diff(U[:, j]) != 0) + 1])
+        out[:, j] = np.interp(t, ch, U[ch, j])
+    return out
 
 
 def lagged(U: np.ndarray, lag: int) -> np.ndarray:
@@ -86,15 +89,15 @@ def random_features(U: np.ndarray, n_train: int, seed: int = 0) -> np.ndarray:
 
 
 def main(data: Path) -> None:
-    rec = load(data)
+    rec = load_recording(COLUMN_MAP, data)
     N = rec.positions.shape[0]
     n_tr = 10000 if N >= 15000 else 2 * N // 3
     n_te = min(5000, N - n_tr)
-    cal = calibrate_rest(rec.rest, NOMINAL)
+    cal = calibrate_rest(rec.rest, nominal_lengths(COLUMN_MAP, rec.positions.shape[1]))
     tr, te = rec.part(0, n_tr), rec.part(n_tr, n_tr + n_te)
-    L = chord_lengths(tr.positions, cal)
+    Q, L = chord_shapes(tr.positions, cal)
+    Q = np.vstack([Q, chord_configurations(te.positions, cal)])
     U = np.vstack([tr.inputs, te.inputs])
-    Q = chord_configurations(np.concatenate([tr.positions, te.positions]), cal)
     P = {"train": tr.positions, "held out": te.positions}
     dt = rec.dt
 
@@ -132,6 +135,7 @@ def main(data: Path) -> None:
         [U] + [lagged(U, lag) for lag in (2, 4, 8, 16, 32, 64)]))))
     rows.append(("+ play operators 0.02-0.1 rad (friction)", fitted(np.hstack(
         [U] + [play(U, w) for w in (0.02, 0.05, 0.1)]))))
+    rows.append(("+ angles interpolated between read-backs", fitted(held_between_updates(U))))
     RF = random_features(U, n_tr)
     rows.append(("random features of u(t), u(t-0.1 s)", fitted(RF, lam=0.1)))
     motion = float(np.sqrt(np.mean(rms_per_body(te.positions.mean(0)[None], te.positions)

@@ -189,6 +189,11 @@ class _ValveRig:
         self.watchdog, self.clock, self.recorder, self.program = watchdog, clock, recorder, \
             command
         self.timer = clock.timer
+        # a tendon's moment arm and stretch depend on the posture: allocated at the tick's q;
+        # decided once here, not per tick
+        self._allocate: Callable[[np.ndarray, np.ndarray], Allocation] = (
+            layout.allocate if isinstance(layout, TendonDrive)
+            else lambda tau_a, q: layout.allocate(tau_a))
 
     def read(self, now: float) -> tuple[float, float, np.ndarray]:
         wd, clock = self.watchdog, self.clock
@@ -207,9 +212,7 @@ class _ValveRig:
         if self.program is None:
             wd.check_command(tick)
             tau_a = np.asarray(tick.tau_a, dtype=float)
-            # a tendon's moment arm and stretch depend on the posture: allocated at tick.q
-            alloc = self.layout.allocate(tau_a, tick.q) if isinstance(
-                self.layout, TendonDrive) else self.layout.allocate(tau_a)
+            alloc = self._allocate(tau_a, tick.q)
         else:  # a program of pressures: their moments are this tick's tau_a
             alloc = self.program(now, tick)
             tick = replace(tick, tau_a=alloc.achieved)

@@ -24,7 +24,7 @@ import numpy as np
 
 from ..errors import InputError, ParameterError
 from ..model.kinematics import chain_frames
-from .recording_io import Recording, RestCalibration, chord_configurations
+from .recording_io import Recording, RestCalibration, chord_configurations, chord_shapes
 
 __all__ = ["CurvatureMap", "chain_positions", "fit_curvature_map"]
 
@@ -67,13 +67,19 @@ def chain_positions(Q: np.ndarray, lengths: np.ndarray, calibration: RestCalibra
 
 
 def fit_curvature_map(recording: Recording, calibration: RestCalibration,
-                      lengths: np.ndarray, *, max_delay: int = 10) -> CurvatureMap:
-    """Fit ``M``, ``b`` and the delay (module docstring) on ``recording``.
+                      lengths: np.ndarray | None = None, *, max_delay: int = 10
+                      ) -> CurvatureMap:
+    """Fit ``M``, ``b`` and the delay (module docstring) on ``recording``; ``lengths`` [m]
+    (n,) place the chain (default: :func:`~.recording_io.chord_lengths` of the recording,
+    from the same fixed point as its configurations).
 
     Raises:
         ParameterError: a bad ``max_delay``; InputError: fewer samples than parameters.
     """
-    Q = chord_configurations(recording.positions, calibration)
+    if lengths is None:
+        Q, lengths = chord_shapes(recording.positions, calibration)
+    else:
+        Q = chord_configurations(recording.positions, calibration)
     U = recording.inputs
     N, m = U.shape
     if not 0 <= int(max_delay) < N // 4:

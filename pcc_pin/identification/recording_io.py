@@ -61,7 +61,7 @@ from ..errors import ConfigError, InputError, ShapeError
 from ..validation import tomllib
 
 __all__ = ["Recording", "RestCalibration", "calibrate_rest", "chord_configurations",
-           "chord_lengths", "load_recording"]
+           "chord_lengths", "chord_shapes", "load_recording"]
 
 #: World = M @ recorded for each axis convention (``y_up``: a right-handed turn, z up).
 AXES = {"z_up": np.eye(3), "y_up": np.array([[1.0, 0, 0], [0, 0, -1.0], [0, 1.0, 0]])}
@@ -125,8 +125,10 @@ def _get(table: dict, key: str, kinds: tuple[type, ...], where: str, default: ob
     return table[key]
 
 
-def load_recording(config: str | Path) -> Recording:
-    """The recording a column map (TOML, module docstring) describes.
+def load_recording(config: str | Path, data_dir: str | Path | None = None) -> Recording:
+    """The recording a column map (TOML, module docstring) describes; its file names are
+    relative to ``data_dir`` (default: the map's folder: one map for every copy of a data
+    set).
 
     Raises:
         ConfigError: a missing file, key or column, or an unknown unit/axis name.
@@ -140,7 +142,7 @@ def load_recording(config: str | Path) -> Recording:
         except tomllib.TOMLDecodeError as exc:
             raise ConfigError(f"{path}: {exc}") from None
     rec, bodies, inputs = (doc.get(k, {}) for k in ("recording", "bodies", "inputs"))
-    here = path.parent
+    here = path.parent if data_dir is None else Path(data_dir)
     obs_path = here / str(_get(rec, "observations", (str,), "recording"))
     rate = float(_get(rec, "rate", (int, float), "recording"))  # type: ignore[arg-type]
     if not rate > 0:
@@ -236,13 +238,20 @@ def chord_lengths(positions: np.ndarray, calibration: RestCalibration) -> np.nda
     ``L_i = |chord_i| / sinc(theta_i/2)``; the median over the samples (robust to the
     samples where a real segment is not constant-curvature). The base stays the
     calibration's (its height and the first length trade off in positions alone)."""
+    return chord_shapes(positions, calibration)[1]
+
+
+def chord_shapes(positions: np.ndarray, calibration: RestCalibration
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """``(q (N, 2n), lengths (n,))``: :func:`chord_configurations` and
+    :func:`chord_lengths` of the same positions, from one fixed point."""
     P = np.asarray(positions, dtype=float)
     Q, ends = _chords(P, calibration, 8)
     starts = np.concatenate([np.broadcast_to(calibration.base[:3, 3], (len(P), 1, 3)),
                              ends[:, :-1]], axis=1)
     theta = np.hypot(Q[:, 0::2], Q[:, 1::2])
-    return np.median(np.linalg.norm(ends - starts, axis=-1) / np.sinc(theta / (2 * np.pi)),
-                     axis=0)
+    return Q, np.median(np.linalg.norm(ends - starts, axis=-1)
+                        / np.sinc(theta / (2 * np.pi)), axis=0)
 
 
 def chord_configurations(positions: np.ndarray, calibration: RestCalibration,

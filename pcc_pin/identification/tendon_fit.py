@@ -213,8 +213,7 @@ def identify_from_recording(template: SoftArm, layout: TendonLayout,
     q, qd, qdd = _filtered(chord_configurations(recording.positions, calibration), dt, w)
     keep = np.arange(max(w, max_delay), N - w)  # the filter's edges are one-sided: dropped
     y = np.concatenate([arm0.inverse_dynamics(q[k], qd[k], qdd[k]) for k in keep])
-    gravity = np.concatenate([arm0.inverse_dynamics(q[k], 0.0 * qd[k], 0.0 * qdd[k])
-                              for k in keep])
+    gravity = np.concatenate([arm0.gravity(q[k]) for k in keep])
     inertial = float(np.linalg.norm(y - gravity) / max(np.linalg.norm(y), 1e-300))
     anchors, radii, gamma0 = _pairs_of(layout, pairs)
     S = (np.arange(n)[None, :] <= anchors[:, None]).astype(float)  # (m, n) routed
@@ -268,14 +267,15 @@ def identify_from_recording(template: SoftArm, layout: TendonLayout,
             free = lsq([K_cols, B_cols, mc], y - full[-1] * c_col)[0]
         return gamma, full, resid, mc
 
-    res = [float(np.linalg.norm(fit_at(d, RANK_ALTERNATIONS)[2]) * scale
-                 / max(np.linalg.norm(y), 1e-300)) for d in range(int(max_delay) + 1)]
+    ranked = [fit_at(d, RANK_ALTERNATIONS) for d in range(int(max_delay) + 1)]
+    res = [float(np.linalg.norm(r[2]) * scale / max(np.linalg.norm(y), 1e-300))
+           for r in ranked]
     base_cols = np.hstack([K_cols, B_cols]) / scale
 
     def joint(d: int) -> tuple:
         """All parameters at once at delay ``d``, the angles included: Levenberg-Marquardt
-        on the equation error with its closed-form Jacobian, from the alternation's answer."""
-        gamma, lin, _, mc = fit_at(d, RANK_ALTERNATIONS)
+        on the equation error with its closed-form Jacobian, from the ranking's answer."""
+        gamma, lin, _, mc = ranked[d]
 
         def residual(p: np.ndarray) -> np.ndarray:
             G, c_col = columns(mc, p[-m:])[:2]

@@ -153,13 +153,16 @@ class TendonLayout:
         """``A_T(q) = -(dl/dq)^T`` (nq, m): ``tau = A_T f`` for tensions ``f`` [N]."""
         return -self.length_jacobian(arm, q).T
 
-    def moments(self, arm: object, q: object, tensions: object) -> np.ndarray:
+    def moments(self, arm: object, q: object, tensions: object, *,
+                matrices: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
         """Segment moments ``tau_a`` (nq,) [N m; N on ``delta_L``] acting like the tensions
         [N]: ``A(q) tau_a = A_T(q) f`` with the arm's ``A(q)`` (block-diagonal, solved per
-        segment; invertible in ``theta_xy`` below a bend of pi)."""
+        segment; invertible in ``theta_xy`` below a bend of pi); ``matrices``: ``(A(q),
+        A_T(q))`` when the caller has them at this ``q``."""
         f = as_vector(tensions, self.n_tendons, "tensions [N]")
-        tau = self.actuation_matrix(arm, q) @ f
-        A = arm.actuation_matrix(q)  # type: ignore[attr-defined]
+        A, AT = matrices if matrices is not None else (
+            arm.actuation_matrix(q), self.actuation_matrix(arm, q))  # type: ignore[attr-defined]
+        tau = AT @ f
         d = arm.layout.per_segment  # type: ignore[attr-defined]
         out = np.empty_like(tau)
         for i in range(self.n_segments):
@@ -272,29 +275,37 @@ class Transmission:
         """``S rho`` (m, n_motors) [m/rad]: how far each motor winds each tendon."""
         return self.signs * self.pulley_radius[None, :]
 
-    def tensions(self, arm: object, q: object, motors: object) -> np.ndarray:
-        """``f = max(0, f_0 + k_t (S rho u + l(q) - l_0))`` (m,) [N] at motor angles [rad]."""
+    def posture(self, arm: object, q: object) -> tuple[np.ndarray, np.ndarray]:
+        """What the tendons' forces need of ``q``: ``(A_T(q) (nq, m), l(q) - l_0 (m,) [m])``."""
+        lay = self.layout
+        return lay.actuation_matrix(arm, q), lay.lengths(arm, q) - lay.rest_lengths(arm)
+
+    def tensions(self, arm: object, q: object, motors: object, *,
+                 posture: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+        """``f = max(0, f_0 + k_t (S rho u + l(q) - l_0))`` (m,) [N] at motor angles [rad]
+        (``posture``: :meth:`posture` at this ``q``, when the caller has it)."""
         u = as_vector(motors, self.n_motors, "motors [rad]")
-        stretch = (self.winding() @ u + self.layout.lengths(arm, q)
-                   - self.layout.rest_lengths(arm))
-        return np.maximum(0.0, self.pretension + self.stiffness * stretch)
+        stretch0 = (posture if posture is not None else self.posture(arm, q))[1]
+        return np.maximum(0.0, self.pretension + self.stiffness * (self.winding() @ u
+                                                                   + stretch0))
 
     def generalized_force(self, arm: object, q: object, motors: object) -> np.ndarray:
         """``tau = A_T(q) f(q, u)`` (nq,) [N m]."""
         return self.layout.actuation_matrix(arm, q) @ self.tensions(arm, q, motors)
 
-    def allocate(self, arm: object, q: object, tau: object) -> TendonAllocation:
+    def allocate(self, arm: object, q: object, tau: object, *,
+                 posture: tuple[np.ndarray, np.ndarray] | None = None) -> TendonAllocation:
         """Motor angles for the generalised force ``tau`` (nq,) [N m] at ``q``, within
         ``|u| <= limits``, with the tendons taut (``tau`` affine in ``u``:
         ``tau = M u + tau_0``, ``M = A_T diag(k_t) S rho``): first the reachable ``tau``
         closest to the request (``scipy.optimize.lsq_linear``, bounded), then among the
         motor angles giving it the least ``||u||`` (an equality-constrained least squares,
         SLSQP, started at the first answer). A tendon the answer would slacken is not modelled
-        by the affine map: check :meth:`tensions` when pretensions are small."""
+        by the affine map: check :meth:`tensions` when pretensions are small. ``posture``:
+        :meth:`posture` at this ``q``, when the caller has it."""
         nq = arm.nq  # type: ignore[attr-defined]
         t = as_vector(tau, nq, "tau [N m]")
-        A = self.layout.actuation_matrix(arm, q)
-        stretch0 = self.layout.lengths(arm, q) - self.layout.rest_lengths(arm)
+        A, stretch0 = posture if posture is not None else self.posture(arm, q)
         M = A @ (self.stiffness[:, None] * self.winding())
         t0 = A @ (self.pretension + self.stiffness * stretch0)
         return _allocate(M, t - t0, -self.limits, self.limits, np.zeros(self.n_motors), t0)

@@ -11,7 +11,6 @@ go slack; a motor driven back to 0 would still pull), which the loop's ``finally
 
 from __future__ import annotations
 
-import csv
 import time
 from abc import abstractmethod
 from collections.abc import Callable
@@ -19,9 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ...errors import InputError, ParameterError, ShapeError
+from ...errors import ParameterError
 from ...validation import as_vector
-from ..valves.backends import CsvCommands, ValveBackend
+from ..valves.backends import CsvCommands, ValveBackend, read_csv_commands
 
 __all__ = ["CsvMotors", "MotorBackend", "read_csv_motors"]
 
@@ -75,16 +74,10 @@ class MotorBackend(ValveBackend):
         super().send(motors_rad)
         self.relaxed = False
 
-    def vent(self) -> None:
-        """Relax every motor (no-op once closed). Counts as the attempt :meth:`close` would
-        make, whether it succeeds or raises; the last command is then 0 (what the slew check
-        of a following command starts from)."""
-        if self._closed:
-            return
-        self._needs_vent = False
+    def _safe_state(self) -> None:
+        """Relax every motor (what :meth:`vent` does here)."""
         self._relax()
         self.relaxed = True
-        self._last, self._t_last = np.zeros(self.n_chambers), self.now()
 
 
 class CsvMotors(MotorBackend):
@@ -126,16 +119,5 @@ def read_csv_motors(path: str | Path) -> tuple[np.ndarray, np.ndarray, np.ndarra
     Raises:
         InputError: the header is not ``t,torque,u_1,..,u_m`` or a row is malformed.
     """
-    with open(path, newline="") as f:
-        rows = [row for row in csv.reader(f) if row]
-    m = len(rows[0]) - 2 if rows else 0
-    if m < 1 or rows[0] != ["t", "torque"] + [f"u_{k + 1}" for k in range(m)]:
-        raise InputError(f"{path}: header must be t,torque,u_1,..,u_m")
-    for k, row in enumerate(rows[1:]):
-        if len(row) != m + 2:
-            raise ShapeError(f"{path}: row {k + 2} has {len(row)} values, expected {m + 2}")
-    try:
-        data = np.array([[float(v) for v in row] for row in rows[1:]]).reshape(-1, m + 2)
-    except ValueError as exc:
-        raise InputError(f"{path}: non-numeric value: {exc}") from exc
+    data = read_csv_commands(path, ["t", "torque"], "u_")
     return data[:, 0].copy(), data[:, 1] == 1, data[:, 2:].copy()

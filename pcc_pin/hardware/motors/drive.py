@@ -66,13 +66,15 @@ class TendonDrive:
         """Motor angles [rad] for the segment moments ``tau_a`` (nq,) [N m] at ``q``
         (module docstring); ``achieved`` is :meth:`moments` of the answer, ``saturated``
         (n_segments,) where a segment's error exceeds ``1e-9`` of the largest moment."""
-        arm = self.arm
+        arm, tr = self.arm, self.transmission
         t = as_vector(tau_a, arm.nq, "tau_a [N m]")
         q = as_vector(q, arm.nq, "q")
-        tau = arm.actuation_matrix(q) @ t
-        u = np.clip(self.transmission.allocate(arm, q, tau).commands, -self.limits,
+        A = arm.actuation_matrix(q)  # A(q), A_T(q) and the stretch: once per tick
+        posture = tr.posture(arm, q)
+        u = np.clip(tr.allocate(arm, q, A @ t, posture=posture).commands, -self.limits,
                     self.limits)
-        achieved = self.moments(u, q)
+        achieved = tr.layout.moments(arm, q, tr.tensions(arm, q, u, posture=posture),
+                                     matrices=(A, posture[0]))
         error = t - achieved
         seg = np.abs(error).reshape(self.n_segments, self.rows).max(axis=1)
         scale = max(float(np.abs(t).max()), float(np.abs(achieved).max()), 1e-300)

@@ -134,14 +134,20 @@ class ValveBackend(ABC):
         self._last, self._t_last = p.copy(), t  # not the caller's array: it may change
 
     def vent(self) -> None:
-        """Set every chamber to 0 bar (no-op once closed: closing vented already). Counts as
-        the vent attempt :meth:`close` would make, whether it succeeds or raises."""
+        """Put the device in its safe state, :meth:`_safe_state` (no-op once closed: closing
+        vented already). Counts as the vent attempt :meth:`close` would make, whether it
+        succeeds or raises; the last command is then 0 (what the slew check of a following
+        command starts from)."""
         if self._closed:
             return
-        zeros = np.zeros(self.n_chambers)
         self._needs_vent = False
-        self._write(zeros)
-        self._last, self._t_last = zeros, self.now()
+        self._safe_state()
+        self._last, self._t_last = np.zeros(self.n_chambers), self.now()
+
+    def _safe_state(self) -> None:
+        """Valves: every chamber to 0 bar (a backend whose safe state is not a command, such
+        as relaxed motors, overrides this)."""
+        self._write(np.zeros(self.n_chambers))
 
     def close(self) -> None:
         """Vent (unless a vent was attempted since the last command), then release the
@@ -229,26 +235,40 @@ class CsvCommands:
         self._file.close()
 
 
+def read_csv_commands(path: str | Path, lead: list[str], prefix: str) -> np.ndarray:
+    """The rows (T, len(lead) + m) of a :class:`CsvCommands` file whose header is ``lead``
+    then ``{prefix}1,..,{prefix}m`` (``m >= 1``).
+
+    Raises:
+        InputError: another header (or none), or a non-numeric value; ShapeError: a row of
+            another length.
+    """
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
+    expected = ",".join(lead + [f"{prefix}1", "..", f"{prefix}m"])
+    if not rows:
+        raise InputError(f"{path}: empty file, expected a header {expected}")
+    header = rows[0]
+    m = len(header) - len(lead)
+    if m < 1 or header != lead + [f"{prefix}{j + 1}" for j in range(m)]:
+        raise InputError(f"{path}: header must be {expected}, got {','.join(header)}")
+    width = len(header)
+    body = [row for row in rows[1:] if row]
+    for k, row in enumerate(body):
+        if len(row) != width:
+            raise ShapeError(f"{path}: row {k + 2} has {len(row)} values, expected {width}")
+    try:
+        return np.array([[float(v) for v in row] for row in body], dtype=float
+                        ).reshape(-1, width)
+    except ValueError as exc:
+        raise InputError(f"{path}: non-numeric value: {exc}") from exc
+
+
 def read_csv_pressures(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     """Read a :class:`CsvValves` file: ``t`` ``(T,)`` [s] and pressures ``P`` ``(T, m)`` [bar].
 
     Raises:
         InputError: the file does not have the ``t,p_1,..,p_m`` header or a row is malformed.
     """
-    with open(path, newline="") as f:
-        rows = list(csv.reader(f))
-    if not rows:
-        raise InputError(f"{path}: empty file, expected a header t,p_1,..,p_m")
-    header = rows[0]
-    m = len(header) - 1
-    if m < 1 or header != ["t"] + [f"p_{j + 1}" for j in range(m)]:
-        raise InputError(f"{path}: header must be t,p_1,..,p_m, got {','.join(header)}")
-    body = [row for row in rows[1:] if row]
-    for k, row in enumerate(body):
-        if len(row) != m + 1:
-            raise ShapeError(f"{path}: row {k + 2} has {len(row)} values, expected {m + 1}")
-    try:
-        data = np.array([[float(v) for v in row] for row in body], dtype=float).reshape(-1, m + 1)
-    except ValueError as exc:
-        raise InputError(f"{path}: non-numeric value: {exc}") from exc
+    data = read_csv_commands(path, ["t"], "p_")
     return data[:, 0].copy(), data[:, 1:].copy()
