@@ -67,6 +67,12 @@ def test_drive_reaches_the_moments_of_any_angles_within_limits(seed: int) -> Non
     assert not alloc.saturated.any() and np.all(np.abs(alloc.pressures) <= tr.limits)
     far = drive.allocate(1e3 * tau_a / np.abs(tau_a).max(), q)
     assert far.saturated.all() and np.all(np.abs(far.pressures) <= tr.limits + 1e-15)
+    # what it reports achieving at the limits: tensions with slack, the full A(q) solved
+    stretch = (tr.winding() @ far.pressures + tr.layout.lengths(arm, q)
+               - tr.layout.rest_lengths(arm))
+    f = np.maximum(0.0, tr.pretension + tr.stiffness * stretch)
+    expect = np.linalg.solve(arm.actuation_matrix(q), tr.layout.actuation_matrix(arm, q) @ f)
+    assert np.abs(far.achieved - expect).max() < 1e-12 * np.abs(expect).max()
 
 
 def test_csv_motors_check_before_the_wire_and_relax_on_every_way_out(tmp_path: Path) -> None:

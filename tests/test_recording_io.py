@@ -14,6 +14,7 @@ from pcc_pin.identification.recording_io import (
     calibrate_rest,
     chord_configurations,
     chord_lengths,
+    chord_shapes,
     load_recording,
 )
 
@@ -63,6 +64,8 @@ def test_rest_calibration_and_chords_recover_the_chain(seed: int) -> None:
     expect = np.stack([theta * np.cos(phi), theta * np.sin(phi)], -1).reshape(20, 6)
     assert np.abs(Q - expect).max() < 1e-9
     assert np.abs(chord_lengths(P, true_cal) - L).max() < 1e-9
+    Qs, Ls = chord_shapes(P, true_cal)  # both from one fixed point: the same floats
+    assert np.array_equal(Qs, Q) and np.array_equal(Ls, chord_lengths(P, true_cal))
     # one sweep leaves the offsets' rotation wrong: the fixed point is what makes it exact
     assert np.abs(chord_configurations(P, true_cal, sweeps=1) - expect).max() > 1e-5
     with pytest.raises(ShapeError, match="positions"):
@@ -89,6 +92,14 @@ def test_column_map(tmp_path) -> None:
     # observation row k + 1 follows input row k; y up -> (x, -z, y)
     assert np.allclose(rec.positions, P[1:] @ AXES["y_up"].T)
     assert np.allclose(rec.inputs, U[:-1])
+    # the same map kept elsewhere, read against this folder's files
+    (tmp_path / "maps").mkdir()
+    (tmp_path / "maps" / "map.toml").write_text((tmp_path / "map.toml").read_text())
+    moved = load_recording(tmp_path / "maps" / "map.toml", tmp_path)
+    assert np.array_equal(moved.positions, rec.positions)
+    assert np.array_equal(moved.inputs, rec.inputs)
+    with pytest.raises(ConfigError, match="does not exist"):
+        load_recording(tmp_path / "maps" / "map.toml")
     (tmp_path / "bad.toml").write_text(
         (tmp_path / "map.toml").read_text().replace('"u2"]', '"u9"]'))
     with pytest.raises(ConfigError, match="u9"):
