@@ -18,6 +18,10 @@ alone. Rows:
 * random Fourier features (4000) of the inputs and their 0.1 s lag: a flexible nonlinear map
   (ridge-regularised), whether the training part holds structure a richer model could use.
 
+Then the recording's repeatability (:func:`repeatability`): at samples whose inputs recur
+more than 3 s later, how far apart the arm's positions are beyond what the linear map gives
+for the inputs' small difference: the least error any map of those inputs makes there.
+
 Run: ``python scripts/trunk_models.py [DATA_DIR]`` (default ``../shared/data/trunk``, the
 full run: 100 s trained, 50 s held out; ``tests/data/trunk`` is the 30 s excerpt).
 """
@@ -29,6 +33,7 @@ from pathlib import Path
 
 import numpy as np
 from scipy.signal import cont2discrete, lfilter
+from scipy.spatial import cKDTree
 
 from pcc_pin.identification.baselines import apply_linear_map, fit_linear_map
 from pcc_pin.identification.quasi_static import chain_positions
@@ -86,6 +91,33 @@ def random_features(U: np.ndarray, n_train: int, seed: int = 0) -> np.ndarray:
     rng = np.random.default_rng(seed)
     W = rng.normal(size=(X.shape[1], 4000)) * 0.3 / np.sqrt(X.shape[1])
     return np.hstack([np.cos(X @ W + rng.uniform(0, 2 * np.pi, 4000)), X])
+
+
+def repeatability(U: np.ndarray, P: np.ndarray, P_lin: np.ndarray, tol: float,
+                  lags: tuple[int, ...] = (0,), gap: int = 300, stride: int = 5
+                  ) -> tuple[int, float, float, float]:
+    """How far the arm repeats itself: every ``stride``-th sample with a partner more than
+    ``gap`` samples away whose inputs at each of ``lags`` agree within ``tol`` [rad] (the
+    nearest such). ``d = (P_i - P_j) - (P_lin_i - P_lin_j)`` is what the two positions differ
+    by beyond the linear map's account of their small input difference; with the two
+    samples' errors independent, ``RMS(d) / sqrt(2)`` is the least error a map of those
+    inputs makes on average at such samples. Returns (samples, that floor, the linear map's
+    error there, the motion there) [mm, RMS over the bodies]."""
+    X = np.hstack([lagged(U, lag) for lag in lags])
+    tree, first = cKDTree(X), max(lags)
+    pairs = []
+    for i in range(first, len(U), stride):
+        near = [j for j in tree.query_ball_point(X[i], tol, p=np.inf)
+                if abs(j - i) > gap and j >= first]
+        if near:
+            pairs.append((i, min(near, key=lambda j: np.abs(X[j] - X[i]).max())))
+    i, j = np.array(pairs).T
+
+    def mm(D: np.ndarray) -> float:
+        return float(np.sqrt((D ** 2).sum(-1).mean()) * 1e3)
+
+    d = (P[i] - P[j]) - (P_lin[i] - P_lin[j])
+    return len(i), mm(d) / np.sqrt(2), mm(P_lin[i] - P[i]), mm(P[i] - P.mean(0))
 
 
 def main(data: Path) -> None:
@@ -147,6 +179,17 @@ def main(data: Path) -> None:
           f"{'held out':>9} [mm RMS, all bodies]")
     for name, r in rows:
         print(f"{name:52} {r['train']:7.2f} {r['held out']:9.2f}")
+    # the recording itself (both parts; the linear map is the training part's)
+    Ui = held_between_updates(U)
+    F = np.column_stack([Ui, np.ones(len(Ui))])
+    P_all = np.concatenate([tr.positions, te.positions])
+    P_lin = chain_positions(F @ np.linalg.lstsq(F[:n_tr], Q[:n_tr], rcond=None)[0], L, cal)
+    print("\nrepeatability: samples > 3 s apart whose interpolated angles agree within 5 deg "
+          "[mm RMS, all bodies]")
+    print(f"{'inputs matched':28} {'samples':>8} {'floor':>7} {'linear map':>11} {'motion':>7}")
+    for name, lags in (("u(t)", (0,)), ("u(t), u(t - 0.1 s)", (0, 10))):
+        k, fl, lin_err, mot = repeatability(Ui, P_all, P_lin, np.deg2rad(5.0), lags)
+        print(f"{name:28} {k:8d} {fl:7.2f} {lin_err:11.2f} {mot:7.1f}")
 
 
 if __name__ == "__main__":
