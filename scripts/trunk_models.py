@@ -187,7 +187,8 @@ def main(data: Path) -> None:
     print("\nrepeatability: samples > 3 s apart whose interpolated angles agree within 5 deg "
           "[mm RMS, all bodies]")
     print(f"{'inputs matched':28} {'samples':>8} {'floor':>7} {'linear map':>11} {'motion':>7}")
-    for name, lags in (("u(t)", (0,)), ("u(t), u(t - 0.1 s)", (0, 10))):
+    for name, lags in (("u(t)", (0,)), ("u(t), u(t - 0.1 s)", (0, 10)),
+                       ("u(t), u(t - 0.25 s)", (0, 25)), ("u(t), u(t - 1 s)", (0, 100))):
         k, fl, lin_err, mot = repeatability(Ui, P_all, P_lin, np.deg2rad(5.0), lags)
         print(f"{name:28} {k:8d} {fl:7.2f} {lin_err:11.2f} {mot:7.1f}")
 
