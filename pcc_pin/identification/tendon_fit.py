@@ -267,7 +267,8 @@ def identify_from_recording(template: SoftArm, layout: TendonLayout,
             free = lsq([K_cols, B_cols, mc], y - full[-1] * c_col)[0]
         return gamma, full, resid, mc
 
-    ranked = [fit_at(d, RANK_ALTERNATIONS) for d in range(int(max_delay) + 1)]
+    # the angles and linear fit per delay, kept for the joint fit (not its large columns)
+    ranked = [fit_at(d, RANK_ALTERNATIONS)[:3] for d in range(int(max_delay) + 1)]
     res = [float(np.linalg.norm(r[2]) * scale / max(np.linalg.norm(y), 1e-300))
            for r in ranked]
     base_cols = np.hstack([K_cols, B_cols]) / scale
@@ -275,7 +276,7 @@ def identify_from_recording(template: SoftArm, layout: TendonLayout,
     def joint(d: int) -> tuple:
         """All parameters at once at delay ``d``, the angles included: Levenberg-Marquardt
         on the equation error with its closed-form Jacobian, from the ranking's answer."""
-        gamma, lin, _, mc = ranked[d]
+        (gamma, lin, _), mc = ranked[d], motor_cols(d)
 
         def residual(p: np.ndarray) -> np.ndarray:
             G, c_col = columns(mc, p[-m:])[:2]
