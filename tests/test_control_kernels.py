@@ -170,8 +170,10 @@ def test_estimator_reads_frames_as_the_reference(coordinates: str, cutoff: float
     n = 4
     lengths = np.array([0.25, 0.2, 0.3, 0.15])
     chart = chart_for(coordinates, n, extensible)
+    # the end rotations' reading (eqs. 19-20): these frames are no arc chain
+    # (tests/test_estimation_positions.py reads the segment ends)
     est = ConfigurationEstimator(n, coordinates, cutoff_hz=cutoff,
-                                 lengths=lengths if extensible else None)
+                                 lengths=lengths if extensible else None, positions=False)
     m = est.layout.nq
     rng = np.random.default_rng(3)
     w = rng.uniform(-1.0, 1.0, (4, 3)) * [[1.0], [1.6], [1.6], [0.0]]

@@ -239,7 +239,7 @@ class ConfigurationEstimator:
 
             self._kernels = kernels
         if self.positions:
-            if not math.isfinite(F.sum()):
+            if not np.isfinite(F).all():  # the chain reads no rotation but R_0
                 raise NonFiniteError("frames hold NaN or inf (lost markers?)")
             self._kernels.e_chord_frames(F, self._chords, self._psi)
             F = self._chords
