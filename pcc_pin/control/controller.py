@@ -42,7 +42,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..model.arm import SoftArm
-from ..model.workspace import ControlWorkspace
+from ..model.workspace import ControlWorkspace, law_constants, law_views
 from ..validation import as_vector
 from .feedback import (
     FEEDBACKS,
@@ -119,23 +119,24 @@ class PccController:
         # the modal law's default gains are the rule's: (23) leaves quasi-static modes slow
         dkp, dkd = (default_gains(arm, rate_hz, paper=feedback == "paper")
                     if kp is None or kd is None else (None, None))
-        # (own copies: the kernels take contiguous, writable float64 vectors)
-        self.kp = dkp if kp is None else np.array(as_vector(kp, arm.nq, "kp"))
-        self.kd = dkd if kd is None else np.array(as_vector(kd, arm.nq, "kd"))
-        self.eps = float(eps)
         from ..model import kernels  # compiled (loaded with the arm)
 
         self._kernels = kernels
         self._ws = ControlWorkspace(arm)  # the model's terms, on the theta_xy robot
         self._xy = self._ws.arm
         self._d = arm.layout.per_segment
-        # theta_xy's K and D flat, the segments' stiffnesses, the gains' chart
-        self._K1 = self._xy.stiffness_matrix().ravel().copy()
-        self._D1 = self._xy.damping_matrix(np.zeros(arm.nq)).ravel().copy()
-        self._k = arm.stiffnesses
         self._gains = arm.chart.kernel_id
         self._K = self._xy.stiffness_matrix()  # the modal law's and the integral's
         self._D = self._xy.damping_matrix(np.zeros(arm.nq))
+        # the law packed once for the compiled step (law_constants): the gains (the kernels
+        # take contiguous, writable float64 vectors: views of it), the segments'
+        # stiffnesses, theta_xy's K and D flat
+        self._law = law_constants(
+            self._gains, self._d, eps, dkp if kp is None else as_vector(kp, arm.nq, "kp"),
+            dkd if kd is None else as_vector(kd, arm.nq, "kd"), arm.stiffnesses, self._K,
+            self._D)
+        self._kp, self._kd, self._k, self._K1, self._D1 = law_views(self._law, arm.nq,
+                                                                     arm.n_segments)
         self.margin: float | None = None
         self.feedback_law = feedback
         self._loop: LoopModel | None = None
@@ -159,10 +160,26 @@ class PccController:
             idx = (self.law.coordinates(arm.nq) if self.law is not None
                    else np.zeros(0, dtype=np.int64))
             w, z = (self.law.bandwidth, self.law.zeta) if self.law is not None else (0.0, 0.0)
-            self._modal = (idx, np.r_[w, z, float(self.integral is not None), ia.params,
-                                      INTEGRAL_SHARE], ia.state)
+            self._modal = (self._gains, self._d, self._kp, self._kd, self._k, self._K1,
+                           self._D1, self.eps, idx,
+                           np.r_[w, z, float(self.integral is not None), ia.params,
+                                 INTEGRAL_SHARE], ia.state)
         if check:
             self.margin = check_gains(arm, self.kp, self.kd, rate_hz, model=self.loop_model())
+
+    # the gains and eps live in the packed law the compiled step takes (set: written there)
+    kp = property(lambda self: self._kp, lambda self, v: self._set(self._kp, v, "kp"),
+                  doc="The diagonal gains K_P (nq,) in the arm's coordinates [N m/rad].")
+    kd = property(lambda self: self._kd, lambda self, v: self._set(self._kd, v, "kd"),
+                  doc="The diagonal gains K_D (nq,) [N m s/rad].")
+
+    def _set(self, view: np.ndarray, value: object, name: str) -> None:
+        view[:] = as_vector(value, self.arm.nq, name)
+
+    @property
+    def eps(self) -> float:
+        """The regularisation of ``A^-1`` (the constructor's ``eps``)."""
+        return float(self._law[2])
 
     def reset(self) -> None:
         """Forget the integral action's estimate (a new run: the pipeline's first tick)."""
@@ -237,8 +254,7 @@ class PccController:
         the modal law and the integral's tick (if any; with the joint Jacobians for ``B``)
         and ``A(c)^-1``. Tested against (17) assembled from ``B, C, G, K, D, A`` and the law
         from scipy."""
-        return self._ws.torque(chart, args, (self._gains, self._d, self.kp, self.kd, self._k,
-                                             self._K1, self._D1, self.eps), names, self._modal)
+        return self._ws.torque(chart, args, self._law, names, self._modal)
 
     def feedback(self, c: np.ndarray, dc: np.ndarray, c_des: np.ndarray, dc_des: np.ndarray
                  ) -> np.ndarray:

@@ -101,6 +101,11 @@ def estimate_configuration(frames: Sequence[np.ndarray], coordinates: Coordinate
     return chart.from_curvature(_swing_twist(F, L, twist)[0], previous=previous)
 
 
+#: A named tuple built from its fields in order, without ``NamedTuple.__new__``'s keyword
+#: handling (half its ~0.5 us: once a tick).
+_new = tuple.__new__
+
+
 class Estimate(NamedTuple):
     """One estimator update (:meth:`ConfigurationEstimator.estimate`): the estimate in the
     chart's coordinates ``q, dq``, in ``theta_xy`` ``c, dc`` (what the controller takes),
@@ -157,7 +162,11 @@ class ConfigurationEstimator:
             raise ParameterError(f"cutoff_hz must be a number >= 0 [Hz] (0 or None: raw "
                                  f"differences), got {cutoff_hz!r}")
         self.cutoff_hz = cutoff_hz or None  # 0: raw differences, as the TOML's 0
-        self._L0 = np.zeros(0) if self.lengths is None else self.lengths.copy()
+        # the compiled update's constants, packed once (kernels.e_estimate's E): the chart,
+        # the twist's slot, the chart's naming constants, the rest lengths (extensible)
+        self._E = np.concatenate([(float(self.chart.kernel_id), float(self._kt), PHI_RATE_EPS,
+                                   STRAIGHT_BELOW),
+                                  np.zeros(0) if self.lengths is None else self.lengths])
         self.reset()
 
     @classmethod
@@ -179,7 +188,6 @@ class ConfigurationEstimator:
         self.tip_velocity = np.zeros(3)  # of S_n's origin [m/s], same filter and clock
         # [x | dx]: x = [c | tip] as last seen, dx its (filtered) rate (kernels.e_estimate)
         self._X = np.zeros(2 * (nq + 3))
-        self._zero = np.zeros(nq)
         self._kernels: ModuleType | None = None  # pcc_pin.model.kernels, once needed
         self.t: float | None = None
 
@@ -197,8 +205,8 @@ class ConfigurationEstimator:
         writes them again)."""
         out = self._advance(t, frames)
         m = self.layout.nq
-        return Estimate(out[4 * m: 5 * m], out[5 * m: 6 * m], self.c, self.dc, self.twist,
-                        self.tip, self.tip_velocity)
+        return _new(Estimate, (out[4 * m: 5 * m], out[5 * m: 6 * m], self.c, self.dc,
+                               self.twist, self.tip, self.tip_velocity))
 
     def _advance(self, t: float, frames: Sequence[np.ndarray]) -> np.ndarray:
         """The update's buffer ``[c | dc | q | dq | q | dq | psi | tip | tip velocity]``, the
@@ -213,15 +221,12 @@ class ConfigurationEstimator:
             a = dt / (dt + 1.0 / (2 * math.pi * self.cutoff_hz))
         m, n = self.layout.nq, self.n_segments
         out = np.empty(6 * m + n + 6)
-        has_prev = 0 if self.q is None else 1
-        prev = self._zero if self.q is None else self.q
+        prev = _NONE if self.q is None else self.q
         if self._kernels is None:
             from ..model import kernels  # compiled: loaded with the first update
 
             self._kernels = kernels
-        if self._kernels.e_estimate(self.chart.kernel_id, F, dt, a, prev, has_prev,
-                                    PHI_RATE_EPS, STRAIGHT_BELOW, self._L0, self._kt, self._X,
-                                    out):
+        if self._kernels.e_estimate(F, dt, a, prev, self._E, self._X, out):
             raise NonFiniteError("frames hold NaN or inf (lost markers?)")
         self.t = t
         o = 6 * m
@@ -230,6 +235,10 @@ class ConfigurationEstimator:
         self.twist, self.tip, self.tip_velocity = out[o: o + n], out[o + n: o + n + 3], \
             out[o + n + 3:]
         return out
+
+
+#: No previous estimate (``kernels.e_estimate``'s empty ``prev``).
+_NONE = np.zeros(0)
 
 
 def _frames_array(frames: Sequence[np.ndarray], n_segments: int) -> np.ndarray:

@@ -38,7 +38,7 @@ import numpy as np
 from ..errors import InputError, NonFiniteError
 from ..model.arm import SoftArm
 from ..model.conversions import PHI_RATE_EPS, STRAIGHT_BELOW
-from ..model.workspace import ControlWorkspace
+from ..model.workspace import CLIK_HEAD, ControlWorkspace, clik_constants
 from ..validation import float_vector
 
 #: Default curvature limit of the IK [rad], 3 pi / 4: a quarter turn below pi (where the PCC
@@ -75,6 +75,20 @@ def clamp_curvature(c: np.ndarray, theta_max: float, *rates: np.ndarray,
     if code:
         raise NonFiniteError("c must be finite")
     return on > 0.0
+
+
+_new = tuple.__new__
+
+
+def _constant(slot: int, doc: str) -> property:
+    """A scalar of the IK's packed constants (``kernels.e_clik``'s ``K``): read as a float,
+    written in place."""
+    def get(self: TipIK) -> float:
+        return float(self._K[slot])
+
+    def put(self: TipIK, value: float) -> None:
+        self._K[slot] = float(value)
+    return property(get, put, doc=doc)
 
 
 class IKStep(NamedTuple):
@@ -126,22 +140,49 @@ class TipIK:
         self._clamp = _limits(arm, max_elongation)
         lay = arm.layout
         self._d = lay.per_segment
-        self._scale = lay.join(np.ones(2 * arm.n_segments), arm.lengths)  # S (module doc)
-        self._elong = self._clamp.get("elongation", np.zeros(0))
         self._ws = ControlWorkspace(arm)  # the model's tip terms, on the theta_xy robot
         self._xy_arm = self._ws.arm  # where the integration runs
-        self.kp, self.kd = float(kp), float(kd)
         length = float(arm.lengths.sum())
-        self.pinv_damping = (PINV_DAMPING_RATIO * length if pinv_damping is None
-                             else float(pinv_damping))
-        self.null_damping = float(null_damping)
-        self.rest_stiffness = float(rest_stiffness)
-        self.theta_max = float(theta_max)
-        self.c_rest = (np.zeros(arm.nq) if rest is None
-                       else float_vector(arm.chart.to_curvature(np.asarray(rest, float)),
-                                         arm.nq, "rest"))
-        self._no_velocity = np.zeros(3)
+        self._pinv_damping = (PINV_DAMPING_RATIO * length if pinv_damping is None
+                              else float(pinv_damping))
+        c_rest = (np.zeros(arm.nq) if rest is None
+                  else float_vector(arm.chart.to_curvature(np.asarray(rest, float)), arm.nq,
+                                    "rest"))
+        # the step's constants packed once (kernels.e_clik's K); the attributes below read
+        # and write them: gains, curvature limit, rest posture, S (module docstring), limits
+        self._K = clik_constants(
+            arm.chart.kernel_id, self._d, (kp, kd, self._pinv_damping ** 2, null_damping,
+                                           rest_stiffness), theta_max, PHI_RATE_EPS,
+            STRAIGHT_BELOW, c_rest, lay.join(np.ones(2 * arm.n_segments), arm.lengths),
+            self._clamp.get("elongation", np.zeros(0)))
+        self._no_velocity = np.zeros(0)  # (kernels.e_clik: empty, no measured velocity)
         self.reset(np.zeros(arm.nq))
+
+    kp = _constant(0, "Position gain [1/s^2].")
+    kd = _constant(1, "Velocity gain [1/s].")
+    null_damping = _constant(3, "k_null [1/s].")
+    rest_stiffness = _constant(4, "k_rest [1/s^2].")
+    theta_max = _constant(5, "The curvature limit [rad].")
+
+    @property
+    def pinv_damping(self) -> float:
+        """lambda of the damped pseudo-inverse [m]."""
+        return self._pinv_damping
+
+    @pinv_damping.setter
+    def pinv_damping(self, value: float) -> None:
+        self._pinv_damping = float(value)
+        self._K[2] = self._pinv_damping ** 2
+
+    @property
+    def c_rest(self) -> np.ndarray:
+        """The rest posture in theta_xy coordinates (nq,) (a view of the packed constants)."""
+        m = self.arm.nq
+        return self._K[CLIK_HEAD: CLIK_HEAD + m]
+
+    @c_rest.setter
+    def c_rest(self, value: object) -> None:
+        self.c_rest[:] = float_vector(value, self.arm.nq, "c_rest")
 
     # the state the next step starts from: converted (and checked) once, where it is set
     c = property(lambda self: self._c, lambda self, v: self._set("_c", v, "c"),
@@ -195,8 +236,8 @@ class TipIK:
         nothing here writes them again)."""
         out = self._advance(dt, tip, p_d, dp_d, ddp_d, tip_velocity)
         m = self.arm.nq
-        return IKStep(out[6 * m: 7 * m], out[7 * m:], out[5 * m: 6 * m], self._c, self._dc,
-                      self.ddc)
+        return _new(IKStep, (out[6 * m: 7 * m], out[7 * m:], out[5 * m: 6 * m], self._c,
+                             self._dc, self.ddc))  # (estimation._new: once a tick)
 
     def hold(self) -> IKStep:
         """The desired state as it is, at rest (a period of no time: no step): ``q, dq``
@@ -211,14 +252,9 @@ class TipIK:
         for the tip Jacobian and bias acceleration ``dJ/dt qd_d`` of the theta_xy robot at
         ``(c_d, cd_d)`` and one compiled call (``kernels.e_clik``) for the rest (the damped
         pseudo-inverse, the step, the clamp, the chart's names)."""
-        P = np.array((self.kp, self.kd, self.pinv_damping ** 2, self.null_damping,
-                      self.rest_stiffness, self.theta_max, dt, PHI_RATE_EPS, STRAIGHT_BELOW))
-        has_vel = 0 if tip_velocity is None else 1
         vel = self._no_velocity if tip_velocity is None else tip_velocity
-        out = self._ws.clik(self.arm.chart.kernel_id, self._d, self._c, self._dc,
-                            (p_d, dp_d, ddp_d, tip, vel),
-                            has_vel, P, self.c_rest, self._scale, self._elong, self._q,
-                            _CLIK_NAMES)
+        out = self._ws.clik(self._K, dt, self._c, self._dc, p_d, dp_d, ddp_d, tip, vel,
+                            self._q, _CLIK_NAMES)
         m = self.arm.nq
         self._c, self._dc, self.ddc = out[:m], out[m: 2 * m], out[2 * m: 3 * m]
         self._q, self._dq = out[3 * m: 4 * m], out[4 * m: 5 * m]

@@ -33,6 +33,10 @@ __all__ = ["LogWriteError", "TickRecorder", "row_bytes"]
 
 _TICK = ("q", "dq", "q_des", "dq_des", "tip", "tip_des", "tau_a")
 
+#: The force column of a tick without an observer.
+_NO_FORCE = np.full(3, math.nan)
+_NO_FORCE.flags.writeable = False
+
 
 def _row_dtype(nq: int, n_chambers: int | None, n_segments: int) -> np.dtype:
     """A row: the time and the tick; with ``n_chambers``, the hardware loop's timing and
@@ -145,11 +149,18 @@ class TickRecorder:
                               **extra)
         self._writer = None if self.path is None else _Writer(
             LogStream(self.path, self.dtype, self._head))
+        self._hardware = hardware
+        self._width = (self.dtype.fields["force"][1] + 24) // 8  # t, the _TICK fields, force
+        self._t = np.empty(1)
         self._new_chunk()
 
     def _new_chunk(self) -> None:
         self._buf = np.empty(self.chunk_rows, self.dtype)  # pages touched as rows arrive
         self._col = {name: self._buf[name] for name in self.dtype.names}
+        # the tick's part of each row (t, the _TICK fields, force: float64, first in the
+        # dtype) as a (rows, width) view, written in one copy a row
+        self._rows = np.ndarray((self.chunk_rows, self._width), np.float64, self._buf,
+                                strides=(self.dtype.itemsize, 8))
         self._k = 0
 
     def add(self, t: float, tick: Tick, **columns: object) -> None:
@@ -158,15 +169,17 @@ class TickRecorder:
         afterwards by :meth:`set_missed`)."""
         if self._k == self.chunk_rows:  # a full chunk not handed over yet (no set_missed)
             self._flush()
-        k, c = self._k, self._col
-        c["t"][k] = t
-        for name in _TICK:
-            c[name][k] = getattr(tick, name)
-        c["force"][k] = math.nan if tick.force is None else tick.force
-        for name, value in columns.items():
-            c[name][k] = value
-        if "missed" in c:
-            c["missed"][k] = False
+        k = self._k
+        self._t[0] = t
+        np.concatenate((self._t, tick.q, tick.dq, tick.q_des, tick.dq_des, tick.tip,
+                        tick.tip_des, tick.tau_a, _NO_FORCE if tick.force is None
+                        else tick.force), out=self._rows[k])
+        if columns:
+            c = self._col
+            for name, value in columns.items():
+                c[name][k] = value
+        if self._hardware:
+            self._col["missed"][k] = False
         self._k = k + 1
 
     def set_compute(self, seconds: float) -> None:

@@ -159,6 +159,7 @@ class SoftArmEnv(gym.Env):
         else:
             lo, hi = np.full(n_ch, self._p_lo), np.full(n_ch, self._p_max)
         self.action_space = gym.spaces.Box(lo, hi, dtype=np.float64)
+        self._a_lo, self._a_hi = self.action_space.low.copy(), self.action_space.high.copy()
         self._a_mid, self._a_half = 0.5 * (lo + hi), 0.5 * (hi - lo)
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (4 * n + 12,), np.float64)
         self._arm: SoftArm | None = None
@@ -174,6 +175,7 @@ class SoftArmEnv(gym.Env):
             self._plant = self.source.plant_for(arm, self.plant_step)
             self._layout = self._fixed_layout or default_layout(arm)
             self._bound = np.repeat(moment_bound(arm), 2)
+            self._low = -self._bound
             # the residual is learnt on (17) alone (feedback="paper": stateless, no integral)
             self._controller = (PccController(arm, rate_hz=self.rate_hz, feedback="paper")
                                 if self.residual else None)
@@ -231,7 +233,7 @@ class SoftArmEnv(gym.Env):
         (residual) the default command of the next step; the reason if the state left the
         envelope, else None."""
         tip = frames[-1, :3, 3]
-        if not np.all(np.isfinite(frames)):
+        if not np.isfinite(frames).all():
             return "the plant's frames are not finite"
         dist = math.dist(tip.tolist(), self._p0.tolist())
         if dist > self._reach:
@@ -253,13 +255,14 @@ class SoftArmEnv(gym.Env):
         except NonFiniteError as exc:
             return f"the estimate is not finite: {exc}"
         est = self._estimator
-        bend = float(np.hypot(est.c[0::2], est.c[1::2]).max())
+        c = est.c
+        bend = float(np.hypot(c[0::2], c[1::2]).max())
         if bend > BEND_LIMIT:
             return (f"a segment is seen bent by {bend:.3g} rad, beyond {BEND_LIMIT:.3g} rad "
                     "(the estimate is exact below pi)")
         R, p0 = self._R0T, self._p0
-        self._obs = np.concatenate([est.c, est.dc, R @ (est.tip - p0), R @ (x - p0), R @ dx,
-                                    self._gdir])
+        self._obs = np.concatenate((c, est.dc, R @ (est.tip - p0), R @ (x - p0), R @ dx,
+                                    self._gdir))
         self._tip_error = math.dist(tip.tolist(), np.asarray(x).tolist())
         return None
 
@@ -267,7 +270,7 @@ class SoftArmEnv(gym.Env):
         """The moments the plant holds for action ``a`` (and the pressures, in that mode)."""
         if self.action_mode == "moments":
             return (self._command + a if self.residual
-                    else np.clip(a, -self._bound, self._bound)), None
+                    else np.minimum(np.maximum(a, self._low), self._bound)), None
         lay = self._layout
         p = lay.allocate(self._command).pressures + a if self.residual else a
         p = np.clip(p, lay.p_lo, lay.p_max)
@@ -280,11 +283,15 @@ class SoftArmEnv(gym.Env):
         if self._arm is None:
             raise InputError("call reset() before step()")
         a = np.asarray(action, dtype=np.float64)
-        if a.shape != self.action_space.shape:
-            raise ShapeError(f"action must have shape {self.action_space.shape}, got {a.shape}")
-        if not np.all(np.isfinite(a)):
+        if a.shape != self._a_lo.shape:
+            raise ShapeError(f"action must have shape {self._a_lo.shape}, got {a.shape}")
+        if not np.isfinite(a).all():
             raise NonFiniteError("action holds NaN or inf")
-        a = np.clip(a, self.action_space.low, self.action_space.high)
+        return self._advance(np.minimum(np.maximum(a, self._a_lo), self._a_hi))
+
+    def _advance(self, a: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
+        """:meth:`step` with the action ``a`` checked and clipped (``clip``'s values:
+        ``minimum(maximum(a, low), high)``, without ``np.clip``'s ~2 us of dispatch)."""
         tau, p = self._moments(a)
         info: dict = {"tau_a": tau}
         if p is not None:

@@ -60,7 +60,7 @@ from ..model.arm import SoftArm
 from .config import RATE_RANGE
 from .frames import FrameSource
 from .motors.drive import TendonDrive
-from .realtime import PRIORITY, RealtimeError, Scheduling, realtime_scheduling
+from .realtime import PRIORITY, RealtimeError, Scheduling, is_mode, realtime_scheduling
 from .signals import StopRequest, stop_scope
 from .valves import ChamberLayout, ValveBackend
 from .valves.chambers import Allocation
@@ -96,7 +96,7 @@ def _check_args(pipeline: Pipeline, layout: ChamberLayout | TendonDrive, backend
                 world: World | None, rate_hz: float, duration: float,
                 realtime: bool | str) -> None:
     lo, hi = RATE_RANGE
-    if not (realtime is True or realtime is False or realtime == "required"):
+    if not is_mode(realtime):
         raise InputError(f"realtime must be True, False or 'required', got {realtime!r}")
     if not (isinstance(rate_hz, (int, float)) and lo <= rate_hz <= hi):
         raise InputError(f"rate_hz must be in [{lo:g}, {hi:g}] Hz, got {rate_hz}")

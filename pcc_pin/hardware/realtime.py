@@ -41,10 +41,16 @@ from dataclasses import dataclass, field
 
 from ..errors import HardwareError, InputError
 
-__all__ = ["PRIORITY", "RealtimeError", "Scheduling", "realtime_scheduling"]
+__all__ = ["PRIORITY", "RealtimeError", "Scheduling", "is_mode", "realtime_scheduling"]
 
 PRIORITY = 49  # SCHED_FIFO priority (see the module docstring)
 _MCL_CURRENT, _MCL_FUTURE = 1, 2
+
+
+def is_mode(value: object) -> bool:
+    """Whether ``value`` is a real-time mode: ``True``, ``False`` or ``"required"`` (not 1, 0
+    or another truthy value: a mode is checked before anything runs)."""
+    return value is True or value is False or value == "required"
 
 
 class RealtimeError(HardwareError):
@@ -94,7 +100,7 @@ def realtime_scheduling(mode: bool | str = True, *, priority: int = PRIORITY,
         RealtimeError: ``mode == "required"`` and a step was refused (all undone).
         InputError: ``priority`` or ``cpu`` out of range.
     """
-    if not (mode is True or mode is False or mode == "required"):
+    if not is_mode(mode):
         raise InputError(f"realtime: expected true, false or 'required', got {mode!r}")
     report = Scheduling()
     hi = os.sched_get_priority_max(os.SCHED_FIFO)

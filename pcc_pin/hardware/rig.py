@@ -30,6 +30,7 @@ from .config.sections import frame_check, resolve_path
 from .frames import FrameSource, PlantFrames, ReplayFrames
 from .loop import Command, Pipeline, World, run_loop
 from .motors import CsvMotors, SimulatedTendonArm, TendonDrive
+from .realtime import is_mode
 from .signals import StopRequest, stop_scope
 from .valves import ChamberLayout, CsvValves, ModbusValves, SimulatedValves, ValveBackend
 from .watchdog import Limits, first_line
@@ -362,8 +363,7 @@ def prepare(config: Config | str | Path, *, dry_run: bool = False,
     if dry_run:
         cfg = cfg.for_dry_run(csv_path)
     dur = check_duration(cfg, duration)
-    if realtime is not None and not (realtime is True or realtime is False
-                                     or realtime == "required"):
+    if realtime is not None and not is_mode(realtime):
         raise ConfigError(f"realtime (--realtime): expected true, false or 'required', got "
                           f"{realtime!r}")
     rt = cfg.loop.realtime if realtime is None else realtime

@@ -142,7 +142,8 @@ class Engine:
         W = np.zeros(size)
         W[:n], W[n: 2 * n], W[2 * n: 2 * n + 3] = lengths, masses, gravity
         W[o_l: o_l + n], W[-3], W[-2], W[-1] = lengths, self.payload, self.d, n
-        twist = -1 if self.polar is None else self.d - 1
+        #: where psi sits in a segment (-1: no twist), as the kernels take it
+        self.twist_slot = twist = -1 if self.polar is None else self.d - 1
         W[-4] = twist
         if self.polar is not None:
             W[o_l + n: o_l + 2 * n] = self.polar

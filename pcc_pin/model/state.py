@@ -204,10 +204,9 @@ class ArmState:
         ``u``'s psi entries ignored and ``tau_a``'s zero."""
         e = self._e
         out = np.empty(e.m)
-        e.check(e.kernels.e_solve_actuation(e.chart_id, e.d, self._q, u, float(eps), out),
+        e.check(e.kernels.e_solve_actuation(e.chart_id, e.d, e.twist_slot, self._q, u,
+                                            float(eps), out),
                 ("q", "", "", "u"), (self._q, None, None, u))
-        if e.polar is not None:
-            out[e.d - 1:: e.d] = 0.0
         return out
 
     def external_force(self, tip_force: object = None, wrenches: Wrenches | None = None

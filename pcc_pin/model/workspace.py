@@ -82,18 +82,19 @@ class ControlWorkspace:
                 as_vector(x, e.m, name, e.layout)
         self.check(code, [names[slots.index(slot)]] * (slot + 1))
 
-    def torque(self, chart: int, state: Sequence[np.ndarray], law: tuple,
+    def torque(self, chart: int, state: Sequence[np.ndarray], law: np.ndarray,
                names: Sequence[str], modal: tuple | None = None) -> np.ndarray:
         """Eq. (17)'s ``tau_a`` (nq,) from ``state = (q, dq, q_des, dq_des, ddq_des)`` in the
         chart of kernel id ``chart`` (contiguous float64 vectors, :meth:`vector`; ``names``
-        theirs, for the errors) and ``law = (gains' chart, d, kp, kd, k, K, D, eps)``
-        (``PccController``'s; ``K, D`` flat): the curvature vectors and the RNEA inputs
+        theirs, for the errors) and the law packed once by :func:`law_constants`
+        (``PccController``'s): the curvature vectors and the RNEA inputs
         (``kernels.k_control_inputs``), the two polarised RNEAs of
         :meth:`SoftArm.feedforward`, then the pullback, the PD and ``A(c)^-1``
-        (``kernels.e_control``). With ``modal = (idx, P, I)`` (the modal law's coordinates,
-        parameters and the integral's state, ``kernels.e_modal_control``), also the joint
-        Jacobians at the same ``xi`` (the mass matrix) and the law and the integral's tick
-        in the same compiled call.
+        (``kernels.e_control``). With ``modal = (gains, d, kp, kd, k, K, D, eps, idx, P, I)``
+        (the law's parts, views of ``law``; the modal law's coordinates, parameters and the
+        integral's state, ``kernels.e_modal_control``), also the joint Jacobians at the same
+        ``xi`` (the mass matrix) and the law and the integral's tick in the same compiled
+        call.
 
         Raises:
             DivergenceError: the mass matrix at ``c`` is not numerically positive definite.
@@ -106,28 +107,29 @@ class ControlWorkspace:
         _, v2, a2 = self._views2
         f = _rnea(self._model, self._data, xi, v, a)
         f2 = _rnea(self._model0, self._data, xi, v2, a2)
-        if modal is not None:
-            _joint_jacobians(self._model, self._data, xi)
-        self._e.touch()
-        gains, d, kp, kd, k, K1, D1, eps = law
         out = np.empty(self._m)
         if modal is None:
-            self._e_control(gains, d, C, f, f2, W, kp, kd, k, K1, D1, eps, out)
-        elif self._e_modal(gains, d, C, f, f2, W, self._J1, kp, kd, k, K1, D1, eps, *modal,
-                           out):
+            self._e.touch()
+            self._e_control(law, C, f, f2, W, out)
+            return out
+        _joint_jacobians(self._model, self._data, xi)
+        self._e.touch()
+        gains, d, kp, kd, k, K1, D1, eps, idx, P, I = modal
+        if self._e_modal(gains, d, C, f, f2, W, self._J1, kp, kd, k, K1, D1, eps, idx, P, I,
+                         out):
             raise DivergenceError("the mass matrix B(c) is not numerically positive "
                                   f"definite at c = {C[: self._m]}")
         return out
 
-    def clik(self, chart: int, d: int, c: np.ndarray, dc: np.ndarray,
-             targets: Sequence[np.ndarray], has_velocity: int, P: np.ndarray,
-             c_rest: np.ndarray, scale: np.ndarray, elongation: np.ndarray, prev: np.ndarray,
-             names: Sequence[str]) -> np.ndarray:
-        """One CLIK step (``TipIK``'s) from the desired ``(c, dc)`` (theta_xy), ``targets =
-        (p_d, dp_d, ddp_d, tip, tip_velocity)`` (3-vectors) and the IK's parameters
-        (``kernels.e_clik``'s ``P, c_rest, S, elong``, ``prev`` the names to stay near):
-        ``forwardKinematics`` with rates, ``computeJointJacobians`` and the tip's classical
-        bias acceleration at ``(c, dc)``, then the compiled step. Returns its buffer ``[c |
+    def clik(self, K: np.ndarray, dt: float, c: np.ndarray, dc: np.ndarray,
+             p_d: np.ndarray, dp_d: np.ndarray, ddp_d: np.ndarray, tip: np.ndarray,
+             vel: np.ndarray, prev: np.ndarray, names: Sequence[str]) -> np.ndarray:
+        """One CLIK step of ``dt`` [s] (``TipIK``'s) from the desired ``(c, dc)`` (theta_xy),
+        the targets ``p_d, dp_d, ddp_d``, the measured ``tip`` and its velocity ``vel``
+        (3-vectors; ``vel`` empty: none) and the IK's constants packed once by
+        :func:`clik_constants` (``prev`` the names to stay near): ``forwardKinematics`` with
+        rates, ``computeJointJacobians`` and the tip's classical bias acceleration at
+        ``(c, dc)``, then the compiled step (``kernels.e_clik``). Returns its buffer ``[c |
         dc | ddc | q | dq | ddq | q | dq]`` (fresh); ``names`` for the errors (slots 0 ``c``,
         1 ``dc``, 3-7 the targets)."""
         W = self._W
@@ -141,8 +143,42 @@ class ControlWorkspace:
         self._e.touch()
         bias = _classical_acceleration(model, data, self._tip_frame, _LWA).linear
         out = np.empty(8 * self._m)
-        code = self._e_clik(chart, d, c, dc, *targets, has_velocity, P, c_rest, scale,
-                            elongation, self._J1, W, bias, prev, out)
+        code = self._e_clik(K, dt, c, dc, p_d, dp_d, ddp_d, tip, vel, self._J1, W, bias, prev,
+                            out)
         if code:
-            self.check(code, names, (c, dc, None, *targets))
+            self.check(code, names, (c, dc, None, p_d, dp_d, ddp_d, tip, vel))
         return out
+
+
+#: The scalars ahead of the vectors in the packed constants of ``kernels.e_control`` (the law)
+#: and ``kernels.e_clik`` (the IK): ``kernels.control.LAW_HEAD``, ``CLIK_HEAD``.
+LAW_HEAD, CLIK_HEAD = 3, 10
+
+
+def law_constants(gains: int, d: int, eps: float, kp: np.ndarray, kd: np.ndarray,
+                  k: np.ndarray, K: np.ndarray, D: np.ndarray) -> np.ndarray:
+    """Eq. (17)'s law packed for ``kernels.e_control`` (one argument, not eight: each array
+    argument of a compiled call costs ~0.1 us): ``[gains, d, eps | kp | kd | k | K | D]``,
+    the gains' chart (a kernel id), the coordinates per segment, the regularisation of
+    ``A^-1``, the gains (nq,), the segments' stiffnesses (n,) and the theta_xy ``K``, ``D``
+    (nq, nq) flattened."""
+    return np.concatenate([(float(gains), float(d), float(eps)), kp, kd, k, np.ravel(K),
+                           np.ravel(D)])
+
+
+def law_views(L: np.ndarray, nq: int, n: int) -> tuple[np.ndarray, ...]:
+    """``(kp, kd, k, K, D)``: views of a packed law :func:`law_constants` (``K``, ``D`` flat)."""
+    o = LAW_HEAD
+    kp, kd, k = L[o: o + nq], L[o + nq: o + 2 * nq], L[o + 2 * nq: o + 2 * nq + n]
+    o += 2 * nq + n
+    return kp, kd, k, L[o: o + nq * nq], L[o + nq * nq: o + 2 * nq * nq]
+
+
+def clik_constants(chart: int, d: int, gains: Sequence[float], theta_max: float,
+                   eps: float, straight: float, c_rest: np.ndarray, scale: np.ndarray,
+                   elongation: np.ndarray) -> np.ndarray:
+    """The CLIK step's constants packed for ``kernels.e_clik``: ``[kp, kd, lambda^2, k_null,
+    k_rest (gains), theta_max, eps, straight, chart, d | c_rest | S | elong]``."""
+    return np.concatenate([tuple(map(float, gains)),
+                           (float(theta_max), float(eps), float(straight), float(chart),
+                            float(d)), c_rest, scale, elongation])

@@ -22,7 +22,7 @@ from ...model.arm import SoftArm
 from ...model.charts import COORDINATES, DEFAULT_COORDINATES
 from ...model.presets import BASE_SPELLING, PRESETS, base_frame, load_arm
 from ..motors.drive import TendonDrive
-from ..realtime import PRIORITY
+from ..realtime import PRIORITY, is_mode
 from ..valves.chambers import ChamberLayout
 from ..watchdog import FrameCheck, Limits
 from .force import FORCE_KEYS, parse_force
@@ -266,7 +266,7 @@ def parse_reference(raw: Mapping[str, Any], arm: SoftArm, base_dir: Path | None 
 
 
 def _realtime_mode(v: Any) -> bool | str:
-    if v is True or v is False or v == "required":
+    if is_mode(v):
         return v
     raise ValueError
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 
-from .common import _F, _I, _T, _V, PHI_THETA, _check, _check2, _sig, entry
+from .common import _F, _I, _T, _V, PHI_THETA, _check, _check2, _sig, entry, jit
 from .scalars import xy_actuation_scalars, xy_solve_pair
 
 
@@ -30,31 +30,36 @@ def e_actuation_blocks(chart, q, out):
     return 0
 
 
-@entry(_sig(_I, _I, _V, _V, _F, _V))
-def e_solve_actuation(chart, d, q, u, eps, out):
-    """``tau_a`` with ``A(q) tau_a = u`` (``d`` coordinates per segment, an axial row is the
-    identity), ``A_i``'s singular factor ``s`` inverted as ``s / (s^2 + eps^2 exp(-s^2/eps^2))``
-    (exact to 1e-7 once ``|s| > 4 eps``, never above ``0.74/eps``; ``eps = 0``: exact).
-    theta_xy: 2x2 inverses, ``s = det A_i = sin(theta)/theta`` (0 at theta = pi). phi_theta:
-    ``A_i^-1 = Rot(phi) diag(-1/sin theta, 1)``, ``s = sin(theta)`` (0 when straight).
-    ``out`` (m,) = ``tau_a``; returns the status."""
-    m = q.size
-    st = _check2(q, 0, u, 3, m)
-    if st:
-        return st
-    n = m // d
-    e2 = eps * eps
-    for i in range(n):
-        x, y = u[d * i], u[d * i + 1]
-        for k in range(2, d):  # an axial row (and any entry past the pair) is the identity
-            out[d * i + k] = u[d * i + k]
+@jit
+def solve_rows(chart, d, kt, q, u, e2, out):
+    """``out = A(q)^-1 u`` per segment of ``d`` coordinates (:func:`e_solve_actuation`'s
+    maths, ``e2 = eps^2``): the bending pair's 2x2 solve, the identity on the rows after it
+    (an axial row), except the twist's slot ``kt`` (-1: none), which no actuator drives: 0."""
+    for i in range(out.size // d):  # (q may be longer: e_control's C = [c | ...])
+        o = d * i
+        x, y = u[o], u[o + 1]
+        for k in range(2, d):
+            out[o + k] = 0.0 if k == kt else u[o + k]
         if chart == PHI_THETA:
-            phi, st = q[d * i], math.sin(q[d * i + 1])
+            phi, st = q[o], math.sin(q[o + 1])
             den = st * st + e2 * math.exp(-st * st / e2) if e2 > 0.0 else st * st
             z = -x * st / den if den > 0.0 else 0.0
             c, s = math.cos(phi), math.sin(phi)
-            out[d * i], out[d * i + 1] = c * z - s * y, s * z + c * y
+            out[o], out[o + 1] = c * z - s * y, s * z + c * y
         else:
-            tx, ty = q[d * i], q[d * i + 1]
-            out[d * i], out[d * i + 1] = xy_solve_pair(tx, ty, x, y, e2)
+            out[o], out[o + 1] = xy_solve_pair(q[o], q[o + 1], x, y, e2)
+
+
+@entry(_sig(_I, _I, _I, _V, _V, _F, _V))
+def e_solve_actuation(chart, d, kt, q, u, eps, out):
+    """``tau_a`` with ``A(q) tau_a = u`` (:func:`solve_rows`: ``d`` coordinates per segment,
+    an axial row the identity, the twist's row ``kt`` zero), ``A_i``'s singular factor ``s``
+    inverted as ``s / (s^2 + eps^2 exp(-s^2/eps^2))`` (exact to 1e-7 once ``|s| > 4 eps``,
+    never above ``0.74/eps``; ``eps = 0``: exact). theta_xy: 2x2 inverses, ``s = det A_i =
+    sin(theta)/theta`` (0 at theta = pi). phi_theta: ``A_i^-1 = Rot(phi) diag(-1/sin theta,
+    1)``, ``s = sin(theta)`` (0 when straight). ``out`` (m,) = ``tau_a``; returns the status."""
+    st = _check2(q, 0, u, 3, q.size)
+    if st:
+        return st
+    solve_rows(chart, d, kt, q, u, eps * eps, out)
     return 0

@@ -18,6 +18,7 @@ import math
 
 import numpy as np
 
+from .actuation import solve_rows
 from .common import (
     _F,
     _I,
@@ -31,11 +32,11 @@ from .common import (
     entry,
     jit,
     set_lengths,
+    twist_slot,
 )
-from .curvature import _named, _rest, pt_to_xy
+from .curvature import _named, pt_to_xy
 from .entries import e_tip
 from .maps import polarised_inputs, xy_pullback
-from .scalars import xy_solve_pair
 
 
 # ----------------------------------------------------------------------------- CLIK (21)
@@ -82,16 +83,20 @@ def k_clamp(c, d, theta_max, elong, r1, r2, nr, on):
     return 0
 
 
-@entry(_sig(_I, _I, _V, _V, _V, _V, _V, _V, _V, _I, _V, _V, _V, _V, _V, _V, _V, _V, _V))
-def e_clik(chart, d, c, dc, p_d, dp_d, ddp_d, tip, vel, has_vel, P, c_rest, S, elong, J1, W,
-           bias, prev, out):
-    """One CLIK period (``TipIK.update``) from the desired ``c, dc`` (theta_xy coordinates,
-    ``d`` per segment), the tip targets ``p_d, dp_d, ddp_d``, the measured ``tip`` (and
-    velocity ``vel`` if ``has_vel``), the joint Jacobians ``J1`` (the flat ``data.J``, ``W``
-    at ``c``: the tip Jacobian by ``e_tip``) and the tip's bias acceleration ``dJ/dt dc`` at
-    ``(c, dc)``; ``P = [kp, kd, lambda^2, k_null, k_rest,
-    theta_max, dt, eps, straight]``; ``S`` the scale of ``y = S^-1 c`` (``ik``'s module
-    docstring), ``elong`` the elongation limits (n; empty: none).
+#: The CLIK step's constants ahead of ``c_rest`` in ``K`` (:func:`e_clik`).
+CLIK_HEAD = 10
+
+
+@entry(_sig(_V, _F, _V, _V, _V, _V, _V, _V, _V, _V, _V, _V, _V, _V))
+def e_clik(K, dt, c, dc, p_d, dp_d, ddp_d, tip, vel, J1, W, bias, prev, out):
+    """One CLIK period of ``dt`` [s] (``TipIK.update``) from the desired ``c, dc`` (theta_xy
+    coordinates, ``d`` per segment), the tip targets ``p_d, dp_d, ddp_d``, the measured
+    ``tip`` (and velocity ``vel``; empty: none), the joint Jacobians ``J1`` (the flat
+    ``data.J``, ``W`` at ``c``: the tip Jacobian by ``e_tip``) and the tip's bias acceleration
+    ``dJ/dt dc`` at ``(c, dc)``. The IK's constants, packed once (one argument, not ten):
+    ``K = [kp, kd, lambda^2, k_null, k_rest, theta_max, eps, straight, chart, d | c_rest (m) |
+    S (m) | elong]`` (:data:`CLIK_HEAD` scalars; ``S`` the scale of ``y = S^-1 c``, ``ik``'s
+    module docstring; ``elong`` the elongation limits, n or empty: none).
 
     ``out = [c | dc | ddc | q | dq | ddq | q | dq]`` (new; the chart's names nearest ``prev``;
     ``q, dq`` twice: the state kept and the copies handed out).
@@ -99,13 +104,17 @@ def e_clik(chart, d, c, dc, p_d, dp_d, ddp_d, tip, vel, has_vel, P, c_rest, S, e
     m = c.size
     st = _check2(c, 0, dc, 1, m)
     slot = 3
+    has_vel = vel.size > 0
     for x in (p_d, dp_d, ddp_d, tip, vel):
-        if not st:
+        if not st and (slot < 7 or has_vel):
             st = _check(x, 3, slot)
         slot += 1
     if st:
         return st
-    kp, kd, lam2, knull, krest, theta_max, dt = P[0], P[1], P[2], P[3], P[4], P[5], P[6]
+    kp, kd, lam2, knull, krest, theta_max = K[0], K[1], K[2], K[3], K[4], K[5]
+    chart, d = int(K[8]), int(K[9])
+    c_rest, S = K[CLIK_HEAD: CLIK_HEAD + m], K[CLIK_HEAD + m: CLIK_HEAD + 2 * m]
+    elong = K[CLIK_HEAD + 2 * m:]
     pj = np.empty(3 + 3 * m)
     e_tip(THETA_XY, c, J1, W, pj)
     J = pj[3:].reshape((3, m))
@@ -160,7 +169,7 @@ def e_clik(chart, d, c, dc, p_d, dp_d, ddp_d, tip, vel, has_vel, P, c_rest, S, e
         ndc[k] = dc[k] + dt * nddc[k]
         nc[k] = c[k] + dt * ndc[k]
     clamp(nc, d, theta_max, elong, ndc, nddc, 2, np.empty(m // d))
-    _named(chart, d, nc, ndc, nddc, 2, prev, 1, P[7], P[8], out[3 * m: 4 * m],
+    _named(chart, d, nc, ndc, nddc, 2, prev, 1, K[6], K[7], out[3 * m: 4 * m],
            out[4 * m: 5 * m], out[5 * m: 6 * m])
     out[6 * m: 8 * m] = out[3 * m: 5 * m]
     return 0
@@ -268,22 +277,40 @@ def bracket(gains, d, C, f, f2, W, kp, kd, k, K1, D1, m):
 
 
 @jit
-def solve_pairs(d, c, u, eps, out):
+def solve_pairs(d, kt, c, u, eps, out):
     """``out = A(c)^-1 u`` per segment with the regularised ``1/det`` (``eps``; entries
-    after the bending pair: the identity)."""
-    e2 = eps * eps
-    for i in range(out.size // d):
-        o = d * i
-        out[o], out[o + 1] = xy_solve_pair(c[o], c[o + 1], u[o], u[o + 1], e2)
-        _rest(d, u, out, o)
+    after the bending pair: the identity, the twist's slot ``kt`` zero;
+    :func:`~.actuation.solve_rows`)."""
+    solve_rows(THETA_XY, d, kt, c, u, eps * eps, out)
 
 
-@entry(_sig(_I, _I, _V, _V, _V, _V, _V, _V, _V, _V, _V, _F, _V))
-def e_control(gains, d, C, f, f2, W, kp, kd, k, K1, D1, eps, out):
+#: The control law's scalars ahead of ``kp`` in ``L`` (:func:`e_control`).
+LAW_HEAD = 3
+
+
+@jit
+def law_parts(L, m):
+    """``(gains, d, eps, kp, kd, k, K1, D1)``: views of the packed law ``L = [gains, d, eps |
+    kp (m) | kd (m) | k (n) | K1 (m^2) | D1 (m^2)]`` (``PccController``'s, built once)."""
+    n = m // int(L[1])
+    o = LAW_HEAD
+    kp, kd, k = L[o: o + m], L[o + m: o + 2 * m], L[o + 2 * m: o + 2 * m + n]
+    o += 2 * m + n
+    return (int(L[0]), int(L[1]), L[2], kp, kd, k, L[o: o + m * m],
+            L[o + m * m: o + 2 * m * m])
+
+
+@entry(_sig(_V, _V, _V, _V, _V, _V))
+def e_control(L, C, f, f2, W, out):
     """Eq. (17) in the theta_xy coordinates (``PccController``'s docstring) from
     ``C = [c | dc | c_d | dc_d | ddc_d]`` and the feed-forward's two polarised RNEAs ``f, f2``
-    (``W`` at ``c``, :func:`k_control_inputs`): ``u = Jm^T (f - f2) +`` :func:`feedback`
-    (``Jm^T (f - f2) = B cdd_d + C cd_d + G``), then ``out = A(c)^-1 u`` per segment with the
-    regularised ``1/det`` (``eps``; entries after the pair: the identity)."""
-    u = bracket(gains, d, C, f, f2, W, kp, kd, k, K1, D1, out.size)
-    solve_pairs(d, C, u, eps, out)
+    (``W`` at ``c``, :func:`k_control_inputs`), the law packed in ``L`` (:func:`law_parts`:
+    the gains' chart, ``d``, ``eps``, the gains ``kp, kd``, the stiffnesses ``k``, the flat
+    ``K`` and ``D``): ``u = Jm^T (f - f2) +`` :func:`feedback` (``Jm^T (f - f2) = B cdd_d +
+    C cd_d + G``), then ``out = A(c)^-1 u`` per segment with the regularised ``1/det``
+    (``eps``; entries after the pair: the identity, psi's zero)."""
+    m = out.size
+    gains, d, eps, kp, kd, k, K1, D1 = law_parts(L, m)
+    u = bracket(gains, d, C, f, f2, W, kp, kd, k, K1, D1, m)
+    solve_pairs(d, twist_slot(W), C, u, eps, out)
+    return 0

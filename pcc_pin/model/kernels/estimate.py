@@ -108,11 +108,17 @@ def e_read_frames(F, L0, d, kt, c, psi):
     return 0
 
 
-@entry(_sig(_I, _T, _F, _F, _V, _I, _F, _F, _V, _I, _V, _V))
-def e_estimate(chart, F, dt, a, prev, has_prev, eps, straight, L0, kt, X, out):
-    """One estimator update from the world frames ``F`` (n+1, 4, 4): :func:`read_frames`
-    (``L0``: the rest lengths of extensible segments, else empty; ``kt``: the twist's slot,
-    -1 without), the differences, the filter and the chart's names.
+#: The estimator's constants ahead of ``L0`` in ``E`` (:func:`e_estimate`).
+ESTIMATE_HEAD = 4
+
+
+@entry(_sig(_T, _F, _F, _V, _V, _V, _V))
+def e_estimate(F, dt, a, prev, E, X, out):
+    """One estimator update from the world frames ``F`` (n+1, 4, 4): :func:`read_frames`,
+    the differences, the filter and the chart's names (nearest ``prev``, the last estimate;
+    empty: none). The estimator's constants, packed once: ``E = [chart, kt, eps, straight |
+    L0]`` (:data:`ESTIMATE_HEAD` scalars; ``kt`` the twist's slot, -1 without; ``L0`` the
+    rest lengths of extensible segments, else empty).
 
     ``X = [x (m+3) | dx (m+3)]``, ``x = [c | tip]`` as last seen (``m = d n``), is updated in
     place: with ``dt > 0`` ``dx`` becomes ``(x_new - x)/dt`` (``a < 0``) or its low-pass
@@ -125,6 +131,8 @@ def e_estimate(chart, F, dt, a, prev, has_prev, eps, straight, L0, kt, X, out):
     d = m // n
     if not _frames_finite(F):
         return status(0, NONFINITE)
+    chart, kt, eps, straight = int(E[0]), int(E[1]), E[2], E[3]
+    L0, has_prev = E[ESTIMATE_HEAD:], 1 if prev.size else 0
     o_psi, o_tip = 6 * m, 6 * m + n
     read_frames(F, L0, d, kt, prev, has_prev, out[:m], out[o_psi: o_psi + n])
     for k in range(3):

@@ -20,7 +20,7 @@ import math
 import numpy as np
 
 from .blocks import blocks
-from .common import _F, _I, _V, THETA_XY, _sig, entry, jit
+from .common import _F, _I, _V, THETA_XY, _sig, entry, jit, twist_slot
 from .control import bracket, gain_pair, solve_pairs
 from .linalg import cholesky_factor, lower_solve, mass_from_jacobians
 
@@ -204,5 +204,5 @@ def e_modal_control(gains, d, C, f, f2, W, J1, kp, kd, k, K1, D1, eps, idx, P, I
         integral_tick(I, S, e, de, cd, dcd, limit, P[3:7])
         for r in range(m):
             u[r] += I[r]
-    solve_pairs(d, c, u, eps, out)
+    solve_pairs(d, twist_slot(W), c, u, eps, out)
     return 0
