@@ -103,6 +103,25 @@ def main() -> None:
         jj = cpu_us(lambda: pin.computeJointJacobians(e.model, e.data, z[0]), s)
         print(f"| bare Pinocchio in one 1 ms step: computeRNEADerivatives {rd:.1f} + rnea "
               f"{rn:.1f} + computeJointJacobians {jj:.1f} | {rd + rn + jj:.1f} |")
+        # the plant step's two compiled kernels alone, on the engine's own buffers at the
+        # plant's state (what PlantStepper.step runs around the three Pinocchio passes)
+        K, q, v = e.kernels, plant.q, plant.v
+        e.inputs(e.W, q, v, e.zero)
+        pin.computeRNEADerivatives(e.model, e.data, e.xi, e.v, e.a)
+        args = (e.chart_id, q, v, plant.tau_a, 1e-3, e.W, e.tau, e.Rq1, e.Rv1, e.MT1, e.P,
+                e.none, e.plant_buffer, e.plant_pivots, e.W2)
+        kj = cpu_us(lambda: K.e_plant_jacobian(*args), s)
+        f = pin.rnea(e.model, e.data, e.xi, e.v, e.a)
+        pin.computeJointJacobians(e.model, e.data, e.xi)
+        out = np.empty(2 * e.m + 2)
+        fin = (e.chart_id, q, v, plant.tau_a, f, e.J1, e.W2, e.P, e.none, 1e-3, e.plant_buffer,
+               e.plant_pivots, out)
+        kf = cpu_us(lambda: K.e_plant_finish(*fin), s)
+        step = parts["plant.step(10 ms) = 10 steps of 1 ms"] / 10
+        print(f"| compiled in one 1 ms step: e_plant_jacobian {kj:.1f} + e_plant_finish "
+              f"{kf:.1f} | {kj + kf:.1f} |")
+        print(f"| Python around them in one 1 ms step (the rest) | "
+              f"{step - (rd + rn + jj) - (kj + kf):.1f} |")
         floor = 10 * (rd + rn + jj)
         print(f"\nbare Pinocchio floor of an env step (10 plant steps): {floor:.0f} us = "
               f"{1e6 / floor:.0f} env steps/s per core at most")

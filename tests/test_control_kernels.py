@@ -330,3 +330,64 @@ def test_the_control_stages_leave_the_arms_states_valid() -> None:
     fresh = arm.evaluate(q)
     np.testing.assert_array_equal(s.J, fresh.J)
     np.testing.assert_array_equal(s.tip, fresh.tip)
+
+
+def test_the_packed_constants_follow_the_attributes() -> None:
+    """The IK's and the controller's constants live in one array each (the compiled steps'
+    ``K`` and ``L``): setting a gain, the damping, the limit or the rest posture after
+    construction steps exactly as building with it (and a bad value is refused by name)."""
+    rng = np.random.default_rng(23)
+    arm = random_arm(rng, "phi_theta", False)
+    q = arm.chart.from_curvature(random_state(rng, arm, 0.5))
+    tip, p = arm.tip(q), arm.tip(q) + 0.05
+    rest = arm.chart.from_curvature(random_state(rng, arm, 0.3))
+    kw = dict(kp=50.0, kd=9.0, pinv_damping=0.05, null_damping=2.0, rest_stiffness=3.0,
+              theta_max=0.7)
+    built, later = TipIK(arm, **kw, rest=rest), TipIK(arm)
+    for k, v in kw.items():
+        setattr(later, k, v)
+        assert getattr(later, k) == v
+    later.c_rest = built.c_rest.copy()
+    for ik in (built, later):
+        ik.reset(q)
+    for _ in range(5):
+        for g, w in zip(later.step(1e-3, tip, p, np.zeros(3), np.zeros(3)),
+                        built.step(1e-3, tip, p, np.zeros(3), np.zeros(3))):
+            np.testing.assert_array_equal(g, w)
+    kp, kd = rng.uniform(0.5, 2.0, arm.nq), rng.uniform(0.01, 0.1, arm.nq)
+    ctl, ctl2 = (PccController(arm, kp, kd, feedback="paper", check=False),
+                 PccController(arm, feedback="paper", check=False))
+    ctl2.kp, ctl2.kd = kp, kd.tolist()
+    state = [rng.uniform(-1.0, 1.0, arm.nq) for _ in range(5)]
+    np.testing.assert_array_equal(ctl2.torque(*state), ctl.torque(*state))
+    np.testing.assert_allclose(ctl2.torque(*state), _reference_torque(
+        ctl2, *arm.chart.to_curvature(state[0], state[1]),
+        *arm.chart.to_curvature(state[2], state[3], state[4]), ctl2.eps), rtol=1e-9,
+        atol=1e-12)
+    with pytest.raises(ShapeError, match="kp"):
+        ctl2.kp = np.zeros(arm.nq + 1)
+
+
+def test_no_moment_on_the_twist_from_any_solve() -> None:
+    """The chambers apply no moment about a segment's axis: ``A(q) tau = u`` solved for a
+    twisting arm (``ArmState.solve_actuation`` and eq. 17's compiled step alike) has zero psi
+    entries and solves the bending rows (``A``'s pair blocks, a dense solve here)."""
+    rng = np.random.default_rng(31)
+    for coordinates in CHARTS:
+        arm = SoftArm(3, rng.uniform(0.1, 0.3, 3), 0.1, 1.0, 0.05, coordinates=coordinates,
+                      twist=True)
+        lay = arm.layout
+        q = arm.chart.from_curvature(lay.join(rng.uniform(-1.0, 1.0, 6), rng.uniform(-1, 1, 3)))
+        u = rng.normal(size=arm.nq)
+        s = arm.evaluate(q)
+        tau = s.solve_actuation(u)
+        np.testing.assert_array_equal(tau[lay.twist_index], 0.0)
+        pairs = np.delete(np.arange(arm.nq), lay.twist_index)
+        A = s.A[np.ix_(pairs, pairs)]
+        np.testing.assert_allclose(A @ tau[pairs], u[pairs], atol=1e-12)
+        ctl = PccController(arm, feedback="paper", check=False)
+        out = ctl.torque(*(arm.chart.from_curvature(lay.join(rng.uniform(-1, 1, 6),
+                                                             rng.uniform(-1, 1, 3)))
+                           for _ in range(2)), *(rng.normal(size=arm.nq) for _ in range(3)))
+        np.testing.assert_array_equal(out[lay.twist_index], 0.0)
+        assert np.all(out[pairs] != 0.0)

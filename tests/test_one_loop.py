@@ -7,6 +7,8 @@ written out by hand; moments [N m] and axial forces [N] are never held to each o
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -92,3 +94,31 @@ def test_the_closed_loop_holds_axial_forces_to_max_force_not_max_moment() -> Non
                        r"force\| = .* N above max_force"):
         run_closed_loop(PCCPlant(arm), arm, ref, 0.4, 1000.0, progress=False,
                         max_force=0.9 * force)
+
+
+def test_the_compiled_envelope_test_is_the_envelopes_judgement() -> None:
+    """``kernels.e_envelope`` (the simulated loop's test a tick) passes exactly the commands
+    that ``envelope_problem`` and the tip's distance (numpy, ``math.hypot``) pass: random
+    commands around the limits, NaN and inf, forces above ``max_moment``, tips near the
+    reach, sizes it does not hold."""
+    from pcc_pin.model import kernels
+
+    rng = np.random.default_rng(11)
+    for trial in range(400):
+        m = int(rng.integers(2, 10))
+        axial = np.sort(rng.choice(m, int(rng.integers(0, m // 2 + 1)), replace=False))
+        max_moment, max_force, reach = rng.uniform(0.5, 5.0), rng.uniform(5.0, 80.0), 1.0
+        tau = rng.uniform(-1.2, 1.2, m) * max_moment
+        tau[axial] = rng.uniform(-1.2, 1.2, axial.size) * max_force
+        if trial % 7 == 0:
+            tau[rng.integers(m)] = rng.choice([np.nan, np.inf, -np.inf])
+        base = rng.uniform(-1.0, 1.0, 3)
+        tip = base + rng.normal(size=3) / math.sqrt(3) * rng.uniform(0.8, 1.2)
+        mask = np.zeros(m)
+        mask[axial] = 1.0
+        E = np.concatenate([(max_moment, max_force, reach), base, mask])
+        inside = (envelope_problem(tau, axial, max_moment, max_force) is None
+                  and math.hypot(*(tip - base).tolist()) <= reach)
+        assert (kernels.e_envelope(tau, tip, E) == 0) == inside, trial
+    assert kernels.e_envelope(np.zeros(3), np.zeros(3), np.zeros(6 + 4)) == 1  # sizes
+    assert kernels.e_envelope(np.zeros(3), np.zeros(2), np.r_[1.0, 1.0, 1.0, np.zeros(6)]) == 1

@@ -69,17 +69,26 @@ class TorqueRig:
         self.pairs = arm.twist and (own is None or not own.twist)
         self.zeros = own if own is not None and own.twist and not arm.twist else None
         self.layout = arm.layout
+        from ..model import kernels  # compiled (loaded with the arm)
+
+        # the envelope in one compiled test a tick (kernels.e_envelope; ~0.3 us where the
+        # numpy reductions took ~1.5): the limits, the base, which entries are forces
+        self._inside = kernels.e_envelope
+        axial = np.zeros(arm.nq)
+        axial[self.axial] = 1.0
+        self._envelope = np.concatenate([(max_moment, max_force, reach), self.base, axial])
 
     def read(self, now: float) -> tuple[float, None, list[np.ndarray]]:
         return self.t0 + now, None, self.plant.frames()
 
     def command(self, now: float, tick: Tick) -> tuple[Tick, np.ndarray]:
-        why = envelope_problem(tick.tau_a, self.axial, self.max_moment, self.max_force)
-        if why is None and not math.hypot(*(tick.tip - self.base).tolist()) <= self.reach:
-            why = f"the tip farther than {self.reach:.3g} m from the base"
-        if why is not None:
-            raise DivergenceError(f"closed loop diverged at t = {self.t0 + now:.3f} s: {why}, "
-                                  f"tip {np.round(tick.tip, 3).tolist()}")
+        if self._inside(tick.tau_a, tick.tip, self._envelope):  # outside: say why
+            why = envelope_problem(tick.tau_a, self.axial, self.max_moment, self.max_force)
+            if why is None and not math.hypot(*(tick.tip - self.base).tolist()) <= self.reach:
+                why = f"the tip farther than {self.reach:.3g} m from the base"
+            if why is not None:
+                raise DivergenceError(f"closed loop diverged at t = {self.t0 + now:.3f} s: "
+                                      f"{why}, tip {np.round(tick.tip, 3).tolist()}")
         return tick, tick.tau_a
 
     def send(self, now: float, tau_a: np.ndarray) -> None:

@@ -125,7 +125,7 @@ class PccController:
         self._ws = ControlWorkspace(arm)  # the model's terms, on the theta_xy robot
         self._xy = self._ws.arm
         self._d = arm.layout.per_segment
-        self._gains = arm.chart.kernel_id
+        self._gains, self._xy_chart = arm.chart.kernel_id, self._xy.chart.kernel_id
         self._K = self._xy.stiffness_matrix()  # the modal law's and the integral's
         self._D = self._xy.damping_matrix(np.zeros(arm.nq))
         # the law packed once for the compiled step (law_constants): the gains (the kernels
@@ -244,8 +244,8 @@ class PccController:
         """``tau_a`` (nq,) from measured curvature vectors and rates ``c, dc`` and desired
         ``c_des, dc_des, ddc_des`` [rad, rad/s, rad/s^2] (what the estimator and the IK hold;
         ``delta_L`` [m] and its rates too when extensible)."""
-        return self._torque(self._xy.chart.kernel_id, (c, dc, c_des, dc_des, ddc_des),
-                            ("c", "dc", "c_des", "dc_des", "ddc_des"))
+        return self._ws.torque(self._xy_chart, (c, dc, c_des, dc_des, ddc_des), self._law,
+                               _CURVATURE_NAMES, self._modal)  # (_torque's, one call less)
 
     def _torque(self, chart: int, args: tuple, names: tuple[str, ...]) -> np.ndarray:
         """(17) from a state in chart ``chart`` (a kernel id), converted here if need be: the
@@ -294,6 +294,10 @@ class PccController:
         2x2 inverses with the regularised ``1/det`` (``eps``; ``det A_i = sin(theta)/theta``,
         1 when straight); an axial row is the identity (:meth:`ArmState.solve_actuation`)."""
         return self._xy.evaluate(c).solve_actuation(u, self.eps)
+
+
+#: The names of :meth:`PccController.torque_curvature`'s arguments (for the errors).
+_CURVATURE_NAMES = ("c", "dc", "c_des", "dc_des", "ddc_des")
 
 
 def _blocks(K: np.ndarray) -> np.ndarray:

@@ -287,11 +287,14 @@ class SoftArmEnv(gym.Env):
             raise ShapeError(f"action must have shape {self._a_lo.shape}, got {a.shape}")
         if not np.isfinite(a).all():
             raise NonFiniteError("action holds NaN or inf")
-        return self._advance(np.minimum(np.maximum(a, self._a_lo), self._a_hi))
+        obs, reward, terminated, truncated, info = self._advance(
+            np.minimum(np.maximum(a, self._a_lo), self._a_hi))
+        return obs.copy(), reward, terminated, truncated, info
 
     def _advance(self, a: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
-        """:meth:`step` with the action ``a`` checked and clipped (``clip``'s values:
-        ``minimum(maximum(a, low), high)``, without ``np.clip``'s ~2 us of dispatch)."""
+        """:meth:`step` from the action ``a`` checked and clipped to the action space
+        (``np.clip``'s values, ``minimum(maximum(a, low), high)``, without its ~2 us of
+        dispatch); the observation is the env's own array (copy it to keep it)."""
         tau, p = self._moments(a)
         info: dict = {"tau_a": tau}
         if p is not None:
@@ -312,10 +315,10 @@ class SoftArmEnv(gym.Env):
             info["diverged"] = reason
             info["tip_error"] = math.inf
             left = self.n_ticks - self._k + 1
-            return self._obs.copy(), -self._reach * left - effort, True, False, info
+            return self._obs, -self._reach * left - effort, True, False, info
         info["tip_error"] = self._tip_error
         truncated = self._k >= self.n_ticks
-        return self._obs.copy(), -self._tip_error - effort, False, truncated, info
+        return self._obs, -self._tip_error - effort, False, truncated, info
 
     # ------------------------------------------------------------------------- access
     @property

@@ -3,8 +3,9 @@
 Each arm is its own plant (the plants' steps are compiled kernels around Pinocchio calls on
 one model each, so the arms advance one after another); what the native vector environment
 saves against ``gymnasium.vector.SyncVectorEnv`` is the per-arm bookkeeping around them: no
-wrappers, observations written into one preallocated ``(N, d)`` array, and one info array per
-key instead of a merge of N dictionaries. ``scripts/bench_envs.py`` measures the difference.
+wrappers, the actions checked and clipped once for all arms, observations written into one
+preallocated ``(N, d)`` array (no copy per arm), and one info array per key instead of a
+merge of N dictionaries. ``scripts/bench_envs.py`` measures the difference.
 
 Autoreset follows gymnasium's default ``NEXT_STEP`` mode: the step after an arm's episode
 ended resets that arm (its reward 0, not terminated nor truncated) and returns its first
@@ -20,7 +21,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
-from ..errors import InputError, ShapeError
+from ..errors import InputError, NonFiniteError, ShapeError
 from ..model.presets import load_arm
 from .soft_arm import SoftArmEnv
 
@@ -50,6 +51,7 @@ class SoftArmVectorEnv(gym.vector.VectorEnv):
         self.single_action_space = first.action_space
         self.observation_space = batch_space(first.observation_space, num_envs)
         self.action_space = batch_space(first.action_space, num_envs)
+        self._lo, self._hi = self.action_space.low.copy(), self.action_space.high.copy()
         d = first.observation_space.shape[0]
         self._obs = np.zeros((num_envs, d))
         self._rewards = np.zeros(num_envs)
@@ -80,8 +82,11 @@ class SoftArmVectorEnv(gym.vector.VectorEnv):
                                                  np.ndarray, dict]:
         """Step every arm with its row of ``actions`` (N, action dim)."""
         a = np.asarray(actions, dtype=np.float64)
-        if a.shape != self.action_space.shape:
-            raise ShapeError(f"actions must have shape {self.action_space.shape}, got {a.shape}")
+        if a.shape != self._lo.shape:
+            raise ShapeError(f"actions must have shape {self._lo.shape}, got {a.shape}")
+        if not np.isfinite(a).all():  # every row checked and clipped at once, before any step
+            raise NonFiniteError("actions hold NaN or inf")
+        a = np.minimum(np.maximum(a, self._lo), self._hi)
         errors = np.zeros(self.num_envs)
         diverged = np.full(self.num_envs, None, dtype=object)
         for i, env in enumerate(self.envs):
@@ -90,7 +95,7 @@ class SoftArmVectorEnv(gym.vector.VectorEnv):
                 self._rewards[i], self._terminated[i], self._truncated[i] = 0.0, False, False
             else:
                 (self._obs[i], self._rewards[i], self._terminated[i], self._truncated[i],
-                 info) = env.step(a[i])
+                 info) = env._advance(a[i])
                 if "diverged" in info:
                     diverged[i] = info["diverged"]
             errors[i] = info["tip_error"]

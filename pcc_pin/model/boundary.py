@@ -44,6 +44,7 @@ CHECKED: Mapping[str, frozenset[str]] = {name: frozenset(args) for name, args in
     "k_control_inputs": ("q", "dq", "q_des", "dq_des", "ddq_des"),
     "e_feedback": ("c", "dc", "cd", "dcd"),
     "e_clik": ("c", "dc", "p_d", "dp_d", "ddp_d", "tip", "vel"),
+    "e_envelope": ("tau", "tip"),
 }.items()}
 
 #: The model's vectors that reach unchecked slots after a checked call with the same value

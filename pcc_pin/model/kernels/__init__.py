@@ -162,6 +162,7 @@ from .common import LENGTH, NONFINITE, NQX, NS, PHI_THETA, ROWS, SIZE, TAIL, THE
 from .control import (  # noqa: E402
     e_clik,
     e_control,
+    e_envelope,
     e_feedback,
     k_clamp,
     k_control_inputs,
@@ -195,7 +196,7 @@ _timer.cancel()
 
 __all__ = ["LENGTH", "NONFINITE", "NQX", "NS", "PHI_THETA", "PT_BELOW", "ROS2_GAMMA", "ROWS",
            "SIZE", "TAIL", "THETA_XY", "XY_BELOW", "e_actuation_blocks", "e_clik", "e_control",
-           "e_coriolis", "e_estimate", "e_feedback", "e_read_frames", "k_clamp",
+           "e_coriolis", "e_envelope", "e_estimate", "e_feedback", "e_read_frames", "k_clamp",
            "k_pt_to_xy", "k_rename", "k_xy_to_pt",
            "e_forward", "e_forward_derivatives", "e_id_derivatives", "e_impedance", "e_jacobians",
            "e_link_rhs", "e_link_update", "e_map_derivatives", "e_mass", "e_plant_finish",

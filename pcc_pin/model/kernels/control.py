@@ -314,3 +314,24 @@ def e_control(L, C, f, f2, W, out):
     u = bracket(gains, d, C, f, f2, W, kp, kd, k, K1, D1, m)
     solve_pairs(d, twist_slot(W), C, u, eps, out)
     return 0
+
+
+# ----------------------------------------------------------------------------- envelope
+@entry(_sig(_V, _V, _V))
+def e_envelope(tau, tip, E):
+    """0 if the command ``tau`` (m) and the ``tip`` (3) are inside the envelope ``E =
+    [max_moment, max_force, reach, base (3) | axial (m)]`` (``axial``: 1 where ``tau`` holds
+    an axial force): every entry finite, ``|moments| <= max_moment``, ``|forces| <=
+    max_force``, ``|tip - base| <= reach``; else 1 (the loop's ``envelope_problem`` then says
+    why; also for sizes other than these)."""
+    m = tau.size
+    if tip.size != 3 or E.size != 6 + m:
+        return 1
+    for j in range(m):
+        a = abs(tau[j])
+        if not a <= (E[1] if E[6 + j] != 0.0 else E[0]):  # NaN compares false
+            return 1
+    d2 = 0.0
+    for k in range(3):
+        d2 += (tip[k] - E[3 + k]) ** 2
+    return 0 if math.sqrt(d2) <= E[2] else 1
