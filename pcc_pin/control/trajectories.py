@@ -119,7 +119,7 @@ def blend(reference: Reference, start: np.ndarray, duration: float) -> Reference
     ``x(t) = start + s(t) (r(t) - start)`` with the quintic ``s = 10 u^3 - 15 u^4 + 6 u^5``,
     ``u = t / duration``: position, velocity and acceleration stay continuous.
     """
-    start = np.asarray(start, dtype=float).copy()
+    p0 = np.asarray(start, dtype=float).ravel().tolist()
 
     def blended(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         r, dr, ddr = reference(t)
@@ -127,7 +127,15 @@ def blend(reference: Reference, start: np.ndarray, duration: float) -> Reference
             return r, dr, ddr
         s, ds, dds = smooth_step(max(t, 0.0) / duration)
         ds, dds = ds / duration, dds / duration ** 2
-        e = r - start
-        return start + s * e, s * dr + ds * e, s * ddr + 2 * ds * dr + dds * e
+        # per entry in Python floats: the same operations in the same order as on numpy
+        # vectors (the same bits), without 11 numpy calls of ~0.4 us each (once a tick)
+        x, v, a = [], [], []
+        for p, ri, dri, ddri in zip(p0, *(np.asarray(y, dtype=float).tolist()
+                                          for y in (r, dr, ddr))):
+            e = ri - p
+            x.append(p + s * e)
+            v.append(s * dri + ds * e)
+            a.append(s * ddri + 2 * ds * dri + dds * e)
+        return np.array(x), np.array(v), np.array(a)
 
     return blended
