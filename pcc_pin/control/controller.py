@@ -235,26 +235,23 @@ class PccController:
                ddq_des: np.ndarray) -> np.ndarray:
         """Segment moments ``tau_a`` (nq,) [N m], x/y in ``S_{i-1}``, from the measured and the
         desired state in the arm's coordinates (any name of a shape: the law sees curvatures).
+
+        The model's workspace (:meth:`ControlWorkspace.torque`) runs the feed-forward's two
+        polarised RNEAs and one compiled call for the curvature vectors, the pullback, the PD,
+        the modal law and the integral's tick (if any; with the joint Jacobians for ``B``)
+        and ``A(c)^-1``, the law packed once (:func:`~pcc_pin.model.workspace.law_constants`).
+        Tested against (17) assembled from ``B, C, G, K, D, A`` and the law from scipy.
         """
-        return self._torque(self.arm.chart.kernel_id, (q, dq, q_des, dq_des, ddq_des),
-                            ("q", "dq", "q_des", "dq_des", "ddq_des"))
+        return self._ws.torque(self._gains, (q, dq, q_des, dq_des, ddq_des), self._law,
+                               _NAMES, self._modal)
 
     def torque_curvature(self, c: np.ndarray, dc: np.ndarray, c_des: np.ndarray,
                          dc_des: np.ndarray, ddc_des: np.ndarray) -> np.ndarray:
         """``tau_a`` (nq,) from measured curvature vectors and rates ``c, dc`` and desired
         ``c_des, dc_des, ddc_des`` [rad, rad/s, rad/s^2] (what the estimator and the IK hold;
-        ``delta_L`` [m] and its rates too when extensible)."""
+        ``delta_L`` [m] and its rates too when extensible): :meth:`torque` in theta_xy."""
         return self._ws.torque(self._xy_chart, (c, dc, c_des, dc_des, ddc_des), self._law,
-                               _CURVATURE_NAMES, self._modal)  # (_torque's, one call less)
-
-    def _torque(self, chart: int, args: tuple, names: tuple[str, ...]) -> np.ndarray:
-        """(17) from a state in chart ``chart`` (a kernel id), converted here if need be: the
-        model's workspace (:meth:`ControlWorkspace.torque`) runs the feed-forward's two
-        polarised RNEAs and one compiled call for the curvature vectors, the pullback, the PD,
-        the modal law and the integral's tick (if any; with the joint Jacobians for ``B``)
-        and ``A(c)^-1``. Tested against (17) assembled from ``B, C, G, K, D, A`` and the law
-        from scipy."""
-        return self._ws.torque(chart, args, self._law, names, self._modal)
+                               _CURVATURE_NAMES, self._modal)
 
     def feedback(self, c: np.ndarray, dc: np.ndarray, c_des: np.ndarray, dc_des: np.ndarray
                  ) -> np.ndarray:
@@ -296,7 +293,9 @@ class PccController:
         return self._xy.evaluate(c).solve_actuation(u, self.eps)
 
 
-#: The names of :meth:`PccController.torque_curvature`'s arguments (for the errors).
+#: The names of :meth:`PccController.torque`'s and ``torque_curvature``'s arguments (for
+#: the errors).
+_NAMES = ("q", "dq", "q_des", "dq_des", "ddq_des")
 _CURVATURE_NAMES = ("c", "dc", "c_des", "dc_des", "ddc_des")
 
 
