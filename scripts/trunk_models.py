@@ -13,8 +13,14 @@ alone. Rows:
 * linear dynamics of the inputs (first-order lags of 0.05-1.6 s; resonances at 4-14 rad/s,
   the hanging arm's swing; raw lags of 2-64 samples);
 * hysteresis (play operators of widths 0.02-0.1 rad: friction in the holes);
+* the measured angles interpolated between their read-backs (the servos report every ~5
+  samples and hold in between);
 * random Fourier features (4000) of the inputs and their 0.1 s lag: a flexible nonlinear map
   (ridge-regularised), whether the training part holds structure a richer model could use.
+
+Then the recording's repeatability (:func:`repeatability`): at samples whose inputs recur
+more than 3 s later, how far apart the arm's positions are beyond what the linear map gives
+for the inputs' small difference: the least error any map of those inputs makes there.
 
 Run: ``python scripts/trunk_models.py [DATA_DIR]`` (default ``../shared/data/trunk``, the
 full run: 100 s trained, 50 s held out; ``tests/data/trunk`` is the 30 s excerpt).
@@ -23,35 +29,37 @@ full run: 100 s trained, 50 s held out; ``tests/data/trunk`` is the 30 s excerpt
 from __future__ import annotations
 
 import sys
-import tempfile
 from pathlib import Path
 
 import numpy as np
 from scipy.signal import cont2discrete, lfilter
+from scipy.spatial import cKDTree
 
 from pcc_pin.identification.baselines import apply_linear_map, fit_linear_map
 from pcc_pin.identification.quasi_static import chain_positions
 from pcc_pin.identification.recording_io import (
     calibrate_rest,
     chord_configurations,
-    chord_lengths,
+    chord_shapes,
     load_recording,
 )
 from pcc_pin.identification.tendon_fit import rms_per_body
+from pcc_pin.recordings import nominal_lengths
 
 ROOT = Path(__file__).resolve().parents[1]
-EXCERPT = ROOT / "tests" / "data" / "trunk"
-NOMINAL = np.array([0.105, 0.095, 0.11])
+#: The trunk's column map (positions, inputs, units, the nominal lengths), on any copy of it.
+COLUMN_MAP = ROOT / "tests" / "data" / "trunk" / "controlled_1.toml"
 
 
-def load(data: Path):
-    with tempfile.TemporaryDirectory() as tmp:  # the excerpt's column map on data's files
-        text = (EXCERPT / "controlled_1.toml").read_text()
-        for name in ("observations_controlled_1.csv", "observations_zeros_0g.csv"):
-            text = text.replace(f'"{name}"', repr(str((data / name).resolve())))
-        config = Path(tmp) / "controlled_1.toml"
-        config.write_text(text)
-        return load_recording(config)
+def held_between_updates(U: np.ndarray) -> np.ndarray:
+    """The measured angles interpolated linearly between the samples where they change (the
+    servos' read-back updates every ~5 samples and holds in between; the motors move
+    smoothly). Non-causal by one update (<= ~50 ms): the next read-back is used."""
+    out, t = np.empty_like(U), np.arange(len(U))
+    for j in range(U.shape[1]):
+        ch = np.concatenate([[0], np.flatnonzero(np.diff(U[:, j]) != 0) + 1])
+        out[:, j] = np.interp(t, ch, U[ch, j])
+    return out
 
 
 def lagged(U: np.ndarray, lag: int) -> np.ndarray:
@@ -85,16 +93,43 @@ def random_features(U: np.ndarray, n_train: int, seed: int = 0) -> np.ndarray:
     return np.hstack([np.cos(X @ W + rng.uniform(0, 2 * np.pi, 4000)), X])
 
 
+def repeatability(U: np.ndarray, P: np.ndarray, P_lin: np.ndarray, tol: float,
+                  lags: tuple[int, ...] = (0,), gap: int = 300, stride: int = 5
+                  ) -> tuple[int, float, float, float]:
+    """How far the arm repeats itself: every ``stride``-th sample with a partner more than
+    ``gap`` samples away whose inputs at each of ``lags`` agree within ``tol`` [rad] (the
+    nearest such). ``d = (P_i - P_j) - (P_lin_i - P_lin_j)`` is what the two positions differ
+    by beyond the linear map's account of their small input difference; with the two
+    samples' errors independent, ``RMS(d) / sqrt(2)`` is the least error a map of those
+    inputs makes on average at such samples. Returns (samples, that floor, the linear map's
+    error there, the motion there) [mm, RMS over the bodies]."""
+    X = np.hstack([lagged(U, lag) for lag in lags])
+    tree, first = cKDTree(X), max(lags)
+    pairs = []
+    for i in range(first, len(U), stride):
+        near = [j for j in tree.query_ball_point(X[i], tol, p=np.inf)
+                if abs(j - i) > gap and j >= first]
+        if near:
+            pairs.append((i, min(near, key=lambda j: np.abs(X[j] - X[i]).max())))
+    i, j = np.array(pairs).T
+
+    def mm(D: np.ndarray) -> float:
+        return float(np.sqrt((D ** 2).sum(-1).mean()) * 1e3)
+
+    d = (P[i] - P[j]) - (P_lin[i] - P_lin[j])
+    return len(i), mm(d) / np.sqrt(2), mm(P_lin[i] - P[i]), mm(P[i] - P.mean(0))
+
+
 def main(data: Path) -> None:
-    rec = load(data)
+    rec = load_recording(COLUMN_MAP, data)
     N = rec.positions.shape[0]
     n_tr = 10000 if N >= 15000 else 2 * N // 3
     n_te = min(5000, N - n_tr)
-    cal = calibrate_rest(rec.rest, NOMINAL)
+    cal = calibrate_rest(rec.rest, nominal_lengths(COLUMN_MAP, rec.positions.shape[1]))
     tr, te = rec.part(0, n_tr), rec.part(n_tr, n_tr + n_te)
-    L = chord_lengths(tr.positions, cal)
+    Q, L = chord_shapes(tr.positions, cal)
+    Q = np.vstack([Q, chord_configurations(te.positions, cal)])
     U = np.vstack([tr.inputs, te.inputs])
-    Q = chord_configurations(np.concatenate([tr.positions, te.positions]), cal)
     P = {"train": tr.positions, "held out": te.positions}
     dt = rec.dt
 
@@ -132,6 +167,7 @@ def main(data: Path) -> None:
         [U] + [lagged(U, lag) for lag in (2, 4, 8, 16, 32, 64)]))))
     rows.append(("+ play operators 0.02-0.1 rad (friction)", fitted(np.hstack(
         [U] + [play(U, w) for w in (0.02, 0.05, 0.1)]))))
+    rows.append(("+ angles interpolated between read-backs", fitted(held_between_updates(U))))
     RF = random_features(U, n_tr)
     rows.append(("random features of u(t), u(t-0.1 s)", fitted(RF, lam=0.1)))
     motion = float(np.sqrt(np.mean(rms_per_body(te.positions.mean(0)[None], te.positions)
@@ -143,6 +179,18 @@ def main(data: Path) -> None:
           f"{'held out':>9} [mm RMS, all bodies]")
     for name, r in rows:
         print(f"{name:52} {r['train']:7.2f} {r['held out']:9.2f}")
+    # the recording itself (both parts; the linear map is the training part's)
+    Ui = held_between_updates(U)
+    F = np.column_stack([Ui, np.ones(len(Ui))])
+    P_all = np.concatenate([tr.positions, te.positions])
+    P_lin = chain_positions(F @ np.linalg.lstsq(F[:n_tr], Q[:n_tr], rcond=None)[0], L, cal)
+    print("\nrepeatability: samples > 3 s apart whose interpolated angles agree within 5 deg "
+          "[mm RMS, all bodies]")
+    print(f"{'inputs matched':28} {'samples':>8} {'floor':>7} {'linear map':>11} {'motion':>7}")
+    for name, lags in (("u(t)", (0,)), ("u(t), u(t - 0.1 s)", (0, 10)),
+                       ("u(t), u(t - 0.25 s)", (0, 25)), ("u(t), u(t - 1 s)", (0, 100))):
+        k, fl, lin_err, mot = repeatability(Ui, P_all, P_lin, np.deg2rad(5.0), lags)
+        print(f"{name:28} {k:8d} {fl:7.2f} {lin_err:11.2f} {mot:7.1f}")
 
 
 if __name__ == "__main__":
