@@ -168,8 +168,11 @@ class SoftArmEnv(gym.Env):
 
     # ------------------------------------------------------------------------ episode setup
     def _setup(self, arm: SoftArm) -> None:
-        """Plant, layout, estimator and (residual) controller of a new episode's arm; a fixed
-        arm keeps its plant and controller (reset), a drawn one gets new ones."""
+        """Plant, layout, estimator and (residual) controller and IK of a new episode's arm; a
+        fixed arm keeps them (reset: the pipeline's first tick resets the IK to the estimate),
+        a drawn one gets new ones (so many arms' episodes leave no trail of objects for the
+        garbage collector to scan: with new ones per episode it took ~15 % of 16 residual
+        arms' steps)."""
         if arm is not self._arm:
             self._arm = arm
             self._plant = self.source.plant_for(arm, self.plant_step)
@@ -179,6 +182,8 @@ class SoftArmEnv(gym.Env):
             # the residual is learnt on (17) alone (feedback="paper": stateless, no integral)
             self._controller = (PccController(arm, rate_hz=self.rate_hz, feedback="paper")
                                 if self.residual else None)
+            self._ik = TipIK(arm) if self.residual else None
+            self._estimator = ConfigurationEstimator(arm.n_segments, "theta_xy")
             R0, p0 = arm.base[:3, :3], arm.base[:3, 3]
             self._R0T, self._p0 = R0.T.copy(), p0.copy()
             g = arm.gravity_vector
@@ -186,7 +191,7 @@ class SoftArmEnv(gym.Env):
             self._reach = 2.0 * float(arm.lengths.sum())
         else:
             self._plant.reset()
-        self._estimator = ConfigurationEstimator(arm.n_segments, "theta_xy")
+            self._estimator.reset()
 
     def reset(self, *, seed: int | None = None, options: dict | None = None
               ) -> tuple[np.ndarray, dict]:
@@ -201,7 +206,7 @@ class SoftArmEnv(gym.Env):
         self._reference = self.task.draw(rng, arm)
         self._k, self._t = 0, 0.0
         self._pipe = (ControlPipeline(arm, self._reference, controller=self._controller,
-                                      ik=TipIK(arm), estimator=self._estimator,
+                                      ik=self._ik, estimator=self._estimator,
                                       blend_time=self.blend_time, rate_hz=self.rate_hz)
                       if self.residual else None)
         frames = np.asarray(self._plant.frames())
