@@ -108,9 +108,9 @@ def main() -> None:
         K, q, v = e.kernels, plant.q, plant.v
         e.inputs(e.W, q, v, e.zero)
         pin.computeRNEADerivatives(e.model, e.data, e.xi, e.v, e.a)
-        args = (e.chart_id, q, v, plant.tau_a, 1e-3, e.W, e.tau, e.Rq1, e.Rv1, e.MT1, e.P,
-                e.none, e.plant_buffer, e.plant_pivots, e.W2)
-        kj = cpu_us(lambda: K.e_plant_jacobian(*args), s)
+        jac = (e.chart_id, q, v, plant.tau_a, 1e-3, e.W, e.tau, e.Rq1, e.Rv1, e.MT1, e.P,
+               e.none, e.plant_buffer, e.plant_pivots, e.W2)
+        kj = cpu_us(lambda: K.e_plant_jacobian(*jac), s)
         f = pin.rnea(e.model, e.data, e.xi, e.v, e.a)
         pin.computeJointJacobians(e.model, e.data, e.xi)
         out = np.empty(2 * e.m + 2)
