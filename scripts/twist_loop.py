@@ -13,7 +13,7 @@ excite it). Tip RMS and max over [10, end] s. ``--ik-gains KP KD``: the tip IK's
 loop that the passive twist destabilises).
 
     PYTHONPATH=$PWD python scripts/twist_loop.py [--duration 60] [--stiffness 5 10 20 30]
-        [--ik-gains 25 10]
+        [--ik-gains 25 10] [--feedback paper]
 """
 
 from __future__ import annotations
@@ -25,9 +25,11 @@ import numpy as np
 from robustness import watch_twist  # scripts/ on the path
 
 from pcc_pin.control.closed_loop import run_closed_loop
+from pcc_pin.control.controller import PccController
 from pcc_pin.control.ik import TipIK
 from pcc_pin.control.pipeline import ControlPipeline
 from pcc_pin.control.trajectories import lemniscate
+from pcc_pin.control.twist import TwistController
 from pcc_pin.errors import DivergenceError
 from pcc_pin.identification import identify_from_steps
 from pcc_pin.model.arm import SoftArm
@@ -50,12 +52,15 @@ def plant_and_models(twist_stiffness: float, coordinates: str
 
 
 def run(plant: DiscretizedArm, arm: SoftArm, duration: float, settle: float = 10.0,
-        ik_gains: tuple[float, float] | None = None) -> tuple[str, float]:
+        ik_gains: tuple[float, float] | None = None, feedback: str = "modal"
+        ) -> tuple[str, float]:
     """``(table cells, largest twist [deg])`` of one 1 kHz run (``ik_gains``: the IK's
-    ``kp, kd``; None: its defaults)."""
+    ``kp, kd``, None: its defaults; ``feedback``: the controller's, ``"modal"`` the default
+    law, ``"paper"`` (17) alone)."""
     plant.reset()
     ik = TipIK(arm) if ik_gains is None else TipIK(arm, kp=ik_gains[0], kd=ik_gains[1])
-    pipe = ControlPipeline(arm, lemniscate, ik=ik)
+    ctl = (TwistController if arm.twist else PccController)(arm, feedback=feedback)
+    pipe = ControlPipeline(arm, lemniscate, controller=ctl, ik=ik)
     worst = watch_twist(pipe)
     try:
         log = run_closed_loop(plant, arm, lemniscate, duration, pipeline=pipe, progress=False)
@@ -76,11 +81,13 @@ def main() -> None:
                         help="the controller's model: with the twist, and/or without it")
     parser.add_argument("--ik-gains", type=float, nargs=2, default=None, metavar=("KP", "KD"),
                         help="the tip IK's gains [1/s^2, 1/s] (default TipIK's)")
+    parser.add_argument("--feedback", choices=("modal", "paper"), default="modal",
+                        help="the controller's feedback: the default modal law, or (17) alone")
     args = parser.parse_args()
     gains = ("TipIK's default" if args.ik_gains is None
              else "kp {:g}, kd {:g}".format(*args.ik_gains))
     print(f"lemniscate (22), 1 kHz, {args.duration:g} s; tip error over [10, end] s; "
-          f"IK gains {gains}\n")
+          f"IK gains {gains}; feedback {args.feedback!r}\n")
     print("| twist stiffness [N m/rad] | coords | model | tip RMS [mm] | max [mm] | "
           "peak moment [N m] | max twist [deg] | wall [s] |")
     print("|---|---|---|---|---|---|---|---|")
@@ -91,8 +98,8 @@ def main() -> None:
                 if name not in args.models:
                     continue
                 start = time.perf_counter()
-                cells, worst = run(plant, model, args.duration,
-                                   ik_gains=args.ik_gains)
+                cells, worst = run(plant, model, args.duration, ik_gains=args.ik_gains,
+                                   feedback=args.feedback)
                 print(f"| {kt:g} | {coordinates} | {name} | {cells} | {worst:.1f} | "
                       f"{time.perf_counter() - start:.0f} |", flush=True)
 

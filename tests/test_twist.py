@@ -348,36 +348,56 @@ def test_the_estimator_keeps_the_twist(coordinates, extensible):
 
 # -- the controller --------------------------------------------------------------------------
 def test_the_twist_controller_uses_the_twisted_arm_s_dynamics():
-    """``A_pp tau = FF_twist + (A_pp tau_bend - FF_bend)`` with both feed-forwards assembled
-    here from ``ArmState``'s ``B``, ``C``, ``G`` (psi_d = psi, psi_d' = psi', psi_d'' = 0);
-    psi's entries of ``tau_a`` are zero."""
+    """``A_pp tau = FF_twist + K c_d + D cd_d + Kp e + Kd e' (+ Kw e + Dw e')`` with the
+    feed-forward assembled here from ``ArmState``'s ``B``, ``C``, ``G`` (psi_d = psi,
+    psi_d' = psi', psi_d'' = 0): with (17) alone this is the bending arm's command with its
+    feed-forward swapped for the twisted one; with the modal law, ``(Kw, Dw)`` are
+    :func:`modal_gains` of the twisting arm's pair block of ``B`` (not the bending arm's, which
+    differs by 0.4 % here). psi's entries of ``tau_a`` are zero."""
+    from pcc_pin.control.feedback import modal_gains
     from pcc_pin.control.twist import TwistController
 
     arm = random_arm("theta_xy", n=3)
-    # the bend rate as measured (the model's own kinematics), stateless: called twice
-    ctl = TwistController(arm, material_twist=False, check=False, integral=False)
     lay = arm.layout
+    p = lay.bend_index
     c, dc = random_q(arm), 0.3 * RNG.normal(size=arm.nq)
     c[lay.twist_index] *= 0.3
     cd, dcd, ddcd = (lay.bending(random_q(arm)), 0.3 * RNG.normal(size=6),
                      RNG.normal(size=6))
-    tau = ctl.torque_curvature(c, dc, lay.join(cd), lay.join(dcd), lay.join(ddcd))
-    assert not tau[lay.twist_index].any()
+
     def coriolis(model, q, u, w):  # C(q, u) w in the Christoffel (polarised) form
         return sum(sg * model.evaluate(q, v).C @ v for sg, v in ((1, (u + w) / 2),
                                                                    (-1, (u - w) / 2)))
 
     s = arm.evaluate(c, dc)
     ff_t = (s.B @ lay.join(ddcd) + coriolis(arm, c, dc, lay.join(dcd, twist=lay.twists(dc)))
-            + s.G)[lay.bend_index]
+            + s.G)[p]
     bend = arm.replace(twist=False)
     sb = bend.evaluate(lay.bending(c), lay.bending(dc))
     ff_b = sb.B @ ddcd + coriolis(bend, lay.bending(c), lay.bending(dc), dcd) + sb.G
-    tau_b = ctl.inner.torque_curvature(lay.bending(c), lay.bending(dc), cd, dcd, ddcd)
-    App = s.A[np.ix_(lay.bend_index, lay.bend_index)]
+    App = s.A[np.ix_(p, p)]
     np.testing.assert_allclose(App, sb.A, rtol=0, atol=1e-15)
-    lhs = App @ tau[lay.bend_index]
-    assert rel(lhs, ff_t + App @ tau_b - ff_b) < 1e-10
+    e, de = cd - c[p], dcd - dc[p]
+    for feedback in ("paper", "modal"):
+        # the bend rate as measured (the model's own kinematics), stateless: called twice
+        ctl = TwistController(arm, material_twist=False, check=False, integral=False,
+                              feedback=feedback)
+        tau = ctl.torque_curvature(c, dc, lay.join(cd), lay.join(dcd), lay.join(ddcd))
+        assert not tau[lay.twist_index].any()
+        lhs = App @ tau[p]
+        if feedback == "paper":
+            tau_b = ctl.inner.torque_curvature(lay.bending(c), lay.bending(dc), cd, dcd, ddcd)
+            assert rel(lhs, ff_t + App @ tau_b - ff_b) < 1e-10
+            continue
+        Kb, Db = bend.stiffness_matrix(), bend.damping_matrix(lay.bending(c))
+        Kp, Kd = np.diag(ctl.kp), np.diag(ctl.kd)
+        assert ctl.bandwidth > 0
+        Kw, Dw = modal_gains(s.B[np.ix_(p, p)], Kb + Kp, Db + Kd, ctl.bandwidth, ctl.law.zeta)
+        u = ff_t + Kb @ cd + Db @ dcd + (Kp + Kw) @ e + (Kd + Dw) @ de
+        assert rel(lhs, u) < 1e-10
+        Kw_b, Dw_b = modal_gains(np.array(sb.B), Kb + Kp, Db + Kd, ctl.bandwidth, ctl.law.zeta)
+        law, law_b = Kw @ e + Dw @ de, Kw_b @ e + Dw_b @ de
+        assert np.abs(law).max() > 1e-3 and rel(law_b, law) > 1e-4  # the pair block, not B_bend
     with pytest.raises(Exception, match="twist=True"):
         TwistController(bend)
 

@@ -52,7 +52,9 @@ import numpy as np
 from ..errors import InputError
 from ..model.arm import SoftArm
 from ..model.layout import Layout
+from ..model.workspace import ControlWorkspace
 from .controller import PccController
+from .feedback import IntegralAction
 
 
 def material_bend_rate(layout: Layout, c: np.ndarray, dc: np.ndarray) -> np.ndarray:
@@ -70,11 +72,17 @@ def material_bend_rate(layout: Layout, c: np.ndarray, dc: np.ndarray) -> np.ndar
 class TwistController:
     """(17) for the twisting ``arm`` (module docstring); keyword arguments go to the bending
     arm's :class:`~pcc_pin.control.controller.PccController` (gains ``kp, kd`` for the pairs
-    only, 2n), whose attributes (``kp``, ``kd``, ``margin``, ``law``, ``figures()``, ...) this
-    controller shows. ``material_twist`` (default True): the bend rate taken as
-    :func:`material_bend_rate` (for arms whose twist carries the curvature with the material,
-    as real ones and ``DiscretizedArm``; False: the bend rate as measured, which is the
-    model's own kinematics, a PCC plant that twists).
+    only, 2n), which designs and checks the loop and whose attributes (``kp``, ``kd``,
+    ``margin``, ``law``, ``figures()``, ...) this controller shows. ``material_twist``
+    (default True): the bend rate taken as :func:`material_bend_rate` (for arms whose twist
+    carries the curvature with the material, as real ones and ``DiscretizedArm``; False: the
+    bend rate as measured, which is the model's own kinematics, a PCC plant that twists).
+
+    Each tick is one compiled step of (17) on the twisting arm's robot (``ControlWorkspace``,
+    the same kernels as ``PccController``'s): the feed-forward's two polarised RNEAs at the
+    measured twist, the bending gains with psi's set to 0, the modal law on the pairs (its
+    mass matrix the twisting arm's pair block) and the integral action, ``A(c)^-1`` per pair;
+    the psi entries of the result are zeroed (no actuator).
 
     Raises:
         InputError: ``arm`` does not twist, or is extensible too (not handled here yet).
@@ -86,10 +94,26 @@ class TwistController:
                              "extensible=True (use PccController for the others)")
         self.arm = arm
         self.material_twist = bool(material_twist)
-        bend = arm.replace(twist=False)
-        self.inner = PccController(bend, **kwargs)
-        self._twisted = arm.with_coordinates("theta_xy")
-        self._bend = bend.with_coordinates("theta_xy")
+        inner = PccController(arm.replace(twist=False), **kwargs)
+        self.inner = inner
+        lay = arm.layout
+        self._ws = ControlWorkspace(arm)  # the twisting arm's theta_xy robot
+        xy = self._ws.arm
+        self._chart = xy.chart.kernel_id
+        # the pairs' gains in the twisting layout, psi's 0 (passive): the kernels' law tuple
+        self._law = (inner._gains, lay.per_segment, lay.join(inner.kp), lay.join(inner.kd),
+                     arm.stiffnesses, xy.stiffness_matrix().ravel().copy(),
+                     xy.damping_matrix(np.zeros(arm.nq)).ravel().copy(), inner.eps)
+        #: the integral action on the twisting layout (None where the bending one is off)
+        self.integral: IntegralAction | None = None
+        self._modal: tuple | None = None
+        if inner._modal is not None:
+            idx, P, _ = inner._modal
+            ia = inner.integral
+            if ia is not None:
+                self.integral = IntegralAction(ia.integral_time, ia.period, arm.nq)
+            state = (self.integral or IntegralAction(1.0, 1.0 / inner.rate_hz, arm.nq)).state
+            self._modal = (np.ascontiguousarray(lay.bend_index[idx], dtype=np.int64), P, state)
 
     def __getattr__(self, name: str) -> Any:
         if name == "inner":  # not built yet
@@ -97,8 +121,9 @@ class TwistController:
         return getattr(self.inner, name)
 
     def reset(self) -> None:
-        """A new run (the bending controller's integral action starts from 0)."""
-        self.inner.reset()
+        """A new run (the integral action starts from 0)."""
+        if self.integral is not None:
+            self.integral.reset()
 
     def torque(self, q: np.ndarray, dq: np.ndarray, q_des: np.ndarray, dq_des: np.ndarray,
                ddq_des: np.ndarray) -> np.ndarray:
@@ -112,16 +137,18 @@ class TwistController:
                          dc_des: np.ndarray, ddc_des: np.ndarray) -> np.ndarray:
         """``tau_a`` (nq,) [N m] from the measured theta_xy coordinates ``c, dc`` (with psi;
         the bend rate taken as :func:`material_bend_rate` with ``material_twist``) and the
-        desired ones (their psi entries are not used); psi's entries are 0."""
+        desired ones (their psi entries are replaced by the measured ``psi, psi'`` and
+        ``psi_d'' = 0``); psi's entries are 0."""
         lay = self.arm.layout
-        b = lay.bending
-        if self.material_twist:
-            dc = material_bend_rate(lay, c, dc)
-        cb, dcb, cdb, dcdb, ddcb = b(c, "c"), b(dc, "dc"), b(c_des, "c_des"), \
-            b(dc_des, "dc_des"), b(ddc_des, "ddc_des")
-        tau = self.inner.torque_curvature(cb, dcb, cdb, dcdb, ddcb)
-        ff = b(self._twisted.feedforward(c, dc, lay.join(dcdb, twist=lay.twists(dc)),
-                                         lay.join(ddcb)))
-        ff -= self._bend.feedforward(cb, dcb, dcdb, ddcb)
-        tau += self._bend.evaluate(cb).solve_actuation(ff, self.inner.eps)
-        return lay.join(tau)
+        ws = self._ws
+        c = ws.vector(c, "c")
+        dc = material_bend_rate(lay, c, dc) if self.material_twist else ws.vector(dc, "dc")
+        cd, dcd, ddcd = (np.array(ws.vector(x, k)) for x, k in
+                         ((c_des, "c_des"), (dc_des, "dc_des"), (ddc_des, "ddc_des")))
+        s = lay.twist_index
+        cd[s], dcd[s], ddcd[s] = c[s], dc[s], 0.0
+        tau = ws.torque(self._chart, (c, dc, cd, dcd, ddcd), self._law,
+                        ("c", "dc", "c_des", "dc_des", "ddc_des"), self._modal)
+        tau[s] = 0.0
+        return tau
+
