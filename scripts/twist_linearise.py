@@ -1,0 +1,126 @@
+"""Which loop makes the twisting ``DiscretizedArm`` diverge: the whole sampled loop (plant,
+estimator, tip IK, ``TwistController``) linearised at a posture, its unstable modes, and the
+same with one part of the loop changed at a time (issue 21's diagnosis).
+
+The loop is run to ``--at`` seconds toward a fixed tip target (the lemniscate's start, reached
+over the pipeline's 5 s blend), the target is then frozen where it is, and the one-tick map
+``z_k -> z_{k+1}`` of the loop's whole state ``z`` (the plant's joint angles and rates, the
+estimator's memory, the IK's ``c_d, cd_d``) is linearised by central differences. This is a
+study of a black box (the link chain, the swing-twist estimator and the IK in series; the
+package's own derivatives are analytic and cover the model only), so it reaches into the
+objects' state. Printed per variant: the three largest eigenvalues ``lambda`` of the map,
+``s = ln(lambda) / T`` [1/s], and the mode's weight on each segment's twist and bending
+joints (the sums of ``|v|`` over the plant's joints, normalised).
+
+Variants (``--variants``): ``base``; ``noik`` (the IK's tip gains 0: ``c_d`` no longer follows
+the measured tip); ``ik:KP,KD`` (other IK gains); ``nomat`` (the bend rate as measured, not
+:func:`~pcc_pin.control.twist.material_bend_rate`); ``kd0`` ((17)'s ``K_D`` 0);
+``novel`` (the IK's velocity term from the model, not the measured tip velocity).
+
+    PYTHONPATH=$PWD python scripts/twist_linearise.py [--stiffness 10] [--at 4]
+        [--feedback paper] [--variants base noik ik:25,10 nomat kd0 novel]
+
+Measured (twist stiffness 10, (17) alone, at 4 s: bends up to 1.25 rad, twists -0.2 / -3.3 /
+-5.5 / -1.1 deg; the loop diverges at 4.98 s on this target, at 6.8 s on the lemniscate):
+``base`` s = +9.1 +- 11.0j (twists of segments 2 and 3) and +0.14; ``noik`` +0.05 +- 0.23j
+(the IK's drift alone); ``ik:25,10`` +0.61 +- 8.3j; ``nomat`` +10.3; ``kd0`` +10.5;
+``novel`` +14.9. So the loop that the passive twist destabilises is the IK's tip feedback,
+not (17)'s damping or its feed-forward, nor the material bend rate.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+from twist_loop import plant_and_models  # scripts/ on the path
+
+from pcc_pin.control.pipeline import ControlPipeline
+from pcc_pin.control.trajectories import lemniscate
+from pcc_pin.control.twist import TwistController
+
+PERIOD = 1e-3
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--stiffness", type=float, default=10.0)
+    parser.add_argument("--at", type=float, default=4.0, help="linearise after this [s]")
+    parser.add_argument("--feedback", choices=("modal", "paper"), default="paper")
+    parser.add_argument("--variants", nargs="+", default=["base", "noik", "ik:25,10"])
+    args = parser.parse_args()
+    plant, _, arm = plant_and_models(args.stiffness, "theta_xy")
+    lay = arm.layout
+    p0 = lemniscate(0.0)[0]
+    pipe = ControlPipeline(arm, lambda t: (p0, np.zeros(3), np.zeros(3)),
+                           controller=TwistController(arm, feedback=args.feedback))
+    est, ik, ctl = pipe.estimator, pipe.ik, pipe.controller
+    plant.reset()
+
+    def tick(t: float) -> None:
+        plant.apply(lay.bending(pipe.tick(t, plant.frames()).tau_a))
+        plant.step(PERIOD)
+
+    n = int(round(args.at / PERIOD))
+    for k in range(n):
+        tick(k * PERIOD)
+    t = n * PERIOD
+    frozen = pipe._target(t - pipe._t0)[0].copy()
+    pipe._target = lambda s: (frozen, np.zeros(3), np.zeros(3))
+    parts = [plant.nv, plant.nv, arm.nq, est._X.size, arm.nq, arm.nq]
+    cut = np.cumsum([0] + parts)
+
+    def get() -> np.ndarray:
+        q, v = plant.state()
+        return np.concatenate([q, v, est.q, est._X, ik._c, ik._dc])
+
+    def step(z: np.ndarray) -> np.ndarray:
+        zz = [z[cut[i]:cut[i + 1]].copy() for i in range(len(parts))]
+        plant.set_state(zz[0], zz[1])
+        est.q, est._X, est.t = zz[2], zz[3], t - PERIOD
+        ik._c, ik._dc, ik._q, ik._dq = zz[4], zz[5], zz[4].copy(), zz[5].copy()
+        pipe._t_prev = t - PERIOD
+        tick(t)
+        return get()
+
+    z0 = get()
+    print(f"twist stiffness {args.stiffness:g}, feedback {args.feedback!r}, at {t:g} s: bends "
+          f"{np.round(np.hypot(*lay.pairs(est.c).T), 2).tolist()} rad, twists "
+          f"{np.round(np.degrees(est.twist), 1).tolist()} deg\n")
+    print("| variant | s [1/s] (3 largest lambda) | twist weights of the first |")
+    print("|---|---|---|")
+    saved = (ik.kp, ik.kd, ctl.material_twist, ctl.inner.kd.copy(), pipe.measured_tip_velocity)
+    for name in args.variants:
+        if name == "noik":
+            ik.kp = ik.kd = 0.0
+        elif name.startswith("ik:"):
+            ik.kp, ik.kd = (float(x) for x in name[3:].split(","))
+        elif name == "nomat":
+            ctl.material_twist = False
+        elif name == "kd0":
+            ctl._law[3][:] = 0.0
+        elif name == "novel":
+            pipe.measured_tip_velocity = False
+        J = np.empty((z0.size, z0.size))
+        for j in range(z0.size):
+            h = 1e-6 * (0.1 if cut[1] <= j < cut[2] else 1.0)
+            e = np.zeros(z0.size)
+            e[j] = h
+            J[:, j] = (step(z0 + e) - step(z0 - e)) / (2 * h)
+        w, V = np.linalg.eig(J)
+        order = np.argsort(-np.abs(w))[:3]
+        s = [np.log(w[i]) / PERIOD for i in order]
+        v = np.abs(V[:plant.nv, order[0]])
+        weights = [v[plant.z_joints].sum(axis=1), v[plant.x_joints].sum(axis=1)
+                   + v[plant.y_joints].sum(axis=1)]
+        top = max(x.max() for x in weights)
+        print(f"| {name} | " + ", ".join(f"{x.real:+.2f}{x.imag:+.1f}j" for x in s)
+              + f" | twist {np.round(weights[0] / top, 2).tolist()}, bend "
+              f"{np.round(weights[1] / top, 2).tolist()} |", flush=True)
+        ik.kp, ik.kd, ctl.material_twist, pipe.measured_tip_velocity = saved[0], saved[1], \
+            saved[2], saved[4]
+        ctl._law[3][:] = lay.join(saved[3])
+
+
+if __name__ == "__main__":
+    main()
