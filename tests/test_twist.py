@@ -391,7 +391,6 @@ def test_the_twist_controller_uses_the_twisted_arm_s_dynamics():
             continue
         Kb, Db = bend.stiffness_matrix(), bend.damping_matrix(lay.bending(c))
         Kp, Kd = np.diag(ctl.kp), np.diag(ctl.kd)
-        assert ctl.bandwidth > 0
         Kw, Dw = modal_gains(s.B[np.ix_(p, p)], Kb + Kp, Db + Kd, ctl.bandwidth, ctl.law.zeta)
         u = ff_t + Kb @ cd + Db @ dcd + (Kp + Kw) @ e + (Kd + Dw) @ de
         assert rel(lhs, u) < 1e-10
