@@ -25,7 +25,11 @@ Measured (twist stiffness 10, (17) alone, at 4 s: bends up to 1.25 rad, twists -
 ``base`` s = +9.1 +- 11.0j (twists of segments 2 and 3) and +0.14; ``noik`` +0.05 +- 0.23j
 (the IK's drift alone); ``ik:25,10`` +0.61 +- 8.3j; ``nomat`` +10.3; ``kd0`` +10.5;
 ``novel`` +14.9. So the loop that the passive twist destabilises is the IK's tip feedback,
-not (17)'s damping or its feed-forward, nor the material bend rate.
+not (17)'s damping or its feed-forward, nor the material bend rate. ``--plant pcc`` (the
+twisting model as the plant, so no model error): the same, ``base`` +11.1 +- 16.5j,
+``noik`` +0.06 +- 0.2j; at stiffness 5 (at 3 s) +12.8 +- 16.3j and +0.31 +- 0.4j: the
+instability is the model's own loop, which an analytic check of (17), the passive twist and
+the IK together would see.
 """
 
 from __future__ import annotations
@@ -38,6 +42,7 @@ from twist_loop import plant_and_models  # scripts/ on the path
 from pcc_pin.control.pipeline import ControlPipeline
 from pcc_pin.control.trajectories import lemniscate
 from pcc_pin.control.twist import TwistController
+from pcc_pin.sim import PCCPlant
 
 PERIOD = 1e-3
 
@@ -48,9 +53,14 @@ def main() -> None:
     parser.add_argument("--at", type=float, default=4.0, help="linearise after this [s]")
     parser.add_argument("--feedback", choices=("modal", "paper"), default="paper")
     parser.add_argument("--variants", nargs="+", default=["base", "noik", "ik:25,10"])
+    parser.add_argument("--plant", choices=("links", "pcc"), default="links",
+                        help="DiscretizedArm, or a PCCPlant of the twisting model itself")
     args = parser.parse_args()
-    plant, _, arm = plant_and_models(args.stiffness, "theta_xy")
+    links, _, arm = plant_and_models(args.stiffness, "theta_xy")
+    plant = links if args.plant == "links" else PCCPlant(arm)
     lay = arm.layout
+    pcc = args.plant == "pcc"
+    nv = arm.nq if pcc else links.nv
     p0 = lemniscate(0.0)[0]
     pipe = ControlPipeline(arm, lambda t: (p0, np.zeros(3), np.zeros(3)),
                            controller=TwistController(arm, feedback=args.feedback))
@@ -58,7 +68,8 @@ def main() -> None:
     plant.reset()
 
     def tick(t: float) -> None:
-        plant.apply(lay.bending(pipe.tick(t, plant.frames()).tau_a))
+        tau = pipe.tick(t, plant.frames()).tau_a
+        plant.apply(tau if pcc else lay.bending(tau))
         plant.step(PERIOD)
 
     n = int(round(args.at / PERIOD))
@@ -67,11 +78,11 @@ def main() -> None:
     t = n * PERIOD
     frozen = pipe._target(t - pipe._t0)[0].copy()
     pipe._target = lambda s: (frozen, np.zeros(3), np.zeros(3))
-    parts = [plant.nv, plant.nv, arm.nq, est._X.size, arm.nq, arm.nq]
+    parts = [nv, nv, arm.nq, est._X.size, arm.nq, arm.nq]
     cut = np.cumsum([0] + parts)
 
     def get() -> np.ndarray:
-        q, v = plant.state()
+        q, v = (plant.q, plant.v) if pcc else plant.state()
         return np.concatenate([q, v, est.q, est._X, ik._c, ik._dc])
 
     def step(z: np.ndarray) -> np.ndarray:
@@ -84,9 +95,10 @@ def main() -> None:
         return get()
 
     z0 = get()
-    print(f"twist stiffness {args.stiffness:g}, feedback {args.feedback!r}, at {t:g} s: bends "
+    print(f"{args.plant} plant, twist stiffness {args.stiffness:g}, feedback "
+          f"{args.feedback!r}, at {t:g} s: bends "
           f"{np.round(np.hypot(*lay.pairs(est.c).T), 2).tolist()} rad, twists "
-          f"{np.round(np.degrees(est.twist), 1).tolist()} deg\n")
+          f"{np.round(np.degrees(lay.twists(est.c)), 1).tolist()} deg\n")
     print("| variant | s [1/s] (3 largest lambda) | twist weights of the first |")
     print("|---|---|---|")
     saved = (ik.kp, ik.kd, ctl.material_twist, ctl.inner.kd.copy(), pipe.measured_tip_velocity)
@@ -110,9 +122,10 @@ def main() -> None:
         w, V = np.linalg.eig(J)
         order = np.argsort(-np.abs(w))[:3]
         s = [np.log(w[i]) / PERIOD for i in order]
-        v = np.abs(V[:plant.nv, order[0]])
-        weights = [v[plant.z_joints].sum(axis=1), v[plant.x_joints].sum(axis=1)
-                   + v[plant.y_joints].sum(axis=1)]
+        v = np.abs(V[:nv, order[0]])
+        weights = ([v[lay.twist_index], np.hypot(*lay.pairs(v).T)] if pcc else
+                   [v[links.z_joints].sum(axis=1), v[links.x_joints].sum(axis=1)
+                    + v[links.y_joints].sum(axis=1)])
         top = max(x.max() for x in weights)
         print(f"| {name} | " + ", ".join(f"{x.real:+.2f}{x.imag:+.1f}j" for x in s)
               + f" | twist {np.round(weights[0] / top, 2).tolist()}, bend "

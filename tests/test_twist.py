@@ -401,6 +401,32 @@ def test_the_twist_controller_uses_the_twisted_arm_s_dynamics():
         TwistController(bend)
 
 
+def test_the_twist_controller_integrates_the_pairs_errors_as_the_bending_one():
+    """With (17) alone and the integral action on, the twisting arm's controller keeps its own
+    integral (sized for psi too): over ticks of a small steady error its pair entries follow
+    the bending arm's ``PccController`` given the same bending state (``S = K + Kp`` in both),
+    its psi entries stay 0 (``psi_d = psi``), and ``reset`` clears it."""
+    from pcc_pin.control.controller import PccController
+    from pcc_pin.control.twist import TwistController
+
+    arm = random_arm("theta_xy", n=3)
+    lay = arm.layout
+    kw = dict(check=False, feedback="paper", integral=True, integral_time=0.2)
+    ctl = TwistController(arm, material_twist=False, **kw)
+    ref = PccController(arm.replace(twist=False), **kw)
+    c = 0.3 * random_q(arm)
+    cd = lay.bending(c) + 1e-3 * RNG.normal(size=6)
+    zero = np.zeros(arm.nq)
+    for _ in range(5):
+        ctl.torque_curvature(c, zero, lay.join(cd), zero, zero)
+        ref.torque_curvature(lay.bending(c), np.zeros(6), cd, np.zeros(6), np.zeros(6))
+    d, d_ref = ctl.integral.d, ref.integral.d
+    assert d.size == arm.nq and np.abs(d_ref).max() > 0
+    assert rel(d[lay.bend_index], d_ref) < 1e-12 and not d[lay.twist_index].any()
+    ctl.reset()
+    assert ctl.integral.d is None
+
+
 def test_the_material_bend_rate_removes_the_twist_s_share_on_discretized_arm():
     """``DiscretizedArm`` twisted at fixed bending joints (its twist joints sit between the
     bending ones, so the curvature turns with the material): the measured bend direction
