@@ -5,17 +5,19 @@ same with one part of the loop changed at a time (issue 21's diagnosis).
 The loop is run to ``--at`` seconds toward a fixed tip target (the lemniscate's start, reached
 over the pipeline's 5 s blend), the target is then frozen where it is, and the one-tick map
 ``z_k -> z_{k+1}`` of the loop's whole state ``z`` (the plant's joint angles and rates, the
-estimator's memory, the IK's ``c_d, cd_d``) is linearised by central differences. This is a
-study of a black box (the link chain, the swing-twist estimator and the IK in series; the
-package's own derivatives are analytic and cover the model only), so it reaches into the
-objects' state. Printed per variant: the three largest eigenvalues ``lambda`` of the map,
-``s = ln(lambda) / T`` [1/s], and the mode's weight on each segment's twist and bending
-joints (the sums of ``|v|`` over the plant's joints, normalised).
+estimator's memory, the IK's ``c_d, cd_d``, the integral action's estimate) is linearised by
+central differences. This is a study of a black box (the link chain, the swing-twist estimator
+and the IK in series; the package's own derivatives are analytic and cover the model only), so
+it reaches into the objects' state. Printed per variant: the three largest eigenvalues
+``lambda`` of the map, ``s = ln(lambda) / T`` [1/s], and the mode's weight on each segment's
+twist and bending joints (the sums of ``|v|`` over the plant's joints, normalised).
 
 Variants (``--variants``): ``base``; ``noik`` (the IK's tip gains 0: ``c_d`` no longer follows
 the measured tip); ``ik:KP,KD`` (other IK gains); ``nomat`` (the bend rate as measured, not
 :func:`~pcc_pin.control.twist.material_bend_rate`); ``kd0`` ((17)'s ``K_D`` 0);
-``novel`` (the IK's velocity term from the model, not the measured tip velocity).
+``novel`` (the IK's velocity term from the model, not the measured tip velocity); ``noint``
+(the integral action off, with ``--feedback modal``). ``--lemniscate``: run along the
+lemniscate up to ``--at``, then freeze the target (a moving state: the map at that state).
 
     PYTHONPATH=$PWD python scripts/twist_linearise.py [--stiffness 10] [--at 4]
         [--feedback paper] [--variants base noik ik:25,10 nomat kd0 novel]
@@ -53,6 +55,8 @@ def main() -> None:
     parser.add_argument("--at", type=float, default=4.0, help="linearise after this [s]")
     parser.add_argument("--feedback", choices=("modal", "paper"), default="paper")
     parser.add_argument("--variants", nargs="+", default=["base", "noik", "ik:25,10"])
+    parser.add_argument("--lemniscate", action="store_true",
+                        help="run along the lemniscate up to --at (default: a fixed target)")
     parser.add_argument("--plant", choices=("links", "pcc"), default="links",
                         help="DiscretizedArm, or a PCCPlant of the twisting model itself")
     args = parser.parse_args()
@@ -62,7 +66,8 @@ def main() -> None:
     pcc = args.plant == "pcc"
     nv = arm.nq if pcc else links.nv
     p0 = lemniscate(0.0)[0]
-    pipe = ControlPipeline(arm, lambda t: (p0, np.zeros(3), np.zeros(3)),
+    fixed = lambda t: (p0, np.zeros(3), np.zeros(3))  # noqa: E731
+    pipe = ControlPipeline(arm, lemniscate if args.lemniscate else fixed,
                            controller=TwistController(arm, feedback=args.feedback))
     est, ik, ctl = pipe.estimator, pipe.ik, pipe.controller
     plant.reset()
@@ -78,18 +83,20 @@ def main() -> None:
     t = n * PERIOD
     frozen = pipe._target(t - pipe._t0)[0].copy()
     pipe._target = lambda s: (frozen, np.zeros(3), np.zeros(3))
-    parts = [nv, nv, arm.nq, est._X.size, arm.nq, arm.nq]
+    integ = ctl.integral.state if ctl.integral is not None else np.zeros(1)
+    parts = [nv, nv, arm.nq, est._X.size, arm.nq, arm.nq, integ.size - 1]
     cut = np.cumsum([0] + parts)
 
     def get() -> np.ndarray:
         q, v = (plant.q, plant.v) if pcc else plant.state()
-        return np.concatenate([q, v, est.q, est._X, ik._c, ik._dc])
+        return np.concatenate([q, v, est.q, est._X, ik._c, ik._dc, integ[:-1]])
 
     def step(z: np.ndarray) -> np.ndarray:
         zz = [z[cut[i]:cut[i + 1]].copy() for i in range(len(parts))]
         plant.set_state(zz[0], zz[1])
         est.q, est._X, est.t = zz[2], zz[3], t - PERIOD
         ik._c, ik._dc, ik._q, ik._dq = zz[4], zz[5], zz[4].copy(), zz[5].copy()
+        integ[:-1] = zz[6]  # the integral action's d and last c_d (in place: the kernel's)
         pipe._t_prev = t - PERIOD
         tick(t)
         return get()
@@ -113,6 +120,8 @@ def main() -> None:
             ctl._law[3][:] = 0.0
         elif name == "novel":
             pipe.measured_tip_velocity = False
+        elif name == "noint" and ctl._modal is not None:
+            ctl._modal[1][2] = 0.0  # the compiled step's "integral on" flag
         J = np.empty((z0.size, z0.size))
         for j in range(z0.size):
             h = 1e-6 * (0.1 if cut[1] <= j < cut[2] else 1.0)
@@ -133,6 +142,8 @@ def main() -> None:
         ik.kp, ik.kd, ctl.material_twist, pipe.measured_tip_velocity = saved[0], saved[1], \
             saved[2], saved[4]
         ctl._law[3][:] = lay.join(saved[3])
+        if ctl._modal is not None:
+            ctl._modal[1][2] = float(ctl.integral is not None)
 
 
 if __name__ == "__main__":

@@ -84,6 +84,16 @@ class TwistController:
     mass matrix the twisting arm's pair block) and the integral action, ``A(c)^-1`` per pair;
     the psi entries of the result are zeroed (no actuator).
 
+    The integral action is off unless asked for (``integral=True``): its default, "on where
+    the sampled loop with it is stable", is checked on the bending loop, which has no twist,
+    and on a twisting arm it integrates the bending error that the IK's tip feedback already
+    integrates through the tip (the two disagree where the twist turns the measured bend).
+    Measured (``scripts/twist_loop.py``, ``DiscretizedArm``, the lemniscate for 60 s): with it
+    1.02 mm RMS at ``twist_stiffness`` 30 and a divergence at 20 (11.9 s); without it 0.51 mm
+    and 2.2 mm, bounded. At a posture the linearised loop has the same unstable IK mode with
+    or without it (``scripts/twist_linearise.py``): what it changes is the posture the loop
+    reaches.
+
     Raises:
         InputError: ``arm`` does not twist, or is extensible too (not handled here yet).
     """
@@ -94,6 +104,7 @@ class TwistController:
                              "extensible=True (use PccController for the others)")
         self.arm = arm
         self.material_twist = bool(material_twist)
+        kwargs.setdefault("integral", False)  # class docstring
         inner = PccController(arm.replace(twist=False), **kwargs)
         self.inner = inner
         lay = arm.layout
