@@ -425,6 +425,7 @@ def test_the_twist_controller_integrates_the_pairs_errors_as_the_bending_one():
     assert rel(d[lay.bend_index], d_ref) < 1e-12 and not d[lay.twist_index].any()
     ctl.reset()
     assert ctl.integral.d is None
+    assert TwistController(arm, check=False).integral is None  # off unless asked for
 
 
 def test_the_material_bend_rate_removes_the_twist_s_share_on_discretized_arm():
