@@ -146,7 +146,7 @@ def _cmd_view(args: argparse.Namespace) -> int:
         arm = (_arm_from_args(args, coordinates=log.coordinates) if _arm_given(args)
                else SoftArm(log.n_segments, log.lengths, 1.0, base=log.base,
                             coordinates=log.coordinates))
-        view_log(log, arm, out_html=args.html, block=not args.html, **opts)
+        view_log(log, arm, out_html=args.html, block=not args.html, contacts=args.log, **opts)
     else:
         arm = _arm_from_args(args, coordinates=args.coordinates)
         q = np.zeros(arm.nq) if args.q is None else np.asarray(args.q, dtype=float)
@@ -300,9 +300,9 @@ def build_parser() -> argparse.ArgumentParser:
                        "(default_gains) on a simulated plant; the reference is checked before "
                        "the run (a lemniscate within reach, in the arm's coordinates).")
     _add_arm_options(p)
-    p.add_argument("--plant", default="pcc", choices=("pcc", "discretized"),
-                   help="pcc: the PCC model itself; discretized: 6 rigid links per segment "
-                   "(default pcc)")
+    p.add_argument("--plant", default="pcc", choices=("pcc", "discretized", "hybrid"),
+                   help="pcc: the PCC model itself; discretized: 6 rigid links per segment; "
+                   "hybrid: on the Panda's hand (example-robot-data) (default pcc)")
     p.add_argument("--reference", default="posture", choices=("posture", "lemniscate"),
                    help="posture (24), or the lemniscate (22) scaled to the arm (3+ segments: "
                    "one reaches only a surface, two not the figure's centre) (default posture)")
@@ -312,12 +312,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"the arm's and the loop's coordinates: {COORDINATES_HELP}")
     p.add_argument("--output", "-o", help="save the log (.npz)")
     p.add_argument("--plots", help="write PNG plots into this folder")
-    p.add_argument("--scene", help="[[obstacles]] TOML: contact (pcc: kept as run.contacts.npz)")
+    p.add_argument("--scene", help="[[obstacles]] TOML: contact (kept as run.contacts.npz)")
     p.set_defaults(func=_cmd_simulate)
 
     p = sub.add_parser("view", help="show a configuration or replay a log in the browser")
     p.add_argument("log", nargs="?", help="a log to replay: closed-loop (.npz) or hardware "
-                   "(pcc-pin run --log)")
+                   "(pcc-pin run --log); its run.contacts.npz too, with the obstacles")
     _add_arm_options(p)
     p.add_argument("--q", type=_floats, help="configuration in --coordinates, comma-separated "
                    "(2n values, 3n for an extensible arm)")

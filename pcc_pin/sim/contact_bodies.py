@@ -17,10 +17,14 @@ material point, so that the contact law, its Jacobians and the log are one
   mount), ``p = o_F + R_F p_s(q_s)`` with the closed-form backbone point ``p_s``
   (:func:`~pcc_pin.model.backbone.backbone_points`); the soft columns ``R_F dp_s/dq_s``, the
   rigid ones those of the point carried by ``S_0``: ``J_v - [p - o_F]_x J_omega`` of ``S_0``'s
-  frame Jacobian (``HybridArm.frame_jacobian(q, 0)``).
+  frame Jacobian (``HybridArm.frame_jacobian(q, 0)``); the rigid robot's own collision
+  objects are obstacles too, moving with its joints (:mod:`.robot_contact`).
 
 A contact's ``segment`` and ``fraction`` are where its ball lies on the arm (for a link ball,
 its arc length from ``S_{i-1}`` over ``L_i``).
+
+:func:`stick_step` is the step ``PCCPlant`` and ``HybridPlant`` take where ROS2 would carry a
+slide through stick in one step.
 """
 
 from __future__ import annotations
@@ -30,11 +34,13 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
+import scipy.linalg
 
 from ..errors import ParameterError
 from ..model.backbone import backbone_points
 from ..model.hybrid import HybridArm
 from .contact import ContactModel, Contacts, Surface, ball_contacts, checked_model
+from .robot_contact import RobotGeometry
 from .scene import Scene
 
 if TYPE_CHECKING:
@@ -44,6 +50,21 @@ if TYPE_CHECKING:
 def _skew_times(p: np.ndarray, J: np.ndarray) -> np.ndarray:
     """``[p_k]_x J_k`` (k, 3, m) of points ``p`` (k, 3) and ``J`` (k, 3, m)."""
     return np.cross(p[:, :, None], J, axis=1)
+
+
+def stick_step(q: np.ndarray, v: np.ndarray, h: float, M: np.ndarray, R_q: np.ndarray,
+               R_v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(q+, v+)`` of the linearly implicit Euler step of ``M qdd = f(q, qd)`` with
+    ``R_q = -df/dq``, ``R_v = -df/dqd`` (friction's secant slope in them)::
+
+        (M + h R_v + h^2 R_q) k = f - h R_q v,    v+ = v + h k,    q+ = q + h v+.
+
+    Where a slide would reverse through stick in one step ROS2 overshoots (friction's slope
+    jumps from ~0 to ``2 mu F_n / v_s``); this step does not: with the secant slope a slide
+    slows by the factor ``1 - (mu F_n - f) / (mu F_n)`` at most."""
+    k = scipy.linalg.lu_solve(scipy.linalg.lu_factor(M + h * R_v + h * h * R_q), f - h * (R_q @ v))
+    vn = v + h * k
+    return q + h * vn, vn
 
 
 class LinkContact:
@@ -116,19 +137,32 @@ class LinkContact:
                              np.full(len(rows), self.radius), self.segment[rows],
                              self.fraction[rows], v)
 
+    @staticmethod
+    def acceleration(model: pin.Model, data: pin.Data, armature: np.ndarray, q: np.ndarray,
+                     v: np.ndarray, rhs: np.ndarray, c: Contacts, h: float) -> np.ndarray:
+        """The substep's ``a`` with the contacts ``c`` linearised at the new state
+        (``DiscretizedArm``'s module docstring): ``(M + A - h dQ/dqd - h^2 dQ/dq) a = rhs +
+        Q + h dQ/dq v - n(q, v)``, ``A`` the implicit ``armature``, ``M`` of ``crba``."""
+        M = pin.crba(model, data, q)
+        M = np.triu(M) + np.triu(M, 1).T + np.diag(armature)
+        return np.linalg.solve(M - h * c.dv - h * h * c.dq, rhs + c.generalised + h * (
+            c.dq @ v) - pin.nonLinearEffects(model, data, q, v))
+
 
 class HybridContact:
     """The soft arm of a :class:`HybridArm` (in ``theta_xy``) against a :class:`Scene`
-    (module docstring).
+    and the rigid robot's own geometry (module docstring).
 
     Args:
         hybrid: the model; scene: the obstacles; model: the contact's parameters (default
             ``ContactModel.for_arm(hybrid.arm)``).
+        robot: the rigid robot's collision objects the arm touches (:mod:`.robot_contact`),
+            or None.
     """
 
-    def __init__(self, hybrid: HybridArm, scene: Scene, model: ContactModel | None = None
-                 ) -> None:
-        self.hybrid, self.scene = hybrid, scene
+    def __init__(self, hybrid: HybridArm, scene: Scene, model: ContactModel | None = None,
+                 robot: RobotGeometry | None = None) -> None:
+        self.hybrid, self.scene, self.robot = hybrid, scene, robot
         self.model = checked_model(scene, model, lambda: ContactModel.for_arm(hybrid.arm))
         self.surface = Surface.of(hybrid.arm)
 
@@ -140,7 +174,14 @@ class HybridContact:
         Rf, of = flange[:3, :3], flange[:3, 3]
         pts = backbone_points(hy.soft, qs, sf.segment, sf.fraction)  # in the flange frame
         centre = pts.position @ Rf.T + of
-        if not any(ob.near(centre, sf.radius).any() for ob in self.scene.obstacles):
+        robot = None if self.robot is None else self.robot.scene()  # moved by flange_placement
+
+        def near(scene: Scene | None) -> bool:
+            return scene is not None and any(ob.near(centre, sf.radius).any()
+                                             for ob in scene.obstacles)
+
+        on_scene, on_robot = near(self.scene), near(robot)
+        if not (on_scene or on_robot):
             return Contacts.none(hy.nq)
         J = np.zeros((len(centre), 3, hy.nq))
         J[:, :, hy.soft_rows] = np.einsum("ab,kbm->kam", Rf, pts.linear)
@@ -148,5 +189,10 @@ class HybridContact:
         o0 = (flange @ hy.mount)[:3, 3]
         J[:, :, hy.rigid] = J0[:3] - _skew_times(centre - o0, np.broadcast_to(
             J0[3:], (len(centre), 3, hy.n_rigid)))
-        return ball_contacts(self.scene, self.model, centre, J, sf.radius, sf.segment,
-                             sf.fraction, v)
+        out = ball_contacts(self.scene, self.model, centre, J, sf.radius, sf.segment,
+                            sf.fraction, v) if on_scene else Contacts.none(hy.nq)
+        if on_robot:
+            out = out.join(self.robot.contacts(robot, qr, centre, J, sf.radius,  # type: ignore
+                                               sf.segment, sf.fraction, v, self.model,
+                                               len(self.scene)))
+        return out
