@@ -14,9 +14,10 @@ written here in numpy with ``J_eff`` for ``J_b``; no curvature clamp: the lemnis
 below it) then sees the tip's quasi-static response to its own bends; ``TipIK`` assumes
 ``J_b``, and on ``DiscretizedArm(twist_stiffness=10)`` at the lemniscate's bends the product
 ``J_eff J_b^+`` has an eigenvalue of 0.36 (-0.16 at 5). Measured (the default controller,
-60 s, tip RMS over [10, 60] s, machine loaded): ``twist_stiffness`` 20 with IK gains
-``50, 14``: 0.807 mm (``TipIK``: 1.55 mm at the same gains, 2.18 mm at its default 100, 20);
-``25, 10``: 1.54 mm. It costs a Python step per tick (about 4x the loop's time).
+60 s, tip RMS over [10, 60] s, machine loaded), IK gains ``50, 14``: ``twist_stiffness`` 30
+0.633 mm, 20 0.807 mm (``TipIK``: 1.55 mm at the same gains, 2.18 mm at its default 100,
+20), 10 and 5 still diverge (6.82 s, 4.67 s); gains ``25, 10`` at 20: 1.54 mm. It costs a
+Python step per tick (about 4x the loop's time).
 
     PYTHONPATH=$PWD python scripts/twist_effective_ik.py [--stiffness 20] [--ik-gains 50 14]
 """
