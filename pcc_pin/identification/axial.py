@@ -31,11 +31,11 @@ from .fit import (
     _check_plant,
     _derivative,
     _integrated_rows,
-    _lstsq,
     _model,
     _terms,
     _timing,
 )
+from .intervals import newey_west_lstsq
 
 __all__ = ["AxialFit", "identify_axial"]
 
@@ -143,7 +143,8 @@ def identify_axial(
                 _terms(Q, T, Qd, _bias_forces(fa, Q, Qd, bar), _model(fa, unit, Q, bar), K1),
                 w, dt)
             r = lay.axial_index[i]
-            x, cov, _ = _lstsq(np.stack([Pk[:, r], Pb[:, r], Pa[:, r]], axis=1), y[:, r], 1)
+            x, cov, _ = newey_west_lstsq(np.stack([Pk[:, r], Pb[:, r], Pa[:, r]], axis=1),
+                                         y[:, r], 1)
             ka[i], ba[i], gain[i] = x
             se[i] = np.sqrt(np.maximum(np.diag(cov), 0.0))
     finally:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
+from typing import TypeVar
 
 import numpy as np
 
@@ -20,12 +21,18 @@ from ..model.arm import SoftArm
 from ..sim.plant import Plant
 
 __all__ = ["AXES", "DEFAULT_AMPLITUDE_FACTORS", "MAX_BEND", "Progress", "amplitudes_for",
-           "parse_axes", "run_staircase", "schedule"]
+           "REFINE", "parse_axes", "refinable", "run_refined", "run_staircase", "schedule"]
 
 #: Default step amplitudes, as multiples of each segment's gravity moment ``mu_i |g| L_i``
 #: [N m] (0.16 N m for the Sec. VII arm, 0.61 N m for Sec. VI's): for both arms (``k`` about
 #: 3-4 ``mu |g| L``) they bend the actuated segment by about 0.1-0.5 rad hanging, more upright.
 DEFAULT_AMPLITUDE_FACTORS = (0.5, 1.0, 1.5)
+
+#: A simulated plant's step is divided by this for the run that measures its integration
+#: error (:func:`run_refined`): below the steps its error control halves to in the transients
+#: (a refinement that stays above them changes nothing there: 1 ms and 0.25 ms gave the same
+#: biased torsional damping, 62.5 us a quarter of it).
+REFINE = 16
 
 #: Directions of the moment in ``S_{i-1}``'s x-y plane, by name (unit vectors).
 AXES: dict[str, tuple[float, float]] = {
@@ -182,3 +189,34 @@ def run_staircase(plant: Plant, arm: SoftArm, levels: list[np.ndarray], steps: i
         bar.add(steps)
     T = np.repeat(np.asarray(levels), steps, axis=0)
     return Q, T
+
+
+_R = TypeVar("_R")
+
+
+def refinable(plant: object) -> bool:
+    """``plant`` is a simulation whose integration step can be refined (a float
+    ``max_step`` [s] > 0)."""
+    h = getattr(plant, "max_step", None)
+    return isinstance(h, float) and h > 0
+
+
+def run_refined(plant: object, experiments: Callable[[], _R]) -> tuple[_R, _R | None]:
+    """``(fine, coarse)``: what ``experiments()`` returns run on ``plant`` as it is
+    (``coarse``) and again with its ``max_step`` divided by :data:`REFINE` (``fine``; restored
+    afterwards, whatever happens); ``(experiments(), None)`` for a plant without one.
+
+    An estimate from the runs has, on top of its sampling and noise errors, the plant's own
+    integration error; ``|x(fine) - x(coarse)|`` bounds that of ``x(coarse)`` and, for a
+    method of order ``p >= 1``, exceeds that of ``x(fine)`` (the one to report) by
+    ``16^p - 1`` times: the identifications add it to their intervals.
+    """
+    coarse = experiments()
+    if not refinable(plant):
+        return coarse, None
+    h = plant.max_step  # type: ignore[attr-defined]
+    plant.max_step = h / REFINE  # type: ignore[attr-defined]
+    try:
+        return experiments(), coarse
+    finally:
+        plant.max_step = h  # type: ignore[attr-defined]

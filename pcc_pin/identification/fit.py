@@ -35,9 +35,12 @@ transient carries the damping and the inertia: one fit uses both, and no level h
 (the hanging discretized arm swings for seconds after a step). Set ``gain`` to fix ``alpha``.
 
 Uncertainty. The covariance is Newey-West's (the half-overlapping windows make neighbouring
-rows' errors correlated). The time discretization of the fit (differences, trapezoid rule) is
-estimated Richardson-style by refitting on every other sample (``2 dt``, second order: the
-error at ``dt`` is about a third of the change) and added to the confidence half-width.
+rows' errors correlated). Two bias bounds are added to the half-width
+(:func:`~.intervals.bias_bounds`): the time discretisation of the fit (differences,
+trapezoid rule), the whole change on a refit at every other sample (``2 dt``), and, on a
+simulated plant (one with a ``max_step``), its own integration error, the change when the
+experiments are run again at ``max_step / 16`` (:func:`~.experiments.run_refined`; the
+finer runs' estimate is returned). MEASURED
 A second equation set, (16') pointwise at the end of every level (``q, qd, qdd`` from a cubic
 fitted over the level's last window), is evaluated with the fitted parameters as a check.
 
@@ -63,27 +66,49 @@ from ..errors import InputError, ParameterError, ShapeError
 from ..model.arm import SoftArm
 from ..sim.plant import Plant
 from ..validation import per_segment, positive_number
-from .experiments import Progress, amplitudes_for, parse_axes, run_staircase, schedule
+from .experiments import (
+    Progress,
+    amplitudes_for,
+    parse_axes,
+    refinable,
+    run_refined,
+    run_staircase,
+    schedule,
+)
+from .intervals import bias_bounds, newey_west_lstsq
 from .report import IdentificationReport, IdentificationResult, equation_set
 
 __all__ = ["identify_from_steps"]
 
-#: Neighbouring windows whose correlation the covariance accounts for (they overlap by half).
-NEWEY_WEST_LAGS = 2
-
-
 # ----------------------------------------------------------------------------- model terms
+#: Fourth-order first-derivative stencils [1/dt], centred and one-sided at a level's ends.
+_CENTRAL = np.array([1.0, -8.0, 0.0, 8.0, -1.0]) / 12.0
+_EDGES = np.array([[-25.0, 48.0, -36.0, 16.0, -3.0], [-3.0, -10.0, 18.0, -6.0, 1.0]]) / 12.0
+
+
 def _derivative(X: np.ndarray, dt: float, steps: int) -> np.ndarray:
-    """Second-order differences of ``X`` within each level of ``steps`` intervals.
+    """Fourth-order differences of ``X`` within each level of ``steps`` intervals.
 
     ``qdd`` jumps where the moment switches: a central difference across a switch would be
     off by ``dt/4`` times the jump (first order, and aligned with the moment: it would bias
-    alpha), so each level is differenced on its own, one-sided at its ends.
+    alpha), so each level is differenced on its own, one-sided at its ends. Fourth order,
+    not ``np.gradient``'s second: its ``(omega dt)^2 / 6`` relative error on a segment
+    ringing at ``omega`` was the fit's largest bias (5e-4 of ``k`` at 1 ms on random arms,
+    1e-4 with these) and not of a clean order, so the ``2 dt`` refit misjudged it. Levels of
+    fewer than 5 samples fall back to second order.
     """
     out = np.empty_like(X)
     for a in range(0, X.shape[0] - 1, steps):
         b = min(a + steps, X.shape[0] - 1)
-        out[a: b + 1] = np.gradient(X[a: b + 1], dt, axis=0, edge_order=2)
+        Y = X[a: b + 1]
+        if Y.shape[0] < 5:
+            out[a: b + 1] = np.gradient(Y, dt, axis=0, edge_order=2)
+            continue
+        D = np.empty_like(Y)
+        D[2:-2] = sum(c * Y[j: Y.shape[0] - 4 + j] for j, c in enumerate(_CENTRAL) if c)
+        D[:2] = _EDGES @ Y[:5]
+        D[-2:] = -(_EDGES @ Y[:-6:-1])[::-1]
+        out[a: b + 1] = D / dt
     return out
 
 
@@ -197,30 +222,6 @@ def _level_end_rows(fit_arm: SoftArm, unit: SoftArm, t: _Terms, steps: int, w: i
     return tuple(np.array([r[j] for r in rows]) for j in range(4))
 
 
-def _lstsq(Phi: np.ndarray, y: np.ndarray, rows_per_window: int
-           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Solution, covariance and residual of ``Phi x ~ y`` (columns scaled for conditioning).
-
-    The covariance is Newey-West's (Bartlett weights over :data:`NEWEY_WEST_LAGS`
-    neighbouring windows): the windows overlap, so neighbouring rows' errors are correlated
-    and the textbook ``s^2 (Phi^T Phi)^-1`` would be too optimistic.
-    """
-    scale = np.linalg.norm(Phi, axis=0)
-    scale[scale == 0] = 1.0
-    Xs = Phi / scale
-    x, *_ = np.linalg.lstsq(Xs, y, rcond=None)
-    r = y - Xs @ x
-    p = Phi.shape[1]
-    score = (Xs * r[:, None]).reshape(-1, rows_per_window, p).sum(axis=1)
-    S = score.T @ score
-    for lag in range(1, NEWEY_WEST_LAGS + 1):
-        G = score[lag:].T @ score[:-lag]
-        S += (1.0 - lag / (NEWEY_WEST_LAGS + 1)) * (G + G.T)
-    Minv = np.linalg.pinv(Xs.T @ Xs)
-    cov = Minv @ S @ Minv * (y.size / max(1, y.size - p))
-    return x / scale, cov / np.outer(scale, scale), r
-
-
 def _fit(rows: Sequence[tuple[np.ndarray, ...]], fixed: np.ndarray | None
          ) -> tuple[np.ndarray, np.ndarray, list[np.ndarray]]:
     """Per segment ``(k, beta, alpha)`` ``(n, 3)``, covariances ``(n, 3, 3)``, residuals."""
@@ -232,9 +233,9 @@ def _fit(rows: Sequence[tuple[np.ndarray, ...]], fixed: np.ndarray | None
         yi = y[:, s].ravel()
         Phi = np.stack([Pk[:, s].ravel(), Pb[:, s].ravel(), Pa[:, s].ravel()], axis=1)
         if fixed is None:
-            x[i], cov[i], r = _lstsq(Phi, yi, 2)
+            x[i], cov[i], r = newey_west_lstsq(Phi, yi, 2)
         else:
-            x2, cov[i, :2, :2], r = _lstsq(Phi[:, :2], yi - Phi[:, 2] * fixed[i], 2)
+            x2, cov[i, :2, :2], r = newey_west_lstsq(Phi[:, :2], yi - Phi[:, 2] * fixed[i], 2)
             x[i] = (x2[0], x2[1], fixed[i])
         res.append(r)
     return x, cov, res
@@ -311,15 +312,21 @@ def identify_from_steps(
     amps = amplitudes_for(amplitudes, arm)
     fixed = None if gain is None else per_segment(gain, n, "gain", positive=True)
     plan = schedule(amps, ax, segments, n)
-    rows = _Rows(arm, steps, w, dt)
-    bar = Progress(progress, len(plan) * rows.work_per_experiment(len(plan[0])))
-    try:
+    runs = 2 if refinable(plant) else 1
+    bar = Progress(progress, runs * len(plan) * _Rows(arm, steps, w, dt).work_per_experiment(
+        len(plan[0])))
+
+    def experiments() -> _Rows:
+        rows = _Rows(arm, steps, w, dt)
         for levels in plan:
-            Q, T = run_staircase(plant, arm, levels, steps, dt, bar)
-            rows.add(Q, T, bar)
+            rows.add(*run_staircase(plant, arm, levels, steps, dt, bar), bar)
+        return rows
+
+    try:
+        rows, coarse = run_refined(plant, experiments)
     finally:
         bar.close()
-    report = _report(rows, fixed, confidence)
+    report = _report(rows, fixed, confidence, coarse)
     report = dataclasses.replace(
         report, n_samples=len(plan) * (len(plan[0]) * steps + 1), n_experiments=len(plan),
         amplitudes=amps, axes=ax, segments=segments, duration=steps * dt, dt=dt,
@@ -402,16 +409,19 @@ class _Rows:
             self.half.append(_integrated_rows(t2, self.w // 2, 2 * dt))
 
 
-def _report(rows: _Rows, fixed: np.ndarray | None, confidence: float) -> IdentificationReport:
-    """Least squares, intervals and residuals of the collected rows (experiment facts are
-    filled in by the caller)."""
+def _report(rows: _Rows, fixed: np.ndarray | None, confidence: float,
+            coarse: _Rows | None = None) -> IdentificationReport:
+    """Least squares, intervals and residuals of the collected rows, with a simulated
+    plant's integration error from the ``coarse`` run's rows when given (experiment facts
+    are filled in by the caller)."""
     from scipy import stats
 
     full, ends = rows.full, rows.ends
     x, cov, res = _fit(full, fixed)
-    disc = np.abs(_fit(rows.half, fixed)[0] - x) / 3.0 if rows.even else np.zeros_like(x)
+    disc, plant = bias_bounds(x, _fit(rows.half, fixed)[0] if rows.even else None,
+                              None if coarse is None else _fit(coarse.full, fixed)[0])
     if fixed is not None:
-        disc[:, 2] = 0.0
+        disc[:, 2] = plant[:, 2] = 0.0
     k, beta, alpha = x.T
     Pa = np.concatenate([r[3] for r in full])
     sy, sk, sb, sa = (np.concatenate([r[j] for r in ends]) for j in range(4))
@@ -426,11 +436,13 @@ def _report(rows: _Rows, fixed: np.ndarray | None, confidence: float) -> Identif
     se = np.sqrt(np.maximum(np.diagonal(cov, axis1=1, axis2=2), 0.0))
     n_par = 3 if fixed is None else 2
     tq = float(stats.t.ppf(0.5 + confidence / 2, max(1, res[0].size - n_par)))
-    ci = np.stack([x - (tq * se + disc), x + (tq * se + disc)], axis=2)  # (n, 3, 2)
+    half = tq * se + disc + plant
+    ci = np.stack([x - half, x + half], axis=2)  # (n, 3, 2)
     return IdentificationReport(
         k=k.copy(), beta=beta.copy(), alpha=alpha.copy(),
         k_se=se[:, 0], beta_se=se[:, 1], alpha_se=se[:, 2],
         k_disc=disc[:, 0], beta_disc=disc[:, 1], alpha_disc=disc[:, 2],
+        k_plant=plant[:, 0], beta_plant=plant[:, 1], alpha_plant=plant[:, 2],
         confidence=confidence, k_ci=ci[:, 0], beta_ci=ci[:, 1], alpha_ci=ci[:, 2],
         covariance=cov,
         fits=(equation_set("integrated", "N m s", res, act_int),

@@ -34,11 +34,11 @@ from .fit import (
     _check_plant,
     _derivative,
     _integrated_rows,
-    _lstsq,
     _model,
     _terms,
     _timing,
 )
+from .intervals import newey_west_lstsq
 
 __all__ = ["PayloadFit", "identify_payload"]
 
@@ -134,7 +134,7 @@ def identify_payload(
     from scipy import stats
 
     X, Y = np.concatenate(lhs), np.concatenate(rhs)
-    x, cov, r = _lstsq(X.reshape(-1, 1), Y.ravel(), 2 * n)
+    x, cov, r = newey_west_lstsq(X.reshape(-1, 1), Y.ravel(), 2 * n)
     se = float(np.sqrt(max(cov[0, 0], 0.0)))
     tq = float(stats.t.ppf(0.5 + confidence / 2, max(1, r.size - 1)))
     mp = float(x[0])

@@ -42,11 +42,14 @@ class IdentificationReport:
         k, beta, alpha: ``(n,)`` stiffness [N m/rad], damping [N m s/rad], gain [1].
         k_se, beta_se, alpha_se: ``(n,)`` standard errors (Newey-West covariance of the
             least squares; 0 for a fixed gain).
-        k_disc, beta_disc, alpha_disc: ``(n,)`` estimated time-discretization errors of the
-            fit (a third of the change when refitted at ``2 dt``).
+        k_disc, beta_disc, alpha_disc: ``(n,)`` bounds on the sampling's discretization
+            error (the change when refitted at ``2 dt``).
+        k_plant, beta_plant, alpha_plant: ``(n,)`` bounds on a simulated plant's integration
+            error (the change from the run at ``max_step / 16``; 0 for other plants and for
+            recordings).
         confidence: level of the intervals.
-        k_ci, beta_ci, alpha_ci: ``(n, 2)`` intervals ``x -+ (t se + disc)``, ``t`` Student's
-            quantile on the residual degrees of freedom.
+        k_ci, beta_ci, alpha_ci: ``(n, 2)`` intervals ``x -+ (t se + disc + plant)``, ``t``
+            Student's quantile on the residual degrees of freedom.
         covariance: ``(n, 3, 3)`` covariance of ``(k_i, beta_i, alpha_i)``.
         fits: the equation sets (``integrated``: the fit; ``level ends``: the check).
         gain_fixed: the gain was given, not fitted.
@@ -68,6 +71,9 @@ class IdentificationReport:
     k_disc: np.ndarray
     beta_disc: np.ndarray
     alpha_disc: np.ndarray
+    k_plant: np.ndarray
+    beta_plant: np.ndarray
+    alpha_plant: np.ndarray
     confidence: float
     k_ci: np.ndarray
     beta_ci: np.ndarray

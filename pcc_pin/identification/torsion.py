@@ -17,12 +17,13 @@ enter them): per segment, ``(kt_i, bt_i)`` with 95 % intervals.
 
 Intervals. Three terms: 1.96 Newey-West standard errors; the sampling's discretisation, the
 change on a refit at every other sample (``2 dt``; at 1 ms the error's order in ``dt`` is
-1.5-2, not yet the asymptotic 2, so a third of the change, as in :mod:`.fit`, fell short);
-and, on a simulated plant (one with a ``max_step`` [s]), its own integration error, the
-change when the experiment is run again at ``max_step / 16`` (:data:`REFINE`; the finer
+1.5-2, not yet the asymptotic 2, so a third of the change fell short); and, on a simulated
+plant (one with a ``max_step`` [s]), its own integration error, the change when the
+experiment is run again at ``max_step / 16`` (:func:`~.experiments.run_refined`; the finer
 run's estimate is returned): the plant halves its steps in the transients (local error
 ``<= 1e-5`` rad), so a smaller refinement may not reach below those steps (one draw: the
-same ``bt`` bias at 1 and 0.25 ms, a quarter of it at 62.5 us).
+same ``bt`` bias at 1 and 0.25 ms, a quarter of it at 62.5 us). The last two are
+:func:`~.intervals.bias_bounds`, shared with the bending fit.
 
 Measured on the exact twisting PCC plant without the last two terms: errors up to 2.9x the
 intervals; with the plant at ``max_step`` 1 -> 0.25 ms at fixed ``dt`` the ``bt`` bias fell
@@ -49,25 +50,19 @@ import numpy as np
 from ..errors import InputError, ParameterError
 from ..model.arm import SoftArm
 from ..sim.plant import Plant
-from .experiments import DEFAULT_AMPLITUDE_FACTORS, Progress, run_staircase
+from .experiments import DEFAULT_AMPLITUDE_FACTORS, Progress, run_refined, run_staircase
 from .fit import (
     _bias_forces,
     _check_plant,
     _derivative,
     _integrated_rows,
-    _lstsq,
     _model,
     _terms,
     _timing,
 )
+from .intervals import bias_bounds, newey_west_lstsq
 
 __all__ = ["TorsionFit", "identify_torsion"]
-
-#: A simulated plant's step is divided by this for the run that measures its integration
-#: error: below the steps its error control halves to in the transients (a refinement that
-#: stays above them changes nothing there: 1 ms and 0.25 ms gave the same biased ``bt``).
-REFINE = 16
-
 
 @dataclass(frozen=True)
 class TorsionFit:
@@ -149,28 +144,19 @@ def identify_torsion(
     fa = arm.replace(coordinates="theta_xy", torsional_stiffness=0.0, torsional_damping=0.0)
     unit = fa.replace(torsional_stiffness=1.0, torsional_damping=1.0)
     bar = Progress(progress, len(levels) * steps * 10)
-    h = getattr(plant, "max_step", None)  # a simulated plant's integration step [s]
-    refine = isinstance(h, float) and h > 0
     try:
-        Q, T = run_staircase(plant, fa, levels, steps, dt, bar)
-        if refine:  # the plant's own integration error: the experiment again at h / REFINE
-            coarse, _ = _solve(fa, unit, Q, T, steps, w, dt, bar)
-            plant.max_step = h / REFINE  # type: ignore[attr-defined]
-            Q, T = run_staircase(plant, fa, levels, steps, dt, bar)
+        (Q, T), coarse = run_refined(
+            plant, lambda: run_staircase(plant, fa, levels, steps, dt, bar))
         x, se = _solve(fa, unit, Q, T, steps, w, dt, bar)
-        # the sampling's discretisation, Richardson-style: every other sample. Its error at
-        # dt is the change / (2^p - 1) for an order p; p is 1.5-2 at 1 ms (not yet the
-        # asymptotic 2 of fit's "a third of the change"), so the whole change is taken
+        # the sampling's discretisation: the refit at every other sample
         x2, _ = _solve(fa, unit, Q[::2], T[::2], steps // 2, w // 2, 2 * dt, bar)
-        plant_error = np.abs(x - coarse) if refine else np.zeros_like(x)
+        xc = None if coarse is None else _solve(fa, unit, *coarse, steps, w, dt, bar)[0]
     finally:
-        if refine:
-            plant.max_step = h  # type: ignore[attr-defined]
         bar.close()
     twist = np.abs(Q[:, lay.twist_index]).max(axis=0)
     if not twist.max() > 0:
         raise ParameterError("no twist seen under the steps: nothing to fit kt, bt from")
-    half = 1.96 * se + np.abs(x - x2) + plant_error
+    half = 1.96 * se + sum(bias_bounds(x, x2, xc))
     kt, bt = x[:, 0], x[:, 1]
     out = arm.replace(torsional_stiffness=np.maximum(kt, 0.0),
                       torsional_damping=np.maximum(bt, 0.0))
@@ -189,6 +175,7 @@ def _solve(fa: SoftArm, unit: SoftArm, Q: np.ndarray, T: np.ndarray, steps: int,
     idx = fa.layout.twist_index
     x, se = np.zeros((idx.size, 2)), np.zeros((idx.size, 2))
     for i, r in enumerate(idx):
-        x[i], cov, _ = _lstsq(np.stack([Pk[:, r], Pb[:, r]], axis=1), y[:, r] - Pa[:, r], 1)
+        x[i], cov, _ = newey_west_lstsq(np.stack([Pk[:, r], Pb[:, r]], axis=1),
+                                        y[:, r] - Pa[:, r], 1)
         se[i] = np.sqrt(np.maximum(np.diag(cov), 0.0))
     return x, se
