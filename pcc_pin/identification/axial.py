@@ -25,15 +25,13 @@ import numpy as np
 from ..errors import InputError, ParameterError
 from ..model.arm import SoftArm
 from ..sim.plant import Plant
-from .experiments import DEFAULT_AMPLITUDE_FACTORS, Progress, run_staircase
+from .experiments import DEFAULT_AMPLITUDE_FACTORS, Progress, _check_plant, _timing, run_staircase
 from .fit import (
     _bias_forces,
-    _check_plant,
     _derivative,
     _integrated_rows,
     _model,
     _terms,
-    _timing,
 )
 from .intervals import newey_west_lstsq
 

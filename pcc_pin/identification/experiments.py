@@ -19,6 +19,7 @@ from ..control.estimation import estimate_configuration
 from ..errors import DivergenceError, InputError, ParameterError, ShapeError
 from ..model.arm import SoftArm
 from ..sim.plant import Plant
+from ..validation import positive_number
 
 __all__ = ["AXES", "DEFAULT_AMPLITUDE_FACTORS", "MAX_BEND", "Progress", "amplitudes_for",
            "REFINE", "parse_axes", "refinable", "run_refined", "run_staircase", "schedule"]
@@ -220,3 +221,42 @@ def run_refined(plant: object, experiments: Callable[[], _R]) -> tuple[_R, _R | 
         return experiments(), coarse
     finally:
         plant.max_step = h  # type: ignore[attr-defined]
+
+
+def _timing(dt: object, duration: object, window: object) -> tuple[float, int, int]:
+    """``(dt [s], steps per level, window in samples)``, checked (``w`` a multiple of 4: the
+    windows hop by ``w/2``, the ``2 dt`` refit's by ``w/4``)."""
+    dt = positive_number(dt, "dt")
+    steps = int(round(positive_number(duration, "duration") / dt))
+    if steps < 4:
+        raise ParameterError(f"duration must hold at least 4 steps of dt = {dt:g} s, "
+                             f"got {duration:g} s")
+    w = 4 * int(round(positive_number(window, "window") / (4 * dt)))
+    if w < 4:
+        raise ParameterError(f"window must span at least 4 samples of dt = {dt:g} s, "
+                             f"got {window:g} s")
+    return dt, steps, w
+
+
+def _check_options(confidence: object, segments: object) -> float:
+    """The step fits' ``confidence`` (in (0, 1)) and ``segments`` ("each" or "all"),
+    checked."""
+    confidence = float(confidence)  # type: ignore[arg-type]
+    if not 0 < confidence < 1:
+        raise ParameterError(f"confidence must be in (0, 1), got {confidence}")
+    if segments not in ("each", "all"):
+        raise InputError(f"segments must be 'each' or 'all', got {segments!r}")
+    return confidence
+
+
+def _check_plant(plant: object, arm: object) -> int:
+    """The number of segments, after checking ``plant`` and ``arm`` fit together."""
+    if not isinstance(arm, SoftArm):
+        raise InputError(f"arm must be a SoftArm, got {type(arm).__name__}")
+    if not isinstance(plant, Plant):
+        raise InputError("plant must meet the Plant protocol (reset, frames, apply, step, "
+                         f"n_segments, time), got {type(plant).__name__}")
+    if plant.n_segments != arm.n_segments:
+        raise ShapeError(f"plant has {plant.n_segments} segments but arm has "
+                         f"{arm.n_segments}: identify with an arm of the plant's segment count")
+    return arm.n_segments

@@ -40,7 +40,16 @@ rows' errors correlated). Two bias bounds are added to the half-width
 trapezoid rule), the whole change on a refit at every other sample (``2 dt``), and, on a
 simulated plant (one with a ``max_step``), its own integration error, the change when the
 experiments are run again at ``max_step / 16`` (:func:`~.experiments.run_refined`; the
-finer runs' estimate is returned). MEASURED
+finer runs' estimate is returned). The velocities are fourth-order differences: the
+second-order ones' error, ``(omega dt)^2 / 6`` on a segment ringing at ``omega``, was the
+largest bias and not of a clean order, so the ``2 dt`` change misjudged it.
+
+Measured (``scripts/fit_coverage.py``: random arms of the studies' ranges, both charts,
+``PCCPlant``, default experiment; loaded machine): with a third of the ``2 dt`` change, no
+plant term and second-order velocities, 37 of 39 intervals held the truth (up to 1.98x the
+half-width outside); now 39 of 39 (at most 0.33 of the half-width; errors <= 0.45 %,
+half-widths <= 1.4 %). The plant term is small on ``PCCPlant`` (``5e-6`` of the value
+against a ``1e-3`` sampling term) but the rerun at ``max_step / 16`` costs 4-6x the wall time.
 A second equation set, (16') pointwise at the end of every level (``q, qd, qdd`` from a cubic
 fitted over the level's last window), is evaluated with the fitted parameters as a check.
 
@@ -62,12 +71,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import InputError, ParameterError, ShapeError
 from ..model.arm import SoftArm
 from ..sim.plant import Plant
-from ..validation import per_segment, positive_number
+from ..validation import per_segment
 from .experiments import (
     Progress,
+    _check_options,
+    _check_plant,
+    _timing,
     amplitudes_for,
     parse_axes,
     refinable,
@@ -267,7 +278,9 @@ def identify_from_steps(
 
     Cost: ``n_groups * len(axes) * (len(amplitudes) + 1) * duration`` seconds of plant time
     (16 s for the Sec. VI arm with the defaults), plus about 0.2 ms of model evaluation per
-    sample: 2.5-6 s of wall time in all on the discretized arm.
+    sample: 2.5-6 s of wall time in all on the discretized arm. A plant with a ``max_step``
+    (a simulation) runs every experiment twice, the second time at ``max_step / 16``
+    (restored afterwards; its estimate is returned): 4-6x the wall time on ``PCCPlant``.
 
     Args:
         plant: any :class:`~pcc_pin.sim.plant.Plant`; only ``reset``, ``apply``, ``step``,
@@ -334,45 +347,6 @@ def identify_from_steps(
         wall_time=_time.perf_counter() - start)
     out = arm.replace(stiffness=np.maximum(report.k, 0.0), damping=np.maximum(report.beta, 0.0))
     return IdentificationResult(out, report)
-
-
-def _timing(dt: object, duration: object, window: object) -> tuple[float, int, int]:
-    """``(dt [s], steps per level, window in samples)``, checked (``w`` a multiple of 4: the
-    windows hop by ``w/2``, the ``2 dt`` refit's by ``w/4``)."""
-    dt = positive_number(dt, "dt")
-    steps = int(round(positive_number(duration, "duration") / dt))
-    if steps < 4:
-        raise ParameterError(f"duration must hold at least 4 steps of dt = {dt:g} s, "
-                             f"got {duration:g} s")
-    w = 4 * int(round(positive_number(window, "window") / (4 * dt)))
-    if w < 4:
-        raise ParameterError(f"window must span at least 4 samples of dt = {dt:g} s, "
-                             f"got {window:g} s")
-    return dt, steps, w
-
-
-def _check_options(confidence: object, segments: object) -> float:
-    """The step fits' ``confidence`` (in (0, 1)) and ``segments`` ("each" or "all"),
-    checked."""
-    confidence = float(confidence)  # type: ignore[arg-type]
-    if not 0 < confidence < 1:
-        raise ParameterError(f"confidence must be in (0, 1), got {confidence}")
-    if segments not in ("each", "all"):
-        raise InputError(f"segments must be 'each' or 'all', got {segments!r}")
-    return confidence
-
-
-def _check_plant(plant: object, arm: object) -> int:
-    """The number of segments, after checking ``plant`` and ``arm`` fit together."""
-    if not isinstance(arm, SoftArm):
-        raise InputError(f"arm must be a SoftArm, got {type(arm).__name__}")
-    if not isinstance(plant, Plant):
-        raise InputError("plant must meet the Plant protocol (reset, frames, apply, step, "
-                         f"n_segments, time), got {type(plant).__name__}")
-    if plant.n_segments != arm.n_segments:
-        raise ShapeError(f"plant has {plant.n_segments} segments but arm has "
-                         f"{arm.n_segments}: identify with an arm of the plant's segment count")
-    return arm.n_segments
 
 
 class _Rows:

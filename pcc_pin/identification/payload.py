@@ -27,16 +27,22 @@ from ..errors import InputError
 from ..model.arm import SoftArm
 from ..sim.plant import Plant
 from ..validation import per_segment
-from .experiments import Progress, amplitudes_for, parse_axes, run_staircase, schedule
-from .fit import (
-    _bias_forces,
+from .experiments import (
+    Progress,
     _check_options,
     _check_plant,
+    _timing,
+    amplitudes_for,
+    parse_axes,
+    run_staircase,
+    schedule,
+)
+from .fit import (
+    _bias_forces,
     _derivative,
     _integrated_rows,
     _model,
     _terms,
-    _timing,
 )
 from .intervals import newey_west_lstsq
 
