@@ -41,15 +41,17 @@ trapezoid rule), the whole change on a refit at every other sample (``2 dt``), a
 simulated plant (one with a ``max_step``), its own integration error, the change when the
 experiments are run again at ``max_step / 16`` (:func:`~.experiments.run_refined`; the
 finer runs' estimate is returned). The velocities are fourth-order differences: the
-second-order ones' error, ``(omega dt)^2 / 6`` on a segment ringing at ``omega``, was the
-largest bias and not of a clean order, so the ``2 dt`` change misjudged it.
+second-order ones' error, ``(omega dt)^2 / 6`` on a segment ringing at ``omega``, was much of
+the bias and not of a clean order, so the ``2 dt`` change misjudged it.
 
 Measured (``scripts/fit_coverage.py``: random arms of the studies' ranges, both charts,
 ``PCCPlant``, default experiment; loaded machine): with a third of the ``2 dt`` change, no
 plant term and second-order velocities, 37 of 39 intervals held the truth (up to 1.98x the
 half-width outside); now 39 of 39 (at most 0.33 of the half-width; errors <= 0.45 %,
-half-widths <= 1.4 %). The plant term is small on ``PCCPlant`` (``5e-6`` of the value
-against a ``1e-3`` sampling term) but the rerun at ``max_step / 16`` costs 4-6x the wall time.
+half-widths <= 1.4 %), and 28 of 28 on a second seed (<= 0.39). The plant term is small on
+``PCCPlant`` (``5e-6`` of the value against a ``1e-3`` sampling term) but the rerun at
+``max_step / 16`` costs 5-7x the wall time.
+
 A second equation set, (16') pointwise at the end of every level (``q, qd, qdd`` from a cubic
 fitted over the level's last window), is evaluated with the fitted parameters as a check.
 
@@ -104,7 +106,7 @@ def _derivative(X: np.ndarray, dt: float, steps: int) -> np.ndarray:
     off by ``dt/4`` times the jump (first order, and aligned with the moment: it would bias
     alpha), so each level is differenced on its own, one-sided at its ends. Fourth order,
     not ``np.gradient``'s second: its ``(omega dt)^2 / 6`` relative error on a segment
-    ringing at ``omega`` was the fit's largest bias (5e-4 of ``k`` at 1 ms on random arms,
+    ringing at ``omega`` was much of the fit's bias (5e-4 of ``k`` at 1 ms on one random arm,
     1e-4 with these) and not of a clean order, so the ``2 dt`` refit misjudged it. Levels of
     fewer than 5 samples fall back to second order.
     """
@@ -280,7 +282,7 @@ def identify_from_steps(
     (16 s for the Sec. VI arm with the defaults), plus about 0.2 ms of model evaluation per
     sample: 2.5-6 s of wall time in all on the discretized arm. A plant with a ``max_step``
     (a simulation) runs every experiment twice, the second time at ``max_step / 16``
-    (restored afterwards; its estimate is returned): 4-6x the wall time on ``PCCPlant``.
+    (restored afterwards; its estimate is returned): 5-7x the wall time on ``PCCPlant``.
 
     Args:
         plant: any :class:`~pcc_pin.sim.plant.Plant`; only ``reset``, ``apply``, ``step``,
