@@ -25,17 +25,15 @@ import numpy as np
 from ..errors import InputError, ParameterError
 from ..model.arm import SoftArm
 from ..sim.plant import Plant
-from .experiments import DEFAULT_AMPLITUDE_FACTORS, Progress, run_staircase
+from .experiments import DEFAULT_AMPLITUDE_FACTORS, Progress, _check_plant, _timing, run_staircase
 from .fit import (
     _bias_forces,
-    _check_plant,
     _derivative,
     _integrated_rows,
-    _lstsq,
     _model,
     _terms,
-    _timing,
 )
+from .intervals import newey_west_lstsq
 
 __all__ = ["AxialFit", "identify_axial"]
 
@@ -143,7 +141,8 @@ def identify_axial(
                 _terms(Q, T, Qd, _bias_forces(fa, Q, Qd, bar), _model(fa, unit, Q, bar), K1),
                 w, dt)
             r = lay.axial_index[i]
-            x, cov, _ = _lstsq(np.stack([Pk[:, r], Pb[:, r], Pa[:, r]], axis=1), y[:, r], 1)
+            x, cov, _ = newey_west_lstsq(np.stack([Pk[:, r], Pb[:, r], Pa[:, r]], axis=1),
+                                         y[:, r], 1)
             ka[i], ba[i], gain[i] = x
             se[i] = np.sqrt(np.maximum(np.diag(cov), 0.0))
     finally:
