@@ -52,7 +52,7 @@ import numpy as np
 from ..errors import InputError
 from ..model.arm import SoftArm
 from ..model.layout import Layout
-from ..model.workspace import ControlWorkspace
+from ..model.workspace import ControlWorkspace, law_constants, law_views
 from .controller import PccController
 from .feedback import IntegralAction
 
@@ -111,20 +111,22 @@ class TwistController:
         self._ws = ControlWorkspace(arm)  # the twisting arm's theta_xy robot
         xy = self._ws.arm
         self._chart = xy.chart.kernel_id
-        # the pairs' gains in the twisting layout, psi's 0 (passive): the kernels' law tuple
-        self._law = (inner._gains, lay.per_segment, lay.join(inner.kp), lay.join(inner.kd),
-                     arm.stiffnesses, xy.stiffness_matrix().ravel().copy(),
-                     xy.damping_matrix(np.zeros(arm.nq)).ravel().copy(), inner.eps)
+        # the pairs' gains in the twisting layout, psi's 0 (passive), packed for the kernels
+        self._law = law_constants(
+            inner._gains, lay.per_segment, inner.eps, lay.join(inner.kp), lay.join(inner.kd),
+            arm.stiffnesses, xy.stiffness_matrix(), xy.damping_matrix(np.zeros(arm.nq)))
         #: the integral action on the twisting layout (None where the bending one is off)
         self.integral: IntegralAction | None = None
         self._modal: tuple | None = None
         if inner._modal is not None:
-            idx, P, _ = inner._modal
+            idx, P = inner._modal[8:10]
             ia = inner.integral
             if ia is not None:
                 self.integral = IntegralAction(ia.integral_time, ia.period, arm.nq)
             state = (self.integral or IntegralAction(1.0, 1.0 / inner.rate_hz, arm.nq)).state
-            self._modal = (np.ascontiguousarray(lay.bend_index[idx], dtype=np.int64), P, state)
+            self._modal = (inner._gains, lay.per_segment,
+                           *law_views(self._law, arm.nq, arm.n_segments), inner.eps,
+                           np.ascontiguousarray(lay.bend_index[idx], dtype=np.int64), P, state)
 
     def __getattr__(self, name: str) -> Any:
         if name == "inner":  # not built yet
