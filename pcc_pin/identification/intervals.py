@@ -1,7 +1,7 @@
 """The confidence intervals of the integrated least squares (:mod:`.fit`,
 :mod:`~pcc_pin.identification.torsion`, :mod:`.axial`, :mod:`.payload`): a Newey-West
-covariance for the half-overlapping windows' correlated rows, and the bias bounds added to the half-widths (the sampling's and a
-simulated plant's discretisation)."""
+covariance for the half-overlapping windows' correlated rows, and the bias bounds added to the
+half-widths (the sampling's and a simulated plant's discretisation)."""
 
 from __future__ import annotations
 
