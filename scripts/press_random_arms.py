@@ -35,8 +35,10 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--arms", type=int, default=3)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--force-proportional", type=float, default=1.0,
-                    help="HybridForceControl's k_F (default its own, 1)")
+    ap.add_argument("--force-proportional", type=float, default=None,
+                    help="HybridForceControl's k_F (default its own, w_F / K_O)")
+    ap.add_argument("--force-bandwidth", type=float, default=None,
+                    help="HybridForceControl's w_F [1/s] (default its own)")
     args = ap.parse_args()
     print("| arm | segments | length [m] | mass [kg] | result | peak [N] | slide worst [%] | "
           "wall [s] |\n|---|---|---|---|---|---|---|---|")
@@ -63,7 +65,8 @@ def main() -> None:
         try:
             run_closed_loop(plant, arm, task.path, task.duration,
                             pipeline=HybridForceControl(
-                                arm, task, force_proportional=args.force_proportional),
+                                arm, task, force_proportional=args.force_proportional,
+                                force_bandwidth=args.force_bandwidth),
                             progress=False)
             result = "stable"
         except PccPinError as exc:

@@ -56,7 +56,14 @@ from .feedback import (
     settling_bandwidth,
     tip_stiffness,
 )
-from .gains import DEFAULT_RATE_HZ, PAPER_KD, PAPER_KP, check_gains, default_gains
+from .gains import (
+    DEFAULT_RATE_HZ,
+    PAPER_KD,
+    PAPER_KP,
+    check_gains,
+    default_gains,
+    joint_gains,
+)
 from .settling import LoopFigures
 from .stability import LoopModel
 
@@ -197,14 +204,21 @@ class PccController:
         (:func:`~pcc_pin.control.feedback.tip_stiffness`): the closed loop's joint stiffness
         is ``K + Kp(c) + Kw(c)`` (the feed-forward holds gravity), the arm's own ``K``."""
         c = np.zeros(self.arm.nq) if c is None else as_vector(c, self.arm.nq, "c")
-        if self.law is not None:
-            S0, Kw, _ = self._law_gains(c)
-            S = S0 + Kw
-        else:
-            Kp = self.arm.chart.curvature_gains(self.kp, self.kd, self._k, c)[0]
-            S = self._K + _blocks(Kp)
         J = self._xy.tip_jacobian(c)
-        return tip_stiffness(S, J), tip_stiffness(self._K, J)
+        return tip_stiffness(self.joint_stiffness(c), J), tip_stiffness(self._K, J)
+
+    def joint_stiffness(self, c: np.ndarray) -> np.ndarray:
+        """The closed loop's static joint stiffness ``K + Kp(c) + Kw(c)`` (nq, nq) [N m/rad]
+        at the curvature vectors ``c`` (``Kw = 0`` without the modal law)."""
+        S, Kw, _ = self._law_gains(c)
+        return S + Kw
+
+    def joint_damping(self, c: np.ndarray) -> np.ndarray:
+        """The feedback's joint damping ``Kd(c) + Dw(c)`` (nq, nq) [N m s/rad] at the
+        curvature vectors ``c`` (``Dw = 0`` without the modal law; the arm's own ``D``
+        not included)."""
+        Kd = joint_gains(self.arm, self.kp, self.kd, c)[1]
+        return Kd + self._law_gains(c)[2]
 
     def loop_model(self) -> LoopModel:
         """The linearised sampled loop of this arm at this rate with this controller's
@@ -267,9 +281,11 @@ class PccController:
         return Kw @ (np.asarray(c_des) - c) + Dw @ (np.asarray(dc_des) - dc)
 
     def _law_gains(self, c: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(K + Kp(c), Kw, Dw)`` (nq, nq) at the curvature vectors ``c`` (law present)."""
-        Kp, Kd = self.arm.chart.curvature_gains(self.kp, self.kd, self._k, c)
-        Kp, Kd = _blocks(Kp), _blocks(Kd)
+        """``(K + Kp(c), Kw, Dw)`` (nq, nq) at the curvature vectors ``c`` (``Kw = Dw = 0``
+        without the modal law)."""
+        Kp, Kd = joint_gains(self.arm, self.kp, self.kd, c)
+        if self.law is None:
+            return self._K + Kp, np.zeros_like(Kp), np.zeros_like(Kd)
         Kw, Dw = self.law(self._xy.mass_matrix(c), self._K, self._D, Kp, Kd)
         return self._K + Kp, Kw, Dw
 
@@ -279,11 +295,3 @@ class PccController:
         1 when straight); an axial row is the identity (:meth:`ArmState.solve_actuation`)."""
         return self._xy.evaluate(c).solve_actuation(u, self.eps)
 
-
-def _blocks(K: np.ndarray) -> np.ndarray:
-    """The block-diagonal matrix of the (n, d, d) blocks ``K`` (scipy's ``block_diag`` costs
-    ~100 us per call in the loop)."""
-    n, d, _ = K.shape
-    out = np.zeros((n, d, n, d))
-    out[np.arange(n), :, np.arange(n), :] = K
-    return out.reshape(n * d, n * d)

@@ -219,3 +219,21 @@ def unstable_message(lm: LoopModel, kp: np.ndarray, kd: np.ndarray, rho: float) 
 
 def _fmt(v: np.ndarray) -> str:
     return str([float(f"{x:.4g}") for x in np.asarray(v, float)])
+
+
+def joint_gains(arm: SoftArm, kp: Sequence[float], kd: Sequence[float], c: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """Controller (17)'s ``(Kp(c), Kd(c))`` (nq, nq) at the curvature vectors ``c`` for the
+    per-segment gains ``kp, kd`` of ``arm``'s chart: ``chart.curvature_gains``'s blocks on
+    the diagonal (what the modal law and the static tip stiffness take)."""
+    Kp, Kd = arm.chart.curvature_gains(kp, kd, arm.stiffnesses, c)
+    return _blocks(Kp), _blocks(Kd)
+
+
+def _blocks(K: np.ndarray) -> np.ndarray:
+    """The block-diagonal matrix of the (n, d, d) blocks ``K`` (scipy's ``block_diag`` costs
+    ~100 us per call in the loop)."""
+    n, d, _ = K.shape
+    out = np.zeros((n, d, n, d))
+    out[np.arange(n), :, np.arange(n), :] = K
+    return out.reshape(n * d, n * d)

@@ -41,18 +41,35 @@ for a force) the normal direction ``n`` of the surface is force-controlled:
   task's force ramped from the estimate at touch-down over ``ramp_time`` (minimum jerk: no
   step at contact), the integral ``F_I += T k_I (F_r - F_hat)`` of the observer's estimate
   (removes the model's error; ``|F_I| <= F_r / 2``), the proportional ``k_F (F_r - F_hat)``
-  (default ``k_F = 1``: against the transients of break-away and stopping, which the static
-  consistency of ``P`` does not cover; measured on the Sec. VI arm's 5 cm slide, the worst
-  deviation went from 6.4 % without it to 3.8 %),
-  and the damping ``D_n`` [N s/m] of the tip's normal motion, which the projection took
-  from the settling controller.
+  (against the transients of break-away and stopping, which the static consistency of ``P``
+  does not cover), and the damping ``D_n`` [N s/m] of the tip's normal motion, which the
+  projection took from the settling controller.
+
+The force loop's gains (:meth:`HybridForceControl.gains`, at touch-down). Along ``n`` the
+static gain from ``F_cmd = -phi`` to the contact force is 1 (the identity above), the
+contact's normal mode is a first-order lag ``1 / (1 + s tau_c)`` (the tip's normal damping
+``beta = D_n + 1 / (J_n D^-1 J_n^T) + c F`` against the contact's stiffness
+``k_c = dF/ddelta = e k^(1/e) F^(1 - 1/e)`` at the task's force: ``tau_c = beta / k_c``;
+quasi-static, the tip's inertia ``(J_n B^-1 J_n^T)^-1`` is negligible), and the estimate
+another, ``K_O / (s + K_O)``. The PI's zero ``k_I / k_F`` is put on the observer's pole
+(``k_F = w_F / K_O``, ``k_I = w_F``), which leaves the loop gain ``w_F / (s (1 + s tau_c))``:
+a force loop of bandwidth ``w_F`` whose phase margin is ``90 deg - atan(w_F tau_c)``, with
+``w_F`` :data:`FORCE_BANDWIDTH_RATIO` x the slower of ``K_O`` and ``1 / tau_c`` (>= 76 deg).
+For the plants' contacts (``k_c`` 2e3-2e4 N/m against ``beta`` ~0.3-3 N s/m: ``tau_c`` below
+1 ms) the observer is the slower: ``w_F = K_O / 4`` (12.5 1/s at 1 kHz), ``k_F = 0.25``.
+
+The estimate the force loop and the detector use is the observer's minus its free-motion
+baseline (a tare: the estimate low-passed at :data:`BASELINE_RATIO` x ``K_O`` while out of
+contact, frozen in contact): on a plant the model does not match (``DiscretizedArm``, the
+rig) the residual reads the model's error at the posture as a force, which would otherwise
+bias the held force and trigger the detector in free motion; a touch-down rises in
+``~1 / K_O``, ten times faster than the baseline follows.
 
 Contact ends where the task's force falls to 0 or the detector loses contact: the IK restarts
 from the measured posture, the settling controller's integral action from zero (it wound up
 along ``n``, where ``P`` kept it from acting), and the path is blended in from the measured
-tip over ``blend_time`` (no step in the command). The force-loop gain defaults to a quarter of
-the observer's bandwidth (the integrator's crossover well below the estimate's lag), the
-damping to the normal tip damping the settling controller gives at touch-down
+tip over ``blend_time`` (no step in the command). The normal damping defaults to the normal tip
+damping the settling controller gives at touch-down
 (``1 / (J_n D_cl^-1 J_n^T)`` with ``D_cl = D + Kd + Dw`` at the measured posture: what the
 projection removed), and the detector's thresholds to 10 % / 4 % of the force the task asks
 at its start.
@@ -68,6 +85,7 @@ import numpy as np
 
 from ..errors import ContactError, InputError
 from ..model.arm import SoftArm
+from ..sim.contact import ContactModel
 from .controller import PccController
 from .estimation import ConfigurationEstimator
 from .force_task import ForceTask
@@ -82,8 +100,11 @@ from .trajectories import Reference, blend, smooth_step
 #: winds up while friction holds the tip; measured on the Sec. VI arm sliding on a plane,
 #: the free-space gains (100, 20) let the normal force dip by 23 % at break-away, these by 3 %.
 IK_KP, IK_KD = 25.0, 10.0
-#: Default force-loop integral gain over the observer's bandwidth.
-FORCE_GAIN_RATIO = 0.25
+#: Default force-loop bandwidth ``w_F`` over the faster loop it closes around (the slower
+#: of the observer's ``K_O`` and the contact's ``1 / tau_c``; :meth:`HybridForceControl.gains`).
+FORCE_BANDWIDTH_RATIO = 0.25
+#: Bandwidth of the free-motion baseline subtracted from the estimate, over the observer's.
+BASELINE_RATIO = 0.1
 #: Default detector thresholds as fractions of the task's force at its start.
 DETECT_ON, DETECT_OFF = 0.1, 0.04
 #: Largest share of the ramped force the integral may add or remove.
@@ -152,8 +173,11 @@ class HybridForceControl:
         task: the :class:`~pcc_pin.control.force_task.ForceTask`.
         controller, ik, estimator, observer: defaults built from ``arm`` at ``rate_hz`` (the
             IK with the gains :data:`IK_KP`, :data:`IK_KD`).
-        force_gain: ``k_I`` [1/s] (default :data:`FORCE_GAIN_RATIO` x the observer's
-            bandwidth); force_proportional: ``k_F`` (dimensionless); normal_damping:
+        contact: the contact's law (default :meth:`ContactModel.for_arm`, the plants'
+            default): its stiffness, exponent and dissipation set the force loop's gains
+            (:meth:`gains`, at touch-down).
+        force_bandwidth: ``w_F`` [1/s]; force_gain: ``k_I`` [1/s]; force_proportional:
+            ``k_F`` (dimensionless): each None for :meth:`gains`'s; normal_damping:
             ``D_n`` [N s/m] (default: module docstring, :meth:`settling_damping` at
             touch-down).
         detect_on, detect_off: the detector's thresholds [N] (default :data:`DETECT_ON`,
@@ -166,8 +190,9 @@ class HybridForceControl:
     def __init__(self, arm: SoftArm, task: ForceTask, *,
                  controller: PccController | None = None, ik: TipIK | None = None,
                  estimator: ConfigurationEstimator | None = None,
-                 observer: MomentumObserver | None = None, force_gain: float | None = None,
-                 force_proportional: float = 1.0,
+                 observer: MomentumObserver | None = None,
+                 contact: ContactModel | None = None, force_bandwidth: float | None = None,
+                 force_gain: float | None = None, force_proportional: float | None = None,
                  normal_damping: float | None = None, detect_on: float | None = None,
                  detect_off: float | None = None, ramp_time: float = 0.3,
                  blend_time: float = 0.5, rate_hz: float = DEFAULT_RATE_HZ) -> None:
@@ -188,12 +213,13 @@ class HybridForceControl:
         self.ik = ik or TipIK(arm, kp=IK_KP, kd=IK_KD)
         self.estimator = estimator or ConfigurationEstimator.for_arm(arm)
         self.observer = observer or MomentumObserver(arm, rate_hz=rate_hz)
-        self.force_gain = (FORCE_GAIN_RATIO * self.observer.bandwidth if force_gain is None
-                           else float(force_gain))
+        self.contact = contact or ContactModel.for_arm(arm)
+        self._gains_given = (force_bandwidth, force_gain, force_proportional)
+        self.force_bandwidth, self.force_gain, self.force_proportional = (
+            None if v is None else float(v) for v in self._gains_given)
         self.detector = ContactDetector(DETECT_ON * f0 if detect_on is None else detect_on,
                                         DETECT_OFF * f0 if detect_off is None else detect_off)
         self.ramp_time, self.blend_time = float(ramp_time), float(blend_time)
-        self.force_proportional = float(force_proportional)
         self._xy = arm.with_coordinates("theta_xy")
         self._Kinv = np.linalg.inv(self._xy.stiffness_matrix())
         self.normal_damping = None if normal_damping is None else float(normal_damping)
@@ -204,17 +230,25 @@ class HybridForceControl:
     def settling_damping(self, c: np.ndarray) -> float:
         """``1 / (J_n D_cl^-1 J_n^T)`` [N s/m] at the curvature vectors ``c`` (module
         docstring): the normal tip damping of the settling controller there."""
-        ctl = self.controller
-        Kp, Kd = self.arm.chart.curvature_gains(ctl.kp, ctl.kd, self.arm.stiffnesses, c)
-        from .controller import _blocks
-
-        Kp, Kd = _blocks(Kp), _blocks(Kd)
-        K, D = self._xy.stiffness_matrix(), self._xy.damping_matrix(c)
-        Dcl = D + Kd
-        if ctl.law is not None:
-            Dcl = Dcl + ctl.law(self._xy.mass_matrix(c), K, D, Kp, Kd)[1]
+        Dcl = self._xy.damping_matrix(c) + self.controller.joint_damping(c)
         Jn = self.task.normal @ self._xy.tip_jacobian(c)
         return float(1.0 / (Jn @ np.linalg.solve(Dcl, Jn)))
+
+    def gains(self, c: np.ndarray) -> tuple[float, float, float]:
+        """``(w_F, k_I, k_F)`` [1/s, 1/s, -] of the force loop at the curvature vectors ``c``
+        (module docstring), each as given to the constructor where it was."""
+        w, k_i, k_f = self._gains_given
+        if w is None:
+            F = float(self.task.force(0.0))
+            m, e = self.contact, self.contact.exponent
+            k_c = e * m.stiffness ** (1.0 / e) * F ** (1.0 - 1.0 / e)  # dF/ddelta at F
+            Jn = self.task.normal @ self._xy.tip_jacobian(c)
+            own = 1.0 / (Jn @ np.linalg.solve(self._xy.damping_matrix(c), Jn))
+            beta = self._damping + own + m.dissipation * F  # [N s/m] along n
+            w = FORCE_BANDWIDTH_RATIO * min(self.observer.bandwidth, k_c / beta)
+        k_o = self.observer.bandwidth
+        return (float(w), float(w if k_i is None else k_i),
+                float(w / k_o if k_f is None else k_f))
 
     def check_reference(self, duration: float) -> None:
         """Raise before a run if the task's path leaves the arm's reach
@@ -243,11 +277,12 @@ class HybridForceControl:
                 part.reset()
             self.ik.reset(est.q)
             self.detector.contact, self._force_mode = False, False
+            self._baseline = np.zeros(3)
             self._target = _shifted_blend(task.path, 0.0, est.tip, self.blend_time)
         tt, dt = t - self._t0, t - self._t_prev
         self._t_prev = t
         residual = self.observer.update(t if stamp is None else stamp, est.c)
-        f_hat = self.observer.force()
+        f_hat = self.observer.force() - self._baseline
         fn = float(f_hat @ n)
         contact = self.detector.update(fn)
         F_d = float(task.force(tt))
@@ -256,6 +291,7 @@ class HybridForceControl:
             self._force_mode, self._t_touch, self._F_touch, self._F_I = True, tt, fn, 0.0
             if self.normal_damping is None:
                 self._damping = self.settling_damping(est.c)
+            self.force_bandwidth, self.force_gain, self.force_proportional = self.gains(est.c)
         elif self._force_mode and (F_d <= 0.0 or not contact):
             self._force_mode = False
             self.ik.reset(est.q, est.dq)
@@ -276,6 +312,9 @@ class HybridForceControl:
             F_cmd = self._force_law(tt, dt, F_d, fn)
             tau = self._split(est.c, est.dc, tau, -F_cmd - self._damping
                               * float(n @ est.tip_velocity))
+        if not (self._force_mode or contact) and dt > 0:  # the free reading's baseline
+            self._baseline += (1.0 - math.exp(-BASELINE_RATIO * self.observer.bandwidth * dt)
+                               ) * f_hat
         self.observer.commanded(tau)
         self._rows.append((t, f_hat, contact, self._force_mode, F_d, F_cmd, residual.copy()))
         q, dq = self.arm.chart.align(est.q, est.dq, step.q)
