@@ -1,6 +1,7 @@
 """Press 0.5 N on a table, slide 5 cm at 1 cm/s, lift off: hybrid force control on PCCPlant.
 
-    python examples/press_and_slide.py [--coordinates phi_theta] [--png docs/press_and_slide.png]
+    python examples/press_and_slide.py [--coordinates phi_theta] [--plant discretized]
+                                       [--png docs/press_and_slide.png]
 
 Sec. VI's arm (4 x 0.25 m, 1 kg, hanging) starts at rest with its tip 1 cm above a plane
 (Hunt-Crossley contact, mu = 0.5, the contact issue's defaults), approaches it, presses 0.5 N
@@ -8,7 +9,10 @@ Sec. VI's arm (4 x 0.25 m, 1 kg, hanging) starts at rest with its tip 1 cm above
 normal tip direction given to a force law on the momentum observer's estimate), slides 5 cm
 along x at 1 cm/s and lifts off. It prints the normal force measured on the plant (its
 contact record, not the controller's estimate) in each phase, and draws it beside the
-estimate, the set point and the tip's path (``--png``).
+estimate, the set point and the tip's path (``--png``). ``--plant discretized``: the same task
+on :class:`~pcc_pin.sim.discretized.DiscretizedArm` (6 rigid links per segment, capsules
+touching the plane; model != plant), started at the PCC posture split evenly over each
+segment's links; its normal force is the sum of its contacts' after every plant step.
 """
 
 from __future__ import annotations
@@ -25,36 +29,74 @@ from pcc_pin.control.force_task import press_and_slide
 from pcc_pin.control.ik import nearest_reachable
 from pcc_pin.control.interaction import HybridForceControl
 from pcc_pin.sim import scene as sc
+from pcc_pin.sim.discretized import DiscretizedArm
 from pcc_pin.sim.pcc_plant import PCCPlant
 
 FORCE, DISTANCE, SPEED = 0.5, 0.05, 0.01  # [N], [m], [m/s]
 
 
-def run(coordinates: str) -> dict[str, np.ndarray | float]:
+class _Recorded:
+    """``DiscretizedArm`` with its total normal contact force [N] kept after every step."""
+
+    def __init__(self, plant: DiscretizedArm) -> None:
+        self.plant, self.t, self.F = plant, [], []
+
+    def __getattr__(self, name: str) -> object:
+        return getattr(self.plant, name)
+
+    def step(self, dt: float) -> object:
+        out = self.plant.step(dt)
+        c = self.plant.contacts()
+        self.t.append(self.plant.time)
+        self.F.append(float(np.sum(c.normal_force)) if c is not None and len(c) else 0.0)
+        return out
+
+
+def _discretized(arm: object, scene: sc.Scene, c0: np.ndarray) -> _Recorded:
+    """Sec. VI's DiscretizedArm touching ``scene``, at the curvature vectors ``c0`` split
+    evenly over each segment's links (its x joints carry theta_y, its y joints theta_x)."""
+    plant = DiscretizedArm(radius=float(arm.radii[-1]), scene=scene)
+    q = np.zeros(plant.nv)
+    for i in range(arm.n_segments):
+        q[plant.x_joints[i]] = c0[2 * i + 1] / plant.links_per_segment
+        q[plant.y_joints[i]] = c0[2 * i] / plant.links_per_segment
+    plant.set_state(q, np.zeros(plant.nv))
+    return _Recorded(plant)
+
+
+def run(coordinates: str, plant_kind: str = "pcc") -> dict[str, np.ndarray | float]:
     """The run: ticks [s], the plant's total normal force [N], the observer's normal force,
     the set point, the tip [m] and the task's phase times."""
     arm = load_arm("katzschmann2019-sim", coordinates=coordinates)
     p0, height = np.array([0.3, 0.0, -0.8]), 0.01
     scene = sc.Scene([sc.plane((0.0, 0.0, p0[2] - height - arm.radii[-1]), name="table")])
-    plant = PCCPlant(arm, scene=scene, record_contacts=True)
-    plant.set_state(nearest_reachable(arm.with_coordinates("theta_xy"), p0)[0],
-                    np.zeros(arm.nq))
+    c0 = nearest_reachable(arm.with_coordinates("theta_xy"), p0)[0]
+    if plant_kind == "discretized":
+        plant = _discretized(arm, scene, c0)
+    else:
+        plant = PCCPlant(arm, scene=scene, record_contacts=True)
+        plant.set_state(c0, np.zeros(arm.nq))
     task = press_and_slide(p0, (0, 0, 1), (1, 0, 0), FORCE, distance=DISTANCE, speed=SPEED)
     pipe = HybridForceControl(arm, task)
     start = time.perf_counter()
     log = run_closed_loop(plant, arm, task.path, task.duration, pipeline=pipe,
                           progress=False)
     wall = time.perf_counter() - start
-    rec = plant.contact_record.arrays()
-    ticks = rec["ticks"]
-    F = np.zeros(ticks.size)
-    np.add.at(F, np.searchsorted(ticks, rec["time"]), rec["normal_force"])
     ir = pipe.record()
+    if plant_kind == "discretized":  # one row per plant step (1 ms: the ticks)
+        ticks, F = np.array(plant.t), np.array(plant.F)
+        segments = fractions = np.zeros(0)
+    else:
+        rec = plant.contact_record.arrays()
+        ticks = rec["ticks"]
+        F = np.zeros(ticks.size)
+        np.add.at(F, np.searchsorted(ticks, rec["time"]), rec["normal_force"])
+        segments, fractions = np.unique(rec["segment"]), np.unique(rec["fraction"])
     t_slide = 1.5 + 1.0  # press_and_slide's defaults: approach 1.5 s, settle 1 s
     return {"t": ticks, "F": F, "F_hat": ir.force @ task.normal, "F_des": ir.force_des,
             "mode": ir.force_mode, "tip": log.tip, "t_slide": t_slide,
             "t_end": t_slide + DISTANCE / SPEED + 0.5, "wall": wall,
-            "segments": np.unique(rec["segment"]), "fractions": np.unique(rec["fraction"])}
+            "segments": segments, "fractions": fractions}
 
 
 def report(r: dict) -> None:
@@ -109,10 +151,11 @@ def figure(r: dict, path: Path) -> Path:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--coordinates", default="theta_xy", choices=("theta_xy", "phi_theta"))
+    ap.add_argument("--plant", default="pcc", choices=("pcc", "discretized"))
     ap.add_argument("--png", type=Path, default=None)
     args = ap.parse_args()
-    r = run(args.coordinates)
-    print(f"{args.coordinates}:")
+    r = run(args.coordinates, args.plant)
+    print(f"{args.coordinates} on {args.plant}:")
     report(r)
     if args.png is not None:
         print(f"wrote {figure(r, args.png)}")

@@ -142,6 +142,32 @@ def test_both_charts_press_alike() -> None:
     assert np.abs(a - b).max() < 1e-6 * a.max()
 
 
+def test_an_unmodelled_load_is_tared_not_held_as_contact() -> None:
+    """A constant 0.15 N load pushes the Sec. VI arm's tip up from the start (a PointLoad
+    the model knows nothing of: what a model error reads as on DiscretizedArm or the rig).
+    The detector must not fire in free motion, and the force held on the plane (its contact
+    record) is the 0.5 N asked, not 0.5 N minus the load: the controller regulates its
+    estimate minus the free-motion baseline."""
+    arm = load_arm("katzschmann2019-sim", coordinates="theta_xy")
+    p0, height = np.array([0.3, 0.0, -0.8]), 0.01
+    scene = sc.Scene([sc.plane((0.0, 0.0, p0[2] - height - arm.radii[-1]))])
+    plant = PCCPlant(arm, scene=scene, record_contacts=True,
+                     loads=[PointLoad(force=lambda t: np.array([0.0, 0.0, 0.15]))])
+    plant.set_state(nearest_reachable(arm, p0)[0], np.zeros(arm.nq))
+    task = press_and_slide(p0, (0, 0, 1), (1, 0, 0), 0.5, distance=0.01, speed=0.01)
+    pipe = HybridForceControl(arm, task)
+    run_closed_loop(plant, arm, task.path, 2.4, pipeline=pipe, progress=False)
+    rec = plant.contact_record.arrays()
+    ticks = rec["ticks"]
+    F = np.zeros(ticks.size)
+    np.add.at(F, np.searchsorted(ticks, rec["time"]), rec["normal_force"])
+    touch = ticks[np.argmax(F > 0)]
+    ir = pipe.record()
+    assert not ir.force_mode[ir.t < touch].any()  # no contact before the touch
+    held = (ticks >= 2.0) & (ticks <= 2.4)  # the settle phase: ramp over, no slide yet
+    assert np.abs(F[held] - 0.5).max() < 0.025, F[held].min()
+
+
 def test_normal_inverse_bent_straight_and_along_the_axis() -> None:
     """``r^T J^T = n^T`` of the projection (the static force identity) at a random bent
     posture of a random arm and at straight pressed sideways (rank-2 tip Jacobian, where a

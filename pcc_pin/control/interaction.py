@@ -63,7 +63,11 @@ baseline (a tare: the estimate low-passed at :data:`BASELINE_RATIO` x ``K_O`` wh
 contact, frozen in contact): on a plant the model does not match (``DiscretizedArm``, the
 rig) the residual reads the model's error at the posture as a force, which would otherwise
 bias the held force and trigger the detector in free motion; a touch-down rises in
-``~1 / K_O``, ten times faster than the baseline follows.
+``~1 / K_O``, ten times faster than the baseline follows. In contact the force law adds the
+baseline's normal part to ``-phi`` (the identity balances the total normal load: the contact's
+and the one the baseline stands for). The detector is armed once the
+baseline has settled, ``3 / (BASELINE_RATIO K_O)`` after the start (0.6 s at 1 kHz: the task
+must not touch before).
 
 Contact ends where the task's force falls to 0 or the detector loses contact: the IK restarts
 from the measured posture, the settling controller's integral action from zero (it wound up
@@ -284,7 +288,9 @@ class HybridForceControl:
         residual = self.observer.update(t if stamp is None else stamp, est.c)
         f_hat = self.observer.force() - self._baseline
         fn = float(f_hat @ n)
-        contact = self.detector.update(fn)
+        # the detector armed once the baseline has settled (3 of its time constants)
+        armed = tt * BASELINE_RATIO * self.observer.bandwidth >= 3.0
+        contact = self.detector.update(fn) if armed else False
         F_d = float(task.force(tt))
         if not self._force_mode and contact and F_d > 0.0:
             normal_inverse(self._xy.tip_jacobian(est.c), self._Kinv, n)  # before any work
@@ -310,7 +316,9 @@ class HybridForceControl:
         F_cmd = 0.0
         if self._force_mode:
             F_cmd = self._force_law(tt, dt, F_d, fn)
-            tau = self._split(est.c, est.dc, tau, -F_cmd - self._damping
+            # the baseline's load is the arm's to carry too: the identity holds the total
+            tau = self._split(est.c, est.dc, tau, -F_cmd - float(n @ self._baseline)
+                              - self._damping
                               * float(n @ est.tip_velocity))
         if not (self._force_mode or contact) and dt > 0:  # the free reading's baseline
             self._baseline += (1.0 - math.exp(-BASELINE_RATIO * self.observer.bandwidth * dt)
