@@ -1,6 +1,7 @@
 """Random arms pressing 0.5 N on a plane and sliding 2 cm at 1 cm/s under HybridForceControl.
 
-    python scripts/press_random_arms.py [--arms 3] [--seed 0] [--force-proportional 1]
+    python scripts/press_random_arms.py [--arms 3] [--seed 0] [--force-proportional K]
+                                        [--force-bandwidth W]
 
 Arms of the settling issue's ranges (:class:`~pcc_pin.studies.grids.ArmRanges`, two segments or
 more: the force law needs a tip Jacobian of rank 3), each bent at rest by a random posture
@@ -10,7 +11,9 @@ arm is most compliant at the tip (the largest eigenvector of ``J K^-1 J^T``, mad
 the axis): a posture that can press, touching with the tip ball first. The slide is along the
 plane. Plant steps of 0.5 ms: at 1 ms the plant's own integration error on heavy random arms
 reads in the observer as up to ~0.07 N, above the contact detector's 0.05 N.
-Prints per arm: stable or the divergence, the peak normal force
+The force loop's gains are HybridForceControl's own (derived at touch-down from the observer's
+bandwidth and the contact's stiffness and damping) unless given. Prints per arm: stable or the
+divergence (or that the draw is invalid: its plane cuts the bent arm at rest), the peak normal force
 (measured on the plant), the worst deviation from 0.5 N while sliding, the wall time.
 """
 
@@ -60,6 +63,12 @@ def main() -> None:
         scene = sc.Scene([sc.plane(p0 + (h + r) * a, -a)])
         plant = PCCPlant(arm, 5e-4, scene=scene, record_contacts=True)
         plant.set_state(c0, np.zeros(arm.nq))
+        touching = plant.contacts()
+        if len(touching):  # the draw's plane cuts the bent arm at rest: no press to test
+            print(f"| {i} | {n} | {arm.lengths.sum():.2f} | {arm.masses.sum():.2f} | "
+                  f"invalid draw: the plane cuts segments "
+                  f"{sorted(set(touching.segment.tolist()))} at rest | - | - | 0 |", flush=True)
+            continue
         task = press_and_slide(p0, -a, np.cross(a, u), 0.5, distance=0.02)
         start = time.perf_counter()
         try:
