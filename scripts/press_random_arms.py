@@ -1,6 +1,6 @@
 """Random arms pressing 0.5 N on a plane and sliding 2 cm at 1 cm/s under HybridForceControl.
 
-    python scripts/press_random_arms.py [--arms 3] [--seed 0] [--force-proportional K]
+    python scripts/press_random_arms.py [--arms 3] [--seed 0] [--first 0] [--force-proportional K]
                                         [--force-bandwidth W]
 
 Arms of the settling issue's ranges (:class:`~pcc_pin.studies.grids.ArmRanges`, two segments or
@@ -38,6 +38,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--arms", type=int, default=3)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--first", type=int, default=0, help="the first arm drawn (default 0)")
     ap.add_argument("--force-proportional", type=float, default=None,
                     help="HybridForceControl's k_F (default its own, w_F / K_O)")
     ap.add_argument("--force-bandwidth", type=float, default=None,
@@ -45,7 +46,7 @@ def main() -> None:
     args = ap.parse_args()
     print("| arm | segments | length [m] | mass [kg] | result | peak [N] | slide worst [%] | "
           "wall [s] |\n|---|---|---|---|---|---|---|---|")
-    for i in range(args.arms):
+    for i in range(args.first, args.arms):
         rng = np.random.default_rng([args.seed, i])
         arm = random_arm(rng, ArmRanges(segments=(2, 6))).build(coordinates="theta_xy")
         n = arm.n_segments
@@ -87,7 +88,8 @@ def main() -> None:
         slide = (ticks >= 2.5) & (ticks <= 2.5 + 2.0 + 0.5)
         worst = 100 * np.abs(F[slide] - 0.5).max() / 0.5 if slide.any() else math.nan
         print(f"| {i} | {n} | {arm.lengths.sum():.2f} | {arm.masses.sum():.2f} | {result} | "
-              f"{F.max():.3f} | {worst:.2f} | {time.perf_counter() - start:.0f} |", flush=True)
+              f"{F.max() if F.size else math.nan:.3f} | {worst:.2f} | "
+              f"{time.perf_counter() - start:.0f} |", flush=True)
 
 
 if __name__ == "__main__":
