@@ -159,6 +159,7 @@ class SoftArmEnv(gym.Env):
         else:
             lo, hi = np.full(n_ch, self._p_lo), np.full(n_ch, self._p_max)
         self.action_space = gym.spaces.Box(lo, hi, dtype=np.float64)
+        self._a_lo, self._a_hi = self.action_space.low.copy(), self.action_space.high.copy()
         self._a_mid, self._a_half = 0.5 * (lo + hi), 0.5 * (hi - lo)
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (4 * n + 12,), np.float64)
         self._arm: SoftArm | None = None
@@ -167,16 +168,22 @@ class SoftArmEnv(gym.Env):
 
     # ------------------------------------------------------------------------ episode setup
     def _setup(self, arm: SoftArm) -> None:
-        """Plant, layout, estimator and (residual) controller of a new episode's arm; a fixed
-        arm keeps its plant and controller (reset), a drawn one gets new ones."""
+        """Plant, layout, estimator and (residual) controller and IK of a new episode's arm; a
+        fixed arm keeps them (reset: the pipeline's first tick resets the IK to the estimate),
+        a drawn one gets new ones (so many arms' episodes leave no trail of objects for the
+        garbage collector to scan: with new ones per episode it took ~15 % of 16 residual
+        arms' steps)."""
         if arm is not self._arm:
             self._arm = arm
             self._plant = self.source.plant_for(arm, self.plant_step)
             self._layout = self._fixed_layout or default_layout(arm)
             self._bound = np.repeat(moment_bound(arm), 2)
+            self._low = -self._bound
             # the residual is learnt on (17) alone (feedback="paper": stateless, no integral)
             self._controller = (PccController(arm, rate_hz=self.rate_hz, feedback="paper")
                                 if self.residual else None)
+            self._ik = TipIK(arm) if self.residual else None
+            self._estimator = ConfigurationEstimator(arm.n_segments, "theta_xy")
             R0, p0 = arm.base[:3, :3], arm.base[:3, 3]
             self._R0T, self._p0 = R0.T.copy(), p0.copy()
             g = arm.gravity_vector
@@ -184,7 +191,7 @@ class SoftArmEnv(gym.Env):
             self._reach = 2.0 * float(arm.lengths.sum())
         else:
             self._plant.reset()
-        self._estimator = ConfigurationEstimator(arm.n_segments, "theta_xy")
+            self._estimator.reset()
 
     def reset(self, *, seed: int | None = None, options: dict | None = None
               ) -> tuple[np.ndarray, dict]:
@@ -199,7 +206,7 @@ class SoftArmEnv(gym.Env):
         self._reference = self.task.draw(rng, arm)
         self._k, self._t = 0, 0.0
         self._pipe = (ControlPipeline(arm, self._reference, controller=self._controller,
-                                      ik=TipIK(arm), estimator=self._estimator,
+                                      ik=self._ik, estimator=self._estimator,
                                       blend_time=self.blend_time, rate_hz=self.rate_hz)
                       if self.residual else None)
         frames = np.asarray(self._plant.frames())
@@ -231,7 +238,7 @@ class SoftArmEnv(gym.Env):
         (residual) the default command of the next step; the reason if the state left the
         envelope, else None."""
         tip = frames[-1, :3, 3]
-        if not np.all(np.isfinite(frames)):
+        if not np.isfinite(frames).all():
             return "the plant's frames are not finite"
         dist = math.dist(tip.tolist(), self._p0.tolist())
         if dist > self._reach:
@@ -253,13 +260,14 @@ class SoftArmEnv(gym.Env):
         except NonFiniteError as exc:
             return f"the estimate is not finite: {exc}"
         est = self._estimator
-        bend = float(np.hypot(est.c[0::2], est.c[1::2]).max())
+        c = est.c
+        bend = float(np.hypot(c[0::2], c[1::2]).max())
         if bend > BEND_LIMIT:
             return (f"a segment is seen bent by {bend:.3g} rad, beyond {BEND_LIMIT:.3g} rad "
                     "(the estimate is exact below pi)")
         R, p0 = self._R0T, self._p0
-        self._obs = np.concatenate([est.c, est.dc, R @ (est.tip - p0), R @ (x - p0), R @ dx,
-                                    self._gdir])
+        self._obs = np.concatenate((c, est.dc, R @ (est.tip - p0), R @ (x - p0), R @ dx,
+                                    self._gdir))
         self._tip_error = math.dist(tip.tolist(), np.asarray(x).tolist())
         return None
 
@@ -267,7 +275,7 @@ class SoftArmEnv(gym.Env):
         """The moments the plant holds for action ``a`` (and the pressures, in that mode)."""
         if self.action_mode == "moments":
             return (self._command + a if self.residual
-                    else np.clip(a, -self._bound, self._bound)), None
+                    else np.minimum(np.maximum(a, self._low), self._bound)), None
         lay = self._layout
         p = lay.allocate(self._command).pressures + a if self.residual else a
         p = np.clip(p, lay.p_lo, lay.p_max)
@@ -280,11 +288,18 @@ class SoftArmEnv(gym.Env):
         if self._arm is None:
             raise InputError("call reset() before step()")
         a = np.asarray(action, dtype=np.float64)
-        if a.shape != self.action_space.shape:
-            raise ShapeError(f"action must have shape {self.action_space.shape}, got {a.shape}")
-        if not np.all(np.isfinite(a)):
+        if a.shape != self._a_lo.shape:
+            raise ShapeError(f"action must have shape {self._a_lo.shape}, got {a.shape}")
+        if not np.isfinite(a).all():
             raise NonFiniteError("action holds NaN or inf")
-        a = np.clip(a, self.action_space.low, self.action_space.high)
+        obs, reward, terminated, truncated, info = self._advance(
+            np.minimum(np.maximum(a, self._a_lo), self._a_hi))
+        return obs.copy(), reward, terminated, truncated, info
+
+    def _advance(self, a: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
+        """:meth:`step` from the action ``a`` checked and clipped to the action space
+        (``np.clip``'s values, ``minimum(maximum(a, low), high)``, without its ~2 us of
+        dispatch); the observation is the env's own array (copy it to keep it)."""
         tau, p = self._moments(a)
         info: dict = {"tau_a": tau}
         if p is not None:
@@ -305,10 +320,10 @@ class SoftArmEnv(gym.Env):
             info["diverged"] = reason
             info["tip_error"] = math.inf
             left = self.n_ticks - self._k + 1
-            return self._obs.copy(), -self._reach * left - effort, True, False, info
+            return self._obs, -self._reach * left - effort, True, False, info
         info["tip_error"] = self._tip_error
         truncated = self._k >= self.n_ticks
-        return self._obs.copy(), -self._tip_error - effort, False, truncated, info
+        return self._obs, -self._tip_error - effort, False, truncated, info
 
     # ------------------------------------------------------------------------- access
     @property
