@@ -1,6 +1,7 @@
 """Random arms pressing 0.5 N on a plane and sliding 2 cm at 1 cm/s under HybridForceControl.
 
-    python scripts/press_random_arms.py [--arms 3] [--seed 0] [--force-proportional 1]
+    python scripts/press_random_arms.py [--arms 3] [--seed 0] [--first 0] [--force-proportional K]
+                                        [--force-bandwidth W]
 
 Arms of the settling issue's ranges (:class:`~pcc_pin.studies.grids.ArmRanges`, two segments or
 more: the force law needs a tip Jacobian of rank 3), each bent at rest by a random posture
@@ -10,7 +11,9 @@ arm is most compliant at the tip (the largest eigenvector of ``J K^-1 J^T``, mad
 the axis): a posture that can press, touching with the tip ball first. The slide is along the
 plane. Plant steps of 0.5 ms: at 1 ms the plant's own integration error on heavy random arms
 reads in the observer as up to ~0.07 N, above the contact detector's 0.05 N.
-Prints per arm: stable or the divergence, the peak normal force
+The force loop's gains are HybridForceControl's own (derived at touch-down from the observer's
+bandwidth and the contact's stiffness and damping) unless given. Prints per arm: stable or the
+divergence (or that the draw is invalid: its plane cuts the bent arm at rest), the peak normal force
 (measured on the plant), the worst deviation from 0.5 N while sliding, the wall time.
 """
 
@@ -35,12 +38,15 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--arms", type=int, default=3)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--force-proportional", type=float, default=1.0,
-                    help="HybridForceControl's k_F (default its own, 1)")
+    ap.add_argument("--first", type=int, default=0, help="the first arm drawn (default 0)")
+    ap.add_argument("--force-proportional", type=float, default=None,
+                    help="HybridForceControl's k_F (default its own, w_F / K_O)")
+    ap.add_argument("--force-bandwidth", type=float, default=None,
+                    help="HybridForceControl's w_F [1/s] (default its own)")
     args = ap.parse_args()
     print("| arm | segments | length [m] | mass [kg] | result | peak [N] | slide worst [%] | "
           "wall [s] |\n|---|---|---|---|---|---|---|---|")
-    for i in range(args.arms):
+    for i in range(args.first, args.arms):
         rng = np.random.default_rng([args.seed, i])
         arm = random_arm(rng, ArmRanges(segments=(2, 6))).build(coordinates="theta_xy")
         n = arm.n_segments
@@ -58,12 +64,19 @@ def main() -> None:
         scene = sc.Scene([sc.plane(p0 + (h + r) * a, -a)])
         plant = PCCPlant(arm, 5e-4, scene=scene, record_contacts=True)
         plant.set_state(c0, np.zeros(arm.nq))
+        touching = plant.contacts()
+        if len(touching):  # the draw's plane cuts the bent arm at rest: no press to test
+            print(f"| {i} | {n} | {arm.lengths.sum():.2f} | {arm.masses.sum():.2f} | "
+                  f"invalid draw: the plane cuts segments "
+                  f"{sorted(set(touching.segment.tolist()))} at rest | - | - | 0 |", flush=True)
+            continue
         task = press_and_slide(p0, -a, np.cross(a, u), 0.5, distance=0.02)
         start = time.perf_counter()
         try:
             run_closed_loop(plant, arm, task.path, task.duration,
                             pipeline=HybridForceControl(
-                                arm, task, force_proportional=args.force_proportional),
+                                arm, task, force_proportional=args.force_proportional,
+                                force_bandwidth=args.force_bandwidth),
                             progress=False)
             result = "stable"
         except PccPinError as exc:
@@ -75,7 +88,8 @@ def main() -> None:
         slide = (ticks >= 2.5) & (ticks <= 2.5 + 2.0 + 0.5)
         worst = 100 * np.abs(F[slide] - 0.5).max() / 0.5 if slide.any() else math.nan
         print(f"| {i} | {n} | {arm.lengths.sum():.2f} | {arm.masses.sum():.2f} | {result} | "
-              f"{F.max():.3f} | {worst:.2f} | {time.perf_counter() - start:.0f} |", flush=True)
+              f"{F.max() if F.size else math.nan:.3f} | {worst:.2f} | "
+              f"{time.perf_counter() - start:.0f} |", flush=True)
 
 
 if __name__ == "__main__":
