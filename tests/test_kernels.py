@@ -6,12 +6,12 @@ from __future__ import annotations
 import shutil
 
 from pcc_pin.model import kernels
-from pcc_pin.model.kernels import blocks, entries, linalg, maps, scalars
+from pcc_pin.model.kernels import blocks, entries, linalg, maps, plant, scalars
 
 
 def test_every_cached_function_carries_the_package_stamp():
     stamp = kernels.package_stamp()
-    dispatchers = [entries.k_inputs, entries.e_forward, entries.e_plant_jacobian,
+    dispatchers = [entries.k_inputs, entries.e_forward, plant.e_plant_jacobian,
                    scalars.pt_shapes, maps.xy_rnea_inputs, blocks.xy_blocks,
                    linalg.mass_from_jacobians]
     for d in dispatchers:

@@ -17,6 +17,7 @@ import pytest
 
 from pcc_pin.model.arm import SoftArm
 from pcc_pin.model.backbone import backbone_points
+from pcc_pin.sim import pcc_plant
 from pcc_pin.sim import scene as sc
 from pcc_pin.sim.contact import ContactModel, Surface
 from pcc_pin.sim.pcc_plant import ROS2_GAMMA, PCCPlant
@@ -24,10 +25,13 @@ from pcc_pin.sim.pcc_plant import ROS2_GAMMA, PCCPlant
 H = 1e-3
 
 
-def reference_step(plant: PCCPlant, q: np.ndarray, v: np.ndarray, h: float
+def reference_step(plant: PCCPlant, q: np.ndarray, v: np.ndarray, h: float,
+                   lagged: tuple[np.ndarray, np.ndarray] | None = None
                    ) -> tuple[np.ndarray, np.ndarray, float]:
     """``(q+, v+, err)`` of ROS2 (``PCCPlant``'s docstring), or of the linearly implicit
-    Euler step where a contact sliding faster than the stiction speed would reverse."""
+    Euler step where a contact sliding faster than the stiction speed would reverse;
+    ``lagged = (q0, v0)``: the Rosenbrock-W step whose ``dID/dq``, ``dID/dqd`` are those at
+    ``(q0, v0)`` (all else at ``(q, v)``: ``B``, the springs, damping, actuation, contacts)."""
     arm, tau, t = plant.arm, plant.tau_a, plant.time
 
     def external(q: np.ndarray, v: np.ndarray, t: float
@@ -49,6 +53,11 @@ def reference_step(plant: PCCPlant, q: np.ndarray, v: np.ndarray, h: float
     dIDq, dIDv, B = s.inverse_dynamics_derivatives(np.zeros(arm.nq))
     Rq = dIDq + s.K + s.damping_derivative() - s.actuation_derivative(tau) - cq
     Rv = dIDv + s.D - cv
+    euler = np.linalg.solve(B + h * Rv + h * h * Rq, s.A @ tau - s.K @ q - s.D @ v - s.h + Q0
+                            - h * (Rq @ v))  # the slide's step below: the Jacobian at (q, v)
+    if lagged is not None:
+        lq, lv, _ = arm.evaluate(*lagged).inverse_dynamics_derivatives(np.zeros(arm.nq))
+        Rq, Rv = Rq - dIDq + lq, Rv - dIDv + lv
     gh = ROS2_GAMMA * h
     S = B + gh * Rv + gh * gh * Rq
     k1v = np.linalg.solve(S, s.A @ tau - s.K @ q - s.D @ v - s.h + Q0 - gh * (Rq @ v))
@@ -66,19 +75,29 @@ def reference_step(plant: PCCPlant, q: np.ndarray, v: np.ndarray, h: float
             P = np.eye(3) - np.outer(n, n)
             a, b = P @ J @ v, P @ J @ vn
             if np.linalg.norm(a) > m.stiction_speed and a @ b < 0:
-                k = np.linalg.solve(B + h * Rv + h * h * Rq,
-                                    s.A @ tau - s.K @ q - s.D @ v - s.h + Q0 - h * (Rq @ v))
-                vn = v + h * k
+                vn = v + h * euler
                 return q + h * vn, vn, 0.0
     return qn, vn, err
 
 
-def _agree(plant: PCCPlant, q: np.ndarray, v: np.ndarray) -> None:
+def _agree(plant: PCCPlant, q: np.ndarray, v: np.ndarray,
+           lagged: tuple[np.ndarray, np.ndarray] | None = None) -> None:
     """The plant's attempt and the reference agree to rounding: relative to the result, within
     ``1e-13`` or ``1e-15 cond(B)`` (the two solve the same ill-conditioned systems in another
-    order: ``B``'s smallest eigenvalues are ~1e-8 of its largest on extensible arms)."""
-    qn, vn, err, _ = plant._attempt(q, v, H)
-    rq, rv, rerr = reference_step(plant, q, v, H)
+    order: ``B``'s smallest eigenvalues are ~1e-8 of its largest on extensible arms).
+    ``lagged = (q0, v0)``: the second attempt of one period, after one from ``(q0, v0)``
+    (whose inertial derivatives it reuses), against the reference's W-step."""
+    if lagged is None:
+        qn, vn, err, _ = plant._attempt(q, v, H)
+    else:
+        tol, pcc_plant.STEP_TOLERANCE = pcc_plant.STEP_TOLERANCE, math.inf
+        try:  # the first attempt accepted, whatever its estimate
+            attempt = plant._attempts()
+        finally:
+            pcc_plant.STEP_TOLERANCE = tol
+        assert attempt(*lagged, H)[2] < math.inf
+        qn, vn, err, _ = attempt(q, v, H)
+    rq, rv, rerr = reference_step(plant, q, v, H, lagged)
     tol = max(1e-13, 1e-15 * np.linalg.cond(plant.arm.evaluate(q, v).B))
     for a, b in ((qn, rq), (vn, rv), (err, rerr)):
         assert np.abs(a - b).max() <= tol * np.abs(b).max(), (np.abs(a - b).max(), tol)
@@ -94,6 +113,13 @@ def _random_arm(rng: np.random.Generator, extensible: bool) -> SoftArm:
                    radius=rng.uniform(0.01, 0.03), **kw)
 
 
+def _state(rng: np.random.Generator, arm: SoftArm) -> tuple[np.ndarray, np.ndarray]:
+    q = rng.normal(0.0, 0.8, arm.nq)
+    if arm.extensible:
+        q[2::3] = rng.uniform(-0.2, 0.2, arm.n_segments) * arm.lengths
+    return q, rng.normal(0.0, 2.0, arm.nq)
+
+
 @pytest.mark.parametrize("extensible", [False, True])
 def test_free_step_is_the_numpy_rosenbrock_step(extensible: bool) -> None:
     rng = np.random.default_rng(2501 + extensible)
@@ -102,10 +128,25 @@ def test_free_step_is_the_numpy_rosenbrock_step(extensible: bool) -> None:
         plant = PCCPlant(arm)
         for _ in range(3):
             plant.apply(rng.normal(0.0, 0.3, arm.nq))
-            q = rng.normal(0.0, 0.8, arm.nq)
-            if extensible:
-                q[2::3] = rng.uniform(-0.2, 0.2, arm.n_segments) * arm.lengths
-            _agree(plant, q, rng.normal(0.0, 2.0, arm.nq))
+            _agree(plant, *_state(rng, arm))
+
+
+@pytest.mark.parametrize("extensible", [False, True])
+def test_later_steps_of_a_period_are_the_numpy_w_step(extensible: bool) -> None:
+    """An attempt after an accepted one in the same period reuses the first one's
+    ``dID/dq``, ``dID/dqd`` (a Rosenbrock-W step): the reference's W-step with those taken at
+    the first attempt's state, states drawn apart (not one step apart, so a step reusing the
+    wrong derivatives, or fresh ones, differs by far more than rounding)."""
+    rng = np.random.default_rng(2506 + extensible)
+    for _ in range(6):
+        arm = _random_arm(rng, extensible)
+        plant = PCCPlant(arm)
+        plant.apply(rng.normal(0.0, 0.3, arm.nq))
+        q0, v0 = _state(rng, arm)
+        q, v = _state(rng, arm)
+        _agree(plant, q, v, (q0, v0))
+        fresh, lagged = reference_step(plant, q, v, H), reference_step(plant, q, v, H, (q0, v0))
+        assert np.abs(fresh[1] - lagged[1]).max() > 1e-9  # the test tells them apart
 
 
 def _scene_about(rng: np.random.Generator, arm: SoftArm, q: np.ndarray) -> sc.Scene:
@@ -150,6 +191,9 @@ def test_contact_step_is_the_numpy_rosenbrock_step(friction: float) -> None:
         c = plant.contacts()
         seen += len(c) > 0
         _agree(plant, q, v)
+        # the period's second attempt (from a state 5 % off), reusing the inertial terms'
+        # derivatives; the contacts' at its own state
+        _agree(plant, q, v, (q * 1.05, v * 0.95))
     assert seen >= 6  # most draws touch something
 
 
@@ -174,24 +218,33 @@ def test_frames_are_the_models_chain() -> None:
 
 def test_free_steps_in_one_loop_are_the_plants_attempts() -> None:
     """``PCCPlant.step`` without a scene takes ``PlantStepper.attempts``' attempts (built once
-    per call): bit for bit the steps of ``AdaptiveSteps._steps`` with the plant's own
-    ``_attempt`` (built per attempt), on a light arm released from a bend (the controller
-    shrinks its steps, rejects some, grows them back)."""
+    per call, reusing the inertial derivatives after an accepted attempt): bit for bit the
+    steps of ``AdaptiveSteps._steps`` with such attempts built here, on a light arm released
+    from a bend (the controller shrinks its steps, rejects some, grows them back); and within
+    a few tolerances of the plant's own ``_attempt`` (built per attempt: the exact Jacobian at
+    every step), the same number of steps within 5 %."""
+    from pcc_pin.sim.pcc_plant import STEP_TOLERANCE
+
     rng = np.random.default_rng(2504)
     arm = SoftArm(2, 0.1, 0.05, 1.0, 0.05, coordinates="theta_xy")
-    fast, ref = PCCPlant(arm), PCCPlant(arm)
+    fast, ref, exact = PCCPlant(arm), PCCPlant(arm), PCCPlant(arm)
     q0 = rng.normal(0.0, 0.8, arm.nq)
-    for p in (fast, ref):
+    for p in (fast, ref, exact):
         p.set_state(q0, np.zeros(arm.nq))
+    dev = 0.0
     for k in range(60):
         tau = 0.02 * np.sin(k + np.arange(arm.nq))
-        fast.apply(tau)
-        ref.apply(tau)
+        for p in (fast, ref, exact):
+            p.apply(tau)
         fast.step(0.01)
-        ref.q, ref.v = ref._steps(ref._attempt, ref.q, ref.v, 0.01)
+        ref.q, ref.v = ref._steps(ref._stepper.attempts(tau, STEP_TOLERANCE), ref.q, ref.v,
+                                  0.01)
+        exact.q, exact.v = exact._steps(exact._attempt, exact.q, exact.v, 0.01)
         assert np.array_equal(fast.q, ref.q) and np.array_equal(fast.v, ref.v)
         assert (fast.steps, fast.rejected, fast.time) == (ref.steps, ref.rejected, ref.time)
+        dev = max(dev, np.abs(fast.q - exact.q).max())
     assert fast.steps > 700 and fast.rejected > 0  # 600 periods of 1 ms, some smaller
+    assert dev <= 5 * STEP_TOLERANCE and abs(fast.steps - exact.steps) <= 0.05 * exact.steps
 
 
 def test_controlled_steps_land_on_periods_and_follow_the_ode() -> None:
@@ -200,7 +253,7 @@ def test_controlled_steps_land_on_periods_and_follow_the_ode() -> None:
     above the tolerance, and the state after 0.1 s within one step's tolerance of scipy's
     DOP853 (rtol 1e-11) on ``qdd = B^-1 (A tau - K q - D qd - C qd - G)`` from the model's
     public quantities (the estimate is the first-order solution's distance, well above ROS2's
-    own local error: ~1e-7 rad here over ~750 steps)."""
+    own local error: ~1e-7 rad here over ~750 steps); so too with ``step``'s W-steps."""
     from scipy.integrate import solve_ivp
 
     from pcc_pin.sim.pcc_plant import MAX_HALVINGS, STEP_TOLERANCE
@@ -236,3 +289,9 @@ def test_controlled_steps_land_on_periods_and_follow_the_ode() -> None:
                     rtol=1e-11, atol=1e-12).y[:arm.nq, -1]
     dev = np.abs(plant.q - ref).max()
     assert dev <= STEP_TOLERANCE, (dev, plant.steps)
+    reusing = PCCPlant(arm)  # its periods' later steps reuse the inertial derivatives
+    reusing.set_state(q0, np.zeros(arm.nq))
+    for _ in range(50):
+        reusing.step(2e-3)
+    dev_w = np.abs(reusing.q - ref).max()
+    assert dev_w <= STEP_TOLERANCE, (dev_w, reusing.steps)

@@ -168,7 +168,7 @@ class Engine:
         self.W = self.new_work()
         self.xi, self.v, self.a = self.views(self.W)
         m = self.m
-        self.plant_buffer = np.empty(3 * m * m + 3 * m)  # kernels.e_plant_jacobian's
+        self.plant_buffer = np.empty(5 * m * m + 3 * m)  # kernels.e_plant_jacobian's
         self.plant_pivots = np.empty(m, dtype=np.int64)
         self.W2 = self.new_work()
         _, self.v2, self.a2 = self.views(self.W2)
@@ -304,19 +304,28 @@ class Engine:
 
     def plant_step(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray, h: float,
                    W: np.ndarray, views: tuple[np.ndarray, ...],
-                   forces: Callable[[np.ndarray, np.ndarray, int], np.ndarray] | None = None
-                   ) -> tuple[np.ndarray, np.ndarray, float, float]:
+                   forces: Callable[[np.ndarray, np.ndarray, int], np.ndarray] | None = None,
+                   reuse: bool = False) -> tuple[np.ndarray, np.ndarray, float, float]:
         """``(q+, v+, error estimate, largest bend)``: one ROS2 step of ``h`` from
         ``(q, dq)`` (``W`` at ``(q, dq, 0)``; ``kernels.e_plant_jacobian``,
         ``kernels.e_plant_finish``; the error estimate is inf if the step is not finite).
         ``forces(q, v, stage)``: external generalised forces, ``[Q | dQ/dq | dQ/dqd]`` at
-        the step's start (stage 0) and ``Q`` at its second stage (1)."""
+        the step's start (stage 0) and ``Q`` at its second stage (1). ``reuse``: the inertial
+        terms' derivatives of the last step taken without it (``kernels.e_plant_reuse``: an
+        RNEA and the joint Jacobians instead of ``computeRNEADerivatives``)."""
         K, m, model, data = self.kernels, self.m, self.model, self.data
-        pin.computeRNEADerivatives(model, data, *views)
         buf, piv, P = self.plant_buffer, self.plant_pivots, self.P
-        ext = self.none if forces is None else forces(q, dq, 0)
-        st = K.e_plant_jacobian(self.chart_id, q, dq, tau, h, W, self.tau, self.Rq1, self.Rv1,
-                                self.MT1, P, ext, buf, piv, self.W)
+        if reuse:
+            f0 = pin.rnea(model, data, *views)
+            pin.computeJointJacobians(model, data, views[0])
+            ext = self.none if forces is None else forces(q, dq, 0)
+            st = K.e_plant_reuse(self.chart_id, q, dq, tau, h, W, f0, self.J1, P, ext, buf,
+                                 piv, self.W)
+        else:
+            pin.computeRNEADerivatives(model, data, *views)
+            ext = self.none if forces is None else forces(q, dq, 0)
+            st = K.e_plant_jacobian(self.chart_id, q, dq, tau, h, W, self.tau, self.Rq1,
+                                    self.Rv1, self.MT1, P, ext, buf, piv, self.W)
         if st:
             o = 3 * m * m + m
             if st < 0:  # not finite

@@ -36,13 +36,15 @@ class PlantStepper:
         self._e, self._W = e, e.new_work()
         self._views = e.views(self._W)
 
-    def attempts(self, tau_a: object) -> Attempt:
+    def attempts(self, tau_a: object, tolerance: float = 0.0) -> Attempt:
         """``attempt(q, qd, h, forces=None)``: ``(q+, qd+, err, bend)`` after ``h`` [s] under
         ``tau_a`` from ``(q, qd)`` (:meth:`~.state.ArmState.step`; ``forces`` as above), for
         a plant's states (contiguous float64 ``(nq,)``, as it returns them): one argument
         check for all its calls (a plant's period); a state the kernels refuse (not finite,
         a length ``L_i + delta_L_i <= 0``), a failed solve or forces that fail so give
-        ``(q, qd, inf, nan)``.
+        ``(q, qd, inf, nan)``. With ``tolerance > 0`` [rad] the first attempt takes the
+        inertial terms' derivatives and the later ones reuse them (``Engine.plant_step``'s
+        ``reuse``) until one's ``err`` exceeds ``tolerance``: the next takes them afresh.
 
         Raises:
             ShapeError, NonFiniteError: ``tau_a`` of the wrong shape or not finite.
@@ -50,13 +52,17 @@ class PlantStepper:
         e = self._e
         W, views, zero, inputs, chart = self._W, self._views, e.zero, e.k_inputs, e.chart_id
         tau, plant_step = e.vector(tau_a, "tau_a"), e.plant_step
+        fresh = [True]
 
         def attempt(q: np.ndarray, dq: np.ndarray, h: float, forces: Forces | None = None
                     ) -> tuple[np.ndarray, np.ndarray, float, float]:
             try:
                 if inputs(chart, q, dq, zero, W):
                     return q, dq, math.inf, math.nan
-                return plant_step(q, dq, tau, h, W, views, forces)
+                out = plant_step(q, dq, tau, h, W, views, forces, not fresh[0])
             except (NonFiniteError, np.linalg.LinAlgError, ValueError):
+                fresh[0] = True
                 return q, dq, math.inf, math.nan
+            fresh[0] = not out[2] <= tolerance or tolerance <= 0.0
+            return out
         return attempt

@@ -150,6 +150,16 @@ class PCCPlant(AdaptiveSteps):
     L-stable: stable for any ``h`` however stiff the springs (the point-mass ``B`` has
     eigenvalues down to ~1e-7 of its largest) and the damping (overdamped modes to ~-1e7 1/s
     vanish in one step instead of ringing, as they would under the trapezoidal rule).
+    Within one ``step(dt)``, a step after an accepted one reuses that step's inertial
+    derivatives ``dID/dq``, ``dID/dqd`` (gravity, Coriolis and centrifugal terms, the one
+    ``computeRNEADerivatives``) and takes all else at its own state (``B``, the springs,
+    damping, actuation, the contacts' Jacobians): ROS2 is a Rosenbrock-W method, of order 2
+    for any approximation ``W`` of the Jacobian (Verwer et al. 1999), and its embedded
+    linearly implicit Euler solution of order 1 for any ``W``, so the error estimate stays
+    ``~ h^2`` (its constant holds ``J - W``, which the controller then sees); the stiff terms
+    of ``J`` are exact in ``W``, so the step keeps its stability where they dominate. A
+    rejected step's successor takes them afresh. Measured: the same steps, trajectories
+    within ~4e-8 rad of the exact-Jacobian step's over 3 s (``scripts/bench_plant.py``).
     Without damping the energy error is bounded and shrinks with ``h``
     (``tests/test_pcc_plant.py``). The state lives in the singularity-free ``theta_xy``
     coordinates whatever the arm's own (the physics is the same, and ``B`` stays full rank
@@ -267,7 +277,7 @@ class PCCPlant(AdaptiveSteps):
         ``PlantStepper.attempts`` where no load is held and, at the attempt's start, no
         pair of the scene (:meth:`~.contact_pairs.ContactPairs.start`) nor of the tube
         with itself is within one radius; else :meth:`_forced_attempt`."""
-        free = self._stepper.attempts(self.tau_a)
+        free = self._stepper.attempts(self.tau_a, STEP_TOLERANCE)
         if self.contact is None and not self.loads:
             return free
         pairs, margin, loads = self._pairs, self._margin, bool(self.loads)

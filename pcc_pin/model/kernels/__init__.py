@@ -168,7 +168,6 @@ from .control import (  # noqa: E402
 )
 from .curvature import k_pt_to_xy, k_rename, k_xy_to_pt  # noqa: E402
 from .entries import (  # noqa: E402
-    ROS2_GAMMA,
     e_coriolis,
     e_forward,
     e_forward_derivatives,
@@ -177,8 +176,6 @@ from .entries import (  # noqa: E402
     e_jacobians,
     e_map_derivatives,
     e_mass,
-    e_plant_finish,
-    e_plant_jacobian,
     e_shapes,
     e_tip,
     k_feedforward_inputs,
@@ -189,6 +186,7 @@ from .estimate import e_estimate, e_read_frames  # noqa: E402
 from .forces import e_wrenches  # noqa: E402
 from .links import e_link_rhs, e_link_update  # noqa: E402
 from .modal import NOT_SPD, e_integral, e_modal_control, e_modal_gains  # noqa: E402
+from .plant import ROS2_GAMMA, e_plant_finish, e_plant_jacobian, e_plant_reuse  # noqa: E402
 from .tables import PT_BELOW, XY_BELOW  # noqa: E402
 
 _timer.cancel()
@@ -199,7 +197,8 @@ __all__ = ["LENGTH", "NONFINITE", "NQX", "NS", "PHI_THETA", "PT_BELOW", "ROS2_GA
            "k_pt_to_xy", "k_rename", "k_xy_to_pt",
            "e_forward", "e_forward_derivatives", "e_id_derivatives", "e_impedance", "e_jacobians",
            "e_link_rhs", "e_link_update", "e_map_derivatives", "e_mass", "e_plant_finish",
-           "e_plant_jacobian", "e_shapes", "e_solve_actuation", "e_tip", "e_wrenches",
+           "e_plant_jacobian", "e_plant_reuse", "e_shapes", "e_solve_actuation", "e_tip",
+           "e_wrenches",
            "k_control_inputs", "k_feedforward_inputs", "k_inputs", "k_pullback", "offsets",
            "package_stamp", "NOT_SPD", "e_integral", "e_modal_control", "e_modal_gains"]
 
