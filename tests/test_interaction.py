@@ -99,10 +99,11 @@ def test_press_and_slide_path_against_differences() -> None:
     assert np.allclose(end, [0.35, 0.0, -0.8], atol=1e-12)
 
 
-def _press_run(coordinates: str, distance: float, duration: float | None = None
-               ) -> tuple[np.ndarray, np.ndarray, object, object]:
+def _press_run(coordinates: str, distance: float, duration: float | None = None,
+               **gains: float) -> tuple[np.ndarray, np.ndarray, object, object]:
     """The Sec. VI arm pressing 0.5 N on a plane and sliding ``distance`` at 1 cm/s:
-    ``(ticks, total normal force from the plant's contact record, task, record)``."""
+    ``(ticks, total normal force from the plant's contact record, task, record)``; ``gains``
+    written to the controller's attributes after its construction."""
     arm = load_arm("katzschmann2019-sim", coordinates=coordinates)
     xy = arm.with_coordinates("theta_xy")
     p0, height = np.array([0.3, 0.0, -0.8]), 0.01
@@ -111,6 +112,8 @@ def _press_run(coordinates: str, distance: float, duration: float | None = None
     plant.set_state(nearest_reachable(xy, p0)[0], np.zeros(arm.nq))
     task = press_and_slide(p0, (0, 0, 1), (1, 0, 0), 0.5, distance=distance, speed=0.01)
     pipe = HybridForceControl(arm, task)
+    for name, v in gains.items():
+        setattr(pipe, name, v)
     run_closed_loop(plant, arm, task.path, duration or task.duration, pipeline=pipe,
                     progress=False)
     rec = plant.contact_record.arrays()
@@ -140,6 +143,30 @@ def test_both_charts_press_alike() -> None:
     b = _press_run("phi_theta", 0.01, 1.1)[1]
     assert a.max() > 0.05
     assert np.abs(a - b).max() < 1e-6 * a.max()
+
+
+def test_gains_written_after_construction_are_honoured() -> None:
+    """``w_F`` and ``k_I`` written to the controller after its construction drive the force
+    law at touch-down, ``k_F`` left to its default ``w_F / K_O`` (module docstring): the
+    recorded command ``F_r + F_I + k_F (F_r - F_hat)`` is rebuilt here from the recorded
+    estimate with those gains (the ramp from the touch-down estimate, the capped integral)."""
+    w, k_i = 7.0, 3.0
+    rec = _press_run("theta_xy", 0.01, 1.1, force_bandwidth=w, force_gain=k_i)[3]
+    on = np.flatnonzero(rec.force_mode)
+    on = on[:np.argmax(np.append(np.diff(on), 2) > 1) + 1]  # the first contact
+    assert on.size > 50
+    k_f = w / 50.0  # the observer's default K_O at 1 kHz
+    t0 = rec.t[0]
+    fn = rec.force[:, 2]  # the plane's normal is +z
+    F0, tt0, F_I = fn[on[0]], rec.t[on[0]] - t0, 0.0
+    for k in on:
+        tt = rec.t[k] - t0
+        u = min(max((tt - tt0) / 0.3, 0.0), 1.0)  # the default ramp_time
+        F_r = F0 + u ** 3 * (10 - 15 * u + 6 * u * u) * (rec.force_des[k] - F0)
+        dt = rec.t[k] - rec.t[k - 1]
+        F_I = min(max(F_I + dt * k_i * (F_r - fn[k]), -0.5 * F_r), 0.5 * F_r)
+        assert abs(rec.force_cmd[k] - (F_r + F_I + k_f * (F_r - fn[k]))) < 1e-12
+    assert abs(F_I) > 1e-4  # the integral acted
 
 
 def test_an_unmodelled_load_is_tared_not_held_as_contact() -> None:

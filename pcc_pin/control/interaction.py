@@ -181,7 +181,8 @@ class HybridForceControl:
             default): its stiffness, exponent and dissipation set the force loop's gains
             (:meth:`gains`, at touch-down).
         force_bandwidth: ``w_F`` [1/s]; force_gain: ``k_I`` [1/s]; force_proportional:
-            ``k_F`` (dimensionless): each None for :meth:`gains`'s; normal_damping:
+            ``k_F`` (dimensionless): each None for :meth:`gains`'s (the attributes of
+            the same names, read at each touch-down: a later write is honoured); normal_damping:
             ``D_n`` [N s/m] (default: module docstring, :meth:`settling_damping` at
             touch-down).
         detect_on, detect_off: the detector's thresholds [N] (default :data:`DETECT_ON`,
@@ -218,9 +219,12 @@ class HybridForceControl:
         self.estimator = estimator or ConfigurationEstimator.for_arm(arm)
         self.observer = observer or MomentumObserver(arm, rate_hz=rate_hz)
         self.contact = contact or ContactModel.for_arm(arm)
-        self._gains_given = (force_bandwidth, force_gain, force_proportional)
+        # what the user gives stays public (None: :meth:`gains`'s at touch-down, where the
+        # resolved triple is held for the force law)
         self.force_bandwidth, self.force_gain, self.force_proportional = (
-            None if v is None else float(v) for v in self._gains_given)
+            None if v is None else float(v)
+            for v in (force_bandwidth, force_gain, force_proportional))
+        self._gains = (math.nan, math.nan, math.nan)
         self.detector = ContactDetector(DETECT_ON * f0 if detect_on is None else detect_on,
                                         DETECT_OFF * f0 if detect_off is None else detect_off)
         self.ramp_time, self.blend_time = float(ramp_time), float(blend_time)
@@ -240,8 +244,9 @@ class HybridForceControl:
 
     def gains(self, c: np.ndarray) -> tuple[float, float, float]:
         """``(w_F, k_I, k_F)`` [1/s, 1/s, -] of the force loop at the curvature vectors ``c``
-        (module docstring), each as given to the constructor where it was."""
-        w, k_i, k_f = self._gains_given
+        (module docstring), each as set in :attr:`force_bandwidth`, :attr:`force_gain`,
+        :attr:`force_proportional` where it is."""
+        w, k_i, k_f = self.force_bandwidth, self.force_gain, self.force_proportional
         if w is None:
             F = float(self.task.force(0.0))
             m, e = self.contact, self.contact.exponent
@@ -297,7 +302,7 @@ class HybridForceControl:
             self._force_mode, self._t_touch, self._F_touch, self._F_I = True, tt, fn, 0.0
             if self.normal_damping is None:
                 self._damping = self.settling_damping(est.c)
-            self.force_bandwidth, self.force_gain, self.force_proportional = self.gains(est.c)
+            self._gains = self.gains(est.c)
         elif self._force_mode and (F_d <= 0.0 or not contact):
             self._force_mode = False
             self.ik.reset(est.q, est.dq)
@@ -334,8 +339,9 @@ class HybridForceControl:
         s = smooth_step((tt - self._t_touch) / self.ramp_time)[0]
         F_r = self._F_touch + s * (F_d - self._F_touch)
         cap = INTEGRAL_SHARE * F_r
-        self._F_I = min(max(self._F_I + dt * self.force_gain * (F_r - fn), -cap), cap)
-        return F_r + self._F_I + self.force_proportional * (F_r - fn)
+        _, k_i, k_f = self._gains
+        self._F_I = min(max(self._F_I + dt * k_i * (F_r - fn), -cap), cap)
+        return F_r + self._F_I + k_f * (F_r - fn)
 
     def _split(self, c: np.ndarray, dc: np.ndarray, tau: np.ndarray, phi: float
                ) -> np.ndarray:
