@@ -162,6 +162,13 @@ def normal_inverse(J: np.ndarray, Kinv: np.ndarray, n: np.ndarray) -> np.ndarray
     return Kinv @ J.T @ (V[:, keep] @ (a / w[keep]))
 
 
+def _normal_admittance(Jn: np.ndarray, D: np.ndarray) -> float:
+    """``J_n D^-1 J_n^T`` [m/(N s)]: the tip's normal speed per normal force through the
+    damping ``D`` (nq, nq) [N m s] of the generalised coordinates, ``Jn`` (nq,) the tip
+    Jacobian's normal row."""
+    return float(Jn @ np.linalg.solve(D, Jn))
+
+
 def _shifted_blend(reference: Reference, t_s: float, start: np.ndarray, duration: float
                    ) -> Reference:
     """``reference`` from time ``t_s`` on, reached from ``start`` over ``duration`` [s]."""
@@ -235,24 +242,29 @@ class HybridForceControl:
         self._rows: list[tuple] = []
         self._t0: float | None = None
 
-    def settling_damping(self, c: np.ndarray) -> float:
-        """``1 / (J_n D_cl^-1 J_n^T)`` [N s/m] at the curvature vectors ``c`` (module
-        docstring): the normal tip damping of the settling controller there."""
-        Dcl = self._xy.damping_matrix(c) + self.controller.joint_damping(c)
-        Jn = self.task.normal @ self._xy.tip_jacobian(c)
-        return float(1.0 / (Jn @ np.linalg.solve(Dcl, Jn)))
+    def _normal_row(self, c: np.ndarray, Jn: np.ndarray | None) -> np.ndarray:
+        """``J_n = n^T J(c)`` (nq,), ``Jn`` where the caller has it."""
+        return self.task.normal @ self._xy.tip_jacobian(c) if Jn is None else Jn
 
-    def gains(self, c: np.ndarray) -> tuple[float, float, float]:
+    def settling_damping(self, c: np.ndarray, Jn: np.ndarray | None = None) -> float:
+        """``1 / (J_n D_cl^-1 J_n^T)`` [N s/m] at the curvature vectors ``c`` (module
+        docstring): the normal tip damping of the settling controller there; ``Jn`` the
+        tip Jacobian's normal row at ``c`` if known."""
+        Dcl = self._xy.damping_matrix(c) + self.controller.joint_damping(c)
+        return 1.0 / _normal_admittance(self._normal_row(c, Jn), Dcl)
+
+    def gains(self, c: np.ndarray, Jn: np.ndarray | None = None
+              ) -> tuple[float, float, float]:
         """``(w_F, k_I, k_F)`` [1/s, 1/s, -] of the force loop at the curvature vectors ``c``
         (module docstring), each as set in :attr:`force_bandwidth`, :attr:`force_gain`,
-        :attr:`force_proportional` where it is."""
+        :attr:`force_proportional` where it is; ``Jn`` the tip Jacobian's normal row at
+        ``c`` if known."""
         w, k_i, k_f = self.force_bandwidth, self.force_gain, self.force_proportional
         if w is None:
             F = float(self.task.force(0.0))
             m, e = self.contact, self.contact.exponent
             k_c = e * m.stiffness ** (1.0 / e) * F ** (1.0 - 1.0 / e)  # dF/ddelta at F
-            Jn = self.task.normal @ self._xy.tip_jacobian(c)
-            own = 1.0 / (Jn @ np.linalg.solve(self._xy.damping_matrix(c), Jn))
+            own = 1.0 / _normal_admittance(self._normal_row(c, Jn), self._xy.damping_matrix(c))
             beta = self._damping + own + m.dissipation * F  # [N s/m] along n
             w = FORCE_BANDWIDTH_RATIO * min(self.observer.bandwidth, k_c / beta)
         k_o = self.observer.bandwidth
@@ -298,11 +310,13 @@ class HybridForceControl:
         contact = self.detector.update(fn) if armed else False
         F_d = float(task.force(tt))
         if not self._force_mode and contact and F_d > 0.0:
-            normal_inverse(self._xy.tip_jacobian(est.c), self._Kinv, n)  # before any work
+            J = self._xy.tip_jacobian(est.c)
+            normal_inverse(J, self._Kinv, n)  # before any work
             self._force_mode, self._t_touch, self._F_touch, self._F_I = True, tt, fn, 0.0
+            Jn = n @ J
             if self.normal_damping is None:
-                self._damping = self.settling_damping(est.c)
-            self._gains = self.gains(est.c)
+                self._damping = self.settling_damping(est.c, Jn)
+            self._gains = self.gains(est.c, Jn)
         elif self._force_mode and (F_d <= 0.0 or not contact):
             self._force_mode = False
             self.ik.reset(est.q, est.dq)
