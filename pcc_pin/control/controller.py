@@ -227,15 +227,15 @@ class PccController:
     def joint_stiffness(self, c: np.ndarray) -> np.ndarray:
         """The closed loop's static joint stiffness ``K + Kp(c) + Kw(c)`` (nq, nq) [N m/rad]
         at the curvature vectors ``c`` (``Kw = 0`` without the modal law)."""
-        S, Kw, _ = self._law_gains(c)
+        S, _, Kw, _ = self._law_gains(c)
         return S + Kw
 
     def joint_damping(self, c: np.ndarray) -> np.ndarray:
         """The feedback's joint damping ``Kd(c) + Dw(c)`` (nq, nq) [N m s/rad] at the
         curvature vectors ``c`` (``Dw = 0`` without the modal law; the arm's own ``D``
         not included)."""
-        Kd = joint_gains(self.arm, self.kp, self.kd, c)[1]
-        return Kd + self._law_gains(c)[2]
+        _, Kd, _, Dw = self._law_gains(c)
+        return Kd + Dw
 
     def loop_model(self) -> LoopModel:
         """The linearised sampled loop of this arm at this rate with this controller's
@@ -290,17 +290,18 @@ class PccController:
         ``HybridController`` adds to the coupled feed-forward)."""
         if self.law is None:
             return np.zeros(self.arm.nq)
-        Kw, Dw = self._law_gains(c)[1:]
+        Kw, Dw = self._law_gains(c)[2:]
         return Kw @ (np.asarray(c_des) - c) + Dw @ (np.asarray(dc_des) - dc)
 
-    def _law_gains(self, c: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(K + Kp(c), Kw, Dw)`` (nq, nq) at the curvature vectors ``c`` (``Kw = Dw = 0``
-        without the modal law)."""
+    def _law_gains(self, c: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(K + Kp(c), Kd(c), Kw, Dw)`` (nq, nq) at the curvature vectors ``c``
+        (``Kw = Dw = 0`` without the modal law)."""
         Kp, Kd = joint_gains(self.arm, self.kp, self.kd, c)
         if self.law is None:
-            return self._K + Kp, np.zeros_like(Kp), np.zeros_like(Kd)
+            return self._K + Kp, Kd, np.zeros_like(Kp), np.zeros_like(Kd)
         Kw, Dw = self.law(self._xy.mass_matrix(c), self._K, self._D, Kp, Kd)
-        return self._K + Kp, Kw, Dw
+        return self._K + Kp, Kd, Kw, Dw
 
     def solve_actuation(self, c: np.ndarray, u: np.ndarray) -> np.ndarray:
         """``tau_a`` with ``A(c) tau_a = u`` per segment at the curvature vectors ``c``, the
