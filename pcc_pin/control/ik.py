@@ -40,6 +40,7 @@ from ..model.arm import SoftArm
 from ..model.conversions import PHI_RATE_EPS, STRAIGHT_BELOW
 from ..model.workspace import CLIK_HEAD, ControlWorkspace, clik_constants
 from ..validation import float_vector
+from .estimation import _new
 
 #: Default curvature limit of the IK [rad], 3 pi / 4: a quarter turn below pi (where the PCC
 #: model's actuation and the estimate's direction become singular), above what the paper's
@@ -75,9 +76,6 @@ def clamp_curvature(c: np.ndarray, theta_max: float, *rates: np.ndarray,
     if code:
         raise NonFiniteError("c must be finite")
     return on > 0.0
-
-
-_new = tuple.__new__
 
 
 def _constant(slot: int, doc: str) -> property:
