@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from pcc_pin import SoftArm, run_closed_loop
-from pcc_pin.control.loop import envelope_problem
+from pcc_pin.control.loop import Envelope, envelope_problem
 from pcc_pin.control.pipeline import ControlPipeline
 from pcc_pin.control.trajectories import posture_reference
 from pcc_pin.errors import DivergenceError
@@ -120,5 +120,16 @@ def test_the_compiled_envelope_test_is_the_envelopes_judgement() -> None:
         inside = (envelope_problem(tau, axial, max_moment, max_force) is None
                   and math.hypot(*(tip - base).tolist()) <= reach)
         assert (kernels.e_envelope(tau, tip, E) == 0) == inside, trial
+        # the loops' Envelope: the same judgement, a reason whenever it is outside; without
+        # a reach (the watchdog) only the command counts
+        assert (Envelope(axial, max_moment, max_force, base, reach).problem(tau, tip)
+                is None) == inside, trial
+        assert ((Envelope(axial, max_moment, max_force).problem(tau, tip) is None)
+                == (envelope_problem(tau, axial, max_moment, max_force) is None)), trial
+    env = Envelope(np.array([2]), 1.0, 10.0, np.zeros(3), 1.0)
+    assert "farther than 1 m" in env.problem(np.zeros(3), np.array([np.nan, 0.0, 0.0]))
+    assert "3-vector" in env.problem(np.zeros(3), np.zeros(2))
+    assert "do not fit" in env.problem(np.zeros(2), np.zeros(3))
+    assert env.problem(np.zeros(4), np.zeros(3)) is None  # the mask resized
     assert kernels.e_envelope(np.zeros(3), np.zeros(3), np.zeros(6 + 4)) == 1  # sizes
     assert kernels.e_envelope(np.zeros(3), np.zeros(2), np.r_[1.0, 1.0, 1.0, np.zeros(6)]) == 1

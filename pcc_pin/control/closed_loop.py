@@ -15,7 +15,7 @@ from ..sim.plant import Plant
 from .controller import PccController
 from .ik import TipIK
 from .log import Log, LogStream
-from .loop import SimulatedClock, envelope_problem, run_ticks
+from .loop import Envelope, SimulatedClock, run_ticks
 from .pipeline import ControlPipeline, Tick
 from .recorder import TickRecorder
 from .trajectories import Reference
@@ -52,7 +52,7 @@ class TorqueRig:
 
     Args:
         plant: the simulated arm; arm: the controller's (its layout tells moments from forces).
-        max_moment [N m], max_force [N]: the envelope (:func:`envelope_problem`).
+        max_moment [N m], max_force [N]: the envelope (:class:`~pcc_pin.control.loop.Envelope`).
         reach: the farthest the tip may be from the base [m].
     """
 
@@ -60,35 +60,23 @@ class TorqueRig:
                  reach: float) -> None:
         self.plant = plant
         self.t0 = plant.time
-        self.axial = arm.layout.axial_index
-        self.max_moment, self.max_force, self.reach = max_moment, max_force, reach
-        self.base = arm.base[:3, 3].copy()
+        self.envelope = Envelope(arm.layout.axial_index, max_moment, max_force,
+                                 arm.base[:3, 3], reach)
         # tau_a in the plant's layout where only the twist differs (psi's entries are zero:
         # no actuator): a link chain takes the pairs, a twisting PCC plant a zero per psi
         own = plant.arm.layout if isinstance(plant, PCCPlant) else None
         self.pairs = arm.twist and (own is None or not own.twist)
         self.zeros = own if own is not None and own.twist and not arm.twist else None
         self.layout = arm.layout
-        from ..model import kernels  # compiled (loaded with the arm)
-
-        # the envelope in one compiled test a tick (kernels.e_envelope; ~0.3 us where the
-        # numpy reductions took ~1.5): the limits, the base, which entries are forces
-        self._inside = kernels.e_envelope
-        axial = np.zeros(arm.nq)
-        axial[self.axial] = 1.0
-        self._envelope = np.concatenate([(max_moment, max_force, reach), self.base, axial])
 
     def read(self, now: float) -> tuple[float, None, list[np.ndarray]]:
         return self.t0 + now, None, self.plant.frames()
 
     def command(self, now: float, tick: Tick) -> tuple[Tick, np.ndarray]:
-        if self._inside(tick.tau_a, tick.tip, self._envelope):  # outside: say why
-            why = envelope_problem(tick.tau_a, self.axial, self.max_moment, self.max_force)
-            if why is None and not math.hypot(*(tick.tip - self.base).tolist()) <= self.reach:
-                why = f"the tip farther than {self.reach:.3g} m from the base"
-            if why is not None:
-                raise DivergenceError(f"closed loop diverged at t = {self.t0 + now:.3f} s: "
-                                      f"{why}, tip {np.round(tick.tip, 3).tolist()}")
+        why = self.envelope.problem(tick.tau_a, tick.tip)
+        if why is not None:
+            raise DivergenceError(f"closed loop diverged at t = {self.t0 + now:.3f} s: "
+                                  f"{why}, tip {np.round(tick.tip, 3).tolist()}")
         return tick, tick.tau_a
 
     def send(self, now: float, tau_a: np.ndarray) -> None:

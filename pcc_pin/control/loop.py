@@ -18,8 +18,10 @@ What differs between the simulated closed loop
 * the **recorder**: one row per tick, written before the command is sent, so a command that
   may have reached the actuators is in the log.
 
-Both check the command against one envelope, :func:`envelope_problem`: moments [N m] against
-``max_moment``, the axial forces [N] of extensible segments against ``max_force``.
+Both check the command against one envelope, :class:`Envelope` (a compiled test a tick, the
+message of :func:`envelope_problem` on failure): moments [N m] against ``max_moment``, the
+axial forces [N] of extensible segments against ``max_force`` (the simulated loop also the
+tip's distance from the base).
 """
 
 from __future__ import annotations
@@ -31,8 +33,8 @@ import numpy as np
 
 from .pipeline import Tick
 
-__all__ = ["Clock", "Recorder", "Rig", "SimulatedClock", "TickPipeline", "envelope_problem",
-           "run_ticks"]
+__all__ = ["Clock", "Envelope", "Recorder", "Rig", "SimulatedClock", "TickPipeline",
+           "envelope_problem", "run_ticks"]
 
 
 class TickPipeline(Protocol):
@@ -127,3 +129,63 @@ def envelope_problem(tau_a: np.ndarray, axial_index: np.ndarray, max_moment: flo
     if force > max_force:
         return f"|axial force| = {force:.4g} N above max_force {max_force:g} N"
     return f"|tau_a| = {peak:.4g} N m above max_moment {max_moment:g} N m"
+
+
+class Envelope:
+    """The envelope of :func:`envelope_problem` (and, with a ``reach``, the tip's distance
+    from ``base``), built once and tested each tick in one compiled call
+    (``kernels.e_envelope``, ~0.3 us where the numpy reductions take ~1.5 us); the message
+    is built only when the test fails.
+
+    Args:
+        axial_index: the entries of ``tau_a`` that are axial forces [N] (extensible
+            segments); the others are moments [N m].
+        max_moment [N m], max_force [N]: the limits.
+        base: the base's position (3,) [m] and reach: the farthest the tip may be from it
+            [m]; None (both): no tip test.
+    """
+
+    def __init__(self, axial_index: np.ndarray, max_moment: float, max_force: float,
+                 base: np.ndarray | None = None, reach: float | None = None) -> None:
+        from ..model import kernels  # compiled: loaded on first use
+
+        self.axial_index = np.asarray(axial_index, dtype=int).reshape(-1)
+        self.max_moment, self.max_force = float(max_moment), float(max_force)
+        self.reach = None if reach is None else float(reach)
+        self.base = np.zeros(3) if base is None else np.array(base, dtype=float)[:3]
+        # kernels.e_envelope's [max_moment, max_force, reach, base | axial mask]: the mask
+        # sized on the first command (the watchdog is not told nq)
+        self._head = np.concatenate([(self.max_moment, self.max_force,
+                                      np.inf if self.reach is None else self.reach),
+                                     self.base])
+        self._E = self._head
+        self._outside = kernels.e_envelope
+
+    def problem(self, tau_a: np.ndarray, tip: np.ndarray | None = None) -> str | None:
+        """Why ``tau_a`` (nq,) or the ``tip`` (3,) [m] leaves the envelope, or None (the tip
+        not tested without a reach or a tip)."""
+        E = self._E
+        if E.size != 6 + len(tau_a):
+            m = len(tau_a)
+            if self.axial_index.size and not 0 <= self.axial_index.min() <= \
+                    self.axial_index.max() < m:
+                return (f"tau_a has {m} entries, the axial forces' indices "
+                        f"{self.axial_index.tolist()} do not fit")
+            mask = np.zeros(m)
+            mask[self.axial_index] = 1.0
+            self._E = E = np.concatenate([self._head, mask])
+        point = self.base if self.reach is None or tip is None else tip
+        if not self._outside(tau_a, point, E):
+            return None
+        tau = np.asarray(tau_a, dtype=float)
+        if tau.ndim != 1:
+            return f"tau_a must be a vector, got shape {tau.shape}"
+        why = envelope_problem(tau, self.axial_index, self.max_moment, self.max_force)
+        if why is not None:
+            return why
+        p = np.asarray(point, dtype=float)
+        if p.shape != (3,):
+            return f"the tip must be a 3-vector [m], got shape {p.shape}"
+        # what the kernel judged outside is the reach (a NaN tip included): never silent
+        return (f"the tip farther than {self.reach:.3g} m from the base "
+                f"({float(np.linalg.norm(p - self.base)):.4g} m)")

@@ -42,7 +42,7 @@ from types import FrameType, TracebackType
 
 import numpy as np
 
-from ..control.loop import envelope_problem
+from ..control.loop import Envelope
 from ..control.pipeline import Tick
 from .valves.backends import ValveBackend
 
@@ -196,6 +196,7 @@ class Watchdog:
         # which entries of tau_a are axial forces [N] (extensible segments), checked against
         # max_force; the others are moments [N m], against max_moment
         self.axial = np.zeros(0, int) if axial is None else np.asarray(axial, int)
+        self.envelope = Envelope(self.axial, self.limits.max_moment, self.limits.max_force)
         self.period = 1.0 / rate_hz
         self.n_frames = n_frames
         self.plausible = plausible
@@ -228,12 +229,11 @@ class Watchdog:
         return self.plausible.anchor(F)
 
     def check_command(self, tick: Tick) -> None:
-        """Finite, and within the envelope (:func:`~pcc_pin.control.loop.envelope_problem`,
-        the simulated closed loop's too)."""
-        tau = np.asarray(tick.tau_a, dtype=float)
-        why = (f"non-finite controller output: tau_a = {tau.tolist()}"
+        """Finite, and within the envelope (:class:`~pcc_pin.control.loop.Envelope`, the
+        simulated closed loop's too; one compiled test, the message only on failure)."""
+        why = (f"non-finite controller output: tau_a = {np.asarray(tick.tau_a).tolist()}"
                if not finite(tick.q, tick.dq, tick.q_des) else
-               envelope_problem(tau, self.axial, self.limits.max_moment, self.limits.max_force))
+               self.envelope.problem(tick.tau_a))
         if why is not None:
             raise Trip(why)
         f = None if tick.force is None else float(np.linalg.norm(tick.force))
