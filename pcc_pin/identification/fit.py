@@ -328,11 +328,15 @@ def identify_from_steps(
     fixed = None if gain is None else per_segment(gain, n, "gain", positive=True)
     plan = schedule(amps, ax, segments, n)
     runs = 2 if refinable(plant) else 1
-    bar = Progress(progress, runs * len(plan) * _Rows(arm, steps, w, dt).work_per_experiment(
-        len(plan[0])))
+    m = len(plan[0])
+    bar = Progress(progress, len(plan) * (_work_per_experiment(m, steps) + (runs - 1)
+                                          * _work_per_experiment(m, steps, checks=False)))
+    made: list[_Rows] = []
 
     def experiments() -> _Rows:
-        rows = _Rows(arm, steps, w, dt)
+        # of two runs the first is the coarse one (run_refined), whose fit alone is used
+        rows = _Rows(arm, steps, w, dt, checks=len(made) + 1 == runs)
+        made.append(rows)
         for levels in plan:
             rows.add(*run_staircase(plant, arm, levels, steps, dt, bar), bar)
         return rows
@@ -351,24 +355,30 @@ def identify_from_steps(
     return IdentificationResult(out, report)
 
 
-class _Rows:
-    """The equations of every experiment: integrated at ``dt`` (the fit) and at ``2 dt``
-    (the discretization estimate), and pointwise at the level ends (the check)."""
+def _work_per_experiment(n_levels: int, steps: int, checks: bool = True) -> int:
+    """Units of progress (plant steps and model evaluations) of one experiment of
+    ``n_levels`` levels of ``steps`` steps (:class:`_Rows`, ``checks`` as there): the
+    plant's steps, ``_model``'s, the bias forces at ``dt`` and (an even ``steps``, with the
+    checks) at ``2 dt``."""
+    n = n_levels * steps + 1
+    return (n - 1) + n // 2 + n + (n + 1) // 2 * (checks and steps % 2 == 0)
 
-    def __init__(self, arm: SoftArm, steps: int, w: int, dt: float) -> None:
+
+class _Rows:
+    """The equations of every experiment: integrated at ``dt`` (the fit) and, with
+    ``checks``, at ``2 dt`` (the discretization estimate) and pointwise at the level ends
+    (the check); without (a coarse run, whose fit alone is used) only the former."""
+
+    def __init__(self, arm: SoftArm, steps: int, w: int, dt: float, checks: bool = True
+                 ) -> None:
         self.fit_arm = arm.replace(coordinates="theta_xy", stiffness=0.0, damping=0.0)
         self.unit = self.fit_arm.replace(stiffness=1.0, damping=1.0)
         self.K1 = self.unit.stiffness_matrix()
-        self.steps, self.w, self.dt = steps, w, dt
+        self.steps, self.w, self.dt, self.checks = steps, w, dt, checks
         self.even = steps % 2 == 0  # the 2 dt refit needs the switches on even samples
         self.full: list[tuple[np.ndarray, ...]] = []
         self.half: list[tuple[np.ndarray, ...]] = []
         self.ends: list[tuple[np.ndarray, ...]] = []
-
-    def work_per_experiment(self, n_levels: int) -> int:
-        """Units of progress (plant steps and model evaluations) of one experiment."""
-        n = n_levels * self.steps + 1
-        return (n - 1) + n // 2 + n + (n + 1) // 2 * self.even
 
     def add(self, Q: np.ndarray, T: np.ndarray, bar: Progress) -> None:
         """The rows of one recorded staircase: ``Q`` (N, 2n) in theta_xy, ``T`` (N-1, 2n)."""
@@ -377,6 +387,8 @@ class _Rows:
         Qd = _derivative(Q, dt, steps)
         t = _terms(Q, T, Qd, _bias_forces(fa, Q, Qd, bar), m, self.K1)
         self.full.append(_integrated_rows(t, self.w, dt))
+        if not self.checks:
+            return
         self.ends.append(_level_end_rows(fa, self.unit, t, steps, self.w, dt))
         if self.even:
             Q2, m2 = Q[::2], _Model(B=m.B[::2], A=m.A[::2], D1=m.D1[::2])

@@ -25,7 +25,7 @@ from ..errors import InputError, ParameterError, ShapeError
 from ..model.arm import SoftArm
 from ..validation import per_segment, positive_number
 from .experiments import Progress
-from .fit import _report, _Rows
+from .fit import _report, _Rows, _work_per_experiment
 from .report import IdentificationResult
 
 __all__ = ["fit_recordings"]
@@ -88,7 +88,7 @@ def fit_recordings(arm: SoftArm, recordings: Sequence[tuple[np.ndarray, np.ndarr
         checked.append((Q, T))
     rows = _Rows(arm, steps, w, dt)
     levels = [(Q.shape[0] - 1) // steps for Q, _ in checked]
-    bar = Progress(progress, sum(rows.work_per_experiment(m) for m in levels))
+    bar = Progress(progress, sum(_work_per_experiment(m, steps) for m in levels))
     try:
         for Q, T in checked:
             rows.add(Q, T, bar)
