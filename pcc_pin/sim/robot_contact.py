@@ -43,7 +43,7 @@ class RobotGeometry:
         self.hybrid = hybrid
         rm = hybrid.rigid_model
         carrier = rm.frames[rm.getFrameId(hybrid.flange)].parentJoint
-        self.joints, self.names, self._parts = [], [], []
+        self.joints, self.names, self._local, parts = [], [], [], []
         for g in geometry.geometryObjects:
             if g.parentJoint == carrier or g.parentJoint >= rm.njoints:
                 continue
@@ -55,18 +55,22 @@ class RobotGeometry:
                 kind = _KINDS.get(type(shape), "mesh")
             self.joints.append(int(g.parentJoint))
             self.names.append(g.name)
-            self._parts.append((kind, g.placement.homogeneous.copy(), shape))
+            self._local.append(g.placement.homogeneous.copy())
+            parts.append(Obstacle(kind, (), self._local[-1].copy(), shape, g.name))
         self.joints = np.array(self.joints, dtype=int)
+        self._scene = Scene(parts)  # one, re-placed by scene(): its shapes and boxes kept
 
     def __len__(self) -> int:
         return len(self.joints)
 
     def scene(self) -> Scene:
         """The objects where the rigid robot is now: ``hybrid.rigid_data``'s joint placements
-        (``HybridArm.flange_placement`` of the state computed them)."""
+        (``HybridArm.flange_placement`` of the state computed them). One scene, re-placed on
+        every call: it holds the latest placement only."""
         oMi = self.hybrid.rigid_data.oMi
-        return Scene(Obstacle(kind, (), oMi[int(j)].homogeneous @ T, shape, name)
-                     for j, name, (kind, T, shape) in zip(self.joints, self.names, self._parts))
+        for ob, j, T in zip(self._scene.obstacles, self.joints, self._local):
+            ob.place(oMi[int(j)].homogeneous @ T)
+        return self._scene
 
     def contacts(self, now: Scene, q_rigid: np.ndarray, centre: np.ndarray, linear: np.ndarray,
                  radius: np.ndarray, segment: np.ndarray, fraction: np.ndarray, v: np.ndarray,

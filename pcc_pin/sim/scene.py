@@ -70,20 +70,32 @@ class Obstacle:
     source: str | None = None
     _transform: coal.Transform3s = field(init=False, repr=False)
     _bounds: tuple[np.ndarray, np.ndarray] = field(init=False, repr=False)
+    _corners: np.ndarray | None = field(init=False, repr=False)  # local box's (8, 3)
 
     def __post_init__(self) -> None:
-        self.placement.setflags(write=False)
-        R, p = self.placement[:3, :3], self.placement[:3, 3]
-        object.__setattr__(self, "_transform", coal.Transform3s(R, p))
-        if self.kind == "plane":
+        corners = None
+        if self.kind != "plane":
+            self.geometry.computeLocalAABB()
+            lo, hi = self.geometry.aabb_local.min_, self.geometry.aabb_local.max_
+            corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
+                                for z in (lo[2], hi[2])])
+        object.__setattr__(self, "_corners", corners)
+        object.__setattr__(self, "_transform", coal.Transform3s())
+        self.place(self.placement)
+
+    def place(self, placement: np.ndarray) -> None:
+        """Put the shape at ``placement`` (4x4, world; kept read-only): its coal transform
+        and world bounds (of the local box's corners, computed once). Obstacles are static
+        but for :class:`~.robot_contact.RobotGeometry`'s, re-placed as the robot moves."""
+        placement.setflags(write=False)
+        object.__setattr__(self, "placement", placement)
+        R, p = placement[:3, :3], placement[:3, 3]
+        self._transform.setTransform(R, p)
+        if self._corners is None:
             inf = np.full(3, math.inf)
             object.__setattr__(self, "_bounds", (-inf, inf))
             return
-        self.geometry.computeLocalAABB()
-        lo, hi = self.geometry.aabb_local.min_, self.geometry.aabb_local.max_
-        corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
-                            for z in (lo[2], hi[2])])
-        world = corners @ R.T + p
+        world = self._corners @ R.T + p
         object.__setattr__(self, "_bounds", (world.min(axis=0), world.max(axis=0)))
 
     @property
