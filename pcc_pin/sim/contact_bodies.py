@@ -37,7 +37,7 @@ import pinocchio as pin
 import scipy.linalg
 
 from ..errors import ParameterError
-from ..model.backbone import backbone_points
+from ..model.backbone import backbone_points, backbone_positions
 from ..model.hybrid import HybridArm
 from .contact import ContactModel, Contacts, Surface, ball_contacts, checked_model
 from .robot_contact import RobotGeometry
@@ -172,8 +172,8 @@ class HybridContact:
         qr, qs = hy.split(q)
         flange = hy.flange_placement(qr)
         Rf, of = flange[:3, :3], flange[:3, 3]
-        pts = backbone_points(hy.soft, qs, sf.segment, sf.fraction)  # in the flange frame
-        centre = pts.position @ Rf.T + of
+        # in the flange frame; positions alone for the broad phase (the same floats)
+        centre = backbone_positions(hy.soft, qs, sf.segment, sf.fraction) @ Rf.T + of
         robot = None if self.robot is None else self.robot.scene()  # moved by flange_placement
 
         def near(scene: Scene | None) -> bool:
@@ -183,6 +183,7 @@ class HybridContact:
         on_scene, on_robot = near(self.scene), near(robot)
         if not (on_scene or on_robot):
             return Contacts.none(hy.nq)
+        pts = backbone_points(hy.soft, qs, sf.segment, sf.fraction)
         J = np.zeros((len(centre), 3, hy.nq))
         J[:, :, hy.soft_rows] = np.einsum("ab,kbm->kam", Rf, pts.linear)
         J0 = hy.frame_jacobian(q, 0)[:, hy.rigid]  # S_0's [v; omega], rigid columns
