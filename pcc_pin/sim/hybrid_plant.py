@@ -125,13 +125,6 @@ class HybridPlant(AdaptiveSteps):
         """The contacts at the current state (None without a scene)."""
         return None if self.contact is None else self.contact.evaluate(self.q, self.v)
 
-    def step(self, dt: float) -> None:
-        """:meth:`AdaptiveSteps.step`, then the contacts into :attr:`contact_record` (if
-        kept)."""
-        super().step(dt)
-        if self.contact_record is not None:
-            self.contact_record.add(self.time, self.contacts())
-
     def _contact(self, q: np.ndarray, v: np.ndarray) -> Contacts | None:
         """The contacts at ``(q, v)``, None without any."""
         c = None if self.contact is None else self.contact.evaluate(q, v)

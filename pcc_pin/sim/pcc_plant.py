@@ -65,6 +65,8 @@ class AdaptiveSteps:
 
     Attributes:
         steps, rejected: the steps taken and those redone smaller since the last reset.
+        contact_record: the contacts after every :meth:`step` (the plant's
+            :meth:`contacts`), if kept.
     """
 
     q: np.ndarray
@@ -73,6 +75,7 @@ class AdaptiveSteps:
     time: float
     steps: int
     rejected: int = 0
+    contact_record: ContactRecord | None = None
     _h: float = math.inf  # the controller's next step [s] (inf: max_step)
 
     def _restart(self) -> None:
@@ -85,8 +88,13 @@ class AdaptiveSteps:
         a non-finite result has error ``inf``."""
         raise NotImplementedError
 
+    def contacts(self) -> Contacts | None:
+        """The contacts at the current state (None without a scene)."""
+        raise NotImplementedError
+
     def step(self, dt: float) -> None:
-        """Advance by ``dt`` [s] (:meth:`_steps` with :meth:`_period`'s attempts).
+        """Advance by ``dt`` [s] (:meth:`_steps` with :meth:`_period`'s attempts), then the
+        contacts into :attr:`contact_record` (if kept).
 
         Raises:
             DivergenceError: the state became non-finite, or a segment bent past 2 pi (an
@@ -95,6 +103,8 @@ class AdaptiveSteps:
         if not 0 < dt < math.inf:
             raise ParameterError(f"dt must be a finite number > 0 [s], got {dt}")
         self.q, self.v = self._steps(self._period(), self.q, self.v, dt)
+        if self.contact_record is not None:
+            self.contact_record.add(self.time, self.contacts())
 
     def _period(self) -> Attempt:
         """The attempts of one :meth:`step` call (here :meth:`_attempt`)."""
@@ -242,13 +252,6 @@ class PCCPlant(AdaptiveSteps):
         :class:`~pcc_pin.sim.forces.PointLoad` s anywhere on the backbone."""
         self.loads = Loads(self.arm, loads_of(self.n_segments, tip_force, wrenches)
                            + list(loads))
-
-    def step(self, dt: float) -> None:
-        """:meth:`AdaptiveSteps.step`, then the contacts into :attr:`contact_record` (if
-        kept)."""
-        super().step(dt)
-        if self.contact_record is not None:
-            self.contact_record.add(self.time, self.contacts())
 
     def contacts(self) -> Contacts | None:
         """The contacts at the current state (None without a scene)."""
