@@ -165,9 +165,19 @@ class HybridContact:
         self.hybrid, self.scene, self.robot = hybrid, scene, robot
         self.model = checked_model(scene, model, lambda: ContactModel.for_arm(hybrid.arm))
         self.surface = Surface.of(hybrid.arm)
+        self._last: tuple[np.ndarray, np.ndarray, Contacts] | None = None
 
     def evaluate(self, q: np.ndarray, v: np.ndarray) -> Contacts:
-        """The contacts at ``(q, qd)`` (``[q_rigid, q_soft]``)."""
+        """The contacts at ``(q, qd)`` (``[q_rigid, q_soft]``); the last state's kept: a
+        plant's record at a step's end and its next step's first stage evaluate the same."""
+        last = self._last
+        if last is not None and np.array_equal(q, last[0]) and np.array_equal(v, last[1]):
+            return last[2]
+        out = self._evaluate(q, v)
+        self._last = (np.array(q, dtype=float), np.array(v, dtype=float), out)
+        return out
+
+    def _evaluate(self, q: np.ndarray, v: np.ndarray) -> Contacts:
         hy, sf = self.hybrid, self.surface
         qr, qs = hy.split(q)
         flange = hy.flange_placement(qr)
