@@ -147,26 +147,17 @@ class DiscretizedArm:
         frame_ids: Pinocchio frame ids of ``S_0 .. S_n``.
     """
 
-    def __init__(
-        self,
-        n_segments: int = 4,
-        length: float | Sequence[float] = 0.25,
-        mass: float | Sequence[float] = 0.25,
-        links_per_segment: int = 6,
-        stiffness: float | Sequence[float] = 12.0,
-        damping: float | Sequence[float] = 3.0,
-        radius: float = 0.02,
-        base: np.ndarray | None = None,
-        gravity: Sequence[float] | np.ndarray = (0.0, 0.0, -9.81),
-        *,
-        max_step: float = 1e-3,
-        scheme: Scheme = "implicit",
-        twist_stiffness: float | Sequence[float] | None = None,
-        twist_damping: float | Sequence[float] | None = None,
-        scene: Scene | None = None,
-        contact: ContactModel | None = None,
-        record_contacts: bool = False,
-    ) -> None:
+    def __init__(self, n_segments: int = 4, length: float | Sequence[float] = 0.25,
+                 mass: float | Sequence[float] = 0.25, links_per_segment: int = 6,
+                 stiffness: float | Sequence[float] = 12.0,
+                 damping: float | Sequence[float] = 3.0, radius: float = 0.02,
+                 base: np.ndarray | None = None,
+                 gravity: Sequence[float] | np.ndarray = (0.0, 0.0, -9.81), *,
+                 max_step: float = 1e-3, scheme: Scheme = "implicit",
+                 twist_stiffness: float | Sequence[float] | None = None,
+                 twist_damping: float | Sequence[float] | None = None,
+                 scene: Scene | None = None, contact: ContactModel | None = None,
+                 record_contacts: bool = False) -> None:
         n = positive_int(n_segments, "n_segments")
         links = positive_int(links_per_segment, "links_per_segment")
         self.n_segments: int = n
@@ -244,6 +235,7 @@ class DiscretizedArm:
         self.contact: LinkContact | None = None if scene is None or not len(scene) else \
             LinkContact.of_links(self, scene, contact)
         self.contact_record = ContactRecord() if record_contacts else None
+        self._now: tuple | None = None  # (q, v, contacts()) of the last contacts() call
         self.reset()
 
     def set_loads(self, tip_force: Value = None, wrenches: Wrenches | None = None) -> None:
@@ -352,11 +344,14 @@ class DiscretizedArm:
         return float(kinetic + potential + elastic + contact)
 
     def contacts(self) -> Contacts | None:
-        """The contacts of the links' capsules now (None without a scene)."""
+        """The contacts of the links' capsules now (None without a scene); kept until the
+        state changes (the record at a step's end, the next substep's start: one evaluation)."""
         if self.contact is None:
             return None
-        self._update_jacobians()
-        return self.contact.evaluate(self.model, self._data, self._v)
+        if self._now is None or self._now[0] is not self._q or self._now[1] is not self._v:
+            self._update_jacobians()  # _q, _v are rebound on every change, never written into
+            self._now = (self._q, self._v, self.contact.evaluate(self.model, self._data, self._v))
+        return self._now[2]
 
     def moment_torques(self, tau_a: np.ndarray | Sequence[float] | None = None) -> np.ndarray:
         """Generalised torques ``tau_m(q)`` [N m] of segment moments at the current state.
