@@ -17,6 +17,7 @@ among the obstacles, :mod:`~pcc_pin.sim.robot_contact`) are kept and written bes
 from __future__ import annotations
 
 import argparse
+import dataclasses
 from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -27,6 +28,7 @@ from .errors import PccPinError
 from .model.arm import SoftArm
 
 if TYPE_CHECKING:
+    from .sim.contact_log import ContactRecord
     from .sim.scene import Scene
 
 
@@ -51,7 +53,7 @@ def main_simulate(args: argparse.Namespace, make_arm: Callable[[], SoftArm]) -> 
     from .control.pipeline import ControlPipeline
     from .control.stability import gain_margin
     from .control.trajectories import lemniscate_for, posture_reference
-    from .plots import contact_forces, plot_log
+    from .plots import plot_log
     from .sim import DiscretizedArm, PCCPlant
     from .sim.scene import scene_from_toml
     from .validation import output_file, writable_folder
@@ -103,24 +105,31 @@ def main_simulate(args: argparse.Namespace, make_arm: Callable[[], SoftArm]) -> 
         print(f"per-coordinate RMS after {after:g} s [rad]: [{', '.join(cells)}]; tip RMS "
               f"{tip['tip RMS error [mm]']:.4g} mm, max {tip['max error [mm]']:.4g} mm after "
               f"{after:g} s")
-    record = getattr(plant, "contact_record", None)
-    if record is not None:
-        r = record.arrays()
-        print(f"contacts in {len(np.unique(r['time']))} of {len(r['ticks'])} ticks; largest "
-              f"normal force {r['normal_force'].max(initial=0.0):.4g} N, penetration "
-              f"{1e3 * r['penetration'].max(initial=0.0):.4g} mm")
     if args.output:
         print(f"wrote {log.save(args.output)}")
-        if record is not None:
-            kept = record.save(record.beside(args.output), scene=scene,
-                               model=getattr(plant.contact, "model", None))
-            print(f"wrote {kept}")
     if args.plots:
-        paths = plot_log(log, args.plots)
-        if record is not None:
-            paths.append(contact_forces(record.arrays(), Path(args.plots) / "contacts.png"))
-        print("wrote " + ", ".join(map(str, paths)))
+        print("wrote " + ", ".join(map(str, plot_log(log, args.plots))))
+    report_contacts(getattr(plant, "contact_record", None), args.output, args.plots)
     return 0
+
+
+def report_contacts(record: ContactRecord | None, output: str | None, plots: str | None
+                    ) -> None:
+    """Print ``record``'s summary (none: nothing); ``output``: save it beside that log (with
+    its plant's scene and model); ``plots``: its figure ``contacts.png`` in that folder."""
+    from .plots import contact_forces
+
+    if record is None:
+        return
+    r = record.arrays()
+    print(f"contacts in {len(np.unique(r['time']))} of {len(r['ticks'])} ticks; largest "
+          f"normal force {r['normal_force'].max(initial=0.0):.4g} N, penetration "
+          f"{1e3 * r['penetration'].max(initial=0.0):.4g} mm")
+    if output:
+        print(f"wrote {record.save(record.beside(output))}")
+    if plots:
+        Path(plots).mkdir(parents=True, exist_ok=True)
+        print(f"wrote {contact_forces(r, Path(plots) / 'contacts.png')}")
 
 
 def tip_path(arm: SoftArm, reference: str):  # noqa: ANN201 (a Reference)
@@ -143,7 +152,6 @@ def main_hybrid(args: argparse.Namespace, arm: SoftArm, scene: Scene | None) -> 
     beside them; ``--plots``: the contacts' figure."""
     from .control.hybrid import HybridPipeline, run_hybrid
     from .model.hybrid import HybridArm
-    from .plots import contact_forces
     from .sim.hybrid_plant import HybridPlant
 
     hybrid = HybridArm.from_robot("panda", arm)
@@ -169,21 +177,9 @@ def main_hybrid(args: argparse.Namespace, arm: SoftArm, scene: Scene | None) -> 
     e = log.tip_error[after] * 1e3
     print(f"tip error after {log.t[after][0]:g} s: RMS {np.sqrt(np.mean(e ** 2)):.4g} mm, max "
           f"{e.max():.4g} mm; flange moved {1e3 * np.ptp(log.flange, axis=0).max():.3g} mm")
-    record = plant.contact_record
-    if record is not None:
-        r = record.arrays()
-        print(f"contacts in {len(np.unique(r['time']))} of {len(r['ticks'])} ticks; largest "
-              f"normal force {r['normal_force'].max(initial=0.0):.4g} N")
     if args.output:
         out = Path(args.output)
-        np.savez_compressed(out, **{k: getattr(log, k) for k in ("t", "q", "q_des", "tip",
-                                                                 "tip_des", "tau", "flange")})
+        np.savez_compressed(out, **{f.name: getattr(log, f.name) for f in dataclasses.fields(log)})
         print(f"wrote {out}")
-        if record is not None:
-            kept = record.save(record.beside(out), scene=scene,
-                               model=getattr(plant.contact, "model", None))
-            print(f"wrote {kept}")
-    if args.plots and record is not None:
-        Path(args.plots).mkdir(parents=True, exist_ok=True)
-        print(f"wrote {contact_forces(record.arrays(), Path(args.plots) / 'contacts.png')}")
+    report_contacts(plant.contact_record, args.output, args.plots)
     return 0

@@ -338,9 +338,7 @@ def run_configured(cfg: Config, pipeline: Pipeline, duration: float, *, realtime
                 frames.close()
                 record = getattr(plant, "contact_record", None)
                 if record is not None and log_path is not None:
-                    touched = getattr(plant, "contact", None)  # its scene and model, if any
-                    record.save(record.beside(log_path), scene=getattr(touched, "scene", None),
-                                model=getattr(touched, "model", None))
+                    record.save(record.beside(log_path))  # with the plant's scene and model
         finally:
             try:
                 backend.close()  # the loop vented already: no second attempt

@@ -37,11 +37,23 @@ STICK_MARGIN = 1e-6
 
 
 class ContactRecord:
-    """Contacts appended state by state (:meth:`add`), as flat arrays (:meth:`arrays`)."""
+    """Contacts appended state by state (:meth:`add`), as flat arrays (:meth:`arrays`).
 
-    def __init__(self) -> None:
+    Args:
+        scene, model: what :meth:`save` writes by default (a plant's record: its contact's
+            scene and model).
+    """
+
+    def __init__(self, scene: Scene | None = None, model: ContactModel | None = None) -> None:
         self._rows: list[tuple[float, Contacts]] = []
         self.times: list[float] = []
+        self.scene, self.model = scene, model
+
+    @classmethod
+    def of(cls, contact: object) -> ContactRecord:
+        """The record of a plant whose contact (its ``scene`` and ``model``) is ``contact``
+        (None: none)."""
+        return cls(getattr(contact, "scene", None), getattr(contact, "model", None))
 
     def add(self, t: float, contacts: Contacts | None) -> None:
         """Record the contacts at time ``t`` [s] (none is a state without contact)."""
@@ -65,8 +77,10 @@ class ContactRecord:
     def save(self, path: str | Path, *, scene: Scene | None = None,
              model: ContactModel | None = None) -> Path:
         """Write :meth:`arrays` to ``path`` (``.npz``), with the ``scene``'s obstacles and the
-        ``model``'s friction if given (module docstring)."""
+        ``model``'s friction if given (default: the record's own; module docstring)."""
         p = Path(path)
+        scene = self.scene if scene is None else scene
+        model = self.model if model is None else model
         extra: dict[str, np.ndarray] = {}
         if scene is not None:
             obs = scene.obstacles

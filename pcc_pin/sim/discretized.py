@@ -234,7 +234,7 @@ class DiscretizedArm:
         self.loads: list = []
         self.contact: LinkContact | None = None if scene is None or not len(scene) else \
             LinkContact.of_links(self, scene, contact)
-        self.contact_record = ContactRecord() if record_contacts else None
+        self.contact_record = ContactRecord.of(self.contact) if record_contacts else None
         self._now: tuple | None = None  # (q, v, contacts()) of the last contacts() call
         self.reset()
 

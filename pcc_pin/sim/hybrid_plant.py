@@ -84,7 +84,7 @@ class HybridPlant(AdaptiveSteps):
         touchable = (scene is not None and len(scene)) or (robot is not None and len(robot))
         self.contact = HybridContact(self.hybrid, Scene() if scene is None else scene, contact,
                                      robot) if touchable else None
-        self.contact_record = ContactRecord() if record_contacts else None
+        self.contact_record = ContactRecord.of(self.contact) if record_contacts else None
         self.reset()
 
     def set_loads(self, tip_force: Value = None, wrenches: Wrenches | None = None) -> None:

@@ -214,7 +214,7 @@ class PCCPlant(AdaptiveSteps):
         self._margin = float(self.arm.radii.max())
         self.n_segments = arm.n_segments
         self.set_loads(tip_force, wrenches, loads)
-        self.contact_record = ContactRecord() if record_contacts else None
+        self.contact_record = ContactRecord.of(self.contact) if record_contacts else None
         self.max_step = float(max_step)
         self.base = np.ascontiguousarray(arm.base, dtype=float)
         self.reset()
