@@ -22,7 +22,7 @@ from meshcat.animation import AnimationClip, AnimationTrack
 
 from ..sim.contact_log import sticking
 from .obstacles import HIDDEN, arrow_frames, draw_arrow
-from .replay import quaternions_xyzw
+from .replay import _clip as pose_clip
 
 #: Encoded bytes of one slot's four tracks per keyframe (position, quaternion, 3 scales).
 SLOT_KEY_BYTES = 43 + 52 + 3 * 43
@@ -50,20 +50,21 @@ def rows_at(record: dict[str, np.ndarray], times: np.ndarray) -> list[np.ndarray
     return out
 
 
-def send_slots(viewer_root: object, record: dict[str, np.ndarray], dot: float) -> int:
+def send_slots(viewer_root: object, record: dict[str, np.ndarray], dot: float
+               ) -> list[tuple[int, int, float]]:
     """Send the objects of the record's slots under ``viewer_root["replay/contacts"]``
-    (dots of radius ``dot`` [m]); return how many."""
+    (dots of radius ``dot`` [m]); return their keys (:func:`slot_keys`)."""
     keys = slot_keys(record)
     for k in range(len(keys)):
         draw_arrow(viewer_root["replay/contacts"][f"c{k}"], dot)  # type: ignore[index]
-    return len(keys)
+    return keys
 
 
-def contact_clips(viewer_root: object, record: dict[str, np.ndarray], times: np.ndarray,
-                  frames: list[int], fps: float, arrow: float) -> dict[object, AnimationClip]:
-    """The clips of the slots (:func:`send_slots`) at the keyframes ``frames`` (the log's
-    ``times`` [s]) by node path, their nodes set to the first keyframe's pose."""
-    keys = slot_keys(record)
+def contact_clips(viewer_root: object, record: dict[str, np.ndarray],
+                  keys: list[tuple[int, int, float]], times: np.ndarray, frames: list[int],
+                  fps: float, arrow: float) -> dict[object, AnimationClip]:
+    """The clips of the slots ``keys`` (:func:`send_slots`) at the keyframes ``frames`` (the
+    log's ``times`` [s]) by node path, their nodes set to the first keyframe's pose."""
     slot = {k: i for i, k in enumerate(keys)}
     S, F = len(keys), len(times)
     force = record["normal_force"][:, None] * record["normal"] + record["friction_force"]
@@ -92,8 +93,7 @@ def contact_clips(viewer_root: object, record: dict[str, np.ndarray], times: np.
             np.searchsorted(seen, np.arange(F), side="right") - 1, 0, None)]]
         node = root[f"c{k}"]
         node.set_transform(pose[0])
-        clips[node.path] = _clip({"position": ("vector3", pose[:, :3, 3]), "quaternion": (
-            "quaternion", quaternions_xyzw(pose[:, :3, :3]))}, frames, fps)
+        clips[node.path] = pose_clip(frames, fps, pose)
         for c, name in enumerate(("stick", "slide")):
             node[name].set_transform(np.diag([*stretch[k, 0, c], 1.0]))
             clips[node[name].path] = _clip({"scale": ("vector3", stretch[k, :, c])},

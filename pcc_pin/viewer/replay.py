@@ -219,7 +219,7 @@ def build_replay(
     viewer.root["replay/tip_des_path"].set_object(
         scene.polyline(rl.tip_des[::step], scene.TARGET_COLOR)
     )
-    slots = 0
+    slots: list[tuple[int, int, float]] = []
     if contacts is not None:
         draw_scene(viewer.root, recorded_obstacles(contacts), flat=viewer.flat)
         slots = cr.send_slots(viewer.root, contacts, 0.4 * float(np.min(viewer.radii)))
@@ -232,7 +232,7 @@ def build_replay(
     still = 1 + (len(viewer.mass_bodies()) if viewer.show_augmented else 0)  # position only
     per_key = _BASE64 * (
         moving * (_POSITION_KEY_BYTES + _QUATERNION_KEY_BYTES) + still * _POSITION_KEY_BYTES
-        + slots * cr.SLOT_KEY_BYTES
+        + len(slots) * cr.SLOT_KEY_BYTES
     )
     budget = max_html_mb * 1e6 - static_bytes
     if budget < 2 * per_key:
@@ -282,8 +282,8 @@ def build_replay(
         anim.clips[node.path] = _clip(frames, clip_fps, stack, rotate)
     if contacts is not None:
         length = float(np.min(viewer.arm.lengths)) if arrow is None else float(arrow)
-        anim.clips.update(cr.contact_clips(viewer.root, contacts, rl.t[idx], frames, clip_fps,
-                                           length))
+        anim.clips.update(cr.contact_clips(viewer.root, contacts, slots, rl.t[idx], frames,
+                                           clip_fps, length))
     viewer.vis.set_animation(anim, play=True, repetitions=math.inf if loop else 1)
     viewer.last_animation_bytes = int(per_key * len(idx))
     viewer.last_keyframes = len(idx)
