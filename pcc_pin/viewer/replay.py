@@ -187,13 +187,11 @@ def build_replay(
     loop: bool = False,
     show_desired: bool = True,
     contacts: dict[str, np.ndarray] | None = None,
-    arrow: float | None = None,
 ) -> ReplayLog:
     """Draw ``log`` into ``viewer`` as an animation (see the module docstring); return the log.
 
     ``contacts``: a contact record (``ContactRecord.load``) of the same run, whose obstacles
-    and contacts are drawn; ``arrow`` [m]: the length of its largest force (default the
-    shortest segment's length)."""
+    and contacts are drawn, its largest force as long as the shortest segment."""
     from . import contact_replay as cr  # local: it imports this module
     from .obstacles import draw_scene
 
@@ -281,9 +279,8 @@ def build_replay(
         rotate = path != "target" and "/masses/" not in path
         anim.clips[node.path] = _clip(frames, clip_fps, stack, rotate)
     if contacts is not None:
-        length = float(np.min(viewer.arm.lengths)) if arrow is None else float(arrow)
         anim.clips.update(cr.contact_clips(viewer.root, contacts, slots, rl.t[idx], frames,
-                                           clip_fps, length))
+                                           clip_fps, float(np.min(viewer.arm.lengths))))
     viewer.vis.set_animation(anim, play=True, repetitions=math.inf if loop else 1)
     viewer.last_animation_bytes = int(per_key * len(idx))
     viewer.last_keyframes = len(idx)
