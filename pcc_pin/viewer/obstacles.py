@@ -81,19 +81,21 @@ def draw_contacts(node: meshcat.Visualizer, contacts: Contacts, *, mu: float | N
     stuck = np.zeros(len(contacts), bool) if mu is None else sticking(
         contacts.friction_force, contacts.normal_force, mu)
     for k, (group, stretch) in enumerate(arrow_frames(contacts.point, f, s)):
-        node_k = node["contacts"][f"c{k}"]
-        draw_arrow(node_k, dot)
+        node_k, shown = node["contacts"][f"c{k}"], "stick" if stuck[k] else "slide"
+        draw_arrow(node_k, dot, (shown,))  # the other one only a replay switches to
         node_k.set_transform(group)
-        node_k["stick" if stuck[k] else "slide"].set_transform(stretch)
-        node_k["slide" if stuck[k] else "stick"].set_transform(np.diag([HIDDEN] * 3 + [1.0]))
+        node_k[shown].set_transform(stretch)
 
 
-def draw_arrow(node: meshcat.Visualizer, dot: float) -> None:
+def draw_arrow(node: meshcat.Visualizer, dot: float,
+               arrows: tuple[str, ...] = ("stick", "slide")) -> None:
     """The objects of one contact under ``node``: ``dot`` (a sphere of radius ``dot`` [m]) and
-    two unit arrows along ``y`` (shaft radius ``0.4 dot``), ``stick`` and ``slide``, in their
-    colours (module docstring)."""
+    unit arrows along ``y`` (shaft radius ``0.4 dot``), those of ``arrows`` among ``stick``
+    and ``slide``, in their colours (module docstring)."""
     node["dot"].set_object(mg.Sphere(dot), sc.material(SLIDE_COLOR))
     for name, rgb in (("stick", STICK_COLOR), ("slide", SLIDE_COLOR)):
+        if name not in arrows:
+            continue
         mat = sc.material(rgb)
         shaft, head = np.eye(4), np.eye(4)
         shaft[1, 3], head[1, 3] = 0.4, 0.9
