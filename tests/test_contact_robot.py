@@ -15,6 +15,7 @@ import pytest
 from test_contact import _point, _to_xy
 from test_contact_plants import _cdiff, _horizontal
 
+from pcc_pin.errors import ParameterError
 from pcc_pin.model.arm import SoftArm
 from pcc_pin.model.hybrid import HybridArm
 from pcc_pin.sim import scene as sc
@@ -173,6 +174,25 @@ def test_the_panda_keeps_its_links_but_the_hands_as_obstacles() -> None:
     assert sorted(names) == [f"panda_link{i}_0" for i in range(7)]
     assert len(plant.contacts()) == 0
     assert HybridPlant(hy, scene=floor, robot_geometry=False).contact.robot is None
+    with pytest.raises(ParameterError, match="robot_geometry"):  # True is no geometry
+        HybridPlant(hy, scene=floor, robot_geometry=True)
+
+
+def test_a_replaced_obstacle_is_one_built_there() -> None:
+    """``Obstacle.place`` (RobotGeometry's moving parts): the bounds and coal transform of an
+    obstacle moved to a random placement are those of one built there, and its distances."""
+    rng = np.random.default_rng(11)
+    for _ in range(5):
+        T = pin.SE3.Random().homogeneous
+        moved = sc.box(rng.uniform(0.05, 0.3, 3), rng.normal(size=3))
+        moved.place(T.copy())
+        built = sc.Obstacle("box", moved.size, T.copy(), coal.Box(*moved.size))
+        for a, b in zip(moved.bounds, built.bounds):
+            np.testing.assert_allclose(a, b, rtol=0, atol=1e-14)
+        c = T[:3, 3] + rng.normal(size=3)
+        d1 = sc.Scene([moved]).distance(0, c, 0.01)
+        d2 = sc.Scene([built]).distance(0, c, 0.01)
+        assert d1 is not None and d2 is not None and abs(d1[0] - d2[0]) < 1e-12
 
 
 def test_simulate_hybrid_on_a_floor_keeps_the_contacts(tmp_path, capsys) -> None:  # noqa: ANN001

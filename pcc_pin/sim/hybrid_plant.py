@@ -73,6 +73,9 @@ class HybridPlant(AdaptiveSteps):
                  robot_geometry: pin.GeometryModel | bool | None = None) -> None:
         if not 0 < max_step < math.inf:
             raise ParameterError(f"max_step must be a finite number > 0 [s], got {max_step}")
+        if robot_geometry is True:
+            raise ParameterError("robot_geometry must be a pin.GeometryModel, None (the "
+                                 "hybrid robot's collision_model) or False (none), got True")
         self.hybrid = hybrid.with_coordinates("theta_xy")
         self.n_segments = hybrid.arm.n_segments
         self.max_step = float(max_step)
