@@ -137,17 +137,6 @@ class LinkContact:
                              np.full(len(rows), self.radius), self.segment[rows],
                              self.fraction[rows], v)
 
-    @staticmethod
-    def acceleration(model: pin.Model, data: pin.Data, armature: np.ndarray, q: np.ndarray,
-                     v: np.ndarray, rhs: np.ndarray, c: Contacts, h: float) -> np.ndarray:
-        """The substep's ``a`` with the contacts ``c`` linearised at the new state
-        (``DiscretizedArm``'s module docstring): ``(M + A - h dQ/dqd - h^2 dQ/dq) a = rhs +
-        Q + h dQ/dq v - n(q, v)``, ``A`` the implicit ``armature``, ``M`` of ``crba``."""
-        M = pin.crba(model, data, q)
-        M = np.triu(M) + np.triu(M, 1).T + np.diag(armature)
-        return np.linalg.solve(M - h * c.dv - h * h * c.dq, rhs + c.generalised + h * (
-            c.dq @ v) - pin.nonLinearEffects(model, data, q, v))
-
 
 class HybridContact:
     """The soft arm of a :class:`HybridArm` (in ``theta_xy``) against a :class:`Scene`

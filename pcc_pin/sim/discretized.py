@@ -95,6 +95,17 @@ Scheme = Literal["implicit", "symplectic"]
 _ACCEL_LIMIT = 1e100
 
 
+def _contact_acceleration(model: pin.Model, data: pin.Data, armature: np.ndarray, q: np.ndarray,
+                          v: np.ndarray, rhs: np.ndarray, c: Contacts, h: float) -> np.ndarray:
+    """A substep's ``a`` with the contacts ``c`` linearised at the new state (module docstring):
+    ``(M + A - h dQ/dqd - h^2 dQ/dq) a = rhs + Q + h dQ/dq v - n(q, v)``, ``A`` the implicit
+    ``armature``, ``M`` of ``crba``."""
+    M = pin.crba(model, data, q)
+    M = np.triu(M) + np.triu(M, 1).T + np.diag(armature)
+    return np.linalg.solve(M - h * c.dv - h * h * c.dq, rhs + c.generalised + h * (
+        c.dq @ v) - pin.nonLinearEffects(model, data, q, v))
+
+
 class DiscretizedArm:
     """A multi-segment soft arm as a chain of rigid links on x-y joint pairs (Sec. VI).
 
@@ -245,7 +256,6 @@ class DiscretizedArm:
         world axes at its origin) joins the explicit side of each substep, at its start."""
         self.loads = loads_of(self.n_segments, tip_force, wrenches)
 
-    # ------------------------------------------------------------------ Plant protocol
     def reset(self) -> None:
         """Straight (``q = 0``), at rest (``v = 0``), ``time = 0``, no moment held."""
         self._q = np.zeros(self.nv)
@@ -305,7 +315,6 @@ class DiscretizedArm:
         if self.contact_record is not None:
             self.contact_record.add(self.time, self.contacts())
 
-    # ------------------------------------------------------------------ extras
     @property
     def joint_positions(self) -> np.ndarray:
         """Copy of the joint angles ``q`` [rad], shape ``(nv,)`` (see ``segment_joint_slices``)."""
@@ -321,10 +330,8 @@ class DiscretizedArm:
         return self._q.copy(), self._v.copy()
 
     def set_state(self, q: np.ndarray | Sequence[float], v: np.ndarray | Sequence[float]) -> None:
-        """Set the joint angles ``q`` [rad] and rates ``v`` [rad/s] (shapes ``(nv,)``).
-
-        ``time`` and the held moment are kept.
-        """
+        """Set the joint angles ``q`` [rad] and rates ``v`` [rad/s] (shapes ``(nv,)``);
+        ``time`` and the held moment are kept."""
         self._q = as_vector(q, self.nv, "q").copy()
         self._v = as_vector(v, self.nv, "v").copy()
         self._kin_fresh = self._jac_fresh = False
@@ -359,10 +366,7 @@ class DiscretizedArm:
         Args:
             tau_a: ``(2 n,)`` moments as in :meth:`apply`; default the held ones.
         """
-        if tau_a is None:
-            tau_a = self._tau_a
-        else:
-            tau_a = as_vector(tau_a, 2 * self.n_segments, "tau_a")
+        tau_a = self._tau_a if tau_a is None else as_vector(tau_a, 2 * self.n_segments, "tau_a")
         self._update_kinematics()
         return self._moment_torques(tau_a)
 
@@ -374,7 +378,6 @@ class DiscretizedArm:
         return np.array([self.base[:3, 3]] + [oMi[int(j)].translation + l * oMi[int(j)].rotation[
             :, 2] for j, l in ends])
 
-    # ------------------------------------------------------------------ internals
     def _update_kinematics(self) -> None:
         """Forward kinematics of :attr:`data` at the current ``q``, unless already done."""
         if not self._kin_fresh:
@@ -430,8 +433,8 @@ class DiscretizedArm:
                                             pin.LOCAL_WORLD_ALIGNED).T @ w
         c = self.contacts()
         if c is not None and len(c):  # M + A - h dQ/dqd - h^2 dQ/dq: dense (module docstring)
-            a = self.contact.acceleration(self.model, self._data, self._int_model.armature, q,
-                                          v, rhs, c, h)
+            a = _contact_acceleration(self.model, self._data, self._int_model.armature, q, v,
+                                      rhs, c, h)
         else:  # aba on the model with armature A solves (M(q) + A) a = rhs - n(q, v) in
             # O(nv); the WORLD convention is the faster variant (same result to round-off)
             a = pin.aba(self._int_model, self._int_data, q, v, rhs, pin.Convention.WORLD)
