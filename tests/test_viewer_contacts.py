@@ -76,7 +76,8 @@ def test_live_arrow_of_a_hanging_arm_on_a_table(vis):
     np.testing.assert_allclose(T[node][:3, :3] @ Y, [0.0, 0.0, 1.0], atol=1e-12)
     tip = T[node] @ T[node + "/stick"] @ np.array([0.0, 1.0, 0.0, 1.0])
     np.testing.assert_allclose(tip[:3], [0.0, 0.0, -L.sum() - r + 0.07], atol=1e-12)
-    assert np.all(np.diag(T[node + "/slide"])[:3] <= 1e-6)  # at rest: stuck
+    sent = objects(cmds)  # at rest: stuck, its slide arrow not sent at all
+    assert node + "/stick/shaft" in sent and not any(k.startswith(node + "/slide") for k in sent)
     slab = T["/meshcat/t_live/obstacles/0_plane"]
     assert objects(cmds)["/meshcat/t_live/obstacles/0_plane"]["geometries"][0]["type"] == \
         "BoxGeometry"
