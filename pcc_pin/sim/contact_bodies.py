@@ -37,7 +37,7 @@ import pinocchio as pin
 import scipy.linalg
 
 from ..errors import ParameterError
-from ..model.backbone import backbone_points
+from ..model.backbone import backbone_points, backbone_positions
 from ..model.hybrid import HybridArm
 from .contact import ContactModel, Contacts, Surface, ball_contacts, checked_model
 from .robot_contact import RobotGeometry
@@ -137,17 +137,6 @@ class LinkContact:
                              np.full(len(rows), self.radius), self.segment[rows],
                              self.fraction[rows], v)
 
-    @staticmethod
-    def acceleration(model: pin.Model, data: pin.Data, armature: np.ndarray, q: np.ndarray,
-                     v: np.ndarray, rhs: np.ndarray, c: Contacts, h: float) -> np.ndarray:
-        """The substep's ``a`` with the contacts ``c`` linearised at the new state
-        (``DiscretizedArm``'s module docstring): ``(M + A - h dQ/dqd - h^2 dQ/dq) a = rhs +
-        Q + h dQ/dq v - n(q, v)``, ``A`` the implicit ``armature``, ``M`` of ``crba``."""
-        M = pin.crba(model, data, q)
-        M = np.triu(M) + np.triu(M, 1).T + np.diag(armature)
-        return np.linalg.solve(M - h * c.dv - h * h * c.dq, rhs + c.generalised + h * (
-            c.dq @ v) - pin.nonLinearEffects(model, data, q, v))
-
 
 class HybridContact:
     """The soft arm of a :class:`HybridArm` (in ``theta_xy``) against a :class:`Scene`
@@ -165,15 +154,25 @@ class HybridContact:
         self.hybrid, self.scene, self.robot = hybrid, scene, robot
         self.model = checked_model(scene, model, lambda: ContactModel.for_arm(hybrid.arm))
         self.surface = Surface.of(hybrid.arm)
+        self._last: tuple[np.ndarray, np.ndarray, Contacts] | None = None
 
     def evaluate(self, q: np.ndarray, v: np.ndarray) -> Contacts:
-        """The contacts at ``(q, qd)`` (``[q_rigid, q_soft]``)."""
+        """The contacts at ``(q, qd)`` (``[q_rigid, q_soft]``); the last state's kept: a
+        plant's record at a step's end and its next step's first stage evaluate the same."""
+        last = self._last
+        if last is not None and np.array_equal(q, last[0]) and np.array_equal(v, last[1]):
+            return last[2]
+        out = self._evaluate(q, v)
+        self._last = (np.array(q, dtype=float), np.array(v, dtype=float), out)
+        return out
+
+    def _evaluate(self, q: np.ndarray, v: np.ndarray) -> Contacts:
         hy, sf = self.hybrid, self.surface
         qr, qs = hy.split(q)
         flange = hy.flange_placement(qr)
         Rf, of = flange[:3, :3], flange[:3, 3]
-        pts = backbone_points(hy.soft, qs, sf.segment, sf.fraction)  # in the flange frame
-        centre = pts.position @ Rf.T + of
+        # in the flange frame; positions alone for the broad phase (the same floats)
+        centre = backbone_positions(hy.soft, qs, sf.segment, sf.fraction) @ Rf.T + of
         robot = None if self.robot is None else self.robot.scene()  # moved by flange_placement
 
         def near(scene: Scene | None) -> bool:
@@ -183,6 +182,7 @@ class HybridContact:
         on_scene, on_robot = near(self.scene), near(robot)
         if not (on_scene or on_robot):
             return Contacts.none(hy.nq)
+        pts = backbone_points(hy.soft, qs, sf.segment, sf.fraction)
         J = np.zeros((len(centre), 3, hy.nq))
         J[:, :, hy.soft_rows] = np.einsum("ab,kbm->kam", Rf, pts.linear)
         J0 = hy.frame_jacobian(q, 0)[:, hy.rigid]  # S_0's [v; omega], rigid columns

@@ -95,6 +95,17 @@ Scheme = Literal["implicit", "symplectic"]
 _ACCEL_LIMIT = 1e100
 
 
+def _contact_acceleration(model: pin.Model, data: pin.Data, armature: np.ndarray, q: np.ndarray,
+                          v: np.ndarray, rhs: np.ndarray, c: Contacts, h: float) -> np.ndarray:
+    """A substep's ``a`` with the contacts ``c`` linearised at the new state (module docstring):
+    ``(M + A - h dQ/dqd - h^2 dQ/dq) a = rhs + Q + h dQ/dq v - n(q, v)``, ``A`` the implicit
+    ``armature``, ``M`` of ``crba``."""
+    M = pin.crba(model, data, q)
+    M = np.triu(M) + np.triu(M, 1).T + np.diag(armature)
+    return np.linalg.solve(M - h * c.dv - h * h * c.dq, rhs + c.generalised + h * (
+        c.dq @ v) - pin.nonLinearEffects(model, data, q, v))
+
+
 class DiscretizedArm:
     """A multi-segment soft arm as a chain of rigid links on x-y joint pairs (Sec. VI).
 
@@ -147,26 +158,17 @@ class DiscretizedArm:
         frame_ids: Pinocchio frame ids of ``S_0 .. S_n``.
     """
 
-    def __init__(
-        self,
-        n_segments: int = 4,
-        length: float | Sequence[float] = 0.25,
-        mass: float | Sequence[float] = 0.25,
-        links_per_segment: int = 6,
-        stiffness: float | Sequence[float] = 12.0,
-        damping: float | Sequence[float] = 3.0,
-        radius: float = 0.02,
-        base: np.ndarray | None = None,
-        gravity: Sequence[float] | np.ndarray = (0.0, 0.0, -9.81),
-        *,
-        max_step: float = 1e-3,
-        scheme: Scheme = "implicit",
-        twist_stiffness: float | Sequence[float] | None = None,
-        twist_damping: float | Sequence[float] | None = None,
-        scene: Scene | None = None,
-        contact: ContactModel | None = None,
-        record_contacts: bool = False,
-    ) -> None:
+    def __init__(self, n_segments: int = 4, length: float | Sequence[float] = 0.25,
+                 mass: float | Sequence[float] = 0.25, links_per_segment: int = 6,
+                 stiffness: float | Sequence[float] = 12.0,
+                 damping: float | Sequence[float] = 3.0, radius: float = 0.02,
+                 base: np.ndarray | None = None,
+                 gravity: Sequence[float] | np.ndarray = (0.0, 0.0, -9.81), *,
+                 max_step: float = 1e-3, scheme: Scheme = "implicit",
+                 twist_stiffness: float | Sequence[float] | None = None,
+                 twist_damping: float | Sequence[float] | None = None,
+                 scene: Scene | None = None, contact: ContactModel | None = None,
+                 record_contacts: bool = False) -> None:
         n = positive_int(n_segments, "n_segments")
         links = positive_int(links_per_segment, "links_per_segment")
         self.n_segments: int = n
@@ -243,7 +245,8 @@ class DiscretizedArm:
         self.loads: list = []
         self.contact: LinkContact | None = None if scene is None or not len(scene) else \
             LinkContact.of_links(self, scene, contact)
-        self.contact_record = ContactRecord() if record_contacts else None
+        self.contact_record = ContactRecord.of(self.contact) if record_contacts else None
+        self._now: tuple | None = None  # (q, v, contacts()) of the last contacts() call
         self.reset()
 
     def set_loads(self, tip_force: Value = None, wrenches: Wrenches | None = None) -> None:
@@ -253,7 +256,6 @@ class DiscretizedArm:
         world axes at its origin) joins the explicit side of each substep, at its start."""
         self.loads = loads_of(self.n_segments, tip_force, wrenches)
 
-    # ------------------------------------------------------------------ Plant protocol
     def reset(self) -> None:
         """Straight (``q = 0``), at rest (``v = 0``), ``time = 0``, no moment held."""
         self._q = np.zeros(self.nv)
@@ -313,7 +315,6 @@ class DiscretizedArm:
         if self.contact_record is not None:
             self.contact_record.add(self.time, self.contacts())
 
-    # ------------------------------------------------------------------ extras
     @property
     def joint_positions(self) -> np.ndarray:
         """Copy of the joint angles ``q`` [rad], shape ``(nv,)`` (see ``segment_joint_slices``)."""
@@ -329,10 +330,8 @@ class DiscretizedArm:
         return self._q.copy(), self._v.copy()
 
     def set_state(self, q: np.ndarray | Sequence[float], v: np.ndarray | Sequence[float]) -> None:
-        """Set the joint angles ``q`` [rad] and rates ``v`` [rad/s] (shapes ``(nv,)``).
-
-        ``time`` and the held moment are kept.
-        """
+        """Set the joint angles ``q`` [rad] and rates ``v`` [rad/s] (shapes ``(nv,)``);
+        ``time`` and the held moment are kept."""
         self._q = as_vector(q, self.nv, "q").copy()
         self._v = as_vector(v, self.nv, "v").copy()
         self._kin_fresh = self._jac_fresh = False
@@ -352,11 +351,14 @@ class DiscretizedArm:
         return float(kinetic + potential + elastic + contact)
 
     def contacts(self) -> Contacts | None:
-        """The contacts of the links' capsules now (None without a scene)."""
+        """The contacts of the links' capsules now (None without a scene); kept until the
+        state changes (the record at a step's end, the next substep's start: one evaluation)."""
         if self.contact is None:
             return None
-        self._update_jacobians()
-        return self.contact.evaluate(self.model, self._data, self._v)
+        if self._now is None or self._now[0] is not self._q or self._now[1] is not self._v:
+            self._update_jacobians()  # _q, _v are rebound on every change, never written into
+            self._now = (self._q, self._v, self.contact.evaluate(self.model, self._data, self._v))
+        return self._now[2]
 
     def moment_torques(self, tau_a: np.ndarray | Sequence[float] | None = None) -> np.ndarray:
         """Generalised torques ``tau_m(q)`` [N m] of segment moments at the current state.
@@ -364,10 +366,7 @@ class DiscretizedArm:
         Args:
             tau_a: ``(2 n,)`` moments as in :meth:`apply`; default the held ones.
         """
-        if tau_a is None:
-            tau_a = self._tau_a
-        else:
-            tau_a = as_vector(tau_a, 2 * self.n_segments, "tau_a")
+        tau_a = self._tau_a if tau_a is None else as_vector(tau_a, 2 * self.n_segments, "tau_a")
         self._update_kinematics()
         return self._moment_torques(tau_a)
 
@@ -379,7 +378,6 @@ class DiscretizedArm:
         return np.array([self.base[:3, 3]] + [oMi[int(j)].translation + l * oMi[int(j)].rotation[
             :, 2] for j, l in ends])
 
-    # ------------------------------------------------------------------ internals
     def _update_kinematics(self) -> None:
         """Forward kinematics of :attr:`data` at the current ``q``, unless already done."""
         if not self._kin_fresh:
@@ -435,8 +433,8 @@ class DiscretizedArm:
                                             pin.LOCAL_WORLD_ALIGNED).T @ w
         c = self.contacts()
         if c is not None and len(c):  # M + A - h dQ/dqd - h^2 dQ/dq: dense (module docstring)
-            a = self.contact.acceleration(self.model, self._data, self._int_model.armature, q,
-                                          v, rhs, c, h)
+            a = _contact_acceleration(self.model, self._data, self._int_model.armature, q, v,
+                                      rhs, c, h)
         else:  # aba on the model with armature A solves (M(q) + A) a = rhs - n(q, v) in
             # O(nv); the WORLD convention is the faster variant (same result to round-off)
             a = pin.aba(self._int_model, self._int_data, q, v, rhs, pin.Convention.WORLD)

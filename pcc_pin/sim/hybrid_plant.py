@@ -73,6 +73,9 @@ class HybridPlant(AdaptiveSteps):
                  robot_geometry: pin.GeometryModel | bool | None = None) -> None:
         if not 0 < max_step < math.inf:
             raise ParameterError(f"max_step must be a finite number > 0 [s], got {max_step}")
+        if robot_geometry is True:
+            raise ParameterError("robot_geometry must be a pin.GeometryModel, None (the "
+                                 "hybrid robot's collision_model) or False (none), got True")
         self.hybrid = hybrid.with_coordinates("theta_xy")
         self.n_segments = hybrid.arm.n_segments
         self.max_step = float(max_step)
@@ -84,7 +87,7 @@ class HybridPlant(AdaptiveSteps):
         touchable = (scene is not None and len(scene)) or (robot is not None and len(robot))
         self.contact = HybridContact(self.hybrid, Scene() if scene is None else scene, contact,
                                      robot) if touchable else None
-        self.contact_record = ContactRecord() if record_contacts else None
+        self.contact_record = ContactRecord.of(self.contact) if record_contacts else None
         self.reset()
 
     def set_loads(self, tip_force: Value = None, wrenches: Wrenches | None = None) -> None:
@@ -124,13 +127,6 @@ class HybridPlant(AdaptiveSteps):
     def contacts(self) -> Contacts | None:
         """The contacts at the current state (None without a scene)."""
         return None if self.contact is None else self.contact.evaluate(self.q, self.v)
-
-    def step(self, dt: float) -> None:
-        """:meth:`AdaptiveSteps.step`, then the contacts into :attr:`contact_record` (if
-        kept)."""
-        super().step(dt)
-        if self.contact_record is not None:
-            self.contact_record.add(self.time, self.contacts())
 
     def _contact(self, q: np.ndarray, v: np.ndarray) -> Contacts | None:
         """The contacts at ``(q, v)``, None without any."""
