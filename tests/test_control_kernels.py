@@ -19,7 +19,9 @@ from pcc_pin.control.estimation import ConfigurationEstimator
 from pcc_pin.control.ik import TipIK
 from pcc_pin.control.trajectories import lemniscate
 from pcc_pin.errors import NonFiniteError, ShapeError
+from pcc_pin.model import workspace
 from pcc_pin.model.charts import chart_for
+from pcc_pin.model.kernels import control as kcontrol
 
 CHARTS = ("phi_theta", "theta_xy")
 
@@ -368,6 +370,8 @@ def test_the_packed_constants_follow_the_attributes() -> None:
         atol=1e-12)
     with pytest.raises(ShapeError, match="kp"):
         ctl2.kp = np.zeros(arm.nq + 1)
+    # the packers' offsets are the compiled readers' (kernels.control)
+    assert (workspace.LAW_HEAD, workspace.CLIK_HEAD) == (kcontrol.LAW_HEAD, kcontrol.CLIK_HEAD)
 
 
 def test_no_moment_on_the_twist_from_any_solve() -> None:

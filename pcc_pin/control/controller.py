@@ -167,8 +167,7 @@ class PccController:
             idx = (self.law.coordinates(arm.nq) if self.law is not None
                    else np.zeros(0, dtype=np.int64))
             w, z = (self.law.bandwidth, self.law.zeta) if self.law is not None else (0.0, 0.0)
-            self._modal = (self._gains, self._d, self._kp, self._kd, self._k, self._K1,
-                           self._D1, self.eps, idx,
+            self._modal = (idx,
                            np.r_[w, z, float(self.integral is not None), ia.params,
                                  INTEGRAL_SHARE], ia.state)
         if check:

@@ -52,7 +52,7 @@ import numpy as np
 from ..errors import InputError
 from ..model.arm import SoftArm
 from ..model.layout import Layout
-from ..model.workspace import ControlWorkspace, law_constants, law_views
+from ..model.workspace import ControlWorkspace, law_constants
 from .controller import PccController
 from .feedback import IntegralAction
 
@@ -119,14 +119,12 @@ class TwistController:
         self.integral: IntegralAction | None = None
         self._modal: tuple | None = None
         if inner._modal is not None:
-            idx, P = inner._modal[8:10]
+            idx, P = inner._modal[:2]
             ia = inner.integral
             if ia is not None:
                 self.integral = IntegralAction(ia.integral_time, ia.period, arm.nq)
             state = (self.integral or IntegralAction(1.0, 1.0 / inner.rate_hz, arm.nq)).state
-            self._modal = (inner._gains, lay.per_segment,
-                           *law_views(self._law, arm.nq, arm.n_segments), inner.eps,
-                           np.ascontiguousarray(lay.bend_index[idx], dtype=np.int64), P, state)
+            self._modal = (np.ascontiguousarray(lay.bend_index[idx], dtype=np.int64), P, state)
 
     def __getattr__(self, name: str) -> Any:
         if name == "inner":  # not built yet

@@ -90,11 +90,10 @@ class ControlWorkspace:
         (``PccController``'s): the curvature vectors and the RNEA inputs
         (``kernels.k_control_inputs``), the two polarised RNEAs of
         :meth:`SoftArm.feedforward`, then the pullback, the PD and ``A(c)^-1``
-        (``kernels.e_control``). With ``modal = (gains, d, kp, kd, k, K, D, eps, idx, P, I)``
-        (the law's parts, views of ``law``; the modal law's coordinates, parameters and the
-        integral's state, ``kernels.e_modal_control``), also the joint Jacobians at the same
-        ``xi`` (the mass matrix) and the law and the integral's tick in the same compiled
-        call.
+        (``kernels.e_control``). With ``modal = (idx, P, I)`` (the modal law's coordinates,
+        parameters and the integral's state, ``kernels.e_modal_control``), also the joint
+        Jacobians at the same ``xi`` (the mass matrix) and the law and the integral's tick in
+        the same compiled call.
 
         Raises:
             DivergenceError: the mass matrix at ``c`` is not numerically positive definite.
@@ -114,9 +113,7 @@ class ControlWorkspace:
             return out
         _joint_jacobians(self._model, self._data, xi)
         self._e.touch()
-        gains, d, kp, kd, k, K1, D1, eps, idx, P, I = modal
-        if self._e_modal(gains, d, C, f, f2, W, self._J1, kp, kd, k, K1, D1, eps, idx, P, I,
-                         out):
+        if self._e_modal(law, C, f, f2, W, self._J1, *modal, out):
             raise DivergenceError("the mass matrix B(c) is not numerically positive "
                                   f"definite at c = {C[: self._m]}")
         return out

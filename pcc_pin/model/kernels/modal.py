@@ -20,8 +20,8 @@ import math
 import numpy as np
 
 from .blocks import blocks
-from .common import _F, _I, _V, THETA_XY, _sig, entry, jit, twist_slot
-from .control import bracket, gain_pair, solve_pairs
+from .common import _F, _V, THETA_XY, _sig, entry, jit, twist_slot
+from .control import bracket, gain_pair, law_parts, solve_pairs
 from .linalg import cholesky_factor, lower_solve, mass_from_jacobians
 
 #: numba's names of a C-contiguous matrix and of an integer vector.
@@ -137,11 +137,12 @@ def e_integral(I, S, e, de, cd, dcd, limit, P):
     return 0
 
 
-@entry(_sig(_I, _I, _V, _V, _V, _V, _V, _V, _V, _V, _V, _V, _F, _IV, _V, _V, _V))
-def e_modal_control(gains, d, C, f, f2, W, J1, kp, kd, k, K1, D1, eps, idx, P, I, out):
+@entry(_sig(_V, _V, _V, _V, _V, _V, _IV, _V, _V, _V))
+def e_modal_control(L, C, f, f2, W, J1, idx, P, I, out):
     """Eq. (17) plus the modal law and the integral action (``PccController``'s default) in
-    the theta_xy coordinates: :func:`~.control.e_control`'s inputs (``C = [c | dc | c_d |
-    dc_d | ddc_d]``, the feed-forward's RNEAs ``f, f2``, ``W`` at ``c``) and the joint
+    the theta_xy coordinates: :func:`~.control.e_control`'s inputs (the packed law ``L``,
+    :func:`~.control.law_parts`; ``C = [c | dc | c_d | dc_d | ddc_d]``, the feed-forward's
+    RNEAs ``f, f2``, ``W`` at ``c``) and the joint
     Jacobians ``J1`` at ``c`` (flat ``data.J``), ``idx`` the coordinates the law acts on
     (empty: no law), ``P = [w, zeta, integral on, T, tau_I, jump, share]``, ``I`` the
     integral's state (:func:`integral_tick`). With ``B, G`` at ``c`` (the point-mass mass
@@ -154,6 +155,7 @@ def e_modal_control(gains, d, C, f, f2, W, J1, kp, kd, k, K1, D1, eps, idx, P, I
     ``d_I`` the integral's tick with ``S = S0 + Kw`` and the bound ``share (|K c_d| + |G(c)|
     + 0.1 diag K)`` (the model's hold moment, per coordinate). 0, or :data:`NOT_SPD`."""
     m = out.size
+    gains, d, eps, kp, kd, k, K1, D1 = law_parts(L, m)
     u = bracket(gains, d, C, f, f2, W, kp, kd, k, K1, D1, m)
     c, dc, cd, dcd = C[:m], C[m: 2 * m], C[2 * m: 3 * m], C[3 * m: 4 * m]
     nv = J1.size // 6
