@@ -108,7 +108,7 @@ def main() -> None:
           f"{np.round(np.degrees(lay.twists(est.c)), 1).tolist()} deg\n")
     print("| variant | s [1/s] (3 largest lambda) | twist weights of the first |")
     print("|---|---|---|")
-    saved = (ik.kp, ik.kd, ctl.material_twist, ctl.inner.kd.copy(), pipe.measured_tip_velocity)
+    saved = (ik.kp, ik.kd, ctl.material_twist, ctl.kd, pipe.measured_tip_velocity)
     for name in args.variants:
         if name == "noik":
             ik.kp = ik.kd = 0.0
@@ -117,7 +117,7 @@ def main() -> None:
         elif name == "nomat":
             ctl.material_twist = False
         elif name == "kd0":
-            ctl._law[3][:] = 0.0
+            ctl.kd = np.zeros(2 * arm.n_segments)
         elif name == "novel":
             pipe.measured_tip_velocity = False
         elif name == "noint" and ctl._modal is not None:
@@ -141,7 +141,7 @@ def main() -> None:
               f"{np.round(weights[1] / top, 2).tolist()} |", flush=True)
         ik.kp, ik.kd, ctl.material_twist, pipe.measured_tip_velocity = saved[0], saved[1], \
             saved[2], saved[4]
-        ctl._law[3][:] = lay.join(saved[3])
+        ctl.kd = saved[3]
         if ctl._modal is not None:
             ctl._modal[1][2] = float(ctl.integral is not None)
 

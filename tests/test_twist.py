@@ -426,6 +426,31 @@ def test_the_twist_controller_integrates_the_pairs_errors_as_the_bending_one():
     ctl.reset()
     assert ctl.integral.d is None
     assert TwistController(arm, check=False).integral is None  # off unless asked for
+    assert ctl.inner.integral is None  # the bending controller builds none of its own
+
+
+def test_the_twist_controller_s_gains_are_those_it_steps_with():
+    """Gains written after construction (``kp``, ``kd``) read back as written and step as a
+    controller built with them, bit for bit (the twisting law's own pairs, not only the
+    bending controller's); a bad value is refused by name."""
+    from pcc_pin.control.twist import TwistController
+    from pcc_pin.errors import ShapeError
+
+    arm = random_arm("theta_xy", n=2)
+    kp, kd = RNG.uniform(0.5, 2.0, 4), RNG.uniform(0.01, 0.1, 4)
+    kw = dict(check=False, feedback="modal", integral=True, integral_time=0.2, bandwidth=20.0)
+    built, later = TwistController(arm, kp=kp, kd=kd, **kw), TwistController(arm, **kw)
+    assert np.abs(later.kp - kp).max() > 0.1
+    later.kp, later.kd = kp, kd
+    np.testing.assert_array_equal(later.kp, kp)
+    np.testing.assert_array_equal(later.kd, kd)
+    state = [0.3 * random_q(arm), 0.3 * RNG.normal(size=arm.nq)] + [
+        0.3 * RNG.normal(size=arm.nq) for _ in range(3)]
+    for _ in range(3):
+        np.testing.assert_array_equal(later.torque_curvature(*state),
+                                      built.torque_curvature(*state))
+    with pytest.raises(ShapeError, match="kd"):
+        later.kd = np.zeros(arm.nq)
 
 
 def test_the_material_bend_rate_removes_the_twist_s_share_on_discretized_arm():

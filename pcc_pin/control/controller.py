@@ -152,26 +152,39 @@ class PccController:
             w = (settling_bandwidth(self.loop_model(), self.kp, self.kd, zeta)
                  if bandwidth is None else bandwidth)
             self.law = law_for(arm, w, zeta)
-        self.integral: IntegralAction | None = None
-        if feedback == "modal" if integral is None else integral:
-            ti = (INTEGRAL_FACTOR * self.loop_model().figures(self.kp, self.kd).time_constant
-                  if integral_time is None else integral_time)
-            if integral or self.loop_model().with_extra(self.law, ti).stable(self.kp, self.kd):
-                # default: where stable
-                self.integral = IntegralAction(ti, 1.0 / rate_hz, arm.nq)
-        # the compiled step's law: coordinates, [w, zeta, integral, T, tau_I, jump, share],
-        # the integral's state (kernels.e_modal_control)
-        self._modal: tuple | None = None
-        if self.law is not None or self.integral is not None:
-            ia = self.integral or IntegralAction(1.0, 1.0 / rate_hz, arm.nq)
-            idx = (self.law.coordinates(arm.nq) if self.law is not None
-                   else np.zeros(0, dtype=np.int64))
-            w, z = (self.law.bandwidth, self.law.zeta) if self.law is not None else (0.0, 0.0)
-            self._modal = (idx,
-                           np.r_[w, z, float(self.integral is not None), ia.params,
-                                 INTEGRAL_SHARE], ia.state)
+        self.integral = self._integral_action(integral, integral_time, arm.nq)
+        self._modal = self._modal_step(self.integral, np.arange(arm.nq), arm.nq)
         if check:
             self.margin = check_gains(arm, self.kp, self.kd, rate_hz, model=self.loop_model())
+
+    def _integral_action(self, integral: bool | None, integral_time: float | None,
+                         size: int) -> IntegralAction | None:
+        """The constructor's integral action on ``size`` coordinates (its docstring:
+        ``integral``, ``integral_time``), or None."""
+        if not (self.feedback_law == "modal" if integral is None else integral):
+            return None
+        ti = (INTEGRAL_FACTOR * self.loop_model().figures(self.kp, self.kd).time_constant
+              if integral_time is None else integral_time)
+        if integral or self.loop_model().with_extra(self.law, ti).stable(self.kp, self.kd):
+            # default: where stable
+            return IntegralAction(ti, 1.0 / self.rate_hz, size)
+        return None
+
+    def _modal_step(self, integral: IntegralAction | None, index: np.ndarray,
+                    size: int) -> tuple | None:
+        """The compiled step's modal part (``ControlWorkspace.torque``'s ``modal``, None
+        without the law and ``integral``) for a robot of ``size`` coordinates: the law's
+        coordinates mapped through ``index`` (the robot's positions of this arm's
+        coordinates), ``[w, zeta, integral on, T, tau_I, jump, share]`` and the integral's
+        state (``kernels.e_modal_control``)."""
+        if self.law is None and integral is None:
+            return None
+        ia = integral or IntegralAction(1.0, 1.0 / self.rate_hz, size)
+        idx = (np.ascontiguousarray(index[self.law.coordinates(self.arm.nq)], dtype=np.int64)
+               if self.law is not None else np.zeros(0, dtype=np.int64))
+        w, z = (self.law.bandwidth, self.law.zeta) if self.law is not None else (0.0, 0.0)
+        return (idx, np.r_[w, z, float(integral is not None), ia.params, INTEGRAL_SHARE],
+                ia.state)
 
     # the gains and eps live in the packed law the compiled step takes (set: written there)
     kp = property(lambda self: self._kp, lambda self, v: self._set(self._kp, v, "kp"),

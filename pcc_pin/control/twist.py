@@ -52,9 +52,8 @@ import numpy as np
 from ..errors import InputError
 from ..model.arm import SoftArm
 from ..model.layout import Layout
-from ..model.workspace import ControlWorkspace, law_constants
+from ..model.workspace import ControlWorkspace, law_constants, law_views
 from .controller import PccController
-from .feedback import IntegralAction
 
 
 def material_bend_rate(layout: Layout, c: np.ndarray, dc: np.ndarray) -> np.ndarray:
@@ -104,8 +103,10 @@ class TwistController:
                              "extensible=True (use PccController for the others)")
         self.arm = arm
         self.material_twist = bool(material_twist)
-        kwargs.setdefault("integral", False)  # class docstring
-        inner = PccController(arm.replace(twist=False), **kwargs)
+        integral = kwargs.pop("integral", False)  # class docstring
+        # the bending controller's law and gains, without an integral action of its own (the
+        # twisting layout's is built below, from the same rule)
+        inner = PccController(arm.replace(twist=False), integral=False, **kwargs)
         self.inner = inner
         lay = arm.layout
         self._ws = ControlWorkspace(arm)  # the twisting arm's theta_xy robot
@@ -115,16 +116,25 @@ class TwistController:
         self._law = law_constants(
             inner._gains, lay.per_segment, inner.eps, lay.join(inner.kp), lay.join(inner.kd),
             arm.stiffnesses, xy.stiffness_matrix(), xy.damping_matrix(np.zeros(arm.nq)))
-        #: the integral action on the twisting layout (None where the bending one is off)
-        self.integral: IntegralAction | None = None
-        self._modal: tuple | None = None
-        if inner._modal is not None:
-            idx, P = inner._modal[:2]
-            ia = inner.integral
-            if ia is not None:
-                self.integral = IntegralAction(ia.integral_time, ia.period, arm.nq)
-            state = (self.integral or IntegralAction(1.0, 1.0 / inner.rate_hz, arm.nq)).state
-            self._modal = (np.ascontiguousarray(lay.bend_index[idx], dtype=np.int64), P, state)
+        #: the integral action on the twisting layout (the bending controller's rule)
+        self.integral = inner._integral_action(integral, kwargs.get("integral_time"), arm.nq)
+        self._modal = inner._modal_step(self.integral, lay.bend_index, arm.nq)
+        self._kp, self._kd = law_views(self._law, arm.nq, arm.n_segments)[:2]
+
+    # the gains: the bending pairs' of the packed law the compiled step takes; set: written
+    # there and in the bending controller (its loop model, margin and law's figures stay
+    # those of construction, as PccController's)
+    kp = property(lambda self: self._kp[self.arm.layout.bend_index],
+                  lambda self, v: self._set("kp", v),
+                  doc="The bending pairs' gains K_P (2n,) [N m/rad] (psi's are 0).")
+    kd = property(lambda self: self._kd[self.arm.layout.bend_index],
+                  lambda self, v: self._set("kd", v),
+                  doc="The bending pairs' gains K_D (2n,) [N m s/rad].")
+
+    def _set(self, name: str, value: object) -> None:
+        setattr(self.inner, name, value)  # checked there
+        (self._kp if name == "kp" else self._kd)[:] = self.arm.layout.join(
+            getattr(self.inner, name))
 
     def __getattr__(self, name: str) -> Any:
         if name == "inner":  # not built yet
