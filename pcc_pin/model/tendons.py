@@ -275,23 +275,28 @@ class Transmission:
         """``S rho`` (m, n_motors) [m/rad]: how far each motor winds each tendon."""
         return self.signs * self.pulley_radius[None, :]
 
-    def posture(self, arm: object, q: object) -> tuple[np.ndarray, np.ndarray]:
-        """What the tendons' forces need of ``q``: ``(A_T(q) (nq, m), l(q) - l_0 (m,) [m])``."""
+    def stretch(self, arm: object, q: object) -> np.ndarray:
+        """``l(q) - l_0`` (m,) [m]: how far the arm's posture pulls each tendon."""
         lay = self.layout
-        return lay.actuation_matrix(arm, q), lay.lengths(arm, q) - lay.rest_lengths(arm)
+        return lay.lengths(arm, q) - lay.rest_lengths(arm)
+
+    def posture(self, arm: object, q: object) -> tuple[np.ndarray, np.ndarray]:
+        """What the tendons' forces need of ``q``: ``(A_T(q) (nq, m),`` :meth:`stretch` ``)``."""
+        return self.layout.actuation_matrix(arm, q), self.stretch(arm, q)
 
     def tensions(self, arm: object, q: object, motors: object, *,
                  posture: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
         """``f = max(0, f_0 + k_t (S rho u + l(q) - l_0))`` (m,) [N] at motor angles [rad]
         (``posture``: :meth:`posture` at this ``q``, when the caller has it)."""
         u = as_vector(motors, self.n_motors, "motors [rad]")
-        stretch0 = (posture if posture is not None else self.posture(arm, q))[1]
+        stretch0 = posture[1] if posture is not None else self.stretch(arm, q)
         return np.maximum(0.0, self.pretension + self.stiffness * (self.winding() @ u
                                                                    + stretch0))
 
     def generalized_force(self, arm: object, q: object, motors: object) -> np.ndarray:
         """``tau = A_T(q) f(q, u)`` (nq,) [N m]."""
-        return self.layout.actuation_matrix(arm, q) @ self.tensions(arm, q, motors)
+        posture = self.posture(arm, q)
+        return posture[0] @ self.tensions(arm, q, motors, posture=posture)
 
     def allocate(self, arm: object, q: object, tau: object, *,
                  posture: tuple[np.ndarray, np.ndarray] | None = None) -> TendonAllocation:
