@@ -261,7 +261,7 @@ def _points(curv, L, R0, o0, d, ka, kt, psi, seg, u, pos, rot, Jp, Jw):  # noqa:
     """Fill ``pos`` (k, 3), ``rot`` (k, 3, 3), ``Jp``, ``Jw`` (k, 3, d n) (zeroed) of the
     points ``(seg - 1, u)`` on the arcs ``curv`` (n, 2) of lengths ``L`` and twists ``psi``
     from ``S_0 = (R0, o0)``; ``ka``, ``kt``: the slots of ``delta_L``, ``psi`` in a segment
-    (-1: none) (module docstring); positions and frames only if ``Jp`` has no rows."""
+    (-1: none) (module docstring)."""
     # pragma: no cover - jit
     Rb, ob, om, vo, vl = _chain(curv, L, psi, R0, o0)
     p, dp, R, Jl, JD, Rp = _scratch()
@@ -278,8 +278,6 @@ def _points(curv, L, R0, o0, d, ka, kt, psi, seg, u, pos, rot, Jp, Jw):  # noqa:
             JD[a, 0], JD[a, 1] = Jl[a, 1], -Jl[a, 0]
         _times(Ri, R, rot[k])
         _turn(rot[k], uk * psi[i])
-        if Jp.shape[0] == 0:
-            continue
         for j in range(i):
             r0, r1, r2 = pos[k, 0] - ob[j + 1, 0], pos[k, 1] - ob[j + 1, 1], \
                 pos[k, 2] - ob[j + 1, 2]
