@@ -9,11 +9,10 @@ import math
 
 import numpy as np
 
-from .blocks import blocks
 from .common import _F, _I, _V, _check, _sig, dofs, entry, jit
 from .dynamics import _add_stiffness, _impedance_all, id_derivatives, params
-from .entries import _forward, k_inputs, k_pullback
-from .linalg import lu_apply, lu_factor, mass_from_jacobians
+from .entries import _forward, e_mass, k_inputs, k_pullback
+from .linalg import lu_apply, lu_factor
 
 #: ``gamma`` of the plant's two-stage Rosenbrock method (ROS2): a root of
 #: ``gamma^2 - 2 gamma + 1/2 = 0``, the smaller one (smaller error constant; both are
@@ -111,18 +110,14 @@ def e_plant_reuse(chart, q, v, tau, h, W, f, J1, P, ext, buf, piv, W1):
     earlier state (a Rosenbrock-W step: ROS2 keeps its order 2 for any approximation of the
     Jacobian, Verwer et al. 1999), after ``pin.rnea`` (``f``) and
     ``computeJointJacobians`` (``J1``) at ``W``'s ``(xi, v, 0)`` instead of
-    ``computeRNEADerivatives``: ``B`` (:func:`~.linalg.mass_from_jacobians`), the springs,
+    ``computeRNEADerivatives``: ``B`` (:func:`~.entries.e_mass`), the springs,
     damping, actuation and ``ext`` (with its derivatives) are those of ``(q, v)``; only the
     inertial terms' derivatives are stale."""
     m = q.size
     st = _check(tau, m, 3)
     if st:
         return st
-    nv = J1.size // 6
-    B = np.empty((m, m))
-    G = np.empty(m)
-    mass_from_jacobians(chart, J1.reshape((nv, 6)).T, W, blocks(chart, q, q, q, W, q, 0)[0],
-                        B, G)
+    B = e_mass(chart, q, J1, W)[0]
     hb = np.empty(m)
     k_pullback(chart, q, f, W, hb)
     return _plant_stage(chart, q, v, tau, h, B, hb, P, ext, buf, piv, W1)
