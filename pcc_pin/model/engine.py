@@ -316,15 +316,14 @@ class Engine:
         RNEA and the joint Jacobians instead of ``computeRNEADerivatives``)."""
         K, m, model, data = self.kernels, self.m, self.model, self.data
         buf, piv, P = self.plant_buffer, self.plant_pivots, self.P
+        ext = self.none if forces is None else forces(q, dq, 0)
         if reuse:
             f0 = pin.rnea(model, data, *views)
             pin.computeJointJacobians(model, data, views[0])
-            ext = self.none if forces is None else forces(q, dq, 0)
             st = K.e_plant_reuse(self.chart_id, q, dq, tau, h, W, f0, self.J1, P, ext, buf,
                                  piv, self.W)
         else:
             pin.computeRNEADerivatives(model, data, *views)
-            ext = self.none if forces is None else forces(q, dq, 0)
             st = K.e_plant_jacobian(self.chart_id, q, dq, tau, h, W, self.tau, self.Rq1,
                                     self.Rv1, self.MT1, P, ext, buf, piv, self.W)
         if st:

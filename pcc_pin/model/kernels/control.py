@@ -276,14 +276,6 @@ def bracket(gains, d, C, f, f2, W, kp, kd, k, K1, D1, m):
     return u
 
 
-@jit
-def solve_pairs(d, kt, c, u, eps, out):
-    """``out = A(c)^-1 u`` per segment with the regularised ``1/det`` (``eps``; entries
-    after the bending pair: the identity, the twist's slot ``kt`` zero;
-    :func:`~.actuation.solve_rows`)."""
-    solve_rows(THETA_XY, d, kt, c, u, eps * eps, out)
-
-
 #: The control law's scalars ahead of ``kp`` in ``L`` (:func:`e_control`).
 LAW_HEAD = 3
 
@@ -312,7 +304,7 @@ def e_control(L, C, f, f2, W, out):
     m = out.size
     gains, d, eps, kp, kd, k, K1, D1 = law_parts(L, m)
     u = bracket(gains, d, C, f, f2, W, kp, kd, k, K1, D1, m)
-    solve_pairs(d, twist_slot(W), C, u, eps, out)
+    solve_rows(THETA_XY, d, twist_slot(W), C, u, eps * eps, out)
     return 0
 
 

@@ -19,9 +19,10 @@ import math
 
 import numpy as np
 
+from .actuation import solve_rows
 from .blocks import blocks
 from .common import _F, _V, THETA_XY, _sig, entry, jit, twist_slot
-from .control import bracket, gain_pair, law_parts, solve_pairs
+from .control import bracket, gain_pair, law_parts
 from .linalg import cholesky_factor, lower_solve, mass_from_jacobians
 
 #: numba's names of a C-contiguous matrix and of an integer vector.
@@ -206,5 +207,5 @@ def e_modal_control(L, C, f, f2, W, J1, idx, P, I, out):
         integral_tick(I, S, e, de, cd, dcd, limit, P[3:7])
         for r in range(m):
             u[r] += I[r]
-    solve_pairs(d, twist_slot(W), c, u, eps, out)
+    solve_rows(THETA_XY, d, twist_slot(W), c, u, eps * eps, out)
     return 0
