@@ -93,3 +93,10 @@ def test_positions_refused_for_twist_and_nan_frames() -> None:
     F[2, 0, 3] = np.nan
     with pytest.raises(NonFiniteError):
         ConfigurationEstimator.for_arm(arm).estimate(0.0, F)
+    F = np.array(arm.frames(np.zeros(4)))
+    F[1, 0, 1] = np.inf  # a rotation past R_0: read by the twists only, refused all the same
+    est = ConfigurationEstimator.for_arm(arm)
+    assert est.positions
+    with pytest.raises(NonFiniteError, match="frames"):
+        est.estimate(0.0, F)
+    assert est.q is None  # nothing taken from the refused frames

@@ -246,9 +246,9 @@ class ConfigurationEstimator:
 
             self._kernels = kernels
         if self.positions:
-            if not np.isfinite(F).all():  # the chain reads no rotation but R_0
+            # every entry checked there: the chain reads no rotation but R_0, the twists do
+            if self._kernels.e_chord_frames(F, self._chords, self._psi):
                 raise NonFiniteError("frames hold NaN or inf (lost markers?)")
-            self._kernels.e_chord_frames(F, self._chords, self._psi)
             F = self._chords
         if self._kernels.e_estimate(F, dt, a, prev, self._E, self._X, out):
             raise NonFiniteError("frames hold NaN or inf (lost markers?)")

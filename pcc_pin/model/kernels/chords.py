@@ -19,7 +19,8 @@ from __future__ import annotations
 
 import math
 
-from .common import _T, _V, _sig, entry
+from .common import _T, _V, NONFINITE, _sig, entry, status
+from .estimate import _frames_finite
 
 
 @entry(_sig(_T, _T, _V))
@@ -27,7 +28,9 @@ def e_chord_frames(F, out, psi):
     """``out``: the frames ``F`` (n+1, 4, 4) with each ``S_i``'s rotation replaced by the arc
     chain's ``R_i`` (module docstring; the origins kept); ``psi`` (n,): each measured segment's
     twist about its axis, ``2 atan2(q_z, q_w)`` of ``R^i_{i-1}``'s quaternion [rad] (what the
-    arcs leave out). 0."""
+    arcs leave out). 0, or the status of ``F`` (slot 0) not finite (nothing written)."""
+    if not _frames_finite(F):
+        return status(0, NONFINITE)
     n = F.shape[0] - 1
     out[:] = F
     R = F[0, :3, :3].copy()
