@@ -133,11 +133,14 @@ def test_dead_terminal_vents_and_stops_within_the_timeout(server: TerminalServer
     the documented 2 x timeout + 50 ms, plus a generous scheduling margin."""
     stopped: dict[str, float] = {}
 
-    def kill() -> None:
+    def kill() -> None:  # once the loop runs (its set-up may take seconds on a loaded machine)
+        deadline = time.monotonic() + 20.0
+        while len(server.writes) < 50 and time.monotonic() < deadline:
+            time.sleep(0.005)
         stopped["t"] = time.perf_counter()
         server.stop()
 
-    threading.Timer(0.3, kill).start()
+    threading.Thread(target=kill, daemon=True).start()
     with pytest.raises(SafetyStop, match=r"^watchdog: hardware error: Modbus/TCP 127\.0\.0\.1") \
             as info:
         run_hardware(_modbus_config(server.port), duration=30.0)  # far beyond the bound

@@ -140,7 +140,7 @@ def test_later_steps_of_a_period_are_the_numpy_w_step(extensible: bool) -> None:
     rng = np.random.default_rng(2506 + extensible)
     for _ in range(6):
         arm = _random_arm(rng, extensible)
-        plant = PCCPlant(arm)
+        plant = PCCPlant(arm, reuse_derivatives=True)
         plant.apply(rng.normal(0.0, 0.3, arm.nq))
         q0, v0 = _state(rng, arm)
         q, v = _state(rng, arm)
@@ -183,7 +183,7 @@ def test_contact_step_is_the_numpy_rosenbrock_step(friction: float) -> None:
             q[2::3] = 0.0
         scene = _scene_about(rng, arm, q)
         model = ContactModel.for_arm(arm, friction=friction, stiction_speed=1e-2)
-        plant = PCCPlant(arm, scene=scene, contact=model,
+        plant = PCCPlant(arm, scene=scene, contact=model, reuse_derivatives=True,
                          tip_force=lambda t: np.array([0.1, -0.2, 0.05]) * math.cos(40 * t))
         plant.apply(rng.normal(0.0, 0.2, arm.nq))
         plant.time = rng.uniform(0, 1)
@@ -218,7 +218,8 @@ def test_frames_are_the_models_chain() -> None:
 
 def test_free_steps_in_one_loop_are_the_plants_attempts() -> None:
     """``PCCPlant.step`` without a scene takes ``PlantStepper.attempts``' attempts (built once
-    per call, reusing the inertial derivatives after an accepted attempt): bit for bit the
+    per call; with ``reuse_derivatives``, reusing the inertial derivatives after an accepted
+    attempt): bit for bit the
     steps of ``AdaptiveSteps._steps`` with such attempts built here, on a light arm released
     from a bend (the controller shrinks its steps, rejects some, grows them back); and within
     a few tolerances of the plant's own ``_attempt`` (built per attempt: the exact Jacobian at
@@ -227,7 +228,8 @@ def test_free_steps_in_one_loop_are_the_plants_attempts() -> None:
 
     rng = np.random.default_rng(2504)
     arm = SoftArm(2, 0.1, 0.05, 1.0, 0.05, coordinates="theta_xy")
-    fast, ref, exact = PCCPlant(arm), PCCPlant(arm), PCCPlant(arm)
+    fast, ref, exact = (PCCPlant(arm, reuse_derivatives=True), PCCPlant(arm),
+                        PCCPlant(arm))
     q0 = rng.normal(0.0, 0.8, arm.nq)
     for p in (fast, ref, exact):
         p.set_state(q0, np.zeros(arm.nq))
@@ -289,7 +291,7 @@ def test_controlled_steps_land_on_periods_and_follow_the_ode() -> None:
                     rtol=1e-11, atol=1e-12).y[:arm.nq, -1]
     dev = np.abs(plant.q - ref).max()
     assert dev <= STEP_TOLERANCE, (dev, plant.steps)
-    reusing = PCCPlant(arm)  # its periods' later steps reuse the inertial derivatives
+    reusing = PCCPlant(arm, reuse_derivatives=True)  # later steps reuse the derivatives
     reusing.set_state(q0, np.zeros(arm.nq))
     for _ in range(50):
         reusing.step(2e-3)

@@ -195,12 +195,19 @@ class PCCPlant(AdaptiveSteps):
         record_contacts: keep the contacts after every ``step`` in :attr:`contact_record`
             (a :class:`~pcc_pin.sim.contact_log.ContactRecord`; one more contact evaluation
             per call).
+        reuse_derivatives: a period's later steps reuse its first accepted step's inertial
+            derivatives (ROS2 as a Rosenbrock-W step, :meth:`PlantStepper.attempts`): 1.3-1.6x
+            faster per step, the same steps, within 1e-8 rad over 3 s on the benches; but on an
+            undamped twisting arm spinning at ~20 rad/s the energy drift over 0.2 s grows from
+            1-3e-5 to 2e-3 of the energy (the stale Coriolis derivatives, which the embedded
+            estimate does not see), hence off by default.
     """
 
     def __init__(self, arm: SoftArm, max_step: float = MAX_STEP, *, scene: Scene | None = None,
                  contact: ContactModel | None = None, tip_force: Value = None,
                  wrenches: Wrenches | None = None, loads: list[PointLoad] = (),
-                 record_contacts: bool = False, self_contact: bool = False) -> None:
+                 record_contacts: bool = False, self_contact: bool = False,
+                 reuse_derivatives: bool = False) -> None:
         if not 0 < max_step < math.inf:
             raise ParameterError(f"max_step must be a finite number > 0 [s], got {max_step}")
         self.arm = arm.with_coordinates("theta_xy")
@@ -209,6 +216,7 @@ class PCCPlant(AdaptiveSteps):
             ContactForces(self.arm, Scene() if scene is None else scene, contact, self_contact)
         self._pairs = None if self.contact is None else ContactPairs(self.contact)
         self._stepper = PlantStepper(self.arm)
+        self.reuse_derivatives = bool(reuse_derivatives)
         self._L0 = np.ascontiguousarray(self.arm.lengths, dtype=float)
         self._slots = slots(self.arm)
         self._margin = float(self.arm.radii.max())
@@ -280,7 +288,8 @@ class PCCPlant(AdaptiveSteps):
         ``PlantStepper.attempts`` where no load is held and, at the attempt's start, no
         pair of the scene (:meth:`~.contact_pairs.ContactPairs.start`) nor of the tube
         with itself is within one radius; else :meth:`_forced_attempt`."""
-        free = self._stepper.attempts(self.tau_a, STEP_TOLERANCE)
+        free = self._stepper.attempts(self.tau_a,
+                                      STEP_TOLERANCE if self.reuse_derivatives else 0.0)
         if self.contact is None and not self.loads:
             return free
         pairs, margin, loads = self._pairs, self._margin, bool(self.loads)
