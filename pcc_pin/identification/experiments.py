@@ -231,11 +231,16 @@ def _timing(dt: object, duration: object, window: object) -> tuple[float, int, i
     if steps < 4:
         raise ParameterError(f"duration must hold at least 4 steps of dt = {dt:g} s, "
                              f"got {duration:g} s")
+    return dt, steps, _window(window, dt)
+
+
+def _window(window: object, dt: float) -> int:
+    """The window [s] in samples of ``dt`` [s], a multiple of 4 (at least 4), checked."""
     w = 4 * int(round(positive_number(window, "window") / (4 * dt)))
     if w < 4:
         raise ParameterError(f"window must span at least 4 samples of dt = {dt:g} s, "
                              f"got {window:g} s")
-    return dt, steps, w
+    return w
 
 
 def _check_options(confidence: object, segments: object) -> float:

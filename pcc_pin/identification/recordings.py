@@ -24,7 +24,7 @@ import numpy as np
 from ..errors import InputError, ParameterError, ShapeError
 from ..model.arm import SoftArm
 from ..validation import per_segment, positive_number
-from .experiments import Progress
+from .experiments import Progress, _window
 from .fit import _report, _Rows, _work_per_experiment
 from .report import IdentificationResult
 
@@ -64,10 +64,7 @@ def fit_recordings(arm: SoftArm, recordings: Sequence[tuple[np.ndarray, np.ndarr
     if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 4:
         raise ParameterError(f"steps must be an integer >= 4 (intervals per level), got "
                              f"{steps!r}")
-    w = 4 * int(round(positive_number(window, "window") / (4 * dt)))
-    if w < 4:
-        raise ParameterError(f"window must span at least 4 samples of dt = {dt:g} s, "
-                             f"got {window:g} s")
+    w = _window(window, dt)
     if not 0 < float(confidence) < 1:
         raise ParameterError(f"confidence must be in (0, 1), got {confidence}")
     if not recordings:
