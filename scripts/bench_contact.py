@@ -48,10 +48,11 @@ def sweep_setup(seconds: float) -> tuple[SoftArm, sc.Scene, np.ndarray]:
     return arm, scene, 0.6 * np.sin(3 * t[:, None] + np.arange(8))
 
 
-def speed(seconds: float) -> None:
+def speed(seconds: float, reuse: bool = False) -> None:
     arm, scene, moments = sweep_setup(seconds)
     ticks = len(moments)
-    plants = {"free space": PCCPlant(arm), "plane + 3 obstacles": PCCPlant(arm, scene=scene)}
+    plants = {"free space": PCCPlant(arm, reuse_derivatives=reuse),
+              "plane + 3 obstacles": PCCPlant(arm, scene=scene, reuse_derivatives=reuse)}
     cpu = dict.fromkeys(plants, 0.0)
     touching = 0
     e = plants["free space"].arm._engine
@@ -172,6 +173,9 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=2.0)
     ap.add_argument("--passivity", action="store_true")
+    ap.add_argument("--reuse", action="store_true",
+                    help="PCCPlant(reuse_derivatives=True): a period's later steps reuse the "
+                         "first one's inertial derivatives")
     ap.add_argument("--impacts", type=int, default=1000)
     ap.add_argument("--dissipation", type=float, default=0.0)
     ap.add_argument("--friction", type=float, default=0.0)
@@ -183,7 +187,7 @@ def main() -> None:
     if a.passivity:
         passivity(a.impacts, a.dissipation, a.friction, a.damping, a.seed, a.steps)
     else:
-        speed(a.seconds)
+        speed(a.seconds, a.reuse)
 
 
 if __name__ == "__main__":
