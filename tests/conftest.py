@@ -180,3 +180,16 @@ class PointMassLagrangian:
             e[k] = h
             grad[k] = (dq @ self.B(q + e) @ dq - dq @ self.B(q - e) @ dq) / (2 * h)
         return dB @ dq - 0.5 * grad
+
+
+def one_joint_robot(joint: object):  # noqa: ANN201 - a pin.Model (pinocchio imported here)
+    """A rigid robot of one joint (``joint``, e.g. ``pin.JointModelRX()``) carrying a 1 kg
+    cylinder and a flange frame 0.1 m up."""
+    import pinocchio as pin
+
+    model = pin.Model()
+    j1 = model.addJoint(0, joint, pin.SE3.Identity(), "j1")
+    model.appendBodyToJoint(j1, pin.Inertia.FromCylinder(1.0, 0.03, 0.2), pin.SE3.Identity())
+    model.addFrame(pin.Frame("flange", j1, 0, pin.SE3(np.eye(3), np.array([0, 0, 0.1])),
+                             pin.FrameType.OP_FRAME))
+    return model

@@ -13,7 +13,7 @@ import math
 import numpy as np
 import pinocchio as pin
 import pytest
-from conftest import arc_transform
+from conftest import arc_transform, one_joint_robot
 
 from pcc_pin.errors import ParameterError, ShapeError
 from pcc_pin.model.arm import SoftArm
@@ -378,7 +378,7 @@ def test_every_plant_takes_a_tip_force() -> None:
     assert np.abs(q).max() > 0.02  # it bent
 
     arm = SoftArm(1, 0.2, 0.1, 1.0, 0.05, coordinates="theta_xy")
-    plant = HybridPlant(HybridArm(_one_joint(), arm, "flange"),
+    plant = HybridPlant(HybridArm(one_joint_robot(pin.JointModelRX()), arm, "flange"),
                         tip_force=lambda t: f * (t > 0.0005))
     for _ in range(1500):  # a PD holds the rigid joint
         plant.apply(np.r_[-5.0 * plant.q[:1] - 0.3 * plant.v[:1], 0.0, 0.0])
@@ -392,15 +392,6 @@ def test_every_plant_takes_a_tip_force() -> None:
     with pytest.raises(ParameterError, match="frames S_i only"):
         d.step(1e-3)
 
-
-def _one_joint() -> pin.Model:
-    """A rigid robot of one revolute joint about x carrying a flange 0.1 m up."""
-    model = pin.Model()
-    j1 = model.addJoint(0, pin.JointModelRX(), pin.SE3.Identity(), "j1")
-    model.appendBodyToJoint(j1, pin.Inertia.FromCylinder(1.0, 0.03, 0.2), pin.SE3.Identity())
-    model.addFrame(pin.Frame("flange", j1, 0, pin.SE3(np.eye(3), np.array([0, 0, 0.1])),
-                             pin.FrameType.OP_FRAME))
-    return model
 
 
 def test_contact_record_saves_and_plots(tmp_path) -> None:  # noqa: ANN001

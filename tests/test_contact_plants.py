@@ -12,6 +12,7 @@ import math
 import numpy as np
 import pinocchio as pin
 import pytest
+from conftest import one_joint_robot
 from test_contact import _jacobians, _point, _to_xy
 
 from pcc_pin.model.arm import SoftArm
@@ -140,15 +141,6 @@ def test_discretized_arm_resting_on_a_table_balances(twist: bool) -> None:
 
 
 # -- HybridPlant -------------------------------------------------------------------------------
-def _pitch_joint() -> pin.Model:
-    """A rigid robot of one revolute joint about y carrying a flange 0.1 m up."""
-    model = pin.Model()
-    j1 = model.addJoint(0, pin.JointModelRY(), pin.SE3.Identity(), "j1")
-    model.appendBodyToJoint(j1, pin.Inertia.FromCylinder(1.0, 0.03, 0.2), pin.SE3.Identity())
-    model.addFrame(pin.Frame("flange", j1, 0, pin.SE3(np.eye(3), np.array([0, 0, 0.1])),
-                             pin.FrameType.OP_FRAME))
-    return model
-
 
 def _hybrid_point(hy: HybridArm, q: np.ndarray, seg: int, frac: float) -> np.ndarray:
     """World position of a backbone point: the flange by Pinocchio on the rigid model (a
@@ -169,7 +161,7 @@ def test_hybrid_plant_resting_on_a_table_balances() -> None:
     k = rng.uniform(0.3, 1.0, n)
     arm = SoftArm(n, rng.uniform(0.1, 0.2, n), rng.uniform(0.05, 0.2, n), k, 0.05 * k,
                   coordinates="theta_xy", radius=0.02)
-    hy = HybridArm(_pitch_joint(), arm, "flange", mount=_horizontal())
+    hy = HybridArm(one_joint_robot(pin.JointModelRY()), arm, "flange", mount=_horizontal())
     table = sc.plane(point=(0, 0, 0.1 - 0.02 - 0.3 * arm.lengths.sum() * rng.uniform(0.1, 0.3)))
     plant = HybridPlant(hy, scene=sc.Scene([table]),
                         contact=ContactModel.for_arm(arm, friction=0.0))
@@ -232,7 +224,7 @@ def test_energy_never_rises_across_impacts_in_discretized_and_hybrid(friction: f
     assert len(across) >= 1 and max(across) <= 0.0
     arm = SoftArm(2, 0.15, 0.1, 1.0, 0.0, coordinates="theta_xy", radius=0.02,
                   gravity=(0, 0, 0))
-    hy = HybridArm(_pitch_joint(), arm, "flange")
+    hy = HybridArm(one_joint_robot(pin.JointModelRY()), arm, "flange")
     plant = HybridPlant(hy, scene=wall,
                         contact=ContactModel.for_arm(arm, dissipation=0.0, friction=friction))
     plant.set_state(np.zeros(hy.nq), np.r_[1.0, 0.0, 2.0, 0.0, 2.0])
