@@ -158,7 +158,8 @@ def _least_squares(X: np.ndarray, y: np.ndarray) -> np.ndarray:
     norms = np.linalg.norm(X, axis=0)
     norms[norms == 0] = 1.0
     Xs = X / norms
-    return np.linalg.solve(Xs.T @ Xs, Xs.T @ y) / norms
+    sol = np.linalg.solve(Xs.T @ Xs, Xs.T @ y)
+    return sol / (norms if sol.ndim == 1 else norms[:, None])
 
 
 def _filtered(Q: np.ndarray, dt: float, window: int) -> tuple[np.ndarray, ...]:
