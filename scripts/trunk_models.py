@@ -29,14 +29,15 @@ full run: 100 s trained, 50 s held out; ``tests/data/trunk`` is the 30 s excerpt
 from __future__ import annotations
 
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
-from scipy.signal import cont2discrete, lfilter
+from scipy.signal import butter, cont2discrete, lfilter, sosfiltfilt
 from scipy.spatial import cKDTree
 
 from pcc_pin.identification.baselines import apply_linear_map, fit_linear_map
-from pcc_pin.identification.quasi_static import chain_positions
+from pcc_pin.identification.quasi_static import chain_positions, fit_curvature_map
 from pcc_pin.identification.recording_io import (
     calibrate_rest,
     chord_configurations,
@@ -44,6 +45,7 @@ from pcc_pin.identification.recording_io import (
     load_recording,
 )
 from pcc_pin.identification.tendon_fit import rms_per_body
+from pcc_pin.identification.viscoelastic import fit_viscoelastic_map
 from pcc_pin.recordings import nominal_lengths
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -120,6 +122,46 @@ def repeatability(U: np.ndarray, P: np.ndarray, P_lin: np.ndarray, tol: float,
     return len(i), mm(d) / np.sqrt(2), mm(P_lin[i] - P[i]), mm(P[i] - P.mean(0))
 
 
+def band_rms(E: np.ndarray, lo: float, hi: float | None, rate: float) -> float:
+    """RMS over the bodies [mm] of position errors (N, n, 3) [m] filtered (zero phase,
+    4th-order Butterworth) to ``[lo, hi)`` Hz (``lo = 0``: low pass; ``hi`` None: high)."""
+    X = E.reshape(len(E), -1)
+    if lo == 0:
+        sos = butter(4, hi, fs=rate, btype="low", output="sos")
+    elif hi is None:
+        sos = butter(4, lo, fs=rate, btype="high", output="sos")
+    else:
+        sos = butter(4, [lo, hi], fs=rate, btype="band", output="sos")
+    Y = sosfiltfilt(sos, X, axis=0)
+    return float(np.sqrt((Y ** 2).sum(1).mean() / E.shape[1]) * 1e3)
+
+
+def memory_rows(rec, cal, n_tr: int, n_te: int) -> tuple[list, object]:
+    """The viscoelastic map (a standard linear solid per segment) against the memoryless one
+    on the interpolated angles, the structure chosen by validation inside the training part
+    (fitted on its first two thirds, judged on the last third); returns the table's rows and
+    the chosen fit (refitted on the whole training part)."""
+    rec = replace(rec, inputs=held_between_updates(rec.inputs))
+    tr, te = rec.part(0, n_tr), rec.part(n_tr, n_tr + n_te)
+    cut = 2 * n_tr // 3
+    fit_a, fit_b = rec.part(0, cut), rec.part(cut, n_tr)
+
+    def err(fit, part) -> float:
+        return float(np.sqrt(np.mean(rms_per_body(fit.predict(part), part.positions) ** 2)))
+
+    # memory acts as a lag: with it the delay is no longer than the memoryless fit's (0)
+    kinds = {"memoryless": lambda r: fit_curvature_map(r, cal, max_delay=10),
+             "viscoelastic": lambda r: fit_viscoelastic_map(r, cal, max_delay=3)}
+    cv = {k: err(f(fit_a), fit_b) for k, f in kinds.items()}
+    chosen = min(cv, key=cv.get)
+    rows, fits = [], {}
+    for k, f in kinds.items():
+        fits[k] = f(tr)
+        rows.append((f"{k} map, interpolated angles (CV {cv[k]:.2f})",
+                     {"train": err(fits[k], tr), "held out": err(fits[k], te)}))
+    return rows, (chosen, fits[chosen], fits["viscoelastic"])
+
+
 def main(data: Path) -> None:
     rec = load_recording(COLUMN_MAP, data)
     N = rec.positions.shape[0]
@@ -170,6 +212,8 @@ def main(data: Path) -> None:
     rows.append(("+ angles interpolated between read-backs", fitted(held_between_updates(U))))
     RF = random_features(U, n_tr)
     rows.append(("random features of u(t), u(t-0.1 s)", fitted(RF, lam=0.1)))
+    mem_rows, (chosen, best, visco) = memory_rows(rec, cal, n_tr, n_te)
+    rows += mem_rows
     motion = float(np.sqrt(np.mean(rms_per_body(te.positions.mean(0)[None], te.positions)
                                    ** 2)))
     base = rows[1][1]["held out"]
@@ -179,6 +223,28 @@ def main(data: Path) -> None:
           f"{'held out':>9} [mm RMS, all bodies]")
     for name, r in rows:
         print(f"{name:52} {r['train']:7.2f} {r['held out']:9.2f}")
+    print(f"\nstructure chosen inside training: {chosen}; the viscoelastic fit: creep share "
+          f"delta {np.round(visco.memory, 3).tolist()}, retardation tau_c "
+          f"{np.round(visco.retardation, 3).tolist()} s, k_0/k_inf "
+          f"{np.round(visco.instantaneous_ratio(), 2).tolist()}, delay {visco.delay}")
+    # where the held-out error sits in frequency (the inputs' power above 1 Hz: say it)
+    te_i = replace(te, inputs=held_between_updates(te.inputs))
+    E_best = best.predict(te_i) - te.positions
+    E_floor = chain_positions(Q[n_tr:], L, cal) - te.positions
+    E_lin = apply_linear_map(lin, te.inputs, 3) - te.positions
+    M_te = te.positions - te.positions.mean(0)
+    spec = np.abs(np.fft.rfft(U - U.mean(0), axis=0)) ** 2
+    f = np.fft.rfftfreq(len(U), dt)
+    print(f"\nheld out by frequency band [mm RMS, all bodies]; the inputs' power above 1 / 1.5 "
+          f"Hz: {100 * spec[f >= 1].sum() / spec.sum():.2f} / "
+          f"{100 * spec[f >= 1.5].sum() / spec.sum():.2f} %")
+    print(f"{'band [Hz]':12} {'motion':>8} {'chosen map':>11} {'linear map':>11} "
+          f"{'floor':>7}")
+    for lo, hi in ((0, 0.2), (0.2, 0.5), (0.5, 1.0), (1.0, 1.5), (1.5, 3.0), (3.0, None),
+                   (1.5, None)):
+        name = f"{lo:g}-{hi:g}" if hi is not None else f">= {lo:g}"
+        print(f"{name:12} " + " ".join(f"{band_rms(E, lo, hi, 1 / dt):{w}.2f}" for E, w in (
+            (M_te, 8), (E_best, 11), (E_lin, 11), (E_floor, 7))))
     # the recording itself (both parts; the linear map is the training part's)
     Ui = held_between_updates(U)
     F = np.column_stack([Ui, np.ones(len(Ui))])

@@ -108,14 +108,14 @@ def test_fit_recovers_the_standard_linear_solid(seed: int) -> None:
     np.testing.assert_allclose(fit.instantaneous_ratio(), (k_inf + k_1) / k_inf, rtol=0.02)
     assert np.abs(fit.M - M).max() < 0.02 * np.abs(M).max()
     assert np.abs(fit.lengths - arm.lengths).max() < 1e-6
-    # the held-out part from its own inputs alone (started relaxed, so its first seconds
-    # carry the training part's unrelaxed creep): far better than without memory
+    # open loop from the inputs alone over the whole run (the held-out part starts in the
+    # creep state the run gives it), compared on the held-out part, against the memoryless
+    # map fitted on the same training part
     plain = fit_curvature_map(tr, cal, max_delay=8)
     motion = rms_per_body(te.positions.mean(0)[None], te.positions)
-    late = slice(500, None)
-    err = rms_per_body(fit.predict(te)[late], te.positions[late])
-    err0 = rms_per_body(plain.predict(te)[late], te.positions[late])
-    assert np.all(err < 0.01 * motion) and np.all(err < 0.1 * err0)
+    err = rms_per_body(fit.predict(rec)[2000:], te.positions)
+    err0 = rms_per_body(plain.predict(rec)[2000:], te.positions)
+    assert np.all(err < 1e-3 * motion) and np.all(err < 0.01 * err0)
 
 
 def test_no_memory_found_where_there_is_none() -> None:

@@ -4,7 +4,7 @@ Each segment bends against an equilibrium spring ``k_inf`` in parallel with a Ma
 branch (a spring ``k_1`` in series with a damper ``eta``). Driven by a moment ``tau(t)``
 whose relaxed response is ``q_e = tau / k_inf`` (the quasi-static map ``q_e = M u(t - T) +
 b`` of :mod:`.quasi_static`), the segment's curvature creeps: with ``z`` the branch's
-internal state (one per bending coordinate),
+internal state (one per bending coordinate)::
 
     q = (1 - delta) q_e + delta z,     dz/dt = (q_e - z) / tau_c,
 
@@ -137,8 +137,8 @@ def fit_viscoelastic_map(recording: Recording, calibration: RestCalibration,
                            bounds=bounds, options={"xatol": 1e-7, "fatol": 1e-14,
                                                    "maxiter": 2000})
             pts[i] = out.x
-            cost, sol = solve(Ud, i, out.x)
-            total += cost
+            c, sol = solve(Ud, i, out.x)
+            total += c
             sols.append(sol)
         return total, pts, np.vstack([s[:m].T for s in sols]), np.concatenate(
             [s[m] for s in sols])
