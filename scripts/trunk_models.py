@@ -42,6 +42,7 @@ from pcc_pin.identification.recording_io import (
     calibrate_rest,
     chord_configurations,
     chord_shapes,
+    interpolate_readbacks,
     load_recording,
 )
 from pcc_pin.identification.tendon_fit import rms_per_body
@@ -51,17 +52,6 @@ from pcc_pin.recordings import nominal_lengths
 ROOT = Path(__file__).resolve().parents[1]
 #: The trunk's column map (positions, inputs, units, the nominal lengths), on any copy of it.
 COLUMN_MAP = ROOT / "tests" / "data" / "trunk" / "controlled_1.toml"
-
-
-def held_between_updates(U: np.ndarray) -> np.ndarray:
-    """The measured angles interpolated linearly between the samples where they change (the
-    servos' read-back updates every ~5 samples and holds in between; the motors move
-    smoothly). Non-causal by one update (<= ~50 ms): the next read-back is used."""
-    out, t = np.empty_like(U), np.arange(len(U))
-    for j in range(U.shape[1]):
-        ch = np.concatenate([[0], np.flatnonzero(np.diff(U[:, j]) != 0) + 1])
-        out[:, j] = np.interp(t, ch, U[ch, j])
-    return out
 
 
 def lagged(U: np.ndarray, lag: int) -> np.ndarray:
@@ -141,7 +131,7 @@ def memory_rows(rec, cal, n_tr: int, n_te: int) -> tuple[list, object]:
     on the interpolated angles, the structure chosen by validation inside the training part
     (fitted on its first two thirds, judged on the last third); returns the table's rows and
     the chosen fit (refitted on the whole training part)."""
-    rec = replace(rec, inputs=held_between_updates(rec.inputs))
+    rec = replace(rec, inputs=interpolate_readbacks(rec.inputs))
     tr, te = rec.part(0, n_tr), rec.part(n_tr, n_tr + n_te)
     cut = 2 * n_tr // 3
     fit_a, fit_b = rec.part(0, cut), rec.part(cut, n_tr)
@@ -209,7 +199,7 @@ def main(data: Path) -> None:
         [U] + [lagged(U, lag) for lag in (2, 4, 8, 16, 32, 64)]))))
     rows.append(("+ play operators 0.02-0.1 rad (friction)", fitted(np.hstack(
         [U] + [play(U, w) for w in (0.02, 0.05, 0.1)]))))
-    rows.append(("+ angles interpolated between read-backs", fitted(held_between_updates(U))))
+    rows.append(("+ angles interpolated between read-backs", fitted(interpolate_readbacks(U))))
     RF = random_features(U, n_tr)
     rows.append(("random features of u(t), u(t-0.1 s)", fitted(RF, lam=0.1)))
     mem_rows, (chosen, best, visco) = memory_rows(rec, cal, n_tr, n_te)
@@ -228,7 +218,7 @@ def main(data: Path) -> None:
           f"{np.round(visco.retardation, 3).tolist()} s, k_0/k_inf "
           f"{np.round(visco.instantaneous_ratio(), 2).tolist()}, delay {visco.delay}")
     # where the held-out error sits in frequency (the inputs' power above 1 Hz: say it)
-    te_i = replace(te, inputs=held_between_updates(te.inputs))
+    te_i = replace(rec, inputs=interpolate_readbacks(rec.inputs)).part(n_tr, n_tr + n_te)
     E_best = best.predict(te_i) - te.positions
     E_floor = chain_positions(Q[n_tr:], L, cal) - te.positions
     E_lin = apply_linear_map(lin, te.inputs, 3) - te.positions
@@ -246,7 +236,7 @@ def main(data: Path) -> None:
         print(f"{name:12} " + " ".join(f"{band_rms(E, lo, hi, 1 / dt):{w}.2f}" for E, w in (
             (M_te, 8), (E_best, 11), (E_lin, 11), (E_floor, 7))))
     # the recording itself (both parts; the linear map is the training part's)
-    Ui = held_between_updates(U)
+    Ui = interpolate_readbacks(U)
     F = np.column_stack([Ui, np.ones(len(Ui))])
     P_all = np.concatenate([tr.positions, te.positions])
     P_lin = chain_positions(F @ np.linalg.lstsq(F[:n_tr], Q[:n_tr], rcond=None)[0], L, cal)

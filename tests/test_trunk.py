@@ -4,6 +4,7 @@ baselines fitted on the same training part, predicting a held-out part open loop
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -21,9 +22,11 @@ from pcc_pin.identification.recording_io import (
     calibrate_rest,
     chord_configurations,
     chord_lengths,
+    interpolate_readbacks,
     load_recording,
 )
 from pcc_pin.identification.tendon_fit import rms_per_body
+from pcc_pin.identification.viscoelastic import fit_viscoelastic_map
 
 DATA = Path(__file__).parent / "data" / "trunk"
 NOMINAL = np.array([0.105, 0.095, 0.11])  # segment ends ~0.105, 0.20, 0.31 m below the mount
@@ -62,6 +65,15 @@ def test_trunk_excerpt_prediction() -> None:
     assert phys[2] < 0.7 * min(lin[2], arx[2])  # the tip, where the geometry matters most
     with pytest.raises(ParameterError, match="max_delay"):
         fit_curvature_map(tr, cal, lengths, max_delay=-1)
+    # viscoelastic segments on the angles interpolated between read-backs: no worse, and
+    # physical (a creeping share in [0, 1), retardation times within the searched range)
+    smooth = replace(rec, inputs=interpolate_readbacks(rec.inputs))
+    visco = fit_viscoelastic_map(smooth.part(0, 2000), cal, lengths, max_delay=3)
+    err = rms_per_body(visco.predict(smooth.part(2000, 3000)), te.positions)
+    # measured: 7.4 mm (0.67 of the linear map's)
+    assert _all(err) < 0.75 * min(_all(lin), _all(arx)) and _all(err) < _all(phys) + 0.1
+    assert np.all((visco.memory >= 0) & (visco.memory < 1))
+    assert np.all((visco.retardation >= 2 * rec.dt) & (visco.retardation <= 5.0))
 
 
 def test_the_full_tendon_model_says_why_it_does_not_fit_the_trunk() -> None:

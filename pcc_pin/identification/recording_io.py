@@ -61,6 +61,7 @@ from ..errors import ConfigError, InputError, ShapeError
 from ..validation import tomllib
 
 __all__ = ["Recording", "RestCalibration", "calibrate_rest", "chord_configurations",
+           "interpolate_readbacks",
            "chord_lengths", "chord_shapes", "load_recording"]
 
 #: World = M @ recorded for each axis convention (``y_up``: a right-handed turn, z up).
@@ -191,6 +192,19 @@ class RestCalibration:
     base: np.ndarray
     offsets: np.ndarray
     spread: float
+
+
+def interpolate_readbacks(inputs: np.ndarray) -> np.ndarray:
+    """Measured angles (N, m) interpolated linearly between the samples where they change:
+    servos that report their position every few samples and hold it in between (the ASL
+    trunk's: every ~5) while they move smoothly. Non-causal by one report (the next one is
+    used): fine for fitting and for open-loop prediction of a recorded run."""
+    U = np.asarray(inputs, dtype=float)
+    out, t = np.empty_like(U), np.arange(len(U))
+    for j in range(U.shape[1]):
+        changed = np.concatenate([[0], np.flatnonzero(np.diff(U[:, j]) != 0) + 1])
+        out[:, j] = np.interp(t, changed, U[changed, j])
+    return out
 
 
 def calibrate_rest(rest_positions: np.ndarray, lengths: np.ndarray) -> RestCalibration:
