@@ -1,4 +1,4 @@
-"""Why the ASL trunk's held-out prediction stops near 6.6 mm: model classes side by side.
+"""Why the ASL trunk's held-out prediction stops near 6.3 mm: model classes side by side.
 
 Every model maps the measured motor angles to the configuration ``q`` (``theta_xy``) and
 places the bodies with the calibrated PCC chain (``identification.quasi_static``), fitted by
@@ -16,7 +16,12 @@ alone. Rows:
 * the measured angles interpolated between their read-backs (the servos report every ~5
   samples and hold in between);
 * random Fourier features (4000) of the inputs and their 0.1 s lag: a flexible nonlinear map
-  (ridge-regularised), whether the training part holds structure a richer model could use.
+  (ridge-regularised), whether the training part holds structure a richer model could use;
+* viscoelastic segments (:mod:`pcc_pin.identification.viscoelastic`, one standard linear
+  solid per segment) against the memoryless map on the interpolated angles, the structure
+  chosen by validation inside the training part (fitted on its first two thirds, judged on
+  the last third); then where the chosen map's held-out error sits in frequency, beside the
+  held-out motion, the linear map's error and the chain's floor per band.
 
 Then the recording's repeatability (:func:`repeatability`): at samples whose inputs recur
 more than 3 s later, how far apart the arm's positions are beyond what the linear map gives
