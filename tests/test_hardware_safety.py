@@ -322,6 +322,7 @@ def test_a_foreign_writer_mid_run_stops_and_vents(server: TerminalServer) -> Non
     finally:
         done.set()
         timer.cancel()
+        timer.join()  # the intruder closes its connection while the terminal still serves
     assert info.value.log.t.size < 0.3 * 100 + 5 * 4  # within a few read-backs of 0.3 s
     # vented: the loop's last command (fc 16) is the vent, whatever the intruder (fc 6) wrote
     # after it before it was told to stop
