@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 from scipy.signal import butter, filtfilt
 
-from pcc_pin.errors import InputError
+from pcc_pin.errors import InputError, ParameterError, ShapeError
 from pcc_pin.identification.quasi_static import chain_positions, fit_curvature_map
 from pcc_pin.identification.recording_io import Recording, RestCalibration, calibrate_rest
 from pcc_pin.identification.tendon_fit import rms_per_body
-from pcc_pin.identification.viscoelastic import fit_viscoelastic_map
+from pcc_pin.identification.viscoelastic import creep, fit_viscoelastic_map
 from pcc_pin.model.arm import SoftArm
 from pcc_pin.model.tendons import TendonLayout, Transmission
 
@@ -128,3 +128,7 @@ def test_too_short_a_recording() -> None:
     rec, cal, *_ = _recorded(13, memory=True)
     with pytest.raises(InputError, match="viscoelastic map needs"):
         fit_viscoelastic_map(rec.part(0, 100), cal, max_delay=2)
+    with pytest.raises(ShapeError, match="relaxed must be"):
+        creep(np.zeros((5, 6)), np.zeros(2), np.ones(2), 0.01)
+    with pytest.raises(ParameterError, match="memory must be"):
+        creep(np.zeros((5, 6)), np.full(3, 1.0), np.ones(3), 0.01)

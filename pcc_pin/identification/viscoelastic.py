@@ -39,7 +39,7 @@ import numpy as np
 from scipy.optimize import minimize
 from scipy.signal import lfilter
 
-from ..errors import InputError
+from ..errors import InputError, ParameterError, ShapeError
 from .quasi_static import CurvatureMap, fit_curvature_map
 from .recording_io import Recording, RestCalibration, chord_configurations
 from .tendon_fit import _least_squares
@@ -49,8 +49,8 @@ __all__ = ["ViscoelasticMap", "creep", "fit_viscoelastic_map"]
 #: The largest creeping share ``delta`` the fit considers (``k_1 <= 19 k_inf``).
 MAX_MEMORY = 0.95
 
-#: The coarse grid that starts each segment's search: ``delta`` and ``tau_c`` in units of
-#: the recording's duration (log-spaced from ``2 dt``).
+#: The coarse grid that starts each segment's search: these creeping shares ``delta`` times
+#: ``GRID_POINTS`` retardation times log-spaced from ``2 dt`` to a quarter of the recording.
 GRID_MEMORY = (0.1, 0.3, 0.6)
 GRID_POINTS = 10
 
@@ -59,12 +59,25 @@ def creep(relaxed: np.ndarray, memory: np.ndarray, retardation: np.ndarray, dt: 
           ) -> np.ndarray:
     """``q`` (N, 2n) of the relaxed configurations ``q_e`` (N, 2n) [rad] through one standard
     linear solid per segment (module docstring): ``memory`` ``delta`` (n,), ``retardation``
-    ``tau_c`` (n,) [s], sampling period ``dt`` [s]; started relaxed."""
+    ``tau_c`` (n,) [s], sampling period ``dt`` [s]; started relaxed.
+
+    Raises:
+        ShapeError: ``relaxed`` not (N, 2n) or the parameters not (n,); ParameterError: a
+            share outside [0, 1), a retardation time or ``dt`` not positive.
+    """
     Qe = np.asarray(relaxed, dtype=float)
+    d, tau = np.asarray(memory, dtype=float), np.asarray(retardation, dtype=float)
+    if Qe.ndim != 2 or d.shape != tau.shape or d.shape != (Qe.shape[1] // 2,) \
+            or Qe.shape[1] % 2:
+        raise ShapeError(f"relaxed must be (N, 2n) with memory and retardation (n,), got "
+                         f"{Qe.shape}, {d.shape}, {tau.shape}")
+    if not (np.all((d >= 0) & (d < 1)) and np.all(tau > 0) and dt > 0):
+        raise ParameterError(f"memory must be in [0, 1), retardation [s] and dt [s] > 0, got "
+                             f"{d.tolist()}, {tau.tolist()}, {dt}")
     out = np.empty_like(Qe)
-    for i, (d, tau) in enumerate(zip(memory, retardation)):
+    for i in range(len(d)):
         cols = Qe[:, 2 * i:2 * i + 2]
-        out[:, 2 * i:2 * i + 2] = (1 - d) * cols + d * _relax(cols, float(tau), dt)
+        out[:, 2 * i:2 * i + 2] = (1 - d[i]) * cols + d[i] * _relax(cols, float(tau[i]), dt)
     return out
 
 
