@@ -39,8 +39,10 @@ from __future__ import annotations
 import argparse
 
 import numpy as np
-from twist_loop import plant_and_models  # scripts/ on the path
+from twist_effective_ik import EffectiveTipIK  # scripts/ on the path
+from twist_loop import plant_and_models
 
+from pcc_pin.control.ik import TipIK
 from pcc_pin.control.pipeline import ControlPipeline
 from pcc_pin.control.trajectories import lemniscate
 from pcc_pin.control.twist import TwistController
@@ -59,6 +61,8 @@ def main() -> None:
                         help="run along the lemniscate up to --at (default: a fixed target)")
     parser.add_argument("--plant", choices=("links", "pcc"), default="links",
                         help="DiscretizedArm, or a PCCPlant of the twisting model itself")
+    parser.add_argument("--ik", choices=("tip", "effective", "static", "dynamic"),
+                        default="tip", help="TipIK, or scripts/twist_effective_ik.py's")
     args = parser.parse_args()
     links, _, arm = plant_and_models(args.stiffness, "theta_xy")
     plant = links if args.plant == "links" else PCCPlant(arm)
@@ -68,7 +72,9 @@ def main() -> None:
     p0 = lemniscate(0.0)[0]
     fixed = lambda t: (p0, np.zeros(3), np.zeros(3))  # noqa: E731
     pipe = ControlPipeline(arm, lemniscate if args.lemniscate else fixed,
-                           controller=TwistController(arm, feedback=args.feedback))
+                           controller=TwistController(arm, feedback=args.feedback),
+                           ik=TipIK(arm) if args.ik == "tip" else type(
+                               "IK", (EffectiveTipIK,), {"inverse": args.ik})(arm))
     est, ik, ctl = pipe.estimator, pipe.ik, pipe.controller
     plant.reset()
 
@@ -102,7 +108,7 @@ def main() -> None:
         return get()
 
     z0 = get()
-    print(f"{args.plant} plant, twist stiffness {args.stiffness:g}, feedback "
+    print(f"{args.ik} IK, {args.plant} plant, twist stiffness {args.stiffness:g}, feedback "
           f"{args.feedback!r}, at {t:g} s: bends "
           f"{np.round(np.hypot(*lay.pairs(est.c).T), 2).tolist()} rad, twists "
           f"{np.round(np.degrees(lay.twists(est.c)), 1).tolist()} deg\n")

@@ -52,13 +52,13 @@ def plant_and_models(twist_stiffness: float, coordinates: str
 
 
 def run(plant: DiscretizedArm, arm: SoftArm, duration: float, settle: float = 10.0,
-        ik_gains: tuple[float, float] | None = None, feedback: str = "modal"
-        ) -> tuple[str, float]:
+        ik_gains: tuple[float, float] | None = None, feedback: str = "modal",
+        ik_class: type[TipIK] = TipIK) -> tuple[str, float]:
     """``(table cells, largest twist [deg])`` of one 1 kHz run (``ik_gains``: the IK's
     ``kp, kd``, None: its defaults; ``feedback``: the controller's, ``"modal"`` the default
-    law, ``"paper"`` (17) alone)."""
+    law, ``"paper"`` (17) alone; ``ik_class``: the IK, ``TipIK`` or a prototype's)."""
     plant.reset()
-    ik = TipIK(arm) if ik_gains is None else TipIK(arm, kp=ik_gains[0], kd=ik_gains[1])
+    ik = ik_class(arm) if ik_gains is None else ik_class(arm, kp=ik_gains[0], kd=ik_gains[1])
     ctl = (TwistController if arm.twist else PccController)(arm, feedback=feedback)
     pipe = ControlPipeline(arm, lemniscate, controller=ctl, ik=ik)
     worst = watch_twist(pipe)

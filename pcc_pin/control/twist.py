@@ -173,3 +173,34 @@ class TwistController:
         tau[s] = 0.0
         return tau
 
+
+
+# ------------------------------------------------------------------------- the twist's load
+def twist_statics(arm: SoftArm, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The torsional equilibrium of the twisting theta_xy ``arm`` at ``c`` (nq, with psi)
+    under the moments that hold its bends: ``(F, S)``, ``F`` (n,) [N m] the twist rows'
+    residual and ``S = dF/dc`` (n, nq) [N m/rad], closed form::
+
+        A_bb tau = G_b + K_bb c_b                      (the hold: the pairs' static rows)
+        F = K_ss psi + G_s - A_sb tau                  (psi's rows; 0 where the twist rests)
+        S = (K + dG/dc - d(A tau)/dc)_s - A_sb A_bb^-1 ((dG/dc - d(A tau)/dc)_b + [K_bb 0])
+
+    (``b`` the pairs, ``s`` the twists; the second line of ``S`` is ``tau``'s own derivative
+    by the implicit function theorem on the hold; ``dG/dc`` is the inverse dynamics' at rest,
+    ``d(A tau)/dc`` at fixed ``tau``: :meth:`~pcc_pin.model.arm.SoftArm.actuation_derivative`).
+    So a bend command ``dc_b`` held long enough moves the twist's equilibrium by
+    ``dpsi_eq = -S_ss^-1 S_sb dc_b``, and ``F - K_ss psi`` is minus the moment that twists the
+    segments (its component along their bend directions)."""
+    lay = arm.layout
+    b, s = lay.bend_index, lay.twist_index
+    A, K, G = arm.actuation_matrix(c), arm.stiffness_matrix(), arm.gravity(c)
+    Abb = A[np.ix_(b, b)]
+    tau = lay.join(np.linalg.solve(Abb, G[b] + K[np.ix_(b, b)] @ c[b]))
+    zero = np.zeros(arm.nq)
+    dS = np.array(arm.inverse_dynamics_derivatives(c, zero, zero)[0])
+    dS -= arm.actuation_derivative(c, tau)
+    hold = dS[b]
+    hold[:, b] += K[np.ix_(b, b)]
+    S = (K + dS)[s] - A[np.ix_(s, b)] @ np.linalg.solve(Abb, hold)
+    F = K[np.ix_(s, s)] @ c[s] + G[s] - A[s] @ tau
+    return F, S
