@@ -41,6 +41,7 @@ import argparse
 import numpy as np
 from twist_effective_ik import EffectiveTipIK  # scripts/ on the path
 from twist_loop import plant_and_models
+from twist_lqr import LqrTwist, nominal_twisting
 
 from pcc_pin.control.ik import TipIK
 from pcc_pin.control.pipeline import ControlPipeline
@@ -55,7 +56,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--stiffness", type=float, default=10.0)
     parser.add_argument("--at", type=float, default=4.0, help="linearise after this [s]")
-    parser.add_argument("--feedback", choices=("modal", "paper"), default="paper")
+    parser.add_argument("--feedback", choices=("modal", "paper", "lqr"), default="paper",
+                        help="TwistController's law, or scripts/twist_lqr.py's LQR")
     parser.add_argument("--variants", nargs="+", default=["base", "noik", "ik:25,10"])
     parser.add_argument("--lemniscate", action="store_true",
                         help="run along the lemniscate up to --at (default: a fixed target)")
@@ -63,8 +65,15 @@ def main() -> None:
                         help="DiscretizedArm, or a PCCPlant of the twisting model itself")
     parser.add_argument("--ik", choices=("tip", "effective", "static", "dynamic"),
                         default="tip", help="TipIK, or scripts/twist_effective_ik.py's")
+    parser.add_argument("--nominal", action="store_true",
+                        help="with --plant pcc: the preset arm with the twist, not identified")
+    parser.add_argument("--posture", type=float, default=None,
+                        help="--feedback lqr: Bryson's scale of the bends' error [rad]")
     args = parser.parse_args()
-    links, _, arm = plant_and_models(args.stiffness, "theta_xy")
+    if args.nominal:
+        links, arm = None, nominal_twisting(args.stiffness)
+    else:
+        links, _, arm = plant_and_models(args.stiffness, "theta_xy")
     plant = links if args.plant == "links" else PCCPlant(arm)
     lay = arm.layout
     pcc = args.plant == "pcc"
@@ -72,7 +81,9 @@ def main() -> None:
     p0 = lemniscate(0.0)[0]
     fixed = lambda t: (p0, np.zeros(3), np.zeros(3))  # noqa: E731
     pipe = ControlPipeline(arm, lemniscate if args.lemniscate else fixed,
-                           controller=TwistController(arm, feedback=args.feedback),
+                           controller=LqrTwist(arm, PERIOD, posture=args.posture)
+                           if args.feedback == "lqr"
+                           else TwistController(arm, feedback=args.feedback),
                            ik=TipIK(arm) if args.ik == "tip" else type(
                                "IK", (EffectiveTipIK,), {"inverse": args.ik})(arm))
     est, ik, ctl = pipe.estimator, pipe.ik, pipe.controller
@@ -88,6 +99,7 @@ def main() -> None:
         tick(k * PERIOD)
     t = n * PERIOD
     frozen = pipe._target(t - pipe._t0)[0].copy()
+    ctl.frozen = True  # the LQR's gain: the one at the posture
     pipe._target = lambda s: (frozen, np.zeros(3), np.zeros(3))
     integ = ctl.integral.state if ctl.integral is not None else np.zeros(1)
     parts = [nv, nv, arm.nq, est._X.size, arm.nq, arm.nq, integ.size - 1]
