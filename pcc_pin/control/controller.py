@@ -54,12 +54,14 @@ from .feedback import (
     ModalLaw,
     law_for,
     settling_bandwidth,
+    softest_direction,
     tip_stiffness,
 )
 from .gains import (
     DEFAULT_RATE_HZ,
     PAPER_KD,
     PAPER_KP,
+    TIME_CONSTANT_TARGET,
     check_gains,
     default_gains,
     joint_gains,
@@ -90,9 +92,14 @@ class PccController:
             its ``cutoff_hz``).
 
         feedback: ``"modal"`` (default) or ``"paper"`` (module docstring).
-        bandwidth: the modal law's ``w`` [rad/s]; default
-            :func:`~pcc_pin.control.feedback.settling_bandwidth` (the softest meeting the
-            settling target at ``rate_hz``).
+        time_constant: the modal law's compliance parameter [s]: the slowest closed-loop
+            time constant aimed at; the default gains are each segment's softest ``K_P``
+            whose quasi-static mode meets it (``default_gains(..., time_constant=)``) and
+            the bandwidth the softest whose sampled loop meets it
+            (:func:`~pcc_pin.control.feedback.settling_bandwidth`). Default
+            :data:`~pcc_pin.control.gains.TIME_CONSTANT_TARGET` (issue 20's settling
+            target); larger is softer and slower.
+        bandwidth: the modal law's ``w`` [rad/s] (overrides ``time_constant``'s).
         zeta: the modal law's damping ratio.
         integral: the integral action (:class:`~pcc_pin.control.feedback.IntegralAction`);
             default on with ``"modal"`` where the sampled loop with it is stable.
@@ -112,7 +119,8 @@ class PccController:
     def __init__(self, arm: SoftArm, kp: Sequence[float] | None = None,
                  kd: Sequence[float] | None = None, eps: float = 0.05, *,
                  rate_hz: float = DEFAULT_RATE_HZ, check: bool = True,
-                 feedback: Feedback = "modal", bandwidth: float | None = None,
+                 feedback: Feedback = "modal", time_constant: float = TIME_CONSTANT_TARGET,
+                 bandwidth: float | None = None,
                  zeta: float = ZETA, integral: bool | None = None,
                  integral_time: float | None = None) -> None:
         if feedback not in FEEDBACKS:
@@ -123,9 +131,13 @@ class PccController:
             raise InputError(f"eps must be finite and >= 0, got {eps}")
         self.arm = arm
         self.rate_hz = float(rate_hz)
+        if not 0.0 < time_constant < math.inf:
+            raise InputError(f"time_constant must be finite and > 0 [s], got {time_constant}")
+        self.time_constant = float(time_constant)
         # the modal law's default gains are the rule's: (23) leaves quasi-static modes slow
-        dkp, dkd = (default_gains(arm, rate_hz, paper=feedback == "paper")
-                    if kp is None or kd is None else (None, None))
+        dkp, dkd = (default_gains(arm, rate_hz, paper=feedback == "paper", time_constant=(
+            None if feedback == "paper" else time_constant))
+            if kp is None or kd is None else (None, None))
         from ..model import kernels  # compiled (loaded with the arm)
 
         self._kernels = kernels
@@ -149,7 +161,7 @@ class PccController:
         self._loop: LoopModel | None = None
         self.law: ModalLaw | None = None
         if feedback == "modal":
-            w = (settling_bandwidth(self.loop_model(), self.kp, self.kd, zeta)
+            w = (settling_bandwidth(self.loop_model(), self.kp, self.kd, zeta, time_constant)
                  if bandwidth is None else bandwidth)
             self.law = law_for(arm, w, zeta)
         self.integral = self._integral_action(integral, integral_time, arm.nq)
@@ -220,12 +232,35 @@ class PccController:
         arm's own; the sampled loop's figures (:meth:`figures`)."""
         k_cl, k_own = self.tip_stiffness()
         law = ("(17) alone (feedback='paper')" if self.law is None else
-               f"(17) + modal law, bandwidth {self.law.bandwidth:.3g} rad/s, zeta "
-               f"{self.law.zeta:g}")
+               f"(17) + modal law for a time constant of {self.time_constant:g} s, bandwidth "
+               f"{self.law.bandwidth:.3g} rad/s, zeta {self.law.zeta:g}")
+        rest = ""
         if self.integral is not None:
             law += f", integral action tau_I {self.integral.integral_time:.3g} s"
-        return (f"controller: {law}; static tip stiffness {k_cl:.4g} N/m (arm alone "
+            rest = (f" for times below tau_I; at rest infinite up to "
+                    f"{self.integral_tip_force():.3g} N, the integral's bound")
+        return (f"controller: {law}; static tip stiffness {k_cl:.4g} N/m{rest} (arm alone "
                 f"{k_own:.4g} N/m, straight)\nsampled loop: {self.figures()}")
+
+    def integral_tip_force(self, c: np.ndarray | None = None) -> float:
+        """The largest tip force [N] along the softest direction
+        (:func:`~pcc_pin.control.feedback.softest_direction`) that the integral action's
+        anti-windup bound absorbs at rest at the curvature vectors ``c`` (default straight,
+        the reference there): its generalised force ``J^T u F`` within the bound
+        ``share (|K c| + |G(c)| + 0.1 diag K)`` per coordinate. A lasting force below it
+        leaves no deflection (the integral removes it in ~``tau_I``), one above it
+        deflects the arm by the excess over the stiffness of :meth:`tip_stiffness`
+        (0 without the integral action)."""
+        if self.integral is None:
+            return 0.0
+        c = np.zeros(self.arm.nq) if c is None else as_vector(c, self.arm.nq, "c")
+        J = self._xy.tip_jacobian(c)
+        u = softest_direction(self.joint_stiffness(c), J)[1]
+        bound = INTEGRAL_SHARE * (np.abs(self._K @ c) + np.abs(self._xy.gravity(c))
+                                  + 0.1 * np.diag(self._K))
+        g = np.abs(J.T @ u)
+        with np.errstate(divide="ignore"):
+            return float(np.min(np.where(g > 0, bound / g, math.inf)))
 
     def tip_stiffness(self, c: np.ndarray | None = None) -> tuple[float, float]:
         """``(closed loop, arm's own)`` static tip stiffness [N/m] at the curvature vectors

@@ -49,6 +49,7 @@ import numpy as np
 
 from ..errors import DivergenceError, InputError
 from ..model.arm import SoftArm
+from .gains import TIME_CONSTANT_TARGET
 from .stability import LoopModel
 
 #: ``"modal"``: (17) plus this module's law (the default); ``"paper"``: (17) alone.
@@ -57,9 +58,6 @@ FEEDBACKS: tuple[str, ...] = ("modal", "paper")
 
 #: Default damping ratio of the modal law.
 ZETA = 0.7
-#: The slowest closed-loop time constant [s] the default bandwidth aims at: 1 % of an error
-#: left after ``ln(100) * 0.3 = 1.4 s``.
-TIME_CONSTANT_TARGET = 0.3
 #: Largest bandwidth [rad/s] :func:`settling_bandwidth` tries.
 MAX_BANDWIDTH = 100.0
 
@@ -126,9 +124,18 @@ class ModalLaw:
 def tip_stiffness(S: np.ndarray, J: np.ndarray) -> float:
     """The smallest static stiffness [N/m] a tip force meets through the joint stiffness
     ``S`` (nq, nq) and the tip's translational Jacobian ``J`` (3, nq):
-    ``1 / lambda_max(J S^-1 J^T)`` (the softest direction's)."""
+    ``1 / lambda_max(J S^-1 J^T)`` (the softest direction's: :func:`softest_direction`)."""
+    return softest_direction(S, J)[0]
+
+
+def softest_direction(S: np.ndarray, J: np.ndarray) -> tuple[float, np.ndarray]:
+    """``(k, u)``: the static tip stiffness ``k = 1 / lambda_max(C)`` [N/m] of
+    :func:`tip_stiffness` and its direction ``u`` (3,), the unit eigenvector of the tip
+    compliance ``C = J S^-1 J^T`` for ``lambda_max``: a tip force ``F u`` moves the tip by
+    ``F u / k`` (to first order, at rest)."""
     C = J @ np.linalg.solve(S, J.T)
-    return float(1.0 / np.linalg.eigvalsh(0.5 * (C + C.T)).max())
+    lam, V = np.linalg.eigh(0.5 * (C + C.T))
+    return float(1.0 / lam[-1]), V[:, -1]
 
 
 def law_for(arm: SoftArm, bandwidth: float, zeta: float = ZETA) -> ModalLaw:

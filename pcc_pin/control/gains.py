@@ -64,6 +64,19 @@ GAIN_MARGIN = 2.0
 STIFFNESS_RATIO = 2.5
 #: Stiffness [N m/rad] the rule uses for a segment with k = 0 (its K_P would vanish).
 MIN_STIFFNESS = 1e-3
+#: The slowest closed-loop time constant [s] the modal law's defaults aim at (its one
+#: compliance parameter, :func:`qs_stiffness_ratio` and ``feedback.settling_bandwidth``):
+#: an error of the whole length (a push's) times the ``zeta = 0.7`` mode's overshoot
+#: ``1/sqrt(1 - zeta^2) = 1.4`` is down to 1 % in ``0.3 ln(140) = 1.5 s``, inside issue 20's
+#: 2 s.
+TIME_CONSTANT_TARGET = 0.3
+#: The quasi-static modes' share of that time constant in :func:`default_gains`: placed at
+#: half of it, so that gravity and the segments' coupling (which move the pencil's
+#: eigenvalues off the per-segment ratios) leave them clear of the target and the bandwidth
+#: search (``feedback.settling_bandwidth``) is the inertial modes' alone. At the full target
+#: a quasi-static mode at 0.301 s against 0.3 s sent that search to a 4x bandwidth (82 N/m
+#: at the tip against 10.5) on one arm.
+QS_SHARE = 0.5
 #: Default control rate [Hz] wherever a rate is not given (the paper's loop runs at 1 kHz).
 DEFAULT_RATE_HZ = 1000.0
 
@@ -94,9 +107,29 @@ def quasi_static_ratio(arm: SoftArm, kp: Sequence[float], kd: Sequence[float],
     return out
 
 
+def qs_stiffness_ratio(k: np.ndarray, beta: np.ndarray, rate_hz: float,
+                       time_constant: float, gain_margin: float = GAIN_MARGIN) -> np.ndarray:
+    """Per segment, the smallest ``c_P = k_P / k`` (>= 0) whose quasi-static mode decays
+    within ``time_constant`` [s] under the rule's ``k_D = beta/g - k_P T/2``.
+
+    A mode of tiny inertia obeys ``(beta + k_D) xd + (k + k_P) x = 0`` between ticks (the
+    feed-forward holds gravity), time constant ``(beta + k_D) / (k + k_P)``; with the rule's
+    ``k_D`` that is at most ``tau`` for::
+
+        k_P >= (beta (1 + 1/g) - tau k) / (tau + T/2)
+
+    (``T = 1/rate_hz``). Only ``K_P`` speeds these modes (the modal law vanishes there), so
+    this is the softest ``K_P`` a time constant ``tau`` allows; 0 where the arm's own
+    ``beta (1 + 1/g) / k`` is already fast enough. ``k`` floored at :data:`MIN_STIFFNESS`."""
+    T, kk = 1.0 / rate_hz, np.maximum(k, MIN_STIFFNESS)
+    kp = (beta * (1.0 + 1.0 / gain_margin) - time_constant * kk) / (time_constant + T / 2)
+    return np.maximum(kp, 0.0) / kk
+
+
 def default_gains(arm: SoftArm, rate_hz: float = DEFAULT_RATE_HZ,
                   gain_margin: float = GAIN_MARGIN,
-                  stiffness_ratio: float = STIFFNESS_RATIO, paper: bool = True
+                  stiffness_ratio: float = STIFFNESS_RATIO, paper: bool = True,
+                  time_constant: float | None = None
                   ) -> tuple[np.ndarray, np.ndarray]:
     """``(K_P, K_D)`` diagonals (nq,) [N m/rad], [N m s/rad] for ``arm`` at ``rate_hz``
     (default 1 kHz), by the rule of the module docstring:
@@ -107,13 +140,16 @@ def default_gains(arm: SoftArm, rate_hz: float = DEFAULT_RATE_HZ,
     phi gain is ``k_i + k_P,i``. Eq. (23) for a 3-segment arm where it passes the same
     quasi-static test (``paper=False``: the rule always; under (23) a stiff, well damped
     segment's tangential mode creeps with ``beta / kp_phi``: 0.42 s on one arm, whatever
-    the modal law does). Extensible segments: the same rule on ``delta_L`` with the axial
-    stiffness and damping ``ka_i``, ``ba_i`` [N/m], [N s/m] (the axial mode is quasi-static
-    between ticks like the bending ones).
+    the modal law does). ``time_constant`` [s] (the modal law's compliance parameter): in
+    place of ``stiffness_ratio``, each segment's softest ratio whose quasi-static mode decays
+    within :data:`QS_SHARE` of it (:func:`qs_stiffness_ratio`), and never (23).
+    Extensible segments: the same rule on ``delta_L`` with the axial stiffness and damping
+    ``ka_i``, ``ba_i`` [N/m], [N s/m] (the axial mode is quasi-static between ticks like the
+    bending ones).
 
     Raises:
-        InputError: ``rate_hz`` not finite and > 0, ``gain_margin`` not > 1, or
-            ``stiffness_ratio`` not >= 0.
+        InputError: ``rate_hz`` not finite and > 0, ``gain_margin`` not > 1,
+            ``stiffness_ratio`` not >= 0 or ``time_constant`` not > 0.
     """
     if not 0.0 < rate_hz < math.inf:
         raise InputError(f"rate_hz must be finite and > 0 [Hz], got {rate_hz}")
@@ -121,15 +157,18 @@ def default_gains(arm: SoftArm, rate_hz: float = DEFAULT_RATE_HZ,
         raise InputError(f"gain_margin must be finite and > 1, got {gain_margin}")
     if not 0.0 <= stiffness_ratio < math.inf:
         raise InputError(f"stiffness_ratio must be finite and >= 0, got {stiffness_ratio}")
+    if time_constant is not None and not 0.0 < time_constant < math.inf:
+        raise InputError(f"time_constant must be finite and > 0 [s], got {time_constant}")
     n, T, lay = arm.n_segments, 1.0 / rate_hz, arm.layout
 
     def rule(k: np.ndarray, beta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        kp_s = np.minimum(stiffness_ratio * np.maximum(k, MIN_STIFFNESS),
-                          beta / (gain_margin * T))
+        ratio = (stiffness_ratio if time_constant is None else
+                 qs_stiffness_ratio(k, beta, rate_hz, QS_SHARE * time_constant, gain_margin))
+        kp_s = np.minimum(ratio * np.maximum(k, MIN_STIFFNESS), beta / (gain_margin * T))
         return kp_s, beta / gain_margin - kp_s * T / 2
 
     axial = rule(arm.axial_stiffnesses, arm.axial_dampings) if arm.extensible else (None, None)
-    if n == 3 and paper:
+    if n == 3 and paper and time_constant is None:
         kp, kd = arm.chart.from_phi_theta_gains(np.array(PAPER_KP), np.array(PAPER_KD))
         kp, kd = lay.join(kp, axial[0]), lay.join(kd, axial[1])
         if np.all(quasi_static_ratio(arm, kp, kd, rate_hz) <= 1.0 / gain_margin):
