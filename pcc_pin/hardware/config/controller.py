@@ -17,7 +17,7 @@ from ...control.feedback import (
     law_for,
     settling_bandwidth,
 )
-from ...control.gains import check_gains, default_gains
+from ...control.gains import TIME_CONSTANT_TARGET, check_gains, default_gains
 from ...control.settling import LoopFigures
 from ...control.stability import LoopModel
 from ...errors import ConfigError, UnstableGainsError
@@ -68,7 +68,8 @@ def parse_controller(raw: Mapping[str, Any], arm: SoftArm, rate_hz: float) -> Co
     modal = v["feedback"] == "modal"
     if not modal and v["bandwidth"] is not None:
         raise ConfigError("controller.bandwidth: only with controller.feedback = 'modal'")
-    kp0, kd0 = default_gains(arm, rate_hz, paper=not modal)
+    kp0, kd0 = default_gains(arm, rate_hz, paper=not modal,
+                             time_constant=TIME_CONSTANT_TARGET if modal else None)
     kp = np.array(v["kp"]) if v["kp"] is not None else kp0
     kd = np.array(v["kd"]) if v["kd"] is not None else kd0
     cutoff = v["velocity_cutoff_hz"] or None
