@@ -1,9 +1,13 @@
-"""Compliance against settling (issue 20): the modal law's bandwidth ``w`` swept on the presets
-and a few random arms, each point the sampled loop's predicted 1 % settling time
-(``PccController.figures().settling_time``) against the closed loop's static tip stiffness
-(``PccController.tip_stiffness()``, straight, softest direction) over the arm's own.
+"""Compliance against settling (issue 20): the default controller's one compliance parameter,
+the time constant aimed at (``PccController(arm, time_constant=...)``: the rule's ``K_P`` and
+the modal law's bandwidth, each the softest meeting it), swept on the presets and a few random
+arms; each point the sampled loop's predicted 1 % settling time
+(``PccController.figures().settling_time``, the PD loop: ``integral=False``, whose stiffness
+a tip force meets over times below the integral's ``tau_I``) against the closed loop's static
+tip stiffness (``PccController.tip_stiffness()``, straight, softest direction) over the arm's
+own.
 
-Prints one table per arm (the default bandwidth marked) and writes
+Prints one table per arm (the default marked) and writes
 ``docs/settling_vs_stiffness.png``. Usage: ``python scripts/settling_vs_stiffness.py
 [--rate 1000] [--arms 4] [--seed 7] [--output docs/settling_vs_stiffness.png]``.
 """
@@ -12,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
+import math
 import time
 from pathlib import Path
 
@@ -19,8 +24,9 @@ import numpy as np
 
 from pcc_pin import load_arm
 from pcc_pin.control.controller import PccController
+from pcc_pin.control.gains import TIME_CONSTANT_TARGET
 
-BANDWIDTHS = (0.0, 1.0, 2.0, 3.0, 5.0, 8.0, 12.0, 20.0, 30.0)  # [rad/s]
+TIME_CONSTANTS = (0.08, 0.12, 0.2, 0.3, 0.45, 0.7, 1.0)  # [s]
 
 _spec = importlib.util.spec_from_file_location(
     "robustness", Path(__file__).resolve().parent / "robustness.py")
@@ -28,14 +34,15 @@ robustness = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(robustness)  # type: ignore[union-attr]
 
 
-def sweep(arm, rate_hz: float) -> tuple[list[tuple[float, float, float]], float]:
-    """``(w, tip stiffness / own, settling time [s])`` per bandwidth, and the default ``w``."""
+def sweep(arm, rate_hz: float) -> list[tuple[float, float, float, float]]:
+    """``(time constant aimed at [s], w [rad/s], tip stiffness / own, settling time [s])``
+    per time constant."""
     rows = []
-    for w in BANDWIDTHS:
-        ctl = PccController(arm, rate_hz=rate_hz, bandwidth=w)
+    for tc in TIME_CONSTANTS:
+        ctl = PccController(arm, rate_hz=rate_hz, time_constant=tc, integral=False)
         k_cl, k_own = ctl.tip_stiffness()
-        rows.append((w, k_cl / k_own, ctl.figures().settling_time))
-    return rows, PccController(arm, rate_hz=rate_hz).bandwidth
+        rows.append((tc, ctl.bandwidth, k_cl / k_own, ctl.figures().settling_time))
+    return rows
 
 
 def main() -> None:
@@ -56,25 +63,26 @@ def main() -> None:
     import matplotlib.pyplot as plt
     fig, ax = plt.subplots(figsize=(7, 4.5))
     for name, arm in arms.items():
-        rows, w0 = sweep(arm, args.rate)
-        print(f"## {name} ({'hanging' if arm.base[2, 2] < 0 else 'upright'}), default w = "
-              f"{w0:.3g} rad/s, {args.rate:g} Hz\n\n| w [rad/s] | tip stiffness / own | "
-              "1 % settling [s] |\n|---|---|---|")
-        for w, k, t in rows:
-            print(f"| {w:g} | {k:.3g} | {t:.3g} |")
-        print()
-        k, t = np.array([r[1] for r in rows]), np.array([r[2] for r in rows])
+        rows = sweep(arm, args.rate)
+        print(f"## {name} ({'hanging' if arm.base[2, 2] < 0 else 'upright'}), {args.rate:g} "
+              f"Hz, default {TIME_CONSTANT_TARGET:g} s\n\n| time constant aimed at [s] | "
+              "w [rad/s] | tip stiffness / own | 1 % settling [s] |\n|---|---|---|---|")
+        for tc, w, k, t in rows:
+            print(f"| {tc:g}{' (default)' if tc == TIME_CONSTANT_TARGET else ''} | {w:.3g} | "
+                  f"{k:.3g} | {t:.3g} |")
+        print(flush=True)
+        k, t = np.array([r[2] for r in rows]), np.array([r[3] for r in rows])
         line, = ax.plot(k, t, "o-", ms=3, label=name)
-        d = PccController(arm, rate_hz=args.rate)
-        kd, _ = d.tip_stiffness()
-        ax.plot(kd / d.tip_stiffness()[1], d.figures().settling_time, "*", ms=12,
-                color=line.get_color())
+        i = TIME_CONSTANTS.index(TIME_CONSTANT_TARGET)
+        ax.plot(k[i], t[i], "*", ms=12, color=line.get_color())
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("static tip stiffness / arm's own (softest direction, straight)")
     ax.set_ylabel("predicted 1 % settling time [s]")
-    ax.set_title(f"modal law, bandwidth {BANDWIDTHS[0]:g}-{BANDWIDTHS[-1]:g} rad/s, "
-                 f"{args.rate:g} Hz (stars: defaults)")
+    ax.axhline(math.log(100.0) * TIME_CONSTANT_TARGET, color="0.6", lw=0.8, ls="--")
+    ax.set_title(f"time constant aimed at {TIME_CONSTANTS[0]:g}-{TIME_CONSTANTS[-1]:g} s, "
+                 f"{args.rate:g} Hz, PD loop (stars: the default {TIME_CONSTANT_TARGET:g} s)",
+                 fontsize=9)
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=7)
     fig.tight_layout()

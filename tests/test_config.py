@@ -11,8 +11,7 @@ import numpy as np
 import pytest
 import tomllib
 
-from pcc_pin.control.controller import PAPER_KD, PAPER_KP
-from pcc_pin.control.gains import default_gains
+from pcc_pin.control.controller import PAPER_KD, PAPER_KP, PccController
 from pcc_pin.errors import ConfigError
 from pcc_pin.hardware.config import Config, load_config, parse_config
 from pcc_pin.hardware.frames import record_frames
@@ -40,8 +39,9 @@ def test_examples_load() -> None:
     assert mb.backend.kind == "modbus" and mb.backend["port"] == 5020
     assert mb.backend["register_map"] == list(range(12))
     assert mb.arm.coordinates == "theta_xy"  # the default (no gains or q given)
-    # not given: the modal law's defaults are the rule's (not (23))
-    kp = default_gains(mb.arm, mb.loop.rate_hz, paper=False)[0]
+    # not given: the modal law's defaults are the simulation controller's (the rule for its
+    # time constant, not (23))
+    kp = PccController(mb.arm, rate_hz=mb.loop.rate_hz).kp
     np.testing.assert_allclose(mb.controller.kp, kp)
     dr = mb.for_dry_run()
     assert dr.backend.kind == "csv" and dr.backend["path"] == os.devnull  # no file left

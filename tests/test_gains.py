@@ -158,7 +158,8 @@ def test_the_loop_passes_its_rate_to_the_gains() -> None:
     arm = light()
     pipe = ControlPipeline(arm, lambda t: (np.zeros(8),) * 3, rate_hz=250.0)
     assert pipe.controller.rate_hz == 250.0
-    np.testing.assert_allclose(pipe.controller.kd, default_gains(arm, 250.0)[1])
+    np.testing.assert_allclose(pipe.controller.kd, default_gains(
+        arm, 250.0, time_constant=pipe.controller.time_constant)[1])
     with pytest.raises(InputError, match="designed for 250 Hz but the loop runs at 1000 Hz"):
         run_closed_loop(PCCPlant(arm), arm, None, 0.01, 1000.0, pipeline=pipe, progress=False)
     with pytest.raises(InputError, match="rate_hz"):
