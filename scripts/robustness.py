@@ -21,7 +21,9 @@ below); the unblended moving configuration reference (phi_i sweeping +-0.8 rad a
 theta_i 0.3-0.6 +-0.15 rad at 2 rad/s, from straight), shape error over [3, 5] s (<= 1 %);
 the same posture step with the controller's model off by up to 20 % in k, beta and mass per
 segment, shape error after 5 s (<= 0.3 %); the controller's bandwidth, slowest time
-constant, smallest damping ratio and static tip stiffness (the arm's own beside it).
+constant, smallest damping ratio and static tip stiffness (the arm's own beside it; what a
+force meets below the integral's ``tau_I``), and the largest tip force the integral absorbs
+at rest (``PccController.integral_tip_force``).
 
 Two more sections (``--section light|discretized``; default all four):
 
@@ -257,7 +259,7 @@ def section_settle(arms: int, seed: int, rate: float, max_step: float = SETTLE_S
           f"% L after 5 s; PCCPlant step 1 ms ({1e3 * max_step:g} ms on the moving "
           f"reference)\n")
     header("#", "n", "base", "L [m]", "coords", "w [rad/s]", "tau [s]", "zeta",
-           "tip k [N/m] (own)", "step [s]", "push [s]", "moving [% L]",
+           "tip k [N/m] (own)", "integral's bound [N]", "step [s]", "push [s]", "moving [% L]",
            "20 % model error [% L]", "result")
     good = total = 0
     start = time.perf_counter()
@@ -286,6 +288,7 @@ def section_settle(arms: int, seed: int, rate: float, max_step: float = SETTLE_S
         print(f"| {i} | {n} | {'hang' if arm.base[2, 2] < 0 else 'up'} | "
               f"{arm.lengths.sum():.3g} | {coordinates} | {ctl.bandwidth:.3g} | "
               f"{f.time_constant:.3g} | {f.damping_ratio:.3g} | {k_cl:.3g} ({k_own:.3g}) | "
+              f"{ctl.integral_tip_force():.3g} | "
               f"{step:.2f} | {push:.2f} | {moving:.3g} | {mismatch:.3g} | "
               f"{'ok' if ok else 'MISSED'} |",
               flush=True)
