@@ -108,3 +108,19 @@ def test_time_constant_out_of_range_is_refused() -> None:
         PccController(arm, time_constant=0.0)
     with pytest.raises(InputError, match="time_constant"):
         default_gains(arm, 1000.0, time_constant=float("inf"))
+
+
+def test_the_run_prints_the_tip_stiffness(tmp_path: Path) -> None:
+    """``pcc-pin run --dry-run`` names the static tip stiffness and the integral's bound of
+    the controller it runs, as ``PccController.report()`` does."""
+    from pcc_pin.hardware.commands import main_run
+    from pcc_pin.hardware.config import load_config
+
+    lines: list[str] = []
+    path = Path(__file__).resolve().parents[1] / "examples" / "dry_run.toml"
+    assert main_run(path, dry_run=True, duration=0.05, csv_path=tmp_path / "p.csv",
+                    out=lines.append) == 0
+    ctl = load_config(path).make_controller()
+    want = ctl.stiffness_report()
+    assert want in lines and want in ctl.report()
+    assert "N/m for times below tau_I; at rest infinite up to" in want

@@ -230,17 +230,22 @@ class PccController:
     def report(self) -> str:
         """Two lines: the feedback with its bandwidth and the static tip stiffness beside the
         arm's own; the sampled loop's figures (:meth:`figures`)."""
-        k_cl, k_own = self.tip_stiffness()
         law = ("(17) alone (feedback='paper')" if self.law is None else
                f"(17) + modal law for a time constant of {self.time_constant:g} s, bandwidth "
                f"{self.law.bandwidth:.3g} rad/s, zeta {self.law.zeta:g}")
-        rest = ""
         if self.integral is not None:
             law += f", integral action tau_I {self.integral.integral_time:.3g} s"
-            rest = (f" for times below tau_I; at rest infinite up to "
-                    f"{self.integral_tip_force():.3g} N, the integral's bound")
-        return (f"controller: {law}; static tip stiffness {k_cl:.4g} N/m{rest} (arm alone "
-                f"{k_own:.4g} N/m, straight)\nsampled loop: {self.figures()}")
+        return f"controller: {law}; {self.stiffness_report()}\nsampled loop: {self.figures()}"
+
+    def stiffness_report(self) -> str:
+        """The static tip stiffness (:meth:`tip_stiffness`) beside the arm's own, with the
+        integral's bound at rest (:meth:`integral_tip_force`) when it is on."""
+        k_cl, k_own = self.tip_stiffness()
+        rest = ("" if self.integral is None else
+                f" for times below tau_I; at rest infinite up to "
+                f"{self.integral_tip_force():.3g} N, the integral's bound")
+        return (f"static tip stiffness {k_cl:.4g} N/m{rest} (arm alone {k_own:.4g} N/m, "
+                "straight)")
 
     def integral_tip_force(self, c: np.ndarray | None = None) -> float:
         """The largest tip force [N] along the softest direction

@@ -86,6 +86,7 @@ def main_run(config_path: str | Path, dry_run: bool = False, duration: float | N
             f"{cfg.layout.n_chambers} {_channels(cfg)}, reference {cfg.reference.kind}, "
             f"{cfg.loop.rate_hz:g} Hz for {dur:g} s; {describe_io(shown)}")
         say(describe_controller(cfg.controller))
+        say(cfg.make_controller().stiffness_report())
         try:
             log = run_hardware(cfg, dry_run=dry_run, duration=dur, realtime=realtime,
                                csv_path=csv_path, log_path=log_path, keep=False, say=say,
