@@ -380,8 +380,9 @@ def test_the_twist_controller_uses_the_twisted_arm_s_dynamics():
     e, de = cd - c[p], dcd - dc[p]
     for feedback in ("paper", "modal"):
         # the bend rate as measured (the model's own kinematics), stateless: called twice
+        # bandwidth given: the default (the softest meeting the time constant) is 0 here
         ctl = TwistController(arm, material_twist=False, check=False, integral=False,
-                              feedback=feedback)
+                              feedback=feedback, bandwidth=30.0)
         tau = ctl.torque_curvature(c, dc, lay.join(cd), lay.join(dcd), lay.join(ddcd))
         assert not tau[lay.twist_index].any()
         lhs = App @ tau[p]
