@@ -42,6 +42,7 @@ from ..model.hybrid import HybridArm
 from .contact import ContactModel, Contacts, Surface, ball_contacts, checked_model
 from .robot_contact import RobotGeometry
 from .scene import Scene
+from .self_contact import SelfContact, ball_pair_contacts, near_pairs, segment_pairs
 
 if TYPE_CHECKING:
     from .discretized import DiscretizedArm
@@ -77,11 +78,13 @@ class LinkContact:
             length from its segment's base [m]; ``segment_lengths``: (n,) [m].
         radius: the capsules' radius ``r`` [m], > 0.
         scene: the obstacles; model: the contact's parameters.
+        self_contact: the capsules of non-adjacent segments touch each other too
+            (:mod:`.self_contact`).
     """
 
     def __init__(self, joints: np.ndarray, lengths: np.ndarray, segments: np.ndarray,
                  starts: np.ndarray, segment_lengths: np.ndarray, radius: float,
-                 scene: Scene, model: ContactModel) -> None:
+                 scene: Scene, model: ContactModel, self_contact: bool = False) -> None:
         if not radius > 0:
             raise ParameterError(f"contact needs links of radius > 0 [m], got {radius}")
         self.scene, self.model = scene, model
@@ -95,13 +98,18 @@ class LinkContact:
             z += list(l * np.arange(1, N + 1) / N)
         self.link, self.offset = np.array(link), np.array(z)
         seg = np.asarray(segments, dtype=int)
+        self._link_segment = seg
         self.segment = seg[self.link]
         self.fraction = np.minimum(1.0, (np.asarray(starts)[self.link] + self.offset)
                                    / np.asarray(segment_lengths)[self.segment - 1])
+        self._pairs = segment_pairs(int(seg.max())) if self_contact else None
+        self._ends = (np.array([np.flatnonzero(seg == i)[0] for i in range(1, seg.max() + 1)]),
+                      np.array([np.flatnonzero(seg == i)[-1] for i in range(1, seg.max() + 1)]))
+        self._reach = 0.5 * np.asarray(segment_lengths, dtype=float) + self.radius
 
     @classmethod
-    def of_links(cls, arm: DiscretizedArm, scene: Scene, model: ContactModel | None
-                 ) -> LinkContact:
+    def of_links(cls, arm: DiscretizedArm, scene: Scene, model: ContactModel | None,
+                 self_contact: bool = False) -> LinkContact:
         """The links of ``arm`` (default model: ``ContactModel.for_weight`` of its weight
         and its links' radius)."""
         n, N = arm.n_segments, arm.links_per_segment
@@ -110,32 +118,78 @@ class LinkContact:
         model = checked_model(scene, model, lambda: ContactModel.for_weight(weight, arm.radius))
         lengths = np.repeat(arm.link_lengths, N)
         return cls(last, lengths, np.repeat(np.arange(1, n + 1), N),
-                   np.tile(np.arange(N), n) * lengths, arm.lengths, arm.radius, scene, model)
+                   np.tile(np.arange(N), n) * lengths, arm.lengths, arm.radius, scene, model,
+                   self_contact)
+
+    def _axes(self, data: pin.Data) -> tuple[np.ndarray, np.ndarray]:
+        """The links' axes ``R e_z`` and origins ``o`` (N, 3) in ``data``."""
+        R = np.array([data.oMi[int(j)].rotation[:, 2] for j in self.joints])
+        o = np.array([data.oMi[int(j)].translation for j in self.joints])
+        return R, o
+
+    def _near_scene(self, R: np.ndarray, o: np.ndarray, margin: float) -> np.ndarray:
+        """(N,) bool: the links whose bounding ball (centre at mid-link, radius ``l / 2 +
+        r``) comes within ``margin`` [m] of an obstacle."""
+        mid = o + 0.5 * self.lengths[:, None] * R
+        reach = 0.5 * self.lengths + self.radius + margin
+        near = np.zeros(len(self.joints), dtype=bool)
+        for ob in self.scene.obstacles:
+            near |= ob.near(mid, reach)
+        return near
+
+    def _balls(self, model: pin.Model, data: pin.Data, R: np.ndarray, o: np.ndarray,
+               links: np.ndarray) -> tuple[np.ndarray, ...]:
+        """``(rows, centre, J_p)`` of the balls on the ``links`` (N,) bool (module
+        docstring)."""
+        rows = np.flatnonzero(links[self.link])
+        lk = self.link[rows]
+        centre = o[lk] + self.offset[rows, None] * R[lk]
+        J6 = {int(j): pin.getJointJacobian(model, data, int(self.joints[j]), pin.WORLD)
+              for j in np.flatnonzero(links)}
+        Jv = np.array([J6[int(j)][:3] for j in lk])
+        Jw = np.array([J6[int(j)][3:] for j in lk])
+        return rows, centre, Jv - _skew_times(centre, Jw)
+
+    def balls(self, model: pin.Model, data: pin.Data, margin: float
+              ) -> tuple[np.ndarray, ...] | None:
+        """``(centre, J_p, radius, segment, fraction)`` of the balls on the links that may
+        come within ``margin`` [m] of the scene (``data`` as :meth:`evaluate`), None if no
+        link may."""
+        R, o = self._axes(data)
+        links = self._near_scene(R, o, margin)
+        if not links.any():
+            return None
+        rows, centre, Jp = self._balls(model, data, R, o, links)
+        return (centre, Jp, np.full(len(rows), self.radius), self.segment[rows],
+                self.fraction[rows])
 
     def evaluate(self, model: pin.Model, data: pin.Data, v: np.ndarray) -> Contacts:
         """The contacts at the chain's state, ``data`` holding its forward kinematics and
         joint Jacobians (``computeJointJacobians``) at ``q``, ``v`` (nv,) its velocity; the
-        broad phase first, on each link's bounding ball (centre at mid-link, radius
-        ``l / 2 + r``)."""
-        R = np.array([data.oMi[int(j)].rotation[:, 2] for j in self.joints])  # the axes
-        o = np.array([data.oMi[int(j)].translation for j in self.joints])
-        mid = o + 0.5 * self.lengths[:, None] * R
-        reach = 0.5 * self.lengths + self.radius
-        near = np.zeros(len(self.joints), dtype=bool)
-        for ob in self.scene.obstacles:
-            near |= ob.near(mid, reach)
-        if not near.any():
+        broad phase first, on each link's bounding ball against the scene, on each
+        segment's (centre midway between its ends, radius ``L / 2 + r``) against the
+        others'."""
+        R, o = self._axes(data)
+        near = self._near_scene(R, o, 0.0)
+        pairs = self._pairs
+        if pairs is not None:
+            first, last = self._ends
+            centre = 0.5 * (o[first] + o[last] + self.lengths[last, None] * R[last])
+            pairs = near_pairs(pairs, centre, self._reach, 0.0)
+        own = pairs is not None and len(pairs) > 0
+        links = near | (np.isin(self._link_segment, pairs) if own else False)
+        if not links.any():
             return Contacts.none(model.nv)
-        rows = np.flatnonzero(near[self.link])
-        lk = self.link[rows]
-        centre = o[lk] + self.offset[rows, None] * R[lk]
-        J6 = {int(j): pin.getJointJacobian(model, data, int(self.joints[j]), pin.WORLD)
-              for j in np.flatnonzero(near)}
-        Jv = np.array([J6[int(j)][:3] for j in lk])
-        Jw = np.array([J6[int(j)][3:] for j in lk])
-        return ball_contacts(self.scene, self.model, centre, Jv - _skew_times(centre, Jw),
-                             np.full(len(rows), self.radius), self.segment[rows],
-                             self.fraction[rows], v)
+        rows, centre, Jp = self._balls(model, data, R, o, links)
+        radius = np.full(len(rows), self.radius)
+        seg, frac = self.segment[rows], self.fraction[rows]
+        on = near[self.link[rows]]
+        out = ball_contacts(self.scene, self.model, centre[on], Jp[on], radius[on], seg[on],
+                            frac[on], v) if on.any() else Contacts.none(model.nv)
+        if own:
+            out = out.join(ball_pair_contacts(self.model, centre, Jp, radius, seg, frac, v,
+                                              pairs))
+        return out
 
 
 class HybridContact:
@@ -147,13 +201,17 @@ class HybridContact:
             ``ContactModel.for_arm(hybrid.arm)``).
         robot: the rigid robot's collision objects the arm touches (:mod:`.robot_contact`),
             or None.
+        self_contact: the arm's tube touches itself too, between non-adjacent segments
+            (:mod:`.self_contact`; the broad phase in the flange's frame, where the
+            distances are the world's).
     """
 
     def __init__(self, hybrid: HybridArm, scene: Scene, model: ContactModel | None = None,
-                 robot: RobotGeometry | None = None) -> None:
+                 robot: RobotGeometry | None = None, self_contact: bool = False) -> None:
         self.hybrid, self.scene, self.robot = hybrid, scene, robot
         self.model = checked_model(scene, model, lambda: ContactModel.for_arm(hybrid.arm))
         self.surface = Surface.of(hybrid.arm)
+        self.self_contact = SelfContact(hybrid.soft, self.model) if self_contact else None
         self._last: tuple[np.ndarray, np.ndarray, Contacts] | None = None
 
     def evaluate(self, q: np.ndarray, v: np.ndarray) -> Contacts:
@@ -169,10 +227,7 @@ class HybridContact:
     def _evaluate(self, q: np.ndarray, v: np.ndarray) -> Contacts:
         hy, sf = self.hybrid, self.surface
         qr, qs = hy.split(q)
-        flange = hy.flange_placement(qr)
-        Rf, of = flange[:3, :3], flange[:3, 3]
-        # in the flange frame; positions alone for the broad phase (the same floats)
-        centre = backbone_positions(hy.soft, qs, sf.segment, sf.fraction) @ Rf.T + of
+        flange, centre = self.centres(q)
         robot = None if self.robot is None else self.robot.scene()  # moved by flange_placement
 
         def near(scene: Scene | None) -> bool:
@@ -180,19 +235,39 @@ class HybridContact:
                                              for ob in scene.obstacles)
 
         on_scene, on_robot = near(self.scene), near(robot)
-        if not (on_scene or on_robot):
+        own = None if self.self_contact is None else self.self_contact.candidates(qs, 0.0)
+        if not (on_scene or on_robot or (own is not None and len(own))):
             return Contacts.none(hy.nq)
-        pts = backbone_points(hy.soft, qs, sf.segment, sf.fraction)
-        J = np.zeros((len(centre), 3, hy.nq))
-        J[:, :, hy.soft_rows] = np.einsum("ab,kbm->kam", Rf, pts.linear)
-        J0 = hy.frame_jacobian(q, 0)[:, hy.rigid]  # S_0's [v; omega], rigid columns
-        o0 = (flange @ hy.mount)[:3, 3]
-        J[:, :, hy.rigid] = J0[:3] - _skew_times(centre - o0, np.broadcast_to(
-            J0[3:], (len(centre), 3, hy.n_rigid)))
+        J = self.jacobians(q, flange, centre)
         out = ball_contacts(self.scene, self.model, centre, J, sf.radius, sf.segment,
                             sf.fraction, v) if on_scene else Contacts.none(hy.nq)
         if on_robot:
             out = out.join(self.robot.contacts(robot, qr, centre, J, sf.radius,  # type: ignore
                                                sf.segment, sf.fraction, v, self.model,
                                                len(self.scene)))
+        if own is not None and len(own):
+            out = out.join(ball_pair_contacts(self.model, centre, J, sf.radius, sf.segment,
+                                              sf.fraction, v, own))
         return out
+
+    def centres(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(F (4, 4), centre (k, 3) [m])``: the flange's placement and the
+        :class:`Surface`'s ball centres at ``q`` (positions alone, for the broad phase)."""
+        hy, sf = self.hybrid, self.surface
+        qr, qs = hy.split(q)
+        flange = hy.flange_placement(qr)
+        return flange, backbone_positions(hy.soft, qs, sf.segment, sf.fraction) @ \
+            flange[:3, :3].T + flange[:3, 3]
+
+    def jacobians(self, q: np.ndarray, flange: np.ndarray, centre: np.ndarray) -> np.ndarray:
+        """(k, 3, nq) the Jacobians of the balls at ``centre`` (module docstring), the
+        flange at ``flange`` (4, 4) at ``q``."""
+        hy, sf = self.hybrid, self.surface
+        pts = backbone_points(hy.soft, hy.split(q)[1], sf.segment, sf.fraction)
+        J = np.zeros((len(centre), 3, hy.nq))
+        J[:, :, hy.soft_rows] = np.einsum("ab,kbm->kam", flange[:3, :3], pts.linear)
+        J0 = hy.frame_jacobian(q, 0)[:, hy.rigid]  # S_0's [v; omega], rigid columns
+        o0 = (flange @ hy.mount)[:3, 3]
+        J[:, :, hy.rigid] = J0[:3] - _skew_times(centre - o0, np.broadcast_to(
+            J0[3:], (len(centre), 3, hy.n_rigid)))
+        return J

@@ -61,10 +61,9 @@ above rest per second at h = 0.1 ms for the default arm, halving with h), but it
 only for ``h < 2 / w_max`` (about 0.9 ms undamped for the default arm, ``w_max ~ 2160
 rad/s``): it is for energy checks, not for the closed loop.
 
-Contact (``scene=``): the force ``Q(q, v)`` on the links' capsules (:mod:`.contact_bodies`)
-is linearised at the new state, ``Q + dQ/dq h v+ + dQ/dqd h a``: the matrix gains ``-h dQ/dqd
-- h^2 dQ/dq`` (not diagonal: a dense solve with ``crba``), the right side ``Q + h dQ/dq v``.
-The joint Jacobians the moments, loads and contacts need are computed once per substep.
+Contact (``scene=``, ``self_contact=``): compliant, linearised at the new state, or rigid
+(``hard_contact=True``), :mod:`.discretized_contact`. The joint Jacobians the moments, loads
+and contacts need are computed once per substep.
 """
 
 from __future__ import annotations
@@ -82,7 +81,9 @@ from ..validation import as_transform, as_vector, per_segment, positive_int, pos
 from .contact import ContactModel, Contacts
 from .contact_bodies import LinkContact
 from .contact_log import ContactRecord
+from .discretized_contact import contact_acceleration
 from .forces import Value, frame_wrenches, loads_of
+from .hard_contact import RigidContact
 from .links import link_chain, twist_springs
 from .scene import Scene
 
@@ -93,17 +94,6 @@ Scheme = Literal["implicit", "symplectic"]
 # |qdd| [rad/s^2] above which a step is reported as diverged: far beyond any physical motion
 # (the implicit springs bound |qdd| to ~1e5 per N m of moment), far below float overflow.
 _ACCEL_LIMIT = 1e100
-
-
-def _contact_acceleration(model: pin.Model, data: pin.Data, armature: np.ndarray, q: np.ndarray,
-                          v: np.ndarray, rhs: np.ndarray, c: Contacts, h: float) -> np.ndarray:
-    """A substep's ``a`` with the contacts ``c`` linearised at the new state (module docstring):
-    ``(M + A - h dQ/dqd - h^2 dQ/dq) a = rhs + Q + h dQ/dq v - n(q, v)``, ``A`` the implicit
-    ``armature``, ``M`` of ``crba``."""
-    M = pin.crba(model, data, q)
-    M = np.triu(M) + np.triu(M, 1).T + np.diag(armature)
-    return np.linalg.solve(M - h * c.dv - h * h * c.dq, rhs + c.generalised + h * (
-        c.dq @ v) - pin.nonLinearEffects(model, data, q, v))
 
 
 class DiscretizedArm:
@@ -132,9 +122,10 @@ class DiscretizedArm:
         twist_damping: per-joint torsional damper [N m s/rad], >= 0; default
             ``damping * twist_stiffness / stiffness`` (``damping`` where the stiffness is 0).
         scene: obstacles the links' capsules (radius ``radius``) touch
-            (:class:`~.contact_bodies.LinkContact`); their force's Jacobians join the step's
-            matrix, which is then solved densely.
-        contact: its parameters (default ``ContactModel.for_weight`` of the arm's weight).
+            (:mod:`.discretized_contact`); contact: its parameters (default
+            ``ContactModel.for_weight`` of the arm's weight); self_contact: the capsules of
+            non-adjacent segments touch each other too; hard_contact: the scene is rigid
+            (``contact``'s friction), :meth:`contacts` the last substep's.
         record_contacts: keep the contacts after every ``step`` in :attr:`contact_record` (a
             :class:`~pcc_pin.sim.contact_log.ContactRecord`), as ``PCCPlant`` does.
 
@@ -168,6 +159,7 @@ class DiscretizedArm:
                  twist_stiffness: float | Sequence[float] | None = None,
                  twist_damping: float | Sequence[float] | None = None,
                  scene: Scene | None = None, contact: ContactModel | None = None,
+                 self_contact: bool = False, hard_contact: bool = False,
                  record_contacts: bool = False) -> None:
         n = positive_int(n_segments, "n_segments")
         links = positive_int(links_per_segment, "links_per_segment")
@@ -243,8 +235,15 @@ class DiscretizedArm:
         self._neg_k: np.ndarray = -self.joint_stiffness
         self._neg_c: np.ndarray = -self.joint_damping
         self.loads: list = []
-        self.contact: LinkContact | None = None if scene is None or not len(scene) else \
-            LinkContact.of_links(self, scene, contact)
+        if self_contact and hard_contact:
+            raise ParameterError("self_contact is compliant only: not with hard_contact")
+        touchable = (scene is not None and len(scene)) or self_contact
+        self.contact: LinkContact | None = LinkContact.of_links(
+            self, Scene() if scene is None else scene, contact, self_contact) if touchable \
+            else None
+        mu = 0.0 if self.contact is None else self.contact.model.friction
+        self.rigid = RigidContact(scene, mu, self.radius) if hard_contact else None
+        self._last = Contacts.none(nv)  # the last rigid substep's contacts
         self.contact_record = ContactRecord.of(self.contact) if record_contacts else None
         self._now: tuple | None = None  # (q, v, contacts()) of the last contacts() call
         self.reset()
@@ -346,7 +345,7 @@ class DiscretizedArm:
         potential = pin.computePotentialEnergy(self.model, self._data, self._q)
         self._kin_fresh = True  # both ran the forward kinematics at self._q
         elastic = 0.5 * float(np.dot(self.joint_stiffness * self._q, self._q))
-        c = self.contacts()
+        c = None if self.rigid is not None else self.contacts()  # rigid: none stored
         contact = 0.0 if c is None else c.potential(self.contact.model)
         return float(kinetic + potential + elastic + contact)
 
@@ -355,6 +354,8 @@ class DiscretizedArm:
         state changes (the record at a step's end, the next substep's start: one evaluation)."""
         if self.contact is None:
             return None
+        if self.rigid is not None:
+            return self._last
         if self._now is None or self._now[0] is not self._q or self._now[1] is not self._v:
             self._update_jacobians()  # _q, _v are rebound on every change, never written into
             self._now = (self._q, self._v, self.contact.evaluate(self.model, self._data, self._v))
@@ -431,12 +432,13 @@ class DiscretizedArm:
             for i, w in frame_wrenches(self.loads, self.n_segments, self.time).items():
                 rhs += pin.getFrameJacobian(self.model, self._data, self.frame_ids[i],
                                             pin.LOCAL_WORLD_ALIGNED).T @ w
-        c = self.contacts()
-        if c is not None and len(c):  # M + A - h dQ/dqd - h^2 dQ/dq: dense (module docstring)
-            a = _contact_acceleration(self.model, self._data, self._int_model.armature, q, v,
-                                      rhs, c, h)
-        else:  # aba on the model with armature A solves (M(q) + A) a = rhs - n(q, v) in
-            # O(nv); the WORLD convention is the faster variant (same result to round-off)
+        if self.contact is not None:
+            self._update_jacobians()
+        a, self._last = contact_acceleration(
+            self.model, self._data, self._int_model.armature, q, v, rhs, h, self.rigid,
+            self.contact, None if self.rigid is not None else self.contacts())
+        if a is None:  # aba on the model with armature A solves (M(q) + A) a = rhs - n(q, v)
+            # in O(nv); the WORLD convention is the faster variant (same result to round-off)
             a = pin.aba(self._int_model, self._int_data, q, v, rhs, pin.Convention.WORLD)
         q_new, v_new = np.empty(self.nv), np.empty(self.nv)
         # NaN compares false: NaN, inf and absurd values (overflowing v + h a) in one pass

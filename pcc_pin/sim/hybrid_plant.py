@@ -18,6 +18,7 @@ from .contact import ContactModel, Contacts
 from .contact_bodies import HybridContact, stick_step
 from .contact_log import ContactRecord
 from .forces import Value, frame_wrenches, loads_of
+from .hard_contact import RigidContact
 from .pcc_plant import MAX_STEP, ROS2_GAMMA, AdaptiveSteps
 from .robot_contact import RobotGeometry
 from .scene import Scene
@@ -60,6 +61,14 @@ class HybridPlant(AdaptiveSteps):
             scene (:class:`~.robot_contact.RobotGeometry`; those on the flange's body left
             out); default: with a scene, the ``collision_model`` of the hybrid's ``robot``
             (``HybridArm.from_robot``: example-robot-data's), if it has one; False: none.
+        self_contact: the arm's tube touches itself too, between non-adjacent segments
+            (:mod:`.self_contact`).
+        hard_contact: the scene is rigid (``contact``'s friction coefficient, the rigid
+            robot's geometry not touched): a step with a ball within one radius of it is
+            the linearly implicit Euler step ``M (I - h a_v - h^2 a_q) (v+ - v) = h M (a +
+            h a_q v) + J^T P`` with the impulses ``P`` of Pinocchio's PGS on its Delassus
+            matrix (:class:`~.hard_contact.RigidContact`, as ``HardContactPlant``); its
+            :meth:`contacts` are the last step's.
 
     Attributes:
         q, v: the state ``[q_rigid, q_soft]``, ``[qd_rigid, qd_soft]``.
@@ -70,7 +79,8 @@ class HybridPlant(AdaptiveSteps):
                  tip_force: Value = None, wrenches: Wrenches | None = None,
                  scene: Scene | None = None, contact: ContactModel | None = None,
                  record_contacts: bool = False,
-                 robot_geometry: pin.GeometryModel | bool | None = None) -> None:
+                 robot_geometry: pin.GeometryModel | bool | None = None,
+                 self_contact: bool = False, hard_contact: bool = False) -> None:
         if not 0 < max_step < math.inf:
             raise ParameterError(f"max_step must be a finite number > 0 [s], got {max_step}")
         if robot_geometry is True:
@@ -80,13 +90,20 @@ class HybridPlant(AdaptiveSteps):
         self.n_segments = hybrid.arm.n_segments
         self.max_step = float(max_step)
         self.set_loads(tip_force, wrenches)
-        if robot_geometry is None and scene is not None:
+        if self_contact and hard_contact:
+            raise ParameterError("self_contact is compliant only: not with hard_contact")
+        if robot_geometry is None and scene is not None and not hard_contact:
             robot_geometry = getattr(getattr(hybrid, "robot", None), "collision_model", None)
         robot = RobotGeometry(self.hybrid, robot_geometry) if isinstance(
             robot_geometry, pin.GeometryModel) else None
-        touchable = (scene is not None and len(scene)) or (robot is not None and len(robot))
+        touchable = (scene is not None and len(scene)) or (robot is not None and len(robot)) \
+            or self_contact
         self.contact = HybridContact(self.hybrid, Scene() if scene is None else scene, contact,
-                                     robot) if touchable else None
+                                     robot, self_contact) if touchable else None
+        self.rigid = RigidContact(scene, 0.0 if self.contact is None else  # checks the scene
+                                  self.contact.model.friction,
+                                  float(hybrid.arm.radii.max())) if hard_contact else None
+        self._last = Contacts.none(self.hybrid.nq)  # the last rigid step's contacts
         self.contact_record = ContactRecord.of(self.contact) if record_contacts else None
         self.reset()
 
@@ -120,12 +137,15 @@ class HybridPlant(AdaptiveSteps):
 
     def energy(self) -> float:
         """Kinetic + gravity + elastic energy [J]."""
-        h, c = self.hybrid, self.contacts()
+        h, c = self.hybrid, None if self.rigid is not None else self.contacts()
         contact = 0.0 if c is None else c.potential(self.contact.model)
         return h.kinetic_energy(self.q, self.v) + h.potential_energy(self.q) + contact
 
     def contacts(self) -> Contacts | None:
-        """The contacts at the current state (None without a scene)."""
+        """The contacts at the current state (None without a scene; rigid: the last
+        step's)."""
+        if self.rigid is not None:
+            return self._last
         return None if self.contact is None else self.contact.evaluate(self.q, self.v)
 
     def _contact(self, q: np.ndarray, v: np.ndarray) -> Contacts | None:
@@ -164,10 +184,30 @@ class HybridPlant(AdaptiveSteps):
             err = 0.0
         return qn, vn, err if np.isfinite(qn).all() and np.isfinite(vn).all() else math.inf
 
+    def _rigid(self, q: np.ndarray, v: np.ndarray, h: float) -> tuple | None:
+        """``(q+, v+, 0)`` of the rigid step (``hard_contact``), None without a ball within
+        the margin (the step is then the compliant one, here free)."""
+        flange, centre = self.contact.centres(q)
+        sf = self.contact.surface
+        prox = self.rigid.candidates(centre, sf.radius)
+        if prox is None:
+            self._last = Contacts.none(self.hybrid.nq)
+            return None
+        hy = self.hybrid
+        a0, aq, av, _ = hy.forward_dynamics_and_derivatives(
+            q, v, self.tau, wrenches=frame_wrenches(self.loads, self.n_segments, self.time))
+        M = hy.mass_matrix(q)
+        S = M @ (np.eye(hy.nq) - h * av - h * h * aq)
+        vn, self._last = self.rigid.step(S, M @ (a0 + h * (aq @ v)), v, h, prox, centre,
+                                         self.contact.jacobians(q, flange, centre), sf.radius,
+                                         sf.segment, sf.fraction)
+        return q + h * vn, vn, 0.0 if np.isfinite(vn).all() else math.inf
+
     def _attempt(self, q: np.ndarray, v: np.ndarray, h: float
                  ) -> tuple[np.ndarray, np.ndarray, float, float]:
         try:
-            q1, v1, err = self._try(q, v, h)
+            out = None if self.rigid is None else self._rigid(q, v, h)
+            q1, v1, err = self._try(q, v, h) if out is None else out
         except (NonFiniteError, np.linalg.LinAlgError, ValueError):
             return q, v, math.inf, math.nan
         soft = q1[self.hybrid.soft_rows]
