@@ -24,6 +24,12 @@ mean forces ``P / h`` [N] of the step (normal, friction) and ``max(0, -phi)`` as
 Steps without a ball within the margin are PCCPlant's. No damping of the contact itself: an
 impact is plastic (the normal velocity goes to zero).
 
+``S`` enters symmetrised, ``(S + S^T) / 2`` (its skew part, from the derivatives of the
+Coriolis and gravity terms, is ``O(h)`` of it: the step stays first order), so that ``W`` is
+symmetric as PGS needs and ``v+`` is the velocity for which the solver's complementarity
+holds (symmetrising ``W`` alone left a sticking contact creeping at 3e-6 m/s in
+``HybridPlant``, whose ``W`` spans the rigid robot's and the arm's inertias).
+
 The same solve serves every plant (:class:`RigidContact`): any step that can be written
 ``S (v+ - v) = h f + J^T P`` with its own ``S`` and ``f`` (``DiscretizedArm``: ``S = M +
 h D + h^2 K``, the links' capsules as balls; ``HybridPlant``: ``S = M (I - h a_v - h^2
@@ -94,12 +100,13 @@ class RigidContact:
                            for n in prox.normal])
         Jp = linear[prox.sphere]
         J = np.einsum("kab,kbm->kam", frames.transpose(0, 2, 1), Jp).reshape(3 * k, m)
-        X = np.linalg.solve(S, np.column_stack([f, J.T]))
+        # symmetric S, so that W is as PGS needs and v+ the velocity its solution holds for
+        X = np.linalg.solve(0.5 * (S + S.T), np.column_stack([f, J.T]))
         v_free, SJ = v + h * X[:, 0], X[:, 1:]  # and S^-1 J^T
         W = J @ SJ
         g = J @ v_free
         g[2::3] += prox.distance / h
-        P = self._solve(0.5 * (W + W.T), g, k)
+        P = self._solve(W, g, k)
         P3 = P.reshape(k, 3)
         world = np.einsum("kab,kb->ka", frames, P3) / h  # mean force of the step [N]
         n, r = prox.normal, radius[prox.sphere]
