@@ -292,8 +292,9 @@ def contact_forces(record: dict[str, np.ndarray], path: str | Path) -> Path:
         idx = np.searchsorted(ticks, t[rows])
         np.add.at(N, idx, record["normal_force"][rows])
         np.add.at(F, idx, np.linalg.norm(record["friction_force"][rows], axis=1))
-        a.plot(ticks, N, label=f"obstacle {j}: normal")
-        a.plot(ticks, F, "--", label=f"obstacle {j}: friction")
+        name = f"obstacle {j}" if j >= 0 else f"segment {-j}"  # self-contact: -segment
+        a.plot(ticks, N, label=f"{name}: normal")
+        a.plot(ticks, F, "--", label=f"{name}: friction")
     depth = np.zeros(len(ticks))
     np.maximum.at(depth, np.searchsorted(ticks, t), record["penetration"] * 1e3)
     b.plot(ticks, depth, color="k")

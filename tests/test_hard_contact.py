@@ -133,3 +133,32 @@ def test_hybrid_plant_rests_on_a_rigid_table_and_balances() -> None:
         HybridPlant(hy, scene=sc.Scene([table]), hard_contact=True, self_contact=True)
     with pytest.raises(ParameterError, match="needs a Scene with obstacles"):
         DiscretizedArm(2, hard_contact=True)
+
+
+def test_hybrid_plant_swung_into_a_rigid_wall_stops_at_it() -> None:
+    """The arm on a rigid joint about y (no gravity, the joint free) swung at a rigid wall,
+    its tip at ~1 m/s: no ball of the tube (the test's own flange placement and arcs) gets
+    into the wall by more than :data:`PENETRATION` at any step end, and the impact is
+    plastic: the tip's normal velocity after it is below 5 % of the approach speed."""
+    arm = SoftArm(2, 0.15, 0.1, 1.0, 0.05, coordinates="theta_xy", radius=0.02,
+                  gravity=(0, 0, 0))
+    robot = one_joint_robot(pin.JointModelRY())
+    robot.gravity = pin.Motion.Zero()
+    hy = HybridArm(robot, arm, "flange")
+    wall = sc.plane(point=(0.05, 0, 0), normal=(-1, 0, 0))
+    plant = HybridPlant(hy, scene=sc.Scene([wall]), hard_contact=True,
+                        contact=ContactModel.for_arm(arm, friction=0.0))
+    q0 = np.zeros(hy.nq)
+    w = 1.0 / np.linalg.norm(_cdiff(lambda x: _hybrid_point(hy, x, 2, 1.0), q0)[:, 0])
+    plant.set_state(q0, np.r_[w, np.zeros(arm.nq)])  # the tip at 1 m/s towards +x
+    balls = [(s, u) for s in (1, 2) for u in np.arange(1, 9) / 8]
+    touched, vx = [], []
+    for _ in range(60):
+        plant.step(1e-3)
+        q = plant.q
+        worst = max(_hybrid_point(hy, q, s, u)[0] + 0.02 - 0.05 for s, u in balls)
+        assert worst < PENETRATION, worst
+        touched.append(len(plant.contacts()) > 0)
+        vx.append(float((_cdiff(lambda x: _hybrid_point(hy, x, 2, 1.0), q) @ plant.v)[0]))
+    first = touched.index(True)
+    assert max(map(abs, vx[first + 1:])) < 0.05, vx
