@@ -139,7 +139,9 @@ def test_hybrid_plant_swung_into_a_rigid_wall_stops_at_it() -> None:
     """The arm on a rigid joint about y (no gravity, the joint free) swung at a rigid wall,
     its tip at ~1 m/s: no ball of the tube (the test's own flange placement and arcs) gets
     into the wall by more than :data:`PENETRATION` at any step end, and the impact is
-    plastic: the tip's normal velocity after it is below 5 % of the approach speed."""
+    plastic: the tip's normal velocity over the 6 ms from the impact on stays below 5 % of
+    the approach speed (measured 2.8 % in the impact's step, then ~1e-4 m/s; later the soft
+    arm's own swing takes the tip off the wall)."""
     arm = SoftArm(2, 0.15, 0.1, 1.0, 0.05, coordinates="theta_xy", radius=0.02,
                   gravity=(0, 0, 0))
     robot = one_joint_robot(pin.JointModelRY())
@@ -161,4 +163,4 @@ def test_hybrid_plant_swung_into_a_rigid_wall_stops_at_it() -> None:
         touched.append(len(plant.contacts()) > 0)
         vx.append(float((_cdiff(lambda x: _hybrid_point(hy, x, 2, 1.0), q) @ plant.v)[0]))
     first = touched.index(True)
-    assert max(map(abs, vx[first + 1:])) < 0.05, vx
+    assert max(map(abs, vx[first:first + 6])) < 0.05, vx
