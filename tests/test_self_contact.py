@@ -130,7 +130,8 @@ def test_a_curled_discretized_arm_touches_itself_and_balances() -> None:
     own capsules (without self-contact they pass through) and at rest ``K q - tau_m(q) =
     sum_k (J_a - J_b)^T f_k``, ``J`` by central differences of the test's own forward
     kinematics at the two balls (the other found as the test's ball of segment ``-obstacle``
-    at ``p_a - (2 r - delta) n``), the friction inside the cone."""
+    at ``p_a - (2 r - delta) n``), the friction inside the cone; the record keeps them
+    (``obstacle`` the other segment, negated)."""
     rng = np.random.default_rng(2226)
     n, N, r = 3, 4, 0.015
     L = rng.uniform(0.13, 0.17, n)
@@ -152,7 +153,7 @@ def test_a_curled_discretized_arm_touches_itself_and_balances() -> None:
                    if sa == 1 and sb == 3) - 2 * r
 
     assert gap(q_free) < -0.5 * r  # passes through itself
-    d = DiscretizedArm(n, L, 0.05, **kw, self_contact=True)
+    d = DiscretizedArm(n, L, 0.05, **kw, self_contact=True, record_contacts=True)
     d.apply(tau)
     for _ in range(2000):
         d.step(1e-3)
@@ -180,6 +181,10 @@ def test_a_curled_discretized_arm_touches_itself_and_balances() -> None:
     residual = d.joint_stiffness * q + d.joint_damping * v - d.moment_torques(tau) - Q
     assert np.abs(residual).max() < 1e-6, np.abs(residual).max()
     assert np.abs(Q).max() > 1e-2
+    rec = d.contact_record.arrays()
+    last = rec["time"] == rec["ticks"][-1]
+    assert np.array_equal(rec["obstacle"][last], c.obstacle)
+    assert np.array_equal(rec["normal_force"][last], c.normal_force)
 
 
 def _bounces(rng: np.random.Generator, friction: float) -> PCCPlant:
