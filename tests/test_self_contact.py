@@ -126,18 +126,20 @@ def test_self_contact_moves_no_floating_base() -> None:
 
 
 def test_a_curled_discretized_arm_touches_itself_and_balances() -> None:
-    """The links' capsules: a DiscretizedArm curled by moments past a full turn stops at its
-    own capsules (without self-contact they pass through) and at rest ``K q - tau_m(q) =
-    sum_k (J_a - J_b)^T f_k``, ``J`` by central differences of the test's own forward
+    """The links' capsules: a DiscretizedArm hanging under gravity, curled by moments past a
+    full turn, stops at its own capsules (without self-contact they pass through) and at
+    rest ``G(q) + K q + D qd - tau_m(q) = sum_k (J_a - J_b)^T f_k`` (``G`` of a Data of the
+    test's own), ``J`` by central differences of the test's own forward
     kinematics at the two balls (the other found as the test's ball of segment ``-obstacle``
-    at ``p_a - (2 r - delta) n``), the friction inside the cone; the record keeps them
-    (``obstacle`` the other segment, negated)."""
+    at ``p_a - (2 r - delta) n``); the record keeps them (``obstacle`` the other segment,
+    negated). Frictionless: it settles exponentially (``|qd|`` 3e-8 rad/s at 2 s), where
+    with friction a sticking contact's creep (~6e-5 rad/s) leaves the step's ``h dQ/dq
+    qd`` (~5e-7 N m) in a balance checked to 1e-6 (``PCCPlant``'s test has friction)."""
     rng = np.random.default_rng(2226)
     n, N, r = 3, 4, 0.015
     L = rng.uniform(0.13, 0.17, n)
     # N joints in series per segment: k_j = N k bends the segment by N m / k_j = m / k
-    kw = dict(links_per_segment=N, stiffness=0.5 * N, damping=0.05 * N, radius=r,
-              gravity=(0, 0, 0))
+    kw = dict(links_per_segment=N, stiffness=0.5 * N, damping=0.05 * N, radius=r)
     tau = np.zeros(2 * n)
     tau[1::2] = 0.5 * rng.uniform(2.3, 2.5, n)  # ~2.4 rad a segment
     free = DiscretizedArm(n, L, 0.05, **kw)
@@ -153,7 +155,8 @@ def test_a_curled_discretized_arm_touches_itself_and_balances() -> None:
                    if sa == 1 and sb == 3) - 2 * r
 
     assert gap(q_free) < -0.5 * r  # passes through itself
-    d = DiscretizedArm(n, L, 0.05, **kw, self_contact=True, record_contacts=True)
+    d = DiscretizedArm(n, L, 0.05, **kw, self_contact=True, record_contacts=True,
+                       contact=ContactModel.for_weight(9.81 * 3 * 0.05, r, friction=0.0))
     d.apply(tau)
     for _ in range(2000):
         d.step(1e-3)
@@ -161,8 +164,6 @@ def test_a_curled_discretized_arm_touches_itself_and_balances() -> None:
     c = d.contacts()
     assert len(c) >= 1 and set(c.obstacle.tolist()) <= {-3, -1}
     assert -0.2 * r < gap(q) < 0 and np.abs(v).max() < 1e-3
-    mu = d.contact.model.friction
-    assert np.all(np.linalg.norm(c.friction_force, axis=1) <= mu * c.normal_force)
     l = L / N  # the links' own balls: ceil(l / r) a link, at z = l j / N_l on its axis
     balls = [(s + 1, (k * l[s] + l[s] * j / M) / L[s]) for s in range(n) for k in range(N)
              for M in [math.ceil(l[s] / r - 1e-9)] for j in range(1, M + 1)]
@@ -178,7 +179,8 @@ def test_a_curled_discretized_arm_touches_itself_and_balances() -> None:
         Ja = _cdiff(lambda x, s=sa, u=ua: _link_point(d, x, s, u), q)
         Jb = _cdiff(lambda x, s=sb, u=balls[k][1]: _link_point(d, x, s, u), q)
         Q += (Ja - Jb).T @ c.force[j]
-    residual = d.joint_stiffness * q + d.joint_damping * v - d.moment_torques(tau) - Q
+    G = pin.computeGeneralizedGravity(d.model, d.model.createData(), q)
+    residual = G + d.joint_stiffness * q + d.joint_damping * v - d.moment_torques(tau) - Q
     assert np.abs(residual).max() < 1e-6, np.abs(residual).max()
     assert np.abs(Q).max() > 1e-2
     rec = d.contact_record.arrays()
