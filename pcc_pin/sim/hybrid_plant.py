@@ -95,7 +95,7 @@ class HybridPlant(AdaptiveSteps):
         if robot_geometry is None and scene is not None and not hard_contact:
             robot_geometry = getattr(getattr(hybrid, "robot", None), "collision_model", None)
         robot = RobotGeometry(self.hybrid, robot_geometry) if isinstance(
-            robot_geometry, pin.GeometryModel) else None
+            robot_geometry, pin.GeometryModel) and not hard_contact else None
         touchable = (scene is not None and len(scene)) or (robot is not None and len(robot)) \
             or self_contact
         self.contact = HybridContact(self.hybrid, Scene() if scene is None else scene, contact,
