@@ -21,7 +21,10 @@ material point, so that the contact law, its Jacobians and the log are one
   objects are obstacles too, moving with its joints (:mod:`.robot_contact`).
 
 A contact's ``segment`` and ``fraction`` are where its ball lies on the arm (for a link ball,
-its arc length from ``S_{i-1}`` over ``L_i``).
+its arc length from ``S_{i-1}`` over ``L_i``). With ``self_contact``, the balls of
+non-adjacent segments also touch each other (:mod:`.self_contact`, on the same centres and
+Jacobians); the hard-contact modes take the balls' centres and Jacobians from here too
+(:meth:`LinkContact.balls`, :meth:`HybridContact.centres`, :meth:`HybridContact.jacobians`).
 
 :func:`stick_step` is the step ``PCCPlant`` and ``HybridPlant`` take where ROS2 would carry a
 slide through stick in one step.
