@@ -221,13 +221,13 @@ def test_self_contact_energy_never_rises_across_impacts(friction: float) -> None
     from test_contact import ENERGY_STEP_ERROR
 
     rng = np.random.default_rng(int(2230 + 10 * friction))
-    impacts = arms = 0
+    impacts = arms = closed = 0
     while impacts < 2 and arms < 6:
         arms += 1
         plant = _bounces(rng, friction)
         E = [plant.energy()]
         start, touching = None, False
-        for _ in range(40):  # the impact is over within ~10 ms
+        for _ in range(25):  # the impact is over within ~10 ms
             plant.step(1e-3)
             E.append(plant.energy())
             now = len(plant.contacts()) > 0
@@ -236,6 +236,7 @@ def test_self_contact_energy_never_rises_across_impacts(friction: float) -> None
                 start = E[-2]
             elif touching and not now:
                 assert E[-1] - start <= 0.0, (E[-1] - start, E[0])
+                closed += 1
             touching = now
         assert np.diff(E).max() <= ENERGY_STEP_ERROR * E[0], (np.diff(E).max(), E[0])
-    assert impacts >= 2
+    assert impacts >= 2 and closed >= 2
