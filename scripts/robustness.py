@@ -230,7 +230,8 @@ def moving_run(arm: SoftArm, theta0: np.ndarray, phi0: np.ndarray, rate_hz: floa
 
 def mismatch_run(arm: SoftArm, target: np.ndarray, rng: np.random.Generator,
                  rate_hz: float = 1000.0, duration: float = 5.5, after: float = 5.0,
-                 integral: bool | None = None, max_step: float = MAX_STEP) -> float:
+                 integral: bool | None = None, max_step: float = MAX_STEP,
+                 time_constant: float | None = None) -> float:
     """The controller's model ``arm``, the plant a PCCPlant of ``arm`` with k, beta and mass
     each off by a factor drawn in [0.8, 1.2] per segment; a posture step to ``target``
     (curvature vectors, held): the largest shape error over ``[after, duration]`` [% L]."""
@@ -240,14 +241,14 @@ def mismatch_run(arm: SoftArm, target: np.ndarray, rng: np.random.Generator,
                         mass=arm.masses * rng.uniform(0.8, 1.2, n))
     q_t = arm.chart.from_curvature(target)
     z = np.zeros(arm.nq)
-    ctl = PccController(arm, rate_hz=rate_hz, integral=integral)
+    ctl = PccController(arm, rate_hz=rate_hz, integral=integral, time_constant=time_constant)
     pipe = ControlPipeline(arm, lambda t: (q_t, z, z), controller=ctl, rate_hz=rate_hz)
     t, err = _shape_errors(truth, pipe, PCCPlant(truth, max_step), rate_hz, duration)
     return float(err[t >= after].max())
 
 
 def section_settle(arms: int, seed: int, rate: float, max_step: float = SETTLE_STEP,
-                   only: set[int] | None = None) -> None:
+                   only: set[int] | None = None, time_constant: float | None = None) -> None:
     """Issue 20's posture step and push and unblended moving reference, per arm and chart
     (``only``: run just these arms of the draw; the others are drawn and skipped)."""
     rng = np.random.default_rng([seed, 20])
@@ -274,13 +275,14 @@ def section_settle(arms: int, seed: int, rate: float, max_step: float = SETTLE_S
             rng.uniform(0.8, 1.2, (3, n))  # mismatch_run's draw: the next arms stay the same
             continue
         arm = arm0.with_coordinates(coordinates)
-        ctl = PccController(arm, rate_hz=rate)
+        ctl = PccController(arm, rate_hz=rate, time_constant=time_constant)
         f = ctl.figures()
         k_cl, k_own = ctl.tip_stiffness()
         step, push = step_push_run(arm, target, kick, rate, controller=ctl)
-        moving = moving_run(arm, theta0, phi0, rate, controller=PccController(arm, rate_hz=rate),
+        moving = moving_run(arm, theta0, phi0, rate, controller=PccController(
+                                arm, rate_hz=rate, time_constant=time_constant),
                             max_step=max_step)
-        mismatch = mismatch_run(arm, target, rng, rate)
+        mismatch = mismatch_run(arm, target, rng, rate, time_constant=time_constant)
         ok = (step <= limit and push <= limit and moving <= SHAPE_TARGET
               and mismatch <= MISMATCH_TARGET)
         good += ok
@@ -435,6 +437,9 @@ def main() -> None:
                         help="PCCPlant's largest step [s] on --section settle's moving "
                         "reference (default 0.1 ms: at the plant's 1 ms it shows the plant's "
                         "error on long arms; SETTLE_STEP)")
+    parser.add_argument("--time-constant", type=float, default=None, metavar="S",
+                        help="settle: the controllers' compliance parameter [s] "
+                             "(PccController(time_constant=); default the stiff rule)")
     parser.add_argument("--only", type=int, nargs="+", default=None, metavar="I",
                         help="--section settle: run only these arms of the draw (the table's #)")
     args = parser.parse_args()
@@ -442,7 +447,7 @@ def main() -> None:
         section_random(args.arms, args.seed, args.rate)
     if args.section in ("settle", "all"):
         section_settle(args.arms, args.seed, args.rate, args.plant_step,
-                       None if args.only is None else set(args.only))
+                       None if args.only is None else set(args.only), args.time_constant)
     if args.section in ("light", "all"):
         section_light()
     if args.section in ("discretized", "all"):

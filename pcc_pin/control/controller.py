@@ -92,13 +92,15 @@ class PccController:
             its ``cutoff_hz``).
 
         feedback: ``"modal"`` (default) or ``"paper"`` (module docstring).
-        time_constant: the modal law's compliance parameter [s]: the slowest closed-loop
-            time constant aimed at; the default gains are each segment's softest ``K_P``
-            whose quasi-static mode meets it (``default_gains(..., time_constant=)``) and
-            the bandwidth the softest whose sampled loop meets it
-            (:func:`~pcc_pin.control.feedback.settling_bandwidth`). Default
-            :data:`~pcc_pin.control.gains.TIME_CONSTANT_TARGET` (issue 20's settling
-            target); larger is softer and slower.
+        time_constant: the modal law's compliance parameter [s], the slowest closed-loop
+            time constant aimed at. Default None: the stiff rule (``K_P = 2.5 k``, which
+            rejects a model's error: 0.6 mm on the paper's arm driving its
+            ``DiscretizedArm``) with the bandwidth for
+            :data:`~pcc_pin.control.gains.TIME_CONSTANT_TARGET`. Given: each segment's
+            softest ``K_P`` whose quasi-static mode meets it (``default_gains(...,
+            time_constant=)``) and the softest bandwidth whose sampled loop meets it
+            (:func:`~pcc_pin.control.feedback.settling_bandwidth`); larger is softer and
+            slower, and a model's error shows more (5.0 mm on that arm at 0.3 s).
         bandwidth: the modal law's ``w`` [rad/s] (overrides ``time_constant``'s).
         zeta: the modal law's damping ratio.
         integral: the integral action (:class:`~pcc_pin.control.feedback.IntegralAction`);
@@ -119,7 +121,7 @@ class PccController:
     def __init__(self, arm: SoftArm, kp: Sequence[float] | None = None,
                  kd: Sequence[float] | None = None, eps: float = 0.05, *,
                  rate_hz: float = DEFAULT_RATE_HZ, check: bool = True,
-                 feedback: Feedback = "modal", time_constant: float = TIME_CONSTANT_TARGET,
+                 feedback: Feedback = "modal", time_constant: float | None = None,
                  bandwidth: float | None = None,
                  zeta: float = ZETA, integral: bool | None = None,
                  integral_time: float | None = None) -> None:
@@ -131,9 +133,10 @@ class PccController:
             raise InputError(f"eps must be finite and >= 0, got {eps}")
         self.arm = arm
         self.rate_hz = float(rate_hz)
-        if not 0.0 < time_constant < math.inf:
+        if time_constant is not None and not 0.0 < time_constant < math.inf:
             raise InputError(f"time_constant must be finite and > 0 [s], got {time_constant}")
-        self.time_constant = float(time_constant)
+        #: the compliant rule's time constant [s] (None: the stiff rule)
+        self.time_constant = None if time_constant is None else float(time_constant)
         # the modal law's default gains are the rule's: (23) leaves quasi-static modes slow
         dkp, dkd = (default_gains(arm, rate_hz, paper=feedback == "paper", time_constant=(
             None if feedback == "paper" else time_constant))
@@ -161,7 +164,8 @@ class PccController:
         self._loop: LoopModel | None = None
         self.law: ModalLaw | None = None
         if feedback == "modal":
-            w = (settling_bandwidth(self.loop_model(), self.kp, self.kd, zeta, time_constant)
+            w = (settling_bandwidth(self.loop_model(), self.kp, self.kd, zeta,
+                                    time_constant or TIME_CONSTANT_TARGET)
                  if bandwidth is None else bandwidth)
             self.law = law_for(arm, w, zeta)
         self.integral = self._integral_action(integral, integral_time, arm.nq)
@@ -231,7 +235,8 @@ class PccController:
         """Two lines: the feedback with its bandwidth and the static tip stiffness beside the
         arm's own; the sampled loop's figures (:meth:`figures`)."""
         law = ("(17) alone (feedback='paper')" if self.law is None else
-               f"(17) + modal law for a time constant of {self.time_constant:g} s, bandwidth "
+               f"(17) + modal law for a time constant of "
+               f"{self.time_constant or TIME_CONSTANT_TARGET:g} s, bandwidth "
                f"{self.law.bandwidth:.3g} rad/s, zeta {self.law.zeta:g}")
         if self.integral is not None:
             law += f", integral action tau_I {self.integral.integral_time:.3g} s"

@@ -60,6 +60,7 @@ def parse_controller(raw: Mapping[str, Any], arm: SoftArm, rate_hz: float) -> Co
         "feedback": choice(*FEEDBACKS, default=None),
         "bandwidth": number(0, MAX_BANDWIDTH, default=None),
         "integral": boolean(default=None),
+        "time_constant": number(0, 100, lo_open=True, default=None),
     })
     if (v["kind"] == "policy") != (v["policy"] is not None):
         raise ConfigError("controller.policy: kind = 'policy' and a policy file go together")
@@ -68,15 +69,18 @@ def parse_controller(raw: Mapping[str, Any], arm: SoftArm, rate_hz: float) -> Co
     modal = v["feedback"] == "modal"
     if not modal and v["bandwidth"] is not None:
         raise ConfigError("controller.bandwidth: only with controller.feedback = 'modal'")
-    kp0, kd0 = default_gains(arm, rate_hz, paper=not modal,
-                             time_constant=TIME_CONSTANT_TARGET if modal else None)
+    if not modal and v["time_constant"] is not None:
+        raise ConfigError("controller.time_constant: only with controller.feedback = 'modal'")
+    # the simulation's PccController: the stiff rule unless a time constant is given
+    kp0, kd0 = default_gains(arm, rate_hz, paper=not modal, time_constant=v["time_constant"])
     kp = np.array(v["kp"]) if v["kp"] is not None else kp0
     kd = np.array(v["kd"]) if v["kd"] is not None else kd0
     cutoff = v["velocity_cutoff_hz"] or None
     lm = LoopModel(arm, rate_hz, cutoff_hz=cutoff)
     w = None
     if modal:
-        w = settling_bandwidth(lm, kp, kd) if v["bandwidth"] is None else v["bandwidth"]
+        w = (settling_bandwidth(lm, kp, kd, target=v["time_constant"] or TIME_CONSTANT_TARGET)
+             if v["bandwidth"] is None else v["bandwidth"])
         lm = lm.with_extra(law_for(arm, w))
     ti = None
     if modal if v["integral"] is None else v["integral"]:  # on where the loop keeps stable
