@@ -169,7 +169,7 @@ class Engine:
         self.W = self.new_work()
         self.xi, self.v, self.a = self.views(self.W)
         m = self.m
-        self.plant_buffer = np.empty(5 * m * m + 3 * m)  # kernels.e_plant_jacobian's
+        self.plant_buffer = np.empty(K.buffer_size(m))  # kernels.e_plant_jacobian's
         self.plant_pivots = np.empty(m, dtype=np.int64)
         self.W2 = self.new_work()
         _, self.v2, self.a2 = self.views(self.W2)
@@ -307,13 +307,15 @@ class Engine:
                    W: np.ndarray, views: tuple[np.ndarray, ...],
                    forces: Callable[[np.ndarray, np.ndarray, int], np.ndarray] | None = None,
                    reuse: bool = False) -> tuple[np.ndarray, np.ndarray, float, float]:
-        """``(q+, v+, error estimate, largest bend)``: one ROS2 step of ``h`` from
-        ``(q, dq)`` (``W`` at ``(q, dq, 0)``; ``kernels.e_plant_jacobian``,
-        ``kernels.e_plant_finish``; the error estimate is inf if the step is not finite).
+        """``(q+, v+, error estimate, largest bend)``: one RA34PW2 step of ``h`` from
+        ``(q, dq)`` (``W`` at ``(q, dq, 0)``; ``kernels.e_plant_jacobian``, then
+        ``kernels.e_plant_next`` for each later stage after an RNEA and the joint Jacobians at
+        its point; the error estimate is inf if the step is not finite).
         ``forces(q, v, stage)``: external generalised forces, ``[Q | dQ/dq | dQ/dqd]`` at
-        the step's start (stage 0) and ``Q`` at its second stage (1). ``reuse``: the inertial
-        terms' derivatives of the last step taken without it (``kernels.e_plant_reuse``: an
-        RNEA and the joint Jacobians instead of ``computeRNEADerivatives``)."""
+        the step's start (stage 0) and ``Q`` at the later stages' points (1-3, at times
+        ``kernels.NODES``). ``reuse``: the inertial terms' derivatives of the last step taken
+        without it (``kernels.e_plant_reuse``: an RNEA and the joint Jacobians instead of
+        ``computeRNEADerivatives``)."""
         K, m, model, data = self.kernels, self.m, self.model, self.data
         buf, piv, P = self.plant_buffer, self.plant_pivots, self.P
         ext = self.none if forces is None else forces(q, dq, 0)
@@ -326,20 +328,20 @@ class Engine:
             pin.computeRNEADerivatives(model, data, *views)
             st = K.e_plant_jacobian(self.chart_id, q, dq, tau, h, W, self.tau, self.Rq1,
                                     self.Rv1, self.MT1, P, ext, buf, piv, self.W)
-        if st:
-            o = 3 * m * m + m
-            if st < 0:  # not finite
-                return buf[o: o + m].copy(), buf[o + m: o + 2 * m].copy(), math.inf, math.nan
+        o = K.PLANT_Y * m * m
+        if st > 0:
             self.check(st, ("q", "dq", "", "tau_a"), (q, dq, None, tau))
-        f = pin.rnea(model, data, self.xi, self.v, self.a)
-        pin.computeJointJacobians(model, data, self.xi)  # after the RNEA: data.J stays valid
-        self.stamp += 2
-        if forces is not None:
-            o = 3 * m * m + m
-            ext = forces(buf[o: o + m], buf[o + m: o + 2 * m], 1)
         out = np.empty(2 * m + 2)
-        K.e_plant_finish(self.chart_id, q, dq, tau, f, self.J1, self.W, P, ext, h, buf, piv,
-                         out)
+        for i in range(1, K.STAGES):
+            if st:  # a stage's point is not a state
+                return buf[o: o + m].copy(), buf[o + m: o + 2 * m].copy(), math.inf, math.nan
+            f = pin.rnea(model, data, self.xi, self.v, self.a)
+            pin.computeJointJacobians(model, data, self.xi)  # after the RNEA: data.J stays valid
+            self.stamp += 2
+            if forces is not None:
+                ext = forces(buf[o: o + m], buf[o + m: o + 2 * m], i)
+            st = K.e_plant_next(self.chart_id, i, q, dq, tau, f, self.J1, self.W, P, ext, h,
+                                buf, piv, out)
         return out[:m], out[m: 2 * m], out.item(2 * m), out.item(2 * m + 1)
 
     def feedforward(self, q: np.ndarray, dq: np.ndarray, dq_des: object, ddq_des: object

@@ -291,12 +291,12 @@ class ArmState:
         return self._e.feedforward(self._q, self._dq, dq_des, ddq_des)
 
     def step(self, tau_a: object, h: float) -> tuple[np.ndarray, np.ndarray, float, float]:
-        """``(q+, qd+, err, bend)`` after ``h`` [s] under ``tau_a``: one step of the two-stage
-        Rosenbrock method of ``PCCPlant`` (``kernels.e_plant_jacobian``: one
-        ``computeRNEADerivatives``, one LU, two forward dynamics); ``err`` [rad] estimates the
-        step's local error in ``q`` against the embedded first-order solution (inf if the
-        step is not finite), ``bend`` [rad] is the largest ``|(theta_x, theta_y)|`` of ``q+``
-        (theta_xy)."""
+        """``(q+, qd+, err, bend)`` after ``h`` [s] under ``tau_a``: one step of the four-stage
+        Rosenbrock-W method of ``PCCPlant`` (RA34PW2, ``kernels.e_plant_jacobian``: one
+        ``computeRNEADerivatives``, one LU, three forward dynamics); ``err`` [rad] estimates
+        the step's local error against the embedded second-order solution (``PCCPlant``'s
+        norm, velocities included; inf if the step is not finite), ``bend`` [rad] is the
+        largest ``|(theta_x, theta_y)|`` of ``q+`` (theta_xy)."""
         e = self._e
         tau = e.vector(tau_a, "tau_a")
         return e.plant_step(self._q, self._dq, tau, float(h), self._W, self._views)

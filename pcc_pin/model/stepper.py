@@ -20,11 +20,11 @@ Attempt = Callable[..., tuple[np.ndarray, np.ndarray, float, float]]
 
 
 class PlantStepper:
-    """:meth:`~.state.ArmState.step` (ROS2, ``kernels.e_plant_jacobian``) of one arm from
+    """:meth:`~.state.ArmState.step` (RA34PW2, ``kernels.e_plant_jacobian``) of one arm from
     any ``(q, qd)``, on a work array kept between calls (a plant's steps need none of the
     state's other quantities), with optional external forces: ``forces(q, qd, stage)``, the
     external generalised force ``[Q | dQ/dq | dQ/dqd]`` at the step's start (stage 0; flat,
-    ``nq + 2 nq^2``) and ``Q`` at its second stage (1), whose Jacobians enter the step
+    ``nq + 2 nq^2``) and ``Q`` at its later stages (1-3), whose Jacobians enter the step
     matrix as ``-dQ/dq``, ``-dQ/dqd`` (``Engine.plant_step``).
 
     Args:

@@ -22,7 +22,8 @@ from .scene import Scene
 #: Default largest step [s]: one step per period of a 1 kHz loop.
 MAX_STEP = 1e-3
 
-#: Largest accepted estimate of a step's local error in ``q`` [rad]; a step above it is
+#: Largest accepted estimate of a step's local error [rad] (``PCCPlant``: in ``q`` and, by
+#: ``kernels.plant.velocity_error``, in ``v``); a step above it is
 #: redone smaller (:class:`AdaptiveSteps`, down to ``max_step / 2**MAX_HALVINGS``). Derived from
 #: what a closed loop judged at 1 % of the length (~1e-2 rad of bend) may take: a loop
 #: excited every tick (an unblended moving reference) takes its steps near the tolerance, so
@@ -41,20 +42,22 @@ STEP_TOLERANCE = 2e-6
 MAX_HALVINGS = 12
 
 #: The step-size controller (Hairer, Norsett and Wanner, *Solving ODE I*, II.4): the error
-#: estimate ``err`` of ROS2 is the distance to its embedded first-order solution, ``~ c h^2``,
-#: so after an accepted step of ``h`` the next is ``h min(GROW, max(1, SAFETY (tol /
-#: err)^(1/2)))`` (not growing right after a rejection; not shrinking either: a step within
+#: estimate ``err`` is the distance to an embedded solution of lower order, ``~ c h^p``
+#: (``p = AdaptiveSteps.error_order``: 3 for ``PCCPlant``'s RA34PW2, 2 for ``HybridPlant``'s
+#: ROS2), so after an accepted step of ``h`` the next is ``h min(GROW, max(1, SAFETY (tol /
+#: err)^(1/p)))`` (not growing right after a rejection; not shrinking either: a step within
 #: ``tol`` stays, as a period that passes whole stays one step), at most ``max_step``, and a
-#: rejected one is redone with ``h max(SHRINK, SAFETY (tol / err)^(1/2))``. ``SAFETY = 0.6``
-#: aims at ``0.36 tol``: a run's global error then stays at or below that of redoing each
+#: rejected one is redone with ``h max(SHRINK, SAFETY (tol / err)^(1/p))``. ``SAFETY = 0.6``
+#: aims at ``0.36 tol`` for ROS2 (``0.22 tol`` for RA34PW2); for ROS2 a run's global error
+#: then stays at or below that of redoing each
 #: period in halves (its steps ``max_step / 2^k``, between ``0.5`` and ``1`` of the largest
 #: within ``tol``), where 0.9 made it 1.5x larger and 0.7 1.07x on a stiff, damped arm
 #: given input jumps (``scripts/bench_step_control.py``); ``GROW`` and ``SHRINK`` bound a
 #: change where ``c`` itself changes (a contact starts, an input jumps).
 SAFETY, GROW, SHRINK = 0.6, 2.0, 0.2
 
-#: ``gamma`` of the two-stage Rosenbrock method, the smaller root of ``g^2 - 2 g + 1/2``
-#: (``kernels.ROS2_GAMMA``, here without loading the kernels).
+#: ``gamma`` of the two-stage Rosenbrock method ROS2 (``HybridPlant``'s step), the smaller
+#: root of ``g^2 - 2 g + 1/2`` (``kernels.ROS2_GAMMA``, here without loading the kernels).
 ROS2_GAMMA = 1.0 - 1.0 / math.sqrt(2.0)
 
 class AdaptiveSteps:
@@ -77,6 +80,9 @@ class AdaptiveSteps:
     rejected: int = 0
     contact_record: ContactRecord | None = None
     _h: float = math.inf  # the controller's next step [s] (inf: max_step)
+    #: The order ``p`` of the error estimate, ``err ~ c h^p`` (the controller's exponent
+    #: ``1/p``): 2 for ROS2 against its embedded Euler solution (``HybridPlant``).
+    error_order: int = 2
 
     def _restart(self) -> None:
         """``time = 0``, no steps counted, the next step ``max_step``."""
@@ -116,7 +122,7 @@ class AdaptiveSteps:
         ``attempt``: each of ``rest / ceil(rest / h)`` (``h`` the controller's, ``rest`` what
         is left of ``dt``), redone smaller while its estimate exceeds :data:`STEP_TOLERANCE`
         (down to ``max_step / 2**MAX_HALVINGS``, taken if finite); :attr:`time` follows."""
-        tol, h_max = STEP_TOLERANCE, self.max_step
+        tol, h_max, p = STEP_TOLERANCE, self.max_step, 1.0 / self.error_order
         h_min = h_max * 0.5 ** MAX_HALVINGS
         t0, done, h, grow = self.time, 0.0, min(self._h, h_max), GROW
         while done < dt:
@@ -132,13 +138,13 @@ class AdaptiveSteps:
                 q, v, done = q1, v1, done + hs if hs < rest else dt
                 self.steps += 1
                 self.time = t0 + done
-                f = grow if err <= 0.0 else min(grow, SAFETY * math.sqrt(tol / err))
+                f = grow if err <= 0.0 else min(grow, SAFETY * (tol / err) ** p)
                 h, grow = min(h_max, hs * max(1.0, f)), GROW
                 continue
             if hs <= h_min * (1 + 1e-9):
                 raise DivergenceError(f"{type(self).__name__} diverged at t = {self.time:.4f} s")
             self.rejected += 1
-            f = SAFETY * math.sqrt(tol / err) if err < math.inf else SHRINK
+            f = SAFETY * (tol / err) ** p if err < math.inf else SHRINK
             h, grow = max(h_min, hs * max(SHRINK, f)), 1.0
         self._h = h
         return q, v
@@ -147,37 +153,41 @@ class AdaptiveSteps:
 class PCCPlant(AdaptiveSteps):
     """``B qdd + C qd + G + K q + D qd = A tau_a`` (16), one linearly implicit step a period.
 
-    The step (``ArmState.step``) is the two-stage Rosenbrock method ROS2 (Verwer, Spee, Blom
-    and Hundsdorfer 1999) on ``y = (q, v)``, ``y' = f(y) = (v, a(q, v))``, with the exact
-    Jacobian ``J = df/dy`` from the analytic derivatives (one ``computeRNEADerivatives``,
-    ``kernels.e_plant_jacobian``), ``g = 1 - 1/sqrt(2)``:
+    The step (``ArmState.step``) is the four-stage Rosenbrock-W method RA34PW2 (ROS34PW2 of
+    Rang and Angermann, BIT 45, 2005; coefficients and Hairer and Wanner's form in
+    :mod:`pcc_pin.model.kernels.plant`) on ``y = (q, v)``, ``y' = f(y) = (v, a(q, v))``, with
+    ``W`` the Jacobian ``df/dy`` from the analytic derivatives (one
+    ``computeRNEADerivatives``, ``kernels.e_plant_jacobian``; the inertial terms' taken at
+    ``qdd = 0``), ``g = 0.4358665215``:
 
-        (I - g h J) k1 = f(y),    (I - g h J) k2 = f(y + h k1) - 2 k1,
-        y+ = y + h (3/2 k1 + 1/2 k2)
+        (I - g h W) z_i = g (f(y + h sum_{j<i} a_ij z_j) + sum_{j<i} c_ij z_j),  i = 1..4,
+        y+ = y + h sum_i m_i z_i
 
-    One LU of the ``2n x 2n`` reduced matrix ``B + g h (dID/dv + D) + g^2 h^2 dR/dq`` serves
-    both stages; the cost is one Jacobian and two forward dynamics. Second order, and
-    L-stable: stable for any ``h`` however stiff the springs (the point-mass ``B`` has
-    eigenvalues down to ~1e-7 of its largest) and the damping (overdamped modes to ~-1e7 1/s
-    vanish in one step instead of ringing, as they would under the trapezoidal rule).
-    Within one ``step(dt)``, a step after an accepted one reuses that step's inertial
-    derivatives ``dID/dq``, ``dID/dqd`` (gravity, Coriolis and centrifugal terms, the one
-    ``computeRNEADerivatives``) and takes all else at its own state (``B``, the springs,
-    damping, actuation, the contacts' Jacobians): ROS2 is a Rosenbrock-W method, of order 2
-    for any approximation ``W`` of the Jacobian (Verwer et al. 1999), and its embedded
-    linearly implicit Euler solution of order 1 for any ``W``, so the error estimate stays
-    ``~ h^2`` (its constant holds ``J - W``, which the controller then sees); the stiff terms
-    of ``J`` are exact in ``W``, so the step keeps its stability where they dominate. A
-    rejected step's successor takes them afresh. Measured: the same steps, trajectories
-    within ~4e-8 rad of the exact-Jacobian step's over 3 s (``scripts/bench_plant.py``).
-    Without damping the energy error is bounded and shrinks with ``h``
-    (``tests/test_pcc_plant.py``). The state lives in the singularity-free ``theta_xy``
-    coordinates whatever the arm's own (the physics is the same, and ``B`` stays full rank
-    when straight).
+    One LU of the ``n x n`` reduced matrix ``B + g h (dID/dv + D) + g^2 h^2 dR/dq`` serves
+    all four stages; the cost is one Jacobian and three forward dynamics. Third order for any
+    ``W`` (a W-method), so the terms left out of ``W`` and the option below keep the order;
+    L-stable and stiffly accurate: stable for any ``h`` however stiff the springs (the
+    point-mass ``B`` has eigenvalues down to ~1e-7 of its largest) and the damping
+    (overdamped modes to ~-1e7 1/s vanish in one step instead of ringing). The error estimate
+    is the distance ``e = y+ - y^`` to the embedded second-order solution (``~ h^3``), in the
+    norm ``max(max_i |e_q,i|, sqrt(e_v^T M e_v / k_min))``: the velocities' part is the
+    largest displacement of one coordinate whose spring (``k_min``, the arm's smallest
+    stiffness) would hold the kinetic energy of the velocity error, i.e. what a slow mode
+    makes of it (a mode of frequency ``w`` turns a velocity error ``dv`` into a swing ``dv /
+    w``), while a stiff mode's large velocity errors weigh little (issue 20: with the angles
+    alone, arm 35 of seed 50321 was off by 4.3 % of its length on the unblended moving
+    reference). With ``reuse_derivatives``, a step after an accepted one within one
+    ``step(dt)`` reuses that step's inertial derivatives ``dID/dq``, ``dID/dqd`` (gravity,
+    Coriolis and centrifugal terms) and takes all else at its own state (``B``, the springs,
+    damping, actuation, the contacts' Jacobians): a W-step of the same order whose stiff terms
+    are exact. A rejected step's successor takes them afresh. Without damping the energy
+    error is bounded and shrinks with ``h`` (``tests/test_pcc_plant.py``). The state lives in
+    the singularity-free ``theta_xy`` coordinates whatever the arm's own (the physics is the
+    same, and ``B`` stays full rank when straight).
 
     External forces (:mod:`.forces`): contact with a ``scene`` (:mod:`.contact`) and loads on
     the backbone (``tip_force``, ``wrenches``, ``loads``) add their generalised force ``Q`` to
-    (16); the step is then the same compiled ROS2 with ``Q``'s Jacobians in the step matrix
+    (16); the step is then the same compiled RA34PW2 with ``Q``'s Jacobians in the step matrix
     (:meth:`_forced_attempt`; the contacts' ``Q`` and Jacobians compiled too,
     :mod:`.contact_pairs`, on the pairs of tube balls and obstacles within one radius at the
     step's start), and the free one whenever no load is held and no pair is that close.
@@ -196,7 +206,7 @@ class PCCPlant(AdaptiveSteps):
             (a :class:`~pcc_pin.sim.contact_log.ContactRecord`; one more contact evaluation
             per call).
         reuse_derivatives: a period's later steps reuse its first accepted step's inertial
-            derivatives (ROS2 as a Rosenbrock-W step, :meth:`PlantStepper.attempts`): 1.3-1.6x
+            derivatives (RA34PW2 as a Rosenbrock-W step, :meth:`PlantStepper.attempts`): 1.3-1.6x
             faster per step, the same steps, within 1e-8 rad over 3 s on the benches; but on an
             undamped twisting arm spinning at ~20 rad/s the energy drift over 0.2 s grows from
             1-3e-5 to 2e-3 of the energy (the stale Coriolis derivatives, which the embedded
@@ -222,6 +232,7 @@ class PCCPlant(AdaptiveSteps):
         self._margin = float(self.arm.radii.max())
         self.n_segments = arm.n_segments
         self.set_loads(tip_force, wrenches, loads)
+        self.error_order = 3  # RA34PW2 against its embedded second-order solution
         self.contact_record = ContactRecord.of(self.contact) if record_contacts else None
         self.max_step = float(max_step)
         self.base = np.ascontiguousarray(arm.base, dtype=float)
@@ -319,14 +330,14 @@ class PCCPlant(AdaptiveSteps):
     def _forced_attempt(self, q: np.ndarray, v: np.ndarray, h: float, attempt: Attempt,
                         touching: bool, itself: np.ndarray | None = None
                         ) -> tuple[np.ndarray, np.ndarray, float, float]:
-        """The step of ``ArmState.step`` (ROS2, ``kernels.e_plant_jacobian``) with the external
+        """The step of ``ArmState.step`` (RA34PW2, ``kernels.e_plant_jacobian``) with the external
         forces: ``Q`` on the right-hand side, ``-dQ/dq`` and ``-dQ/dqd`` in the step matrix
         ``S = B + g h (dID/dqd + D - dQ/dqd) + (g h)^2 (dID/dq + K + d(D qd)/dq - d(A tau)/dq
         - dQ/dq)`` (``dID`` at ``qdd = 0``, as there); the contacts of the candidate pairs
         (``touching``: :meth:`~.contact_pairs.ContactPairs.start` found some at the
         step's start, within one radius), the self-contacts of the segment pairs ``itself``,
         the loads without derivatives; ``attempt`` is ``PlantStepper.attempts``'."""
-        m, t, tau = self.arm.nq, self.time, self.tau_a
+        m, t, tau, nodes = self.arm.nq, self.time, self.tau_a, self.arm._engine.kernels.NODES
         mm = m * m
         pairs = self._pairs if touching else None
         loads = self.loads if self.loads else None
@@ -337,7 +348,7 @@ class PCCPlant(AdaptiveSteps):
             out = pairs.forces(x, xd, stage) if pairs is not None else np.zeros(
                 m + 2 * mm if stage == 0 else m)
             if loads is not None:
-                out[:m] += loads.generalised(t + stage * h, x, xd)
+                out[:m] += loads.generalised(t + nodes[stage] * h, x, xd)
             if itself is not None:
                 c = self.contact.self_contact.evaluate(x, xd, itself)
                 out[:m] += c.generalised
@@ -354,7 +365,7 @@ class PCCPlant(AdaptiveSteps):
         if cm is not None and cm.friction > 0 and err < math.inf and (
                 (pairs is not None and pairs.slip_reverses(v, vn))
                 or (own and own[0].slip_reverses(v, vn, cm.stiction_speed))):
-            # through stick in one step: ROS2 overshoots there (friction's slope jumps from
+            # through stick in one step: the Rosenbrock step overshoots there (friction's slope jumps from
             # ~0 to 2 mu F_n / v_s), the linearly implicit Euler step does not (with the
             # secant slope, a slide slows by the factor 1 - (mu F_n - f) / (mu F_n) at most)
             ext = start[0]

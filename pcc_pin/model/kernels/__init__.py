@@ -188,18 +188,27 @@ from .estimate import e_estimate, e_read_frames  # noqa: E402
 from .forces import e_wrenches  # noqa: E402
 from .links import e_link_rhs, e_link_update  # noqa: E402
 from .modal import NOT_SPD, e_integral, e_modal_control, e_modal_gains  # noqa: E402
-from .plant import ROS2_GAMMA, e_plant_finish, e_plant_jacobian, e_plant_reuse  # noqa: E402
+from .plant import (  # noqa: E402
+    NODES,
+    PLANT_Y,
+    ROS2_GAMMA,
+    STAGES,
+    buffer_size,
+    e_plant_jacobian,
+    e_plant_next,
+    e_plant_reuse,
+)
 from .tables import PT_BELOW, XY_BELOW  # noqa: E402
 
 _timer.cancel()
 
-__all__ = ["LENGTH", "NONFINITE", "NQX", "NS", "PHI_THETA", "PT_BELOW", "ROS2_GAMMA", "ROWS",
+__all__ = ["LENGTH", "NONFINITE", "NODES", "NQX", "NS", "PHI_THETA", "PLANT_Y", "STAGES", "buffer_size", "PT_BELOW", "ROS2_GAMMA", "ROWS",
            "SIZE", "TAIL", "THETA_XY", "XY_BELOW", "e_actuation_blocks", "e_clik", "e_control",
            "e_chord_frames", "e_coriolis", "e_envelope", "e_estimate", "e_feedback",
            "e_read_frames", "k_clamp",
            "k_pt_to_xy", "k_rename", "k_xy_to_pt",
            "e_forward", "e_forward_derivatives", "e_id_derivatives", "e_impedance", "e_jacobians",
-           "e_link_rhs", "e_link_update", "e_map_derivatives", "e_mass", "e_plant_finish",
+           "e_link_rhs", "e_link_update", "e_map_derivatives", "e_mass", "e_plant_next",
            "e_plant_jacobian", "e_plant_reuse", "e_shapes", "e_solve_actuation", "e_tip",
            "e_wrenches",
            "k_control_inputs", "k_feedforward_inputs", "k_inputs", "k_pullback", "offsets",

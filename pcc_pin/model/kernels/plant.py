@@ -1,7 +1,7 @@
-"""The plant's step (``PCCPlant``): the two-stage Rosenbrock method ROS2 on ``y = (q, v)``,
-its step matrix and first stage with the exact Jacobian (:func:`e_plant_jacobian`) or with
-the inertial terms' derivatives of an earlier state (:func:`e_plant_reuse`, a W-step), and
-its second stage (:func:`e_plant_finish`)."""
+"""The plant's step (``PCCPlant``): the four-stage Rosenbrock-W method RA34PW2 on
+``y = (q, v)`` with its embedded second-order solution, its step matrix and first stage with
+the exact inertial derivatives (:func:`e_plant_jacobian`) or with those of an earlier state
+(:func:`e_plant_reuse`), and its later stages (:func:`e_plant_next`)."""
 
 from __future__ import annotations
 
@@ -10,14 +10,103 @@ import math
 import numpy as np
 
 from .common import _F, _I, _V, _check, _sig, dofs, entry, jit
-from .dynamics import _add_stiffness, _impedance_all, id_derivatives, params
+from .dynamics import _add_stiffness, _impedance_all, id_derivatives, params, stiffness_diagonal
 from .entries import _forward, e_mass, k_inputs, k_pullback
 from .linalg import lu_apply, lu_factor
 
-#: ``gamma`` of the plant's two-stage Rosenbrock method (ROS2): a root of
+#: ``gamma`` of the two-stage Rosenbrock method ROS2 (``HybridPlant``'s step): a root of
 #: ``gamma^2 - 2 gamma + 1/2 = 0``, the smaller one (smaller error constant; both are
 #: L-stable).
 ROS2_GAMMA = 1.0 - 1.0 / math.sqrt(2.0)
+
+# RA34PW2 (ROS34PW2) of J. Rang and L. Angermann, "New Rosenbrock W-methods of order 3 for
+# partial differential algebraic equations of index 1", BIT Numer. Math. 45 (2005) 761-787,
+# in the notation of Hairer and Wanner, *Solving ODE II*, IV.7 (7.4):
+#
+#     (I - h gamma W) k_i = h f(y + sum_j alpha_ij k_j) + h W sum_{j<i} gamma_ij k_j,
+#     y+ = y + sum_i b_i k_i,   y^ = y + sum_i b^_i k_i,
+#
+# with any matrix W in place of the Jacobian (a W-method: order 3 whatever W, embedded order
+# 2), L-stable and stiffly accurate (b_i = alpha_4i + gamma_4i). The published 17 digits.
+#: ``gamma`` (the diagonal of the stage table) of RA34PW2.
+RA34PW2_GAMMA = 4.3586652150845900e-01
+#: RA34PW2's ``alpha_ij`` (strictly lower triangular), ``gamma_ij`` (lower triangular, the
+#: diagonal ``RA34PW2_GAMMA``), ``b_i`` (third order) and ``b^_i`` (embedded, second order).
+RA34PW2_ALPHA = np.array([
+    [0.0, 0.0, 0.0, 0.0],
+    [8.7173304301691801e-01, 0.0, 0.0, 0.0],
+    [8.4457060015369423e-01, -1.1299064236484185e-01, 0.0, 0.0],
+    [0.0, 0.0, 1.0, 0.0]])
+RA34PW2_GAMMAS = np.array([
+    [RA34PW2_GAMMA, 0.0, 0.0, 0.0],
+    [-8.7173304301691801e-01, RA34PW2_GAMMA, 0.0, 0.0],
+    [-9.0338057013044082e-01, 5.4180672388095326e-02, RA34PW2_GAMMA, 0.0],
+    [2.4212380706095346e-01, -1.2232505839045147e+00, 5.4526025533510214e-01, RA34PW2_GAMMA]])
+RA34PW2_B = np.array([2.4212380706095346e-01, -1.2232505839045147e+00, 1.5452602553351020e+00,
+                      4.3586652150845900e-01])
+RA34PW2_BHAT = np.array([3.7810903145819369e-01, -9.6042292212423178e-02, 0.5,
+                         2.1793326075422950e-01])
+#: Stages of the plant's step.
+STAGES = 4
+#: The stages' times ``c_i = sum_j alpha_ij`` [fractions of ``h``].
+NODES = RA34PW2_ALPHA.sum(axis=1)
+# Hairer and Wanner's transformed form (IV.7, (7.25)), which needs no product with W: with
+# u_i = sum_j gamma_ij k_j and z_i = u_i / h,
+#
+#     (I - h gamma W) z_i = gamma (f(y + h sum_{j<i} a_ij z_j) + sum_{j<i} c_ij z_j),
+#     y+ = y + h sum_i m_i z_i,     y+ - y^ = h sum_i e_i z_i,
+#
+# a = alpha Gamma^-1, c = diag(1/gamma) - Gamma^-1, m = b Gamma^-1, e = (b - b^) Gamma^-1.
+_GI = np.linalg.inv(RA34PW2_GAMMAS)
+_A = RA34PW2_ALPHA @ _GI
+_C = np.tril(np.diag(1.0 / np.diag(RA34PW2_GAMMAS)) - _GI, -1)
+_M = RA34PW2_B @ _GI
+_E = (RA34PW2_B - RA34PW2_BHAT) @ _GI
+#: Offset of the stage's point ``Y`` in the plant's buffer (:func:`buffer_size`) of ``m``
+#: coordinates: ``PLANT_Y * m * m``.
+PLANT_Y = 3
+
+
+def buffer_size(m: int) -> int:
+    """Length of the plant's work buffer for ``m`` coordinates (``mm = m^2``): ``[LU of S | M
+    | Q | Y (the stage's point: q, v) | z_1 .. z_4 (q, v each) | dID/dq | dID/dqd]``."""
+    return 5 * m * m + (2 + 2 * STAGES) * m
+
+
+@jit
+def _solve(S, M, Q, piv, gh, rq, rv, z):
+    """``(I - g h J) z = r`` on ``y = (q, v)`` into ``z = [z_q | z_v]``: ``S z_v = M r_v - g h Q
+    r_q``, ``z_q = r_q + g h z_v`` (:func:`e_plant_jacobian`), ``S`` factored."""
+    m = rq.size
+    x = np.empty((m, 1))
+    for a in range(m):
+        acc = 0.0
+        for b in range(m):
+            acc += M[a, b] * rv[b] - gh * Q[a, b] * rq[b]
+        x[a, 0] = acc
+    lu_apply(S, piv, x)
+    for a in range(m):
+        z[m + a] = x[a, 0]
+        z[a] = rq[a] + gh * x[a, 0]
+
+
+@jit
+def _point(chart, i, q, v, h, buf, W1):
+    """Stage ``i``'s point ``Y_i = y + h sum_{j<i} a_ij z_j`` (0-based ``i``) into ``buf``'s
+    ``Y``, and ``W1`` at ``(Y_q, Y_v, 0)`` (:func:`k_inputs`); -1 if it is not a state (not
+    finite, a length <= 0), else 0."""
+    m = q.size
+    o = 3 * m * m
+    for a in range(m):
+        dq = 0.0
+        dv = 0.0
+        for j in range(i):
+            z = o + 2 * m * (j + 1)
+            dq += _A[i, j] * buf[z + a]
+            dv += _A[i, j] * buf[z + m + a]
+        buf[o + a] = q[a] + h * dq
+        buf[o + m + a] = v[a] + h * dv
+    return -1 if k_inputs(chart, buf[o: o + m], buf[o + m: o + 2 * m], np.zeros(m), W1) else 0
 
 
 @jit
@@ -26,16 +115,16 @@ def _plant_stage(chart, q, v, tau, h, B, hb, P, ext, buf, piv, W1):
     G`` and the ``dID/dq``, ``dID/dqd`` in ``buf``."""
     m = q.size
     mm = m * m
-    o = 3 * mm + 3 * m
+    o = 3 * mm + (2 + 2 * STAGES) * m
     Dq = buf[o: o + mm].reshape((m, m))
     Dv = buf[o + mm: o + 2 * mm].reshape((m, m))
     A, Dm, dAt, dDw, rhs = _impedance_all(chart, q, v, tau, P)
     o_f = params(P)[1]
-    gh = ROS2_GAMMA * h
+    g = RA34PW2_GAMMA
+    gh = g * h
     S = buf[:mm].reshape((m, m))
     M = buf[mm: 2 * mm].reshape((m, m))
     Q = buf[2 * mm: 3 * mm].reshape((m, m))
-    k1 = buf[3 * mm: 3 * mm + m].reshape((m, 1))
     Pv = Dv.copy()  # dID/dqd - dQ_e/dqd, then + D below (the order of main's sums)
     forced = ext.size > 0
     for a in range(m):
@@ -47,21 +136,22 @@ def _plant_stage(chart, q, v, tau, h, B, hb, P, ext, buf, piv, W1):
                 Pv[a, b] -= ext[m + mm + a * m + b]
         M[a, a] += P[o_f + a]
     _add_stiffness(chart, P, Q, 1.0)
+    z = buf[3 * mm + 2 * m: 3 * mm + 4 * m]
+    x = np.empty((m, 1))
     for a in range(m):
-        acc = rhs[a] - hb[a]
+        acc = rhs[a] - hb[a]  # M a
         if forced:
             acc += ext[a]
         for b in range(m):
             S[a, b] = M[a, b] + gh * (Pv[a, b] + Dm[a, b]) + gh * gh * Q[a, b]
             acc -= gh * Q[a, b] * v[b]
-        k1[a, 0] = acc
+        x[a, 0] = g * acc
     lu_factor(S, piv)
-    lu_apply(S, piv, k1)
-    o = 3 * mm + m
-    for a in range(m):
-        buf[o + a] = q[a] + h * (v[a] + gh * k1[a, 0])
-        buf[o + m + a] = v[a] + h * k1[a, 0]
-    return -1 if k_inputs(chart, buf[o: o + m], buf[o + m: o + 2 * m], np.zeros(m), W1) else 0
+    lu_apply(S, piv, x)
+    for a in range(m):  # z_1 = (I - g h J)^-1 g f(y)
+        z[m + a] = x[a, 0]
+        z[a] = g * v[a] + gh * x[a, 0]
+    return _point(chart, 1, q, v, h, buf, W1)
 
 
 @entry(_sig(_I, _V, _V, _V, _F, _V, _V, _V, _V, _V, _V, _V, _V, "int64[::1]", _V))
@@ -74,15 +164,15 @@ def e_plant_jacobian(chart, q, v, tau, h, W, f, Rq1, Rv1, MT1, P, ext, buf, piv,
     ``Q = dR/dq = dID/dq + K + d(D v)/dq - d(A tau)/dq``, ``Pv = dR/dv = dID/dv + D``; here
     ``dID/dq``, ``dID/dv`` are taken at ``qdd = 0`` (this leaves out ``d(B qdd)/dq``: the method
     keeps its order for any Jacobian, being a W-method, and needs no forward dynamics first).
-    A Rosenbrock stage ``(I - g h J) k = r`` (``g = ROS2_GAMMA``) reads
+    A Rosenbrock stage ``(I - g h J) z = r`` (``g = RA34PW2_GAMMA``) reads
 
-        S k_v = M r_v - g h Q r_q,    k_q = r_q + g h k_v,    S = M + g h Pv + g^2 h^2 Q
+        S z_v = M r_v - g h Q r_q,    z_q = r_q + g h z_v,    S = M + g h Pv + g^2 h^2 Q
 
-    and for the first, ``r = f(y) = (v, a)``, ``M r_v = M a = A tau - C v - G - K q - D v``.
-    Writes ``buf = [LU of S | M | Q (each 4n^2, row-major) | k1_v | q1 | v1 | dID/dq |
-    dID/dqd]`` (``y1 = y + h k1``, where the second stage evaluates ``f``; the last two for
-    :func:`e_plant_reuse`), the pivots ``piv`` and ``W1`` at
-    ``(q1, v1, 0)`` (:func:`k_inputs`; status -1 if ``y1`` is not a state: not finite, or a
+    and for the first, ``r = g f(y) = g (v, a)``, ``M a = A tau - C v - G - K q - D v``.
+    Writes ``buf`` (:func:`buffer_size`: ``[LU of S | M | Q | Y | z_1 .. z_4 | dID/dq |
+    dID/dqd]``, matrices row-major; ``Y = y + h a_21 z_1``, where the second stage evaluates
+    ``f``; the last two for :func:`e_plant_reuse`), the pivots ``piv`` and ``W1`` at
+    ``(Y_q, Y_v, 0)`` (:func:`k_inputs`; status -1 if ``Y`` is not a state: not finite, or a
     length <= 0).
 
     External forces ``ext = [Q_e (m) | dQ_e/dq | dQ_e/dqd (m^2 each, row-major)]`` (or empty:
@@ -96,7 +186,7 @@ def e_plant_jacobian(chart, q, v, tau, h, W, f, Rq1, Rv1, MT1, P, ext, buf, piv,
         return st
     Dq, Dv, B = id_derivatives(chart, q, v, np.zeros(m), W, f, Rq1.reshape((nv, nv)),
                                Rv1.reshape((nv, nv)), MT1.reshape((nv, nv)))
-    o = 3 * mm + 3 * m
+    o = 3 * mm + (2 + 2 * STAGES) * m
     buf[o: o + mm] = Dq.ravel()
     buf[o + mm: o + 2 * mm] = Dv.ravel()
     hb = np.empty(m)
@@ -107,12 +197,11 @@ def e_plant_jacobian(chart, q, v, tau, h, W, f, Rq1, Rv1, MT1, P, ext, buf, piv,
 @entry(_sig(_I, _V, _V, _V, _F, _V, _V, _V, _V, _V, _V, "int64[::1]", _V))
 def e_plant_reuse(chart, q, v, tau, h, W, f, J1, P, ext, buf, piv, W1):
     """:func:`e_plant_jacobian` with the ``dID/dq``, ``dID/dqd`` it stored in ``buf`` at an
-    earlier state (a Rosenbrock-W step: ROS2 keeps its order 2 for any approximation of the
-    Jacobian, Verwer et al. 1999), after ``pin.rnea`` (``f``) and
-    ``computeJointJacobians`` (``J1``) at ``W``'s ``(xi, v, 0)`` instead of
-    ``computeRNEADerivatives``: ``B`` (:func:`~.entries.e_mass`), the springs,
-    damping, actuation and ``ext`` (with its derivatives) are those of ``(q, v)``; only the
-    inertial terms' derivatives are stale."""
+    earlier state (RA34PW2 is a W-method: it keeps its order 3 for any approximation of the
+    Jacobian), after ``pin.rnea`` (``f``) and ``computeJointJacobians`` (``J1``) at ``W``'s
+    ``(xi, v, 0)`` instead of ``computeRNEADerivatives``: ``B`` (:func:`~.entries.e_mass`),
+    the springs, damping, actuation and ``ext`` (with its derivatives) are those of ``(q,
+    v)``; only the inertial terms' derivatives are stale."""
     m = q.size
     st = _check(tau, m, 3)
     if st:
@@ -123,52 +212,89 @@ def e_plant_reuse(chart, q, v, tau, h, W, f, J1, P, ext, buf, piv, W1):
     return _plant_stage(chart, q, v, tau, h, B, hb, P, ext, buf, piv, W1)
 
 
-@entry(_sig(_I, _V, _V, _V, _V, _V, _V, _V, _V, _F, _V, "int64[::1]", _V))
-def e_plant_finish(chart, q, v, tau, f, J1, W1, P, ext, h, buf, piv, out):
-    """``out = [q+ | v+ | err | bend]`` of the two-stage Rosenbrock step (ROS2, Verwer et al.
-    1999; second order, L-stable) from :func:`e_plant_jacobian`'s ``buf`` and the forward
-    dynamics ``a1`` at ``y1`` (:func:`e_forward` with the external force ``ext`` (m, or empty),
-    ``f`` the RNEA and ``J1`` the joint Jacobians at ``W1``'s ``xi``):
-    ``k2 = (I - g h J)^-1 (f(y1) - 2 k1)``,
-    ``y+ = y + h (3/2 k1 + 1/2 k2)``. ``err = max |q+ - q_E|`` [rad], ``q_E = q + h k1q`` the
-    embedded first-order solution (the step's local error estimate; inf if ``y+`` is not
-    finite); ``bend``: the largest ``|(theta_x, theta_y)|`` of ``q+`` [rad] (theta_xy, ``d``
-    coordinates per segment)."""
+@jit
+def velocity_error(chart, P, M, ev):
+    """The velocity part of the step's error norm [rad, or m for ``delta_L``]:
+    ``sqrt(ev^T M ev / k_min)``, the largest displacement of any one coordinate (``k_min``
+    the smallest positive diagonal entry of ``K``) whose spring would hold the kinetic energy
+    ``ev^T M ev / 2`` of the velocity error ``ev``: a mode of frequency ``w`` answers a
+    velocity error with a displacement ``|ev| / w`` of that energy, so slow modes' velocity
+    errors weigh most and a stiff mode's little. 0 if no coordinate has a spring."""
+    m = ev.size
+    e = 0.0
+    for a in range(m):
+        acc = 0.0
+        for b in range(m):
+            acc += M[a, b] * ev[b]
+        e += ev[a] * acc
+    k = stiffness_diagonal(chart, P, m)
+    kmin = math.inf
+    for a in range(m):
+        if 0.0 < k[a] < kmin:
+            kmin = k[a]
+    return math.sqrt(max(e, 0.0) / kmin) if kmin < math.inf else 0.0
+
+
+@entry(_sig(_I, "int64", _V, _V, _V, _V, _V, _V, _V, _V, _F, _V, "int64[::1]", _V))
+def e_plant_next(chart, i, q, v, tau, f, J1, W1, P, ext, h, buf, piv, out):
+    """Stage ``i`` (1-3, 0-based) of the plant's step (RA34PW2; ``buf`` from
+    :func:`e_plant_jacobian` and the earlier stages) at its point ``Y`` in ``buf``, from the
+    forward dynamics ``a(Y)`` (:func:`e_forward` with the external force ``ext`` (m, or
+    empty), ``f`` the RNEA and ``J1`` the joint Jacobians at ``W1``'s ``xi``):
+    ``z_i = (I - g h J)^-1 g (f(Y) + sum_{j<i} c_ij z_j)``; then the next stage's point
+    (``Y``, ``W1``; status -1 if it is not a state) or, after the last, ``out = [q+ | v+ | err
+    | bend]``: ``y+ = y + h sum m_j z_j``, ``err = max(max |e_q|, velocity_error(e_v))`` of
+    ``e = y+ - y^ = h sum e_j z_j`` (the distance to the embedded second-order solution: the
+    step's local error estimate, ``~ h^3``; inf if ``y+`` is not finite), ``bend`` the largest
+    ``|(theta_x, theta_y)|`` of ``q+`` [rad] (theta_xy, ``d`` coordinates per segment)."""
     m = q.size
     mm = m * m
-    d = dofs(W1)
-    gh = ROS2_GAMMA * h
-    LU = buf[:mm].reshape((m, m))
-    M = buf[mm: 2 * mm].reshape((m, m))
-    Q = buf[2 * mm: 3 * mm].reshape((m, m))
-    k1v = buf[3 * mm: 3 * mm + m]
-    q1 = buf[3 * mm + m: 3 * mm + 2 * m]
-    v1 = buf[3 * mm + 2 * m: 3 * mm + 3 * m]
+    g = RA34PW2_GAMMA
+    o = 3 * mm
     fd = np.empty(m * (m + 3))
-    _forward(chart, q1, v1, tau, f, J1, W1, P, 0.0, ext if ext.size else np.zeros(m), fd)
-    a1 = fd[:m]
-    k1q = np.empty(m)
+    _forward(chart, buf[o: o + m], buf[o + m: o + 2 * m], tau, f, J1, W1, P, 0.0,
+             ext if ext.size else np.zeros(m), fd)
     rq = np.empty(m)
     rv = np.empty(m)
     for a in range(m):
-        k1q[a] = v[a] + gh * k1v[a]
-        rq[a] = v1[a] - 2.0 * k1q[a]
-        rv[a] = a1[a] - 2.0 * k1v[a]
-    k2 = np.zeros((m, 1))
-    for a in range(m):
-        for b in range(m):
-            k2[a, 0] += M[a, b] * rv[b] - gh * Q[a, b] * rq[b]
-    lu_apply(LU, piv, k2)
-    err = 0.0
+        dq = buf[o + m + a]
+        dv = fd[a]
+        for j in range(i):
+            z = o + 2 * m * (j + 1)
+            dq += _C[i, j] * buf[z + a]
+            dv += _C[i, j] * buf[z + m + a]
+        rq[a] = g * dq
+        rv[a] = g * dv
+    S = buf[:mm].reshape((m, m))
+    M = buf[mm: 2 * mm].reshape((m, m))
+    Q = buf[2 * mm: 3 * mm].reshape((m, m))
+    zi = o + 2 * m * (i + 1)
+    _solve(S, M, Q, piv, g * h, rq, rv, buf[zi: zi + 2 * m])
+    if i < STAGES - 1:
+        return _point(chart, i + 1, q, v, h, buf, W1)
+    eq = 0.0
+    ev = np.zeros(m)
     total = 0.0
     for a in range(m):
-        k2q = rq[a] + gh * k2[a, 0]
-        out[a] = q[a] + h * (1.5 * k1q[a] + 0.5 * k2q)
-        out[m + a] = v[a] + h * (1.5 * k1v[a] + 0.5 * k2[a, 0])
+        yq = 0.0
+        yv = 0.0
+        e = 0.0
+        for j in range(STAGES):
+            z = o + 2 * m * (j + 1)
+            yq += _M[j] * buf[z + a]
+            yv += _M[j] * buf[z + m + a]
+            e += _E[j] * buf[z + a]
+            ev[a] += _E[j] * buf[z + m + a]
+        out[a] = q[a] + h * yq
+        out[m + a] = v[a] + h * yv
+        ev[a] *= h
         total += out[a] + out[m + a]
-        err = max(err, abs(0.5 * h * (k1q[a] + k2q)))
+        eq = max(eq, abs(h * e))
+    err = max(eq, velocity_error(chart, P, M, ev))
+    d = dofs(W1)
     bend = 0.0
-    for i in range(m // d):
-        bend = max(bend, math.sqrt(out[d * i] ** 2 + out[d * i + 1] ** 2))
+    for k in range(m // d):
+        bend = max(bend, math.sqrt(out[d * k] ** 2 + out[d * k + 1] ** 2))
     out[2 * m] = err if math.isfinite(total) else math.inf
     out[2 * m + 1] = bend
+    return 0
