@@ -101,10 +101,10 @@ def main() -> None:
         rd = cpu_us(lambda: pin.computeRNEADerivatives(e.model, e.data, *z), s)
         rn = cpu_us(lambda: pin.rnea(e.model, e.data, *z), s)
         jj = cpu_us(lambda: pin.computeJointJacobians(e.model, e.data, z[0]), s)
-        print(f"| bare Pinocchio in one 1 ms step: computeRNEADerivatives {rd:.1f} + rnea "
-              f"{rn:.1f} + computeJointJacobians {jj:.1f} | {rd + rn + jj:.1f} |")
-        # the plant step's two compiled kernels alone, on the engine's own buffers at the
-        # plant's state (what PlantStepper.step runs around the three Pinocchio passes)
+        # the plant step's compiled kernels alone, on the engine's own buffers at the
+        # plant's state (what PlantStepper.step runs around the Pinocchio passes: the first
+        # stage after computeRNEADerivatives, each later stage after an rnea and the joint
+        # Jacobians at its point)
         K, q, v = e.kernels, plant.q, plant.v
         e.inputs(e.W, q, v, e.zero)
         pin.computeRNEADerivatives(e.model, e.data, e.xi, e.v, e.a)
@@ -114,11 +114,15 @@ def main() -> None:
         f = pin.rnea(e.model, e.data, e.xi, e.v, e.a)
         pin.computeJointJacobians(e.model, e.data, e.xi)
         out = np.empty(2 * e.m + 2)
-        fin = (e.chart_id, q, v, plant.tau_a, f, e.J1, e.W2, e.P, e.none, 1e-3, e.plant_buffer,
-               e.plant_pivots, out)
-        kf = cpu_us(lambda: K.e_plant_finish(*fin), s)
+        fin = (e.chart_id, K.STAGES - 1, q, v, plant.tau_a, f, e.J1, e.W2, e.P, e.none, 1e-3,
+               e.plant_buffer, e.plant_pivots, out)
+        kf = cpu_us(lambda: K.e_plant_next(*fin), s)
+        stages = K.STAGES - 1
+        rn, jj, kf = stages * rn, stages * jj, stages * kf
+        print(f"| bare Pinocchio in one 1 ms step: computeRNEADerivatives {rd:.1f} + {stages} "
+              f"rnea {rn:.1f} + {stages} computeJointJacobians {jj:.1f} | {rd + rn + jj:.1f} |")
         step = parts["plant.step(10 ms) = 10 steps of 1 ms"] / 10
-        print(f"| compiled in one 1 ms step: e_plant_jacobian {kj:.1f} + e_plant_finish "
+        print(f"| compiled in one 1 ms step: e_plant_jacobian {kj:.1f} + {stages} e_plant_next "
               f"{kf:.1f} | {kj + kf:.1f} |")
         print(f"| Python around them in one 1 ms step (the rest) | "
               f"{step - (rd + rn + jj) - (kj + kf):.1f} |")

@@ -1,4 +1,4 @@
-"""PCCPlant: the two-stage Rosenbrock step, its order, energy behaviour and error control.
+"""PCCPlant: the four-stage Rosenbrock-W step, its order, energy behaviour and error control.
 
 References are independent of the step: scipy's Radau on ``arm.forward_dynamics`` (checked
 against a point-mass Lagrangian elsewhere), the energy of ``arm.kinetic_energy`` and
@@ -38,7 +38,7 @@ def fixed_steps(arm: SoftArm, q, v, tau, h: float, T: float):
     return out
 
 
-def test_the_step_is_second_order():
+def test_the_step_is_third_order():
     arm = two_segments(0.05)
     q0, v0 = np.array([0.3, 0.8, -1.0, 0.6]), np.array([0.5, 0.0, 0.2, -1.0])
     tau = np.array([0.1, -0.2, 0.05, 0.1])
@@ -50,8 +50,8 @@ def test_the_step_is_second_order():
     ref = solve_ivp(f, (0, T), np.concatenate([q0, v0]), method="Radau", rtol=1e-11,
                     atol=1e-13).y[:4, -1]
     err = [np.abs(fixed_steps(arm, q0, v0, tau, h, T)[-1][0] - ref).max()
-           for h in (5e-4, 2.5e-4, 1.25e-4)]
-    assert err[0] / err[1] > 3 and err[1] / err[2] > 3, err  # 4 for second order
+           for h in (2.5e-4, 1.25e-4, 6.25e-5)]
+    assert err[0] / err[1] > 6.5 and err[1] / err[2] > 6.5, err  # 8 for third order
 
 
 def test_undamped_energy_error_shrinks_with_the_step_and_stays_bounded():

@@ -35,8 +35,8 @@ def reference_step(plant: PCCPlant, q: np.ndarray, v: np.ndarray, h: float,
     Euler step where a contact sliding faster than the stiction speed would reverse;
     ``lagged = (q0, v0)``: the W-step whose ``dID/dq``, ``dID/dqd`` are those at
     ``(q0, v0)`` (all else at ``(q, v)``: ``B``, the springs, damping, actuation, contacts).
-    ``err = max(max |e_q|, sqrt(e_v^T B e_v / k_min))`` of the distance ``e`` to the embedded
-    solution."""
+    ``err = max(max |e_q|, min(sqrt(e_v^T B e_v / k_min), max |D^-1 B e_v|))`` of the distance
+    ``e`` to the embedded solution."""
     arm, tau, t, m = plant.arm, plant.tau_a, plant.time, plant.arm.nq
 
     def external(q: np.ndarray, v: np.ndarray, t: float
@@ -70,14 +70,18 @@ def reference_step(plant: PCCPlant, q: np.ndarray, v: np.ndarray, h: float,
     lhs = np.eye(2 * m) - h * ga[0, 0] * W
     y, k = np.concatenate([q, v]), []
     for i in range(4):
-        Y = y + sum(al[i, j] * k[j] for j in range(i))
+        Y = y + sum((al[i, j] * k[j] for j in range(i)), np.zeros(2 * m))
+        if arm.extensible and (arm.lengths + Y[2:m:3] <= 0).any():
+            return Y[:m], Y[m:], math.inf  # a stage's point is not a state: refused
         r = h * f(Y, t + al[i].sum() * h) + h * W @ sum(
             (ga[i, j] * k[j] for j in range(i)), np.zeros(2 * m))
         k.append(np.linalg.solve(lhs, r))
     yn = y + sum(b * kj for b, kj in zip(tableau.RA34PW2_B, k))
     e = sum(b * kj for b, kj in zip(tableau.RA34PW2_B - tableau.RA34PW2_BHAT, k))
-    kd = np.diag(s.K)
-    err = max(float(np.abs(e[:m]).max()), math.sqrt(e[m:] @ B @ e[m:] / kd[kd > 0].min()))
+    kd, ev = np.diag(s.K), e[m:]
+    swing = min(math.sqrt(ev @ B @ ev / kd[kd > 0].min()),
+                float(np.abs(np.linalg.solve(s.D, B @ ev)).max()))
+    err = max(float(np.abs(e[:m]).max()), swing)
     qn, vn = yn[:m], yn[m:]
     mo = None if plant.contact is None else plant.contact.model
     if mo is not None and mo.friction > 0:  # a slide reversed in one step: implicit Euler
@@ -109,6 +113,9 @@ def _agree(plant: PCCPlant, q: np.ndarray, v: np.ndarray,
         assert attempt(*lagged, H)[2] < math.inf
         qn, vn, err, _ = attempt(q, v, H)
     rq, rv, rerr = reference_step(plant, q, v, H, lagged)
+    if rerr == math.inf:  # refused (a stage's point has a length <= 0): so must the plant
+        assert err == math.inf
+        return
     tol = max(1e-13, 1e-15 * np.linalg.cond(plant.arm.evaluate(q, v).B))
     for a, b in ((qn, rq), (vn, rv)):
         assert np.abs(a - b).max() <= tol * np.abs(b).max(), (np.abs(a - b).max(), tol)
@@ -259,7 +266,7 @@ def test_free_steps_in_one_loop_are_the_plants_attempts() -> None:
         assert np.array_equal(fast.q, ref.q) and np.array_equal(fast.v, ref.v)
         assert (fast.steps, fast.rejected, fast.time) == (ref.steps, ref.rejected, ref.time)
         dev = max(dev, np.abs(fast.q - exact.q).max())
-    assert fast.steps > 700 and fast.rejected > 0  # 600 periods of 1 ms, some smaller
+    assert fast.steps > 620 and fast.rejected > 0  # 600 periods of 1 ms, some smaller
     assert dev <= 5 * STEP_TOLERANCE and abs(fast.steps - exact.steps) <= 0.05 * exact.steps
 
 

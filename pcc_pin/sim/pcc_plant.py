@@ -170,12 +170,14 @@ class PCCPlant(AdaptiveSteps):
     point-mass ``B`` has eigenvalues down to ~1e-7 of its largest) and the damping
     (overdamped modes to ~-1e7 1/s vanish in one step instead of ringing). The error estimate
     is the distance ``e = y+ - y^`` to the embedded second-order solution (``~ h^3``), in the
-    norm ``max(max_i |e_q,i|, sqrt(e_v^T M e_v / k_min))``: the velocities' part is the
-    largest displacement of one coordinate whose spring (``k_min``, the arm's smallest
-    stiffness) would hold the kinetic energy of the velocity error, i.e. what a slow mode
-    makes of it (a mode of frequency ``w`` turns a velocity error ``dv`` into a swing ``dv /
-    w``), while a stiff mode's large velocity errors weigh little (issue 20: with the angles
-    alone, arm 35 of seed 50321 was off by 4.3 % of its length on the unblended moving
+    norm ``max(max_i |e_q,i|, min(sqrt(e_v^T M e_v / k_min), max_i |(D^-1 M e_v)_i|))``
+    (``kernels.plant.velocity_error``): the velocities' part is the swing the velocity error
+    makes, ``dv / w`` in a mode that rings at ``w`` (the largest displacement of one
+    coordinate whose spring, ``k_min`` the arm's smallest stiffness, would hold the error's
+    kinetic energy) and ``dv b / beta`` in one that its damping stops first (the light,
+    overdamped modes of the point-mass ``B``, whose velocity errors are large at any ``h``
+    but move nothing), so the slow modes' velocity errors weigh most (issue 20: with the
+    angles alone, arm 35 of seed 50321 was off by 4.3 % of its length on the unblended moving
     reference). With ``reuse_derivatives``, a step after an accepted one within one
     ``step(dt)`` reuses that step's inertial derivatives ``dID/dq``, ``dID/dqd`` (gravity,
     Coriolis and centrifugal terms) and takes all else at its own state (``B``, the springs,
@@ -365,9 +367,10 @@ class PCCPlant(AdaptiveSteps):
         if cm is not None and cm.friction > 0 and err < math.inf and (
                 (pairs is not None and pairs.slip_reverses(v, vn))
                 or (own and own[0].slip_reverses(v, vn, cm.stiction_speed))):
-            # through stick in one step: the Rosenbrock step overshoots there (friction's slope jumps from
-            # ~0 to 2 mu F_n / v_s), the linearly implicit Euler step does not (with the
-            # secant slope, a slide slows by the factor 1 - (mu F_n - f) / (mu F_n) at most)
+            # through stick in one step: the Rosenbrock step overshoots there (friction's
+            # slope jumps from ~0 to 2 mu F_n / v_s), the linearly implicit Euler step does
+            # not (with the secant slope, a slide slows by the factor 1 - (mu F_n - f) /
+            # (mu F_n) at most)
             ext = start[0]
             s = self.arm.evaluate(q, v)
             dIDq, dIDv, B = s.inverse_dynamics_derivatives(np.zeros(m))

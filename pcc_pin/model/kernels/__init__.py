@@ -202,7 +202,8 @@ from .tables import PT_BELOW, XY_BELOW  # noqa: E402
 
 _timer.cancel()
 
-__all__ = ["LENGTH", "NONFINITE", "NODES", "NQX", "NS", "PHI_THETA", "PLANT_Y", "STAGES", "buffer_size", "PT_BELOW", "ROS2_GAMMA", "ROWS",
+__all__ = ["LENGTH", "NONFINITE", "NODES", "NQX", "NS", "PHI_THETA", "PLANT_Y", "STAGES",
+           "buffer_size", "PT_BELOW", "ROS2_GAMMA", "ROWS",
            "SIZE", "TAIL", "THETA_XY", "XY_BELOW", "e_actuation_blocks", "e_clik", "e_control",
            "e_chord_frames", "e_coriolis", "e_envelope", "e_estimate", "e_feedback",
            "e_read_frames", "k_clamp",

@@ -12,7 +12,7 @@ import numpy as np
 from .common import _F, _I, _V, _check, _sig, dofs, entry, jit
 from .dynamics import _add_stiffness, _impedance_all, id_derivatives, params, stiffness_diagonal
 from .entries import _forward, e_mass, k_inputs, k_pullback
-from .linalg import lu_apply, lu_factor
+from .linalg import lu_apply, lu_factor, spd_solve
 
 #: ``gamma`` of the two-stage Rosenbrock method ROS2 (``HybridPlant``'s step): a root of
 #: ``gamma^2 - 2 gamma + 1/2 = 0``, the smaller one (smaller error constant; both are
@@ -213,26 +213,42 @@ def e_plant_reuse(chart, q, v, tau, h, W, f, J1, P, ext, buf, piv, W1):
 
 
 @jit
-def velocity_error(chart, P, M, ev):
-    """The velocity part of the step's error norm [rad, or m for ``delta_L``]:
-    ``sqrt(ev^T M ev / k_min)``, the largest displacement of any one coordinate (``k_min``
-    the smallest positive diagonal entry of ``K``) whose spring would hold the kinetic energy
-    ``ev^T M ev / 2`` of the velocity error ``ev``: a mode of frequency ``w`` answers a
-    velocity error with a displacement ``|ev| / w`` of that energy, so slow modes' velocity
-    errors weigh most and a stiff mode's little. 0 if no coordinate has a spring."""
+def velocity_error(chart, P, M, D, ev):
+    """The velocity part of the step's error norm [rad, or m for ``delta_L``]: the swing a
+    velocity error ``ev`` makes, ``min(sqrt(ev^T M ev / k_min), max |D^-1 M ev|)``. A mode of
+    mass ``b``, damping ``beta`` and stiffness ``k`` answers a velocity error ``dv`` with a
+    swing of about ``dv b / (beta + sqrt(b k))``: ``dv / w`` where it rings (``w = sqrt(k /
+    b)``; then the first bound, the largest displacement of any one coordinate whose spring,
+    ``k_min`` the smallest positive diagonal entry of ``K``, holds the error's kinetic energy
+    ``ev^T M ev / 2``, is the tighter) and ``dv b / beta`` where damping stops it first (the
+    point-mass arm's light, overdamped modes, ``beta / b`` to ~1e6 1/s: the second). So a
+    slow mode's velocity error weighs most, and the large velocity errors of the stiff,
+    overdamped modes, which a Rosenbrock step leaves at any ``h`` above ``b / beta`` and
+    which move nothing, little. The second bound is inf where ``D`` is singular (no damping):
+    the first alone; 0 if no coordinate has a spring and ``D`` is singular."""
     m = ev.size
     e = 0.0
+    x = np.empty((m, 1))
     for a in range(m):
         acc = 0.0
         for b in range(m):
             acc += M[a, b] * ev[b]
         e += ev[a] * acc
+        x[a, 0] = acc
     k = stiffness_diagonal(chart, P, m)
     kmin = math.inf
     for a in range(m):
         if 0.0 < k[a] < kmin:
             kmin = k[a]
-    return math.sqrt(max(e, 0.0) / kmin) if kmin < math.inf else 0.0
+    energy = math.sqrt(max(e, 0.0) / kmin) if kmin < math.inf else math.inf
+    spd_solve(D, x)
+    damped = 0.0
+    for a in range(m):
+        damped = max(damped, abs(x[a, 0]))
+    if not math.isfinite(damped):
+        damped = math.inf
+    out = min(energy, damped)
+    return out if out < math.inf else 0.0
 
 
 @entry(_sig(_I, "int64", _V, _V, _V, _V, _V, _V, _V, _V, _F, _V, "int64[::1]", _V))
@@ -243,7 +259,8 @@ def e_plant_next(chart, i, q, v, tau, f, J1, W1, P, ext, h, buf, piv, out):
     empty), ``f`` the RNEA and ``J1`` the joint Jacobians at ``W1``'s ``xi``):
     ``z_i = (I - g h J)^-1 g (f(Y) + sum_{j<i} c_ij z_j)``; then the next stage's point
     (``Y``, ``W1``; status -1 if it is not a state) or, after the last, ``out = [q+ | v+ | err
-    | bend]``: ``y+ = y + h sum m_j z_j``, ``err = max(max |e_q|, velocity_error(e_v))`` of
+    | bend]``: ``y+ = y + h sum m_j z_j``, ``err = max(max |e_q|, velocity_error(e_v))`` (``M``
+    and ``D`` at ``(q, v)``) of
     ``e = y+ - y^ = h sum e_j z_j`` (the distance to the embedded second-order solution: the
     step's local error estimate, ``~ h^3``; inf if ``y+`` is not finite), ``bend`` the largest
     ``|(theta_x, theta_y)|`` of ``q+`` [rad] (theta_xy, ``d`` coordinates per segment)."""
@@ -290,7 +307,8 @@ def e_plant_next(chart, i, q, v, tau, f, J1, W1, P, ext, h, buf, piv, out):
         ev[a] *= h
         total += out[a] + out[m + a]
         eq = max(eq, abs(h * e))
-    err = max(eq, velocity_error(chart, P, M, ev))
+    D = _impedance_all(chart, q, v, tau, P)[1]
+    err = max(eq, velocity_error(chart, P, M, D, ev))
     d = dofs(W1)
     bend = 0.0
     for k in range(m // d):
