@@ -195,10 +195,13 @@ def _regulate(arm: SoftArm, kp: np.ndarray, kd: np.ndarray, c0: np.ndarray,
     SoftArm(2, [0.3, 0.15], [0.4, 0.1], [8.0, 0.5], [0.3, 0.03], coordinates="phi_theta"),
 ], ids=["light-hanging-xy", "upright-phi_theta"])
 def test_stability_margin_agrees_with_simulation(arm: SoftArm) -> None:
-    """Along the rule's gains, the stable scale s* of the simulator's own linear model:
-    0.9 s* holds the arm (the error decays), 1.1 s* diverges; the margin says which."""
+    """Along the rule's gains, the stable scale s* of the sampled continuous arm: 0.9 s* holds
+    the arm (the error decays), 1.1 s* diverges; the margin says which. (Not the ``pccplant``
+    model of one RA34PW2 step per period: near the bound the plant's error control takes
+    smaller steps and follows the ODE, where one 1 ms step would stay stable up to 12 %
+    further on the upright arm: 5.36 against 4.78.)"""
     kp, kd = default_gains(arm, 1000.0)
-    lm = LoopModel(arm, 1000.0, plant="pccplant",
+    lm = LoopModel(arm, 1000.0, plant="exact",
                    configurations=[np.tile([0.4, 0.2], arm.n_segments)])
     s = lm.stable_scale(kp, kd, tol=1e-2)
     assert 1.5 < s < 20.0  # stable with margin (2-segment arms have fewer fast modes)

@@ -155,8 +155,9 @@ def sample_plant(lin: Linearisation, rate_hz: float, plant: PlantModel = "exact"
                  max_step: float = PCC_MAX_STEP) -> SampledPlant:
     """Discretise ``B0 xdd + D xd + S x = w`` over ``T = 1 / rate_hz`` (module docstring).
 
-    ``plant="pccplant"``: ``ceil(T / max_step)`` steps of PCCPlant's two-stage Rosenbrock
-    scheme (ROS2, ``gamma = 1 - 1/sqrt(2)``, on the linear plant), linearised.
+    ``plant="pccplant"``: ``ceil(T / max_step)`` steps of PCCPlant's four-stage
+    Rosenbrock-W scheme (RA34PW2, ``kernels.plant``, with ``W`` the linear plant's matrix),
+    linearised.
     """
     T = 1.0 / rate_hz
     nq = lin.B.shape[0]
@@ -171,9 +172,11 @@ def sample_plant(lin: Linearisation, rate_hz: float, plant: PlantModel = "exact"
         M[nq:2 * nq, 2 * nq:] = Li
         E = expm(M * T)
         return SampledPlant(E[:2 * nq, :2 * nq], E[:2 * nq, 2 * nq:], Li.T, lin, T)
-    if plant == "pccplant":  # ceil(T / max_step) ROS2 steps, linearised
+    if plant == "pccplant":  # ceil(T / max_step) RA34PW2 steps, linearised (W = Ah)
+        from ..model.kernels.plant import RA34PW2_ALPHA, RA34PW2_B, RA34PW2_GAMMAS
+
         n = max(1, math.ceil(T / max_step - 1e-9))
-        h, g = T / n, 1.0 - 1.0 / math.sqrt(2.0)
+        h = T / n
         L = np.linalg.cholesky(lin.B)
         Li = np.linalg.inv(L)
         Ah = np.zeros((2 * nq, 2 * nq))
@@ -182,11 +185,18 @@ def sample_plant(lin: Linearisation, rate_hz: float, plant: PlantModel = "exact"
         Ah[nq:, nq:] = -Li @ lin.D @ Li.T
         bh = np.zeros((2 * nq, nq))
         bh[nq:] = Li
-        M = np.linalg.inv(np.eye(2 * nq) - g * h * Ah)
-        K1y, K1w = M @ Ah, M @ bh  # k1 = M (A y + b w)
-        K2y = M @ (Ah @ (np.eye(2 * nq) + h * K1y) - 2 * K1y)  # k2 = M (A (y + h k1) + b w - 2 k1)
-        K2w = M @ (h * Ah @ K1w + bh - 2 * K1w)
-        Py, Pw = np.eye(2 * nq) + h * (1.5 * K1y + 0.5 * K2y), h * (1.5 * K1w + 0.5 * K2w)
+        M = np.linalg.inv(np.eye(2 * nq) - h * RA34PW2_GAMMAS[0, 0] * Ah)
+        Ky: list[np.ndarray] = []  # k_i = Ky_i y + Kw_i w (Hairer and Wanner's form)
+        Kw: list[np.ndarray] = []
+        for i in range(4):
+            Yy = np.eye(2 * nq) + sum(RA34PW2_ALPHA[i, j] * Ky[j] for j in range(i))
+            Yw = sum((RA34PW2_ALPHA[i, j] * Kw[j] for j in range(i)), np.zeros_like(bh))
+            Gy = sum((RA34PW2_GAMMAS[i, j] * Ky[j] for j in range(i)), np.zeros_like(Ah))
+            Gw = sum((RA34PW2_GAMMAS[i, j] * Kw[j] for j in range(i)), np.zeros_like(bh))
+            Ky.append(h * M @ Ah @ (Yy + Gy))
+            Kw.append(h * M @ (Ah @ (Yw + Gw) + bh))
+        Py = np.eye(2 * nq) + sum(b * k for b, k in zip(RA34PW2_B, Ky))
+        Pw = sum(b * k for b, k in zip(RA34PW2_B, Kw))
         Phi, Gam = np.eye(2 * nq), np.zeros((2 * nq, nq))
         for _ in range(n):
             Phi, Gam = Py @ Phi, Py @ Gam + Pw

@@ -35,6 +35,9 @@ class PlantStepper:
         e = arm._engine
         self._e, self._W = e, e.new_work()
         self._views = e.views(self._W)
+        #: The times of the step's stages at which ``forces`` is called (1-3), fractions of
+        #: the step (``kernels.NODES``).
+        self.nodes = e.kernels.NODES
 
     def attempts(self, tau_a: object, tolerance: float = 0.0) -> Attempt:
         """``attempt(q, qd, h, forces=None)``: ``(q+, qd+, err, bend)`` after ``h`` [s] under

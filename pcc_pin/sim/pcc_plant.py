@@ -339,7 +339,7 @@ class PCCPlant(AdaptiveSteps):
         (``touching``: :meth:`~.contact_pairs.ContactPairs.start` found some at the
         step's start, within one radius), the self-contacts of the segment pairs ``itself``,
         the loads without derivatives; ``attempt`` is ``PlantStepper.attempts``'."""
-        m, t, tau, nodes = self.arm.nq, self.time, self.tau_a, self.arm._engine.kernels.NODES
+        m, t, tau, nodes = self.arm.nq, self.time, self.tau_a, self._stepper.nodes
         mm = m * m
         pairs = self._pairs if touching else None
         loads = self.loads if self.loads else None
