@@ -63,17 +63,13 @@ from pcc_pin.sim.pcc_plant import MAX_STEP
 from pcc_pin.studies.references import bend_reference
 
 SHAPE_TARGET = 1.0  # [% of the length], after 3 s
-#: PCCPlant's largest step [s] in the settling section's moving reference (the step, push and
-#: model-error runs keep the plant's 1 ms: they are within their targets there, and 0.1 ms
-#: costs up to 10x on a loaded machine). The targets judge the controller on
-#: an exact plant, and at the plant's default 1 ms its own error is what the unblended moving
-#: reference shows on long arms (seed 50321, arm 35: 4.3 % of L; arm 24: 1.28 %). It is not
-#: the error the plant's tolerance bounds (its estimate is on ``q``): at 1 ms with the
-#: tolerance 10x smaller they are 0.30 % and 0.20 %, with 0.1 ms steps 0.27 % and 0.047 %;
-#: a 1 ms step's velocity error along arm 35's run is 1.2e-3 rad/s (median), where 0.1 ms
-#: steps leave the loop's own error. 0.1 ms costs about as much on those arms (the tolerance
-#: already takes small steps there).
-SETTLE_STEP = 1e-4
+#: PCCPlant's largest step [s] in the settling section's moving reference: the plant's
+#: default (1 ms). With the error estimate on ``q`` alone (ROS2) the plant's own error showed
+#: there on long arms (seed 50321, arm 35: 4.3 % of L, arm 24: 1.28 %, against 0.27 % and
+#: 0.047 % with 0.1 ms steps); its RA34PW2 step with the velocities in the estimate gives
+#: 0.0557 % and 0.047 % at 1 ms, and arms 0-11 of that seed within 0.0775 % (0.076 % for
+#: arms 0-12 with 0.1 ms ROS2 steps).
+SETTLE_STEP = 1e-3
 CIRCLE_TARGET = 0.5  # [% of the length], RMS after 6 s
 MISMATCH_TARGET = 0.3  # [% of the length], after 5 s, the model off by up to 20 %
 
@@ -430,8 +426,7 @@ def main() -> None:
     parser.add_argument("--rate", type=float, default=1000.0, help="control rate [Hz]")
     parser.add_argument("--plant-step", type=float, default=SETTLE_STEP,
                         help="PCCPlant's largest step [s] on --section settle's moving "
-                        "reference (default 0.1 ms: at the plant's 1 ms it shows the plant's "
-                        "error on long arms; SETTLE_STEP)")
+                        "reference (default the plant's 1 ms, SETTLE_STEP)")
     parser.add_argument("--only", type=int, nargs="+", default=None, metavar="I",
                         help="--section settle: run only these arms of the draw (the table's #)")
     args = parser.parse_args()
