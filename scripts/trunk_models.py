@@ -1,4 +1,4 @@
-"""Why the ASL trunk's held-out prediction stops near 6.6 mm: model classes side by side.
+"""Why the ASL trunk's held-out prediction stops near 6.3 mm: model classes side by side.
 
 Every model maps the measured motor angles to the configuration ``q`` (``theta_xy``) and
 places the bodies with the calibrated PCC chain (``identification.quasi_static``), fitted by
@@ -16,7 +16,12 @@ alone. Rows:
 * the measured angles interpolated between their read-backs (the servos report every ~5
   samples and hold in between);
 * random Fourier features (4000) of the inputs and their 0.1 s lag: a flexible nonlinear map
-  (ridge-regularised), whether the training part holds structure a richer model could use.
+  (ridge-regularised), whether the training part holds structure a richer model could use;
+* viscoelastic segments (:mod:`pcc_pin.identification.viscoelastic`, one standard linear
+  solid per segment) against the memoryless map on the interpolated angles, the structure
+  chosen by validation inside the training part (fitted on its first two thirds, judged on
+  the last third); then where the chosen map's held-out error sits in frequency, beside the
+  held-out motion, the linear map's error and the chain's floor per band.
 
 Then the recording's repeatability (:func:`repeatability`): at samples whose inputs recur
 more than 3 s later, how far apart the arm's positions are beyond what the linear map gives
@@ -29,37 +34,29 @@ full run: 100 s trained, 50 s held out; ``tests/data/trunk`` is the 30 s excerpt
 from __future__ import annotations
 
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
-from scipy.signal import cont2discrete, lfilter
+from scipy.signal import butter, cont2discrete, lfilter, sosfiltfilt
 from scipy.spatial import cKDTree
 
 from pcc_pin.identification.baselines import apply_linear_map, fit_linear_map
-from pcc_pin.identification.quasi_static import chain_positions
+from pcc_pin.identification.quasi_static import chain_positions, fit_curvature_map
 from pcc_pin.identification.recording_io import (
     calibrate_rest,
     chord_configurations,
     chord_shapes,
+    interpolate_readbacks,
     load_recording,
 )
 from pcc_pin.identification.tendon_fit import rms_per_body
+from pcc_pin.identification.viscoelastic import fit_viscoelastic_map
 from pcc_pin.recordings import nominal_lengths
 
 ROOT = Path(__file__).resolve().parents[1]
 #: The trunk's column map (positions, inputs, units, the nominal lengths), on any copy of it.
 COLUMN_MAP = ROOT / "tests" / "data" / "trunk" / "controlled_1.toml"
-
-
-def held_between_updates(U: np.ndarray) -> np.ndarray:
-    """The measured angles interpolated linearly between the samples where they change (the
-    servos' read-back updates every ~5 samples and holds in between; the motors move
-    smoothly). Non-causal by one update (<= ~50 ms): the next read-back is used."""
-    out, t = np.empty_like(U), np.arange(len(U))
-    for j in range(U.shape[1]):
-        ch = np.concatenate([[0], np.flatnonzero(np.diff(U[:, j]) != 0) + 1])
-        out[:, j] = np.interp(t, ch, U[ch, j])
-    return out
 
 
 def lagged(U: np.ndarray, lag: int) -> np.ndarray:
@@ -120,6 +117,46 @@ def repeatability(U: np.ndarray, P: np.ndarray, P_lin: np.ndarray, tol: float,
     return len(i), mm(d) / np.sqrt(2), mm(P_lin[i] - P[i]), mm(P[i] - P.mean(0))
 
 
+def band_rms(E: np.ndarray, lo: float, hi: float | None, rate: float) -> float:
+    """RMS over the bodies [mm] of position errors (N, n, 3) [m] filtered (zero phase,
+    4th-order Butterworth) to ``[lo, hi)`` Hz (``lo = 0``: low pass; ``hi`` None: high)."""
+    X = E.reshape(len(E), -1)
+    if lo == 0:
+        sos = butter(4, hi, fs=rate, btype="low", output="sos")
+    elif hi is None:
+        sos = butter(4, lo, fs=rate, btype="high", output="sos")
+    else:
+        sos = butter(4, [lo, hi], fs=rate, btype="band", output="sos")
+    Y = sosfiltfilt(sos, X, axis=0)
+    return float(np.sqrt((Y ** 2).sum(1).mean() / E.shape[1]) * 1e3)
+
+
+def memory_rows(rec, cal, n_tr: int, n_te: int) -> tuple[list, object]:
+    """The viscoelastic map (a standard linear solid per segment) against the memoryless one
+    on the interpolated angles, the structure chosen by validation inside the training part
+    (fitted on its first two thirds, judged on the last third); returns the table's rows and
+    the chosen fit (refitted on the whole training part)."""
+    rec = replace(rec, inputs=interpolate_readbacks(rec.inputs))
+    tr, te = rec.part(0, n_tr), rec.part(n_tr, n_tr + n_te)
+    cut = 2 * n_tr // 3
+    fit_a, fit_b = rec.part(0, cut), rec.part(cut, n_tr)
+
+    def err(fit, part) -> float:
+        return float(np.sqrt(np.mean(rms_per_body(fit.predict(part), part.positions) ** 2)))
+
+    # memory acts as a lag: with it the delay is no longer than the memoryless fit's (0)
+    kinds = {"memoryless": lambda r: fit_curvature_map(r, cal, max_delay=10),
+             "viscoelastic": lambda r: fit_viscoelastic_map(r, cal, max_delay=3)}
+    cv = {k: err(f(fit_a), fit_b) for k, f in kinds.items()}
+    chosen = min(cv, key=cv.get)
+    rows, fits = [], {}
+    for k, f in kinds.items():
+        fits[k] = f(tr)
+        rows.append((f"{k} map, interpolated angles (CV {cv[k]:.2f})",
+                     {"train": err(fits[k], tr), "held out": err(fits[k], te)}))
+    return rows, (chosen, fits[chosen], fits["viscoelastic"])
+
+
 def main(data: Path) -> None:
     rec = load_recording(COLUMN_MAP, data)
     N = rec.positions.shape[0]
@@ -167,9 +204,11 @@ def main(data: Path) -> None:
         [U] + [lagged(U, lag) for lag in (2, 4, 8, 16, 32, 64)]))))
     rows.append(("+ play operators 0.02-0.1 rad (friction)", fitted(np.hstack(
         [U] + [play(U, w) for w in (0.02, 0.05, 0.1)]))))
-    rows.append(("+ angles interpolated between read-backs", fitted(held_between_updates(U))))
+    rows.append(("+ angles interpolated between read-backs", fitted(interpolate_readbacks(U))))
     RF = random_features(U, n_tr)
     rows.append(("random features of u(t), u(t-0.1 s)", fitted(RF, lam=0.1)))
+    mem_rows, (chosen, best, visco) = memory_rows(rec, cal, n_tr, n_te)
+    rows += mem_rows
     motion = float(np.sqrt(np.mean(rms_per_body(te.positions.mean(0)[None], te.positions)
                                    ** 2)))
     base = rows[1][1]["held out"]
@@ -179,8 +218,30 @@ def main(data: Path) -> None:
           f"{'held out':>9} [mm RMS, all bodies]")
     for name, r in rows:
         print(f"{name:52} {r['train']:7.2f} {r['held out']:9.2f}")
+    print(f"\nstructure chosen inside training: {chosen}; the viscoelastic fit: creep share "
+          f"delta {np.round(visco.memory, 3).tolist()}, retardation tau_c "
+          f"{np.round(visco.retardation, 3).tolist()} s, k_0/k_inf "
+          f"{np.round(visco.instantaneous_ratio(), 2).tolist()}, delay {visco.delay}")
+    # where the held-out error sits in frequency (the inputs' power above 1 Hz: say it)
+    te_i = replace(rec, inputs=interpolate_readbacks(rec.inputs)).part(n_tr, n_tr + n_te)
+    E_best = best.predict(te_i) - te.positions
+    E_floor = chain_positions(Q[n_tr:], L, cal) - te.positions
+    E_lin = apply_linear_map(lin, te.inputs, 3) - te.positions
+    M_te = te.positions - te.positions.mean(0)
+    spec = np.abs(np.fft.rfft(U - U.mean(0), axis=0)) ** 2
+    f = np.fft.rfftfreq(len(U), dt)
+    print(f"\nheld out by frequency band [mm RMS, all bodies]; the inputs' power above 1 / 1.5 "
+          f"Hz: {100 * spec[f >= 1].sum() / spec.sum():.2f} / "
+          f"{100 * spec[f >= 1.5].sum() / spec.sum():.2f} %")
+    print(f"{'band [Hz]':12} {'motion':>8} {'chosen map':>11} {'linear map':>11} "
+          f"{'floor':>7}")
+    for lo, hi in ((0, 0.2), (0.2, 0.5), (0.5, 1.0), (1.0, 1.5), (1.5, 3.0), (3.0, None),
+                   (1.5, None)):
+        name = f"{lo:g}-{hi:g}" if hi is not None else f">= {lo:g}"
+        print(f"{name:12} " + " ".join(f"{band_rms(E, lo, hi, 1 / dt):{w}.2f}" for E, w in (
+            (M_te, 8), (E_best, 11), (E_lin, 11), (E_floor, 7))))
     # the recording itself (both parts; the linear map is the training part's)
-    Ui = held_between_updates(U)
+    Ui = interpolate_readbacks(U)
     F = np.column_stack([Ui, np.ones(len(Ui))])
     P_all = np.concatenate([tr.positions, te.positions])
     P_lin = chain_positions(F @ np.linalg.lstsq(F[:n_tr], Q[:n_tr], rcond=None)[0], L, cal)
