@@ -57,7 +57,8 @@ def main() -> None:
             plant.apply(tau)
             plant.step(1e-3)
 
-            def f(_t: float, x: np.ndarray, tau: np.ndarray = tau) -> np.ndarray:
+            def f(_t: float, x: np.ndarray, tau: np.ndarray = tau, arm: SoftArm = arm,
+                  m: int = m) -> np.ndarray:
                 return np.concatenate([x[m:], arm.forward_dynamics(x[:m], x[m:], tau)])
             y = solve_ivp(f, (0.0, 1e-3), y, method="Radau", rtol=1e-10, atol=1e-12).y[:, -1]
             dq = max(dq, np.abs(plant.q - y[:m]).max())
