@@ -208,11 +208,12 @@ class PCCPlant(AdaptiveSteps):
             (a :class:`~pcc_pin.sim.contact_log.ContactRecord`; one more contact evaluation
             per call).
         reuse_derivatives: a period's later steps reuse its first accepted step's inertial
-            derivatives (RA34PW2 as a Rosenbrock-W step, :meth:`PlantStepper.attempts`): 1.3-1.6x
-            faster per step, the same steps, within 1e-8 rad over 3 s on the benches; but on an
-            undamped twisting arm spinning at ~20 rad/s the energy drift over 0.2 s grows from
-            1-3e-5 to 2e-3 of the energy (the stale Coriolis derivatives, which the embedded
-            estimate does not see), hence off by default.
+            derivatives (RA34PW2 as a Rosenbrock-W step, :meth:`PlantStepper.attempts`; it
+            saves one ``computeRNEADerivatives`` of the step's four Pinocchio passes). Measured
+            with ROS2, the step before: 1.3-1.6x faster per step, the same steps, within 1e-8
+            rad over 3 s on the benches; but on an undamped twisting arm spinning at ~20 rad/s
+            the energy drift over 0.2 s grew from 1-3e-5 to 2e-3 of the energy (the stale
+            Coriolis derivatives, which ROS2's estimate did not see), hence off by default.
     """
 
     def __init__(self, arm: SoftArm, max_step: float = MAX_STEP, *, scene: Scene | None = None,
