@@ -26,7 +26,7 @@ from .scene import Scene
 
 class HybridPlant(AdaptiveSteps):
     """``B qdd + C qd + G = [tau_r; A tau_a - K q_s - D qd_s]`` of a :class:`HybridArm`, one
-    two-stage Rosenbrock step (ROS2, as ``PCCPlant``) per ``max_step``.
+    two-stage Rosenbrock step (ROS2, ``PCCPlant``'s before its RA34PW2) per ``max_step``.
 
     With ``y = (q, v)``, ``y' = f(y) = (v, a(q, v))`` and the exact Jacobian
     ``[[0, I], [a_q, a_v]]`` (``HybridArm.forward_dynamics_derivatives``), a stage
