@@ -21,7 +21,9 @@ below); the unblended moving configuration reference (phi_i sweeping +-0.8 rad a
 theta_i 0.3-0.6 +-0.15 rad at 2 rad/s, from straight), shape error over [3, 5] s (<= 1 %);
 the same posture step with the controller's model off by up to 20 % in k, beta and mass per
 segment, shape error after 5 s (<= 0.3 %); the controller's bandwidth, slowest time
-constant, smallest damping ratio and static tip stiffness (the arm's own beside it).
+constant, smallest damping ratio and static tip stiffness (the arm's own beside it; what a
+force meets below the integral's ``tau_I``), and the largest tip force the integral absorbs
+at rest (``PccController.integral_tip_force``).
 
 Two more sections (``--section light|discretized``; default all four):
 
@@ -63,17 +65,13 @@ from pcc_pin.sim.pcc_plant import MAX_STEP
 from pcc_pin.studies.references import bend_reference
 
 SHAPE_TARGET = 1.0  # [% of the length], after 3 s
-#: PCCPlant's largest step [s] in the settling section's moving reference (the step, push and
-#: model-error runs keep the plant's 1 ms: they are within their targets there, and 0.1 ms
-#: costs up to 10x on a loaded machine). The targets judge the controller on
-#: an exact plant, and at the plant's default 1 ms its own error is what the unblended moving
-#: reference shows on long arms (seed 50321, arm 35: 4.3 % of L; arm 24: 1.28 %). It is not
-#: the error the plant's tolerance bounds (its estimate is on ``q``): at 1 ms with the
-#: tolerance 10x smaller they are 0.30 % and 0.20 %, with 0.1 ms steps 0.27 % and 0.047 %;
-#: a 1 ms step's velocity error along arm 35's run is 1.2e-3 rad/s (median), where 0.1 ms
-#: steps leave the loop's own error. 0.1 ms costs about as much on those arms (the tolerance
-#: already takes small steps there).
-SETTLE_STEP = 1e-4
+#: PCCPlant's largest step [s] in the settling section's moving reference: the plant's
+#: default (1 ms). With the error estimate on ``q`` alone (ROS2) the plant's own error showed
+#: there on long arms (seed 50321, arm 35: 4.3 % of L, arm 24: 1.28 %, against 0.27 % and
+#: 0.047 % with 0.1 ms steps); its RA34PW2 step with the velocities in the estimate gives
+#: 0.0557 % and 0.047 % at 1 ms, and arms 0-11 of that seed within 0.0775 % (0.076 % for
+#: arms 0-12 with 0.1 ms ROS2 steps).
+SETTLE_STEP = 1e-3
 CIRCLE_TARGET = 0.5  # [% of the length], RMS after 6 s
 MISMATCH_TARGET = 0.3  # [% of the length], after 5 s, the model off by up to 20 %
 
@@ -228,7 +226,8 @@ def moving_run(arm: SoftArm, theta0: np.ndarray, phi0: np.ndarray, rate_hz: floa
 
 def mismatch_run(arm: SoftArm, target: np.ndarray, rng: np.random.Generator,
                  rate_hz: float = 1000.0, duration: float = 5.5, after: float = 5.0,
-                 integral: bool | None = None, max_step: float = MAX_STEP) -> float:
+                 integral: bool | None = None, max_step: float = MAX_STEP,
+                 time_constant: float | None = None) -> float:
     """The controller's model ``arm``, the plant a PCCPlant of ``arm`` with k, beta and mass
     each off by a factor drawn in [0.8, 1.2] per segment; a posture step to ``target``
     (curvature vectors, held): the largest shape error over ``[after, duration]`` [% L]."""
@@ -238,14 +237,14 @@ def mismatch_run(arm: SoftArm, target: np.ndarray, rng: np.random.Generator,
                         mass=arm.masses * rng.uniform(0.8, 1.2, n))
     q_t = arm.chart.from_curvature(target)
     z = np.zeros(arm.nq)
-    ctl = PccController(arm, rate_hz=rate_hz, integral=integral)
+    ctl = PccController(arm, rate_hz=rate_hz, integral=integral, time_constant=time_constant)
     pipe = ControlPipeline(arm, lambda t: (q_t, z, z), controller=ctl, rate_hz=rate_hz)
     t, err = _shape_errors(truth, pipe, PCCPlant(truth, max_step), rate_hz, duration)
     return float(err[t >= after].max())
 
 
 def section_settle(arms: int, seed: int, rate: float, max_step: float = SETTLE_STEP,
-                   only: set[int] | None = None) -> None:
+                   only: set[int] | None = None, time_constant: float | None = None) -> None:
     """Issue 20's posture step and push and unblended moving reference, per arm and chart
     (``only``: run just these arms of the draw; the others are drawn and skipped)."""
     rng = np.random.default_rng([seed, 20])
@@ -257,7 +256,7 @@ def section_settle(arms: int, seed: int, rate: float, max_step: float = SETTLE_S
           f"% L after 5 s; PCCPlant step 1 ms ({1e3 * max_step:g} ms on the moving "
           f"reference)\n")
     header("#", "n", "base", "L [m]", "coords", "w [rad/s]", "tau [s]", "zeta",
-           "tip k [N/m] (own)", "step [s]", "push [s]", "moving [% L]",
+           "tip k [N/m] (own)", "integral's bound [N]", "step [s]", "push [s]", "moving [% L]",
            "20 % model error [% L]", "result")
     good = total = 0
     start = time.perf_counter()
@@ -272,13 +271,14 @@ def section_settle(arms: int, seed: int, rate: float, max_step: float = SETTLE_S
             rng.uniform(0.8, 1.2, (3, n))  # mismatch_run's draw: the next arms stay the same
             continue
         arm = arm0.with_coordinates(coordinates)
-        ctl = PccController(arm, rate_hz=rate)
+        ctl = PccController(arm, rate_hz=rate, time_constant=time_constant)
         f = ctl.figures()
         k_cl, k_own = ctl.tip_stiffness()
         step, push = step_push_run(arm, target, kick, rate, controller=ctl)
-        moving = moving_run(arm, theta0, phi0, rate, controller=PccController(arm, rate_hz=rate),
+        moving = moving_run(arm, theta0, phi0, rate, controller=PccController(
+                                arm, rate_hz=rate, time_constant=time_constant),
                             max_step=max_step)
-        mismatch = mismatch_run(arm, target, rng, rate)
+        mismatch = mismatch_run(arm, target, rng, rate, time_constant=time_constant)
         ok = (step <= limit and push <= limit and moving <= SHAPE_TARGET
               and mismatch <= MISMATCH_TARGET)
         good += ok
@@ -286,6 +286,7 @@ def section_settle(arms: int, seed: int, rate: float, max_step: float = SETTLE_S
         print(f"| {i} | {n} | {'hang' if arm.base[2, 2] < 0 else 'up'} | "
               f"{arm.lengths.sum():.3g} | {coordinates} | {ctl.bandwidth:.3g} | "
               f"{f.time_constant:.3g} | {f.damping_ratio:.3g} | {k_cl:.3g} ({k_own:.3g}) | "
+              f"{ctl.integral_tip_force():.3g} | "
               f"{step:.2f} | {push:.2f} | {moving:.3g} | {mismatch:.3g} | "
               f"{'ok' if ok else 'MISSED'} |",
               flush=True)
@@ -430,8 +431,10 @@ def main() -> None:
     parser.add_argument("--rate", type=float, default=1000.0, help="control rate [Hz]")
     parser.add_argument("--plant-step", type=float, default=SETTLE_STEP,
                         help="PCCPlant's largest step [s] on --section settle's moving "
-                        "reference (default 0.1 ms: at the plant's 1 ms it shows the plant's "
-                        "error on long arms; SETTLE_STEP)")
+                        "reference (default the plant's 1 ms, SETTLE_STEP)")
+    parser.add_argument("--time-constant", type=float, default=None, metavar="S",
+                        help="settle: the controllers' compliance parameter [s] "
+                             "(PccController(time_constant=); default the stiff rule)")
     parser.add_argument("--only", type=int, nargs="+", default=None, metavar="I",
                         help="--section settle: run only these arms of the draw (the table's #)")
     args = parser.parse_args()
@@ -439,7 +442,7 @@ def main() -> None:
         section_random(args.arms, args.seed, args.rate)
     if args.section in ("settle", "all"):
         section_settle(args.arms, args.seed, args.rate, args.plant_step,
-                       None if args.only is None else set(args.only))
+                       None if args.only is None else set(args.only), args.time_constant)
     if args.section in ("light", "all"):
         section_light()
     if args.section in ("discretized", "all"):
