@@ -22,16 +22,83 @@ from __future__ import annotations
 import argparse
 import math
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
 from pcc_pin.control.closed_loop import run_closed_loop
-from pcc_pin.control.force_task import press_and_slide
+from pcc_pin.control.estimation import ConfigurationEstimator
+from pcc_pin.control.force_task import ForceTask, press_and_slide
 from pcc_pin.control.interaction import HybridForceControl
 from pcc_pin.errors import PccPinError
+from pcc_pin.model.arm import SoftArm
 from pcc_pin.sim import scene as sc
 from pcc_pin.sim.pcc_plant import PCCPlant
 from pcc_pin.studies.grids import ArmRanges, random_arm
+
+FORCE, DISTANCE, T_SLIDE = 0.5, 0.02, 2.5  # [N], [m], press_and_slide's slide start [s]
+
+
+@dataclass
+class Draw:
+    """Arm ``i`` of ``seed``: the arm, its rest posture ``c0``, the plant (None: the plane cuts
+    the bent arm at rest, the segments it cuts in ``why``) and the task."""
+
+    arm: SoftArm
+    c0: np.ndarray
+    plant: PCCPlant | None
+    task: ForceTask
+    why: str = ""
+
+
+def draw(seed: int, i: int, **task: float) -> Draw:
+    """The draw of the module docstring (``task``: :func:`press_and_slide`'s keywords)."""
+    rng = np.random.default_rng([seed, i])
+    arm = random_arm(rng, ArmRanges(segments=(2, 6))).build(coordinates="theta_xy")
+    n = arm.n_segments
+    th, ph = rng.uniform(0.3, 0.7, n), rng.uniform(-math.pi, math.pi, n)
+    c0 = np.column_stack([th * np.cos(ph), th * np.sin(ph)]).ravel()
+    T = arm.frames(c0)[-1]
+    axis = T[:3, 2]
+    J = arm.tip_jacobian(c0)
+    u = np.linalg.eigh(J @ np.linalg.solve(arm.stiffness_matrix(), J.T))[1][:, -1]
+    u = u - (u @ axis) * axis
+    a = axis + u / np.linalg.norm(u)
+    a /= np.linalg.norm(a)
+    r, h = float(arm.radii[-1]), 0.01
+    p0 = T[:3, 3]
+    scene = sc.Scene([sc.plane(p0 + (h + r) * a, -a)])
+    plant = PCCPlant(arm, 5e-4, scene=scene, record_contacts=True)
+    plant.set_state(c0, np.zeros(arm.nq))
+    task = press_and_slide(p0, -a, np.cross(a, u), FORCE, **{"distance": DISTANCE, **task})
+    touching = plant.contacts()
+    if len(touching):
+        return Draw(arm, c0, None, task, f"segments {sorted(set(touching.segment.tolist()))}")
+    return Draw(arm, c0, plant, task)
+
+
+def plant_force(plant: PCCPlant) -> tuple[np.ndarray, np.ndarray]:
+    """The plant's ticks [s] and its total normal contact force [N] at each."""
+    rec = plant.contact_record.arrays()
+    ticks = rec["ticks"]
+    F = np.zeros(ticks.size)
+    np.add.at(F, np.searchsorted(ticks, rec["time"]), rec["normal_force"])
+    return ticks, F
+
+
+def press(d: Draw, **gains: float | None) -> tuple[str, HybridForceControl, object]:
+    """Run the draw's press (its plant must be set); the result's text, the pipeline and the
+    loop's log (None where it refused before the first tick)."""
+    cutoff = gains.pop("cutoff_hz", None)
+    if cutoff is not None:
+        gains["estimator"] = ConfigurationEstimator.for_arm(d.arm, cutoff_hz=cutoff)
+    pipe = HybridForceControl(d.arm, d.task, **gains)
+    try:
+        log = run_closed_loop(d.plant, d.arm, d.task.path, d.task.duration, pipeline=pipe,
+                              progress=False)
+        return "stable", pipe, log
+    except PccPinError as exc:
+        return f"failed: {str(exc).splitlines()[0][:80]}", pipe, getattr(exc, "log", None)
 
 
 def main() -> None:
@@ -43,52 +110,26 @@ def main() -> None:
                     help="HybridForceControl's k_F (default its own, w_F / K_O)")
     ap.add_argument("--force-bandwidth", type=float, default=None,
                     help="HybridForceControl's w_F [1/s] (default its own)")
+    ap.add_argument("--cutoff-hz", type=float, default=None,
+                    help="the estimator's velocity low-pass [Hz] (default HybridForceControl's)")
     args = ap.parse_args()
     print("| arm | segments | length [m] | mass [kg] | result | peak [N] | slide worst [%] | "
           "wall [s] |\n|---|---|---|---|---|---|---|---|")
     for i in range(args.first, args.arms):
-        rng = np.random.default_rng([args.seed, i])
-        arm = random_arm(rng, ArmRanges(segments=(2, 6))).build(coordinates="theta_xy")
-        n = arm.n_segments
-        th, ph = rng.uniform(0.3, 0.7, n), rng.uniform(-math.pi, math.pi, n)
-        c0 = np.column_stack([th * np.cos(ph), th * np.sin(ph)]).ravel()
-        T = arm.frames(c0)[-1]
-        axis = T[:3, 2]
-        J = arm.tip_jacobian(c0)
-        u = np.linalg.eigh(J @ np.linalg.solve(arm.stiffness_matrix(), J.T))[1][:, -1]
-        u = u - (u @ axis) * axis
-        a = axis + u / np.linalg.norm(u)
-        a /= np.linalg.norm(a)
-        r, h = float(arm.radii[-1]), 0.01
-        p0 = T[:3, 3]
-        scene = sc.Scene([sc.plane(p0 + (h + r) * a, -a)])
-        plant = PCCPlant(arm, 5e-4, scene=scene, record_contacts=True)
-        plant.set_state(c0, np.zeros(arm.nq))
-        touching = plant.contacts()
-        if len(touching):  # the draw's plane cuts the bent arm at rest: no press to test
-            print(f"| {i} | {n} | {arm.lengths.sum():.2f} | {arm.masses.sum():.2f} | "
-                  f"invalid draw: the plane cuts segments "
-                  f"{sorted(set(touching.segment.tolist()))} at rest | - | - | 0 |", flush=True)
+        d = draw(args.seed, i)
+        arm = d.arm
+        head = f"| {i} | {arm.n_segments} | {arm.lengths.sum():.2f} | {arm.masses.sum():.2f} |"
+        if d.plant is None:  # the draw's plane cuts the bent arm at rest: no press to test
+            print(f"{head} invalid draw: the plane cuts {d.why} at rest | - | - | 0 |",
+                  flush=True)
             continue
-        task = press_and_slide(p0, -a, np.cross(a, u), 0.5, distance=0.02)
         start = time.perf_counter()
-        try:
-            run_closed_loop(plant, arm, task.path, task.duration,
-                            pipeline=HybridForceControl(
-                                arm, task, force_proportional=args.force_proportional,
-                                force_bandwidth=args.force_bandwidth),
-                            progress=False)
-            result = "stable"
-        except PccPinError as exc:
-            result = f"failed: {str(exc).splitlines()[0][:80]}"
-        rec = plant.contact_record.arrays()
-        ticks = rec["ticks"]
-        F = np.zeros(ticks.size)
-        np.add.at(F, np.searchsorted(ticks, rec["time"]), rec["normal_force"])
-        slide = (ticks >= 2.5) & (ticks <= 2.5 + 2.0 + 0.5)
-        worst = 100 * np.abs(F[slide] - 0.5).max() / 0.5 if slide.any() else math.nan
-        print(f"| {i} | {n} | {arm.lengths.sum():.2f} | {arm.masses.sum():.2f} | {result} | "
-              f"{F.max() if F.size else math.nan:.3f} | {worst:.2f} | "
+        result, _, _ = press(d, force_proportional=args.force_proportional,
+                          force_bandwidth=args.force_bandwidth, cutoff_hz=args.cutoff_hz)
+        ticks, F = plant_force(d.plant)
+        slide = (ticks >= T_SLIDE) & (ticks <= T_SLIDE + DISTANCE / 0.01 + 0.5)
+        worst = 100 * np.abs(F[slide] - FORCE).max() / FORCE if slide.any() else math.nan
+        print(f"{head} {result} | {F.max() if F.size else math.nan:.3f} | {worst:.2f} | "
               f"{time.perf_counter() - start:.0f} |", flush=True)
 
 

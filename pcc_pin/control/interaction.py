@@ -113,6 +113,15 @@ BASELINE_RATIO = 0.1
 DETECT_ON, DETECT_OFF = 0.1, 0.04
 #: Largest share of the ramped force the integral may add or remove.
 INTEGRAL_SHARE = 0.5
+#: Default cutoff of the estimator's velocity low-pass over the control rate (module
+#: docstring: 100 Hz at 1 kHz).
+VELOCITY_CUTOFF_RATIO = 0.1
+
+
+def velocity_cutoff(rate_hz: float) -> float:
+    """The default estimator's velocity cutoff [Hz] at ``rate_hz``: ``VELOCITY_CUTOFF_RATIO``
+    x the rate (module docstring)."""
+    return VELOCITY_CUTOFF_RATIO * float(rate_hz)
 
 
 @dataclass(frozen=True)
@@ -222,8 +231,10 @@ class HybridForceControl:
         self.arm, self.task = arm, task
         self.kind = "tip"
         self.controller = controller or PccController(arm, rate_hz=rate_hz)
+        self._own_ik = ik is None  # its null space pulled toward the first posture
         self.ik = ik or TipIK(arm, kp=IK_KP, kd=IK_KD)
-        self.estimator = estimator or ConfigurationEstimator.for_arm(arm)
+        self.estimator = estimator or ConfigurationEstimator.for_arm(
+            arm, cutoff_hz=velocity_cutoff(rate_hz))
         self.observer = observer or MomentumObserver(arm, rate_hz=rate_hz)
         self.contact = contact or ContactModel.for_arm(arm)
         # what the user gives stays public (None: :meth:`gains`'s at touch-down, where the
@@ -297,6 +308,8 @@ class HybridForceControl:
             for part in (self.controller, self.observer):
                 part.reset()
             self.ik.reset(est.q)
+            if self._own_ik:
+                self.ik.c_rest = est.c
             self.detector.contact, self._force_mode = False, False
             self._baseline = np.zeros(3)
             self._target = _shifted_blend(task.path, 0.0, est.tip, self.blend_time)
@@ -336,9 +349,10 @@ class HybridForceControl:
         if self._force_mode:
             F_cmd = self._force_law(tt, dt, F_d, fn)
             # the baseline's load is the arm's to carry too: the identity holds the total
-            tau = self._split(est.c, est.dc, tau, -F_cmd - float(n @ self._baseline)
-                              - self._damping
-                              * float(n @ est.tip_velocity))
+            ramp = smooth_step((tt - self._t_touch) / self.ramp_time)[0]
+            tau = self._split(est.c, est.dc, ramp * step.dc, tau,
+                              -F_cmd - float(n @ self._baseline)
+                              - self._damping * float(n @ est.tip_velocity))
         if not (self._force_mode or contact) and dt > 0:  # the free reading's baseline
             self._baseline += (1.0 - math.exp(-BASELINE_RATIO * self.observer.bandwidth * dt)
                                ) * f_hat
@@ -357,15 +371,17 @@ class HybridForceControl:
         self._F_I = min(max(self._F_I + dt * k_i * (F_r - fn), -cap), cap)
         return F_r + self._F_I + k_f * (F_r - fn)
 
-    def _split(self, c: np.ndarray, dc: np.ndarray, tau: np.ndarray, phi: float
-               ) -> np.ndarray:
-        """The moments of ``u' = u_0 + P (u - u_0) + J_n^T phi`` (module docstring) for the
-        settling controller's ``tau`` at the measured ``c, cd``."""
+    def _split(self, c: np.ndarray, dc: np.ndarray, dc_d: np.ndarray, tau: np.ndarray,
+               phi: float) -> np.ndarray:
+        """The moments of ``u' = u_0 + f + P (u - u_0 - f) + J_n^T phi`` (module docstring)
+        for the settling controller's ``tau`` at the measured ``c, cd`` and the IK's
+        ``cd_d``."""
         s = self._xy.evaluate(c, dc)
         u0 = s.G + s.K @ c
         n, J = self.task.normal, s.J
         r = normal_inverse(J, self._Kinv, n)
         Jn = n @ J
-        e = s.A @ tau - u0
+        f = (s.C + s.D) @ (dc_d - r * (Jn @ dc_d))
+        e = s.A @ tau - u0 - f
         e = e - Jn * (r @ e)
-        return self.controller.solve_actuation(c, u0 + e + phi * Jn)
+        return self.controller.solve_actuation(c, u0 + f + e + phi * Jn)
