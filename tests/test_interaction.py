@@ -222,3 +222,52 @@ def test_normal_inverse_bent_straight_and_along_the_axis() -> None:
     np.testing.assert_allclose(normal_inverse(J0, Kinv, side) @ J0.T, side, atol=1e-9)
     with pytest.raises(ContactError, match="axis"):
         normal_inverse(J0, Kinv, axis)
+
+
+def test_posture_motion_costs_no_normal_force() -> None:
+    """On a random arm (per-segment ``beta / k`` differ, so ``D`` is not proportional to
+    ``K``), with the posture moving at ``cd`` without normal tip rate (``J_n cd = 0``: the
+    IK's motion in contact), the model's balance ``(C + D) cd + K c + G = A tau' + J^T f``
+    taken along ``r`` (``r^T J^T = n^T``) gives the normal contact force ``n . f = -phi``
+    whatever the settling controller's ``tau``; without the feed-forward of that motion's
+    own damping the arm's damping would take ``r^T (C + D) cd`` of it (the leak the
+    feed-forward removes: asserted to be large here)."""
+    rng = np.random.default_rng(20261224)
+    arm = random_arm(rng, ArmRanges(segments=(3, 5))).build(coordinates="theta_xy")
+    assert np.ptp(arm.dampings / arm.stiffnesses) > 0.02
+    p0 = arm.frames(rng.uniform(-0.5, 0.5, arm.nq))[-1][:3, 3]
+    task = press_and_slide(p0, rng.normal(size=3), rng.normal(size=3), 0.5)
+    pipe = HybridForceControl(arm, task)
+    n = task.normal
+    c = rng.uniform(-0.6, 0.6, arm.nq)
+    s = arm.evaluate(c, np.zeros(arm.nq))
+    Jn = n @ s.J
+    dc = rng.normal(scale=0.1, size=arm.nq)
+    dc -= Jn * (Jn @ dc) / (Jn @ Jn)  # no normal tip rate
+    tau, phi = rng.normal(size=arm.nq), -0.5
+    s = arm.evaluate(c, dc)
+    r = normal_inverse(s.J, pipe._Kinv, n)
+    balance = (s.C + s.D) @ dc + s.K @ c + s.G
+    for ff, want in ((dc, -phi), (np.zeros(arm.nq), -phi + r @ ((s.C + s.D) @ dc))):
+        u = s.A @ pipe._split(c, dc, ff, tau, phi, np.inf)
+        assert abs(r @ (balance - u) - want) < 1e-9 * (1 + abs(want))
+    assert abs(r @ ((s.C + s.D) @ dc)) > 0.05  # N: 10 % of the set point
+
+
+def test_free_loop_keeps_its_margin_with_the_velocity_filter() -> None:
+    """The default estimator's low-pass (``velocity_cutoff``: 100 Hz at 1 kHz) leaves the
+    settling controller's sampled free loop stable (its exact linear map, the filter's
+    state included) on random arms of the settling ranges, its margin within 1e-4 of the
+    raw differences'."""
+    from pcc_pin.control.controller import PccController
+    from pcc_pin.control.interaction import velocity_cutoff
+    from pcc_pin.control.stability import LoopModel
+
+    rng = np.random.default_rng(1798124326)
+    for _ in range(3):
+        arm = random_arm(rng, ArmRanges(segments=(2, 6))).build(coordinates="theta_xy")
+        ctl = PccController(arm)
+        ti = ctl.integral and ctl.integral.integral_time
+        raw, cut = (LoopModel(arm, 1000.0, cutoff_hz=fc).with_extra(ctl.law, ti)
+                    .margin(ctl.kp, ctl.kd) for fc in (None, velocity_cutoff(1000.0)))
+        assert cut < 1.0 and abs(cut - raw) < 1e-4, (raw, cut)

@@ -14,17 +14,28 @@ for a force) the normal direction ``n`` of the surface is force-controlled:
 * **The IK** keeps tracking the path's tangential part ``(I - n n^T) p_d`` while its normal
   error is removed: its target's normal component is the measured tip's, its normal rate
   error ``-(n . J(c_d) cd_d)`` (the desired posture stops moving along ``n``).
-* **The settling controller's generalised force** ``u`` is split about the model's static
-  hold ``u_0 = G(c) + K c``: with the tip Jacobian ``J(c)`` (3, nq) of the model, its
+* **The settling controller's generalised force** ``u`` is split about the model's hold
+  ``u_0 + f``: ``u_0 = G(c) + K c`` and ``f = (C(c, cd) + D) cd_t`` the arm's own damping of
+  the measured motion without its normal tip rate, ``cd_t = cd - r (J_n cd)`` (its normal
+  row ``r^T f`` ramped in with the force, below, and held to ``INTEGRAL_SHARE`` of the
+  task's force: a posture running away under a slide friction blocks is not fed back
+  without bound). With the tip Jacobian ``J(c)`` (3, nq) of the model, its
   normal row ``J_n = n^T J``, the stiffness-weighted generalised inverse's normal row
   ``r = K^-1 J^T (J K^-1 J^T)^-1 n`` (nq,) and the projector ``P = I - J_n^T r^T``,
 
-      u' = u_0 + P (u - u_0) + J_n^T phi.
+      u' = u_0 + f + P (u - u_0 - f) + J_n^T phi.
 
-  At rest the balance ``K c + G = u' + J^T f_c`` (``f_c`` the contact force at the tip,
-  friction included), multiplied by ``r^T`` (``r^T J^T = n^T``, ``r^T J_n^T = 1``,
-  ``r^T P = 0``), gives ``n . f_c = -phi`` exactly, whatever posture error the configuration
-  loop holds and whatever friction the tangential motion meets; the tangential rows of the
+  The balance ``B cdd + (C + D) cd + K c + G = u' + J^T f_c`` (``f_c`` the contact force at
+  the tip, friction included), multiplied by ``r^T`` (``r^T J^T = n^T``, ``r^T J_n^T = 1``,
+  ``r^T P = 0``), gives ``n . f_c = -phi + r^T (B cdd + (C + D) (cd - cd_t))``: ``-phi``
+  exactly at rest and while the tip does not move along ``n`` (``cd = cd_t``), whatever posture
+  error the configuration loop holds and whatever friction the tangential motion meets.
+  Without ``f`` the arm's own damping of any posture motion the tip does not make (the
+  slide, the null space) would take ``r^T D cd`` of the force: zero only where ``D`` is
+  proportional to ``K`` (Sec. VI's arm); on random arms (per-segment ``beta / k`` 0.02-0.3)
+  it read 0.1-0.9 N against 0.5 N (``scripts/press_random_arms.py``, seed 0 arm 3, where it
+  lost the contact). The default IK's null space is pulled toward the posture of the first
+  tick, not straight, so it does not drift while pressing. The tangential rows of the
   generalised inverse see ``P`` as the identity, so the tangential motion and the null space
   (the IK's posture pulled toward rest) keep the settling controller's stiffness and
   damping, and the normal direction has the force law only. The weight is the arm's own
@@ -57,6 +68,17 @@ a force loop of bandwidth ``w_F`` whose phase margin is ``90 deg - atan(w_F tau_
 ``w_F`` :data:`FORCE_BANDWIDTH_RATIO` x the slower of ``K_O`` and ``1 / tau_c`` (>= 76 deg).
 For the plants' contacts (``k_c`` 2e3-2e4 N/m against ``beta`` ~0.3-3 N s/m: ``tau_c`` below
 1 ms) the observer is the slower: ``w_F = K_O / 4`` (12.5 1/s at 1 kHz), ``k_F = 0.25``.
+
+The default estimator low-passes the velocities at :func:`velocity_cutoff` (a tenth of the
+rate: 100 Hz at 1 kHz). In contact the tip's normal mode is far above the rate (the
+point-mass tip's ``(J_n B^-1 J_n^T)^-1`` ~1e-4 kg on the contact's ``k_c`` ~5e3 N/m:
+~1 kHz), and the settling controller's damping (the modal law's, sized for the slow modes
+through ``B``) fed back on raw differences turned a touch-down's bounce into a make-and-break
+every tick that grew until the moments ran out (seed 0 arm 4: diverged at 0.96 s). The filter
+takes that alternation (``z = -1``) down to ``a / (2 - a) = 0.24`` (``a = T / (T + 1 /
+(2 pi f_c))``) while lagging the modal law's fastest modes (<= 100 rad/s) by <= 9 deg; the
+free loop's sampled margin with the filter is checked against raw differences
+(``tests/test_interaction.py``: within 1e-4, stable).
 
 The estimate the force loop and the detector use is the observer's minus its free-motion
 baseline (a tare: the estimate low-passed at :data:`BASELINE_RATIO` x ``K_O`` while out of
@@ -350,9 +372,10 @@ class HybridForceControl:
             F_cmd = self._force_law(tt, dt, F_d, fn)
             # the baseline's load is the arm's to carry too: the identity holds the total
             ramp = smooth_step((tt - self._t_touch) / self.ramp_time)[0]
-            tau = self._split(est.c, est.dc, ramp * step.dc, tau,
+            tau = self._split(est.c, est.dc, est.dc, tau,
                               -F_cmd - float(n @ self._baseline)
-                              - self._damping * float(n @ est.tip_velocity))
+                              - self._damping * float(n @ est.tip_velocity),
+                              ramp * INTEGRAL_SHARE * F_d)
         if not (self._force_mode or contact) and dt > 0:  # the free reading's baseline
             self._baseline += (1.0 - math.exp(-BASELINE_RATIO * self.observer.bandwidth * dt)
                                ) * f_hat
@@ -371,17 +394,18 @@ class HybridForceControl:
         self._F_I = min(max(self._F_I + dt * k_i * (F_r - fn), -cap), cap)
         return F_r + self._F_I + k_f * (F_r - fn)
 
-    def _split(self, c: np.ndarray, dc: np.ndarray, dc_d: np.ndarray, tau: np.ndarray,
-               phi: float) -> np.ndarray:
+    def _split(self, c: np.ndarray, dc: np.ndarray, dc_t: np.ndarray, tau: np.ndarray,
+               phi: float, cap: float) -> np.ndarray:
         """The moments of ``u' = u_0 + f + P (u - u_0 - f) + J_n^T phi`` (module docstring)
-        for the settling controller's ``tau`` at the measured ``c, cd`` and the IK's
-        ``cd_d``."""
+        for the settling controller's ``tau`` at the measured ``c, cd``, ``f`` the own damping
+        of the motion ``dc_t`` less its normal tip rate; ``u' - u_0 - P (u - u_0)`` is
+        ``J_n^T (phi + r^T f)``, and ``|r^T f|`` is held to ``cap`` [N]."""
         s = self._xy.evaluate(c, dc)
         u0 = s.G + s.K @ c
         n, J = self.task.normal, s.J
         r = normal_inverse(J, self._Kinv, n)
         Jn = n @ J
-        f = (s.C + s.D) @ (dc_d - r * (Jn @ dc_d))
-        e = s.A @ tau - u0 - f
+        f = float(r @ ((s.C + s.D) @ (dc_t - r * (Jn @ dc_t))))
+        e = s.A @ tau - u0
         e = e - Jn * (r @ e)
-        return self.controller.solve_actuation(c, u0 + f + e + phi * Jn)
+        return self.controller.solve_actuation(c, u0 + e + (phi + min(max(f, -cap), cap)) * Jn)
