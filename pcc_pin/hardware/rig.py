@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from ..control.estimation import ConfigurationEstimator
-from ..control.interaction import HybridForceControl
+from ..control.interaction import HybridForceControl, velocity_cutoff
 from ..control.log import HardwareLog
 from ..control.observer import ObservedPipeline
 from ..control.pipeline import ControlPipeline
@@ -61,7 +61,8 @@ def make_pipeline(config: Config
     """The pipeline of ``config``: its estimator differentiates on frame timestamps, through
     a low-pass of ``controller.velocity_cutoff_hz`` (default 200 Hz: raw differences spike
     when a segment passes through straight, where phi jumps, and the spike reaches the
-    valves). ``reference.kind = "force"``: :class:`~pcc_pin.control.interaction.HybridForceControl`
+    valves; with a force reference at most :func:`~pcc_pin.control.interaction.velocity_cutoff`).
+    ``reference.kind = "force"``: :class:`~pcc_pin.control.interaction.HybridForceControl`
     with the configured controller; else with a finite ``loop.max_tip_force``, the pipeline
     observed (:class:`~pcc_pin.control.observer.ObservedPipeline`): both put the
     observer's tip force in the log and before the watchdog."""
@@ -71,6 +72,10 @@ def make_pipeline(config: Config
         if config.controller.policy is not None:
             raise ConfigError("controller.policy: not used with reference.kind = 'force'")
         rate = config.loop.rate_hz
+        # the force law's cutoff where it is lower (interaction.velocity_cutoff: the
+        # contact's per-tick make-and-break; the dry run at 200 Hz held 21 %, at 100 Hz 4.7 %)
+        est = ConfigurationEstimator.for_arm(arm, cutoff_hz=min(
+            config.controller.velocity_cutoff_hz or math.inf, velocity_cutoff(rate)))
         return HybridForceControl(arm, ref.force.task, controller=config.make_controller(),
                                   estimator=est, blend_time=max(ref.blend_time, 1.0 / rate),
                                   rate_hz=rate)
