@@ -1,7 +1,7 @@
 """Random arms pressing 0.5 N on a plane and sliding 2 cm at 1 cm/s under HybridForceControl.
 
     python scripts/press_random_arms.py [--arms 3] [--seed 0] [--first 0] [--force-proportional K]
-                                        [--force-bandwidth W]
+                                        [--force-bandwidth W] [--cutoff-hz F]
 
 Arms of the settling issue's ranges (:class:`~pcc_pin.studies.grids.ArmRanges`, two segments or
 more: the force law needs a tip Jacobian of rank 3), each bent at rest by a random posture
@@ -12,8 +12,9 @@ the axis): a posture that can press, touching with the tip ball first. The slide
 plane. Plant steps of 0.5 ms: at 1 ms the plant's own integration error on heavy random arms
 reads in the observer as up to ~0.07 N, above the contact detector's 0.05 N.
 The force loop's gains are HybridForceControl's own (derived at touch-down from the observer's
-bandwidth and the contact's stiffness and damping) unless given. Prints per arm: stable or the
-divergence (or that the draw is invalid: its plane cuts the bent arm at rest), the peak normal force
+bandwidth and the contact's stiffness and damping) unless given, as its estimator's velocity
+cutoff (``interaction.velocity_cutoff``). ``draw`` and ``press`` are for per-draw diagnosis.
+Prints per arm: stable or the divergence (or that the draw is invalid: its plane cuts the bent arm at rest), the peak normal force
 (measured on the plant), the worst deviation from 0.5 N while sliding, the wall time.
 """
 
