@@ -14,8 +14,9 @@ reads in the observer as up to ~0.07 N, above the contact detector's 0.05 N.
 The force loop's gains are HybridForceControl's own (derived at touch-down from the observer's
 bandwidth and the contact's stiffness and damping) unless given, as its estimator's velocity
 cutoff (``interaction.velocity_cutoff``). ``draw`` and ``press`` are for per-draw diagnosis.
-Prints per arm: stable or the divergence (or that the draw is invalid: its plane cuts the bent arm at rest), the peak normal force
-(measured on the plant), the worst deviation from 0.5 N while sliding, the wall time.
+Prints per arm: stable or the divergence (or that the draw is invalid: its plane cuts the
+bent arm at rest), the peak normal force (measured on the plant), the worst deviation from
+0.5 N while sliding, the wall time.
 """
 
 from __future__ import annotations
