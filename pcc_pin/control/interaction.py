@@ -34,8 +34,7 @@ for a force) the normal direction ``n`` of the surface is force-controlled:
   slide, the null space) would take ``r^T D cd`` of the force: zero only where ``D`` is
   proportional to ``K`` (Sec. VI's arm); on random arms (per-segment ``beta / k`` 0.02-0.3)
   it read 0.1-0.9 N against 0.5 N (``scripts/press_random_arms.py``, seed 0 arm 3, where it
-  lost the contact). The default IK's null space is pulled toward the posture of the first
-  tick, not straight, so it does not drift while pressing. The tangential rows of the
+  lost the contact). The tangential rows of the
   generalised inverse see ``P`` as the identity, so the tangential motion and the null space
   (the IK's posture pulled toward rest) keep the settling controller's stiffness and
   damping, and the normal direction has the force law only. The weight is the arm's own
@@ -253,7 +252,6 @@ class HybridForceControl:
         self.arm, self.task = arm, task
         self.kind = "tip"
         self.controller = controller or PccController(arm, rate_hz=rate_hz)
-        self._own_ik = ik is None  # its null space pulled toward the first posture
         self.ik = ik or TipIK(arm, kp=IK_KP, kd=IK_KD)
         self.estimator = estimator or ConfigurationEstimator.for_arm(
             arm, cutoff_hz=velocity_cutoff(rate_hz))
@@ -330,8 +328,6 @@ class HybridForceControl:
             for part in (self.controller, self.observer):
                 part.reset()
             self.ik.reset(est.q)
-            if self._own_ik:
-                self.ik.c_rest = est.c
             self.detector.contact, self._force_mode = False, False
             self._baseline = np.zeros(3)
             self._target = _shifted_blend(task.path, 0.0, est.tip, self.blend_time)
