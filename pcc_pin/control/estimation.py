@@ -22,8 +22,8 @@ PCC (a link chain, silicone under gravity) bends unevenly along a segment, so ar
 end rotations put the segment ends off the body's (12.9 mm at the tip of the Sec. VII arm on
 its 48-joint plant). The bends are then read from the measured segment ends instead: each
 arc's chord parallel to the body's, seen from the arc chain's own frame
-(``kernels.e_chord_frames``, whose docstring has the maths; the frames' rotations are
-replaced by the chain's before the reading above, the twist is still the measured rotations').
+(``kernels.estimate._chord_bend``, whose docstring has the maths; in the same compiled pass
+as the reading above, the twist still the measured rotations').
 On a PCC body both readings agree (to rounding).
 """
 
@@ -179,9 +179,9 @@ class ConfigurationEstimator:
                                  f"differences), got {cutoff_hz!r}")
         self.cutoff_hz = cutoff_hz or None  # 0: raw differences, as the TOML's 0
         # the compiled update's constants, packed once (kernels.e_estimate's E): the chart,
-        # the twist's slot, the chart's naming constants, the rest lengths (extensible)
+        # the twist's slot, the chart's naming constants, the reading, the rest lengths
         self._E = np.concatenate([(float(self.chart.kernel_id), float(self._kt), PHI_RATE_EPS,
-                                   STRAIGHT_BELOW),
+                                   STRAIGHT_BELOW, float(self.positions)),
                                   np.zeros(0) if self.lengths is None else self.lengths])
         self.reset()
 
@@ -205,8 +205,6 @@ class ConfigurationEstimator:
         self.tip_velocity = np.zeros(3)  # of S_n's origin [m/s], same filter and clock
         # [x | dx]: x = [c | tip] as last seen, dx its (filtered) rate (kernels.e_estimate)
         self._X = np.zeros(2 * (nq + 3))
-        n = self.n_segments  # the arc chain's frames and the measured twists (positions)
-        self._chords, self._psi = np.empty((n + 1, 4, 4)), np.empty(n)
         self._kernels: ModuleType | None = None  # pcc_pin.model.kernels, once needed
         self.t: float | None = None
 
@@ -245,17 +243,10 @@ class ConfigurationEstimator:
             from ..model import kernels  # compiled: loaded with the first update
 
             self._kernels = kernels
-        if self.positions:
-            # every entry checked there: the chain reads no rotation but R_0, the twists do
-            if self._kernels.e_chord_frames(F, self._chords, self._psi):
-                raise NonFiniteError("frames hold NaN or inf (lost markers?)")
-            F = self._chords
         if self._kernels.e_estimate(F, dt, a, prev, self._E, self._X, out):
             raise NonFiniteError("frames hold NaN or inf (lost markers?)")
         self.t = t
         o = 6 * m
-        if self.positions:
-            out[o: o + n] = self._psi
         self.c, self.dc, self.q, self.dq = out[:m], out[m: 2 * m], out[2 * m: 3 * m], \
             out[3 * m: 4 * m]
         self.twist, self.tip, self.tip_velocity = out[o: o + n], out[o + n: o + n + 3], \

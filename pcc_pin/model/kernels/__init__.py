@@ -158,7 +158,6 @@ def _announce_slow_load(after: float = 3.0) -> threading.Timer:
 _timer = _announce_slow_load()
 
 from .actuation import e_actuation_blocks, e_solve_actuation  # noqa: E402
-from .chords import e_chord_frames  # noqa: E402
 from .common import LENGTH, NONFINITE, NQX, NS, PHI_THETA, ROWS, SIZE, TAIL, THETA_XY, offsets  # noqa: E402, E501
 from .control import (  # noqa: E402
     e_clik,
@@ -195,7 +194,7 @@ _timer.cancel()
 
 __all__ = ["LENGTH", "NONFINITE", "NQX", "NS", "PHI_THETA", "PT_BELOW", "ROS2_GAMMA", "ROWS",
            "SIZE", "TAIL", "THETA_XY", "XY_BELOW", "e_actuation_blocks", "e_clik", "e_control",
-           "e_chord_frames", "e_coriolis", "e_envelope", "e_estimate", "e_feedback",
+           "e_coriolis", "e_envelope", "e_estimate", "e_feedback",
            "e_read_frames", "k_clamp",
            "k_pt_to_xy", "k_rename", "k_xy_to_pt",
            "e_forward", "e_forward_derivatives", "e_id_derivatives", "e_impedance", "e_jacobians",
