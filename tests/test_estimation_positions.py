@@ -57,8 +57,9 @@ def test_twisted_frames_keep_the_bends_and_report_the_twist() -> None:
     e = ConfigurationEstimator.for_arm(arm).estimate(0.0, F)
     np.testing.assert_allclose(e.c, c, atol=1e-12)
     np.testing.assert_allclose(e.twist, np.diff(psi), atol=1e-12)
-    rot = ConfigurationEstimator.for_arm(arm, positions=False).estimate(0.0, F).c
-    assert np.abs(rot - c).max() > 0.1
+    r = ConfigurationEstimator.for_arm(arm, positions=False).estimate(0.0, F)
+    assert np.abs(r.c - c).max() > 0.1
+    assert np.array_equal(e.twist, r.twist)  # one twist reading, whatever reads the bends
 
 
 def test_link_chain_arcs_have_the_bodys_chords() -> None:

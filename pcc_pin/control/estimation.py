@@ -203,8 +203,9 @@ class ConfigurationEstimator:
         self.twist = np.zeros(self.n_segments)  # twist of each segment about its axis [rad]
         self.tip = np.zeros(3)
         self.tip_velocity = np.zeros(3)  # of S_n's origin [m/s], same filter and clock
-        # [x | dx]: x = [c | tip] as last seen, dx its (filtered) rate (kernels.e_estimate)
-        self._X = np.zeros(2 * (nq + 3))
+        # [x | dx | scratch]: x = [c | tip] as last seen, dx its (filtered) rate, the reading's
+        # two rotations (kernels.estimate.SCRATCH: nothing allocated in the kernel)
+        self._X = np.zeros(2 * (nq + 3) + 18)
         self._kernels: ModuleType | None = None  # pcc_pin.model.kernels, once needed
         self.t: float | None = None
 
@@ -256,14 +257,15 @@ class ConfigurationEstimator:
 
 #: No previous estimate (``kernels.e_estimate``'s empty ``prev``).
 _NONE = np.zeros(0)
+_F64 = np.dtype(np.float64)
 
 
 def _frames_array(frames: Sequence[np.ndarray], n_segments: int) -> np.ndarray:
     """The frames as a C-contiguous ``(n+1, 4, 4)`` float64 array (shape checked as
     :func:`_check_frames`; finiteness is the kernel's)."""
-    if type(frames) is np.ndarray and frames.dtype == np.float64 \
-            and frames.flags.c_contiguous and frames.flags.writeable:
-        F = frames
+    if type(frames) is np.ndarray and frames.dtype is _F64 \
+            and (flags := frames.flags).c_contiguous and flags.writeable:
+        F = frames  # (``is``: a float64 of another byte order takes the copy below)
     else:
         try:
             F = np.array(frames, dtype=float, order="C")  # a writable copy

@@ -58,7 +58,7 @@ def _frames_finite(F):
 
 
 @jit
-def read_frames(F, L0, d, kt, pos, prev, has_prev, c, psi):
+def read_frames(F, L0, d, kt, pos, prev, has_prev, c, psi, W):
     """Each segment's coordinates ``c`` (``d`` per segment: the swing's curvature vector, and
     with ``L0`` (its rest lengths) ``delta_L`` from the chord) and twist ``psi`` from the
     world frames ``F`` (n+1, 4, 4) (``estimation``'s module docstring), in one pass. The bend
@@ -66,11 +66,11 @@ def read_frames(F, L0, d, kt, pos, prev, has_prev, c, psi):
     seen from the arc chain's own frame (:func:`_chord_bend`); the twist is always the
     measured ``R^i_{i-1}``'s. With ``kt >= 0`` the twist is also coordinate ``kt`` of each
     segment, unwrapped against ``prev`` (the last estimate, if ``has_prev``):
-    ``psi_prev + wrap(psi - psi_prev)``, continuous through any amount of twist."""
+    ``psi_prev + wrap(psi - psi_prev)``, continuous through any amount of twist. ``W``
+    (2, 3, 3): scratch (``R^i_{i-1}`` measured; the arc chain's rotation)."""
     n = F.shape[0] - 1
     k_ax = axial_slot(d - 1 if kt >= 0 else d)
-    R = np.empty((2, 3, 3))  # R^i_{i-1} measured; the arc chain's rotation (pos)
-    M, C = R[0], R[1]
+    M, C = W[0], W[1]
     if pos:
         C[:] = F[0, :3, :3]
     for i in range(n):
@@ -154,12 +154,14 @@ def e_read_frames(F, L0, d, kt, c, psi):
     (``NONFINITE`` of slot 0)."""
     if not _frames_finite(F):
         return status(0, NONFINITE)
-    read_frames(F, L0, d, kt, 0, c, 0, c, psi)
+    read_frames(F, L0, d, kt, 0, c, 0, c, psi, np.empty((2, 3, 3)))
     return 0
 
 
 #: The estimator's constants ahead of ``L0`` in ``E`` (:func:`e_estimate`).
 ESTIMATE_HEAD = 5
+#: The scratch after the state in ``X`` (:func:`e_estimate`): two 3x3 rotations.
+SCRATCH = 18
 
 
 @entry(_sig(_T, _F, _F, _V, _V, _V, _V))
@@ -171,24 +173,26 @@ def e_estimate(F, dt, a, prev, E, X, out):
     1 to read the bends from the segment ends; ``L0`` the rest lengths of extensible
     segments, else empty).
 
-    ``X = [x (m+3) | dx (m+3)]``, ``x = [c | tip]`` as last seen (``m = d n``), is updated in
-    place: with ``dt > 0`` ``dx`` becomes ``(x_new - x)/dt`` (``a < 0``) or its low-pass
-    ``dx + a (raw - dx)``. ``out = [c | dc | q | dq | q | dq | psi (n) | tip (3) | tip
-    velocity (3)]`` (``q, dq`` twice: the estimate kept and the copies handed out).
+    ``X = [x (m+3) | dx (m+3) | scratch (SCRATCH)]``, ``x = [c | tip]`` as last seen
+    (``m = d n``), is updated in place: with ``dt > 0`` ``dx`` becomes ``(x_new - x)/dt``
+    (``a < 0``) or its low-pass ``dx + a (raw - dx)``. ``out = [c | dc | q | dq | q | dq |
+    psi (n) | tip (3) | tip velocity (3)]`` (``q, dq`` twice: the estimate kept and the
+    copies handed out).
     Returns ``NONFINITE`` of slot 0 if ``F`` holds NaN or inf (nothing written), else 0.
     """
     n = F.shape[0] - 1
-    m = X.size // 2 - 3
+    mx = (X.size - SCRATCH) // 2
+    m = mx - 3
     d = m // n
     if not _frames_finite(F):
         return status(0, NONFINITE)
     chart, kt, eps, straight, pos = int(E[0]), int(E[1]), E[2], E[3], int(E[4])
     L0, has_prev = E[ESTIMATE_HEAD:], 1 if prev.size else 0
     o_psi, o_tip = 6 * m, 6 * m + n
-    read_frames(F, L0, d, kt, pos, prev, has_prev, out[:m], out[o_psi: o_psi + n])
+    read_frames(F, L0, d, kt, pos, prev, has_prev, out[:m], out[o_psi: o_psi + n],
+                X[2 * mx:].reshape((2, 3, 3)))
     for k in range(3):
         out[o_tip + k] = F[n, k, 3]
-    mx = m + 3
     for k in range(mx):
         x = out[k] if k < m else out[o_tip + k - m]
         if dt > 0.0:
