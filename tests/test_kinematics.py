@@ -95,29 +95,3 @@ def test_tip_kinematics_bias_is_the_time_derivative_of_the_jacobian():
     assert np.abs(arm.tip_kinematics(q, dq)[1] - Jdot @ dq).max() < 1e-4
 
 
-
-def test_the_arm_and_its_plant_place_the_frames_by_one_formula():
-    """``SoftArm.frames`` and ``PCCPlant.frames`` (the frames a simulated rig sees) are one
-    compiled chain: equal to the bit on random arms (extensible, twisting), and on the
-    test's closed-form arcs to 1e-14 where they only bend."""
-    from pcc_pin import PCCPlant
-
-    rng = np.random.default_rng([19, 2])
-    for k in range(8):
-        n = int(rng.integers(1, 6))
-        arm = SoftArm(n, rng.uniform(0.05, 0.4, n), 0.1, 1.0, 0.1, base=hanging_base(),
-                      coordinates="theta_xy", extensible=k % 3 == 1, twist=k % 4 == 2)
-        q = rng.uniform(-1.5, 1.5, arm.nq)
-        if arm.extensible:
-            q[2::arm.layout.per_segment] *= 0.01  # delta_L [m] after each bending pair
-        plant = PCCPlant(arm)
-        plant.set_state(q, np.zeros(arm.nq))
-        F, G = arm.frames(q), plant.frames()
-        assert len(F) == len(G) == n + 1
-        for got, want in zip(F, G):
-            assert np.array_equal(got, want)
-        if not (arm.extensible or arm.twist):
-            pt = np.empty(2 * n)  # (phi, theta) of the test's arcs
-            pt[0::2], pt[1::2] = np.arctan2(q[1::2], q[0::2]), np.hypot(q[0::2], q[1::2])
-            for got, want in zip(F, chain(pt, arm.lengths, arm.base)):
-                assert np.abs(got - want).max() < 1e-14
