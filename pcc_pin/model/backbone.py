@@ -244,18 +244,10 @@ def _shape(q, L0, d, ka, kt):  # noqa: ANN001, ANN202  # pragma: no cover - jit
 @nb.njit(cache=True)
 def chain_frames_xy(q, L0, d, ka, kt, T0, out):  # noqa: ANN001, ANN202  # pragma: no cover
     """``out`` (n + 1, 4, 4): the world transforms of ``S_0 .. S_n`` at the ``theta_xy``
-    coordinates ``q`` (:func:`_shape`; rest lengths ``L0``) from the base ``T0`` (4, 4)
-    (:func:`arc_frames`)."""
+    coordinates ``q`` (:func:`_shape`; rest lengths ``L0``) from the base ``T0`` (4, 4): the
+    compiled :func:`~.kinematics.chain_frames`."""
+    n = L0.size
     curv, L, psi = _shape(q, L0, d, ka, kt)
-    arc_frames(curv, L, psi, T0, out)
-
-
-@nb.njit(cache=True)
-def arc_frames(curv, L, psi, T0, out):  # noqa: ANN001, ANN202  # pragma: no cover - jit
-    """``out`` (n + 1, 4, 4): the world transforms ``S_i = T0 T^1_0 ... T^i_{i-1}`` of the arcs
-    ``curv`` (n, 2) of lengths ``L`` [m], each ``T^i_{i-1}`` followed by ``Rz(psi_i)``
-    (``psi`` (n,) [rad]; :func:`~.kinematics.chain_frames`, module docstring)."""
-    n = L.size
     Rb, ob = _frames(curv, L, psi, np.ascontiguousarray(T0[:3, :3]), T0[:3, 3].copy())
     out[:] = 0.0
     for i in range(n + 1):
