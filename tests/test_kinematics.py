@@ -93,3 +93,5 @@ def test_tip_kinematics_bias_is_the_time_derivative_of_the_jacobian():
                     - chain(qq - e, arm.lengths, arm.base)[-1][:3, 3]) / 2e-5
         Jdot[:, k] = (col(q + h * dq) - col(q - h * dq)) / (2 * h)
     assert np.abs(arm.tip_kinematics(q, dq)[1] - Jdot @ dq).max() < 1e-4
+
+
