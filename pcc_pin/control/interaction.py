@@ -253,8 +253,11 @@ class HybridForceControl:
         self.kind = "tip"
         self.controller = controller or PccController(arm, rate_hz=rate_hz)
         self.ik = ik or TipIK(arm, kp=IK_KP, kd=IK_KD)
+        # the rotation reading: the observer balances the model's per-segment gravity and
+        # elastic moments, which the chord reading's split of the bends between a link
+        # chain's segments (tip right, segments not) biases by 0.42 N on DiscretizedArm
         self.estimator = estimator or ConfigurationEstimator.for_arm(
-            arm, cutoff_hz=velocity_cutoff(rate_hz))
+            arm, cutoff_hz=velocity_cutoff(rate_hz), positions=False)
         self.observer = observer or MomentumObserver(arm, rate_hz=rate_hz)
         self.contact = contact or ContactModel.for_arm(arm)
         # what the user gives stays public (None: :meth:`gains`'s at touch-down, where the

@@ -74,8 +74,10 @@ def make_pipeline(config: Config
         rate = config.loop.rate_hz
         # the force law's cutoff where it is lower (interaction.velocity_cutoff: the
         # contact's per-tick make-and-break; the dry run at 200 Hz held 21 %, at 100 Hz 4.7 %)
+        # and the rotation reading, as HybridForceControl's own (its observer's balance)
         est = ConfigurationEstimator.for_arm(arm, cutoff_hz=min(
-            config.controller.velocity_cutoff_hz or math.inf, velocity_cutoff(rate)))
+            config.controller.velocity_cutoff_hz or math.inf, velocity_cutoff(rate)),
+            positions=False)
         return HybridForceControl(arm, ref.force.task, controller=config.make_controller(),
                                   estimator=est, blend_time=max(ref.blend_time, 1.0 / rate),
                                   rate_hz=rate)
