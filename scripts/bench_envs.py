@@ -6,7 +6,8 @@ The 3-segment paper arm (``katzschmann2019``) at 100 Hz control with 1 ms plant 
 step = 10 PCCPlant steps + frames + estimator + observation). Rates are per core: env steps
 over the process's CPU time (the machine is shared; for the 2-process run, over the CPU time
 of both workers, and its wall-clock rate too). Usage: ``python scripts/bench_envs.py
-[--seconds 2] [--plant pcc]``.
+[--seconds 2] [--plant pcc] [--method ros2]`` (``--method``: the PCC plant's step,
+``SoftArmEnv``'s ``plant_method``).
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ import numpy as np
 import pinocchio as pin
 
 from pcc_pin.envs import SoftArmEnv, SoftArmVectorEnv
+from pcc_pin.sim.pcc_plant import METHODS
 
 TARGET = 3000.0  # env steps/s per core (issue 25)
 
@@ -40,9 +42,9 @@ def cpu_us(f, seconds: float) -> float:  # noqa: ANN001
     return 1e6 / per_core(f, 1, seconds)
 
 
-def _worker(n: int, seconds: float, plant: str) -> tuple[int, float, float]:
+def _worker(n: int, seconds: float, plant: str, method: str) -> tuple[int, float, float]:
     """(env steps, CPU s, wall s) of a native vector env of ``n`` arms run ``seconds``."""
-    venv = SoftArmVectorEnv(n, task="reach", plant=plant)
+    venv = SoftArmVectorEnv(n, task="reach", plant=plant, plant_method=method)
     venv.reset(seed=0)
     z = np.zeros(venv.action_space.shape)
     venv.step(z)
@@ -62,9 +64,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=2.0, help="CPU seconds per figure")
     parser.add_argument("--plant", default="pcc", choices=("pcc", "discretized"))
+    parser.add_argument("--method", default="ros2", choices=METHODS,
+                        help="the PCC plant's step (SoftArmEnv's plant_method)")
     args = parser.parse_args()
     s = args.seconds
-    kw = dict(task="reach", plant=args.plant)
+    kw = dict(task="reach", plant=args.plant, plant_method=args.method)
 
     # where an env step's time goes (the parts, each timed alone)
     env = SoftArmEnv(**kw, residual=True)
@@ -90,7 +94,7 @@ def main() -> None:
              "estimator update": cpu_us(estimate, s),
              "default controller tick (estimator, IK, eq. 17)": cpu_us(tick, s),
              "allocation (3 x 4 chambers)": cpu_us(lambda: env.layout.allocate(tau), s)}
-    print(f"plant {args.plant}, 3 segments, 100 Hz control, 1 ms plant steps; "
+    print(f"plant {args.plant} ({args.method}), 3 segments, 100 Hz control, 1 ms plant steps; "
           f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores\n")
     print("| part of an env step | CPU us |\n|---|---|")
     for name, us in parts.items():
@@ -105,19 +109,19 @@ def main() -> None:
         # plant's state (what PlantStepper.step runs around the Pinocchio passes: the first
         # stage after computeRNEADerivatives, each later stage after an rnea and the joint
         # Jacobians at its point)
-        K, q, v = e.kernels, plant.q, plant.v
+        K, q, v, method = e.kernels, plant.q, plant.v, plant._stepper.method
         e.inputs(e.W, q, v, e.zero)
         pin.computeRNEADerivatives(e.model, e.data, e.xi, e.v, e.a)
-        jac = (e.chart_id, q, v, plant.tau_a, 1e-3, e.W, e.tau, e.Rq1, e.Rv1, e.MT1, e.P,
+        jac = (e.chart_id, method, q, v, plant.tau_a, 1e-3, e.W, e.tau, e.Rq1, e.Rv1, e.MT1, e.P,
                e.none, e.plant_buffer, e.plant_pivots, e.W2)
         kj = cpu_us(lambda: K.e_plant_jacobian(*jac), s)
         f = pin.rnea(e.model, e.data, e.xi, e.v, e.a)
         pin.computeJointJacobians(e.model, e.data, e.xi)
         out = np.empty(2 * e.m + 2)
-        fin = (e.chart_id, K.STAGES - 1, q, v, plant.tau_a, f, e.J1, e.W2, e.P, e.none, 1e-3,
+        stages = K.METHOD_STAGES[method] - 1
+        fin = (e.chart_id, method, stages, q, v, plant.tau_a, f, e.J1, e.W2, e.P, e.none, 1e-3,
                e.plant_buffer, e.plant_pivots, out)
         kf = cpu_us(lambda: K.e_plant_next(*fin), s)
-        stages = K.STAGES - 1
         rn, jj, kf = stages * rn, stages * jj, stages * kf
         print(f"| bare Pinocchio in one 1 ms step: computeRNEADerivatives {rd:.1f} + {stages} "
               f"rnea {rn:.1f} + {stages} computeJointJacobians {jj:.1f} | {rd + rn + jj:.1f} |")
@@ -162,7 +166,7 @@ def main() -> None:
 
     # two worker processes, each stepping a native vector env of 32 arms
     with multiprocessing.get_context("spawn").Pool(2) as pool:
-        out = pool.starmap(_worker, [(32, s, args.plant)] * 2)
+        out = pool.starmap(_worker, [(32, s, args.plant, args.method)] * 2)
     steps, cpu, wall = (np.array(x) for x in zip(*out))
     print(f"| 2 processes x SoftArmVectorEnv of 32 arms | {steps.sum() / cpu.sum():.0f} "
           f"(together {steps.sum() / wall.max():.0f} env steps/s of wall time) | "

@@ -92,13 +92,15 @@ def test_seeding_is_bit_for_bit_with_noise_latency_and_random_arms() -> None:
     assert not np.array_equal(d[0], a[0])  # another seed, another arm and target
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
-def test_residual_zero_policy_is_run_closed_loop_bit_for_bit(seed: int) -> None:
+@pytest.mark.parametrize(("seed", "method"),
+                         [(0, "ros2"), (1, "ros2"), (2, "ros2"), (0, "ra34pw2")])
+def test_residual_zero_policy_is_run_closed_loop_bit_for_bit(seed: int, method: str) -> None:
     """Moments mode on random arms: the zero residual holds exactly what ``run_closed_loop``
     commands, tick by tick, on a fresh plant of the same arm and the same reference (up to
     and including a divergence of the default controller, which both report at the same
-    tick)."""
-    env = SoftArmEnv("reach", arm=RANGES3, residual=True, duration=1.0)
+    tick), the plant stepping by the env's ``plant_method`` (default ``"ros2"``)."""
+    kw = {} if method == "ros2" else {"plant_method": method}
+    env = SoftArmEnv("reach", arm=RANGES3, residual=True, duration=1.0, **kw)
     env.reset(seed=seed)
     taus, zero = [], np.zeros(env.action_space.shape)
     for _ in range(env.n_ticks):
@@ -112,7 +114,8 @@ def test_residual_zero_policy_is_run_closed_loop_bit_for_bit(seed: int) -> None:
     pipe = ControlPipeline(arm, ref, rate_hz=env.rate_hz, blend_time=env.blend_time,
                            controller=PccController(arm, rate_hz=env.rate_hz,
                                                     feedback="paper"))
-    plant = PCCPlant(arm)
+    plant = PCCPlant(arm, method=method)
+    assert env.plant.method == method
     try:
         log = run_closed_loop(plant, arm, ref, env.duration, rate_hz=env.rate_hz,
                               pipeline=pipe, progress=False)
@@ -136,7 +139,7 @@ def test_residual_zero_pressures_are_the_hardware_allocation() -> None:
     pipe = ControlPipeline(arm, ref, rate_hz=env.rate_hz, blend_time=env.blend_time,
                            controller=PccController(arm, rate_hz=env.rate_hz,
                                                     feedback="paper"))
-    plant = PCCPlant(arm)
+    plant = PCCPlant(arm, method="ros2")
     for k in range(env.n_ticks):
         tick = pipe.tick(k * env.dt, plant.frames())
         p = layout.allocate(tick.tau_a).pressures
@@ -239,6 +242,8 @@ def test_bad_arguments_are_refused_up_front() -> None:
         env.step(np.zeros(5))
     with pytest.raises(InputError, match="duration"):
         SoftArmEnv(duration=0.0)
+    with pytest.raises(InputError, match=r"plant_method must be one of \('ra34pw2', 'ros2'\)"):
+        SoftArmEnv(plant_method="euler")
 
 
 @pytest.mark.parametrize("arm", [RANGES3, "katzschmann2019"])

@@ -123,3 +123,75 @@ def test_the_plants_step_and_its_estimate_are_third_order_on_a_random_arm():
         assert 4.4 < r1 < r2 < 9, series
     for a, b in zip(est, est[1:]):
         assert 6 < a / b < 10, est
+
+
+def test_ros2_is_second_order_for_any_w():
+    """ROS2 (``PCCPlant(method="ros2")``, Verwer et al.'s form, as ``tests/test_plant_step.py``'s
+    reference, which the compiled step equals) on the closed-form problem above: the error at
+    ``T`` falls ~4-fold per halving of ``h`` with the frozen Jacobian, none and an arbitrary
+    ``W`` (a W-method of order 2); its estimate against the embedded linearly implicit Euler
+    solution, summed, ~2-fold (order 1 globally)."""
+    r0, T, g = 1.3, 1.0, 1.0 - 1.0 / math.sqrt(2.0)
+    y0 = np.array([r0, 0.0])
+
+    def f(y: np.ndarray) -> np.ndarray:
+        r2 = y @ y
+        return np.array([-r2 * y[1], r2 * y[0]])
+
+    exact = r0 * np.array([math.cos(r0 ** 2 * T), math.sin(r0 ** 2 * T)])
+    jac = np.array([[0.0, -r0 ** 2], [3 * r0 ** 2, 0.0]])
+    for W in (jac, np.zeros((2, 2)), np.array([[0.3, -1.0], [2.0, 0.1]])):
+        errs, est = [], []
+        for n in (80, 160, 320):
+            h, y, e = T / n, y0.copy(), np.zeros(2)
+            lhs = np.eye(2) - g * h * W
+            for _ in range(n):
+                k1 = np.linalg.solve(lhs, f(y))
+                k2 = np.linalg.solve(lhs, f(y + h * k1) - 2.0 * k1)
+                e, y = e + 0.5 * h * (k1 + k2), y + h * (1.5 * k1 + 0.5 * k2)
+            errs.append(np.abs(y - exact).max())
+            est.append(np.abs(e).max())
+        for a, b in zip(errs, errs[1:]):
+            assert 3.5 < a / b < 4.5, errs
+        for a, b in zip(est, est[1:]):
+            assert 1.7 < a / b < 2.3, est
+
+
+def test_the_ros2_step_and_its_estimate_are_second_order_on_a_random_arm():
+    """``PCCPlant(method="ros2")``'s compiled step (``PlantStepper(arm, "ros2")``, the exact
+    Jacobian each step) at fixed ``h`` on a 3-segment arm drawn at random, under constant
+    moments from a drawn state: the per-step estimate falls 4-fold per halving of ``h``
+    (local ``h^2``; RA34PW2's falls 8-fold) and the error at 20 ms against DOP853 at least
+    ~4-fold in ``q`` and ``qd`` (measured 5.6-8.9 in ``q``, 5.5-7.9 in ``qd``: as for RA34PW2,
+    the stiff light modes' transient sets the global error at these steps, unevenly)."""
+    from pcc_pin.model.stepper import PlantStepper
+
+    rng = np.random.default_rng(2611)
+    n = 3
+    k = rng.uniform(0.5, 5.0, n)
+    arm = SoftArm(n, rng.uniform(0.08, 0.3, n), rng.uniform(0.05, 0.4, n), k,
+                  rng.uniform(0.02, 0.3, n) * k, base=hanging_base(), coordinates="theta_xy")
+    q0, v0 = rng.normal(0.0, 0.6, arm.nq), rng.normal(0.0, 1.0, arm.nq)
+    tau = rng.normal(0.0, 0.1, arm.nq)
+    T, m = 0.02, arm.nq
+
+    def f(_t: float, x: np.ndarray) -> np.ndarray:
+        return np.concatenate([x[m:], arm.forward_dynamics(x[:m], x[m:], tau)])
+
+    ref = solve_ivp(f, (0.0, T), np.concatenate([q0, v0]), method="DOP853", rtol=1e-13,
+                    atol=1e-14).y[:, -1]
+    attempt = PlantStepper(arm, "ros2").attempts(tau)
+    eq, ev, est = [], [], []
+    for h in (4e-4, 2e-4, 1e-4):
+        q, v, errs = q0, v0, []
+        for _ in range(int(round(T / h))):
+            q, v, err, _ = attempt(q, v, h)
+            errs.append(err)
+        eq.append(np.abs(q - ref[:m]).max())
+        ev.append(np.abs(v - ref[m:]).max())
+        est.append(np.median(errs))
+    for series in (eq, ev):
+        for a, b in zip(series, series[1:]):
+            assert a / b > 3.6, series
+    for a, b in zip(est, est[1:]):
+        assert 3.7 < a / b < 4.3, est

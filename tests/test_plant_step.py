@@ -1,5 +1,5 @@
-"""PCCPlant's compiled step against the RA34PW2 step written here in numpy, free and with
-contacts and loads: every attempt within 1e-12, random arms, states and scenes.
+"""PCCPlant's compiled step against the RA34PW2 and ROS2 steps written here in numpy, free
+and with contacts and loads: every attempt within 1e-12, random arms, states and scenes.
 
 The reference is the four-stage Rosenbrock-W step of ``PCCPlant``'s docstring in Hairer and
 Wanner's untransformed form (each stage's right-hand side with its product ``h W sum gamma_ij
@@ -7,7 +7,9 @@ k_j``; the kernels take the transformed one, which needs none), assembled here f
 model's public quantities (``B``, ``C qd + G``, ``A``, ``K``, ``D``, the analytic ``dID/dq``,
 ``dID/dqd``, ``d(A tau)/dq``) and, with a scene, from the contacts of the public
 ``ContactForces.evaluate`` (their ``Q``, ``dQ/dq``, ``dQ/dqd``) and the loads' ``Q``: numpy
-solves, none of the plant's kernels for the step itself; the published coefficients.
+solves, none of the plant's kernels for the step itself; the published coefficients. ROS2
+(``method="ros2"``) in Verwer et al.'s own form, ``(I - g h W) k1 = f(y)``, ``(I - g h W) k2 =
+f(y + h k1) - 2 k1``, ``y+ = y + h (3 k1 + k2) / 2``, against the embedded ``y + h k1``.
 """
 
 from __future__ import annotations
@@ -31,12 +33,14 @@ H = 1e-3
 def reference_step(plant: PCCPlant, q: np.ndarray, v: np.ndarray, h: float,
                    lagged: tuple[np.ndarray, np.ndarray] | None = None
                    ) -> tuple[np.ndarray, np.ndarray, float]:
-    """``(q+, v+, err)`` of RA34PW2 (``PCCPlant``'s docstring), or of the linearly implicit
+    """``(q+, v+, err)`` of RA34PW2 or ROS2 (``plant.method``; ``PCCPlant``'s docstring), or
+    of the linearly implicit
     Euler step where a contact sliding faster than the stiction speed would reverse;
     ``lagged = (q0, v0)``: the W-step whose ``dID/dq``, ``dID/dqd`` are those at
     ``(q0, v0)`` (all else at ``(q, v)``: ``B``, the springs, damping, actuation, contacts).
     ``err = max(max |e_q|, min(sqrt(e_v^T B e_v / k_min), max |D^-1 B e_v|))`` of the distance
-    ``e`` to the embedded solution."""
+    ``e`` to the embedded solution (ROS2 with ``pcc_plant.ROS2_NORM = "ros2-angles"``: the
+    first term alone)."""
     arm, tau, t, m = plant.arm, plant.tau_a, plant.time, plant.arm.nq
 
     def external(q: np.ndarray, v: np.ndarray, t: float
@@ -66,22 +70,34 @@ def reference_step(plant: PCCPlant, q: np.ndarray, v: np.ndarray, h: float,
         Rq, Rv = Rq - dIDq + lq, Rv - dIDv + lv
     W = np.block([[np.zeros((m, m)), np.eye(m)],
                   [-np.linalg.solve(B, Rq), -np.linalg.solve(B, Rv)]])
-    al, ga = tableau.RA34PW2_ALPHA, tableau.RA34PW2_GAMMAS
-    lhs = np.eye(2 * m) - h * ga[0, 0] * W
-    y, k = np.concatenate([q, v]), []
-    for i in range(4):
-        Y = y + sum((al[i, j] * k[j] for j in range(i)), np.zeros(2 * m))
+    y = np.concatenate([q, v])
+    if plant.method == "ros2":
+        lhs = np.eye(2 * m) - h * pcc_plant.ROS2_GAMMA * W
+        k1 = np.linalg.solve(lhs, f(y, t))
+        Y = y + h * k1
         if arm.extensible and (arm.lengths + Y[2:m:3] <= 0).any():
-            return Y[:m], Y[m:], math.inf  # a stage's point is not a state: refused
-        r = h * f(Y, t + al[i].sum() * h) + h * W @ sum(
-            (ga[i, j] * k[j] for j in range(i)), np.zeros(2 * m))
-        k.append(np.linalg.solve(lhs, r))
-    yn = y + sum(b * kj for b, kj in zip(tableau.RA34PW2_B, k))
-    e = sum(b * kj for b, kj in zip(tableau.RA34PW2_B - tableau.RA34PW2_BHAT, k))
+            return Y[:m], Y[m:], math.inf  # the stage's point is not a state: refused
+        k2 = np.linalg.solve(lhs, f(Y, t + h) - 2.0 * k1)
+        yn, e = y + h * (1.5 * k1 + 0.5 * k2), 0.5 * h * (k1 + k2)
+    else:
+        al, ga = tableau.RA34PW2_ALPHA, tableau.RA34PW2_GAMMAS
+        lhs = np.eye(2 * m) - h * ga[0, 0] * W
+        k = []
+        for i in range(4):
+            Y = y + sum((al[i, j] * k[j] for j in range(i)), np.zeros(2 * m))
+            if arm.extensible and (arm.lengths + Y[2:m:3] <= 0).any():
+                return Y[:m], Y[m:], math.inf  # a stage's point is not a state: refused
+            r = h * f(Y, t + al[i].sum() * h) + h * W @ sum(
+                (ga[i, j] * k[j] for j in range(i)), np.zeros(2 * m))
+            k.append(np.linalg.solve(lhs, r))
+        yn = y + sum(b * kj for b, kj in zip(tableau.RA34PW2_B, k))
+        e = sum(b * kj for b, kj in zip(tableau.RA34PW2_B - tableau.RA34PW2_BHAT, k))
     kd, ev = np.diag(s.K), e[m:]
     swing = min(math.sqrt(ev @ B @ ev / kd[kd > 0].min()),
                 float(np.abs(np.linalg.solve(s.D, B @ ev)).max()))
-    err = max(float(np.abs(e[:m]).max()), swing)
+    err = float(np.abs(e[:m]).max())
+    if plant.method != "ros2" or pcc_plant.ROS2_NORM == "ros2":
+        err = max(err, swing)
     qn, vn = yn[:m], yn[m:]
     mo = None if plant.contact is None else plant.contact.model
     if mo is not None and mo.friction > 0:  # a slide reversed in one step: implicit Euler
@@ -141,19 +157,21 @@ def _state(rng: np.random.Generator, arm: SoftArm) -> tuple[np.ndarray, np.ndarr
     return q, rng.normal(0.0, 2.0, arm.nq)
 
 
+@pytest.mark.parametrize("method", pcc_plant.METHODS)
 @pytest.mark.parametrize("extensible", [False, True])
-def test_free_step_is_the_numpy_rosenbrock_step(extensible: bool) -> None:
+def test_free_step_is_the_numpy_rosenbrock_step(extensible: bool, method: str) -> None:
     rng = np.random.default_rng(2501 + extensible)
     for _ in range(6):
         arm = _random_arm(rng, extensible)
-        plant = PCCPlant(arm)
+        plant = PCCPlant(arm, method=method)
         for _ in range(3):
             plant.apply(rng.normal(0.0, 0.3, arm.nq))
             _agree(plant, *_state(rng, arm))
 
 
+@pytest.mark.parametrize("method", pcc_plant.METHODS)
 @pytest.mark.parametrize("extensible", [False, True])
-def test_later_steps_of_a_period_are_the_numpy_w_step(extensible: bool) -> None:
+def test_later_steps_of_a_period_are_the_numpy_w_step(extensible: bool, method: str) -> None:
     """An attempt after an accepted one in the same period reuses the first one's
     ``dID/dq``, ``dID/dqd`` (a Rosenbrock-W step): the reference's W-step with those taken at
     the first attempt's state, states drawn apart (not one step apart, so a step reusing the
@@ -161,7 +179,7 @@ def test_later_steps_of_a_period_are_the_numpy_w_step(extensible: bool) -> None:
     rng = np.random.default_rng(2506 + extensible)
     for _ in range(6):
         arm = _random_arm(rng, extensible)
-        plant = PCCPlant(arm, reuse_derivatives=True)
+        plant = PCCPlant(arm, reuse_derivatives=True, method=method)
         plant.apply(rng.normal(0.0, 0.3, arm.nq))
         q0, v0 = _state(rng, arm)
         q, v = _state(rng, arm)
@@ -191,10 +209,12 @@ def _scene_about(rng: np.random.Generator, arm: SoftArm, q: np.ndarray) -> sc.Sc
                      sc.cylinder(rod, 0.3, touching(rod)[0], rpy=rng.uniform(-1, 1, 3))])
 
 
-@pytest.mark.parametrize("friction", [0.0, 0.5])
-def test_contact_step_is_the_numpy_rosenbrock_step(friction: float) -> None:
+@pytest.mark.parametrize(("friction", "method"),
+                         [(0.0, "ra34pw2"), (0.5, "ra34pw2"), (0.5, "ros2")])
+def test_contact_step_is_the_numpy_rosenbrock_step(friction: float, method: str) -> None:
     """Arms among obstacles that cut into their tube, with a tip load that depends on the
-    time: the compiled step with contacts and loads is the reference step."""
+    time: the compiled step with contacts and loads is the reference step (ROS2's second
+    stage's load at ``t + h``)."""
     rng = np.random.default_rng(int(2502 + 10 * friction))
     seen = 0
     for _ in range(8):
@@ -204,7 +224,7 @@ def test_contact_step_is_the_numpy_rosenbrock_step(friction: float) -> None:
             q[2::3] = 0.0
         scene = _scene_about(rng, arm, q)
         model = ContactModel.for_arm(arm, friction=friction, stiction_speed=1e-2)
-        plant = PCCPlant(arm, scene=scene, contact=model, reuse_derivatives=True,
+        plant = PCCPlant(arm, scene=scene, contact=model, reuse_derivatives=True, method=method,
                          tip_force=lambda t: np.array([0.1, -0.2, 0.05]) * math.cos(40 * t))
         plant.apply(rng.normal(0.0, 0.2, arm.nq))
         plant.time = rng.uniform(0, 1)
@@ -318,3 +338,14 @@ def test_controlled_steps_land_on_periods_and_follow_the_ode() -> None:
         reusing.step(2e-3)
     dev_w = np.abs(reusing.q - ref).max()
     assert dev_w <= STEP_TOLERANCE, (dev_w, reusing.steps)
+
+
+def test_a_method_not_offered_is_refused() -> None:
+    """``method`` outside ``METHODS``: ``InputError`` naming the argument and the choices,
+    before any work (the kernels' internal ``"ros2-angles"`` is not a plant's choice)."""
+    from pcc_pin.errors import InputError
+
+    arm = SoftArm(1, 0.1, 0.05, 1.0, 0.05)
+    for bad in ("ros3", "RA34PW2", "ros2-angles", None):
+        with pytest.raises(InputError, match=r"method must be one of \('ra34pw2', 'ros2'\)"):
+            PCCPlant(arm, method=bad)

@@ -23,6 +23,7 @@ from ..errors import InputError
 from ..hardware.valves import ChamberLayout
 from ..model.arm import SoftArm
 from ..model.presets import PRESETS, load_arm
+from ..sim.pcc_plant import METHODS, PCCPlant
 from ..sim.plant import Plant
 from ..studies.grids import ArmRanges, random_arm
 from ..studies.run import build_plant
@@ -59,15 +60,21 @@ class ArmSource:
             an :class:`ArmRanges` with ``segments = (n, n)``.
         plant: one of :data:`PLANTS`.
         links_per_segment: links per segment of the discretized plant.
+        plant_method: the step of the ``"pcc"`` plant, one of
+            :data:`~pcc_pin.sim.pcc_plant.METHODS` (``PCCPlant``'s ``method``).
     """
 
     arm: str | SoftArm | ArmRanges = "katzschmann2019"
     plant: str = "pcc"
     links_per_segment: int = 6
+    plant_method: str = "ros2"
 
     def __post_init__(self) -> None:
         if self.plant not in PLANTS:
             raise InputError(f"plant must be one of {PLANTS}, got {self.plant!r}")
+        if self.plant_method not in METHODS:
+            raise InputError(f"plant_method must be one of {METHODS}, got "
+                             f"{self.plant_method!r}")
         if isinstance(self.arm, str) and self.arm not in PRESETS:
             raise InputError(f"arm preset {self.arm!r} is unknown; valid names: "
                              f"{sorted(PRESETS)}")
@@ -102,8 +109,11 @@ class ArmSource:
         return arm.with_coordinates("theta_xy")
 
     def plant_for(self, arm: SoftArm, max_step: float) -> Plant:
-        """The plant of ``arm`` (the discretized arm's joints ``links_per_segment`` times the
-        PCC stiffness and damping, as the studies build it)."""
+        """The plant of ``arm``: a :class:`PCCPlant` stepping by ``plant_method``, or the
+        discretized arm (its joints ``links_per_segment`` times the PCC stiffness and damping,
+        as the studies build it)."""
+        if self.plant == "pcc":
+            return PCCPlant(arm, max_step, method=self.plant_method)
         spec = RunSpec(plant=self.plant, max_step=max_step,
                        links_per_segment=self.links_per_segment)
         return build_plant(spec, arm, np.ones(arm.n_segments), np.random.default_rng(0))

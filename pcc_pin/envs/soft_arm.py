@@ -85,6 +85,9 @@ class SoftArmEnv(gym.Env):
         arm: a preset name, a :class:`SoftArm` (fixed) or an :class:`ArmRanges` with a fixed
             segment count (a new arm each episode).
         plant: ``"pcc"`` or ``"discretized"``; ``links_per_segment`` of the latter.
+        plant_method: the step of the ``"pcc"`` plant (``PCCPlant``'s ``method``):
+            ``"ros2"`` (default, for speed: one 1 ms step per plant period, ~2x cheaper
+            than ``"ra34pw2"``; module docstring for the accuracy it gives) or ``"ra34pw2"``.
         action: ``"moments"`` or ``"pressures"``; ``residual``: on top of eq. (17).
         rate_hz: control rate [Hz]; ``plant_step``: the plant's largest step [s].
         duration: episode length [s].
@@ -109,7 +112,7 @@ class SoftArmEnv(gym.Env):
                  layout: ChamberLayout | None = None, position_noise: float = 0.0,
                  angle_noise: float = 0.0, latency: int = 0, links_per_segment: int = 6,
                  effort_weight: float = 0.0, blend_time: float | None = None,
-                 max_moment: float = 100.0) -> None:
+                 max_moment: float = 100.0, plant_method: str = "ros2") -> None:
         if isinstance(task, str):
             if task not in TASKS:
                 raise InputError(f"task must be one of {sorted(TASKS)}, got {task!r}")
@@ -130,7 +133,7 @@ class SoftArmEnv(gym.Env):
         if self.n_ticks < 1:
             raise InputError(f"duration {duration} s at {rate_hz} Hz is less than one tick")
         self.task = task
-        self.source = ArmSource(arm, plant, links_per_segment)
+        self.source = ArmSource(arm, plant, links_per_segment, plant_method)
         self.action_mode, self.residual = action, bool(residual)
         self.rate_hz, self.dt, self.plant_step = float(rate_hz), 1.0 / rate_hz, float(plant_step)
         self.duration = float(duration)

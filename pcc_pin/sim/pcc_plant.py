@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from ..errors import DivergenceError, NonFiniteError, ParameterError
+from ..errors import DivergenceError, InputError, NonFiniteError, ParameterError
 from ..model.arm import SoftArm
 from ..model.backbone import chain_frames_xy, slots
 from ..model.loads import Wrenches
@@ -18,6 +18,14 @@ from .contact_log import ContactRecord
 from .contact_pairs import ContactPairs
 from .forces import Loads, PointLoad, Value, loads_of
 from .scene import Scene
+
+#: The methods of ``PCCPlant``'s step (its ``method``): ``"ra34pw2"``, the default, and
+#: ``"ros2"``, the two-stage step it took before (``PCCPlant``'s docstring).
+METHODS = ("ra34pw2", "ros2")
+#: The kernels' ROS2 that ``method="ros2"`` takes (``kernels.plant.METHODS``): its error
+#: estimate with the velocities' part of RA34PW2's norm (``"ros2"``) or the angles' alone
+#: (``"ros2-angles"``, as before RA34PW2).
+ROS2_NORM = "ros2"
 
 #: Default largest step [s]: one step per period of a 1 kHz loop.
 MAX_STEP = 1e-3
@@ -214,28 +222,47 @@ class PCCPlant(AdaptiveSteps):
             rad over 3 s on the benches; but on an undamped twisting arm spinning at ~20 rad/s
             the energy drift over 0.2 s grew from 1-3e-5 to 2e-3 of the energy (the stale
             Coriolis derivatives, which ROS2's estimate did not see), hence off by default.
+        method: the step, one of :data:`METHODS`: ``"ra34pw2"`` (above) or ``"ros2"``, the
+            two-stage Rosenbrock-W method ROS2 (Verwer, Spee, Blom and Hundsdorfer 1999;
+            ``g = 1 - 1/sqrt(2)``, second order, L-stable)::
+
+                (I - g h W) k1 = f(y),    (I - g h W) k2 = f(y + h k1) - 2 k1,
+                y+ = y + h (3/2 k1 + 1/2 k2)
+
+            on the same step matrix (one Jacobian, one LU, one forward dynamics instead of
+            three), its error estimate the distance to the embedded linearly implicit Euler
+            solution ``y + h k1`` (``~ h^2``, the controller's exponent 1/2) in the norm
+            above (:data:`ROS2_NORM`). About 2x cheaper a step; less accurate where a
+            period passes in one step (the gymnasium environments' choice, ``pcc_pin.envs``).
+
+    Raises:
+        ParameterError: ``max_step`` not a finite number > 0.
+        InputError: ``method`` not one of :data:`METHODS`.
     """
 
     def __init__(self, arm: SoftArm, max_step: float = MAX_STEP, *, scene: Scene | None = None,
                  contact: ContactModel | None = None, tip_force: Value = None,
                  wrenches: Wrenches | None = None, loads: list[PointLoad] = (),
                  record_contacts: bool = False, self_contact: bool = False,
-                 reuse_derivatives: bool = False) -> None:
+                 reuse_derivatives: bool = False, method: str = "ra34pw2") -> None:
         if not 0 < max_step < math.inf:
             raise ParameterError(f"max_step must be a finite number > 0 [s], got {max_step}")
+        if method not in METHODS:
+            raise InputError(f"method must be one of {METHODS}, got {method!r}")
         self.arm = arm.with_coordinates("theta_xy")
         self.scene = scene
         self.contact = None if (scene is None or not len(scene)) and not self_contact else \
             ContactForces(self.arm, Scene() if scene is None else scene, contact, self_contact)
         self._pairs = None if self.contact is None else ContactPairs(self.contact)
-        self._stepper = PlantStepper(self.arm)
+        self.method = method
+        self._stepper = PlantStepper(self.arm, ROS2_NORM if method == "ros2" else method)
         self.reuse_derivatives = bool(reuse_derivatives)
         self._L0 = np.ascontiguousarray(self.arm.lengths, dtype=float)
         self._slots = slots(self.arm)
         self._margin = float(self.arm.radii.max())
         self.n_segments = arm.n_segments
         self.set_loads(tip_force, wrenches, loads)
-        self.error_order = 3  # RA34PW2 against its embedded second-order solution
+        self.error_order = self._stepper.error_order
         self.contact_record = ContactRecord.of(self.contact) if record_contacts else None
         self.max_step = float(max_step)
         self.base = np.ascontiguousarray(arm.base, dtype=float)

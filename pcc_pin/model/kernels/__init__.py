@@ -189,6 +189,10 @@ from .forces import e_wrenches  # noqa: E402
 from .links import e_link_rhs, e_link_update  # noqa: E402
 from .modal import NOT_SPD, e_integral, e_modal_control, e_modal_gains  # noqa: E402
 from .plant import (  # noqa: E402
+    METHOD_ERROR_ORDER,
+    METHOD_NODES,
+    METHOD_STAGES,
+    METHODS,
     NODES,
     PLANT_Y,
     ROS2_GAMMA,
@@ -202,7 +206,8 @@ from .tables import PT_BELOW, XY_BELOW  # noqa: E402
 
 _timer.cancel()
 
-__all__ = ["LENGTH", "NONFINITE", "NODES", "NQX", "NS", "PHI_THETA", "PLANT_Y", "STAGES",
+__all__ = ["LENGTH", "METHOD_ERROR_ORDER", "METHOD_NODES", "METHOD_STAGES", "METHODS",
+           "NONFINITE", "NODES", "NQX", "NS", "PHI_THETA", "PLANT_Y", "STAGES",
            "buffer_size", "PT_BELOW", "ROS2_GAMMA", "ROWS",
            "SIZE", "TAIL", "THETA_XY", "XY_BELOW", "e_actuation_blocks", "e_clik", "e_control",
            "e_chord_frames", "e_coriolis", "e_envelope", "e_estimate", "e_feedback",

@@ -1,7 +1,8 @@
-"""The plant's step (``PCCPlant``): the four-stage Rosenbrock-W method RA34PW2 on
-``y = (q, v)`` with its embedded second-order solution, its step matrix and first stage with
-the exact inertial derivatives (:func:`e_plant_jacobian`) or with those of an earlier state
-(:func:`e_plant_reuse`), and its later stages (:func:`e_plant_next`)."""
+"""The plant's step (``PCCPlant``): a Rosenbrock-W method on ``y = (q, v)`` with an embedded
+solution of lower order, one of :data:`METHODS` (the four-stage RA34PW2, or the two-stage
+ROS2), its step matrix and first stage with the exact inertial derivatives
+(:func:`e_plant_jacobian`) or with those of an earlier state (:func:`e_plant_reuse`), and its
+later stages (:func:`e_plant_next`); the methods share every formula but their coefficients."""
 
 from __future__ import annotations
 
@@ -62,6 +63,38 @@ _A = RA34PW2_ALPHA @ _GI
 _C = np.tril(np.diag(1.0 / np.diag(RA34PW2_GAMMAS)) - _GI, -1)
 _M = RA34PW2_B @ _GI
 _E = (RA34PW2_B - RA34PW2_BHAT) @ _GI
+# ROS2 (Verwer, Spee, Blom and Hundsdorfer 1999) in its own form, with the embedded linearly
+# implicit Euler solution y^ = y + h k_1 (first order),
+#
+#     (I - g h W) k_1 = f(y),   (I - g h W) k_2 = f(y + h k_1) - 2 k_1,
+#     y+ = y + h (3/2 k_1 + 1/2 k_2),
+#
+# is the form above with z_i = g k_i: a_21 = 1/g, c_21 = -2/g, m = (3, 1) / (2 g),
+# e = (1, 1) / (2 g).
+_G2 = ROS2_GAMMA
+#: The methods of the plant's step, in the order of the kernels' ``method`` index: RA34PW2
+#: and ROS2 with the velocities in the error norm (:func:`velocity_error`), and ROS2 with the
+#: angles' error alone (the step before RA34PW2).
+METHODS = ("ra34pw2", "ros2", "ros2-angles")
+#: Each method's stages and the order ``p`` of its error estimate (``err ~ h^p``).
+METHOD_STAGES = (STAGES, 2, 2)
+METHOD_ERROR_ORDER = (3, 2, 2)
+_ROS2_A = np.zeros((STAGES, STAGES))
+_ROS2_A[1, 0] = 1.0 / _G2
+_ROS2_C = np.zeros((STAGES, STAGES))
+_ROS2_C[1, 0] = -2.0 / _G2
+_ROS2_M = np.array([1.5 / _G2, 0.5 / _G2, 0.0, 0.0])
+_ROS2_E = np.array([0.5 / _G2, 0.5 / _G2, 0.0, 0.0])
+# The kernels' tables, one row per method (ROS2's padded with zeros to four stages).
+_GAMMA_OF = np.array([RA34PW2_GAMMA, _G2, _G2])
+_STAGES_OF = np.array(METHOD_STAGES)
+_VELOCITY_OF = np.array([True, True, False])
+_A_OF = np.stack([_A, _ROS2_A, _ROS2_A])
+_C_OF = np.stack([_C, _ROS2_C, _ROS2_C])
+_M_OF = np.stack([_M, _ROS2_M, _ROS2_M])
+_E_OF = np.stack([_E, _ROS2_E, _ROS2_E])
+#: Each method's stage times ``c_i`` [fractions of ``h``] (ROS2's second stage at ``t + h``).
+METHOD_NODES = (NODES, np.array([0.0, 1.0]), np.array([0.0, 1.0]))
 #: Offset of the stage's point ``Y`` in the plant's buffer (:func:`buffer_size`) of ``m``
 #: coordinates: ``PLANT_Y * m * m``.
 PLANT_Y = 3
@@ -91,8 +124,9 @@ def _solve(S, M, Q, piv, gh, rq, rv, z):
 
 
 @jit
-def _point(chart, i, q, v, h, buf, W1):
-    """Stage ``i``'s point ``Y_i = y + h sum_{j<i} a_ij z_j`` (0-based ``i``) into ``buf``'s
+def _point(chart, method, i, q, v, h, buf, W1):
+    """Stage ``i``'s point ``Y_i = y + h sum_{j<i} a_ij z_j`` (0-based ``i``; the ``a`` of
+    :data:`METHODS` ``[method]``) into ``buf``'s
     ``Y``, and ``W1`` at ``(Y_q, Y_v, 0)`` (:func:`k_inputs`); -1 if it is not a state (not
     finite, a length <= 0), else 0."""
     m = q.size
@@ -102,15 +136,15 @@ def _point(chart, i, q, v, h, buf, W1):
         dv = 0.0
         for j in range(i):
             z = o + 2 * m * (j + 1)
-            dq += _A[i, j] * buf[z + a]
-            dv += _A[i, j] * buf[z + m + a]
+            dq += _A_OF[method, i, j] * buf[z + a]
+            dv += _A_OF[method, i, j] * buf[z + m + a]
         buf[o + a] = q[a] + h * dq
         buf[o + m + a] = v[a] + h * dv
     return -1 if k_inputs(chart, buf[o: o + m], buf[o + m: o + 2 * m], np.zeros(m), W1) else 0
 
 
 @jit
-def _plant_stage(chart, q, v, tau, h, B, hb, P, ext, buf, piv, W1):
+def _plant_stage(chart, method, q, v, tau, h, B, hb, P, ext, buf, piv, W1):
     """The step matrix and first stage of :func:`e_plant_jacobian` from ``B``, ``hb = C v +
     G`` and the ``dID/dq``, ``dID/dqd`` in ``buf``."""
     m = q.size
@@ -120,7 +154,7 @@ def _plant_stage(chart, q, v, tau, h, B, hb, P, ext, buf, piv, W1):
     Dv = buf[o + mm: o + 2 * mm].reshape((m, m))
     A, Dm, dAt, dDw, rhs = _impedance_all(chart, q, v, tau, P)
     o_f = params(P)[1]
-    g = RA34PW2_GAMMA
+    g = _GAMMA_OF[method]
     gh = g * h
     S = buf[:mm].reshape((m, m))
     M = buf[mm: 2 * mm].reshape((m, m))
@@ -151,12 +185,13 @@ def _plant_stage(chart, q, v, tau, h, B, hb, P, ext, buf, piv, W1):
     for a in range(m):  # z_1 = (I - g h J)^-1 g f(y)
         z[m + a] = x[a, 0]
         z[a] = g * v[a] + gh * x[a, 0]
-    return _point(chart, 1, q, v, h, buf, W1)
+    return _point(chart, method, 1, q, v, h, buf, W1)
 
 
-@entry(_sig(_I, _V, _V, _V, _F, _V, _V, _V, _V, _V, _V, _V, _V, "int64[::1]", _V))
-def e_plant_jacobian(chart, q, v, tau, h, W, f, Rq1, Rv1, MT1, P, ext, buf, piv, W1):
-    """The plant's step matrix and first stage (``PCCPlant``), after
+@entry(_sig(_I, _I, _V, _V, _V, _F, _V, _V, _V, _V, _V, _V, _V, _V, "int64[::1]", _V))
+def e_plant_jacobian(chart, method, q, v, tau, h, W, f, Rq1, Rv1, MT1, P, ext, buf, piv, W1):
+    """The plant's step matrix and first stage (``PCCPlant``; ``method`` the index of one of
+    :data:`METHODS`, whose ``gamma`` is ``g`` below), after
     ``computeRNEADerivatives`` at ``(q, v, 0)`` (``f`` = its ``data.tau``, ``C v + G``).
 
     The ODE ``y' = (v, a(q, v))`` has the Jacobian ``[[0, I], [-M^-1 Q, -M^-1 Pv]]`` with the
@@ -164,7 +199,7 @@ def e_plant_jacobian(chart, q, v, tau, h, W, f, Rq1, Rv1, MT1, P, ext, buf, piv,
     ``Q = dR/dq = dID/dq + K + d(D v)/dq - d(A tau)/dq``, ``Pv = dR/dv = dID/dv + D``; here
     ``dID/dq``, ``dID/dv`` are taken at ``qdd = 0`` (this leaves out ``d(B qdd)/dq``: the method
     keeps its order for any Jacobian, being a W-method, and needs no forward dynamics first).
-    A Rosenbrock stage ``(I - g h J) z = r`` (``g = RA34PW2_GAMMA``) reads
+    A Rosenbrock stage ``(I - g h J) z = r`` reads
 
         S z_v = M r_v - g h Q r_q,    z_q = r_q + g h z_v,    S = M + g h Pv + g^2 h^2 Q
 
@@ -191,14 +226,14 @@ def e_plant_jacobian(chart, q, v, tau, h, W, f, Rq1, Rv1, MT1, P, ext, buf, piv,
     buf[o + mm: o + 2 * mm] = Dv.ravel()
     hb = np.empty(m)
     k_pullback(chart, q, f, W, hb)
-    return _plant_stage(chart, q, v, tau, h, B, hb, P, ext, buf, piv, W1)
+    return _plant_stage(chart, method, q, v, tau, h, B, hb, P, ext, buf, piv, W1)
 
 
-@entry(_sig(_I, _V, _V, _V, _F, _V, _V, _V, _V, _V, _V, "int64[::1]", _V))
-def e_plant_reuse(chart, q, v, tau, h, W, f, J1, P, ext, buf, piv, W1):
+@entry(_sig(_I, _I, _V, _V, _V, _F, _V, _V, _V, _V, _V, _V, "int64[::1]", _V))
+def e_plant_reuse(chart, method, q, v, tau, h, W, f, J1, P, ext, buf, piv, W1):
     """:func:`e_plant_jacobian` with the ``dID/dq``, ``dID/dqd`` it stored in ``buf`` at an
-    earlier state (RA34PW2 is a W-method: it keeps its order 3 for any approximation of the
-    Jacobian), after ``pin.rnea`` (``f``) and ``computeJointJacobians`` (``J1``) at ``W``'s
+    earlier state (both methods are W-methods: they keep their order for any approximation of
+    the Jacobian), after ``pin.rnea`` (``f``) and ``computeJointJacobians`` (``J1``) at ``W``'s
     ``(xi, v, 0)`` instead of ``computeRNEADerivatives``: ``B`` (:func:`~.entries.e_mass`),
     the springs, damping, actuation and ``ext`` (with its derivatives) are those of ``(q,
     v)``; only the inertial terms' derivatives are stale."""
@@ -209,7 +244,7 @@ def e_plant_reuse(chart, q, v, tau, h, W, f, J1, P, ext, buf, piv, W1):
     B = e_mass(chart, q, J1, W)[0]
     hb = np.empty(m)
     k_pullback(chart, q, f, W, hb)
-    return _plant_stage(chart, q, v, tau, h, B, hb, P, ext, buf, piv, W1)
+    return _plant_stage(chart, method, q, v, tau, h, B, hb, P, ext, buf, piv, W1)
 
 
 @jit
@@ -251,9 +286,10 @@ def velocity_error(chart, P, M, D, ev):
     return out if out < math.inf else 0.0
 
 
-@entry(_sig(_I, "int64", _V, _V, _V, _V, _V, _V, _V, _V, _F, _V, "int64[::1]", _V))
-def e_plant_next(chart, i, q, v, tau, f, J1, W1, P, ext, h, buf, piv, out):
-    """Stage ``i`` (1-3, 0-based) of the plant's step (RA34PW2; ``buf`` from
+@entry(_sig(_I, _I, _I, _V, _V, _V, _V, _V, _V, _V, _V, _F, _V, "int64[::1]", _V))
+def e_plant_next(chart, method, i, q, v, tau, f, J1, W1, P, ext, h, buf, piv, out):
+    """Stage ``i`` (1 to its stages - 1, 0-based) of the plant's step (:data:`METHODS`
+    ``[method]``: ``gamma``, ``a``, ``c``, ``m``, ``e`` its table's; ``buf`` from
     :func:`e_plant_jacobian` and the earlier stages) at its point ``Y`` in ``buf``, from the
     forward dynamics ``a(Y)`` (:func:`e_forward` with the external force ``ext`` (m, or
     empty), ``f`` the RNEA and ``J1`` the joint Jacobians at ``W1``'s ``xi``):
@@ -263,10 +299,12 @@ def e_plant_next(chart, i, q, v, tau, f, J1, W1, P, ext, h, buf, piv, out):
     and ``D`` at ``(q, v)``) of
     ``e = y+ - y^ = h sum e_j z_j`` (the distance to the embedded second-order solution: the
     step's local error estimate, ``~ h^3``; inf if ``y+`` is not finite), ``bend`` the largest
-    ``|(theta_x, theta_y)|`` of ``q+`` [rad] (theta_xy, ``d`` coordinates per segment)."""
+    ``|(theta_x, theta_y)|`` of ``q+`` [rad] (theta_xy, ``d`` coordinates per segment). For
+    ``"ros2"`` ``y^`` is first order (``e ~ h^2``); ``"ros2-angles"``: ``err = max |e_q|``."""
     m = q.size
     mm = m * m
-    g = RA34PW2_GAMMA
+    g = _GAMMA_OF[method]
+    stages = _STAGES_OF[method]
     o = 3 * mm
     fd = np.empty(m * (m + 3))
     _forward(chart, buf[o: o + m], buf[o + m: o + 2 * m], tau, f, J1, W1, P, 0.0,
@@ -278,8 +316,8 @@ def e_plant_next(chart, i, q, v, tau, f, J1, W1, P, ext, h, buf, piv, out):
         dv = fd[a]
         for j in range(i):
             z = o + 2 * m * (j + 1)
-            dq += _C[i, j] * buf[z + a]
-            dv += _C[i, j] * buf[z + m + a]
+            dq += _C_OF[method, i, j] * buf[z + a]
+            dv += _C_OF[method, i, j] * buf[z + m + a]
         rq[a] = g * dq
         rv[a] = g * dv
     S = buf[:mm].reshape((m, m))
@@ -287,8 +325,8 @@ def e_plant_next(chart, i, q, v, tau, f, J1, W1, P, ext, h, buf, piv, out):
     Q = buf[2 * mm: 3 * mm].reshape((m, m))
     zi = o + 2 * m * (i + 1)
     _solve(S, M, Q, piv, g * h, rq, rv, buf[zi: zi + 2 * m])
-    if i < STAGES - 1:
-        return _point(chart, i + 1, q, v, h, buf, W1)
+    if i < stages - 1:
+        return _point(chart, method, i + 1, q, v, h, buf, W1)
     eq = 0.0
     ev = np.zeros(m)
     total = 0.0
@@ -296,19 +334,21 @@ def e_plant_next(chart, i, q, v, tau, f, J1, W1, P, ext, h, buf, piv, out):
         yq = 0.0
         yv = 0.0
         e = 0.0
-        for j in range(STAGES):
+        for j in range(stages):
             z = o + 2 * m * (j + 1)
-            yq += _M[j] * buf[z + a]
-            yv += _M[j] * buf[z + m + a]
-            e += _E[j] * buf[z + a]
-            ev[a] += _E[j] * buf[z + m + a]
+            yq += _M_OF[method, j] * buf[z + a]
+            yv += _M_OF[method, j] * buf[z + m + a]
+            e += _E_OF[method, j] * buf[z + a]
+            ev[a] += _E_OF[method, j] * buf[z + m + a]
         out[a] = q[a] + h * yq
         out[m + a] = v[a] + h * yv
         ev[a] *= h
         total += out[a] + out[m + a]
         eq = max(eq, abs(h * e))
-    D = _impedance_all(chart, q, v, tau, P)[1]
-    err = max(eq, velocity_error(chart, P, M, D, ev))
+    err = eq
+    if _VELOCITY_OF[method]:
+        D = _impedance_all(chart, q, v, tau, P)[1]
+        err = max(eq, velocity_error(chart, P, M, D, ev))
     d = dofs(W1)
     bend = 0.0
     for k in range(m // d):
