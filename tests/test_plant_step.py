@@ -39,8 +39,7 @@ def reference_step(plant: PCCPlant, q: np.ndarray, v: np.ndarray, h: float,
     ``lagged = (q0, v0)``: the W-step whose ``dID/dq``, ``dID/dqd`` are those at
     ``(q0, v0)`` (all else at ``(q, v)``: ``B``, the springs, damping, actuation, contacts).
     ``err = max(max |e_q|, min(sqrt(e_v^T B e_v / k_min), max |D^-1 B e_v|))`` of the distance
-    ``e`` to the embedded solution (ROS2 with ``pcc_plant.ROS2_NORM = "ros2-angles"``: the
-    first term alone)."""
+    ``e`` to the embedded solution (ROS2: the first term alone, as before RA34PW2)."""
     arm, tau, t, m = plant.arm, plant.tau_a, plant.time, plant.arm.nq
 
     def external(q: np.ndarray, v: np.ndarray, t: float
@@ -96,7 +95,7 @@ def reference_step(plant: PCCPlant, q: np.ndarray, v: np.ndarray, h: float,
     swing = min(math.sqrt(ev @ B @ ev / kd[kd > 0].min()),
                 float(np.abs(np.linalg.solve(s.D, B @ ev)).max()))
     err = float(np.abs(e[:m]).max())
-    if plant.method != "ros2" or pcc_plant.ROS2_NORM == "ros2":
+    if plant.method != "ros2":
         err = max(err, swing)
     qn, vn = yn[:m], yn[m:]
     mo = None if plant.contact is None else plant.contact.model
@@ -342,10 +341,10 @@ def test_controlled_steps_land_on_periods_and_follow_the_ode() -> None:
 
 def test_a_method_not_offered_is_refused() -> None:
     """``method`` outside ``METHODS``: ``InputError`` naming the argument and the choices,
-    before any work (the kernels' internal ``"ros2-angles"`` is not a plant's choice)."""
+    before any work."""
     from pcc_pin.errors import InputError
 
     arm = SoftArm(1, 0.1, 0.05, 1.0, 0.05)
-    for bad in ("ros3", "RA34PW2", "ros2-angles", None):
+    for bad in ("ros3", "RA34PW2", "", None):
         with pytest.raises(InputError, match=r"method must be one of \('ra34pw2', 'ros2'\)"):
             PCCPlant(arm, method=bad)

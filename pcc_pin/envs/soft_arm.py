@@ -24,6 +24,17 @@ allocation, ``ChamberLayout.allocate``, and the valves' range); the action space
 ``+-tau_max`` [N m] or ``+-(p_max - p_lo)`` [bar]. A zero action is the default controller:
 in moments mode exactly ``run_closed_loop``'s run (``tests/test_envs.py``).
 
+Plant step (``plant_method=``, the ``"pcc"`` plant's ``PCCPlant(method=...)``): ``"ros2"``
+(default) or ``"ra34pw2"``, both under the plant's error control (``STEP_TOLERANCE``). At 100
+Hz with 1 ms steps, against RA34PW2 at 0.1 ms steps, the largest tip deviation over 2 s
+``track`` episodes of the paper arm and of random 3-segment arms (the zero residual, and random
+moments at 0.3 of the bound; 2 seeds each) was 2-4 um in 6 of 8 episodes with ROS2, 13 um and
+0.24 mm in the two of a random arm under random moments (RA34PW2: 3-15 um in all 8;
+``scripts/env_plant_accuracy.py``). Where a period passes in one step (smooth
+actions) ROS2 is the faster, 1.1-1.45x; where the action jumps every tick (random actions, a
+fresh policy's exploration) its error control takes ~5x the steps and it is ~3x slower than
+``"ra34pw2"`` (README, loaded machine).
+
 Observation (float64, in ``S_0``'s frame so that a hanging and a standing arm read alike):
 ``[c (2n) [rad], dc (2n) [rad/s], tip (3) [m], target (3) [m], target velocity (3) [m/s],
 gravity direction (3) [1]]``: the estimator's curvature vectors and their rates, the tip seen
@@ -86,8 +97,9 @@ class SoftArmEnv(gym.Env):
             segment count (a new arm each episode).
         plant: ``"pcc"`` or ``"discretized"``; ``links_per_segment`` of the latter.
         plant_method: the step of the ``"pcc"`` plant (``PCCPlant``'s ``method``):
-            ``"ros2"`` (default, for speed: one 1 ms step per plant period, ~2x cheaper
-            than ``"ra34pw2"``; module docstring for the accuracy it gives) or ``"ra34pw2"``.
+            ``"ros2"`` (default: the faster where a period passes in one 1 ms step) or
+            ``"ra34pw2"`` (the faster under actions that jump every tick); module
+            docstring for the accuracy and speed of each.
         action: ``"moments"`` or ``"pressures"``; ``residual``: on top of eq. (17).
         rate_hz: control rate [Hz]; ``plant_step``: the plant's largest step [s].
         duration: episode length [s].

@@ -31,7 +31,7 @@ class PlantStepper:
     Args:
         arm: the model (its own coordinates; ``PCCPlant``'s is in ``theta_xy``).
         method: the step's method, one of ``kernels.plant.METHODS`` (``"ra34pw2"``,
-            ``"ros2"``, ``"ros2-angles"``: ROS2 with the angles' error estimate alone).
+            ``"ros2"``: ``PCCPlant``'s ``method``).
 
     Raises:
         InputError: ``method`` not one of them.

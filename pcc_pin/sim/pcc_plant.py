@@ -22,10 +22,6 @@ from .scene import Scene
 #: The methods of ``PCCPlant``'s step (its ``method``): ``"ra34pw2"``, the default, and
 #: ``"ros2"``, the two-stage step it took before (``PCCPlant``'s docstring).
 METHODS = ("ra34pw2", "ros2")
-#: The kernels' ROS2 that ``method="ros2"`` takes (``kernels.plant.METHODS``): its error
-#: estimate with the velocities' part of RA34PW2's norm (``"ros2"``) or the angles' alone
-#: (``"ros2-angles"``, as before RA34PW2).
-ROS2_NORM = "ros2"
 
 #: Default largest step [s]: one step per period of a 1 kHz loop.
 MAX_STEP = 1e-3
@@ -230,10 +226,13 @@ class PCCPlant(AdaptiveSteps):
                 y+ = y + h (3/2 k1 + 1/2 k2)
 
             on the same step matrix (one Jacobian, one LU, one forward dynamics instead of
-            three), its error estimate the distance to the embedded linearly implicit Euler
-            solution ``y + h k1`` (``~ h^2``, the controller's exponent 1/2) in the norm
-            above (:data:`ROS2_NORM`). About 2x cheaper a step; less accurate where a
-            period passes in one step (the gymnasium environments' choice, ``pcc_pin.envs``).
+            three), its error estimate the distance in ``q`` to the embedded linearly implicit
+            Euler solution ``y + h k1`` (``~ h^2``, the controller's exponent 1/2; the angles
+            alone, as before RA34PW2: the velocities' part above gave the environments'
+            plants 25-40 % more steps on a tracked target). Where a period passes in one
+            step, 1.1-1.45x faster than RA34PW2 (the environments); where the moments jump
+            every period (random actions), the controller takes ~5x its steps and it is ~3x
+            slower (``pcc_pin.envs``; ``scripts/env_plant_accuracy.py``, README).
 
     Raises:
         ParameterError: ``max_step`` not a finite number > 0.
@@ -255,7 +254,7 @@ class PCCPlant(AdaptiveSteps):
             ContactForces(self.arm, Scene() if scene is None else scene, contact, self_contact)
         self._pairs = None if self.contact is None else ContactPairs(self.contact)
         self.method = method
-        self._stepper = PlantStepper(self.arm, ROS2_NORM if method == "ros2" else method)
+        self._stepper = PlantStepper(self.arm, method)
         self.reuse_derivatives = bool(reuse_derivatives)
         self._L0 = np.ascontiguousarray(self.arm.lengths, dtype=float)
         self._slots = slots(self.arm)

@@ -73,12 +73,13 @@ _E = (RA34PW2_B - RA34PW2_BHAT) @ _GI
 # e = (1, 1) / (2 g).
 _G2 = ROS2_GAMMA
 #: The methods of the plant's step, in the order of the kernels' ``method`` index: RA34PW2
-#: and ROS2 with the velocities in the error norm (:func:`velocity_error`), and ROS2 with the
-#: angles' error alone (the step before RA34PW2).
-METHODS = ("ra34pw2", "ros2", "ros2-angles")
+#: with the velocities in the error norm (:func:`velocity_error`), and ROS2 with the angles'
+#: error alone, as it was before RA34PW2 (the velocities' part made the environments' steps
+#: 25-40 % more on a tracked target: ``PCCPlant``'s ``method``).
+METHODS = ("ra34pw2", "ros2")
 #: Each method's stages and the order ``p`` of its error estimate (``err ~ h^p``).
-METHOD_STAGES = (STAGES, 2, 2)
-METHOD_ERROR_ORDER = (3, 2, 2)
+METHOD_STAGES = (STAGES, 2)
+METHOD_ERROR_ORDER = (3, 2)
 _ROS2_A = np.zeros((STAGES, STAGES))
 _ROS2_A[1, 0] = 1.0 / _G2
 _ROS2_C = np.zeros((STAGES, STAGES))
@@ -86,15 +87,15 @@ _ROS2_C[1, 0] = -2.0 / _G2
 _ROS2_M = np.array([1.5 / _G2, 0.5 / _G2, 0.0, 0.0])
 _ROS2_E = np.array([0.5 / _G2, 0.5 / _G2, 0.0, 0.0])
 # The kernels' tables, one row per method (ROS2's padded with zeros to four stages).
-_GAMMA_OF = np.array([RA34PW2_GAMMA, _G2, _G2])
+_GAMMA_OF = np.array([RA34PW2_GAMMA, _G2])
 _STAGES_OF = np.array(METHOD_STAGES)
-_VELOCITY_OF = np.array([True, True, False])
-_A_OF = np.stack([_A, _ROS2_A, _ROS2_A])
-_C_OF = np.stack([_C, _ROS2_C, _ROS2_C])
-_M_OF = np.stack([_M, _ROS2_M, _ROS2_M])
-_E_OF = np.stack([_E, _ROS2_E, _ROS2_E])
+_VELOCITY_OF = np.array([True, False])
+_A_OF = np.stack([_A, _ROS2_A])
+_C_OF = np.stack([_C, _ROS2_C])
+_M_OF = np.stack([_M, _ROS2_M])
+_E_OF = np.stack([_E, _ROS2_E])
 #: Each method's stage times ``c_i`` [fractions of ``h``] (ROS2's second stage at ``t + h``).
-METHOD_NODES = (NODES, np.array([0.0, 1.0]), np.array([0.0, 1.0]))
+METHOD_NODES = (NODES, np.array([0.0, 1.0]))
 #: Offset of the stage's point ``Y`` in the plant's buffer (:func:`buffer_size`) of ``m``
 #: coordinates: ``PLANT_Y * m * m``.
 PLANT_Y = 3
@@ -300,7 +301,7 @@ def e_plant_next(chart, method, i, q, v, tau, f, J1, W1, P, ext, h, buf, piv, ou
     ``e = y+ - y^ = h sum e_j z_j`` (the distance to the embedded second-order solution: the
     step's local error estimate, ``~ h^3``; inf if ``y+`` is not finite), ``bend`` the largest
     ``|(theta_x, theta_y)|`` of ``q+`` [rad] (theta_xy, ``d`` coordinates per segment). For
-    ``"ros2"`` ``y^`` is first order (``e ~ h^2``); ``"ros2-angles"``: ``err = max |e_q|``."""
+    ``"ros2"``: ``y^`` is first order (``e ~ h^2``) and ``err = max |e_q|``."""
     m = q.size
     mm = m * m
     g = _GAMMA_OF[method]
