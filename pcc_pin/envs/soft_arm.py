@@ -31,9 +31,9 @@ Hz with 1 ms steps, against RA34PW2 at 0.1 ms steps, the largest tip deviation o
 moments at 0.3 of the bound; 2 seeds each) was 2-4 um in 6 of 8 episodes with ROS2, 13 um and
 0.24 mm in the two of a random arm under random moments (RA34PW2: 3-15 um in all 8;
 ``scripts/env_plant_accuracy.py``). Where a period passes in one step (smooth
-actions) ROS2 is the faster, 1.1-1.45x; where the action jumps every tick (random actions, a
-fresh policy's exploration) its error control takes ~5x the steps and it is ~3x slower than
-``"ra34pw2"`` (README, loaded machine).
+actions) ROS2 is the faster, 1.4-1.5x in moments mode; where the action jumps every tick
+(random actions, a fresh policy's exploration) its error control takes ~5x the steps and it
+is ~3x slower than ``"ra34pw2"`` (README, loaded machine).
 
 Observation (float64, in ``S_0``'s frame so that a hanging and a standing arm read alike):
 ``[c (2n) [rad], dc (2n) [rad/s], tip (3) [m], target (3) [m], target velocity (3) [m/s],

@@ -220,19 +220,16 @@ class PCCPlant(AdaptiveSteps):
             Coriolis derivatives, which ROS2's estimate did not see), hence off by default.
         method: the step, one of :data:`METHODS`: ``"ra34pw2"`` (above) or ``"ros2"``, the
             two-stage Rosenbrock-W method ROS2 (Verwer, Spee, Blom and Hundsdorfer 1999;
-            ``g = 1 - 1/sqrt(2)``, second order, L-stable)::
-
-                (I - g h W) k1 = f(y),    (I - g h W) k2 = f(y + h k1) - 2 k1,
-                y+ = y + h (3/2 k1 + 1/2 k2)
-
-            on the same step matrix (one Jacobian, one LU, one forward dynamics instead of
+            ``g = 1 - 1/sqrt(2)``, second order, L-stable), ``(I - g h W) k1 = f(y)``,
+            ``(I - g h W) k2 = f(y + h k1) - 2 k1``, ``y+ = y + h (3/2 k1 + 1/2 k2)``, on the
+            same step matrix (one Jacobian, one LU, one forward dynamics instead of
             three), its error estimate the distance in ``q`` to the embedded linearly implicit
             Euler solution ``y + h k1`` (``~ h^2``, the controller's exponent 1/2; the angles
             alone, as before RA34PW2: the velocities' part above gave the environments'
             plants 25-40 % more steps on a tracked target). Where a period passes in one
-            step, 1.1-1.45x faster than RA34PW2 (the environments); where the moments jump
-            every period (random actions), the controller takes ~5x its steps and it is ~3x
-            slower (``pcc_pin.envs``; ``scripts/env_plant_accuracy.py``, README).
+            step, 1.4-1.5x faster than RA34PW2 (the environments, moments mode); where the
+            moments jump every period (random actions), the controller takes ~5x its steps
+            and it is ~3x slower (``pcc_pin.envs``; ``scripts/env_plant_accuracy.py``, README).
 
     Raises:
         ParameterError: ``max_step`` not a finite number > 0.
