@@ -64,7 +64,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=2.0, help="CPU seconds per figure")
     parser.add_argument("--plant", default="pcc", choices=("pcc", "discretized"))
-    parser.add_argument("--method", default="ros2", choices=METHODS,
+    parser.add_argument("--method", default="ra34pw2", choices=METHODS,
                         help="the PCC plant's step (SoftArmEnv's plant_method)")
     args = parser.parse_args()
     s = args.seconds

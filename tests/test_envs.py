@@ -93,13 +93,13 @@ def test_seeding_is_bit_for_bit_with_noise_latency_and_random_arms() -> None:
 
 
 @pytest.mark.parametrize(("seed", "method"),
-                         [(0, "ros2"), (1, "ros2"), (2, "ros2"), (0, "ra34pw2")])
+                         [(0, "ra34pw2"), (1, "ra34pw2"), (2, "ra34pw2"), (0, "ros2")])
 def test_residual_zero_policy_is_run_closed_loop_bit_for_bit(seed: int, method: str) -> None:
     """Moments mode on random arms: the zero residual holds exactly what ``run_closed_loop``
     commands, tick by tick, on a fresh plant of the same arm and the same reference (up to
     and including a divergence of the default controller, which both report at the same
-    tick), the plant stepping by the env's ``plant_method`` (default ``"ros2"``)."""
-    kw = {} if method == "ros2" else {"plant_method": method}
+    tick), the plant stepping by the env's ``plant_method`` (default ``"ra34pw2"``)."""
+    kw = {} if method == "ra34pw2" else {"plant_method": method}
     env = SoftArmEnv("reach", arm=RANGES3, residual=True, duration=1.0, **kw)
     env.reset(seed=seed)
     taus, zero = [], np.zeros(env.action_space.shape)
@@ -139,7 +139,7 @@ def test_residual_zero_pressures_are_the_hardware_allocation() -> None:
     pipe = ControlPipeline(arm, ref, rate_hz=env.rate_hz, blend_time=env.blend_time,
                            controller=PccController(arm, rate_hz=env.rate_hz,
                                                     feedback="paper"))
-    plant = PCCPlant(arm, method="ros2")
+    plant = PCCPlant(arm)
     for k in range(env.n_ticks):
         tick = pipe.tick(k * env.dt, plant.frames())
         p = layout.allocate(tick.tau_a).pressures

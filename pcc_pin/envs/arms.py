@@ -67,7 +67,7 @@ class ArmSource:
     arm: str | SoftArm | ArmRanges = "katzschmann2019"
     plant: str = "pcc"
     links_per_segment: int = 6
-    plant_method: str = "ros2"
+    plant_method: str = "ra34pw2"
 
     def __post_init__(self) -> None:
         if self.plant not in PLANTS:

@@ -24,8 +24,8 @@ allocation, ``ChamberLayout.allocate``, and the valves' range); the action space
 ``+-tau_max`` [N m] or ``+-(p_max - p_lo)`` [bar]. A zero action is the default controller:
 in moments mode exactly ``run_closed_loop``'s run (``tests/test_envs.py``).
 
-Plant step (``plant_method=``, the ``"pcc"`` plant's ``PCCPlant(method=...)``): ``"ros2"``
-(default) or ``"ra34pw2"``, both under the plant's error control (``STEP_TOLERANCE``). At 100
+Plant step (``plant_method=``, the ``"pcc"`` plant's ``PCCPlant(method=...)``): ``"ra34pw2"``
+(default) or ``"ros2"``, both under the plant's error control (``STEP_TOLERANCE``). At 100
 Hz with 1 ms steps, against RA34PW2 at 0.1 ms steps, the largest tip deviation over 2 s
 ``track`` episodes of the paper arm and of random 3-segment arms (the zero residual, and random
 moments at 0.3 of the bound; 2 seeds each) was 2-4 um in 6 of 8 episodes with ROS2, 13 um and
@@ -97,9 +97,10 @@ class SoftArmEnv(gym.Env):
             segment count (a new arm each episode).
         plant: ``"pcc"`` or ``"discretized"``; ``links_per_segment`` of the latter.
         plant_method: the step of the ``"pcc"`` plant (``PCCPlant``'s ``method``):
-            ``"ros2"`` (default: the faster where a period passes in one 1 ms step) or
-            ``"ra34pw2"`` (the faster under actions that jump every tick); module
-            docstring for the accuracy and speed of each.
+            ``"ra34pw2"`` (default: the faster under actions that jump every tick, as a
+            policy's exploration does, and the more accurate) or ``"ros2"`` (the faster
+            where a period passes in one 1 ms step: smooth actions); module docstring for
+            the accuracy and speed of each.
         action: ``"moments"`` or ``"pressures"``; ``residual``: on top of eq. (17).
         rate_hz: control rate [Hz]; ``plant_step``: the plant's largest step [s].
         duration: episode length [s].
@@ -124,7 +125,7 @@ class SoftArmEnv(gym.Env):
                  layout: ChamberLayout | None = None, position_noise: float = 0.0,
                  angle_noise: float = 0.0, latency: int = 0, links_per_segment: int = 6,
                  effort_weight: float = 0.0, blend_time: float | None = None,
-                 max_moment: float = 100.0, plant_method: str = "ros2") -> None:
+                 max_moment: float = 100.0, plant_method: str = "ra34pw2") -> None:
         if isinstance(task, str):
             if task not in TASKS:
                 raise InputError(f"task must be one of {sorted(TASKS)}, got {task!r}")
