@@ -124,16 +124,3 @@ def test_the_run_prints_the_tip_stiffness(tmp_path: Path) -> None:
     want = ctl.stiffness_report()
     assert want in lines and want in ctl.report()
     assert "N/m for times below tau_I; at rest infinite up to" in want
-
-
-def test_the_time_constant_rule_keeps_its_floor(monkeypatch: pytest.MonkeyPatch) -> None:
-    """``gains.MIN_STIFFNESS_RATIO`` bounds ``K_P / k`` from below where the quasi-static rule
-    asks less (a well damped light arm: 0), and leaves it where the rule asks more."""
-    from pcc_pin.control import gains
-
-    arm = SoftArm(2, 0.1, 0.05, [1.0, 2.0], [0.02, 0.6])  # beta/k 0.02 and 0.3
-    kp0 = default_gains(arm, 1000.0, time_constant=0.3)[0][1::2] / arm.stiffnesses
-    assert kp0[0] == 0.0 and kp0[1] > 1.0
-    monkeypatch.setattr(gains, "MIN_STIFFNESS_RATIO", 1.0)
-    kp1 = default_gains(arm, 1000.0, time_constant=0.3)[0][1::2] / arm.stiffnesses
-    np.testing.assert_allclose(kp1, [1.0, kp0[1]], rtol=1e-12)

@@ -337,3 +337,20 @@ def test_controller_feedback_keys() -> None:
     raw["controller"]["integral"] = False
     cfg = parse_config(raw)
     assert cfg.controller.integral_time is None and cfg.make_controller().integral is None
+
+
+def test_controller_time_constant_is_the_simulation_s() -> None:
+    """``time_constant``: the compliant rule of ``PccController(time_constant=)`` (its gains,
+    bandwidth and report), at the loop's rate; refused with ``feedback = "paper"``."""
+    raw = _raw("dry_run.toml")
+    raw["controller"] = {"time_constant": 0.5}
+    cfg = parse_config(raw)
+    sim = PccController(cfg.arm, rate_hz=cfg.loop.rate_hz, time_constant=0.5)
+    stiff = PccController(cfg.arm, rate_hz=cfg.loop.rate_hz)
+    np.testing.assert_allclose(cfg.controller.kp, sim.kp)
+    assert cfg.controller.bandwidth == pytest.approx(sim.law.bandwidth)
+    assert not np.allclose(sim.kp, stiff.kp)  # the rule differs from the stiff default
+    assert "for a time constant of 0.5 s" in cfg.make_controller().report()
+    raw["controller"]["feedback"] = "paper"
+    with pytest.raises(ConfigError, match=r"^controller\.time_constant: only with"):
+        parse_config(raw)

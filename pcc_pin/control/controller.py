@@ -164,8 +164,7 @@ class PccController:
         self._loop: LoopModel | None = None
         self.law: ModalLaw | None = None
         if feedback == "modal":
-            w = (settling_bandwidth(self.loop_model(), self.kp, self.kd, zeta,
-                                    time_constant or TIME_CONSTANT_TARGET)
+            w = (settling_bandwidth(self.loop_model(), self.kp, self.kd, zeta, time_constant)
                  if bandwidth is None else bandwidth)
             self.law = law_for(arm, w, zeta)
         self.integral = self._integral_action(integral, integral_time, arm.nq)

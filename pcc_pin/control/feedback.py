@@ -144,15 +144,18 @@ def law_for(arm: SoftArm, bandwidth: float, zeta: float = ZETA) -> ModalLaw:
 
 
 def settling_bandwidth(lm: LoopModel, kp: np.ndarray, kd: np.ndarray, zeta: float = ZETA,
-                       target: float = TIME_CONSTANT_TARGET, tol: float = 0.05) -> float:
+                       target: float | None = None, tol: float = 0.05) -> float:
     """The smallest bandwidth ``w`` [rad/s] (the softest loop) whose sampled loop on ``lm``
     (its states and rate) with (17)'s gains ``kp, kd`` has its slowest time constant at most
-    ``target`` [s]: 0 if damping alone does it or if the loop is unstable without stiffening
-    (gains beyond (17)'s bound: no bandwidth is the fix), else bisected to ``tol``
+    ``target`` [s] (None: :data:`~pcc_pin.control.gains.TIME_CONSTANT_TARGET`): 0 if
+    damping alone does it or if the loop is unstable without stiffening (gains beyond
+    (17)'s bound: no bandwidth is the fix), else bisected to ``tol``
     (relative) upwards of ``1 / (zeta target)`` (the decay rate ``zeta w`` of a mode raised
     to ``w``). If no bandwidth up to :data:`MAX_BANDWIDTH` does (a quasi-static mode's
     ``beta / s`` is slower: only ``K_P`` speeds it), the softest one within 5 % of the best
     time constant (the figures then say how slow)."""
+    target = TIME_CONSTANT_TARGET if target is None else target
+
     def tau(w: float) -> float:
         return lm.with_extra(law_for(lm.arm, w, zeta)).figures(kp, kd).time_constant
 

@@ -77,12 +77,6 @@ TIME_CONSTANT_TARGET = 0.3
 #: a quasi-static mode at 0.301 s against 0.3 s sent that search to a 4x bandwidth (82 N/m
 #: at the tip against 10.5) on one arm.
 QS_SHARE = 0.5
-#: The least ``K_P / k`` of the time-constant rule (0: the softest meeting the settling
-#: target). The price of 0, measured: on ``DiscretizedArm`` with the identified model, the
-#: posture reference (24) (turning at 2 rad/s, which the integral cannot follow) leaves 5.0 mm
-#: at the tip against issue 20's 1 mm; 1.6 gives 0.88 mm (tip 2.6x the arm's own), 2.5 0.60
-#: mm.
-MIN_STIFFNESS_RATIO = 0.0
 #: Default control rate [Hz] wherever a rate is not given (the paper's loop runs at 1 kHz).
 DEFAULT_RATE_HZ = 1000.0
 
@@ -148,8 +142,11 @@ def default_gains(arm: SoftArm, rate_hz: float = DEFAULT_RATE_HZ,
     segment's tangential mode creeps with ``beta / kp_phi``: 0.42 s on one arm, whatever
     the modal law does). ``time_constant`` [s] (the modal law's compliance parameter): in
     place of ``stiffness_ratio``, each segment's softest ratio whose quasi-static mode decays
-    within :data:`QS_SHARE` of it (:func:`qs_stiffness_ratio`; at least
-    :data:`MIN_STIFFNESS_RATIO`), and never (23).
+    within :data:`QS_SHARE` of it (:func:`qs_stiffness_ratio`), and never (23). The price,
+    measured on ``DiscretizedArm`` with the identified model (posture reference (24), turning
+    at 2 rad/s, which the integral cannot follow): 5.0 mm at the tip with ``time_constant =
+    0.3`` (``K_P = 0`` there) against 0.60 mm with the stiff rule (issue 20's target 1 mm;
+    ``stiffness_ratio`` 1.6 gives 0.88 mm).
     Extensible segments: the same rule on ``delta_L`` with the axial stiffness and damping
     ``ka_i``, ``ba_i`` [N/m], [N s/m] (the axial mode is quasi-static between ticks like the
     bending ones).
@@ -169,9 +166,8 @@ def default_gains(arm: SoftArm, rate_hz: float = DEFAULT_RATE_HZ,
     n, T, lay = arm.n_segments, 1.0 / rate_hz, arm.layout
 
     def rule(k: np.ndarray, beta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        ratio = (stiffness_ratio if time_constant is None else np.maximum(
-            qs_stiffness_ratio(k, beta, rate_hz, QS_SHARE * time_constant, gain_margin),
-            MIN_STIFFNESS_RATIO))
+        ratio = (stiffness_ratio if time_constant is None else
+                 qs_stiffness_ratio(k, beta, rate_hz, QS_SHARE * time_constant, gain_margin))
         kp_s = np.minimum(ratio * np.maximum(k, MIN_STIFFNESS), beta / (gain_margin * T))
         return kp_s, beta / gain_margin - kp_s * T / 2
 

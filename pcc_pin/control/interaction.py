@@ -253,11 +253,7 @@ class HybridForceControl:
         self.kind = "tip"
         self.controller = controller or PccController(arm, rate_hz=rate_hz)
         self.ik = ik or TipIK(arm, kp=IK_KP, kd=IK_KD)
-        # the rotation reading: the observer balances the model's per-segment gravity and
-        # elastic moments, which the chord reading's split of the bends between a link
-        # chain's segments (tip right, segments not) biases by 0.42 N on DiscretizedArm
-        self.estimator = estimator or ConfigurationEstimator.for_arm(
-            arm, cutoff_hz=velocity_cutoff(rate_hz), positions=False)
+        self.estimator = estimator or self.default_estimator(arm, rate_hz)
         self.observer = observer or MomentumObserver(arm, rate_hz=rate_hz)
         self.contact = contact or ContactModel.for_arm(arm)
         # what the user gives stays public (None: :meth:`gains`'s at touch-down, where the
@@ -275,6 +271,17 @@ class HybridForceControl:
         self._damping = self.normal_damping
         self._rows: list[tuple] = []
         self._t0: float | None = None
+
+    @staticmethod
+    def default_estimator(arm: SoftArm, rate_hz: float,
+                          cutoff_hz: float | None = None) -> ConfigurationEstimator:
+        """The estimator a force task reads with: velocities low-passed at
+        :func:`velocity_cutoff` of ``rate_hz`` (or ``cutoff_hz`` [Hz] where lower), and the
+        bends read from the rotations: the observer balances the model's per-segment gravity
+        and elastic moments, which the chord reading's split of the bends between a link
+        chain's segments (tip right, segments not) biases (0.42 N on ``DiscretizedArm``)."""
+        return ConfigurationEstimator.for_arm(arm, cutoff_hz=min(
+            cutoff_hz or math.inf, velocity_cutoff(rate_hz)), positions=False)
 
     def _normal_row(self, c: np.ndarray, Jn: np.ndarray | None) -> np.ndarray:
         """``J_n = n^T J(c)`` (nq,), ``Jn`` where the caller has it."""

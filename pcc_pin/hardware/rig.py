@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from ..control.estimation import ConfigurationEstimator
-from ..control.interaction import HybridForceControl, velocity_cutoff
+from ..control.interaction import HybridForceControl
 from ..control.log import HardwareLog
 from ..control.observer import ObservedPipeline
 from ..control.pipeline import ControlPipeline
@@ -67,20 +67,18 @@ def make_pipeline(config: Config
     observed (:class:`~pcc_pin.control.observer.ObservedPipeline`): both put the
     observer's tip force in the log and before the watchdog."""
     arm, ref = config.arm, config.reference
-    est = ConfigurationEstimator.for_arm(arm, cutoff_hz=config.controller.velocity_cutoff_hz)
     if ref.kind == "force":  # its own observer: the force law's and the watchdog's estimate
         if config.controller.policy is not None:
             raise ConfigError("controller.policy: not used with reference.kind = 'force'")
         rate = config.loop.rate_hz
         # the force law's cutoff where it is lower (interaction.velocity_cutoff: the
         # contact's per-tick make-and-break; the dry run at 200 Hz held 21 %, at 100 Hz 4.7 %)
-        # and the rotation reading, as HybridForceControl's own (its observer's balance)
-        est = ConfigurationEstimator.for_arm(arm, cutoff_hz=min(
-            config.controller.velocity_cutoff_hz or math.inf, velocity_cutoff(rate)),
-            positions=False)
+        est = HybridForceControl.default_estimator(arm, rate,
+                                                   config.controller.velocity_cutoff_hz)
         return HybridForceControl(arm, ref.force.task, controller=config.make_controller(),
                                   estimator=est, blend_time=max(ref.blend_time, 1.0 / rate),
                                   rate_hz=rate)
+    est = ConfigurationEstimator.for_arm(arm, cutoff_hz=config.controller.velocity_cutoff_hz)
     pipe = ControlPipeline(arm, config.make_reference(), controller=config.make_controller(),
                            estimator=est, blend_time=ref.blend_time)
     if config.controller.policy is not None:

@@ -150,7 +150,7 @@ class Config:
         return PccController(self.arm, c.kp, c.kd, c.eps, rate_hz=self.loop.rate_hz,
                              check=False, feedback=c.feedback,  # type: ignore[arg-type]
                              bandwidth=c.bandwidth, integral=c.integral_time is not None,
-                             integral_time=c.integral_time)
+                             integral_time=c.integral_time, time_constant=c.time_constant)
 
     def for_dry_run(self, csv_path: str | Path | None = None) -> Config:
         """This configuration with the CSV backend writing to ``csv_path`` (default

@@ -17,7 +17,7 @@ from ...control.feedback import (
     law_for,
     settling_bandwidth,
 )
-from ...control.gains import TIME_CONSTANT_TARGET, check_gains, default_gains
+from ...control.gains import check_gains, default_gains
 from ...control.settling import LoopFigures
 from ...control.stability import LoopModel
 from ...errors import ConfigError, UnstableGainsError
@@ -40,6 +40,7 @@ class ControllerConfig:
     bandwidth: float | None = None
     figures: LoopFigures | None = None
     integral_time: float | None = None  # [s] the integral action's (None: off)
+    time_constant: float | None = None  # [s] the compliant rule's (None: the stiff rule)
 
 
 
@@ -79,7 +80,7 @@ def parse_controller(raw: Mapping[str, Any], arm: SoftArm, rate_hz: float) -> Co
     lm = LoopModel(arm, rate_hz, cutoff_hz=cutoff)
     w = None
     if modal:
-        w = (settling_bandwidth(lm, kp, kd, target=v["time_constant"] or TIME_CONSTANT_TARGET)
+        w = (settling_bandwidth(lm, kp, kd, target=v["time_constant"])
              if v["bandwidth"] is None else v["bandwidth"])
         lm = lm.with_extra(law_for(arm, w))
     ti = None
@@ -96,4 +97,5 @@ def parse_controller(raw: Mapping[str, Any], arm: SoftArm, rate_hz: float) -> Co
         raise ConfigError(f"controller.{key}: {str(exc).splitlines()[0]}") from None
     return ControllerConfig(kp=kp, kd=kd, eps=v["eps"], velocity_cutoff_hz=cutoff,
                             policy=v["policy"], feedback=v["feedback"], bandwidth=w,
-                            figures=lm.figures(kp, kd), integral_time=ti)
+                            figures=lm.figures(kp, kd), integral_time=ti,
+                            time_constant=v["time_constant"])
