@@ -1,13 +1,14 @@
-"""Compliance against settling (issue 20): the default controller's one compliance parameter,
-the time constant aimed at (``PccController(arm, time_constant=...)``: the rule's ``K_P`` and
+"""Compliance against settling (issue 20): the controller's one compliance parameter, the
+time constant aimed at (``PccController(arm, time_constant=...)``: the rule's ``K_P`` and
 the modal law's bandwidth, each the softest meeting it), swept on the presets and a few random
-arms; each point the sampled loop's predicted 1 % settling time
+arms, beside the default (the stiff rule ``K_P = 2.5 k``, squares); each point the sampled
+loop's predicted 1 % settling time
 (``PccController.figures().settling_time``, the PD loop: ``integral=False``, whose stiffness
 a tip force meets over times below the integral's ``tau_I``) against the closed loop's static
 tip stiffness (``PccController.tip_stiffness()``, straight, softest direction) over the arm's
 own.
 
-Prints one table per arm (the default marked) and writes
+Prints one table per arm (the settling target's 0.3 s marked, and the default) and writes
 ``docs/settling_vs_stiffness.png``. Usage: ``python scripts/settling_vs_stiffness.py
 [--rate 1000] [--arms 4] [--seed 7] [--output docs/settling_vs_stiffness.png]``.
 """
@@ -65,23 +66,28 @@ def main() -> None:
     for name, arm in arms.items():
         rows = sweep(arm, args.rate)
         print(f"## {name} ({'hanging' if arm.base[2, 2] < 0 else 'upright'}), {args.rate:g} "
-              f"Hz, default {TIME_CONSTANT_TARGET:g} s\n\n| time constant aimed at [s] | "
+              f"Hz, settling target {TIME_CONSTANT_TARGET:g} s\n\n| time constant aimed at [s] | "
               "w [rad/s] | tip stiffness / own | 1 % settling [s] |\n|---|---|---|---|")
         for tc, w, k, t in rows:
-            print(f"| {tc:g}{' (default)' if tc == TIME_CONSTANT_TARGET else ''} | {w:.3g} | "
+            print(f"| {tc:g}{' (target)' if tc == TIME_CONSTANT_TARGET else ''} | {w:.3g} | "
                   f"{k:.3g} | {t:.3g} |")
+        ctl = PccController(arm, rate_hz=args.rate, integral=False)  # the default: stiff rule
+        k_cl, k_own = ctl.tip_stiffness()
+        k_d, t_d = k_cl / k_own, ctl.figures().settling_time
+        print(f"| default (K_P = 2.5 k) | {ctl.bandwidth:.3g} | {k_d:.3g} | {t_d:.3g} |")
         print(flush=True)
         k, t = np.array([r[2] for r in rows]), np.array([r[3] for r in rows])
         line, = ax.plot(k, t, "o-", ms=3, label=name)
         i = TIME_CONSTANTS.index(TIME_CONSTANT_TARGET)
         ax.plot(k[i], t[i], "*", ms=12, color=line.get_color())
+        ax.plot(k_d, t_d, "s", ms=7, mfc="none", color=line.get_color())
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("static tip stiffness / arm's own (softest direction, straight)")
     ax.set_ylabel("predicted 1 % settling time [s]")
     ax.axhline(math.log(100.0) * TIME_CONSTANT_TARGET, color="0.6", lw=0.8, ls="--")
-    ax.set_title(f"time constant aimed at {TIME_CONSTANTS[0]:g}-{TIME_CONSTANTS[-1]:g} s, "
-                 f"{args.rate:g} Hz, PD loop (stars: the default {TIME_CONSTANT_TARGET:g} s)",
+    ax.set_title(f"time constant {TIME_CONSTANTS[0]:g}-{TIME_CONSTANTS[-1]:g} s, {args.rate:g} Hz, "
+                 f"PD loop; stars: {TIME_CONSTANT_TARGET:g} s, squares: default (K_P = 2.5 k)",
                  fontsize=9)
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=7)
