@@ -169,7 +169,7 @@ class Engine:
         self.W = self.new_work()
         self.xi, self.v, self.a = self.views(self.W)
         m = self.m
-        self.plant_buffer = np.empty(K.buffer_size(m))  # kernels.e_plant_jacobian's
+        self.plant_buffer = K.plant_buffer(self.chart_id, self.P, m)  # e_plant_jacobian's
         self.plant_pivots = np.empty(m, dtype=np.int64)
         self.W2 = self.new_work()
         _, self.v2, self.a2 = self.views(self.W2)

@@ -192,22 +192,21 @@ from .plant import (  # noqa: E402
     METHOD_NODES,
     METHOD_STAGES,
     METHODS,
-    NODES,
     PLANT_Y,
     ROS2_GAMMA,
-    STAGES,
     buffer_size,
     e_plant_jacobian,
     e_plant_next,
     e_plant_reuse,
+    plant_buffer,
 )
 from .tables import PT_BELOW, XY_BELOW  # noqa: E402
 
 _timer.cancel()
 
 __all__ = ["LENGTH", "METHOD_ERROR_ORDER", "METHOD_NODES", "METHOD_STAGES", "METHODS",
-           "NONFINITE", "NODES", "NQX", "NS", "PHI_THETA", "PLANT_Y", "STAGES",
-           "buffer_size", "PT_BELOW", "ROS2_GAMMA", "ROWS",
+           "NONFINITE", "NQX", "NS", "PHI_THETA", "PLANT_Y",
+           "buffer_size", "plant_buffer", "PT_BELOW", "ROS2_GAMMA", "ROWS",
            "SIZE", "TAIL", "THETA_XY", "XY_BELOW", "e_actuation_blocks", "e_clik", "e_control",
            "e_coriolis", "e_envelope", "e_estimate", "e_feedback",
            "e_read_frames", "k_clamp",

@@ -47,10 +47,10 @@ RA34PW2_B = np.array([2.4212380706095346e-01, -1.2232505839045147e+00, 1.5452602
                       4.3586652150845900e-01])
 RA34PW2_BHAT = np.array([3.7810903145819369e-01, -9.6042292212423178e-02, 0.5,
                          2.1793326075422950e-01])
-#: Stages of the plant's step.
-STAGES = 4
-#: The stages' times ``c_i = sum_j alpha_ij`` [fractions of ``h``].
-NODES = RA34PW2_ALPHA.sum(axis=1)
+# RA34PW2's stages (the most of any method: the buffer's room for ``z_i``) and their times
+# ``c_i = sum_j alpha_ij`` [fractions of ``h``].
+_STAGES = 4
+_NODES = RA34PW2_ALPHA.sum(axis=1)
 # Hairer and Wanner's transformed form (IV.7, (7.25)), which needs no product with W: with
 # u_i = sum_j gamma_ij k_j and z_i = u_i / h,
 #
@@ -78,11 +78,11 @@ _G2 = ROS2_GAMMA
 #: 25-40 % more on a tracked target: ``PCCPlant``'s ``method``).
 METHODS = ("ra34pw2", "ros2")
 #: Each method's stages and the order ``p`` of its error estimate (``err ~ h^p``).
-METHOD_STAGES = (STAGES, 2)
+METHOD_STAGES = (_STAGES, 2)
 METHOD_ERROR_ORDER = (3, 2)
-_ROS2_A = np.zeros((STAGES, STAGES))
+_ROS2_A = np.zeros((_STAGES, _STAGES))
 _ROS2_A[1, 0] = 1.0 / _G2
-_ROS2_C = np.zeros((STAGES, STAGES))
+_ROS2_C = np.zeros((_STAGES, _STAGES))
 _ROS2_C[1, 0] = -2.0 / _G2
 _ROS2_M = np.array([1.5 / _G2, 0.5 / _G2, 0.0, 0.0])
 _ROS2_E = np.array([0.5 / _G2, 0.5 / _G2, 0.0, 0.0])
@@ -95,7 +95,7 @@ _C_OF = np.stack([_C, _ROS2_C])
 _M_OF = np.stack([_M, _ROS2_M])
 _E_OF = np.stack([_E, _ROS2_E])
 #: Each method's stage times ``c_i`` [fractions of ``h``] (ROS2's second stage at ``t + h``).
-METHOD_NODES = (NODES, np.array([0.0, 1.0]))
+METHOD_NODES = (_NODES, np.array([0.0, 1.0]))
 #: Offset of the stage's point ``Y`` in the plant's buffer (:func:`buffer_size`) of ``m``
 #: coordinates: ``PLANT_Y * m * m``.
 PLANT_Y = 3
@@ -103,8 +103,32 @@ PLANT_Y = 3
 
 def buffer_size(m: int) -> int:
     """Length of the plant's work buffer for ``m`` coordinates (``mm = m^2``): ``[LU of S | M
-    | Q | Y (the stage's point: q, v) | z_1 .. z_4 (q, v each) | dID/dq | dID/dqd]``."""
-    return 5 * m * m + (2 + 2 * STAGES) * m
+    | Q | Y (the stage's point: q, v) | z_1 .. z_4 (q, v each) | dID/dq | dID/dqd | D |
+    k_min]`` (``D`` the damping at the step's start, ``k_min`` of :func:`plant_buffer`)."""
+    return _derivatives(m) + 3 * m * m + 1
+
+
+def plant_buffer(chart: int, P: np.ndarray, m: int) -> np.ndarray:
+    """A plant's work buffer (:func:`buffer_size`) for the parameters ``P`` (fixed per arm):
+    its last entry ``k_min``, the smallest positive diagonal entry of ``K`` (inf if none; of
+    :func:`velocity_error`), set once here; the kernels write the rest."""
+    buf = np.empty(buffer_size(m))
+    k = stiffness_diagonal(chart, P, m)
+    buf[-1] = k[k > 0.0].min() if (k > 0.0).any() else math.inf
+    return buf
+
+
+@jit
+def _stage(m, j):
+    """Offset of ``z_(j+1)`` (0-based ``j``) in the plant's buffer (:func:`buffer_size`)."""
+    return PLANT_Y * m * m + 2 * m * (j + 1)
+
+
+@jit
+def _derivatives(m):
+    """Offset of ``dID/dq`` in the plant's buffer (:func:`buffer_size`; then ``dID/dqd`` and
+    ``D``, ``m^2`` each, and ``k_min``)."""
+    return _stage(m, _STAGES)
 
 
 @jit
@@ -131,12 +155,12 @@ def _point(chart, method, i, q, v, h, buf, W1):
     ``Y``, and ``W1`` at ``(Y_q, Y_v, 0)`` (:func:`k_inputs`); -1 if it is not a state (not
     finite, a length <= 0), else 0."""
     m = q.size
-    o = 3 * m * m
+    o = PLANT_Y * m * m
     for a in range(m):
         dq = 0.0
         dv = 0.0
         for j in range(i):
-            z = o + 2 * m * (j + 1)
+            z = _stage(m, j)
             dq += _A_OF[method, i, j] * buf[z + a]
             dv += _A_OF[method, i, j] * buf[z + m + a]
         buf[o + a] = q[a] + h * dq
@@ -147,13 +171,15 @@ def _point(chart, method, i, q, v, h, buf, W1):
 @jit
 def _plant_stage(chart, method, q, v, tau, h, B, hb, P, ext, buf, piv, W1):
     """The step matrix and first stage of :func:`e_plant_jacobian` from ``B``, ``hb = C v +
-    G`` and the ``dID/dq``, ``dID/dqd`` in ``buf``."""
+    G`` and the ``dID/dq``, ``dID/dqd`` in ``buf``; stores ``D`` there (for the last stage's
+    :func:`velocity_error`)."""
     m = q.size
     mm = m * m
-    o = 3 * mm + (2 + 2 * STAGES) * m
+    o = _derivatives(m)
     Dq = buf[o: o + mm].reshape((m, m))
     Dv = buf[o + mm: o + 2 * mm].reshape((m, m))
     A, Dm, dAt, dDw, rhs = _impedance_all(chart, q, v, tau, P)
+    buf[o + 2 * mm: o + 3 * mm] = Dm.ravel()
     o_f = params(P)[1]
     g = _GAMMA_OF[method]
     gh = g * h
@@ -171,7 +197,7 @@ def _plant_stage(chart, method, q, v, tau, h, B, hb, P, ext, buf, piv, W1):
                 Pv[a, b] -= ext[m + mm + a * m + b]
         M[a, a] += P[o_f + a]
     _add_stiffness(chart, P, Q, 1.0)
-    z = buf[3 * mm + 2 * m: 3 * mm + 4 * m]
+    z = buf[_stage(m, 0): _stage(m, 1)]
     x = np.empty((m, 1))
     for a in range(m):
         acc = rhs[a] - hb[a]  # M a
@@ -206,8 +232,10 @@ def e_plant_jacobian(chart, method, q, v, tau, h, W, f, Rq1, Rv1, MT1, P, ext, b
 
     and for the first, ``r = g f(y) = g (v, a)``, ``M a = A tau - C v - G - K q - D v``.
     Writes ``buf`` (:func:`buffer_size`: ``[LU of S | M | Q | Y | z_1 .. z_4 | dID/dq |
-    dID/dqd]``, matrices row-major; ``Y = y + h a_21 z_1``, where the second stage evaluates
-    ``f``; the last two for :func:`e_plant_reuse`), the pivots ``piv`` and ``W1`` at
+    dID/dqd | D]``, matrices row-major; ``Y = y + h a_21 z_1``, where the second stage
+    evaluates ``f``; ``dID/dq``, ``dID/dqd`` for :func:`e_plant_reuse`, ``D`` for
+    :func:`e_plant_next`'s last stage; its last entry ``k_min`` is
+    :func:`plant_buffer`'s), the pivots ``piv`` and ``W1`` at
     ``(Y_q, Y_v, 0)`` (:func:`k_inputs`; status -1 if ``Y`` is not a state: not finite, or a
     length <= 0).
 
@@ -222,7 +250,7 @@ def e_plant_jacobian(chart, method, q, v, tau, h, W, f, Rq1, Rv1, MT1, P, ext, b
         return st
     Dq, Dv, B = id_derivatives(chart, q, v, np.zeros(m), W, f, Rq1.reshape((nv, nv)),
                                Rv1.reshape((nv, nv)), MT1.reshape((nv, nv)))
-    o = 3 * mm + (2 + 2 * STAGES) * m
+    o = _derivatives(m)
     buf[o: o + mm] = Dq.ravel()
     buf[o + mm: o + 2 * mm] = Dv.ravel()
     hb = np.empty(m)
@@ -249,7 +277,7 @@ def e_plant_reuse(chart, method, q, v, tau, h, W, f, J1, P, ext, buf, piv, W1):
 
 
 @jit
-def velocity_error(chart, P, M, D, ev):
+def velocity_error(kmin, M, D, ev):
     """The velocity part of the step's error norm [rad, or m for ``delta_L``]: the swing a
     velocity error ``ev`` makes, ``min(sqrt(ev^T M ev / k_min), max |D^-1 M ev|)``. A mode of
     mass ``b``, damping ``beta`` and stiffness ``k`` answers a velocity error ``dv`` with a
@@ -261,7 +289,7 @@ def velocity_error(chart, P, M, D, ev):
     slow mode's velocity error weighs most, and the large velocity errors of the stiff,
     overdamped modes, which a Rosenbrock step leaves at any ``h`` above ``b / beta`` and
     which move nothing, little. The second bound is inf where ``D`` is singular (no damping):
-    the first alone; 0 if no coordinate has a spring and ``D`` is singular."""
+    the first alone; 0 if no coordinate has a spring (``kmin`` inf) and ``D`` is singular."""
     m = ev.size
     e = 0.0
     x = np.empty((m, 1))
@@ -271,11 +299,6 @@ def velocity_error(chart, P, M, D, ev):
             acc += M[a, b] * ev[b]
         e += ev[a] * acc
         x[a, 0] = acc
-    k = stiffness_diagonal(chart, P, m)
-    kmin = math.inf
-    for a in range(m):
-        if 0.0 < k[a] < kmin:
-            kmin = k[a]
     energy = math.sqrt(max(e, 0.0) / kmin) if kmin < math.inf else math.inf
     spd_solve(D, x)
     damped = 0.0
@@ -297,7 +320,7 @@ def e_plant_next(chart, method, i, q, v, tau, f, J1, W1, P, ext, h, buf, piv, ou
     ``z_i = (I - g h J)^-1 g (f(Y) + sum_{j<i} c_ij z_j)``; then the next stage's point
     (``Y``, ``W1``; status -1 if it is not a state) or, after the last, ``out = [q+ | v+ | err
     | bend]``: ``y+ = y + h sum m_j z_j``, ``err = max(max |e_q|, velocity_error(e_v))`` (``M``
-    and ``D`` at ``(q, v)``) of
+    and ``D`` at ``(q, v)``, as :func:`e_plant_jacobian` stored them) of
     ``e = y+ - y^ = h sum e_j z_j`` (the distance to the embedded second-order solution: the
     step's local error estimate, ``~ h^3``; inf if ``y+`` is not finite), ``bend`` the largest
     ``|(theta_x, theta_y)|`` of ``q+`` [rad] (theta_xy, ``d`` coordinates per segment). For
@@ -306,7 +329,7 @@ def e_plant_next(chart, method, i, q, v, tau, f, J1, W1, P, ext, h, buf, piv, ou
     mm = m * m
     g = _GAMMA_OF[method]
     stages = _STAGES_OF[method]
-    o = 3 * mm
+    o = PLANT_Y * mm
     fd = np.empty(m * (m + 3))
     _forward(chart, buf[o: o + m], buf[o + m: o + 2 * m], tau, f, J1, W1, P, 0.0,
              ext if ext.size else np.zeros(m), fd)
@@ -316,7 +339,7 @@ def e_plant_next(chart, method, i, q, v, tau, f, J1, W1, P, ext, h, buf, piv, ou
         dq = buf[o + m + a]
         dv = fd[a]
         for j in range(i):
-            z = o + 2 * m * (j + 1)
+            z = _stage(m, j)
             dq += _C_OF[method, i, j] * buf[z + a]
             dv += _C_OF[method, i, j] * buf[z + m + a]
         rq[a] = g * dq
@@ -324,7 +347,7 @@ def e_plant_next(chart, method, i, q, v, tau, f, J1, W1, P, ext, h, buf, piv, ou
     S = buf[:mm].reshape((m, m))
     M = buf[mm: 2 * mm].reshape((m, m))
     Q = buf[2 * mm: 3 * mm].reshape((m, m))
-    zi = o + 2 * m * (i + 1)
+    zi = _stage(m, i)
     _solve(S, M, Q, piv, g * h, rq, rv, buf[zi: zi + 2 * m])
     if i < stages - 1:
         return _point(chart, method, i + 1, q, v, h, buf, W1)
@@ -336,7 +359,7 @@ def e_plant_next(chart, method, i, q, v, tau, f, J1, W1, P, ext, h, buf, piv, ou
         yv = 0.0
         e = 0.0
         for j in range(stages):
-            z = o + 2 * m * (j + 1)
+            z = _stage(m, j)
             yq += _M_OF[method, j] * buf[z + a]
             yv += _M_OF[method, j] * buf[z + m + a]
             e += _E_OF[method, j] * buf[z + a]
@@ -348,8 +371,9 @@ def e_plant_next(chart, method, i, q, v, tau, f, J1, W1, P, ext, h, buf, piv, ou
         eq = max(eq, abs(h * e))
     err = eq
     if _VELOCITY_OF[method]:
-        D = _impedance_all(chart, q, v, tau, P)[1]
-        err = max(eq, velocity_error(chart, P, M, D, ev))
+        od = _derivatives(m) + 2 * mm
+        D = buf[od: od + mm].reshape((m, m))
+        err = max(eq, velocity_error(buf[od + mm], M, D, ev))
     d = dofs(W1)
     bend = 0.0
     for k in range(m // d):
