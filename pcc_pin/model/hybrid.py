@@ -336,7 +336,7 @@ class HybridArm:
             rhs += self._loads(qs, w, 0)[0]
         if force is not None:
             rhs += force
-        return _solve(M, rhs), M
+        return _solve(M, rhs), M, rhs
 
     # -- derivatives ---------------------------------------------------------------------------
     def inverse_dynamics_derivatives(self, q: object, dq: object, ddq: object, *,
@@ -367,8 +367,7 @@ class HybridArm:
         return Dq, Dv, 0.5 * (B + B.T)
 
     def forward_dynamics_derivatives(self, q: object, dq: object, tau: object, *,
-                                     tip_force: object = None,
-                                     wrenches: Wrenches | None = None
+                                     tip_force: object = None, wrenches: Wrenches | None = None
                                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(dqdd/dq, dqdd/dqd, dqdd/dtau)`` of :meth:`forward_dynamics`: with
         ``R = ID - Q + F qdd + [0; K q_s + D qd_s - A tau_a] - [tau_r; 0]`` and
@@ -377,34 +376,38 @@ class HybridArm:
                                                      wrenches=wrenches)[1:]
 
     def forward_dynamics_and_derivatives(self, q: object, dq: object, tau: object, *,
-                                         tip_force: object = None,
-                                         wrenches: Wrenches | None = None,
-                                         force: tuple[np.ndarray, np.ndarray, np.ndarray] |
-                                         None = None) -> tuple:
-        """``(qdd, dqdd/dq, dqdd/dqd, dqdd/dtau)`` in one pass (what the plant's step needs).
+                                         tip_force: object = None, wrenches: Wrenches |
+                                         None = None, force: tuple | None = None) -> tuple:
+        """``(qdd, dqdd/dq, dqdd/dqd, dqdd/dtau)`` in one pass (what the plant's step needs):
+        :meth:`residual_derivatives` solved with its one factor of ``M``."""
+        qdd, M, _, Rq, Rv, A = self.residual_derivatives(q, dq, tau, tip_force=tip_force,
+                                                         wrenches=wrenches, force=force)
+        n, Bt = self.nq, np.eye(self.nq)
+        Bt[self.soft_rows, self.soft_rows] = A
+        out = _solve(M, np.hstack([-Rq, -Rv, Bt]))
+        return qdd, out[:, :n], out[:, n: 2 * n], out[:, 2 * n:]
 
-        ``force``: a further generalised force ``(Q, dQ/dq, dQ/dqd)`` (a contact's): ``Q``
-        joins :meth:`forward_dynamics`'s and its Jacobians ``dR/dq``, ``dR/dqd`` with the
-        opposite sign (exact: ``dID`` is taken at the ``qdd`` that ``Q`` drives), all solved
-        with the one factor of ``M``."""
+    def residual_derivatives(self, q: object, dq: object, tau: object, *,
+                             tip_force: object = None, wrenches: Wrenches | None = None,
+                             force: tuple | None = None) -> tuple:
+        """``(qdd, M, f, dR/dq, dR/dqd, A)`` of ``M qdd = f`` (``M = B + F``, the chart floor
+        ``F`` on the soft rows, as :meth:`forward_dynamics`) with ``R = M qdd - f``'s
+        Jacobians at that ``qdd``; ``A`` the arm's actuation matrix. ``force``: a further
+        generalised force ``(Q, dQ/dq, dQ/dqd)`` (a contact's): ``Q`` joins ``f`` and its
+        Jacobians ``dR/dq``, ``dR/dqd`` with the opposite sign (exact: ``dID`` is taken at
+        the ``qdd`` that ``Q`` drives)."""
         w = wrench_vector(self.arm.n_segments, tip_force, wrenches)
-        qdd, M = self._forward(q, dq, tau, w, None if force is None else force[0])
-        _, ta = self.split(tau, "tau")
+        qdd, M, f = self._forward(q, dq, tau, w, None if force is None else force[0])
         Dq, Dv, _ = self.inverse_dynamics_derivatives(q, dq, qdd, tip_force=tip_force,
                                                       wrenches=wrenches)
-        qs, dqs = self.split(q)[1], self.split(dq, "dq")[1]
+        ta, qs, dqs = self.split(tau, "tau")[1], self.split(q)[1], self.split(dq, "dq")[1]
         A, D, dAt, dDw, _ = self._impedance(np.ascontiguousarray(qs), np.ascontiguousarray(dqs),
                                             np.ascontiguousarray(ta))
-        K = self.soft.stiffness_matrix()
-        Rq = Dq + self._soft_block(K + dDw - dAt)
+        Rq = Dq + self._soft_block(self.soft.stiffness_matrix() + dDw - dAt)
         Rv = Dv + self._soft_block(D)
         if force is not None:
             Rq, Rv = Rq - force[1], Rv - force[2]
-        Bt = np.eye(self.nq)
-        Bt[self.soft_rows, self.soft_rows] = A
-        out = _solve(M, np.hstack([-Rq, -Rv, Bt]))
-        n = self.nq
-        return qdd, out[:, :n], out[:, n: 2 * n], out[:, 2 * n:]
+        return qdd, M, f, Rq, Rv, A
 
     # -- control helpers and energy ------------------------------------------------------------
     def feedforward(self, q: object, dq: object, dq_des: object, ddq_des: object) -> np.ndarray:

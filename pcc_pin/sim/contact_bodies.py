@@ -45,7 +45,7 @@ from ..model.hybrid import HybridArm
 from .contact import ContactModel, Contacts, Surface, ball_contacts, checked_model
 from .robot_contact import RobotGeometry
 from .scene import Scene
-from .self_contact import SelfContact, ball_pair_contacts, near_pairs, segment_pairs
+from .self_contact import ball_pair_contacts, near_pairs, segment_pairs, tube_pairs
 
 if TYPE_CHECKING:
     from .discretized import DiscretizedArm
@@ -214,7 +214,8 @@ class HybridContact:
         self.hybrid, self.scene, self.robot = hybrid, scene, robot
         self.model = checked_model(scene, model, lambda: ContactModel.for_arm(hybrid.arm))
         self.surface = Surface.of(hybrid.arm)
-        self.self_contact = SelfContact(hybrid.soft, self.model) if self_contact else None
+        # the segment pairs that may touch (the broad phase of :mod:`.self_contact`), or None
+        self._own = segment_pairs(hybrid.arm.n_segments) if self_contact else None
         self._last: tuple[np.ndarray, np.ndarray, Contacts] | None = None
 
     def evaluate(self, q: np.ndarray, v: np.ndarray) -> Contacts:
@@ -238,7 +239,7 @@ class HybridContact:
                                              for ob in scene.obstacles)
 
         on_scene, on_robot = near(self.scene), near(robot)
-        own = None if self.self_contact is None else self.self_contact.candidates(qs, 0.0)
+        own = None if self._own is None else tube_pairs(hy.soft, qs, self._own, 0.0)
         if not (on_scene or on_robot or (own is not None and len(own))):
             return Contacts.none(hy.nq)
         J = self.jacobians(q, flange, centre)

@@ -81,7 +81,7 @@ from ..validation import as_transform, as_vector, per_segment, positive_int, pos
 from .contact import ContactModel, Contacts
 from .contact_bodies import LinkContact
 from .contact_log import ContactRecord
-from .discretized_contact import contact_acceleration
+from .discretized_contact import compliant_acceleration, rigid_acceleration
 from .forces import Value, frame_wrenches, loads_of
 from .hard_contact import RigidContact
 from .links import link_chain, twist_springs
@@ -238,9 +238,8 @@ class DiscretizedArm:
         if self_contact and hard_contact:
             raise ParameterError("self_contact is compliant only: not with hard_contact")
         touchable = (scene is not None and len(scene)) or self_contact
-        self.contact: LinkContact | None = LinkContact.of_links(
-            self, Scene() if scene is None else scene, contact, self_contact) if touchable \
-            else None
+        self.contact: LinkContact | None = None if not touchable else LinkContact.of_links(
+            self, Scene() if scene is None else scene, contact, self_contact)
         mu = 0.0 if self.contact is None else self.contact.model.friction
         self.rigid = RigidContact(scene, mu, self.radius) if hard_contact else None
         self._last = Contacts.none(nv)  # the last rigid substep's contacts
@@ -432,13 +431,14 @@ class DiscretizedArm:
             for i, w in frame_wrenches(self.loads, self.n_segments, self.time).items():
                 rhs += pin.getFrameJacobian(self.model, self._data, self.frame_ids[i],
                                             pin.LOCAL_WORLD_ALIGNED).T @ w
-        if self.contact is not None:
+        a, arm = None, self._int_model.armature
+        if self.rigid is not None:  # (with self.contact, the links' balls)
             self._update_jacobians()
-        a, self._last = contact_acceleration(
-            self.model, self._data, self._int_model.armature, q, v, rhs, h, self.rigid,
-            self.contact, None if self.rigid is not None else self.contacts())
-        if a is None:  # aba on the model with armature A solves (M(q) + A) a = rhs - n(q, v)
-            # in O(nv); the WORLD convention is the faster variant (same result to round-off)
+            a, self._last = rigid_acceleration(self.rigid, self.contact, self.model, self._data,
+                                               arm, q, v, rhs, h)
+        elif self.contact is not None:  # contacts() updates the Jacobians
+            a = compliant_acceleration(self.model, self._data, arm, q, v, rhs, h, self.contacts())
+        if a is None:  # aba with armature A: (M(q) + A) a = rhs - n(q, v) in O(nv); WORLD faster
             a = pin.aba(self._int_model, self._int_data, q, v, rhs, pin.Convention.WORLD)
         q_new, v_new = np.empty(self.nv), np.empty(self.nv)
         # NaN compares false: NaN, inf and absurd values (overflowing v + h a) in one pass

@@ -4,13 +4,13 @@ Compliant (the default): the force ``Q(q, v)`` on the links' capsules
 (:class:`~.contact_bodies.LinkContact`, with the capsules of non-adjacent segments against
 each other under ``self_contact``) is linearised at the new state, ``Q + dQ/dq h v+ + dQ/dqd
 h a``: the matrix gains ``-h dQ/dqd - h^2 dQ/dq`` (not diagonal: a dense solve with
-``crba``), the right side ``Q + h dQ/dq v`` (:func:`contact_acceleration`).
+``crba``), the right side ``Q + h dQ/dq v`` (:func:`compliant_acceleration`).
 
 Rigid (``hard_contact=True``): the substep ``(M + A) (v+ - v) = h (rhs - n(q, v)) + J^T P``,
 ``A = h D + h^2 K`` its implicit armature, with the impulses ``P`` of the balls within one
 radius of the scene solved by Pinocchio's PGS on the Delassus matrix ``J (M + A)^-1 J^T``
 (:class:`~.hard_contact.RigidContact`, the solve of ``HardContactPlant``;
-:func:`rigid_velocity`).
+:func:`rigid_velocity`, :func:`rigid_acceleration`).
 """
 
 from __future__ import annotations
@@ -30,25 +30,27 @@ def _mass(model: pin.Model, data: pin.Data, armature: np.ndarray, q: np.ndarray
     return np.triu(M) + np.triu(M, 1).T + np.diag(armature)
 
 
-def contact_acceleration(model: pin.Model, data: pin.Data, armature: np.ndarray,
-                         q: np.ndarray, v: np.ndarray, rhs: np.ndarray, h: float,
-                         rigid: RigidContact | None, links: LinkContact | None,
-                         c: Contacts | None) -> tuple[np.ndarray | None, Contacts]:
-    """``(a, contacts)`` of a substep (module docstring), ``data`` holding the forward
-    kinematics and joint Jacobians at ``q``: rigid with ``rigid`` (the contacts those it
-    solved), else compliant with the contacts ``c`` now (returned as they are); ``a`` None
-    where neither applies (the substep is the free one). ``A`` is the implicit ``armature``,
+def compliant_acceleration(model: pin.Model, data: pin.Data, armature: np.ndarray,
+                           q: np.ndarray, v: np.ndarray, rhs: np.ndarray, h: float,
+                           c: Contacts) -> np.ndarray | None:
+    """``a`` of the compliant substep (module docstring) with the contacts ``c`` at ``(q, v)``,
+    None without any (the substep is the free one). ``armature`` is the implicit ``A``,
     ``rhs`` the substep's right side without ``n(q, v)``."""
-    m = len(v)
-    if rigid is not None:
-        hard = rigid_velocity(rigid, links, model, data, armature, q, v, rhs, h)
-        return (None, Contacts.none(m)) if hard is None else ((hard[0] - v) / h, hard[1])
-    if c is None or not len(c):
-        return None, Contacts.none(m) if c is None else c
+    if not len(c):
+        return None
     # (M + A - h dQ/dqd - h^2 dQ/dq) a = rhs + Q + h dQ/dq v - n(q, v): dense
     M = _mass(model, data, armature, q)
     return np.linalg.solve(M - h * c.dv - h * h * c.dq, rhs + c.generalised + h * (
-        c.dq @ v) - pin.nonLinearEffects(model, data, q, v)), c
+        c.dq @ v) - pin.nonLinearEffects(model, data, q, v))
+
+
+def rigid_acceleration(rigid: RigidContact, links: LinkContact, model: pin.Model,
+                       data: pin.Data, armature: np.ndarray, q: np.ndarray, v: np.ndarray,
+                       rhs: np.ndarray, h: float) -> tuple[np.ndarray | None, Contacts]:
+    """``(a, contacts)`` of the rigid substep (:func:`rigid_velocity`'s), ``a`` None and no
+    contacts without a ball within the margin (the substep is then the free one)."""
+    hard = rigid_velocity(rigid, links, model, data, armature, q, v, rhs, h)
+    return (None, Contacts.none(len(v))) if hard is None else ((hard[0] - v) / h, hard[1])
 
 
 def rigid_velocity(rigid: RigidContact, links: LinkContact, model: pin.Model, data: pin.Data,

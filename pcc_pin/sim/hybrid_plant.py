@@ -65,8 +65,9 @@ class HybridPlant(AdaptiveSteps):
             (:mod:`.self_contact`).
         hard_contact: the scene is rigid (``contact``'s friction coefficient, the rigid
             robot's geometry not touched): a step with a ball within one radius of it is
-            the linearly implicit Euler step ``M (I - h a_v - h^2 a_q) (v+ - v) = h M (a +
-            h a_q v) + J^T P`` with the impulses ``P`` of Pinocchio's PGS on its Delassus
+            the linearly implicit Euler step ``(M + h R_v + h^2 R_q) (v+ - v) = h (f - h
+            R_q v) + J^T P`` (``M qdd = f``, ``M`` with the chart floor: ``HybridArm.
+            residual_derivatives``) with the impulses ``P`` of Pinocchio's PGS on its Delassus
             matrix (:class:`~.hard_contact.RigidContact`, as ``HardContactPlant``); its
             :meth:`contacts` are the last step's.
 
@@ -149,8 +150,10 @@ class HybridPlant(AdaptiveSteps):
         return None if self.contact is None else self.contact.evaluate(self.q, self.v)
 
     def _contact(self, q: np.ndarray, v: np.ndarray) -> Contacts | None:
-        """The contacts at ``(q, v)``, None without any."""
-        c = None if self.contact is None else self.contact.evaluate(q, v)
+        """The compliant contacts at ``(q, v)``, None without any (always with
+        ``hard_contact``: a free step is free at both stages, as ``HardContactPlant``'s)."""
+        c = None if self.contact is None or self.rigid is not None else \
+            self.contact.evaluate(q, v)
         return c if c is not None and len(c) else None
 
     def _stage(self, lu: tuple, r_q: np.ndarray, r_v: np.ndarray, aq: np.ndarray, gh: float
@@ -193,14 +196,12 @@ class HybridPlant(AdaptiveSteps):
         if prox is None:
             self._last = Contacts.none(self.hybrid.nq)
             return None
-        hy = self.hybrid
-        a0, aq, av, _ = hy.forward_dynamics_and_derivatives(
+        # M = B + F (the chart floor) as the dynamics solve with, so the Delassus matrix too
+        _, M, f, Rq, Rv, _ = self.hybrid.residual_derivatives(
             q, v, self.tau, wrenches=frame_wrenches(self.loads, self.n_segments, self.time))
-        M = hy.mass_matrix(q)
-        S = M @ (np.eye(hy.nq) - h * av - h * h * aq)
-        vn, self._last = self.rigid.step(S, M @ (a0 + h * (aq @ v)), v, h, prox, centre,
-                                         self.contact.jacobians(q, flange, centre), sf.radius,
-                                         sf.segment, sf.fraction)
+        vn, self._last = self.rigid.step(M + h * Rv + h * h * Rq, f - h * (Rq @ v), v, h, prox,
+                                         centre, self.contact.jacobians(q, flange, centre),
+                                         sf.radius, sf.segment, sf.fraction)
         return q + h * vn, vn, 0.0 if np.isfinite(vn).all() else math.inf
 
     def _attempt(self, q: np.ndarray, v: np.ndarray, h: float

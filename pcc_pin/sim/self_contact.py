@@ -56,6 +56,17 @@ def near_pairs(pairs: np.ndarray, centre: np.ndarray, reach: np.ndarray, margin:
     return pairs[close]
 
 
+def tube_pairs(arm: SoftArm, q: np.ndarray, pairs: np.ndarray, margin: float) -> np.ndarray:
+    """The rows of ``pairs`` (p, 2) (1-based segments) whose tubes of the PCC ``arm`` at
+    ``q`` may come within ``margin`` [m]: bounding balls about the segments' mid-arc points,
+    of radius half the segment's length plus its tube's (module docstring)."""
+    if not len(pairs):
+        return pairs
+    n = arm.n_segments
+    mid = backbone_positions(arm, q, np.arange(1, n + 1), np.full(n, 0.5))
+    return near_pairs(pairs, mid, 0.5 * arm.segment_lengths(q) + arm.radii, margin)
+
+
 def ball_pair_contacts(model: ContactModel, centre: np.ndarray, linear: np.ndarray,
                        radius: np.ndarray, segment: np.ndarray, fraction: np.ndarray,
                        v: np.ndarray, pairs: np.ndarray) -> Contacts:
@@ -89,17 +100,11 @@ class SelfContact:
     def __init__(self, arm: SoftArm, model: ContactModel) -> None:
         self.arm, self.model = arm, model
         self.surface = Surface.of(arm)
-        n = arm.n_segments
-        self._pairs = segment_pairs(n)
-        self._mid = (np.arange(1, n + 1), np.full(n, 0.5))
+        self._pairs = segment_pairs(arm.n_segments)
 
     def candidates(self, q: np.ndarray, margin: float) -> np.ndarray:
         """(p, 2) the segment pairs (1-based) whose tubes may come within ``margin`` [m]."""
-        if not len(self._pairs):
-            return self._pairs
-        mid = backbone_positions(self.arm, q, *self._mid)
-        reach = 0.5 * self.arm.segment_lengths(q) + self.arm.radii
-        return near_pairs(self._pairs, mid, reach, margin)
+        return tube_pairs(self.arm, q, self._pairs, margin)
 
     def evaluate(self, q: np.ndarray, v: np.ndarray, pairs: np.ndarray | None = None
                  ) -> Contacts:
