@@ -66,10 +66,10 @@ class HybridPlant(AdaptiveSteps):
         hard_contact: the scene is rigid (``contact``'s friction coefficient, the rigid
             robot's geometry not touched): a step with a ball within one radius of it is
             the linearly implicit Euler step ``(M + h R_v + h^2 R_q) (v+ - v) = h (f - h
-            R_q v) + J^T P`` (``M qdd = f``, ``M`` with the chart floor: ``HybridArm.
-            residual_derivatives``) with the impulses ``P`` of Pinocchio's PGS on its Delassus
-            matrix (:class:`~.hard_contact.RigidContact`, as ``HardContactPlant``); its
-            :meth:`contacts` are the last step's.
+            R_q v) + J^T P`` (``M qdd = f``, ``M`` with the chart floor:
+            ``HybridArm.residual_derivatives``) with the impulses ``P`` of Pinocchio's PGS on
+            its Delassus matrix (:class:`~.hard_contact.RigidContact`, as
+            ``HardContactPlant``); its :meth:`contacts` are the last step's.
 
     Attributes:
         q, v: the state ``[q_rigid, q_soft]``, ``[qd_rigid, qd_soft]``.
