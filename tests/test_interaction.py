@@ -136,6 +136,29 @@ def test_press_slide_lift_holds_the_normal_force() -> None:
     assert rec.force_mode.any() and not rec.force_mode[-200:].any()
 
 
+def test_the_link_chain_presses_within_ten_percent(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Model != plant: Sec. VI's PCC model pressing its 48-joint ``DiscretizedArm`` on a table
+    (``examples/press_and_slide.py --plant discretized``, its slide shortened to 1 cm): the
+    plant's summed contact force within 10 % of 0.5 N over the slide, no spike above 2x, the
+    contact ended after the lift. (It read 66 % with the chord reading of the bends, whose
+    split of a link chain's bends between segments biases the observer.)"""
+    import importlib.util
+    from pathlib import Path
+
+    spec = importlib.util.spec_from_file_location(
+        "press_and_slide", Path(__file__).resolve().parents[1] / "examples" / "press_and_slide.py")
+    ex = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(ex)  # type: ignore[union-attr]
+    monkeypatch.setattr(ex, "DISTANCE", 0.01)
+    r = ex.run("theta_xy", "discretized")
+    t, F = r["t"], r["F"]
+    slide = (t >= r["t_slide"]) & (t <= r["t_end"])
+    assert slide.sum() > 1000
+    assert np.abs(F[slide] - 0.5).max() < 0.05, np.abs(F[slide] - 0.5).max()
+    assert F.max() < 1.0, F.max()
+    assert F[-200:].max() == 0.0  # lifted off
+
+
 def test_both_charts_press_alike() -> None:
     """The phi_theta arm's touch-down gives the theta_xy arm's contact force (the same
     physics, the same curvature-vector law)."""
