@@ -33,14 +33,9 @@ def _random_drive(seed: int):
     n = int(rng.integers(1, 4))
     arm = SoftArm(n, rng.uniform(0.08, 0.2, n), rng.uniform(0.05, 0.2, n),
                   rng.uniform(0.1, 1.0), rng.uniform(0.01, 0.05), coordinates="theta_xy")
-    anchors, angles, pairs = [], [], []
-    for i in range(n):
-        rot = rng.uniform(0, 360)
-        for a in (0.0, 90.0):
-            pairs.append((len(anchors), len(anchors) + 1))
-            anchors += [i, i]
-            angles += [rot + a, rot + a + 180.0]
-    layout = TendonLayout(n, anchors, rng.uniform(0.01, 0.03), angles)
+    rot = rng.uniform(0, 360, n)  # each segment's set turned at random
+    layout, pairs = TendonLayout.antagonistic(n, rng.uniform(0.01, 0.03),
+                                              rot[:, None] + [0.0, 90.0])
     tr = Transmission(layout, pairs, rng.uniform(0.01, 0.03), rng.uniform(500, 3000),
                       pretension=rng.uniform(20, 60), limits=rng.uniform(1.0, 2.5))
     q = rng.uniform(-0.3, 0.3, 2 * n)

@@ -86,16 +86,12 @@ def test_the_tableau_meets_the_order_conditions():
     assert np.abs(al[3] + ga[3] - tableau.RA34PW2_B).max() < 1e-15
 
 
-def test_the_plants_step_and_its_estimate_are_third_order_on_a_random_arm():
-    """The compiled step (``ArmState.step``) at fixed ``h`` on a 3-segment arm drawn at
-    random, both charts' physics in ``theta_xy``, under constant moments from a drawn state:
-    the error at 20 ms against DOP853 falls more than 4.4-fold per halving of ``h`` in ``q`` and
-    ``qd``, more so at the smaller steps (ROS2, the step before, gave ~4): order 3 approached
-    from below, as the stiff light modes (``b / beta`` to ~1e-6 s) reduce a Rosenbrock
-    method's order at steps above their time scale (Hairer and Wanner IV.15); the per-step
-    estimate falls ~8-fold (local ``h^3``). On the smoother arm of ``test_pcc_plant.py`` the
-    ratios are ~8-9."""
-    rng = np.random.default_rng(2607)
+def _errors_by_step(seed: int, hs: tuple[float, ...], stepper) -> tuple[list, list, list]:
+    """A 3-segment arm drawn on ``seed`` (hanging, ``theta_xy``) under constant moments from a
+    drawn state, stepped at each fixed ``h`` of ``hs`` to 20 ms by ``stepper(arm, tau)``'s
+    ``(q, v, h) -> (q, v, error estimate)``: the largest errors in ``q`` and ``qd`` against
+    DOP853 (rtol 1e-13) and the median per-step estimate, one per ``h``."""
+    rng = np.random.default_rng(seed)
     n = 3
     k = rng.uniform(0.5, 5.0, n)
     arm = SoftArm(n, rng.uniform(0.08, 0.3, n), rng.uniform(0.05, 0.4, n), k,
@@ -109,15 +105,31 @@ def test_the_plants_step_and_its_estimate_are_third_order_on_a_random_arm():
 
     ref = solve_ivp(f, (0.0, T), np.concatenate([q0, v0]), method="DOP853", rtol=1e-13,
                     atol=1e-14).y[:, -1]
+    step = stepper(arm, tau)
     eq, ev, est = [], [], []
-    for h in (1e-4, 5e-5, 2.5e-5):
+    for h in hs:
         q, v, errs = q0, v0, []
         for _ in range(int(round(T / h))):
-            q, v, err, _ = arm.evaluate(q, v).step(tau, h)
+            q, v, err = step(q, v, h)
             errs.append(err)
         eq.append(np.abs(q - ref[:m]).max())
         ev.append(np.abs(v - ref[m:]).max())
         est.append(np.median(errs))
+    return eq, ev, est
+
+
+def test_the_plants_step_and_its_estimate_are_third_order_on_a_random_arm():
+    """The compiled step (``ArmState.step``) at fixed ``h`` on a 3-segment arm drawn at
+    random, both charts' physics in ``theta_xy``, under constant moments from a drawn state:
+    the error at 20 ms against DOP853 falls more than 4.4-fold per halving of ``h`` in ``q`` and
+    ``qd``, more so at the smaller steps (ROS2, the step before, gave ~4): order 3 approached
+    from below, as the stiff light modes (``b / beta`` to ~1e-6 s) reduce a Rosenbrock
+    method's order at steps above their time scale (Hairer and Wanner IV.15); the per-step
+    estimate falls ~8-fold (local ``h^3``). On the smoother arm of ``test_pcc_plant.py`` the
+    ratios are ~8-9."""
+    eq, ev, est = _errors_by_step(
+        2607, (1e-4, 5e-5, 2.5e-5),
+        lambda arm, tau: lambda q, v, h: arm.evaluate(q, v).step(tau, h)[:3])
     for series in (eq, ev):  # measured 5.8, 6.3 (q) and 4.6, 5.2 (qd): rising towards 8
         r1, r2 = series[0] / series[1], series[1] / series[2]
         assert 4.4 < r1 < r2 < 9, series
@@ -166,30 +178,11 @@ def test_the_ros2_step_and_its_estimate_are_second_order_on_a_random_arm():
     the stiff light modes' transient sets the global error at these steps, unevenly)."""
     from pcc_pin.model.stepper import PlantStepper
 
-    rng = np.random.default_rng(2611)
-    n = 3
-    k = rng.uniform(0.5, 5.0, n)
-    arm = SoftArm(n, rng.uniform(0.08, 0.3, n), rng.uniform(0.05, 0.4, n), k,
-                  rng.uniform(0.02, 0.3, n) * k, base=hanging_base(), coordinates="theta_xy")
-    q0, v0 = rng.normal(0.0, 0.6, arm.nq), rng.normal(0.0, 1.0, arm.nq)
-    tau = rng.normal(0.0, 0.1, arm.nq)
-    T, m = 0.02, arm.nq
+    def ros2(arm: SoftArm, tau: np.ndarray):
+        attempt = PlantStepper(arm, "ros2").attempts(tau)
+        return lambda q, v, h: attempt(q, v, h)[:3]
 
-    def f(_t: float, x: np.ndarray) -> np.ndarray:
-        return np.concatenate([x[m:], arm.forward_dynamics(x[:m], x[m:], tau)])
-
-    ref = solve_ivp(f, (0.0, T), np.concatenate([q0, v0]), method="DOP853", rtol=1e-13,
-                    atol=1e-14).y[:, -1]
-    attempt = PlantStepper(arm, "ros2").attempts(tau)
-    eq, ev, est = [], [], []
-    for h in (4e-4, 2e-4, 1e-4):
-        q, v, errs = q0, v0, []
-        for _ in range(int(round(T / h))):
-            q, v, err, _ = attempt(q, v, h)
-            errs.append(err)
-        eq.append(np.abs(q - ref[:m]).max())
-        ev.append(np.abs(v - ref[m:]).max())
-        est.append(np.median(errs))
+    eq, ev, est = _errors_by_step(2611, (4e-4, 2e-4, 1e-4), ros2)
     for series in (eq, ev):
         for a, b in zip(series, series[1:]):
             assert a / b > 3.6, series

@@ -39,14 +39,8 @@ def _trunk_like(seed: int):
     L = rng.uniform(0.08, 0.12, 3)
     arm = SoftArm(3, L, rng.uniform(0.05, 0.2, 3), rng.uniform(0.1, 0.5, 3),
                   rng.uniform(0.01, 0.05, 3), base=base, coordinates="theta_xy")
-    anchors, angles, pairs = [], [], []
-    for i in range(3):
-        for a in (0.0, 90.0):
-            g = a + 30.0 * i + rng.uniform(-15, 15)
-            pairs.append((len(anchors), len(anchors) + 1))
-            anchors += [i, i]
-            angles += [g, g + 180.0]
-    layout = TendonLayout(3, anchors, rng.uniform(0.015, 0.025), angles)
+    first = 30.0 * np.arange(3)[:, None] + [0.0, 90.0] + rng.uniform(-15, 15, (3, 2))
+    layout, pairs = TendonLayout.antagonistic(3, rng.uniform(0.015, 0.025), first)
     kt = rng.uniform(100.0, 400.0)
     tr = Transmission(layout, pairs, rng.uniform(0.005, 0.01, 6), kt, pretension=300.0)
     offsets = np.zeros((3, 3))

@@ -15,13 +15,7 @@ from pcc_pin.sim.tendon_plant import TendonPlant
 
 def test_controller_drives_a_tendon_arm_to_a_target() -> None:
     arm = load_arm("katzschmann2019", coordinates="theta_xy")
-    anchors, angles, pairs = [], [], []
-    for i in range(3):
-        for a in (0.0, 90.0):
-            pairs.append((len(anchors), len(anchors) + 1))
-            anchors += [i, i]
-            angles += [a + 30.0 * i, a + 30.0 * i + 180.0]
-    layout = TendonLayout(3, anchors, 0.02, angles)
+    layout, pairs = TendonLayout.antagonistic(3, 0.02, 30.0 * np.arange(3)[:, None] + [0.0, 90.0])
     tr = Transmission(layout, pairs, 0.02, 1000.0, pretension=60.0, limits=np.pi)
     plant = TendonPlant(arm, tr, max_step=1e-3)
     q_star = np.array([0.3, 0.2, -0.2, 0.3, 0.4, -0.1])

@@ -105,14 +105,7 @@ def test_moments_do_the_tendons_work() -> None:
 
 def _antagonistic(n: int, radius: float = 0.02):
     """Two quadrature pairs per segment, each segment's set turned 30 deg (the ASL trunk)."""
-    anchors, angles, pairs = [], [], []
-    for i in range(n):
-        for a in (0.0, 90.0):
-            base = a + 30.0 * i
-            pairs.append((len(anchors), len(anchors) + 1))
-            anchors += [i, i]
-            angles += [base, base + 180.0]
-    return TendonLayout(n, anchors, radius, angles), pairs
+    return TendonLayout.antagonistic(n, radius, 30.0 * np.arange(n)[:, None] + [0.0, 90.0])
 
 
 def test_tensions_slack_and_pair_gain() -> None:
@@ -175,6 +168,8 @@ def test_bad_input() -> None:
         TendonLayout(2, [0, 1], [0.01, -0.01], 0.0)
     with pytest.raises(ShapeError, match="angles_deg"):
         TendonLayout(2, [0, 1], 0.01, np.zeros((3, 2)))
+    with pytest.raises(ShapeError, match=r"first_angles_deg must have shape \(2, 2\)"):
+        TendonLayout.antagonistic(2, 0.01, np.zeros(4))
     layout = TendonLayout(2, [0, 1], 0.01, 0.0)
     with pytest.raises(ParameterError, match="pairs"):
         Transmission(layout, [(0, 0)], 0.01, 100.0)

@@ -34,14 +34,8 @@ def _relaxed_map(rng: np.random.Generator) -> tuple[SoftArm, np.ndarray, np.ndar
     k_inf = rng.uniform(0.05, 0.2, 3)
     arm = SoftArm(3, L, rng.uniform(0.05, 0.2, 3), k_inf, 0.01, base=base,
                   coordinates="theta_xy")
-    anchors, angles, pairs = [], [], []
-    for i in range(3):
-        for a in (0.0, 90.0):
-            g = a + 30.0 * i + rng.uniform(-15, 15)
-            pairs.append((len(anchors), len(anchors) + 1))
-            anchors += [i, i]
-            angles += [g, g + 180.0]
-    layout = TendonLayout(3, anchors, rng.uniform(0.015, 0.025), angles)
+    first = 30.0 * np.arange(3)[:, None] + [0.0, 90.0] + rng.uniform(-15, 15, (3, 2))
+    layout, pairs = TendonLayout.antagonistic(3, rng.uniform(0.015, 0.025), first)
     tr = Transmission(layout, pairs, rng.uniform(0.005, 0.01, 6), rng.uniform(100, 400),
                       pretension=300.0)
     h, z6 = 1e-4, np.zeros(6)

@@ -111,6 +111,26 @@ class TendonLayout:
         for a in (self.radii, self.angles_deg, self.curvature_matrix, self.routed):
             a.setflags(write=False)
 
+    @classmethod
+    def antagonistic(cls, n_segments: int, radius: object, first_angles_deg: object
+                     ) -> tuple[TendonLayout, list[tuple[int, int]]]:
+        """``(layout, pairs)``: per segment two antagonistic pairs anchored at its tip disk
+        (the ASL trunk's routing), pair ``j`` of segment ``i`` at ``first_angles_deg[i, j]``
+        and ``+ 180`` [deg] (an ``(n, 2)`` array; in quadrature: ``(a, a + 90)``), tendons
+        numbered segment by segment, ``pairs`` their index pairs for :class:`Transmission`;
+        ``radius`` as the constructor's ``radii``.
+
+        Raises:
+            ShapeError: ``first_angles_deg`` not of shape ``(n_segments, 2)``.
+        """
+        g = np.asarray(first_angles_deg, dtype=float)
+        if g.shape != (n_segments, 2):
+            raise ShapeError(f"first_angles_deg must have shape ({n_segments}, 2) [deg], got "
+                             f"{g.shape}")
+        angles = np.column_stack([g.ravel(), g.ravel() + 180.0]).ravel()
+        pairs = [(2 * j, 2 * j + 1) for j in range(2 * n_segments)]
+        return cls(n_segments, np.repeat(np.arange(n_segments), 4), radius, angles), pairs
+
     def __repr__(self) -> str:
         return (f"TendonLayout(n_segments={self.n_segments}, anchors={self.anchors.tolist()}, "
                 f"radii={self.radii.tolist()}, angles_deg={self.angles_deg.tolist()})")

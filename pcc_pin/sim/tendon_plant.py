@@ -31,16 +31,11 @@ def default_transmission(arm: SoftArm, limits: float = 0.5 * math.pi) -> Transmi
     as the segments); the pretension ``k_t (rho limits + r n)`` keeps every tendon taut to the
     motor ``limits`` [rad] and a bend of 1 rad per segment."""
     n = arm.n_segments
-    anchors, angles, pairs = [], [], []
-    for i in range(n):
-        for a in (0.0, 90.0):
-            pairs.append((len(anchors), len(anchors) + 1))
-            anchors += [i, i]
-            angles += [30.0 * i + a, 30.0 * i + a + 180.0]
     r = float(np.min(arm.lengths)) / 4.0
+    layout, pairs = TendonLayout.antagonistic(n, r, 30.0 * np.arange(n)[:, None] + [0.0, 90.0])
     kt = max(float(np.mean(arm.stiffnesses)), 0.1) / (2.0 * r * r)
     rho = 2.0 * r
-    return Transmission(TendonLayout(n, anchors, r, angles), pairs, rho, kt,
+    return Transmission(layout, pairs, rho, kt,
                         pretension=kt * (rho * limits + r * n), limits=limits)
 
 
