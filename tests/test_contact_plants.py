@@ -128,12 +128,7 @@ def test_discretized_arm_resting_on_a_table_balances(twist: bool) -> None:
     q, v = d.state()
     c = d.contacts()
     assert len(c) >= 1 and np.all(c.normal_force > 0) and np.abs(v).max() < 1e-6
-    Q = np.zeros(d.nv)
-    for j in range(len(c)):
-        seg, frac = int(c.segment[j]), float(c.fraction[j])
-        centre = c.point[j] + 0.02 * c.normal[j]
-        assert np.abs(_link_point(d, q, seg, frac) - centre).max() < 1e-12
-        Q += _cdiff(lambda x, s=seg, u=frac: _link_point(d, x, s, u), q).T @ c.force[j]
+    Q = contact_moments(c, lambda x, s, u: _link_point(d, x, s, u), q, 0.02)
     G = pin.computeGeneralizedGravity(d.model, data, q)
     residual = G + d.joint_stiffness * q - Q
     assert np.abs(residual).max() < 1e-6, np.abs(residual).max()
@@ -152,11 +147,25 @@ def _hybrid_point(hy: HybridArm, q: np.ndarray, seg: int, frac: float) -> np.nda
     return F[:3, :3] @ p + F[:3, 3]
 
 
-def test_hybrid_plant_resting_on_a_table_balances() -> None:
-    """The arm on a pitching rigid joint (held by a PD) sags onto a frictionless table: at
-    rest ``G(q) + [0; K q_s] - sum_k J_k^T f_k = [tau_r; 0]`` with ``J_k`` (rigid columns
-    included) by central differences of the test's own flange placement and arcs."""
-    rng = np.random.default_rng(2212)
+def contact_moments(c, point, q: np.ndarray, radius: float) -> np.ndarray:  # noqa: ANN001
+    """``sum_k J_k^T f_k`` over the contacts ``c`` at ``q``, ``J_k`` by central differences
+    of ``point(x, segment, fraction)`` (the test's own kinematics of a ball's centre), after
+    checking that each logged point lies ``radius`` below that centre along its normal."""
+    Q = np.zeros(q.size)
+    for j in range(len(c)):
+        seg, frac = int(c.segment[j]), float(c.fraction[j])
+        centre = c.point[j] + radius * c.normal[j]
+        assert np.abs(point(q, seg, frac) - centre).max() < 1e-12
+        Q += _cdiff(lambda x, s=seg, u=frac: point(x, s, u), q).T @ c.force[j]
+    return Q
+
+
+def hybrid_at_rest_on_a_table(seed: int, friction: float, **kw
+                              ) -> tuple[SoftArm, HybridArm, object, HybridPlant]:
+    """``(arm, hybrid, table, plant)``: a 2-segment arm drawn on ``seed`` on a pitching rigid
+    joint held by the PD ``-5 q - 0.3 qd``, sagged for 2 s onto a table below it (``kw`` to
+    ``HybridPlant``)."""
+    rng = np.random.default_rng(seed)
     n = 2
     k = rng.uniform(0.3, 1.0, n)
     arm = SoftArm(n, rng.uniform(0.1, 0.2, n), rng.uniform(0.05, 0.2, n), k, 0.05 * k,
@@ -164,20 +173,22 @@ def test_hybrid_plant_resting_on_a_table_balances() -> None:
     hy = HybridArm(one_joint_robot(pin.JointModelRY()), arm, "flange", mount=_horizontal())
     table = sc.plane(point=(0, 0, 0.1 - 0.02 - 0.3 * arm.lengths.sum() * rng.uniform(0.1, 0.3)))
     plant = HybridPlant(hy, scene=sc.Scene([table]),
-                        contact=ContactModel.for_arm(arm, friction=0.0))
+                        contact=ContactModel.for_arm(arm, friction=friction), **kw)
     for _ in range(2000):
-        tau_r = -5.0 * plant.q[:1] - 0.3 * plant.v[:1]
-        plant.apply(np.r_[tau_r, np.zeros(arm.nq)])
+        plant.apply(np.r_[-5.0 * plant.q[:1] - 0.3 * plant.v[:1], np.zeros(arm.nq)])
         plant.step(1e-3)
+    return arm, hy, table, plant
+
+
+def test_hybrid_plant_resting_on_a_table_balances() -> None:
+    """The arm on a pitching rigid joint (held by a PD) sags onto a frictionless table: at
+    rest ``G(q) + [0; K q_s] - sum_k J_k^T f_k = [tau_r; 0]`` with ``J_k`` (rigid columns
+    included) by central differences of the test's own flange placement and arcs."""
+    arm, hy, _, plant = hybrid_at_rest_on_a_table(2212, friction=0.0)
     c = plant.contacts()
     q = plant.q
     assert len(c) >= 1 and np.abs(plant.v).max() < 1e-6
-    Q = np.zeros(hy.nq)
-    for j in range(len(c)):
-        seg, frac = int(c.segment[j]), float(c.fraction[j])
-        assert np.abs(_hybrid_point(hy, q, seg, frac) - c.point[j] - 0.02 * c.normal[j]
-                      ).max() < 1e-12
-        Q += _cdiff(lambda x, s=seg, u=frac: _hybrid_point(hy, x, s, u), q).T @ c.force[j]
+    Q = contact_moments(c, lambda x, s, u: _hybrid_point(hy, x, s, u), q, 0.02)
     balance = hy.gravity(q) - Q
     balance[hy.soft_rows] += arm.stiffness_matrix() @ q[hy.soft_rows]
     assert np.abs(balance - np.r_[-5.0 * q[:1], np.zeros(arm.nq)]).max() < 1e-6

@@ -11,7 +11,14 @@ import numpy as np
 import pinocchio as pin
 import pytest
 from conftest import one_joint_robot
-from test_contact_plants import _cdiff, _horizontal, _hybrid_point, _link_point
+from test_contact_plants import (
+    _cdiff,
+    _horizontal,
+    _hybrid_point,
+    _link_point,
+    contact_moments,
+    hybrid_at_rest_on_a_table,
+)
 
 from pcc_pin.errors import ParameterError
 from pcc_pin.model.arm import SoftArm
@@ -54,13 +61,9 @@ def test_discretized_arm_rests_on_a_rigid_table_and_balances() -> None:
     assert len(c) >= 1 and np.abs(v).max() < 1e-6
     assert c.penetration.max() < PENETRATION
     _cone(c, 0.5)
-    Q = np.zeros(d.nv)
-    for j in range(len(c)):
-        seg, frac = int(c.segment[j]), float(c.fraction[j])
-        p = _link_point(d, q, seg, frac)
-        assert np.abs(p - c.point[j] - 0.02 * c.normal[j]).max() < 1e-12
-        assert p[2] - 0.02 > -PENETRATION
-        Q += _cdiff(lambda x, s=seg, u=frac: _link_point(d, x, s, u), q).T @ c.force[j]
+    Q = contact_moments(c, lambda x, s, u: _link_point(d, x, s, u), q, 0.02)
+    assert all(_link_point(d, q, int(s), float(u))[2] - 0.02 > -PENETRATION
+               for s, u in zip(c.segment, c.fraction))
     G = pin.computeGeneralizedGravity(d.model, d.model.createData(), q)
     residual = G + d.joint_stiffness * q + d.joint_damping * v - Q
     assert np.abs(residual).max() < 1e-6, np.abs(residual).max()
@@ -97,29 +100,13 @@ def test_hybrid_plant_rests_on_a_rigid_table_and_balances() -> None:
     friction 0.5: at rest ``G(q) + [0; K q_s] - sum_k J_k^T f_k = [tau_r; 0]`` with ``J_k``
     (rigid columns included) by central differences of the test's own flange placement
     and arcs, no penetration, the friction in the cone; bad options raise."""
-    rng = np.random.default_rng(2242)
-    n = 2
-    k = rng.uniform(0.3, 1.0, n)
-    arm = SoftArm(n, rng.uniform(0.1, 0.2, n), rng.uniform(0.05, 0.2, n), k, 0.05 * k,
-                  coordinates="theta_xy", radius=0.02)
-    hy = HybridArm(one_joint_robot(pin.JointModelRY()), arm, "flange", mount=_horizontal())
-    table = sc.plane(point=(0, 0, 0.1 - 0.02 - 0.3 * arm.lengths.sum() * rng.uniform(0.1, 0.3)))
-    plant = HybridPlant(hy, scene=sc.Scene([table]), hard_contact=True,
-                        contact=ContactModel.for_arm(arm, friction=0.5))
-    for _ in range(2000):
-        plant.apply(np.r_[-5.0 * plant.q[:1] - 0.3 * plant.v[:1], np.zeros(arm.nq)])
-        plant.step(1e-3)
+    arm, hy, table, plant = hybrid_at_rest_on_a_table(2242, friction=0.5, hard_contact=True)
     c = plant.contacts()
     q = plant.q
     assert len(c) >= 1 and np.abs(plant.v).max() < 1e-6
     assert c.penetration.max() < PENETRATION
     _cone(c, 0.5)
-    Q = np.zeros(hy.nq)
-    for j in range(len(c)):
-        seg, frac = int(c.segment[j]), float(c.fraction[j])
-        p = _hybrid_point(hy, q, seg, frac)
-        assert np.abs(p - c.point[j] - 0.02 * c.normal[j]).max() < 1e-12
-        Q += _cdiff(lambda x, s=seg, u=frac: _hybrid_point(hy, x, s, u), q).T @ c.force[j]
+    Q = contact_moments(c, lambda x, s, u: _hybrid_point(hy, x, s, u), q, 0.02)
     balance = hy.gravity(q) - Q
     balance[hy.soft_rows] += arm.stiffness_matrix() @ q[hy.soft_rows]
     tau_r = -5.0 * q[:1] - 0.3 * plant.v[:1]
