@@ -122,6 +122,8 @@ def test_too_short_a_recording() -> None:
     rec, cal, *_ = _recorded(13, memory=True)
     with pytest.raises(InputError, match="viscoelastic map needs"):
         fit_viscoelastic_map(rec.part(0, 100), cal, max_delay=2)
+    with pytest.raises(ParameterError, match="max_delay must be"):
+        fit_viscoelastic_map(rec.part(0, 2000), cal, max_delay=-1)
     with pytest.raises(ShapeError, match="relaxed must be"):
         creep(np.zeros((5, 6)), np.zeros(2), np.ones(2), 0.01)
     with pytest.raises(ParameterError, match="memory must be"):

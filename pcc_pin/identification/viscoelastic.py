@@ -33,15 +33,15 @@ too long: the delay is chosen with the memory).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.optimize import minimize
 from scipy.signal import lfilter
 
 from ..errors import InputError, ParameterError, ShapeError
-from .quasi_static import CurvatureMap, fit_curvature_map
-from .recording_io import Recording, RestCalibration, chord_configurations
+from .quasi_static import CurvatureMap
+from .recording_io import Recording, RestCalibration, chord_configurations, chord_shapes
 from .tendon_fit import _least_squares
 
 __all__ = ["ViscoelasticMap", "creep", "fit_viscoelastic_map"]
@@ -115,11 +115,15 @@ def fit_viscoelastic_map(recording: Recording, calibration: RestCalibration,
     Raises:
         ParameterError: a bad ``max_delay``; InputError: a recording too short.
     """
-    base = fit_curvature_map(recording, calibration, lengths, max_delay=max_delay)
-    Q = chord_configurations(recording.positions, calibration)
+    if lengths is None:  # as fit_curvature_map's: the chain from the same fixed point
+        Q, lengths = chord_shapes(recording.positions, calibration)
+    else:
+        Q = chord_configurations(recording.positions, calibration)
     U = recording.inputs
     N, m = U.shape
-    n, dt = len(base.lengths), recording.dt
+    n, dt = len(lengths), recording.dt
+    if not 0 <= int(max_delay) < N // 4:
+        raise ParameterError(f"max_delay must be in [0, N/4) samples, got {max_delay}")
     if N < 20 * (m + 1):
         raise InputError(f"the recording has {N} samples; the viscoelastic map needs at "
                          f"least {20 * (m + 1)}")
@@ -161,8 +165,6 @@ def fit_viscoelastic_map(recording: Recording, calibration: RestCalibration,
     delay = int(np.argmin([f[0] for f in fits]))
     _, pts, M, b = fits[delay]
     memory, retardation = pts[:, 0], np.exp(pts[:, 1])
-    fit = ViscoelasticMap(M, b, delay, base.lengths, calibration, 0.0, memory,
-                          retardation, dt)
-    resid = float(np.sqrt(np.mean((fit.configurations(U) - Q) ** 2)))
-    return ViscoelasticMap(M, b, delay, base.lengths, calibration, resid, memory,
-                           retardation, dt)
+    fit = ViscoelasticMap(M, b, delay, np.asarray(lengths, dtype=float), calibration, 0.0,
+                          memory, retardation, dt)
+    return replace(fit, residual=float(np.sqrt(np.mean((fit.configurations(U) - Q) ** 2))))
