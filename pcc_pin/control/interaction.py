@@ -375,9 +375,9 @@ class HybridForceControl:
         tau = self.controller.torque_curvature(est.c, est.dc, step.c, step.dc, step.ddc)
         F_cmd = 0.0
         if self._force_mode:
-            F_cmd = self._force_law(tt, dt, F_d, fn)
-            # the baseline's load is the arm's to carry too: the identity holds the total
             ramp = smooth_step((tt - self._t_touch) / self.ramp_time)[0]
+            F_cmd = self._force_law(ramp, dt, F_d, fn)
+            # the baseline's load is the arm's to carry too: the identity holds the total
             tau = self._split(est.c, est.dc, est.dc, tau,
                               -F_cmd - float(n @ self._baseline)
                               - self._damping * float(n @ est.tip_velocity),
@@ -391,9 +391,9 @@ class HybridForceControl:
         return Tick(q, dq, step.q, step.dq, step.ddq, est.tip, np.asarray(x, float), tau,
                     f_hat)
 
-    def _force_law(self, tt: float, dt: float, F_d: float, fn: float) -> float:
-        """``F_r + F_I`` [N] (module docstring) at task time ``tt`` [s]."""
-        s = smooth_step((tt - self._t_touch) / self.ramp_time)[0]
+    def _force_law(self, s: float, dt: float, F_d: float, fn: float) -> float:
+        """``F_r + F_I`` [N] (module docstring) at the ramp's ``s`` (0 at touch-down, 1
+        after ``ramp_time``)."""
         F_r = self._F_touch + s * (F_d - self._F_touch)
         cap = INTEGRAL_SHARE * F_r
         _, k_i, k_f = self._gains
