@@ -1,13 +1,16 @@
 """Contact in PCCPlant: speed against free space, and passivity over many impacts.
 
-    python scripts/bench_contact.py [--seconds 2]         # speed
-    python scripts/bench_contact.py --passivity [--impacts 1000]
+    python scripts/bench_contact.py [--seconds 2] [--accuracy]        # speed
+    python scripts/bench_contact.py --passivity [--impacts 1000] [--fixed-step]
 
 Speed: a 4-segment arm (4 x 0.2 m, 0.1 kg, k = 1 N m/rad, beta = 0.05 N m s/rad) hanging over a
 table (a plane) with a box, a sphere and a cylinder around it, driven by sinusoidal segment
 moments so that it sweeps into them, at 1 ms steps; the same run without the scene gives the
-free-space figure. Prints simulated seconds per wall second (x real time) of both, the
-number of steps taken (smaller ones included) and how many of them had contacts.
+free-space figure. Both under the plant's error control (the default: steps of at most 1 ms)
+and with ``fixed_step=True`` (steps of exactly 1 ms). Prints simulated seconds per CPU second
+(x real time) of each, the number of steps taken (smaller ones included) and how many of them
+had contacts; with ``--accuracy``, the largest tip deviation of each run with the scene from
+a tight reference (error control at a 100th of the tolerance, steps of at most 0.1 ms).
 
 Passivity: 2-segment arms drawn at random, released from a random bend, no actuation, contact
 dissipation and friction as given (default 0 and 0), arm damping drawn or given
@@ -29,9 +32,12 @@ import numpy as np
 import pinocchio as pin
 
 from pcc_pin.model.arm import SoftArm
+from pcc_pin.sim import pcc_plant
 from pcc_pin.sim import scene as sc
 from pcc_pin.sim.contact import ContactModel
 from pcc_pin.sim.pcc_plant import PCCPlant
+
+TARGET = 10.0  # x real time with the scene (issue 22)
 
 
 def sweep_setup(seconds: float) -> tuple[SoftArm, sc.Scene, np.ndarray]:
@@ -48,14 +54,39 @@ def sweep_setup(seconds: float) -> tuple[SoftArm, sc.Scene, np.ndarray]:
     return arm, scene, 0.6 * np.sin(3 * t[:, None] + np.arange(8))
 
 
-def speed(seconds: float, reuse: bool = False) -> None:
+def tips(plant: PCCPlant, moments: np.ndarray) -> np.ndarray:
+    """The tip [m] after every 1 ms period of the sweep from rest."""
+    plant.reset()
+    out = []
+    for tau in moments:
+        plant.apply(tau)
+        plant.step(1e-3)
+        out.append(plant.frames()[-1][:3, 3])
+    return np.array(out)
+
+
+def reference_tips(arm: SoftArm, scene: sc.Scene, moments: np.ndarray) -> np.ndarray:
+    """:func:`tips` of the tight reference: error control at a 100th of the tolerance, steps
+    of at most 0.1 ms."""
+    tol = pcc_plant.STEP_TOLERANCE
+    pcc_plant.STEP_TOLERANCE = tol / 100
+    try:
+        return tips(PCCPlant(arm, 1e-4, scene=scene), moments)
+    finally:
+        pcc_plant.STEP_TOLERANCE = tol
+
+
+def speed(seconds: float, reuse: bool = False, method: str = "ra34pw2",
+          accuracy: bool = False) -> None:
     arm, scene, moments = sweep_setup(seconds)
     ticks = len(moments)
-    plants = {"free space": PCCPlant(arm, reuse_derivatives=reuse),
-              "plane + 3 obstacles": PCCPlant(arm, scene=scene, reuse_derivatives=reuse)}
+    kw = dict(reuse_derivatives=reuse, method=method)
+    plants = {f"{where}, {how}": PCCPlant(arm, scene=s, fixed_step=fixed, **kw)
+              for how, fixed in (("error control", False), ("fixed 1 ms steps", True))
+              for where, s in (("free space", None), ("plane + 3 obstacles", scene))}
     cpu = dict.fromkeys(plants, 0.0)
-    touching = 0
-    e = plants["free space"].arm._engine
+    touching = dict.fromkeys(plants, 0)
+    e = next(iter(plants.values())).arm._engine
     z = (np.zeros(e.model.nq), np.zeros(e.model.nv), np.zeros(e.model.nv))
     bare = 0.0
     # load the compiled kernels before timing, those of the contact stages too (from numba's
@@ -75,7 +106,7 @@ def speed(seconds: float, reuse: bool = False) -> None:
                 plant.step(1e-3)
             cpu[label] += time.process_time() - c0
             if plant.contact is not None:
-                touching += len(plant.contacts()) > 0
+                touching[label] += len(plant.contacts()) > 0
         c0 = time.process_time()
         for _ in range(20):
             pin.computeRNEADerivatives(e.model, e.data, *z)
@@ -83,18 +114,31 @@ def speed(seconds: float, reuse: bool = False) -> None:
             pin.computeJointJacobians(e.model, e.data, z[0])
         bare += (time.process_time() - c0) / 20
     bare /= len(range(0, ticks, 100))
-    print(f"4 x 0.2 m arm, 1 ms steps, {seconds:g} simulated s, CPU time of this process "
-          f"(load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores)")
+    print(f"4 x 0.2 m arm, 1 ms periods, {method}{', reuse_derivatives' if reuse else ''}, "
+          f"{seconds:g} simulated s, CPU time of this process (load average "
+          f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores)")
     print(f"bare Pinocchio of one step (computeRNEADerivatives + rnea + computeJointJacobians):"
           f" {bare * 1e6:.1f} us")
     for label, plant in plants.items():
         per = cpu[label] / plant.steps
         ms = cpu[label] / seconds * 1e3
-        print(f"{label:22s}: {seconds / cpu[label]:6.2f}x real time ({ms:.0f} ms per "
+        print(f"{label:40s}: {seconds / cpu[label]:6.2f}x real time ({ms:.0f} ms per "
               f"simulated s), {plant.steps} steps, {per * 1e6:.1f} us per step = "
               f"{per / bare:.2f}x its bare Pinocchio"
-              + (f"; contacts at {touching / len(range(0, ticks, 100)):.0%} of the block ends"
-                 if plant.contact is not None else ""))
+              + (f"; contacts at {touching[label] / len(range(0, ticks, 100)):.0%} of the "
+                 "block ends" if plant.contact is not None else ""))
+    for how in ("error control", "fixed 1 ms steps"):
+        x = seconds / cpu[f"plane + 3 obstacles, {how}"]
+        print(f"with the scene, {how}: {x:.2f}x real time (target >= {TARGET:g}x): "
+              f"{'met' if x >= TARGET else 'MISSED'}")
+    if accuracy:
+        ref = reference_tips(arm, scene, moments)
+        for label, plant in plants.items():
+            if plant.contact is not None:
+                dev = np.linalg.norm(tips(plant, moments) - ref, axis=1)
+                print(f"{label}: the tip at most {1e3 * dev.max():.2f} mm (RMS "
+                      f"{1e3 * np.sqrt(np.mean(dev ** 2)):.2f} mm) from the tight reference "
+                      f"(a 100th of the tolerance, steps of at most 0.1 ms)")
 
 
 def _among_obstacles(rng: np.random.Generator, arm: SoftArm, q0: np.ndarray,
@@ -117,7 +161,7 @@ def _among_obstacles(rng: np.random.Generator, arm: SoftArm, q0: np.ndarray,
 
 
 def passivity(impacts: int, dissipation: float, friction: float, damping: float,
-              seed: int, steps: int) -> None:
+              seed: int, steps: int, fixed_step: bool = False) -> None:
     rng = np.random.default_rng(seed)
     total, worst, runs, n_steps = 0, -np.inf, 0, 0
     drift, across = [], []
@@ -131,6 +175,7 @@ def passivity(impacts: int, dissipation: float, friction: float, damping: float,
         plant = _among_obstacles(rng, arm, rng.normal(0.0, 0.8 / np.sqrt(2), 2 * n),
                                  ContactModel.for_arm(arm, dissipation=dissipation,
                                                       friction=friction))
+        plant.fixed_step = fixed_step
         E0 = E = plant.energy()
         touching: set[tuple[int, int]] = set()
         start = None  # the energy before the current contact episode
@@ -151,15 +196,16 @@ def passivity(impacts: int, dissipation: float, friction: float, damping: float,
         drift.append((E - E0) / E0)
         runs += 1
         _report(total, runs, n_steps, time.perf_counter() - t0, worst, across, drift,
-                dissipation, friction, damping)
+                dissipation, friction, damping, fixed_step)
 
 
 def _report(total: int, runs: int, n_steps: int, wall: float, worst: float,
             across: list[float], drift: list[float], dissipation: float, friction: float,
-            damping: float) -> None:
+            damping: float, fixed_step: bool) -> None:
     """One line of the passivity figures so far (printed after every arm: a long run cut
     short still says what it saw)."""
-    print(f"{total} impacts over {runs} arms ({n_steps} steps of 1 ms, {wall:.0f} s wall): "
+    print(f"{total} impacts over {runs} arms ({n_steps} periods of 1 ms, "
+          f"{'fixed steps' if fixed_step else 'error control'}, {wall:.0f} s wall): "
           f"largest energy change over one step {worst:+.2e} of the initial energy; across "
           f"one contact episode (last state before the touch to the first after the "
           f"separation; {len(across)} episodes) {max(across, default=np.nan):+.2e} at most, "
@@ -176,6 +222,11 @@ def main() -> None:
     ap.add_argument("--reuse", action="store_true",
                     help="PCCPlant(reuse_derivatives=True): a period's later steps reuse the "
                          "first one's inertial derivatives")
+    ap.add_argument("--method", default="ra34pw2", choices=pcc_plant.METHODS)
+    ap.add_argument("--accuracy", action="store_true",
+                    help="the tip's deviation from a tight reference, with the scene")
+    ap.add_argument("--fixed-step", action="store_true",
+                    help="passivity: PCCPlant(fixed_step=True), steps of exactly 1 ms")
     ap.add_argument("--impacts", type=int, default=1000)
     ap.add_argument("--dissipation", type=float, default=0.0)
     ap.add_argument("--friction", type=float, default=0.0)
@@ -185,9 +236,10 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=1000, help="1 ms steps per arm")
     a = ap.parse_args()
     if a.passivity:
-        passivity(a.impacts, a.dissipation, a.friction, a.damping, a.seed, a.steps)
+        passivity(a.impacts, a.dissipation, a.friction, a.damping, a.seed, a.steps,
+                  a.fixed_step)
     else:
-        speed(a.seconds, a.reuse)
+        speed(a.seconds, a.reuse, a.method, a.accuracy)
 
 
 if __name__ == "__main__":

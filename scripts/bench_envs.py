@@ -5,9 +5,14 @@ Pinocchio calls of its step, and where an env step's time goes.
 The 3-segment paper arm (``katzschmann2019``) at 100 Hz control with 1 ms plant steps (an env
 step = 10 PCCPlant steps + frames + estimator + observation). Rates are per core: env steps
 over the process's CPU time (the machine is shared; for the 2-process run, over the CPU time
-of both workers, and its wall-clock rate too). Usage: ``python scripts/bench_envs.py
-[--seconds 2] [--plant pcc] [--method ros2]`` (``--method``: the PCC plant's step,
-``SoftArmEnv``'s ``plant_method``).
+of both workers, and its wall-clock rate too). The environments take zero actions (a fixed
+arm in moments mode, the default controller in residual mode); a first table gives
+``plant.step(10 ms)`` of every PCC plant step (method; under error control or in fixed 1 ms
+steps) under those and under random moments (0.3 of the bound, redrawn every tick: a fresh
+policy's exploration), where the error control takes more steps. Usage: ``python
+scripts/bench_envs.py [--seconds 2] [--plant pcc] [--method ros2] [--fixed-step]``
+(``--method``: the PCC plant's step, ``SoftArmEnv``'s ``plant_method``; ``--fixed-step``: its
+``plant_fixed_step``).
 """
 
 from __future__ import annotations
@@ -42,9 +47,9 @@ def cpu_us(f, seconds: float) -> float:  # noqa: ANN001
     return 1e6 / per_core(f, 1, seconds)
 
 
-def _worker(n: int, seconds: float, plant: str, method: str) -> tuple[int, float, float]:
+def _worker(n: int, seconds: float, kw: dict) -> tuple[int, float, float]:
     """(env steps, CPU s, wall s) of a native vector env of ``n`` arms run ``seconds``."""
-    venv = SoftArmVectorEnv(n, task="reach", plant=plant, plant_method=method)
+    venv = SoftArmVectorEnv(n, **kw)
     venv.reset(seed=0)
     z = np.zeros(venv.action_space.shape)
     venv.step(z)
@@ -60,15 +65,61 @@ def children_cpu() -> float:
     return t.children_user + t.children_system
 
 
+def describe(method: str, fixed: bool, reuse: bool) -> str:
+    """A PCC plant step's name: its method, error control or fixed steps, the reuse."""
+    return (f"{method}, {'fixed 1 ms steps' if fixed else 'error control'}"
+            + (", reuse_derivatives" if reuse else ""))
+
+
+def plant_steps(seconds: float) -> None:
+    """``plant.step(10 ms)`` [CPU us] and the steps it takes, every PCC plant step, under the
+    environments' zero action and under random moments."""
+    print("| PCC plant step | plant.step(10 ms), zero action [CPU us] (steps) | "
+          "random moments [CPU us] (steps) |\n|---|---|---|")
+    steps = [(method, fixed, False) for method in METHODS for fixed in (False, True)]
+    for method, fixed, reuse in steps + [("ros2", True, True)]:
+        row = []
+        for random in (False, True):
+            env = SoftArmEnv("reach", plant_method=method, plant_fixed_step=fixed,
+                             plant_reuse_derivatives=reuse)
+            env.reset(seed=0)
+            plant, rng = env.plant, np.random.default_rng(0)
+            hi = env.action_space.high
+            acts = [0.3 * rng.uniform(-hi, hi) if random else np.zeros(hi.shape)
+                    for _ in range(300)]
+            count = [0, 0]  # periods, steps of the plant's earlier runs
+
+            def period(p=plant, a=acts, k=count) -> None:  # noqa: ANN001
+                p.apply(a[k[0] % len(a)])
+                p.step(0.01)
+                k[0] += 1
+                if k[0] % len(a) == 0:  # a new run from rest: the same moments again
+                    k[1] += p.steps
+                    p.reset()
+            us = cpu_us(period, seconds)
+            row.append(f"{us:.0f} ({(count[1] + plant.steps) / count[0]:.1f})")
+        print(f"| {describe(method, fixed, reuse)} | " + " | ".join(row) + " |",
+              flush=True)
+    print()
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=2.0, help="CPU seconds per figure")
     parser.add_argument("--plant", default="pcc", choices=("pcc", "discretized"))
     parser.add_argument("--method", default="ra34pw2", choices=METHODS,
                         help="the PCC plant's step (SoftArmEnv's plant_method)")
+    parser.add_argument("--fixed-step", action="store_true",
+                        help="the PCC plant in steps of exactly 1 ms (plant_fixed_step)")
+    parser.add_argument("--reuse", action="store_true",
+                        help="the PCC plant's reuse_derivatives (plant_reuse_derivatives)")
     args = parser.parse_args()
     s = args.seconds
-    kw = dict(task="reach", plant=args.plant, plant_method=args.method)
+    kw = dict(task="reach", plant=args.plant, plant_method=args.method,
+              plant_fixed_step=args.fixed_step, plant_reuse_derivatives=args.reuse)
+    mode = describe(args.method, args.fixed_step, args.reuse) if args.plant == "pcc" else ""
+    if args.plant == "pcc":
+        plant_steps(s)
 
     # where an env step's time goes (the parts, each timed alone)
     env = SoftArmEnv(**kw, residual=True)
@@ -94,7 +145,7 @@ def main() -> None:
              "estimator update": cpu_us(estimate, s),
              "default controller tick (estimator, IK, eq. 17)": cpu_us(tick, s),
              "allocation (3 x 4 chambers)": cpu_us(lambda: env.layout.allocate(tau), s)}
-    print(f"plant {args.plant} ({args.method}), 3 segments, 100 Hz control, 1 ms plant steps; "
+    print(f"plant {args.plant} ({mode}), 3 segments, 100 Hz control, 1 ms plant steps; "
           f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores\n")
     print("| part of an env step | CPU us |\n|---|---|")
     for name, us in parts.items():
@@ -122,11 +173,17 @@ def main() -> None:
         fin = (e.chart_id, method, stages, q, v, plant.tau_a, f, e.J1, e.W2, e.P, e.none, 1e-3,
                e.plant_buffer, e.plant_pivots, out)
         kf = cpu_us(lambda: K.e_plant_next(*fin), s)
+        if args.reuse:  # 9 of a period's 10 steps: an rnea and the joint Jacobians instead
+            rd = (rd + 9 * (rn + jj)) / 10
         rn, jj, kf = stages * rn, stages * jj, stages * kf
-        print(f"| bare Pinocchio in one 1 ms step: computeRNEADerivatives {rd:.1f} + {stages} "
+        first = "computeRNEADerivatives" + (" (1 in 10; else rnea + computeJointJacobians)"
+                                            if args.reuse else "")
+        print(f"| bare Pinocchio in one 1 ms step: {first} {rd:.1f} + {stages} "
               f"rnea {rn:.1f} + {stages} computeJointJacobians {jj:.1f} | {rd + rn + jj:.1f} |")
         step = parts["plant.step(10 ms) = 10 steps of 1 ms"] / 10
-        print(f"| compiled in one 1 ms step: e_plant_jacobian {kj:.1f} + {stages} e_plant_next "
+        label = "e_plant_jacobian" + (" (e_plant_reuse in 9 of 10 steps, not timed here)"
+                                      if args.reuse else "")
+        print(f"| compiled in one 1 ms step: {label} {kj:.1f} + {stages} e_plant_next "
               f"{kf:.1f} | {kj + kf:.1f} |")
         print(f"| Python around them in one 1 ms step (the rest) | "
               f"{step - (rd + rn + jj) - (kj + kf):.1f} |")
@@ -140,7 +197,7 @@ def main() -> None:
     print("| environment | env steps/s per core | vs bare plant |\n|---|---|---|")
     rows = []
     for residual in (False, True):
-        mode = "residual (eq. 17 + a)" if residual else "moments"
+        kind = "residual (eq. 17 + a)" if residual else "moments"
         one = SoftArmEnv(**kw, residual=residual)
         one.reset(seed=0)
         zero = np.zeros(one.action_space.shape)
@@ -149,24 +206,24 @@ def main() -> None:
             if any(e.step(z)[2:4]):
                 e.reset()
 
-        rows.append((f"SoftArmEnv, 1 arm, {mode}", per_core(single, 1, s)))
+        rows.append((f"SoftArmEnv, 1 arm, {kind}", per_core(single, 1, s)))
         for n in (16, 64):
             venv = SoftArmVectorEnv(n, **kw, residual=residual)
             venv.reset(seed=0)
             za = np.zeros(venv.action_space.shape)
-            rows.append((f"SoftArmVectorEnv, {n} arms, {mode}",
+            rows.append((f"SoftArmVectorEnv, {n} arms, {kind}",
                          per_core(lambda v=venv, z=za: v.step(z), n, s)))
         sync = gym.vector.SyncVectorEnv([lambda r=residual: SoftArmEnv(**kw, residual=r)] * 16)
         sync.reset(seed=0)
         za = np.zeros(sync.action_space.shape)
-        rows.append((f"gymnasium SyncVectorEnv, 16 arms, {mode}",
+        rows.append((f"gymnasium SyncVectorEnv, 16 arms, {kind}",
                      per_core(lambda v=sync, z=za: v.step(z), 16, s)))
     for name, rate in rows:
         print(f"| {name} | {rate:.0f} | {rate / bare:.2f} |", flush=True)
 
     # two worker processes, each stepping a native vector env of 32 arms
     with multiprocessing.get_context("spawn").Pool(2) as pool:
-        out = pool.starmap(_worker, [(32, s, args.plant, args.method)] * 2)
+        out = pool.starmap(_worker, [(32, s, kw)] * 2)
     steps, cpu, wall = (np.array(x) for x in zip(*out))
     print(f"| 2 processes x SoftArmVectorEnv of 32 arms | {steps.sum() / cpu.sum():.0f} "
           f"(together {steps.sum() / wall.max():.0f} env steps/s of wall time) | "
@@ -185,8 +242,8 @@ def main() -> None:
           f"{2 * calls / max(children_cpu() - c0, 1e-9):.0f} (together "
           f"{2 * calls / wall_a:.0f} env steps/s of wall time) | |")
     best = max(rate for _, rate in rows)
-    print(f"\nbest: {best:.0f} env steps/s per core (target >= {TARGET:g}): "
-          f"{'met' if best >= TARGET else 'MISSED'}")
+    print(f"\nbest: {best:.0f} env steps/s per core, plant {args.plant} ({mode}), zero "
+          f"actions (target >= {TARGET:g}): {'met' if best >= TARGET else 'MISSED'}")
 
 
 if __name__ == "__main__":

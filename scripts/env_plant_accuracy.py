@@ -1,6 +1,9 @@
 """How far the environments' plant steps leave the tip: ``SoftArmEnv(plant_method=...)`` at
-100 Hz with 1 ms plant steps (``"ros2"``, the default, and ``"ra34pw2"``) against a reference
-run of the same episode by RA34PW2 at 0.1 ms steps, the same actions.
+100 Hz with 1 ms plant steps (``"ra34pw2"``, the default, and ``"ros2"``; under the plant's
+error control, and with ``plant_fixed_step=True``: steps of exactly 1 ms, ROS2's also with
+``plant_reuse_derivatives=True``) against a reference
+run of the same episode by RA34PW2 under error control at steps of at most 0.1 ms, the same
+actions.
 
 Episodes of the paper arm (``katzschmann2019``) and of random 3-segment arms (the studies'
 ranges), the ``track`` task: the residual mode's zero action (the default controller, eq. 17,
@@ -40,24 +43,31 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=2)
     parser.add_argument("--duration", type=float, default=3.0)
     args = parser.parse_args()
-    print("| arm | mode | seed | ros2 [mm] | ra34pw2 [mm] | ros2 / length |\n"
-          "|---|---|---|---|---|---|")
+    steps = {"ra34pw2": ("ra34pw2", False, False), "ros2": ("ros2", False, False),
+             "ra34pw2 fixed": ("ra34pw2", True, False), "ros2 fixed": ("ros2", True, False),
+             "ros2 fixed reuse": ("ros2", True, True)}
+    print("| arm | mode | seed | " + " | ".join(f"{m} [mm]" for m in steps)
+          + " | arm's length [m] |\n|---|---|---|" + "---|" * (len(steps) + 1))
     for name, arm in (("paper", "katzschmann2019"), ("random", ArmRanges(segments=(3, 3)))):
         for residual in (True, False):
             kw = dict(task="track", arm=arm, residual=residual, duration=args.duration)
             ref_env = SoftArmEnv(**kw, plant_method="ra34pw2", plant_step=1e-4)
-            envs = {m: SoftArmEnv(**kw, plant_method=m) for m in ("ros2", "ra34pw2")}
+            envs = {m: SoftArmEnv(**kw, plant_method=method, plant_fixed_step=fixed,
+                                  plant_reuse_derivatives=reuse)
+                    for m, (method, fixed, reuse) in steps.items()}
             for seed in range(args.episodes):
                 ref = tips(ref_env, seed, residual)
                 dev = {}
                 for m, env in envs.items():
                     t = tips(env, seed, residual)
                     n = min(len(t), len(ref))
-                    dev[m] = float(np.linalg.norm(t[:n] - ref[:n], axis=1).max())
-                length = float(ref_env.arm.lengths.sum())
+                    # an episode ended at another tick than the reference's: marked
+                    dev[m] = f"{1e3 * np.linalg.norm(t[:n] - ref[:n], axis=1).max():.3f}" + (
+                        "" if len(t) == len(ref) else f" (ended at tick {len(t)}, "
+                        f"the reference at {len(ref)})")
                 print(f"| {name} | {'residual 0' if residual else 'random moments'} | {seed} | "
-                      f"{1e3 * dev['ros2']:.3f} | {1e3 * dev['ra34pw2']:.3f} | "
-                      f"{dev['ros2'] / length:.2e} |", flush=True)
+                      + " | ".join(dev.values())
+                      + f" | {float(ref_env.arm.lengths.sum()):.3f} |", flush=True)
 
 
 if __name__ == "__main__":

@@ -17,8 +17,8 @@ must end in:
 Usage: ``python scripts/fault_campaign.py [--quick] [--repeat N] [--only NAME,...]``
 prints one row per fault and the table of faults tried / survived; ``--measure`` adds the
 figures of the closing note (stop latency on a stalled terminal, ticks lost to SIGKILL,
-resident memory of a long streamed run). ``tests/test_fault_campaign.py`` runs the ``quick``
-faults once each.
+the Dynamixel guardian's relax after a SIGKILL, resident memory of a long streamed run).
+``tests/test_fault_campaign.py`` runs the ``quick`` faults once each.
 """
 
 from __future__ import annotations
@@ -354,15 +354,17 @@ def _freeze(proc: subprocess.Popen, term: Terminal) -> None:
 
 
 def _second_loop(folder: Path, term: Terminal) -> list[str]:
-    """Loop A runs 8 s; 0.3 s after its first write, loop B (this fault's command) starts on the
-    same terminal. A's 8 s cover B's start-up (imports, kernels from the cache) on a loaded machine:
-    with 3 s, B could start after A had ended and rightly own the terminal."""
+    """Loop A runs (up to 60 s); 0.3 s after its first write, loop B (this fault's command)
+    starts on the same terminal, and A is stopped by SIGINT once B has ended
+    (:func:`_stop_first`), so the two overlap however slow B's start-up (imports, kernels from
+    the cache) is on a loaded machine: with a fixed 8 s for A, B once started after A had ended
+    and rightly owned the terminal."""
     first = folder / "a"
     first.mkdir()
     cfg = write_config(first, term.port)
     env = {**os.environ, "PCC_PIN_LOCK_DIR": str(folder.parent)}
     term.first = a = subprocess.Popen(  # type: ignore[attr-defined]
-        [sys.executable, "-m", "pcc_pin.cli", "run", str(cfg), "--duration", "8", "--log",
+        [sys.executable, "-m", "pcc_pin.cli", "run", str(cfg), "--duration", "60", "--log",
          str(first / "a.log")], cwd=first, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
         env=env)
     term.others = [a]  # type: ignore[attr-defined]
@@ -372,12 +374,23 @@ def _second_loop(folder: Path, term: Terminal) -> list[str]:
     return _run(folder, term, duration=2.0)
 
 
+def _stop_first(proc: subprocess.Popen, term: Terminal, t0: float) -> None:
+    """Once loop B has ended, whether loop A was still running then, and A stopped (SIGINT)."""
+    proc.wait()
+    a = term.first  # type: ignore[attr-defined]
+    term.overlap = a.poll() is None  # type: ignore[attr-defined]
+    if term.overlap:  # type: ignore[attr-defined]
+        a.send_signal(signal.SIGINT)
+
+
 def _check_second_loop(out: Outcome, folder: Path, term: Terminal) -> None:
     from pcc_pin.hardware.log import HardwareLog
 
     a = term.first  # type: ignore[attr-defined]
     a.wait(60)
-    assert a.returncode == 0, f"the first loop ended with {a.returncode}: {a.stderr.read()}"
+    assert getattr(term, "overlap", False), "the first loop had ended before the second did"
+    assert a.returncode == 128 + signal.SIGINT, \
+        f"the first loop ended with {a.returncode}: {a.stderr.read()}"
     log = HardwareLog.load(folder / "a" / "a.log")
     # every write the terminal received is the first loop's: its ticks and its one vent
     assert out.writes == log.t.size + 1, f"{out.writes} writes, the first loop sent " \
@@ -469,7 +482,7 @@ def faults() -> list[Fault]:
               _when_running(_kill_terminal), vented=False),
         Fault("second loop on the terminal", _second_loop,
               r"Modbus/TCP .* is in use by another pcc-pin process .*one owner per terminal$",
-              log=False, check=_check_second_loop),
+              _stop_first, log=False, check=_check_second_loop),
         Fault("foreign writer (read_back_every = 5)",
               lambda f, t: _run(f, t, backend={**_backend(t), "read_back_every": 5}),
               r"watchdog: hardware error: .*another client is writing to the terminal",
@@ -604,6 +617,40 @@ def measure_sigkill(n: int = 5) -> list[tuple[int, int]]:
     return rows
 
 
+def measure_dynamixel_sigkill(n: int = 5) -> list[tuple[float, int, int]]:
+    """``pcc-pin run`` on Dynamixel servos (``tests/dynamixel_emulator.py``, six servos, its
+    write log the witness) SIGKILLed at a random moment 1.2 .. 3.2 s after its first goal:
+    per kill (ms from the kill to the last servo's torque-off by the guardian, servos
+    relaxed, goals written after the guardian's first torque-off)."""
+    import random
+
+    sys.path.insert(0, str(ROOT / "tests"))
+    from test_dynamixel import IDS, Emulator, _goals
+    from test_dynamixel import _run as run_servos
+
+    rows = []
+    for _ in range(n):
+        with tempfile.TemporaryDirectory() as tmp:
+            emu = Emulator(Path(tmp), IDS)
+            try:
+                proc = run_servos(Path(tmp), emu)
+                while not _goals(emu.writes(), IDS[0]) and proc.poll() is None:
+                    time.sleep(0.01)
+                time.sleep(random.uniform(1.2, 3.2))
+                t_kill = time.time()
+                proc.kill()
+                proc.communicate()
+                time.sleep(5.0)  # the guardian's bound (tests/test_dynamixel_guardian.py)
+                later = [w for w in emu.writes() if w["t"] > t_kill]
+            finally:
+                emu.stop()
+        off = [j for j, w in enumerate(later) if w["addr"] == 64 and w["value"] == 0]
+        last = {w["id"]: w["t"] - t_kill for w in later[off[0]:]} if off else {}
+        rows.append((1e3 * max(last.values(), default=float("nan")), len(last),
+                     sum(w["addr"] == 116 for w in later[off[0]:]) if off else 0))
+    return rows
+
+
 def measure_memory(seconds: float) -> tuple[float, float, int]:
     """Peak resident memory [MB] of ``pcc-pin run`` streaming ``seconds`` of a 1 kHz loop
     (simulated valves and arm, as fast as possible), its wall time [s] and the log's size."""
@@ -650,6 +697,12 @@ def measures(say: Callable[[str], Any] = print) -> None:
     say("SIGKILL mid-run at 100 Hz: commands received / ticks in the log: "
         + ", ".join(f"{a} / {b}" for a, b in rows)
         + f" (lost at most {max(a - b for a, b in rows)} ticks; one chunk = 100)")
+    servo = measure_dynamixel_sigkill()
+    say("Dynamixel pcc-pin run SIGKILLed mid-run, six servos on the emulator: the guardian "
+        "relaxed " + ", ".join(f"{k}" for _, k, _ in servo) + " servos after "
+        + ", ".join(f"{ms:.0f}" for ms, _, _ in servo) + " ms (worst "
+        f"{max(ms for ms, _, _ in servo):.0f} ms); goals after its first torque-off: "
+        f"{sum(g for _, _, g in servo)}")
     for seconds in (30.0, 300.0):
         peak, wall, size = measure_memory(seconds)
         say(f"streamed run, {seconds:g} s at 1 kHz ({int(seconds * 1000)} ticks): peak RSS "

@@ -14,9 +14,12 @@ reads in the observer as up to ~0.07 N, above the contact detector's 0.05 N.
 The force loop's gains are HybridForceControl's own (derived at touch-down from the observer's
 bandwidth and the contact's stiffness and damping) unless given, as its estimator's velocity
 cutoff (``interaction.velocity_cutoff``). ``draw`` and ``press`` are for per-draw diagnosis.
-Prints per arm: stable or the divergence (or that the draw is invalid: its plane cuts the
-bent arm at rest), the peak normal force (measured on the plant), the worst deviation from
-0.5 N while sliding, the wall time.
+Prints per arm: stable or the divergence, "refused" where HybridForceControl's checks
+before the run raise (the path out of reach, or the contact phase's plan loads the force
+law's normal row above what it covers: :func:`~pcc_pin.control.press_check.check_press`),
+or that the draw is invalid (its plane cuts the bent arm at rest in every posture drawn), the
+peak normal force (measured on the plant), the worst deviation from 0.5 N while sliding, the
+wall time.
 """
 
 from __future__ import annotations
@@ -39,6 +42,7 @@ from pcc_pin.sim.pcc_plant import PCCPlant
 from pcc_pin.studies.grids import ArmRanges, random_arm
 
 FORCE, DISTANCE, T_SLIDE = 0.5, 0.02, 2.5  # [N], [m], press_and_slide's slide start [s]
+POSTURE_TRIES = 10  # postures drawn for an arm before its draw is reported invalid
 
 
 @dataclass
@@ -51,32 +55,39 @@ class Draw:
     plant: PCCPlant | None
     task: ForceTask
     why: str = ""
+    tries: int = 1
 
 
-def draw(seed: int, i: int, **task: float) -> Draw:
-    """The draw of the module docstring (``task``: :func:`press_and_slide`'s keywords)."""
+def draw(seed: int, i: int, **keywords: float) -> Draw:
+    """The draw of the module docstring (``keywords``: :func:`press_and_slide`'s); a
+    posture whose plane cuts the arm at rest (no press to test) is drawn again from the same
+    stream, up to ``POSTURE_TRIES`` postures (a draw that touched nothing at its first posture
+    is the one it always was); ``tries`` says how many were drawn."""
     rng = np.random.default_rng([seed, i])
     arm = random_arm(rng, ArmRanges(segments=(2, 6))).build(coordinates="theta_xy")
     n = arm.n_segments
-    th, ph = rng.uniform(0.3, 0.7, n), rng.uniform(-math.pi, math.pi, n)
-    c0 = np.column_stack([th * np.cos(ph), th * np.sin(ph)]).ravel()
-    T = arm.frames(c0)[-1]
-    axis = T[:3, 2]
-    J = arm.tip_jacobian(c0)
-    u = np.linalg.eigh(J @ np.linalg.solve(arm.stiffness_matrix(), J.T))[1][:, -1]
-    u = u - (u @ axis) * axis
-    a = axis + u / np.linalg.norm(u)
-    a /= np.linalg.norm(a)
-    r, h = float(arm.radii[-1]), 0.01
-    p0 = T[:3, 3]
-    scene = sc.Scene([sc.plane(p0 + (h + r) * a, -a)])
-    plant = PCCPlant(arm, 5e-4, scene=scene, record_contacts=True)
-    plant.set_state(c0, np.zeros(arm.nq))
-    task = press_and_slide(p0, -a, np.cross(a, u), FORCE, **{"distance": DISTANCE, **task})
-    touching = plant.contacts()
-    if len(touching):
-        return Draw(arm, c0, None, task, f"segments {sorted(set(touching.segment.tolist()))}")
-    return Draw(arm, c0, plant, task)
+    for tries in range(1, POSTURE_TRIES + 1):
+        th, ph = rng.uniform(0.3, 0.7, n), rng.uniform(-math.pi, math.pi, n)
+        c0 = np.column_stack([th * np.cos(ph), th * np.sin(ph)]).ravel()
+        T = arm.frames(c0)[-1]
+        axis = T[:3, 2]
+        J = arm.tip_jacobian(c0)
+        u = np.linalg.eigh(J @ np.linalg.solve(arm.stiffness_matrix(), J.T))[1][:, -1]
+        u = u - (u @ axis) * axis
+        a = axis + u / np.linalg.norm(u)
+        a /= np.linalg.norm(a)
+        r, h = float(arm.radii[-1]), 0.01
+        p0 = T[:3, 3]
+        scene = sc.Scene([sc.plane(p0 + (h + r) * a, -a)])
+        plant = PCCPlant(arm, 5e-4, scene=scene, record_contacts=True)
+        plant.set_state(c0, np.zeros(arm.nq))
+        task = press_and_slide(p0, -a, np.cross(a, u), FORCE,
+                               **{"distance": DISTANCE, **keywords})
+        touching = plant.contacts()
+        if not len(touching):
+            return Draw(arm, c0, plant, task, tries=tries)
+    return Draw(arm, c0, None, task, f"segments {sorted(set(touching.segment.tolist()))}",
+                tries)
 
 
 def plant_force(plant: PCCPlant) -> tuple[np.ndarray, np.ndarray]:
@@ -100,7 +111,11 @@ def press(d: Draw, **gains: float | None) -> tuple[str, HybridForceControl, obje
                               progress=False)
         return "stable", pipe, log
     except PccPinError as exc:
-        return f"failed: {str(exc).splitlines()[0][:80]}", pipe, getattr(exc, "log", None)
+        log = getattr(exc, "log", None)
+        if log is None:  # refused before the first tick (check_reach, check_press)
+            why = str(exc).splitlines()[0]
+            return f"refused: {why[why.find(' m', 40) + 2:][:150].strip(', ')}", pipe, None
+        return f"failed: {str(exc).splitlines()[0][:80]}", pipe, log
 
 
 def main() -> None:
@@ -120,10 +135,11 @@ def main() -> None:
     for i in range(args.first, args.arms):
         d = draw(args.seed, i)
         arm = d.arm
-        head = f"| {i} | {arm.n_segments} | {arm.lengths.sum():.2f} | {arm.masses.sum():.2f} |"
+        head = (f"| {i}{'' if d.tries == 1 else f' (posture {d.tries})'} | {arm.n_segments} | "
+                f"{arm.lengths.sum():.2f} | {arm.masses.sum():.2f} |")
         if d.plant is None:  # the draw's plane cuts the bent arm at rest: no press to test
-            print(f"{head} invalid draw: the plane cuts {d.why} at rest | - | - | 0 |",
-                  flush=True)
+            print(f"{head} invalid draw: the plane cuts {d.why} at rest ({d.tries} postures) | "
+                  "- | - | 0 |", flush=True)
             continue
         start = time.perf_counter()
         result, _, _ = press(d, force_proportional=args.force_proportional,

@@ -3,7 +3,7 @@
 Draws arms in issue 10's ranges (n = 1..6 segments, L_i 5-40 cm, mu_i 20-500 g, k_i 0.2-10
 N m/rad and beta_i / k_i 0.02-0.3 log-uniform, upright or hanging) and runs each, in both
 coordinate sets, on its own exact ``PCCPlant`` at the control rate with the package's
-defaults (``default_gains(arm, rate)``, ``TipIK``), through ``run_closed_loop``:
+defaults (``PccController(arm, rate_hz=rate)``, ``TipIK``), through ``run_closed_loop``:
 
 - a configuration reference: from straight to a random bend (0.2-0.5 rad per segment, random
   directions; quintic over 1.5 s) plus a 0.1 rad bend oscillation of period 2 s, 4 s; the
@@ -50,10 +50,11 @@ import time
 import numpy as np
 
 from pcc_pin import SoftArm, load_arm
-from pcc_pin.control import default_gains, gain_margin
+from pcc_pin.control import gain_margin
 from pcc_pin.control.closed_loop import run_closed_loop
 from pcc_pin.control.controller import PccController
 from pcc_pin.control.estimation import ConfigurationEstimator
+from pcc_pin.control.gains import STIFFNESS_FLOOR, TIME_CONSTANT_TARGET
 from pcc_pin.control.pipeline import ControlPipeline
 from pcc_pin.control.trajectories import Reference, lemniscate, posture_reference
 from pcc_pin.errors import DivergenceError, InputError
@@ -227,7 +228,8 @@ def moving_run(arm: SoftArm, theta0: np.ndarray, phi0: np.ndarray, rate_hz: floa
 def mismatch_run(arm: SoftArm, target: np.ndarray, rng: np.random.Generator,
                  rate_hz: float = 1000.0, duration: float = 5.5, after: float = 5.0,
                  integral: bool | None = None, max_step: float = MAX_STEP,
-                 time_constant: float | None = None) -> float:
+                 time_constant: float | None = TIME_CONSTANT_TARGET,
+                 stiffness_floor: float = STIFFNESS_FLOOR) -> float:
     """The controller's model ``arm``, the plant a PCCPlant of ``arm`` with k, beta and mass
     each off by a factor drawn in [0.8, 1.2] per segment; a posture step to ``target``
     (curvature vectors, held): the largest shape error over ``[after, duration]`` [% L]."""
@@ -237,14 +239,17 @@ def mismatch_run(arm: SoftArm, target: np.ndarray, rng: np.random.Generator,
                         mass=arm.masses * rng.uniform(0.8, 1.2, n))
     q_t = arm.chart.from_curvature(target)
     z = np.zeros(arm.nq)
-    ctl = PccController(arm, rate_hz=rate_hz, integral=integral, time_constant=time_constant)
+    ctl = PccController(arm, rate_hz=rate_hz, integral=integral, time_constant=time_constant,
+                        stiffness_floor=stiffness_floor)
     pipe = ControlPipeline(arm, lambda t: (q_t, z, z), controller=ctl, rate_hz=rate_hz)
     t, err = _shape_errors(truth, pipe, PCCPlant(truth, max_step), rate_hz, duration)
     return float(err[t >= after].max())
 
 
 def section_settle(arms: int, seed: int, rate: float, max_step: float = SETTLE_STEP,
-                   only: set[int] | None = None, time_constant: float | None = None) -> None:
+                   only: set[int] | None = None,
+                   time_constant: float | None = TIME_CONSTANT_TARGET,
+                   stiffness_floor: float = STIFFNESS_FLOOR) -> None:
     """Issue 20's posture step and push and unblended moving reference, per arm and chart
     (``only``: run just these arms of the draw; the others are drawn and skipped)."""
     rng = np.random.default_rng([seed, 20])
@@ -271,14 +276,15 @@ def section_settle(arms: int, seed: int, rate: float, max_step: float = SETTLE_S
             rng.uniform(0.8, 1.2, (3, n))  # mismatch_run's draw: the next arms stay the same
             continue
         arm = arm0.with_coordinates(coordinates)
-        ctl = PccController(arm, rate_hz=rate, time_constant=time_constant)
+        law = {"time_constant": time_constant, "stiffness_floor": stiffness_floor}
+        ctl = PccController(arm, rate_hz=rate, **law)
         f = ctl.figures()
         k_cl, k_own = ctl.tip_stiffness()
         step, push = step_push_run(arm, target, kick, rate, controller=ctl)
         moving = moving_run(arm, theta0, phi0, rate, controller=PccController(
-                                arm, rate_hz=rate, time_constant=time_constant),
+                                arm, rate_hz=rate, **law),
                             max_step=max_step)
-        mismatch = mismatch_run(arm, target, rng, rate, time_constant=time_constant)
+        mismatch = mismatch_run(arm, target, rng, rate, **law)
         ok = (step <= limit and push <= limit and moving <= SHAPE_TARGET
               and mismatch <= MISMATCH_TARGET)
         good += ok
@@ -307,8 +313,8 @@ def section_random(arms: int, seed: int, rate: float) -> None:
         hanging = arm0.base[2, 2] < 0
         for coordinates in ("theta_xy", "phi_theta"):
             arm = arm0.with_coordinates(coordinates)
-            kp, kd = default_gains(arm, rate)
-            g = gain_margin(arm, kp, kd, rate)
+            ctl = PccController(arm, rate_hz=rate)  # the runs' own controller's gains
+            g = gain_margin(arm, ctl.kp, ctl.kd, rate)
             try:
                 shape = configuration_run(arm, target, rate)
                 circle = circle_run(arm, centre, rate)
@@ -432,9 +438,13 @@ def main() -> None:
     parser.add_argument("--plant-step", type=float, default=SETTLE_STEP,
                         help="PCCPlant's largest step [s] on --section settle's moving "
                         "reference (default the plant's 1 ms, SETTLE_STEP)")
-    parser.add_argument("--time-constant", type=float, default=None, metavar="S",
-                        help="settle: the controllers' compliance parameter [s] "
-                             "(PccController(time_constant=); default the stiff rule)")
+    parser.add_argument("--time-constant", type=float, default=TIME_CONSTANT_TARGET,
+                        metavar="S", help="settle: the controllers' compliance parameter [s] "
+                        "(PccController(time_constant=); default theirs, "
+                        f"{TIME_CONSTANT_TARGET:g}; 0: the stiff rule K_P = 2.5 k)")
+    parser.add_argument("--stiffness-floor", type=float, default=STIFFNESS_FLOOR, metavar="C",
+                        help="settle: the floor on K_P / k with --time-constant "
+                        f"(PccController(stiffness_floor=); default {STIFFNESS_FLOOR:g})")
     parser.add_argument("--only", type=int, nargs="+", default=None, metavar="I",
                         help="--section settle: run only these arms of the draw (the table's #)")
     args = parser.parse_args()
@@ -442,7 +452,8 @@ def main() -> None:
         section_random(args.arms, args.seed, args.rate)
     if args.section in ("settle", "all"):
         section_settle(args.arms, args.seed, args.rate, args.plant_step,
-                       None if args.only is None else set(args.only), args.time_constant)
+                       None if args.only is None else set(args.only),
+                       args.time_constant or None, args.stiffness_floor)
     if args.section in ("light", "all"):
         section_light()
     if args.section in ("discretized", "all"):

@@ -6,8 +6,12 @@ linear least squares on the training part; the held-out part is predicted from i
 alone. Rows:
 
 * floor: the chain at the held-out part's own estimated ``q`` (what no input model beats);
-* linear ``q = M u + b`` (the package's quasi-static arm) and the static linear map of
-  positions (the baseline);
+* the baselines, fitted on the same training part straight to the positions: the static
+  linear map, ARX(2, 2) and the ARX of the orders chosen by validation inside the training
+  part (:func:`~pcc_pin.identification.baselines.select_arx`), each on the measured angles
+  as recorded and interpolated; the chosen map's held-out error against each baseline's
+  best (the issue's "at least a third lower");
+* linear ``q = M u + b`` (the package's quasi-static arm);
 * static nonlinearities of each motor (slack: ramps at 0 and at +-0.1, +-0.3 rad; a deadband
   of the tendons), quadratic interactions of the motors;
 * linear dynamics of the inputs (first-order lags of 0.05-1.6 s; resonances at 4-14 rad/s,
@@ -41,7 +45,13 @@ import numpy as np
 from scipy.signal import butter, cont2discrete, lfilter, sosfiltfilt
 from scipy.spatial import cKDTree
 
-from pcc_pin.identification.baselines import apply_linear_map, fit_linear_map
+from pcc_pin.identification.baselines import (
+    apply_linear_map,
+    fit_arx,
+    fit_linear_map,
+    select_arx,
+    simulate_arx,
+)
 from pcc_pin.identification.quasi_static import chain_positions, fit_curvature_map
 from pcc_pin.identification.recording_io import (
     calibrate_rest,
@@ -131,6 +141,33 @@ def band_rms(E: np.ndarray, lo: float, hi: float | None, rate: float) -> float:
     return float(np.sqrt((Y ** 2).sum(1).mean() / E.shape[1]) * 1e3)
 
 
+def baseline_rows(rec, n_tr: int, n_te: int) -> list:
+    """The data-driven baselines fitted on the training part (positions straight from the
+    inputs, no chain): the static linear map, ARX(2, 2) and the ARX of the orders chosen by
+    validation inside the training part (:func:`select_arx`), each on the measured angles
+    as recorded and interpolated between read-backs; ARX simulated open loop from each
+    part's first samples."""
+    rows = []
+    for name, r in (("", rec), (", interp. angles",
+                                replace(rec, inputs=interpolate_readbacks(rec.inputs)))):
+        tr, te = r.part(0, n_tr), r.part(n_tr, n_tr + n_te)
+
+        def err(pred: np.ndarray, part) -> float:
+            return float(np.sqrt(np.mean(rms_per_body(pred, part.positions) ** 2)))
+
+        lin, arx = fit_linear_map(tr.inputs, tr.positions), fit_arx(tr.inputs, tr.positions)
+        theta, na, nb, cv = select_arx(tr.inputs, tr.positions)
+        preds = {"static linear map of positions (baseline)":
+                 [apply_linear_map(lin, p.inputs, 3) for p in (tr, te)],
+                 "ARX(2, 2) of positions, open loop":
+                 [simulate_arx(arx, p.inputs, p.positions) for p in (tr, te)],
+                 f"ARX({na}, {nb}) chosen inside training (CV {cv:.2f})":
+                 [simulate_arx(theta, p.inputs, p.positions, na, nb) for p in (tr, te)]}
+        for label, (p_tr, p_te) in preds.items():
+            rows.append((label + name, {"train": err(p_tr, tr), "held out": err(p_te, te)}))
+    return rows
+
+
 def memory_rows(rec, cal, n_tr: int, n_te: int) -> tuple[list, object]:
     """The viscoelastic map (a standard linear solid per segment) against the memoryless one
     on the interpolated angles, the structure chosen by validation inside the training part
@@ -186,10 +223,8 @@ def main(data: Path) -> None:
     rows = [("floor: the chain at the measured q", rms({"train": Q[:n_tr],
                                                           "held out": Q[n_tr:]}))]
     lin = fit_linear_map(tr.inputs, tr.positions)
-    rows.append(("static linear map of positions (baseline)", {
-        k: float(np.sqrt(np.mean(rms_per_body(apply_linear_map(lin, r.inputs, 3),
-                                              r.positions) ** 2)))
-        for k, r in (("train", tr), ("held out", te))}))
+    baselines = baseline_rows(rec, n_tr, n_te)
+    rows += baselines
     rows.append(("linear q = M u + b (quasi_static)", fitted(U)))
     ramps = [np.maximum(s * U - w, 0) for w in (0.0, 0.1, 0.3) for s in (1, -1)]
     rows.append(("+ slack / deadband ramps per motor", fitted(np.hstack([U] + ramps))))
@@ -209,15 +244,23 @@ def main(data: Path) -> None:
     rows.append(("random features of u(t), u(t-0.1 s)", fitted(RF, lam=0.1)))
     mem_rows, (chosen, best, visco) = memory_rows(rec, cal, n_tr, n_te)
     rows += mem_rows
+    ours = dict(mem_rows)[next(k for k, _ in mem_rows if k.startswith(chosen))]["held out"]
     motion = float(np.sqrt(np.mean(rms_per_body(te.positions.mean(0)[None], te.positions)
                                    ** 2)))
     base = rows[1][1]["held out"]
     print(f"ASL trunk, {n_tr / 100:g} s trained, {n_te / 100:g} s held out; held-out motion "
           f"{motion:.1f} mm RMS; a third of the linear map: {base / 3:.1f} mm")
-    print(f"{'model (bodies placed by the calibrated PCC chain)':52} {'train':>7} "
+    print(f"{'model (bodies placed by the calibrated PCC chain)':60} {'train':>7} "
           f"{'held out':>9} [mm RMS, all bodies]")
     for name, r in rows:
-        print(f"{name:52} {r['train']:7.2f} {r['held out']:9.2f}")
+        print(f"{name:60} {r['train']:7.2f} {r['held out']:9.2f}")
+    print(f"\nthe chosen map ({chosen}) held out {ours:.2f} mm against each baseline at its "
+          "best held-out figure (raw or interpolated angles; 'at least a third lower': "
+          "ratio <= 2/3):")
+    for kind in ("static linear map", "ARX"):
+        b = min(r["held out"] for k, r in baselines if k.startswith(kind))
+        print(f"  {kind:18} {b:6.2f} mm: ratio {ours / b:.3f}, at least a third lower: "
+              f"{'yes' if ours <= 2 * b / 3 else 'NO'}")
     print(f"\nstructure chosen inside training: {chosen}; the viscoelastic fit: creep share "
           f"delta {np.round(visco.memory, 3).tolist()}, retardation tau_c "
           f"{np.round(visco.retardation, 3).tolist()} s, k_0/k_inf "

@@ -31,7 +31,12 @@ not (17)'s damping or its feed-forward, nor the material bend rate. ``--plant pc
 twisting model as the plant, so no model error): the same, ``base`` +11.1 +- 16.5j,
 ``noik`` +0.06 +- 0.2j; at stiffness 5 (at 3 s) +12.8 +- 16.3j and +0.31 +- 0.4j: the
 instability is the model's own loop, which an analytic check of (17), the passive twist and
-the IK together would see.
+the IK together would see. Along the lemniscate at 6.3 s (``--lemniscate --at 6.3 --feedback
+modal``, bends 1.85 / 0.56 / 1.97 / 1.07 rad): ``base`` +7.88 +- 15.8j (twists of segments 1
+and 3), ``noik`` +2.51 +- 4.6j, ``nomat`` +310, ``kd0`` +17.5; on the model there (``--plant
+pcc --no-material``) +2.40 (real) and ``noik`` +0.20 +- 0.2j: at the figure eight's bent
+postures the chain's loop oscillates without the IK's tip feedback too, and the model's does
+not (README, "Arms that twist", "On the link chain itself").
 """
 
 from __future__ import annotations
@@ -69,6 +74,9 @@ def main() -> None:
                         help="with --plant pcc: the preset arm with the twist, not identified")
     parser.add_argument("--posture", type=float, default=None,
                         help="--feedback lqr: Bryson's scale of the bends' error [rad]")
+    parser.add_argument("--no-material", action="store_true",
+                        help="TwistController(material_twist=False): the model's own "
+                        "kinematics (for --plant pcc)")
     args = parser.parse_args()
     if args.nominal:
         links, arm = None, nominal_twisting(args.stiffness)
@@ -83,7 +91,8 @@ def main() -> None:
     pipe = ControlPipeline(arm, lemniscate if args.lemniscate else fixed,
                            controller=LqrTwist(arm, PERIOD, posture=args.posture)
                            if args.feedback == "lqr"
-                           else TwistController(arm, feedback=args.feedback),
+                           else TwistController(arm, feedback=args.feedback,
+                                                material_twist=not args.no_material),
                            ik=TipIK(arm) if args.ik == "tip" else type(
                                "IK", (EffectiveTipIK,), {"inverse": args.ik})(arm))
     est, ik, ctl = pipe.estimator, pipe.ik, pipe.controller

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import cdiff
+from conftest import cdiff, chain, segment_names
 
 from pcc_pin import load_arm
 from pcc_pin.control.clearance import clear_path, clear_reach, clearances, tracked_path
@@ -44,6 +44,35 @@ def test_clear_reach_keeps_the_margin_behind_a_cylinder() -> None:
     # a target inside the cylinder is out of reach without contact
     inside = clear_path(arm, scene, [target, [0.3, 0.0, -0.6]], 0.02, start=r.c)
     assert not inside.reached and inside.clearance.min() >= 0.02 - 1e-6
+
+
+def test_clear_reach_does_not_depend_on_the_last_bit() -> None:
+    """The answer of ``clear_reach`` behind the cylinder is the same for targets moved by
+    1e-15 to 1e-9 m along each axis (the tip's rounding and far beyond) and with the tip
+    computed by another implementation (the test's closed-form chain, which rounds
+    differently): the same verdict, the error within 1e-6 m (SLSQP's ``ftol``, 1e-12 m^2 on
+    the cost, leaves the tip ~1e-7 m loose along the redundant postures), the margin kept to
+    1e-9 m. Before, a pass stopped at SLSQP's iteration limit was taken as the answer: one
+    ulp of the tip moved it from 0.39 to 1.42 mm off, the clearance to 0.019965 m."""
+    arm = load_arm("katzschmann2019-sim", coordinates="theta_xy")
+    scene = sc.Scene([sc.cylinder(0.05, 1.0, (0.3, 0.0, -0.6))])
+    target = np.array([0.45, 0.0, -0.6])
+    start = nearest_reachable(arm, target)[0]
+    moved = [target + s * np.eye(3)[a] for s in (1e-15, -1e-12, 1e-9) for a in range(3)]
+    runs = [clear_reach(arm, scene, p, 0.02, start=start) for p in [target, *moved]]
+
+    def closed_form_tip(c: np.ndarray) -> np.ndarray:
+        pairs = [x for phi, theta, _ in segment_names(c, "theta_xy") for x in (phi, theta)]
+        return chain(np.array(pairs), arm.lengths, arm.base)[-1][:3, 3]
+
+    other = load_arm("katzschmann2019-sim", coordinates="theta_xy")
+    other.tip = closed_form_tip  # type: ignore[method-assign]
+    assert np.abs(other.tip(start) - arm.tip(start)).max() < 1e-15
+    runs.append(clear_reach(other, scene, target, 0.02, start=start))
+    errors = np.array([r.error for r in runs])
+    assert all(r.reached for r in runs)
+    assert errors.max() - errors.min() < 1e-6
+    assert min(r.clearance for r in runs) >= 0.02 - 1e-9
 
 
 def test_mpc_clearance_penalty_gradient() -> None:

@@ -13,7 +13,7 @@ import pytest
 from pcc_pin import SoftArm
 from pcc_pin.control.controller import PccController
 from pcc_pin.control.feedback import softest_direction
-from pcc_pin.control.gains import QS_SHARE, default_gains
+from pcc_pin.control.gains import QS_SHARE, STIFFNESS_FLOOR, default_gains
 from pcc_pin.control.pipeline import ControlPipeline
 from pcc_pin.control.stability import LoopModel
 from pcc_pin.errors import InputError
@@ -92,14 +92,20 @@ def test_quasi_static_rule_places_the_mode_at_its_share_of_the_time_constant(
     holds gravity) with (17) alone under the rule's gains for ``time_constant`` decays with
     ``QS_SHARE time_constant`` where its own ``beta (1 + 1/g) / k`` is slower, with that
     (``K_P = 0``) where it is faster: the sampled loop's exact spectrum against the closed
-    form."""
+    form. The default floor ``STIFFNESS_FLOOR k`` raises the softer of the two only."""
     k, tc = 2.0, 0.3
     arm = SoftArm(1, 0.05, 0.02, k, beta_over_k * k, base=robustness.hanging_base())
-    kp, kd = default_gains(arm, RATE, time_constant=tc)
+    kp, kd = default_gains(arm, RATE, time_constant=tc, stiffness_floor=0.0)
     want = min(QS_SHARE * tc, 1.5 * beta_over_k)  # the rule's g = 2: beta (1 + 1/2) / k
     assert (kp.min() > 0) == (1.5 * beta_over_k > QS_SHARE * tc)
     got = LoopModel(arm, RATE).figures(kp, kd).time_constant
     assert got == pytest.approx(want, rel=0.03)
+    floored = default_gains(arm, RATE, time_constant=tc)[0]
+    # the radial gain is K_P (phi_theta: the tangential one carries k on top)
+    np.testing.assert_allclose(floored[1::2], np.maximum(kp[1::2], STIFFNESS_FLOOR * k),
+                               rtol=1e-12)
+    np.testing.assert_allclose(floored[0::2] - floored[1::2], kp[0::2] - kp[1::2], rtol=1e-12)
+    assert np.array_equal(PccController(arm, rate_hz=RATE).kp, floored)  # the default
 
 
 def test_time_constant_out_of_range_is_refused() -> None:

@@ -341,16 +341,63 @@ def test_controller_feedback_keys() -> None:
 
 def test_controller_time_constant_is_the_simulation_s() -> None:
     """``time_constant``: the compliant rule of ``PccController(time_constant=)`` (its gains,
-    bandwidth and report), at the loop's rate; refused with ``feedback = "paper"``."""
+    bandwidth and report), at the loop's rate, and without it the default controller's;
+    refused with ``feedback = "paper"``."""
     raw = _raw("dry_run.toml")
+    raw["controller"] = {}
+    default = parse_config(raw).controller
     raw["controller"] = {"time_constant": 0.5}
     cfg = parse_config(raw)
     sim = PccController(cfg.arm, rate_hz=cfg.loop.rate_hz, time_constant=0.5)
-    stiff = PccController(cfg.arm, rate_hz=cfg.loop.rate_hz)
+    ours = PccController(cfg.arm, rate_hz=cfg.loop.rate_hz)
+    stiff = PccController(cfg.arm, rate_hz=cfg.loop.rate_hz, time_constant=None)
     np.testing.assert_allclose(cfg.controller.kp, sim.kp)
     assert cfg.controller.bandwidth == pytest.approx(sim.law.bandwidth)
-    assert not np.allclose(sim.kp, stiff.kp)  # the rule differs from the stiff default
+    np.testing.assert_allclose(default.kp, ours.kp)
+    assert default.bandwidth == pytest.approx(ours.law.bandwidth)
+    assert not np.allclose(ours.kp, stiff.kp)  # the floor is below the stiff rule's 2.5 k
     assert "for a time constant of 0.5 s" in cfg.make_controller().report()
     raw["controller"]["feedback"] = "paper"
+    with pytest.raises(ConfigError, match=r"^controller\.time_constant: only with"):
+        parse_config(raw)
+
+
+def test_controller_stiff_rule_and_stiffness_floor_are_the_simulation_s() -> None:
+    """``time_constant = "stiff"``: ``PccController(time_constant=None)``'s stiff rule;
+    ``stiffness_floor``: ``PccController(stiffness_floor=)``'s (gains and bandwidth), alone
+    and with a time constant; each refused where it would do nothing, the key named."""
+    raw = _raw("dry_run.toml")
+    rate = parse_config(raw).loop.rate_hz
+    for table, kwargs in (({"time_constant": "stiff"}, {"time_constant": None}),
+                          ({"stiffness_floor": 0.0}, {"stiffness_floor": 0.0}),
+                          ({"stiffness_floor": 3.5, "time_constant": 0.5},
+                           {"stiffness_floor": 3.5, "time_constant": 0.5})):
+        raw["controller"] = table
+        cfg = parse_config(raw)
+        sim = PccController(cfg.arm, rate_hz=rate, **kwargs)
+        np.testing.assert_allclose(cfg.controller.kp, sim.kp, rtol=1e-15, atol=0)
+        np.testing.assert_allclose(cfg.controller.kd, sim.kd, rtol=1e-15, atol=0)
+        assert cfg.controller.bandwidth == pytest.approx(sim.law.bandwidth, rel=1e-12)
+        made = cfg.make_controller()
+        assert made.time_constant == sim.time_constant
+        np.testing.assert_array_equal(made.kp, cfg.controller.kp)
+    default = PccController(cfg.arm, rate_hz=rate)
+    stiff = PccController(cfg.arm, rate_hz=rate, time_constant=None)
+    soft = PccController(cfg.arm, rate_hz=rate, stiffness_floor=0.0)
+    assert not np.allclose(stiff.kp, default.kp) and not np.allclose(soft.kp, default.kp)
+    for table, key in (({"time_constant": "stif"}, "time_constant"),
+                       ({"time_constant": 0.0}, "time_constant"),
+                       ({"stiffness_floor": -1.0}, "stiffness_floor"),
+                       ({"stiffness_floor": "2"}, "stiffness_floor")):
+        raw["controller"] = table
+        with pytest.raises(ConfigError, match=rf"^controller\.{key}: expected"):
+            parse_config(raw)
+    for table in ({"stiffness_floor": 1.0, "time_constant": "stiff"},
+                  {"stiffness_floor": 1.0, "feedback": "paper"},
+                  {"stiffness_floor": 1.0, "kp": [1.0] * 6, "kd": [0.01] * 6}):
+        raw["controller"] = table
+        with pytest.raises(ConfigError, match=r"^controller\.stiffness_floor: "):
+            parse_config(raw)
+    raw["controller"] = {"time_constant": "stiff", "feedback": "paper"}
     with pytest.raises(ConfigError, match=r"^controller\.time_constant: only with"):
         parse_config(raw)

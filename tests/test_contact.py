@@ -187,9 +187,10 @@ def test_arm_resting_on_a_plane_balances_gravity_elasticity_and_contact() -> Non
 
 
 # -- friction ----------------------------------------------------------------------------------
-def _pressed_tip(ratio: float) -> tuple[PCCPlant, float]:
+def _pressed_tip(ratio: float, fixed_step: bool = False) -> tuple[PCCPlant, float]:
     """A hanging segment whose tip ball presses on a table with ``N0 = 1 N`` (the table
-    placed at the penetration of that force), and a sideways tip load ``ratio mu N0``."""
+    placed at the penetration of that force), and a sideways tip load ``ratio mu N0``; the
+    plant's ``fixed_step`` as given."""
     base = np.eye(4)
     base[:3, :3] = pin.rpy.rpyToMatrix(math.pi, 0, 0)
     base[2, 3] = 0.3
@@ -197,12 +198,15 @@ def _pressed_tip(ratio: float) -> tuple[PCCPlant, float]:
     model = ContactModel.for_arm(arm, friction=0.4)
     depth = (1.0 / model.stiffness) ** (1 / model.exponent)
     table = sc.plane(point=(0, 0, 0.3 - 0.2 - 0.02 + depth))
-    return PCCPlant(arm, scene=sc.Scene([table]), contact=model,
+    return PCCPlant(arm, scene=sc.Scene([table]), contact=model, fixed_step=fixed_step,
                     tip_force=(ratio * model.friction * 1.0, 0.0, 0.0)), model.friction
 
 
-def test_friction_sticks_below_the_cone_and_slides_above() -> None:
-    plant, mu = _pressed_tip(0.8)
+@pytest.mark.parametrize("fixed_step", [False, True])
+def test_friction_sticks_below_the_cone_and_slides_above(fixed_step: bool) -> None:
+    """Stick below ``mu N`` (drift below 0.1 mm over 5 s, the friction inside the cone), slip
+    above it (on the cone), with the plant's error control and in steps of exactly 1 ms."""
+    plant, mu = _pressed_tip(0.8, fixed_step)
     _settle(plant, 0.3)
     tip0 = plant.arm.tip(plant.q)
     ratio, inside = [], []
@@ -214,7 +218,7 @@ def test_friction_sticks_below_the_cone_and_slides_above() -> None:
     drift = np.linalg.norm(plant.arm.tip(plant.q) - tip0)
     assert drift < 1e-4  # 0.1 mm over 5 s
     assert max(ratio) <= 1.0 and min(ratio) > 0.5  # it holds the load from inside the cone
-    plant, mu = _pressed_tip(1.5)
+    plant, mu = _pressed_tip(1.5, fixed_step)
     tip0 = plant.arm.tip(plant.q)
     for _ in range(5):
         _settle(plant, 0.005)
@@ -238,9 +242,9 @@ def _obstacles(rng: np.random.Generator, reach: float) -> sc.Scene:
                                   rpy=rng.uniform(-1, 1, 3))])
 
 
-def _kicked(rng: np.random.Generator, friction: float) -> PCCPlant:
+def _kicked(rng: np.random.Generator, friction: float, fixed_step: bool = False) -> PCCPlant:
     """A 2-segment arm released from a random bend (0.8 rad per segment) among obstacles
-    (drawn again while one touches the released arm)."""
+    (drawn again while one touches the released arm); the plant's ``fixed_step`` as given."""
     n = 2
     L = rng.uniform(0.1, 0.25, n)
     k = rng.uniform(0.2, 2.0, n)
@@ -249,21 +253,24 @@ def _kicked(rng: np.random.Generator, friction: float) -> PCCPlant:
     q0 = rng.normal(0.0, 0.8 / math.sqrt(2), 2 * n)
     while True:
         plant = PCCPlant(arm, scene=_obstacles(rng, float(L.sum())),
-                         contact=ContactModel.for_arm(arm, dissipation=0.0, friction=friction))
+                         contact=ContactModel.for_arm(arm, dissipation=0.0, friction=friction),
+                         fixed_step=fixed_step)
         plant.set_state(q0, np.zeros(2 * n))
         if not plant.contact.within(q0, 0.005).any():
             return plant
 
 
-@pytest.mark.parametrize("friction", [0.0, 0.5])
-def test_energy_never_rises_across_impacts(friction: float) -> None:
+@pytest.mark.parametrize(("friction", "fixed_step"),
+                         [(0.0, False), (0.5, False), (0.0, True), (0.5, True)])
+def test_energy_never_rises_across_impacts(friction: float, fixed_step: bool) -> None:
     """No actuation, no contact damping: the energy (with the contacts' elastic energy)
-    never rises over a step by more than the step's own error bound."""
+    never rises over a step by more than the step's own error bound
+    (:data:`ENERGY_STEP_ERROR`), with error control and in steps of exactly 1 ms."""
     rng = np.random.default_rng(int(2200 + 10 * friction))
     impacts = arms = 0
     while impacts < 3 and arms < 5:  # arms drawn until three impacts were seen
         arms += 1
-        plant = _kicked(rng, friction)
+        plant = _kicked(rng, friction, fixed_step)
         E = [plant.energy()]
         touching: set[tuple[int, int]] = set()
         for _ in range(500):
@@ -279,15 +286,19 @@ def test_energy_never_rises_across_impacts(friction: float) -> None:
 
 
 #: The largest energy rise of one step of the plant, relative to the energy (measured:
-#: ``scripts/bench_contact.py --passivity``).
+#: ``scripts/bench_contact.py --passivity [--fixed-step]``), with error control and in fixed
+#: 1 ms steps alike (damped arms: -1.2e-8 at most in both).
 ENERGY_STEP_ERROR = 1e-9
 
 
-@pytest.mark.parametrize("extensible", [False, True])
-def test_tip_hitting_a_wall_at_1_m_per_s_does_not_pass_through(extensible: bool) -> None:
-    """1 ms steps: the tip ball's penetration stays below the energy bound
-    ``((e + 1) T_0 / k)^(1/(e + 1))`` (all the kinetic energy ``T_0`` into one contact), it
-    bounces back, and the contact does not chatter (one touch); extensible segments too."""
+@pytest.mark.parametrize(("extensible", "fixed_step"),
+                         [(False, False), (True, False), (False, True), (True, True)])
+def test_tip_hitting_a_wall_at_1_m_per_s_does_not_pass_through(extensible: bool,
+                                                               fixed_step: bool) -> None:
+    """1 ms steps (error-controlled, or exactly 1 ms each: ``fixed_step``): the tip ball's
+    penetration stays below the energy bound ``((e + 1) T_0 / k)^(1/(e + 1))`` (all the
+    kinetic energy ``T_0`` into one contact), it bounces back, and the contact does not
+    chatter (one touch); extensible segments too."""
     arm = SoftArm(2, 0.15, 0.1, 1.0, 0.05, coordinates="theta_xy", radius=0.02,
                   extensible=extensible, axial_stiffness=50.0 if extensible else 0.0,
                   axial_damping=0.5 if extensible else 0.0)
@@ -295,7 +306,7 @@ def test_tip_hitting_a_wall_at_1_m_per_s_does_not_pass_through(extensible: bool)
     J = arm.tip_jacobian(q0)
     v0 = np.linalg.pinv(J) @ np.array([1.0, 0.0, 0.0])
     wall = sc.plane(point=(0.02 + 0.002, 0, 0), normal=(-1, 0, 0))
-    plant = PCCPlant(arm, scene=sc.Scene([wall]))
+    plant = PCCPlant(arm, scene=sc.Scene([wall]), fixed_step=fixed_step)
     plant.set_state(q0, v0)
     T0 = arm.kinetic_energy(q0, v0)
     m = plant.contact.model

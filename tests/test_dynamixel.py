@@ -1,8 +1,8 @@
 """Dynamixel servos through ``dynamixel-sdk`` against a protocol-2.0 emulator on a
 pseudo-terminal in its own process (``tests/dynamixel_emulator.py``, whose write log is the
 independent witness): goals written as ticks, positions read back, limits never exceeded on
-the wire, torque released on every way the process stops (SIGTERM, SIGINT, a bus that stops
-answering), nothing sent for a bad command."""
+the wire, torque released on every way the process stops (SIGTERM, SIGINT, SIGHUP, a bus that
+stops answering, the bus gone), nothing sent for a bad command, one owner per bus."""
 
 from __future__ import annotations
 
@@ -31,6 +31,7 @@ ROOT = HERE.parent
 IDS = [3, 7, 11, 12, 20, 21]
 MARGIN = 30.0  # [s] a loaded machine: bounds tell a stop from a hang
 TIMEOUT = 0.2  # [s] the servos' answer timeout: the emulator is a process on a loaded machine
+TICK_RAD = 2 * math.pi / 4096  # one position unit (written here: the X series' 4096 per turn)
 
 
 class Emulator:
@@ -120,6 +121,64 @@ def test_bad_commands_never_reach_the_wire(emulator: Emulator) -> None:
         assert m._ph.write4ByteTxRx(m._port, IDS[0], 116, 2048 + lim + 1)[1] == 0x06
 
 
+def test_a_transaction_cut_short_still_releases_every_servo(emulator: Emulator) -> None:
+    """The loop's deadline (SIGALRM) raises inside whatever runs, an SDK transaction
+    included: the request is out, its answer unread and the SDK's busy flag left set (it
+    then refuses every packet). The relax must still reach every servo."""
+    from pcc_pin.hardware.watchdog import Trip
+
+    m = DynamixelMotors(emulator.device, IDS, 1.0, timeout=TIMEOUT)
+    m.send(np.full(len(IDS), 0.5))
+    read = m._port.readPort
+
+    def cut(length: int) -> bytes:
+        raise Trip("deadline: valves.send() did not return within max_period")
+
+    m._port.readPort = cut
+    with pytest.raises(Trip):
+        m.positions()  # the sync read's request went out; the answers are not read
+    m._port.readPort = read
+    assert m._port.is_using  # what the SDK leaves behind
+    m.close()
+    assert _torque_last(emulator.writes()) == {i: 0 for i in IDS}
+    assert not any("refused" in w for w in emulator.writes())
+
+
+def test_a_failed_port_recovery_still_releases_every_servo(emulator: Emulator) -> None:
+    """A transaction cut short, then flushing the port fails twice (pyserial raises): in
+    the recovery and in the first torque write (the SDK flushes before each packet, with its
+    busy flag set). The flag is cleared after each, every other servo is still told to
+    relax, and the close reports both failures."""
+    from pcc_pin.hardware.watchdog import Trip
+
+    m = DynamixelMotors(emulator.device, IDS, 1.0, timeout=TIMEOUT)
+    m.send(np.full(len(IDS), 0.5))
+    read = m._port.readPort
+
+    def cut(length: int) -> bytes:
+        raise Trip("deadline: valves.send() did not return within max_period")
+
+    clear, calls = m._port.clearPort, []
+
+    def fail() -> None:
+        calls.append(1)
+        if len(calls) <= 2:
+            raise OSError("the input buffer could not be flushed")
+        clear()
+
+    m._port.readPort = cut
+    with pytest.raises(Trip):
+        m.positions()
+    m._port.readPort, m._port.clearPort = read, fail
+    assert m._port.is_using
+    with pytest.raises(HardwareError, match="recovering the port.*could not be flushed; "
+                       f"servo {IDS[0]}: .*could not be flushed$"):
+        m.close()
+    assert m.closed
+    assert _torque_last(emulator.writes()) == {IDS[0]: 1} | {i: 0 for i in IDS[1:]}
+    assert not any("refused" in w for w in emulator.writes())
+
+
 def test_a_bus_that_stops_answering_is_a_hardware_error_not_a_hang(tmp_path: Path) -> None:
     emu = Emulator(tmp_path, IDS[:2], stall_after=2 * 5 + 1 + 3)  # setup, one command
     try:
@@ -133,6 +192,30 @@ def test_a_bus_that_stops_answering_is_a_hardware_error_not_a_hang(tmp_path: Pat
         assert time.monotonic() - t0 < MARGIN and m.closed
     finally:
         emu.stop()
+
+
+def test_one_owner_per_bus(emulator: Emulator, tmp_path: Path) -> None:
+    """A second backend on the same bus (the device or a symlink to it) is refused before the
+    port opens, so it sends nothing; another bus is another lock; closing releases it."""
+    from pcc_pin.hardware.lock import BusLock
+
+    link = tmp_path / "ttyDXL"
+    link.symlink_to(emulator.device)
+    with DynamixelMotors(emulator.device, IDS, 1.0, timeout=TIMEOUT) as first:
+        first.send(np.full(len(IDS), 0.5))
+        before = len(emulator.writes())
+        for device in (emulator.device, str(link)):
+            with pytest.raises(HardwareError, match=r"is in use by another pcc-pin process "
+                               rf"\(pid {os.getpid()}, lock .*\): one owner per bus$"):
+                DynamixelMotors(device, IDS, 1.0, timeout=TIMEOUT)
+        assert len(emulator.writes()) == before  # nothing from the refused ones
+        assert first.positions() == pytest.approx(np.full(len(IDS), 0.5), abs=TICK_RAD)
+        BusLock(str(tmp_path / "another")).release()  # another bus: free
+    with DynamixelMotors(str(link), IDS, 1.0, timeout=TIMEOUT):
+        pass  # released by close()
+    with pytest.raises(HardwareError, match="cannot open"):
+        DynamixelMotors(str(tmp_path / "nothing"), [1], 1.0)
+    BusLock(str(tmp_path / "nothing")).release()  # a failed open released it
 
 
 def test_no_device_fails_fast(tmp_path: Path) -> None:
@@ -174,7 +257,7 @@ def _wait_goals(emu: Emulator, proc: subprocess.Popen, n: int) -> None:
         time.sleep(0.05)
 
 
-@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT, signal.SIGHUP])
 def test_pcc_pin_run_stopped_by_a_signal_releases_every_servo(sig: signal.Signals,
                                                               tmp_path: Path) -> None:
     emu = Emulator(tmp_path, IDS)
@@ -195,6 +278,29 @@ def test_pcc_pin_run_stopped_by_a_signal_releases_every_servo(sig: signal.Signal
         line = err.strip().splitlines()[-1]
         assert line.startswith("pcc-pin: ") and "motors relaxed" in line, line
         assert (tmp_path / "run.log").stat().st_size > 0
+    finally:
+        emu.stop()
+
+
+def test_pcc_pin_frozen_releases_every_servo_when_it_wakes(tmp_path: Path) -> None:
+    """pcc-pin stopped (SIGSTOP) for 2 s, four times the loop's max_period, then continued:
+    its watchdog sees the missed deadline and relaxes every servo; nothing past the limits."""
+    emu = Emulator(tmp_path, IDS)
+    try:
+        proc = _run(tmp_path, emu)
+        _wait_goals(emu, proc, 20)
+        proc.send_signal(signal.SIGSTOP)
+        time.sleep(2.0)
+        proc.send_signal(signal.SIGCONT)
+        _, err = proc.communicate(timeout=MARGIN)
+        writes = emu.writes()
+        assert proc.returncode == 2, err
+        line = err.strip().splitlines()[-1]
+        assert "deadline" in line and "motors relaxed" in line, line
+        assert _torque_last(writes) == {i: 0 for i in IDS}
+        n_lim = int(np.floor(math.radians(120.0) / (2 * math.pi / 4096)))
+        for i in IDS:
+            assert all(abs(g - 2048) <= n_lim for g in _goals(writes, i))
     finally:
         emu.stop()
 

@@ -51,6 +51,25 @@ def test_check_env_passes(env_id: str, action: str, residual: bool) -> None:
 
 
 @pytest.mark.parametrize("action", ["moments", "pressures"])
+def test_check_env_and_seeding_with_fixed_plant_steps(action: str) -> None:
+    """``plant_fixed_step=True`` (the PCC plant in steps of exactly 1 ms), with
+    ``plant_reuse_derivatives``: the checker passes, a seed repeats its episode bit for bit,
+    and every period took 10 steps."""
+    kw = dict(action=action, plant_method="ros2", plant_fixed_step=True,
+              plant_reuse_derivatives=True, duration=0.3)
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=".*(infinity|normalized).*")
+        check_env(SoftArmEnv("track", residual=True, **kw), skip_render_check=True)
+    # the paper arm: random actions drive random arms out of these steps' range (README)
+    env = SoftArmEnv("track", **kw)
+    a, ra = _rollout(env, seed=5, n=20)
+    assert env.plant.fixed_step and env.plant.reuse_derivatives
+    assert env.plant.steps == 10 * len(ra) == 200
+    b, rb = _rollout(SoftArmEnv("track", **kw), seed=5, n=20)
+    assert a.tobytes() == b.tobytes() and ra.tobytes() == rb.tobytes()
+
+
+@pytest.mark.parametrize("action", ["moments", "pressures"])
 def test_check_env_passes_on_the_discretized_plant(action: str) -> None:
     """The link-chain arm (Sec. VI's kind, 6 links per segment) behind the same frames and
     estimator: the checker passes, and a 0.2 N m moment on the first segment moves the tip
@@ -92,14 +111,19 @@ def test_seeding_is_bit_for_bit_with_noise_latency_and_random_arms() -> None:
     assert not np.array_equal(d[0], a[0])  # another seed, another arm and target
 
 
-@pytest.mark.parametrize(("seed", "method"),
-                         [(0, "ra34pw2"), (1, "ra34pw2"), (2, "ra34pw2"), (0, "ros2")])
-def test_residual_zero_policy_is_run_closed_loop_bit_for_bit(seed: int, method: str) -> None:
+@pytest.mark.parametrize(("seed", "method", "fixed"),
+                         [(0, "ra34pw2", False), (1, "ra34pw2", False), (2, "ra34pw2", False),
+                          (0, "ros2", False), (3, "ros2", True)])
+def test_residual_zero_policy_is_run_closed_loop_bit_for_bit(seed: int, method: str,
+                                                              fixed: bool) -> None:
     """Moments mode on random arms: the zero residual holds exactly what ``run_closed_loop``
     commands, tick by tick, on a fresh plant of the same arm and the same reference (up to
     and including a divergence of the default controller, which both report at the same
-    tick), the plant stepping by the env's ``plant_method`` (default ``"ra34pw2"``)."""
-    kw = {} if method == "ra34pw2" else {"plant_method": method}
+    tick), the plant stepping by the env's ``plant_method`` (default ``"ra34pw2"``) and, in
+    the fixed case, ``plant_fixed_step`` and ``plant_reuse_derivatives`` (``PCCPlant``'s
+    ``fixed_step``, ``reuse_derivatives``)."""
+    kw = ({} if method == "ra34pw2" else {"plant_method": method}) | (
+        {"plant_fixed_step": True, "plant_reuse_derivatives": True} if fixed else {})
     env = SoftArmEnv("reach", arm=RANGES3, residual=True, duration=1.0, **kw)
     env.reset(seed=seed)
     taus, zero = [], np.zeros(env.action_space.shape)
@@ -114,8 +138,9 @@ def test_residual_zero_policy_is_run_closed_loop_bit_for_bit(seed: int, method: 
     pipe = ControlPipeline(arm, ref, rate_hz=env.rate_hz, blend_time=env.blend_time,
                            controller=PccController(arm, rate_hz=env.rate_hz,
                                                     feedback="paper"))
-    plant = PCCPlant(arm, method=method)
-    assert env.plant.method == method
+    plant = PCCPlant(arm, method=method, fixed_step=fixed, reuse_derivatives=fixed)
+    assert env.plant.method == method and env.plant.fixed_step == fixed
+    assert env.plant.reuse_derivatives == fixed
     try:
         log = run_closed_loop(plant, arm, ref, env.duration, rate_hz=env.rate_hz,
                               pipeline=pipe, progress=False)
@@ -244,6 +269,12 @@ def test_bad_arguments_are_refused_up_front() -> None:
         SoftArmEnv(duration=0.0)
     with pytest.raises(InputError, match=r"plant_method must be one of \('ra34pw2', 'ros2'\)"):
         SoftArmEnv(plant_method="euler")
+    # PCCPlant's step options, which the discretized plant would silently ignore
+    for name in ("fixed_step", "reuse_derivatives"):
+        with pytest.raises(InputError, match=rf"^{name} \(SoftArmEnv's plant_{name}\).*"
+                                             r"plant='discretized'"):
+            SoftArmEnv(plant="discretized", **{f"plant_{name}": True})
+    assert SoftArmEnv(plant="discretized").source.plant == "discretized"  # the default runs
 
 
 @pytest.mark.parametrize("arm", [RANGES3, "katzschmann2019"])

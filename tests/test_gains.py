@@ -132,7 +132,10 @@ def test_old_defaults_on_the_lightly_damped_arm_are_refused_with_the_bound() -> 
     s = float(msg.split("stable below ")[1].split("x")[0])
     assert 0.45 < s < 0.52
     assert isinstance(info.value, PccPinError) and isinstance(info.value, InputError)
-    assert "default_gains(arm, 1000)" in msg
+    # the hint quotes the default controller's gains (the compliant rule), not the stiff rule's
+    assert "default_gains(arm, 1000, time_constant=0.3)" in msg
+    default = PccController(arm)  # what the hint must quote: this controller's own gains
+    assert f"are kp {[float(f'{x:.4g}') for x in default.kp]}" in msg
     ctl = PccController(arm, kp=np.full(8, 5.0), kd=np.full(8, 0.2), check=False)
     assert ctl.margin is None
     kp, kd = default_gains(arm, 1000.0)

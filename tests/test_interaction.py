@@ -172,7 +172,9 @@ def test_gains_written_after_construction_are_honoured() -> None:
     """``w_F`` and ``k_I`` written to the controller after its construction drive the force
     law at touch-down, ``k_F`` left to its default ``w_F / K_O`` (module docstring): the
     recorded command ``F_r + F_I + k_F (F_r - F_hat)`` is rebuilt here from the recorded
-    estimate with those gains (the ramp from the touch-down estimate, the capped integral)."""
+    estimate with those gains (the ramp from the touch-down estimate, the capped integral;
+    where the detector loses the contact, the ramp again from the estimate, the integral
+    from zero and held until the contact is back)."""
     w, k_i = 7.0, 3.0
     rec = _press_run("theta_xy", 0.01, 1.1, force_bandwidth=w, force_gain=k_i)[3]
     on = np.flatnonzero(rec.force_mode)
@@ -181,13 +183,17 @@ def test_gains_written_after_construction_are_honoured() -> None:
     k_f = w / 50.0  # the observer's default K_O at 1 kHz
     t0 = rec.t[0]
     fn = rec.force[:, 2]  # the plane's normal is +z
-    F0, tt0, F_I = fn[on[0]], rec.t[on[0]] - t0, 0.0
+    F0, tt0, F_I, touching = fn[on[0]], rec.t[on[0]] - t0, 0.0, True
     for k in on:
         tt = rec.t[k] - t0
+        if touching and not rec.contact[k]:
+            F0, tt0, F_I = max(fn[k], 0.0), tt, 0.0
+        touching = bool(rec.contact[k])
         u = min(max((tt - tt0) / 0.3, 0.0), 1.0)  # the default ramp_time
         F_r = F0 + u ** 3 * (10 - 15 * u + 6 * u * u) * (rec.force_des[k] - F0)
         dt = rec.t[k] - rec.t[k - 1]
-        F_I = min(max(F_I + dt * k_i * (F_r - fn[k]), -0.5 * F_r), 0.5 * F_r)
+        if touching:
+            F_I = min(max(F_I + dt * k_i * (F_r - fn[k]), -0.5 * F_r), 0.5 * F_r)
         assert abs(rec.force_cmd[k] - (F_r + F_I + k_f * (F_r - fn[k]))) < 1e-12
     assert abs(F_I) > 1e-4  # the integral acted
 
@@ -294,3 +300,42 @@ def test_free_loop_keeps_its_margin_with_the_velocity_filter() -> None:
         raw, cut = (LoopModel(arm, 1000.0, cutoff_hz=fc).with_extra(ctl.law, ti)
                     .margin(ctl.kp, ctl.kd) for fc in (None, velocity_cutoff(1000.0)))
         assert cut < 1.0 and abs(cut - raw) < 1e-4, (raw, cut)
+
+
+def test_random_arms_press_bounded_or_are_refused_before_the_run(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """Random arms of the settling issue's ranges (``scripts/press_random_arms.py``'s draws,
+    seed 1798134361 taken from the clock, the slide shortened to 1 cm), from arm 0 on until
+    two have pressed: each is refused before its first tick by a named check (arms 0 and 1,
+    2-segment arms whose approach leaves their reach), or it presses bounded: no divergence,
+    the plant's normal force below 3x the set point throughout (touch-down included), the
+    contact kept over the whole slide (force > 0 at every plant step), lifted off at the
+    end."""
+    import importlib.util
+    import sys
+    from pathlib import Path
+
+    spec = importlib.util.spec_from_file_location(
+        "press_random_arms",
+        Path(__file__).resolve().parents[1] / "scripts" / "press_random_arms.py")
+    pr = importlib.util.module_from_spec(spec)
+    monkeypatch.setitem(sys.modules, spec.name, pr)  # its dataclass looks its module up
+    spec.loader.exec_module(pr)  # type: ignore[union-attr]
+    pressed = []
+    for i in range(8):
+        d = pr.draw(1798134361, i, distance=0.01)
+        assert d.plant is not None, d.why
+        result, pipe, log = pr.press(d)
+        if result.startswith("refused"):
+            assert len(pipe.record().t) == 0 and log is None, result
+            continue
+        assert result == "stable", result
+        ticks, F = pr.plant_force(d.plant)
+        slide = (ticks >= pr.T_SLIDE) & (ticks <= pr.T_SLIDE + 0.01 / 0.01 + 0.5)
+        assert F.max() < 3 * pr.FORCE, (i, F.max())
+        assert F[slide].min() > 0.0, (i, F[slide].min())
+        assert F[-200:].max() == 0.0, i  # lifted off
+        pressed.append(i)
+        if len(pressed) == 2:
+            break
+    assert len(pressed) == 2, pressed

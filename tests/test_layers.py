@@ -111,17 +111,25 @@ def test_only_the_charts_branch_on_the_coordinates() -> None:
 
 
 # -- the model owns its state; kernels report by status; no dispatch by exception -----------
-#: What only ``model/`` may touch: the arm's engine, its stamps (which say whether the
-#: Pinocchio ``Data`` still holds a pass) and the engine class itself.
-ENGINE_ATTRIBUTES = {"_engine", "stamp", "touch"}
+#: What only ``model/`` may touch: the arm's engine (``SoftArm._engine``, held as ``_e`` by
+#: ``ArmState``, ``ControlWorkspace`` and ``HybridArm``), its stamps (which say whether the
+#: Pinocchio ``Data`` still holds a pass: ``stamp``, ``ArmState._stamp``), ``touch`` and the
+#: engine class itself.
+ENGINE_ATTRIBUTES = {"_engine", "_e", "stamp", "_stamp", "touch"}
+#: The ``x.data`` read outside ``model/`` (``SoftArm.data`` is the engine's Pinocchio
+#: ``Data``): only these, none a ``SoftArm`` (a study's table, a rigid robot's wrapper).
+OTHER_DATA = {"study.data", "self.robot.data"}
 
 
 def _engine_access(source: str) -> list[int]:
-    """Lines reading an engine attribute (``x._engine``, ``e.stamp``, ``e.touch()``) or
-    importing the ``Engine`` class."""
+    """Lines reading an engine attribute (``x._engine``, ``e.stamp``, ``e.touch()``), a
+    ``.data`` not in :data:`OTHER_DATA` (an arm's Pinocchio data), or importing the
+    ``Engine`` class."""
     lines = []
     for node in ast.walk(ast.parse(source)):
-        if isinstance(node, ast.Attribute) and node.attr in ENGINE_ATTRIBUTES:
+        if isinstance(node, ast.Attribute) and (node.attr in ENGINE_ATTRIBUTES or (
+                node.attr == "data" and isinstance(node.ctx, ast.Load)
+                and ast.unparse(node) not in OTHER_DATA)):
             lines.append(node.lineno)
         elif isinstance(node, ast.ImportFrom) and any(a.name == "Engine" for a in node.names):
             lines.append(node.lineno)
@@ -129,10 +137,13 @@ def _engine_access(source: str) -> list[int]:
 
 
 def test_only_the_model_touches_its_engine() -> None:
-    """Outside ``model/`` nothing reads the arm's engine, its stamps or calls ``touch``: the
-    control layer asks the model (``ArmState``, ``ControlWorkspace``) for what it needs."""
-    probe = "J = arm._engine.J1\ne.stamp += 1\nws.e.touch()\nfrom .engine import Engine\n"
-    assert sorted(_engine_access(probe)) == [1, 2, 3, 4]
+    """Outside ``model/`` nothing reads the arm's engine, its Pinocchio data, its stamps or
+    calls ``touch``: the control layer asks the model (``ArmState``, ``ControlWorkspace``)
+    for what it needs."""
+    probe = ("J = arm._engine.J1\ne.stamp += 1\nws.e.touch()\nfrom .engine import Engine\n"
+             "s._e.data\npin.rnea(arm.model, arm.data, q, v, a)\nstate._stamp\n"
+             "self.data = pin.Data(m)\nd = study.data\n")
+    assert sorted(set(_engine_access(probe))) == [1, 2, 3, 4, 5, 6, 7]
     found = {str(p.relative_to(PACKAGE)): lines for p in MODULES
              if _module(p)[0] != "model" and (lines := _engine_access(p.read_text()))}
     assert not found, found
@@ -156,8 +167,9 @@ def _catches(handler: ast.ExceptHandler, names: set[str]) -> bool:
 
 def _retries(source: str) -> list[int]:
     """Lines of ``try`` blocks that dispatch by exception: a handler of ``TypeError`` that
-    calls again what the ``try`` body called, or a ``TypeError``/``ValueError`` handler
-    around a compiled entry point (kernels report by status)."""
+    calls again what the ``try`` body called or goes on to a loop's next try, or a
+    ``TypeError``/``ValueError`` handler around a compiled entry point (kernels report by
+    status)."""
     lines = []
     for node in ast.walk(ast.parse(source)):
         if not isinstance(node, ast.Try):
@@ -168,7 +180,9 @@ def _retries(source: str) -> list[int]:
         for h in node.handlers:
             again = {ast.unparse(n.func) for b in h.body for n in ast.walk(b)
                      if isinstance(n, ast.Call)} & called
-            if (_catches(h, {"TypeError"}) and again) or (
+            retry = again or any(isinstance(n, ast.Continue) for b in h.body
+                                 for n in ast.walk(b))  # or the loop's next try
+            if (_catches(h, {"TypeError"}) and retry) or (
                     kernel and _catches(h, {"TypeError", "ValueError"})):
                 lines.append(node.lineno)
     return lines
@@ -179,8 +193,10 @@ def test_no_dispatch_by_exception() -> None:
     kernel, and no kernel raises (they return a status the front end names)."""
     probe = ("try:\n    K.k_inputs(q)\nexcept TypeError:\n    K.k_inputs(conv(q))\n"
              "try:\n    e_forward(q)\nexcept ValueError as exc:\n    decode(exc)\n"
-             "try:\n    x = np.asarray(v)\nexcept (TypeError, ValueError):\n    raise Bad\n")
-    assert sorted(_retries(probe)) == [1, 5]
+             "try:\n    x = np.asarray(v)\nexcept (TypeError, ValueError):\n    raise Bad\n"
+             "for f in (g, h):\n    try:\n        y = f(x)\n    except TypeError:\n"
+             "        continue\n")
+    assert sorted(_retries(probe)) == [1, 5, 14]
     found = {str(p.relative_to(PACKAGE)): lines for p in MODULES
              if (lines := _retries(p.read_text()))}
     assert not found, found

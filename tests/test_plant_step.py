@@ -339,6 +339,45 @@ def test_controlled_steps_land_on_periods_and_follow_the_ode() -> None:
     assert dev_w <= STEP_TOLERANCE, (dev_w, reusing.steps)
 
 
+@pytest.mark.parametrize("method", ["ra34pw2", "ros2"])
+def test_fixed_steps_are_whole_and_only_a_failed_one_is_redone(method: str) -> None:
+    """``fixed_step=True`` on the light arm above, released from the same bend (where the
+    error control redoes steps): every attempt is exactly ``max_step``, none redone, and the
+    state is its own attempts chained bit for bit (a second plant's, called here); an
+    attempt that fails (inf: here injected once) is redone at ``SHRINK`` of it, and the
+    steps grow back to ``max_step``, each period still ending on its time."""
+    from pcc_pin.sim.pcc_plant import SHRINK
+
+    rng = np.random.default_rng(2505)
+    arm = SoftArm(2, 0.1, 0.05, 1.0, 0.05, coordinates="theta_xy")
+    q0 = rng.normal(0.0, 0.8, arm.nq)
+    plant, free = PCCPlant(arm, method=method, fixed_step=True), PCCPlant(arm, method=method)
+    plant.set_state(q0, np.zeros(arm.nq))
+    tried: list[float] = []
+    attempt, fail = plant._attempt, [False]
+
+    def spy(q: np.ndarray, v: np.ndarray, h: float) -> tuple:
+        tried.append(h)
+        if fail[0]:
+            fail[0] = False
+            return q, v, math.inf, math.nan
+        return attempt(q, v, h)
+    plant._attempt = spy
+    q, v = q0, np.zeros(arm.nq)
+    for _ in range(20):
+        plant.step(2e-3)
+        for _ in range(2):
+            q, v = free._attempt(q, v, 1e-3)[:2]
+    assert tried == [1e-3] * 40 and plant.steps == 40 and plant.rejected == 0
+    assert plant.q.tobytes() == q.tobytes() and plant.v.tobytes() == v.tobytes()
+    fail[0], n0 = True, len(tried)
+    for k in range(1, 4):
+        plant.step(2e-3)
+        assert plant.time == pytest.approx(0.04 + 2e-3 * k, abs=1e-15)
+    assert plant.rejected == 1 and tried[n0: n0 + 2] == [1e-3, SHRINK * 1e-3]
+    assert tried[-2:] == [1e-3, 1e-3] and np.isfinite(plant.q).all()
+
+
 def test_a_method_not_offered_is_refused() -> None:
     """``method`` outside ``METHODS``: ``InputError`` naming the argument and the choices,
     before any work."""

@@ -127,3 +127,32 @@ def test_scaled_lemniscate_is_eq_22_on_the_paper_arm_and_follows_any_base() -> N
     local = np.diag([1.0, -1.0, -1.0]) @ p22  # (22) in the paper arm's S_0
     np.testing.assert_allclose(p, 0.33 * local, atol=1e-12)
     np.testing.assert_allclose(dp, 0.33 * np.diag([1.0, -1.0, -1.0]) @ dp22, atol=1e-12)
+
+
+def test_identified_model_holds_the_posture_on_its_discretized_arm() -> None:
+    """Issue 20's model mismatch, the reason for ``gains.STIFFNESS_FLOOR``: the Sec. VII arm's
+    model identified from its 48-joint ``DiscretizedArm`` holds the posture reference (24)
+    under the default controller within 1 mm of tip error over [5, 6] s (at the largest;
+    0.88 mm over [5, 7] s), where the time constant's rule alone (``stiffness_floor=0``,
+    ``K_P = 0`` on this arm) leaves several mm: the integral cannot follow a model error that
+    turns with the reference."""
+    import functools
+
+    from pcc_pin.control.trajectories import posture_reference
+    from pcc_pin.identification import identify_from_steps
+
+    nominal = load_arm("katzschmann2019")
+    plant = DiscretizedArm(n_segments=3, length=nominal.lengths, mass=nominal.masses,
+                           links_per_segment=6, base=nominal.base,
+                           gravity=nominal.gravity_vector, stiffness=6 * nominal.stiffnesses,
+                           damping=6 * nominal.dampings)
+    arm = identify_from_steps(plant, nominal, gain=1.0).arm
+    ref = functools.partial(posture_reference, n_segments=3, coordinates=arm.coordinates)
+    errors = []
+    for floor in (None, 0.0):
+        plant.reset()
+        ctl = PccController(arm) if floor is None else PccController(arm, stiffness_floor=floor)
+        log = run_closed_loop(plant, arm, ref, 6.0, pipeline=ControlPipeline(
+            arm, ref, controller=ctl), progress=False)
+        errors.append(float(log.tip_error[log.window(5.0)].max()))
+    assert errors[0] < 1e-3 and errors[1] > 3 * errors[0], errors

@@ -118,3 +118,63 @@ def test_cli_identify_and_predict(tmp_path, capsys) -> None:
     assert main(["predict", "--arm", str(tmp_path / "none.toml"), "--recording", cfg]) == 2
     err = capsys.readouterr().err
     assert "--recording" in err and "none.toml" in err
+
+
+def test_select_arx_finds_the_orders_of_a_true_arx_model(monkeypatch) -> None:
+    """Outputs of a stable ARX(2, 3) process (noise-free): orders below it cannot predict
+    the validation part exactly, so the chosen ones contain it and predict held-out data
+    exactly; with noise the validation score is the RMS of the predicted rows only (not the
+    measured start the simulation copies); an unstable candidate (a hand-made pole at 10,
+    which overflows) scores inf without a warning or an error and is not chosen."""
+    import warnings
+
+    from pcc_pin.errors import InputError
+    from pcc_pin.identification import baselines
+    from pcc_pin.identification.baselines import select_arx
+
+    rng = np.random.default_rng(24)
+    n_out, m = 3, 2
+    A1, A2 = 1.2 * np.eye(n_out), -0.5 * np.eye(n_out)  # poles at 0.6 +- 0.37i
+    A1 += 0.05 * rng.normal(size=(n_out, n_out))
+    B = 0.1 * rng.normal(size=(3, n_out, m))
+    U = np.cumsum(rng.normal(size=(1600, m)), axis=0) * 0.05  # a random walk
+    Y = np.zeros((1600, n_out))
+    for k in range(2, 1600):
+        Y[k] = A1 @ Y[k - 1] + A2 @ Y[k - 2] + sum(B[b] @ U[k - b] for b in range(3)) + 0.01
+    P = Y.reshape(-1, 1, 3)
+    theta, na, nb, cv = select_arx(U[:1200], P[:1200], [(1, 1), (1, 2), (2, 2), (2, 3),
+                                                        (3, 5)])
+    assert na >= 2 and nb >= 3 and cv < 1e-6
+    held = simulate_arx(theta, U[1200:], P[1200:], na, nb)
+    assert np.abs(held - P[1200:]).max() < 1e-9
+    # the score, recomputed here on the validation part's predicted rows alone
+    Pn = P + 1e-3 * rng.normal(size=P.shape)
+    cut = 800
+    for na, nb in ((2, 3), (3, 10)):
+        _, _, _, cv = select_arx(U[:1200], Pn[:1200], [(na, nb)])
+        start = max(na, nb - 1)
+        pred = simulate_arx(fit_arx(U[:cut], Pn[:cut], na, nb), U[cut:1200], Pn[cut:1200],
+                            na, nb)
+        d = (pred - Pn[cut:1200])[start:]
+        assert cv == pytest.approx(np.sqrt((d ** 2).sum(-1).mean()) * 1e3, rel=1e-12)
+    fit = baselines.fit_arx
+
+    def unstable_11(inputs, positions, na=2, nb=2):  # ARX(1, 1) made unstable: y_k = 10 y_k-1
+        theta = fit(inputs, positions, na, nb)
+        if (na, nb) == (1, 1):
+            theta = theta.copy()
+            theta[:, :n_out] = 10 * np.eye(n_out)
+        return theta
+
+    monkeypatch.setattr(baselines, "fit_arx", unstable_11)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert select_arx(U[:1200], P[:1200], [(1, 1)])[3] == np.inf
+        _, na, nb, cv = select_arx(U[:1200], P[:1200], [(1, 1), (2, 3)])
+    assert (na, nb) == (2, 3) and cv < 1e-6
+    with pytest.raises(ParameterError, match="orders"):
+        select_arx(U, P, [])
+    with pytest.raises(ParameterError, match="split"):
+        select_arx(U, P, split=1.0)
+    with pytest.raises(InputError, match="rows"):
+        select_arx(U[:100], P[:100], [(3, 5)])

@@ -59,12 +59,21 @@ def clearances(arm: SoftArm, scene: Scene, c: np.ndarray, reach: float = QUERY_R
     """``(d, dd/dc)``: each ball-obstacle pair's signed distance [m] (k,) within ``reach``
     [m] and its Jacobian (k, nq) in ``theta_xy`` (module docstring) at the curvature vectors
     ``c``."""
+    return _pairs(arm, scene, c, reach)[1:]
+
+
+def _pairs(arm: SoftArm, scene: Scene, c: np.ndarray, reach: float
+           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`clearances` with each pair's key (``ball * len(scene) + obstacle``), sorted by
+    it: ``(keys (k,), d (k,), dd/dc (k, nq))``."""
     xy = arm.with_coordinates("theta_xy")
     sf = Surface.of(xy)
     pts = backbone_points(xy, c, sf.segment, sf.fraction)
     prox = scene.query(pts.position, sf.radius, reach)
     J = np.einsum("ka,kam->km", prox.normal, pts.linear[prox.sphere])
-    return prox.distance, J
+    keys = prox.sphere * len(scene) + prox.obstacle
+    order = np.argsort(keys, kind="stable")
+    return keys[order], prox.distance[order], J[order]
 
 
 @dataclass(frozen=True)
@@ -89,6 +98,12 @@ def clear_reach(arm: SoftArm, scene: Scene, target: object, margin: float,
     ``max_change`` [rad]: each coordinate stays within that of ``start`` (a trust region: a
     path's postures then change continuously instead of jumping to another branch).
 
+    The answer is a converged pass's (Kraft's test at ``ftol = 1e-12``: the last step changed
+    the cost by < 1e-12 m^2 and the constraints are violated by < 1e-12 m in sum, so the
+    margin holds to that; a tip rounded differently or a target moved by up to 1e-9 m give
+    the same answer, tested); a pass stopped at the iteration limit is continued from where
+    it stopped (at most 4 passes).
+
     Raises:
         InputError: a negative margin, a target not (3,), an extensible arm.
     """
@@ -112,8 +127,10 @@ def clear_reach(arm: SoftArm, scene: Scene, target: object, margin: float,
         dc = c - cr
         return (0.5 * e @ e + 0.5 * w * dc @ dc, xy.tip_jacobian(c).T @ e + w * dc)
 
-    # SLSQP takes constraints of a fixed size: the ``size`` smallest pair distances (every
-    # pair within reach at the solve's start), re-solved while that set grows
+    # SLSQP takes constraints of a fixed size: one per ball-obstacle pair within reach where
+    # a pass starts (each pair its own smooth distance: the k smallest, sorted, permute their
+    # Jacobian rows as the order changes, and SLSQP then stalled at its iteration limit on a
+    # point that one ulp of the tip moved), passes repeated until one converges on them all
     def bends(c: np.ndarray) -> np.ndarray:
         return theta_max ** 2 - np.sum(c.reshape(n, 2) ** 2, axis=1)
 
@@ -125,31 +142,29 @@ def clear_reach(arm: SoftArm, scene: Scene, target: object, margin: float,
 
     c = c0
     for _ in range(4):
-        d0, _ = clearances(xy, scene, c, reach)
-        size = d0.size
+        keys = _pairs(xy, scene, c, reach)[0]  # the pairs within reach where the pass starts
 
-        def pairs(x: np.ndarray, size: int = size) -> np.ndarray:
-            d = clearances(xy, scene, x, reach)[0] - margin
-            out = np.full(size, reach)
-            out[: min(size, d.size)] = np.sort(d)[:size]
-            return out
-
-        def pairs_jac(x: np.ndarray, size: int = size) -> np.ndarray:
-            d, J = clearances(xy, scene, x, reach)
-            out = np.zeros((size, nq))
-            order = np.argsort(d)[:size]
-            out[: order.size] = J[order]
-            return out
+        def pairs(x: np.ndarray, keys: np.ndarray = keys) -> tuple[np.ndarray, np.ndarray]:
+            """Each pair's ``d - margin`` (a pair that left the query range at ``reach -
+            margin``, where it left: continuous) and its Jacobian."""
+            k, d, J = _pairs(xy, scene, x, reach)
+            at = np.searchsorted(keys, k)
+            kept = at < keys.size
+            kept[kept] = keys[at[kept]] == k[kept]
+            out, jac = np.full(keys.size, reach - margin), np.zeros((keys.size, nq))
+            out[at[kept]], jac[at[kept]] = d[kept] - margin, J[kept]
+            return out, jac
 
         cons = [{"type": "ineq", "fun": bends, "jac": bends_jac}]
-        if size:
-            cons.append({"type": "ineq", "fun": pairs, "jac": pairs_jac})
+        if keys.size:
+            cons.append({"type": "ineq", "fun": lambda x, f=pairs: f(x)[0],
+                         "jac": lambda x, f=pairs: f(x)[1]})
         bounds = None if max_change is None else list(zip(c0 - max_change, c0 + max_change))
         res = scipy.optimize.minimize(cost, c, jac=True, method="SLSQP", constraints=cons,
-                                      bounds=bounds, options={"maxiter": 200, "ftol": 1e-12})
+                                      bounds=bounds, options={"maxiter": 500, "ftol": 1e-12})
         c = res.x
-        d = clearances(xy, scene, c, reach)[0]
-        if d.size == size:
+        k, d, _ = _pairs(xy, scene, c, reach)
+        if res.success and np.isin(k, keys).all():  # converged, on every pair within reach
             break
     err = float(np.linalg.norm(xy.tip(c) - p))
     return ClearReach(c, err, float(d.min()) if d.size else math.inf,

@@ -99,10 +99,12 @@ def run_closed_loop(plant: Plant, arm: SoftArm, reference: Reference, duration: 
     Each tick (:func:`~pcc_pin.control.loop.run_ticks`, the hardware loop's, on a
     :class:`TorqueRig` and a simulated clock): read ``plant.frames()``, estimate,
     reference/IK, control, check, ``plant.apply``, ``plant.step(1 / rate_hz)``. Any
-    ``Plant`` works: nothing else of it is touched. The default pipeline's gains are designed
-    for ``rate_hz`` (:func:`~pcc_pin.control.gains.default_gains`); before the first tick the
-    reference is checked (:meth:`ControlPipeline.check_reference`: a tip target within reach,
-    a configuration within the curvature limit).
+    ``Plant`` works: nothing else of it is touched. The default pipeline's controller is
+    ``PccController(arm, rate_hz=rate_hz)`` (``TwistController`` for a twisting arm), its
+    default gains the compliant rule at :data:`~pcc_pin.control.gains.TIME_CONSTANT_TARGET`
+    designed for ``rate_hz``; before the first tick the reference is checked
+    (:meth:`ControlPipeline.check_reference`: a tip target within reach, a configuration
+    within the curvature limit).
 
     Raises:
         DivergenceError: a non-finite or out-of-envelope value (moments above ``max_moment``
@@ -175,8 +177,8 @@ def likely_cause(pipe: ControlPipeline, plant: Plant, rate_hz: float) -> str:
         bound = (f"stable below {s:.3g}x of them" if s > 0 else
                  "no scale of them is stable")
         return (f"likely cause: the gains are beyond the stable bound at {rate_hz:g} Hz "
-                f"(spectral radius {rho:.4g}, {bound}); use default_gains(arm, {rate_hz:g}) "
-                "or lower kp, kd, or raise the rate")
+                f"(spectral radius {rho:.4g}, {bound}); use PccController's default gains "
+                "(kp, kd not given) or lower kp, kd, or raise the rate")
     ik = pipe.ik
     if pipe.kind == "tip":
         theta = np.hypot(ik.c[0::2], ik.c[1::2])
@@ -186,12 +188,14 @@ def likely_cause(pipe: ControlPipeline, plant: Plant, rate_hz: float) -> str:
                     f"{(on + 1).tolist()} on the curvature limit theta_max = "
                     f"{ik.theta_max:.3g} rad): move or scale the reference")
     g = lm.stable_scale(ctl.kp, ctl.kd)
+    # lower gains by the controller's own rule (the compliant one unless built stiff)
+    lower = (f"default_gains(arm, {rate_hz:g}"
+             + ("" if ctl.time_constant is None else f", time_constant={ctl.time_constant:g}")
+             + ", gain_margin=4)")
     if isinstance(plant, PCCPlant) and _same_arm(plant.arm, arm):
         return (f"likely cause: a motion far from the linearised states or a reference too "
                 f"fast (the model is the plant's and the gains have a gain margin of {g:.3g} "
-                f"at {rate_hz:g} Hz): slow the reference or lower the gains "
-                f"(default_gains(arm, {rate_hz:g}, gain_margin=4))")
+                f"at {rate_hz:g} Hz): slow the reference or lower the gains ({lower})")
     return (f"likely cause: the model far from the plant (on the model the gains have a gain "
             f"margin of {g:.3g} at {rate_hz:g} Hz): identify the arm on this plant "
-            f"(identify_from_steps) or lower the gains (default_gains(arm, {rate_hz:g}, "
-            f"gain_margin=4))")
+            f"(identify_from_steps) or lower the gains ({lower})")

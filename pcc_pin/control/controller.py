@@ -61,6 +61,7 @@ from .gains import (
     DEFAULT_RATE_HZ,
     PAPER_KD,
     PAPER_KP,
+    STIFFNESS_FLOOR,
     TIME_CONSTANT_TARGET,
     check_gains,
     default_gains,
@@ -93,14 +94,17 @@ class PccController:
 
         feedback: ``"modal"`` (default) or ``"paper"`` (module docstring).
         time_constant: the modal law's compliance parameter [s], the slowest closed-loop
-            time constant aimed at. Default None: the stiff rule (``K_P = 2.5 k``, which
-            rejects a model's error: 0.6 mm on the paper's arm driving its
-            ``DiscretizedArm``) with the bandwidth for
-            :data:`~pcc_pin.control.gains.TIME_CONSTANT_TARGET`. Given: each segment's
-            softest ``K_P`` whose quasi-static mode meets it (``default_gains(...,
-            time_constant=)``) and the softest bandwidth whose sampled loop meets it
-            (:func:`~pcc_pin.control.feedback.settling_bandwidth`); larger is softer and
-            slower, and a model's error shows more (5.0 mm on that arm at 0.3 s).
+            time constant aimed at (default
+            :data:`~pcc_pin.control.gains.TIME_CONSTANT_TARGET`, 0.3 s): each segment's
+            softest ``K_P`` whose quasi-static mode meets it, at least ``stiffness_floor``
+            ``k`` (``default_gains(..., time_constant=)``), and the softest bandwidth whose
+            sampled loop meets it (:func:`~pcc_pin.control.feedback.settling_bandwidth`);
+            larger is softer and slower. None: the stiff rule ``K_P = 2.5 k`` with the
+            bandwidth for 0.3 s (the default before; 0.60 mm on the paper's arm driving its
+            ``DiscretizedArm``, against 0.72 mm by default).
+        stiffness_floor: the floor on ``K_P / k`` with ``time_constant`` (default
+            :data:`~pcc_pin.control.gains.STIFFNESS_FLOOR`: what rejects a model's error on
+            a moving reference; 0: the time constant's rule alone, 5.0 mm on that arm).
         bandwidth: the modal law's ``w`` [rad/s] (overrides ``time_constant``'s).
         zeta: the modal law's damping ratio.
         integral: the integral action (:class:`~pcc_pin.control.feedback.IntegralAction`);
@@ -121,8 +125,9 @@ class PccController:
     def __init__(self, arm: SoftArm, kp: Sequence[float] | None = None,
                  kd: Sequence[float] | None = None, eps: float = 0.05, *,
                  rate_hz: float = DEFAULT_RATE_HZ, check: bool = True,
-                 feedback: Feedback = "modal", time_constant: float | None = None,
-                 bandwidth: float | None = None,
+                 feedback: Feedback = "modal",
+                 time_constant: float | None = TIME_CONSTANT_TARGET,
+                 stiffness_floor: float = STIFFNESS_FLOOR, bandwidth: float | None = None,
                  zeta: float = ZETA, integral: bool | None = None,
                  integral_time: float | None = None) -> None:
         if feedback not in FEEDBACKS:
@@ -135,11 +140,13 @@ class PccController:
         self.rate_hz = float(rate_hz)
         if time_constant is not None and not 0.0 < time_constant < math.inf:
             raise InputError(f"time_constant must be finite and > 0 [s], got {time_constant}")
-        #: the compliant rule's time constant [s] (None: the stiff rule)
-        self.time_constant = None if time_constant is None else float(time_constant)
+        #: the compliant rule's time constant [s] (None: the stiff rule, and "paper")
+        self.time_constant = (None if time_constant is None or feedback == "paper" else
+                              float(time_constant))
         # the modal law's default gains are the rule's: (23) leaves quasi-static modes slow
-        dkp, dkd = (default_gains(arm, rate_hz, paper=feedback == "paper", time_constant=(
-            None if feedback == "paper" else time_constant))
+        dkp, dkd = (default_gains(arm, rate_hz, paper=feedback == "paper",
+                                  time_constant=self.time_constant,
+                                  stiffness_floor=stiffness_floor)
             if kp is None or kd is None else (None, None))
         from ..model import kernels  # compiled (loaded with the arm)
 

@@ -45,12 +45,16 @@ class ForceTask:
         force: ``t -> F_d`` [N] >= 0, the normal force to hold in contact.
         normal: (3,) unit normal out of the surface.
         duration: the task's length [s] (after it, the path holds its end).
+        level: ``n . p`` [m] of the tip (the centre of its ball) touching the surface, or
+            None (unknown: :func:`~pcc_pin.control.press_check.check_press` has nothing to
+            plan on); the path is in contact where it is at or below it.
     """
 
     path: Reference
     force: Callable[[float], float]
     normal: np.ndarray
     duration: float
+    level: float | None = None
 
     def __post_init__(self) -> None:
         n = as_vector(self.normal, 3, "normal")
@@ -67,7 +71,7 @@ class ForceTask:
         path, force = self.path, self.force
         return ForceTask(lambda t: path(max(t - delay, 0.0)),
                          lambda t: force(max(t - delay, 0.0)), self.normal,
-                         self.duration + delay)
+                         self.duration + delay, self.level)
 
 
 def _move(t: float, t0: float, duration: float, size: float) -> tuple[float, float, float]:
@@ -140,4 +144,4 @@ def press_and_slide(start: object, normal: object, direction: object, force: flo
     def force_of(t: float) -> float:
         return force * (1.0 - smooth_step((t - t_release) / ramp_time)[0])
 
-    return ForceTask(path, force_of, n, duration)
+    return ForceTask(path, force_of, n, duration, float(n @ p0) - height)

@@ -62,6 +62,25 @@ PAPER_KD = (0.002, 0.0, 0.002, 0.0, 0.002, 0.0)
 GAIN_MARGIN = 2.0
 #: Default ``K_P / k`` of the rule.
 STIFFNESS_RATIO = 2.5
+#: The compliant rule's floor on ``K_P / k`` (``default_gains(..., time_constant=)``, the
+#: default controller's): the stiffness that rejects a model's error on a moving reference,
+#: which the integral cannot follow. A model error ``d`` turning with the reference at ``w_r``
+#: meets the PD's stiffness ``(1 + c) k`` and the integral ``tau_I`` (the integrand is that
+#: stiffness over ``tau_I``), so it leaves ``e = e_0 x / ((1 + c) sqrt(1 + x^2))``,
+#: ``x = w_r tau_I``, ``e_0 = d / k`` (the arm's own stiffness alone). Measured on the model
+#: identified from the Sec. VII arm's ``DiscretizedArm`` (posture reference (24), ``w_r = 2``
+#: rad/s, tip error over [5, 7] s; ``tau_I`` 0.207-0.256 s for c 2.5-1.3) the law holds
+#: within 3 % with ``e_0`` = 5.4 mm for the RMS (c 1.3-2.5) and 6.6 mm for the largest error
+#: (c 1.8-2.5; 7.1 mm at 1.5):
+#: issue 20's 1 mm at the largest needs ``c >= 1.78`` (1.8: 1.000 mm, 2.0: 0.884 mm, 1.5:
+#: 1.26 mm; RMS 0.791, 0.719, 0.944 mm). The floor is 2.0, not 1.8: the integral's wind-up
+#: after a push (a second bump of ~1 % of the length ~1.9 s after it, which the PD alone does
+#: not have: 1.40 s at any floor) crosses 1 % with a softer PD on one 6-segment arm (seed
+#: 27128, arm 15: 2.13 s at 1.5, 2.10 s at 1.8, 2.06 s at 1.9, 1.44 s at 2.0 and 1.47 s at
+#: 2.5; target 2 s; the bump's peak 0.983 % of the length at 2.0, 0.873 % at 2.5: thin).
+#: ``stiffness_floor=0`` is the time constant's rule alone (``K_P = 0`` on the Sec. VII arm,
+#: 5.0 mm RMS).
+STIFFNESS_FLOOR = 2.0
 #: Stiffness [N m/rad] the rule uses for a segment with k = 0 (its K_P would vanish).
 MIN_STIFFNESS = 1e-3
 #: The slowest closed-loop time constant [s] the modal law's defaults aim at (its one
@@ -129,7 +148,8 @@ def qs_stiffness_ratio(k: np.ndarray, beta: np.ndarray, rate_hz: float,
 def default_gains(arm: SoftArm, rate_hz: float = DEFAULT_RATE_HZ,
                   gain_margin: float = GAIN_MARGIN,
                   stiffness_ratio: float = STIFFNESS_RATIO, paper: bool = True,
-                  time_constant: float | None = None
+                  time_constant: float | None = None,
+                  stiffness_floor: float = STIFFNESS_FLOOR
                   ) -> tuple[np.ndarray, np.ndarray]:
     """``(K_P, K_D)`` diagonals (nq,) [N m/rad], [N m s/rad] for ``arm`` at ``rate_hz``
     (default 1 kHz), by the rule of the module docstring:
@@ -140,34 +160,38 @@ def default_gains(arm: SoftArm, rate_hz: float = DEFAULT_RATE_HZ,
     phi gain is ``k_i + k_P,i``. Eq. (23) for a 3-segment arm where it passes the same
     quasi-static test (``paper=False``: the rule always; under (23) a stiff, well damped
     segment's tangential mode creeps with ``beta / kp_phi``: 0.42 s on one arm, whatever
-    the modal law does). ``time_constant`` [s] (the modal law's compliance parameter): in
-    place of ``stiffness_ratio``, each segment's softest ratio whose quasi-static mode decays
-    within :data:`QS_SHARE` of it (:func:`qs_stiffness_ratio`), and never (23). The price,
-    measured on ``DiscretizedArm`` with the identified model (posture reference (24), turning
-    at 2 rad/s, which the integral cannot follow): 5.0 mm at the tip with ``time_constant =
-    0.3`` (``K_P = 0`` there) against 0.60 mm with the stiff rule (issue 20's target 1 mm;
-    ``stiffness_ratio`` 1.6 gives 0.88 mm).
+    the modal law does). ``time_constant`` [s] (the modal law's compliance parameter, the
+    default controller's): in place of ``stiffness_ratio``, each segment's softest ratio whose
+    quasi-static mode decays within :data:`QS_SHARE` of it (:func:`qs_stiffness_ratio`), at
+    least ``stiffness_floor`` (default :data:`STIFFNESS_FLOOR`: what rejects a model's error on
+    a moving reference), and never (23). Measured on ``DiscretizedArm`` with the identified
+    model (posture reference (24), turning at 2 rad/s, which the integral cannot follow), tip
+    RMS after 5 s: 0.719 mm (0.884 mm at the largest) with ``time_constant = 0.3`` (the floor
+    binds there), 5.0 mm with ``stiffness_floor=0`` (``K_P = 0``), 0.60 mm (0.72) with the
+    stiff rule (issue 20's target 1 mm).
     Extensible segments: the same rule on ``delta_L`` with the axial stiffness and damping
     ``ka_i``, ``ba_i`` [N/m], [N s/m] (the axial mode is quasi-static between ticks like the
     bending ones).
 
     Raises:
         InputError: ``rate_hz`` not finite and > 0, ``gain_margin`` not > 1,
-            ``stiffness_ratio`` not >= 0 or ``time_constant`` not > 0.
+            ``stiffness_ratio`` or ``stiffness_floor`` not >= 0 or ``time_constant`` not > 0.
     """
     if not 0.0 < rate_hz < math.inf:
         raise InputError(f"rate_hz must be finite and > 0 [Hz], got {rate_hz}")
     if not 1.0 < gain_margin < math.inf:
         raise InputError(f"gain_margin must be finite and > 1, got {gain_margin}")
-    if not 0.0 <= stiffness_ratio < math.inf:
-        raise InputError(f"stiffness_ratio must be finite and >= 0, got {stiffness_ratio}")
+    for name, v in (("stiffness_ratio", stiffness_ratio), ("stiffness_floor", stiffness_floor)):
+        if not 0.0 <= v < math.inf:
+            raise InputError(f"{name} must be finite and >= 0, got {v}")
     if time_constant is not None and not 0.0 < time_constant < math.inf:
         raise InputError(f"time_constant must be finite and > 0 [s], got {time_constant}")
     n, T, lay = arm.n_segments, 1.0 / rate_hz, arm.layout
 
     def rule(k: np.ndarray, beta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        ratio = (stiffness_ratio if time_constant is None else
-                 qs_stiffness_ratio(k, beta, rate_hz, QS_SHARE * time_constant, gain_margin))
+        ratio = (stiffness_ratio if time_constant is None else np.maximum(
+            qs_stiffness_ratio(k, beta, rate_hz, QS_SHARE * time_constant, gain_margin),
+            stiffness_floor))
         kp_s = np.minimum(ratio * np.maximum(k, MIN_STIFFNESS), beta / (gain_margin * T))
         return kp_s, beta / gain_margin - kp_s * T / 2
 
@@ -206,7 +230,8 @@ def check_gains(arm: SoftArm, kp: Sequence[float], kd: Sequence[float], rate_hz:
             N m s/rad (with kp = 5 N m/rad) is unstable at 1000 Hz (spectral radius 2.03):
             along these gains the loop is stable below 0.494x (kd < 0.0987 N m s/rad with
             kp < 2.47 N m/rad); keeping kp, kd must stay below about 0.0975 N m s/rad
-            (k_D + k_P T/2 < beta_i, ...); default_gains(arm, 1000) gives kp [...], kd [...]",
+            (k_D + k_P T/2 < beta_i, ...); the default controller's, default_gains(arm, 1000,
+            time_constant=0.3), are kp [...], kd [...]",
             that no kd is stable with that kp (``k_P T/2`` alone past ``beta_i``; the bound
             on kp), or that no scale of these gains is stable at this rate.
         ShapeError: gains not (2n,).
@@ -223,10 +248,12 @@ def unstable_message(lm: LoopModel, kp: np.ndarray, kd: np.ndarray, rho: float) 
     """The one-line diagnosis of unstable gains ``(kp, kd)`` on the loop ``lm``."""
     arm, rate = lm.arm, lm.rate_hz
     s = lm.stable_scale(kp, kd)
-    dkp, dkd = default_gains(arm, rate)
-    hint = (f"default_gains(arm, {rate:g}) gives kp {_fmt(dkp)}, kd {_fmt(dkd)}"
+    # PccController's own default gains (the compliant rule), not the stiff rule's
+    dkp, dkd = default_gains(arm, rate, time_constant=TIME_CONSTANT_TARGET)
+    hint = (f"the default controller's, default_gains(arm, {rate:g}, time_constant="
+            f"{TIME_CONSTANT_TARGET:g}), are kp {_fmt(dkp)}, kd {_fmt(dkd)}"
             if lm.stable(dkp, dkd) else
-            "no default gains are stable either: raise the control rate")
+            "the default controller's gains are unstable too: raise the control rate")
     none = arm.dampings <= 0.0
     if arm.extensible:
         none |= arm.axial_dampings <= 0.0

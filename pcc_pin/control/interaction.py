@@ -90,8 +90,17 @@ and the one the baseline stands for). The detector is armed once the
 baseline has settled, ``3 / (BASELINE_RATIO K_O)`` after the start (0.6 s at 1 kHz: the task
 must not touch before).
 
-Contact ends where the task's force falls to 0 or the detector loses contact: the IK restarts
-from the measured posture, the settling controller's integral action from zero (it wound up
+Contact ends where the task's force falls to 0, not where the detector loses it: while the
+task asks a force, the force law's push along ``n`` (its normal damping against it) is the
+approach back to the surface (a touch-down bounce, a stick-slip's lift; leaving force mode
+there put the path's touching level back in command, which holds the tip on the surface with
+no force: seed 1 arm 3 of ``scripts/press_random_arms.py`` chattered in and out and ended its
+slide at 0.02 N, 98 %; held, 5.2 %). A loss restarts the ramp from the estimate and the
+integral from zero, the integral frozen while nothing is touched (wound up over a flight, it
+cost the rig's dry run 4.4 -> 42 % over its slide). Before a run
+:func:`~.press_check.check_press` plans the contact phase (a slide toward the edge of the
+workspace on the surface is refused). At the end of contact the IK restarts from the
+measured posture, the settling controller's integral action from zero (it wound up
 along ``n``, where ``P`` kept it from acting), and the path is blended in from the measured
 tip over ``blend_time`` (no step in the command). The normal damping defaults to the normal tip
 damping the settling controller gives at touch-down
@@ -108,7 +117,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import ContactError, InputError
+from ..errors import InputError
 from ..model.arm import SoftArm
 from ..sim.contact import ContactModel
 from .controller import PccController
@@ -118,6 +127,7 @@ from .gains import DEFAULT_RATE_HZ
 from .ik import TipIK, check_reach
 from .observer import ContactDetector, MomentumObserver
 from .pipeline import Tick
+from .press_check import check_press, normal_inverse
 from .trajectories import Reference, blend, smooth_step
 
 #: Default gains of the tip IK [1/s^2], [1/s] (a critically damped 5 rad/s loop, softer than
@@ -163,33 +173,6 @@ class InteractionRecord:
     def save(self, path: str) -> None:
         """Write the arrays to ``path`` (``.npz``)."""
         np.savez_compressed(path, **{k: getattr(self, k) for k in self.__dataclass_fields__})
-
-
-#: Largest part of the unit normal outside the tip Jacobian's range (:func:`normal_inverse`).
-RANGE_TOL = 1e-6
-
-
-def normal_inverse(J: np.ndarray, Kinv: np.ndarray, n: np.ndarray) -> np.ndarray:
-    """``r = K^-1 J^T (J K^-1 J^T)^+ n`` (nq,) (module docstring): for the tip Jacobian ``J``
-    (3, nq), the inverse stiffness ``Kinv`` (nq, nq) and the unit normal ``n`` (3,), with
-    ``r^T J^T = n^T`` (then ``r^T J_n^T = 1``); the pseudo-inverse on ``J``'s range where
-    ``J`` loses rank (its eigenvalues below ``1e-12`` of the largest dropped).
-
-    Raises:
-        ContactError: ``n`` is not in that range (its part outside above
-            :data:`RANGE_TOL`): a normal along a straight arm's axis.
-    """
-    M = J @ Kinv @ J.T
-    w, V = np.linalg.eigh(M)
-    keep = w > 1e-12 * w.max()
-    a = V[:, keep].T @ n
-    if np.linalg.norm(n - V[:, keep] @ a) > RANGE_TOL:
-        raise ContactError(
-            "HybridForceControl: the surface's normal has a part no bending moment produces "
-            f"(the tip Jacobian has rank {int(keep.sum())}, the normal along the arm's axis: "
-            "a straight arm pressing along itself); bend the arm before the contact (a task "
-            "whose press point is not straight below or above the base)")
-    return Kinv @ J.T @ (V[:, keep] @ (a / w[keep]))
 
 
 def _normal_admittance(Jn: np.ndarray, D: np.ndarray) -> float:
@@ -271,6 +254,7 @@ class HybridForceControl:
         self._damping = self.normal_damping
         self._rows: list[tuple] = []
         self._t0: float | None = None
+        self._touching = False
 
     @staticmethod
     def default_estimator(arm: SoftArm, rate_hz: float,
@@ -314,9 +298,11 @@ class HybridForceControl:
 
     def check_reference(self, duration: float) -> None:
         """Raise before a run if the task's path leaves the arm's reach
-        (:func:`~pcc_pin.control.ik.check_reach`)."""
+        (:func:`~pcc_pin.control.ik.check_reach`) or its contact phase cannot be pressed
+        (:func:`~pcc_pin.control.press_check.check_press`)."""
         check_reach(self.arm, self.task.path, duration, self.ik.theta_max,
                     max_elongation=self.ik.max_elongation)
+        check_press(self.arm, self.task, INTEGRAL_SHARE, self.ik.theta_max)
 
     def record(self) -> InteractionRecord:
         """The rows so far (:class:`InteractionRecord`)."""
@@ -354,15 +340,20 @@ class HybridForceControl:
             J = self._xy.tip_jacobian(est.c)
             normal_inverse(J, self._Kinv, n)  # before any work
             self._force_mode, self._t_touch, self._F_touch, self._F_I = True, tt, fn, 0.0
+            self._touching = True
             Jn = n @ J
             if self.normal_damping is None:
                 self._damping = self.settling_damping(est.c, Jn)
             self._gains = self.gains(est.c, Jn)
-        elif self._force_mode and (F_d <= 0.0 or not contact):
+        elif self._force_mode and F_d <= 0.0:  # not on a lost contact (module docstring)
             self._force_mode = False
             self.ik.reset(est.q, est.dq)
             self.controller.reset()  # its integral wound up along n, where P held it
             self._target = _shifted_blend(task.path, tt, est.tip, self.blend_time)
+        elif self._force_mode and contact != self._touching:  # lost (or back): module docstring
+            self._touching = contact
+            if not contact:  # the ramp restarted from the estimate, the integral from zero
+                self._t_touch, self._F_touch, self._F_I = tt, max(fn, 0.0), 0.0
         x, dx, ddx = self._target(tt)
         tip, vel = est.tip, est.tip_velocity
         if self._force_mode:  # the IK's normal error removed (module docstring)
@@ -397,7 +388,8 @@ class HybridForceControl:
         F_r = self._F_touch + s * (F_d - self._F_touch)
         cap = INTEGRAL_SHARE * F_r
         _, k_i, k_f = self._gains
-        self._F_I = min(max(self._F_I + dt * k_i * (F_r - fn), -cap), cap)
+        if self._touching:  # out of contact nothing is measured to integrate
+            self._F_I = min(max(self._F_I + dt * k_i * (F_r - fn), -cap), cap)
         return F_r + self._F_I + k_f * (F_r - fn)
 
     def _split(self, c: np.ndarray, dc: np.ndarray, dc_t: np.ndarray, tau: np.ndarray,

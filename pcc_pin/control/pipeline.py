@@ -65,8 +65,10 @@ class ControlPipeline:
         arm: the controller's model (its base must be the plant's S_0).
         reference: callable ``t -> (x, dx, ddx)``, tip (3,) or configuration (nq,) in the
             arm's coordinates (convert others with :func:`pcc_pin.model.charts.convert`).
-        controller, ik, estimator: defaults are built from ``arm`` (the controller's gains by
-            :func:`~pcc_pin.control.gains.default_gains` at ``rate_hz``).
+        controller, ik, estimator: defaults are built from ``arm`` (the controller:
+            ``PccController(arm, rate_hz=rate_hz)``, ``TwistController`` for a twisting arm,
+            with PccController's default gains, the compliant rule at
+            :data:`~pcc_pin.control.gains.TIME_CONSTANT_TARGET`).
         blend_time: a tip reference is reached from the initial tip over this time [s]
             (quintic blend; the lemniscate starts far from a straight arm).
         measured_tip_velocity: the IK's velocity term uses the tip velocity the estimator

@@ -62,12 +62,21 @@ class ArmSource:
         links_per_segment: links per segment of the discretized plant.
         plant_method: the step of the ``"pcc"`` plant, one of
             :data:`~pcc_pin.sim.pcc_plant.METHODS` (``PCCPlant``'s ``method``).
+        fixed_step, reuse_derivatives: ``PCCPlant``'s (a period in equal steps of at most
+            ``max_step`` without error control; a period's later steps reusing its first
+            one's inertial derivatives); ``"pcc"`` only.
+
+    Raises:
+        InputError: a field out of its set or range, or ``fixed_step`` /
+            ``reuse_derivatives`` with a plant other than ``"pcc"`` (they would be ignored).
     """
 
     arm: str | SoftArm | ArmRanges = "katzschmann2019"
     plant: str = "pcc"
     links_per_segment: int = 6
     plant_method: str = "ra34pw2"
+    fixed_step: bool = False
+    reuse_derivatives: bool = False
 
     def __post_init__(self) -> None:
         if self.plant not in PLANTS:
@@ -87,6 +96,11 @@ class ArmSource:
         elif not isinstance(self.arm, (str, SoftArm)):
             raise InputError(f"arm must be a preset name, a SoftArm or an ArmRanges, got "
                              f"{type(self.arm).__name__}")
+        for name, on in (("fixed_step", self.fixed_step),
+                         ("reuse_derivatives", self.reuse_derivatives)):
+            if on and self.plant != "pcc":  # PCCPlant's options: the other plant has none
+                raise InputError(f"{name} (SoftArmEnv's plant_{name}) is the \"pcc\" plant's "
+                                 f"(PCCPlant's), got it with plant={self.plant!r}")
         if not isinstance(self.links_per_segment, int) or self.links_per_segment < 1:
             raise InputError(f"links_per_segment must be an integer >= 1, got "
                              f"{self.links_per_segment!r}")
@@ -109,11 +123,14 @@ class ArmSource:
         return arm.with_coordinates("theta_xy")
 
     def plant_for(self, arm: SoftArm, max_step: float) -> Plant:
-        """The plant of ``arm``: a :class:`PCCPlant` stepping by ``plant_method``, or the
+        """The plant of ``arm``: a :class:`PCCPlant` stepping by ``plant_method`` (and
+        ``fixed_step``, ``reuse_derivatives``), or the
         discretized arm (its joints ``links_per_segment`` times the PCC stiffness and damping,
         as the studies build it)."""
         if self.plant == "pcc":
-            return PCCPlant(arm, max_step, method=self.plant_method)
+            return PCCPlant(arm, max_step, method=self.plant_method,
+                            fixed_step=self.fixed_step,
+                            reuse_derivatives=self.reuse_derivatives)
         spec = RunSpec(plant=self.plant, max_step=max_step,
                        links_per_segment=self.links_per_segment)
         return build_plant(spec, arm, np.ones(arm.n_segments), np.random.default_rng(0))

@@ -35,6 +35,18 @@ actions) ROS2 is the faster, 1.4-1.5x in moments mode; where the action jumps ev
 (random actions, a fresh policy's exploration) its error control takes ~5x the steps and it
 is ~3x slower than ``"ra34pw2"`` (README, loaded machine).
 
+With ``plant_fixed_step=True`` the plant crosses each period in equal steps of at most
+``plant_step`` (``PCCPlant``'s ``fixed_step``), and with ``plant_reuse_derivatives=True`` a
+period's later steps reuse its first one's inertial derivatives; ``"ros2"`` with both is the
+fastest: 2.0-2.8x the default's env steps under zero actions, its plant ~8x faster under random
+moments (README, loaded machine). Under the default controller (the zero residual) the tip
+stayed within 0.003-0.04 mm (RA34PW2) and 0.008-0.08 mm (ROS2, with or without the reuse) of
+the reference in those episodes; but under random moments it went 0.16-0.17 m (RA34PW2) and
+0.35-0.41 m (ROS2) astray on the 0.33 m paper arm, and the ROS2 step blew up on 13 of 20 random
+arms (RA34PW2 fixed: 2; error control: none): a jump of the moments needs the smaller steps the
+error control takes (~4 a millisecond there). **For smooth actions only** (a trained policy, a
+residual near zero), not for a fresh policy's exploration.
+
 Observation (float64, in ``S_0``'s frame so that a hanging and a standing arm read alike):
 ``[c (2n) [rad], dc (2n) [rad/s], tip (3) [m], target (3) [m], target velocity (3) [m/s],
 gravity direction (3) [1]]``: the estimator's curvature vectors and their rates, the tip seen
@@ -101,6 +113,12 @@ class SoftArmEnv(gym.Env):
             policy's exploration does, and the more accurate) or ``"ros2"`` (the faster
             where a period passes in one 1 ms step: smooth actions); module docstring for
             the accuracy and speed of each.
+        plant_fixed_step: the ``"pcc"`` plant crosses each period in equal steps of at most
+            ``plant_step`` (``ceil(period / plant_step)`` of them), without error control
+            (module docstring: for smooth actions only); with ``"discretized"`` refused.
+        plant_reuse_derivatives: the ``"pcc"`` plant's ``reuse_derivatives`` (a period's
+            later steps reuse its first one's inertial derivatives; module docstring); with
+            ``"discretized"`` refused.
         action: ``"moments"`` or ``"pressures"``; ``residual``: on top of eq. (17).
         rate_hz: control rate [Hz]; ``plant_step``: the plant's largest step [s].
         duration: episode length [s].
@@ -125,7 +143,9 @@ class SoftArmEnv(gym.Env):
                  layout: ChamberLayout | None = None, position_noise: float = 0.0,
                  angle_noise: float = 0.0, latency: int = 0, links_per_segment: int = 6,
                  effort_weight: float = 0.0, blend_time: float | None = None,
-                 max_moment: float = 100.0, plant_method: str = "ra34pw2") -> None:
+                 max_moment: float = 100.0, plant_method: str = "ra34pw2",
+                 plant_fixed_step: bool = False,
+                 plant_reuse_derivatives: bool = False) -> None:
         if isinstance(task, str):
             if task not in TASKS:
                 raise InputError(f"task must be one of {sorted(TASKS)}, got {task!r}")
@@ -146,7 +166,8 @@ class SoftArmEnv(gym.Env):
         if self.n_ticks < 1:
             raise InputError(f"duration {duration} s at {rate_hz} Hz is less than one tick")
         self.task = task
-        self.source = ArmSource(arm, plant, links_per_segment, plant_method)
+        self.source = ArmSource(arm, plant, links_per_segment, plant_method,
+                                bool(plant_fixed_step), bool(plant_reuse_derivatives))
         self.action_mode, self.residual = action, bool(residual)
         self.rate_hz, self.dt, self.plant_step = float(rate_hz), 1.0 / rate_hz, float(plant_step)
         self.duration = float(duration)

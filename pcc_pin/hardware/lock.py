@@ -1,10 +1,12 @@
-"""One owner per valve terminal: an exclusive lock per ``host:port:unit`` on this machine.
+"""One owner per valve terminal or servo bus: an exclusive lock per ``host:port:unit``
+(:class:`TerminalLock`) or serial device (:class:`BusLock`) on this machine.
 
 Two loops commanding one terminal interleave their set-points (bar-sized jumps at the loop
-rate) and override each other's vents. :class:`TerminalLock` takes ``fcntl.flock(LOCK_EX |
-LOCK_NB)`` on a file named after the terminal, in :func:`lock_dir`; a second process (or a
-second backend in the same process) is refused before it connects, so it writes nothing. The
-kernel drops the lock when its holder exits in any way, SIGKILL included: no stale locks.
+rate) and override each other's vents; two on one servo bus interleave their goals and
+re-enable the torque the other released. Each lock takes ``fcntl.flock(LOCK_EX | LOCK_NB)``
+on a file named after the device, in :func:`lock_dir`; a second process (or a second backend
+in the same process) is refused before it connects, so it writes nothing. The kernel drops
+the lock when its holder exits in any way, SIGKILL included: no stale locks.
 
 The lock sees only this machine: a client on another host is caught (if at all) by the
 backend's read-back (``read_back_every``), which detects registers that changed under it.
@@ -22,7 +24,7 @@ from pathlib import Path
 
 from ..errors import HardwareError
 
-__all__ = ["TerminalLock", "lock_dir"]
+__all__ = ["BusLock", "TerminalLock", "lock_dir"]
 
 
 def lock_dir() -> Path:
@@ -50,18 +52,17 @@ def _address(host: str, port: int) -> str:
         return host.lower()
 
 
-class TerminalLock:
-    """Hold the terminal ``host:port`` unit ``unit_id`` for this process until :meth:`release`.
+class _OwnerLock:
+    """Hold the device ``what`` (lock file ``pcc-pin-KIND-KEY.lock``) until :meth:`release`.
 
     Raises:
         HardwareError: another process (named by its pid when known) holds it, or the lock
             file cannot be opened.
     """
 
-    def __init__(self, host: str, port: int, unit_id: int) -> None:
-        key = f"{_address(host, port)}-{int(port)}-{int(unit_id)}"
-        self.what = f"Modbus/TCP {host}:{port} unit {unit_id}"
-        self.path = lock_dir() / f"pcc-pin-terminal-{re.sub(r'[^A-Za-z0-9.-]', '_', key)}.lock"
+    def __init__(self, kind: str, key: str, what: str) -> None:
+        self.what = what
+        self.path = lock_dir() / f"pcc-pin-{kind}-{re.sub(r'[^A-Za-z0-9.-]', '_', key)}.lock"
         try:
             self._fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o666)
         except PermissionError:  # another user's lock file: flock needs no write access
@@ -75,7 +76,7 @@ class TerminalLock:
             holder = os.pread(self._fd, 32, 0).decode(errors="replace").strip() or "?"
             os.close(self._fd)
             raise HardwareError(f"{self.what} is in use by another pcc-pin process (pid "
-                                f"{holder}, lock {self.path}): one owner per terminal") from None
+                                f"{holder}, lock {self.path}): one owner per {kind}") from None
         try:
             os.ftruncate(self._fd, 0)
             os.pwrite(self._fd, f"{os.getpid()}\n".encode(), 0)
@@ -87,3 +88,20 @@ class TerminalLock:
         if self._fd >= 0:
             os.close(self._fd)  # closing the descriptor releases the flock
             self._fd = -1
+
+
+class TerminalLock(_OwnerLock):
+    """Hold the terminal ``host:port`` unit ``unit_id`` for this process until :meth:`release`
+    (``localhost`` and ``127.0.0.1`` are one terminal)."""
+
+    def __init__(self, host: str, port: int, unit_id: int) -> None:
+        super().__init__("terminal", f"{_address(host, port)}-{int(port)}-{int(unit_id)}",
+                         f"Modbus/TCP {host}:{port} unit {unit_id}")
+
+
+class BusLock(_OwnerLock):
+    """Hold the serial bus ``device`` for this process until :meth:`release` (the device's
+    real path: a symlink such as ``/dev/serial/by-id/...`` and its target are one bus)."""
+
+    def __init__(self, device: str) -> None:
+        super().__init__("bus", os.path.realpath(device), f"serial bus {device}")

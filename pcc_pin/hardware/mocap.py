@@ -38,7 +38,6 @@ import importlib.util
 import json
 import mmap
 import os
-import select
 import socket
 import struct
 import subprocess
@@ -51,6 +50,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import HardwareError, InputError
+from ._child import reap, stderr_tail, wait_ready
 from .frames import FrameSource
 
 __all__ = ["INSTALL_HINT", "OPTION_KEYS", "SYSTEMS", "MotionCaptureFrames", "natnet_probe",
@@ -253,26 +253,16 @@ class MotionCaptureFrames(FrameSource):
     def _wait_ready(self, timeout: float) -> str | None:
         """None once connected with a first frame in; else why not."""
         deadline = time.monotonic() + max(timeout, 0.0)
-        assert self._proc is not None and self._proc.stdout is not None
-        pipe = self._proc.stdout
-        ready, _, _ = select.select([pipe], [], [], max(timeout, 0.0))
-        tag = pipe.read(1) if ready else b""
-        if tag == b"E":
-            (length,) = struct.unpack("<I", pipe.read(4))
-            return pipe.read(length).decode(errors="replace")
-        if tag != b"R":
-            return ("no connection within connect_timeout" if not ready
-                    else f"the reader process ended: {self._stderr_tail()}")
+        assert self._proc is not None
+        why = wait_ready(self._proc, self._err, timeout, "the reader process",
+                         "no connection within connect_timeout")
+        if why is not None:
+            return why
         while time.monotonic() < deadline:
             if self._snapshot() is not None:
                 return None
             time.sleep(0.001)
         return "connected, but no frame arrived within connect_timeout"
-
-    def _stderr_tail(self) -> str:
-        self._err.seek(0)
-        lines = self._err.read().decode(errors="replace").strip().splitlines()
-        return lines[-1] if lines else "no message"
 
     def _snapshot(self) -> tuple[float, np.ndarray] | None:
         """The newest consistent sample ``(t, (n, 4, 4))``, or the previous one."""
@@ -313,7 +303,7 @@ class MotionCaptureFrames(FrameSource):
         assert sample is not None  # the constructor waited for the first frame
         if self._last_seq == last and self._proc is not None and self._proc.poll() is not None:
             raise HardwareError(f"motion capture {self.system}: the reader process ended "
-                                f"(status {self._proc.returncode}): {self._stderr_tail()}")
+                                f"(status {self._proc.returncode}): {stderr_tail(self._err)}")
         return sample[0], list(sample[1].copy())
 
     def close(self) -> None:
@@ -322,18 +312,6 @@ class MotionCaptureFrames(FrameSource):
         self._closed = True
         if proc is None:
             return
-        try:
-            if proc.stdin is not None:
-                proc.stdin.close()  # the reader exits on EOF
-            proc.wait(timeout=0.5)
-        except subprocess.TimeoutExpired:  # stuck in connect (the GIL held): signal it
-            proc.terminate()
-            try:
-                proc.wait(timeout=0.5)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
-        finally:
-            if proc.stdout is not None:
-                proc.stdout.close()
-            self._err.close()
+        if proc.stdin is not None:
+            proc.stdin.close()  # the reader exits on EOF
+        reap(proc, self._err, 0.5, terminate=True)  # SIGTERM: stuck in connect (the GIL held)

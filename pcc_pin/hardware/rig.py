@@ -172,7 +172,8 @@ def _open_motors(config: Config, plant: Plant | None) -> ValveBackend:
     return DynamixelMotors(b["device"], b["ids"], limits, baudrate=b["baudrate"],
                            zero_ticks=np.rint(b["zero_ticks"]).astype(int),
                            signs=np.sign(b["signs"]).astype(int),
-                           read_back_every=b["read_back_every"], timeout=b["timeout"])
+                           read_back_every=b["read_back_every"], timeout=b["timeout"],
+                           guardian=b["guardian"])
 
 
 def open_frames(config: Config, plant: Plant | None = None) -> FrameSource:

@@ -17,51 +17,27 @@ and exact at ``theta = 0``: ``R = exp([w])`` with ``w = (-theta_y, theta_x, 0)``
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 
 import numpy as np
 
 
-def sinc(t: float) -> float:
-    """``sin(t) / t``, exact at 0."""
-    return math.sin(t) / t if abs(t) > 1e-8 else 1.0 - t * t / 6.0
-
-
-def versine_over_square(t: float) -> float:
-    """``(1 - cos t) / t^2 = sinc(t/2)^2 / 2``, computed without cancellation."""
-    s = sinc(0.5 * t)
-    return 0.5 * s * s
-
-
-def segment_transform_xy(theta_x: float, theta_y: float, length: float) -> np.ndarray:
-    """Relative transform ``T^i_{i-1}`` (4x4) of a segment given its curvature vector."""
-    t = math.hypot(theta_x, theta_y)
-    a = sinc(t)
-    c = versine_over_square(t)
-    wx, wy = -theta_y, theta_x
-    # Rodrigues with w = (wx, wy, 0): R = I + a [w] + c [w]^2.
-    return np.array(
-        [
-            [1.0 - c * wy * wy, c * wx * wy, a * wy, length * theta_x * c],
-            [c * wx * wy, 1.0 - c * wx * wx, -a * wx, length * theta_y * c],
-            [-a * wy, a * wx, 1.0 - c * t * t, length * a],
-            [0.0, 0.0, 0.0, 1.0],
-        ]
-    )
-
-
 def chain_frames(c: np.ndarray, lengths: Sequence[float], base: np.ndarray,
                  twists: Sequence[float] | None = None) -> list[np.ndarray]:
     """World transforms of ``S_0 .. S_n`` of curvature vectors ``c = [theta_x1, theta_y1,
-    ...]``: ``S_i = base T^1_0 ... T^i_{i-1}``, each ``T^i_{i-1}`` followed by ``Rz(psi_i)``
-    when ``twists`` are given (the end cross-section's turn about its axis)."""
-    frames = [np.array(base, dtype=float)]
-    v = np.asarray(c, dtype=float).tolist()
-    for i, length in enumerate(lengths):
-        T = segment_transform_xy(v[2 * i], v[2 * i + 1], float(length))
-        if twists is not None:
-            cz, sz = math.cos(twists[i]), math.sin(twists[i])
-            T[:3, :2] = T[:3, :2] @ np.array([[cz, -sz], [sz, cz]])
-        frames.append(frames[-1] @ T)
-    return frames
+    ...]`` and segment lengths [m]: ``S_i = base T^1_0 ... T^i_{i-1}``, each ``T^i_{i-1}``
+    followed by ``Rz(psi_i)`` when ``twists`` [rad] are given (the end cross-section's turn
+    about its axis). Compiled: the plants' ``backbone.chain_frames_xy`` (``R = exp([w])``,
+    the chord by the backbone's series, exact at ``theta = 0``) on ``[theta_x, theta_y(,
+    psi)]`` per segment."""
+    from .backbone import chain_frames_xy  # compiled: numba loads with the first arm
+
+    L = np.array(lengths, dtype=float)
+    n = L.size
+    x = np.array(c, dtype=float).reshape(n, 2)
+    if twists is not None:
+        x = np.column_stack([x, np.asarray(twists, dtype=float)])
+    out = np.empty((n + 1, 4, 4))
+    chain_frames_xy(x.reshape(-1), L, x.shape[1], -1, 2 if twists is not None else -1,
+                    np.array(base, dtype=float), out)
+    return list(out)

@@ -78,6 +78,6 @@ class PlantStepper:
             except (NonFiniteError, np.linalg.LinAlgError, ValueError):
                 fresh[0] = True
                 return q, dq, math.inf, math.nan
-            fresh[0] = not out[2] <= tolerance or tolerance <= 0.0
+            fresh[0] = not out[2] <= tolerance or out[2] == math.inf or tolerance <= 0.0
             return out
         return attempt

@@ -210,10 +210,10 @@ class DiscretizedArm:
             self.joint_stiffness[z] = self.twist_stiffness[self._seg_of_joint[z]]
             self.joint_damping[z] = self.twist_damping[self._seg_of_joint[z]]
 
-        # A private copy whose armature carries h D + h^2 K: aba on it is the implicit solve.
-        self._int_model: pin.Model = self.model.copy()
+        self._int_model: pin.Model = self.model.copy()  # aba on it: the implicit solve
         self._int_data: pin.Data = self._int_model.createData()
-        self._armature_h: float = float("nan")
+        self._armature: np.ndarray = np.zeros(nv)  # its armature h D [+ h^2 K] (_set_armature)
+        self._armature_h: float = float("nan")  # the h of _armature (nan: none yet)
 
         self.time: float = 0.0
         self._q: np.ndarray = np.zeros(nv)
@@ -385,9 +385,12 @@ class DiscretizedArm:
             self._kin_fresh = True
 
     def _update_jacobians(self) -> None:
-        """Forward kinematics and joint Jacobians of :attr:`data` at ``q``, unless done."""
-        if not self._jac_fresh:
-            pin.computeJointJacobians(self.model, self._data, self._q)
+        """Kinematics and joint Jacobians of :attr:`data` at ``q`` unless done (from fresh FK)."""
+        if not self._jac_fresh:  # the loop's frames() ran the FK: the Jacobians alone, ~2 us less
+            if self._kin_fresh:
+                pin.computeJointJacobians(self.model, self._data)
+            else:
+                pin.computeJointJacobians(self.model, self._data, self._q)
             self._kin_fresh = self._jac_fresh = True
 
     def _moment_torques(self, tau_a: np.ndarray) -> np.ndarray:
@@ -408,15 +411,12 @@ class DiscretizedArm:
                            self._prev_y, self._prev_z, self._base_y, out)
 
     def _set_armature(self, h: float) -> None:
-        """Put the implicit diagonal into the private model's armature."""
-        K, D = self.joint_stiffness, self.joint_damping
-        if self.scheme == "implicit":
-            self._int_model.armature = h * D + h * h * K
-            self._neg_c = -(D + h * K)  # rhs = -K q - (D + h K) v
-        else:
-            self._int_model.armature = h * D
-            self._neg_c = -D  # rhs = -K q - D v
-        self._armature_h = h
+        """Put the implicit diagonal into the private model's armature (and keep it here: the
+        contact solves read it each substep, a read from Pinocchio copies it)."""
+        K, D, implicit = self.joint_stiffness, self.joint_damping, self.scheme == "implicit"
+        self._armature = h * D + h * h * K if implicit else h * D
+        self._neg_c = -(D + h * K) if implicit else -D  # rhs = -K q - (D [+ h K]) v
+        self._int_model.armature, self._armature_h = self._armature, h
 
     def _substep(self, h: float) -> None:
         """One linearly-implicit Euler step of length ``h`` [s] (see the module docstring)."""
@@ -431,7 +431,7 @@ class DiscretizedArm:
             for i, w in frame_wrenches(self.loads, self.n_segments, self.time).items():
                 rhs += pin.getFrameJacobian(self.model, self._data, self.frame_ids[i],
                                             pin.LOCAL_WORLD_ALIGNED).T @ w
-        a, arm = None, self._int_model.armature
+        a, arm = None, self._armature
         if self.rigid is not None:  # (with self.contact, the links' balls)
             self._update_jacobians()
             a, self._last = rigid_acceleration(self.rigid, self.contact, self.model, self._data,

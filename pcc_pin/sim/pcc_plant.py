@@ -84,6 +84,8 @@ class AdaptiveSteps:
     rejected: int = 0
     contact_record: ContactRecord | None = None
     _h: float = math.inf  # the controller's next step [s] (inf: max_step)
+    #: Equal steps of at most ``max_step`` whatever their error estimate (``fixed_step``).
+    fixed_step: bool = False
     #: The order ``p`` of the error estimate, ``err ~ c h^p`` (the controller's exponent
     #: ``1/p``): 2 for ROS2 against its embedded Euler solution (``HybridPlant``).
     error_order: int = 2
@@ -116,6 +118,11 @@ class AdaptiveSteps:
         if self.contact_record is not None:
             self.contact_record.add(self.time, self.contacts())
 
+    def _tolerance(self) -> float:
+        """The largest error estimate a step is taken with [rad]: :data:`STEP_TOLERANCE`, inf
+        with :attr:`fixed_step`."""
+        return math.inf if self.fixed_step else STEP_TOLERANCE
+
     def _period(self) -> Attempt:
         """The attempts of one :meth:`step` call (here :meth:`_attempt`)."""
         return self._attempt
@@ -125,8 +132,11 @@ class AdaptiveSteps:
         """``(q, v)`` after ``dt`` [s] from ``(q, v)`` at :attr:`time` in steps of
         ``attempt``: each of ``rest / ceil(rest / h)`` (``h`` the controller's, ``rest`` what
         is left of ``dt``), redone smaller while its estimate exceeds :data:`STEP_TOLERANCE`
-        (down to ``max_step / 2**MAX_HALVINGS``, taken if finite); :attr:`time` follows."""
-        tol, h_max, p = STEP_TOLERANCE, self.max_step, 1.0 / self.error_order
+        (down to ``max_step / 2**MAX_HALVINGS``, taken if finite); :attr:`time` follows.
+        With :attr:`fixed_step` the tolerance is inf: a finite step is taken whatever its
+        estimate, and only a non-finite one is redone smaller (the next ones growing back
+        to ``max_step`` by :data:`GROW`)."""
+        tol, h_max, p = self._tolerance(), self.max_step, 1.0 / self.error_order
         h_min = h_max * 0.5 ** MAX_HALVINGS
         t0, done, h, grow = self.time, 0.0, min(self._h, h_max), GROW
         while done < dt:
@@ -138,7 +148,7 @@ class AdaptiveSteps:
                     f"{type(self).__name__}: a segment bent by {bend:.2f} rad at t = "
                     f"{self.time:.4f} s, past 2 pi, where the PCC model degenerates: the "
                     "moments held are too large")
-            if err <= tol or (hs <= h_min * (1 + 1e-9) and err < math.inf):
+            if err < math.inf and (err <= tol or hs <= h_min * (1 + 1e-9)):
                 q, v, done = q1, v1, done + hs if hs < rest else dt
                 self.steps += 1
                 self.time = t0 + done
@@ -230,6 +240,17 @@ class PCCPlant(AdaptiveSteps):
             step, 1.4-1.5x faster than RA34PW2 (the environments, moments mode); where the
             moments jump every period (random actions), the controller takes ~5x its steps
             and it is ~3x slower (``pcc_pin.envs``; ``scripts/env_plant_accuracy.py``, README).
+        fixed_step: ``step(dt)`` in ``ceil(dt / max_step)`` equal steps of at most ``max_step``
+            whatever their estimate (only a non-finite one is redone smaller): as stable
+            (L-stable, the contacts' Jacobians in the step matrix; ``tests/test_contact.py``'s
+            impact, stick/slip and passivity hold so), not as accurate. At 1 ms on
+            ``scripts/bench_contact.py``'s sweep (a 0.8 m arm among obstacles): 2.3x faster,
+            the tip 13.9 mm off a tight reference at most (error control: 3.9 mm); under the
+            environments' default controller 0.003-0.04 mm off (error control: 3-5 um); but
+            under moments redrawn every 10 ms 0.16-0.17 m off on the 0.33 m paper arm (error
+            control: 4 um), and on 2 of 20 random arms (ROS2: 13) the step blew up
+            (``DivergenceError``) where the control's did not: a jump needs the smaller steps
+            the control takes (README). Off by default.
 
     Raises:
         ParameterError: ``max_step`` not a finite number > 0.
@@ -240,7 +261,8 @@ class PCCPlant(AdaptiveSteps):
                  contact: ContactModel | None = None, tip_force: Value = None,
                  wrenches: Wrenches | None = None, loads: list[PointLoad] = (),
                  record_contacts: bool = False, self_contact: bool = False,
-                 reuse_derivatives: bool = False, method: str = "ra34pw2") -> None:
+                 reuse_derivatives: bool = False, method: str = "ra34pw2",
+                 fixed_step: bool = False) -> None:
         if not 0 < max_step < math.inf:
             raise ParameterError(f"max_step must be a finite number > 0 [s], got {max_step}")
         if method not in METHODS:
@@ -252,7 +274,7 @@ class PCCPlant(AdaptiveSteps):
         self._pairs = None if self.contact is None else ContactPairs(self.contact)
         self.method = method
         self._stepper = PlantStepper(self.arm, method)
-        self.reuse_derivatives = bool(reuse_derivatives)
+        self.reuse_derivatives, self.fixed_step = bool(reuse_derivatives), bool(fixed_step)
         self._L0 = np.ascontiguousarray(self.arm.lengths, dtype=float)
         self._slots = slots(self.arm)
         self._margin = float(self.arm.radii.max())
@@ -326,7 +348,7 @@ class PCCPlant(AdaptiveSteps):
         pair of the scene (:meth:`~.contact_pairs.ContactPairs.start`) nor of the tube
         with itself is within one radius; else :meth:`_forced_attempt`."""
         free = self._stepper.attempts(self.tau_a,
-                                      STEP_TOLERANCE if self.reuse_derivatives else 0.0)
+                                      self._tolerance() if self.reuse_derivatives else 0.0)
         if self.contact is None and not self.loads:
             return free
         pairs, margin, loads = self._pairs, self._margin, bool(self.loads)

@@ -35,7 +35,7 @@ Sections (units: m, kg, s, rad, N m, N, bar)::
                   timeout, watchdog_writes, heartbeat_register, read_back_every: see
                   hardware.valves.modbus) | "csv" (path; a tendon arm's: CsvMotors) |
                   "dynamixel" (a tendon arm's servos: device, ids, baudrate, zero_ticks,
-                  signs, read_back_every, timeout: hardware.motors.dynamixel) |
+                  signs, read_back_every, timeout, guardian: hardware.motors.dynamixel) |
                   "simulated" (plant = "pcc" | "discretized", lag, dead_time,
                   links_per_segment, max_step)
     [frames]      kind = "simulated" (plant, links_per_segment, max_step; ignored by a simulated
@@ -150,7 +150,8 @@ class Config:
         return PccController(self.arm, c.kp, c.kd, c.eps, rate_hz=self.loop.rate_hz,
                              check=False, feedback=c.feedback,  # type: ignore[arg-type]
                              bandwidth=c.bandwidth, integral=c.integral_time is not None,
-                             integral_time=c.integral_time, time_constant=c.time_constant)
+                             integral_time=c.integral_time, time_constant=c.time_constant,
+                             stiffness_floor=c.stiffness_floor)
 
     def for_dry_run(self, csv_path: str | Path | None = None) -> Config:
         """This configuration with the CSV backend writing to ``csv_path`` (default

@@ -17,12 +17,12 @@ from ...control.feedback import (
     law_for,
     settling_bandwidth,
 )
-from ...control.gains import check_gains, default_gains
+from ...control.gains import STIFFNESS_FLOOR, TIME_CONSTANT_TARGET, check_gains, default_gains
 from ...control.settling import LoopFigures
 from ...control.stability import LoopModel
 from ...errors import ConfigError, UnstableGainsError
 from ...model.arm import SoftArm
-from .keys import boolean, choice, number, numbers, section_table, string, take
+from .keys import Key, boolean, choice, is_number, number, numbers, section_table, string, take
 
 
 @dataclass(frozen=True)
@@ -40,8 +40,20 @@ class ControllerConfig:
     bandwidth: float | None = None
     figures: LoopFigures | None = None
     integral_time: float | None = None  # [s] the integral action's (None: off)
-    time_constant: float | None = None  # [s] the compliant rule's (None: the stiff rule)
+    # [s] the compliant rule's; None: the stiff rule K_P = 2.5 k ("stiff" in the TOML) with
+    # "modal", and always with "paper"
+    time_constant: float | None = None
+    stiffness_floor: float = STIFFNESS_FLOOR  # the compliant rule's floor on K_P / k
 
+
+def _time_constant(v: Any) -> float | str:
+    """``time_constant``: a number in (0, 100] [s] or ``"stiff"`` (``PccController``'s
+    ``time_constant=None``)."""
+    if v == "stiff":
+        return v
+    if not is_number(v) or not 0.0 < v <= 100.0:
+        raise ValueError
+    return float(v)
 
 
 def parse_controller(raw: Mapping[str, Any], arm: SoftArm, rate_hz: float) -> ControllerConfig:
@@ -61,7 +73,8 @@ def parse_controller(raw: Mapping[str, Any], arm: SoftArm, rate_hz: float) -> Co
         "feedback": choice(*FEEDBACKS, default=None),
         "bandwidth": number(0, MAX_BANDWIDTH, default=None),
         "integral": boolean(default=None),
-        "time_constant": number(0, 100, lo_open=True, default=None),
+        "time_constant": Key("a number in (0, 100] [s] or 'stiff'", _time_constant, None),
+        "stiffness_floor": number(0, 100, default=None),
     })
     if (v["kind"] == "policy") != (v["policy"] is not None):
         raise ConfigError("controller.policy: kind = 'policy' and a policy file go together")
@@ -72,8 +85,22 @@ def parse_controller(raw: Mapping[str, Any], arm: SoftArm, rate_hz: float) -> Co
         raise ConfigError("controller.bandwidth: only with controller.feedback = 'modal'")
     if not modal and v["time_constant"] is not None:
         raise ConfigError("controller.time_constant: only with controller.feedback = 'modal'")
-    # the simulation's PccController: the stiff rule unless a time constant is given
-    kp0, kd0 = default_gains(arm, rate_hz, paper=not modal, time_constant=v["time_constant"])
+    floor = v["stiffness_floor"]
+    if floor is not None and (not modal or v["time_constant"] == "stiff"):
+        raise ConfigError("controller.stiffness_floor: only with the compliant rule "
+                          "(controller.feedback = 'modal', time_constant a number or omitted)")
+    if floor is not None and v["kp"] is not None and v["kd"] is not None:
+        raise ConfigError("controller.stiffness_floor: it sets the default gains, not with both "
+                          "controller.kp and controller.kd")
+    floor = STIFFNESS_FLOOR if floor is None else floor
+    # the simulation's PccController: the compliant rule (at TIME_CONSTANT_TARGET unless given;
+    # "stiff": its time_constant=None, the stiff rule)
+    if modal and v["time_constant"] is None:
+        v["time_constant"] = TIME_CONSTANT_TARGET
+    elif v["time_constant"] == "stiff":
+        v["time_constant"] = None
+    kp0, kd0 = default_gains(arm, rate_hz, paper=not modal, time_constant=v["time_constant"],
+                             stiffness_floor=floor)
     kp = np.array(v["kp"]) if v["kp"] is not None else kp0
     kd = np.array(v["kd"]) if v["kd"] is not None else kd0
     cutoff = v["velocity_cutoff_hz"] or None
@@ -98,4 +125,4 @@ def parse_controller(raw: Mapping[str, Any], arm: SoftArm, rate_hz: float) -> Co
     return ControllerConfig(kp=kp, kd=kd, eps=v["eps"], velocity_cutoff_hz=cutoff,
                             policy=v["policy"], feedback=v["feedback"], bandwidth=w,
                             figures=lm.figures(kp, kd), integral_time=ti,
-                            time_constant=v["time_constant"])
+                            time_constant=v["time_constant"], stiffness_floor=floor)

@@ -22,7 +22,7 @@ from ...errors import ConfigError, PccPinError
 from ...model.arm import SoftArm
 from ...model.tendons import TendonLayout, Transmission
 from ..motors.drive import TendonDrive
-from .keys import Key, integer, number, numbers, section_table, string, take
+from .keys import Key, boolean, integer, number, numbers, section_table, string, take
 
 __all__ = ["DYNAMIXEL_KEYS", "parse_tendons"]
 
@@ -54,6 +54,7 @@ DYNAMIXEL_KEYS: dict[str, Key] = {  # see hardware.motors.dynamixel
     "signs": numbers(scalar=True, default=1.0),
     "read_back_every": integer(0, 1_000_000, default=10),
     "timeout": number(0, 10, lo_open=True, default=0.034),
+    "guardian": boolean(default=True),
 }
 
 

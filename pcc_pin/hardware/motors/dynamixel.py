@@ -23,22 +23,48 @@ writes the goals (one sync write) *then* enables the torque, so a servo starts t
 new goal, never an old one; every ``read_back_every``-th command reads the positions back
 (a sync write has no answer: a dead bus shows there).
 :meth:`vent` (every way the loop stops, ``close``) turns the torque off on every servo, each
-one tried even if an earlier one failed. A servo that does not answer within ``timeout``
-(default the SDK's ``2 * LATENCY_TIMER + 2`` ms, 34 ms, plus the packet's time on the wire)
-is a :class:`~pcc_pin.errors.HardwareError`.
-A process killed by SIGKILL cannot relax the servos: they hold their last goal (as valves
-hold their pressure without a terminal watchdog).
+one tried even if an earlier one failed, also after a transaction the loop's deadline cut
+short (the SDK's busy flag cleared, the late answers dropped). A servo that does not answer
+within ``timeout`` (default the SDK's ``2 * LATENCY_TIMER + 2`` ms, 34 ms, plus the packet's
+time on the wire) is a :class:`~pcc_pin.errors.HardwareError`.
+One owner per bus: a :class:`~pcc_pin.hardware.lock.BusLock` on the device is taken before
+the port opens (a second loop on the bus is refused and sends nothing).
+
+A process killed outright (SIGKILL, the OOM killer, a segfault) runs no code, so the backend
+starts a *guardian* (``guardian=True``, the default; ``_dynamixel_guardian.py``) before the
+port opens: a small process (the interpreter and the SDK, no pcc_pin) that holds the port
+settings and the ids and blocks on a pipe from this process. ``close`` tells it to leave; the
+pipe's EOF without that word means this process died: the guardian takes the bus lock (free
+once the owner is gone), opens the port and writes Torque Enable = 0 to every servo, each one
+tried, never a goal (``tests/test_dynamixel_guardian.py``: after a SIGKILL mid-run every
+servo is relaxed within 5 s, nothing else written; 96 ms at worst over 10 kills on the
+emulator, six servos). It costs nothing per command (one ``waitpid`` at
+each read-back checks that it still runs: a guardian that died ends the run); a guardian
+that does not start is a :class:`~pcc_pin.errors.HardwareError` before anything is sent.
+It cannot cover the computer losing power or freezing, the USB cable pulled, nor a
+``fork()`` without ``exec`` that outlives this process (the copy holds the pipe and the
+lock). The servos' own Bus Watchdog (X series, register 98: torque off when no packet
+arrives within N x 20 ms) would be the line for those; it is not armed here: the emulator
+the tests use does not model it, so nothing would test it. Valves have no such guardian.
 """
 
 from __future__ import annotations
 
+import json
 import math
+import subprocess
+import sys
+import tempfile
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from ...errors import HardwareError, ParameterError
+from .._child import reap, stderr_tail, wait_ready
+from ..lock import BusLock
+from ._dynamixel_guardian import port_class, torque_off
 from .backends import MotorBackend
 
 __all__ = ["ADDR", "TICK", "DynamixelMotors"]
@@ -49,6 +75,8 @@ ADDR = {"operating_mode": 11, "max_position": 48, "min_position": 52, "torque": 
         "goal_position": 116, "present_current": 126, "present_position": 132}
 POSITION_MODE = 3
 SDK_TIMEOUT = 0.034  # [s] the SDK's own: 2 * LATENCY_TIMER (16 ms) + 2 ms
+_GUARDIAN = Path(__file__).with_name("_dynamixel_guardian.py")
+GUARDIAN_START = 30.0  # [s] the guardian's start-up bound (an interpreter on a loaded machine)
 
 
 def _sdk() -> Any:
@@ -58,21 +86,6 @@ def _sdk() -> Any:
         raise HardwareError("the Dynamixel backend needs ROBOTIS's dynamixel-sdk: "
                             "pip install 'pcc-pin[dynamixel]'") from None
     return dynamixel_sdk
-
-
-def _port_class(sdk: Any) -> Any:
-    """The SDK's port with the answer timeout ``timeout_ms`` instead of its fixed one."""
-
-    class Port(sdk.PortHandler):  # type: ignore[misc, name-defined]
-        def __init__(self, name: str, timeout_ms: float) -> None:
-            super().__init__(name)
-            self.timeout_ms = timeout_ms
-
-        def setPacketTimeout(self, packet_length: int) -> None:  # noqa: N802 - the SDK's
-            self.packet_start_time = self.getCurrentTime()
-            self.packet_timeout = self.tx_time_per_byte * packet_length + self.timeout_ms
-
-    return Port
 
 
 def _le(value: int, size: int) -> list[int]:
@@ -95,17 +108,20 @@ class DynamixelMotors(MotorBackend):
         timeout: how long a servo may take to answer [s] (> 0), besides the packet's time on
             the wire.
         max_slew: see :class:`~pcc_pin.hardware.motors.MotorBackend` [rad/s].
+        guardian: start the guardian process that relaxes the servos if this process dies
+            without closing (module docstring); False: a SIGKILL leaves them holding.
 
     Raises:
         ParameterError: bad arguments (nothing opened).
         HardwareError: the SDK is missing, the device cannot be opened, or a servo does not
-            answer or refuses a setting (the bus is closed again, servos relaxed if possible).
+            answer or refuses a setting (the bus is closed again, servos relaxed if possible),
+            or another process holds the bus, or the guardian does not start (nothing sent).
     """
 
     def __init__(self, device: str, ids: Sequence[int], limits: object, *,
                  baudrate: int = 57600, zero_ticks: object = 2048, signs: object = 1,
                  read_back_every: int = 10, timeout: float = SDK_TIMEOUT,
-                 max_slew: float | None = None) -> None:
+                 max_slew: float | None = None, guardian: bool = True) -> None:
         lim = np.asarray(limits, dtype=float)
         super().__init__(np.full(len(ids), float(lim)) if lim.ndim == 0 else lim,
                          max_slew=max_slew)
@@ -137,19 +153,28 @@ class DynamixelMotors(MotorBackend):
         self.device = str(device)
         sdk = _sdk()
         self._sdk = sdk
-        self._port = _port_class(sdk)(self.device, 1e3 * float(timeout))
+        self._port = port_class(sdk)(self.device, 1e3 * float(timeout))
         self._ph = sdk.PacketHandler(2.0)
+        self._guard: subprocess.Popen | None = None
+        self._lock = BusLock(self.device)  # before the port opens: a second owner sends nothing
         try:
-            opened = self._port.openPort() and self._port.setBaudRate(int(baudrate))
-        except Exception as exc:  # noqa: BLE001 - pyserial's errors, as ours
-            raise HardwareError(f"cannot open {self.device}: {exc}") from None
-        if not opened:
-            raise HardwareError(f"cannot open {self.device} at {baudrate} bit/s")
-        try:
-            self._setup()
+            if guardian:  # before the port opens: a failure sends nothing
+                self._start_guardian(int(baudrate), 1e3 * float(timeout))
+            try:
+                opened = self._port.openPort() and self._port.setBaudRate(int(baudrate))
+            except Exception as exc:  # noqa: BLE001 - pyserial's errors, as ours
+                raise HardwareError(f"cannot open {self.device}: {exc}") from None
+            if not opened:
+                raise HardwareError(f"cannot open {self.device} at {baudrate} bit/s")
+            try:
+                self._setup()
+            except BaseException:
+                self._port.closePort()
+                raise
         except BaseException:
             self._closed = True
-            self._port.closePort()
+            self._dismiss_guardian()
+            self._lock.release()
             raise
         self._goals = sdk.GroupSyncWrite(self._port, self._ph, ADDR["goal_position"], 4)
         self._positions = sdk.GroupSyncRead(self._port, self._ph, ADDR["present_position"], 4)
@@ -161,6 +186,51 @@ class DynamixelMotors(MotorBackend):
         except BaseException:
             self.close()
             raise
+
+    # ------------------------------------------------------------------------- guardian
+    def _start_guardian(self, baudrate: int, timeout_ms: float) -> None:
+        """Start the guardian and wait for its ``R`` (within ``GUARDIAN_START``)."""
+        args = {"device": self.device, "baudrate": baudrate, "ids": self.ids,
+                "timeout_ms": timeout_ms, "lock": str(self._lock.path)}
+        self._guard_err = tempfile.TemporaryFile()
+        try:
+            self._guard = subprocess.Popen(
+                [sys.executable, str(_GUARDIAN), json.dumps(args)], stdin=subprocess.PIPE,
+                stdout=subprocess.PIPE, stderr=self._guard_err, bufsize=0,
+                start_new_session=True)  # terminal signals go to the loop, which closes
+        except OSError as exc:
+            self._guard_err.close()
+            raise HardwareError(f"{self.device}: cannot start the guardian process: {exc}"
+                                ) from None
+        why = wait_ready(self._guard, self._guard_err, GUARDIAN_START, "it",
+                         f"no word from it within {GUARDIAN_START:g} s")
+        if why is None:
+            return
+        self._guard.kill()  # it relaxes nothing before its R
+        self._dismiss_guardian()
+        raise HardwareError(f"{self.device}: the guardian process (which relaxes the servos "
+                            f"if this process is killed) did not start: {why}; "
+                            "guardian=False runs without it")
+
+    def _check_guardian(self) -> None:
+        """Raise if the guardian ended (one ``waitpid``, at the read-backs only)."""
+        if self._guard is not None and self._guard.poll() is not None:
+            why = stderr_tail(self._guard_err)
+            raise HardwareError(f"{self.device}: the guardian process ended (status "
+                                f"{self._guard.returncode}: {why}): a kill would leave the "
+                                "servos holding")
+
+    def _dismiss_guardian(self) -> None:
+        """Tell the guardian to leave without sending anything, and wait for it."""
+        proc, self._guard = self._guard, None
+        if proc is None:
+            return
+        for step in (lambda: proc.stdin.write(b"X"), proc.stdin.close):  # type: ignore[union-attr]
+            try:
+                step()
+            except OSError:  # it is gone already
+                pass
+        reap(proc, self._guard_err, GUARDIAN_START, terminate=False)  # it ignores SIGTERM
 
     # ----------------------------------------------------------------------------- wire
     def _check(self, what: str, dxl_id: int, result: int, error: int) -> None:
@@ -210,19 +280,25 @@ class DynamixelMotors(MotorBackend):
         self._sent += 1
         if self.read_back_every and self._sent % self.read_back_every == 0:
             self.positions()  # raises if the bus stopped answering
+            self._check_guardian()
 
     def _relax(self) -> None:
-        failed = []
-        for i in self.ids:  # every servo tried, whatever an earlier one did
-            try:
-                self._write_table(i, "torque", 0, 1)
-            except HardwareError as exc:
-                failed.append(str(exc))
-        if failed:
-            raise HardwareError("; ".join(failed))
+        problems: list[str] = []
+        try:  # a send cut short by the deadline
+            self._wire("recovering the port", self._port.recover)
+        except HardwareError as exc:  # the busy flag is cleared all the same: carry on
+            problems.append(str(exc))
+        failed = torque_off(self._sdk, self._ph, self._port, self.ids)  # each one tried
+        problems += failed.values()
+        if problems:
+            raise HardwareError("; ".join(problems))
 
     def _release(self) -> None:
-        self._wire("closing the port", self._port.closePort)
+        try:
+            self._wire("closing the port", self._port.closePort)
+        finally:
+            self._lock.release()
+            self._dismiss_guardian()  # after the relax (close vents first)
 
     # ------------------------------------------------------------------------- read back
     def positions(self) -> np.ndarray:

@@ -42,7 +42,7 @@ def _quaternion_zw(R):
 
 @jit
 def _sinc(t):
-    """``sin(t) / t``, exact at 0 (``kinematics.sinc``)."""
+    """``sin(t) / t``, exact at 0."""
     return math.sin(t) / t if abs(t) > 1e-8 else 1.0 - t * t / 6.0
 
 

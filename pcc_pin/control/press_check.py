@@ -1,0 +1,111 @@
+"""Whether a force task can be pressed: checks before a run of
+:class:`~pcc_pin.control.interaction.HybridForceControl`.
+
+:func:`normal_inverse` is the force law's stiffness-weighted generalised inverse of the tip
+Jacobian's normal row (``r``, :mod:`~pcc_pin.control.interaction`'s docstring);
+:func:`check_press` plans the contact phase of a task (where its path is at or below the
+surface's ``level``, its force > 0) on the model and raises before any work where the force law
+cannot hold the contact along it.
+
+The plan. At each sample the tip is put on the surface (the path's tangential part at
+``level``; :func:`~pcc_pin.control.ik.nearest_reachable`, warm-started along the whole path
+from its start, the approach included) and
+moves with the path's tangential velocity ``v``, the posture rate the least-squares one
+``cd = J^+ v``. In contact the law's normal row is ``n . f_c = -phi + r^T (B cdd + (C + D) cd)``
+less what it feeds forward of the measured motion's own damping, held to ``INTEGRAL_SHARE``
+x the force (a posture running away is not fed back without bound); the integral adds at most
+another ``INTEGRAL_SHARE`` x the force. The plan's normal load ``|r^T (C + D) cd|`` [N] above
+both, ``2 INTEGRAL_SHARE F_d`` (= ``F_d``), is more than the loop can cover: the contact
+force is predicted to fall to zero (or, pressing the other way, to run away), whatever its
+gains. It grows without bound where the slide takes the tip to the edge of the arm's
+workspace on the surface (``r`` and ``cd`` both diverge where ``J K^-1 J^T`` loses rank along
+``n``): measured on random arms (``scripts/press_random_arms.py``), seed 0 arm 3 (82 kN at
+4.1 s; the run lost the contact at 2.8 s, where the plan reads 2.3 N) and seed 3 arm 5 (the
+run pressed 15.6 N at 4.9 s). The inertial part ``r^T B cdd`` is left out (slides at cm/s).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..errors import ContactError
+from ..model.arm import SoftArm
+from .force_task import ForceTask
+from .ik import REACH_TOLERANCE, THETA_MAX, nearest_reachable
+
+#: Largest part of the unit normal outside the tip Jacobian's range (:func:`normal_inverse`).
+RANGE_TOL = 1e-6
+
+
+def normal_inverse(J: np.ndarray, Kinv: np.ndarray, n: np.ndarray) -> np.ndarray:
+    """``r = K^-1 J^T (J K^-1 J^T)^+ n`` (nq,) (module docstring): for the tip Jacobian ``J``
+    (3, nq), the inverse stiffness ``Kinv`` (nq, nq) and the unit normal ``n`` (3,), with
+    ``r^T J^T = n^T`` (then ``r^T J_n^T = 1``); the pseudo-inverse on ``J``'s range where
+    ``J`` loses rank (its eigenvalues below ``1e-12`` of the largest dropped).
+
+    Raises:
+        ContactError: ``n`` is not in that range (its part outside above
+            :data:`RANGE_TOL`): a normal along a straight arm's axis.
+    """
+    M = J @ Kinv @ J.T
+    w, V = np.linalg.eigh(M)
+    keep = w > 1e-12 * w.max()
+    a = V[:, keep].T @ n
+    if np.linalg.norm(n - V[:, keep] @ a) > RANGE_TOL:
+        raise ContactError(
+            "HybridForceControl: the surface's normal has a part no bending moment produces "
+            f"(the tip Jacobian has rank {int(keep.sum())}, the normal along the arm's axis: "
+            "a straight arm pressing along itself); bend the arm before the contact (a task "
+            "whose press point is not straight below or above the base)")
+    return Kinv @ J.T @ (V[:, keep] @ (a / w[keep]))
+
+
+def check_press(arm: SoftArm, task: ForceTask, share: float, theta_max: float = THETA_MAX,
+                step: float = 0.05) -> None:
+    """Raise before a run if the plan of the module docstring's contact phase of ``task``
+    (sampled every ``step`` s, at most 2000 samples) leaves ``arm``'s reach on the surface
+    or loads its normal row above ``2 share F_d`` [N] (``share``: the force law's
+    ``INTEGRAL_SHARE``). Nothing to plan where ``task.level`` is None.
+
+    Raises:
+        ContactError: one line naming the first time, the load there and the plan's worst
+            (or the distance out of reach), and the bound.
+    """
+    if task.level is None:
+        return
+    xy = arm.with_coordinates("theta_xy")
+    Kinv = np.linalg.inv(xy.stiffness_matrix())
+    n, level = task.normal, float(task.level)
+    tol = REACH_TOLERANCE * float(arm.lengths.sum())
+    c, first, worst = None, None, (0.0, 0.0)
+    for t in np.linspace(0.0, task.duration, int(min(2000, math.ceil(task.duration / step))) + 1):
+        F = float(task.force(float(t)))
+        p, v, _ = (np.asarray(x, float) for x in task.path(float(t)))
+        if F <= 0.0 or n @ p > level + 1e-9 * tol:  # out of contact by the plan (the
+            c = nearest_reachable(xy, p, theta_max, start=c)[0]  # path's level to round-off)
+            continue
+        p, v = p - (n @ p - level) * n, v - (n @ v) * n
+        c, err = nearest_reachable(xy, p, theta_max, start=c)
+        where = (f"force task: at t = {t:.2f} s the tip on the surface at "
+                 f"{np.round(p, 4).tolist()} m")
+        if err > tol:
+            raise ContactError(f"{where} is {err:.3g} m from the nearest tip the arm reaches "
+                               f"(tolerance {tol:.3g} m): move the surface or the slide")
+        J = xy.tip_jacobian(c)
+        dc = np.linalg.lstsq(J, v, rcond=None)[0]
+        s = xy.evaluate(c, dc)
+        load = abs(float(normal_inverse(J, Kinv, n) @ ((s.C + s.D) @ dc)))
+        worst = max(worst, (load, float(t)))
+        if first is None and load > 2.0 * share * F:
+            first = (where, float(np.linalg.norm(v)), load, F)
+    if first is not None:
+        where, speed, load, F = first
+        raise ContactError(
+            f"{where}, moving at {speed:.3g} m/s, loads the force law's normal row with "
+            f"{load:.3g} N of the arm's own damping (the plan's worst {worst[0]:.3g} N at t = "
+            f"{worst[1]:.2f} s), above the {2.0 * share * F:.3g} N its feed-forward and "
+            f"integral cover (2 x {share} x the {F:.3g} N asked): the slide nears the edge of "
+            "the arm's workspace on the surface, where no bounded moment holds the contact; "
+            "slow, shorten or turn the slide, or move the surface")
