@@ -71,14 +71,18 @@ def describe(method: str, fixed: bool, reuse: bool) -> str:
             + (", reuse_derivatives" if reuse else ""))
 
 
-def plant_steps(seconds: float) -> None:
+def plant_steps(seconds: float, rounds: int = 10) -> None:
     """``plant.step(10 ms)`` [CPU us] and the steps it takes, every PCC plant step, under the
-    environments' zero action and under random moments."""
+    environments' zero action and under random moments; the plants take turns, ``rounds``
+    slices of ``seconds / rounds`` each (on a shared machine the rows see the same load),
+    and each row's rate against the default's (ra34pw2, error control) in the same slices."""
     print("| PCC plant step | plant.step(10 ms), zero action [CPU us] (steps) | "
-          "random moments [CPU us] (steps) |\n|---|---|---|")
+          "random moments [CPU us] (steps) | vs the default, zero / random |\n"
+          "|---|---|---|---|")
     steps = [(method, fixed, False) for method in METHODS for fixed in (False, True)]
-    for method, fixed, reuse in steps + [("ros2", True, True)]:
-        row = []
+    steps += [("ra34pw2", False, True), ("ros2", False, True), ("ros2", True, True)]
+    periods, counts = [], []
+    for method, fixed, reuse in steps:
         for random in (False, True):
             env = SoftArmEnv("reach", plant_method=method, plant_fixed_step=fixed,
                              plant_reuse_derivatives=reuse)
@@ -96,10 +100,24 @@ def plant_steps(seconds: float) -> None:
                 if k[0] % len(a) == 0:  # a new run from rest: the same moments again
                     k[1] += p.steps
                     p.reset()
-            us = cpu_us(period, seconds)
-            row.append(f"{us:.0f} ({(count[1] + plant.steps) / count[0]:.1f})")
-        print(f"| {describe(method, fixed, reuse)} | " + " | ".join(row) + " |",
-              flush=True)
+            period()
+            periods.append((period, plant, count))
+            counts.append([0, 0.0])  # calls, CPU s
+    for _ in range(rounds):
+        for (period, _, _), c in zip(periods, counts):
+            c0 = time.process_time()
+            while time.process_time() - c0 < seconds / rounds:
+                period()
+                c[0] += 1
+            c[1] += time.process_time() - c0
+    us = [1e6 * t / n for n, t in counts]
+    for i, (method, fixed, reuse) in enumerate(steps):
+        row = []
+        for j in (2 * i, 2 * i + 1):
+            _, plant, count = periods[j]
+            row.append(f"{us[j]:.0f} ({(count[1] + plant.steps) / count[0]:.1f})")
+        print(f"| {describe(method, fixed, reuse)} | " + " | ".join(row)
+              + f" | {us[0] / us[2 * i]:.2f} / {us[1] / us[2 * i + 1]:.2f} |", flush=True)
     print()
 
 
