@@ -8,11 +8,13 @@ over the process's CPU time (the machine is shared; for the 2-process run, over 
 of both workers, and its wall-clock rate too). The environments take zero actions (a fixed
 arm in moments mode, the default controller in residual mode); a first table gives
 ``plant.step(10 ms)`` of every PCC plant step (method; under error control or in fixed 1 ms
-steps) under those and under random moments (0.3 of the bound, redrawn every tick: a fresh
-policy's exploration), where the error control takes more steps. Usage: ``python
-scripts/bench_envs.py [--seconds 2] [--plant pcc] [--method ros2] [--fixed-step]``
-(``--method``: the PCC plant's step, ``SoftArmEnv``'s ``plant_method``; ``--fixed-step``: its
-``plant_fixed_step``).
+steps; reusing inertial derivatives or not), in turns, under those and under random
+moments (0.3 of the bound, redrawn every tick: a fresh policy's exploration), where the
+error control takes more steps. Usage: ``python
+scripts/bench_envs.py [--seconds 2] [--plant pcc] [--method ros2] [--fixed-step]
+[--reuse | --no-reuse]`` (``--method``: the PCC plant's step, ``SoftArmEnv``'s
+``plant_method``; ``--fixed-step``: its ``plant_fixed_step``; ``--reuse`` / ``--no-reuse``:
+its ``plant_reuse_derivatives``, by default the env's).
 """
 
 from __future__ import annotations
@@ -129,9 +131,14 @@ def main() -> None:
                         help="the PCC plant's step (SoftArmEnv's plant_method)")
     parser.add_argument("--fixed-step", action="store_true",
                         help="the PCC plant in steps of exactly 1 ms (plant_fixed_step)")
-    parser.add_argument("--reuse", action="store_true",
-                        help="the PCC plant's reuse_derivatives (plant_reuse_derivatives)")
+    parser.add_argument("--reuse", action="store_const", const=True, default=None,
+                        help="the PCC plant's reuse_derivatives (plant_reuse_derivatives; "
+                        "by default on for ra34pw2 under error control)")
+    parser.add_argument("--no-reuse", dest="reuse", action="store_const", const=False,
+                        help="without it (the step before, for ra34pw2 under error control)")
     args = parser.parse_args()
+    if args.reuse is None:  # SoftArmEnv's default
+        args.reuse = args.plant == "pcc" and args.method == "ra34pw2" and not args.fixed_step
     s = args.seconds
     kw = dict(task="reach", plant=args.plant, plant_method=args.method,
               plant_fixed_step=args.fixed_step, plant_reuse_derivatives=args.reuse)
@@ -186,21 +193,23 @@ def main() -> None:
         kj = cpu_us(lambda: K.e_plant_jacobian(*jac), s)
         f = pin.rnea(e.model, e.data, e.xi, e.v, e.a)
         pin.computeJointJacobians(e.model, e.data, e.xi)
+        reu = (e.chart_id, method, q, v, plant.tau_a, 1e-3, e.W, f, e.J1, e.P, e.none,
+               e.plant_buffer, e.plant_pivots, e.W2)
+        kr = cpu_us(lambda: K.e_plant_reuse(*reu), s)
         out = np.empty(2 * e.m + 2)
         stages = K.METHOD_STAGES[method] - 1
         fin = (e.chart_id, method, stages, q, v, plant.tau_a, f, e.J1, e.W2, e.P, e.none, 1e-3,
                e.plant_buffer, e.plant_pivots, out)
         kf = cpu_us(lambda: K.e_plant_next(*fin), s)
         if args.reuse:  # 9 of a period's 10 steps: an rnea and the joint Jacobians instead
-            rd = (rd + 9 * (rn + jj)) / 10
+            rd, kj = (rd + 9 * (rn + jj)) / 10, (kj + 9 * kr) / 10
         rn, jj, kf = stages * rn, stages * jj, stages * kf
         first = "computeRNEADerivatives" + (" (1 in 10; else rnea + computeJointJacobians)"
                                             if args.reuse else "")
         print(f"| bare Pinocchio in one 1 ms step: {first} {rd:.1f} + {stages} "
               f"rnea {rn:.1f} + {stages} computeJointJacobians {jj:.1f} | {rd + rn + jj:.1f} |")
         step = parts["plant.step(10 ms) = 10 steps of 1 ms"] / 10
-        label = "e_plant_jacobian" + (" (e_plant_reuse in 9 of 10 steps, not timed here)"
-                                      if args.reuse else "")
+        label = "e_plant_jacobian" + (" (1 in 10; else e_plant_reuse)" if args.reuse else "")
         print(f"| compiled in one 1 ms step: {label} {kj:.1f} + {stages} e_plant_next "
               f"{kf:.1f} | {kj + kf:.1f} |")
         print(f"| Python around them in one 1 ms step (the rest) | "

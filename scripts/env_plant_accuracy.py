@@ -10,7 +10,7 @@ ranges), the ``track`` task: the residual mode's zero action (the default contro
 tracking the moving target) and the moments mode under random actions (a fresh policy's
 exploration: 0.3 of the bound, redrawn each tick). Prints the largest tip deviation over each
 episode [mm] and relative to the arm's length. Usage: ``python scripts/env_plant_accuracy.py
-[--episodes 2] [--duration 3] [--steps "ra34pw2" "ra34pw2 reuse"]``.
+[--episodes 2] [--first-seed 0] [--duration 3] [--steps "ra34pw2" "ra34pw2 reuse"]``.
 """
 
 from __future__ import annotations
@@ -76,6 +76,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--episodes", type=int, default=2)
     parser.add_argument("--duration", type=float, default=3.0)
+    parser.add_argument("--first-seed", type=int, default=0, help="the first episode's seed")
     parser.add_argument("--steps", nargs="+", choices=tuple(STEPS), default=tuple(STEPS),
                         help="the plant steps compared with the reference (default: all)")
     parser.add_argument("--ends", type=int, default=0, metavar="ARMS",
@@ -95,7 +96,7 @@ def main() -> None:
             envs = {m: SoftArmEnv(**kw, plant_method=method, plant_fixed_step=fixed,
                                   plant_reuse_derivatives=reuse)
                     for m, (method, fixed, reuse) in steps.items()}
-            for seed in range(args.episodes):
+            for seed in range(args.first_seed, args.first_seed + args.episodes):
                 ref = tips(ref_env, seed, residual)
                 dev = {}
                 for m, env in envs.items():

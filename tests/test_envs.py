@@ -111,19 +111,25 @@ def test_seeding_is_bit_for_bit_with_noise_latency_and_random_arms() -> None:
     assert not np.array_equal(d[0], a[0])  # another seed, another arm and target
 
 
-@pytest.mark.parametrize(("seed", "method", "fixed"),
-                         [(0, "ra34pw2", False), (1, "ra34pw2", False), (2, "ra34pw2", False),
-                          (0, "ros2", False), (3, "ros2", True)])
+@pytest.mark.parametrize(("seed", "method", "fixed", "reuse"),
+                         [(0, "ra34pw2", False, None), (1, "ra34pw2", False, None),
+                          (2, "ra34pw2", False, False), (0, "ros2", False, None),
+                          (3, "ros2", True, True)])
 def test_residual_zero_policy_is_run_closed_loop_bit_for_bit(seed: int, method: str,
-                                                              fixed: bool) -> None:
+                                                              fixed: bool,
+                                                              reuse: bool | None) -> None:
     """Moments mode on random arms: the zero residual holds exactly what ``run_closed_loop``
     commands, tick by tick, on a fresh plant of the same arm and the same reference (up to
     and including a divergence of the default controller, which both report at the same
-    tick), the plant stepping by the env's ``plant_method`` (default ``"ra34pw2"``) and, in
-    the fixed case, ``plant_fixed_step`` and ``plant_reuse_derivatives`` (``PCCPlant``'s
-    ``fixed_step``, ``reuse_derivatives``)."""
+    tick), the plant stepping by the env's ``plant_method`` (default ``"ra34pw2"``),
+    ``plant_fixed_step`` and ``plant_reuse_derivatives`` (``PCCPlant``'s ``fixed_step``,
+    ``reuse_derivatives``; by default on for RA34PW2 under error control alone, and
+    ``False`` the step before)."""
     kw = ({} if method == "ra34pw2" else {"plant_method": method}) | (
-        {"plant_fixed_step": True, "plant_reuse_derivatives": True} if fixed else {})
+        {"plant_fixed_step": True} if fixed else {}) | (
+        {} if reuse is None else {"plant_reuse_derivatives": reuse})
+    if reuse is None:
+        reuse = method == "ra34pw2" and not fixed
     env = SoftArmEnv("reach", arm=RANGES3, residual=True, duration=1.0, **kw)
     env.reset(seed=seed)
     taus, zero = [], np.zeros(env.action_space.shape)
@@ -138,9 +144,9 @@ def test_residual_zero_policy_is_run_closed_loop_bit_for_bit(seed: int, method: 
     pipe = ControlPipeline(arm, ref, rate_hz=env.rate_hz, blend_time=env.blend_time,
                            controller=PccController(arm, rate_hz=env.rate_hz,
                                                     feedback="paper"))
-    plant = PCCPlant(arm, method=method, fixed_step=fixed, reuse_derivatives=fixed)
+    plant = PCCPlant(arm, method=method, fixed_step=fixed, reuse_derivatives=reuse)
     assert env.plant.method == method and env.plant.fixed_step == fixed
-    assert env.plant.reuse_derivatives == fixed
+    assert env.plant.reuse_derivatives == reuse
     try:
         log = run_closed_loop(plant, arm, ref, env.duration, rate_hz=env.rate_hz,
                               pipeline=pipe, progress=False)

@@ -259,12 +259,12 @@ def test_frames_are_the_models_chain() -> None:
 def test_free_steps_in_one_loop_are_the_plants_attempts() -> None:
     """``PCCPlant.step`` without a scene takes ``PlantStepper.attempts``' attempts (built once
     per call; with ``reuse_derivatives``, reusing the inertial derivatives after an accepted
-    attempt): bit for bit the
+    attempt whose estimate is within ``REUSE_BELOW`` of the tolerance): bit for bit the
     steps of ``AdaptiveSteps._steps`` with such attempts built here, on a light arm released
     from a bend (the controller shrinks its steps, rejects some, grows them back); and within
     a few tolerances of the plant's own ``_attempt`` (built per attempt: the exact Jacobian at
     every step), the same number of steps within 5 %."""
-    from pcc_pin.sim.pcc_plant import STEP_TOLERANCE
+    from pcc_pin.sim.pcc_plant import REUSE_BELOW, STEP_TOLERANCE
 
     rng = np.random.default_rng(2504)
     arm = SoftArm(2, 0.1, 0.05, 1.0, 0.05, coordinates="theta_xy")
@@ -279,14 +279,15 @@ def test_free_steps_in_one_loop_are_the_plants_attempts() -> None:
         for p in (fast, ref, exact):
             p.apply(tau)
         fast.step(0.01)
-        ref.q, ref.v = ref._steps(ref._stepper.attempts(tau, STEP_TOLERANCE), ref.q, ref.v,
-                                  0.01)
+        ref.q, ref.v = ref._steps(ref._stepper.attempts(tau, REUSE_BELOW * STEP_TOLERANCE),
+                                  ref.q, ref.v, 0.01)
         exact.q, exact.v = exact._steps(exact._attempt, exact.q, exact.v, 0.01)
         assert np.array_equal(fast.q, ref.q) and np.array_equal(fast.v, ref.v)
         assert (fast.steps, fast.rejected, fast.time) == (ref.steps, ref.rejected, ref.time)
         dev = max(dev, np.abs(fast.q - exact.q).max())
     assert fast.steps > 620 and fast.rejected > 0  # 600 periods of 1 ms, some smaller
     assert dev <= 5 * STEP_TOLERANCE and abs(fast.steps - exact.steps) <= 0.05 * exact.steps
+    assert dev > 0.0  # some steps reused the derivatives (else the plants step alike)
 
 
 def test_controlled_steps_land_on_periods_and_follow_the_ode() -> None:

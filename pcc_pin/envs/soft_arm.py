@@ -33,7 +33,11 @@ moments at 0.3 of the bound; 2 seeds each) was 2-4 um in 6 of 8 episodes with RO
 ``scripts/env_plant_accuracy.py``). Where a period passes in one step (smooth
 actions) ROS2 is the faster, 1.4-1.5x in moments mode; where the action jumps every tick
 (random actions, a fresh policy's exploration) its error control takes ~5x the steps and it
-is ~3x slower than ``"ra34pw2"`` (README, loaded machine).
+is ~3x slower than ``"ra34pw2"`` (README, loaded machine). With ``"ra34pw2"`` under error
+control the plant reuses a step's inertial derivatives in the next while the step's error
+estimate is far below the tolerance (``plant_reuse_derivatives``, by default on there:
+``PCCPlant``'s ``reuse_derivatives``, ``REUSE_BELOW``): 1.2-1.4x faster where a period passes
+in 1 ms steps, as fast under random moments, the tip as near the reference as without (README).
 
 With ``plant_fixed_step=True`` the plant crosses each period in equal steps of at most
 ``plant_step`` (``PCCPlant``'s ``fixed_step``), and with ``plant_reuse_derivatives=True`` a
@@ -117,8 +121,10 @@ class SoftArmEnv(gym.Env):
             ``plant_step`` (``ceil(period / plant_step)`` of them), without error control
             (module docstring: for smooth actions only); with ``"discretized"`` refused.
         plant_reuse_derivatives: the ``"pcc"`` plant's ``reuse_derivatives`` (a period's
-            later steps reuse its first one's inertial derivatives; module docstring); with
-            ``"discretized"`` refused.
+            later steps reuse an earlier one's inertial derivatives; module docstring); with
+            ``"discretized"`` refused; None (default): on for the ``"pcc"`` plant's
+            ``"ra34pw2"`` under error control (where it was measured as accurate as without;
+            ``False`` gives the step before), off otherwise.
         action: ``"moments"`` or ``"pressures"``; ``residual``: on top of eq. (17).
         rate_hz: control rate [Hz]; ``plant_step``: the plant's largest step [s].
         duration: episode length [s].
@@ -145,7 +151,7 @@ class SoftArmEnv(gym.Env):
                  effort_weight: float = 0.0, blend_time: float | None = None,
                  max_moment: float = 100.0, plant_method: str = "ra34pw2",
                  plant_fixed_step: bool = False,
-                 plant_reuse_derivatives: bool = False) -> None:
+                 plant_reuse_derivatives: bool | None = None) -> None:
         if isinstance(task, str):
             if task not in TASKS:
                 raise InputError(f"task must be one of {sorted(TASKS)}, got {task!r}")
@@ -166,6 +172,9 @@ class SoftArmEnv(gym.Env):
         if self.n_ticks < 1:
             raise InputError(f"duration {duration} s at {rate_hz} Hz is less than one tick")
         self.task = task
+        if plant_reuse_derivatives is None:
+            plant_reuse_derivatives = (plant == "pcc" and plant_method == "ra34pw2"
+                                       and not plant_fixed_step)
         self.source = ArmSource(arm, plant, links_per_segment, plant_method,
                                 bool(plant_fixed_step), bool(plant_reuse_derivatives))
         self.action_mode, self.residual = action, bool(residual)

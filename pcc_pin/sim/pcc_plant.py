@@ -64,6 +64,19 @@ SAFETY, GROW, SHRINK = 0.6, 2.0, 0.2
 #: root of ``g^2 - 2 g + 1/2`` (``kernels.ROS2_GAMMA``, here without loading the kernels).
 ROS2_GAMMA = 1.0 - 1.0 / math.sqrt(2.0)
 
+#: With ``reuse_derivatives`` (:class:`PCCPlant`), a step's successor reuses its inertial
+#: derivatives only while its error estimate is at most ``REUSE_BELOW * STEP_TOLERANCE``:
+#: where the error control does not bind (a step held at ``max_step``, its estimate far below
+#: the controller's aim of ``SAFETY^3 tol``, ~0.22 ``tol``) the stale derivatives changed no
+#: tip by a micrometre, but near the tolerance (after a moment jump) they did: reusing up to
+#: ``tol`` left the environments' tips 1.1-45x further from a tight reference under random
+#: moments (up to 0.27 mm against 0.041 mm), up to 0.22 ``tol`` 0.7-14x; at 0.05 within 2.7x
+#: (0.002-0.041 mm, as without reuse), 1.2-1.3x faster where a period passes in 1 ms steps
+#: and as fast as without under random moments (``scripts/env_plant_accuracy.py``,
+#: ``scripts/bench_envs.py``; README).
+REUSE_BELOW = 0.05
+
+
 class AdaptiveSteps:
     """``step(dt)`` in steps whose error estimate is within :data:`STEP_TOLERANCE`, their size
     chosen by the controller (:data:`SAFETY`) and carried from call to call, each at most
@@ -347,8 +360,8 @@ class PCCPlant(AdaptiveSteps):
         ``PlantStepper.attempts`` where no load is held and, at the attempt's start, no
         pair of the scene (:meth:`~.contact_pairs.ContactPairs.start`) nor of the tube
         with itself is within one radius; else :meth:`_forced_attempt`."""
-        free = self._stepper.attempts(self.tau_a,
-                                      self._tolerance() if self.reuse_derivatives else 0.0)
+        free = self._stepper.attempts(
+            self.tau_a, REUSE_BELOW * self._tolerance() if self.reuse_derivatives else 0.0)
         if self.contact is None and not self.loads:
             return free
         pairs, margin, loads = self._pairs, self._margin, bool(self.loads)
