@@ -170,7 +170,8 @@ def test_residual_zero_pressures_are_the_hardware_allocation() -> None:
     pipe = ControlPipeline(arm, ref, rate_hz=env.rate_hz, blend_time=env.blend_time,
                            controller=PccController(arm, rate_hz=env.rate_hz,
                                                     feedback="paper"))
-    plant = PCCPlant(arm)
+    plant = PCCPlant(arm, reuse_derivatives=True)  # the env's default step
+    assert env.plant.reuse_derivatives
     for k in range(env.n_ticks):
         tick = pipe.tick(k * env.dt, plant.frames())
         p = layout.allocate(tick.tau_a).pressures
