@@ -69,17 +69,19 @@ def children_cpu() -> float:
 
 def describe(method: str, fixed: bool, reuse: bool) -> str:
     """A PCC plant step's name: its method, error control or fixed steps, the reuse."""
+    default = method == "ra34pw2" and not fixed and reuse
     return (f"{method}, {'fixed 1 ms steps' if fixed else 'error control'}"
-            + (", reuse_derivatives" if reuse else ""))
+            + (", reuse_derivatives" if reuse else "") + (" (default)" if default else ""))
 
 
 def plant_steps(seconds: float, rounds: int = 10) -> None:
     """``plant.step(10 ms)`` [CPU us] and the steps it takes, every PCC plant step, under the
     environments' zero action and under random moments; the plants take turns, ``rounds``
     slices of ``seconds / rounds`` each (on a shared machine the rows see the same load),
-    and each row's rate against the default's (ra34pw2, error control) in the same slices."""
+    and each row's rate against the step before the environments' default (ra34pw2, error
+    control, no reuse) in the same slices."""
     print("| PCC plant step | plant.step(10 ms), zero action [CPU us] (steps) | "
-          "random moments [CPU us] (steps) | vs the default, zero / random |\n"
+          "random moments [CPU us] (steps) | vs ra34pw2 without reuse, zero / random |\n"
           "|---|---|---|---|")
     steps = [(method, fixed, False) for method in METHODS for fixed in (False, True)]
     steps += [("ra34pw2", False, True), ("ros2", False, True), ("ros2", True, True)]

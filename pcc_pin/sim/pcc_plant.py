@@ -206,10 +206,11 @@ class PCCPlant(AdaptiveSteps):
     but move nothing), so the slow modes' velocity errors weigh most (issue 20: with the
     angles alone, arm 35 of seed 50321 was off by 4.3 % of its length on the unblended moving
     reference). With ``reuse_derivatives``, a step after an accepted one within one
-    ``step(dt)`` reuses that step's inertial derivatives ``dID/dq``, ``dID/dqd`` (gravity,
-    Coriolis and centrifugal terms) and takes all else at its own state (``B``, the springs,
-    damping, actuation, the contacts' Jacobians): a W-step of the same order whose stiff terms
-    are exact. A rejected step's successor takes them afresh. Without damping the energy
+    ``step(dt)`` whose estimate was at most :data:`REUSE_BELOW` of the tolerance reuses that
+    step's inertial derivatives ``dID/dq``, ``dID/dqd`` (gravity, Coriolis and centrifugal
+    terms) and takes all else at its own state (``B``, the springs, damping, actuation, the
+    contacts' Jacobians): a W-step of the same order whose stiff terms are exact. Any other
+    step's successor takes them afresh. Without damping the energy
     error is bounded and shrinks with ``h`` (``tests/test_pcc_plant.py``). The state lives in
     the singularity-free ``theta_xy`` coordinates whatever the arm's own (the physics is the
     same, and ``B`` stays full rank when straight).
@@ -234,13 +235,17 @@ class PCCPlant(AdaptiveSteps):
         record_contacts: keep the contacts after every ``step`` in :attr:`contact_record`
             (a :class:`~pcc_pin.sim.contact_log.ContactRecord`; one more contact evaluation
             per call).
-        reuse_derivatives: a period's later steps reuse its first accepted step's inertial
-            derivatives (RA34PW2 as a Rosenbrock-W step, :meth:`PlantStepper.attempts`; it
-            saves one ``computeRNEADerivatives`` of the step's four Pinocchio passes). Measured
-            with ROS2, the step before: 1.3-1.6x faster per step, the same steps, within 1e-8
-            rad over 3 s on the benches; but on an undamped twisting arm spinning at ~20 rad/s
-            the energy drift over 0.2 s grew from 1-3e-5 to 2e-3 of the energy (the stale
-            Coriolis derivatives, which ROS2's estimate did not see), hence off by default.
+        reuse_derivatives: a period's later steps reuse an earlier accepted step's inertial
+            derivatives while the steps' estimates stay within :data:`REUSE_BELOW` of the
+            tolerance (RA34PW2 as a Rosenbrock-W step, :meth:`PlantStepper.attempts`; it
+            saves one ``computeRNEADerivatives`` of the step's four Pinocchio passes; in fixed
+            steps, where the tolerance is inf, always). Measured with ROS2, the step before:
+            1.3-1.6x faster per step, the same steps, within 1e-8 rad over 3 s on the benches;
+            but on an undamped twisting arm spinning at ~20 rad/s the energy drift over 0.2 s
+            grew from 1-3e-5 to 2e-3 of the energy (the stale Coriolis derivatives, which
+            ROS2's estimate did not see), hence off by default here. The environments' default
+            for RA34PW2 under error control (``pcc_pin.envs``: 1.2-1.4x faster where a period
+            passes in 1 ms steps, the tips as near a tight reference as without; README).
         method: the step, one of :data:`METHODS`: ``"ra34pw2"`` (above) or ``"ros2"``, the
             two-stage Rosenbrock-W method ROS2 (Verwer, Spee, Blom and Hundsdorfer 1999;
             ``g = 1 - 1/sqrt(2)``, second order, L-stable), ``(I - g h W) k1 = f(y)``,
