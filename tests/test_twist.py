@@ -249,20 +249,23 @@ def test_backbone_frames_twist_along_the_arc(coordinates):
 @pytest.mark.parametrize("coordinates", CHARTS)
 def test_passive_twisting_plant_conserves_energy_and_untwists(coordinates):
     """Undamped, gravity and springs (``kt psi^2 / 2`` among them) exchange energy with the
-    kinetic energy (the polar inertias' too) to 1e-3 over 0.2 s of twisting swings; damped, the
-    hanging arm comes back straight and untwisted."""
+    kinetic energy (the polar inertias' too) to 1e-3 over 0.2 s of twisting swings, with
+    ``reuse_derivatives`` too (reusing the stale Coriolis derivatives up to the whole
+    tolerance drifted by ~4e-2 here); damped, the hanging arm comes back straight and
+    untwisted."""
     arm = SoftArm(2, 0.15, 0.1, 0.5, 0.0, coordinates=coordinates, base=hanging_base(),
                   twist=True, torsional_stiffness=0.3)
-    plant = PCCPlant(arm)
     q0 = (np.array([0.3, 0.6, 1.5, -0.4, 0.9, -2.0]) if coordinates == "phi_theta"
           else np.array([0.4, -0.2, 1.5, 0.3, 0.1, -2.0]))
-    plant.set_state(q0, np.zeros(6))
-    e0 = plant.energy()
-    swing = 0.0
-    for _ in range(200):
-        plant.step(1e-3)
-        swing = max(swing, abs(plant.q[5] - q0[5]))
-    assert swing > 0.1 and abs(plant.energy() - e0) < 1e-3 * abs(e0)
+    for reuse in (False, True):
+        plant = PCCPlant(arm, reuse_derivatives=reuse)
+        plant.set_state(q0, np.zeros(6))
+        e0 = plant.energy()
+        swing = 0.0
+        for _ in range(200):
+            plant.step(1e-3)
+            swing = max(swing, abs(plant.q[5] - q0[5]))
+        assert swing > 0.1 and abs(plant.energy() - e0) < 1e-3 * abs(e0)
     damped = PCCPlant(arm.replace(damping=0.05, torsional_damping=0.02))
     damped.set_state(plant.q, plant.v)
     for _ in range(4000):
