@@ -36,8 +36,9 @@ actions) ROS2 is the faster, 1.4-1.5x in moments mode; where the action jumps ev
 is ~3x slower than ``"ra34pw2"`` (README, loaded machine). With ``"ra34pw2"`` under error
 control the plant reuses a step's inertial derivatives in the next while the step's error
 estimate is far below the tolerance (``plant_reuse_derivatives``, by default on there:
-``PCCPlant``'s ``reuse_derivatives``, ``REUSE_BELOW``): 1.2-1.4x faster where a period passes
-in 1 ms steps, as fast under random moments, the tip as near the reference as without (README).
+``PCCPlant``'s ``reuse_derivatives``, ``REUSE_BELOW``): 1.17-1.37x faster where a period
+passes in 1 ms steps, 0.96-1.10x under random moments, the tip as near the reference as
+without (README).
 
 With ``plant_fixed_step=True`` the plant crosses each period in equal steps of at most
 ``plant_step`` (``PCCPlant``'s ``fixed_step``), and with ``plant_reuse_derivatives=True`` a

@@ -71,8 +71,8 @@ ROS2_GAMMA = 1.0 - 1.0 / math.sqrt(2.0)
 #: tip by a micrometre, but near the tolerance (after a moment jump) they did: reusing up to
 #: ``tol`` left the environments' tips 1.1-45x further from a tight reference under random
 #: moments (up to 0.27 mm against 0.041 mm), up to 0.22 ``tol`` 0.7-14x; at 0.05 within 2.7x
-#: (0.002-0.041 mm, as without reuse), 1.2-1.3x faster where a period passes in 1 ms steps
-#: and as fast as without under random moments (``scripts/env_plant_accuracy.py``,
+#: (0.002-0.041 mm, as without reuse), 1.17-1.37x faster where a period passes in 1 ms steps
+#: and 0.96-1.10x under random moments (``scripts/env_plant_accuracy.py``,
 #: ``scripts/bench_envs.py``; README).
 REUSE_BELOW = 0.05
 
@@ -243,9 +243,10 @@ class PCCPlant(AdaptiveSteps):
             1.3-1.6x faster per step, the same steps, within 1e-8 rad over 3 s on the benches;
             but on an undamped twisting arm spinning at ~20 rad/s the energy drift over 0.2 s
             grew from 1-3e-5 to 2e-3 of the energy (the stale Coriolis derivatives, which
-            ROS2's estimate did not see), hence off by default here. The environments' default
-            for RA34PW2 under error control (``pcc_pin.envs``: 1.2-1.4x faster where a period
-            passes in 1 ms steps, the tips as near a tight reference as without; README).
+            ROS2's estimate did not see; RA34PW2's with :data:`REUSE_BELOW`: that without the
+            reuse), hence off by default here; the environments' for RA34PW2 under error
+            control (``pcc_pin.envs``: 1.17-1.37x faster where a period passes in 1 ms steps,
+            the tips as near a tight reference as without; README).
         method: the step, one of :data:`METHODS`: ``"ra34pw2"`` (above) or ``"ros2"``, the
             two-stage Rosenbrock-W method ROS2 (Verwer, Spee, Blom and Hundsdorfer 1999;
             ``g = 1 - 1/sqrt(2)``, second order, L-stable), ``(I - g h W) k1 = f(y)``,
