@@ -1,9 +1,9 @@
 """How far the environments' plant steps leave the tip: ``SoftArmEnv(plant_method=...)`` at
-100 Hz with 1 ms plant steps (``"ra34pw2"``, the default, and ``"ros2"``; under the plant's
-error control, RA34PW2's also with ``plant_reuse_derivatives=True``, and with
-``plant_fixed_step=True``: steps of exactly 1 ms, ROS2's also with the reuse) against a reference
-run of the same episode by RA34PW2 under error control at steps of at most 0.1 ms, the same
-actions.
+100 Hz with 1 ms plant steps (``"ra34pw2"`` and ``"ros2"`` under the plant's error control,
+RA34PW2's also with ``plant_reuse_derivatives=True``, the environments' default, and with
+``plant_fixed_step=True``: steps of exactly 1 ms, ROS2's also with the reuse) against a
+reference run of the same episode by RA34PW2 under error control (no reuse) at steps of at
+most 0.1 ms, the same actions.
 
 Episodes of the paper arm (``katzschmann2019``) and of random 3-segment arms (the studies'
 ranges), the ``track`` task: the residual mode's zero action (the default controller, eq. 17,
@@ -92,7 +92,8 @@ def main() -> None:
     for name, arm in (("paper", "katzschmann2019"), ("random", ArmRanges(segments=(3, 3)))):
         for residual in (True, False):
             kw = dict(task="track", arm=arm, residual=residual, duration=args.duration)
-            ref_env = SoftArmEnv(**kw, plant_method="ra34pw2", plant_step=1e-4)
+            ref_env = SoftArmEnv(**kw, plant_method="ra34pw2", plant_step=1e-4,
+                                 plant_reuse_derivatives=False)
             envs = {m: SoftArmEnv(**kw, plant_method=method, plant_fixed_step=fixed,
                                   plant_reuse_derivatives=reuse)
                     for m, (method, fixed, reuse) in steps.items()}
