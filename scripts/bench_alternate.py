@@ -13,7 +13,11 @@ range over the rounds (the worst round is the range's end). The suites (``--suit
   on each tree's package), n = 3 and 32;
 * ``plant``: ``scripts/bench_plant.py``'s scenarios (the moments of a closed loop replayed on
   a fresh ``PCCPlant``), CPU time per 1 ms period, the minimum over 2 replays, with ROS2
-  (the README's 28x row) and the tree's default method;
+  (the README's 28x row) and the tree's default method, and the steps a period the replay
+  took; ``--plant-tolerance TOL`` runs every tree's plant at one step tolerance
+  (``pcc_plant.STEP_TOLERANCE`` set in the child: ``PCCPlant`` takes no tolerance
+  argument; ac32fb1 had 1e-5, later trees 2e-6), so that the per-step code is compared at
+  equal settings;
 * ``demo``: ``pcc-pin demo``'s figures (``run_demo``: the tip RMS and max, bit for bit
   reproducible) and its CPU time.
 
@@ -22,8 +26,8 @@ The children import only APIs every tree since the one-control-path change has (
 ``PCCPlant`` has no ``method`` steps ROS2, its only method).
 
 Usage: ``python scripts/bench_alternate.py TREE [TREE ...] [--rounds 5] [--duration 5]
-[--suites loop,dynamics,plant,demo]``, e.g. ``git worktree add /tmp/before ac32fb1`` then
-``python scripts/bench_alternate.py /tmp/before .``.
+[--suites loop,dynamics,plant,demo] [--plant-tolerance TOL]``, e.g. ``git worktree add
+/tmp/before ac32fb1`` then ``python scripts/bench_alternate.py /tmp/before .``.
 """
 
 from __future__ import annotations
@@ -37,8 +41,9 @@ import sys
 from pathlib import Path
 
 
-def loop_rows(duration: float) -> dict[str, float]:
-    """``bench_loop``'s rows (module docstring); the loop ``duration`` [s] long."""
+def loop_rows(duration: float, tolerance: float | None = None) -> dict[str, float]:
+    """``bench_loop``'s rows (module docstring); the loop ``duration`` [s] long
+    (``tolerance`` unused)."""
     import inspect
     import time
     import timeit
@@ -94,8 +99,9 @@ def loop_rows(duration: float) -> dict[str, float]:
     return out
 
 
-def dynamics_rows(duration: float) -> dict[str, float]:
-    """``bench_dynamics``'s ratios and times at n = 3 and 32 (``duration`` unused)."""
+def dynamics_rows(duration: float, tolerance: float | None = None) -> dict[str, float]:
+    """``bench_dynamics``'s ratios and times at n = 3 and 32 (``duration``, ``tolerance``
+    unused)."""
     sys.path.insert(0, str(Path(__file__).resolve().parent))
     import bench_dynamics as bd
 
@@ -109,15 +115,20 @@ def dynamics_rows(duration: float) -> dict[str, float]:
     return out
 
 
-def plant_rows(duration: float) -> dict[str, float]:
+def plant_rows(duration: float, tolerance: float | None = None) -> dict[str, float]:
     """``bench_plant``'s scenarios for ``duration`` [s]: x real time by CPU time per 1 ms
-    period (the minimum over 2 replays of the loop's moments on a fresh plant)."""
+    period (the minimum over 2 replays of the loop's moments on a fresh plant) and the steps
+    a period; the plant's step tolerance [rad] set to ``tolerance`` if given (the loop's and
+    the replays')."""
     import inspect
     import time
 
     from pcc_pin import load_arm, run_closed_loop
     from pcc_pin.control.trajectories import lemniscate, posture_reference
-    from pcc_pin.sim import PCCPlant
+    from pcc_pin.sim import PCCPlant, pcc_plant
+
+    if tolerance is not None:  # read at every step by both trees' step control
+        pcc_plant.STEP_TOLERANCE = tolerance
 
     methods = {"ros2": {"method": "ros2"}, "default": {}} if "method" in \
         inspect.signature(PCCPlant).parameters else {"ros2": {}, "default": {}}
@@ -138,12 +149,14 @@ def plant_rows(duration: float) -> dict[str, float]:
                     plant.step(1e-3)
                 best = min(best, time.process_time() - cpu)
             out[f"PCCPlant {method}, {name}: x real time by CPU time"] = len(log.t) * 1e-3 / best
+            out[f"PCCPlant {method}, {name}: steps a period"] = plant.steps / len(log.t)
+            out[f"PCCPlant {method}, {name}: CPU time a step [us]"] = best / plant.steps * 1e6
     return out
 
 
-def demo_rows(duration: float) -> dict[str, float]:
-    """``pcc-pin demo``'s figures (60 s, as ``make demo``; ``duration`` unused) and its CPU
-    time (identification, loop, figures; no HTML)."""
+def demo_rows(duration: float, tolerance: float | None = None) -> dict[str, float]:
+    """``pcc-pin demo``'s figures (60 s, as ``make demo``; ``duration``, ``tolerance``
+    unused) and its CPU time (identification, loop, figures; no HTML)."""
     import contextlib
     import io
     import tempfile
@@ -162,9 +175,9 @@ def demo_rows(duration: float) -> dict[str, float]:
 SUITES = {"loop": loop_rows, "dynamics": dynamics_rows, "plant": plant_rows, "demo": demo_rows}
 
 
-def child(suite: str, duration: float) -> dict[str, float]:
+def child(suite: str, duration: float, tolerance: float | None) -> dict[str, float]:
     """One suite's rows in this process's ``pcc_pin``, and the load average (one JSON line)."""
-    return {"load": os.getloadavg()[0], **SUITES[suite](duration)}
+    return {"load": os.getloadavg()[0], **SUITES[suite](duration, tolerance)}
 
 
 def cell(values: list[float]) -> str:
@@ -180,10 +193,13 @@ def main() -> None:
     parser.add_argument("--duration", type=float, default=5.0,
                         help="the loop's and the plant scenarios' length [s]")
     parser.add_argument("--suites", default="loop", help=f"comma-separated, of {list(SUITES)}")
+    parser.add_argument("--plant-tolerance", type=float, default=None,
+                        help="the plant suite's step tolerance [rad] in every tree "
+                             "(default: each tree's own)")
     parser.add_argument("--child", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.child:
-        print(json.dumps(child(args.child, args.duration)))
+        print(json.dumps(child(args.child, args.duration, args.plant_tolerance)))
         return
     suites = args.suites.split(",")
     if unknown := set(suites) - set(SUITES):
@@ -194,9 +210,11 @@ def main() -> None:
         for s in suites:
             for t in trees:
                 env = os.environ | {"PYTHONPATH": str(t)}
+                tol = ([] if args.plant_tolerance is None
+                       else ["--plant-tolerance", repr(args.plant_tolerance)])
                 res = subprocess.run([sys.executable, str(Path(__file__).resolve()), "--child",
-                                      s, "--duration", str(args.duration)], cwd=t, env=env,
-                                     capture_output=True, text=True, check=True)
+                                      s, "--duration", str(args.duration), *tol], cwd=t,
+                                     env=env, capture_output=True, text=True, check=True)
                 rows[s, t].append(json.loads(res.stdout.splitlines()[-1]))
         print(f"round {r + 1}/{args.rounds}, load {os.getloadavg()[0]:.1f}", flush=True)
     print("\n| row | " + " | ".join(t.name for t in trees) + " |")

@@ -35,17 +35,9 @@ def pt_blocks(q, dq, ddq, W, f, order, Jb, Jd, Vq, Aq, Ff):
     for i in range(n):
         S = W[o_s + 8 * i: o_s + 8 * i + 8]
         L = W[i]
-        de, dde, ddde = S[1], S[2], S[3]
-        db, ddb, dddb = L * S[5], L * S[6], L * S[7]
-        J = Jb[i]
-        J[:, :] = 0.0
-        J[0, 0], J[4, 0], J[5, 0], J[9, 0] = 1.0, -1.0, 1.0, -1.0
-        J[1, 1], J[2, 1], J[3, 1] = 0.5 - de, db, de
-        J[6, 1], J[7, 1], J[8, 1] = de, db, 0.5 - de
-        if ax:
-            J[2, 2], J[7, 2] = S[4], S[4]
-        if tw >= 0:
-            J[9, tw] = 1.0
+        dde, ddde = S[2], S[3]
+        ddb, dddb = L * S[6], L * S[7]
+        _pt_jm(S, L, ax, tw, Jb[i])
         if order < 1:
             continue
         dth, ddth = dq[d * i + 1], ddq[d * i + 1]
@@ -77,6 +69,23 @@ def pt_blocks(q, dq, ddq, W, f, order, Jb, Jd, Vq, Aq, Ff):
             fb = f[10 * i + 2] + f[10 * i + 7]
             Ff[i, 1, 2] = b1 * fb
             Ff[i, 2, 1] = b1 * fb
+
+
+@jit
+def _pt_jm(S, L, ax, tw, J):
+    """The 10xd block of ``Jm`` of one phi_theta segment (scalars ``S``, current length
+    ``L``): ``(1, 0)`` and ``(-1, 0)`` in the phi rows, ``c1`` (:func:`pt_blocks`) in the
+    theta column, ``beta`` in the delta_L column's ``b`` rows (``ax``), a 1 in psi's column
+    ``tw`` of the last row (``tw >= 0``)."""
+    de, db = S[1], L * S[5]
+    J[:, :] = 0.0
+    J[0, 0], J[4, 0], J[5, 0], J[9, 0] = 1.0, -1.0, 1.0, -1.0
+    J[1, 1], J[2, 1], J[3, 1] = 0.5 - de, db, de
+    J[6, 1], J[7, 1], J[8, 1] = de, db, 0.5 - de
+    if ax:
+        J[2, 2], J[7, 2] = S[4], S[4]
+    if tw >= 0:
+        J[9, tw] = 1.0
 
 
 @jit
@@ -289,6 +298,26 @@ def _twist_rows(psi, dpsi, ddpsi, tw, order, dq2, ddq2, J, Jd, Vq, Aq):
         bx, by = c * a1x + s * a1y, -s * a1x + c * a1y
         Vq[8, tw], Vq[9, tw] = wy, -wx
         Aq[8, tw], Aq[9, tw] = by - dpsi * wx, -bx - dpsi * wy
+
+
+@jit
+def jm_blocks(chart, q, W):
+    """``Jb``, the per-segment blocks (n, R, d) of ``Jm`` from the scalars in ``W`` at
+    ``q``: :func:`blocks` at order 0 without its four other outputs (passing and allocating
+    them cost ~0.3 us of a ``mass_matrix``'s ~5 us at n = 3)."""
+    n, d = segments(W), dofs(W)
+    ax, tw = has_axial(W), twist_slot(W)
+    o_s = 2 * n + 3
+    Jb = np.empty((n, ROWS[chart], d))
+    for i in range(n):
+        if chart == PHI_THETA:
+            _pt_jm(W[o_s + 8 * i: o_s + 8 * i + 8], W[i], ax, tw, Jb[i])
+        else:
+            _xy_jm(W[o_s + 26 * i: o_s + 26 * i + 26], q[d * i], q[d * i + 1], W[i], ax, Jb[i])
+            if tw >= 0:  # order 0: only the block itself is read and written
+                J = Jb[i]
+                _twist_rows(q[d * i + tw], 0.0, 0.0, tw, 0, q[:2], q[:2], J, J, J, J)
+    return Jb
 
 
 @jit

@@ -122,6 +122,14 @@ def _check2(x, sx, y, sy, m):
 
 
 @jit
+def _check3(x, sx, y, sy, z, sz, m):
+    """:func:`_check2` of three arguments (a loop over a tuple of them cost ~0.06 us a
+    call)."""
+    st = _check2(x, sx, y, sy, m)
+    return st if st else _check(z, m, sz)
+
+
+@jit
 def axial_slot(d):
     """Where ``delta_L`` sits in a segment of ``d`` coordinates (-1: none) of an arm without
     twist: the one place the control kernels read the layout of

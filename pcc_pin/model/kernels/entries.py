@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .blocks import blocks
+from .blocks import blocks, jm_blocks
 from .common import (
     _F,
     _I,
@@ -13,8 +13,8 @@ from .common import (
     NS,
     PHI_THETA,
     ROWS,
-    _check,
     _check2,
+    _check3,
     _sig,
     dofs,
     entry,
@@ -52,10 +52,9 @@ def k_inputs(chart, q, dq, ddq, W):
     ``W[:n]`` first, ``LENGTH`` of slot 0 unless all are > 0)."""
     n, d = segments(W), dofs(W)
     m = d * n
-    for x, slot in ((q, 0), (dq, 1), (ddq, 2)):
-        st = _check(x, m, slot)
-        if st:
-            return st
+    st = _check3(q, 0, dq, 1, ddq, 2, m)
+    if st:
+        return st
     st = set_lengths(q, W, chart)
     if st:
         return st
@@ -81,7 +80,7 @@ def e_mass(chart, q, J1, W):
     """``(B, G)`` from the flat view ``J1 = data.J.T.ravel()`` of the joint Jacobians."""
     m = q.size
     nv = J1.size // 6
-    Jb = blocks(chart, q, q, q, W, q, 0)[0]
+    Jb = jm_blocks(chart, q, W)
     B, G = np.empty((m, m)), np.empty(m)
     mass_from_jacobians(chart, J1.reshape((nv, 6)).T, W, Jb, B, G)
     return B, G
@@ -134,7 +133,7 @@ def _forward(chart, q, dq, tau, f, J1, W, P, h, ext, out):
     B = out[m: m + m * m].reshape((m, m))
     G = out[m + m * m: 2 * m + m * m]
     hb = out[2 * m + m * m: 3 * m + m * m]
-    Jb = blocks(chart, q, q, q, W, q, 0)[0]
+    Jb = jm_blocks(chart, q, W)
     mass_from_jacobians(chart, J1.reshape((nv, 6)).T, W, Jb, B, G)
     k_pullback(chart, q, f, W, hb)
     A, Dm, dAt, dDw, rhs = _impedance_all(chart, q, dq, tau, P)
@@ -233,10 +232,9 @@ def e_impedance(chart, q, w, tau, P, out):
     (:func:`~.dynamics.impedance`)."""
     m = q.size
     mm = m * m
-    for x, slot in ((q, 0), (w, 1), (tau, 3)):
-        st = _check(x, m, slot)
-        if st:
-            return st
+    st = _check3(q, 0, w, 1, tau, 3, m)
+    if st:
+        return st
     out[: 4 * mm] = 0.0
     impedance(chart, q, w, tau, P, out[:mm].reshape((m, m)), out[mm: 2 * mm].reshape((m, m)),
               out[2 * mm: 3 * mm].reshape((m, m)), out[3 * mm: 4 * mm].reshape((m, m)),
@@ -278,7 +276,7 @@ def e_tip(chart, q, J1, W, out):
     m = q.size
     nv = ROWS[chart] * n
     J = J1.reshape((nv, 6)).T
-    Jb = blocks(chart, q, q, q, W, q, 0)[0]
+    Jb = jm_blocks(chart, q, W)
     d = Jb.shape[2]
     p = tip_point(chart, J, n)
     out[0], out[1], out[2] = p

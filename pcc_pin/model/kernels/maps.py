@@ -45,18 +45,21 @@ def pt_rnea_inputs(q, dq, ddq, W):
             vl = dq[d * i + 2]
             vb += beta * vl
             ab += beta * ddq[d * i + 2] + 2.0 * dbeta * dth * vl
+        # the last joint's twist added to scalars: a view written under a branch costs
+        # ~0.04 us a segment even where the branch is never taken
+        x9, v9, a9 = -phi, -dphi, -ddphi
+        if tw >= 0:
+            x9 += q[d * i + tw]
+            v9 += dq[d * i + tw]
+            a9 += ddq[d * i + tw]
         k = 10 * i
         X, V, A = W[o_x + k: o_x + k + 10], W[o_v + k: o_v + k + 10], W[o_a + k: o_a + k + 10]
         X[0], X[1], X[2], X[3], X[4] = phi, a_, b, eta, -phi
-        X[5], X[6], X[7], X[8], X[9] = phi, eta, b, a_, -phi
+        X[5], X[6], X[7], X[8], X[9] = phi, eta, b, a_, x9
         V[0], V[1], V[2], V[3], V[4] = dphi, va, vb, ve, -dphi
-        V[5], V[6], V[7], V[8], V[9] = dphi, ve, vb, va, -dphi
+        V[5], V[6], V[7], V[8], V[9] = dphi, ve, vb, va, v9
         A[0], A[1], A[2], A[3], A[4] = ddphi, aa, ab, ae, -ddphi
-        A[5], A[6], A[7], A[8], A[9] = ddphi, ae, ab, aa, -ddphi
-        if tw >= 0:
-            X[9] += q[d * i + tw]
-            V[9] += dq[d * i + tw]
-            A[9] += ddq[d * i + tw]
+        A[5], A[6], A[7], A[8], A[9] = ddphi, ae, ab, aa, a9
 
 
 @jit
@@ -117,26 +120,29 @@ def xy_rnea_inputs(q, dq, ddq, W):
         A[7] = ab
         A[8], A[9], A[10] = A[0], A[1], A[2]
         if tw >= 0:
-            twist_last(q[d * i + tw], dq[d * i + tw], ddq[d * i + tw], X[10:], V[8:], A[8:])
+            twist_last(q[d * i + tw], dq[d * i + tw], ddq[d * i + tw], W,
+                       o_x + 14 * i + 10, o_v + 11 * i + 8, o_a + 11 * i + 8)
 
 
 @jit
-def twist_last(psi, dpsi, ddpsi, X, V, A):
+def twist_last(psi, dpsi, ddpsi, W, ox, ov, oa):
     """The last spherical joint of a twisting theta_xy segment, ``exp(f1 w) Rz(psi)``, from
-    the untwisted one's quaternion ``X`` (4), velocity ``V`` and acceleration ``A`` (3 each),
-    in place: with ``R = Rz(psi)``, the local angular velocity becomes ``R^T omega + psi' e_z``
-    and its rate ``R^T omega' + psi' P R^T omega + psi'' e_z`` (``P u = (u_y, -u_x, 0)``, the
-    derivative of ``R^T`` in psi); the quaternion ``(qv, qs) (0, 0, sin(psi/2), cos(psi/2))``.
+    the untwisted one's quaternion ``W[ox: ox + 4]``, velocity ``W[ov: ov + 3]`` and
+    acceleration ``W[oa: oa + 3]``, in place: with ``R = Rz(psi)``, the local angular velocity
+    becomes ``R^T omega + psi' e_z`` and its rate ``R^T omega' + psi' P R^T omega + psi'' e_z``
+    (``P u = (u_y, -u_x, 0)``, the derivative of ``R^T`` in psi); the quaternion
+    ``(qv, qs) (0, 0, sin(psi/2), cos(psi/2))``. (Offsets, not views: a view made under the
+    caller's branch costs ~0.05 us a segment even when the branch is not taken.)
     """
     c, s = math.cos(psi), math.sin(psi)
-    wx, wy = c * V[0] + s * V[1], -s * V[0] + c * V[1]
-    ax_, ay_ = c * A[0] + s * A[1], -s * A[0] + c * A[1]
-    A[0], A[1], A[2] = ax_ + dpsi * wy, ay_ - dpsi * wx, A[2] + ddpsi
-    V[0], V[1], V[2] = wx, wy, V[2] + dpsi
+    wx, wy = c * W[ov] + s * W[ov + 1], -s * W[ov] + c * W[ov + 1]
+    ax_, ay_ = c * W[oa] + s * W[oa + 1], -s * W[oa] + c * W[oa + 1]
+    W[oa], W[oa + 1], W[oa + 2] = ax_ + dpsi * wy, ay_ - dpsi * wx, W[oa + 2] + ddpsi
+    W[ov], W[ov + 1], W[ov + 2] = wx, wy, W[ov + 2] + dpsi
     ch, sh = math.cos(0.5 * psi), math.sin(0.5 * psi)
-    x, y, z, w = X[0], X[1], X[2], X[3]
-    X[0], X[1] = ch * x + sh * y, ch * y - sh * x
-    X[2], X[3] = w * sh + ch * z, w * ch - z * sh
+    x, y, z, w = W[ox], W[ox + 1], W[ox + 2], W[ox + 3]
+    W[ox], W[ox + 1] = ch * x + sh * y, ch * y - sh * x
+    W[ox + 2], W[ox + 3] = w * sh + ch * z, w * ch - z * sh
 
 
 @jit
