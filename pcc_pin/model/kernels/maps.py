@@ -45,8 +45,8 @@ def pt_rnea_inputs(q, dq, ddq, W):
             vl = dq[d * i + 2]
             vb += beta * vl
             ab += beta * ddq[d * i + 2] + 2.0 * dbeta * dth * vl
-        # the last joint's twist added to scalars: a view written under a branch costs
-        # ~0.04 us a segment even where the branch is never taken
+        # the last joint's twist added to scalars: a view read or written under a branch
+        # costs ~0.04 us a segment even where the branch is never taken
         x9, v9, a9 = -phi, -dphi, -ddphi
         if tw >= 0:
             x9 += q[d * i + tw]
@@ -154,14 +154,14 @@ def pt_pullback(f, W, out):
     o_s = 2 * n + 3
     for i in range(n):
         S = W[o_s + 8 * i: o_s + 8 * i + 8]
-        de, db = S[1], W[i] * S[5]
+        de, beta, db = S[1], S[4], W[i] * S[5]  # S read here, not under the branches below
         k = 10 * i
         fb = f[k + 2] + f[k + 7]
         out[d * i] = f[k] - f[k + 4] + f[k + 5] - f[k + 9]
         out[d * i + 1] = ((0.5 - de) * (f[k + 1] + f[k + 8]) + db * fb
                           + de * (f[k + 3] + f[k + 6]))
         if ax:
-            out[d * i + 2] = S[4] * fb
+            out[d * i + 2] = beta * fb
         if tw >= 0:
             out[d * i + tw] = f[k + 9]
 
@@ -178,6 +178,7 @@ def xy_pullback(q, f, W, out):
         S = W[o_s + 26 * i: o_s + 26 * i + 26]
         tx, ty, L = q[d * i], q[d * i + 1], W[i]
         s1, s2, s3, r1, r2, r3, c = S[2], S[3], S[4], S[13], S[14], S[15], S[23]
+        beta = S[22]  # read here, not under the branch below
         k = 11 * i
         gx, gy = f[k + 8], f[k + 9]
         if tw >= 0:
@@ -191,7 +192,7 @@ def xy_pullback(q, f, W, out):
         out[d * i + 1] = (-s1 * fx + p * ty - s3 * tx * fz - r1 * mx + r * ty - r3 * tx * mz
                           + fb * ty)
         if ax:
-            out[d * i + 2] = S[22] * (f[k + 3] + f[k + 7])
+            out[d * i + 2] = beta * (f[k + 3] + f[k + 7])
 
 
 @jit
