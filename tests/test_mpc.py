@@ -1,6 +1,7 @@
 """Model-predictive control (crocoddyl, the [ocp] extra): the action model's derivatives
-against central differences of its own calc, its step against the plant, bounds, and a short
-closed loop on the PCC plant."""
+against central differences of its own calc, its step against the plant (also of an arm that
+twists, whose psi is passive: the input holds the bending pairs), bounds, and short closed
+loops on the PCC plant."""
 
 from __future__ import annotations
 
@@ -25,18 +26,36 @@ def arm():
     return load_arm("katzschmann2019-sim", coordinates="theta_xy")
 
 
+@pytest.fixture(scope="module", params=["bending", "twisting"])
+def any_arm(request, arm):
+    """The Sec. VI arm, and the same arm with a soft passive twist (DiscretizedArm's 10 N
+    m/rad over six links in series per segment, damping scaled alike)."""
+    if request.param == "bending":
+        return arm
+    return arm.replace(twist=True, torsional_stiffness=10.0 / 6, torsional_damping=2.5 / 6)
+
+
+def moments(arm, u):
+    """``tau_a`` (nq) of the MPC's input ``u`` (psi's entries zero)."""
+    tau = np.zeros(arm.nq)
+    tau[mpc.actuated_index(arm)] = u
+    return tau
+
+
 def evaluate(model, x, u=None):
     data = model.createData()
     model.calc(data, x, u) if u is not None else model.calc(data, x)
     return data
 
 
-def test_calcdiff_matches_central_differences_of_calc(arm):
+def test_calcdiff_matches_central_differences_of_calc(any_arm):
+    arm = any_arm
     m = arm.nq
     model = mpc.action_model(arm, 0.02)
+    assert model.nu == 2 * arm.n_segments  # a twisting arm's psi is not an input
     model.p_ref = np.array([0.1, -0.2, -0.8])
     x = np.concatenate([RNG.uniform(-0.5, 0.5, m), RNG.uniform(-1, 1, m)])
-    u = RNG.uniform(-1, 1, m)
+    u = RNG.uniform(-1, 1, model.nu)
     data = model.createData()
     model.calc(data, x, u)
     model.calcDiff(data, x, u)
@@ -60,16 +79,18 @@ def test_calcdiff_matches_central_differences_of_calc(arm):
     assert np.abs(tdata.Lx - Lx).max() < 1e-6 * max(1.0, np.abs(Lx).max())
 
 
-def test_the_model_step_converges_to_the_plant(arm):
-    """Backward Euler: first order in the node length against the plant at 0.1 ms."""
+def test_the_model_step_converges_to_the_plant(any_arm):
+    """Backward Euler: first order in the node length against the plant at 0.1 ms (the
+    plant driven by the moments of ``u`` with psi's entries zero)."""
+    arm = any_arm
     m = arm.nq
     x = np.concatenate([RNG.uniform(-0.3, 0.3, m), RNG.uniform(-0.3, 0.3, m)])
-    u = RNG.uniform(-0.5, 0.5, m)
+    u = RNG.uniform(-0.5, 0.5, 2 * arm.n_segments)
     errs = []
     for dt in (0.02, 0.01, 0.005):
         plant = PCCPlant(arm, max_step=1e-4)
         plant.set_state(x[:m], x[m:])
-        plant.apply(u)
+        plant.apply(moments(arm, u))
         plant.step(dt)
         xn = np.array(evaluate(mpc.action_model(arm, dt), x, u).xnext)
         errs.append(np.abs(xn[:m] - plant.q).max())

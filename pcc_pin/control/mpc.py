@@ -107,6 +107,12 @@ class MpcWeights:
         return cls(**base)  # type: ignore[arg-type]
 
 
+def actuated_index(arm: SoftArm) -> np.ndarray:
+    """The entries of ``tau_a`` the MPC's input ``u`` holds: all but a twisting arm's psi
+    (its chambers do not twist: ``A``'s psi columns are zero), in ``q``'s order."""
+    return np.setdiff1d(np.arange(arm.nq), arm.layout.twist_index)
+
+
 @functools.cache
 def _model_class() -> type:
     """The crocoddyl action model class (defined once crocoddyl is imported)."""
@@ -117,14 +123,16 @@ def _model_class() -> type:
 
         def __init__(self, arm: SoftArm, dt: float, weights: MpcWeights,
                      tau_max: float | None, terminal: bool) -> None:
-            m = arm.nq
-            croc.ActionModelAbstract.__init__(self, croc.StateVector(2 * m), m, 1)
+            m, act = arm.nq, actuated_index(arm)
+            croc.ActionModelAbstract.__init__(self, croc.StateVector(2 * m), act.size, 1)
             self.arm, self.m, self.h, self.w, self.terminal = arm, m, float(dt), weights, terminal
+            self.act = act
             self.p_ref = np.zeros(3)
             self.q_rest = np.zeros(m)
             self.scene, self.margin = None, 0.0
             if tau_max is not None:
-                self.u_lb, self.u_ub = np.full(m, -float(tau_max)), np.full(m, float(tau_max))
+                nu = act.size
+                self.u_lb, self.u_ub = np.full(nu, -float(tau_max)), np.full(nu, float(tau_max))
 
         def createData(self):  # noqa: ANN202, N802 - crocoddyl's name
             data = croc.ActionDataAbstract(self)
@@ -152,7 +160,9 @@ def _model_class() -> type:
             if terminal:
                 data.xnext = x
             else:
-                vn = v + h * s.forward_dynamics(u, h)
+                tau = np.zeros(m)
+                tau[self.act] = u
+                vn = v + h * s.forward_dynamics(tau, h)
                 data.xnext = np.concatenate([q + h * vn, vn])
             e, dq = s.tip - self.p_ref, q - self.q_rest
             wp = w.position if not terminal or w.terminal_position is None \
@@ -194,8 +204,11 @@ def _model_class() -> type:
             data.Lx, data.Lxx = scale * Lx, scale * Lxx
             if terminal:
                 return
-            data.Lu, data.Luu = h * w.moment * u, h * w.moment * np.eye(m)
-            fq, fv, fu = s.forward_dynamics_derivatives(u, h)  # d a / d(q, v, u)
+            data.Lu, data.Luu = h * w.moment * u, h * w.moment * np.eye(u.size)
+            tau = np.zeros(m)
+            tau[self.act] = u
+            fq, fv, fu = s.forward_dynamics_derivatives(tau, h)  # d a / d(q, v, tau_a)
+            fu = fu[:, self.act]
             Fx = np.empty((2 * m, 2 * m))
             Fx[m:, :m], Fx[m:, m:] = h * fq, h * fv
             Fx[m:, m:] += np.eye(m)
@@ -213,8 +226,10 @@ def action_model(arm: SoftArm, dt: float, weights: MpcWeights | None = None,
 
     The state is ``(c, c')``, the curvature vectors and their rates, whatever ``arm``'s
     coordinates (the model is ``arm.with_coordinates("theta_xy")``: no singularity at the
-    straight start). Attributes ``p_ref`` (3,) [m] and ``q_rest`` (2n, curvature vectors)
-    are set per solve; ``tau_max`` [N m] bounds every moment component.
+    straight start). The input ``u`` is ``tau_a`` at :func:`actuated_index` (a twisting
+    arm's psi is passive: ``u`` holds the bending pairs, ``Fu`` their columns). Attributes
+    ``p_ref`` (3,) [m] and ``q_rest`` (nq, curvature vectors) are set per solve;
+    ``tau_max`` [N m] bounds every input component.
     """
     arm = arm.with_coordinates("theta_xy")
     if not 0 < dt < math.inf:
@@ -245,7 +260,13 @@ class TipMPC:
         weights: :class:`MpcWeights` (default :meth:`MpcWeights.for_arm`).
         tau_max: bound on every moment component [N m] (None: unbounded).
         feedback: apply the Riccati feedback between re-solves (else hold ``us[0]``).
-        estimator: default a theta_xy :class:`ConfigurationEstimator` (noise-free frames).
+        estimator: default a theta_xy :class:`ConfigurationEstimator` (noise-free frames;
+            keeping the twist for a twisting arm).
+        offset_free: each re-solve shifts the tip references by the measured tip less the
+            model's tip at the estimated state (``p_ref - (p - p(c))``, held over the
+            horizon), so a model whose kinematics miss the plant's (a twisting link chain
+            against "arc, then ``Rz(psi)``") tracks the measured tip; default: for a twisting
+            arm.
         scene, margin: obstacles (a :class:`~pcc_pin.sim.scene.Scene`) the plan keeps the
             tube ``margin`` [m] from (the penalty of the module docstring).
         posture: a configuration reference ``t -> (c, dc, ddc)`` (theta_xy) each node's
@@ -261,7 +282,8 @@ class TipMPC:
                  horizon: float = HORIZON, iters: int = 1, weights: MpcWeights | None = None,
                  tau_max: float | None = None, blend_time: float = 5.0, feedback: bool = True,
                  estimator: ConfigurationEstimator | None = None, scene: object = None,
-                 margin: float = 0.02, posture: Reference | None = None) -> None:
+                 margin: float = 0.02, posture: Reference | None = None,
+                 offset_free: bool | None = None) -> None:
         croc = _crocoddyl()
         if reference_kind(reference, arm) != "tip":
             raise InputError("TipMPC tracks tip references: reference(t) must return (3,) "
@@ -275,6 +297,8 @@ class TipMPC:
         self.dt, self.iters, self.feedback = float(dt), int(iters), bool(feedback)
         self.blend_time, self.tau_max = float(blend_time), tau_max
         self.posture = posture
+        self.offset_free = arm.twist if offset_free is None else bool(offset_free)
+        self._offset = np.zeros(3)
         self.nodes = max(1, round(horizon / dt))
         w = MpcWeights.for_arm(self.model_arm) if weights is None else weights
         self.running = [action_model(self.model_arm, dt, w, tau_max)
@@ -286,9 +310,11 @@ class TipMPC:
             for node in (*self.running, self.terminal):
                 node.scene, node.margin = scene, float(margin)
         m = arm.nq
+        self.act = actuated_index(arm)
         self.problem = croc.ShootingProblem(np.zeros(2 * m), self.running, self.terminal)
         self.solver = croc.SolverBoxFDDP(self.problem)
-        self.estimator = estimator or ConfigurationEstimator(arm.n_segments, "theta_xy")
+        self.estimator = estimator or ConfigurationEstimator(arm.n_segments, "theta_xy",
+                                                             twist=arm.twist)
         self.solve_times: list[float] = []
         self._t0: float | None = None
         self._target: Reference = reference
@@ -297,16 +323,18 @@ class TipMPC:
 
     def _set_references(self, t: float) -> None:
         for k, node in enumerate((*self.running, self.terminal)):
-            node.p_ref = np.asarray(self._target(t + k * self.dt)[0], float)
+            node.p_ref = np.asarray(self._target(t + k * self.dt)[0], float) - self._offset
             if self.posture is not None:
                 node.q_rest = np.asarray(self.posture(t + k * self.dt)[0], float)
 
     def _solve(self, x: np.ndarray, t: float, cold: bool) -> None:
         s = self.solver
+        if self.offset_free:
+            self._offset = self.estimator.tip - self.model_arm.tip(x[: self.arm.nq])
         self.problem.x0 = x
         self._set_references(t)
         if cold:
-            xs, us = [x] * (self.nodes + 1), [np.zeros(self.arm.nq)] * self.nodes
+            xs, us = [x] * (self.nodes + 1), [np.zeros(self.act.size)] * self.nodes
             s.solve(xs, us, 100, False)
         else:  # the last plan shifted by one node, from the measured state
             xs = [x] + list(s.xs[2:]) + [s.xs[-1]]
@@ -339,10 +367,12 @@ class TipMPC:
         if self.tau_max is not None:
             u = np.clip(u, -self.tau_max, self.tau_max)
         m = self.arm.nq
+        tau = np.zeros(m)
+        tau[self.act] = u
         chart = self.arm.chart
         q, dq = chart.from_curvature(c, dc, previous=None)
         q_des, dq_des = chart.from_curvature(x_plan[:m], x_plan[m:], previous=q)
         ddq_des = chart.from_curvature(x_plan[:m], x_plan[m:], (xb[m:] - xa[m:]) / self.dt,
                                        previous=q)[2]
         return Tick(q, dq, q_des, dq_des, ddq_des, tip, np.asarray(self._target(tr)[0], float),
-                    u)
+                    tau)
