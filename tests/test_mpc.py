@@ -26,13 +26,16 @@ def arm():
     return load_arm("katzschmann2019-sim", coordinates="theta_xy")
 
 
+def twisting(arm):
+    """The arm with a soft passive twist (DiscretizedArm's 10 N m/rad over six links in
+    series per segment, damping scaled alike)."""
+    return arm.replace(twist=True, torsional_stiffness=10.0 / 6, torsional_damping=2.5 / 6)
+
+
 @pytest.fixture(scope="module", params=["bending", "twisting"])
 def any_arm(request, arm):
-    """The Sec. VI arm, and the same arm with a soft passive twist (DiscretizedArm's 10 N
-    m/rad over six links in series per segment, damping scaled alike)."""
-    if request.param == "bending":
-        return arm
-    return arm.replace(twist=True, torsional_stiffness=10.0 / 6, torsional_damping=2.5 / 6)
+    """The Sec. VI arm, and the same arm twisting."""
+    return arm if request.param == "bending" else twisting(arm)
 
 
 def moments(arm, u):
@@ -108,6 +111,35 @@ def test_closed_loop_tracks_the_lemniscate(arm):
     assert np.sqrt(np.mean(log.tip_error[w] ** 2)) < 3e-4
     assert len(ctl.solve_times) == round(2.5 / ctl.dt) - 1
     assert log.coordinates == "phi_theta"
+
+
+def test_closed_loop_on_a_twisting_plant_leaves_psi_passive(arm):
+    """The twisting arm's MPC on its own PCC plant (Rosenbrock steps, not the plan's
+    backward Euler): the tip tracked, no moment on psi, the twist it loads kept in the
+    state (the bends and the lemniscate's reach twist the arm by degrees)."""
+    arm = twisting(arm)
+    ctl = mpc.TipMPC(arm, lemniscate, blend_time=1.0, tau_max=5.0)
+    log = run_closed_loop(PCCPlant(arm), arm, lemniscate, duration=1.5, pipeline=ctl,
+                          progress=False)
+    w = log.window(1.0)
+    assert np.sqrt(np.mean(log.tip_error[w] ** 2)) < 3e-4
+    assert not log.tau_a[:, arm.layout.twist_index].any()
+    assert np.abs(log.q[:, arm.layout.twist_index]).max() > np.radians(1.0)
+
+
+def test_offset_free_references_track_the_measured_tip(arm):
+    """A model 3 % shorter than the plant: its tip at the estimated state misses the plant's
+    by centimetres; offset-free, the loop tracks the measured tip (the default for bending
+    arms does not shift the references, and misses by about that offset)."""
+    short = arm.replace(length=0.97 * arm.lengths)
+    errs = []
+    for offset_free in (False, True):
+        ctl = mpc.TipMPC(short, lemniscate, blend_time=1.0, tau_max=5.0, dt=0.04,
+                         horizon=0.4, offset_free=offset_free)
+        log = run_closed_loop(PCCPlant(arm), short, lemniscate, duration=1.5, pipeline=ctl,
+                              progress=False)
+        errs.append(np.sqrt(np.mean(log.tip_error[log.window(1.0)] ** 2)))
+    assert errs[0] > 5e-3 and errs[1] < 1e-3, errs
 
 
 def test_moment_bounds_hold_when_they_bind(arm):
