@@ -30,6 +30,13 @@ crocoddyl's
 interface of :class:`~pcc_pin.control.pipeline.ControlPipeline` (``tick(t, frames) -> Tick``),
 so ``run_closed_loop(plant, arm, reference, T, pipeline=TipMPC(arm, reference))`` works.
 crocoddyl is imported on first use (``pip install 'pcc-pin[ocp]'``).
+
+A twisting arm (``SoftArm(..., twist=True)``): the state holds each segment's ``psi`` and its
+rate, the input ``u`` only the bending pairs (:func:`actuated_index`; ``A``'s psi columns are
+zero), so the plan moves the passive twist through the model's swing-twist coupling over the
+horizon instead of leaving it to a static tip IK; its tip references are offset-free
+(:class:`TipMPC`'s ``offset_free``: the model's "arc, then ``Rz(psi)``" misses a link chain's
+tip at strong bends and twists). README, "Arms that twist", has the figures.
 """
 
 from __future__ import annotations
