@@ -16,7 +16,15 @@ as measured). Tip RMS and max over [10, end] s (``[T/2, T]`` if shorter), where 
 the solve time per re-solve and per node.
 
     PYTHONPATH=$PWD python scripts/twist_mpc.py --plant model --stiffness 5 10 --duration 20
-    PYTHONPATH=$PWD python scripts/twist_mpc.py --plant chain --stiffness 30 20 10 5
+    PYTHONPATH=$PWD python scripts/twist_mpc.py --plant chain --stiffness 30 20 10 5 \
+        --duration 60 --dt 0.01 --horizon 0.4 [--coordinates phi_theta]
+
+Measured (loaded machine; README, "Arms that twist", has the table): on the chain, 60 s,
+10 ms nodes, 0.4 s horizon, both charts alike: 30 / 20 / 10 / 5 N m/rad at 0.347 / 0.358 /
+0.426 / 0.622 mm RMS (max 1.59 mm at 5), no divergence; at 20 ms nodes and 0.5 s 0.617 /
+0.645 / 0.762 / 1.174 mm. Without the offset-free references 10 N m/rad is bounded at 33 mm;
+with ``TwistController``'s material bend rate (an earlier version of this script) 3.6 mm at
+10 and the twist wound up at 5.
 """
 
 from __future__ import annotations
