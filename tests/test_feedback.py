@@ -187,6 +187,22 @@ def test_integral_action_integrates_clips_and_resets_on_jumps() -> None:
     assert ia.d is None
 
 
+def test_integral_action_holds_until_the_rates_envelope_has_decayed() -> None:
+    """A rate seen once holds the integral while its envelope ``|de| tau_I exp(-t/tau_L)``
+    exceeds ``|e|``, i.e. for ``tau_L ln(|de| tau_I / |e|)`` (391.2 ticks here), although
+    the rate is 0 from the second tick on (a ringing mode's turning point)."""
+    from pcc_pin.control.feedback import IntegralAction
+    T, ti, tl = 1e-3, 0.5, 0.1
+    ia = IntegralAction(ti, T, transient_time=tl)
+    S, e, limit, z = np.eye(2), np.array([0.01, 0.0]), np.ones(2), np.zeros(2)
+    d = ia.update(S, e, z, z, limit, de=np.array([1.0, 0.0]))
+    for _ in range(391):
+        d = ia.update(S, e, z, z, limit, de=z)
+    np.testing.assert_array_equal(d, 0.0)  # 0.5 exp(-0.391 / 0.1) = 0.01002 > 0.01: held
+    d = ia.update(S, e, z, z, limit, de=z)
+    np.testing.assert_allclose(d, [T / ti * 0.01, 0.0], rtol=1e-12)
+
+
 @pytest.mark.parametrize("seed", [31])
 def test_a_model_off_by_20_percent_holds_a_posture(seed: int) -> None:
     """The controller's model off by up to 20 % in k, beta and mass per segment: within

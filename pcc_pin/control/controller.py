@@ -185,11 +185,11 @@ class PccController:
         ``integral``, ``integral_time``), or None."""
         if not (self.feedback_law == "modal" if integral is None else integral):
             return None
-        ti = (INTEGRAL_FACTOR * self.loop_model().figures(self.kp, self.kd).time_constant
-              if integral_time is None else integral_time)
+        tl = self.loop_model().figures(self.kp, self.kd).time_constant  # the PD loop's
+        ti = INTEGRAL_FACTOR * tl if integral_time is None else integral_time
         if integral or self.loop_model().with_extra(self.law, ti).stable(self.kp, self.kd):
             # default: where stable
-            return IntegralAction(ti, 1.0 / self.rate_hz, size)
+            return IntegralAction(ti, 1.0 / self.rate_hz, size, transient_time=tl)
         return None
 
     def _modal_step(self, integral: IntegralAction | None, index: np.ndarray,
@@ -197,8 +197,8 @@ class PccController:
         """The compiled step's modal part (``ControlWorkspace.torque``'s ``modal``, None
         without the law and ``integral``) for a robot of ``size`` coordinates: the law's
         coordinates mapped through ``index`` (the robot's positions of this arm's
-        coordinates), ``[w, zeta, integral on, T, tau_I, jump, share]`` and the integral's
-        state (``kernels.e_modal_control``)."""
+        coordinates), ``[w, zeta, integral on, T, tau_I, jump, e_max, tau_L, share]`` and the
+        integral's state (``kernels.e_modal_control``)."""
         if self.law is None and integral is None:
             return None
         ia = integral or IntegralAction(1.0, 1.0 / self.rate_hz, size)

@@ -205,10 +205,16 @@ class IntegralAction:
     the integral never asks more than the model's error could need). The integrand is
     clipped to the same bound: the estimate crosses its range in ``tau_I`` at the fastest,
     however large the error (a push's tens of % of the length do not wind it up in a few
-    ticks). Reset to 0 where the
-    reference jumps (moves by more than :data:`JUMP` beyond ``cd_d T`` in one tick). Its
-    force ``d_k`` [N m] joins (17)'s
-    bracket; linearised, ``d_k = d_{k-1} - T Ki x_k`` with ``Ki = S / tau_I``, which is what
+    ticks). Conditional integration: the estimate holds while the error's rate envelope
+    ``r_k = max(|de_k| tau_I, r_{k-1} exp(-T / tau_L))`` exceeds ``|e_k|``: an error changing
+    by its own size within ``tau_I`` is a transient the loop removes itself. ``tau_L`` is the
+    PD loop's slowest time constant (the default ``tau_I / INTEGRAL_FACTOR``): every mode of
+    a transient decays at least as fast, so ``r`` bounds its rate from above between its
+    peaks; the instantaneous ``|de| tau_I`` vanishes at each turning point of a ringing mode,
+    where the integrand is largest, and a push wound the integral up there. Reset to 0 (and
+    ``r``) where the reference jumps (moves by more than :data:`JUMP` beyond ``cd_d T`` in one
+    tick). Its force ``d_k`` [N m] joins (17)'s bracket; linearised,
+    ``d_k = d_{k-1} - T Ki x_k`` with ``Ki = S / tau_I``, which is what
     :class:`~pcc_pin.control.stability.LoopModel` (``integral_time``) checks. Removes a
     steady error: at rest ``d`` stops changing only where ``c = c_d``. The tick is compiled
     (``kernels.e_integral``; in the controller's step, ``kernels.e_modal_control``).
@@ -217,28 +223,37 @@ class IntegralAction:
         integral_time: ``tau_I`` [s], > 0.
         period: the control period ``T`` [s], > 0.
         size: the number of coordinates (None: the first :meth:`update`'s).
+        transient_time: ``tau_L`` [s], > 0, the envelope's decay time (None:
+            ``integral_time / INTEGRAL_FACTOR``, the loop's slowest time constant the default
+            ``tau_I`` is built on).
 
     Attributes:
-        state: ``[d | c_d of the last tick | started]`` (2 size + 1,), the kernels' state.
+        state: ``[d | c_d of the last tick | started | r]`` (2 size + 2,), the kernels' state.
     """
 
-    def __init__(self, integral_time: float, period: float, size: int | None = None) -> None:
+    def __init__(self, integral_time: float, period: float, size: int | None = None,
+                 transient_time: float | None = None) -> None:
         if not 0.0 < integral_time < math.inf:
             raise InputError(f"integral_time must be finite and > 0 [s], got {integral_time}")
         if not 0.0 < period < math.inf:
             raise InputError(f"period must be finite and > 0 [s], got {period}")
+        tl = integral_time / INTEGRAL_FACTOR if transient_time is None else transient_time
+        if not 0.0 < tl < math.inf:
+            raise InputError(f"transient_time must be finite and > 0 [s], got {tl}")
         self.integral_time = float(integral_time)
+        self.transient_time = float(tl)
         self.period = float(period)
-        self.state = np.zeros(0 if size is None else 2 * size + 1)
-        #: ``[T, tau_I, jump, e_max]`` as the kernels take them
-        self.params = np.array([self.period, self.integral_time, JUMP, ERROR_CLIP])
+        self.state = np.zeros(0 if size is None else 2 * size + 2)
+        #: ``[T, tau_I, jump, e_max, tau_L]`` as the kernels take them
+        self.params = np.array([self.period, self.integral_time, JUMP, ERROR_CLIP,
+                                self.transient_time])
 
     @property
     def d(self) -> np.ndarray | None:
         """The estimate ``d_k`` [N m] (a copy; None before the first tick or after
         :meth:`reset`)."""
-        m = self.state.size // 2
-        return self.state[:m].copy() if self.state.size and self.state[-1] else None
+        m = self.state.size // 2 - 1
+        return self.state[:m].copy() if self.state.size and self.state[2 * m] else None
 
     def reset(self) -> None:
         """Forget the estimate (a new run, a reference jump): in place (the controller's
@@ -250,14 +265,15 @@ class IntegralAction:
         """One tick: the stiffness ``S`` (nq, nq) at the measured state, the error
         ``e = c_d - c`` and the reference ``c_d, cd_d`` (nq,), the per-coordinate bound
         ``limit`` [N m]; returns ``d_k`` [N m]. With the error's rate ``de`` (nq,), the
-        integral holds while ``|de| tau_I > |e|`` (conditional integration: only an error
-        lasting longer than ``tau_I`` is integrated; the loop removes a transient itself)."""
+        integral holds while the rate's envelope ``r`` (class docstring) exceeds ``|e|``
+        (conditional integration: only an error lasting longer than ``tau_I`` is integrated;
+        the loop removes a transient itself)."""
         from ..model import kernels  # compiled (loaded with the arm)
 
         e, c_des, dc_des, limit = (np.ascontiguousarray(x, dtype=float)
                                    for x in (e, c_des, dc_des, limit))
-        if self.state.size != 2 * e.size + 1:
-            self.state = np.zeros(2 * e.size + 1)
+        if self.state.size != 2 * e.size + 2:
+            self.state = np.zeros(2 * e.size + 2)
         de = np.zeros(e.size) if de is None else np.ascontiguousarray(de, dtype=float)
         kernels.e_integral(self.state, np.ascontiguousarray(S, dtype=float), e, de, c_des,
                            dc_des, limit, self.params)

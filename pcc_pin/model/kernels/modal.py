@@ -100,14 +100,15 @@ def e_modal_gains(B, S0, D0, w, zeta, Kw, Dw):
 @jit
 def integral_tick(I, S, e, de, cd, dcd, limit, P):
     """One tick of the integral action (``IntegralAction``'s docstring) on its state
-    ``I = [d (m) | c_d of the last tick (m) | started]``: reset ``d`` on the first tick or
-    where the reference moved by more than ``jump`` beyond ``dc_d T``; hold while
-    ``|de| tau_I > |e|`` (conditional integration); else
+    ``I = [d (m) | c_d of the last tick (m) | started | r]``: reset ``d`` and ``r`` on the
+    first tick or where the reference moved by more than ``jump`` beyond ``dc_d T``; the
+    rate's envelope ``r <- max(|de| tau_I, r exp(-T / tau_L))``; hold while ``r > |e|``
+    (conditional integration); else
     ``d <- clip(d + (T / tau_I) clip(S clip(e, -e_max, e_max), -limit, limit), -limit,
-    limit)``. ``P = [T, tau_I, jump, e_max]``; ``S`` (m, m) the loop's static stiffness
-    [N m/rad]."""
+    limit)``. ``P = [T, tau_I, jump, e_max, tau_L]``; ``S`` (m, m) the loop's static
+    stiffness [N m/rad]."""
     m = e.size
-    T, ti, jump, emax = P[0], P[1], P[2], P[3]
+    T, ti, jump, emax, tl = P[0], P[1], P[2], P[3], P[4]
     reset = I[2 * m] == 0.0
     for j in range(m):
         if abs(cd[j] - I[m + j] - T * dcd[j]) > jump:
@@ -116,11 +117,14 @@ def integral_tick(I, S, e, de, cd, dcd, limit, P):
     I[2 * m] = 1.0
     if reset:
         I[:m] = 0.0
+        I[2 * m + 1] = 0.0
     ne, nde = 0.0, 0.0
     for j in range(m):
         ne += e[j] * e[j]
         nde += de[j] * de[j]
-    if math.sqrt(nde) * ti > math.sqrt(ne):
+    env = max(math.sqrt(nde) * ti, I[2 * m + 1] * math.exp(-T / tl))
+    I[2 * m + 1] = env
+    if env > math.sqrt(ne):
         return
     g = T / ti
     for r in range(m):
@@ -145,8 +149,8 @@ def e_modal_control(L, C, f, f2, W, J1, idx, P, I, out):
     :func:`~.control.law_parts`; ``C = [c | dc | c_d | dc_d | ddc_d]``, the feed-forward's
     RNEAs ``f, f2``, ``W`` at ``c``) and the joint
     Jacobians ``J1`` at ``c`` (flat ``data.J``), ``idx`` the coordinates the law acts on
-    (empty: no law), ``P = [w, zeta, integral on, T, tau_I, jump, share]``, ``I`` the
-    integral's state (:func:`integral_tick`). With ``B, G`` at ``c`` (the point-mass mass
+    (empty: no law), ``P = [w, zeta, integral on, T, tau_I, jump, e_max, tau_L, share]``,
+    ``I`` the integral's state (:func:`integral_tick`). With ``B, G`` at ``c`` (the point-mass mass
     matrix), ``S0 = K + Kp(c)``, ``D0 = D + Kd(c)`` and ``(Kw, Dw)`` of :func:`modal_gains`
     on ``idx``::
 
@@ -203,8 +207,8 @@ def e_modal_control(L, C, f, f2, W, J1, idx, P, I, out):
             h = 0.0
             for j in range(m):
                 h += K1[r * m + j] * cd[j]
-            limit[r] = P[7] * (abs(h) + abs(G[r]) + 0.1 * K1[r * m + r])
-        integral_tick(I, S, e, de, cd, dcd, limit, P[3:7])
+            limit[r] = P[8] * (abs(h) + abs(G[r]) + 0.1 * K1[r * m + r])
+        integral_tick(I, S, e, de, cd, dcd, limit, P[3:8])
         for r in range(m):
             u[r] += I[r]
     solve_rows(THETA_XY, d, twist_slot(W), c, u, eps * eps, out)
