@@ -78,6 +78,9 @@ STIFFNESS_RATIO = 2.5
 #: not have: 1.40 s at any floor) crosses 1 % with a softer PD on one 6-segment arm (seed
 #: 27128, arm 15: 2.13 s at 1.5, 2.10 s at 1.8, 2.06 s at 1.9, 1.44 s at 2.0 and 1.47 s at
 #: 2.5; target 2 s; the bump's peak 0.983 % of the length at 2.0, 0.873 % at 2.5: thin).
+#: That bump was measured before the integral's conditional test read the rate's envelope
+#: (``IntegralAction``), which removes it (0.074 %, 1.40 s at 2.0); 2.0 is kept until the
+#: settling tables are run at a softer floor.
 #: ``stiffness_floor=0`` is the time constant's rule alone (``K_P = 0`` on the Sec. VII arm,
 #: 5.0 mm RMS).
 STIFFNESS_FLOOR = 2.0
