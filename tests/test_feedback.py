@@ -130,9 +130,13 @@ def _decay_time_constant(arm, ctl, rate_hz: float, duration: float) -> float:
 
 @pytest.mark.parametrize("feedback", ["modal", "paper"])
 def test_predicted_time_constant_matches_the_decay_after_a_push(feedback: str) -> None:
+    """The push's decay against the sampled loop's slowest time constant; with the modal
+    law's integral, the PD loop's (the integral holds through a transient: its rate's
+    envelope stays above the error), not the integrator's pole ``figures()`` includes."""
     arm = robustness.random_arm(np.random.default_rng(11))
     ctl = PccController(arm, rate_hz=200.0, feedback=feedback)
-    tau = ctl.figures().time_constant
+    tau = (ctl.figures() if ctl.integral is None else
+           ctl.loop_model().with_extra(ctl.law, None).figures(ctl.kp, ctl.kd)).time_constant
     measured = _decay_time_constant(arm, ctl, 200.0, min(6 * tau, 12.0))
     assert tau / 1.5 <= measured <= 1.5 * tau, (tau, measured)
 
