@@ -130,9 +130,13 @@ def _decay_time_constant(arm, ctl, rate_hz: float, duration: float) -> float:
 
 @pytest.mark.parametrize("feedback", ["modal", "paper"])
 def test_predicted_time_constant_matches_the_decay_after_a_push(feedback: str) -> None:
+    """The push's decay against the sampled loop's slowest time constant; with the modal
+    law's integral, the PD loop's (the integral holds through a transient: its rate's
+    envelope stays above the error), not the integrator's pole ``figures()`` includes."""
     arm = robustness.random_arm(np.random.default_rng(11))
     ctl = PccController(arm, rate_hz=200.0, feedback=feedback)
-    tau = ctl.figures().time_constant
+    tau = (ctl.figures() if ctl.integral is None else
+           ctl.loop_model().with_extra(ctl.law, None).figures(ctl.kp, ctl.kd)).time_constant
     measured = _decay_time_constant(arm, ctl, 200.0, min(6 * tau, 12.0))
     assert tau / 1.5 <= measured <= 1.5 * tau, (tau, measured)
 
@@ -185,6 +189,22 @@ def test_integral_action_integrates_clips_and_resets_on_jumps() -> None:
     np.testing.assert_allclose(d, [g * 0.1, -g * 1e-4], rtol=1e-12)  # from 0 again
     ia.reset()
     assert ia.d is None
+
+
+def test_integral_action_holds_until_the_rates_envelope_has_decayed() -> None:
+    """A rate seen once holds the integral while its envelope ``|de| tau_I exp(-t/tau_L)``
+    exceeds ``|e|``, i.e. for ``tau_L ln(|de| tau_I / |e|)`` (391.2 ticks here), although
+    the rate is 0 from the second tick on (a ringing mode's turning point)."""
+    from pcc_pin.control.feedback import IntegralAction
+    T, ti, tl = 1e-3, 0.5, 0.1
+    ia = IntegralAction(ti, T, transient_time=tl)
+    S, e, limit, z = np.eye(2), np.array([0.01, 0.0]), np.ones(2), np.zeros(2)
+    d = ia.update(S, e, z, z, limit, de=np.array([1.0, 0.0]))
+    for _ in range(391):
+        d = ia.update(S, e, z, z, limit, de=z)
+    np.testing.assert_array_equal(d, 0.0)  # 0.5 exp(-0.391 / 0.1) = 0.01002 > 0.01: held
+    d = ia.update(S, e, z, z, limit, de=z)
+    np.testing.assert_allclose(d, [T / ti * 0.01, 0.0], rtol=1e-12)
 
 
 @pytest.mark.parametrize("seed", [31])
