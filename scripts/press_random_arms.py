@@ -1,7 +1,7 @@
 """Random arms pressing 0.5 N on a plane and sliding 2 cm at 1 cm/s under HybridForceControl.
 
     python scripts/press_random_arms.py [--arms 3] [--seed 0] [--first 0] [--force-proportional K]
-                                        [--force-bandwidth W] [--cutoff-hz F]
+                                        [--force-bandwidth W] [--cutoff-hz F] [--no-mode-damping]
 
 Arms of the settling issue's ranges (:class:`~pcc_pin.studies.grids.ArmRanges`, two segments or
 more: the force law needs a tip Jacobian of rank 3), each bent at rest by a random posture
@@ -14,12 +14,26 @@ reads in the observer as up to ~0.07 N, above the contact detector's 0.05 N.
 The force loop's gains are HybridForceControl's own (derived at touch-down from the observer's
 bandwidth and the contact's stiffness and damping) unless given, as its estimator's velocity
 cutoff (``interaction.velocity_cutoff``). ``draw`` and ``press`` are for per-draw diagnosis.
-Prints per arm: stable or the divergence, "refused" where HybridForceControl's checks
+
+**Stable** (:func:`verdict`, on the plant's summed normal contact force ``F``, set point
+``F_d`` = 0.5 N) is what a user pressing expects, all of:
+
+* bounded: ``F < 3 F_d`` throughout (touch-down and lift-off included);
+* settled after touch-down: ``|F - F_d| <= 10 %`` of ``F_d`` over the last 0.5 s of the
+  press before the slide (the force ramp is 0.3 s);
+* held while sliding: ``|F - F_d| <= 10 %`` at every plant step from the start of the slide's
+  speed ramp to the end of its stop (so no lost contact and no oscillation above 10 %);
+* lifted off: ``F = 0`` over the last 0.2 s.
+
+The first criterion a run misses is printed in its place ("bounce/oscillation" where the
+force touched 0 while sliding). The done-when's tighter figures are printed beside it: the
+touch-down peak (the issue's 2x) and the slide's worst error (5 % on the Sec. VI arm).
+Prints per arm the verdict or the divergence, "refused" where HybridForceControl's checks
 before the run raise (the path out of reach, or the contact phase's plan loads the force
 law's normal row above what it covers: :func:`~pcc_pin.control.press_check.check_press`),
 or that the draw is invalid (its plane cuts the bent arm at rest in every posture drawn), the
-peak normal force (measured on the plant), the worst deviation from 0.5 N while sliding, the
-wall time.
+peak normal force and the touch-down's (measured on the plant), the worst deviation from
+0.5 N after the touch-down's settling and while sliding, the wall time.
 """
 
 from __future__ import annotations
@@ -43,6 +57,7 @@ from pcc_pin.studies.grids import ArmRanges, random_arm
 
 FORCE, DISTANCE, T_SLIDE = 0.5, 0.02, 2.5  # [N], [m], press_and_slide's slide start [s]
 POSTURE_TRIES = 10  # postures drawn for an arm before its draw is reported invalid
+BOUND, TOLERANCE, SETTLE = 3.0, 0.10, 0.5  # x F_d, of F_d, [s] before the slide: "stable"
 
 
 @dataclass
@@ -99,9 +114,36 @@ def plant_force(plant: PCCPlant) -> tuple[np.ndarray, np.ndarray]:
     return ticks, F
 
 
+def verdict(ticks: np.ndarray, F: np.ndarray, distance: float = DISTANCE
+            ) -> tuple[str, float, float, float, float]:
+    """``(verdict, peak, touch-down peak, settle worst, slide worst)`` of the module
+    docstring's "stable" for the plant's ticks [s] and normal force ``F`` [N] (forces [N],
+    worst errors [% of F_d])."""
+    settle = (ticks >= T_SLIDE - SETTLE) & (ticks < T_SLIDE)
+    slide = (ticks >= T_SLIDE) & (ticks <= T_SLIDE + distance / 0.01 + 0.5)
+    err = 100.0 * np.abs(F - FORCE) / FORCE
+    peak = float(F.max()) if F.size else math.nan
+    touch = float(F[ticks < T_SLIDE].max()) if (ticks < T_SLIDE).any() else math.nan
+    w_settle = float(err[settle].max()) if settle.any() else math.nan
+    w_slide = float(err[slide].max()) if slide.any() else math.nan
+    if not peak < BOUND * FORCE:
+        why = f"unbounded (peak {peak / FORCE:.1f}x)"
+    elif not w_settle <= 100 * TOLERANCE:
+        why = "not settled after touch-down"
+    elif not w_slide <= 100 * TOLERANCE:
+        why = ("bounce/oscillation in the slide" if F[slide].min() <= 0.0
+               else "off the set point in the slide")
+    elif F[-400:].max() > 0.0:  # 0.2 s of 0.5 ms plant steps
+        why = "not lifted off"
+    else:
+        why = "stable"
+    return why, peak, touch, w_settle, w_slide
+
+
 def press(d: Draw, **gains: float | None) -> tuple[str, HybridForceControl, object]:
-    """Run the draw's press (its plant must be set); the result's text, the pipeline and the
-    loop's log (None where it refused before the first tick)."""
+    """Run the draw's press (its plant must be set); the result's text ("ran" to the end,
+    "refused: ..." or "failed: ..."), the pipeline and the loop's log (None where it refused
+    before the first tick)."""
     cutoff = gains.pop("cutoff_hz", None)
     if cutoff is not None:
         gains["estimator"] = ConfigurationEstimator.for_arm(d.arm, cutoff_hz=cutoff)
@@ -109,7 +151,7 @@ def press(d: Draw, **gains: float | None) -> tuple[str, HybridForceControl, obje
     try:
         log = run_closed_loop(d.plant, d.arm, d.task.path, d.task.duration, pipeline=pipe,
                               progress=False)
-        return "stable", pipe, log
+        return "ran", pipe, log
     except PccPinError as exc:
         log = getattr(exc, "log", None)
         if log is None:  # refused before the first tick (check_reach, check_press)
@@ -129,9 +171,12 @@ def main() -> None:
                     help="HybridForceControl's w_F [1/s] (default its own)")
     ap.add_argument("--cutoff-hz", type=float, default=None,
                     help="the estimator's velocity low-pass [Hz] (default HybridForceControl's)")
+    ap.add_argument("--no-mode-damping", action="store_true",
+                    help="HybridForceControl(damp_mode=False): the settling damping alone")
     args = ap.parse_args()
-    print("| arm | segments | length [m] | mass [kg] | result | peak [N] | slide worst [%] | "
-          "wall [s] |\n|---|---|---|---|---|---|---|---|")
+    print("| arm | segments | length [m] | mass [kg] | result | peak [N] | touch-down peak [N] | "
+          "settled worst [%] | slide worst [%] | wall [s] |\n"
+          "|---|---|---|---|---|---|---|---|---|---|")
     for i in range(args.first, args.arms):
         d = draw(args.seed, i)
         arm = d.arm
@@ -143,11 +188,14 @@ def main() -> None:
             continue
         start = time.perf_counter()
         result, _, _ = press(d, force_proportional=args.force_proportional,
-                          force_bandwidth=args.force_bandwidth, cutoff_hz=args.cutoff_hz)
+                          force_bandwidth=args.force_bandwidth, cutoff_hz=args.cutoff_hz,
+                          damp_mode=not args.no_mode_damping)
         ticks, F = plant_force(d.plant)
-        slide = (ticks >= T_SLIDE) & (ticks <= T_SLIDE + DISTANCE / 0.01 + 0.5)
-        worst = 100 * np.abs(F[slide] - FORCE).max() / FORCE if slide.any() else math.nan
-        print(f"{head} {result} | {F.max() if F.size else math.nan:.3f} | {worst:.2f} | "
+        if result == "ran":  # to the end: judged on the plant's force
+            result, peak, touch, w_settle, w_slide = verdict(ticks, F)
+        else:
+            peak = touch = w_settle = w_slide = math.nan
+        print(f"{head} {result} | {peak:.3f} | {touch:.3f} | {w_settle:.2f} | {w_slide:.2f} | "
               f"{time.perf_counter() - start:.0f} |", flush=True)
 
 

@@ -329,7 +329,7 @@ def test_random_arms_press_bounded_or_are_refused_before_the_run(
         if result.startswith("refused"):
             assert len(pipe.record().t) == 0 and log is None, result
             continue
-        assert result == "stable", result
+        assert result == "ran", result
         ticks, F = pr.plant_force(d.plant)
         slide = (ticks >= pr.T_SLIDE) & (ticks <= pr.T_SLIDE + 0.01 / 0.01 + 0.5)
         assert F.max() < 3 * pr.FORCE, (i, F.max())

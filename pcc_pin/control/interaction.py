@@ -120,6 +120,7 @@ import numpy as np
 from ..errors import InputError
 from ..model.arm import SoftArm
 from ..sim.contact import ContactModel
+from .contact_mode import contact_stiffness, mode_damping, mode_direction
 from .controller import PccController
 from .estimation import ConfigurationEstimator
 from .force_task import ForceTask
@@ -210,6 +211,8 @@ class HybridForceControl:
         ramp_time: the force's ramp at touch-down [s]; blend_time: the path's blend at the
             start and after contact [s].
         rate_hz: the control rate [Hz].
+        damp_mode: add the contact mode's damping to critical at touch-down
+            (:mod:`~pcc_pin.control.contact_mode`; False: the settling damping alone).
     """
 
     def __init__(self, arm: SoftArm, task: ForceTask, *,
@@ -220,7 +223,8 @@ class HybridForceControl:
                  force_gain: float | None = None, force_proportional: float | None = None,
                  normal_damping: float | None = None, detect_on: float | None = None,
                  detect_off: float | None = None, ramp_time: float = 0.3,
-                 blend_time: float = 0.5, rate_hz: float = DEFAULT_RATE_HZ) -> None:
+                 blend_time: float = 0.5, rate_hz: float = DEFAULT_RATE_HZ,
+                 damp_mode: bool = True) -> None:
         if arm.n_segments < 2:
             raise InputError("HybridForceControl needs two segments or more (a tip Jacobian "
                              f"of rank 3), got {arm.n_segments}")
@@ -252,6 +256,7 @@ class HybridForceControl:
         self._Kinv = np.linalg.inv(self._xy.stiffness_matrix())
         self.normal_damping = None if normal_damping is None else float(normal_damping)
         self._damping = self.normal_damping
+        self.damp_mode, self._mode_damping = bool(damp_mode), 0.0
         self._rows: list[tuple] = []
         self._t0: float | None = None
         self._touching = False
@@ -278,6 +283,12 @@ class HybridForceControl:
         Dcl = self._xy.damping_matrix(c) + self.controller.joint_damping(c)
         return 1.0 / _normal_admittance(self._normal_row(c, Jn), Dcl)
 
+    def _beta(self, c: np.ndarray, Jn: np.ndarray | None) -> float:
+        """The tip's normal damping in contact [N s/m]: the force law's ``D_n``, the arm's own
+        ``1 / (J_n D^-1 J_n^T)`` and the contact's ``c F`` at the task's force."""
+        own = 1.0 / _normal_admittance(self._normal_row(c, Jn), self._xy.damping_matrix(c))
+        return self._damping + own + self.contact.dissipation * float(self.task.force(0.0))
+
     def gains(self, c: np.ndarray, Jn: np.ndarray | None = None
               ) -> tuple[float, float, float]:
         """``(w_F, k_I, k_F)`` [1/s, 1/s, -] of the force loop at the curvature vectors ``c``
@@ -286,12 +297,9 @@ class HybridForceControl:
         ``c`` if known."""
         w, k_i, k_f = self.force_bandwidth, self.force_gain, self.force_proportional
         if w is None:
-            F = float(self.task.force(0.0))
-            m, e = self.contact, self.contact.exponent
-            k_c = e * m.stiffness ** (1.0 / e) * F ** (1.0 - 1.0 / e)  # dF/ddelta at F
-            own = 1.0 / _normal_admittance(self._normal_row(c, Jn), self._xy.damping_matrix(c))
-            beta = self._damping + own + m.dissipation * F  # [N s/m] along n
-            w = FORCE_BANDWIDTH_RATIO * min(self.observer.bandwidth, k_c / beta)
+            k_c = contact_stiffness(self.contact, float(self.task.force(0.0)))
+            w = FORCE_BANDWIDTH_RATIO * min(self.observer.bandwidth,
+                                            k_c / (self._beta(c, Jn) + self._mode_damping))
         k_o = self.observer.bandwidth
         return (float(w), float(w if k_i is None else k_i),
                 float(w / k_o if k_f is None else k_f))
@@ -344,6 +352,11 @@ class HybridForceControl:
             Jn = n @ J
             if self.normal_damping is None:
                 self._damping = self.settling_damping(est.c, Jn)
+            self._S = self.controller.joint_stiffness(est.c)  # the contact mode's (at touch)
+            m_w = mode_direction(self._xy.evaluate(est.c).B, Jn, self._S)[1]
+            self._mode_damping = (mode_damping(contact_stiffness(self.contact, F_d), m_w,
+                                               self._beta(est.c, Jn))
+                                  if self.damp_mode else 0.0)
             self._gains = self.gains(est.c, Jn)
         elif self._force_mode and F_d <= 0.0:  # not on a lost contact (module docstring)
             self._force_mode = False
@@ -372,7 +385,8 @@ class HybridForceControl:
             tau = self._split(est.c, est.dc, est.dc, tau,
                               -F_cmd - float(n @ self._baseline)
                               - self._damping * float(n @ est.tip_velocity),
-                              ramp * INTEGRAL_SHARE * F_d)
+                              ramp * INTEGRAL_SHARE * F_d,
+                              -self._mode_damping * float(n @ est.tip_velocity))
         if not (self._force_mode or contact) and dt > 0:  # the free reading's baseline
             self._baseline += (1.0 - math.exp(-BASELINE_RATIO * self.observer.bandwidth * dt)
                                ) * f_hat
@@ -393,11 +407,12 @@ class HybridForceControl:
         return F_r + self._F_I + k_f * (F_r - fn)
 
     def _split(self, c: np.ndarray, dc: np.ndarray, dc_t: np.ndarray, tau: np.ndarray,
-               phi: float, cap: float) -> np.ndarray:
-        """The moments of ``u' = u_0 + f + P (u - u_0 - f) + J_n^T phi`` (module docstring)
-        for the settling controller's ``tau`` at the measured ``c, cd``, ``f`` the own damping
-        of the motion ``dc_t`` less its normal tip rate; ``u' - u_0 - P (u - u_0)`` is
-        ``J_n^T (phi + r^T f)``, and ``|r^T f|`` is held to ``cap`` [N]."""
+               phi: float, cap: float, mode: float = 0.0) -> np.ndarray:
+        """The moments of ``u' = u_0 + f + P (u - u_0 - f) + J_n^T phi + g psi`` (module
+        docstring) for the settling controller's ``tau`` at the measured ``c, cd``, ``f`` the
+        own damping of the motion ``dc_t`` less its normal tip rate; ``u' - u_0 - P (u - u_0)``
+        is ``J_n^T (phi + r^T f) + g psi``, ``|r^T f|`` held to ``cap`` [N]; ``psi = mode``
+        [N] along the contact mode's :func:`~.contact_mode.mode_direction` ``g``."""
         s = self._xy.evaluate(c, dc)
         u0 = s.G + s.K @ c
         n, J = self.task.normal, s.J
@@ -406,4 +421,6 @@ class HybridForceControl:
         f = float(r @ ((s.C + s.D) @ (dc_t - r * (Jn @ dc_t))))
         e = s.A @ tau - u0
         e = e - Jn * (r @ e)
+        if mode:
+            e = e + mode * mode_direction(s.B, Jn, self._S)[0]
         return self.controller.solve_actuation(c, u0 + e + (phi + min(max(f, -cap), cap)) * Jn)

@@ -1,0 +1,80 @@
+"""The contact's normal mode under :class:`~pcc_pin.control.interaction.HybridForceControl`,
+and the damping that keeps a touch-down from bouncing.
+
+In contact the force law's projection ``P = I - J_n^T r^T`` removes the settling controller's
+generalised force along ``J_n^T`` (:mod:`~pcc_pin.control.interaction`'s docstring): the
+closed loop's joint stiffness ``S = K + Kp + Kw`` (``PccController.joint_stiffness``, the
+model's ``K c`` cancelled by the hold ``u_0``) leaves ``P S`` one direction without
+stiffness,
+
+    w = S^-1 J_n^T / (J_n S^-1 J_n^T)        (J_n w = 1),
+
+along which the posture moves when the tip moves along ``n``: on the plane the tip is held
+there by the contact's stiffness ``k_c = dF/ddelta`` alone. That mode's inertia is the arm's
+along ``w``, ``m_w = w^T B w`` [kg] (0.15-2 kg on the settling issue's arms), far above the
+point-mass tip's own normal inertia ``lambda = (J_n B^-1 J_n^T)^-1`` (1e-5-1e-2 kg; ``m_w >=
+lambda`` by Cauchy-Schwarz, ``J_n w = 1``). So ``sqrt(k_c / m_w)`` is 60-330 rad/s, above the
+observer's ``K_O`` (50 1/s): the force loop cannot damp it, and the settling controller's
+normal damping (2-6 N s/m) gives it ``zeta`` 0.02-0.05. A touch-down at the approach's
+~2 cm/s then rebounds (restitution ``exp(-pi zeta)`` ~0.9: the force swings by
+``v sqrt(k_c m_w)`` ~1.6 N about 0.5 N, the tip leaves the plane), and the force law's push
+brings it back at up to ``F / D_n`` (~0.1 m/s): a bounce sustained at 3-8 Hz
+(``scripts/press_random_arms.py``, seed 1798142280 arm 5).
+
+The damping that removes it, :func:`mode_damping`: the mode's damping raised to critical,
+``D_w = 2 sqrt(k_c m_w) - beta`` (``beta`` what it has already), which no touch-down speed
+overshoots into a separation (a critically damped contact from ``x = 0`` with any inward
+speed crosses its equilibrium at most once and never comes back to 0). It cannot be fed back
+at the tip: a normal damping ``D`` along ``J_n^T`` acts first on the tip's own ``lambda``,
+a rate ``D / lambda`` (1e4-1e6 1/s) that no 1 kHz loop samples (tried: it diverged at
+touch-down). :func:`mode_direction` gives the generalised force's direction instead,
+
+    g = (B w - lambda J_n^T) / (m_w - lambda),
+
+with ``J_n B^-1 g = 0`` (it gives the tip no normal acceleration: the fast tip mode is not
+in its loop) and ``g^T w = 1`` (along the mode it is a tip damping of ``D_w``). It is fed
+with the measured normal tip rate ``n . v``: zero at rest and while the tip slides on the
+plane, so the static force identity and the slide are untouched.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..sim.contact import ContactModel
+
+#: Smallest ``(m_w - lambda) / m_w`` for which the mode is told from the tip's own (below it
+#: :func:`mode_direction` returns ``g = 0``).
+SEPARATION = 1e-3
+
+
+def contact_stiffness(contact: ContactModel, force: float) -> float:
+    """``k_c = dF/ddelta = e k^(1/e) F^(1 - 1/e)`` [N/m] of ``contact``'s normal law at the
+    normal force ``force`` [N] > 0 (dissipation aside)."""
+    e = contact.exponent
+    return e * contact.stiffness ** (1.0 / e) * force ** (1.0 - 1.0 / e)
+
+
+def mode_direction(B: np.ndarray, Jn: np.ndarray, S: np.ndarray
+                   ) -> tuple[np.ndarray, float, float]:
+    """``(g, m_w, lambda)`` of the module docstring: the direction (nq,) [1/m] of the mode's
+    damping force, the mode's inertia [kg] and the tip's own normal inertia [kg], for the
+    mass matrix ``B`` (nq, nq), the tip Jacobian's normal row ``Jn`` (nq,) and the closed
+    loop's joint stiffness ``S`` (nq, nq) [N m/rad]; ``g = 0`` where ``m_w - lambda`` is
+    below :data:`SEPARATION` x ``m_w``."""
+    w = np.linalg.solve(S, Jn)
+    w = w / float(Jn @ w)
+    lam = 1.0 / float(Jn @ np.linalg.solve(B, Jn))
+    m_w = float(w @ B @ w)
+    if not m_w - lam > SEPARATION * m_w:  # the mode is the tip's own: nothing slower to damp
+        return np.zeros_like(w), m_w, lam
+    return (B @ w - lam * Jn) / (m_w - lam), m_w, lam
+
+
+def mode_damping(k_c: float, m_w: float, beta: float) -> float:
+    """``D_w = max(0, 2 sqrt(k_c m_w) - beta)`` [N s/m] (module docstring): what raises the
+    contact mode of stiffness ``k_c`` [N/m] and inertia ``m_w`` [kg], with the damping
+    ``beta`` [N s/m] it has, to critical."""
+    return max(0.0, 2.0 * math.sqrt(k_c * m_w) - beta)

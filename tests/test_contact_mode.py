@@ -1,0 +1,55 @@
+"""The contact mode's damping direction (control.contact_mode) on a random arm: against the
+projection and the mass matrix built here, and the contact law's slope by differences."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pcc_pin.control.contact_mode import contact_stiffness, mode_damping, mode_direction
+from pcc_pin.control.controller import PccController
+from pcc_pin.control.press_check import normal_inverse
+from pcc_pin.sim.contact import ContactModel
+from pcc_pin.studies.grids import ArmRanges, random_arm
+
+
+def test_mode_direction_is_the_projections_free_direction_and_spares_the_tip() -> None:
+    """At a random bent posture of a random arm, for a random normal: ``w`` (rebuilt from
+    ``g``) is the direction the projected closed loop ``P S`` does not resist (``P`` from
+    ``normal_inverse`` here), with ``J_n w = 1``; ``g`` gives the tip no normal acceleration
+    (``J_n B^-1 g = 0``) and is a unit damping along ``w`` (``g^T w = 1``); ``m_w`` is the
+    arm's inertia along ``w`` and above the tip's own ``(J_n B^-1 J_n^T)^-1``."""
+    rng = np.random.default_rng(1798143000)
+    arm = random_arm(rng, ArmRanges(segments=(3, 5))).build(coordinates="theta_xy")
+    c = rng.uniform(-0.6, 0.6, arm.nq)
+    s = arm.evaluate(c, np.zeros(arm.nq))
+    n = rng.normal(size=3)
+    n /= np.linalg.norm(n)
+    Jn = n @ s.J
+    S = PccController(arm).joint_stiffness(c)
+    g, m_w, lam = mode_direction(s.B, Jn, S)
+    r = normal_inverse(s.J, np.linalg.inv(arm.stiffness_matrix()), n)
+    P = np.eye(arm.nq) - np.outer(Jn, r)
+    _, sv, Vt = np.linalg.svd(P @ S)
+    w = Vt[-1] / (Jn @ Vt[-1])  # the null direction of P S, J_n w = 1
+    assert sv[-1] < 1e-9 * sv[0]
+    acc = np.linalg.solve(s.B, g)  # the posture's acceleration per unit of the force
+    assert abs(Jn @ acc) < 1e-9 * np.abs(Jn) @ np.abs(acc)
+    assert abs(g @ w - 1.0) < 1e-9
+    assert abs(m_w - w @ s.B @ w) < 1e-9 * m_w
+    assert abs(lam - 1.0 / (Jn @ np.linalg.inv(s.B) @ Jn)) < 1e-9 * lam
+    assert m_w > lam
+
+
+def test_contact_stiffness_is_the_laws_slope_and_damping_reaches_critical() -> None:
+    """``k_c`` is ``dF/ddelta`` of ``F = k delta^e`` (central differences at the penetration
+    that gives the force); ``mode_damping`` tops the damping up to ``2 sqrt(k_c m)`` and
+    adds nothing to a mode already past it."""
+    model = ContactModel.for_weight(3.0, 0.01)
+    F = 0.5
+    d0, h = (F / model.stiffness) ** (1.0 / model.exponent), 1e-9
+    slope = model.stiffness * ((d0 + h) ** model.exponent - (d0 - h) ** model.exponent) / (2 * h)
+    k_c = contact_stiffness(model, F)
+    assert abs(k_c - slope) < 1e-6 * slope
+    m = 0.4
+    assert abs(mode_damping(k_c, m, 3.0) + 3.0 - 2.0 * np.sqrt(k_c * m)) < 1e-9
+    assert mode_damping(k_c, m, 3.0 * np.sqrt(k_c * m)) == 0.0
