@@ -307,10 +307,11 @@ def test_random_arms_press_bounded_or_are_refused_before_the_run(
     """Random arms of the settling issue's ranges (``scripts/press_random_arms.py``'s draws,
     seed 1798134361 taken from the clock, the slide shortened to 1 cm), from arm 0 on until
     two have pressed: each is refused before its first tick by a named check (arms 0 and 1,
-    2-segment arms whose approach leaves their reach), or it presses bounded: no divergence,
-    the plant's normal force below 3x the set point throughout (touch-down included), the
-    contact kept over the whole slide (force > 0 at every plant step), lifted off at the
-    end."""
+    2-segment arms whose approach leaves their reach), or it presses stably as the script
+    defines it (``verdict``): no divergence, the plant's normal force below 3x the set point
+    throughout (touch-down included), within 10 % of it after the touch-down has settled and
+    at every plant step of the slide (arm 3 fluttered there at 0.1-0.96 N with the contact
+    mode under-damped), lifted off at the end."""
     import importlib.util
     import sys
     from pathlib import Path
@@ -331,10 +332,8 @@ def test_random_arms_press_bounded_or_are_refused_before_the_run(
             continue
         assert result == "ran", result
         ticks, F = pr.plant_force(d.plant)
-        slide = (ticks >= pr.T_SLIDE) & (ticks <= pr.T_SLIDE + 0.01 / 0.01 + 0.5)
-        assert F.max() < 3 * pr.FORCE, (i, F.max())
-        assert F[slide].min() > 0.0, (i, F[slide].min())
-        assert F[-200:].max() == 0.0, i  # lifted off
+        v = pr.verdict(ticks, F, 0.01)
+        assert v[0] == "stable", (i, v)
         pressed.append(i)
         if len(pressed) == 2:
             break

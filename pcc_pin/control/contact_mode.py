@@ -24,10 +24,16 @@ brings it back at up to ``F / D_n`` (~0.1 m/s): a bounce sustained at 3-8 Hz
 The damping that removes it, :func:`mode_damping`: the mode's damping raised to critical,
 ``D_w = 2 sqrt(k_c m_w) - beta`` (``beta`` what it has already), which no touch-down speed
 overshoots into a separation (a critically damped contact from ``x = 0`` with any inward
-speed crosses its equilibrium at most once and never comes back to 0). It cannot be fed back
-at the tip: a normal damping ``D`` along ``J_n^T`` acts first on the tip's own ``lambda``,
-a rate ``D / lambda`` (1e4-1e6 1/s) that no 1 kHz loop samples (tried: it diverged at
-touch-down). :func:`mode_direction` gives the generalised force's direction instead,
+speed crosses its equilibrium at most once and never comes back to 0). Its loop, a damper
+on the mode's mass, crosses over at ``D_w / m_w`` through the estimator's velocity low-pass
+``w_v`` and the tick's delay: held to ``w_v / 4`` (phase margin ~60 deg at 1 kHz,
+``w_v`` = 2 pi 100 Hz; on a 0.33 kg arm, ``m_w`` = 0.045 kg, critical asks 420 1/s and the
+loop diverged at touch-down), so light stiff arms get ``zeta`` below 1 (0.4 there).
+
+It cannot be fed back at the tip: a normal damping ``D`` along ``J_n^T`` acts first on the
+tip's own ``lambda``, a rate ``D / lambda`` (1e4-1e6 1/s) that no 1 kHz loop samples
+(tried: it diverged at touch-down). :func:`mode_direction` gives the generalised force's
+direction instead,
 
     g = (B w - lambda J_n^T) / (m_w - lambda),
 
@@ -73,8 +79,9 @@ def mode_direction(B: np.ndarray, Jn: np.ndarray, S: np.ndarray
     return (B @ w - lam * Jn) / (m_w - lam), m_w, lam
 
 
-def mode_damping(k_c: float, m_w: float, beta: float) -> float:
-    """``D_w = max(0, 2 sqrt(k_c m_w) - beta)`` [N s/m] (module docstring): what raises the
-    contact mode of stiffness ``k_c`` [N/m] and inertia ``m_w`` [kg], with the damping
-    ``beta`` [N s/m] it has, to critical."""
-    return max(0.0, 2.0 * math.sqrt(k_c * m_w) - beta)
+def mode_damping(k_c: float, m_w: float, beta: float, rate: float = math.inf) -> float:
+    """``D_w = max(0, min(2 sqrt(k_c m_w) - beta, m_w rate))`` [N s/m] (module docstring):
+    what raises the contact mode of stiffness ``k_c`` [N/m] and inertia ``m_w`` [kg], with the
+    damping ``beta`` [N s/m] it has, to critical, the damping loop's own bandwidth
+    ``D_w / m_w`` held to ``rate`` [1/s]."""
+    return max(0.0, min(2.0 * math.sqrt(k_c * m_w) - beta, m_w * rate))

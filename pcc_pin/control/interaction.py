@@ -54,19 +54,31 @@ for a force) the normal direction ``n`` of the surface is force-controlled:
   (against the transients of break-away and stopping, which the static consistency of ``P``
   does not cover), and the damping ``D_n`` [N s/m] of the tip's normal motion, which the
   projection took from the settling controller.
+* **The contact mode's damping** ``g psi``, ``psi = -D_w (n . v_tip)``
+  (:mod:`~pcc_pin.control.contact_mode`): the posture's free direction under ``P`` carries
+  the arm's inertia ``m_w`` (0.15-2 kg) on the contact's stiffness, a 60-330 rad/s mode
+  above the observer, damped at ``zeta`` 0.02-0.09 by ``D_n``: touch-downs bounced (seed
+  1798142280 arm 5, 281 %) and slides fluttered (seed 3 arm 3, 1798134361 arm 3). ``D_w``
+  (at touch-down) makes it critical (its loop's rate ``D_w / m_w`` held to
+  :data:`FORCE_BANDWIDTH_RATIO` x the velocity low-pass); ``g`` spares the tip's own
+  inertia (``J_n B^-1 g = 0``);
+  zero at rest and while sliding on the plane. Ramped in over one period of the mode from
+  the first touch-down (not restarted by a loss): its step ``D_w v`` at a 2 cm/s touch-down
+  tripped the rig's slew limit (100 bar/s, ``tests/test_rig_force.py``).
 
 The force loop's gains (:meth:`HybridForceControl.gains`, at touch-down). Along ``n`` the
 static gain from ``F_cmd = -phi`` to the contact force is 1 (the identity above), the
 contact's normal mode is a first-order lag ``1 / (1 + s tau_c)`` (the tip's normal damping
-``beta = D_n + 1 / (J_n D^-1 J_n^T) + c F`` against the contact's stiffness
+``beta = D_n + 1 / (J_n D^-1 J_n^T) + c F + D_w`` against the contact's stiffness
 ``k_c = dF/ddelta = e k^(1/e) F^(1 - 1/e)`` at the task's force: ``tau_c = beta / k_c``;
 quasi-static, the tip's inertia ``(J_n B^-1 J_n^T)^-1`` is negligible), and the estimate
 another, ``K_O / (s + K_O)``. The PI's zero ``k_I / k_F`` is put on the observer's pole
 (``k_F = w_F / K_O``, ``k_I = w_F``), which leaves the loop gain ``w_F / (s (1 + s tau_c))``:
 a force loop of bandwidth ``w_F`` whose phase margin is ``90 deg - atan(w_F tau_c)``, with
 ``w_F`` :data:`FORCE_BANDWIDTH_RATIO` x the slower of ``K_O`` and ``1 / tau_c`` (>= 76 deg).
-For the plants' contacts (``k_c`` 2e3-2e4 N/m against ``beta`` ~0.3-3 N s/m: ``tau_c`` below
-1 ms) the observer is the slower: ``w_F = K_O / 4`` (12.5 1/s at 1 kHz), ``k_F = 0.25``.
+For the plants' contacts (``k_c`` 2e3-2e4 N/m against ``beta = 2 sqrt(k_c m_w)`` 20-180
+N s/m: ``1 / tau_c = sqrt(k_c / m_w) / 2`` 30-160 1/s) the observer is mostly the slower:
+``w_F = K_O / 4`` (12.5 1/s at 1 kHz), ``k_F = 0.25``.
 
 The default estimator low-passes the velocities at :func:`velocity_cutoff` (a tenth of the
 rate: 100 Hz at 1 kHz). In contact the tip's normal mode is far above the rate (the
@@ -257,6 +269,7 @@ class HybridForceControl:
         self.normal_damping = None if normal_damping is None else float(normal_damping)
         self._damping = self.normal_damping
         self.damp_mode, self._mode_damping = bool(damp_mode), 0.0
+        self.rate_hz = float(rate_hz)
         self._rows: list[tuple] = []
         self._t0: float | None = None
         self._touching = False
@@ -354,9 +367,13 @@ class HybridForceControl:
                 self._damping = self.settling_damping(est.c, Jn)
             self._S = self.controller.joint_stiffness(est.c)  # the contact mode's (at touch)
             m_w = mode_direction(self._xy.evaluate(est.c).B, Jn, self._S)[1]
-            self._mode_damping = (mode_damping(contact_stiffness(self.contact, F_d), m_w,
-                                               self._beta(est.c, Jn))
+            k_c = contact_stiffness(self.contact, F_d)
+            w_v = 2.0 * math.pi * min(self.estimator.cutoff_hz or math.inf,
+                                      velocity_cutoff(self.rate_hz))  # [rad/s]
+            self._mode_damping = (mode_damping(k_c, m_w, self._beta(est.c, Jn),
+                                               FORCE_BANDWIDTH_RATIO * w_v)
                                   if self.damp_mode else 0.0)
+            self._t_mode, self._mode_time = tt, 2.0 * math.pi * math.sqrt(m_w / k_c)
             self._gains = self.gains(est.c, Jn)
         elif self._force_mode and F_d <= 0.0:  # not on a lost contact (module docstring)
             self._force_mode = False
@@ -386,7 +403,8 @@ class HybridForceControl:
                               -F_cmd - float(n @ self._baseline)
                               - self._damping * float(n @ est.tip_velocity),
                               ramp * INTEGRAL_SHARE * F_d,
-                              -self._mode_damping * float(n @ est.tip_velocity))
+                              -self._mode_damping * float(n @ est.tip_velocity)
+                              * smooth_step((tt - self._t_mode) / self._mode_time)[0])
         if not (self._force_mode or contact) and dt > 0:  # the free reading's baseline
             self._baseline += (1.0 - math.exp(-BASELINE_RATIO * self.observer.bandwidth * dt)
                                ) * f_hat
