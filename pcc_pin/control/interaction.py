@@ -62,7 +62,7 @@ for a force) the normal direction ``n`` of the surface is force-controlled:
   (at touch-down) makes it critical (its loop's rate ``D_w / m_w`` held to
   :data:`FORCE_BANDWIDTH_RATIO` x the velocity low-pass); ``g`` spares the tip's own
   inertia (``J_n B^-1 g = 0``);
-  zero at rest and while sliding on the plane. Ramped in over one period of the mode from
+  zero at rest and while sliding on the plane. Ramped in over a quarter period of the mode from
   the first touch-down (not restarted by a loss): its step ``D_w v`` at a 2 cm/s touch-down
   tripped the rig's slew limit (100 bar/s, ``tests/test_rig_force.py``).
 
@@ -373,7 +373,7 @@ class HybridForceControl:
             self._mode_damping = (mode_damping(k_c, m_w, self._beta(est.c, Jn),
                                                FORCE_BANDWIDTH_RATIO * w_v)
                                   if self.damp_mode else 0.0)
-            self._t_mode, self._mode_time = tt, 2.0 * math.pi * math.sqrt(m_w / k_c)
+            self._t_mode, self._mode_time = tt, 0.5 * math.pi * math.sqrt(m_w / k_c)
             self._gains = self.gains(est.c, Jn)
         elif self._force_mode and F_d <= 0.0:  # not on a lost contact (module docstring)
             self._force_mode = False
