@@ -302,7 +302,7 @@ def test_free_loop_keeps_its_margin_with_the_velocity_filter() -> None:
         assert cut < 1.0 and abs(cut - raw) < 1e-4, (raw, cut)
 
 
-def test_random_arms_press_bounded_or_are_refused_before_the_run(
+def test_random_arms_press_stably_or_are_refused_before_the_run(
         monkeypatch: pytest.MonkeyPatch) -> None:
     """Random arms of the settling issue's ranges (``scripts/press_random_arms.py``'s draws,
     seed 1798134361 taken from the clock, the slide shortened to 1 cm), from arm 0 on until
