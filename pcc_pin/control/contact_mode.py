@@ -11,11 +11,11 @@ stiffness,
 
 along which the posture moves when the tip moves along ``n``: on the plane the tip is held
 there by the contact's stiffness ``k_c = dF/ddelta`` alone. That mode's inertia is the arm's
-along ``w``, ``m_w = w^T B w`` [kg] (0.15-2 kg on the settling issue's arms), far above the
+along ``w``, ``m_w = w^T B w`` [kg] (0.04-2.8 kg on the settling issue's arms), far above the
 point-mass tip's own normal inertia ``lambda = (J_n B^-1 J_n^T)^-1`` (1e-5-1e-2 kg; ``m_w >=
-lambda`` by Cauchy-Schwarz, ``J_n w = 1``). So ``sqrt(k_c / m_w)`` is 60-330 rad/s, above the
+lambda`` by Cauchy-Schwarz, ``J_n w = 1``). So ``sqrt(k_c / m_w)`` is 45-330 rad/s, above the
 observer's ``K_O`` (50 1/s): the force loop cannot damp it, and the settling controller's
-normal damping (2-6 N s/m) gives it ``zeta`` 0.02-0.05. A touch-down at the approach's
+normal damping (0.5-6 N s/m) gives it ``zeta`` 0.01-0.09. A touch-down at the approach's
 ~2 cm/s then rebounds (restitution ``exp(-pi zeta)`` ~0.9: the force swings by
 ``v sqrt(k_c m_w)`` ~1.6 N about 0.5 N, the tip leaves the plane), and the force law's push
 brings it back at up to ``F / D_n`` (~0.1 m/s): a bounce sustained at 3-8 Hz

@@ -56,15 +56,15 @@ for a force) the normal direction ``n`` of the surface is force-controlled:
   projection took from the settling controller.
 * **The contact mode's damping** ``g psi``, ``psi = -D_w (n . v_tip)``
   (:mod:`~pcc_pin.control.contact_mode`): the posture's free direction under ``P`` carries
-  the arm's inertia ``m_w`` (0.15-2 kg) on the contact's stiffness, a 60-330 rad/s mode
-  above the observer, damped at ``zeta`` 0.02-0.09 by ``D_n``: touch-downs bounced (seed
-  1798142280 arm 5, 281 %) and slides fluttered (seed 3 arm 3, 1798134361 arm 3). ``D_w``
+  the arm's inertia ``m_w`` (0.04-2.8 kg) on the contact's stiffness, a 45-330 rad/s mode
+  above the observer, damped at ``zeta`` 0.01-0.09 by ``D_n``: touch-downs bounced (seed
+  1798142280 arm 5, 275 %) and slides fluttered (seed 3 arm 3, 1798134361 arm 3). ``D_w``
   (at touch-down) makes it critical (its loop's rate ``D_w / m_w`` held to
   :data:`FORCE_BANDWIDTH_RATIO` x the velocity low-pass); ``g`` spares the tip's own
-  inertia (``J_n B^-1 g = 0``);
-  zero at rest and while sliding on the plane. Ramped in over a quarter period of the mode from
-  the first touch-down (not restarted by a loss): its step ``D_w v`` at a 2 cm/s touch-down
-  tripped the rig's slew limit (100 bar/s, ``tests/test_rig_force.py``).
+  inertia (``J_n B^-1 g = 0``); ``psi`` is zero at rest and while sliding on the plane.
+  Ramped in over a quarter period of the mode from the first touch-down (not restarted by a
+  loss): its step ``D_w v`` at a 2 cm/s touch-down tripped the rig's slew limit (100 bar/s,
+  ``tests/test_rig_force.py``; an eighth of a period still did).
 
 The force loop's gains (:meth:`HybridForceControl.gains`, at touch-down). Along ``n`` the
 static gain from ``F_cmd = -phi`` to the contact force is 1 (the identity above), the
