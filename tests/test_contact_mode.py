@@ -16,8 +16,9 @@ def test_mode_direction_is_the_projections_free_direction_and_spares_the_tip() -
     """At a random bent posture of a random arm, for a random normal: ``w`` (rebuilt from
     ``g``) is the direction the projected closed loop ``P S`` does not resist (``P`` from
     ``normal_inverse`` here), with ``J_n w = 1``; ``g`` gives the tip no normal acceleration
-    (``J_n B^-1 g = 0``) and is a unit damping along ``w`` (``g^T w = 1``); ``m_w`` is the
-    arm's inertia along ``w`` and above the tip's own ``(J_n B^-1 J_n^T)^-1``."""
+    (``J_n B^-1 g = 0``) and is a unit damping in the force law's normal row ``r^T``
+    (``r^T g = 1``); ``m_w`` is the arm's inertia along ``w`` and above the tip's own
+    ``(J_n B^-1 J_n^T)^-1``."""
     rng = np.random.default_rng(1798143000)
     arm = random_arm(rng, ArmRanges(segments=(3, 5))).build(coordinates="theta_xy")
     c = rng.uniform(-0.6, 0.6, arm.nq)
@@ -26,15 +27,15 @@ def test_mode_direction_is_the_projections_free_direction_and_spares_the_tip() -
     n /= np.linalg.norm(n)
     Jn = n @ s.J
     S = PccController(arm).joint_stiffness(c)
-    g, m_w, lam = mode_direction(s.B, Jn, S)
     r = normal_inverse(s.J, np.linalg.inv(arm.stiffness_matrix()), n)
+    g, m_w, lam = mode_direction(s.B, Jn, S, r)
     P = np.eye(arm.nq) - np.outer(Jn, r)
     _, sv, Vt = np.linalg.svd(P @ S)
     w = Vt[-1] / (Jn @ Vt[-1])  # the null direction of P S, J_n w = 1
     assert sv[-1] < 1e-9 * sv[0]
     acc = np.linalg.solve(s.B, g)  # the posture's acceleration per unit of the force
     assert abs(Jn @ acc) < 1e-9 * np.abs(Jn) @ np.abs(acc)
-    assert abs(g @ w - 1.0) < 1e-9
+    assert abs(r @ g - 1.0) < 1e-9  # a unit tip damping in the force law's normal row
     assert abs(m_w - w @ s.B @ w) < 1e-9 * m_w
     assert abs(lam - 1.0 / (Jn @ np.linalg.inv(s.B) @ Jn)) < 1e-9 * lam
     assert m_w > lam

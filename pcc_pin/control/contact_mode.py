@@ -35,10 +35,15 @@ tip's own ``lambda``, a rate ``D / lambda`` (1e4-1e6 1/s) that no 1 kHz loop sam
 (tried: it diverged at touch-down). :func:`mode_direction` gives the generalised force's
 direction instead,
 
-    g = (B w - lambda J_n^T) / (m_w - lambda),
+    g = (B r - lambda J_n^T) / (r^T B r - lambda),
 
 with ``J_n B^-1 g = 0`` (it gives the tip no normal acceleration: the fast tip mode is not
-in its loop) and ``g^T w = 1`` (along the mode it is a tip damping of ``D_w``). It is fed
+in its loop) and ``r^T g = 1``: in the force law's exact normal balance (its row ``r^T``,
+which ``P`` leaves free of the settling controller) it is a tip damping of ``D_w``
+(``r^T B r >= lambda`` by Cauchy-Schwarz, ``J_n r = 1``). Built on ``w`` instead (``B w``,
+``g^T w = 1``) it entered that row with ``(r^T B w - lambda) / (m_w - lambda)``, negative
+where ``r^T B w`` is (seed 0 arm 5: a 16 Hz oscillation, 40 % over the slide; 3.6 % on
+``r``). It is fed
 with the measured normal tip rate ``n . v``: zero at rest and while the tip slides on the
 plane, so the static force identity and the slide are untouched.
 """
@@ -63,20 +68,21 @@ def contact_stiffness(contact: ContactModel, force: float) -> float:
     return e * contact.stiffness ** (1.0 / e) * force ** (1.0 - 1.0 / e)
 
 
-def mode_direction(B: np.ndarray, Jn: np.ndarray, S: np.ndarray
+def mode_direction(B: np.ndarray, Jn: np.ndarray, S: np.ndarray, r: np.ndarray
                    ) -> tuple[np.ndarray, float, float]:
     """``(g, m_w, lambda)`` of the module docstring: the direction (nq,) [1/m] of the mode's
     damping force, the mode's inertia [kg] and the tip's own normal inertia [kg], for the
-    mass matrix ``B`` (nq, nq), the tip Jacobian's normal row ``Jn`` (nq,) and the closed
-    loop's joint stiffness ``S`` (nq, nq) [N m/rad]; ``g = 0`` where ``m_w - lambda`` is
-    below :data:`SEPARATION` x ``m_w``."""
+    mass matrix ``B`` (nq, nq), the tip Jacobian's normal row ``Jn`` (nq,), the closed
+    loop's joint stiffness ``S`` (nq, nq) [N m/rad] and the force law's normal inverse ``r``
+    (nq,) (``J_n r = 1``); ``g = 0`` where ``r^T B r - lambda`` is below
+    :data:`SEPARATION` x ``r^T B r``."""
     w = np.linalg.solve(S, Jn)
     w = w / float(Jn @ w)
     lam = 1.0 / float(Jn @ np.linalg.solve(B, Jn))
-    m_w = float(w @ B @ w)
-    if not m_w - lam > SEPARATION * m_w:  # the mode is the tip's own: nothing slower to damp
-        return np.zeros_like(w), m_w, lam
-    return (B @ w - lam * Jn) / (m_w - lam), m_w, lam
+    m_r = float(r @ B @ r)
+    if not m_r - lam > SEPARATION * m_r:  # the mode is the tip's own: nothing slower to damp
+        return np.zeros_like(w), float(w @ B @ w), lam
+    return (B @ r - lam * Jn) / (m_r - lam), float(w @ B @ w), lam
 
 
 def mode_damping(k_c: float, m_w: float, beta: float, rate: float = math.inf) -> float:

@@ -61,7 +61,7 @@ for a force) the normal direction ``n`` of the surface is force-controlled:
   1798142280 arm 5, 275 %) and slides fluttered (seed 3 arm 3, 1798134361 arm 3). ``D_w``
   (at touch-down) makes it critical (its loop's rate ``D_w / m_w`` held to
   :data:`FORCE_BANDWIDTH_RATIO` x the velocity low-pass); ``g`` spares the tip's own
-  inertia (``J_n B^-1 g = 0``); ``psi`` is zero at rest and while sliding on the plane.
+  inertia (``J_n B^-1 g = 0``), ``r^T g = 1``; ``psi`` is zero at rest and while sliding.
   Ramped in over a quarter period of the mode from the first touch-down (not restarted by a
   loss): its step ``D_w v`` at a 2 cm/s touch-down tripped the rig's slew limit (100 bar/s,
   ``tests/test_rig_force.py``; an eighth of a period still did).
@@ -366,7 +366,8 @@ class HybridForceControl:
             if self.normal_damping is None:
                 self._damping = self.settling_damping(est.c, Jn)
             self._S = self.controller.joint_stiffness(est.c)  # the contact mode's (at touch)
-            m_w = mode_direction(self._xy.evaluate(est.c).B, Jn, self._S)[1]
+            m_w = mode_direction(self._xy.evaluate(est.c).B, Jn, self._S,
+                                 normal_inverse(J, self._Kinv, n))[1]
             k_c = contact_stiffness(self.contact, F_d)
             w_v = 2.0 * math.pi * min(self.estimator.cutoff_hz or math.inf,
                                       velocity_cutoff(self.rate_hz))  # [rad/s]
@@ -440,5 +441,5 @@ class HybridForceControl:
         e = s.A @ tau - u0
         e = e - Jn * (r @ e)
         if mode:
-            e = e + mode * mode_direction(s.B, Jn, self._S)[0]
+            e = e + mode * mode_direction(s.B, Jn, self._S, r)[0]
         return self.controller.solve_actuation(c, u0 + e + (phi + min(max(f, -cap), cap)) * Jn)
