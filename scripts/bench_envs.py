@@ -8,11 +8,13 @@ over the process's CPU time (the machine is shared; for the 2-process run, over 
 of both workers, and its wall-clock rate too). The environments take zero actions (a fixed
 arm in moments mode, the default controller in residual mode); a first table gives
 ``plant.step(10 ms)`` of every PCC plant step (method; under error control or in fixed 1 ms
-steps) under those and under random moments (0.3 of the bound, redrawn every tick: a fresh
-policy's exploration), where the error control takes more steps. Usage: ``python
-scripts/bench_envs.py [--seconds 2] [--plant pcc] [--method ros2] [--fixed-step]``
-(``--method``: the PCC plant's step, ``SoftArmEnv``'s ``plant_method``; ``--fixed-step``: its
-``plant_fixed_step``).
+steps; reusing inertial derivatives or not), in turns, under those and under random
+moments (0.3 of the bound, redrawn every tick: a fresh policy's exploration), where the
+error control takes more steps. Usage: ``python
+scripts/bench_envs.py [--seconds 2] [--plant pcc] [--method ros2] [--fixed-step]
+[--reuse | --no-reuse]`` (``--method``: the PCC plant's step, ``SoftArmEnv``'s
+``plant_method``; ``--fixed-step``: its ``plant_fixed_step``; ``--reuse`` / ``--no-reuse``:
+its ``plant_reuse_derivatives``, by default the env's).
 """
 
 from __future__ import annotations
@@ -67,18 +69,24 @@ def children_cpu() -> float:
 
 def describe(method: str, fixed: bool, reuse: bool) -> str:
     """A PCC plant step's name: its method, error control or fixed steps, the reuse."""
+    default = method == "ra34pw2" and not fixed and reuse
     return (f"{method}, {'fixed 1 ms steps' if fixed else 'error control'}"
-            + (", reuse_derivatives" if reuse else ""))
+            + (", reuse_derivatives" if reuse else "") + (" (default)" if default else ""))
 
 
-def plant_steps(seconds: float) -> None:
+def plant_steps(seconds: float, rounds: int = 10) -> None:
     """``plant.step(10 ms)`` [CPU us] and the steps it takes, every PCC plant step, under the
-    environments' zero action and under random moments."""
+    environments' zero action and under random moments; the plants take turns, ``rounds``
+    slices of ``seconds / rounds`` each (on a shared machine the rows see the same load),
+    and each row's rate against the step before the environments' default (ra34pw2, error
+    control, no reuse) in the same slices."""
     print("| PCC plant step | plant.step(10 ms), zero action [CPU us] (steps) | "
-          "random moments [CPU us] (steps) |\n|---|---|---|")
+          "random moments [CPU us] (steps) | vs ra34pw2 without reuse, zero / random |\n"
+          "|---|---|---|---|")
     steps = [(method, fixed, False) for method in METHODS for fixed in (False, True)]
-    for method, fixed, reuse in steps + [("ros2", True, True)]:
-        row = []
+    steps += [("ra34pw2", False, True), ("ros2", False, True), ("ros2", True, True)]
+    periods, counts = [], []
+    for method, fixed, reuse in steps:
         for random in (False, True):
             env = SoftArmEnv("reach", plant_method=method, plant_fixed_step=fixed,
                              plant_reuse_derivatives=reuse)
@@ -96,10 +104,24 @@ def plant_steps(seconds: float) -> None:
                 if k[0] % len(a) == 0:  # a new run from rest: the same moments again
                     k[1] += p.steps
                     p.reset()
-            us = cpu_us(period, seconds)
-            row.append(f"{us:.0f} ({(count[1] + plant.steps) / count[0]:.1f})")
-        print(f"| {describe(method, fixed, reuse)} | " + " | ".join(row) + " |",
-              flush=True)
+            period()
+            periods.append((period, plant, count))
+            counts.append([0, 0.0])  # calls, CPU s
+    for _ in range(rounds):
+        for (period, _, _), c in zip(periods, counts):
+            c0 = time.process_time()
+            while time.process_time() - c0 < seconds / rounds:
+                period()
+                c[0] += 1
+            c[1] += time.process_time() - c0
+    us = [1e6 * t / n for n, t in counts]
+    for i, (method, fixed, reuse) in enumerate(steps):
+        row = []
+        for j in (2 * i, 2 * i + 1):
+            _, plant, count = periods[j]
+            row.append(f"{us[j]:.0f} ({(count[1] + plant.steps) / count[0]:.1f})")
+        print(f"| {describe(method, fixed, reuse)} | " + " | ".join(row)
+              + f" | {us[0] / us[2 * i]:.2f} / {us[1] / us[2 * i + 1]:.2f} |", flush=True)
     print()
 
 
@@ -111,9 +133,14 @@ def main() -> None:
                         help="the PCC plant's step (SoftArmEnv's plant_method)")
     parser.add_argument("--fixed-step", action="store_true",
                         help="the PCC plant in steps of exactly 1 ms (plant_fixed_step)")
-    parser.add_argument("--reuse", action="store_true",
-                        help="the PCC plant's reuse_derivatives (plant_reuse_derivatives)")
+    parser.add_argument("--reuse", action="store_const", const=True, default=None,
+                        help="the PCC plant's reuse_derivatives (plant_reuse_derivatives; "
+                        "by default on for ra34pw2 under error control)")
+    parser.add_argument("--no-reuse", dest="reuse", action="store_const", const=False,
+                        help="without it (the step before, for ra34pw2 under error control)")
     args = parser.parse_args()
+    if args.reuse is None:  # SoftArmEnv's default
+        args.reuse = args.plant == "pcc" and args.method == "ra34pw2" and not args.fixed_step
     s = args.seconds
     kw = dict(task="reach", plant=args.plant, plant_method=args.method,
               plant_fixed_step=args.fixed_step, plant_reuse_derivatives=args.reuse)
@@ -168,21 +195,23 @@ def main() -> None:
         kj = cpu_us(lambda: K.e_plant_jacobian(*jac), s)
         f = pin.rnea(e.model, e.data, e.xi, e.v, e.a)
         pin.computeJointJacobians(e.model, e.data, e.xi)
+        reu = (e.chart_id, method, q, v, plant.tau_a, 1e-3, e.W, f, e.J1, e.P, e.none,
+               e.plant_buffer, e.plant_pivots, e.W2)
+        kr = cpu_us(lambda: K.e_plant_reuse(*reu), s)
         out = np.empty(2 * e.m + 2)
         stages = K.METHOD_STAGES[method] - 1
         fin = (e.chart_id, method, stages, q, v, plant.tau_a, f, e.J1, e.W2, e.P, e.none, 1e-3,
                e.plant_buffer, e.plant_pivots, out)
         kf = cpu_us(lambda: K.e_plant_next(*fin), s)
         if args.reuse:  # 9 of a period's 10 steps: an rnea and the joint Jacobians instead
-            rd = (rd + 9 * (rn + jj)) / 10
+            rd, kj = (rd + 9 * (rn + jj)) / 10, (kj + 9 * kr) / 10
         rn, jj, kf = stages * rn, stages * jj, stages * kf
         first = "computeRNEADerivatives" + (" (1 in 10; else rnea + computeJointJacobians)"
                                             if args.reuse else "")
         print(f"| bare Pinocchio in one 1 ms step: {first} {rd:.1f} + {stages} "
               f"rnea {rn:.1f} + {stages} computeJointJacobians {jj:.1f} | {rd + rn + jj:.1f} |")
         step = parts["plant.step(10 ms) = 10 steps of 1 ms"] / 10
-        label = "e_plant_jacobian" + (" (e_plant_reuse in 9 of 10 steps, not timed here)"
-                                      if args.reuse else "")
+        label = "e_plant_jacobian" + (" (1 in 10; else e_plant_reuse)" if args.reuse else "")
         print(f"| compiled in one 1 ms step: {label} {kj:.1f} + {stages} e_plant_next "
               f"{kf:.1f} | {kj + kf:.1f} |")
         print(f"| Python around them in one 1 ms step (the rest) | "

@@ -64,6 +64,19 @@ SAFETY, GROW, SHRINK = 0.6, 2.0, 0.2
 #: root of ``g^2 - 2 g + 1/2`` (``kernels.ROS2_GAMMA``, here without loading the kernels).
 ROS2_GAMMA = 1.0 - 1.0 / math.sqrt(2.0)
 
+#: With ``reuse_derivatives`` (:class:`PCCPlant`), a step's successor reuses its inertial
+#: derivatives only while its error estimate is at most ``REUSE_BELOW * STEP_TOLERANCE``:
+#: where the error control does not bind (a step held at ``max_step``, its estimate far below
+#: the controller's aim of ``SAFETY^3 tol``, ~0.22 ``tol``) the stale derivatives changed no
+#: tip by a micrometre, but near the tolerance (after a moment jump) they did: reusing up to
+#: ``tol`` left the environments' tips 1.1-45x further from a tight reference under random
+#: moments (up to 0.27 mm against 0.041 mm), up to 0.22 ``tol`` 0.7-14x; at 0.05 within 2.7x
+#: (0.002-0.041 mm, as without reuse), 1.17-1.37x faster where a period passes in 1 ms steps
+#: and 0.96-1.10x under random moments (``scripts/env_plant_accuracy.py``,
+#: ``scripts/bench_envs.py``; README).
+REUSE_BELOW = 0.05
+
+
 class AdaptiveSteps:
     """``step(dt)`` in steps whose error estimate is within :data:`STEP_TOLERANCE`, their size
     chosen by the controller (:data:`SAFETY`) and carried from call to call, each at most
@@ -193,10 +206,11 @@ class PCCPlant(AdaptiveSteps):
     but move nothing), so the slow modes' velocity errors weigh most (issue 20: with the
     angles alone, arm 35 of seed 50321 was off by 4.3 % of its length on the unblended moving
     reference). With ``reuse_derivatives``, a step after an accepted one within one
-    ``step(dt)`` reuses that step's inertial derivatives ``dID/dq``, ``dID/dqd`` (gravity,
-    Coriolis and centrifugal terms) and takes all else at its own state (``B``, the springs,
-    damping, actuation, the contacts' Jacobians): a W-step of the same order whose stiff terms
-    are exact. A rejected step's successor takes them afresh. Without damping the energy
+    ``step(dt)`` whose estimate was at most :data:`REUSE_BELOW` of the tolerance reuses that
+    step's inertial derivatives ``dID/dq``, ``dID/dqd`` (gravity, Coriolis and centrifugal
+    terms) and takes all else at its own state (``B``, the springs, damping, actuation, the
+    contacts' Jacobians): a W-step of the same order whose stiff terms are exact. Any other
+    step's successor takes them afresh. Without damping the energy
     error is bounded and shrinks with ``h`` (``tests/test_pcc_plant.py``). The state lives in
     the singularity-free ``theta_xy`` coordinates whatever the arm's own (the physics is the
     same, and ``B`` stays full rank when straight).
@@ -221,13 +235,18 @@ class PCCPlant(AdaptiveSteps):
         record_contacts: keep the contacts after every ``step`` in :attr:`contact_record`
             (a :class:`~pcc_pin.sim.contact_log.ContactRecord`; one more contact evaluation
             per call).
-        reuse_derivatives: a period's later steps reuse its first accepted step's inertial
-            derivatives (RA34PW2 as a Rosenbrock-W step, :meth:`PlantStepper.attempts`; it
-            saves one ``computeRNEADerivatives`` of the step's four Pinocchio passes). Measured
-            with ROS2, the step before: 1.3-1.6x faster per step, the same steps, within 1e-8
-            rad over 3 s on the benches; but on an undamped twisting arm spinning at ~20 rad/s
-            the energy drift over 0.2 s grew from 1-3e-5 to 2e-3 of the energy (the stale
-            Coriolis derivatives, which ROS2's estimate did not see), hence off by default.
+        reuse_derivatives: a period's later steps reuse an earlier accepted step's inertial
+            derivatives while the steps' estimates stay within :data:`REUSE_BELOW` of the
+            tolerance (RA34PW2 as a Rosenbrock-W step, :meth:`PlantStepper.attempts`; it
+            saves one ``computeRNEADerivatives`` of the step's four Pinocchio passes; in fixed
+            steps, where the tolerance is inf, always). Measured with ROS2, the step before:
+            1.3-1.6x faster per step, the same steps, within 1e-8 rad over 3 s on the benches;
+            but on an undamped twisting arm spinning at ~20 rad/s the energy drift over 0.2 s
+            grew from 1-3e-5 to 2e-3 of the energy (the stale Coriolis derivatives, which
+            ROS2's estimate did not see; RA34PW2's with :data:`REUSE_BELOW`: that without the
+            reuse), hence off by default here; the environments' for RA34PW2 under error
+            control (``pcc_pin.envs``: 1.17-1.37x faster where a period passes in 1 ms steps,
+            the tips as near a tight reference as without; README).
         method: the step, one of :data:`METHODS`: ``"ra34pw2"`` (above) or ``"ros2"``, the
             two-stage Rosenbrock-W method ROS2 (Verwer, Spee, Blom and Hundsdorfer 1999;
             ``g = 1 - 1/sqrt(2)``, second order, L-stable), ``(I - g h W) k1 = f(y)``,
@@ -347,8 +366,8 @@ class PCCPlant(AdaptiveSteps):
         ``PlantStepper.attempts`` where no load is held and, at the attempt's start, no
         pair of the scene (:meth:`~.contact_pairs.ContactPairs.start`) nor of the tube
         with itself is within one radius; else :meth:`_forced_attempt`."""
-        free = self._stepper.attempts(self.tau_a,
-                                      self._tolerance() if self.reuse_derivatives else 0.0)
+        free = self._stepper.attempts(
+            self.tau_a, REUSE_BELOW * self._tolerance() if self.reuse_derivatives else 0.0)
         if self.contact is None and not self.loads:
             return free
         pairs, margin, loads = self._pairs, self._margin, bool(self.loads)
