@@ -54,19 +54,31 @@ for a force) the normal direction ``n`` of the surface is force-controlled:
   (against the transients of break-away and stopping, which the static consistency of ``P``
   does not cover), and the damping ``D_n`` [N s/m] of the tip's normal motion, which the
   projection took from the settling controller.
+* **The contact mode's damping** ``g psi``, ``psi = -D_w (n . v_tip)``
+  (:mod:`~pcc_pin.control.contact_mode`): the posture's free direction under ``P`` carries
+  the arm's inertia ``m_w`` (0.04-2.8 kg) on the contact's stiffness, a 45-330 rad/s mode
+  above the observer, damped at ``zeta`` 0.01-0.09 by ``D_n``: touch-downs bounced (seed
+  1798142280 arm 5, 275 %) and slides fluttered (seed 3 arm 3, 1798134361 arm 3). ``D_w``
+  (at touch-down) makes it critical (its loop's rate ``D_w / m_w`` held to
+  :data:`FORCE_BANDWIDTH_RATIO` x the velocity low-pass); ``g`` spares the tip's own
+  inertia (``J_n B^-1 g = 0``), ``r^T g = 1``; ``psi`` is zero at rest and while sliding.
+  Ramped in over a quarter period of the mode from the first touch-down (not restarted by a
+  loss): its step ``D_w v`` at a 2 cm/s touch-down tripped the rig's slew limit (100 bar/s,
+  ``tests/test_rig_force.py``; an eighth of a period still did).
 
 The force loop's gains (:meth:`HybridForceControl.gains`, at touch-down). Along ``n`` the
 static gain from ``F_cmd = -phi`` to the contact force is 1 (the identity above), the
 contact's normal mode is a first-order lag ``1 / (1 + s tau_c)`` (the tip's normal damping
-``beta = D_n + 1 / (J_n D^-1 J_n^T) + c F`` against the contact's stiffness
+``beta = D_n + 1 / (J_n D^-1 J_n^T) + c F + D_w`` against the contact's stiffness
 ``k_c = dF/ddelta = e k^(1/e) F^(1 - 1/e)`` at the task's force: ``tau_c = beta / k_c``;
 quasi-static, the tip's inertia ``(J_n B^-1 J_n^T)^-1`` is negligible), and the estimate
 another, ``K_O / (s + K_O)``. The PI's zero ``k_I / k_F`` is put on the observer's pole
 (``k_F = w_F / K_O``, ``k_I = w_F``), which leaves the loop gain ``w_F / (s (1 + s tau_c))``:
 a force loop of bandwidth ``w_F`` whose phase margin is ``90 deg - atan(w_F tau_c)``, with
 ``w_F`` :data:`FORCE_BANDWIDTH_RATIO` x the slower of ``K_O`` and ``1 / tau_c`` (>= 76 deg).
-For the plants' contacts (``k_c`` 2e3-2e4 N/m against ``beta`` ~0.3-3 N s/m: ``tau_c`` below
-1 ms) the observer is the slower: ``w_F = K_O / 4`` (12.5 1/s at 1 kHz), ``k_F = 0.25``.
+For the plants' contacts (``k_c`` 2e3-2e4 N/m against ``beta = 2 sqrt(k_c m_w)`` 20-180
+N s/m: ``1 / tau_c = sqrt(k_c / m_w) / 2`` 30-160 1/s) the observer is mostly the slower:
+``w_F = K_O / 4`` (12.5 1/s at 1 kHz), ``k_F = 0.25``.
 
 The default estimator low-passes the velocities at :func:`velocity_cutoff` (a tenth of the
 rate: 100 Hz at 1 kHz). In contact the tip's normal mode is far above the rate (the
@@ -120,6 +132,7 @@ import numpy as np
 from ..errors import InputError
 from ..model.arm import SoftArm
 from ..sim.contact import ContactModel
+from .contact_mode import contact_stiffness, mode_damping, mode_direction
 from .controller import PccController
 from .estimation import ConfigurationEstimator
 from .force_task import ForceTask
@@ -210,6 +223,8 @@ class HybridForceControl:
         ramp_time: the force's ramp at touch-down [s]; blend_time: the path's blend at the
             start and after contact [s].
         rate_hz: the control rate [Hz].
+        damp_mode: add the contact mode's damping to critical at touch-down
+            (:mod:`~pcc_pin.control.contact_mode`; False: the settling damping alone).
     """
 
     def __init__(self, arm: SoftArm, task: ForceTask, *,
@@ -220,7 +235,8 @@ class HybridForceControl:
                  force_gain: float | None = None, force_proportional: float | None = None,
                  normal_damping: float | None = None, detect_on: float | None = None,
                  detect_off: float | None = None, ramp_time: float = 0.3,
-                 blend_time: float = 0.5, rate_hz: float = DEFAULT_RATE_HZ) -> None:
+                 blend_time: float = 0.5, rate_hz: float = DEFAULT_RATE_HZ,
+                 damp_mode: bool = True) -> None:
         if arm.n_segments < 2:
             raise InputError("HybridForceControl needs two segments or more (a tip Jacobian "
                              f"of rank 3), got {arm.n_segments}")
@@ -252,6 +268,8 @@ class HybridForceControl:
         self._Kinv = np.linalg.inv(self._xy.stiffness_matrix())
         self.normal_damping = None if normal_damping is None else float(normal_damping)
         self._damping = self.normal_damping
+        self.damp_mode, self._mode_damping = bool(damp_mode), 0.0
+        self.rate_hz = float(rate_hz)
         self._rows: list[tuple] = []
         self._t0: float | None = None
         self._touching = False
@@ -278,6 +296,12 @@ class HybridForceControl:
         Dcl = self._xy.damping_matrix(c) + self.controller.joint_damping(c)
         return 1.0 / _normal_admittance(self._normal_row(c, Jn), Dcl)
 
+    def _beta(self, c: np.ndarray, Jn: np.ndarray | None) -> float:
+        """The tip's normal damping in contact [N s/m]: the force law's ``D_n``, the arm's own
+        ``1 / (J_n D^-1 J_n^T)`` and the contact's ``c F`` at the task's force."""
+        own = 1.0 / _normal_admittance(self._normal_row(c, Jn), self._xy.damping_matrix(c))
+        return self._damping + own + self.contact.dissipation * float(self.task.force(0.0))
+
     def gains(self, c: np.ndarray, Jn: np.ndarray | None = None
               ) -> tuple[float, float, float]:
         """``(w_F, k_I, k_F)`` [1/s, 1/s, -] of the force loop at the curvature vectors ``c``
@@ -286,12 +310,9 @@ class HybridForceControl:
         ``c`` if known."""
         w, k_i, k_f = self.force_bandwidth, self.force_gain, self.force_proportional
         if w is None:
-            F = float(self.task.force(0.0))
-            m, e = self.contact, self.contact.exponent
-            k_c = e * m.stiffness ** (1.0 / e) * F ** (1.0 - 1.0 / e)  # dF/ddelta at F
-            own = 1.0 / _normal_admittance(self._normal_row(c, Jn), self._xy.damping_matrix(c))
-            beta = self._damping + own + m.dissipation * F  # [N s/m] along n
-            w = FORCE_BANDWIDTH_RATIO * min(self.observer.bandwidth, k_c / beta)
+            k_c = contact_stiffness(self.contact, float(self.task.force(0.0)))
+            w = FORCE_BANDWIDTH_RATIO * min(self.observer.bandwidth,
+                                            k_c / (self._beta(c, Jn) + self._mode_damping))
         k_o = self.observer.bandwidth
         return (float(w), float(w if k_i is None else k_i),
                 float(w / k_o if k_f is None else k_f))
@@ -344,6 +365,16 @@ class HybridForceControl:
             Jn = n @ J
             if self.normal_damping is None:
                 self._damping = self.settling_damping(est.c, Jn)
+            self._S = self.controller.joint_stiffness(est.c)  # the contact mode's (at touch)
+            m_w = mode_direction(self._xy.evaluate(est.c).B, Jn, self._S,
+                                 normal_inverse(J, self._Kinv, n))[1]
+            k_c = contact_stiffness(self.contact, F_d)
+            w_v = 2.0 * math.pi * min(self.estimator.cutoff_hz or math.inf,
+                                      velocity_cutoff(self.rate_hz))  # [rad/s]
+            self._mode_damping = (mode_damping(k_c, m_w, self._beta(est.c, Jn),
+                                               FORCE_BANDWIDTH_RATIO * w_v)
+                                  if self.damp_mode else 0.0)
+            self._t_mode, self._mode_time = tt, 0.5 * math.pi * math.sqrt(m_w / k_c)
             self._gains = self.gains(est.c, Jn)
         elif self._force_mode and F_d <= 0.0:  # not on a lost contact (module docstring)
             self._force_mode = False
@@ -372,7 +403,9 @@ class HybridForceControl:
             tau = self._split(est.c, est.dc, est.dc, tau,
                               -F_cmd - float(n @ self._baseline)
                               - self._damping * float(n @ est.tip_velocity),
-                              ramp * INTEGRAL_SHARE * F_d)
+                              ramp * INTEGRAL_SHARE * F_d,
+                              -self._mode_damping * float(n @ est.tip_velocity)
+                              * smooth_step((tt - self._t_mode) / self._mode_time)[0])
         if not (self._force_mode or contact) and dt > 0:  # the free reading's baseline
             self._baseline += (1.0 - math.exp(-BASELINE_RATIO * self.observer.bandwidth * dt)
                                ) * f_hat
@@ -393,11 +426,12 @@ class HybridForceControl:
         return F_r + self._F_I + k_f * (F_r - fn)
 
     def _split(self, c: np.ndarray, dc: np.ndarray, dc_t: np.ndarray, tau: np.ndarray,
-               phi: float, cap: float) -> np.ndarray:
-        """The moments of ``u' = u_0 + f + P (u - u_0 - f) + J_n^T phi`` (module docstring)
-        for the settling controller's ``tau`` at the measured ``c, cd``, ``f`` the own damping
-        of the motion ``dc_t`` less its normal tip rate; ``u' - u_0 - P (u - u_0)`` is
-        ``J_n^T (phi + r^T f)``, and ``|r^T f|`` is held to ``cap`` [N]."""
+               phi: float, cap: float, mode: float = 0.0) -> np.ndarray:
+        """The moments of ``u' = u_0 + f + P (u - u_0 - f) + J_n^T phi + g psi`` (module
+        docstring) for the settling controller's ``tau`` at the measured ``c, cd``, ``f`` the
+        own damping of the motion ``dc_t`` less its normal tip rate; ``u' - u_0 - P (u - u_0)``
+        is ``J_n^T (phi + r^T f) + g psi``, ``|r^T f|`` held to ``cap`` [N]; ``psi = mode``
+        [N] along the contact mode's :func:`~.contact_mode.mode_direction` ``g``."""
         s = self._xy.evaluate(c, dc)
         u0 = s.G + s.K @ c
         n, J = self.task.normal, s.J
@@ -406,4 +440,6 @@ class HybridForceControl:
         f = float(r @ ((s.C + s.D) @ (dc_t - r * (Jn @ dc_t))))
         e = s.A @ tau - u0
         e = e - Jn * (r @ e)
+        if mode:
+            e = e + mode * mode_direction(s.B, Jn, self._S, r)[0]
         return self.controller.solve_actuation(c, u0 + e + (phi + min(max(f, -cap), cap)) * Jn)

@@ -1,0 +1,93 @@
+"""The contact's normal mode under :class:`~pcc_pin.control.interaction.HybridForceControl`,
+and the damping that keeps a touch-down from bouncing.
+
+In contact the force law's projection ``P = I - J_n^T r^T`` removes the settling controller's
+generalised force along ``J_n^T`` (:mod:`~pcc_pin.control.interaction`'s docstring): the
+closed loop's joint stiffness ``S = K + Kp + Kw`` (``PccController.joint_stiffness``, the
+model's ``K c`` cancelled by the hold ``u_0``) leaves ``P S`` one direction without
+stiffness,
+
+    w = S^-1 J_n^T / (J_n S^-1 J_n^T)        (J_n w = 1),
+
+along which the posture moves when the tip moves along ``n``: on the plane the tip is held
+there by the contact's stiffness ``k_c = dF/ddelta`` alone. That mode's inertia is the arm's
+along ``w``, ``m_w = w^T B w`` [kg] (0.04-2.8 kg on the settling issue's arms), far above the
+point-mass tip's own normal inertia ``lambda = (J_n B^-1 J_n^T)^-1`` (1e-5-1e-2 kg; ``m_w >=
+lambda`` by Cauchy-Schwarz, ``J_n w = 1``). So ``sqrt(k_c / m_w)`` is 45-330 rad/s, above the
+observer's ``K_O`` (50 1/s): the force loop cannot damp it, and the settling controller's
+normal damping (0.5-6 N s/m) gives it ``zeta`` 0.01-0.09. A touch-down at the approach's
+~2 cm/s then rebounds (restitution ``exp(-pi zeta)`` ~0.9: the force swings by
+``v sqrt(k_c m_w)`` ~1.6 N about 0.5 N, the tip leaves the plane), and the force law's push
+brings it back at up to ``F / D_n`` (~0.1 m/s): a bounce sustained at 3-8 Hz
+(``scripts/press_random_arms.py``, seed 1798142280 arm 5).
+
+The damping that removes it, :func:`mode_damping`: the mode's damping raised to critical,
+``D_w = 2 sqrt(k_c m_w) - beta`` (``beta`` what it has already), which no touch-down speed
+overshoots into a separation (a critically damped contact from ``x = 0`` with any inward
+speed crosses its equilibrium at most once and never comes back to 0). Its loop, a damper
+on the mode's mass, crosses over at ``D_w / m_w`` through the estimator's velocity low-pass
+``w_v`` and the tick's delay: held to ``w_v / 4`` (phase margin ~60 deg at 1 kHz,
+``w_v`` = 2 pi 100 Hz; on a 0.33 kg arm, ``m_w`` = 0.045 kg, critical asks 420 1/s and the
+loop diverged at touch-down), so light stiff arms get ``zeta`` below 1 (0.4 there).
+
+It cannot be fed back at the tip: a normal damping ``D`` along ``J_n^T`` acts first on the
+tip's own ``lambda``, a rate ``D / lambda`` (1e4-1e6 1/s) that no 1 kHz loop samples
+(tried: it diverged at touch-down). :func:`mode_direction` gives the generalised force's
+direction instead,
+
+    g = (B r - lambda J_n^T) / (r^T B r - lambda),
+
+with ``J_n B^-1 g = 0`` (it gives the tip no normal acceleration: the fast tip mode is not
+in its loop) and ``r^T g = 1``: in the force law's exact normal balance (its row ``r^T``,
+which ``P`` leaves free of the settling controller) it is a tip damping of ``D_w``
+(``r^T B r >= lambda`` by Cauchy-Schwarz, ``J_n r = 1``). Built on ``w`` instead (``B w``,
+``g^T w = 1``) it entered that row with ``(r^T B w - lambda) / (m_w - lambda)``, negative
+where ``r^T B w`` is (seed 0 arm 5: a 16 Hz oscillation, 40 % over the slide; 3.6 % on
+``r``). It is fed
+with the measured normal tip rate ``n . v``: zero at rest and while the tip slides on the
+plane, so the static force identity and the slide are untouched.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..sim.contact import ContactModel
+
+#: Smallest ``(m_w - lambda) / m_w`` for which the mode is told from the tip's own (below it
+#: :func:`mode_direction` returns ``g = 0``).
+SEPARATION = 1e-3
+
+
+def contact_stiffness(contact: ContactModel, force: float) -> float:
+    """``k_c = dF/ddelta = e k^(1/e) F^(1 - 1/e)`` [N/m] of ``contact``'s normal law at the
+    normal force ``force`` [N] > 0 (dissipation aside)."""
+    e = contact.exponent
+    return e * contact.stiffness ** (1.0 / e) * force ** (1.0 - 1.0 / e)
+
+
+def mode_direction(B: np.ndarray, Jn: np.ndarray, S: np.ndarray, r: np.ndarray
+                   ) -> tuple[np.ndarray, float, float]:
+    """``(g, m_w, lambda)`` of the module docstring: the direction (nq,) [1/m] of the mode's
+    damping force, the mode's inertia [kg] and the tip's own normal inertia [kg], for the
+    mass matrix ``B`` (nq, nq), the tip Jacobian's normal row ``Jn`` (nq,), the closed
+    loop's joint stiffness ``S`` (nq, nq) [N m/rad] and the force law's normal inverse ``r``
+    (nq,) (``J_n r = 1``); ``g = 0`` where ``r^T B r - lambda`` is below
+    :data:`SEPARATION` x ``r^T B r``."""
+    w = np.linalg.solve(S, Jn)
+    w = w / float(Jn @ w)
+    lam = 1.0 / float(Jn @ np.linalg.solve(B, Jn))
+    m_r = float(r @ B @ r)
+    if not m_r - lam > SEPARATION * m_r:  # the mode is the tip's own: nothing slower to damp
+        return np.zeros_like(w), float(w @ B @ w), lam
+    return (B @ r - lam * Jn) / (m_r - lam), float(w @ B @ w), lam
+
+
+def mode_damping(k_c: float, m_w: float, beta: float, rate: float = math.inf) -> float:
+    """``D_w = max(0, min(2 sqrt(k_c m_w) - beta, m_w rate))`` [N s/m] (module docstring):
+    what raises the contact mode of stiffness ``k_c`` [N/m] and inertia ``m_w`` [kg], with the
+    damping ``beta`` [N s/m] it has, to critical, the damping loop's own bandwidth
+    ``D_w / m_w`` held to ``rate`` [1/s]."""
+    return max(0.0, min(2.0 * math.sqrt(k_c * m_w) - beta, m_w * rate))
