@@ -110,20 +110,24 @@ def main() -> None:
     frozen = pipe._target(t - pipe._t0)[0].copy()
     ctl.frozen = True  # the LQR's gain: the one at the posture
     pipe._target = lambda s: (frozen, np.zeros(3), np.zeros(3))
-    integ = ctl.integral.state if ctl.integral is not None else np.zeros(1)
-    parts = [nv, nv, arm.nq, est._X.size, arm.nq, arm.nq, integ.size - 1]
+    integ = ctl.integral.state if ctl.integral is not None else np.zeros(2)
+    # [d | c_d | started | r]: every entry but the started flag (r, the rate's envelope,
+    # holds the integral by a max: the map is only piecewise smooth there)
+    m = (integ.size - 2) // 2
+    keep = np.r_[0:2 * m, 2 * m + 1] if m else np.zeros(0, int)
+    parts = [nv, nv, arm.nq, est._X.size, arm.nq, arm.nq, keep.size]
     cut = np.cumsum([0] + parts)
 
     def get() -> np.ndarray:
         q, v = (plant.q, plant.v) if pcc else plant.state()
-        return np.concatenate([q, v, est.q, est._X, ik._c, ik._dc, integ[:-1]])
+        return np.concatenate([q, v, est.q, est._X, ik._c, ik._dc, integ[keep]])
 
     def step(z: np.ndarray) -> np.ndarray:
         zz = [z[cut[i]:cut[i + 1]].copy() for i in range(len(parts))]
         plant.set_state(zz[0], zz[1])
         est.q, est._X, est.t = zz[2], zz[3], t - PERIOD
         ik._c, ik._dc, ik._q, ik._dq = zz[4], zz[5], zz[4].copy(), zz[5].copy()
-        integ[:-1] = zz[6]  # the integral action's d and last c_d (in place: the kernel's)
+        integ[keep] = zz[6]  # the integral action's d, last c_d and r (in place: the kernel's)
         pipe._t_prev = t - PERIOD
         tick(t)
         return get()

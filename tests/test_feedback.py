@@ -207,6 +207,20 @@ def test_integral_action_holds_until_the_rates_envelope_has_decayed() -> None:
     np.testing.assert_allclose(d, [T / ti * 0.01, 0.0], rtol=1e-12)
 
 
+def test_an_explicit_integral_time_needs_no_stable_unfiltered_loop() -> None:
+    """The rig's path (gains checked with the velocity filter, then ``check=False`` with an
+    explicit ``tau_I``): where the unfiltered PD model is unstable (its slowest time
+    constant inf), the envelope's ``tau_L`` falls back to ``tau_I / INTEGRAL_FACTOR``
+    instead of refusing an argument the user never passed."""
+    from pcc_pin.control.feedback import INTEGRAL_FACTOR
+    arm = load_arm("katzschmann2019", coordinates="theta_xy")
+    base = PccController(arm)
+    ctl = PccController(arm, base.kp, 5.0 * base.kd, check=False, bandwidth=base.bandwidth,
+                        integral=True, integral_time=1.0)
+    assert math.isinf(ctl.loop_model().figures(ctl.kp, ctl.kd).time_constant)
+    assert ctl.integral.transient_time == pytest.approx(1.0 / INTEGRAL_FACTOR, rel=1e-15)
+
+
 @pytest.mark.parametrize("seed", [31])
 def test_a_model_off_by_20_percent_holds_a_posture(seed: int) -> None:
     """The controller's model off by up to 20 % in k, beta and mass per segment: within

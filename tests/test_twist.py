@@ -250,9 +250,10 @@ def test_backbone_frames_twist_along_the_arc(coordinates):
 def test_passive_twisting_plant_conserves_energy_and_untwists(coordinates):
     """Undamped, gravity and springs (``kt psi^2 / 2`` among them) exchange energy with the
     kinetic energy (the polar inertias' too) to 1e-3 over 0.2 s of twisting swings, with
-    ``reuse_derivatives`` too (reusing the stale Coriolis derivatives up to the whole
-    tolerance drifted by ~4e-2 here); damped, the hanging arm comes back straight and
-    untwisted."""
+    ``reuse_derivatives`` too: a guard on ``REUSE_BELOW``, whose rule reuses nothing on these
+    swings (every step's estimate is near the tolerance), where reusing the stale Coriolis
+    derivatives up to the whole tolerance drifted by ~4e-2; damped, the hanging arm comes
+    back straight and untwisted."""
     arm = SoftArm(2, 0.15, 0.1, 0.5, 0.0, coordinates=coordinates, base=hanging_base(),
                   twist=True, torsional_stiffness=0.3)
     q0 = (np.array([0.3, 0.6, 1.5, -0.4, 0.9, -2.0]) if coordinates == "phi_theta"

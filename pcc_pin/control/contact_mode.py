@@ -70,7 +70,7 @@ def contact_stiffness(contact: ContactModel, force: float) -> float:
 
 def mode_direction(B: np.ndarray, Jn: np.ndarray, S: np.ndarray, r: np.ndarray
                    ) -> tuple[np.ndarray, float, float]:
-    """``(g, m_w, lambda)`` of the module docstring: the direction (nq,) [1/m] of the mode's
+    """``(g, m_w, lambda)`` of the module docstring: the direction (nq,) [m] of the mode's
     damping force, the mode's inertia [kg] and the tip's own normal inertia [kg], for the
     mass matrix ``B`` (nq, nq), the tip Jacobian's normal row ``Jn`` (nq,), the closed
     loop's joint stiffness ``S`` (nq, nq) [N m/rad] and the force law's normal inverse ``r``

@@ -189,7 +189,10 @@ class PccController:
         ti = INTEGRAL_FACTOR * tl if integral_time is None else integral_time
         if integral or self.loop_model().with_extra(self.law, ti).stable(self.kp, self.kd):
             # default: where stable
-            return IntegralAction(ti, 1.0 / self.rate_hz, size, transient_time=tl)
+            # the unfiltered PD model may be unstable where the filtered loop is not (gains
+            # checked with the filter, check=False): then tau_I's own share stands in
+            return IntegralAction(ti, 1.0 / self.rate_hz, size,
+                                  transient_time=tl if 0.0 < tl < math.inf else None)
         return None
 
     def _modal_step(self, integral: IntegralAction | None, index: np.ndarray,

@@ -34,9 +34,10 @@ moments at 0.3 of the bound; 2 seeds each) was 2-4 um in 6 of 8 episodes with RO
 actions) ROS2 is the faster, 1.4-1.5x in moments mode; where the action jumps every tick
 (random actions, a fresh policy's exploration) its error control takes ~5x the steps and it
 is ~3x slower than ``"ra34pw2"`` (README, loaded machine). With ``"ra34pw2"`` under error
-control the plant reuses a step's inertial derivatives in the next while the step's error
-estimate is far below the tolerance (``plant_reuse_derivatives``, by default on there:
-``PCCPlant``'s ``reuse_derivatives``, ``REUSE_BELOW``): 1.17-1.37x faster where a period
+control the plant's steps reuse the inertial derivatives of the last step that computed
+them while every estimate since is far below the tolerance (``plant_reuse_derivatives``, by
+default on there: ``PCCPlant``'s ``reuse_derivatives``, ``REUSE_BELOW``): 1.17-1.37x faster
+where a period
 passes in 1 ms steps, 0.96-1.10x under random moments, the tip as near the reference as
 without (README).
 

@@ -64,8 +64,8 @@ SAFETY, GROW, SHRINK = 0.6, 2.0, 0.2
 #: root of ``g^2 - 2 g + 1/2`` (``kernels.ROS2_GAMMA``, here without loading the kernels).
 ROS2_GAMMA = 1.0 - 1.0 / math.sqrt(2.0)
 
-#: With ``reuse_derivatives`` (:class:`PCCPlant`), a step's successor reuses its inertial
-#: derivatives only while its error estimate is at most ``REUSE_BELOW * STEP_TOLERANCE``:
+#: With ``reuse_derivatives`` (:class:`PCCPlant`), steps reuse the inertial derivatives of
+#: the last step that computed them only while each estimate is at most ``REUSE_BELOW * tol``:
 #: where the error control does not bind (a step held at ``max_step``, its estimate far below
 #: the controller's aim of ``SAFETY^3 tol``, ~0.22 ``tol``) the stale derivatives changed no
 #: tip by a micrometre, but near the tolerance (after a moment jump) they did: reusing up to
@@ -206,8 +206,8 @@ class PCCPlant(AdaptiveSteps):
     but move nothing), so the slow modes' velocity errors weigh most (issue 20: with the
     angles alone, arm 35 of seed 50321 was off by 4.3 % of its length on the unblended moving
     reference). With ``reuse_derivatives``, a step after an accepted one within one
-    ``step(dt)`` whose estimate was at most :data:`REUSE_BELOW` of the tolerance reuses that
-    step's inertial derivatives ``dID/dq``, ``dID/dqd`` (gravity, Coriolis and centrifugal
+    ``step(dt)`` whose estimate was at most :data:`REUSE_BELOW` of the tolerance reuses the
+    last computed inertial derivatives ``dID/dq``, ``dID/dqd`` (gravity, Coriolis, centrifugal
     terms) and takes all else at its own state (``B``, the springs, damping, actuation, the
     contacts' Jacobians): a W-step of the same order whose stiff terms are exact. Any other
     step's successor takes them afresh. Without damping the energy
