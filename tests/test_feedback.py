@@ -105,6 +105,25 @@ def test_controller_adds_the_law_and_the_integral_to_17(coordinates: str) -> Non
                                Kw @ (cd - c) + Dw @ (dcd - dc), atol=1e-9 * np.abs(Kw).max())
 
 
+def test_the_compiled_controller_holds_its_integral_through_a_transient() -> None:
+    """The compiled step's integral (``e_modal_control``, its ``tau_L`` slot): a rate error
+    of 1 rad/s seen on one tick holds ``d`` at 0 while ``tau_I exp(-k T / tau_L) > |e|``,
+    i.e. for ``ceil(tau_L / T ln(tau_I / |e|))`` ticks, then it integrates."""
+    rng = np.random.default_rng(11)
+    arm = robustness.random_arm(rng, "theta_xy")
+    ctl = PccController(arm, bandwidth=4.0, integral=True, integral_time=0.05, check=False)
+    T, ti, tl = 1.0 / ctl.rate_hz, ctl.integral.integral_time, ctl.integral.transient_time
+    c, z = rng.uniform(-0.5, 0.5, arm.nq), np.zeros(arm.nq)
+    e = np.full(arm.nq, 1e-3)  # below ERROR_CLIP
+    u = rng.normal(size=arm.nq)
+    ctl.torque_curvature(c, -u / np.linalg.norm(u), c + e, z, z)  # |dc_d - dc| = 1 rad/s
+    ticks = 0
+    while not np.any(ctl.integral.d) and ticks < 100_000:
+        ctl.torque_curvature(c, z, c + e, z, z)
+        ticks += 1
+    assert ticks == math.ceil(tl / T * math.log(ti / np.linalg.norm(e)))
+
+
 def _decay_time_constant(arm, ctl, rate_hz: float, duration: float) -> float:
     """Hold a bent posture, push by 0.02 rad/s, fit the envelope's decay of ``|c - c0|``."""
     c0 = np.tile([0.3, 0.1], arm.n_segments)
