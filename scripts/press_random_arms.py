@@ -2,14 +2,17 @@
 
     python scripts/press_random_arms.py [--arms 3] [--seed 0] [--first 0] [--force-proportional K]
                                         [--force-bandwidth W] [--cutoff-hz F] [--no-mode-damping]
+                                        [--no-touch-limit]
 
 Arms of the settling issue's ranges (:class:`~pcc_pin.studies.grids.ArmRanges`, two segments or
 more: the force law needs a tip Jacobian of rank 3), each bent at rest by a random posture
 (0.3-0.7 rad per segment, random directions) held by the controller; the tip approaches the
 plane (1 cm beyond its ball) at 45 degrees between its own axis and the direction in which the
 arm is most compliant at the tip (the largest eigenvector of ``J K^-1 J^T``, made normal to
-the axis): a posture that can press, touching with the tip ball first. The slide is along the
-plane. Plant steps of 0.5 ms: at 1 ms the plant's own integration error on heavy random arms
+the axis): a posture that can press, touching with the tip ball first, at
+:func:`~pcc_pin.control.contact_mode.touch_speed` of the contact mode's inertia at rest
+(an impact peaking at the set force; ``--no-touch-limit``: at the approach's own ~17 mm/s).
+The slide is along the plane. Plant steps of 0.5 ms: at 1 ms the plant's own integration error on heavy random arms
 reads in the observer as up to ~0.07 N, above the contact detector's 0.05 N.
 The force loop's gains are HybridForceControl's own (derived at touch-down from the observer's
 bandwidth and the contact's stiffness and damping) unless given, as its estimator's velocity
@@ -46,16 +49,20 @@ from dataclasses import dataclass
 import numpy as np
 
 from pcc_pin.control.closed_loop import run_closed_loop
+from pcc_pin.control.contact_mode import mode_direction, touch_speed
+from pcc_pin.control.controller import PccController
 from pcc_pin.control.estimation import ConfigurationEstimator
 from pcc_pin.control.force_task import ForceTask, press_and_slide
 from pcc_pin.control.interaction import HybridForceControl
+from pcc_pin.control.press_check import normal_inverse
 from pcc_pin.errors import PccPinError
 from pcc_pin.model.arm import SoftArm
 from pcc_pin.sim import scene as sc
+from pcc_pin.sim.contact import ContactModel
 from pcc_pin.sim.pcc_plant import PCCPlant
 from pcc_pin.studies.grids import ArmRanges, random_arm
 
-FORCE, DISTANCE, T_SLIDE = 0.5, 0.02, 2.5  # [N], [m], press_and_slide's slide start [s]
+FORCE, DISTANCE = 0.5, 0.02  # [N], [m]
 POSTURE_TRIES = 10  # postures drawn for an arm before its draw is reported invalid
 BOUND, TOLERANCE, SETTLE = 3.0, 0.10, 0.5  # x F_d, of F_d, [s] before the slide: "stable"
 
@@ -72,12 +79,35 @@ class Draw:
     why: str = ""
     tries: int = 1
 
+    t_slide: float = 2.5
 
-def draw(seed: int, i: int, **keywords: float) -> Draw:
+    @staticmethod
+    def slide_start(task: ForceTask, keywords: dict) -> float:
+        """The slide's start [s] of ``press_and_slide(..., **keywords)``'s ``task``: its
+        approach, settle and ramp times and the slide counted back from the task's end."""
+        k = {"approach_time": 1.5, "settle_time": 1.0, "ramp_time": 0.5, "distance": DISTANCE,
+             "speed": 0.01, **keywords}
+        return (task.duration - k["approach_time"] - k["distance"] / k["speed"]
+                - 2 * k["ramp_time"] - k["settle_time"])
+
+
+def mode_touch_speed(arm: SoftArm, c0: np.ndarray, normal: np.ndarray) -> float:
+    """:func:`~pcc_pin.control.contact_mode.touch_speed` [m/s] of the contact mode's inertia
+    ``m_w`` at the rest posture ``c0`` under the default controller, at ``FORCE``."""
+    xy = arm.with_coordinates("theta_xy")
+    J = xy.tip_jacobian(c0)
+    r = normal_inverse(J, np.linalg.inv(xy.stiffness_matrix()), normal)
+    m_w = mode_direction(xy.evaluate(c0).B, normal @ J,
+                         PccController(arm).joint_stiffness(c0), r)[1]
+    return touch_speed(ContactModel.for_arm(arm), FORCE, m_w)
+
+
+def draw(seed: int, i: int, limit_touch: bool = True, **keywords: float) -> Draw:
     """The draw of the module docstring (``keywords``: :func:`press_and_slide`'s); a
     posture whose plane cuts the arm at rest (no press to test) is drawn again from the same
     stream, up to ``POSTURE_TRIES`` postures (a draw that touched nothing at its first posture
-    is the one it always was); ``tries`` says how many were drawn."""
+    is the one it always was); ``tries`` says how many were drawn. ``limit_touch``: the
+    approach meets the plane at :func:`mode_touch_speed` (False: at its own ~17 mm/s)."""
     rng = np.random.default_rng([seed, i])
     arm = random_arm(rng, ArmRanges(segments=(2, 6))).build(coordinates="theta_xy")
     n = arm.n_segments
@@ -96,11 +126,13 @@ def draw(seed: int, i: int, **keywords: float) -> Draw:
         scene = sc.Scene([sc.plane(p0 + (h + r) * a, -a)])
         plant = PCCPlant(arm, 5e-4, scene=scene, record_contacts=True)
         plant.set_state(c0, np.zeros(arm.nq))
+        v_t = mode_touch_speed(arm, c0, -a) if limit_touch else None
         task = press_and_slide(p0, -a, np.cross(a, u), FORCE,
-                               **{"distance": DISTANCE, **keywords})
+                               **{"distance": DISTANCE, "touch_speed": v_t, **keywords})
         touching = plant.contacts()
         if not len(touching):
-            return Draw(arm, c0, plant, task, tries=tries)
+            return Draw(arm, c0, plant, task, tries=tries,
+                        t_slide=Draw.slide_start(task, keywords))
     return Draw(arm, c0, None, task, f"segments {sorted(set(touching.segment.tolist()))}",
                 tries)
 
@@ -114,16 +146,16 @@ def plant_force(plant: PCCPlant) -> tuple[np.ndarray, np.ndarray]:
     return ticks, F
 
 
-def verdict(ticks: np.ndarray, F: np.ndarray, distance: float = DISTANCE
-            ) -> tuple[str, float, float, float, float]:
+def verdict(ticks: np.ndarray, F: np.ndarray, distance: float = DISTANCE,
+            t_slide: float = 2.5) -> tuple[str, float, float, float, float]:
     """``(verdict, peak, touch-down peak, settle worst, slide worst)`` of the module
     docstring's "stable" for the plant's ticks [s] and normal force ``F`` [N] (forces [N],
-    worst errors [% of F_d])."""
-    settle = (ticks >= T_SLIDE - SETTLE) & (ticks < T_SLIDE)
-    slide = (ticks >= T_SLIDE) & (ticks <= T_SLIDE + distance / 0.01 + 0.5)
+    worst errors [% of F_d]), the slide starting at ``t_slide`` [s]."""
+    settle = (ticks >= t_slide - SETTLE) & (ticks < t_slide)
+    slide = (ticks >= t_slide) & (ticks <= t_slide + distance / 0.01 + 0.5)
     err = 100.0 * np.abs(F - FORCE) / FORCE
     peak = float(F.max()) if F.size else math.nan
-    touch = float(F[ticks < T_SLIDE].max()) if (ticks < T_SLIDE).any() else math.nan
+    touch = float(F[ticks < t_slide].max()) if (ticks < t_slide).any() else math.nan
     w_settle = float(err[settle].max()) if settle.any() else math.nan
     w_slide = float(err[slide].max()) if slide.any() else math.nan
     if not peak < BOUND * FORCE:
@@ -171,6 +203,8 @@ def main() -> None:
                     help="HybridForceControl's w_F [1/s] (default its own)")
     ap.add_argument("--cutoff-hz", type=float, default=None,
                     help="the estimator's velocity low-pass [Hz] (default HybridForceControl's)")
+    ap.add_argument("--no-touch-limit", action="store_true",
+                    help="the approach at its own speed (no mode_touch_speed)")
     ap.add_argument("--no-mode-damping", action="store_true",
                     help="HybridForceControl(damp_mode=False): the settling damping alone")
     args = ap.parse_args()
@@ -178,7 +212,7 @@ def main() -> None:
           "settled worst [%] | slide worst [%] | wall [s] |\n"
           "|---|---|---|---|---|---|---|---|---|---|")
     for i in range(args.first, args.arms):
-        d = draw(args.seed, i)
+        d = draw(args.seed, i, not args.no_touch_limit)
         arm = d.arm
         head = (f"| {i}{'' if d.tries == 1 else f' (posture {d.tries})'} | {arm.n_segments} | "
                 f"{arm.lengths.sum():.2f} | {arm.masses.sum():.2f} |")
@@ -192,7 +226,7 @@ def main() -> None:
                           damp_mode=not args.no_mode_damping)
         ticks, F = plant_force(d.plant)
         if result == "ran":  # to the end: judged on the plant's force
-            result, peak, touch, w_settle, w_slide = verdict(ticks, F)
+            result, peak, touch, w_settle, w_slide = verdict(ticks, F, t_slide=d.t_slide)
         else:
             peak = touch = w_settle = w_slide = math.nan
         print(f"{head} {result} | {peak:.3f} | {touch:.3f} | {w_settle:.2f} | {w_slide:.2f} | "

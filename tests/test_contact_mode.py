@@ -5,7 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from pcc_pin.control.contact_mode import contact_stiffness, mode_damping, mode_direction
+from pcc_pin.control.contact_mode import (contact_stiffness, mode_damping, mode_direction,
+                                          touch_speed)
 from pcc_pin.control.controller import PccController
 from pcc_pin.control.press_check import normal_inverse
 from pcc_pin.sim.contact import ContactModel
@@ -54,3 +55,28 @@ def test_contact_stiffness_is_the_laws_slope_and_damping_reaches_critical() -> N
     m = 0.4
     assert abs(mode_damping(k_c, m, 3.0) + 3.0 - 2.0 * np.sqrt(k_c * m)) < 1e-9
     assert mode_damping(k_c, m, 3.0 * np.sqrt(k_c * m)) == 0.0
+
+
+def test_touch_speed_peaks_at_the_asked_force() -> None:
+    """A mass meeting the undissipated Hertz law at :func:`touch_speed` peaks at the asked
+    force: the impact integrated here (semi-implicit Euler, 1 us) against the closed form; a
+    faster touch-down peaks higher, as ``v^(2e/(e+1))``."""
+    law = ContactModel(stiffness=2.0e5, dissipation=0.0)
+    m, F = 0.8, 0.5
+
+    def peak(v: float) -> float:
+        x, dx, top, dt = 0.0, v, 0.0, 1e-6
+        while dx > 0.0 or x > 0.0:
+            f = law.stiffness * max(x, 0.0) ** law.exponent
+            top = max(top, f)
+            dx -= f / m * dt
+            x += dx * dt
+            if x < 0.0:
+                break
+        return top
+
+    for ratio in (1.0, 2.0):
+        v = touch_speed(law, F, m, ratio)
+        assert abs(peak(v) - ratio * F) < 2e-3 * ratio * F
+    v1 = touch_speed(law, F, m)
+    assert abs(peak(3.0 * v1) / F - 3.0 ** (2 * 1.5 / 2.5)) < 1e-2

@@ -97,6 +97,15 @@ def test_press_and_slide_path_against_differences() -> None:
     assert task.force(0.0) == 0.5 and task.force(task.duration) == 0.0
     end = task.path(task.duration)[0]
     assert np.allclose(end, [0.35, 0.0, -0.8], atol=1e-12)
+    slow = press_and_slide((0.3, 0.0, -0.8), (0, 0, 1), (1, 0.0, 0.3), 0.5, distance=0.05,
+                           speed=0.01, touch_speed=0.004)
+    ts = np.linspace(0.0, slow.duration, 20001)
+    z = np.array([slow.path(t)[0][2] for t in ts])
+    hit = np.argmax(z <= slow.level)  # the path's first point on the touching level
+    assert abs(slow.path(ts[hit])[1][2] + 0.004) < 1e-9  # met at the touch speed
+    assert np.all(np.abs([slow.path(t)[1][2] for t in ts[hit:hit + 500]]) <= 0.004 + 1e-12)
+    assert np.allclose(slow.path(slow.duration)[0], end, atol=1e-12)
+    assert abs(slow.duration - task.duration - (0.002 + 0.005) / 0.004 - 0.5) < 1e-12
 
 
 def _press_run(coordinates: str, distance: float, duration: float | None = None,
@@ -332,7 +341,7 @@ def test_random_arms_press_stably_or_are_refused_before_the_run(
             continue
         assert result == "ran", result
         ticks, F = pr.plant_force(d.plant)
-        v = pr.verdict(ticks, F, 0.01)
+        v = pr.verdict(ticks, F, 0.01, d.t_slide)
         assert v[0] == "stable", (i, v)
         pressed.append(i)
         if len(pressed) == 2:

@@ -46,6 +46,12 @@ where ``r^T B w`` is (seed 0 arm 5: a 16 Hz oscillation, 40 % over the slide; 3.
 ``r``). It is fed
 with the measured normal tip rate ``n . v``: zero at rest and while the tip slides on the
 plane, so the static force identity and the slide are untouched.
+
+What no damping after the detector removes is the first impact: the mode meets the plane
+with the approach's speed ``v`` and, before the damping acts, converts ``m_w v^2 / 2`` into
+the contact's potential (``~ v sqrt(k_c m_w)`` of force). :func:`touch_speed` is the speed
+that keeps that peak at a given force; :func:`~pcc_pin.control.force_task.press_and_slide`
+(``touch_speed=``) meets the surface at it.
 """
 
 from __future__ import annotations
@@ -54,6 +60,7 @@ import math
 
 import numpy as np
 
+from ..errors import InputError
 from ..sim.contact import ContactModel
 
 #: Smallest ``(m_w - lambda) / m_w`` for which the mode is told from the tip's own (below it
@@ -91,3 +98,21 @@ def mode_damping(k_c: float, m_w: float, beta: float, rate: float = math.inf) ->
     damping ``beta`` [N s/m] it has, to critical, the damping loop's own bandwidth
     ``D_w / m_w`` held to ``rate`` [1/s]."""
     return max(0.0, min(2.0 * math.sqrt(k_c * m_w) - beta, m_w * rate))
+
+
+def touch_speed(contact: ContactModel, force: float, m: float, peak: float = 1.0) -> float:
+    """The normal speed [m/s] at which a mass ``m`` [kg] meeting ``contact``'s undissipated
+    law ``F = k delta^e`` peaks at ``peak x force`` [N]: the impact's energy balance
+    ``m v^2 / 2 = k delta^(e+1) / (e+1)`` at the peak ``F_p = k delta^e`` gives, with
+    ``k_c = dF/ddelta`` at ``F_p`` (:func:`contact_stiffness`),
+
+        v = sqrt(2 e / (e + 1)) F_p / sqrt(k_c(F_p) m)
+
+    (``F_p = v sqrt(k m)`` for the linear ``e = 1``; the peak grows as ``v^(2e/(e+1))``).
+    The contact's dissipation only lowers the peak. With ``m`` the contact mode's ``m_w``
+    (:func:`mode_direction`, ``>= lambda``) and ``peak = 1`` a touch-down at this speed
+    stays below ``2 F_d`` even with the set force already on (the ramp starts at 0)."""
+    if not (m > 0.0 and force > 0.0 and peak > 0.0):
+        raise InputError(f"m [kg], force [N] and peak must be > 0, got {m}, {force}, {peak}")
+    e, f_p = contact.exponent, peak * force
+    return math.sqrt(2.0 * e / (e + 1.0)) * f_p / math.sqrt(contact_stiffness(contact, f_p) * m)

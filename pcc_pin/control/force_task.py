@@ -10,7 +10,12 @@ to hold while in contact (0: release; the controller leaves contact where it fal
 
     approach   the tip from p0 (``height`` above the touching level, where the tip's ball of
                radius r touches the surface) along -normal to ``depth`` below that level,
-               a minimum-jerk move over ``approach_time``;
+               a minimum-jerk move over ``approach_time``; with a ``touch_speed`` ``v_t``
+               the move stops ``z = v_t ramp_time`` above the touching level and the
+               rest (``z + depth``) is a cruise at ``v_t`` (minimum-jerk speed ramps of
+               ``ramp_time``, the first covering ``z / 2``): the tip meets the surface at
+               ``v_t``, e.g. :func:`~pcc_pin.control.contact_mode.touch_speed`'s, which bounds
+               the impact (the press and what follows start that much later);
     press      hold ``settle_time`` (the controller ramps the force up on touch-down) while
                the path's normal part returns to the touching level (in contact the
                controller ignores it; the lift starts from there, not from inside);
@@ -104,11 +109,13 @@ def _cruise(t: float, t0: float, distance: float, speed: float, ramp: float
 def press_and_slide(start: object, normal: object, direction: object, force: float = 0.5, *,
                     distance: float = 0.05, speed: float = 0.01,
                     height: float = 0.01, depth: float = 0.005, approach_time: float = 1.5,
-                    settle_time: float = 1.0, ramp_time: float = 0.5) -> ForceTask:
+                    settle_time: float = 1.0, ramp_time: float = 0.5,
+                    touch_speed: float | None = None) -> ForceTask:
     """The press, slide and lift of the module docstring for a tip starting at ``start`` [m],
     ``height`` above the touching level along the plane's ``normal`` (the tip ball's centre
     touches the plane ``height`` below ``start``); ``direction`` (3,) is projected on the
-    plane. Lengths [m], times [s], ``speed`` [m/s], ``force`` [N].
+    plane. Lengths [m], times [s], ``speed`` and ``touch_speed`` [m/s] (None: the tip
+    meets the surface at the approach's own speed), ``force`` [N].
 
     Raises:
         InputError: a non-positive size or time, a direction along the normal.
@@ -128,15 +135,23 @@ def press_and_slide(start: object, normal: object, direction: object, force: flo
             raise InputError(f"{name} must be finite and > 0, got {v}")
     if not 0.0 <= depth < math.inf:
         raise InputError(f"depth must be finite and >= 0 [m], got {depth}")
-    t_slide = approach_time + settle_time
+    if touch_speed is not None and not 0.0 < touch_speed < math.inf:
+        raise InputError(f"touch_speed must be finite and > 0 [m/s] or None, got {touch_speed}")
+    sink = height + depth
+    zone = 0.0 if touch_speed is None else min(touch_speed * ramp_time, height)
+    first = sink if touch_speed is None else height - zone  # the minimum-jerk move's size
+    t_press = approach_time + (0.0 if touch_speed is None
+                               else (zone + depth) / touch_speed + ramp_time)
+    t_slide = t_press + settle_time
     t_release = t_slide + distance / speed + ramp_time + settle_time
     t_lift = t_release + ramp_time
     duration = t_lift + approach_time
-    sink = height + depth
 
     def path(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        a = (np.array(_move(t, 0.0, approach_time, sink))
-             - np.array(_move(t, approach_time, settle_time, depth))
+        a = (np.array(_move(t, 0.0, approach_time, first))
+             + (np.array(_cruise(t, approach_time, zone + depth, touch_speed, ramp_time))
+                if touch_speed is not None else 0.0)
+             - np.array(_move(t, t_press, settle_time, depth))
              - np.array(_move(t, t_lift, approach_time, height)))
         b = np.array(_cruise(t, t_slide, distance, speed, ramp_time))
         return p0 - a[0] * n + b[0] * d, -a[1] * n + b[1] * d, -a[2] * n + b[2] * d
