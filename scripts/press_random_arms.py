@@ -12,8 +12,9 @@ arm is most compliant at the tip (the largest eigenvector of ``J K^-1 J^T``, mad
 the axis): a posture that can press, touching with the tip ball first, at
 :func:`~pcc_pin.control.contact_mode.touch_speed` of the contact mode's inertia at rest
 (an impact peaking at the set force; ``--no-touch-limit``: at the approach's own ~17 mm/s).
-The slide is along the plane. Plant steps of 0.5 ms: at 1 ms the plant's own integration error on heavy random arms
-reads in the observer as up to ~0.07 N, above the contact detector's 0.05 N.
+The slide is along the plane. Plant steps of 0.5 ms: at 1 ms the plant's own integration
+error on heavy random arms reads in the observer as up to ~0.07 N, above the contact
+detector's 0.05 N.
 The force loop's gains are HybridForceControl's own (derived at touch-down from the observer's
 bandwidth and the contact's stiffness and damping) unless given, as its estimator's velocity
 cutoff (``interaction.velocity_cutoff``). ``draw`` and ``press`` are for per-draw diagnosis.

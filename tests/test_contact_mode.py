@@ -5,8 +5,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from pcc_pin.control.contact_mode import (contact_stiffness, mode_damping, mode_direction,
-                                          touch_speed)
+from pcc_pin.control.contact_mode import (
+    contact_stiffness,
+    mode_damping,
+    mode_direction,
+    touch_speed,
+)
 from pcc_pin.control.controller import PccController
 from pcc_pin.control.press_check import normal_inverse
 from pcc_pin.sim.contact import ContactModel
