@@ -1,7 +1,7 @@
 """Press 0.5 N on a table, slide 5 cm at 1 cm/s, lift off: hybrid force control on PCCPlant.
 
     python examples/press_and_slide.py [--coordinates phi_theta] [--plant discretized]
-                                       [--png docs/press_and_slide.png]
+                                       [--png docs/press_and_slide.png] [--no-touch-limit]
 
 Sec. VI's arm (4 x 0.25 m, 1 kg, hanging) starts at rest with its tip 1 cm above a plane
 (Hunt-Crossley contact, mu = 0.5, the contact issue's defaults), approaches it, presses 0.5 N
@@ -9,10 +9,13 @@ Sec. VI's arm (4 x 0.25 m, 1 kg, hanging) starts at rest with its tip 1 cm above
 normal tip direction given to a force law on the momentum observer's estimate), slides 5 cm
 along x at 1 cm/s and lifts off. It prints the normal force measured on the plant (its
 contact record, not the controller's estimate) in each phase, and draws it beside the
-estimate, the set point and the tip's path (``--png``). ``--plant discretized``: the same task
-on :class:`~pcc_pin.sim.discretized.DiscretizedArm` (6 rigid links per segment, capsules
-touching the plane; model != plant), started at the PCC posture split evenly over each
-segment's links; its normal force is the sum of its contacts' after every plant step.
+estimate, the set point and the tip's path (``--png``). The approach meets the plane at
+:func:`~pcc_pin.control.contact_mode.mode_touch_speed` of the start posture (an impact
+peaking at the set force; ``--no-touch-limit``: at the approach's own ~17 mm/s).
+``--plant discretized``: the same task on :class:`~pcc_pin.sim.discretized.DiscretizedArm`
+(6 rigid links per segment, capsules touching the plane; model != plant), started at the PCC
+posture split evenly over each segment's links; its normal force is the sum of its contacts'
+after every plant step.
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ import numpy as np
 
 from pcc_pin import load_arm
 from pcc_pin.control.closed_loop import run_closed_loop
+from pcc_pin.control.contact_mode import mode_touch_speed
 from pcc_pin.control.force_task import press_and_slide
 from pcc_pin.control.ik import nearest_reachable
 from pcc_pin.control.interaction import HybridForceControl
@@ -64,7 +68,8 @@ def _discretized(arm: object, scene: sc.Scene, c0: np.ndarray) -> _Recorded:
     return _Recorded(plant)
 
 
-def run(coordinates: str, plant_kind: str = "pcc") -> dict[str, np.ndarray | float]:
+def run(coordinates: str, plant_kind: str = "pcc", limit_touch: bool = True
+        ) -> dict[str, np.ndarray | float]:
     """The run: ticks [s], the plant's total normal force [N], the observer's normal force,
     the set point, the tip [m] and the task's phase times."""
     arm = load_arm("katzschmann2019-sim", coordinates=coordinates)
@@ -76,7 +81,10 @@ def run(coordinates: str, plant_kind: str = "pcc") -> dict[str, np.ndarray | flo
     else:
         plant = PCCPlant(arm, scene=scene, record_contacts=True)
         plant.set_state(c0, np.zeros(arm.nq))
-    task = press_and_slide(p0, (0, 0, 1), (1, 0, 0), FORCE, distance=DISTANCE, speed=SPEED)
+    n = np.array([0.0, 0.0, 1.0])
+    v_t = mode_touch_speed(arm, c0, n, FORCE) if limit_touch else None
+    task = press_and_slide(p0, n, (1, 0, 0), FORCE, distance=DISTANCE, speed=SPEED,
+                           touch_speed=v_t)
     pipe = HybridForceControl(arm, task)
     start = time.perf_counter()
     log = run_closed_loop(plant, arm, task.path, task.duration, pipeline=pipe,
@@ -92,7 +100,8 @@ def run(coordinates: str, plant_kind: str = "pcc") -> dict[str, np.ndarray | flo
         F = np.zeros(ticks.size)
         np.add.at(F, np.searchsorted(ticks, rec["time"]), rec["normal_force"])
         segments, fractions = np.unique(rec["segment"]), np.unique(rec["fraction"])
-    t_slide = 1.5 + 1.0  # press_and_slide's defaults: approach 1.5 s, settle 1 s
+    # press_and_slide's defaults (approach 1.5 s, settle 1 s, ramps 0.5 s) from the task's end
+    t_slide = task.duration - 1.5 - DISTANCE / SPEED - 2 * 0.5 - 1.0
     return {"t": ticks, "F": F, "F_hat": ir.force @ task.normal, "F_des": ir.force_des,
             "mode": ir.force_mode, "tip": log.tip, "t_slide": t_slide,
             "t_end": t_slide + DISTANCE / SPEED + 0.5, "wall": wall,
@@ -153,8 +162,10 @@ def main() -> None:
     ap.add_argument("--coordinates", default="theta_xy", choices=("theta_xy", "phi_theta"))
     ap.add_argument("--plant", default="pcc", choices=("pcc", "discretized"))
     ap.add_argument("--png", type=Path, default=None)
+    ap.add_argument("--no-touch-limit", action="store_true",
+                    help="the approach at its own speed (no mode_touch_speed)")
     args = ap.parse_args()
-    r = run(args.coordinates, args.plant)
+    r = run(args.coordinates, args.plant, not args.no_touch_limit)
     print(f"{args.coordinates} on {args.plant}:")
     report(r)
     if args.png is not None:

@@ -50,16 +50,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from pcc_pin.control.closed_loop import run_closed_loop
-from pcc_pin.control.contact_mode import mode_direction, touch_speed
-from pcc_pin.control.controller import PccController
+from pcc_pin.control.contact_mode import mode_touch_speed
 from pcc_pin.control.estimation import ConfigurationEstimator
 from pcc_pin.control.force_task import ForceTask, press_and_slide
 from pcc_pin.control.interaction import HybridForceControl
-from pcc_pin.control.press_check import normal_inverse
 from pcc_pin.errors import PccPinError
 from pcc_pin.model.arm import SoftArm
 from pcc_pin.sim import scene as sc
-from pcc_pin.sim.contact import ContactModel
 from pcc_pin.sim.pcc_plant import PCCPlant
 from pcc_pin.studies.grids import ArmRanges, random_arm
 
@@ -92,23 +89,13 @@ class Draw:
                 - 2 * k["ramp_time"] - k["settle_time"])
 
 
-def mode_touch_speed(arm: SoftArm, c0: np.ndarray, normal: np.ndarray) -> float:
-    """:func:`~pcc_pin.control.contact_mode.touch_speed` [m/s] of the contact mode's inertia
-    ``m_w`` at the rest posture ``c0`` under the default controller, at ``FORCE``."""
-    xy = arm.with_coordinates("theta_xy")
-    J = xy.tip_jacobian(c0)
-    r = normal_inverse(J, np.linalg.inv(xy.stiffness_matrix()), normal)
-    m_w = mode_direction(xy.evaluate(c0).B, normal @ J,
-                         PccController(arm).joint_stiffness(c0), r)[1]
-    return touch_speed(ContactModel.for_arm(arm), FORCE, m_w)
-
-
 def draw(seed: int, i: int, limit_touch: bool = True, **keywords: float) -> Draw:
     """The draw of the module docstring (``keywords``: :func:`press_and_slide`'s); a
     posture whose plane cuts the arm at rest (no press to test) is drawn again from the same
     stream, up to ``POSTURE_TRIES`` postures (a draw that touched nothing at its first posture
     is the one it always was); ``tries`` says how many were drawn. ``limit_touch``: the
-    approach meets the plane at :func:`mode_touch_speed` (False: at its own ~17 mm/s)."""
+    approach meets the plane at
+    :func:`~pcc_pin.control.contact_mode.mode_touch_speed` (False: at its own ~17 mm/s)."""
     rng = np.random.default_rng([seed, i])
     arm = random_arm(rng, ArmRanges(segments=(2, 6))).build(coordinates="theta_xy")
     n = arm.n_segments
@@ -127,7 +114,7 @@ def draw(seed: int, i: int, limit_touch: bool = True, **keywords: float) -> Draw
         scene = sc.Scene([sc.plane(p0 + (h + r) * a, -a)])
         plant = PCCPlant(arm, 5e-4, scene=scene, record_contacts=True)
         plant.set_state(c0, np.zeros(arm.nq))
-        v_t = mode_touch_speed(arm, c0, -a) if limit_touch else None
+        v_t = mode_touch_speed(arm, c0, -a, FORCE) if limit_touch else None
         task = press_and_slide(p0, -a, np.cross(a, u), FORCE,
                                **{"distance": DISTANCE, "touch_speed": v_t, **keywords})
         touching = plant.contacts()

@@ -61,7 +61,10 @@ import math
 import numpy as np
 
 from ..errors import InputError
+from ..model.arm import SoftArm
 from ..sim.contact import ContactModel
+from .controller import PccController
+from .press_check import normal_inverse
 
 #: Smallest ``(m_w - lambda) / m_w`` for which the mode is told from the tip's own (below it
 #: :func:`mode_direction` returns ``g = 0``).
@@ -116,3 +119,20 @@ def touch_speed(contact: ContactModel, force: float, m: float, peak: float = 1.0
         raise InputError(f"m [kg], force [N] and peak must be > 0, got {m}, {force}, {peak}")
     e, f_p = contact.exponent, peak * force
     return math.sqrt(2.0 * e / (e + 1.0)) * f_p / math.sqrt(contact_stiffness(contact, f_p) * m)
+
+
+def mode_touch_speed(arm: SoftArm, c: np.ndarray, normal: np.ndarray, force: float,
+                     contact: ContactModel | None = None,
+                     controller: PccController | None = None) -> float:
+    """:func:`touch_speed` [m/s] (``peak = 1``) of the contact mode's inertia ``m_w``
+    (:func:`mode_direction`) at the curvature vectors ``c`` of ``arm`` (its ``theta_xy``
+    chart), for the plane's unit ``normal`` (3,) and the set ``force`` [N]; ``contact``
+    default :meth:`ContactModel.for_arm`, ``controller`` (whose joint stiffness ``S`` shapes
+    the mode) default ``PccController(arm)``, HybridForceControl's."""
+    xy = arm.with_coordinates("theta_xy")
+    n = np.asarray(normal, float)
+    J = xy.tip_jacobian(c)
+    r = normal_inverse(J, np.linalg.inv(xy.stiffness_matrix()), n)
+    S = (controller or PccController(arm)).joint_stiffness(c)
+    m_w = mode_direction(xy.evaluate(c).B, n @ J, S, r)[1]
+    return touch_speed(contact or ContactModel.for_arm(arm), force, m_w)
