@@ -1,7 +1,7 @@
 """Press 0.5 N on a table, slide 5 cm at 1 cm/s, lift off: hybrid force control on PCCPlant.
 
     python examples/press_and_slide.py [--coordinates phi_theta] [--plant discretized]
-                                       [--png docs/press_and_slide.png] [--no-touch-limit]
+                                       [--png docs/press_and_slide.png] [--touch-limit]
 
 Sec. VI's arm (4 x 0.25 m, 1 kg, hanging) starts at rest with its tip 1 cm above a plane
 (Hunt-Crossley contact, mu = 0.5, the contact issue's defaults), approaches it, presses 0.5 N
@@ -9,9 +9,10 @@ Sec. VI's arm (4 x 0.25 m, 1 kg, hanging) starts at rest with its tip 1 cm above
 normal tip direction given to a force law on the momentum observer's estimate), slides 5 cm
 along x at 1 cm/s and lifts off. It prints the normal force measured on the plant (its
 contact record, not the controller's estimate) in each phase, and draws it beside the
-estimate, the set point and the tip's path (``--png``). The approach meets the plane at
-:func:`~pcc_pin.control.contact_mode.mode_touch_speed` of the start posture (an impact
-peaking at the set force; ``--no-touch-limit``: at the approach's own ~17 mm/s).
+estimate, the set point and the tip's path (``--png``). ``--touch-limit``: the approach
+meets the plane at :func:`~pcc_pin.control.contact_mode.mode_touch_speed` of the start
+posture (an impact peaking at the set force) instead of its own ~17 mm/s; on this arm the
+touch-down peak is the force ramp's, not the impact's, and the limit does not lower it.
 ``--plant discretized``: the same task on :class:`~pcc_pin.sim.discretized.DiscretizedArm`
 (6 rigid links per segment, capsules touching the plane; model != plant), started at the PCC
 posture split evenly over each segment's links; its normal force is the sum of its contacts'
@@ -68,7 +69,7 @@ def _discretized(arm: object, scene: sc.Scene, c0: np.ndarray) -> _Recorded:
     return _Recorded(plant)
 
 
-def run(coordinates: str, plant_kind: str = "pcc", limit_touch: bool = True
+def run(coordinates: str, plant_kind: str = "pcc", limit_touch: bool = False
         ) -> dict[str, np.ndarray | float]:
     """The run: ticks [s], the plant's total normal force [N], the observer's normal force,
     the set point, the tip [m] and the task's phase times."""
@@ -162,10 +163,10 @@ def main() -> None:
     ap.add_argument("--coordinates", default="theta_xy", choices=("theta_xy", "phi_theta"))
     ap.add_argument("--plant", default="pcc", choices=("pcc", "discretized"))
     ap.add_argument("--png", type=Path, default=None)
-    ap.add_argument("--no-touch-limit", action="store_true",
-                    help="the approach at its own speed (no mode_touch_speed)")
+    ap.add_argument("--touch-limit", action="store_true",
+                    help="meet the plane at mode_touch_speed (default: the approach's speed)")
     args = ap.parse_args()
-    r = run(args.coordinates, args.plant, not args.no_touch_limit)
+    r = run(args.coordinates, args.plant, args.touch_limit)
     print(f"{args.coordinates} on {args.plant}:")
     report(r)
     if args.png is not None:
