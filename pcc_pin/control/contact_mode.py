@@ -46,6 +46,12 @@ where ``r^T B w`` is (seed 0 arm 5: a 16 Hz oscillation, 40 % over the slide; 3.
 ``r``). It is fed
 with the measured normal tip rate ``n . v``: zero at rest and while the tip slides on the
 plane, so the static force identity and the slide are untouched.
+
+What no damping after the detector removes is the first impact: the mode meets the plane
+with the approach's speed ``v`` and, before the damping acts, converts ``m_w v^2 / 2`` into
+the contact's potential (``~ v sqrt(k_c m_w)`` of force). :func:`touch_speed` is the speed
+that keeps that peak at a given force; :func:`~pcc_pin.control.force_task.press_and_slide`
+(``touch_speed=``) meets the surface at it.
 """
 
 from __future__ import annotations
@@ -54,7 +60,11 @@ import math
 
 import numpy as np
 
+from ..errors import InputError
+from ..model.arm import SoftArm
 from ..sim.contact import ContactModel
+from .controller import PccController
+from .press_check import normal_inverse
 
 #: Smallest ``(m_w - lambda) / m_w`` for which the mode is told from the tip's own (below it
 #: :func:`mode_direction` returns ``g = 0``).
@@ -91,3 +101,38 @@ def mode_damping(k_c: float, m_w: float, beta: float, rate: float = math.inf) ->
     damping ``beta`` [N s/m] it has, to critical, the damping loop's own bandwidth
     ``D_w / m_w`` held to ``rate`` [1/s]."""
     return max(0.0, min(2.0 * math.sqrt(k_c * m_w) - beta, m_w * rate))
+
+
+def touch_speed(contact: ContactModel, force: float, m: float, peak: float = 1.0) -> float:
+    """The normal speed [m/s] at which a mass ``m`` [kg] meeting ``contact``'s undissipated
+    law ``F = k delta^e`` peaks at ``peak x force`` [N]: the impact's energy balance
+    ``m v^2 / 2 = k delta^(e+1) / (e+1)`` at the peak ``F_p = k delta^e`` gives, with
+    ``k_c = dF/ddelta`` at ``F_p`` (:func:`contact_stiffness`),
+
+        v = sqrt(2 e / (e + 1)) F_p / sqrt(k_c(F_p) m)
+
+    (``F_p = v sqrt(k m)`` for the linear ``e = 1``; the peak grows as ``v^(2e/(e+1))``).
+    The contact's dissipation only lowers the peak. With ``m`` the contact mode's ``m_w``
+    (:func:`mode_direction`, ``>= lambda``) and ``peak = 1`` a touch-down at this speed
+    stays below ``2 F_d`` even with the set force already on (the ramp starts at 0)."""
+    if not (m > 0.0 and force > 0.0 and peak > 0.0):
+        raise InputError(f"m [kg], force [N] and peak must be > 0, got {m}, {force}, {peak}")
+    e, f_p = contact.exponent, peak * force
+    return math.sqrt(2.0 * e / (e + 1.0)) * f_p / math.sqrt(contact_stiffness(contact, f_p) * m)
+
+
+def mode_touch_speed(arm: SoftArm, c: np.ndarray, normal: np.ndarray, force: float,
+                     contact: ContactModel | None = None,
+                     controller: PccController | None = None) -> float:
+    """:func:`touch_speed` [m/s] (``peak = 1``) of the contact mode's inertia ``m_w``
+    (:func:`mode_direction`) at the curvature vectors ``c`` of ``arm`` (its ``theta_xy``
+    chart), for the plane's unit ``normal`` (3,) and the set ``force`` [N]; ``contact``
+    default :meth:`ContactModel.for_arm`, ``controller`` (whose joint stiffness ``S`` shapes
+    the mode) default ``PccController(arm)``, HybridForceControl's."""
+    xy = arm.with_coordinates("theta_xy")
+    n = np.asarray(normal, float)
+    J = xy.tip_jacobian(c)
+    r = normal_inverse(J, np.linalg.inv(xy.stiffness_matrix()), n)
+    S = (controller or PccController(arm)).joint_stiffness(c)
+    m_w = mode_direction(xy.evaluate(c).B, n @ J, S, r)[1]
+    return touch_speed(contact or ContactModel.for_arm(arm), force, m_w)
