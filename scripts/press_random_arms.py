@@ -25,7 +25,7 @@ cutoff (``interaction.velocity_cutoff``). ``draw`` and ``press`` are for per-dra
 * bounded: ``F < 3 F_d`` throughout (touch-down and lift-off included);
 * settled after touch-down: ``|F - F_d| <= 10 %`` of ``F_d`` over the last 0.5 s of the
   press before the slide (the force ramp is 0.3 s);
-* held while sliding: ``|F - F_d| <= 10 %`` at every plant step from the start of the slide's
+* held while sliding: ``|F - F_d| <= 10 %`` at every control tick from the start of the slide's
   speed ramp to the end of its stop (so no lost contact and no oscillation above 10 %);
 * lifted off: ``F = 0`` over the last 0.2 s.
 
@@ -153,7 +153,7 @@ def verdict(ticks: np.ndarray, F: np.ndarray, distance: float = DISTANCE,
     elif not w_slide <= 100 * TOLERANCE:
         why = ("bounce/oscillation in the slide" if F[slide].min() <= 0.0
                else "off the set point in the slide")
-    elif F[-400:].max() > 0.0:  # 0.2 s of 0.5 ms plant steps
+    elif F[ticks >= ticks[-1] - 0.2].max() > 0.0:  # the last 0.2 s (one record a tick)
         why = "not lifted off"
     else:
         why = "stable"

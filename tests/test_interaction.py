@@ -319,7 +319,7 @@ def test_random_arms_press_stably_or_are_refused_before_the_run(
     2-segment arms whose approach leaves their reach), or it presses stably as the script
     defines it (``verdict``): no divergence, the plant's normal force below 3x the set point
     throughout (touch-down included), within 10 % of it after the touch-down has settled and
-    at every plant step of the slide (arm 3 fluttered there at 0.1-0.96 N with the contact
+    at every control tick of the slide (arm 3 fluttered there at 0.1-0.96 N with the contact
     mode under-damped), lifted off at the end."""
     import importlib.util
     import sys

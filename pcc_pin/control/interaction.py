@@ -345,7 +345,7 @@ class HybridForceControl:
             for part in (self.controller, self.observer):
                 part.reset()
             self.ik.reset(est.q)
-            self.detector.contact, self._force_mode = False, False
+            self.detector.contact, self._force_mode, self._mode_damping = False, False, 0.0
             self._baseline = np.zeros(3)
             self._target = _shifted_blend(task.path, 0.0, est.tip, self.blend_time)
         tt, dt = t - self._t0, t - self._t_prev
