@@ -120,6 +120,14 @@ def actuated_index(arm: SoftArm) -> np.ndarray:
     return np.setdiff1d(np.arange(arm.nq), arm.layout.twist_index)
 
 
+def _moments(nq: int, act: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """``tau_a`` (nq,) [N m] of the input ``u`` at the entries ``act``
+    (:func:`actuated_index`), zero on the passive twists."""
+    tau = np.zeros(nq)
+    tau[act] = u
+    return tau
+
+
 @functools.cache
 def _model_class() -> type:
     """The crocoddyl action model class (defined once crocoddyl is imported)."""
@@ -167,9 +175,7 @@ def _model_class() -> type:
             if terminal:
                 data.xnext = x
             else:
-                tau = np.zeros(m)
-                tau[self.act] = u
-                vn = v + h * s.forward_dynamics(tau, h)
+                vn = v + h * s.forward_dynamics(_moments(m, self.act, u), h)
                 data.xnext = np.concatenate([q + h * vn, vn])
             e, dq = s.tip - self.p_ref, q - self.q_rest
             wp = w.position if not terminal or w.terminal_position is None \
@@ -212,9 +218,8 @@ def _model_class() -> type:
             if terminal:
                 return
             data.Lu, data.Luu = h * w.moment * u, h * w.moment * np.eye(u.size)
-            tau = np.zeros(m)
-            tau[self.act] = u
-            fq, fv, fu = s.forward_dynamics_derivatives(tau, h)  # d a / d(q, v, tau_a)
+            # d a / d(q, v, tau_a)
+            fq, fv, fu = s.forward_dynamics_derivatives(_moments(m, self.act, u), h)
             fu = fu[:, self.act]
             Fx = np.empty((2 * m, 2 * m))
             Fx[m:, :m], Fx[m:, m:] = h * fq, h * fv
@@ -374,8 +379,7 @@ class TipMPC:
         if self.tau_max is not None:
             u = np.clip(u, -self.tau_max, self.tau_max)
         m = self.arm.nq
-        tau = np.zeros(m)
-        tau[self.act] = u
+        tau = _moments(m, self.act, u)
         chart = self.arm.chart
         q, dq = chart.from_curvature(c, dc, previous=None)
         q_des, dq_des = chart.from_curvature(x_plan[:m], x_plan[m:], previous=q)
