@@ -52,6 +52,17 @@ with the approach's speed ``v`` and, before the damping acts, converts ``m_w v^2
 the contact's potential (``~ v sqrt(k_c m_w)`` of force). :func:`touch_speed` is the speed
 that keeps that peak at a given force; :func:`~pcc_pin.control.force_task.press_and_slide`
 (``touch_speed=``) meets the surface at it.
+
+**The slide's friction.** Coulomb friction ``mu F`` resists the slide at the tip; without a
+feed-forward only the posture loop's tangential tip stiffness ``k_t`` overcomes it, by a lag
+``mu F / k_t`` (5-12 mm on the random arms of ``scripts/press_random_arms.py``, 0.25 N on
+20-50 N/m) held by static friction until the break-away releases it at several times the
+plan's speed; the break-away's acceleration loads the force law's normal row with ``r^T B
+cdd`` (measured: -0.16 N of a 0.5 N press on seed 1798142192 arm 5, the dip there).
+:func:`friction_feed_forward` is the tip force ``mu F_cmd tanh(|v_p| / v_c) v_p / |v_p|``
+along the plan's tangential velocity ``v_p``, fed as ``J^T f`` (tangential: ``r^T J^T f = n .
+f = 0``, the force law's normal identity is untouched); ``v_c`` (:data:`FRICTION_CREEP`) spreads
+its onset over the plan's speed ramp instead of Coulomb's step at the slide's start.
 """
 
 from __future__ import annotations
@@ -66,6 +77,9 @@ from ..sim.contact import ContactModel
 from .controller import PccController
 from .press_check import normal_inverse
 
+#: The plan's tangential speed ``v_c`` [m/s] at which :func:`friction_feed_forward` reaches
+#: ``tanh(1)`` = 76 % of ``mu F``: a minimum-jerk ramp to 1 cm/s passes it a fifth of the way in.
+FRICTION_CREEP = 1e-3
 #: Smallest ``(m_w - lambda) / m_w`` for which the mode is told from the tip's own (below it
 #: :func:`mode_direction` returns ``g = 0``).
 SEPARATION = 1e-3
@@ -136,3 +150,21 @@ def mode_touch_speed(arm: SoftArm, c: np.ndarray, normal: np.ndarray, force: flo
     S = (controller or PccController(arm)).joint_stiffness(c)
     m_w = mode_direction(xy.evaluate(c).B, n @ J, S, r)[1]
     return touch_speed(contact or ContactModel.for_arm(arm), force, m_w)
+
+
+def friction_feed_forward(contact: ContactModel, normal: np.ndarray, velocity: np.ndarray,
+                          force: float, creep: float = FRICTION_CREEP) -> np.ndarray:
+    """The tip force (3,) [N] of the module docstring that meets the slide's Coulomb friction:
+    ``mu F tanh(|v_p| / v_c) v_p / |v_p|`` with ``mu`` the ``contact``'s friction, ``F`` the
+    normal ``force`` [N] (negative: none), ``v_p`` the planned tip ``velocity`` (3,) [m/s]
+    less its part along the unit ``normal`` (3,), ``v_c`` = ``creep`` [m/s] > 0; zero where
+    the plan does not move along the surface."""
+    if not creep > 0.0:
+        raise InputError(f"creep must be > 0 [m/s], got {creep}")
+    n = np.asarray(normal, float)
+    v = np.asarray(velocity, float)
+    v = v - (n @ v) * n
+    speed = float(np.linalg.norm(v))
+    if not speed > creep * 1e-6:  # the plan holds (round-off of a normal-only motion)
+        return np.zeros(3)
+    return contact.friction * max(force, 0.0) * math.tanh(speed / creep) * v / speed

@@ -12,8 +12,14 @@ In contact (the observer's normal force above the detector's threshold while the
 for a force) the normal direction ``n`` of the surface is force-controlled:
 
 * **The IK** keeps tracking the path's tangential part ``(I - n n^T) p_d`` while its normal
-  error is removed: its target's normal component is the measured tip's, its normal rate
-  error ``-(n . J(c_d) cd_d)`` (the desired posture stops moving along ``n``).
+  error is removed: its target's normal component is the measured tip's, its rate error
+  its own ``dp_d - J(c_d) cd_d`` (the paper's (21); along ``n`` ``-(n . J(c_d) cd_d)``: the
+  desired posture stops moving along ``n``), not the measured tip's: while static friction
+  holds the tip its measured rate is zero, and the IK's posture, then an undamped double
+  integrator of the tip's error, ran 8-13 mm ahead of the tip until it broke away at 5-20x
+  the plan's speed (``scripts/press_random_arms.py``, seed 2 arm 1, 1798142192 arm 5).
+* **The slide's friction** ``mu F`` is fed forward along the plan's tangential velocity,
+  ``J^T f_t`` (:func:`~.contact_mode.friction_feed_forward`; ``contact.friction = 0``: none).
 * **The settling controller's generalised force** ``u`` is split about the model's hold
   ``u_0 + f``: ``u_0 = G(c) + K c`` and ``f = (C(c, cd) + D) cd_t`` the arm's own damping of
   the measured motion without its normal tip rate, ``cd_t = cd - r (J_n cd)`` (its normal
@@ -28,13 +34,11 @@ for a force) the normal direction ``n`` of the surface is force-controlled:
   The balance ``B cdd + (C + D) cd + K c + G = u' + J^T f_c`` (``f_c`` the contact force at
   the tip, friction included), multiplied by ``r^T`` (``r^T J^T = n^T``, ``r^T J_n^T = 1``,
   ``r^T P = 0``), gives ``n . f_c = -phi + r^T (B cdd + (C + D) (cd - cd_t))``: ``-phi``
-  exactly at rest and while the tip does not move along ``n`` (``cd = cd_t``), whatever posture
-  error the configuration loop holds and whatever friction the tangential motion meets.
-  Without ``f`` the arm's own damping of any posture motion the tip does not make (the
-  slide, the null space) would take ``r^T D cd`` of the force: zero only where ``D`` is
-  proportional to ``K`` (Sec. VI's arm); on random arms (per-segment ``beta / k`` 0.02-0.3)
-  it read 0.1-0.9 N against 0.5 N (``scripts/press_random_arms.py``, seed 0 arm 3, where it
-  lost the contact). The tangential rows of the
+  at rest and in a steady slide (``cd = cd_t``), whatever posture error the configuration
+  loop holds and whatever friction the tangential motion meets; ``r^T B cdd`` is a
+  break-away's load (the slide's friction, below). Without ``f`` the arm's own damping of
+  posture motion the tip does not make would take ``r^T D cd`` (zero only where ``D`` is
+  proportional to ``K``; 0.1-0.9 N of 0.5 N on random arms). The tangential rows of the
   generalised inverse see ``P`` as the identity, so the tangential motion and the null space
   (the IK's posture pulled toward rest) keep the settling controller's stiffness and
   damping, and the normal direction has the force law only. The weight is the arm's own
@@ -43,10 +47,9 @@ for a force) the normal direction ``n`` of the surface is force-controlled:
   while ``K`` is constant and well conditioned (the documented low-gain alternative:
   consistent at rest, not at every acceleration). Where ``J`` loses rank (a straight arm:
   the tip cannot move along its axis) ``(J K^-1 J^T)^-1`` is the pseudo-inverse on ``J``'s
-  range (:func:`normal_inverse`): the identities hold as long as ``n`` lies in that range
-  (a straight arm pressed sideways); a normal along a straight arm's axis has no bending
-  moment pressing along it, and touching down so is a :class:`~pcc_pin.errors.ContactError`
-  (bend the arm before contact).
+  range (:func:`normal_inverse`): the identities hold while ``n`` lies in that range (a
+  straight arm pressed sideways); touching down along a straight arm's axis (no bending
+  moment presses along it) is a :class:`~pcc_pin.errors.ContactError`.
 * **The force law** along ``n``: ``phi = -(F_r + F_I) - D_n (n . v_tip)``, with ``F_r`` the
   task's force ramped from the estimate at touch-down over ``ramp_time`` (minimum jerk: no
   step at contact), the integral ``F_I += T k_I (F_r - F_hat)`` of the observer's estimate
@@ -55,16 +58,12 @@ for a force) the normal direction ``n`` of the surface is force-controlled:
   does not cover), and the damping ``D_n`` [N s/m] of the tip's normal motion, which the
   projection took from the settling controller.
 * **The contact mode's damping** ``g psi``, ``psi = -D_w (n . v_tip)``
-  (:mod:`~pcc_pin.control.contact_mode`): the posture's free direction under ``P`` carries
-  the arm's inertia ``m_w`` (0.04-2.8 kg) on the contact's stiffness, a 45-330 rad/s mode
-  above the observer, damped at ``zeta`` 0.01-0.09 by ``D_n``: touch-downs bounced (seed
-  1798142280 arm 5, 275 %) and slides fluttered (seed 3 arm 3, 1798134361 arm 3). ``D_w``
-  (at touch-down) makes it critical (its loop's rate ``D_w / m_w`` held to
-  :data:`FORCE_BANDWIDTH_RATIO` x the velocity low-pass); ``g`` spares the tip's own
-  inertia (``J_n B^-1 g = 0``), ``r^T g = 1``; ``psi`` is zero at rest and while sliding.
-  Ramped in over a quarter period of the mode from the first touch-down (not restarted by a
-  loss): its step ``D_w v`` at a 2 cm/s touch-down tripped the rig's slew limit (100 bar/s,
-  ``tests/test_rig_force.py``; an eighth of a period still did).
+  (:mod:`~pcc_pin.control.contact_mode`: the posture's free direction under ``P``, inertia
+  ``m_w``, on the contact's stiffness): ``D_w`` (at touch-down) makes it critical, its rate
+  ``D_w / m_w`` held to :data:`FORCE_BANDWIDTH_RATIO` x the velocity low-pass; ``g`` spares
+  the tip's own inertia (``J_n B^-1 g = 0``), ``r^T g = 1``; ``psi`` is zero at rest and
+  while sliding. Ramped in over a quarter period of the mode from the first touch-down (its
+  step tripped the rig's 100 bar/s slew limit, ``tests/test_rig_force.py``).
 
 The force loop's gains (:meth:`HybridForceControl.gains`, at touch-down). Along ``n`` the
 static gain from ``F_cmd = -phi`` to the contact force is 1 (the identity above), the
@@ -132,7 +131,7 @@ import numpy as np
 from ..errors import InputError
 from ..model.arm import SoftArm
 from ..sim.contact import ContactModel
-from .contact_mode import contact_stiffness, mode_damping, mode_direction
+from .contact_mode import contact_stiffness, friction_feed_forward, mode_damping, mode_direction
 from .controller import PccController
 from .estimation import ConfigurationEstimator
 from .force_task import ForceTask
@@ -387,8 +386,9 @@ class HybridForceControl:
                 self._t_touch, self._F_touch, self._F_I = tt, max(fn, 0.0), 0.0
         x, dx, ddx = self._target(tt)
         tip, vel = est.tip, est.tip_velocity
-        if self._force_mode:  # the IK's normal error removed (module docstring)
+        if self._force_mode:  # the IK's normal error removed, its own rate damped (docstring)
             Jd = self._xy.tip_jacobian(self.ik.c)
+            vel = Jd @ self.ik.dc
             x = x - (n @ (x - tip)) * n
             dx = dx + (n @ (vel - Jd @ self.ik.dc) - n @ dx) * n
             ddx = ddx - (n @ ddx) * n
@@ -405,7 +405,8 @@ class HybridForceControl:
                               - self._damping * float(n @ est.tip_velocity),
                               ramp * INTEGRAL_SHARE * F_d,
                               -self._mode_damping * float(n @ est.tip_velocity)
-                              * smooth_step((tt - self._t_mode) / self._mode_time)[0])
+                              * smooth_step((tt - self._t_mode) / self._mode_time)[0],
+                              friction_feed_forward(self.contact, n, dx, F_cmd))
         if not (self._force_mode or contact) and dt > 0:  # the free reading's baseline
             self._baseline += (1.0 - math.exp(-BASELINE_RATIO * self.observer.bandwidth * dt)
                                ) * f_hat
@@ -426,12 +427,14 @@ class HybridForceControl:
         return F_r + self._F_I + k_f * (F_r - fn)
 
     def _split(self, c: np.ndarray, dc: np.ndarray, dc_t: np.ndarray, tau: np.ndarray,
-               phi: float, cap: float, mode: float = 0.0) -> np.ndarray:
-        """The moments of ``u' = u_0 + f + P (u - u_0 - f) + J_n^T phi + g psi`` (module
-        docstring) for the settling controller's ``tau`` at the measured ``c, cd``, ``f`` the
-        own damping of the motion ``dc_t`` less its normal tip rate; ``u' - u_0 - P (u - u_0)``
-        is ``J_n^T (phi + r^T f) + g psi``, ``|r^T f|`` held to ``cap`` [N]; ``psi = mode``
-        [N] along the contact mode's :func:`~.contact_mode.mode_direction` ``g``."""
+               phi: float, cap: float, mode: float = 0.0,
+               friction: np.ndarray | None = None) -> np.ndarray:
+        """The moments of ``u' = u_0 + f + P (u - u_0 - f) + J_n^T phi + g psi + J^T f_t``
+        (module docstring) for the settling controller's ``tau`` at the measured ``c, cd``,
+        ``f`` the own damping of the motion ``dc_t`` less its normal tip rate; ``u' - u_0 - P
+        (u - u_0)`` is ``J_n^T (phi + r^T f) + g psi + J^T f_t``, ``|r^T f|`` held to ``cap``
+        [N]; ``psi = mode`` [N] along the contact mode's
+        :func:`~.contact_mode.mode_direction` ``g``; ``f_t = friction`` (3,) [N], tangential."""
         s = self._xy.evaluate(c, dc)
         u0 = s.G + s.K @ c
         n, J = self.task.normal, s.J
@@ -442,4 +445,6 @@ class HybridForceControl:
         e = e - Jn * (r @ e)
         if mode:
             e = e + mode * mode_direction(s.B, Jn, self._S, r)[0]
+        if friction is not None:
+            e = e + J.T @ friction
         return self.controller.solve_actuation(c, u0 + e + (phi + min(max(f, -cap), cap)) * Jn)
