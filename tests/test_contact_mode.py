@@ -6,7 +6,9 @@ from __future__ import annotations
 import numpy as np
 
 from pcc_pin.control.contact_mode import (
+    FRICTION_CREEP,
     contact_stiffness,
+    friction_feed_forward,
     mode_damping,
     mode_direction,
     touch_speed,
@@ -84,3 +86,31 @@ def test_touch_speed_peaks_at_the_asked_force() -> None:
         assert abs(peak(v) - ratio * F) < 2e-3 * ratio * F
     v1 = touch_speed(law, F, m)
     assert abs(peak(3.0 * v1) / F - 3.0 ** (2 * 1.5 / 2.5)) < 1e-2
+
+
+def test_friction_feed_forward_is_coulombs_along_the_plan_and_off_the_normal_row() -> None:
+    """On a random arm at a random posture, for a random normal: the feed-forward is ``mu F``
+    (times ``tanh(|v_t| / v_c)``) along the plan's velocity less its normal part, zero for a
+    motion along the normal and for no force; as ``J^T f`` it loads the force law's normal
+    row ``r^T`` (``normal_inverse`` built here) with nothing, the tip's tangential rows with
+    ``f``."""
+    rng = np.random.default_rng(1798153600)
+    arm = random_arm(rng, ArmRanges(segments=(3, 5))).build(coordinates="theta_xy")
+    c = rng.uniform(-0.6, 0.6, arm.nq)
+    J = arm.evaluate(c, np.zeros(arm.nq)).J
+    n = rng.normal(size=3)
+    n /= np.linalg.norm(n)
+    model = ContactModel.for_arm(arm)
+    v = rng.normal(size=3) * 0.01
+    vt = v - (v @ n) * n
+    F = 0.5
+    f = friction_feed_forward(model, n, v, F)
+    mag = model.friction * F * np.tanh(np.linalg.norm(vt) / FRICTION_CREEP)
+    assert np.allclose(f, mag * vt / np.linalg.norm(vt), rtol=1e-12, atol=0.0)
+    assert np.linalg.norm(friction_feed_forward(model, n, 3e-3 * n, F)) == 0.0
+    assert np.linalg.norm(friction_feed_forward(model, n, v, -0.1)) == 0.0
+    r = normal_inverse(J, np.linalg.inv(arm.stiffness_matrix()), n)
+    u = J.T @ f
+    assert abs(r @ u) < 1e-12 * np.abs(r) @ np.abs(u)
+    slow = friction_feed_forward(model, n, vt * 1e-3 * FRICTION_CREEP / np.linalg.norm(vt), F)
+    assert np.linalg.norm(slow) < 2e-3 * model.friction * F  # a creeping plan: almost none

@@ -60,9 +60,13 @@ feed-forward only the posture loop's tangential tip stiffness ``k_t`` overcomes 
 plan's speed; the break-away's acceleration loads the force law's normal row with ``r^T B
 cdd`` (measured: -0.16 N of a 0.5 N press on seed 1798142192 arm 5, the dip there).
 :func:`friction_feed_forward` is the tip force ``mu F_cmd tanh(|v_p| / v_c) v_p / |v_p|``
-along the plan's tangential velocity ``v_p``, fed as ``J^T f`` (tangential: ``r^T J^T f = n .
-f = 0``, the force law's normal identity is untouched); ``v_c`` (:data:`FRICTION_CREEP`) spreads
-its onset over the plan's speed ramp instead of Coulomb's step at the slide's start.
+along the tangential part ``v_p`` of the IK's own tip rate ``J(c_d) cd_d`` (the plan and the
+IK's correction of the tip's error), fed as ``J^T f`` (tangential: ``r^T J^T f = n . f = 0``,
+the force law's normal identity is untouched); ``v_c`` (:data:`FRICTION_CREEP`) spreads its
+onset over the plan's speed ramp instead of Coulomb's step at the slide's start. Along the
+plan's velocity instead, a correction in the press (of the touch-down's offset) wound up
+against static friction first (seed 2 arm 1: the IK 12 mm ahead of the tip) and was released
+with the feed-forward on top at the slide's start (a 24 mm lurch, 36 % off 0.5 N).
 """
 
 from __future__ import annotations
@@ -77,7 +81,7 @@ from ..sim.contact import ContactModel
 from .controller import PccController
 from .press_check import normal_inverse
 
-#: The plan's tangential speed ``v_c`` [m/s] at which :func:`friction_feed_forward` reaches
+#: The commanded tangential tip speed ``v_c`` [m/s] at which :func:`friction_feed_forward` reaches
 #: ``tanh(1)`` = 76 % of ``mu F``: a minimum-jerk ramp to 1 cm/s passes it a fifth of the way in.
 FRICTION_CREEP = 1e-3
 #: Smallest ``(m_w - lambda) / m_w`` for which the mode is told from the tip's own (below it
@@ -156,9 +160,9 @@ def friction_feed_forward(contact: ContactModel, normal: np.ndarray, velocity: n
                           force: float, creep: float = FRICTION_CREEP) -> np.ndarray:
     """The tip force (3,) [N] of the module docstring that meets the slide's Coulomb friction:
     ``mu F tanh(|v_p| / v_c) v_p / |v_p|`` with ``mu`` the ``contact``'s friction, ``F`` the
-    normal ``force`` [N] (negative: none), ``v_p`` the planned tip ``velocity`` (3,) [m/s]
+    normal ``force`` [N] (negative: none), ``v_p`` the commanded tip ``velocity`` (3,) [m/s]
     less its part along the unit ``normal`` (3,), ``v_c`` = ``creep`` [m/s] > 0; zero where
-    the plan does not move along the surface."""
+    the command does not move along the surface."""
     if not creep > 0.0:
         raise InputError(f"creep must be > 0 [m/s], got {creep}")
     n = np.asarray(normal, float)

@@ -18,7 +18,7 @@ for a force) the normal direction ``n`` of the surface is force-controlled:
   holds the tip its measured rate is zero, and the IK's posture, then an undamped double
   integrator of the tip's error, ran 8-13 mm ahead of the tip until it broke away at 5-20x
   the plan's speed (``scripts/press_random_arms.py``, seed 2 arm 1, 1798142192 arm 5).
-* **The slide's friction** ``mu F`` is fed forward along the plan's tangential velocity,
+* **The slide's friction** ``mu F`` is fed forward along the IK's own tangential tip rate,
   ``J^T f_t`` (:func:`~.contact_mode.friction_feed_forward`; ``contact.friction = 0``: none).
 * **The settling controller's generalised force** ``u`` is split about the model's hold
   ``u_0 + f``: ``u_0 = G(c) + K c`` and ``f = (C(c, cd) + D) cd_t`` the arm's own damping of
@@ -406,7 +406,7 @@ class HybridForceControl:
                               ramp * INTEGRAL_SHARE * F_d,
                               -self._mode_damping * float(n @ est.tip_velocity)
                               * smooth_step((tt - self._t_mode) / self._mode_time)[0],
-                              friction_feed_forward(self.contact, n, dx, F_cmd))
+                              friction_feed_forward(self.contact, n, vel, F_cmd))
         if not (self._force_mode or contact) and dt > 0:  # the free reading's baseline
             self._baseline += (1.0 - math.exp(-BASELINE_RATIO * self.observer.bandwidth * dt)
                                ) * f_hat
