@@ -81,9 +81,11 @@ from ..sim.contact import ContactModel
 from .controller import PccController
 from .press_check import normal_inverse
 
-#: The commanded tangential tip speed ``v_c`` [m/s] at which :func:`friction_feed_forward` reaches
-#: ``tanh(1)`` = 76 % of ``mu F``: a minimum-jerk ramp to 1 cm/s passes it a fifth of the way in.
-FRICTION_CREEP = 1e-3
+#: The commanded tangential tip speed ``v_c`` [m/s] at which :func:`friction_feed_forward`
+#: reaches ``tanh(1)`` = 76 % of ``mu F`` (a choice, measured on ``examples/press_and_slide.py``,
+#: a 0.5 s minimum-jerk ramp to 1 cm/s: 1 mm/s, the onset within 0.14 s of the ramp's start,
+#: dipped 8.8 % there; 3 mm/s 2.2 %; 10 mm/s 3.2 %; none 4.3 %).
+FRICTION_CREEP = 3e-3
 #: Smallest ``(m_w - lambda) / m_w`` for which the mode is told from the tip's own (below it
 #: :func:`mode_direction` returns ``g = 0``).
 SEPARATION = 1e-3
