@@ -320,7 +320,8 @@ def test_random_arms_press_stably_or_are_refused_before_the_run(
     defines it (``verdict``): no divergence, the plant's normal force below 3x the set point
     throughout (touch-down included), within 10 % of it after the touch-down has settled and
     at every control tick of the slide (arm 3 fluttered there at 0.1-0.96 N with the contact
-    mode under-damped), lifted off at the end."""
+    mode under-damped), lifted off at the end; the tip within 3 mm of the plan along the
+    slide and within 1 mm at its end."""
     import importlib.util
     import sys
     from pathlib import Path
@@ -343,6 +344,15 @@ def test_random_arms_press_stably_or_are_refused_before_the_run(
         ticks, F = pr.plant_force(d.plant)
         v = pr.verdict(ticks, F, 0.01, d.t_slide)
         assert v[0] == "stable", (i, v)
+        # the tip slides with the plan (the IK's own-rate damping, the friction's
+        # feed-forward): before, it stuck and overran it by 4.2-5.7 mm
+        t, tip = np.asarray(log.t), np.asarray(log.tip)
+        k0, k1 = np.searchsorted(t, [d.t_slide, d.t_slide + 1.5])
+        p0, p1 = (d.task.path(x)[0] for x in (t[k0], t[k1]))
+        u = (p1 - p0) / np.linalg.norm(p1 - p0)
+        plan = np.array([d.task.path(x)[0] @ u for x in t[k0:k1 + 1]])
+        lag = (tip[k0:k1 + 1] - tip[k0]) @ u - (plan - plan[0])
+        assert np.abs(lag).max() < 3e-3 and abs(lag[-1]) < 1e-3, (i, lag.min(), lag.max())
         pressed.append(i)
         if len(pressed) == 2:
             break
