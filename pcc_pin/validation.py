@@ -34,9 +34,21 @@ def as_vector(value: object, size: int, name: str, layout: str = "") -> np.ndarr
     if arr.shape != (size,):
         raise ShapeError(f"{name} must have shape ({size},)" + (f" ({layout})" if layout else "")
                          + f", got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
+    if not all_finite(arr):
         raise NonFiniteError(f"{name} must be finite, got {arr.tolist()}")
     return arr
+
+
+def all_finite(arr: np.ndarray) -> bool:
+    """Whether every entry of the float array ``arr`` is finite. For up to 64 entries their
+    sum in Python floats is finite when they all are (~0.2-0.9 us against
+    ``np.isfinite(arr).all()``'s ~1.3 us: this runs several times a control tick; no numpy
+    overflow warning); only when it is not (a NaN, an inf, or a sum beyond ~1e308) are the
+    entries tested one by one."""
+    flat = arr.ravel()
+    if flat.size <= 64 and math.isfinite(sum(flat.tolist())):
+        return True
+    return bool(np.isfinite(flat).all())
 
 
 def kernel_vector(value: object) -> np.ndarray:

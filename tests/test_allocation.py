@@ -183,6 +183,33 @@ def test_pair_layout_presses_one_chamber_per_opposite_pair() -> None:
         assert np.all(np.minimum(q[:, 1], q[:, 3]) == 0.0)
 
 
+@pytest.mark.parametrize("n, rotation", [(1, 0.0), (3, 45.0), (4, -30.0)])
+def test_pair_layouts_are_the_closed_form_to_the_bit(n: int, rotation: float) -> None:
+    """Two orthogonal opposite pairs per segment: per pair ``t = u . tau - (a+ - a-) p_lo``,
+    ``p+ = min(p_lo + max(t, 0) / a+, p_max)``, ``p- = min(p_lo + max(-t, 0) / a-, p_max)``
+    (the module's closed form, vectorised over 200 requests here, reachable and not): the
+    allocation's pressures are these to the last bit."""
+    rng = np.random.default_rng(RNG_SEED + n)
+    angles = rotation + np.array([0.0, 90.0, 180.0, 270.0])
+    alpha = rng.uniform(0.3, 2.0, 4 * n)
+    lay = ChamberLayout(n, tuple(angles), alpha=alpha, bias=0.2, p_min=0.1, p_max=2.5)
+    g = np.deg2rad(angles)
+    u = np.vstack([np.sin(g), -np.cos(g)])
+    u[np.abs(u) < 1e-15] = 0.0  # sin(pi) is 0: opposite chambers exactly antiparallel
+    tau = rng.normal(0.0, 1.0, (200, 2 * n)) * rng.choice([0.01, 1.0, 10.0], (200, 1))
+    want = np.empty((200, 4 * n))
+    lo, hi = lay.p_lo, lay.p_max
+    for i in range(n):
+        tx, ty = tau[:, 2 * i], tau[:, 2 * i + 1]
+        for j in (0, 1):  # the pairs (0, 2) and (1, 3)
+            ap, am = alpha[4 * i + j], alpha[4 * i + j + 2]
+            t = u[0, j] * tx + u[1, j] * ty - (ap - am) * lo
+            want[:, 4 * i + j] = np.minimum(lo + np.maximum(t, 0.0) / ap, hi)
+            want[:, 4 * i + j + 2] = np.minimum(lo + np.maximum(-t, 0.0) / am, hi)
+    got = np.array([lay.allocate(row).pressures for row in tau])
+    assert got.tobytes() == want.tobytes()
+
+
 def test_three_chambers_leave_one_at_the_floor() -> None:
     lay = LAYOUTS["3x3_gains_bias"]
     rng = np.random.default_rng(5)

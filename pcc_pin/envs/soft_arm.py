@@ -85,6 +85,7 @@ from ..errors import DivergenceError, InputError, NonFiniteError, ShapeError
 from ..hardware.valves import ChamberLayout
 from ..model.arm import SoftArm
 from ..studies.grids import ArmRanges
+from ..validation import all_finite
 from .arms import ArmSource, default_layout, moment_bound
 from .tasks import TASKS, Reach, Track
 
@@ -94,6 +95,7 @@ ACTIONS = ("moments", "pressures")
 #: exact for bends below pi only (``control.estimation``), and beyond it the plant is far
 #: outside any controller's range (the IK's limit is 3 pi / 4).
 BEND_LIMIT = 0.9 * math.pi
+_MAX = np.maximum.reduce  # ndarray.max without its Python-level wrapper
 
 
 def _ranges_bound(ranges: ArmRanges, gravity: float = 9.81) -> np.ndarray:
@@ -210,6 +212,7 @@ class SoftArmEnv(gym.Env):
         self._a_lo, self._a_hi = self.action_space.low.copy(), self.action_space.high.copy()
         self._a_mid, self._a_half = 0.5 * (lo + hi), 0.5 * (hi - lo)
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (4 * n + 12,), np.float64)
+        self._bind_observation(np.zeros(4 * n + 12))
         self._arm: SoftArm | None = None
         self._plant = None
         self._controller: PccController | None = None
@@ -236,6 +239,7 @@ class SoftArmEnv(gym.Env):
             self._R0T, self._p0 = R0.T.copy(), p0.copy()
             g = arm.gravity_vector
             self._gdir = self._R0T @ (g / max(float(np.linalg.norm(g)), 1e-300))
+            self._p0_list = p0.tolist()
             self._reach = 2.0 * float(arm.lengths.sum())
         else:
             self._plant.reset()
@@ -251,6 +255,7 @@ class SoftArmEnv(gym.Env):
         arm = self.source.draw(rng) if self.source.randomised or self._arm is None \
             else self._arm
         self._setup(arm)
+        self._obs_views[-1][:] = self._gdir
         self._reference = self.task.draw(rng, arm)
         self._k, self._t = 0, 0.0
         self._pipe = (ControlPipeline(arm, self._reference, controller=self._controller,
@@ -285,23 +290,26 @@ class SoftArmEnv(gym.Env):
         """Take the plant's frames at ``self._t``: the observation, the true tip error, and
         (residual) the default command of the next step; the reason if the state left the
         envelope, else None."""
-        tip = frames[-1, :3, 3]
-        if not np.isfinite(frames).all():
+        tip = frames[-1, :3, 3].tolist()
+        if not all_finite(frames):
             return "the plant's frames are not finite"
-        dist = math.dist(tip.tolist(), self._p0.tolist())
+        dist = math.dist(tip, self._p0_list)
         if dist > self._reach:
             return (f"the tip is {dist:.3g} m from S_0, beyond twice the arm's length "
                     f"({self._reach:.3g} m)")
-        self._queue.append(self._measure(frames))
-        seen = self._queue[0]
+        if self.latency:
+            self._queue.append(self._measure(frames))
+            seen = self._queue[0]
+        else:
+            seen = self._measure(frames)
         x, dx, _ = self._reference(self._t)
         try:
             if self._pipe is not None:
                 tick = self._pipe.tick(self._t, seen)
-                if not np.abs(tick.tau_a).max() <= self.max_moment:
-                    return (f"the default controller commands |tau_a| = "
-                            f"{np.abs(tick.tau_a).max():.3g} N m (max_moment "
-                            f"{self.max_moment:g} N m)")
+                biggest = _MAX(np.abs(tick.tau_a))
+                if not biggest <= self.max_moment:
+                    return (f"the default controller commands |tau_a| = {biggest:.3g} N m "
+                            f"(max_moment {self.max_moment:g} N m)")
                 self._command = tick.tau_a
             else:
                 self._estimator.update(self._t, seen)
@@ -309,15 +317,29 @@ class SoftArmEnv(gym.Env):
             return f"the estimate is not finite: {exc}"
         est = self._estimator
         c = est.c
-        bend = float(np.hypot(c[0::2], c[1::2]).max())
+        bend = float(_MAX(np.hypot(c[0::2], c[1::2])))
         if bend > BEND_LIMIT:
             return (f"a segment is seen bent by {bend:.3g} rad, beyond {BEND_LIMIT:.3g} rad "
                     "(the estimate is exact below pi)")
         R, p0 = self._R0T, self._p0
-        self._obs = np.concatenate((c, est.dc, R @ (est.tip - p0), R @ (x - p0), R @ dx,
-                                    self._gdir))
-        self._tip_error = math.dist(tip.tolist(), np.asarray(x).tolist())
+        o_c, o_dc, o_tip, o_x, o_dx, _ = self._obs_views  # the gravity direction: at reset
+        o_c[:] = c
+        o_dc[:] = est.dc
+        o_tip[:] = R @ (est.tip - p0)
+        o_x[:] = R @ (x - p0)
+        o_dx[:] = R @ dx
+        self._tip_error = math.dist(tip, np.asarray(x).tolist())
         return None
+
+    def _bind_observation(self, out: np.ndarray) -> None:
+        """Write the observations into ``out`` (4n + 12,) from now on (the vector
+        environment's row of this arm: no copy per step), through views of its parts."""
+        m = 2 * self.n_segments
+        self._obs = out
+        self._obs_views = tuple(out[i:j] for i, j in ((0, m), (m, 2 * m), (2 * m, 2 * m + 3),
+                                                      (2 * m + 3, 2 * m + 6),
+                                                      (2 * m + 6, 2 * m + 9),
+                                                      (2 * m + 9, 2 * m + 12)))
 
     def _moments(self, a: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
         """The moments the plant holds for action ``a`` (and the pressures, in that mode)."""
@@ -338,7 +360,7 @@ class SoftArmEnv(gym.Env):
         a = np.asarray(action, dtype=np.float64)
         if a.shape != self._a_lo.shape:
             raise ShapeError(f"action must have shape {self._a_lo.shape}, got {a.shape}")
-        if not np.isfinite(a).all():
+        if not all_finite(a):
             raise NonFiniteError("action holds NaN or inf")
         obs, reward, terminated, truncated, info = self._advance(
             np.minimum(np.maximum(a, self._a_lo), self._a_hi))
@@ -348,10 +370,22 @@ class SoftArmEnv(gym.Env):
         """:meth:`step` from the action ``a`` checked and clipped to the action space
         (``np.clip``'s values, ``minimum(maximum(a, low), high)``, without its ~2 us of
         dispatch); the observation is the env's own array (copy it to keep it)."""
-        tau, p = self._moments(a)
-        info: dict = {"tau_a": tau}
-        if p is not None:
-            info["pressures"] = p
+        reward, terminated, truncated, tip_error, reason = self._tick(a)
+        info: dict = {"tau_a": self._tau}
+        if self._pressures is not None:
+            info["pressures"] = self._pressures
+        if reason is not None:
+            info["diverged"] = reason
+        info["tip_error"] = tip_error
+        return self._obs, reward, terminated, truncated, info
+
+    def _tick(self, a: np.ndarray) -> tuple[float, bool, bool, float, str | None]:
+        """:meth:`_advance` without its ``info``: ``(reward, terminated, truncated, tip error
+        [m] (inf when diverged), why it diverged or None)``, the observation written into
+        ``self._obs``, the moments held in ``self._tau`` (and the pressures in
+        ``self._pressures``, None in moments mode)."""
+        tau, self._pressures = self._moments(a)
+        self._tau = tau
         self._plant.apply(tau)
         reason = None
         try:
@@ -365,13 +399,10 @@ class SoftArmEnv(gym.Env):
         effort = self.effort_weight * float(np.mean(((a - self._a_mid) / self._a_half) ** 2)) \
             if self.effort_weight else 0.0
         if reason is not None:
-            info["diverged"] = reason
-            info["tip_error"] = math.inf
             left = self.n_ticks - self._k + 1
-            return self._obs, -self._reach * left - effort, True, False, info
-        info["tip_error"] = self._tip_error
-        truncated = self._k >= self.n_ticks
-        return self._obs, -self._tip_error - effort, False, truncated, info
+            return -self._reach * left - effort, True, False, math.inf, reason
+        return (-self._tip_error - effort, False, self._k >= self.n_ticks, self._tip_error,
+                None)
 
     # ------------------------------------------------------------------------- access
     @property

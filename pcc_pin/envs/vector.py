@@ -3,9 +3,11 @@
 Each arm is its own plant (the plants' steps are compiled kernels around Pinocchio calls on
 one model each, so the arms advance one after another); what the native vector environment
 saves against ``gymnasium.vector.SyncVectorEnv`` is the per-arm bookkeeping around them: no
-wrappers, the actions checked and clipped once for all arms, observations written into one
-preallocated ``(N, d)`` array (no copy per arm), and one info array per key instead of a
-merge of N dictionaries. ``scripts/bench_envs.py`` measures the difference.
+wrappers, the actions checked and clipped once for all arms (into one preallocated array,
+each arm stepping on its row), each arm's observation written by the arm itself into its row
+of one preallocated ``(N, d)`` array (no copy per arm), no per-arm ``info`` dictionary (the
+arms hand back their tip errors and reasons as values) and one info array per key instead of
+a merge of N dictionaries. ``scripts/bench_envs.py`` measures the difference.
 
 Autoreset follows gymnasium's default ``NEXT_STEP`` mode: the step after an arm's episode
 ended resets that arm (its reward 0, not terminated nor truncated) and returns its first
@@ -23,6 +25,7 @@ from gymnasium.vector.utils import batch_space
 
 from ..errors import InputError, NonFiniteError, ShapeError
 from ..model.presets import load_arm
+from ..validation import all_finite
 from .soft_arm import SoftArmEnv
 
 
@@ -54,6 +57,10 @@ class SoftArmVectorEnv(gym.vector.VectorEnv):
         self._lo, self._hi = self.action_space.low.copy(), self.action_space.high.copy()
         d = first.observation_space.shape[0]
         self._obs = np.zeros((num_envs, d))
+        for env, row in zip(self.envs, self._obs):  # each arm observes into its row
+            env._bind_observation(row)
+        self._actions = np.zeros(self.action_space.shape)  # clipped, one row per arm
+        self._rows = list(self._actions)
         self._rewards = np.zeros(num_envs)
         self._terminated = np.zeros(num_envs, bool)
         self._truncated = np.zeros(num_envs, bool)
@@ -73,7 +80,7 @@ class SoftArmVectorEnv(gym.vector.VectorEnv):
             self._np_random, _ = gym.utils.seeding.np_random(seeds[0])
         errors = np.zeros(self.num_envs)
         for i, (env, s) in enumerate(zip(self.envs, seeds)):
-            self._obs[i], info = env.reset(seed=s, options=options)
+            _, info = env.reset(seed=s, options=options)  # the arm wrote its row of _obs
             errors[i] = info["tip_error"]
         self._done[:] = False
         return self._obs.copy(), {"tip_error": errors, "_tip_error": np.ones(self.num_envs, bool)}
@@ -84,26 +91,34 @@ class SoftArmVectorEnv(gym.vector.VectorEnv):
         a = np.asarray(actions, dtype=np.float64)
         if a.shape != self._lo.shape:
             raise ShapeError(f"actions must have shape {self._lo.shape}, got {a.shape}")
-        if not np.isfinite(a).all():  # every row checked and clipped at once, before any step
+        if not all_finite(a):  # every row checked and clipped at once, before any step
             raise NonFiniteError("actions hold NaN or inf")
-        a = np.minimum(np.maximum(a, self._lo), self._hi)
-        errors = np.zeros(self.num_envs)
-        diverged = np.full(self.num_envs, None, dtype=object)
-        for i, env in enumerate(self.envs):
-            if self._done[i]:
-                self._obs[i], info = env.reset()
-                self._rewards[i], self._terminated[i], self._truncated[i] = 0.0, False, False
+        rows = self._rows
+        np.minimum(np.maximum(a, self._lo, out=self._actions), self._hi, out=self._actions)
+        n = self.num_envs
+        rewards, terminated, truncated = [0.0] * n, [False] * n, [False] * n
+        errors = [0.0] * n
+        diverged: list[str | None] | None = None
+        for i, (env, done) in enumerate(zip(self.envs, self._done.tolist())):
+            if done:
+                _, info = env.reset()  # the arm wrote its row of _obs
+                errors[i] = info["tip_error"]
             else:
-                (self._obs[i], self._rewards[i], self._terminated[i], self._truncated[i],
-                 info) = env._advance(a[i])
-                if "diverged" in info:
-                    diverged[i] = info["diverged"]
-            errors[i] = info["tip_error"]
+                (rewards[i], terminated[i], truncated[i], errors[i],
+                 reason) = env._tick(rows[i])
+                if reason is not None:
+                    if diverged is None:
+                        diverged = [None] * n
+                    diverged[i] = reason
+        self._rewards[:] = rewards
+        self._terminated[:] = terminated
+        self._truncated[:] = truncated
         self._done = self._terminated | self._truncated
-        infos: dict = {"tip_error": errors, "_tip_error": np.ones(self.num_envs, bool)}
-        mask = diverged != None  # noqa: E711 - elementwise on an object array
-        if mask.any():
-            infos["diverged"], infos["_diverged"] = diverged, mask
+        infos: dict = {"tip_error": np.array(errors), "_tip_error": np.ones(n, bool)}
+        if diverged is not None:
+            reasons = np.empty(n, dtype=object)
+            reasons[:] = diverged
+            infos["diverged"], infos["_diverged"] = reasons, reasons != None  # noqa: E711
         return (self._obs.copy(), self._rewards.copy(), self._terminated.copy(),
                 self._truncated.copy(), infos)
 

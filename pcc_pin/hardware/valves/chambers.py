@@ -295,6 +295,8 @@ class ChamberLayout:
             self._banks[m] = EnumSolver([self._weight[i][:, None] * self._blocks[i]
                                          for i in segs], span)
             self._bank_of.update({i: (m, row) for row, i in enumerate(segs)})
+        self._pairs_only = self._pair is not None and len(self._pair.segs) == self.n_segments
+        self._small = 0.5 * _HUGE_REL * float(self._reach.min())  # [N m] (allocate)
         self._floor_moment = np.array([w * B.sum(axis=1) * self.p_lo
                                        for w, B in zip(self._weight, self._blocks)])
 
@@ -346,7 +348,27 @@ class ChamberLayout:
         r = self.rows
         tau = as_vector(tau_a, r * self.n_segments, "tau_a" + (" ((tx, ty, f) per segment "
                                                                "[N m, N m, N])" if r == 3 else ""))
-        t2 = tau.reshape(self.n_segments, r) * self._weight
+        if self._pairs_only and max(map(abs, t := tau.tolist())) <= self._small:
+            # two pairs on every segment (row weights 1), the request far below the shrink's
+            # cap (|tau_i| <= sqrt(2) max|tau| <= 0.71 cap: its test cannot fire): the
+            # pair solver on Python floats
+            pl = [0.0] * self.n_chambers
+            self._pair.solve_floats(t, pl)  # type: ignore[union-attr]
+            p = np.array(pl)
+        else:
+            p = self._solve(tau)
+        # guaranteed range, whatever the rounding
+        np.minimum(np.maximum(p, self.p_lo, out=p), self.p_max, out=p)
+        achieved = self._M @ p
+        error = tau - achieved
+        e2 = error.reshape(self.n_segments, r) * self._weight
+        saturated = np.hypot.reduce(e2, axis=1) > _SAT_REL * self._reach
+        return Allocation(pressures=p, saturated=saturated, achieved=achieved, error=error)
+
+    def _solve(self, tau: np.ndarray) -> np.ndarray:
+        """The pressures of every segment's solver for ``tau`` (checked), before the range's
+        clip."""
+        t2 = tau.reshape(self.n_segments, self.rows) * self._weight
         # Shrink absurd requests (> 1e100 x reach) along their direction so that no solver
         # overflows to inf (inf - inf = NaN); below that the answer is the exact one.
         norms = np.hypot.reduce(t2, axis=1)
@@ -363,13 +385,7 @@ class ChamberLayout:
                 redo = np.concatenate([redo, out])
         if redo.size:
             self._solve_enumerated(redo, t2, p)
-        # guaranteed range, whatever the rounding
-        np.minimum(np.maximum(p, self.p_lo, out=p), self.p_max, out=p)
-        achieved = self._M @ p
-        error = tau - achieved
-        e2 = error.reshape(self.n_segments, r) * self._weight
-        saturated = np.hypot.reduce(e2, axis=1) > _SAT_REL * self._reach
-        return Allocation(pressures=p, saturated=saturated, achieved=achieved, error=error)
+        return p
 
     def _solve_enumerated(self, segs: np.ndarray, t2: np.ndarray, p: np.ndarray) -> None:
         """Solve ``segs`` with the enumeration banks, one batch per chamber count."""

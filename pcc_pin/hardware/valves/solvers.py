@@ -36,11 +36,29 @@ class PairSolver:
         self.a_plus, self.a_minus = a_plus, a_minus  # (k, 2) [N m / bar]
         self.t0 = (a_plus - a_minus) * p_lo
         self.p_lo, self.p_hi = p_lo, p_hi
+        # per segment, as Python numbers: (segment, basis rows, + and - chambers, gains, t0)
+        self._floats = [(int(s), *(x.tolist() for x in (b, ip, im, ap, am, t0)))
+                        for s, b, ip, im, ap, am, t0 in zip(
+                            self.segs, basis, idx_plus, idx_minus, a_plus, a_minus, self.t0)]
 
     def solve(self, tau: np.ndarray, p: np.ndarray) -> None:
         t = np.einsum("kij,kj->ki", self.basis, tau[self.segs]) - self.t0
         p[self.idx_plus] = np.minimum(self.p_lo + np.maximum(t, 0.0) / self.a_plus, self.p_hi)
         p[self.idx_minus] = np.minimum(self.p_lo + np.maximum(-t, 0.0) / self.a_minus, self.p_hi)
+
+    def solve_floats(self, tau: list[float], p: list[float]) -> None:
+        """:meth:`solve` on Python floats: ``tau`` the flat ``(tx, ty)`` of every segment,
+        ``p`` the flat pressures (written). The same operations in the same order (the same
+        bits: ``u . tau`` is ``u_x tx + u_y ty``, as the ``einsum`` adds them), without
+        numpy's ~1 us a call (~8 us a tick at three segments, the hardware loop's and the
+        environments' every tick)."""
+        lo, hi = self.p_lo, self.p_hi
+        for s, basis, ip, im, ap, am, t0 in self._floats:
+            x, y = tau[2 * s], tau[2 * s + 1]
+            for (ux, uy), i_p, i_m, a_p, a_m, t0k in zip(basis, ip, im, ap, am, t0):
+                t = ux * x + uy * y - t0k
+                p[i_p] = min(lo + max(t, 0.0) / a_p, hi)
+                p[i_m] = min(lo + max(-t, 0.0) / a_m, hi)
 
 
 class TriSolver:
