@@ -4,9 +4,12 @@ Pinocchio calls of its step, and where an env step's time goes.
 
 The 3-segment paper arm (``katzschmann2019``) at 100 Hz control with 1 ms plant steps (an env
 step = 10 PCCPlant steps + frames + estimator + observation). Rates are per core: env steps
-over the process's CPU time (the machine is shared; for the 2-process run, over the CPU time
-of both workers, and its wall-clock rate too). The environments take zero actions (a fixed
-arm in moments mode, the default controller in residual mode); a first table gives
+over the process's CPU time (the machine is shared: the environments' rows take turns in
+slices of one run, each against one arm in the same mode in the same slices, the arms of
+a vector environment spread over the episode; for the
+2-process run, over the CPU time of both workers, and its wall-clock rate too). The
+environments take zero actions (a fixed arm in moments mode, the default controller in
+residual mode); a first table gives
 ``plant.step(10 ms)`` of every PCC plant step (method; under error control or in fixed 1 ms
 steps; reusing inertial derivatives or not), in turns, under those and under random
 moments (0.3 of the bound, redrawn every tick: a fresh policy's exploration), where the
@@ -23,6 +26,7 @@ import argparse
 import multiprocessing
 import os
 import time
+from collections.abc import Callable
 
 import gymnasium as gym
 import numpy as np
@@ -44,6 +48,34 @@ def per_core(step, n_per_call: int, seconds: float) -> float:  # noqa: ANN001
     return calls * n_per_call / (time.process_time() - c0)
 
 
+def take_turns(steps: list[tuple[Callable[[], object], int]], seconds: float,
+               rounds: int = 10) -> list[float]:
+    """Env steps per CPU second of each ``(step, env steps per call)``, the steps taking turns
+    in ``rounds`` slices of ``seconds / rounds`` each (on a shared machine every row sees the
+    same load: their ratios are the figures to compare)."""
+    for step, _ in steps:
+        step()
+    calls, cpu = [0] * len(steps), [0.0] * len(steps)
+    for _ in range(rounds):
+        for k, (step, _) in enumerate(steps):
+            c0 = time.process_time()
+            while time.process_time() - c0 < seconds / rounds:
+                step()
+                calls[k] += 1
+            cpu[k] += time.process_time() - c0
+    return [c * n / t for c, (_, n), t in zip(calls, steps, cpu)]
+
+
+def spread(envs: list) -> None:
+    """Step arm ``i`` of ``N`` alone ``i / N`` of an episode ahead (zero actions): a vector
+    environment's call then meets every part of an episode, as one arm's steps over whole
+    episodes do (in residual mode the approach costs the plant more steps than the hold)."""
+    for i, env in enumerate(envs):
+        zero = np.zeros(env.action_space.shape)
+        for _ in range(i * env.unwrapped.n_ticks // len(envs)):
+            env.step(zero)
+
+
 def cpu_us(f, seconds: float) -> float:  # noqa: ANN001
     """CPU microseconds per call of ``f()``."""
     return 1e6 / per_core(f, 1, seconds)
@@ -53,6 +85,7 @@ def _worker(n: int, seconds: float, kw: dict) -> tuple[int, float, float]:
     """(env steps, CPU s, wall s) of a native vector env of ``n`` arms run ``seconds``."""
     venv = SoftArmVectorEnv(n, **kw)
     venv.reset(seed=0)
+    spread(venv.envs)
     z = np.zeros(venv.action_space.shape)
     venv.step(z)
     calls, c0, w0 = 0, time.process_time(), time.perf_counter()
@@ -223,8 +256,9 @@ def main() -> None:
     print(f"bare plant: {bare:.0f} env-step equivalents/s per core "
           f"({bare / 100:.1f}x real time)\n")
 
-    print("| environment | env steps/s per core | vs bare plant |\n|---|---|---|")
-    rows = []
+    print("| environment | env steps/s per core | vs bare plant | vs 1 arm, same mode |\n"
+          "|---|---|---|---|")
+    names, steps = [], []
     for residual in (False, True):
         kind = "residual (eq. 17 + a)" if residual else "moments"
         one = SoftArmEnv(**kw, residual=residual)
@@ -235,20 +269,26 @@ def main() -> None:
             if any(e.step(z)[2:4]):
                 e.reset()
 
-        rows.append((f"SoftArmEnv, 1 arm, {kind}", per_core(single, 1, s)))
+        names.append(f"SoftArmEnv, 1 arm, {kind}")
+        steps.append((single, 1))
         for n in (16, 64):
             venv = SoftArmVectorEnv(n, **kw, residual=residual)
             venv.reset(seed=0)
+            spread(venv.envs)
             za = np.zeros(venv.action_space.shape)
-            rows.append((f"SoftArmVectorEnv, {n} arms, {kind}",
-                         per_core(lambda v=venv, z=za: v.step(z), n, s)))
+            names.append(f"SoftArmVectorEnv, {n} arms, {kind}")
+            steps.append((lambda v=venv, z=za: v.step(z), n))
         sync = gym.vector.SyncVectorEnv([lambda r=residual: SoftArmEnv(**kw, residual=r)] * 16)
         sync.reset(seed=0)
+        spread(sync.envs)
         za = np.zeros(sync.action_space.shape)
-        rows.append((f"gymnasium SyncVectorEnv, 16 arms, {kind}",
-                     per_core(lambda v=sync, z=za: v.step(z), 16, s)))
-    for name, rate in rows:
-        print(f"| {name} | {rate:.0f} | {rate / bare:.2f} |", flush=True)
+        names.append(f"gymnasium SyncVectorEnv, 16 arms, {kind}")
+        steps.append((lambda v=sync, z=za: v.step(z), 16))
+    rates = take_turns(steps, s)
+    rows = list(zip(names, rates))
+    for k, (name, rate) in enumerate(rows):
+        first = rates[0 if k < len(rows) // 2 else len(rows) // 2]
+        print(f"| {name} | {rate:.0f} | {rate / bare:.2f} | {rate / first:.2f} |", flush=True)
 
     # two worker processes, each stepping a native vector env of 32 arms
     with multiprocessing.get_context("spawn").Pool(2) as pool:
