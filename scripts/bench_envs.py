@@ -76,6 +76,19 @@ def spread(envs: list) -> None:
             env.step(zero)
 
 
+def own_us(kw: dict, residual: bool, action: str, seconds: float) -> float:
+    """CPU us of an env step less its plant's step (replaced by a no-op after 30 steps: the
+    state then holds still), zero actions: frames, estimator, (residual) the default
+    controller and allocation, observation, reward, checks and the Python around them."""
+    env = SoftArmEnv(**{**kw, "duration": 1e6}, residual=residual, action=action)
+    env.reset(seed=0)
+    zero = np.zeros(env.action_space.shape)
+    for _ in range(30):
+        env.step(zero)
+    env.plant.step = lambda dt: None
+    return cpu_us(lambda: env.step(zero), seconds)
+
+
 def cpu_us(f, seconds: float) -> float:  # noqa: ANN001
     """CPU microseconds per call of ``f()``."""
     return 1e6 / per_core(f, 1, seconds)
@@ -205,6 +218,9 @@ def main() -> None:
              "estimator update": cpu_us(estimate, s),
              "default controller tick (estimator, IK, eq. 17)": cpu_us(tick, s),
              "allocation (3 x 4 chambers)": cpu_us(lambda: env.layout.allocate(tau), s)}
+    for residual, action in ((False, "moments"), (True, "moments"), (True, "pressures")):
+        parts[f"the environment's own part of a step, {'residual ' if residual else ''}"
+              f"{action} (its plant's step a no-op)"] = own_us(kw, residual, action, s)
     print(f"plant {args.plant} ({mode}), 3 segments, 100 Hz control, 1 ms plant steps; "
           f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores\n")
     print("| part of an env step | CPU us |\n|---|---|")

@@ -347,9 +347,9 @@ class SoftArmEnv(gym.Env):
             return (self._command + a if self.residual
                     else np.minimum(np.maximum(a, self._low), self._bound)), None
         lay = self._layout
-        p = lay.allocate(self._command).pressures + a if self.residual else a
+        p = lay.pressures(self._command) + a if self.residual else a
         p = np.clip(p, lay.p_lo, lay.p_max)
-        return lay.moments(p), p
+        return lay.moment_matrix @ p, p  # lay.moments(p): p is checked already
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
         """One control period (module docstring). ``info``: ``tip_error`` [m] (true tip),

@@ -345,9 +345,29 @@ class ChamberLayout:
         See the module docstring for the rule (closest reachable moment, then least
         ``||p - p_lo||_2``). Raises ShapeError / NonFiniteError on a malformed ``tau_a``.
         """
+        tau = self._request(tau_a)
+        p = self._pressures(tau)
+        achieved = self._M @ p
+        error = tau - achieved
+        e2 = error.reshape(self.n_segments, self.rows) * self._weight
+        saturated = np.hypot.reduce(e2, axis=1) > _SAT_REL * self._reach
+        return Allocation(pressures=p, saturated=saturated, achieved=achieved, error=error)
+
+    def pressures(self, tau_a: object) -> np.ndarray:
+        """:meth:`allocate`'s pressures alone ``(n_chambers,)`` [bar], without the achieved
+        moment, its error and the saturation (what a loop that sends only the command needs
+        every tick; ~5 us less at three segments)."""
+        return self._pressures(self._request(tau_a))
+
+    def _request(self, tau_a: object) -> np.ndarray:
+        """``tau_a`` checked: a finite vector of ``rows`` entries per segment."""
         r = self.rows
-        tau = as_vector(tau_a, r * self.n_segments, "tau_a" + (" ((tx, ty, f) per segment "
-                                                               "[N m, N m, N])" if r == 3 else ""))
+        return as_vector(tau_a, r * self.n_segments, "tau_a" + (" ((tx, ty, f) per segment "
+                                                                "[N m, N m, N])" if r == 3
+                                                                else ""))
+
+    def _pressures(self, tau: np.ndarray) -> np.ndarray:
+        """The allocation's pressures for the checked request ``tau`` (module docstring)."""
         if self._pairs_only and max(map(abs, t := tau.tolist())) <= self._small:
             # two pairs on every segment (row weights 1), the request far below the shrink's
             # cap (|tau_i| <= sqrt(2) max|tau| <= 0.71 cap: its test cannot fire): the
@@ -358,12 +378,7 @@ class ChamberLayout:
         else:
             p = self._solve(tau)
         # guaranteed range, whatever the rounding
-        np.minimum(np.maximum(p, self.p_lo, out=p), self.p_max, out=p)
-        achieved = self._M @ p
-        error = tau - achieved
-        e2 = error.reshape(self.n_segments, r) * self._weight
-        saturated = np.hypot.reduce(e2, axis=1) > _SAT_REL * self._reach
-        return Allocation(pressures=p, saturated=saturated, achieved=achieved, error=error)
+        return np.minimum(np.maximum(p, self.p_lo, out=p), self.p_max, out=p)
 
     def _solve(self, tau: np.ndarray) -> np.ndarray:
         """The pressures of every segment's solver for ``tau`` (checked), before the range's
