@@ -230,6 +230,10 @@ class SoftArmEnv(gym.Env):
             self._layout = self._fixed_layout or default_layout(arm)
             self._bound = np.repeat(moment_bound(arm), 2)
             self._low = -self._bound
+            # the action space is this arm's own bound (a fixed arm): the action is clipped
+            # to it already
+            self._own_bound = (self._bound.tobytes() == self._a_hi.tobytes()
+                               and self._low.tobytes() == self._a_lo.tobytes())
             # the residual is learnt on (17) alone (feedback="paper": stateless, no integral)
             self._controller = (PccController(arm, rate_hz=self.rate_hz, feedback="paper")
                                 if self.residual else None)
@@ -344,7 +348,9 @@ class SoftArmEnv(gym.Env):
     def _moments(self, a: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
         """The moments the plant holds for action ``a`` (and the pressures, in that mode)."""
         if self.action_mode == "moments":
-            return (self._command + a if self.residual
+            if self.residual:
+                return self._command + a, None
+            return (a.copy() if self._own_bound
                     else np.minimum(np.maximum(a, self._low), self._bound)), None
         lay = self._layout
         p = lay.pressures(self._command) + a if self.residual else a
