@@ -212,7 +212,11 @@ class SoftArmEnv(gym.Env):
         self._a_lo, self._a_hi = self.action_space.low.copy(), self.action_space.high.copy()
         self._a_mid, self._a_half = 0.5 * (lo + hi), 0.5 * (hi - lo)
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (4 * n + 12,), np.float64)
-        self._bind_observation(np.zeros(4 * n + 12))
+        # the observation's parts: c, dc, tip, target, target velocity, gravity direction,
+        # written in place into ``_obs`` (the vector env sets it to the arm's row of its batch)
+        self._obs = np.zeros(4 * n + 12)
+        self._obs_parts = tuple(slice(2 * n * k, 2 * n * (k + 1)) for k in (0, 1)) + tuple(
+            slice(4 * n + 3 * k, 4 * n + 3 * (k + 1)) for k in range(4))
         self._arm: SoftArm | None = None
         self._plant = None
         self._controller: PccController | None = None
@@ -259,7 +263,7 @@ class SoftArmEnv(gym.Env):
         arm = self.source.draw(rng) if self.source.randomised or self._arm is None \
             else self._arm
         self._setup(arm)
-        self._obs_views[-1][:] = self._gdir
+        self._obs[self._obs_parts[-1]] = self._gdir
         self._reference = self.task.draw(rng, arm)
         self._k, self._t = 0, 0.0
         self._pipe = (ControlPipeline(arm, self._reference, controller=self._controller,
@@ -326,24 +330,15 @@ class SoftArmEnv(gym.Env):
             return (f"a segment is seen bent by {bend:.3g} rad, beyond {BEND_LIMIT:.3g} rad "
                     "(the estimate is exact below pi)")
         R, p0 = self._R0T, self._p0
-        o_c, o_dc, o_tip, o_x, o_dx, _ = self._obs_views  # the gravity direction: at reset
-        o_c[:] = c
-        o_dc[:] = est.dc
-        o_tip[:] = R @ (est.tip - p0)
-        o_x[:] = R @ (x - p0)
-        o_dx[:] = R @ dx
+        o = self._obs  # written in place (the gravity direction: at reset)
+        s_c, s_dc, s_tip, s_x, s_dx, _ = self._obs_parts
+        o[s_c] = c
+        o[s_dc] = est.dc
+        o[s_tip] = R @ (est.tip - p0)
+        o[s_x] = R @ (x - p0)
+        o[s_dx] = R @ dx
         self._tip_error = math.dist(tip, np.asarray(x).tolist())
         return None
-
-    def _bind_observation(self, out: np.ndarray) -> None:
-        """Write the observations into ``out`` (4n + 12,) from now on (the vector
-        environment's row of this arm: no copy per step), through views of its parts."""
-        m = 2 * self.n_segments
-        self._obs = out
-        self._obs_views = tuple(out[i:j] for i, j in ((0, m), (m, 2 * m), (2 * m, 2 * m + 3),
-                                                      (2 * m + 3, 2 * m + 6),
-                                                      (2 * m + 6, 2 * m + 9),
-                                                      (2 * m + 9, 2 * m + 12)))
 
     def _moments(self, a: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
         """The moments the plant holds for action ``a`` (and the pressures, in that mode)."""

@@ -56,11 +56,8 @@ class SoftArmVectorEnv(gym.vector.VectorEnv):
         self.action_space = batch_space(first.action_space, num_envs)
         self._lo, self._hi = self.action_space.low.copy(), self.action_space.high.copy()
         d = first.observation_space.shape[0]
-        self._obs = np.zeros((num_envs, d))
-        for env, row in zip(self.envs, self._obs):  # each arm observes into its row
-            env._bind_observation(row)
+        self._obs = np.zeros((num_envs, d))  # each arm observes into its row (its _obs)
         self._actions = np.zeros(self.action_space.shape)  # clipped, one row per arm
-        self._rows = list(self._actions)
         self._rewards = np.zeros(num_envs)
         self._terminated = np.zeros(num_envs, bool)
         self._truncated = np.zeros(num_envs, bool)
@@ -79,7 +76,8 @@ class SoftArmVectorEnv(gym.vector.VectorEnv):
         if seed is not None:
             self._np_random, _ = gym.utils.seeding.np_random(seeds[0])
         errors = np.zeros(self.num_envs)
-        for i, (env, s) in enumerate(zip(self.envs, seeds)):
+        for i, (env, s, row) in enumerate(zip(self.envs, seeds, self._obs)):
+            env._obs = row
             _, info = env.reset(seed=s, options=options)  # the arm wrote its row of _obs
             errors[i] = info["tip_error"]
         self._done[:] = False
@@ -93,19 +91,20 @@ class SoftArmVectorEnv(gym.vector.VectorEnv):
             raise ShapeError(f"actions must have shape {self._lo.shape}, got {a.shape}")
         if not all_finite(a):  # every row checked and clipped at once, before any step
             raise NonFiniteError("actions hold NaN or inf")
-        rows = self._rows
         np.minimum(np.maximum(a, self._lo, out=self._actions), self._hi, out=self._actions)
         n = self.num_envs
         rewards, terminated, truncated = [0.0] * n, [False] * n, [False] * n
         errors = [0.0] * n
         diverged: list[str | None] | None = None
-        for i, (env, done) in enumerate(zip(self.envs, self._done.tolist())):
+        for i, (env, done, action, row) in enumerate(zip(self.envs, self._done.tolist(),
+                                                         self._actions, self._obs)):
+            env._obs = row  # the arm observes into its row of the batch
             if done:
                 _, info = env.reset()  # the arm wrote its row of _obs
                 errors[i] = info["tip_error"]
             else:
                 (rewards[i], terminated[i], truncated[i], errors[i],
-                 reason) = env._tick(rows[i])
+                 reason) = env._tick(action)
                 if reason is not None:
                     if diverged is None:
                         diverged = [None] * n
