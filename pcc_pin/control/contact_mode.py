@@ -59,14 +59,22 @@ feed-forward only the posture loop's tangential tip stiffness ``k_t`` overcomes 
 20-50 N/m) held by static friction until the break-away releases it at several times the
 plan's speed; the break-away's acceleration loads the force law's normal row with ``r^T B
 cdd`` (measured: -0.16 N of a 0.5 N press on seed 1798142192 arm 5, the dip there).
-:func:`friction_feed_forward` is the tip force ``mu F_cmd tanh(|v_p| / v_c) v_p / |v_p|``
+:func:`friction_feed_forward` is the tip force ``mu F_r tanh(|v_p| / v_c) v_p / |v_p|``
 along the tangential part ``v_p`` of the IK's own tip rate ``J(c_d) cd_d`` (the plan and the
 IK's correction of the tip's error), fed as ``J^T f`` (tangential: ``r^T J^T f = n . f = 0``,
 the force law's normal identity is untouched); ``v_c`` (:data:`FRICTION_CREEP`) spreads its
 onset over the plan's speed ramp instead of Coulomb's step at the slide's start. Along the
 plan's velocity instead, a correction in the press (of the touch-down's offset) wound up
 against static friction first (seed 2 arm 1: the IK 12 mm ahead of the tip) and was released
-with the feed-forward on top at the slide's start (a 24 mm lurch, 36 % off 0.5 N).
+with the feed-forward on top at the slide's start (a 24 mm lurch, 36 % off 0.5 N). ``F_r`` is
+the force law's ramped set force, not its command ``F_cmd``: the break-away's ``r^T B cdd``
+dips the plant's normal force ``F``, so its friction ``mu F``, while the command rises against
+the dip (``k_F (F_r - f_n) + F_I``), and ``mu F_cmd`` pushed the tip on with the surplus ``mu
+(F_cmd - F)``, growing with the dip it causes: a positive feedback through the force loop's
+gain (seed 1798154730 arm 5 of ``scripts/press_random_arms.py``: ``F_cmd`` 0.53 N at a plant's
+0.46 N, 10.65 % in the slide; on ``F_r`` 7.56 %). On the observer's ``f_n`` the surplus is
+only its lag (5.86 % there), but a draw stable on ``F_cmd`` and on ``F_r`` went to 10.24 % on
+it (seed 1798155996 arm 0; 7.58 % and 8.54 %; not analysed).
 """
 
 from __future__ import annotations
@@ -162,9 +170,9 @@ def friction_feed_forward(contact: ContactModel, normal: np.ndarray, velocity: n
                           force: float, creep: float = FRICTION_CREEP) -> np.ndarray:
     """The tip force (3,) [N] of the module docstring that meets the slide's Coulomb friction:
     ``mu F tanh(|v_p| / v_c) v_p / |v_p|`` with ``mu`` the ``contact``'s friction, ``F`` the
-    normal ``force`` [N] (negative: none), ``v_p`` the commanded tip ``velocity`` (3,) [m/s]
-    less its part along the unit ``normal`` (3,), ``v_c`` = ``creep`` [m/s] > 0; zero where
-    the command does not move along the surface."""
+    normal ``force`` [N] (the force law's set force; negative: none), ``v_p`` the
+    commanded tip ``velocity`` (3,) [m/s] less its part along the unit ``normal`` (3,),
+    ``v_c`` = ``creep`` [m/s] > 0; zero where the command does not move along the surface."""
     if not creep > 0.0:
         raise InputError(f"creep must be > 0 [m/s], got {creep}")
     n = np.asarray(normal, float)

@@ -18,8 +18,8 @@ for a force) the normal direction ``n`` of the surface is force-controlled:
   holds the tip its measured rate is zero, and the IK's posture, then an undamped double
   integrator of the tip's error, ran 8-13 mm ahead of the tip until it broke away at 5-20x
   the plan's speed (``scripts/press_random_arms.py``, seed 2 arm 1, 1798142192 arm 5).
-* **The slide's friction** ``mu F`` is fed forward along the IK's own tangential tip rate,
-  ``J^T f_t`` (:func:`~.contact_mode.friction_feed_forward`; ``contact.friction = 0``: none).
+* **The slide's friction** ``mu F_r`` (the ramped set force) is fed forward along the IK's own
+  tangential tip rate, ``J^T f_t`` (:func:`~.contact_mode.friction_feed_forward`; ``mu = 0``: none).
 * **The settling controller's generalised force** ``u`` is split about the model's hold
   ``u_0 + f``: ``u_0 = G(c) + K c`` and ``f = (C(c, cd) + D) cd_t`` the arm's own damping of
   the measured motion without its normal tip rate, ``cd_t = cd - r (J_n cd)`` (its normal
@@ -398,7 +398,7 @@ class HybridForceControl:
         F_cmd = 0.0
         if self._force_mode:
             ramp = smooth_step((tt - self._t_touch) / self.ramp_time)[0]
-            F_cmd = self._force_law(ramp, dt, F_d, fn)
+            F_r, F_cmd = self._force_law(ramp, dt, F_d, fn)
             # the baseline's load is the arm's to carry too: the identity holds the total
             tau = self._split(est.c, est.dc, est.dc, tau,
                               -F_cmd - float(n @ self._baseline)
@@ -406,7 +406,7 @@ class HybridForceControl:
                               ramp * INTEGRAL_SHARE * F_d,
                               -self._mode_damping * float(n @ est.tip_velocity)
                               * smooth_step((tt - self._t_mode) / self._mode_time)[0],
-                              friction_feed_forward(self.contact, n, vel, F_cmd))
+                              friction_feed_forward(self.contact, n, vel, F_r))
         if not (self._force_mode or contact) and dt > 0:  # the free reading's baseline
             self._baseline += (1.0 - math.exp(-BASELINE_RATIO * self.observer.bandwidth * dt)
                                ) * f_hat
@@ -416,15 +416,15 @@ class HybridForceControl:
         return Tick(q, dq, step.q, step.dq, step.ddq, est.tip, np.asarray(x, float), tau,
                     f_hat)
 
-    def _force_law(self, s: float, dt: float, F_d: float, fn: float) -> float:
-        """``F_r + F_I`` [N] (module docstring) at the ramp's ``s`` (0 at touch-down, 1
+    def _force_law(self, s: float, dt: float, F_d: float, fn: float) -> tuple[float, float]:
+        """``(F_r, F_cmd)`` [N] (module docstring) at the ramp's ``s`` (0 at touch-down, 1
         after ``ramp_time``)."""
         F_r = self._F_touch + s * (F_d - self._F_touch)
         cap = INTEGRAL_SHARE * F_r
         _, k_i, k_f = self._gains
         if self._touching:  # out of contact nothing is measured to integrate
             self._F_I = min(max(self._F_I + dt * k_i * (F_r - fn), -cap), cap)
-        return F_r + self._F_I + k_f * (F_r - fn)
+        return F_r, F_r + self._F_I + k_f * (F_r - fn)
 
     def _split(self, c: np.ndarray, dc: np.ndarray, dc_t: np.ndarray, tau: np.ndarray,
                phi: float, cap: float, mode: float = 0.0,
