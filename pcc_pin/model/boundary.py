@@ -36,8 +36,7 @@ from ..validation import kernel_vector
 CHECKED: Mapping[str, frozenset[str]] = {name: frozenset(args) for name, args in {
     "k_inputs": ("q", "dq", "ddq"),
     "e_forward": ("tau", "ext"),
-    "e_plant_jacobian": ("tau",),
-    "e_plant_reuse": ("tau",),
+    "k_plant_start": ("q", "dq"),
     "e_impedance": ("q", "w", "tau"),
     "e_solve_actuation": ("q", "u"),
     "e_actuation_blocks": ("q",),

@@ -15,9 +15,8 @@ are fresh arrays, never views of ``Data``.
 
 from __future__ import annotations
 
-import math
 import os
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 
 import numpy as np
 import pinocchio as pin
@@ -168,9 +167,8 @@ class Engine:
         self.stamp = 0
         self.W = self.new_work()
         self.xi, self.v, self.a = self.views(self.W)
-        m = self.m
-        self.plant_buffer = K.plant_buffer(self.chart_id, self.P, m)  # e_plant_jacobian's
-        self.plant_pivots = np.empty(m, dtype=np.int64)
+        #: The one-shot steps' ``PlantStepper`` (``ArmState.step``), made at the first.
+        self.stepper = None
         self.W2 = self.new_work()
         _, self.v2, self.a2 = self.views(self.W2)
 
@@ -302,49 +300,6 @@ class Engine:
                                            self.none if dQ is None else dQ)
         m = self.m
         return out[:, :m], out[:, m: 2 * m], out[:, 2 * m:]
-
-    def plant_step(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray, h: float,
-                   W: np.ndarray, views: tuple[np.ndarray, ...],
-                   forces: Callable[[np.ndarray, np.ndarray, int], np.ndarray] | None = None,
-                   reuse: bool = False, method: int = 0
-                   ) -> tuple[np.ndarray, np.ndarray, float, float]:
-        """``(q+, v+, error estimate, largest bend)``: one step of ``h`` of the Rosenbrock-W
-        method ``kernels.plant.METHODS[method]`` (0: RA34PW2, 1: ROS2) from
-        ``(q, dq)`` (``W`` at ``(q, dq, 0)``; ``kernels.e_plant_jacobian``, then
-        ``kernels.e_plant_next`` for each later stage after an RNEA and the joint Jacobians at
-        its point; the error estimate is inf if the step is not finite).
-        ``forces(q, v, stage)``: external generalised forces, ``[Q | dQ/dq | dQ/dqd]`` at
-        the step's start (stage 0) and ``Q`` at the later stages' points (at times
-        ``kernels.plant.METHOD_NODES[method]``). ``reuse``: the inertial terms' derivatives of
-        the last step taken without it (``kernels.e_plant_reuse``: an RNEA and the joint
-        Jacobians instead of ``computeRNEADerivatives``)."""
-        K, m, model, data = self.kernels, self.m, self.model, self.data
-        buf, piv, P = self.plant_buffer, self.plant_pivots, self.P
-        ext = self.none if forces is None else forces(q, dq, 0)
-        if reuse:
-            f0 = pin.rnea(model, data, *views)
-            pin.computeJointJacobians(model, data, views[0])
-            st = K.e_plant_reuse(self.chart_id, method, q, dq, tau, h, W, f0, self.J1, P, ext,
-                                 buf, piv, self.W)
-        else:
-            pin.computeRNEADerivatives(model, data, *views)
-            st = K.e_plant_jacobian(self.chart_id, method, q, dq, tau, h, W, self.tau,
-                                    self.Rq1, self.Rv1, self.MT1, P, ext, buf, piv, self.W)
-        o = K.PLANT_Y * m * m
-        if st > 0:
-            self.check(st, ("q", "dq", "", "tau_a"), (q, dq, None, tau))
-        out = np.empty(2 * m + 2)
-        for i in range(1, K.METHOD_STAGES[method]):
-            if st:  # a stage's point is not a state
-                return buf[o: o + m].copy(), buf[o + m: o + 2 * m].copy(), math.inf, math.nan
-            f = pin.rnea(model, data, self.xi, self.v, self.a)
-            pin.computeJointJacobians(model, data, self.xi)  # after the RNEA: data.J stays valid
-            self.stamp += 2
-            if forces is not None:
-                ext = forces(buf[o: o + m], buf[o + m: o + 2 * m], i)
-            st = K.e_plant_next(self.chart_id, method, i, q, dq, tau, f, self.J1, self.W, P,
-                                ext, h, buf, piv, out)
-        return out[:m], out[m: 2 * m], out.item(2 * m), out.item(2 * m + 1)
 
     def feedforward(self, q: np.ndarray, dq: np.ndarray, dq_des: object, ddq_des: object
                     ) -> np.ndarray:

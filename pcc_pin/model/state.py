@@ -23,6 +23,7 @@ import pinocchio as pin
 
 from ..validation import kernel_vector
 from .loads import Wrenches, wrench_vector
+from .stepper import PlantStepper
 
 if TYPE_CHECKING:
     from .arm import SoftArm
@@ -299,7 +300,9 @@ class ArmState:
         largest ``|(theta_x, theta_y)|`` of ``q+`` (theta_xy)."""
         e = self._e
         tau = e.vector(tau_a, "tau_a")
-        return e.plant_step(self._q, self._dq, tau, float(h), self._W, self._views)
+        if e.stepper is None:
+            e.stepper = PlantStepper(self.arm)
+        return e.stepper.step(self._q, self._dq, tau, float(h))
 
     # -- energy --------------------------------------------------------------------------------
     @property

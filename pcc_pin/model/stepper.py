@@ -7,6 +7,7 @@ from collections.abc import Callable
 from typing import TYPE_CHECKING
 
 import numpy as np
+import pinocchio as pin
 
 from ..errors import InputError, NonFiniteError
 
@@ -17,16 +18,21 @@ if TYPE_CHECKING:
 Forces = Callable[[np.ndarray, np.ndarray, int], np.ndarray]
 #: One attempted step: ``attempt(q, qd, h, forces=None) -> (q+, qd+, err, bend)``.
 Attempt = Callable[..., tuple[np.ndarray, np.ndarray, float, float]]
+#: The stages of one step from the state the work array holds: ``stages(q, qd, h, forces,
+#: reuse) -> (q+, qd+, err, bend)`` (:meth:`PlantStepper.step`).
+Stages = Callable[[np.ndarray, np.ndarray, float, "Forces | None", bool],
+                  tuple[np.ndarray, np.ndarray, float, float]]
 
 
 class PlantStepper:
     """:meth:`~.state.ArmState.step` (RA34PW2, or another of ``kernels.plant.METHODS``:
     ``kernels.e_plant_jacobian``) of one arm from
-    any ``(q, qd)``, on a work array kept between calls (a plant's steps need none of the
-    state's other quantities), with optional external forces: ``forces(q, qd, stage)``, the
+    any ``(q, qd)``, on a work array of its own kept between calls (``kernels.plant_work``:
+    the step's start and stage points, the step matrix, the stages, the inertial derivatives
+    a later step may reuse), with optional external forces: ``forces(q, qd, stage)``, the
     external generalised force ``[Q | dQ/dq | dQ/dqd]`` at the step's start (stage 0; flat,
     ``nq + 2 nq^2``) and ``Q`` at its later stages (at :attr:`nodes`), whose Jacobians enter
-    the step matrix as ``-dQ/dq``, ``-dQ/dqd`` (``Engine.plant_step``).
+    the step matrix as ``-dQ/dq``, ``-dQ/dqd``.
 
     Args:
         arm: the model (its own coordinates; ``PCCPlant``'s is in ``theta_xy``).
@@ -42,14 +48,78 @@ class PlantStepper:
         K = e.kernels
         if method not in K.METHODS:
             raise InputError(f"method must be one of {K.METHODS}, got {method!r}")
-        self._e, self._W = e, e.new_work()
-        self._views = e.views(self._W)
+        self._e = e
         self.method = K.METHODS.index(method)
         #: The times of the step's stages at which ``forces`` is called, fractions of the
         #: step (``kernels.plant.METHOD_NODES``).
         self.nodes = K.METHOD_NODES[self.method]
         #: The order ``p`` of the step's error estimate, ``err ~ h^p``.
         self.error_order = K.METHOD_ERROR_ORDER[self.method]
+        self._PW = PW = K.plant_work(e.chart_id, e.template, e.P, e.n, e.d)
+        o_w, o_w1, o_p, o_b, _, _, o_t, o_piv, _, _ = K.work_offsets(e.chart_id, e.n, e.m)
+        self._tau = PW[o_t: o_piv]
+        self._stages = self._bind(e.views(PW[o_w: o_w1]), e.views(PW[o_w1: o_p]),
+                                  o_b + K.PLANT_Y * e.m * e.m)
+
+    def _bind(self, start: tuple[np.ndarray, ...], point: tuple[np.ndarray, ...], o_y: int
+              ) -> Stages:
+        """The stages of a step (:data:`Stages`) with everything they read bound once: the
+        Pinocchio passes at the start's ``(xi, v, 0)`` (``start``: views of the work array's
+        ``W``) and at each later stage's point (``point``: of ``W1``; the point itself at
+        ``o_y``), the kernels between them (``Engine``'s flat views of ``Data``)."""
+        e, K, PW, m = self._e, self._e.kernels, self._PW, self._e.m
+        model, data, check = e.model, e.data, e.check
+        rnea, jacobians = pin.rnea, pin.computeJointJacobians
+        derivatives = pin.computeRNEADerivatives
+        first, reused, later = K.e_plant_jacobian, K.e_plant_reuse, K.e_plant_next
+        chart, method, n_stages = e.chart_id, self.method, K.METHOD_STAGES[self.method]
+        f, J1, Rq1, Rv1, MT1, none = e.tau, e.J1, e.Rq1, e.Rv1, e.MT1, e.none
+        xi, v, a = start
+        xi1, v1, a1 = point
+        Yq, Yv = PW[o_y: o_y + m], PW[o_y + m: o_y + 2 * m]
+        names, later_stages = ("q", "dq", "", "tau_a"), range(1, n_stages)
+
+        def stages(q: np.ndarray, dq: np.ndarray, h: float, forces: Forces | None,
+                   reuse: bool) -> tuple[np.ndarray, np.ndarray, float, float]:
+            e.stamp += 1  # data.J and the placements are the step's from here on
+            ext = none if forces is None else forces(q, dq, 0)
+            if reuse:
+                rnea(model, data, xi, v, a)
+                jacobians(model, data, xi)
+                st = reused(chart, method, h, f, J1, PW, ext)
+            else:
+                derivatives(model, data, xi, v, a)
+                st = first(chart, method, h, f, Rq1, Rv1, MT1, PW, ext)
+            if st > 0:
+                check(st, names, (q, dq, None, self._tau))
+            out = np.empty(2 * m + 2)
+            for i in later_stages:
+                if st:  # a stage's point is not a state
+                    return Yq.copy(), Yv.copy(), math.inf, math.nan
+                rnea(model, data, xi1, v1, a1)  # its result: data.tau, the view f
+                jacobians(model, data, xi1)
+                if forces is not None:
+                    ext = forces(Yq, Yv, i)
+                st = later(chart, method, i, h, f, J1, PW, ext, out)
+            return out[:m], out[m: 2 * m], out.item(2 * m), out.item(2 * m + 1)
+        return stages
+
+    def step(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray, h: float,
+             forces: Forces | None = None, reuse: bool = False
+             ) -> tuple[np.ndarray, np.ndarray, float, float]:
+        """``(q+, qd+, err, bend)``: one step of ``h`` [s] under ``tau`` (contiguous float64
+        ``(nq,)``) from ``(q, qd)`` (checked: the kernels' status errors; ``forces`` as
+        above; ``reuse``: the inertial derivatives of the last step taken without it,
+        ``kernels.e_plant_reuse``); a stage's point that is not a state gives ``err = inf``.
+
+        Raises:
+            ShapeError, NonFiniteError, ParameterError: ``q``, ``qd`` or ``tau`` of the wrong
+                shape or not finite, a length ``L_i + delta_L_i <= 0``.
+        """
+        e = self._e
+        e.check(e.kernels.k_plant_start(e.chart_id, q, dq, self._PW), ("q", "dq"), (q, dq))
+        self._tau[:] = tau
+        return self._stages(q, dq, h, forces, reuse)
 
     def attempts(self, tau_a: object, tolerance: float = 0.0) -> Attempt:
         """``attempt(q, qd, h, forces=None)``: ``(q+, qd+, err, bend)`` after ``h`` [s] under
@@ -58,23 +128,23 @@ class PlantStepper:
         check for all its calls (a plant's period); a state the kernels refuse (not finite,
         a length ``L_i + delta_L_i <= 0``), a failed solve or forces that fail so give
         ``(q, qd, inf, nan)``. With ``tolerance > 0`` [rad] the first attempt takes the
-        inertial terms' derivatives and the later ones reuse them (``Engine.plant_step``'s
+        inertial terms' derivatives and the later ones reuse them (:meth:`step`'s
         ``reuse``) until one's ``err`` exceeds ``tolerance``: the next takes them afresh.
 
         Raises:
             ShapeError, NonFiniteError: ``tau_a`` of the wrong shape or not finite.
         """
         e = self._e
-        W, views, zero, inputs, chart = self._W, self._views, e.zero, e.k_inputs, e.chart_id
-        tau, plant_step, method = e.vector(tau_a, "tau_a"), e.plant_step, self.method
+        self._tau[:] = e.vector(tau_a, "tau_a")
+        start, chart, PW, stages = e.kernels.k_plant_start, e.chart_id, self._PW, self._stages
         fresh = [True]
 
         def attempt(q: np.ndarray, dq: np.ndarray, h: float, forces: Forces | None = None
                     ) -> tuple[np.ndarray, np.ndarray, float, float]:
             try:
-                if inputs(chart, q, dq, zero, W):
+                if start(chart, q, dq, PW):
                     return q, dq, math.inf, math.nan
-                out = plant_step(q, dq, tau, h, W, views, forces, not fresh[0], method)
+                out = stages(q, dq, h, forces, not fresh[0])
             except (NonFiniteError, np.linalg.LinAlgError, ValueError):
                 fresh[0] = True
                 return q, dq, math.inf, math.nan

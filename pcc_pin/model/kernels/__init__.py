@@ -198,7 +198,9 @@ from .plant import (  # noqa: E402
     e_plant_jacobian,
     e_plant_next,
     e_plant_reuse,
-    plant_buffer,
+    k_plant_start,
+    plant_work,
+    work_offsets,
 )
 from .tables import PT_BELOW, XY_BELOW  # noqa: E402
 
@@ -206,7 +208,7 @@ _timer.cancel()
 
 __all__ = ["LENGTH", "METHOD_ERROR_ORDER", "METHOD_NODES", "METHOD_STAGES", "METHODS",
            "NONFINITE", "NQX", "NS", "PHI_THETA", "PLANT_Y",
-           "buffer_size", "plant_buffer", "PT_BELOW", "ROS2_GAMMA", "ROWS",
+           "buffer_size", "plant_work", "work_offsets", "PT_BELOW", "ROS2_GAMMA", "ROWS",
            "SIZE", "TAIL", "THETA_XY", "XY_BELOW", "e_actuation_blocks", "e_clik", "e_control",
            "e_coriolis", "e_envelope", "e_estimate", "e_feedback",
            "e_read_frames", "k_clamp",
@@ -215,7 +217,8 @@ __all__ = ["LENGTH", "METHOD_ERROR_ORDER", "METHOD_NODES", "METHOD_STAGES", "MET
            "e_link_rhs", "e_link_update", "e_map_derivatives", "e_mass", "e_plant_next",
            "e_plant_jacobian", "e_plant_reuse", "e_shapes", "e_solve_actuation", "e_tip",
            "e_wrenches",
-           "k_control_inputs", "k_feedforward_inputs", "k_inputs", "k_pullback", "offsets",
+           "k_control_inputs", "k_feedforward_inputs", "k_inputs", "k_plant_start",
+           "k_pullback", "offsets",
            "package_stamp", "NOT_SPD", "e_integral", "e_modal_control", "e_modal_gains"]
 
 

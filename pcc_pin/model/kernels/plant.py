@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from .common import _F, _I, _V, _check, _sig, dofs, entry, jit
+from .common import _F, _I, _V, _check, _sig, dofs, entry, jit, offsets
 from .dynamics import _add_stiffness, _impedance_all, id_derivatives, params, stiffness_diagonal
 from .entries import _forward, e_mass, k_inputs, k_pullback
 from .linalg import lu_apply, lu_factor, spd_solve
@@ -102,20 +102,59 @@ PLANT_Y = 3
 
 
 def buffer_size(m: int) -> int:
-    """Length of the plant's work buffer for ``m`` coordinates (``mm = m^2``): ``[LU of S | M
+    """Length of the plant's step buffer for ``m`` coordinates (``mm = m^2``): ``[LU of S | M
     | Q | Y (the stage's point: q, v) | z_1 .. z_4 (q, v each) | dID/dq | dID/dqd | D |
-    k_min]`` (``D`` the damping at the step's start, ``k_min`` of :func:`plant_buffer`)."""
+    k_min]`` (``D`` the damping at the step's start, ``k_min`` of :func:`plant_work`)."""
+    return _buffer_size(m)
+
+
+@jit
+def _buffer_size(m):
     return _derivatives(m) + 3 * m * m + 1
 
 
-def plant_buffer(chart: int, P: np.ndarray, m: int) -> np.ndarray:
-    """A plant's work buffer (:func:`buffer_size`) for the parameters ``P`` (fixed per arm):
-    its last entry ``k_min``, the smallest positive diagonal entry of ``K`` (inf if none; of
-    :func:`velocity_error`), set once here; the kernels write the rest."""
-    buf = np.empty(buffer_size(m))
+@jit
+def work_offsets(chart, n, m):
+    """Offsets in a plant's work array (:func:`plant_work`) of an ``n``-segment arm of ``m``
+    coordinates: ``(W, W1, P, buffer, q, v, tau, pivots, zero, size)``."""
+    size_w = offsets(chart, n)[5]
+    o_w1 = 2 + size_w
+    o_p = o_w1 + size_w
+    o_b = o_p + 6 * n + m + 2
+    o_q = o_b + _buffer_size(m)
+    return 2, o_w1, o_p, o_b, o_q, o_q + m, o_q + 2 * m, o_q + 3 * m, o_q + 4 * m, o_q + 5 * m
+
+
+@jit
+def _parts(chart, PW):
+    """The views of a plant's work array (:func:`plant_work`): ``(W, W1, P, buf, q, v, tau,
+    piv, zero)``."""
+    n = int(PW[0])
+    m = int(PW[1]) * n
+    o_w, o_w1, o_p, o_b, o_q, o_v, o_t, o_piv, o_z, size = work_offsets(chart, n, m)
+    return (PW[o_w: o_w1], PW[o_w1: o_p], PW[o_p: o_b], PW[o_b: o_q], PW[o_q: o_v],
+            PW[o_v: o_t], PW[o_t: o_piv], PW[o_piv: o_z].view(np.int64), PW[o_z: size])
+
+
+def plant_work(chart: int, W: np.ndarray, P: np.ndarray, n: int, d: int) -> np.ndarray:
+    """A plant's work array, all a step's kernels take but the Pinocchio results (one
+    argument: each array argument costs ~0.06 us at the call): ``[n | d | W (the step's
+    start, at (q, v, 0)) | W1 (the stages' points) | P | buffer (:func:`buffer_size`) | q | v
+    | tau | pivots (int64) | zero]``, the two work arrays copies of the arm's template ``W``,
+    ``P`` its parameters (both fixed per arm); the buffer's last entry ``k_min``, the
+    smallest positive diagonal entry of ``K`` (inf if none; of :func:`velocity_error`), set
+    once here; the kernels write the rest (:func:`k_plant_start`: ``W``, ``q``, ``v``; the
+    caller ``tau``; ``zero`` stays zero)."""
+    m = d * n
+    o_w, o_w1, o_p, o_b, o_q, _, _, _, _, size = work_offsets(chart, n, m)
+    PW = np.zeros(size)
+    PW[0], PW[1] = n, d
+    PW[o_w: o_w1] = W
+    PW[o_w1: o_p] = W
+    PW[o_p: o_b] = P
     k = stiffness_diagonal(chart, P, m)
-    buf[-1] = k[k > 0.0].min() if (k > 0.0).any() else math.inf
-    return buf
+    PW[o_q - 1] = k[k > 0.0].min() if (k > 0.0).any() else math.inf
+    return PW
 
 
 @jit
@@ -149,11 +188,11 @@ def _solve(S, M, Q, piv, gh, rq, rv, z):
 
 
 @jit
-def _point(chart, method, i, q, v, h, buf, W1):
+def _point(chart, method, i, q, v, h, buf, W1, zero):
     """Stage ``i``'s point ``Y_i = y + h sum_{j<i} a_ij z_j`` (0-based ``i``; the ``a`` of
     :data:`METHODS` ``[method]``) into ``buf``'s
-    ``Y``, and ``W1`` at ``(Y_q, Y_v, 0)`` (:func:`k_inputs`); -1 if it is not a state (not
-    finite, a length <= 0), else 0."""
+    ``Y``, and ``W1`` at ``(Y_q, Y_v, 0)`` (:func:`k_inputs`; ``zero`` (m) zeros); -1 if it is
+    not a state (not finite, a length <= 0), else 0."""
     m = q.size
     o = PLANT_Y * m * m
     for a in range(m):
@@ -165,11 +204,25 @@ def _point(chart, method, i, q, v, h, buf, W1):
             dv += _A_OF[method, i, j] * buf[z + m + a]
         buf[o + a] = q[a] + h * dq
         buf[o + m + a] = v[a] + h * dv
-    return -1 if k_inputs(chart, buf[o: o + m], buf[o + m: o + 2 * m], np.zeros(m), W1) else 0
+    return -1 if k_inputs(chart, buf[o: o + m], buf[o + m: o + 2 * m], zero, W1) else 0
+
+
+@entry(_sig(_I, _V, _V, _V))
+def k_plant_start(chart, q, dq, PW):
+    """A step's start: the plant's work array ``PW`` (:func:`plant_work`) at ``(q, qd)``:
+    its ``W`` at ``(q, qd, 0)`` (:func:`k_inputs`, whose status it returns: sizes and
+    finiteness of slots 0 and 1, the lengths), its ``q``, ``v`` copies of them."""
+    W, _, _, _, q0, v0, _, _, zero = _parts(chart, PW)
+    st = k_inputs(chart, q, dq, zero, W)
+    if st:
+        return st
+    q0[:] = q
+    v0[:] = dq
+    return 0
 
 
 @jit
-def _plant_stage(chart, method, q, v, tau, h, B, hb, P, ext, buf, piv, W1):
+def _plant_stage(chart, method, q, v, tau, h, B, hb, P, ext, buf, piv, W1, zero):
     """The step matrix and first stage of :func:`e_plant_jacobian` from ``B``, ``hb = C v +
     G`` and the ``dID/dq``, ``dID/dqd`` in ``buf``; stores ``D`` there (for the last stage's
     :func:`velocity_error`)."""
@@ -212,14 +265,16 @@ def _plant_stage(chart, method, q, v, tau, h, B, hb, P, ext, buf, piv, W1):
     for a in range(m):  # z_1 = (I - g h J)^-1 g f(y)
         z[m + a] = x[a, 0]
         z[a] = g * v[a] + gh * x[a, 0]
-    return _point(chart, method, 1, q, v, h, buf, W1)
+    return _point(chart, method, 1, q, v, h, buf, W1, zero)
 
 
-@entry(_sig(_I, _I, _V, _V, _V, _F, _V, _V, _V, _V, _V, _V, _V, _V, "int64[::1]", _V))
-def e_plant_jacobian(chart, method, q, v, tau, h, W, f, Rq1, Rv1, MT1, P, ext, buf, piv, W1):
+@entry(_sig(_I, _I, _F, _V, _V, _V, _V, _V, _V))
+def e_plant_jacobian(chart, method, h, f, Rq1, Rv1, MT1, PW, ext):
     """The plant's step matrix and first stage (``PCCPlant``; ``method`` the index of one of
-    :data:`METHODS`, whose ``gamma`` is ``g`` below), after
-    ``computeRNEADerivatives`` at ``(q, v, 0)`` (``f`` = its ``data.tau``, ``C v + G``).
+    :data:`METHODS`, whose ``gamma`` is ``g`` below) from the plant's work array ``PW``
+    (:func:`plant_work`, after :func:`k_plant_start` at ``(q, v)``; ``tau`` in it checked
+    here, slot 3), after ``computeRNEADerivatives`` at its ``W``'s ``(xi, v, 0)`` (``f`` =
+    its ``data.tau``, ``C v + G``; flat views of ``dtau_dq``, ``dtau_dv``, ``M.T``).
 
     The ODE ``y' = (v, a(q, v))`` has the Jacobian ``[[0, I], [-M^-1 Q, -M^-1 Pv]]`` with the
     residual ``R = ID(q, v, a) + F a + K q + D(q) v - A(q) tau`` of (16), ``M = dR/da = B + F``,
@@ -231,41 +286,41 @@ def e_plant_jacobian(chart, method, q, v, tau, h, W, f, Rq1, Rv1, MT1, P, ext, b
         S z_v = M r_v - g h Q r_q,    z_q = r_q + g h z_v,    S = M + g h Pv + g^2 h^2 Q
 
     and for the first, ``r = g f(y) = g (v, a)``, ``M a = A tau - C v - G - K q - D v``.
-    Writes ``buf`` (:func:`buffer_size`: ``[LU of S | M | Q | Y | z_1 .. z_4 | dID/dq |
+    Writes the buffer (:func:`buffer_size`: ``[LU of S | M | Q | Y | z_1 .. z_4 | dID/dq |
     dID/dqd | D]``, matrices row-major; ``Y = y + h a_21 z_1``, where the second stage
     evaluates ``f``; ``dID/dq``, ``dID/dqd`` for :func:`e_plant_reuse`, ``D`` for
-    :func:`e_plant_next`'s last stage; its last entry ``k_min`` is
-    :func:`plant_buffer`'s), the pivots ``piv`` and ``W1`` at
-    ``(Y_q, Y_v, 0)`` (:func:`k_inputs`; status -1 if ``Y`` is not a state: not finite, or a
-    length <= 0).
+    :func:`e_plant_next`'s last stage), the pivots and ``W1`` at ``(Y_q, Y_v, 0)``
+    (:func:`k_inputs`; status -1 if ``Y`` is not a state: not finite, or a length <= 0).
 
     External forces ``ext = [Q_e (m) | dQ_e/dq | dQ_e/dqd (m^2 each, row-major)]`` (or empty:
     none) enter as ``R - Q_e``: ``Q -= dQ_e/dq``, ``Pv -= dQ_e/dqd`` and ``M a += Q_e``.
     """
+    W, W1, P, buf, q, v, tau, piv, zero = _parts(chart, PW)
     m = q.size
     nv = f.size
     mm = m * m
     st = _check(tau, m, 3)
     if st:
         return st
-    Dq, Dv, B = id_derivatives(chart, q, v, np.zeros(m), W, f, Rq1.reshape((nv, nv)),
+    Dq, Dv, B = id_derivatives(chart, q, v, zero, W, f, Rq1.reshape((nv, nv)),
                                Rv1.reshape((nv, nv)), MT1.reshape((nv, nv)))
     o = _derivatives(m)
     buf[o: o + mm] = Dq.ravel()
     buf[o + mm: o + 2 * mm] = Dv.ravel()
     hb = np.empty(m)
     k_pullback(chart, q, f, W, hb)
-    return _plant_stage(chart, method, q, v, tau, h, B, hb, P, ext, buf, piv, W1)
+    return _plant_stage(chart, method, q, v, tau, h, B, hb, P, ext, buf, piv, W1, zero)
 
 
-@entry(_sig(_I, _I, _V, _V, _V, _F, _V, _V, _V, _V, _V, _V, "int64[::1]", _V))
-def e_plant_reuse(chart, method, q, v, tau, h, W, f, J1, P, ext, buf, piv, W1):
-    """:func:`e_plant_jacobian` with the ``dID/dq``, ``dID/dqd`` it stored in ``buf`` at an
+@entry(_sig(_I, _I, _F, _V, _V, _V, _V))
+def e_plant_reuse(chart, method, h, f, J1, PW, ext):
+    """:func:`e_plant_jacobian` with the ``dID/dq``, ``dID/dqd`` it stored in ``PW`` at an
     earlier state (both methods are W-methods: they keep their order for any approximation of
     the Jacobian), after ``pin.rnea`` (``f``) and ``computeJointJacobians`` (``J1``) at ``W``'s
     ``(xi, v, 0)`` instead of ``computeRNEADerivatives``: ``B`` (:func:`~.entries.e_mass`),
     the springs, damping, actuation and ``ext`` (with its derivatives) are those of ``(q,
     v)``; only the inertial terms' derivatives are stale."""
+    W, W1, P, buf, q, v, tau, piv, zero = _parts(chart, PW)
     m = q.size
     st = _check(tau, m, 3)
     if st:
@@ -273,7 +328,7 @@ def e_plant_reuse(chart, method, q, v, tau, h, W, f, J1, P, ext, buf, piv, W1):
     B = e_mass(chart, q, J1, W)[0]
     hb = np.empty(m)
     k_pullback(chart, q, f, W, hb)
-    return _plant_stage(chart, method, q, v, tau, h, B, hb, P, ext, buf, piv, W1)
+    return _plant_stage(chart, method, q, v, tau, h, B, hb, P, ext, buf, piv, W1, zero)
 
 
 @jit
@@ -310,11 +365,11 @@ def velocity_error(kmin, M, D, ev):
     return out if out < math.inf else 0.0
 
 
-@entry(_sig(_I, _I, _I, _V, _V, _V, _V, _V, _V, _V, _V, _F, _V, "int64[::1]", _V))
-def e_plant_next(chart, method, i, q, v, tau, f, J1, W1, P, ext, h, buf, piv, out):
+@entry(_sig(_I, _I, _I, _F, _V, _V, _V, _V, _V))
+def e_plant_next(chart, method, i, h, f, J1, PW, ext, out):
     """Stage ``i`` (1 to its stages - 1, 0-based) of the plant's step (:data:`METHODS`
-    ``[method]``: ``gamma``, ``a``, ``c``, ``m``, ``e`` its table's; ``buf`` from
-    :func:`e_plant_jacobian` and the earlier stages) at its point ``Y`` in ``buf``, from the
+    ``[method]``: ``gamma``, ``a``, ``c``, ``m``, ``e`` its table's; ``PW`` from
+    :func:`e_plant_jacobian` and the earlier stages) at its point ``Y`` in ``PW``, from the
     forward dynamics ``a(Y)`` (:func:`e_forward` with the external force ``ext`` (m, or
     empty), ``f`` the RNEA and ``J1`` the joint Jacobians at ``W1``'s ``xi``):
     ``z_i = (I - g h J)^-1 g (f(Y) + sum_{j<i} c_ij z_j)``; then the next stage's point
@@ -325,6 +380,7 @@ def e_plant_next(chart, method, i, q, v, tau, f, J1, W1, P, ext, h, buf, piv, ou
     step's local error estimate, ``~ h^3``; inf if ``y+`` is not finite), ``bend`` the largest
     ``|(theta_x, theta_y)|`` of ``q+`` [rad] (theta_xy, ``d`` coordinates per segment). For
     ``"ros2"``: ``y^`` is first order (``e ~ h^2``) and ``err = max |e_q|``."""
+    _, W1, P, buf, q, v, tau, piv, zero = _parts(chart, PW)
     m = q.size
     mm = m * m
     g = _GAMMA_OF[method]
@@ -332,7 +388,7 @@ def e_plant_next(chart, method, i, q, v, tau, f, J1, W1, P, ext, h, buf, piv, ou
     o = PLANT_Y * mm
     fd = np.empty(m * (m + 3))
     _forward(chart, buf[o: o + m], buf[o + m: o + 2 * m], tau, f, J1, W1, P, 0.0,
-             ext if ext.size else np.zeros(m), fd)
+             ext if ext.size else zero, fd)
     rq = np.empty(m)
     rv = np.empty(m)
     for a in range(m):
@@ -350,7 +406,7 @@ def e_plant_next(chart, method, i, q, v, tau, f, J1, W1, P, ext, h, buf, piv, ou
     zi = _stage(m, i)
     _solve(S, M, Q, piv, g * h, rq, rv, buf[zi: zi + 2 * m])
     if i < stages - 1:
-        return _point(chart, method, i + 1, q, v, h, buf, W1)
+        return _point(chart, method, i + 1, q, v, h, buf, W1, zero)
     eq = 0.0
     ev = np.zeros(m)
     total = 0.0
