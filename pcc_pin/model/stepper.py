@@ -56,10 +56,11 @@ class PlantStepper:
         #: The order ``p`` of the step's error estimate, ``err ~ h^p``.
         self.error_order = K.METHOD_ERROR_ORDER[self.method]
         self._PW = PW = K.plant_work(e.chart_id, e.template, e.P, e.n, e.d)
-        o_w, o_w1, o_p, o_b, _, _, o_t, o_piv, _, _ = K.work_offsets(e.chart_id, e.n, e.m)
-        self._tau = PW[o_t: o_piv]
-        self._stages = self._bind(e.views(PW[o_w: o_w1]), e.views(PW[o_w1: o_p]),
-                                  o_b + K.PLANT_Y * e.m * e.m)
+        o = K.work_offsets(e.chart_id, e.n, e.d)
+        self._tau = PW[o[K.TAU]: o[K.TAU + 1]]
+        self._stages = self._bind(e.views(PW[o[K.START]: o[K.POINT]]),
+                                  e.views(PW[o[K.POINT]: o[K.PARAMS]]),
+                                  o[K.BUFFER] + K.PLANT_Y * e.m * e.m)
 
     def _bind(self, start: tuple[np.ndarray, ...], point: tuple[np.ndarray, ...], o_y: int
               ) -> Stages:

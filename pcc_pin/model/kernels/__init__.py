@@ -192,22 +192,30 @@ from .plant import (  # noqa: E402
     METHOD_NODES,
     METHOD_STAGES,
     METHODS,
-    PLANT_Y,
     ROS2_GAMMA,
-    buffer_size,
     e_plant_jacobian,
     e_plant_next,
     e_plant_reuse,
     k_plant_start,
+)
+from .tables import PT_BELOW, XY_BELOW  # noqa: E402
+from .work import (  # noqa: E402
+    BUFFER,
+    PARAMS,
+    PLANT_Y,
+    POINT,
+    START,
+    TAU,
+    buffer_size,
     plant_work,
     work_offsets,
 )
-from .tables import PT_BELOW, XY_BELOW  # noqa: E402
 
 _timer.cancel()
 
 __all__ = ["LENGTH", "METHOD_ERROR_ORDER", "METHOD_NODES", "METHOD_STAGES", "METHODS",
-           "NONFINITE", "NQX", "NS", "PHI_THETA", "PLANT_Y",
+           "NONFINITE", "NQX", "NS", "PHI_THETA", "PLANT_Y", "BUFFER", "PARAMS", "POINT",
+           "START", "TAU",
            "buffer_size", "plant_work", "work_offsets", "PT_BELOW", "ROS2_GAMMA", "ROWS",
            "SIZE", "TAIL", "THETA_XY", "XY_BELOW", "e_actuation_blocks", "e_clik", "e_control",
            "e_coriolis", "e_envelope", "e_estimate", "e_feedback",

@@ -303,12 +303,19 @@ def _twist_rows(psi, dpsi, ddpsi, tw, order, dq2, ddq2, J, Jd, Vq, Aq):
 @jit
 def jm_blocks(chart, q, W):
     """``Jb``, the per-segment blocks (n, R, d) of ``Jm`` from the scalars in ``W`` at
-    ``q``: :func:`blocks` at order 0 without its four other outputs (passing and allocating
-    them cost ~0.3 us of a ``mass_matrix``'s ~5 us at n = 3)."""
+    ``q`` (:func:`jm_blocks_into` a fresh array)."""
+    Jb = np.empty((segments(W), ROWS[chart], dofs(W)))
+    jm_blocks_into(chart, q, W, Jb)
+    return Jb
+
+
+@jit
+def jm_blocks_into(chart, q, W, Jb):
+    """:func:`blocks` at order 0 into ``Jb`` (n, R, d) without its four other outputs
+    (passing and allocating them cost ~0.3 us of a ``mass_matrix``'s ~5 us at n = 3)."""
     n, d = segments(W), dofs(W)
     ax, tw = has_axial(W), twist_slot(W)
     o_s = 2 * n + 3
-    Jb = np.empty((n, ROWS[chart], d))
     for i in range(n):
         if chart == PHI_THETA:
             _pt_jm(W[o_s + 8 * i: o_s + 8 * i + 8], W[i], ax, tw, Jb[i])
@@ -317,7 +324,6 @@ def jm_blocks(chart, q, W):
             if tw >= 0:  # order 0: only the block itself is read and written
                 J = Jb[i]
                 _twist_rows(q[d * i + tw], 0.0, 0.0, tw, 0, q[:2], q[:2], J, J, J, J)
-    return Jb
 
 
 @jit

@@ -110,33 +110,52 @@ def params(P):
 def stiffness_diagonal(chart, P, m):
     """The diagonal of ``K`` (m,) (``K_i = diag(0, k)`` in phi_theta, ``k I`` in theta_xy,
     ``ka`` on ``delta_L``, ``kt`` on ``psi``): ``K`` is diagonal in both charts."""
+    out = np.zeros(m)
+    for a in range(m):
+        out[a] = _stiffness(chart, P, m, a)
+    return out
+
+
+@jit
+def _stiffness(chart, P, m, a):
+    """``K[a, a]`` (:func:`stiffness_diagonal`)."""
     n, tw = int(P[P.size - 1]), int(P[P.size - 2])
     d = m // n
-    out = np.zeros(m)
-    for i in range(n):
-        if chart != PHI_THETA:
-            out[d * i] = P[6 * i]
-        out[d * i + 1] = P[6 * i]
-        if d - (1 if tw >= 0 else 0) == 3:
-            out[d * i + 2] = P[6 * i + 2]
-        if tw >= 0:
-            out[d * i + tw] = P[6 * i + 4]
-    return out
+    i, c = divmod(a, d)
+    if tw >= 0 and c == tw:
+        return P[6 * i + 4]
+    if c == 1 or (c == 0 and chart != PHI_THETA):
+        return P[6 * i]
+    if c == 2 and d - (1 if tw >= 0 else 0) == 3:
+        return P[6 * i + 2]
+    return 0.0
 
 
 @jit
 def _add_stiffness(chart, P, X, c):
     """``X += c K``."""
-    k = stiffness_diagonal(chart, P, X.shape[0])
-    for a in range(X.shape[0]):
-        X[a, a] += c * k[a]
+    m = X.shape[0]
+    for a in range(m):
+        X[a, a] += c * _stiffness(chart, P, m, a)
 
 
 @jit
 def _impedance_all(chart, q, w, tau, P):
+    """:func:`impedance`'s ``(A, D, d(A tau)/dq, d(D w)/dq, rhs)`` in fresh arrays."""
     m = q.size
-    A, Dm, dAt, dDw = np.zeros((m, m)), np.zeros((m, m)), np.zeros((m, m)), np.zeros((m, m))
-    rhs = np.empty(m)
+    return _impedance_into(chart, q, w, tau, P, np.empty(4 * m * m + m))
+
+
+@jit
+def _impedance_into(chart, q, w, tau, P, T):
+    """:func:`impedance`'s ``(A, D, d(A tau)/dq, d(D w)/dq, rhs)`` as views of ``T`` (at
+    least ``4 m^2 + m`` entries; the matrices zeroed first)."""
+    m = q.size
+    mm = m * m
+    T[: 4 * mm] = 0.0
+    X = T[: 4 * mm].reshape((4, m, m))  # (a view costs ~0.03 us: one for the four)
+    A, Dm, dAt, dDw = X[0], X[1], X[2], X[3]
+    rhs = T[4 * mm: 4 * mm + m]
     impedance(chart, q, w, tau, P, A, Dm, dAt, dDw, rhs)
     return A, Dm, dAt, dDw, rhs
 

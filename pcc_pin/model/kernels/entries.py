@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .blocks import blocks, jm_blocks
+from .blocks import blocks, jm_blocks, jm_blocks_into
 from .common import (
     _F,
     _I,
@@ -25,6 +25,7 @@ from .common import (
 from .dynamics import (
     _add_stiffness,
     _impedance_all,
+    _impedance_into,
     id_derivatives,
     impedance,
     params,
@@ -33,6 +34,7 @@ from .dynamics import (
 from .linalg import (
     _dense,
     _left,
+    _mass_work,
     _right,
     mass_from_jacobians,
     point_jacobian,
@@ -82,7 +84,8 @@ def e_mass(chart, q, J1, W):
     nv = J1.size // 6
     Jb = jm_blocks(chart, q, W)
     B, G = np.empty((m, m)), np.empty(m)
-    mass_from_jacobians(chart, J1.reshape((nv, 6)).T, W, Jb, B, G)
+    mass_from_jacobians(chart, J1.reshape((nv, 6)).T, W, Jb, B, G,
+                        np.empty(_mass_work(Jb.shape[0], Jb.shape[2])))
     return B, G
 
 
@@ -125,25 +128,47 @@ def e_coriolis(chart, q, dq, W, MT1, C1):
     return out
 
 
+def forward_work(chart: int, n: int, d: int) -> int:
+    """Length of :func:`_forward`'s scratch ``T`` for ``n`` segments of ``d`` coordinates."""
+    return _forward_work(chart, n, d)
+
+
 @jit
-def _forward(chart, q, dq, tau, f, J1, W, P, h, ext, out):
-    """:func:`e_forward` of checked arguments."""
+def _forward_work(chart, n, d):
+    m = d * n
+    return n * ROWS[chart] * d + _mass_work(n, d) + 6 * m * m + m
+
+
+@jit
+def _forward(chart, q, dq, tau, f, J1, W, P, h, ext, out, T):
+    """:func:`e_forward` of checked arguments (``T``: scratch of :func:`forward_work`
+    entries)."""
     m = q.size
+    mm = m * m
     nv = J1.size // 6
-    B = out[m: m + m * m].reshape((m, m))
-    G = out[m + m * m: 2 * m + m * m]
-    hb = out[2 * m + m * m: 3 * m + m * m]
-    Jb = jm_blocks(chart, q, W)
-    mass_from_jacobians(chart, J1.reshape((nv, 6)).T, W, Jb, B, G)
+    n, d = segments(W), dofs(W)
+    B = out[m: m + mm].reshape((m, m))
+    G = out[m + mm: 2 * m + mm]
+    hb = out[2 * m + mm: 3 * m + mm]
+    o = n * ROWS[chart] * d
+    Jb = T[:o].reshape((n, ROWS[chart], d))
+    jm_blocks_into(chart, q, W, Jb)
+    mass_from_jacobians(chart, J1.reshape((nv, 6)).T, W, Jb, B, G, T[o:])
+    o += _mass_work(n, d)
     k_pullback(chart, q, f, W, hb)
-    A, Dm, dAt, dDw, rhs = _impedance_all(chart, q, dq, tau, P)
-    M = B.copy()
+    A, Dm, dAt, dDw, rhs = _impedance_into(chart, q, dq, tau, P, T[o:])
+    o += 4 * mm + m
+    ML = T[o: o + 2 * mm].reshape((2, m, m))
+    M = ML[0]
+    M[:, :] = B
     o_f = params(P)[1]
     for a in range(m):
-        for b in range(m):
-            M[a, b] += h * Dm[a, b]
+        if h != 0.0:  # (h D and h^2 K: zero in the forward dynamics itself)
+            for b in range(m):
+                M[a, b] += h * Dm[a, b]
         M[a, a] += P[o_f + a]
-    _add_stiffness(chart, P, M, h * h)
+    if h != 0.0:
+        _add_stiffness(chart, P, M, h * h)
     qdd = out[:m].reshape((m, 1))
     for a in range(m):
         qdd[a, 0] = rhs[a] - hb[a] + ext[a]
@@ -151,7 +176,7 @@ def _forward(chart, q, dq, tau, f, J1, W, P, h, ext, out):
         k = stiffness_diagonal(chart, P, m)
         for a in range(m):
             qdd[a, 0] -= h * k[a] * dq[a]
-    spd_solve(M, qdd)
+    spd_solve(M, qdd, ML[1])
 
 
 @entry(_sig(_I, _V, _V, _V, _V, _V, _V, _V, _F, _V, _V))
@@ -170,7 +195,8 @@ def e_forward(chart, q, dq, tau, f, J1, W, P, h, ext, out):
     st = _check2(tau, 3, ext, 3, q.size)
     if st:
         return st
-    _forward(chart, q, dq, tau, f, J1, W, P, h, ext, out)
+    _forward(chart, q, dq, tau, f, J1, W, P, h, ext, out,
+             np.empty(_forward_work(chart, segments(W), dofs(W))))
     return 0
 
 
@@ -222,7 +248,7 @@ def e_forward_derivatives(chart, q, dq, qdd, tau, W, f, Rq1, Rv1, MT1, P, h, dex
     _add_stiffness(chart, P, out[:, :m], -1.0)
     _add_stiffness(chart, P, out[:, m: 2 * m], -h)
     _add_stiffness(chart, P, M, h * h)
-    spd_solve(M, out)
+    spd_solve(M, out, np.empty((m, m)))
     return out
 
 

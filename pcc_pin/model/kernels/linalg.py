@@ -5,9 +5,10 @@ from __future__ import annotations
 
 import math
 
+import numba as nb
 import numpy as np
 
-from .common import MASS_ROWS, ROWS, THETA_XY, jit, offsets, twist_slot
+from .common import _JIT, MASS_ROWS, ROWS, THETA_XY, jit, offsets, twist_slot
 
 
 # ----------------------------------------------------------------------------- products
@@ -58,9 +59,10 @@ def _dense(Jb):
 
 
 @jit
-def _mass_points(chart, J, Jb):
+def _mass_points(chart, J, Jb, Sred, Shalf, P):
     """Per segment, the reduced spatial columns ``Sred = J Jm`` (6, 2) of all its rows and
-    ``Shalf`` of the rows that move its mass point, and the mass point's position ``P``.
+    ``Shalf`` of the rows that move its mass point (the same sums, stopped there), and the
+    mass point's position ``P`` (n, 3), into the arrays given.
 
     ``P`` is read off ``J`` itself: a joint column through ``p`` has ``v_O = p x omega``, so
     for theta_xy's spherical joint at the mass (orthonormal axes ``omega_c``)
@@ -69,26 +71,41 @@ def _mass_points(chart, J, Jb):
     """
     n, R, d = Jb.shape[0], Jb.shape[1], Jb.shape[2]
     Rm = MASS_ROWS[chart]
-    Sred, Shalf, P = np.zeros((n, 6, d)), np.zeros((n, 6, d)), np.zeros((n, 3))
     for j in range(n):
         o = j * R
-        for r in range(R):
-            for c in range(d):
+        for c in range(d):  # six running sums over the rows (in scalars: ~4x faster)
+            s0 = 0.0
+            s1 = 0.0
+            s2 = 0.0
+            s3 = 0.0
+            s4 = 0.0
+            s5 = 0.0
+            for r in range(R):
+                if r == Rm:
+                    Shalf[j, 0, c], Shalf[j, 1, c], Shalf[j, 2, c] = s0, s1, s2
+                    Shalf[j, 3, c], Shalf[j, 4, c], Shalf[j, 5, c] = s3, s4, s5
                 jc = Jb[j, r, c]
                 if jc == 0.0:
                     continue
-                for a in range(6):
-                    x = J[a, o + r] * jc
-                    Sred[j, a, c] += x
-                    if r < Rm:
-                        Shalf[j, a, c] += x
+                s0 += J[0, o + r] * jc
+                s1 += J[1, o + r] * jc
+                s2 += J[2, o + r] * jc
+                s3 += J[3, o + r] * jc
+                s4 += J[4, o + r] * jc
+                s5 += J[5, o + r] * jc
+            Sred[j, 0, c], Sred[j, 1, c], Sred[j, 2, c] = s0, s1, s2
+            Sred[j, 3, c], Sred[j, 4, c], Sred[j, 5, c] = s3, s4, s5
         if chart == THETA_XY:
+            px = 0.0
+            py = 0.0
+            pz = 0.0
             for c in range(4, 7):
                 vx_, vy_, vz_ = J[0, o + c], J[1, o + c], J[2, o + c]
                 wx, wy, wz = J[3, o + c], J[4, o + c], J[5, o + c]
-                P[j, 0] += 0.5 * (wy * vz_ - wz * vy_)
-                P[j, 1] += 0.5 * (wz * vx_ - wx * vz_)
-                P[j, 2] += 0.5 * (wx * vy_ - wy * vx_)
+                px += 0.5 * (wy * vz_ - wz * vy_)
+                py += 0.5 * (wz * vx_ - wx * vz_)
+                pz += 0.5 * (wx * vy_ - wy * vx_)
+            P[j, 0], P[j, 1], P[j, 2] = px, py, pz
         else:
             a4, b4 = o + 3, o + 4
             zx, zy, zz = J[3, a4], J[4, a4], J[5, a4]
@@ -99,7 +116,17 @@ def _mass_points(chart, J, Jb):
             qx, qy, qz = yy * uz_ - yz * uy_, yz * ux_ - yx * uz_, yx * uy_ - yy * ux_
             s = qx * zx + qy * zy + qz * zz
             P[j, 0], P[j, 1], P[j, 2] = px + s * zx, py + s * zy, pz + s * zz
-    return Sred, Shalf, P
+
+
+def mass_work(n: int, d: int) -> int:
+    """Length of :func:`mass_from_jacobians`'s scratch ``T`` for ``n`` segments of ``d``
+    coordinates: ``Sred``, ``Shalf`` (n, 6, d), ``P`` (n, 3), ``Jc`` (3, d n)."""
+    return _mass_work(n, d)
+
+
+@jit
+def _mass_work(n, d):
+    return 12 * n * d + 3 * n + 3 * d * n
 
 
 @jit
@@ -128,7 +155,7 @@ def tip_point(chart, J, n):
     return zy * vz - zz * vy + s * zx, zz * vx - zx * vz + s * zy, zx * vy - zy * vx + s * zz
 
 
-@jit
+@nb.njit(inline="always", **_JIT)
 def point_jacobian(S, p, upto, Jc):
     """``Jc`` (3, m) of a point ``p`` moved by the reduced columns ``S`` (n, 6, d) of segments
     ``0 .. upto`` (``v + omega x p`` per column; the other columns are left as they are)."""
@@ -143,7 +170,7 @@ def point_jacobian(S, p, upto, Jc):
             Jc[2, d * j + c] = lz + wx * py - wy * px
 
 
-@jit
+@nb.njit(inline="always", **_JIT)
 def _add_point_mass(mu, Jc, m, gx, gy, gz, B, G):
     """``B += mu Jc^T Jc`` (upper triangle), ``G -= mu Jc^T g`` over the first ``m`` columns."""
     for a in range(m):
@@ -154,7 +181,7 @@ def _add_point_mass(mu, Jc, m, gx, gy, gz, B, G):
 
 
 @jit
-def mass_from_jacobians(chart, J, W, Jb, B, G):
+def mass_from_jacobians(chart, J, W, Jb, B, G, T):
     """``B = sum_i mu_i Jc_i^T Jc_i`` and ``G = -sum_i mu_i Jc_i^T g`` from Pinocchio's joint
     Jacobians ``J`` (6, nv; world frame, column = (v_O, omega) of each joint motion).
 
@@ -166,14 +193,18 @@ def mass_from_jacobians(chart, J, W, Jb, B, G):
     payload). A twisting arm's segments also carry the polar inertia ``J_i`` of their end
     cross-section about its axis ``z_i`` (the last joint's axis, on the body of ``S_i``):
     ``B += J_i a_i^T a_i`` with ``a_i = z_i^T sum_r omega_r Jm[r, :]`` over the rows up to
-    ``S_i``.
+    ``S_i``. ``T``: scratch of at least :func:`mass_work` entries.
     """
     n, d = Jb.shape[0], Jb.shape[2]
-    Sred, Shalf, P = _mass_points(chart, J, Jb)
+    k = 6 * n * d
+    S2 = T[: 2 * k].reshape((2, n, 6, d))  # (a view costs ~0.03 us: one for both)
+    Sred, Shalf = S2[0], S2[1]
+    P = T[2 * k: 2 * k + 3 * n].reshape((n, 3))
+    Jc = T[2 * k + 3 * n: 2 * k + 3 * n + 3 * d * n].reshape((3, d * n))
+    _mass_points(chart, J, Jb, Sred, Shalf, P)
     B[:, :] = 0.0
     G[:] = 0.0
     gx, gy, gz = W[2 * n], W[2 * n + 1], W[2 * n + 2]
-    Jc = np.empty((3, d * n))
     for i in range(n):
         point_jacobian(Sred, (P[i, 0], P[i, 1], P[i, 2]), i - 1, Jc)
         point_jacobian(Shalf[i: i + 1], (P[i, 0], P[i, 1], P[i, 2]), 0, Jc[:, d * i:])
@@ -250,14 +281,14 @@ def lower_solve(L, X):
 
 
 @jit
-def cholesky_solve(B, rhs, out):
+def cholesky_solve(B, rhs, out, Lc):
     """``out = B^-1 rhs`` for ``rhs`` (m, k) by Cholesky, row-oriented (the inner loops run
     over the k contiguous right-hand sides); ``out`` may be ``rhs``. Returns False, having
     written nothing, if a pivot is not positive (``B`` is SPD but badly conditioned: its
-    eigenvalues span ~1e-7 with point masses, ~1e-16 in phi_theta at theta = 0)."""
+    eigenvalues span ~1e-7 with point masses, ~1e-16 in phi_theta at theta = 0). ``Lc``:
+    (m, m) scratch for the factor (its lower triangle written, the rest not read)."""
     m = B.shape[0]
     kc = rhs.shape[1]
-    Lc = np.zeros((m, m))
     if not cholesky_factor(B, Lc):
         return False
     for i in range(m):
@@ -304,7 +335,7 @@ def lu_apply(LU, piv, rhs):
     m = LU.shape[0]
     kc = rhs.shape[1]
     for j in range(m):  # the row swaps, in order (L holds the rows' final positions)
-        p = piv[j]
+        p = int(piv[j])  # (a plant's pivots are floats: ``work.PIVOTS``)
         if p != j:
             for c in range(kc):
                 rhs[j, c], rhs[p, c] = rhs[p, c], rhs[j, c]
@@ -333,7 +364,8 @@ def lu_solve(S, rhs):
 
 
 @jit
-def spd_solve(M, rhs):
-    """``rhs <- M^-1 rhs``: Cholesky, or LU where a pivot fails (``M`` is kept)."""
-    if not cholesky_solve(M, rhs, rhs):
+def spd_solve(M, rhs, Lc):
+    """``rhs <- M^-1 rhs``: Cholesky, or LU where a pivot fails (``M`` is kept; ``Lc``:
+    (m, m) scratch, :func:`cholesky_solve`)."""
+    if not cholesky_solve(M, rhs, rhs, Lc):
         lu_solve(M.copy(), rhs)

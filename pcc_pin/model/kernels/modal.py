@@ -23,7 +23,7 @@ from .actuation import solve_rows
 from .blocks import jm_blocks
 from .common import _F, _V, THETA_XY, _sig, entry, jit, twist_slot
 from .control import bracket, gain_pair, law_parts
-from .linalg import cholesky_factor, lower_solve, mass_from_jacobians
+from .linalg import _mass_work, cholesky_factor, lower_solve, mass_from_jacobians
 
 #: numba's names of a C-contiguous matrix and of an integer vector.
 _M, _IV = "float64[:, ::1]", "int64[::1]"
@@ -165,7 +165,9 @@ def e_modal_control(L, C, f, f2, W, J1, idx, P, I, out):
     c, dc, cd, dcd = C[:m], C[m: 2 * m], C[2 * m: 3 * m], C[3 * m: 4 * m]
     nv = J1.size // 6
     B, G = np.empty((m, m)), np.empty(m)
-    mass_from_jacobians(THETA_XY, J1.reshape((nv, 6)).T, W, jm_blocks(THETA_XY, c, W), B, G)
+    Jb = jm_blocks(THETA_XY, c, W)
+    mass_from_jacobians(THETA_XY, J1.reshape((nv, 6)).T, W, Jb, B, G,
+                        np.empty(_mass_work(Jb.shape[0], Jb.shape[2])))
     S, Dm = K1.reshape((m, m)).copy(), D1.reshape((m, m)).copy()
     for i in range(m // d):
         o = d * i

@@ -10,10 +10,28 @@ import math
 
 import numpy as np
 
-from .common import _F, _I, _V, _check, _sig, dofs, entry, jit, offsets
-from .dynamics import _add_stiffness, _impedance_all, id_derivatives, params, stiffness_diagonal
-from .entries import _forward, e_mass, k_inputs, k_pullback
-from .linalg import lu_apply, lu_factor, spd_solve
+from .blocks import jm_blocks_into
+from .common import _F, _I, _V, ROWS, _check, _sig, dofs, entry, jit, segments
+from .dynamics import _add_stiffness, _impedance_into, id_derivatives, params
+from .entries import _forward, k_inputs, k_pullback
+from .linalg import lu_apply, lu_factor, mass_from_jacobians, spd_solve
+from .work import (
+    _STAGES,
+    BUFFER,
+    PARAMS,
+    PIVOTS,
+    PLANT_Y,
+    POINT,
+    SCRATCH,
+    START,
+    STATE_Q,
+    STATE_V,
+    TAU,
+    ZERO,
+    _derivatives,
+    _stage,
+    part,
+)
 
 #: ``gamma`` of the two-stage Rosenbrock method ROS2 (``HybridPlant``'s step): a root of
 #: ``gamma^2 - 2 gamma + 1/2 = 0``, the smaller one (smaller error constant; both are
@@ -47,9 +65,8 @@ RA34PW2_B = np.array([2.4212380706095346e-01, -1.2232505839045147e+00, 1.5452602
                       4.3586652150845900e-01])
 RA34PW2_BHAT = np.array([3.7810903145819369e-01, -9.6042292212423178e-02, 0.5,
                          2.1793326075422950e-01])
-# RA34PW2's stages (the most of any method: the buffer's room for ``z_i``) and their times
-# ``c_i = sum_j alpha_ij`` [fractions of ``h``].
-_STAGES = 4
+# RA34PW2's stage times ``c_i = sum_j alpha_ij`` [fractions of ``h``] (its stages, the most
+# of any method: the buffer's room for ``z_i``, are ``.work._STAGES``).
 _NODES = RA34PW2_ALPHA.sum(axis=1)
 # Hairer and Wanner's transformed form (IV.7, (7.25)), which needs no product with W: with
 # u_i = sum_j gamma_ij k_j and z_i = u_i / h,
@@ -96,86 +113,12 @@ _M_OF = np.stack([_M, _ROS2_M])
 _E_OF = np.stack([_E, _ROS2_E])
 #: Each method's stage times ``c_i`` [fractions of ``h``] (ROS2's second stage at ``t + h``).
 METHOD_NODES = (_NODES, np.array([0.0, 1.0]))
-#: Offset of the stage's point ``Y`` in the plant's buffer (:func:`buffer_size`) of ``m``
-#: coordinates: ``PLANT_Y * m * m``.
-PLANT_Y = 3
-
-
-def buffer_size(m: int) -> int:
-    """Length of the plant's step buffer for ``m`` coordinates (``mm = m^2``): ``[LU of S | M
-    | Q | Y (the stage's point: q, v) | z_1 .. z_4 (q, v each) | dID/dq | dID/dqd | D |
-    k_min]`` (``D`` the damping at the step's start, ``k_min`` of :func:`plant_work`)."""
-    return _buffer_size(m)
-
-
 @jit
-def _buffer_size(m):
-    return _derivatives(m) + 3 * m * m + 1
-
-
-@jit
-def work_offsets(chart, n, m):
-    """Offsets in a plant's work array (:func:`plant_work`) of an ``n``-segment arm of ``m``
-    coordinates: ``(W, W1, P, buffer, q, v, tau, pivots, zero, size)``."""
-    size_w = offsets(chart, n)[5]
-    o_w1 = 2 + size_w
-    o_p = o_w1 + size_w
-    o_b = o_p + 6 * n + m + 2
-    o_q = o_b + _buffer_size(m)
-    return 2, o_w1, o_p, o_b, o_q, o_q + m, o_q + 2 * m, o_q + 3 * m, o_q + 4 * m, o_q + 5 * m
-
-
-@jit
-def _parts(chart, PW):
-    """The views of a plant's work array (:func:`plant_work`): ``(W, W1, P, buf, q, v, tau,
-    piv, zero)``."""
-    n = int(PW[0])
-    m = int(PW[1]) * n
-    o_w, o_w1, o_p, o_b, o_q, o_v, o_t, o_piv, o_z, size = work_offsets(chart, n, m)
-    return (PW[o_w: o_w1], PW[o_w1: o_p], PW[o_p: o_b], PW[o_b: o_q], PW[o_q: o_v],
-            PW[o_v: o_t], PW[o_t: o_piv], PW[o_piv: o_z].view(np.int64), PW[o_z: size])
-
-
-def plant_work(chart: int, W: np.ndarray, P: np.ndarray, n: int, d: int) -> np.ndarray:
-    """A plant's work array, all a step's kernels take but the Pinocchio results (one
-    argument: each array argument costs ~0.06 us at the call): ``[n | d | W (the step's
-    start, at (q, v, 0)) | W1 (the stages' points) | P | buffer (:func:`buffer_size`) | q | v
-    | tau | pivots (int64) | zero]``, the two work arrays copies of the arm's template ``W``,
-    ``P`` its parameters (both fixed per arm); the buffer's last entry ``k_min``, the
-    smallest positive diagonal entry of ``K`` (inf if none; of :func:`velocity_error`), set
-    once here; the kernels write the rest (:func:`k_plant_start`: ``W``, ``q``, ``v``; the
-    caller ``tau``; ``zero`` stays zero)."""
-    m = d * n
-    o_w, o_w1, o_p, o_b, o_q, _, _, _, _, size = work_offsets(chart, n, m)
-    PW = np.zeros(size)
-    PW[0], PW[1] = n, d
-    PW[o_w: o_w1] = W
-    PW[o_w1: o_p] = W
-    PW[o_p: o_b] = P
-    k = stiffness_diagonal(chart, P, m)
-    PW[o_q - 1] = k[k > 0.0].min() if (k > 0.0).any() else math.inf
-    return PW
-
-
-@jit
-def _stage(m, j):
-    """Offset of ``z_(j+1)`` (0-based ``j``) in the plant's buffer (:func:`buffer_size`)."""
-    return PLANT_Y * m * m + 2 * m * (j + 1)
-
-
-@jit
-def _derivatives(m):
-    """Offset of ``dID/dq`` in the plant's buffer (:func:`buffer_size`; then ``dID/dqd`` and
-    ``D``, ``m^2`` each, and ``k_min``)."""
-    return _stage(m, _STAGES)
-
-
-@jit
-def _solve(S, M, Q, piv, gh, rq, rv, z):
+def _solve(S, M, Q, piv, gh, rq, rv, z, x):
     """``(I - g h J) z = r`` on ``y = (q, v)`` into ``z = [z_q | z_v]``: ``S z_v = M r_v - g h Q
-    r_q``, ``z_q = r_q + g h z_v`` (:func:`e_plant_jacobian`), ``S`` factored."""
+    r_q``, ``z_q = r_q + g h z_v`` (:func:`e_plant_jacobian`), ``S`` factored (``x``: (m, 1)
+    scratch)."""
     m = rq.size
-    x = np.empty((m, 1))
     for a in range(m):
         acc = 0.0
         for b in range(m):
@@ -212,34 +155,35 @@ def k_plant_start(chart, q, dq, PW):
     """A step's start: the plant's work array ``PW`` (:func:`plant_work`) at ``(q, qd)``:
     its ``W`` at ``(q, qd, 0)`` (:func:`k_inputs`, whose status it returns: sizes and
     finiteness of slots 0 and 1, the lengths), its ``q``, ``v`` copies of them."""
-    W, _, _, _, q0, v0, _, _, zero = _parts(chart, PW)
+    W, zero = part(PW, START), part(PW, ZERO)
     st = k_inputs(chart, q, dq, zero, W)
     if st:
         return st
-    q0[:] = q
-    v0[:] = dq
+    part(PW, STATE_Q)[:] = q
+    part(PW, STATE_V)[:] = dq
     return 0
 
 
 @jit
-def _plant_stage(chart, method, q, v, tau, h, B, hb, P, ext, buf, piv, W1, zero):
+def _plant_stage(chart, method, q, v, tau, h, B, hb, P, ext, buf, piv, W1, zero, T):
     """The step matrix and first stage of :func:`e_plant_jacobian` from ``B``, ``hb = C v +
     G`` and the ``dID/dq``, ``dID/dqd`` in ``buf``; stores ``D`` there (for the last stage's
-    :func:`velocity_error`)."""
+    :func:`velocity_error`); ``T`` scratch (``6 m^2 + 2 m`` entries)."""
     m = q.size
     mm = m * m
     o = _derivatives(m)
-    Dq = buf[o: o + mm].reshape((m, m))
-    Dv = buf[o + mm: o + 2 * mm].reshape((m, m))
-    A, Dm, dAt, dDw, rhs = _impedance_all(chart, q, v, tau, P)
+    DD = buf[o: o + 2 * mm].reshape((2, m, m))
+    Dq, Dv = DD[0], DD[1]
+    A, Dm, dAt, dDw, rhs = _impedance_into(chart, q, v, tau, P, T)
+    Pv = T[4 * mm + m: 5 * mm + m].reshape((m, m))
+    x = T[5 * mm + m: 5 * mm + 2 * m].reshape((m, 1))
     buf[o + 2 * mm: o + 3 * mm] = Dm.ravel()
     o_f = params(P)[1]
     g = _GAMMA_OF[method]
     gh = g * h
-    S = buf[:mm].reshape((m, m))
-    M = buf[mm: 2 * mm].reshape((m, m))
-    Q = buf[2 * mm: 3 * mm].reshape((m, m))
-    Pv = Dv.copy()  # dID/dqd - dQ_e/dqd, then + D below (the order of main's sums)
+    SMQ = buf[: 3 * mm].reshape((3, m, m))  # (a view costs ~0.03 us: one for the three)
+    S, M, Q = SMQ[0], SMQ[1], SMQ[2]
+    Pv[:, :] = Dv  # dID/dqd - dQ_e/dqd, then + D below (the order of main's sums)
     forced = ext.size > 0
     for a in range(m):
         for b in range(m):
@@ -251,7 +195,6 @@ def _plant_stage(chart, method, q, v, tau, h, B, hb, P, ext, buf, piv, W1, zero)
         M[a, a] += P[o_f + a]
     _add_stiffness(chart, P, Q, 1.0)
     z = buf[_stage(m, 0): _stage(m, 1)]
-    x = np.empty((m, 1))
     for a in range(m):
         acc = rhs[a] - hb[a]  # M a
         if forced:
@@ -295,7 +238,10 @@ def e_plant_jacobian(chart, method, h, f, Rq1, Rv1, MT1, PW, ext):
     External forces ``ext = [Q_e (m) | dQ_e/dq | dQ_e/dqd (m^2 each, row-major)]`` (or empty:
     none) enter as ``R - Q_e``: ``Q -= dQ_e/dq``, ``Pv -= dQ_e/dqd`` and ``M a += Q_e``.
     """
-    W, W1, P, buf, q, v, tau, piv, zero = _parts(chart, PW)
+    W, W1, P, buf, T = part(PW, START), part(PW, POINT), part(PW, PARAMS), part(PW, BUFFER), \
+        part(PW, SCRATCH)
+    q, v, tau, piv, zero = part(PW, STATE_Q), part(PW, STATE_V), part(PW, TAU), part(PW, PIVOTS), \
+        part(PW, ZERO)
     m = q.size
     nv = f.size
     mm = m * m
@@ -307,9 +253,9 @@ def e_plant_jacobian(chart, method, h, f, Rq1, Rv1, MT1, PW, ext):
     o = _derivatives(m)
     buf[o: o + mm] = Dq.ravel()
     buf[o + mm: o + 2 * mm] = Dv.ravel()
-    hb = np.empty(m)
+    hb = T[:m]
     k_pullback(chart, q, f, W, hb)
-    return _plant_stage(chart, method, q, v, tau, h, B, hb, P, ext, buf, piv, W1, zero)
+    return _plant_stage(chart, method, q, v, tau, h, B, hb, P, ext, buf, piv, W1, zero, T[m:])
 
 
 @entry(_sig(_I, _I, _F, _V, _V, _V, _V))
@@ -320,19 +266,27 @@ def e_plant_reuse(chart, method, h, f, J1, PW, ext):
     ``(xi, v, 0)`` instead of ``computeRNEADerivatives``: ``B`` (:func:`~.entries.e_mass`),
     the springs, damping, actuation and ``ext`` (with its derivatives) are those of ``(q,
     v)``; only the inertial terms' derivatives are stale."""
-    W, W1, P, buf, q, v, tau, piv, zero = _parts(chart, PW)
+    W, W1, P, buf, T = part(PW, START), part(PW, POINT), part(PW, PARAMS), part(PW, BUFFER), \
+        part(PW, SCRATCH)
+    q, v, tau, piv, zero = part(PW, STATE_Q), part(PW, STATE_V), part(PW, TAU), part(PW, PIVOTS), \
+        part(PW, ZERO)
     m = q.size
+    mm = m * m
     st = _check(tau, m, 3)
     if st:
         return st
-    B = e_mass(chart, q, J1, W)[0]
-    hb = np.empty(m)
+    n, d, R = segments(W), dofs(W), ROWS[chart]
+    B, G, hb = T[:mm].reshape((m, m)), T[mm: mm + m], T[mm + m: mm + 2 * m]
+    o = mm + 2 * m + n * R * d
+    Jb = T[mm + 2 * m: o].reshape((n, R, d))
+    jm_blocks_into(chart, q, W, Jb)
+    mass_from_jacobians(chart, J1.reshape((J1.size // 6, 6)).T, W, Jb, B, G, T[o:])
     k_pullback(chart, q, f, W, hb)
-    return _plant_stage(chart, method, q, v, tau, h, B, hb, P, ext, buf, piv, W1, zero)
+    return _plant_stage(chart, method, q, v, tau, h, B, hb, P, ext, buf, piv, W1, zero, T[o:])
 
 
 @jit
-def velocity_error(kmin, M, D, ev):
+def velocity_error(kmin, M, D, ev, x, Lc):
     """The velocity part of the step's error norm [rad, or m for ``delta_L``]: the swing a
     velocity error ``ev`` makes, ``min(sqrt(ev^T M ev / k_min), max |D^-1 M ev|)``. A mode of
     mass ``b``, damping ``beta`` and stiffness ``k`` answers a velocity error ``dv`` with a
@@ -344,10 +298,10 @@ def velocity_error(kmin, M, D, ev):
     slow mode's velocity error weighs most, and the large velocity errors of the stiff,
     overdamped modes, which a Rosenbrock step leaves at any ``h`` above ``b / beta`` and
     which move nothing, little. The second bound is inf where ``D`` is singular (no damping):
-    the first alone; 0 if no coordinate has a spring (``kmin`` inf) and ``D`` is singular."""
+    the first alone; 0 if no coordinate has a spring (``kmin`` inf) and ``D`` is singular.
+    ``x`` (m, 1) and ``Lc`` (m, m): scratch."""
     m = ev.size
     e = 0.0
-    x = np.empty((m, 1))
     for a in range(m):
         acc = 0.0
         for b in range(m):
@@ -355,7 +309,7 @@ def velocity_error(kmin, M, D, ev):
         e += ev[a] * acc
         x[a, 0] = acc
     energy = math.sqrt(max(e, 0.0) / kmin) if kmin < math.inf else math.inf
-    spd_solve(D, x)
+    spd_solve(D, x, Lc)
     damped = 0.0
     for a in range(m):
         damped = max(damped, abs(x[a, 0]))
@@ -380,17 +334,19 @@ def e_plant_next(chart, method, i, h, f, J1, PW, ext, out):
     step's local error estimate, ``~ h^3``; inf if ``y+`` is not finite), ``bend`` the largest
     ``|(theta_x, theta_y)|`` of ``q+`` [rad] (theta_xy, ``d`` coordinates per segment). For
     ``"ros2"``: ``y^`` is first order (``e ~ h^2``) and ``err = max |e_q|``."""
-    _, W1, P, buf, q, v, tau, piv, zero = _parts(chart, PW)
+    W1, P, buf, T = part(PW, POINT), part(PW, PARAMS), part(PW, BUFFER), part(PW, SCRATCH)
+    q, v, tau, piv, zero = part(PW, STATE_Q), part(PW, STATE_V), part(PW, TAU), part(PW, PIVOTS), \
+        part(PW, ZERO)
     m = q.size
     mm = m * m
     g = _GAMMA_OF[method]
     stages = _STAGES_OF[method]
     o = PLANT_Y * mm
-    fd = np.empty(m * (m + 3))
+    k = m * (m + 3)
+    fd, rq, rv, ev = T[:k], T[k: k + m], T[k + m: k + 2 * m], T[k + 2 * m: k + 3 * m]
+    x = T[k + 3 * m: k + 4 * m].reshape((m, 1))
     _forward(chart, buf[o: o + m], buf[o + m: o + 2 * m], tau, f, J1, W1, P, 0.0,
-             ext if ext.size else zero, fd)
-    rq = np.empty(m)
-    rv = np.empty(m)
+             ext if ext.size else zero, fd, T[k + 5 * m + mm:])
     for a in range(m):
         dq = buf[o + m + a]
         dv = fd[a]
@@ -400,15 +356,14 @@ def e_plant_next(chart, method, i, h, f, J1, PW, ext, out):
             dv += _C_OF[method, i, j] * buf[z + m + a]
         rq[a] = g * dq
         rv[a] = g * dv
-    S = buf[:mm].reshape((m, m))
-    M = buf[mm: 2 * mm].reshape((m, m))
-    Q = buf[2 * mm: 3 * mm].reshape((m, m))
+    SMQ = buf[: 3 * mm].reshape((3, m, m))  # (a view costs ~0.03 us: one for the three)
+    S, M, Q = SMQ[0], SMQ[1], SMQ[2]
     zi = _stage(m, i)
-    _solve(S, M, Q, piv, g * h, rq, rv, buf[zi: zi + 2 * m])
+    _solve(S, M, Q, piv, g * h, rq, rv, buf[zi: zi + 2 * m], x)
     if i < stages - 1:
         return _point(chart, method, i + 1, q, v, h, buf, W1, zero)
     eq = 0.0
-    ev = np.zeros(m)
+    ev[:] = 0.0
     total = 0.0
     for a in range(m):
         yq = 0.0
@@ -429,7 +384,9 @@ def e_plant_next(chart, method, i, h, f, J1, PW, ext, out):
     if _VELOCITY_OF[method]:
         od = _derivatives(m) + 2 * mm
         D = buf[od: od + mm].reshape((m, m))
-        err = max(eq, velocity_error(buf[od + mm], M, D, ev))
+        xe = T[k + 4 * m: k + 5 * m].reshape((m, 1))
+        Lc = T[k + 5 * m: k + 5 * m + mm].reshape((m, m))
+        err = max(eq, velocity_error(buf[od + mm], M, D, ev, xe, Lc))
     d = dofs(W1)
     bend = 0.0
     for k in range(m // d):
