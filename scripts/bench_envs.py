@@ -183,25 +183,26 @@ def main() -> None:
         rd = cpu_us(lambda: pin.computeRNEADerivatives(e.model, e.data, *z), s)
         rn = cpu_us(lambda: pin.rnea(e.model, e.data, *z), s)
         jj = cpu_us(lambda: pin.computeJointJacobians(e.model, e.data, z[0]), s)
-        # the plant step's compiled kernels alone, on the engine's own buffers at the
-        # plant's state (what PlantStepper.step runs around the Pinocchio passes: the first
-        # stage after computeRNEADerivatives, each later stage after an rnea and the joint
-        # Jacobians at its point)
-        K, q, v, method = e.kernels, plant.q, plant.v, plant._stepper.method
-        e.inputs(e.W, q, v, e.zero)
-        pin.computeRNEADerivatives(e.model, e.data, e.xi, e.v, e.a)
-        jac = (e.chart_id, method, q, v, plant.tau_a, 1e-3, e.W, e.tau, e.Rq1, e.Rv1, e.MT1, e.P,
-               e.none, e.plant_buffer, e.plant_pivots, e.W2)
+        # the plant step's compiled kernels alone, on the plant's own work array at its
+        # state (what PlantStepper's stages run around the Pinocchio passes: the start, the
+        # first stage after computeRNEADerivatives, each later stage after an rnea and the
+        # joint Jacobians at its point)
+        K, q, v, stepper = e.kernels, plant.q, plant.v, plant._stepper
+        method, PW = stepper.method, stepper._PW
+        stepper.attempts(plant.tau_a)  # the moments into the work array
+        o = K.work_offsets(e.chart_id, e.n, e.d)
+        xi, vs, acc = e.views(PW[o[K.START]: o[K.POINT]])
+        ks = cpu_us(lambda: K.k_plant_start(e.chart_id, q, v, PW), s)
+        pin.computeRNEADerivatives(e.model, e.data, xi, vs, acc)
+        jac = (e.chart_id, method, 1e-3, e.tau, e.Rq1, e.Rv1, e.MT1, PW, e.none)
         kj = cpu_us(lambda: K.e_plant_jacobian(*jac), s)
-        f = pin.rnea(e.model, e.data, e.xi, e.v, e.a)
-        pin.computeJointJacobians(e.model, e.data, e.xi)
-        reu = (e.chart_id, method, q, v, plant.tau_a, 1e-3, e.W, f, e.J1, e.P, e.none,
-               e.plant_buffer, e.plant_pivots, e.W2)
+        pin.rnea(e.model, e.data, xi, vs, acc)
+        pin.computeJointJacobians(e.model, e.data, xi)
+        reu = (e.chart_id, method, 1e-3, e.tau, e.J1, PW, e.none)
         kr = cpu_us(lambda: K.e_plant_reuse(*reu), s)
         out = np.empty(2 * e.m + 2)
         stages = K.METHOD_STAGES[method] - 1
-        fin = (e.chart_id, method, stages, q, v, plant.tau_a, f, e.J1, e.W2, e.P, e.none, 1e-3,
-               e.plant_buffer, e.plant_pivots, out)
+        fin = (e.chart_id, method, stages, 1e-3, e.tau, e.J1, PW, e.none, out)
         kf = cpu_us(lambda: K.e_plant_next(*fin), s)
         if args.reuse:  # 9 of a period's 10 steps: an rnea and the joint Jacobians instead
             rd, kj = (rd + 9 * (rn + jj)) / 10, (kj + 9 * kr) / 10
@@ -212,10 +213,10 @@ def main() -> None:
               f"rnea {rn:.1f} + {stages} computeJointJacobians {jj:.1f} | {rd + rn + jj:.1f} |")
         step = parts["plant.step(10 ms) = 10 steps of 1 ms"] / 10
         label = "e_plant_jacobian" + (" (1 in 10; else e_plant_reuse)" if args.reuse else "")
-        print(f"| compiled in one 1 ms step: {label} {kj:.1f} + {stages} e_plant_next "
-              f"{kf:.1f} | {kj + kf:.1f} |")
+        print(f"| compiled in one 1 ms step: k_plant_start {ks:.1f} + {label} {kj:.1f} + "
+              f"{stages} e_plant_next {kf:.1f} | {ks + kj + kf:.1f} |")
         print(f"| Python around them in one 1 ms step (the rest) | "
-              f"{step - (rd + rn + jj) - (kj + kf):.1f} |")
+              f"{step - (rd + rn + jj) - (ks + kj + kf):.1f} |")
         floor = 10 * (rd + rn + jj)
         print(f"\nbare Pinocchio floor of an env step (10 plant steps): {floor:.0f} us = "
               f"{1e6 / floor:.0f} env steps/s per core at most")

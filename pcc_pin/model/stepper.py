@@ -20,7 +20,7 @@ Forces = Callable[[np.ndarray, np.ndarray, int], np.ndarray]
 Attempt = Callable[..., tuple[np.ndarray, np.ndarray, float, float]]
 #: The stages of one step from the state the work array holds: ``stages(q, qd, h, forces,
 #: reuse) -> (q+, qd+, err, bend)`` (:meth:`PlantStepper.step`).
-Stages = Callable[[np.ndarray, np.ndarray, float, "Forces | None", bool],
+Stages = Callable[[np.ndarray, np.ndarray, float, Forces | None, bool],
                   tuple[np.ndarray, np.ndarray, float, float]]
 
 
