@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from .common import PHI_THETA, ROWS, dofs, has_axial, jit, segments, twist_slot
+from .common import PHI_THETA, ROWS, dofs, has_axial, inline, jit, segments, twist_slot
 from .maps import turned
 
 
@@ -71,7 +71,7 @@ def pt_blocks(q, dq, ddq, W, f, order, Jb, Jd, Vq, Aq, Ff):
             Ff[i, 2, 1] = b1 * fb
 
 
-@jit
+@inline
 def _pt_jm(S, L, ax, tw, J):
     """The 10xd block of ``Jm`` of one phi_theta segment (scalars ``S``, current length
     ``L``): ``(1, 0)`` and ``(-1, 0)`` in the phi rows, ``c1`` (:func:`pt_blocks`) in the
@@ -88,7 +88,7 @@ def _pt_jm(S, L, ax, tw, J):
         J[9, tw] = 1.0
 
 
-@jit
+@inline
 def _xy_jm(S, tx, ty, L, ax, J):
     """The 11x2 (11xd with ``delta_L``, ``psi``) block of ``Jm`` of one theta_xy segment,
     untwisted: for a spherical joint ``[[-s2 tx ty, -s1 - s2 ty^2], [s1 + s2 tx^2, s2 tx ty],
@@ -309,7 +309,7 @@ def jm_blocks(chart, q, W):
     return Jb
 
 
-@jit
+@inline
 def jm_blocks_into(chart, q, W, Jb):
     """:func:`blocks` at order 0 into ``Jb`` (n, R, d) without its four other outputs
     (passing and allocating them cost ~0.3 us of a ``mass_matrix``'s ~5 us at n = 3)."""

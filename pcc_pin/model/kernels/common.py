@@ -9,6 +9,9 @@ import numba as nb
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
 jit = nb.njit(**_JIT)
+#: A small function inlined into its compiled callers (numba's IR: their reference counts
+#: of the arrays passed are then pruned, ~0.01-0.05 us a call on the plant's path).
+inline = nb.njit(inline="always", **_JIT)
 
 
 #: numba's names of the entry points' argument types: a contiguous vector, an integer, a
@@ -51,32 +54,32 @@ def offsets(chart, n):
     return o_s, o_x, o_v, o_a, o_l, o_l + 2 * n + TAIL
 
 
-@jit
+@inline
 def segments(W):
     """``n``, the number of segments, from the work array."""
     return int(W[W.size - 1])
 
 
-@jit
+@inline
 def dofs(W):
     """``d``, coordinates per segment (the bending pair, then ``delta_L`` and/or ``psi``),
     from ``W``."""
     return int(W[W.size - 2])
 
 
-@jit
+@inline
 def twist_slot(W):
     """Where ``psi`` sits in a segment's coordinates (the last of them; -1: no twist)."""
     return int(W[W.size - 4])
 
 
-@jit
+@inline
 def has_axial(W):
     """Whether the segments carry ``delta_L`` (always right after the bending pair)."""
     return dofs(W) - (1 if twist_slot(W) >= 0 else 0) == 3
 
 
-@jit
+@inline
 def payload(W):
     """The tip payload [kg] (a point mass at ``S_n``'s origin), from ``W``."""
     return W[W.size - 3]
@@ -89,13 +92,13 @@ def payload(W):
 SIZE, NONFINITE, LENGTH = 1, 2, 3
 
 
-@jit
+@inline
 def status(slot, kind):
     """The status code of argument ``slot`` failing with ``kind`` (0 if ``kind`` is 0)."""
     return 4 * slot + kind if kind else 0
 
 
-@jit
+@inline
 def _status(x, m):
     """0 if ``x`` has ``m`` finite entries, :data:`SIZE` if the size differs,
     :data:`NONFINITE` if an entry is NaN or inf (each tested: a sum would overflow)."""
@@ -107,13 +110,13 @@ def _status(x, m):
     return 0
 
 
-@jit
+@inline
 def _check(x, m, slot):
     """The status code of argument ``slot`` (``x``, ``m`` finite entries expected)."""
     return status(slot, _status(x, m))
 
 
-@jit
+@inline
 def _check2(x, sx, y, sy, m):
     """The status of the first of ``x`` (slot ``sx``) and ``y`` (slot ``sy``) that fails
     (``m`` finite entries expected), 0 if neither does."""
@@ -121,7 +124,7 @@ def _check2(x, sx, y, sy, m):
     return st if st else _check(y, m, sy)
 
 
-@jit
+@inline
 def _check3(x, sx, y, sy, z, sz, m):
     """:func:`_check2` of three arguments (a loop over a tuple of them cost ~0.06 us a
     call)."""
@@ -139,7 +142,7 @@ def axial_slot(d):
     return 2 if d == 3 else -1
 
 
-@jit
+@inline
 def set_lengths(q, W, chart):
     """The current lengths ``L0 + delta_L`` into ``W[:n]`` when ``q`` carries ``delta_L``;
     the status (``LENGTH`` of slot 0 unless all are > 0)."""

@@ -8,7 +8,7 @@ import math
 import numpy as np
 
 from .blocks import blocks
-from .common import PHI_THETA, jit
+from .common import PHI_THETA, inline, jit
 from .scalars import xy_actuation_scalars
 
 
@@ -99,7 +99,7 @@ def _twist_row(chart, x, y, psi, w, t0, t1, kt, bt, a0, r, A, Dm, dAt, rhs):
     rhs[r] = u * t0 + v * t1 - kt * psi - bt * w
 
 
-@jit
+@inline
 def params(P):
     """``(n, floor offset)`` of the parameter array ``P`` (:func:`impedance`)."""
     n = int(P[P.size - 1])
@@ -116,7 +116,7 @@ def stiffness_diagonal(chart, P, m):
     return out
 
 
-@jit
+@inline
 def _stiffness(chart, P, m, a):
     """``K[a, a]`` (:func:`stiffness_diagonal`)."""
     n, tw = int(P[P.size - 1]), int(P[P.size - 2])
@@ -131,7 +131,7 @@ def _stiffness(chart, P, m, a):
     return 0.0
 
 
-@jit
+@inline
 def _add_stiffness(chart, P, X, c):
     """``X += c K``."""
     m = X.shape[0]
@@ -146,7 +146,7 @@ def _impedance_all(chart, q, w, tau, P):
     return _impedance_into(chart, q, w, tau, P, np.empty(4 * m * m + m))
 
 
-@jit
+@inline
 def _impedance_into(chart, q, w, tau, P, T):
     """:func:`impedance`'s ``(A, D, d(A tau)/dq, d(D w)/dq, rhs)`` as views of ``T`` (at
     least ``4 m^2 + m`` entries; the matrices zeroed first)."""

@@ -8,7 +8,7 @@ import math
 import numba as nb
 import numpy as np
 
-from .common import _JIT, MASS_ROWS, ROWS, THETA_XY, jit, offsets, twist_slot
+from .common import _JIT, MASS_ROWS, ROWS, THETA_XY, inline, jit, offsets, twist_slot
 
 
 # ----------------------------------------------------------------------------- products
@@ -58,7 +58,7 @@ def _dense(Jb):
     return out
 
 
-@jit
+@inline
 def _mass_points(chart, J, Jb, Sred, Shalf, P):
     """Per segment, the reduced spatial columns ``Sred = J Jm`` (6, 2) of all its rows and
     ``Shalf`` of the rows that move its mass point (the same sums, stopped there), and the
@@ -129,7 +129,7 @@ def _mass_work(n, d):
     return 12 * n * d + 3 * n + 3 * d * n
 
 
-@jit
+@inline
 def tip_point(chart, J, n):
     """The tip ``S_n``'s world position from the joint Jacobians ``J`` (6, nv): a joint column
     through ``p`` has ``v_O = p x omega``, and the last joint(s) pass through the tip
@@ -243,7 +243,7 @@ def _add_polar_inertias(chart, J, W, Sred, B):
 
 
 # ----------------------------------------------------------------------------- solves
-@jit
+@inline
 def cholesky_factor(B, Lc):
     """``B = Lc Lc^T`` into the lower triangle of ``Lc`` (m, m; its upper triangle left as it
     is); False at the first pivot that is not positive."""
@@ -264,7 +264,7 @@ def cholesky_factor(B, Lc):
     return True
 
 
-@jit
+@inline
 def lower_solve(L, X):
     """``X <- L^-1 X`` for lower-triangular ``L`` (m, m) and ``X`` (m, k): forward
     substitution over the rows (the inner loop runs over the k contiguous columns)."""
@@ -280,7 +280,7 @@ def lower_solve(L, X):
             X[i, c] *= d
 
 
-@jit
+@inline
 def cholesky_solve(B, rhs, out, Lc):
     """``out = B^-1 rhs`` for ``rhs`` (m, k) by Cholesky, row-oriented (the inner loops run
     over the k contiguous right-hand sides); ``out`` may be ``rhs``. Returns False, having
@@ -329,7 +329,7 @@ def lu_factor(S, piv):
                     S[i, k] -= w * S[j, k]
 
 
-@jit
+@inline
 def lu_apply(LU, piv, rhs):
     """``rhs <- S^-1 rhs`` (rhs (m, k)) from :func:`lu_factor`'s ``LU``, ``piv``."""
     m = LU.shape[0]
@@ -363,7 +363,7 @@ def lu_solve(S, rhs):
     lu_apply(S, piv, rhs)
 
 
-@jit
+@inline
 def spd_solve(M, rhs, Lc):
     """``rhs <- M^-1 rhs``: Cholesky, or LU where a pivot fails (``M`` is kept; ``Lc``:
     (m, m) scratch, :func:`cholesky_solve`)."""

@@ -11,7 +11,7 @@ import math
 import numpy as np
 
 from .blocks import jm_blocks_into
-from .common import _F, _I, _V, ROWS, _check, _sig, dofs, entry, jit, segments
+from .common import _F, _I, _V, ROWS, _check, _sig, dofs, entry, inline, jit, segments
 from .dynamics import _add_stiffness, _impedance_into, id_derivatives, params
 from .entries import _forward, k_inputs, k_pullback
 from .linalg import lu_apply, lu_factor, mass_from_jacobians, spd_solve
@@ -113,7 +113,7 @@ _M_OF = np.stack([_M, _ROS2_M])
 _E_OF = np.stack([_E, _ROS2_E])
 #: Each method's stage times ``c_i`` [fractions of ``h``] (ROS2's second stage at ``t + h``).
 METHOD_NODES = (_NODES, np.array([0.0, 1.0]))
-@jit
+@inline
 def _solve(S, M, Q, piv, gh, rq, rv, z, x):
     """``(I - g h J) z = r`` on ``y = (q, v)`` into ``z = [z_q | z_v]``: ``S z_v = M r_v - g h Q
     r_q``, ``z_q = r_q + g h z_v`` (:func:`e_plant_jacobian`), ``S`` factored (``x``: (m, 1)
@@ -130,7 +130,7 @@ def _solve(S, M, Q, piv, gh, rq, rv, z, x):
         z[a] = rq[a] + gh * x[a, 0]
 
 
-@jit
+@inline
 def _point(chart, method, i, q, v, h, buf, W1, zero):
     """Stage ``i``'s point ``Y_i = y + h sum_{j<i} a_ij z_j`` (0-based ``i``; the ``a`` of
     :data:`METHODS` ``[method]``) into ``buf``'s

@@ -8,7 +8,7 @@ import math
 import numba as nb
 import numpy as np
 
-from .common import _JIT, jit, offsets
+from .common import _JIT, inline, jit, offsets
 from .dynamics import stiffness_diagonal
 from .entries import forward_work
 
@@ -81,13 +81,13 @@ def plant_work(chart: int, W: np.ndarray, P: np.ndarray, n: int, d: int) -> np.n
     return PW
 
 
-@jit
+@inline
 def _stage(m, j):
     """Offset of ``z_(j+1)`` (0-based ``j``) in the plant's buffer (:func:`buffer_size`)."""
     return PLANT_Y * m * m + 2 * m * (j + 1)
 
 
-@jit
+@inline
 def _derivatives(m):
     """Offset of ``dID/dq`` in the plant's buffer (:func:`buffer_size`; then ``dID/dqd`` and
     ``D``, ``m^2`` each, and ``k_min``)."""
