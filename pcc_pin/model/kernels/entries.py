@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .blocks import blocks, jm_blocks
+from .blocks import blocks, jm_blocks, jm_blocks_into
 from .common import (
     _F,
     _I,
@@ -18,6 +18,7 @@ from .common import (
     _sig,
     dofs,
     entry,
+    inline,
     jit,
     segments,
     set_lengths,
@@ -25,6 +26,7 @@ from .common import (
 from .dynamics import (
     _add_stiffness,
     _impedance_all,
+    _impedance_into,
     id_derivatives,
     impedance,
     params,
@@ -33,6 +35,7 @@ from .dynamics import (
 from .linalg import (
     _dense,
     _left,
+    _mass_work,
     _right,
     mass_from_jacobians,
     point_jacobian,
@@ -45,11 +48,9 @@ from .scalars import pt_shapes, xy_segment
 # ----------------------------------------------------------------------------- entry points
 
 
-@entry(_sig(_I, _V, _V, _V, _V))
-def k_inputs(chart, q, dq, ddq, W):
-    """Scalars and ``(xi, v, a)`` at ``(q, qd, qdd)`` into ``W``; returns the status (sizes
-    and finiteness of slots 0-2; with ``delta_L`` the current lengths ``L0 + delta_L`` go to
-    ``W[:n]`` first, ``LENGTH`` of slot 0 unless all are > 0)."""
+@inline
+def inputs(chart, q, dq, ddq, W):
+    """:func:`k_inputs` (inlined into the compiled callers)."""
     n, d = segments(W), dofs(W)
     m = d * n
     st = _check3(q, 0, dq, 1, ddq, 2, m)
@@ -65,14 +66,28 @@ def k_inputs(chart, q, dq, ddq, W):
     return 0
 
 
-@entry(_sig(_I, _V, _V, _V, _V))
-def k_pullback(chart, q, f, W, out):
-    """``out = Jm^T f`` (2n,) from the scalars in ``W`` (``out`` allocated by the caller: a
-    returned array costs more to hand back from compiled code)."""
+@inline
+def pullback(chart, q, f, W, out):
+    """:func:`k_pullback` (inlined into the compiled callers)."""
     if chart == PHI_THETA:
         pt_pullback(f, W, out)
     else:
         xy_pullback(q, f, W, out)
+
+
+@entry(_sig(_I, _V, _V, _V, _V))
+def k_inputs(chart, q, dq, ddq, W):
+    """Scalars and ``(xi, v, a)`` at ``(q, qd, qdd)`` into ``W``; returns the status (sizes
+    and finiteness of slots 0-2; with ``delta_L`` the current lengths ``L0 + delta_L`` go to
+    ``W[:n]`` first, ``LENGTH`` of slot 0 unless all are > 0)."""
+    return inputs(chart, q, dq, ddq, W)
+
+
+@entry(_sig(_I, _V, _V, _V, _V))
+def k_pullback(chart, q, f, W, out):
+    """``out = Jm^T f`` (2n,) from the scalars in ``W`` (``out`` allocated by the caller: a
+    returned array costs more to hand back from compiled code)."""
+    pullback(chart, q, f, W, out)
 
 
 @entry(_sig(_I, _V, _V, _V))
@@ -82,7 +97,8 @@ def e_mass(chart, q, J1, W):
     nv = J1.size // 6
     Jb = jm_blocks(chart, q, W)
     B, G = np.empty((m, m)), np.empty(m)
-    mass_from_jacobians(chart, J1.reshape((nv, 6)).T, W, Jb, B, G)
+    mass_from_jacobians(chart, J1.reshape((nv, 6)).T, W, Jb, B, G,
+                        np.empty(_mass_work(Jb.shape[0], Jb.shape[2])))
     return B, G
 
 
@@ -125,25 +141,47 @@ def e_coriolis(chart, q, dq, W, MT1, C1):
     return out
 
 
+def forward_work(chart: int, n: int, d: int) -> int:
+    """Length of :func:`_forward`'s scratch ``T`` for ``n`` segments of ``d`` coordinates."""
+    return _forward_work(chart, n, d)
+
+
 @jit
-def _forward(chart, q, dq, tau, f, J1, W, P, h, ext, out):
-    """:func:`e_forward` of checked arguments."""
+def _forward_work(chart, n, d):
+    m = d * n
+    return n * ROWS[chart] * d + _mass_work(n, d) + 6 * m * m + m
+
+
+@inline
+def _forward(chart, q, dq, tau, f, J1, W, P, h, ext, out, T):
+    """:func:`e_forward` of checked arguments (``T``: scratch of :func:`forward_work`
+    entries)."""
     m = q.size
+    mm = m * m
     nv = J1.size // 6
-    B = out[m: m + m * m].reshape((m, m))
-    G = out[m + m * m: 2 * m + m * m]
-    hb = out[2 * m + m * m: 3 * m + m * m]
-    Jb = jm_blocks(chart, q, W)
-    mass_from_jacobians(chart, J1.reshape((nv, 6)).T, W, Jb, B, G)
-    k_pullback(chart, q, f, W, hb)
-    A, Dm, dAt, dDw, rhs = _impedance_all(chart, q, dq, tau, P)
-    M = B.copy()
+    n, d = segments(W), dofs(W)
+    B = out[m: m + mm].reshape((m, m))
+    G = out[m + mm: 2 * m + mm]
+    hb = out[2 * m + mm: 3 * m + mm]
+    o = n * ROWS[chart] * d
+    Jb = T[:o].reshape((n, ROWS[chart], d))
+    jm_blocks_into(chart, q, W, Jb)
+    mass_from_jacobians(chart, J1.reshape((nv, 6)).T, W, Jb, B, G, T[o:])
+    o += _mass_work(n, d)
+    pullback(chart, q, f, W, hb)
+    A, Dm, dAt, dDw, rhs = _impedance_into(chart, q, dq, tau, P, T[o:])
+    o += 4 * mm + m
+    ML = T[o: o + 2 * mm].reshape((2, m, m))
+    M = ML[0]
+    M[:, :] = B
     o_f = params(P)[1]
     for a in range(m):
-        for b in range(m):
-            M[a, b] += h * Dm[a, b]
+        if h != 0.0:  # (h D and h^2 K: zero in the forward dynamics itself)
+            for b in range(m):
+                M[a, b] += h * Dm[a, b]
         M[a, a] += P[o_f + a]
-    _add_stiffness(chart, P, M, h * h)
+    if h != 0.0:
+        _add_stiffness(chart, P, M, h * h)
     qdd = out[:m].reshape((m, 1))
     for a in range(m):
         qdd[a, 0] = rhs[a] - hb[a] + ext[a]
@@ -151,7 +189,7 @@ def _forward(chart, q, dq, tau, f, J1, W, P, h, ext, out):
         k = stiffness_diagonal(chart, P, m)
         for a in range(m):
             qdd[a, 0] -= h * k[a] * dq[a]
-    spd_solve(M, qdd)
+    spd_solve(M, qdd, ML[1])
 
 
 @entry(_sig(_I, _V, _V, _V, _V, _V, _V, _V, _F, _V, _V))
@@ -170,7 +208,8 @@ def e_forward(chart, q, dq, tau, f, J1, W, P, h, ext, out):
     st = _check2(tau, 3, ext, 3, q.size)
     if st:
         return st
-    _forward(chart, q, dq, tau, f, J1, W, P, h, ext, out)
+    _forward(chart, q, dq, tau, f, J1, W, P, h, ext, out,
+             np.empty(_forward_work(chart, segments(W), dofs(W))))
     return 0
 
 
@@ -222,7 +261,7 @@ def e_forward_derivatives(chart, q, dq, qdd, tau, W, f, Rq1, Rv1, MT1, P, h, dex
     _add_stiffness(chart, P, out[:, :m], -1.0)
     _add_stiffness(chart, P, out[:, m: 2 * m], -h)
     _add_stiffness(chart, P, M, h * h)
-    spd_solve(M, out)
+    spd_solve(M, out, np.empty((m, m)))
     return out
 
 
