@@ -13,7 +13,7 @@ from .scalars import xy_actuation_scalars
 
 
 # ----------------------------------------------------------------------------- impedance
-@inline
+@jit
 def impedance(chart, q, w, tau, P, A, Dm, dAt, dDw, rhs):
     """The chart's ``A(q)``, ``D(q)``, ``d(A tau)/dq``, ``d(D w)/dq`` (block-diagonal ``d x d``,
     into zeroed (m, m) arrays) and ``rhs = A tau - K q - D w`` [N m].

@@ -18,7 +18,6 @@ from .common import (
     _sig,
     dofs,
     entry,
-    inline,
     jit,
     segments,
     set_lengths,
@@ -48,9 +47,11 @@ from .scalars import pt_shapes, xy_segment
 # ----------------------------------------------------------------------------- entry points
 
 
-@inline
-def inputs(chart, q, dq, ddq, W):
-    """:func:`k_inputs` (inlined into the compiled callers)."""
+@entry(_sig(_I, _V, _V, _V, _V))
+def k_inputs(chart, q, dq, ddq, W):
+    """Scalars and ``(xi, v, a)`` at ``(q, qd, qdd)`` into ``W``; returns the status (sizes
+    and finiteness of slots 0-2; with ``delta_L`` the current lengths ``L0 + delta_L`` go to
+    ``W[:n]`` first, ``LENGTH`` of slot 0 unless all are > 0)."""
     n, d = segments(W), dofs(W)
     m = d * n
     st = _check3(q, 0, dq, 1, ddq, 2, m)
@@ -66,28 +67,14 @@ def inputs(chart, q, dq, ddq, W):
     return 0
 
 
-@inline
-def pullback(chart, q, f, W, out):
-    """:func:`k_pullback` (inlined into the compiled callers)."""
-    if chart == PHI_THETA:
-        pt_pullback(f, W, out)
-    else:
-        xy_pullback(q, f, W, out)
-
-
-@entry(_sig(_I, _V, _V, _V, _V))
-def k_inputs(chart, q, dq, ddq, W):
-    """Scalars and ``(xi, v, a)`` at ``(q, qd, qdd)`` into ``W``; returns the status (sizes
-    and finiteness of slots 0-2; with ``delta_L`` the current lengths ``L0 + delta_L`` go to
-    ``W[:n]`` first, ``LENGTH`` of slot 0 unless all are > 0)."""
-    return inputs(chart, q, dq, ddq, W)
-
-
 @entry(_sig(_I, _V, _V, _V, _V))
 def k_pullback(chart, q, f, W, out):
     """``out = Jm^T f`` (2n,) from the scalars in ``W`` (``out`` allocated by the caller: a
     returned array costs more to hand back from compiled code)."""
-    pullback(chart, q, f, W, out)
+    if chart == PHI_THETA:
+        pt_pullback(f, W, out)
+    else:
+        xy_pullback(q, f, W, out)
 
 
 @entry(_sig(_I, _V, _V, _V))
@@ -152,7 +139,7 @@ def _forward_work(chart, n, d):
     return n * ROWS[chart] * d + _mass_work(n, d) + 6 * m * m + m
 
 
-@inline
+@jit
 def _forward(chart, q, dq, tau, f, J1, W, P, h, ext, out, T):
     """:func:`e_forward` of checked arguments (``T``: scratch of :func:`forward_work`
     entries)."""
@@ -168,7 +155,7 @@ def _forward(chart, q, dq, tau, f, J1, W, P, h, ext, out, T):
     jm_blocks_into(chart, q, W, Jb)
     mass_from_jacobians(chart, J1.reshape((nv, 6)).T, W, Jb, B, G, T[o:])
     o += _mass_work(n, d)
-    pullback(chart, q, f, W, hb)
+    k_pullback(chart, q, f, W, hb)
     A, Dm, dAt, dDw, rhs = _impedance_into(chart, q, dq, tau, P, T[o:])
     o += 4 * mm + m
     ML = T[o: o + 2 * mm].reshape((2, m, m))

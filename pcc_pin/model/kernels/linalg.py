@@ -180,7 +180,7 @@ def _add_point_mass(mu, Jc, m, gx, gy, gz, B, G):
             B[a, b] += mu * (ja0 * Jc[0, b] + ja1 * Jc[1, b] + ja2 * Jc[2, b])
 
 
-@inline
+@jit
 def mass_from_jacobians(chart, J, W, Jb, B, G, T):
     """``B = sum_i mu_i Jc_i^T Jc_i`` and ``G = -sum_i mu_i Jc_i^T g`` from Pinocchio's joint
     Jacobians ``J`` (6, nv; world frame, column = (v_O, omega) of each joint motion).
@@ -306,7 +306,7 @@ def cholesky_solve(B, rhs, out, Lc):
     return True
 
 
-@inline
+@jit
 def lu_factor(S, piv):
     """``S <- L U`` in place with partial pivoting (row ``j`` swapped with ``piv[j]``): for
     the plant's non-symmetric step matrix, and where Cholesky refused a pivot."""

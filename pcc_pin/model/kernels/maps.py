@@ -7,12 +7,12 @@ import math
 
 import numpy as np
 
-from .common import PHI_THETA, THETA_XY, dofs, has_axial, inline, jit, offsets, segments, twist_slot
+from .common import PHI_THETA, THETA_XY, dofs, has_axial, jit, offsets, segments, twist_slot
 from .scalars import pt_shapes, xy_segment
 
 
 # ----------------------------------------------------------------------------- the map
-@inline
+@jit
 def pt_rnea_inputs(q, dq, ddq, W):
     """``S``, ``xi = m(q)``, ``v = Jm qd``, ``a = Jm qdd + dJm/dt qd`` into ``W`` (phi_theta).
 
@@ -62,7 +62,7 @@ def pt_rnea_inputs(q, dq, ddq, W):
         A[5], A[6], A[7], A[8], A[9] = ddphi, ae, ab, aa, a9
 
 
-@inline
+@jit
 def xy_rnea_inputs(q, dq, ddq, W):
     """``S``, ``xi``, ``v = Jm qd``, ``a = Jm qdd + dJm/dt qd`` into ``W`` (theta_xy).
 
@@ -145,7 +145,7 @@ def twist_last(psi, dpsi, ddpsi, W, ox, ov, oa):
     W[ox + 2], W[ox + 3] = w * sh + ch * z, w * ch - z * sh
 
 
-@inline
+@jit
 def pt_pullback(f, W, out):
     """``out = Jm^T f`` (phi_theta), from the scalars in ``W`` (``delta_L``'s row:
     ``beta (f_b1 + f_b2)``; ``psi``'s: the last joint's ``f``)."""
@@ -166,7 +166,7 @@ def pt_pullback(f, W, out):
             out[d * i + tw] = f[k + 9]
 
 
-@inline
+@jit
 def xy_pullback(q, f, W, out):
     """``out = Jm^T f`` (theta_xy): ``omega . m`` read off the velocity formulas
     (``delta_L``'s row: ``beta (f_b1 + f_b2)``; with twist, the last joint's moment turned

@@ -11,9 +11,9 @@ import math
 import numpy as np
 
 from .blocks import jm_blocks_into
-from .common import _F, _I, _V, ROWS, _check, _sig, dofs, entry, inline, segments
+from .common import _F, _I, _V, ROWS, _check, _sig, dofs, entry, inline, jit, segments
 from .dynamics import _add_stiffness, _impedance_into, id_derivatives, params
-from .entries import _forward, inputs, pullback
+from .entries import _forward, k_inputs, k_pullback
 from .linalg import lu_apply, lu_factor, mass_from_jacobians, spd_solve
 from .work import (
     _STAGES,
@@ -147,7 +147,7 @@ def _point(chart, method, i, q, v, h, buf, W1, zero):
             dv += _A_OF[method, i, j] * buf[z + m + a]
         buf[o + a] = q[a] + h * dq
         buf[o + m + a] = v[a] + h * dv
-    return -1 if inputs(chart, buf[o: o + m], buf[o + m: o + 2 * m], zero, W1) else 0
+    return -1 if k_inputs(chart, buf[o: o + m], buf[o + m: o + 2 * m], zero, W1) else 0
 
 
 @entry(_sig(_I, _V, _V, _V))
@@ -156,7 +156,7 @@ def k_plant_start(chart, q, dq, PW):
     its ``W`` at ``(q, qd, 0)`` (:func:`k_inputs`, whose status it returns: sizes and
     finiteness of slots 0 and 1, the lengths), its ``q``, ``v`` copies of them."""
     W, zero = part(PW, START), part(PW, ZERO)
-    st = inputs(chart, q, dq, zero, W)
+    st = k_inputs(chart, q, dq, zero, W)
     if st:
         return st
     part(PW, STATE_Q)[:] = q
@@ -164,7 +164,7 @@ def k_plant_start(chart, q, dq, PW):
     return 0
 
 
-@inline
+@jit
 def _plant_stage(chart, method, q, v, tau, h, B, hb, P, ext, buf, piv, W1, zero, T):
     """The step matrix and first stage of :func:`e_plant_jacobian` from ``B``, ``hb = C v +
     G`` and the ``dID/dq``, ``dID/dqd`` in ``buf``; stores ``D`` there (for the last stage's
@@ -254,7 +254,7 @@ def e_plant_jacobian(chart, method, h, f, Rq1, Rv1, MT1, PW, ext):
     buf[o: o + mm] = Dq.ravel()
     buf[o + mm: o + 2 * mm] = Dv.ravel()
     hb = T[:m]
-    pullback(chart, q, f, W, hb)
+    k_pullback(chart, q, f, W, hb)
     return _plant_stage(chart, method, q, v, tau, h, B, hb, P, ext, buf, piv, W1, zero, T[m:])
 
 
@@ -281,11 +281,11 @@ def e_plant_reuse(chart, method, h, f, J1, PW, ext):
     Jb = T[mm + 2 * m: o].reshape((n, R, d))
     jm_blocks_into(chart, q, W, Jb)
     mass_from_jacobians(chart, J1.reshape((J1.size // 6, 6)).T, W, Jb, B, G, T[o:])
-    pullback(chart, q, f, W, hb)
+    k_pullback(chart, q, f, W, hb)
     return _plant_stage(chart, method, q, v, tau, h, B, hb, P, ext, buf, piv, W1, zero, T[o:])
 
 
-@inline
+@jit
 def velocity_error(kmin, M, D, ev, x, Lc):
     """The velocity part of the step's error norm [rad, or m for ``delta_L``]: the swing a
     velocity error ``ev`` makes, ``min(sqrt(ev^T M ev / k_min), max |D^-1 M ev|)``. A mode of
