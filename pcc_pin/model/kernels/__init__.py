@@ -26,7 +26,7 @@ function's cache on its own source file only: a change in a callee or in a froze
 defined in another file would leave stale machine code behind (numba PRs #8396 and #9563,
 "extend cache invalidation to other files", were never merged). So this package gives all its
 functions one source stamp, a hash of every module in it (:func:`_install_package_stamp`): any
-edit here recompiles the lot (~25 s once; loading from the cache takes ~0.3-1 s per process).
+edit here recompiles the lot (~2 min once on 2 cores; loading from the cache takes ~0.3-1 s per process).
 The coefficient tables (:mod:`.tables`) are written by ``scripts/derive_spherical_series.py``.
 The package is imported when the first ``SoftArm`` is built, never by ``import pcc_pin``.
 
@@ -138,17 +138,17 @@ _install_package_stamp()
 def _say_compiling() -> None:
     import sys
 
-    # a cold cache (a first install, an update) takes ~30 s here, silently otherwise; only
+    # a cold cache (a first install, an update) takes ~2 min here, silently otherwise; only
     # to a terminal (a captured or logged stderr keeps its lines as the caller wrote them)
     if not sys.stderr.isatty():
         return
-    print("pcc-pin: compiling the model's kernels (numba; once per install, ~30 s) ...",
+    print("pcc-pin: compiling the model's kernels (numba; once per install, ~2 min) ...",
           file=sys.stderr, flush=True)
 
 
 def _announce_slow_load(after: float = 3.0) -> threading.Timer:
     """Say so on stderr if loading the kernels takes longer than ``after`` [s] (loading them
-    from the cache takes ~0.3-1 s; compiling them ~30 s)."""
+    from the cache takes ~0.3-1 s; compiling them ~2 min)."""
     timer = threading.Timer(after, _say_compiling)
     timer.daemon = True
     timer.start()
