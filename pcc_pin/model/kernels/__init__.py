@@ -26,7 +26,8 @@ function's cache on its own source file only: a change in a callee or in a froze
 defined in another file would leave stale machine code behind (numba PRs #8396 and #9563,
 "extend cache invalidation to other files", were never merged). So this package gives all its
 functions one source stamp, a hash of every module in it (:func:`_install_package_stamp`): any
-edit here recompiles the lot (~2 min once on 2 cores; loading from the cache takes ~0.3-1 s per process).
+edit here recompiles the lot (~2 min once on 2 cores; loading from the cache takes ~0.3-1 s
+per process).
 The coefficient tables (:mod:`.tables`) are written by ``scripts/derive_spherical_series.py``.
 The package is imported when the first ``SoftArm`` is built, never by ``import pcc_pin``.
 
