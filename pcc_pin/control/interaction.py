@@ -390,7 +390,7 @@ class HybridForceControl:
             Jd = self._xy.tip_jacobian(self.ik.c)
             vel = Jd @ self.ik.dc
             x = x - (n @ (x - tip)) * n
-            dx = dx + (n @ (vel - Jd @ self.ik.dc) - n @ dx) * n
+            dx = dx - (n @ dx) * n
             ddx = ddx - (n @ ddx) * n
         step = (self.ik.step(dt, tip, x, dx, ddx, vel) if dt > 0
                 else self.ik.hold())
