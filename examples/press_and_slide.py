@@ -83,7 +83,7 @@ def run(coordinates: str, plant_kind: str = "pcc", limit_touch: bool = False
         plant = PCCPlant(arm, scene=scene, record_contacts=True)
         plant.set_state(c0, np.zeros(arm.nq))
     n = np.array([0.0, 0.0, 1.0])
-    v_t = mode_touch_speed(arm, c0, n, FORCE) if limit_touch else None
+    v_t = mode_touch_speed(arm, c0, n, FORCE, touch=p0 - height * n) if limit_touch else None
     task = press_and_slide(p0, n, (1, 0, 0), FORCE, distance=DISTANCE, speed=SPEED,
                            touch_speed=v_t)
     pipe = HybridForceControl(arm, task)

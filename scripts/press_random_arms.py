@@ -10,8 +10,9 @@ more: the force law needs a tip Jacobian of rank 3), each bent at rest by a rand
 plane (1 cm beyond its ball) at 45 degrees between its own axis and the direction in which the
 arm is most compliant at the tip (the largest eigenvector of ``J K^-1 J^T``, made normal to
 the axis): a posture that can press, touching with the tip ball first, at
-:func:`~pcc_pin.control.contact_mode.touch_speed` of the contact mode's inertia at rest
-(an impact peaking at the set force; ``--no-touch-limit``: at the approach's own ~17 mm/s).
+:func:`~pcc_pin.control.contact_mode.mode_touch_speed` at the touch-down's posture (the
+contact mode's inertia and the approach's drive through the arm's own damping: an impact
+peaking at most at the set force; ``--no-touch-limit``: at the approach's own ~17 mm/s).
 The slide is along the plane. Plant steps of 0.5 ms: at 1 ms the plant's own integration
 error on heavy random arms reads in the observer as up to ~0.07 N, above the contact
 detector's 0.05 N.
@@ -114,7 +115,7 @@ def draw(seed: int, i: int, limit_touch: bool = True, **keywords: float) -> Draw
         scene = sc.Scene([sc.plane(p0 + (h + r) * a, -a)])
         plant = PCCPlant(arm, 5e-4, scene=scene, record_contacts=True)
         plant.set_state(c0, np.zeros(arm.nq))
-        v_t = mode_touch_speed(arm, c0, -a, FORCE) if limit_touch else None
+        v_t = mode_touch_speed(arm, c0, -a, FORCE, touch=p0 + h * a) if limit_touch else None
         task = press_and_slide(p0, -a, np.cross(a, u), FORCE,
                                **{"distance": DISTANCE, "touch_speed": v_t, **keywords})
         touching = plant.contacts()

@@ -3,11 +3,14 @@ projection and the mass matrix built here, and the contact law's slope by differ
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from pcc_pin.control.contact_mode import (
     FRICTION_CREEP,
     contact_stiffness,
+    drive_damping,
     friction_feed_forward,
     mode_damping,
     mode_direction,
@@ -86,6 +89,67 @@ def test_touch_speed_peaks_at_the_asked_force() -> None:
         assert abs(peak(v) - ratio * F) < 2e-3 * ratio * F
     v1 = touch_speed(law, F, m)
     assert abs(peak(3.0 * v1) / F - 3.0 ** (2 * 1.5 / 2.5)) < 1e-2
+
+
+def test_touch_speed_with_a_drive_bounds_the_peak() -> None:
+    """A mass driven against a damper at the touch speed (the drive ``d v`` held on after the
+    touch, as the settling controller's feed-forward of the arm's own damping is until the
+    detector switches) meeting the undissipated Hertz law, integrated here (semi-implicit
+    Euler): the peak stays at or below the asked force whatever the damping (the energy bound),
+    reaches it without damping, and is at least the drive ``d v`` (where the force creeps up to
+    it); without the damping in the speed, a damping-dominated touch-down peaks at ``d v``,
+    here ~2x the asked force (seed 1798155996 arm 1's mechanism)."""
+    law = ContactModel(stiffness=2.0e5, dissipation=0.0)
+    F = 0.5
+    k_c = contact_stiffness(law, F)
+
+    def peak(m: float, d: float, v: float) -> float:
+        x, dx, top = 0.0, v, 0.0
+        dt = min(m / d if d else 1.0, math.sqrt(m / k_c), d / k_c if d else 1.0) / 200.0
+        for _ in range(400_000):
+            f = law.stiffness * max(x, 0.0) ** law.exponent
+            top = max(top, f)
+            dx += (d * (v - dx) - f) / m * dt
+            x += dx * dt
+            if x < 0.0 or (dx <= 0.0 and d == 0.0):
+                break
+        return top
+
+    for m, d in ((0.2, 0.0), (0.2, 5.0), (0.2, 50.0), (0.01, 50.0)):
+        v = touch_speed(law, F, m, damping=d)
+        top = peak(m, d, v)
+        assert top <= F * (1.0 + 2e-3)
+        assert top >= 0.99 * d * v
+        if d == 0.0:
+            assert abs(top - F) < 2e-3 * F
+    assert abs(touch_speed(law, F, 0.0, damping=50.0) - F / (2.5 * 50.0)) < 1e-12
+    v0 = touch_speed(law, F, 0.2)  # the inertia alone: the drive is 1.9 x the asked force
+    assert peak(0.2, 50.0, v0) > 1.8 * F
+
+
+def test_drive_damping_is_the_settling_controllers_push_on_the_normal_row() -> None:
+    """On a random arm at a random bent posture, for a random normal: the settling
+    controller tracking, without error, the least-squares posture rate that moves the tip
+    along ``-n`` at 5 mm/s (built here) loads the force law's normal row ``r^T`` (built
+    here) with ``d v`` (its feed-forward of the arm's own damping, the Coriolis part
+    second order in ``v``): what the switch to force control takes away at once."""
+    rng = np.random.default_rng(1798160000)
+    arm = random_arm(rng, ArmRanges(segments=(3, 5))).build(coordinates="theta_xy")
+    c = rng.uniform(-0.6, 0.6, arm.nq)
+    n = rng.normal(size=3)
+    n /= np.linalg.norm(n)
+    s = arm.evaluate(c, np.zeros(arm.nq))
+    J = s.J
+    Kinv = np.linalg.inv(arm.stiffness_matrix())
+    r = Kinv @ J.T @ np.linalg.solve(J @ Kinv @ J.T, n)
+    v = 5e-3
+    dc = np.linalg.lstsq(J, -v * n, rcond=None)[0]
+    ctl = PccController(arm)
+    u = s.A @ ctl.torque_curvature(c, dc, c, dc, np.zeros(arm.nq))
+    load = float(r @ (u - s.G - s.K @ c))
+    d = drive_damping(arm, c, n)
+    assert d > 0.0
+    assert abs(abs(load) - d * v) < 1e-2 * d * v
 
 
 def test_friction_feed_forward_is_coulombs_along_the_plan_and_off_the_normal_row() -> None:

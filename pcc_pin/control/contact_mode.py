@@ -49,9 +49,26 @@ plane, so the static force identity and the slide are untouched.
 
 What no damping after the detector removes is the first impact: the mode meets the plane
 with the approach's speed ``v`` and, before the damping acts, converts ``m_w v^2 / 2`` into
-the contact's potential (``~ v sqrt(k_c m_w)`` of force). :func:`touch_speed` is the speed
-that keeps that peak at a given force; :func:`~pcc_pin.control.force_task.press_and_slide`
-(``touch_speed=``) meets the surface at it.
+the contact's potential (``~ v sqrt(k_c m_w)`` of force). Nor is the arm's inertia all that
+the approach brings: the settling controller moves the posture at ``cd_v v``
+(``J cd_v = n``) against the arm's own damping by feeding that damping forward, a push on
+the force law's normal row of ``d v``, ``d = |r^T D cd_v|`` (:func:`drive_damping`; 1-120 N
+s/m on the draws that ``scripts/press_random_arms.py`` presses, largest where ``r`` is, near
+the arm's most compliant directions) that stays on the contact until the detector switches
+(the path goes on into the plane), and the switch replaces it at once by the force law's
+``-phi`` (from the observer's lagging estimate). Measured on seed 1798155996 arm 1 of
+``scripts/press_random_arms.py`` (0.26 kg, ``m_w`` 0.20 kg, ``d`` 50 N s/m at the
+touch-down's posture, 0.12 kg and 20 N s/m at rest), touching at 28 mm/s (planned 32 mm/s:
+the inertia alone): the contact force rose to 0.42 N under the 1.4 N push, the switch took
+1.6 N off the normal row in one tick, the tip left the plane at 133 mm/s (5x its approach)
+and bounced on it at 19 Hz (the soft middle segment, ``k`` 0.36 N m/rad, swinging) with
+peaks of 0.85 and 1.77 N (3.5x). With the drive held after the touch the mode is
+``m x'' = d (v - x') - F(x)``, and ``E = m x'^2 / 2 + V(x) - d v x`` (``V`` the contact's
+potential) does not grow (``dE/dt = -d x'^2``): :func:`touch_speed` is the speed at which
+that bound peaks at the set force, so the push and the step the switch takes off are at most
+``F_d / (e + 1)`` too; :func:`mode_touch_speed` takes ``m_w`` and ``d`` at the posture where
+the tip touches; :func:`~pcc_pin.control.force_task.press_and_slide` (``touch_speed=``)
+meets the surface at it. On the draw above 3.9 mm/s: 1.3x at touch-down, stable.
 
 **The slide's friction.** Coulomb friction ``mu F`` resists the slide at the tip; without a
 feed-forward only the posture loop's tangential tip stiffness ``k_t`` overcomes it, by a lag
@@ -87,6 +104,7 @@ from ..errors import InputError
 from ..model.arm import SoftArm
 from ..sim.contact import ContactModel
 from .controller import PccController
+from .ik import nearest_reachable
 from .press_check import normal_inverse
 
 #: The commanded tangential tip speed ``v_c`` [m/s] at which :func:`friction_feed_forward`
@@ -131,39 +149,72 @@ def mode_damping(k_c: float, m_w: float, beta: float, rate: float = math.inf) ->
     return max(0.0, min(2.0 * math.sqrt(k_c * m_w) - beta, m_w * rate))
 
 
-def touch_speed(contact: ContactModel, force: float, m: float, peak: float = 1.0) -> float:
-    """The normal speed [m/s] at which a mass ``m`` [kg] meeting ``contact``'s undissipated
-    law ``F = k delta^e`` peaks at ``peak x force`` [N]: the impact's energy balance
-    ``m v^2 / 2 = k delta^(e+1) / (e+1)`` at the peak ``F_p = k delta^e`` gives, with
-    ``k_c = dF/ddelta`` at ``F_p`` (:func:`contact_stiffness`),
+def touch_speed(contact: ContactModel, force: float, m: float, peak: float = 1.0,
+                damping: float = 0.0) -> float:
+    """The normal speed [m/s] at which a mass ``m`` [kg] >= 0, driven at that speed against a
+    damping ``d`` = ``damping`` [N s/m] >= 0 (the drive ``p = d v`` stays on after the
+    touch) and meeting ``contact``'s undissipated law ``F = k delta^e``, peaks at most at
+    ``F_p = peak x force`` [N] (module docstring): with ``E = m x'^2 / 2 + V(x) - p x``
+    (``V = k x^(e+1) / (e+1)``, ``dE/dt = -d x'^2 <= 0``) the peak ``x_p = (F_p / k)^(1/e)``
+    needs ``x_p (F_p / (e + 1) - d v) >= m v^2 / 2``, whose root is
 
-        v = sqrt(2 e / (e + 1)) F_p / sqrt(k_c(F_p) m)
+        v = 2 a / (d x_p + sqrt((d x_p)^2 + 2 m a)),    a = F_p x_p / (e + 1);
 
-    (``F_p = v sqrt(k m)`` for the linear ``e = 1``; the peak grows as ``v^(2e/(e+1))``).
-    The contact's dissipation only lowers the peak. With ``m`` the contact mode's ``m_w``
-    (:func:`mode_direction`, ``>= lambda``) and ``peak = 1`` a touch-down at this speed
-    stays below ``2 F_d`` even with the set force already on (the ramp starts at 0)."""
-    if not (m > 0.0 and force > 0.0 and peak > 0.0):
-        raise InputError(f"m [kg], force [N] and peak must be > 0, got {m}, {force}, {peak}")
+    ``d = 0``: ``v = sqrt(2 e / (e + 1)) F_p / sqrt(k_c(F_p) m)`` (``k_c = dF/ddelta``,
+    :func:`contact_stiffness`; ``F_p = v sqrt(k m)`` for the linear ``e = 1``; the peak grows
+    as ``v^(2e/(e+1))``); ``m = 0``: ``v = F_p / ((e + 1) d)`` (the bound ignores the drive's
+    own damping, so it is conservative by up to ``e + 1`` where the damping dominates: there
+    the force only creeps up to ``p``). The contact's dissipation only lowers the peak. With
+    ``peak = 1`` a touch-down at this speed stays below ``2 F_d`` even with the set force
+    already on (the ramp starts at 0)."""
+    if not (m >= 0.0 and damping >= 0.0 and m + damping > 0.0 and force > 0.0 and peak > 0.0):
+        raise InputError("m [kg] and damping [N s/m] must be >= 0, not both 0, force [N] and "
+                         f"peak > 0, got {m}, {damping}, {force}, {peak}")
     e, f_p = contact.exponent, peak * force
-    return math.sqrt(2.0 * e / (e + 1.0)) * f_p / math.sqrt(contact_stiffness(contact, f_p) * m)
+    x_p = (f_p / contact.stiffness) ** (1.0 / e)
+    a = f_p * x_p / (e + 1.0)
+    dx = damping * x_p
+    return 2.0 * a / (dx + math.sqrt(dx * dx + 2.0 * m * a))
+
+
+def drive_damping(arm: SoftArm, c: np.ndarray, normal: np.ndarray) -> float:
+    """``d = |r^T D cd_v|`` [N s/m] (module docstring): the arm's own damping ``D`` (at the
+    curvature vectors ``c`` of ``arm``'s ``theta_xy`` chart) of the least-squares posture
+    rate ``cd_v = J^+ n`` that moves the tip at unit speed along the unit ``normal`` (3,)
+    (the IK's, its damping aside), read in the force law's normal row ``r``
+    (:func:`~.press_check.normal_inverse`): the settling controller's feed-forward of that
+    damping, ``d v``, is what pushes an approach at ``v`` on into the surface."""
+    xy = arm.with_coordinates("theta_xy")
+    n = np.asarray(normal, float)
+    s = xy.evaluate(c)
+    r = normal_inverse(s.J, np.linalg.inv(xy.stiffness_matrix()), n)
+    return abs(float(r @ s.D @ (np.linalg.pinv(s.J) @ n)))
 
 
 def mode_touch_speed(arm: SoftArm, c: np.ndarray, normal: np.ndarray, force: float,
                      contact: ContactModel | None = None,
-                     controller: PccController | None = None) -> float:
+                     controller: PccController | None = None,
+                     touch: np.ndarray | None = None) -> float:
     """:func:`touch_speed` [m/s] (``peak = 1``) of the contact mode's inertia ``m_w``
-    (:func:`mode_direction`) at the curvature vectors ``c`` of ``arm`` (its ``theta_xy``
-    chart), for the plane's unit ``normal`` (3,) and the set ``force`` [N]; ``contact``
-    default :meth:`ContactModel.for_arm`, ``controller`` (whose joint stiffness ``S`` shapes
-    the mode) default ``PccController(arm)``, HybridForceControl's."""
+    (:func:`mode_direction`) and the approach's drive :func:`drive_damping`, both at the
+    posture where the tip touches: the curvature vectors ``c`` of ``arm`` (its ``theta_xy``
+    chart), or, with ``touch`` (3,) [m] the tip's point at touch-down, the posture nearest
+    it from ``c`` (:func:`~pcc_pin.control.ik.nearest_reachable`: both vary fast with the
+    posture near the arm's most compliant directions, 0.12 -> 0.20 kg and 20 -> 48 N s/m
+    over a 1 cm approach on seed 1798155996 arm 1 of ``scripts/press_random_arms.py``); for
+    the plane's unit ``normal`` (3,) and the set ``force`` [N]; ``contact`` default
+    :meth:`ContactModel.for_arm`, ``controller`` (whose joint stiffness ``S`` shapes the
+    mode) default ``PccController(arm)``, HybridForceControl's."""
     xy = arm.with_coordinates("theta_xy")
     n = np.asarray(normal, float)
+    if touch is not None:
+        c = nearest_reachable(xy, np.asarray(touch, float), start=np.asarray(c, float))[0]
     J = xy.tip_jacobian(c)
     r = normal_inverse(J, np.linalg.inv(xy.stiffness_matrix()), n)
     S = (controller or PccController(arm)).joint_stiffness(c)
     m_w = mode_direction(xy.evaluate(c).B, n @ J, S, r)[1]
-    return touch_speed(contact or ContactModel.for_arm(arm), force, m_w)
+    return touch_speed(contact or ContactModel.for_arm(arm), force, m_w,
+                       damping=drive_damping(arm, c, n))
 
 
 def friction_feed_forward(contact: ContactModel, normal: np.ndarray, velocity: np.ndarray,
