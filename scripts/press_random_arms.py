@@ -35,7 +35,8 @@ force touched 0 while sliding). The done-when's tighter figures are printed besi
 touch-down peak (the issue's 2x) and the slide's worst error (5 % on the Sec. VI arm).
 Prints per arm the verdict or the divergence, "refused" where HybridForceControl's checks
 before the run raise (the path out of reach, or the contact phase's plan loads the force
-law's normal row above what it covers: :func:`~pcc_pin.control.press_check.check_press`),
+law's normal row above what it covers, or the arm is stiffer along the normal than the contact:
+:func:`~pcc_pin.control.press_check.check_press`),
 or that the draw is invalid (its plane cuts the bent arm at rest in every posture drawn), the
 peak normal force and the touch-down's (measured on the plant), the worst deviation from
 0.5 N after the touch-down's settling and while sliding, the wall time.
@@ -55,7 +56,7 @@ from pcc_pin.control.contact_mode import mode_touch_speed
 from pcc_pin.control.estimation import ConfigurationEstimator
 from pcc_pin.control.force_task import ForceTask, press_and_slide
 from pcc_pin.control.interaction import HybridForceControl
-from pcc_pin.errors import PccPinError
+from pcc_pin.errors import ContactError, PccPinError
 from pcc_pin.model.arm import SoftArm
 from pcc_pin.sim import scene as sc
 from pcc_pin.sim.pcc_plant import PCCPlant
@@ -115,7 +116,10 @@ def draw(seed: int, i: int, limit_touch: bool = True, **keywords: float) -> Draw
         scene = sc.Scene([sc.plane(p0 + (h + r) * a, -a)])
         plant = PCCPlant(arm, 5e-4, scene=scene, record_contacts=True)
         plant.set_state(c0, np.zeros(arm.nq))
-        v_t = mode_touch_speed(arm, c0, -a, FORCE, touch=p0 + h * a) if limit_touch else None
+        try:
+            v_t = mode_touch_speed(arm, c0, -a, FORCE, touch=p0 + h * a) if limit_touch else None
+        except ContactError:  # stiffer along the normal than the contact: check_press refuses
+            v_t = None
         task = press_and_slide(p0, -a, np.cross(a, u), FORCE,
                                **{"distance": DISTANCE, "touch_speed": v_t, **keywords})
         touching = plant.contacts()

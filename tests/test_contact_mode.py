@@ -9,7 +9,6 @@ import numpy as np
 
 from pcc_pin.control.contact_mode import (
     FRICTION_CREEP,
-    contact_stiffness,
     drive_damping,
     friction_feed_forward,
     mode_damping,
@@ -17,7 +16,7 @@ from pcc_pin.control.contact_mode import (
     touch_speed,
 )
 from pcc_pin.control.controller import PccController
-from pcc_pin.control.press_check import normal_inverse
+from pcc_pin.control.press_check import contact_stiffness, normal_inverse
 from pcc_pin.sim.contact import ContactModel
 from pcc_pin.studies.grids import ArmRanges, random_arm
 

@@ -105,7 +105,7 @@ from ..model.arm import SoftArm
 from ..sim.contact import ContactModel
 from .controller import PccController
 from .ik import nearest_reachable
-from .press_check import normal_inverse
+from .press_check import check_normal_stiffness, contact_stiffness, normal_inverse
 
 #: The commanded tangential tip speed ``v_c`` [m/s] at which :func:`friction_feed_forward`
 #: reaches ``tanh(1)`` = 76 % of ``mu F`` (a choice, measured on ``examples/press_and_slide.py``,
@@ -115,13 +115,6 @@ FRICTION_CREEP = 3e-3
 #: Smallest ``(m_w - lambda) / m_w`` for which the mode is told from the tip's own (below it
 #: :func:`mode_direction` returns ``g = 0``).
 SEPARATION = 1e-3
-
-
-def contact_stiffness(contact: ContactModel, force: float) -> float:
-    """``k_c = dF/ddelta = e k^(1/e) F^(1 - 1/e)`` [N/m] of ``contact``'s normal law at the
-    normal force ``force`` [N] > 0 (dissipation aside)."""
-    e = contact.exponent
-    return e * contact.stiffness ** (1.0 / e) * force ** (1.0 - 1.0 / e)
 
 
 def mode_direction(B: np.ndarray, Jn: np.ndarray, S: np.ndarray, r: np.ndarray
@@ -161,12 +154,12 @@ def touch_speed(contact: ContactModel, force: float, m: float, peak: float = 1.0
         v = 2 a / (d x_p + sqrt((d x_p)^2 + 2 m a)),    a = F_p x_p / (e + 1);
 
     ``d = 0``: ``v = sqrt(2 e / (e + 1)) F_p / sqrt(k_c(F_p) m)`` (``k_c = dF/ddelta``,
-    :func:`contact_stiffness`; ``F_p = v sqrt(k m)`` for the linear ``e = 1``; the peak grows
-    as ``v^(2e/(e+1))``); ``m = 0``: ``v = F_p / ((e + 1) d)`` (the bound ignores the drive's
-    own damping, so it is conservative by up to ``e + 1`` where the damping dominates: there
-    the force only creeps up to ``p``). The contact's dissipation only lowers the peak. With
-    ``peak = 1`` a touch-down at this speed stays below ``2 F_d`` even with the set force
-    already on (the ramp starts at 0)."""
+    :func:`~.press_check.contact_stiffness`; ``F_p = v sqrt(k m)`` for the linear ``e = 1``;
+    the peak grows as ``v^(2e/(e+1))``); ``m = 0``: ``v = F_p / ((e + 1) d)`` (the bound
+    ignores the drive's own damping, so it is conservative by up to ``e + 1`` where the
+    damping dominates: there the force only creeps up to ``p``). The contact's dissipation
+    only lowers the peak. With ``peak = 1`` a touch-down at this speed stays below ``2 F_d``
+    even with the set force already on (the ramp starts at 0)."""
     if not (m >= 0.0 and damping >= 0.0 and m + damping > 0.0 and force > 0.0 and peak > 0.0):
         raise InputError("m [kg] and damping [N s/m] must be >= 0, not both 0, force [N] and "
                          f"peak > 0, got {m}, {damping}, {force}, {peak}")
@@ -204,17 +197,25 @@ def mode_touch_speed(arm: SoftArm, c: np.ndarray, normal: np.ndarray, force: flo
     over a 1 cm approach on seed 1798155996 arm 1 of ``scripts/press_random_arms.py``); for
     the plane's unit ``normal`` (3,) and the set ``force`` [N]; ``contact`` default
     :meth:`ContactModel.for_arm`, ``controller`` (whose joint stiffness ``S`` shapes the
-    mode) default ``PccController(arm)``, HybridForceControl's."""
+    mode) default ``PccController(arm)``, HybridForceControl's.
+
+    Raises:
+        ContactError: the arm is stiffer along ``normal`` there than the contact
+            (:func:`~.press_check.check_normal_stiffness`): no approach speed is meaningful.
+    """
     xy = arm.with_coordinates("theta_xy")
     n = np.asarray(normal, float)
     if touch is not None:
         c = nearest_reachable(xy, np.asarray(touch, float), start=np.asarray(c, float))[0]
     J = xy.tip_jacobian(c)
-    r = normal_inverse(J, np.linalg.inv(xy.stiffness_matrix()), n)
+    contact = contact or ContactModel.for_arm(arm)
+    Kinv = np.linalg.inv(xy.stiffness_matrix())
+    check_normal_stiffness(J, Kinv, n, contact_stiffness(contact, force),
+                           "mode_touch_speed: at the touch-down's posture")
+    r = normal_inverse(J, Kinv, n)
     S = (controller or PccController(arm)).joint_stiffness(c)
     m_w = mode_direction(xy.evaluate(c).B, n @ J, S, r)[1]
-    return touch_speed(contact or ContactModel.for_arm(arm), force, m_w,
-                       damping=drive_damping(arm, c, n))
+    return touch_speed(contact, force, m_w, damping=drive_damping(arm, c, n))
 
 
 def friction_feed_forward(contact: ContactModel, normal: np.ndarray, velocity: np.ndarray,

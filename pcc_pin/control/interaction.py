@@ -131,7 +131,7 @@ import numpy as np
 from ..errors import InputError
 from ..model.arm import SoftArm
 from ..sim.contact import ContactModel
-from .contact_mode import contact_stiffness, friction_feed_forward, mode_damping, mode_direction
+from .contact_mode import friction_feed_forward, mode_damping, mode_direction
 from .controller import PccController
 from .estimation import ConfigurationEstimator
 from .force_task import ForceTask
@@ -139,7 +139,7 @@ from .gains import DEFAULT_RATE_HZ
 from .ik import TipIK, check_reach
 from .observer import ContactDetector, MomentumObserver
 from .pipeline import Tick
-from .press_check import check_press, normal_inverse
+from .press_check import check_press, contact_stiffness, normal_inverse
 from .trajectories import Reference, blend, smooth_step
 
 #: Default gains of the tip IK [1/s^2], [1/s] (a critically damped 5 rad/s loop, softer than
@@ -322,7 +322,7 @@ class HybridForceControl:
         (:func:`~pcc_pin.control.press_check.check_press`)."""
         check_reach(self.arm, self.task.path, duration, self.ik.theta_max,
                     max_elongation=self.ik.max_elongation)
-        check_press(self.arm, self.task, INTEGRAL_SHARE, self.ik.theta_max)
+        check_press(self.arm, self.task, INTEGRAL_SHARE, self.ik.theta_max, contact=self.contact)
 
     def record(self) -> InteractionRecord:
         """The rows so far (:class:`InteractionRecord`)."""

@@ -22,6 +22,20 @@ workspace on the surface (``r`` and ``cd`` both diverge where ``J K^-1 J^T`` los
 ``n``): measured on random arms (``scripts/press_random_arms.py``), seed 0 arm 3 (82 kN at
 4.1 s; the run lost the contact at 2.8 s, where the plan reads 2.3 N) and seed 3 arm 5 (the
 run pressed 15.6 N at 4.9 s). The inertial part ``r^T B cdd`` is left out (slides at cm/s).
+
+The stiffness along the normal. Where ``n`` nears the edge of ``J``'s range (the arm nearly
+straight along it) ``r`` grows as ``sqrt(k_n)``, ``k_n = r^T K r = n^T (J K^-1 J^T)^+ n``
+the tip's normal stiffness through the arm's own bending: so does the arm's own damping
+along the normal, and with it the drive an approach brings to the contact
+(:func:`~pcc_pin.control.contact_mode.drive_damping`, ``mode_touch_speed``: its speed tends
+to zero). :func:`check_normal_stiffness` refuses where the arm is stiffer there than the
+contact it presses (``k_n > k_c``, :func:`contact_stiffness` at the task's force): the tip's
+normal compliance is then the contact's, not the arm's that the force law bends; the limit
+:func:`normal_inverse` refuses is ``k_n`` infinite. On the draws of
+``scripts/press_random_arms.py`` (seeds 1798155996, 1798142280, 1798155068, 1798154730,
+1798142192; 2, 3) the touch-down's ``k_n`` is 6-1700 N/m where the press ran and 1.3e3-5e10
+N/m on eight draws refused before by the other checks (``k_c`` 1.3e3-1.5e4 N/m): the
+criterion refuses those eight and no other.
 """
 
 from __future__ import annotations
@@ -32,6 +46,7 @@ import numpy as np
 
 from ..errors import ContactError
 from ..model.arm import SoftArm
+from ..sim.contact import ContactModel
 from .force_task import ForceTask
 from .ik import REACH_TOLERANCE, THETA_MAX, nearest_reachable
 
@@ -62,8 +77,38 @@ def normal_inverse(J: np.ndarray, Kinv: np.ndarray, n: np.ndarray) -> np.ndarray
     return Kinv @ J.T @ (V[:, keep] @ (a / w[keep]))
 
 
+def contact_stiffness(contact: ContactModel, force: float) -> float:
+    """``k_c = dF/ddelta = e k^(1/e) F^(1 - 1/e)`` [N/m] of ``contact``'s normal law at the
+    normal force ``force`` [N] > 0 (dissipation aside)."""
+    e = contact.exponent
+    return e * contact.stiffness ** (1.0 / e) * force ** (1.0 - 1.0 / e)
+
+
+def check_normal_stiffness(J: np.ndarray, Kinv: np.ndarray, n: np.ndarray, k_c: float,
+                           where: str) -> float:
+    """``k_n = n^T (J K^-1 J^T)^+ n = r^T K r`` [N/m], the tip's stiffness along the unit
+    ``n`` (3,) through the arm's own ``K`` (``Kinv`` (nq, nq) its inverse, ``J`` (3, nq) the
+    tip Jacobian; ``r`` :func:`normal_inverse`), checked against the contact's ``k_c`` [N/m]
+    (module docstring); ``where`` names the place in the error.
+
+    Raises:
+        ContactError: ``k_n > k_c``, or ``n`` outside ``J``'s range (:func:`normal_inverse`).
+    """
+    r = normal_inverse(J, Kinv, n)
+    k_n = float(r @ np.linalg.solve(Kinv, r))
+    if k_n > k_c:
+        raise ContactError(
+            f"{where}: the arm is stiffer along the surface's normal (k_n = "
+            f"{k_n:.3g} N/m through its own bending stiffness) than the contact it presses "
+            f"(k_c = {k_c:.3g} N/m at the task's force): the normal is nearly along the arm's "
+            "axis, where no bounded moment presses (its own damping along the normal grows as "
+            "k_n, so a touch-down that does not overshoot has no finite speed); bend the arm "
+            "before the contact or turn the surface")
+    return k_n
+
+
 def check_press(arm: SoftArm, task: ForceTask, share: float, theta_max: float = THETA_MAX,
-                step: float = 0.05) -> None:
+                step: float = 0.05, contact: ContactModel | None = None) -> None:
     """Raise before a run if the plan of the module docstring's contact phase of ``task``
     (sampled every ``step`` s, at most 2000 samples) leaves ``arm``'s reach on the surface
     or loads its normal row above ``2 share F_d`` [N] (``share``: the force law's
@@ -71,12 +116,16 @@ def check_press(arm: SoftArm, task: ForceTask, share: float, theta_max: float = 
 
     Raises:
         ContactError: one line naming the first time, the load there and the plan's worst
-            (or the distance out of reach), and the bound.
+            (or the distance out of reach, or the arm there stiffer along the normal than the
+            contact, :func:`check_normal_stiffness` against ``contact``'s slope at
+            ``task.force(0)``; default :meth:`ContactModel.for_arm`), and the bound.
     """
     if task.level is None:
         return
     xy = arm.with_coordinates("theta_xy")
     Kinv = np.linalg.inv(xy.stiffness_matrix())
+    F0 = float(task.force(0.0))
+    k_c = contact_stiffness(contact or ContactModel.for_arm(arm), F0) if F0 > 0 else math.inf
     n, level = task.normal, float(task.level)
     tol = REACH_TOLERANCE * float(arm.lengths.sum())
     c, first, worst = None, None, (0.0, 0.0)
@@ -94,6 +143,7 @@ def check_press(arm: SoftArm, task: ForceTask, share: float, theta_max: float = 
             raise ContactError(f"{where} is {err:.3g} m from the nearest tip the arm reaches "
                                f"(tolerance {tol:.3g} m): move the surface or the slide")
         J = xy.tip_jacobian(c)
+        check_normal_stiffness(J, Kinv, n, k_c, where)
         dc = np.linalg.lstsq(J, v, rcond=None)[0]
         s = xy.evaluate(c, dc)
         load = abs(float(normal_inverse(J, Kinv, n) @ ((s.C + s.D) @ dc)))
