@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 
 from pcc_pin.control.contact_mode import (
     FRICTION_CREEP,
@@ -16,7 +17,12 @@ from pcc_pin.control.contact_mode import (
     touch_speed,
 )
 from pcc_pin.control.controller import PccController
-from pcc_pin.control.press_check import contact_stiffness, normal_inverse
+from pcc_pin.control.press_check import (
+    check_normal_stiffness,
+    contact_stiffness,
+    normal_inverse,
+)
+from pcc_pin.errors import ContactError
 from pcc_pin.sim.contact import ContactModel
 from pcc_pin.studies.grids import ArmRanges, random_arm
 
@@ -149,6 +155,37 @@ def test_drive_damping_is_the_settling_controllers_push_on_the_normal_row() -> N
     d = drive_damping(arm, c, n)
     assert d > 0.0
     assert abs(abs(load) - d * v) < 1e-2 * d * v
+
+
+def test_normal_stiffness_is_the_held_tips_and_refuses_above_the_contacts() -> None:
+    """``k_n`` is the force along ``n`` per unit tip displacement along ``n`` of the arm's own
+    stiffness with the tip held tangentially (the constrained statics solved here as a KKT
+    system); the check passes below the contact's stiffness, raises above it, and a nearly
+    straight arm pressed along its axis is far stiffer than any contact."""
+    rng = np.random.default_rng(1798164300)
+    arm = random_arm(rng, ArmRanges(segments=(3, 5))).build(coordinates="theta_xy")
+    c = rng.uniform(-0.6, 0.6, arm.nq)
+    J = arm.tip_jacobian(c)
+    K = arm.stiffness_matrix()
+    n = rng.normal(size=3)
+    n /= np.linalg.norm(n)
+    m = arm.nq
+    kkt = np.block([[K, J.T], [J, np.zeros((3, 3))]])
+    lam = np.linalg.solve(kkt, np.concatenate([np.zeros(m), n]))[m:]  # K dc + J^T lam = 0
+    k_n = float(-lam @ n)  # the tip force along n that holds the unit normal displacement
+    Kinv = np.linalg.inv(K)
+    assert abs(check_normal_stiffness(J, Kinv, n, 1.01 * k_n, "here") - k_n) < 1e-9 * k_n
+    with pytest.raises(ContactError, match="stiffer along the surface's normal"):
+        check_normal_stiffness(J, Kinv, n, 0.99 * k_n, "here")
+    c_straight = np.full(m, 1e-3)
+    axis = arm.frames(c_straight)[-1][:3, 2]
+    J0 = arm.tip_jacobian(c_straight)
+    side = np.cross(axis, rng.normal(size=3))
+    tilted = axis + 1e-2 * side / np.linalg.norm(side)
+    tilted /= np.linalg.norm(tilted)
+    model = ContactModel.for_arm(arm)
+    with pytest.raises(ContactError):
+        check_normal_stiffness(J0, Kinv, tilted, contact_stiffness(model, 0.5), "here")
 
 
 def test_friction_feed_forward_is_coulombs_along_the_plan_and_off_the_normal_row() -> None:
