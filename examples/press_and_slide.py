@@ -10,9 +10,10 @@ normal tip direction given to a force law on the momentum observer's estimate), 
 along x at 1 cm/s and lifts off. It prints the normal force measured on the plant (its
 contact record, not the controller's estimate) in each phase, and draws it beside the
 estimate, the set point and the tip's path (``--png``). ``--touch-limit``: the approach
-meets the plane at :func:`~pcc_pin.control.contact_mode.mode_touch_speed` of the start
-posture (an impact peaking at the set force) instead of its own ~17 mm/s; on this arm the
-touch-down peak is the force ramp's, not the impact's, and the limit does not lower it.
+meets the plane at :func:`~pcc_pin.control.contact_mode.mode_touch_speed` of the IK's
+posture at touch-down (an impact peaking at most at the set force) instead of its own
+~17 mm/s; on this arm the touch-down peak is the force ramp's, not the impact's, and the
+limit does not lower it.
 ``--plant discretized``: the same task on :class:`~pcc_pin.sim.discretized.DiscretizedArm`
 (6 rigid links per segment, capsules touching the plane; model != plant), started at the PCC
 posture split evenly over each segment's links; its normal force is the sum of its contacts'
@@ -29,10 +30,10 @@ import numpy as np
 
 from pcc_pin import load_arm
 from pcc_pin.control.closed_loop import run_closed_loop
-from pcc_pin.control.contact_mode import mode_touch_speed
+from pcc_pin.control.contact_mode import approach_posture, mode_touch_speed
 from pcc_pin.control.force_task import press_and_slide
-from pcc_pin.control.ik import nearest_reachable
-from pcc_pin.control.interaction import HybridForceControl
+from pcc_pin.control.ik import TipIK, nearest_reachable
+from pcc_pin.control.interaction import IK_KD, IK_KP, HybridForceControl
 from pcc_pin.sim import scene as sc
 from pcc_pin.sim.discretized import DiscretizedArm
 from pcc_pin.sim.pcc_plant import PCCPlant
@@ -83,7 +84,13 @@ def run(coordinates: str, plant_kind: str = "pcc", limit_touch: bool = False
         plant = PCCPlant(arm, scene=scene, record_contacts=True)
         plant.set_state(c0, np.zeros(arm.nq))
     n = np.array([0.0, 0.0, 1.0])
-    v_t = mode_touch_speed(arm, c0, n, FORCE, touch=p0 - height * n) if limit_touch else None
+    v_t = None
+    for _ in range(2 if limit_touch else 0):  # at rest, then at the IK's touch-down posture
+        task = press_and_slide(p0, n, (1, 0, 0), FORCE, distance=DISTANCE, speed=SPEED,
+                               touch_speed=v_t)
+        ik = TipIK(arm, kp=IK_KP, kd=IK_KD)
+        c = c0 if v_t is None else approach_posture(arm, task, c0, ik)
+        v_t = mode_touch_speed(arm, c, n, FORCE)
     task = press_and_slide(p0, n, (1, 0, 0), FORCE, distance=DISTANCE, speed=SPEED,
                            touch_speed=v_t)
     pipe = HybridForceControl(arm, task)

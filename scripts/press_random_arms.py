@@ -12,7 +12,9 @@ arm is most compliant at the tip (the largest eigenvector of ``J K^-1 J^T``, mad
 the axis): a posture that can press, touching with the tip ball first, at
 :func:`~pcc_pin.control.contact_mode.mode_touch_speed` at the touch-down's posture (the
 contact mode's inertia and the approach's drive through the arm's own damping: an impact
-peaking at most at the set force; ``--no-touch-limit``: at the approach's own ~17 mm/s).
+peaking at most at the set force; the posture :func:`~.contact_mode.approach_posture`'s, with
+HybridForceControl's IK, on the approach planned at the rest posture's speed;
+``--no-touch-limit``: at the approach's own ~17 mm/s).
 The slide is along the plane. Plant steps of 0.5 ms: at 1 ms the plant's own integration
 error on heavy random arms reads in the observer as up to ~0.07 N, above the contact
 detector's 0.05 N.
@@ -52,10 +54,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from pcc_pin.control.closed_loop import run_closed_loop
-from pcc_pin.control.contact_mode import mode_touch_speed
+from pcc_pin.control.contact_mode import approach_posture, mode_touch_speed
 from pcc_pin.control.estimation import ConfigurationEstimator
 from pcc_pin.control.force_task import ForceTask, press_and_slide
-from pcc_pin.control.interaction import HybridForceControl
+from pcc_pin.control.ik import TipIK
+from pcc_pin.control.interaction import IK_KD, IK_KP, HybridForceControl
 from pcc_pin.errors import ContactError, PccPinError
 from pcc_pin.model.arm import SoftArm
 from pcc_pin.sim import scene as sc
@@ -116,8 +119,14 @@ def draw(seed: int, i: int, limit_touch: bool = True, **keywords: float) -> Draw
         scene = sc.Scene([sc.plane(p0 + (h + r) * a, -a)])
         plant = PCCPlant(arm, 5e-4, scene=scene, record_contacts=True)
         plant.set_state(c0, np.zeros(arm.nq))
-        try:
-            v_t = mode_touch_speed(arm, c0, -a, FORCE, touch=p0 + h * a) if limit_touch else None
+        v_t = None
+        try:  # the speed at rest shapes the approach; the IK's posture where it touches, the speed
+            if limit_touch:
+                v_t = mode_touch_speed(arm, c0, -a, FORCE)
+                first = press_and_slide(p0, -a, np.cross(a, u), FORCE,
+                                        **{"distance": DISTANCE, "touch_speed": v_t, **keywords})
+                c_t = approach_posture(arm, first, c0, TipIK(arm, kp=IK_KP, kd=IK_KD))
+                v_t = mode_touch_speed(arm, c_t, -a, FORCE)
         except ContactError:  # stiffer along the normal than the contact: check_press refuses
             v_t = None
         task = press_and_slide(p0, -a, np.cross(a, u), FORCE,

@@ -67,8 +67,9 @@ peaks of 0.85 and 1.77 N (3.5x). With the drive held after the touch the mode is
 potential) does not grow (``dE/dt = -d x'^2``): :func:`touch_speed` is the speed at which
 that bound peaks at the set force, so the push and the step the switch takes off are at most
 ``F_d / (e + 1)`` too; :func:`mode_touch_speed` takes ``m_w`` and ``d`` at the posture where
-the tip touches; :func:`~pcc_pin.control.force_task.press_and_slide` (``touch_speed=``)
-meets the surface at it. On the draw above 3.9 mm/s: 1.3x at touch-down, stable.
+the tip touches (:func:`approach_posture`);
+:func:`~pcc_pin.control.force_task.press_and_slide` (``touch_speed=``) meets the surface at
+it. On the draw above 3.9 mm/s: 1.3x at touch-down, stable.
 
 **The slide's friction.** Coulomb friction ``mu F`` resists the slide at the tip; without a
 feed-forward only the posture loop's tangential tip stiffness ``k_t`` overcomes it, by a lag
@@ -104,7 +105,9 @@ from ..errors import InputError
 from ..model.arm import SoftArm
 from ..sim.contact import ContactModel
 from .controller import PccController
-from .ik import nearest_reachable
+from .force_task import ForceTask
+from .gains import DEFAULT_RATE_HZ
+from .ik import TipIK
 from .press_check import check_normal_stiffness, contact_stiffness, normal_inverse
 
 #: The commanded tangential tip speed ``v_c`` [m/s] at which :func:`friction_feed_forward`
@@ -184,20 +187,45 @@ def drive_damping(arm: SoftArm, c: np.ndarray, normal: np.ndarray) -> float:
     return abs(float(r @ s.D @ (np.linalg.pinv(s.J) @ n)))
 
 
+def approach_posture(arm: SoftArm, task: ForceTask, c: np.ndarray, ik: TipIK | None = None,
+                     rate_hz: float = DEFAULT_RATE_HZ) -> np.ndarray:
+    """The IK's posture (nq,) (``theta_xy``) where ``task``'s path first reaches its touching
+    level (``task.level``; the path's end if it never does), followed from the curvature
+    vectors ``c`` of ``arm`` at ``rate_hz`` with the tip where the IK puts it (perfect
+    tracking); ``ik`` default ``TipIK(arm)`` (reset to ``c`` here). The posture at the
+    touch-down is where :func:`mode_touch_speed` reads the mode and the drive: both vary fast
+    near the arm's most compliant directions and the IK's null-space pull toward rest moves the
+    posture along the way (on ``scripts/press_random_arms.py``'s seed 1798155068 arm 2 the
+    drive was 3.7 N s/m at rest, 118 at the nearest posture reaching the touch point, 9-10
+    measured in the run).
+
+    Raises:
+        InputError: ``task.level`` is None (no touching level to reach).
+    """
+    if task.level is None:
+        raise InputError("approach_posture needs a task with a touching level (task.level)")
+    xy = arm.with_coordinates("theta_xy")
+    ik = ik or TipIK(arm)
+    ik.reset(arm.chart.from_curvature(np.asarray(c, float), np.zeros(arm.nq))[0])
+    dt, n = 1.0 / rate_hz, task.normal
+    for k in range(int(math.ceil(task.duration * rate_hz))):
+        p, dp, ddp = (np.asarray(x, float) for x in task.path(k * dt))
+        if n @ p <= task.level:
+            break
+        ik.step(dt, xy.tip(ik.c), p, dp, ddp)
+    return ik.c.copy()
+
+
 def mode_touch_speed(arm: SoftArm, c: np.ndarray, normal: np.ndarray, force: float,
                      contact: ContactModel | None = None,
-                     controller: PccController | None = None,
-                     touch: np.ndarray | None = None) -> float:
+                     controller: PccController | None = None) -> float:
     """:func:`touch_speed` [m/s] (``peak = 1``) of the contact mode's inertia ``m_w``
     (:func:`mode_direction`) and the approach's drive :func:`drive_damping`, both at the
-    posture where the tip touches: the curvature vectors ``c`` of ``arm`` (its ``theta_xy``
-    chart), or, with ``touch`` (3,) [m] the tip's point at touch-down, the posture nearest
-    it from ``c`` (:func:`~pcc_pin.control.ik.nearest_reachable`: both vary fast with the
-    posture near the arm's most compliant directions, 0.12 -> 0.20 kg and 20 -> 48 N s/m
-    over a 1 cm approach on seed 1798155996 arm 1 of ``scripts/press_random_arms.py``); for
-    the plane's unit ``normal`` (3,) and the set ``force`` [N]; ``contact`` default
-    :meth:`ContactModel.for_arm`, ``controller`` (whose joint stiffness ``S`` shapes the
-    mode) default ``PccController(arm)``, HybridForceControl's.
+    curvature vectors ``c`` of ``arm`` (its ``theta_xy`` chart), the posture where the tip
+    touches (e.g. :func:`approach_posture`'s), for the plane's unit ``normal`` (3,) and the set
+    ``force`` [N]; ``contact`` default :meth:`ContactModel.for_arm`, ``controller`` (whose
+    joint stiffness ``S`` shapes the mode) default ``PccController(arm)``,
+    HybridForceControl's.
 
     Raises:
         ContactError: the arm is stiffer along ``normal`` there than the contact
@@ -205,8 +233,6 @@ def mode_touch_speed(arm: SoftArm, c: np.ndarray, normal: np.ndarray, force: flo
     """
     xy = arm.with_coordinates("theta_xy")
     n = np.asarray(normal, float)
-    if touch is not None:
-        c = nearest_reachable(xy, np.asarray(touch, float), start=np.asarray(c, float))[0]
     J = xy.tip_jacobian(c)
     contact = contact or ContactModel.for_arm(arm)
     Kinv = np.linalg.inv(xy.stiffness_matrix())
