@@ -10,6 +10,7 @@ import pytest
 
 from pcc_pin.control.contact_mode import (
     FRICTION_CREEP,
+    approach_posture,
     drive_damping,
     friction_feed_forward,
     mode_damping,
@@ -17,6 +18,8 @@ from pcc_pin.control.contact_mode import (
     touch_speed,
 )
 from pcc_pin.control.controller import PccController
+from pcc_pin.control.force_task import press_and_slide
+from pcc_pin.control.ik import TipIK
 from pcc_pin.control.press_check import (
     check_normal_stiffness,
     contact_stiffness,
@@ -186,6 +189,30 @@ def test_normal_stiffness_is_the_held_tips_and_refuses_above_the_contacts() -> N
     model = ContactModel.for_arm(arm)
     with pytest.raises(ContactError):
         check_normal_stiffness(J0, Kinv, tilted, contact_stiffness(model, 0.5), "here")
+
+
+def test_approach_posture_touches_the_level_where_the_ik_follows_the_path() -> None:
+    """On a random bent arm pressing down a plane below its tip: the posture returned puts
+    the model's tip at the touching level below the start (within the IK's lag on the moving
+    path, its damped pseudo-inverse's: 0.7 mm here), and it is the IK's own (followed here
+    step by step with the same defaults) rather than a posture solved for the point."""
+    rng = np.random.default_rng(1798164900)
+    arm = random_arm(rng, ArmRanges(segments=(3, 4))).build(coordinates="theta_xy")
+    c0 = rng.uniform(-0.5, 0.5, arm.nq)
+    p0 = arm.tip(c0)
+    n = np.array([0.0, 0.0, 1.0])
+    task = press_and_slide(p0, n, (1.0, 0.0, 0.0), 0.5, distance=0.01, touch_speed=0.005)
+    c = approach_posture(arm, task, c0)
+    tip = arm.tip(c)
+    assert abs(n @ tip - task.level) < 2e-3
+    assert np.linalg.norm(tip - (p0 - 0.01 * n)) < 2e-3
+    ik = TipIK(arm)
+    ik.reset(c0)
+    t, dt = 0.0, 1e-3
+    while n @ task.path(t)[0] > task.level:
+        ik.step(dt, arm.tip(ik.c), *task.path(t))
+        t += dt
+    assert np.allclose(ik.c, c, rtol=0.0, atol=1e-12)
 
 
 def test_friction_feed_forward_is_coulombs_along_the_plan_and_off_the_normal_row() -> None:
