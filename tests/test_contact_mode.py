@@ -208,10 +208,10 @@ def test_approach_posture_touches_the_level_where_the_ik_follows_the_path() -> N
     assert np.linalg.norm(tip - (p0 - 0.01 * n)) < 2e-3
     ik = TipIK(arm)
     ik.reset(c0)
-    t, dt = 0.0, 1e-3
-    while n @ task.path(t)[0] > task.level:
-        ik.step(dt, arm.tip(ik.c), *task.path(t))
-        t += dt
+    k, dt = 0, 1e-3
+    while n @ task.path(k * dt)[0] > task.level:
+        ik.step(dt, arm.tip(ik.c), *task.path(k * dt))
+        k += 1
     assert np.allclose(ik.c, c, rtol=0.0, atol=1e-12)
 
 
