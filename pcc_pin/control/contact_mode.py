@@ -52,11 +52,11 @@ with the approach's speed ``v`` and, before the damping acts, converts ``m_w v^2
 the contact's potential (``~ v sqrt(k_c m_w)`` of force). Nor is the arm's inertia all that
 the approach brings: the settling controller moves the posture at ``cd_v v``
 (``J cd_v = n``) against the arm's own damping by feeding that damping forward, a push on
-the force law's normal row of ``d v``, ``d = |r^T D cd_v|`` (:func:`drive_damping`; 1-120 N
-s/m on the draws that ``scripts/press_random_arms.py`` presses, largest where ``r`` is, near
-the arm's most compliant directions) that stays on the contact until the detector switches
-(the path goes on into the plane), and the switch replaces it at once by the force law's
-``-phi`` (from the observer's lagging estimate). Measured on seed 1798155996 arm 1 of
+the force law's normal row of ``d v``, ``d = |r^T D cd_v|`` (:func:`drive_damping`; 0.4-100
+N s/m on the draws that ``scripts/press_random_arms.py`` presses, largest where ``r`` is,
+near the arm's most compliant directions) that stays on the contact until the detector
+switches (the path goes on into the plane), and the switch replaces it at once by the force
+law's ``-phi`` (from the observer's lagging estimate). Measured on seed 1798155996 arm 1 of
 ``scripts/press_random_arms.py`` (0.26 kg, ``m_w`` 0.20 kg, ``d`` 50 N s/m at the
 touch-down's posture, 0.12 kg and 20 N s/m at rest), touching at 28 mm/s (planned 32 mm/s:
 the inertia alone): the contact force rose to 0.42 N under the 1.4 N push, the switch took
@@ -69,7 +69,7 @@ that bound peaks at the set force, so the push and the step the switch takes off
 ``F_d / (e + 1)`` too; :func:`mode_touch_speed` takes ``m_w`` and ``d`` at the posture where
 the tip touches (:func:`approach_posture`);
 :func:`~pcc_pin.control.force_task.press_and_slide` (``touch_speed=``) meets the surface at
-it. On the draw above 3.9 mm/s: 1.3x at touch-down, stable.
+it. On the draw above 4.0 mm/s: 1.29x at touch-down, stable.
 
 **The slide's friction.** Coulomb friction ``mu F`` resists the slide at the tip; without a
 feed-forward only the posture loop's tangential tip stiffness ``k_t`` overcomes it, by a lag

@@ -33,9 +33,9 @@ contact it presses (``k_n > k_c``, :func:`contact_stiffness` at the task's force
 normal compliance is then the contact's, not the arm's that the force law bends; the limit
 :func:`normal_inverse` refuses is ``k_n`` infinite. On the draws of
 ``scripts/press_random_arms.py`` (seeds 1798155996, 1798142280, 1798155068, 1798154730,
-1798142192; 2, 3) the touch-down's ``k_n`` is 6-1700 N/m where the press ran and 1.3e3-5e10
-N/m on eight draws refused before by the other checks (``k_c`` 1.3e3-1.5e4 N/m): the
-criterion refuses those eight and no other.
+1798142192, 1798164267, 1798165029; 2, 3) ``k_n`` at the IK's touch-down posture is 6-1600
+N/m where the press ran (``k_c`` 1.8e3-1.5e4 N/m); the check refused five draws, each refused
+before by the other checks (reach, load, a straight arm).
 """
 
 from __future__ import annotations
