@@ -96,6 +96,7 @@ ACTIONS = ("moments", "pressures")
 #: outside any controller's range (the IK's limit is 3 pi / 4).
 BEND_LIMIT = 0.9 * math.pi
 _MAX = np.maximum.reduce  # ndarray.max without its Python-level wrapper
+_NOT_FINITE = "the plant's frames are not finite"
 
 
 def _ranges_bound(ranges: ArmRanges, gravity: float = 9.81) -> np.ndarray:
@@ -248,6 +249,8 @@ class SoftArmEnv(gym.Env):
             g = arm.gravity_vector
             self._gdir = self._R0T @ (g / max(float(np.linalg.norm(g)), 1e-300))
             self._p0_list = p0.tolist()
+            # S_0 the world's frame: the observation's vectors are the world's as they are
+            self._world_base = bool((arm.base == np.eye(4)).all())
             self._reach = 2.0 * float(arm.lengths.sum())
         else:
             self._plant.reset()
@@ -297,15 +300,25 @@ class SoftArmEnv(gym.Env):
     def _perceive(self, frames: np.ndarray) -> str | None:
         """Take the plant's frames at ``self._t``: the observation, the true tip error, and
         (residual) the default command of the next step; the reason if the state left the
-        envelope, else None."""
+        envelope, else None.
+
+        The frames' finiteness is tested first only where noise or latency come between them
+        and the estimator; else the estimator's compiled reading tests every entry anyway
+        (``NonFiniteError``) and they are tested again only to name the reason (the same
+        reasons, in the same order)."""
         tip = frames[-1, :3, 3].tolist()
-        if not all_finite(frames):
-            return "the plant's frames are not finite"
+        direct = not (self.latency or self.position_noise or self.angle_noise)
+        if not direct and not all_finite(frames):
+            return _NOT_FINITE
         dist = math.dist(tip, self._p0_list)
-        if dist > self._reach:
+        if not dist <= self._reach:  # (NaN: frames not finite)
+            if direct and not all_finite(frames):
+                return _NOT_FINITE
             return (f"the tip is {dist:.3g} m from S_0, beyond twice the arm's length "
                     f"({self._reach:.3g} m)")
-        if self.latency:
+        if direct:
+            seen = frames
+        elif self.latency:
             self._queue.append(self._measure(frames))
             seen = self._queue[0]
         else:
@@ -322,21 +335,30 @@ class SoftArmEnv(gym.Env):
             else:
                 self._estimator.update(self._t, seen)
         except NonFiniteError as exc:
+            if direct and not all_finite(frames):
+                return _NOT_FINITE
             return f"the estimate is not finite: {exc}"
         est = self._estimator
         c = est.c
-        bend = float(_MAX(np.hypot(c[0::2], c[1::2])))
-        if bend > BEND_LIMIT:
-            return (f"a segment is seen bent by {bend:.3g} rad, beyond {BEND_LIMIT:.3g} rad "
-                    "(the estimate is exact below pi)")
-        R, p0 = self._R0T, self._p0
+        # |(theta_x, theta_y)| <= 2 max |.|: the hypot only where that bound passes the limit
+        if 2.0 * max(map(abs, c.tolist())) > BEND_LIMIT:
+            bend = float(_MAX(np.hypot(c[0::2], c[1::2])))
+            if bend > BEND_LIMIT:
+                return (f"a segment is seen bent by {bend:.3g} rad, beyond {BEND_LIMIT:.3g} "
+                        "rad (the estimate is exact below pi)")
         o = self._obs  # written in place (the gravity direction: at reset)
         s_c, s_dc, s_tip, s_x, s_dx, _ = self._obs_parts
         o[s_c] = c
         o[s_dc] = est.dc
-        o[s_tip] = R @ (est.tip - p0)
-        o[s_x] = R @ (x - p0)
-        o[s_dx] = R @ dx
+        if self._world_base:  # R = I, p0 = 0
+            o[s_tip] = est.tip
+            o[s_x] = x
+            o[s_dx] = dx
+        else:
+            R, p0 = self._R0T, self._p0
+            o[s_tip] = R @ (est.tip - p0)
+            o[s_x] = R @ (x - p0)
+            o[s_dx] = R @ dx
         self._tip_error = math.dist(tip, np.asarray(x).tolist())
         return None
 
