@@ -255,6 +255,31 @@ def test_divergence_terminates_with_its_reason() -> None:
     assert "past 2 pi" in info["diverged"] or "beyond" in info["diverged"]
 
 
+@pytest.mark.parametrize("seen", [{}, {"position_noise": 1e-3}, {"latency": 1}])
+@pytest.mark.parametrize("residual", [False, True])
+@pytest.mark.parametrize("where", [(1, 0, 0), (-1, 0, 3)])  # S_1's rotation, the tip
+def test_frames_not_finite_end_the_episode_with_that_reason(seen: dict, residual: bool,
+                                                            where: tuple) -> None:
+    """A NaN in the plant's frames, the tip finite or not, seen directly, through noise or
+    late: the episode ends for that reason (not the estimator's, nor the tip's distance),
+    the observation left as it was."""
+    env = SoftArmEnv("reach", residual=residual, duration=0.5, **seen)
+    env.reset(seed=0)
+    zero = np.zeros(env.action_space.shape)
+    before = env.step(zero)[0]
+    frames = env.plant.frames
+
+    def broken() -> list[np.ndarray]:
+        out = frames()
+        out[where[0]][where[1:]] = math.nan
+        return out
+
+    env.plant.frames = broken
+    obs, r, term, trunc, info = env.step(zero)
+    assert term and not trunc and info["diverged"] == "the plant's frames are not finite"
+    assert np.array_equal(obs, before) and info["tip_error"] == math.inf
+
+
 def test_bad_arguments_are_refused_up_front() -> None:
     with pytest.raises(InputError, match="task"):
         SoftArmEnv("press")

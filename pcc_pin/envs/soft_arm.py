@@ -407,14 +407,24 @@ class SoftArmEnv(gym.Env):
         [m] (inf when diverged), why it diverged or None)``, the observation written into
         ``self._obs``, the moments held in ``self._tau`` (and the pressures in
         ``self._pressures``, None in moments mode)."""
+        return self._outcome(a, self._act(a))
+
+    def _act(self, a: np.ndarray) -> str | None:
+        """:meth:`_tick`'s first half: the plant holds ``a``'s moments for a period; why it
+        diverged, or None (the vector env runs every arm's first half, then every second
+        half: each half's code stays in the caches from one arm to the next)."""
         tau, self._pressures = self._moments(a)
         self._tau = tau
         self._plant.apply(tau)
-        reason = None
         try:
             self._plant.step(self.dt)
         except DivergenceError as exc:
-            reason = str(exc).splitlines()[0]
+            return str(exc).splitlines()[0]
+        return None
+
+    def _outcome(self, a: np.ndarray, reason: str | None
+                 ) -> tuple[float, bool, bool, float, str | None]:
+        """:meth:`_tick`'s second half, after :meth:`_act` (``reason``: its answer)."""
         self._k += 1
         self._t = self._k * self.dt
         if reason is None:

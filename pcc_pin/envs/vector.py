@@ -96,15 +96,20 @@ class SoftArmVectorEnv(gym.vector.VectorEnv):
         rewards, terminated, truncated = [0.0] * n, [False] * n, [False] * n
         errors = [0.0] * n
         diverged: list[str | None] | None = None
-        for i, (env, done, action, row) in enumerate(zip(self.envs, self._done.tolist(),
-                                                         self._actions, self._obs)):
+        done = self._done.tolist()
+        # every arm's plant period first, then every arm's observation (SoftArmEnv._act,
+        # _outcome): the same arithmetic per arm, each half's code warm from arm to arm
+        acts = [None if d else env._act(action)
+                for env, d, action in zip(self.envs, done, self._actions)]
+        for i, (env, d, action, row) in enumerate(zip(self.envs, done, self._actions,
+                                                      self._obs)):
             env._obs = row  # the arm observes into its row of the batch
-            if done:
+            if d:
                 _, info = env.reset()  # the arm wrote its row of _obs
                 errors[i] = info["tip_error"]
             else:
                 (rewards[i], terminated[i], truncated[i], errors[i],
-                 reason) = env._tick(action)
+                 reason) = env._outcome(action, acts[i])
                 if reason is not None:
                     if diverged is None:
                         diverged = [None] * n
