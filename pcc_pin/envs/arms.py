@@ -42,6 +42,15 @@ def moment_bound(arm: SoftArm) -> np.ndarray:
     return arm.stiffnesses * THETA_MAX + g * mass_beyond * length_beyond
 
 
+def ranges_bound(ranges: ArmRanges, gravity: float = 9.81) -> np.ndarray:
+    """The largest ``tau_max,i`` over ``ranges`` [N m] (every parameter at its top)."""
+    n = ranges.segments[1]
+    arm = SoftArm(n_segments=n, length=ranges.length[1], mass=ranges.mass[1],
+                  stiffness=ranges.stiffness[1], damping=ranges.damping_ratio[1],
+                  gravity=(0.0, 0.0, -gravity))
+    return moment_bound(arm)
+
+
 def default_layout(arm: SoftArm, p_min: float = 0.0, p_max: float = 2.0) -> ChamberLayout:
     """Four chambers per segment at 0/90/180/270 deg with ``alpha_i = tau_max,i /
     (p_max - p_min)`` [N m / bar] (module docstring)."""

@@ -11,8 +11,8 @@ Actions (``action=``, chosen at construction):
 
 * ``"moments"``: ``tau_a`` [N m] (2n,), x/y in ``S_{i-1}``, within ``+-tau_max,i``
   (:func:`~pcc_pin.envs.arms.moment_bound`): an ideal actuator. With random arms the action
-  space is the bound of the ranges' top (:func:`_ranges_bound`) and the plant holds the
-  action clipped to the episode's arm's own bound.
+  space is the bound of the ranges' top (:func:`~pcc_pin.envs.arms.ranges_bound`) and the
+  plant holds the action clipped to the episode's arm's own bound.
 * ``"pressures"``: chamber pressures ``p`` [bar] (n_chambers,) of the chamber layout, within
   ``[p_min + bias, p_max]``; the plant holds ``tau_a = M p`` (``ChamberLayout.moments``).
 
@@ -86,7 +86,7 @@ from ..hardware.valves import ChamberLayout
 from ..model.arm import SoftArm
 from ..studies.grids import ArmRanges
 from ..validation import all_finite
-from .arms import ArmSource, default_layout, moment_bound
+from .arms import ArmSource, default_layout, moment_bound, ranges_bound
 from .tasks import TASKS, Reach, Track
 
 ACTIONS = ("moments", "pressures")
@@ -97,15 +97,6 @@ ACTIONS = ("moments", "pressures")
 BEND_LIMIT = 0.9 * math.pi
 _MAX = np.maximum.reduce  # ndarray.max without its Python-level wrapper
 _NOT_FINITE = "the plant's frames are not finite"
-
-
-def _ranges_bound(ranges: ArmRanges, gravity: float = 9.81) -> np.ndarray:
-    """The largest ``tau_max,i`` over ``ranges`` [N m] (every parameter at its top)."""
-    n = ranges.segments[1]
-    arm = SoftArm(n_segments=n, length=ranges.length[1], mass=ranges.mass[1],
-                  stiffness=ranges.stiffness[1], damping=ranges.damping_ratio[1],
-                  gravity=(0.0, 0.0, -gravity))
-    return moment_bound(arm)
 
 
 class SoftArmEnv(gym.Env):
@@ -197,7 +188,7 @@ class SoftArmEnv(gym.Env):
         if layout is not None and layout.rows != 2:
             raise InputError("layout must allocate bending moments only (no axial_gain)")
         self.n_segments = n
-        self.tau_max = np.repeat(_ranges_bound(self.source.arm) if self.source.randomised
+        self.tau_max = np.repeat(ranges_bound(self.source.arm) if self.source.randomised
                                  else moment_bound(nominal), 2)
         lay = layout or default_layout(nominal)
         self._p_lo, self._p_max, n_ch = lay.p_lo, lay.p_max, lay.n_chambers
@@ -300,12 +291,8 @@ class SoftArmEnv(gym.Env):
     def _perceive(self, frames: np.ndarray) -> str | None:
         """Take the plant's frames at ``self._t``: the observation, the true tip error, and
         (residual) the default command of the next step; the reason if the state left the
-        envelope, else None.
-
-        The frames' finiteness is tested first only where noise or latency come between them
-        and the estimator; else the estimator's compiled reading tests every entry anyway
-        (``NonFiniteError``) and they are tested again only to name the reason (the same
-        reasons, in the same order)."""
+        envelope, else None. Frames seen as they are are tested for NaN/inf by the
+        estimator's compiled reading (``NonFiniteError``), here only to name the reason."""
         tip = frames[-1, :3, 3].tolist()
         direct = not (self.latency or self.position_noise or self.angle_noise)
         if not direct and not all_finite(frames):
@@ -327,8 +314,10 @@ class SoftArmEnv(gym.Env):
         try:
             if self._pipe is not None:
                 tick = self._pipe.tick(self._t, seen)
-                biggest = _MAX(np.abs(tick.tau_a))
-                if not biggest <= self.max_moment:
+                t = tick.tau_a.tolist()
+                biggest = max(map(abs, t))
+                if not (biggest <= self.max_moment and math.isfinite(sum(t))):
+                    biggest = _MAX(np.abs(tick.tau_a))  # the message's: NaN wherever it is
                     return (f"the default controller commands |tau_a| = {biggest:.3g} N m "
                             f"(max_moment {self.max_moment:g} N m)")
                 self._command = tick.tau_a
@@ -370,8 +359,11 @@ class SoftArmEnv(gym.Env):
             return (a.copy() if self._own_bound
                     else np.minimum(np.maximum(a, self._low), self._bound)), None
         lay = self._layout
-        p = lay.pressures(self._command) + a if self.residual else a
-        p = np.clip(p, lay.p_lo, lay.p_max)
+        if self.residual:  # np.clip's values without its dispatch, in place
+            p = lay.pressures(self._command) + a
+            np.minimum(np.maximum(p, lay.p_lo, out=p), lay.p_max, out=p)
+        else:
+            p = np.minimum(np.maximum(a, lay.p_lo), lay.p_max)
         return lay.moment_matrix @ p, p  # lay.moments(p): p is checked already
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
