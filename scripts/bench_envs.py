@@ -5,15 +5,18 @@ Pinocchio calls of its step, and where an env step's time goes.
 The 3-segment paper arm (``katzschmann2019``) at 100 Hz control with 1 ms plant steps (an env
 step = 10 PCCPlant steps + frames + estimator + observation). Rates are per core: env steps
 over the process's CPU time (the machine is shared: the environments' rows take turns in
-slices of one run, each against one arm in the same mode in the same slices, the arms of
-a vector environment spread over the episode; for the
+slices of one run with the bare plant, each against one arm in the same mode and the bare
+plant in the same slices, the arms of a vector environment spread over the episode; for the
 2-process run, over the CPU time of both workers, and its wall-clock rate too). The
 environments take zero actions (a fixed arm in moments mode, the default controller in
 residual mode); a first table gives
 ``plant.step(10 ms)`` of every PCC plant step (method; under error control or in fixed 1 ms
 steps; reusing inertial derivatives or not), in turns, under those and under random
 moments (0.3 of the bound, redrawn every tick: a fresh policy's exploration), where the
-error control takes more steps. Usage: ``python
+error control takes more steps. An env step's own part is timed twice: with its plant's step
+a no-op (the state held still, the caches warm) and inside whole episodes (the step less its
+plant's step, timed within it: with the caches that 0.3 ms of compiled work leaves, ~1.5-2x
+the warm figure, a real cost of every step). Usage: ``python
 scripts/bench_envs.py [--seconds 2] [--plant pcc] [--method ros2] [--fixed-step]
 [--reuse | --no-reuse]`` (``--method``: the PCC plant's step, ``SoftArmEnv``'s
 ``plant_method``; ``--fixed-step``: its ``plant_fixed_step``; ``--reuse`` / ``--no-reuse``:
@@ -87,6 +90,45 @@ def own_us(kw: dict, residual: bool, action: str, seconds: float) -> float:
         env.step(zero)
     env.plant.step = lambda dt: None
     return cpu_us(lambda: env.step(zero), seconds)
+
+
+def own_in_episodes(kw: dict, residual: bool, action: str, seconds: float) -> float:
+    """CPU us of an env step less its plant's step, both timed inside every step of whole
+    episodes (zero actions, resets included): the environment's own part as it runs, with
+    the caches its plant's step left (:func:`own_us` times it warm, on a state held still).
+    Less the timer's own cost: a wrapped no-op's CPU time beyond what it records. (This
+    thread's CPU time throughout: the process's would count other threads' too.)"""
+    env = SoftArmEnv(**kw, residual=residual, action=action)
+    env.reset(seed=0)
+    zero = np.zeros(env.action_space.shape)
+    inner = [0.0]
+    clock = time.thread_time
+
+    def timed(f):  # noqa: ANN001, ANN202
+        def g(dt: float) -> None:
+            t = clock()
+            f(dt)
+            inner[0] += clock() - t
+        return g
+
+    def unrecorded(f, seconds: float) -> float:  # noqa: ANN001
+        """CPU us per call of ``f()`` beyond what the timer recorded meanwhile."""
+        inner[0], calls, c0 = 0.0, 0, clock()
+        while clock() - c0 < seconds:
+            f()
+            calls += 1
+        return 1e6 * (clock() - c0 - inner[0]) / calls
+
+    probe, bare = timed(lambda dt: None), lambda dt: None
+    overhead = unrecorded(lambda: probe(0.0), seconds / 4) - unrecorded(lambda: bare(0.0),
+                                                                         seconds / 4)
+    env.plant.step = timed(env.plant.step)  # a fixed arm: the plant stays across episodes
+
+    def step() -> None:
+        if any(env.step(zero)[2:4]):
+            env.reset()
+
+    return unrecorded(step, seconds) - overhead
 
 
 def cpu_us(f, seconds: float) -> float:  # noqa: ANN001
@@ -219,8 +261,11 @@ def main() -> None:
              "default controller tick (estimator, IK, eq. 17)": cpu_us(tick, s),
              "allocation (3 x 4 chambers)": cpu_us(lambda: env.layout.allocate(tau), s)}
     for residual, action in ((False, "moments"), (True, "moments"), (True, "pressures")):
-        parts[f"the environment's own part of a step, {'residual ' if residual else ''}"
-              f"{action} (its plant's step a no-op)"] = own_us(kw, residual, action, s)
+        mode_name = f"{'residual ' if residual else ''}{action}"
+        parts[f"the environment's own part of a step, {mode_name} (its plant's step a "
+              "no-op)"] = own_us(kw, residual, action, s)
+        parts[f"the environment's own part of a step, {mode_name} (inside episodes: the "
+              "step less its plant's step)"] = own_in_episodes(kw, residual, action, s)
     print(f"plant {args.plant} ({mode}), 3 segments, 100 Hz control, 1 ms plant steps; "
           f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores\n")
     print("| part of an env step | CPU us |\n|---|---|")
@@ -275,7 +320,8 @@ def main() -> None:
 
     print("| environment | env steps/s per core | vs bare plant | vs 1 arm, same mode |\n"
           "|---|---|---|---|")
-    names, steps = [], []
+    # the bare plant takes its turns with the environments: "vs bare plant" in the same slices
+    names, steps = [], [(lambda: plant.step(env.dt), 1)]
     for residual in (False, True):
         kind = "residual (eq. 17 + a)" if residual else "moments"
         one = SoftArmEnv(**kw, residual=residual)
@@ -301,11 +347,13 @@ def main() -> None:
         za = np.zeros(sync.action_space.shape)
         names.append(f"gymnasium SyncVectorEnv, 16 arms, {kind}")
         steps.append((lambda v=sync, z=za: v.step(z), 16))
-    rates = take_turns(steps, s)
+    bare, *rates = take_turns(steps, s)
     rows = list(zip(names, rates))
     for k, (name, rate) in enumerate(rows):
         first = rates[0 if k < len(rows) // 2 else len(rows) // 2]
         print(f"| {name} | {rate:.0f} | {rate / bare:.2f} | {rate / first:.2f} |", flush=True)
+    print(f"| bare plant, plant.step(10 ms), taking its turns with the environments | "
+          f"{bare:.0f} | 1.00 | |")
 
     # two worker processes, each stepping a native vector env of 32 arms
     with multiprocessing.get_context("spawn").Pool(2) as pool:
