@@ -15,7 +15,7 @@ steps; reusing inertial derivatives or not), in turns, under those and under ran
 moments (0.3 of the bound, redrawn every tick: a fresh policy's exploration), where the
 error control takes more steps. An env step's own part is timed twice: with its plant's step
 a no-op (the state held still, the caches warm) and inside whole episodes (the step less its
-plant's step, timed within it: with the caches that 0.3 ms of compiled work leaves, ~1.5-2x
+plant's step, timed within it: with the caches that 0.3 ms of compiled work leaves, ~1.4-1.9x
 the warm figure, a real cost of every step). Usage: ``python
 scripts/bench_envs.py [--seconds 2] [--plant pcc] [--method ros2] [--fixed-step]
 [--reuse | --no-reuse]`` (``--method``: the PCC plant's step, ``SoftArmEnv``'s
