@@ -202,11 +202,12 @@ def test_pressure_action_is_the_chambers_closed_form() -> None:
     np.testing.assert_allclose(info["pressures"], 2.0)
 
 
-@pytest.mark.parametrize("seed", [5, 6])
-def test_observation_is_the_plants_state(seed: int) -> None:
+@pytest.mark.parametrize(("arm", "seed"), [(RANGES3, 5), (RANGES3, 6), ("katzschmann2019", 5)])
+def test_observation_is_the_plants_state(arm: object, seed: int) -> None:
     """Noise-free: the estimated curvature vectors are the plant's state, the tip is its
-    frames' in ``S_0``'s frame, the reward is minus the tip's distance to the target."""
-    env = SoftArmEnv("reach", arm=RANGES3, duration=0.2)
+    frames' in ``S_0``'s frame, the reward is minus the tip's distance to the target (arms
+    hanging, ``S_0`` turned, and a preset standing at the world's frame)."""
+    env = SoftArmEnv("reach", arm=arm, duration=0.2)
     obs, _ = env.reset(seed=seed)
     rng = np.random.default_rng(seed)
     R0, p0 = env.arm.base[:3, :3], env.arm.base[:3, 3]
