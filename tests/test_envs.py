@@ -17,6 +17,7 @@ from pcc_pin import PCCPlant, SoftArm, run_closed_loop  # noqa: E402
 from pcc_pin.control.controller import PccController  # noqa: E402
 from pcc_pin.control.pipeline import ControlPipeline  # noqa: E402
 from pcc_pin.envs import ENV_IDS, SoftArmEnv, SoftArmVectorEnv, moment_bound  # noqa: E402
+from pcc_pin.envs.tasks import Track  # noqa: E402
 from pcc_pin.errors import DivergenceError, InputError, ShapeError  # noqa: E402
 from pcc_pin.studies import ArmRanges  # noqa: E402
 
@@ -370,3 +371,20 @@ def test_track_reference_rates_are_the_paths_derivatives(seed: int) -> None:
         np.testing.assert_allclose(dx, (ref(t + h)[0] - ref(t - h)[0]) / (2 * h), atol=1e-7)
         np.testing.assert_allclose(ddx, (ref(t + h)[1] - ref(t - h)[1]) / (2 * h), atol=1e-6)
         assert np.linalg.norm(dx) > 1e-3  # it moves
+
+
+def test_track_reference_asked_again_is_a_fresh_evaluation() -> None:
+    """The moving target asked at a time again (a residual env's second call a tick), after
+    another time, or after its arrays were overwritten: the bits of a first evaluation at
+    that time, in arrays of the caller's own."""
+    arm = SoftArm(n_segments=3, length=0.1, mass=0.1, stiffness=1.0, damping=0.05,
+                  coordinates="theta_xy")
+    fresh = [Track().draw(np.random.default_rng(4), arm) for _ in range(3)]
+    first = fresh[0](0.25)
+    for y in fresh[1](0.25):
+        y[:] = np.nan  # the caller's arrays: the next answer must not share them
+    fresh[2](0.25)
+    fresh[2](0.8)
+    for ref in fresh[1:]:  # asked again at once; asked again after another time
+        for got, want in zip(ref(0.25), first):
+            assert got.tobytes() == want.tobytes()
