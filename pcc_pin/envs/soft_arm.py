@@ -385,7 +385,7 @@ class SoftArmEnv(gym.Env):
         """:meth:`step` from the action ``a`` checked and clipped to the action space
         (``np.clip``'s values, ``minimum(maximum(a, low), high)``, without its ~2 us of
         dispatch); the observation is the env's own array (copy it to keep it)."""
-        reward, terminated, truncated, tip_error, reason = self._tick(a)
+        reward, terminated, truncated, tip_error, reason = self._outcome(a, self._act(a))
         info: dict = {"tau_a": self._tau}
         if self._pressures is not None:
             info["pressures"] = self._pressures
@@ -394,17 +394,11 @@ class SoftArmEnv(gym.Env):
         info["tip_error"] = tip_error
         return self._obs, reward, terminated, truncated, info
 
-    def _tick(self, a: np.ndarray) -> tuple[float, bool, bool, float, str | None]:
-        """:meth:`_advance` without its ``info``: ``(reward, terminated, truncated, tip error
-        [m] (inf when diverged), why it diverged or None)``, the observation written into
-        ``self._obs``, the moments held in ``self._tau`` (and the pressures in
-        ``self._pressures``, None in moments mode)."""
-        return self._outcome(a, self._act(a))
-
     def _act(self, a: np.ndarray) -> str | None:
-        """:meth:`_tick`'s first half: the plant holds ``a``'s moments for a period; why it
-        diverged, or None (the vector env runs every arm's first half, then every second
-        half: each half's code stays in the caches from one arm to the next)."""
+        """A step's first half: the plant holds ``a``'s moments (``self._tau``; the pressures
+        in ``self._pressures``, None in moments mode) for a period; why it diverged, or None.
+        (The vector env runs every arm's first half, then every arm's second half: each
+        half's code stays in the caches from one arm to the next.)"""
         tau, self._pressures = self._moments(a)
         self._tau = tau
         self._plant.apply(tau)
@@ -416,7 +410,9 @@ class SoftArmEnv(gym.Env):
 
     def _outcome(self, a: np.ndarray, reason: str | None
                  ) -> tuple[float, bool, bool, float, str | None]:
-        """:meth:`_tick`'s second half, after :meth:`_act` (``reason``: its answer)."""
+        """A step's second half, after :meth:`_act` (``reason``: its answer): ``(reward,
+        terminated, truncated, tip error [m] (inf when diverged), why it diverged or None)``,
+        the observation written into ``self._obs``."""
         self._k += 1
         self._t = self._k * self.dt
         if reason is None:
