@@ -17,6 +17,7 @@ from pcc_pin import PCCPlant, SoftArm, run_closed_loop  # noqa: E402
 from pcc_pin.control.controller import PccController  # noqa: E402
 from pcc_pin.control.pipeline import ControlPipeline  # noqa: E402
 from pcc_pin.envs import ENV_IDS, SoftArmEnv, SoftArmVectorEnv, moment_bound  # noqa: E402
+from pcc_pin.envs.tasks import Track  # noqa: E402
 from pcc_pin.errors import DivergenceError, InputError, ShapeError  # noqa: E402
 from pcc_pin.studies import ArmRanges  # noqa: E402
 
@@ -202,11 +203,12 @@ def test_pressure_action_is_the_chambers_closed_form() -> None:
     np.testing.assert_allclose(info["pressures"], 2.0)
 
 
-@pytest.mark.parametrize("seed", [5, 6])
-def test_observation_is_the_plants_state(seed: int) -> None:
+@pytest.mark.parametrize(("arm", "seed"), [(RANGES3, 5), (RANGES3, 6), ("katzschmann2019", 5)])
+def test_observation_is_the_plants_state(arm: object, seed: int) -> None:
     """Noise-free: the estimated curvature vectors are the plant's state, the tip is its
-    frames' in ``S_0``'s frame, the reward is minus the tip's distance to the target."""
-    env = SoftArmEnv("reach", arm=RANGES3, duration=0.2)
+    frames' in ``S_0``'s frame, the reward is minus the tip's distance to the target (arms
+    hanging, ``S_0`` turned, and a preset standing at the world's frame)."""
+    env = SoftArmEnv("reach", arm=arm, duration=0.2)
     obs, _ = env.reset(seed=seed)
     rng = np.random.default_rng(seed)
     R0, p0 = env.arm.base[:3, :3], env.arm.base[:3, 3]
@@ -253,6 +255,31 @@ def test_divergence_terminates_with_its_reason() -> None:
     steps_left = env.n_ticks - env._k + 1  # the step that diverged counts
     assert 0 < steps_left < env.n_ticks and r == pytest.approx(-2 * 0.4 * steps_left)
     assert "past 2 pi" in info["diverged"] or "beyond" in info["diverged"]
+
+
+@pytest.mark.parametrize("seen", [{}, {"position_noise": 1e-3}, {"latency": 1}])
+@pytest.mark.parametrize("residual", [False, True])
+@pytest.mark.parametrize("where", [(1, 0, 0), (-1, 0, 3)])  # S_1's rotation, the tip
+def test_frames_not_finite_end_the_episode_with_that_reason(seen: dict, residual: bool,
+                                                            where: tuple) -> None:
+    """A NaN in the plant's frames, the tip finite or not, seen directly, through noise or
+    late: the episode ends for that reason (not the estimator's, nor the tip's distance),
+    the observation left as it was."""
+    env = SoftArmEnv("reach", residual=residual, duration=0.5, **seen)
+    env.reset(seed=0)
+    zero = np.zeros(env.action_space.shape)
+    before = env.step(zero)[0]
+    frames = env.plant.frames
+
+    def broken() -> list[np.ndarray]:
+        out = frames()
+        out[where[0]][where[1:]] = math.nan
+        return out
+
+    env.plant.frames = broken
+    obs, r, term, trunc, info = env.step(zero)
+    assert term and not trunc and info["diverged"] == "the plant's frames are not finite"
+    assert np.array_equal(obs, before) and info["tip_error"] == math.inf
 
 
 def test_bad_arguments_are_refused_up_front() -> None:
@@ -344,3 +371,20 @@ def test_track_reference_rates_are_the_paths_derivatives(seed: int) -> None:
         np.testing.assert_allclose(dx, (ref(t + h)[0] - ref(t - h)[0]) / (2 * h), atol=1e-7)
         np.testing.assert_allclose(ddx, (ref(t + h)[1] - ref(t - h)[1]) / (2 * h), atol=1e-6)
         assert np.linalg.norm(dx) > 1e-3  # it moves
+
+
+def test_track_reference_asked_again_is_a_fresh_evaluation() -> None:
+    """The moving target asked at a time again (a residual env's second call a tick), after
+    another time, or after its arrays were overwritten: the bits of a first evaluation at
+    that time, in arrays of the caller's own."""
+    arm = SoftArm(n_segments=3, length=0.1, mass=0.1, stiffness=1.0, damping=0.05,
+                  coordinates="theta_xy")
+    fresh = [Track().draw(np.random.default_rng(4), arm) for _ in range(3)]
+    first = fresh[0](0.25)
+    for y in fresh[1](0.25):
+        y[:] = np.nan  # the caller's arrays: the next answer must not share them
+    fresh[2](0.25)
+    fresh[2](0.8)
+    for ref in fresh[1:]:  # asked again at once; asked again after another time
+        for got, want in zip(ref(0.25), first):
+            assert got.tobytes() == want.tobytes()

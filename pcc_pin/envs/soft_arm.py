@@ -11,8 +11,8 @@ Actions (``action=``, chosen at construction):
 
 * ``"moments"``: ``tau_a`` [N m] (2n,), x/y in ``S_{i-1}``, within ``+-tau_max,i``
   (:func:`~pcc_pin.envs.arms.moment_bound`): an ideal actuator. With random arms the action
-  space is the bound of the ranges' top (:func:`_ranges_bound`) and the plant holds the
-  action clipped to the episode's arm's own bound.
+  space is the bound of the ranges' top (:func:`~pcc_pin.envs.arms.ranges_bound`) and the
+  plant holds the action clipped to the episode's arm's own bound.
 * ``"pressures"``: chamber pressures ``p`` [bar] (n_chambers,) of the chamber layout, within
   ``[p_min + bias, p_max]``; the plant holds ``tau_a = M p`` (``ChamberLayout.moments``).
 
@@ -86,7 +86,7 @@ from ..hardware.valves import ChamberLayout
 from ..model.arm import SoftArm
 from ..studies.grids import ArmRanges
 from ..validation import all_finite
-from .arms import ArmSource, default_layout, moment_bound
+from .arms import ArmSource, default_layout, moment_bound, ranges_bound
 from .tasks import TASKS, Reach, Track
 
 ACTIONS = ("moments", "pressures")
@@ -96,15 +96,7 @@ ACTIONS = ("moments", "pressures")
 #: outside any controller's range (the IK's limit is 3 pi / 4).
 BEND_LIMIT = 0.9 * math.pi
 _MAX = np.maximum.reduce  # ndarray.max without its Python-level wrapper
-
-
-def _ranges_bound(ranges: ArmRanges, gravity: float = 9.81) -> np.ndarray:
-    """The largest ``tau_max,i`` over ``ranges`` [N m] (every parameter at its top)."""
-    n = ranges.segments[1]
-    arm = SoftArm(n_segments=n, length=ranges.length[1], mass=ranges.mass[1],
-                  stiffness=ranges.stiffness[1], damping=ranges.damping_ratio[1],
-                  gravity=(0.0, 0.0, -gravity))
-    return moment_bound(arm)
+_NOT_FINITE = "the plant's frames are not finite"
 
 
 class SoftArmEnv(gym.Env):
@@ -196,7 +188,7 @@ class SoftArmEnv(gym.Env):
         if layout is not None and layout.rows != 2:
             raise InputError("layout must allocate bending moments only (no axial_gain)")
         self.n_segments = n
-        self.tau_max = np.repeat(_ranges_bound(self.source.arm) if self.source.randomised
+        self.tau_max = np.repeat(ranges_bound(self.source.arm) if self.source.randomised
                                  else moment_bound(nominal), 2)
         lay = layout or default_layout(nominal)
         self._p_lo, self._p_max, n_ch = lay.p_lo, lay.p_max, lay.n_chambers
@@ -248,6 +240,8 @@ class SoftArmEnv(gym.Env):
             g = arm.gravity_vector
             self._gdir = self._R0T @ (g / max(float(np.linalg.norm(g)), 1e-300))
             self._p0_list = p0.tolist()
+            # S_0 the world's frame: the observation's vectors are the world's as they are
+            self._world_base = bool((arm.base == np.eye(4)).all())
             self._reach = 2.0 * float(arm.lengths.sum())
         else:
             self._plant.reset()
@@ -297,15 +291,21 @@ class SoftArmEnv(gym.Env):
     def _perceive(self, frames: np.ndarray) -> str | None:
         """Take the plant's frames at ``self._t``: the observation, the true tip error, and
         (residual) the default command of the next step; the reason if the state left the
-        envelope, else None."""
+        envelope, else None. Frames seen as they are are tested for NaN/inf by the
+        estimator's compiled reading (``NonFiniteError``), here only to name the reason."""
         tip = frames[-1, :3, 3].tolist()
-        if not all_finite(frames):
-            return "the plant's frames are not finite"
+        direct = not (self.latency or self.position_noise or self.angle_noise)
+        if not direct and not all_finite(frames):
+            return _NOT_FINITE
         dist = math.dist(tip, self._p0_list)
-        if dist > self._reach:
+        if not dist <= self._reach:  # (NaN: frames not finite)
+            if direct and not all_finite(frames):
+                return _NOT_FINITE
             return (f"the tip is {dist:.3g} m from S_0, beyond twice the arm's length "
                     f"({self._reach:.3g} m)")
-        if self.latency:
+        if direct:
+            seen = frames
+        elif self.latency:
             self._queue.append(self._measure(frames))
             seen = self._queue[0]
         else:
@@ -314,29 +314,40 @@ class SoftArmEnv(gym.Env):
         try:
             if self._pipe is not None:
                 tick = self._pipe.tick(self._t, seen)
-                biggest = _MAX(np.abs(tick.tau_a))
-                if not biggest <= self.max_moment:
+                t = tick.tau_a.tolist()
+                biggest = max(map(abs, t))
+                if not (biggest <= self.max_moment and math.isfinite(sum(t))):
+                    biggest = _MAX(np.abs(tick.tau_a))  # the message's: NaN wherever it is
                     return (f"the default controller commands |tau_a| = {biggest:.3g} N m "
                             f"(max_moment {self.max_moment:g} N m)")
                 self._command = tick.tau_a
             else:
                 self._estimator.update(self._t, seen)
         except NonFiniteError as exc:
+            if direct and not all_finite(frames):
+                return _NOT_FINITE
             return f"the estimate is not finite: {exc}"
         est = self._estimator
         c = est.c
-        bend = float(_MAX(np.hypot(c[0::2], c[1::2])))
-        if bend > BEND_LIMIT:
-            return (f"a segment is seen bent by {bend:.3g} rad, beyond {BEND_LIMIT:.3g} rad "
-                    "(the estimate is exact below pi)")
-        R, p0 = self._R0T, self._p0
+        # |(theta_x, theta_y)| <= 2 max |.|: the hypot only where that bound passes the limit
+        if 2.0 * max(map(abs, c.tolist())) > BEND_LIMIT:
+            bend = float(_MAX(np.hypot(c[0::2], c[1::2])))
+            if bend > BEND_LIMIT:
+                return (f"a segment is seen bent by {bend:.3g} rad, beyond {BEND_LIMIT:.3g} "
+                        "rad (the estimate is exact below pi)")
         o = self._obs  # written in place (the gravity direction: at reset)
         s_c, s_dc, s_tip, s_x, s_dx, _ = self._obs_parts
         o[s_c] = c
         o[s_dc] = est.dc
-        o[s_tip] = R @ (est.tip - p0)
-        o[s_x] = R @ (x - p0)
-        o[s_dx] = R @ dx
+        if self._world_base:  # R = I, p0 = 0
+            o[s_tip] = est.tip
+            o[s_x] = x
+            o[s_dx] = dx
+        else:
+            R, p0 = self._R0T, self._p0
+            o[s_tip] = R @ (est.tip - p0)
+            o[s_x] = R @ (x - p0)
+            o[s_dx] = R @ dx
         self._tip_error = math.dist(tip, np.asarray(x).tolist())
         return None
 
@@ -348,8 +359,11 @@ class SoftArmEnv(gym.Env):
             return (a.copy() if self._own_bound
                     else np.minimum(np.maximum(a, self._low), self._bound)), None
         lay = self._layout
-        p = lay.pressures(self._command) + a if self.residual else a
-        p = np.clip(p, lay.p_lo, lay.p_max)
+        if self.residual:  # np.clip's values without its dispatch, in place
+            p = lay.pressures(self._command) + a
+            np.minimum(np.maximum(p, lay.p_lo, out=p), lay.p_max, out=p)
+        else:
+            p = np.minimum(np.maximum(a, lay.p_lo), lay.p_max)
         return lay.moment_matrix @ p, p  # lay.moments(p): p is checked already
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
@@ -371,7 +385,7 @@ class SoftArmEnv(gym.Env):
         """:meth:`step` from the action ``a`` checked and clipped to the action space
         (``np.clip``'s values, ``minimum(maximum(a, low), high)``, without its ~2 us of
         dispatch); the observation is the env's own array (copy it to keep it)."""
-        reward, terminated, truncated, tip_error, reason = self._tick(a)
+        reward, terminated, truncated, tip_error, reason = self._outcome(a, self._act(a))
         info: dict = {"tau_a": self._tau}
         if self._pressures is not None:
             info["pressures"] = self._pressures
@@ -380,19 +394,25 @@ class SoftArmEnv(gym.Env):
         info["tip_error"] = tip_error
         return self._obs, reward, terminated, truncated, info
 
-    def _tick(self, a: np.ndarray) -> tuple[float, bool, bool, float, str | None]:
-        """:meth:`_advance` without its ``info``: ``(reward, terminated, truncated, tip error
-        [m] (inf when diverged), why it diverged or None)``, the observation written into
-        ``self._obs``, the moments held in ``self._tau`` (and the pressures in
-        ``self._pressures``, None in moments mode)."""
+    def _act(self, a: np.ndarray) -> str | None:
+        """A step's first half: the plant holds ``a``'s moments (``self._tau``; the pressures
+        in ``self._pressures``, None in moments mode) for a period; why it diverged, or None.
+        (The vector env runs every arm's first half, then every arm's second half: each
+        half's code stays in the caches from one arm to the next.)"""
         tau, self._pressures = self._moments(a)
         self._tau = tau
         self._plant.apply(tau)
-        reason = None
         try:
             self._plant.step(self.dt)
         except DivergenceError as exc:
-            reason = str(exc).splitlines()[0]
+            return str(exc).splitlines()[0]
+        return None
+
+    def _outcome(self, a: np.ndarray, reason: str | None
+                 ) -> tuple[float, bool, bool, float, str | None]:
+        """A step's second half, after :meth:`_act` (``reason``: its answer): ``(reward,
+        terminated, truncated, tip error [m] (inf when diverged), why it diverged or None)``,
+        the observation written into ``self._obs``."""
         self._k += 1
         self._t = self._k * self.dt
         if reason is None:
