@@ -79,6 +79,7 @@ class PlantStepper:
         xi1, v1, a1 = point
         Yq, Yv = PW[o_y: o_y + m], PW[o_y + m: o_y + 2 * m]
         names, later_stages = ("q", "dq", "", "tau_a"), range(1, n_stages)
+        inf, nan, empty, size, m2 = math.inf, math.nan, np.empty, 2 * m + 2, 2 * m
 
         def stages(q: np.ndarray, dq: np.ndarray, h: float, forces: Forces | None,
                    reuse: bool) -> tuple[np.ndarray, np.ndarray, float, float]:
@@ -91,18 +92,19 @@ class PlantStepper:
             else:
                 derivatives(model, data, xi, v, a)
                 st = first(chart, method, h, f, Rq1, Rv1, MT1, PW, ext)
-            if st > 0:
-                check(st, names, (q, dq, None, self._tau))
-            out = np.empty(2 * m + 2)
+            if st:
+                if st > 0:
+                    check(st, names, (q, dq, None, self._tau))
+                return Yq.copy(), Yv.copy(), inf, nan  # a stage's point is not a state
+            out = empty(size)
             for i in later_stages:
-                if st:  # a stage's point is not a state
-                    return Yq.copy(), Yv.copy(), math.inf, math.nan
                 rnea(model, data, xi1, v1, a1)  # its result: data.tau, the view f
                 jacobians(model, data, xi1)
                 if forces is not None:
                     ext = forces(Yq, Yv, i)
-                st = later(chart, method, i, h, f, J1, PW, ext, out)
-            return out[:m], out[m: 2 * m], out.item(2 * m), out.item(2 * m + 1)
+                if later(chart, method, i, h, f, J1, PW, ext, out):
+                    return Yq.copy(), Yv.copy(), inf, nan
+            return out[:m], out[m: m2], out.item(m2), out.item(m2 + 1)
         return stages
 
     def step(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray, h: float,
@@ -138,17 +140,20 @@ class PlantStepper:
         e = self._e
         self._tau[:] = e.vector(tau_a, "tau_a")
         start, chart, PW, stages = e.kernels.k_plant_start, e.chart_id, self._PW, self._stages
-        fresh = [True]
+        inf, nan, always = math.inf, math.nan, tolerance <= 0.0
+        fresh = True
 
         def attempt(q: np.ndarray, dq: np.ndarray, h: float, forces: Forces | None = None
                     ) -> tuple[np.ndarray, np.ndarray, float, float]:
+            nonlocal fresh
             try:
                 if start(chart, q, dq, PW):
-                    return q, dq, math.inf, math.nan
-                out = stages(q, dq, h, forces, not fresh[0])
+                    return q, dq, inf, nan
+                out = stages(q, dq, h, forces, not fresh)
             except (NonFiniteError, np.linalg.LinAlgError, ValueError):
-                fresh[0] = True
-                return q, dq, math.inf, math.nan
-            fresh[0] = not out[2] <= tolerance or out[2] == math.inf or tolerance <= 0.0
+                fresh = True
+                return q, dq, inf, nan
+            err = out[2]
+            fresh = always or not err <= tolerance or err == inf
             return out
         return attempt

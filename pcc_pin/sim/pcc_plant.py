@@ -150,18 +150,18 @@ class AdaptiveSteps:
         estimate, and only a non-finite one is redone smaller (the next ones growing back
         to ``max_step`` by :data:`GROW`)."""
         tol, h_max, p = self._tolerance(), self.max_step, 1.0 / self.error_order
-        h_min = h_max * 0.5 ** MAX_HALVINGS
+        h_min, inf, ceil, turn = h_max * 0.5 ** MAX_HALVINGS, math.inf, math.ceil, 2 * math.pi
         t0, done, h, grow = self.time, 0.0, min(self._h, h_max), GROW
         while done < dt:
             rest = dt - done
-            hs = rest / max(1, math.ceil(rest / h - 1e-9))
+            hs = rest / max(1, ceil(rest / h - 1e-9))
             q1, v1, err, bend = attempt(q, v, hs)
-            if bend >= 2 * math.pi:  # the map m jumps there (b changes sign): no model beyond
+            if bend >= turn:  # the map m jumps there (b changes sign): no model beyond
                 raise DivergenceError(
                     f"{type(self).__name__}: a segment bent by {bend:.2f} rad at t = "
                     f"{self.time:.4f} s, past 2 pi, where the PCC model degenerates: the "
                     "moments held are too large")
-            if err < math.inf and (err <= tol or hs <= h_min * (1 + 1e-9)):
+            if err < inf and (err <= tol or hs <= h_min * (1 + 1e-9)):
                 q, v, done = q1, v1, done + hs if hs < rest else dt
                 self.steps += 1
                 self.time = t0 + done

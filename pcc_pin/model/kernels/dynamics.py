@@ -10,6 +10,7 @@ import numpy as np
 from .blocks import blocks
 from .common import PHI_THETA, inline, jit
 from .scalars import xy_actuation_scalars
+from .views import shaped
 
 
 # ----------------------------------------------------------------------------- impedance
@@ -153,7 +154,7 @@ def _impedance_into(chart, q, w, tau, P, T):
     m = q.size
     mm = m * m
     T[: 4 * mm] = 0.0
-    X = T[: 4 * mm].reshape((4, m, m))  # (a view costs ~0.03 us: one for the four)
+    X = shaped(T[: 4 * mm], (4, m, m))
     A, Dm, dAt, dDw = X[0], X[1], X[2], X[3]
     rhs = T[4 * mm: 4 * mm + m]
     impedance(chart, q, w, tau, P, A, Dm, dAt, dDw, rhs)

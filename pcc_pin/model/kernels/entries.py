@@ -43,6 +43,7 @@ from .linalg import (
 )
 from .maps import polarised_inputs, pt_pullback, pt_rnea_inputs, xy_pullback, xy_rnea_inputs
 from .scalars import pt_shapes, xy_segment
+from .views import shaped
 
 # ----------------------------------------------------------------------------- entry points
 
@@ -147,18 +148,18 @@ def _forward(chart, q, dq, tau, f, J1, W, P, h, ext, out, T):
     mm = m * m
     nv = J1.size // 6
     n, d = segments(W), dofs(W)
-    B = out[m: m + mm].reshape((m, m))
+    B = shaped(out[m: m + mm], (m, m))
     G = out[m + mm: 2 * m + mm]
     hb = out[2 * m + mm: 3 * m + mm]
     o = n * ROWS[chart] * d
-    Jb = T[:o].reshape((n, ROWS[chart], d))
+    Jb = shaped(T[:o], (n, ROWS[chart], d))
     jm_blocks_into(chart, q, W, Jb)
-    mass_from_jacobians(chart, J1.reshape((nv, 6)).T, W, Jb, B, G, T[o:])
+    mass_from_jacobians(chart, shaped(J1, (nv, 6)).T, W, Jb, B, G, T[o:])
     o += _mass_work(n, d)
     k_pullback(chart, q, f, W, hb)
     A, Dm, dAt, dDw, rhs = _impedance_into(chart, q, dq, tau, P, T[o:])
     o += 4 * mm + m
-    ML = T[o: o + 2 * mm].reshape((2, m, m))
+    ML = shaped(T[o: o + 2 * mm], (2, m, m))
     M = ML[0]
     M[:, :] = B
     o_f = params(P)[1]
@@ -169,7 +170,7 @@ def _forward(chart, q, dq, tau, f, J1, W, P, h, ext, out, T):
         M[a, a] += P[o_f + a]
     if h != 0.0:
         _add_stiffness(chart, P, M, h * h)
-    qdd = out[:m].reshape((m, 1))
+    qdd = shaped(out[:m], (m, 1))
     for a in range(m):
         qdd[a, 0] = rhs[a] - hb[a] + ext[a]
     if h != 0.0:  # - h K qd

@@ -9,6 +9,7 @@ import numba as nb
 import numpy as np
 
 from .common import _JIT, MASS_ROWS, ROWS, THETA_XY, inline, jit, offsets, twist_slot
+from .views import shaped
 
 
 # ----------------------------------------------------------------------------- products
@@ -197,10 +198,10 @@ def mass_from_jacobians(chart, J, W, Jb, B, G, T):
     """
     n, d = Jb.shape[0], Jb.shape[2]
     k = 6 * n * d
-    S2 = T[: 2 * k].reshape((2, n, 6, d))  # (a view costs ~0.03 us: one for both)
+    S2 = shaped(T[: 2 * k], (2, n, 6, d))
     Sred, Shalf = S2[0], S2[1]
-    P = T[2 * k: 2 * k + 3 * n].reshape((n, 3))
-    Jc = T[2 * k + 3 * n: 2 * k + 3 * n + 3 * d * n].reshape((3, d * n))
+    P = shaped(T[2 * k: 2 * k + 3 * n], (n, 3))
+    Jc = shaped(T[2 * k + 3 * n: 2 * k + 3 * n + 3 * d * n], (3, d * n))
     _mass_points(chart, J, Jb, Sred, Shalf, P)
     B[:, :] = 0.0
     G[:] = 0.0

@@ -15,6 +15,7 @@ from .common import _F, _I, _V, ROWS, _check, _sig, dofs, entry, inline, jit, se
 from .dynamics import _add_stiffness, _impedance_into, id_derivatives, params
 from .entries import _forward, k_inputs, k_pullback
 from .linalg import lu_apply, lu_factor, mass_from_jacobians, spd_solve
+from .views import shaped, unowned
 from .work import (
     _STAGES,
     BUFFER,
@@ -155,6 +156,7 @@ def k_plant_start(chart, q, dq, PW):
     """A step's start: the plant's work array ``PW`` (:func:`plant_work`) at ``(q, qd)``:
     its ``W`` at ``(q, qd, 0)`` (:func:`k_inputs`, whose status it returns: sizes and
     finiteness of slots 0 and 1, the lengths), its ``q``, ``v`` copies of them."""
+    q, dq = unowned(q), unowned(dq)  # (arguments: alive through the call)
     W, zero = part(PW, START), part(PW, ZERO)
     st = k_inputs(chart, q, dq, zero, W)
     if st:
@@ -172,16 +174,16 @@ def _plant_stage(chart, method, q, v, tau, h, B, hb, P, ext, buf, piv, W1, zero,
     m = q.size
     mm = m * m
     o = _derivatives(m)
-    DD = buf[o: o + 2 * mm].reshape((2, m, m))
+    DD = shaped(buf[o: o + 2 * mm], (2, m, m))
     Dq, Dv = DD[0], DD[1]
     A, Dm, dAt, dDw, rhs = _impedance_into(chart, q, v, tau, P, T)
-    Pv = T[4 * mm + m: 5 * mm + m].reshape((m, m))
-    x = T[5 * mm + m: 5 * mm + 2 * m].reshape((m, 1))
-    buf[o + 2 * mm: o + 3 * mm] = Dm.ravel()
+    Pv = shaped(T[4 * mm + m: 5 * mm + m], (m, m))
+    x = shaped(T[5 * mm + m: 5 * mm + 2 * m], (m, 1))
+    buf[o + 2 * mm: o + 3 * mm] = shaped(Dm, (mm,))
     o_f = params(P)[1]
     g = _GAMMA_OF[method]
     gh = g * h
-    SMQ = buf[: 3 * mm].reshape((3, m, m))  # (a view costs ~0.03 us: one for the three)
+    SMQ = shaped(buf[: 3 * mm], (3, m, m))
     S, M, Q = SMQ[0], SMQ[1], SMQ[2]
     Pv[:, :] = Dv  # dID/dqd - dQ_e/dqd, then + D below (the order of main's sums)
     forced = ext.size > 0
@@ -238,6 +240,7 @@ def e_plant_jacobian(chart, method, h, f, Rq1, Rv1, MT1, PW, ext):
     External forces ``ext = [Q_e (m) | dQ_e/dq | dQ_e/dqd (m^2 each, row-major)]`` (or empty:
     none) enter as ``R - Q_e``: ``Q -= dQ_e/dq``, ``Pv -= dQ_e/dqd`` and ``M a += Q_e``.
     """
+    f, Rq1, Rv1, MT1, ext = unowned(f), unowned(Rq1), unowned(Rv1), unowned(MT1), unowned(ext)
     W, W1, P, buf, T = part(PW, START), part(PW, POINT), part(PW, PARAMS), part(PW, BUFFER), \
         part(PW, SCRATCH)
     q, v, tau, piv, zero = part(PW, STATE_Q), part(PW, STATE_V), part(PW, TAU), part(PW, PIVOTS), \
@@ -248,11 +251,11 @@ def e_plant_jacobian(chart, method, h, f, Rq1, Rv1, MT1, PW, ext):
     st = _check(tau, m, 3)
     if st:
         return st
-    Dq, Dv, B = id_derivatives(chart, q, v, zero, W, f, Rq1.reshape((nv, nv)),
-                               Rv1.reshape((nv, nv)), MT1.reshape((nv, nv)))
+    Dq, Dv, B = id_derivatives(chart, q, v, zero, W, f, shaped(Rq1, (nv, nv)),
+                               shaped(Rv1, (nv, nv)), shaped(MT1, (nv, nv)))
     o = _derivatives(m)
-    buf[o: o + mm] = Dq.ravel()
-    buf[o + mm: o + 2 * mm] = Dv.ravel()
+    buf[o: o + mm] = shaped(Dq, (mm,))
+    buf[o + mm: o + 2 * mm] = shaped(Dv, (mm,))
     hb = T[:m]
     k_pullback(chart, q, f, W, hb)
     return _plant_stage(chart, method, q, v, tau, h, B, hb, P, ext, buf, piv, W1, zero, T[m:])
@@ -266,6 +269,7 @@ def e_plant_reuse(chart, method, h, f, J1, PW, ext):
     ``(xi, v, 0)`` instead of ``computeRNEADerivatives``: ``B`` (:func:`~.entries.e_mass`),
     the springs, damping, actuation and ``ext`` (with its derivatives) are those of ``(q,
     v)``; only the inertial terms' derivatives are stale."""
+    f, J1, ext = unowned(f), unowned(J1), unowned(ext)
     W, W1, P, buf, T = part(PW, START), part(PW, POINT), part(PW, PARAMS), part(PW, BUFFER), \
         part(PW, SCRATCH)
     q, v, tau, piv, zero = part(PW, STATE_Q), part(PW, STATE_V), part(PW, TAU), part(PW, PIVOTS), \
@@ -276,11 +280,11 @@ def e_plant_reuse(chart, method, h, f, J1, PW, ext):
     if st:
         return st
     n, d, R = segments(W), dofs(W), ROWS[chart]
-    B, G, hb = T[:mm].reshape((m, m)), T[mm: mm + m], T[mm + m: mm + 2 * m]
+    B, G, hb = shaped(T[:mm], (m, m)), T[mm: mm + m], T[mm + m: mm + 2 * m]
     o = mm + 2 * m + n * R * d
-    Jb = T[mm + 2 * m: o].reshape((n, R, d))
+    Jb = shaped(T[mm + 2 * m: o], (n, R, d))
     jm_blocks_into(chart, q, W, Jb)
-    mass_from_jacobians(chart, J1.reshape((J1.size // 6, 6)).T, W, Jb, B, G, T[o:])
+    mass_from_jacobians(chart, shaped(J1, (J1.size // 6, 6)).T, W, Jb, B, G, T[o:])
     k_pullback(chart, q, f, W, hb)
     return _plant_stage(chart, method, q, v, tau, h, B, hb, P, ext, buf, piv, W1, zero, T[o:])
 
@@ -334,6 +338,7 @@ def e_plant_next(chart, method, i, h, f, J1, PW, ext, out):
     step's local error estimate, ``~ h^3``; inf if ``y+`` is not finite), ``bend`` the largest
     ``|(theta_x, theta_y)|`` of ``q+`` [rad] (theta_xy, ``d`` coordinates per segment). For
     ``"ros2"``: ``y^`` is first order (``e ~ h^2``) and ``err = max |e_q|``."""
+    f, J1, ext, out = unowned(f), unowned(J1), unowned(ext), unowned(out)
     W1, P, buf, T = part(PW, POINT), part(PW, PARAMS), part(PW, BUFFER), part(PW, SCRATCH)
     q, v, tau, piv, zero = part(PW, STATE_Q), part(PW, STATE_V), part(PW, TAU), part(PW, PIVOTS), \
         part(PW, ZERO)
@@ -344,7 +349,7 @@ def e_plant_next(chart, method, i, h, f, J1, PW, ext, out):
     o = PLANT_Y * mm
     k = m * (m + 3)
     fd, rq, rv, ev = T[:k], T[k: k + m], T[k + m: k + 2 * m], T[k + 2 * m: k + 3 * m]
-    x = T[k + 3 * m: k + 4 * m].reshape((m, 1))
+    x = shaped(T[k + 3 * m: k + 4 * m], (m, 1))
     _forward(chart, buf[o: o + m], buf[o + m: o + 2 * m], tau, f, J1, W1, P, 0.0,
              ext if ext.size else zero, fd, T[k + 5 * m + mm:])
     for a in range(m):
@@ -356,7 +361,7 @@ def e_plant_next(chart, method, i, h, f, J1, PW, ext, out):
             dv += _C_OF[method, i, j] * buf[z + m + a]
         rq[a] = g * dq
         rv[a] = g * dv
-    SMQ = buf[: 3 * mm].reshape((3, m, m))  # (a view costs ~0.03 us: one for the three)
+    SMQ = shaped(buf[: 3 * mm], (3, m, m))
     S, M, Q = SMQ[0], SMQ[1], SMQ[2]
     zi = _stage(m, i)
     _solve(S, M, Q, piv, g * h, rq, rv, buf[zi: zi + 2 * m], x)
@@ -383,9 +388,9 @@ def e_plant_next(chart, method, i, h, f, J1, PW, ext, out):
     err = eq
     if _VELOCITY_OF[method]:
         od = _derivatives(m) + 2 * mm
-        D = buf[od: od + mm].reshape((m, m))
-        xe = T[k + 4 * m: k + 5 * m].reshape((m, 1))
-        Lc = T[k + 5 * m: k + 5 * m + mm].reshape((m, m))
+        D = shaped(buf[od: od + mm], (m, m))
+        xe = shaped(T[k + 4 * m: k + 5 * m], (m, 1))
+        Lc = shaped(T[k + 5 * m: k + 5 * m + mm], (m, m))
         err = max(eq, velocity_error(buf[od + mm], M, D, ev, xe, Lc))
     d = dofs(W1)
     bend = 0.0

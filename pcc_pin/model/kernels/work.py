@@ -11,6 +11,7 @@ import numpy as np
 from .common import _JIT, inline, jit, offsets
 from .dynamics import stiffness_diagonal
 from .entries import forward_work
+from .views import unowned
 
 #: RA34PW2's stages, the most of any method of :mod:`.plant`: the buffer's room for ``z_i``.
 _STAGES = 4
@@ -56,8 +57,9 @@ def work_offsets(chart: int, n: int, d: int) -> list[int]:
 
 @nb.njit(inline="always", **_JIT)
 def part(PW, k):
-    """Part ``k`` of a plant's work array (:data:`START`, ...), a view."""
-    return PW[int(PW[k]): int(PW[k + 1])]
+    """Part ``k`` of a plant's work array (:data:`START`, ...), a view holding no reference
+    (:func:`~.views.unowned`: ``PW`` is the entry point's argument; no part is returned)."""
+    return unowned(PW[int(PW[k]): int(PW[k + 1])])
 
 
 def plant_work(chart: int, W: np.ndarray, P: np.ndarray, n: int, d: int) -> np.ndarray:
