@@ -2,13 +2,15 @@
 (:func:`shaped`), and without reference counting (:func:`unowned`).
 
 numba's ``reshape`` (``numba.np.arrayobj.array_reshape``) normalises the new shape through a
-compiled helper and tries a no-copy reshape for any layout, ~0.025 us a call; the plant's
-1 ms step made ~50 of them (its buffers' matrices, the scratch's blocks), ~4 % of the step.
-:func:`shaped` builds the same view directly: the data pointer, reference and parent of
-``x`` with the new shape and C-order strides, only for a C-contiguous ``x``. Every view numba makes of an array that has an owner (a ``meminfo``) takes and
-drops a reference to it, an atomic update each, ~0.013 us a view passed on to a compiled
-callee; the plant's step makes ~100 views of its work array (``work.part``, which takes its
-parts :func:`unowned`: the array is an argument of the entry point, alive until it returns).
+compiled helper and tries a no-copy reshape for any layout, ~0.025 us a call (the plant's
+1 ms step made ~50); :func:`shaped` builds the same view directly: the data pointer,
+reference and parent of ``x`` with the new shape and C-order strides, only for a
+C-contiguous ``x``. And every view numba makes of an array that has an owner (a
+``meminfo``) takes and drops a reference to it, atomic updates that stay wherever the view
+is passed on to a compiled callee, ~0.013 us a view; the plant's kernels take their work
+array's parts (``work.part``) and their other arguments :func:`unowned` (the arrays are the
+entry point's arguments, alive until it returns). Both together halved the compiled part of
+a stage of the plant's step (``plant.e_plant_next``, 3.1 to 1.5 us on the 3-segment arm).
 """
 
 from __future__ import annotations
