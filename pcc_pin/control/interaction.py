@@ -12,14 +12,13 @@ In contact (the observer's normal force above the detector's threshold while the
 for a force) the normal direction ``n`` of the surface is force-controlled:
 
 * **The IK** keeps tracking the path's tangential part ``(I - n n^T) p_d`` while its normal
-  error is removed: its target's normal component is the measured tip's, its rate error
-  its own ``dp_d - J(c_d) cd_d`` (the paper's (21); along ``n`` ``-(n . J(c_d) cd_d)``: the
-  desired posture stops moving along ``n``), not the measured tip's: while static friction
-  holds the tip its measured rate is zero, and the IK's posture, then an undamped double
-  integrator of the tip's error, ran 8-13 mm ahead of the tip until it broke away at 5-20x
-  the plan's speed (``scripts/press_random_arms.py``, seed 2 arm 1, 1798142192 arm 5).
+  error is removed: its target's normal component is the measured tip's, its rate error its
+  own ``dp_d - J(c_d) cd_d`` (the paper's (21); along ``n`` the desired posture stops), not the
+  measured tip's (zero while static friction holds the tip: an undamped double integrator).
 * **The slide's friction** ``mu F_r`` (the ramped set force) is fed forward along the IK's own
-  tangential tip rate, ``J^T f_t`` (:func:`~.contact_mode.friction_feed_forward`; ``mu = 0``: none).
+  tangential tip rate, ``J^T f_t`` (:func:`~.contact_mode.friction_feed_forward`; ``mu = 0``:
+  none); (17)'s ``B cdd_d``'s normal row, which ``P`` removes, is given back in ``phi``
+  (``r^T B cdd`` below becomes ``r^T B (cdd - cdd_d)``; :mod:`~.contact_mode`'s slide).
 * **The settling controller's generalised force** ``u`` is split about the model's hold
   ``u_0 + f``: ``u_0 = G(c) + K c`` and ``f = (C(c, cd) + D) cd_t`` the arm's own damping of
   the measured motion without its normal tip rate, ``cd_t = cd - r (J_n cd)`` (its normal
@@ -79,45 +78,41 @@ For the plants' contacts (``k_c`` 2e3-2e4 N/m against ``beta = 2 sqrt(k_c m_w)``
 N s/m: ``1 / tau_c = sqrt(k_c / m_w) / 2`` 30-160 1/s) the observer is mostly the slower:
 ``w_F = K_O / 4`` (12.5 1/s at 1 kHz), ``k_F = 0.25``.
 
-The default estimator low-passes the velocities at :func:`velocity_cutoff` (a tenth of the
-rate: 100 Hz at 1 kHz). In contact the tip's normal mode is far above the rate (the
-point-mass tip's ``(J_n B^-1 J_n^T)^-1`` ~1e-4 kg on the contact's ``k_c`` ~5e3 N/m:
-~1 kHz), and the settling controller's damping (the modal law's, sized for the slow modes
-through ``B``) fed back on raw differences turned a touch-down's bounce into a make-and-break
-every tick that grew until the moments ran out (seed 0 arm 4: diverged at 0.96 s). The filter
-takes that alternation (``z = -1``) down to ``a / (2 - a) = 0.24`` (``a = T / (T + 1 /
-(2 pi f_c))``) while lagging the modal law's fastest modes (<= 100 rad/s) by <= 9 deg; the
-free loop's sampled margin with the filter is checked against raw differences
-(``tests/test_interaction.py``: within 1e-4, stable).
+The default estimator low-passes the velocities at :func:`velocity_cutoff` (a tenth of the rate:
+100 Hz at 1 kHz). In contact the tip's normal mode is far above the rate (the point-mass tip's
+``(J_n B^-1 J_n^T)^-1`` ~1e-4 kg on the contact's ``k_c`` ~5e3 N/m: ~1 kHz), and the settling
+controller's damping (the modal law's, sized for the slow modes through ``B``) fed back on raw
+differences turned a touch-down's bounce into a make-and-break every tick that grew until the
+moments ran out (seed 0 arm 4: diverged at 0.96 s). The filter takes that alternation (``z =
+-1``) down to ``a / (2 - a) = 0.24`` (``a = T / (T + 1 / (2 pi f_c))``) while lagging the modal
+law's fastest modes (<= 100 rad/s) by <= 9 deg; the free loop's sampled margin with the filter is
+checked against raw differences (``tests/test_interaction.py``: within 1e-4, stable).
 
 The estimate the force loop and the detector use is the observer's minus its free-motion
 baseline (a tare: the estimate low-passed at :data:`BASELINE_RATIO` x ``K_O`` while out of
-contact, frozen in contact): on a plant the model does not match (``DiscretizedArm``, the
-rig) the residual reads the model's error at the posture as a force, which would otherwise
-bias the held force and trigger the detector in free motion; a touch-down rises in
-``~1 / K_O``, ten times faster than the baseline follows. In contact the force law adds the
-baseline's normal part to ``-phi`` (the identity balances the total normal load: the contact's
-and the one the baseline stands for). The detector is armed once the
-baseline has settled, ``3 / (BASELINE_RATIO K_O)`` after the start (0.6 s at 1 kHz: the task
-must not touch before).
+contact, frozen in contact): on a plant the model does not match (``DiscretizedArm``, the rig)
+the residual reads the model's error at the posture as a force, which would otherwise bias the
+held force and trigger the detector in free motion; a touch-down rises in ``~1 / K_O``, ten
+times faster than the baseline follows. In contact the force law adds the baseline's normal
+part to ``-phi`` (the identity balances the total normal load: the contact's and the one the
+baseline stands for). The detector is armed once the baseline has settled, ``3 /
+(BASELINE_RATIO K_O)`` after the start (0.6 s at 1 kHz: the task must not touch before).
 
-Contact ends where the task's force falls to 0, not where the detector loses it: while the
-task asks a force, the force law's push along ``n`` (its normal damping against it) is the
-approach back to the surface (a touch-down bounce, a stick-slip's lift; leaving force mode
-there put the path's touching level back in command, which holds the tip on the surface with
-no force: seed 1 arm 3 of ``scripts/press_random_arms.py`` chattered in and out and ended its
-slide at 0.02 N, 98 %; held, 5.2 %). A loss restarts the ramp from the estimate and the
-integral from zero, the integral frozen while nothing is touched (wound up over a flight, it
-cost the rig's dry run 4.4 -> 42 % over its slide). Before a run
-:func:`~.press_check.check_press` plans the contact phase (a slide toward the edge of the
-workspace on the surface is refused). At the end of contact the IK restarts from the
-measured posture, the settling controller's integral action from zero (it wound up
-along ``n``, where ``P`` kept it from acting), and the path is blended in from the measured
-tip over ``blend_time`` (no step in the command). The normal damping defaults to the normal tip
-damping the settling controller gives at touch-down
-(``1 / (J_n D_cl^-1 J_n^T)`` with ``D_cl = D + Kd + Dw`` at the measured posture: what the
-projection removed), and the detector's thresholds to 10 % / 4 % of the force the task asks
-at its start.
+Contact ends where the task's force falls to 0, not where the detector loses it: while the task
+asks a force, the force law's push along ``n`` (its normal damping against it) is the approach
+back to the surface (a touch-down bounce, a stick-slip's lift; leaving force mode there put the
+path's touching level back in command, which holds the tip on the surface with no force: seed 1
+arm 3 of ``scripts/press_random_arms.py`` chattered in and out and ended its slide at 0.02 N,
+98 %; held, 5.2 %). A loss restarts the ramp from the estimate and the integral from zero, the
+integral frozen while nothing is touched (wound up over a flight, it cost the rig's dry run
+4.4 -> 42 % over its slide). Before a run :func:`~.press_check.check_press` plans the contact phase
+(a slide toward the edge of the workspace on the surface is refused). At the end of contact the
+IK restarts from the measured posture, the settling controller's integral action from zero (it
+wound up along ``n``, where ``P`` kept it from acting), and the path is blended in from the
+measured tip over ``blend_time`` (no step in the command). The normal damping defaults to the
+normal tip damping the settling controller gives at touch-down (``1 / (J_n D_cl^-1 J_n^T)``
+with ``D_cl = D + Kd + Dw`` at the measured posture: what the projection removed), and the
+detector's thresholds to 10 % / 4 % of the force the task asks at its start.
 """
 
 from __future__ import annotations
@@ -406,7 +401,7 @@ class HybridForceControl:
                               ramp * INTEGRAL_SHARE * F_d,
                               -self._mode_damping * float(n @ est.tip_velocity)
                               * smooth_step((tt - self._t_mode) / self._mode_time)[0],
-                              friction_feed_forward(self.contact, n, vel, F_r))
+                              friction_feed_forward(self.contact, n, vel, F_r), step.ddc)
         if not (self._force_mode or contact) and dt > 0:  # the free reading's baseline
             self._baseline += (1.0 - math.exp(-BASELINE_RATIO * self.observer.bandwidth * dt)
                                ) * f_hat
@@ -427,14 +422,15 @@ class HybridForceControl:
         return F_r, F_r + self._F_I + k_f * (F_r - fn)
 
     def _split(self, c: np.ndarray, dc: np.ndarray, dc_t: np.ndarray, tau: np.ndarray,
-               phi: float, cap: float, mode: float = 0.0,
-               friction: np.ndarray | None = None) -> np.ndarray:
+               phi: float, cap: float, mode: float = 0.0, friction: np.ndarray | None = None,
+               accel: np.ndarray | None = None) -> np.ndarray:
         """The moments of ``u' = u_0 + f + P (u - u_0 - f) + J_n^T phi + g psi + J^T f_t``
         (module docstring) for the settling controller's ``tau`` at the measured ``c, cd``,
         ``f`` the own damping of the motion ``dc_t`` less its normal tip rate; ``u' - u_0 - P
         (u - u_0)`` is ``J_n^T (phi + r^T f) + g psi + J^T f_t``, ``|r^T f|`` held to ``cap``
         [N]; ``psi = mode`` [N] along the contact mode's
-        :func:`~.contact_mode.mode_direction` ``g``; ``f_t = friction`` (3,) [N], tangential."""
+        :func:`~.contact_mode.mode_direction` ``g``; ``f_t = friction`` (3,) [N], tangential;
+        ``accel`` (nq,) [rad/s^2], the IK's ``cdd_d``: ``phi`` gains ``r^T B cdd_d`` (capped)."""
         s = self._xy.evaluate(c, dc)
         u0 = s.G + s.K @ c
         n, J = self.task.normal, s.J
@@ -447,4 +443,8 @@ class HybridForceControl:
             e = e + mode * mode_direction(s.B, Jn, self._S, r)[0]
         if friction is not None:
             e = e + J.T @ friction
+        if accel is not None:  # the plan's inertial load: P took it from the normal row
+            phi += min(max(float(r @ (s.B @ accel)), -cap), cap)
         return self.controller.solve_actuation(c, u0 + e + (phi + min(max(f, -cap), cap)) * Jn)
+
+
