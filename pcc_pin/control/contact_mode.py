@@ -97,22 +97,21 @@ it (seed 1798155996 arm 0; 7.58 % and 8.54 %; not analysed).
 **The break-away's load.** The settling controller's (17) carries the planned posture's
 inertia as ``B(c) cdd_d``, and ``P`` removes its normal row ``r^T B cdd_d`` with the rest of
 ``u``: in contact the identity reads ``n . f_c = -phi + r^T B cdd``, the whole of the
-posture's acceleration a load on the force, the plan's included. The force law gives that
-row back, ``phi + r^T B cdd_d`` (held to the cap of ``r^T f``), so that only the plant's
-departure from the plan loads it, ``r^T B (cdd - cdd_d)``: a slide's speed ramp and the IK's
-correction of the tip's error (its ``cdd_d``, from the IK's own state, not a measurement: no
-loop through the force) are no longer a disturbance the force loop has to reject (its integral
-follows the slow part anyway: what this removes is the ramp's onset). Measured on
-``scripts/press_random_arms.py`` (``r^T B cdd_d`` within +-0.06 N over the slides): seed
-1798164267 arm 0 10.80 -> 8.35 % off 0.5 N in the slide, seed 1798165029 arm 3 14.45 -> 13.94
-%. The break-away's own part, the plant's ``cdd`` away from the plan (-0.09 to -0.11 N there),
-is not covered. Predicting it
-from the generalised forces instead, ``r^T B cdd - lambda J_n cdd = q^T (u' - h + J^T f_t)``,
-``q = r - lambda B^-1 J_n^T`` (``q^T J_n^T = 0``: the contact's normal force, so the force law
-itself, leaves it, no algebraic loop), was tried: its terms, ``q^T (u - u_0)`` and ``q^T (C +
-D) cd``, are 0.4-0.8 N each where the load is 0.003 N (``B``'s fast point-mass directions
-through ``lambda B^-1``), and fed forward it drove seed 1798165029 arm 3 to a 10 Hz
-oscillation in the slide (115 % off 0.5 N; 14.45 % without).
+posture's acceleration a load on the force, the plan's included. The force law gives that row
+back, ``phi + r^T B cdd_d`` (held to the cap of ``r^T f``), so that only the plant's departure
+from the plan loads it, ``r^T B (cdd - cdd_d)``: a slide's speed ramp and the IK's correction
+of the tip's error (its ``cdd_d``, from the IK's own state, not a measurement: no loop through
+the force) are no longer a disturbance the force loop has to reject (the force loop's integral
+follows the slow part of it anyway). Measured on ``scripts/press_random_arms.py`` (``r^T B
+cdd_d`` within +-0.06 N over the slides): seed 1798164267 arm 0 10.80 -> 8.35 % off 0.5 N in
+the slide, seed 1798165029 arm 3 14.45 -> 13.94 %. The break-away's own part, the plant's
+``cdd`` away from the plan (-0.09 to -0.11 N there), is not covered. Predicting it from the
+generalised forces instead, ``r^T B cdd - lambda J_n cdd = q^T (u' - h + J^T f_t)``, ``q = r -
+lambda B^-1 J_n^T`` (``q^T J_n^T = 0``: the contact's normal force, so the force law itself,
+leaves it, no algebraic loop), was tried: its terms, ``q^T (u - u_0)`` and ``q^T (C + D) cd``,
+are 0.4-0.8 N each where the load is 0.003 N (``B``'s fast point-mass directions through
+``lambda B^-1``), and fed forward it drove seed 1798165029 arm 3 to a 10 Hz oscillation in the
+slide (115 % off 0.5 N; 14.45 % without).
 """
 
 from __future__ import annotations
