@@ -25,11 +25,10 @@ the three rows of one joint too).
 
 from __future__ import annotations
 
-import numba as nb
 import numpy as np
 
 from .blocks import blocks
-from .common import _JIT, ROWS, THETA_XY, entry, segments
+from .common import ROWS, THETA_XY, entry, inline, segments
 from .linalg import _left, _right, tip_point
 from .maps import pt_pullback, xy_pullback
 
@@ -38,7 +37,7 @@ from .maps import pt_pullback, xy_pullback
 _START_XY = np.array([0, 0, 0, 3, 4, 4, 4, 7, 8, 8, 8])
 
 
-@nb.njit(inline="always", **_JIT)
+@inline
 def _cross(a0, a1, a2, b0, b1, b2):  # noqa: ANN001, ANN202
     return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
 

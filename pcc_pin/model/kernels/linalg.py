@@ -5,10 +5,9 @@ from __future__ import annotations
 
 import math
 
-import numba as nb
 import numpy as np
 
-from .common import _JIT, MASS_ROWS, ROWS, THETA_XY, inline, jit, offsets, twist_slot
+from .common import MASS_ROWS, ROWS, THETA_XY, inline, jit, offsets, twist_slot
 from .views import shaped
 
 
@@ -119,14 +118,10 @@ def _mass_points(chart, J, Jb, Sred, Shalf, P):
             P[j, 0], P[j, 1], P[j, 2] = px + s * zx, py + s * zy, pz + s * zz
 
 
-def mass_work(n: int, d: int) -> int:
-    """Length of :func:`mass_from_jacobians`'s scratch ``T`` for ``n`` segments of ``d``
-    coordinates: ``Sred``, ``Shalf`` (n, 6, d), ``P`` (n, 3), ``Jc`` (3, d n)."""
-    return _mass_work(n, d)
-
-
 @jit
 def _mass_work(n, d):
+    """Length of :func:`mass_from_jacobians`'s scratch ``T`` for ``n`` segments of ``d``
+    coordinates: ``Sred``, ``Shalf`` (n, 6, d), ``P`` (n, 3), ``Jc`` (3, d n)."""
     return 12 * n * d + 3 * n + 3 * d * n
 
 
@@ -156,7 +151,7 @@ def tip_point(chart, J, n):
     return zy * vz - zz * vy + s * zx, zz * vx - zx * vz + s * zy, zx * vy - zy * vx + s * zz
 
 
-@nb.njit(inline="always", **_JIT)
+@inline
 def point_jacobian(S, p, upto, Jc):
     """``Jc`` (3, m) of a point ``p`` moved by the reduced columns ``S`` (n, 6, d) of segments
     ``0 .. upto`` (``v + omega x p`` per column; the other columns are left as they are)."""
@@ -171,7 +166,7 @@ def point_jacobian(S, p, upto, Jc):
             Jc[2, d * j + c] = lz + wx * py - wy * px
 
 
-@nb.njit(inline="always", **_JIT)
+@inline
 def _add_point_mass(mu, Jc, m, gx, gy, gz, B, G):
     """``B += mu Jc^T Jc`` (upper triangle), ``G -= mu Jc^T g`` over the first ``m`` columns."""
     for a in range(m):
@@ -194,7 +189,7 @@ def mass_from_jacobians(chart, J, W, Jb, B, G, T):
     payload). A twisting arm's segments also carry the polar inertia ``J_i`` of their end
     cross-section about its axis ``z_i`` (the last joint's axis, on the body of ``S_i``):
     ``B += J_i a_i^T a_i`` with ``a_i = z_i^T sum_r omega_r Jm[r, :]`` over the rows up to
-    ``S_i``. ``T``: scratch of at least :func:`mass_work` entries.
+    ``S_i``. ``T``: scratch of at least :func:`_mass_work` entries.
     """
     n, d = Jb.shape[0], Jb.shape[2]
     k = 6 * n * d

@@ -5,10 +5,9 @@ from __future__ import annotations
 
 import math
 
-import numba as nb
 import numpy as np
 
-from .common import _JIT, jit
+from .common import inline, jit
 from .tables import (
     PT_BELOW,
     PT_BET0,
@@ -57,7 +56,7 @@ _INV_FACT = _A([[1.0 / math.factorial(2 * k + j) for k in range(18)] for j in ra
 
 
 # ----------------------------------------------------------------------------- shape scalars
-@nb.njit(inline="always", **_JIT)
+@inline
 def _horner(c, s):
     acc = c[c.size - 1]
     for k in range(c.size - 2, -1, -1):
@@ -145,7 +144,7 @@ def xy_theta_functions(s):
             e[7] * it3 - 3.0 * e[6] * it3 * it + 3.0 * e[5] * it3 * it * it)
 
 
-@nb.njit(inline="always", **_JIT)
+@inline
 def _sj(j, x, m):
     """``S_j(x) = sum_{k<m} (-1)^k x^k / (2k + j)!`` (Horner)."""
     acc = _INV_FACT[j, m - 1]
@@ -154,7 +153,7 @@ def _sj(j, x, m):
     return acc
 
 
-@nb.njit(inline="always", **_JIT)
+@inline
 def _sj7(x, m):
     """``S_1 .. S_7`` at ``x`` in one loop (seven independent Horner chains)."""
     c = _INV_FACT

@@ -5,10 +5,9 @@ from __future__ import annotations
 
 import math
 
-import numba as nb
 import numpy as np
 
-from .common import _JIT, inline, jit, offsets
+from .common import inline, jit, offsets
 from .dynamics import stiffness_diagonal
 from .entries import forward_work
 from .views import unowned
@@ -55,7 +54,7 @@ def work_offsets(chart: int, n: int, d: int) -> list[int]:
     return out
 
 
-@nb.njit(inline="always", **_JIT)
+@inline
 def part(PW, k):
     """Part ``k`` of a plant's work array (:data:`START`, ...), a view holding no reference
     (:func:`~.views.unowned`: ``PW`` is the entry point's argument; no part is returned)."""
