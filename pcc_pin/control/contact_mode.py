@@ -112,6 +112,33 @@ leaves it, no algebraic loop), was tried: its terms, ``q^T (u - u_0)`` and ``q^T
 are 0.4-0.8 N each where the load is 0.003 N (``B``'s fast point-mass directions through
 ``lambda B^-1``), and fed forward it drove seed 1798165029 arm 3 to a 10 Hz oscillation in the
 slide (115 % off 0.5 N; 14.45 % without).
+
+**The feed-forward's shape does not remove it.** On seed 1798165029 arm 3 (13.94 %) static
+friction holds the tip from the slide's start (5.21 s) to 5.47 s, the feed-forward at 0.240 N
+of ``mu F`` = 0.25 N, the IK's tip rate 5.8 mm/s (the plan's 5.4; the IK's correction 0.04
+mm/s), the tip 0.45 mm behind; it catches up (9.7 mm/s at 5.56 s, the plan's 8.4) and the
+plant's force dips to 0.432 N (5.51 s). While it sticks the force rises by the plan's load
+given back (``cdd = 0``), 0.502 -> 0.514 N at the plan's peak 0.0375 m/s^2: the normal row
+takes ~0.3 kg x the tip's tangential acceleration, and the break-away's ~0.25 m/s^2 (0 to 5
+mm/s in ~20 ms) is the 0.07 N dip. The law replaced in the run, slide worst [% of 0.5 N] on
+that draw (in brackets seed 1798164267 arms 3, 0, 1798155996 arms 0, 1, 1798142280 arm 2 of
+``scripts/press_random_arms.py``; this law: 4.17, 8.35, 7.41, 2.41, 6.68):
+
+* the magnitude from the plan's tangential speed, the direction from the IK's rate: 13.59
+  (5.80, 7.98, 7.75, 3.20, 6.86; ``examples/press_and_slide.py`` 3.37, this law 2.54): the
+  two speeds within 0.4 mm/s up to the break-away, which comes at the same instant;
+* that on the observer's normal force ``f_n``: 10.21 (6.62, 7.08, 8.50, 3.24, 6.02); this law
+  on ``f_n``: 10.21 (4.67, 6.79, 8.74, 2.51, 5.84);
+* the plan's speed and direction with the onset at the contact's ``v_s`` (the compensation on
+  the reference's sign): 9.36, but 1798164267 arm 3 10.02, 1798155996 arm 4 16.88 (5.75),
+  1798142280 arms 4, 5 10.00, 11.88 (2.34, 4.69), ``press_and_slide.py`` 4.64: given all of
+  ``mu F`` the tip slides ahead of the plan, sticks again (0.525 N) and breaks away a second
+  time (0.454 N);
+* the plan's speed at ``v_s``, the IK's direction: 17.99 (``mu F`` within 40 ms along the
+  IK's correction, mostly across the slide).
+
+A feed-forward's shape moves the break-away; the normal row's coupling to the tangential
+acceleration (``r`` weighted by ``K``, not by ``B^-1``) stays.
 """
 
 from __future__ import annotations
