@@ -138,7 +138,11 @@ that draw (in brackets seed 1798164267 arms 3, 0, 1798155996 arms 0, 1, 17981422
   IK's correction, mostly across the slide).
 
 A feed-forward's shape moves the break-away; the normal row's coupling to the tangential
-acceleration (``r`` weighted by ``K``, not by ``B^-1``) stays.
+acceleration stays. At that posture (5.2 s) ``r^T B cdd`` is -0.68 kg x a unit tangential tip
+acceleration along the slide made by the ``K``-weighted posture rate (-0.70 by ``J^+``), and
+the dynamically consistent row ``B^-1 J^T Lambda n`` (``Lambda = (J B^-1 J^T)^-1``, ``B``'s
+condition number 1e7) would still carry the tip's own ``n^T Lambda t`` = -0.15 kg, whatever
+the posture's acceleration: a re-weighting of ``r`` could take away at most part of it.
 """
 
 from __future__ import annotations
