@@ -135,7 +135,11 @@ that draw (in brackets seed 1798164267 arms 3, 0, 1798155996 arms 0, 1, 17981422
   ``mu F`` the tip slides ahead of the plan, sticks again (0.525 N) and breaks away a second
   time (0.454 N);
 * the plan's speed at ``v_s``, the IK's direction: 17.99 (``mu F`` within 40 ms along the
-  IK's correction, mostly across the slide).
+  IK's correction, mostly across the slide);
+* 0.9 ``mu F_r`` held along the slide's direction from the touch-down on (a preload inside
+  the cone), this law's 0.1 on top: 9.97 (1.47, 8.36, 9.33, 9.28, 3.30; ``press_and_slide.py``
+  3.86): the IK's rate runs at -4.3 mm/s against static friction through the press, the
+  break-away comes later (5.55 s, 0.450 N).
 
 A feed-forward's shape moves the break-away; the normal row's coupling to the tangential
 acceleration stays. At that posture (5.2 s) ``r^T B cdd`` is -0.68 kg x a unit tangential tip
