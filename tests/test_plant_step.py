@@ -187,6 +187,42 @@ def test_later_steps_of_a_period_are_the_numpy_w_step(extensible: bool, method: 
         assert np.abs(fresh[1] - lagged[1]).max() > 1e-9  # the test tells them apart
 
 
+def _close(plant: PCCPlant, got: tuple, want: tuple, q: np.ndarray, v: np.ndarray) -> bool:
+    """``(q+, v+)`` of ``got`` and ``want`` within :func:`_agree`'s rounding bound."""
+    tol = max(1e-13, 1e-15 * np.linalg.cond(plant.arm.evaluate(q, v).B))
+    return all(np.abs(a - b).max() <= tol * np.abs(b).max() for a, b in zip(got[:2], want[:2]))
+
+
+@pytest.mark.parametrize("method", pcc_plant.METHODS)
+def test_the_derivatives_carry_to_the_next_call_until_a_setter_drops_them(method: str) -> None:
+    """After a ``step(dt)`` whose last attempt's estimate was within ``REUSE_BELOW`` of the
+    tolerance (one attempt of 10 ns from a drawn state ``(q0, v0)``: far below),
+    the next call's first attempt, under other moments, is the reference's W-step with the
+    derivatives at ``(q0, v0)``; after ``set_state``, ``set_loads`` or ``reset``, and in fixed
+    steps (no estimate to judge them by), the fresh step. States drawn apart, so the two
+    references differ by far more than rounding."""
+    rng = np.random.default_rng(2507)
+    for _ in range(3):
+        arm = _random_arm(rng, False)
+        (q0, v0), (q, v) = _state(rng, arm), _state(rng, arm)
+        for drop in ("", "set_state", "set_loads", "reset", "fixed"):
+            plant = PCCPlant(arm, reuse_derivatives=True, method=method,
+                             fixed_step=drop == "fixed")
+            plant.apply(rng.normal(0.0, 0.3, arm.nq))
+            plant.set_state(q0, v0)
+            plant.step(1e-8)
+            assert (plant.steps, plant.rejected) == (1, 0)
+            assert plant._stepper._fresh[0] == (drop == "fixed")  # the premise
+            if drop in ("set_state", "set_loads", "reset"):
+                getattr(plant, drop)(*((q0, v0) if drop == "set_state" else ()))
+            plant.apply(rng.normal(0.0, 0.3, arm.nq))
+            got = plant._period()(q, v, H)
+            fresh = reference_step(plant, q, v, H)
+            lagged = reference_step(plant, q, v, H, (q0, v0))
+            assert np.abs(fresh[1] - lagged[1]).max() > 1e-9  # the test tells them apart
+            assert _close(plant, got, fresh if drop else lagged, q, v), drop
+
+
 def _scene_about(rng: np.random.Generator, arm: SoftArm, q: np.ndarray) -> sc.Scene:
     """A plane, a ball, a box and a cylinder, each cutting into the tube at ``q`` by up to
     half a radius at a surface point drawn for it, from a direction drawn for it."""
@@ -259,7 +295,8 @@ def test_frames_are_the_models_chain() -> None:
 def test_free_steps_in_one_loop_are_the_plants_attempts() -> None:
     """``PCCPlant.step`` without a scene takes ``PlantStepper.attempts``' attempts (built once
     per call; with ``reuse_derivatives``, reusing the inertial derivatives after an accepted
-    attempt whose estimate is within ``REUSE_BELOW`` of the tolerance): bit for bit the
+    attempt whose estimate is within ``REUSE_BELOW`` of the tolerance, carried from call to
+    call): bit for bit the
     steps of ``AdaptiveSteps._steps`` with such attempts built here, on a light arm released
     from a bend (the controller shrinks its steps, rejects some, grows them back); and within
     a few tolerances of the plant's own ``_attempt`` (built per attempt: the exact Jacobian at
@@ -279,8 +316,8 @@ def test_free_steps_in_one_loop_are_the_plants_attempts() -> None:
         for p in (fast, ref, exact):
             p.apply(tau)
         fast.step(0.01)
-        ref.q, ref.v = ref._steps(ref._stepper.attempts(tau, REUSE_BELOW * STEP_TOLERANCE),
-                                  ref.q, ref.v, 0.01)
+        attempts = ref._stepper.attempts(tau, REUSE_BELOW * STEP_TOLERANCE, carry=True)
+        ref.q, ref.v = ref._steps(attempts, ref.q, ref.v, 0.01)
         exact.q, exact.v = exact._steps(exact._attempt, exact.q, exact.v, 0.01)
         assert np.array_equal(fast.q, ref.q) and np.array_equal(fast.v, ref.v)
         assert (fast.steps, fast.rejected, fast.time) == (ref.steps, ref.rejected, ref.time)

@@ -58,6 +58,8 @@ class PlantStepper:
         self._PW = PW = K.plant_work(e.chart_id, e.template, e.P, e.n, e.d)
         o = K.work_offsets(e.chart_id, e.n, e.d)
         self._tau = PW[o[K.TAU]: o[K.TAU + 1]]
+        #: ``[fresh]``: whether the next attempt with ``carry`` takes the derivatives afresh.
+        self._fresh = [True]
         self._stages = self._bind(e.views(PW[o[K.START]: o[K.POINT]]),
                                   e.views(PW[o[K.POINT]: o[K.PARAMS]]),
                                   o[K.BUFFER] + K.PLANT_Y * e.m * e.m)
@@ -113,7 +115,8 @@ class PlantStepper:
         """``(q+, qd+, err, bend)``: one step of ``h`` [s] under ``tau`` (contiguous float64
         ``(nq,)``) from ``(q, qd)`` (checked: the kernels' status errors; ``forces`` as
         above; ``reuse``: the inertial derivatives of the last step taken without it,
-        ``kernels.e_plant_reuse``); a stage's point that is not a state gives ``err = inf``.
+        ``kernels.e_plant_reuse``; :meth:`attempts` with ``carry`` takes them afresh after it); a
+        stage's point that is not a state gives ``err = inf``.
 
         Raises:
             ShapeError, NonFiniteError, ParameterError: ``q``, ``qd`` or ``tau`` of the wrong
@@ -122,9 +125,10 @@ class PlantStepper:
         e = self._e
         e.check(e.kernels.k_plant_start(e.chart_id, q, dq, self._PW), ("q", "dq"), (q, dq))
         self._tau[:] = tau
+        self._fresh[0] = True  # the work array's derivatives are no attempts' from here on
         return self._stages(q, dq, h, forces, reuse)
 
-    def attempts(self, tau_a: object, tolerance: float = 0.0) -> Attempt:
+    def attempts(self, tau_a: object, tolerance: float = 0.0, carry: bool = False) -> Attempt:
         """``attempt(q, qd, h, forces=None)``: ``(q+, qd+, err, bend)`` after ``h`` [s] under
         ``tau_a`` from ``(q, qd)`` (:meth:`~.state.ArmState.step`; ``forces`` as above), for
         a plant's states (contiguous float64 ``(nq,)``, as it returns them): one argument
@@ -133,6 +137,10 @@ class PlantStepper:
         ``(q, qd, inf, nan)``. With ``tolerance > 0`` [rad] the first attempt takes the
         inertial terms' derivatives and the later ones reuse them (:meth:`step`'s
         ``reuse``) until one's ``err`` exceeds ``tolerance``: the next takes them afresh.
+        With ``carry`` the first attempt goes on from the last attempts built with it (it
+        reuses their derivatives if the last one's ``err`` was within ``tolerance``, and
+        :meth:`forget` drops them); without, it takes them afresh, and so does the first
+        attempt with ``carry`` after these.
 
         Raises:
             ShapeError, NonFiniteError: ``tau_a`` of the wrong shape or not finite.
@@ -141,7 +149,9 @@ class PlantStepper:
         self._tau[:] = e.vector(tau_a, "tau_a")
         start, chart, PW, stages = e.kernels.k_plant_start, e.chart_id, self._PW, self._stages
         inf, nan, always = math.inf, math.nan, tolerance <= 0.0
-        fresh = True
+        fresh = self._fresh[0] if carry else True
+        self._fresh[0] = True  # carried only from attempts built with carry (below)
+        cell = self._fresh if carry else [True]
 
         def attempt(q: np.ndarray, dq: np.ndarray, h: float, forces: Forces | None = None
                     ) -> tuple[np.ndarray, np.ndarray, float, float]:
@@ -151,9 +161,14 @@ class PlantStepper:
                     return q, dq, inf, nan
                 out = stages(q, dq, h, forces, not fresh)
             except (NonFiniteError, np.linalg.LinAlgError, ValueError):
-                fresh = True
+                fresh = cell[0] = True
                 return q, dq, inf, nan
             err = out[2]
-            fresh = always or not err <= tolerance or err == inf
+            fresh = cell[0] = always or not err <= tolerance or err == inf
             return out
         return attempt
+
+    def forget(self) -> None:
+        """The next attempt of :meth:`attempts` with ``carry`` takes the inertial derivatives
+        afresh (a state, load or model set from outside)."""
+        self._fresh[0] = True

@@ -65,15 +65,20 @@ SAFETY, GROW, SHRINK = 0.6, 2.0, 0.2
 ROS2_GAMMA = 1.0 - 1.0 / math.sqrt(2.0)
 
 #: With ``reuse_derivatives`` (:class:`PCCPlant`), steps reuse the inertial derivatives of
-#: the last step that computed them only while each estimate is at most ``REUSE_BELOW * tol``:
-#: where the error control does not bind (a step held at ``max_step``, its estimate far below
-#: the controller's aim of ``SAFETY^3 tol``, ~0.22 ``tol``) the stale derivatives changed no
-#: tip by a micrometre, but near the tolerance (after a moment jump) they did: reusing up to
-#: ``tol`` left the environments' tips 1.1-45x further from a tight reference under random
-#: moments (up to 0.27 mm against 0.041 mm), up to 0.22 ``tol`` 0.7-14x; at 0.05 within 2.7x
-#: (0.002-0.041 mm, as without reuse), 1.17-1.37x faster where a period passes in 1 ms steps
-#: and 0.96-1.10x under random moments (``scripts/env_plant_accuracy.py``,
-#: ``scripts/bench_envs.py``; README).
+#: the last step that computed them only while each estimate is at most ``REUSE_BELOW * tol``,
+#: from one ``step(dt)`` to the next too: where the error control does not bind (a step at
+#: ``max_step``, its estimate far below the controller's aim, ~0.22 ``tol``) the stale
+#: derivatives moved no tip by a micrometre, but near the tolerance (after a moment jump) they
+#: did: reusing up to ``tol`` left the environments' tips 1.1-45x further from a tight
+#: reference under random moments (up to 0.27 mm against 0.041), up to 0.22 ``tol`` 0.7-14x; at
+#: 0.05 within 2.7x (0.002-0.041 mm, as without reuse, and carried from call to call the same
+#: to the micrometre as refreshed per call, 48 episodes), 1.17-1.37x faster where a period
+#: passes in 1 ms steps, 0.96-1.10x under random moments, carried 1.02-1.06x more (README:
+#: ``scripts/env_plant_accuracy.py``, ``bench_envs.py``). Their age needs no bound: RA34PW2
+#: and its embedded solution keep their orders for any ``W``, so a step's estimate is that of
+#: the step it took with them, refreshed once it rises (in one call their age was unbounded
+#: already, ``dt / max_step`` steps; ``B``, springs, damping, moments are never reused). In
+#: fixed steps (no estimate) each call starts fresh.
 REUSE_BELOW = 0.05
 
 
@@ -205,15 +210,16 @@ class PCCPlant(AdaptiveSteps):
     overdamped modes of the point-mass ``B``, whose velocity errors are large at any ``h``
     but move nothing), so the slow modes' velocity errors weigh most (issue 20: with the
     angles alone, arm 35 of seed 50321 was off by 4.3 % of its length on the unblended moving
-    reference). With ``reuse_derivatives``, a step after an accepted one within one
-    ``step(dt)`` whose estimate was at most :data:`REUSE_BELOW` of the tolerance reuses the
-    last computed inertial derivatives ``dID/dq``, ``dID/dqd`` (gravity, Coriolis, centrifugal
-    terms) and takes all else at its own state (``B``, the springs, damping, actuation, the
-    contacts' Jacobians): a W-step of the same order whose stiff terms are exact. Any other
-    step's successor takes them afresh. Without damping the energy
-    error is bounded and shrinks with ``h`` (``tests/test_pcc_plant.py``). The state lives in
-    the singularity-free ``theta_xy`` coordinates whatever the arm's own (the physics is the
-    same, and ``B`` stays full rank when straight).
+    reference). With ``reuse_derivatives``, a step after an accepted one (in the same
+    ``step(dt)`` or, under error control, the last) whose estimate was at most
+    :data:`REUSE_BELOW` of the tolerance reuses the last computed inertial derivatives
+    ``dID/dq``, ``dID/dqd`` (gravity, Coriolis, centrifugal terms) and takes all else at its
+    own state (``B``, the springs, damping, actuation, the contacts' Jacobians): a W-step of
+    the same order whose stiff terms are exact. Any other step's successor, and the first
+    after :meth:`reset`, :meth:`set_state` or :meth:`set_loads`, takes them afresh. Without
+    damping the energy error is bounded and shrinks with ``h`` (``tests/test_pcc_plant.py``).
+    The state lives in the singularity-free ``theta_xy`` coordinates whatever the arm's own
+    (the physics is the same, and ``B`` stays full rank when straight).
 
     External forces (:mod:`.forces`): contact with a ``scene`` (:mod:`.contact`) and loads on
     the backbone (``tip_force``, ``wrenches``, ``loads``) add their generalised force ``Q`` to
@@ -235,41 +241,33 @@ class PCCPlant(AdaptiveSteps):
         record_contacts: keep the contacts after every ``step`` in :attr:`contact_record`
             (a :class:`~pcc_pin.sim.contact_log.ContactRecord`; one more contact evaluation
             per call).
-        reuse_derivatives: a period's later steps reuse an earlier accepted step's inertial
-            derivatives while the steps' estimates stay within :data:`REUSE_BELOW` of the
-            tolerance (RA34PW2 as a Rosenbrock-W step, :meth:`PlantStepper.attempts`; it
-            saves one ``computeRNEADerivatives`` of the step's four Pinocchio passes; in fixed
-            steps, where the tolerance is inf, always). Measured with ROS2, the step before:
-            1.3-1.6x faster per step, the same steps, within 1e-8 rad over 3 s on the benches;
-            but on an undamped twisting arm spinning at ~20 rad/s the energy drift over 0.2 s
-            grew from 1-3e-5 to 2e-3 of the energy (the stale Coriolis derivatives, which
-            ROS2's estimate did not see; RA34PW2's with :data:`REUSE_BELOW`: that without the
-            reuse), hence off by default here; the environments' for RA34PW2 under error
-            control (``pcc_pin.envs``: 1.17-1.37x faster where a period passes in 1 ms steps,
-            the tips as near a tight reference as without; README).
+        reuse_derivatives: steps reuse an earlier accepted step's inertial derivatives
+            while their estimates stay within :data:`REUSE_BELOW` of the tolerance (above;
+            :meth:`PlantStepper.attempts`), saving one ``computeRNEADerivatives`` of a step's
+            four Pinocchio passes; in fixed steps (tolerance inf) a call's later steps always.
+            With ROS2 and the whole tolerance (the rule before) an undamped twisting arm
+            spinning at ~20 rad/s drifted by 2e-3 of its energy over 0.2 s against 1-3e-5
+            without (stale Coriolis terms ROS2's estimate did not see; RA34PW2's with
+            :data:`REUSE_BELOW`: as without), hence off by default here; on in the
+            environments' RA34PW2 under error control (``pcc_pin.envs``; README).
         method: the step, one of :data:`METHODS`: ``"ra34pw2"`` (above) or ``"ros2"``, the
             two-stage Rosenbrock-W method ROS2 (Verwer, Spee, Blom and Hundsdorfer 1999;
-            ``g = 1 - 1/sqrt(2)``, second order, L-stable), ``(I - g h W) k1 = f(y)``,
-            ``(I - g h W) k2 = f(y + h k1) - 2 k1``, ``y+ = y + h (3/2 k1 + 1/2 k2)``, on the
-            same step matrix (one Jacobian, one LU, one forward dynamics instead of
-            three), its error estimate the distance in ``q`` to the embedded linearly implicit
-            Euler solution ``y + h k1`` (``~ h^2``, the controller's exponent 1/2; the angles
-            alone, as before RA34PW2: the velocities' part above gave the environments'
+            ``g = 1 - 1/sqrt(2)``, second order, L-stable), ``(I - g h W) k1 = f(y)``, ``(I -
+            g h W) k2 = f(y + h k1) - 2 k1``, ``y+ = y + h (3/2 k1 + 1/2 k2)`` (one forward
+            dynamics instead of three), its estimate the distance in ``q`` to the embedded
+            Euler solution ``y + h k1`` (``~ h^2``; the velocities' part gave the environments'
             plants 25-40 % more steps on a tracked target). Where a period passes in one
-            step, 1.4-1.5x faster than RA34PW2 (the environments, moments mode); where the
-            moments jump every period (random actions), the controller takes ~5x its steps
-            and it is ~3x slower (``pcc_pin.envs``; ``scripts/env_plant_accuracy.py``, README).
+            step, 1.4-1.5x faster than RA34PW2; under random actions ~5x its steps, ~3x
+            slower (``pcc_pin.envs``; ``scripts/env_plant_accuracy.py``, README).
         fixed_step: ``step(dt)`` in ``ceil(dt / max_step)`` equal steps of at most ``max_step``
             whatever their estimate (only a non-finite one is redone smaller): as stable
             (L-stable, the contacts' Jacobians in the step matrix; ``tests/test_contact.py``'s
             impact, stick/slip and passivity hold so), not as accurate. At 1 ms on
-            ``scripts/bench_contact.py``'s sweep (a 0.8 m arm among obstacles): 2.3x faster,
-            the tip 13.9 mm off a tight reference at most (error control: 3.9 mm); under the
-            environments' default controller 0.003-0.04 mm off (error control: 3-5 um); but
-            under moments redrawn every 10 ms 0.16-0.17 m off on the 0.33 m paper arm (error
-            control: 4 um), and on 2 of 20 random arms (ROS2: 13) the step blew up
-            (``DivergenceError``) where the control's did not: a jump needs the smaller steps
-            the control takes (README). Off by default.
+            ``scripts/bench_contact.py``'s sweep: 2.3x faster, the tip 13.9 mm off a tight
+            reference at most (error control: 3.9 mm); under the environments' default
+            controller 0.003-0.04 mm (3-5 um); but under moments redrawn every 10 ms 0.16-0.17
+            m on the 0.33 m paper arm (4 um), and on 2 of 20 random arms (ROS2: 13) it blew
+            up (``DivergenceError``) where the control's did not (README). Off by default.
 
     Raises:
         ParameterError: ``max_step`` not a finite number > 0.
@@ -311,13 +309,15 @@ class PCCPlant(AdaptiveSteps):
         self.v = np.zeros(self.arm.nq)
         self.tau_a = np.zeros(self.arm.nq)
         self._restart()
+        self._stepper.forget()
 
     def set_state(self, q: np.ndarray, v: np.ndarray) -> None:
         """Set the state in ``theta_xy`` coordinates ``[theta_x1, theta_y1, ...]`` (the next
-        step is attempted whole again)."""
+        step is attempted whole again, with fresh derivatives)."""
         self.q = as_vector(q, self.arm.nq, "q").copy()
         self.v = as_vector(v, self.arm.nq, "v").copy()
         self._h = math.inf
+        self._stepper.forget()
 
     def frames(self) -> list[np.ndarray]:
         """World 4x4 transforms of ``S_0 .. S_n`` (``SoftArm.frames``, compiled:
@@ -338,6 +338,7 @@ class PCCPlant(AdaptiveSteps):
         :class:`~pcc_pin.sim.forces.PointLoad` s anywhere on the backbone."""
         self.loads = Loads(self.arm, loads_of(self.n_segments, tip_force, wrenches)
                            + list(loads))
+        self._stepper.forget()
 
     def contacts(self) -> Contacts | None:
         """The contacts at the current state (None without a scene)."""
@@ -356,18 +357,18 @@ class PCCPlant(AdaptiveSteps):
         return self._attempts()(q, v, h)
 
     def _period(self) -> Attempt:
-        # a subclass's own _attempt (HardContactPlant), or one set on the instance, is
-        # taken as it is; the plant's own is built once per call
+        # a subclass's own _attempt (HardContactPlant) or one set on the instance as it is
         own = getattr(self._attempt, "__func__", None) is PCCPlant._attempt
-        return self._attempts() if own else self._attempt
+        return self._attempts(True) if own else self._attempt
 
-    def _attempts(self) -> Attempt:
+    def _attempts(self, carry: bool = False) -> Attempt:
         """``attempt(q, v, h)`` under the moments held (checked here, once): the free step of
-        ``PlantStepper.attempts`` where no load is held and, at the attempt's start, no
-        pair of the scene (:meth:`~.contact_pairs.ContactPairs.start`) nor of the tube
-        with itself is within one radius; else :meth:`_forced_attempt`."""
-        free = self._stepper.attempts(
-            self.tau_a, REUSE_BELOW * self._tolerance() if self.reuse_derivatives else 0.0)
+        ``PlantStepper.attempts`` (``carry``: on from the last call's, under error control)
+        where no load is held and, at the attempt's start, no pair of the scene
+        (:meth:`~.contact_pairs.ContactPairs.start`) nor of the tube with itself is within
+        one radius; else :meth:`_forced_attempt`."""
+        tol = REUSE_BELOW * self._tolerance() if self.reuse_derivatives else 0.0
+        free = self._stepper.attempts(self.tau_a, tol, carry and tol < math.inf)
         if self.contact is None and not self.loads:
             return free
         pairs, margin, loads = self._pairs, self._margin, bool(self.loads)
