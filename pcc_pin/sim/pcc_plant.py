@@ -293,9 +293,9 @@ class PCCPlant(AdaptiveSteps):
         self._stepper = PlantStepper(self.arm, method)
         self.reuse_derivatives, self.fixed_step = bool(reuse_derivatives), bool(fixed_step)
         self._L0 = np.ascontiguousarray(self.arm.lengths, dtype=float)
-        self._slots = slots(self.arm)
-        self._margin = float(self.arm.radii.max())
-        self.n_segments = arm.n_segments
+        self._slots, self._per_segment = slots(self.arm), self.arm.layout.per_segment
+        self._frames_shape = (arm.n_segments + 1, 4, 4)
+        self._margin, self.n_segments = float(self.arm.radii.max()), arm.n_segments
         self.set_loads(tip_force, wrenches, loads)
         self.error_order = self._stepper.error_order
         self.contact_record = ContactRecord.of(self.contact) if record_contacts else None
@@ -319,13 +319,12 @@ class PCCPlant(AdaptiveSteps):
         self._h = math.inf
         self._stepper.forget()
 
-    def frames(self) -> list[np.ndarray]:
-        """World 4x4 transforms of ``S_0 .. S_n`` (``SoftArm.frames``, compiled:
-        ``backbone.chain_frames_xy``)."""
-        out = np.empty((self.n_segments + 1, 4, 4))
-        chain_frames_xy(self.q, self._L0, self.arm.layout.per_segment, *self._slots, self.base,
-                        out)
-        return list(out)
+    def frames(self) -> np.ndarray:
+        """World 4x4 transforms of ``S_0 .. S_n``, a new ``(n + 1, 4, 4)`` array (the Plant
+        protocol's sequence; ``SoftArm.frames``, compiled: ``backbone.chain_frames_xy``)."""
+        out = np.empty(self._frames_shape)
+        chain_frames_xy(self.q, self._L0, self._per_segment, *self._slots, self.base, out)
+        return out
 
     def apply(self, tau_a: np.ndarray) -> None:
         self.tau_a = as_vector(tau_a, self.arm.nq, "tau_a").copy()

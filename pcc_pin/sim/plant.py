@@ -22,8 +22,9 @@ class Plant(Protocol):
     def reset(self) -> None:
         """Straight, at rest, ``time = 0``, no moment applied."""
 
-    def frames(self) -> list[np.ndarray]:
-        """World 4x4 transforms of ``S_0 .. S_n`` (what motion capture reports)."""
+    def frames(self) -> list[np.ndarray] | np.ndarray:
+        """World 4x4 transforms of ``S_0 .. S_n`` (what motion capture reports): a list of
+        them, or an ``(n + 1, 4, 4)`` array."""
 
     def apply(self, tau_a: np.ndarray) -> None:
         """Hold the segment moments ``[tx_1, ty_1, ..., tx_n, ty_n]`` [N m], x/y in ``S_{i-1}``."""

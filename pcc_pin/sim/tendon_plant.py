@@ -83,7 +83,7 @@ class TendonPlant:
     def set_state(self, q: np.ndarray, v: np.ndarray) -> None:
         self.pcc.set_state(q, v)
 
-    def frames(self) -> list[np.ndarray]:
+    def frames(self) -> np.ndarray:
         return self.pcc.frames()
 
     def apply(self, tau_a: np.ndarray) -> None:

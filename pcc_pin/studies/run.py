@@ -123,7 +123,7 @@ class GainPlant:
         """Reset the wrapped plant."""
         self.plant.reset()
 
-    def frames(self) -> list[np.ndarray]:
+    def frames(self) -> list[np.ndarray] | np.ndarray:
         """The wrapped plant's frames S_0..S_n (world 4x4)."""
         return self.plant.frames()
 
