@@ -170,7 +170,8 @@ class AdaptiveSteps:
                 q, v, done = q1, v1, done + hs if hs < rest else dt
                 self.steps += 1
                 self.time = t0 + done
-                f = grow if err <= 0.0 else min(grow, SAFETY * (tol / err) ** p)
+                # from h_max the next is h_max whatever f >= 1 (grow is): no power needed
+                f = grow if err <= 0.0 or hs >= h_max else min(grow, SAFETY * (tol / err) ** p)
                 h, grow = min(h_max, hs * max(1.0, f)), GROW
                 continue
             if hs <= h_min * (1 + 1e-9):
@@ -294,7 +295,6 @@ class PCCPlant(AdaptiveSteps):
         self.reuse_derivatives, self.fixed_step = bool(reuse_derivatives), bool(fixed_step)
         self._L0 = np.ascontiguousarray(self.arm.lengths, dtype=float)
         self._slots, self._per_segment = slots(self.arm), self.arm.layout.per_segment
-        self._frames_shape = (arm.n_segments + 1, 4, 4)
         self._margin, self.n_segments = float(self.arm.radii.max()), arm.n_segments
         self.set_loads(tip_force, wrenches, loads)
         self.error_order = self._stepper.error_order
@@ -322,7 +322,7 @@ class PCCPlant(AdaptiveSteps):
     def frames(self) -> np.ndarray:
         """World 4x4 transforms of ``S_0 .. S_n``, a new ``(n + 1, 4, 4)`` array (the Plant
         protocol's sequence; ``SoftArm.frames``, compiled: ``backbone.chain_frames_xy``)."""
-        out = np.empty(self._frames_shape)
+        out = np.empty((self.n_segments + 1, 4, 4))
         chain_frames_xy(self.q, self._L0, self._per_segment, *self._slots, self.base, out)
         return out
 
