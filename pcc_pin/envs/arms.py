@@ -72,8 +72,8 @@ class ArmSource:
         plant_method: the step of the ``"pcc"`` plant, one of
             :data:`~pcc_pin.sim.pcc_plant.METHODS` (``PCCPlant``'s ``method``).
         fixed_step, reuse_derivatives: ``PCCPlant``'s (a period in equal steps of at most
-            ``max_step`` without error control; a period's later steps reusing its first
-            one's inertial derivatives); ``"pcc"`` only.
+            ``max_step`` without error control; steps reusing an earlier one's inertial
+            derivatives); ``"pcc"`` only.
 
     Raises:
         InputError: a field out of its set or range, or ``fixed_step`` /

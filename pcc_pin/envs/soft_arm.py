@@ -35,11 +35,11 @@ actions) ROS2 is the faster, 1.4-1.5x in moments mode; where the action jumps ev
 (random actions, a fresh policy's exploration) its error control takes ~5x the steps and it
 is ~3x slower than ``"ra34pw2"`` (README, loaded machine). With ``"ra34pw2"`` under error
 control the plant's steps reuse the inertial derivatives of the last step that computed
-them while every estimate since is far below the tolerance (``plant_reuse_derivatives``, by
-default on there: ``PCCPlant``'s ``reuse_derivatives``, ``REUSE_BELOW``): 1.17-1.37x faster
-where a period
-passes in 1 ms steps, 0.96-1.10x under random moments, the tip as near the reference as
-without (README).
+them, from tick to tick, while every estimate since is far below the tolerance
+(``plant_reuse_derivatives``, by default on there: ``PCCPlant``'s ``reuse_derivatives``,
+``REUSE_BELOW``): 1.17-1.37x faster where a period passes in 1 ms steps (refreshed every
+tick; carried across ticks ~1.06x more), 0.96-1.10x under random moments, the tip as
+near the reference as without (README).
 
 With ``plant_fixed_step=True`` the plant crosses each period in equal steps of at most
 ``plant_step`` (``PCCPlant``'s ``fixed_step``), and with ``plant_reuse_derivatives=True`` a
@@ -116,8 +116,8 @@ class SoftArmEnv(gym.Env):
         plant_fixed_step: the ``"pcc"`` plant crosses each period in equal steps of at most
             ``plant_step`` (``ceil(period / plant_step)`` of them), without error control
             (module docstring: for smooth actions only); with ``"discretized"`` refused.
-        plant_reuse_derivatives: the ``"pcc"`` plant's ``reuse_derivatives`` (a period's
-            later steps reuse an earlier one's inertial derivatives; module docstring); with
+        plant_reuse_derivatives: the ``"pcc"`` plant's ``reuse_derivatives`` (steps reuse
+            an earlier one's inertial derivatives; module docstring); with
             ``"discretized"`` refused; None (default): on for the ``"pcc"`` plant's
             ``"ra34pw2"`` under error control (where it was measured as accurate as without;
             ``False`` gives the step before), off otherwise.
