@@ -79,6 +79,26 @@ def spread(envs: list) -> None:
             env.step(zero)
 
 
+def fresh_share(plant, dt: float, periods: int = 300) -> float:  # noqa: ANN001
+    """The share of ``periods`` more of ``plant``'s periods' steps that take the inertial
+    derivatives afresh (``computeRNEADerivatives``; the others reuse them), as it steps in
+    the timed rows (counted on its stepper's stages, restored after)."""
+    stepper = plant._stepper
+    stages, count = stepper._stages, [0, 0]
+
+    def counted(q, dq, h, forces, reuse):  # noqa: ANN001, ANN202
+        count[reuse] += 1
+        return stages(q, dq, h, forces, reuse)
+
+    stepper._stages = counted
+    try:
+        for _ in range(periods):
+            plant.step(dt)
+    finally:
+        stepper._stages = stages
+    return count[0] / max(1, sum(count))
+
+
 def own_us(kw: dict, residual: bool, action: str, seconds: float) -> float:
     """CPU us of an env step less its plant's step (replaced by a no-op after 30 steps: the
     state then holds still), zero actions: frames, estimator, (residual) the default
@@ -298,15 +318,18 @@ def main() -> None:
         stages = K.METHOD_STAGES[method] - 1
         fin = (e.chart_id, method, stages, 1e-3, e.tau, e.J1, PW, e.none, out)
         kf = cpu_us(lambda: K.e_plant_next(*fin), s)
-        if args.reuse:  # 9 of a period's 10 steps: an rnea and the joint Jacobians instead
-            rd, kj = (rd + 9 * (rn + jj)) / 10, (kj + 9 * kr) / 10
+        share = fresh_share(plant, env.dt) if args.reuse else 1.0
+        # the other steps: an rnea and the joint Jacobians instead
+        rd, kj = share * rd + (1 - share) * (rn + jj), share * kj + (1 - share) * kr
         rn, jj, kf = stages * rn, stages * jj, stages * kf
-        first = "computeRNEADerivatives" + (" (1 in 10; else rnea + computeJointJacobians)"
-                                            if args.reuse else "")
+        first = "computeRNEADerivatives" + (
+            f" (in {100 * share:.1f} % of the steps; else rnea + computeJointJacobians)"
+            if args.reuse else "")
         print(f"| bare Pinocchio in one 1 ms step: {first} {rd:.1f} + {stages} "
               f"rnea {rn:.1f} + {stages} computeJointJacobians {jj:.1f} | {rd + rn + jj:.1f} |")
         step = parts["plant.step(10 ms) = 10 steps of 1 ms"] / 10
-        label = "e_plant_jacobian" + (" (1 in 10; else e_plant_reuse)" if args.reuse else "")
+        label = "e_plant_jacobian" + (f" (in {100 * share:.1f} %; else e_plant_reuse)"
+                                      if args.reuse else "")
         print(f"| compiled in one 1 ms step: k_plant_start {ks:.1f} + {label} {kj:.1f} + "
               f"{stages} e_plant_next {kf:.1f} | {ks + kj + kf:.1f} |")
         print(f"| Python around them in one 1 ms step (the rest) | "
