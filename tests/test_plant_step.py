@@ -198,14 +198,14 @@ def test_the_derivatives_carry_to_the_next_call_until_a_setter_drops_them(method
     """After a ``step(dt)`` whose last attempt's estimate was within ``REUSE_BELOW`` of the
     tolerance (one attempt of 10 ns from a drawn state ``(q0, v0)``: far below),
     the next call's first attempt, under other moments, is the reference's W-step with the
-    derivatives at ``(q0, v0)``; after ``set_state``, ``set_loads`` or ``reset``, and in fixed
-    steps (no estimate to judge them by), the fresh step. States drawn apart, so the two
+    derivatives at ``(q0, v0)``; after ``set_state``, ``set_loads`` or ``reset``, in fixed
+    steps (no estimate to judge them by) and with the reuse turned off, the fresh step. States drawn apart, so the two
     references differ by far more than rounding."""
     rng = np.random.default_rng(2507)
     for _ in range(3):
         arm = _random_arm(rng, False)
         (q0, v0), (q, v) = _state(rng, arm), _state(rng, arm)
-        for drop in ("", "set_state", "set_loads", "reset", "fixed"):
+        for drop in ("", "set_state", "set_loads", "reset", "fixed", "reuse off"):
             plant = PCCPlant(arm, reuse_derivatives=True, method=method,
                              fixed_step=drop == "fixed")
             plant.apply(rng.normal(0.0, 0.3, arm.nq))
@@ -215,6 +215,7 @@ def test_the_derivatives_carry_to_the_next_call_until_a_setter_drops_them(method
             assert plant._stepper._fresh[0] == (drop == "fixed")  # the premise
             if drop in ("set_state", "set_loads", "reset"):
                 getattr(plant, drop)(*((q0, v0) if drop == "set_state" else ()))
+            plant.reuse_derivatives = drop != "reuse off"
             plant.apply(rng.normal(0.0, 0.3, arm.nq))
             got = plant._period()(q, v, H)
             fresh = reference_step(plant, q, v, H)

@@ -149,7 +149,7 @@ class PlantStepper:
         self._tau[:] = e.vector(tau_a, "tau_a")
         start, chart, PW, stages = e.kernels.k_plant_start, e.chart_id, self._PW, self._stages
         inf, nan, always = math.inf, math.nan, tolerance <= 0.0
-        fresh = self._fresh[0] if carry else True
+        fresh = always or (self._fresh[0] if carry else True)
         self._fresh[0] = True  # carried only from attempts built with carry (below)
         cell = self._fresh if carry else [True]
 
