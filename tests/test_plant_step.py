@@ -199,8 +199,8 @@ def test_the_derivatives_carry_to_the_next_call_until_a_setter_drops_them(method
     tolerance (one attempt of 10 ns from a drawn state ``(q0, v0)``: far below),
     the next call's first attempt, under other moments, is the reference's W-step with the
     derivatives at ``(q0, v0)``; after ``set_state``, ``set_loads`` or ``reset``, in fixed
-    steps (no estimate to judge them by) and with the reuse turned off, the fresh step. States drawn apart, so the two
-    references differ by far more than rounding."""
+    steps (no estimate to judge them by) and with the reuse turned off, the fresh step.
+    States drawn apart, so the two references differ by far more than rounding."""
     rng = np.random.default_rng(2507)
     for _ in range(3):
         arm = _random_arm(rng, False)
