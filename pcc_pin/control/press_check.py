@@ -46,7 +46,9 @@ import numpy as np
 
 from ..errors import ContactError
 from ..model.arm import SoftArm
-from ..sim.contact import ContactModel
+from ..model.backbone import backbone_positions
+from ..sim import scene as sc
+from ..sim.contact import ContactModel, Surface
 from .force_task import ForceTask
 from .ik import REACH_TOLERANCE, THETA_MAX, nearest_reachable
 
@@ -107,6 +109,52 @@ def check_normal_stiffness(J: np.ndarray, Kinv: np.ndarray, n: np.ndarray, k_c: 
     return k_n
 
 
+def penetration(contact: ContactModel, force: float) -> float:
+    """``delta = (F / k)^(1/e)`` [m], the depth of ``contact``'s normal law at the normal force
+    ``force`` [N] >= 0 (dissipation aside; the inverse of ``F = k delta^e``)."""
+    return (max(force, 0.0) / contact.stiffness) ** (1.0 / contact.exponent)
+
+
+def body_clearance(arm: SoftArm, c: np.ndarray, normal: np.ndarray, level: float
+                   ) -> tuple[np.ndarray, Surface]:
+    """The signed distance [m] (k,) of each ball of ``arm``'s tube (:class:`~pcc_pin.sim.
+    contact.Surface`, the tip's ball last) at the curvature vectors ``c`` (``theta_xy``) to the
+    plane touching the tip's ball where the tip is at ``level`` (the plane ``n . x = level -
+    r_n``, ``normal`` ``n`` (3,) unit, out of it; ``r_n`` the tip's radius): ``n . p_k - level
+    + r_n - r_k`` (< 0: the ball cuts the plane), and the tube's sampling."""
+    xy = arm.with_coordinates("theta_xy")
+    sf = Surface.of(xy)
+    n = np.asarray(normal, float)
+    pos = backbone_positions(xy, c, sf.segment, sf.fraction)
+    plane = sc.Scene([sc.plane((level - float(sf.radius[-1])) * n, n)])
+    prox = plane.query(pos, sf.radius, math.inf)
+    d = np.full(len(pos), math.inf)
+    d[prox.sphere] = prox.distance
+    return d, sf
+
+
+def check_body_clearance(arm: SoftArm, c: np.ndarray, normal: np.ndarray, level: float,
+                         margin: float, where: str) -> float:
+    """The smallest :func:`body_clearance` [m] of the tube's balls but the tip's (the tip's
+    own contact), checked to be at least ``margin`` [m] (module docstring); ``where`` names
+    the place in the error.
+
+    Raises:
+        ContactError: a ball nearer the plane than ``margin`` (or cutting it), named by its
+            segment and the fraction of it along the arc.
+    """
+    d, sf = body_clearance(arm, c, normal, level)
+    k = int(np.argmin(d[:-1]))
+    if d[k] < margin:
+        raise ContactError(
+            f"{where}: the arm's body at {sf.fraction[k]:.2f} of segment {sf.segment[k]} "
+            f"(its tube of radius {sf.radius[k]:.3g} m) is {d[k]:.3g} m from the surface, "
+            f"within the {margin:.3g} m margin (the contact's depth at the task's force and "
+            "the plan's tip error): a second contact along the body, which the tip's force "
+            "law does not hold; move the surface or the slide, or bend the arm away from it")
+    return float(d[k])
+
+
 def check_press(arm: SoftArm, task: ForceTask, share: float, theta_max: float = THETA_MAX,
                 step: float = 0.05, contact: ContactModel | None = None) -> None:
     """Raise before a run if the plan of the module docstring's contact phase of ``task``
@@ -125,10 +173,11 @@ def check_press(arm: SoftArm, task: ForceTask, share: float, theta_max: float = 
     xy = arm.with_coordinates("theta_xy")
     Kinv = np.linalg.inv(xy.stiffness_matrix())
     F0 = float(task.force(0.0))
-    k_c = contact_stiffness(contact or ContactModel.for_arm(arm), F0) if F0 > 0 else math.inf
+    model = contact or ContactModel.for_arm(arm)
+    k_c = contact_stiffness(model, F0) if F0 > 0 else math.inf
     n, level = task.normal, float(task.level)
     tol = REACH_TOLERANCE * float(arm.lengths.sum())
-    c, first, worst = None, None, (0.0, 0.0)
+    c, first, worst, body = None, None, (0.0, 0.0), None
     for t in np.linspace(0.0, task.duration, int(min(2000, math.ceil(task.duration / step))) + 1):
         F = float(task.force(float(t)))
         p, v, _ = (np.asarray(x, float) for x in task.path(float(t)))
@@ -144,6 +193,11 @@ def check_press(arm: SoftArm, task: ForceTask, share: float, theta_max: float = 
                                f"(tolerance {tol:.3g} m): move the surface or the slide")
         J = xy.tip_jacobian(c)
         check_normal_stiffness(J, Kinv, n, k_c, where)
+        if body is None:
+            try:
+                check_body_clearance(xy, c, n, level, penetration(model, F) + err, where)
+            except ContactError as exc:
+                body = exc
         dc = np.linalg.lstsq(J, v, rcond=None)[0]
         s = xy.evaluate(c, dc)
         load = abs(float(normal_inverse(J, Kinv, n) @ ((s.C + s.D) @ dc)))
@@ -159,3 +213,5 @@ def check_press(arm: SoftArm, task: ForceTask, share: float, theta_max: float = 
             f"integral cover (2 x {share} x the {F:.3g} N asked): the slide nears the edge of "
             "the arm's workspace on the surface, where no bounded moment holds the contact; "
             "slow, shorten or turn the slide, or move the surface")
+    if body is not None:
+        raise body
