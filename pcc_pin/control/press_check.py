@@ -36,6 +36,24 @@ normal compliance is then the contact's, not the arm's that the force law bends;
 1798142192, 1798164267, 1798165029; 2, 3) ``k_n`` at the IK's touch-down posture is 6-1600
 N/m where the press ran (``k_c`` 1.8e3-1.5e4 N/m); the check refused five draws, each refused
 before by the other checks (reach, load, a straight arm).
+
+The body off the surface. The force law holds one contact, the tip's ball's; a second one
+along the body takes part of the normal force where the law's tip Jacobian does not see it
+(the observer's tip force reads low, the law presses harder, the body carries it).
+:func:`check_body_clearance` refuses a plan posture where a ball of the tube
+(:class:`~pcc_pin.sim.contact.Surface`, radii ``arm.radii``) other than the tip's is nearer the
+plane than a margin: the depth the tip's ball sinks into the surface at the task's force
+(:func:`penetration`, the contact law inverted: the posture carries the body down with the tip
+by about as much) plus the plan's own tip error (the IK's distance to the surface point). The
+loop's tracking of the plan is not in it: the run's redundant posture is the IK's, pulled
+toward its rest posture over the press, which the plan's (Gauss-Newton from straight) stands
+for. Measured on ``scripts/press_random_arms.py``: seed 1798173718 arm 1 (6 segments, a
+37.6 mm tube on segment 5 ahead of a 122 mm, 12.2 mm tip segment) plans segment 5's end
+22.6 mm into the plane from touch-down on; the run (before this check) held it 11.3 mm off
+at touch-down (2.4 s), its posture drifting toward the plan's (0.75 -> 0.55 rad apart by
+4.0 s), touched at the slide's start (4.1 s) and pressed 6.4 N there (12.8x the set force).
+The pressed draws of seeds 1798164267, 1798155996, 1798142280, 1798155068, 1798165799,
+1798165029 and 1798173718's others plan at least 4.1 mm (margins 0.07-0.42 mm).
 """
 
 from __future__ import annotations
@@ -166,7 +184,10 @@ def check_press(arm: SoftArm, task: ForceTask, share: float, theta_max: float = 
         ContactError: one line naming the first time, the load there and the plan's worst
             (or the distance out of reach, or the arm there stiffer along the normal than the
             contact, :func:`check_normal_stiffness` against ``contact``'s slope at
-            ``task.force(0)``; default :meth:`ContactModel.for_arm`), and the bound.
+            ``task.force(0)``; default :meth:`ContactModel.for_arm`), and the bound; after
+            those, the first sample whose body comes within the margin of the surface
+            (:func:`check_body_clearance`, the margin ``penetration(contact, F) +`` the
+            plan's tip error there).
     """
     if task.level is None:
         return

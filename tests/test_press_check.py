@@ -1,0 +1,68 @@
+"""The body's clearance from the pressed plane (control.press_check) against the straight
+arm's tube in closed form: its balls on the line base -> tip, at the arc lengths written here."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from pcc_pin.control.press_check import body_clearance, check_body_clearance, penetration
+from pcc_pin.errors import ContactError
+from pcc_pin.model.arm import SoftArm
+from pcc_pin.sim.contact import ContactModel, Surface
+
+RADII = (0.03, 0.02, 0.015)
+
+
+def _straight() -> tuple[SoftArm, np.ndarray]:
+    """A straight three-segment arm along +z from the origin, and its balls' arc lengths."""
+    arm = SoftArm(3, [0.2, 0.3, 0.25], 0.1, coordinates="theta_xy", radius=list(RADII))
+    sf = Surface.of(arm)
+    s = np.concatenate([[0.0], np.cumsum(arm.lengths)])[sf.segment - 1] \
+        + sf.fraction * arm.lengths[sf.segment - 1]
+    return arm, s
+
+
+def test_a_tilted_plane_under_the_tip_clears_the_body_by_its_closed_form() -> None:
+    """The plane touching the tip's ball with the normal ``n = (sin b, 0, -cos b)`` (the arm
+    above it, tilted by ``b``): ball ``k`` at arc ``s_k`` is ``(L - s_k) cos b + r_n - r_k``
+    from it; the check passes a margin below the smallest but the tip's and refuses one
+    above, naming that ball's segment."""
+    arm, s = _straight()
+    rng = np.random.default_rng(1798175100)
+    for b in rng.uniform(0.2, 1.2, 3):
+        n = np.array([math.sin(b), 0.0, -math.cos(b)])
+        L = float(arm.lengths.sum())
+        d, sf = body_clearance(arm, np.zeros(arm.nq), n, -L * math.cos(b))
+        want = (L - s) * math.cos(b) + RADII[-1] - sf.radius
+        assert np.allclose(d, want, atol=1e-12)
+        k = int(np.argmin(want[:-1]))
+        got = check_body_clearance(arm, np.zeros(arm.nq), n, -L * math.cos(b),
+                                   0.99 * want[k], "here")
+        assert abs(got - want[k]) < 1e-12
+        with pytest.raises(ContactError, match=f"segment {sf.segment[k]} "):
+            check_body_clearance(arm, np.zeros(arm.nq), n, -L * math.cos(b), 1.01 * want[k],
+                                 "here")
+
+
+def test_an_arm_lying_on_the_plane_is_refused() -> None:
+    """The plane along the straight arm (normal ``x``, touching the tip's ball): every ball
+    is ``r_n - r_k`` from it, the first segment's cutting it by 15 mm; refused at the contact's
+    depth, the error naming segment 1 and that distance."""
+    arm, _ = _straight()
+    d, sf = body_clearance(arm, np.zeros(arm.nq), np.array([1.0, 0.0, 0.0]), 0.0)
+    assert np.allclose(d, RADII[-1] - sf.radius, atol=1e-12)
+    margin = penetration(ContactModel.for_arm(arm), 0.5)
+    assert margin > 0.0
+    with pytest.raises(ContactError, match=r"segment 1 .* -0\.015 m"):
+        check_body_clearance(arm, np.zeros(arm.nq), np.array([1.0, 0.0, 0.0]), 0.0, margin,
+                             "here")
+
+
+def test_penetration_inverts_the_contact_law() -> None:
+    """``k delta^e`` at :func:`penetration`'s depth is the force back."""
+    model = ContactModel(stiffness=3.0e4, exponent=1.5)
+    assert abs(model.stiffness * penetration(model, 0.7) ** 1.5 - 0.7) < 1e-12
+    assert penetration(model, 0.0) == 0.0
