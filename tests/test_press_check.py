@@ -8,7 +8,13 @@ import math
 import numpy as np
 import pytest
 
-from pcc_pin.control.press_check import body_clearance, check_body_clearance, penetration
+from pcc_pin.control.force_task import press_and_slide
+from pcc_pin.control.press_check import (
+    body_clearance,
+    check_body_clearance,
+    check_press,
+    penetration,
+)
 from pcc_pin.errors import ContactError
 from pcc_pin.model.arm import SoftArm
 from pcc_pin.sim.contact import ContactModel, Surface
@@ -59,6 +65,23 @@ def test_an_arm_lying_on_the_plane_is_refused() -> None:
     with pytest.raises(ContactError, match=r"segment 1 .* -0\.015 m"):
         check_body_clearance(arm, np.zeros(arm.nq), np.array([1.0, 0.0, 0.0]), 0.0, margin,
                              "here")
+
+
+def test_check_press_refuses_a_slide_along_the_arm_lying_on_the_plane() -> None:
+    """An arm bent in the x-z plane pressing and sliding on the plane ``y = 0`` touching its
+    tip's ball (normal ``y``) lies along it: its first segment's tube (30 mm against the
+    tip's 15 mm) cuts the plane by ``r_1 - r_n`` = 15 mm, less what the plan's redundant
+    posture (warm-started along the approach, out of the plane) moves it (< 1 mm); the other
+    checks pass (the tip well inside its reach, bent across the normal)."""
+    arm = SoftArm(3, 0.2, 0.1, 1.0, 0.1, coordinates="theta_xy", radius=list(RADII))
+    tip = arm.tip(np.array([0.4, 0.0, 0.4, 0.0, 0.4, 0.0]))
+    assert abs(tip[1]) < 1e-12
+    n = np.array([0.0, 1.0, 0.0])
+    task = press_and_slide(tip + 0.01 * n, n, [0.0, 0.0, 1.0], 0.5, distance=0.02)
+    with pytest.raises(ContactError, match="segment 1 ") as err:
+        check_press(arm, task, 0.25)
+    d = float(str(err.value).split(" is ")[1].split(" m ")[0])
+    assert abs(d - (RADII[-1] - RADII[0])) < 1e-3
 
 
 def test_penetration_inverts_the_contact_law() -> None:
