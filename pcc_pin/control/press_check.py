@@ -45,15 +45,22 @@ along the body takes part of the normal force where the law's tip Jacobian does 
 plane than a margin: the depth the tip's ball sinks into the surface at the task's force
 (:func:`penetration`, the contact law inverted: the posture carries the body down with the tip
 by about as much) plus the plan's own tip error (the IK's distance to the surface point). The
-loop's tracking of the plan is not in it: the run's redundant posture is the IK's, pulled
-toward its rest posture over the press, which the plan's (Gauss-Newton from straight) stands
-for. Measured on ``scripts/press_random_arms.py``: seed 1798173718 arm 1 (6 segments, a
-37.6 mm tube on segment 5 ahead of a 122 mm, 12.2 mm tip segment) plans segment 5's end
-22.6 mm into the plane from touch-down on; the run (before this check) held it 11.3 mm off
-at touch-down (2.4 s), its posture drifting toward the plan's (0.75 -> 0.55 rad apart by
-4.0 s), touched at the slide's start (4.1 s) and pressed 6.4 N there (12.8x the set force).
-The pressed draws of seeds 1798164267, 1798155996, 1798142280, 1798155068, 1798165799,
-1798165029 and 1798173718's others plan at least 4.1 mm (margins 0.07-0.42 mm).
+loop's tracking is not in it. The run's redundant posture is the IK's
+(:class:`~pcc_pin.control.ik.TipIK`), which starts at the arm's posture and relaxes in the
+null space toward its rest posture (straight) with the slow root of ``s^2 + k_null s +
+k_rest`` (defaults 5 1/s, 1 1/s^2: 0.21 1/s, 4.8 s); the plan's (Gauss-Newton from straight)
+is where it relaxes to, so the check refuses a press whose body would come down if held
+long enough, also one that ends before it does. Measured on
+``scripts/press_random_arms.py`` (the check skipped): seed 1798173718 arm 1 (6 segments,
+a 37.6 mm tube on segment 5 ahead of a 122 mm, 12.2 mm tip segment) plans segment 5's end
+22.6 mm into the plane from touch-down on; the run held it 11.3 mm off at touch-down
+(2.4 s), its posture 0.75 -> 0.55 rad from the plan's by 4.0 s, touched at the slide's start
+(4.1 s) and pressed 6.4 N there (12.8x the set force); seed 2 arm 0 (19.7 mm into it)
+pressed 9.7 N on segment 5 (19.5x). Seed 1 arm 5 (7.2 mm into it, segment 4's end) ran
+stable: its posture relaxed from 0.70 to 0.23 rad off the plan's (the 4.8 s above) and
+segment 4 came from 93 to 13 mm off the plane by the lift; refused here. The pressed draws
+of seeds 1798164267, 1798155996, 1798142280, 1798155068, 1798165799, 1798165029 and
+1798173718's others plan at least 4.1 mm (margins 0.07-0.42 mm).
 """
 
 from __future__ import annotations
