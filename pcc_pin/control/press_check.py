@@ -142,11 +142,12 @@ def penetration(contact: ContactModel, force: float) -> float:
 
 def body_clearance(arm: SoftArm, c: np.ndarray, normal: np.ndarray, level: float
                    ) -> tuple[np.ndarray, Surface]:
-    """The signed distance [m] (k,) of each ball of ``arm``'s tube (:class:`~pcc_pin.sim.
-    contact.Surface`, the tip's ball last) at the curvature vectors ``c`` (``theta_xy``) to the
-    plane touching the tip's ball where the tip is at ``level`` (the plane ``n . x = level -
-    r_n``, ``normal`` ``n`` (3,) unit, out of it; ``r_n`` the tip's radius): ``n . p_k - level
-    + r_n - r_k`` (< 0: the ball cuts the plane), and the tube's sampling."""
+    """The signed distance [m] (k,) of each ball of ``arm``'s tube
+    (:class:`~pcc_pin.sim.contact.Surface`, the tip's ball last) at the curvature vectors
+    ``c`` (``theta_xy``) to the plane touching the tip's ball where the tip is at ``level``
+    (the plane ``n . x = level - r_n``, ``normal`` ``n`` (3,) unit, out of it; ``r_n`` the
+    tip's radius): ``n . p_k - level + r_n - r_k`` (< 0: the ball cuts the plane), and the
+    tube's sampling."""
     xy = arm.with_coordinates("theta_xy")
     sf = Surface.of(xy)
     n = np.asarray(normal, float)
