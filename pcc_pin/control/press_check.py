@@ -36,6 +36,31 @@ normal compliance is then the contact's, not the arm's that the force law bends;
 1798142192, 1798164267, 1798165029; 2, 3) ``k_n`` at the IK's touch-down posture is 6-1600
 N/m where the press ran (``k_c`` 1.8e3-1.5e4 N/m); the check refused five draws, each refused
 before by the other checks (reach, load, a straight arm).
+
+The body off the surface. The force law holds one contact, the tip's ball's; a second one
+along the body takes part of the normal force where the law's tip Jacobian does not see it
+(the observer's tip force reads low, the law presses harder, the body carries it).
+:func:`check_body_clearance` refuses a plan posture where a ball of the tube
+(:class:`~pcc_pin.sim.contact.Surface`, radii ``arm.radii``) other than the tip's is nearer the
+plane than a margin: the depth the tip's ball sinks into the surface at the task's force
+(:func:`penetration`, the contact law inverted: the posture carries the body down with the tip
+by about as much) plus the plan's own tip error (the IK's distance to the surface point). The
+loop's tracking is not in it. The run's redundant posture is the IK's
+(:class:`~pcc_pin.control.ik.TipIK`), which starts at the arm's posture and relaxes in the
+null space toward its rest posture (straight) with the slow root of ``s^2 + k_null s +
+k_rest`` (defaults 5 1/s, 1 1/s^2: 0.21 1/s, 4.8 s); the plan's (Gauss-Newton from straight)
+is where it relaxes to, so the check refuses a press whose body would come down if held
+long enough, also one that ends before it does. Measured on
+``scripts/press_random_arms.py`` (the check skipped): seed 1798173718 arm 1 (6 segments,
+a 37.6 mm tube on segment 5 ahead of a 122 mm, 12.2 mm tip segment) plans segment 5's end
+22.6 mm into the plane from touch-down on; the run held it 11.3 mm off at touch-down
+(2.4 s), its posture 0.75 -> 0.55 rad from the plan's by 4.0 s, touched at the slide's start
+(4.1 s) and pressed 6.4 N there (12.8x the set force); seed 2 arm 0 (19.7 mm into it)
+pressed 9.7 N on segment 5 (19.5x). Seed 1 arm 5 (7.2 mm into it, segment 4's end) ran
+stable: its posture relaxed from 0.70 to 0.23 rad off the plan's (the 4.8 s above) and
+segment 4 came from 93 to 13 mm off the plane by the lift; refused here. The pressed draws
+of seeds 1798164267, 1798155996, 1798142280, 1798155068, 1798165799, 1798165029 and
+1798173718's others plan at least 4.1 mm (margins 0.07-0.42 mm).
 """
 
 from __future__ import annotations
@@ -46,7 +71,9 @@ import numpy as np
 
 from ..errors import ContactError
 from ..model.arm import SoftArm
-from ..sim.contact import ContactModel
+from ..model.backbone import backbone_positions
+from ..sim import scene as sc
+from ..sim.contact import ContactModel, Surface
 from .force_task import ForceTask
 from .ik import REACH_TOLERANCE, THETA_MAX, nearest_reachable
 
@@ -107,6 +134,53 @@ def check_normal_stiffness(J: np.ndarray, Kinv: np.ndarray, n: np.ndarray, k_c: 
     return k_n
 
 
+def penetration(contact: ContactModel, force: float) -> float:
+    """``delta = (F / k)^(1/e)`` [m], the depth of ``contact``'s normal law at the normal force
+    ``force`` [N] >= 0 (dissipation aside; the inverse of ``F = k delta^e``)."""
+    return (max(force, 0.0) / contact.stiffness) ** (1.0 / contact.exponent)
+
+
+def body_clearance(arm: SoftArm, c: np.ndarray, normal: np.ndarray, level: float
+                   ) -> tuple[np.ndarray, Surface]:
+    """The signed distance [m] (k,) of each ball of ``arm``'s tube
+    (:class:`~pcc_pin.sim.contact.Surface`, the tip's ball last) at the curvature vectors
+    ``c`` (``theta_xy``) to the plane touching the tip's ball where the tip is at ``level``
+    (the plane ``n . x = level - r_n``, ``normal`` ``n`` (3,) unit, out of it; ``r_n`` the
+    tip's radius): ``n . p_k - level + r_n - r_k`` (< 0: the ball cuts the plane), and the
+    tube's sampling."""
+    xy = arm.with_coordinates("theta_xy")
+    sf = Surface.of(xy)
+    n = np.asarray(normal, float)
+    pos = backbone_positions(xy, c, sf.segment, sf.fraction)
+    plane = sc.Scene([sc.plane((level - float(sf.radius[-1])) * n, n)])
+    prox = plane.query(pos, sf.radius, math.inf)
+    d = np.full(len(pos), math.inf)
+    d[prox.sphere] = prox.distance
+    return d, sf
+
+
+def check_body_clearance(arm: SoftArm, c: np.ndarray, normal: np.ndarray, level: float,
+                         margin: float, where: str) -> float:
+    """The smallest :func:`body_clearance` [m] of the tube's balls but the tip's (the tip's
+    own contact), checked to be at least ``margin`` [m] (module docstring); ``where`` names
+    the place in the error.
+
+    Raises:
+        ContactError: a ball nearer the plane than ``margin`` (or cutting it), named by its
+            segment and the fraction of it along the arc.
+    """
+    d, sf = body_clearance(arm, c, normal, level)
+    k = int(np.argmin(d[:-1]))
+    if d[k] < margin:
+        raise ContactError(
+            f"{where}: the arm's body at {sf.fraction[k]:.2f} of segment {sf.segment[k]} "
+            f"(its tube of radius {sf.radius[k]:.3g} m) is {d[k]:.3g} m from the surface, "
+            f"within the {margin:.3g} m margin (the contact's depth at the task's force and "
+            "the plan's tip error): a second contact along the body, which the tip's force "
+            "law does not hold; move the surface or the slide, or bend the arm away from it")
+    return float(d[k])
+
+
 def check_press(arm: SoftArm, task: ForceTask, share: float, theta_max: float = THETA_MAX,
                 step: float = 0.05, contact: ContactModel | None = None) -> None:
     """Raise before a run if the plan of the module docstring's contact phase of ``task``
@@ -118,17 +192,21 @@ def check_press(arm: SoftArm, task: ForceTask, share: float, theta_max: float = 
         ContactError: one line naming the first time, the load there and the plan's worst
             (or the distance out of reach, or the arm there stiffer along the normal than the
             contact, :func:`check_normal_stiffness` against ``contact``'s slope at
-            ``task.force(0)``; default :meth:`ContactModel.for_arm`), and the bound.
+            ``task.force(0)``; default :meth:`ContactModel.for_arm`), and the bound; after
+            those, the first sample whose body comes within the margin of the surface
+            (:func:`check_body_clearance`, the margin ``penetration(contact, F) +`` the
+            plan's tip error there).
     """
     if task.level is None:
         return
     xy = arm.with_coordinates("theta_xy")
     Kinv = np.linalg.inv(xy.stiffness_matrix())
     F0 = float(task.force(0.0))
-    k_c = contact_stiffness(contact or ContactModel.for_arm(arm), F0) if F0 > 0 else math.inf
+    model = contact or ContactModel.for_arm(arm)
+    k_c = contact_stiffness(model, F0) if F0 > 0 else math.inf
     n, level = task.normal, float(task.level)
     tol = REACH_TOLERANCE * float(arm.lengths.sum())
-    c, first, worst = None, None, (0.0, 0.0)
+    c, first, worst, body = None, None, (0.0, 0.0), None
     for t in np.linspace(0.0, task.duration, int(min(2000, math.ceil(task.duration / step))) + 1):
         F = float(task.force(float(t)))
         p, v, _ = (np.asarray(x, float) for x in task.path(float(t)))
@@ -144,6 +222,11 @@ def check_press(arm: SoftArm, task: ForceTask, share: float, theta_max: float = 
                                f"(tolerance {tol:.3g} m): move the surface or the slide")
         J = xy.tip_jacobian(c)
         check_normal_stiffness(J, Kinv, n, k_c, where)
+        if body is None:
+            try:
+                check_body_clearance(xy, c, n, level, penetration(model, F) + err, where)
+            except ContactError as exc:
+                body = exc
         dc = np.linalg.lstsq(J, v, rcond=None)[0]
         s = xy.evaluate(c, dc)
         load = abs(float(normal_inverse(J, Kinv, n) @ ((s.C + s.D) @ dc)))
@@ -159,3 +242,5 @@ def check_press(arm: SoftArm, task: ForceTask, share: float, theta_max: float = 
             f"integral cover (2 x {share} x the {F:.3g} N asked): the slide nears the edge of "
             "the arm's workspace on the surface, where no bounded moment holds the contact; "
             "slow, shorten or turn the slide, or move the surface")
+    if body is not None:
+        raise body
