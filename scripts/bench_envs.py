@@ -332,8 +332,10 @@ def main() -> None:
                                       if args.reuse else "")
         print(f"| compiled in one 1 ms step: k_plant_start {ks:.1f} + {label} {kj:.1f} + "
               f"{stages} e_plant_next {kf:.1f} | {ks + kj + kf:.1f} |")
-        print(f"| Python around them in one 1 ms step (the rest) | "
-              f"{step - (rd + rn + jj) - (ks + kj + kf):.1f} |")
+        # the parts timed alone sum to more than a step takes (their call overheads, colder
+        # caches), so the Python around them is not their difference: the step as a whole
+        print(f"| one 1 ms step as it runs (plant.step(10 ms) / 10; the parts above timed alone "
+              f"sum to {rd + rn + jj + ks + kj + kf:.1f}) | {step:.1f} |")
         floor = 10 * (rd + rn + jj)
         print(f"\nbare Pinocchio floor of an env step (10 plant steps): {floor:.0f} us = "
               f"{1e6 / floor:.0f} env steps/s per core at most")
