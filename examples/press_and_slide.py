@@ -30,8 +30,8 @@ import numpy as np
 
 from pcc_pin import load_arm
 from pcc_pin.control.closed_loop import run_closed_loop
-from pcc_pin.control.contact_mode import approach_posture, mode_touch_speed
-from pcc_pin.control.force_task import press_and_slide
+from pcc_pin.control.contact_mode import planned_touch_speed
+from pcc_pin.control.force_task import ForceTask, press_and_slide
 from pcc_pin.control.ik import TipIK, nearest_reachable
 from pcc_pin.control.interaction import IK_KD, IK_KP, HybridForceControl
 from pcc_pin.sim import scene as sc
@@ -84,15 +84,13 @@ def run(coordinates: str, plant_kind: str = "pcc", limit_touch: bool = False
         plant = PCCPlant(arm, scene=scene, record_contacts=True)
         plant.set_state(c0, np.zeros(arm.nq))
     n = np.array([0.0, 0.0, 1.0])
-    v_t = None
-    for _ in range(2 if limit_touch else 0):  # at rest, then at the IK's touch-down posture
-        task = press_and_slide(p0, n, (1, 0, 0), FORCE, distance=DISTANCE, speed=SPEED,
+
+    def plan(v_t: float | None) -> ForceTask:
+        return press_and_slide(p0, n, (1, 0, 0), FORCE, distance=DISTANCE, speed=SPEED,
                                touch_speed=v_t)
-        ik = TipIK(arm, kp=IK_KP, kd=IK_KD)
-        c = c0 if v_t is None else approach_posture(arm, task, c0, ik)
-        v_t = mode_touch_speed(arm, c, n, FORCE)
-    task = press_and_slide(p0, n, (1, 0, 0), FORCE, distance=DISTANCE, speed=SPEED,
-                           touch_speed=v_t)
+
+    task = plan(planned_touch_speed(arm, c0, n, FORCE, plan, TipIK(arm, kp=IK_KP, kd=IK_KD))
+                if limit_touch else None)
     pipe = HybridForceControl(arm, task)
     start = time.perf_counter()
     log = run_closed_loop(plant, arm, task.path, task.duration, pipeline=pipe,

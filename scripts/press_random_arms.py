@@ -54,7 +54,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pcc_pin.control.closed_loop import run_closed_loop
-from pcc_pin.control.contact_mode import approach_posture, mode_touch_speed
+from pcc_pin.control.contact_mode import planned_touch_speed
 from pcc_pin.control.estimation import ConfigurationEstimator
 from pcc_pin.control.force_task import ForceTask, press_and_slide
 from pcc_pin.control.ik import TipIK
@@ -119,18 +119,22 @@ def draw(seed: int, i: int, limit_touch: bool = True, **keywords: float) -> Draw
         scene = sc.Scene([sc.plane(p0 + (h + r) * a, -a)])
         plant = PCCPlant(arm, 5e-4, scene=scene, record_contacts=True)
         plant.set_state(c0, np.zeros(arm.nq))
+
+        normal, along = -a, np.cross(a, u)
+
+        def plan(v_t: float | None, p0: np.ndarray = p0, normal: np.ndarray = normal,
+                 along: np.ndarray = along) -> ForceTask:
+            return press_and_slide(p0, normal, along, FORCE,
+                                   **{"distance": DISTANCE, "touch_speed": v_t, **keywords})
+
         v_t = None
-        try:  # the speed at rest shapes the approach; the IK's posture where it touches, the speed
+        try:
             if limit_touch:
-                v_t = mode_touch_speed(arm, c0, -a, FORCE)
-                first = press_and_slide(p0, -a, np.cross(a, u), FORCE,
-                                        **{"distance": DISTANCE, "touch_speed": v_t, **keywords})
-                c_t = approach_posture(arm, first, c0, TipIK(arm, kp=IK_KP, kd=IK_KD))
-                v_t = mode_touch_speed(arm, c_t, -a, FORCE)
+                v_t = planned_touch_speed(arm, c0, normal, FORCE, plan,
+                                          TipIK(arm, kp=IK_KP, kd=IK_KD))
         except ContactError:  # stiffer along the normal than the contact: check_press refuses
             v_t = None
-        task = press_and_slide(p0, -a, np.cross(a, u), FORCE,
-                               **{"distance": DISTANCE, "touch_speed": v_t, **keywords})
+        task = plan(v_t)
         touching = plant.contacts()
         if not len(touching):
             return Draw(arm, c0, plant, task, tries=tries,

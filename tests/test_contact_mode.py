@@ -15,6 +15,8 @@ from pcc_pin.control.contact_mode import (
     friction_feed_forward,
     mode_damping,
     mode_direction,
+    mode_touch_speed,
+    planned_touch_speed,
     touch_speed,
 )
 from pcc_pin.control.controller import PccController
@@ -213,6 +215,36 @@ def test_approach_posture_touches_the_level_where_the_ik_follows_the_path() -> N
         ik.step(dt, arm.tip(ik.c), *task.path(k * dt))
         k += 1
     assert np.allclose(ik.c, c, rtol=0.0, atol=1e-12)
+
+
+
+def test_planned_touch_speed_reads_the_mode_where_the_plan_at_the_rest_speed_touches() -> None:
+    """On a random bent arm pressing down a plane below its tip: the approach is planned once,
+    at the rest posture's ``mode_touch_speed``, and the speed returned is ``mode_touch_speed``
+    at the posture where the IK (followed here step by step) meets the touching level on that
+    plan."""
+    rng = np.random.default_rng(1798177412)
+    arm = random_arm(rng, ArmRanges(segments=(3, 4))).build(coordinates="theta_xy")
+    c0 = rng.uniform(-0.5, 0.5, arm.nq)
+    p0 = arm.tip(c0)
+    n = np.array([0.0, 0.0, 1.0])
+    asked: list[float] = []
+
+    def plan(v: float):  # noqa: ANN202
+        asked.append(v)
+        return press_and_slide(p0, n, (1.0, 0.0, 0.0), 0.5, distance=0.01, touch_speed=v)
+
+    v = planned_touch_speed(arm, c0, n, 0.5, plan)
+    assert asked == [mode_touch_speed(arm, c0, n, 0.5)]
+    task = press_and_slide(p0, n, (1.0, 0.0, 0.0), 0.5, distance=0.01, touch_speed=asked[0])
+    ik = TipIK(arm)
+    ik.reset(c0)
+    k, dt = 0, 1e-3
+    while n @ task.path(k * dt)[0] > task.level:
+        ik.step(dt, arm.tip(ik.c), *task.path(k * dt))
+        k += 1
+    assert k > 0 and not np.allclose(ik.c, c0)
+    assert v == pytest.approx(mode_touch_speed(arm, ik.c, n, 0.5), rel=1e-12)
 
 
 def test_friction_feed_forward_is_coulombs_along_the_plan_and_off_the_normal_row() -> None:

@@ -152,6 +152,7 @@ the posture's acceleration: a re-weighting of ``r`` could take away at most part
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 
@@ -296,6 +297,24 @@ def mode_touch_speed(arm: SoftArm, c: np.ndarray, normal: np.ndarray, force: flo
     S = (controller or PccController(arm)).joint_stiffness(c)
     m_w = mode_direction(xy.evaluate(c).B, n @ J, S, r)[1]
     return touch_speed(contact, force, m_w, damping=drive_damping(arm, c, n))
+
+
+def planned_touch_speed(arm: SoftArm, c: np.ndarray, normal: np.ndarray, force: float,
+                        plan: Callable[[float], ForceTask], ik: TipIK | None = None,
+                        contact: ContactModel | None = None,
+                        controller: PccController | None = None) -> float:
+    """:func:`mode_touch_speed` [m/s] at the posture where the approach touches: the speed at
+    the rest posture ``c`` plans the approach (``plan(v)``: the task meeting the surface at
+    ``v`` [m/s], e.g. ``press_and_slide(..., touch_speed=v)``), and the speed is read again at
+    :func:`approach_posture` of that plan (``ik``, the force law's IK, reset to ``c`` there);
+    the other arguments as :func:`mode_touch_speed`'s.
+
+    Raises:
+        ContactError: as :func:`mode_touch_speed`, at either posture.
+    """
+    v = mode_touch_speed(arm, c, normal, force, contact, controller)
+    c_t = approach_posture(arm, plan(v), c, ik)
+    return mode_touch_speed(arm, c_t, normal, force, contact, controller)
 
 
 def friction_feed_forward(contact: ContactModel, normal: np.ndarray, velocity: np.ndarray,
