@@ -90,18 +90,19 @@ class Track:
         w = rng.uniform(self.w_min, self.w_max, m)
         p = rng.uniform(-math.pi, math.pi, m)
         a = self.amplitude
-        last: list = [None, ()]  # the last time [s] and its reference
+        last_t, last = None, ()  # the last time [s] and its reference
 
         def path(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
             # a residual env asks twice a tick (its observation, its default controller):
             # the arm evaluated once (~20 us), each caller handed its own arrays
-            if t != last[0]:
+            nonlocal last_t, last
+            if t != last_t:
                 s, co = np.sin(w * t + p), np.cos(w * t + p)
                 state = arm.evaluate(c0 + a * s, a * w * co)
                 J = state.J
-                last[0], last[1] = t, (state.tip.copy(), J @ (a * w * co),
-                                       J @ (-a * w * w * s) + state.tip_bias)
-            x, dx, ddx = last[1]
+                last_t, last = t, (state.tip.copy(), J @ (a * w * co),
+                                   J @ (-a * w * w * s) + state.tip_bias)
+            x, dx, ddx = last
             return x.copy(), dx.copy(), ddx.copy()
 
         return path
