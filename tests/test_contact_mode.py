@@ -193,6 +193,17 @@ def test_normal_stiffness_is_the_held_tips_and_refuses_above_the_contacts() -> N
         check_normal_stiffness(J0, Kinv, tilted, contact_stiffness(model, 0.5), "here")
 
 
+def _ik_until_touch(arm, task, c0: np.ndarray) -> np.ndarray:  # noqa: ANN001
+    """The default TipIK's posture, stepped by hand at 1 kHz from ``c0`` along ``task``'s path
+    until the path reaches its touching level."""
+    ik = TipIK(arm)
+    ik.reset(c0)
+    k, dt = 0, 1e-3
+    while task.normal @ task.path(k * dt)[0] > task.level:
+        ik.step(dt, arm.tip(ik.c), *task.path(k * dt))
+        k += 1
+    return ik.c
+
 def test_approach_posture_touches_the_level_where_the_ik_follows_the_path() -> None:
     """On a random bent arm pressing down a plane below its tip: the posture returned puts
     the model's tip at the touching level below the start (within the IK's lag on the moving
@@ -208,13 +219,7 @@ def test_approach_posture_touches_the_level_where_the_ik_follows_the_path() -> N
     tip = arm.tip(c)
     assert abs(n @ tip - task.level) < 2e-3
     assert np.linalg.norm(tip - (p0 - 0.01 * n)) < 2e-3
-    ik = TipIK(arm)
-    ik.reset(c0)
-    k, dt = 0, 1e-3
-    while n @ task.path(k * dt)[0] > task.level:
-        ik.step(dt, arm.tip(ik.c), *task.path(k * dt))
-        k += 1
-    assert np.allclose(ik.c, c, rtol=0.0, atol=1e-12)
+    assert np.allclose(_ik_until_touch(arm, task, c0), c, rtol=0.0, atol=1e-12)
 
 
 
@@ -237,14 +242,9 @@ def test_planned_touch_speed_reads_the_mode_where_the_plan_at_the_rest_speed_tou
     v = planned_touch_speed(arm, c0, n, 0.5, plan)
     assert asked == [mode_touch_speed(arm, c0, n, 0.5)]
     task = press_and_slide(p0, n, (1.0, 0.0, 0.0), 0.5, distance=0.01, touch_speed=asked[0])
-    ik = TipIK(arm)
-    ik.reset(c0)
-    k, dt = 0, 1e-3
-    while n @ task.path(k * dt)[0] > task.level:
-        ik.step(dt, arm.tip(ik.c), *task.path(k * dt))
-        k += 1
-    assert k > 0 and not np.allclose(ik.c, c0)
-    assert v == pytest.approx(mode_touch_speed(arm, ik.c, n, 0.5), rel=1e-12)
+    c = _ik_until_touch(arm, task, c0)
+    assert not np.allclose(c, c0)
+    assert v == pytest.approx(mode_touch_speed(arm, c, n, 0.5), rel=1e-12)
 
 
 def test_friction_feed_forward_is_coulombs_along_the_plan_and_off_the_normal_row() -> None:
