@@ -15,9 +15,12 @@ contact mode's inertia and the approach's drive through the arm's own damping: a
 peaking at most at the set force; the posture :func:`~.contact_mode.approach_posture`'s, with
 HybridForceControl's IK, on the approach planned at the rest posture's speed;
 ``--no-touch-limit``: at the approach's own ~17 mm/s).
-The slide is along the plane. Plant steps of 0.5 ms: at 1 ms the plant's own integration
-error on heavy random arms reads in the observer as up to ~0.07 N, above the contact
-detector's 0.05 N.
+The slide is along the plane. A posture is drawn again (from the same stream, up to
+``POSTURE_TRIES``) where there is no press to test: the plane cuts the bent arm at rest, or the
+task's path leaves the arm's reach (``check_reach``: a press 1 cm beyond a tip near the arm's
+full reach, which no inextensible arm of that length gets to).
+Plant steps of 0.5 ms: at 1 ms the plant's own integration error on heavy random arms reads
+in the observer as up to ~0.07 N, above the contact detector's 0.05 N.
 The force loop's gains are HybridForceControl's own (derived at touch-down from the observer's
 bandwidth and the contact's stiffness and damping) unless given, as its estimator's velocity
 cutoff (``interaction.velocity_cutoff``). ``draw`` and ``press`` are for per-draw diagnosis.
@@ -36,10 +39,10 @@ The first criterion a run misses is printed in its place ("bounce/oscillation" w
 force touched 0 while sliding). The done-when's tighter figures are printed beside it: the
 touch-down peak (the issue's 2x) and the slide's worst error (5 % on the Sec. VI arm).
 Prints per arm the verdict or the divergence, "refused" where HybridForceControl's checks
-before the run raise (the path out of reach, or the contact phase's plan loads the force
-law's normal row above what it covers, or the arm is stiffer along the normal than the contact:
-:func:`~pcc_pin.control.press_check.check_press`),
-or that the draw is invalid (its plane cuts the bent arm at rest in every posture drawn), the
+before the run raise (the contact phase's plan loads the force law's normal row above what it
+covers, or the arm is stiffer along the normal than the contact, or the plan's body comes
+within the contact's depth of the plane: :func:`~pcc_pin.control.press_check.check_press`),
+or that the draw is invalid (no posture drawn had a press to test), the
 peak normal force and the touch-down's (measured on the plant), the worst deviation from
 0.5 N after the touch-down's settling and while sliding, the wall time.
 """
@@ -57,9 +60,9 @@ from pcc_pin.control.closed_loop import run_closed_loop
 from pcc_pin.control.contact_mode import planned_touch_speed
 from pcc_pin.control.estimation import ConfigurationEstimator
 from pcc_pin.control.force_task import ForceTask, press_and_slide
-from pcc_pin.control.ik import TipIK
+from pcc_pin.control.ik import TipIK, check_reach
 from pcc_pin.control.interaction import IK_KD, IK_KP, HybridForceControl
-from pcc_pin.errors import ContactError, PccPinError
+from pcc_pin.errors import ContactError, InputError, PccPinError
 from pcc_pin.model.arm import SoftArm
 from pcc_pin.sim import scene as sc
 from pcc_pin.sim.pcc_plant import PCCPlant
@@ -72,8 +75,8 @@ BOUND, TOLERANCE, SETTLE = 3.0, 0.10, 0.5  # x F_d, of F_d, [s] before the slide
 
 @dataclass
 class Draw:
-    """Arm ``i`` of ``seed``: the arm, its rest posture ``c0``, the plant (None: the plane cuts
-    the bent arm at rest, the segments it cuts in ``why``) and the task."""
+    """Arm ``i`` of ``seed``: the arm, its rest posture ``c0``, the plant (None: no posture
+    drawn had a press to test, the last one's reason in ``why``) and the task."""
 
     arm: SoftArm
     c0: np.ndarray
@@ -96,9 +99,10 @@ class Draw:
 
 def draw(seed: int, i: int, limit_touch: bool = True, **keywords: float) -> Draw:
     """The draw of the module docstring (``keywords``: :func:`press_and_slide`'s); a
-    posture whose plane cuts the arm at rest (no press to test) is drawn again from the same
-    stream, up to ``POSTURE_TRIES`` postures (a draw that touched nothing at its first posture
-    is the one it always was); ``tries`` says how many were drawn. ``limit_touch``: the
+    posture with no press to test (the plane cuts the arm at rest, the task leaves its reach)
+    is drawn again from the same stream, up to ``POSTURE_TRIES`` postures (a draw that had a
+    press to test at its first posture is the one it always was); ``tries`` says how many were
+    drawn. ``limit_touch``: the
     approach meets the plane at
     :func:`~pcc_pin.control.contact_mode.mode_touch_speed` (False: at its own ~17 mm/s)."""
     rng = np.random.default_rng([seed, i])
@@ -136,11 +140,16 @@ def draw(seed: int, i: int, limit_touch: bool = True, **keywords: float) -> Draw
             v_t = None
         task = plan(v_t)
         touching = plant.contacts()
-        if not len(touching):
-            return Draw(arm, c0, plant, task, tries=tries,
-                        t_slide=Draw.slide_start(task, keywords))
-    return Draw(arm, c0, None, task, f"segments {sorted(set(touching.segment.tolist()))}",
-                tries)
+        if len(touching):
+            why = f"the plane cuts segments {sorted(set(touching.segment.tolist()))} at rest"
+            continue
+        try:  # HybridForceControl's IK has check_reach's own limits
+            check_reach(arm, task.path, task.duration)
+        except InputError as exc:
+            why = f"the task leaves the arm's reach ({str(exc)[:60]}...)"
+            continue
+        return Draw(arm, c0, plant, task, tries=tries, t_slide=Draw.slide_start(task, keywords))
+    return Draw(arm, c0, None, task, why, tries)
 
 
 def plant_force(plant: PCCPlant) -> tuple[np.ndarray, np.ndarray]:
@@ -222,9 +231,9 @@ def main() -> None:
         arm = d.arm
         head = (f"| {i}{'' if d.tries == 1 else f' (posture {d.tries})'} | {arm.n_segments} | "
                 f"{arm.lengths.sum():.2f} | {arm.masses.sum():.2f} |")
-        if d.plant is None:  # the draw's plane cuts the bent arm at rest: no press to test
-            print(f"{head} invalid draw: the plane cuts {d.why} at rest ({d.tries} postures) | "
-                  "- | - | 0 |", flush=True)
+        if d.plant is None:  # no posture drawn had a press to test
+            print(f"{head} invalid draw, {d.tries} postures (the last: {d.why}) | - | - | 0 |",
+                  flush=True)
             continue
         start = time.perf_counter()
         result, _, _ = press(d, force_proportional=args.force_proportional,

@@ -315,8 +315,9 @@ def test_random_arms_press_stably_or_are_refused_before_the_run(
         monkeypatch: pytest.MonkeyPatch) -> None:
     """Random arms of the settling issue's ranges (``scripts/press_random_arms.py``'s draws,
     seed 1798134361 taken from the clock, the slide shortened to 1 cm), from arm 0 on until
-    two have pressed: each is refused before its first tick by a named check (arms 0 and 1,
-    2-segment arms whose approach leaves their reach), or it presses stably as the script
+    two have pressed: each has no press to test (arm 1: in each of its postures the task
+    leaves its reach), or is refused before its first tick by a named check (arm 0: the arm
+    stiffer along the normal than the contact), or it presses stably as the script
     defines it (``verdict``): no divergence, the plant's normal force below 3x the set point
     throughout (touch-down included), within 10 % of it after the touch-down has settled and
     at every control tick of the slide (arm 3 fluttered there at 0.1-0.96 N with the contact
@@ -335,7 +336,8 @@ def test_random_arms_press_stably_or_are_refused_before_the_run(
     pressed = []
     for i in range(8):
         d = pr.draw(1798134361, i, distance=0.01)
-        assert d.plant is not None, d.why
+        if d.plant is None:  # no posture drawn had a press to test (the script's "invalid")
+            continue
         result, pipe, log = pr.press(d)
         if result.startswith("refused"):
             assert len(pipe.record().t) == 0 and log is None, result
