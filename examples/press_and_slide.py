@@ -91,7 +91,7 @@ def run(coordinates: str, plant_kind: str = "pcc", limit_touch: bool = False
 
     task = plan(planned_touch_speed(arm, c0, n, FORCE, plan, TipIK(arm, kp=IK_KP, kd=IK_KD))
                 if limit_touch else None)
-    pipe = HybridForceControl(arm, task)
+    pipe = HybridForceControl(arm, task, start=arm.chart.from_curvature(c0, np.zeros(arm.nq))[0])
     start = time.perf_counter()
     log = run_closed_loop(plant, arm, task.path, task.duration, pipeline=pipe,
                           progress=False)

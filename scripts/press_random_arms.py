@@ -194,7 +194,7 @@ def press(d: Draw, **gains: float | None) -> tuple[str, HybridForceControl, obje
     cutoff = gains.pop("cutoff_hz", None)
     if cutoff is not None:
         gains["estimator"] = ConfigurationEstimator.for_arm(d.arm, cutoff_hz=cutoff)
-    pipe = HybridForceControl(d.arm, d.task, **gains)
+    pipe = HybridForceControl(d.arm, d.task, start=d.c0, **gains)
     try:
         log = run_closed_loop(d.plant, d.arm, d.task.path, d.task.duration, pipeline=pipe,
                               progress=False)

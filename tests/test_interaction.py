@@ -311,6 +311,43 @@ def test_free_loop_keeps_its_margin_with_the_velocity_filter() -> None:
         assert cut < 1.0 and abs(cut - raw) < 1e-4, (raw, cut)
 
 
+def _press_script(monkeypatch: pytest.MonkeyPatch):  # noqa: ANN202
+    """``scripts/press_random_arms.py`` as a module."""
+    import importlib.util
+    import sys
+    from pathlib import Path
+
+    spec = importlib.util.spec_from_file_location(
+        "press_random_arms",
+        Path(__file__).resolve().parents[1] / "scripts" / "press_random_arms.py")
+    pr = importlib.util.module_from_spec(spec)
+    monkeypatch.setitem(sys.modules, spec.name, pr)  # its dataclass looks its module up
+    spec.loader.exec_module(pr)  # type: ignore[union-attr]
+    return pr
+
+
+def test_the_body_check_from_the_runs_start_tells_a_body_that_stays_off_the_plane(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """``scripts/press_random_arms.py``'s seed 1 arm 5 (6 segments): the plan's postures (where
+    the IK's null space relaxes to) put segment 4's end 7.2 mm into the plane, so the check on
+    them refuses; followed from the run's start (``start``) the IK's postures keep the body off
+    it, the check passes, and the run on the plant (the judge: its contact record) touches
+    with the tip's ball alone and presses stably. Seed 2 arm 0, whose run pressed 9.7 N on
+    segment 5 (measured without the check), is refused from its start too."""
+    pr = _press_script(monkeypatch)
+    d = pr.draw(1, 5)
+    with pytest.raises(ContactError, match="segment 4"):
+        HybridForceControl(d.arm, d.task).check_reference(d.task.duration)
+    result, _, _ = pr.press(d)  # HybridForceControl(..., start=d.c0)
+    assert result == "ran", result
+    rec = d.plant.contact_record.arrays()
+    assert set(rec["segment"].tolist()) == {6} and np.all(rec["fraction"] == 1.0)
+    assert pr.verdict(*pr.plant_force(d.plant), t_slide=d.t_slide)[0] == "stable"
+    d = pr.draw(2, 0)
+    with pytest.raises(ContactError, match="segment 5"):
+        HybridForceControl(d.arm, d.task, start=d.c0).check_reference(d.task.duration)
+
+
 def test_random_arms_press_stably_or_are_refused_before_the_run(
         monkeypatch: pytest.MonkeyPatch) -> None:
     """Random arms of the settling issue's ranges (``scripts/press_random_arms.py``'s draws,
@@ -323,16 +360,7 @@ def test_random_arms_press_stably_or_are_refused_before_the_run(
     at every control tick of the slide (arm 3 fluttered there at 0.1-0.96 N with the contact
     mode under-damped), lifted off at the end; the tip within 3 mm of the plan along the
     slide and within 1 mm at its end."""
-    import importlib.util
-    import sys
-    from pathlib import Path
-
-    spec = importlib.util.spec_from_file_location(
-        "press_random_arms",
-        Path(__file__).resolve().parents[1] / "scripts" / "press_random_arms.py")
-    pr = importlib.util.module_from_spec(spec)
-    monkeypatch.setitem(sys.modules, spec.name, pr)  # its dataclass looks its module up
-    spec.loader.exec_module(pr)  # type: ignore[union-attr]
+    pr = _press_script(monkeypatch)
     pressed = []
     for i in range(8):
         d = pr.draw(1798134361, i, distance=0.01)

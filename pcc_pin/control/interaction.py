@@ -105,36 +105,36 @@ path's touching level back in command, which holds the tip on the surface with n
 arm 3 of ``scripts/press_random_arms.py`` chattered in and out and ended its slide at 0.02 N,
 98 %; held, 5.2 %). A loss restarts the ramp from the estimate and the integral from zero, the
 integral frozen while nothing is touched (wound up over a flight, it cost the rig's dry run
-4.4 -> 42 % over its slide). Before a run :func:`~.press_check.check_press` plans the contact phase
-(a slide toward the edge of the workspace on the surface is refused). At the end of contact the
-IK restarts from the measured posture, the settling controller's integral action from zero (it
-wound up along ``n``, where ``P`` kept it from acting), and the path is blended in from the
-measured tip over ``blend_time`` (no step in the command). The normal damping defaults to the
-normal tip damping the settling controller gives at touch-down (``1 / (J_n D_cl^-1 J_n^T)``
-with ``D_cl = D + Kd + Dw`` at the measured posture: what the projection removed), and the
-detector's thresholds to 10 % / 4 % of the force the task asks at its start.
+4.4 -> 42 % over its slide). Before a run :func:`~.press_check.check_press` plans the contact
+phase. At the end of contact the IK restarts from the measured posture, the settling
+controller's integral from zero (it wound up along ``n``, where ``P`` held it), and the path is
+blended in from the measured tip over ``blend_time``. The normal damping defaults to the
+settling controller's normal tip damping at touch-down (``1 / (J_n D_cl^-1 J_n^T)``, ``D_cl =
+D + Kd + Dw``: what the projection removed), the detector's thresholds to 10 % / 4 % of the
+task's force at its start.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 import numpy as np
 
 from ..errors import InputError
 from ..model.arm import SoftArm
 from ..sim.contact import ContactModel
+from ..validation import float_vector
 from .contact_mode import friction_feed_forward, mode_damping, mode_direction
 from .controller import PccController
 from .estimation import ConfigurationEstimator
+from .force_record import InteractionRecord
 from .force_task import ForceTask
 from .gains import DEFAULT_RATE_HZ
 from .ik import TipIK, check_reach
 from .observer import ContactDetector, MomentumObserver
 from .pipeline import Tick
-from .press_check import check_press, contact_stiffness, normal_inverse
+from .press_check import check_press, contact_stiffness, ik_postures, normal_inverse
 from .trajectories import Reference, blend, smooth_step
 
 #: Default gains of the tip IK [1/s^2], [1/s] (a critically damped 5 rad/s loop, softer than
@@ -160,26 +160,6 @@ def velocity_cutoff(rate_hz: float) -> float:
     """The default estimator's velocity cutoff [Hz] at ``rate_hz``: ``VELOCITY_CUTOFF_RATIO``
     x the rate (module docstring)."""
     return VELOCITY_CUTOFF_RATIO * float(rate_hz)
-
-
-@dataclass(frozen=True)
-class InteractionRecord:
-    """What the force loop saw, one row per tick (arrays, SI units): ``t`` [s], the
-    observer's tip ``force`` (T, 3) [N, world], ``contact`` (T,) its flag, ``force_mode`` (T,)
-    whether the normal was force-controlled, ``force_des`` (T,) the task's force [N],
-    ``force_cmd`` (T,) ``-phi`` [N], ``residual`` (T, nq) [N m]."""
-
-    t: np.ndarray
-    force: np.ndarray
-    contact: np.ndarray
-    force_mode: np.ndarray
-    force_des: np.ndarray
-    force_cmd: np.ndarray
-    residual: np.ndarray
-
-    def save(self, path: str) -> None:
-        """Write the arrays to ``path`` (``.npz``)."""
-        np.savez_compressed(path, **{k: getattr(self, k) for k in self.__dataclass_fields__})
 
 
 def _normal_admittance(Jn: np.ndarray, D: np.ndarray) -> float:
@@ -219,6 +199,8 @@ class HybridForceControl:
         rate_hz: the control rate [Hz].
         damp_mode: add the contact mode's damping to critical at touch-down
             (:mod:`~pcc_pin.control.contact_mode`; False: the settling damping alone).
+        start: the arm's configuration (nq,) at the run's start, if known: the body check of
+            :meth:`check_reference` follows the IK from it (default: the plan's postures).
     """
 
     def __init__(self, arm: SoftArm, task: ForceTask, *,
@@ -230,7 +212,7 @@ class HybridForceControl:
                  normal_damping: float | None = None, detect_on: float | None = None,
                  detect_off: float | None = None, ramp_time: float = 0.3,
                  blend_time: float = 0.5, rate_hz: float = DEFAULT_RATE_HZ,
-                 damp_mode: bool = True) -> None:
+                 damp_mode: bool = True, start: np.ndarray | None = None) -> None:
         if arm.n_segments < 2:
             raise InputError("HybridForceControl needs two segments or more (a tip Jacobian "
                              f"of rank 3), got {arm.n_segments}")
@@ -264,6 +246,7 @@ class HybridForceControl:
         self._damping = self.normal_damping
         self.damp_mode, self._mode_damping = bool(damp_mode), 0.0
         self.rate_hz = float(rate_hz)
+        self.start = None if start is None else float_vector(start, arm.nq, "start")
         self._rows: list[tuple] = []
         self._t0: float | None = None
         self._touching = False
@@ -272,10 +255,9 @@ class HybridForceControl:
     def default_estimator(arm: SoftArm, rate_hz: float,
                           cutoff_hz: float | None = None) -> ConfigurationEstimator:
         """The estimator a force task reads with: velocities low-passed at
-        :func:`velocity_cutoff` of ``rate_hz`` (or ``cutoff_hz`` [Hz] where lower), and the
-        bends read from the rotations: the observer balances the model's per-segment gravity
-        and elastic moments, which the chord reading's split of the bends between a link
-        chain's segments (tip right, segments not) biases (0.42 N on ``DiscretizedArm``)."""
+        :func:`velocity_cutoff` of ``rate_hz`` (or ``cutoff_hz`` [Hz] where lower), the bends
+        read from the rotations (the chord reading's split of a link chain's bends between
+        segments biases the observer's moment balance: 0.42 N on ``DiscretizedArm``)."""
         return ConfigurationEstimator.for_arm(arm, cutoff_hz=min(
             cutoff_hz or math.inf, velocity_cutoff(rate_hz)), positions=False)
 
@@ -314,10 +296,13 @@ class HybridForceControl:
     def check_reference(self, duration: float) -> None:
         """Raise before a run if the task's path leaves the arm's reach
         (:func:`~pcc_pin.control.ik.check_reach`) or its contact phase cannot be pressed
-        (:func:`~pcc_pin.control.press_check.check_press`)."""
+        (:func:`~pcc_pin.control.press_check.check_press`, from :attr:`start` if known)."""
         check_reach(self.arm, self.task.path, duration, self.ik.theta_max,
                     max_elongation=self.ik.max_elongation)
-        check_press(self.arm, self.task, INTEGRAL_SHARE, self.ik.theta_max, contact=self.contact)
+        follow = None if self.start is None else ik_postures(  # (the first tick resets ik)
+            self.arm, self.task, self.start, self.ik, self.rate_hz)
+        check_press(self.arm, self.task, INTEGRAL_SHARE, self.ik.theta_max, contact=self.contact,
+                    follow=follow)
 
     def record(self) -> InteractionRecord:
         """The rows so far (:class:`InteractionRecord`)."""

@@ -49,8 +49,10 @@ loop's tracking is not in it. The run's redundant posture is the IK's
 (:class:`~pcc_pin.control.ik.TipIK`), which starts at the arm's posture and relaxes in the
 null space toward its rest posture (straight) with the slow root of ``s^2 + k_null s +
 k_rest`` (defaults 5 1/s, 1 1/s^2: 0.21 1/s, 4.8 s); the plan's (Gauss-Newton from straight)
-is where it relaxes to, so the check refuses a press whose body would come down if held
-long enough, also one that ends before it does. Measured on
+is where it relaxes to, so on the plan's postures the check refuses a press whose body
+would come down if held long enough, also one that ends before it does; given the run's
+start (:func:`ik_postures`: ``HybridForceControl(..., start=q0)``) it checks the IK's postures
+followed from there instead, the margin's tip error then the IK's. Measured on
 ``scripts/press_random_arms.py`` (the check skipped): seed 1798173718 arm 1 (6 segments,
 a 37.6 mm tube on segment 5 ahead of a 122 mm, 12.2 mm tip segment) plans segment 5's end
 22.6 mm into the plane from touch-down on; the run held it 11.3 mm off at touch-down
@@ -58,7 +60,11 @@ a 37.6 mm tube on segment 5 ahead of a 122 mm, 12.2 mm tip segment) plans segmen
 (4.1 s) and pressed 6.4 N there (12.8x the set force); seed 2 arm 0 (19.7 mm into it)
 pressed 9.7 N on segment 5 (19.5x). Seed 1 arm 5 (7.2 mm into it, segment 4's end) ran
 stable: its posture relaxed from 0.70 to 0.23 rad off the plan's (the 4.8 s above) and
-segment 4 came from 93 to 13 mm off the plane by the lift; refused here. The pressed draws
+segment 4 came from 93 to 13 mm off the plane by the lift; refused on the plan. Followed
+from the run's start the check refuses 1798173718 arm 1 at 4.04 s (the run touched at 4.1 s)
+and seed 2 arm 0 at 5.29 s, and passes seed 1 arm 5 and seed 1798180339 arm 1 (the plan:
+segment 4 13.4 mm into the plane; run without the check, the tip's ball its only contact, 0.21
+% off the force in the slide); on the draws of 21 seeds nothing else changes. The pressed draws
 of seeds 1798164267, 1798155996, 1798142280, 1798155068, 1798165799, 1798165029 and
 1798173718's others plan at least 4.1 mm (margins 0.07-0.42 mm).
 """
@@ -66,6 +72,7 @@ of seeds 1798164267, 1798155996, 1798142280, 1798155068, 1798165799, 1798165029 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 
@@ -75,7 +82,7 @@ from ..model.backbone import backbone_positions
 from ..sim import scene as sc
 from ..sim.contact import ContactModel, Surface
 from .force_task import ForceTask
-from .ik import REACH_TOLERANCE, THETA_MAX, nearest_reachable
+from .ik import REACH_TOLERANCE, THETA_MAX, TipIK, nearest_reachable
 
 #: Largest part of the unit normal outside the tip Jacobian's range (:func:`normal_inverse`).
 RANGE_TOL = 1e-6
@@ -176,13 +183,39 @@ def check_body_clearance(arm: SoftArm, c: np.ndarray, normal: np.ndarray, level:
             f"{where}: the arm's body at {sf.fraction[k]:.2f} of segment {sf.segment[k]} "
             f"(its tube of radius {sf.radius[k]:.3g} m) is {d[k]:.3g} m from the surface, "
             f"within the {margin:.3g} m margin (the contact's depth at the task's force and "
-            "the plan's tip error): a second contact along the body, which the tip's force "
+            "the posture's tip error): a second contact along the body, which the tip's force "
             "law does not hold; move the surface or the slide, or bend the arm away from it")
     return float(d[k])
 
 
+def ik_postures(arm: SoftArm, task: ForceTask, start: np.ndarray, ik: TipIK,
+                rate_hz: float) -> Callable[[float], tuple[np.ndarray, float]]:
+    """``at(t)``: the posture (nq,) (``theta_xy``) of ``ik`` at ``t`` [s] (non-decreasing
+    over the calls) and its tip's distance [m] from the target, ``ik`` reset to the arm's
+    configuration ``start`` (its coordinates) and stepped at ``rate_hz`` along ``task``'s path
+    with the tip where it puts it (perfect tracking), the path put on the surface where it is
+    at or below ``task.level`` (HybridForceControl's IK in contact: the normal error taken
+    out)."""
+    xy = arm.with_coordinates("theta_xy")
+    ik.reset(np.asarray(start, float))
+    dt, n, level, k = 1.0 / rate_hz, task.normal, task.level, 0
+    p = np.asarray(task.path(0.0)[0], float)
+
+    def at(t: float) -> tuple[np.ndarray, float]:
+        nonlocal k, p
+        while k * dt < t:
+            k += 1
+            p, dp, ddp = (np.asarray(x, float) for x in task.path(k * dt))
+            if level is not None and n @ p <= level:
+                p, dp, ddp = (p - (n @ p - level) * n, dp - (n @ dp) * n, ddp - (n @ ddp) * n)
+            ik.step(dt, xy.tip(ik.c), p, dp, ddp)
+        return ik.c, float(np.linalg.norm(xy.tip(ik.c) - p))
+    return at
+
+
 def check_press(arm: SoftArm, task: ForceTask, share: float, theta_max: float = THETA_MAX,
-                step: float = 0.05, contact: ContactModel | None = None) -> None:
+                step: float = 0.05, contact: ContactModel | None = None,
+                follow: Callable[[float], tuple[np.ndarray, float]] | None = None) -> None:
     """Raise before a run if the plan of the module docstring's contact phase of ``task``
     (sampled every ``step`` s, at most 2000 samples) leaves ``arm``'s reach on the surface
     or loads its normal row above ``2 share F_d`` [N] (``share``: the force law's
@@ -195,7 +228,8 @@ def check_press(arm: SoftArm, task: ForceTask, share: float, theta_max: float = 
             ``task.force(0)``; default :meth:`ContactModel.for_arm`), and the bound; after
             those, the first sample whose body comes within the margin of the surface
             (:func:`check_body_clearance`, the margin ``penetration(contact, F) +`` the
-            plan's tip error there).
+            plan's tip error there), on the plan's postures or, with ``follow``
+            (:func:`ik_postures`), on the IK's from the run's start.
     """
     if task.level is None:
         return
@@ -223,8 +257,9 @@ def check_press(arm: SoftArm, task: ForceTask, share: float, theta_max: float = 
         J = xy.tip_jacobian(c)
         check_normal_stiffness(J, Kinv, n, k_c, where)
         if body is None:
+            cb, e_b = (c, err) if follow is None else follow(float(t))
             try:
-                check_body_clearance(xy, c, n, level, penetration(model, F) + err, where)
+                check_body_clearance(xy, cb, n, level, penetration(model, F) + e_b, where)
             except ContactError as exc:
                 body = exc
         dc = np.linalg.lstsq(J, v, rcond=None)[0]
