@@ -387,3 +387,28 @@ def test_random_arms_press_stably_or_are_refused_before_the_run(
         if len(pressed) == 2:
             break
     assert len(pressed) == 2, pressed
+
+
+def test_a_slow_touch_down_is_not_taken_into_the_free_motion_tare() -> None:
+    """Sec. VI's arm touching a plane at 1 mm/s (``touch_speed``): the contact force rises
+    below the detector's threshold for a while, and a tare still following then would take it
+    as the free reading (measured with the tare following until detection: 0.551 N held,
+    10 % high). The plant's own normal force (its contact record, the judge) holds the set
+    point 0.8 s into the press within 1 %."""
+    arm = load_arm("katzschmann2019-sim", coordinates="theta_xy")
+    p0, height = np.array([0.3, 0.0, -0.8]), 0.01
+    scene = sc.Scene([sc.plane((0.0, 0.0, p0[2] - height - arm.radii[-1]))])
+    plant = PCCPlant(arm, scene=scene, record_contacts=True)
+    plant.set_state(nearest_reachable(arm, p0)[0], np.zeros(arm.nq))
+    v_t, depth = 1e-3, 1e-3
+    task = press_and_slide(p0, (0, 0, 1), (1, 0, 0), 0.5, distance=0.01, touch_speed=v_t,
+                           depth=depth)
+    t_press = 1.5 + (0.5 * v_t + depth) / v_t + 0.5  # approach, cruise, its ramp (defaults)
+    run_closed_loop(plant, arm, task.path, t_press + 0.8, pipeline=HybridForceControl(arm, task),
+                    progress=False)
+    rec = plant.contact_record.arrays()
+    ticks = rec["ticks"]
+    F = np.zeros(ticks.size)
+    np.add.at(F, np.searchsorted(ticks, rec["time"]), rec["normal_force"])
+    assert rec["time"][0] < t_press - 1.0  # the touch came well before the press
+    assert np.abs(F[ticks > t_press + 0.6] - 0.5).max() < 0.005

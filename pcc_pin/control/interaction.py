@@ -93,7 +93,11 @@ baseline (a tare: the estimate low-passed at :data:`BASELINE_RATIO` x ``K_O`` wh
 contact, frozen in contact): on a plant the model does not match (``DiscretizedArm``, the rig)
 the residual reads the model's error at the posture as a force, which would otherwise bias the
 held force and trigger the detector in free motion; a touch-down rises in ``~1 / K_O``, ten
-times faster than the baseline follows. In contact the force law adds the baseline's normal
+times faster than the baseline follows. It is frozen too once the target reaches the surface's
+touching level (the tip follows it with a lag): a slow touch-down's force, rising for ~0.5 s
+below the detector's threshold (a touch speed of 0.3 mm/s), went into the tare (seed
+1798181676 arm 0 of ``scripts/press_random_arms.py``: the press held 0.567 N, 13 % high). In
+contact the force law adds the baseline's normal
 part to ``-phi`` (the identity balances the total normal load: the contact's and the one the
 baseline stands for). The detector is armed once the baseline has settled, ``3 /
 (BASELINE_RATIO K_O)`` after the start (0.6 s at 1 kHz: the task must not touch before).
@@ -387,7 +391,7 @@ class HybridForceControl:
                               -self._mode_damping * float(n @ est.tip_velocity)
                               * smooth_step((tt - self._t_mode) / self._mode_time)[0],
                               friction_feed_forward(self.contact, n, vel, F_r), step.ddc)
-        if not (self._force_mode or contact) and dt > 0:  # the free reading's baseline
+        if not (self._force_mode or contact) and dt > 0 and self._clear(x):  # the baseline
             self._baseline += (1.0 - math.exp(-BASELINE_RATIO * self.observer.bandwidth * dt)
                                ) * f_hat
         self.observer.commanded(tau)
@@ -395,6 +399,11 @@ class HybridForceControl:
         q, dq = self.arm.chart.align(est.q, est.dq, step.q)
         return Tick(q, dq, step.q, step.dq, step.ddq, est.tip, np.asarray(x, float), tau,
                     f_hat)
+
+    def _clear(self, x: np.ndarray) -> bool:
+        """Whether the target ``x`` [m] is above the surface's touching level (module
+        docstring: the free reading's baseline follows only there)."""
+        return self.task.level is None or float(self.task.normal @ x) > self.task.level
 
     def _force_law(self, s: float, dt: float, F_d: float, fn: float) -> tuple[float, float]:
         """``(F_r, F_cmd)`` [N] (module docstring) at the ramp's ``s`` (0 at touch-down, 1
