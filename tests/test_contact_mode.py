@@ -150,8 +150,8 @@ def test_drive_damping_is_the_settling_controllers_push_on_the_normal_row() -> N
     n /= np.linalg.norm(n)
     s = arm.evaluate(c, np.zeros(arm.nq))
     J = s.J
-    Kinv = np.linalg.inv(arm.stiffness_matrix())
-    r = Kinv @ J.T @ np.linalg.solve(J @ Kinv @ J.T, n)
+    Winv = np.linalg.inv(s.D + 50.0 * s.B)  # the arm's impedance at the observer's 50 1/s
+    r = Winv @ J.T @ np.linalg.solve(J @ Winv @ J.T, n)
     v = 5e-3
     dc = np.linalg.lstsq(J, -v * n, rcond=None)[0]
     ctl = PccController(arm)

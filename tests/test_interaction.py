@@ -13,9 +13,10 @@ from pcc_pin import load_arm
 from pcc_pin.control.closed_loop import run_closed_loop
 from pcc_pin.control.force_task import press_and_slide
 from pcc_pin.control.ik import nearest_reachable
-from pcc_pin.control.interaction import HybridForceControl, normal_inverse
+from pcc_pin.control.interaction import HybridForceControl
 from pcc_pin.control.observer import ContactDetector, MomentumObserver, ObservedPipeline
 from pcc_pin.control.pipeline import ControlPipeline
+from pcc_pin.control.press_check import normal_inverse, normal_row
 from pcc_pin.control.trajectories import lemniscate_for
 from pcc_pin.errors import ContactError, InputError
 from pcc_pin.sim import scene as sc
@@ -284,7 +285,7 @@ def test_posture_motion_costs_no_normal_force() -> None:
     dc -= Jn * (Jn @ dc) / (Jn @ Jn)  # no normal tip rate
     tau, phi = rng.normal(size=arm.nq), -0.5
     s = arm.evaluate(c, dc)
-    r = normal_inverse(s.J, pipe._Kinv, n)
+    r = normal_row(s.J, s.D, s.B, n, pipe.observer.bandwidth)
     balance = (s.C + s.D) @ dc + s.K @ c + s.G
     for ff, want in ((dc, -phi), (np.zeros(arm.nq), -phi + r @ ((s.C + s.D) @ dc))):
         u = s.A @ pipe._split(c, dc, ff, tau, phi, np.inf)

@@ -1,5 +1,6 @@
 """The body's clearance from the pressed plane (control.press_check) against the straight
-arm's tube in closed form: its balls on the line base -> tip, at the arc lengths written here."""
+arm's tube in closed form: its balls on the line base -> tip, at the arc lengths written here;
+the force law's normal row against its constrained minimum solved as a KKT system."""
 
 from __future__ import annotations
 
@@ -89,3 +90,38 @@ def test_penetration_inverts_the_contact_law() -> None:
     model = ContactModel(stiffness=3.0e4, exponent=1.5)
     assert abs(model.stiffness * penetration(model, 0.7) ** 1.5 - 0.7) < 1e-12
     assert penetration(model, 0.0) == 0.0
+
+
+def test_normal_row_is_the_impedance_weighted_inverse_that_spares_null_space_motion() -> None:
+    """On a random arm at a random bent posture, for a random normal: ``normal_row`` is the
+    least ``r^T W r`` under ``J r = n``, ``W = D + K_O B`` (the constrained minimum solved
+    here as a KKT system); a posture motion the tip does not make (``J cd = 0``) rising at
+    ``K_O`` (``cdd = K_O cd``) loads it with nothing of the arm's damping and inertia, while
+    the stiffness-weighted row (written out here) takes a load of the same motion."""
+    from pcc_pin.control.press_check import normal_row
+    from pcc_pin.errors import InputError
+    from pcc_pin.studies.grids import ArmRanges, random_arm
+
+    rng = np.random.default_rng(1798200000)
+    arm = random_arm(rng, ArmRanges(segments=(3, 5))).build(coordinates="theta_xy")
+    c = rng.uniform(-0.6, 0.6, arm.nq)
+    s = arm.evaluate(c, np.zeros(arm.nq))
+    J, B, D, K = s.J, s.B, s.D, arm.stiffness_matrix()
+    n = rng.normal(size=3)
+    n /= np.linalg.norm(n)
+    k_o = 50.0
+    W = D + k_o * B
+    nq = arm.nq
+    kkt = np.block([[2.0 * W, J.T], [J, np.zeros((3, 3))]])
+    want = np.linalg.solve(kkt, np.concatenate([np.zeros(nq), n]))[:nq]
+    r = normal_row(J, D, B, n, k_o)
+    np.testing.assert_allclose(J @ r, n, atol=1e-9)
+    np.testing.assert_allclose(r, want, rtol=1e-7, atol=1e-9 * np.abs(want).max())
+    N = np.linalg.svd(J)[2][3:].T  # J's null space (nq, nq - 3)
+    cd = N @ rng.normal(size=nq - 3)
+    r_k = np.linalg.solve(K, J.T) @ np.linalg.solve(J @ np.linalg.solve(K, J.T), n)
+    load = abs(r @ (D @ cd + B @ (k_o * cd)))
+    load_k = abs(r_k @ (D @ cd + B @ (k_o * cd)))
+    assert load < 1e-9 * load_k and load_k > 1e-3 * np.linalg.norm(D @ cd)
+    with pytest.raises(InputError, match="bandwidth"):
+        normal_row(J, D, B, n, 0.0)

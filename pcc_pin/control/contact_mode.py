@@ -53,7 +53,8 @@ the contact's potential (``~ v sqrt(k_c m_w)`` of force). Nor is the arm's inert
 the approach brings: the settling controller moves the posture at ``cd_v v``
 (``J cd_v = n``) against the arm's own damping by feeding that damping forward, a push on
 the force law's normal row of ``d v``, ``d = |r^T D cd_v|`` (:func:`drive_damping`; 0.4-100
-N s/m on the draws that ``scripts/press_random_arms.py`` presses, largest where ``r`` is,
+N s/m on the draws that ``scripts/press_random_arms.py`` presses, read on the stiffness-weighted
+row the law had before :func:`~.press_check.normal_row`, largest where ``r`` is,
 near the arm's most compliant directions) that stays on the contact until the detector
 switches (the path goes on into the plane), and the switch replaces it at once by the force
 law's ``-phi`` (from the observer's lagging estimate). Measured on seed 1798155996 arm 1 of
@@ -141,12 +142,42 @@ that draw (in brackets seed 1798164267 arms 3, 0, 1798155996 arms 0, 1, 17981422
   3.86): the IK's rate runs at -4.3 mm/s against static friction through the press, the
   break-away comes later (5.55 s, 0.450 N).
 
-A feed-forward's shape moves the break-away; the normal row's coupling to the tangential
-acceleration stays. At that posture (5.2 s) ``r^T B cdd`` is -0.68 kg x a unit tangential tip
-acceleration along the slide made by the ``K``-weighted posture rate (-0.70 by ``J^+``), and
-the dynamically consistent row ``B^-1 J^T Lambda n`` (``Lambda = (J B^-1 J^T)^-1``, ``B``'s
-condition number 1e7) would still carry the tip's own ``n^T Lambda t`` = -0.15 kg, whatever
-the posture's acceleration: a re-weighting of ``r`` could take away at most part of it.
+**The row's weight.** A feed-forward's shape moves the break-away; the normal row's coupling
+to the posture's acceleration stays. At that posture (5.2 s) the stiffness-weighted row
+(``r = K^-1 J^T (J K^-1 J^T)^-1 n``, the law's before) read ``r^T B cdd`` = -0.68 kg x a
+unit tangential tip acceleration along the slide made by the ``K``-weighted posture rate
+(-0.70 by ``J^+``); the dynamically consistent row ``B^-1 J^T Lambda n`` (``Lambda = (J B^-1
+J^T)^-1``, ``B``'s condition number 1e7) the tip's own ``n^T Lambda t`` = -0.15 kg. The
+law's row is now :func:`~.press_check.normal_row`, weighted by the arm's impedance at the
+observer's bandwidth, ``W = D + K_O B``: on that run's trajectory at the break-away (5.51 s)
+its ``r^T B (cdd - cdd_d)`` reads -0.033 N where the stiffness-weighted row reads -0.080 N
+(``W = D``: -0.074, ``D + 25 B``: -0.044, ``D + 100 B``: -0.024). What was tried, slide worst
+[% of 0.5 N] on seed 1798165029 arm 3 (13.94 with ``K``), the weight replaced in the force law
+alone (the touch speed's drive and ``check_press`` still on ``K``):
+
+* ``W = K + w^2 B`` (the posture's dynamic stiffness at ``w``), ``w`` = 10, 20, 30, 50, 100,
+  300, 3000 1/s: 11.05, 7.06, 4.89, 3.92, 14.58, 12.55, 14.29 (``B`` dominating from 100 on);
+  at ``w = K_O`` = 50 twelve of 13 other draws (seeds 1798165029 arms 2, 4, 5, 1798164267
+  arms 0, 3, 4, 1798155996 arms 0, 1, 2, 4, 1798142280 arms 2, 4, 5) stayed stable, but seed
+  1798142280 arm 5 lost the contact at touch-down for 4 s (the tip 5.8 mm off the
+  plane, 100 % "not settled"): its row read the damping of the IK's null-space relaxation,
+  ``r^T (C + D) cd_t``, at -0.5 to -10 N (0.01-0.07 N with ``K``), past what the damping's
+  feed-forward covered;
+* ``W = K + K_O D + K_O^2 B``: 5.15 (1798142280 arm 5: 3.38, 4.69 with ``K``);
+* ``W = D + K_O B``: 4.33 (1798142280 arm 5: 3.09; ``K_O / 2`` = 25 1/s: 5.83); the other 13
+  draws stable, worst 7.56 % (1798155996 arm 0; 7.41 with ``K``).
+
+With the drive and the check read on that row as well (1798155996 arm 0's drive ``r^T D cd_v`` 134
+against 101 N s/m at the touch-down's posture, so a slower approach), that draw went 11.74 % off
+at the slide's start: its slide loads the row with ``r^T (C + D) cd_t`` = 0.355 N at 1 cm/s
+(0.275 N with ``K``), above the 0.25 N (``INTEGRAL_SHARE`` x 0.5 N) the damping's
+feed-forward was held to, the rest left to the integral, which lags the slide's start. Held
+to ``2 INTEGRAL_SHARE`` x the force, the load :func:`~.press_check.check_press` admits (the
+integral left for the model's error): 5.81 %. Both adopted: on the README's 48 draws (eight
+seeds of ``scripts/press_random_arms.py --arms 6``) the same 17 refused, all 31 pressed stable
+(slide worst 0.42-7.21 %, seed 1798165029 arm 3 4.25 %; touch-down peaks at most 0.729 N,
+1.46x, where they were at most 0.646 N); ``examples/press_and_slide.py`` 1.16x, 2.55 % in
+both coordinate sets (1.19x, 2.54 % before), discretized 1.01x, 7.58 % (1.02x, 7.86 %).
 """
 
 from __future__ import annotations
@@ -163,7 +194,8 @@ from .controller import PccController
 from .force_task import ForceTask
 from .gains import DEFAULT_RATE_HZ
 from .ik import TipIK
-from .press_check import check_normal_stiffness, contact_stiffness, normal_inverse
+from .observer import default_bandwidth
+from .press_check import check_normal_stiffness, contact_stiffness, normal_row
 
 #: The commanded tangential tip speed ``v_c`` [m/s] at which :func:`friction_feed_forward`
 #: reaches ``tanh(1)`` = 76 % of ``mu F`` (a choice, measured on ``examples/press_and_slide.py``,
@@ -173,6 +205,12 @@ FRICTION_CREEP = 3e-3
 #: Smallest ``(m_w - lambda) / m_w`` for which the mode is told from the tip's own (below it
 #: :func:`mode_direction` returns ``g = 0``).
 SEPARATION = 1e-3
+
+
+def _bandwidth(bandwidth: float | None) -> float:
+    """The observer's ``K_O`` [1/s] the force law's row is weighted at: ``bandwidth``, or
+    :func:`~.observer.default_bandwidth` at the default rate (HybridForceControl's)."""
+    return default_bandwidth(DEFAULT_RATE_HZ) if bandwidth is None else float(bandwidth)
 
 
 def mode_direction(B: np.ndarray, Jn: np.ndarray, S: np.ndarray, r: np.ndarray
@@ -228,17 +266,20 @@ def touch_speed(contact: ContactModel, force: float, m: float, peak: float = 1.0
     return 2.0 * a / (dx + math.sqrt(dx * dx + 2.0 * m * a))
 
 
-def drive_damping(arm: SoftArm, c: np.ndarray, normal: np.ndarray) -> float:
+def drive_damping(arm: SoftArm, c: np.ndarray, normal: np.ndarray,
+                  bandwidth: float | None = None) -> float:
     """``d = |r^T D cd_v|`` [N s/m] (module docstring): the arm's own damping ``D`` (at the
     curvature vectors ``c`` of ``arm``'s ``theta_xy`` chart) of the least-squares posture
     rate ``cd_v = J^+ n`` that moves the tip at unit speed along the unit ``normal`` (3,)
     (the IK's, its damping aside), read in the force law's normal row ``r``
-    (:func:`~.press_check.normal_inverse`): the settling controller's feed-forward of that
-    damping, ``d v``, is what pushes an approach at ``v`` on into the surface."""
+    (:func:`~.press_check.normal_row` at the observer's ``bandwidth`` [1/s], default
+    :func:`~.observer.default_bandwidth` at the default rate): the settling controller's
+    feed-forward of that damping, ``d v``, is what pushes an approach at ``v`` on into the
+    surface."""
     xy = arm.with_coordinates("theta_xy")
     n = np.asarray(normal, float)
     s = xy.evaluate(c)
-    r = normal_inverse(s.J, np.linalg.inv(xy.stiffness_matrix()), n)
+    r = normal_row(s.J, s.D, s.B, n, _bandwidth(bandwidth))
     return abs(float(r @ s.D @ (np.linalg.pinv(s.J) @ n)))
 
 
@@ -273,14 +314,15 @@ def approach_posture(arm: SoftArm, task: ForceTask, c: np.ndarray, ik: TipIK | N
 
 def mode_touch_speed(arm: SoftArm, c: np.ndarray, normal: np.ndarray, force: float,
                      contact: ContactModel | None = None,
-                     controller: PccController | None = None) -> float:
+                     controller: PccController | None = None,
+                     bandwidth: float | None = None) -> float:
     """:func:`touch_speed` [m/s] (``peak = 1``) of the contact mode's inertia ``m_w``
     (:func:`mode_direction`) and the approach's drive :func:`drive_damping`, both at the
     curvature vectors ``c`` of ``arm`` (its ``theta_xy`` chart), the posture where the tip
     touches (e.g. :func:`approach_posture`'s), for the plane's unit ``normal`` (3,) and the set
     ``force`` [N]; ``contact`` default :meth:`ContactModel.for_arm`, ``controller`` (whose
     joint stiffness ``S`` shapes the mode) default ``PccController(arm)``,
-    HybridForceControl's.
+    HybridForceControl's; ``bandwidth`` the observer's (:func:`drive_damping`).
 
     Raises:
         ContactError: the arm is stiffer along ``normal`` there than the contact
@@ -293,16 +335,18 @@ def mode_touch_speed(arm: SoftArm, c: np.ndarray, normal: np.ndarray, force: flo
     Kinv = np.linalg.inv(xy.stiffness_matrix())
     check_normal_stiffness(J, Kinv, n, contact_stiffness(contact, force),
                            "mode_touch_speed: at the touch-down's posture")
-    r = normal_inverse(J, Kinv, n)
+    s = xy.evaluate(c)
+    r = normal_row(J, s.D, s.B, n, _bandwidth(bandwidth))
     S = (controller or PccController(arm)).joint_stiffness(c)
-    m_w = mode_direction(xy.evaluate(c).B, n @ J, S, r)[1]
-    return touch_speed(contact, force, m_w, damping=drive_damping(arm, c, n))
+    m_w = mode_direction(s.B, n @ J, S, r)[1]
+    return touch_speed(contact, force, m_w, damping=drive_damping(arm, c, n, bandwidth))
 
 
 def planned_touch_speed(arm: SoftArm, c: np.ndarray, normal: np.ndarray, force: float,
                         plan: Callable[[float], ForceTask], ik: TipIK | None = None,
                         contact: ContactModel | None = None,
-                        controller: PccController | None = None) -> float:
+                        controller: PccController | None = None,
+                        bandwidth: float | None = None) -> float:
     """:func:`mode_touch_speed` [m/s] at the posture where the approach touches: the speed at
     the rest posture ``c`` plans the approach (``plan(v)``: the task meeting the surface at
     ``v`` [m/s], e.g. ``press_and_slide(..., touch_speed=v)``), and the speed is read again at
@@ -312,9 +356,9 @@ def planned_touch_speed(arm: SoftArm, c: np.ndarray, normal: np.ndarray, force: 
     Raises:
         ContactError: as :func:`mode_touch_speed`, at either posture.
     """
-    v = mode_touch_speed(arm, c, normal, force, contact, controller)
+    v = mode_touch_speed(arm, c, normal, force, contact, controller, bandwidth)
     c_t = approach_posture(arm, plan(v), c, ik)
-    return mode_touch_speed(arm, c_t, normal, force, contact, controller)
+    return mode_touch_speed(arm, c_t, normal, force, contact, controller, bandwidth)
 
 
 def friction_feed_forward(contact: ContactModel, normal: np.ndarray, velocity: np.ndarray,

@@ -22,11 +22,13 @@ for a force) the normal direction ``n`` of the surface is force-controlled:
 * **The settling controller's generalised force** ``u`` is split about the model's hold
   ``u_0 + f``: ``u_0 = G(c) + K c`` and ``f = (C(c, cd) + D) cd_t`` the arm's own damping of
   the measured motion without its normal tip rate, ``cd_t = cd - r (J_n cd)`` (its normal
-  row ``r^T f`` ramped in with the force, below, and held to ``INTEGRAL_SHARE`` of the
-  task's force: a posture running away under a slide friction blocks is not fed back
-  without bound). With the tip Jacobian ``J(c)`` (3, nq) of the model, its
-  normal row ``J_n = n^T J``, the stiffness-weighted generalised inverse's normal row
-  ``r = K^-1 J^T (J K^-1 J^T)^-1 n`` (nq,) and the projector ``P = I - J_n^T r^T``,
+  row ``r^T f`` ramped in with the force and held to the load :func:`~.press_check.check_press`
+  admits, ``2 INTEGRAL_SHARE`` x the task's force: a posture running away under a slide
+  friction blocks is not fed back without bound; held to half that, a slide loading the row
+  0.35 N went 11.74 % off at its start, ``scripts/press_random_arms.py``'s seed 1798155996
+  arm 0). With the tip Jacobian ``J(c)`` (3, nq) of the model, its normal row ``J_n = n^T
+  J``, the weighted inverse's normal row ``r = W^-1 J^T (J W^-1 J^T)^-1 n`` (nq,) and the
+  projector ``P = I - J_n^T r^T``,
 
       u' = u_0 + f + P (u - u_0 - f) + J_n^T phi.
 
@@ -36,19 +38,19 @@ for a force) the normal direction ``n`` of the surface is force-controlled:
   at rest and in a steady slide (``cd = cd_t``), whatever posture error the configuration
   loop holds and whatever friction the tangential motion meets; ``r^T B cdd`` is a
   break-away's load (the slide's friction, below). Without ``f`` the arm's own damping of
-  posture motion the tip does not make would take ``r^T D cd`` (zero only where ``D`` is
-  proportional to ``K``; 0.1-0.9 N of 0.5 N on random arms). The tangential rows of the
-  generalised inverse see ``P`` as the identity, so the tangential motion and the null space
-  (the IK's posture pulled toward rest) keep the settling controller's stiffness and
-  damping, and the normal direction has the force law only. The weight is the arm's own
-  stiffness ``K`` instead of the dynamically consistent ``B^-1``: ``B`` of the point-mass
-  model spans ~7 decades and its task-space inertia ``(J B^-1 J^T)^-1`` is near-singular,
-  while ``K`` is constant and well conditioned (the documented low-gain alternative:
-  consistent at rest, not at every acceleration). Where ``J`` loses rank (a straight arm:
-  the tip cannot move along its axis) ``(J K^-1 J^T)^-1`` is the pseudo-inverse on ``J``'s
-  range (:func:`normal_inverse`): the identities hold while ``n`` lies in that range (a
-  straight arm pressed sideways); touching down along a straight arm's axis (no bending
-  moment presses along it) is a :class:`~pcc_pin.errors.ContactError`.
+  posture motion the tip does not make would take ``r^T D cd`` (0.1-0.9 N of 0.5 N on random
+  arms). The tangential rows of the generalised inverse see ``P`` as the identity, so the
+  tangential motion and the null space (the IK's posture pulled toward rest) keep the
+  settling controller's stiffness and damping, and the normal direction has the force law
+  only. The weight is the arm's own impedance at the observer's bandwidth, ``W = D + K_O B``
+  (:func:`~.press_check.normal_row`): ``r^T W N = 0`` on ``J``'s null space, so the damping
+  and the inertia of a posture motion the tip does not make cancel in the row at the rate
+  ``K_O`` (a break-away's catch-up: the stiffness ``K`` as weight left -0.68 kg x its
+  tangential tip acceleration); ``B`` alone (dynamically consistent) left the damping of the
+  slow null-space relaxation in it. Where ``J`` loses rank (a straight arm)
+  ``(J W^-1 J^T)^-1`` is the pseudo-inverse on its range (:func:`~.press_check.normal_inverse`):
+  the identities hold while ``n`` lies in it (a straight arm pressed sideways); a normal along
+  a straight arm's axis (no moment presses along it) is a :class:`~pcc_pin.errors.ContactError`.
 * **The force law** along ``n``: ``phi = -(F_r + F_I) - D_n (n . v_tip)``, with ``F_r`` the
   task's force ramped from the estimate at touch-down over ``ramp_time`` (minimum jerk: no
   step at contact), the integral ``F_I += T k_I (F_r - F_hat)`` of the observer's estimate
@@ -138,7 +140,7 @@ from .gains import DEFAULT_RATE_HZ
 from .ik import TipIK, check_reach
 from .observer import ContactDetector, MomentumObserver
 from .pipeline import Tick
-from .press_check import check_press, contact_stiffness, ik_postures, normal_inverse
+from .press_check import check_press, contact_stiffness, ik_postures, normal_row
 from .trajectories import Reference, blend, smooth_step
 
 #: Default gains of the tip IK [1/s^2], [1/s] (a critically damped 5 rad/s loop, softer than
@@ -155,8 +157,7 @@ BASELINE_RATIO = 0.1
 DETECT_ON, DETECT_OFF = 0.1, 0.04
 #: Largest share of the ramped force the integral may add or remove.
 INTEGRAL_SHARE = 0.5
-#: Default cutoff of the estimator's velocity low-pass over the control rate (module
-#: docstring: 100 Hz at 1 kHz).
+#: Default estimator's velocity cutoff over the control rate (module docstring: 100 Hz at 1 kHz).
 VELOCITY_CUTOFF_RATIO = 0.1
 
 
@@ -245,7 +246,6 @@ class HybridForceControl:
                                         DETECT_OFF * f0 if detect_off is None else detect_off)
         self.ramp_time, self.blend_time = float(ramp_time), float(blend_time)
         self._xy = arm.with_coordinates("theta_xy")
-        self._Kinv = np.linalg.inv(self._xy.stiffness_matrix())
         self.normal_damping = None if normal_damping is None else float(normal_damping)
         self._damping = self.normal_damping
         self.damp_mode, self._mode_damping = bool(damp_mode), 0.0
@@ -306,7 +306,7 @@ class HybridForceControl:
         follow = None if self.start is None else ik_postures(  # (the first tick resets ik)
             self.arm, self.task, self.start, self.ik, self.rate_hz)
         check_press(self.arm, self.task, INTEGRAL_SHARE, self.ik.theta_max, contact=self.contact,
-                    follow=follow)
+                    follow=follow, bandwidth=self.observer.bandwidth)
 
     def record(self) -> InteractionRecord:
         """The rows so far (:class:`InteractionRecord`)."""
@@ -341,16 +341,15 @@ class HybridForceControl:
         contact = self.detector.update(fn) if armed else False
         F_d = float(task.force(tt))
         if not self._force_mode and contact and F_d > 0.0:
-            J = self._xy.tip_jacobian(est.c)
-            normal_inverse(J, self._Kinv, n)  # before any work
+            s0 = self._xy.evaluate(est.c)
+            r0 = normal_row(s0.J, s0.D, s0.B, n, self.observer.bandwidth)  # before any work
             self._force_mode, self._t_touch, self._F_touch, self._F_I = True, tt, fn, 0.0
             self._touching = True
-            Jn = n @ J
+            Jn = n @ s0.J
             if self.normal_damping is None:
                 self._damping = self.settling_damping(est.c, Jn)
             self._S = self.controller.joint_stiffness(est.c)  # the contact mode's (at touch)
-            m_w = mode_direction(self._xy.evaluate(est.c).B, Jn, self._S,
-                                 normal_inverse(J, self._Kinv, n))[1]
+            m_w = mode_direction(s0.B, Jn, self._S, r0)[1]
             k_c = contact_stiffness(self.contact, F_d)
             w_v = 2.0 * math.pi * min(self.estimator.cutoff_hz or math.inf,
                                       velocity_cutoff(self.rate_hz))  # [rad/s]
@@ -387,7 +386,7 @@ class HybridForceControl:
             tau = self._split(est.c, est.dc, est.dc, tau,
                               -F_cmd - float(n @ self._baseline)
                               - self._damping * float(n @ est.tip_velocity),
-                              ramp * INTEGRAL_SHARE * F_d,
+                              ramp * 2.0 * INTEGRAL_SHARE * F_d,
                               -self._mode_damping * float(n @ est.tip_velocity)
                               * smooth_step((tt - self._t_mode) / self._mode_time)[0],
                               friction_feed_forward(self.contact, n, vel, F_r), step.ddc)
@@ -428,7 +427,7 @@ class HybridForceControl:
         s = self._xy.evaluate(c, dc)
         u0 = s.G + s.K @ c
         n, J = self.task.normal, s.J
-        r = normal_inverse(J, self._Kinv, n)
+        r = normal_row(J, s.D, s.B, n, self.observer.bandwidth)
         Jn = n @ J
         f = float(r @ ((s.C + s.D) @ (dc_t - r * (Jn @ dc_t))))
         e = s.A @ tau - u0

@@ -1,8 +1,9 @@
 """Whether a force task can be pressed: checks before a run of
 :class:`~pcc_pin.control.interaction.HybridForceControl`.
 
-:func:`normal_inverse` is the force law's stiffness-weighted generalised inverse of the tip
-Jacobian's normal row (``r``, :mod:`~pcc_pin.control.interaction`'s docstring);
+:func:`normal_inverse` is a weighted generalised inverse of the tip Jacobian's normal row,
+:func:`normal_row` the force law's (``r``, weighted by the arm's impedance ``D + K_O B``;
+:mod:`~pcc_pin.control.interaction`'s docstring);
 :func:`check_press` plans the contact phase of a task (where its path is at or below the
 surface's ``level``, its force > 0) on the model and raises before any work where the force law
 cannot hold the contact along it.
@@ -12,13 +13,14 @@ The plan. At each sample the tip is put on the surface (the path's tangential pa
 from its start, the approach included) and
 moves with the path's tangential velocity ``v``, the posture rate the least-squares one
 ``cd = J^+ v``. In contact the law's normal row is ``n . f_c = -phi + r^T (B cdd + (C + D) cd)``
-less what it feeds forward of the measured motion's own damping, held to ``INTEGRAL_SHARE``
-x the force (a posture running away is not fed back without bound); the integral adds at most
-another ``INTEGRAL_SHARE`` x the force. The plan's normal load ``|r^T (C + D) cd|`` [N] above
-both, ``2 INTEGRAL_SHARE F_d`` (= ``F_d``), is more than the loop can cover: the contact
+less what it feeds forward of the measured motion's own damping, held to ``2
+INTEGRAL_SHARE`` x the force (a posture running away is not fed back without bound; the
+integral, at most ``INTEGRAL_SHARE`` x the force, is left for the model's error). The plan's
+normal load ``|r^T (C + D) cd|`` [N] above that, ``2 INTEGRAL_SHARE F_d`` (= ``F_d``), is
+more than the feed-forward covers: the contact
 force is predicted to fall to zero (or, pressing the other way, to run away), whatever its
 gains. It grows without bound where the slide takes the tip to the edge of the arm's
-workspace on the surface (``r`` and ``cd`` both diverge where ``J K^-1 J^T`` loses rank along
+workspace on the surface (``r`` and ``cd`` both diverge where ``J W^-1 J^T`` loses rank along
 ``n``): measured on random arms (``scripts/press_random_arms.py``), seed 0 arm 3 (82 kN at
 4.1 s; the run lost the contact at 2.8 s, where the plan reads 2.3 N) and seed 3 arm 5 (the
 run pressed 15.6 N at 4.9 s). The inertial part ``r^T B cdd`` is left out (slides at cm/s).
@@ -76,13 +78,15 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ..errors import ContactError
+from ..errors import ContactError, InputError
 from ..model.arm import SoftArm
 from ..model.backbone import backbone_positions
 from ..sim import scene as sc
 from ..sim.contact import ContactModel, Surface
 from .force_task import ForceTask
+from .gains import DEFAULT_RATE_HZ
 from .ik import REACH_TOLERANCE, THETA_MAX, TipIK, nearest_reachable
+from .observer import default_bandwidth
 
 #: Largest part of the unit normal outside the tip Jacobian's range (:func:`normal_inverse`).
 RANGE_TOL = 1e-6
@@ -90,7 +94,8 @@ RANGE_TOL = 1e-6
 
 def normal_inverse(J: np.ndarray, Kinv: np.ndarray, n: np.ndarray) -> np.ndarray:
     """``r = K^-1 J^T (J K^-1 J^T)^+ n`` (nq,) (module docstring): for the tip Jacobian ``J``
-    (3, nq), the inverse stiffness ``Kinv`` (nq, nq) and the unit normal ``n`` (3,), with
+    (3, nq), the inverse weight ``Kinv`` (nq, nq; the stiffness's for ``k_n``,
+    :func:`normal_row`'s impedance for the force law) and the unit normal ``n`` (3,), with
     ``r^T J^T = n^T`` (then ``r^T J_n^T = 1``); the pseudo-inverse on ``J``'s range where
     ``J`` loses rank (its eigenvalues below ``1e-12`` of the largest dropped).
 
@@ -109,6 +114,38 @@ def normal_inverse(J: np.ndarray, Kinv: np.ndarray, n: np.ndarray) -> np.ndarray
             "a straight arm pressing along itself); bend the arm before the contact (a task "
             "whose press point is not straight below or above the base)")
     return Kinv @ J.T @ (V[:, keep] @ (a / w[keep]))
+
+
+def normal_row(J: np.ndarray, D: np.ndarray, B: np.ndarray, n: np.ndarray, bandwidth: float
+               ) -> np.ndarray:
+    """The force law's normal row ``r`` (nq,): :func:`normal_inverse` weighted by the arm's
+    own impedance at the observer's bandwidth, ``W = D + K_O B`` (``D`` (nq, nq) [N m s] its
+    damping, ``B`` (nq, nq) [kg m^2] its mass matrix, ``K_O`` = ``bandwidth`` [1/s] > 0; ``J``
+    (3, nq), the unit ``n`` (3,) as there): ``r = W^-1 J^T (J W^-1 J^T)^+ n``, ``J r = n``.
+
+    It minimises ``r^T W r`` under ``J r = n``, so ``r^T W N = 0`` for ``J N = 0``: a posture
+    motion the tip does not make, ``cd = N a``, loads the contact's normal balance
+    (:mod:`~pcc_pin.control.interaction`: ``n . f_c = -phi + r^T (B cdd + (C + D) cd)``) with
+    ``r^T (D cd + B cdd) = 0`` where it moves at the rate ``cdd = K_O cd``: the arm's damping
+    and inertia cancel in the row at the rate where the force loop (``w_F = K_O / 4``) stops
+    rejecting loads, the damping's share dominating the slower motions (the IK's null-space
+    relaxation) and the inertia's the faster (a stick-slip's break-away). The stiffness ``K``
+    instead (:func:`normal_inverse` with ``K^-1``) left the break-away's posture acceleration
+    in the row (``r^T B`` -0.68 kg x a tangential tip acceleration on
+    ``scripts/press_random_arms.py``'s seed 1798165029 arm 3: 13.94 % off 0.5 N in the slide;
+    this row 4.25 %); ``K + K_O^2 B`` left the damping of the null-space relaxation in it
+    (-0.5 to -10 N on seed 1798142280 arm 5, beyond what the force law fed forward: the tip
+    off the plane for 4 s), and toward ``B`` alone (dynamically consistent: ``K + w^2 B``,
+    ``w >= 100`` 1/s) the 13-15 % came back (:mod:`~pcc_pin.control.contact_mode`'s "the
+    row's weight").
+
+    Raises:
+        InputError: ``bandwidth`` not finite and > 0.
+        ContactError: as :func:`normal_inverse`.
+    """
+    if not 0.0 < bandwidth < math.inf:
+        raise InputError(f"bandwidth must be finite and > 0 [1/s], got {bandwidth}")
+    return normal_inverse(J, np.linalg.inv(D + bandwidth * B), n)
 
 
 def contact_stiffness(contact: ContactModel, force: float) -> float:
@@ -215,11 +252,14 @@ def ik_postures(arm: SoftArm, task: ForceTask, start: np.ndarray, ik: TipIK,
 
 def check_press(arm: SoftArm, task: ForceTask, share: float, theta_max: float = THETA_MAX,
                 step: float = 0.05, contact: ContactModel | None = None,
-                follow: Callable[[float], tuple[np.ndarray, float]] | None = None) -> None:
+                follow: Callable[[float], tuple[np.ndarray, float]] | None = None,
+                bandwidth: float | None = None) -> None:
     """Raise before a run if the plan of the module docstring's contact phase of ``task``
     (sampled every ``step`` s, at most 2000 samples) leaves ``arm``'s reach on the surface
-    or loads its normal row above ``2 share F_d`` [N] (``share``: the force law's
-    ``INTEGRAL_SHARE``). Nothing to plan where ``task.level`` is None.
+    or loads its normal row (:func:`normal_row` at the observer's ``bandwidth`` [1/s],
+    default :func:`~.observer.default_bandwidth` at the default rate) above ``2 share F_d``
+    [N] (``share``: the force law's ``INTEGRAL_SHARE``). Nothing to plan where ``task.level``
+    is None.
 
     Raises:
         ContactError: one line naming the first time, the load there and the plan's worst
@@ -236,6 +276,7 @@ def check_press(arm: SoftArm, task: ForceTask, share: float, theta_max: float = 
     xy = arm.with_coordinates("theta_xy")
     Kinv = np.linalg.inv(xy.stiffness_matrix())
     F0 = float(task.force(0.0))
+    k_o = default_bandwidth(DEFAULT_RATE_HZ) if bandwidth is None else bandwidth
     model = contact or ContactModel.for_arm(arm)
     k_c = contact_stiffness(model, F0) if F0 > 0 else math.inf
     n, level = task.normal, float(task.level)
@@ -264,7 +305,7 @@ def check_press(arm: SoftArm, task: ForceTask, share: float, theta_max: float = 
                 body = exc
         dc = np.linalg.lstsq(J, v, rcond=None)[0]
         s = xy.evaluate(c, dc)
-        load = abs(float(normal_inverse(J, Kinv, n) @ ((s.C + s.D) @ dc)))
+        load = abs(float(normal_row(J, s.D, s.B, n, k_o) @ ((s.C + s.D) @ dc)))
         worst = max(worst, (load, float(t)))
         if first is None and load > 2.0 * share * F:
             first = (where, float(np.linalg.norm(v)), load, F)
