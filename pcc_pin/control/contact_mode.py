@@ -153,7 +153,8 @@ observer's bandwidth, ``W = D + K_O B``: on that run's trajectory at the break-a
 its ``r^T B (cdd - cdd_d)`` reads -0.033 N where the stiffness-weighted row reads -0.080 N
 (``W = D``: -0.074, ``D + 25 B``: -0.044, ``D + 100 B``: -0.024). What was tried, slide worst
 [% of 0.5 N] on seed 1798165029 arm 3 (13.94 with ``K``), the weight replaced in the force law
-alone (the touch speed's drive and ``check_press`` still on ``K``):
+alone (the touch speed's drive and ``check_press`` still on ``K``; measured before the tare
+stopped following at the touching level):
 
 * ``W = K + w^2 B`` (the posture's dynamic stiffness at ``w``), ``w`` = 10, 20, 30, 50, 100,
   300, 3000 1/s: 11.05, 7.06, 4.89, 3.92, 14.58, 12.55, 14.29 (``B`` dominating from 100 on);
@@ -174,10 +175,10 @@ at the slide's start: its slide loads the row with ``r^T (C + D) cd_t`` = 0.355 
 feed-forward was held to, the rest left to the integral, which lags the slide's start. Held
 to ``2 INTEGRAL_SHARE`` x the force, the load :func:`~.press_check.check_press` admits (the
 integral left for the model's error): 5.81 %. Both adopted: on the README's 48 draws (eight
-seeds of ``scripts/press_random_arms.py --arms 6``) the same 17 refused, all 31 pressed stable
-(slide worst 0.42-7.21 %, seed 1798165029 arm 3 4.25 %; touch-down peaks at most 0.729 N,
-1.46x, where they were at most 0.646 N); ``examples/press_and_slide.py`` 1.16x, 2.55 % in
-both coordinate sets (1.19x, 2.54 % before), discretized 1.01x, 7.58 % (1.02x, 7.86 %).
+seeds of ``scripts/press_random_arms.py --arms 6``) all 34 pressed are stable (slide worst
+0.24-6.95 %, seed 1798165029 arm 3 4.34 %, 13.99 % without them; touch-down peaks at most
+0.728 N, 1.46x; the stiffness-weighted row's at most 0.646 N); ``examples/press_and_slide.py``
+1.16x, 2.75 % in both coordinate sets, discretized 1.00x, 8.55 %.
 """
 
 from __future__ import annotations

@@ -133,7 +133,7 @@ def normal_row(J: np.ndarray, D: np.ndarray, B: np.ndarray, n: np.ndarray, bandw
     instead (:func:`normal_inverse` with ``K^-1``) left the break-away's posture acceleration
     in the row (``r^T B`` -0.68 kg x a tangential tip acceleration on
     ``scripts/press_random_arms.py``'s seed 1798165029 arm 3: 13.94 % off 0.5 N in the slide;
-    this row 4.25 %); ``K + K_O^2 B`` left the damping of the null-space relaxation in it
+    this row 4.34 %); ``K + K_O^2 B`` left the damping of the null-space relaxation in it
     (-0.5 to -10 N on seed 1798142280 arm 5, beyond what the force law fed forward: the tip
     off the plane for 4 s), and toward ``B`` alone (dynamically consistent: ``K + w^2 B``,
     ``w >= 100`` 1/s) the 13-15 % came back (:mod:`~pcc_pin.control.contact_mode`'s "the
