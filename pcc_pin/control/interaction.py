@@ -65,6 +65,8 @@ for a force) the normal direction ``n`` of the surface is force-controlled:
   the tip's own inertia (``J_n B^-1 g = 0``), ``r^T g = 1``; ``psi`` is zero at rest and
   while sliding. Ramped in over a quarter period of the mode from the first touch-down (its
   step tripped the rig's 100 bar/s slew limit, ``tests/test_rig_force.py``).
+* **The slide's tangential damping** (:mod:`~.slide_mode`): the tip's tangential slip from the
+  IK's rate damped on the arm's inertia without the tip's (``J B^-1 u_s = 0``, ``r^T u_s = 0``).
 
 The force loop's gains (:meth:`HybridForceControl.gains`, at touch-down). Along ``n`` the
 static gain from ``F_cmd = -phi`` to the contact force is 1 (the identity above), the
@@ -141,6 +143,7 @@ from .ik import TipIK, check_reach
 from .observer import ContactDetector, MomentumObserver
 from .pipeline import Tick
 from .press_check import check_press, contact_stiffness, ik_postures, normal_row
+from .slide_mode import slide_damping
 from .trajectories import Reference, blend, smooth_step
 
 #: Default gains of the tip IK [1/s^2], [1/s] (a critically damped 5 rad/s loop, softer than
@@ -169,8 +172,7 @@ def velocity_cutoff(rate_hz: float) -> float:
 
 def _normal_admittance(Jn: np.ndarray, D: np.ndarray) -> float:
     """``J_n D^-1 J_n^T`` [m/(N s)]: the tip's normal speed per normal force through the
-    damping ``D`` (nq, nq) [N m s] of the generalised coordinates, ``Jn`` (nq,) the tip
-    Jacobian's normal row."""
+    generalised damping ``D`` (nq, nq) [N m s], ``Jn`` (nq,) the tip Jacobian's normal row."""
     return float(Jn @ np.linalg.solve(D, Jn))
 
 
@@ -202,8 +204,8 @@ class HybridForceControl:
         ramp_time: the force's ramp at touch-down [s]; blend_time: the path's blend at the
             start and after contact [s].
         rate_hz: the control rate [Hz].
-        damp_mode: add the contact mode's damping to critical at touch-down
-            (:mod:`~pcc_pin.control.contact_mode`; False: the settling damping alone).
+        damp_mode: add the contact mode's damping to critical at touch-down and the slide's
+            (:mod:`~.contact_mode`, :mod:`~.slide_mode`; False: the settling damping alone).
         start: the arm's configuration (nq,) at the run's start, if known: the body check of
             :meth:`check_reference` follows the IK from it (default: the plan's postures).
     """
@@ -356,6 +358,7 @@ class HybridForceControl:
             self._mode_damping = (mode_damping(k_c, m_w, self._beta(est.c, Jn),
                                                FORCE_BANDWIDTH_RATIO * w_v)
                                   if self.damp_mode else 0.0)
+            self._slide_rate = FORCE_BANDWIDTH_RATIO * w_v if self.damp_mode else 0.0
             self._t_mode, self._mode_time = tt, 0.5 * math.pi * math.sqrt(m_w / k_c)
             self._gains = self.gains(est.c, Jn)
         elif self._force_mode and F_d <= 0.0:  # not on a lost contact (module docstring)
@@ -389,7 +392,8 @@ class HybridForceControl:
                               ramp * 2.0 * INTEGRAL_SHARE * F_d,
                               -self._mode_damping * float(n @ est.tip_velocity)
                               * smooth_step((tt - self._t_mode) / self._mode_time)[0],
-                              friction_feed_forward(self.contact, n, vel, F_r), step.ddc)
+                              friction_feed_forward(self.contact, n, vel, F_r), step.ddc,
+                              est.tip_velocity - vel)
         if not (self._force_mode or contact) and dt > 0 and self._clear(x):  # the baseline
             self._baseline += (1.0 - math.exp(-BASELINE_RATIO * self.observer.bandwidth * dt)
                                ) * f_hat
@@ -416,14 +420,14 @@ class HybridForceControl:
 
     def _split(self, c: np.ndarray, dc: np.ndarray, dc_t: np.ndarray, tau: np.ndarray,
                phi: float, cap: float, mode: float = 0.0, friction: np.ndarray | None = None,
-               accel: np.ndarray | None = None) -> np.ndarray:
+               accel: np.ndarray | None = None, slip: np.ndarray | None = None) -> np.ndarray:
         """The moments of ``u' = u_0 + f + P (u - u_0 - f) + J_n^T phi + g psi + J^T f_t``
         (module docstring) for the settling controller's ``tau`` at the measured ``c, cd``,
         ``f`` the own damping of the motion ``dc_t`` less its normal tip rate; ``u' - u_0 - P
         (u - u_0)`` is ``J_n^T (phi + r^T f) + g psi + J^T f_t``, ``|r^T f|`` held to ``cap``
-        [N]; ``psi = mode`` [N] along the contact mode's
-        :func:`~.contact_mode.mode_direction` ``g``; ``f_t = friction`` (3,) [N], tangential;
-        ``accel`` (nq,) [rad/s^2], the IK's ``cdd_d``: ``phi`` gains ``r^T B cdd_d`` (capped)."""
+        [N]; ``psi = mode`` [N] along :func:`~.contact_mode.mode_direction`'s ``g``; ``f_t =
+        friction`` (3,) [N], tangential; ``accel`` (nq,) [rad/s^2], the IK's ``cdd_d``: ``phi``
+        gains ``r^T B cdd_d`` (capped); ``slip`` (3,) [m/s]: :func:`~.slide_mode.slide_damping`."""
         s = self._xy.evaluate(c, dc)
         u0 = s.G + s.K @ c
         n, J = self.task.normal, s.J
@@ -436,6 +440,9 @@ class HybridForceControl:
             e = e + mode * mode_direction(s.B, Jn, self._S, r)[0]
         if friction is not None:
             e = e + J.T @ friction
+        if slip is not None:  # the slide's tangential damping, on normal_row's weight
+            W = s.D + self.observer.bandwidth * s.B
+            e = e + slide_damping(s.B, J, np.linalg.inv(W), n, slip, self._slide_rate)
         if accel is not None:  # the plan's inertial load: P took it from the normal row
             phi += min(max(float(r @ (s.B @ accel)), -cap), cap)
         return self.controller.solve_actuation(c, u0 + e + (phi + min(max(f, -cap), cap)) * Jn)

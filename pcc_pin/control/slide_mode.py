@@ -1,0 +1,87 @@
+"""The slide's tangential damping under :class:`~pcc_pin.control.interaction.HybridForceControl`:
+a damping of the posture's slow motion along the surface that leaves the tip's own inertia
+and the force law's normal row alone.
+
+**The stick-slip it removes.** In a slide the tangential tip acceleration loads the force
+law's normal row (``r^T B cdd``, :mod:`~.contact_mode`'s slide), so the plant's normal force
+``F``, and with it the friction ``mu F``, falls while the tip accelerates into a slip and rises
+while it sticks: friction that weakens with the slip, with nothing in the loop to damp the
+slip itself (the observer's ``K_O`` ~50 1/s sees only part of the swing, so the force loop
+does not reject it). Measured on seed 1798180339 arm 3 of ``scripts/press_random_arms.py``
+(4 segments, 0.73 m, 0.87 kg): from ~4.4 s a 15 Hz oscillation of the slide grows into a
+stick-slip limit cycle (the tip sticks, ``F`` up to 0.58 N; slips at up to 28 mm/s, the plan's
+10, ``F`` down to 0.43 N): 31.61 % off 0.5 N in the slide. Its shape, from the posture's
+motion over 4.8-5.2 s (two singular vectors, both at 15 Hz), moves the tip 0.16 mm along the
+slide and 0.011 mm along the normal (the contact's ``k_c`` = 6.7e3 N/m: 0.07 N); it is neither
+the contact's normal mode (``m_w`` 0.11 kg on ``k_c``: 39 Hz) nor the tip's tangential posture
+mode of the closed loop (``k_t = 1 / (J_t S^-1 J_t^T)`` 6.9 N/m on 0.037 kg: 2.2 Hz, ``zeta``
+0.7), but a posture motion between them that the tip's slip carries.
+
+**The damping.** A plain tip damping ``J^T D (v_d - v)`` acts first on the tip's own
+point-mass inertia (``lambda_t = (J_t B^-1 J_t^T)^-1`` ~2e-5 kg there: ``D / lambda_t`` no 1 kHz
+loop samples; :mod:`~.contact_mode`). The generalised force is built instead on the inertia
+``M = B - J^T Lambda J`` (nq, nq) [kg m^2 per unit of the coordinates], ``Lambda = (J B^-1
+J^T)^-1`` the tip's task-space inertia: ``M = N^T B N`` with ``N = I - B^-1 J^T Lambda J``, the
+arm's inertia with the tip's own taken out (``J B^-1 M = 0``). With the stiffness-weighted
+generalised inverse ``R = K^-1 J^T (J K^-1 J^T)^+`` (nq, 3) (``J R = I``; its normal column is
+the force law's ``r = R n``, :func:`~.press_check.normal_inverse`) and the slow inertia of the
+tip's directions ``Gamma = R^T M R`` (3, 3) [kg],
+
+    u_s = -w_D M R (a - n (n^T Gamma a) / (n^T Gamma n)),    a = (I - n n^T) (v - v_d),
+
+for the measured tip velocity ``v`` and the IK's own tip rate ``v_d = J(c_d) cd_d`` [m/s] (the
+plan and the IK's correction: what the friction feed-forward follows), ``w_D`` [1/s] the
+damping's rate. Then
+
+* ``J B^-1 u_s = 0``: it gives the tip no acceleration (the fast tip modes are not in its loop);
+* ``r^T u_s = n^T Gamma (a - n ...) = 0``: the force law's normal balance (its row ``r^T``) is
+  untouched, so the static identity ``n . f_c = -phi`` holds as before;
+* on a tangential posture motion ``cd = R a`` its power is ``-w_D (a^T Gamma a - (n^T Gamma
+  a)^2 / (n^T Gamma n)) <= 0`` (Cauchy-Schwarz on ``Gamma``): it dissipates the slow slide
+  relative to the IK's, at the rate ``w_D`` whatever the slow inertia (``Gamma``'s smallest
+  eigenvalue falls to 1e-6 kg on some draws: built as ``M R Gamma^-1 f`` on a tip force ``f =
+  -w_D Gamma_T a`` it amplified that direction and seed 1798165029 arm 4 diverged at 6.46 s);
+* it is zero at rest and in a slide that follows the IK (``v = v_d``).
+
+Its loop, a damper on the slow inertia, is held like the contact mode's: ``w_D`` =
+:data:`~.interaction.FORCE_BANDWIDTH_RATIO` x the estimator's velocity low-pass ``w_v``
+(157 1/s at 1 kHz), the most the sampled loop carries at the same margin.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: Smallest ``n^T Gamma n / n^T R^T B R n`` for which the normal's slow inertia is told from
+#: the tip's own (below it :func:`slide_damping` returns 0: nothing slower to project on).
+SEPARATION = 1e-3
+
+
+def slow_inertia(B: np.ndarray, J: np.ndarray, Kinv: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(R, M R, Gamma)`` of the module docstring for the mass matrix ``B`` (nq, nq), the tip
+    Jacobian ``J`` (3, nq) and the inverse joint stiffness ``Kinv`` (nq, nq): the generalised
+    inverse ``R`` (nq, 3), ``M R`` (nq, 3) and ``Gamma = R^T M R`` (3, 3) [kg]."""
+    A = J @ Kinv @ J.T
+    w, V = np.linalg.eigh(A)
+    keep = w > 1e-12 * w.max()  # normal_inverse's cut: the pseudo-inverse on J's range
+    R = Kinv @ J.T @ (V[:, keep] / w[keep]) @ V[:, keep].T
+    Lam = np.linalg.inv(J @ np.linalg.solve(B, J.T))
+    MR = B @ R - J.T @ (Lam @ (J @ R))
+    return R, MR, R.T @ MR
+
+
+def slide_damping(B: np.ndarray, J: np.ndarray, Kinv: np.ndarray, normal: np.ndarray,
+                  slip: np.ndarray, rate: float) -> np.ndarray:
+    """The generalised force ``u_s`` (nq,) [N m] of the module docstring: ``B``, ``J``,
+    ``Kinv`` as :func:`slow_inertia`'s, the unit ``normal`` (3,), ``slip = v - v_d`` (3,) [m/s]
+    the measured tip velocity less the IK's own tip rate (its normal part dropped here),
+    ``rate = w_D`` [1/s] >= 0."""
+    R, MR, Gam = slow_inertia(B, J, Kinv)
+    n = np.asarray(normal, float)
+    a = np.asarray(slip, float)
+    a = a - (n @ a) * n
+    m_n = float(n @ Gam @ n)
+    if not m_n > SEPARATION * float(n @ R.T @ B @ R @ n):  # the normal is the tip's own
+        return np.zeros(B.shape[0])
+    return -rate * (MR @ (a - n * (float(n @ Gam @ a) / m_n)))
