@@ -46,6 +46,36 @@ damping's rate. Then
 Its loop, a damper on the slow inertia, is held like the contact mode's: ``w_D`` =
 :data:`~.interaction.FORCE_BANDWIDTH_RATIO` x the estimator's velocity low-pass ``w_v``
 (157 1/s at 1 kHz), the most the sampled loop carries at the same margin.
+
+**Measured** (``scripts/press_random_arms.py --seed S --first i --arms i+1``; slide worst [% of
+0.5 N] / touch-down peak [N], without -> with; every draw stable with it):
+
+=============  ===========================================================================
+seed           arm: without -> with
+=============  ===========================================================================
+1798180339     0: 4.32 / 0.546 -> 4.10 / 0.547; 2: 3.65 / 0.580 -> 4.12 / 0.638;
+               **3: 31.61 / 0.546 -> 3.33 / 0.540**; 4: 0.36 / 0.556 -> 1.42 / 0.556;
+               5: 6.14 / 0.540 -> 2.74 / 0.540 (1 refused)
+1798180346     0: 1.62 / 0.562 -> 0.96 / 0.565; 1: 0.52 / 0.541 -> 1.91 / 0.541;
+               **2: 15.55 / 0.573 -> 9.96 / 0.571**; 3: 4.61 / 0.587 -> 3.07 / 0.568;
+               4: 5.65 / 0.562 -> 5.41 / 0.557; 5: 7.05 / 0.625 -> 3.73 / 0.611
+1798180332     0: 1.12 / 0.561 -> 1.13 / 0.567; 2: 3.77 / 0.574 -> 2.99 / 0.574;
+               3: 1.63 / 0.619 -> 1.25 / 0.615; 4: 2.32 / 0.562 -> 2.96 / 0.563 (5 refused)
+1798164267     0: 8.35 / 0.569 -> 3.91 / 0.566; 3: 4.17 / 0.562 -> 3.04 / 0.563;
+               4: 2.23 / 0.584 -> 1.79 / 0.580
+1798165029     2: 1.79 / 0.580 -> 3.55 / 0.584; **3: 13.94 / 0.584 -> 4.90 / 0.579**;
+               4: 2.46 / 0.607 -> 1.51 / 0.608; 5: 0.45 / 0.547 -> 1.49 / 0.547
+1798155996     0: 7.41 / 0.643 -> 7.48 / 0.642; 1: 2.41 / 0.646 -> 3.79 / 0.646;
+               2: 2.26 / 0.572 -> 3.03 / 0.572; 4: 5.75 / 0.549 -> 7.47 / 0.555
+=============  ===========================================================================
+
+The break-away dips (1798165029 arm 3, 1798180346 arm 2) are the same coupling at the slide's
+start: the damping takes the break-away's slip as well. ``examples/press_and_slide.py``
+(both coordinate sets): 1.19x, 2.54 % with and without.
+Tried: the force ``M R Gamma^-1 f`` on the tip force ``f = -w_D Gamma_T a`` (``Gamma_T``
+Gamma's tangential block): 2.72 % on 1798180339 arm 3, but 1798165029 arm 4 and 1798180346
+arm 2 diverged (6.46 s, 6.56 s: ``Gamma^-1`` amplified its near-zero direction) and 1798155996
+arm 0 went to 10.81 %; ``w_D`` a tenth of ``w_v``: 3.55 % on 1798180339 arm 3.
 """
 
 from __future__ import annotations
