@@ -71,7 +71,12 @@ seed           arm: without -> with
 
 The break-away dips (1798165029 arm 3, 1798180346 arm 2) are the same coupling at the slide's
 start: the damping takes the break-away's slip as well. ``examples/press_and_slide.py``
-(both coordinate sets): 1.19x, 2.54 % with and without.
+(both coordinate sets): 1.19x, 2.54 % with and without. With the tare held above the touching
+level and the body check from the start posture (the law since): 1798180339 arm 3 3.42 % /
+0.538 N, arm 1 (pressed now) 0.43 / 0.540, 1798165029 arm 3 4.94 / 0.579, 1798155996 arm 4
+5.39 / 0.541, 1798184627 arms 0, 1, 3-5 4.43, 2.49, 4.47, 2.71, 2.51 (2 refused), but
+1798180346 arm 2 10.21 % / 0.570 (15.82 % without the damping); ``press_and_slide.py`` 1.18x,
+2.73 % (both coordinate sets), discretized 1.01x, 8.67 %.
 Tried: the force ``M R Gamma^-1 f`` on the tip force ``f = -w_D Gamma_T a`` (``Gamma_T``
 Gamma's tangential block): 2.72 % on 1798180339 arm 3, but 1798165029 arm 4 and 1798180346
 arm 2 diverged (6.46 s, 6.56 s: ``Gamma^-1`` amplified its near-zero direction) and 1798155996
