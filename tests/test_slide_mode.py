@@ -1,6 +1,7 @@
 """The slide's tangential damping (control.slide_mode): its generalised force against the tip's
-acceleration, the force law's normal row and its power, with the inertia, the Jacobian and
-the generalised inverse written out here (the Jacobian by central differences of the tip)."""
+acceleration, the force law's normal row and its power, with the inertia, the Jacobian (by
+central differences of the tip) and the generalised inverses (the stiffness-weighted one and a
+random SPD weight's) written out here."""
 
 from __future__ import annotations
 
@@ -52,3 +53,11 @@ def test_slide_damping_spares_the_tip_and_the_normal_row_and_dissipates() -> Non
         assert abs(power - closed) < 1e-6 * abs(closed)
         assert np.allclose(slide_damping(B, J, Kinv, n, 0.3 * n, 1.0), 0.0)
         assert np.allclose(slide_damping(B, J, Kinv, n, slip, 157.0), 157.0 * u)
+        # another weight (a random SPD one): the row it makes is untouched as well
+        G = np.random.default_rng(seed + 2).normal(size=B.shape)
+        Winv = np.linalg.inv(G @ G.T + np.eye(len(B)))
+        u_w = slide_damping(B, J, Winv, n, slip, 1.0)
+        r_w = Winv @ J.T @ np.linalg.solve(J @ Winv @ J.T, n)
+        assert abs(r_w @ u_w) < 1e-9 * np.linalg.norm(r_w) * np.linalg.norm(u_w)
+        scale = reference * np.linalg.norm(u_w) / np.linalg.norm(u)
+        assert np.linalg.norm(J @ Binv @ u_w) < 1e-8 * scale

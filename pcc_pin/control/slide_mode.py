@@ -22,9 +22,10 @@ point-mass inertia (``lambda_t = (J_t B^-1 J_t^T)^-1`` ~2e-5 kg there: ``D / lam
 loop samples; :mod:`~.contact_mode`). The generalised force is built instead on the inertia
 ``M = B - J^T Lambda J`` (nq, nq) [kg m^2 per unit of the coordinates], ``Lambda = (J B^-1
 J^T)^-1`` the tip's task-space inertia: ``M = N^T B N`` with ``N = I - B^-1 J^T Lambda J``, the
-arm's inertia with the tip's own taken out (``J B^-1 M = 0``). With the stiffness-weighted
-generalised inverse ``R = K^-1 J^T (J K^-1 J^T)^+`` (nq, 3) (``J R = I``; its normal column is
-the force law's ``r = R n``, :func:`~.press_check.normal_inverse`) and the slow inertia of the
+arm's inertia with the tip's own taken out (``J B^-1 M = 0``). With the force law's weighted
+generalised inverse ``R = W^-1 J^T (J W^-1 J^T)^+`` (nq, 3) (``J R = I``; its normal column is
+the force law's row ``r = R n``, :func:`~.press_check.normal_inverse`: ``W = K`` there; any
+weight whose row the force law uses keeps the identities below) and the slow inertia of the
 tip's directions ``Gamma = R^T M R`` (3, 3) [kg],
 
     u_s = -w_D M R (a - n (n^T Gamma a) / (n^T Gamma n)),    a = (I - n n^T) (v - v_d),
@@ -92,27 +93,28 @@ import numpy as np
 SEPARATION = 1e-3
 
 
-def slow_inertia(B: np.ndarray, J: np.ndarray, Kinv: np.ndarray
+def slow_inertia(B: np.ndarray, J: np.ndarray, Winv: np.ndarray
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(R, M R, Gamma)`` of the module docstring for the mass matrix ``B`` (nq, nq), the tip
-    Jacobian ``J`` (3, nq) and the inverse joint stiffness ``Kinv`` (nq, nq): the generalised
-    inverse ``R`` (nq, 3), ``M R`` (nq, 3) and ``Gamma = R^T M R`` (3, 3) [kg]."""
-    A = J @ Kinv @ J.T
+    Jacobian ``J`` (3, nq) and the inverse ``Winv`` (nq, nq) of the force law's weight (``K^-1``
+    for :func:`~.press_check.normal_inverse`'s row): the generalised inverse ``R`` (nq, 3),
+    ``M R`` (nq, 3) and ``Gamma = R^T M R`` (3, 3) [kg]."""
+    A = J @ Winv @ J.T
     w, V = np.linalg.eigh(A)
     keep = w > 1e-12 * w.max()  # normal_inverse's cut: the pseudo-inverse on J's range
-    R = Kinv @ J.T @ (V[:, keep] / w[keep]) @ V[:, keep].T
+    R = Winv @ J.T @ (V[:, keep] / w[keep]) @ V[:, keep].T
     Lam = np.linalg.inv(J @ np.linalg.solve(B, J.T))
     MR = B @ R - J.T @ (Lam @ (J @ R))
     return R, MR, R.T @ MR
 
 
-def slide_damping(B: np.ndarray, J: np.ndarray, Kinv: np.ndarray, normal: np.ndarray,
+def slide_damping(B: np.ndarray, J: np.ndarray, Winv: np.ndarray, normal: np.ndarray,
                   slip: np.ndarray, rate: float) -> np.ndarray:
     """The generalised force ``u_s`` (nq,) [N m] of the module docstring: ``B``, ``J``,
-    ``Kinv`` as :func:`slow_inertia`'s, the unit ``normal`` (3,), ``slip = v - v_d`` (3,) [m/s]
+    ``Winv`` as :func:`slow_inertia`'s, the unit ``normal`` (3,), ``slip = v - v_d`` (3,) [m/s]
     the measured tip velocity less the IK's own tip rate (its normal part dropped here),
     ``rate = w_D`` [1/s] >= 0."""
-    R, MR, Gam = slow_inertia(B, J, Kinv)
+    R, MR, Gam = slow_inertia(B, J, Winv)
     n = np.asarray(normal, float)
     a = np.asarray(slip, float)
     a = a - (n @ a) * n
