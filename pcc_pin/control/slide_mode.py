@@ -76,8 +76,8 @@ start: the damping takes the break-away's slip as well. ``examples/press_and_sli
 level and the body check from the start posture (the law since): 1798180339 arm 3 3.42 % /
 0.538 N, arm 1 (pressed now) 0.43 / 0.540, 1798165029 arm 3 4.94 / 0.579, 1798155996 arm 4
 5.39 / 0.541, 1798184627 arms 0, 1, 3-5 4.43, 2.49, 4.47, 2.71, 2.51 % (2 refused; without the
-damping 2.96, 0.85, 4.58, 2.11, 3.64: on a draw that slides smoothly it adds 1-2 % of the
-measured tip velocity's noise), but
+damping 2.96, 0.85, 4.58, 2.11, 3.64: on draws that slide smoothly it raised the worst by up
+to 1.6 %, 1798180339 arm 4 0.36 -> 1.42; not analysed), but
 1798180346 arm 2 10.21 % / 0.570 (15.82 % without the damping); ``press_and_slide.py`` 1.18x,
 2.73 % (both coordinate sets), discretized 1.01x, 8.67 %.
 Tried: the force ``M R Gamma^-1 f`` on the tip force ``f = -w_D Gamma_T a`` (``Gamma_T``
