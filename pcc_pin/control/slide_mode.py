@@ -24,7 +24,7 @@ loop samples; :mod:`~.contact_mode`). The generalised force is built instead on 
 J^T)^-1`` the tip's task-space inertia: ``M = N^T B N`` with ``N = I - B^-1 J^T Lambda J``, the
 arm's inertia with the tip's own taken out (``J B^-1 M = 0``). With the force law's weighted
 generalised inverse ``R = W^-1 J^T (J W^-1 J^T)^+`` (nq, 3) (``J R = I``; its normal column is
-the force law's row ``r = R n``, :func:`~.press_check.normal_inverse`: ``W = K`` there; any
+the force law's row ``r = R n``, :func:`~.press_check.normal_row`: ``W = D + K_O B``; any
 weight whose row the force law uses keeps the identities below) and the slow inertia of the
 tip's directions ``Gamma = R^T M R`` (3, 3) [kg],
 
@@ -49,7 +49,8 @@ Its loop, a damper on the slow inertia, is held like the contact mode's: ``w_D``
 (157 1/s at 1 kHz), the most the sampled loop carries at the same margin.
 
 **Measured** (``scripts/press_random_arms.py --seed S --first i --arms i+1``; slide worst [% of
-0.5 N] / touch-down peak [N], without -> with; every draw stable with it):
+0.5 N] / touch-down peak [N], without -> with; every draw stable with it), on the law with the
+stiffness-weighted row (``W = K``, before the impedance-weighted ``normal_row``):
 
 =============  ===========================================================================
 seed           arm: without -> with
@@ -80,6 +81,9 @@ damping 2.96, 0.85, 4.58, 2.11, 3.64: on draws that slide smoothly it raised the
 to 1.6 %, 1798180339 arm 4 0.36 -> 1.42; not analysed), but
 1798180346 arm 2 10.21 % / 0.570 (15.82 % without the damping); ``press_and_slide.py`` 1.18x,
 2.73 % (both coordinate sets), discretized 1.01x, 8.67 %.
+On the impedance-weighted row (``normal_row``, ``W = D + K_O B``; without -> with, touch-down
+peaks within 0.001 N alike): 1798180339 arm 3 30.55 -> 3.05 % (the same stick-slip), arm 4
+0.46 -> 0.31; 1798155996 arm 4 1.75 -> 1.44; 1798180346 arm 2 12.74 -> 10.85 %, off.
 Tried: the force ``M R Gamma^-1 f`` on the tip force ``f = -w_D Gamma_T a`` (``Gamma_T``
 Gamma's tangential block): 2.72 % on 1798180339 arm 3, but 1798165029 arm 4 and 1798180346
 arm 2 diverged (6.46 s, 6.56 s: ``Gamma^-1`` amplified its near-zero direction) and 1798155996
@@ -98,8 +102,8 @@ SEPARATION = 1e-3
 def slow_inertia(B: np.ndarray, J: np.ndarray, Winv: np.ndarray
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(R, M R, Gamma)`` of the module docstring for the mass matrix ``B`` (nq, nq), the tip
-    Jacobian ``J`` (3, nq) and the inverse ``Winv`` (nq, nq) of the force law's weight (``K^-1``
-    for :func:`~.press_check.normal_inverse`'s row): the generalised inverse ``R`` (nq, 3),
+    Jacobian ``J`` (3, nq) and the inverse ``Winv`` (nq, nq) of the force law's weight (``(D +
+    K_O B)^-1`` for :func:`~.press_check.normal_row`'s): the generalised inverse ``R`` (nq, 3),
     ``M R`` (nq, 3) and ``Gamma = R^T M R`` (3, 3) [kg]."""
     A = J @ Winv @ J.T
     w, V = np.linalg.eigh(A)
