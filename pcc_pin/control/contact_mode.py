@@ -195,7 +195,6 @@ from .controller import PccController
 from .force_task import ForceTask
 from .gains import DEFAULT_RATE_HZ
 from .ik import TipIK
-from .observer import default_bandwidth
 from .press_check import check_normal_stiffness, contact_stiffness, normal_row
 
 #: The commanded tangential tip speed ``v_c`` [m/s] at which :func:`friction_feed_forward`
@@ -206,12 +205,6 @@ FRICTION_CREEP = 3e-3
 #: Smallest ``(m_w - lambda) / m_w`` for which the mode is told from the tip's own (below it
 #: :func:`mode_direction` returns ``g = 0``).
 SEPARATION = 1e-3
-
-
-def _bandwidth(bandwidth: float | None) -> float:
-    """The observer's ``K_O`` [1/s] the force law's row is weighted at: ``bandwidth``, or
-    :func:`~.observer.default_bandwidth` at the default rate (HybridForceControl's)."""
-    return default_bandwidth(DEFAULT_RATE_HZ) if bandwidth is None else float(bandwidth)
 
 
 def mode_direction(B: np.ndarray, Jn: np.ndarray, S: np.ndarray, r: np.ndarray
@@ -280,7 +273,7 @@ def drive_damping(arm: SoftArm, c: np.ndarray, normal: np.ndarray,
     xy = arm.with_coordinates("theta_xy")
     n = np.asarray(normal, float)
     s = xy.evaluate(c)
-    r = normal_row(s.J, s.D, s.B, n, _bandwidth(bandwidth))
+    r = normal_row(s.J, s.D, s.B, n, bandwidth)
     return abs(float(r @ s.D @ (np.linalg.pinv(s.J) @ n)))
 
 
@@ -337,7 +330,7 @@ def mode_touch_speed(arm: SoftArm, c: np.ndarray, normal: np.ndarray, force: flo
     check_normal_stiffness(J, Kinv, n, contact_stiffness(contact, force),
                            "mode_touch_speed: at the touch-down's posture")
     s = xy.evaluate(c)
-    r = normal_row(J, s.D, s.B, n, _bandwidth(bandwidth))
+    r = normal_row(J, s.D, s.B, n, bandwidth)
     S = (controller or PccController(arm)).joint_stiffness(c)
     m_w = mode_direction(s.B, n @ J, S, r)[1]
     return touch_speed(contact, force, m_w, damping=drive_damping(arm, c, n, bandwidth))

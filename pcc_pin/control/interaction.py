@@ -7,9 +7,9 @@ One tick (:meth:`HybridForceControl.tick`, a :class:`~pcc_pin.control.loop.TickP
       -> settling controller (17) + modal law: A(c) tau_0 = u
       -> in contact: the normal tip direction taken from u and given to the force law
 
-In free motion it is the pipeline's loop (:class:`~pcc_pin.control.pipeline.ControlPipeline`).
-In contact (the observer's normal force above the detector's threshold while the task asks
-for a force) the normal direction ``n`` of the surface is force-controlled:
+In free motion it is the pipeline's loop (:class:`~pcc_pin.control.pipeline.ControlPipeline`). In
+contact (the observer's normal force above the detector's threshold while the task asks for a
+force) the normal direction ``n`` of the surface is force-controlled:
 
 * **The IK** keeps tracking the path's tangential part ``(I - n n^T) p_d`` while its normal
   error is removed: its target's normal component is the measured tip's, its rate error its
@@ -68,58 +68,54 @@ for a force) the normal direction ``n`` of the surface is force-controlled:
 * **The slide's tangential damping** (:mod:`~.slide_mode`): the tip's tangential slip from the
   IK's rate damped on the arm's inertia without the tip's (``J B^-1 u_s = 0``, ``r^T u_s = 0``).
 
-The force loop's gains (:meth:`HybridForceControl.gains`, at touch-down). Along ``n`` the
-static gain from ``F_cmd = -phi`` to the contact force is 1 (the identity above), the
-contact's normal mode is a first-order lag ``1 / (1 + s tau_c)`` (the tip's normal damping
-``beta = D_n + 1 / (J_n D^-1 J_n^T) + c F + D_w`` against the contact's stiffness
-``k_c = dF/ddelta = e k^(1/e) F^(1 - 1/e)`` at the task's force: ``tau_c = beta / k_c``;
-quasi-static, the tip's inertia ``(J_n B^-1 J_n^T)^-1`` is negligible), and the estimate
-another, ``K_O / (s + K_O)``. The PI's zero ``k_I / k_F`` is put on the observer's pole
-(``k_F = w_F / K_O``, ``k_I = w_F``), which leaves the loop gain ``w_F / (s (1 + s tau_c))``:
-a force loop of bandwidth ``w_F`` whose phase margin is ``90 deg - atan(w_F tau_c)``, with
-``w_F`` :data:`FORCE_BANDWIDTH_RATIO` x the slower of ``K_O`` and ``1 / tau_c`` (>= 76 deg).
-For the plants' contacts (``k_c`` 2e3-2e4 N/m against ``beta = 2 sqrt(k_c m_w)`` 20-180
-N s/m: ``1 / tau_c = sqrt(k_c / m_w) / 2`` 30-160 1/s) the observer is mostly the slower:
-``w_F = K_O / 4`` (12.5 1/s at 1 kHz), ``k_F = 0.25``.
+The force loop's gains (:meth:`HybridForceControl.gains`, at touch-down). Along ``n`` the static
+gain from ``F_cmd = -phi`` to the contact force is 1 (the identity above), the contact's normal
+mode is a first-order lag ``1 / (1 + s tau_c)`` (the tip's normal damping ``beta = D_n + 1 / (J_n
+D^-1 J_n^T) + c F + D_w`` against the contact's stiffness ``k_c = dF/ddelta = e k^(1/e) F^(1 -
+1/e)`` at the task's force: ``tau_c = beta / k_c``; quasi-static, the tip's inertia ``(J_n B^-1
+J_n^T)^-1`` is negligible), and the estimate another, ``K_O / (s + K_O)``. The PI's zero ``k_I /
+k_F`` is put on the observer's pole (``k_F = w_F / K_O``, ``k_I = w_F``), which leaves the loop
+gain ``w_F / (s (1 + s tau_c))``: a force loop of bandwidth ``w_F`` whose phase margin is ``90 deg
+- atan(w_F tau_c)``, with ``w_F`` :data:`FORCE_BANDWIDTH_RATIO` x the slower of ``K_O`` and ``1 /
+tau_c`` (>= 76 deg). For the plants' contacts (``k_c`` 2e3-2e4 N/m against ``beta = 2 sqrt(k_c
+m_w)`` 20-180 N s/m: ``1 / tau_c = sqrt(k_c / m_w) / 2`` 30-160 1/s) the observer is mostly the
+slower: ``w_F = K_O / 4`` (12.5 1/s at 1 kHz), ``k_F = 0.25``.
 
 The default estimator low-passes the velocities at :func:`velocity_cutoff` (a tenth of the rate:
 100 Hz at 1 kHz). In contact the tip's normal mode is far above the rate (the point-mass tip's
 ``(J_n B^-1 J_n^T)^-1`` ~1e-4 kg on the contact's ``k_c`` ~5e3 N/m: ~1 kHz), and the settling
 controller's damping (the modal law's, sized for the slow modes through ``B``) fed back on raw
 differences turned a touch-down's bounce into a make-and-break every tick that grew until the
-moments ran out (seed 0 arm 4: diverged at 0.96 s). The filter takes that alternation (``z =
--1``) down to ``a / (2 - a) = 0.24`` (``a = T / (T + 1 / (2 pi f_c))``) while lagging the modal
-law's fastest modes (<= 100 rad/s) by <= 9 deg; the free loop's sampled margin with the filter is
-checked against raw differences (``tests/test_interaction.py``: within 1e-4, stable).
+moments ran out (seed 0 arm 4: diverged at 0.96 s). The filter takes that alternation (``z = -1``)
+down to ``a / (2 - a) = 0.24`` (``a = T / (T + 1 / (2 pi f_c))``) while lagging the modal law's
+fastest modes (<= 100 rad/s) by <= 9 deg; the free loop's sampled margin with the filter is checked
+against raw differences (``tests/test_interaction.py``: within 1e-4, stable).
 
-The estimate the force loop and the detector use is the observer's minus its free-motion
-baseline (a tare: the estimate low-passed at :data:`BASELINE_RATIO` x ``K_O`` while out of
-contact, frozen in contact): on a plant the model does not match (``DiscretizedArm``, the rig)
-the residual reads the model's error at the posture as a force, which would otherwise bias the
-held force and trigger the detector in free motion; a touch-down rises in ``~1 / K_O``, ten
-times faster than the baseline follows. It is frozen too once the target reaches the surface's
-touching level (the tip follows it with a lag): a slow touch-down's force, rising for ~0.5 s
-below the detector's threshold (a touch speed of 0.3 mm/s), went into the tare (seed
-1798181676 arm 0 of ``scripts/press_random_arms.py``: the press held 0.567 N, 13 % high). In
-contact the force law adds the baseline's normal
-part to ``-phi`` (the identity balances the total normal load: the contact's and the one the
-baseline stands for). The detector is armed once the baseline has settled, ``3 /
+The force loop and the detector read the observer's estimate less its free-motion baseline (a tare:
+low-passed at :data:`BASELINE_RATIO` x ``K_O`` out of contact, frozen in contact): on a plant the
+model does not match (``DiscretizedArm``, the rig) the residual reads the model's error at the
+posture as a force, which would bias the held force and trigger the detector in free motion; a
+touch-down rises in ``~1 / K_O``, ten times faster. It is frozen too once the target reaches the
+touching level (the tip follows it with a lag): a slow touch-down's force, rising ~0.5 s below the
+detector's threshold (a touch speed of 0.3 mm/s), went into the tare (seed 1798181676 arm 0 of
+``scripts/press_random_arms.py``: 0.567 N held, 13 % high). In contact the force law adds the
+baseline's normal part to ``-phi`` (the identity balances the total normal load: the contact's and
+the one the baseline stands for). The detector is armed once the baseline has settled, ``3 /
 (BASELINE_RATIO K_O)`` after the start (0.6 s at 1 kHz: the task must not touch before).
 
 Contact ends where the task's force falls to 0, not where the detector loses it: while the task
-asks a force, the force law's push along ``n`` (its normal damping against it) is the approach
-back to the surface (a touch-down bounce, a stick-slip's lift; leaving force mode there put the
-path's touching level back in command, which holds the tip on the surface with no force: seed 1
-arm 3 of ``scripts/press_random_arms.py`` chattered in and out and ended its slide at 0.02 N,
-98 %; held, 5.2 %). A loss restarts the ramp from the estimate and the integral from zero, the
-integral frozen while nothing is touched (wound up over a flight, it cost the rig's dry run
-4.4 -> 42 % over its slide). Before a run :func:`~.press_check.check_press` plans the contact
-phase. At the end of contact the IK restarts from the measured posture, the settling
-controller's integral from zero (it wound up along ``n``, where ``P`` held it), and the path is
-blended in from the measured tip over ``blend_time``. The normal damping defaults to the
-settling controller's normal tip damping at touch-down (``1 / (J_n D_cl^-1 J_n^T)``, ``D_cl =
-D + Kd + Dw``: what the projection removed), the detector's thresholds to 10 % / 4 % of the
-task's force at its start.
+asks a force, the force law's push along ``n`` (its normal damping against it) is the approach back
+to the surface (a touch-down bounce, a stick-slip's lift; leaving force mode there put the path's
+touching level back in command, which holds the tip on the surface with no force: seed 1 arm 3 of
+``scripts/press_random_arms.py`` chattered in and out and ended its slide at 0.02 N, 98 %; held,
+5.2 %). A loss restarts the ramp from the estimate and the integral from zero, the integral frozen
+while nothing is touched (wound up over a flight, it cost the rig's dry run 4.4 -> 42 % over its
+slide). Before a run :func:`~.press_check.check_press` plans the contact phase. At the end of
+contact the IK restarts from the measured posture, the settling controller's integral from zero (it
+wound up along ``n``, where ``P`` held it), and the path is blended in from the measured tip over
+``blend_time``. The normal damping defaults to the settling controller's normal tip damping at
+touch-down (``1 / (J_n D_cl^-1 J_n^T)``, ``D_cl = D + Kd + Dw``: what the projection removed), the
+detector's thresholds to 10 % / 4 % of the task's force at its start.
 """
 
 from __future__ import annotations
@@ -142,7 +138,13 @@ from .gains import DEFAULT_RATE_HZ
 from .ik import TipIK, check_reach
 from .observer import ContactDetector, MomentumObserver
 from .pipeline import Tick
-from .press_check import check_press, contact_stiffness, ik_postures, normal_row
+from .press_check import (
+    check_press,
+    contact_stiffness,
+    ik_postures,
+    impedance_inverse,
+    normal_inverse,
+)
 from .slide_mode import slide_damping
 from .trajectories import Reference, blend, smooth_step
 
@@ -191,14 +193,12 @@ class HybridForceControl:
         task: the :class:`~pcc_pin.control.force_task.ForceTask`.
         controller, ik, estimator, observer: defaults built from ``arm`` at ``rate_hz`` (the
             IK with the gains :data:`IK_KP`, :data:`IK_KD`).
-        contact: the contact's law (default :meth:`ContactModel.for_arm`, the plants'
-            default): its stiffness, exponent and dissipation set the force loop's gains
-            (:meth:`gains`, at touch-down).
+        contact: the contact's law (default :meth:`ContactModel.for_arm`, the plants'): its
+            stiffness, exponent and dissipation set the force loop's :meth:`gains` at touch-down.
         force_bandwidth: ``w_F`` [1/s]; force_gain: ``k_I`` [1/s]; force_proportional:
             ``k_F`` (dimensionless): each None for :meth:`gains`'s (the attributes of
             the same names, read at each touch-down: a later write is honoured); normal_damping:
-            ``D_n`` [N s/m] (default: module docstring, :meth:`settling_damping` at
-            touch-down).
+            ``D_n`` [N s/m] (default :meth:`settling_damping` at touch-down).
         detect_on, detect_off: the detector's thresholds [N] (default :data:`DETECT_ON`,
             :data:`DETECT_OFF` x ``task.force(0)``).
         ramp_time: the force's ramp at touch-down [s]; blend_time: the path's blend at the
@@ -344,7 +344,8 @@ class HybridForceControl:
         F_d = float(task.force(tt))
         if not self._force_mode and contact and F_d > 0.0:
             s0 = self._xy.evaluate(est.c)
-            r0 = normal_row(s0.J, s0.D, s0.B, n, self.observer.bandwidth)  # before any work
+            W0inv = impedance_inverse(s0.D, s0.B, self.observer.bandwidth)
+            r0 = normal_inverse(s0.J, W0inv, n)  # before any work
             self._force_mode, self._t_touch, self._F_touch, self._F_I = True, tt, fn, 0.0
             self._touching = True
             Jn = n @ s0.J
@@ -404,8 +405,7 @@ class HybridForceControl:
                     f_hat)
 
     def _clear(self, x: np.ndarray) -> bool:
-        """Whether the target ``x`` [m] is above the surface's touching level (module
-        docstring: the free reading's baseline follows only there)."""
+        """Whether the target ``x`` [m] is above the touching level (the tare follows there)."""
         return self.task.level is None or float(self.task.normal @ x) > self.task.level
 
     def _force_law(self, s: float, dt: float, F_d: float, fn: float) -> tuple[float, float]:
@@ -431,7 +431,8 @@ class HybridForceControl:
         s = self._xy.evaluate(c, dc)
         u0 = s.G + s.K @ c
         n, J = self.task.normal, s.J
-        r = normal_row(J, s.D, s.B, n, self.observer.bandwidth)
+        Winv = impedance_inverse(s.D, s.B, self.observer.bandwidth)  # normal_row's weight
+        r = normal_inverse(J, Winv, n)
         Jn = n @ J
         f = float(r @ ((s.C + s.D) @ (dc_t - r * (Jn @ dc_t))))
         e = s.A @ tau - u0
@@ -440,9 +441,8 @@ class HybridForceControl:
             e = e + mode * mode_direction(s.B, Jn, self._S, r)[0]
         if friction is not None:
             e = e + J.T @ friction
-        if slip is not None:  # the slide's tangential damping, on normal_row's weight
-            W = s.D + self.observer.bandwidth * s.B
-            e = e + slide_damping(s.B, J, np.linalg.inv(W), n, slip, self._slide_rate)
+        if slip is not None:  # the slide's tangential damping, on the same weight
+            e = e + slide_damping(s.B, J, Winv, n, slip, self._slide_rate)
         if accel is not None:  # the plan's inertial load: P took it from the normal row
             phi += min(max(float(r @ (s.B @ accel)), -cap), cap)
         return self.controller.solve_actuation(c, u0 + e + (phi + min(max(f, -cap), cap)) * Jn)

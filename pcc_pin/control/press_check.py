@@ -92,6 +92,30 @@ from .observer import default_bandwidth
 RANGE_TOL = 1e-6
 
 
+def weighted_range(J: np.ndarray, Winv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(w, V)``: the eigenvalues ``w`` (k,) and unit eigenvectors ``V`` (3, k) of ``J W^-1
+    J^T`` kept for the pseudo-inverse on ``J``'s range (those below ``1e-12`` of the largest
+    dropped), for the tip Jacobian ``J`` (3, nq) and an inverse weight ``Winv`` (nq, nq)."""
+    w, V = np.linalg.eigh(J @ Winv @ J.T)
+    keep = w > 1e-12 * w.max()
+    return w[keep], V[:, keep]
+
+
+def impedance_inverse(D: np.ndarray, B: np.ndarray, bandwidth: float | None = None
+                      ) -> np.ndarray:
+    """``(D + K_O B)^-1`` (nq, nq): the inverse of :func:`normal_row`'s weight for the damping
+    ``D`` [N m s] and mass matrix ``B`` [kg m^2], ``K_O`` = ``bandwidth`` [1/s] (default
+    :func:`~.observer.default_bandwidth` at the default rate, HybridForceControl's).
+
+    Raises:
+        InputError: ``bandwidth`` not finite and > 0.
+    """
+    k_o = default_bandwidth(DEFAULT_RATE_HZ) if bandwidth is None else float(bandwidth)
+    if not 0.0 < k_o < math.inf:
+        raise InputError(f"bandwidth must be finite and > 0 [1/s], got {bandwidth}")
+    return np.linalg.inv(D + k_o * B)
+
+
 def normal_inverse(J: np.ndarray, Kinv: np.ndarray, n: np.ndarray) -> np.ndarray:
     """``r = K^-1 J^T (J K^-1 J^T)^+ n`` (nq,) (module docstring): for the tip Jacobian ``J``
     (3, nq), the inverse weight ``Kinv`` (nq, nq; the stiffness's for ``k_n``,
@@ -103,25 +127,24 @@ def normal_inverse(J: np.ndarray, Kinv: np.ndarray, n: np.ndarray) -> np.ndarray
         ContactError: ``n`` is not in that range (its part outside above
             :data:`RANGE_TOL`): a normal along a straight arm's axis.
     """
-    M = J @ Kinv @ J.T
-    w, V = np.linalg.eigh(M)
-    keep = w > 1e-12 * w.max()
-    a = V[:, keep].T @ n
-    if np.linalg.norm(n - V[:, keep] @ a) > RANGE_TOL:
+    w, V = weighted_range(J, Kinv)
+    a = V.T @ n
+    if np.linalg.norm(n - V @ a) > RANGE_TOL:
         raise ContactError(
             "HybridForceControl: the surface's normal has a part no bending moment produces "
-            f"(the tip Jacobian has rank {int(keep.sum())}, the normal along the arm's axis: "
+            f"(the tip Jacobian has rank {V.shape[1]}, the normal along the arm's axis: "
             "a straight arm pressing along itself); bend the arm before the contact (a task "
             "whose press point is not straight below or above the base)")
-    return Kinv @ J.T @ (V[:, keep] @ (a / w[keep]))
+    return Kinv @ J.T @ (V @ (a / w))
 
 
-def normal_row(J: np.ndarray, D: np.ndarray, B: np.ndarray, n: np.ndarray, bandwidth: float
-               ) -> np.ndarray:
+def normal_row(J: np.ndarray, D: np.ndarray, B: np.ndarray, n: np.ndarray,
+               bandwidth: float | None = None) -> np.ndarray:
     """The force law's normal row ``r`` (nq,): :func:`normal_inverse` weighted by the arm's
     own impedance at the observer's bandwidth, ``W = D + K_O B`` (``D`` (nq, nq) [N m s] its
-    damping, ``B`` (nq, nq) [kg m^2] its mass matrix, ``K_O`` = ``bandwidth`` [1/s] > 0; ``J``
-    (3, nq), the unit ``n`` (3,) as there): ``r = W^-1 J^T (J W^-1 J^T)^+ n``, ``J r = n``.
+    damping, ``B`` (nq, nq) [kg m^2] its mass matrix, ``K_O`` = ``bandwidth`` [1/s] as
+    :func:`impedance_inverse`'s; ``J`` (3, nq), the unit ``n`` (3,) as there): ``r = W^-1 J^T
+    (J W^-1 J^T)^+ n``, ``J r = n``.
 
     It minimises ``r^T W r`` under ``J r = n``, so ``r^T W N = 0`` for ``J N = 0``: a posture
     motion the tip does not make, ``cd = N a``, loads the contact's normal balance
@@ -143,9 +166,7 @@ def normal_row(J: np.ndarray, D: np.ndarray, B: np.ndarray, n: np.ndarray, bandw
         InputError: ``bandwidth`` not finite and > 0.
         ContactError: as :func:`normal_inverse`.
     """
-    if not 0.0 < bandwidth < math.inf:
-        raise InputError(f"bandwidth must be finite and > 0 [1/s], got {bandwidth}")
-    return normal_inverse(J, np.linalg.inv(D + bandwidth * B), n)
+    return normal_inverse(J, impedance_inverse(D, B, bandwidth), n)
 
 
 def contact_stiffness(contact: ContactModel, force: float) -> float:
@@ -276,7 +297,6 @@ def check_press(arm: SoftArm, task: ForceTask, share: float, theta_max: float = 
     xy = arm.with_coordinates("theta_xy")
     Kinv = np.linalg.inv(xy.stiffness_matrix())
     F0 = float(task.force(0.0))
-    k_o = default_bandwidth(DEFAULT_RATE_HZ) if bandwidth is None else bandwidth
     model = contact or ContactModel.for_arm(arm)
     k_c = contact_stiffness(model, F0) if F0 > 0 else math.inf
     n, level = task.normal, float(task.level)
@@ -305,7 +325,7 @@ def check_press(arm: SoftArm, task: ForceTask, share: float, theta_max: float = 
                 body = exc
         dc = np.linalg.lstsq(J, v, rcond=None)[0]
         s = xy.evaluate(c, dc)
-        load = abs(float(normal_row(J, s.D, s.B, n, k_o) @ ((s.C + s.D) @ dc)))
+        load = abs(float(normal_row(J, s.D, s.B, n, bandwidth) @ ((s.C + s.D) @ dc)))
         worst = max(worst, (load, float(t)))
         if first is None and load > 2.0 * share * F:
             first = (where, float(np.linalg.norm(v)), load, F)

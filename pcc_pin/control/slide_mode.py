@@ -96,6 +96,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .press_check import weighted_range
+
 #: Smallest ``n^T Gamma n / n^T R^T B R n`` for which the normal's slow inertia is told from
 #: the tip's own (below it :func:`slide_damping` returns 0: nothing slower to project on).
 SEPARATION = 1e-3
@@ -107,10 +109,8 @@ def slow_inertia(B: np.ndarray, J: np.ndarray, Winv: np.ndarray
     Jacobian ``J`` (3, nq) and the inverse ``Winv`` (nq, nq) of the force law's weight (``(D +
     K_O B)^-1`` for :func:`~.press_check.normal_row`'s): the generalised inverse ``R`` (nq, 3),
     ``M R`` (nq, 3) and ``Gamma = R^T M R`` (3, 3) [kg]."""
-    A = J @ Winv @ J.T
-    w, V = np.linalg.eigh(A)
-    keep = w > 1e-12 * w.max()  # normal_inverse's cut: the pseudo-inverse on J's range
-    R = Winv @ J.T @ (V[:, keep] / w[keep]) @ V[:, keep].T
+    w, V = weighted_range(J, Winv)  # the pseudo-inverse on J's range
+    R = Winv @ J.T @ (V / w) @ V.T
     Lam = np.linalg.inv(J @ np.linalg.solve(B, J.T))
     MR = B @ R - J.T @ (Lam @ (J @ R))
     return R, MR, R.T @ MR
