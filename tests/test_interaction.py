@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from pcc_pin import load_arm
+from pcc_pin.control import feedback as fb
 from pcc_pin.control.closed_loop import run_closed_loop
 from pcc_pin.control.force_task import press_and_slide
 from pcc_pin.control.ik import nearest_reachable
@@ -413,3 +414,47 @@ def test_a_slow_touch_down_is_not_taken_into_the_free_motion_tare() -> None:
     np.add.at(F, np.searchsorted(ticks, rec["time"]), rec["normal_force"])
     assert rec["time"][0] < t_press - 1.0  # the touch came well before the press
     assert np.abs(F[ticks > t_press + 0.6] - 0.5).max() < 0.005
+
+
+def test_the_settling_integral_is_held_in_contact(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Static friction holds the tip in a press, so the settling controller's integral would
+    wind up on the part of its error the tip cannot remove (``control/contact_mode.py``, the
+    press's stored load): in force mode it stays at its value of the touch-down tick, within
+    one tick's increment (``T / tau_I`` of its bound, ``INTEGRAL_SHARE`` x ``|K c_d| + |G(c)|
+    + 0.1 diag K``, the bound written here from the model), read after every step of Sec.
+    VI's press and 1 s of its slide; with the hold removed the same run moves it by more."""
+    arm = load_arm("katzschmann2019-sim", coordinates="theta_xy")
+    p0, height = np.array([0.3, 0.0, -0.8]), 0.01
+
+    def run() -> tuple[np.ndarray, np.ndarray, float]:
+        scene = sc.Scene([sc.plane((0.0, 0.0, p0[2] - height - arm.radii[-1]))])
+        plant = PCCPlant(arm, scene=scene)
+        plant.set_state(nearest_reachable(arm, p0)[0], np.zeros(arm.nq))
+        task = press_and_slide(p0, (0, 0, 1), (1, 0, 0), 0.5, distance=0.01)
+        pipe = HybridForceControl(arm, task)
+        ctl, seen = pipe.controller, []
+        step = ctl.torque_curvature
+
+        def recorded(c, dc, c_d, dc_d, ddc_d):  # noqa: ANN001, ANN202
+            tau = step(c, dc, c_d, dc_d, ddc_d)
+            limit = fb.INTEGRAL_SHARE * (np.abs(K @ c_d) + np.abs(arm.evaluate(c).G)
+                                         + 0.1 * np.diag(K))
+            seen.append((ctl.integral.d, limit))
+            return tau
+
+        monkeypatch.setattr(ctl, "torque_curvature", recorded)
+        run_closed_loop(plant, arm, task.path, 3.5, pipeline=pipe, progress=False)
+        mode = pipe.record().force_mode
+        d = np.array([s[0] for s in seen])
+        bound = ctl.integral.period / ctl.integral.integral_time * max(s[1].max() for s in seen)
+        return d, mode, bound
+
+    K = arm.stiffness_matrix()
+    d, mode, bound = run()
+    k0 = int(np.argmax(mode))
+    assert mode[k0:].all() and k0 > 0  # touched once, in force mode to the run's end
+    assert np.abs(d[k0:] - d[k0]).max() <= bound * (1 + 1e-9), (np.abs(d[k0:] - d[k0]).max(),
+                                                                  bound)
+    monkeypatch.setattr(fb.IntegralAction, "hold", lambda self, value: None)
+    d, mode, bound = run()
+    assert np.abs(d[k0:] - d[k0]).max() > 10 * bound

@@ -260,6 +260,13 @@ class IntegralAction:
         compiled step holds :attr:`state`)."""
         self.state[:] = 0.0
 
+    def hold(self, d: np.ndarray) -> None:
+        """Write the estimate ``d`` (size,) [N m] back in place, e.g. one :attr:`d` read
+        before: written before each tick, the estimate stays at ``d`` but for that tick's
+        increment (at most ``T / tau_I`` of its bound)."""
+        m = self.state.size // 2 - 1
+        self.state[:m] = d
+
     def update(self, S: np.ndarray, e: np.ndarray, c_des: np.ndarray, dc_des: np.ndarray,
                limit: np.ndarray, de: np.ndarray | None = None) -> np.ndarray:
         """One tick: the stiffness ``S`` (nq, nq) at the measured state, the error

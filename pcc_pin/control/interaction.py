@@ -15,10 +15,11 @@ force) the normal direction ``n`` of the surface is force-controlled:
   error is removed: its target's normal component is the measured tip's, its rate error its
   own ``dp_d - J(c_d) cd_d`` (the paper's (21); along ``n`` the desired posture stops), not the
   measured tip's (zero while static friction holds the tip: an undamped double integrator).
-* **The slide's friction** ``mu F_r`` (the ramped set force) is fed forward along the IK's own
-  tangential tip rate, ``J^T f_t`` (:func:`~.contact_mode.friction_feed_forward`; ``mu = 0``:
-  none); (17)'s ``B cdd_d``'s normal row, which ``P`` removes, is given back in ``phi``
-  (``r^T B cdd`` below becomes ``r^T B (cdd - cdd_d)``; :mod:`~.contact_mode`'s slide).
+* **The slide's friction** ``mu f_n`` (the observer's normal estimate: the plant's friction
+  dips with its force) is fed forward along the IK's own tangential tip rate, ``J^T f_t``
+  (:func:`~.contact_mode.friction_feed_forward`; ``mu = 0``: none); (17)'s ``B cdd_d``'s normal
+  row, which ``P`` removes, is given back in ``phi`` (``r^T B cdd`` below becomes ``r^T B (cdd
+  - cdd_d)``); the settling controller's integral is held (:mod:`~.contact_mode`'s break-away).
 * **The settling controller's generalised force** ``u`` is split about the model's hold
   ``u_0 + f``: ``u_0 = G(c) + K c`` and ``f = (C(c, cd) + D) cd_t`` the arm's own damping of
   the measured motion without its normal tip rate, ``cd_t = cd - r (J_n cd)`` (its normal
@@ -111,11 +112,11 @@ touching level back in command, which holds the tip on the surface with no force
 5.2 %). A loss restarts the ramp from the estimate and the integral from zero, the integral frozen
 while nothing is touched (wound up over a flight, it cost the rig's dry run 4.4 -> 42 % over its
 slide). Before a run :func:`~.press_check.check_press` plans the contact phase. At the end of
-contact the IK restarts from the measured posture, the settling controller's integral from zero (it
-wound up along ``n``, where ``P`` held it), and the path is blended in from the measured tip over
-``blend_time``. The normal damping defaults to the settling controller's normal tip damping at
-touch-down (``1 / (J_n D_cl^-1 J_n^T)``, ``D_cl = D + Kd + Dw``: what the projection removed), the
-detector's thresholds to 10 % / 4 % of the task's force at its start.
+contact the IK restarts from the measured posture, the settling controller's integral from zero,
+and the path is blended in from the measured tip over ``blend_time``. The normal damping defaults
+to the settling controller's normal tip damping at touch-down (``1 / (J_n D_cl^-1 J_n^T)``, ``D_cl
+= D + Kd + Dw``: what the projection removed), the detector's thresholds to 10 % / 4 % of the
+task's force at its start.
 """
 
 from __future__ import annotations
@@ -148,10 +149,10 @@ from .press_check import (
 from .slide_mode import slide_damping
 from .trajectories import Reference, blend, smooth_step
 
-#: Default gains of the tip IK [1/s^2], [1/s] (a critically damped 5 rad/s loop, softer than
-#: the free-space IK's): the CLIK integrates the measured tip's tangential error, which
-#: winds up while friction holds the tip; measured on the Sec. VI arm sliding on a plane,
-#: the free-space gains (100, 20) let the normal force dip by 23 % at break-away, these by 3 %.
+#: Default gains of the tip IK [1/s^2], [1/s] (a critically damped 5 rad/s loop, softer than the
+#: free-space IK's): the CLIK integrates the measured tip's tangential error, which winds up while
+#: friction holds the tip; on the Sec. VI arm sliding on a plane the free-space gains (100, 20)
+#: let the normal force dip by 23 % at break-away, these by 3 %.
 IK_KP, IK_KD = 25.0, 10.0
 #: Default force-loop bandwidth ``w_F`` over the faster loop it closes around (the slower
 #: of the observer's ``K_O`` and the contact's ``1 / tau_c``; :meth:`HybridForceControl.gains`).
@@ -167,8 +168,7 @@ VELOCITY_CUTOFF_RATIO = 0.1
 
 
 def velocity_cutoff(rate_hz: float) -> float:
-    """The default estimator's velocity cutoff [Hz] at ``rate_hz``: ``VELOCITY_CUTOFF_RATIO``
-    x the rate (module docstring)."""
+    """The default estimator's velocity cutoff [Hz]: ``VELOCITY_CUTOFF_RATIO`` x ``rate_hz``."""
     return VELOCITY_CUTOFF_RATIO * float(rate_hz)
 
 
@@ -195,15 +195,14 @@ class HybridForceControl:
             IK with the gains :data:`IK_KP`, :data:`IK_KD`).
         contact: the contact's law (default :meth:`ContactModel.for_arm`, the plants'): its
             stiffness, exponent and dissipation set the force loop's :meth:`gains` at touch-down.
-        force_bandwidth: ``w_F`` [1/s]; force_gain: ``k_I`` [1/s]; force_proportional:
-            ``k_F`` (dimensionless): each None for :meth:`gains`'s (the attributes of
-            the same names, read at each touch-down: a later write is honoured); normal_damping:
-            ``D_n`` [N s/m] (default :meth:`settling_damping` at touch-down).
+        force_bandwidth: ``w_F`` [1/s]; force_gain: ``k_I`` [1/s]; force_proportional: ``k_F``
+            (dimensionless): each None for :meth:`gains`'s (the attributes of the same names,
+            read at each touch-down: a later write is honoured); normal_damping: ``D_n`` [N
+            s/m] (default :meth:`settling_damping` at touch-down).
         detect_on, detect_off: the detector's thresholds [N] (default :data:`DETECT_ON`,
             :data:`DETECT_OFF` x ``task.force(0)``).
-        ramp_time: the force's ramp at touch-down [s]; blend_time: the path's blend at the
-            start and after contact [s].
-        rate_hz: the control rate [Hz].
+        ramp_time, blend_time: the force's ramp at touch-down, the path's blend at the start
+            and after contact [s]; rate_hz: the control rate [Hz].
         damp_mode: add the contact mode's damping to critical at touch-down and the slide's
             (:mod:`~.contact_mode`, :mod:`~.slide_mode`; False: the settling damping alone).
         start: the arm's configuration (nq,) at the run's start, if known: the body check of
@@ -314,11 +313,9 @@ class HybridForceControl:
         """The rows so far (:class:`InteractionRecord`)."""
         nq = self.arm.nq
         if not self._rows:
-            z = np.zeros(0)
-            return InteractionRecord(z, np.zeros((0, 3)), z.astype(bool), z.astype(bool), z,
-                                     z, np.zeros((0, nq)))
-        cols = list(zip(*self._rows))
-        return InteractionRecord(*(np.array(c) for c in cols))
+            z, f = np.zeros(0), np.zeros(0, bool)
+            return InteractionRecord(z, np.zeros((0, 3)), f, f, z, z, np.zeros((0, nq)))
+        return InteractionRecord(*(np.array(c) for c in zip(*self._rows)))
 
     def tick(self, t: float, frames: Sequence[np.ndarray], stamp: float | None = None) -> Tick:
         """Frames seen at ``t`` [s] -> segment moments (module docstring)."""
@@ -362,10 +359,11 @@ class HybridForceControl:
             self._slide_rate = FORCE_BANDWIDTH_RATIO * w_v if self.damp_mode else 0.0
             self._t_mode, self._mode_time = tt, 0.5 * math.pi * math.sqrt(m_w / k_c)
             self._gains = self.gains(est.c, Jn)
+            self._held = None if self.controller.integral is None else self.controller.integral.d
         elif self._force_mode and F_d <= 0.0:  # not on a lost contact (module docstring)
             self._force_mode = False
             self.ik.reset(est.q, est.dq)
-            self.controller.reset()  # its integral wound up along n, where P held it
+            self.controller.reset()  # its integral, held in contact
             self._target = _shifted_blend(task.path, tt, est.tip, self.blend_time)
         elif self._force_mode and contact != self._touching:  # lost (or back): module docstring
             self._touching = contact
@@ -381,11 +379,13 @@ class HybridForceControl:
             ddx = ddx - (n @ ddx) * n
         step = (self.ik.step(dt, tip, x, dx, ddx, vel) if dt > 0
                 else self.ik.hold())
+        if self._force_mode and self._held is not None:  # held in contact (module docstring)
+            self.controller.integral.hold(self._held)
         tau = self.controller.torque_curvature(est.c, est.dc, step.c, step.dc, step.ddc)
         F_cmd = 0.0
         if self._force_mode:
             ramp = smooth_step((tt - self._t_touch) / self.ramp_time)[0]
-            F_r, F_cmd = self._force_law(ramp, dt, F_d, fn)
+            F_cmd = self._force_law(ramp, dt, F_d, fn)[1]
             # the baseline's load is the arm's to carry too: the identity holds the total
             tau = self._split(est.c, est.dc, est.dc, tau,
                               -F_cmd - float(n @ self._baseline)
@@ -393,7 +393,7 @@ class HybridForceControl:
                               ramp * 2.0 * INTEGRAL_SHARE * F_d,
                               -self._mode_damping * float(n @ est.tip_velocity)
                               * smooth_step((tt - self._t_mode) / self._mode_time)[0],
-                              friction_feed_forward(self.contact, n, vel, F_r), step.ddc,
+                              friction_feed_forward(self.contact, n, vel, fn), step.ddc,
                               est.tip_velocity - vel)
         if not (self._force_mode or contact) and dt > 0 and self._clear(x):  # the baseline
             self._baseline += (1.0 - math.exp(-BASELINE_RATIO * self.observer.bandwidth * dt)
