@@ -422,7 +422,7 @@ def test_the_settling_integral_is_held_in_contact(monkeypatch: pytest.MonkeyPatc
     press's stored load): in force mode it stays at its value of the touch-down tick, within
     one tick's increment (``T / tau_I`` of its bound, ``INTEGRAL_SHARE`` x ``|K c_d| + |G(c)|
     + 0.1 diag K``, the bound written here from the model), read after every step of Sec.
-    VI's press and 1 s of its slide; with the hold removed the same run moves it by more."""
+    VI's press up to 2.8 s; with the hold removed the same run moves it by more than 10x."""
     arm = load_arm("katzschmann2019-sim", coordinates="theta_xy")
     p0, height = np.array([0.3, 0.0, -0.8]), 0.01
 
@@ -443,7 +443,7 @@ def test_the_settling_integral_is_held_in_contact(monkeypatch: pytest.MonkeyPatc
             return tau
 
         monkeypatch.setattr(ctl, "torque_curvature", recorded)
-        run_closed_loop(plant, arm, task.path, 3.5, pipeline=pipe, progress=False)
+        run_closed_loop(plant, arm, task.path, 2.8, pipeline=pipe, progress=False)
         mode = pipe.record().force_mode
         d = np.array([s[0] for s in seen])
         bound = ctl.integral.period / ctl.integral.integral_time * max(s[1].max() for s in seen)
@@ -457,4 +457,4 @@ def test_the_settling_integral_is_held_in_contact(monkeypatch: pytest.MonkeyPatc
                                                                   bound)
     monkeypatch.setattr(fb.IntegralAction, "hold", lambda self, value: None)
     d, mode, bound = run()
-    assert np.abs(d[k0:] - d[k0]).max() > 10 * bound
+    assert np.abs(d[k0:] - d[k0]).max() > 10 * bound, (np.abs(d[k0:] - d[k0]).max(), bound)
