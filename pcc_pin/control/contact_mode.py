@@ -181,37 +181,39 @@ seeds of ``scripts/press_random_arms.py --arms 6``) all 34 pressed are stable (s
 0.728 N, 1.46x; the stiffness-weighted row's at most 0.646 N); ``examples/press_and_slide.py``
 1.16x, 2.75 % in both coordinate sets, discretized 1.00x, 8.55 %.
 
-**The press's stored load and the friction's level.** Static friction holds the tip through
-the press, and two integrators whose error only the tip's tangential motion removes wind up
-against it: the IK's position error on the measured tip (its tip runs at ``(K_P / K_D) e``
-while the tip holds, and the feed-forward follows that rate) and the settling controller's
-integral ``d`` (its quasi-static tip force ``(J S^-1 J^T)^-1 J S^-1 d``). The slide's
-feed-forward then fills the cone along the slide on top of what they store across it, and the
-break-away releases that across the slide, where the normal row couples the slip's
-acceleration 1-2.3 kg (``r^T B R e``, ``R`` the force law's inverse; 0.25-0.55 kg along it).
-Measured on ``scripts/press_random_arms.py`` (its forces from the run's postures): seed
-1798181654 arm 5 (a 6.4 s press) hunted, the friction across the slide at the cone one way
-(3.7 s), then the other (8.0 s), the integral's share 0.39 N at 5.6 s, the IK's tip 5.5 mm off
-the tip (1.45 mm/s) and the feed-forward 0.11 N across with it; the slide's start found the
-cone full and the tip broke away across at 4.4 mm/s: 13.03 % off 0.5 N. Seed 1798181665 arm 2:
-0.21 N across at the slide's start (the integral 0.13 N, the IK's lead 0.08 N), 10.73 %. Held
-at its touch-down value in force mode (:meth:`~.feedback.IntegralAction.hold`; reset at the
-contact's end as before): 7.83 and 13.17 % (the cross load had filled the cone sooner, at a
-lower plan speed). That is the second part: on ``F_r`` the feed-forward saturates at ``mu F_r``,
-below the plant's ``mu F`` while the tip sticks (``F`` rises by the plan's load given back,
-0.503-0.514 N), and the rest is left to the posture's soft tangential stiffness (12.5 N/m along
-1798181665 arm 2's slide: 0.8 mm more lag per 0.01 N): the tip breaks away late, at a higher
-plan speed, and snaps to the IK's rate in ~10 ms (1798180346 arm 2: 0 to 2.5 mm/s, the force
-0.508 -> 0.447 N in 30 ms). On the observer's ``f_n`` it meets the plant's friction, and a dip
-lowers the two together below ``K_O`` (the weakening of the slide damping's docstring). Both
-adopted: 1798180346 arm 2, 1798181654 arm 5, 1798181665 arm 2 10.85, 13.03, 10.73 -> 9.68,
-7.97, 8.93 % (``f_n`` alone 9.80, 12.03, 9.25). Tried on those three (the law before):
+**The press's stored load and the friction's level.** Static friction holds the tip through the
+press, and two integrators whose error only the tip's tangential motion removes wind up against
+it: the IK's position error on the measured tip (its tip runs at ``(K_P / K_D) e`` while the
+tip holds, and the feed-forward follows that rate) and the settling controller's integral ``d``
+(its quasi-static tip force ``(J S^-1 J^T)^-1 J S^-1 d``). The slide's feed-forward then fills
+the cone along the slide on top of what they store across it, and the break-away releases that
+across the slide, where the normal row couples the slip's acceleration 1.2-2.3 kg (``r^T B R
+e``, ``R`` the force law's inverse; 0.25-0.55 kg along it). Measured on
+``scripts/press_random_arms.py`` (its forces from the run's postures): seed 1798181654 arm 5 (a
+6.4 s press) hunted, the friction across the slide at the cone one way (3.7 s), then the other
+(8.0 s), the integral's share 0.39 N at 5.6 s, the IK's tip 5.5 mm off the tip (1.45 mm/s) and
+the feed-forward 0.11 N across with it; the slide's start found the cone full and the tip broke
+away across at 4.4 mm/s: 13.03 % off 0.5 N. Seed 1798181665 arm 2: 0.20 N across at the slide's
+start (the integral 0.11 N, the IK's lead 0.08 N), 10.73 %. Held at its touch-down value in
+force mode (:meth:`~.feedback.IntegralAction.hold`; reset at the contact's end as before): 7.83
+and 13.17 % (the cross load had filled the cone sooner, at a lower plan speed). That is the
+second part: on ``F_r`` the feed-forward saturates at ``mu F_r``, below the plant's ``mu F``
+while the tip sticks (``F`` rises by the plan's load given back, 0.503-0.509 N on these), and
+the rest is left to the posture's soft tangential stiffness (12.5 N/m along 1798181665 arm 2's
+slide: 0.8 mm more lag per 0.01 N): the tip breaks away late, at a higher plan speed, and snaps
+to the IK's rate in ~10 ms (1798180346 arm 2: 0 to 2.5 mm/s, the force 0.508 -> 0.447 N in 30
+ms). On the observer's ``f_n`` it meets the plant's friction, and a dip lowers the two together
+below ``K_O`` (the weakening of the slide damping's docstring). Both adopted: 1798180346 arm 2,
+1798181654 arm 5, 1798181665 arm 2 10.85, 13.03, 10.73 -> 9.68, 7.97, 8.93 % (``f_n`` alone
+9.80, 12.03, 9.25); on the README's sixteen seeds all 74 pressed draws stable (slide worst
+0.12-9.68 %; 1798155996 arm 0, off on ``f_n`` before, 4.94 %), ``examples/press_and_slide.py``
+1.16x, 2.23 % (discretized 0.99x, 8.57 %). Tried on those three (the law before):
 ``FRICTION_CREEP`` 1 mm/s 6.17, 12.17, 14.26 (with the integral held 1798181654 arm 5 10.27,
 1798181665 arm 2 11.31: in the press the feed-forward follows the IK's drift at more of ``mu
 F``); the slide damping's rate x0.3 12.17, 13.74, 8.74 (x3: 1798181665 arm 2 10.01); ``w_F`` 25
-1/s 10.80, 10.51, 10.56; the break-away's load fed forward from the measured slip's rate, ``phi +=
-(R^T B r) . d/dt (v - v_d)`` (a washout at ``w_v / 4``): 8.67, 1.53, 13.72, the last a 100 Hz
-oscillation of +-0.6 N in that term from 4.58 s (through the tip's own mode: the generalised
+1/s 10.80, 10.51, 10.56; the break-away's load fed forward from the measured slip's rate, ``phi
++= (R^T B r) . d/dt (v - v_d)`` (a washout at ``w_v / 4``): 8.67, 1.53, 13.72, the last a 100
+Hz oscillation of +-0.6 N in that term from 4.58 s (through the tip's own mode: the generalised
 forces' prediction's failure above, on a measurement). The slide's slow tangential inertia
 against the friction's weakening, ``Gamma_dd + mu r^T B R d`` (:mod:`~.slide_mode`'s
 ``Gamma``), is negative on the three at the touch-down's posture (-0.100, -0.078, -0.021 kg),
