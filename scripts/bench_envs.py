@@ -306,9 +306,9 @@ def main() -> None:
         stepper.attempts(plant.tau_a)  # the moments into the work array
         o = K.work_offsets(e.chart_id, e.n, e.d)
         xi, vs, acc = e.views(PW[o[K.START]: o[K.POINT]])
-        ks = cpu_us(lambda: K.k_plant_start(e.chart_id, q, v, PW), s)
+        ks = cpu_us(lambda: K.k_plant_start(e.chart_id, q, v, PW, stepper._carry), s)
         pin.computeRNEADerivatives(e.model, e.data, xi, vs, acc)
-        jac = (e.chart_id, method, 1e-3, e.tau, e.Rq1, e.Rv1, e.MT1, PW, e.none)
+        jac = (e.chart_id, method, 1e-3, e.tau, e.Rq1, e.Rv1, e.MT1, PW, stepper._carry, e.none)
         kj = cpu_us(lambda: K.e_plant_jacobian(*jac), s)
         pin.rnea(e.model, e.data, xi, vs, acc)
         pin.computeJointJacobians(e.model, e.data, xi)

@@ -147,3 +147,42 @@ def test_bends_past_a_full_circle_are_refused():
     plant.apply(np.array([14.0, 14.0]))  # static bend ~40 rad
     with pytest.raises(DivergenceError, match="2 pi"):
         plant.step(0.1)
+
+
+@pytest.mark.parametrize("method", ["ra34pw2", "ros2"])
+def test_plants_of_one_arm_stepped_in_turn_run_as_each_alone(method: str):
+    """Plants of one arm share its engine's work array (``PlantStepper``) and keep only their
+    carry (moments, reused derivatives): three of them stepped in turn, under moments held
+    8 periods and redrawn, give bit for bit the runs of the same plants each on an arm of
+    its own (a separate engine: a work array of its own), the reuse taken and refused (one
+    carry for all three fails it: each then reuses the others' derivatives)."""
+    rng = np.random.default_rng(2512)
+
+    def draw() -> SoftArm:
+        return SoftArm(3, rng.uniform(0.1, 0.2, 3), rng.uniform(0.05, 0.2, 3),
+                       rng.uniform(0.5, 2.0, 3), 0.02, base=hanging_base(),
+                       coordinates="theta_xy")
+
+    state = rng.bit_generator.state
+    alone = []
+    for _ in range(4):  # the same arm four times
+        rng.bit_generator.state = state
+        alone.append(draw())
+    shared = alone.pop()
+    assert len({id(a._engine) for a in alone + [shared]}) == 4
+    together = [PCCPlant(shared, reuse_derivatives=True, method=method) for _ in range(3)]
+    apart = [PCCPlant(a, reuse_derivatives=True, method=method) for a in alone]
+    assert together[0]._stepper._PW is together[2]._stepper._PW  # the premise
+    # held for 8 periods (the derivatives carried from period to period), then a jump
+    moments = np.repeat(rng.normal(0.0, 0.05, (5, 3, 6)), 8, axis=0)
+    for tick in moments:
+        for p, tau in zip(together, tick):
+            p.apply(tau)
+            p.step(0.01)
+    for k, (p, plant) in enumerate(zip(apart, together)):
+        for tau in moments[:, k]:
+            p.apply(tau)
+            p.step(0.01)
+        assert np.array_equal(p.q, plant.q) and np.array_equal(p.v, plant.v)
+        assert (p.steps, p.rejected) == (plant.steps, plant.rejected)
+    assert sum(p.steps for p in together) > 3 * 40 * 10 and any(p.rejected for p in together)

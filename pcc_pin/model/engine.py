@@ -169,6 +169,9 @@ class Engine:
         self.xi, self.v, self.a = self.views(self.W)
         #: The one-shot steps' ``PlantStepper`` (``ArmState.step``), made at the first.
         self.stepper = None
+        #: The work array its ``PlantStepper``s share (``kernels.plant_work``), made at the
+        #: first.
+        self.plant_work = None
         self.W2 = self.new_work()
         _, self.v2, self.a2 = self.views(self.W2)
 

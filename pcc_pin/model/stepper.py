@@ -27,9 +27,13 @@ Stages = Callable[[np.ndarray, np.ndarray, float, Forces | None, bool],
 class PlantStepper:
     """:meth:`~.state.ArmState.step` (RA34PW2, or another of ``kernels.plant.METHODS``:
     ``kernels.e_plant_jacobian``) of one arm from
-    any ``(q, qd)``, on a work array of its own kept between calls (``kernels.plant_work``:
-    the step's start and stage points, the step matrix, the stages, the inertial derivatives
-    a later step may reuse), with optional external forces: ``forces(q, qd, stage)``, the
+    any ``(q, qd)``, on the work array of its arm's engine (``kernels.plant_work``: the
+    step's start and stage points, the step matrix, the stages; every stepper of the engine
+    writes it within each step before it reads it, as it does the engine's Pinocchio
+    ``Data``) and a carry of its own kept between calls (``kernels.carry_size``: the moments,
+    the inertial derivatives a later step may reuse; so many plants of one arm, a vector
+    environment's, keep ~0.6 kB each in the caches, not ~10.5 kB), with optional external
+    forces: ``forces(q, qd, stage)``, the
     external generalised force ``[Q | dQ/dq | dQ/dqd]`` at the step's start (stage 0; flat,
     ``nq + 2 nq^2``) and ``Q`` at its later stages (at :attr:`nodes`), whose Jacobians enter
     the step matrix as ``-dQ/dq``, ``-dQ/dqd``.
@@ -55,9 +59,12 @@ class PlantStepper:
         self.nodes = K.METHOD_NODES[self.method]
         #: The order ``p`` of the step's error estimate, ``err ~ h^p``.
         self.error_order = K.METHOD_ERROR_ORDER[self.method]
-        self._PW = PW = K.plant_work(e.chart_id, e.template, e.P, e.n, e.d)
+        if e.plant_work is None:
+            e.plant_work = K.plant_work(e.chart_id, e.template, e.P, e.n, e.d)
+        self._PW = PW = e.plant_work
         o = K.work_offsets(e.chart_id, e.n, e.d)
-        self._tau = PW[o[K.TAU]: o[K.TAU + 1]]
+        self._carry = np.zeros(K.carry_size(e.m))
+        self._tau = self._carry[: e.m]
         #: ``[fresh]``: whether the next attempt with ``carry`` takes the derivatives afresh.
         self._fresh = [True]
         self._stages = self._bind(e.views(PW[o[K.START]: o[K.POINT]]),
@@ -70,7 +77,7 @@ class PlantStepper:
         Pinocchio passes at the start's ``(xi, v, 0)`` (``start``: views of the work array's
         ``W``) and at each later stage's point (``point``: of ``W1``; the point itself at
         ``o_y``), the kernels between them (``Engine``'s flat views of ``Data``)."""
-        e, K, PW, m = self._e, self._e.kernels, self._PW, self._e.m
+        e, K, PW, carry, m = self._e, self._e.kernels, self._PW, self._carry, self._e.m
         model, data, check = e.model, e.data, e.check
         rnea, jacobians = pin.rnea, pin.computeJointJacobians
         derivatives = pin.computeRNEADerivatives
@@ -93,7 +100,7 @@ class PlantStepper:
                 st = reused(chart, method, h, f, J1, PW, ext)
             else:
                 derivatives(model, data, xi, v, a)
-                st = first(chart, method, h, f, Rq1, Rv1, MT1, PW, ext)
+                st = first(chart, method, h, f, Rq1, Rv1, MT1, PW, carry, ext)
             if st:
                 if st > 0:
                     check(st, names, (q, dq, None, self._tau))
@@ -123,8 +130,9 @@ class PlantStepper:
                 shape or not finite, a length ``L_i + delta_L_i <= 0``.
         """
         e = self._e
-        e.check(e.kernels.k_plant_start(e.chart_id, q, dq, self._PW), ("q", "dq"), (q, dq))
         self._tau[:] = tau
+        e.check(e.kernels.k_plant_start(e.chart_id, q, dq, self._PW, self._carry), ("q", "dq"),
+                (q, dq))
         self._fresh[0] = True  # the work array's derivatives are no attempts' from here on
         return self._stages(q, dq, h, forces, reuse)
 
@@ -148,6 +156,7 @@ class PlantStepper:
         e = self._e
         self._tau[:] = e.vector(tau_a, "tau_a")
         start, chart, PW, stages = e.kernels.k_plant_start, e.chart_id, self._PW, self._stages
+        kept = self._carry
         inf, nan, always = math.inf, math.nan, tolerance <= 0.0
         fresh = always or (self._fresh[0] if carry else True)
         self._fresh[0] = True  # carried only from attempts built with carry (below)
@@ -157,7 +166,7 @@ class PlantStepper:
                     ) -> tuple[np.ndarray, np.ndarray, float, float]:
             nonlocal fresh
             try:
-                if start(chart, q, dq, PW):
+                if start(chart, q, dq, PW, kept):
                     return q, dq, inf, nan
                 out = stages(q, dq, h, forces, not fresh)
             except (NonFiniteError, np.linalg.LinAlgError, ValueError):

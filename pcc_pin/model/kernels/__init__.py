@@ -208,6 +208,7 @@ from .work import (  # noqa: E402
     START,
     TAU,
     buffer_size,
+    carry_size,
     plant_work,
     work_offsets,
 )
@@ -216,8 +217,8 @@ _timer.cancel()
 
 __all__ = ["LENGTH", "METHOD_ERROR_ORDER", "METHOD_NODES", "METHOD_STAGES", "METHODS",
            "NONFINITE", "NQX", "NS", "PHI_THETA", "PLANT_Y", "BUFFER", "PARAMS", "POINT",
-           "START", "TAU",
-           "buffer_size", "plant_work", "work_offsets", "PT_BELOW", "ROS2_GAMMA", "ROWS",
+           "START", "TAU", "buffer_size", "carry_size",
+           "plant_work", "work_offsets", "PT_BELOW", "ROS2_GAMMA", "ROWS",
            "SIZE", "TAIL", "THETA_XY", "XY_BELOW", "e_actuation_blocks", "e_clik", "e_control",
            "e_coriolis", "e_envelope", "e_estimate", "e_feedback",
            "e_read_frames", "k_clamp",

@@ -151,18 +151,24 @@ def _point(chart, method, i, q, v, h, buf, W1, zero):
     return -1 if k_inputs(chart, buf[o: o + m], buf[o + m: o + 2 * m], zero, W1) else 0
 
 
-@entry(_sig(_I, _V, _V, _V))
-def k_plant_start(chart, q, dq, PW):
+@entry(_sig(_I, _V, _V, _V, _V))
+def k_plant_start(chart, q, dq, PW, carry):
     """A step's start: the plant's work array ``PW`` (:func:`plant_work`) at ``(q, qd)``:
     its ``W`` at ``(q, qd, 0)`` (:func:`k_inputs`, whose status it returns: sizes and
-    finiteness of slots 0 and 1, the lengths), its ``q``, ``v`` copies of them."""
-    q, dq = unowned(q), unowned(dq)  # (arguments: alive through the call)
+    finiteness of slots 0 and 1, the lengths), its ``q``, ``v`` copies of them, its ``tau``
+    and the buffer's ``dID/dq``, ``dID/dqd`` from the plant's ``carry``
+    (:func:`~.work.carry_size`: ``PW`` may be shared by the plants of one engine)."""
+    q, dq, carry = unowned(q), unowned(dq), unowned(carry)  # (alive through the call)
     W, zero = part(PW, START), part(PW, ZERO)
     st = k_inputs(chart, q, dq, zero, W)
     if st:
         return st
     part(PW, STATE_Q)[:] = q
     part(PW, STATE_V)[:] = dq
+    m = q.size
+    part(PW, TAU)[:] = carry[:m]
+    o = _derivatives(m)
+    part(PW, BUFFER)[o: o + 2 * m * m] = carry[m: m + 2 * m * m]
     return 0
 
 
@@ -213,8 +219,8 @@ def _plant_stage(chart, method, q, v, tau, h, B, hb, P, ext, buf, piv, W1, zero,
     return _point(chart, method, 1, q, v, h, buf, W1, zero)
 
 
-@entry(_sig(_I, _I, _F, _V, _V, _V, _V, _V, _V))
-def e_plant_jacobian(chart, method, h, f, Rq1, Rv1, MT1, PW, ext):
+@entry(_sig(_I, _I, _F, _V, _V, _V, _V, _V, _V, _V))
+def e_plant_jacobian(chart, method, h, f, Rq1, Rv1, MT1, PW, carry, ext):
     """The plant's step matrix and first stage (``PCCPlant``; ``method`` the index of one of
     :data:`METHODS`, whose ``gamma`` is ``g`` below) from the plant's work array ``PW``
     (:func:`plant_work`, after :func:`k_plant_start` at ``(q, v)``; ``tau`` in it checked
@@ -233,7 +239,8 @@ def e_plant_jacobian(chart, method, h, f, Rq1, Rv1, MT1, PW, ext):
     and for the first, ``r = g f(y) = g (v, a)``, ``M a = A tau - C v - G - K q - D v``.
     Writes the buffer (:func:`buffer_size`: ``[LU of S | M | Q | Y | z_1 .. z_4 | dID/dq |
     dID/dqd | D]``, matrices row-major; ``Y = y + h a_21 z_1``, where the second stage
-    evaluates ``f``; ``dID/dq``, ``dID/dqd`` for :func:`e_plant_reuse`, ``D`` for
+    evaluates ``f``; ``dID/dq``, ``dID/dqd`` for :func:`e_plant_reuse`, also into the
+    plant's ``carry``, whence :func:`k_plant_start` restores them; ``D`` for
     :func:`e_plant_next`'s last stage), the pivots and ``W1`` at ``(Y_q, Y_v, 0)``
     (:func:`k_inputs`; status -1 if ``Y`` is not a state: not finite, or a length <= 0).
 
@@ -256,6 +263,7 @@ def e_plant_jacobian(chart, method, h, f, Rq1, Rv1, MT1, PW, ext):
     o = _derivatives(m)
     buf[o: o + mm] = shaped(Dq, (mm,))
     buf[o + mm: o + 2 * mm] = shaped(Dv, (mm,))
+    unowned(carry)[m: m + 2 * mm] = buf[o: o + 2 * mm]  # for later steps' reuse
     hb = T[:m]
     k_pullback(chart, q, f, W, hb)
     return _plant_stage(chart, method, q, v, tau, h, B, hb, P, ext, buf, piv, W1, zero, T[m:])

@@ -54,6 +54,16 @@ def work_offsets(chart: int, n: int, d: int) -> list[int]:
     return out
 
 
+def carry_size(m: int) -> int:
+    """Length of a plant's carry for ``m`` coordinates: ``[tau (m) | dID/dq | dID/dqd (m^2
+    each, row-major)]``, what a step hands on to the next (the moments of its period, the
+    inertial derivatives a later step may reuse). The rest of the work array
+    (:func:`plant_work`) is written within each step before it is read, so the plants of one
+    engine share one (``PlantStepper``): the arms of a vector environment then keep ~0.6 kB
+    each instead of ~10.5 kB in the caches (``scripts/bench_envs.py``)."""
+    return m + 2 * m * m
+
+
 @inline
 def part(PW, k):
     """Part ``k`` of a plant's work array (:data:`START`, ...), a view holding no reference
@@ -68,9 +78,10 @@ def plant_work(chart: int, W: np.ndarray, P: np.ndarray, n: int, d: int) -> np.n
     (:data:`START`, ...), the two work arrays copies of the arm's template ``W``, ``P`` its
     parameters (both fixed per arm); the buffer's last entry ``k_min``, the smallest positive
     diagonal entry of ``K`` (inf if none; of ``plant.velocity_error``), set once here; the
-    kernels write the rest (``plant.k_plant_start``: ``W``, ``q``, ``v``; the caller
-    ``tau``; ``zero`` stays zero; the scratch, written and read within a call, spares the
-    kernels' allocations, ~0.05 us each)."""
+    kernels write the rest (``plant.k_plant_start``: ``W``, ``q``, ``v``, and ``tau`` and
+    the derivatives from the plant's carry, :func:`carry_size`; ``zero`` stays zero; the
+    scratch, written and read within a call, spares the kernels' allocations, ~0.05 us
+    each)."""
     o = work_offsets(chart, n, d)
     PW = np.zeros(o[-1])
     PW[:HEADER] = o
