@@ -86,9 +86,9 @@ def fresh_share(plant, dt: float, periods: int = 300) -> float:  # noqa: ANN001
     stepper = plant._stepper
     stages, count = stepper._stages, [0, 0]
 
-    def counted(q, dq, h, forces, reuse):  # noqa: ANN001, ANN202
+    def counted(q, dq, h, forces, reuse, carry):  # noqa: ANN001, ANN202
         count[reuse] += 1
-        return stages(q, dq, h, forces, reuse)
+        return stages(q, dq, h, forces, reuse, carry)
 
     stepper._stages = counted
     try:

@@ -170,8 +170,9 @@ class Engine:
         #: The one-shot steps' ``PlantStepper`` (``ArmState.step``), made at the first.
         self.stepper = None
         #: The work array its ``PlantStepper``s share (``kernels.plant_work``), made at the
-        #: first.
+        #: first, and their stages bound to it, one per method (``stepper._bind``).
         self.plant_work = None
+        self.plant_stages = {}
         self.W2 = self.new_work()
         _, self.v2, self.a2 = self.views(self.W2)
 

@@ -13,14 +13,16 @@ from ..errors import InputError, NonFiniteError
 
 if TYPE_CHECKING:
     from .arm import SoftArm
+    from .engine import Engine
 
 #: External forces of a step: ``forces(q, qd, stage)`` (:class:`PlantStepper`).
 Forces = Callable[[np.ndarray, np.ndarray, int], np.ndarray]
 #: One attempted step: ``attempt(q, qd, h, forces=None) -> (q+, qd+, err, bend)``.
 Attempt = Callable[..., tuple[np.ndarray, np.ndarray, float, float]]
 #: The stages of one step from the state the work array holds: ``stages(q, qd, h, forces,
-#: reuse) -> (q+, qd+, err, bend)`` (:meth:`PlantStepper.step`).
-Stages = Callable[[np.ndarray, np.ndarray, float, Forces | None, bool],
+#: reuse, carry) -> (q+, qd+, err, bend)`` (:meth:`PlantStepper.step`; ``carry`` the
+#: stepper's, ``kernels.carry_size``).
+Stages = Callable[[np.ndarray, np.ndarray, float, Forces | None, bool, np.ndarray],
                   tuple[np.ndarray, np.ndarray, float, float]]
 
 
@@ -61,60 +63,15 @@ class PlantStepper:
         self.error_order = K.METHOD_ERROR_ORDER[self.method]
         if e.plant_work is None:
             e.plant_work = K.plant_work(e.chart_id, e.template, e.P, e.n, e.d)
-        self._PW = PW = e.plant_work
-        o = K.work_offsets(e.chart_id, e.n, e.d)
+        self._PW = e.plant_work
         self._carry = np.zeros(K.carry_size(e.m))
         self._tau = self._carry[: e.m]
         #: ``[fresh]``: whether the next attempt with ``carry`` takes the derivatives afresh.
         self._fresh = [True]
-        self._stages = self._bind(e.views(PW[o[K.START]: o[K.POINT]]),
-                                  e.views(PW[o[K.POINT]: o[K.PARAMS]]),
-                                  o[K.BUFFER] + K.PLANT_Y * e.m * e.m)
-
-    def _bind(self, start: tuple[np.ndarray, ...], point: tuple[np.ndarray, ...], o_y: int
-              ) -> Stages:
-        """The stages of a step (:data:`Stages`) with everything they read bound once: the
-        Pinocchio passes at the start's ``(xi, v, 0)`` (``start``: views of the work array's
-        ``W``) and at each later stage's point (``point``: of ``W1``; the point itself at
-        ``o_y``), the kernels between them (``Engine``'s flat views of ``Data``)."""
-        e, K, PW, carry, m = self._e, self._e.kernels, self._PW, self._carry, self._e.m
-        model, data, check = e.model, e.data, e.check
-        rnea, jacobians = pin.rnea, pin.computeJointJacobians
-        derivatives = pin.computeRNEADerivatives
-        first, reused, later = K.e_plant_jacobian, K.e_plant_reuse, K.e_plant_next
-        chart, method, n_stages = e.chart_id, self.method, K.METHOD_STAGES[self.method]
-        f, J1, Rq1, Rv1, MT1, none = e.tau, e.J1, e.Rq1, e.Rv1, e.MT1, e.none
-        xi, v, a = start
-        xi1, v1, a1 = point
-        Yq, Yv = PW[o_y: o_y + m], PW[o_y + m: o_y + 2 * m]
-        names, later_stages = ("q", "dq", "", "tau_a"), range(1, n_stages)
-        inf, nan, empty, size, m2 = math.inf, math.nan, np.empty, 2 * m + 2, 2 * m
-
-        def stages(q: np.ndarray, dq: np.ndarray, h: float, forces: Forces | None,
-                   reuse: bool) -> tuple[np.ndarray, np.ndarray, float, float]:
-            e.stamp += 1  # data.J and the placements are the step's from here on
-            ext = none if forces is None else forces(q, dq, 0)
-            if reuse:
-                rnea(model, data, xi, v, a)
-                jacobians(model, data, xi)
-                st = reused(chart, method, h, f, J1, PW, ext)
-            else:
-                derivatives(model, data, xi, v, a)
-                st = first(chart, method, h, f, Rq1, Rv1, MT1, PW, carry, ext)
-            if st:
-                if st > 0:
-                    check(st, names, (q, dq, None, self._tau))
-                return Yq.copy(), Yv.copy(), inf, nan  # a stage's point is not a state
-            out = empty(size)
-            for i in later_stages:
-                rnea(model, data, xi1, v1, a1)  # its result: data.tau, the view f
-                jacobians(model, data, xi1)
-                if forces is not None:
-                    ext = forces(Yq, Yv, i)
-                if later(chart, method, i, h, f, J1, PW, ext, out):
-                    return Yq.copy(), Yv.copy(), inf, nan
-            return out[:m], out[m: m2], out.item(m2), out.item(m2 + 1)
-        return stages
+        stages = e.plant_stages.get(self.method)
+        if stages is None:  # one per engine and method: its bindings stay in the caches
+            stages = e.plant_stages[self.method] = _bind(e, self.method)
+        self._stages = stages
 
     def step(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray, h: float,
              forces: Forces | None = None, reuse: bool = False
@@ -134,7 +91,7 @@ class PlantStepper:
         e.check(e.kernels.k_plant_start(e.chart_id, q, dq, self._PW, self._carry), ("q", "dq"),
                 (q, dq))
         self._fresh[0] = True  # the work array's derivatives are no attempts' from here on
-        return self._stages(q, dq, h, forces, reuse)
+        return self._stages(q, dq, h, forces, reuse, self._carry)
 
     def attempts(self, tau_a: object, tolerance: float = 0.0, carry: bool = False) -> Attempt:
         """``attempt(q, qd, h, forces=None)``: ``(q+, qd+, err, bend)`` after ``h`` [s] under
@@ -168,7 +125,7 @@ class PlantStepper:
             try:
                 if start(chart, q, dq, PW, kept):
                     return q, dq, inf, nan
-                out = stages(q, dq, h, forces, not fresh)
+                out = stages(q, dq, h, forces, not fresh, kept)
             except (NonFiniteError, np.linalg.LinAlgError, ValueError):
                 fresh = cell[0] = True
                 return q, dq, inf, nan
@@ -181,3 +138,51 @@ class PlantStepper:
         """The next attempt of :meth:`attempts` with ``carry`` takes the inertial derivatives
         afresh (a state, load or model set from outside)."""
         self._fresh[0] = True
+
+
+def _bind(e: Engine, method: int) -> Stages:
+    """The stages of a step (:data:`Stages`) of ``method`` (an index of
+    ``kernels.plant.METHODS``) on ``e``'s shared work array, with everything they read bound
+    once: the Pinocchio passes at the start's ``(xi, v, 0)`` (views of the work array's
+    ``W``) and at each later stage's point (of ``W1``; the point itself in the buffer's
+    ``Y``), the kernels between them (``Engine``'s flat views of ``Data``)."""
+    K, PW, m = e.kernels, e.plant_work, e.m
+    o = K.work_offsets(e.chart_id, e.n, e.d)
+    xi, v, a = e.views(PW[o[K.START]: o[K.POINT]])
+    xi1, v1, a1 = e.views(PW[o[K.POINT]: o[K.PARAMS]])
+    o_y = o[K.BUFFER] + K.PLANT_Y * m * m
+    model, data, check = e.model, e.data, e.check
+    rnea, jacobians = pin.rnea, pin.computeJointJacobians
+    derivatives = pin.computeRNEADerivatives
+    first, reused, later = K.e_plant_jacobian, K.e_plant_reuse, K.e_plant_next
+    chart, n_stages = e.chart_id, K.METHOD_STAGES[method]
+    f, J1, Rq1, Rv1, MT1, none = e.tau, e.J1, e.Rq1, e.Rv1, e.MT1, e.none
+    Yq, Yv = PW[o_y: o_y + m], PW[o_y + m: o_y + 2 * m]
+    names, later_stages = ("q", "dq", "", "tau_a"), range(1, n_stages)
+    inf, nan, empty, size, m2 = math.inf, math.nan, np.empty, 2 * m + 2, 2 * m
+
+    def stages(q: np.ndarray, dq: np.ndarray, h: float, forces: Forces | None,
+               reuse: bool, carry: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, float]:
+        e.stamp += 1  # data.J and the placements are the step's from here on
+        ext = none if forces is None else forces(q, dq, 0)
+        if reuse:
+            rnea(model, data, xi, v, a)
+            jacobians(model, data, xi)
+            st = reused(chart, method, h, f, J1, PW, ext)
+        else:
+            derivatives(model, data, xi, v, a)
+            st = first(chart, method, h, f, Rq1, Rv1, MT1, PW, carry, ext)
+        if st:
+            if st > 0:
+                check(st, names, (q, dq, None, carry[:m]))
+            return Yq.copy(), Yv.copy(), inf, nan  # a stage's point is not a state
+        out = empty(size)
+        for i in later_stages:
+            rnea(model, data, xi1, v1, a1)  # its result: data.tau, the view f
+            jacobians(model, data, xi1)
+            if forces is not None:
+                ext = forces(Yq, Yv, i)
+            if later(chart, method, i, h, f, J1, PW, ext, out):
+                return Yq.copy(), Yv.copy(), inf, nan
+        return out[:m], out[m: m2], out.item(m2), out.item(m2 + 1)
+    return stages
