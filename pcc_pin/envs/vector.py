@@ -58,6 +58,7 @@ class SoftArmVectorEnv(gym.vector.VectorEnv):
         d = first.observation_space.shape[0]
         self._obs = np.zeros((num_envs, d))  # each arm observes into its row (its _obs)
         self._actions = np.zeros(self.action_space.shape)  # clipped, one row per arm
+        self._rows = list(self._actions)  # its rows' views, each arm's action
         self._rewards = np.zeros(num_envs)
         self._terminated = np.zeros(num_envs, bool)
         self._truncated = np.zeros(num_envs, bool)
@@ -92,37 +93,42 @@ class SoftArmVectorEnv(gym.vector.VectorEnv):
         if not all_finite(a):  # every row checked and clipped at once, before any step
             raise NonFiniteError("actions hold NaN or inf")
         np.minimum(np.maximum(a, self._lo, out=self._actions), self._hi, out=self._actions)
-        n = self.num_envs
-        rewards, terminated, truncated = [0.0] * n, [False] * n, [False] * n
-        errors = [0.0] * n
+        n, envs, rows = self.num_envs, self.envs, self._rows
         diverged: list[str | None] | None = None
-        done = self._done.tolist()
         # every arm's plant period first, then every arm's observation (SoftArmEnv._act,
-        # _outcome): the same arithmetic per arm, each half's code warm from arm to arm
-        acts = [None if d else env._act(action)
-                for env, d, action in zip(self.envs, done, self._actions)]
-        for i, (env, d, action, row) in enumerate(zip(self.envs, done, self._actions,
-                                                      self._obs)):
-            env._obs = row  # the arm observes into its row of the batch
-            if d:
-                _, info = env.reset()  # the arm wrote its row of _obs
-                errors[i] = info["tip_error"]
-            else:
-                (rewards[i], terminated[i], truncated[i], errors[i],
-                 reason) = env._outcome(action, acts[i])
-                if reason is not None:
-                    if diverged is None:
-                        diverged = [None] * n
-                    diverged[i] = reason
+        # _outcome; each arm observes into its row of the batch, its _obs since reset): the
+        # same arithmetic per arm, each half's code warm from arm to arm
+        if not self._done.any():  # no arm resets: the halves as two comprehensions
+            acts = [env._act(action) for env, action in zip(envs, rows)]
+            rewards, terminated, truncated, errors, reasons = zip(*[
+                env._outcome(action, act) for env, action, act in zip(envs, rows, acts)])
+            if reasons.count(None) != n:
+                diverged = list(reasons)
+        else:
+            rewards, terminated, truncated = [0.0] * n, [False] * n, [False] * n
+            errors = [0.0] * n
+            done = self._done.tolist()
+            acts = [None if d else env._act(action) for env, d, action in zip(envs, done, rows)]
+            for i, (env, d, action) in enumerate(zip(envs, done, rows)):
+                if d:
+                    _, info = env.reset()  # the arm wrote its row of _obs
+                    errors[i] = info["tip_error"]
+                else:
+                    (rewards[i], terminated[i], truncated[i], errors[i],
+                     reason) = env._outcome(action, acts[i])
+                    if reason is not None:
+                        if diverged is None:
+                            diverged = [None] * n
+                        diverged[i] = reason
         self._rewards[:] = rewards
         self._terminated[:] = terminated
         self._truncated[:] = truncated
         self._done = self._terminated | self._truncated
         infos: dict = {"tip_error": np.array(errors), "_tip_error": np.ones(n, bool)}
         if diverged is not None:
-            reasons = np.empty(n, dtype=object)
-            reasons[:] = diverged
-            infos["diverged"], infos["_diverged"] = reasons, reasons != None  # noqa: E711
+            why = np.empty(n, dtype=object)
+            why[:] = diverged
+            infos["diverged"], infos["_diverged"] = why, why != None  # noqa: E711
         return (self._obs.copy(), self._rewards.copy(), self._terminated.copy(),
                 self._truncated.copy(), infos)
 
