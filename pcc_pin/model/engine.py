@@ -173,6 +173,8 @@ class Engine:
         #: first, and their stages bound to it, one per method (``stepper._bind``).
         self.plant_work = None
         self.plant_stages = {}
+        #: The work arrays its ``ControlWorkspace``s share, made at the first.
+        self.control_work = None
         self.W2 = self.new_work()
         _, self.v2, self.a2 = self.views(self.W2)
 

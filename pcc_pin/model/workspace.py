@@ -1,8 +1,11 @@
 """The model's side of the control layer's per-tick maths: eq. (17) around the feed-forward's
 two RNEAs and the CLIK step (21) around the tip's Jacobian and bias acceleration.
 
-A :class:`ControlWorkspace` holds work arrays of its own on one arm in ``theta_xy`` (where the
-controller and the IK run, whatever the arm's coordinates), runs the Pinocchio passes on the
+A :class:`ControlWorkspace` works on one arm in ``theta_xy`` (where the controller and the
+IK run, whatever the arm's coordinates) in work arrays that every workspace of the arm's
+engine shares (each call writes them before it reads them, as it does the engine's ``Data``:
+so the controllers and IKs of many arms of one model, a vector environment's, keep none of
+their own in the caches), runs the Pinocchio passes on the
 arm's ``Data`` itself, noting each pass (the arm's :class:`ArmState` objects stay valid), and
 hands them, with the control layer's gains and targets, to the compiled step
 (:mod:`pcc_pin.model.kernels.control`) in the same call: the control layer never touches the
@@ -45,17 +48,17 @@ class ControlWorkspace:
         self.arm = arm.with_coordinates("theta_xy")
         e = self.arm._engine
         self._e = e
-        self._W, self._W2 = e.new_work(), e.new_work()
-        self._views, self._views2 = e.views(self._W), e.views(self._W2)
         m = e.m
+        if e.control_work is None:
+            W, W2 = e.new_work(), e.new_work()
+            e.control_work = (W, W2, e.views(W), e.views(W2), np.empty(5 * m), np.zeros(m))
+        self._W, self._W2, self._views, self._views2, self._C, self._zero = e.control_work
         # the hot path's objects, bound once (the engine's model, Data, kernels)
         self._model, self._model0, self._data = e.model, e.model0, e.data
         self._k_inputs = e.kernels.k_inputs
         self._k_control_inputs = e.kernels.k_control_inputs
         self._e_control, self._e_clik = e.kernels.e_control, e.kernels.e_clik
         self._e_modal = e.kernels.e_modal_control
-        self._C = np.empty(5 * m)
-        self._zero = np.zeros(m)
         self._m, self._J1, self._tip_frame = m, e.J1, e.tip_frame
 
     def vector(self, x: object, name: str) -> np.ndarray:
