@@ -1,13 +1,17 @@
 """Many arms stepped in one call: a gymnasium ``VectorEnv`` over :class:`SoftArmEnv` copies.
 
 Each arm is its own plant (the plants' steps are compiled kernels around Pinocchio calls on
-one model each, so the arms advance one after another); what the native vector environment
-saves against ``gymnasium.vector.SyncVectorEnv`` is the per-arm bookkeeping around them: no
-wrappers, the actions checked and clipped once for all arms (into one preallocated array,
-each arm stepping on its row), each arm's observation written by the arm itself into its row
-of one preallocated ``(N, d)`` array (no copy per arm), no per-arm ``info`` dictionary (the
-arms hand back their tip errors and reasons as values) and one info array per key instead of
-a merge of N dictionaries. ``scripts/bench_envs.py`` measures the difference.
+one model each, so the arms advance one after another). With a preset arm all arms share one
+model (one engine): its Pinocchio ``Data``, the plants' step work array and bound stages
+(``PlantStepper``: each plant keeps only its carry, ~0.6 kB) and the controllers' and IKs'
+work arrays (``ControlWorkspace``), so that many arms' state stays in a core's caches nearly
+as one arm's does. What the native vector environment saves against
+``gymnasium.vector.SyncVectorEnv`` is the per-arm bookkeeping around them: no wrappers, the
+actions checked and clipped once for all arms (into one preallocated array, each arm stepping
+on its row), each arm's observation written by the arm itself into its row of one
+preallocated ``(N, d)`` array (no copy per arm), no per-arm ``info`` dictionary (the arms
+hand back their tip errors and reasons as values) and one info array per key instead of a
+merge of N dictionaries. ``scripts/bench_envs.py`` measures the difference.
 
 Autoreset follows gymnasium's default ``NEXT_STEP`` mode: the step after an arm's episode
 ended resets that arm (its reward 0, not terminated nor truncated) and returns its first
