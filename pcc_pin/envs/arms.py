@@ -14,10 +14,12 @@ that moment: the two action modes have the same authority.
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
 
+from ..control.controller import PccController
 from ..control.ik import THETA_MAX
 from ..errors import InputError
 from ..hardware.valves import ChamberLayout
@@ -32,6 +34,22 @@ from ..studies.spec import RunSpec
 #: The plants an environment can run on (``"pcc"``: :class:`~pcc_pin.sim.PCCPlant`,
 #: ``"discretized"``: :class:`~pcc_pin.sim.DiscretizedArm`).
 PLANTS = ("pcc", "discretized")
+
+
+#: The residual mode's controllers, one per arm and rate (:func:`paper_controller`).
+_PAPER: weakref.WeakValueDictionary = weakref.WeakValueDictionary()
+
+
+def paper_controller(arm: SoftArm, rate_hz: float) -> PccController:
+    """Eq. (17) alone (``feedback="paper"``: no integral, no modal law, so no state between
+    ticks) for ``arm`` at ``rate_hz`` [Hz], one for all environments of that arm object: the
+    arms of a vector environment share it (and its constants stay in the caches). Kept while
+    an environment holds it (it holds the arm, so the key's ``id`` is not reused meanwhile)."""
+    key = (id(arm), float(rate_hz))
+    controller = _PAPER.get(key)
+    if controller is None or controller.arm is not arm:
+        controller = _PAPER[key] = PccController(arm, rate_hz=rate_hz, feedback="paper")
+    return controller
 
 
 def moment_bound(arm: SoftArm) -> np.ndarray:

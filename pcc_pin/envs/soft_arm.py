@@ -86,7 +86,7 @@ from ..hardware.valves import ChamberLayout
 from ..model.arm import SoftArm
 from ..studies.grids import ArmRanges
 from ..validation import all_finite
-from .arms import ArmSource, default_layout, moment_bound, ranges_bound
+from .arms import ArmSource, default_layout, moment_bound, paper_controller, ranges_bound
 from .tasks import TASKS, Reach, Track
 
 ACTIONS = ("moments", "pressures")
@@ -231,7 +231,7 @@ class SoftArmEnv(gym.Env):
             self._own_bound = (self._bound.tobytes() == self._a_hi.tobytes()
                                and self._low.tobytes() == self._a_lo.tobytes())
             # the residual is learnt on (17) alone (feedback="paper": stateless, no integral)
-            self._controller = (PccController(arm, rate_hz=self.rate_hz, feedback="paper")
+            self._controller = (paper_controller(arm, self.rate_hz)
                                 if self.residual else None)
             self._ik = TipIK(arm) if self.residual else None
             self._estimator = ConfigurationEstimator(arm.n_segments, "theta_xy")
