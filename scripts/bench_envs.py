@@ -86,9 +86,9 @@ def fresh_share(plant, dt: float, periods: int = 300) -> float:  # noqa: ANN001
     stepper = plant._stepper
     stages, count = stepper._stages, [0, 0]
 
-    def counted(q, dq, h, forces, reuse):  # noqa: ANN001, ANN202
+    def counted(q, dq, h, forces, reuse, carry):  # noqa: ANN001, ANN202
         count[reuse] += 1
-        return stages(q, dq, h, forces, reuse)
+        return stages(q, dq, h, forces, reuse, carry)
 
     stepper._stages = counted
     try:
@@ -306,9 +306,9 @@ def main() -> None:
         stepper.attempts(plant.tau_a)  # the moments into the work array
         o = K.work_offsets(e.chart_id, e.n, e.d)
         xi, vs, acc = e.views(PW[o[K.START]: o[K.POINT]])
-        ks = cpu_us(lambda: K.k_plant_start(e.chart_id, q, v, PW), s)
+        ks = cpu_us(lambda: K.k_plant_start(e.chart_id, q, v, PW, stepper._carry), s)
         pin.computeRNEADerivatives(e.model, e.data, xi, vs, acc)
-        jac = (e.chart_id, method, 1e-3, e.tau, e.Rq1, e.Rv1, e.MT1, PW, e.none)
+        jac = (e.chart_id, method, 1e-3, e.tau, e.Rq1, e.Rv1, e.MT1, PW, stepper._carry, e.none)
         kj = cpu_us(lambda: K.e_plant_jacobian(*jac), s)
         pin.rnea(e.model, e.data, xi, vs, acc)
         pin.computeJointJacobians(e.model, e.data, xi)

@@ -1,13 +1,17 @@
 """Many arms stepped in one call: a gymnasium ``VectorEnv`` over :class:`SoftArmEnv` copies.
 
 Each arm is its own plant (the plants' steps are compiled kernels around Pinocchio calls on
-one model each, so the arms advance one after another); what the native vector environment
-saves against ``gymnasium.vector.SyncVectorEnv`` is the per-arm bookkeeping around them: no
-wrappers, the actions checked and clipped once for all arms (into one preallocated array,
-each arm stepping on its row), each arm's observation written by the arm itself into its row
-of one preallocated ``(N, d)`` array (no copy per arm), no per-arm ``info`` dictionary (the
-arms hand back their tip errors and reasons as values) and one info array per key instead of
-a merge of N dictionaries. ``scripts/bench_envs.py`` measures the difference.
+one model each, so the arms advance one after another). With a preset arm all arms share one
+model (one engine): its Pinocchio ``Data``, the plants' step work array and bound stages
+(``PlantStepper``: each plant keeps only its carry, ~0.6 kB) and the controllers' and IKs'
+work arrays (``ControlWorkspace``), so that many arms' state stays in a core's caches nearly
+as one arm's does. What the native vector environment saves against
+``gymnasium.vector.SyncVectorEnv`` is the per-arm bookkeeping around them: no wrappers, the
+actions checked and clipped once for all arms (into one preallocated array, each arm stepping
+on its row), each arm's observation written by the arm itself into its row of one
+preallocated ``(N, d)`` array (no copy per arm), no per-arm ``info`` dictionary (the arms
+hand back their tip errors and reasons as values) and one info array per key instead of a
+merge of N dictionaries. ``scripts/bench_envs.py`` measures the difference.
 
 Autoreset follows gymnasium's default ``NEXT_STEP`` mode: the step after an arm's episode
 ended resets that arm (its reward 0, not terminated nor truncated) and returns its first
@@ -58,6 +62,7 @@ class SoftArmVectorEnv(gym.vector.VectorEnv):
         d = first.observation_space.shape[0]
         self._obs = np.zeros((num_envs, d))  # each arm observes into its row (its _obs)
         self._actions = np.zeros(self.action_space.shape)  # clipped, one row per arm
+        self._rows = list(self._actions)  # its rows' views, each arm's action
         self._rewards = np.zeros(num_envs)
         self._terminated = np.zeros(num_envs, bool)
         self._truncated = np.zeros(num_envs, bool)
@@ -92,37 +97,42 @@ class SoftArmVectorEnv(gym.vector.VectorEnv):
         if not all_finite(a):  # every row checked and clipped at once, before any step
             raise NonFiniteError("actions hold NaN or inf")
         np.minimum(np.maximum(a, self._lo, out=self._actions), self._hi, out=self._actions)
-        n = self.num_envs
-        rewards, terminated, truncated = [0.0] * n, [False] * n, [False] * n
-        errors = [0.0] * n
+        n, envs, rows = self.num_envs, self.envs, self._rows
         diverged: list[str | None] | None = None
-        done = self._done.tolist()
         # every arm's plant period first, then every arm's observation (SoftArmEnv._act,
-        # _outcome): the same arithmetic per arm, each half's code warm from arm to arm
-        acts = [None if d else env._act(action)
-                for env, d, action in zip(self.envs, done, self._actions)]
-        for i, (env, d, action, row) in enumerate(zip(self.envs, done, self._actions,
-                                                      self._obs)):
-            env._obs = row  # the arm observes into its row of the batch
-            if d:
-                _, info = env.reset()  # the arm wrote its row of _obs
-                errors[i] = info["tip_error"]
-            else:
-                (rewards[i], terminated[i], truncated[i], errors[i],
-                 reason) = env._outcome(action, acts[i])
-                if reason is not None:
-                    if diverged is None:
-                        diverged = [None] * n
-                    diverged[i] = reason
+        # _outcome; each arm observes into its row of the batch, its _obs since reset): the
+        # same arithmetic per arm, each half's code warm from arm to arm
+        if not self._done.any():  # no arm resets: the halves as two comprehensions
+            acts = [env._act(action) for env, action in zip(envs, rows)]
+            rewards, terminated, truncated, errors, reasons = zip(*[
+                env._outcome(action, act) for env, action, act in zip(envs, rows, acts)])
+            if reasons.count(None) != n:
+                diverged = list(reasons)
+        else:
+            rewards, terminated, truncated = [0.0] * n, [False] * n, [False] * n
+            errors = [0.0] * n
+            done = self._done.tolist()
+            acts = [None if d else env._act(action) for env, d, action in zip(envs, done, rows)]
+            for i, (env, d, action) in enumerate(zip(envs, done, rows)):
+                if d:
+                    _, info = env.reset()  # the arm wrote its row of _obs
+                    errors[i] = info["tip_error"]
+                else:
+                    (rewards[i], terminated[i], truncated[i], errors[i],
+                     reason) = env._outcome(action, acts[i])
+                    if reason is not None:
+                        if diverged is None:
+                            diverged = [None] * n
+                        diverged[i] = reason
         self._rewards[:] = rewards
         self._terminated[:] = terminated
         self._truncated[:] = truncated
         self._done = self._terminated | self._truncated
         infos: dict = {"tip_error": np.array(errors), "_tip_error": np.ones(n, bool)}
         if diverged is not None:
-            reasons = np.empty(n, dtype=object)
-            reasons[:] = diverged
-            infos["diverged"], infos["_diverged"] = reasons, reasons != None  # noqa: E711
+            why = np.empty(n, dtype=object)
+            why[:] = diverged
+            infos["diverged"], infos["_diverged"] = why, why != None  # noqa: E711
         return (self._obs.copy(), self._rewards.copy(), self._terminated.copy(),
                 self._truncated.copy(), infos)
 
