@@ -17,20 +17,19 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from .errors import ConfigError
 from .hardware.tomltext import dumps
-from .identification.quasi_static import CurvatureMap, fit_curvature_map
-from .identification.recording_io import (
-    RestCalibration,
-    calibrate_rest,
-    load_recording,
-)
-from .identification.tendon_fit import rms_per_body
 from .validation import output_file, tomllib
+
+if TYPE_CHECKING:
+    from .identification.quasi_static import CurvatureMap
+
+# The identification layer (scipy.signal, ~0.5 s) is imported by the commands that fit or
+# predict, not by the CLI's parser, which every `pcc-pin` process builds.
 
 __all__ = ["add_predict_parser", "main_identify_recording", "main_predict", "nominal_lengths"]
 
@@ -63,6 +62,10 @@ def main_identify_recording(config: str | None, output: str | None, train: int |
     """Fit and print the quasi-static arm; write it to ``output`` (TOML) if given."""
     if not config:
         raise ConfigError("identify needs a rig configuration (.toml) or --recording MAP.toml")
+    from .identification.quasi_static import fit_curvature_map
+    from .identification.recording_io import calibrate_rest, load_recording
+    from .identification.tendon_fit import rms_per_body
+
     rec = load_recording(config)
     if rec.rest is None:
         raise ConfigError(f"{config}: [recording] rest must name a rest recording (the base "
@@ -87,6 +90,9 @@ def main_identify_recording(config: str | None, output: str | None, train: int |
 
 
 def _load_arm(path: str) -> CurvatureMap:
+    from .identification.quasi_static import CurvatureMap
+    from .identification.recording_io import RestCalibration
+
     p = Path(path)
     if not p.is_file():
         raise ConfigError(f"--arm {path!r} does not exist")
@@ -103,6 +109,9 @@ def _load_arm(path: str) -> CurvatureMap:
 
 def main_predict(arm: str, config: str, output: str | None = None) -> int:
     """Predict ``config``'s bodies from its inputs through ``arm``; print, plot."""
+    from .identification.recording_io import load_recording
+    from .identification.tendon_fit import rms_per_body
+
     fit = _load_arm(arm)
     rec = load_recording(config)
     if rec.inputs.shape[1] != fit.M.shape[1] or rec.positions.shape[1] != len(fit.lengths):
