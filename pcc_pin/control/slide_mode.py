@@ -84,8 +84,9 @@ to 1.6 %, 1798180339 arm 4 0.36 -> 1.42; not analysed), but
 On the impedance-weighted row (``normal_row``, ``W = D + K_O B``; without -> with, touch-down
 peaks within 0.001 N alike): 1798180339 arm 3 30.55 -> 3.05 % (the same stick-slip), arm 4
 0.46 -> 0.31; 1798155996 arm 4 1.75 -> 1.44; 1798180346 arm 2 12.74 -> 10.85 %, off;
-``press_and_slide.py`` 1.16x, 2.74 % (both coordinate sets; 2.75 % without, as recorded in the
-README), discretized 1.00x, 8.57 % (8.55 %).
+``press_and_slide.py`` 1.16x, 2.74 % (both coordinate sets; 2.75 % without), discretized 1.00x,
+8.57 % (8.55 %); on the law since (the settling integral held in contact, the friction's
+feed-forward on the observer's ``f_n``) 1.16x, 2.23 % and 0.99x, 8.57 % (README).
 Tried: the force ``M R Gamma^-1 f`` on the tip force ``f = -w_D Gamma_T a`` (``Gamma_T``
 Gamma's tangential block): 2.72 % on 1798180339 arm 3, but 1798165029 arm 4 and 1798180346
 arm 2 diverged (6.46 s, 6.56 s: ``Gamma^-1`` amplified its near-zero direction) and 1798155996
