@@ -325,6 +325,10 @@ def test_controller_feedback_keys() -> None:
     np.testing.assert_allclose(cfg.controller.kd, PAPER_KD)
     assert cfg.make_controller().law is None
     assert describe_controller(cfg.controller).startswith("controller: (17) alone; spectral")
+    raw["controller"].update(kind="policy", policy="reach_policy.npz")
+    assert describe_controller(parse_config(raw).controller).startswith(
+        "controller: (17) + the learned residual reach_policy.npz; spectral")
+    del raw["controller"]["kind"], raw["controller"]["policy"]
     raw["controller"]["bandwidth"] = 5.0
     with pytest.raises(ConfigError, match=r"^controller\.bandwidth: only with"):
         parse_config(raw)

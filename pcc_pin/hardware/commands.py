@@ -106,11 +106,14 @@ def main_run(config_path: str | Path, dry_run: bool = False, duration: float | N
 
 
 def describe_controller(c: ControllerConfig) -> str:
-    """One line: the feedback, its bandwidth and the checked loop's figures."""
-    law = ("(17) alone" if c.feedback == "paper" else
+    """One line: the feedback, its bandwidth, the learned residual if any and the checked
+    loop's figures (of the loop without the residual)."""
+    law = ("(17)" + (" alone" if c.policy is None else "") if c.feedback == "paper" else
            f"(17) + modal law, bandwidth {c.bandwidth:.3g} rad/s")
     if c.integral_time is not None:
         law += f", integral action tau_I {c.integral_time:.3g} s"
+    if c.policy is not None:  # the figures are the loop's without it: a policy has none
+        law += f" + the learned residual {c.policy}"
     return f"controller: {law}; {c.figures}"
 
 
