@@ -145,6 +145,7 @@ from .press_check import (
     ik_postures,
     impedance_inverse,
     normal_inverse,
+    normal_row,
 )
 from .slide_mode import slide_damping
 from .trajectories import Reference, blend, smooth_step
@@ -341,8 +342,7 @@ class HybridForceControl:
         F_d = float(task.force(tt))
         if not self._force_mode and contact and F_d > 0.0:
             s0 = self._xy.evaluate(est.c)
-            W0inv = impedance_inverse(s0.D, s0.B, self.observer.bandwidth)
-            r0 = normal_inverse(s0.J, W0inv, n)  # before any work
+            r0 = normal_row(s0.J, s0.D, s0.B, n, self.observer.bandwidth)  # before any work
             self._force_mode, self._t_touch, self._F_touch, self._F_I = True, tt, fn, 0.0
             self._touching = True
             Jn = n @ s0.J
@@ -385,7 +385,7 @@ class HybridForceControl:
         F_cmd = 0.0
         if self._force_mode:
             ramp = smooth_step((tt - self._t_touch) / self.ramp_time)[0]
-            F_cmd = self._force_law(ramp, dt, F_d, fn)[1]
+            F_cmd = self._force_law(ramp, dt, F_d, fn)
             # the baseline's load is the arm's to carry too: the identity holds the total
             tau = self._split(est.c, est.dc, est.dc, tau,
                               -F_cmd - float(n @ self._baseline)
@@ -408,15 +408,15 @@ class HybridForceControl:
         """Whether the target ``x`` [m] is above the touching level (the tare follows there)."""
         return self.task.level is None or float(self.task.normal @ x) > self.task.level
 
-    def _force_law(self, s: float, dt: float, F_d: float, fn: float) -> tuple[float, float]:
-        """``(F_r, F_cmd)`` [N] (module docstring) at the ramp's ``s`` (0 at touch-down, 1
-        after ``ramp_time``)."""
+    def _force_law(self, s: float, dt: float, F_d: float, fn: float) -> float:
+        """``F_cmd`` [N] (module docstring) at the ramp's ``s`` (0 at touch-down, 1 after
+        ``ramp_time``)."""
         F_r = self._F_touch + s * (F_d - self._F_touch)
         cap = INTEGRAL_SHARE * F_r
         _, k_i, k_f = self._gains
         if self._touching:  # out of contact nothing is measured to integrate
             self._F_I = min(max(self._F_I + dt * k_i * (F_r - fn), -cap), cap)
-        return F_r, F_r + self._F_I + k_f * (F_r - fn)
+        return F_r + self._F_I + k_f * (F_r - fn)
 
     def _split(self, c: np.ndarray, dc: np.ndarray, dc_t: np.ndarray, tau: np.ndarray,
                phi: float, cap: float, mode: float = 0.0, friction: np.ndarray | None = None,
