@@ -20,9 +20,11 @@ demo: install
 docs: install
 	$(PY) -m sphinx -b html -W --keep-going -q docs docs/_build/html
 
+# the suite on every core (pytest-xdist; one test file per worker at a time, so a file's
+# module fixtures, servers and emulators are set up once): ~4 min on 2 cores, ~8 alone
 test: install docs
 	$(VENV)/bin/ruff check pcc_pin tests scripts examples
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n auto --dist loadfile
 
 bench: install
 	$(PY) scripts/bench_dynamics.py
