@@ -1,5 +1,4 @@
-"""The ``pcc-pin`` command line: build URDF, simulate, view, plot, run on hardware, identify,
-run studies.
+"""The ``pcc-pin`` command line: URDF, simulate, view, plot, run on hardware, identify, studies.
 
 Every failure is one line on stderr (``pcc-pin: error: ...``) and a non-zero exit status.
 """
@@ -188,8 +187,7 @@ def _cmd_mocap_calibrate(args: argparse.Namespace) -> int:
     from .hardware.signals import deferred_signals
 
     with deferred_signals(restore=not args.console) as stop:
-        return main_mocap_calibrate(args.config, args.output, duration=args.duration,
-                                    stop=stop)
+        return main_mocap_calibrate(args.config, args.output, duration=args.duration, stop=stop)
 
 
 def _cmd_plot(args: argparse.Namespace) -> int:
@@ -245,7 +243,6 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
     if not 0.0 < args.duration < float("inf"):
         raise PccPinError(f"--duration: expected a finite number > 0 [s], got {args.duration}")
-
     run_demo(args.out, duration=args.duration, coordinates=args.coordinates, html=not args.no_html)
     return 0
 
@@ -423,7 +420,9 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     try:
-        args = parser.parse_args(argv)
+        args, extra = parser.parse_known_args(argv)
+        if extra:  # named by its subcommand, as the subcommands' own errors are
+            return _fail(f"{args.command}: unrecognized arguments: {' '.join(extra)}")
         args.console = argv is None  # the console script: the process ends with the command
         return int(args.func(args) or 0)
     except SystemExit as exc:
