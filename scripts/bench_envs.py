@@ -400,9 +400,18 @@ def main() -> None:
     print(f"| gymnasium AsyncVectorEnv, 2 arms in 2 processes | "
           f"{2 * calls / max(children_cpu() - c0, 1e-9):.0f} (together "
           f"{2 * calls / wall_a:.0f} env steps/s of wall time) | |")
-    best = max(rate for _, rate in rows)
-    print(f"\nbest: {best:.0f} env steps/s per core, plant {args.plant} ({mode}), zero "
-          f"actions (target >= {TARGET:g}): {'met' if best >= TARGET else 'MISSED'}")
+    # issue 25's two figures, read off their own rows (not the best row of the table)
+    rate = dict(rows)
+    one, many = rate["SoftArmEnv, 1 arm, moments"], rate["SoftArmVectorEnv, 64 arms, moments"]
+    print(f"\n1 arm, moments: {one:.0f} env steps/s per core, plant {args.plant} ({mode}), zero "
+          f"actions (target >= {TARGET:g}): {'met' if one >= TARGET else 'MISSED'}")
+    for kind in ("moments", "residual (eq. 17 + a)"):
+        ratio = (rate[f"SoftArmVectorEnv, 64 arms, {kind}"]
+                 / rate[f"SoftArmEnv, 1 arm, {kind}"])
+        print(f"64 arms against 1 arm, {kind}: {ratio:.2f} (target >= 1): "
+              f"{'met' if ratio >= 1.0 else 'MISSED'}")
+    print(f"64 arms, moments: {many:.0f} env steps/s per core (>= {TARGET:g}: "
+          f"{'met' if many >= TARGET else 'MISSED'})")
 
 
 if __name__ == "__main__":
