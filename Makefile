@@ -21,10 +21,12 @@ docs: install
 	$(PY) -m sphinx -b html -W --keep-going -q docs docs/_build/html
 
 # the suite on every core (pytest-xdist; one test file per worker at a time, so a file's
-# module fixtures, servers and emulators are set up once): ~4 min on 2 cores, ~8 alone
+# module fixtures are set up once), then alone the tests with wall-clock deadlines (servers,
+# emulators, watchdogs, timers: a fully loaded machine would miss them, not the code)
 test: install docs
 	$(VENV)/bin/ruff check pcc_pin tests scripts examples
-	$(PY) -m pytest -q -n auto --dist loadfile
+	$(PY) -m pytest -q -n auto --dist loadfile -m "not wallclock"
+	$(PY) -m pytest -q -m wallclock
 
 bench: install
 	$(PY) scripts/bench_dynamics.py

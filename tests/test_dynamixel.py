@@ -26,6 +26,9 @@ pytest.importorskip("dynamixel_sdk")
 from pcc_pin.errors import HardwareError, NonFiniteError, ParameterError  # noqa: E402
 from pcc_pin.hardware.motors.dynamixel import DynamixelMotors  # noqa: E402
 
+# wall-clock deadlines (servers, subprocesses, timers): make test runs these files alone
+pytestmark = pytest.mark.wallclock
+
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 IDS = [3, 7, 11, 12, 20, 21]

@@ -28,6 +28,9 @@ from pcc_pin.hardware.lock import BusLock  # noqa: E402
 from pcc_pin.hardware.motors import dynamixel  # noqa: E402
 from pcc_pin.hardware.motors.dynamixel import DynamixelMotors  # noqa: E402
 
+# wall-clock deadlines (servers, subprocesses, timers): make test runs these files alone
+pytestmark = pytest.mark.wallclock
+
 BOUND = 5.0  # [s] from the kill to the last servo relaxed (a loaded machine: generous)
 LIMIT = 1.0  # [rad] the owner's limits
 N_LIM = int(np.floor(LIMIT / (2 * math.pi / 4096)))  # [ticks]

@@ -18,6 +18,9 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
 import fault_campaign  # noqa: E402
 
+# wall-clock deadlines (servers, subprocesses, timers): make test runs these files alone
+pytestmark = pytest.mark.wallclock
+
 QUICK = [f for f in fault_campaign.faults() if f.quick]
 
 

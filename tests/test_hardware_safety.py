@@ -39,6 +39,9 @@ from pcc_pin.hardware.watchdog import FrameCheck, Limits
 from pcc_pin.model.arm import SoftArm
 from pcc_pin.sim import PCCPlant
 
+# wall-clock deadlines (servers, subprocesses, timers): make test runs these files alone
+pytestmark = pytest.mark.wallclock
+
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 TIMEOUT = 0.3  # [s] Modbus client timeout
 MARGIN = 5.0  # [s] scheduling slack on a loaded machine (bounds tell a stop from a hang)

@@ -26,6 +26,9 @@ from pcc_pin.hardware.mocap import MotionCaptureFrames, quaternions_to_transform
 from pcc_pin.hardware.watchdog import FrameCheck
 from pcc_pin.model.presets import hanging_base
 
+# wall-clock deadlines (servers, subprocesses, timers): make test runs these files alone
+pytestmark = pytest.mark.wallclock
+
 needs_mc = pytest.mark.skipif(importlib.util.find_spec("motioncapture") is None,
                               reason="needs the motioncapture package (pip install "
                               "'pcc-pin[mocap]')")

@@ -14,6 +14,9 @@ from modbus_server import TerminalServer
 from pcc_pin.errors import HardwareError, NonFiniteError, ParameterError
 from pcc_pin.hardware.valves import ModbusValves, check_valves
 
+# wall-clock deadlines (servers, subprocesses, timers): make test runs these files alone
+pytestmark = pytest.mark.wallclock
+
 TIMEOUT = 0.3  # [s] client timeout used throughout
 # [s] scheduling slack on top of it, for a loaded machine: the bounds still tell our timeout
 # from pymodbus' own (3 s, 3 retries: 9 s and more) and from a hang; the times themselves:

@@ -25,6 +25,9 @@ from pcc_pin.studies import ArmSpec, Perturbation, RunSpec, gain_grid, monte_car
 from pcc_pin.studies.grids import HANGING
 from pcc_pin.studies.run import run_one
 
+# wall-clock deadlines (servers, subprocesses, timers): make test runs these files alone
+pytestmark = pytest.mark.wallclock
+
 ARM = ArmSpec(n_segments=2, length=0.25, mass=0.25, stiffness=2.0, damping=0.5, base=HANGING)
 ALLOWED_FAILURES = 1
 BASE = RunSpec(arm=ARM, plant="pcc", reference="posture", duration=0.3, rate_hz=1000.0)

@@ -20,6 +20,9 @@ from pcc_pin.cli import main
 from pcc_pin.studies import ArmRanges, ArmSpec, gain_map, monte_carlo, robustness
 from pcc_pin.studies.grids import HANGING
 
+# wall-clock deadlines (servers, subprocesses, timers): make test runs these files alone
+pytestmark = pytest.mark.wallclock
+
 ARM = ArmSpec(n_segments=2, length=0.25, mass=0.25, stiffness=2.0, damping=0.5, base=HANGING)
 PNG = b"\x89PNG\r\n\x1a\n"
 CUSTOM = ["--segments", "2", "--length", "0.25", "--mass", "0.25", "--stiffness", "2",
@@ -175,8 +178,10 @@ def test_cli_dask_missing(tmp_path, capsys, monkeypatch):
 def test_cli_exit_status_when_no_run_completes(tmp_path, capsys):
     """Every run out of time: the files are written, and the exit status is 1; every run
     diverged: a result, exit 0 (the CSV's statuses say which)."""
-    assert main(["study", "gain-map", *CUSTOM, "--kp", "1", "--kd", "1:2:2", "--timeout",
-                 "0.001", "-o", str(tmp_path / "a")]) == 1
+    # 5 s simulated (~1 s of work): the 1 ms budget's timer fires well within a run even when
+    # the machine is busy (it takes the GIL at the interpreter's next switch, ~5 ms)
+    assert main(["study", "gain-map", *CUSTOM, "--duration", "5", "--kp", "1", "--kd", "1:2:2",
+                 "--timeout", "0.001", "-o", str(tmp_path / "a")]) == 1
     text = capsys.readouterr()
     rows = _rows(tmp_path / "a" / "gain_map.csv")
     assert len(rows) == 2 and {r["status"] for r in rows} <= {"timeout", "error"}, rows
