@@ -154,6 +154,33 @@ def test_import_does_not_load_numba():
     subprocess.run([sys.executable, "-c", code], check=True)
 
 
+FIRST_TICK = """
+import sys
+import numpy as np
+from pcc_pin.model.presets import load_arm
+from pcc_pin.sim import PCCPlant
+arm = load_arm("katzschmann2019")
+b = sys.modules["pcc_pin.model.backbone"]
+fs = (b.chain_frames_xy, b._points, b._positions)
+loaded = [list(f.signatures) for f in fs]
+assert all(len(s) == 1 for s in loaded), loaded
+for a in (arm, arm.with_coordinates("phi_theta")):
+    q = np.full(a.nq, 0.3)
+    a.tip(q), a.frames(q), PCCPlant(a).frames()
+    b.backbone_points(a, q, [1, 3], [0.5, 1.0]), b.backbone_positions(a, q, [2], [0.25])
+assert [f.signatures for f in fs] == loaded, [f.signatures for f in fs]
+"""
+
+
+def test_the_first_arm_loads_the_chain_frames_so_a_first_tick_compiles_nothing():
+    """The compiled frames and backbone points of ``SoftArm.tip`` / ``.frames``,
+    ``PCCPlant.frames`` and ``backbone_points`` (a hardware loop's tick; the force observer's:
+    their lazy first call took ~20-40 ms each, a deadline miss at every run's start) are loaded
+    with the first arm, and those calls match the loaded signatures (a fresh interpreter:
+    nothing compiled before)."""
+    subprocess.run([sys.executable, "-c", FIRST_TICK], check=True)
+
+
 def test_an_arm_too_large_for_memory_is_refused(monkeypatch):
     """The Data of n = 400 would be ~2 TB: refused with the estimate, before any allocation;
     and any arm is refused when (pretend) memory is short."""

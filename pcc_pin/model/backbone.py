@@ -390,3 +390,15 @@ def _inputs(arm: SoftArm, q: object, segment: object, fraction: object) -> tuple
     shape = (curv, L, np.ascontiguousarray(lay.twists(qv), dtype=float),
              np.ascontiguousarray(arm.base[:3, :3]), arm.base[:3, 3].copy())
     return qv, seg.astype(np.int64), np.ascontiguousarray(u), shape
+
+
+# Loaded from numba's cache with this module (with the first arm: Engine imports it), not at
+# their first call, which took ~20-40 ms each inside the first tick of a hardware run
+# (SoftArm.tip and .frames, the force observer's points, the dry run's PCCPlant.frames): a
+# deadline miss at its start. Other argument types still compile lazily.
+_A1, _A2, _A3, _I1 = "float64[::1]", "float64[:, ::1]", "float64[:, :, ::1]", "int64[::1]"
+for _f, _args in ((chain_frames_xy, (_A1, _A1, "int64", "int64", "int64", _A2, _A3)),
+                  (_points, (_A2, _A1, _A2, _A1, "int64", "int64", "int64", _A1, _I1, _A1, _A2,
+                             _A3, _A3, _A3)),
+                  (_positions, (_A2, _A1, _A1, _A2, _A1, _I1, _A1, _A2))):
+    _f.compile(f"void({', '.join(_args)})")
