@@ -404,3 +404,13 @@ class ContactPairs:
         (:meth:`~.contact.Contacts.slip_reverses`)."""
         return bool(self._Y[2]) and _slip_reverses(v, v1, self._C, self._I, self._X,
                                                    self._Y)
+
+
+# Loaded from numba's cache with this module, not inside a contact plant's first step, which
+# took ~50-70 ms for it (the force dry run's first period, against 0.5 ms). Other argument
+# types still compile lazily.
+_V, _N = "float64[::1]", "int64[::1]"
+_start.compile(f"int64({_V}, {_V}, {_V}, {_N}, {_V}, {_N}, float64)")
+_stage.compile(f"int64({_V}, {_V}, {_V}, {_N}, {_V}, {_N}, int64)")
+_second.compile(f"int64({_V}, {_V}, {_V}, {_N}, {_V}, {_N})")
+_slip_reverses.compile(f"boolean({_V}, {_V}, {_V}, {_N}, {_V}, {_N})")
