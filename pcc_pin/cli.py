@@ -18,6 +18,12 @@ class _Parser(argparse.ArgumentParser):
         sub = " ".join(self.prog.split()[1:])  # "run", "valves check"; "" for pcc-pin itself
         raise SystemExit(_fail(f"{sub}: {message}" if sub else message))
 
+    def parse_known_args(self, args=None, namespace=None):  # noqa: ANN001, ANN201
+        ns, extra = super().parse_known_args(args, namespace)
+        if extra and " " in self.prog:  # a subcommand's leftovers, named by it as above
+            self.error(f"unrecognized arguments: {' '.join(extra)}")
+        return ns, extra
+
 
 def _fail(message: str, status: int = 2) -> int:
     try:
@@ -33,10 +39,6 @@ def _floats(text: str) -> list[float]:
     except ValueError:
         raise argparse.ArgumentTypeError(
             f"expected a number or comma-separated numbers, got {text!r}") from None
-
-
-def _scalar_or_list(values: list[float] | None) -> float | list[float] | None:
-    return values if values is None or len(values) > 1 else values[0]
 
 
 #: Length [m] and mass [kg] of a segment without ``--length``, ``--mass`` (Sec. VII's arm).
@@ -59,9 +61,9 @@ def _arm_from_args(args: argparse.Namespace, *, impedance: bool = False, **extra
     from .model.arm import SoftArm
     from .model.presets import base_frame, load_arm
 
-    given = {k: _scalar_or_list(getattr(args, k, None))
+    given = {k: v if len(v) > 1 else v[0]  # one value or one per segment
              for k in ("length", "mass", "stiffness", "damping")
-             if getattr(args, k, None) is not None}
+             if (v := getattr(args, k, None)) is not None}
     extra = {"coordinates": getattr(args, "coordinates", DEFAULT_COORDINATES), **extra}
     if getattr(args, "base", None) is not None:
         extra = {**extra, "base": base_frame(args.base, "--base")}
@@ -420,9 +422,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     try:
-        args, extra = parser.parse_known_args(argv)
-        if extra:  # named by its subcommand, as the subcommands' own errors are
-            return _fail(f"{args.command}: unrecognized arguments: {' '.join(extra)}")
+        args = parser.parse_args(argv)
         args.console = argv is None  # the console script: the process ends with the command
         return int(args.func(args) or 0)
     except SystemExit as exc:

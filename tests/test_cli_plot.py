@@ -99,6 +99,11 @@ def test_errors_are_one_line_with_one_prefix(tmp_path: Path, capsys) -> None:
     assert main(["simulate", "--duration", "1", "--bogus", "2"]) == 2  # before any work
     assert capsys.readouterr() == ("", "pcc-pin: error: simulate: unrecognized arguments: "
                                    "--bogus 2\n")
+    assert main(["valves", "check", "--bogus"]) == 2  # the nested subcommand's whole name
+    assert capsys.readouterr().err == ("pcc-pin: error: valves check: unrecognized arguments: "
+                                       "--bogus\n")
+    assert main(["--bogus", "urdf"]) == 2  # pcc-pin's own option: no subcommand blamed
+    assert capsys.readouterr() == ("", "pcc-pin: error: unrecognized arguments: --bogus\n")
     assert main(["plot", str(tmp_path / "none.npz"), "-o", str(tmp_path)]) == 2
     assert capsys.readouterr().err.count("\n") == 1
     assert main(["run", str(EXAMPLES / "dry_run.toml"), "--csv", "v.csv"]) == 2

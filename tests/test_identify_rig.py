@@ -116,6 +116,7 @@ def test_a_stop_vents_and_fits_nothing(tmp_path: Path, capsys) -> None:
     np.testing.assert_array_equal(read_csv_pressures(csv)[1][-1], 0.0)
 
 
+@pytest.mark.wallclock  # a 0.5 s timer's SIGTERM must land in the run: make test runs it alone
 def test_a_signal_vents_and_stops(tmp_path: Path) -> None:
     """SIGTERM mid-run (as for pcc-pin run): the tick completes, the valves vent."""
     csv = tmp_path / "v.csv"

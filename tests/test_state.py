@@ -164,24 +164,26 @@ b = sys.modules["pcc_pin.model.backbone"]
 fs = (b.chain_frames_xy, b._points, b._positions)
 loaded = [list(f.signatures) for f in fs]
 assert all(len(s) == 1 for s in loaded), loaded
-for a in (arm, arm.with_coordinates("phi_theta")):
+from pcc_pin.model.arm import SoftArm
+f_base = SoftArm(2, 0.1, 0.1, 1.0, 0.1, base=np.asfortranarray(np.eye(4)))  # a layout
+for a in (arm, arm.with_coordinates("phi_theta"), f_base):
     q = np.full(a.nq, 0.3)
     a.tip(q), a.frames(q), PCCPlant(a).frames()
-    b.backbone_points(a, q, [1, 3], [0.5, 1.0]), b.backbone_positions(a, q, [2], [0.25])
+    b.backbone_points(a, q, [1, a.n_segments], [0.5, 1.0]), b.backbone_positions(a, q, [2], [0.25])
 assert [f.signatures for f in fs] == loaded, [f.signatures for f in fs]
 # a contact plant's step (the force dry run's world): a tip pressed on a table
-from pcc_pin.model.arm import SoftArm
 from pcc_pin.sim import scene as sc
 from pcc_pin.sim.contact import ContactModel
-c = sys.modules["pcc_pin.sim.contact_pairs"]
-fs = (c._start, c._stage, c._second, c._slip_reverses)
-loaded = [list(f.signatures) for f in fs]
 base = np.diag([1.0, -1.0, -1.0, 1.0])
 base[2, 3] = 0.3
 one = SoftArm(1, 0.2, 0.1, 0.5, 0.05, base=base, radius=0.02)
 model = ContactModel.for_arm(one, friction=0.4)
 table = sc.plane(point=(0, 0, 0.3 - 0.2 - 0.02 + 0.5 * (1.0 / model.stiffness) ** (2 / 3)))
 plant = PCCPlant(one, scene=sc.Scene([table]), contact=model, tip_force=(0.1, 0.0, 0.0))
+c = sys.modules["pcc_pin.sim.contact_pairs"]
+fs = (c._start, c._stage, c._second, c._slip_reverses)
+loaded = [list(f.signatures) for f in fs]
+assert all(loaded), loaded
 plant.step(0.005)
 assert len(plant.contacts()) == 1
 assert [f.signatures for f in fs] == loaded, [f.signatures for f in fs]
@@ -192,9 +194,9 @@ def test_the_first_arm_loads_the_chain_frames_so_a_first_tick_compiles_nothing()
     """The compiled frames and backbone points of ``SoftArm.tip`` / ``.frames``,
     ``PCCPlant.frames`` and ``backbone_points`` (a hardware loop's tick; the force observer's:
     their lazy first call took ~20-40 ms each, a deadline miss at every run's start) are loaded
-    with the first arm, and those calls match the loaded signatures; so are a contact plant's
-    (the force dry run's world: ~50-70 ms in its first step) with its module (a fresh
-    interpreter: nothing compiled before)."""
+    with the first arm, and those calls match the loaded signatures (an arm's base in either
+    memory order); so are a contact plant's (the force dry run's world: ~50-70 ms in its
+    first step) with the plant (a fresh interpreter: nothing compiled before)."""
     subprocess.run([sys.executable, "-c", FIRST_TICK], check=True)
 
 

@@ -42,6 +42,7 @@ On ``psi_j``, ``j < i``: ``omega = z_j`` (``S_j``'s z axis), ``v = z_j x (p - o_
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -392,13 +393,21 @@ def _inputs(arm: SoftArm, q: object, segment: object, fraction: object) -> tuple
     return qv, seg.astype(np.int64), np.ascontiguousarray(u), shape
 
 
-# Loaded from numba's cache with this module (with the first arm: Engine imports it), not at
-# their first call, which took ~20-40 ms each inside the first tick of a hardware run
-# (SoftArm.tip and .frames, the force observer's points, the dry run's PCCPlant.frames): a
-# deadline miss at its start. Other argument types still compile lazily.
+#: What :func:`load_compiled` loads: the compiled functions the package calls from Python,
+#: with the argument types their callers pass (C-contiguous float64 / int64 arrays, ints).
 _A1, _A2, _A3, _I1 = "float64[::1]", "float64[:, ::1]", "float64[:, :, ::1]", "int64[::1]"
-for _f, _args in ((chain_frames_xy, (_A1, _A1, "int64", "int64", "int64", _A2, _A3)),
-                  (_points, (_A2, _A1, _A2, _A1, "int64", "int64", "int64", _A1, _I1, _A1, _A2,
-                             _A3, _A3, _A3)),
-                  (_positions, (_A2, _A1, _A1, _A2, _A1, _I1, _A1, _A2))):
-    _f.compile(f"void({', '.join(_args)})")
+_CALLED = ((chain_frames_xy, (_A1, _A1, "int64", "int64", "int64", _A2, _A3)),
+           (_points, (_A2, _A1, _A2, _A1, "int64", "int64", "int64", _A1, _I1, _A1, _A2, _A3,
+                      _A3, _A3)),
+           (_positions, (_A2, _A1, _A1, _A2, _A1, _I1, _A1, _A2)))
+
+
+@functools.cache  # once a process
+def load_compiled() -> None:
+    """Load the frames and points from numba's cache now (``Engine``: with each arm, before
+    any loop's clock starts), not at their first call: that took ~20-40 ms each inside the
+    first tick of a hardware run (``SoftArm.tip`` and ``.frames``, the force observer's
+    points, the dry run's ``PCCPlant.frames``), a deadline miss at its start. Other argument
+    types still compile lazily."""
+    for f, args in _CALLED:
+        f.compile(f"void({', '.join(args)})")

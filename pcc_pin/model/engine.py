@@ -122,8 +122,10 @@ class Engine:
                  masses: np.ndarray, gravity: np.ndarray, impedance: np.ndarray,
                  floor: np.ndarray, payload: float, tip_frame: int,
                  polar: np.ndarray | None = None) -> None:
-        from . import backbone  # noqa: F401 - its chain frames load with the kernels
         from . import kernels as K
+        from .backbone import load_compiled
+
+        load_compiled()
 
         self.kernels = K
         self.chart_id = int(chart_id)

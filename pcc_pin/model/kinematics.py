@@ -39,5 +39,5 @@ def chain_frames(c: np.ndarray, lengths: Sequence[float], base: np.ndarray,
         x = np.column_stack([x, np.asarray(twists, dtype=float)])
     out = np.empty((n + 1, 4, 4))
     chain_frames_xy(x.reshape(-1), L, x.shape[1], -1, 2 if twists is not None else -1,
-                    np.array(base, dtype=float), out)
+                    np.ascontiguousarray(base, dtype=float), out)  # the loaded layout
     return list(out)

@@ -31,6 +31,7 @@ radius margin).
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numba as nb
@@ -359,6 +360,7 @@ class ContactPairs:
                            + list(sf.segment) + kind, dtype=np.int64)
         nx, ny = _sizes(k, J, m)
         self._X, self._Y = np.zeros(nx), np.zeros(ny, np.int64)
+        _load_compiled()
         self._rad = sf.radius
         (self._pos, _, self._dist, self._normal, _, _, self._out, self._pairs, _,
          self._index, self._coal) = _work(self._X, self._Y, k, J, m)
@@ -406,11 +408,13 @@ class ContactPairs:
                                                    self._Y)
 
 
-# Loaded from numba's cache with this module, not inside a contact plant's first step, which
-# took ~50-70 ms for it (the force dry run's first period, against 0.5 ms). Other argument
-# types still compile lazily.
-_V, _N = "float64[::1]", "int64[::1]"
-_start.compile(f"int64({_V}, {_V}, {_V}, {_N}, {_V}, {_N}, float64)")
-_stage.compile(f"int64({_V}, {_V}, {_V}, {_N}, {_V}, {_N}, int64)")
-_second.compile(f"int64({_V}, {_V}, {_V}, {_N}, {_V}, {_N})")
-_slip_reverses.compile(f"boolean({_V}, {_V}, {_V}, {_N}, {_V}, {_N})")
+@functools.cache  # once a process
+def _load_compiled() -> None:
+    """Load the broad phase and the stages from numba's cache at a plant's construction, not
+    inside its first step, which took ~50-70 ms for them (the force dry run's first period,
+    against 0.5 ms). Other argument types still compile lazily."""
+    v, n = "float64[::1]", "int64[::1]"
+    _start.compile(f"int64({v}, {v}, {v}, {n}, {v}, {n}, float64)")
+    _stage.compile(f"int64({v}, {v}, {v}, {n}, {v}, {n}, int64)")
+    _second.compile(f"int64({v}, {v}, {v}, {n}, {v}, {n})")
+    _slip_reverses.compile(f"boolean({v}, {v}, {v}, {n}, {v}, {n})")
