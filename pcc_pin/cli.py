@@ -18,7 +18,9 @@ class _Parser(argparse.ArgumentParser):
         sub = " ".join(self.prog.split()[1:])  # "run", "valves check"; "" for pcc-pin itself
         raise SystemExit(_fail(f"{sub}: {message}" if sub else message))
 
-    def parse_known_args(self, args=None, namespace=None):  # noqa: ANN001, ANN201
+    def parse_known_args(self, args: Sequence[str] | None = None,  # type: ignore[override]
+                         namespace: argparse.Namespace | None = None
+                         ) -> tuple[argparse.Namespace, list[str]]:
         ns, extra = super().parse_known_args(args, namespace)
         if extra and " " in self.prog:  # a subcommand's leftovers, named by it as above
             self.error(f"unrecognized arguments: {' '.join(extra)}")
@@ -436,8 +438,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except RecursionError:
         return _fail("input nested too deeply")
     except Exception as exc:  # noqa: BLE001 - a bug: still one line, never a traceback
-        return _fail(f"internal error: {type(exc).__name__}: {_line(exc)} (please report it)",
-                     70)
+        return _fail(f"internal error: {type(exc).__name__}: {_line(exc)} (please report it)", 70)
 
 
 def _line(exc: BaseException) -> str:

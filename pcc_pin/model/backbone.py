@@ -393,21 +393,16 @@ def _inputs(arm: SoftArm, q: object, segment: object, fraction: object) -> tuple
     return qv, seg.astype(np.int64), np.ascontiguousarray(u), shape
 
 
-#: What :func:`load_compiled` loads: the compiled functions the package calls from Python,
-#: with the argument types their callers pass (C-contiguous float64 / int64 arrays, ints).
-_A1, _A2, _A3, _I1 = "float64[::1]", "float64[:, ::1]", "float64[:, :, ::1]", "int64[::1]"
-_CALLED = ((chain_frames_xy, (_A1, _A1, "int64", "int64", "int64", _A2, _A3)),
-           (_points, (_A2, _A1, _A2, _A1, "int64", "int64", "int64", _A1, _I1, _A1, _A2, _A3,
-                      _A3, _A3)),
-           (_positions, (_A2, _A1, _A1, _A2, _A1, _I1, _A1, _A2)))
-
-
 @functools.cache  # once a process
 def load_compiled() -> None:
     """Load the frames and points from numba's cache now (``Engine``: with each arm, before
     any loop's clock starts), not at their first call: that took ~20-40 ms each inside the
     first tick of a hardware run (``SoftArm.tip`` and ``.frames``, the force observer's
-    points, the dry run's ``PCCPlant.frames``), a deadline miss at its start. Other argument
+    points, the dry run's ``PCCPlant.frames``), a deadline miss at its start. The signatures
+    are those their callers pass (C-contiguous float64 / int64 arrays, ints); other argument
     types still compile lazily."""
-    for f, args in _CALLED:
-        f.compile(f"void({', '.join(args)})")
+    v, m, t, n = "float64[::1]", "float64[:, ::1]", "float64[:, :, ::1]", "int64[::1]"
+    chain_frames_xy.compile(f"void({v}, {v}, int64, int64, int64, {m}, {t})")
+    _points.compile(f"void({m}, {v}, {m}, {v}, int64, int64, int64, {v}, {n}, {v}, {m}, {t}, "
+                    f"{t}, {t})")
+    _positions.compile(f"void({m}, {v}, {v}, {m}, {v}, {n}, {v}, {m})")
