@@ -9,6 +9,7 @@ import argparse
 import sys
 from collections.abc import Sequence
 
+from .arm_options import add_arm_options, arm_from_args, arm_given, floats
 from .errors import PccPinError, SignalStop
 from .model.charts import COORDINATES, COORDINATES_HELP, DEFAULT_COORDINATES
 
@@ -35,96 +36,11 @@ def _fail(message: str, status: int = 2) -> int:
     return status
 
 
-def _floats(text: str) -> list[float]:
-    try:
-        return [float(v) for v in text.split(",")]
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"expected a number or comma-separated numbers, got {text!r}") from None
-
-
-#: Length [m] and mass [kg] of a segment without ``--length``, ``--mass`` (Sec. VII's arm).
-DEFAULT_LENGTH, DEFAULT_MASS = 0.11, 0.15
-
-
-def _base(text: str) -> str | list[float]:
-    """``--base``: a named base or 16 numbers (checked by ``presets.base_frame``)."""
-    return text if text.isidentifier() else _floats(text)
-
-
-def _arm_from_args(args: argparse.Namespace, *, impedance: bool = False, **extra: object):
-    """A preset (``--preset``, its values overridden by any of ``--length --mass --stiffness
-    --damping --base``) or an arm from ``--segments N --length --mass --stiffness --damping
-    [--base]``.
-
-    ``impedance``: the arm is to be controlled, so a custom arm needs ``--stiffness`` and
-    ``--damping`` (no silent 0: the gains and the loop's stability come from them).
-    """
-    from .model.arm import SoftArm
-    from .model.presets import base_frame, load_arm
-
-    given = {k: v if len(v) > 1 else v[0]  # one value or one per segment
-             for k in ("length", "mass", "stiffness", "damping")
-             if (v := getattr(args, k, None)) is not None}
-    extra = {"coordinates": getattr(args, "coordinates", DEFAULT_COORDINATES), **extra}
-    if getattr(args, "base", None) is not None:
-        extra = {**extra, "base": base_frame(args.base, "--base")}
-    if getattr(args, "preset", None):
-        if args.segments is not None:
-            raise PccPinError(f"--segments: not allowed with --preset {args.preset} (the "
-                              "preset fixes it)")
-        return load_arm(args.preset, **given, **extra)
-    segments = args.segments
-    if segments is None:  # a list of per-segment values says how many segments there are
-        counts = {len(v) for k, v in given.items() if isinstance(v, list)}
-        if len(counts) > 1:
-            raise PccPinError(f"--length, --mass, --stiffness, --damping: lists of different "
-                              f"lengths {sorted(counts)} (one value per segment)")
-        if not counts:
-            raise PccPinError("give --preset NAME, --segments N, or per-segment lists "
-                              "(e.g. --length 0.1,0.11,0.12)")
-        segments = counts.pop()
-    if impedance:
-        missing = [f"--{k}" for k in ("stiffness", "damping") if k not in given]
-        if missing:
-            raise PccPinError(f"a custom arm needs {' and '.join(missing)} (k [N m/rad] and "
-                              "beta [N m s/rad] per segment, e.g. --stiffness 0.626 --damping "
-                              "0.029 as the katzschmann2019 preset): the gains and the loop's "
-                              "stability are designed from them")
-    return SoftArm(segments, given.get("length", DEFAULT_LENGTH),
-                   given.get("mass", DEFAULT_MASS), given.get("stiffness", 0.0),
-                   given.get("damping", 0.0), **extra)  # type: ignore[arg-type]
-
-
-def _arm_given(args: argparse.Namespace) -> bool:
-    """Whether the command line describes an arm (a preset, or a custom arm's options)."""
-    return any(getattr(args, k, None) is not None
-               for k in ("preset", "segments", "length", "mass", "stiffness", "damping", "base"))
-
-
-def _add_arm_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--preset", help="a named arm (katzschmann2019, katzschmann2019-sim); "
-                   "--length --mass --stiffness --damping override its values")
-    p.add_argument("--segments", type=int, help="number of segments of a custom arm (default: "
-                   "the length of the per-segment lists)")
-    p.add_argument("--length", type=_floats, help=f"segment length(s) [m], e.g. 0.11 or "
-                   f"0.1,0.11,0.12 (custom arm default {DEFAULT_LENGTH})")
-    p.add_argument("--mass", type=_floats,
-                   help=f"segment mass(es) [kg] (custom arm default {DEFAULT_MASS})")
-    p.add_argument("--stiffness", type=_floats, help="stiffness k [N m/rad] per segment "
-                   "(needed by simulate and study for a custom arm; elsewhere default 0)")
-    p.add_argument("--damping", type=_floats, help="damping beta [N m s/rad] per segment "
-                   "(needed by simulate and study for a custom arm; elsewhere default 0)")
-    p.add_argument("--base", type=_base, help="S_0 in the world: upright (along +z, a custom "
-                   "arm's default), hanging (along -z), or a 4x4 transform as 16 numbers row "
-                   "by row; the same spelling as the TOML's arm.base")
-
-
 def _cmd_urdf(args: argparse.Namespace) -> int:
     from .validation import output_file
 
     out = None if args.output in (None, "-") else output_file(args.output, "--output")
-    arm = _arm_from_args(args, coordinates="phi_theta")  # the URDF is Table I's chain: its nq
+    arm = arm_from_args(args, coordinates="phi_theta")  # the URDF is Table I's chain: its nq
     text = arm.urdf()
     if out is None:
         sys.stdout.write(text)
@@ -138,20 +54,23 @@ def _cmd_urdf(args: argparse.Namespace) -> int:
 def _cmd_view(args: argparse.Namespace) -> int:
     import numpy as np
 
+    from .validation import output_file
     from .viewer import view_configuration, view_log
 
+    if args.html:  # before the log or the arm is read
+        output_file(args.html, "--html")
     opts = dict(show_augmented=args.augmented)
     if args.log:
         from .control.log import Log
         from .model.arm import SoftArm
 
         log = Log.load(args.log)
-        arm = (_arm_from_args(args, coordinates=log.coordinates) if _arm_given(args)
+        arm = (arm_from_args(args, coordinates=log.coordinates) if arm_given(args)
                else SoftArm(log.n_segments, log.lengths, 1.0, base=log.base,
                             coordinates=log.coordinates))
         view_log(log, arm, out_html=args.html, block=not args.html, contacts=args.log, **opts)
     else:
-        arm = _arm_from_args(args, coordinates=args.coordinates)
+        arm = arm_from_args(args, coordinates=args.coordinates)
         q = np.zeros(arm.nq) if args.q is None else np.asarray(args.q, dtype=float)
         if q.shape != (arm.nq,):
             raise PccPinError(f"--q: expected {arm.nq} comma-separated values "
@@ -235,7 +154,7 @@ def _cmd_summary(args: argparse.Namespace) -> int:
 
     if not 0.0 < args.rate < float("inf"):
         raise PccPinError(f"--rate must be finite and > 0 [Hz], got {args.rate}")
-    arm = _arm_from_args(args) if _arm_given(args) else load_arm("katzschmann2019")
+    arm = arm_from_args(args) if arm_given(args) else load_arm("katzschmann2019")
     print(summary(arm))
     print(f"default controller at {args.rate:g} Hz: "
           + PccController(arm, rate_hz=args.rate).report())
@@ -254,7 +173,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from .simulate import main_simulate
 
-    return main_simulate(args, lambda: _arm_from_args(args, impedance=True,
+    return main_simulate(args, lambda: arm_from_args(args, impedance=True,
                                                       coordinates=args.coordinates))
 
 
@@ -264,7 +183,7 @@ def _cmd_study(args: argparse.Namespace) -> int:
     # a stop signal: workers ended, client closed, one line, 128 + signum (not a traceback)
     with stop_on_signals(restore=not args.console):  # the console: until the process ends
         arm = (None if args.study == "robustness" else
-               _arm_from_args(args, impedance=True, coordinates=args.coordinates))
+               arm_from_args(args, impedance=True, coordinates=args.coordinates))
         return main_study(args, arm)
 
 
@@ -284,7 +203,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     p = sub.add_parser("urdf", help="write the augmented robot's URDF")
-    _add_arm_options(p)
+    add_arm_options(p)
     p.add_argument("--output", "-o", help="output file (default: stdout)")
     p.set_defaults(func=_cmd_urdf)
 
@@ -300,7 +219,7 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Run controller (17) with gains designed for the rate "
                        "(default_gains) on a simulated plant; the reference is checked before "
                        "the run (a lemniscate within reach, in the arm's coordinates).")
-    _add_arm_options(p)
+    add_arm_options(p)
     p.add_argument("--plant", default="pcc", choices=("pcc", "discretized", "hybrid"),
                    help="pcc: the PCC model itself; discretized: 6 rigid links per segment; "
                    "hybrid: on the Panda's hand (example-robot-data) (default pcc)")
@@ -319,8 +238,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("view", help="show a configuration or replay a log in the browser")
     p.add_argument("log", nargs="?", help="a log to replay: closed-loop (.npz) or hardware "
                    "(pcc-pin run --log); its run.contacts.npz too, with the obstacles")
-    _add_arm_options(p)
-    p.add_argument("--q", type=_floats, help="configuration in --coordinates, comma-separated "
+    add_arm_options(p)
+    p.add_argument("--q", type=floats, help="configuration in --coordinates, comma-separated "
                    "(2n values, 3n for an extensible arm)")
     p.add_argument("--coordinates", default=DEFAULT_COORDINATES, choices=COORDINATES,
                    help=f"the coordinates of --q: {COORDINATES_HELP}")
@@ -363,7 +282,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--segments", default="all", choices=("all", "each"),
                    help="step every segment's side at once (the paper's, default) or one "
                    "segment at a time")
-    p.add_argument("--levels", type=_floats, help="pressure steps [bar] above the floor "
+    p.add_argument("--levels", type=floats, help="pressure steps [bar] above the floor "
                    "(default 0.2,0.4,0.6)")
     p.add_argument("--level-time", type=float, default=1.0,
                    help="how long each step is held [s] (default 1)")
@@ -409,11 +328,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     from .studies.commands import add_study_parser
 
-    add_study_parser(sub, _Parser, _add_arm_options).set_defaults(func=_cmd_study)
+    add_study_parser(sub, _Parser, add_arm_options).set_defaults(func=_cmd_study)
 
     p = sub.add_parser("summary", help="print an arm's model, B, G at a sample q and the "
                        "default controller's figures at --rate")
-    _add_arm_options(p)
+    add_arm_options(p)
     p.add_argument("--coordinates", default=DEFAULT_COORDINATES, choices=COORDINATES,
                    help=f"the sample q's coordinates: {COORDINATES_HELP}")
     p.add_argument("--rate", type=float, default=1000.0, help="control rate [Hz] (default 1000)")

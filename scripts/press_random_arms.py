@@ -203,7 +203,7 @@ def press(d: Draw, **gains: float | None) -> tuple[str, HybridForceControl, obje
         log = getattr(exc, "log", None)
         if log is None:  # refused before the first tick (check_reach, check_press)
             why = str(exc).splitlines()[0]
-            return f"refused: {why[why.find(' m', 40) + 2:][:150].strip(', ')}", pipe, None
+            return f"refused: {why[why.find(' m', 40) + 2:][:150].strip(',: ')}", pipe, None
         return f"failed: {str(exc).splitlines()[0][:80]}", pipe, log
 
 

@@ -158,6 +158,23 @@ def test_a_log_without_ticks_is_one_line(tmp_path: Path, capsys) -> None:
      "hardware log): not a NumPy .npz or log stream"),
     (["simulate", "--preset", "katzschmann2019", "--plots", __file__],
      f"--plots: {__file__!r} is a file, expected a folder (created if missing)"),
+    # the model's own names of what an option set are the option's (a newcomer's typos)
+    (["simulate", "--preset", "katzschman2019"], "--preset: unknown arm 'katzschman2019'; "
+     "known arms: katzschmann2019, katzschmann2019-sim"),
+    (["urdf", "--segments", "3", "--length", "0.1,0.11"],
+     "--length must be a number or a sequence of 3 numbers, got 2"),
+    (["summary", "--segments", "2", "--mass", "-1"], "--mass must be > 0, got [-1.0, -1.0]"),
+    (["urdf", "--segments", "2", "--base", "1 0 0 0"], "urdf: argument --base: expected "
+     "upright, hanging or 16 comma-separated numbers (a 4x4 row by row), got '1 0 0 0'"),
+    (["view", "--preset", "katzschmann2019", "--html", "{tmp}/nodir/v.html"],
+     "--html: folder '{tmp}/nodir' does not exist"),
+    # the files a hardware command writes: before its first line about what runs
+    (["run", str(EXAMPLES / "dry_run.toml"), "--dry-run", "--log", "{tmp}/nodir/run.log"],
+     "log_path (--log): folder '{tmp}/nodir' does not exist"),
+    (["run", str(EXAMPLES / "dry_run.toml"), "--dry-run", "--csv", "{tmp}/nodir/v.csv"],
+     "csv (--csv): folder '{tmp}/nodir' does not exist"),
+    (["identify", str(EXAMPLES / "dry_run.toml"), "--dry-run", "--output", "{tmp}"],
+     "output (--output): '{tmp}' is a folder, expected a file path"),
 ])
 def test_bad_arguments_are_named_before_any_work(argv, message, tmp_path: Path, capsys) -> None:
     """Each refusal names its option, comes before any work (nothing printed on stdout, no

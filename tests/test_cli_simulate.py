@@ -154,7 +154,8 @@ def test_base_option_and_toml_share_one_spelling(tmp_path, capsys) -> None:
     a custom hanging arm simulates; a bad spelling is one line naming --base."""
     import pinocchio as pin
 
-    from pcc_pin.cli import _arm_from_args, build_parser
+    from pcc_pin.arm_options import arm_from_args
+    from pcc_pin.cli import build_parser
     from pcc_pin.hardware.config.sections import parse_arm
 
     rng = np.random.default_rng(55)
@@ -166,7 +167,7 @@ def test_base_option_and_toml_share_one_spelling(tmp_path, capsys) -> None:
     cli = {"upright": "upright", "hanging": "hanging", "T": ",".join(map(repr, T.ravel().tolist()))}
     toml = {"upright": "upright", "hanging": "hanging", "T": T.tolist()}
     for key in ("upright", "hanging", "T"):
-        a = _arm_from_args(build_parser().parse_args(
+        a = arm_from_args(build_parser().parse_args(
             ["summary", "--segments", "2", "--length", "0.1,0.2", "--base", cli[key]]))
         b = parse_arm({"arm": {"n_segments": 2, "length": [0.1, 0.2], "mass": 0.1,
                                "base": toml[key]}})
@@ -209,7 +210,8 @@ def test_posture_run_prints_the_tip_error_over_the_coordinates_window(tmp_path, 
 def test_one_default_coordinate_set_stated_in_every_help(capsys) -> None:
     """simulate, view, demo, summary and the studies default to theta_xy and say so in their
     --help; the arm a command builds without --coordinates is in them."""
-    from pcc_pin.cli import _arm_from_args, build_parser
+    from pcc_pin.arm_options import arm_from_args
+    from pcc_pin.cli import build_parser
 
     parser = build_parser()
     commands = [["simulate"], ["view"], ["demo"], ["summary"], ["study", "gain-map"],
@@ -222,9 +224,9 @@ def test_one_default_coordinate_set_stated_in_every_help(capsys) -> None:
     for cmd in (["simulate"], ["view"], ["summary"]):
         args = parser.parse_args([*cmd, "--preset", "katzschmann2019"])
         assert args.coordinates == "theta_xy"
-        assert _arm_from_args(args).coordinates == "theta_xy"
+        assert arm_from_args(args).coordinates == "theta_xy"
     for cmd in (["view"], ["summary"]):
-        assert _arm_from_args(parser.parse_args([*cmd, "--segments", "2"])).coordinates == \
+        assert arm_from_args(parser.parse_args([*cmd, "--segments", "2"])).coordinates == \
             "theta_xy"
 
 

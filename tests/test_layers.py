@@ -23,7 +23,7 @@ LAYERS = (
     ("hardware",),
     ("studies", "plots", "viewer"),
     ("envs",),
-    ("demo", "simulate", "recordings", "cli", "__init__", "__main__"),
+    ("demo", "simulate", "recordings", "arm_options", "cli", "__init__", "__main__"),
 )
 RANK = {name: rank for rank, names in enumerate(LAYERS) for name in names}
 

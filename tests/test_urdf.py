@@ -59,7 +59,8 @@ def test_preset_values_are_overridden_by_keywords(name):
     """``load_arm(name, length=..., mass=..., ...)`` and the CLI's ``--preset NAME --length
     ...`` build the preset with those values: the model's total mass and straight tip height
     (read from Pinocchio) are the overrides' (drawn at random), the rest is the preset's."""
-    from pcc_pin.cli import _arm_from_args, build_parser
+    from pcc_pin.arm_options import arm_from_args
+    from pcc_pin.cli import build_parser
 
     rng = np.random.default_rng(26)
     base = load_arm(name)
@@ -67,7 +68,7 @@ def test_preset_values_are_overridden_by_keywords(name):
     length, mass = rng.uniform(0.05, 0.4, n), float(rng.uniform(0.05, 1.0))
     k, beta = float(rng.uniform(0.2, 5.0)), float(rng.uniform(0.01, 0.5))
     arms = [load_arm(name, length=length, mass=mass, stiffness=k, damping=beta),
-            _arm_from_args(build_parser().parse_args(
+            arm_from_args(build_parser().parse_args(
                 ["summary", "--preset", name, "--length", ",".join(map(repr, length.tolist())),
                  "--mass", repr(mass), "--stiffness", repr(k), "--damping", repr(beta)]))]
     for arm in arms:

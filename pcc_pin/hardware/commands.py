@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import ConfigError, HardwareError, InputError, SafetyStop
+from ..validation import output_file
 from .config import Config, load_config
 from .config.controller import ControllerConfig
 from .motors import TendonDrive
@@ -78,7 +79,7 @@ def main_run(config_path: str | Path, dry_run: bool = False, duration: float | N
     say = _best_effort(out)
     with stop_scope(stop) as stop:
         configure_logging(verbose)
-        _check_csv(csv_path, dry_run)
+        _check_paths(csv_path, log_path, dry_run)
         cfg = load_config(config_path)
         shown = cfg.for_dry_run(csv_path) if dry_run else cfg
         dur = check_duration(cfg, duration)
@@ -117,10 +118,17 @@ def describe_controller(c: ControllerConfig) -> str:
     return f"controller: {law}; {c.figures}"
 
 
-def _check_csv(csv_path: str | Path | None, dry_run: bool) -> None:
+def _check_paths(csv_path: str | Path | None, log_path: str | Path | None, dry_run: bool
+                 ) -> None:
+    """The files a command writes, checked before it reads its configuration or says what
+    runs."""
     if csv_path is not None and not dry_run:
         raise InputError("csv (--csv): only with --dry-run (otherwise the configured valves "
                          "are used)")
+    if csv_path is not None:
+        output_file(csv_path, "csv (--csv)")
+    if log_path is not None:
+        output_file(log_path, "log_path (--log)")
 
 
 def describe_io(cfg: Config) -> str:
@@ -210,13 +218,9 @@ def main_identify(config_path: str | Path, output: str | Path | None = None, *,
     say = _best_effort(out)
     with stop_scope(stop) as stop:
         configure_logging(verbose)
-        _check_csv(csv_path, dry_run)
+        _check_paths(csv_path, log_path, dry_run)
         if output is not None:
-            output = Path(output)
-            folder = output.parent if str(output.parent) else Path(".")
-            if output.is_dir() or not folder.is_dir():
-                raise InputError(f"output (--output): cannot write {str(output)!r} (a folder, "
-                                 "or its folder does not exist)")
+            output = output_file(output, "output (--output)")
         plan = StepPlan(tuple(levels) if levels else LEVELS, level_time, segments)
 
         def started(cfg: Config, duration: float) -> None:
