@@ -19,7 +19,8 @@ from pcc_pin.errors import ConfigError, InputError
 from pcc_pin.hardware.config import load_config, parse_config
 from pcc_pin.hardware.frames import PlantFrames
 from pcc_pin.hardware.loop import run_loop
-from pcc_pin.hardware.rig import make_pipeline, make_plant, run_hardware
+from pcc_pin.hardware.pipelines import make_pipeline
+from pcc_pin.hardware.rig import make_plant, run_hardware
 from pcc_pin.hardware.valves import ChamberLayout, SimulatedValves
 from pcc_pin.hardware.watchdog import Limits, Trip, Watchdog
 

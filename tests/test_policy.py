@@ -14,7 +14,8 @@ from pcc_pin.control.pipeline import ControlPipeline
 from pcc_pin.control.policy import LinearResidual, ResidualPipeline
 from pcc_pin.errors import ConfigError, InputError
 from pcc_pin.hardware.config import parse_config
-from pcc_pin.hardware.rig import make_pipeline, run_hardware
+from pcc_pin.hardware.pipelines import make_pipeline
+from pcc_pin.hardware.rig import run_hardware
 from pcc_pin.model.presets import hanging_base
 
 if sys.version_info >= (3, 11):

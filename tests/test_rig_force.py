@@ -12,7 +12,7 @@ import pytest
 
 from pcc_pin.control.log import Log
 from pcc_pin.errors import ConfigError, SafetyStop
-from pcc_pin.hardware import rig
+from pcc_pin.hardware import pipelines, rig
 from pcc_pin.hardware.config import load_config, parse_config
 from pcc_pin.hardware.frames import PlantFrames
 from pcc_pin.hardware.loop import run_loop
@@ -72,7 +72,7 @@ def test_force_reference_parsed_and_checked() -> None:
 def _dry_run(raw: dict) -> tuple[object, object, object]:
     """The loop of ``raw`` (dry run) on its plant: (log or SafetyStop, plant, backend)."""
     cfg = parse_config(raw).for_dry_run()
-    pipe = rig.make_pipeline(cfg)
+    pipe = pipelines.make_pipeline(cfg)
     pipe.check_reference(cfg.loop.duration)
     plant = rig.make_plant(cfg)
     backend = CsvValves(os.devnull, cfg.layout.n_chambers, p_min=0.0, p_max=2.0,

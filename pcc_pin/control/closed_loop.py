@@ -15,7 +15,7 @@ from ..sim.plant import Plant
 from .controller import PccController
 from .ik import TipIK
 from .log import Log, LogStream
-from .loop import Envelope, SimulatedClock, run_ticks
+from .loop import Envelope, SimulatedClock, TickPipeline, run_ticks
 from .pipeline import ControlPipeline, Tick
 from .recorder import TickRecorder
 from .trajectories import Reference
@@ -91,7 +91,7 @@ class TorqueRig:
 
 
 def run_closed_loop(plant: Plant, arm: SoftArm, reference: Reference, duration: float,
-                    rate_hz: float = 1000.0, *, pipeline: ControlPipeline | None = None,
+                    rate_hz: float = 1000.0, *, pipeline: TickPipeline | None = None,
                     progress: bool = True, max_moment: float = 100.0,
                     max_tip_distance: float | None = None, max_force: float = 100.0) -> Log:
     """Run ``plant`` under the paper's controller for ``duration`` [s] at ``rate_hz``.

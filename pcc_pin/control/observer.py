@@ -179,7 +179,7 @@ class ObservedPipeline:
                  fraction: float = 1.0) -> None:
         self.pipeline = pipeline
         self.arm: SoftArm = pipeline.arm  # type: ignore[attr-defined]
-        self.controller = pipeline.controller  # type: ignore[attr-defined]
+        self.controller = getattr(pipeline, "controller", None)  # a caller's may have none
         self.observer = observer or MomentumObserver(
             self.arm, rate_hz=getattr(self.controller, "rate_hz", DEFAULT_RATE_HZ))
         self.detector = detector or ContactDetector(0.05, 0.02)

@@ -20,7 +20,7 @@ start; nominal ``k * period`` when not real time). The pipeline's time ``t`` (re
 the log's ``t``) is the loop's clock too, except with a simulated ``world``, where it is the
 simulated world's own time, the frame timestamp: a tick that overran delays the simulated
 arm and its reference alike. The estimator built by
-:func:`~pcc_pin.hardware.rig.make_pipeline` differentiates on the frame timestamps
+:func:`~pcc_pin.hardware.pipelines.make_pipeline` differentiates on the frame timestamps
 (``pipeline.tick(t, F, stamp)``), so a motion capture slower than the loop repeats its sample
 without spoiling the velocity.
 

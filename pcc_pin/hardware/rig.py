@@ -1,5 +1,6 @@
-"""The rig a configuration describes: valves, frames, pipeline and plant built from a
-:class:`~pcc_pin.hardware.config.Config`, and :func:`run_hardware`, which runs the loop on them.
+"""The rig a configuration describes: valves, frames and plant built from a
+:class:`~pcc_pin.hardware.config.Config`, and :func:`run_hardware`, which runs the loop on them
+with the configuration's pipeline or the caller's (:mod:`~pcc_pin.hardware.pipelines`).
 
 :class:`SimulatedArm` is the simulated stand-in for an arm driven by valves: a simulated
 plant the loop steps, seen as frames through :class:`~pcc_pin.hardware.frames.PlantFrames`.
@@ -16,28 +17,24 @@ from pathlib import Path
 
 import numpy as np
 
-from ..control.estimation import ConfigurationEstimator
-from ..control.interaction import HybridForceControl
 from ..control.log import HardwareLog
-from ..control.observer import ObservedPipeline
-from ..control.pipeline import ControlPipeline
-from ..control.policy import LinearResidual, ResidualPipeline
 from ..control.recorder import TickRecorder, row_bytes
 from ..errors import ConfigError, HardwareError, InputError
 from ..sim.plant import Plant
 from .config import Config, SectionConfig, load_config
-from .config.sections import frame_check, resolve_path
+from .config.sections import frame_check
 from .frames import FrameSource, PlantFrames, ReplayFrames
 from .loop import Command, Pipeline, World, run_loop
 from .motors import CsvMotors, SimulatedTendonArm, TendonDrive
+from .pipelines import make_pipeline, own_pipeline
 from .realtime import is_mode
 from .signals import StopRequest, stop_scope
 from .valves import ChamberLayout, CsvValves, ModbusValves, SimulatedValves, ValveBackend
 from .watchdog import Limits, first_line
 
-__all__ = ["MAX_DURATION", "SimulatedArm", "make_limits", "make_pipeline", "make_plant",
-           "open_backend", "open_frames", "open_recorder", "prepare", "rms_window",
-           "run_configured", "run_hardware"]
+__all__ = ["MAX_DURATION", "SimulatedArm", "make_limits", "make_plant", "open_backend",
+           "open_frames", "open_recorder", "prepare", "rms_window", "run_configured",
+           "run_hardware"]
 
 MAX_DURATION = 86400.0  # [s] the longest run (loop.duration's range, and --duration's)
 
@@ -54,41 +51,6 @@ class SimulatedArm:
         """Apply the last command's moments and step the plant by ``dt`` [s]."""
         self.plant.apply(self.layout.moments(self.backend.last_sent))
         self.plant.step(dt)
-
-
-def make_pipeline(config: Config
-                  ) -> ControlPipeline | ResidualPipeline | HybridForceControl | ObservedPipeline:
-    """The pipeline of ``config``: its estimator differentiates on frame timestamps, through
-    a low-pass of ``controller.velocity_cutoff_hz`` (default 200 Hz: raw differences spike
-    when a segment passes through straight, where phi jumps, and the spike reaches the
-    valves; with a force reference at most :func:`~pcc_pin.control.interaction.velocity_cutoff`).
-    ``reference.kind = "force"``: :class:`~pcc_pin.control.interaction.HybridForceControl`
-    with the configured controller; else with a finite ``loop.max_tip_force``, the pipeline
-    observed (:class:`~pcc_pin.control.observer.ObservedPipeline`): both put the
-    observer's tip force in the log and before the watchdog."""
-    arm, ref = config.arm, config.reference
-    if ref.kind == "force":  # its own observer: the force law's and the watchdog's estimate
-        if config.controller.policy is not None:
-            raise ConfigError("controller.policy: not used with reference.kind = 'force'")
-        rate = config.loop.rate_hz
-        # the force law's cutoff where it is lower (interaction.velocity_cutoff: the
-        # contact's per-tick make-and-break; the dry run at 200 Hz held 21 %, at 100 Hz 4.7 %)
-        est = HybridForceControl.default_estimator(arm, rate,
-                                                   config.controller.velocity_cutoff_hz)
-        return HybridForceControl(arm, ref.force.task, controller=config.make_controller(),
-                                  estimator=est, blend_time=max(ref.blend_time, 1.0 / rate),
-                                  rate_hz=rate)
-    est = ConfigurationEstimator.for_arm(arm, cutoff_hz=config.controller.velocity_cutoff_hz)
-    pipe = ControlPipeline(arm, config.make_reference(), controller=config.make_controller(),
-                           estimator=est, blend_time=ref.blend_time)
-    if config.controller.policy is not None:
-        path = resolve_path(config.controller.policy, config.base_dir)
-        try:  # before anything opens (run_hardware builds the pipeline first)
-            pipe = ResidualPipeline(pipe, LinearResidual.load(path, arm))
-        except InputError as exc:
-            raise ConfigError(f"controller.policy: {str(exc).splitlines()[0]}") from None
-    # a tip-force limit needs the estimate: the observer beside the pipeline
-    return pipe if math.isinf(config.loop.max_tip_force) else ObservedPipeline(pipe)
 
 
 def make_plant(config: Config, options: SectionConfig | dict | None = None) -> Plant:
@@ -385,7 +347,8 @@ def run_hardware(config: Config | str | Path, *, dry_run: bool = False,
                  duration: float | None = None, realtime: bool | str | None = None,
                  csv_path: str | Path | None = None, log_path: str | Path | None = None,
                  keep: bool = True, say: Callable[[str], object] | None = None,
-                 stop: StopRequest | None = None) -> HardwareLog:
+                 stop: StopRequest | None = None, pipeline: Pipeline | None = None
+                 ) -> HardwareLog:
     """Validate ``config`` (a :class:`Config` or a TOML path), open the log, the valves and
     the frames, run :func:`~pcc_pin.hardware.loop.run_loop`, close everything.
 
@@ -402,6 +365,11 @@ def run_hardware(config: Config | str | Path, *, dry_run: bool = False,
         keep: keep the rows in memory (the returned log has them; else only its statistics).
         say: where the real-time line goes (:func:`~pcc_pin.hardware.loop.run_loop`).
         stop: the caller's stop signals (default: a scope of its own, from here on).
+        pipeline: a controller of the caller's in place of the configuration's
+            ``[controller]`` and ``[reference]`` (:func:`~.pipelines.own_pipeline`: the same
+            object :func:`~pcc_pin.control.closed_loop.run_closed_loop` runs in simulation;
+            its ``check_reference(duration)``, if it has one, runs first); its commands pass
+            the same watchdog, limits and chamber allocation.
 
     Returns:
         The log; its summary's RMS window is :func:`rms_window` (``meta["rms_window"]``).
@@ -415,9 +383,15 @@ def run_hardware(config: Config | str | Path, *, dry_run: bool = False,
     cfg, dur, rt = prepare(config, dry_run=dry_run, duration=duration, realtime=realtime,
                            csv_path=csv_path)
     with stop_scope(stop) as stop:
-        pipeline = make_pipeline(cfg)
-        pipeline.check_reference(dur)  # reach, curvature limit: before anything opens
         meta = {"config": cfg.source, "dry_run": dry_run, "backend": cfg.backend.kind,
                 "frames": cfg.frames.kind, "rms_window": list(rms_window(cfg, dur))}
+        if pipeline is None:
+            pipeline = make_pipeline(cfg)
+        else:
+            meta["pipeline"] = f"{type(pipeline).__module__}.{type(pipeline).__qualname__}"
+            pipeline = own_pipeline(cfg, pipeline)
+        check = getattr(pipeline, "check_reference", None)
+        if check is not None:  # reach, curvature limit: before anything opens
+            check(dur)
         return run_configured(cfg, pipeline, dur, realtime=rt, log_path=log_path, keep=keep,
                               meta=meta, say=say, stop=stop)

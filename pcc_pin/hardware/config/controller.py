@@ -35,7 +35,7 @@ class ControllerConfig:
     kd: np.ndarray
     eps: float
     velocity_cutoff_hz: float | None = 200.0  # estimator's low-pass on qd; None: raw
-    policy: str | None = None  # kind = "policy": a LinearResidual .npz (rig.make_pipeline)
+    policy: str | None = None  # kind = "policy": a LinearResidual .npz (pipelines.make_pipeline)
     feedback: str = "modal"
     bandwidth: float | None = None
     figures: LoopFigures | None = None
