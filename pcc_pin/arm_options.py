@@ -53,14 +53,18 @@ def arm_from_args(args: argparse.Namespace, *, impedance: bool = False, **extra:
 
     Raises:
         PccPinError: the model's error, its parameter named by its option (``--length``,
-            ``--preset: unknown arm ...``), or a combination of options that describes no arm.
+            ``--segments``, ``--preset: unknown arm ...``), or a combination of options that
+            describes no arm.
     """
     try:
         return _arm(args, impedance, extra)
     except PccPinError as exc:  # the model names its parameters; here the options set them
         text = str(exc)
-        if text.split(" ", 1)[0] in PER_SEGMENT:
+        word = text.split(" ", 1)[0]
+        if word in PER_SEGMENT:
             exc.args = (f"--{text}",)
+        elif word == "n_segments":
+            exc.args = (f"--segments{text[len(word):]}",)
         elif text.startswith("unknown arm"):
             exc.args = (f"--preset: {text}",)
         raise

@@ -143,8 +143,9 @@ def per_segment(
 
 
 def output_file(path: str | os.PathLike[str], name: str) -> Path:
-    """``path`` as a file that can be written: its folder exists and is writable, and it is
-    not a folder itself (checked before any work, so no run is lost to a bad path).
+    """``path`` as a file that can be written: not a folder, and writable if it exists (a
+    device such as ``/dev/null`` too), else its folder exists and is writable (checked before
+    any work, so no run is lost to a bad path).
 
     Raises:
         InputError: naming ``name`` and the path.
@@ -155,7 +156,7 @@ def output_file(path: str | os.PathLike[str], name: str) -> Path:
         raise InputError(f"{name}: {str(p)!r} is a folder, expected a file path")
     if not folder.is_dir():
         raise InputError(f"{name}: folder {str(folder)!r} does not exist")
-    if not os.access(folder, os.W_OK) or (p.exists() and not os.access(p, os.W_OK)):
+    if not os.access(p if p.exists() else folder, os.W_OK):
         raise InputError(f"{name}: {str(p)!r} is not writable")
     return p
 

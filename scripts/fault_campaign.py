@@ -513,7 +513,7 @@ def faults() -> list[Fault]:
               r"duration \(--duration\): expected a number in \(0, 86400\]", nothing_sent=True,
               log=False),
         Fault("--log in a missing folder", lambda f, t: _run(f, t, "--log", "/nonexistent/x.log"),
-              r"log_path \(--log\): cannot create '/nonexistent/x\.log'", nothing_sent=True,
+              r"log_path \(--log\): folder '/nonexistent' does not exist", nothing_sent=True,
               log=False),
         Fault("TOML nested 20000 deep", lambda f, t: _run(f, t, extra="[deep]\n" + deep),
               r"config\.toml: invalid TOML: nested too deeply$", nothing_sent=True, log=False),

@@ -164,6 +164,7 @@ def test_a_log_without_ticks_is_one_line(tmp_path: Path, capsys) -> None:
     (["urdf", "--segments", "3", "--length", "0.1,0.11"],
      "--length must be a number or a sequence of 3 numbers, got 2"),
     (["summary", "--segments", "2", "--mass", "-1"], "--mass must be > 0, got [-1.0, -1.0]"),
+    (["urdf", "--segments", "0"], "--segments must be >= 1, got 0"),
     (["urdf", "--segments", "2", "--base", "1 0 0 0"], "urdf: argument --base: expected "
      "upright, hanging or 16 comma-separated numbers (a 4x4 row by row), got '1 0 0 0'"),
     (["view", "--preset", "katzschmann2019", "--html", "{tmp}/nodir/v.html"],

@@ -15,7 +15,7 @@ from ..sim.plant import Plant
 from .controller import PccController
 from .ik import TipIK
 from .log import Log, LogStream
-from .loop import Envelope, SimulatedClock, TickPipeline, run_ticks
+from .loop import Envelope, SimulatedClock, TickPipeline, check_rate, run_ticks
 from .pipeline import ControlPipeline, Tick
 from .recorder import TickRecorder
 from .trajectories import Reference
@@ -90,11 +90,13 @@ class TorqueRig:
         self.plant.step(dt)
 
 
-def run_closed_loop(plant: Plant, arm: SoftArm, reference: Reference, duration: float,
+def run_closed_loop(plant: Plant, arm: SoftArm, reference: Reference | None, duration: float,
                     rate_hz: float = 1000.0, *, pipeline: TickPipeline | None = None,
                     progress: bool = True, max_moment: float = 100.0,
                     max_tip_distance: float | None = None, max_force: float = 100.0) -> Log:
-    """Run ``plant`` under the paper's controller for ``duration`` [s] at ``rate_hz``.
+    """Run ``plant`` under the paper's controller for ``duration`` [s] at ``rate_hz`` (or
+    under ``pipeline``, any object with ``tick(t, frames[, stamp]) -> Tick``; ``reference``
+    is then unused and may be None).
 
     Each tick (:func:`~pcc_pin.control.loop.run_ticks`, the hardware loop's, on a
     :class:`TorqueRig` and a simulated clock): read ``plant.frames()``, estimate,
@@ -125,11 +127,7 @@ def run_closed_loop(plant: Plant, arm: SoftArm, reference: Reference, duration: 
         raise InputError(f"plant has {getattr(plant, 'n_segments', None)} segments, "
                          f"arm has {arm.n_segments}")
     pipe = pipeline or ControlPipeline(arm, reference, rate_hz=rate_hz)
-    designed = getattr(getattr(pipe, "controller", None), "rate_hz", rate_hz)
-    if not math.isclose(designed, rate_hz, rel_tol=1e-9):
-        raise InputError(f"the controller was designed for {designed:g} Hz but the loop runs "
-                         f"at {rate_hz:g} Hz: build it with PccController(..., "
-                         f"rate_hz={rate_hz:g})")
+    check_rate(pipe, rate_hz)
     if hasattr(pipe, "check_reference"):  # any object with tick(t, frames) -> Tick runs
         pipe.check_reference(duration)
     n_ticks = int(round(duration * rate_hz))

@@ -26,15 +26,17 @@ tip's distance from the base).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import Any, Protocol
 
 import numpy as np
 
+from ..errors import InputError
 from .pipeline import Tick
 
 __all__ = ["Clock", "Envelope", "Recorder", "Rig", "SimulatedClock", "TickPipeline",
-           "envelope_problem", "run_ticks"]
+           "check_rate", "envelope_problem", "run_ticks"]
 
 
 class TickPipeline(Protocol):
@@ -91,6 +93,20 @@ class SimulatedClock:
 
     def end(self) -> None:
         self.k += 1
+
+
+def check_rate(pipeline: TickPipeline, rate_hz: float) -> None:
+    """A pipeline's controller designed for the loop's ``rate_hz`` [Hz] (its gains are a
+    sampled loop's); a pipeline without a controller's ``rate_hz`` passes.
+
+    Raises:
+        InputError: designed for another rate.
+    """
+    designed = getattr(getattr(pipeline, "controller", None), "rate_hz", rate_hz)
+    if not math.isclose(designed, rate_hz, rel_tol=1e-9):
+        raise InputError(f"the controller was designed for {designed:g} Hz but the loop runs "
+                         f"at {rate_hz:g} Hz: build it with PccController(..., "
+                         f"rate_hz={rate_hz:g})")
 
 
 def run_ticks(pipeline: TickPipeline, rig: Rig, clock: Clock, recorder: Recorder) -> None:

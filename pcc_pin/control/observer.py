@@ -160,7 +160,7 @@ class ObserverRecord:
 
 class ObservedPipeline:
     """A :class:`~pcc_pin.control.pipeline.ControlPipeline` (any ``tick(t, frames) ->
-    Tick`` with ``arm`` and ``controller``) with a :class:`MomentumObserver` beside it: each
+    Tick`` with ``arm``) with a :class:`MomentumObserver` beside it: each
     tick feeds it the measured curvature vectors and the moments sent, and records the force
     at ``(segment, fraction)`` (default the tip) and the ``detector``'s flag
     (:meth:`record`); the tick returned carries that force (``Tick.force``: the loops log
@@ -169,7 +169,7 @@ class ObservedPipeline:
     Args:
         pipeline: the loop's pipeline.
         observer: default :class:`MomentumObserver` of the pipeline's arm at its
-            controller's rate.
+            controller's rate (needed for a pipeline without one).
         detector: default :class:`ContactDetector` (0.05 N on, 0.02 N off).
         segment, fraction: where the force is estimated.
     """
@@ -180,8 +180,11 @@ class ObservedPipeline:
         self.pipeline = pipeline
         self.arm: SoftArm = pipeline.arm  # type: ignore[attr-defined]
         self.controller = getattr(pipeline, "controller", None)  # a caller's may have none
-        self.observer = observer or MomentumObserver(
-            self.arm, rate_hz=getattr(self.controller, "rate_hz", DEFAULT_RATE_HZ))
+        rate = getattr(self.controller, "rate_hz", None)
+        if observer is None and rate is None:
+            raise InputError("ObservedPipeline: a pipeline without a controller's rate_hz needs "
+                             "observer= (a MomentumObserver at the loop's rate)")
+        self.observer = observer or MomentumObserver(self.arm, rate_hz=rate)
         self.detector = detector or ContactDetector(0.05, 0.02)
         self.segment, self.fraction = segment, float(fraction)
         self._rows: list[tuple] = []

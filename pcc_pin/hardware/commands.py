@@ -25,7 +25,7 @@ from ..validation import output_file
 from .config import Config, load_config
 from .config.controller import ControllerConfig
 from .motors import TendonDrive
-from .rig import check_duration, run_hardware
+from .rig import check_duration, check_log_path, run_hardware
 from .signals import StopRequest, stop_scope
 from .valves.check import check_valves
 
@@ -79,7 +79,7 @@ def main_run(config_path: str | Path, dry_run: bool = False, duration: float | N
     say = _best_effort(out)
     with stop_scope(stop) as stop:
         configure_logging(verbose)
-        _check_paths(csv_path, log_path, dry_run)
+        csv_path, log_path = _check_paths(csv_path, log_path, dry_run)
         cfg = load_config(config_path)
         shown = cfg.for_dry_run(csv_path) if dry_run else cfg
         dur = check_duration(cfg, duration)
@@ -119,16 +119,14 @@ def describe_controller(c: ControllerConfig) -> str:
 
 
 def _check_paths(csv_path: str | Path | None, log_path: str | Path | None, dry_run: bool
-                 ) -> None:
-    """The files a command writes, checked before it reads its configuration or says what
-    runs."""
+                 ) -> tuple[Path | None, Path | None]:
+    """The files a command writes (``~`` expanded), checked before it reads its configuration
+    or says what runs."""
     if csv_path is not None and not dry_run:
         raise InputError("csv (--csv): only with --dry-run (otherwise the configured valves "
                          "are used)")
-    if csv_path is not None:
-        output_file(csv_path, "csv (--csv)")
-    if log_path is not None:
-        output_file(log_path, "log_path (--log)")
+    return (None if csv_path is None else output_file(csv_path, "csv (--csv)"),
+            None if log_path is None else check_log_path(log_path))
 
 
 def describe_io(cfg: Config) -> str:
@@ -218,7 +216,7 @@ def main_identify(config_path: str | Path, output: str | Path | None = None, *,
     say = _best_effort(out)
     with stop_scope(stop) as stop:
         configure_logging(verbose)
-        _check_paths(csv_path, log_path, dry_run)
+        csv_path, log_path = _check_paths(csv_path, log_path, dry_run)
         if output is not None:
             output = output_file(output, "output (--output)")
         plan = StepPlan(tuple(levels) if levels else LEVELS, level_time, segments)

@@ -10,8 +10,11 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from ..control.estimation import ConfigurationEstimator
 from ..control.interaction import HybridForceControl
+from ..control.loop import check_rate
 from ..control.observer import MomentumObserver, ObservedPipeline
 from ..control.pipeline import ControlPipeline
 from ..control.policy import LinearResidual, ResidualPipeline
@@ -55,8 +58,7 @@ def make_pipeline(config: Config
             pipe = ResidualPipeline(pipe, LinearResidual.load(path, arm))
         except InputError as exc:
             raise ConfigError(f"controller.policy: {str(exc).splitlines()[0]}") from None
-    # a tip-force limit needs the estimate: the observer beside the pipeline
-    return pipe if math.isinf(config.loop.max_tip_force) else ObservedPipeline(pipe)
+    return _observed(config, pipe)
 
 
 def own_pipeline(config: Config, pipeline: Pipeline) -> Pipeline:
@@ -64,24 +66,39 @@ def own_pipeline(config: Config, pipeline: Pipeline) -> Pipeline:
     :class:`~pcc_pin.model.arm.SoftArm`, and ``tick(t, frames, stamp=None) ->``
     :class:`~pcc_pin.control.pipeline.Tick`), checked against ``config``'s rig and run in place
     of its ``[controller]`` and ``[reference]``: its arm has the configured arm's segments,
-    coordinates and coordinates per segment (the frames, the chambers and the log are the
-    rig's; its lengths, masses and impedance are the pipeline's own model). With a finite
-    ``loop.max_tip_force`` it is observed as the configuration's own
-    (:class:`~pcc_pin.control.observer.ObservedPipeline`, at the loop's rate).
+    coordinates, elongation and twist (the frames, the chambers, the watchdog's limits and the
+    log are the rig's), base and gravity (its model's ``G``; its lengths, masses and impedance
+    are the pipeline's own model), and its controller, if it has one with a ``rate_hz``, was
+    designed for ``loop.rate_hz``. With a finite ``loop.max_tip_force`` it is observed as the
+    configuration's own.
 
     Raises:
-        InputError: ``pipeline`` without ``arm`` or ``tick``, or for another arm (before
+        InputError: ``pipeline`` without ``arm`` or ``tick``, for another arm or rate (before
             anything opens).
     """
     arm, own = config.arm, getattr(pipeline, "arm", None)
     if not isinstance(own, SoftArm) or not callable(getattr(pipeline, "tick", None)):
         raise InputError(f"pipeline: expected an object with arm (a SoftArm) and tick(t, "
                          f"frames, stamp=None) -> Tick, got {type(pipeline).__name__}")
-    mine = (own.n_segments, own.coordinates, own.layout.per_segment)
-    rig = (arm.n_segments, arm.coordinates, arm.layout.per_segment)
-    if mine != rig:
-        raise InputError("pipeline.arm: {} segments in {} ({} coordinates each), the "
-                         "configured arm {} segments in {} ({} each)".format(*mine, *rig))
+    differ = [name for name, mine, rig in (
+        ("segments", own.n_segments, arm.n_segments), ("coordinates", own.coordinates,
+                                                       arm.coordinates),
+        ("extensible", own.extensible, arm.extensible), ("twist", own.twist, arm.twist))
+        if mine != rig]
+    differ += [name for name, mine, rig in (("base", own.base, arm.base),
+                                            ("gravity", own.gravity_vector, arm.gravity_vector))
+               if not np.allclose(mine, rig, rtol=0.0, atol=1e-9)]
+    if differ:
+        raise InputError(f"pipeline.arm: its {', '.join(differ)} differ from the configured "
+                         f"arm's ({own.n_segments} segments in {own.coordinates} against "
+                         f"{arm.n_segments} in {arm.coordinates}; [arm] of {config.source})")
+    check_rate(pipeline, config.loop.rate_hz)
+    return _observed(config, pipeline)
+
+
+def _observed(config: Config, pipe: Pipeline) -> Pipeline:
+    """``pipe``, observed where ``loop.max_tip_force`` is finite (the limit needs the estimate:
+    :class:`~pcc_pin.control.observer.ObservedPipeline`, the observer at the loop's rate)."""
     if math.isinf(config.loop.max_tip_force):
-        return pipeline
-    return ObservedPipeline(pipeline, MomentumObserver(own, rate_hz=config.loop.rate_hz))
+        return pipe
+    return ObservedPipeline(pipe, MomentumObserver(pipe.arm, rate_hz=config.loop.rate_hz))

@@ -21,6 +21,7 @@ from ..control.log import HardwareLog
 from ..control.recorder import TickRecorder, row_bytes
 from ..errors import ConfigError, HardwareError, InputError
 from ..sim.plant import Plant
+from ..validation import output_file
 from .config import Config, SectionConfig, load_config
 from .config.sections import frame_check
 from .frames import FrameSource, PlantFrames, ReplayFrames
@@ -32,9 +33,9 @@ from .signals import StopRequest, stop_scope
 from .valves import ChamberLayout, CsvValves, ModbusValves, SimulatedValves, ValveBackend
 from .watchdog import Limits, first_line
 
-__all__ = ["MAX_DURATION", "SimulatedArm", "make_limits", "make_plant", "open_backend",
-           "open_frames", "open_recorder", "prepare", "rms_window", "run_configured",
-           "run_hardware"]
+__all__ = ["MAX_DURATION", "SimulatedArm", "check_log_path", "make_limits", "make_plant",
+           "open_backend", "open_frames", "open_recorder", "prepare", "rms_window",
+           "run_configured", "run_hardware"]
 
 MAX_DURATION = 86400.0  # [s] the longest run (loop.duration's range, and --duration's)
 
@@ -196,12 +197,8 @@ def open_recorder(config: Config, duration: float, *, log_path: str | Path | Non
                           f"{need / 2**30:.1f} GiB of log in memory (at most "
                           f"{_memory_limit() / 2**30:.1f} GiB): stream it to a file instead "
                           "(pcc-pin run --log FILE), or shorten the run")
-    path = None if log_path is None else Path(log_path)
+    path = None if log_path is None else check_log_path(log_path)
     if path is not None:
-        if path.suffix.lower() == ".npz":
-            raise InputError(f"log_path (--log): {str(path)!r}: the hardware log is streamed to "
-                             "disk as it grows, not an .npz archive: give another name, e.g. "
-                             "run.log (pcc-pin view and Log.load read it)")
         folder = path.parent if str(path.parent) else Path(".")
         free = shutil.disk_usage(folder).free if folder.is_dir() else math.inf
         if need + (64 << 20) > free:
@@ -216,6 +213,22 @@ def open_recorder(config: Config, duration: float, *, log_path: str | Path | Non
     except OSError as exc:
         raise InputError(f"log_path (--log): cannot create {str(path)!r}: "
                          f"{exc.strerror or exc}") from None
+
+
+def check_log_path(log_path: str | Path) -> Path:
+    """``log_path`` (``--log``) as the streamed log's file: writable
+    (:func:`~pcc_pin.validation.output_file`), and not an ``.npz`` (the hardware log is
+    streamed, not a zip archive).
+
+    Raises:
+        InputError: naming ``log_path (--log)``.
+    """
+    path = output_file(log_path, "log_path (--log)")
+    if path.suffix.lower() == ".npz":
+        raise InputError(f"log_path (--log): {str(path)!r}: the hardware log is streamed to "
+                         "disk as it grows, not an .npz archive: give another name, e.g. "
+                         "run.log (pcc-pin view and Log.load read it)")
+    return path
 
 
 def check_duration(config: Config, duration: float | None) -> float:
@@ -255,11 +268,12 @@ def _open_io(cfg: Config, plant: Plant | None, recorder: TickRecorder, stop: Sto
     return frames, backend, world
 
 
-def rms_window(config: Config, duration: float) -> tuple[float, str]:
+def rms_window(config: Config, duration: float, reference: bool = True) -> tuple[float, str]:
     """Start [s] of the summary's RMS window for a run of ``duration`` [s], and why there:
     :func:`~pcc_pin.control.metrics.default_settle`'s rule (10 s in, or half a run shorter
     than 20 s), or later, after the reference's blend (``reference.blend_time``) if that ends
-    before the run does."""
+    before the run does (``reference``: the configuration's runs, not the caller's
+    pipeline)."""
     from types import SimpleNamespace
 
     from ..control.metrics import default_settle
@@ -268,7 +282,7 @@ def rms_window(config: Config, duration: float) -> tuple[float, str]:
     why = "10 s in: metrics.default_settle" if duration >= 20 else \
         "the second half: metrics.default_settle"
     ref = config.reference
-    if ref.kind != "posture" and settle < ref.blend_time < duration:
+    if reference and ref.kind != "posture" and settle < ref.blend_time < duration:
         return float(ref.blend_time), "after the blend: reference.blend_time"
     return float(settle), why
 
@@ -366,10 +380,11 @@ def run_hardware(config: Config | str | Path, *, dry_run: bool = False,
         say: where the real-time line goes (:func:`~pcc_pin.hardware.loop.run_loop`).
         stop: the caller's stop signals (default: a scope of its own, from here on).
         pipeline: a controller of the caller's in place of the configuration's
-            ``[controller]`` and ``[reference]`` (:func:`~.pipelines.own_pipeline`: the same
-            object :func:`~pcc_pin.control.closed_loop.run_closed_loop` runs in simulation;
-            its ``check_reference(duration)``, if it has one, runs first); its commands pass
-            the same watchdog, limits and chamber allocation.
+            ``[controller]`` and ``[reference]`` (:func:`~.pipelines.own_pipeline`: the law
+            :func:`~pcc_pin.control.closed_loop.run_closed_loop` ran in simulation, a fresh
+            instance of it (a used one carries its estimator's and its own state over); its
+            ``check_reference(duration)``, if it has one, runs first); its commands pass the
+            same watchdog, limits and chamber allocation.
 
     Returns:
         The log; its summary's RMS window is :func:`rms_window` (``meta["rms_window"]``).
@@ -384,7 +399,8 @@ def run_hardware(config: Config | str | Path, *, dry_run: bool = False,
                            csv_path=csv_path)
     with stop_scope(stop) as stop:
         meta = {"config": cfg.source, "dry_run": dry_run, "backend": cfg.backend.kind,
-                "frames": cfg.frames.kind, "rms_window": list(rms_window(cfg, dur))}
+                "frames": cfg.frames.kind,
+                "rms_window": list(rms_window(cfg, dur, reference=pipeline is None))}
         if pipeline is None:
             pipeline = make_pipeline(cfg)
         else:
