@@ -139,7 +139,7 @@ def test_log_size_is_checked_before_anything_opens(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match=r"^duration \(--duration\): expected a number in "
                        r"\(0, 86400\] \[s\], got 10000000\.0$"):
         run_hardware(cfg, duration=1e7)
-    with pytest.raises(InputError, match=r"^log_path \(--log\): cannot create .*nowhere"):
+    with pytest.raises(InputError, match=r"^log_path \(--log\): folder '.*nowhere' does not exist"):
         run_hardware(cfg, duration=0.1, log_path=tmp_path / "nowhere" / "x.log")
     with pytest.raises(InputError, match=r"not an \.npz archive"):
         run_hardware(cfg, duration=0.1, log_path=tmp_path / "x.npz")

@@ -21,10 +21,12 @@ import numpy as np
 import pytest
 
 from pcc_pin import PCCPlant, SoftArm, run_closed_loop
+from pcc_pin.control.observer import MomentumObserver, ObservedPipeline
 from pcc_pin.control.pipeline import ControlPipeline, Tick
 from pcc_pin.control.trajectories import posture_reference
 from pcc_pin.errors import InputError, SafetyStop
 from pcc_pin.hardware.config import parse_config
+from pcc_pin.hardware.pipelines import own_pipeline
 from pcc_pin.hardware.rig import run_hardware
 from pcc_pin.hardware.valves.backends import read_csv_pressures
 
@@ -161,3 +163,19 @@ def test_the_example_runs_its_law_the_same_in_simulation_and_on_the_dry_run(caps
     assert lines[0].startswith("simulation: tip ") and lines[1].startswith("dry run: tip ")
     assert lines[0].split(": ", 1)[1] == lines[1].split(": ", 1)[1]  # tip and peak as printed
     assert "deadline misses" in "\n".join(lines[2:])  # the rig's own summary follows
+
+
+def test_the_rigs_observer_keeps_no_rows_and_observes_the_same(tmp_path: Path) -> None:
+    """On the rig the observer's rows are not kept (the log has the force: a long run's memory
+    stays constant); it observes what one that keeps them does."""
+    cfg = _config(tmp_path, max_tip_force=5.0)
+    law = _law(cfg.arm)
+    rig_pipe = own_pipeline(cfg, law)
+    kept = ObservedPipeline(CurvaturePD(cfg.arm, law.c_des, law.kp, law.kd),
+                            MomentumObserver(cfg.arm, rate_hz=500.0))
+    logs = [run_closed_loop(PCCPlant(cfg.arm, max_step=1e-3), cfg.arm, None, 0.4, 500.0,
+                            pipeline=p, progress=False) for p in (rig_pipe, kept)]
+    np.testing.assert_array_equal(logs[0].force, logs[1].force)
+    assert np.isfinite(logs[0].force).all() and kept.record().t.size == 200
+    with pytest.raises(InputError, match="keep=False"):
+        rig_pipe.record()

@@ -172,11 +172,13 @@ class ObservedPipeline:
             controller's rate (needed for a pipeline without one).
         detector: default :class:`ContactDetector` (0.05 N on, 0.02 N off).
         segment, fraction: where the force is estimated.
+        keep: keep the rows for :meth:`record` (~0.35 kB a tick: on the rig, whose log has the
+            force, False keeps a long run's memory constant).
     """
 
     def __init__(self, pipeline: object, observer: MomentumObserver | None = None,
                  detector: ContactDetector | None = None, segment: int | None = None,
-                 fraction: float = 1.0) -> None:
+                 fraction: float = 1.0, keep: bool = True) -> None:
         self.pipeline = pipeline
         self.arm: SoftArm = pipeline.arm  # type: ignore[attr-defined]
         self.controller = getattr(pipeline, "controller", None)  # a caller's may have none
@@ -187,7 +189,7 @@ class ObservedPipeline:
         self.observer = observer or MomentumObserver(self.arm, rate_hz=rate)
         self.detector = detector or ContactDetector(0.05, 0.02)
         self.segment, self.fraction = segment, float(fraction)
-        self._rows: list[tuple] = []
+        self._rows: list[tuple] | None = [] if keep else None
 
     def check_reference(self, duration: float) -> None:
         """The pipeline's check (if it has one)."""
@@ -202,11 +204,19 @@ class ObservedPipeline:
         r = self.observer.update(t if stamp is None else stamp, c).copy()
         self.observer.commanded(tk.tau_a)
         f = self.observer.force(self.segment, self.fraction)
-        self._rows.append((t, f, self.detector.update(float(np.linalg.norm(f))), r))
+        contact = self.detector.update(float(np.linalg.norm(f)))
+        if self._rows is not None:
+            self._rows.append((t, f, contact, r))
         return replace(tk, force=f)
 
     def record(self) -> ObserverRecord:
-        """The rows so far (:class:`ObserverRecord`)."""
+        """The rows so far (:class:`ObserverRecord`).
+
+        Raises:
+            InputError: built with ``keep=False``.
+        """
+        if self._rows is None:
+            raise InputError("ObservedPipeline: built with keep=False, it keeps no rows")
         if not self._rows:
             return ObserverRecord(np.zeros(0), np.zeros((0, 3)), np.zeros(0, bool),
                                   np.zeros((0, self.arm.nq)))

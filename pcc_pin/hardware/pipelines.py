@@ -101,4 +101,5 @@ def _observed(config: Config, pipe: Pipeline) -> Pipeline:
     :class:`~pcc_pin.control.observer.ObservedPipeline`, the observer at the loop's rate)."""
     if math.isinf(config.loop.max_tip_force):
         return pipe
-    return ObservedPipeline(pipe, MomentumObserver(pipe.arm, rate_hz=config.loop.rate_hz))
+    return ObservedPipeline(pipe, MomentumObserver(pipe.arm, rate_hz=config.loop.rate_hz),
+                            keep=False)  # the log has the force: memory constant in a long run
