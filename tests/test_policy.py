@@ -54,6 +54,18 @@ def test_a_zero_policy_is_the_default_controller_on_the_dry_run(tmp_path: Path) 
     assert np.abs(logs["trained"].tip - logs["trained"].tip_des)[-1].max() < 0.02  # tracks
 
 
+def test_a_policy_under_a_tip_force_limit_is_observed(tmp_path: Path) -> None:
+    """A finite loop.max_tip_force observes the residual's pipeline too (it has no controller
+    of its own: that raised AttributeError, an internal error, before the first tick); the
+    commands are those of the same policy unobserved."""
+    raw = _raw(kind="policy", policy=str(EXAMPLES / "reach_policy.npz"))
+    plain = run_hardware(parse_config(raw, base_dir=tmp_path), dry_run=True)
+    raw["loop"]["max_tip_force"] = 5.0
+    observed = run_hardware(parse_config(raw, base_dir=tmp_path), dry_run=True)
+    assert observed.pressures.tobytes() == plain.pressures.tobytes()
+    assert np.isnan(plain.force).all() and np.isfinite(observed.force).all()
+
+
 def test_the_residual_is_its_formula() -> None:
     """``tau = tau_17 + clip(tau_max W phi)``, ``phi = [c, dc / 10, R0^T (tip - tip_d) / L]``,
     written here from the estimator's values, on a hanging arm (R0 not the identity) with a
