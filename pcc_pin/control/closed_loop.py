@@ -15,7 +15,7 @@ from ..sim.plant import Plant
 from .controller import PccController
 from .ik import TipIK
 from .log import Log, LogStream
-from .loop import Envelope, SimulatedClock, TickPipeline, check_rate, run_ticks
+from .loop import Envelope, SimulatedClock, TickPipeline, check_pipeline, run_ticks
 from .pipeline import ControlPipeline, Tick
 from .recorder import TickRecorder
 from .trajectories import Reference
@@ -127,9 +127,7 @@ def run_closed_loop(plant: Plant, arm: SoftArm, reference: Reference | None, dur
         raise InputError(f"plant has {getattr(plant, 'n_segments', None)} segments, "
                          f"arm has {arm.n_segments}")
     pipe = pipeline or ControlPipeline(arm, reference, rate_hz=rate_hz)
-    check_rate(pipe, rate_hz)
-    if hasattr(pipe, "check_reference"):  # any object with tick(t, frames) -> Tick runs
-        pipe.check_reference(duration)
+    check_pipeline(pipe, rate_hz, duration)  # any object with tick(t, frames) -> Tick runs
     n_ticks = int(round(duration * rate_hz))
     reach = 2.0 * float(arm.lengths.sum()) if max_tip_distance is None else max_tip_distance
     rig = TorqueRig(plant, arm, max_moment, max_force, reach)

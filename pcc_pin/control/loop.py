@@ -36,7 +36,7 @@ from ..errors import InputError
 from .pipeline import Tick
 
 __all__ = ["Clock", "Envelope", "Recorder", "Rig", "SimulatedClock", "TickPipeline",
-           "check_rate", "envelope_problem", "run_ticks"]
+           "check_pipeline", "envelope_problem", "run_ticks"]
 
 
 class TickPipeline(Protocol):
@@ -95,18 +95,23 @@ class SimulatedClock:
         self.k += 1
 
 
-def check_rate(pipeline: TickPipeline, rate_hz: float) -> None:
-    """A pipeline's controller designed for the loop's ``rate_hz`` [Hz] (its gains are a
-    sampled loop's); a pipeline without a controller's ``rate_hz`` passes.
+def check_pipeline(pipeline: TickPipeline, rate_hz: float, duration: float) -> None:
+    """Before a run of ``duration`` [s] at ``rate_hz`` [Hz] (the simulated loop's and the
+    rig's): the pipeline's controller designed for that rate (its gains are a sampled
+    loop's; a pipeline without a controller's ``rate_hz`` passes), then the pipeline's own
+    ``check_reference(duration)``, if it has one (reach, curvature limit).
 
     Raises:
-        InputError: designed for another rate.
+        InputError: designed for another rate; the reference's refusal.
     """
     designed = getattr(getattr(pipeline, "controller", None), "rate_hz", rate_hz)
     if not math.isclose(designed, rate_hz, rel_tol=1e-9):
         raise InputError(f"the controller was designed for {designed:g} Hz but the loop runs "
                          f"at {rate_hz:g} Hz: build it with PccController(..., "
                          f"rate_hz={rate_hz:g})")
+    check = getattr(pipeline, "check_reference", None)
+    if check is not None:
+        check(duration)
 
 
 def run_ticks(pipeline: TickPipeline, rig: Rig, clock: Clock, recorder: Recorder) -> None:

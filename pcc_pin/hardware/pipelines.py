@@ -14,7 +14,6 @@ import numpy as np
 
 from ..control.estimation import ConfigurationEstimator
 from ..control.interaction import HybridForceControl
-from ..control.loop import check_rate
 from ..control.observer import MomentumObserver, ObservedPipeline
 from ..control.pipeline import ControlPipeline
 from ..control.policy import LinearResidual, ResidualPipeline
@@ -68,31 +67,28 @@ def own_pipeline(config: Config, pipeline: Pipeline) -> Pipeline:
     of its ``[controller]`` and ``[reference]``: its arm has the configured arm's segments,
     coordinates, elongation and twist (the frames, the chambers, the watchdog's limits and the
     log are the rig's), base and gravity (its model's ``G``; its lengths, masses and impedance
-    are the pipeline's own model), and its controller, if it has one with a ``rate_hz``, was
-    designed for ``loop.rate_hz``. With a finite ``loop.max_tip_force`` it is observed as the
-    configuration's own.
+    are the pipeline's own model). With a finite ``loop.max_tip_force`` it is observed as the
+    configuration's own. Its rate and reference are checked with any pipeline's, by
+    :func:`~pcc_pin.control.loop.check_pipeline` (:func:`~pcc_pin.hardware.rig.run_hardware`).
 
     Raises:
-        InputError: ``pipeline`` without ``arm`` or ``tick``, for another arm or rate (before
+        InputError: ``pipeline`` without ``arm`` or ``tick``, or for another arm (before
             anything opens).
     """
     arm, own = config.arm, getattr(pipeline, "arm", None)
     if not isinstance(own, SoftArm) or not callable(getattr(pipeline, "tick", None)):
         raise InputError(f"pipeline: expected an object with arm (a SoftArm) and tick(t, "
                          f"frames, stamp=None) -> Tick, got {type(pipeline).__name__}")
-    differ = [name for name, mine, rig in (
-        ("segments", own.n_segments, arm.n_segments), ("coordinates", own.coordinates,
-                                                       arm.coordinates),
-        ("extensible", own.extensible, arm.extensible), ("twist", own.twist, arm.twist))
-        if mine != rig]
-    differ += [name for name, mine, rig in (("base", own.base, arm.base),
-                                            ("gravity", own.gravity_vector, arm.gravity_vector))
-               if not np.allclose(mine, rig, rtol=0.0, atol=1e-9)]
+    same = {"segments": own.n_segments == arm.n_segments,
+            "coordinates": own.coordinates == arm.coordinates,
+            "extensible": own.extensible == arm.extensible, "twist": own.twist == arm.twist,
+            "base": np.allclose(own.base, arm.base, rtol=0.0, atol=1e-9),
+            "gravity": np.allclose(own.gravity_vector, arm.gravity_vector, rtol=0.0, atol=1e-9)}
+    differ = [name for name, ok in same.items() if not ok]
     if differ:
         raise InputError(f"pipeline.arm: its {', '.join(differ)} differ from the configured "
                          f"arm's ({own.n_segments} segments in {own.coordinates} against "
                          f"{arm.n_segments} in {arm.coordinates}; [arm] of {config.source})")
-    check_rate(pipeline, config.loop.rate_hz)
     return _observed(config, pipeline)
 
 

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from ..control.log import HardwareLog
+from ..control.loop import check_pipeline
 from ..control.recorder import TickRecorder, row_bytes
 from ..errors import ConfigError, HardwareError, InputError
 from ..sim.plant import Plant
@@ -382,9 +383,9 @@ def run_hardware(config: Config | str | Path, *, dry_run: bool = False,
         pipeline: a controller of the caller's in place of the configuration's
             ``[controller]`` and ``[reference]`` (:func:`~.pipelines.own_pipeline`: the law
             :func:`~pcc_pin.control.closed_loop.run_closed_loop` ran in simulation, a fresh
-            instance of it (a used one carries its estimator's and its own state over); its
-            ``check_reference(duration)``, if it has one, runs first); its commands pass the
-            same watchdog, limits and chamber allocation.
+            instance of it (a used one carries its estimator's and its own state over)); its
+            commands pass the same watchdog, limits and chamber allocation. Any pipeline's
+            rate and reference are checked first (:func:`~pcc_pin.control.loop.check_pipeline`).
 
     Returns:
         The log; its summary's RMS window is :func:`rms_window` (``meta["rms_window"]``).
@@ -406,8 +407,6 @@ def run_hardware(config: Config | str | Path, *, dry_run: bool = False,
         else:
             meta["pipeline"] = f"{type(pipeline).__module__}.{type(pipeline).__qualname__}"
             pipeline = own_pipeline(cfg, pipeline)
-        check = getattr(pipeline, "check_reference", None)
-        if check is not None:  # reach, curvature limit: before anything opens
-            check(dur)
+        check_pipeline(pipeline, cfg.loop.rate_hz, dur)  # before anything opens
         return run_configured(cfg, pipeline, dur, realtime=rt, log_path=log_path, keep=keep,
                               meta=meta, say=say, stop=stop)
